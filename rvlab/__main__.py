@@ -1,0 +1,3 @@
+from rvlab.cli import main
+
+raise SystemExit(main())

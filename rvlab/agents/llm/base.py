@@ -1,0 +1,63 @@
+"""The one small interface every LLM backend implements.
+
+Agents (curriculum, planner, critic, reflection) only ever see `LLMBackend.complete`; which server, recording
+or offline stand-in answers is decided once, by `rvlab.agents.llm.make_backend(settings)`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+
+class LLMError(RuntimeError):
+    """A request failed in a way the user can fix; `fix` names the remedy (e.g. `ollama pull MODEL`)."""
+
+    def __init__(self, message: str, fix: str = "", transient: bool = False) -> None:
+        super().__init__(message if not fix else f"{message} (fix: {fix})")
+        self.fix = fix
+        self.transient = transient
+
+
+@dataclass(frozen=True)
+class Message:
+    role: str  # "system" | "user" | "assistant"
+    content: str
+
+
+@dataclass
+class LLMResponse:
+    text: str
+    prompt_tokens: int
+    completion_tokens: int
+    latency_s: float
+    model: str
+    backend: str
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def total_tokens(self) -> int:
+        return self.prompt_tokens + self.completion_tokens
+
+
+TokenCallback = Callable[[str], None]
+
+
+class LLMBackend(Protocol):
+    name: str  # "ollama" | "openai" | "replay" | "scripted" (shown in every summary and log)
+
+    def complete(
+        self,
+        role: str,
+        messages: list[Message],
+        *,
+        temperature: float,
+        max_tokens: int,
+        model: str,
+        json_schema: dict[str, Any] | None = None,
+        on_token: TokenCallback | None = None,
+    ) -> LLMResponse: ...
+
+    def describe(self) -> str:
+        """One line for logs and summaries, e.g. 'ollama qwen2.5-coder:1.5b at http://127.0.0.1:11434'."""
+        ...

@@ -1,0 +1,214 @@
+"""The `rvlab` command: argument parsing only. Every handler lives in the core and is imported lazily,
+so `rvlab --help` and `rvlab scene list` stay fast (no torch, no pybullet until needed).
+
+Handlers have the signature `handler(args: argparse.Namespace, settings: Settings) -> int`.
+Exit status: 0 success, 1 the operation failed, 2 usage error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+from rvlab import __version__
+
+
+class UsageError(Exception):
+    """Bad command-line input; printed as `rvlab: error: ...` with exit status 2."""
+
+
+def _common(parser: argparse.ArgumentParser, top: bool = False) -> None:
+    """Options every command accepts, before or after the subcommand.
+
+    Subparsers use SUPPRESS defaults so a value given before the subcommand is not overwritten.
+    """
+    default = None if top else argparse.SUPPRESS
+    parser.add_argument("--home", metavar="DIR", default=default, help="data directory (library, runs); env RVLAB_HOME")
+    parser.add_argument("--library", metavar="DIR", default=default, help="skill library directory (default HOME/library)")
+    parser.add_argument("--qdrant-url", metavar="URL", default=default, help="use a Qdrant server instead of embedded local mode")
+
+
+def _llm_options(parser: argparse.ArgumentParser, top: bool = False) -> None:
+    default = None if top else argparse.SUPPRESS
+    parser.add_argument("--llm", choices=["auto", "ollama", "openai", "replay", "scripted"], default=default,
+                        help="LLM backend (default auto: Ollama if a server answers, else the scripted stand-in)")
+    parser.add_argument("--model", metavar="M", default=default, help="model for every role without its own model")
+    parser.add_argument("--record", metavar="FILE", default=default, help="record every LLM exchange as JSON lines")
+    parser.add_argument("--replay", metavar="FILE", default=default, help="recording to play back with --llm replay")
+    parser.add_argument("--scene", metavar="NAME", default=default, help="scene name (see `rvlab scene list`)")
+    parser.add_argument("--seed", metavar="N", type=int, default=default, help="seed for the scene layout")
+    parser.add_argument("--retries", metavar="N", type=int, default=default, help="attempts per task")
+    parser.add_argument("--tasks", metavar="N", type=int, default=default, help="number of tasks to run")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rvlab",
+        description="A terminal lab for autonomous robot skill learning on a simulated Franka Panda. "
+        "With no command, opens the interactive lab.",
+    )
+    parser.add_argument("--version", action="version", version=f"rvlab {__version__}")
+    _common(parser, top=True)
+    _llm_options(parser, top=True)
+    parser.add_argument("--auto", action="store_true", help="run the learning loop headless (no screen)")
+    parser.add_argument("--json", action="store_true", help="with --auto: end with one JSON summary on stdout")
+    parser.add_argument("--min-success", metavar="R", type=float, default=None,
+                        help="with --auto: exit non-zero if the success rate is below R")
+    parser.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue an interrupted run")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def add(name: str, help_text: str, **kw) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text, **kw)
+        _common(p)
+        return p
+
+    # scene
+    scene = add("scene", "list and inspect scenes")
+    scene_sub = scene.add_subparsers(dest="scene_command", metavar="ACTION", required=True)
+    p = scene_sub.add_parser("list", help="list available scenes")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.sim.commands:cmd_scene_list")
+    p = scene_sub.add_parser("show", help="show a scene's objects and poses")
+    p.add_argument("name", nargs="?", default=None, metavar="NAME")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.sim.commands:cmd_scene_show")
+
+    # bench
+    bench = add("bench", "benchmarks that print figures")
+    bench_sub = bench.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
+    p = bench_sub.add_parser("motion", help="pick-and-place accuracy and speed of the simulated Panda")
+    p.add_argument("--trials", type=int, default=100)
+    p.add_argument("--speed", type=float, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.bench.motion:cmd_bench_motion")
+    p = bench_sub.add_parser("sandbox", help="sandbox worker start, call overhead and kill/restore latency")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.bench.sandbox:cmd_bench_sandbox")
+    p = bench_sub.add_parser("library", help="embedding, query and reindex times")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.bench.library:cmd_bench_library")
+
+    # exec
+    p = add("exec", "run a skill file in the sandbox against a fresh scene")
+    p.add_argument("file", metavar="SKILL.py")
+    p.add_argument("--kwargs", metavar="JSON", default="{}")
+    p.add_argument("--scene", default=None)
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--timeout", type=float, default=None, metavar="S", help="wall-clock limit in seconds")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.sandbox.commands:cmd_exec")
+
+    # skills
+    skills = add("skills", "the skill library")
+    skills_sub = skills.add_subparsers(dest="skills_command", metavar="ACTION", required=True)
+
+    def sk(name: str, help_text: str) -> argparse.ArgumentParser:
+        sp = skills_sub.add_parser(name, help=help_text, description=help_text)
+        _common(sp)
+        sp.set_defaults(handler=f"rvlab.library.commands:cmd_skills_{name}")
+        return sp
+
+    sp = sk("list", "list stored skills")
+    sp.add_argument("--json", action="store_true")
+    sp = sk("show", "show a skill's code and metadata")
+    sp.add_argument("name", metavar="NAME[@V]")
+    sp.add_argument("--json", action="store_true")
+    sp = sk("search", "semantic search over skill descriptions")
+    sp.add_argument("query", metavar="QUERY")
+    sp.add_argument("-k", type=int, default=None, dest="k")
+    sp.add_argument("--json", action="store_true")
+    sp = sk("add", "verify a skill file in the sandbox and store it")
+    sp.add_argument("file", metavar="FILE")
+    sp.add_argument("--kwargs", metavar="JSON", default="{}")
+    sp.add_argument("--no-verify", action="store_true", help="store after a policy compile check only")
+    sp.add_argument("--json", action="store_true")
+    sp = sk("rm", "remove a skill (all versions, or NAME@V)")
+    sp.add_argument("name", metavar="NAME[@V]")
+    sp = sk("deps", "a skill's call tree")
+    sp.add_argument("name", metavar="NAME")
+    sp.add_argument("--json", action="store_true")
+    sp = sk("verify", "re-run skills on fresh seeded scenes and record pass/fail")
+    sp.add_argument("name", nargs="?", default=None, metavar="NAME")
+    sp.add_argument("--all", action="store_true")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--json", action="store_true")
+    sp = sk("export", "write the library to one archive")
+    sp.add_argument("archive", metavar="ARCHIVE.tar.gz")
+    sp = sk("import", "merge skills from an archive")
+    sp.add_argument("archive", metavar="ARCHIVE.tar.gz")
+    sp = sk("reindex", "rebuild the vector index from the skill files")
+    sp.add_argument("--json", action="store_true")
+    sp = sk("doctor", "find and repair drift between files and index")
+    sp.add_argument("--json", action="store_true")
+
+    # eval / report
+    p = add("eval", "several independent runs from the seed skills, then one report")
+    _llm_options(p)
+    p.add_argument("--runs", type=int, default=5)
+    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--out", metavar="DIR", default=None)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.runs.commands:cmd_eval")
+    p = add("report", "tables and plots from run directories")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--out", metavar="DIR", default=None)
+    p.add_argument("--compare", nargs="+", metavar="RUN_DIR", default=None, help="a second set of runs to compare")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.runs.commands:cmd_report")
+    return parser
+
+
+def settings_overrides(args: argparse.Namespace) -> dict:
+    """Map CLI flags to dotted settings keys (the last layer)."""
+    get = lambda name: getattr(args, name, None)  # noqa: E731
+    speed = get("speed")
+    return {
+        "home": get("home"),
+        "library.path": get("library"),
+        "library.qdrant_url": get("qdrant_url"),
+        "llm.backend": get("llm"),
+        "llm.model": get("model"),
+        "llm.record": get("record"),
+        "llm.replay": get("replay"),
+        "sim.scene": get("scene"),
+        "sim.seed": get("seed"),
+        "sim.speed": speed,
+        "loop.retries": get("retries"),
+        "loop.tasks": get("tasks"),
+        "loop.min_success": get("min_success"),
+    }
+
+
+def _resolve(spec: str):
+    module_name, func_name = spec.split(":")
+    return getattr(importlib.import_module(module_name), func_name)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from rvlab.config import ConfigError, load_settings
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        settings = load_settings(settings_overrides(args))
+    except ConfigError as exc:
+        parser.exit(2, f"rvlab: error: {exc}\n")
+    handler = getattr(args, "handler", None)
+    if handler is None:
+        handler = "rvlab.headless:cmd_auto" if args.auto else "rvlab.tui.app:cmd_lab"
+    try:
+        return int(_resolve(handler)(args, settings) or 0)
+    except UsageError as exc:
+        print(f"rvlab: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rvlab: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

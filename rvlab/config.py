@@ -1,0 +1,273 @@
+"""Typed, layered settings: defaults < rvlab.toml (user config dir) < RVLAB_* environment < CLI flags.
+
+One object carries every knob so that the CLI, the headless runner and the lab all see the same values,
+and a run directory can record exactly what a run used.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, get_args, get_origin, get_type_hints
+
+import platformdirs
+
+APP_NAME = "rvlab"
+REPO_ROOT = Path(__file__).resolve().parent.parent
+"""Where `scenes/`, `prompts/` and `skills/` live (the project checkout; rvlab is installed editable)."""
+
+ROLES = ("curriculum", "planner", "critic", "reflection")
+
+
+class ConfigError(ValueError):
+    """A settings file, variable or flag has a bad value; the message names it and what is allowed."""
+
+
+@dataclass
+class RoleSettings:
+    """LLM settings for one agent role. An empty model means: use `LLMSettings.model`."""
+
+    model: str = ""
+    temperature: float = 0.2
+    max_tokens: int = 1000
+
+
+def _default_roles() -> dict[str, RoleSettings]:
+    return {
+        "curriculum": RoleSettings(temperature=0.7, max_tokens=600),
+        "planner": RoleSettings(temperature=0.25, max_tokens=2500),
+        "critic": RoleSettings(temperature=0.1, max_tokens=500),
+        "reflection": RoleSettings(temperature=0.1, max_tokens=600),
+    }
+
+
+@dataclass
+class LLMSettings:
+    backend: str = "auto"  # auto | ollama | openai | replay | scripted
+    model: str = "qwen2.5-coder:1.5b"
+    ollama_host: str = "http://127.0.0.1:11434"
+    openai_base_url: str = "http://127.0.0.1:28080/v1"
+    openai_api_key: str = ""
+    timeout_s: float = 300.0
+    retries: int = 2  # transient-failure retries per request
+    record: str = ""  # write every exchange to this JSONL file
+    replay: str = ""  # play exchanges back from this JSONL file
+    structured_output: bool = True  # JSON-schema `format` for proposals and verdicts
+    scripted_faults: str = ""  # comma list for the scripted backend: "bug_first", "wrong_verdict"
+    roles: dict[str, RoleSettings] = field(default_factory=_default_roles)
+
+    def role(self, name: str) -> RoleSettings:
+        return self.roles[name]
+
+    def model_for(self, name: str) -> str:
+        return self.roles[name].model or self.model
+
+
+@dataclass
+class SimSettings:
+    scene: str = "tabletop"
+    seed: int | None = None
+    speed: float = 1.0  # scales the Franka velocity/acceleration/jerk limits (0 < speed <= 1)
+    realtime: float = 0.0  # 0 = flat out; 1.0 = pace simulated time at wall-clock speed (the lab)
+
+
+@dataclass
+class SandboxSettings:
+    wall_timeout_s: float = 0.0  # 0 = derived: a little above the skill's simulated budget
+    sim_budget_s: float = 120.0  # simulated seconds one attempt may use
+    cpu_limit_s: int = 30
+    memory_limit_mb: int = 512
+    step_budget: int = 5_000_000
+    max_output_chars: int = 20_000
+    max_call_depth: int = 8
+
+
+@dataclass
+class LoopSettings:
+    tasks: int = 9
+    retries: int = 3  # attempts per task
+    top_k: int = 3
+    verdict_policy: str = "checks_veto"  # checks_veto | checks_only | critic_only | both_agree
+    scene_reset: str = "per_attempt"  # per_attempt | per_task | carry_over
+    min_success: float = 0.0
+
+
+@dataclass
+class LibrarySettings:
+    path: str = ""  # default: <home>/library
+    qdrant_url: str = ""
+    qdrant_api_key: str = ""
+
+
+@dataclass
+class Settings:
+    home: str = ""  # data dir; default: platformdirs user data dir
+    llm: LLMSettings = field(default_factory=LLMSettings)
+    sim: SimSettings = field(default_factory=SimSettings)
+    sandbox: SandboxSettings = field(default_factory=SandboxSettings)
+    loop: LoopSettings = field(default_factory=LoopSettings)
+    library: LibrarySettings = field(default_factory=LibrarySettings)
+
+    @property
+    def home_dir(self) -> Path:
+        return Path(self.home).expanduser() if self.home else Path(platformdirs.user_data_dir(APP_NAME))
+
+    @property
+    def library_dir(self) -> Path:
+        return Path(self.library.path).expanduser() if self.library.path else self.home_dir / "library"
+
+    @property
+    def runs_dir(self) -> Path:
+        return self.home_dir / "runs"
+
+    def to_dict(self) -> dict[str, Any]:
+        data = dataclasses.asdict(self)
+        if data["llm"]["openai_api_key"]:
+            data["llm"]["openai_api_key"] = "***"
+        if data["library"]["qdrant_api_key"]:
+            data["library"]["qdrant_api_key"] = "***"
+        return data
+
+
+def config_dir() -> Path:
+    return Path(platformdirs.user_config_dir(APP_NAME))
+
+
+def config_file() -> Path:
+    override = os.environ.get("RVLAB_CONFIG")
+    return Path(override) if override else config_dir() / "rvlab.toml"
+
+
+def _coerce(value: Any, typ: Any, where: str) -> Any:
+    """Convert a TOML or environment value to the field's declared type, or say what was expected."""
+    origin = get_origin(typ)
+    args = [a for a in get_args(typ) if a is not type(None)]
+    if origin is not None and type(None) in get_args(typ):  # Optional[X]
+        if value in (None, "", "none", "None"):
+            return None
+        return _coerce(value, args[0], where)
+    if typ is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("1", "true", "yes", "on", "0", "false", "no", "off"):
+            return value.lower() in ("1", "true", "yes", "on")
+        raise ConfigError(f"{where}: expected true or false, got {value!r}")
+    if typ is int:
+        if isinstance(value, bool):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        try:
+            return int(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}") from None
+    if typ is float:
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where}: expected a number, got {value!r}") from None
+    if typ is str:
+        if not isinstance(value, (str, int, float)):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return str(value)
+    return value
+
+
+def _apply(obj: Any, data: Mapping[str, Any], where: str) -> None:
+    hints = get_type_hints(type(obj))
+    for key, value in data.items():
+        if key not in hints:
+            allowed = ", ".join(sorted(hints))
+            raise ConfigError(f"{where}: unknown setting {key!r}; allowed: {allowed}")
+        current = getattr(obj, key)
+        if key == "roles" and isinstance(obj, LLMSettings):
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{where}.roles: expected a table of roles")
+            for role, role_data in value.items():
+                if role not in ROLES:
+                    raise ConfigError(f"{where}.roles: unknown role {role!r}; roles are {', '.join(ROLES)}")
+                _apply(current[role], role_data, f"{where}.roles.{role}")
+        elif dataclasses.is_dataclass(current):
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{where}.{key}: expected a table")
+            _apply(current, value, f"{where}.{key}")
+        else:
+            setattr(obj, key, _coerce(value, hints[key], f"{where}.{key}"))
+
+
+def set_dotted(settings: Settings, dotted: str, value: Any, where: str) -> None:
+    """Set `llm.roles.planner.model`-style keys; used by the environment layer and CLI flags."""
+    parts = dotted.split(".")
+    data: dict[str, Any] = {}
+    cursor = data
+    for part in parts[:-1]:
+        cursor = cursor.setdefault(part, {})
+    cursor[parts[-1]] = value
+    _apply(settings, data, where)
+
+
+_ENV_ALIASES = {
+    "RVLAB_HOME": "home",
+    "OLLAMA_HOST": "llm.ollama_host",
+    "QDRANT_API_KEY": "library.qdrant_api_key",
+    "OPENAI_API_KEY": "llm.openai_api_key",
+}
+
+
+def _env_layer(settings: Settings, environ: Mapping[str, str]) -> None:
+    for name, dotted in _ENV_ALIASES.items():
+        if environ.get(name):
+            value = environ[name]
+            if name == "OLLAMA_HOST" and "://" not in value:
+                value = "http://" + value
+            set_dotted(settings, dotted, value, f"environment {name}")
+    for name, value in environ.items():
+        if not name.startswith("RVLAB_") or name in _ENV_ALIASES or name == "RVLAB_CONFIG":
+            continue
+        # RVLAB_LLM__MODEL=... -> llm.model ; RVLAB_LLM__ROLES__PLANNER__MODEL -> llm.roles.planner.model
+        dotted = name[len("RVLAB_"):].lower().replace("__", ".")
+        set_dotted(settings, dotted, value, f"environment {name}")
+
+
+def validate(settings: Settings) -> None:
+    """Cross-field checks with messages that say what is allowed."""
+    choices = {
+        "llm.backend": (settings.llm.backend, ("auto", "ollama", "openai", "replay", "scripted")),
+        "loop.verdict_policy": (settings.loop.verdict_policy, ("checks_veto", "checks_only", "critic_only", "both_agree")),
+        "loop.scene_reset": (settings.loop.scene_reset, ("per_attempt", "per_task", "carry_over")),
+    }
+    for key, (value, allowed) in choices.items():
+        if value not in allowed:
+            raise ConfigError(f"{key}: {value!r} is not one of {', '.join(allowed)}")
+    if not 0.0 < settings.sim.speed <= 1.0:
+        raise ConfigError(f"sim.speed: {settings.sim.speed} must be in (0, 1]")
+    if settings.loop.retries < 1:
+        raise ConfigError("loop.retries: must be at least 1")
+    if settings.loop.top_k < 0:
+        raise ConfigError("loop.top_k: must be 0 or more")
+    for role in ROLES:
+        if not 0.0 <= settings.llm.roles[role].temperature <= 2.0:
+            raise ConfigError(f"llm.roles.{role}.temperature: must be between 0 and 2")
+
+
+def load_settings(
+    overrides: Mapping[str, Any] | None = None,
+    environ: Mapping[str, str] | None = None,
+    path: Path | None = None,
+) -> Settings:
+    """Build the settings from all layers. `overrides` are dotted keys from CLI flags (None values skipped)."""
+    settings = Settings()
+    file = path if path is not None else config_file()
+    if file.is_file():
+        try:
+            data = tomllib.loads(file.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{file}: not valid TOML: {exc}") from None
+        _apply(settings, data, str(file))
+    _env_layer(settings, os.environ if environ is None else environ)
+    for dotted, value in (overrides or {}).items():
+        if value is not None:
+            set_dotted(settings, dotted, value, f"option for {dotted}")
+    validate(settings)
+    return settings
