@@ -49,6 +49,7 @@ class LLMSettings:
     backend: str = "auto"  # auto | ollama | openai | replay | scripted
     model: str = "qwen2.5-coder:1.5b"
     ollama_host: str = "http://127.0.0.1:11434"
+    ollama_num_ctx: int = 8192  # context window asked of Ollama (its default is small); 0 = server default
     openai_base_url: str = "http://127.0.0.1:28080/v1"
     openai_api_key: str = ""
     timeout_s: float = 300.0

@@ -1,0 +1,202 @@
+"""The LLM critic and the verdict policy that combines it with the programmatic checks.
+
+Two independent judges: the checks (`rvlab.agents.checks`) measure the final state against the task's
+predicates; the LLM critic reads the same task, the before/after positions, the code and its logs, and
+answers `{success, reasoning, confidence}`. It is not shown the checks' results, so agreement means
+something. The reference system trusted its LLM critic alone; rvlab reports both and their agreement.
+
+Policies (`settings.loop.verdict_policy`):
+- `checks_veto` (default): where there are checks they decide, so a failed check fails the attempt
+  whatever the LLM says, and passed checks are not overruled by a critic reading the same numbers less
+  reliably; a task with no checks (a person's free-text request) is decided by the critic. Every
+  disagreement is recorded in the verdict.
+- `checks_only`: the checks alone; no checks means not verified (failure).
+- `critic_only`: the LLM critic alone (the reference system's behaviour).
+- `both_agree`: success only when the checks pass and the critic says success.
+
+API: `Critic(llm, settings).judge(task, pre, post, code, result) -> CriticResult`, `parse_verdict`,
+`decide(check_results, critic_verdict, policy) -> Verdict`, `CRITIC_SCHEMA`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping, Sequence
+
+from rvlab.agents import prompts
+from rvlab.agents.checks import CheckResult
+from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.llm.base import LLMBackend, TokenCallback
+from rvlab.agents.reflection import _logs, describe_outcome, field_of, state_changes
+from rvlab.config import Settings
+
+Obs = Mapping[str, Any]
+POLICIES = ("checks_veto", "checks_only", "critic_only", "both_agree")
+MAX_CODE_CHARS = 3000
+
+CRITIC_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {
+        "success": {"type": "boolean"},
+        "reasoning": {"type": "string"},
+        "confidence": {"type": "number", "minimum": 0, "maximum": 1},
+    },
+    "required": ["success", "reasoning", "confidence"],
+    "additionalProperties": False,
+}
+
+
+@dataclass
+class CriticVerdict:
+    success: bool
+    reasoning: str
+    confidence: float
+    parsed: bool = True  # False: the reply was unusable, so there is no critic verdict
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class CriticResult:
+    verdict: CriticVerdict
+    call: prompts.LLMCall
+
+
+@dataclass
+class Verdict:
+    success: bool
+    checks_passed: bool | None  # None: the task had no checks
+    critic_success: bool | None  # None: no usable critic verdict
+    agreement: bool | None  # None unless both judges gave a verdict
+    policy: str
+    reason: str
+
+    @property
+    def disagreement(self) -> bool:
+        return self.agreement is False
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+_TRUE = {"true", "yes", "success", "succeeded", "achieved", "pass", "passed", "1"}
+_FALSE = {"false", "no", "failure", "failed", "fail", "not achieved", "0"}
+_WORD_CONFIDENCE = {"high": 0.9, "medium": 0.6, "moderate": 0.6, "low": 0.3}
+
+
+def _as_bool(value: Any) -> bool | None:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, (int, float)) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, str):
+        v = value.strip().lower()
+        if v in _TRUE:
+            return True
+        if v in _FALSE:
+            return False
+    return None
+
+
+def _as_confidence(value: Any) -> float:
+    if isinstance(value, str):
+        v = value.strip().lower().rstrip("%")
+        if v in _WORD_CONFIDENCE:
+            return _WORD_CONFIDENCE[v]
+        try:
+            value = float(v)
+        except ValueError:
+            return 0.5
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+        return 0.5
+    value = float(value)
+    if 1 < value <= 100:
+        value /= 100
+    return min(1.0, max(0.0, value))
+
+
+def parse_verdict(text: str) -> CriticVerdict:
+    """`{success, reasoning, confidence}` from a reply, tolerating prose, fences and loose types."""
+    try:
+        data = prompts.extract_json(text, prefer_keys=("success",))
+    except prompts.JSONExtractError:
+        data = None
+    if data is not None:
+        success = _as_bool(data.get("success"))
+        if success is not None:
+            reasoning = data.get("reasoning", data.get("reason", ""))
+            return CriticVerdict(success, prompts.one_line(reasoning, 600), _as_confidence(data.get("confidence", 0.5)))
+    m = re.search(r'"?success"?\s*[:=]\s*"?(true|false)"?', text or "", re.I)
+    if m:
+        return CriticVerdict(m.group(1).lower() == "true", prompts.one_line(text, 600), 0.5)
+    return CriticVerdict(False, "unusable critic reply: " + prompts.one_line(text, 200), 0.0, parsed=False)
+
+
+def build_prompt(task: TaskProposal | Mapping[str, Any], pre: Obs | None, post: Obs | None, code: str = "",
+                 result: Any = None) -> str:
+    proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
+    pre = pre if pre is not None else field_of(result, "pre")
+    post = post if post is not None else field_of(result, "post")
+    return prompts.render(
+        "critic", task=proposal.to_prompt_text(),
+        pre=prompts.format_observation(pre) if pre else "(unknown)",
+        post=prompts.format_observation(post) if post else "(unknown)",
+        changes="\n".join(state_changes(pre, post)) or "(nothing moved)",
+        execution=describe_outcome(result), logs=_logs(result), code=(code or "(no code)")[:MAX_CODE_CHARS])
+
+
+class Critic:
+    """The LLM judge; one call per executed attempt."""
+
+    def __init__(self, llm: LLMBackend, settings: Settings) -> None:
+        self.llm, self.settings = llm, settings
+
+    def judge(self, task: TaskProposal | Mapping[str, Any], pre: Obs | None = None, post: Obs | None = None,
+              code: str = "", result: Any = None, *, on_token: TokenCallback | None = None) -> CriticResult:
+        text = build_prompt(task, pre, post, code, result)
+        call = prompts.ask(self.llm, self.settings, "critic", text, json_schema=CRITIC_SCHEMA, on_token=on_token)
+        return CriticResult(verdict=parse_verdict(call.response.text), call=call)
+
+
+def _first_failed(results: Sequence[CheckResult]) -> str:
+    failed = [r for r in results if not r.passed]
+    return f"{len(failed)} of {len(results)} checks failed (first: {failed[0].detail})" if failed else ""
+
+
+def decide(check_results: Sequence[CheckResult], critic_verdict: CriticVerdict | None,
+           policy: str = "checks_veto") -> Verdict:
+    """Combine the two judges under `policy`; see the module docstring for the table."""
+    if policy not in POLICIES:
+        raise ValueError(f"unknown verdict policy {policy!r}; policies are {', '.join(POLICIES)}")
+    checks_passed = None if not check_results else all(r.passed for r in check_results)
+    critic_success = critic_verdict.success if critic_verdict is not None and critic_verdict.parsed else None
+    agreement = None if checks_passed is None or critic_success is None else checks_passed == critic_success
+    n = len(check_results)
+    checks_text = ("no programmatic checks" if checks_passed is None else
+                   f"all {n} checks passed" if checks_passed else _first_failed(check_results))
+    critic_text = ("no usable critic verdict" if critic_success is None else
+                   f"the critic said {'success' if critic_success else 'failure'} "
+                   f"(confidence {critic_verdict.confidence:.2f})")  # type: ignore[union-attr]
+    note = "; judges disagree (recorded)" if agreement is False else ""
+
+    if policy == "checks_veto":
+        if checks_passed is None:
+            success = bool(critic_success)
+            reason = f"{checks_text}, so the critic decides: {critic_text}"
+        else:
+            success = checks_passed
+            reason = f"{checks_text}; {critic_text}{note}"
+    elif policy == "checks_only":
+        success = bool(checks_passed)
+        reason = f"{checks_text}" + ("" if checks_passed is not None else ": not verified") + \
+            (f"; {critic_text}{note}" if critic_success is not None else "")
+    elif policy == "critic_only":
+        success = bool(critic_success)
+        reason = f"{critic_text}; {checks_text}{note}"
+    else:  # both_agree
+        success = bool(checks_passed) and bool(critic_success)
+        reason = f"{checks_text}; {critic_text}" + ("" if success else "; both must say success")
+    return Verdict(success=success, checks_passed=checks_passed, critic_success=critic_success, agreement=agreement,
+                   policy=policy, reason=reason)

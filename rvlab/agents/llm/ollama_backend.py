@@ -1,0 +1,356 @@
+"""The default real backend: a local Ollama server through the official `ollama` Python client.
+
+Why the official client rather than raw HTTP: it is what users run against, so our tests (against a fake
+server speaking Ollama's API) exercise the same request building and error surfaces they will see.
+Every failure becomes an `LLMError` whose `fix` names the remedy (`ollama serve`, `ollama pull MODEL`,
+which setting to raise); transient failures (resets, 5xx, timeouts, empty output) are retried with
+exponential backoff up to `llm.retries`.
+
+The small helpers shared with the OpenAI-compatible backend (retries, token estimates, message
+conversion, context-overflow wording) live here too, so each backend module stays self-contained.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from typing import Any, Callable, Iterable, Mapping, TypeVar
+from urllib.parse import urlsplit
+
+import httpx
+import ollama
+import pydantic
+
+from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
+from rvlab.config import LLMSettings
+
+T = TypeVar("T")
+RetryCallback = Callable[[int, LLMError, float], None]  # (attempt number, error, seconds until retry)
+
+CHARS_PER_TOKEN = 4  # rough, for estimates that are always marked as such
+_CONTEXT_WORDS = re.compile(
+    r"context.{0,20}(length|window|size)|maximum context|context_length_exceeded|too many tokens|prompt is too long",
+    re.IGNORECASE,
+)
+TIMEOUT_FIX = ("raise llm.timeout_s (e.g. RVLAB_LLM__TIMEOUT_S=600, or timeout_s under [llm] in rvlab.toml), "
+               "use a smaller model, or lower the role's max_tokens")
+
+
+# ---- helpers shared by the HTTP backends ------------------------------------------------------------------
+
+
+def message_dicts(messages: Iterable[Message | Mapping[str, Any]]) -> list[dict[str, str]]:
+    """Plain `{role, content}` dicts; accepts `Message` or mappings so recordings can be fed back in."""
+    out = []
+    for m in messages:
+        if isinstance(m, Message):
+            out.append({"role": m.role, "content": m.content})
+        else:
+            out.append({"role": str(m["role"]), "content": str(m["content"])})
+    return out
+
+
+def estimate_tokens(text: str) -> int:
+    return (len(text) + CHARS_PER_TOKEN - 1) // CHARS_PER_TOKEN
+
+
+def estimate_prompt_tokens(messages: list[dict[str, str]]) -> int:
+    """About 4 characters a token plus a few per message for the chat template."""
+    return sum(estimate_tokens(m["content"]) for m in messages) + 4 * len(messages)
+
+
+def looks_like_context_overflow(text: str) -> bool:
+    return bool(_CONTEXT_WORDS.search(text))
+
+
+def strip_fix(err: LLMError) -> str:
+    """The message of an `LLMError` without the ' (fix: ...)' suffix the base class appends."""
+    text = str(err.args[0]) if err.args else ""
+    suffix = f" (fix: {err.fix})"
+    return text[: -len(suffix)] if err.fix and text.endswith(suffix) else text
+
+
+def call_with_retries(
+    fn: Callable[[], T],
+    *,
+    retries: int,
+    backoff_s: float,
+    sleep: Callable[[float], None] = time.sleep,
+    on_retry: RetryCallback | None = None,
+    log: list[str] | None = None,
+) -> tuple[T, int]:
+    """Run `fn`, retrying transient `LLMError`s with exponential backoff; returns (result, attempts used).
+
+    Non-transient errors surface at once: a missing model or a server that is down will not fix
+    itself in a second, and the user should see the fix immediately.
+    """
+    attempt = 1
+    while True:
+        try:
+            return fn(), attempt
+        except LLMError as err:
+            if not err.transient or attempt > retries:
+                if attempt > 1:
+                    raise LLMError(f"{strip_fix(err)} (gave up after {attempt} attempts)", err.fix,
+                                   err.transient) from err
+                raise
+            delay = backoff_s * (2 ** (attempt - 1))
+            if log is not None:
+                log.append(strip_fix(err))
+            if on_retry is not None:
+                on_retry(attempt, err, delay)
+            sleep(delay)
+            attempt += 1
+
+
+class CallbackFailed(Exception):
+    """Carries an exception raised by an `on_token` callback past the transport error mapping."""
+
+    def __init__(self, original: Exception) -> None:
+        super().__init__(str(original))
+        self.original = original
+
+
+def deliver(on_token: TokenCallback, piece: str) -> None:
+    try:
+        on_token(piece)
+    except Exception as exc:
+        raise CallbackFailed(exc) from exc
+
+
+def normalize_host(host: str) -> str:
+    """A full URL with scheme and port, by Ollama's own rules: `host` or `host:port` without a scheme means
+    http on 11434; an explicit `http://host` means port 80 and `https://host` 443 (as `ollama` reads it)."""
+    host = (host or "").strip() or "127.0.0.1:11434"
+    default_port = 11434
+    if "://" not in host:
+        host = "http://" + host
+    elif host.startswith("https://"):
+        default_port = 443
+    elif host.startswith("http://"):
+        default_port = 80
+    parts = urlsplit(host)
+    hostname = parts.hostname or "127.0.0.1"
+    if ":" in hostname:
+        hostname = f"[{hostname}]"
+    return f"{parts.scheme}://{hostname}:{parts.port or default_port}{parts.path.rstrip('/')}"
+
+
+def http_timeout(timeout_s: float) -> httpx.Timeout:
+    """`llm.timeout_s` bounds every wait for data; connecting gets at most 10 s so an unreachable host fails fast."""
+    return httpx.Timeout(timeout_s, connect=min(timeout_s, 10.0))
+
+
+def overflow_error(where: str, detail: str, fix: str) -> LLMError:
+    return LLMError(f"the prompt does not fit the model's context window at {where}: {detail}", fix)
+
+
+# ---- the backend ---------------------------------------------------------------------------------------------
+
+
+class OllamaBackend:
+    """`complete()` against an Ollama server; streams by default so long generations never hit the
+    read timeout while tokens are still arriving (the timeout then means "no data for N seconds").
+
+    A transient failure after some tokens were streamed is retried from the start, so `on_token` then
+    sees the answer begin again; the response's `extra["retried_errors"]` says so.
+    """
+
+    name = "ollama"
+
+    def __init__(
+        self,
+        llm: LLMSettings,
+        *,
+        client: ollama.Client | None = None,
+        stream: bool = True,
+        backoff_s: float = 1.0,
+        sleep: Callable[[float], None] = time.sleep,
+        on_retry: RetryCallback | None = None,
+    ) -> None:
+        self.llm = llm
+        self.host = normalize_host(llm.ollama_host)
+        self.client = client or ollama.Client(host=self.host, timeout=http_timeout(llm.timeout_s))
+        self.stream = stream
+        self.backoff_s = backoff_s
+        self.sleep = sleep
+        self.on_retry = on_retry
+
+    def describe(self) -> str:
+        own = {r: s.model for r, s in self.llm.roles.items() if s.model and s.model != self.llm.model}
+        extra = "".join(f", {role}: {model}" for role, model in own.items())
+        return f"ollama {self.llm.model}{extra} at {self.host}"
+
+    def list_models(self) -> list[str]:
+        """Names of the pulled models (`ollama list`), for the lab's settings screen."""
+        try:
+            listing = self.client.list()
+        except Exception as exc:  # mapped to a message naming the fix
+            raise self._map_error(exc, "") from None
+        return sorted(m.model for m in listing.models if m.model)
+
+    def complete(
+        self,
+        role: str,
+        messages: list[Message],
+        *,
+        temperature: float,
+        max_tokens: int,
+        model: str,
+        json_schema: dict[str, Any] | None = None,
+        on_token: TokenCallback | None = None,
+    ) -> LLMResponse:
+        model = model or self.llm.model
+        msgs = message_dicts(messages)
+        options: dict[str, Any] = {"temperature": temperature, "num_predict": max_tokens}
+        if self.llm.ollama_num_ctx > 0:
+            options["num_ctx"] = self.llm.ollama_num_ctx
+        fmt = json_schema if (json_schema is not None and self.llm.structured_output) else None
+        retried: list[str] = []
+        started = time.monotonic()
+        (text, final, thinking, first_token_s), attempts = call_with_retries(
+            lambda: self._once(model, msgs, options, fmt, on_token, started),
+            retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep, on_retry=self.on_retry,
+            log=retried,
+        )
+        latency = time.monotonic() - started
+        extra: dict[str, Any] = {"done_reason": final.done_reason, "attempts": attempts, "host": self.host,
+                                 "structured": fmt is not None}
+        if first_token_s is not None:
+            extra["first_token_s"] = round(first_token_s, 4)
+        if retried:
+            extra["retried_errors"] = retried
+        if thinking:
+            extra["thinking_chars"] = len(thinking)
+        if final.total_duration:
+            extra["server_total_s"] = final.total_duration / 1e9
+        prompt_tokens, completion_tokens = final.prompt_eval_count, final.eval_count
+        if prompt_tokens is None:
+            prompt_tokens = estimate_prompt_tokens(msgs)
+            extra["prompt_tokens_estimated"] = "rough estimate: the server reported no prompt_eval_count"
+        if completion_tokens is None:
+            completion_tokens = estimate_tokens(text)
+            extra["completion_tokens_estimated"] = "rough estimate: the server reported no eval_count"
+        if final.done_reason == "length":
+            extra["truncated"] = f"output stopped at max_tokens={max_tokens}"
+        return LLMResponse(text=text, prompt_tokens=prompt_tokens, completion_tokens=completion_tokens,
+                           latency_s=latency, model=final.model or model, backend=self.name, extra=extra)
+
+    # ---- one attempt ---------------------------------------------------------------------------------
+
+    def _once(
+        self,
+        model: str,
+        msgs: list[dict[str, str]],
+        options: dict[str, Any],
+        fmt: dict[str, Any] | None,
+        on_token: TokenCallback | None,
+        started: float,
+    ) -> tuple[str, ollama.ChatResponse, str, float | None]:
+        pieces: list[str] = []
+        thinking: list[str] = []
+        final: ollama.ChatResponse | None = None
+        first_token_s: float | None = None
+        try:
+            if self.stream:
+                for part in self.client.chat(model=model, messages=msgs, stream=True, options=options, format=fmt):
+                    piece = part.message.content or ""
+                    if part.message.thinking:
+                        thinking.append(part.message.thinking)
+                    if piece:
+                        if first_token_s is None:
+                            first_token_s = time.monotonic() - started
+                        pieces.append(piece)
+                        if on_token is not None:
+                            deliver(on_token, piece)
+                    if part.done:
+                        final = part
+            else:
+                final = self.client.chat(model=model, messages=msgs, stream=False, options=options, format=fmt)
+                pieces.append(final.message.content or "")
+                thinking.append(final.message.thinking or "")
+                if on_token is not None and pieces[0]:
+                    deliver(on_token, pieces[0])
+        except CallbackFailed as failed:
+            raise failed.original from None  # the consumer's own error (e.g. a cancel), not the server's
+        except (ollama.ResponseError, httpx.HTTPError, OSError, ValueError, pydantic.ValidationError) as exc:
+            raise self._map_error(exc, model) from None
+        if final is None:
+            raise LLMError(f"Ollama at {self.host} ended the stream without its final message (done: true)",
+                           "retry; if it persists, check the `ollama serve` log", transient=True)
+        text = "".join(pieces)
+        self._check_result(model, msgs, options, final, text, "".join(thinking))
+        return text, final, "".join(thinking), first_token_s
+
+    def _check_result(self, model: str, msgs: list[dict[str, str]], options: dict[str, Any],
+                      final: ollama.ChatResponse, text: str, thinking: str) -> None:
+        """Turn Ollama's silent failure modes into errors: it answers 200 even when the prompt was cut."""
+        num_ctx = int(options.get("num_ctx") or 0)
+        fix = (f"shorten the prompt (fewer retrieved skills: lower loop.top_k) or raise llm.ollama_num_ctx "
+               f"(now {num_ctx or 'the server default'}) if {model} supports a longer context")
+        prompt_count = final.prompt_eval_count or 0
+        if final.done_reason == "length" and not text.strip() and not final.eval_count and not thinking:
+            raise overflow_error(self.host, f"{model} stopped ('length') before writing anything "
+                                 f"(prompt_eval_count={prompt_count})", fix)
+        if num_ctx and prompt_count >= num_ctx:
+            raise overflow_error(self.host, f"prompt_eval_count={prompt_count} reached num_ctx={num_ctx}", fix)
+        # Ollama truncates an over-long prompt to about half the window and answers 200; a conservative
+        # estimate (5 characters a token) above the window with a smaller count means the prompt was cut.
+        conservative = sum(len(m["content"]) for m in msgs) // 5
+        if num_ctx and conservative > num_ctx and prompt_count < conservative:
+            raise overflow_error(self.host, f"the prompt is at least ~{conservative} tokens but num_ctx={num_ctx}; "
+                                 f"Ollama kept only {prompt_count}", fix)
+        if not text.strip():
+            if thinking:
+                raise LLMError(f"{model} spent its whole budget thinking ({len(thinking)} characters) and wrote no "
+                               f"answer", "raise the role's max_tokens (llm.roles.<role>.max_tokens) or use a "
+                               "non-thinking model", transient=False)
+            raise LLMError(f"{model} returned empty output (done_reason={final.done_reason!r}, "
+                           f"eval_count={final.eval_count})",
+                           "retry; if it persists try another model (or llm.structured_output = false)",
+                           transient=True)
+
+    def _map_error(self, exc: BaseException, model: str) -> LLMError:
+        """One place that knows what each client/server failure means for the user."""
+        host = self.host
+        if isinstance(exc, ollama.ResponseError):
+            status, detail = exc.status_code, str(exc.error)
+            if status == 404 and "not found" in detail.lower():
+                name = model or "MODEL"
+                return LLMError(f"model {name!r} is not available on Ollama at {host} ({detail})",
+                                f"`ollama pull {name}` (or pick a pulled model: `ollama list`)")
+            if looks_like_context_overflow(detail):
+                return overflow_error(host, detail, "shorten the prompt (lower loop.top_k) or raise "
+                                      "llm.ollama_num_ctx if the model supports a longer context")
+            if status >= 500 or status in (408, 429):
+                return LLMError(f"Ollama at {host} failed with status {status}: {detail}",
+                                "retry; if it persists, read the `ollama serve` log (out of memory?)", transient=True)
+            if status == -1:  # an {"error": ...} line inside a stream: the runner failed mid-generation
+                return LLMError(f"Ollama at {host} reported an error mid-stream: {detail}",
+                                "retry; if it persists, read the `ollama serve` log", transient=True)
+            return LLMError(f"Ollama at {host} rejected the request (status {status}): {detail}",
+                            "check the model name and llm settings")
+        if isinstance(exc, httpx.TimeoutException):
+            return LLMError(f"Ollama at {host} sent nothing for {self.llm.timeout_s:g} s "
+                            f"(llm.timeout_s; {type(exc).__name__})", TIMEOUT_FIX, transient=True)
+        if isinstance(exc, httpx.ConnectError) or (type(exc) is ConnectionError):
+            return LLMError(f"cannot reach Ollama at {host}",
+                            "start it with `ollama serve` (or set OLLAMA_HOST / llm.ollama_host to where it runs)")
+        if isinstance(exc, (httpx.TransportError, ConnectionError)):
+            return LLMError(f"the connection to Ollama at {host} broke: {exc or type(exc).__name__}",
+                            "retry; if it persists, read the `ollama serve` log", transient=True)
+        if isinstance(exc, (ValueError, pydantic.ValidationError)):  # json.JSONDecodeError is a ValueError
+            return LLMError(f"Ollama at {host} sent a malformed response (not Ollama's chat format): "
+                            f"{_short(exc)}", "check that llm.ollama_host points at an Ollama server "
+                            "(not a proxy or another service)")
+        return LLMError(f"Ollama request to {host} failed: {type(exc).__name__}: {_short(exc)}",
+                        "check the `ollama serve` log")
+
+
+def _short(exc: BaseException, limit: int = 200) -> str:
+    text = str(exc).replace("\n", " ")
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+__all__ = ["OllamaBackend", "call_with_retries", "estimate_tokens", "estimate_prompt_tokens", "message_dicts",
+           "normalize_host", "looks_like_context_overflow"]

@@ -1,0 +1,400 @@
+"""The planner agent: writes a skill module for a task, and checks it statically before it ever runs.
+
+Why static checks: a small model's typical mistakes (an invented object name, a misspelled skill, a wrong
+keyword argument, a missing `run`, prose around the code) are all visible in the source. Catching them
+here costs nothing, and the problems, worded to name the fix, go back to the model as the next attempt's
+feedback instead of a confusing runtime failure. The sandbox policy (`rvlab.sandbox.policy`) is the
+authority on what may run; this module adds the skill-contract checks on top of it.
+
+API: `Planner(llm, settings).plan(task, observation, skills, feedback) -> PlanResult`, and the pieces
+`build_prompt`, `extract_code`, `validate_skill`, `fixed_prompt_tokens`.
+"""
+
+from __future__ import annotations
+
+import ast
+import difflib
+import re
+from dataclasses import dataclass, field
+from typing import Any, Collection, Iterable, Mapping, Sequence
+
+from rvlab.agents import prompts
+from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.llm.base import LLMBackend, TokenCallback
+from rvlab.config import Settings
+
+Obs = Mapping[str, Any]
+
+SKILL_NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,63}$")
+MAX_FEEDBACK_CHARS = 1800
+OBJECT_CALLS = ("get_object_position", "get_object_pose")
+OBJECT_KWARG_RE = re.compile(r"(cube|obj|object|block|item|target_name|name$)")
+
+
+@dataclass
+class PlannedSkill:
+    code: str
+    name: str
+    description: str
+    problems: list[str]  # empty when the code may run
+    params: dict[str, Any] = field(default_factory=dict)  # run()'s keyword parameters and defaults
+    tags: list[str] = field(default_factory=list)
+    calls: list[str] = field(default_factory=list)  # skills it calls through skills.call
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"code": self.code, "name": self.name, "description": self.description, "problems": self.problems,
+                "params": self.params, "tags": self.tags, "calls": self.calls}
+
+
+@dataclass
+class PlanResult:
+    skill: PlannedSkill
+    call: prompts.LLMCall
+
+
+# ---------------------------------------------------------------------------------------------- prompt
+
+def _task_text(task: TaskProposal | Mapping[str, Any]) -> str:
+    proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
+    return proposal.to_prompt_text()
+
+
+def feedback_section(feedback: Sequence[str]) -> str:
+    if not feedback:
+        return ""
+    parts = []
+    for text in feedback:
+        text = text.strip()
+        parts.append(text if len(text) <= MAX_FEEDBACK_CHARS else text[:MAX_FEEDBACK_CHARS - 3] + "...")
+    return ("## Previous attempts (they failed; fix these problems, do not repeat them)\n" + "\n\n".join(parts))
+
+
+def build_prompt(task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
+                 feedback: Sequence[str] = ()) -> str:
+    """Render `prompts/planner.txt`: API and rules (fixed), retrieved skills, scene, task, prior feedback."""
+    return prompts.render("planner", skills=prompts.format_skills(skills), observation=prompts.format_observation(observation),
+                          task=_task_text(task), feedback=feedback_section(feedback))
+
+
+def fixed_prompt_tokens() -> int:
+    """Estimated tokens of the planner template alone (what every planner call pays before any content)."""
+    template = prompts.load_template("planner")
+    return prompts.count_tokens(prompts.render_text(template, {k: "" for k in prompts.placeholders(template)}))
+
+
+# ----------------------------------------------------------------------------------------- extraction
+
+_FENCE = re.compile(r"```[ \t]*([A-Za-z0-9_+-]*)[ \t]*\n(.*?)(?:```|\Z)", re.S)
+_CODE_START = re.compile(r"^(import |from |SKILL_METADATA|def |@|#|[A-Za-z_]\w* ?=)")
+
+
+def _parses(code: str) -> bool:
+    try:
+        ast.parse(code)
+        return True
+    except SyntaxError:
+        return False
+
+
+def extract_code(text: str) -> tuple[str, list[str]]:
+    """The skill source in an LLM reply: (code, problems).
+
+    Handles one or several fenced blocks (the one defining `run`, preferring one that also defines
+    SKILL_METADATA; the last such block when the model corrected itself; blocks joined when metadata and
+    run came separately), an unterminated fence (the reply hit the token limit), and no fences at all
+    (the code is cut from the first code-looking line, trailing prose dropped).
+    """
+    blocks = [(lang.lower(), body.strip("\n")) for lang, body in _FENCE.findall(text or "")]
+    blocks = [(lang, body) for lang, body in blocks if lang in ("", "python", "py", "python3") and body.strip()]
+    if blocks:
+        full = [b for _, b in blocks if "def run" in b and "SKILL_METADATA" in b]
+        if full:
+            return full[-1].strip() + "\n", []
+        with_run = [b for _, b in blocks if "def run" in b]
+        joined = "\n\n".join(b for _, b in blocks)
+        if with_run and "SKILL_METADATA" in joined and _parses(joined):
+            return joined.strip() + "\n", []
+        if with_run:
+            return with_run[-1].strip() + "\n", []
+        return blocks[-1][1].strip() + "\n", []
+    lines = (text or "").splitlines()
+    if "def run" not in (text or ""):
+        return "", ["no Python code found; reply with one ```python block containing SKILL_METADATA and "
+                    "def run(robot, ...)"]
+    start = next((i for i, line in enumerate(lines) if _CODE_START.match(line)), 0)
+    for end in range(len(lines), start, -1):
+        candidate = "\n".join(lines[start:end]).strip()
+        if "def run" in candidate and _parses(candidate):
+            return candidate + "\n", []
+    return "\n".join(lines[start:]).strip() + "\n", []
+
+
+# ----------------------------------------------------------------------------------------- validation
+
+def _policy_problems(code: str, known_objects: Collection[str] | None, known_skills: Collection[str] | None
+                     ) -> list[str]:
+    """The sandbox policy's verdict; a local equivalent while `rvlab.sandbox.policy` is not available."""
+    try:
+        from rvlab.sandbox.policy import validate_skill_source  # type: ignore[import-not-found]
+    except ImportError:
+        return _fallback_policy(code)
+    return list(validate_skill_source(code, known_objects=list(known_objects) if known_objects is not None else None,
+                                      known_skills=list(known_skills) if known_skills is not None else None))
+
+
+def _fallback_policy(code: str) -> list[str]:
+    """RestrictedPython's compile errors plus the import rule (only `math`)."""
+    problems: list[str] = []
+    try:
+        from RestrictedPython import compile_restricted_exec
+        result = compile_restricted_exec(code, filename="<skill>")
+        problems += [str(e) for e in result.errors]
+    except ImportError:  # pragma: no cover - RestrictedPython is a dependency
+        pass
+    for node in ast.walk(ast.parse(code)):
+        if isinstance(node, ast.Import):
+            bad = [a.name for a in node.names if a.name != "math"]
+            if bad:
+                problems.append(f"line {node.lineno}: import of {', '.join(bad)} is not allowed; only `import math`")
+        elif isinstance(node, ast.ImportFrom):
+            problems.append(f"line {node.lineno}: `from {node.module} import ...` is not allowed; only `import math`")
+    return problems
+
+
+def _literal(node: ast.AST) -> Any:
+    try:
+        return ast.literal_eval(node)
+    except (ValueError, SyntaxError, TypeError):
+        return ast.unparse(node)
+
+
+def _run_params(fn: ast.FunctionDef) -> tuple[dict[str, Any], list[str]]:
+    problems: list[str] = []
+    args = fn.args
+    positional = args.posonlyargs + args.args
+    if not positional or positional[0].arg != "robot":
+        problems.append(f"line {fn.lineno}: run's first parameter must be `robot`: def run(robot, name=default, ...)")
+    rest = positional[1:]
+    defaults = [None] * (len(positional) - len(args.defaults)) + list(args.defaults)
+    params: dict[str, Any] = {}
+    for arg, default in zip(positional, defaults):
+        if arg in rest:
+            if default is None:
+                problems.append(f"line {fn.lineno}: parameter {arg.arg!r} of run needs a default value taken from "
+                                f"the task, e.g. {arg.arg}=...")
+            else:
+                params[arg.arg] = _literal(default)
+    for arg, default in zip(args.kwonlyargs, args.kw_defaults):
+        if default is None:
+            problems.append(f"line {fn.lineno}: parameter {arg.arg!r} of run needs a default value")
+        else:
+            params[arg.arg] = _literal(default)
+    if args.vararg is not None:
+        problems.append(f"line {fn.lineno}: run must not take *{args.vararg.arg}; use keyword parameters with defaults")
+    if args.posonlyargs:
+        problems.append(f"line {fn.lineno}: run must not use positional-only parameters (/)")
+    return params, problems
+
+
+def _metadata(tree: ast.Module) -> tuple[dict[str, Any] | None, ast.AST | None, list[str]]:
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
+                                                for t in node.targets):
+            try:
+                value = ast.literal_eval(node.value)
+            except (ValueError, SyntaxError, TypeError):
+                return None, node, [f"line {node.lineno}: SKILL_METADATA must be a literal dict of strings"]
+            if not isinstance(value, dict):
+                return None, node, [f"line {node.lineno}: SKILL_METADATA must be a dict"]
+            return value, node, []
+    return None, None, ['SKILL_METADATA is missing; start the module with SKILL_METADATA = {"name": "...", '
+                        '"description": "...", "tags": ["..."]}']
+
+
+def _name_problems(name: str, known_objects: Collection[str], colours: Collection[str], task_name: str) -> list[str]:
+    problems = []
+    if not SKILL_NAME_RE.match(name):
+        return [f"skill name {name!r} must be snake_case (a-z, 0-9, _), 3-64 characters, starting with a letter"]
+    tokens = name.split("_")
+    named = [o for o in known_objects if o != "box" and o in name] + [c for c in colours if c in tokens]
+    if named:
+        problems.append(f"skill name {name!r} mentions {', '.join(sorted(set(named)))}; name it for what it does in "
+                        "general (e.g. stack_cubes) and pass the objects as keyword parameters")
+    if tokens[-1].isdigit() or re.fullmatch(r"v\d+", tokens[-1]) or tokens[0] == "task":
+        problems.append(f"skill name {name!r} looks like a task label; use a descriptive generic name without "
+                        "numbers (e.g. arrange_cubes_in_line)")
+    elif task_name and name == task_name and re.search(r"\d", name):
+        problems.append(f"skill name {name!r} is the task's name; use a generic name for the skill")
+    return problems
+
+
+def _object_problems(tree: ast.Module, metadata_node: ast.AST | None, known_objects: Collection[str]) -> list[str]:
+    """String literals that are meant as object names but are not in the scene."""
+    known = [o for o in known_objects]
+    allowed = ", ".join(known)
+    skip: set[int] = set()
+    if metadata_node is not None:
+        skip.update(id(n) for n in ast.walk(metadata_node))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.JoinedStr):
+            skip.update(id(n) for n in ast.walk(node))
+    flagged: dict[str, int] = {}
+
+    def flag(value: Any, line: int) -> None:
+        if isinstance(value, str) and value not in known and value not in flagged:
+            flagged[value] = line
+
+    prefixes = {o.split("_")[0] + "_" for o in known if "_" in o}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in skip:
+            s = node.value
+            if s in known:
+                continue
+            if difflib.get_close_matches(s, known, n=1, cutoff=0.8) or any(
+                    re.fullmatch(re.escape(p) + r"\d+", s) for p in prefixes):
+                flag(s, node.lineno)
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            if node.func.attr in OBJECT_CALLS and node.args and isinstance(node.args[0], ast.Constant):
+                flag(node.args[0].value, node.lineno)
+            if node.func.attr == "call":
+                for kw in node.keywords:
+                    if kw.arg and OBJECT_KWARG_RE.search(kw.arg) and isinstance(kw.value, ast.Constant):
+                        flag(kw.value.value, node.lineno)
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name == "run":
+            args = node.args.posonlyargs + node.args.args
+            defaults = [None] * (len(args) - len(node.args.defaults)) + list(node.args.defaults)
+            pairs = list(zip(args, defaults)) + list(zip(node.args.kwonlyargs, node.args.kw_defaults))
+            for arg, default in pairs:
+                if default is None or not OBJECT_KWARG_RE.search(arg.arg):
+                    continue
+                value = _literal(default)
+                for item in value if isinstance(value, list) else [value]:
+                    if isinstance(item, str):
+                        flag(item, node.lineno)
+    return [f"line {line}: unknown object {value!r}; objects are {allowed}" for value, line in flagged.items()]
+
+
+def _skill_call_problems(tree: ast.Module, known_skills: Collection[str] | None,
+                         skill_params: Mapping[str, prompts.SkillInfo]) -> tuple[list[str], list[str]]:
+    calls: list[str] = []
+    problems: list[str] = []
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "call"
+                and isinstance(node.func.value, ast.Name) and node.func.value.id == "skills"):
+            continue
+        if not node.args or not isinstance(node.args[0], ast.Constant) or not isinstance(node.args[0].value, str):
+            continue
+        name = node.args[0].value
+        if name not in calls:
+            calls.append(name)
+        if known_skills is not None and name not in known_skills:
+            problems.append(f"line {node.lineno}: unknown skill {name!r}; skills are {', '.join(sorted(known_skills))}")
+            continue
+        info = skill_params.get(name)
+        if info is None or info.accepts_any_kwargs or not info.params:
+            continue
+        for kw in node.keywords:
+            if kw.arg is not None and kw.arg not in info.params:
+                problems.append(f"line {node.lineno}: skills.call({name!r}) has no keyword {kw.arg!r}; it accepts "
+                                f"{', '.join(info.params)}")
+        if len(node.args) > 1:
+            problems.append(f"line {node.lineno}: pass arguments to skills.call({name!r}) by keyword "
+                            f"({', '.join(info.params)})")
+    return calls, problems
+
+
+def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
+                   known_skills: Collection[str] | None = None, skills: Iterable[Any] = (),
+                   colours: Collection[str] = (), task_name: str = "") -> PlannedSkill:
+    """Check a skill module before it runs; every problem names the line and the fix.
+
+    `skills` (SkillInfo-like) supply callee keyword arguments; `known_skills` defaults to their names.
+    """
+    infos = {i.name: i for i in (prompts.SkillInfo.from_any(s) for s in skills)}
+    if known_skills is None and infos:
+        known_skills = list(infos)
+    if not code.strip():
+        return PlannedSkill(code, "", "", ["the reply contained no code"])
+    try:
+        tree = ast.parse(code)
+    except SyntaxError as exc:
+        line = (exc.text or "").strip()
+        return PlannedSkill(code, "", "", [f"syntax error at line {exc.lineno}: {exc.msg}" + (f": {line}" if line else "")])
+    problems: list[str] = []
+    metadata, metadata_node, meta_problems = _metadata(tree)
+    problems += meta_problems
+    name = description = ""
+    tags: list[str] = []
+    if metadata is not None:
+        name = metadata.get("name") if isinstance(metadata.get("name"), str) else ""
+        description = metadata.get("description") if isinstance(metadata.get("description"), str) else ""
+        raw_tags = metadata.get("tags")
+        if not name:
+            problems.append("SKILL_METADATA needs \"name\": a generic snake_case skill name")
+        if not description.strip():
+            problems.append("SKILL_METADATA needs \"description\": one sentence saying what the skill does in general")
+        if not isinstance(raw_tags, list) or not all(isinstance(t, str) for t in raw_tags):
+            problems.append("SKILL_METADATA needs \"tags\": a list of strings, e.g. [\"stack\", \"cube\"]")
+        else:
+            tags = list(raw_tags)
+        if name:
+            problems += _name_problems(name, known_objects or (), colours, task_name)
+    runs = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "run"]
+    params: dict[str, Any] = {}
+    if not runs:
+        problems.append("def run(robot, ...) is missing at the top level of the module")
+    else:
+        params, run_problems = _run_params(runs[-1])
+        problems += run_problems
+        if not any(isinstance(n, ast.Return) and n.value is not None for n in ast.walk(runs[-1])):
+            problems.append("run never returns a value; return True when the task is verifiably done, else False")
+    calls, call_problems = _skill_call_problems(tree, known_skills, infos)
+    problems += call_problems
+    if name and name in calls:
+        problems.append(f"skill {name!r} calls itself through skills.call; give it a different name")
+    if known_objects is not None:
+        problems += _object_problems(tree, metadata_node, known_objects)
+    problems += [p for p in _policy_problems(code, known_objects, known_skills) if p not in problems]
+    return PlannedSkill(code=code, name=name, description=description, problems=_dedupe(problems), params=params,
+                        tags=tags, calls=calls)
+
+
+def _dedupe(items: Iterable[str]) -> list[str]:
+    out: list[str] = []
+    for item in items:
+        if item not in out:
+            out.append(item)
+    return out
+
+
+def colours_of(observation: Obs) -> list[str]:
+    return sorted({str(o.get("color")) for o in (observation.get("objects") or {}).values() if o.get("color")})
+
+
+# ---------------------------------------------------------------------------------------------- agent
+
+class Planner:
+    """Asks the LLM for the skill and validates it. One call per attempt; the loop owns the retries."""
+
+    def __init__(self, llm: LLMBackend, settings: Settings) -> None:
+        self.llm, self.settings = llm, settings
+
+    def plan(self, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
+             feedback: Sequence[str] = (), *, known_skills: Collection[str] | None = None,
+             on_token: TokenCallback | None = None) -> PlanResult:
+        """`skills`: the retrieved top-k (shown in the prompt); `known_skills`: every callable name
+        (defaults to the shown ones)."""
+        skills = list(skills)
+        text = build_prompt(task, observation, skills, feedback)
+        call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
+        code, problems = extract_code(call.response.text)
+        task_name = task.name if isinstance(task, TaskProposal) else str(task.get("name", ""))
+        skill = validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
+                               skills=skills, colours=colours_of(observation), task_name=task_name)
+        skill.problems = problems + skill.problems if problems else skill.problems
+        return PlanResult(skill=skill, call=call)

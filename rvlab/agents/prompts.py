@@ -1,0 +1,394 @@
+"""Prompt templates, their rendering, compact formatting of what goes into them, and token accounting.
+
+Why here and not in each agent: every agent needs the same three things, and they must agree exactly.
+1. Templates are plain text files (`prompts/<name>.txt`) with `$name` placeholders (string.Template), so
+   JSON and Python braces in a template never collide with placeholders; `$$` is a literal dollar. A
+   user copy in `<config dir>/prompts/` overrides the repository's. Rendering is single-pass: text that
+   came from an LLM (a task description) and contains `$task` is never expanded again.
+2. Scene state goes into prompts in one compact, line-per-object form that a 1.5B model can read (names,
+   positions in metres to the millimetre, sizes) and that `parse_observation_text` reads back, so the
+   scripted stand-in answers from the prompt exactly as a model must.
+3. `count_tokens` is the one approximate counter used to log every prompt's size (and by the scripted
+   backend), so sizes are comparable across backends that do not report their own counts.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import string
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+from rvlab import config
+from rvlab.agents.llm.base import LLMBackend, LLMResponse, Message, TokenCallback
+
+TEMPLATE_NAMES = ("curriculum", "planner", "critic", "reflection")
+SYSTEM_SEPARATOR = "---"
+"""A line holding only `---` splits a template into a system message (above) and the user message."""
+
+
+class PromptError(ValueError):
+    """A template is missing, or rendering it lacks a value; the message names the template and the fix."""
+
+
+# --------------------------------------------------------------------------------------------- templates
+
+def template_dirs() -> list[Path]:
+    """Where templates are looked up, first match wins: the user's override dir, then the repository."""
+    return [config.config_dir() / "prompts", config.REPO_ROOT / "prompts"]
+
+
+def template_path(name: str) -> Path:
+    for directory in template_dirs():
+        path = directory / f"{name}.txt"
+        if path.is_file():
+            return path
+    looked = ", ".join(str(d / f"{name}.txt") for d in template_dirs())
+    raise PromptError(f"prompt template {name!r} not found (looked in {looked}); templates are "
+                      f"{', '.join(TEMPLATE_NAMES)}")
+
+
+def load_template(name: str) -> str:
+    return template_path(name).read_text(encoding="utf-8")
+
+
+def placeholders(template: str) -> set[str]:
+    """The placeholder names a template uses (`$name` and `${name}`)."""
+    names: set[str] = set()
+    for match in string.Template.pattern.finditer(template):
+        named = match.group("named") or match.group("braced")
+        if named:
+            names.add(named)
+    return names
+
+
+def render_text(template: str, values: Mapping[str, Any], name: str = "<inline>") -> str:
+    """Substitute every placeholder; a missing value is an error naming the template and the placeholder."""
+    missing = sorted(placeholders(template) - set(values))
+    if missing:
+        given = ", ".join(sorted(values)) or "none"
+        raise PromptError(f"prompt template {name!r} needs placeholder(s) {', '.join('$' + m for m in missing)}"
+                          f" but no value was given (values given: {given})")
+    try:
+        text = string.Template(template).substitute({k: str(v) for k, v in values.items()})
+    except ValueError as exc:  # a stray `$` that is not a placeholder
+        raise PromptError(f"prompt template {name!r}: {exc}; write a literal dollar as $$") from None
+    return re.sub(r"\n{3,}", "\n\n", text).strip() + "\n"
+
+
+def render(name: str, **values: Any) -> str:
+    """Load template `name` (user override first) and fill it in."""
+    return render_text(load_template(name), values, name)
+
+
+def to_messages(text: str) -> list[Message]:
+    """Split a rendered prompt at its first `---` line into a system and a user message."""
+    lines = text.split("\n")
+    for i, line in enumerate(lines):
+        if line.strip() == SYSTEM_SEPARATOR:
+            system = "\n".join(lines[:i]).strip()
+            user = "\n".join(lines[i + 1:]).strip()
+            return ([Message("system", system)] if system else []) + [Message("user", user)]
+    return [Message("user", text.strip())]
+
+
+# ------------------------------------------------------------------------------------------------ tokens
+
+_TOKEN_RE = re.compile(r"[A-Za-z]+|\d|\n+|[ \t]{2,}|[^\sA-Za-z\d]+|[^\x00-\x7f]")
+
+
+def count_tokens(text: str) -> int:
+    """Approximate BPE token count of `text` (not a real tokenizer; within about +-20% of Qwen2.5's).
+
+    Modelled on Qwen/GPT-style byte-pair encoders: a word is one token per ~6 letters, every digit is its
+    own token (Qwen splits numbers digit by digit, which makes coordinates expensive), runs of
+    punctuation merge in pairs, a run of newlines or of indentation is one token, single spaces merge
+    into the following word. Used wherever a backend reports no counts of its own, and marked estimated.
+    """
+    total = 0
+    for piece in _TOKEN_RE.findall(text):
+        first = piece[0]
+        if first.isalpha() and first.isascii():
+            total += max(1, round(len(piece) / 6))
+        elif first.isdigit() or first == "\n" or first in " \t":
+            total += 1
+        elif not first.isascii():
+            total += 1
+        else:
+            total += math.ceil(len(piece) / 2)
+    return total
+
+
+# ------------------------------------------------------------------------------------------- LLM calls
+
+@dataclass
+class LLMCall:
+    """One request to the backend and its answer, with the prompt's estimated size for the logs."""
+
+    role: str
+    prompt: str
+    response: LLMResponse
+    prompt_tokens_estimate: int
+
+    def to_dict(self) -> dict[str, Any]:
+        r = self.response
+        return {"role": self.role, "prompt_tokens_estimate": self.prompt_tokens_estimate,
+                "prompt_tokens": r.prompt_tokens, "completion_tokens": r.completion_tokens,
+                "latency_s": r.latency_s, "model": r.model, "backend": r.backend}
+
+
+def ask(llm: LLMBackend, settings: config.Settings, role: str, prompt: str, *,
+        json_schema: dict[str, Any] | None = None, on_token: TokenCallback | None = None) -> LLMCall:
+    """Send a rendered prompt with the role's model, temperature and token limit from the settings.
+
+    The JSON schema is passed only when `llm.structured_output` is on (a setting, not a model special case).
+    """
+    role_settings = settings.llm.role(role)
+    response = llm.complete(
+        role, to_messages(prompt), temperature=role_settings.temperature, max_tokens=role_settings.max_tokens,
+        model=settings.llm.model_for(role), json_schema=json_schema if settings.llm.structured_output else None,
+        on_token=on_token)
+    return LLMCall(role=role, prompt=prompt, response=response, prompt_tokens_estimate=count_tokens(prompt))
+
+
+# -------------------------------------------------------------------------------------------------- JSON
+
+class JSONExtractError(ValueError):
+    """No JSON object could be read from an LLM reply; the message says what was wrong."""
+
+
+def _balanced_objects(text: str) -> Iterable[str]:
+    """Every top-level `{...}` span, respecting strings, in order of appearance."""
+    depth, start, in_str, escape = 0, -1, False, False
+    for i, ch in enumerate(text):
+        if in_str:
+            if escape:
+                escape = False
+            elif ch == "\\":
+                escape = True
+            elif ch == '"':
+                in_str = False
+            continue
+        if ch == '"' and depth > 0:
+            in_str = True
+        elif ch == "{":
+            if depth == 0:
+                start = i
+            depth += 1
+        elif ch == "}" and depth > 0:
+            depth -= 1
+            if depth == 0:
+                yield text[start:i + 1]
+
+
+def extract_json(text: str, prefer_keys: Sequence[str] = ()) -> dict[str, Any]:
+    """The JSON object in an LLM reply: bare, fenced, or with prose before and after it.
+
+    With several objects, the first one holding any of `prefer_keys` wins (else the first that parses).
+    Trailing commas, the most common small-model slip, are tolerated.
+    """
+    if not text or not text.strip():
+        raise JSONExtractError("the reply was empty; expected one JSON object")
+    candidates = list(_balanced_objects(text))
+    if not candidates:
+        raise JSONExtractError("no JSON object ({...}) found in the reply")
+    parsed: list[dict[str, Any]] = []
+    first_error = ""
+    for candidate in candidates:
+        for attempt in (candidate, re.sub(r",\s*([}\]])", r"\1", candidate)):
+            try:
+                value = json.loads(attempt)
+            except json.JSONDecodeError as exc:
+                first_error = first_error or f"{exc.msg} at line {exc.lineno} column {exc.colno}"
+                continue
+            if isinstance(value, dict):
+                parsed.append(value)
+            break
+    if not parsed:
+        raise JSONExtractError(f"the reply's JSON does not parse: {first_error}")
+    for value in parsed:
+        if any(k in value for k in prefer_keys):
+            return value
+    return parsed[0]
+
+
+# ------------------------------------------------------------------------------------------ formatting
+
+def fmt_num(value: float, digits: int = 3) -> str:
+    """A number at millimetre precision, without `-0.000`."""
+    text = f"{float(value):.{digits}f}"
+    return "0." + "0" * digits if text == "-0." + "0" * digits else text
+
+
+def fmt_vec(values: Sequence[float], digits: int = 3) -> str:
+    return "[" + ", ".join(fmt_num(v, digits) for v in values) + "]"
+
+
+def format_observation(obs: Mapping[str, Any], *, gripper: bool = True) -> str:
+    """The compact scene description every prompt uses (read back by `parse_observation_text`).
+
+    One line per object: `cube_red: [x, y, z] red box 0.050x0.050x0.050 yaw 0.00` (centre, metres), then
+    the box and the gripper. About 25 tokens an object: the numbers are what a model must use.
+    """
+    lines = []
+    for name, o in (obs.get("objects") or {}).items():
+        size = "x".join(fmt_num(s) for s in o.get("size", [0, 0, 0]))
+        lines.append(f"{name}: {fmt_vec(o['position'])} {o.get('color', '?')} {o.get('shape', 'box')} {size}"
+                     f" yaw {fmt_num(o.get('yaw', 0.0), 2)}")
+    box = obs.get("box")
+    if box:
+        s = box["size"]
+        lines.append(f"box: floor centre {fmt_vec(box['position'])}, inner {fmt_num(s[0])}x{fmt_num(s[1])},"
+                     f" wall height {fmt_num(s[2])}")
+    else:
+        lines.append("box: none in this scene")
+    if gripper and "ee_position" in obs:
+        holding = obs.get("holding") or "nothing"
+        lines.append(f"gripper: at {fmt_vec(obs['ee_position'])}, width {fmt_num(obs.get('gripper_width', 0.0))},"
+                     f" holding {holding}")
+    return "\n".join(lines)
+
+
+_NUM = r"-?\d+(?:\.\d+)?"
+_OBJ_LINE = re.compile(rf"^(?P<name>[A-Za-z_][\w]*): \[(?P<pos>{_NUM}, {_NUM}, {_NUM})\] (?P<color>\S+) "
+                       rf"(?P<shape>\w+) (?P<sx>{_NUM})x(?P<sy>{_NUM})x(?P<sz>{_NUM}) yaw (?P<yaw>{_NUM})\s*$", re.M)
+_BOX_LINE = re.compile(rf"^box: floor centre \[(?P<pos>{_NUM}, {_NUM}, {_NUM})\], inner (?P<ix>{_NUM})x(?P<iy>{_NUM}),"
+                       rf" wall height (?P<h>{_NUM})", re.M)
+_GRIPPER_LINE = re.compile(rf"^gripper: at \[(?P<pos>{_NUM}, {_NUM}, {_NUM})\], width (?P<w>{_NUM}), holding (?P<h>\S+)",
+                           re.M)
+
+
+def _floats(text: str) -> list[float]:
+    return [float(v) for v in text.split(",")]
+
+
+def parse_observation_text(text: str) -> dict[str, Any]:
+    """Read `format_observation` output back into an observation dict (millimetre precision)."""
+    objects = {}
+    for m in _OBJ_LINE.finditer(text):
+        objects[m["name"]] = {"position": _floats(m["pos"]), "yaw": float(m["yaw"]), "color": m["color"],
+                              "shape": m["shape"], "size": [float(m["sx"]), float(m["sy"]), float(m["sz"])]}
+    obs: dict[str, Any] = {"objects": objects, "box": None, "holding": None}
+    box = _BOX_LINE.search(text)
+    if box:
+        obs["box"] = {"position": _floats(box["pos"]), "size": [float(box["ix"]), float(box["iy"]), float(box["h"])]}
+    grip = _GRIPPER_LINE.search(text)
+    if grip:
+        obs["ee_position"] = _floats(grip["pos"])
+        obs["gripper_width"] = float(grip["w"])
+        obs["holding"] = None if grip["h"] == "nothing" else grip["h"]
+    return obs
+
+
+def known_objects(obs: Mapping[str, Any]) -> list[str]:
+    """What `list_objects()` returns for this observation: movable objects, then `box` if there is one."""
+    return list(obs.get("objects") or {}) + (["box"] if obs.get("box") else [])
+
+
+# ---------------------------------------------------------------------------------------------- skills
+
+@dataclass
+class SkillInfo:
+    """What a prompt shows of a library skill: its name, keyword arguments with defaults, description.
+
+    `from_any` accepts the library's SkillRecord (kwargs as KwargSpec), a search hit wrapping one, or a
+    plain dict, so the agents do not depend on the library's classes.
+    """
+
+    name: str
+    description: str = ""
+    params: dict[str, Any] = field(default_factory=dict)
+    tags: list[str] = field(default_factory=list)
+    accepts_any_kwargs: bool = False
+
+    @classmethod
+    def from_any(cls, item: Any) -> "SkillInfo":
+        if isinstance(item, SkillInfo):
+            return item
+        get: Callable[[str, Any], Any]
+        if isinstance(item, Mapping):
+            get = lambda k, d=None: item.get(k, d)  # noqa: E731
+        else:
+            inner = getattr(item, "record", None)  # a search hit wrapping a record
+            src = inner if inner is not None and not hasattr(item, "kwargs") else item
+            get = lambda k, d=None: getattr(src, k, d)  # noqa: E731
+        raw = get("params", None)
+        if raw is None:
+            raw = get("kwargs", None)
+        params: dict[str, Any] = {}
+        if isinstance(raw, Mapping):
+            params = dict(raw)
+        elif isinstance(raw, (list, tuple)):
+            for spec in raw:
+                if isinstance(spec, Mapping):
+                    params[str(spec.get("name"))] = spec.get("default_source") or spec.get("default")
+                else:
+                    source = getattr(spec, "default_source", None)
+                    params[str(getattr(spec, "name"))] = source if source is not None else getattr(spec, "default", None)
+        return cls(name=str(get("name", "")), description=str(get("description", "") or ""), params=params,
+                   tags=list(get("tags", []) or []), accepts_any_kwargs=bool(get("accepts_any_kwargs", False)))
+
+
+def _literal(value: Any) -> str:
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, float):
+        return fmt_num(value).rstrip("0").rstrip(".") if abs(value) < 100 else repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_literal(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))}: {_literal(v)}" for k, v in value.items()) + "}"
+    return repr(value)
+
+
+def format_signature(skill: SkillInfo) -> str:
+    args = [f"{k}={_literal(v)}" for k, v in skill.params.items()]
+    if skill.accepts_any_kwargs:
+        args.append("**kwargs")
+    return f"{skill.name}({', '.join(args)})"
+
+
+def format_skills(skills: Iterable[Any], *, with_params: bool = True, max_description: int = 220) -> str:
+    """One line a skill: `- name(kw=default, ...): description` (or without kwargs for summaries)."""
+    lines = []
+    for item in skills:
+        info = SkillInfo.from_any(item)
+        desc = " ".join(info.description.split())
+        if len(desc) > max_description:
+            desc = desc[:max_description - 3] + "..."
+        head = format_signature(info) if with_params else info.name
+        lines.append(f"- {head}: {desc}" if desc else f"- {head}")
+    return "\n".join(lines) if lines else "(none)"
+
+
+_SKILL_LINE = re.compile(r"^- (?P<name>[A-Za-z_]\w*)(?:\((?P<params>.*)\))?(?:: (?P<desc>.*))?$", re.M)
+
+
+def parse_skills_text(text: str) -> list[tuple[str, str]]:
+    """(name, parameter text) of each `format_skills` line; used by the scripted backend."""
+    return [(m["name"], m["params"] or "") for m in _SKILL_LINE.finditer(text)]
+
+
+# ------------------------------------------------------------------------------------------- sections
+
+_HEADING = re.compile(r"^## (.+?)\s*$", re.M)
+
+
+def sections(text: str) -> dict[str, str]:
+    """`## Heading` sections of a rendered prompt, keyed by lower-cased heading (first word group)."""
+    out: dict[str, str] = {}
+    matches = list(_HEADING.finditer(text))
+    for i, m in enumerate(matches):
+        end = matches[i + 1].start() if i + 1 < len(matches) else len(text)
+        key = m.group(1).strip().lower()
+        out.setdefault(key, text[m.end():end].strip("\n"))
+    return out
+
+
+def one_line(text: Any, limit: int = 400) -> str:
+    """LLM- or user-written text made safe to embed in a prompt line: no newlines, fences or headings."""
+    cleaned = " ".join(str(text).replace("```", "'''").split())
+    return cleaned if len(cleaned) <= limit else cleaned[:limit - 3] + "..."

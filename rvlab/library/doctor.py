@@ -1,0 +1,219 @@
+"""`rvlab skills doctor`: find drift between the files and the index, and repair it without losing data.
+
+The rules: the code files are the truth. A sidecar that is missing or damaged is rebuilt from its code
+(the damaged one is kept in quarantine); code that cannot be read as a skill is moved to quarantine with
+its sidecar; crash leftovers (`.tmp-*`) and sidecars without code go to quarantine too. Nothing is
+deleted. The index is then made to agree with the files (missing, stale and orphan points), and a local
+index that cannot be opened is moved aside and rebuilt.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rvlab.library import layout
+from rvlab.library.atomic import TMP_PREFIX
+from rvlab.library.errors import InvalidSkill, LibraryError, LibraryLocked, SidecarError
+from rvlab.library.records import Provenance, SkillRecord
+from rvlab.library.skillfile import parse_skill, valid_name
+from rvlab.library.store import SkillLibrary
+
+
+@dataclass
+class Finding:
+    kind: str  # what was wrong (see the `kind=` strings below)
+    path: str
+    detail: str
+    action: str  # what doctor did about it
+    repaired: bool = True
+
+
+@dataclass
+class DoctorReport:
+    library: str
+    findings: list[Finding] = field(default_factory=list)
+    skills: int = 0
+    versions: int = 0
+    indexed: int | None = None
+
+    @property
+    def healthy(self) -> bool:
+        """True when nothing is left that needs a person (everything found was repaired)."""
+        return all(f.repaired for f in self.findings)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"library": self.library, "healthy": self.healthy, "skills": self.skills,
+                "versions": self.versions, "indexed": self.indexed,
+                "findings": [asdict(f) for f in self.findings]}
+
+
+class _Doctor:
+    def __init__(self, library: SkillLibrary) -> None:
+        self.lib = library
+        self.root = library.root
+        self.batch = layout.stamp()
+        self.report = DoctorReport(library=str(library.root))
+
+    def add(self, kind: str, path: Path | str, detail: str, action: str, repaired: bool = True) -> None:
+        self.report.findings.append(Finding(kind, str(path), detail, action, repaired))
+
+    def quarantine(self, path: Path) -> Path:
+        return layout.move_aside(self.root, path, layout.QUARANTINE_DIR, self.batch)
+
+    # -- files ---------------------------------------------------------------------------------------
+
+    def check_manifest(self) -> None:
+        path = self.root / layout.LIBRARY_FILE
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if isinstance(data, dict) and data.get("id"):
+                return
+            detail = "has no library id"
+        except FileNotFoundError:
+            detail = "missing"
+        except (OSError, ValueError) as exc:
+            detail = f"not readable JSON ({exc})"
+        action = "rewrote it"
+        if path.exists():
+            action = f"moved the old one to {self.quarantine(path)} and rewrote it"
+        self.lib.manifest = self.lib._new_manifest()
+        self.lib._write_manifest()
+        self.add("manifest_damaged", path, detail, action)
+
+    def check_leftovers(self, directory: Path) -> None:
+        for p in sorted(directory.glob(TMP_PREFIX + "*")):
+            if p.is_file():
+                self.add("temp_file", p, "left over from an interrupted write",
+                         f"moved to {self.quarantine(p)}")
+
+    def check_skills(self) -> None:
+        self.check_leftovers(self.root)
+        skills_dir = self.lib.skills_dir
+        for entry in sorted(skills_dir.iterdir()):
+            if not entry.is_dir():
+                if entry.name.startswith(TMP_PREFIX):
+                    self.add("temp_file", entry, "left over from an interrupted write",
+                             f"moved to {self.quarantine(entry)}")
+                else:
+                    self.add("stray_file", entry, "not a skill directory", "left in place", repaired=True)
+                continue
+            if not valid_name(entry.name):
+                self.add("stray_directory", entry, "not a valid skill name", "left in place", repaired=True)
+                continue
+            self.check_skill_dir(entry)
+
+    def check_skill_dir(self, directory: Path) -> None:
+        name = directory.name
+        self.check_leftovers(directory)
+        codes: dict[int, Path] = {}
+        sidecars: dict[int, Path] = {}
+        for f in directory.iterdir():
+            m = layout.VERSION_FILE_RE.match(f.name)
+            if m:
+                (codes if m.group(2) == "py" else sidecars)[int(m.group(1))] = f
+        for version, sidecar in sorted(sidecars.items()):
+            if version not in codes:
+                self.add("orphan_sidecar", sidecar, f"{name}@{version} has a sidecar but no code",
+                         f"moved to {self.quarantine(sidecar)}")
+        for version, code in sorted(codes.items()):
+            self.check_version(name, version, code)
+        if any(layout.VERSION_FILE_RE.match(f.name) for f in directory.iterdir()):
+            self.report.skills += 1
+
+    def check_version(self, name: str, version: int, code: Path) -> None:
+        sidecar = layout.sidecar_path(self.root, name, version)
+        try:
+            source = code.read_text(encoding="utf-8")
+            parsed = parse_skill(source, str(code))
+        except (OSError, UnicodeDecodeError, InvalidSkill) as exc:
+            moved = [str(self.quarantine(code))]
+            if sidecar.exists():
+                moved.append(str(self.quarantine(sidecar)))
+            self.add("code_unreadable", code, str(exc), "moved to " + " and ".join(moved))
+            return
+        self.report.versions += 1
+        if parsed.name != name:
+            self.add("name_mismatch", code, f"its SKILL_METADATA says {parsed.name!r}, its directory {name!r}; "
+                     f"`skills.call({name!r})` still finds it", "left in place: rename one of them", repaired=False)
+        try:
+            record = self.lib.read_sidecar(name, version)
+        except SidecarError as exc:
+            record = SkillRecord.from_parsed(parsed, version, Provenance(source="recovered"))
+            record.name = name
+            if sidecar.exists():
+                action = f"moved the damaged sidecar to {self.quarantine(sidecar)}; rebuilt it from the code"
+                kind = "sidecar_damaged"
+            else:
+                action, kind = "rebuilt it from the code", "sidecar_missing"
+            self.lib.write_record(record)
+            self.add(kind, sidecar, str(exc), action + " (provenance lost: source 'recovered')")
+            return
+        old_sha = record.sha256
+        if record.refresh_from(parsed):
+            detail = "its fields disagreed with the code"
+            if old_sha and old_sha != parsed.sha256:
+                record.last_verified = None
+                record.provenance.extra.setdefault("previous_sha256", old_sha)
+                detail = "the code was edited after it was stored"
+            self.lib.write_record(record)
+            self.add("sidecar_stale", sidecar, detail,
+                     "updated it from the code" + (" and marked it unverified" if record.last_verified is None
+                                                   and old_sha != parsed.sha256 else ""))
+
+    # -- index ---------------------------------------------------------------------------------------
+
+    def check_index(self) -> None:
+        lib = self.lib
+        where = lib.index_config().where
+        lib.close()  # reopen so this process's view is fresh
+        before = set(lib.problems)
+        try:
+            index = lib.open_index(repair=True)
+        except LibraryLocked as exc:
+            self.add("index_locked", where, str(exc), "index not checked", repaired=False)
+            return
+        except LibraryError as exc:
+            self.add("index_unavailable", where, str(exc), "index not checked", repaired=False)
+            return
+        for note in sorted(set(lib.problems) - before):
+            if "damaged index was moved" in note:
+                self.add("index_damaged", where, "could not be opened", note.replace("the damaged", "the") +
+                         "; rebuilt from the files")
+        if index.created:
+            self.add("index_missing", where, "no collection", "built it from the files")
+        expected = {r.name: SkillLibrary.entry_for(r) for r in lib.list()}
+        actual = index.entries()
+        stale = [n for n, e in expected.items() if actual.get(n) != e]
+        orphans = [n for n in actual if n not in expected]
+        for name in stale:
+            have, want = actual.get(name), expected[name]
+            if have is None:
+                detail = "not indexed"
+            elif have.version != want.version:
+                detail = f"indexed as {name}@{have.version}, the files resolve to {name}@{want.version}"
+            else:
+                detail = "the indexed description, tags or hash differ from the files"
+            self.add("index_stale", f"{where}#{name}", detail, "re-indexed")
+        for name in orphans:
+            self.add("index_orphan", f"{where}#{name}", f"indexed but no stored version of {name}", "removed the point")
+        if stale or orphans:
+            lib.sync_index(stale + orphans)
+        if index.count() != len(expected):
+            self.add("index_count", where, f"{index.count()} points for {len(expected)} skills", "rebuilt the index")
+            lib.reindex()
+        self.report.indexed = lib.index.count()
+
+
+def run_doctor(library: SkillLibrary, *, check_index: bool = True) -> DoctorReport:
+    """Check and repair the library in place; the report lists every finding and what was done."""
+    doc = _Doctor(library)
+    with library.write_lock():
+        doc.check_manifest()
+        doc.check_skills()
+        library.problems.clear()
+        if check_index:
+            doc.check_index()
+    return doc.report

@@ -1,0 +1,232 @@
+"""The vector index over skill descriptions: Qdrant embedded (default) or a Qdrant server.
+
+The index is derived data: one point per skill name, holding the version retrieval should return, so it can
+always be rebuilt from the files. Local mode keeps it inside the library directory (portable, no server);
+`qdrant_url` points many machines at one server. The collection schema and payload are the same in both.
+
+Local mode takes an exclusive file lock for the life of the client; a second process gets LibraryLocked
+with the library's path instead of Qdrant's RuntimeError.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import threading
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+from rvlab.library.embeddings import DIMENSION, MODEL_NAME
+from rvlab.library.errors import IndexUnavailable, LibraryError, LibraryLocked
+
+COLLECTION = "rvlab_skills"
+_POINT_NS = uuid.UUID("7b0c6c1e-2f7e-4f53-9a51-6f1d1c5a0e11")
+
+
+def point_id(name: str) -> str:
+    """Stable point id per skill name: re-indexing a name replaces its point instead of adding one."""
+    return str(uuid.uuid5(_POINT_NS, name))
+
+
+@dataclass(frozen=True)
+class IndexConfig:
+    """Where the index lives. `path` for embedded local mode, or `url` (+ `api_key`) for a server."""
+
+    path: Path | None = None
+    url: str = ""
+    api_key: str = ""
+    collection: str = COLLECTION
+
+    @property
+    def where(self) -> str:
+        return self.url if self.url else str(self.path)
+
+
+@dataclass(frozen=True)
+class IndexEntry:
+    """The payload of one point: the version retrieval returns for `name`, and what was embedded."""
+
+    name: str
+    version: int
+    description: str
+    tags: tuple[str, ...]
+    sha256: str
+
+    def payload(self) -> dict[str, Any]:
+        return {"name": self.name, "version": self.version, "description": self.description,
+                "tags": list(self.tags), "sha256": self.sha256, "model": MODEL_NAME}
+
+    @classmethod
+    def from_payload(cls, payload: dict[str, Any]) -> "IndexEntry":
+        return cls(
+            name=str(payload.get("name", "")),
+            version=int(payload.get("version", 0) or 0),
+            description=str(payload.get("description", "")),
+            tags=tuple(payload.get("tags") or ()),
+            sha256=str(payload.get("sha256", "")),
+        )
+
+
+def local_lock_held(path: Path) -> bool:
+    """True if some process (this one included) holds the embedded index's lock at `path`."""
+    lock = path / ".lock"
+    if not lock.exists():
+        return False
+    try:
+        with open(lock, "r+") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                return True
+            fcntl.flock(fh, fcntl.LOCK_UN)
+    except OSError:
+        return False
+    return False
+
+
+class SkillIndex:
+    """A thin, thread-safe wrapper over one Qdrant collection; every failure becomes a LibraryError."""
+
+    def __init__(self, config: IndexConfig, library_dir: Path) -> None:
+        self.config = config
+        self.library_dir = library_dir
+        self._lock = threading.RLock()
+        self._client = self._connect()
+        self.created = self._ensure_collection()
+
+    # -- connection ---------------------------------------------------------------------------------
+
+    def _locked_message(self) -> str:
+        return (
+            f"the skill library at {self.library_dir} is in use by another rvlab process: its embedded "
+            f"Qdrant index ({self.config.path}) allows one process at a time. Close the other rvlab (the lab "
+            "or a running command) and retry, or share the library through a Qdrant server (--qdrant-url)."
+        )
+
+    def _connect(self):
+        from qdrant_client import QdrantClient
+
+        if self.config.url:
+            try:
+                return QdrantClient(url=self.config.url, api_key=self.config.api_key or None, timeout=10)
+            except Exception as exc:  # noqa: BLE001 - bad URL and friends
+                raise IndexUnavailable(f"cannot use Qdrant server {self.config.url}: {exc}") from None
+        path = self.config.path
+        assert path is not None
+        if local_lock_held(path):
+            raise LibraryLocked(self._locked_message())
+        try:
+            return QdrantClient(path=str(path), force_disable_check_same_thread=True)
+        except RuntimeError as exc:
+            if "already accessed" in str(exc):
+                raise LibraryLocked(self._locked_message()) from None
+            raise IndexUnavailable(self._damaged(exc)) from None
+        except Exception as exc:  # noqa: BLE001 - corrupt meta.json / sqlite: the index is rebuildable
+            raise IndexUnavailable(self._damaged(exc)) from None
+
+    def _damaged(self, exc: BaseException) -> str:
+        return (f"the vector index at {self.config.where} cannot be opened ({type(exc).__name__}: {exc}); "
+                "the skill files are intact: run `rvlab skills reindex` to rebuild it")
+
+    @contextlib.contextmanager
+    def _guard(self, what: str) -> Iterator[None]:
+        with self._lock:
+            try:
+                yield
+            except LibraryError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - network, server and storage errors
+                where = f"Qdrant server {self.config.url}" if self.config.url else f"index {self.config.path}"
+                raise IndexUnavailable(f"{what} failed on {where}: {type(exc).__name__}: {exc}") from None
+
+    def _ensure_collection(self) -> bool:
+        """Create the collection if missing, or recreate it if its vectors do not fit the model."""
+        from qdrant_client import models
+
+        with self._guard("opening the collection"):
+            name = self.config.collection
+            if self._client.collection_exists(name):
+                params = self._client.get_collection(name).config.params.vectors
+                size = getattr(params, "size", None)
+                distance = getattr(params, "distance", None)
+                if size == DIMENSION and distance == models.Distance.COSINE:
+                    return False
+                self._client.delete_collection(name)
+            self._client.create_collection(
+                name, vectors_config=models.VectorParams(size=DIMENSION, distance=models.Distance.COSINE))
+            if self.config.url:  # payload indexes only matter (and only exist) on a server
+                for key in ("name", "tags"):
+                    self._client.create_payload_index(name, key, field_schema=models.PayloadSchemaType.KEYWORD)
+            return True
+
+    def close(self) -> None:
+        with self._lock:
+            if self._client is not None:
+                with contextlib.suppress(Exception):
+                    self._client.close()
+                self._client = None
+
+    # -- data ---------------------------------------------------------------------------------------
+
+    def count(self) -> int:
+        with self._guard("counting points"):
+            return int(self._client.count(self.config.collection, exact=True).count)
+
+    def entries(self) -> dict[str, IndexEntry]:
+        """Every point's payload by name (scrolls the whole collection; it holds one point per skill)."""
+        out: dict[str, IndexEntry] = {}
+        with self._guard("reading the index"):
+            offset = None
+            while True:
+                points, offset = self._client.scroll(self.config.collection, limit=1024, offset=offset,
+                                                     with_payload=True, with_vectors=False)
+                for p in points:
+                    entry = IndexEntry.from_payload(p.payload or {})
+                    if entry.name:
+                        out[entry.name] = entry
+                if offset is None:
+                    break
+        return out
+
+    def upsert(self, entries: Sequence[IndexEntry], vectors: Sequence[Sequence[float]]) -> None:
+        from qdrant_client import models
+
+        if not entries:
+            return
+        points = [models.PointStruct(id=point_id(e.name), vector=list(v), payload=e.payload())
+                  for e, v in zip(entries, vectors, strict=True)]
+        with self._guard("writing to the index"):
+            for start in range(0, len(points), 512):
+                self._client.upsert(self.config.collection, points=points[start:start + 512], wait=True)
+
+    def delete(self, names: Sequence[str]) -> None:
+        from qdrant_client import models
+
+        if not names:
+            return
+        with self._guard("deleting from the index"):
+            self._client.delete(self.config.collection,
+                                points_selector=models.PointIdsList(points=[point_id(n) for n in names]),
+                                wait=True)
+
+    def clear(self) -> None:
+        """Drop and recreate the collection (reindex starts from nothing)."""
+        with self._guard("clearing the index"):
+            self._client.delete_collection(self.config.collection)
+        self._ensure_collection()
+
+    def search(self, vector: Sequence[float], k: int, tags: Sequence[str] | None = None
+               ) -> list[tuple[IndexEntry, float]]:
+        """Nearest points, best first; with `tags`, only points carrying every one of them."""
+        from qdrant_client import models
+
+        query_filter = None
+        if tags:
+            query_filter = models.Filter(must=[
+                models.FieldCondition(key="tags", match=models.MatchValue(value=t)) for t in tags])
+        with self._guard("searching the index"):
+            points = self._client.query_points(self.config.collection, query=list(vector), limit=max(1, k),
+                                               query_filter=query_filter, with_payload=True).points
+        return [(IndexEntry.from_payload(p.payload or {}), float(p.score)) for p in points]

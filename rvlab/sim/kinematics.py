@@ -1,0 +1,154 @@
+"""Accurate inverse kinematics for the Panda's grasp point, on a private kinematic copy of the robot.
+
+PyBullet's `calculateInverseKinematics` with default settings misses by centimetres. This solver runs damped
+least squares on position and orientation with a null-space pull toward the ready pose, on an analytic model
+of the arm (so evaluations never disturb the physics world), and converges to well under a millimetre in a
+few iterations when seeded from the previous waypoint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+ARM_JOINTS = list(range(7))
+FINGER_JOINTS = (9, 10)
+EE_LINK = 11  # panda_grasptarget
+READY_Q = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
+Q_LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+Q_UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+# Franka limits (datasheet) used by the trajectory generator.
+QD_MAX = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
+QDD_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+QDDD_MAX = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])
+LIMIT_MARGIN = 0.02  # rad kept clear of the hard joint limits
+
+
+def down_orientation(yaw: float) -> np.ndarray:
+    """Rotation matrix of the grasp frame pointing straight down with the fingers rotated by `yaw`."""
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    # x along (cos yaw, sin yaw), z pointing down.
+    return np.array([[cy, sy, 0.0], [sy, -cy, 0.0], [0.0, 0.0, -1.0]])
+
+
+def _rotation_error(r_target: np.ndarray, r_current: np.ndarray) -> np.ndarray:
+    """Axis-angle vector rotating the current frame onto the target (world coordinates)."""
+    r_err = r_target @ r_current.T
+    cos_angle = max(-1.0, min(1.0, (np.trace(r_err) - 1.0) / 2.0))
+    angle = math.acos(cos_angle)
+    if angle < 1e-9:
+        return np.zeros(3)
+    axis = np.array([r_err[2, 1] - r_err[1, 2], r_err[0, 2] - r_err[2, 0], r_err[1, 0] - r_err[0, 1]])
+    norm = np.linalg.norm(axis)
+    if norm < 1e-9:  # angle near pi: pick the axis from the symmetric part
+        sym = (r_err + np.eye(3)) / 2.0
+        axis = sym[:, int(np.argmax(np.diag(sym)))]
+        norm = np.linalg.norm(axis)
+    return axis / norm * angle
+
+
+@dataclass
+class IKResult:
+    q: np.ndarray
+    position_error: float  # metres
+    orientation_error: float  # radians
+    iterations: int
+
+    @property
+    def ok(self) -> bool:
+        return self.position_error < 2e-4 and self.orientation_error < 5e-3
+
+
+# Franka's published modified-DH parameters (a, d, alpha) for joints 1-7; the tool frame adds the flange
+# (0.107 m), the hand's -45 degree mounting and the grasp point 0.105 m below the hand (as in panda.urdf).
+DH = ((0.0, 0.333, 0.0), (0.0, 0.0, -math.pi / 2), (0.0, 0.316, math.pi / 2), (0.0825, 0.0, math.pi / 2),
+      (-0.0825, 0.384, -math.pi / 2), (0.0, 0.0, math.pi / 2), (0.088, 0.0, math.pi / 2))
+_C, _S = math.cos(-math.pi / 4), math.sin(-math.pi / 4)
+TOOL = np.array([[_C, -_S, 0, 0], [_S, _C, 0, 0], [0, 0, 1, 0.107 + 0.105], [0, 0, 0, 1.0]])
+
+
+_WEIGHTS = np.array([1.0, 1.0, 1.0, 0.5, 0.5, 0.5])
+_EYE6, _EYE7 = np.eye(6), np.eye(7)
+
+
+def _dh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
+    ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
+    return np.array([[ct, -st, 0.0, a], [st * ca, ct * ca, -sa, -d * sa], [st * sa, ct * sa, ca, d * ca],
+                     [0.0, 0.0, 0.0, 1.0]])
+
+
+class PandaKinematics:
+    """Analytic FK and Jacobian (numpy, no simulator calls) and DLS IK for the grasp point.
+
+    The analytic model matches pybullet's panda.urdf to 1e-7 m (a test checks it against the physics robot);
+    it is several times faster than asking pybullet, which matters because every waypoint of every motion is
+    solved.
+    """
+
+    def __init__(self, base_position: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.base = np.array(base_position, dtype=float)
+
+    def close(self) -> None:
+        """Nothing to release (kept for symmetry with the world's lifecycle)."""
+
+    def _frames(self, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        t = np.eye(4)
+        t[:3, 3] = self.base
+        frames = []
+        for (a, d, alpha), theta in zip(DH, q):
+            t = t @ _dh(a, d, alpha, float(theta))
+            frames.append(t)
+        return frames, t @ TOOL
+
+    def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Grasp-point position and rotation matrix for joint angles q."""
+        _, tool = self._frames(q)
+        return tool[:3, 3].copy(), tool[:3, :3].copy()
+
+    def forward_with_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        frames, tool = self._frames(q)
+        p_e = tool[:3, 3]
+        stacked = np.stack(frames)  # (7, 4, 4)
+        z = stacked[:, :3, 2]
+        r = p_e - stacked[:, :3, 3]
+        jac = np.empty((6, 7))
+        jac[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]  # z x r, written out: np.cross is slow on tiny arrays
+        jac[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
+        jac[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
+        jac[3:] = z.T
+        return p_e.copy(), tool[:3, :3].copy(), jac
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        return self.forward_with_jacobian(q)[2]
+
+    def solve(self, target_pos: np.ndarray, target_rot: np.ndarray, seed: np.ndarray,
+              max_iterations: int = 60, null_gain: float = 0.05, pos_tol: float = 2e-5,
+              rot_tol: float = 5e-4) -> IKResult:
+        """Damped least squares with a null-space pull toward READY_Q, clamped inside the joint limits."""
+        q = np.clip(seed.astype(float), Q_LOWER + LIMIT_MARGIN, Q_UPPER - LIMIT_MARGIN)
+        lower, upper = Q_LOWER + LIMIT_MARGIN, Q_UPPER - LIMIT_MARGIN
+        pos_err = rot_err = float("inf")
+        for it in range(1, max_iterations + 1):
+            pos, rot, jac = self.forward_with_jacobian(q)
+            e_pos = target_pos - pos
+            e_rot = _rotation_error(target_rot, rot)
+            pos_err, rot_err = float(np.linalg.norm(e_pos)), float(np.linalg.norm(e_rot))
+            if pos_err < pos_tol and rot_err < rot_tol:
+                return IKResult(q, pos_err, rot_err, it)
+            err = np.concatenate([e_pos, 0.5 * e_rot]) * _WEIGHTS
+            jw = jac * _WEIGHTS[:, None]
+            damping = 1e-4 if pos_err < 0.05 else 1e-2
+            j_pinv = jw.T @ np.linalg.inv(jw @ jw.T + damping * _EYE6)
+            step = j_pinv @ err
+            if null_gain:
+                step += (_EYE7 - j_pinv @ jw) @ (null_gain * (READY_Q - q))
+            max_step = np.max(np.abs(step))
+            if max_step > 0.3:
+                step *= 0.3 / max_step
+            q = np.clip(q + step, lower, upper)
+        pos, rot = self.forward(q)
+        pos_err = float(np.linalg.norm(target_pos - pos))
+        rot_err = float(np.linalg.norm(_rotation_error(target_rot, rot)))
+        return IKResult(q, pos_err, rot_err, max_iterations)

@@ -1,0 +1,212 @@
+"""The simulated Franka Panda in the physics world: arm tracking, the contact gripper, limit accounting.
+
+The world owns stepping; the Panda only sets motor commands and reads state, so snapshot/restore and frame
+listeners stay in one place (`World`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pybullet as pb
+
+from rvlab.sim.kinematics import (ARM_JOINTS, EE_LINK, FINGER_JOINTS, Q_LOWER, Q_UPPER, QD_MAX, READY_Q,
+                                  PandaKinematics, down_orientation)
+from rvlab.sim.motion import MotionLimits, Unreachable, check_reach, plan_line, yaw_of
+
+ARM_FORCES = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
+FINGER_SPEED = 0.08  # m/s per finger (the real hand: about 0.05-0.1 m/s)
+GRASP_FORCE = 40.0  # N squeeze while holding
+CONTACT_FORCE = 0.5  # N normal force that counts as touching
+MAX_WIDTH = 0.08
+
+
+@dataclass
+class MoveOutcome:
+    ok: bool
+    error_m: float  # distance of the grasp point from the target at the end
+    reason: str = ""
+    sim_time_s: float = 0.0
+
+
+@dataclass
+class ControlState:
+    """What the motors are commanded to do; saved with snapshots (pybullet's saveState does not keep it)."""
+
+    arm_q: list[float] = field(default_factory=lambda: list(READY_Q))
+    finger_target: float = MAX_WIDTH / 2  # per finger
+    finger_force: float = 40.0
+    limit_violations: int = 0
+
+
+class Panda:
+    def __init__(self, client: int, base_position: tuple[float, float, float], dt: float,
+                 step: Callable[[int], None], speed: float = 1.0) -> None:
+        self.client = client
+        self.dt = dt
+        self._step = step
+        self.base = np.array(base_position, dtype=float)
+        self.limits = MotionLimits(speed)
+        self.kin = PandaKinematics(base_position)
+        self.body = pb.loadURDF("franka_panda/panda.urdf", list(base_position), useFixedBase=True,
+                                flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+        gear = pb.createConstraint(self.body, FINGER_JOINTS[0], self.body, FINGER_JOINTS[1], pb.JOINT_GEAR,
+                                   [1, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=client)
+        pb.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=client)
+        for finger in FINGER_JOINTS:
+            pb.changeDynamics(self.body, finger, lateralFriction=1.2, spinningFriction=0.002,
+                              frictionAnchor=True, physicsClientId=client)
+        self.control = ControlState()
+        self.reset()
+
+    # --- state -------------------------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        for j, q in zip(ARM_JOINTS, READY_Q):
+            pb.resetJointState(self.body, j, float(q), 0.0, physicsClientId=self.client)
+        for f in FINGER_JOINTS:
+            pb.resetJointState(self.body, f, MAX_WIDTH / 2, 0.0, physicsClientId=self.client)
+        self.control = ControlState()
+        self.apply_control()
+
+    def q(self) -> np.ndarray:
+        states = pb.getJointStates(self.body, ARM_JOINTS, physicsClientId=self.client)
+        return np.array([s[0] for s in states])
+
+    def qd(self) -> np.ndarray:
+        states = pb.getJointStates(self.body, ARM_JOINTS, physicsClientId=self.client)
+        return np.array([s[1] for s in states])
+
+    def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        state = pb.getLinkState(self.body, EE_LINK, computeForwardKinematics=True, physicsClientId=self.client)
+        return np.array(state[4]), np.array(pb.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+
+    def gripper_width(self) -> float:
+        states = pb.getJointStates(self.body, FINGER_JOINTS, physicsClientId=self.client)
+        return float(states[0][0] + states[1][0])
+
+    def finger_contacts(self) -> tuple[set[int], set[int]]:
+        """Bodies touching each finger with at least CONTACT_FORCE newtons."""
+        found: list[set[int]] = []
+        for finger in FINGER_JOINTS:
+            bodies = set()
+            for c in pb.getContactPoints(bodyA=self.body, linkIndexA=finger, physicsClientId=self.client):
+                if c[2] != self.body and c[9] >= CONTACT_FORCE:
+                    bodies.add(c[2])
+            found.append(bodies)
+        return found[0], found[1]
+
+    def held_body(self) -> int | None:
+        left, right = self.finger_contacts()
+        both = left & right
+        return min(both) if both else None
+
+    # --- control -----------------------------------------------------------------------------------------
+
+    def apply_control(self, qd: np.ndarray | None = None) -> None:
+        c = self.control
+        pb.setJointMotorControlArray(
+            self.body, ARM_JOINTS, pb.POSITION_CONTROL, targetPositions=c.arm_q,
+            targetVelocities=list(qd) if qd is not None else [0.0] * 7, forces=ARM_FORCES,
+            positionGains=[0.6] * 7, velocityGains=[1.0] * 7, physicsClientId=self.client)
+        pb.setJointMotorControlArray(
+            self.body, list(FINGER_JOINTS), pb.POSITION_CONTROL, targetPositions=[c.finger_target] * 2,
+            forces=[c.finger_force] * 2, positionGains=[0.2] * 2, physicsClientId=self.client)
+
+    def _account_limits(self) -> None:
+        q, qd = self.q(), self.qd()
+        if np.any(q < Q_LOWER - 1e-3) or np.any(q > Q_UPPER + 1e-3) or np.any(np.abs(qd) > QD_MAX * 1.001):
+            self.control.limit_violations += 1
+
+    def move_ee(self, target: np.ndarray, yaw: float | None, tolerance: float, timeout_s: float) -> MoveOutcome:
+        """Straight line to `target` with the gripper down; honours `timeout_s` of simulated time."""
+        check_reach(target, self.base)
+        q0 = np.array(self.control.arm_q)  # plan from the commanded pose: tracking error does not accumulate
+        start, rot = self.kin.forward(q0)
+        yaw_start = yaw_of(rot)
+        yaw_target = yaw_start if yaw is None else yaw
+        path = plan_line(self.kin, q0, start, target, yaw_start, yaw_target, self.limits, self.dt)
+        elapsed = 0.0
+        for k in range(len(path.q)):
+            if elapsed >= timeout_s:
+                self._hold_here()
+                err = float(np.linalg.norm(self.ee_pose()[0] - target))
+                return MoveOutcome(False, err, f"timeout_s={timeout_s} s expired before the target was reached",
+                                   elapsed)
+            self.control.arm_q = list(path.q[k])
+            self.apply_control(path.qd[k])
+            self._step(1)
+            self._account_limits()
+            elapsed += self.dt
+        self.apply_control()
+        err = float(np.linalg.norm(self.ee_pose()[0] - target))
+        settle = 0
+        while settle < 120 and elapsed < timeout_s and (err > 2e-4 or np.max(np.abs(self.qd())) > 0.02):
+            self._step(1)
+            self._account_limits()
+            elapsed += self.dt
+            settle += 1
+            err = float(np.linalg.norm(self.ee_pose()[0] - target))
+        ok = err <= tolerance
+        reason = "" if ok else f"ended {err * 1000:.1f} mm from the target (pos_tolerance {tolerance * 1000:.1f} mm)"
+        return MoveOutcome(ok, err, reason, elapsed)
+
+    def _hold_here(self) -> None:
+        self.control.arm_q = list(self.q())
+        self.apply_control()
+
+    def plan_only(self, target: np.ndarray, yaw: float | None = None):
+        """Plan without moving (used by tests and the benchmark to inspect trajectories)."""
+        check_reach(target, self.base)
+        q0 = np.array(self.control.arm_q)
+        start, rot = self.kin.forward(q0)
+        yaw_start = yaw_of(rot)
+        return plan_line(self.kin, q0, start, target, yaw_start,
+                         yaw_start if yaw is None else yaw, self.limits, self.dt)
+
+    def move_fingers(self, width: float, steps: int, force: float = 40.0) -> None:
+        """Open (or set) the fingers to `width` at the hand's finger speed, running at least `steps` steps."""
+        goal = max(0.0, min(MAX_WIDTH, width)) / 2
+        self.control.finger_force = force
+        per_step = FINGER_SPEED * self.dt
+        current = self.control.finger_target
+        needed = math.ceil(abs(goal - current) / per_step) + 20
+        for _ in range(max(steps, needed)):
+            current += max(-per_step, min(per_step, goal - current))
+            self.control.finger_target = current
+            self.apply_control()
+            self._step(1)
+
+    def close_until_contact(self, steps: int) -> bool:
+        """Close at finger speed until both fingers press on something; then squeeze and report a hold."""
+        per_step = FINGER_SPEED * self.dt
+        self.control.finger_force = GRASP_FORCE
+        for _ in range(max(steps, 1)):
+            left, right = self.finger_contacts()
+            if left and right:
+                break
+            if self.control.finger_target <= 0.0 and self.gripper_width() < 0.001:
+                break
+            self.control.finger_target = max(0.0, self.control.finger_target - per_step)
+            self.apply_control()
+            self._step(1)
+        left, right = self.finger_contacts()
+        if left & right:
+            # Squeeze: aim a little inside the surface so the position motor presses with up to GRASP_FORCE.
+            self.control.finger_target = max(0.0, self.gripper_width() / 2 - 0.004)
+            self.apply_control()
+            self._step(24)
+            return self.held_body() is not None
+        return False
+
+    def grasp_frame(self) -> np.ndarray:
+        return down_orientation(yaw_of(self.ee_pose()[1]))
+
+    def close(self) -> None:
+        self.kin.close()
+
+
+__all__ = ["Panda", "MoveOutcome", "Unreachable", "ControlState"]

@@ -1,0 +1,188 @@
+"""The robot API that skills call: validated arguments, plain-data results, metered simulated time.
+
+It accepts the reference system's calls unchanged (its published skills and prompts use them). Every error
+message says what was wrong and what is allowed, because the reader is usually an LLM fixing its own code.
+The sandbox forwards calls here by name through `call()`; only names in `METHODS` are reachable.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+from rvlab.sim.motion import Unreachable
+from rvlab.sim.world import DT, World
+
+MAX_LOG_LINE = 500
+MAX_STEPS = 5000  # ~21 s of simulated time per gripper/wait call
+
+
+class RobotAPIError(ValueError):
+    """A call with bad arguments; the message is meant for the skill's author."""
+
+
+class SimBudgetExceeded(RuntimeError):
+    """The attempt used up its simulated-time budget."""
+
+
+def _number(value: Any, name: str, lo: float | None = None, hi: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise RobotAPIError(f"{name} must be a number, got {type(value).__name__} {value!r:.60}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise RobotAPIError(f"{name} must be a finite number, got {value}")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise RobotAPIError(f"{name} = {value:g} is out of range; allowed {lo:g} .. {hi:g}")
+    return value
+
+
+def _steps(value: Any, name: str, lo: int, hi: int) -> int:
+    number = _number(value, name)
+    if number != int(number):
+        raise RobotAPIError(f"{name} must be a whole number of simulation steps (240 per second), got {value!r}")
+    if not lo <= number <= hi:
+        raise RobotAPIError(f"{name} = {int(number)} is out of range; allowed {lo} .. {hi} (240 steps = 1 s)")
+    return int(number)
+
+
+def _xyz(value: Any, name: str) -> np.ndarray:
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") or len(value) != 3:
+        raise RobotAPIError(f"{name} must be a list of three numbers [x, y, z] in metres, got {value!r:.80}")
+    return np.array([_number(v, f"{name}[{i}]") for i, v in enumerate(value)])
+
+
+class RobotAPI:
+    """One robot, one world. The sandbox's parent process owns it; skills only see its methods by proxy."""
+
+    METHODS = ("move_ee", "open_gripper", "close_gripper", "wait", "get_object_position", "get_object_pose",
+               "list_objects", "get_ee_position", "get_gripper_width", "get_box_position", "get_observation", "log")
+
+    def __init__(self, world: World, on_log: Callable[[str], None] | None = None) -> None:
+        self.world = world
+        self.logs: list[str] = []
+        self.on_log = on_log
+        self._budget_end: int | None = None
+        self._start_steps = world.steps
+        self.last_move = None  # the last MoveOutcome (benchmarks read the exact error from it)
+
+    # --- attempt bookkeeping -----------------------------------------------------------------------------
+
+    def begin_attempt(self, sim_budget_s: float | None = None) -> None:
+        """Start metering simulated time (and clear the log) for one attempt."""
+        self.logs = []
+        self._start_steps = self.world.steps
+        self._budget_end = None if sim_budget_s is None else self.world.steps + round(sim_budget_s / DT)
+
+    @property
+    def sim_time_s(self) -> float:
+        """Simulated seconds used since `begin_attempt`."""
+        return (self.world.steps - self._start_steps) * DT
+
+    def _remaining_s(self) -> float:
+        if self._budget_end is None:
+            return math.inf
+        remaining = (self._budget_end - self.world.steps) * DT
+        if remaining <= 0:
+            raise SimBudgetExceeded(f"the attempt used its simulated-time budget of "
+                                    f"{(self._budget_end - self._start_steps) * DT:.0f} s")
+        return remaining
+
+    def _bounded_steps(self, steps: int) -> int:
+        remaining = self._remaining_s()
+        return steps if math.isinf(remaining) else min(steps, max(1, int(remaining / DT)))
+
+    def call(self, method: str, args: list | tuple = (), kwargs: dict | None = None) -> Any:
+        """Dispatch one forwarded call; only allowlisted names, plain data in and out."""
+        if method not in self.METHODS:
+            raise RobotAPIError(f"robot has no method {method!r}; methods are: {', '.join(self.METHODS)}")
+        return getattr(self, method)(*args, **(kwargs or {}))
+
+    def _log(self, text: str) -> None:
+        self.logs.append(text)
+        if self.on_log is not None:
+            self.on_log(text)
+
+    def _object(self, name: Any) -> str:
+        names = self.world.all_names
+        if not isinstance(name, str) or name not in names:
+            raise RobotAPIError(f"unknown object {name!r}; objects are {', '.join(names)}")
+        return name
+
+    # --- motion ------------------------------------------------------------------------------------------
+
+    def move_ee(self, target_xyz: Any, pos_tolerance: Any = 0.02, timeout_s: Any = 10.0, yaw: Any = None) -> bool:
+        """Move the grasp point in a straight line to target_xyz (gripper down); True when within tolerance."""
+        target = _xyz(target_xyz, "move_ee target_xyz")
+        tol = _number(pos_tolerance, "move_ee pos_tolerance", 0.0001, 0.2)
+        timeout = _number(timeout_s, "move_ee timeout_s", 0.01, 60.0)
+        yaw_value = None if yaw is None else _number(yaw, "move_ee yaw (radians)", -2 * math.pi, 2 * math.pi)
+        timeout = min(timeout, self._remaining_s())
+        try:
+            outcome = self.world.panda.move_ee(target, yaw_value, tol, timeout)
+            self.last_move = outcome
+        except Unreachable as exc:
+            self.last_move = None
+            self._log(f"move_ee({_fmt(target)}) failed: unreachable: {exc}")
+            return False
+        if not outcome.ok:
+            self._log(f"move_ee({_fmt(target)}) failed: {outcome.reason}")
+        self._remaining_s()
+        return outcome.ok
+
+    def open_gripper(self, width: Any = 0.08, steps: Any = 120) -> None:
+        """Open (or set) the fingers to `width` metres (0 .. 0.08); runs at least `steps` steps."""
+        w = _number(width, "open_gripper width", 0.0, 0.08)
+        n = self._bounded_steps(_steps(steps, "open_gripper steps", 1, MAX_STEPS))
+        self.world.panda.move_fingers(w, n)
+        self._remaining_s()
+
+    def close_gripper(self, steps: Any = 200) -> bool:
+        """Close until both fingers touch something (or fully closed); True when an object is held."""
+        n = self._bounded_steps(_steps(steps, "close_gripper steps", 1, MAX_STEPS))
+        held = self.world.panda.close_until_contact(n)
+        if not held:
+            self._log("close_gripper: nothing held (no contact on both fingers)")
+        return held
+
+    def wait(self, steps: Any = 30) -> None:
+        n = _steps(steps, "wait steps", 0, MAX_STEPS)
+        if n:
+            self.world.step(self._bounded_steps(n))
+
+    # --- perception --------------------------------------------------------------------------------------
+
+    def get_object_position(self, name: Any) -> list[float]:
+        pos, _ = self.world.object_pose(self._object(name))
+        return [round(v, 6) for v in pos]
+
+    def get_object_pose(self, name: Any) -> dict[str, Any]:
+        pos, yaw = self.world.object_pose(self._object(name))
+        return {"position": [round(v, 6) for v in pos], "yaw": round(yaw, 5)}
+
+    def list_objects(self) -> list[str]:
+        return self.world.all_names
+
+    def get_ee_position(self) -> list[float]:
+        return [round(v, 6) for v in self.world.panda.ee_pose()[0]]
+
+    def get_gripper_width(self) -> float:
+        return round(self.world.panda.gripper_width(), 6)
+
+    def get_box_position(self) -> list[float]:
+        if self.world.scene.box is None:
+            raise RobotAPIError(f"scene {self.world.scene.name!r} has no box; objects are "
+                                f"{', '.join(self.world.all_names)}")
+        return self.world.box_position()
+
+    def get_observation(self) -> dict[str, Any]:
+        return self.world.observation()
+
+    def log(self, msg: Any = "") -> None:
+        text = msg if isinstance(msg, str) else repr(msg)
+        self._log(text[:MAX_LOG_LINE] + (" ..." if len(text) > MAX_LOG_LINE else ""))
+
+
+def _fmt(v: np.ndarray) -> str:
+    return "[" + ", ".join(f"{x:.3f}" for x in v) + "]"

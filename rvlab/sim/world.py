@@ -1,0 +1,246 @@
+"""The physics world: a scene built in PyBullet with the Panda, stepping, snapshots and observations.
+
+Everything outside `rvlab.sim` sees the world only through plain-data observations and the validated
+robot API, never the pybullet module or client (its functions read and write files).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import pybullet as pb
+import pybullet_data
+
+from rvlab.sim.panda import ControlState, Panda
+from rvlab.sim.scene import COLORS, BoxSpec, ObjectSpec, SceneSpec, load_scene
+
+DT = 1.0 / 240.0
+SETTLE_STEPS = 30
+SOLVER_ITERATIONS = 20  # 10 is faster but a four-cube tower then topples; 20 holds it
+
+Listener = Callable[["World"], None]
+
+
+@dataclass
+class WorldSnapshot:
+    """A saved world: pybullet's in-memory state plus the controller state pybullet does not keep."""
+
+    state_id: int
+    control: ControlState
+    steps: int
+
+
+class World:
+    def __init__(self, scene: SceneSpec | str = "tabletop", seed: int | None = None, speed: float = 1.0,
+                 realtime: float = 0.0) -> None:
+        self.scene = load_scene(scene, seed) if isinstance(scene, str) else scene
+        self.realtime = realtime
+        self.client = pb.connect(pb.DIRECT)
+        pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+        pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        pb.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=SOLVER_ITERATIONS, numSubSteps=0,
+                                     physicsClientId=self.client)
+        self.steps = 0
+        self._listeners: list[tuple[Listener, int]] = []
+        self._pace_origin: tuple[float, int] | None = None
+        self.plane = pb.loadURDF("plane.urdf", physicsClientId=self.client)
+        pb.changeDynamics(self.plane, -1, lateralFriction=self.scene.table_friction, physicsClientId=self.client)
+        self.panda = Panda(self.client, self.scene.base_position, DT, self.step, speed=speed)
+        self.bodies: dict[str, int] = {o.name: self._make_object(o) for o in self.scene.objects}
+        self.box_body = self._make_box(self.scene.box) if self.scene.box is not None else None
+        self._body_names = {b: n for n, b in self.bodies.items()}
+        self.step(SETTLE_STEPS)
+        self._initial = self.snapshot()
+
+    # --- building ----------------------------------------------------------------------------------------
+
+    def _make_object(self, spec: ObjectSpec) -> int:
+        c = self.client
+        if spec.shape == "box":
+            half = [s / 2 for s in spec.size]
+            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+            vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=spec.rgba, physicsClientId=c)
+        else:
+            col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=spec.size[0] / 2, height=spec.size[2],
+                                          physicsClientId=c)
+            vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=spec.size[0] / 2, length=spec.size[2],
+                                       rgbaColor=spec.rgba, physicsClientId=c)
+        orn = pb.getQuaternionFromEuler([0, 0, spec.yaw])
+        body = pb.createMultiBody(spec.mass, col, vis, [spec.position[0], spec.position[1], spec.size[2] / 2], orn,
+                                  physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001, rollingFriction=0.0001,
+                          restitution=0.0, physicsClientId=c)
+        return body
+
+    def _make_box(self, box: BoxSpec) -> int:
+        """An open container: a floor and four walls as one static compound body with real collision."""
+        c = self.client
+        ix, iy = box.inner_size
+        t, h, f = box.wall_thickness, box.wall_height, box.floor_thickness
+        ox, oy = ix / 2 + t, iy / 2 + t
+        parts = [  # (half extents, centre offset)
+            ([ox, oy, f / 2], [0, 0, f / 2]),
+            ([t / 2, oy, h / 2], [ix / 2 + t / 2, 0, h / 2]),
+            ([t / 2, oy, h / 2], [-(ix / 2 + t / 2), 0, h / 2]),
+            ([ix / 2, t / 2, h / 2], [0, iy / 2 + t / 2, h / 2]),
+            ([ix / 2, t / 2, h / 2], [0, -(iy / 2 + t / 2), h / 2]),
+        ]
+        col = pb.createCollisionShapeArray([pb.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
+                                           collisionFramePositions=[p[1] for p in parts], physicsClientId=c)
+        vis = pb.createVisualShapeArray([pb.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
+                                        visualFramePositions=[p[1] for p in parts],
+                                        rgbaColors=[COLORS[box.color]] * 5, physicsClientId=c)
+        body = pb.createMultiBody(0, col, vis, [box.position[0], box.position[1], 0.0], physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=0.8, physicsClientId=c)
+        return body
+
+    # --- stepping ----------------------------------------------------------------------------------------
+
+    @property
+    def sim_time(self) -> float:
+        return self.steps * DT
+
+    def add_listener(self, fn: Listener, every_s: float = 0.05) -> Callable[[], None]:
+        """Call `fn(world)` every `every_s` simulated seconds while stepping; returns a remover."""
+        entry = (fn, max(1, round(every_s / DT)))
+        self._listeners.append(entry)
+        return lambda: self._listeners.remove(entry) if entry in self._listeners else None
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            pb.stepSimulation(physicsClientId=self.client)
+            self.steps += 1
+            for fn, every in self._listeners:
+                if self.steps % every == 0:
+                    fn(self)
+            if self.realtime > 0:
+                self._pace()
+
+    def _pace(self) -> None:
+        now = time.perf_counter()
+        if self._pace_origin is None:
+            self._pace_origin = (now, self.steps)
+        origin_wall, origin_steps = self._pace_origin
+        ahead = (self.steps - origin_steps) * DT / self.realtime - (now - origin_wall)
+        if ahead > 0.002:
+            time.sleep(ahead)
+        elif ahead < -0.25:  # fell behind (e.g. paused): re-anchor instead of racing to catch up
+            self._pace_origin = (now, self.steps)
+
+    # --- state -------------------------------------------------------------------------------------------
+
+    def snapshot(self) -> WorldSnapshot:
+        return WorldSnapshot(pb.saveState(physicsClientId=self.client), copy.deepcopy(self.panda.control), self.steps)
+
+    def restore(self, snap: WorldSnapshot) -> None:
+        pb.restoreState(stateId=snap.state_id, physicsClientId=self.client)
+        self.panda.control = copy.deepcopy(snap.control)
+        self.panda.apply_control()
+        self.steps = snap.steps
+        self._pace_origin = None
+
+    def relayout(self, seed: int | None) -> None:
+        """Move the objects to the scene's layout for `seed` (fixed layout for None) without rebuilding the world;
+        the result becomes the new initial state for `reset()`."""
+        from rvlab.sim.scene import load_scene, randomize
+
+        spec = load_scene(self.scene.path) if seed is None else randomize(load_scene(self.scene.path), seed)
+        self.restore(self._initial)
+        for obj in spec.objects:
+            orn = pb.getQuaternionFromEuler([0, 0, obj.yaw])
+            pb.resetBasePositionAndOrientation(self.bodies[obj.name], [obj.position[0], obj.position[1],
+                                                                       obj.size[2] / 2], orn, physicsClientId=self.client)
+            pb.resetBaseVelocity(self.bodies[obj.name], [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+        if spec.box is not None and self.box_body is not None:
+            pb.resetBasePositionAndOrientation(self.box_body, [spec.box.position[0], spec.box.position[1], 0.0],
+                                              [0, 0, 0, 1], physicsClientId=self.client)
+        self.scene = spec
+        self.panda.reset()
+        self.step(SETTLE_STEPS)
+        old = self._initial
+        self._initial = self.snapshot()
+        pb.removeState(old.state_id, physicsClientId=self.client)
+
+    def discard(self, snap: WorldSnapshot) -> None:
+        if snap is not self._initial:
+            pb.removeState(snap.state_id, physicsClientId=self.client)
+
+    def reset(self) -> None:
+        """Back to the scene's initial state (as loaded, after settling)."""
+        self.restore(self._initial)
+
+    def close(self) -> None:
+        self.panda.close()
+        if pb.isConnected(self.client):
+            pb.disconnect(self.client)
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- observation -------------------------------------------------------------------------------------
+
+    @property
+    def object_names(self) -> list[str]:
+        return list(self.bodies)
+
+    @property
+    def all_names(self) -> list[str]:
+        """What `list_objects()` returns: movable objects, then the box."""
+        return self.object_names + ([self.scene.box.name] if self.scene.box is not None else [])
+
+    def object_pose(self, name: str) -> tuple[list[float], float]:
+        if self.scene.box is not None and name == self.scene.box.name:
+            return self.box_position(), 0.0
+        pos, orn = pb.getBasePositionAndOrientation(self.bodies[name], physicsClientId=self.client)
+        return list(pos), pb.getEulerFromQuaternion(orn)[2]
+
+    def box_position(self) -> list[float]:
+        box = self.scene.box
+        assert box is not None
+        return [box.position[0], box.position[1], box.floor_thickness]
+
+    def held_object(self) -> str | None:
+        body = self.panda.held_body()
+        return self._body_names.get(body) if body is not None else None
+
+    def observation(self) -> dict[str, Any]:
+        ee, _ = self.panda.ee_pose()
+        objects = {}
+        for spec in self.scene.objects:
+            pos, yaw = self.object_pose(spec.name)
+            objects[spec.name] = {"position": [round(v, 6) for v in pos], "yaw": round(yaw, 5),
+                                  "size": list(spec.size), "color": spec.color, "shape": spec.shape}
+        box = self.scene.box
+        return {
+            "ee_position": [round(v, 6) for v in ee],
+            "gripper_width": round(self.panda.gripper_width(), 6),
+            "joint_positions": [round(v, 6) for v in self.panda.q()],
+            "holding": self.held_object(),
+            "objects": objects,
+            "box": None if box is None else {"position": self.box_position(),
+                                              "size": [*box.inner_size, box.wall_height]},
+            "sim_time_s": round(self.sim_time, 4),
+        }
+
+    def exact_state(self) -> list[float]:
+        """Every body's position, orientation and velocities, unrounded (for bit-for-bit comparisons)."""
+        out: list[float] = []
+        for body in list(self.bodies.values()):
+            pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=self.client)
+            lin, ang = pb.getBaseVelocity(body, physicsClientId=self.client)
+            out += [*pos, *orn, *lin, *ang]
+        for s in pb.getJointStates(self.panda.body, list(range(pb.getNumJoints(self.panda.body, physicsClientId=self.client))),
+                                   physicsClientId=self.client):
+            out += [s[0], s[1]]
+        return out
+
+
+def yaw_distance(a: float, b: float) -> float:
+    return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
