@@ -68,9 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     scene = add("scene", "list and inspect scenes")
     scene_sub = scene.add_subparsers(dest="scene_command", metavar="ACTION", required=True)
     p = scene_sub.add_parser("list", help="list available scenes")
+    _common(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.sim.commands:cmd_scene_list")
     p = scene_sub.add_parser("show", help="show a scene's objects and poses")
+    _common(p)
     p.add_argument("name", nargs="?", default=None, metavar="NAME")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--json", action="store_true")
@@ -80,15 +82,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench = add("bench", "benchmarks that print figures")
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
     p = bench_sub.add_parser("motion", help="pick-and-place accuracy and speed of the simulated Panda")
+    _common(p)
     p.add_argument("--trials", type=int, default=100)
     p.add_argument("--speed", type=float, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.motion:cmd_bench_motion")
     p = bench_sub.add_parser("sandbox", help="sandbox worker start, call overhead and kill/restore latency")
+    _common(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.sandbox:cmd_bench_sandbox")
     p = bench_sub.add_parser("library", help="embedding, query and reindex times")
+    _common(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.library:cmd_bench_library")
 
@@ -208,6 +213,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rvlab: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `rvlab skills list --json | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

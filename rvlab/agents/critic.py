@@ -28,7 +28,7 @@ from rvlab.agents import prompts
 from rvlab.agents.checks import CheckResult
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
-from rvlab.agents.reflection import _logs, describe_outcome, field_of, state_changes
+from rvlab.agents.reflection import describe_outcome, field_of, logs_text, state_changes
 from rvlab.config import Settings
 
 Obs = Mapping[str, Any]
@@ -144,7 +144,7 @@ def build_prompt(task: TaskProposal | Mapping[str, Any], pre: Obs | None, post: 
         pre=prompts.format_observation(pre) if pre else "(unknown)",
         post=prompts.format_observation(post) if post else "(unknown)",
         changes="\n".join(state_changes(pre, post)) or "(nothing moved)",
-        execution=describe_outcome(result), logs=_logs(result), code=(code or "(no code)")[:MAX_CODE_CHARS])
+        execution=describe_outcome(result), logs=logs_text(result), code=(code or "(no code)")[:MAX_CODE_CHARS])
 
 
 class Critic:

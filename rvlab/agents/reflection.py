@@ -128,7 +128,8 @@ def describe_outcome(result: Any, problems: Sequence[str] = ()) -> str:
     return "\n".join(lines)
 
 
-def _logs(result: Any, limit: int = MAX_LOG_LINES) -> str:
+def logs_text(result: Any, limit: int = MAX_LOG_LINES) -> str:
+    """The attempt's last log lines, one line each, for prompts."""
     logs = [str(x) for x in (field_of(result, "logs") or [])]
     if len(logs) > limit:
         logs = [f"... ({len(logs) - limit} earlier lines)"] + logs[-limit:]
@@ -146,7 +147,7 @@ def build_prompt(task: TaskProposal | Mapping[str, Any], code: str, result: Any 
         "reflection", task=_task_text(task), code=(code or "(no code)")[:MAX_CODE_CHARS],
         outcome=describe_outcome(result, problems),
         failed_checks=format_results(check_results, only_failed=True) if check_results else "(not evaluated)",
-        changes="\n".join(changes) or "(nothing moved)", logs=_logs(result))
+        changes="\n".join(changes) or "(nothing moved)", logs=logs_text(result))
 
 
 def format_feedback(attempt: int, *, problems: Sequence[str] = (), result: Any = None,

@@ -47,7 +47,7 @@ def _free_target(world: World, rng: random.Random, moving: str) -> tuple[float, 
 def _tower(world: World, api: RobotAPI) -> bool:
     world.relayout(None)
     names = world.object_names[:4]
-    base_xy = (0.45, -0.05)
+    base_xy = (0.35, -0.1)  # clear of every object of the fixed layout
     z = 0.0
     for name in names:
         size = world.observation()["objects"][name]["size"][2]

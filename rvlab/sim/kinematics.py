@@ -142,7 +142,7 @@ class PandaKinematics:
             damping = 1e-4 if pos_err < 0.05 else 1e-2
             j_pinv = jw.T @ np.linalg.inv(jw @ jw.T + damping * _EYE6)
             step = j_pinv @ err
-            if null_gain:
+            if null_gain and pos_err > 1e-3:  # near the goal the damped null-space term would fight convergence
                 step += (_EYE7 - j_pinv @ jw) @ (null_gain * (READY_Q - q))
             max_step = np.max(np.abs(step))
             if max_step > 0.3:

@@ -67,7 +67,7 @@ def pick_and_place(api: RobotAPI, name: str, target_xy: tuple[float, float], tar
     cube, ee = api.get_object_position(name), api.get_ee_position()
     dx, dy, dz = ee[0] - cube[0], ee[1] - cube[1], ee[2] - cube[2]
     move([target_xy[0] + dx, target_xy[1] + dy, place_z + dz + 0.01])
-    move([target_xy[0] + dx, target_xy[1] + dy, place_z + dz + 0.002])
+    move([target_xy[0] + dx, target_xy[1] + dy, place_z + dz + 0.0005])
     api.open_gripper(0.08)
     ee = api.get_ee_position()
     move([ee[0], ee[1], high])

@@ -170,9 +170,16 @@ class Panda:
     def move_fingers(self, width: float, steps: int, force: float = 40.0) -> None:
         """Open (or set) the fingers to `width` at the hand's finger speed, running at least `steps` steps."""
         goal = max(0.0, min(MAX_WIDTH, width)) / 2
-        self.control.finger_force = force
         per_step = FINGER_SPEED * self.dt
-        current = self.control.finger_target
+        if self.held_body() is not None and goal * 2 > self.gripper_width():
+            # Release gently: stop squeezing first, so the fingers do not flick the object sideways as they part.
+            self.control.finger_target = self.gripper_width() / 2
+            self.control.finger_force = 5.0
+            self.apply_control()
+            self._step(12)
+        self.control.finger_force = force
+        current = max(self.control.finger_target, self.gripper_width() / 2) if goal * 2 > self.gripper_width() \
+            else self.control.finger_target
         needed = math.ceil(abs(goal - current) / per_step) + 20
         for _ in range(max(steps, needed)):
             current += max(-per_step, min(per_step, goal - current))

@@ -1,0 +1,861 @@
+"""The scripted backend: a deterministic offline stand-in for an LLM (for CI and trying rvlab with no server).
+
+It is not an LLM and never claims to be: `name` is "scripted", every response names it as the model, and
+its token counts are estimates (`extra["tokens_estimated"]`). It answers the same rendered prompts through
+the same interface with the outputs a model must produce (a JSON task proposal, a fenced Python skill, a
+JSON verdict, a JSON reflection), reading the task, scene and skills back out of the prompt text, so prompt
+building, parsing, validation, retries and accounting are all exercised for real.
+
+Curriculum: the reference ladder in order of difficulty (pick and place to a free spot, cube in box, stack
+two, line of three, pyramid of three, row sorted by colour, L-shape, 2x2 square, staircase), with real
+object names, free target positions computed from the scene in the prompt, and machine-checkable checks;
+rungs the scene cannot host are skipped, failed rungs are revisited after the untried ones.
+Planner: skills that compose `pick_and_place_cube` and reuse skills learned earlier in the run
+(`arrange_cubes_in_line`, `stack_cubes`) when the prompt lists them, as a good LLM would.
+Critic: evaluates the task's checks on the before/after numbers in its prompt (honestly).
+Faults (`settings.llm.scripted_faults`): `bug_first` (each task's first attempt misspells an object name,
+so validation, reflection and retry run), `wrong_verdict` (the critic says success when the numbers say
+failure, so disagreement handling runs).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import string
+import time
+from typing import Any, Callable, Mapping, Sequence
+
+from rvlab.agents import checks as ck
+from rvlab.agents import curriculum as cur
+from rvlab.agents import prompts
+from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
+
+Obs = Mapping[str, Any]
+
+FAULTS = ("bug_first", "wrong_verdict")
+SPACING = 0.08  # neighbouring cube centres in formations: 3 cm between faces leaves room for the fingers
+PYRAMID_SPACING = 0.065  # base cubes of a pyramid: close enough that the top cube rests on both
+COLOUR_ORDER = ["red", "orange", "yellow", "green", "cyan", "blue", "purple", "magenta", "pink", "brown", "white",
+                "gray", "grey", "black"]
+"""Colour order for the sorting task (rainbow, then neutrals); the same list is written into the skill."""
+
+
+# --------------------------------------------------------------------------------------------- helpers
+
+def _section(text: str, prefix: str, role: str, required: bool = True) -> str:
+    for key, body in prompts.sections(text).items():
+        if key.startswith(prefix):
+            return body
+    if required:
+        raise LLMError(f"scripted backend: the {role} prompt has no '## {prefix.capitalize()}...' section; it reads "
+                       f"prompts rendered from prompts/{role}.txt, so a custom template must keep its headings")
+    return ""
+
+
+def _py(value: Any) -> str:
+    """A Python literal for generated code: floats at millimetre precision, strings in double quotes."""
+    if value is None or isinstance(value, bool):
+        return repr(value)
+    if isinstance(value, float):
+        text = f"{value:.3f}".rstrip("0").rstrip(".")
+        return "0.0" if text in ("-0", "0") else (text if "." in text else text + ".0")
+    if isinstance(value, int):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_py(v) for v in value) + "]"
+    raise TypeError(type(value))
+
+
+def _cubes(obs: Obs) -> list[str]:
+    """Cubes free to move: box-shaped, resting on the table, nothing on top, not in the box."""
+    objects = obs.get("objects") or {}
+    box = obs.get("box")
+    out = []
+    for name, o in objects.items():
+        if o.get("shape", "box") != "box":
+            continue
+        x, y, z = o["position"]
+        h = o["size"][2]
+        if abs(z - h / 2) > 0.01:
+            continue
+        if box and abs(x - box["position"][0]) < box["size"][0] / 2 + cur.BOX_WALL and \
+                abs(y - box["position"][1]) < box["size"][1] / 2 + cur.BOX_WALL:
+            continue
+        hx, hy = ck.half_extents_xy(o)
+        covered = any(other != name and q["position"][2] > z + h / 4
+                      and abs(q["position"][0] - x) < hx + ck.half_extents_xy(q)[0]
+                      and abs(q["position"][1] - y) < hy + ck.half_extents_xy(q)[1]
+                      for other, q in objects.items())
+        if not covered:
+            out.append(name)
+    return out
+
+
+def _colour_sorted(obs: Obs, names: Sequence[str]) -> list[str]:
+    objects = obs.get("objects") or {}
+    ordered = [n for c in COLOUR_ORDER for n in names if objects[n].get("color") == c]
+    return ordered + [n for n in names if n not in ordered]
+
+
+def _others_unchanged(obs: Obs, moved: Sequence[str]) -> list[dict[str, Any]]:
+    if any(n not in moved for n in (obs.get("objects") or {})):
+        return [{"check": "unchanged", "except": list(moved), "tol": 0.01}]
+    return []
+
+
+def _xy(p: Sequence[float]) -> str:
+    return prompts.fmt_vec(p, 3)
+
+
+# ------------------------------------------------------------------------------------------ curriculum
+
+Proposal = dict[str, Any]
+
+
+def _proposal(name: str, description: str, criteria: str, checks: list[dict[str, Any]], difficulty: int,
+              skills: Sequence[str] = ("pick_and_place_cube",)) -> Proposal:
+    return {"name": name, "description": description, "success_criteria": criteria, "checks": checks,
+            "difficulty": difficulty, "required_skills": list(skills)}
+
+
+def _rung_place(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
+    if not cubes:
+        return None
+    layout = cur.find_layout(obs, [(0.0, 0.0)])
+    if layout is None:
+        return None
+    c, xy = cubes[0], layout[0][0]
+    return _proposal(name, f"Pick up {c} and place it on the table at {_xy(xy)}.",
+                     f"{c} rests on the table within 1 cm of {_xy(xy)}; nothing else moves.",
+                     [{"check": "near_xy", "obj": c, "xy": xy, "tol": 0.01}, {"check": "on_table", "obj": c, "tol": 0.01}]
+                     + _others_unchanged(obs, [c]), 1)
+
+
+def _rung_box(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
+    if not cubes or not obs.get("box"):
+        return None
+    c = cubes[0]
+    return _proposal(name, f"Put {c} into the box.", f"{c} lies inside the box; nothing else moves.",
+                     [{"check": "in_box", "obj": c, "tol": 0.01}] + _others_unchanged(obs, [c]), 2)
+
+
+def _rung_stack(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
+    if len(cubes) < 2:
+        return None
+    top, bottom = cubes[0], cubes[1]
+    return _proposal(name, f"Stack {top} on top of {bottom}.", f"{top} rests centred on {bottom}; nothing else moves.",
+                     [{"check": "on_top", "a": top, "b": bottom, "tol": 0.01}] + _others_unchanged(obs, [top]), 3)
+
+
+def _rung_line(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
+    if len(cubes) < 3:
+        return None
+    layout = cur.find_layout(obs, [(0.0, 0.0), (SPACING, 0.0), (2 * SPACING, 0.0)])
+    if layout is None:
+        return None
+    pts, axis = layout
+    line = cubes[:3]
+    return _proposal(
+        name, f"Arrange {', '.join(line)} in a straight line along {axis}, {SPACING} m apart, starting at {_xy(pts[0])}.",
+        f"The three cubes stand in a row along {axis} at the given spots; nothing else moves.",
+        [{"check": "near_xy", "obj": c, "xy": p, "tol": 0.01} for c, p in zip(line, pts)]
+        + [{"check": "aligned", "objs": line, "axis": axis, "tol": 0.01},
+           {"check": "spacing", "objs": line, "d": SPACING, "tol": 0.01, "axis": axis}]
+        + _others_unchanged(obs, line), 4)
+
+
+def _rung_pyramid(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
+    if len(cubes) < 3:
+        return None
+    layout = cur.find_layout(obs, [(0.0, 0.0), (PYRAMID_SPACING, 0.0)], axes=("x",))
+    if layout is None:
+        return None
+    (p0, p1), _ = layout
+    b0, b1, top = cubes[0], cubes[1], cubes[2]
+    centre = [round((p0[0] + p1[0]) / 2, 4), round((p0[1] + p1[1]) / 2, 4)]
+    return _proposal(
+        name, f"Build a pyramid: {b0} at {_xy(p0)} and {b1} at {_xy(p1)} side by side, then {top} on top across both.",
+        f"{b0} and {b1} rest on the table at their spots; {top} rests on both, centred at {_xy(centre)}.",
+        [{"check": "near_xy", "obj": b0, "xy": p0, "tol": 0.01}, {"check": "near_xy", "obj": b1, "xy": p1, "tol": 0.01},
+         {"check": "on_table", "obj": b0, "tol": 0.01}, {"check": "on_table", "obj": b1, "tol": 0.01},
+         {"check": "on_top", "a": top, "b": [b0, b1], "tol": 0.01},
+         {"check": "near_xy", "obj": top, "xy": centre, "tol": 0.01}] + _others_unchanged(obs, [b0, b1, top]), 5,
+        ("pick_and_place_cube", "arrange_cubes_in_line"))
+
+
+def _rung_sort(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
+    objects = obs.get("objects") or {}
+    coloured = [c for c in cubes if objects[c].get("color")]
+    if len(coloured) < 3 or len({objects[c]["color"] for c in coloured}) < 2:
+        return None
+    for n in range(len(coloured), 2, -1):
+        chosen = _colour_sorted(obs, coloured[:n])
+        for spacing in (SPACING, 0.07):
+            layout = cur.find_layout(obs, [(i * spacing, 0.0) for i in range(n)], axes=("y", "x"))
+            if layout is None:
+                continue
+            pts, axis = layout
+            colours = ", ".join(objects[c]["color"] for c in chosen)
+            return _proposal(
+                name, f"Sort {', '.join(chosen)} by colour ({colours}) into a row along {axis}, {spacing} m apart, "
+                      f"starting at {_xy(pts[0])}.",
+                f"The cubes stand in a row along {axis} in colour order ({colours}).",
+                [{"check": "near_xy", "obj": c, "xy": p, "tol": 0.01} for c, p in zip(chosen, pts)]
+                + [{"check": "order", "objs": chosen, "axis": axis, "min_gap": 0.01}] + _others_unchanged(obs, chosen),
+                6, ("pick_and_place_cube", "arrange_cubes_in_line"))
+    return None
+
+
+def _rung_shape(obs: Obs, cubes: list[str], name: str, offsets: list[tuple[float, float]], label: str,
+                difficulty: int) -> Proposal | None:
+    if len(cubes) < len(offsets):
+        return None
+    layout = cur.find_layout(obs, offsets, axes=("x",))
+    if layout is None:
+        return None
+    pts, _ = layout
+    chosen = cubes[:len(offsets)]
+    where = "; ".join(f"{c} at {_xy(p)}" for c, p in zip(chosen, pts))
+    return _proposal(name, f"Build {label} on the table: {where}.", f"Each cube rests on the table at its spot ({label}).",
+                     [{"check": "near_xy", "obj": c, "xy": p, "tol": 0.01} for c, p in zip(chosen, pts)]
+                     + [{"check": "on_table", "obj": c, "tol": 0.01} for c in chosen] + _others_unchanged(obs, chosen),
+                     difficulty, ("pick_and_place_cube", "arrange_cubes_in_line"))
+
+
+def _rung_staircase(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
+    heights = [1, 2, 3] if len(cubes) >= 6 else [1, 2]
+    if len(cubes) < sum(heights):
+        return None
+    layout = cur.find_layout(obs, [(i * SPACING, 0.0) for i in range(len(heights))])
+    if layout is None:
+        return None
+    pts, axis = layout
+    columns, k = [], 0
+    for h in heights:
+        columns.append(cubes[k:k + h])
+        k += h
+    checks: list[dict[str, Any]] = []
+    for column, p in zip(columns, pts):
+        checks.append({"check": "near_xy", "obj": column[0], "xy": p, "tol": 0.01})
+        checks.append({"check": "on_table", "obj": column[0], "tol": 0.01} if len(column) == 1
+                      else {"check": "stack", "objs": column, "tol": 0.01})
+    moved = [c for column in columns for c in column]
+    desc = "; ".join(f"column of {len(c)} ({', '.join(c)}) at {_xy(p)}" for c, p in zip(columns, pts))
+    return _proposal(name, f"Build a staircase along {axis}: {desc}.",
+                     f"Columns of height {', '.join(map(str, heights))} stand {SPACING} m apart along {axis}.",
+                     checks + _others_unchanged(obs, moved), 8, ("pick_and_place_cube", "stack_cubes"))
+
+
+_S = SPACING
+LADDER: list[tuple[str, Callable[[Obs, list[str], str], Proposal | None]]] = [
+    ("place_cube_at_spot", _rung_place),
+    ("put_cube_in_box", _rung_box),
+    ("stack_two_cubes", _rung_stack),
+    ("line_of_three_cubes", _rung_line),
+    ("pyramid_of_three_cubes", _rung_pyramid),
+    ("sort_cubes_by_colour", _rung_sort),
+    ("l_shape_of_three_cubes", lambda o, c, n: _rung_shape(o, c, n, [(0.0, 0.0), (_S, 0.0), (0.0, _S)], "an L-shape", 6)),
+    ("square_of_four_cubes", lambda o, c, n: _rung_shape(o, c, n, [(0.0, 0.0), (_S, 0.0), (0.0, _S), (_S, _S)],
+                                                         "a 2x2 square", 7)),
+    ("staircase_of_cubes", _rung_staircase),
+]
+"""The reference ladder, easiest first. Task names are stable so completed/failed lists can be read back."""
+MAX_ROUNDS = 8
+
+
+def _names_in(section: str) -> set[str]:
+    return {m.group(1) for m in re.finditer(r"^- ([a-z][a-z0-9_]*)", section, re.M)}
+
+
+def _base_name(task_name: str) -> str:
+    return re.sub(r"_round\d+$", "", task_name)
+
+
+def _curriculum_answer(prompt: str) -> str:
+    obs = prompts.parse_observation_text(_section(prompt, "scene", "curriculum"))
+    completed = _names_in(_section(prompt, "completed", "curriculum", required=False))
+    failed = _names_in(_section(prompt, "failed", "curriculum", required=False))
+    problems = _section(prompt, "problems", "curriculum", required=False)
+    rejected = set(re.findall(r'"name":\s*"([a-z][a-z0-9_]*)"', problems))
+    request = _section(prompt, "request", "curriculum", required=False)
+    if request:
+        text = request.split("\n")[0].strip()
+        checks = cur.checks_from_request(text, obs) or []
+        name = cur._user_name(text, completed)
+        return json.dumps(_proposal(name, text, text, checks, 3))
+    cubes = _cubes(obs)
+    for rnd in range(MAX_ROUNDS):
+        suffix = "" if rnd == 0 else f"_round{rnd + 1}"
+        rotated = cubes[rnd % len(cubes):] + cubes[:rnd % len(cubes)] if cubes else []
+        for allow_failed in (False, True):
+            for key, build in LADDER:
+                name = key + suffix
+                if name in completed or name in rejected or ((name in failed) != allow_failed):
+                    continue
+                proposal = build(obs, rotated, name)
+                if proposal is not None:
+                    return json.dumps(proposal)
+    raise LLMError("scripted backend: no ladder task fits this scene any more (every rung is completed, rejected "
+                   "or has no free space); it is a fixed script, not a model")
+
+
+# --------------------------------------------------------------------------------------------- planner
+
+_PRIMITIVE_PLACE = '''
+def place_cube(robot, cube, xy, z=None):
+    """Pick `cube` and set it down with its centre at (xy, z); z None = resting on the table."""
+    h = robot.get_observation()["objects"][cube]["size"][2]
+    if z is None:
+        z = h / 2
+    p = robot.get_object_position(cube)
+    safe = z + h + 0.1
+    if p[2] + h + 0.1 > safe:
+        safe = p[2] + h + 0.1
+    robot.open_gripper()
+    robot.move_ee([p[0], p[1], safe])
+    robot.move_ee([p[0], p[1], p[2]])
+    if not robot.close_gripper():
+        robot.log(f"could not grasp {cube}")
+        return False
+    robot.move_ee([p[0], p[1], safe])
+    robot.move_ee([xy[0], xy[1], safe])
+    robot.move_ee([xy[0], xy[1], z])
+    robot.open_gripper()
+    robot.move_ee([xy[0], xy[1], safe])
+    return True
+'''
+
+_NEAR = '''
+def near(robot, cube, xy, tol=0.01):
+    p = robot.get_object_position(cube)
+    error = math.hypot(p[0] - xy[0], p[1] - xy[1])
+    robot.log(f"{cube} at [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}], {error:.4f} m from [{xy[0]:.3f}, {xy[1]:.3f}]")
+    return error <= tol
+'''
+
+_LINE_POINT = '''
+def line_point(start, offset, axis):
+    if axis == "x":
+        return [start[0] + offset, start[1]]
+    return [start[0], start[1] + offset]
+'''
+
+
+class _Composer:
+    """Writes skill code against the skills the prompt lists (never ones it does not)."""
+
+    def __init__(self, listed: Mapping[str, str]) -> None:
+        self.listed = listed
+        self.helpers: list[str] = []
+        self.seed = "pick_and_place_cube" in listed and all(k in listed["pick_and_place_cube"]
+                                                          for k in ("cube_name", "target_xy"))
+
+    def has(self, skill: str, *params: str) -> bool:
+        return skill in self.listed and all(p in self.listed[skill] for p in params)
+
+    def helper(self, code: str) -> None:
+        if code not in self.helpers:
+            self.helpers.append(code)
+
+    def place(self, cube: str, xy: str, z: str = "None") -> str:
+        if self.seed:
+            return f'skills.call("pick_and_place_cube", cube_name={cube}, target_xy={xy}, target_z={z})'
+        self.helper(_PRIMITIVE_PLACE)
+        return f"place_cube(robot, {cube}, {xy}, {z})"
+
+
+def _module(name: str, description: str, tags: list[str], params: Mapping[str, Any], body: str,
+            composer: _Composer) -> str:
+    signature = ", ".join(["robot"] + [f"{k}={_py(v)}" for k, v in params.items()])
+    meta = json.dumps({"name": name, "description": description, "tags": tags})
+    helpers = "".join(composer.helpers)
+    return f"import math\n\nSKILL_METADATA = {meta}\n{helpers}\n\ndef run({signature}):\n{body}"
+
+
+def _body(template: str, **values: str) -> str:
+    return string.Template(template).substitute(values)
+
+
+def _targets(task: cur.TaskProposal) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = {}
+    for c in task.checks:
+        if c.get("check") == "near_xy":
+            out.setdefault(c["obj"], [float(v) for v in c["xy"]])
+        elif c.get("check") == "at":
+            out.setdefault(c["obj"], [float(v) for v in c["xyz"][:2]])
+    return out
+
+
+def _first(task: cur.TaskProposal, kind: str) -> dict[str, Any] | None:
+    return next((c for c in task.checks if c.get("check") == kind), None)
+
+
+def _axis_and_spacing(points: Sequence[Sequence[float]]) -> tuple[str, float]:
+    dx, dy = points[1][0] - points[0][0], points[1][1] - points[0][1]
+    return ("x", round(dx, 4)) if abs(dx) >= abs(dy) else ("y", round(dy, 4))
+
+
+def _plan_place(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> tuple[str, str, list[str], dict[str, Any], str]:
+    cube, xy = next(iter(_targets(task).items()))
+    comp.helper(_NEAR)
+    body = _body('''    if not $place:
+        robot.log(f"placing {cube_name} failed")
+        return False
+    return near(robot, cube_name, target_xy)
+''', place=comp.place("cube_name", "target_xy"))
+    return ("place_cube_at", "Pick up a cube and set it down on the table at a given xy position, then verify it.",
+            ["pick", "place", "cube"], {"cube_name": cube, "target_xy": xy}, body)
+
+
+def _plan_box(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    check = _first(task, "in_box")
+    assert check is not None
+    body = _body('''    observation = robot.get_observation()
+    box = observation["box"]
+    if box is None:
+        robot.log("this scene has no box")
+        return False
+    floor = box["position"]
+    h = observation["objects"][cube_name]["size"][2]
+    if not $place:
+        robot.log(f"placing {cube_name} in the box failed")
+        return False
+    p = robot.get_object_position(cube_name)
+    inside = abs(p[0] - floor[0]) < box["size"][0] / 2 and abs(p[1] - floor[1]) < box["size"][1] / 2
+    robot.log(f"{cube_name} at [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}], box floor centre {floor}")
+    return inside and p[2] < floor[2] + box["size"][2]
+''', place=comp.place("cube_name", "[floor[0], floor[1]]", "floor[2] + h / 2"))
+    return ("put_cube_in_box", "Pick up a cube and put it down on the floor of the open box, centred.",
+            ["box", "place", "cube"], {"cube_name": check["obj"]}, body)
+
+
+def _plan_stack(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    check = _first(task, "on_top")
+    assert check is not None
+    bottom = check["b"][0] if isinstance(check["b"], list) else check["b"]
+    body = _body('''    objects = robot.get_observation()["objects"]
+    bottom = robot.get_object_position(bottom_cube)
+    z = bottom[2] + (objects[bottom_cube]["size"][2] + objects[top_cube]["size"][2]) / 2
+    if not $place:
+        robot.log(f"placing {top_cube} failed")
+        return False
+    top = robot.get_object_position(top_cube)
+    error = math.hypot(top[0] - bottom[0], top[1] - bottom[1])
+    robot.log(f"{top_cube} at [{top[0]:.3f}, {top[1]:.3f}, {top[2]:.3f}], xy error {error:.4f} m")
+    return error < 0.01 and abs(top[2] - z) < 0.01
+''', place=comp.place("top_cube", "[bottom[0], bottom[1]]", "z"))
+    return ("stack_cubes", "Pick up one cube and set it centred on top of another cube.", ["stack", "cube"],
+            {"top_cube": check["a"], "bottom_cube": bottom}, body)
+
+
+def _line_loop(comp: _Composer, names: str, start: str, spacing: str, axis: str, indent: str = "    ") -> str:
+    comp.helper(_LINE_POINT)
+    comp.helper(_NEAR)
+    if comp.has("arrange_cubes_in_line", "cube_names", "start_xy", "spacing", "axis"):
+        return (f'{indent}if not skills.call("arrange_cubes_in_line", cube_names={names}, start_xy={start}, '
+                f"spacing={spacing}, axis={axis}):\n{indent}    return False\n")
+    place = comp.place(f"{names}[i]", "xy")
+    return (f"{indent}for i in range(len({names})):\n"
+            f"{indent}    xy = line_point({start}, {spacing} * i, {axis})\n"
+            f"{indent}    if not {place}:\n"
+            f'{indent}        robot.log(f"placing {{{names}[i]}} failed")\n'
+            f"{indent}        return False\n")
+
+
+_VERIFY_LINE = '''    ok = True
+    for i in range(len(cube_names)):
+        if not near(robot, cube_names[i], line_point(start_xy, spacing * i, axis)):
+            ok = False
+    return ok
+'''
+
+
+def _plan_line(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    targets = _targets(task)
+    names = list(targets)
+    axis, spacing = _axis_and_spacing([targets[n] for n in names])
+    comp.listed = {k: v for k, v in comp.listed.items() if k != "arrange_cubes_in_line"}  # this skill is that one
+    body = _line_loop(comp, "cube_names", "start_xy", "spacing", "axis") + _VERIFY_LINE
+    return ("arrange_cubes_in_line", "Place cubes in a straight row along the x or y axis, evenly spaced, "
+            "starting at a given xy position.", ["line", "row", "arrange", "cube"],
+            {"cube_names": names, "start_xy": targets[names[0]], "spacing": spacing, "axis": axis}, body)
+
+
+def _plan_pyramid(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    top_check = _first(task, "on_top")
+    assert top_check is not None
+    bases = list(top_check["b"]) if isinstance(top_check["b"], list) else [top_check["b"]]
+    targets = _targets(task)
+    axis, spacing = _axis_and_spacing([targets[b] for b in bases])
+    body = _line_loop(comp, "base_cubes", "start_xy", "spacing", "axis") + _body('''    objects = robot.get_observation()["objects"]
+    a = robot.get_object_position(base_cubes[0])
+    b = robot.get_object_position(base_cubes[1])
+    base_top = a[2]
+    if b[2] > base_top:
+        base_top = b[2]
+    z = base_top + (objects[base_cubes[0]]["size"][2] + objects[top_cube]["size"][2]) / 2
+    centre = [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2]
+    if not $place:
+        robot.log(f"placing {top_cube} failed")
+        return False
+    top = robot.get_object_position(top_cube)
+    error = math.hypot(top[0] - centre[0], top[1] - centre[1])
+    robot.log(f"{top_cube} at [{top[0]:.3f}, {top[1]:.3f}, {top[2]:.3f}], {error:.4f} m from the centre")
+    return error < 0.01 and abs(top[2] - z) < 0.01
+''', place=comp.place("top_cube", "centre", "z"))
+    return ("build_pyramid", "Build a three-cube pyramid: two base cubes side by side, a third resting across both.",
+            ["pyramid", "stack", "cube"],
+            {"base_cubes": bases, "top_cube": top_check["a"], "start_xy": targets[bases[0]], "spacing": spacing,
+             "axis": axis}, body)
+
+
+def _plan_sort(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    targets = _targets(task)
+    order_check = _first(task, "order")
+    ordered = list(order_check["objs"]) if order_check else list(targets)
+    axis, spacing = _axis_and_spacing([targets[n] for n in ordered])
+    names = [n for n in (obs.get("objects") or {}) if n in ordered]  # scene order: the skill does the sorting
+    body = _body('''    objects = robot.get_observation()["objects"]
+    ordered = []
+    for colour in colour_order:
+        for name in cube_names:
+            if objects[name]["color"] == colour and name not in ordered:
+                ordered.append(name)
+    for name in cube_names:
+        if name not in ordered:
+            ordered.append(name)
+    robot.log(f"colour order: {ordered}")
+''') + _line_loop(comp, "ordered", "start_xy", "spacing", "axis") + '''    ok = True
+    for i in range(len(ordered)):
+        if not near(robot, ordered[i], line_point(start_xy, spacing * i, axis)):
+            ok = False
+    return ok
+'''
+    return ("sort_cubes_by_colour", "Sort cubes by colour into an evenly spaced row (red, orange, yellow, green, blue, "
+            "purple, ...).", ["sort", "colour", "row", "cube"],
+            {"cube_names": names, "start_xy": targets[ordered[0]], "spacing": spacing, "axis": axis,
+             "colour_order": COLOUR_ORDER}, body)
+
+
+def _plan_l_shape(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    targets = _targets(task)
+    names = list(targets)
+    corner = targets[names[0]]
+    arms = sorted(names[1:], key=lambda n: -abs(targets[n][0] - corner[0]))  # x arm first
+    spacing = round(abs(targets[arms[0]][0] - corner[0]), 4)
+    names = [names[0]] + arms
+    body = _body('''    first = [cube_names[0], cube_names[1]]
+''') + _line_loop(comp, "first", "corner_xy", "spacing", '"x"') + _body('''    third = [corner_xy[0], corner_xy[1] + spacing]
+    if not $place:
+        robot.log(f"placing {cube_names[2]} failed")
+        return False
+    return near(robot, cube_names[0], corner_xy) and near(robot, cube_names[1], [corner_xy[0] + spacing, corner_xy[1]]) \\
+        and near(robot, cube_names[2], third)
+''', place=comp.place("cube_names[2]", "third"))
+    return ("build_l_shape", "Place three cubes in an L-shape: a corner cube, one along +x and one along +y.",
+            ["shape", "l-shape", "cube"], {"cube_names": names, "corner_xy": corner, "spacing": spacing}, body)
+
+
+def _plan_square(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    targets = _targets(task)
+    names = sorted(targets, key=lambda n: (round(targets[n][1], 3), targets[n][0]))  # row by row
+    corner = targets[names[0]]
+    spacing = round(abs(targets[names[1]][0] - corner[0]), 4)
+    body = (_body('''    rows = [[cube_names[0], cube_names[1]], [cube_names[2], cube_names[3]]]
+    row0 = rows[0]
+    row1 = rows[1]
+    second = [corner_xy[0], corner_xy[1] + spacing]
+''') + _line_loop(comp, "row0", "corner_xy", "spacing", '"x"') + _line_loop(comp, "row1", "second", "spacing", '"x"')
+            + '''    ok = True
+    for r in range(2):
+        for i in range(2):
+            if not near(robot, rows[r][i], [corner_xy[0] + spacing * i, corner_xy[1] + spacing * r]):
+                ok = False
+    return ok
+''')
+    return ("build_square", "Place four cubes in a 2x2 square on the table, rows along x.", ["square", "shape", "cube"],
+            {"cube_names": names, "corner_xy": corner, "spacing": spacing}, body)
+
+
+def _plan_staircase(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    targets = _targets(task)
+    columns: list[list[str]] = []
+    for c in task.checks:
+        if c.get("check") == "stack":
+            columns.append(list(c["objs"]))
+        elif c.get("check") == "on_table" and c["obj"] in targets:
+            columns.append([c["obj"]])
+    columns.sort(key=len)
+    bases = [col[0] for col in columns]
+    axis, spacing = _axis_and_spacing([targets[b] for b in bases])
+    flat = [n for col in columns for n in col]
+    comp.helper(_LINE_POINT)
+    comp.helper(_NEAR)
+    if comp.has("stack_cubes", "top_cube", "bottom_cube"):
+        put_on = '''            if not skills.call("stack_cubes", top_cube=cube_names[k], bottom_cube=below):
+                return False
+'''
+    else:
+        put_on = _body('''            objects = robot.get_observation()["objects"]
+            p = robot.get_object_position(below)
+            z = p[2] + (objects[below]["size"][2] + objects[cube_names[k]]["size"][2]) / 2
+            if not $place:
+                return False
+''', place=comp.place("cube_names[k]", "[p[0], p[1]]", "z"))
+    body = _body('''    k = 0
+    column = 0
+    while k < len(cube_names):
+        xy = line_point(start_xy, spacing * column, axis)
+        if not $place:
+            robot.log(f"placing {cube_names[k]} failed")
+            return False
+        below = cube_names[k]
+        k = k + 1
+        for level in range(column):
+            if k >= len(cube_names):
+                break
+$put_on            below = cube_names[k]
+            k = k + 1
+        column = column + 1
+    ok = True
+    k = 0
+    column = 0
+    while k < len(cube_names):
+        if not near(robot, cube_names[k], line_point(start_xy, spacing * column, axis)):
+            ok = False
+        k = k + column + 1
+        column = column + 1
+    return ok
+''', place=comp.place("cube_names[k]", "xy"), put_on=put_on)
+    return ("build_staircase", "Build a staircase of cube columns with heights 1, 2, 3, ... in a row, bottom cubes "
+            "first.", ["staircase", "stack", "cube"],
+            {"cube_names": flat, "start_xy": targets[bases[0]], "spacing": spacing, "axis": axis}, body)
+
+
+def _plan_generic(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+    """Any other task: derive placements (object, xy, z) from its checks, supports first."""
+    objects = obs.get("objects") or {}
+    targets = _targets(task)
+    placements: dict[str, list[Any]] = {}
+    box = obs.get("box")
+    boxed = [c["obj"] for c in task.checks if c.get("check") == "in_box"]
+    for i, name in enumerate(boxed):
+        if box and name in objects:
+            dx = (i - (len(boxed) - 1) / 2) * (objects[name]["size"][0] + 0.005)
+            placements[name] = [name, [round(box["position"][0] + dx, 4), box["position"][1]],
+                                round(box["position"][2] + objects[name]["size"][2] / 2, 4)]
+    for name, xy in targets.items():
+        placements.setdefault(name, [name, xy, None])
+
+    def where(name: str) -> tuple[list[float], float]:
+        if name in placements:
+            p = placements[name]
+            z = p[2] if p[2] is not None else objects[name]["size"][2] / 2
+            return p[1], z
+        return objects[name]["position"][:2], objects[name]["position"][2]
+
+    for c in task.checks:
+        if c.get("check") == "on_top":
+            bases = c["b"] if isinstance(c["b"], list) else [c["b"]]
+            spots = [where(b) for b in bases]
+            xy = targets.get(c["a"]) or [round(sum(s[0][0] for s in spots) / len(spots), 4),
+                                         round(sum(s[0][1] for s in spots) / len(spots), 4)]
+            z = max(s[1] for s in spots) + (objects[bases[0]]["size"][2] + objects[c["a"]]["size"][2]) / 2
+            placements[c["a"]] = [c["a"], xy, round(z, 4)]
+        elif c.get("check") == "stack":
+            for below, above in zip(c["objs"], c["objs"][1:]):
+                (bxy, bz) = where(below)
+                placements[above] = [above, bxy, round(bz + (objects[below]["size"][2] + objects[above]["size"][2]) / 2, 4)]
+    ordered = sorted(placements.values(), key=lambda p: (p[2] or 0.0))
+    comp.helper(_NEAR)
+    body = _body('''    for item in placements:
+        if not $place:
+            robot.log(f"placing {item[0]} failed")
+            return False
+    ok = True
+    for item in placements:
+        if not near(robot, item[0], item[1]):
+            ok = False
+    return ok
+''', place=comp.place("item[0]", "item[1]", "item[2]"))
+    return ("place_objects_at_targets", "Place objects one by one at target xy positions and heights (None = on the "
+            "table), in the listed order.", ["place", "arrange"], {"placements": ordered}, body)
+
+
+PLANS: dict[str, Callable[[cur.TaskProposal, Obs, _Composer], tuple[str, str, list[str], dict[str, Any], str]]] = {
+    "place_cube_at_spot": _plan_place, "put_cube_in_box": _plan_box, "stack_two_cubes": _plan_stack,
+    "line_of_three_cubes": _plan_line, "pyramid_of_three_cubes": _plan_pyramid,
+    "sort_cubes_by_colour": _plan_sort, "l_shape_of_three_cubes": _plan_l_shape,
+    "square_of_four_cubes": _plan_square, "staircase_of_cubes": _plan_staircase,
+}
+
+
+def _misspell(name: str) -> str:
+    return name[:-2] + name[-1] + name[-2] if len(name) > 2 and name[-1] != name[-2] else name + "x"
+
+
+def _inject_bug(params: dict[str, Any], obs: Obs) -> dict[str, Any]:
+    """Misspell the first object name among the defaults (what a small model does)."""
+    objects = set(obs.get("objects") or {})
+    out = dict(params)
+    for key, value in out.items():
+        if isinstance(value, str) and value in objects:
+            out[key] = _misspell(value)
+            return out
+        if isinstance(value, list):
+            for i, item in enumerate(value):
+                if isinstance(item, str) and item in objects:
+                    out[key] = value[:i] + [_misspell(item)] + value[i + 1:]
+                    return out
+                if isinstance(item, list) and item and isinstance(item[0], str) and item[0] in objects:
+                    out[key] = value[:i] + [[_misspell(item[0])] + item[1:]] + value[i + 1:]
+                    return out
+    return out
+
+
+def _planner_answer(prompt: str, faults: set[str]) -> str:
+    task = cur.task_from_text(_section(prompt, "task", "planner"))
+    if task is None:
+        raise LLMError("scripted backend: the planner prompt's '## Task' section has no 'Task: NAME (difficulty N)' line")
+    obs = prompts.parse_observation_text(_section(prompt, "scene", "planner"))
+    listed = dict(prompts.parse_skills_text(_section(prompt, "skills", "planner", required=False)))
+    first_attempt = not _section(prompt, "previous attempts", "planner", required=False)
+    comp = _Composer(listed)
+    plan = PLANS.get(_base_name(task.name), _plan_generic)
+    try:
+        name, description, tags, params, body = plan(task, obs, comp)
+    except (KeyError, IndexError, StopIteration, AssertionError, TypeError):
+        comp = _Composer(listed)
+        name, description, tags, params, body = _plan_generic(task, obs, comp)
+    if "bug_first" in faults and first_attempt:
+        params = _inject_bug(params, obs)
+    code = _module(name, description, tags, params, body, comp)
+    return f"Skill `{name}` for task {task.name}:\n\n```python\n{code}```\n"
+
+
+# ---------------------------------------------------------------------------------------------- critic
+
+def _critic_answer(prompt: str, faults: set[str]) -> str:
+    task = cur.task_from_text(_section(prompt, "task", "critic"))
+    pre = prompts.parse_observation_text(_section(prompt, "before", "critic"))
+    post = prompts.parse_observation_text(_section(prompt, "after", "critic"))
+    execution = _section(prompt, "execution", "critic", required=False)
+    returned_true = bool(re.search(r"returned: True\b", execution))
+    errored = "error:" in execution
+    if task is not None and task.checks:
+        results = ck.evaluate_all(task.checks, pre, post)
+        failed = [r for r in results if not r.passed]
+        success = not failed
+        if failed:
+            reasoning = f"{len(failed)} of {len(results)} conditions fail on the After positions: {failed[0].detail}"
+        else:
+            reasoning = "All conditions hold on the After positions: " + "; ".join(r.detail for r in results[:2])
+        close = [r for r in results if isinstance(r.measured.get("error"), float) and r.measured.get("tol")
+                 and r.measured["error"] > 0.7 * r.measured["tol"]]
+        confidence = 0.9 if not close else 0.7
+    else:
+        changes = _section(prompt, "changes", "critic", required=False)
+        moved = "moved" in changes
+        success = returned_true and not errored and moved
+        reasoning = (f"No checks given; the skill returned {'True' if returned_true else 'not True'}, "
+                     f"{'raised an error' if errored else 'raised no error'}, and "
+                     f"{'objects moved: ' + prompts.one_line(changes, 200) if moved else 'nothing moved'}.")
+        confidence = 0.6
+    if "wrong_verdict" in faults and not success:
+        success, confidence = True, 0.8
+        reasoning = "The skill ran and the cubes look about right. (scripted fault: wrong_verdict)"
+    return json.dumps({"success": success, "reasoning": reasoning, "confidence": confidence})
+
+
+# ------------------------------------------------------------------------------------------ reflection
+
+def _reflection_answer(prompt: str) -> str:
+    happened = _section(prompt, "what happened", "reflection", required=False)
+    failed = _section(prompt, "failed checks", "reflection", required=False)
+    fixes: list[str] = []
+    if "rejected before running" in happened:
+        problems = [line[2:] for line in happened.splitlines() if line.startswith("- ")]
+        first = problems[0] if problems else happened
+        analysis = f"The code never ran: validation found {len(problems)} problem(s), first: {first}"
+        root = first
+        for p in problems:
+            m = re.search(r"unknown object '([^']+)'; objects are (.+)$", p)
+            if m:
+                fixes.append(f"replace '{m.group(1)}' with the exact scene name (one of: {m.group(2)})")
+            elif "unknown skill" in p:
+                fixes.append("call only the skills listed under 'Skills you can call'")
+            elif "has no keyword" in p:
+                fixes.append("use the keyword names shown in the skill's signature")
+            elif "syntax error" in p:
+                fixes.append(f"fix the syntax: {p}")
+            else:
+                fixes.append(f"fix: {p}")
+    elif "error:" in happened:
+        error = re.search(r"error: (.*)", happened)
+        text = error.group(1) if error else happened
+        analysis = f"The skill raised an error while running: {text}"
+        root = text
+        fixes = [f"fix the line named in the error ({text})",
+                 "use only the robot API methods and the object names from the prompt"]
+    elif failed and failed not in ("(none)", "(not evaluated)"):
+        first = failed.splitlines()[0].removeprefix("FAIL ").strip()
+        analysis = f"The skill ran but the final state misses the task: {first}"
+        root = f"a placement did not reach its target: {first}"
+        fixes = ["pass the exact target coordinates from the task's checks to pick_and_place_cube",
+                 "compute target_z from the supporting object's measured centre z plus half of both heights",
+                 "check positions with robot.get_object_position before returning True"]
+    else:
+        analysis = "The skill returned without achieving the task and without an error."
+        root = "run returned False or None"
+        fixes = ["make every step's result decide the return value", "log measured positions to see which step failed"]
+    return json.dumps({"analysis": analysis, "root_cause": root, "suggested_fixes": fixes[:4]})
+
+
+# ----------------------------------------------------------------------------------------------- class
+
+class ScriptedBackend:
+    """Implements `LLMBackend`; see the module docstring. `settings` may be None (no faults)."""
+
+    name = "scripted"
+
+    def __init__(self, settings: Any = None) -> None:
+        raw = ""
+        if settings is not None:
+            llm = getattr(settings, "llm", settings)
+            raw = getattr(llm, "scripted_faults", "") or ""
+        self.faults = {f.strip() for f in raw.split(",") if f.strip()}
+        unknown = self.faults - set(FAULTS)
+        if unknown:
+            raise LLMError(f"scripted backend: unknown fault(s) {', '.join(sorted(unknown))}; faults are "
+                           f"{', '.join(FAULTS)}", fix="set llm.scripted_faults to a comma list of those")
+
+    def describe(self) -> str:
+        faults = f"; faults: {', '.join(sorted(self.faults))}" if self.faults else ""
+        return f"scripted (deterministic offline stand-in, not an LLM; token counts estimated{faults})"
+
+    def complete(self, role: str, messages: list[Message], *, temperature: float = 0.0, max_tokens: int = 0,
+                 model: str = "", json_schema: dict[str, Any] | None = None,
+                 on_token: TokenCallback | None = None) -> LLMResponse:
+        start = time.perf_counter()
+        prompt = "\n\n".join(m.content for m in messages)
+        if role == "curriculum":
+            text = _curriculum_answer(prompt)
+        elif role == "planner":
+            text = _planner_answer(prompt, self.faults)
+        elif role == "critic":
+            text = _critic_answer(prompt, self.faults)
+        elif role == "reflection":
+            text = _reflection_answer(prompt)
+        else:
+            raise LLMError(f"scripted backend: unknown role {role!r}; roles are curriculum, planner, critic, reflection")
+        if on_token is not None:
+            for line in text.splitlines(keepends=True):
+                on_token(line)
+        return LLMResponse(text=text, prompt_tokens=prompts.count_tokens(prompt),
+                           completion_tokens=prompts.count_tokens(text), latency_s=time.perf_counter() - start,
+                           model="scripted", backend=self.name,
+                           extra={"tokens_estimated": True, "faults": sorted(self.faults)})

@@ -1,0 +1,379 @@
+"""`rvlab skills ...`: thin handlers over SkillLibrary; output for people, or JSON with `--json`.
+
+Exit status: 0 success, 1 the operation failed (message on stderr), 2 usage errors (raised as the CLI's
+UsageError: a missing file, bad --kwargs). Progress of long work goes to stderr so stdout stays parseable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from rvlab.library.errors import InvalidSkill, LibraryError
+from rvlab.library.records import Provenance, SkillRecord
+from rvlab.library.store import SkillLibrary
+
+Handler = Callable[[argparse.Namespace, Any], int]
+
+
+def _usage(message: str) -> Exception:
+    from rvlab.cli import UsageError
+
+    return UsageError(message)
+
+
+def _err(message: str) -> None:
+    print(f"rvlab: error: {message}", file=sys.stderr)
+
+
+def _progress(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _emit(data: Any) -> None:
+    print(json.dumps(data, indent=2, default=str))
+
+
+def _warn_problems(lib: SkillLibrary | None) -> None:
+    if lib is not None:
+        for problem in lib.problems:
+            print(f"rvlab: warning: {problem}", file=sys.stderr)
+
+
+def _command(precheck: Callable[[argparse.Namespace], None] | None = None):
+    """Check the arguments (usage errors before anything is touched), open the library, run the handler,
+    and turn library errors into a message with exit status 1."""
+
+    def wrap(fn: Callable[[argparse.Namespace, Any, SkillLibrary], int]) -> Handler:
+        @functools.wraps(fn)
+        def handler(args: argparse.Namespace, settings: Any) -> int:
+            if precheck is not None:
+                precheck(args)
+            lib = None
+            try:
+                lib = SkillLibrary.from_settings(settings)
+                return fn(args, settings, lib)
+            except LibraryError as exc:
+                _err(str(exc))
+                return 1
+            finally:
+                _warn_problems(lib)
+                if lib is not None:
+                    lib.close()
+
+        return handler
+
+    return wrap
+
+
+def _short(text: str, width: int) -> str:
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
+def _record_json(lib: SkillLibrary, record: SkillRecord) -> dict[str, Any]:
+    data = record.to_dict()
+    data["status"] = record.status
+    data["versions"] = lib.versions(record.name)
+    return data
+
+
+# -- reading --------------------------------------------------------------------------------------------
+
+
+@_command()
+def cmd_skills_list(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    records = lib.list()
+    if getattr(args, "json", False):
+        _emit({"library": str(lib.root), "skills": [_record_json(lib, r) for r in records]})
+        return 0
+    if not records:
+        print(f"no skills in {lib.root}")
+        return 0
+    rows = [(r.name, f"v{r.version}" + (f"/{len(lib.versions(r.name))}" if len(lib.versions(r.name)) > 1 else ""),
+             r.status, f"{r.successes}/{r.uses}", ",".join(r.tags), r.description) for r in records]
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(("NAME", "VER", "STATUS", "OK/USES", "TAGS"))]
+    widths[4] = min(widths[4], 24)
+    header = ("NAME", "VER", "STATUS", "OK/USES", "TAGS", "DESCRIPTION")
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  " + header[5])
+    for row in rows:
+        cells = [_short(c, w).ljust(w) for c, w in zip(row[:5], widths)]
+        print("  ".join(cells) + "  " + _short(row[5], 70))
+    print(f"{len(records)} skills in {lib.root}")
+    return 0
+
+
+@_command()
+def cmd_skills_show(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    record = lib.get(args.name)
+    source = lib.read_source(record.name, record.version)
+    from rvlab.library import layout
+
+    path = layout.code_path(lib.root, record.name, record.version)
+    if getattr(args, "json", False):
+        data = _record_json(lib, record)
+        data.update({"path": str(path), "source": source})
+        _emit(data)
+        return 0
+    prov = record.provenance
+    kwargs = ", ".join(k.name + ("" if k.required else "=" + (k.default_source or json.dumps(k.default)))
+                       for k in record.kwargs) + (", **kwargs" if record.accepts_any_kwargs else "")
+    lines = [
+        f"{record.ref}  ({record.status}; versions {', '.join(map(str, lib.versions(record.name)))})",
+        f"  description: {record.description}",
+        f"  tags:        {', '.join(record.tags) or '-'}",
+        f"  kwargs:      {kwargs or '-'}",
+        f"  calls:       {', '.join(record.calls) or '-'}",
+        f"  uses:        {record.uses} ({record.successes} succeeded)",
+        f"  provenance:  {prov.source}" + (f", task {prov.task!r}" if prov.task else "")
+        + (f", verdict {prov.verdict}" if prov.verdict else "")
+        + (f" ({prov.confidence:.2f})" if isinstance(prov.confidence, (int, float)) else "")
+        + (f", model {prov.model}" if prov.model else "")
+        + (f", scene {prov.scene}" if prov.scene else "") + (f" seed {prov.seed}" if prov.seed is not None else "")
+        + f", {time.strftime('%Y-%m-%d %H:%M', time.localtime(prov.timestamp))}",
+    ]
+    if record.last_verified:
+        lv = record.last_verified
+        lines.append(f"  verified:    {'passed' if lv.ok else 'FAILED'} "
+                     f"{time.strftime('%Y-%m-%d %H:%M', time.localtime(lv.time))}"
+                     + (f" on {lv.scene}" if lv.scene else "") + (f" seed {lv.seed}" if lv.seed is not None else "")
+                     + (f": {lv.error}" if lv.error else ""))
+    lines += [f"  sha256:      {record.sha256}", f"  file:        {path}", "", source.rstrip()]
+    print("\n".join(lines))
+    return 0
+
+
+def _check_search(args: argparse.Namespace) -> None:
+    if args.k is not None and args.k < 1:
+        raise _usage("-k must be at least 1")
+
+
+@_command(_check_search)
+def cmd_skills_search(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    k = args.k if args.k is not None else max(1, settings.loop.top_k)
+    hits = lib.search(args.query, k)
+    if getattr(args, "json", False):
+        _emit({"query": args.query, "results": [h.to_dict() for h in hits]})
+        return 0
+    if not hits:
+        print("no matching skills")
+    for i, h in enumerate(hits, 1):
+        tags = f"  [{', '.join(h.tags)}]" if h.tags else ""
+        print(f"{i}. {h.name}@{h.version}  {h.score:.3f}  {h.description}{tags}")
+    return 0
+
+
+@_command()
+def cmd_skills_deps(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.deps import call_tree, render_tree
+
+    tree = call_tree(lib, args.name)
+    if getattr(args, "json", False):
+        _emit(tree.to_dict())
+    else:
+        print("\n".join(render_tree(tree)))
+    problems = tree.problems()
+    return 1 if any(p.endswith("missing") for p in problems) else 0
+
+
+# -- writing --------------------------------------------------------------------------------------------
+
+
+def _read_skill_file(file: str) -> str:
+    path = Path(file)
+    if not path.is_file():
+        raise _usage(f"{file}: no such file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise _usage(f"cannot read {file}: {exc}") from None
+
+
+def _parse_kwargs(text: str) -> dict[str, Any]:
+    try:
+        kwargs = json.loads(text or "{}")
+    except ValueError as exc:
+        raise _usage(f"--kwargs is not JSON: {exc}") from None
+    if not isinstance(kwargs, dict):
+        raise _usage('--kwargs must be a JSON object, e.g. \'{"cube_name": "cube_red"}\'')
+    return kwargs
+
+
+def _check_add(args: argparse.Namespace) -> None:
+    _read_skill_file(args.file)
+    _parse_kwargs(getattr(args, "kwargs", "{}"))
+
+
+@_command(_check_add)
+def cmd_skills_add(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.skillfile import parse_skill
+    from rvlab.library.verification import Verifier, VerifyJob, policy_errors
+
+    source = _read_skill_file(args.file)
+    kwargs = _parse_kwargs(getattr(args, "kwargs", "{}"))
+    as_json = getattr(args, "json", False)
+    try:
+        parsed = parse_skill(source, args.file)
+    except InvalidSkill as exc:
+        _err(f"not stored: {exc}")
+        return 1
+    errors = policy_errors(source)
+    if errors:
+        if as_json:
+            _emit({"stored": False, "file": args.file, "reason": "policy", "errors": errors})
+        _err(f"not stored: {args.file} does not compile under the sandbox policy:\n  " + "\n  ".join(errors))
+        return 1
+    lib.index  # open the index first: a library in use elsewhere fails before anything runs
+    seed = settings.sim.seed
+    verification = None
+    if not args.no_verify:
+        _progress(f"verifying {parsed.name} in the sandbox on a fresh {settings.sim.scene} scene"
+                  + (f" (seed {seed})" if seed is not None else "") + " ...")
+        with Verifier(lib, settings, seed) as verifier:
+            verification = verifier.run(VerifyJob(parsed.name, source, kwargs))
+        if not verification.ok:
+            if as_json:
+                _emit({"stored": False, "file": args.file, "reason": "verification",
+                       "verification": verification.to_dict()})
+            _err(f"not stored: {parsed.name} failed verification ({verification.ended}): {verification.error}")
+            return 1
+    before = {r.sha256: r.version for r in lib.records(parsed.name)}
+    provenance = Provenance(source="imported", task=f"rvlab skills add {Path(args.file).name}",
+                            scene=settings.sim.scene, seed=seed,
+                            checks=[] if verification is None else [{"check": "sandbox_run", "ok": True,
+                                                                     "ended": verification.ended}],
+                            extra={"file": str(Path(args.file).resolve())})
+    record = lib.add(source, provenance, verified=verification, where=args.file)
+    duplicate = record.sha256 in before
+    if as_json:
+        _emit({"stored": True, "duplicate": duplicate, "name": record.name, "version": record.version,
+               "status": record.status,
+               "verification": verification.to_dict() if verification else None})
+    elif duplicate:
+        print(f"{args.file} is identical to {record.ref}; nothing new stored"
+              + (" (verification recorded)" if verification else ""))
+    else:
+        how = "verified" if verification else "not verified (--no-verify)"
+        print(f"stored {record.ref} ({how}) in {lib.root}")
+    return 0
+
+
+@_command()
+def cmd_skills_rm(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    removed = lib.remove(args.name)
+    refs = ", ".join(r.ref for r in removed) or args.name
+    print(f"removed {refs} (the files are in {lib.root / 'trash'})")
+    return 0
+
+
+def _check_verify(args: argparse.Namespace) -> None:
+    if args.all == bool(args.name):
+        raise _usage("give one skill NAME[@V] or --all")
+
+
+@_command(_check_verify)
+def cmd_skills_verify(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.verification import verify_stored
+
+    refs = [r.name for r in lib.list()] if args.all else [args.name]
+    if args.name:
+        lib.get(args.name)  # a clear "no skill named ..." before the simulator starts
+    seed = args.seed
+    lib.index
+    total = len(refs)
+    counter = {"n": 0}
+
+    def report(ref: str, verification, skipped: str | None) -> None:
+        counter["n"] += 1
+        if skipped:
+            _progress(f"[{counter['n']}/{total}] {ref}: skipped ({skipped})")
+        else:
+            state = "passed" if verification.ok else f"FAILED ({verification.ended}: {verification.error})"
+            _progress(f"[{counter['n']}/{total}] {ref}: {state}")
+
+    results = verify_stored(lib, refs, settings, seed, on_result=report)
+    failed = [ref for ref, v, _ in results if v is not None and not v.ok]
+    if getattr(args, "json", False):
+        _emit({"scene": settings.sim.scene, "seed": seed, "results": [
+            {"ref": ref, "name": ref.split("@")[0], "version": int(ref.split("@")[1]),
+             "ok": None if v is None else v.ok, "ended": None if v is None else v.ended,
+             "error": None if v is None else v.error, "skipped": skipped}
+            for ref, v, skipped in results]})
+    else:
+        passed = sum(1 for _, v, _ in results if v is not None and v.ok)
+        skipped_n = sum(1 for _, v, _ in results if v is None)
+        print(f"{passed} passed, {len(failed)} failed, {skipped_n} skipped on {settings.sim.scene} seed {seed}"
+              + (f"; failed: {', '.join(failed)}" if failed else ""))
+    return 1 if failed else 0
+
+
+def _check_export(args: argparse.Namespace) -> None:
+    if not Path(args.archive).parent.is_dir():
+        raise _usage(f"{Path(args.archive).parent}: no such directory")
+
+
+@_command(_check_export)
+def cmd_skills_export(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.archive import export_library
+
+    archive = Path(args.archive)
+    skills, versions = export_library(lib, archive)
+    print(f"exported {versions} versions of {skills} skills to {archive}")
+    return 0
+
+
+def _check_import(args: argparse.Namespace) -> None:
+    if not Path(args.archive).is_file():
+        raise _usage(f"{args.archive}: no such file")
+
+
+@_command(_check_import)
+def cmd_skills_import(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.archive import import_library
+    from rvlab.library.verification import policy_errors
+
+    archive = Path(args.archive)
+    lib.index
+    report = import_library(lib, archive, policy_check=policy_errors,
+                            progress=lambda done, total: _progress(f"importing {done}/{total}"))
+    for item in report.skipped:
+        print(f"skipped {item['member']}: {item['reason']}")
+    for item in report.refused:
+        print(f"refused {item['member']}: {item['reason']}", file=sys.stderr)
+    print(f"imported {len(report.added)} versions" + (f": {', '.join(report.added)}" if report.added else "")
+          + f"; {len(report.skipped)} already present, {len(report.refused)} refused")
+    return 1 if report.refused else 0
+
+
+@_command()
+def cmd_skills_reindex(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    started = time.perf_counter()
+    count = lib.reindex(progress=lambda done, total: _progress(f"indexed {done}/{total}"))
+    seconds = time.perf_counter() - started
+    where = lib.index_config().where
+    if getattr(args, "json", False):
+        _emit({"indexed": count, "seconds": round(seconds, 3), "index": where})
+    else:
+        print(f"indexed {count} skills in {seconds:.2f} s ({where})")
+    return 0
+
+
+@_command()
+def cmd_skills_doctor(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.doctor import run_doctor
+
+    report = run_doctor(lib)
+    if getattr(args, "json", False):
+        _emit(report.to_dict())
+    else:
+        for f in report.findings:
+            mark = "repaired" if f.repaired else "NEEDS ATTENTION"
+            print(f"[{mark}] {f.kind}: {f.path}: {f.detail} -> {f.action}")
+        state = "healthy" if report.healthy else "needs attention"
+        print(f"{report.skills} skills, {report.versions} versions, {report.indexed} indexed; "
+              f"{len(report.findings)} findings; library {state}")
+    return 0 if report.healthy else 1

@@ -1,0 +1,75 @@
+import math
+
+SKILL_METADATA = {
+    "name": "pick_and_place_cube",
+    "description": "Pick up a named cube (or other object) and set it down at a target x, y position, with its "
+                   "centre at height target_z (default: resting on the table). Use it for moving, stacking "
+                   "(target_z = height of the top of the lower cube + half a cube) and placing into the box.",
+    "tags": ["manipulation", "pick", "place", "stack"],
+}
+
+
+def run(robot, cube_name="cube_red", target_xy=(0.5, 0.0), target_z=None, target_yaw=0.0, clearance=0.04):
+    """Picks `cube_name`, carries it above everything on the table and releases it at target_xy / target_z.
+
+    Returns True when the object ends within 1 cm of the target in x and y and within 1 cm of target_z.
+    """
+    obs = robot.get_observation()
+    if cube_name not in obs["objects"]:
+        robot.log("pick_and_place_cube: unknown object " + str(cube_name) + "; movable objects are " +
+                  ", ".join(obs["objects"].keys()))
+        return False
+    obj = obs["objects"][cube_name]
+    height = obj["size"][2]
+    x, y, z = obj["position"]
+    tx, ty = float(target_xy[0]), float(target_xy[1])
+    place_z = height / 2 if target_z is None else float(target_z)
+    yaw = None
+    if obj["shape"] == "box":
+        quarter = math.pi / 2
+        yaw = (obj["yaw"] + quarter / 2) % quarter - quarter / 2
+
+    # Travel high enough that the held object clears everything on the table.
+    tallest = 0.0
+    for other in obs["objects"].values():
+        tallest = max(tallest, other["position"][2] + other["size"][2] / 2)
+    if obs["box"] is not None:
+        tallest = max(tallest, obs["box"]["position"][2] + obs["box"]["size"][2])
+    high = max(tallest + height + clearance, z + 0.08, place_z + 0.08)
+
+    robot.open_gripper(0.08)
+    if not robot.move_ee([x, y, high], pos_tolerance=0.003, yaw=yaw):
+        robot.log("pick_and_place_cube: cannot reach above " + cube_name)
+        return False
+    if not robot.move_ee([x, y, z], pos_tolerance=0.003):
+        robot.log("pick_and_place_cube: cannot reach the grasp pose of " + cube_name)
+        return False
+    if not robot.close_gripper():
+        robot.log("pick_and_place_cube: grasp of " + cube_name + " failed")
+        robot.open_gripper(0.08)
+        robot.move_ee([x, y, high], pos_tolerance=0.01)
+        return False
+    robot.move_ee([x, y, high], pos_tolerance=0.003)
+    if robot.get_object_position(cube_name)[2] < z + 0.05:
+        robot.log("pick_and_place_cube: " + cube_name + " slipped out of the gripper while lifting")
+        robot.open_gripper(0.08)
+        return False
+    if not robot.move_ee([tx, ty, high], pos_tolerance=0.003, yaw=target_yaw):
+        robot.log("pick_and_place_cube: cannot reach above the target " + str([tx, ty]))
+        return False
+    # Correct for the object's small shift in the hand during transit.
+    held = robot.get_object_position(cube_name)
+    ee = robot.get_ee_position()
+    dx, dy, dz = ee[0] - held[0], ee[1] - held[1], ee[2] - held[2]
+    robot.move_ee([tx + dx, ty + dy, place_z + dz + 0.01], pos_tolerance=0.003)
+    robot.move_ee([tx + dx, ty + dy, place_z + dz + 0.0005], pos_tolerance=0.003)
+    robot.open_gripper(0.08)
+    ee = robot.get_ee_position()
+    robot.move_ee([ee[0], ee[1], high], pos_tolerance=0.005)
+    final = robot.get_object_position(cube_name)
+    error_xy = math.sqrt((final[0] - tx) ** 2 + (final[1] - ty) ** 2)
+    ok = error_xy < 0.01 and abs(final[2] - place_z) < 0.01
+    robot.log("pick_and_place_cube: " + cube_name + " at " + str([round(v, 3) for v in final]) +
+              " (target " + str([round(tx, 3), round(ty, 3), round(place_z, 3)]) + ", xy error " +
+              str(round(error_xy * 1000, 1)) + " mm)")
+    return ok
