@@ -106,3 +106,15 @@ def test_retries_are_announced_through_notify(fake: FakeOllama) -> None:
     r = backend.complete("planner", [], temperature=0.1, max_tokens=10, model="")
     assert r.text == "fine"
     assert len(lines) == 1 and "runner crashed" in lines[0] and "retrying in 1 s (1/2)" in lines[0]
+
+
+def test_backends_do_not_load_rich() -> None:
+    """httpx would import its CLI (rich) if left alone; the core must stay free of it."""
+    import subprocess
+
+    code = ("import sys, rvlab.agents.llm as m\n"
+            "import rvlab.agents.llm.ollama_backend, rvlab.agents.llm.openai_backend, rvlab.agents.llm.replay\n"
+            "m.probe_ollama('127.0.0.1:%d')\n"
+            "print(sorted(k for k in sys.modules if k.split('.')[0] in ('rich', 'textual')))\n" % closed_port())
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

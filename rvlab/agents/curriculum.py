@@ -16,7 +16,7 @@ import json
 import math
 import re
 from dataclasses import asdict, dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
@@ -28,8 +28,10 @@ Obs = Mapping[str, Any]
 WORKSPACE_X = (0.3, 0.7)
 WORKSPACE_Y = (-0.4, 0.4)
 TABLE_Z = 0.0
-FINGER_CLEARANCE = 0.03
-"""Free space kept around a target for the open fingers (8 cm opening straddling a 5 cm cube)."""
+FINGER_CLEARANCE = (0.03, 0.05)
+"""Free space (x, y) kept between a target's footprint and any other object's, for the open fingers: they
+open to 8 cm across a 5 cm cube along world y when an object is set down at yaw 0 (the seed skill's
+default), so a neighbour along y needs more room than one along x (measured: 3 cm along y pushed it)."""
 BOX_WALL = 0.01
 """Assumed box wall thickness: the observation gives the inner size only."""
 MAX_ASKS = 3
@@ -125,8 +127,10 @@ def _obstacles(obs: Obs, exclude: Iterable[str] = ()) -> list[_Rect]:
     return rects
 
 
-def _clear(x: float, y: float, half: float, rects: Sequence[_Rect], clearance: float = FINGER_CLEARANCE) -> bool:
-    return all(abs(x - r.x) >= r.hx + half + clearance or abs(y - r.y) >= r.hy + half + clearance for r in rects)
+def _clear(x: float, y: float, half: float, rects: Sequence[_Rect],
+           clearance: tuple[float, float] = FINGER_CLEARANCE) -> bool:
+    return all(abs(x - r.x) >= r.hx + half + clearance[0] or abs(y - r.y) >= r.hy + half + clearance[1]
+               for r in rects)
 
 
 def _anchors(pref: tuple[float, float], margin: float) -> list[tuple[float, float]]:
@@ -144,10 +148,11 @@ def _inside(x: float, y: float, margin: float) -> bool:
             and WORKSPACE_Y[0] + margin - 1e-9 <= y <= WORKSPACE_Y[1] - margin + 1e-9)
 
 
-def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]], *, axes: Sequence[str] = ("x", "y"),
-                half: float = 0.025, pref: tuple[float, float] = (0.5, 0.0), margin: float = 0.04,
-                ) -> tuple[list[list[float]], str] | None:
-    """Free table positions for a formation: `offsets` (du, dv) relative to an anchor, u along `axis`.
+def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]] | Callable[[str], Sequence[tuple[float, float]]], *,
+                axes: Sequence[str] = ("x", "y"), half: float = 0.025, pref: tuple[float, float] = (0.5, 0.0),
+                margin: float = 0.04) -> tuple[list[list[float]], str] | None:
+    """Free table positions for a formation: `offsets` (du, dv) relative to an anchor, u along `axis`
+    (or a function of the axis giving them, when spacing differs by direction).
 
     Every target keeps finger clearance from every object's current footprint (moved ones included, since
     they are still there while the first cubes are placed) and from the box. The formation's centroid is
@@ -155,14 +160,15 @@ def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]], *, axes: Seque
     """
     rects = _obstacles(obs)
     best: tuple[float, list[list[float]], str] | None = None
-    cu = sum(o[0] for o in offsets) / len(offsets)
-    cv = sum(o[1] for o in offsets) / len(offsets)
     for axis in axes:
+        offs = list(offsets(axis) if callable(offsets) else offsets)
+        cu = sum(o[0] for o in offs) / len(offs)
+        cv = sum(o[1] for o in offs) / len(offs)
         for ax, ay in _anchors((pref[0], pref[1]), margin):
             if axis == "x":
-                pts = [[round(ax + du - cu, 3), round(ay + dv - cv, 3)] for du, dv in offsets]
+                pts = [[round(ax + du - cu, 4), round(ay + dv - cv, 4)] for du, dv in offs]
             else:
-                pts = [[round(ax + dv - cv, 3), round(ay + du - cu, 3)] for du, dv in offsets]
+                pts = [[round(ax + dv - cv, 4), round(ay + du - cu, 4)] for du, dv in offs]
             if all(_inside(p[0], p[1], margin) and _clear(p[0], p[1], half, rects) for p in pts):
                 score = math.hypot(ax - pref[0], ay - pref[1])
                 if best is None or score < best[0] - 1e-9:

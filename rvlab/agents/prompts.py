@@ -336,7 +336,10 @@ def _literal(value: Any) -> str:
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, float):
-        return fmt_num(value).rstrip("0").rstrip(".") if abs(value) < 100 else repr(value)
+        if abs(value) >= 100 or value != value:
+            return repr(value)
+        text = fmt_num(value, 4).rstrip("0")
+        return text + "0" if text.endswith(".") else text
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_literal(v) for v in value) + "]"
     if isinstance(value, dict):

@@ -162,8 +162,10 @@ def parse_skill(source: str, where: str = "skill") -> ParsedSkill:
     try:
         tree = ast.parse(source, filename=where)
     except SyntaxError as exc:
+        if exc.lineno is None:  # e.g. null bytes: not a position problem
+            raise InvalidSkill(f"{where}: cannot parse: {exc.msg}") from None
         raise InvalidSkill(f"{where}: syntax error at line {exc.lineno}: {exc.msg}") from None
-    except ValueError as exc:  # e.g. null bytes
+    except ValueError as exc:
         raise InvalidSkill(f"{where}: cannot parse: {exc}") from None
     meta = _find_metadata(tree, where)
     name = meta.get("name")

@@ -420,7 +420,7 @@ class SkillLibrary:
         except LibraryError:
             return ""
 
-    def remove(self, ref: str) -> list[SkillRecord]:
+    def remove(self, ref: str, *, index: bool = True) -> list[SkillRecord]:
         """Remove all versions of a name, or `name@N`. Files go to `<library>/trash/`, not oblivion."""
         name, pinned = parse_ref(ref)
         with self.write_lock():
@@ -443,7 +443,8 @@ class SkillLibrary:
             with contextlib.suppress(OSError):
                 if not any(directory.iterdir()):
                     directory.rmdir()
-        self.sync_index([name])
+        if index:
+            self.sync_index([name])
         return removed
 
     def _update(self, name: str, version: int, change: Callable[[SkillRecord], None]) -> SkillRecord:
@@ -469,10 +470,12 @@ class SkillLibrary:
             self._note(f"could not count a use of {ref}: {exc}")
             return None
 
-    def record_verification(self, name: str, version: int, verification: Verification) -> SkillRecord:
+    def record_verification(self, name: str, version: int, verification: Verification, *,
+                            index: bool = True) -> SkillRecord:
         """Store the outcome of a re-run; may change which version a bare name resolves to."""
         record = self._update(name, version, lambda r: setattr(r, "last_verified", verification))
-        self.sync_index([name])
+        if index:
+            self.sync_index([name])
         return record
 
     def write_record(self, record: SkillRecord) -> None:

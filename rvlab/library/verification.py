@@ -34,6 +34,9 @@ def policy_errors(source: str) -> list[str]:
 def _error_text(error: Any) -> str | None:
     if not error:
         return None
+    summary = getattr(error, "summary", None)
+    if callable(summary):
+        return str(summary())
     if isinstance(error, dict):
         parts = [str(error.get("type") or "error")]
         if error.get("line"):

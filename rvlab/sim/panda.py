@@ -107,17 +107,25 @@ class Panda:
     # --- control -----------------------------------------------------------------------------------------
 
     def apply_control(self, qd: np.ndarray | None = None) -> None:
-        c = self.control
+        self.apply_arm(qd)
+        self.apply_fingers()
+
+    def apply_arm(self, qd: np.ndarray | None = None) -> None:
         pb.setJointMotorControlArray(
-            self.body, ARM_JOINTS, pb.POSITION_CONTROL, targetPositions=c.arm_q,
+            self.body, ARM_JOINTS, pb.POSITION_CONTROL, targetPositions=self.control.arm_q,
             targetVelocities=list(qd) if qd is not None else [0.0] * 7, forces=ARM_FORCES,
             positionGains=[0.6] * 7, velocityGains=[1.0] * 7, physicsClientId=self.client)
+
+    def apply_fingers(self) -> None:
+        c = self.control
         pb.setJointMotorControlArray(
             self.body, list(FINGER_JOINTS), pb.POSITION_CONTROL, targetPositions=[c.finger_target] * 2,
             forces=[c.finger_force] * 2, positionGains=[0.2] * 2, physicsClientId=self.client)
 
     def _account_limits(self) -> None:
-        q, qd = self.q(), self.qd()
+        states = pb.getJointStates(self.body, ARM_JOINTS, physicsClientId=self.client)
+        q = np.array([s[0] for s in states])
+        qd = np.array([s[1] for s in states])
         if np.any(q < Q_LOWER - 1e-3) or np.any(q > Q_UPPER + 1e-3) or np.any(np.abs(qd) > QD_MAX * 1.001):
             self.control.limit_violations += 1
 
@@ -137,7 +145,7 @@ class Panda:
                 return MoveOutcome(False, err, f"timeout_s={timeout_s} s expired before the target was reached",
                                    elapsed)
             self.control.arm_q = list(path.q[k])
-            self.apply_control(path.qd[k])
+            self.apply_arm(path.qd[k])
             self._step(1)
             self._account_limits()
             elapsed += self.dt
@@ -184,7 +192,7 @@ class Panda:
         for _ in range(max(steps, needed)):
             current += max(-per_step, min(per_step, goal - current))
             self.control.finger_target = current
-            self.apply_control()
+            self.apply_fingers()
             self._step(1)
 
     def close_until_contact(self, steps: int) -> bool:
@@ -198,7 +206,7 @@ class Panda:
             if self.control.finger_target <= 0.0 and self.gripper_width() < 0.001:
                 break
             self.control.finger_target = max(0.0, self.control.finger_target - per_step)
-            self.apply_control()
+            self.apply_fingers()
             self._step(1)
         left, right = self.finger_contacts()
         if left & right:

@@ -55,9 +55,9 @@ def probe_ollama(host: str, timeout_s: float = PROBE_TIMEOUT_S) -> OllamaProbe:
     `/api/tags` first (it also tells whether the model is pulled), `/api/version` as a fallback; only
     an answer in Ollama's shape counts, so some other service on the port is not mistaken for Ollama.
     """
-    import httpx
+    from rvlab.agents.llm.ollama_backend import normalize_host  # first: it keeps httpx from loading rich
 
-    from rvlab.agents.llm.ollama_backend import normalize_host
+    import httpx
 
     try:
         with httpx.Client(base_url=normalize_host(host), timeout=timeout_s) as client:

@@ -13,13 +13,19 @@ conversion, context-overflow wording) live here too, so each backend module stay
 from __future__ import annotations
 
 import re
+import sys
 import time
 from typing import Any, Callable, Iterable, Mapping, TypeVar
 from urllib.parse import urlsplit
 
-import httpx
-import ollama
-import pydantic
+# httpx imports its command-line client (and with it rich, click and pygments) whenever those happen to be
+# installed, as they are here for the TUI; the core must not load rich. Marking the CLI module absent makes
+# httpx fall back to its stub `main` (only the `httpx` console script, a separate process, would use it).
+sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]
+
+import httpx  # noqa: E402
+import ollama  # noqa: E402
+import pydantic  # noqa: E402
 
 from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
 from rvlab.config import LLMSettings

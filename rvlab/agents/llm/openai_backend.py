@@ -13,10 +13,13 @@ Servers differ in which optional request fields they accept: if one rejects `str
 from __future__ import annotations
 
 import json
+import sys
 import time
 from typing import Any, Callable
 
-import httpx
+sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]  # keeps rich out: see ollama_backend.py
+
+import httpx  # noqa: E402
 
 from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
 from rvlab.agents.llm.ollama_backend import (

@@ -35,8 +35,11 @@ from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
 Obs = Mapping[str, Any]
 
 FAULTS = ("bug_first", "wrong_verdict")
-SPACING = 0.08  # neighbouring cube centres in formations: 3 cm between faces leaves room for the fingers
-PYRAMID_SPACING = 0.065  # base cubes of a pyramid: close enough that the top cube rests on both
+SPACING = {"x": 0.08, "y": 0.1}
+"""Neighbouring cube centres in formations, by direction: the open fingers straddle a cube along world y
+(see curriculum.FINGER_CLEARANCE), so neighbours along y need 5 cm between faces, along x 3 cm do."""
+GRID = 0.1  # squares and L-shapes: equal arms, so the y spacing
+PYRAMID_SPACING = 0.065  # base cubes of a pyramid (along x): close enough that the top cube rests on both
 COLOUR_ORDER = ["red", "orange", "yellow", "green", "cyan", "blue", "purple", "magenta", "pink", "brown", "white",
                 "gray", "grey", "black"]
 """Colour order for the sorting task (rainbow, then neutrals); the same list is written into the skill."""
@@ -154,17 +157,18 @@ def _rung_stack(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
 def _rung_line(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
     if len(cubes) < 3:
         return None
-    layout = cur.find_layout(obs, [(0.0, 0.0), (SPACING, 0.0), (2 * SPACING, 0.0)])
+    layout = cur.find_layout(obs, lambda axis: [(i * SPACING[axis], 0.0) for i in range(3)])
     if layout is None:
         return None
     pts, axis = layout
     line = cubes[:3]
     return _proposal(
-        name, f"Arrange {', '.join(line)} in a straight line along {axis}, {SPACING} m apart, starting at {_xy(pts[0])}.",
+        name, f"Arrange {', '.join(line)} in a straight line along {axis}, {SPACING[axis]} m apart, starting at "
+              f"{_xy(pts[0])}.",
         f"The three cubes stand in a row along {axis} at the given spots; nothing else moves.",
         [{"check": "near_xy", "obj": c, "xy": p, "tol": 0.01} for c, p in zip(line, pts)]
         + [{"check": "aligned", "objs": line, "axis": axis, "tol": 0.01},
-           {"check": "spacing", "objs": line, "d": SPACING, "tol": 0.01, "axis": axis}]
+           {"check": "spacing", "objs": line, "d": SPACING[axis], "tol": 0.01, "axis": axis}]
         + _others_unchanged(obs, line), 4)
 
 
@@ -194,11 +198,10 @@ def _rung_sort(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
         return None
     for n in range(len(coloured), 2, -1):
         chosen = _colour_sorted(obs, coloured[:n])
-        for spacing in (SPACING, 0.07):
-            layout = cur.find_layout(obs, [(i * spacing, 0.0) for i in range(n)], axes=("y", "x"))
-            if layout is None:
-                continue
+        layout = cur.find_layout(obs, lambda axis: [(i * SPACING[axis], 0.0) for i in range(n)])
+        if layout is not None:
             pts, axis = layout
+            spacing = SPACING[axis]
             colours = ", ".join(objects[c]["color"] for c in chosen)
             return _proposal(
                 name, f"Sort {', '.join(chosen)} by colour ({colours}) into a row along {axis}, {spacing} m apart, "
@@ -230,7 +233,7 @@ def _rung_staircase(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
     heights = [1, 2, 3] if len(cubes) >= 6 else [1, 2]
     if len(cubes) < sum(heights):
         return None
-    layout = cur.find_layout(obs, [(i * SPACING, 0.0) for i in range(len(heights))])
+    layout = cur.find_layout(obs, lambda axis: [(i * SPACING[axis], 0.0) for i in range(len(heights))])
     if layout is None:
         return None
     pts, axis = layout
@@ -246,11 +249,11 @@ def _rung_staircase(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
     moved = [c for column in columns for c in column]
     desc = "; ".join(f"column of {len(c)} ({', '.join(c)}) at {_xy(p)}" for c, p in zip(columns, pts))
     return _proposal(name, f"Build a staircase along {axis}: {desc}.",
-                     f"Columns of height {', '.join(map(str, heights))} stand {SPACING} m apart along {axis}.",
+                     f"Columns of height {', '.join(map(str, heights))} stand {SPACING[axis]} m apart along {axis}.",
                      checks + _others_unchanged(obs, moved), 8, ("pick_and_place_cube", "stack_cubes"))
 
 
-_S = SPACING
+_S = GRID
 LADDER: list[tuple[str, Callable[[Obs, list[str], str], Proposal | None]]] = [
     ("place_cube_at_spot", _rung_place),
     ("put_cube_in_box", _rung_box),

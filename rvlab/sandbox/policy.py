@@ -1,0 +1,497 @@
+"""The language policy for skill code: RestrictedPython compile plus our stricter rules, and static checks.
+
+RestrictedPython rewrites attribute access, subscripts, iteration, writes and printing into calls to guard
+functions (supplied at run time by `guards.py`). On top of its rules this policy
+
+* allows `import math` only,
+* rejects class definitions, generators (`yield`), `global`/`nonlocal`, and names of host-stopping or
+  introspective builtins (`BaseException`, `SystemExit`, `type`, `open`, `globals`, ...) with a message that says
+  what to use instead,
+* injects a `_step_()` call at the top of every `while` body, function body, `except` handler and `finally`
+  block, and wraps lambda bodies. Iteration is counted by `_getiter_`. The step counter is what turns
+  `while True:` into a readable "infinite loop at line N"; because the check sits at the top of every handler,
+  a bare `except:` that swallows the budget error raises it again on its first statement.
+
+Why not `sys.settrace`: CPython turns tracing off for good when a trace function raises, so a bare `except:`
+around the loop would silently disable the budget. Instrumenting the AST has no such hole and is cheaper.
+
+This module only imports `ast` and RestrictedPython, so the worker can import it quickly.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from types import CodeType
+
+from RestrictedPython import compile_restricted_exec
+from RestrictedPython.transformer import RestrictingNodeTransformer, copy_locations
+
+MAX_SOURCE_CHARS = 200_000
+ALLOWED_IMPORTS = ("math",)
+STEP_FUNC = "_step_"
+STEP_VALUE_FUNC = "_stepv_"
+
+# The robot methods as documented in docs/ARCHITECTURE.md. At run time the runner sends the real
+# `RobotAPI.METHODS`; this copy is only the default for static validation without the simulator.
+DEFAULT_ROBOT_METHODS = (
+    "move_ee", "open_gripper", "close_gripper", "wait", "get_object_position", "get_object_pose",
+    "list_objects", "get_ee_position", "get_gripper_width", "get_box_position", "get_observation", "log",
+)
+OBJECT_NAME_METHODS = ("get_object_position", "get_object_pose")
+SKILLS_METHODS = ("list", "has", "call")
+
+# Names skill code may not even mention, with what to do instead.
+FORBIDDEN_NAMES: dict[str, str] = {
+    "BaseException": "catch `Exception` (or a specific error such as ValueError) instead",
+    "SystemExit": "return False from run() to report failure",
+    "KeyboardInterrupt": "catch `Exception` instead",
+    "GeneratorExit": "generators are not available in skills",
+    "exit": "return from run() instead",
+    "quit": "return from run() instead",
+    "open": "skills cannot use files; use the robot API",
+    "globals": "pass values as arguments instead",
+    "locals": "pass values as arguments instead",
+    "vars": "use a dict instead",
+    "dir": "see the robot API list in the prompt",
+    "type": "use isinstance(x, float) to test a type",
+    "object": "use dicts to hold data",
+    "super": "class definitions are not allowed",
+    "classmethod": "class definitions are not allowed",
+    "staticmethod": "class definitions are not allowed",
+    "property": "class definitions are not allowed",
+    "setattr": "store values in a dict instead",
+    "delattr": "store values in a dict instead",
+    "compile": "skills cannot create code",
+    "memoryview": "use lists",
+    "bytearray": "use lists",
+    "input": "skills cannot read input; take keyword arguments in run()",
+    "help": "not available in skills",
+    "breakpoint": "not available in skills",
+}
+
+
+class PolicyError(Exception):
+    """The source does not compile under the sandbox policy. `problems` are (line, message) pairs."""
+
+    def __init__(self, problems: list[tuple[int | None, str]]):
+        self.problems = problems
+        super().__init__("; ".join(f"line {ln}: {msg}" if ln else msg for ln, msg in problems))
+
+    @property
+    def line(self) -> int | None:
+        return self.problems[0][0] if self.problems else None
+
+
+def _step_call(node: ast.AST) -> ast.Expr:
+    call = ast.Expr(value=ast.Call(func=ast.Name(STEP_FUNC, ast.Load()), args=[], keywords=[]))
+    copy_locations(call, node)
+    return call
+
+
+def _insert_step(body: list[ast.stmt], node: ast.AST, skip_docstring: bool = False) -> None:
+    index = 0
+    if (skip_docstring and body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)):
+        index = 1
+    body.insert(index, _step_call(node))
+
+
+class SkillPolicy(RestrictingNodeTransformer):
+    """RestrictedPython's transformer with the skill rules described in the module docstring."""
+
+    def visit_Import(self, node: ast.Import) -> ast.AST:
+        for alias in node.names:
+            if alias.name not in ALLOWED_IMPORTS:
+                self.error(node, f"import of {alias.name!r} is not allowed; only `import math` is available "
+                                 "(the robot is the `robot` argument of run(), other skills are `skills.call(...)`)")
+        return super().visit_Import(node)
+
+    def visit_ImportFrom(self, node: ast.ImportFrom) -> ast.AST:
+        if node.module not in ALLOWED_IMPORTS or node.level:
+            self.error(node, f"import from {node.module or '.'!r} is not allowed; only `import math` or "
+                             "`from math import ...` is available")
+        return super().visit_ImportFrom(node)
+
+    def visit_ClassDef(self, node: ast.ClassDef) -> ast.AST:
+        self.error(node, "class definitions are not allowed in skills; use functions and dicts")
+        return node
+
+    def visit_Yield(self, node: ast.Yield) -> ast.AST:
+        self.error(node, "generators (`yield`) are not allowed in skills; build and return a list instead")
+        return node
+
+    def visit_YieldFrom(self, node: ast.YieldFrom) -> ast.AST:
+        return self.visit_Yield(node)  # type: ignore[arg-type]
+
+    def visit_Global(self, node: ast.Global) -> ast.AST:
+        self.error(node, "`global` is not allowed in skills; pass values as arguments and return results")
+        return node
+
+    def visit_Nonlocal(self, node: ast.Nonlocal) -> ast.AST:
+        self.error(node, "`nonlocal` is not allowed in skills; pass values as arguments and return results")
+        return node
+
+    def visit_Module(self, node: ast.Module) -> ast.AST:
+        # Names the skill binds itself (a variable called `type` or `dir`) are its own business.
+        self.bound_names: set[str] = set()
+        for sub in ast.walk(node):
+            if isinstance(sub, ast.Name) and not isinstance(sub.ctx, ast.Load):
+                self.bound_names.add(sub.id)
+            elif isinstance(sub, ast.arg):
+                self.bound_names.add(sub.arg)
+            elif isinstance(sub, (ast.FunctionDef, ast.ClassDef)):
+                self.bound_names.add(sub.name)
+            elif isinstance(sub, ast.alias):
+                self.bound_names.add(sub.asname or sub.name)
+        return super().visit_Module(node)
+
+    def visit_Name(self, node: ast.Name) -> ast.AST:
+        hint = FORBIDDEN_NAMES.get(node.id)
+        if hint is not None and node.id not in getattr(self, "bound_names", ()):
+            self.error(node, f"{node.id!r} is not available in skills; {hint}")
+        return super().visit_Name(node)
+
+    def visit_While(self, node: ast.While) -> ast.AST:
+        node = super().visit_While(node)
+        _insert_step(node.body, node)
+        return node
+
+    def visit_FunctionDef(self, node: ast.FunctionDef) -> ast.AST:
+        node = super().visit_FunctionDef(node)
+        _insert_step(node.body, node, skip_docstring=True)
+        return node
+
+    def visit_ExceptHandler(self, node: ast.ExceptHandler) -> ast.AST:
+        node = super().visit_ExceptHandler(node)
+        _insert_step(node.body, node)
+        return node
+
+    def visit_Try(self, node: ast.Try) -> ast.AST:
+        node = super().visit_Try(node)
+        if node.finalbody:
+            _insert_step(node.finalbody, node.finalbody[0])
+        return node
+
+    def visit_Lambda(self, node: ast.Lambda) -> ast.AST:
+        node = super().visit_Lambda(node)
+        wrapped = ast.Call(func=ast.Name(STEP_VALUE_FUNC, ast.Load()), args=[node.body], keywords=[])
+        copy_locations(wrapped, node.body)
+        node.body = wrapped
+        return node
+
+
+_LINE_RE = re.compile(r"^Line (\d+|None): (.*)$", re.S)
+
+
+def _problem(message: str) -> tuple[int | None, str]:
+    match = _LINE_RE.match(message)
+    if not match:
+        return None, message
+    line = None if match.group(1) == "None" else int(match.group(1))
+    return line, match.group(2).strip()
+
+
+def compile_skill(source: str, skill: str = "skill") -> CodeType:
+    """Compile `source` under the policy; raise PolicyError naming each offending line.
+
+    The filename `<skill:NAME>` is how the worker finds the skill frames in a traceback.
+    """
+    if not isinstance(source, str):
+        raise PolicyError([(None, "skill source must be text")])
+    if len(source) > MAX_SOURCE_CHARS:
+        raise PolicyError([(None, f"skill source is {len(source)} characters; the limit is {MAX_SOURCE_CHARS}")])
+    try:
+        result = compile_restricted_exec(source, filename=f"<skill:{skill}>", policy=SkillPolicy)
+    except (RecursionError, MemoryError):
+        raise PolicyError([(None, "skill source is nested too deeply to compile; simplify the expressions")]) from None
+    except (SyntaxError, ValueError, TypeError) as exc:  # e.g. null bytes, odd encodings
+        raise PolicyError([(getattr(exc, "lineno", None), f"{type(exc).__name__}: {exc}")]) from None
+    if result.errors or result.code is None:
+        problems = [_problem(e) for e in result.errors] or [(None, "the source did not compile")]
+        raise PolicyError(_with_code_lines(source, problems))
+    return result.code
+
+
+def _with_code_lines(source: str, problems: list[tuple[int | None, str]]) -> list[tuple[int | None, str]]:
+    lines = source.splitlines()
+    out = []
+    for line, msg in problems:
+        if line and 0 < line <= len(lines) and "at statement" not in msg:
+            msg = f"{msg} [line {line}: {lines[line - 1].strip()[:120]}]"
+        out.append((line, msg))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Signatures: which keyword arguments a skill's run() accepts
+
+
+@dataclass(frozen=True)
+class SkillSignature:
+    """The keyword interface of `run(robot, ...)`.
+
+    `params` maps each keyword parameter to the source text of its default, or None when it has none
+    (a required argument). `accepts_any` is True when run() takes `**kwargs`.
+    """
+
+    params: dict[str, str | None] = field(default_factory=dict)
+    accepts_any: bool = False
+    robot_param: str | None = "robot"
+
+    @property
+    def required(self) -> list[str]:
+        return [name for name, default in self.params.items() if default is None]
+
+    def describe(self) -> str:
+        parts = [name if d is None else f"{name}={d}" for name, d in self.params.items()]
+        if self.accepts_any:
+            parts.append("**kwargs")
+        return ", ".join(parts) if parts else "no keyword arguments"
+
+
+def _find_run(tree: ast.Module) -> ast.FunctionDef | None:
+    found = None
+    for stmt in tree.body:
+        if isinstance(stmt, ast.FunctionDef) and stmt.name == "run":
+            found = stmt  # the last definition wins, as at run time
+    return found
+
+
+def signature_of(func: ast.FunctionDef | ast.Lambda) -> SkillSignature:
+    args = func.args
+    positional = list(args.posonlyargs) + list(args.args)
+    robot = positional[0].arg if positional else None
+    rest = positional[1:]
+    defaults = list(args.defaults)
+    # defaults align with the tail of the positional parameters
+    pad: list[ast.expr | None] = [None] * (len(positional) - len(defaults)) + defaults  # type: ignore[list-item]
+    params: dict[str, str | None] = {}
+    for arg, default in zip(rest, pad[1:]):
+        params[arg.arg] = None if default is None else ast.unparse(default)
+    for arg, default in zip(args.kwonlyargs, args.kw_defaults):
+        params[arg.arg] = None if default is None else ast.unparse(default)
+    return SkillSignature(params=params, accepts_any=args.kwarg is not None, robot_param=robot)
+
+
+def skill_signature(source: str) -> SkillSignature:
+    """Parse `source` and describe its run(); ValueError when it does not parse or has no run()."""
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError, RecursionError, MemoryError) as exc:
+        raise ValueError(f"skill source does not parse: {exc}") from None
+    run = _find_run(tree)
+    if run is None:
+        raise ValueError("skill source has no `def run(robot, **kwargs)`")
+    return signature_of(run)
+
+
+def accepted_kwargs(source: str) -> dict[str, str] | None:
+    """Keyword arguments run() accepts, name -> default source text ("<required>" when it has none).
+
+    None means run() takes `**kwargs` and accepts anything. Raises ValueError when the source has no run().
+    """
+    sig = skill_signature(source)
+    if sig.accepts_any:
+        return None
+    return {name: ("<required>" if d is None else d) for name, d in sig.params.items()}
+
+
+def check_call_kwargs(skill: str, sig: SkillSignature, given: Iterable[str]) -> str | None:
+    """The problem with calling `skill` with these keyword names, or None when the call is fine."""
+    given = list(given)
+    if not sig.accepts_any:
+        unknown = [k for k in given if k not in sig.params]
+        if unknown:
+            return (f"skill {skill!r} does not accept keyword argument(s) {', '.join(map(repr, unknown))}; "
+                    f"it accepts: {sig.describe()}")
+    missing = [k for k in sig.required if k not in given]
+    if missing:
+        return f"skill {skill!r} needs keyword argument(s) {', '.join(map(repr, missing))}; it accepts: {sig.describe()}"
+    return None
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Static validation for the planner (before anything runs)
+
+KwargsLookup = Callable[[str], "Mapping[str, str] | None"]
+
+
+def _literal_str(node: ast.AST | None) -> str | None:
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return node.value
+    return None
+
+
+def _metadata_problems(tree: ast.Module) -> list[str]:
+    value = None
+    line = None
+    for stmt in tree.body:
+        if isinstance(stmt, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
+                                                 for t in stmt.targets):
+            value, line = stmt.value, stmt.lineno
+    if value is None:
+        return ['missing SKILL_METADATA: add `SKILL_METADATA = {"name": "...", "description": "...", '
+                '"tags": [...]}` at the top level']
+    try:
+        meta = ast.literal_eval(value)
+    except (ValueError, SyntaxError, TypeError, RecursionError):
+        return [f"line {line}: SKILL_METADATA must be a literal dict (strings and lists only)"]
+    if not isinstance(meta, dict):
+        return [f"line {line}: SKILL_METADATA must be a dict with name, description and tags"]
+    problems = []
+    for key in ("name", "description"):
+        if not isinstance(meta.get(key), str) or not meta.get(key).strip():
+            problems.append(f"line {line}: SKILL_METADATA[{key!r}] must be a non-empty string")
+    tags = meta.get("tags")
+    if not isinstance(tags, (list, tuple)) or not all(isinstance(t, str) for t in tags):
+        problems.append(f"line {line}: SKILL_METADATA['tags'] must be a list of strings")
+    name = meta.get("name")
+    if isinstance(name, str) and name and not re.fullmatch(r"[a-z][a-z0-9_]*", name):
+        problems.append(f"line {line}: SKILL_METADATA['name'] {name!r} must be snake_case (a-z, 0-9, _)")
+    return problems
+
+
+def _run_problems(run: ast.FunctionDef | None) -> list[str]:
+    if run is None:
+        return ["missing `def run(robot, **kwargs)`: the skill's entry point"]
+    problems = []
+    args = run.args
+    positional = list(args.posonlyargs) + list(args.args)
+    if not positional:
+        problems.append(f"line {run.lineno}: run() must take the robot as its first parameter: "
+                        "`def run(robot, **kwargs)`")
+        return problems
+    if args.posonlyargs:
+        problems.append(f"line {run.lineno}: run() must not use positional-only parameters (`/`)")
+    if args.vararg is not None:
+        problems.append(f"line {run.lineno}: run() must not take *{args.vararg.arg}; skills are called "
+                        "with keyword arguments only")
+    no_default = positional[1:max(1, len(positional) - len(args.defaults))]
+    for arg in no_default:
+        problems.append(f"line {run.lineno}: parameter {arg.arg!r} of run() has no default; give every "
+                        f"parameter after robot a default, e.g. `{arg.arg}=...`, so the skill runs with no arguments")
+    for arg, default in zip(args.kwonlyargs, args.kw_defaults):
+        if default is None:
+            problems.append(f"line {run.lineno}: keyword parameter {arg.arg!r} of run() has no default")
+    return problems
+
+
+def _string_defaults(run: ast.FunctionDef | None) -> dict[str, str]:
+    if run is None:
+        return {}
+    args = run.args
+    positional = list(args.posonlyargs) + list(args.args)
+    out: dict[str, str] = {}
+    for arg, default in zip(positional[len(positional) - len(args.defaults):], args.defaults):
+        if _literal_str(default) is not None:
+            out[arg.arg] = _literal_str(default)  # type: ignore[assignment]
+    for arg, default in zip(args.kwonlyargs, args.kw_defaults):
+        if _literal_str(default) is not None:
+            out[arg.arg] = _literal_str(default)  # type: ignore[assignment]
+    return out
+
+
+def _call_target(node: ast.Call) -> tuple[str, str] | None:
+    """('robot', method) or ('skills', method) for `robot.m(...)` / `skills.m(...)` calls."""
+    func = node.func
+    if isinstance(func, ast.Attribute) and isinstance(func.value, ast.Name):
+        return func.value.id, func.attr
+    return None
+
+
+def validate_skill_source(
+    source: str,
+    known_objects: Iterable[str] | None = None,
+    known_skills: Iterable[str] | Mapping[str, Mapping[str, str] | None] | None = None,
+    skill_kwargs: KwargsLookup | None = None,
+    robot_methods: Iterable[str] | None = None,
+) -> list[str]:
+    """Problems a planner can fix before the code runs; an empty list means none were found.
+
+    Checks: compiles under the policy; SKILL_METADATA with name/description/tags; `def run(robot, **kwargs)`
+    with defaults for every other parameter; robot methods exist; literal object names passed to
+    `get_object_position/pose` are known; literal `skills.call("x", ...)` names are known and, when
+    `skill_kwargs(name)` (or a mapping `known_skills`) says what the callee accepts, keywords match.
+    """
+    problems: list[str] = []
+    try:
+        compile_skill(source, "validate")
+    except PolicyError as exc:
+        problems.extend(f"line {ln}: {msg}" if ln else msg for ln, msg in exc.problems)
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        return problems or ["the source does not parse"]
+    problems.extend(_metadata_problems(tree))
+    run = _find_run(tree)
+    problems.extend(_run_problems(run))
+
+    robot_name = "robot"
+    if run is not None:
+        positional = list(run.args.posonlyargs) + list(run.args.args)
+        if positional:
+            robot_name = positional[0].arg
+    methods = set(robot_methods or DEFAULT_ROBOT_METHODS)
+    objects = set(known_objects) if known_objects is not None else None
+    skill_names = set(known_skills) if known_skills is not None else None
+    if skill_kwargs is None and isinstance(known_skills, Mapping):
+        mapping = known_skills
+        skill_kwargs = lambda name: mapping.get(name)  # noqa: E731
+    string_params = _string_defaults(run)
+
+    def object_problem(node: ast.AST, method: str) -> str | None:
+        if objects is None:
+            return None
+        name = _literal_str(node)
+        origin = ""
+        if name is None and isinstance(node, ast.Name) and node.id in string_params:
+            name, origin = string_params[node.id], f" (the default of parameter {node.id!r})"
+        if name is not None and name not in objects:
+            return (f"line {node.lineno}: robot.{method}({name!r}){origin}: unknown object {name!r}; "
+                    f"known objects: {', '.join(sorted(objects))}")
+        return None
+
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        target = _call_target(node)
+        if target is None:
+            continue
+        owner, method = target
+        if owner in (robot_name, "robot"):
+            if method not in methods:
+                problems.append(f"line {node.lineno}: robot has no method {method!r}; "
+                                f"available: {', '.join(sorted(methods))}")
+            elif method in OBJECT_NAME_METHODS:
+                arg = node.args[0] if node.args else next((k.value for k in node.keywords if k.arg == "name"), None)
+                if arg is not None and (problem := object_problem(arg, method)):
+                    problems.append(problem)
+        elif owner == "skills":
+            if method not in SKILLS_METHODS:
+                problems.append(f"line {node.lineno}: skills has no method {method!r}; use skills.list(), "
+                                "skills.has(name) or skills.call(name, **kwargs)")
+                continue
+            if method != "call":
+                continue
+            callee = _literal_str(node.args[0]) if node.args else None
+            if callee is None:
+                continue
+            if skill_names is not None and callee not in skill_names:
+                known = ", ".join(sorted(skill_names)) or "none"
+                problems.append(f"line {node.lineno}: skills.call({callee!r}): no stored skill named {callee!r}; "
+                                f"known skills: {known}")
+                continue
+            if skill_kwargs is None or any(k.arg is None for k in node.keywords):
+                continue
+            accepted = skill_kwargs(callee)
+            if accepted is None:
+                continue
+            unknown = [k.arg for k in node.keywords if k.arg not in accepted]
+            if unknown:
+                described = ", ".join(f"{k}={v}" for k, v in accepted.items()) or "no keyword arguments"
+                problems.append(f"line {node.lineno}: skills.call({callee!r}) does not accept "
+                                f"{', '.join(map(repr, unknown))}; it accepts: {described}")
+    return problems
