@@ -216,12 +216,23 @@ _ENV_ALIASES = {
 }
 
 
+def _ollama_url(value: str) -> str:
+    """OLLAMA_HOST may be `host`, `host:port` or a URL; Ollama's default port is 11434, not 80."""
+    from urllib.parse import urlsplit
+
+    url = value if "://" in value else "http://" + value
+    parts = urlsplit(url)
+    if parts.port is None and "://" not in value:
+        url = f"{parts.scheme}://{parts.hostname}:11434{parts.path}"
+    return url.rstrip("/")
+
+
 def _env_layer(settings: Settings, environ: Mapping[str, str]) -> None:
     for name, dotted in _ENV_ALIASES.items():
         if environ.get(name):
             value = environ[name]
-            if name == "OLLAMA_HOST" and "://" not in value:
-                value = "http://" + value
+            if name == "OLLAMA_HOST":
+                value = _ollama_url(value)
             set_dotted(settings, dotted, value, f"environment {name}")
     for name, value in environ.items():
         if not name.startswith("RVLAB_") or name in _ENV_ALIASES or name == "RVLAB_CONFIG":

@@ -123,6 +123,15 @@ class RunFinished(Event):
 
 
 @dataclass(frozen=True)
+class StateChanged(Event):
+    """What the loop is doing or waiting for (the lab always shows it)."""
+
+    kind: ClassVar[str] = "state_changed"
+    state: str  # see rvlab.loop.STATES
+    detail: str = ""
+
+
+@dataclass(frozen=True)
 class Notice(Event):
     """Something the user should see that is not an error of the skill (backend fallback, library locked)."""
 
@@ -134,7 +143,8 @@ class Notice(Event):
 EVENT_TYPES: dict[str, type[Event]] = {
     cls.kind: cls
     for cls in (RunStarted, ProposalReady, TokenStreamed, LLMCalled, CodeReady, ExecutionStarted, Frame, LogLine,
-                ExecutionFinished, VerdictReady, ReflectionReady, SkillStored, TaskFinished, RunFinished, Notice)
+                ExecutionFinished, VerdictReady, ReflectionReady, SkillStored, TaskFinished, RunFinished, StateChanged,
+                Notice)
 }
 
 

@@ -166,9 +166,9 @@ def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]] | Callable[[str
         cv = sum(o[1] for o in offs) / len(offs)
         for ax, ay in _anchors((pref[0], pref[1]), margin):
             if axis == "x":
-                pts = [[round(ax + du - cu, 4), round(ay + dv - cv, 4)] for du, dv in offs]
+                pts = [[round(ax + du - cu, 4) + 0.0, round(ay + dv - cv, 4) + 0.0] for du, dv in offs]
             else:
-                pts = [[round(ax + dv - cv, 4), round(ay + du - cu, 4)] for du, dv in offs]
+                pts = [[round(ax + dv - cv, 4) + 0.0, round(ay + du - cu, 4) + 0.0] for du, dv in offs]
             if all(_inside(p[0], p[1], margin) and _clear(p[0], p[1], half, rects) for p in pts):
                 score = math.hypot(ax - pref[0], ay - pref[1])
                 if best is None or score < best[0] - 1e-9:

@@ -14,6 +14,7 @@ import contextlib
 import fcntl
 import threading
 import uuid
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -110,7 +111,9 @@ class SkillIndex:
 
         if self.config.url:
             try:
-                return QdrantClient(url=self.config.url, api_key=self.config.api_key or None, timeout=10)
+                with warnings.catch_warnings():  # "failed to obtain server version": the first call says more
+                    warnings.simplefilter("ignore", UserWarning)
+                    return QdrantClient(url=self.config.url, api_key=self.config.api_key or None, timeout=10)
             except Exception as exc:  # noqa: BLE001 - bad URL and friends
                 raise IndexUnavailable(f"cannot use Qdrant server {self.config.url}: {exc}") from None
         path = self.config.path

@@ -495,3 +495,29 @@ def validate_skill_source(
                 problems.append(f"line {node.lineno}: skills.call({callee!r}) does not accept "
                                 f"{', '.join(map(repr, unknown))}; it accepts: {described}")
     return problems
+
+
+def read_metadata(source: str) -> dict | None:
+    """SKILL_METADATA as a dict when it is a literal, else None (never executes anything)."""
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        return None
+    meta = None
+    for stmt in tree.body:
+        if isinstance(stmt, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
+                                                 for t in stmt.targets):
+            try:
+                meta = ast.literal_eval(stmt.value)
+            except (ValueError, SyntaxError, TypeError, RecursionError):
+                meta = None
+    return meta if isinstance(meta, dict) else None
+
+
+def skill_name_of(source: str, default: str = "skill") -> str:
+    """The skill's SKILL_METADATA name when it is a valid identifier, else `default`."""
+    meta = read_metadata(source)
+    name = meta.get("name") if meta else None
+    if isinstance(name, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        return name
+    return default

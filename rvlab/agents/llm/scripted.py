@@ -213,15 +213,19 @@ def _rung_sort(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
     return None
 
 
-def _rung_shape(obs: Obs, cubes: list[str], name: str, offsets: list[tuple[float, float]], label: str,
+def _rung_shape(obs: Obs, cubes: list[str], name: str, units: list[tuple[int, int]], label: str,
                 difficulty: int) -> Proposal | None:
-    if len(cubes) < len(offsets):
+    """A formation on a grid (units of the x and y spacing): a square grid first, else the tighter x spacing."""
+    if len(cubes) < len(units):
         return None
-    layout = cur.find_layout(obs, offsets, axes=("x",))
-    if layout is None:
+    for sx, sy in ((GRID, GRID), (SPACING["x"], SPACING["y"])):
+        layout = cur.find_layout(obs, [(u * sx, v * sy) for u, v in units], axes=("x",))
+        if layout is not None:
+            break
+    else:
         return None
     pts, _ = layout
-    chosen = cubes[:len(offsets)]
+    chosen = cubes[:len(units)]
     where = "; ".join(f"{c} at {_xy(p)}" for c, p in zip(chosen, pts))
     return _proposal(name, f"Build {label} on the table: {where}.", f"Each cube rests on the table at its spot ({label}).",
                      [{"check": "near_xy", "obj": c, "xy": p, "tol": 0.01} for c, p in zip(chosen, pts)]
@@ -233,7 +237,8 @@ def _rung_staircase(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
     heights = [1, 2, 3] if len(cubes) >= 6 else [1, 2]
     if len(cubes) < sum(heights):
         return None
-    layout = cur.find_layout(obs, lambda axis: [(i * SPACING[axis], 0.0) for i in range(len(heights))])
+    # Columns along x: the hand is about 20 cm wide along y and would hit a taller neighbouring column.
+    layout = cur.find_layout(obs, [(i * SPACING["x"], 0.0) for i in range(len(heights))], axes=("x",))
     if layout is None:
         return None
     pts, axis = layout
@@ -253,7 +258,6 @@ def _rung_staircase(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
                      checks + _others_unchanged(obs, moved), 8, ("pick_and_place_cube", "stack_cubes"))
 
 
-_S = GRID
 LADDER: list[tuple[str, Callable[[Obs, list[str], str], Proposal | None]]] = [
     ("place_cube_at_spot", _rung_place),
     ("put_cube_in_box", _rung_box),
@@ -261,9 +265,8 @@ LADDER: list[tuple[str, Callable[[Obs, list[str], str], Proposal | None]]] = [
     ("line_of_three_cubes", _rung_line),
     ("pyramid_of_three_cubes", _rung_pyramid),
     ("sort_cubes_by_colour", _rung_sort),
-    ("l_shape_of_three_cubes", lambda o, c, n: _rung_shape(o, c, n, [(0.0, 0.0), (_S, 0.0), (0.0, _S)], "an L-shape", 6)),
-    ("square_of_four_cubes", lambda o, c, n: _rung_shape(o, c, n, [(0.0, 0.0), (_S, 0.0), (0.0, _S), (_S, _S)],
-                                                         "a 2x2 square", 7)),
+    ("l_shape_of_three_cubes", lambda o, c, n: _rung_shape(o, c, n, [(0, 0), (1, 0), (0, 1)], "an L-shape", 6)),
+    ("square_of_four_cubes", lambda o, c, n: _rung_shape(o, c, n, [(0, 0), (1, 0), (0, 1), (1, 1)], "a 2x2 square", 7)),
     ("staircase_of_cubes", _rung_staircase),
 ]
 """The reference ladder, easiest first. Task names are stable so completed/failed lists can be read back."""
@@ -550,17 +553,20 @@ def _plan_l_shape(task: cur.TaskProposal, obs: Obs, comp: _Composer):
     corner = targets[names[0]]
     arms = sorted(names[1:], key=lambda n: -abs(targets[n][0] - corner[0]))  # x arm first
     spacing = round(abs(targets[arms[0]][0] - corner[0]), 4)
+    spacing_y = round(abs(targets[arms[1]][1] - corner[1]), 4)
     names = [names[0]] + arms
     body = _body('''    first = [cube_names[0], cube_names[1]]
-''') + _line_loop(comp, "first", "corner_xy", "spacing", '"x"') + _body('''    third = [corner_xy[0], corner_xy[1] + spacing]
+''') + _line_loop(comp, "first", "corner_xy", "spacing", '"x"') + _body('''    third = [corner_xy[0], corner_xy[1] + spacing_y]
     if not $place:
         robot.log(f"placing {cube_names[2]} failed")
         return False
-    return near(robot, cube_names[0], corner_xy) and near(robot, cube_names[1], [corner_xy[0] + spacing, corner_xy[1]]) \\
-        and near(robot, cube_names[2], third)
+    ok = near(robot, cube_names[0], corner_xy)
+    ok = near(robot, cube_names[1], [corner_xy[0] + spacing, corner_xy[1]]) and ok
+    return near(robot, cube_names[2], third) and ok
 ''', place=comp.place("cube_names[2]", "third"))
     return ("build_l_shape", "Place three cubes in an L-shape: a corner cube, one along +x and one along +y.",
-            ["shape", "l-shape", "cube"], {"cube_names": names, "corner_xy": corner, "spacing": spacing}, body)
+            ["shape", "l-shape", "cube"],
+            {"cube_names": names, "corner_xy": corner, "spacing": spacing, "spacing_y": spacing_y}, body)
 
 
 def _plan_square(task: cur.TaskProposal, obs: Obs, comp: _Composer):
@@ -568,20 +574,21 @@ def _plan_square(task: cur.TaskProposal, obs: Obs, comp: _Composer):
     names = sorted(targets, key=lambda n: (round(targets[n][1], 3), targets[n][0]))  # row by row
     corner = targets[names[0]]
     spacing = round(abs(targets[names[1]][0] - corner[0]), 4)
+    spacing_y = round(abs(targets[names[2]][1] - corner[1]), 4)
     body = (_body('''    rows = [[cube_names[0], cube_names[1]], [cube_names[2], cube_names[3]]]
     row0 = rows[0]
     row1 = rows[1]
-    second = [corner_xy[0], corner_xy[1] + spacing]
+    second = [corner_xy[0], corner_xy[1] + spacing_y]
 ''') + _line_loop(comp, "row0", "corner_xy", "spacing", '"x"') + _line_loop(comp, "row1", "second", "spacing", '"x"')
             + '''    ok = True
     for r in range(2):
         for i in range(2):
-            if not near(robot, rows[r][i], [corner_xy[0] + spacing * i, corner_xy[1] + spacing * r]):
+            if not near(robot, rows[r][i], [corner_xy[0] + spacing * i, corner_xy[1] + spacing_y * r]):
                 ok = False
     return ok
 ''')
-    return ("build_square", "Place four cubes in a 2x2 square on the table, rows along x.", ["square", "shape", "cube"],
-            {"cube_names": names, "corner_xy": corner, "spacing": spacing}, body)
+    return ("build_square", "Place four cubes in a 2x2 square grid on the table, rows along x.", ["square", "shape", "cube"],
+            {"cube_names": names, "corner_xy": corner, "spacing": spacing, "spacing_y": spacing_y}, body)
 
 
 def _plan_staircase(task: cur.TaskProposal, obs: Obs, comp: _Composer):

@@ -1,0 +1,138 @@
+"""`rvlab --auto`: the learning loop without a screen.
+
+Progress goes to stderr as it happens; the per-task table (like the reference report's) goes to stdout, or
+with `--json` to stderr while stdout carries exactly one JSON summary, so pipelines can parse it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, TextIO
+
+from rvlab import events as ev
+from rvlab.approval import AutoApproval
+from rvlab.config import Settings
+
+
+class Progress:
+    """Readable one-line progress per step of the loop, on stderr."""
+
+    def __init__(self, out: TextIO = sys.stderr) -> None:
+        self.out = out
+
+    def __call__(self, event: ev.Event) -> None:
+        line = self.describe(event)
+        if line:
+            print(line, file=self.out, flush=True)
+
+    @staticmethod
+    def describe(event: ev.Event) -> str | None:
+        t = f"[task {event.task_id + 1}]"
+        if isinstance(event, ev.RunStarted):
+            return f"run {event.run_id}: backend {event.backend}, scene {event.scene}, seed {event.seed}"
+        if isinstance(event, ev.ProposalReady):
+            p = event.proposal
+            return f"{t} proposed {p.get('name')!r} (difficulty {p.get('difficulty')}): {p.get('description')}"
+        if isinstance(event, ev.CodeReady):
+            note = f" - rejected before running: {event.problems[0]}" if event.problems else ""
+            return f"{t} attempt {event.attempt}: code ready ({len(event.code.splitlines())} lines){note}"
+        if isinstance(event, ev.ExecutionFinished):
+            r = event.result
+            err = r.get("error") or {}
+            detail = f": {err.get('type')}: {err.get('message')}" if err else ""
+            return (f"{t} attempt {event.attempt}: ran in {r.get('wall_time_s', 0):.2f} s wall / "
+                    f"{r.get('sim_time_s', 0):.1f} s sim, ended {r.get('ended')}{detail}")
+        if isinstance(event, ev.VerdictReady):
+            v = event.verdict
+            return f"{t} attempt {event.attempt}: {'SUCCESS' if v['success'] else 'failure'} - {v.get('reason')}"
+        if isinstance(event, ev.SkillStored):
+            return f"{t} stored skill {event.name}@{event.version}"
+        if isinstance(event, ev.LLMCalled):
+            return (f"{t} {event.role}: {event.prompt_tokens}+{event.completion_tokens} tokens, "
+                    f"{event.latency_s:.2f} s ({event.backend} {event.model})")
+        if isinstance(event, ev.Notice):
+            return f"{event.level}: {event.text}"
+        return None
+
+
+def _fmt_bool(value: Any) -> str:
+    return "-" if value is None else ("yes" if value else "no")
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    header = ["#", "task", "diff", "attempts", "LLM calls", "tokens", "LLM s", "exec s", "checks", "critic", "result",
+              "skill"]
+    rows = []
+    for i, t in enumerate(summary["tasks"], 1):
+        rows.append([str(i), t["name"][:32], str(t["difficulty"]), str(t["attempts"]), str(t["llm_calls"]),
+                     str(t["prompt_tokens"] + t["completion_tokens"]), f"{t['llm_latency_s']:.1f}",
+                     f"{t['exec_wall_s']:.1f}", _fmt_bool(t["checks_passed"]), _fmt_bool(t["critic_success"]),
+                     "skipped" if t["skipped"] else ("success" if t["success"] else "failed"), t["skill"] or "-"])
+    widths = [max(len(r[i]) for r in rows + [header]) for i in range(len(header))]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    lines.append("")
+    lines.append(f"backend {summary['backend']} ({summary['backend_description']}), model {summary['model']}")
+    lines.append(f"success {summary['success_rate']:.0%}, first attempt {summary['first_attempt_rate']:.0%}, "
+                 f"mean attempts {summary['mean_attempts']:.2f}, tokens {summary['tokens_total']}, "
+                 f"LLM {summary['llm_latency_s']:.1f} s, execution {summary['exec_wall_s']:.1f} s, "
+                 f"wall {summary['wall_s']:.1f} s, critic/check disagreements {summary['disagreements']}")
+    return "\n".join(lines)
+
+
+def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
+    keys = ("name", "success", "attempts", "llm_calls", "prompt_tokens", "completion_tokens", "llm_latency_s",
+            "exec_wall_s", "exec_sim_s", "checks_passed", "critic_success", "skill")
+    return {
+        "backend": summary["backend"], "model": summary["model"], "run_id": summary["run_id"],
+        "tasks": [{k: t[k] for k in keys} | {"first_attempt_success": t["first_attempt_success"],
+                                              "skipped": t["skipped"], "difficulty": t["difficulty"]}
+                  for t in summary["tasks"]],
+        "success_rate": summary["success_rate"], "first_attempt_rate": summary["first_attempt_rate"],
+        "mean_attempts": summary["mean_attempts"], "tokens_total": summary["tokens_total"],
+        "disagreements": summary["disagreements"], "wall_s": summary["wall_s"],
+    }
+
+
+def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.stdout, err: TextIO = sys.stderr,
+                 resume: str | None = None) -> int:
+    from rvlab.agents.llm.base import LLMError
+    from rvlab.library.errors import LibraryError
+    from rvlab.loop import build_session
+
+    progress = Progress(err)
+    try:
+        session = build_session(settings, progress, AutoApproval(), notify=lambda text: print(text, file=err, flush=True))
+    except (LLMError, LibraryError) as exc:
+        print(f"rvlab: error: {exc}", file=err)
+        return 1
+    try:
+        print(f"run directory: {session.recorder.dir}", file=err, flush=True)
+        summary = session.loop.run(settings.loop.tasks)
+    except LLMError as exc:
+        print(f"rvlab: error: {exc}", file=err)
+        return 1
+    except KeyboardInterrupt:
+        session.loop.cancel()
+        print("rvlab: interrupted; the world was restored and the library is consistent", file=err)
+        return 130
+    finally:
+        session.close()
+    table = format_table(summary)
+    if as_json:
+        print(table, file=err)
+        print(json.dumps(json_summary(summary)), file=out)
+    else:
+        print(table, file=out)
+    if settings.loop.min_success and summary["success_rate"] < settings.loop.min_success:
+        print(f"rvlab: success rate {summary['success_rate']:.0%} is below --min-success "
+              f"{settings.loop.min_success:.0%}", file=err)
+        return 1
+    return 0
+
+
+def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
+    return run_headless(settings, as_json=args.json, resume=args.resume)

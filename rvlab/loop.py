@@ -1,0 +1,515 @@
+"""The learning loop: propose -> (approve) -> retrieve -> write code -> (approve) -> run sandboxed -> verify
+-> (approve) -> store, or reflect and retry.
+
+One object drives every run, headless or in the lab. Its only output is typed events (`rvlab.events`); its
+only input is an approval policy (`rvlab.approval`). It holds no UI code. Cancelling at any point leaves
+the world restored (the sandbox restores it on every non-returned ending) and the library consistent
+(skills are stored with one atomic write, after the verdict).
+"""
+
+from __future__ import annotations
+
+import ast
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from rvlab import events as ev
+from rvlab.agents import checks as checks_mod
+from rvlab.agents.critic import Critic, decide
+from rvlab.agents.curriculum import Curriculum, TaskProposal
+from rvlab.agents.planner import Planner
+from rvlab.agents.prompts import LLMCall
+from rvlab.agents.reflection import Reflector, format_feedback
+from rvlab.approval import ApprovalPolicy
+from rvlab.config import Settings
+
+STATES = ("idle", "proposing", "awaiting_proposal", "retrieving", "generating", "awaiting_code", "executing",
+          "judging", "awaiting_verdict", "reflecting", "awaiting_store", "storing", "finished", "cancelled")
+
+Emit = Callable[[ev.Event], None]
+
+
+class Cancelled(Exception):
+    """The run was cancelled (by a person, or `stop` from a policy)."""
+
+
+@dataclass
+class TaskStats:
+    """Per-task figures, the rows of the headless table and of reports."""
+
+    task_id: int
+    name: str
+    difficulty: int = 0
+    success: bool = False
+    attempts: int = 0
+    first_attempt_success: bool = False
+    llm_calls: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    llm_latency_s: float = 0.0
+    exec_wall_s: float = 0.0
+    exec_sim_s: float = 0.0
+    checks_passed: bool | None = None
+    critic_success: bool | None = None
+    disagreements: int = 0
+    skill: str | None = None
+    skipped: bool = False
+    ended: str = ""
+
+    def add_call(self, call: LLMCall) -> None:
+        self.llm_calls += 1
+        self.prompt_tokens += call.response.prompt_tokens
+        self.completion_tokens += call.response.completion_tokens
+        self.llm_latency_s += call.response.latency_s
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["llm_latency_s"] = round(self.llm_latency_s, 3)
+        data["exec_wall_s"] = round(self.exec_wall_s, 3)
+        data["exec_sim_s"] = round(self.exec_sim_s, 3)
+        return data
+
+
+@dataclass
+class CurriculumMemory:
+    completed: list[str] = field(default_factory=list)
+    failed: list[dict[str, Any]] = field(default_factory=list)
+
+
+def set_metadata(source: str, name: str | None = None, description: str | None = None,
+                 tags: list[str] | None = None) -> str:
+    """Rewrite the SKILL_METADATA literal (a person renamed the skill before storing it)."""
+    if not (name or description or tags):
+        return source
+    tree = ast.parse(source)
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
+                                                for t in node.targets):
+            meta = ast.literal_eval(node.value)
+            if name:
+                meta["name"] = name
+            if description:
+                meta["description"] = description
+            if tags:
+                meta["tags"] = list(tags)
+            lines = source.splitlines(keepends=True)
+            start, end = node.lineno - 1, node.end_lineno or node.lineno
+            body = "SKILL_METADATA = {\n" + "".join(f"    {k!r}: {v!r},\n" for k, v in meta.items()) + "}\n"
+            return "".join(lines[:start]) + body + "".join(lines[end:])
+    return source
+
+
+class LearningLoop:
+    def __init__(self, settings: Settings, *, llm: Any, world: Any, runner: Any, library: Any,
+                 policy: ApprovalPolicy, emit: Emit, recorder: Any = None, frame_interval_s: float | None = None,
+                 memory: CurriculumMemory | None = None, start_task_id: int = 0) -> None:
+        self.settings = settings
+        self.llm, self.world, self.runner, self.library = llm, world, runner, library
+        self.policy, self._emit, self.recorder = policy, emit, recorder
+        self.curriculum = Curriculum(llm, settings)
+        self.planner = Planner(llm, settings)
+        self.critic = Critic(llm, settings)
+        self.reflector = Reflector(llm, settings)
+        self.memory = memory or CurriculumMemory()
+        self.tasks: list[TaskStats] = []
+        self.state = "idle"
+        self.next_task_id = start_task_id
+        self._cancel = threading.Event()
+        self._task_id = 0
+        self._attempt = 0
+        self.frame_interval_s = frame_interval_s
+        self.run_id = getattr(recorder, "run_id", "") if recorder is not None else ""
+
+    # --- plumbing ----------------------------------------------------------------------------------------
+
+    def emit(self, event: ev.Event) -> None:
+        if self.recorder is not None:
+            self.recorder(event)
+        self._emit(event)
+
+    def _state(self, state: str, detail: str = "") -> None:
+        self.state = state
+        self.emit(ev.StateChanged(self._task_id, self._attempt, state, detail))
+
+    def _check_cancel(self) -> None:
+        if self._cancel.is_set():
+            raise Cancelled()
+
+    def cancel(self) -> None:
+        """Stop the run from any thread: the running attempt is killed and the world restored."""
+        self._cancel.set()
+        self.stop_attempt()
+
+    def stop_attempt(self) -> None:
+        stop = getattr(self.runner, "stop", None)
+        if stop is not None:
+            stop()
+
+    @property
+    def cancelled(self) -> bool:
+        return self._cancel.is_set()
+
+    def _token(self, role: str) -> Callable[[str], None]:
+        return lambda text: self.emit(ev.TokenStreamed(self._task_id, self._attempt, role, text))
+
+    def _called(self, stats: TaskStats, call: LLMCall) -> None:
+        stats.add_call(call)
+        r = call.response
+        self.emit(ev.LLMCalled(self._task_id, self._attempt, call.role, r.model, r.backend, r.prompt_tokens,
+                               r.completion_tokens, round(r.latency_s, 3)))
+        if self.recorder is not None:
+            self.recorder.llm.write({"task_id": self._task_id, "attempt": self._attempt, "role": call.role,
+                                     "model": r.model, "backend": r.backend, "prompt": call.prompt,
+                                     "prompt_tokens_estimate": call.prompt_tokens_estimate, "completion": r.text,
+                                     "prompt_tokens": r.prompt_tokens, "completion_tokens": r.completion_tokens,
+                                     "latency_s": r.latency_s, "extra": r.extra})
+
+    def _library_summary(self) -> list[Any]:
+        try:
+            return list(self.library.list())
+        except Exception:  # a damaged library must not stop learning; doctor repairs it
+            return []
+
+    # --- the run -----------------------------------------------------------------------------------------
+
+    def run(self, n_tasks: int | None = None) -> dict[str, Any]:
+        n = self.settings.loop.tasks if n_tasks is None else n_tasks
+        started = time.perf_counter()
+        self.emit(ev.RunStarted(self.next_task_id, 0, self.run_id, self.llm.name, self.models(),
+                                self.settings.sim.scene, self.settings.sim.seed, self.settings.to_dict()))
+        try:
+            for _ in range(n):
+                self._check_cancel()
+                task_id = self.next_task_id
+                self.next_task_id += 1
+                stats = self.run_task(task_id)
+                if stats is not None:
+                    self.tasks.append(stats)
+                if self.recorder is not None:
+                    self.recorder.write_summary(self.summary(time.perf_counter() - started))
+            self._state("finished")
+        except Cancelled:
+            self._state("cancelled", "stopped by request; the world was restored")
+        summary = self.summary(time.perf_counter() - started)
+        self.emit(ev.RunFinished(self._task_id, self._attempt, summary))
+        if self.recorder is not None:
+            self.recorder.write_summary(summary)
+        return summary
+
+    def models(self) -> dict[str, str]:
+        if self.llm.name == "scripted":
+            return {role: "scripted" for role in self.settings.llm.roles}
+        return {role: self.settings.llm.model_for(role) for role in self.settings.llm.roles}
+
+    def summary(self, wall_s: float) -> dict[str, Any]:
+        done = [t for t in self.tasks if not t.skipped]
+        successes = [t for t in done if t.success]
+        tokens = sum(t.prompt_tokens + t.completion_tokens for t in self.tasks)
+        models = self.models()
+        distinct = sorted(set(models.values()))
+        return {
+            "run_id": self.run_id,
+            "backend": self.llm.name,
+            "backend_description": self.llm.describe(),
+            "model": distinct[0] if len(distinct) == 1 else models,
+            "scene": self.settings.sim.scene,
+            "seed": self.settings.sim.seed,
+            "tasks": [t.to_dict() for t in self.tasks],
+            "success_rate": round(len(successes) / len(done), 4) if done else 0.0,
+            "first_attempt_rate": round(sum(t.first_attempt_success for t in done) / len(done), 4) if done else 0.0,
+            "mean_attempts": round(sum(t.attempts for t in done) / len(done), 3) if done else 0.0,
+            "tokens_total": tokens,
+            "llm_calls": sum(t.llm_calls for t in self.tasks),
+            "llm_latency_s": round(sum(t.llm_latency_s for t in self.tasks), 3),
+            "exec_wall_s": round(sum(t.exec_wall_s for t in self.tasks), 3),
+            "disagreements": sum(t.disagreements for t in self.tasks),
+            "cancelled": self.cancelled,
+            "wall_s": round(wall_s, 3),
+        }
+
+    # --- one task ----------------------------------------------------------------------------------------
+
+    def _propose(self, stats: TaskStats, request: str = "") -> TaskProposal | None:
+        self._state("proposing", "asking the curriculum for the next task")
+        obs = self.world.observation()
+        result = self.curriculum.propose(obs, self._library_summary(), self.memory.completed, self.memory.failed,
+                                         request=request, on_token=self._token("curriculum"))
+        for call in result.calls:
+            self._called(stats, call)
+        if result.proposal is None:
+            self.emit(ev.Notice(self._task_id, 0, "warning", "the curriculum gave no valid task: " +
+                                "; ".join(result.problems[:3])))
+        return result.proposal
+
+    def run_task(self, task_id: int) -> TaskStats | None:
+        self._task_id, self._attempt = task_id, 0
+        stats = TaskStats(task_id, "")
+        if self.settings.loop.scene_reset in ("per_task", "per_attempt"):
+            self.world.reset()
+        proposal: TaskProposal | None = None
+        for _ in range(4):  # regenerate requests
+            proposal = self._propose(stats)
+            self._check_cancel()
+            if proposal is None:
+                stats.name, stats.skipped, stats.ended = "(no valid proposal)", True, "no_proposal"
+                return stats
+            self.emit(ev.ProposalReady(task_id, 0, proposal.to_dict()))
+            self._state("awaiting_proposal", "approve, edit, regenerate or skip the proposed task")
+            decision = self.policy.review_proposal(task_id, proposal.to_dict())
+            if decision.action == "stop":
+                raise Cancelled()
+            if decision.action == "skip":
+                stats.name, stats.skipped, stats.ended = proposal.name, True, "skipped"
+                return stats
+            if decision.action == "regenerate":
+                continue
+            if decision.proposal is not None:
+                proposal = TaskProposal.from_dict(decision.proposal)
+            break
+        assert proposal is not None
+        stats.name, stats.difficulty = proposal.name, proposal.difficulty
+        self._attempts(proposal, stats)
+        if stats.success:
+            self.memory.completed.append(proposal.name)
+        else:
+            self.memory.failed.append({"name": proposal.name, "description": proposal.description,
+                                       "reason": stats.ended})
+        self.emit(ev.TaskFinished(task_id, stats.attempts, stats.to_dict()))
+        return stats
+
+    def _retrieve(self, proposal: TaskProposal) -> list[Any]:
+        self._state("retrieving", f"searching the library for skills (top {self.settings.loop.top_k})")
+        found: list[Any] = []
+        seen: set[str] = set()
+        try:
+            hits = self.library.search(proposal.description, k=self.settings.loop.top_k)
+        except Exception as exc:
+            self.emit(ev.Notice(self._task_id, 0, "warning", f"library search failed: {exc}"))
+            hits = []
+        names = [h.name for h in hits] + [n for n in proposal.required_skills if n not in {h.name for h in hits}]
+        for name in names:
+            if name in seen:
+                continue
+            try:
+                found.append(self.library.get(name))
+                seen.add(name)
+            except Exception:
+                continue
+        return found
+
+    def _attempts(self, proposal: TaskProposal, stats: TaskStats) -> None:
+        skills = self._retrieve(proposal)
+        known = self.library.names()
+        feedback: list[str] = []
+        retries = self.settings.loop.retries
+        attempt = 0
+        while attempt < retries:
+            attempt += 1
+            self._attempt = attempt
+            stats.attempts = attempt
+            self._check_cancel()
+            if self.settings.loop.scene_reset == "per_attempt":
+                self.world.reset()
+            obs = self.world.observation()
+            self._state("generating", f"attempt {attempt} of {retries}: writing the skill")
+            plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=known,
+                                     on_token=self._token("planner"))
+            self._called(stats, plan.call)
+            planned = plan.skill
+            self.emit(ev.CodeReady(self._task_id, attempt, planned.code, list(planned.problems)))
+            if self.recorder is not None:
+                self.recorder.write_attempt_file(self._task_id, attempt, "code.py", planned.code)
+            self._state("awaiting_code", "approve, edit or regenerate the code")
+            decision = self.policy.review_code(self._task_id, attempt, planned.code, list(planned.problems))
+            if decision.action == "stop":
+                raise Cancelled()
+            if decision.action == "skip":
+                stats.ended = "skipped"
+                return
+            if decision.action == "regenerate":
+                attempt -= 1
+                continue
+            code = planned.code
+            if decision.code is not None and decision.code != planned.code:
+                code = decision.code
+                planned = self.planner_validate(code, proposal, obs, skills, known)
+            if planned.problems:
+                feedback.append(format_feedback(attempt, problems=planned.problems))
+                stats.ended = "invalid_code"
+                continue
+            if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt):
+                return
+
+    def planner_validate(self, code: str, proposal: TaskProposal, obs: dict[str, Any], skills: list[Any],
+                         known: list[str]):
+        from rvlab.agents.planner import colours_of, validate_skill
+        from rvlab.agents.prompts import known_objects
+
+        return validate_skill(code, known_objects=known_objects(obs), known_skills=known, skills=skills,
+                              colours=colours_of(obs), task_name=proposal.name)
+
+    def _execute_and_judge(self, proposal: TaskProposal, planned: Any, code: str, stats: TaskStats,
+                           feedback: list[str], attempt: int) -> bool:
+        """Run one attempt and judge it; True when the task is finished (success, or a person accepted)."""
+        self._state("executing", f"running {planned.name} in the sandbox")
+        self.emit(ev.ExecutionStarted(self._task_id, attempt, planned.name))
+        remove_listener = None
+        if self.frame_interval_s:
+            remove_listener = self.world.add_listener(
+                lambda w: self.emit(ev.Frame(self._task_id, attempt, w.observation())), self.frame_interval_s)
+        try:
+            result = self.runner.run(code, {}, planned.name)
+        finally:
+            if remove_listener is not None:
+                remove_listener()
+        result_dict = result.to_dict() if hasattr(result, "to_dict") else dict(result)
+        stats.exec_wall_s += float(result_dict.get("wall_time_s") or 0.0)
+        stats.exec_sim_s += float(result_dict.get("sim_time_s") or 0.0)
+        self.emit(ev.ExecutionFinished(self._task_id, attempt, result_dict))
+        if self.recorder is not None:
+            self.recorder.write_attempt_file(self._task_id, attempt, "result.json", result_dict)
+        self._check_cancel()
+
+        self._state("judging", "programmatic checks and the LLM critic")
+        pre, post = result_dict.get("pre"), result_dict.get("post")
+        # Checks run even when the skill raised or returned false: they report what actually happened.
+        check_results = checks_mod.evaluate_all(proposal.checks, pre, post) if pre and post else []
+        critic = self.critic.judge(proposal, pre, post, code, result_dict, on_token=self._token("critic"))
+        self._called(stats, critic.call)
+        verdict = decide(check_results, critic.verdict, self.settings.loop.verdict_policy)
+        success = verdict.success and bool(result_dict.get("ok"))
+        reason = verdict.reason if result_dict.get("ok") else f"the skill did not finish ({result_dict.get('ended')}); " \
+                                                              + verdict.reason
+        verdict_dict = {"success": success, "checks": [r.to_dict() for r in check_results],
+                        "checks_passed": verdict.checks_passed, "critic": critic.verdict.to_dict(),
+                        "critic_success": verdict.critic_success, "agreement": verdict.agreement,
+                        "policy": verdict.policy, "reason": reason, "execution_ok": bool(result_dict.get("ok"))}
+        stats.checks_passed, stats.critic_success = verdict.checks_passed, verdict.critic_success
+        if verdict.agreement is False:
+            stats.disagreements += 1
+        self.emit(ev.VerdictReady(self._task_id, attempt, verdict_dict))
+        if self.recorder is not None:
+            self.recorder.write_attempt_file(self._task_id, attempt, "verdict.json", verdict_dict)
+        self._state("awaiting_verdict", "accept, reject, override or retry")
+        decision = self.policy.review_verdict(self._task_id, attempt, verdict_dict)
+        if decision.action == "stop":
+            raise Cancelled()
+        if decision.action == "override":
+            success = bool(decision.success)
+        elif decision.action == "reject":
+            success = False
+        elif decision.action == "retry":
+            success = False
+        for callee in getattr(planned, "calls", []) or []:
+            try:
+                self.library.record_use(callee, success)
+            except Exception:
+                pass
+        if success:
+            stats.success = True
+            stats.first_attempt_success = attempt == 1
+            stats.ended = "success"
+            self._store(proposal, planned, code, verdict_dict, stats)
+            return True
+        stats.ended = "failed"
+        if decision.action == "reject" and attempt >= self.settings.loop.retries:
+            return True
+        self._state("reflecting", "analysing the failure for the next attempt")
+        reflection = None
+        if attempt < self.settings.loop.retries:
+            refl = self.reflector.reflect(proposal, code, result_dict, check_results,
+                                          on_token=self._token("reflection"))
+            if refl.call is not None:
+                self._called(stats, refl.call)
+            reflection = refl.reflection
+            self.emit(ev.ReflectionReady(self._task_id, attempt, reflection.to_dict()))
+        feedback.append(format_feedback(attempt, result=result_dict, check_results=check_results,
+                                        reflection=reflection, critic=critic.verdict))
+        return False
+
+    def _store(self, proposal: TaskProposal, planned: Any, code: str, verdict: dict[str, Any],
+               stats: TaskStats) -> None:
+        self._state("awaiting_store", "store the verified skill (name and description editable)")
+        decision = self.policy.review_store(self._task_id, planned.name, planned.description)
+        if decision.action != "store":
+            return
+        self._state("storing", f"storing {decision.name or planned.name}")
+        source = set_metadata(code, decision.name, decision.description, decision.tags or None)
+        critic = verdict.get("critic") or {}
+        provenance = {"source": "learned", "task": proposal.name, "verdict": "success" if verdict["success"] else "failure",
+                      "confidence": critic.get("confidence"), "checks": verdict.get("checks", []),
+                      "scene": self.settings.sim.scene, "seed": self.settings.sim.seed,
+                      "model": self.models().get("planner"), "backend": self.llm.name,
+                      "extra": {"run_id": self.run_id, "task_description": proposal.description}}
+        try:
+            record = self.library.add(source, provenance)
+        except Exception as exc:
+            self.emit(ev.Notice(self._task_id, self._attempt, "error", f"could not store the skill: {exc}"))
+            return
+        stats.skill = record.ref
+        self.emit(ev.SkillStored(self._task_id, self._attempt, record.name, record.version))
+
+
+# --- wiring ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Session:
+    """Everything one run needs, built from settings; `close()` releases the simulator, worker and library."""
+
+    settings: Settings
+    loop: LearningLoop
+    world: Any
+    runner: Any
+    library: Any
+    llm: Any
+    recorder: Any
+
+    def close(self) -> None:
+        for closer in (getattr(self.runner, "close", None), getattr(self.library, "close", None),
+                       getattr(self.recorder, "close", None), getattr(self.world, "close", None)):
+            if closer is not None:
+                try:
+                    closer()
+                except Exception:
+                    pass
+
+
+def build_session(settings: Settings, emit: Emit, policy: ApprovalPolicy, *, notify: Callable[[str], None] | None = None,
+                  record_run: bool = True, frame_interval_s: float | None = None, run_dir: Path | None = None,
+                  ) -> Session:
+    """Wire world, sandbox, library, LLM backend and run recorder for one session."""
+    from rvlab.agents.llm import make_backend
+    from rvlab.library.store import SkillLibrary
+    from rvlab.runs.recorder import RunRecorder
+    from rvlab.sandbox.runner import SandboxRunner
+    from rvlab.sim.world import World
+
+    say = notify or (lambda text: None)
+    llm = make_backend(settings, say)
+    library = SkillLibrary.from_settings(settings)
+    world = runner = None
+    try:
+        world = World(settings.sim.scene, seed=settings.sim.seed, speed=settings.sim.speed,
+                      realtime=settings.sim.realtime)
+        runner = SandboxRunner(world, settings.sandbox, library)
+        recorder = None
+        if record_run:
+            if run_dir is not None:
+                recorder = RunRecorder(run_dir.parent, run_dir.name, resume=True)
+            else:
+                recorder = RunRecorder(settings.runs_dir)
+            recorder.write_settings({"settings": settings.to_dict(), "backend": llm.name,
+                                     "backend_description": llm.describe(), "scene": settings.sim.scene,
+                                     "seed": settings.sim.seed})
+    except Exception:
+        for thing in (runner, library, world):
+            if thing is not None:
+                thing.close()
+        raise
+    loop = LearningLoop(settings, llm=llm, world=world, runner=runner, library=library, policy=policy, emit=emit,
+                        recorder=recorder, frame_interval_s=frame_interval_s)
+    return Session(settings, loop, world, runner, library, llm, recorder)

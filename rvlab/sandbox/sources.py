@@ -1,0 +1,142 @@
+"""Where `skills.call` finds stored skills: the library as seen from the sandbox.
+
+A `SkillSource` only has to name skills and return their source text; the sandbox compiles and runs that
+text under its own policy (stored skills are never imported directly).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+@runtime_checkable
+class SkillSource(Protocol):
+    def names(self) -> list[str]: ...
+
+    def source(self, name: str) -> str | None: ...
+
+
+class EmptySkillSource:
+    def names(self) -> list[str]:
+        return []
+
+    def source(self, name: str) -> str | None:
+        return None
+
+
+class MappingSkillSource:
+    """Skills held in memory: name -> source (tests, the lab's unsaved edits)."""
+
+    def __init__(self, skills: Mapping[str, str] | None = None):
+        self.skills = dict(skills or {})
+
+    def names(self) -> list[str]:
+        return sorted(self.skills)
+
+    def source(self, name: str) -> str | None:
+        return self.skills.get(name)
+
+
+class DirectorySkillSource:
+    """`<dir>/<name>.py` files, e.g. the repository's seed skills in `skills/`."""
+
+    def __init__(self, directory: str | Path):
+        self.directory = Path(directory)
+
+    def names(self) -> list[str]:
+        if not self.directory.is_dir():
+            return []
+        return sorted(p.stem for p in self.directory.glob("*.py") if _NAME_RE.fullmatch(p.stem))
+
+    def source(self, name: str) -> str | None:
+        if not _NAME_RE.fullmatch(name):
+            return None
+        path = self.directory / f"{name}.py"
+        try:
+            return path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+
+
+class ChainSkillSource:
+    """The first source that knows a name wins (e.g. the library, then the seed skills)."""
+
+    def __init__(self, sources: Iterable[SkillSource]):
+        self.sources = list(sources)
+
+    def names(self) -> list[str]:
+        seen: dict[str, None] = {}
+        for src in self.sources:
+            for name in src.names():
+                seen.setdefault(name, None)
+        return sorted(seen)
+
+    def source(self, name: str) -> str | None:
+        for src in self.sources:
+            text = src.source(name)
+            if text is not None:
+                return text
+        return None
+
+
+class LibrarySkillSource:
+    """Adapter over `rvlab.library.store.SkillLibrary`: latest version of each stored skill."""
+
+    def __init__(self, library: Any):
+        self.library = library
+
+    def names(self) -> list[str]:
+        try:
+            records = self.library.list()
+        except Exception:  # noqa: BLE001 - a broken library must not break execution
+            return []
+        names = []
+        for rec in records:
+            name = rec if isinstance(rec, str) else getattr(rec, "name", None)
+            if isinstance(name, str):
+                names.append(name)
+        return sorted(set(names))
+
+    def source(self, name: str) -> str | None:
+        try:
+            record = self.library.get(name)
+        except Exception:  # noqa: BLE001 - unknown skill or unreadable record
+            return None
+        if record is None:
+            return None
+        if isinstance(record, str):
+            return record
+        for attr in ("source", "code"):
+            text = getattr(record, attr, None)
+            if isinstance(text, str):
+                return text
+        return None
+
+
+def seed_skills_dir() -> Path:
+    from rvlab.config import REPO_ROOT
+
+    return REPO_ROOT / "skills"
+
+
+def default_skill_source(settings: Any) -> SkillSource:
+    """The integration point: what `skills.call` sees in `rvlab exec` and the loop.
+
+    The stored library when `rvlab.library.store` is available, falling back to (and backed by) the seed
+    skills in the repository's `skills/` directory.
+    """
+    seeds = DirectorySkillSource(seed_skills_dir())
+    try:
+        from rvlab.library.store import SkillLibrary  # type: ignore[import-not-found]
+    except ImportError:
+        return seeds
+    try:
+        library = SkillLibrary(settings.library_dir)
+    except Exception:  # noqa: BLE001 - no library yet, or it is unreadable: seeds still work
+        return seeds
+    return ChainSkillSource([LibrarySkillSource(library), seeds])

@@ -1,0 +1,172 @@
+"""`rvlab skills ...` end to end through the real CLI entry point (in process)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from rvlab.cli import main
+from rvlab.config import REPO_ROOT
+from rvlab.library.embeddings import get_embedder
+from rvlab.library.store import SkillLibrary
+
+FIXTURE_SKILLS = Path(__file__).parent / "fixtures" / "library" / "skills"
+
+
+@pytest.fixture(scope="session")
+def embedder():
+    return get_embedder().load()
+
+
+@pytest.fixture(autouse=True)
+def isolated_settings(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("RVLAB_CONFIG", str(tmp_path / "no-such-config.toml"))
+    monkeypatch.setenv("RVLAB_HOME", str(tmp_path / "home"))
+    monkeypatch.delenv("RVLAB_LIBRARY__QDRANT_URL", raising=False)
+
+
+@pytest.fixture
+def libdir(tmp_path: Path, embedder) -> Path:
+    """A library made from the test fixtures (so it does not depend on the repository's seeds)."""
+    root = tmp_path / "lib"
+    SkillLibrary(root, seed_dir=FIXTURE_SKILLS, embedder=embedder).close()
+    return root
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_list(capsys, libdir: Path) -> None:
+    code, out, _ = run(capsys, "skills", "list", "--library", str(libdir))
+    assert code == 0 and "pick_and_place_cube" in out and "16 skills" in out
+    code, out, _ = run(capsys, "skills", "list", "--library", str(libdir), "--json")
+    data = json.loads(out)
+    assert data["library"] == str(libdir) and len(data["skills"]) == 16
+    first = data["skills"][0]
+    assert {"name", "version", "versions", "status", "description", "tags", "kwargs", "calls", "provenance",
+            "uses", "successes", "last_verified"} <= set(first)
+
+
+def test_show(capsys, libdir: Path) -> None:
+    code, out, _ = run(capsys, "skills", "show", "stack_cube_on_cube", "--library", str(libdir))
+    assert code == 0 and "stack_cube_on_cube@1" in out and "calls:       pick_and_place_cube" in out
+    assert 'top="cube_blue"' in out and "def run(robot" in out
+    code, out, _ = run(capsys, "skills", "show", "stack_cube_on_cube@1", "--json", "--library", str(libdir))
+    data = json.loads(out)
+    assert data["version"] == 1 and data["source"].startswith("SKILL_METADATA") and data["path"].endswith("v1.py")
+    code, out, err = run(capsys, "skills", "show", "stack_cube_on_cube@5", "--library", str(libdir))
+    assert code == 1 and "has no version 5" in err
+
+
+def test_search_json(capsys, libdir: Path) -> None:
+    code, out, _ = run(capsys, "skills", "search", "drop a block into the container", "-k", "2", "--json",
+                       "--library", str(libdir))
+    assert code == 0
+    data = json.loads(out)
+    assert data["query"] == "drop a block into the container" and len(data["results"]) == 2
+    top = data["results"][0]
+    assert list(top) == ["name", "version", "score", "description", "tags"] and top["name"] == "put_cube_in_box"
+    assert data["results"][0]["score"] >= data["results"][1]["score"]
+    code, out, _ = run(capsys, "skills", "search", "pile the blocks up high", "--library", str(libdir))
+    assert code == 0 and out.startswith("1. ") and len(out.strip().splitlines()) == 3  # default top_k 3
+
+
+def test_deps(capsys, libdir: Path, embedder) -> None:
+    code, out, _ = run(capsys, "skills", "deps", "clear_table_into_box", "--library", str(libdir))
+    assert code == 0
+    assert out.splitlines()[:3] == ["clear_table_into_box@1", "└── put_cube_in_box@1", "    └── pick_and_place_cube@1"]
+    lib = SkillLibrary(libdir, embedder=embedder)
+    lib.add("SKILL_METADATA = {'name': 'loopy', 'description': 'Calls itself and a ghost.'}\n"
+            "def run(robot):\n    skills.call('loopy')\n    return skills.call('ghost_skill')\n")
+    lib.close()
+    code, out, _ = run(capsys, "skills", "deps", "loopy", "--json", "--library", str(libdir))
+    tree = json.loads(out)
+    assert code == 1  # a missing callee is a failure
+    assert [(c["name"], c["status"]) for c in tree["calls"]] == [("loopy", "cycle"), ("ghost_skill", "missing")]
+
+
+def test_rm(capsys, libdir: Path) -> None:
+    code, out, _ = run(capsys, "skills", "rm", "return_home", "--library", str(libdir))
+    assert code == 0 and "removed return_home@1" in out
+    code, _, err = run(capsys, "skills", "rm", "return_home", "--library", str(libdir))
+    assert code == 1 and "no skill named 'return_home'" in err
+    code, out, _ = run(capsys, "skills", "search", "go back to the starting pose", "-k", "16", "--json",
+                       "--library", str(libdir))
+    assert "return_home" not in [r["name"] for r in json.loads(out)["results"]]
+
+
+def test_reindex_and_doctor(capsys, libdir: Path) -> None:
+    code, out, err = run(capsys, "skills", "reindex", "--json", "--library", str(libdir))
+    assert code == 0 and json.loads(out)["indexed"] == 16 and "indexed 16/16" in err
+    (libdir / "skills" / "return_home" / "v1.json").write_text("{oops")
+    code, out, _ = run(capsys, "skills", "doctor", "--json", "--library", str(libdir))
+    report = json.loads(out)
+    assert code == 0 and report["healthy"] and [f["kind"] for f in report["findings"]] == ["sidecar_damaged"]
+    code, out, _ = run(capsys, "skills", "doctor", "--library", str(libdir))
+    assert code == 0 and "0 findings; library healthy" in out
+
+
+def test_damaged_sidecar_is_a_warning_not_a_failure(capsys, libdir: Path) -> None:
+    (libdir / "skills" / "return_home" / "v1.json").write_text("{oops")
+    code, out, err = run(capsys, "skills", "list", "--library", str(libdir))
+    assert code == 0 and "return_home" in out and "rvlab skills doctor" in err
+
+
+def test_export_and_import_round_trip(capsys, libdir: Path, tmp_path: Path) -> None:
+    archive = tmp_path / "out.tar.gz"
+    code, out, _ = run(capsys, "skills", "export", str(archive), "--library", str(libdir))
+    assert code == 0 and archive.is_file() and "16 versions of 16 skills" in out
+    other = tmp_path / "other"
+    code, out, err = run(capsys, "skills", "import", str(archive), "--library", str(other))
+    assert code in (0, 1), err  # 1 only if the sandbox policy refuses one of the fixtures
+    listed = json.loads(run(capsys, "skills", "list", "--json", "--library", str(other))[1])
+    assert {s["name"] for s in listed["skills"]} >= {"build_tower", "push_object"}
+
+
+def test_usage_errors_exit_2(capsys, libdir: Path, tmp_path: Path) -> None:
+    lib = ["--library", str(libdir)]
+    cases = [
+        (["skills", "add", str(tmp_path / "missing.py")], "no such file"),
+        (["skills", "add", str(FIXTURE_SKILLS / "return_home.py"), "--kwargs", "{bad"], "--kwargs is not JSON"),
+        (["skills", "add", str(FIXTURE_SKILLS / "return_home.py"), "--kwargs", "[1]"], "JSON object"),
+        (["skills", "verify"], "NAME[@V] or --all"),
+        (["skills", "verify", "return_home", "--all"], "NAME[@V] or --all"),
+        (["skills", "search", "x", "-k", "0"], "-k must be at least 1"),
+        (["skills", "import", str(tmp_path / "missing.tar.gz")], "no such file"),
+        (["skills", "export", str(tmp_path / "no" / "dir.tar.gz")], "no such directory"),
+    ]
+    for argv, words in cases:
+        code, _, err = run(capsys, *argv, *lib)
+        assert code == 2 and words in err, (argv, err)
+
+
+def test_add_refuses_non_skill(capsys, libdir: Path, tmp_path: Path) -> None:
+    f = tmp_path / "notaskill.py"
+    f.write_text("def run(robot):\n    return True\n")
+    code, _, err = run(capsys, "skills", "add", str(f), "--library", str(libdir))
+    assert code == 1 and "not stored" in err and "SKILL_METADATA" in err
+
+
+def test_unreadable_library_is_a_clear_failure(capsys, tmp_path: Path) -> None:
+    f = tmp_path / "afile"
+    f.write_text("x")
+    code, _, err = run(capsys, "skills", "list", "--library", str(f))
+    assert code == 1 and "not a directory" in err and "Traceback" not in err
+
+
+def test_new_library_is_seeded_from_the_repository(capsys, tmp_path: Path) -> None:
+    seeds = sorted(p.stem for p in (REPO_ROOT / "skills").glob("*.py") if not p.name.startswith("_"))
+    if not seeds:
+        pytest.skip("the repository has no seed skills yet")
+    code, out, _ = run(capsys, "skills", "list", "--json", "--library", str(tmp_path / "fresh"))
+    data = json.loads(out)
+    assert code == 0 and [s["name"] for s in data["skills"]] == seeds
+    assert {s["provenance"]["source"] for s in data["skills"]} == {"seed"}
+    # The default location is HOME/library.
+    code, out, _ = run(capsys, "skills", "list", "--json")
+    assert json.loads(out)["library"] == str(tmp_path / "home" / "library")
