@@ -361,7 +361,8 @@ class LearningLoop:
             remove_listener = self.world.add_listener(
                 lambda w: self.emit(ev.Frame(self._task_id, attempt, w.observation())), self.frame_interval_s)
         try:
-            result = self.runner.run(code, {}, planned.name)
+            result = self.runner.run(code, {}, planned.name,
+                                     on_log=lambda line: self.emit(ev.LogLine(self._task_id, attempt, line)))
         finally:
             if remove_listener is not None:
                 remove_listener()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -162,7 +164,16 @@ def test_damaged_manifest_is_rewritten(lib: SkillLibrary) -> None:
 
 
 def test_locked_index_is_reported(lib: SkillLibrary) -> None:
-    other = SkillLibrary(lib.root)
-    report = run_doctor(other)
+    lib.close()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys; from pathlib import Path; from rvlab.library.index import IndexConfig, "
+         "SkillIndex; idx = SkillIndex(IndexConfig(path=Path(sys.argv[1])), Path('.')); print('ready', flush=True); "
+         "sys.stdin.read()", str(lib.root / "index")],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "ready"
+        report = run_doctor(lib)
+    finally:
+        holder.communicate("", timeout=60)
     assert kinds(report) == ["index_locked"] and not report.healthy
-    assert "another rvlab process" in report.findings[0].detail
+    assert "another rvlab process" in report.findings[0].detail and str(lib.root) in report.findings[0].detail

@@ -136,14 +136,21 @@ def test_copied_library_works_with_or_without_its_index(lib: SkillLibrary, tmp_p
         other.close()
 
 
-def test_second_handle_in_process_gets_locked_error(lib: SkillLibrary) -> None:
-    lib.search("warm")  # holds the embedded index
-    other = SkillLibrary(lib.root)
+def test_handles_in_one_process_share_the_index(lib: SkillLibrary, embedder) -> None:
+    lib.search("warm")
+    other = SkillLibrary(lib.root, embedder=embedder)  # e.g. the lab and its loop
+    assert other.search("drop a block into the container", k=1)[0].name == "put_cube_in_box"
+    assert other.index is lib.index
+    other.close()
+    assert lib.search("drop a block into the container", k=1)  # still open for the first handle
+
+
+def test_index_lock_is_per_file_handle(lib: SkillLibrary, tmp_path: Path) -> None:
+    lib.search("warm")
     with pytest.raises(LibraryLocked) as info:
-        other.search("anything")
+        SkillIndex(IndexConfig(path=lib.root / "index"), lib.root)  # bypassing the shared handle
     msg = str(info.value)
     assert str(lib.root) in msg and "another rvlab process" in msg and "--qdrant-url" in msg
-    assert other.names() == lib.names()  # reading the files still works while locked
 
 
 def test_second_process_gets_a_clear_message(lib: SkillLibrary) -> None:

@@ -5,7 +5,8 @@ A task proposal carries its success conditions as JSON checks, e.g.
 Schema: an object with `check` (the predicate name) plus that predicate's arguments (see `PREDICATES`,
 `vocabulary_text()` and `CHECK_SCHEMA`). Aliases a small model tends to write are accepted: `predicate`
 or `type` for `check`, `object` for `obj`, `objects` for `objs`. Lengths are metres, observation shapes as
-in docs/ARCHITECTURE.md. Each evaluation returns a `CheckResult` with the measured numbers, so a failure
+in docs/ARCHITECTURE.md. Predicates about resting (on_top, in_box, on_table, stack) also require that the
+gripper has let go of the object. Each evaluation returns a `CheckResult` with the measured numbers, so a failure
 says by how much (the planner's next attempt and the report both need the numbers, not just "failed").
 
 The robot is accurate to about a millimetre, so tolerances default to 1 cm and may not exceed 5 cm:
@@ -267,38 +268,38 @@ def _stack(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str,
 
 PREDICATES: dict[str, Predicate] = {p.name: p for p in (
     Predicate("at", (Arg("obj", "object"), Arg("xyz", "xyz"), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "obj's centre within tol of xyz", _at, moves=("obj",)),
+              "centre within tol of xyz", _at, moves=("obj",)),
     Predicate("near_xy", (Arg("obj", "object"), Arg("xy", "xy"), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "obj's centre within tol of xy (any height)", _near_xy, moves=("obj",)),
+              "centre within tol of xy, any height", _near_xy, moves=("obj",)),
     Predicate("on_top", (Arg("a", "object"), Arg("b", "object_or_objects"),
                          Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "a rests on b (b may be a list: a rests across all of them), released", _on_top, moves=("a",)),
+              "a rests on b (b may be a list: a rests across all)", _on_top, moves=("a",)),
     Predicate("in_box", (Arg("obj", "object"), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "obj inside the box: centre within the inner footprint, below the wall top, released", _in_box,
+              "obj lies inside the box", _in_box,
               moves=("obj",)),
     Predicate("aligned", (Arg("objs", "objects", min_items=2), Arg("axis", "axis"),
                           Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "objs form a straight row along axis (x: equal y)", _aligned, moves=("objs",)),
+              "a straight row along axis", _aligned, moves=("objs",)),
     Predicate("spacing", (Arg("objs", "objects", min_items=2), Arg("d", "number", low=0, high=0.5),
                           Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL),
                           Arg("axis", "axis", False, None)),
-              "neighbours in the listed order are d apart (along axis if given, else in xy)", _spacing,
+              "neighbours in list order d apart", _spacing,
               moves=("objs",)),
     Predicate("order", (Arg("objs", "objects", min_items=2), Arg("axis", "axis", axes=("x", "y", "z")),
                         Arg("min_gap", "number", False, 0.01, 0, 0.5)),
-              "objs' coordinate on axis increases in the listed order", _order, moves=("objs",)),
+              "coordinate on axis increases in list order", _order, moves=("objs",)),
     Predicate("unchanged", (Arg("objs", "objects", False, None), Arg("except", "objects", False, None),
                             Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "objs (or every object except those) did not move", _unchanged, goal=False),
+              "objs (or all but except) did not move", _unchanged, goal=False),
     Predicate("lifted", (Arg("obj", "object"), Arg("dz", "number", low=0, high=0.5)),
-              "obj's centre rose by at least dz", _lifted, moves=("obj",)),
+              "centre rose by at least dz", _lifted, moves=("obj",)),
     Predicate("height_of", (Arg("obj", "object"), Arg("z", "number", low=-0.001, high=0.6),
                             Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "obj's centre height within tol of z", _height_of, moves=("obj",)),
+              "centre height within tol of z", _height_of, moves=("obj",)),
     Predicate("on_table", (Arg("obj", "object"), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "obj rests on the table, released", _on_table, goal=False),
+              "resting on the table", _on_table, goal=False),
     Predicate("stack", (Arg("objs", "objects", min_items=2), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "objs form a tower, bottom first, the bottom one on the table", _stack, moves=("objs",)),
+              "a tower, bottom first, on the table", _stack, moves=("objs",)),
 )}
 
 ALIASES = {"predicate": "check", "type": "check", "object": "obj", "objects": "objs"}

@@ -21,7 +21,7 @@ API: `Critic(llm, settings).judge(task, pre, post, code, result) -> CriticResult
 from __future__ import annotations
 
 import re
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Mapping, Sequence
 
 from rvlab.agents import prompts
@@ -72,6 +72,8 @@ class Verdict:
     agreement: bool | None  # None unless both judges gave a verdict
     policy: str
     reason: str
+    checks: list[dict[str, Any]] = field(default_factory=list)  # each CheckResult as a dict, for the record
+    critic: dict[str, Any] | None = None  # the critic's verdict as a dict
 
     @property
     def disagreement(self) -> bool:
@@ -197,6 +199,7 @@ def decide(check_results: Sequence[CheckResult], critic_verdict: CriticVerdict |
         reason = f"{critic_text}; {checks_text}{note}"
     else:  # both_agree
         success = bool(checks_passed) and bool(critic_success)
-        reason = f"{checks_text}; {critic_text}" + ("" if success else "; both must say success")
+        reason = f"{checks_text}; {critic_text}{note}" + ("" if success else "; both must say success")
     return Verdict(success=success, checks_passed=checks_passed, critic_success=critic_success, agreement=agreement,
-                   policy=policy, reason=reason)
+                   policy=policy, reason=reason, checks=[r.to_dict() for r in check_results],
+                   critic=critic_verdict.to_dict() if critic_verdict is not None else None)

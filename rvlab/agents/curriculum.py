@@ -516,7 +516,8 @@ def checks_from_request(text: str, obs: Obs) -> list[dict[str, Any]] | None:
     return None
 
 
-def _user_name(text: str, completed: Iterable[str]) -> str:
+def user_task_name(text: str, completed: Iterable[str]) -> str:
+    """`user_<first words>` for a typed task, numbered when that name was already completed."""
     words = [w for w in _slug(text).split("_") if w and w not in ("the", "a", "an", "please")][:5]
     base = ("user_" + "_".join(words))[:50].rstrip("_") if words else "user_task"
     done = {c.lower() for c in completed}
@@ -541,7 +542,7 @@ def proposal_from_user_text(text: str, observation: Obs, completed: Sequence[str
         return ProposalResult(None, ["the task text is empty"])
     checks = checks_from_request(stripped, observation)
     if checks is not None:
-        proposal = TaskProposal(name=_user_name(stripped, completed), description=prompts.one_line(stripped, 400),
+        proposal = TaskProposal(name=user_task_name(stripped, completed), description=prompts.one_line(stripped, 400),
                                 success_criteria=prompts.one_line(stripped, 400), checks=checks,
                                 difficulty=min(10, 1 + len(ck.moved_objects(checks))), source="user")
         problems = validate_proposal(proposal, observation, completed)
@@ -549,6 +550,6 @@ def proposal_from_user_text(text: str, observation: Obs, completed: Sequence[str
     if llm is not None and settings is not None:
         return Curriculum(llm, settings).propose(observation, library, completed, (), request=stripped,
                                                  on_token=on_token)
-    proposal = TaskProposal(name=_user_name(stripped, completed), description=prompts.one_line(stripped, 400),
+    proposal = TaskProposal(name=user_task_name(stripped, completed), description=prompts.one_line(stripped, 400),
                             success_criteria=prompts.one_line(stripped, 400), checks=[], difficulty=3, source="user")
     return ProposalResult(proposal, [])

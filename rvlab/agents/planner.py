@@ -28,7 +28,8 @@ Obs = Mapping[str, Any]
 SKILL_NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,63}$")
 MAX_FEEDBACK_CHARS = 1800
 OBJECT_CALLS = ("get_object_position", "get_object_pose")
-OBJECT_KWARG_RE = re.compile(r"(cube|obj|object|block|item|target_name|name$)")
+OBJECT_KWARG_RE = re.compile(r"cube|obj|block|item|^name$")
+"""Keyword names whose string values are meant as object names (cube_name, top_cube, objects, name)."""
 
 
 @dataclass
@@ -142,8 +143,12 @@ def _policy_problems(code: str, known_objects: Collection[str] | None, known_ski
         from rvlab.sandbox.policy import validate_skill_source  # type: ignore[import-not-found]
     except ImportError:
         return _fallback_policy(code)
-    return list(validate_skill_source(code, known_objects=list(known_objects) if known_objects is not None else None,
-                                      known_skills=list(known_skills) if known_skills is not None else None))
+    kwargs: dict[str, Any] = {}
+    if known_objects is not None:
+        kwargs["known_objects"] = list(known_objects)
+    if known_skills is not None:
+        kwargs["known_skills"] = list(known_skills)
+    return [str(p) for p in validate_skill_source(code, **kwargs)]
 
 
 def _fallback_policy(code: str) -> list[str]:
@@ -333,13 +338,13 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
     if metadata is not None:
         name = metadata.get("name") if isinstance(metadata.get("name"), str) else ""
         description = metadata.get("description") if isinstance(metadata.get("description"), str) else ""
-        raw_tags = metadata.get("tags")
+        raw_tags = metadata.get("tags")  # required by the sandbox policy (the library would default it)
         if not name:
             problems.append("SKILL_METADATA needs \"name\": a generic snake_case skill name")
         if not description.strip():
             problems.append("SKILL_METADATA needs \"description\": one sentence saying what the skill does in general")
         if not isinstance(raw_tags, list) or not all(isinstance(t, str) for t in raw_tags):
-            problems.append("SKILL_METADATA needs \"tags\": a list of strings, e.g. [\"stack\", \"cube\"]")
+            problems.append("SKILL_METADATA needs 'tags': a list of strings, e.g. [\"stack\", \"cube\"]")
         else:
             tags = list(raw_tags)
         if name:
@@ -359,9 +364,16 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
         problems.append(f"skill {name!r} calls itself through skills.call; give it a different name")
     if known_objects is not None:
         problems += _object_problems(tree, metadata_node, known_objects)
-    problems += [p for p in _policy_problems(code, known_objects, known_skills) if p not in problems]
+    problems += _new_problems(_policy_problems(code, known_objects, known_skills), problems)
     return PlannedSkill(code=code, name=name, description=description, problems=_dedupe(problems), params=params,
                         tags=tags, calls=calls)
+
+
+def _new_problems(policy: Iterable[str], ours: Sequence[str]) -> list[str]:
+    """The policy's problems that do not repeat ours in other words (a shared quoted name, like
+    'cube_rde', means the same mistake; one clear message is better than two)."""
+    seen = {q for p in ours for q in re.findall(r"'([^']+)'", p)}
+    return [p for p in policy if p not in ours and not set(re.findall(r"'([^']+)'", p)) & seen]
 
 
 def _dedupe(items: Iterable[str]) -> list[str]:

@@ -223,6 +223,12 @@ def fmt_num(value: float, digits: int = 3) -> str:
     return "0." + "0" * digits if text == "-0." + "0" * digits else text
 
 
+def _trim(value: float, digits: int = 3) -> str:
+    """`0.05` rather than `0.050`: sizes and yaw do not need a fixed width, and every digit is a token."""
+    text = fmt_num(value, digits).rstrip("0").rstrip(".")
+    return text if text not in ("", "-0") else "0"
+
+
 def fmt_vec(values: Sequence[float], digits: int = 3) -> str:
     return "[" + ", ".join(fmt_num(v, digits) for v in values) + "]"
 
@@ -230,14 +236,16 @@ def fmt_vec(values: Sequence[float], digits: int = 3) -> str:
 def format_observation(obs: Mapping[str, Any], *, gripper: bool = True) -> str:
     """The compact scene description every prompt uses (read back by `parse_observation_text`).
 
-    One line per object: `cube_red: [x, y, z] red box 0.050x0.050x0.050 yaw 0.00` (centre, metres), then
-    the box and the gripper. About 25 tokens an object: the numbers are what a model must use.
+    One line per object: `cube_red: [x, y, z] red box 0.05 yaw 0` (centre, metres; one size for a cube,
+    else sx x sy x sz), then the box and the gripper. The numbers are most of the tokens, and what a model
+    must use.
     """
     lines = []
     for name, o in (obs.get("objects") or {}).items():
-        size = "x".join(fmt_num(s) for s in o.get("size", [0, 0, 0]))
+        sizes = [_trim(s) for s in o.get("size", [0, 0, 0])]
+        size = sizes[0] if len(set(sizes)) == 1 else "x".join(sizes)
         lines.append(f"{name}: {fmt_vec(o['position'])} {o.get('color', '?')} {o.get('shape', 'box')} {size}"
-                     f" yaw {fmt_num(o.get('yaw', 0.0), 2)}")
+                     f" yaw {_trim(o.get('yaw', 0.0), 2)}")
     box = obs.get("box")
     if box:
         s = box["size"]
@@ -254,7 +262,7 @@ def format_observation(obs: Mapping[str, Any], *, gripper: bool = True) -> str:
 
 _NUM = r"-?\d+(?:\.\d+)?"
 _OBJ_LINE = re.compile(rf"^(?P<name>[A-Za-z_][\w]*): \[(?P<pos>{_NUM}, {_NUM}, {_NUM})\] (?P<color>\S+) "
-                       rf"(?P<shape>\w+) (?P<sx>{_NUM})x(?P<sy>{_NUM})x(?P<sz>{_NUM}) yaw (?P<yaw>{_NUM})\s*$", re.M)
+                       rf"(?P<shape>\w+) (?P<sx>{_NUM})(?:x(?P<sy>{_NUM})x(?P<sz>{_NUM}))? yaw (?P<yaw>{_NUM})\s*$", re.M)
 _BOX_LINE = re.compile(rf"^box: floor centre \[(?P<pos>{_NUM}, {_NUM}, {_NUM})\], inner (?P<ix>{_NUM})x(?P<iy>{_NUM}),"
                        rf" wall height (?P<h>{_NUM})", re.M)
 _GRIPPER_LINE = re.compile(rf"^gripper: at \[(?P<pos>{_NUM}, {_NUM}, {_NUM})\], width (?P<w>{_NUM}), holding (?P<h>\S+)",
@@ -270,7 +278,8 @@ def parse_observation_text(text: str) -> dict[str, Any]:
     objects = {}
     for m in _OBJ_LINE.finditer(text):
         objects[m["name"]] = {"position": _floats(m["pos"]), "yaw": float(m["yaw"]), "color": m["color"],
-                              "shape": m["shape"], "size": [float(m["sx"]), float(m["sy"]), float(m["sz"])]}
+                              "shape": m["shape"],
+                              "size": [float(m["sx"]), float(m["sy"] or m["sx"]), float(m["sz"] or m["sx"])]}
     obs: dict[str, Any] = {"objects": objects, "box": None, "holding": None}
     box = _BOX_LINE.search(text)
     if box:

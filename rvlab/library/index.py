@@ -14,7 +14,6 @@ import contextlib
 import fcntl
 import threading
 import uuid
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -111,9 +110,10 @@ class SkillIndex:
 
         if self.config.url:
             try:
-                with warnings.catch_warnings():  # "failed to obtain server version": the first call says more
-                    warnings.simplefilter("ignore", UserWarning)
-                    return QdrantClient(url=self.config.url, api_key=self.config.api_key or None, timeout=10)
+                # No background version probe: it only warns later, on another thread; the first real call
+                # (collection_exists) reports an unreachable or refusing server as a LibraryError instead.
+                return QdrantClient(url=self.config.url, api_key=self.config.api_key or None, timeout=10,
+                                    check_compatibility=False)
             except Exception as exc:  # noqa: BLE001 - bad URL and friends
                 raise IndexUnavailable(f"cannot use Qdrant server {self.config.url}: {exc}") from None
         path = self.config.path
@@ -233,3 +233,46 @@ class SkillIndex:
             points = self._client.query_points(self.config.collection, query=list(vector), limit=max(1, k),
                                                query_filter=query_filter, with_payload=True).points
         return [(IndexEntry.from_payload(p.payload or {}), float(p.score)) for p in points]
+
+
+# -- one embedded index per path per process -------------------------------------------------------------
+
+_open_local: dict[Path, list] = {}  # resolved path -> [SkillIndex, handles]
+_open_lock = threading.Lock()
+
+
+def acquire_index(config: IndexConfig, library_dir: Path) -> tuple[SkillIndex, bool]:
+    """Open the index, sharing one embedded client per path within this process.
+
+    Qdrant's local lock is per open file, so two SkillLibrary objects for the same directory in one process
+    (say the lab and its loop) would lock each other out; they share one client instead. Returns the index
+    and whether this call opened it (the caller builds a fresh index only then).
+    """
+    if config.url or config.path is None:
+        return SkillIndex(config, library_dir), True
+    key = Path(config.path).resolve()
+    with _open_lock:
+        entry = _open_local.get(key)
+        if entry is not None and entry[0]._client is not None:
+            entry[1] += 1
+            return entry[0], False
+        index = SkillIndex(config, library_dir)
+        _open_local[key] = [index, 1]
+        return index, True
+
+
+def release_index(index: SkillIndex) -> None:
+    """Give back a handle from acquire_index; the client closes (and unlocks) with the last one."""
+    if index.config.url or index.config.path is None:
+        index.close()
+        return
+    key = Path(index.config.path).resolve()
+    with _open_lock:
+        entry = _open_local.get(key)
+        if entry is None or entry[0] is not index:
+            index.close()
+            return
+        entry[1] -= 1
+        if entry[1] <= 0:
+            del _open_local[key]
+            index.close()

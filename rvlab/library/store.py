@@ -32,7 +32,7 @@ from rvlab.library.errors import (
     SidecarError,
     SkillNotFound,
 )
-from rvlab.library.index import COLLECTION, IndexConfig, IndexEntry, SkillIndex
+from rvlab.library.index import COLLECTION, IndexConfig, IndexEntry, SkillIndex, acquire_index, release_index
 from rvlab.library.records import Provenance, SearchHit, SkillRecord, Verification
 from rvlab.library.skillfile import parse_skill, valid_name
 
@@ -182,7 +182,7 @@ class SkillLibrary:
         """Release the index (and its lock in local mode). The library stays usable; it reopens on demand."""
         with self._lock:
             if self._index is not None:
-                self._index.close()
+                release_index(self._index)
                 self._index = None
 
     def __enter__(self) -> "SkillLibrary":
@@ -506,14 +506,14 @@ class SkillLibrary:
         """The open index; the first open of an empty one builds it from the files."""
         with self._lock:
             if self._index is None:
-                idx = SkillIndex(self.index_config(), self.root)
+                idx, opened = acquire_index(self.index_config(), self.root)
                 self._index = idx
-                if idx.created or idx.count() == 0:
+                if opened and (idx.created or idx.count() == 0):
                     try:
                         self._build(self.list())
                     except BaseException:
                         self._index = None
-                        idx.close()
+                        release_index(idx)
                         raise
             return self._index
 

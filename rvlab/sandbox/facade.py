@@ -20,7 +20,7 @@ from rvlab.sandbox.guards import (
     SimBudgetExceeded,
     SkillCallError,
 )
-from rvlab.sandbox.protocol import WorkerChannel
+from rvlab.sandbox.protocol import WorkerChannel, encode
 
 MAX_PLAIN_ITEMS = 100_000
 MAX_PLAIN_DEPTH = 32
@@ -74,7 +74,14 @@ class WorkerLink:
     def request(self, message: dict[str, Any]) -> Any:
         self._next_id += 1
         rid = message["id"] = self._next_id
-        self.channel.send(message)
+        try:
+            data = encode(message)
+        except (TypeError, ValueError) as exc:  # e.g. an int too long to print
+            raise TypeError(f"robot.{message.get('m', 'call')}: arguments are not plain data ({exc})") from None
+        if len(data) > MAX_CALL_BYTES:
+            raise TypeError(f"robot.{message.get('m', 'call')}: arguments are too large ({len(data):,} bytes; "
+                            f"the limit is {MAX_CALL_BYTES:,})")
+        self.channel.send_bytes(data)
         while True:
             reply = self.channel.recv()
             if reply.get("t") == "re" and reply.get("id") == rid:

@@ -22,7 +22,10 @@ from RestrictedPython.Guards import (
 )
 from RestrictedPython.transformer import INSPECT_ATTRIBUTES
 
-from rvlab.sandbox.policy import ALLOWED_IMPORTS, STEP_FUNC, STEP_VALUE_FUNC
+from rvlab.sandbox.policy import ALLOWED_IMPORTS, STEP_FUNC, STEP_HANDLER_FUNC, STEP_VALUE_FUNC
+
+HANDLER_STEPS = 100
+RECURSION_HANDLER_STEPS = 10_000
 
 
 # --- errors skill code can see -----------------------------------------------------------------------------
@@ -98,10 +101,19 @@ class Budget:
                 if 0 < line <= len(lines):
                     code = f" (`{lines[line - 1].strip()[:100]}`)"
             self.abort = StepBudgetExceeded(
-                f"step budget of {self.limit:,} loop iterations/calls used up: infinite loop at line {line}{code}"
+                f"step budget of {self.limit:,} loop iterations/calls used up: probably an infinite loop or runaway recursion at line {line}{code}"
                 f" in skill {skill!r}. Make every loop end (for i in range(n), or a condition that changes, "
                 "with a limit on attempts) and do not catch this error.")
             self._raise_again()
+
+    def step_handler(self) -> None:
+        """Entering an except/finally block: an exception was raised, which costs far more than a step."""
+        self.steps += HANDLER_STEPS - 1
+        if isinstance(sys.exc_info()[1], RecursionError):
+            # handling a RecursionError at the depth limit is very slow; `try: f() finally: f()` recursion
+            # would otherwise run for minutes inside the budget
+            self.steps += RECURSION_HANDLER_STEPS
+        self.step()
 
     def step_value(self, value: Any) -> Any:
         self.step()
@@ -329,5 +341,6 @@ def make_builtins(budget: Budget, sink: OutputSink) -> dict[str, Any]:
         "_print_": lambda getattr_=None: PrintCollector(sink, guarded_getattr),
         STEP_FUNC: budget.step,
         STEP_VALUE_FUNC: budget.step_value,
+        STEP_HANDLER_FUNC: budget.step_handler,
     })
     return table

@@ -7,8 +7,9 @@ functions (supplied at run time by `guards.py`). On top of its rules this policy
 * rejects class definitions, generators (`yield`), `global`/`nonlocal`, and names of host-stopping or
   introspective builtins (`BaseException`, `SystemExit`, `type`, `open`, `globals`, ...) with a message that says
   what to use instead,
-* injects a `_step_()` call at the top of every `while` body, function body, `except` handler and `finally`
-  block, and wraps lambda bodies. Iteration is counted by `_getiter_`. The step counter is what turns
+* injects a `_step_()` call at the top of every `while` body and function body, a `_steph_()` (which
+  costs more: exceptions are expensive, and exponential try/finally recursion must hit the budget quickly)
+  at the top of every `except` handler and `finally` block, and wraps lambda bodies. Iteration is counted by `_getiter_`. The step counter is what turns
   `while True:` into a readable "infinite loop at line N"; because the check sits at the top of every handler,
   a bare `except:` that swallows the budget error raises it again on its first statement.
 
@@ -33,6 +34,7 @@ MAX_SOURCE_CHARS = 200_000
 ALLOWED_IMPORTS = ("math",)
 STEP_FUNC = "_step_"
 STEP_VALUE_FUNC = "_stepv_"
+STEP_HANDLER_FUNC = "_steph_"  # at the top of except/finally blocks: handling an exception costs more steps
 
 # The robot methods as documented in docs/ARCHITECTURE.md. At run time the runner sends the real
 # `RobotAPI.METHODS`; this copy is only the default for static validation without the simulator.
@@ -85,18 +87,18 @@ class PolicyError(Exception):
         return self.problems[0][0] if self.problems else None
 
 
-def _step_call(node: ast.AST) -> ast.Expr:
-    call = ast.Expr(value=ast.Call(func=ast.Name(STEP_FUNC, ast.Load()), args=[], keywords=[]))
+def _step_call(node: ast.AST, func: str = STEP_FUNC) -> ast.Expr:
+    call = ast.Expr(value=ast.Call(func=ast.Name(func, ast.Load()), args=[], keywords=[]))
     copy_locations(call, node)
     return call
 
 
-def _insert_step(body: list[ast.stmt], node: ast.AST, skip_docstring: bool = False) -> None:
+def _insert_step(body: list[ast.stmt], node: ast.AST, skip_docstring: bool = False, func: str = STEP_FUNC) -> None:
     index = 0
     if (skip_docstring and body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
             and isinstance(body[0].value.value, str)):
         index = 1
-    body.insert(index, _step_call(node))
+    body.insert(index, _step_call(node, func))
 
 
 class SkillPolicy(RestrictingNodeTransformer):
@@ -166,13 +168,13 @@ class SkillPolicy(RestrictingNodeTransformer):
 
     def visit_ExceptHandler(self, node: ast.ExceptHandler) -> ast.AST:
         node = super().visit_ExceptHandler(node)
-        _insert_step(node.body, node)
+        _insert_step(node.body, node, func=STEP_HANDLER_FUNC)
         return node
 
     def visit_Try(self, node: ast.Try) -> ast.AST:
         node = super().visit_Try(node)
         if node.finalbody:
-            _insert_step(node.finalbody, node.finalbody[0])
+            _insert_step(node.finalbody, node.finalbody[0], func=STEP_HANDLER_FUNC)
         return node
 
     def visit_Lambda(self, node: ast.Lambda) -> ast.AST:
@@ -220,7 +222,7 @@ def _with_code_lines(source: str, problems: list[tuple[int | None, str]]) -> lis
     out = []
     for line, msg in problems:
         if line and 0 < line <= len(lines) and "at statement" not in msg:
-            msg = f"{msg} [line {line}: {lines[line - 1].strip()[:120]}]"
+            msg = f"{msg} [code: {lines[line - 1].strip()[:120]}]"
         out.append((line, msg))
     return out
 

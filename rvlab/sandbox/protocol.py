@@ -134,7 +134,10 @@ class WorkerChannel:
         self._out = write_fd
 
     def send(self, message: dict[str, Any]) -> None:
-        data = encode(message)
+        self.send_bytes(encode(message))
+
+    def send_bytes(self, data: bytes) -> None:
+        """Write one encoded line; a blocking pipe write of the whole buffer, so lines never interleave."""
         view = memoryview(data)
         while view:
             n = os.write(self._out, view)

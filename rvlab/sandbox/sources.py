@@ -127,16 +127,16 @@ def seed_skills_dir() -> Path:
 def default_skill_source(settings: Any) -> SkillSource:
     """The integration point: what `skills.call` sees in `rvlab exec` and the loop.
 
-    The stored library when `rvlab.library.store` is available, falling back to (and backed by) the seed
-    skills in the repository's `skills/` directory.
+    The stored library (`rvlab.library.store.SkillLibrary` is itself a SkillSource; a new library starts
+    from the seed skills), or the repository's seed skills in `skills/` when the library cannot be opened.
     """
     seeds = DirectorySkillSource(seed_skills_dir())
     try:
-        from rvlab.library.store import SkillLibrary  # type: ignore[import-not-found]
+        from rvlab.library.store import SkillLibrary
     except ImportError:
         return seeds
     try:
-        library = SkillLibrary(settings.library_dir)
-    except Exception:  # noqa: BLE001 - no library yet, or it is unreadable: seeds still work
+        library = SkillLibrary.from_settings(settings)
+    except Exception:  # noqa: BLE001 - unreadable library: the seeds still work
         return seeds
-    return ChainSkillSource([LibrarySkillSource(library), seeds])
+    return ChainSkillSource([library, seeds])

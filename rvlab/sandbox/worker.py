@@ -15,7 +15,6 @@ Protocol (JSON lines; fd 0 from the parent, the original fd 1 to the parent, fd 
 
 from __future__ import annotations
 
-import argparse
 import os
 import resource
 import sys
@@ -241,18 +240,23 @@ def serve(channel: WorkerChannel) -> None:
     channel.send(done)
 
 
+def parse_args(argv: list[str]) -> dict[str, int]:
+    """`--memory-mb M --cpu-s C --nofile N` (no argparse: it costs start-up time)."""
+    options = {"--memory-mb": 512, "--cpu-s": 30, "--nofile": 16}
+    for flag, value in zip(argv[::2], argv[1::2]):
+        if flag in options:
+            options[flag] = int(value)
+    return {key.lstrip("-").replace("-", "_"): value for key, value in options.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="rvlab.sandbox.worker")
-    parser.add_argument("--memory-mb", type=int, default=512)
-    parser.add_argument("--cpu-s", type=int, default=30)
-    parser.add_argument("--nofile", type=int, default=16)
-    args = parser.parse_args(argv)
+    args = parse_args(sys.argv[1:] if argv is None else argv)
     out_fd = os.dup(1)
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)  # stray writes to stdout must never corrupt the protocol
     os.close(devnull)
     channel = WorkerChannel(0, out_fd)
-    set_limits(args.memory_mb, args.cpu_s, args.nofile)
+    set_limits(args["memory_mb"], args["cpu_s"], args["nofile"])
     try:
         serve(channel)
     except (EOFError, BrokenPipeError):

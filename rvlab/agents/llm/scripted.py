@@ -21,7 +21,6 @@ failure, so disagreement handling runs).
 from __future__ import annotations
 
 import json
-import math
 import re
 import string
 import time
@@ -291,7 +290,7 @@ def _curriculum_answer(prompt: str) -> str:
     if request:
         text = request.split("\n")[0].strip()
         checks = cur.checks_from_request(text, obs) or []
-        name = cur._user_name(text, completed)
+        name = cur.user_task_name(text, completed)
         return json.dumps(_proposal(name, text, text, checks, 3))
     cubes = _cubes(obs)
     for rnd in range(MAX_ROUNDS):
@@ -405,7 +404,11 @@ def _axis_and_spacing(points: Sequence[Sequence[float]]) -> tuple[str, float]:
     return ("x", round(dx, 4)) if abs(dx) >= abs(dy) else ("y", round(dy, 4))
 
 
-def _plan_place(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> tuple[str, str, list[str], dict[str, Any], str]:
+Plan = tuple[str, str, list[str], dict[str, Any], str]
+"""A planned skill: name, description, tags, run()'s keyword defaults, run()'s body."""
+
+
+def _plan_place(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     cube, xy = next(iter(_targets(task).items()))
     comp.helper(_NEAR)
     body = _body('''    if not $place:
@@ -417,7 +420,7 @@ def _plan_place(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> tuple[str,
             ["pick", "place", "cube"], {"cube_name": cube, "target_xy": xy}, body)
 
 
-def _plan_box(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_box(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     check = _first(task, "in_box")
     assert check is not None
     body = _body('''    observation = robot.get_observation()
@@ -439,7 +442,7 @@ def _plan_box(task: cur.TaskProposal, obs: Obs, comp: _Composer):
             ["box", "place", "cube"], {"cube_name": check["obj"]}, body)
 
 
-def _plan_stack(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_stack(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     check = _first(task, "on_top")
     assert check is not None
     bottom = check["b"][0] if isinstance(check["b"], list) else check["b"]
@@ -480,7 +483,7 @@ _VERIFY_LINE = '''    ok = True
 '''
 
 
-def _plan_line(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_line(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     names = list(targets)
     axis, spacing = _axis_and_spacing([targets[n] for n in names])
@@ -491,7 +494,7 @@ def _plan_line(task: cur.TaskProposal, obs: Obs, comp: _Composer):
             {"cube_names": names, "start_xy": targets[names[0]], "spacing": spacing, "axis": axis}, body)
 
 
-def _plan_pyramid(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_pyramid(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     top_check = _first(task, "on_top")
     assert top_check is not None
     bases = list(top_check["b"]) if isinstance(top_check["b"], list) else [top_check["b"]]
@@ -519,7 +522,7 @@ def _plan_pyramid(task: cur.TaskProposal, obs: Obs, comp: _Composer):
              "axis": axis}, body)
 
 
-def _plan_sort(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_sort(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     order_check = _first(task, "order")
     ordered = list(order_check["objs"]) if order_check else list(targets)
@@ -547,7 +550,7 @@ def _plan_sort(task: cur.TaskProposal, obs: Obs, comp: _Composer):
              "colour_order": COLOUR_ORDER}, body)
 
 
-def _plan_l_shape(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_l_shape(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     names = list(targets)
     corner = targets[names[0]]
@@ -569,7 +572,7 @@ def _plan_l_shape(task: cur.TaskProposal, obs: Obs, comp: _Composer):
             {"cube_names": names, "corner_xy": corner, "spacing": spacing, "spacing_y": spacing_y}, body)
 
 
-def _plan_square(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_square(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     names = sorted(targets, key=lambda n: (round(targets[n][1], 3), targets[n][0]))  # row by row
     corner = targets[names[0]]
@@ -591,7 +594,7 @@ def _plan_square(task: cur.TaskProposal, obs: Obs, comp: _Composer):
             {"cube_names": names, "corner_xy": corner, "spacing": spacing, "spacing_y": spacing_y}, body)
 
 
-def _plan_staircase(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_staircase(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     columns: list[list[str]] = []
     for c in task.checks:
@@ -646,7 +649,7 @@ $put_on            below = cube_names[k]
             {"cube_names": flat, "start_xy": targets[bases[0]], "spacing": spacing, "axis": axis}, body)
 
 
-def _plan_generic(task: cur.TaskProposal, obs: Obs, comp: _Composer):
+def _plan_generic(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     """Any other task: derive placements (object, xy, z) from its checks, supports first."""
     objects = obs.get("objects") or {}
     targets = _targets(task)
@@ -696,7 +699,7 @@ def _plan_generic(task: cur.TaskProposal, obs: Obs, comp: _Composer):
             "table), in the listed order.", ["place", "arrange"], {"placements": ordered}, body)
 
 
-PLANS: dict[str, Callable[[cur.TaskProposal, Obs, _Composer], tuple[str, str, list[str], dict[str, Any], str]]] = {
+PLANS: dict[str, Callable[[cur.TaskProposal, Obs, _Composer], Plan]] = {
     "place_cube_at_spot": _plan_place, "put_cube_in_box": _plan_box, "stack_two_cubes": _plan_stack,
     "line_of_three_cubes": _plan_line, "pyramid_of_three_cubes": _plan_pyramid,
     "sort_cubes_by_colour": _plan_sort, "l_shape_of_three_cubes": _plan_l_shape,

@@ -1,0 +1,115 @@
+"""`rvlab exec SKILL.py`: run one skill file in the sandbox against a fresh scene.
+
+Exit status: 0 when the run is ok, 1 when the skill failed in any way (the JSON says how), 2 for usage errors
+(missing file, bad --kwargs, unknown scene). Whatever the file contains, this process neither crashes nor hangs:
+the file is only ever read as text and handed to the sandbox.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from rvlab.config import Settings
+from rvlab.sandbox.result import ExecutionResult
+
+MAX_FILE_BYTES = 1_000_000
+
+
+def _usage(message: str) -> Exception:
+    from rvlab.cli import UsageError
+
+    return UsageError(message)
+
+
+def read_skill_file(path: str) -> str:
+    file = Path(path)
+    if not file.is_file():
+        raise _usage(f"{path}: no such file")
+    try:
+        data = file.read_bytes()[: MAX_FILE_BYTES + 1]
+    except OSError as exc:
+        raise _usage(f"{path}: cannot read: {exc.strerror or exc}") from None
+    # undecodable bytes become U+FFFD and then a compile error with a line number, never a crash here
+    return data.decode("utf-8", errors="replace")
+
+
+def parse_kwargs(text: str | None) -> dict[str, Any]:
+    try:
+        value = json.loads(text or "{}")
+    except ValueError as exc:
+        raise _usage(f"--kwargs: not valid JSON ({exc}); example: --kwargs '{{\"cube_name\": \"cube_red\"}}'") from None
+    if not isinstance(value, dict):
+        raise _usage("--kwargs: must be a JSON object of keyword arguments, e.g. '{\"height\": 0.1}'")
+    return value
+
+
+def _json_safe(value: Any) -> Any:
+    """Strict JSON for --json output (NaN/inf become strings; the skill may return anything)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def exec_skill(source: str, kwargs: dict[str, Any], settings: Settings, scene: str, seed: int | None,
+               timeout_s: float | None, skill_name: str | None = None) -> ExecutionResult:
+    """Fresh world, the stored library behind skills.call, one sandboxed run."""
+    from rvlab.sandbox.runner import SandboxRunner
+    from rvlab.sandbox.sources import default_skill_source
+    from rvlab.sim.scene import SceneError, load_scene
+    from rvlab.sim.world import World
+
+    try:
+        spec = load_scene(scene, seed)
+    except SceneError as exc:
+        raise _usage(str(exc)) from None
+    world = World(spec, seed=seed, speed=settings.sim.speed)
+    skills = default_skill_source(settings)
+    try:
+        with SandboxRunner(world, settings.sandbox, skills, warm=False) as runner:
+            return runner.run(source, kwargs, skill_name, timeout_s=timeout_s)
+    finally:
+        close = getattr(skills, "close", None)
+        if callable(close):
+            try:
+                close()
+            except Exception:  # noqa: BLE001
+                pass
+        world.close()
+
+
+def format_summary(result: ExecutionResult, path: str) -> str:
+    state = "ok" if result.ok else ("failed" if result.ended == "returned" else result.ended)
+    lines = [f"{path}: skill {result.skill!r} {state} (ended: {result.ended}, returned {result.returned!r}) "
+             f"in {result.sim_time_s:.2f} s simulated / {result.wall_time_s:.2f} s wall, {result.calls} robot calls"]
+    if result.error is not None:
+        lines.append(f"error: {result.error.summary()}")
+    if result.restored:
+        lines.append("the world was restored to its state before the attempt")
+    if result.logs:
+        lines.append("log:")
+        lines.extend(f"  {line}" for line in result.logs)
+    return "\n".join(lines)
+
+
+def cmd_exec(args: argparse.Namespace, settings: Settings) -> int:
+    source = read_skill_file(args.file)
+    kwargs = parse_kwargs(getattr(args, "kwargs", "{}"))
+    timeout = getattr(args, "timeout", None)
+    if timeout is not None and not (timeout > 0 and math.isfinite(timeout)):
+        raise _usage("--timeout: must be a positive number of seconds")
+    scene = getattr(args, "scene", None) or settings.sim.scene
+    seed = args.seed if getattr(args, "seed", None) is not None else settings.sim.seed
+    result = exec_skill(source, kwargs, settings, scene, seed, timeout)
+    if getattr(args, "json", False):
+        print(json.dumps(_json_safe(result.to_dict())))
+    else:
+        print(format_summary(result, args.file))
+    return 0 if result.ok else 1

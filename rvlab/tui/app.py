@@ -1,0 +1,445 @@
+"""The lab: `rvlab` with no subcommand. A Textual app that drives the learning loop with a person as its
+approval policy, and only translates between widgets and the loop's events.
+
+Threads: the UI (Textual's), one loop worker (builds the session, then `loop.run()`: it blocks while the
+person decides, see `bridge.PersonApproval`), the frame renderer (`render.FrameRenderer`) and short-lived
+workers for library calls and control (stop, cancel). Nothing heavy happens before the first paint: the
+session (pybullet world, sandbox, library, LLM backend) is built in the loop worker.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+from pathlib import Path
+from typing import Any, Callable
+
+from textual import work
+from textual.app import App
+
+from rvlab.config import Settings
+from rvlab.events import Event, RunStarted, SkillStored
+from rvlab.tui import keymap
+from rvlab.tui.bridge import WAITING_TEXT, EventPump, PersonApproval
+from rvlab.tui.commands import LabCommands
+from rvlab.tui.errors import Problem, describe
+from rvlab.tui.history import RunHistory
+from rvlab.tui.messages import (ApprovalRequested, FrameRendered, LoopEnded, LoopEvent, LoopFailed, SessionReady,
+                                TokensPending)
+from rvlab.tui.screens.lab import LabScreen
+from rvlab.tui.screens.runs import RunsScreen
+from rvlab.tui.screens.settings import SettingsScreen
+from rvlab.tui.screens.skills import SkillsScreen
+from rvlab.tui.widgets.world_view import WorldView
+
+SessionFactory = Callable[[Settings, Callable[[Event], None], Any], Any]
+SHUTDOWN_WAIT_S = 8.0
+
+
+def default_session_factory(settings: Settings, emit: Callable[[Event], None], policy: Any) -> Any:
+    from rvlab.loop import build_session
+
+    return build_session(settings, emit, policy)
+
+
+class LabApp(App):
+    CSS_PATH = "lab.tcss"
+    TITLE = "rvlab"
+    SUB_TITLE = "robot skill lab"
+    BINDINGS = keymap.APP_BINDINGS
+    COMMANDS = App.COMMANDS | {LabCommands}
+    SCREENS = {"lab": LabScreen, "skills": SkillsScreen, "runs": RunsScreen, "settings": SettingsScreen}
+    MODES = {"lab": "lab", "skills": "skills", "runs": "runs", "settings": "settings"}
+    DEFAULT_MODE = "lab"
+
+    def __init__(self, settings: Settings, *, session_factory: SessionFactory | None = None, autostart: bool = True,
+                 n_tasks: int | None = None, renderer: bool = True) -> None:
+        super().__init__()
+        self.settings = settings
+        self.session_factory = session_factory or default_session_factory
+        self.autostart = autostart
+        self.n_tasks = n_tasks
+        self.use_renderer = renderer
+        self.session: Any = None
+        self.policy = PersonApproval(lambda request: self.post_message(ApprovalRequested(request)))
+        self.pump = self._new_pump()
+        self.renderer: Any = None
+        self.history = RunHistory(live=True)
+        self.current_observation: dict[str, Any] | None = None
+        self.loop_running = False
+        self.executing = False
+        self.settings_dirty = False
+        self.last_problem: Problem | None = None
+        self.summary: dict[str, Any] | None = None
+        self._loop_done = threading.Event()
+        self._loop_done.set()
+        self._closing = False
+        self.log_path = settings.home_dir / "lab.log"
+        self.set_keymap(keymap.load_keymap(_keymap_file()))
+
+    # -- plumbing -----------------------------------------------------------------------------------------------
+
+    def _new_pump(self) -> EventPump:
+        return EventPump(lambda e: self.post_message(LoopEvent(e)), lambda: self.post_message(TokensPending()),
+                         self._on_frame)
+
+    @property
+    def lab(self) -> LabScreen:
+        return self.get_screen("lab")  # type: ignore[return-value]
+
+    @property
+    def library(self) -> Any:
+        return getattr(self.session, "library", None)
+
+    def _broadcast(self, method: str) -> None:
+        """Call `method` on every screen that exists and is mounted (screens are made on first visit)."""
+        for name in self.SCREENS:
+            screen = self._installed_screen(name)
+            fn = getattr(screen, method, None)
+            if fn is not None:
+                fn()
+
+    def on_mount(self) -> None:
+        self.lab.show_status("busy", "starting: loading the simulator, sandbox and skill library…")
+        if self.use_renderer:
+            self.call_after_refresh(self._start_renderer)
+        if self.autostart:
+            self.call_after_refresh(self.start_run)
+        else:
+            self.lab.set_loop_state("idle: ctrl+n starts a run", "idle")
+
+    def action_show_mode(self, mode: str) -> None:
+        if mode != self.current_mode:
+            self.switch_mode(mode)
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "new_run":
+            return not self._closing
+        return True
+
+    # -- frames -------------------------------------------------------------------------------------------------
+
+    def _start_renderer(self) -> None:
+        from rvlab.tui.render import FrameRenderer
+
+        settings = self.settings
+
+        def make() -> Any:
+            from rvlab.sim.camera import SceneRenderer
+            from rvlab.sim.scene import load_scene
+            from rvlab.tui.render import scene_observation
+
+            spec = load_scene(settings.sim.scene, settings.sim.seed)
+            renderer = SceneRenderer(spec)
+            if self.current_observation is None:
+                self.renderer.submit(scene_observation(spec))
+            return renderer
+
+        self.renderer = FrameRenderer(make, lambda obs, strips: self.post_message(FrameRendered(obs, strips)))
+        world = self.lab.query_one(WorldView)
+        self.renderer.set_size(world.size.width, world.size.height)
+        self.renderer.start()
+
+    def _on_frame(self, observation: dict[str, Any]) -> None:  # the loop's thread
+        renderer = self.renderer
+        if renderer is not None:
+            renderer.submit(observation)
+        else:
+            self.post_message(FrameRendered(observation, None))
+
+    def show_observation(self, observation: dict[str, Any]) -> None:
+        """Show a state the lab learnt from an event rather than a frame (e.g. the world restored)."""
+        self._on_frame(observation)
+
+    def on_frame_rendered(self, message: FrameRendered) -> None:
+        self.current_observation = message.observation
+        if message.strips is None and self.renderer is not None and self.renderer.error:
+            self.lab.world.set_placeholder(f"no camera image ({self.renderer.error}); positions on the right")
+        self.lab.handle_frame(message.observation, message.strips)
+
+    def on_world_view_resized(self, message: WorldView.Resized) -> None:
+        if self.renderer is not None:
+            self.renderer.set_size(message.width, message.rows)
+
+    # -- the loop -------------------------------------------------------------------------------------------------
+
+    def start_run(self) -> None:
+        if self.loop_running or self._closing:
+            return
+        self.loop_running = True
+        self._loop_done.clear()
+        self.policy.reset()
+        self.summary = None
+        self.refresh_bindings()
+        self._run_loop()
+
+    @work(thread=True, exclusive=True, group="loop", exit_on_error=False)
+    def _run_loop(self) -> None:
+        try:
+            if self.session is None:
+                self.call_from_thread(self.lab.set_loop_state,
+                                      "starting: loading the simulator, sandbox and skill library…", "busy")
+                try:
+                    self.pump = self._new_pump()
+                    self.session = self.session_factory(self.settings, self.pump, self.policy)
+                except BaseException as exc:
+                    self.post_message(LoopFailed(describe(exc, self.log_path), "start"))
+                    return
+                self.post_message(SessionReady())
+            try:
+                summary = self.session.loop.run(self.n_tasks)
+            except BaseException as exc:
+                self.post_message(LoopFailed(describe(exc, self.log_path), "run"))
+                return
+            self.post_message(LoopEnded(summary if isinstance(summary, dict) else None, self.policy.cancelled))
+        finally:
+            self._loop_done.set()
+
+    def on_session_ready(self, message: SessionReady) -> None:
+        self._broadcast("on_session_ready")
+
+    def on_loop_event(self, message: LoopEvent) -> None:
+        event = message.event
+        if isinstance(event, RunStarted):
+            self.history = RunHistory(live=True)
+        try:
+            self.history.add(event.to_dict())
+        except Exception:
+            pass
+        kind = event.kind
+        if kind == "execution_started":
+            self.executing = True
+        elif kind == "execution_finished":
+            self.executing = False
+        elif kind == "notice":
+            level = getattr(event, "level", "info")
+            self.notify(getattr(event, "text", ""), severity={"error": "error", "warning": "warning"}.get(
+                level, "information"), timeout=8 if level != "info" else 4)
+        self.lab.handle_event(event)
+        if isinstance(event, SkillStored):
+            self._broadcast("on_skill_stored")
+        if kind in ("task_finished", "verdict_ready", "execution_finished", "proposal_ready", "run_started"):
+            runs = self._installed_screen("runs")
+            if runs is not None:
+                runs.refresh_live()
+
+    def _installed_screen(self, name: str) -> Any:
+        screen = (self._installed_screens or {}).get(name)
+        return screen if screen is not None and getattr(screen, "is_mounted", False) else None
+
+    def on_tokens_pending(self, message: TokensPending) -> None:
+        runs = self.pump.drain_tokens()
+        if runs:
+            self.lab.handle_tokens(runs)
+
+    def on_approval_requested(self, message: ApprovalRequested) -> None:
+        request = message.request
+        if request.done:
+            return
+        self.lab.handle_request(request)
+        if self.current_mode != "lab":
+            self.notify(f"{WAITING_TEXT[request.kind]} (F1 goes to the lab)", title="the loop is waiting")
+        elif request.kind != "store":
+            self.bell()
+
+    def on_loop_ended(self, message: LoopEnded) -> None:
+        self.loop_running = False
+        self.executing = False
+        self.summary = message.summary
+        s = message.summary or {}
+        if message.cancelled:
+            text = "run cancelled; ctrl+n starts a new one"
+        else:
+            done = s.get("tasks", s.get("n_tasks", self.history.n_tasks))
+            ok = s.get("successes", s.get("n_success", self.history.n_success))
+            text = f"run finished: {ok} of {done} tasks succeeded; ctrl+n starts a new run"
+        self.lab.request_done()
+        self.lab.set_loop_state(text, "done")
+
+    def on_loop_failed(self, message: LoopFailed) -> None:
+        self.loop_running = False
+        self.executing = False
+        problem = message.problem
+        self.last_problem = problem
+        self.lab.request_done()
+        self.lab.set_loop_state(f"{problem.title.lower()}: {problem.message}", "error")
+        if self._closing:
+            return
+        actions: list[tuple[str, str]] = [("retry", "Retry"), ("settings", "Settings (F4)"), ("close", "Close")]
+        if problem.kind == "llm" and self.settings.llm.backend != "scripted":
+            actions.insert(0, ("scripted", "Use the scripted stand-in"))
+        self.show_problem(problem, actions, self._after_problem)
+
+    def _after_problem(self, choice: str | None) -> None:
+        if choice == "scripted":
+            self.settings.llm.backend = "scripted"
+            self._restart(fresh=True)
+        elif choice == "retry":
+            self._restart(fresh=self.session is None or self.last_problem is not None)
+        elif choice == "settings":
+            self.action_show_mode("settings")
+
+    def show_problem(self, problem: Problem, actions: list[tuple[str, str]] | None = None,
+                     callback: Callable[[str | None], None] | None = None) -> None:
+        from rvlab.tui.screens.dialogs import ProblemModal
+
+        self.push_screen(ProblemModal(problem, actions or [("close", "Close")]), callback)
+
+    # -- the person's commands ---------------------------------------------------------------------------------
+
+    def answer(self, decision: Any) -> bool:
+        return self.policy.answer(decision)
+
+    def stop_attempt(self) -> None:
+        if self.session is not None:
+            self._control("stop_attempt")
+
+    @work(thread=True, group="control", exit_on_error=False)
+    def _control(self, what: str) -> None:
+        try:
+            getattr(self.session.loop, what)()
+        except Exception as exc:
+            self.call_from_thread(self.show_problem, describe(exc, self.log_path))
+
+    def action_cancel_run(self) -> None:
+        if not self.loop_running:
+            return
+        self.policy.cancel()
+        if self.session is not None:
+            self._control("cancel")
+        self.lab.set_loop_state("cancelling the run…", "busy")
+
+    def action_new_run(self) -> None:
+        from rvlab.tui.screens.dialogs import ConfirmModal
+
+        if not self.loop_running:
+            self._restart(fresh=self.settings_dirty or self.session is None or self.summary is not None)
+            return
+
+        def done(yes: bool | None) -> None:
+            if yes:
+                self._restart(fresh=True)
+
+        self.push_screen(ConfirmModal("Cancel the current run and start a new one?", yes="New run"), done)
+
+    def _restart(self, fresh: bool) -> None:
+        self.action_show_mode("lab")
+        self.lab.set_loop_state("starting a new run…", "busy")
+        self._restart_worker(fresh)
+
+    @work(thread=True, exclusive=True, group="restart", exit_on_error=False)
+    def _restart_worker(self, fresh: bool) -> None:
+        self._stop_loop(SHUTDOWN_WAIT_S)
+        if fresh:
+            self._close_session()
+        self.settings_dirty = False
+        self.call_from_thread(self.start_run)
+
+    def apply_settings(self, settings: Settings, changed: dict[str, Any]) -> None:
+        self.settings = settings
+        if changed:
+            self.settings_dirty = True
+            self.notify("applied: " + ", ".join(f"{k}={v}" for k, v in changed.items())
+                        + ("; they take effect in the next run (ctrl+n)" if self.session is not None else ""),
+                        title="settings")
+        else:
+            self.notify("nothing changed", title="settings")
+
+    # -- shutting down -------------------------------------------------------------------------------------------
+
+    def _stop_loop(self, wait_s: float) -> bool:
+        """Cancel the loop and wait for its worker to end (from a worker thread or at exit)."""
+        self.policy.cancel()
+        session = self.session
+        if session is not None and not self._loop_done.is_set():
+            try:
+                session.loop.cancel()
+            except Exception:
+                pass
+        return self._loop_done.wait(wait_s)
+
+    def _close_session(self) -> None:
+        session, self.session = self.session, None
+        self.pump.close()
+        if session is not None:
+            try:
+                session.close()
+            except Exception:
+                pass
+
+    async def action_quit(self) -> None:
+        if self._closing:
+            return
+        self._closing = True
+        self.lab.set_loop_state("closing: cancelling the run and restoring the world…", "busy")
+        self._quit_worker()
+
+    @work(thread=True, group="quit", exit_on_error=False)
+    def _quit_worker(self) -> None:
+        self._shutdown()
+        self.call_from_thread(self.exit)
+
+    def _shutdown(self) -> None:
+        self._closing = True
+        self._stop_loop(SHUTDOWN_WAIT_S)
+        self._close_session()
+        if self.renderer is not None:
+            self.renderer.stop()
+
+    def on_unmount(self) -> None:
+        self._shutdown()
+
+
+def _keymap_file() -> Path:
+    from rvlab.config import config_dir
+
+    return config_dir() / "keymap.toml"
+
+
+class _QuietStdout:
+    """Point file descriptor 1 at /dev/null while the lab runs.
+
+    Textual draws on stderr; C libraries (pybullet prints its build time on import) write straight to fd 1,
+    which would scribble over the screen. Python-level prints are captured by Textual anyway.
+    """
+
+    def __enter__(self) -> "_QuietStdout":
+        self.saved = None
+        try:
+            if os.isatty(1):
+                sys.stdout.flush()
+                self.saved = os.dup(1)
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 1)
+                os.close(devnull)
+        except OSError:
+            self.saved = None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.saved is not None:
+            try:
+                sys.stdout.flush()
+            except (OSError, ValueError):
+                pass
+            os.dup2(self.saved, 1)
+            os.close(self.saved)
+
+
+def cmd_lab(args: Any, settings: Settings) -> int:
+    """`rvlab` with no subcommand: open the lab."""
+    if getattr(args, "resume", None):
+        print("rvlab: --resume is for --auto runs; the lab starts a new run", file=sys.stderr)
+    if not sys.stdin.isatty() and not os.environ.get("RVLAB_LAB_FORCE"):
+        print("rvlab: the lab needs a terminal; use `rvlab --auto` for a headless run", file=sys.stderr)
+        return 2
+    app = LabApp(settings, n_tasks=getattr(args, "tasks", None))
+    with _QuietStdout():
+        app.run()
+    if app.last_problem is not None and app.return_code not in (None, 0):
+        print(f"rvlab: {app.last_problem.title}: {app.last_problem.message}", file=sys.stderr)
+    return int(app.return_code or 0)
+
+
+__all__ = ["LabApp", "cmd_lab"]

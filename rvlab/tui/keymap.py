@@ -1,0 +1,79 @@
+"""Every key binding of the lab in one place, each with an id so a person can remap it.
+
+Remap in `<config dir>/keymap.toml` (next to rvlab.toml), e.g. `"lab.approve_proposal" = "y"`; values are
+Textual key names, comma-separated for several keys. Several actions share a key (`a` approves a proposal,
+approves-and-runs code, accepts a verdict): the screen enables only the one valid now, and the footer shows it.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from textual.binding import Binding
+
+APP_BINDINGS = [
+    Binding("f1", "show_mode('lab')", "lab", id="app.lab"),
+    Binding("f2", "show_mode('skills')", "skills", id="app.skills"),
+    Binding("f3", "show_mode('runs')", "runs", id="app.runs"),
+    Binding("f4", "show_mode('settings')", "settings", id="app.settings"),
+    Binding("ctrl+n", "new_run", "new run", id="app.new_run"),
+    Binding("ctrl+q", "quit", "quit", id="app.quit", priority=True),
+]
+
+LAB_BINDINGS = [
+    # proposal
+    Binding("a", "approve_proposal", "approve", id="lab.approve_proposal"),
+    Binding("e", "edit_proposal", "edit", id="lab.edit_proposal"),
+    Binding("t", "own_task", "type your task", id="lab.own_task"),
+    # code
+    Binding("a", "approve_code", "approve & run", id="lab.approve_code"),
+    Binding("ctrl+r", "run_code", "run", id="lab.run_code", priority=True),
+    Binding("e", "edit_code", "edit code", id="lab.edit_code"),
+    Binding("d", "diff", "diff", id="lab.diff"),
+    # proposal and code
+    Binding("g", "regenerate", "regenerate", id="lab.regenerate"),
+    Binding("s", "skip", "skip", id="lab.skip"),
+    # execution
+    Binding("x", "stop", "stop", id="lab.stop"),
+    Binding("X", "cancel_run", "cancel run", id="lab.cancel_run"),
+    # verdict
+    Binding("a", "accept", "accept", id="lab.accept"),
+    Binding("j", "reject", "reject", id="lab.reject"),
+    Binding("o", "override", "override", id="lab.override"),
+    Binding("r", "retry", "retry w/ reflection", id="lab.retry"),
+    Binding("v", "store_skill", "store…", id="lab.store"),
+]
+
+SKILLS_BINDINGS = [
+    Binding("slash", "focus_search", "search", id="skills.search"),
+    Binding("escape", "back", "back", id="skills.back"),
+    Binding("r", "reverify", "re-verify", id="skills.reverify"),
+    Binding("delete", "delete", "delete", id="skills.delete"),
+    Binding("D", "delete", "delete", id="skills.delete_d", show=False),
+    Binding("x", "export", "export", id="skills.export"),
+    Binding("ctrl+l", "reload", "reload", id="skills.reload"),
+]
+
+RUNS_BINDINGS = [
+    Binding("escape", "back", "back", id="runs.back"),
+    Binding("enter", "open_attempt", "open attempt", id="runs.open", show=False),
+    Binding("o", "open_attempt", "open attempt", id="runs.open_o"),
+    Binding("ctrl+l", "reload", "reload", id="runs.reload"),
+]
+
+SETTINGS_BINDINGS = [
+    Binding("escape", "back", "back", id="settings.back"),
+    Binding("ctrl+s", "apply", "apply", id="settings.apply", priority=True),
+    Binding("ctrl+w", "save", "save to rvlab.toml", id="settings.save", priority=True),
+    Binding("ctrl+l", "list_models", "list models", id="settings.models"),
+]
+
+
+def load_keymap(path: Path) -> dict[str, str]:
+    """User remappings from a TOML file of `binding id = "keys"`; a missing or bad file means none."""
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError):
+        return {}
+    return {str(k): str(v) for k, v in data.items() if isinstance(v, str)}

@@ -1,0 +1,48 @@
+"""The skill library as a table (name, version, description, tags, uses, successes, last verified)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Iterable
+
+from rich.text import Text
+from textual.widgets import DataTable
+
+COLUMNS = ("name", "v", "description", "tags", "uses", "ok", "last verified", "score")
+
+
+def _verified(record: Any) -> Text:
+    lv = getattr(record, "last_verified", None)
+    if lv is None:
+        return Text("never", style="dim")
+    when = time.strftime("%Y-%m-%d %H:%M", time.localtime(lv.time)) if getattr(lv, "time", 0) else "?"
+    return Text(("✓ " if lv.ok else "✗ ") + when, style="green" if lv.ok else "red")
+
+
+class SkillTable(DataTable):
+    """`show(records, scores=None)`; the row key is `name@version`."""
+
+    def __init__(self, **kw: Any) -> None:
+        super().__init__(cursor_type="row", zebra_stripes=True, **kw)
+        self.refs: list[str] = []
+
+    def on_mount(self) -> None:
+        for c in COLUMNS:
+            self.add_column(c, key=c)
+
+    def show(self, records: Iterable[Any], scores: dict[str, float] | None = None) -> None:
+        self.clear()
+        self.refs = []
+        for r in records:
+            ref = f"{r.name}@{r.version}"
+            score = "" if scores is None else f"{scores.get(ref, 0.0):.2f}"
+            desc = r.description if len(r.description) <= 60 else r.description[:59] + "…"
+            self.add_row(r.name, str(r.version), desc, ", ".join(r.tags), str(r.uses), str(r.successes),
+                         _verified(r), score, key=ref)
+            self.refs.append(ref)
+
+    @property
+    def selected_ref(self) -> str | None:
+        if not self.refs or self.cursor_row is None or not (0 <= self.cursor_row < len(self.refs)):
+            return None
+        return self.refs[self.cursor_row]

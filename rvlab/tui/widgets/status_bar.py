@@ -1,0 +1,36 @@
+"""One line that always says what the loop is doing or waiting for."""
+
+from __future__ import annotations
+
+from rich.text import Text
+from textual.reactive import reactive
+from textual.widgets import Static
+
+MODES = ("idle", "busy", "waiting", "running", "error", "done")
+
+
+class LoopStatus(Static):
+    """`set(mode, text)`: mode is one of MODES (it picks the colour); `context` is shown on the right."""
+
+    mode: reactive[str] = reactive("idle")
+    text: reactive[str] = reactive("starting…")
+    context: reactive[str] = reactive("")
+
+    def set(self, mode: str, text: str, context: str | None = None) -> None:
+        self.mode = mode if mode in MODES else "busy"
+        self.text = text
+        if context is not None:
+            self.context = context
+
+    def watch_mode(self, old: str, new: str) -> None:
+        self.remove_class(f"-{old}")
+        self.add_class(f"-{new}")
+
+    def render(self) -> Text:
+        badge = {"idle": "○", "busy": "◌", "waiting": "●", "running": "▶", "error": "✗", "done": "✓"}[self.mode]
+        line = Text(f" {badge} {self.text}", style="bold")
+        if self.context:
+            pad = max(1, self.size.width - line.cell_len - len(self.context) - 1)
+            line.append(" " * pad)
+            line.append(self.context, style="dim")
+        return line

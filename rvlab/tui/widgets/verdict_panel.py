@@ -1,0 +1,104 @@
+"""The verdict: each programmatic check with its numbers, the LLM critic's reasoning and confidence, agreement."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from rich.text import Text
+from textual.widgets import Static
+
+
+def _yn(v: Any) -> str:
+    return "–" if v is None else ("success" if v else "failure")
+
+
+def _measured(m: Any) -> str:
+    if not isinstance(m, dict) or not m:
+        return ""
+
+    def fmt(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.4f}"
+        if isinstance(v, list) and all(isinstance(x, (int, float)) for x in v):
+            return "[" + ", ".join(f"{x:.3f}" if isinstance(x, float) else str(x) for x in v) + "]"
+        return json.dumps(v) if not isinstance(v, str) else v
+
+    return "  " + ", ".join(f"{k}={fmt(v)}" for k, v in m.items())
+
+
+class VerdictPanel(Static):
+    """`show(verdict, decided=None)`; `stream(text)` while the critic writes; `clear()`."""
+
+    def __init__(self, **kw: Any) -> None:
+        super().__init__("no verdict yet", **kw)
+        self.verdict: dict[str, Any] | None = None
+        self.decision = ""
+        self._stream = ""
+        self.border_title = "verdict"
+
+    def clear(self) -> None:
+        self.verdict, self.decision, self._stream = None, "", ""
+        self.set_class(False, "-success")
+        self.set_class(False, "-failure")
+        self.update(Text("no verdict yet", style="dim"))
+
+    def stream(self, text: str) -> None:
+        self._stream = (self._stream + text)[-800:]
+        self.update(Text("the critic is judging…\n", style="italic dim") + Text(self._stream, style="dim"))
+
+    def show(self, verdict: dict[str, Any], decided: str = "") -> None:
+        self.verdict = verdict
+        self.decision = decided
+        self._stream = ""
+        ok = bool(verdict.get("success"))
+        self.set_class(ok, "-success")
+        self.set_class(not ok, "-failure")
+        self.update(self.render_verdict(verdict, decided))
+
+    def mark(self, decided: str) -> None:
+        if self.verdict is not None:
+            self.show(self.verdict, decided)
+
+    @staticmethod
+    def render_verdict(v: dict[str, Any], decided: str = "") -> Text:
+        ok = bool(v.get("success"))
+        text = Text()
+        text.append(" SUCCESS " if ok else " FAILURE ", style="bold black on green" if ok else "bold white on red")
+        if v.get("policy"):
+            text.append(f"  policy {v['policy']}", style="dim")
+        if decided:
+            text.append(f"  → {decided}", style="bold")
+        text.append("\n")
+        if v.get("reason"):
+            text.append(str(v["reason"]) + "\n", style="italic")
+        checks = v.get("checks") or []
+        if checks:
+            text.append(f"checks: {_yn(v.get('checks_passed'))}\n", style="bold")
+            for c in checks:
+                passed = bool(c.get("passed"))
+                text.append("  ✓ " if passed else "  ✗ ", style="green" if passed else "red")
+                text.append(str(c.get("name", c.get("check", {}).get("check", "?"))))
+                if c.get("detail"):
+                    text.append(f": {c['detail']}", style="" if passed else "red")
+                text.append(_measured(c.get("measured")) + "\n", style="dim")
+        else:
+            text.append("checks: none\n", style="dim")
+        critic = v.get("critic") or {}
+        if critic:
+            text.append("critic: ", style="bold")
+            if critic.get("parsed", True) is False:
+                text.append("no usable answer\n", style="yellow")
+            else:
+                text.append(_yn(critic.get("success")), style="green" if critic.get("success") else "red")
+                conf = critic.get("confidence")
+                if isinstance(conf, (int, float)):
+                    text.append(f"  confidence {conf:.0%}", style="dim")
+                text.append("\n")
+            if critic.get("reasoning"):
+                text.append("  " + str(critic["reasoning"]) + "\n", style="italic")
+        agreement = v.get("agreement")
+        text.append("agreement: ", style="bold")
+        text.append("–" if agreement is None else ("yes" if agreement else "NO: the judges disagree"),
+                    style="" if agreement in (None, True) else "bold yellow")
+        return text

@@ -1,0 +1,157 @@
+"""Planner: prompt content, code extraction from messy replies, static validation of the skill contract."""
+
+from __future__ import annotations
+
+import pytest
+
+from rvlab.agents import planner as pl
+from rvlab.agents import prompts
+from rvlab.agents.curriculum import TaskProposal
+from test_agents_support import SEED_SKILL, FakeLLM, scene, scripted_settings
+
+OBS = scene()
+OBJECTS = prompts.known_objects(OBS)
+TASK = TaskProposal("stack_red_on_green", "Put cube_red on cube_green.", "cube_red on cube_green",
+                    [{"check": "on_top", "a": "cube_red", "b": "cube_green", "tol": 0.01}], 3, ["pick_and_place_cube"])
+
+GOOD = '''import math
+
+SKILL_METADATA = {"name": "stack_cubes", "description": "Set one cube on top of another.", "tags": ["stack"]}
+
+
+def run(robot, top_cube="cube_red", bottom_cube="cube_green"):
+    bottom = robot.get_object_position(bottom_cube)
+    ok = skills.call("pick_and_place_cube", cube_name=top_cube, target_xy=[bottom[0], bottom[1]], target_z=bottom[2] + 0.05)
+    top = robot.get_object_position(top_cube)
+    return ok and math.hypot(top[0] - bottom[0], top[1] - bottom[1]) < 0.01
+'''
+
+
+def validate(code, **kw):
+    kw.setdefault("known_objects", OBJECTS)
+    kw.setdefault("skills", [SEED_SKILL])
+    return pl.validate_skill(code, **kw)
+
+
+def test_prompt_has_api_rules_examples_skills_scene_task_and_feedback():
+    text = pl.build_prompt(TASK, OBS, [SEED_SKILL], ["### Attempt 1 failed\nError: NameError at line 7: x"])
+    for part in ("robot.move_ee(target_xyz, pos_tolerance=0.02, timeout_s=10.0, yaw=None)", "## Good example",
+                 "## Bad example", 'pick_and_place_cube(cube_name="cube_red", target_xy=[0.5, 0.0], target_z=None)',
+                 "cube_green: [0.550, -0.100, 0.025]", "Task: stack_red_on_green (difficulty 3)",
+                 '"check": "on_top"', "## Previous attempts", "NameError at line 7"):
+        assert part in text, part
+    assert "offset" in text  # written for an accurate robot: offsets are named as a mistake
+    no_feedback = pl.build_prompt(TASK, OBS, [SEED_SKILL])
+    assert "Previous attempts" not in no_feedback and "\n\n\n" not in no_feedback
+
+
+def test_good_code_validates_and_reports_params_and_calls():
+    skill = validate(GOOD, task_name=TASK.name)
+    assert skill.problems == []
+    assert skill.name == "stack_cubes" and skill.tags == ["stack"]
+    assert skill.params == {"top_cube": "cube_red", "bottom_cube": "cube_green"}
+    assert skill.calls == ["pick_and_place_cube"]
+
+
+@pytest.mark.parametrize("reply", [
+    "```python\n" + GOOD + "```",
+    "Sure, here is the skill.\n\n```python\n" + GOOD + "```\n\nThis picks the cube and stacks it.",
+    "```\n" + GOOD + "```",
+    "Here:\n" + GOOD + "\nThis should work because the robot is accurate.",
+    "```python\n" + GOOD,  # cut off by the token limit before the closing fence
+    "First a helper:\n```python\nx = 1\n```\nAnd the skill:\n```python\n" + GOOD + "```\nUsage:\n```python\nrun(robot)\n```",
+])
+def test_extract_code_from_messy_replies(reply):
+    code, problems = pl.extract_code(reply)
+    assert problems == []
+    assert validate(code).problems == [], code
+
+
+def test_extract_code_corrected_block_wins_and_split_blocks_join():
+    wrong = GOOD.replace("cube_green", "cube_greem")
+    code, _ = pl.extract_code(f"```python\n{wrong}```\nOops, fixed:\n```python\n{GOOD}```")
+    assert "cube_greem" not in code
+    meta, body = GOOD.split("\n\n\ndef run")
+    code, _ = pl.extract_code(f"```python\n{meta}\n```\n```python\ndef run{body}```")
+    assert validate(code).problems == []
+
+
+def test_no_code_at_all():
+    code, problems = pl.extract_code("I cannot do that.")
+    assert code == "" and "no Python code found" in problems[0]
+
+
+@pytest.mark.parametrize("code, message", [
+    (GOOD.replace('"cube_red"', '"cube_rde"'), "unknown object 'cube_rde'; objects are cube_red"),
+    (GOOD.replace('"cube_red"', '"cube_1"'), "unknown object 'cube_1'"),
+    (GOOD.replace("robot.get_object_position(bottom_cube)", 'robot.get_object_position("blue")'),
+     "unknown object 'blue'"),
+    (GOOD.replace('"pick_and_place_cube"', '"pick_place"'), "unknown skill 'pick_place'; skills are pick_and_place_cube"),
+    (GOOD.replace("cube_name=top_cube", "cube=top_cube"), "has no keyword 'cube'; it accepts cube_name, target_xy"),
+    (GOOD.replace("SKILL_METADATA = ", "META = "), "SKILL_METADATA is missing"),
+    (GOOD.replace('"tags": ["stack"]', '"tags": 5'), "needs 'tags'"),
+    (GOOD.replace(', "tags": ["stack"]', ""), "needs 'tags'"),
+    (GOOD.replace('"name": "stack_cubes", ', ""), "needs \"name\""),
+    (GOOD.replace("def run(robot, top_cube=\"cube_red\", bottom_cube=\"cube_green\")", "def run(robot, top_cube, bottom_cube)"),
+     "needs a default value"),
+    (GOOD.replace("def run(robot,", "def run(arm,"), "first parameter must be `robot`"),
+    (GOOD.replace("def run(", "def execute("), "def run(robot, ...) is missing"),
+    (GOOD.replace("    return ok and", "    ok = ok and"), "never returns a value"),
+    (GOOD.replace("import math", "import os"), "not allowed"),
+    (GOOD.replace('"stack_cubes"', '"stack_cube_red_on_cube_green"'), "mentions cube_green, cube_red"),
+    (GOOD.replace('"stack_cubes"', '"stack_red_on_green"'), "mentions green, red"),
+    (GOOD.replace('"stack_cubes"', '"task_3"'), "looks like a task label"),
+    (GOOD.replace('"stack_cubes"', '"stack_cubes_2"'), "looks like a task label"),
+    (GOOD.replace('"stack_cubes"', '"Stack Cubes!"'), "must be snake_case"),
+    (GOOD.replace('"stack_cubes"', '"pick_and_place_cube"'), "calls itself"),
+    (GOOD.replace("    top = ", "    top = = "), "syntax error at line 9"),
+])
+def test_validation_problems_name_the_fix(code, message):
+    problems = validate(code, colours=["red", "green", "blue", "yellow"]).problems
+    assert any(message in p for p in problems), problems
+
+
+def test_strings_in_metadata_and_fstrings_are_not_object_names():
+    code = GOOD.replace('"Set one cube on top of another."', '"Set cube_a on cube_b."').replace(
+        "    return ok and", '    robot.log(f"cube_rde {ok}")\n    return ok and')
+    assert validate(code).problems == []
+
+
+def test_known_skills_beyond_the_shown_ones():
+    code = GOOD.replace('"pick_and_place_cube"', '"stack_cubes_gently"').replace(
+        "cube_name=top_cube, target_xy=[bottom[0], bottom[1]], target_z=bottom[2] + 0.05", "top=top_cube")
+    assert validate(code, known_skills=["pick_and_place_cube", "stack_cubes_gently"]).problems == []
+
+
+def test_planner_agent_round_trip_with_a_fake_model():
+    llm = FakeLLM({"planner": ["Here you go:\n```python\n" + GOOD + "```"]})
+    result = pl.Planner(llm, scripted_settings()).plan(TASK, OBS, [SEED_SKILL], known_skills=["pick_and_place_cube"])
+    assert result.skill.ok and result.skill.name == "stack_cubes"
+    assert result.call.role == "planner" and result.call.prompt_tokens_estimate > 1000
+    role, prompt, schema = llm.prompts[0]
+    assert role == "planner" and schema is None and "## Task" in prompt
+
+
+def test_planner_agent_reports_missing_code_as_a_problem():
+    llm = FakeLLM({"planner": ["Sorry, I don't know."]})
+    result = pl.Planner(llm, scripted_settings()).plan(TASK, OBS, [SEED_SKILL])
+    assert not result.skill.ok and "no Python code found" in result.skill.problems[0]
+
+
+def test_sandbox_policy_is_used_when_present(monkeypatch):
+    import sys
+    import types
+
+    seen = {}
+
+    def validate_skill_source(source, known_objects=None, known_skills=None):
+        seen.update(objects=known_objects, skills=known_skills)
+        return ["line 6: unknown object 'cube_rde' (policy wording)", "line 3: policy says no"]
+
+    module = types.ModuleType("rvlab.sandbox.policy")
+    module.validate_skill_source = validate_skill_source
+    monkeypatch.setitem(sys.modules, "rvlab.sandbox.policy", module)
+    problems = validate(GOOD.replace('"cube_red"', '"cube_rde"'), known_skills=["pick_and_place_cube"]).problems
+    assert seen == {"objects": OBJECTS, "skills": ["pick_and_place_cube"]}
+    assert "line 3: policy says no" in problems
+    assert sum("cube_rde" in p for p in problems) == 1  # the same problem is not reported twice

@@ -1,0 +1,133 @@
+"""The learning loop end to end with the scripted stand-in: real sandbox, real physics, real library."""
+
+import json
+
+import pytest
+
+from rvlab import events as ev
+from rvlab.approval import AutoApproval, CodeDecision, StoreDecision, VerdictDecision
+from rvlab.config import load_settings
+from rvlab.loop import build_session, set_metadata
+
+
+def _settings(tmp_path, **overrides):
+    base = {"home": str(tmp_path / "home"), "llm.backend": "scripted", "loop.tasks": 2}
+    base.update(overrides)
+    return load_settings(base, environ={}, path=tmp_path / "none.toml")
+
+
+class Collector(list):
+    def __call__(self, event):
+        self.append(event)
+
+    def kinds(self):
+        return [e.kind for e in self]
+
+
+def test_two_tasks_succeed_and_are_stored(tmp_path):
+    events = Collector()
+    session = build_session(_settings(tmp_path), events, AutoApproval())
+    try:
+        summary = session.loop.run(2)
+        assert summary["backend"] == "scripted"
+        assert [t["success"] for t in summary["tasks"]] == [True, True]
+        kinds = events.kinds()
+        for kind in ("run_started", "proposal_ready", "code_ready", "execution_started", "execution_finished",
+                     "verdict_ready", "skill_stored", "task_finished", "run_finished"):
+            assert kind in kinds
+        assert kinds.index("proposal_ready") < kinds.index("code_ready") < kinds.index("execution_finished") \
+            < kinds.index("verdict_ready") < kinds.index("skill_stored")
+        stored = [e for e in events if isinstance(e, ev.SkillStored)]
+        record = session.library.get(stored[0].name)
+        assert record.provenance.source == "learned" and record.provenance.backend == "scripted"
+        verdict = next(e for e in events if isinstance(e, ev.VerdictReady)).verdict
+        assert verdict["checks"] and all(c["passed"] for c in verdict["checks"])
+        run_dir = session.recorder.dir
+    finally:
+        session.close()
+    lines = (run_dir / "events.jsonl").read_text().splitlines()
+    assert json.loads(lines[0])["kind"] == "run_started" and json.loads(lines[-1])["kind"] == "run_finished"
+    assert (run_dir / "llm.jsonl").read_text().count("\n") == summary["llm_calls"]
+    assert json.loads((run_dir / "summary.json").read_text())["tokens_total"] == summary["tokens_total"]
+    assert list((run_dir / "attempts").glob("000-1/code.py"))
+
+
+def test_bug_first_fault_is_retried_with_feedback(tmp_path):
+    events = Collector()
+    session = build_session(_settings(tmp_path, **{"llm.scripted_faults": "bug_first"}), events, AutoApproval())
+    try:
+        summary = session.loop.run(1)
+    finally:
+        session.close()
+    task = summary["tasks"][0]
+    assert task["success"] and task["attempts"] == 2 and not task["first_attempt_success"]
+    first_code = next(e for e in events if isinstance(e, ev.CodeReady))
+    # the injected bug (an unknown object name) is caught before it runs, and fed back
+    assert first_code.problems
+    prompts = [json.loads(l) for l in (session.recorder.dir / "llm.jsonl").read_text().splitlines()]
+    planner_prompts = [p["prompt"] for p in prompts if p["role"] == "planner"]
+    assert len(planner_prompts) == 2 and "Attempt 1 failed" in planner_prompts[1]
+    assert first_code.problems[0][:40] in planner_prompts[1]
+
+
+LAZY = """SKILL_METADATA = {"name": "lazy_skill", "description": "Claims success without moving.", "tags": []}
+
+
+def run(robot, **kwargs):
+    robot.log("doing nothing")
+    return True
+"""
+
+
+class Editor(AutoApproval):
+    """A person replaces the first attempt's code with a skill that lies about success."""
+
+    def review_code(self, task_id, attempt, code, problems):
+        return CodeDecision("approve", code=LAZY if attempt == 1 else None)
+
+
+def test_wrong_verdict_fault_is_vetoed_by_checks_and_edited_code_runs(tmp_path):
+    events = Collector()
+    settings = _settings(tmp_path, **{"llm.scripted_faults": "wrong_verdict"})
+    session = build_session(settings, events, Editor())
+    try:
+        summary = session.loop.run(1)
+    finally:
+        session.close()
+    first = next(e for e in events if isinstance(e, ev.VerdictReady)).verdict
+    assert "doing nothing" in [e.text for e in events if isinstance(e, ev.LogLine)]
+    assert first["critic_success"] is True and first["checks_passed"] is False
+    assert first["success"] is False and first["agreement"] is False
+    assert summary["disagreements"] >= 1
+    assert "reflection_ready" in events.kinds()
+    assert summary["tasks"][0]["success"] and summary["tasks"][0]["attempts"] == 2
+
+
+class Person(AutoApproval):
+    """Edits the code to return False, then overrides the verdict, then renames the skill."""
+
+    def review_code(self, task_id, attempt, code, problems):
+        return CodeDecision("approve", code=code)
+
+    def review_verdict(self, task_id, attempt, verdict):
+        return VerdictDecision("reject")
+
+    def review_store(self, task_id, name, description):
+        return StoreDecision("store", name="renamed_skill", description="A renamed skill.")
+
+
+def test_reject_fails_the_task_and_nothing_is_stored(tmp_path):
+    session = build_session(_settings(tmp_path, **{"loop.retries": 1}), Collector(), Person())
+    try:
+        summary = session.loop.run(1)
+        assert summary["tasks"][0]["success"] is False
+        assert "renamed_skill" not in session.library.names()
+    finally:
+        session.close()
+
+
+def test_set_metadata_rewrites_only_the_literal():
+    src = 'import math\nSKILL_METADATA = {\n  "name": "a", "description": "d", "tags": []}\n\ndef run(robot):\n    return True\n'
+    out = set_metadata(src, name="b", description="new")
+    assert "'name': 'b'" in out and "'description': 'new'" in out and out.endswith("return True\n")
+    assert out.startswith("import math\n")
