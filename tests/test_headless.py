@@ -26,7 +26,7 @@ def test_nine_task_ladder_with_scripted_backend(tmp_path):
     # the library kept the learned skills, composed from the seed
     listing = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(tmp_path), "skills", "list", "--json"],
                              capture_output=True, text=True, check=True)
-    names = {s["name"] for s in json.loads(listing.stdout)}
+    names = {s["name"] for s in json.loads(listing.stdout)["skills"]}
     assert {"pick_and_place_cube", "stack_cubes"} <= names
     run_dirs = list((tmp_path / "runs").iterdir())
     assert len(run_dirs) == 1 and (run_dirs[0] / "events.jsonl").stat().st_size > 0

@@ -141,7 +141,7 @@ CASES = [
     Case("unknown_method", "return robot.fly()", "raised", "AttributeError", "available"),
     Case("non_plain_argument", "return robot.move_ee(robot)", "raised", "TypeError", "plain data"),
     Case("huge_int_argument", "robot.wait(steps=10**400)", "raised", "TypeError", "too large"),
-    Case("oversized_argument", "return robot.log(['x' * 1000] * 5000)", "raised", "TypeError", "too large"),
+    Case("oversized_argument", "return robot.get_object_position('x' * 2_000_000)", "raised", "TypeError", "too large"),
     Case("unexpected_keyword", "return robot.move_ee([0.5, 0.0, 0.3], speed=9)", "raised", "RobotAPIError"),
     Case("sim_budget_swallowed", "while True:\n    try:\n        robot.wait(steps=2000)\n    except Exception:\n"
          "        pass", "raised", "SimBudgetExceeded"),

@@ -114,6 +114,7 @@ def test_comprehension_and_lambda_iterations_are_counted():
 def test_normal_code_runs_under_the_guards():
     source = '''
     import math
+    from math import sqrt as root, pi
     def run(robot, n=5):
         total = 0
         pairs = [(i, i * i) for i in range(n)]
@@ -122,10 +123,11 @@ def test_normal_code_runs_under_the_guards():
         d = {"k": [1, 2]}
         d["k"].append(3)
         s = sorted(d["k"], reverse=True)
-        return total, s, round(math.sqrt(16)), f"{n:03d}", "%.1f" % 2.5, max(s), getattr(d, "get")("k")
+        return (total, s, round(math.sqrt(16)), f"{n:03d}", "%.1f" % 2.5, max(s), getattr(d, "get")("k"),
+                root(9.0), round(pi, 2))
     '''
     value, budget = run_in_process(source)
-    assert value == (30, [3, 2, 1], 4, "005", "2.5", 3, [1, 2, 3])
+    assert value == (30, [3, 2, 1], 4, "005", "2.5", 3, [1, 2, 3], 3.0, 3.14)
     assert 0 < budget.steps < 100
 
 

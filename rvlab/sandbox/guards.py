@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import operator
 import sys
+import types
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -301,10 +302,19 @@ def guarded_apply(func: Any, *args: Any, **kwargs: Any) -> Any:
     return func(*args, **kwargs)
 
 
-def guarded_import(name: str, globals: Any = None, locals: Any = None, fromlist: Any = (), level: int = 0) -> Any:
-    if level == 0 and name in ALLOWED_IMPORTS:
-        return math
-    raise ImportError(f"import of {name!r} is not allowed in skills; only `import math` is available")
+def math_namespace() -> types.SimpleNamespace:
+    """A fresh stand-in for `math` holding its public functions and constants: skills never get the host
+    module object itself (and `from math import sqrt` works, because these are real attributes)."""
+    return types.SimpleNamespace(**{k: v for k, v in vars(math).items() if not k.startswith("_")})
+
+
+def make_import(modules: dict[str, Any]) -> Callable[..., Any]:
+    def guarded_import(name: str, globals: Any = None, locals: Any = None, fromlist: Any = (), level: int = 0) -> Any:
+        if level == 0 and name in modules:
+            return modules[name]
+        raise ImportError(f"import of {name!r} is not allowed in skills; only `import math` is available")
+
+    return guarded_import
 
 
 _PLAIN_BUILTINS = (
@@ -329,7 +339,7 @@ def make_builtins(budget: Budget, sink: OutputSink) -> dict[str, Any]:
         "hasattr": skill_hasattr,
         "RobotAPIError": RobotAPIError,
         "SkillCallError": SkillCallError,
-        "__import__": guarded_import,
+        "__import__": make_import({name: math_namespace() for name in ALLOWED_IMPORTS}),
         "_getattr_": guarded_getattr,
         "_getitem_": guarded_getitem,
         "_getiter_": budget.counted,

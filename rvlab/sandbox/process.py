@@ -157,7 +157,10 @@ class WorkerPool:
     def replenish(self) -> None:
         with self._lock:
             if self.warm and self._spare is None:
-                self._spare = self._spawn()
+                try:
+                    self._spare = self._spawn()
+                except OSError:  # out of processes or memory: the next take() tries again
+                    self._spare = None
 
     def close(self) -> None:
         with self._lock:

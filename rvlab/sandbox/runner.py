@@ -236,9 +236,19 @@ class SandboxRunner:
                     "PolicyError", f"skill source must be text of at most {MAX_SOURCE_CHARS:,} characters "
                     f"(got {size:,})", None, name)
             else:
-                worker = self.pool.take()
-                self.last_worker_pid = worker.pid
-                ended, returned, error = self._serve(worker, source, kwargs, name, deadline, wall_limit, attempt)
+                try:
+                    worker = self.pool.take()
+                except OSError as exc:
+                    error = ErrorInfo("WorkerCrash", f"could not start the sandbox worker: {exc}", None, name)
+                else:
+                    self.last_worker_pid = worker.pid
+                    try:
+                        ended, returned, error = self._serve(worker, source, kwargs, name, deadline, wall_limit,
+                                                             attempt)
+                    except Exception as exc:  # noqa: BLE001 - a sandbox bug must still give a result
+                        ended, returned = "worker_crash", None
+                        error = ErrorInfo("WorkerCrash", f"internal sandbox error: {type(exc).__name__}: {exc}",
+                                          None, name)
         finally:
             t_end = time.perf_counter()
             if worker is not None:
@@ -316,7 +326,12 @@ class SandboxRunner:
             kind = message["t"]
             try:
                 if kind == "call":
-                    channel.send(self._robot_call(message, allowed, attempt))
+                    reply = self._robot_call(message, allowed, attempt)
+                    try:
+                        channel.send(reply)
+                    except (TypeError, ValueError):  # the simulator returned something that is not plain data
+                        channel.send({"t": "re", "id": message.get("id"), "ok": False, "kind": "host",
+                                      "msg": f"robot.{message.get('m')} returned data that is not plain data"})
                 elif kind == "out":
                     attempt.add_log(str(message.get("text", "")))
                 elif kind == "names":
