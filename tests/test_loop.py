@@ -131,3 +131,19 @@ def test_set_metadata_rewrites_only_the_literal():
     out = set_metadata(src, name="b", description="new")
     assert "'name': 'b'" in out and "'description': 'new'" in out and out.endswith("return True\n")
     assert out.startswith("import math\n")
+
+
+def test_miss_first_fault_runs_reflection_and_retry(tmp_path):
+    events = Collector()
+    session = build_session(_settings(tmp_path, **{"llm.scripted_faults": "miss_first"}), events, AutoApproval())
+    try:
+        summary = session.loop.run(1)
+    finally:
+        session.close()
+    task = summary["tasks"][0]
+    assert task["success"] and task["attempts"] == 2
+    reflection = next(e for e in events if isinstance(e, ev.ReflectionReady)).reflection
+    assert reflection["root_cause"] or reflection["analysis"]
+    prompts = [json.loads(l) for l in (session.recorder.dir / "llm.jsonl").read_text().splitlines()]
+    second = [p["prompt"] for p in prompts if p["role"] == "planner"][1]
+    assert "Failed checks" in second and "near_xy" in second  # the numbers of the failed check are fed back

@@ -325,7 +325,7 @@ _PLAIN_BUILTINS = (
     "ArithmeticError", "AssertionError", "AttributeError", "Exception", "FloatingPointError", "ImportError",
     "IndexError", "KeyError", "LookupError", "MemoryError", "NameError", "NotImplementedError",
     "OverflowError", "RecursionError", "RuntimeError", "StopIteration", "TypeError", "UnboundLocalError",
-    "ValueError", "ZeroDivisionError", "ArithmeticError",
+    "ValueError", "ZeroDivisionError",
 )
 
 

@@ -13,7 +13,8 @@ rungs the scene cannot host are skipped, failed rungs are revisited after the un
 Planner: skills that compose `pick_and_place_cube` and reuse skills learned earlier in the run
 (`arrange_cubes_in_line`, `stack_cubes`) when the prompt lists them, as a good LLM would.
 Critic: evaluates the task's checks on the before/after numbers in its prompt (honestly).
-Faults (`settings.llm.scripted_faults`): `bug_first` (each task's first attempt misspells an object name,
+Faults (`settings.llm.scripted_faults`): `miss_first` (each task's first attempt aims 4 cm off target: it
+runs, the checks fail, reflection and retry run), `bug_first` (each task's first attempt misspells an object name,
 so validation, reflection and retry run), `wrong_verdict` (the critic says success when the numbers say
 failure, so disagreement handling runs).
 """
@@ -33,7 +34,7 @@ from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
 
 Obs = Mapping[str, Any]
 
-FAULTS = ("bug_first", "wrong_verdict")
+FAULTS = ("bug_first", "miss_first", "wrong_verdict")
 SPACING = {"x": 0.08, "y": 0.1}
 """Neighbouring cube centres in formations, by direction: the open fingers straddle a cube along world y
 (see curriculum.FINGER_CLEARANCE), so neighbours along y need 5 cm between faces, along x 3 cm do."""
@@ -730,6 +731,31 @@ def _inject_bug(params: dict[str, Any], obs: Obs) -> dict[str, Any]:
     return out
 
 
+def _shift_first_xy(value: Any, dx: float) -> tuple[Any, bool]:
+    """Copy of `value` with the first [x, y] pair found moved by dx in x (depth-first)."""
+    if isinstance(value, list):
+        if len(value) in (2, 3) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return [round(value[0] + dx, 4), *value[1:]], True
+        out = list(value)
+        for i, item in enumerate(out):
+            shifted, done = _shift_first_xy(item, dx)
+            if done:
+                out[i] = shifted
+                return out, True
+    return value, False
+
+
+def _inject_miss(params: dict[str, Any]) -> dict[str, Any]:
+    """Move the first target 4 cm off in x: code that runs fine but misses (checks fail, reflection runs)."""
+    out = dict(params)
+    for key, value in out.items():
+        shifted, done = _shift_first_xy(value, 0.04)
+        if done:
+            out[key] = shifted
+            return out
+    return out
+
+
 def _planner_answer(prompt: str, faults: set[str]) -> str:
     task = cur.task_from_text(_section(prompt, "task", "planner"))
     if task is None:
@@ -746,6 +772,8 @@ def _planner_answer(prompt: str, faults: set[str]) -> str:
         name, description, tags, params, body = _plan_generic(task, obs, comp)
     if "bug_first" in faults and first_attempt:
         params = _inject_bug(params, obs)
+    if "miss_first" in faults and first_attempt:
+        params = _inject_miss(params)
     code = _module(name, description, tags, params, body, comp)
     return f"Skill `{name}` for task {task.name}:\n\n```python\n{code}```\n"
 
