@@ -9,7 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any, TextIO
+from pathlib import Path
+from typing import Any, Mapping, TextIO
 
 from rvlab import events as ev
 from rvlab.approval import AutoApproval
@@ -98,20 +99,37 @@ def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
 
 
 def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.stdout, err: TextIO = sys.stderr,
-                 resume: str | None = None) -> int:
+                 resume: str | None = None, overrides: Mapping[str, Any] | None = None) -> int:
+    """Run the loop without a screen. With `resume` (a run directory) continue that session instead: its
+    recorded settings are used, with `overrides` (dotted keys from explicit flags) on top."""
     from rvlab.agents.llm.base import LLMError
     from rvlab.library.errors import LibraryError
     from rvlab.loop import build_session
 
     progress = Progress(err)
+    notify = lambda text: print(text, file=err, flush=True)  # noqa: E731
+    n_tasks = settings.loop.tasks
     try:
-        session = build_session(settings, progress, AutoApproval(), notify=lambda text: print(text, file=err, flush=True))
+        if resume:
+            from rvlab.runs.resume import ResumeError, open_resumed_session
+            from rvlab.runs.rundir import RunDirError
+
+            try:
+                session, plan = open_resumed_session(Path(resume), progress, AutoApproval(), current=settings,
+                                                     overrides=overrides, notify=notify)
+            except (ResumeError, RunDirError) as exc:
+                print(f"rvlab: error: {exc}", file=err)
+                return 2
+            print(plan.describe(), file=err, flush=True)
+            settings, n_tasks = session.settings, plan.remaining
+        else:
+            session = build_session(settings, progress, AutoApproval(), notify=notify)
     except (LLMError, LibraryError) as exc:
         print(f"rvlab: error: {exc}", file=err)
         return 1
     try:
         print(f"run directory: {session.recorder.dir}", file=err, flush=True)
-        summary = session.loop.run(settings.loop.tasks)
+        summary = session.loop.run(n_tasks)
     except LLMError as exc:
         print(f"rvlab: error: {exc}", file=err)
         return 1
@@ -135,4 +153,9 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
 
 
 def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
-    return run_headless(settings, as_json=args.json, resume=args.resume)
+    overrides = None
+    if args.resume:
+        from rvlab.cli import settings_overrides
+
+        overrides = settings_overrides(args)  # only flags given now override the run's recorded settings
+    return run_headless(settings, as_json=args.json, resume=args.resume, overrides=overrides)

@@ -79,6 +79,24 @@ class CurriculumMemory:
     failed: list[dict[str, Any]] = field(default_factory=list)
 
 
+@dataclass
+class ResumePoint:
+    """Where an interrupted task stood, read back from its run directory (`rvlab.runs.resume`).
+
+    The loop re-enters the task instead of proposing a new one: `proposal` is the approved task (None: it
+    was never approved, so propose again), `stats` already counts what was spent, `next_attempt` is the
+    first attempt without a recorded outcome (it is re-run from the start), `feedback` is what the earlier
+    attempts taught, and `decided` means the outcome is recorded and only the bookkeeping is left.
+    """
+
+    task_id: int
+    stats: TaskStats
+    proposal: dict[str, Any] | None = None
+    next_attempt: int = 1
+    feedback: list[str] = field(default_factory=list)
+    decided: bool = False
+
+
 def set_metadata(source: str, name: str | None = None, description: str | None = None,
                  tags: list[str] | None = None) -> str:
     """Rewrite the SKILL_METADATA literal (a person renamed the skill before storing it)."""
@@ -122,6 +140,8 @@ class LearningLoop:
         self._attempt = 0
         self.frame_interval_s = frame_interval_s
         self.run_id = getattr(recorder, "run_id", "") if recorder is not None else ""
+        self.resume_point: ResumePoint | None = None  # set by rvlab.runs.resume; taken by the next task
+        self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
 
     # --- plumbing ----------------------------------------------------------------------------------------
 
@@ -185,7 +205,8 @@ class LearningLoop:
                 self._check_cancel()
                 task_id = self.next_task_id
                 self.next_task_id += 1
-                stats = self.run_task(task_id)
+                resume, self.resume_point = self.resume_point, None
+                stats = self.run_task(task_id, resume if resume is not None and resume.task_id == task_id else None)
                 if stats is not None:
                     self.tasks.append(stats)
                 if self.recorder is not None:
@@ -227,7 +248,7 @@ class LearningLoop:
             "exec_wall_s": round(sum(t.exec_wall_s for t in self.tasks), 3),
             "disagreements": sum(t.disagreements for t in self.tasks),
             "cancelled": self.cancelled,
-            "wall_s": round(wall_s, 3),
+            "wall_s": round(wall_s + self.wall_offset_s, 3),
         }
 
     # --- one task ----------------------------------------------------------------------------------------
@@ -244,11 +265,14 @@ class LearningLoop:
                                 "; ".join(result.problems[:3])))
         return result.proposal
 
-    def run_task(self, task_id: int) -> TaskStats | None:
+    def run_task(self, task_id: int, resume: ResumePoint | None = None) -> TaskStats | None:
         self._task_id, self._attempt = task_id, 0
-        stats = TaskStats(task_id, "")
+        stats = resume.stats if resume is not None else TaskStats(task_id, "")
         if self.settings.loop.scene_reset in ("per_task", "per_attempt"):
             self.world.reset()
+        if resume is not None and resume.proposal is not None:
+            self._resumed_task(TaskProposal.from_dict(resume.proposal), stats, resume)
+            return stats
         proposal: TaskProposal | None = None
         for _ in range(4):  # regenerate requests
             proposal = self._propose(stats)
@@ -270,15 +294,28 @@ class LearningLoop:
                 proposal = TaskProposal.from_dict(decision.proposal)
             break
         assert proposal is not None
+        if self.recorder is not None:  # the approved (maybe edited) task: what a resume re-enters
+            self.recorder.write_attempt_file(task_id, 0, "task.json", proposal.to_dict())
         stats.name, stats.difficulty = proposal.name, proposal.difficulty
         self._attempts(proposal, stats)
+        self._finish_task(proposal, stats)
+        return stats
+
+    def _resumed_task(self, proposal: TaskProposal, stats: TaskStats, resume: ResumePoint) -> None:
+        stats.name, stats.difficulty = proposal.name, proposal.difficulty
+        where = "its outcome was recorded" if resume.decided else f"re-running from attempt {resume.next_attempt}"
+        self.emit(ev.Notice(stats.task_id, 0, "info", f"resuming task {proposal.name!r}: {where}"))
+        if not resume.decided:
+            self._attempts(proposal, stats, resume.next_attempt, list(resume.feedback))
+        self._finish_task(proposal, stats)
+
+    def _finish_task(self, proposal: TaskProposal, stats: TaskStats) -> None:
         if stats.success:
             self.memory.completed.append(proposal.name)
         else:
             self.memory.failed.append({"name": proposal.name, "description": proposal.description,
                                        "reason": stats.ended})
-        self.emit(ev.TaskFinished(task_id, stats.attempts, stats.to_dict()))
-        return stats
+        self.emit(ev.TaskFinished(stats.task_id, stats.attempts, stats.to_dict()))
 
     def _retrieve(self, proposal: TaskProposal) -> list[Any]:
         self._state("retrieving", f"searching the library for skills (top {self.settings.loop.top_k})")
@@ -300,12 +337,13 @@ class LearningLoop:
                 continue
         return found
 
-    def _attempts(self, proposal: TaskProposal, stats: TaskStats) -> None:
+    def _attempts(self, proposal: TaskProposal, stats: TaskStats, first_attempt: int = 1,
+                  feedback: list[str] | None = None) -> None:
         skills = self._retrieve(proposal)
         known = self.library.names()
-        feedback: list[str] = []
+        feedback = [] if feedback is None else feedback
         retries = self.settings.loop.retries
-        attempt = 0
+        attempt = first_attempt - 1
         while attempt < retries:
             attempt += 1
             self._attempt = attempt

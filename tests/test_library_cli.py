@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -27,11 +28,20 @@ def isolated_settings(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.delenv("RVLAB_LIBRARY__QDRANT_URL", raising=False)
 
 
+@pytest.fixture(scope="module")
+def template(tmp_path_factory, embedder) -> Path:
+    root = tmp_path_factory.mktemp("cli-template") / "lib"
+    library = SkillLibrary(root, seed_dir=FIXTURE_SKILLS, embedder=embedder)
+    library.search("warm")  # build the index once; tests get copies
+    library.close()
+    return root
+
+
 @pytest.fixture
-def libdir(tmp_path: Path, embedder) -> Path:
+def libdir(tmp_path: Path, template: Path) -> Path:
     """A library made from the test fixtures (so it does not depend on the repository's seeds)."""
     root = tmp_path / "lib"
-    SkillLibrary(root, seed_dir=FIXTURE_SKILLS, embedder=embedder).close()
+    shutil.copytree(template, root)
     return root
 
 

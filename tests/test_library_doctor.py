@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -23,10 +24,22 @@ def embedder():
     return get_embedder().load()
 
 
+@pytest.fixture(scope="module")
+def template(tmp_path_factory, embedder) -> Path:
+    """One fixture library with its index built; each test gets a copy (building costs I/O and CPU)."""
+    root = tmp_path_factory.mktemp("doctor-template") / "lib"
+    SkillLibrary(root, seed_dir=FIXTURE_SKILLS, embedder=embedder).close()
+    library = SkillLibrary(root, embedder=embedder)
+    library.search("warm")
+    library.close()
+    return root
+
+
 @pytest.fixture
-def lib(tmp_path: Path, embedder) -> SkillLibrary:
-    library = SkillLibrary(tmp_path / "lib", seed_dir=FIXTURE_SKILLS, embedder=embedder)
-    library.search("warm")  # build the index
+def lib(tmp_path: Path, template: Path, embedder) -> SkillLibrary:
+    shutil.copytree(template, tmp_path / "lib")
+    library = SkillLibrary(tmp_path / "lib", embedder=embedder)
+    library.search("warm")  # open the index
     yield library
     library.close()
 

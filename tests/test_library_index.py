@@ -33,8 +33,27 @@ def embedder():
 
 
 @pytest.fixture
-def lib(tmp_path: Path, embedder) -> SkillLibrary:
+def fresh(tmp_path: Path, embedder) -> SkillLibrary:
+    """A new library seeded from the fixtures; its index is not built yet."""
     library = SkillLibrary(tmp_path / "lib", seed_dir=FIXTURE_SKILLS, embedder=embedder)
+    yield library
+    library.close()
+
+
+@pytest.fixture(scope="module")
+def template(tmp_path_factory, embedder) -> Path:
+    root = tmp_path_factory.mktemp("index-template") / "lib"
+    library = SkillLibrary(root, seed_dir=FIXTURE_SKILLS, embedder=embedder)
+    library.search("warm")
+    library.close()
+    return root
+
+
+@pytest.fixture
+def lib(tmp_path: Path, template: Path, embedder) -> SkillLibrary:
+    """A copy of a fixture library whose index is already built."""
+    shutil.copytree(template, tmp_path / "lib")
+    library = SkillLibrary(tmp_path / "lib", embedder=embedder)
     yield library
     library.close()
 
@@ -52,7 +71,8 @@ def test_offline_flags_are_set(embedder) -> None:
     assert os.environ.get("HF_HUB_OFFLINE") == "1" and os.environ.get("TRANSFORMERS_OFFLINE") == "1"
 
 
-def test_first_search_builds_the_index_from_the_files(lib: SkillLibrary) -> None:
+def test_first_search_builds_the_index_from_the_files(fresh: SkillLibrary) -> None:
+    lib = fresh
     assert not (lib.root / "index").exists()  # seeding writes files only
     hits = lib.search("drop a block into the container", k=3)
     assert (lib.root / "index").is_dir()
@@ -201,3 +221,26 @@ def test_vector_size_mismatch_recreates_the_collection(tmp_path: Path) -> None:
     idx = SkillIndex(IndexConfig(path=path), tmp_path)
     assert idx.created and idx.count() == 0
     idx.close()
+
+
+def test_writes_fail_cleanly_while_another_process_holds_the_index(lib: SkillLibrary, embedder) -> None:
+    lib.close()
+    holder = SkillIndex(IndexConfig(path=lib.root / "index"), lib.root)  # stands in for another process
+    try:
+        other = SkillLibrary(lib.root, embedder=embedder)
+        with pytest.raises(LibraryLocked):
+            other.add(skill("brand_new", "Something new."))
+        with pytest.raises(LibraryLocked):
+            other.remove("build_tower")
+        assert "brand_new" not in other.names() and "build_tower" in other.names()  # nothing half-done
+    finally:
+        holder.close()
+    assert other.add(skill("brand_new", "Something new.")).ref == "brand_new@1"
+    other.close()
+
+
+def test_preload_in_the_background(fresh: SkillLibrary) -> None:
+    thread = fresh.preload()
+    thread.join(timeout=120)
+    assert not thread.is_alive() and fresh.preload_error is None
+    assert fresh.embedder.loaded and fresh.index.count() == len(fresh.names())

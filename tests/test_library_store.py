@@ -289,3 +289,27 @@ def test_from_settings_uses_the_library_dir(tmp_path: Path) -> None:
     assert lib.root == tmp_path / "home" / "library"
     settings.library.path = str(tmp_path / "elsewhere")
     assert SkillLibrary.from_settings(settings, seed_dir=None).root == tmp_path / "elsewhere"
+
+
+def test_provenance_as_a_dict_like_the_loop_passes(lib: SkillLibrary) -> None:
+    prov = {"source": "learned", "task": "t", "verdict": "success", "confidence": 0.8, "checks": [], "scene": "tabletop",
+            "seed": None, "model": "qwen", "backend": "scripted", "extra": {"run_id": "r1", "task_description": "d"},
+            "future_field": 1}
+    rec = lib.add(skill("from_loop"), prov, index=False)
+    data = json.loads((lib.root / "skills" / "from_loop" / "v1.json").read_text())["provenance"]
+    assert data["run_id"] == "r1" and data["task_description"] == "d" and data["future_field"] == 1
+    assert "extra" not in data and rec.provenance.model == "qwen"
+    again = lib.get("from_loop")
+    assert again.provenance.extra == {"run_id": "r1", "task_description": "d", "future_field": 1}
+    lib.write_record(again)  # unknown keys survive a rewrite
+    assert json.loads((lib.root / "skills" / "from_loop" / "v1.json").read_text())["provenance"] == data
+
+
+def test_updating_a_damaged_sidecar_keeps_the_damaged_copy(lib: SkillLibrary) -> None:
+    lib.add(skill("a"), index=False)
+    sidecar = lib.root / "skills" / "a" / "v1.json"
+    sidecar.write_text("{ half written")
+    lib.record_use("a", ok=True)
+    assert json.loads(sidecar.read_text())["uses"] == 1
+    kept = list((lib.root / "quarantine").rglob("v1.json"))
+    assert len(kept) == 1 and kept[0].read_text() == "{ half written"

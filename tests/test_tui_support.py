@@ -178,9 +178,7 @@ class FakeLoop:
             success = verdict["success"]
             if d.action == "override":
                 success = bool(d.success)
-            elif d.action in ("reject",):
-                success = False
-            elif d.action == "retry":
+            elif d.action in ("reject", "retry"):
                 self.emit(ev.ReflectionReady(tid, attempt, reflection={"analysis": "a", "root_cause": "wrong target",
                                                                         "suggested_fixes": ["use 0.5"]}))
                 continue
@@ -195,7 +193,7 @@ class FakeLoop:
                     self.emit(ev.SkillStored(tid, attempt, name=rec.name, version=rec.version))
                 self.emit(ev.TaskFinished(tid, 0, summary={"success": True}))
                 return True
-            if d.action == "reject" or d.action == "override":
+            if d.action == "override":
                 self.emit(ev.TaskFinished(tid, 0, summary={"success": False}))
                 return False
         self.emit(ev.TaskFinished(tid, 0, summary={"success": False}))
@@ -279,3 +277,14 @@ def stage(app: Any) -> str:
 async def settle(pilot: Any, seconds: float = 0.1) -> None:
     await pilot.pause(seconds)
     await asyncio.sleep(0)
+
+
+def async_test(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Run an async test function with asyncio (no pytest plugin needed); fixtures pass through."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        return asyncio.run(fn(*args, **kwargs))
+
+    return wrapper

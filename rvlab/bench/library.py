@@ -100,6 +100,7 @@ def run_bench(queries: int = 50, sizes: tuple[int, ...] = SIZES, progress=None) 
         "embed_ms_per_description": {"single": _stats_ms(singles), "batched": round(batched_ms, 3)},
         "query_ms": {},
         "query_ms_tag_filter": {},
+        "index_search_ms": {},  # the Qdrant part alone (query vector precomputed)
         "reindex_s": {},
         "populate_s": {},
         "query_target_ms_at_1000": QUERY_TARGET_MS,
@@ -131,7 +132,14 @@ def run_bench(queries: int = 50, sizes: tuple[int, ...] = SIZES, progress=None) 
                 t = time.perf_counter()
                 lib.search(q + " tagged", 3, tags=["group3"])
                 filtered.append(time.perf_counter() - t)
+            vectors = embedder.embed(qs[:20])
+            index_only = []
+            for v in vectors:
+                t = time.perf_counter()
+                lib.index.search(v, 3)
+                index_only.append(time.perf_counter() - t)
             result["query_ms"][str(size)] = _stats_ms(samples)
+            result["index_search_ms"][str(size)] = _stats_ms(index_only)
             result["query_ms_tag_filter"][str(size)] = _stats_ms(filtered)
             lib.close()
     at_1000 = result["query_ms"].get("1000")
@@ -152,7 +160,8 @@ def cmd_bench_library(args: argparse.Namespace, settings: Any) -> int:
     for size in result["query_ms"]:
         q, f = result["query_ms"][size], result["query_ms_tag_filter"][size]
         print(f"{int(size):>5} skills: query p50 {q['p50']:.2f} ms, p95 {q['p95']:.2f} ms "
-              f"(tag filter p50 {f['p50']:.2f} ms); reindex {result['reindex_s'][size]:.2f} s")
+              f"(index alone p50 {result['index_search_ms'][size]['p50']:.2f} ms, tag filter p50 {f['p50']:.2f} ms)"
+              f"; reindex {result['reindex_s'][size]:.2f} s")
     verdict = result["meets_query_target"]
     print(f"target <= {QUERY_TARGET_MS:.0f} ms per query at 1,000 skills: " + ("met" if verdict else "NOT met"))
     return 0

@@ -28,11 +28,17 @@ _OFFLINE_ENV = {
 
 
 def _torch_threads() -> int:
-    """A couple of threads: more barely speeds up one short query and starves the simulation."""
+    """One thread unless RVLAB_EMBED_THREADS says otherwise.
+
+    Measured on a shared 2-core machine: a short query takes ~12 ms on one thread and ~8 ms on two when
+    the machine is idle, but when the cores are busy (the simulation, other processes) two threads spin
+    against each other and the tail goes to ~300 ms, while one thread stays ~20 ms. Batched indexing is
+    the only place more threads help, and it is rare.
+    """
     raw = os.environ.get("RVLAB_EMBED_THREADS", "")
     if raw.isdigit() and int(raw) > 0:
         return int(raw)
-    return max(1, min(2, os.cpu_count() or 1))
+    return 1
 
 
 class Embedder:

@@ -54,6 +54,10 @@ class Provenance:
         if not isinstance(data, dict):
             raise SidecarError(f"provenance must be an object, got {type(data).__name__}")
         known, extra = _split_known(cls, data)
+        nested = data.get("extra")
+        if isinstance(nested, dict):  # callers may pass {"extra": {...}}: keep those keys flat, not nested
+            extra.pop("extra", None)
+            extra = {**nested, **extra}
         prov = cls(**known, extra=extra)
         if not isinstance(prov.checks, list):
             prov.checks = [prov.checks]

@@ -25,7 +25,6 @@ from rvlab.library import layout
 from rvlab.library.atomic import atomic_create_bytes, atomic_write_text
 from rvlab.library.errors import (
     IndexUnavailable,
-    InvalidSkill,
     LibraryError,
     LibraryLocked,
     LibraryUnreadable,
@@ -346,7 +345,14 @@ class SkillLibrary:
                 fh.close()
 
     def _write_record(self, record: SkillRecord) -> None:
+        """Write a sidecar; a damaged one in the way is moved to quarantine first, never overwritten."""
         path = layout.sidecar_path(self.root, record.name, record.version)
+        if path.exists():
+            try:
+                self.read_sidecar(record.name, record.version)
+            except SidecarError:
+                moved = layout.move_aside(self.root, path, layout.QUARANTINE_DIR, layout.stamp())
+                self._note(f"{path}: damaged; kept as {moved} and rewritten")
         try:
             atomic_write_text(path, json.dumps(record.to_dict(), indent=2, sort_keys=False) + "\n")
         except OSError as exc:
@@ -383,6 +389,8 @@ class SkillLibrary:
             verification = Verification(time=time.time(), ok=bool(verified), scene=prov.scene, seed=prov.seed,
                                         ended="returned" if verified else None)
         name = parsed.name
+        if index:
+            self.index  # opened first: if another process holds it, fail before anything is written
         with self.write_lock():
             for existing in self.records(name):
                 if existing.sha256 == parsed.sha256 and self._code_sha(name, existing.version) == parsed.sha256:
@@ -423,6 +431,8 @@ class SkillLibrary:
     def remove(self, ref: str, *, index: bool = True) -> list[SkillRecord]:
         """Remove all versions of a name, or `name@N`. Files go to `<library>/trash/`, not oblivion."""
         name, pinned = parse_ref(ref)
+        if index:
+            self.index  # fail before moving anything if the index cannot be updated
         with self.write_lock():
             versions = self.versions(name)
             if not versions:
@@ -473,6 +483,8 @@ class SkillLibrary:
     def record_verification(self, name: str, version: int, verification: Verification, *,
                             index: bool = True) -> SkillRecord:
         """Store the outcome of a re-run; may change which version a bare name resolves to."""
+        if index:
+            self.index
         record = self._update(name, version, lambda r: setattr(r, "last_verified", verification))
         if index:
             self.sync_index([name])
@@ -494,6 +506,23 @@ class SkillLibrary:
 
             self._embedder = get_embedder()
         return self._embedder
+
+    def preload(self) -> threading.Thread:
+        """Open the index and load the embedding model in a background thread, so that an interface's first
+        search does not stall it for the seconds torch takes to import. A failure is kept in
+        `preload_error`; the next search raises it again with the same message."""
+
+        def target() -> None:
+            try:
+                self.index
+                self.embedder.load()
+            except BaseException as exc:  # noqa: BLE001 - reported through preload_error
+                self.preload_error = exc
+
+        self.preload_error: BaseException | None = None
+        thread = threading.Thread(target=target, name="rvlab-library-preload", daemon=True)
+        thread.start()
+        return thread
 
     def index_config(self) -> IndexConfig:
         if self.qdrant_url:
@@ -578,7 +607,7 @@ class SkillLibrary:
         k = self.default_k if k is None else k
         if k <= 0 or not query.strip():
             return []
-        tag_list = [t for t in (tags or []) if t]
+        tag_list = [tags] if isinstance(tags, str) else [t for t in (tags or []) if t]
         index = self.index  # opened (and lock taken) before the model loads: a locked library fails fast
         vector = self.embedder.embed_one(query)
         hits: list[SearchHit] = []

@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 from textual import work
 from textual.app import App
+from textual.screen import Screen
 
 from rvlab.config import Settings
 from rvlab.events import Event, RunStarted, SkillStored
@@ -35,16 +36,36 @@ from rvlab.tui.widgets.world_view import WorldView
 
 SessionFactory = Callable[[Settings, Callable[[Event], None], Any], Any]
 SHUTDOWN_WAIT_S = 8.0
+FRAME_INTERVAL_S = 0.05
+"""Simulated seconds between the world's frames (20 a simulated second; the renderer draws at most 15 a wall
+second, so flat-out runs are coalesced rather than queued)."""
 
 
 def default_session_factory(settings: Settings, emit: Callable[[Event], None], policy: Any) -> Any:
+    from rvlab.events import Notice
     from rvlab.loop import build_session
 
-    return build_session(settings, emit, policy)
+    def notify(text: str) -> None:
+        level = "warning" if ("not pulled" in text or "no Ollama" in text or "retrying" in text) else "info"
+        emit(Notice(0, 0, level, text))
+
+    return build_session(settings, emit, policy, notify=notify, frame_interval_s=FRAME_INTERVAL_S)
+
+
+def summary_text(summary: dict[str, Any] | None, history: RunHistory) -> str:
+    """'k of n tasks succeeded' from the loop's summary (tasks is a list of per-task dicts) or the history."""
+    s = summary or {}
+    tasks = s.get("tasks")
+    if isinstance(tasks, list):
+        done = [t for t in tasks if isinstance(t, dict) and not t.get("skipped")]
+        ok = sum(1 for t in done if t.get("success"))
+        skipped = len(tasks) - len(done)
+        return f"{ok} of {len(done)} tasks succeeded" + (f", {skipped} skipped" if skipped else "")
+    return f"{history.n_success} of {history.n_tasks} tasks succeeded"
 
 
 class LabApp(App):
-    CSS_PATH = "lab.tcss"
+    CSS_PATH = Path(__file__).with_name("lab.tcss")
     TITLE = "rvlab"
     SUB_TITLE = "robot skill lab"
     BINDINGS = keymap.APP_BINDINGS
@@ -192,12 +213,31 @@ class LabApp(App):
             except BaseException as exc:
                 self.post_message(LoopFailed(describe(exc, self.log_path), "run"))
                 return
-            self.post_message(LoopEnded(summary if isinstance(summary, dict) else None, self.policy.cancelled))
+            summary = summary if isinstance(summary, dict) else None
+            cancelled = bool(summary.get("cancelled")) if summary else self.policy.cancelled
+            self.post_message(LoopEnded(summary, cancelled))
         finally:
             self._loop_done.set()
 
     def on_session_ready(self, message: SessionReady) -> None:
         self._broadcast("on_session_ready")
+        self._preload_embeddings()
+
+    @work(thread=True, exclusive=True, group="embeddings", exit_on_error=False)
+    def _preload_embeddings(self) -> None:
+        """Load torch and the embedding model now, while the person reads the first proposal, and say so."""
+        embedder = getattr(self.library, "embedder", None)
+        if embedder is None or getattr(embedder, "loaded", True):
+            return
+        self.call_from_thread(self.lab.set_note, "loading embedding model…")
+        try:
+            embedder.load()
+        except Exception as exc:
+            self.call_from_thread(self.lab.set_note, "")
+            self.call_from_thread(self.notify, f"the embedding model did not load ({exc}); skill search will "
+                                  "fail until it does", title="embeddings", severity="warning")
+            return
+        self.call_from_thread(self.lab.set_note, "")
 
     def on_loop_event(self, message: LoopEvent) -> None:
         event = message.event
@@ -226,7 +266,7 @@ class LabApp(App):
 
     def _installed_screen(self, name: str) -> Any:
         screen = (self._installed_screens or {}).get(name)
-        return screen if screen is not None and getattr(screen, "is_mounted", False) else None
+        return screen if isinstance(screen, Screen) and screen.is_mounted else None
 
     def on_tokens_pending(self, message: TokensPending) -> None:
         runs = self.pump.drain_tokens()
@@ -247,13 +287,11 @@ class LabApp(App):
         self.loop_running = False
         self.executing = False
         self.summary = message.summary
-        s = message.summary or {}
+        result = summary_text(message.summary, self.history)
         if message.cancelled:
-            text = "run cancelled; ctrl+n starts a new one"
+            text = f"run cancelled ({result}); the world was restored; ctrl+n starts a new run"
         else:
-            done = s.get("tasks", s.get("n_tasks", self.history.n_tasks))
-            ok = s.get("successes", s.get("n_success", self.history.n_success))
-            text = f"run finished: {ok} of {done} tasks succeeded; ctrl+n starts a new run"
+            text = f"run finished: {result}; ctrl+n starts a new run"
         self.lab.request_done()
         self.lab.set_loop_state(text, "done")
 
@@ -377,10 +415,10 @@ class LabApp(App):
 
     @work(thread=True, group="quit", exit_on_error=False)
     def _quit_worker(self) -> None:
-        self._shutdown()
+        self._shutdown_lab()
         self.call_from_thread(self.exit)
 
-    def _shutdown(self) -> None:
+    def _shutdown_lab(self) -> None:
         self._closing = True
         self._stop_loop(SHUTDOWN_WAIT_S)
         self._close_session()
@@ -388,7 +426,7 @@ class LabApp(App):
             self.renderer.stop()
 
     def on_unmount(self) -> None:
-        self._shutdown()
+        self._shutdown_lab()
 
 
 def _keymap_file() -> Path:
@@ -397,34 +435,59 @@ def _keymap_file() -> Path:
     return config_dir() / "keymap.toml"
 
 
-class _QuietStdout:
-    """Point file descriptor 1 at /dev/null while the lab runs.
+class TerminalGuard:
+    """Keep stray output off the screen while the lab runs.
 
-    Textual draws on stderr; C libraries (pybullet prints its build time on import) write straight to fd 1,
-    which would scribble over the screen. Python-level prints are captured by Textual anyway.
+    Textual draws on `sys.__stderr__` and sizes the screen from `sys.__stdout__`. C libraries (pybullet
+    prints its build time on import) and child processes (the sandbox worker) write straight to file
+    descriptors 1 and 2, which would scribble over the screen. So: Textual gets private duplicates of the
+    terminal descriptors, and fds 1 and 2 point at `<home>/lab-output.log` until the lab closes.
     """
 
-    def __enter__(self) -> "_QuietStdout":
-        self.saved = None
+    def __init__(self, log_path: Path) -> None:
+        self.log_path = log_path
+        self.saved: list[int] = []
+        self.streams: tuple[Any, Any] | None = None
+
+    def __enter__(self) -> "TerminalGuard":
         try:
-            if os.isatty(1):
-                sys.stdout.flush()
-                self.saved = os.dup(1)
-                devnull = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(devnull, 1)
-                os.close(devnull)
+            if not (os.isatty(1) and os.isatty(2)):
+                return self
+            self.log_path.parent.mkdir(parents=True, exist_ok=True)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            out_fd, err_fd = os.dup(1), os.dup(2)
+            self.saved = [out_fd, err_fd]
+            log_fd = os.open(self.log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+            os.dup2(log_fd, 1)
+            os.dup2(log_fd, 2)
+            os.close(log_fd)
+            self.streams = (sys.__stdout__, sys.__stderr__)
+            sys.__stdout__ = os.fdopen(os.dup(out_fd), "w", encoding="utf-8", errors="replace")
+            sys.__stderr__ = os.fdopen(os.dup(err_fd), "w", encoding="utf-8", errors="replace")
+            sys.stdout, sys.stderr = sys.__stdout__, sys.__stderr__
         except OSError:
-            self.saved = None
+            self.__exit__()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self.saved is not None:
-            try:
-                sys.stdout.flush()
-            except (OSError, ValueError):
-                pass
-            os.dup2(self.saved, 1)
-            os.close(self.saved)
+        if self.streams is not None:
+            for stream in (sys.__stdout__, sys.__stderr__):
+                try:
+                    stream.flush()
+                    stream.close()
+                except (OSError, ValueError):
+                    pass
+            sys.__stdout__, sys.__stderr__ = self.streams
+            sys.stdout, sys.stderr = self.streams
+            self.streams = None
+        if self.saved:
+            out_fd, err_fd = self.saved
+            os.dup2(out_fd, 1)
+            os.dup2(err_fd, 2)
+            os.close(out_fd)
+            os.close(err_fd)
+            self.saved = []
 
 
 def cmd_lab(args: Any, settings: Settings) -> int:
@@ -435,7 +498,7 @@ def cmd_lab(args: Any, settings: Settings) -> int:
         print("rvlab: the lab needs a terminal; use `rvlab --auto` for a headless run", file=sys.stderr)
         return 2
     app = LabApp(settings, n_tasks=getattr(args, "tasks", None))
-    with _QuietStdout():
+    with TerminalGuard(settings.home_dir / "lab-output.log"):
         app.run()
     if app.last_problem is not None and app.return_code not in (None, 0):
         print(f"rvlab: {app.last_problem.title}: {app.last_problem.message}", file=sys.stderr)

@@ -20,13 +20,13 @@ class AttemptModal(ModalScreen[None]):
 
     def __init__(self, task: TaskRow, attempt: AttemptRow) -> None:
         super().__init__(classes="dialog")
-        self.task = task
-        self.attempt = attempt
+        self.task_row = task
+        self.attempt_row = attempt
 
     def compose(self) -> ComposeResult:
-        a = self.attempt
+        a = self.attempt_row
         with Vertical(classes="dialog-box -full"):
-            yield Label(f"task {self.task.task_id} {self.task.name} · attempt {a.attempt} · "
+            yield Label(f"task {self.task_row.task_id} {self.task_row.name} · attempt {a.attempt} · "
                         f"{'success' if a.success else 'failure' if a.success is not None else 'no verdict'}",
                         classes="dialog-title")
             with TabbedContent(initial="tab-code"):
@@ -42,7 +42,7 @@ class AttemptModal(ModalScreen[None]):
                                      id="attempt-verdict")
 
     def _logs(self) -> Text:
-        a = self.attempt
+        a = self.attempt_row
         text = Text()
         text.append(f"ended: {a.ended or '?'}   wall {a.exec_wall_s or 0:.2f} s   sim {a.sim_time_s or 0:.2f} s   "
                     f"tokens {a.tokens}   LLM {a.llm_latency_s:.1f} s\n", style="bold")

@@ -47,6 +47,7 @@ HINTS = {
 
 class LabScreen(Screen):
     BINDINGS = keymap.LAB_BINDINGS
+    AUTO_FOCUS = None  # keys are the lab's until the person chooses to edit (e)
 
     def __init__(self, **kw: Any) -> None:
         super().__init__(**kw)
@@ -56,6 +57,7 @@ class LabScreen(Screen):
         self.task_id = 0
         self.attempt = 0
         self.context = ""
+        self.note = ""  # background work the person should know about ("loading embedding model…")
 
     def compose(self) -> ComposeResult:
         yield LoopStatus(id="status")
@@ -141,18 +143,24 @@ class LabScreen(Screen):
 
     # -- status ---------------------------------------------------------------------------------------------
 
-    def _context(self) -> str:
+    def _context_text(self) -> str:
         parts = []
         if self.task_id:
             parts.append(f"task {self.task_id}")
         if self.attempt:
             parts.append(f"attempt {self.attempt}")
+        if self.note:
+            parts.append(self.note)
         if self.context:
             parts.append(self.context)
         return " · ".join(parts)
 
+    def set_note(self, note: str) -> None:
+        self.note = note
+        self.status.context = self._context_text()
+
     def show_status(self, mode: str, text: str) -> None:
-        self.status.set(mode, text, self._context())
+        self.status.set(mode, text, self._context_text())
 
     def _show_state(self) -> None:
         if self.stage:
@@ -198,9 +206,9 @@ class LabScreen(Screen):
         self.refresh_bindings()
 
     def request_done(self) -> None:
-        self.code.editable = False
         if self.focused is not None and self.focused.id == "editor":
             self.set_focus(None)
+        self.code.editable = False
         self.request = None
         self._show_state()
         self.refresh_bindings()
@@ -208,7 +216,7 @@ class LabScreen(Screen):
     def handle_tokens(self, runs: list[tuple[str, str]]) -> None:
         for role, text in runs:
             if role == "planner":
-                self.code.stream(text)
+                self.code.stream(text, self.attempt)
             elif role == "curriculum":
                 self.task_card.stream(text)
             elif role == "critic":
@@ -226,6 +234,8 @@ class LabScreen(Screen):
             log.info(f"run {event.run_id} started: backend {event.backend}, scene {event.scene}, models "
                      + ", ".join(f"{k}={v}" for k, v in sorted(event.models.items())))
         elif isinstance(event, StateChanged):
+            if event.attempt:
+                self.attempt = event.attempt
             text = event.state.replace("_", " ") + (f": {event.detail}" if event.detail else "")
             self.set_loop_state(text)
             return
@@ -233,6 +243,7 @@ class LabScreen(Screen):
             self.task_id, self.attempt = event.task_id, 0
             self.task_card.show(event.proposal, event.task_id)
             self.verdict.clear()
+            self.code.reset()
             log.info(f"task {event.task_id} proposed: {event.proposal.get('name', '?')}")
         elif isinstance(event, LLMCalled):
             log.info(f"{event.role}: {event.model} ({event.backend}) {event.prompt_tokens}+{event.completion_tokens} "
@@ -269,12 +280,15 @@ class LabScreen(Screen):
         elif isinstance(event, TaskFinished):
             s = event.summary
             ok = s.get("success")
-            (log.success if ok else log.warning)(f"task {event.task_id} finished: "
+            ended = s.get("ended") or s.get("status")
+            (log.success if ok else log.warning)(f"task {event.task_id} {s.get('name') or ''} finished: "
                                                  f"{'success' if ok else 'no success'}"
-                                                 + (f" ({s.get('status')})" if s.get("status") else ""))
+                                                 + (f" ({ended})" if ended and ended != "success" else "")
+                                                 + (f", stored {s['skill']}" if s.get("skill") else ""))
         elif isinstance(event, RunFinished):
             s = event.summary
-            log.info("run finished: " + ", ".join(f"{k}={v}" for k, v in s.items() if not isinstance(v, (dict, list))))
+            keys = ("success_rate", "first_attempt_rate", "tokens_total", "llm_calls", "exec_wall_s", "wall_s")
+            log.info("run finished: " + ", ".join(f"{k.replace('_', ' ')} {s[k]}" for k in keys if k in s))
         elif isinstance(event, Notice):
             {"error": log.error, "warning": log.warning}.get(event.level, log.info)(event.text)
         self._show_state()
@@ -357,6 +371,7 @@ class LabScreen(Screen):
         original = (self.request.payload.get("code") if self.request else None) or ""
         code = self.code.code
         edited = code != original
+        self.code.mark_ran(code)
         self._answer(CodeDecision("approve", code=code if edited else None),
                      "you edited the code and ran it" if edited else "you approved the code")
 
@@ -365,7 +380,7 @@ class LabScreen(Screen):
 
     def action_edit_code(self) -> None:
         self.code.show_diff(False)
-        self.code.editor.focus()
+        self.code.editor.start_editing()
 
     def action_diff(self) -> None:
         self.code.show_diff(not self.code.diffing)

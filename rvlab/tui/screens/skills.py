@@ -192,7 +192,16 @@ class SkillsScreen(Screen):
 
     # -- actions ------------------------------------------------------------------------------------------------
 
+    def on_descendant_focus(self) -> None:
+        self.refresh_bindings()
+
+    def on_descendant_blur(self) -> None:
+        self.refresh_bindings()
+
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        typing = self.focused is not None and self.focused.id == "skills-search"
+        if typing and action in ("reverify", "delete", "export", "focus_search"):
+            return False  # the keys type into the search box (Enter or Tab goes to the table)
         if action in ("reverify", "delete", "export"):
             if self.library is None:
                 return None

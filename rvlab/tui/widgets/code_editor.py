@@ -26,12 +26,28 @@ def diff_text(old: str, new: str, old_name: str = "previous attempt", new_name: 
 
 
 class CodeEditor(TextArea):
-    """TextArea with Python highlighting; Escape leaves the editor (so the lab's keys work again)."""
+    """TextArea with Python highlighting; Escape leaves the editor (so the lab's keys work again).
+
+    It takes focus only when the person asks to edit (the lab's `e`, or a click while the code is editable),
+    so a single-letter key never lands in the code by accident.
+    """
 
     BINDINGS = [Binding("escape", "leave", "leave editor", show=True)]
 
+    def on_mount(self) -> None:
+        self.can_focus = False
+
+    def start_editing(self) -> None:
+        self.can_focus = True
+        self.focus()
+
     def action_leave(self) -> None:
         self.screen.set_focus(None)
+        self.can_focus = False
+
+    def on_click(self) -> None:
+        if not self.read_only and not self.has_focus:
+            self.start_editing()
 
     async def _on_key(self, event: Any) -> None:
         if event.key == "escape":  # TextArea would move focus to the next widget instead
@@ -43,11 +59,15 @@ class CodeEditor(TextArea):
 
 
 class CodePanel(Vertical):
-    """`set_code(code, attempt)`, `stream(text)`, `show_diff(bool)`, `editable`; `code` is what is shown."""
+    """`set_code(code, attempt)`, `stream(text)`, `show_diff(bool)`, `editable`; `code` is what is shown.
+
+    It remembers the code of each attempt of the current task (`reset()` forgets), so the diff compares this
+    attempt with the one before it, as it ran (a person's edits included, see `mark_ran`).
+    """
 
     def __init__(self, **kw: Any) -> None:
         super().__init__(**kw)
-        self.previous: str = ""
+        self.attempts: dict[int, str] = {}
         self.attempt = 0
         self.diffing = False
         self._streaming = False
@@ -76,6 +96,8 @@ class CodePanel(Vertical):
     @editable.setter
     def editable(self, value: bool) -> None:
         self.editor.read_only = not value
+        if not value:
+            self.editor.can_focus = False
         self.set_class(value, "-editable")
         self._title()
 
@@ -88,36 +110,43 @@ class CodePanel(Vertical):
         if self.editable:
             parts.append("editable")
         if self.diffing:
-            parts.append("diff")
+            parts.append("diff with the previous attempt")
         self.border_title = " · ".join(parts)
 
-    def begin_stream(self, attempt: int) -> None:
-        if self.editor.text and not self._streaming:
-            self.previous = self.editor.text if attempt > 1 else self.previous
-        self.attempt = attempt
-        self._streaming = True
+    def reset(self) -> None:
+        """A new task: forget the attempts, clear the editor."""
+        self.attempts = {}
+        self.attempt = 0
+        self._streaming = False
         self.editor.load_text("")
+        self.set_problems([])
+        if self.diffing:
+            self.show_diff(False)
         self._title()
 
-    def stream(self, text: str) -> None:
+    def stream(self, text: str, attempt: int | None = None) -> None:
         if not self._streaming:
-            self.begin_stream(self.attempt or 1)
+            self._streaming = True
+            self.attempt = attempt or self.attempt or 1
+            self.editor.load_text("")
+            self._title()
         editor = self.editor
         editor.insert(text, editor.document.end, maintain_selection_offset=False)
         editor.scroll_end(animate=False)
 
     def set_code(self, code: str, attempt: int, problems: list[str] | None = None) -> None:
-        if attempt <= 1:
-            self.previous = ""
-        elif not self._streaming and self.editor.text and self.attempt != attempt:
-            self.previous = self.editor.text
         self.attempt = attempt
+        self.attempts[attempt] = code
         self._streaming = False
         self.editor.load_text(code)
         self.set_problems(problems or [])
         if self.diffing:
             self._render_diff()
         self._title()
+
+    def mark_ran(self, code: str) -> None:
+        if self.attempt:
+            self.attempts[self.attempt] = code
 
     def set_problems(self, problems: list[str]) -> None:
         box = self.query_one("#problems", Static)
@@ -129,8 +158,13 @@ class CodePanel(Vertical):
             box.display = False
 
     @property
+    def previous(self) -> str:
+        earlier = [a for a in self.attempts if a < self.attempt]
+        return self.attempts[max(earlier)] if earlier else ""
+
+    @property
     def has_previous(self) -> bool:
-        return bool(self.previous)
+        return any(a < self.attempt for a in self.attempts)
 
     def show_diff(self, on: bool) -> None:
         self.diffing = on
@@ -140,4 +174,7 @@ class CodePanel(Vertical):
         self._title()
 
     def _render_diff(self) -> None:
-        self.query_one("#diff-text", Static).update(diff_text(self.previous, self.editor.text))
+        earlier = [a for a in self.attempts if a < self.attempt]
+        label = f"attempt {max(earlier)}" if earlier else "nothing"
+        self.query_one("#diff-text", Static).update(diff_text(self.previous, self.editor.text, label,
+                                                              f"attempt {self.attempt}"))

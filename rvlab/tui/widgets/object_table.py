@@ -54,16 +54,16 @@ class ObjectTable(Vertical):
             table.clear()
             for name, o in objects.items():
                 p = o.get("position") or [None] * 3
-                table.add_row(self._name(name, o, holding), _f(p[0]), _f(p[1]), _f(p[2]), key=name)
+                table.add_row(self._label(name, o, holding), _f(p[0]), _f(p[1]), _f(p[2]), key=name)
             return
         for name, o in objects.items():
             p = o.get("position") or [None] * 3
-            values = (self._name(name, o, holding), _f(p[0]), _f(p[1]), _f(p[2]))
+            values = (self._label(name, o, holding), _f(p[0]), _f(p[1]), _f(p[2]))
             for col, value in zip(table.columns, values):
                 table.update_cell(name, col, value)
 
     @staticmethod
-    def _name(name: str, o: dict[str, Any], holding: Any) -> Text:
+    def _label(name: str, o: dict[str, Any], holding: Any) -> Text:
         colour = str(o.get("color") or "")
         style = {"red": "red", "green": "green", "blue": "blue", "yellow": "yellow", "orange": "dark_orange",
                  "purple": "purple", "cyan": "cyan", "magenta": "magenta", "white": "white", "gray": "grey50",

@@ -1,0 +1,145 @@
+"""`rvlab eval`: N independent learning sessions, J at a time, each in a process and a home of its own.
+
+Independent means: each run starts from the seed skills only (a fresh `<eval>/run-<i>/library`), has its
+own scene seed (base seed + i - 1) and its own run directory, so no run can learn from another. Separate
+processes because the simulator, the sandbox worker and the embedded index are per process, and a crash
+in one run must not take the others down. Each child is `python -m rvlab --auto --json --home ...`: the
+same path a person would run, nothing special for evaluation.
+
+Layout of an evaluation directory:
+    <eval>/eval.json                  the plan and each run's exit status, seed, duration and run directory
+    <eval>/run-<i>/                   the run's home: library/, runs/<id>/ (a normal run directory)
+    <eval>/run-<i>/stdout.json        the run's JSON summary
+    <eval>/run-<i>/stderr.log         its progress
+    <eval>/report.md, report.json, plots/*.png
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+# Child progress lines worth echoing: one per proposal, verdict and stored skill.
+_ECHO = re.compile(r"^\[task \d+\] (proposed |attempt \d+: (SUCCESS|failure)|stored skill )")
+
+
+@dataclass
+class EvalPlan:
+    out_dir: Path
+    runs: int
+    jobs: int = 1
+    base_seed: int = 0
+    child_args: list[str] = field(default_factory=list)  # forwarded flags (--llm, --tasks, ...)
+    record: str | None = None  # --record FILE: each run records to FILE with its run number added
+
+    def home(self, index: int) -> Path:
+        return self.out_dir / f"run-{index}"
+
+    def seed(self, index: int) -> int:
+        return self.base_seed + index - 1
+
+    def command(self, index: int) -> list[str]:
+        home = self.home(index)
+        cmd = [sys.executable, "-m", "rvlab", "--auto", "--json", "--home", str(home), "--library",
+               str(home / "library"), "--seed", str(self.seed(index)), *self.child_args]
+        if self.record:
+            path = Path(self.record)
+            cmd += ["--record", str(path.with_name(f"{path.stem}.run-{index}{path.suffix}"))]
+        return cmd
+
+
+@dataclass
+class RunOutcome:
+    index: int
+    seed: int
+    home: str
+    exit_code: int | None = None
+    duration_s: float = 0.0
+    run_dirs: list[str] = field(default_factory=list)
+    summary: dict[str, Any] | None = None
+
+
+class _Progress:
+    """Lines on stderr from several threads, never interleaved mid-line."""
+
+    def __init__(self, out: TextIO) -> None:
+        self.out, self._lock = out, threading.Lock()
+
+    def __call__(self, text: str) -> None:
+        with self._lock:
+            print(text, file=self.out, flush=True)
+
+
+def _run_one(plan: EvalPlan, index: int, say: _Progress, procs: dict[int, subprocess.Popen],
+             stopping: threading.Event) -> RunOutcome:
+    from rvlab.runs.rundir import runs_under_home
+
+    home = plan.home(index)
+    outcome = RunOutcome(index, plan.seed(index), str(home))
+    if stopping.is_set():
+        return outcome
+    home.mkdir(parents=True, exist_ok=True)
+    say(f"eval: run {index}/{plan.runs} started (seed {outcome.seed}, home {home})")
+    started = time.perf_counter()
+    with open(home / "stdout.json", "w", encoding="utf-8") as out, \
+            open(home / "stderr.log", "w", encoding="utf-8") as log:
+        proc = subprocess.Popen(plan.command(index), stdout=out, stderr=subprocess.PIPE, text=True,
+                                stdin=subprocess.DEVNULL, env=os.environ.copy())
+        procs[index] = proc
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            log.write(line)
+            log.flush()
+            if _ECHO.match(line):
+                say(f"[run {index}] {line.rstrip()}")
+        outcome.exit_code = proc.wait()
+        procs.pop(index, None)
+    outcome.duration_s = round(time.perf_counter() - started, 3)
+    outcome.run_dirs = [str(p) for p in runs_under_home(home)]
+    try:
+        outcome.summary = json.loads((home / "stdout.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        outcome.summary = None
+    tasks = (outcome.summary or {}).get("tasks") or []
+    done = f"{sum(bool(t.get('success')) for t in tasks)}/{len(tasks)} tasks succeeded" if outcome.summary else \
+        f"no summary (see {home / 'stderr.log'})"
+    say(f"eval: run {index}/{plan.runs} finished (exit {outcome.exit_code}, {outcome.duration_s:.0f} s): {done}")
+    return outcome
+
+
+def run_eval(plan: EvalPlan, err: TextIO | None = None) -> list[RunOutcome]:
+    """Run the plan's runs, `plan.jobs` at a time; Ctrl-C stops the children and raises KeyboardInterrupt."""
+    plan.out_dir.mkdir(parents=True, exist_ok=True)
+    say = _Progress(err or sys.stderr)
+    procs: dict[int, subprocess.Popen] = {}
+    stopping = threading.Event()
+    _write_plan(plan, [])
+    pool = ThreadPoolExecutor(max_workers=max(1, plan.jobs))
+    try:
+        futures = [pool.submit(_run_one, plan, i, say, procs, stopping) for i in range(1, plan.runs + 1)]
+        outcomes = [f.result() for f in futures]
+    except KeyboardInterrupt:
+        stopping.set()
+        for proc in list(procs.values()):
+            proc.terminate()
+        raise
+    finally:
+        pool.shutdown(wait=True)
+    _write_plan(plan, outcomes)
+    return outcomes
+
+
+def _write_plan(plan: EvalPlan, outcomes: list[RunOutcome]) -> None:
+    data = {"runs": plan.runs, "jobs": plan.jobs, "base_seed": plan.base_seed, "child_args": plan.child_args,
+            "commands": [plan.command(i) for i in range(1, plan.runs + 1)],
+            "outcomes": [{k: v for k, v in asdict(o).items() if k != "summary"} for o in outcomes]}
+    (plan.out_dir / "eval.json").write_text(json.dumps(data, indent=2), encoding="utf-8")

@@ -1,0 +1,172 @@
+"""The numbers of a report, per run and over a set of runs, computed from run directories alone.
+
+Definitions (the report repeats them under its tables, so a reader never has to guess):
+- a task is *attempted* unless it was skipped (no valid proposal, or skipped by a person); rates and means
+  over tasks are over attempted tasks, pooled across the runs of a set;
+- success rate = completed / attempted; mean per-run success = the mean of each run's success rate (runs
+  that attempted nothing are left out); first-attempt success = tasks that succeeded on attempt 1 /
+  attempted; mean attempts = attempts / attempted task;
+- total tokens = prompt + completion tokens of every task (skipped ones too: they were spent); mean tokens
+  per successful task = the tokens of the successful tasks / their number;
+- session duration = the run's wall time (`summary.json` when the run finished, a resume carrying the
+  earlier segments' time into it; else the span of its events); mean session duration is over runs;
+- critic agreement = verdicts where the programmatic checks and the LLM critic agreed / verdicts where
+  both gave one (`agreement` is null when either had no verdict), counting every verdict, retries too.
+Only finished tasks count; a task interrupted by a crash is named in the run's notes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+from rvlab.runs.fold import fold_run
+from rvlab.runs.reuse import ReuseMetrics, SkillInfo, reuse_metrics, run_skills
+from rvlab.runs.rundir import RunDir
+
+
+def _rate(num: float, den: float) -> float | None:
+    return round(num / den, 4) if den else None
+
+
+def _mean(values: list[float], digits: int = 3) -> float | None:
+    return round(sum(values) / len(values), digits) if values else None
+
+
+def _tokens(task: dict[str, Any]) -> int:
+    return int(task.get("prompt_tokens") or 0) + int(task.get("completion_tokens") or 0)
+
+
+@dataclass
+class RunMetrics:
+    run_id: str
+    path: str
+    backend: str
+    model: str
+    scene: str
+    seed: int | None
+    tasks: list[dict[str, Any]]  # finished tasks (TaskStats dicts), in order
+    verdicts: int
+    comparable: int  # verdicts where both judges gave one
+    agreements: int
+    duration_s: float
+    interrupted: str | None = None  # the task a crash left unfinished
+    skills: list[SkillInfo] = field(default_factory=list)
+
+    @property
+    def attempted(self) -> list[dict[str, Any]]:
+        return [t for t in self.tasks if not t.get("skipped")]
+
+    @property
+    def completed(self) -> list[dict[str, Any]]:
+        return [t for t in self.attempted if t.get("success")]
+
+    @property
+    def success_rate(self) -> float | None:
+        return _rate(len(self.completed), len(self.attempted))
+
+    @property
+    def first_attempt_rate(self) -> float | None:
+        return _rate(sum(bool(t.get("first_attempt_success")) for t in self.attempted), len(self.attempted))
+
+    @property
+    def mean_attempts(self) -> float | None:
+        return _mean([float(t.get("attempts") or 0) for t in self.attempted])
+
+    @property
+    def tokens(self) -> int:
+        return sum(_tokens(t) for t in self.tasks)
+
+    @property
+    def agreement_rate(self) -> float | None:
+        return _rate(self.agreements, self.comparable)
+
+    @property
+    def reuse(self) -> ReuseMetrics:
+        return reuse_metrics(self.skills)
+
+    def total(self, key: str) -> float:
+        return round(sum(float(t.get(key) or 0.0) for t in self.tasks), 3)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "run_id": self.run_id, "path": self.path, "backend": self.backend, "model": self.model,
+            "scene": self.scene, "seed": self.seed, "tasks_total": len(self.tasks),
+            "tasks_attempted": len(self.attempted), "tasks_completed": len(self.completed),
+            "success_rate": self.success_rate, "first_attempt_rate": self.first_attempt_rate,
+            "mean_attempts": self.mean_attempts, "tokens_total": self.tokens,
+            "mean_tokens_per_success": _mean([float(_tokens(t)) for t in self.completed], 2),
+            "llm_calls": int(self.total("llm_calls")), "llm_latency_s": self.total("llm_latency_s"),
+            "exec_wall_s": self.total("exec_wall_s"), "exec_sim_s": self.total("exec_sim_s"),
+            "verdicts": self.verdicts, "verdicts_comparable": self.comparable, "agreements": self.agreements,
+            "critic_agreement": self.agreement_rate, "duration_s": self.duration_s, "interrupted": self.interrupted,
+            "reuse": self.reuse.to_dict(), "skills": [s.to_dict() for s in self.skills], "tasks": self.tasks,
+        }
+
+
+def run_metrics(run: RunDir | Path | str) -> RunMetrics:
+    run = run if isinstance(run, RunDir) else RunDir.load(run)
+    fold = fold_run(run)
+    verdicts = fold.verdicts
+    comparable = [v for v in verdicts if v.get("agreement") is not None]
+    interrupted = None
+    if fold.pending is not None:
+        task = fold.pending.approved or fold.pending.proposal or {}
+        interrupted = f"task {fold.pending.task_id + 1} {task.get('name') or '(no proposal yet)'} was interrupted"
+    return RunMetrics(run_id=run.run_id, path=str(run.path), backend=run.backend, model=run.model, scene=run.scene,
+                      seed=run.seed, tasks=fold.tasks, verdicts=len(verdicts), comparable=len(comparable),
+                      agreements=sum(1 for v in comparable if v.get("agreement") is True),
+                      duration_s=round(run.duration_s, 3), interrupted=interrupted, skills=run_skills(run))
+
+
+def default_label(runs: list[RunMetrics]) -> str:
+    pairs = sorted({f"{r.backend} {r.model}" for r in runs})
+    return pairs[0] if len(pairs) == 1 else "mixed: " + "; ".join(pairs)
+
+
+@dataclass
+class RunSet:
+    """One side of a report: the runs of one configuration (say, one model)."""
+
+    label: str
+    runs: list[RunMetrics]
+
+    @classmethod
+    def load(cls, paths: Iterable[Path | str], label: str | None = None) -> "RunSet":
+        runs = [run_metrics(p) for p in paths]
+        return cls(label or default_label(runs), runs)
+
+    @property
+    def tasks(self) -> list[dict[str, Any]]:
+        return [t for r in self.runs for t in r.tasks]
+
+    def aggregate(self) -> dict[str, Any]:
+        attempted = [t for r in self.runs for t in r.attempted]
+        completed = [t for t in attempted if t.get("success")]
+        per_run = [len(r.completed) / len(r.attempted) for r in self.runs if r.attempted]
+        comparable = sum(r.comparable for r in self.runs)
+        reuse = reuse_metrics(s for r in self.runs for s in r.skills)
+        return {
+            "runs": len(self.runs),
+            "tasks_attempted": len(attempted),
+            "tasks_completed": len(completed),
+            "success_rate": _rate(len(completed), len(attempted)),
+            "mean_run_success": _mean(per_run, 4),
+            "mean_attempts": _mean([float(t.get("attempts") or 0) for t in attempted]),
+            "first_attempt_rate": _rate(sum(bool(t.get("first_attempt_success")) for t in attempted), len(attempted)),
+            "tokens_total": sum(_tokens(t) for t in self.tasks),
+            "mean_tokens_per_success": _mean([float(_tokens(t)) for t in completed], 2),
+            "mean_duration_s": _mean([r.duration_s for r in self.runs]),
+            "llm_calls": sum(int(t.get("llm_calls") or 0) for t in self.tasks),
+            "llm_latency_s": round(sum(float(t.get("llm_latency_s") or 0) for t in self.tasks), 3),
+            "exec_wall_s": round(sum(float(t.get("exec_wall_s") or 0) for t in self.tasks), 3),
+            "verdicts": sum(r.verdicts for r in self.runs),
+            "verdicts_comparable": comparable,
+            "agreements": sum(r.agreements for r in self.runs),
+            "critic_agreement": _rate(sum(r.agreements for r in self.runs), comparable),
+            "reuse": reuse.to_dict(),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"label": self.label, "aggregate": self.aggregate(), "runs": [r.to_dict() for r in self.runs]}

@@ -1,0 +1,186 @@
+"""`report.md` (and its JSON twin) from one or two sets of runs.
+
+Markdown because it reads as text in a terminal, renders on any forge and diffs cleanly between two
+evaluations. The JSON carries the same numbers unrounded by formatting, for scripts.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from rvlab.runs.metrics import RunMetrics, RunSet
+from rvlab.runs.metrics import __doc__ as METRICS_DOC
+
+Fmt = Callable[[Any], str]
+
+
+def pct(value: float | None) -> str:
+    return "-" if value is None else f"{100 * value:.1f}%"
+
+
+def num(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def yes_no(value: Any) -> str:
+    return "-" if value is None else ("yes" if value else "no")
+
+
+def md_table(header: list[str], rows: list[list[str]]) -> str:
+    def cell(text: Any) -> str:
+        return str(text).replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(cell(h) for h in header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+AGGREGATE_ROWS: list[tuple[str, str, Fmt]] = [
+    ("runs", "runs", str),
+    ("tasks attempted", "tasks_attempted", str),
+    ("tasks completed", "tasks_completed", str),
+    ("success rate", "success_rate", pct),
+    ("mean per-run success", "mean_run_success", pct),
+    ("mean attempts", "mean_attempts", num),
+    ("first-attempt success", "first_attempt_rate", pct),
+    ("total tokens", "tokens_total", str),
+    ("mean tokens per successful task", "mean_tokens_per_success", lambda v: num(v, 1)),
+    ("mean session duration (s)", "mean_duration_s", lambda v: num(v, 1)),
+    ("LLM calls", "llm_calls", str),
+    ("LLM latency, total (s)", "llm_latency_s", lambda v: num(v, 1)),
+    ("execution wall time, total (s)", "exec_wall_s", lambda v: num(v, 1)),
+]
+
+
+def _agreement(agg: dict[str, Any]) -> str:
+    return f"{pct(agg['critic_agreement'])} ({agg['agreements']}/{agg['verdicts_comparable']})"
+
+
+def _reuse_rows(reuses: list[dict[str, Any]]) -> list[list[str]]:
+    return [
+        ["skills stored"] + [str(r["learned"]) for r in reuses],
+        ["stored skills calling other skills"] + [f"{pct(r['share_composed'])} ({r['composed']}/{r['learned']})"
+                                                  for r in reuses],
+        ["mean lines of code, composed skills"] + [f"{num(r['composed_loc_mean'], 1)} (n={r['composed_skills']})"
+                                                   for r in reuses],
+        ["mean lines of code, primitive skills"] + [f"{num(r['primitive_loc_mean'], 1)} (n={r['primitive_skills']})"
+                                                    for r in reuses],
+        ["most reused skills"] + [", ".join(f"{k} x{v}" for k, v in list(r["reused"].items())[:5]) or "-"
+                                  for r in reuses],
+    ]
+
+
+def aggregate_table(sets: list[RunSet]) -> str:
+    aggs = [s.aggregate() for s in sets]
+    rows = [[label] + [fmt(a[key]) for a in aggs] for label, key, fmt in AGGREGATE_ROWS]
+    rows.append(["critic agreement (programmatic vs LLM)"] + [_agreement(a) for a in aggs])
+    rows += _reuse_rows([a["reuse"] for a in aggs])
+    return md_table(["metric"] + [s.label for s in sets], rows)
+
+
+def run_table(runs: list[RunMetrics]) -> str:
+    header = ["#", "run", "backend", "model", "scene", "seed", "attempted", "completed", "success", "first attempt",
+              "mean attempts", "tokens", "LLM s", "exec s", "critic agreement", "skills stored", "duration s", "notes"]
+    rows = []
+    for i, r in enumerate(runs, 1):
+        reuse = r.reuse
+        rows.append([str(i), r.run_id, r.backend, r.model, r.scene, "-" if r.seed is None else str(r.seed),
+                     str(len(r.attempted)), str(len(r.completed)), pct(r.success_rate), pct(r.first_attempt_rate),
+                     num(r.mean_attempts), str(r.tokens), num(r.total("llm_latency_s"), 1),
+                     num(r.total("exec_wall_s"), 1), f"{pct(r.agreement_rate)} ({r.agreements}/{r.comparable})",
+                     str(reuse.learned), num(r.duration_s, 1), r.interrupted or ""])
+    return md_table(header, rows)
+
+
+def task_table(run: RunMetrics) -> str:
+    header = ["#", "task", "difficulty", "attempts", "result", "first attempt", "LLM calls", "tokens", "LLM s",
+              "exec s", "checks", "critic", "skill"]
+    rows = []
+    for i, t in enumerate(run.tasks, 1):
+        result = "skipped" if t.get("skipped") else ("success" if t.get("success") else "failed")
+        rows.append([str(i), str(t.get("name", "")), str(t.get("difficulty", "")), str(t.get("attempts", 0)), result,
+                     yes_no(t.get("first_attempt_success")) if not t.get("skipped") else "-",
+                     str(t.get("llm_calls", 0)),
+                     str(int(t.get("prompt_tokens") or 0) + int(t.get("completion_tokens") or 0)),
+                     num(float(t.get("llm_latency_s") or 0), 2), num(float(t.get("exec_wall_s") or 0), 2),
+                     yes_no(t.get("checks_passed")), yes_no(t.get("critic_success")), str(t.get("skill") or "-")])
+    return md_table(header, rows) if rows else "(no finished tasks)"
+
+
+def skills_table(run: RunMetrics) -> str:
+    learned = [s for s in run.skills if s.origin == "learned"]
+    if not learned:
+        return "(no skills stored)"
+    return md_table(["skill", "task", "calls", "lines of code", "read from"],
+                    [[f"{s.name}@{s.version}", "-" if s.task_id is None else str(s.task_id + 1),
+                      ", ".join(s.calls) or "(robot API only)", str(s.loc), s.found_in] for s in learned])
+
+
+def _definitions() -> str:
+    text = (METRICS_DOC or "").split("Definitions", 1)[-1]
+    body = text.split("\n", 1)[-1].strip()
+    return body + "\n- skill reuse: a stored skill is *composed* when it calls another skill with `skills.call`; " \
+                  "lines of code are non-blank lines that are not only a comment; primitive skills include the " \
+                  "library's seed skills (each distinct seed counted once)."
+
+
+def render_markdown(sets: list[RunSet], plots: dict[str, Path] | None, out_dir: Path) -> str:
+    many = len(sets) > 1
+    n_runs = sum(len(s.runs) for s in sets)
+    parts = ["# rvlab report", "",
+             f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')} from {n_runs} run(s)"
+             + (" in " + " vs ".join(f"**{s.label}**" for s in sets) if many else f": **{sets[0].label}**") + ".",
+             "", "## Aggregate", "", aggregate_table(sets), ""]
+    if plots:
+        from rvlab.runs.plots import PLOTS
+
+        parts += ["## Plots", ""]
+        for name, path in plots.items():
+            rel = path.relative_to(out_dir) if path.is_relative_to(out_dir) else path
+            parts += [f"![{PLOTS.get(name, name)}]({rel.as_posix()})", ""]
+    for s in sets:
+        parts += [f"## Runs ({s.label})", "", run_table(s.runs) if s.runs else "(no runs)", ""]
+    parts += ["## Tasks per run", ""]
+    for i, s in enumerate(sets):
+        for j, r in enumerate(s.runs, 1):
+            tag = f"{chr(65 + i)}{j}" if many else f"run {j}"
+            parts += [f"### {tag}: {r.run_id} ({r.backend} {r.model}, seed {'-' if r.seed is None else r.seed})", "",
+                      task_table(r), ""]
+            if r.interrupted:
+                parts += [f"Note: {r.interrupted}; resume it with `rvlab --auto --resume {r.path}`.", ""]
+            parts += ["Skills stored:", "", skills_table(r), ""]
+    parts += ["## Definitions", "", _definitions(), ""]
+    return "\n".join(parts)
+
+
+@dataclass
+class ReportFiles:
+    out_dir: Path
+    markdown: Path
+    json_path: Path
+    plots: dict[str, Path]
+    data: dict[str, Any]
+
+
+def report_data(sets: list[RunSet]) -> dict[str, Any]:
+    return {"sets": [s.to_dict() for s in sets]}
+
+
+def write_report(sets: list[RunSet], out_dir: Path, plots: bool = True) -> ReportFiles:
+    """Write `report.md`, `report.json` and `plots/*.png` into `out_dir`."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    made: dict[str, Path] = {}
+    if plots:
+        from rvlab.runs.plots import make_plots
+
+        made = make_plots(sets, out_dir / "plots")
+    md_path = out_dir / "report.md"
+    md_path.write_text(render_markdown(sets, made, out_dir), encoding="utf-8")
+    data = report_data(sets) | {"report": str(md_path), "plots": {k: str(v) for k, v in made.items()}}
+    json_path = out_dir / "report.json"
+    json_path.write_text(json.dumps(data, indent=2, default=str), encoding="utf-8")
+    return ReportFiles(out_dir, md_path, json_path, made, data)

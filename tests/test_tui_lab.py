@@ -1,0 +1,330 @@
+"""Pilot tests of the lab's flows against a fake session (fast, no simulator): every decision a person can
+make reaches the loop as the right approval decision, and the screens show what the loop is doing."""
+
+from __future__ import annotations
+
+import pytest
+
+from rvlab.approval import CodeDecision, ProposalDecision, StoreDecision, VerdictDecision
+from rvlab.config import Settings
+from rvlab.tui.app import LabApp
+from rvlab.tui.screens.dialogs import ProblemModal
+from test_tui_support import OBS, async_test, fake_factory, wait_for
+
+SIZE = (160, 48)
+
+
+def make_app(tmp_path, **kw):
+    s = Settings()
+    s.home = str(tmp_path / "home")
+    s.llm.backend = "scripted"
+    factory = kw.pop("factory", None) or fake_factory(**{k: kw.pop(k) for k in ("exec_s", "n_tasks") if k in kw})
+    app = LabApp(s, session_factory=factory, renderer=False, **kw)
+    return app, factory
+
+
+async def to_stage(pilot, app, stage, timeout=10.0):
+    await wait_for(pilot, lambda: app.lab.stage == stage, timeout, what=f"the lab waiting for {stage}")
+
+
+def decisions(factory):
+    return factory.made[-1].loop.decisions
+
+
+@async_test
+async def test_first_screen_appears_before_any_session(tmp_path):
+    app, factory = make_app(tmp_path, autostart=False)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        assert app.session is None and factory.made == []
+        assert "ctrl+n" in app.lab.status.text
+        await pilot.press("ctrl+n")
+        await to_stage(pilot, app, "proposal")
+        assert len(factory.made) == 1
+
+
+@async_test
+async def test_approve_edit_run_and_store(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        lab = app.lab
+        assert "waiting for you: review the proposed task" in lab.status.text
+        assert "move_red_cube" in str(lab.task_card.render())
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        assert 'robot.log("moving")' in lab.code.code and lab.code.editable
+        # streamed tokens went into the editor before CodeReady replaced them
+        await pilot.press("e")
+        assert app.focused is lab.code.editor
+        editor = lab.code.editor
+        editor.move_cursor((4, 0))
+        await pilot.press(*"    robot.log('edited')", "enter")
+        assert app.lab.stage == "code"  # typing letters did not trigger the lab's keys
+        await pilot.press("ctrl+r")
+        await wait_for(pilot, lambda: lab.stage == "verdict", what="the verdict")
+        ran = factory.made[-1].loop.ran_code[-1]
+        assert "robot.log('edited')" in ran
+        assert decisions(factory)[1] == CodeDecision("approve", code=ran)
+        assert not lab.code.editable and app.focused is not editor
+        assert "SUCCESS" in str(lab.verdict.render()) and "near_xy" in str(lab.verdict.render())
+        assert lab.objects.observation["objects"]["cube_red"]["position"][1] > -0.2  # live positions moved
+        await pilot.press("a")
+        await to_stage(pilot, app, "store")
+        modal = app.screen
+        name = modal.query_one("#s-name")
+        name.value = "move_red_cube_edited"
+        await pilot.press("ctrl+s")
+        await wait_for(pilot, lambda: not app.loop_running, what="the run to end")
+        store = decisions(factory)[-1]
+        assert store == StoreDecision("store", name="move_red_cube_edited", description=store.description, tags=[])
+        assert "stored skill move_red_cube_edited@1" in "\n".join(lab.log_view.lines_text)
+        assert "run finished" in lab.status.text
+
+
+@async_test
+async def test_regenerate_skip_and_edited_proposal(tmp_path):
+    app, factory = make_app(tmp_path, n_tasks=2)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("g")
+        await wait_for(pilot, lambda: "_again" in (app.lab.task_card.proposal or {}).get("name", ""), what="regen")
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("s")  # skip task 1
+        await wait_for(pilot, lambda: app.lab.task_id == 2 and app.lab.stage == "proposal", what="task 2")
+        await pilot.press("e")
+        modal = app.screen
+        modal.query_one("#p-name").value = "my_edited_task"
+        modal.query_one("#p-difficulty").value = "3"
+        await pilot.press("ctrl+s")
+        await to_stage(pilot, app, "code")
+        d = decisions(factory)
+        assert [x.action for x in d[:3]] == ["regenerate", "skip", "approve"]
+        assert d[2].proposal["name"] == "my_edited_task" and d[2].proposal["difficulty"] == 3
+        assert d[2].proposal["checks"] == [{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.1], "tol": 0.01}]
+        await pilot.press("s")  # skip at the code stage too
+        await wait_for(pilot, lambda: not app.loop_running, what="the run to end")
+        assert decisions(factory)[-1] == CodeDecision("skip")
+
+
+@async_test
+async def test_type_your_own_task(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        app.current_observation = OBS
+        await pilot.press("t")
+        await pilot.press(*"move cube_green to 0.5, 0.1", "enter")
+        await to_stage(pilot, app, "code")
+        d = decisions(factory)[0]
+        assert d.action == "approve" and d.proposal["source"] == "user"
+        assert d.proposal["checks"] and d.proposal["checks"][0]["obj"] == "cube_green"
+
+
+@async_test
+async def test_stop_a_running_attempt_restores_the_world(tmp_path):
+    app, factory = make_app(tmp_path, exec_s=20.0)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        assert not app.lab.check_action("stop", ())
+        await pilot.press("a")
+        await wait_for(pilot, lambda: app.lab.executing and app.lab.objects.observation, what="the run to start")
+        await wait_for(pilot, lambda: app.lab.objects.observation["objects"]["cube_red"]["position"][1] > -0.15,
+                       what="the cube to move")
+        assert "x stops it" in app.lab.status.text
+        await pilot.click("#stop")
+        await to_stage(pilot, app, "verdict")
+        log = "\n".join(app.lab.log_view.lines_text)
+        assert "stopped" in log and "world restored" in log
+        await wait_for(pilot, lambda: app.lab.objects.observation["objects"]["cube_red"]["position"][1] == -0.2,
+                       what="the restored position")
+        assert "FAILURE" in str(app.lab.verdict.render())
+
+
+@async_test
+async def test_override_and_retry_verdicts(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        await pilot.press("a")
+        await to_stage(pilot, app, "verdict")
+        await pilot.press("r")  # retry with reflection
+        await wait_for(pilot, lambda: app.lab.stage == "code" and app.lab.attempt == 2, what="attempt 2")
+        assert "wrong target" in "\n".join(app.lab.log_view.lines_text)
+        assert app.lab.code.has_previous
+        await pilot.press("d")
+        assert app.lab.code.diffing and "moving again 2" in str(app.lab.code.query_one("#diff-text").render())
+        await pilot.press("d", "a")
+        await to_stage(pilot, app, "verdict")
+        await pilot.press("o")
+        modal = app.screen
+        assert modal.query_one("#o-failure").value  # the opposite of the verdict is preselected
+        modal.query_one("#o-note").value = "the cube is tilted"
+        await pilot.press("ctrl+s")
+        await wait_for(pilot, lambda: not app.loop_running, what="the run to end")
+        d = decisions(factory)
+        assert d[2] == VerdictDecision("retry")
+        assert d[-1] == VerdictDecision("override", success=False, note="the cube is tilted")
+        assert "overridden: failure" in str(app.lab.verdict.render())
+
+
+@async_test
+async def test_palette_lists_only_the_actions_valid_now(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        names = [desc for _, desc, _ in app.lab.valid_actions()]
+        assert "approve" in names and "regenerate" in names and "accept" not in names and "stop" not in names
+        footer_keys = {b.binding.description for b in app.screen.active_bindings.values() if b.enabled}
+        assert "approve" in footer_keys and "accept" not in footer_keys
+        await pilot.press("ctrl+p")
+        await pilot.pause(0.3)
+        await pilot.press(*"approve")
+        await pilot.pause(0.5)
+        from textual.command import CommandList
+
+        options = app.screen.query_one(CommandList)
+        prompts = [str(options.get_option_at_index(i).prompt) for i in range(options.option_count)]
+        assert any("Lab: approve" in p for p in prompts), prompts
+        assert not any("accept" in p for p in prompts)
+        await pilot.press("enter")
+        await to_stage(pilot, app, "code")
+        assert decisions(factory)[0] == ProposalDecision("approve")
+
+
+@async_test
+async def test_screens_and_escape(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("f2")
+        assert app.current_mode == "skills"
+        await wait_for(pilot, lambda: app.screen.query_one("SkillTable").row_count == 1, what="skills listed")
+        assert app.focused.id == "skills-search"  # type to search at once
+        await pilot.press(*"pick")
+        await wait_for(pilot, lambda: "match “pick”" in str(app.screen.query_one("#skills-status").render()),
+                       what="a search result")
+        assert app.screen.query_one("SkillTable").refs == ["pick_and_place_cube@1"]
+        assert "def run" in app.screen.query_one("#skill-code").text
+        await pilot.press("escape")  # clears the search first
+        assert app.screen.query_one("#skills-search").value == ""
+        await pilot.press("escape")
+        assert app.current_mode == "lab"
+        await pilot.press("f3")
+        assert app.current_mode == "runs"
+        await wait_for(pilot, lambda: app.screen.query_one("#runs-table").row_count >= 1, what="the live run")
+        await pilot.press("escape")
+        await pilot.press("f4")
+        assert app.current_mode == "settings"
+        await pilot.press("escape")
+        assert app.current_mode == "lab"
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        await pilot.press("e")
+        assert app.focused is app.lab.code.editor
+        await pilot.press("escape")
+        assert app.focused is None and app.lab.stage == "code"
+
+
+@async_test
+async def test_waiting_elsewhere_is_announced(tmp_path):
+    app, factory = make_app(tmp_path, autostart=False)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("f2")
+        app.start_run()
+        await wait_for(pilot, lambda: app.lab.stage == "proposal", what="proposal")
+        await pilot.pause(0.1)
+        assert any("waiting for you" in n.message for n in app._notifications)
+
+
+@async_test
+async def test_runs_screen_opens_an_attempt(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        await pilot.press("a")
+        await to_stage(pilot, app, "verdict")
+        await pilot.press("j")  # reject
+        await wait_for(pilot, lambda: app.lab.stage == "code", what="attempt 2")
+        await pilot.press("f3")
+        runs = app.screen
+        await wait_for(pilot, lambda: runs.query_one("#attempts-table").row_count >= 1, what="attempt rows")
+        table = runs.query_one("#attempts-table")
+        table.focus()
+        await pilot.press("o")
+        modal = app.screen
+        assert modal.__class__.__name__ == "AttemptModal"
+        assert 'robot.log("moving")' in modal.query_one("#attempt-code").text
+        assert "moving step 1" in str(modal.query_one("#attempt-logs").render())
+        await pilot.press("escape")
+        assert app.screen is runs
+
+
+@async_test
+async def test_settings_apply_and_validation(tmp_path):
+    app, factory = make_app(tmp_path, autostart=False)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("f4")
+        screen = app.screen
+        screen.query_one("#set-llm__model").value = "qwen2.5-coder:7b"
+        screen.query_one("#set-llm__roles__critic__temperature").value = "9"
+        await pilot.press("ctrl+s")
+        assert "temperature" in str(screen.query_one("#settings-problems").render())
+        assert app.settings.llm.model != "qwen2.5-coder:7b"
+        screen.query_one("#set-llm__roles__critic__temperature").value = "0.3"
+        await pilot.press("ctrl+s")
+        assert app.settings.llm.model == "qwen2.5-coder:7b" and app.settings.llm.roles["critic"].temperature == 0.3
+        assert app.settings_dirty
+        await wait_for(pilot, lambda: "Ollama" in str(screen.query_one("#settings-models").render())
+                       or "models" in str(screen.query_one("#settings-models").render()), what="the model probe")
+
+
+@async_test
+async def test_a_failed_start_is_a_modal_with_the_fix(tmp_path):
+    from rvlab.agents.llm.base import LLMError
+
+    good = fake_factory()
+    calls = []
+
+    def factory(settings, emit, policy):
+        calls.append(settings.llm.backend)
+        if settings.llm.backend != "scripted":
+            raise LLMError("cannot reach Ollama at http://127.0.0.1:9", "start the server: `ollama serve`")
+        return good(settings, emit, policy)
+
+    app, _ = make_app(tmp_path, factory=factory)
+    app.settings.llm.backend = "ollama"
+    async with app.run_test(size=SIZE) as pilot:
+        await wait_for(pilot, lambda: isinstance(app.screen, ProblemModal), what="the problem modal")
+        modal = app.screen
+        assert "ollama serve" in str(modal.query_one("#problem-fix").render())
+        assert "Traceback" not in str(modal.query_one("#problem-message").render())
+        assert "error" in app.lab.status.mode
+        await pilot.click("#act-scripted")
+        await to_stage(pilot, app, "proposal")
+        assert calls == ["ollama", "scripted"]
+
+
+@async_test
+async def test_quit_cancels_a_waiting_loop(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("ctrl+q")
+        await wait_for(pilot, lambda: factory.made[-1].closed, what="the session to close")
+    assert decisions(factory)[-1] == ProposalDecision("stop")
+
+
+@pytest.mark.parametrize("size", [(80, 24), (200, 60)])
+@async_test
+async def test_layout_survives_small_and_large_terminals(tmp_path, size):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=size) as pilot:
+        await to_stage(pilot, app, "proposal")
+        assert app.lab.world.size.width > 0 and app.lab.code.size.height > 0
