@@ -420,8 +420,12 @@ class LearningLoop:
         self._called(stats, critic.call)
         verdict = decide(check_results, critic.verdict, self.settings.loop.verdict_policy)
         success = verdict.success and bool(result_dict.get("ok"))
-        reason = verdict.reason if result_dict.get("ok") else f"the skill did not finish ({result_dict.get('ended')}); " \
-                                                              + verdict.reason
+        if result_dict.get("ok"):
+            reason = verdict.reason
+        elif result_dict.get("ended") == "returned":
+            reason = f"run() returned {result_dict.get('returned')!r} (the skill reports failure); {verdict.reason}"
+        else:
+            reason = f"the skill did not finish (ended: {result_dict.get('ended')}); {verdict.reason}"
         verdict_dict = {"success": success, "checks": [r.to_dict() for r in check_results],
                         "checks_passed": verdict.checks_passed, "critic": critic.verdict.to_dict(),
                         "critic_success": verdict.critic_success, "agreement": verdict.agreement,
