@@ -202,3 +202,13 @@ def test_resume_after_a_crash_mid_attempt_loses_nothing(tmp_path):
     assert again.returncode == 0, again.stderr[-2000:]
     assert "nothing left to run" in again.stderr
     assert json.loads(again.stdout)["tasks"] == summary["tasks"]
+
+
+def test_resume_of_something_that_is_not_a_run_fails_clearly(tmp_path, capsys):
+    from rvlab.cli import main
+
+    assert main(["--auto", "--llm", "scripted", "--home", str(tmp_path), "--resume", str(tmp_path / "nope")]) == 2
+    assert "no such run directory" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["--auto", "--llm", "scripted", "--home", str(tmp_path), "--resume", str(tmp_path / "empty")]) == 2
+    assert "empty run directory" in capsys.readouterr().err

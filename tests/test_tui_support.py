@@ -267,7 +267,7 @@ async def wait_for(pilot: Any, cond: Callable[[], Any], timeout: float = 10.0, w
             return value
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-        await pilot.pause(0.05)
+        await asyncio.sleep(0.05)  # not pilot.pause: that never returns once the app has exited
 
 
 def stage(app: Any) -> str:

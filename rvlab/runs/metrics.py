@@ -11,8 +11,8 @@ Definitions (the report repeats them under its tables, so a reader never has to 
 - session duration = the run's wall time (`summary.json` when the run finished, a resume carrying the
   earlier segments' time into it; else the span of its events); mean session duration is over runs;
 - critic agreement = verdicts where the programmatic checks and the LLM critic agreed / verdicts where
-  both gave one (`agreement` is null when either had no verdict), counting every verdict, retries too.
-Only finished tasks count; a task interrupted by a crash is named in the run's notes.
+  both gave one (`agreement` is null when either had no verdict), counting every verdict, retries too;
+- only finished tasks count; a task interrupted by a crash is named in the run's notes.
 """
 
 from __future__ import annotations

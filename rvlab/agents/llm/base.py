@@ -61,3 +61,9 @@ class LLMBackend(Protocol):
     def describe(self) -> str:
         """One line for logs and summaries, e.g. 'ollama qwen2.5-coder:1.5b at http://127.0.0.1:11434'."""
         ...
+
+
+def role_models_suffix(llm: Any) -> str:
+    """`, planner: m2, critic: m3` for roles whose model differs from `llm.model` (for describe())."""
+    own = {r: s.model for r, s in llm.roles.items() if s.model and s.model != llm.model}
+    return "".join(f", {role}: {model}" for role, model in own.items())

@@ -27,7 +27,7 @@ import httpx  # noqa: E402
 import ollama  # noqa: E402
 import pydantic  # noqa: E402
 
-from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
+from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix
 from rvlab.config import LLMSettings
 
 T = TypeVar("T")
@@ -183,9 +183,7 @@ class OllamaBackend:
         self.on_retry = on_retry
 
     def describe(self) -> str:
-        own = {r: s.model for r, s in self.llm.roles.items() if s.model and s.model != self.llm.model}
-        extra = "".join(f", {role}: {model}" for role, model in own.items())
-        return f"ollama {self.llm.model}{extra} at {self.host}"
+        return f"ollama {self.llm.model}{role_models_suffix(self.llm)} at {self.host}"
 
     def list_models(self) -> list[str]:
         """Names of the pulled models (`ollama list`), for the lab's settings screen."""

@@ -21,7 +21,7 @@ sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]  # keeps r
 
 import httpx  # noqa: E402
 
-from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
+from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix
 from rvlab.agents.llm.ollama_backend import (
     TIMEOUT_FIX,
     CallbackFailed,
@@ -76,9 +76,7 @@ class OpenAIBackend:
         self.unsupported: set[str] = set()  # optional fields this server rejected
 
     def describe(self) -> str:
-        own = {r: s.model for r, s in self.llm.roles.items() if s.model and s.model != self.llm.model}
-        extra = "".join(f", {role}: {model}" for role, model in own.items())
-        return f"openai-compatible {self.llm.model}{extra} at {self.base_url}"
+        return f"openai-compatible {self.llm.model}{role_models_suffix(self.llm)} at {self.base_url}"
 
     def list_models(self) -> list[str]:
         """Model ids from `GET /models`."""
