@@ -94,6 +94,7 @@ class LoopSettings:
     verdict_policy: str = "checks_veto"  # checks_veto | checks_only | critic_only | both_agree
     scene_reset: str = "per_attempt"  # per_attempt | per_task | carry_over
     min_success: float = 0.0
+    curriculum_example: str = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
 
 
 @dataclass
@@ -248,6 +249,7 @@ def validate(settings: Settings) -> None:
         "llm.backend": (settings.llm.backend, ("auto", "ollama", "openai", "replay", "scripted")),
         "loop.verdict_policy": (settings.loop.verdict_policy, ("checks_veto", "checks_only", "critic_only", "both_agree")),
         "loop.scene_reset": (settings.loop.scene_reset, ("per_attempt", "per_task", "carry_over")),
+        "loop.curriculum_example": (settings.loop.curriculum_example, ("next_rung", "fixed")),
     }
     for key, (value, allowed) in choices.items():
         if value not in allowed:

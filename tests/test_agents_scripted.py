@@ -14,7 +14,8 @@ from rvlab.agents import planner as pl
 from rvlab.agents import prompts
 from rvlab.agents import reflection as rf
 from rvlab.agents.llm.base import LLMError, Message
-from rvlab.agents.llm.scripted import LADDER, ScriptedBackend
+from rvlab.agents.ladder import LADDER
+from rvlab.agents.llm.scripted import ScriptedBackend
 from test_agents_support import (SEED_SKILL, SIX_CUBES, FakeRobot, FakeSkills, moved, run_skill, scene, schema_errors,
                                  scripted_settings)
 

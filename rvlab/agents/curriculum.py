@@ -191,8 +191,21 @@ def free_spots(obs: Obs, n: int = 4, half: float = 0.025, spread: float = 0.1) -
 
 # ------------------------------------------------------------------------------------------- prompt
 
-def _example(obs: Obs) -> str:
-    """The prompt's example answer, with real object names so a small model never needs to invent any."""
+def _example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = (), mode: str = "next_rung") -> str:
+    """The prompt's example answer, with real object names so a small model never needs to invent any.
+
+    `next_rung` (the default): the next task of the reference ladder for this very scene (free targets,
+    correct checks), so a small model that copies the example still proposes a sound, gradually harder task;
+    `fixed`: always the same stack-two example, leaving the choice of task wholly to the model.
+    """
+    if mode == "next_rung":
+        from rvlab.agents.ladder import next_rung
+
+        names = lambda items: {str(i[0]) if isinstance(i, (tuple, list)) else  # noqa: E731
+                               str(i.get("name")) if isinstance(i, Mapping) else str(i) for i in items}
+        proposal = next_rung(obs, names(completed), names(failed))
+        if proposal is not None:
+            return json.dumps(proposal)
     names = [n for n, o in (obs.get("objects") or {}).items() if o.get("shape", "box") == "box"] or \
         list(obs.get("objects") or {}) or ["cube_a", "cube_b"]
     a, b = names[0], names[1 % len(names)]
@@ -217,7 +230,7 @@ def _task_list(items: Iterable[Any]) -> str:
 
 def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Iterable[str] = (),
                  failed: Iterable[Any] = (), *, problems: Sequence[str] = (), previous: str = "",
-                 request: str = "") -> str:
+                 request: str = "", example_mode: str = "next_rung") -> str:
     """Render `prompts/curriculum.txt`. `failed` items are names or (name, reason)."""
     spots = free_spots(observation)
     problem_text = ""
@@ -234,7 +247,8 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
         workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
         skills=prompts.format_skills(library, with_params=False, max_description=120),
         completed=_task_list(completed), failed=_task_list(failed), checks=ck.vocabulary_text(),
-        example=_example(observation), request=request_text, problems=problem_text)
+        example=_example(observation, completed, failed, example_mode), request=request_text,
+        problems=problem_text)
 
 
 # ----------------------------------------------------------------------------------- parse / validate
@@ -446,7 +460,7 @@ class Curriculum:
         previous = ""
         for _ in range(self.max_asks):
             text = build_prompt(observation, library, completed, failed, problems=problems, previous=previous,
-                                request=request)
+                                request=request, example_mode=self.settings.loop.curriculum_example)
             call = prompts.ask(self.llm, self.settings, "curriculum", text, json_schema=PROPOSAL_SCHEMA,
                                on_token=on_token)
             result.calls.append(call)
