@@ -241,3 +241,15 @@ def test_core_sandbox_modules_do_not_import_ui_or_sim_in_the_worker():
             "print(','.join(m for m in ('textual', 'rich', 'pybullet', 'numpy') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == ""
+
+
+def test_math_is_available_without_import(tmp_path):
+    """Skills may use `math`; it is pre-bound (a fresh copy), so a forgotten import is not an error."""
+    from rvlab.sandbox.runner import SandboxRunner
+    from rvlab.sim.world import World
+
+    source = ('SKILL_METADATA = {"name": "m", "description": "d", "tags": []}\n'
+              'def run(robot):\n    return math.hypot(3, 4) == 5.0 and math.pi > 3\n')
+    with World("tabletop") as world, SandboxRunner(world) as runner:
+        result = runner.run(source, {}, "m")
+    assert result.ok and result.returned is True

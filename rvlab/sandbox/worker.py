@@ -23,7 +23,7 @@ from typing import Any
 
 from rvlab.sandbox import guards
 from rvlab.sandbox.facade import WorkerLink, make_robot, make_skills, to_plain
-from rvlab.sandbox.guards import AttemptAborted, Budget, OutputSink, SkillCallError, StepBudgetExceeded
+from rvlab.sandbox.guards import AttemptAborted, Budget, OutputSink, SkillCallError, StepBudgetExceeded, math_namespace
 from rvlab.sandbox.policy import PolicyError, SkillSignature, check_call_kwargs, compile_skill, skill_signature
 from rvlab.sandbox.protocol import WorkerChannel
 
@@ -109,8 +109,10 @@ class Execution:
 
     def _load_run(self, name: str) -> Any:
         """Execute the module body in fresh globals (no state is shared between calls) and return run."""
+        # `math` is pre-bound (a fresh copy, never the host module): skills may use it, and small models
+        # often forget the import; `import math` still works.
         namespace: dict[str, Any] = {"__builtins__": self.builtins, "__name__": f"skill_{name}",
-                                     "skills": self.skills}
+                                     "skills": self.skills, "math": math_namespace()}
         exec(self._compile(name), namespace)
         run = namespace.get("run")
         if not callable(run) or getattr(run, "__code__", None) is None:
