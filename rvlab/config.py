@@ -95,6 +95,7 @@ class LoopSettings:
     scene_reset: str = "per_attempt"  # per_attempt | per_task | carry_over
     min_success: float = 0.0
     curriculum_example: str = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
+    curriculum_fallback: str = "ladder"  # ladder (take the ladder's next task when every reply was invalid) | skip
 
 
 @dataclass
@@ -250,6 +251,7 @@ def validate(settings: Settings) -> None:
         "loop.verdict_policy": (settings.loop.verdict_policy, ("checks_veto", "checks_only", "critic_only", "both_agree")),
         "loop.scene_reset": (settings.loop.scene_reset, ("per_attempt", "per_task", "carry_over")),
         "loop.curriculum_example": (settings.loop.curriculum_example, ("next_rung", "fixed")),
+        "loop.curriculum_fallback": (settings.loop.curriculum_fallback, ("ladder", "skip")),
     }
     for key, (value, allowed) in choices.items():
         if value not in allowed:

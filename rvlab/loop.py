@@ -263,6 +263,10 @@ class LearningLoop:
         if result.proposal is None:
             self.emit(ev.Notice(self._task_id, 0, "warning", "the curriculum gave no valid task: " +
                                 "; ".join(result.problems[:3])))
+        elif result.fallback:
+            self.emit(ev.Notice(self._task_id, 0, "warning", f"every curriculum reply was invalid "
+                                f"({'; '.join(result.problems[:2])}); using the ladder's next task "
+                                f"{result.proposal.name!r} instead (loop.curriculum_fallback)"))
         return result.proposal
 
     def run_task(self, task_id: int, resume: ResumePoint | None = None) -> TaskStats | None:

@@ -35,8 +35,11 @@ def test_prompt_shows_real_names_free_spots_history_and_vocabulary():
     assert "- pick_and_place_cube: Pick up" in text
     assert "- place_cube_at_spot" in text and "- put_cube_in_box: missed the box" in text
     assert "on_top(a, b, tol=0.01)" in text
-    example = json.loads(text.split("## Example answer\n")[1].split("\n")[0])
-    assert example["checks"][0]["a"] == "cube_red"  # the example uses the scene's real names
+    example = json.loads(text.split("## Example answer\n")[1].split("\n")[1])
+    # the example is the ladder's next untried rung (put_cube_in_box failed: revisited later) and uses the
+    # scene's real names
+    assert example["name"] == "stack_two_cubes"
+    assert {example["checks"][0]["a"], example["checks"][0]["b"]} <= set(OBS["objects"])
     assert prompts.count_tokens(text) < 1800
 
 
@@ -158,7 +161,9 @@ def test_reask_with_problems_until_valid():
 
 def test_gives_up_after_max_asks_with_the_last_problems():
     llm = FakeLLM({"curriculum": ["still not json"]})
-    result = cur.Curriculum(llm, scripted_settings(), max_asks=2).propose(OBS)
+    settings = scripted_settings()
+    settings.loop.curriculum_fallback = "skip"
+    result = cur.Curriculum(llm, settings, max_asks=2).propose(OBS)
     assert not result.ok and len(result.calls) == 2 and "no JSON object" in result.problems[0]
 
 

@@ -8,8 +8,8 @@ from rvlab.sim.world import World
 
 
 def _example(prompt: str) -> dict:
-    block = prompt.split("## Example answer", 1)[1].strip().split("\n", 1)[0]
-    return json.loads(block)
+    lines = prompt.split("## Example answer", 1)[1].strip().splitlines()
+    return json.loads(next(line for line in lines if line.startswith("{")))
 
 
 def test_example_is_the_next_rung_and_valid_for_the_scene():
@@ -33,3 +33,34 @@ def test_fixed_example_mode():
     fixed = _example(build_prompt(obs, completed=["place_cube_at_spot"], example_mode="fixed"))
     assert fixed["name"] == "stack_two_cubes"
     assert re.search(r"cube_\w+", fixed["description"])
+
+
+class _Stubborn:
+    """An LLM that always proposes the same invalid task (what the 1.5B model did in a real run)."""
+
+    name = "fake"
+
+    def complete(self, role, messages, **kw):
+        from rvlab.agents.llm.base import LLMResponse
+
+        text = '{"name": "x", "description": "stack cube_purple", "success_criteria": "", "checks": ' \
+               '[{"check": "on_top", "a": "cube_purple", "b": "cube_red"}], "difficulty": 3, "required_skills": []}'
+        return LLMResponse(text, 10, 10, 0.0, "fake", "fake")
+
+    def describe(self):
+        return "fake"
+
+
+def test_invalid_replies_fall_back_to_the_ladder_and_say_so():
+    from rvlab.agents.curriculum import Curriculum
+    from rvlab.config import load_settings
+
+    with World("tabletop") as world:
+        obs = world.observation()
+    settings = load_settings(environ={}, path=None)
+    result = Curriculum(_Stubborn(), settings).propose(obs)
+    assert result.fallback and result.proposal.source == "ladder"
+    assert result.proposal.name == "place_cube_at_spot" and len(result.rejected) == 3
+    settings.loop.curriculum_fallback = "skip"
+    result = Curriculum(_Stubborn(), settings).propose(obs)
+    assert result.proposal is None and not result.fallback

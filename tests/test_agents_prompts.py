@@ -9,7 +9,7 @@ from rvlab.agents import planner, prompts
 from test_agents_support import scene
 
 TEMPLATE_PLACEHOLDERS = {
-    "curriculum": {"objects", "free_spots", "workspace", "skills", "completed", "failed", "checks", "example",
+    "curriculum": {"objects", "free_spots", "workspace", "skills", "completed", "failed", "checks", "example", "example_note",
                    "request", "problems"},
     "planner": {"skills", "observation", "task", "feedback"},
     "critic": {"task", "pre", "post", "changes", "execution", "logs", "code"},

@@ -301,7 +301,8 @@ async def test_a_failed_start_is_a_modal_with_the_fix(tmp_path):
     app, _ = make_app(tmp_path, factory=factory)
     app.settings.llm.backend = "ollama"
     async with app.run_test(size=SIZE) as pilot:
-        await wait_for(pilot, lambda: isinstance(app.screen, ProblemModal), what="the problem modal")
+        await wait_for(pilot, lambda: isinstance(app.screen, ProblemModal) and app.screen.query("#act-scripted"),
+                       what="the problem modal")
         modal = app.screen
         assert "ollama serve" in str(modal.query_one("#problem-fix").render())
         assert "Traceback" not in str(modal.query_one("#problem-message").render())

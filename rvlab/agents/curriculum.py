@@ -50,7 +50,7 @@ class TaskProposal:
     checks: list[dict[str, Any]]
     difficulty: int
     required_skills: list[str] = field(default_factory=list)
-    source: str = "curriculum"  # curriculum | user
+    source: str = "curriculum"  # curriculum | user | ladder (fallback when every LLM reply was invalid)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -248,6 +248,8 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
         skills=prompts.format_skills(library, with_params=False, max_description=120),
         completed=_task_list(completed), failed=_task_list(failed), checks=ck.vocabulary_text(),
         example=_example(observation, completed, failed, example_mode), request=request_text,
+        example_note=("(a good next task for this scene: when unsure, answer with exactly this)"
+                      if example_mode == "next_rung" and not request else "(the format to follow)"),
         problems=problem_text)
 
 
@@ -439,6 +441,7 @@ class ProposalResult:
     problems: list[str]  # of the last reply when no proposal was accepted
     calls: list[prompts.LLMCall] = field(default_factory=list)
     rejected: list[list[str]] = field(default_factory=list)  # problems of each rejected reply, in order
+    fallback: bool = False  # every reply was invalid and the ladder's next task was taken instead
 
     @property
     def ok(self) -> bool:
@@ -472,6 +475,17 @@ class Curriculum:
             result.rejected.append(problems)
             previous = call.response.text
         result.problems = problems
+        if not request and self.settings.loop.curriculum_fallback == "ladder":
+            # Every reply was invalid: take the ladder's next task for this scene, labelled as such.
+            from rvlab.agents.ladder import next_rung
+
+            names = {str(f[0]) if isinstance(f, (tuple, list)) else str(f.get("name")) if isinstance(f, Mapping)
+                     else str(f) for f in failed}
+            rung = next_rung(observation, set(completed), names)
+            if rung is not None:
+                proposal, _ = proposal_from_data(rung, source="ladder")
+                if proposal is not None:
+                    result.proposal, result.fallback = proposal, True
         return result
 
 

@@ -26,8 +26,8 @@ from rvlab.tui.bridge import WAITING_TEXT, EventPump, PersonApproval
 from rvlab.tui.commands import LabCommands
 from rvlab.tui.errors import Problem, describe
 from rvlab.tui.history import RunHistory
-from rvlab.tui.messages import (ApprovalRequested, FrameRendered, LoopEnded, LoopEvent, LoopFailed, SessionReady,
-                                TokensPending)
+from rvlab.tui.messages import (ApprovalRequested, Deferred, FrameRendered, LoopEnded, LoopEvent, LoopFailed,
+                                SessionReady, TokensPending)
 from rvlab.tui.screens.lab import LabScreen
 from rvlab.tui.screens.runs import RunsScreen
 from rvlab.tui.screens.settings import SettingsScreen
@@ -100,6 +100,13 @@ class LabApp(App):
         self.set_keymap(keymap.load_keymap(_keymap_file()))
 
     # -- plumbing -----------------------------------------------------------------------------------------------
+
+    def defer(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+        """Run `fn(*args, **kwargs)` on the UI thread soon; from any thread, never blocks (see `Deferred`)."""
+        self.post_message(Deferred(fn, args, kwargs))
+
+    def on_deferred(self, message: Deferred) -> None:
+        message.fn(*message.args, **message.kwargs)
 
     def _new_pump(self) -> EventPump:
         return EventPump(lambda e: self.post_message(LoopEvent(e)), lambda: self.post_message(TokensPending()),
@@ -193,14 +200,16 @@ class LabApp(App):
         self.policy.reset()
         self.summary = None
         self.refresh_bindings()
-        self._run_loop()
+        # A daemon thread rather than a Textual worker: thread workers run in asyncio's default executor, which
+        # the app joins at exit, and a loop blocked in a long LLM call must not keep the lab from closing.
+        self._loop_thread = threading.Thread(target=self._run_loop, name="rvlab-loop", daemon=True)
+        self._loop_thread.start()
 
-    @work(thread=True, exclusive=True, group="loop", exit_on_error=False)
     def _run_loop(self) -> None:
         try:
             if self.session is None:
-                self.call_from_thread(self.lab.set_loop_state,
-                                      "starting: loading the simulator, sandbox and skill library…", "busy")
+                self.defer(self.lab.set_loop_state, "starting: loading the simulator, sandbox and skill library…",
+                           "busy")
                 try:
                     self.pump = self._new_pump()
                     self.session = self.session_factory(self.settings, self.pump, self.policy)
@@ -229,15 +238,15 @@ class LabApp(App):
         embedder = getattr(self.library, "embedder", None)
         if embedder is None or getattr(embedder, "loaded", True):
             return
-        self.call_from_thread(self.lab.set_note, "loading embedding model…")
+        self.defer(self.lab.set_note, "loading embedding model…")
         try:
             embedder.load()
         except Exception as exc:
-            self.call_from_thread(self.lab.set_note, "")
-            self.call_from_thread(self.notify, f"the embedding model did not load ({exc}); skill search will "
-                                  "fail until it does", title="embeddings", severity="warning")
+            self.defer(self.lab.set_note, "")
+            self.defer(self.notify, f"the embedding model did not load ({exc}); skill search will fail until it "
+                       "does", title="embeddings", severity="warning")
             return
-        self.call_from_thread(self.lab.set_note, "")
+        self.defer(self.lab.set_note, "")
 
     def on_loop_event(self, message: LoopEvent) -> None:
         event = message.event
@@ -333,12 +342,17 @@ class LabApp(App):
         if self.session is not None:
             self._control("stop_attempt")
 
-    @work(thread=True, group="control", exit_on_error=False)
     def _control(self, what: str) -> None:
-        try:
-            getattr(self.session.loop, what)()
-        except Exception as exc:
-            self.call_from_thread(self.show_problem, describe(exc, self.log_path))
+        """`loop.stop_attempt()` / `loop.cancel()` off the UI thread (killing the worker and restoring take time)."""
+        session = self.session
+
+        def run() -> None:
+            try:
+                getattr(session.loop, what)()
+            except Exception as exc:
+                self.defer(self.show_problem, describe(exc, self.log_path))
+
+        threading.Thread(target=run, name=f"rvlab-{what}", daemon=True).start()
 
     def action_cancel_run(self) -> None:
         if not self.loop_running:
@@ -368,11 +382,13 @@ class LabApp(App):
 
     @work(thread=True, exclusive=True, group="restart", exit_on_error=False)
     def _restart_worker(self, fresh: bool) -> None:
-        self._stop_loop(SHUTDOWN_WAIT_S)
+        if not self._stop_loop(SHUTDOWN_WAIT_S):
+            self.defer(self.lab.set_loop_state, "the loop did not stop in time (a long LLM call?); try again", "error")
+            return
         if fresh:
             self._close_session()
         self.settings_dirty = False
-        self.call_from_thread(self.start_run)
+        self.defer(self.start_run)
 
     def apply_settings(self, settings: Settings, changed: dict[str, Any]) -> None:
         self.settings = settings
@@ -413,10 +429,12 @@ class LabApp(App):
         self.lab.set_loop_state("closing: cancelling the run and restoring the world…", "busy")
         self._quit_worker()
 
-    @work(thread=True, group="quit", exit_on_error=False)
     def _quit_worker(self) -> None:
-        self._shutdown_lab()
-        self.call_from_thread(self.exit)
+        def run() -> None:
+            self._shutdown_lab()
+            self.defer(self.exit)
+
+        threading.Thread(target=run, name="rvlab-quit", daemon=True).start()
 
     def _shutdown_lab(self) -> None:
         self._closing = True
@@ -426,7 +444,10 @@ class LabApp(App):
             self.renderer.stop()
 
     def on_unmount(self) -> None:
-        self._shutdown_lab()
+        self._closing = True
+        self.policy.cancel()
+        self.pump.close()
+        threading.Thread(target=self._shutdown_lab, name="rvlab-shutdown", daemon=True).start()
 
 
 def _keymap_file() -> Path:

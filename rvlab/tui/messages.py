@@ -50,3 +50,14 @@ class LoopFailed(Message):
         super().__init__()
         self.problem = problem
         self.during = during  # "start" (building the session) | "run"
+
+
+class Deferred(Message):
+    """Run `fn(*args)` on the UI thread. Workers use this rather than `call_from_thread`, which blocks the
+    worker until the UI runs it, and so deadlocks a worker that is still running when the app exits."""
+
+    def __init__(self, fn: Any, args: tuple[Any, ...], kwargs: dict[str, Any] | None = None) -> None:
+        super().__init__()
+        self.fn = fn
+        self.args = args
+        self.kwargs = kwargs or {}

@@ -69,7 +69,7 @@ class RunsScreen(Screen):
                 runs[path.name] = load_run(path)
             except Exception:
                 continue
-        self.app.call_from_thread(self._show_runs, runs)
+        self.app.defer(self._show_runs, runs)
 
     def _show_runs(self, loaded: dict[str, RunHistory]) -> None:
         live: RunHistory | None = getattr(self.app, "history", None)

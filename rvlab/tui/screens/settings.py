@@ -102,15 +102,15 @@ class SettingsScreen(Screen):
         try:
             probe = probe_ollama(host)
         except Exception as exc:  # the probe is documented not to raise; be safe anyway
-            self.app.call_from_thread(self._show_models, None, f"cannot ask {host}: {exc}")
+            self.app.defer(self._show_models, None, f"cannot ask {host}: {exc}")
             return
         if not probe.answered:
-            self.app.call_from_thread(self._show_models, None, f"no Ollama server answers at {host} (start it with "
+            self.app.defer(self._show_models, None, f"no Ollama server answers at {host} (start it with "
                                       f"`ollama serve`; with backend auto the lab uses the scripted stand-in)")
         elif probe.models is None:
-            self.app.call_from_thread(self._show_models, None, f"Ollama at {host} answered but did not list models")
+            self.app.defer(self._show_models, None, f"Ollama at {host} answered but did not list models")
         else:
-            self.app.call_from_thread(self._show_models, probe.models, "")
+            self.app.defer(self._show_models, probe.models, "")
 
     def _show_models(self, models: list[str] | None, message: str) -> None:
         box = self.query_one("#settings-models", Static)

@@ -83,9 +83,9 @@ class SkillsScreen(Screen):
         try:
             records = library.list()
         except Exception as exc:
-            self.app.call_from_thread(self.app.show_problem, describe(exc, self.app.log_path))
+            self.app.defer(self.app.show_problem, describe(exc, self.app.log_path))
             return
-        self.app.call_from_thread(self._show, records, None, f"{len(records)} skills in {library.root}")
+        self.app.defer(self._show, records, None, f"{len(records)} skills in {library.root}")
 
     def _show(self, records: list[Any], scores: dict[str, float] | None, status: str) -> None:
         self.records = records
@@ -124,7 +124,7 @@ class SkillsScreen(Screen):
         library = self.library
         embedder = getattr(library, "_embedder", None)
         if embedder is None or not getattr(embedder, "loaded", False):
-            self.app.call_from_thread(self.say, "loading embedding model… (first search only)", "italic")
+            self.app.defer(self.say, "loading embedding model… (first search only)", "italic")
         try:
             hits = library.search(query, k=SEARCH_K)
             records = []
@@ -134,13 +134,13 @@ class SkillsScreen(Screen):
                 except Exception:
                     continue
         except Exception as exc:
-            self.app.call_from_thread(self.say, f"search failed: {exc}", "red")
-            self.app.call_from_thread(self.app.show_problem, describe(exc, self.app.log_path))
+            self.app.defer(self.say, f"search failed: {exc}", "red")
+            self.app.defer(self.app.show_problem, describe(exc, self.app.log_path))
             return
         if query != self.query_text:
             return  # a newer query is on its way
         scores = {f"{h.name}@{h.version}": h.score for h in hits}
-        self.app.call_from_thread(self._show, records, scores, f"{len(records)} skills match “{query}”")
+        self.app.defer(self._show, records, scores, f"{len(records)} skills match “{query}”")
 
     def action_focus_search(self) -> None:
         self.query_one("#skills-search", Input).focus()
@@ -224,8 +224,8 @@ class SkillsScreen(Screen):
         try:
             results = verify_stored(self.library, [ref], self.app.settings, 0)
         except Exception as exc:
-            self.app.call_from_thread(self.app.show_problem, describe(exc, self.app.log_path))
-            self.app.call_from_thread(self.say, f"re-verify of {ref} failed to run", "red")
+            self.app.defer(self.app.show_problem, describe(exc, self.app.log_path))
+            self.app.defer(self.say, f"re-verify of {ref} failed to run", "red")
             return
         _, verification, skipped = results[0]
         if skipped:
@@ -234,8 +234,8 @@ class SkillsScreen(Screen):
             msg, sev = f"{ref}: passed", "information"
         else:
             msg, sev = f"{ref}: FAILED ({verification.ended}: {verification.error})", "error"
-        self.app.call_from_thread(self.app.notify, msg, title="re-verify", severity=sev)
-        self.app.call_from_thread(self.reload)
+        self.app.defer(self.app.notify, msg, title="re-verify", severity=sev)
+        self.app.defer(self.reload)
 
     def action_delete(self) -> None:
         from rvlab.tui.screens.dialogs import ConfirmModal
@@ -255,11 +255,11 @@ class SkillsScreen(Screen):
         try:
             removed = self.library.remove(ref)
         except Exception as exc:
-            self.app.call_from_thread(self.app.show_problem, describe(exc, self.app.log_path))
+            self.app.defer(self.app.show_problem, describe(exc, self.app.log_path))
             return
-        self.app.call_from_thread(self.app.notify, f"deleted {', '.join(r.ref for r in removed) or ref}",
+        self.app.defer(self.app.notify, f"deleted {', '.join(r.ref for r in removed) or ref}",
                                   title="skills")
-        self.app.call_from_thread(self.reload)
+        self.app.defer(self.reload)
 
     def action_export(self) -> None:
         from rvlab.tui.screens.dialogs import AskModal
@@ -283,7 +283,7 @@ class SkillsScreen(Screen):
                 raise FileNotFoundError(f"{target.parent}: no such directory")
             n_skills, n_versions = export_library(self.library, target)
         except Exception as exc:
-            self.app.call_from_thread(self.app.show_problem, describe(exc, self.app.log_path))
+            self.app.defer(self.app.show_problem, describe(exc, self.app.log_path))
             return
-        self.app.call_from_thread(self.app.notify, f"wrote {n_skills} skills ({n_versions} versions) to {target}",
+        self.app.defer(self.app.notify, f"wrote {n_skills} skills ({n_versions} versions) to {target}",
                                   title="export")
