@@ -378,6 +378,11 @@ class LearningLoop:
             if decision.code is not None and decision.code != planned.code:
                 code = decision.code
                 planned = self.planner_validate(code, proposal, obs, skills, known)
+                # The record keeps both: code.py is what ran, generated.py what the planner wrote.
+                self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))
+                if self.recorder is not None:
+                    self.recorder.write_attempt_file(self._task_id, attempt, "generated.py", plan.skill.code)
+                    self.recorder.write_attempt_file(self._task_id, attempt, "code.py", code)
             if planned.problems:
                 feedback.append(format_feedback(attempt, problems=planned.problems))
                 stats.ended = "invalid_code"
@@ -450,6 +455,14 @@ class LearningLoop:
             success = False
         elif decision.action == "retry":
             success = False
+        if decision.action != "accept":
+            if self.recorder is not None:
+                self.recorder.write_attempt_file(self._task_id, attempt, "decision.json",
+                                                 {"action": decision.action, "success": success,
+                                                  "note": decision.note})
+            self.emit(ev.Notice(self._task_id, attempt, "info",
+                                f"verdict {decision.action}: the attempt counts as "
+                                f"{'success' if success else 'failure'}"))
         for callee in getattr(planned, "calls", []) or []:
             try:
                 self.library.record_use(callee, success)
