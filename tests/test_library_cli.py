@@ -142,7 +142,7 @@ def test_usage_errors_exit_2(capsys, libdir: Path, tmp_path: Path) -> None:
     lib = ["--library", str(libdir)]
     cases = [
         (["skills", "add", str(tmp_path / "missing.py")], "no such file"),
-        (["skills", "add", str(FIXTURE_SKILLS / "return_home.py"), "--kwargs", "{bad"], "--kwargs is not JSON"),
+        (["skills", "add", str(FIXTURE_SKILLS / "return_home.py"), "--kwargs", "{bad"], "--kwargs: not valid JSON"),
         (["skills", "add", str(FIXTURE_SKILLS / "return_home.py"), "--kwargs", "[1]"], "JSON object"),
         (["skills", "verify"], "NAME[@V] or --all"),
         (["skills", "verify", "return_home", "--all"], "NAME[@V] or --all"),

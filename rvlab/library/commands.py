@@ -194,13 +194,9 @@ def _read_skill_file(file: str) -> str:
 
 
 def _parse_kwargs(text: str) -> dict[str, Any]:
-    try:
-        kwargs = json.loads(text or "{}")
-    except ValueError as exc:
-        raise _usage(f"--kwargs is not JSON: {exc}") from None
-    if not isinstance(kwargs, dict):
-        raise _usage('--kwargs must be a JSON object, e.g. \'{"cube_name": "cube_red"}\'')
-    return kwargs
+    from rvlab.sandbox.commands import parse_kwargs  # one parser (and one message) for every --kwargs
+
+    return parse_kwargs(text)
 
 
 def _check_add(args: argparse.Namespace) -> None:
