@@ -94,6 +94,7 @@ class LoopSettings:
     verdict_policy: str = "checks_veto"  # checks_veto | checks_only | critic_only | both_agree
     scene_reset: str = "per_attempt"  # per_attempt | per_task | carry_over
     min_success: float = 0.0
+    curriculum: str = "llm"  # llm (the curriculum agent proposes) | ladder (the built-in task ladder, no LLM call)
     curriculum_example: str = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
     curriculum_fallback: str = "ladder"  # ladder (take the ladder's next task when every reply was invalid) | skip
 
@@ -252,6 +253,7 @@ def validate(settings: Settings) -> None:
         "loop.scene_reset": (settings.loop.scene_reset, ("per_attempt", "per_task", "carry_over")),
         "loop.curriculum_example": (settings.loop.curriculum_example, ("next_rung", "fixed")),
         "loop.curriculum_fallback": (settings.loop.curriculum_fallback, ("ladder", "skip")),
+        "loop.curriculum": (settings.loop.curriculum, ("llm", "ladder")),
     }
     for key, (value, allowed) in choices.items():
         if value not in allowed:

@@ -254,8 +254,21 @@ class LearningLoop:
     # --- one task ----------------------------------------------------------------------------------------
 
     def _propose(self, stats: TaskStats, request: str = "") -> TaskProposal | None:
-        self._state("proposing", "asking the curriculum for the next task")
         obs = self.world.observation()
+        if self.settings.loop.curriculum == "ladder" and not request:
+            # The built-in ladder instead of an LLM curriculum (a lever for small models: no tokens spent on
+            # choosing tasks); labelled `source: ladder` in every proposal.
+            from rvlab.agents.curriculum import proposal_from_data
+            from rvlab.agents.ladder import next_rung
+
+            self._state("proposing", "taking the next task of the built-in ladder (loop.curriculum = ladder)")
+            failed = {str(f.get("name")) for f in self.memory.failed}
+            rung = next_rung(obs, set(self.memory.completed), failed)
+            proposal = proposal_from_data(rung, source="ladder")[0] if rung is not None else None
+            if proposal is None:
+                self.emit(ev.Notice(self._task_id, 0, "warning", "the ladder has no task left for this scene"))
+            return proposal
+        self._state("proposing", "asking the curriculum for the next task")
         result = self.curriculum.propose(obs, self._library_summary(), self.memory.completed, self.memory.failed,
                                          request=request, on_token=self._token("curriculum"))
         for call in result.calls:

@@ -147,3 +147,18 @@ def test_miss_first_fault_runs_reflection_and_retry(tmp_path):
     prompts = [json.loads(l) for l in (session.recorder.dir / "llm.jsonl").read_text().splitlines()]
     second = [p["prompt"] for p in prompts if p["role"] == "planner"][1]
     assert "Failed checks" in second and "near_xy" in second  # the numbers of the failed check are fed back
+
+
+def test_ladder_curriculum_needs_no_llm_call_for_proposals(tmp_path):
+    events = Collector()
+    session = build_session(_settings(tmp_path, **{"loop.curriculum": "ladder"}), events, AutoApproval())
+    try:
+        summary = session.loop.run(2)
+    finally:
+        session.close()
+    roles = [e.role for e in events if isinstance(e, ev.LLMCalled)]
+    assert "curriculum" not in roles and roles.count("planner") == 2
+    proposals = [e.proposal for e in events if isinstance(e, ev.ProposalReady)]
+    assert [p["name"] for p in proposals] == ["place_cube_at_spot", "put_cube_in_box"]
+    assert all(p["source"] == "ladder" for p in proposals)
+    assert [t["success"] for t in summary["tasks"]] == [True, True]

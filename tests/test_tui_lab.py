@@ -286,6 +286,45 @@ async def test_settings_apply_and_validation(tmp_path):
 
 
 @async_test
+async def test_settings_list_the_servers_models(tmp_path):
+    from fake_ollama import FakeOllama
+
+    app, factory = make_app(tmp_path, autostart=False)
+    with FakeOllama(models=["qwen2.5-coder:1.5b", "llama3.2:3b"]) as fake:
+        async with app.run_test(size=SIZE) as pilot:
+            await pilot.press("f4")
+            screen = app.screen
+            screen.query_one("#set-llm__ollama_host").value = fake.url
+            await pilot.press("ctrl+l")
+            models = screen.query_one("#settings-models")
+            await wait_for(pilot, lambda: "llama3.2:3b" in str(models.render()), what="the server's models")
+            planner = screen.query_one("#set-llm__roles__planner__model")
+            assert planner.suggester is not None
+            assert await planner.suggester.get_suggestion("lla") == "llama3.2:3b"
+            planner.value = "llama3.2:3b"
+            await pilot.press("ctrl+s")
+            assert app.settings.llm.model_for("planner") == "llama3.2:3b"
+
+
+@async_test
+async def test_a_locked_library_is_a_modal_with_the_fix(tmp_path):
+    from rvlab.library.errors import LibraryLocked
+
+    def factory(settings, emit, policy):
+        raise LibraryLocked("the skill library index at /x is in use by another process")
+
+    app, _ = make_app(tmp_path, factory=factory)
+    async with app.run_test(size=SIZE) as pilot:
+        await wait_for(pilot, lambda: isinstance(app.screen, ProblemModal) and app.screen.query("#act-close"),
+                       what="the problem modal")
+        assert app.screen.problem.title == "Skill library locked"
+        assert "--library" in str(app.screen.query_one("#problem-fix").render())
+        assert not app.screen.query("#act-scripted")  # not an LLM problem
+        await pilot.press("escape")
+        assert not isinstance(app.screen, ProblemModal) and not app.loop_running
+
+
+@async_test
 async def test_a_failed_start_is_a_modal_with_the_fix(tmp_path):
     from rvlab.agents.llm.base import LLMError
 
@@ -317,9 +356,11 @@ async def test_quit_cancels_a_waiting_loop(tmp_path):
     app, factory = make_app(tmp_path)
     async with app.run_test(size=SIZE) as pilot:
         await to_stage(pilot, app, "proposal")
-        await pilot.press("ctrl+q")
-        await wait_for(pilot, lambda: factory.made[-1].closed, what="the session to close")
+        await app.run_action("quit")  # as ctrl+q (pilot.press would wait for a screen that is going away)
+        await wait_for(pilot, lambda: not app.is_running, what="the app to exit")
+    assert factory.made[-1].closed
     assert decisions(factory)[-1] == ProposalDecision("stop")
+    assert app.return_code == 0
 
 
 @pytest.mark.parametrize("size", [(80, 24), (200, 60)])

@@ -95,7 +95,7 @@ class LabApp(App):
         self.summary: dict[str, Any] | None = None
         self._loop_done = threading.Event()
         self._loop_done.set()
-        self._closing = False
+        self._lab_closing = False
         self.log_path = settings.home_dir / "lab.log"
         self.set_keymap(keymap.load_keymap(_keymap_file()))
 
@@ -143,7 +143,7 @@ class LabApp(App):
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "new_run":
-            return not self._closing
+            return not self._lab_closing
         return True
 
     # -- frames -------------------------------------------------------------------------------------------------
@@ -193,7 +193,7 @@ class LabApp(App):
     # -- the loop -------------------------------------------------------------------------------------------------
 
     def start_run(self) -> None:
-        if self.loop_running or self._closing:
+        if self.loop_running or self._lab_closing:
             return
         self.loop_running = True
         self._loop_done.clear()
@@ -223,7 +223,8 @@ class LabApp(App):
                 self.post_message(LoopFailed(describe(exc, self.log_path), "run"))
                 return
             summary = summary if isinstance(summary, dict) else None
-            cancelled = bool(summary.get("cancelled")) if summary else self.policy.cancelled
+            # the policy's "stop" also ends a run, without setting the loop's own cancel flag
+            cancelled = bool(summary and summary.get("cancelled")) or self.policy.cancelled
             self.post_message(LoopEnded(summary, cancelled))
         finally:
             self._loop_done.set()
@@ -311,7 +312,7 @@ class LabApp(App):
         self.last_problem = problem
         self.lab.request_done()
         self.lab.set_loop_state(f"{problem.title.lower()}: {problem.message}", "error")
-        if self._closing:
+        if self._lab_closing:
             return
         actions: list[tuple[str, str]] = [("retry", "Retry"), ("settings", "Settings (F4)"), ("close", "Close")]
         if problem.kind == "llm" and self.settings.llm.backend != "scripted":
@@ -423,9 +424,9 @@ class LabApp(App):
                 pass
 
     async def action_quit(self) -> None:
-        if self._closing:
+        if self._lab_closing:
             return
-        self._closing = True
+        self._lab_closing = True
         self.lab.set_loop_state("closing: cancelling the run and restoring the world…", "busy")
         self._quit_worker()
 
@@ -437,14 +438,14 @@ class LabApp(App):
         threading.Thread(target=run, name="rvlab-quit", daemon=True).start()
 
     def _shutdown_lab(self) -> None:
-        self._closing = True
+        self._lab_closing = True
         self._stop_loop(SHUTDOWN_WAIT_S)
         self._close_session()
         if self.renderer is not None:
             self.renderer.stop()
 
     def on_unmount(self) -> None:
-        self._closing = True
+        self._lab_closing = True
         self.policy.cancel()
         self.pump.close()
         threading.Thread(target=self._shutdown_lab, name="rvlab-shutdown", daemon=True).start()
@@ -471,6 +472,9 @@ class TerminalGuard:
         self.streams: tuple[Any, Any] | None = None
 
     def __enter__(self) -> "TerminalGuard":
+        # COLUMNS/LINES in the environment would pin the size (Textual reads it through shutil on every
+        # resize); the terminal itself knows better.
+        self.env = {k: os.environ.pop(k) for k in ("COLUMNS", "LINES") if k in os.environ}
         try:
             if not (os.isatty(1) and os.isatty(2)):
                 return self
@@ -492,6 +496,7 @@ class TerminalGuard:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        os.environ.update(getattr(self, "env", {}))
         if self.streams is not None:
             for stream in (sys.__stdout__, sys.__stderr__):
                 try:

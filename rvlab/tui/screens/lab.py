@@ -57,6 +57,7 @@ class LabScreen(Screen):
         self.task_id = 0
         self.attempt = 0
         self.context = ""
+        self.last_result: dict[str, Any] | None = None
         self.note = ""  # background work the person should know about ("loading embedding model…")
 
     def compose(self) -> ComposeResult:
@@ -124,6 +125,14 @@ class LabScreen(Screen):
         if action == "cancel_run":
             return bool(getattr(self.app, "loop_running", False))
         return True
+
+    def refresh_bindings(self) -> None:
+        """Also redraw the footer when the terminal window is not focused (Textual's footer waits for focus,
+        but the loop changes what is valid without a key press, and tmux panes never report focus)."""
+        super().refresh_bindings()
+        if self.is_mounted and not self.app.app_focus:
+            for footer in self.query(Footer):
+                footer.call_after_refresh(footer.recompose)
 
     def on_descendant_focus(self) -> None:
         self.refresh_bindings()
@@ -297,6 +306,7 @@ class LabScreen(Screen):
     def _execution_finished(self, result: dict[str, Any]) -> None:
         log = self.log_view
         self.executing = False
+        self.last_result = result
         self.query_one("#stop", Button).disabled = True
         ended = str(result.get("ended", ""))
         error = result.get("error")

@@ -1,0 +1,187 @@
+"""Pilot tests of the lab driving the real learning loop: the real world, sandbox, library and run recorder,
+with the scripted backend (a deterministic offline stand-in for the LLM) and a temporary home."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from rvlab.config import Settings
+from rvlab.tui.app import LabApp
+from rvlab.tui.screens.dialogs import ProblemModal
+from test_tui_support import async_test, wait_for
+
+pytest.importorskip("pybullet")
+
+SIZE = (160, 48)
+
+
+def real_app(tmp_path, **settings):
+    s = Settings()
+    s.home = str(tmp_path / "home")
+    s.llm.backend = "scripted"
+    s.sim.realtime = 0.0
+    s.loop.tasks = 1
+    for key, value in settings.items():
+        obj = s
+        parts = key.split("__")
+        for p in parts[:-1]:
+            obj = getattr(obj, p)
+        setattr(obj, parts[-1], value)
+    return LabApp(s)
+
+
+async def stage(pilot, app, kind, timeout=60.0):
+    await wait_for(pilot, lambda: app.lab.stage == kind, timeout, what=f"the loop to ask for the {kind}")
+
+
+def log_text(app) -> str:
+    return "\n".join(app.lab.log_view.lines_text)
+
+
+@async_test
+async def test_proposal_to_stored_skill_found_by_search(tmp_path):
+    # auto with no server answering: the lab says it uses the scripted stand-in, then works offline
+    app = real_app(tmp_path, llm__backend="auto", llm__ollama_host="http://127.0.0.1:9")
+    async with app.run_test(size=SIZE) as pilot:
+        await stage(pilot, app, "proposal")
+        assert any("scripted" in n.message for n in app._notifications)
+        lab = app.lab
+        proposal = lab.task_card.proposal
+        assert proposal["checks"] and "waiting for you" in lab.status.text
+        await wait_for(pilot, lambda: lab.world.strips, 30, what="the scene's camera image")
+        await pilot.press("a")
+        await stage(pilot, app, "code")
+        code = lab.code.code
+        assert "def run(robot" in code and lab.code.editable
+        # edit: a log line at the top of run(), typed like a person would
+        run_line = next(i for i, line in enumerate(code.splitlines()) if line.startswith("def run("))
+        await pilot.press("e")
+        lab.code.editor.move_cursor((run_line + 1, 0))
+        await pilot.press(*"    robot.log('edited by a person')", "enter")
+        assert "robot.log('edited by a person')" in lab.code.code
+        frames_before = lab.world.frames
+        await pilot.press("ctrl+r")
+        await stage(pilot, app, "verdict")
+        log = log_text(app)
+        assert "you edited the code and ran it" in log
+        assert "edited by a person" in log.split("you edited the code and ran it")[1]  # the sandbox ran our line
+        assert lab.world.frames > frames_before  # the view followed the run
+        verdict = lab.verdict.verdict
+        assert verdict["success"] is True and verdict["checks"] and all(c["passed"] for c in verdict["checks"])
+        shown = str(lab.verdict.render())
+        assert "SUCCESS" in shown and "critic" in shown and "confidence 90%" in shown
+        assert verdict["checks"][0]["name"] in shown
+        await pilot.press("a")
+        await stage(pilot, app, "store")
+        modal = app.screen
+        modal.query_one("#s-name").value = "place_red_cube_by_hand"
+        modal.query_one("#s-description").value = "Move the red cube onto a free table spot, edited in the lab."
+        await pilot.press("ctrl+s")
+        await wait_for(pilot, lambda: not app.loop_running, 60, what="the run to finish")
+        assert "stored skill place_red_cube_by_hand@1" in log_text(app)
+        assert "run finished: 1 of 1 tasks succeeded" in lab.status.text
+        record = app.library.get("place_red_cube_by_hand")
+        assert "edited by a person" in app.library.read_source(record.name, record.version)
+
+        await pilot.press("f2")
+        skills = app.screen
+        await wait_for(pilot, lambda: "place_red_cube_by_hand@1" in skills.query_one("SkillTable").refs, 30,
+                       what="the stored skill in the table")
+        await pilot.press(*"red cube onto a free spot edited in the lab")
+        await wait_for(pilot, lambda: "match" in str(skills.query_one("#skills-status").render()), 90,
+                       what="the semantic search")
+        table = skills.query_one("SkillTable")
+        assert table.refs[0] == "place_red_cube_by_hand@1"
+        assert "edited by a person" in skills.query_one("#skill-code").text
+        tree = skills.query_one("CallTree")
+        assert "place_red_cube_by_hand@1" in str(tree.root.label)
+        assert any("pick_and_place_cube" in str(n.label) for n in tree.root.children)
+
+        await pilot.press("escape", "escape", "f3")
+        runs = app.screen
+        await wait_for(pilot, lambda: runs.query_one("#runs-table").row_count >= 1, 10, what="the run in Runs")
+        await wait_for(pilot, lambda: runs.query_one("#attempts-table").row_count >= 1, 10, what="its attempt")
+
+
+@async_test
+async def test_stop_retry_override_and_cancel(tmp_path):
+    app = real_app(tmp_path, sim__realtime=1.0, loop__retries=3)
+    async with app.run_test(size=SIZE) as pilot:
+        lab = app.lab
+        await stage(pilot, app, "proposal")
+        await pilot.press("a")
+        await stage(pilot, app, "code")
+        await pilot.press("a")
+        await wait_for(pilot, lambda: lab.executing, 30, what="the attempt to start")
+        start_frames, t0 = lab.world.frames, time.monotonic()
+        await wait_for(pilot, lambda: (lab.objects.observation or {}).get("sim_time_s", 0) > 1.5, 30,
+                       what="the arm to move")
+        rate = (lab.world.frames - start_frames) / (time.monotonic() - t0)
+        assert rate >= 8, f"the view updated at {rate:.1f} Hz"
+        assert "x stops it" in lab.status.text
+        await pilot.press("x")
+        await stage(pilot, app, "verdict")
+        attempt = app.history.tasks[lab.task_id].attempts[1]
+        assert attempt.ended == "stopped"
+        assert "world restored" in log_text(app)
+        pre = lab.last_result["pre"]
+        await wait_for(pilot, lambda: lab.objects.observation["objects"] == pre["objects"], 10,
+                       what="the table to show the restored positions")
+        assert lab.objects.observation["holding"] is None
+        assert lab.verdict.verdict["success"] is False and "FAILURE" in str(lab.verdict.render())
+
+        app.session.world.realtime = 0.0  # flat out from here on
+        await pilot.press("r")  # retry with reflection
+        await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 2, 60, what="attempt 2's code")
+        assert "reflection:" in log_text(app)
+        await pilot.press("a")
+        await stage(pilot, app, "verdict")
+        assert lab.verdict.verdict["success"] is True
+        await pilot.press("o")
+        modal = app.screen
+        assert modal.query_one("#o-failure").value
+        modal.query_one("#o-note").value = "I want it placed more gently"
+        await pilot.press("ctrl+s")
+        await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 3, 60, what="attempt 3 after override")
+        assert "you overrode the verdict: failure (I want it placed more gently)" in log_text(app)
+        await pilot.press("X")  # cancel the run
+        await wait_for(pilot, lambda: not app.loop_running, 30, what="the run to be cancelled")
+        assert "run cancelled" in lab.status.text
+        assert app.history.tasks[lab.task_id].attempts[2].success is True  # the verdict as judged, before override
+
+
+@async_test
+async def test_no_ollama_server_is_a_modal_with_the_fix(tmp_path):
+    from fake_ollama import closed_port
+
+    host = f"http://127.0.0.1:{closed_port()}"
+    app = real_app(tmp_path, llm__backend="ollama", llm__ollama_host=host, llm__retries=0, llm__timeout_s=5.0)
+    async with app.run_test(size=SIZE) as pilot:
+        await wait_for(pilot, lambda: isinstance(app.screen, ProblemModal) and app.screen.query("#act-scripted"), 60,
+                       what="the problem modal")
+        modal = app.screen
+        message = str(modal.query_one("#problem-message").render())
+        fix = str(modal.query_one("#problem-fix").render())
+        assert "Ollama" in message and host.removeprefix("http://") in message and "Traceback" not in message
+        assert "ollama serve" in fix
+        assert app.lab.status.mode == "error"
+        await pilot.click("#act-scripted")
+        await stage(pilot, app, "proposal")
+        assert app.settings.llm.backend == "scripted"
+
+
+@async_test
+async def test_a_missing_model_says_how_to_pull_it(tmp_path):
+    from fake_ollama import FakeOllama
+
+    with FakeOllama(models=["qwen2.5-coder:1.5b"]) as fake:
+        app = real_app(tmp_path, llm__backend="ollama", llm__ollama_host=fake.url, llm__model="not-pulled:7b",
+                       llm__retries=0)
+        async with app.run_test(size=SIZE) as pilot:
+            await wait_for(pilot, lambda: isinstance(app.screen, ProblemModal) and app.screen.query("#act-close"),
+                           60, what="the problem modal")
+            problem = app.screen.problem
+            assert problem.title == "Model missing" and "not-pulled:7b" in problem.message
+            assert "ollama pull not-pulled:7b" in problem.fix
