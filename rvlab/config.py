@@ -96,6 +96,7 @@ class LoopSettings:
     min_success: float = 0.0
     curriculum: str = "llm"  # llm (the curriculum agent proposes) | ladder (the built-in task ladder, no LLM call)
     curriculum_example: str = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
+    planner_example: str = "matched"  # matched (the few-shot example closest to the task) | fixed (stack)
     curriculum_fallback: str = "ladder"  # ladder (take the ladder's next task when every reply was invalid) | skip
 
 
@@ -254,6 +255,7 @@ def validate(settings: Settings) -> None:
         "loop.curriculum_example": (settings.loop.curriculum_example, ("next_rung", "fixed")),
         "loop.curriculum_fallback": (settings.loop.curriculum_fallback, ("ladder", "skip")),
         "loop.curriculum": (settings.loop.curriculum, ("llm", "ladder")),
+        "loop.planner_example": (settings.loop.planner_example, ("matched", "fixed")),
     }
     for key, (value, allowed) in choices.items():
         if value not in allowed:

@@ -64,3 +64,23 @@ def test_invalid_replies_fall_back_to_the_ladder_and_say_so():
     settings.loop.curriculum_fallback = "skip"
     result = Curriculum(_Stubborn(), settings).propose(obs)
     assert result.proposal is None and not result.fallback
+
+
+def test_planner_example_matches_the_kind_of_task():
+    from rvlab.agents.ladder import LADDER
+    from rvlab.agents.planner import build_prompt, choose_example
+
+    with World("tabletop") as world:
+        obs = world.observation()
+    kinds = {}
+    for name, build in LADDER:
+        proposal = build(obs, ["cube_red", "cube_green", "cube_blue", "cube_yellow"], name)
+        if proposal is not None:
+            kinds[name] = choose_example(proposal)
+    assert kinds["place_cube_at_spot"] == "place" and kinds["put_cube_in_box"] == "box"
+    assert kinds["stack_two_cubes"] == "stack" and kinds["line_of_three_cubes"] == "line"
+    assert kinds["pyramid_of_three_cubes"] == "line"
+    place = {"checks": [{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.1]}]}
+    assert choose_example(place, "fixed") == "stack"
+    text = build_prompt({"name": "t", "description": "d", "checks": place["checks"]}, obs)
+    assert '"name": "place_cube_at"' in text and '"name": "stack_cubes"' not in text

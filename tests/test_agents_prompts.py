@@ -11,7 +11,7 @@ from test_agents_support import scene
 TEMPLATE_PLACEHOLDERS = {
     "curriculum": {"objects", "free_spots", "workspace", "skills", "completed", "failed", "checks", "example", "example_note",
                    "request", "problems"},
-    "planner": {"skills", "observation", "task", "feedback"},
+    "planner": {"skills", "observation", "task", "feedback", "example"},
     "critic": {"task", "pre", "post", "changes", "execution", "logs", "code"},
     "reflection": {"task", "code", "outcome", "failed_checks", "changes", "logs"},
 }

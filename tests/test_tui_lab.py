@@ -370,3 +370,27 @@ async def test_layout_survives_small_and_large_terminals(tmp_path, size):
     async with app.run_test(size=size) as pilot:
         await to_stage(pilot, app, "proposal")
         assert app.lab.world.size.width > 0 and app.lab.code.size.height > 0
+
+
+@async_test
+async def test_keys_can_be_remapped(tmp_path, monkeypatch):
+    keymap = tmp_path / "keymap.toml"
+    keymap.write_text('"lab.approve_proposal" = "y"\n')
+    monkeypatch.setattr("rvlab.tui.app._keymap_file", lambda: keymap)
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("y")
+        await to_stage(pilot, app, "code")
+        assert decisions(factory)[0] == ProposalDecision("approve")
+
+
+def test_the_lab_needs_a_terminal(capsys, monkeypatch):
+    import argparse
+
+    from rvlab.tui.app import cmd_lab
+
+    monkeypatch.delenv("RVLAB_LAB_FORCE", raising=False)
+    monkeypatch.setattr("sys.stdin.isatty", lambda: False, raising=False)
+    assert cmd_lab(argparse.Namespace(), Settings()) == 2
+    assert "--auto" in capsys.readouterr().err

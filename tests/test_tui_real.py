@@ -116,10 +116,10 @@ async def test_stop_retry_override_and_cancel(tmp_path):
         await pilot.press("a")
         await wait_for(pilot, lambda: lab.executing, 30, what="the attempt to start")
         start_frames, t0 = lab.world.frames, time.monotonic()
-        await wait_for(pilot, lambda: (lab.objects.observation or {}).get("sim_time_s", 0) > 1.5, 30,
-                       what="the arm to move")
+        await wait_for(pilot, lambda: time.monotonic() - t0 > 2.0, 10, what="two seconds of the run")
+        assert lab.executing, "the attempt ended before it could be watched"
         rate = (lab.world.frames - start_frames) / (time.monotonic() - t0)
-        assert rate >= 8, f"the view updated at {rate:.1f} Hz"
+        assert rate >= 10, f"the view updated at {rate:.1f} Hz during execution"
         assert "x stops it" in lab.status.text
         await pilot.press("x")
         await stage(pilot, app, "verdict")

@@ -18,6 +18,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
+from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
@@ -74,11 +75,37 @@ def feedback_section(feedback: Sequence[str]) -> str:
     return ("## Previous attempts (they failed; fix these problems, do not repeat them)\n" + "\n\n".join(parts))
 
 
+EXAMPLE_FOR_PREDICATE = {"near_xy": "place", "at": "place", "on_table": "place", "in_box": "box", "on_top": "stack",
+                         "stack": "stack", "height_of": "stack"}
+EXAMPLES = ("place", "box", "stack", "line")
+
+
+def choose_example(task: TaskProposal | Mapping[str, Any], mode: str = "matched") -> str:
+    """Which few-shot example (`prompts/examples/<name>.py`) fits the task: small models copy the example's
+    structure, so it should be the closest kind of task. `fixed` always shows the stack example."""
+    if mode != "matched":
+        return "stack"
+    checks = task.checks if isinstance(task, TaskProposal) else list(task.get("checks") or [])
+    if len(ck.moved_objects(checks)) >= 3 or any(c.get("check") in ("aligned", "spacing", "order") for c in checks):
+        return "line"
+    votes = [EXAMPLE_FOR_PREDICATE.get(str(c.get("check")), "") for c in checks]
+    for name in ("box", "stack", "place"):
+        if name in votes:
+            return name
+    return "stack"
+
+
+def example_code(name: str) -> str:
+    return prompts.load_example(name).rstrip() + "\n"
+
+
 def build_prompt(task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
-                 feedback: Sequence[str] = ()) -> str:
-    """Render `prompts/planner.txt`: API and rules (fixed), retrieved skills, scene, task, prior feedback."""
+                 feedback: Sequence[str] = (), example_mode: str = "matched") -> str:
+    """Render `prompts/planner.txt`: API and rules (fixed), the matched example, retrieved skills, scene, task,
+    prior feedback."""
     return prompts.render("planner", skills=prompts.format_skills(skills), observation=prompts.format_observation(observation),
-                          task=_task_text(task), feedback=feedback_section(feedback))
+                          task=_task_text(task), feedback=feedback_section(feedback),
+                          example=example_code(choose_example(task, example_mode)))
 
 
 def fixed_prompt_tokens() -> int:
@@ -402,7 +429,7 @@ class Planner:
         """`skills`: the retrieved top-k (shown in the prompt); `known_skills`: every callable name
         (defaults to the shown ones)."""
         skills = list(skills)
-        text = build_prompt(task, observation, skills, feedback)
+        text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example)
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
         task_name = task.name if isinstance(task, TaskProposal) else str(task.get("name", ""))

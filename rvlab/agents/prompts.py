@@ -55,6 +55,16 @@ def load_template(name: str) -> str:
     return template_path(name).read_text(encoding="utf-8")
 
 
+def load_example(name: str) -> str:
+    """A few-shot skill example, `examples/<name>.py`, from the user's prompt dir or the repo's."""
+    for directory in template_dirs():
+        path = directory / "examples" / f"{name}.py"
+        if path.is_file():
+            return path.read_text(encoding="utf-8")
+    raise PromptError(f"example {name!r} not found (looked in "
+                      f"{', '.join(str(d / 'examples') for d in template_dirs())})")
+
+
 def placeholders(template: str) -> set[str]:
     """The placeholder names a template uses (`$name` and `${name}`)."""
     names: set[str] = set()

@@ -36,13 +36,14 @@ LAB_BINDINGS = [
     Binding("s", "skip", "skip", id="lab.skip"),
     # execution
     Binding("x", "stop", "stop", id="lab.stop"),
-    Binding("X", "cancel_run", "cancel run", id="lab.cancel_run"),
     # verdict
     Binding("a", "accept", "accept", id="lab.accept"),
     Binding("j", "reject", "reject", id="lab.reject"),
     Binding("o", "override", "override", id="lab.override"),
     Binding("r", "retry", "retry w/ reflection", id="lab.retry"),
     Binding("v", "store_skill", "store…", id="lab.store"),
+    # the whole run
+    Binding("X", "cancel_run", "cancel run", id="lab.cancel_run"),
 ]
 
 SKILLS_BINDINGS = [

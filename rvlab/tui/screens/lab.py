@@ -71,7 +71,7 @@ class LabScreen(Screen):
                     yield WorldView(id="world")
                     with Vertical(id="world-side"):
                         yield ObjectTable(id="objects")
-                        yield Button("■ stop (x)", id="stop", variant="error", disabled=True)
+                        yield Button("■ stop (x)", id="stop", variant="error", disabled=True, compact=True)
                 yield RobotLog(id="log")
                 yield VerdictPanel(id="verdict")
         yield Footer()

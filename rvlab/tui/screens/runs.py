@@ -84,7 +84,8 @@ class RunsScreen(Screen):
             label = Text(run_id + (" (live)" if h is live else ""), style="bold" if h is live else "")
             table.add_row(label, h.backend, str(h.n_tasks), str(h.n_success), str(h.total_tokens), key=run_id)
         self.query_one("#runs-status", Static).update(
-            f"{len(order)} runs in {self.app.settings.runs_dir}  ·  o or Enter opens an attempt")
+            f"{len(order)} run{'' if len(order) == 1 else 's'} in {self.app.settings.runs_dir}  ·  "
+            "o or Enter opens an attempt")
         if order:
             self.selected_run = self.selected_run if self.selected_run in self.runs else order[0]
             self._show_run(self.selected_run)

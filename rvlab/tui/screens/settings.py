@@ -50,29 +50,32 @@ class SettingsScreen(Screen):
         with VerticalScroll(id="settings-form"):
             with Grid(classes="settings-grid"):
                 yield Label("LLM backend")
-                yield Select([(b, b) for b in BACKENDS], value=s.llm.backend, allow_blank=False, id=wid("llm.backend"))
+                yield Select([(b, b) for b in BACKENDS], value=s.llm.backend, allow_blank=False, id=wid("llm.backend"),
+                             compact=True)
                 yield Label("Ollama host")
-                yield Input(s.llm.ollama_host, id=wid("llm.ollama_host"))
+                yield Input(s.llm.ollama_host, id=wid("llm.ollama_host"), compact=True)
                 yield Label("default model")
-                yield Input(s.llm.model, id=wid("llm.model"))
+                yield Input(s.llm.model, id=wid("llm.model"), compact=True)
                 for role in ROLES:
                     yield Label(f"{role} model")
                     yield Input(s.llm.roles[role].model, placeholder="(the default model)",
-                                id=wid(f"llm.roles.{role}.model"))
+                                id=wid(f"llm.roles.{role}.model"), compact=True)
                 for role in ROLES:
                     yield Label(f"{role} temperature")
-                    yield Input(str(s.llm.roles[role].temperature), type="number", id=wid(f"llm.roles.{role}.temperature"))
+                    yield Input(str(s.llm.roles[role].temperature), type="number",
+                                id=wid(f"llm.roles.{role}.temperature"), compact=True)
                 yield Label("attempts per task")
-                yield Input(str(s.loop.retries), type="integer", id=wid("loop.retries"))
+                yield Input(str(s.loop.retries), type="integer", id=wid("loop.retries"), compact=True)
                 yield Label("LLM request retries")
-                yield Input(str(s.llm.retries), type="integer", id=wid("llm.retries"))
+                yield Input(str(s.llm.retries), type="integer", id=wid("llm.retries"), compact=True)
                 yield Label("skills retrieved (top-k)")
-                yield Input(str(s.loop.top_k), type="integer", id=wid("loop.top_k"))
+                yield Input(str(s.loop.top_k), type="integer", id=wid("loop.top_k"), compact=True)
                 yield Label("sim speed")
-                yield Select(list(SPEEDS), value=speed_choice(s.sim.realtime), allow_blank=False, id=wid("sim.realtime"))
+                yield Select(list(SPEEDS), value=speed_choice(s.sim.realtime), allow_blank=False, id=wid("sim.realtime"),
+                             compact=True)
                 yield Label("verdict policy")
                 yield Select([(p, p) for p in POLICIES], value=s.loop.verdict_policy, allow_blank=False,
-                             id=wid("loop.verdict_policy"))
+                             id=wid("loop.verdict_policy"), compact=True)
             yield Static("", id="settings-models", classes="dialog-help")
             yield Static("", id="settings-problems", classes="dialog-help")
         yield Footer()

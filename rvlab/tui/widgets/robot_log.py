@@ -11,7 +11,7 @@ from textual.widgets import RichLog
 
 class RobotLog(RichLog):
     def __init__(self, **kw: Any) -> None:
-        super().__init__(max_lines=2000, wrap=True, markup=False, highlight=False, **kw)
+        super().__init__(max_lines=2000, wrap=True, markup=False, highlight=False, min_width=20, **kw)
         self.lines_text: list[str] = []  # plain copy, for tests and the attempt viewer
         self.border_title = "log"
 

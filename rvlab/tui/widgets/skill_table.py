@@ -36,7 +36,7 @@ class SkillTable(DataTable):
         for r in records:
             ref = f"{r.name}@{r.version}"
             score = "" if scores is None else f"{scores.get(ref, 0.0):.2f}"
-            desc = r.description if len(r.description) <= 60 else r.description[:59] + "…"
+            desc = r.description if len(r.description) <= 44 else r.description[:43] + "…"
             self.add_row(r.name, str(r.version), desc, ", ".join(r.tags), str(r.uses), str(r.successes),
                          _verified(r), score, key=ref)
             self.refs.append(ref)

@@ -78,10 +78,15 @@ class VerdictPanel(Static):
             for c in checks:
                 passed = bool(c.get("passed"))
                 text.append("  ✓ " if passed else "  ✗ ", style="green" if passed else "red")
-                text.append(str(c.get("name", c.get("check", {}).get("check", "?"))))
-                if c.get("detail"):
-                    text.append(f": {c['detail']}", style="" if passed else "red")
-                text.append(_measured(c.get("measured")) + "\n", style="dim")
+                name = str(c.get("name", (c.get("check") or {}).get("check", "?")))
+                text.append(name, style="bold")
+                detail = str(c.get("detail") or "")
+                if detail.startswith(name + ": "):
+                    detail = detail[len(name) + 2:]
+                if detail:  # the detail carries the measured numbers; the raw dict only when it is missing
+                    text.append(f"  {detail}\n", style="" if passed else "red")
+                else:
+                    text.append(_measured(c.get("measured")) + "\n", style="dim")
         else:
             text.append("checks: none\n", style="dim")
         critic = v.get("critic") or {}
