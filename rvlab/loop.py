@@ -32,8 +32,11 @@ STATES = ("idle", "proposing", "awaiting_proposal", "retrieving", "generating", 
 Emit = Callable[[ev.Event], None]
 
 
-class Cancelled(Exception):
-    """The run was cancelled (by a person, or `stop` from a policy)."""
+class Cancelled(BaseException):
+    """The run was cancelled (by a person, or `stop` from a policy).
+
+    A BaseException so that it passes through backends' and agents' `except Exception` handlers: raised
+    from the token callback, it ends a streaming LLM call at once."""
 
 
 @dataclass
@@ -173,7 +176,22 @@ class LearningLoop:
         return self._cancel.is_set()
 
     def _token(self, role: str) -> Callable[[str], None]:
-        return lambda text: self.emit(ev.TokenStreamed(self._task_id, self._attempt, role, text))
+        def on_token(text: str) -> None:
+            if self._cancel.is_set():
+                raise Cancelled()
+            self.emit(ev.TokenStreamed(self._task_id, self._attempt, role, text))
+
+        return on_token
+
+    def _stop_requested(self) -> None:
+        """A policy answered "stop": the same as cancel() from the loop's own thread."""
+        self._cancel.set()
+        raise Cancelled()
+
+    def _frame(self) -> None:
+        """One frame of the current world (after a reset or restore), so a view never shows a stale scene."""
+        if self.frame_interval_s:
+            self.emit(ev.Frame(self._task_id, self._attempt, self.world.observation()))
 
     def _called(self, stats: TaskStats, call: LLMCall) -> None:
         stats.add_call(call)
@@ -301,7 +319,7 @@ class LearningLoop:
             self._state("awaiting_proposal", "approve, edit, regenerate or skip the proposed task")
             decision = self.policy.review_proposal(task_id, proposal.to_dict())
             if decision.action == "stop":
-                raise Cancelled()
+                self._stop_requested()
             if decision.action == "skip":
                 stats.name, stats.skipped, stats.ended = proposal.name, True, "skipped"
                 return stats
@@ -368,6 +386,7 @@ class LearningLoop:
             self._check_cancel()
             if self.settings.loop.scene_reset == "per_attempt":
                 self.world.reset()
+            self._frame()
             obs = self.world.observation()
             self._state("generating", f"attempt {attempt} of {retries}: writing the skill")
             plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=known,
@@ -380,7 +399,7 @@ class LearningLoop:
             self._state("awaiting_code", "approve, edit or regenerate the code")
             decision = self.policy.review_code(self._task_id, attempt, planned.code, list(planned.problems))
             if decision.action == "stop":
-                raise Cancelled()
+                self._stop_requested()
             if decision.action == "skip":
                 stats.ended = "skipped"
                 return
@@ -391,6 +410,7 @@ class LearningLoop:
             if decision.code is not None and decision.code != planned.code:
                 code = decision.code
                 planned = self.planner_validate(code, proposal, obs, skills, known)
+                self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
                 # The record keeps both: code.py is what ran, generated.py what the planner wrote.
                 self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))
                 if self.recorder is not None:
@@ -430,6 +450,7 @@ class LearningLoop:
         stats.exec_wall_s += float(result_dict.get("wall_time_s") or 0.0)
         stats.exec_sim_s += float(result_dict.get("sim_time_s") or 0.0)
         self.emit(ev.ExecutionFinished(self._task_id, attempt, result_dict))
+        self._frame()  # the sandbox restored the world on a failed ending: show what is there now
         if self.recorder is not None:
             self.recorder.write_attempt_file(self._task_id, attempt, "result.json", result_dict)
         self._check_cancel()
@@ -461,7 +482,7 @@ class LearningLoop:
         self._state("awaiting_verdict", "accept, reject, override or retry")
         decision = self.policy.review_verdict(self._task_id, attempt, verdict_dict)
         if decision.action == "stop":
-            raise Cancelled()
+            self._stop_requested()
         if decision.action == "override":
             success = bool(decision.success)
         elif decision.action == "reject":

@@ -9,7 +9,7 @@ from rvlab.approval import CodeDecision, ProposalDecision, StoreDecision, Verdic
 from rvlab.config import Settings
 from rvlab.tui.app import LabApp
 from rvlab.tui.screens.dialogs import ProblemModal
-from test_tui_support import OBS, async_test, fake_factory, wait_for
+from test_tui_support import OBS, async_test, click_when_shown, fake_factory, wait_for
 
 SIZE = (160, 48)
 
@@ -346,7 +346,7 @@ async def test_a_failed_start_is_a_modal_with_the_fix(tmp_path):
         assert "ollama serve" in str(modal.query_one("#problem-fix").render())
         assert "Traceback" not in str(modal.query_one("#problem-message").render())
         assert "error" in app.lab.status.mode
-        await pilot.click("#act-scripted")
+        await click_when_shown(pilot, "#act-scripted")
         await to_stage(pilot, app, "proposal")
         assert calls == ["ollama", "scripted"]
 
@@ -394,3 +394,27 @@ def test_the_lab_needs_a_terminal(capsys, monkeypatch):
     monkeypatch.setattr("sys.stdin.isatty", lambda: False, raising=False)
     assert cmd_lab(argparse.Namespace(), Settings()) == 2
     assert "--auto" in capsys.readouterr().err
+
+
+@async_test
+async def test_the_store_dialog_waits_for_the_lab(tmp_path):
+    from rvlab.tui.screens.store import StoreModal
+
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        await pilot.press("a")
+        await to_stage(pilot, app, "verdict")
+        await pilot.press("f2")
+        app.lab.action_accept()
+        await to_stage(pilot, app, "store")
+        await pilot.pause(0.2)
+        assert app.current_mode == "skills" and not isinstance(app.screen, StoreModal)
+        assert any("store the skill" in n.message for n in app._notifications)
+        await pilot.press("f1")
+        await wait_for(pilot, lambda: isinstance(app.screen, StoreModal), what="the store dialog in the lab")
+        await pilot.press("ctrl+s")
+        await wait_for(pilot, lambda: not app.loop_running, what="the run to end")
+        assert decisions(factory)[-1].action == "store"

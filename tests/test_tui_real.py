@@ -10,7 +10,7 @@ import pytest
 from rvlab.config import Settings
 from rvlab.tui.app import LabApp
 from rvlab.tui.screens.dialogs import ProblemModal
-from test_tui_support import async_test, wait_for
+from test_tui_support import async_test, click_when_shown, wait_for
 
 pytest.importorskip("pybullet")
 
@@ -99,6 +99,24 @@ async def test_proposal_to_stored_skill_found_by_search(tmp_path):
         assert "place_red_cube_by_hand@1" in str(tree.root.label)
         assert any("pick_and_place_cube" in str(n.label) for n in tree.root.children)
 
+        await pilot.press("enter")  # from the search box to the table: the skill keys work there
+        assert app.focused is table and table.selected_ref == "place_red_cube_by_hand@1"
+        await pilot.press("r")  # re-verify on a fresh seeded scene, in the sandbox
+        await wait_for(pilot, lambda: any(n.title == "re-verify" for n in app._notifications), 90,
+                       what="the re-verification")
+        note = next(n for n in app._notifications if n.title == "re-verify")
+        assert note.message == "place_red_cube_by_hand@1: passed", note.message
+        archive = tmp_path / "skills.tar.gz"
+        await pilot.press("x")
+        app.screen.query_one("#answer").value = str(archive)
+        await pilot.press("enter")
+        await wait_for(pilot, lambda: archive.is_file(), 30, what="the exported archive")
+        await wait_for(pilot, lambda: app.screen is skills, 5, what="the export dialog to close")
+        await pilot.press("delete")
+        await pilot.press("y")
+        await wait_for(pilot, lambda: "place_red_cube_by_hand@1" not in table.refs, 30, what="the deletion")
+        assert "place_red_cube_by_hand" not in app.library.names()
+
         await pilot.press("escape", "escape", "f3")
         runs = app.screen
         await wait_for(pilot, lambda: runs.query_one("#runs-table").row_count >= 1, 10, what="the run in Runs")
@@ -119,6 +137,7 @@ async def test_stop_retry_override_and_cancel(tmp_path):
         await wait_for(pilot, lambda: time.monotonic() - t0 > 2.0, 10, what="two seconds of the run")
         assert lab.executing, "the attempt ended before it could be watched"
         rate = (lab.world.frames - start_frames) / (time.monotonic() - t0)
+        print(f"VIEW RATE {rate:.1f} Hz render {app.renderer.render_s * 1000:.0f} ms")
         assert rate >= 10, f"the view updated at {rate:.1f} Hz during execution"
         assert "x stops it" in lab.status.text
         await pilot.press("x")
@@ -167,7 +186,7 @@ async def test_no_ollama_server_is_a_modal_with_the_fix(tmp_path):
         assert "Ollama" in message and host.removeprefix("http://") in message and "Traceback" not in message
         assert "ollama serve" in fix
         assert app.lab.status.mode == "error"
-        await pilot.click("#act-scripted")
+        await click_when_shown(pilot, "#act-scripted")
         await stage(pilot, app, "proposal")
         assert app.settings.llm.backend == "scripted"
 
@@ -185,3 +204,35 @@ async def test_a_missing_model_says_how_to_pull_it(tmp_path):
             problem = app.screen.problem
             assert problem.title == "Model missing" and "not-pulled:7b" in problem.message
             assert "ollama pull not-pulled:7b" in problem.fix
+
+
+@async_test
+async def test_a_sandbox_limit_is_a_notification_with_the_fix(tmp_path):
+    app = real_app(tmp_path, sandbox__step_budget=200_000)
+    async with app.run_test(size=SIZE) as pilot:
+        lab = app.lab
+        await stage(pilot, app, "proposal")
+        await pilot.press("a")
+        await stage(pilot, app, "code")
+        run_line = next(i for i, line in enumerate(lab.code.code.splitlines()) if line.startswith("def run("))
+        await pilot.press("e")
+        lab.code.editor.move_cursor((run_line + 1, 0))
+        await pilot.press(*"    while True:", "enter", *"        pass", "enter")
+        await pilot.press("ctrl+r")
+        await stage(pilot, app, "verdict")
+        assert lab.last_result["ended"] == "step_budget"
+        notes = [n for n in app._notifications if n.title.startswith("Sandbox limit")]
+        assert notes and "step_budget" in notes[0].message
+        log = log_text(app)
+        assert "step_budget" in log and "world restored" in log and "Traceback" not in log
+        assert lab.verdict.verdict["success"] is False
+        # an edit the loop's validation refuses is never run, and the lab says so
+        await pilot.press("r")
+        await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 2, 60, what="attempt 2's code")
+        await pilot.press("e")
+        lab.code.editor.move_cursor((0, 0))
+        await pilot.press(*"import os", "enter")
+        await pilot.press("ctrl+r")
+        await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 3, 60, what="attempt 3's code")
+        assert "did not pass the loop's validation" in log_text(app)
+        assert lab.last_result["ended"] == "step_budget"  # attempt 2 never ran

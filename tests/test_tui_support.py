@@ -266,8 +266,21 @@ async def wait_for(pilot: Any, cond: Callable[[], Any], timeout: float = 10.0, w
         if value:
             return value
         if time.monotonic() > deadline:
+            import faulthandler
+            import sys
+
+            faulthandler.dump_traceback(file=sys.__stderr__, all_threads=True)  # where did it hang?
             raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
         await asyncio.sleep(0.05)  # not pilot.pause: that never returns once the app has exited
+
+
+async def click_when_shown(pilot: Any, selector: str, timeout: float = 10.0) -> None:
+    """Click a widget once it is laid out (a click on a widget not yet drawn lands elsewhere)."""
+    app = pilot.app
+    await wait_for(pilot, lambda: app.screen.query(selector) and app.screen.query_one(selector).region.area > 0,
+                   timeout, what=f"{selector} on the screen")
+    await pilot.pause()
+    await pilot.click(selector)
 
 
 def stage(app: Any) -> str:

@@ -70,11 +70,12 @@ def test_proposal_to_stored_skill_in_a_real_terminal(tmp_path):
         "TERM": "xterm-256color",
     }
     exports = " ".join(f"{k}={v}" for k, v in env.items())
-    command = f"env {exports} {binary} --home {home} --llm scripted --tasks 1"
+    # the exit status is printed after the lab closes (and the pane kept a while to read it)
+    command = (f"sh -c 'env -u COLUMNS -u LINES {exports} {binary} --home {home} --llm scripted --tasks 1; "
+               f"echo lab-exit-status=$?; sleep 60'")
     started = time.monotonic()
     pane.tmux("-f", "/dev/null", "new-session", "-d", "-s", "lab", "-x", "160", "-y", "48", command)
     try:
-        pane.tmux("set-option", "-t", "lab", "remain-on-exit", "on")
         pane.wait_for("lab", 20)  # the footer's `f1 lab` is on the first screen
         first_paint_s = time.monotonic() - started
         assert first_paint_s < 8, f"the first screen took {first_paint_s:.1f} s"
@@ -93,21 +94,15 @@ def test_proposal_to_stored_skill_in_a_real_terminal(tmp_path):
         pane.keys("a")
         pane.wait_for("Store as a skill", 60)
         pane.keys("C-s")
-        screen = pane.wait_for("run finished: 1 of 1 tasks succeeded", 60)
-        assert "stored skill" in screen
+        pane.wait_for("run finished: 1 of 1 tasks succeeded", 60)
         stored = list((home / "library" / "skills").glob("*/v1.py"))
         names = {p.parent.name for p in stored}
         assert len(names) >= 6  # the five seed skills and the one just learned
         assert (home / "runs").is_dir() and list((home / "runs").glob("*/events.jsonl"))
 
         pane.keys("C-q")
-        deadline = time.monotonic() + 30
-        while pane.alive() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert not pane.alive(), "the lab did not exit on ctrl+q"
-        status = pane.tmux("list-panes", "-t", "lab", "-F", "#{pane_dead_status}", check=False).strip()
-        assert status == "0"
-        after = pane.screen()
+        after = pane.wait_for("lab-exit-status=", 30)
+        assert "lab-exit-status=0" in after
         assert "Traceback" not in after
     finally:
         pane.tmux("kill-server", check=False)

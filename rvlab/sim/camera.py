@@ -47,7 +47,7 @@ class SceneRenderer:
                                             visualFramePositions=[p[1] for p in parts],
                                             rgbaColors=[COLORS[box.color]] * 5, physicsClientId=c)
             pb.createMultiBody(0, -1, vis, [box.position[0], box.position[1], 0.0], physicsClientId=c)
-        self.view = pb.computeViewMatrix(cameraEyePosition=[1.05, 0.0, 0.55], cameraTargetPosition=[0.42, 0.0, 0.1],
+        self.view = pb.computeViewMatrix(cameraEyePosition=[1.2, 0.0, 0.62], cameraTargetPosition=[0.38, 0.0, 0.22],
                                          cameraUpVector=[0, 0, 1], physicsClientId=c)
 
     def pose(self, observation: dict) -> None:

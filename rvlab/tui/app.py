@@ -176,6 +176,19 @@ class LabApp(App):
         else:
             self.post_message(FrameRendered(observation, None))
 
+    @property
+    def observation_for_person(self) -> dict[str, Any]:
+        """The world as the lab last saw it, else the scene's initial layout (to check a typed task against)."""
+        if self.current_observation is not None:
+            return self.current_observation
+        try:
+            from rvlab.sim.scene import load_scene
+            from rvlab.tui.render import scene_observation
+
+            return scene_observation(load_scene(self.settings.sim.scene, self.settings.sim.seed))
+        except Exception:
+            return {}
+
     def show_observation(self, observation: dict[str, Any]) -> None:
         """Show a state the lab learnt from an event rather than a frame (e.g. the world restored)."""
         self._on_frame(observation)

@@ -79,7 +79,7 @@ class FrameRenderer(threading.Thread):
     """Renders the newest observation at the view's size, at most `max_hz` times a second."""
 
     def __init__(self, make_renderer: Callable[[], Any], deliver: Callable[[dict[str, Any], list[Strip] | None], None],
-                 max_hz: float = 15.0) -> None:
+                 max_hz: float = 20.0) -> None:
         super().__init__(name="rvlab-frame-renderer", daemon=True)
         self._make = make_renderer
         self._deliver = deliver

@@ -58,6 +58,7 @@ class LabScreen(Screen):
         self.attempt = 0
         self.context = ""
         self.last_result: dict[str, Any] | None = None
+        self.edited_attempt = 0  # the attempt whose code the person edited, until it runs
         self.note = ""  # background work the person should know about ("loading embedding model…")
 
     def compose(self) -> ComposeResult:
@@ -243,13 +244,17 @@ class LabScreen(Screen):
             log.info(f"run {event.run_id} started: backend {event.backend}, scene {event.scene}, models "
                      + ", ".join(f"{k}={v}" for k, v in sorted(event.models.items())))
         elif isinstance(event, StateChanged):
+            if self.edited_attempt and event.state == "generating" and event.attempt > self.edited_attempt:
+                log.warning(f"your edited code for attempt {self.edited_attempt} did not pass the loop's validation "
+                            "(sandbox policy, names), so it was not run; the planner writes the next attempt")
+                self.edited_attempt = 0
             if event.attempt:
                 self.attempt = event.attempt
             text = event.state.replace("_", " ") + (f": {event.detail}" if event.detail else "")
             self.set_loop_state(text)
             return
         elif isinstance(event, ProposalReady):
-            self.task_id, self.attempt = event.task_id, 0
+            self.task_id, self.attempt, self.edited_attempt = event.task_id, 0, 0
             self.task_card.show(event.proposal, event.task_id)
             self.verdict.clear()
             self.code.reset()
@@ -264,6 +269,7 @@ class LabScreen(Screen):
                 log.warning(p)
         elif isinstance(event, ExecutionStarted):
             self.executing = True
+            self.edited_attempt = 0
             self.attempt = event.attempt or self.attempt
             self.query_one("#stop", Button).disabled = False
             self.verdict.clear()
@@ -351,7 +357,7 @@ class LabScreen(Screen):
                 self.task_card.show(proposal, self.task_id)
                 self._answer(ProposalDecision("approve", proposal=proposal), "you edited and approved the task")
 
-        self.app.push_screen(ProposalModal(self.task_card.proposal or {}, self.app.current_observation), done)
+        self.app.push_screen(ProposalModal(self.task_card.proposal or {}, self.app.observation_for_person), done)
 
     def action_own_task(self) -> None:
         from rvlab.tui.screens.proposal_edit import TaskTextModal
@@ -363,7 +369,7 @@ class LabScreen(Screen):
                 self.task_card.show(proposal, self.task_id)
                 self._answer(ProposalDecision("approve", proposal=proposal), "you set your own task")
 
-        self.app.push_screen(TaskTextModal(self.app.current_observation), done)
+        self.app.push_screen(TaskTextModal(self.app.observation_for_person), done)
 
     def action_regenerate(self) -> None:
         if self.stage == "proposal":
@@ -382,6 +388,7 @@ class LabScreen(Screen):
         code = self.code.code
         edited = code != original
         self.code.mark_ran(code)
+        self.edited_attempt = self.attempt if edited else 0
         self._answer(CodeDecision("approve", code=code if edited else None),
                      "you edited the code and ran it" if edited else "you approved the code")
 
@@ -441,8 +448,16 @@ class LabScreen(Screen):
             self._answer(VerdictDecision("override", success=True, note="stored by the person"),
                          "you overrode the verdict to success, to store the skill")
 
+    def on_screen_resume(self) -> None:
+        request = self.request
+        if request is not None and request.kind == "store" and not request.done and self.app.screen is self:
+            self._open_store(request)
+
     def _open_store(self, request: Request) -> None:
         from rvlab.tui.screens.store import StoreModal
+
+        if self.app.current_mode != "lab" or self.app.screen is not self:
+            return  # opened when the lab is shown again (on_screen_resume), not over another screen
 
         def done(decision: Any) -> None:
             if request is self.request:
