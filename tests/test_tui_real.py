@@ -237,3 +237,24 @@ async def test_a_sandbox_limit_is_a_notification_with_the_fix(tmp_path):
         await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 3, 60, what="attempt 3's code")
         assert "did not pass the loop's validation" in log_text(app)
         assert lab.last_result["ended"] == "step_budget"  # attempt 2 never ran
+
+
+@async_test
+async def test_lab_resumes_a_headless_run(tmp_path):
+    """`rvlab --resume RUN_DIR` in the lab: the curriculum memory carries over, so the next task is proposed."""
+    import subprocess
+    import sys
+
+    from rvlab.tui.app import resumed_session_factory
+
+    home = tmp_path / "home"
+    subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--llm", "scripted", "--tasks", "1", "--home", str(home)],
+                   check=True, capture_output=True, timeout=300)
+    run_dir = next((home / "runs").iterdir())
+    app = real_app(tmp_path)
+    app.session_factory = resumed_session_factory(str(run_dir), app, {"loop.tasks": 2})
+    async with app.run_test(size=SIZE) as pilot:
+        await stage(pilot, app, "proposal")
+        assert app.lab.task_card.proposal["name"] == "put_cube_in_box"  # task 1 (place_cube_at_spot) was done
+        assert app.n_tasks == 1
+        assert "resuming" in log_text(app)

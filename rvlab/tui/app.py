@@ -52,6 +52,29 @@ def default_session_factory(settings: Settings, emit: Callable[[Event], None], p
     return build_session(settings, emit, policy, notify=notify, frame_interval_s=FRAME_INTERVAL_S)
 
 
+def resumed_session_factory(run_dir: str, app: "LabApp", overrides: dict[str, Any] | None = None) -> SessionFactory:
+    """The first session continues `run_dir` (curriculum memory, counters, library; a half-finished attempt
+    is re-run); later sessions (ctrl+n) start fresh."""
+    used = False
+
+    def factory(settings: Settings, emit: Callable[[Event], None], policy: Any) -> Any:
+        nonlocal used
+        if used:
+            return default_session_factory(settings, emit, policy)
+        used = True
+        from rvlab.events import Notice
+        from rvlab.runs.resume import open_resumed_session
+
+        session, plan = open_resumed_session(run_dir, emit, policy, current=settings, overrides=overrides,
+                                             notify=lambda text: emit(Notice(0, 0, "info", text)),
+                                             frame_interval_s=FRAME_INTERVAL_S)
+        app.n_tasks = plan.remaining
+        emit(Notice(0, 0, "info", f"resuming {run_dir}: {plan.remaining} task(s) to go"))
+        return session
+
+    return factory
+
+
 def summary_text(summary: dict[str, Any] | None, history: RunHistory) -> str:
     """'k of n tasks succeeded' from the loop's summary (tasks is a list of per-task dicts) or the history."""
     s = summary or {}
@@ -531,12 +554,19 @@ class TerminalGuard:
 
 def cmd_lab(args: Any, settings: Settings) -> int:
     """`rvlab` with no subcommand: open the lab."""
-    if getattr(args, "resume", None):
-        print("rvlab: --resume is for --auto runs; the lab starts a new run", file=sys.stderr)
     if not sys.stdin.isatty() and not os.environ.get("RVLAB_LAB_FORCE"):
         print("rvlab: the lab needs a terminal; use `rvlab --auto` for a headless run", file=sys.stderr)
         return 2
     app = LabApp(settings, n_tasks=getattr(args, "tasks", None))
+    if getattr(args, "resume", None):
+        from pathlib import Path
+
+        if not Path(args.resume).expanduser().is_dir():
+            print(f"rvlab: error: --resume {args.resume}: no such run directory", file=sys.stderr)
+            return 2
+        from rvlab.cli import settings_overrides
+
+        app.session_factory = resumed_session_factory(args.resume, app, settings_overrides(args))
     with TerminalGuard(settings.home_dir / "lab-output.log"):
         app.run()
     if app.last_problem is not None and app.return_code not in (None, 0):
