@@ -19,7 +19,7 @@ from rvlab.sim.kinematics import QD_MAX, QDD_MAX, QDDD_MAX, READY_Q, PandaKinema
 CART_V, CART_A, CART_J = 1.7, 13.0, 6500.0
 # Rotation about z: the wrist limits, conservatively.
 ROT_V, ROT_A, ROT_J = 2.5, 12.5, 5000.0
-WAYPOINT_EVERY = 8  # physics steps between IK waypoints (30 Hz at 240 Hz physics)
+WAYPOINT_EVERY = 6  # physics steps between IK waypoints (40 Hz at 240 Hz physics)
 REACH_RADIUS = 0.855  # from the shoulder (0, 0, 0.333); the Panda's nominal reach
 MIN_Z = 0.0  # the grasp point may not go below the table top
 
@@ -165,9 +165,9 @@ def plan_line(kin: PandaKinematics, q_start: np.ndarray, start: np.ndarray, targ
 
 def _initial_time_scale(kin: PandaKinematics, q_start: np.ndarray, start: np.ndarray, target: np.ndarray,
                         yaw_start: float, dyaw: float, distance: float, limits: MotionLimits, dt: float) -> float:
-    """Estimate the slow-down a path needs from a coarse pass (8 IK samples), so the full-resolution pass
+    """Estimate the slow-down a path needs from a coarse pass (16 IK samples), so the full-resolution pass
     usually succeeds the first time. Uses q(u): qd = q'(u) u_dot, qdd = q''(u) u_dot^2 + q'(u) u_ddot."""
-    samples = np.linspace(0.0, 1.0, 9)
+    samples = np.linspace(0.0, 1.0, 17)
     qs = [q_start]
     for u in samples[1:]:
         res = kin.solve(start + (target - start) * u, down_orientation(yaw_start + dyaw * u), qs[-1], null_gain=0.0,

@@ -1,0 +1,35 @@
+"""Regression: a recorded real session with qwen2.5-coder:1.5b (Ollama API, this CPU) replays to the same
+decisions. The recording (tests/fixtures/replay/) was made with
+
+    RVLAB_LOOP__CURRICULUM=ladder rvlab --auto --llm ollama --model qwen2.5-coder:1.5b --tasks 9 --record FILE
+
+so prompt building, parsing, validation, sandboxed execution, checks and the verdict policy are all re-run
+for real against the recorded completions; only the model's thinking is replayed. A change to a prompt
+template makes the replay diverge (with a message naming the request): re-record then.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+FIXTURES = Path(__file__).parent / "fixtures" / "replay"
+
+
+def test_recorded_small_model_session_replays_to_the_same_outcome(tmp_path):
+    expected = json.loads((FIXTURES / "qwen2.5-coder-1.5b.expected.json").read_text())
+    env = {**os.environ, "RVLAB_LOOP__CURRICULUM": "ladder"}
+    out = subprocess.run(
+        [sys.executable, "-m", "rvlab", "--auto", "--llm", "replay", "--replay",
+         str(FIXTURES / "qwen2.5-coder-1.5b.jsonl"), "--model", "qwen2.5-coder:1.5b",
+         "--tasks", str(len(expected["tasks"])), "--json", "--home", str(tmp_path)],
+        capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    summary = json.loads(out.stdout)
+    assert summary["backend"] == "replay"
+    got = [(t["name"], t["success"], t["attempts"], t["checks_passed"]) for t in summary["tasks"]]
+    want = [(t["name"], t["success"], t["attempts"], t["checks_passed"]) for t in expected["tasks"]]
+    assert got == want
+    assert summary["tokens_total"] == expected["tokens_total"]
+    assert sum(t["success"] for t in summary["tasks"]) == sum(t["success"] for t in expected["tasks"]) > 0
