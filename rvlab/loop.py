@@ -276,13 +276,10 @@ class LearningLoop:
         if self.settings.loop.curriculum == "ladder" and not request:
             # The built-in ladder instead of an LLM curriculum (a lever for small models: no tokens spent on
             # choosing tasks); labelled `source: ladder` in every proposal.
-            from rvlab.agents.curriculum import proposal_from_data
-            from rvlab.agents.ladder import next_rung
+            from rvlab.agents.curriculum import ladder_proposal
 
             self._state("proposing", "taking the next task of the built-in ladder (loop.curriculum = ladder)")
-            failed = {str(f.get("name")) for f in self.memory.failed}
-            rung = next_rung(obs, set(self.memory.completed), failed)
-            proposal = proposal_from_data(rung, source="ladder")[0] if rung is not None else None
+            proposal = ladder_proposal(obs, self.memory.completed, self.memory.failed)
             if proposal is None:
                 self.emit(ev.Notice(self._task_id, 0, "warning", "the ladder has no task left for this scene"))
             return proposal
@@ -409,7 +406,7 @@ class LearningLoop:
             code = planned.code
             if decision.code is not None and decision.code != planned.code:
                 code = decision.code
-                planned = self.planner_validate(code, proposal, obs, skills, known)
+                planned = self.planner.validate(code, proposal, obs, skills, known)
                 self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
                 # The record keeps both: code.py is what ran, generated.py what the planner wrote.
                 self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))
@@ -422,14 +419,6 @@ class LearningLoop:
                 continue
             if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt):
                 return
-
-    def planner_validate(self, code: str, proposal: TaskProposal, obs: dict[str, Any], skills: list[Any],
-                         known: list[str]):
-        from rvlab.agents.planner import colours_of, validate_skill
-        from rvlab.agents.prompts import known_objects
-
-        return validate_skill(code, known_objects=known_objects(obs), known_skills=known, skills=skills,
-                              colours=colours_of(obs), task_name=proposal.name)
 
     def _execute_and_judge(self, proposal: TaskProposal, planned: Any, code: str, stats: TaskStats,
                            feedback: list[str], attempt: int) -> bool:

@@ -191,6 +191,20 @@ def free_spots(obs: Obs, n: int = 4, half: float = 0.025, spread: float = 0.1) -
 
 # ------------------------------------------------------------------------------------------- prompt
 
+def task_names(items: Iterable[Any]) -> set[str]:
+    """Task names from what the loop keeps: names, (name, reason) pairs or {"name": ...} records."""
+    return {str(i[0]) if isinstance(i, (tuple, list)) else str(i.get("name")) if isinstance(i, Mapping) else str(i)
+            for i in items}
+
+
+def ladder_proposal(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = ()) -> "TaskProposal | None":
+    """The ladder's next task for this scene as a proposal labelled `source: ladder` (None: nothing left)."""
+    from rvlab.agents.ladder import next_rung
+
+    rung = next_rung(obs, task_names(completed), task_names(failed))
+    return proposal_from_data(rung, source="ladder")[0] if rung is not None else None
+
+
 def _example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = (), mode: str = "next_rung") -> str:
     """The prompt's example answer, with real object names so a small model never needs to invent any.
 
@@ -201,9 +215,7 @@ def _example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = ()
     if mode == "next_rung":
         from rvlab.agents.ladder import next_rung
 
-        names = lambda items: {str(i[0]) if isinstance(i, (tuple, list)) else  # noqa: E731
-                               str(i.get("name")) if isinstance(i, Mapping) else str(i) for i in items}
-        proposal = next_rung(obs, names(completed), names(failed))
+        proposal = next_rung(obs, task_names(completed), task_names(failed))
         if proposal is not None:
             return json.dumps(proposal)
     names = [n for n, o in (obs.get("objects") or {}).items() if o.get("shape", "box") == "box"] or \
@@ -477,15 +489,9 @@ class Curriculum:
         result.problems = problems
         if not request and self.settings.loop.curriculum_fallback == "ladder":
             # Every reply was invalid: take the ladder's next task for this scene, labelled as such.
-            from rvlab.agents.ladder import next_rung
-
-            names = {str(f[0]) if isinstance(f, (tuple, list)) else str(f.get("name")) if isinstance(f, Mapping)
-                     else str(f) for f in failed}
-            rung = next_rung(observation, set(completed), names)
-            if rung is not None:
-                proposal, _ = proposal_from_data(rung, source="ladder")
-                if proposal is not None:
-                    result.proposal, result.fallback = proposal, True
+            proposal = ladder_proposal(observation, completed, failed)
+            if proposal is not None:
+                result.proposal, result.fallback = proposal, True
         return result
 
 

@@ -432,8 +432,14 @@ class Planner:
         text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example)
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
-        task_name = task.name if isinstance(task, TaskProposal) else str(task.get("name", ""))
-        skill = validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
-                               skills=skills, colours=colours_of(observation), task_name=task_name)
+        skill = self.validate(code, task, observation, skills, known_skills)
         skill.problems = problems + skill.problems if problems else skill.problems
         return PlanResult(skill=skill, call=call)
+
+    @staticmethod
+    def validate(code: str, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
+                 known_skills: Collection[str] | None = None) -> PlannedSkill:
+        """The checks every piece of code gets before it runs: generated, or edited by a person."""
+        task_name = task.name if isinstance(task, TaskProposal) else str(task.get("name", ""))
+        return validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
+                              skills=list(skills), colours=colours_of(observation), task_name=task_name)
