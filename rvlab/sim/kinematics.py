@@ -36,17 +36,19 @@ def down_orientation(yaw: float) -> np.ndarray:
 def _rotation_error(r_target: np.ndarray, r_current: np.ndarray) -> np.ndarray:
     """Axis-angle vector rotating the current frame onto the target (world coordinates)."""
     r_err = r_target @ r_current.T
-    cos_angle = max(-1.0, min(1.0, (np.trace(r_err) - 1.0) / 2.0))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r_err.tolist()  # plain floats: 3x3 numpy is slow
+    cos_angle = max(-1.0, min(1.0, (r00 + r11 + r22 - 1.0) / 2.0))
     angle = math.acos(cos_angle)
     if angle < 1e-9:
         return np.zeros(3)
-    axis = np.array([r_err[2, 1] - r_err[1, 2], r_err[0, 2] - r_err[2, 0], r_err[1, 0] - r_err[0, 1]])
-    norm = np.linalg.norm(axis)
+    ax, ay, az = r21 - r12, r02 - r20, r10 - r01
+    norm = math.sqrt(ax * ax + ay * ay + az * az)
     if norm < 1e-9:  # angle near pi: pick the axis from the symmetric part
         sym = (r_err + np.eye(3)) / 2.0
         axis = sym[:, int(np.argmax(np.diag(sym)))]
-        norm = np.linalg.norm(axis)
-    return axis / norm * angle
+        return axis / np.linalg.norm(axis) * angle
+    k = angle / norm
+    return np.array([ax * k, ay * k, az * k])
 
 
 @dataclass
@@ -69,14 +71,44 @@ _C, _S = math.cos(-math.pi / 4), math.sin(-math.pi / 4)
 TOOL = np.array([[_C, -_S, 0, 0], [_S, _C, 0, 0], [0, 0, 1, 0.107 + 0.105], [0, 0, 0, 1.0]])
 
 
-_WEIGHTS = np.array([1.0, 1.0, 1.0, 0.5, 0.5, 0.5])
-_EYE6, _EYE7 = np.eye(6), np.eye(7)
+_ROT_WEIGHT = 0.5  # orientation rows of the weighted least squares
+_EYE7 = np.eye(7)
+_Q_LOW_SAFE, _Q_HIGH_SAFE = Q_LOWER + LIMIT_MARGIN, Q_UPPER - LIMIT_MARGIN
 
 
 def _dh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
+    """One modified-DH link transform (kept for tests and readers; the FK below builds all seven at once)."""
     ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
     return np.array([[ct, -st, 0.0, a], [st * ca, ct * ca, -sa, -d * sa], [st * sa, ct * sa, ca, d * ca],
                      [0.0, 0.0, 0.0, 1.0]])
+
+
+# The constant parts of the seven link transforms, so one FK call is two trig calls on arrays, a few
+# broadcast multiplies and seven 4x4 products (every IK iteration of every waypoint calls it).
+_A = np.array([p[0] for p in DH])
+_D = np.array([p[1] for p in DH])
+_CA = np.cos([p[2] for p in DH])
+_SA = np.sin([p[2] for p in DH])
+_LINKS_TEMPLATE = np.zeros((7, 4, 4))
+_LINKS_TEMPLATE[:, 0, 3] = _A
+_LINKS_TEMPLATE[:, 1, 2] = -_SA
+_LINKS_TEMPLATE[:, 1, 3] = -_D * _SA
+_LINKS_TEMPLATE[:, 2, 2] = _CA
+_LINKS_TEMPLATE[:, 2, 3] = _D * _CA
+_LINKS_TEMPLATE[:, 3, 3] = 1.0
+
+
+def _link_transforms(q: np.ndarray) -> np.ndarray:
+    """The seven link transforms for joint angles q, shape (7, 4, 4); equal to `_dh` row by row."""
+    ct, st = np.cos(q), np.sin(q)
+    links = _LINKS_TEMPLATE.copy()
+    links[:, 0, 0] = ct
+    links[:, 0, 1] = -st
+    links[:, 1, 0] = st * _CA
+    links[:, 1, 1] = ct * _CA
+    links[:, 2, 0] = st * _SA
+    links[:, 2, 1] = ct * _SA
+    return links
 
 
 class PandaKinematics:
@@ -93,13 +125,15 @@ class PandaKinematics:
     def close(self) -> None:
         """Nothing to release (kept for symmetry with the world's lifecycle)."""
 
-    def _frames(self, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    def _frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every joint's world frame, shape (7, 4, 4), and the grasp-point frame."""
+        links = _link_transforms(np.asarray(q, dtype=float))
+        frames = np.empty((7, 4, 4))
         t = np.eye(4)
         t[:3, 3] = self.base
-        frames = []
-        for (a, d, alpha), theta in zip(DH, q):
-            t = t @ _dh(a, d, alpha, float(theta))
-            frames.append(t)
+        for i in range(7):
+            t = t @ links[i]
+            frames[i] = t
         return frames, t @ TOOL
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -109,16 +143,7 @@ class PandaKinematics:
 
     def forward_with_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         frames, tool = self._frames(q)
-        p_e = tool[:3, 3]
-        stacked = np.stack(frames)  # (7, 4, 4)
-        z = stacked[:, :3, 2]
-        r = p_e - stacked[:, :3, 3]
-        jac = np.empty((6, 7))
-        jac[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]  # z x r, written out: np.cross is slow on tiny arrays
-        jac[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
-        jac[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
-        jac[3:] = z.T
-        return p_e.copy(), tool[:3, :3].copy(), jac
+        return tool[:3, 3].copy(), tool[:3, :3].copy(), _jacobian(frames, tool[:3, 3])
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         return self.forward_with_jacobian(q)[2]
@@ -126,29 +151,50 @@ class PandaKinematics:
     def solve(self, target_pos: np.ndarray, target_rot: np.ndarray, seed: np.ndarray,
               max_iterations: int = 60, null_gain: float = 0.05, pos_tol: float = 2e-5,
               rot_tol: float = 5e-4) -> IKResult:
-        """Damped least squares with a null-space pull toward READY_Q, clamped inside the joint limits."""
-        q = np.clip(seed.astype(float), Q_LOWER + LIMIT_MARGIN, Q_UPPER - LIMIT_MARGIN)
-        lower, upper = Q_LOWER + LIMIT_MARGIN, Q_UPPER - LIMIT_MARGIN
-        pos_err = rot_err = float("inf")
+        """Damped least squares with a null-space pull toward READY_Q, clamped inside the joint limits.
+
+        Each iteration first checks the pose and builds the Jacobian only if another step is needed: the
+        last iteration of every solve is just that check, and solves run at every waypoint of every motion.
+        """
+        lower, upper = _Q_LOW_SAFE, _Q_HIGH_SAFE
+        q = np.minimum(np.maximum(np.asarray(seed, dtype=float), lower), upper)
+        err = np.empty(6)
         for it in range(1, max_iterations + 1):
-            pos, rot, jac = self.forward_with_jacobian(q)
+            frames, tool = self._frames(q)
+            pos = tool[:3, 3]
             e_pos = target_pos - pos
-            e_rot = _rotation_error(target_rot, rot)
-            pos_err, rot_err = float(np.linalg.norm(e_pos)), float(np.linalg.norm(e_rot))
+            e_rot = _rotation_error(target_rot, tool[:3, :3])
+            pos_err, rot_err = math.sqrt(e_pos @ e_pos), math.sqrt(e_rot @ e_rot)
             if pos_err < pos_tol and rot_err < rot_tol:
                 return IKResult(q, pos_err, rot_err, it)
-            err = np.concatenate([e_pos, 0.5 * e_rot]) * _WEIGHTS
-            jw = jac * _WEIGHTS[:, None]
+            if it == max_iterations:
+                return IKResult(q, pos_err, rot_err, it)
+            jw = _jacobian(frames, pos)
+            jw[3:] *= _ROT_WEIGHT  # weighted least squares: orientation counts half
+            err[:3] = e_pos
+            err[3:] = e_rot * (0.5 * _ROT_WEIGHT)
             damping = 1e-4 if pos_err < 0.05 else 1e-2
-            j_pinv = jw.T @ np.linalg.inv(jw @ jw.T + damping * _EYE6)
-            step = j_pinv @ err
+            gram = jw @ jw.T
+            gram.flat[::7] += damping
             if null_gain and pos_err > 1e-3:  # near the goal the damped null-space term would fight convergence
-                step += (_EYE7 - j_pinv @ jw) @ (null_gain * (READY_Q - q))
-            max_step = np.max(np.abs(step))
+                j_pinv = jw.T @ np.linalg.inv(gram)
+                step = j_pinv @ err + (_EYE7 - j_pinv @ jw) @ (null_gain * (READY_Q - q))
+            else:
+                step = jw.T @ np.linalg.solve(gram, err)
+            max_step = float(np.abs(step).max())
             if max_step > 0.3:
                 step *= 0.3 / max_step
-            q = np.clip(q + step, lower, upper)
-        pos, rot = self.forward(q)
-        pos_err = float(np.linalg.norm(target_pos - pos))
-        rot_err = float(np.linalg.norm(_rotation_error(target_rot, rot)))
-        return IKResult(q, pos_err, rot_err, max_iterations)
+            q = np.minimum(np.maximum(q + step, lower), upper)
+        raise ValueError(f"max_iterations must be at least 1, not {max_iterations}")
+
+
+def _jacobian(frames: np.ndarray, p_e: np.ndarray) -> np.ndarray:
+    """Geometric Jacobian (6 x 7) of the point p_e from the joint frames (revolute joints about local z)."""
+    z = frames[:, :3, 2]
+    r = p_e - frames[:, :3, 3]
+    jac = np.empty((6, 7))
+    jac[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]  # z x r, written out: np.cross is slow on tiny arrays
+    jac[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
+    jac[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
+    jac[3:] = z.T
+    return jac

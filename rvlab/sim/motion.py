@@ -19,7 +19,7 @@ from rvlab.sim.kinematics import QD_MAX, QDD_MAX, QDDD_MAX, READY_Q, PandaKinema
 CART_V, CART_A, CART_J = 1.7, 13.0, 6500.0
 # Rotation about z: the wrist limits, conservatively.
 ROT_V, ROT_A, ROT_J = 2.5, 12.5, 5000.0
-WAYPOINT_EVERY = 6  # physics steps between IK waypoints (40 Hz at 240 Hz physics)
+WAYPOINT_EVERY = 8  # physics steps between IK waypoints (30 Hz at 240 Hz physics)
 REACH_RADIUS = 0.855  # from the shoulder (0, 0, 0.333); the Panda's nominal reach
 MIN_Z = 0.0  # the grasp point may not go below the table top
 
@@ -153,7 +153,7 @@ def plan_line(kin: PandaKinematics, q_start: np.ndarray, start: np.ndarray, targ
         qd = np.gradient(np.vstack([q_start, q]), dt, axis=0)[1:]
         qdd = np.diff(qd, axis=0, prepend=np.zeros((1, 7))) / dt  # from rest; the end is ~0 by the profile
         v_ratio = float(np.max(np.abs(qd) / limits.joint_velocity))
-        # Velocity jumps at the 60 Hz waypoints: judge acceleration averaged over one waypoint interval.
+        # Velocity jumps at the waypoints: judge acceleration averaged over one waypoint interval.
         a_ratio = float(np.max(np.abs(_smooth(qdd, WAYPOINT_EVERY)) / limits.joint_acceleration))
         if v_ratio <= 0.95 and a_ratio <= 0.95:
             return JointPath(q, qd, len(us) * dt, peaks, current)
@@ -165,9 +165,9 @@ def plan_line(kin: PandaKinematics, q_start: np.ndarray, start: np.ndarray, targ
 
 def _initial_time_scale(kin: PandaKinematics, q_start: np.ndarray, start: np.ndarray, target: np.ndarray,
                         yaw_start: float, dyaw: float, distance: float, limits: MotionLimits, dt: float) -> float:
-    """Estimate the slow-down a path needs from a coarse pass (16 IK samples), so the full-resolution pass
+    """Estimate the slow-down a path needs from a coarse pass (8 IK samples), so the full-resolution pass
     usually succeeds the first time. Uses q(u): qd = q'(u) u_dot, qdd = q''(u) u_dot^2 + q'(u) u_ddot."""
-    samples = np.linspace(0.0, 1.0, 17)
+    samples = np.linspace(0.0, 1.0, 9)
     qs = [q_start]
     for u in samples[1:]:
         res = kin.solve(start + (target - start) * u, down_orientation(yaw_start + dyaw * u), qs[-1], null_gain=0.0,

@@ -22,6 +22,10 @@ FINGER_SPEED = 0.08  # m/s per finger (the real hand: about 0.05-0.1 m/s)
 GRASP_FORCE = 40.0  # N squeeze while holding
 CONTACT_FORCE = 0.5  # N normal force that counts as touching
 MAX_WIDTH = 0.08
+_Q_LOW_TOL = [float(v) - 1e-3 for v in Q_LOWER]  # limit accounting tolerances, as plain floats
+_Q_HIGH_TOL = [float(v) + 1e-3 for v in Q_UPPER]
+_ZERO7 = [0.0] * 7
+_QD_TOL = [float(v) * 1.001 for v in QD_MAX]
 
 
 @dataclass
@@ -113,7 +117,7 @@ class Panda:
     def apply_arm(self, qd: np.ndarray | None = None) -> None:
         pb.setJointMotorControlArray(
             self.body, ARM_JOINTS, pb.POSITION_CONTROL, targetPositions=self.control.arm_q,
-            targetVelocities=list(qd) if qd is not None else [0.0] * 7, forces=ARM_FORCES,
+            targetVelocities=list(qd) if qd is not None else _ZERO7, forces=ARM_FORCES,
             positionGains=[0.6] * 7, velocityGains=[1.0] * 7, physicsClientId=self.client)
 
     def apply_fingers(self) -> None:
@@ -123,11 +127,15 @@ class Panda:
             forces=[c.finger_force] * 2, positionGains=[0.2] * 2, physicsClientId=self.client)
 
     def _account_limits(self) -> None:
+        """Count a step in which any arm joint is outside its position limits or over its velocity limit.
+
+        Runs after every physics step of a motion, so it compares plain floats (numpy costs more than the
+        comparisons on seven values)."""
         states = pb.getJointStates(self.body, ARM_JOINTS, physicsClientId=self.client)
-        q = np.array([s[0] for s in states])
-        qd = np.array([s[1] for s in states])
-        if np.any(q < Q_LOWER - 1e-3) or np.any(q > Q_UPPER + 1e-3) or np.any(np.abs(qd) > QD_MAX * 1.001):
-            self.control.limit_violations += 1
+        for (q, qd, *_), low, high, vmax in zip(states, _Q_LOW_TOL, _Q_HIGH_TOL, _QD_TOL):
+            if q < low or q > high or abs(qd) > vmax:
+                self.control.limit_violations += 1
+                return
 
     def move_ee(self, target: np.ndarray, yaw: float | None, tolerance: float, timeout_s: float) -> MoveOutcome:
         """Straight line to `target` with the gripper down; honours `timeout_s` of simulated time."""
@@ -138,14 +146,15 @@ class Panda:
         yaw_target = yaw_start if yaw is None else yaw
         path = plan_line(self.kin, q0, start, target, yaw_start, yaw_target, self.limits, self.dt)
         elapsed = 0.0
-        for k in range(len(path.q)):
+        q_rows, qd_rows = path.q.tolist(), path.qd.tolist()  # plain lists: pybullet converts them faster
+        for k in range(len(q_rows)):
             if elapsed >= timeout_s:
                 self._hold_here()
                 err = float(np.linalg.norm(self.ee_pose()[0] - target))
                 return MoveOutcome(False, err, f"timeout_s={timeout_s} s expired before the target was reached",
                                    elapsed)
-            self.control.arm_q = list(path.q[k])
-            self.apply_arm(path.qd[k])
+            self.control.arm_q = q_rows[k]
+            self.apply_arm(qd_rows[k])
             self._step(1)
             self._account_limits()
             elapsed += self.dt
