@@ -76,3 +76,19 @@ def test_describe_error_accepts_objects():
 
     assert rf.describe_error(Res()) == "ValueError: bad"
     assert "ended: raised" in rf.describe_outcome(Res())
+
+
+def test_feedback_says_keep_the_moves_when_checks_passed_but_run_failed():
+    done = moved(PRE, cube_red=[0.55, -0.1, 0.075])
+    results = evaluate_all(TASK.checks, PRE, done)
+    assert all(r.passed for r in results)
+    raised = dict(RESULT, post=done, error={"type": "IndexError", "message": "list index out of range", "line": 12})
+    text = rf.format_feedback(1, result=raised, check_results=results)
+    assert "All checks passed." in text
+    assert "ended where the task wants, but then run() raised IndexError at line 12" in text
+    assert "Keep the moves" in text
+    returned_false = dict(RESULT, post=done, ended="returned", returned=False, error=None)
+    assert "then run() returned False instead of True" in rf.format_feedback(1, result=returned_false,
+                                                                            check_results=results)
+    # A failure the checks saw gets no such hint: the moves were wrong there.
+    assert "Keep the moves" not in rf.format_feedback(1, result=RESULT, check_results=evaluate_all(TASK.checks, PRE, POST))

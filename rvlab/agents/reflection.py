@@ -173,6 +173,9 @@ def format_feedback(attempt: int, *, problems: Sequence[str] = (), result: Any =
             lines += [f"- {r.detail}" for r in failed]
         elif check_results:
             lines.append("All checks passed.")
+            hint = moves_right_code_wrong(result)
+            if hint:
+                lines.append(hint)
         changes = state_changes(field_of(result, "pre"), field_of(result, "post"))
         if changes:
             lines.append("What moved: " + "; ".join(changes))
@@ -189,6 +192,27 @@ def format_feedback(attempt: int, *, problems: Sequence[str] = (), result: Any =
         if reflection.suggested_fixes:
             lines.append("Fix: " + " ".join(f"({i}) {f}" for i, f in enumerate(reflection.suggested_fixes, 1)))
     return "\n".join(lines)
+
+
+def moves_right_code_wrong(result: Any) -> str:
+    """The fix to name when every check passed but the attempt still failed because of run() itself.
+
+    Seen with a 1.5B model: the cubes ended exactly where the task wanted, then its own verification code
+    raised (it indexed target[2] of an [x, y] target) or returned False, and the next attempt rewrote the
+    moves instead of the faulty line. Saying which part was right keeps the next attempt on the real bug.
+    """
+    ended, returned = field_of(result, "ended"), field_of(result, "returned")
+    if ended == "returned" and returned:
+        return ""
+    if ended == "raised":
+        what = f"then run() raised {describe_error(result) or 'an error'}"
+    elif ended == "returned":
+        what = f"then run() returned {returned!r} instead of True"
+    else:
+        return ""
+    return (f"The objects ended where the task wants, but {what}, so the attempt failed. Keep the moves exactly "
+            "as they were; fix only the code that checks the result, or return True once every skills.call "
+            "returned True.")
 
 
 class Reflector:
