@@ -1,0 +1,51 @@
+"""The planner's few-shot examples (`prompts/examples/*.py`) are copied nearly verbatim by small models, so
+each must be a correct skill: it passes the planner's static validation and, run in the sandbox on the
+default scene with its own defaults, moves the cubes where it says and returns True."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from rvlab.agents.planner import EXAMPLES, validate_skill
+from rvlab.cli import main
+from rvlab.agents.prompts import SkillInfo
+
+PICK_AND_PLACE = SkillInfo("pick_and_place_cube", params={"cube_name": "cube_red", "target_xy": (0.5, 0.0),
+                                                          "target_z": None, "target_yaw": 0.0, "clearance": 0.04})
+
+EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "prompts" / "examples"
+
+
+def test_every_matched_example_exists():
+    assert sorted(p.stem for p in EXAMPLES_DIR.glob("*.py")) == sorted(EXAMPLES)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_passes_static_validation_against_the_seed_skills(name):
+    checked = validate_skill((EXAMPLES_DIR / f"{name}.py").read_text(),
+                             known_objects=["cube_red", "cube_green", "cube_blue", "cube_yellow", "box"],
+                             skills=[PICK_AND_PLACE])
+    assert checked.problems == []
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_runs_in_the_sandbox_and_returns_true(name, tmp_path, capsys):
+    code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / f"{name}.py"), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["ended"] == "returned" and data["returned"] is True, (data["error"], data["logs"])
+    moved = [n for n, o in data["post"]["objects"].items() if o["position"] != data["pre"]["objects"][n]["position"]]
+    assert moved, "the example moved nothing"
+
+
+def test_several_cubes_example_accepts_two_and_three_element_targets(tmp_path, capsys):
+    targets = [[0.4, 0.12], [0.48, 0.12, 0.025]]
+    code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "line.py"), "--kwargs",
+                 json.dumps({"cube_names": ["cube_red", "cube_green"], "targets": targets}), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["returned"] is True, data["error"]
+    for name, target in zip(["cube_red", "cube_green"], targets):
+        x, y, _ = data["post"]["objects"][name]["position"]
+        assert abs(x - target[0]) < 0.01 and abs(y - target[1]) < 0.01
