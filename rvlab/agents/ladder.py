@@ -68,6 +68,20 @@ def _xy(p: Sequence[float]) -> str:
     return prompts.fmt_vec(p, 3)
 
 
+def _height(obs: Obs, name: str) -> float:
+    return float((obs.get("objects") or {})[name]["size"][2])
+
+
+def _column_text(obs: Obs, column: Sequence[str]) -> str:
+    """`cube_green, then cube_blue on it with its centre at z 0.075`: small models do not work out the height
+    of a cube that goes on top (seen with a 1.5B model: it set every cube on the table), so the task says it."""
+    parts, z = [column[0]], _height(obs, column[0])
+    for name in column[1:]:
+        parts.append(f"then {name} on it with its centre at z {z + _height(obs, name) / 2:.3f}")
+        z += _height(obs, name)
+    return ", ".join(parts)
+
+
 # ------------------------------------------------------------------------------------------ curriculum
 
 Proposal = dict[str, Any]
@@ -135,8 +149,10 @@ def _rung_pyramid(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
     (p0, p1), _ = layout
     b0, b1, top = cubes[0], cubes[1], cubes[2]
     centre = [round((p0[0] + p1[0]) / 2, 4), round((p0[1] + p1[1]) / 2, 4)]
+    top_z = _height(obs, b0) + _height(obs, top) / 2
     return _proposal(
-        name, f"Build a pyramid: {b0} at {_xy(p0)} and {b1} at {_xy(p1)} side by side, then {top} on top across both.",
+        name, f"Build a pyramid: {b0} at {_xy(p0)} and {b1} at {_xy(p1)} side by side, then {top} on top across both, "
+              f"its centre at {_xy([*centre, top_z])}.",
         f"{b0} and {b1} rest on the table at their spots; {top} rests on both, centred at {_xy(centre)}.",
         [{"check": "near_xy", "obj": b0, "xy": p0, "tol": 0.01}, {"check": "near_xy", "obj": b1, "xy": p1, "tol": 0.01},
          {"check": "on_table", "obj": b0, "tol": 0.01}, {"check": "on_table", "obj": b1, "tol": 0.01},
@@ -206,7 +222,7 @@ def _rung_staircase(obs: Obs, cubes: list[str], name: str) -> Proposal | None:
         checks.append({"check": "on_table", "obj": column[0], "tol": 0.01} if len(column) == 1
                       else {"check": "stack", "objs": column, "tol": 0.01})
     moved = [c for column in columns for c in column]
-    desc = "; ".join(f"column of {len(c)} ({', '.join(c)}) at {_xy(p)}" for c, p in zip(columns, pts))
+    desc = "; ".join(f"column of {len(c)} ({_column_text(obs, c)}) at {_xy(p)}" for c, p in zip(columns, pts))
     return _proposal(name, f"Build a staircase along {axis}: {desc}.",
                      f"Columns of height {', '.join(map(str, heights))} stand {SPACING[axis]} m apart along {axis}.",
                      checks + _others_unchanged(obs, moved), 8, ("pick_and_place_cube", "stack_cubes"))
