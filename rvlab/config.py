@@ -98,6 +98,9 @@ class LoopSettings:
     curriculum_example: str = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
     planner_example: str = "matched"  # matched (the few-shot example closest to the task) | fixed (stack)
     curriculum_fallback: str = "ladder"  # ladder (take the ladder's next task when every reply was invalid) | skip
+    # always | when_checks_fail: skip the reflection call when every check passed and only run() itself failed
+    # (the feedback then names the fix; saves a call's tokens)
+    reflection: str = "always"
 
 
 @dataclass
@@ -256,6 +259,7 @@ def validate(settings: Settings) -> None:
         "loop.curriculum_fallback": (settings.loop.curriculum_fallback, ("ladder", "skip")),
         "loop.curriculum": (settings.loop.curriculum, ("llm", "ladder")),
         "loop.planner_example": (settings.loop.planner_example, ("matched", "fixed")),
+        "loop.reflection": (settings.loop.reflection, ("always", "when_checks_fail")),
     }
     for key, (value, allowed) in choices.items():
         if value not in allowed:

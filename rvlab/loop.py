@@ -502,15 +502,19 @@ class LearningLoop:
             return True
         self._state("reflecting", "analysing the failure for the next attempt")
         reflection = None
-        if attempt < self.settings.loop.retries:
+        checks_all_passed = bool(check_results) and all(r.passed for r in check_results)
+        skip_reflection = self.settings.loop.reflection == "when_checks_fail" and checks_all_passed
+        if attempt < self.settings.loop.retries and not skip_reflection:
             refl = self.reflector.reflect(proposal, code, result_dict, check_results,
                                           on_token=self._token("reflection"))
             if refl.call is not None:
                 self._called(stats, refl.call)
             reflection = refl.reflection
             self.emit(ev.ReflectionReady(self._task_id, attempt, reflection.to_dict()))
+        # The judge that decided is the one fed back: with checks, their numbers (the 1.5B critic contradicted
+        # them in most attempts, e.g. "not at the target" for a cube 1 mm away); without checks, the critic.
         feedback.append(format_feedback(attempt, result=result_dict, check_results=check_results,
-                                        reflection=reflection, critic=critic.verdict))
+                                        reflection=reflection, critic=None if check_results else critic.verdict))
         return False
 
     def _store(self, proposal: TaskProposal, planned: Any, code: str, verdict: dict[str, Any],

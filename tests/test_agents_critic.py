@@ -83,7 +83,7 @@ def test_unknown_policy_names_the_allowed_ones():
         cr.decide([PASS], YES, "majority")
 
 
-def test_critic_prompt_has_before_after_changes_execution_and_code():
+def test_critic_prompt_has_before_after_changes_and_execution_but_not_the_code():
     pre = scene()
     post = moved(pre, cube_red=[0.55, -0.1, 0.075])
     task = TaskProposal("stack", "Put cube_red on cube_green.", "", [{"check": "on_top", "a": "cube_red", "b": "cube_green"}], 3)
@@ -95,7 +95,8 @@ def test_critic_prompt_has_before_after_changes_execution_and_code():
     assert "## Before\ncube_red: [0.450, -0.200, 0.025]" in prompt
     assert "## After\ncube_red: [0.550, -0.100, 0.075]" in prompt
     assert "cube_red: [0.450, -0.200, 0.025] -> [0.550, -0.100, 0.075]" in prompt
-    assert "returned: True" in prompt and "placed cube_red" in prompt and "def run(robot)" in prompt
+    assert "returned: True" in prompt and "placed cube_red" in prompt
+    assert "def run(robot)" not in prompt  # the critic judges the world, not what the code claims
     assert "PASS" not in prompt  # the critic does not see the checks' results
     assert llm.prompts[0][2] == cr.CRITIC_SCHEMA
     assert out.verdict.success and out.call.role == "critic"

@@ -12,7 +12,7 @@ TEMPLATE_PLACEHOLDERS = {
     "curriculum": {"objects", "free_spots", "workspace", "skills", "completed", "failed", "checks", "example", "example_note",
                    "request", "problems"},
     "planner": {"skills", "observation", "task", "feedback", "example"},
-    "critic": {"task", "pre", "post", "changes", "execution", "logs", "code"},
+    "critic": {"task", "pre", "post", "changes", "execution", "logs"},
     "reflection": {"task", "code", "outcome", "failed_checks", "changes", "logs"},
 }
 

@@ -162,3 +162,32 @@ def test_ladder_curriculum_needs_no_llm_call_for_proposals(tmp_path):
     assert [p["name"] for p in proposals] == ["place_cube_at_spot", "put_cube_in_box"]
     assert all(p["source"] == "ladder" for p in proposals)
     assert [t["success"] for t in summary["tasks"]] == [True, True]
+
+
+class ReturnsFalseFirst(AutoApproval):
+    """A person wraps the first attempt's (correct) code so that run() returns False after the moves."""
+
+    def review_code(self, task_id, attempt, code, problems):
+        if attempt > 1:
+            return CodeDecision("approve", code=None)
+        wrapped = code + "\n\nfirst_run = run\n\n\ndef run(robot, **kwargs):\n    first_run(robot, **kwargs)\n    return False\n"
+        return CodeDecision("approve", code=wrapped)
+
+
+@pytest.mark.parametrize("mode, reflections", [("always", 1), ("when_checks_fail", 0)])
+def test_reflection_setting_skips_the_call_when_every_check_passed(tmp_path, mode, reflections):
+    events = Collector()
+    settings = _settings(tmp_path, **{"loop.curriculum": "ladder", "loop.reflection": mode})
+    session = build_session(settings, events, ReturnsFalseFirst())
+    try:
+        summary = session.loop.run(1)
+    finally:
+        session.close()
+    first = next(e for e in events if isinstance(e, ev.VerdictReady)).verdict
+    assert first["checks_passed"] is True and first["success"] is False
+    roles = [e.role for e in events if isinstance(e, ev.LLMCalled)]
+    assert roles.count("reflection") == reflections
+    prompts = [json.loads(l) for l in (session.recorder.dir / "llm.jsonl").read_text().splitlines()]
+    second = [p["prompt"] for p in prompts if p["role"] == "planner"][1]
+    assert "Keep the moves exactly as they were" in second
+    assert summary["tasks"][0]["success"] and summary["tasks"][0]["attempts"] == 2

@@ -1,7 +1,7 @@
 """The LLM critic and the verdict policy that combines it with the programmatic checks.
 
 Two independent judges: the checks (`rvlab.agents.checks`) measure the final state against the task's
-predicates; the LLM critic reads the same task, the before/after positions, the code and its logs, and
+predicates; the LLM critic reads the same task, the before/after positions, the run's outcome and logs, and
 answers `{success, reasoning, confidence}`. It is not shown the checks' results, so agreement means
 something. The reference system trusted its LLM critic alone; rvlab reports both and their agreement.
 
@@ -33,7 +33,6 @@ from rvlab.config import Settings
 
 Obs = Mapping[str, Any]
 POLICIES = ("checks_veto", "checks_only", "critic_only", "both_agree")
-MAX_CODE_CHARS = 3000
 
 CRITIC_SCHEMA: dict[str, Any] = {
     "type": "object",
@@ -138,6 +137,8 @@ def parse_verdict(text: str) -> CriticVerdict:
 
 def build_prompt(task: TaskProposal | Mapping[str, Any], pre: Obs | None, post: Obs | None, code: str = "",
                  result: Any = None) -> str:
+    """The critic judges the world, not the code: `code` is accepted for callers but not shown (about 400
+    tokens a call, and what the code claims is exactly what the critic must not take on trust)."""
     proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
     pre = pre if pre is not None else field_of(result, "pre")
     post = post if post is not None else field_of(result, "post")
@@ -146,7 +147,7 @@ def build_prompt(task: TaskProposal | Mapping[str, Any], pre: Obs | None, post: 
         pre=prompts.format_observation(pre) if pre else "(unknown)",
         post=prompts.format_observation(post) if post else "(unknown)",
         changes="\n".join(state_changes(pre, post)) or "(nothing moved)",
-        execution=describe_outcome(result), logs=logs_text(result), code=(code or "(no code)")[:MAX_CODE_CHARS])
+        execution=describe_outcome(result), logs=logs_text(result))
 
 
 class Critic:
