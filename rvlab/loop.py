@@ -387,7 +387,7 @@ class LearningLoop:
             obs = self.world.observation()
             self._state("generating", f"attempt {attempt} of {retries}: writing the skill")
             plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=known,
-                                     on_token=self._token("planner"))
+                                     callable_skills=self.library.list(), on_token=self._token("planner"))
             self._called(stats, plan.call)
             planned = plan.skill
             self.emit(ev.CodeReady(self._task_id, attempt, planned.code, list(planned.problems)))
@@ -406,7 +406,7 @@ class LearningLoop:
             code = planned.code
             if decision.code is not None and decision.code != planned.code:
                 code = decision.code
-                planned = self.planner.validate(code, proposal, obs, skills, known)
+                planned = self.planner.validate(code, proposal, obs, [*skills, *self.library.list()], known)
                 self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
                 # The record keeps both: code.py is what ran, generated.py what the planner wrote.
                 self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))

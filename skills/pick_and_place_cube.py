@@ -3,8 +3,9 @@ import math
 SKILL_METADATA = {
     "name": "pick_and_place_cube",
     "description": "Pick up a named cube (or other object) and set it down at a target x, y position, with its "
-                   "centre at height target_z (default: resting on the table). Use it for moving, stacking "
-                   "(target_z = height of the top of the lower cube + half a cube) and placing into the box.",
+                   "centre at height target_z (default: resting on the table, or the z of an [x, y, z] target_xy). "
+                   "Use it for moving, stacking (target_z = height of the top of the lower cube + half a cube) and "
+                   "placing into the box.",
     "tags": ["manipulation", "pick", "place", "stack"],
 }
 
@@ -13,6 +14,7 @@ def run(robot, cube_name="cube_red", target_xy=(0.5, 0.0), target_z=None, target
     """Picks `cube_name`, carries it above everything on the table and releases it at target_xy / target_z.
 
     Returns True when the object ends within 1 cm of the target in x and y and within 1 cm of target_z.
+    `target_xy` may be [x, y, z]: with no target_z, its z is the centre height.
     """
     obs = robot.get_observation()
     if cube_name not in obs["objects"]:
@@ -23,6 +25,8 @@ def run(robot, cube_name="cube_red", target_xy=(0.5, 0.0), target_z=None, target
     height = obj["size"][2]
     x, y, z = obj["position"]
     tx, ty = float(target_xy[0]), float(target_xy[1])
+    if target_z is None and len(target_xy) > 2:
+        target_z = target_xy[2]  # an [x, y, z] target: small models pass one where [x, y] is asked for
     place_z = height / 2 if target_z is None else float(target_z)
     yaw = None
     if obj["shape"] == "box":

@@ -155,3 +155,16 @@ def test_sandbox_policy_is_used_when_present(monkeypatch):
     assert seen == {"objects": OBJECTS, "skills": ["pick_and_place_cube"]}
     assert "line 3: policy says no" in problems
     assert sum("cube_rde" in p for p in problems) == 1  # the same problem is not reported twice
+
+
+def test_calls_to_library_skills_not_shown_are_checked_for_their_keywords():
+    # Seen with the 1.5B model: it called a learned skill it was not shown, with invented keywords.
+    code = ('SKILL_METADATA = {"name": "build_staircase", "description": "d", "tags": ["t"]}\n\n'
+            'def run(robot):\n    return skills.call("stack_two_cubes", cube_names=["cube_green"], targets=[])\n')
+    llm = FakeLLM({"planner": ["```python\n" + code + "```"]})
+    learned = prompts.SkillInfo("stack_two_cubes", params={"top_cube": "cube_red", "bottom_cube": "cube_green"})
+    result = pl.Planner(llm, scripted_settings()).plan(TASK, scene(), [SEED_SKILL], known_skills=[
+        "pick_and_place_cube", "stack_two_cubes"], callable_skills=[learned])
+    assert any("stack_two_cubes" in p and "cube_names" in p and "top_cube, bottom_cube" in p
+               for p in result.skill.problems), result.skill.problems
+    assert "stack_two_cubes" not in llm.prompts[0][1]  # validation knows it; the prompt did not show it

@@ -1,7 +1,10 @@
 """Regression: a recorded real session with qwen2.5-coder:1.5b (Ollama API, this CPU) replays to the same
 decisions. The recording (tests/fixtures/replay/) was made with
 
-    RVLAB_LOOP__CURRICULUM=ladder rvlab --auto --llm ollama --model qwen2.5-coder:1.5b --tasks 9 --record FILE
+    RVLAB_LOOP__CURRICULUM=ladder RVLAB_LOOP__REFLECTION=when_checks_fail \
+        rvlab --auto --llm ollama --model qwen2.5-coder:1.5b --tasks 9 --record FILE
+
+(the settings it was recorded with are in the expected summary's "env" and applied here)
 
 so prompt building, parsing, validation, sandboxed execution, checks and the verdict policy are all re-run
 for real against the recorded completions; only the model's thinking is replayed. A change to a prompt
@@ -19,7 +22,7 @@ FIXTURES = Path(__file__).parent / "fixtures" / "replay"
 
 def test_recorded_small_model_session_replays_to_the_same_outcome(tmp_path):
     expected = json.loads((FIXTURES / "qwen2.5-coder-1.5b.expected.json").read_text())
-    env = {**os.environ, "RVLAB_LOOP__CURRICULUM": "ladder"}
+    env = {**os.environ, **expected["env"]}
     out = subprocess.run(
         [sys.executable, "-m", "rvlab", "--auto", "--llm", "replay", "--replay",
          str(FIXTURES / "qwen2.5-coder-1.5b.jsonl"), "--model", "qwen2.5-coder:1.5b",

@@ -417,6 +417,12 @@ def colours_of(observation: Obs) -> list[str]:
 
 # ---------------------------------------------------------------------------------------------- agent
 
+def _with_signatures(shown: Sequence[Any], others: Iterable[Any]) -> list[Any]:
+    """The shown skills plus every other callable skill, by name (the shown entry wins)."""
+    names = {prompts.SkillInfo.from_any(s).name for s in shown}
+    return list(shown) + [s for s in others if prompts.SkillInfo.from_any(s).name not in names]
+
+
 class Planner:
     """Asks the LLM for the skill and validates it. One call per attempt; the loop owns the retries."""
 
@@ -425,14 +431,15 @@ class Planner:
 
     def plan(self, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
              feedback: Sequence[str] = (), *, known_skills: Collection[str] | None = None,
-             on_token: TokenCallback | None = None) -> PlanResult:
+             callable_skills: Iterable[Any] = (), on_token: TokenCallback | None = None) -> PlanResult:
         """`skills`: the retrieved top-k (shown in the prompt); `known_skills`: every callable name
-        (defaults to the shown ones)."""
+        (defaults to the shown ones); `callable_skills`: every library skill whose keyword arguments the
+        validation should know (a model also calls skills it was not shown, with invented arguments)."""
         skills = list(skills)
         text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example)
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
-        skill = self.validate(code, task, observation, skills, known_skills)
+        skill = self.validate(code, task, observation, _with_signatures(skills, callable_skills), known_skills)
         skill.problems = problems + skill.problems if problems else skill.problems
         return PlanResult(skill=skill, call=call)
 
