@@ -121,6 +121,8 @@ class PandaKinematics:
 
     def __init__(self, base_position: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         self.base = np.array(base_position, dtype=float)
+        self._base_frame = np.eye(4)
+        self._base_frame[:3, 3] = self.base
 
     def close(self) -> None:
         """Nothing to release (kept for symmetry with the world's lifecycle)."""
@@ -129,11 +131,10 @@ class PandaKinematics:
         """Every joint's world frame, shape (7, 4, 4), and the grasp-point frame."""
         links = _link_transforms(np.asarray(q, dtype=float))
         frames = np.empty((7, 4, 4))
-        t = np.eye(4)
-        t[:3, 3] = self.base
-        for i in range(7):
-            t = t @ links[i]
-            frames[i] = t
+        t = self._base_frame
+        for i in range(7):  # products written in place: no temporaries, the same arithmetic
+            np.matmul(t, links[i], out=frames[i])
+            t = frames[i]
         return frames, t @ TOOL
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
