@@ -16,6 +16,16 @@ def _settings(tmp_path, **overrides):
     return load_settings(base, environ={}, path=tmp_path / "none.toml")
 
 
+def _run(settings, events, policy, tasks=1):
+    """One session run to the end and closed; returns the session (its records stay readable) and summary."""
+    session = build_session(settings, events, policy)
+    try:
+        summary = session.loop.run(tasks)
+    finally:
+        session.close()
+    return session, summary
+
+
 class Collector(list):
     def __call__(self, event):
         self.append(event)
@@ -88,12 +98,7 @@ class Editor(AutoApproval):
 
 def test_wrong_verdict_fault_is_vetoed_by_checks_and_edited_code_runs(tmp_path):
     events = Collector()
-    settings = _settings(tmp_path, **{"llm.scripted_faults": "wrong_verdict"})
-    session = build_session(settings, events, Editor())
-    try:
-        summary = session.loop.run(1)
-    finally:
-        session.close()
+    _, summary = _run(_settings(tmp_path, **{"llm.scripted_faults": "wrong_verdict"}), events, Editor())
     first = next(e for e in events if isinstance(e, ev.VerdictReady)).verdict
     assert "doing nothing" in [e.text for e in events if isinstance(e, ev.LogLine)]
     assert first["critic_success"] is True and first["checks_passed"] is False
@@ -178,11 +183,7 @@ class ReturnsFalseFirst(AutoApproval):
 def test_reflection_setting_skips_the_call_when_every_check_passed(tmp_path, mode, reflections):
     events = Collector()
     settings = _settings(tmp_path, **{"loop.curriculum": "ladder", "loop.reflection": mode})
-    session = build_session(settings, events, ReturnsFalseFirst())
-    try:
-        summary = session.loop.run(1)
-    finally:
-        session.close()
+    session, summary = _run(settings, events, ReturnsFalseFirst())
     first = next(e for e in events if isinstance(e, ev.VerdictReady)).verdict
     assert first["checks_passed"] is True and first["success"] is False
     roles = [e.role for e in events if isinstance(e, ev.LLMCalled)]
