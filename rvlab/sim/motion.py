@@ -85,8 +85,13 @@ def check_reach(target: np.ndarray, base: np.ndarray) -> None:
                           "(keep x*x + y*y >= 0.2**2)")
 
 
-def _profile(distance: float, dyaw: float, limits: MotionLimits, dt: float) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Jerk-limited profile of a path parameter u in [0, 1] sampled every `dt`; returns (u, du/dt, peaks)."""
+def _profile(distance: float, dyaw: float, limits: MotionLimits, dt: float,
+             every: int = 1) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Jerk-limited profile of a path parameter u in [0, 1] sampled every `dt`; returns (u, du/dt, peaks).
+
+    With `every` > 1 only every `every`-th sample (and the last) is evaluated; the others are NaN. The
+    planner needs u only at its IK waypoints, and evaluating ruckig at every physics step cost more than
+    the rest of the profile."""
     eps = 1e-9
     s = limits.time_scale
     v = min(CART_V / max(distance, eps), ROT_V / max(abs(dyaw), eps)) * limits.speed * s
@@ -105,11 +110,11 @@ def _profile(distance: float, dyaw: float, limits: MotionLimits, dt: float) -> t
     times = np.arange(dt, duration + dt * 0.5, dt)
     if len(times) == 0 or times[-1] < duration:
         times = np.append(times, duration)
-    us, uds = [], []
-    for t in times:
-        pos, vel, _acc = traj.at_time(min(float(t), duration))
-        us.append(pos[0])
-        uds.append(vel[0])
+    us, uds = [math.nan] * len(times), [math.nan] * len(times)
+    for i in [*range(every - 1, len(times), every), len(times) - 1]:
+        pos, vel, _acc = traj.at_time(min(float(times[i]), duration))
+        us[i] = pos[0]
+        uds[i] = vel[0]
     scale = max(distance, eps)
     peaks = {"velocity": v * scale, "acceleration": a * scale, "jerk": j * scale, "duration_s": duration}
     return np.clip(np.array(us), 0.0, 1.0), np.array(uds), peaks
@@ -132,7 +137,7 @@ def plan_line(kin: PandaKinematics, q_start: np.ndarray, start: np.ndarray, targ
                           f"gripper pointing down (best {final.position_error * 1000:.1f} mm away)")
     current = limits.slowed(_initial_time_scale(kin, q_start, start, target, yaw_start, dyaw, distance, limits, dt))
     for _ in range(8):
-        us, _uds, peaks = _profile(distance, dyaw, current, dt)
+        us, _uds, peaks = _profile(distance, dyaw, current, dt, every=WAYPOINT_EVERY)
         way_idx = list(range(WAYPOINT_EVERY - 1, len(us), WAYPOINT_EVERY))
         if not way_idx or way_idx[-1] != len(us) - 1:
             way_idx.append(len(us) - 1)

@@ -25,6 +25,7 @@ MAX_WIDTH = 0.08
 _Q_LOW_TOL = [float(v) - 1e-3 for v in Q_LOWER]  # limit accounting tolerances, as plain floats
 _Q_HIGH_TOL = [float(v) + 1e-3 for v in Q_UPPER]
 _ZERO7 = [0.0] * 7
+_ARM_KP, _ARM_KD = [0.6] * 7, [1.0] * 7  # arm position/velocity gains
 _QD_TOL = [float(v) * 1.001 for v in QD_MAX]
 
 
@@ -118,7 +119,7 @@ class Panda:
         pb.setJointMotorControlArray(
             self.body, ARM_JOINTS, pb.POSITION_CONTROL, targetPositions=self.control.arm_q,
             targetVelocities=list(qd) if qd is not None else _ZERO7, forces=ARM_FORCES,
-            positionGains=[0.6] * 7, velocityGains=[1.0] * 7, physicsClientId=self.client)
+            positionGains=_ARM_KP, velocityGains=_ARM_KD, physicsClientId=self.client)
 
     def apply_fingers(self) -> None:
         c = self.control

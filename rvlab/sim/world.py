@@ -113,6 +113,11 @@ class World:
         return lambda: self._listeners.remove(entry) if entry in self._listeners else None
 
     def step(self, n: int = 1) -> None:
+        if not self._listeners and self.realtime <= 0:  # the common case (benchmarks, headless): just step
+            for _ in range(n):
+                pb.stepSimulation(physicsClientId=self.client)
+            self.steps += n
+            return
         for _ in range(n):
             pb.stepSimulation(physicsClientId=self.client)
             self.steps += 1
