@@ -373,6 +373,7 @@ class LearningLoop:
                   feedback: list[str] | None = None) -> None:
         skills = self._retrieve(proposal)
         known = self.library.names()
+        callable_skills = self.library.list()  # every skill's keywords, for validation (shown or not)
         feedback = [] if feedback is None else feedback
         retries = self.settings.loop.retries
         attempt = first_attempt - 1
@@ -387,7 +388,7 @@ class LearningLoop:
             obs = self.world.observation()
             self._state("generating", f"attempt {attempt} of {retries}: writing the skill")
             plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=known,
-                                     callable_skills=self.library.list(), on_token=self._token("planner"))
+                                     callable_skills=callable_skills, on_token=self._token("planner"))
             self._called(stats, plan.call)
             planned = plan.skill
             self.emit(ev.CodeReady(self._task_id, attempt, planned.code, list(planned.problems)))
@@ -406,7 +407,7 @@ class LearningLoop:
             code = planned.code
             if decision.code is not None and decision.code != planned.code:
                 code = decision.code
-                planned = self.planner.validate(code, proposal, obs, [*skills, *self.library.list()], known)
+                planned = self.planner.validate(code, proposal, obs, [*skills, *callable_skills], known)
                 self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
                 # The record keeps both: code.py is what ran, generated.py what the planner wrote.
                 self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))

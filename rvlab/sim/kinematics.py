@@ -76,13 +76,6 @@ _EYE7 = np.eye(7)
 _Q_LOW_SAFE, _Q_HIGH_SAFE = Q_LOWER + LIMIT_MARGIN, Q_UPPER - LIMIT_MARGIN
 
 
-def _dh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
-    """One modified-DH link transform (kept for tests and readers; the FK below builds all seven at once)."""
-    ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
-    return np.array([[ct, -st, 0.0, a], [st * ca, ct * ca, -sa, -d * sa], [st * sa, ct * sa, ca, d * ca],
-                     [0.0, 0.0, 0.0, 1.0]])
-
-
 # The constant parts of the seven link transforms, so one FK call is two trig calls on arrays, a few
 # broadcast multiplies and seven 4x4 products (every IK iteration of every waypoint calls it).
 _A = np.array([p[0] for p in DH])
@@ -99,7 +92,8 @@ _LINKS_TEMPLATE[:, 3, 3] = 1.0
 
 
 def _link_transforms(q: np.ndarray) -> np.ndarray:
-    """The seven link transforms for joint angles q, shape (7, 4, 4); equal to `_dh` row by row."""
+    """The seven modified-DH link transforms for joint angles q, shape (7, 4, 4): rows [ct, -st, 0, a],
+    [st ca, ct ca, -sa, -d sa], [st sa, ct sa, ca, d ca], [0, 0, 0, 1]."""
     ct, st = np.cos(q), np.sin(q)
     links = _LINKS_TEMPLATE.copy()
     links[:, 0, 0] = ct
