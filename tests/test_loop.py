@@ -64,11 +64,7 @@ def test_two_tasks_succeed_and_are_stored(tmp_path):
 
 def test_bug_first_fault_is_retried_with_feedback(tmp_path):
     events = Collector()
-    session = build_session(_settings(tmp_path, **{"llm.scripted_faults": "bug_first"}), events, AutoApproval())
-    try:
-        summary = session.loop.run(1)
-    finally:
-        session.close()
+    session, summary = _run(_settings(tmp_path, **{"llm.scripted_faults": "bug_first"}), events, AutoApproval())
     task = summary["tasks"][0]
     assert task["success"] and task["attempts"] == 2 and not task["first_attempt_success"]
     first_code = next(e for e in events if isinstance(e, ev.CodeReady))
@@ -140,11 +136,7 @@ def test_set_metadata_rewrites_only_the_literal():
 
 def test_miss_first_fault_runs_reflection_and_retry(tmp_path):
     events = Collector()
-    session = build_session(_settings(tmp_path, **{"llm.scripted_faults": "miss_first"}), events, AutoApproval())
-    try:
-        summary = session.loop.run(1)
-    finally:
-        session.close()
+    session, summary = _run(_settings(tmp_path, **{"llm.scripted_faults": "miss_first"}), events, AutoApproval())
     task = summary["tasks"][0]
     assert task["success"] and task["attempts"] == 2
     reflection = next(e for e in events if isinstance(e, ev.ReflectionReady)).reflection
@@ -156,11 +148,7 @@ def test_miss_first_fault_runs_reflection_and_retry(tmp_path):
 
 def test_ladder_curriculum_needs_no_llm_call_for_proposals(tmp_path):
     events = Collector()
-    session = build_session(_settings(tmp_path, **{"loop.curriculum": "ladder"}), events, AutoApproval())
-    try:
-        summary = session.loop.run(2)
-    finally:
-        session.close()
+    session, summary = _run(_settings(tmp_path, **{"loop.curriculum": "ladder"}), events, AutoApproval(), 2)
     roles = [e.role for e in events if isinstance(e, ev.LLMCalled)]
     assert "curriculum" not in roles and roles.count("planner") == 2
     proposals = [e.proposal for e in events if isinstance(e, ev.ProposalReady)]
@@ -175,7 +163,8 @@ class ReturnsFalseFirst(AutoApproval):
     def review_code(self, task_id, attempt, code, problems):
         if attempt > 1:
             return CodeDecision("approve", code=None)
-        wrapped = code + "\n\nfirst_run = run\n\n\ndef run(robot, **kwargs):\n    first_run(robot, **kwargs)\n    return False\n"
+        wrapped = (code + "\n\nfirst_run = run\n\n\n"
+                   "def run(robot, **kwargs):\n    first_run(robot, **kwargs)\n    return False\n")
         return CodeDecision("approve", code=wrapped)
 
 

@@ -27,6 +27,15 @@ async def to_stage(pilot, app, stage, timeout=10.0):
     await wait_for(pilot, lambda: app.lab.stage == stage, timeout, what=f"the lab waiting for {stage}")
 
 
+async def approve_to_verdict(pilot, app):
+    """Approve the proposal and the code, and wait for the first verdict."""
+    await to_stage(pilot, app, "proposal")
+    await pilot.press("a")
+    await to_stage(pilot, app, "code")
+    await pilot.press("a")
+    await to_stage(pilot, app, "verdict")
+
+
 def decisions(factory):
     return factory.made[-1].loop.decisions
 
@@ -147,11 +156,7 @@ async def test_stop_a_running_attempt_restores_the_world(tmp_path):
 async def test_override_and_retry_verdicts(tmp_path):
     app, factory = make_app(tmp_path)
     async with app.run_test(size=SIZE) as pilot:
-        await to_stage(pilot, app, "proposal")
-        await pilot.press("a")
-        await to_stage(pilot, app, "code")
-        await pilot.press("a")
-        await to_stage(pilot, app, "verdict")
+        await approve_to_verdict(pilot, app)
         await pilot.press("r")  # retry with reflection
         await wait_for(pilot, lambda: app.lab.stage == "code" and app.lab.attempt == 2, what="attempt 2")
         assert "wrong target" in "\n".join(app.lab.log_view.lines_text)
@@ -245,11 +250,7 @@ async def test_waiting_elsewhere_is_announced(tmp_path):
 async def test_runs_screen_opens_an_attempt(tmp_path):
     app, factory = make_app(tmp_path)
     async with app.run_test(size=SIZE) as pilot:
-        await to_stage(pilot, app, "proposal")
-        await pilot.press("a")
-        await to_stage(pilot, app, "code")
-        await pilot.press("a")
-        await to_stage(pilot, app, "verdict")
+        await approve_to_verdict(pilot, app)
         await pilot.press("j")  # reject
         await wait_for(pilot, lambda: app.lab.stage == "code", what="attempt 2")
         await pilot.press("f3")
@@ -402,11 +403,7 @@ async def test_the_store_dialog_waits_for_the_lab(tmp_path):
 
     app, factory = make_app(tmp_path)
     async with app.run_test(size=SIZE) as pilot:
-        await to_stage(pilot, app, "proposal")
-        await pilot.press("a")
-        await to_stage(pilot, app, "code")
-        await pilot.press("a")
-        await to_stage(pilot, app, "verdict")
+        await approve_to_verdict(pilot, app)
         await pilot.press("f2")
         app.lab.action_accept()
         await to_stage(pilot, app, "store")
