@@ -22,6 +22,11 @@ DT = 1.0 / 240.0
 SETTLE_STEPS = 30
 SOLVER_ITERATIONS = 20  # 10 is faster but a four-cube tower then topples; 20 holds it
 SOLVER_RESIDUAL = 1e-5  # early exit once contacts are resolved (default 1e-7): ~1.5x faster, same accuracy
+# Objects at rest sleep: pybullet then skips their contacts and integration. Resting cubes were about half the
+# physics cost, and awake they creep (~0.1 mm/s under the early-exit solver). An object falls asleep after 2 s
+# with a squared speed below SLEEP_THRESHOLD ((m/s)^2 + (rad/s)^2; resting contact jitter is ~2e-4) and wakes
+# when anything awake touches it or its island (the fingers, a falling cube, the cube it stands on).
+SLEEP_THRESHOLD = 1e-3
 
 Listener = Callable[["World"], None]
 
@@ -45,7 +50,9 @@ class World:
         pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
         pb.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=SOLVER_ITERATIONS, numSubSteps=0,
                                      solverResidualThreshold=SOLVER_RESIDUAL,
-                                     physicsClientId=self.client)
+                                     # sorted contact pairs: the solver's order must not depend on the
+                                     # broadphase's history, or a restored world would not replay exactly
+                                     deterministicOverlappingPairs=1, physicsClientId=self.client)
         self.steps = 0
         self._listeners: list[tuple[Listener, int]] = []
         self._pace_origin: tuple[float, int] | None = None
@@ -55,7 +62,7 @@ class World:
         self.bodies: dict[str, int] = {o.name: self._make_object(o) for o in self.scene.objects}
         self.box_body = self._make_box(self.scene.box) if self.scene.box is not None else None
         self._body_names = {b: n for n, b in self.bodies.items()}
-        self.step(SETTLE_STEPS)
+        self._settle()
         self._initial = self.snapshot()
 
     # --- building ----------------------------------------------------------------------------------------
@@ -74,8 +81,12 @@ class World:
         orn = pb.getQuaternionFromEuler([0, 0, spec.yaw])
         body = pb.createMultiBody(spec.mass, col, vis, [spec.position[0], spec.position[1], spec.size[2] / 2], orn,
                                   physicsClientId=c)
-        pb.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001, rollingFriction=0.0001,
-                          restitution=0.0, physicsClientId=c)
+        # A box resists spinning and rolling through its four separated contact points; pybullet's torsional
+        # and rolling friction on top cost a third of the resting physics and add nothing. A cylinder keeps them.
+        spinning, rolling = (0.0, 0.0) if spec.shape == "box" else (0.001, 0.0001)
+        pb.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=spinning, rollingFriction=rolling,
+                          restitution=0.0, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
+                          sleepThreshold=SLEEP_THRESHOLD, physicsClientId=c)
         return body
 
     def _make_box(self, box: BoxSpec) -> int:
@@ -144,11 +155,44 @@ class World:
         return WorldSnapshot(pb.saveState(physicsClientId=self.client), copy.deepcopy(self.panda.control), self.steps)
 
     def restore(self, snap: WorldSnapshot) -> None:
-        pb.restoreState(stateId=snap.state_id, physicsClientId=self.client)
+        """Back to `snap` bit-for-bit, with every object awake.
+
+        pybullet restores poses, velocities and contacts but not the sleep bookkeeping (Bullet's multibody awake
+        flag and timer, each collider's activation state, and a sleeping collider's bounding box, which stays
+        where the object slept; Bullet issue 3993): fingers could pass through an object whose bounding box is
+        still elsewhere, and an object could stay asleep in mid-air. Waking every object and two throw-away
+        steps (each undone by restoring again) rebuild that state: all awake, timers at zero, boxes in place.
+        What rests falls asleep again 2 s later. Bullet keeps some further state a restore cannot reset, so
+        after different histories the same skill's results can differ by tens of micrometres (measured in
+        tests/test_sim_sleep.py); without sleeping they were bit-identical."""
         self.panda.control = copy.deepcopy(snap.control)
-        self.panda.apply_control()
+        self._restore_sleepless(snap)
+        for _ in range(2):
+            pb.stepSimulation(physicsClientId=self.client)
+            self._restore_sleepless(snap)
+        for body in self.bodies.values():
+            pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=self.client)
         self.steps = snap.steps
         self._pace_origin = None
+
+    def _restore_sleepless(self, snap: WorldSnapshot) -> None:
+        """Restore with sleep disabled: a step in that state wakes a body and zeroes its sleep timer (pybullet's
+        WAKE_UP does not reliably do either for a multibody)."""
+        pb.restoreState(stateId=snap.state_id, physicsClientId=self.client)
+        self.panda.apply_control()
+        for body in self.bodies.values():
+            pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+                              physicsClientId=self.client)
+
+    def _settle(self) -> None:
+        """Let a fresh layout settle, then put what rests to sleep at once rather than after the 2 s timeout
+        (a new layout is at rest by construction; sleeping objects wake on contact)."""
+        self.step(SETTLE_STEPS - 2)
+        for body in self.bodies.values():
+            lin, ang = pb.getBaseVelocity(body, physicsClientId=self.client)
+            if sum(v * v for v in (*lin, *ang)) < SLEEP_THRESHOLD:
+                pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_SLEEP, physicsClientId=self.client)
+        self.step(2)  # the colliders follow the bodies' flags over two steps
 
     def relayout(self, seed: int | None) -> None:
         """Move the objects to the scene's layout for `seed` (fixed layout for None) without rebuilding the world;
@@ -167,7 +211,7 @@ class World:
                                               [0, 0, 0, 1], physicsClientId=self.client)
         self.scene = spec
         self.panda.reset()
-        self.step(SETTLE_STEPS)
+        self._settle()
         old = self._initial
         self._initial = self.snapshot()
         pb.removeState(old.state_id, physicsClientId=self.client)
