@@ -50,8 +50,8 @@ class World:
         pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
         pb.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=SOLVER_ITERATIONS, numSubSteps=0,
                                      solverResidualThreshold=SOLVER_RESIDUAL,
-                                     # sorted contact pairs: the solver's order must not depend on the
-                                     # broadphase's history, or a restored world would not replay exactly
+                                     # sorted contact pairs: unsorted, the solver's order depends on the
+                                     # broadphase's history, and a restored world stepped differently
                                      deterministicOverlappingPairs=1, physicsClientId=self.client)
         self.steps = 0
         self._listeners: list[tuple[Listener, int]] = []
@@ -160,8 +160,8 @@ class World:
         pybullet restores poses, velocities and contacts but not the sleep bookkeeping (Bullet's multibody awake
         flag and timer, each collider's activation state, and a sleeping collider's bounding box, which stays
         where the object slept; Bullet issue 3993): fingers could pass through an object whose bounding box is
-        still elsewhere, and an object could stay asleep in mid-air. Waking every object and two throw-away
-        steps (each undone by restoring again) rebuild that state: all awake, timers at zero, boxes in place.
+        still elsewhere, and an object could stay asleep in mid-air. Sleep disabled for two throw-away steps
+        (each undone by restoring again) rebuilds that state: all awake, timers at zero, boxes in place.
         What rests falls asleep again 2 s later. Bullet keeps some further state a restore cannot reset, so
         after different histories the same skill's results can differ by tens of micrometres (measured in
         tests/test_sim_sleep.py); without sleeping they were bit-identical."""
@@ -171,7 +171,8 @@ class World:
             pb.stepSimulation(physicsClientId=self.client)
             self._restore_sleepless(snap)
         for body in self.bodies.values():
-            pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=self.client)
+            pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
+                              physicsClientId=self.client)
         self.steps = snap.steps
         self._pace_origin = None
 
