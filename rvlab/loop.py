@@ -407,7 +407,7 @@ class LearningLoop:
             code = planned.code
             if decision.code is not None and decision.code != planned.code:
                 code = decision.code
-                planned = self.planner.validate(code, proposal, obs, [*skills, *callable_skills], known)
+                planned = self.planner.validate(code, proposal, obs, skills, known, callable_skills=callable_skills)
                 self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
                 # The record keeps both: code.py is what ran, generated.py what the planner wrote.
                 self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))

@@ -439,14 +439,17 @@ class Planner:
         text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example)
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
-        skill = self.validate(code, task, observation, _with_signatures(skills, callable_skills), known_skills)
+        skill = self.validate(code, task, observation, skills, known_skills, callable_skills=callable_skills)
         skill.problems = problems + skill.problems if problems else skill.problems
         return PlanResult(skill=skill, call=call)
 
     @staticmethod
     def validate(code: str, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
-                 known_skills: Collection[str] | None = None) -> PlannedSkill:
-        """The checks every piece of code gets before it runs: generated, or edited by a person."""
+                 known_skills: Collection[str] | None = None, *,
+                 callable_skills: Iterable[Any] = ()) -> PlannedSkill:
+        """The checks every piece of code gets before it runs: generated, or edited by a person. `skills` and
+        `callable_skills` as in `plan`."""
         task_name = task.name if isinstance(task, TaskProposal) else str(task.get("name", ""))
         return validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
-                              skills=list(skills), colours=colours_of(observation), task_name=task_name)
+                              skills=_with_signatures(list(skills), callable_skills), colours=colours_of(observation),
+                              task_name=task_name)

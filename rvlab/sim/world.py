@@ -170,9 +170,7 @@ class World:
         for _ in range(2):
             pb.stepSimulation(physicsClientId=self.client)
             self._restore_sleepless(snap)
-        for body in self.bodies.values():
-            pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
-                              physicsClientId=self.client)
+        self._set_activation_all(pb.ACTIVATION_STATE_ENABLE_SLEEPING)
         self.steps = snap.steps
         self._pace_origin = None
 
@@ -181,9 +179,11 @@ class World:
         WAKE_UP does not reliably do either for a multibody)."""
         pb.restoreState(stateId=snap.state_id, physicsClientId=self.client)
         self.panda.apply_control()
+        self._set_activation_all(pb.ACTIVATION_STATE_DISABLE_SLEEPING)
+
+    def _set_activation_all(self, state: int) -> None:
         for body in self.bodies.values():
-            pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
-                              physicsClientId=self.client)
+            pb.changeDynamics(body, -1, activationState=state, physicsClientId=self.client)
 
     def _settle(self) -> None:
         """Let a fresh layout settle, then put what rests to sleep at once rather than after the 2 s timeout
