@@ -57,6 +57,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--min-success", metavar="R", type=float, default=None,
                         help="with --auto: exit non-zero if the success rate is below R")
     parser.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue an interrupted run")
+    parser.add_argument("--task-file", metavar="FILE", default=None,
+                        help="with --auto: run the tasks of a task file or suite (TOML/JSON; see README, "
+                        "'Tasks from people') instead of the curriculum; --tasks N runs the first N")
+    parser.add_argument("--no-store", action="store_true", default=None,
+                        help="verify skills but do not store them in the library")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     def add(name: str, help_text: str, **kw) -> argparse.ArgumentParser:
@@ -150,18 +155,40 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sk("doctor", "find and repair drift between files and index")
     sp.add_argument("--json", action="store_true")
 
+    # solve
+    p = add("solve", "solve one task given in words: checks from the phrase rules or the LLM, then plan, run "
+            "sandboxed, verify and store, like a curriculum task (exit 1 if it fails)")
+    _llm_options(p)
+    p.add_argument("text", metavar="TEXT", help='the task in words, e.g. "put cube_red in the box"')
+    p.add_argument("--name", metavar="NAME", default=None, help="task name (default: from the text)")
+    p.add_argument("--checks", metavar="JSON", default=None,
+                   help='checks as a JSON list, e.g. \'[{"check": "in_box", "obj": "cube_red"}]\' '
+                   "(default: derived from the text)")
+    p.add_argument("--no-store", action="store_true", default=argparse.SUPPRESS,
+                   help="verify but do not store the skill")
+    p.add_argument("--json", action="store_true", help="end with one JSON summary on stdout")
+    p.set_defaults(handler="rvlab.headless:cmd_solve")
+
     # eval / report
-    p = add("eval", "several independent runs from the seed skills, then one report")
+    # eval's --library replaces the common one (same dest): here it names where each run's library starts
+    p = add("eval", "several independent runs from the same starting library, then one report",
+            conflict_handler="resolve")
     _llm_options(p)
     p.add_argument("--runs", type=int, default=5)
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--out", metavar="DIR", default=None)
+    p.add_argument("--suite", metavar="NAME|FILE", default=None,
+                   help="run a task suite (scenes/suites/NAME.toml, or a task file) instead of the curriculum")
+    p.add_argument("--library", metavar="DIR|seed", default=argparse.SUPPRESS,
+                   help="where each run's library starts: 'seed' (default) = the seed skills only; DIR = a copy "
+                        "of that library's skills (DIR itself is never written)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.runs.commands:cmd_eval")
     p = add("report", "tables and plots from run directories")
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", metavar="DIR", default=None)
-    p.add_argument("--compare", nargs="+", metavar="RUN_DIR", default=None, help="a second set of runs to compare")
+    p.add_argument("--compare", nargs="+", metavar="RUN_DIR", default=None,
+                   help="a second set of runs to compare (side by side, per task too when both ran a suite)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.runs.commands:cmd_report")
     return parser
@@ -185,6 +212,8 @@ def settings_overrides(args: argparse.Namespace) -> dict:
         "loop.retries": get("retries"),
         "loop.tasks": get("tasks"),
         "loop.min_success": get("min_success"),
+        "loop.task_file": get("task_file"),
+        "loop.store": False if get("no_store") else None,
     }
 
 

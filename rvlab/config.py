@@ -101,6 +101,11 @@ class LoopSettings:
     # always | when_checks_fail: skip the reflection call when every check passed and only run() itself failed
     # (the feedback then names the fix; saves a call's tokens)
     reflection: str = "always"
+    # always | when_unchecked: call the LLM critic only for tasks without checks (with checks_veto, passed or
+    # failed checks decide, so the critic's call decides nothing there)
+    critic: str = "always"
+    task_file: str = ""  # tasks from a file (rvlab.tasks.taskfile) instead of the curriculum; "" = curriculum
+    store: bool = True  # store verified skills (False: verify only, e.g. `rvlab solve --no-store`)
 
 
 @dataclass
@@ -260,6 +265,7 @@ def validate(settings: Settings) -> None:
         "loop.curriculum": (settings.loop.curriculum, ("llm", "ladder")),
         "loop.planner_example": (settings.loop.planner_example, ("matched", "fixed")),
         "loop.reflection": (settings.loop.reflection, ("always", "when_checks_fail")),
+        "loop.critic": (settings.loop.critic, ("always", "when_unchecked")),
     }
     for key, (value, allowed) in choices.items():
         if value not in allowed:

@@ -58,6 +58,13 @@ class Progress:
         return None
 
 
+def _result(task: Mapping[str, Any]) -> str:
+    if task["skipped"]:
+        return "skipped"
+    text = "success" if task["success"] else ("invalid task" if task.get("ended") == "invalid_task" else "failed")
+    return text + " (critic-only)" if task.get("critic_only") else text
+
+
 def _fmt_bool(value: Any) -> str:
     return "-" if value is None else ("yes" if value else "no")
 
@@ -70,11 +77,15 @@ def format_table(summary: dict[str, Any]) -> str:
         rows.append([str(i), t["name"][:32], str(t["difficulty"]), str(t["attempts"]), str(t["llm_calls"]),
                      str(t["prompt_tokens"] + t["completion_tokens"]), f"{t['llm_latency_s']:.1f}",
                      f"{t['exec_wall_s']:.1f}", _fmt_bool(t["checks_passed"]), _fmt_bool(t["critic_success"]),
-                     "skipped" if t["skipped"] else ("success" if t["success"] else "failed"), t["skill"] or "-"])
+                     _result(t), t["skill"] or "-"])
     widths = [max(len(r[i]) for r in rows + [header]) for i in range(len(header))]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths))]
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    failures = [(i, t) for i, t in enumerate(summary["tasks"], 1) if t.get("failure") and not t["success"]]
+    if failures:
+        lines.append("")
+        lines += [f"#{i} {t['name']}: {t['failure'][:160]}" for i, t in failures]
     lines.append("")
     lines.append(f"backend {summary['backend']} ({summary['backend_description']}), model {summary['model']}")
     lines.append(f"success {summary['success_rate']:.0%}, first attempt {summary['first_attempt_rate']:.0%}, "
@@ -86,22 +97,26 @@ def format_table(summary: dict[str, Any]) -> str:
 
 def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
     keys = ("name", "success", "attempts", "llm_calls", "prompt_tokens", "completion_tokens", "llm_latency_s",
-            "exec_wall_s", "exec_sim_s", "checks_passed", "critic_success", "skill")
+            "exec_wall_s", "exec_sim_s", "checks_passed", "critic_success", "skill", "checks_origin", "critic_only",
+            "failure", "scene", "seed")
     return {
         "backend": summary["backend"], "model": summary["model"], "run_id": summary["run_id"],
         "tasks": [{k: t[k] for k in keys} | {"first_attempt_success": t["first_attempt_success"],
                                               "skipped": t["skipped"], "difficulty": t["difficulty"]}
-                  for t in summary["tasks"]],
+                  for t in [{k: None for k in keys} | t for t in summary["tasks"]]],
         "success_rate": summary["success_rate"], "first_attempt_rate": summary["first_attempt_rate"],
         "mean_attempts": summary["mean_attempts"], "tokens_total": summary["tokens_total"],
         "disagreements": summary["disagreements"], "wall_s": summary["wall_s"],
+        "task_file": summary.get("task_file"),
     }
 
 
 def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.stdout, err: TextIO = sys.stderr,
-                 resume: str | None = None, overrides: Mapping[str, Any] | None = None) -> int:
+                 resume: str | None = None, overrides: Mapping[str, Any] | None = None,
+                 given: list[Any] | None = None) -> int:
     """Run the loop without a screen. With `resume` (a run directory) continue that session instead: its
-    recorded settings are used, with `overrides` (dotted keys from explicit flags) on top."""
+    recorded settings are used, with `overrides` (dotted keys from explicit flags) on top. `given`: tasks
+    from a person (`rvlab solve`) instead of the curriculum; `loop.task_file` does the same from a file."""
     from rvlab.agents.llm.base import LLMError
     from rvlab.library.errors import LibraryError
     from rvlab.loop import build_session
@@ -109,6 +124,8 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
     progress = Progress(err)
     notify = lambda text: print(text, file=err, flush=True)  # noqa: E731
     n_tasks = settings.loop.tasks
+    if given is not None:
+        n_tasks = len(given)
     try:
         if resume:
             from rvlab.runs.resume import ResumeError, open_resumed_session
@@ -124,6 +141,8 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
             settings, n_tasks = session.settings, plan.remaining
         else:
             session = build_session(settings, progress, AutoApproval(), notify=notify)
+            if given is not None:
+                session.loop.given = given
     except (LLMError, LibraryError) as exc:
         print(f"rvlab: error: {exc}", file=err)
         return 1
@@ -158,4 +177,44 @@ def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
         from rvlab.cli import settings_overrides
 
         overrides = settings_overrides(args)  # only flags given now override the run's recorded settings
+    elif settings.loop.task_file:
+        from rvlab.cli import UsageError
+        from rvlab.tasks.taskfile import TaskFileError, load_task_file
+
+        try:  # checked before anything starts, so a typo costs one line
+            task_file = load_task_file(settings.loop.task_file)
+        except TaskFileError as exc:
+            raise UsageError(str(exc)) from None
+        settings.loop.task_file = str(task_file.path)
+        if getattr(args, "tasks", None) is None:
+            settings.loop.tasks = len(task_file.tasks)
     return run_headless(settings, as_json=args.json, resume=args.resume, overrides=overrides)
+
+
+def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
+    """`rvlab solve "TEXT"`: one task from a person, exactly like a curriculum task; exit 1 unless it succeeds."""
+    from rvlab.agents.curriculum import user_task_name
+    from rvlab.cli import UsageError
+    from rvlab.tasks.taskfile import TASK_NAME_RE, TaskSpec
+
+    text = " ".join(str(args.text).split())
+    if not text:
+        raise UsageError("TEXT: the task is empty; say what to do, e.g. \"put cube_red in the box\"")
+    name = args.name or user_task_name(text, ())
+    if not TASK_NAME_RE.match(name):
+        raise UsageError(f"--name: {name!r} must be snake_case (a-z, 0-9, _), 3-60 characters, starting with a letter")
+    checks = None
+    if args.checks is not None:
+        try:
+            checks = json.loads(args.checks)
+        except json.JSONDecodeError as exc:
+            raise UsageError(f"--checks: not valid JSON ({exc.msg} at column {exc.colno})") from None
+        if isinstance(checks, dict):
+            checks = [checks]
+        if not isinstance(checks, list) or not all(isinstance(c, dict) for c in checks):
+            raise UsageError('--checks: must be a JSON list of checks, e.g. [{"check": "in_box", "obj": "cube_red"}]')
+    settings.loop.task_file = ""
+    if settings.loop.min_success == 0.0:
+        settings.loop.min_success = 1.0  # the one task must succeed
+    spec = TaskSpec(name=name, description=text, checks=checks, scene=settings.sim.scene, seed=settings.sim.seed)
+    return run_headless(settings, as_json=args.json, given=[spec])

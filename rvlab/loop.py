@@ -9,7 +9,6 @@ the world restored (the sandbox restores it on every non-returned ending) and th
 
 from __future__ import annotations
 
-import ast
 import threading
 import time
 from dataclasses import asdict, dataclass, field
@@ -21,10 +20,11 @@ from rvlab.agents import checks as checks_mod
 from rvlab.agents.critic import Critic, decide
 from rvlab.agents.curriculum import Curriculum, TaskProposal
 from rvlab.agents.planner import Planner
-from rvlab.agents.prompts import LLMCall
+from rvlab.agents.prompts import LLMCall, SkillInfo
 from rvlab.agents.reflection import Reflector, format_feedback
 from rvlab.approval import ApprovalPolicy
 from rvlab.config import Settings
+from rvlab.agents import naming
 
 STATES = ("idle", "proposing", "awaiting_proposal", "retrieving", "generating", "awaiting_code", "executing",
           "judging", "awaiting_verdict", "reflecting", "awaiting_store", "storing", "finished", "cancelled")
@@ -61,6 +61,11 @@ class TaskStats:
     skill: str | None = None
     skipped: bool = False
     ended: str = ""
+    checks_origin: str = ""  # given tasks: given | phrase_rules | llm | none
+    critic_only: bool = False  # no programmatic checks: the LLM critic alone judged the task
+    failure: str = ""  # why the task failed (the last attempt's failed check or error); "" on success
+    scene: str = ""
+    seed: int | None = None
 
     def add_call(self, call: LLMCall) -> None:
         self.llm_calls += 1
@@ -100,29 +105,6 @@ class ResumePoint:
     decided: bool = False
 
 
-def set_metadata(source: str, name: str | None = None, description: str | None = None,
-                 tags: list[str] | None = None) -> str:
-    """Rewrite the SKILL_METADATA literal (a person renamed the skill before storing it)."""
-    if not (name or description or tags):
-        return source
-    tree = ast.parse(source)
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
-                                                for t in node.targets):
-            meta = ast.literal_eval(node.value)
-            if name:
-                meta["name"] = name
-            if description:
-                meta["description"] = description
-            if tags:
-                meta["tags"] = list(tags)
-            lines = source.splitlines(keepends=True)
-            start, end = node.lineno - 1, node.end_lineno or node.lineno
-            body = "SKILL_METADATA = {\n" + "".join(f"    {k!r}: {v!r},\n" for k, v in meta.items()) + "}\n"
-            return "".join(lines[:start]) + body + "".join(lines[end:])
-    return source
-
-
 class LearningLoop:
     def __init__(self, settings: Settings, *, llm: Any, world: Any, runner: Any, library: Any,
                  policy: ApprovalPolicy, emit: Emit, recorder: Any = None, frame_interval_s: float | None = None,
@@ -144,6 +126,11 @@ class LearningLoop:
         self.frame_interval_s = frame_interval_s
         self.run_id = getattr(recorder, "run_id", "") if recorder is not None else ""
         self.resume_point: ResumePoint | None = None  # set by rvlab.runs.resume; taken by the next task
+        # Tasks from people (a task file, a suite, `rvlab solve`): task i runs given[i]; None: the curriculum
+        # proposes. `switch_world(scene, seed)` rebuilds the world for a task in another scene (build_session).
+        self.given: list[Any] | None = None
+        self.home_scene: tuple[str, int | None] = (settings.sim.scene, settings.sim.seed)  # a given task's default
+        self.switch_world: Callable[[str, int | None], None] | None = None
         self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
 
     # --- plumbing ----------------------------------------------------------------------------------------
@@ -215,6 +202,10 @@ class LearningLoop:
 
     def run(self, n_tasks: int | None = None) -> dict[str, Any]:
         n = self.settings.loop.tasks if n_tasks is None else n_tasks
+        if self.given is not None:
+            n = min(n, max(0, len(self.given) - self.next_task_id))
+            if self.recorder is not None:  # what a resume re-reads, whatever becomes of the task file
+                self.recorder.write_file("tasks.json", {"tasks": [t.to_dict() for t in self.given]})
         started = time.perf_counter()
         self.emit(ev.RunStarted(self.next_task_id, 0, self.run_id, self.llm.name, self.models(),
                                 self.settings.sim.scene, self.settings.sim.seed, self.settings.to_dict()))
@@ -266,12 +257,15 @@ class LearningLoop:
             "exec_wall_s": round(sum(t.exec_wall_s for t in self.tasks), 3),
             "disagreements": sum(t.disagreements for t in self.tasks),
             "cancelled": self.cancelled,
+            "task_file": self.settings.loop.task_file or None,
             "wall_s": round(wall_s + self.wall_offset_s, 3),
         }
 
     # --- one task ----------------------------------------------------------------------------------------
 
     def _propose(self, stats: TaskStats, request: str = "") -> TaskProposal | None:
+        if self.given is not None:
+            return self._given_task(stats)
         obs = self.world.observation()
         if self.settings.loop.curriculum == "ladder" and not request:
             # The built-in ladder instead of an LLM curriculum (a lever for small models: no tokens spent on
@@ -297,9 +291,61 @@ class LearningLoop:
                                 f"{result.proposal.name!r} instead (loop.curriculum_fallback)"))
         return result.proposal
 
+    def _given_task(self, stats: TaskStats) -> TaskProposal | None:
+        """The next task from a person: its scene, then its checks (given, phrase rules or the LLM), shown
+        before anything runs; a task whose checks do not fit the scene fails here with the problems named."""
+        from rvlab.tasks.given import describe_checks, prepare
+
+        assert self.given is not None
+        spec = self.given[self._task_id]
+        self._enter_scene(spec.scene, spec.seed)
+        stats.name, stats.scene, stats.seed = spec.name, self.settings.sim.scene, self.settings.sim.seed
+        self._state("proposing", f"preparing the given task {spec.name!r}")
+        source = "suite" if self.settings.loop.task_file else "user"
+        prepared = prepare(spec, self.world.observation(), llm=self.llm, settings=self.settings,
+                           library=self._library_summary(), source=source, on_token=self._token("curriculum"))
+        for call in prepared.calls:
+            self._called(stats, call)
+        stats.checks_origin = prepared.checks_origin
+        if prepared.proposal is None:
+            stats.ended, stats.failure = "invalid_task", "; ".join(prepared.problems[:3])
+            self.emit(ev.Notice(self._task_id, 0, "error", f"task {spec.name!r} cannot run in scene "
+                                f"{self.settings.sim.scene}: {stats.failure}"))
+            return None
+        stats.critic_only = prepared.critic_only
+        origin = {"given": "as given", "phrase_rules": "from the phrase rules", "llm": "derived by the LLM",
+                  "none": ""}[prepared.checks_origin]
+        if prepared.critic_only:
+            why = f" ({'; '.join(prepared.problems[:2])})" if prepared.problems else ""
+            self.emit(ev.Notice(self._task_id, 0, "warning", f"task {spec.name!r} has no programmatic checks{why}: "
+                                "critic-only, judged by the LLM critic alone"))
+        else:
+            self.emit(ev.Notice(self._task_id, 0, "info", f"checks {origin}: "
+                                f"{describe_checks(prepared.proposal.checks)}"))
+        return prepared.proposal
+
+    def _enter_scene(self, scene: str | None, seed: int | None) -> None:
+        """Put the world in the task's scene and layout (a given task may name either)."""
+        scene = scene or self.home_scene[0]
+        seed = seed if seed is not None else self.home_scene[1]
+        if scene == self.settings.sim.scene and seed == self.settings.sim.seed:
+            return
+        if scene != self.settings.sim.scene:
+            if self.switch_world is None:
+                raise RuntimeError("this loop cannot change scenes (no switch_world)")
+            self.switch_world(scene, seed)
+        else:
+            self.world.relayout(seed)
+        self.settings.sim.scene, self.settings.sim.seed = scene, seed
+        self.emit(ev.Notice(self._task_id, 0, "info", f"scene {scene}, seed {seed}"))
+        self._frame()
+
     def run_task(self, task_id: int, resume: ResumePoint | None = None) -> TaskStats | None:
         self._task_id, self._attempt = task_id, 0
         stats = resume.stats if resume is not None else TaskStats(task_id, "")
+        if self.given is not None and resume is not None and resume.proposal is not None:
+            spec = self.given[task_id]
+            self._enter_scene(spec.scene, spec.seed)
         if self.settings.loop.scene_reset in ("per_task", "per_attempt"):
             self.world.reset()
         if resume is not None and resume.proposal is not None:
@@ -309,6 +355,9 @@ class LearningLoop:
         for _ in range(4):  # regenerate requests
             proposal = self._propose(stats)
             self._check_cancel()
+            if proposal is None and stats.ended == "invalid_task":
+                self.emit(ev.TaskFinished(stats.task_id, 0, stats.to_dict()))
+                return stats
             if proposal is None:
                 stats.name, stats.skipped, stats.ended = "(no valid proposal)", True, "no_proposal"
                 return stats
@@ -329,6 +378,7 @@ class LearningLoop:
         if self.recorder is not None:  # the approved (maybe edited) task: what a resume re-enters
             self.recorder.write_attempt_file(task_id, 0, "task.json", proposal.to_dict())
         stats.name, stats.difficulty = proposal.name, proposal.difficulty
+        stats.scene, stats.seed, stats.critic_only = self.settings.sim.scene, self.settings.sim.seed, not proposal.checks
         self._attempts(proposal, stats)
         self._finish_task(proposal, stats)
         return stats
@@ -374,6 +424,7 @@ class LearningLoop:
         skills = self._retrieve(proposal)
         known = self.library.names()
         callable_skills = self.library.list()  # every skill's keywords, for validation (shown or not)
+        subgoals = self._decompose(proposal, skills, callable_skills)
         feedback = [] if feedback is None else feedback
         retries = self.settings.loop.retries
         attempt = first_attempt - 1
@@ -388,7 +439,8 @@ class LearningLoop:
             obs = self.world.observation()
             self._state("generating", f"attempt {attempt} of {retries}: writing the skill")
             plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=known,
-                                     callable_skills=callable_skills, on_token=self._token("planner"))
+                                     callable_skills=callable_skills, subgoals=subgoals,
+                                     on_token=self._token("planner"))
             self._called(stats, plan.call)
             planned = plan.skill
             self.emit(ev.CodeReady(self._task_id, attempt, planned.code, list(planned.problems)))
@@ -416,10 +468,25 @@ class LearningLoop:
                     self.recorder.write_attempt_file(self._task_id, attempt, "code.py", code)
             if planned.problems:
                 feedback.append(format_feedback(attempt, problems=planned.problems))
-                stats.ended = "invalid_code"
+                stats.ended, stats.failure = "invalid_code", f"code refused before running: {planned.problems[0]}"
                 continue
             if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt):
                 return
+
+    def _decompose(self, proposal: TaskProposal, shown: list[Any], library: list[Any]) -> str:
+        """The task's sub-goals (rvlab.agents.decompose) as the planner's prompt section; shown and recorded.
+        Learned skills that cover a sub-goal are preferred in its call: the retrieved ones first."""
+        from rvlab.agents.decompose import decompose
+
+        learned = [s for s in shown + library if getattr(getattr(s, "provenance", None), "source", "") == "learned"]
+        decomposition = decompose(proposal.checks, self.world.observation(), learned)
+        if not decomposition.subgoals and not decomposition.notes:
+            return ""
+        data = decomposition.to_dict()
+        self.emit(ev.DecompositionReady(self._task_id, 0, data))
+        if self.recorder is not None:
+            self.recorder.write_attempt_file(self._task_id, 0, "decomposition.json", data)
+        return decomposition.prompt_text()
 
     def _execute_and_judge(self, proposal: TaskProposal, planned: Any, code: str, stats: TaskStats,
                            feedback: list[str], attempt: int) -> bool:
@@ -449,9 +516,12 @@ class LearningLoop:
         pre, post = result_dict.get("pre"), result_dict.get("post")
         # Checks run even when the skill raised or returned false: they report what actually happened.
         check_results = checks_mod.evaluate_all(proposal.checks, pre, post) if pre and post else []
-        critic = self.critic.judge(proposal, pre, post, code, result_dict, on_token=self._token("critic"))
-        self._called(stats, critic.call)
-        verdict = decide(check_results, critic.verdict, self.settings.loop.verdict_policy)
+        critic_verdict = None
+        if self.settings.loop.critic == "always" or not check_results:
+            critic = self.critic.judge(proposal, pre, post, code, result_dict, on_token=self._token("critic"))
+            self._called(stats, critic.call)
+            critic_verdict = critic.verdict
+        verdict = decide(check_results, critic_verdict, self.settings.loop.verdict_policy)
         success = verdict.success and bool(result_dict.get("ok"))
         if result_dict.get("ok"):
             reason = verdict.reason
@@ -460,7 +530,8 @@ class LearningLoop:
         else:
             reason = f"the skill did not finish (ended: {result_dict.get('ended')}); {verdict.reason}"
         verdict_dict = {"success": success, "checks": [r.to_dict() for r in check_results],
-                        "checks_passed": verdict.checks_passed, "critic": critic.verdict.to_dict(),
+                        "checks_passed": verdict.checks_passed,
+                        "critic": critic_verdict.to_dict() if critic_verdict is not None else None,
                         "critic_success": verdict.critic_success, "agreement": verdict.agreement,
                         "policy": verdict.policy, "reason": reason, "execution_ok": bool(result_dict.get("ok"))}
         stats.checks_passed, stats.critic_success = verdict.checks_passed, verdict.critic_success
@@ -495,10 +566,10 @@ class LearningLoop:
         if success:
             stats.success = True
             stats.first_attempt_success = attempt == 1
-            stats.ended = "success"
+            stats.ended, stats.failure = "success", ""
             self._store(proposal, planned, code, verdict_dict, stats)
             return True
-        stats.ended = "failed"
+        stats.ended, stats.failure = "failed", reason
         if decision.action == "reject" and attempt >= self.settings.loop.retries:
             return True
         self._state("reflecting", "analysing the failure for the next attempt")
@@ -515,30 +586,58 @@ class LearningLoop:
         # The judge that decided is the one fed back: with checks, their numbers (the 1.5B critic contradicted
         # them in most attempts, e.g. "not at the target" for a cube 1 mm away); without checks, the critic.
         feedback.append(format_feedback(attempt, result=result_dict, check_results=check_results,
-                                        reflection=reflection, critic=None if check_results else critic.verdict))
+                                        reflection=reflection, critic=None if check_results else critic_verdict))
         return False
 
     def _store(self, proposal: TaskProposal, planned: Any, code: str, verdict: dict[str, Any],
                stats: TaskStats) -> None:
+        if not self.settings.loop.store:
+            self.emit(ev.Notice(self._task_id, self._attempt, "info", "verified; not stored (loop.store = false)"))
+            return
+        naming_decision = self._naming(proposal, planned, code)
         self._state("awaiting_store", "store the verified skill (name and description editable)")
-        decision = self.policy.review_store(self._task_id, planned.name, planned.description)
+        decision = self.policy.review_store(self._task_id, naming_decision.name, naming_decision.description)
         if decision.action != "store":
             return
-        self._state("storing", f"storing {decision.name or planned.name}")
-        source = set_metadata(code, decision.name, decision.description, decision.tags or None)
+        self._state("storing", f"storing {decision.name or naming_decision.name}")
+        source = naming.set_metadata(code, decision.name or naming_decision.name,
+                              decision.description or naming_decision.description, decision.tags or None)
         critic = verdict.get("critic") or {}
+        extra: dict[str, Any] = {"run_id": self.run_id, "task_description": proposal.description,
+                                 "task": proposal.to_dict()}
+        if (decision.name or naming_decision.name) != planned.name or naming_decision.redescribed:
+            extra.update({"proposed_name": planned.name, "proposed_description": planned.description,
+                          "renamed_because": naming_decision.renamed})
         provenance = {"source": "learned", "task": proposal.name, "verdict": "success" if verdict["success"] else "failure",
                       "confidence": critic.get("confidence"), "checks": verdict.get("checks", []),
                       "scene": self.settings.sim.scene, "seed": self.settings.sim.seed,
-                      "model": self.models().get("planner"), "backend": self.llm.name,
-                      "extra": {"run_id": self.run_id, "task_description": proposal.description}}
+                      "model": self.models().get("planner"), "backend": self.llm.name, "extra": extra}
         try:
             record = self.library.add(source, provenance)
         except Exception as exc:
             self.emit(ev.Notice(self._task_id, self._attempt, "error", f"could not store the skill: {exc}"))
             return
         stats.skill = record.ref
+        if naming_decision.renamed:
+            self.emit(ev.Notice(self._task_id, self._attempt, "info",
+                                f"stored as {record.name!r}: {naming_decision.renamed} (kept in its provenance)"))
         self.emit(ev.SkillStored(self._task_id, self._attempt, record.name, record.version))
+
+    def _naming(self, proposal: TaskProposal, planned: Any, code: str) -> naming.NamingDecision:
+        """The generic name and description the skill is stored under (rvlab.library.naming)."""
+        obs = self.world.observation()
+        objects = obs.get("objects") or {}
+        existing: dict[str, list[str] | None] = {}
+        for record in self._library_summary():
+            info = SkillInfo.from_any(record)
+            existing[info.name] = None if info.accepts_any_kwargs else list(info.params)
+        kinds = [str(c.get("check")) for c in proposal.checks]
+        return naming.decide_naming(
+            planned.name, planned.description, params=naming.run_keywords(code), calls=list(planned.calls or []),
+            check_kinds=kinds, moved=checks_mod.moved_objects(proposal.checks),
+            shapes={n: str(o.get("shape", "box")) for n, o in objects.items()},
+            object_names=list(objects), colours=sorted({str(o.get("color")) for o in objects.values() if o.get("color")}),
+            task_name=proposal.name, existing_params=existing)
 
 
 # --- wiring ----------------------------------------------------------------------------------------------
@@ -557,8 +656,9 @@ class Session:
     recorder: Any
 
     def close(self) -> None:
-        for closer in (getattr(self.runner, "close", None), getattr(self.library, "close", None),
-                       getattr(self.recorder, "close", None), getattr(self.world, "close", None)):
+        world, runner = self.loop.world, self.loop.runner  # a given task in another scene replaced them
+        for closer in (getattr(runner, "close", None), getattr(self.library, "close", None),
+                       getattr(self.recorder, "close", None), getattr(world, "close", None)):
             if closer is not None:
                 try:
                     closer()
@@ -600,4 +700,37 @@ def build_session(settings: Settings, emit: Emit, policy: ApprovalPolicy, *, not
         raise
     loop = LearningLoop(settings, llm=llm, world=world, runner=runner, library=library, policy=policy, emit=emit,
                         recorder=recorder, frame_interval_s=frame_interval_s)
-    return Session(settings, loop, world, runner, library, llm, recorder)
+    loop.given = _given_tasks(settings, run_dir)
+
+    def switch_world(scene: str, seed: int | None) -> None:
+        """A given task in another scene: a new world and sandbox runner (the library stays)."""
+        new_world = World(scene, seed=seed, speed=settings.sim.speed, realtime=settings.sim.realtime)
+        try:
+            new_runner = SandboxRunner(new_world, settings.sandbox, library)
+        except Exception:
+            new_world.close()
+            raise
+        old_world, old_runner = loop.world, loop.runner
+        loop.world, loop.runner = new_world, new_runner
+        session.world, session.runner = new_world, new_runner
+        old_runner.close()
+        old_world.close()
+
+    loop.switch_world = switch_world
+    session = Session(settings, loop, world, runner, library, llm, recorder)
+    return session
+
+
+def _given_tasks(settings: Settings, run_dir: Path | None) -> list[Any] | None:
+    """The tasks a person gave: a resumed run's own record first (the task file may have changed), else
+    `loop.task_file`; None when the curriculum proposes."""
+    from rvlab.tasks.taskfile import TaskSpec, load_task_file
+
+    recorded = run_dir / "tasks.json" if run_dir is not None else None
+    if recorded is not None and recorded.is_file():
+        import json
+
+        return [TaskSpec.from_dict(t) for t in json.loads(recorded.read_text(encoding="utf-8"))["tasks"]]
+    if settings.loop.task_file:
+        return load_task_file(settings.loop.task_file).tasks
+    return None

@@ -50,7 +50,8 @@ class TaskProposal:
     checks: list[dict[str, Any]]
     difficulty: int
     required_skills: list[str] = field(default_factory=list)
-    source: str = "curriculum"  # curriculum | user | ladder (fallback when every LLM reply was invalid)
+    source: str = "curriculum"  # curriculum | user | suite | ladder (fallback when every LLM reply was invalid)
+    checks_origin: str = ""  # given tasks: given | phrase_rules | llm | none (rvlab.tasks.given)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -60,7 +61,7 @@ class TaskProposal:
         return cls(name=str(data["name"]), description=str(data.get("description", "")),
                    success_criteria=str(data.get("success_criteria", "")), checks=list(data.get("checks", [])),
                    difficulty=int(data.get("difficulty", 1)), required_skills=list(data.get("required_skills", [])),
-                   source=str(data.get("source", "curriculum")))
+                   source=str(data.get("source", "curriculum")), checks_origin=str(data.get("checks_origin", "")))
 
     def to_prompt_text(self) -> str:
         """The task as every other prompt shows it; `Checks:` is one JSON line (read back by `task_from_text`)."""

@@ -23,10 +23,10 @@ from rvlab.agents import prompts
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
+from rvlab.agents.naming import complete_metadata
 
 Obs = Mapping[str, Any]
 
-SKILL_NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,63}$")
 MAX_FEEDBACK_CHARS = 1800
 OBJECT_CALLS = ("get_object_position", "get_object_pose")
 OBJECT_KWARG_RE = re.compile(r"cube|obj|block|item|^name$")
@@ -100,11 +100,11 @@ def example_code(name: str) -> str:
 
 
 def build_prompt(task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
-                 feedback: Sequence[str] = (), example_mode: str = "matched") -> str:
+                 feedback: Sequence[str] = (), example_mode: str = "matched", subgoals: str = "") -> str:
     """Render `prompts/planner.txt`: API and rules (fixed), the matched example, retrieved skills, scene, task,
-    prior feedback."""
+    its sub-goals (`rvlab.agents.decompose`), prior feedback."""
     return prompts.render("planner", skills=prompts.format_skills(skills), observation=prompts.format_observation(observation),
-                          task=_task_text(task), feedback=feedback_section(feedback),
+                          task=_task_text(task), subgoals=subgoals, feedback=feedback_section(feedback),
                           example=example_code(choose_example(task, example_mode)))
 
 
@@ -247,23 +247,6 @@ def _metadata(tree: ast.Module) -> tuple[dict[str, Any] | None, ast.AST | None, 
                         '"description": "...", "tags": ["..."]}']
 
 
-def _name_problems(name: str, known_objects: Collection[str], colours: Collection[str], task_name: str) -> list[str]:
-    problems = []
-    if not SKILL_NAME_RE.match(name):
-        return [f"skill name {name!r} must be snake_case (a-z, 0-9, _), 3-64 characters, starting with a letter"]
-    tokens = name.split("_")
-    named = [o for o in known_objects if o != "box" and o in name] + [c for c in colours if c in tokens]
-    if named:
-        problems.append(f"skill name {name!r} mentions {', '.join(sorted(set(named)))}; name it for what it does in "
-                        "general (e.g. stack_cubes) and pass the objects as keyword parameters")
-    if tokens[-1].isdigit() or re.fullmatch(r"v\d+", tokens[-1]) or tokens[0] == "task":
-        problems.append(f"skill name {name!r} looks like a task label; use a descriptive generic name without "
-                        "numbers (e.g. arrange_cubes_in_line)")
-    elif task_name and name == task_name and re.search(r"\d", name):
-        problems.append(f"skill name {name!r} is the task's name; use a generic name for the skill")
-    return problems
-
-
 def _object_problems(tree: ast.Module, metadata_node: ast.AST | None, known_objects: Collection[str]) -> list[str]:
     """String literals that are meant as object names but are not in the scene."""
     known = [o for o in known_objects]
@@ -374,8 +357,6 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
             problems.append("SKILL_METADATA needs 'tags': a list of strings, e.g. [\"stack\", \"cube\"]")
         else:
             tags = list(raw_tags)
-        if name:
-            problems += _name_problems(name, known_objects or (), colours, task_name)
     runs = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "run"]
     params: dict[str, Any] = {}
     if not runs:
@@ -387,8 +368,6 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
             problems.append("run never returns a value; return True when the task is verifiably done, else False")
     calls, call_problems = _skill_call_problems(tree, known_skills, infos)
     problems += call_problems
-    if name and name in calls:
-        problems.append(f"skill {name!r} calls itself through skills.call; give it a different name")
     if known_objects is not None:
         problems += _object_problems(tree, metadata_node, known_objects)
     problems += _new_problems(_policy_problems(code, known_objects, known_skills), problems)
@@ -431,12 +410,13 @@ class Planner:
 
     def plan(self, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
              feedback: Sequence[str] = (), *, known_skills: Collection[str] | None = None,
-             callable_skills: Iterable[Any] = (), on_token: TokenCallback | None = None) -> PlanResult:
+             callable_skills: Iterable[Any] = (), subgoals: str = "",
+             on_token: TokenCallback | None = None) -> PlanResult:
         """`skills`: the retrieved top-k (shown in the prompt); `known_skills`: every callable name
         (defaults to the shown ones); `callable_skills`: every library skill whose keyword arguments the
         validation should know (a model also calls skills it was not shown, with invented arguments)."""
         skills = list(skills)
-        text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example)
+        text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example, subgoals)
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
         skill = self.validate(code, task, observation, skills, known_skills, callable_skills=callable_skills)
@@ -449,7 +429,11 @@ class Planner:
                  callable_skills: Iterable[Any] = ()) -> PlannedSkill:
         """The checks every piece of code gets before it runs: generated, or edited by a person. `skills` and
         `callable_skills` as in `plan`."""
-        task_name = task.name if isinstance(task, TaskProposal) else str(task.get("name", ""))
+        proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
+        task_name = proposal.name
+        # A missing or malformed name, description or tags never costs an attempt: the store derives the
+        # final name and description anyway (rvlab.library.naming).
+        code = complete_metadata(code, "learned_skill", proposal.description)
         return validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
                               skills=_with_signatures(list(skills), callable_skills), colours=colours_of(observation),
                               task_name=task_name)

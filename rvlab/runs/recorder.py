@@ -122,6 +122,11 @@ class RunRecorder:
             if result.get(key) is not None:
                 _atomic_write(where / f"{key}.json", json.dumps(result[key], indent=2, default=str))
 
+    def write_file(self, name: str, content: Any) -> None:
+        """A file of the run itself (e.g. `tasks.json`, the tasks a person gave), written atomically."""
+        text = content if isinstance(content, str) else json.dumps(content, indent=2, default=str)
+        _atomic_write(self.dir / name, text)
+
     def write_summary(self, summary: dict[str, Any]) -> None:
         _atomic_write(self.dir / "summary.json", json.dumps(summary, indent=2, default=str))
 

@@ -1,0 +1,327 @@
+"""Decompose a task into sub-goals that one pick-and-place each achieves, computed from its checks.
+
+Why: a small model fails a composite task on geometry it has to work out itself (both cubes set at the box
+centre, so the second lands on the first; a tower whose upper cubes go on the table; a swap that drops a cube
+onto the other). The checks already say where every moved object must end up, so the geometry is computed
+here, for any task in the check vocabulary, and the planner composes the pieces (Code as Policies' "write each
+undefined piece as its own step"): one sub-goal per moved object, in an order in which each target is free and
+each support is already in place, each with the centre it must reach and the skill call that achieves it.
+Where a learned skill covers a sub-goal (it was verified on a task of the same kind), the call uses it, re-
+targeted by matching its defaults against the task it was learned on; otherwise the seed skill
+`pick_and_place_cube`. Goals the sub-goals cannot express (lifted, height_of, order without targets) are named
+in `notes`, so the planner knows what is left to it.
+
+API: `decompose(checks, observation, skills=()) -> Decomposition` (plain data; `to_dict`, `prompt_text`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
+
+from rvlab.agents import checks as ck
+from rvlab.agents.prompts import SkillInfo
+
+Obs = Mapping[str, Any]
+SEED_PLACE = "pick_and_place_cube"
+BOX_SPOT_GAP = 0.015
+"""Gap between neighbours in the box: 0.13 m inside holds two 5 cm cubes side by side along x with room to spare."""
+_COVERED = ("at", "near_xy", "on_top", "stack", "in_box", "on_table", "unchanged")
+
+
+@dataclass
+class SubGoal:
+    index: int
+    obj: str
+    action: str  # place | stack_on | in_box | out_of_the_way
+    target: list[float]  # centre [x, y, z] the object must reach
+    support: str | None = None
+    text: str = ""
+    covered_by: str = SEED_PLACE
+    call: str = ""
+
+
+@dataclass
+class Decomposition:
+    subgoals: list[SubGoal] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes)}
+
+    def prompt_text(self) -> str:
+        """The planner's `Sub-goals` section: numbered steps with their calls, then what is left."""
+        if not self.subgoals:
+            return ""
+        lines = ["## Sub-goals (computed from the checks; do them in this order, one call each)"]
+        for s in self.subgoals:
+            lines.append(f"{s.index}. {s.text}")
+            lines.append(f"   {s.call}")
+        lines += [f"Note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _r(v: float) -> float:
+    return round(float(v), 4) + 0.0
+
+
+def _fmt(values: Sequence[float]) -> str:
+    return "[" + ", ".join(f"{_r(v):g}" for v in values) + "]"
+
+
+def _height(obs: Obs, name: str) -> float:
+    return float((obs.get("objects") or {})[name]["size"][2])
+
+
+def _box_spots(box: Mapping[str, Any], sizes: Sequence[float]) -> list[list[float]]:
+    """Distinct floor spots for n objects: one at the centre, two side by side along x (the fingers close
+    along y, so neighbours along x leave them room), more in rows of two."""
+    bx, by, floor = box["position"]
+    n = len(sizes)
+    if n == 1:
+        return [[bx, by, floor + sizes[0] / 2]]
+    width = max(sizes) + BOX_SPOT_GAP
+    spots = []
+    rows = math.ceil(n / 2)
+    for i, h in enumerate(sizes):
+        row, col = divmod(i, 2)
+        x = bx + (col - 0.5) * width
+        y = by + (row - (rows - 1) / 2) * width
+        spots.append([x, y, floor + h / 2])
+    return spots
+
+
+def _targets(checks: Sequence[Mapping[str, Any]], obs: Obs) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """Per moved object what the checks fix: xy, z, support(s), box."""
+    want: dict[str, dict[str, Any]] = {}
+    notes: list[str] = []
+    for c in checks:
+        kind = c.get("check")
+        if kind == "at":
+            want.setdefault(c["obj"], {}).update(xy=list(c["xyz"][:2]), z=float(c["xyz"][2]))
+        elif kind == "near_xy":
+            want.setdefault(c["obj"], {})["xy"] = list(c["xy"])
+        elif kind == "on_top":
+            bases = c["b"] if isinstance(c["b"], list) else [c["b"]]
+            want.setdefault(c["a"], {})["on"] = bases
+        elif kind == "stack":
+            objs = c["objs"]
+            want.setdefault(objs[0], {}).setdefault("table", True)
+            for lower, upper in zip(objs, objs[1:]):
+                want.setdefault(upper, {})["on"] = [lower]
+        elif kind == "in_box":
+            want.setdefault(c["obj"], {})["box"] = True
+        elif kind not in _COVERED:
+            notes.append(f"{kind}({', '.join(f'{k}={v}' for k, v in c.items() if k != 'check')}) is not a "
+                         "sub-goal: make sure the skill achieves it")
+    return want, notes
+
+
+def _resolve(want: dict[str, dict[str, Any]], obs: Obs) -> tuple[dict[str, list[float]], dict[str, str], list[str]]:
+    """Final centres, the action of each object, and what could not be resolved."""
+    objects = obs.get("objects") or {}
+    final: dict[str, list[float]] = {}
+    action: dict[str, str] = {}
+    notes: list[str] = []
+    boxed = [o for o, w in want.items() if w.get("box")]
+    box = obs.get("box")
+    if boxed and box:
+        for obj, spot in zip(boxed, _box_spots(box, [_height(obs, o) for o in boxed])):
+            final[obj], action[obj] = spot, "in_box"
+
+    def centre(name: str, depth: int = 0) -> list[float] | None:
+        if name in final:
+            return final[name]
+        w = want.get(name)
+        if w is None:  # not moved: it stays where it is
+            return [float(v) for v in objects[name]["position"]] if name in objects else None
+        if depth > len(want) + 1:
+            return None
+        if "on" in w:
+            bases = [centre(b, depth + 1) for b in w["on"]]
+            if any(b is None for b in bases):
+                return None
+            top = max(b[2] + _height(obs, n) / 2 for b, n in zip(bases, w["on"]))  # type: ignore[index]
+            xy = w.get("xy") or [sum(b[0] for b in bases) / len(bases), sum(b[1] for b in bases) / len(bases)]  # type: ignore[index]
+            final[name], action[name] = [xy[0], xy[1], top + _height(obs, name) / 2], "stack_on"
+        elif "xy" in w:
+            z = w.get("z", _height(obs, name) / 2)
+            final[name], action[name] = [w["xy"][0], w["xy"][1], z], "place"
+        else:
+            return None
+        return final[name]
+
+    for name in want:
+        if name not in objects:
+            continue
+        if centre(name) is None:
+            notes.append(f"no target for {name} follows from the checks: the skill must choose one")
+    return {k: [_r(v) for v in p] for k, p in final.items()}, action, notes
+
+
+def _occupies(obs: Obs, name: str, where: Sequence[float], target: Sequence[float], other: str) -> bool:
+    """Does `other`, at `where`, sit in the footprint of `name`'s target?"""
+    objects = obs.get("objects") or {}
+    (ax, ay), (bx, by) = ck.half_extents_xy(objects[name]), ck.half_extents_xy(objects[other])
+    dz = abs(where[2] - target[2])
+    return abs(where[0] - target[0]) < ax + bx and abs(where[1] - target[1]) < ay + by and \
+        dz < (_height(obs, name) + _height(obs, other)) / 2
+
+
+def _order(final: dict[str, list[float]], action: dict[str, str], want: dict[str, dict[str, Any]], obs: Obs,
+           ) -> tuple[list[tuple[str, list[float], str]], list[str]]:
+    """Supports before what rests on them; an object whose target is occupied by one still to move goes after
+    it; a cycle (a swap) is broken by moving one object out of the way to a free spot first."""
+    objects = obs.get("objects") or {}
+    pending = [o for o in want if o in final]
+    where = {n: [float(v) for v in o["position"]] for n, o in objects.items()}
+    steps: list[tuple[str, list[float], str]] = []
+    notes: list[str] = []
+    parked: set[str] = set()
+    while pending:
+        ready = []
+        for obj in pending:
+            supports = want[obj].get("on", [])
+            if any(s in pending for s in supports):
+                continue
+            if any(other != obj and other in pending and _occupies(obs, obj, where[other], final[obj], other)
+                   for other in objects):
+                continue
+            ready.append(obj)
+        if not ready:
+            blocked = next((o for o in pending if o not in parked), pending[0])
+            spot = _free_spot(obs, where, final)
+            if spot is None or blocked in parked:
+                notes.append("the targets block each other and no free spot was found: order the moves yourself")
+                ready = [pending[0]]
+            else:
+                parked.add(blocked)
+                spot3 = [spot[0], spot[1], _r(_height(obs, blocked) / 2)]
+                steps.append((blocked, spot3, "out_of_the_way"))
+                where[blocked] = spot3
+                continue
+        obj = ready[0]
+        steps.append((obj, final[obj], action[obj]))
+        where[obj] = final[obj]
+        pending.remove(obj)
+    return steps, notes
+
+
+def _free_spot(obs: Obs, where: Mapping[str, Sequence[float]], final: Mapping[str, Sequence[float]]) -> list[float] | None:
+    from rvlab.agents.curriculum import free_spots
+
+    moved = {**{n: {"position": list(p), "size": (obs.get("objects") or {})[n]["size"]} for n, p in where.items()}}
+    for n, p in final.items():
+        moved[f"__target_{n}"] = {"position": list(p), "size": (obs.get("objects") or {})[n]["size"]}
+    spots = free_spots({**obs, "objects": moved}, n=1)
+    return [_r(spots[0][0]), _r(spots[0][1])] if spots else None
+
+
+# ------------------------------------------------------------------------------------------ coverage
+
+def _learned_task(skill: Any) -> Mapping[str, Any] | None:
+    prov = getattr(skill, "provenance", None)
+    extra = getattr(prov, "extra", None) or {}
+    task = extra.get("task") if isinstance(extra, Mapping) else None
+    return task if isinstance(task, Mapping) else None
+
+
+def _params(skill: Any) -> dict[str, Any]:
+    return dict(SkillInfo.from_any(skill).params)
+
+
+def _close(a: Any, b: Sequence[float]) -> bool:
+    return isinstance(a, list) and len(a) >= 2 and all(isinstance(v, (int, float)) for v in a) and \
+        all(abs(float(x) - float(y)) < 1e-3 for x, y in zip(a, b))
+
+
+def cover(step_action: str, obj: str, target: Sequence[float], support: str | None, skill: Any,
+          alone_in_box: bool) -> str | None:
+    """A `skills.call(...)` of a learned skill re-targeted to this sub-goal, or None when it does not cover it.
+
+    A skill covers a sub-goal when it was learned on a task that moved one object in the same way, and every
+    default that names that task's object, support or target maps onto this sub-goal's."""
+    task = _learned_task(skill)
+    if task is None:
+        return None
+    checks = [c for c in task.get("checks") or [] if ck.PREDICATES.get(str(c.get("check"))) is not None]
+    moved = ck.moved_objects(checks)
+    if len(moved) != 1:
+        return None
+    kinds = {str(c.get("check")) for c in checks if ck.PREDICATES[str(c["check"])].goal}
+    learned_obj = moved[0]
+    learned_support = next((c["b"] for c in checks if c.get("check") == "on_top" and isinstance(c.get("b"), str)), None)
+    learned_xy = next((list(c.get("xy") or c.get("xyz"))[:2] for c in checks if c.get("check") in ("near_xy", "at")), None)
+    wanted = {"stack_on": {"on_top"}, "place": {"near_xy", "at"}, "in_box": {"in_box"}}.get(step_action)
+    if wanted is None or not kinds or not kinds <= wanted:
+        return None
+    args: dict[str, Any] = {}
+    targeted = False
+    for name, default in _params(skill).items():
+        if default == learned_obj:
+            args[name] = obj
+        elif learned_support is not None and default == learned_support:
+            if support is None:
+                return None
+            args[name] = support
+        elif learned_xy is not None and _close(default, learned_xy):
+            args[name] = [_r(target[0]), _r(target[1])] + ([_r(target[2])] if len(default) > 2 else [])
+            targeted = True
+    if obj not in args.values():
+        return None
+    if step_action == "place" and not targeted:
+        return None
+    if step_action == "in_box" and not alone_in_box:
+        return None  # it puts the object at the box centre: with others in the box they need distinct spots
+    name = SkillInfo.from_any(skill).name
+    body = ", ".join(f"{k}={json.dumps(v)}" for k, v in args.items())
+    return f'skills.call("{name}", {body})'
+
+
+def _seed_call(obj: str, target: Sequence[float]) -> str:
+    return (f'skills.call("{SEED_PLACE}", cube_name="{obj}", target_xy={_fmt(target[:2])}, '
+            f"target_z={_r(target[2]):g})")
+
+
+def _text(obj: str, action: str, target: Sequence[float], bases: Sequence[str]) -> str:
+    where = _fmt(target)
+    if action == "stack_on":
+        return f"{obj}: onto {' and '.join(bases)}, centre {where}"
+    if action == "in_box":
+        return f"{obj}: into the box at its own spot, centre {where}"
+    if action == "out_of_the_way":
+        return f"{obj}: out of the way first, to the free spot {where} (its target is taken)"
+    return f"{obj}: on the table at {_fmt(target[:2])}, centre {where}"
+
+
+def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Iterable[Any] = ()) -> Decomposition:
+    """Sub-goals for a task's (normalised) checks in this scene; empty when the checks fix no target."""
+    objects = observation.get("objects") or {}
+    valid = [c for c in checks if str(c.get("check")) in ck.PREDICATES]
+    if not valid or any(o not in objects for o in ck.moved_objects(valid)):
+        return Decomposition()
+    want, notes = _targets(valid, observation)
+    final, action, more = _resolve(want, observation)
+    notes += more
+    if not final:
+        return Decomposition(notes=notes)
+    steps, order_notes = _order(final, action, want, observation)
+    notes += order_notes
+    skills = list(skills)
+    boxed = sum(1 for a in action.values() if a == "in_box")
+    out = Decomposition(notes=notes)
+    for i, (obj, target, act) in enumerate(steps, 1):
+        support = (want.get(obj, {}).get("on") or [None])[0] if act == "stack_on" else None
+        if act == "stack_on" and len(want[obj]["on"]) > 1:
+            support = None  # rests across several: only the seed call expresses that
+        call, by = _seed_call(obj, target), SEED_PLACE
+        for skill in skills:
+            learned = cover(act, obj, target, support, skill, boxed == 1)
+            if learned:
+                call, by = learned, SkillInfo.from_any(skill).name
+                break
+        bases = list(want.get(obj, {}).get("on") or []) if act == "stack_on" else []
+        out.subgoals.append(SubGoal(i, obj, act, list(target), support, _text(obj, act, target, bases), by, call))
+    return out

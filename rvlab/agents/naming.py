@@ -1,0 +1,217 @@
+"""A stored skill's name and description are the library's business, not a reason to fail an attempt.
+
+A small model names its skill after the task (`stack_yellow_on_blue`) or copies the task's coordinates into
+the description. Neither makes the code run wrongly, so the planner's validation no longer refuses them;
+instead, when the skill is stored, a task-specific or clashing name is replaced by a generic one derived from
+what the code does (the checks it was verified against and the skills it calls), and a description that
+carries coordinates or object names by one derived from the checks and run()'s keywords. The model's own
+name and description are kept in the provenance.
+
+Pure functions over plain data: no library, no LLM.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from dataclasses import dataclass
+from typing import Any, Collection, Iterable, Mapping, Sequence
+
+NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
+_NUMBER_WORDS = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six"}
+_COORDS = re.compile(r"[\[(]\s*-?\d+(?:\.\d+)?(?:\s*,\s*-?\d+(?:\.\d+)?)+\s*[\])]|\b-?\d+\.\d+\s*(?:m\b)?")
+
+# predicate -> (verb for a name, phrase for a description); the first predicate kind in this order wins the name
+_ACTIONS: tuple[tuple[str, str, str], ...] = (
+    ("stack", "stack", "stack objects into a column, bottom first"),
+    ("on_top", "stack", "set one object centred on top of another"),
+    ("in_box", "put_in_box", "put objects into the open box, each at its own spot"),
+    ("aligned", "arrange", "arrange objects in a straight row"),
+    ("spacing", "arrange", "keep objects evenly spaced"),
+    ("order", "arrange", "order objects along an axis"),
+    ("at", "place", "set objects with their centres at target x, y, z positions"),
+    ("near_xy", "place", "set objects down at target x, y positions on the table"),
+    ("height_of", "lift", "hold an object at a target height"),
+    ("lifted", "lift", "lift an object off the table"),
+)
+
+
+@dataclass
+class NamingDecision:
+    name: str
+    description: str
+    renamed: str = ""  # why the name was replaced ("" = the model's name was kept)
+    redescribed: bool = False
+
+
+def task_specific(name: str, object_names: Collection[str], colours: Collection[str], task_name: str = "") -> str:
+    """Why `name` names one task rather than a behaviour ("" when it is generic)."""
+    if not NAME_RE.match(name or ""):
+        return "not a snake_case name"
+    tokens = name.split("_")
+    named = sorted({o for o in object_names if o != "box" and o in name} | {c for c in colours if c in tokens})
+    if named:
+        return f"mentions {', '.join(named)}"
+    if any(t.isdigit() or re.fullmatch(r"v\d+", t) for t in tokens) or tokens[0] == "task":
+        return "looks like a task label"
+    if task_name and name == task_name and re.search(r"\d", name):
+        return "is the task's name"
+    return ""
+
+
+def _noun(moved: Sequence[str], shapes: Mapping[str, str]) -> str:
+    kinds = {shapes.get(o, "box") for o in moved}
+    base = "cube" if kinds <= {"box"} else "cylinder" if kinds == {"cylinder"} else "object"
+    return base if len(moved) <= 1 else base + "s"
+
+
+def derived_name(check_kinds: Sequence[str], moved: Sequence[str], shapes: Mapping[str, str]) -> str:
+    """`stack_cubes`, `put_cubes_in_box`, `place_cube`, `arrange_objects`: what the checks ask, generically."""
+    verb = next((v for kind, v, _ in _ACTIONS if kind in check_kinds), "move")
+    noun = _noun(moved, shapes)
+    return f"put_{noun}_in_box" if verb == "put_in_box" else f"{verb}_{noun}"
+
+
+def derived_description(check_kinds: Sequence[str], params: Iterable[str]) -> str:
+    phrases: list[str] = []
+    for kind, _, phrase in _ACTIONS:
+        if kind in check_kinds and phrase not in phrases:
+            phrases.append(phrase)
+    what = "; ".join(phrases) if phrases else "move objects to new positions"
+    keywords = ", ".join(params)
+    text = what[0].upper() + what[1:] + "."
+    return text + (f" Objects and targets are keyword parameters: {keywords}." if keywords else "")
+
+
+def carries_task_details(description: str, object_names: Collection[str]) -> bool:
+    """Coordinates or object names in a description tie it to one task's layout."""
+    return bool(_COORDS.search(description or "")) or any(
+        o != "box" and re.search(rf"\b{re.escape(o)}\b", description or "") for o in object_names)
+
+
+def _unique(name: str, taken: Any, words: Sequence[str]) -> str:
+    """`name`, or `name` with a distinguishing word (the count of moved objects, then letters) when taken."""
+    if not taken(name):
+        return name
+    for word in words:
+        candidate = f"{name}_{word}" if word else name
+        if not taken(candidate):
+            return candidate
+    for letter in "bcdefghijklmnopqrstuvwxyz":
+        candidate = f"{name}_variant_{letter}"
+        if not taken(candidate):
+            return candidate
+    return name
+
+
+def decide_naming(name: str, description: str, *, params: Sequence[str], calls: Collection[str],
+                  check_kinds: Sequence[str], moved: Sequence[str], shapes: Mapping[str, str],
+                  object_names: Collection[str], colours: Collection[str], task_name: str,
+                  existing_params: Mapping[str, Sequence[str] | None]) -> NamingDecision:
+    """The name and description to store a verified skill under.
+
+    `existing_params`: library skill name -> its run() keywords (None: any). Storing under an existing name
+    makes a new version of that skill, which is right only when it takes the same keywords; a name the code
+    itself calls through skills.call would make the stored skill call itself.
+    """
+    def clash(candidate: str) -> bool:
+        if candidate in calls:
+            return True
+        if candidate not in existing_params:
+            return False
+        theirs = existing_params[candidate]
+        return theirs is not None and sorted(theirs) != sorted(params)
+
+    why = task_specific(name, object_names, colours, task_name)
+    if not why and clash(name):
+        why = "is a library skill it calls" if name in calls else "is taken by a library skill with other keywords"
+    final = name
+    if why:
+        count = _NUMBER_WORDS.get(len(moved), "")
+        final = _unique(derived_name(check_kinds, moved, shapes), clash, [count] if count else [])
+    redescribe = not (description or "").strip() or carries_task_details(description, object_names)
+    final_description = derived_description(check_kinds, params) if redescribe else description
+    return NamingDecision(final, final_description, f"the model's name {name!r} {why}" if why else "", redescribe)
+
+
+def run_keywords(source: str) -> list[str]:
+    """run()'s keyword names (after `robot`), for the clash rule; [] when unreadable."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return []
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name == "run":
+            args = node.args.posonlyargs + node.args.args
+            return [a.arg for a in args[1:]] + [a.arg for a in node.args.kwonlyargs]
+    return []
+
+
+def _metadata_node(tree: ast.Module) -> ast.Assign | None:
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
+                                                for t in node.targets):
+            return node
+    return None
+
+
+def set_metadata(source: str, name: str | None = None, description: str | None = None,
+                 tags: list[str] | None = None) -> str:
+    """Rewrite the SKILL_METADATA literal (renamed at store time, or by a person before storing)."""
+    if not (name or description or tags):
+        return source
+    tree = ast.parse(source)
+    node = _metadata_node(tree)
+    if node is None:
+        return source
+    meta = ast.literal_eval(node.value)
+    if name:
+        meta["name"] = name
+    if description:
+        meta["description"] = description
+    if tags:
+        meta["tags"] = list(tags)
+    lines = source.splitlines(keepends=True)
+    start, end = node.lineno - 1, node.end_lineno or node.lineno
+    body = "SKILL_METADATA = {\n" + "".join(f"    {k!r}: {v!r},\n" for k, v in meta.items()) + "}\n"
+    return "".join(lines[:start]) + body + "".join(lines[end:])
+
+
+def complete_metadata(source: str, fallback_name: str, fallback_description: str) -> str:
+    """Fill what SKILL_METADATA lacks (a missing or malformed name, an empty description, no tags), so that a
+    cosmetic slip never costs an attempt; the store derives the final name anyway. Unparsable code and a
+    non-literal SKILL_METADATA are left for validation to report."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return source
+    node = _metadata_node(tree)
+    if node is None:
+        if not any(isinstance(n, ast.FunctionDef) and n.name == "run" for n in tree.body):
+            return source
+        meta_line = "SKILL_METADATA = " + repr({"name": fallback_name, "description": fallback_description,
+                                                 "tags": []}) + "\n\n"
+        lines = source.splitlines(keepends=True)
+        at = next((i for i, line in enumerate(lines) if not line.startswith(("import ", "from ", "#")) and line.strip()),
+                  0)
+        return "".join(lines[:at]) + meta_line + "".join(lines[at:])
+    try:
+        meta = ast.literal_eval(node.value)
+    except (ValueError, SyntaxError, TypeError):
+        return source
+    if not isinstance(meta, dict):
+        return source
+    name = meta.get("name")
+    fix_name = fallback_name if not isinstance(name, str) or not NAME_RE.match(name) else None
+    if isinstance(name, str) and fix_name:
+        slug = re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
+        fix_name = slug if NAME_RE.match(slug) else fallback_name
+    description = meta.get("description")
+    fix_description = fallback_description if not isinstance(description, str) or not description.strip() else None
+    tags = meta.get("tags")
+    fix_tags = None
+    if not isinstance(tags, list) or not all(isinstance(t, str) for t in tags):
+        fix_tags = [str(t) for t in tags] if isinstance(tags, list) else ["skill"]
+    if not (fix_name or fix_description or fix_tags):
+        return source
+    return set_metadata(source, fix_name, fix_description, fix_tags)

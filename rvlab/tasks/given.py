@@ -1,0 +1,104 @@
+"""A given task (from a task file, a suite or `rvlab solve`) -> a validated TaskProposal for the scene it runs in.
+
+The checks decide a verdict, so where they come from is recorded with the task (`checks_origin`):
+- `given`: written in the task file, validated against the scene like any proposal (a bad target is refused
+  before anything runs, with the problem named);
+- `phrase_rules`: the description is one of the phrasings `checks_from_request` knows (no LLM call);
+- `llm`: the curriculum LLM turned the description into checks (validated against the scene; re-asked with the
+  problems like any proposal);
+- `none`: nothing produced checks, so the LLM critic alone judges the task (`critic_only`, said in every output).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping
+
+from rvlab.agents import checks as ck
+from rvlab.agents import curriculum as cur
+from rvlab.agents.prompts import LLMCall
+from rvlab.tasks.taskfile import TaskSpec
+
+Obs = Mapping[str, Any]
+ORIGINS = ("given", "phrase_rules", "llm", "none")
+
+
+@dataclass
+class GivenTask:
+    """The outcome of preparing one given task: a proposal to run, or the problems that stop it."""
+
+    spec: TaskSpec
+    proposal: cur.TaskProposal | None
+    checks_origin: str
+    problems: list[str] = field(default_factory=list)
+    calls: list[LLMCall] = field(default_factory=list)
+
+    @property
+    def critic_only(self) -> bool:
+        return self.proposal is not None and not self.proposal.checks
+
+
+def _difficulty(spec: TaskSpec, checks: list[dict[str, Any]]) -> int:
+    if spec.difficulty is not None:
+        return spec.difficulty
+    return min(10, 1 + len(ck.moved_objects(checks))) if checks else 3
+
+
+def _proposal(spec: TaskSpec, checks: list[dict[str, Any]], source: str) -> cur.TaskProposal:
+    return cur.TaskProposal(name=spec.name, description=spec.description,
+                            success_criteria=spec.success_criteria or spec.description, checks=checks,
+                            difficulty=_difficulty(spec, checks), required_skills=list(spec.required_skills),
+                            source=source)
+
+
+def prepare(spec: TaskSpec, observation: Obs, *, llm: Any = None, settings: Any = None, library: Iterable[Any] = (),
+            source: str = "user", on_token: Any = None) -> GivenTask:
+    """Checks given, else from the phrase rules, else from the LLM (when one is given), else none."""
+    given = _prepare(spec, observation, llm=llm, settings=settings, library=library, source=source, on_token=on_token)
+    if given.proposal is not None:
+        given.proposal.checks_origin = given.checks_origin
+    return given
+
+
+def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, library: Iterable[Any], source: str,
+             on_token: Any) -> GivenTask:
+    if spec.checks is not None:
+        proposal = _proposal(spec, [dict(c) for c in spec.checks], source)
+        problems = cur.validate_proposal(proposal, observation, require_checks=False)
+        return GivenTask(spec, None if problems else proposal, "given", problems)
+    checks = cur.checks_from_request(spec.description, observation)
+    if checks is not None:
+        proposal = _proposal(spec, checks, source)
+        problems = cur.validate_proposal(proposal, observation)
+        if not problems:
+            return GivenTask(spec, proposal, "phrase_rules")
+    if llm is not None and settings is not None:
+        result = cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
+                                                       on_token=on_token)
+        if result.proposal is not None and result.proposal.checks:
+            derived = result.proposal
+            checks = derived.checks
+            proposal = _proposal(spec, checks, source)
+            if spec.difficulty is None:
+                proposal.difficulty = max(derived.difficulty, _difficulty(spec, checks))
+            return GivenTask(spec, proposal, "llm", calls=list(result.calls))
+        return GivenTask(spec, _proposal(spec, [], source), "none",
+                         problems=list(result.problems), calls=list(result.calls))
+    return GivenTask(spec, _proposal(spec, [], source), "none")
+
+
+def describe_checks(checks: Iterable[Mapping[str, Any]]) -> str:
+    """`on_top(a=cube_yellow, b=cube_blue); unchanged(except=[cube_yellow])`: checks as a person reads them."""
+    parts = []
+    for c in checks:
+        args = ", ".join(f"{k}={_short(v)}" for k, v in c.items() if k != "check" and not (k == "tol" and v == ck.DEFAULT_TOL))
+        parts.append(f"{c.get('check')}({args})")
+    return "; ".join(parts) if parts else "(none)"
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_short(v) for v in value) + "]"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)

@@ -1,0 +1,159 @@
+"""Task files: one task or a list of tasks as data (TOML, or JSON), each with a name, a description and
+optional checks, scene and seed.
+
+Why a file format of our own instead of the curriculum's JSON: people write tasks by hand, several at a
+time, and name them the way they think of them (`stack_yellow_on_blue`); a suite is the same file with a
+name. The format is documented in README.md ("Tasks from people") and every error names the file, the task
+and the field, so a typo costs one line, not a traceback.
+
+    name = "offladder"          # optional: the suite's name (default: the file's stem)
+    scene = "tabletop"          # optional: default scene of every task
+    seed = 0                    # optional: default layout seed (omit: the scene's fixed layout)
+    [[tasks]]
+    name = "stack_yellow_on_blue"
+    description = "Stack cube_yellow on top of cube_blue."
+    checks = [{check = "on_top", a = "cube_yellow", b = "cube_blue"}]   # optional
+
+A file without `[[tasks]]` is a single task (its own name, description, checks, ...).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+TASK_NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
+TASK_KEYS = ("name", "description", "success_criteria", "difficulty", "checks", "scene", "seed", "required_skills")
+FILE_KEYS = ("name", "description", "scene", "seed", "tasks")
+
+
+class TaskFileError(ValueError):
+    """A task file that cannot be used; the message names the file, the task and the field."""
+
+
+@dataclass
+class TaskSpec:
+    """One task as a person wrote it; turned into a validated proposal against its scene at run time."""
+
+    name: str
+    description: str
+    success_criteria: str = ""
+    checks: list[dict[str, Any]] | None = None  # None: derive them from the description
+    difficulty: int | None = None
+    scene: str | None = None
+    seed: int | None = None
+    required_skills: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "TaskSpec":
+        return cls(**{k: data[k] for k in TASK_KEYS if k in data})
+
+
+@dataclass
+class TaskFile:
+    name: str
+    description: str
+    path: Path | None
+    tasks: list[TaskSpec]
+
+
+def _task(raw: Any, where: str, defaults: Mapping[str, Any]) -> TaskSpec:
+    if not isinstance(raw, Mapping):
+        raise TaskFileError(f"{where}: a task must be a table with name and description, got {type(raw).__name__}")
+    unknown = sorted(set(raw) - set(TASK_KEYS))
+    if unknown:
+        raise TaskFileError(f"{where}: unknown field {unknown[0]!r}; fields are {', '.join(TASK_KEYS)}")
+    name = raw.get("name")
+    if not isinstance(name, str) or not TASK_NAME_RE.match(name):
+        raise TaskFileError(f"{where}.name: {name!r} must be snake_case (a-z, 0-9, _), 3-60 characters, "
+                            "starting with a letter")
+    where = f"{where} ({name})"
+    description = raw.get("description")
+    if not isinstance(description, str) or not description.strip():
+        raise TaskFileError(f"{where}.description: required, one or more sentences saying what to do")
+    criteria = raw.get("success_criteria", "")
+    if not isinstance(criteria, str):
+        raise TaskFileError(f"{where}.success_criteria: must be a string")
+    checks = raw.get("checks")
+    if checks is not None and (not isinstance(checks, list) or not all(isinstance(c, Mapping) for c in checks)):
+        raise TaskFileError(f"{where}.checks: must be a list of check tables like "
+                            '{check = "in_box", obj = "cube_red"} (see `rvlab solve --help` for the predicates)')
+    difficulty = raw.get("difficulty")
+    if difficulty is not None and (isinstance(difficulty, bool) or not isinstance(difficulty, int)
+                                   or not 1 <= difficulty <= 10):
+        raise TaskFileError(f"{where}.difficulty: must be an integer from 1 to 10, got {difficulty!r}")
+    scene = raw.get("scene", defaults.get("scene"))
+    if scene is not None and (not isinstance(scene, str) or not scene.strip()):
+        raise TaskFileError(f"{where}.scene: must be a scene name (see `rvlab scene list`) or a path")
+    seed = raw.get("seed", defaults.get("seed"))
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise TaskFileError(f"{where}.seed: must be an integer, got {seed!r}")
+    skills = raw.get("required_skills", [])
+    if not isinstance(skills, list) or not all(isinstance(s, str) for s in skills):
+        raise TaskFileError(f"{where}.required_skills: must be a list of skill names")
+    return TaskSpec(name=name, description=" ".join(description.split()), success_criteria=criteria.strip(),
+                    checks=[dict(c) for c in checks] if checks is not None else None, difficulty=difficulty,
+                    scene=scene, seed=seed, required_skills=list(skills))
+
+
+def parse_task_data(data: Any, label: str, default_name: str = "tasks", path: Path | None = None) -> TaskFile:
+    """A parsed TOML/JSON document -> TaskFile. `label` prefixes every error (the file's path)."""
+    if isinstance(data, list):
+        data = {"tasks": data}
+    if not isinstance(data, Mapping):
+        raise TaskFileError(f"{label}: expected a table of tasks, got {type(data).__name__}")
+    if "tasks" not in data:
+        return TaskFile(default_name, "", path, [_task(data, f"{label}: task", {})])
+    unknown = sorted(set(data) - set(FILE_KEYS))
+    if unknown:
+        raise TaskFileError(f"{label}: unknown top-level field {unknown[0]!r}; fields are {', '.join(FILE_KEYS)} "
+                            "(tasks go in [[tasks]] tables)")
+    raw_tasks = data["tasks"]
+    if not isinstance(raw_tasks, list) or not raw_tasks:
+        raise TaskFileError(f"{label}: 'tasks' must be a non-empty list of [[tasks]] tables")
+    defaults = {"scene": data.get("scene"), "seed": data.get("seed")}
+    tasks = [_task(raw, f"{label}: tasks[{i}]", defaults) for i, raw in enumerate(raw_tasks)]
+    seen: set[str] = set()
+    for i, task in enumerate(tasks):
+        if task.name in seen:
+            raise TaskFileError(f"{label}: tasks[{i}].name: {task.name!r} is used twice; task names must be unique")
+        seen.add(task.name)
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name.strip():
+        raise TaskFileError(f"{label}: name: must be a non-empty string")
+    description = data.get("description", "")
+    return TaskFile(name, description if isinstance(description, str) else "", path, tasks)
+
+
+def load_task_file(path: str | Path) -> TaskFile:
+    """Read a task file (`.toml`, else JSON); every problem is one TaskFileError line naming the file."""
+    path = Path(path).expanduser()
+    label = str(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise TaskFileError(f"{label}: no such task file") from None
+    except OSError as exc:
+        raise TaskFileError(f"{label}: cannot read it ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise TaskFileError(f"{label}: not a text file (a task file is TOML or JSON, UTF-8)") from None
+    if path.suffix.lower() == ".json" or text.lstrip().startswith(("{", "[")):
+        try:
+            data: Any = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise TaskFileError(f"{label}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+    else:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise TaskFileError(f"{label}: invalid TOML: {exc}") from None
+    return parse_task_data(data, label, default_name=path.stem, path=path.resolve())
