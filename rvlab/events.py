@@ -43,6 +43,14 @@ class ProposalReady(Event):
 
 
 @dataclass(frozen=True)
+class DecompositionReady(Event):
+    """The approved task's sub-goals (attempt 0); recorded as attempts/<task>-0/decomposition.json."""
+
+    kind: ClassVar[str] = "decomposition_ready"
+    decomposition: dict[str, Any]  # subgoals: [{index, obj, action, target, support, text, covered_by, call}], notes
+
+
+@dataclass(frozen=True)
 class TokenStreamed(Event):
     kind: ClassVar[str] = "token_streamed"
     role: str
@@ -142,9 +150,9 @@ class Notice(Event):
 
 EVENT_TYPES: dict[str, type[Event]] = {
     cls.kind: cls
-    for cls in (RunStarted, ProposalReady, TokenStreamed, LLMCalled, CodeReady, ExecutionStarted, Frame, LogLine,
-                ExecutionFinished, VerdictReady, ReflectionReady, SkillStored, TaskFinished, RunFinished, StateChanged,
-                Notice)
+    for cls in (RunStarted, ProposalReady, DecompositionReady, TokenStreamed, LLMCalled, CodeReady, ExecutionStarted,
+                Frame, LogLine, ExecutionFinished, VerdictReady, ReflectionReady, SkillStored, TaskFinished,
+                RunFinished, StateChanged, Notice)
 }
 
 
