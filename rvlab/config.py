@@ -17,6 +17,7 @@ import platformdirs
 
 APP_NAME = "rvlab"
 REPO_ROOT = Path(__file__).resolve().parent.parent
+SCENES_DIR = REPO_ROOT / "scenes"  # scene TOMLs; held-out task suites in its suites/ folder
 """Where `scenes/`, `prompts/` and `skills/` live (the project checkout; rvlab is installed editable)."""
 
 ROLES = ("curriculum", "planner", "critic", "reflection")

@@ -98,17 +98,31 @@ def test_no_code_at_all():
     (GOOD.replace("def run(", "def execute("), "def run(robot, ...) is missing"),
     (GOOD.replace("    return ok and", "    ok = ok and"), "never returns a value"),
     (GOOD.replace("import math", "import os"), "not allowed"),
-    (GOOD.replace('"stack_cubes"', '"stack_cube_red_on_cube_green"'), "mentions cube_green, cube_red"),
-    (GOOD.replace('"stack_cubes"', '"stack_red_on_green"'), "mentions green, red"),
-    (GOOD.replace('"stack_cubes"', '"task_3"'), "looks like a task label"),
-    (GOOD.replace('"stack_cubes"', '"stack_cubes_2"'), "looks like a task label"),
     (GOOD.replace('"stack_cubes"', '"Stack Cubes!"'), "must be snake_case"),
-    (GOOD.replace('"stack_cubes"', '"pick_and_place_cube"'), "calls itself"),
     (GOOD.replace("    top = ", "    top = = "), "syntax error at line 9"),
 ])
 def test_validation_problems_name_the_fix(code, message):
     problems = validate(code, colours=["red", "green", "blue", "yellow"]).problems
     assert any(message in p for p in problems), problems
+
+
+@pytest.mark.parametrize("name", ["stack_cube_red_on_cube_green", "stack_red_on_green", "task_3", "stack_cubes_2",
+                                  "pick_and_place_cube"])
+def test_a_task_specific_or_clashing_name_does_not_fail_the_attempt(name):
+    """Names are the library's business (derived at store time, rvlab.agents.naming): the code runs the same."""
+    assert validate(GOOD.replace('"stack_cubes"', f'"{name}"'), colours=["red", "green", "blue", "yellow"]).problems == []
+
+
+def test_planner_validation_completes_missing_metadata_instead_of_failing():
+    obs = {"objects": {"cube_red": {"position": [0.45, -0.2, 0.025], "size": [0.05] * 3, "color": "red"},
+                       "cube_green": {"position": [0.55, -0.1, 0.025], "size": [0.05] * 3, "color": "green"}}}
+    task = {"name": "stack_it", "description": "Put cube_red on cube_green.", "checks": [], "difficulty": 2}
+    for code in (GOOD.replace('"name": "stack_cubes", ', ""), GOOD.replace('"stack_cubes"', '"Stack Cubes!"'),
+                 GOOD.replace(', "tags": ["stack"]', "")):
+        planned = pl.Planner.validate(code, task, obs, [{"name": "pick_and_place_cube",
+                                                         "params": {"cube_name": "c", "target_xy": [0, 0], "target_z": None}}])
+        assert planned.problems == [], planned.problems
+        assert planned.name and planned.description
 
 
 def test_strings_in_metadata_and_fstrings_are_not_object_names():

@@ -7,7 +7,8 @@ import pytest
 from rvlab import events as ev
 from rvlab.approval import AutoApproval, CodeDecision, StoreDecision, VerdictDecision
 from rvlab.config import load_settings
-from rvlab.loop import build_session, set_metadata
+from rvlab.agents.naming import set_metadata
+from rvlab.loop import build_session
 
 
 def _settings(tmp_path, **overrides):

@@ -530,6 +530,8 @@ def checks_from_request(text: str, obs: Obs) -> list[dict[str, Any]] | None:
         m = pattern.search(lowered)
         if not m:
             continue
+        if re.search(r"\b(?:and|both|all)\b|,", m["a"]):
+            continue  # several objects: one rule would narrow the task to the first (the LLM reads lists)
         a = resolve_object(m["a"], obs)
         if a is None:
             continue

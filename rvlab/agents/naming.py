@@ -1,6 +1,6 @@
 """A stored skill's name and description are the library's business, not a reason to fail an attempt.
 
-A small model names its skill after the task (`stack_yellow_on_blue`) or copies the task's coordinates into
+A small model names its skill after the task (`put_red_cube_on_green`) or copies the task's coordinates into
 the description. Neither makes the code run wrongly, so the planner's validation no longer refuses them;
 instead, when the skill is stored, a task-specific or clashing name is replaced by a generic one derived from
 what the code does (the checks it was verified against and the skills it calls), and a description that

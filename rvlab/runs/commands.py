@@ -24,26 +24,31 @@ def _usage(message: str) -> Exception:
 
 def _load_sets(run_dirs: list[str], compare: list[str] | None) -> list[Any]:
     from rvlab.runs.metrics import RunSet
-    from rvlab.runs.rundir import RunDirError, expand_run_dirs
+    from rvlab.runs.rundir import RunDirError, expand_run_dirs, shared_eval_info
 
+    given = [run_dirs] + ([compare] if compare else [])
     try:
-        groups = [expand_run_dirs(run_dirs)] + ([expand_run_dirs(compare)] if compare else [])
+        groups = [expand_run_dirs(paths) for paths in given]
     except RunDirError as exc:
         raise _usage(str(exc)) from None
-    sets = [RunSet.load(paths) for paths in groups]
+    sets = [RunSet.load(paths, sources=raw, origin=shared_eval_info(raw)) for paths, raw in zip(groups, given)]
     if len(sets) == 2:
+        alike = sets[0].label == sets[1].label  # same model: what differs is where they started (or their dirs)
         for i, s in enumerate(sets):
-            s.label = f"{chr(65 + i)}: {s.label}"
+            s.label = f"{chr(65 + i)}: {s.label}" + (f" ({s.short_label})" if alike else "")
     return sets
 
 
 def _print_result(files: Any, sets: list[Any], as_json: bool, out: TextIO, extra: dict[str, Any] | None = None) -> None:
-    from rvlab.runs.report import aggregate_table
+    from rvlab.runs.report import aggregate_table, per_task_text
 
     if as_json:
         print(json.dumps(files.data | (extra or {}), default=str), file=out)
         return
     print(aggregate_table(sets), file=out)
+    tasks = per_task_text(sets)
+    if tasks:
+        print(f"\n{tasks}", file=out)
     print(f"\nreport: {files.markdown}", file=out)
 
 
@@ -83,11 +88,40 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def _suite(value: str | None) -> tuple[str | None, Path | None]:
+    """`--suite NAME|FILE` -> (the suite's name, its file), read once here so a bad file fails before any run."""
+    if not value:
+        return None, None
+    from rvlab.tasks.suites import resolve_suite
+    from rvlab.tasks.taskfile import TaskFileError, load_task_file
+
+    try:
+        path = resolve_suite(value)
+        return load_task_file(path).name, path
+    except TaskFileError as exc:
+        raise _usage(f"--suite: {exc}") from None
+
+
+def _starting_library(value: str | None) -> Path | None:
+    """`--library seed|DIR` -> None (seed skills only) or DIR, checked to be a library."""
+    from rvlab.runs.evaluate import NotALibrary, check_library
+    from rvlab.runs.rundir import SEED_LIBRARY
+
+    if not value or value == SEED_LIBRARY:
+        return None
+    try:
+        return check_library(Path(value))
+    except NotALibrary as exc:
+        raise _usage(f"--library: {exc}; give a skill library directory, or 'seed' for the seed skills only") \
+            from None
+
+
 def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = None,
              err: TextIO | None = None) -> int:
     from rvlab.runs.evaluate import EvalPlan, run_eval
     from rvlab.runs.metrics import RunSet
     from rvlab.runs.report import write_report
+    from rvlab.runs.rundir import EVAL_FILE, read_eval_info
 
     out, err = out or sys.stdout, err or sys.stderr
 
@@ -95,26 +129,29 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
         raise _usage("--runs must be at least 1")
     if args.jobs < 1:
         raise _usage("--jobs must be at least 1")
-    if getattr(args, "library", None):
-        print("rvlab: note: --library is ignored by eval: every run starts from a fresh library of its own", file=err)
+    suite_name, task_file = _suite(getattr(args, "suite", None))
+    library = _starting_library(getattr(args, "library", None))
     out_dir = Path(args.out).expanduser() if args.out else \
         settings.home_dir / "evals" / time.strftime("%Y%m%d-%H%M%S")
-    if (out_dir / "eval.json").exists() or (out_dir / "run-1").exists():
+    if (out_dir / EVAL_FILE).exists() or (out_dir / "run-1").exists():
         raise _usage(f"{out_dir} already holds an evaluation; choose another --out")
     plan = EvalPlan(out_dir=out_dir, runs=args.runs, jobs=args.jobs,
                     base_seed=settings.sim.seed if settings.sim.seed is not None else 0,
-                    child_args=_forwarded(args), record=getattr(args, "record", None))
-    print(f"eval: {plan.runs} run(s), {plan.jobs} at a time, into {out_dir}", file=err, flush=True)
+                    child_args=_forwarded(args), record=getattr(args, "record", None),
+                    suite_name=suite_name, task_file=task_file, library=library)
+    print(f"eval: {plan.runs} run(s), {plan.jobs} at a time, into {out_dir}"
+          + (f"; suite {suite_name} ({task_file})" if task_file else "")
+          + f"; each run's library starts from {library or 'the seed skills only'}", file=err, flush=True)
     outcomes = run_eval(plan, err)
     run_dirs = [Path(d) for o in outcomes for d in o.run_dirs]
     failed = [o for o in outcomes if o.exit_code != 0]
     if not run_dirs:
         print(f"rvlab: error: no run produced a run directory; see {out_dir}/run-*/stderr.log", file=err)
         return 1
-    sets = [RunSet.load(run_dirs)]
+    sets = [RunSet.load(run_dirs, sources=[out_dir], origin=read_eval_info(out_dir))]
     files = write_report(sets, out_dir)
     print(f"wrote {files.markdown} and {len(files.plots)} plot(s)", file=err)
-    extra = {"eval": {"dir": str(out_dir), "runs": [
+    extra = {"eval": {"dir": str(out_dir), "suite": sets[0].suite, "library": plan.library_choice, "runs": [
         {"index": o.index, "seed": o.seed, "home": o.home, "exit_code": o.exit_code, "duration_s": o.duration_s,
          "run_dirs": o.run_dirs} for o in outcomes]}}
     _print_result(files, sets, args.json, out, extra)

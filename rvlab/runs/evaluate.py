@@ -1,13 +1,17 @@
 """`rvlab eval`: N independent learning sessions, J at a time, each in a process and a home of its own.
 
-Independent means: each run starts from the seed skills only (a fresh `<eval>/run-<i>/library`), has its
-own scene seed (base seed + i - 1) and its own run directory, so no run can learn from another. Separate
+Independent means: each run starts from the same library (the seed skills only, or with `--library DIR` a
+copy of DIR's skill files in `<eval>/run-<i>/library`), has its own scene seed (base seed + i - 1) and its
+own run directory, so no run can learn from another and DIR is never written. With `--suite` every run
+runs the suite's tasks (`--task-file`) instead of the curriculum, so runs and evaluations compare task by
+task: a held-out suite against the seed skills and against a learned library is the point. Separate
 processes because the simulator, the sandbox worker and the embedded index are per process, and a crash
 in one run must not take the others down. Each child is `python -m rvlab --auto --json --home ...`: the
 same path a person would run, nothing special for evaluation.
 
 Layout of an evaluation directory:
-    <eval>/eval.json                  the plan and each run's exit status, seed, duration and run directory
+    <eval>/eval.json                  the plan (suite, starting library, child commands) and each run's exit
+                                      status, seed, duration and run directory
     <eval>/run-<i>/                   the run's home: library/, runs/<id>/ (a normal run directory)
     <eval>/run-<i>/stdout.json        the run's JSON summary
     <eval>/run-<i>/stderr.log         its progress
@@ -19,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import threading
@@ -28,8 +33,48 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from rvlab.library import layout
+from rvlab.library.skillfile import valid_name
+from rvlab.runs.rundir import EVAL_FILE, SEED_LIBRARY
+
 # Child progress lines worth echoing: one per proposal, verdict and stored skill.
 _ECHO = re.compile(r"^\[task \d+\] (proposed |attempt \d+: (SUCCESS|failure)|stored skill )")
+
+
+class NotALibrary(ValueError):
+    """`--library DIR` names something that is not a skill library."""
+
+
+def check_library(path: Path) -> Path:
+    """DIR as an absolute path if it is a skill library (a `skills/` folder); raises NotALibrary saying why not.
+
+    Checked by hand rather than by opening a SkillLibrary, which would turn an empty directory into a new
+    library, i.e. write to DIR."""
+    path = path.expanduser()
+    if not path.is_dir():
+        raise NotALibrary(f"{path}: no such directory")
+    if not (path / layout.SKILLS_DIR).is_dir():
+        raise NotALibrary(f"{path} is not a skill library (no {layout.SKILLS_DIR}/ folder)")
+    return path.resolve()
+
+
+def copy_library(source: Path, dest: Path) -> int:
+    """Copy the skill files (code and sidecars) of `source` into a new library at `dest`; returns the count.
+
+    Only the files that are the library's truth: not its index (an embedded Qdrant directory another
+    process may hold open, and derived anyway), nor `library.json`, whose id names the Qdrant server
+    collection (a copied id would make a run with --qdrant-url write into DIR's collection). The child
+    opens `dest` as an existing library, writes a new manifest, and builds the index from the files on its
+    first search, the same path as after `rvlab skills reindex`, so search agrees with the files."""
+    copied = 0
+    for skill in sorted(p for p in (source / layout.SKILLS_DIR).iterdir() if p.is_dir() and valid_name(p.name)):
+        for file in sorted(f for f in skill.iterdir() if f.is_file() and layout.VERSION_FILE_RE.match(f.name)):
+            target = dest / layout.SKILLS_DIR / skill.name / file.name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(file, target)
+            copied += 1
+    (dest / layout.SKILLS_DIR).mkdir(parents=True, exist_ok=True)
+    return copied
 
 
 @dataclass
@@ -40,6 +85,14 @@ class EvalPlan:
     base_seed: int = 0
     child_args: list[str] = field(default_factory=list)  # forwarded flags (--llm, --tasks, ...)
     record: str | None = None  # --record FILE: each run records to FILE with its run number added
+    suite_name: str | None = None  # --suite: the suite's name ...
+    task_file: Path | None = None  # ... and its file, which every run runs instead of the curriculum
+    library: Path | None = None  # --library DIR: each run's library starts as a copy of DIR (None: seed skills)
+
+    @property
+    def library_choice(self) -> str:
+        """As eval.json records it: "seed", or DIR's absolute path."""
+        return str(self.library) if self.library else SEED_LIBRARY
 
     def home(self, index: int) -> Path:
         return self.out_dir / f"run-{index}"
@@ -51,6 +104,8 @@ class EvalPlan:
         home = self.home(index)
         cmd = [sys.executable, "-m", "rvlab", "--auto", "--json", "--home", str(home), "--library",
                str(home / "library"), "--seed", str(self.seed(index)), *self.child_args]
+        if self.task_file:
+            cmd += ["--task-file", str(self.task_file)]
         if self.record:
             path = Path(self.record)
             cmd += ["--record", str(path.with_name(f"{path.stem}.run-{index}{path.suffix}"))]
@@ -88,6 +143,13 @@ def _run_one(plan: EvalPlan, index: int, say: _Progress, procs: dict[int, subpro
     if stopping.is_set():
         return outcome
     home.mkdir(parents=True, exist_ok=True)
+    if plan.library:
+        try:
+            copied = copy_library(plan.library, home / "library")
+        except OSError as exc:  # this run fails (no exit code); the others go on
+            say(f"eval: run {index}/{plan.runs} not started: cannot copy the library {plan.library}: {exc}")
+            return outcome
+        say(f"eval: run {index}/{plan.runs}: library starts as a copy of {plan.library} ({copied} skill files)")
     say(f"eval: run {index}/{plan.runs} started (seed {outcome.seed}, home {home})")
     started = time.perf_counter()
     with open(home / "stdout.json", "w", encoding="utf-8") as out, \
@@ -139,7 +201,9 @@ def run_eval(plan: EvalPlan, err: TextIO | None = None) -> list[RunOutcome]:
 
 
 def _write_plan(plan: EvalPlan, outcomes: list[RunOutcome]) -> None:
+    suite = {"name": plan.suite_name or plan.task_file.stem, "path": str(plan.task_file)} if plan.task_file else None
     data = {"runs": plan.runs, "jobs": plan.jobs, "base_seed": plan.base_seed, "child_args": plan.child_args,
+            "suite": suite, "library": plan.library_choice,
             "commands": [plan.command(i) for i in range(1, plan.runs + 1)],
             "outcomes": [{k: v for k, v in asdict(o).items() if k != "summary"} for o in outcomes]}
-    (plan.out_dir / "eval.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+    (plan.out_dir / EVAL_FILE).write_text(json.dumps(data, indent=2), encoding="utf-8")

@@ -40,6 +40,24 @@ class AttemptRecord:
     def success(self) -> bool:
         return bool(self.verdict and self.verdict.get("success"))
 
+    def failure(self) -> str:
+        """One line on why this attempt failed, from what its events recorded ("" if it did not fail).
+
+        For run directories older than the summary's `failure` field; newer ones carry the loop's own line."""
+        if self.invalid:
+            more = f" (+{len(self.problems) - 1} more)" if len(self.problems) > 1 else ""
+            return f"rejected before running: {self.problems[0]}{more}"
+        if self.success:
+            return ""
+        verdict = self.verdict or {}
+        failed = [c for c in verdict.get("checks") or [] if isinstance(c, dict) and not c.get("passed")]
+        if failed:
+            return "failed checks: " + "; ".join(str(c.get("detail") or c.get("name") or "?") for c in failed)
+        error = (self.result or {}).get("error")
+        if isinstance(error, dict) and (error.get("type") or error.get("message")):
+            return f"error: {error.get('type') or 'Error'}: {error.get('message') or ''}".rstrip(": ")
+        return str(verdict.get("reason") or ("no verdict" if self.started else "not run"))
+
     @property
     def complete(self) -> bool:
         if self.invalid:
@@ -71,6 +89,10 @@ class TaskRecord:
             out.append(self.attempts[n])
             n += 1
         return out
+
+    def failure(self) -> str:
+        """Why the task failed: the failure of its last attempt ("" when it had none)."""
+        return self.attempts[max(self.attempts)].failure() if self.attempts else ""
 
     def spent(self) -> dict[str, Any]:
         """What the task has cost so far (every call and execution, also of attempts to be re-run)."""

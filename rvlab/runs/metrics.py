@@ -12,7 +12,10 @@ Definitions (the report repeats them under its tables, so a reader never has to 
   earlier segments' time into it; else the span of its events); mean session duration is over runs;
 - critic agreement = verdicts where the programmatic checks and the LLM critic agreed / verdicts where
   both gave one (`agreement` is null when either had no verdict), counting every verdict, retries too;
-- only finished tasks count; a task interrupted by a crash is named in the run's notes.
+- only finished tasks count; a task interrupted by a crash is named in the run's notes;
+- per task (runs that ran a suite, i.e. named tasks): verified = runs in which the task succeeded / runs
+  that ran it; mean attempts and mean tokens are over those runs; why it failed = the failure of the last
+  attempt in each run where the task was not verified (failed checks, the error, or the verdict's reason).
 """
 
 from __future__ import annotations
@@ -21,9 +24,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
-from rvlab.runs.fold import fold_run
+from rvlab.runs.fold import RunFold, fold_run
 from rvlab.runs.reuse import ReuseMetrics, SkillInfo, reuse_metrics, run_skills
-from rvlab.runs.rundir import RunDir
+from rvlab.runs.rundir import SEED_LIBRARY, EvalInfo, RunDir
 
 
 def _rate(num: float, den: float) -> float | None:
@@ -53,6 +56,7 @@ class RunMetrics:
     duration_s: float
     interrupted: str | None = None  # the task a crash left unfinished
     skills: list[SkillInfo] = field(default_factory=list)
+    task_file: str | None = None  # the suite it ran instead of the curriculum
 
     @property
     def attempted(self) -> list[dict[str, Any]]:
@@ -101,8 +105,21 @@ class RunMetrics:
             "exec_wall_s": self.total("exec_wall_s"), "exec_sim_s": self.total("exec_sim_s"),
             "verdicts": self.verdicts, "verdicts_comparable": self.comparable, "agreements": self.agreements,
             "critic_agreement": self.agreement_rate, "duration_s": self.duration_s, "interrupted": self.interrupted,
-            "reuse": self.reuse.to_dict(), "skills": [s.to_dict() for s in self.skills], "tasks": self.tasks,
+            "reuse": self.reuse.to_dict(), "skills": [s.to_dict() for s in self.skills], "task_file": self.task_file,
+            "tasks": self.tasks,
         }
+
+
+def _with_failure(task: dict[str, Any], fold: RunFold) -> dict[str, Any]:
+    """The task with a `failure` line: the loop's own when the summary has one, else read from the events."""
+    if "failure" in task:
+        return task
+    if task.get("success"):
+        return task | {"failure": ""}
+    if task.get("skipped"):
+        return task | {"failure": f"skipped ({task.get('ended') or 'no valid proposal'})"}
+    record = fold.records.get(task.get("task_id"))  # type: ignore[arg-type]
+    return task | {"failure": record.failure() if record is not None else ""}
 
 
 def run_metrics(run: RunDir | Path | str) -> RunMetrics:
@@ -115,9 +132,10 @@ def run_metrics(run: RunDir | Path | str) -> RunMetrics:
         task = fold.pending.approved or fold.pending.proposal or {}
         interrupted = f"task {fold.pending.task_id + 1} {task.get('name') or '(no proposal yet)'} was interrupted"
     return RunMetrics(run_id=run.run_id, path=str(run.path), backend=run.backend, model=run.model, scene=run.scene,
-                      seed=run.seed, tasks=fold.tasks, verdicts=len(verdicts), comparable=len(comparable),
-                      agreements=sum(1 for v in comparable if v.get("agreement") is True),
-                      duration_s=round(run.duration_s, 3), interrupted=interrupted, skills=run_skills(run))
+                      seed=run.seed, tasks=[_with_failure(t, fold) for t in fold.tasks], verdicts=len(verdicts),
+                      comparable=len(comparable), agreements=sum(1 for v in comparable if v.get("agreement") is True),
+                      duration_s=round(run.duration_s, 3), interrupted=interrupted, skills=run_skills(run),
+                      task_file=run.task_file)
 
 
 def default_label(runs: list[RunMetrics]) -> str:
@@ -125,17 +143,94 @@ def default_label(runs: list[RunMetrics]) -> str:
     return pairs[0] if len(pairs) == 1 else "mixed: " + "; ".join(pairs)
 
 
+def library_label(library: str) -> str:
+    """How a report names an evaluation's starting library: `seed skills`, or `library <dir>` (the parent
+    too when the directory is just called `library`, as every home's is)."""
+    if library == SEED_LIBRARY:
+        return "seed skills"
+    path = Path(library)
+    short = f"{path.parent.name}/{path.name}" if path.name == "library" and path.parent.name else path.name
+    return f"library {short or library}"
+
+
+@dataclass
+class TaskRow:
+    """One named task over the runs of a set (see the definitions above)."""
+
+    name: str
+    runs: int  # runs that ran it
+    verified: int  # runs in which it succeeded
+    mean_attempts: float | None
+    mean_tokens: float | None
+    failures: dict[str, int] = field(default_factory=dict)  # why it failed -> in how many runs
+
+    @property
+    def share(self) -> float | None:
+        return _rate(self.verified, self.runs)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "runs": self.runs, "verified": self.verified, "verified_share": self.share,
+                "mean_attempts": self.mean_attempts, "mean_tokens": self.mean_tokens, "failures": self.failures}
+
+
+def _task_row(name: str, per_run: list[list[dict[str, Any]]]) -> TaskRow:
+    """`per_run`: for each run that ran the task, its instances there (one, unless a name repeats)."""
+    verified = [any(t.get("success") for t in ts) for ts in per_run]
+    failures: dict[str, int] = {}
+    for ok, ts in zip(verified, per_run):
+        if not ok:
+            reason = str(ts[-1].get("failure") or "(no reason recorded)")
+            failures[reason] = failures.get(reason, 0) + 1
+    return TaskRow(name=name, runs=len(per_run), verified=sum(verified),
+                   mean_attempts=_mean([float(sum(int(t.get("attempts") or 0) for t in ts)) for ts in per_run]),
+                   mean_tokens=_mean([float(sum(_tokens(t) for t in ts)) for ts in per_run], 1), failures=failures)
+
+
 @dataclass
 class RunSet:
-    """One side of a report: the runs of one configuration (say, one model)."""
+    """One side of a report: the runs of one configuration (say, one model, or one starting library)."""
 
     label: str
     runs: list[RunMetrics]
+    sources: list[str] = field(default_factory=list)  # the directories named on the command line
+    origin: EvalInfo | None = None  # what the evaluation directory says about how the runs started
 
     @classmethod
-    def load(cls, paths: Iterable[Path | str], label: str | None = None) -> "RunSet":
+    def load(cls, paths: Iterable[Path | str], label: str | None = None, sources: Iterable[Path | str] = (),
+             origin: EvalInfo | None = None) -> "RunSet":
         runs = [run_metrics(p) for p in paths]
-        return cls(label or default_label(runs), runs)
+        return cls(label or default_label(runs), runs, [str(p) for p in sources], origin)
+
+    @property
+    def library(self) -> str | None:
+        return self.origin.library if self.origin else None
+
+    @property
+    def suite(self) -> dict[str, str] | None:
+        return self.origin.suite if self.origin else None
+
+    @property
+    def named_tasks(self) -> bool:
+        """The runs ran a suite: their task names mean the same task in every run, so per-task rows compare."""
+        return self.suite is not None or any(r.task_file for r in self.runs)
+
+    @property
+    def short_label(self) -> str:
+        """The set's name in per-task tables: its starting library when recorded, else its directories' names."""
+        if self.library:
+            return library_label(self.library)
+        return ", ".join(Path(p).name for p in self.sources) or self.label
+
+    def per_task(self) -> list[TaskRow]:
+        """A row per task name, in the order the runs met them."""
+        by_name: dict[str, list[list[dict[str, Any]]]] = {}
+        for run in self.runs:
+            mine: dict[str, list[dict[str, Any]]] = {}
+            for t in run.tasks:
+                mine.setdefault(str(t.get("name") or "?"), []).append(t)
+            for name, instances in mine.items():
+                by_name.setdefault(name, []).append(instances)
+        return [_task_row(name, per_run) for name, per_run in by_name.items()]
 
     @property
     def tasks(self) -> list[dict[str, Any]]:
@@ -169,4 +264,16 @@ class RunSet:
         }
 
     def to_dict(self) -> dict[str, Any]:
-        return {"label": self.label, "aggregate": self.aggregate(), "runs": [r.to_dict() for r in self.runs]}
+        data: dict[str, Any] = {"label": self.label, "sources": self.sources, "library": self.library,
+                                "suite": self.suite, "aggregate": self.aggregate()}
+        if self.named_tasks:
+            rows = self.per_task()
+            data["per_task"] = [row.to_dict() for row in rows]
+            data["per_task_verified"] = {"verified": sum(r.verified for r in rows), "total": sum(r.runs for r in rows)}
+        return data | {"runs": [r.to_dict() for r in self.runs]}
+
+
+def task_labels(sets: list[RunSet]) -> list[str]:
+    """The sets' names in per-task tables and plots; when two would read alike, the aggregate's labels."""
+    labels = [s.short_label for s in sets]
+    return labels if len(set(labels)) == len(labels) else [s.label for s in sets]

@@ -10,13 +10,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from rvlab.runs.metrics import RunSet
+from rvlab.runs.metrics import RunSet, task_labels
 
 PLOTS = {
     "success_rates": "Success rates",
     "per_run": "Per-run breakdown",
     "latency_vs_exec": "LLM latency vs execution time",
     "skills": "Skills generated and reused",
+    "per_task": "Verified share per task",
 }
 COLOURS = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860"]
 
@@ -133,9 +134,40 @@ def plot_skills(sets: list[RunSet], path: Path) -> Path:
     return _save(fig, path)
 
 
+def plot_per_task(sets: list[RunSet], path: Path) -> Path:
+    """Per task, the share of runs that verified it: one bar per set, so two sets stand side by side."""
+    fig, ax = _figure(width=max(7.0, 0.9 * len({r.name for s in sets for r in s.per_task()}) + 2))
+    rows_by_set = [{r.name: r for r in s.per_task()} for s in sets]
+    names = list(dict.fromkeys(name for rows in rows_by_set for name in rows))
+    width = 0.8 / len(sets)
+    for i, (label, rows) in enumerate(zip(task_labels(sets), rows_by_set)):
+        xs = [x + (i - (len(sets) - 1) / 2) * width for x in range(len(names))]
+        shares = [_pct(rows[n].share) if n in rows else 0.0 for n in names]
+        ax.bar(xs, shares, width * 0.95, label=f"{label} ({len(sets[i].runs)} runs)", color=COLOURS[i % len(COLOURS)])
+        for x, share, name in zip(xs, shares, names):  # "k/n" tells 0 of n apart from a task this set never ran
+            if name in rows:
+                ax.text(x, share + 2, f"{rows[name].verified}/{rows[name].runs}", ha="center", va="bottom", fontsize=7)
+    if names:
+        ax.set_xticks(range(len(names)), names, rotation=30 if len(names) > 3 else 0, ha="right" if len(names) > 3
+                      else "center", fontsize=8)
+        ax.legend(fontsize=8, loc="upper center", ncol=len(sets))
+    else:
+        ax.set_xticks([])
+        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="#777777")
+    ax.set_ylim(0, 125)
+    ax.set_yticks(range(0, 101, 20))
+    ax.set_xlabel("task")
+    ax.set_ylabel("% of runs that verified the task")
+    ax.set_title(PLOTS["per_task"])
+    return _save(fig, path)
+
+
 def make_plots(sets: list[RunSet], out_dir: Path) -> dict[str, Path]:
-    """Write every plot into `out_dir`; returns name -> path."""
+    """Write every plot into `out_dir`; returns name -> path. The per-task plot only when a set ran named
+    tasks (a suite): a curriculum's task names differ from run to run, so bars per name would compare nothing."""
     out_dir.mkdir(parents=True, exist_ok=True)
     makers = {"success_rates": plot_success_rates, "per_run": plot_per_run, "latency_vs_exec": plot_latency_vs_exec,
               "skills": plot_skills}
+    if any(s.named_tasks for s in sets):
+        makers["per_task"] = plot_per_task
     return {name: maker(sets, out_dir / f"{name}.png") for name, maker in makers.items()}

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from rvlab.runs.metrics import RunMetrics, RunSet
+from rvlab.runs.metrics import RunMetrics, RunSet, TaskRow, library_label, task_labels
+from rvlab.runs.rundir import SEED_LIBRARY
 from rvlab.runs.metrics import __doc__ as METRICS_DOC
 
 Fmt = Callable[[Any], str]
@@ -120,6 +121,68 @@ def skills_table(run: RunMetrics) -> str:
                       ", ".join(s.calls) or "(robot API only)", str(s.loc), s.found_in] for s in learned])
 
 
+def _failures(row: TaskRow | None, width: int = 160) -> str:
+    if row is None or not row.failures:
+        return "-"
+    many = row.runs > 1
+    return "; ".join(reason[:width] + ("..." if len(reason) > width else "") + (f" ({n} runs)" if many else "")
+                     for reason, n in row.failures.items())
+
+
+def _task_cells(row: TaskRow | None) -> list[str]:
+    if row is None:
+        return ["-", "-", "-"]
+    return [f"{row.verified}/{row.runs}", num(row.mean_attempts), num(row.mean_tokens, 0)]
+
+
+def verified_line(sets: list[RunSet]) -> str:
+    """The overall figure, `seed skills: 5/12 verified vs library x: 9/12`: over every (task, run) pair, how
+    many verified the task."""
+    parts = []
+    for label, s in zip(task_labels(sets), sets):
+        rows = s.per_task()
+        parts.append(f"{label}: {sum(r.verified for r in rows)}/{sum(r.runs for r in rows)}")
+    return parts[0] + " verified" + "".join(f" vs {p}" for p in parts[1:]) + " (task runs)"
+
+
+def per_task_table(sets: list[RunSet]) -> str:
+    """A row per task name; with two sets, each column twice, side by side."""
+    labels = task_labels(sets)
+    rows_by_set = [{r.name: r for r in s.per_task()} for s in sets]
+    names = list(dict.fromkeys(name for rows in rows_by_set for name in rows))
+    if not names:
+        return "(no finished tasks)"
+    columns = ["verified (runs)", "mean attempts", "mean tokens"]
+    header = ["task"] + [f"{c}: {label}" if len(sets) > 1 else c for c in columns for label in labels] + \
+        [f"why it failed: {label}" if len(sets) > 1 else "why it failed" for label in labels]
+    table = []
+    for name in names:
+        cells = [_task_cells(rows.get(name)) for rows in rows_by_set]
+        table.append([name] + [c[i] for i in range(len(columns)) for c in cells]
+                     + [_failures(rows.get(name)) for rows in rows_by_set])
+    return md_table(header, table)
+
+
+def per_task_text(sets: list[RunSet]) -> str:
+    """The per-task section's body, or "" when no set ran named tasks (a curriculum's names differ per run)."""
+    if not any(s.named_tasks for s in sets):
+        return ""
+    return verified_line(sets) + "\n\n" + per_task_table(sets)
+
+
+def origin_lines(sets: list[RunSet]) -> list[str]:
+    """What each set's evaluation ran: the suite and the starting library (when eval.json records them)."""
+    lines = []
+    for s in sets:
+        if s.suite is None and s.library is None:
+            continue
+        suite = f"suite **{s.suite.get('name')}** ({s.suite.get('path')})" if s.suite else "the curriculum"
+        start = "seed skills only" if s.library == SEED_LIBRARY else \
+            f"a copy of {s.library} ({library_label(s.library)})" if s.library else "(not recorded)"
+        lines.append(f"- {s.label}: {suite}; each run's library started from {start}.")
+    return lines
+
+
 def _definitions() -> str:
     text = (METRICS_DOC or "").split("Definitions", 1)[-1]
     body = text.split("\n", 1)[-1].strip()
@@ -134,7 +197,14 @@ def render_markdown(sets: list[RunSet], plots: dict[str, Path] | None, out_dir: 
     parts = ["# rvlab report", "",
              f"Generated {time.strftime('%Y-%m-%d %H:%M:%S')} from {n_runs} run(s)"
              + (" in " + " vs ".join(f"**{s.label}**" for s in sets) if many else f": **{sets[0].label}**") + ".",
-             "", "## Aggregate", "", aggregate_table(sets), ""]
+             ""]
+    origins = origin_lines(sets)
+    if origins:
+        parts += ["Evaluation:", "", *origins, ""]
+    parts += ["## Aggregate", "", aggregate_table(sets), ""]
+    tasks = per_task_text(sets)
+    if tasks:
+        parts += ["## Per task", "", tasks, ""]
     if plots:
         from rvlab.runs.plots import PLOTS
 

@@ -127,6 +127,13 @@ class RunDir:
         seed = self.settings.get("seed", self._started().get("seed"))
         return seed if isinstance(seed, int) else None
 
+    @property
+    def task_file(self) -> str | None:
+        """The task file (suite) the run took its tasks from instead of the curriculum; None for a curriculum
+        run, and for run directories older than task files."""
+        value = (self.summary or {}).get("task_file") or self.setting("loop.task_file")
+        return str(value) if value else None
+
     def setting(self, dotted: str, default: Any = None) -> Any:
         """A value of the recorded Settings, e.g. `loop.retries`."""
         node: Any = self.settings.get("settings") or {}
@@ -195,3 +202,40 @@ class RunDir:
         if isinstance(wall, (int, float)) and (finished or not self.events):
             return float(wall)
         return round(sum(self.segment_durations()), 3)
+
+
+EVAL_FILE = "eval.json"
+SEED_LIBRARY = "seed"
+"""`rvlab eval --library seed`: each run starts from the seed skills only (the default)."""
+
+
+@dataclass
+class EvalInfo:
+    """How an evaluation's runs started, as its `eval.json` records it (older ones record neither field)."""
+
+    path: Path
+    library: str | None = None  # SEED_LIBRARY, or the absolute directory each run's library was copied from
+    suite: dict[str, str] | None = None  # {"name", "path"} when the runs ran a suite instead of the curriculum
+
+
+def read_eval_info(path: Path | str) -> EvalInfo | None:
+    """The EvalInfo of an evaluation directory; None when `path` is not one."""
+    path = Path(path).expanduser()
+    data = _read_json(path / EVAL_FILE)
+    if not isinstance(data, dict):
+        return None
+    library, suite = data.get("library"), data.get("suite")
+    return EvalInfo(path=path, library=str(library) if library else None,
+                    suite={str(k): str(v) for k, v in suite.items()} if isinstance(suite, dict) else None)
+
+
+def shared_eval_info(paths: Iterable[Path | str]) -> EvalInfo | None:
+    """The origin a set of directories shares: every one an evaluation directory with the same starting
+    library and suite (a report's set is then named after them); None otherwise."""
+    infos = [read_eval_info(p) for p in paths]
+    if not infos or any(i is None for i in infos):
+        return None
+    first = infos[0]
+    assert first is not None
+    same = all(i is not None and (i.library, i.suite) == (first.library, first.suite) for i in infos)
+    return first if same else None

@@ -14,9 +14,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from rvlab.config import REPO_ROOT
+from rvlab.config import SCENES_DIR
 
-SCENES_DIR = REPO_ROOT / "scenes"
 WORKSPACE_X = (0.3, 0.7)
 WORKSPACE_Y = (-0.4, 0.4)
 SHAPES = ("box", "cylinder")

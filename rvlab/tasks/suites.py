@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rvlab.sim.scene import SCENES_DIR
+from rvlab.config import SCENES_DIR
 from rvlab.tasks.taskfile import TaskFile, TaskFileError, load_task_file
 
 

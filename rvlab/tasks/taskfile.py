@@ -146,7 +146,8 @@ def load_task_file(path: str | Path) -> TaskFile:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise TaskFileError(f"{label}: not a text file (a task file is TOML or JSON, UTF-8)") from None
-    if path.suffix.lower() == ".json" or text.lstrip().startswith(("{", "[")):
+    suffix = path.suffix.lower()
+    if suffix == ".json" or (suffix != ".toml" and text.lstrip().startswith(("{", "[{"))):
         try:
             data: Any = json.loads(text)
         except json.JSONDecodeError as exc:

@@ -1,0 +1,124 @@
+"""`rvlab solve` and `rvlab --auto --task-file`: tasks from people run like curriculum tasks (events, run directory,
+--json summary, exit codes), with their checks shown first. The scripted backend is the labelled offline stand-in:
+these are plumbing tests, not evidence of learning."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from rvlab.runs.recorder import read_jsonl
+
+
+def rvlab(*args: str, home: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rvlab", *args, "--home", str(home)], capture_output=True, text=True,
+                          timeout=300)
+
+
+def run_dir(home: Path) -> Path:
+    (path,) = list((home / "runs").iterdir())
+    return path
+
+
+def test_solve_shows_the_checks_then_runs_verifies_and_stores(tmp_path):
+    out = rvlab("solve", "Put the blue cube in the box", "--llm", "scripted", "--json", home=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "checks from the phrase rules: in_box(obj=cube_blue); unchanged(except=[cube_blue])" in out.stderr
+    summary = json.loads(out.stdout)
+    (task,) = summary["tasks"]
+    assert task["name"] == "user_put_blue_cube_in_box" and task["success"] and task["checks_origin"] == "phrase_rules"
+    assert task["critic_only"] is False and task["skill"] and task["failure"] == ""
+    events = [e["kind"] for e in read_jsonl(run_dir(tmp_path) / "events.jsonl")]
+    assert events.index("proposal_ready") < events.index("decomposition_ready") < events.index("code_ready")
+    assert "skill_stored" in events
+    decomposition = json.loads((run_dir(tmp_path) / "attempts" / "000-0" / "decomposition.json").read_text())
+    assert decomposition["subgoals"][0]["obj"] == "cube_blue" and decomposition["subgoals"][0]["action"] == "in_box"
+
+
+def test_solve_without_store_and_with_given_checks(tmp_path):
+    checks = json.dumps([{"check": "on_top", "a": "cube_yellow", "b": "cube_blue"}])
+    out = rvlab("solve", "Yellow goes on blue", "--name", "yellow_up", "--checks", checks, "--no-store",
+                "--llm", "scripted", "--json", home=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    (task,) = json.loads(out.stdout)["tasks"]
+    assert (task["name"], task["success"], task["checks_origin"], task["skill"]) == ("yellow_up", True, "given", None)
+    assert "not stored (loop.store = false)" in out.stderr
+    listed = rvlab("skills", "list", "--json", home=tmp_path)
+    skills = json.loads(listed.stdout)["skills"]
+    assert skills and all(s["provenance"]["source"] == "seed" for s in skills)
+
+
+def test_solve_fails_with_exit_1_and_names_why(tmp_path):
+    checks = json.dumps([{"check": "near_xy", "obj": "cube_red", "xy": [0.9, 0.0]}])
+    out = rvlab("solve", "far away", "--checks", checks, "--llm", "scripted", "--json", home=tmp_path)
+    assert out.returncode == 1
+    (task,) = json.loads(out.stdout)["tasks"]
+    assert not task["success"] and "outside the workspace" in task["failure"]
+
+
+def test_bad_input_is_one_line_with_exit_2(tmp_path):
+    for args, message in ((("solve", "x", "--checks", "[{"), "--checks: not valid JSON"),
+                          (("solve", "x", "--name", "Bad Name"), "--name: 'Bad Name' must be snake_case"),
+                          (("--auto", "--task-file", str(tmp_path / "nope.toml")), "nope.toml: no such task file")):
+        out = rvlab(*args, "--llm", "scripted", home=tmp_path)
+        assert out.returncode == 2 and message in out.stderr, out.stderr
+        assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+TASKS = '''
+[[tasks]]
+name = "yellow_on_blue"
+description = "Stack cube_yellow on top of cube_blue."
+checks = [{check = "on_top", a = "cube_yellow", b = "cube_blue"}, {check = "unchanged", except = ["cube_yellow"]}]
+[[tasks]]
+name = "purple_on_orange"
+description = "Stack cube_purple on cube_orange."
+scene = "six_cubes"
+[[tasks]]
+name = "tower_anywhere"
+description = "make a tower of all four cubes"
+'''
+
+
+def test_a_task_file_runs_every_task_in_its_scene_and_labels_critic_only(tmp_path):
+    path = tmp_path / "tasks.toml"
+    path.write_text(TASKS)
+    out = rvlab("--auto", "--task-file", str(path), "--llm", "scripted", "--json", home=tmp_path / "home")
+    assert out.returncode == 0, out.stderr[-3000:]
+    summary = json.loads(out.stdout)
+    assert summary["task_file"] == str(path.resolve())
+    got = [(t["name"], t["scene"], t["checks_origin"], t["critic_only"]) for t in summary["tasks"]]
+    assert got == [("yellow_on_blue", "tabletop", "given", False), ("purple_on_orange", "six_cubes", "phrase_rules", False),
+                   ("tower_anywhere", "tabletop", "none", True)]
+    assert all(t["success"] for t in summary["tasks"][:2])
+    assert "critic-only, judged by the LLM critic alone" in out.stderr and "(critic-only)" in out.stderr
+    recorded = json.loads((run_dir(tmp_path / "home") / "tasks.json").read_text())
+    assert [t["name"] for t in recorded["tasks"]] == ["yellow_on_blue", "purple_on_orange", "tower_anywhere"]
+
+
+def test_a_task_file_run_resumes_from_its_own_record(tmp_path):
+    path = tmp_path / "tasks.toml"
+    path.write_text(TASKS)
+    home = tmp_path / "home"
+    first = rvlab("--auto", "--task-file", str(path), "--tasks", "1", "--llm", "scripted", "--json", home=home)
+    assert first.returncode == 0, first.stderr[-2000:]
+    path.write_text("garbage [[")  # the run keeps its own copy of the tasks
+    again = rvlab("--auto", "--resume", str(run_dir(home)), "--tasks", "3", "--json", home=home)
+    assert again.returncode == 0, again.stderr[-2000:]
+    names = [t["name"] for t in json.loads(again.stdout)["tasks"]]
+    assert names == ["yellow_on_blue", "purple_on_orange", "tower_anywhere"]
+
+
+def test_with_loop_critic_when_unchecked_the_critic_is_asked_only_without_checks(tmp_path):
+    path = tmp_path / "tasks.toml"
+    path.write_text(TASKS)
+    out = subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--task-file", str(path), "--llm", "scripted",
+                          "--json", "--home", str(tmp_path / "home")], capture_output=True, text=True, timeout=300,
+                         env={**__import__("os").environ, "RVLAB_LOOP__CRITIC": "when_unchecked"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    roles = [(r["task_id"], r["role"]) for r in read_jsonl(run_dir(tmp_path / "home") / "llm.jsonl")]
+    assert (0, "critic") not in roles and (1, "critic") not in roles and (2, "critic") in roles
+    tasks = json.loads(out.stdout)["tasks"]
+    assert tasks[0]["success"] and tasks[0]["critic_success"] is None

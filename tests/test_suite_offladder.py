@@ -1,0 +1,338 @@
+"""The held-out suite `scenes/suites/offladder.toml`: it loads, every task is valid for its scene and not done
+yet, every task is achievable (a reference solution run in the sandbox passes all its checks), and no prompt,
+example or agent module names a suite task or one of its targets.
+
+The reference solutions live here and nowhere else: the suite is held-out data that the prompts must never see.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from rvlab.agents import checks as ck
+from rvlab.agents import curriculum as cur
+from rvlab.agents.ladder import LADDER
+from rvlab.tasks import given
+from rvlab.tasks.suites import resolve_suite
+from rvlab.tasks.taskfile import TaskSpec, load_task_file
+
+REPO = Path(__file__).resolve().parents[1]
+SUITE_PATH = REPO / "scenes" / "suites" / "offladder.toml"
+DEFAULT_SCENE = "tabletop"
+SCENES = ("tabletop", "six_cubes", "cubes_and_cylinders")
+
+SUITE = load_task_file(SUITE_PATH)
+TASKS: dict[str, TaskSpec] = {t.name: t for t in SUITE.tasks}
+NAMES = list(TASKS)
+
+
+def scene_of(task: TaskSpec) -> str:
+    return task.scene or DEFAULT_SCENE
+
+
+# ------------------------------------------------------------------------------- reference solutions
+# Each is a list of moves run by REFERENCE_SKILL: {"obj", "xy", "z" (centre height, None: on the table),
+# "yaw"} through the seed skill pick_and_place_cube, or {"obj", "lift": dz} (grasp and hold dz higher).
+
+Z1, Z2, Z3 = 0.075, 0.125, 0.175  # centre heights of the 2nd, 3rd, 4th 5 cm object of a column
+BOX_TABLETOP = (0.5, 0.27)
+BOX_CYLINDERS = (0.55, 0.26)
+BOX_Z = 0.006 + 0.025  # box floor top + half an object
+
+
+def _m(obj: str, x: float, y: float, z: float | None = None, yaw: float = 0.0) -> dict[str, Any]:
+    return {"obj": obj, "xy": [x, y], "z": z, "yaw": yaw}
+
+
+SOLUTIONS: dict[str, list[dict[str, Any]]] = {
+    # tabletop: red (0.45, -0.2), green (0.55, -0.1), blue (0.45, 0.0), yellow (0.6, 0.08), box (0.5, 0.27)
+    "lift_the_green_cube": [{"obj": "cube_green", "lift": 0.12}],
+    "yellow_cube_to_the_right": [_m("cube_yellow", 0.65, -0.25)],
+    "yellow_on_top_of_blue": [_m("cube_yellow", 0.45, 0.0, Z1)],
+    "red_next_to_blue": [_m("cube_red", 0.37, 0.0)],
+    "green_and_blue_in_box": [_m("cube_green", BOX_TABLETOP[0] - 0.032, BOX_TABLETOP[1], BOX_Z),
+                              _m("cube_blue", BOX_TABLETOP[0] + 0.032, BOX_TABLETOP[1], BOX_Z)],
+    "red_in_box_green_on_top": [_m("cube_red", *BOX_TABLETOP, BOX_Z), _m("cube_green", *BOX_TABLETOP, BOX_Z + 0.05)],
+    "mirror_red_and_green": [_m("cube_red", 0.35, -0.15), _m("cube_green", 0.35, 0.15)],
+    "swap_red_and_blue": [_m("cube_red", 0.35, -0.1), _m("cube_blue", 0.45, -0.2), _m("cube_red", 0.45, 0.0)],
+    "red_green_yellow_line_along_y": [_m("cube_red", 0.35, -0.1), _m("cube_green", 0.35, 0.0),
+                                      _m("cube_yellow", 0.35, 0.1)],
+    "tower_of_red_green_yellow": [_m("cube_red", 0.62, -0.28), _m("cube_green", 0.62, -0.28, Z1),
+                                  _m("cube_yellow", 0.62, -0.28, Z2)],
+    "blue_beside_the_box": [_m("cube_blue", 0.35, 0.3)],
+    "yellow_behind_green": [_m("cube_yellow", 0.63, -0.1)],
+    "tower_of_all_four_cubes": [_m("cube_red", 0.36, -0.3), _m("cube_blue", 0.36, -0.3, Z1),
+                                _m("cube_green", 0.36, -0.3, Z2), _m("cube_yellow", 0.36, -0.3, Z3)],
+    # six_cubes: red, green, blue at y -0.25 and yellow, purple, orange at y 0.25, x 0.4 / 0.5 / 0.6
+    "stack_purple_on_orange": [_m("cube_purple", 0.6, 0.25, Z1)],
+    "swap_yellow_and_orange": [_m("cube_yellow", 0.45, 0.0), _m("cube_orange", 0.4, 0.25),
+                               _m("cube_yellow", 0.6, 0.25)],
+    "reverse_rainbow_row_along_y": [_m("cube_purple", 0.5, -0.15), _m("cube_blue", 0.5, -0.05),
+                                    _m("cube_green", 0.5, 0.05), _m("cube_yellow", 0.5, 0.15)],
+    "two_towers_of_three": [_m("cube_red", 0.42, 0.0), _m("cube_green", 0.42, 0.0, Z1), _m("cube_blue", 0.42, 0.0, Z2),
+                            _m("cube_yellow", 0.58, 0.0), _m("cube_purple", 0.58, 0.0, Z1),
+                            _m("cube_orange", 0.58, 0.0, Z2)],
+    "mirror_green_and_purple": [_m("cube_green", 0.36, -0.1), _m("cube_purple", 0.36, 0.1)],
+    # cubes_and_cylinders: red (0.42, -0.22), green (0.55, -0.15), blue (0.42, -0.05),
+    # cylinder_white (0.6, 0.02), cylinder_black (0.4, 0.1), box (0.55, 0.26)
+    "black_cylinder_to_the_front": [_m("cylinder_black", 0.62, -0.3)],
+    "lift_white_cylinder": [{"obj": "cylinder_white", "lift": 0.1}],
+    "white_cylinder_on_blue_cube": [_m("cylinder_white", 0.42, -0.05, Z1)],
+    "green_cube_on_black_cylinder": [_m("cube_green", 0.4, 0.1, Z1)],
+    "both_cylinders_in_box": [_m("cylinder_white", BOX_CYLINDERS[0] - 0.032, BOX_CYLINDERS[1], BOX_Z),
+                              _m("cylinder_black", BOX_CYLINDERS[0] + 0.032, BOX_CYLINDERS[1], BOX_Z)],
+    "cube_cylinder_cube_row": [_m("cylinder_white", 0.65, 0.0), _m("cube_red", 0.65, -0.1), _m("cube_green", 0.65, 0.1)],
+    "cube_cylinder_cube_tower": [_m("cube_red", 0.64, -0.3), _m("cylinder_black", 0.64, -0.3, Z1),
+                                 _m("cube_blue", 0.64, -0.3, Z2)],
+}
+
+REFERENCE_SKILL = '''
+import math
+
+SKILL_METADATA = {"name": "offladder_reference", "description": "Test-only reference moves.", "tags": []}
+
+def run(robot, moves=[]):
+    ok = True
+    for m in moves:
+        name = m["obj"]
+        if m.get("lift"):
+            obj = robot.get_observation()["objects"][name]
+            p = obj["position"]
+            yaw = None
+            if obj["shape"] == "box":
+                quarter = math.pi / 2
+                yaw = (obj["yaw"] + quarter / 2) % quarter - quarter / 2
+            robot.open_gripper(0.08)
+            robot.move_ee([p[0], p[1], p[2] + 0.1], pos_tolerance=0.003, yaw=yaw)
+            robot.move_ee([p[0], p[1], p[2]], pos_tolerance=0.003)
+            if not robot.close_gripper():
+                robot.log("grasp of " + name + " failed")
+                return False
+            robot.move_ee([p[0], p[1], p[2] + m["lift"]], pos_tolerance=0.003)
+            robot.wait(60)
+            continue
+        if not skills.call("pick_and_place_cube", cube_name=name, target_xy=m["xy"], target_z=m["z"],
+                           target_yaw=m["yaw"]):
+            robot.log("pick_and_place_cube reported a miss for " + name)
+            ok = False
+    return ok
+'''
+
+
+# ----------------------------------------------------------------------------------------- fixtures
+
+_OBS: dict[str, dict[str, Any]] = {}
+
+
+def initial_observation(scene: str) -> dict[str, Any]:
+    if scene not in _OBS:
+        from rvlab.sim.world import World
+
+        world = World(scene)
+        try:
+            _OBS[scene] = world.observation()
+        finally:
+            world.close()
+    return _OBS[scene]
+
+
+def prepared(task: TaskSpec, obs: dict[str, Any]) -> given.GivenTask:
+    return given.prepare(task, obs, source="suite")
+
+
+class _Lab:
+    """One world and one sandbox runner per scene, reset before every task."""
+
+    def __init__(self) -> None:
+        self.worlds: dict[str, Any] = {}
+        self.runners: dict[str, Any] = {}
+
+    def run(self, scene: str, moves: list[dict[str, Any]]):
+        from rvlab.config import SandboxSettings
+        from rvlab.sandbox.runner import SandboxRunner
+        from rvlab.sandbox.sources import DirectorySkillSource, seed_skills_dir
+        from rvlab.sim.world import World
+
+        if scene not in self.worlds:
+            self.worlds[scene] = World(scene)
+            self.runners[scene] = SandboxRunner(self.worlds[scene], SandboxSettings(),
+                                                DirectorySkillSource(seed_skills_dir()))
+        self.worlds[scene].reset()
+        return self.runners[scene].run(REFERENCE_SKILL, {"moves": moves})
+
+    def close(self) -> None:
+        for runner in self.runners.values():
+            runner.close()
+        for world in self.worlds.values():
+            world.close()
+
+
+@pytest.fixture(scope="module")
+def lab():
+    lab = _Lab()
+    yield lab
+    lab.close()
+
+
+# ----------------------------------------------------------------------------------------- 1. loads
+
+def test_suite_loads_and_is_found_by_name():
+    assert resolve_suite("offladder") == SUITE_PATH.resolve()
+    assert SUITE.name == "offladder" and SUITE.description
+    assert len(SUITE.tasks) >= 12
+    assert len(NAMES) == len(set(NAMES))
+
+
+def test_no_task_is_a_ladder_task():
+    ladder = [key for key, _ in LADDER]
+    for name in NAMES:
+        base = re.sub(r"_round\d+$", "", name)
+        assert base not in ladder, f"{name} is the ladder task {base}"
+        assert not any(name.startswith(key) for key in ladder), name
+
+
+def test_suite_mixes_scenes_difficulties_and_check_origins():
+    scenes = [scene_of(t) for t in SUITE.tasks]
+    assert set(scenes) == set(SCENES)
+    assert scenes.count("tabletop") > len(scenes) / 2, "most tasks are on the default tabletop"
+    assert min(scenes.count(s) for s in SCENES) >= 3
+    difficulties = {t.difficulty for t in SUITE.tasks}
+    assert None not in difficulties and min(difficulties) == 1 and max(difficulties) == 8
+    assert all(t.seed is None for t in SUITE.tasks), "targets are validated for the fixed layouts only"
+    without = [t.name for t in SUITE.tasks if t.checks is None]
+    assert 2 <= len(without) <= 3, without
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_task_is_valid_for_its_scene_and_not_done_yet(name):
+    task = TASKS[name]
+    obs = initial_observation(scene_of(task))
+    if task.checks is not None:
+        proposal = cur.TaskProposal(name=task.name, description=task.description,
+                                    success_criteria=task.success_criteria, checks=[dict(c) for c in task.checks],
+                                    difficulty=task.difficulty or 1)
+        assert cur.validate_proposal(proposal, obs) == []
+        checks = proposal.checks
+    else:
+        # no checks on purpose: the description must be one the phrase rules turn into checks
+        checks = cur.checks_from_request(task.description, obs)
+        assert checks, f"the phrase rules give no checks for {task.description!r}"
+    prep = prepared(task, obs)
+    assert prep.problems == [] and prep.proposal is not None
+    assert prep.checks_origin == ("given" if task.checks is not None else "phrase_rules")
+    assert prep.proposal.checks == checks
+    results = ck.evaluate_all(checks, obs, obs)
+    assert not all(r.passed for r in results), f"{name} is already done in the initial scene"
+    assert any(ck.PREDICATES[c["check"]].goal for c in checks)
+
+
+def _table_targets(checks: list[dict[str, Any]]) -> list[tuple[str, list[float]]]:
+    """near_xy/at targets of objects that end on the table (not the upper levels of a column)."""
+    upper = {o for c in checks if c["check"] == "stack" for o in c["objs"][1:]}
+    upper |= {c["a"] for c in checks if c["check"] == "on_top"}
+    return [(c["obj"], c["xy"] if c["check"] == "near_xy" else c["xyz"][:2]) for c in checks
+            if c["check"] in ("near_xy", "at") and c["obj"] not in upper]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_table_targets_keep_finger_clearance_from_what_stays(name):
+    """Targets inside the workspace, with the open fingers' clearance (3 cm along x, 5 cm along y) from every
+    object the task leaves where it is, and clear of the box."""
+    task = TASKS[name]
+    obs = initial_observation(scene_of(task))
+    checks = prepared(task, obs).proposal.checks
+    moved = set(ck.moved_objects(checks))
+    cx, cy = cur.FINGER_CLEARANCE
+    for obj, (x, y) in _table_targets(checks):
+        hx, hy = ck.half_extents_xy(obs["objects"][obj])
+        assert cur.WORKSPACE_X[0] + hx <= x <= cur.WORKSPACE_X[1] - hx, (obj, x)
+        assert cur.WORKSPACE_Y[0] + hy <= y <= cur.WORKSPACE_Y[1] - hy, (obj, y)
+        for other, o in obs["objects"].items():
+            if other in moved:
+                continue
+            ox, oy = o["position"][:2]
+            wx, wy = ck.half_extents_xy(o)
+            assert abs(x - ox) >= hx + wx + cx - 1e-9 or abs(y - oy) >= hy + wy + cy - 1e-9, \
+                f"{obj} target {[x, y]} is too close to {other} at {[ox, oy]}"
+        box = obs.get("box")
+        if box and not any(c["check"] == "in_box" and c["obj"] == obj for c in checks):
+            bx, by = box["position"][:2]
+            bhx, bhy = box["size"][0] / 2 + cur.BOX_WALL, box["size"][1] / 2 + cur.BOX_WALL
+            assert abs(x - bx) >= bhx + hx + cx - 1e-9 or abs(y - by) >= bhy + hy + cy - 1e-9, \
+                f"{obj} target {[x, y]} is too close to the box"
+
+
+# ------------------------------------------------------------------------------------ 2. achievable
+
+def test_every_task_has_a_reference_solution():
+    assert sorted(SOLUTIONS) == sorted(NAMES)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reference_solution_passes_every_check(name, lab):
+    task = TASKS[name]
+    scene = scene_of(task)
+    checks = prepared(task, initial_observation(scene)).proposal.checks
+    result = lab.run(scene, SOLUTIONS[name])
+    assert result.ended == "returned", (result.error, result.logs)
+    results = ck.evaluate_all(checks, result.pre, result.post)
+    assert all(r.passed for r in results), ck.format_results(results) + "\n" + "\n".join(result.logs)
+    assert result.returned is True, result.logs  # every move landed within 1 cm as well
+
+
+# -------------------------------------------------------------------------------------- 3. held out
+
+def _scanned_files() -> list[Path]:
+    files = [p for p in (REPO / "prompts").rglob("*") if p.is_file()]
+    files += sorted((REPO / "rvlab" / "agents").rglob("*.py"))
+    assert files
+    return files
+
+
+def _number_pattern(v: float) -> str:
+    text = f"{abs(v):.6f}".rstrip("0")
+    whole, frac = text.split(".")
+    sign = "-" if v < 0 else ""
+    return sign + re.escape(whole) + (rf"\.{frac}0*" if frac else r"(?:\.0*)?")
+
+
+def _targets() -> set[tuple[float, float]]:
+    out: set[tuple[float, float]] = set()
+    for task in SUITE.tasks:
+        checks = prepared(task, initial_observation(scene_of(task))).proposal.checks
+        for c in checks:
+            for key in ("xy", "xyz"):
+                if key in c:
+                    out.add((float(c[key][0]), float(c[key][1])))
+    return out
+
+
+def test_no_prompt_or_agent_names_a_suite_task_or_target():
+    texts = {p: p.read_text(encoding="utf-8", errors="replace") for p in _scanned_files()}
+    targets = _targets()
+    assert len(targets) >= 10
+    for path, text in texts.items():
+        for name in NAMES:
+            assert not re.search(rf"\b{re.escape(name)}\b", text), f"{path} names the suite task {name}"
+        for x, y in targets:
+            pattern = rf"(?<![\d.]){_number_pattern(x)}\s*,\s*{_number_pattern(y)}(?!\.?\d)"
+            match = re.search(pattern, text)
+            assert match is None, f"{path} contains the suite target {[x, y]}: {match.group(0)!r}"
+
+
+def test_number_pattern_matches_the_usual_spellings():
+    p = rf"(?<![\d.]){_number_pattern(0.35)}\s*,\s*{_number_pattern(0.0)}(?!\.?\d)"
+    assert re.search(p, "[0.35, 0.0]") and re.search(p, "(0.350,0)") and re.search(p, "0.35, 0.00")
+    assert not re.search(p, "[0.355, 0.0]") and not re.search(p, "[0.35, 0.01]") and not re.search(p, "10.35, 0.0")
+    q = rf"(?<![\d.]){_number_pattern(0.62)}\s*,\s*{_number_pattern(-0.28)}(?!\.?\d)"
+    assert re.search(q, "[0.62, -0.28]") and not re.search(q, "[0.62, 0.28]")
+
+
+def test_reference_solutions_stay_in_this_file():
+    """The suite file itself carries no solution (no skill code, no skills.call)."""
+    text = SUITE_PATH.read_text(encoding="utf-8")
+    assert "skills.call" not in text and "def run" not in text

@@ -1,0 +1,65 @@
+"""A given task becomes a proposal for its scene: checks as given, from the phrase rules, from the LLM (the real
+Ollama client against the fake Ollama server), or none (critic-only)."""
+
+from __future__ import annotations
+
+import json
+
+from fake_ollama import FakeOllama, Reply
+from test_agents_support import scene
+
+from rvlab.agents.llm.ollama_backend import OllamaBackend
+from rvlab.config import Settings
+from rvlab.tasks.given import describe_checks, prepare
+from rvlab.tasks.taskfile import TaskSpec
+
+OBS = scene()
+
+
+def test_given_checks_are_validated_against_the_scene():
+    ok = prepare(TaskSpec("yellow_up", "Stack cube_yellow on cube_blue.",
+                          checks=[{"check": "on_top", "a": "cube_yellow", "b": "cube_blue"}]), OBS)
+    assert ok.checks_origin == "given" and ok.proposal is not None and ok.proposal.checks_origin == "given"
+    assert ok.proposal.checks[0]["tol"] == 0.01 and ok.proposal.source == "user" and not ok.critic_only
+    bad = prepare(TaskSpec("far_away", "x", checks=[{"check": "near_xy", "obj": "cube_red", "xy": [0.9, 0.0]}]), OBS)
+    assert bad.proposal is None and "outside the workspace" in bad.problems[0]
+    unknown = prepare(TaskSpec("ghost", "x", checks=[{"check": "in_box", "obj": "cube_pink"}]), OBS)
+    assert unknown.proposal is None and "cube_pink" in unknown.problems[0]
+
+
+def test_phrase_rules_cover_common_phrasings_without_an_llm():
+    given = prepare(TaskSpec("blue_in_box", "Put the blue cube in the box"), OBS)
+    assert given.checks_origin == "phrase_rules" and given.calls == []
+    assert describe_checks(given.proposal.checks) == "in_box(obj=cube_blue); unchanged(except=[cube_blue])"
+
+
+def test_a_list_of_objects_is_not_narrowed_to_the_first_by_a_rule():
+    given = prepare(TaskSpec("two_in_box", "Put cube_green and cube_blue in the box"), OBS)
+    assert given.checks_origin == "none" and given.critic_only  # no LLM given: critic-only, said so
+
+
+def test_free_text_goes_to_the_llm_and_its_checks_are_validated():
+    reply = {"name": "tower", "description": "Make a tower", "success_criteria": "a tower",
+             "checks": [{"check": "stack", "objs": ["cube_red", "cube_green", "cube_blue", "cube_yellow"]}],
+             "difficulty": 6, "required_skills": []}
+    settings = Settings()
+    with FakeOllama() as fake:
+        settings.llm.ollama_host = fake.url
+        fake.queue(Reply(text="not json at all"), Reply(text=json.dumps(reply)))
+        given = prepare(TaskSpec("make_a_tower", "make a tower of all four cubes"), OBS, llm=OllamaBackend(settings.llm),
+                        settings=settings)
+        assert fake.errors == []
+    assert given.checks_origin == "llm" and len(given.calls) == 2  # re-asked once with the problem named
+    assert given.proposal.name == "make_a_tower" and given.proposal.description == "make a tower of all four cubes"
+    assert given.proposal.checks[0]["check"] == "stack" and given.proposal.difficulty == 6
+    assert "make a tower of all four cubes" in given.calls[0].prompt and "Request from a person" in given.calls[0].prompt
+
+
+def test_no_usable_llm_answer_leaves_a_critic_only_task_with_the_reason():
+    settings = Settings()
+    with FakeOllama() as fake:
+        settings.llm.ollama_host = fake.url
+        fake.queue(*[Reply(text='{"name": "x"}')] * 3)
+        given = prepare(TaskSpec("make_a_tower", "make a tower of all four cubes"), OBS, llm=OllamaBackend(settings.llm),
+                        settings=settings)
+    assert given.checks_origin == "none" and given.critic_only and given.problems and len(given.calls) == 3
