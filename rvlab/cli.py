@@ -60,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--task-file", metavar="FILE", default=None,
                         help="with --auto: run the tasks of a task file or suite (TOML/JSON; see README, "
                         "'Tasks from people') instead of the curriculum; --tasks N runs the first N")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="with --task-file: only show the checks (and sub-goals) each task would run with")
     parser.add_argument("--no-store", action="store_true", default=None,
                         help="verify skills but do not store them in the library")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -166,6 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: derived from the text)")
     p.add_argument("--no-store", action="store_true", default=argparse.SUPPRESS,
                    help="verify but do not store the skill")
+    p.add_argument("--dry-run", action="store_true",
+                   help="only show the checks (and sub-goals) the task would run with; plan and run nothing")
     p.add_argument("--json", action="store_true", help="end with one JSON summary on stdout")
     p.set_defaults(handler="rvlab.headless:cmd_solve")
 

@@ -53,7 +53,13 @@ class LLMSettings:
     ollama_num_ctx: int = 8192  # context window asked of Ollama (its default is small); 0 = server default
     openai_base_url: str = "http://127.0.0.1:28080/v1"
     openai_api_key: str = ""
-    timeout_s: float = 300.0
+    timeout_s: float = 300.0  # the longest wait for the next bytes of a reply (httpx's read timeout)
+    # The most one LLM call may take from start to end, retries included: a server that trickles a token every
+    # few seconds never trips timeout_s, so this is what bounds it.
+    deadline_s: float = 1200.0
+    # A reply may hold at most max_tokens x this many characters (thinking included), checked while it streams;
+    # a server that ignores the token limit is cut off instead of filling memory and the run directory.
+    reply_chars_per_token: int = 16
     retries: int = 2  # transient-failure retries per request
     record: str = ""  # write every exchange to this JSONL file
     replay: str = ""  # play exchanges back from this JSONL file
@@ -273,6 +279,12 @@ def validate(settings: Settings) -> None:
             raise ConfigError(f"{key}: {value!r} is not one of {', '.join(allowed)}")
     if not 0.0 < settings.sim.speed <= 1.0:
         raise ConfigError(f"sim.speed: {settings.sim.speed} must be in (0, 1]")
+    if not settings.llm.deadline_s > 0:
+        raise ConfigError(f"llm.deadline_s: {settings.llm.deadline_s:g} must be more than 0 seconds "
+                          "(the most one LLM call may take, retries included)")
+    if settings.llm.reply_chars_per_token < 1:
+        raise ConfigError(f"llm.reply_chars_per_token: {settings.llm.reply_chars_per_token} must be at least 1 "
+                          "(a reply may hold max_tokens x this many characters)")
     if settings.loop.retries < 1:
         raise ConfigError("loop.retries: must be at least 1")
     if settings.loop.top_k < 0:

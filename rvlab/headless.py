@@ -47,7 +47,10 @@ class Progress:
                     f"{r.get('sim_time_s', 0):.1f} s sim, ended {r.get('ended')}{detail}")
         if isinstance(event, ev.VerdictReady):
             v = event.verdict
-            return f"{t} attempt {event.attempt}: {'SUCCESS' if v['success'] else 'failure'} - {v.get('reason')}"
+            missed = [s for s in v.get("subgoals") or [] if s.get("reached") is False]
+            where = (f"; sub-goals not reached: {', '.join(str(s['index']) + ' ' + s['obj'] for s in missed)}"
+                     if missed and not v["success"] else "")
+            return f"{t} attempt {event.attempt}: {'SUCCESS' if v['success'] else 'failure'} - {v.get('reason')}{where}"
         if isinstance(event, ev.SkillStored):
             return f"{t} stored skill {event.name}@{event.version}"
         if isinstance(event, ev.LLMCalled):
@@ -188,6 +191,12 @@ def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
         settings.loop.task_file = str(task_file.path)
         if getattr(args, "tasks", None) is None:
             settings.loop.tasks = len(task_file.tasks)
+        if args.dry_run:
+            return preview_given(settings, task_file.tasks[:settings.loop.tasks], as_json=args.json)
+    if getattr(args, "dry_run", False):
+        from rvlab.cli import UsageError
+
+        raise UsageError("--dry-run: give --task-file FILE (or use `rvlab solve TEXT --dry-run`)")
     return run_headless(settings, as_json=args.json, resume=args.resume, overrides=overrides)
 
 
@@ -214,7 +223,61 @@ def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
         if not isinstance(checks, list) or not all(isinstance(c, dict) for c in checks):
             raise UsageError('--checks: must be a JSON list of checks, e.g. [{"check": "in_box", "obj": "cube_red"}]')
     settings.loop.task_file = ""
+    spec = TaskSpec(name=name, description=text, checks=checks, scene=settings.sim.scene, seed=settings.sim.seed)
+    if args.dry_run:
+        return preview_given(settings, [spec], as_json=args.json)
     if settings.loop.min_success == 0.0:
         settings.loop.min_success = 1.0  # the one task must succeed
-    spec = TaskSpec(name=name, description=text, checks=checks, scene=settings.sim.scene, seed=settings.sim.seed)
     return run_headless(settings, as_json=args.json, given=[spec])
+
+
+def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, out: TextIO = sys.stdout,
+                  err: TextIO = sys.stderr) -> int:
+    """`--dry-run`: the checks (and sub-goals) each task would run with, derived exactly as a run derives them,
+    without planning or running anything. Exit 0 when every task has valid checks, 1 otherwise."""
+    from rvlab.agents.decompose import decompose
+    from rvlab.agents.llm import make_backend
+    from rvlab.agents.llm.base import LLMError
+    from rvlab.sim.world import World
+    from rvlab.tasks.given import describe_checks, prepare
+
+    try:
+        llm = make_backend(settings, lambda text: print(text, file=err, flush=True))
+    except LLMError as exc:
+        print(f"rvlab: error: {exc}", file=err)
+        return 1
+    results = []
+    worlds: dict[tuple[str, int | None], Any] = {}
+    try:
+        for spec in specs:
+            key = (spec.scene or settings.sim.scene, spec.seed if spec.seed is not None else settings.sim.seed)
+            if key not in worlds:
+                worlds[key] = World(key[0], seed=key[1])
+            obs = worlds[key].observation()
+            given = prepare(spec, obs, llm=llm, settings=settings)
+            checks = given.proposal.checks if given.proposal is not None else []
+            subgoals = decompose(checks, obs).to_dict() if checks else {"subgoals": [], "notes": []}
+            results.append({"name": spec.name, "description": spec.description, "scene": key[0], "seed": key[1],
+                            "checks_origin": given.checks_origin, "critic_only": given.critic_only,
+                            "valid": given.proposal is not None, "problems": given.problems, "checks": checks,
+                            "decomposition": subgoals,
+                            "tokens": sum(c.response.prompt_tokens + c.response.completion_tokens for c in given.calls),
+                            "llm_calls": len(given.calls)})
+            line = (f"{spec.name}: checks {given.checks_origin}: {describe_checks(checks)}" if checks else
+                    f"{spec.name}: {'critic-only (no checks)' if given.proposal is not None else 'cannot run'}"
+                    + (f": {'; '.join(given.problems[:2])}" if given.problems else ""))
+            print(line, file=err if as_json else out, flush=True)
+            for sub in subgoals["subgoals"]:
+                print(f"  {sub['index']}. {sub['text']}", file=err if as_json else out)
+    except LLMError as exc:
+        print(f"rvlab: error: {exc}", file=err)
+        return 1
+    finally:
+        for world in worlds.values():
+            world.close()
+        close = getattr(llm, "close", None)
+        if close is not None:
+            close()
+    if as_json:
+        print(json.dumps({"backend": llm.name, "tasks": results}), file=out)
+    return 0 if all(r["valid"] and r["checks"] for r in results) else 1

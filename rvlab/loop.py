@@ -131,6 +131,7 @@ class LearningLoop:
         self.given: list[Any] | None = None
         self.home_scene: tuple[str, int | None] = (settings.sim.scene, settings.sim.seed)  # a given task's default
         self.switch_world: Callable[[str, int | None], None] | None = None
+        self._decomposition: Any = None  # the current task's sub-goals (rvlab.agents.decompose)
         self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
 
     # --- plumbing ----------------------------------------------------------------------------------------
@@ -424,7 +425,7 @@ class LearningLoop:
         skills = self._retrieve(proposal)
         known = self.library.names()
         callable_skills = self.library.list()  # every skill's keywords, for validation (shown or not)
-        subgoals = self._decompose(proposal, skills, callable_skills)
+        decomposition = self._decompose(proposal, skills, callable_skills)
         feedback = [] if feedback is None else feedback
         retries = self.settings.loop.retries
         attempt = first_attempt - 1
@@ -439,7 +440,7 @@ class LearningLoop:
             obs = self.world.observation()
             self._state("generating", f"attempt {attempt} of {retries}: writing the skill")
             plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=known,
-                                     callable_skills=callable_skills, subgoals=subgoals,
+                                     callable_skills=callable_skills, decomposition=decomposition,
                                      on_token=self._token("planner"))
             self._called(stats, plan.call)
             planned = plan.skill
@@ -473,20 +474,20 @@ class LearningLoop:
             if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt):
                 return
 
-    def _decompose(self, proposal: TaskProposal, shown: list[Any], library: list[Any]) -> str:
-        """The task's sub-goals (rvlab.agents.decompose) as the planner's prompt section; shown and recorded.
-        Learned skills that cover a sub-goal are preferred in its call: the retrieved ones first."""
+    def _decompose(self, proposal: TaskProposal, shown: list[Any], library: list[Any]) -> Any:
+        """The task's sub-goals (rvlab.agents.decompose) for the planner; shown and recorded. Learned skills
+        that cover a sub-goal are preferred in its call: the retrieved ones first."""
         from rvlab.agents.decompose import decompose
 
         learned = [s for s in shown + library if getattr(getattr(s, "provenance", None), "source", "") == "learned"]
         decomposition = decompose(proposal.checks, self.world.observation(), learned)
-        if not decomposition.subgoals and not decomposition.notes:
-            return ""
-        data = decomposition.to_dict()
-        self.emit(ev.DecompositionReady(self._task_id, 0, data))
-        if self.recorder is not None:
-            self.recorder.write_attempt_file(self._task_id, 0, "decomposition.json", data)
-        return decomposition.prompt_text()
+        self._decomposition = decomposition
+        if decomposition.subgoals or decomposition.notes:
+            data = decomposition.to_dict()
+            self.emit(ev.DecompositionReady(self._task_id, 0, data))
+            if self.recorder is not None:
+                self.recorder.write_attempt_file(self._task_id, 0, "decomposition.json", data)
+        return decomposition
 
     def _execute_and_judge(self, proposal: TaskProposal, planned: Any, code: str, stats: TaskStats,
                            feedback: list[str], attempt: int) -> bool:
@@ -521,7 +522,8 @@ class LearningLoop:
             critic = self.critic.judge(proposal, pre, post, code, result_dict, on_token=self._token("critic"))
             self._called(stats, critic.call)
             critic_verdict = critic.verdict
-        verdict = decide(check_results, critic_verdict, self.settings.loop.verdict_policy)
+        verdict = decide(check_results, critic_verdict, self.settings.loop.verdict_policy,
+                         critic_asked=critic_verdict is not None or self.settings.loop.critic == "always")
         success = verdict.success and bool(result_dict.get("ok"))
         if result_dict.get("ok"):
             reason = verdict.reason
@@ -534,6 +536,8 @@ class LearningLoop:
                         "critic": critic_verdict.to_dict() if critic_verdict is not None else None,
                         "critic_success": verdict.critic_success, "agreement": verdict.agreement,
                         "policy": verdict.policy, "reason": reason, "execution_ok": bool(result_dict.get("ok"))}
+        if self._decomposition is not None and self._decomposition.subgoals and check_results:
+            verdict_dict["subgoals"] = self._decomposition.status(check_results)
         stats.checks_passed, stats.critic_success = verdict.checks_passed, verdict.critic_success
         if verdict.agreement is False:
             stats.disagreements += 1
@@ -604,7 +608,7 @@ class LearningLoop:
                               decision.description or naming_decision.description, decision.tags or None)
         critic = verdict.get("critic") or {}
         extra: dict[str, Any] = {"run_id": self.run_id, "task_description": proposal.description,
-                                 "task": proposal.to_dict()}
+                                 "learned_task": proposal.to_dict()}
         if (decision.name or naming_decision.name) != planned.name or naming_decision.redescribed:
             extra.update({"proposed_name": planned.name, "proposed_description": planned.description,
                           "renamed_because": naming_decision.renamed})

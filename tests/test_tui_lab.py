@@ -124,6 +124,8 @@ async def test_type_your_own_task(tmp_path):
         app.current_observation = OBS
         await pilot.press("t")
         await pilot.press(*"move cube_green to 0.5, 0.1", "enter")
+        await wait_for(pilot, lambda: getattr(app.screen, "derived", None), what="the derived checks shown")
+        await pilot.press("enter")  # the checks are shown first; Enter again uses the task
         await to_stage(pilot, app, "code")
         d = decisions(factory)[0]
         assert d.action == "approve" and d.proposal["source"] == "user"

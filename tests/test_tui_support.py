@@ -99,12 +99,13 @@ class FakeLoop:
     """The loop's protocol with the approval policy and events, without a simulator or LLM."""
 
     def __init__(self, emit: Callable[[ev.Event], None], policy: Any, library: FakeLibrary,
-                 exec_s: float = 0.3, n_tasks: int = 1) -> None:
+                 exec_s: float = 0.3, n_tasks: int = 1, decomposition: dict[str, Any] | None = None) -> None:
         self.emit = emit
         self.policy = policy
         self.library = library
         self.exec_s = exec_s
         self.n_tasks = n_tasks
+        self.decomposition = decomposition  # emitted as DecompositionReady once a proposal is approved
         self.state = "idle"
         self._stop = threading.Event()
         self._cancel = threading.Event()
@@ -147,6 +148,8 @@ class FakeLoop:
                 return False
             proposal = d.proposal or proposal
             break
+        if self.decomposition is not None:
+            self.emit(ev.DecompositionReady(tid, 0, decomposition=copy.deepcopy(self.decomposition)))
         for attempt in range(1, 4):
             self._state(tid, attempt, "planning")
             for piece in CODE.splitlines(keepends=True):
@@ -167,6 +170,8 @@ class FakeLoop:
             result = self._execute(tid, attempt, code)
             checks = [{"name": "near_xy", "passed": result["ok"], "detail": "cube_red 0.004 m from (0.5, 0.1)",
                        "measured": {"distance": 0.004}, "check": PROPOSAL["checks"][0]}]
+            if not proposal.get("checks"):  # as the real loop: a task without checks has a critic-only verdict
+                checks = []
             verdict = {"success": result["ok"], "checks_passed": result["ok"], "critic_success": result["ok"],
                        "agreement": True, "policy": "checks_veto", "reason": "all checks passed" if result["ok"]
                        else "the attempt did not finish", "checks": checks,
@@ -237,7 +242,8 @@ class FakeLoop:
 
 
 class FakeSession:
-    def __init__(self, emit: Callable[[ev.Event], None], policy: Any, **kw: Any) -> None:
+    def __init__(self, emit: Callable[[ev.Event], None], policy: Any, llm: Any = None, **kw: Any) -> None:
+        self.llm = llm  # the session's LLM backend (the lab derives checks for typed tasks with it)
         self.library = FakeLibrary()
         self.loop = FakeLoop(emit, policy, self.library, **kw)
         self.closed = False

@@ -169,8 +169,9 @@ def _first_failed(results: Sequence[CheckResult]) -> str:
 
 
 def decide(check_results: Sequence[CheckResult], critic_verdict: CriticVerdict | None,
-           policy: str = "checks_veto") -> Verdict:
-    """Combine the two judges under `policy`; see the module docstring for the table."""
+           policy: str = "checks_veto", critic_asked: bool = True) -> Verdict:
+    """Combine the two judges under `policy`; see the module docstring for the table. `critic_asked` False:
+    the critic was skipped on purpose (`loop.critic = when_unchecked`), which the reason says."""
     if policy not in POLICIES:
         raise ValueError(f"unknown verdict policy {policy!r}; policies are {', '.join(POLICIES)}")
     checks_passed = None if not check_results else all(r.passed for r in check_results)
@@ -179,7 +180,8 @@ def decide(check_results: Sequence[CheckResult], critic_verdict: CriticVerdict |
     n = len(check_results)
     checks_text = ("no programmatic checks" if checks_passed is None else
                    f"all {n} checks passed" if checks_passed else _first_failed(check_results))
-    critic_text = ("no usable critic verdict" if critic_success is None else
+    critic_text = ("the critic was not asked (loop.critic = when_unchecked)" if not critic_asked else
+                   "no usable critic verdict" if critic_success is None else
                    f"the critic said {'success' if critic_success else 'failure'} "
                    f"(confidence {critic_verdict.confidence:.2f})")  # type: ignore[union-attr]
     note = "; judges disagree (recorded)" if agreement is False else ""

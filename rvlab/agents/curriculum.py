@@ -244,15 +244,20 @@ def _task_list(items: Iterable[Any]) -> str:
 def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Iterable[str] = (),
                  failed: Iterable[Any] = (), *, problems: Sequence[str] = (), previous: str = "",
                  request: str = "", example_mode: str = "next_rung") -> str:
-    """Render `prompts/curriculum.txt`. `failed` items are names or (name, reason)."""
+    """Render `prompts/curriculum.txt`, or `prompts/request.txt` for a person's request. `failed` items are names
+    or (name, reason)."""
     spots = free_spots(observation)
     problem_text = ""
     if problems:
         problem_text = ("## Problems with your last proposal\n"
                         f"Rejected: {prompts.one_line(previous, 700)}\n"
                         + "\n".join(f"- {p}" for p in problems) + "\nFix them and answer again.")
-    request_text = f"## Request from a person\n{prompts.one_line(request, 500)}\n" \
-                   f"Turn exactly this request into the JSON task." if request else ""
+    if request:  # a person's request has its own template: no curriculum advice, an example of several objects
+        return prompts.render(
+            "request", objects=prompts.format_observation(observation, gripper=False),
+            free_spots=", ".join(prompts.fmt_vec(s, 2) for s in spots) or "(none found)",
+            workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
+            checks=ck.vocabulary_text(), request=prompts.one_line(request, 500), problems=problem_text)
     return prompts.render(
         "curriculum",
         objects=prompts.format_observation(observation, gripper=False),
@@ -260,9 +265,9 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
         workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
         skills=prompts.format_skills(library, with_params=False, max_description=120),
         completed=_task_list(completed), failed=_task_list(failed), checks=ck.vocabulary_text(),
-        example=_example(observation, completed, failed, example_mode), request=request_text,
+        example=_example(observation, completed, failed, example_mode),
         example_note=("(a good next task for this scene: when unsure, answer with exactly this)"
-                      if example_mode == "next_rung" and not request else "(the format to follow)"),
+                      if example_mode == "next_rung" else "(the format to follow)"),
         problems=problem_text)
 
 
@@ -519,8 +524,16 @@ _REQUEST_RULES = (
     ("in_box", re.compile(r"\b(?:put|place|drop|move|set)\s+(?P<a>.+?)\s+(?:into|inside|in)\s+(?:the\s+)?box\b")),
     ("near_xy", re.compile(rf"\b(?:move|put|place|set)\s+(?P<a>.+?)\s+(?:to|at)\s+\(?\s*(?P<x>-?\d+(?:\.\d+)?)\s*,\s*"
                            rf"(?P<y>-?\d+(?:\.\d+)?)")),
-    ("lifted", re.compile(r"\b(?:lift|raise|pick up)\s+(?P<a>.+?)(?:\s+by\s+(?P<dz>\d+(?:\.\d+)?))?\s*$")),
+    ("lifted", re.compile(r"\b(?:lift|raise|pick up)\s+(?P<a>.+?)(?:\s+(?:by\s+)?(?P<dz>\d+(?:\.\d+)?)\s*"
+                          r"(?P<unit>cm|mm|m|metres?|meters?|centimetres?|centimeters?)?\b.*)?\s*$")),
 )
+
+
+def _length(number: str, unit: str | None) -> float:
+    """A length a person typed, in metres: '10' 'cm' -> 0.1; a bare number is metres."""
+    unit = (unit or "m").lower()
+    scale = 0.001 if unit == "mm" else 0.01 if unit.startswith("c") else 1.0
+    return round(float(number) * scale, 4)
 
 
 def checks_from_request(text: str, obs: Obs) -> list[dict[str, Any]] | None:
@@ -546,7 +559,7 @@ def checks_from_request(text: str, obs: Obs) -> list[dict[str, Any]] | None:
             checks = [{"check": "near_xy", "obj": a, "xy": [float(m["x"]), float(m["y"])], "tol": ck.DEFAULT_TOL},
                       {"check": "on_table", "obj": a, "tol": ck.DEFAULT_TOL}]
         else:
-            checks = [{"check": "lifted", "obj": a, "dz": float(m["dz"]) if m["dz"] else 0.05}]
+            checks = [{"check": "lifted", "obj": a, "dz": _length(m["dz"], m["unit"]) if m["dz"] else 0.05}]
         if len(obs.get("objects") or {}) > 1 and kind != "lifted":
             checks.append({"check": "unchanged", "except": [a], "tol": ck.DEFAULT_TOL})
         return checks
@@ -583,7 +596,9 @@ def proposal_from_user_text(text: str, observation: Obs, completed: Sequence[str
                                 success_criteria=prompts.one_line(stripped, 400), checks=checks,
                                 difficulty=min(10, 1 + len(ck.moved_objects(checks))), source="user")
         problems = validate_proposal(proposal, observation, completed)
-        return ProposalResult(None if problems else proposal, problems)
+        if not problems or llm is None or settings is None:
+            return ProposalResult(None if problems else proposal, problems)
+        # the rule's checks do not fit this scene: the LLM reads the request as a whole (as rvlab.tasks.given does)
     if llm is not None and settings is not None:
         return Curriculum(llm, settings).propose(observation, library, completed, (), request=stripped,
                                                  on_token=on_token)

@@ -11,7 +11,8 @@ targeted by matching its defaults against the task it was learned on; otherwise 
 `pick_and_place_cube`. Goals the sub-goals cannot express (lifted, height_of, order without targets) are named
 in `notes`, so the planner knows what is left to it.
 
-API: `decompose(checks, observation, skills=()) -> Decomposition` (plain data; `to_dict`, `prompt_text`).
+API: `decompose(checks, observation, skills=()) -> Decomposition` (plain data; `to_dict`, `prompt_text`,
+`status(check_results)`: which sub-goals the attempt reached, judged by the checks of each).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ class SubGoal:
     text: str = ""
     covered_by: str = SEED_PLACE
     call: str = ""
+    checks: list[int] = field(default_factory=list)  # indices of the task's checks that judge this object's move
 
 
 @dataclass
@@ -50,6 +52,15 @@ class Decomposition:
 
     def to_dict(self) -> dict[str, Any]:
         return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes)}
+
+    def status(self, results: Sequence[Any]) -> list[dict[str, Any]]:
+        """Per sub-goal whether its checks passed (None: no check judges it, e.g. a parking move)."""
+        out = []
+        for s in self.subgoals:
+            judged = [results[k] for k in s.checks if k < len(results)]
+            out.append({"index": s.index, "obj": s.obj, "text": s.text,
+                        "reached": all(r.passed for r in judged) if judged else None})
+        return out
 
     def prompt_text(self) -> str:
         """The planner's `Sub-goals` section: numbered steps with their calls, then what is left."""
@@ -93,10 +104,11 @@ def _box_spots(box: Mapping[str, Any], sizes: Sequence[float]) -> list[list[floa
     return spots
 
 
-def _targets(checks: Sequence[Mapping[str, Any]], obs: Obs) -> tuple[dict[str, dict[str, Any]], list[str]]:
-    """Per moved object what the checks fix: xy, z, support(s), box."""
+def _targets(checks: Sequence[Mapping[str, Any]], obs: Obs
+             ) -> tuple[dict[str, dict[str, Any]], list[Mapping[str, Any]]]:
+    """Per moved object what the checks fix (xy, z, support(s), box), and the goal checks no sub-goal expresses."""
     want: dict[str, dict[str, Any]] = {}
-    notes: list[str] = []
+    notes: list[Mapping[str, Any]] = []
     for c in checks:
         kind = c.get("check")
         if kind == "at":
@@ -114,8 +126,7 @@ def _targets(checks: Sequence[Mapping[str, Any]], obs: Obs) -> tuple[dict[str, d
         elif kind == "in_box":
             want.setdefault(c["obj"], {})["box"] = True
         elif kind not in _COVERED:
-            notes.append(f"{kind}({', '.join(f'{k}={v}' for k, v in c.items() if k != 'check')}) is not a "
-                         "sub-goal: make sure the skill achieves it")
+            notes.append(c)  # worded in decompose(), once the targets are known
     return want, notes
 
 
@@ -224,7 +235,7 @@ def _free_spot(obs: Obs, where: Mapping[str, Sequence[float]], final: Mapping[st
 def _learned_task(skill: Any) -> Mapping[str, Any] | None:
     prov = getattr(skill, "provenance", None)
     extra = getattr(prov, "extra", None) or {}
-    task = extra.get("task") if isinstance(extra, Mapping) else None
+    task = extra.get("learned_task") if isinstance(extra, Mapping) else None
     return task if isinstance(task, Mapping) else None
 
 
@@ -302,9 +313,13 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     valid = [c for c in checks if str(c.get("check")) in ck.PREDICATES]
     if not valid or any(o not in objects for o in ck.moved_objects(valid)):
         return Decomposition()
-    want, notes = _targets(valid, observation)
-    final, action, more = _resolve(want, observation)
-    notes += more
+    want, uncovered = _targets(valid, observation)
+    final, action, notes = _resolve(want, observation)
+    for c in uncovered:  # a row or an order whose every object has a target is implied by the targets
+        objs = c.get("objs") or [c.get("obj")]
+        if not (c.get("check") in ("aligned", "spacing", "order") and all(o in final for o in objs)):
+            notes.insert(0, f"{c['check']}({', '.join(f'{k}={v}' for k, v in c.items() if k != 'check')}) is not a "
+                         "sub-goal: make sure the skill achieves it")
     if not final:
         return Decomposition(notes=notes)
     steps, order_notes = _order(final, action, want, observation)
@@ -323,5 +338,7 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
                 call, by = learned, SkillInfo.from_any(skill).name
                 break
         bases = list(want.get(obj, {}).get("on") or []) if act == "stack_on" else []
-        out.subgoals.append(SubGoal(i, obj, act, list(target), support, _text(obj, act, target, bases), by, call))
+        judged = [] if act == "out_of_the_way" else [k for k, c in enumerate(valid) if obj in ck.moved_objects([c])]
+        out.subgoals.append(SubGoal(i, obj, act, list(target), support, _text(obj, act, target, bases), by, call,
+                                    judged))
     return out

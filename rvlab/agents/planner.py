@@ -21,6 +21,7 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.decompose import Decomposition
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
 from rvlab.agents.naming import complete_metadata
@@ -77,14 +78,19 @@ def feedback_section(feedback: Sequence[str]) -> str:
 
 EXAMPLE_FOR_PREDICATE = {"near_xy": "place", "at": "place", "on_table": "place", "in_box": "box", "on_top": "stack",
                          "stack": "stack", "height_of": "stack"}
-EXAMPLES = ("place", "box", "stack", "line")
+EXAMPLES = ("place", "box", "stack", "line", "steps")
 
 
-def choose_example(task: TaskProposal | Mapping[str, Any], mode: str = "matched") -> str:
+def choose_example(task: TaskProposal | Mapping[str, Any], mode: str = "matched",
+                   subgoal_actions: Sequence[str] = ()) -> str:
     """Which few-shot example (`prompts/examples/<name>.py`) fits the task: small models copy the example's
-    structure, so it should be the closest kind of task. `fixed` always shows the stack example."""
+    structure, so it should be the closest kind of task. A composite task (several sub-goals, not all plain
+    table placements) gets the example that follows sub-goals in order with a full [x, y, z] target each.
+    `fixed` always shows the stack example."""
     if mode != "matched":
         return "stack"
+    if len(subgoal_actions) >= 2 and any(a != "place" for a in subgoal_actions):
+        return "steps"
     checks = task.checks if isinstance(task, TaskProposal) else list(task.get("checks") or [])
     if len(ck.moved_objects(checks)) >= 3 or any(c.get("check") in ("aligned", "spacing", "order") for c in checks):
         return "line"
@@ -100,12 +106,15 @@ def example_code(name: str) -> str:
 
 
 def build_prompt(task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
-                 feedback: Sequence[str] = (), example_mode: str = "matched", subgoals: str = "") -> str:
+                 feedback: Sequence[str] = (), example_mode: str = "matched",
+                 decomposition: Decomposition | None = None) -> str:
     """Render `prompts/planner.txt`: API and rules (fixed), the matched example, retrieved skills, scene, task,
     its sub-goals (`rvlab.agents.decompose`), prior feedback."""
+    actions = [s.action for s in decomposition.subgoals] if decomposition is not None else []
     return prompts.render("planner", skills=prompts.format_skills(skills), observation=prompts.format_observation(observation),
-                          task=_task_text(task), subgoals=subgoals, feedback=feedback_section(feedback),
-                          example=example_code(choose_example(task, example_mode)))
+                          task=_task_text(task), feedback=feedback_section(feedback),
+                          subgoals=decomposition.prompt_text() if decomposition is not None else "",
+                          example=example_code(choose_example(task, example_mode, actions)))
 
 
 def fixed_prompt_tokens() -> int:
@@ -410,13 +419,13 @@ class Planner:
 
     def plan(self, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
              feedback: Sequence[str] = (), *, known_skills: Collection[str] | None = None,
-             callable_skills: Iterable[Any] = (), subgoals: str = "",
+             callable_skills: Iterable[Any] = (), decomposition: Decomposition | None = None,
              on_token: TokenCallback | None = None) -> PlanResult:
         """`skills`: the retrieved top-k (shown in the prompt); `known_skills`: every callable name
         (defaults to the shown ones); `callable_skills`: every library skill whose keyword arguments the
         validation should know (a model also calls skills it was not shown, with invented arguments)."""
         skills = list(skills)
-        text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example, subgoals)
+        text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example, decomposition)
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
         skill = self.validate(code, task, observation, skills, known_skills, callable_skills=callable_skills)

@@ -25,7 +25,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 from rvlab import config
 from rvlab.agents.llm.base import LLMBackend, LLMResponse, Message, TokenCallback
 
-TEMPLATE_NAMES = ("curriculum", "planner", "critic", "reflection")
+TEMPLATE_NAMES = ("curriculum", "request", "planner", "critic", "reflection")
 SYSTEM_SEPARATOR = "---"
 """A line holding only `---` splits a template into a system message (above) and the user message."""
 

@@ -60,8 +60,8 @@ def expand_run_dirs(paths: Iterable[Path | str]) -> list[Path]:
 
 def _read_json(path: Path) -> Any:
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
+        return json.loads(path.read_text(encoding="utf-8", errors="replace"))
+    except (OSError, ValueError, RecursionError):
         return None
 
 
@@ -150,7 +150,7 @@ class RunDir:
 
     def read_attempt(self, task_id: int, attempt: int, name: str) -> str | None:
         try:
-            return self.attempt_path(task_id, attempt, name).read_text(encoding="utf-8")
+            return self.attempt_path(task_id, attempt, name).read_text(encoding="utf-8", errors="replace")
         except OSError:
             return None
 

@@ -205,6 +205,12 @@ def compile_skill(source: str, skill: str = "skill") -> CodeType:
         raise PolicyError([(None, "skill source must be text")])
     if len(source) > MAX_SOURCE_CHARS:
         raise PolicyError([(None, f"skill source is {len(source)} characters; the limit is {MAX_SOURCE_CHARS}")])
+    surrogate = _lone_surrogate(source)
+    if surrogate is not None:
+        line, char = surrogate
+        raise PolicyError([(line, f"the code contains U+{ord(char):04X}, a lone surrogate that UTF-8 cannot hold "
+                                  f"(it cannot be compiled or stored); write it as an escape such as "
+                                  f"'\\u{ord(char):04x}' inside a string, or remove it")])
     try:
         result = compile_restricted_exec(source, filename=f"<skill:{skill}>", policy=SkillPolicy)
     except (RecursionError, MemoryError):
@@ -215,6 +221,15 @@ def compile_skill(source: str, skill: str = "skill") -> CodeType:
         problems = [_problem(e) for e in result.errors] or [(None, "the source did not compile")]
         raise PolicyError(_with_code_lines(source, problems))
     return result.code
+
+
+def _lone_surrogate(source: str) -> tuple[int, str] | None:
+    """(line, character) of the first lone surrogate in `source`, or None when UTF-8 can encode it all."""
+    try:
+        source.encode("utf-8")
+        return None
+    except UnicodeEncodeError as exc:
+        return source.count("\n", 0, exc.start) + 1, source[exc.start]
 
 
 def _with_code_lines(source: str, problems: list[tuple[int | None, str]]) -> list[tuple[int | None, str]]:

@@ -23,6 +23,7 @@ from rvlab.sandbox.process import ExitInfo, WorkerLimits, WorkerPool, WorkerProc
 from rvlab.sandbox.protocol import ProtocolError
 from rvlab.sandbox.result import ENDINGS, ErrorInfo, ExecutionResult
 from rvlab.sandbox.sources import EmptySkillSource, SkillSource
+from rvlab.textsafe import escape_surrogates
 
 LogHook = Callable[[str], None]
 FrameHook = Callable[[dict], None]
@@ -65,6 +66,8 @@ class _Attempt:
         self._api_seen = len(getattr(api, "logs", []) or [])
 
     def add_log(self, line: str) -> None:
+        # a skill may print any string; what UTF-8 cannot hold is escaped here, once, for every consumer
+        line = escape_surrogates(line)
         if self.log_chars >= self.max_chars:
             if not self.truncated:
                 self.truncated = True
@@ -401,10 +404,10 @@ class SandboxRunner:
             line = raw.get("line")
             skill = raw.get("skill")
             error = ErrorInfo(
-                type=str(raw.get("type", "Error"))[:100],
-                message=str(raw.get("message", ""))[:MAX_ERROR_TEXT],
+                type=escape_surrogates(str(raw.get("type", "Error"))[:100]),
+                message=escape_surrogates(str(raw.get("message", ""))[:MAX_ERROR_TEXT]),
                 line=line if isinstance(line, int) and not isinstance(line, bool) else None,
-                skill=str(skill)[:200] if skill is not None else None,
+                skill=escape_surrogates(str(skill)[:200]) if skill is not None else None,
             )
         elif ended != "returned":
             error = ErrorInfo("Error", "the attempt failed without details", None, name)

@@ -12,10 +12,12 @@ conversion, context-overflow wording) live here too, so each backend module stay
 
 from __future__ import annotations
 
+import contextlib
 import re
 import sys
+import threading
 import time
-from typing import Any, Callable, Iterable, Mapping, TypeVar
+from typing import Any, Callable, Iterable, Iterator, Mapping, TypeVar
 from urllib.parse import urlsplit
 
 # httpx imports its command-line client (and with it rich, click and pygments) whenever those happen to be
@@ -29,6 +31,7 @@ import pydantic  # noqa: E402
 
 from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix
 from rvlab.config import LLMSettings
+from rvlab.textsafe import escape_surrogates
 
 T = TypeVar("T")
 RetryCallback = Callable[[int, LLMError, float], None]  # (attempt number, error, seconds until retry)
@@ -40,6 +43,10 @@ _CONTEXT_WORDS = re.compile(
 )
 TIMEOUT_FIX = ("raise llm.timeout_s (e.g. RVLAB_LLM__TIMEOUT_S=600, or timeout_s under [llm] in rvlab.toml), "
                "use a smaller model, or lower the role's max_tokens")
+DEADLINE_FIX = ("raise llm.deadline_s (e.g. RVLAB_LLM__DEADLINE_S=2400, or deadline_s under [llm] in rvlab.toml), "
+                "use a faster model, or lower the role's max_tokens")
+WIRE_BASE_BYTES = 1 << 20  # headers, envelopes and the final message of one reply, whatever its length
+WIRE_BYTES_PER_TOKEN = 512  # an NDJSON/SSE envelope per streamed token, generously
 
 
 # ---- helpers shared by the HTTP backends ------------------------------------------------------------------
@@ -84,11 +91,13 @@ def call_with_retries(
     sleep: Callable[[float], None] = time.sleep,
     on_retry: RetryCallback | None = None,
     log: list[str] | None = None,
+    limits: CallLimits | None = None,
 ) -> tuple[T, int]:
     """Run `fn`, retrying transient `LLMError`s with exponential backoff; returns (result, attempts used).
 
     Non-transient errors surface at once: a missing model or a server that is down will not fix
-    itself in a second, and the user should see the fix immediately.
+    itself in a second, and the user should see the fix immediately. With `limits`, no retry starts
+    that the call's deadline leaves no time for.
     """
     attempt = 1
     while True:
@@ -101,6 +110,8 @@ def call_with_retries(
                                    err.transient) from err
                 raise
             delay = backoff_s * (2 ** (attempt - 1))
+            if limits is not None and limits.remaining() <= delay:
+                raise limits.deadline_error(f"no time left to retry after: {strip_fix(err)}") from err
             if log is not None:
                 log.append(strip_fix(err))
             if on_retry is not None:
@@ -122,6 +133,147 @@ def deliver(on_token: TokenCallback, piece: str) -> None:
         on_token(piece)
     except Exception as exc:
         raise CallbackFailed(exc) from exc
+
+
+# ---- limits on one call: an overall deadline and a reply-size cap --------------------------------------------
+
+
+class LimitHit(Exception):
+    """Raised inside the stream when a call passes its deadline or size cap; carries the user's `LLMError`.
+
+    Not an httpx, OS or value error, so no transport or client error handling catches it on the way out."""
+
+    def __init__(self, error: LLMError) -> None:
+        super().__init__(str(error))
+        self.error = error
+
+
+class CallLimits:
+    """The limits of one `complete()` call, retries included.
+
+    Why both: `llm.timeout_s` is only the longest gap between bytes, so a server that trickles a token every
+    few seconds, or streams without end, is bounded by neither it nor `num_predict`. The deadline bounds the
+    time (`llm.deadline_s`); the cap bounds the reply at `max_tokens x llm.reply_chars_per_token` characters
+    (thinking included) and the bytes on the wire at about as much again plus an envelope per token, so
+    memory and the run directory stay small whatever the server sends.
+    """
+
+    def __init__(self, llm: LLMSettings, max_tokens: int, where: str, *,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
+        self.deadline_s = float(llm.deadline_s)
+        self.started = clock()
+        self.deadline = self.started + self.deadline_s
+        self.max_tokens = max(1, int(max_tokens))
+        self.per_token = max(1, int(llm.reply_chars_per_token))
+        self.max_chars = self.max_tokens * self.per_token
+        self.max_bytes = WIRE_BASE_BYTES + 6 * self.max_chars + WIRE_BYTES_PER_TOKEN * self.max_tokens
+        self.where = where
+        self.attempts = 0
+        self.chars = 0
+        self.bytes = 0
+
+    def begin_attempt(self) -> None:
+        self.attempts += 1
+        self.chars = self.bytes = 0
+
+    def remaining(self) -> float:
+        return self.deadline - self.clock()
+
+    def expired(self) -> bool:
+        return self.remaining() <= 0
+
+    def check_time(self) -> None:
+        if self.expired():
+            raise LimitHit(self.deadline_error("the reply was still arriving"))
+
+    def add_chars(self, n: int) -> None:
+        self.chars += n
+        if self.chars > self.max_chars:
+            raise LimitHit(LLMError(
+                f"the reply from {self.where} passed {self.max_chars:,} characters without ending "
+                f"(max_tokens {self.max_tokens} x llm.reply_chars_per_token {self.per_token}): the server does "
+                "not honour the token limit", "check the server; raise llm.reply_chars_per_token only if its "
+                "tokens really are that long"))
+
+    def add_bytes(self, n: int) -> None:
+        self.bytes += n
+        if self.bytes > self.max_bytes:
+            raise LimitHit(LLMError(
+                f"{self.where} sent more than {self.max_bytes:,} bytes for one reply (allowed for max_tokens "
+                f"{self.max_tokens} and llm.reply_chars_per_token {self.per_token}): a flood, not an answer",
+                "check that the server is a working model server (and the right host)"))
+
+    def deadline_error(self, why: str) -> LLMError:
+        tries = f"{self.attempts} attempts" if self.attempts != 1 else "1 attempt"
+        return LLMError(f"the call to {self.where} did not finish within llm.deadline_s = {self.deadline_s:g} s "
+                        f"({tries}; {why})", DEADLINE_FIX)
+
+
+class _LimitedStream(httpx.SyncByteStream):
+    """A response body that counts its bytes and watches the deadline as each chunk arrives."""
+
+    def __init__(self, inner: Any, limits: CallLimits) -> None:
+        self._inner = inner
+        self._limits = limits
+
+    def __iter__(self) -> Iterator[bytes]:
+        for chunk in self._inner:
+            self._limits.add_bytes(len(chunk))
+            self._limits.check_time()
+            yield chunk
+
+    def close(self) -> None:
+        close = getattr(self._inner, "close", None)
+        if close is not None:
+            close()
+
+
+class LimitedTransport(httpx.BaseTransport):
+    """An httpx transport that applies the current thread's `CallLimits` to every request it sends: no wait
+    (connect, read, write) longer than the time left, and a body that stops at the byte cap and the deadline.
+
+    Enforced under the client (Ollama's official one reads whole lines), so even one endless line without a
+    newline is cut off after `max_bytes` instead of being buffered whole."""
+
+    def __init__(self, inner: httpx.BaseTransport | None = None) -> None:
+        self.inner = inner or httpx.HTTPTransport()
+        self._local = threading.local()
+
+    @contextlib.contextmanager
+    def limits(self, limits: CallLimits) -> Iterator[CallLimits]:
+        previous = getattr(self._local, "limits", None)
+        self._local.limits = limits
+        try:
+            yield limits
+        finally:
+            self._local.limits = previous
+
+    def handle_request(self, request: httpx.Request) -> httpx.Response:
+        limits: CallLimits | None = getattr(self._local, "limits", None)
+        if limits is not None:
+            limits.check_time()
+            left = max(0.001, limits.remaining())
+            timeout = dict(request.extensions.get("timeout") or {})
+            for key in ("connect", "read", "write", "pool"):
+                value = timeout.get(key)
+                timeout[key] = left if value is None else min(float(value), left)
+            request.extensions["timeout"] = timeout
+        response = self.inner.handle_request(request)
+        if limits is not None:
+            response.stream = _LimitedStream(response.stream, limits)
+        return response
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def _close_stream(stream: Any) -> None:
+    """End a streaming response now (a generator left to the garbage collector keeps its connection open)."""
+    close = getattr(stream, "close", None)
+    if close is not None:
+        with contextlib.suppress(Exception):
+            close()
 
 
 def normalize_host(host: str) -> str:
@@ -160,6 +312,11 @@ class OllamaBackend:
 
     A transient failure after some tokens were streamed is retried from the start, so `on_token` then
     sees the answer begin again; the response's `extra["retried_errors"]` says so.
+
+    Every call is bounded by `CallLimits` (`llm.deadline_s`, `llm.reply_chars_per_token`): checked on each
+    streamed part here, and under the client by `LimitedTransport` (bytes, and waits capped at the time left)
+    when this backend built the client itself. Lone surrogates in the reply (a JSON `\\udXXX` escape with no
+    partner) are written as escapes, so the text is always valid Unicode for prompts, files and screens.
     """
 
     name = "ollama"
@@ -176,7 +333,11 @@ class OllamaBackend:
     ) -> None:
         self.llm = llm
         self.host = normalize_host(llm.ollama_host)
-        self.client = client or ollama.Client(host=self.host, timeout=http_timeout(llm.timeout_s))
+        self.transport: LimitedTransport | None = None
+        if client is None:
+            self.transport = LimitedTransport()
+            client = ollama.Client(host=self.host, timeout=http_timeout(llm.timeout_s), transport=self.transport)
+        self.client = client
         self.stream = stream
         self.backoff_s = backoff_s
         self.sleep = sleep
@@ -212,11 +373,14 @@ class OllamaBackend:
         fmt = json_schema if (json_schema is not None and self.llm.structured_output) else None
         retried: list[str] = []
         started = time.monotonic()
-        (text, final, thinking, first_token_s), attempts = call_with_retries(
-            lambda: self._once(model, msgs, options, fmt, on_token, started),
-            retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep, on_retry=self.on_retry,
-            log=retried,
-        )
+        limits = CallLimits(self.llm, max_tokens, f"Ollama at {self.host}")
+        scope = self.transport.limits(limits) if self.transport is not None else contextlib.nullcontext()
+        with scope:
+            (text, final, thinking, first_token_s), attempts = call_with_retries(
+                lambda: self._once(model, msgs, options, fmt, on_token, started, limits),
+                retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep, on_retry=self.on_retry,
+                log=retried, limits=limits,
+            )
         latency = time.monotonic() - started
         extra: dict[str, Any] = {"done_reason": final.done_reason, "attempts": attempts, "host": self.host,
                                  "structured": fmt is not None}
@@ -250,34 +414,49 @@ class OllamaBackend:
         fmt: dict[str, Any] | None,
         on_token: TokenCallback | None,
         started: float,
+        limits: CallLimits,
     ) -> tuple[str, ollama.ChatResponse, str, float | None]:
         pieces: list[str] = []
         thinking: list[str] = []
         final: ollama.ChatResponse | None = None
         first_token_s: float | None = None
+        limits.begin_attempt()
         try:
+            limits.check_time()
             if self.stream:
-                for part in self.client.chat(model=model, messages=msgs, stream=True, options=options, format=fmt):
-                    piece = part.message.content or ""
-                    if part.message.thinking:
-                        thinking.append(part.message.thinking)
-                    if piece:
-                        if first_token_s is None:
-                            first_token_s = time.monotonic() - started
-                        pieces.append(piece)
-                        if on_token is not None:
-                            deliver(on_token, piece)
-                    if part.done:
-                        final = part
+                stream = self.client.chat(model=model, messages=msgs, stream=True, options=options, format=fmt)
+                try:
+                    for part in stream:
+                        piece = escape_surrogates(part.message.content or "")
+                        thought = escape_surrogates(part.message.thinking or "")
+                        limits.add_chars(len(piece) + len(thought))
+                        if thought:
+                            thinking.append(thought)
+                        if piece:
+                            if first_token_s is None:
+                                first_token_s = time.monotonic() - started
+                            pieces.append(piece)
+                            if on_token is not None:
+                                deliver(on_token, piece)
+                        if part.done:
+                            final = part
+                        limits.check_time()
+                finally:
+                    _close_stream(stream)
             else:
                 final = self.client.chat(model=model, messages=msgs, stream=False, options=options, format=fmt)
-                pieces.append(final.message.content or "")
-                thinking.append(final.message.thinking or "")
+                pieces.append(escape_surrogates(final.message.content or ""))
+                thinking.append(escape_surrogates(final.message.thinking or ""))
+                limits.add_chars(len(pieces[0]) + len(thinking[0]))
                 if on_token is not None and pieces[0]:
                     deliver(on_token, pieces[0])
         except CallbackFailed as failed:
             raise failed.original from None  # the consumer's own error (e.g. a cancel), not the server's
+        except LimitHit as hit:
+            raise hit.error from None
         except (ollama.ResponseError, httpx.HTTPError, OSError, ValueError, pydantic.ValidationError) as exc:
+            if limits.expired():  # a wait cut short by the deadline: say so, not "sent nothing for N s"
+                raise limits.deadline_error(f"the last wait ended: {_short(exc) or type(exc).__name__}") from None
             raise self._map_error(exc, model) from None
         if final is None:
             raise LLMError(f"Ollama at {self.host} ended the stream without its final message (done: true)",
@@ -356,5 +535,5 @@ def _short(exc: BaseException, limit: int = 200) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
-__all__ = ["OllamaBackend", "call_with_retries", "estimate_tokens", "estimate_prompt_tokens", "message_dicts",
+__all__ = ["CallLimits", "LimitHit", "LimitedTransport", "OllamaBackend", "call_with_retries", "estimate_tokens", "estimate_prompt_tokens", "message_dicts",
            "normalize_host", "looks_like_context_overflow"]

@@ -14,9 +14,9 @@ from textual.screen import Screen
 from textual.widgets import Button, Footer
 
 from rvlab.approval import CodeDecision, ProposalDecision, VerdictDecision
-from rvlab.events import (CodeReady, Event, ExecutionFinished, ExecutionStarted, LLMCalled, LogLine, Notice,
-                          ProposalReady, ReflectionReady, RunFinished, RunStarted, SkillStored, StateChanged,
-                          TaskFinished, VerdictReady)
+from rvlab.events import (CodeReady, DecompositionReady, Event, ExecutionFinished, ExecutionStarted, LLMCalled,
+                          LogLine, Notice, ProposalReady, ReflectionReady, RunFinished, RunStarted, SkillStored,
+                          StateChanged, TaskFinished, VerdictReady)
 from rvlab.tui import keymap
 from rvlab.tui.bridge import WAITING_TEXT, Request
 from rvlab.tui.errors import sandbox_problem
@@ -259,6 +259,10 @@ class LabScreen(Screen):
             self.verdict.clear()
             self.code.reset()
             log.info(f"task {event.task_id} proposed: {event.proposal.get('name', '?')}")
+        elif isinstance(event, DecompositionReady):
+            self.task_card.show_decomposition(event.decomposition, event.task_id or None)
+            goals = event.decomposition.get("subgoals") or []
+            log.info(f"task {event.task_id} decomposed into {len(goals)} sub-goal(s)")
         elif isinstance(event, LLMCalled):
             log.info(f"{event.role}: {event.model} ({event.backend}) {event.prompt_tokens}+{event.completion_tokens} "
                      f"tokens, {event.latency_s:.1f} s")
@@ -359,7 +363,21 @@ class LabScreen(Screen):
 
         self.app.push_screen(ProposalModal(self.task_card.proposal or {}, self.app.observation_for_person), done)
 
+    def derive_context(self) -> Any:
+        """What turning typed text into checks needs: the world as the lab sees it, the tasks already done,
+        and the session's LLM backend and settings (none before the session is built: critic-only then)."""
+        from rvlab.tui.derive import DeriveContext
+
+        app: Any = self.app
+        session = getattr(app, "session", None)
+        memory = getattr(getattr(session, "loop", None), "memory", None)
+        return DeriveContext(app.observation_for_person, [str(c) for c in getattr(memory, "completed", None) or []],
+                             llm=getattr(session, "llm", None),
+                             settings=getattr(session, "settings", None) or app.settings,
+                             library=getattr(session, "library", None))
+
     def action_own_task(self) -> None:
+        from rvlab.tui.checks_text import CRITIC_ONLY, ORIGIN_TEXT
         from rvlab.tui.screens.proposal_edit import TaskTextModal
 
         request = self.request
@@ -367,9 +385,12 @@ class LabScreen(Screen):
         def done(proposal: dict | None) -> None:
             if proposal is not None and request is self.request:
                 self.task_card.show(proposal, self.task_id)
-                self._answer(ProposalDecision("approve", proposal=proposal), "you set your own task")
+                origin = CRITIC_ONLY if not proposal.get("checks") else ORIGIN_TEXT.get(
+                    str(proposal.get("checks_origin")), "")
+                self._answer(ProposalDecision("approve", proposal=proposal),
+                             "you set your own task" + (f" ({origin})" if origin else ""))
 
-        self.app.push_screen(TaskTextModal(self.app.observation_for_person), done)
+        self.app.push_screen(TaskTextModal(self.derive_context()), done)
 
     def action_regenerate(self) -> None:
         if self.stage == "proposal":

@@ -1,4 +1,5 @@
-"""The verdict: each programmatic check with its numbers, the LLM critic's reasoning and confidence, agreement."""
+"""The verdict: each programmatic check with its numbers (or the critic-only label when the task had none), the
+LLM critic's reasoning and confidence, agreement."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ from typing import Any
 
 from rich.text import Text
 from textual.widgets import Static
+
+from rvlab.tui.checks_text import CRITIC_ONLY
 
 
 def _yn(v: Any) -> str:
@@ -88,7 +91,7 @@ class VerdictPanel(Static):
                 else:
                     text.append(_measured(c.get("measured")) + "\n", style="dim")
         else:
-            text.append("checks: none\n", style="dim")
+            text.append(CRITIC_ONLY + "\n", style="bold yellow")
         critic = v.get("critic") or {}
         if critic:
             text.append("critic: ", style="bold")

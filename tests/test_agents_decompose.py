@@ -1,0 +1,105 @@
+"""Sub-goals from a task's checks: distinct box spots, towers on their support's final centre, a swap broken by a
+free spot, learned skills re-targeted to a sub-goal when they were verified on a task of the same kind."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+from test_agents_support import scene
+
+from rvlab.agents import checks as ck
+from rvlab.agents.decompose import decompose
+
+OBS = scene()  # cube_red [0.45, -0.2], cube_green [0.55, -0.1], cube_blue [0.45, 0.0], cube_yellow [0.6, 0.08], box
+
+
+def norm(checks):
+    out, problems = ck.validate_checks(checks, list(OBS["objects"]) + ["box"])
+    assert problems == []
+    return out
+
+
+def steps(d):
+    return [(s.obj, s.action, s.target) for s in d.subgoals]
+
+
+def test_two_objects_in_the_box_get_distinct_spots_on_its_floor():
+    d = decompose(norm([{"check": "in_box", "obj": "cube_green"}, {"check": "in_box", "obj": "cube_blue"}]), OBS)
+    (a, b) = d.subgoals
+    bx, by, floor = OBS["box"]["position"]
+    assert a.action == b.action == "in_box" and a.target[2] == b.target[2] == round(floor + 0.025, 4)
+    assert abs(a.target[0] - b.target[0]) >= 0.05 and a.target[1] == b.target[1] == by  # side by side along x
+    for s in (a, b):  # inside the walls
+        assert abs(s.target[0] - bx) + 0.025 <= OBS["box"]["size"][0] / 2
+    assert 'cube_name="cube_green"' in a.call and "target_z=" in a.call
+
+
+def test_a_tower_at_a_spot_stacks_on_the_supports_final_centre_bottom_first():
+    d = decompose(norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.1]},
+                        {"check": "stack", "objs": ["cube_red", "cube_green", "cube_blue"]}]), OBS)
+    assert steps(d) == [("cube_red", "place", [0.5, 0.1, 0.025]), ("cube_green", "stack_on", [0.5, 0.1, 0.075]),
+                        ("cube_blue", "stack_on", [0.5, 0.1, 0.125])]
+
+
+def test_on_top_of_an_object_that_stays_uses_where_it_is_now():
+    d = decompose(norm([{"check": "on_top", "a": "cube_yellow", "b": "cube_blue"}]), OBS)
+    assert steps(d) == [("cube_yellow", "stack_on", [0.45, 0.0, 0.075])] and d.subgoals[0].support == "cube_blue"
+
+
+def test_a_swap_moves_one_object_out_of_the_way_first():
+    d = decompose(norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.45, 0.0]},
+                        {"check": "near_xy", "obj": "cube_blue", "xy": [0.45, -0.2]}]), OBS)
+    (park, first, last) = d.subgoals
+    assert park.action == "out_of_the_way" and last.obj == park.obj and last.target[:2] == [0.45, 0.0]
+    assert first.obj == "cube_blue" and first.target[:2] == [0.45, -0.2]
+    for name, o in OBS["objects"].items():  # the parking spot is free
+        assert abs(park.target[0] - o["position"][0]) > 0.05 or abs(park.target[1] - o["position"][1]) > 0.05
+
+
+def test_a_pyramid_top_rests_across_both_bases():
+    d = decompose(norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.448, 0.11]},
+                        {"check": "near_xy", "obj": "cube_green", "xy": [0.512, 0.11]},
+                        {"check": "on_top", "a": "cube_blue", "b": ["cube_red", "cube_green"]}]), OBS)
+    assert steps(d)[-1] == ("cube_blue", "stack_on", [0.48, 0.11, 0.075])
+    assert "onto cube_red and cube_green" in d.subgoals[-1].text
+
+
+def test_goals_without_a_sub_goal_are_named_and_rows_with_targets_are_not():
+    lifted = decompose(norm([{"check": "lifted", "obj": "cube_red", "dz": 0.1}]), OBS)
+    assert lifted.subgoals == [] and "lifted(obj=cube_red" in lifted.notes[0]
+    row = decompose(norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.35, 0.1]},
+                          {"check": "near_xy", "obj": "cube_green", "xy": [0.43, 0.1]},
+                          {"check": "aligned", "objs": ["cube_red", "cube_green"], "axis": "x"}]), OBS)
+    assert len(row.subgoals) == 2 and row.notes == []
+    assert decompose([], OBS).prompt_text() == ""
+
+
+def learned(name, params, task_checks):
+    return SimpleNamespace(name=name, kwargs=[SimpleNamespace(name=k, default=v, default_source=None)
+                                              for k, v in params.items()],
+                           description="", provenance=SimpleNamespace(source="learned",
+                                                                      extra={"learned_task": {"checks": task_checks}}))
+
+
+STACK = learned("stack_cubes", {"top_cube": "cube_red", "bottom_cube": "cube_green"},
+                [{"check": "on_top", "a": "cube_red", "b": "cube_green"}, {"check": "unchanged", "except": ["cube_red"]}])
+PLACE = learned("place_cube_at", {"cube_name": "cube_red", "target_xy": [0.5, 0.11]},
+                [{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.11]}, {"check": "on_table", "obj": "cube_red"}])
+BOX = learned("put_cube_in_box", {"cube_name": "cube_red"}, [{"check": "in_box", "obj": "cube_red"}])
+
+
+def test_learned_skills_are_retargeted_to_the_sub_goals_they_cover():
+    d = decompose(norm([{"check": "near_xy", "obj": "cube_yellow", "xy": [0.38, 0.1]},
+                        {"check": "on_top", "a": "cube_blue", "b": "cube_yellow"}]), OBS, [STACK, PLACE])
+    assert [s.covered_by for s in d.subgoals] == ["place_cube_at", "stack_cubes"]
+    assert d.subgoals[0].call == 'skills.call("place_cube_at", cube_name="cube_yellow", target_xy=[0.38, 0.1])'
+    assert d.subgoals[1].call == 'skills.call("stack_cubes", top_cube="cube_blue", bottom_cube="cube_yellow")'
+
+
+def test_a_learned_skill_that_cannot_express_the_sub_goal_is_not_used():
+    one = decompose(norm([{"check": "in_box", "obj": "cube_blue"}]), OBS, [BOX])
+    assert one.subgoals[0].covered_by == "put_cube_in_box"
+    two = decompose(norm([{"check": "in_box", "obj": "cube_green"}, {"check": "in_box", "obj": "cube_blue"}]), OBS, [BOX])
+    assert {s.covered_by for s in two.subgoals} == {"pick_and_place_cube"}  # it would put both at the centre
+    pyramid_top = decompose(norm([{"check": "on_top", "a": "cube_blue", "b": ["cube_red", "cube_green"]}]), OBS, [STACK])
+    assert pyramid_top.subgoals[0].covered_by == "pick_and_place_cube"
