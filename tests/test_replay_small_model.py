@@ -1,7 +1,7 @@
 """Regression: a recorded real session with qwen2.5-coder:1.5b (Ollama API, this CPU) replays to the same
 decisions. The recording (tests/fixtures/replay/) was made with
 
-    RVLAB_LOOP__CURRICULUM=ladder RVLAB_LOOP__REFLECTION=when_checks_fail \
+    RVLAB_LOOP__CURRICULUM=ladder RVLAB_LOOP__REFLECTION=when_checks_fail RVLAB_LOOP__CRITIC=when_unchecked \
         rvlab --auto --llm ollama --model qwen2.5-coder:1.5b --tasks 9 --record FILE
 
 (the settings it was recorded with are in the expected summary's "env" and applied here)
