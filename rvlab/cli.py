@@ -103,6 +103,13 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.library:cmd_bench_library")
+    p = bench_sub.add_parser("soak", help="many mixed hostile and normal attempts through one sandbox runner: "
+                             "crashes, leaked processes and descriptors, RSS growth (minutes)")
+    _common(p)
+    p.add_argument("--attempts", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.bench.soak:cmd_bench_soak")
 
     # exec
     p = add("exec", "run a skill file in the sandbox against a fresh scene")
@@ -156,6 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true")
     sp = sk("doctor", "find and repair drift between files and index")
     sp.add_argument("--json", action="store_true")
+    sp.add_argument("--from", dest="sources", metavar="PATH", action="append", default=None,
+                    help="an export archive (or a directory) to restore damaged skills from; repeatable "
+                    "(the home's run directories are always searched)")
 
     # solve
     p = add("solve", "solve one task given in words: checks from the phrase rules or the LLM, then plan, run "

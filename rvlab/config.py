@@ -120,6 +120,8 @@ class LibrarySettings:
     path: str = ""  # default: <home>/library
     qdrant_url: str = ""
     qdrant_api_key: str = ""
+    # a run finding the (embedded) library in use by another process waits this long before it refuses (exit 2)
+    lock_wait_s: float = 0.0
 
 
 @dataclass
@@ -282,6 +284,9 @@ def validate(settings: Settings) -> None:
     if not settings.llm.deadline_s > 0:
         raise ConfigError(f"llm.deadline_s: {settings.llm.deadline_s:g} must be more than 0 seconds "
                           "(the most one LLM call may take, retries included)")
+    if settings.library.lock_wait_s < 0:
+        raise ConfigError(f"library.lock_wait_s: {settings.library.lock_wait_s:g} must be 0 (refuse at once) or "
+                          "more seconds to wait for a library another process is using")
     if settings.llm.reply_chars_per_token < 1:
         raise ConfigError(f"llm.reply_chars_per_token: {settings.llm.reply_chars_per_token} must be at least 1 "
                           "(a reply may hold max_tokens x this many characters)")

@@ -65,6 +65,8 @@ def _result(task: Mapping[str, Any]) -> str:
     if task["skipped"]:
         return "skipped"
     text = "success" if task["success"] else ("invalid task" if task.get("ended") == "invalid_task" else "failed")
+    if task.get("unstored"):
+        text += " (NOT STORED)"
     return text + " (critic-only)" if task.get("critic_only") else text
 
 
@@ -110,8 +112,29 @@ def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
         "success_rate": summary["success_rate"], "first_attempt_rate": summary["first_attempt_rate"],
         "mean_attempts": summary["mean_attempts"], "tokens_total": summary["tokens_total"],
         "disagreements": summary["disagreements"], "wall_s": summary["wall_s"],
-        "task_file": summary.get("task_file"),
+        "task_file": summary.get("task_file"), "stopped": summary.get("stopped"),
+        "unstored": summary.get("unstored") or [],
     }
+
+
+def exit_status(summary: Mapping[str, Any], min_success: float = 0.0) -> tuple[int, str]:
+    """The exit status of a finished headless run and why (the rule is in README.md, "Using it", Headless):
+    1 when an error stopped it early, a verified skill could not be stored, or the success rate is below
+    `--min-success`; else 3 when tasks ran and none succeeded; else 0. (2 is a usage error or a library in
+    use by another process, 130 an interrupt; both end before a summary.)"""
+    tasks = summary.get("tasks") or []
+    if summary.get("stopped"):
+        return 1, f"the run stopped early: {summary['stopped']}"
+    unstored = summary.get("unstored") or []
+    if unstored:
+        return 1, (f"{len(unstored)} verified skill(s) could not be stored; their code is kept in the run "
+                   "directory (the error lines above give the command that adds each)")
+    if min_success and summary.get("success_rate", 0.0) < min_success:
+        return 1, (f"success rate {summary.get('success_rate', 0.0):.0%} is below --min-success "
+                   f"{min_success:.0%}")
+    if tasks and not any(t.get("success") for t in tasks):
+        return 3, f"no task succeeded ({len(tasks)} task(s))"
+    return 0, ""
 
 
 def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.stdout, err: TextIO = sys.stderr,
@@ -121,7 +144,8 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
     recorded settings are used, with `overrides` (dotted keys from explicit flags) on top. `given`: tasks
     from a person (`rvlab solve`) instead of the curriculum; `loop.task_file` does the same from a file."""
     from rvlab.agents.llm.base import LLMError
-    from rvlab.library.errors import LibraryError
+    from rvlab.library.errors import LibraryError, LibraryLocked
+    from rvlab.library.store import SkillLibrary
     from rvlab.loop import build_session
 
     progress = Progress(err)
@@ -129,6 +153,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
     n_tasks = settings.loop.tasks
     if given is not None:
         n_tasks = len(given)
+    holder = None  # holds the library (its lock) from before the first task to the end of the run
     try:
         if resume:
             from rvlab.runs.resume import ResumeError, open_resumed_session
@@ -142,10 +167,24 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
                 return 2
             print(plan.describe(), file=err, flush=True)
             settings, n_tasks = session.settings, plan.remaining
+            try:
+                holder = session.library.hold(settings.library.lock_wait_s, notify)
+            except LibraryError:
+                session.close()
+                raise
         else:
-            session = build_session(settings, progress, AutoApproval(), notify=notify)
+            # before the run directory exists: a run refused for a busy library leaves nothing behind
+            holder = SkillLibrary.from_settings(settings).hold(settings.library.lock_wait_s, notify)
+            try:
+                session = build_session(settings, progress, AutoApproval(), notify=notify)
+            except BaseException:
+                holder.close()
+                raise
             if given is not None:
                 session.loop.given = given
+    except LibraryLocked as exc:
+        print(f"rvlab: error: {exc}", file=err)
+        return 2
     except (LLMError, LibraryError) as exc:
         print(f"rvlab: error: {exc}", file=err)
         return 1
@@ -154,24 +193,27 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
         summary = session.loop.run(n_tasks)
     except LLMError as exc:
         print(f"rvlab: error: {exc}", file=err)
-        return 1
+        summary = session.loop.final_summary  # written with the reason; the table still shows what was done
+        if summary is None:
+            return 1
     except KeyboardInterrupt:
         session.loop.cancel()
         print("rvlab: interrupted; the world was restored and the library is consistent", file=err)
         return 130
     finally:
         session.close()
+        if holder is not None:
+            holder.close()
     table = format_table(summary)
+    code, why = exit_status(summary, settings.loop.min_success)
     if as_json:
         print(table, file=err)
-        print(json.dumps(json_summary(summary)), file=out)
+        print(json.dumps(json_summary(summary) | {"exit_code": code, "exit_reason": why}), file=out)
     else:
         print(table, file=out)
-    if settings.loop.min_success and summary["success_rate"] < settings.loop.min_success:
-        print(f"rvlab: success rate {summary['success_rate']:.0%} is below --min-success "
-              f"{settings.loop.min_success:.0%}", file=err)
-        return 1
-    return 0
+    if why:
+        print(f"rvlab: {why}", file=err)
+    return code
 
 
 def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:

@@ -66,6 +66,7 @@ class TaskStats:
     failure: str = ""  # why the task failed (the last attempt's failed check or error); "" on success
     scene: str = ""
     seed: int | None = None
+    unstored: str = ""  # verified, but the library refused it: why, where its code is kept, the command to add it
 
     def add_call(self, call: LLMCall) -> None:
         self.llm_calls += 1
@@ -133,6 +134,8 @@ class LearningLoop:
         self.switch_world: Callable[[str, int | None], None] | None = None
         self._decomposition: Any = None  # the current task's sub-goals (rvlab.agents.decompose)
         self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
+        self.stop_reason = ""  # set when an error ended the run early (in the summary as `stopped`)
+        self.final_summary: dict[str, Any] | None = None  # the last run()'s summary, also when it raised
 
     # --- plumbing ----------------------------------------------------------------------------------------
 
@@ -224,7 +227,20 @@ class LearningLoop:
             self._state("finished")
         except Cancelled:
             self._state("cancelled", "stopped by request; the world was restored")
+        except Exception as exc:
+            # An LLM error (or any other) ends the run, but the record still gets its summary and run_finished
+            # with the reason; the task that was running has no task_finished, so a resume re-enters it.
+            from rvlab.agents.llm.base import LLMError
+
+            self.stop_reason = f"{'LLM error' if isinstance(exc, LLMError) else type(exc).__name__}: {exc}"
+            self._state("finished", f"stopped: {self.stop_reason}")
+            self.final_summary = self.summary(time.perf_counter() - started)
+            self.emit(ev.RunFinished(self._task_id, self._attempt, self.final_summary))
+            if self.recorder is not None:
+                self.recorder.write_summary(self.final_summary)
+            raise
         summary = self.summary(time.perf_counter() - started)
+        self.final_summary = summary
         self.emit(ev.RunFinished(self._task_id, self._attempt, summary))
         if self.recorder is not None:
             self.recorder.write_summary(summary)
@@ -260,6 +276,8 @@ class LearningLoop:
             "cancelled": self.cancelled,
             "task_file": self.settings.loop.task_file or None,
             "wall_s": round(wall_s + self.wall_offset_s, 3),
+            "stopped": self.stop_reason or None,  # why the run ended early (an LLM error), None when it did not
+            "unstored": [t.unstored for t in self.tasks if t.unstored],  # verified skills the library refused
         }
 
     # --- one task ----------------------------------------------------------------------------------------
@@ -616,10 +634,17 @@ class LearningLoop:
                       "confidence": critic.get("confidence"), "checks": verdict.get("checks", []),
                       "scene": self.settings.sim.scene, "seed": self.settings.sim.seed,
                       "model": self.models().get("planner"), "backend": self.llm.name, "extra": extra}
+        kept = None  # the skill exactly as stored: what `skills doctor` restores from, and kept if the store fails
+        if self.recorder is not None:
+            kept = self.recorder.write_attempt_file(self._task_id, self._attempt, "skill.py", source)
         try:
             record = self.library.add(source, provenance)
         except Exception as exc:
-            self.emit(ev.Notice(self._task_id, self._attempt, "error", f"could not store the skill: {exc}"))
+            from rvlab.runs.recorder import unstored_line
+
+            stats.unstored = unstored_line(exc, kept, getattr(self.library, "root", None), self.settings.sim.scene,
+                                           self.settings.sim.seed)
+            self.emit(ev.Notice(self._task_id, self._attempt, "error", stats.unstored))
             return
         stats.skill = record.ref
         if naming_decision.renamed:

@@ -7,7 +7,9 @@ It speaks the parts of Ollama's HTTP API that rvlab uses, with Ollama's real sha
 in order; when the queue is empty a default reply answers. Error modes: unknown model (404 with the
 real body), any status with an error body, a stall (for client timeouts), a dropped connection
 mid-stream, a mid-stream `{"error": ...}` line, malformed output, and Ollama's silent prompt truncation
-when a prompt exceeds `num_ctx`.
+when a prompt exceeds `num_ctx`. Misbehaving servers (for the limits on every call): a trickle (`interval_s`
+between pieces), a stream that never ends (`endless`), a reply that ignores the token limit (`ignore_limit`)
+and a flood of one line without a newline (`flood_bytes`); `sent_bytes` records what each chat reply wrote.
 
 Bounded on purpose: binds 127.0.0.1 on an ephemeral port only, refuses bodies over 1 MB, stalls end
 when the server closes (or after `stall_max_s`), and all threads are daemons.
@@ -47,6 +49,10 @@ class Reply:
     malformed: bool = False  # garbage instead of JSON (after the first piece when streaming)
     usage: bool = True  # OpenAI API: include the `usage` object
     thinking: str = ""  # Ollama: a thinking model's `message.thinking`
+    interval_s: float = 0.0  # pause before every piece (a trickle)
+    endless: bool = False  # after the pieces, keep sending them again and never say done
+    ignore_limit: bool = False  # send every piece whatever num_predict / max_tokens ask for
+    flood_bytes: int = 0  # instead of the reply: one line of this many bytes without a newline, then the end
 
 
 def _pieces(text: str) -> list[str]:
@@ -105,6 +111,7 @@ class FakeOllama:
         self._lock = threading.Lock()
         self._closed = threading.Event()
         self.errors: list[str] = []  # unexpected handler exceptions (a bug in the fake)
+        self.sent_bytes: list[int] = []  # body bytes each chat reply wrote before it ended or the client left
         self._server = _Server(("127.0.0.1", 0), _Handler)
         self._server.fake = self  # type: ignore[attr-defined]
         self._thread = threading.Thread(target=self._server.serve_forever, kwargs={"poll_interval": 0.05},
@@ -204,6 +211,32 @@ class _Handler(BaseHTTPRequestHandler):
     def _chunk(self, data: bytes) -> None:
         self.wfile.write(f"{len(data):X}\r\n".encode() + data + b"\r\n")
         self.wfile.flush()
+        self._sent = getattr(self, "_sent", 0) + len(data)
+
+    def _pace(self, reply: Reply) -> bool:
+        """Wait `interval_s` before a piece; False once the server is closing (ends endless replies)."""
+        if reply.interval_s:
+            return not self.fake._closed.wait(reply.interval_s)
+        return not self.fake._closed.is_set()
+
+    def _flood(self, size: int) -> None:
+        """One line of `size` bytes that never ends in a newline (the client must not buffer it whole)."""
+        block = b"x" * 65536
+        left = size
+        while left > 0 and not self.fake._closed.is_set():
+            self._chunk(block[:left])
+            left -= min(left, len(block))
+        self._end_stream()
+
+    def _pieces_of(self, reply: Reply, pieces: list[str]):
+        """The pieces to stream, paced; endless replies repeat them until the client or the server leaves."""
+        while True:
+            for piece in pieces or (["x "] if reply.endless else []):
+                if not self._pace(reply):
+                    return
+                yield piece
+            if not reply.endless:
+                return
 
     def _end_stream(self) -> None:
         self.wfile.write(b"0\r\n\r\n")
@@ -248,6 +281,7 @@ class _Handler(BaseHTTPRequestHandler):
         if body is None:
             return
         self._record(body)
+        self._sent = 0
         try:
             if self.path == "/api/chat":
                 self._ollama_chat(body)
@@ -259,6 +293,10 @@ class _Handler(BaseHTTPRequestHandler):
                 self._json(404, {"error": "404 page not found"})
         except (BrokenPipeError, ConnectionResetError):
             self.close_connection = True  # the client gave up (timeout); nothing to tell it
+        finally:
+            if self.path in ("/api/chat", "/v1/chat/completions"):
+                with self.fake._lock:
+                    self.fake.sent_bytes.append(self._sent)
 
     def _model_entry(self, name: str) -> dict[str, Any]:
         return {
@@ -285,7 +323,7 @@ class _Handler(BaseHTTPRequestHandler):
         reply = self.fake.next_reply()
         pieces = list(reply.chunks) if reply.chunks is not None else _pieces(reply.text)
         done_reason = reply.done_reason
-        if limit is not None and limit >= 0 and len(pieces) > limit:
+        if limit is not None and limit >= 0 and len(pieces) > limit and not reply.ignore_limit:
             pieces, done_reason = pieces[:limit], "length"
         messages = body.get("messages") or []
         options = body.get("options") or {}
@@ -331,10 +369,13 @@ class _Handler(BaseHTTPRequestHandler):
             self._json(200, {**final, "message": message})
             return
         self._start_stream("application/x-ndjson")
+        if reply.flood_bytes:
+            self._flood(reply.flood_bytes)
+            return
         if reply.thinking:
             self._chunk(json.dumps({"model": model, "created_at": _now_iso(), "done": False, "message": {
                 "role": "assistant", "content": "", "thinking": reply.thinking}}).encode() + b"\n")
-        for i, piece in enumerate(pieces):
+        for i, piece in enumerate(self._pieces_of(reply, pieces)):
             if reply.drop_after is not None and i >= reply.drop_after:
                 self._drop()
                 return
@@ -398,11 +439,14 @@ class _Handler(BaseHTTPRequestHandler):
             self._json(200, out)
             return
         self._start_stream("text/event-stream")
+        if reply.flood_bytes:
+            self._flood(reply.flood_bytes)
+            return
 
         def event(obj: dict[str, Any]) -> None:
             self._chunk(b"data: " + json.dumps(obj).encode() + b"\n\n")
 
-        for i, piece in enumerate(pieces):
+        for i, piece in enumerate(self._pieces_of(reply, pieces)):
             if reply.drop_after is not None and i >= reply.drop_after:
                 self._drop()
                 return

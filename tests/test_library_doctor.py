@@ -90,7 +90,9 @@ def test_unreadable_code_is_quarantined_not_deleted(lib: SkillLibrary) -> None:
     code.write_text("def run(robot:\n    oops\n")
     sidecar_before = (lib.root / "skills" / "rotate_object" / "v1.json").read_bytes()
     report = run_doctor(lib)
-    assert "code_unreadable" in kinds(report) and report.healthy
+    # no intact copy anywhere (a fixture seed, no run, no export): said, and not called healthy
+    assert "code_unreadable" in kinds(report) and not report.healthy
+    assert "could not restore it: no copy with sha256" in report.findings[0].action
     assert not code.exists()
     q = quarantined(lib)
     assert q["skills/rotate_object/v1.py"] == b"def run(robot:\n    oops\n"

@@ -362,7 +362,11 @@ def cmd_skills_reindex(args: argparse.Namespace, settings: Any, lib: SkillLibrar
 def cmd_skills_doctor(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
     from rvlab.library.doctor import run_doctor
 
-    report = run_doctor(lib)
+    sources = [Path(p).expanduser() for p in getattr(args, "sources", None) or []]
+    missing = [str(p) for p in sources if not p.exists()]
+    if missing:
+        raise _usage(f"--from: {', '.join(missing)} does not exist (give an export archive or a directory)")
+    report = run_doctor(lib, runs_dirs=[settings.runs_dir], sources=sources)
     if getattr(args, "json", False):
         _emit(report.to_dict())
     else:

@@ -1,10 +1,13 @@
 """`rvlab skills doctor`: find drift between the files and the index, and repair it without losing data.
 
-The rules: the code files are the truth. A sidecar that is missing or damaged is rebuilt from its code
-(the damaged one is kept in quarantine); code that cannot be read as a skill is moved to quarantine with
-its sidecar; crash leftovers (`.tmp-*`) and sidecars without code go to quarantine too. Nothing is
-deleted. The index is then made to agree with the files (missing, stale and orphan points), and a local
-index that cannot be opened is moved aside and rebuilt.
+The rules: a code file is the truth when it matches the sha256 its sidecar recorded. One that does not
+(truncated, emptied, overwritten) is restored from a byte-identical copy: the run directory that produced the
+skill, the seed skills, or an export given with `--from` (`rvlab.library.restore`); the damaged file goes to
+quarantine. Without a copy, code that still parses is kept as an edit (sidecar updated, marked unverified) and
+code that does not is quarantined with its sidecar, reported as not restored. A sidecar that is missing or
+damaged is rebuilt from its code (the damaged one is kept in quarantine); crash leftovers (`.tmp-*`) and
+sidecars without code go to quarantine too. Nothing is deleted. The index is then made to agree with the
+files (missing, stale and orphan points), and a local index that cannot be opened is moved aside and rebuilt.
 """
 
 from __future__ import annotations
@@ -15,11 +18,12 @@ from pathlib import Path
 from typing import Any
 
 from rvlab.library import layout
-from rvlab.library.atomic import TMP_PREFIX
+from rvlab.library.atomic import TMP_PREFIX, atomic_write_bytes
 from rvlab.library.errors import InvalidSkill, LibraryError, LibraryLocked, SidecarError
 from rvlab.library.records import Provenance, SkillRecord
+from rvlab.library.restore import CopyFinder, sha256_bytes
 from rvlab.library.skillfile import parse_skill, valid_name
-from rvlab.library.store import SkillLibrary
+from rvlab.library.store import SkillLibrary, default_seed_dir
 
 
 @dataclass
@@ -51,9 +55,10 @@ class DoctorReport:
 
 
 class _Doctor:
-    def __init__(self, library: SkillLibrary) -> None:
+    def __init__(self, library: SkillLibrary, finder: CopyFinder) -> None:
         self.lib = library
         self.root = library.root
+        self.finder = finder
         self.batch = layout.stamp()
         self.report = DoctorReport(library=str(library.root))
 
@@ -123,16 +128,50 @@ class _Doctor:
         if any(layout.VERSION_FILE_RE.match(f.name) for f in directory.iterdir()):
             self.report.skills += 1
 
+    def restore(self, code: Path, stored: SkillRecord, data: bytes | None) -> bytes | None:
+        """Replace a code file that does not match its sidecar's sha256 by an intact copy; the new bytes, or
+        None when no copy was found."""
+        found = self.finder.find(stored)
+        if found is None:
+            return None
+        what = "is empty" if data == b"" else ("cannot be read" if data is None else
+                                               f"does not match the sha256 in its sidecar ({stored.sha256[:12]}...)")
+        moved = self.quarantine(code) if code.exists() else None
+        atomic_write_bytes(code, found.data)
+        kept = f"; the damaged file is kept as {moved}" if moved is not None else ""
+        self.add("code_restored", code, f"{stored.ref}: the code {what}", f"restored it from {found.where}{kept}")
+        return found.data
+
     def check_version(self, name: str, version: int, code: Path) -> None:
         sidecar = layout.sidecar_path(self.root, name, version)
         try:
-            source = code.read_text(encoding="utf-8")
+            stored: SkillRecord | None = self.lib.read_sidecar(name, version)
+        except SidecarError:
+            stored = None
+        try:
+            data: bytes | None = code.read_bytes()
+        except OSError:
+            data = None
+        if stored is not None and stored.sha256 and (data is None or sha256_bytes(data) != stored.sha256):
+            data = self.restore(code, stored, data) or data
+        unrestored = stored is not None and stored.sha256 and (data is None or sha256_bytes(data) != stored.sha256)
+        try:
+            if data is None:
+                raise OSError(f"cannot read {code}")
+            source = data.decode("utf-8")
             parsed = parse_skill(source, str(code))
         except (OSError, UnicodeDecodeError, InvalidSkill) as exc:
             moved = [str(self.quarantine(code))]
             if sidecar.exists():
                 moved.append(str(self.quarantine(sidecar)))
-            self.add("code_unreadable", code, str(exc), "moved to " + " and ".join(moved))
+            if stored is not None and unrestored:
+                self.add("code_unreadable", code, str(exc), "could not restore it: no copy with sha256 "
+                         f"{stored.sha256[:12]}... in {self.finder.searched(stored)}; moved to " + " and ".join(moved),
+                         repaired=False)
+            else:
+                self.add("code_unreadable", code, str(exc), "could not restore it: its sidecar is missing or "
+                         "damaged too, so which code was stored is unknown; moved to " + " and ".join(moved),
+                         repaired=False)
             return
         self.report.versions += 1
         if parsed.name != name:
@@ -157,7 +196,8 @@ class _Doctor:
             if old_sha and old_sha != parsed.sha256:
                 record.last_verified = None
                 record.provenance.extra.setdefault("previous_sha256", old_sha)
-                detail = "the code was edited after it was stored"
+                detail = (f"the code was edited after it was stored; no copy of the stored version (sha256 "
+                          f"{old_sha[:12]}...) in {self.finder.searched(record)}, so the file is kept as an edit")
             self.lib.write_record(record)
             self.add("sidecar_stale", sidecar, detail,
                      "updated it from the code" + (" and marked it unverified" if record.last_verified is None
@@ -207,13 +247,27 @@ class _Doctor:
         self.report.indexed = lib.index.count()
 
 
-def run_doctor(library: SkillLibrary, *, check_index: bool = True) -> DoctorReport:
-    """Check and repair the library in place; the report lists every finding and what was done."""
-    doc = _Doctor(library)
+def run_doctor(library: SkillLibrary, *, check_index: bool = True, runs_dirs: list[Path] | None = None,
+               sources: list[Path] | None = None, seed_dir: Path | None = None) -> DoctorReport:
+    """Check and repair the library in place; the report lists every finding and what was done.
+
+    Damaged code is restored from byte-identical copies in `runs_dirs` (default: the `runs/` next to the
+    library, i.e. the home's), the seed skills (`seed_dir`, default the repository's) and `sources` (export
+    archives or directories)."""
+    runs = list(runs_dirs) if runs_dirs is not None else []
+    beside = library.root.parent / "runs"
+    if beside not in runs:
+        runs.append(beside)
+    finder = CopyFinder(runs_dirs=runs, sources=list(sources or []),
+                        seed_dir=seed_dir if seed_dir is not None else default_seed_dir())
+    doc = _Doctor(library, finder)
     with library.write_lock():
         doc.check_manifest()
         doc.check_skills()
         library.problems.clear()
         if check_index:
             doc.check_index()
+    for problem in finder.problems:
+        doc.add("source_unreadable", problem.split(":", 1)[0].removeprefix("cannot read "), problem,
+                "not used", repaired=False)
     return doc.report

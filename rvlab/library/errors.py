@@ -36,3 +36,8 @@ class InvalidSkill(LibraryError, ValueError):
 
 class SidecarError(LibraryError, ValueError):
     """A sidecar (vN.json) is missing, not JSON, or does not have the expected fields."""
+
+
+class SkillDamaged(LibraryError):
+    """A stored version's code does not match the sha256 in its sidecar (truncated, emptied, edited in place):
+    it is not served; `rvlab skills doctor` restores it from the run that produced it or an export."""

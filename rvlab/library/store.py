@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import difflib
 import fcntl
+import hashlib
 import json
 import os
 import threading
@@ -29,6 +30,7 @@ from rvlab.library.errors import (
     LibraryLocked,
     LibraryUnreadable,
     SidecarError,
+    SkillDamaged,
     SkillNotFound,
 )
 from rvlab.library.index import COLLECTION, IndexConfig, IndexEntry, SkillIndex, acquire_index, release_index
@@ -219,12 +221,38 @@ class SkillLibrary:
         return sorted(out)
 
     def read_source(self, name: str, version: int) -> str:
+        """The code file as it is on disk, unchecked (doctor's view); everything that serves a skill goes
+        through `load` / `verified_source`, which compare it with the sidecar's sha256 first."""
         path = layout.code_path(self.root, name, version)
         try:
             return path.read_text(encoding="utf-8")
         except FileNotFoundError:
             raise SkillNotFound(f"{name}@{version}: {path} does not exist") from None
         except (OSError, UnicodeDecodeError) as exc:
+            raise LibraryError(f"cannot read {path}: {exc}") from None
+
+    def verified_source(self, record: SkillRecord) -> str:
+        """The code of `record`'s version, after checking it against the sha256 its sidecar recorded.
+
+        Why on every read: a truncated or emptied file still parses often enough to be listed, searched and
+        run; only the hash says it is not what was verified. A mismatch raises SkillDamaged (and is noted)."""
+        path = layout.code_path(self.root, record.name, record.version)
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            raise SkillNotFound(f"{record.ref}: {path} does not exist") from None
+        except OSError as exc:
+            raise LibraryError(f"cannot read {path}: {exc.strerror or exc}") from None
+        expected = record.sha256
+        if expected and hashlib.sha256(data).hexdigest() != expected:
+            problem = (f"{record.ref}: {path} does not match the sha256 its sidecar recorded ({expected[:12]}...): "
+                       "truncated, emptied or edited after it was stored; it is not served until "
+                       "`rvlab skills doctor` restores it (from the run that produced it, or --from an export)")
+            self._note(problem)
+            raise SkillDamaged(problem)
+        try:
+            return data.decode("utf-8")
+        except UnicodeDecodeError as exc:
             raise LibraryError(f"cannot read {path}: {exc}") from None
 
     def read_sidecar(self, name: str, version: int) -> SkillRecord:
@@ -255,6 +283,8 @@ class SkillLibrary:
             record = SkillRecord.from_parsed(parsed, version, Provenance(source="recovered"))
             record.name = name
             self._note(f"{exc}; using the code's own metadata (run `rvlab skills doctor` to repair)")
+            return record
+        self.verified_source(record)  # SkillDamaged when the code is not what the sidecar describes
         return record
 
     def _note(self, problem: str) -> None:
@@ -292,10 +322,11 @@ class SkillLibrary:
         return record
 
     def source(self, ref: str) -> str | None:
-        """The code a bare name resolves to, or the pinned `name@N` (SkillSource); None if there is none."""
+        """The code a bare name resolves to, or the pinned `name@N` (SkillSource); None if there is none, or
+        if its code does not match its sidecar's sha256 (noted in `problems`)."""
         try:
             record = self.get(ref)
-            return self.read_source(record.name, record.version)
+            return self.verified_source(record)
         except LibraryError:
             return None
 
@@ -546,6 +577,32 @@ class SkillLibrary:
                         raise
             return self._index
 
+    def hold(self, wait_s: float = 0.0, notify: Callable[[str], None] | None = None, *,
+             poll_s: float = 0.5, sleep: Callable[[float], None] = time.sleep) -> "SkillLibrary":
+        """Open the index now and keep it (with its lock, in local mode) until `close()`; returns self.
+
+        A run calls this before its first task: the embedded index admits one process at a time, and a run
+        that found it locked only when storing its first verified skill would have learned for nothing. If
+        another process holds it, wait up to `wait_s` seconds (saying so once through `notify`), then raise
+        LibraryLocked naming the setting. A Qdrant server has no such lock: this returns at once."""
+        deadline = time.monotonic() + max(0.0, wait_s)
+        told = False
+        while True:
+            try:
+                self.index
+                return self
+            except LibraryLocked as exc:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    waited = f" (waited {wait_s:g} s)" if wait_s > 0 else ""
+                    raise LibraryLocked(f"{str(exc).rstrip('. ')}{waited}; to wait for it instead, set "
+                                        "library.lock_wait_s (e.g. RVLAB_LIBRARY__LOCK_WAIT_S=600)") from None
+                if not told and notify is not None:
+                    notify(f"waiting up to {wait_s:g} s for the skill library at {self.root}: another rvlab "
+                           "process is using it (library.lock_wait_s)")
+                    told = True
+                sleep(min(poll_s, left))
+
     def open_index(self, *, repair: bool = False) -> SkillIndex:
         """Open the index; with `repair`, a local index that cannot be opened is moved aside and rebuilt."""
         try:
@@ -615,6 +672,11 @@ class SkillLibrary:
             if not layout.code_path(self.root, entry.name, entry.version).is_file():
                 self._note(f"index out of sync: {entry.name}@{entry.version} is indexed but not stored; "
                            "run `rvlab skills doctor`")
+                continue
+            try:
+                self.load(entry.name, entry.version)  # a damaged version is not returned (load notes why)
+            except LibraryError as exc:
+                self._note(str(exc))
                 continue
             hits.append(SearchHit(entry.name, entry.version, score, entry.description, list(entry.tags)))
             if len(hits) == k:

@@ -144,7 +144,8 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
           + f"; each run's library starts from {library or 'the seed skills only'}", file=err, flush=True)
     outcomes = run_eval(plan, err)
     run_dirs = [Path(d) for o in outcomes for d in o.run_dirs]
-    failed = [o for o in outcomes if o.exit_code != 0]
+    # 3 = the run finished and no task succeeded: a data point of the evaluation, not a failed run
+    failed = [o for o in outcomes if o.exit_code not in (0, 3)]
     if not run_dirs:
         print(f"rvlab: error: no run produced a run directory; see {out_dir}/run-*/stderr.log", file=err)
         return 1

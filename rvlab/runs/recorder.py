@@ -6,6 +6,7 @@ Layout (documented in docs/ARCHITECTURE.md, "Run directory"):
     runs/<id>/llm.jsonl          every LLM exchange (role, model, prompt, completion, tokens, latency)
     runs/<id>/attempts/<task_id>-0/task.json   the approved task
     runs/<id>/attempts/<task_id>-<attempt>/code.py, result.json, logs.txt, pre.json, post.json, verdict.json
+    runs/<id>/attempts/<task_id>-<attempt>/skill.py   a verified skill exactly as it went to the library
     runs/<id>/summary.json       the run summary (written at the end, rewritten after every task)
 
 JSON lines are appended and flushed line by line, so a crash loses at most the line being written.
@@ -18,9 +19,11 @@ record (a full disk, a value JSON cannot express) is reported once per file thro
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
+import shlex
 import sys
 import threading
 import time
@@ -212,9 +215,13 @@ class RunRecorder:
             return
         try:
             data = event.to_dict()
-        except Exception as exc:  # noqa: BLE001
-            self._reporter.report(f"a {event.kind} event", exc)
-            return
+        except Exception:  # noqa: BLE001 - asdict's deep copy fails on values nested thousands deep
+            try:
+                data = {f.name: jsonable(getattr(event, f.name)) for f in dataclasses.fields(event)}
+                data["kind"] = event.kind
+            except Exception as exc:  # noqa: BLE001
+                self._reporter.report(f"a {event.kind} event", exc)
+                return
         self.events.write(data)
         if event.kind == "run_started":
             self._note_models(data)
@@ -273,6 +280,20 @@ class RunRecorder:
     def close(self) -> None:
         self.events.close()
         self.llm.close()
+
+
+def unstored_line(error: BaseException, kept: Path | None, library: Path | None, scene: str | None,
+                  seed: int | None) -> str:
+    """One line for a verified skill the library refused: why, where its code is kept, and the command that
+    adds it later (on the same scene and seed, so `skills add` verifies it where it was learned)."""
+    reason = " ".join(str(error).split())[:300] or type(error).__name__
+    if kept is None:
+        return f"the verified skill could not be stored ({reason}), and its code could not be kept either"
+    env = "".join(f"RVLAB_SIM__{key}={shlex.quote(str(value))} "
+                  for key, value in (("SCENE", scene), ("SEED", seed)) if value not in (None, ""))
+    where = f" --library {shlex.quote(str(library))}" if library is not None else ""
+    return (f"the verified skill could not be stored ({reason}); its code is kept in {kept}; add it later with: "
+            f"{env}rvlab skills add {shlex.quote(str(kept))}{where}")
 
 
 def read_jsonl(path: Path) -> list[dict[str, Any]]:

@@ -8,6 +8,7 @@ modules behind them stay hidden.
 
 from __future__ import annotations
 
+import difflib
 import math
 import operator
 import sys
@@ -242,14 +243,48 @@ def guarded_getattr(obj: Any, name: Any, default: Any = None, _raise: bool = Tru
             return default
         raise AttributeError(f"attribute {name!r} is not available in skills") from None
     try:
-        return safer_getattr(obj, name)
+        # An explicit sentinel: safer_getattr's own default (None) would make every missing attribute None,
+        # so `obs.ee_position` or `[1, 2].lenght` would compute with None instead of raising.
+        value = safer_getattr(obj, name, _MISSING)
     except AttributeError:
-        pass
+        value = _MISSING
     except NotImplementedError as exc:
         raise NotImplementedError(str(exc)) from None
+    if value is not _MISSING:
+        return value
     if not _raise:
         return default
-    raise AttributeError(f"{_type_name(obj)!r} object has no attribute {name!r}") from None
+    raise AttributeError(_missing_message(obj, name)) from None
+
+
+_MISSING = object()
+
+
+def _missing_message(obj: Any, name: str) -> str:
+    """Python's message, plus the fix a skill author most likely needs: a dict key, or a close name."""
+    if isinstance(obj, MathNamespace):
+        text = f"module 'math' has no attribute {name!r}"
+    else:
+        text = f"{_type_name(obj)!r} object has no attribute {name!r}"
+    try:
+        if isinstance(obj, dict) and name in obj:
+            return f"{text}; it is a key of this dict: write [{name!r}] (e.g. obs[{name!r}])"
+        if isinstance(obj, dict):
+            return f"{text}; this is a dict: read its entries with [key] (keys: {_some_keys(obj)})"
+        public = [n for n in dir(obj) if not n.startswith("_")]
+        close = difflib.get_close_matches(name, public, n=2)
+        if close:
+            return f"{text}; did you mean {' or '.join(repr(c) for c in close)}?"
+        if name in ("length", "lenght", "size", "count") and hasattr(obj, "__len__"):
+            return f"{text}; use len(...) for the number of items"
+    except Exception:  # noqa: BLE001 - the plain message is still right
+        pass
+    return text
+
+
+def _some_keys(obj: dict[Any, Any], limit: int = 8) -> str:
+    keys = [repr(k) for k in list(obj)[:limit] if isinstance(k, str)]
+    return ", ".join(keys) + (", ..." if len(obj) > limit else "") if keys else "none"
 
 
 def _type_name(obj: Any) -> str:
@@ -302,10 +337,14 @@ def guarded_apply(func: Any, *args: Any, **kwargs: Any) -> Any:
     return func(*args, **kwargs)
 
 
+class MathNamespace(types.SimpleNamespace):
+    """The type of the `math` stand-in (named so an error can say "module 'math'")."""
+
+
 def math_namespace() -> types.SimpleNamespace:
     """A fresh stand-in for `math` holding its public functions and constants: skills never get the host
     module object itself (and `from math import sqrt` works, because these are real attributes)."""
-    return types.SimpleNamespace(**{k: v for k, v in vars(math).items() if not k.startswith("_")})
+    return MathNamespace(**{k: v for k, v in vars(math).items() if not k.startswith("_")})
 
 
 def make_import(modules: dict[str, Any]) -> Callable[..., Any]:

@@ -67,6 +67,11 @@ def _skill_frame(tb: TracebackType | None) -> tuple[str | None, int | None]:
     return found
 
 
+def _unrepresentable(reason: str) -> str:
+    return (f"run() returned a value that cannot be sent back ({_clip(reason, 200)}); return True when the task "
+            "succeeded and False when it did not (or small plain data: numbers, strings, lists, dicts)")
+
+
 def _clip(text: str, limit: int = MAX_MESSAGE_CHARS) -> str:
     return text if len(text) <= limit else text[:limit] + f"... [{len(text) - limit} more characters]"
 
@@ -178,13 +183,35 @@ class Execution:
             sys.setrecursionlimit(old_limit)
             return self._failure(exc)
         sys.setrecursionlimit(old_limit)
-        try:
-            plain = to_plain(returned, "returned value")
-            if len(repr(plain)) > MAX_RETURNED_CHARS:
-                plain = _clip(repr(plain), 500)
-        except (TypeError, ValueError, RecursionError, MemoryError):
-            plain = _clip(repr(returned), 500)
+        plain, problem = self._result(returned)
+        if problem is not None:
+            return self._done("raised", None, "ResultError", problem, None, self.name)
         return {"t": "done", "ended": "returned", "returned": plain, "error": None}
+
+    def _result(self, returned: Any) -> tuple[Any, str | None]:
+        """(what goes back as `returned`, None), or (None, why it cannot be sent back).
+
+        Plain data goes back as is (clipped to text when long); other objects as their clipped repr. A value
+        too big or too deep to show at all (an int of thousands of digits, lists nested thousands deep) is an
+        error for the skill author, never a crash of this worker: everything that can fail here is caught.
+        """
+        try:
+            plain = to_plain(returned, "run()'s return value")
+        except (TypeError, ValueError, RecursionError, MemoryError) as exc:
+            reason = str(exc) if isinstance(exc, TypeError) else type(exc).__name__
+            if "only plain data" not in reason:  # too large, too much, too deep: nothing sensible to show
+                return None, _unrepresentable(reason)
+            try:
+                return _clip(repr(returned), 500), None
+            except Exception as exc2:  # noqa: BLE001 - repr of a huge int: ValueError; of deep nesting: RecursionError
+                return None, _unrepresentable(f"{type(exc2).__name__}: {exc2}")
+        try:
+            text = repr(plain)
+        except Exception as exc:  # noqa: BLE001
+            return None, _unrepresentable(f"{type(exc).__name__}: {exc}")
+        if len(text) > MAX_RETURNED_CHARS:
+            return _clip(text, 500), None
+        return plain, None
 
     def _failure(self, exc: BaseException) -> dict[str, Any]:
         skill, line = _skill_frame(exc.__traceback__)
@@ -239,7 +266,16 @@ def serve(channel: WorkerChannel) -> None:
         done = {"t": "done", "ended": "memory_limit", "returned": None,
                 "error": {"type": "MemoryError", "message": "the memory limit of this attempt was exceeded",
                           "line": None, "skill": execution.name}}
-    channel.send(done)
+    except Exception as exc:  # noqa: BLE001 - a bug here must still end as a reported attempt, not a dead worker
+        done = {"t": "done", "ended": "worker_crash", "returned": None,
+                "error": {"type": "WorkerCrash", "message": _clip(f"internal sandbox error: {type(exc).__name__}", 200),
+                          "line": None, "skill": execution.name}}
+    try:
+        channel.send(done)
+    except (TypeError, ValueError):  # not encodable after all: say so rather than die
+        channel.send({"t": "done", "ended": "raised", "returned": None,
+                      "error": {"type": "ResultError", "message": _unrepresentable("not JSON data"),
+                                "line": None, "skill": execution.name}})
 
 
 def parse_args(argv: list[str]) -> dict[str, int]:

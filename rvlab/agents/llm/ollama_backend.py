@@ -53,13 +53,16 @@ WIRE_BYTES_PER_TOKEN = 512  # an NDJSON/SSE envelope per streamed token, generou
 
 
 def message_dicts(messages: Iterable[Message | Mapping[str, Any]]) -> list[dict[str, str]]:
-    """Plain `{role, content}` dicts; accepts `Message` or mappings so recordings can be fed back in."""
+    """Plain `{role, content}` dicts; accepts `Message` or mappings so recordings can be fed back in.
+
+    Lone surrogates (say, from a JSON task file's description) are written as escapes: httpx encodes request
+    bodies as UTF-8, which cannot hold them, and would fail the request with a misleading error."""
     out = []
     for m in messages:
         if isinstance(m, Message):
-            out.append({"role": m.role, "content": m.content})
+            out.append({"role": m.role, "content": escape_surrogates(m.content)})
         else:
-            out.append({"role": str(m["role"]), "content": str(m["content"])})
+            out.append({"role": str(m["role"]), "content": escape_surrogates(str(m["content"]))})
     return out
 
 
@@ -268,7 +271,7 @@ class LimitedTransport(httpx.BaseTransport):
         self.inner.close()
 
 
-def _close_stream(stream: Any) -> None:
+def close_stream(stream: Any) -> None:
     """End a streaming response now (a generator left to the garbage collector keeps its connection open)."""
     close = getattr(stream, "close", None)
     if close is not None:
@@ -442,7 +445,7 @@ class OllamaBackend:
                             final = part
                         limits.check_time()
                 finally:
-                    _close_stream(stream)
+                    close_stream(stream)
             else:
                 final = self.client.chat(model=model, messages=msgs, stream=False, options=options, format=fmt)
                 pieces.append(escape_surrogates(final.message.content or ""))
@@ -535,5 +538,6 @@ def _short(exc: BaseException, limit: int = 200) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
-__all__ = ["CallLimits", "LimitHit", "LimitedTransport", "OllamaBackend", "call_with_retries", "estimate_tokens", "estimate_prompt_tokens", "message_dicts",
+__all__ = ["CallLimits", "LimitHit", "LimitedTransport", "OllamaBackend", "call_with_retries", "estimate_tokens",
+           "estimate_prompt_tokens", "message_dicts",
            "normalize_host", "looks_like_context_overflow"]

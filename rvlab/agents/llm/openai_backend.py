@@ -8,10 +8,14 @@ estimate that is marked as such in `extra`, never passed off as a count.
 Servers differ in which optional request fields they accept: if one rejects `stream_options` or
 `response_format` with a 400 naming it, the field is dropped for this and later requests (noted in
 `extra["dropped_fields"]`) instead of failing the run.
+
+Every call is bounded like the Ollama backend's (`CallLimits`: `llm.deadline_s` overall, a reply cap of
+`max_tokens x llm.reply_chars_per_token` characters, bytes and waits checked under httpx by `LimitedTransport`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -25,8 +29,12 @@ from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback,
 from rvlab.agents.llm.ollama_backend import (
     TIMEOUT_FIX,
     CallbackFailed,
+    CallLimits,
+    LimitedTransport,
+    LimitHit,
     RetryCallback,
     call_with_retries,
+    close_stream,
     deliver,
     estimate_prompt_tokens,
     estimate_tokens,
@@ -36,6 +44,7 @@ from rvlab.agents.llm.ollama_backend import (
     overflow_error,
 )
 from rvlab.config import LLMSettings
+from rvlab.textsafe import escape_surrogates
 
 OPTIONAL_FIELDS = ("stream_options", "response_format")
 ESTIMATE_NOTE = "rough estimate (about 4 characters a token): the server sent no usage"
@@ -67,8 +76,12 @@ class OpenAIBackend:
         self.llm = llm
         self.base_url = llm.openai_base_url.rstrip("/")
         headers = {"Authorization": f"Bearer {llm.openai_api_key}"} if llm.openai_api_key else {}
-        self.http = http or httpx.Client(base_url=self.base_url, timeout=http_timeout(llm.timeout_s),
-                                         headers=headers)
+        self.transport: LimitedTransport | None = None
+        if http is None:
+            self.transport = LimitedTransport()
+            http = httpx.Client(base_url=self.base_url, timeout=http_timeout(llm.timeout_s), headers=headers,
+                                transport=self.transport)
+        self.http = http
         self.stream = stream
         self.backoff_s = backoff_s
         self.sleep = sleep
@@ -114,19 +127,22 @@ class OpenAIBackend:
         dropped: list[str] = []
         retried: list[str] = []
         started = time.monotonic()
+        limits = CallLimits(self.llm, max_tokens, f"the server at {self.base_url}")
 
         def attempt() -> tuple[str, dict[str, Any] | None, str | None, str]:
             while True:
                 payload = {k: v for k, v in body.items() if k not in self.unsupported}
                 try:
-                    return self._once(payload, model, on_token)
+                    return self._once(payload, model, on_token, limits)
                 except _Rejected as rej:
                     self.unsupported.add(rej.field)
                     dropped.append(rej.field)
 
-        (text, usage, finish, served_model), attempts = call_with_retries(
-            attempt, retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep,
-            on_retry=self.on_retry, log=retried)
+        scope = self.transport.limits(limits) if self.transport is not None else contextlib.nullcontext()
+        with scope:
+            (text, usage, finish, served_model), attempts = call_with_retries(
+                attempt, retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep,
+                on_retry=self.on_retry, log=retried, limits=limits)
         latency = time.monotonic() - started
         extra: dict[str, Any] = {"finish_reason": finish, "attempts": attempts, "base_url": self.base_url,
                                  "structured": "response_format" in body and "response_format" not in self.unsupported}
@@ -146,23 +162,33 @@ class OpenAIBackend:
 
     # ---- one attempt ---------------------------------------------------------------------------------
 
-    def _once(self, payload: dict[str, Any], model: str,
-              on_token: TokenCallback | None) -> tuple[str, dict[str, Any] | None, str | None, str]:
+    def _once(self, payload: dict[str, Any], model: str, on_token: TokenCallback | None,
+              limits: CallLimits) -> tuple[str, dict[str, Any] | None, str | None, str]:
+        limits.begin_attempt()
         try:
+            limits.check_time()
             if payload["stream"]:
                 with self.http.stream("POST", "/chat/completions", json=payload) as r:
                     if r.status_code >= 400:
                         r.read()
                         self._raise_status(r.status_code, r.text, model, payload)
-                    text, usage, finish, served = self._read_sse(r.iter_lines(), on_token)
+                    lines = r.iter_lines()
+                    try:
+                        text, usage, finish, served = self._read_sse(lines, on_token, limits)
+                    finally:
+                        close_stream(lines)
             else:
                 r = self.http.post("/chat/completions", json=payload)
                 if r.status_code >= 400:
                     self._raise_status(r.status_code, r.text, model, payload)
-                text, usage, finish, served = self._read_json(r, on_token)
+                text, usage, finish, served = self._read_json(r, on_token, limits)
         except CallbackFailed as failed:
             raise failed.original from None
+        except LimitHit as hit:
+            raise hit.error from None
         except httpx.HTTPError as exc:
+            if limits.expired():  # a wait cut short by the deadline: say so, not "sent nothing for N s"
+                raise limits.deadline_error(f"the last wait ended: {type(exc).__name__}") from None
             raise self._map_transport(exc) from None
         if finish == "length" and not text.strip():
             raise overflow_error(self.base_url, f"{model} stopped ('length') before writing anything",
@@ -173,7 +199,7 @@ class OpenAIBackend:
                            transient=True)
         return text, usage, finish, served
 
-    def _read_sse(self, lines: Any, on_token: TokenCallback | None
+    def _read_sse(self, lines: Any, on_token: TokenCallback | None, limits: CallLimits | None = None
                   ) -> tuple[str, dict[str, Any] | None, str | None, str]:
         pieces: list[str] = []
         usage: dict[str, Any] | None = None
@@ -181,6 +207,8 @@ class OpenAIBackend:
         served = ""
         done = False
         for line in lines:
+            if limits is not None:
+                limits.check_time()
             if not line or line.startswith(":") or not line.startswith("data:"):
                 continue  # blank separators, SSE comments (keep-alives), event/id fields
             data = line[5:].strip()
@@ -199,7 +227,9 @@ class OpenAIBackend:
             if chunk.get("usage"):
                 usage = chunk["usage"]
             for choice in chunk.get("choices") or []:
-                piece = (choice.get("delta") or {}).get("content") or ""
+                piece = escape_surrogates(str((choice.get("delta") or {}).get("content") or ""))
+                if limits is not None:
+                    limits.add_chars(len(piece))
                 if piece:
                     pieces.append(piece)
                     if on_token is not None:
@@ -210,14 +240,16 @@ class OpenAIBackend:
                            "retry; if it persists, check the server's log", transient=True)
         return "".join(pieces), usage, finish, served
 
-    def _read_json(self, r: httpx.Response, on_token: TokenCallback | None
+    def _read_json(self, r: httpx.Response, on_token: TokenCallback | None, limits: CallLimits | None = None
                    ) -> tuple[str, dict[str, Any] | None, str | None, str]:
         try:
             data = r.json()
             choice = data["choices"][0]
-            text = (choice.get("message") or {}).get("content") or ""
+            text = escape_surrogates(str((choice.get("message") or {}).get("content") or ""))
         except (ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
             raise self._malformed(exc) from None
+        if limits is not None:
+            limits.add_chars(len(text))
         if text and on_token is not None:
             deliver(on_token, text)
         return text, data.get("usage"), choice.get("finish_reason"), data.get("model") or ""
