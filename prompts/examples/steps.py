@@ -2,8 +2,8 @@ import math
 
 SKILL_METADATA = {"name": "place_cubes_in_order", "description": "Move cubes one after another, each to its own target centre [x, y, z] (on the table, onto another cube, or into the box), in an order where every support is placed first; then check every centre.", "tags": ["compose", "place", "stack", "cube"]}
 
-def run(robot, cube_names=["cube_green", "cube_red"], targets=[[0.45, 0.0, 0.075], [0.5, 0.27, 0.031]]):
-    # one call per sub-goal, in the order of the sub-goals: cube_green onto cube_blue, then cube_red into the box
+def run(robot, cube_names=["cube_yellow", "cube_red"], targets=[[0.39, 0.13, 0.025], [0.55, -0.1, 0.075]]):
+    # one call per sub-goal, in the order of the sub-goals: cube_yellow to a spot on the table, then cube_red onto cube_green
     for name, target in zip(cube_names, targets):
         if not skills.call("pick_and_place_cube", cube_name=name, target_xy=[target[0], target[1]], target_z=target[2]):
             robot.log(f"pick_and_place_cube failed for {name}")

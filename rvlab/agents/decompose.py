@@ -315,9 +315,9 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
         return Decomposition()
     want, uncovered = _targets(valid, observation)
     final, action, notes = _resolve(want, observation)
-    for c in uncovered:  # a row or an order whose every object has a target is implied by the targets
+    for c in uncovered:  # a row or an order is implied when every object in it has a target or stays put
         objs = c.get("objs") or [c.get("obj")]
-        if not (c.get("check") in ("aligned", "spacing", "order") and all(o in final for o in objs)):
+        if not (c.get("check") in ("aligned", "spacing", "order") and all(o in final or o not in want for o in objs)):
             notes.insert(0, f"{c['check']}({', '.join(f'{k}={v}' for k, v in c.items() if k != 'check')}) is not a "
                          "sub-goal: make sure the skill achieves it")
     if not final:
