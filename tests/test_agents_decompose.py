@@ -103,3 +103,14 @@ def test_a_learned_skill_that_cannot_express_the_sub_goal_is_not_used():
     assert {s.covered_by for s in two.subgoals} == {"pick_and_place_cube"}  # it would put both at the centre
     pyramid_top = decompose(norm([{"check": "on_top", "a": "cube_blue", "b": ["cube_red", "cube_green"]}]), OBS, [STACK])
     assert pyramid_top.subgoals[0].covered_by == "pick_and_place_cube"
+
+
+def test_the_prompt_shows_learned_calls_only_when_one_skill_does_every_step():
+    mixed = decompose(norm([{"check": "near_xy", "obj": "cube_yellow", "xy": [0.38, 0.1]},
+                            {"check": "on_top", "a": "cube_blue", "b": "cube_yellow"}]), OBS, [STACK, PLACE])
+    text = mixed.prompt_text()
+    assert "place_cube_at" not in text and "stack_cubes" not in text and text.count("pick_and_place_cube") == 2
+    assert [s.covered_by for s in mixed.subgoals] == ["place_cube_at", "stack_cubes"]  # still recorded
+    same = decompose(norm([{"check": "near_xy", "obj": "cube_yellow", "xy": [0.38, 0.1]},
+                           {"check": "near_xy", "obj": "cube_red", "xy": [0.38, -0.1]}]), OBS, [PLACE])
+    assert same.prompt_text().count('skills.call("place_cube_at"') == 2

@@ -43,6 +43,7 @@ class SubGoal:
     covered_by: str = SEED_PLACE
     call: str = ""
     checks: list[int] = field(default_factory=list)  # indices of the task's checks that judge this object's move
+    seed_call: str = ""  # the same step with the seed skill (what the prompt shows when the steps mix skills)
 
 
 @dataclass
@@ -67,9 +68,14 @@ class Decomposition:
         if not self.subgoals:
             return ""
         lines = ["## Sub-goals (computed from the checks; do them in this order, one call each)"]
+        # One learned skill for every step keeps the steps a loop over one call; steps that would mix skills
+        # with different keywords are shown with the seed skill (a small model copied one learned call's
+        # keywords into every step of a mixed list and placed a cube on the table that belonged on top).
+        by = {s.covered_by for s in self.subgoals}
+        uniform = len(by) == 1
         for s in self.subgoals:
             lines.append(f"{s.index}. {s.text}")
-            lines.append(f"   {s.call}")
+            lines.append(f"   {s.call if uniform or not s.seed_call else s.seed_call}")
         lines += [f"Note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -340,5 +346,5 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
         bases = list(want.get(obj, {}).get("on") or []) if act == "stack_on" else []
         judged = [] if act == "out_of_the_way" else [k for k, c in enumerate(valid) if obj in ck.moved_objects([c])]
         out.subgoals.append(SubGoal(i, obj, act, list(target), support, _text(obj, act, target, bases), by, call,
-                                    judged))
+                                    judged, _seed_call(obj, target)))
     return out
