@@ -49,3 +49,14 @@ def test_several_cubes_example_accepts_two_and_three_element_targets(tmp_path, c
     for name, target in zip(["cube_red", "cube_green"], targets):
         x, y, _ = data["post"]["objects"][name]["position"]
         assert abs(x - target[0]) < 0.01 and abs(y - target[1]) < 0.01
+
+
+def test_steps_example_accepts_two_and_three_element_targets(tmp_path, capsys):
+    """Small models write [x, y] for a cube on the table and [x, y, z] for one on top (the pyramid failed with an
+    IndexError when the example indexed target[2] unconditionally)."""
+    targets = [[0.39, 0.13], [0.39, 0.13, 0.075]]
+    code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "steps.py"), "--kwargs",
+                 json.dumps({"cube_names": ["cube_yellow", "cube_red"], "targets": targets}), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["returned"] is True, (data["error"], data["logs"])
+    assert abs(data["post"]["objects"]["cube_red"]["position"][2] - 0.075) < 0.005
