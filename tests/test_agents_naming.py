@@ -60,3 +60,14 @@ def test_complete_metadata_fills_what_is_missing_and_keeps_the_code():
     out = naming.complete_metadata(bad, "learned_skill", "Do it.")
     meta = naming.ast.literal_eval(out.split("SKILL_METADATA = ", 1)[1].split("\n}\n")[0] + "}")
     assert meta == {"name": "stack_cubes", "description": "Do it.", "tags": ["skill"]}
+
+
+def test_a_syntax_error_inside_skill_metadata_alone_is_repaired():
+    broken = ('import math\n\nSKILL_METADATA = {"name": "pyramid_of_cubes", "description": "Checks: [{"check": '
+              '"near_xy"}]", "tags": ["x"]}\n\ndef run(robot, cube="cube_red"):\n    return True\n')
+    out = naming.complete_metadata(broken, "learned_skill", "Build it.")
+    assert "def run(robot, cube=\"cube_red\"):\n    return True\n" in out and out.startswith("import math\n")
+    meta = naming.ast.literal_eval(out.split("SKILL_METADATA = ", 1)[1].split("\n", 1)[0])
+    assert meta == {"name": "pyramid_of_cubes", "description": "Build it.", "tags": ["skill"]}
+    really_broken = broken.replace("    return True", "    return True)")
+    assert naming.complete_metadata(really_broken, "learned_skill", "Build it.") == really_broken

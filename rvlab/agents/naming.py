@@ -184,7 +184,7 @@ def complete_metadata(source: str, fallback_name: str, fallback_description: str
     try:
         tree = ast.parse(source)
     except SyntaxError:
-        return source
+        return _rebuild_broken_metadata(source, fallback_name, fallback_description)
     node = _metadata_node(tree)
     if node is None:
         if not any(isinstance(n, ast.FunctionDef) and n.name == "run" for n in tree.body):
@@ -215,3 +215,32 @@ def complete_metadata(source: str, fallback_name: str, fallback_description: str
     if not (fix_name or fix_description or fix_tags):
         return source
     return set_metadata(source, fix_name, fix_description, fix_tags)
+
+
+_META_NAME = re.compile(r"""["']name["']\s*:\s*["']([^"']+)["']""")
+
+
+def _rebuild_broken_metadata(source: str, fallback_name: str, fallback_description: str) -> str:
+    """A syntax error inside SKILL_METADATA alone (a small model pasted the task's checks, quotes and all, into
+    the description) is cosmetic: replace that statement with a fresh literal (the model's name if it can be
+    read) when the rest of the module then parses; otherwise leave the source for validation to report."""
+    lines = source.splitlines(keepends=True)
+    start = next((i for i, line in enumerate(lines) if line.startswith("SKILL_METADATA")), None)
+    if start is None:
+        return source
+    match = _META_NAME.search(lines[start])
+    name = match.group(1) if match else fallback_name
+    slug = re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
+    meta = {"name": slug if NAME_RE.match(slug) else fallback_name, "description": fallback_description,
+            "tags": ["skill"]}
+    fresh = "SKILL_METADATA = " + repr(meta) + "\n"
+    stop = next((i for i in range(start + 1, len(lines)) if lines[i].startswith(("def ", "import ", "from ", "@",
+                                                                             "class "))), len(lines))
+    for end in range(start, min(stop, start + 20)):  # the metadata statement only: never a line of code
+        candidate = "".join(lines[:start]) + fresh + "".join(lines[end + 1:])
+        try:
+            ast.parse(candidate)
+        except SyntaxError:
+            continue
+        return candidate
+    return source
