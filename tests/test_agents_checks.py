@@ -175,3 +175,13 @@ def test_moved_objects():
     checks = [{"check": "on_top", "a": "x", "b": ["y", "z"]}, {"check": "near_xy", "obj": "y", "xy": [0, 0]},
               {"check": "unchanged", "except": ["x"]}]
     assert ck.moved_objects(checks) == ["x", "y"]
+
+
+def test_object_names_written_as_words_resolve_to_the_one_scene_object():
+    objects = ["cube_red", "cube_green", "cylinder_red", "box"]
+    out, problems = ck.validate_checks([{"check": "on_top", "a": "green_cube", "b": "the red cube"},
+                                        {"check": "stack", "objs": ["Cube_Green", "red cylinder"]}], objects)
+    assert problems == [] and out[0]["a"] == "cube_green" and out[0]["b"] == "cube_red"
+    assert out[1]["objs"] == ["cube_green", "cylinder_red"]
+    _, problems = ck.validate_checks([{"check": "in_box", "obj": "red"}], objects)  # two red objects: not guessed
+    assert "unknown object 'red'" in problems[0]

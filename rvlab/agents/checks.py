@@ -16,6 +16,7 @@ wide tolerances were the reference system's workaround for a robot that missed b
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any, Callable, Collection, Mapping, Sequence
 
@@ -311,6 +312,22 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+_FILLER = {"the", "a", "an", "one", "object"}
+
+
+def resolve_name(value: Any, objects: Collection[str] | None) -> Any:
+    """An object written the way people (and small models) write it, `green_cube`, `the yellow cube`,
+    `Cube_Red`, as the one scene object whose name has the same words; anything else unchanged (validation
+    then names the problem). Only an unambiguous match is taken."""
+    if objects is None or not isinstance(value, str) or value in objects:
+        return value
+    words = {w for w in re.split(r"[^a-z0-9]+", value.lower()) if w and w not in _FILLER}
+    if not words:
+        return value
+    same = [o for o in objects if set(re.split(r"[^a-z0-9]+", o.lower())) == words]
+    return same[0] if len(same) == 1 else value
+
+
 def _check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) -> tuple[Any, list[str]]:
     """Validate and normalise one argument value: (value, problems)."""
     where = f"check {pred}: {arg.name!r}"
@@ -324,12 +341,15 @@ def _check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None)
         return []
 
     if arg.kind == "object":
+        value = resolve_name(value, objects)
         return value, known(value)
     if arg.kind in ("objects", "object_or_objects"):
         if arg.kind == "object_or_objects" and isinstance(value, str):
+            value = resolve_name(value, objects)
             return value, known(value)
         if not isinstance(value, list) or not value:
             return value, [f"{where} must be a list of object names"]
+        value = [resolve_name(v, objects) for v in value]
         problems = [p for v in value for p in known(v)]
         if len(set(map(str, value))) != len(value):
             problems.append(f"{where} lists an object twice: {value}")
