@@ -46,7 +46,7 @@ def test_prompt_has_api_rules_examples_skills_scene_task_and_feedback():
 
 
 def test_good_code_validates_and_reports_params_and_calls():
-    skill = validate(GOOD, task_name=TASK.name)
+    skill = validate(GOOD)
     assert skill.problems == []
     assert skill.name == "stack_cubes" and skill.tags == ["stack"]
     assert skill.params == {"top_cube": "cube_red", "bottom_cube": "cube_green"}
@@ -102,7 +102,7 @@ def test_no_code_at_all():
     (GOOD.replace("    top = ", "    top = = "), "syntax error at line 9"),
 ])
 def test_validation_problems_name_the_fix(code, message):
-    problems = validate(code, colours=["red", "green", "blue", "yellow"]).problems
+    problems = validate(code).problems
     assert any(message in p for p in problems), problems
 
 
@@ -110,7 +110,7 @@ def test_validation_problems_name_the_fix(code, message):
                                   "pick_and_place_cube"])
 def test_a_task_specific_or_clashing_name_does_not_fail_the_attempt(name):
     """Names are the library's business (derived at store time, rvlab.agents.naming): the code runs the same."""
-    assert validate(GOOD.replace('"stack_cubes"', f'"{name}"'), colours=["red", "green", "blue", "yellow"]).problems == []
+    assert validate(GOOD.replace('"stack_cubes"', f'"{name}"')).problems == []
 
 
 def test_planner_validation_completes_missing_metadata_instead_of_failing():

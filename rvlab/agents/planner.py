@@ -334,7 +334,7 @@ def _skill_call_problems(tree: ast.Module, known_skills: Collection[str] | None,
 
 def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
                    known_skills: Collection[str] | None = None, skills: Iterable[Any] = (),
-                   colours: Collection[str] = (), task_name: str = "") -> PlannedSkill:
+                   ) -> PlannedSkill:
     """Check a skill module before it runs; every problem names the line and the fix.
 
     `skills` (SkillInfo-like) supply callee keyword arguments; `known_skills` defaults to their names.
@@ -399,10 +399,6 @@ def _dedupe(items: Iterable[str]) -> list[str]:
     return out
 
 
-def colours_of(observation: Obs) -> list[str]:
-    return sorted({str(o.get("color")) for o in (observation.get("objects") or {}).values() if o.get("color")})
-
-
 # ---------------------------------------------------------------------------------------------- agent
 
 def _with_signatures(shown: Sequence[Any], others: Iterable[Any]) -> list[Any]:
@@ -439,10 +435,8 @@ class Planner:
         """The checks every piece of code gets before it runs: generated, or edited by a person. `skills` and
         `callable_skills` as in `plan`."""
         proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
-        task_name = proposal.name
         # A missing or malformed name, description or tags never costs an attempt: the store derives the
         # final name and description anyway (rvlab.library.naming).
         code = complete_metadata(code, "learned_skill", proposal.description)
         return validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
-                              skills=_with_signatures(list(skills), callable_skills), colours=colours_of(observation),
-                              task_name=task_name)
+                              skills=_with_signatures(list(skills), callable_skills))
