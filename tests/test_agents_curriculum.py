@@ -206,3 +206,16 @@ def test_typed_json_and_llm_fallback():
     r = cur.proposal_from_user_text("wave the arm around", OBS, llm=llm, settings=scripted_settings())
     assert r.ok and r.proposal.name == "wave_around"
     assert "## Request from a person\nwave the arm around" in llm.prompts[0][1]
+
+
+def test_overlapping_targets_say_where_both_objects_are_now():
+    """A small model that puts two objects at one spot (a swap, "next to") is told the measured positions
+    it has to start from, not only that the targets clash."""
+    red, blue = OBS["objects"]["cube_red"]["position"], OBS["objects"]["cube_blue"]["position"]
+    checks = [{"check": "near_xy", "obj": "cube_red", "xy": [0.4, 0.2]},
+              {"check": "near_xy", "obj": "cube_blue", "xy": [0.41, 0.2]}]
+    p, problems = parse(proposal(checks=checks))
+    clash = next(x for x in problems if "overlap" in x)
+    assert p is None
+    assert f"cube_red is at {prompts.fmt_vec(red[:2])}" in clash
+    assert f"cube_blue is at {prompts.fmt_vec(blue[:2])}" in clash

@@ -182,3 +182,19 @@ def test_calls_to_library_skills_not_shown_are_checked_for_their_keywords():
     assert any("stack_two_cubes" in p and "cube_names" in p and "top_cube, bottom_cube" in p
                for p in result.skill.problems), result.skill.problems
     assert "stack_two_cubes" not in llm.prompts[0][1]  # validation knows it; the prompt did not show it
+
+
+def test_matched_example_follows_how_many_objects_move():
+    """Small models copy the example's structure: a placement next to an object that stays (one object moves,
+    a spacing check) must not get the several-cubes row to copy; a lift gets the grasp-and-hold example."""
+    from rvlab.agents.planner import choose_example
+    beside = [{"check": "near_xy", "obj": "cube_red", "xy": [0.37, 0.0]},
+              {"check": "spacing", "objs": ["cube_red", "cube_blue"], "d": 0.08, "axis": "x"},
+              {"check": "unchanged", "except": ["cube_red"]}]
+    pair_row = [{"check": "spacing", "objs": ["cube_red", "cube_blue"], "d": 0.08, "axis": "y"},
+                {"check": "near_xy", "obj": "cube_red", "xy": [0.4, 0.1]},
+                {"check": "near_xy", "obj": "cube_blue", "xy": [0.4, 0.18]}]
+    lift = [{"check": "lifted", "obj": "cube_red", "dz": 0.1}, {"check": "unchanged", "except": ["cube_red"]}]
+    assert choose_example({"checks": beside}) == "place"
+    assert choose_example({"checks": pair_row}) == "line"
+    assert choose_example({"checks": lift}) == "lift"

@@ -335,6 +335,13 @@ def _fmt(p: Sequence[float]) -> str:
     return prompts.fmt_vec(p)
 
 
+def _now(objects: Mapping[str, Any], *names: str) -> str:
+    """Where the objects of a conflict are now: a small model that put two objects at one spot (a swap, "next
+    to") sees the measured positions it has to start from."""
+    known = [n for n in names if n in objects]
+    return (" (now " + ", ".join(f"{n} is at {_fmt(objects[n]['position'][:2])}" for n in known) + ")") if known else ""
+
+
 def geometry_problems(checks: Sequence[Mapping[str, Any]], obs: Obs) -> list[str]:
     """Targets outside the workspace, below the table, in conflict, overlapping each other, the box or a
     cube that stays where it is."""
@@ -387,7 +394,7 @@ def geometry_problems(checks: Sequence[Mapping[str, Any]], obs: Obs) -> list[str
                     and abs(az - bz) < (ha + hb) / 2 - 0.002):
                 problems.append(f"targets of {a} {_fmt([ax, ay])} and {b} {_fmt([bx, by])} overlap "
                                 f"({math.hypot(ax - bx, ay - by):.3f} m apart); leave at least "
-                                f"{wax + wbx + 0.01:.2f} m between centres")
+                                f"{wax + wbx + 0.01:.2f} m between centres" + _now(objects, a, b))
         for other, o in objects.items():
             if other in moved or other == a:
                 continue

@@ -77,28 +77,39 @@ def feedback_section(feedback: Sequence[str]) -> str:
 
 
 EXAMPLE_FOR_PREDICATE = {"near_xy": "place", "at": "place", "on_table": "place", "in_box": "box", "on_top": "stack",
-                         "stack": "stack", "height_of": "stack"}
-EXAMPLES = ("place", "box", "stack", "line", "steps")
+                         "stack": "stack", "height_of": "stack", "lifted": "lift"}
+EXAMPLES = ("place", "box", "stack", "line", "steps", "lift")
 
 
 def choose_example(task: TaskProposal | Mapping[str, Any], mode: str = "matched",
                    subgoal_actions: Sequence[str] = ()) -> str:
     """Which few-shot example (`prompts/examples/<name>.py`) fits the task: small models copy the example's
     structure, so it should be the closest kind of task. A composite task (several sub-goals, not all plain
-    table placements) gets the example that follows sub-goals in order with a full [x, y, z] target each.
+    table placements) gets the example that follows sub-goals in order with a full [x, y, z] target each; a row
+    (three objects, or two with a spacing/alignment/order) the several-cubes one; a spacing check with one moving
+    object is a placement next to something that stays, so it gets the one-cube example, not a row to copy.
     `fixed` always shows the stack example."""
     if mode != "matched":
         return "stack"
     if len(subgoal_actions) >= 2 and any(a != "place" for a in subgoal_actions):
         return "steps"
     checks = task.checks if isinstance(task, TaskProposal) else list(task.get("checks") or [])
-    if len(ck.moved_objects(checks)) >= 3 or any(c.get("check") in ("aligned", "spacing", "order") for c in checks):
+    moved = _moving_objects(checks)
+    if len(moved) >= 3 or (len(moved) >= 2 and any(c.get("check") in ("aligned", "spacing", "order") for c in checks)):
         return "line"
     votes = [EXAMPLE_FOR_PREDICATE.get(str(c.get("check")), "") for c in checks]
-    for name in ("box", "stack", "place"):
+    for name in ("lift", "box", "stack", "place"):
         if name in votes:
             return name
     return "stack"
+
+
+def _moving_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The objects the checks move, less those an `unchanged` check keeps in place (a spacing check names its
+    reference object too, which stays put when `unchanged` excepts only the other)."""
+    moved = ck.moved_objects(checks)
+    kept_free = [set(c["except"]) for c in checks if c.get("check") == "unchanged" and isinstance(c.get("except"), list)]
+    return [m for m in moved if all(m in free for free in kept_free)]
 
 
 def example_code(name: str) -> str:
