@@ -7,7 +7,9 @@ and a run directory can record exactly what a run used.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +29,13 @@ class ConfigError(ValueError):
     """A settings file, variable or flag has a bad value; the message names it and what is allowed."""
 
 
+FENCE_END = "\n```\n"
+"""A stop sequence for replies that end with a fenced block: a fence on a line of its own followed by more text.
+It cannot match the opening ```python / ```json fence (no newline before it at the start of a reply, and a
+language after it), nor anything inside JSON (newlines in JSON strings are escaped); the server leaves the stop
+text out of the reply, so the block is simply unterminated, which the code and JSON extraction read as is."""
+
+
 @dataclass
 class RoleSettings:
     """LLM settings for one agent role. An empty model means: use `LLMSettings.model`."""
@@ -34,14 +43,18 @@ class RoleSettings:
     model: str = ""
     temperature: float = 0.2
     max_tokens: int = 1000
+    stop: list[str] = field(default_factory=list)  # stop sequences sent to the server (the reply ends before one)
 
 
 def _default_roles() -> dict[str, RoleSettings]:
+    # max_tokens: about twice the longest reply each role gave in the recorded small-model sessions (planner 657
+    # tokens, reflection 311, curriculum 247; the critic answers a short JSON verdict), so a runaway reply stops
+    # early instead of generating for minutes; the stop ends a reply where its fenced block ends
     return {
-        "curriculum": RoleSettings(temperature=0.7, max_tokens=600),
-        "planner": RoleSettings(temperature=0.25, max_tokens=2500),
-        "critic": RoleSettings(temperature=0.1, max_tokens=500),
-        "reflection": RoleSettings(temperature=0.1, max_tokens=600),
+        "curriculum": RoleSettings(temperature=0.7, max_tokens=500, stop=[FENCE_END]),
+        "planner": RoleSettings(temperature=0.25, max_tokens=1500, stop=[FENCE_END]),
+        "critic": RoleSettings(temperature=0.1, max_tokens=300, stop=[FENCE_END]),
+        "reflection": RoleSettings(temperature=0.1, max_tokens=600, stop=[FENCE_END]),
     }
 
 
@@ -51,6 +64,10 @@ class LLMSettings:
     model: str = "qwen2.5-coder:1.5b"
     ollama_host: str = "http://127.0.0.1:11434"
     ollama_num_ctx: int = 8192  # context window asked of Ollama (its default is small); 0 = server default
+    # how long Ollama keeps the model loaded after each request (a Go duration like 30m or 1h, or seconds; -1 =
+    # until the server stops; "" = the server's default of 5m): renewed by every call, so it spans the whole run
+    # and a person's pause in the lab does not cost a reload
+    ollama_keep_alive: str = "30m"
     openai_base_url: str = "http://127.0.0.1:28080/v1"
     openai_api_key: str = ""
     timeout_s: float = 300.0  # the longest wait for the next bytes of a reply (httpx's read timeout)
@@ -189,11 +206,29 @@ def _coerce(value: Any, typ: Any, where: str) -> Any:
             return float(value)
         except (TypeError, ValueError):
             raise ConfigError(f"{where}: expected a number, got {value!r}") from None
+    if origin is list:
+        return _string_list(value, where)
     if typ is str:
         if not isinstance(value, (str, int, float)):
             raise ConfigError(f"{where}: expected a string, got {value!r}")
         return str(value)
     return value
+
+
+def _string_list(value: Any, where: str) -> list[str]:
+    """A list of strings from TOML, or from a variable as a JSON array (`["\\n```\\n"]`), one string, or "" (none)."""
+    if isinstance(value, str):
+        text = value.strip()
+        if text.startswith("["):
+            try:
+                value = json.loads(text)
+            except ValueError as exc:
+                raise ConfigError(f"{where}: not a JSON array of strings: {exc}") from None
+        else:
+            value = [value] if value else []
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+        raise ConfigError(f"{where}: expected a list of strings, got {value!r}")
+    return list(value)
 
 
 def _apply(obj: Any, data: Mapping[str, Any], where: str) -> None:
@@ -263,6 +298,10 @@ def _env_layer(settings: Settings, environ: Mapping[str, str]) -> None:
         set_dotted(settings, dotted, value, f"environment {name}")
 
 
+_KEEP_ALIVE = re.compile(r"-?\d+(\.\d+)?|-?(\d+(\.\d+)?(ns|us|µs|ms|s|m|h))+")
+"""What Ollama accepts as `keep_alive`: a Go duration, or a number of seconds."""
+
+
 def validate(settings: Settings) -> None:
     """Cross-field checks with messages that say what is allowed."""
     choices = {
@@ -294,7 +333,12 @@ def validate(settings: Settings) -> None:
         raise ConfigError("loop.retries: must be at least 1")
     if settings.loop.top_k < 0:
         raise ConfigError("loop.top_k: must be 0 or more")
+    if settings.llm.ollama_keep_alive and not _KEEP_ALIVE.fullmatch(settings.llm.ollama_keep_alive.strip()):
+        raise ConfigError(f"llm.ollama_keep_alive: {settings.llm.ollama_keep_alive!r} is not a duration; use e.g. "
+                          "30m, 1h, 90s, a number of seconds, -1 (keep loaded) or \"\" (the server's default)")
     for role in ROLES:
+        if settings.llm.roles[role].max_tokens < 1:
+            raise ConfigError(f"llm.roles.{role}.max_tokens: {settings.llm.roles[role].max_tokens} must be at least 1")
         if not 0.0 <= settings.llm.roles[role].temperature <= 2.0:
             raise ConfigError(f"llm.roles.{role}.temperature: must be between 0 and 2")
 

@@ -11,8 +11,8 @@ from rvlab.config import ConfigError, load_settings
 def test_defaults(tmp_path: Path):
     s = load_settings(environ={}, path=tmp_path / "none.toml")
     assert s.llm.backend == "auto" and s.loop.retries == 3
-    assert s.llm.roles["planner"].temperature == 0.25 and s.llm.roles["planner"].max_tokens == 2500
-    assert s.llm.roles["critic"].temperature == 0.1 and s.llm.roles["critic"].max_tokens == 500
+    assert s.llm.roles["planner"].temperature == 0.25 and s.llm.roles["planner"].max_tokens == 1500
+    assert s.llm.roles["critic"].temperature == 0.1 and s.llm.roles["critic"].max_tokens == 300
 
 
 def test_layers_override_in_order(tmp_path: Path):
