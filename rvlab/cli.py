@@ -208,27 +208,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# (flag, argparse dest, dotted settings key): CLI flags are the last settings layer
+FLAG_SETTINGS = (
+    ("--home", "home", "home"),
+    ("--library", "library", "library.path"),
+    ("--qdrant-url", "qdrant_url", "library.qdrant_url"),
+    ("--llm", "llm", "llm.backend"),
+    ("--model", "model", "llm.model"),
+    ("--record", "record", "llm.record"),
+    ("--replay", "replay", "llm.replay"),
+    ("--scene", "scene", "sim.scene"),
+    ("--seed", "seed", "sim.seed"),
+    ("--speed", "speed", "sim.speed"),
+    ("--retries", "retries", "loop.retries"),
+    ("--tasks", "tasks", "loop.tasks"),
+    ("--min-success", "min_success", "loop.min_success"),
+    ("--task-file", "task_file", "loop.task_file"),
+    ("--no-store", "no_store", "loop.store"),
+)
+
+
 def settings_overrides(args: argparse.Namespace) -> dict:
     """Map CLI flags to dotted settings keys (the last layer)."""
-    get = lambda name: getattr(args, name, None)  # noqa: E731
-    speed = get("speed")
-    return {
-        "home": get("home"),
-        "library.path": get("library"),
-        "library.qdrant_url": get("qdrant_url"),
-        "llm.backend": get("llm"),
-        "llm.model": get("model"),
-        "llm.record": get("record"),
-        "llm.replay": get("replay"),
-        "sim.scene": get("scene"),
-        "sim.seed": get("seed"),
-        "sim.speed": speed,
-        "loop.retries": get("retries"),
-        "loop.tasks": get("tasks"),
-        "loop.min_success": get("min_success"),
-        "loop.task_file": get("task_file"),
-        "loop.store": False if get("no_store") else None,
-    }
+    overrides = {key: getattr(args, dest, None) for _, dest, key in FLAG_SETTINGS}
+    overrides["loop.store"] = False if overrides["loop.store"] else None
+    return overrides
+
+
+def _config_error_line(exc: Exception, args: argparse.Namespace) -> str:
+    """Name the flag when the bad value came from one (`--tasks: ...`), else the setting and its layer."""
+    key, given = getattr(exc, "key", ""), settings_overrides(args)
+    for flag, _, dotted in FLAG_SETTINGS:
+        if key and dotted == key and given.get(key) is not None:
+            return f"{flag}: {getattr(exc, 'detail', '')}"
+    return str(exc)
 
 
 def _resolve(spec: str):
@@ -244,7 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         settings = load_settings(settings_overrides(args))
     except ConfigError as exc:
-        parser.exit(2, f"rvlab: error: {exc}\n")
+        parser.exit(2, f"rvlab: error: {_config_error_line(exc, args)}\n")
     handler = getattr(args, "handler", None)
     if handler is None:
         handler = "rvlab.headless:cmd_auto" if args.auto else "rvlab.tui.app:cmd_lab"

@@ -26,7 +26,18 @@ ROLES = ("curriculum", "planner", "critic", "reflection")
 
 
 class ConfigError(ValueError):
-    """A settings file, variable or flag has a bad value; the message names it and what is allowed."""
+    """A settings file, variable or flag has a bad value; the message names it and what is allowed.
+
+    `key` (a dotted setting) and `detail` (the message without the key) are set by `validate`, so the CLI can
+    name the flag the value came from instead (`--tasks: -1 must be at least 1`)."""
+
+    def __init__(self, message: str, key: str = "", detail: str = "") -> None:
+        super().__init__(message)
+        self.key, self.detail = key, detail
+
+
+def _bad(key: str, detail: str) -> ConfigError:
+    return ConfigError(f"{key}: {detail}", key=key, detail=detail)
 
 
 FENCE_END = "\n```\n"
@@ -317,22 +328,27 @@ def validate(settings: Settings) -> None:
     }
     for key, (value, allowed) in choices.items():
         if value not in allowed:
-            raise ConfigError(f"{key}: {value!r} is not one of {', '.join(allowed)}")
+            raise _bad(key, f"{value!r} is not one of {', '.join(allowed)}")
     if not 0.0 < settings.sim.speed <= 1.0:
-        raise ConfigError(f"sim.speed: {settings.sim.speed} must be in (0, 1]")
+        raise _bad("sim.speed", f"{settings.sim.speed} must be in (0, 1]")
     if not settings.llm.deadline_s > 0:
-        raise ConfigError(f"llm.deadline_s: {settings.llm.deadline_s:g} must be more than 0 seconds "
-                          "(the most one LLM call may take, retries included)")
+        raise _bad("llm.deadline_s", f"{settings.llm.deadline_s:g} must be more than 0 seconds "
+                   "(the most one LLM call may take, retries included)")
     if settings.library.lock_wait_s < 0:
-        raise ConfigError(f"library.lock_wait_s: {settings.library.lock_wait_s:g} must be 0 (refuse at once) or "
-                          "more seconds to wait for a library another process is using")
+        raise _bad("library.lock_wait_s", f"{settings.library.lock_wait_s:g} must be 0 (refuse at once) or "
+                   "more seconds to wait for a library another process is using")
     if settings.llm.reply_chars_per_token < 1:
-        raise ConfigError(f"llm.reply_chars_per_token: {settings.llm.reply_chars_per_token} must be at least 1 "
-                          "(a reply may hold max_tokens x this many characters)")
+        raise _bad("llm.reply_chars_per_token", f"{settings.llm.reply_chars_per_token} must be at least 1 "
+                   "(a reply may hold max_tokens x this many characters)")
+    if settings.loop.tasks < 1:
+        raise _bad("loop.tasks", f"{settings.loop.tasks} must be at least 1 (the number of tasks to run)")
     if settings.loop.retries < 1:
-        raise ConfigError("loop.retries: must be at least 1")
+        raise _bad("loop.retries", f"{settings.loop.retries} must be at least 1 (attempts per task)")
+    if not 0.0 <= settings.loop.min_success <= 1.0:
+        raise _bad("loop.min_success", f"{settings.loop.min_success:g} must be a success rate between 0 and 1 "
+                   "(e.g. 0.8 for 80%)")
     if settings.loop.top_k < 0:
-        raise ConfigError("loop.top_k: must be 0 or more")
+        raise _bad("loop.top_k", f"{settings.loop.top_k} must be 0 or more")
     if settings.llm.ollama_keep_alive and not _KEEP_ALIVE.fullmatch(settings.llm.ollama_keep_alive.strip()):
         raise ConfigError(f"llm.ollama_keep_alive: {settings.llm.ollama_keep_alive!r} is not a duration; use e.g. "
                           "30m, 1h, 90s, a number of seconds, -1 (keep loaded) or \"\" (the server's default)")
@@ -340,7 +356,8 @@ def validate(settings: Settings) -> None:
         if settings.llm.roles[role].max_tokens < 1:
             raise ConfigError(f"llm.roles.{role}.max_tokens: {settings.llm.roles[role].max_tokens} must be at least 1")
         if not 0.0 <= settings.llm.roles[role].temperature <= 2.0:
-            raise ConfigError(f"llm.roles.{role}.temperature: must be between 0 and 2")
+            raise _bad(f"llm.roles.{role}.temperature", f"{settings.llm.roles[role].temperature:g} must be "
+                       "between 0 and 2")
 
 
 def load_settings(

@@ -129,6 +129,12 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
         raise _usage("--runs must be at least 1")
     if args.jobs < 1:
         raise _usage("--jobs must be at least 1")
+    from rvlab.preflight import PreflightError, check_run
+
+    try:  # every run would fail the same way: say it once, before any starts
+        check_run(settings)
+    except PreflightError as exc:
+        raise _usage(str(exc)) from None
     suite_name, task_file = _suite(getattr(args, "suite", None))
     library = _starting_library(getattr(args, "library", None))
     out_dir = Path(args.out).expanduser() if args.out else \
