@@ -173,7 +173,14 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
                 session.close()
                 raise
         else:
-            # before the run directory exists: a run refused for a busy library leaves nothing behind
+            from rvlab.preflight import PreflightError, check_run
+
+            try:  # before the run directory exists: a run refused for bad input leaves nothing behind
+                check_run(settings)
+            except PreflightError as exc:
+                print(f"rvlab: error: {exc}", file=err)
+                return 2
+            # likewise a run refused for a busy library
             holder = SkillLibrary.from_settings(settings).hold(settings.library.lock_wait_s, notify)
             try:
                 session = build_session(settings, progress, AutoApproval(), notify=notify)

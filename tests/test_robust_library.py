@@ -202,7 +202,7 @@ def test_two_concurrent_runs_store_every_verified_skill_or_fail_explicitly(home:
 
 def test_a_verified_skill_that_cannot_be_stored_fails_the_run_and_is_kept(tmp_path: Path) -> None:
     home = tmp_path / "home"
-    first = auto(home, "--tasks", "0")  # creates and seeds the library
+    first = rvlab("skills", "list", home=home)  # creates and seeds the library
     assert first.returncode == 0, first.stderr[-2000:]
     (home / "library" / "skills" / "place_cube_at").write_text("in the way")  # the first skill's directory
     out = auto(home, "--tasks", "1")

@@ -304,7 +304,8 @@ def load_scene(name_or_path: str | Path, seed: int | None = None, directory: Pat
         files = scene_files(directory)
         if str(name_or_path) not in files:
             known = ", ".join(files) or "(none)"
-            raise SceneError(f"unknown scene {str(name_or_path)!r}; scenes are: {known}")
+            raise SceneError(f"unknown scene {str(name_or_path)!r}; scenes are: {known} (or give the path of a "
+                             "scene .toml)")
         path = files[str(name_or_path)]
     if not path.is_file():
         raise SceneError(f"{path}: scene file not found")
