@@ -219,3 +219,19 @@ def test_overlapping_targets_say_where_both_objects_are_now():
     assert p is None
     assert f"cube_red is at {prompts.fmt_vec(red[:2])}" in clash
     assert f"cube_blue is at {prompts.fmt_vec(blue[:2])}" in clash
+
+
+@pytest.mark.parametrize("goal, named", [
+    ({"check": "stack", "objs": ["cube_red", "cube_green", "cube_blue"]}, "stack(objs=[cube_red, cube_green, cube_blue])"),
+    ({"check": "on_top", "a": "cube_green", "b": "cube_red"}, "on_top(a=cube_green, b=cube_red)"),
+    ({"check": "lifted", "obj": "cube_green", "dz": 0.1}, "lifted(obj=cube_green)"),
+])
+def test_checks_no_final_state_can_pass_are_refused(goal, named):
+    """The 1.5B model wrote on_table for every cube of a tower as well as the stack: validation accepted a task
+    that could never be verified. The bottom cube on the table is fine; the upper one is a contradiction."""
+    checks = [goal, {"check": "on_table", "obj": "cube_red"}, {"check": "on_table", "obj": "cube_green"}]
+    p, problems = parse(proposal(checks=checks))
+    assert p is None
+    clash = [x for x in problems if "contradicts" in x]
+    assert clash == [f"on_table(obj=cube_green) contradicts {named}: an object cannot rest on the table and there "
+                     "at once; drop one of the two checks"], problems

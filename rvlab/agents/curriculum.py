@@ -412,7 +412,27 @@ def geometry_problems(checks: Sequence[Mapping[str, Any]], obs: Obs) -> list[str
     for c in checks:
         if c.get("check") == "in_box" and not obs.get("box"):
             problems.append(f"in_box({c['obj']}): this scene has no box")
+    problems.extend(_contradictions(checks))
     return problems
+
+
+def _contradictions(checks: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Checks no final state can pass together: an object resting on the table and also on another object,
+    in the box or held up. A small model writes on_table for every object of a tower; the task could then
+    never be verified, so it is refused with the pair named."""
+    elsewhere: dict[str, str] = {}
+    for c in checks:
+        kind = c.get("check")
+        if kind == "on_top":
+            elsewhere.setdefault(str(c.get("a")), f"on_top(a={c.get('a')}, b={c.get('b')})")
+        elif kind == "stack":
+            for name in list(c.get("objs") or [])[1:]:
+                elsewhere.setdefault(str(name), f"stack(objs=[{', '.join(map(str, c.get('objs') or []))}])")
+        elif kind in ("in_box", "lifted"):
+            elsewhere.setdefault(str(c.get("obj")), f"{kind}(obj={c.get('obj')})")
+    return [f"on_table(obj={c.get('obj')}) contradicts {elsewhere[str(c.get('obj'))]}: an object cannot rest on "
+            f"the table and there at once; drop one of the two checks"
+            for c in checks if c.get("check") == "on_table" and str(c.get("obj")) in elsewhere]
 
 
 def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Iterable[str] = (), *,
