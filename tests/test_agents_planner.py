@@ -198,3 +198,26 @@ def test_matched_example_follows_how_many_objects_move():
     assert choose_example({"checks": beside}) == "place"
     assert choose_example({"checks": pair_row}) == "line"
     assert choose_example({"checks": lift}) == "lift"
+
+
+def test_learned_skills_the_sub_goals_call_are_listed_first():
+    """A one-cube placement copied the three-cube skill retrieval ranked first although its sub-goal called a
+    learned one-cube skill: the called learned skills lead the list; the rest keep retrieval order."""
+    from rvlab.agents.decompose import Decomposition, SubGoal
+    from rvlab.agents.planner import build_prompt
+
+    row = prompts.SkillInfo("arrange_three", params={"cube_names": ["cube_red"], "targets": [[0.4, 0.1]]},
+                            description="Set three cubes down in a row.")
+    place = prompts.SkillInfo("place_one", params={"cube_name": "cube_red", "target_xy": [0.5, 0.1]},
+                              description="Set one cube down on the table.")
+    task = {"name": "t", "description": "Put cube_red at 0.37, 0.", "checks": [
+        {"check": "near_xy", "obj": "cube_red", "xy": [0.37, 0.0]}]}
+    steps = Decomposition([SubGoal(1, "cube_red", "place", [0.37, 0.0, 0.025], covered_by="place_one",
+                                   call='skills.call("place_one", cube_name="cube_red", target_xy=[0.37, 0.0])')])
+    text = build_prompt(task, scene(), [row, place], decomposition=steps)
+    listed = text[text.index("## Skills you can call"):text.index("## Scene now")]
+    assert listed.index("place_one(") < listed.index("arrange_three(")
+    seeded = Decomposition([SubGoal(1, "cube_red", "place", [0.37, 0.0, 0.025], call="...")])
+    text = build_prompt(task, scene(), [row, place], decomposition=seeded)
+    listed = text[text.index("## Skills you can call"):text.index("## Scene now")]
+    assert listed.index("arrange_three(") < listed.index("place_one(")  # the seed call: retrieval order kept

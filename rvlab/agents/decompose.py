@@ -63,16 +63,24 @@ class Decomposition:
                         "reached": all(r.passed for r in judged) if judged else None})
         return out
 
+    def _uniform(self) -> bool:
+        # One learned skill for every step keeps the steps a loop over one call; steps that would mix skills
+        # with different keywords are shown with the seed skill (a small model copied one learned call's
+        # keywords into every step of a mixed list and placed a cube on the table that belonged on top).
+        return len({s.covered_by for s in self.subgoals}) == 1
+
+    def shown_skills(self) -> list[str]:
+        """The learned skills the prompt's sub-goal calls use, in step order (the planner lists them first)."""
+        if not self._uniform():
+            return []
+        return list(dict.fromkeys(s.covered_by for s in self.subgoals if s.covered_by != SEED_PLACE))
+
     def prompt_text(self) -> str:
         """The planner's `Sub-goals` section: numbered steps with their calls, then what is left."""
         if not self.subgoals:
             return ""
         lines = ["## Sub-goals (computed from the checks; do them in this order, one call each)"]
-        # One learned skill for every step keeps the steps a loop over one call; steps that would mix skills
-        # with different keywords are shown with the seed skill (a small model copied one learned call's
-        # keywords into every step of a mixed list and placed a cube on the table that belonged on top).
-        by = {s.covered_by for s in self.subgoals}
-        uniform = len(by) == 1
+        uniform = self._uniform()
         for s in self.subgoals:
             lines.append(f"{s.index}. {s.text}")
             lines.append(f"   {s.call if uniform or not s.seed_call else s.seed_call}")

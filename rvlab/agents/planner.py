@@ -112,6 +112,14 @@ def _moving_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
     return [m for m in moved if all(m in free for free in kept_free)]
 
 
+def _called_first(skills: list[Any], called: Sequence[str]) -> list[Any]:
+    """The retrieved skills with those the sub-goal calls use first, in step order: a small model copies the
+    first skill listed (a one-cube placement copied a three-cube skill ranked above the one its sub-goal
+    called); the rest keep their retrieval order."""
+    rank = {name: i for i, name in enumerate(called)}
+    return sorted(skills, key=lambda s: rank.get(prompts.SkillInfo.from_any(s).name, len(rank)))
+
+
 def example_code(name: str) -> str:
     return prompts.load_example(name).rstrip() + "\n"
 
@@ -122,6 +130,8 @@ def build_prompt(task: TaskProposal | Mapping[str, Any], observation: Obs, skill
     """Render `prompts/planner.txt`: API and rules (fixed), the matched example, retrieved skills, scene, task,
     its sub-goals (`rvlab.agents.decompose`), prior feedback."""
     actions = [s.action for s in decomposition.subgoals] if decomposition is not None else []
+    if decomposition is not None:
+        skills = _called_first(list(skills), decomposition.shown_skills())
     return prompts.render("planner", skills=prompts.format_skills(skills), observation=prompts.format_observation(observation),
                           task=_task_text(task), feedback=feedback_section(feedback),
                           subgoals=decomposition.prompt_text() if decomposition is not None else "",
