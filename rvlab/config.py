@@ -18,9 +18,11 @@ from typing import Any, Mapping, get_args, get_origin, get_type_hints
 import platformdirs
 
 APP_NAME = "rvlab"
-REPO_ROOT = Path(__file__).resolve().parent.parent
+_PACKAGED_DATA = Path(__file__).resolve().parent / "_data"
+REPO_ROOT = _PACKAGED_DATA if _PACKAGED_DATA.is_dir() else _PACKAGED_DATA.parent.parent
+"""Where `scenes/`, `prompts/` and `skills/` live: the copy inside the package in a wheel install (pyproject.toml
+maps the folders to rvlab/_data/...), else the project checkout (an editable install or a source tree)."""
 SCENES_DIR = REPO_ROOT / "scenes"  # scene TOMLs; held-out task suites in its suites/ folder
-"""Where `scenes/`, `prompts/` and `skills/` live (the project checkout; rvlab is installed editable)."""
 
 ROLES = ("curriculum", "planner", "critic", "reflection")
 
