@@ -153,7 +153,7 @@ def judge(result: Any, checks: Sequence[Mapping[str, Any]] | None) -> tuple[bool
         ok = bool(getattr(result, "ok", False))
         return ok, "" if ok else f"run returned {getattr(result, 'returned', None)!r}{tail}", []
     results = ck.evaluate_all(checks, result.pre or {}, result.post or {})
-    failed = [f"{r.name}: {r.detail}" for r in results if not r.passed]
+    failed = [r.detail for r in results if not r.passed]
     if failed:
         return False, f"{len(failed)} of {len(results)} checks failed (first: {failed[0]}){tail}", failed
     if not getattr(result, "ok", False):
