@@ -1,0 +1,42 @@
+"""Composition figures agree with `rvlab skills deps` on the same library: the scripted stand-in's ladder library
+composes 5 of its 9 learned skills, three levels deep, and each composed skill is much shorter than inlined."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from rvlab.cli import main
+from rvlab.library.composition import code_lines, composition
+from rvlab.library.store import SkillLibrary
+
+
+def test_code_lines_skip_blank_lines_and_comments():
+    assert code_lines("import math\n\n# why\n  # indented why\nx = 1  # trailing\n") == 2
+
+
+@pytest.fixture(scope="module")
+def ladder_home(tmp_path_factory):
+    home = tmp_path_factory.mktemp("composition")
+    assert main(["--home", str(home), "--llm", "scripted", "--auto", "--tasks", "9", "--json"]) == 0
+    return home
+
+
+def _depth(tree: dict) -> int:
+    return 1 + max((_depth(c) for c in tree["calls"]), default=0)
+
+
+def test_scripted_ladder_library_composes_five_of_nine_three_levels_deep(ladder_home, capsys):
+    lib = SkillLibrary(ladder_home / "library")
+    figures = composition(lib)
+    learned = {r.name for r in lib.list() if r.provenance.source == "learned"}
+    lib.close()
+    assert (figures.learned, figures.composed, figures.max_depth) == (9, 5, 3)
+    capsys.readouterr()
+    for skill in figures.skills:
+        assert main(["--home", str(ladder_home), "skills", "deps", skill.ref.split("@")[0], "--json"]) == 0
+        tree = json.loads(capsys.readouterr().out)
+        assert _depth(tree) == skill.depth
+        assert set(skill.calls_learned) == {c["name"] for c in tree["calls"]} & learned
+        assert skill.inlined_lines > 2 * skill.own_lines
