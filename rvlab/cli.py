@@ -19,6 +19,23 @@ class UsageError(Exception):
     """Bad command-line input; printed as `rvlab: error: ...` with exit status 2."""
 
 
+SCENE_HELP = "scene name (see `rvlab scene list`) or the path of a scene .toml"
+JSON_HELP = "print one JSON document on stdout instead of text (messages and progress stay on stderr)"
+
+
+def _json_anywhere(parser: argparse.ArgumentParser) -> None:
+    """`--json` may come before or after the subcommand (`rvlab --json skills list`): the subcommands' own
+    `--json` must not reset the top-level one, and every `--json` gets the same help."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                for inner in sub._actions:
+                    if inner.dest == "json":
+                        inner.default = argparse.SUPPRESS
+                        inner.help = inner.help or JSON_HELP
+                _json_anywhere(sub)
+
+
 def _common(parser: argparse.ArgumentParser, top: bool = False) -> None:
     """Options every command accepts, before or after the subcommand.
 
@@ -37,8 +54,9 @@ def _llm_options(parser: argparse.ArgumentParser, top: bool = False) -> None:
     parser.add_argument("--model", metavar="M", default=default, help="model for every role without its own model")
     parser.add_argument("--record", metavar="FILE", default=default, help="record every LLM exchange as JSON lines")
     parser.add_argument("--replay", metavar="FILE", default=default, help="recording to play back with --llm replay")
-    parser.add_argument("--scene", metavar="NAME", default=default, help="scene name (see `rvlab scene list`)")
-    parser.add_argument("--seed", metavar="N", type=int, default=default, help="seed for the scene layout")
+    parser.add_argument("--scene", metavar="NAME|FILE", default=default, help=SCENE_HELP)
+    parser.add_argument("--seed", metavar="N", type=int, default=default,
+                        help="seed for the scene layout (default: the layout as written in the scene file)")
     parser.add_argument("--retries", metavar="N", type=int, default=default, help="attempts per task")
     parser.add_argument("--tasks", metavar="N", type=int, default=default, help="number of tasks to run")
 
@@ -53,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(parser, top=True)
     _llm_options(parser, top=True)
     parser.add_argument("--auto", action="store_true", help="run the learning loop headless (no screen)")
-    parser.add_argument("--json", action="store_true", help="with --auto: end with one JSON summary on stdout")
+    parser.add_argument("--json", action="store_true",
+                        help="with --auto: end with one JSON summary on stdout (with a command: as its --json)")
     parser.add_argument("--min-success", metavar="R", type=float, default=None,
                         help="with --auto: exit non-zero if the success rate is below R")
     parser.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue an interrupted run")
@@ -80,8 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler="rvlab.sim.commands:cmd_scene_list")
     p = scene_sub.add_parser("show", help="show a scene's objects and poses")
     _common(p)
-    p.add_argument("name", nargs="?", default=None, metavar="NAME")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("name", nargs="?", default=None, metavar="NAME|FILE", help=SCENE_HELP + " (default: sim.scene)")
+    p.add_argument("--seed", type=int, default=None, metavar="N", help="show the layout this seed gives")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.sim.commands:cmd_scene_show")
 
@@ -90,9 +109,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench_sub = bench.add_subparsers(dest="bench_command", metavar="WHAT", required=True)
     p = bench_sub.add_parser("motion", help="pick-and-place accuracy and speed of the simulated Panda")
     _common(p)
-    p.add_argument("--trials", type=int, default=100)
-    p.add_argument("--speed", type=float, default=None)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--trials", type=int, default=100, metavar="N", help="pick-and-place trials (default 100)")
+    p.add_argument("--speed", type=float, default=None, metavar="S",
+                   help="scale of the arm's velocity/acceleration/jerk limits, 0 < S <= 1 (default sim.speed)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the trial layouts (default 0)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.motion:cmd_bench_motion")
     p = bench_sub.add_parser("sandbox", help="sandbox worker start, call overhead and kill/restore latency")
@@ -106,17 +126,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = bench_sub.add_parser("soak", help="many mixed hostile and normal attempts through one sandbox runner: "
                              "crashes, leaked processes and descriptors, RSS growth (minutes)")
     _common(p)
-    p.add_argument("--attempts", type=int, default=1000)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--attempts", type=int, default=1000, metavar="N", help="attempts to run (default 1000)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the attempt mix (default 0)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.soak:cmd_bench_soak")
 
     # exec
     p = add("exec", "run a skill file in the sandbox against a fresh scene")
-    p.add_argument("file", metavar="SKILL.py")
-    p.add_argument("--kwargs", metavar="JSON", default="{}")
-    p.add_argument("--scene", default=None)
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("file", metavar="SKILL.py", help="a skill file: a run(robot, ...) function and SKILL_METADATA")
+    p.add_argument("--kwargs", metavar="JSON", default="{}",
+                   help='keyword arguments for run() as a JSON object, e.g. \'{"obj": "cube_red"}\' (default {})')
+    p.add_argument("--scene", default=None, metavar="NAME|FILE", help=SCENE_HELP + " (default sim.scene)")
+    p.add_argument("--seed", type=int, default=None, metavar="N", help="seed for the scene layout")
     p.add_argument("--timeout", type=float, default=None, metavar="S", help="wall-clock limit in seconds")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.sandbox.commands:cmd_exec")
@@ -134,31 +155,33 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sk("list", "list stored skills")
     sp.add_argument("--json", action="store_true")
     sp = sk("show", "show a skill's code and metadata")
-    sp.add_argument("name", metavar="NAME[@V]")
+    sp.add_argument("name", metavar="NAME[@V]", help="a stored skill, optionally one version (default the latest)")
     sp.add_argument("--json", action="store_true")
     sp = sk("search", "semantic search over skill descriptions")
-    sp.add_argument("query", metavar="QUERY")
-    sp.add_argument("-k", type=int, default=None, dest="k")
+    sp.add_argument("query", metavar="QUERY", help='what the skill should do, in words, e.g. "stack two cubes"')
+    sp.add_argument("-k", type=int, default=None, dest="k", metavar="K",
+                    help="how many skills to show (default loop.top_k)")
     sp.add_argument("--json", action="store_true")
     sp = sk("add", "verify a skill file in the sandbox and store it")
-    sp.add_argument("file", metavar="FILE")
-    sp.add_argument("--kwargs", metavar="JSON", default="{}")
+    sp.add_argument("file", metavar="FILE", help="the skill file to store")
+    sp.add_argument("--kwargs", metavar="JSON", default="{}",
+                    help="keyword arguments for run() while verifying, as a JSON object (default {})")
     sp.add_argument("--no-verify", action="store_true", help="store after a policy compile check only")
     sp.add_argument("--json", action="store_true")
-    sp = sk("rm", "remove a skill (all versions, or NAME@V)")
-    sp.add_argument("name", metavar="NAME[@V]")
+    sp = sk("rm", "remove a skill (all versions, or NAME@V); it goes to the library's trash")
+    sp.add_argument("name", metavar="NAME[@V]", help="the skill to remove, or one version of it")
     sp = sk("deps", "a skill's call tree")
-    sp.add_argument("name", metavar="NAME")
+    sp.add_argument("name", metavar="NAME", help="the skill whose calls to show")
     sp.add_argument("--json", action="store_true")
     sp = sk("verify", "re-run skills on fresh seeded scenes and record pass/fail")
-    sp.add_argument("name", nargs="?", default=None, metavar="NAME")
-    sp.add_argument("--all", action="store_true")
+    sp.add_argument("name", nargs="?", default=None, metavar="NAME", help="the skill to verify (or --all)")
+    sp.add_argument("--all", action="store_true", help="verify every stored skill")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--json", action="store_true")
     sp = sk("export", "write the library to one archive")
-    sp.add_argument("archive", metavar="ARCHIVE.tar.gz")
+    sp.add_argument("archive", metavar="ARCHIVE.tar.gz", help="the archive to write")
     sp = sk("import", "merge skills from an archive")
-    sp.add_argument("archive", metavar="ARCHIVE.tar.gz")
+    sp.add_argument("archive", metavar="ARCHIVE.tar.gz", help="an archive written by `rvlab skills export`")
     sp = sk("reindex", "rebuild the vector index from the skill files")
     sp.add_argument("--json", action="store_true")
     sp = sk("doctor", "find and repair drift between files and index")
@@ -188,9 +211,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("eval", "several independent runs from the same starting library, then one report",
             conflict_handler="resolve")
     _llm_options(p)
-    p.add_argument("--runs", type=int, default=5)
-    p.add_argument("--jobs", type=int, default=1)
-    p.add_argument("--out", metavar="DIR", default=None)
+    p.add_argument("--runs", type=int, default=5, metavar="N", help="independent runs, seeds 0..N-1 (default 5)")
+    p.add_argument("--jobs", type=int, default=1, metavar="J", help="runs at a time (default 1)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="the evaluation directory (default HOME/evals/<time>); must not hold one already")
     p.add_argument("--suite", metavar="NAME|FILE", default=None,
                    help="run a task suite (scenes/suites/NAME.toml, or a task file) instead of the curriculum")
     p.add_argument("--library", metavar="DIR|seed", default=argparse.SUPPRESS,
@@ -199,12 +223,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.runs.commands:cmd_eval")
     p = add("report", "tables and plots from run directories")
-    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
-    p.add_argument("--out", metavar="DIR", default=None)
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
+                   help="run directories, or directories holding them (an eval directory)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="where to write report.md and the plots (default RUN_DIR/report, or HOME/reports/<time>)")
     p.add_argument("--compare", nargs="+", metavar="RUN_DIR", default=None,
                    help="a second set of runs to compare (side by side, per task too when both ran a suite)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.runs.commands:cmd_report")
+
+    # config
+    p = add("config", "show the config file, what each settings layer (defaults < file < environment < flags) "
+            "sets, and the effective settings; flags given here show as the flags layer")
+    _llm_options(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.config_show:cmd_config")
+    _json_anywhere(parser)
     return parser
 
 

@@ -188,9 +188,28 @@ def config_dir() -> Path:
     return Path(platformdirs.user_config_dir(APP_NAME))
 
 
-def config_file() -> Path:
-    override = os.environ.get("RVLAB_CONFIG")
+def config_file(environ: Mapping[str, str] | None = None) -> Path:
+    """RVLAB_CONFIG, else rvlab.toml in the user config dir (RVLAB_CONFIG=/dev/null: no file at all)."""
+    override = (os.environ if environ is None else environ).get("RVLAB_CONFIG")
     return Path(override) if override else config_dir() / "rvlab.toml"
+
+
+def read_config_file(file: Path, explicit: bool = False) -> dict[str, Any]:
+    """The file layer's TOML tables; {} when there is no file. A file named by RVLAB_CONFIG (`explicit`) must
+    exist, so a typo in the variable is not silently a run with the defaults."""
+    if str(file) == os.devnull:
+        return {}
+    if not file.is_file():
+        if explicit:
+            raise ConfigError(f"RVLAB_CONFIG={file}: no such file; create it, point RVLAB_CONFIG at an existing "
+                              f"rvlab.toml, or unset it (RVLAB_CONFIG={os.devnull} reads no file)")
+        return {}
+    try:
+        return tomllib.loads(file.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{file}: not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{file}: cannot be read ({exc})") from None
 
 
 def _coerce(value: Any, typ: Any, where: str) -> Any:
@@ -296,18 +315,23 @@ def _ollama_url(value: str) -> str:
     return url.rstrip("/")
 
 
-def _env_layer(settings: Settings, environ: Mapping[str, str]) -> None:
+def env_items(environ: Mapping[str, str]) -> list[tuple[str, str, str]]:
+    """The environment layer as (variable, dotted key, value), in the order it is applied."""
+    items = []
     for name, dotted in _ENV_ALIASES.items():
         if environ.get(name):
             value = environ[name]
-            if name == "OLLAMA_HOST":
-                value = _ollama_url(value)
-            set_dotted(settings, dotted, value, f"environment {name}")
+            items.append((name, dotted, _ollama_url(value) if name == "OLLAMA_HOST" else value))
     for name, value in environ.items():
         if not name.startswith("RVLAB_") or name in _ENV_ALIASES or name == "RVLAB_CONFIG":
             continue
         # RVLAB_LLM__MODEL=... -> llm.model ; RVLAB_LLM__ROLES__PLANNER__MODEL -> llm.roles.planner.model
-        dotted = name[len("RVLAB_"):].lower().replace("__", ".")
+        items.append((name, name[len("RVLAB_"):].lower().replace("__", "."), value))
+    return items
+
+
+def _env_layer(settings: Settings, environ: Mapping[str, str]) -> None:
+    for name, dotted, value in env_items(environ):
         set_dotted(settings, dotted, value, f"environment {name}")
 
 
@@ -369,14 +393,12 @@ def load_settings(
 ) -> Settings:
     """Build the settings from all layers. `overrides` are dotted keys from CLI flags (None values skipped)."""
     settings = Settings()
-    file = path if path is not None else config_file()
-    if file.is_file():
-        try:
-            data = tomllib.loads(file.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{file}: not valid TOML: {exc}") from None
+    environ = os.environ if environ is None else environ
+    file = path if path is not None else config_file(environ)
+    data = read_config_file(file, explicit=path is None and bool(environ.get("RVLAB_CONFIG")))
+    if data:
         _apply(settings, data, str(file))
-    _env_layer(settings, os.environ if environ is None else environ)
+    _env_layer(settings, environ)
     for dotted, value in (overrides or {}).items():
         if value is not None:
             set_dotted(settings, dotted, value, f"option for {dotted}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -23,7 +24,7 @@ def embedder():
 
 @pytest.fixture(autouse=True)
 def isolated_settings(tmp_path: Path, monkeypatch) -> None:
-    monkeypatch.setenv("RVLAB_CONFIG", str(tmp_path / "no-such-config.toml"))
+    monkeypatch.setenv("RVLAB_CONFIG", os.devnull)  # no config file
     monkeypatch.setenv("RVLAB_HOME", str(tmp_path / "home"))
     monkeypatch.delenv("RVLAB_LIBRARY__QDRANT_URL", raising=False)
 

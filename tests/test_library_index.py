@@ -175,7 +175,7 @@ def test_index_lock_is_per_file_handle(lib: SkillLibrary, tmp_path: Path) -> Non
 
 def test_second_process_gets_a_clear_message(lib: SkillLibrary) -> None:
     lib.search("warm")
-    env = dict(os.environ, RVLAB_CONFIG=str(lib.root / "no-config.toml"))
+    env = dict(os.environ, RVLAB_CONFIG=os.devnull)  # no config file
     proc = subprocess.run([sys.executable, "-m", "rvlab", "skills", "search", "pick up a cube", "--library",
                            str(lib.root)], capture_output=True, text=True, env=env, cwd=REPO, timeout=120)
     assert proc.returncode == 1

@@ -64,7 +64,7 @@ def test_proposal_to_stored_skill_in_a_real_terminal(tmp_path):
     socket = f"rvlab-test-{os.getpid()}"
     pane = Pane(socket)
     env = {
-        "RVLAB_CONFIG": str(tmp_path / "no-config.toml"),  # the person's own rvlab.toml must not leak in
+        "RVLAB_CONFIG": os.devnull,  # the person's own rvlab.toml must not leak in
         "RVLAB_SIM__REALTIME": "0",
         "COLORTERM": "truecolor",
         "TERM": "xterm-256color",
