@@ -290,6 +290,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         settings = load_settings(settings_overrides(args))
+        if settings.llm.replay:  # a recording replays with the settings it was made with (flags still win)
+            from rvlab.agents.llm.replay import apply_recorded_settings
+
+            apply_recorded_settings(settings, settings_overrides(args),
+                                    notify=lambda line: print(line, file=sys.stderr))
     except ConfigError as exc:
         parser.exit(2, f"rvlab: error: {_config_error_line(exc, args)}\n")
     handler = getattr(args, "handler", None)

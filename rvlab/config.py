@@ -285,6 +285,17 @@ def _apply(obj: Any, data: Mapping[str, Any], where: str) -> None:
             setattr(obj, key, _coerce(value, hints[key], f"{where}.{key}"))
 
 
+def flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """`{"loop": {"tasks": 9}}` -> `{"loop.tasks": 9}`: settings as dotted keys (as `set_dotted` takes them)."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, Mapping):
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
 def set_dotted(settings: Settings, dotted: str, value: Any, where: str) -> None:
     """Set `llm.roles.planner.model`-style keys; used by the environment layer and CLI flags."""
     parts = dotted.split(".")

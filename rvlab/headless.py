@@ -97,6 +97,10 @@ def format_table(summary: dict[str, Any]) -> str:
                  f"mean attempts {summary['mean_attempts']:.2f}, tokens {summary['tokens_total']}, "
                  f"LLM {summary['llm_latency_s']:.1f} s, execution {summary['exec_wall_s']:.1f} s, "
                  f"wall {summary['wall_s']:.1f} s, critic/check disagreements {summary['disagreements']}")
+    if summary.get("llm_time"):
+        from rvlab.agents.llm.timing import describe_llm_time
+
+        lines.append(describe_llm_time(summary["llm_time"]))
     return "\n".join(lines)
 
 
@@ -114,6 +118,7 @@ def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
         "disagreements": summary["disagreements"], "wall_s": summary["wall_s"],
         "task_file": summary.get("task_file"), "stopped": summary.get("stopped"),
         "unstored": summary.get("unstored") or [],
+        "llm_latency_s": summary.get("llm_latency_s"), "llm_time": summary.get("llm_time"),
     }
 
 

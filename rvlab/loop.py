@@ -18,6 +18,7 @@ from typing import Any, Callable
 from rvlab import events as ev
 from rvlab.agents import checks as checks_mod
 from rvlab.agents.critic import Critic, decide
+from rvlab.agents.llm.timing import LLMTime
 from rvlab.agents.curriculum import Curriculum, TaskProposal
 from rvlab.agents.planner import Planner
 from rvlab.agents.prompts import LLMCall, SkillInfo
@@ -134,6 +135,7 @@ class LearningLoop:
         self.switch_world: Callable[[str, int | None], None] | None = None
         self._decomposition: Any = None  # the current task's sub-goals (rvlab.agents.decompose)
         self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
+        self.llm_time = LLMTime()  # what the server said about each call's time (a resume seeds it)
         self.stop_reason = ""  # set when an error ended the run early (in the summary as `stopped`)
         self.final_summary: dict[str, Any] | None = None  # the last run()'s summary, also when it raised
 
@@ -187,6 +189,7 @@ class LearningLoop:
     def _called(self, stats: TaskStats, call: LLMCall) -> None:
         stats.add_call(call)
         r = call.response
+        self.llm_time.add(call.role, r.latency_s, r.extra, r.prompt_tokens, r.completion_tokens)
         self.emit(ev.LLMCalled(self._task_id, self._attempt, call.role, r.model, r.backend, r.prompt_tokens,
                                r.completion_tokens, round(r.latency_s, 3)))
         if self.recorder is not None:
@@ -271,6 +274,8 @@ class LearningLoop:
             "tokens_total": tokens,
             "llm_calls": sum(t.llm_calls for t in self.tasks),
             "llm_latency_s": round(sum(t.llm_latency_s for t in self.tasks), 3),
+            # per role: seconds per verified task, prompt evaluation vs generation, cached share of the prompt
+            "llm_time": self.llm_time.summary(len(successes)),
             "exec_wall_s": round(sum(t.exec_wall_s for t in self.tasks), 3),
             "disagreements": sum(t.disagreements for t in self.tasks),
             "cancelled": self.cancelled,

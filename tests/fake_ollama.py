@@ -10,6 +10,10 @@ mid-stream, a mid-stream `{"error": ...}` line, malformed output, and Ollama's s
 when a prompt exceeds `num_ctx`. Misbehaving servers (for the limits on every call): a trickle (`interval_s`
 between pieces), a stream that never ends (`endless`), a reply that ignores the token limit (`ignore_limit`)
 and a flood of one line without a newline (`flood_bytes`); `sent_bytes` records what each chat reply wrote.
+Timing as the servers report it: Ollama's durations in nanoseconds (`ollama_timing` overrides or, with None,
+drops a field, as a proxy that sends only some of them does), the OpenAI API's cached-token count
+(`cached_tokens`) and llama.cpp's `timings` object (`llama_timings`). Stop sequences in a request end the reply
+before the first one, as real servers do (the stop text itself is left out).
 
 Bounded on purpose: binds 127.0.0.1 on an ephemeral port only, refuses bodies over 1 MB, stalls end
 when the server closes (or after `stall_max_s`), and all threads are daemons.
@@ -53,10 +57,27 @@ class Reply:
     endless: bool = False  # after the pieces, keep sending them again and never say done
     ignore_limit: bool = False  # send every piece whatever num_predict / max_tokens ask for
     flood_bytes: int = 0  # instead of the reply: one line of this many bytes without a newline, then the end
+    ollama_timing: dict[str, int | None] | None = None  # Ollama: override durations (ns); None drops the field
+    cached_tokens: int | None = None  # OpenAI API: usage.prompt_tokens_details.cached_tokens (and llama.cpp cache_n)
+    llama_timings: bool = False  # OpenAI API: llama.cpp's `timings` object on the last chunk / the reply
+    prompt_ms: float = 120.0  # llama.cpp timings: prompt evaluation time
+    predicted_ms: float = 340.0  # llama.cpp timings: generation time
+
+
+OLLAMA_TIMING = {"total_duration": 5_000_000, "load_duration": 1_000_000, "prompt_eval_duration": 1_000_000,
+                 "eval_duration": 3_000_000}
 
 
 def _pieces(text: str) -> list[str]:
     return re.findall(r"\s*\S+\s*|\s+", text) if text else []
+
+
+def _cut_at_stop(pieces: list[str], stop: Any) -> tuple[list[str], bool]:
+    """The reply up to the first stop sequence (left out), re-split into pieces; True when one was found."""
+    stops = [stop] if isinstance(stop, str) else [s for s in (stop or []) if isinstance(s, str) and s]
+    text = "".join(pieces)
+    at = min((i for i in (text.find(s) for s in stops) if i >= 0), default=-1)
+    return (_pieces(text[:at]), True) if at >= 0 else (pieces, False)
 
 
 def estimate_prompt_tokens(messages: list[dict[str, Any]]) -> int:
@@ -323,6 +344,10 @@ class _Handler(BaseHTTPRequestHandler):
         reply = self.fake.next_reply()
         pieces = list(reply.chunks) if reply.chunks is not None else _pieces(reply.text)
         done_reason = reply.done_reason
+        stop = (body.get("options") or {}).get("stop") if "options" in body else body.get("stop")
+        pieces, stopped = _cut_at_stop(pieces, stop)
+        if stopped:
+            done_reason = "stop"
         if limit is not None and limit >= 0 and len(pieces) > limit and not reply.ignore_limit:
             pieces, done_reason = pieces[:limit], "length"
         messages = body.get("messages") or []
@@ -353,10 +378,11 @@ class _Handler(BaseHTTPRequestHandler):
             self._json(reply.status, {"error": reply.error})
             return
         self.fake.count(prompt_count, eval_count)
+        timing = {**OLLAMA_TIMING, **(reply.ollama_timing or {})}
         final = {
             "model": model, "created_at": _now_iso(), "done": True, "done_reason": done_reason,
-            "total_duration": 5_000_000, "load_duration": 1_000_000, "prompt_eval_count": prompt_count,
-            "prompt_eval_duration": 1_000_000, "eval_count": eval_count, "eval_duration": 3_000_000,
+            "prompt_eval_count": prompt_count, "eval_count": eval_count,
+            **{name: ns for name, ns in timing.items() if ns is not None},
         }
         message: dict[str, Any] = {"role": "assistant", "content": ""}
         if body.get("stream", True) is False:
@@ -424,8 +450,15 @@ class _Handler(BaseHTTPRequestHandler):
             self._openai_error(reply.status, reply.error)
             return
         fake.count(prompt_count, eval_count)
-        usage = {"prompt_tokens": prompt_count, "completion_tokens": eval_count,
-                 "total_tokens": prompt_count + eval_count}
+        usage: dict[str, Any] = {"prompt_tokens": prompt_count, "completion_tokens": eval_count,
+                                 "total_tokens": prompt_count + eval_count}
+        if reply.cached_tokens is not None:
+            usage["prompt_tokens_details"] = {"cached_tokens": reply.cached_tokens}
+        cached = reply.cached_tokens or 0
+        timings = {"cache_n": cached, "prompt_n": prompt_count - cached, "prompt_ms": reply.prompt_ms,
+                   "prompt_per_token_ms": reply.prompt_ms / max(1, prompt_count - cached),
+                   "predicted_n": eval_count, "predicted_ms": reply.predicted_ms,
+                   "predicted_per_token_ms": reply.predicted_ms / max(1, eval_count)} if reply.llama_timings else None
         base = {"id": "chatcmpl-1", "created": int(time.time()), "model": model, "system_fingerprint": "fp_ollama"}
         if not body.get("stream"):
             if reply.malformed:
@@ -436,6 +469,8 @@ class _Handler(BaseHTTPRequestHandler):
                 "finish_reason": done_reason}]}
             if reply.usage:
                 out["usage"] = usage
+            if timings is not None:
+                out["timings"] = timings
             self._json(200, out)
             return
         self._start_stream("text/event-stream")
@@ -459,11 +494,15 @@ class _Handler(BaseHTTPRequestHandler):
         if reply.drop_after is not None:
             self._drop()
             return
-        event({**base, "object": "chat.completion.chunk", "choices": [{
-            "index": 0, "delta": {"role": "assistant", "content": ""}, "finish_reason": done_reason}]})
         wants_usage = bool((body.get("stream_options") or {}).get("include_usage"))
+        last: dict[str, Any] = {**base, "object": "chat.completion.chunk", "choices": [{
+            "index": 0, "delta": {"role": "assistant", "content": ""}, "finish_reason": done_reason}]}
         if wants_usage and reply.usage:
-            event({**base, "object": "chat.completion.chunk", "choices": [], "usage": usage})
+            event(last)
+            last = {**base, "object": "chat.completion.chunk", "choices": [], "usage": usage}
+        if timings is not None:  # llama.cpp puts them on the last chunk
+            last["timings"] = timings
+        event(last)
         self._chunk(b"data: [DONE]\n\n")
         self._end_stream()
 

@@ -49,7 +49,8 @@ def test_streaming_delivers_tokens_and_server_counters(fake: FakeOllama) -> None
     assert r.extra["done_reason"] == "stop" and r.extra["attempts"] == 1
     body = fake.chat_requests()[0].body
     assert body["stream"] is True and body["model"] == DEFAULT_MODEL
-    assert body["options"] == {"temperature": 0.25, "num_predict": 200, "num_ctx": 8192}
+    assert body["options"] == {"temperature": 0.25, "num_predict": 200, "num_ctx": 8192, "stop": ["\n```\n"]}
+    assert body["keep_alive"] == "30m"
     assert body["messages"][1] == {"role": "user", "content": "Pick up the red cube."}
     assert "format" not in body
 

@@ -10,6 +10,11 @@ Definitions (the report repeats them under its tables, so a reader never has to 
   per successful task = the tokens of the successful tasks / their number;
 - session duration = the run's wall time (`summary.json` when the run finished, a resume carrying the
   earlier segments' time into it; else the span of its events); mean session duration is over runs;
+- LLM time (from each call in `llm.jsonl`): LLM seconds = the time rvlab waited for replies, all roles; per
+  verified task = LLM seconds / completed tasks; prompt evaluation and generation = the server's own figures, summed
+  over the calls that reported both; cached share = cached prompt tokens / all prompt tokens over the calls that
+  reported both (the OpenAI-compatible API does, Ollama's does not); Ollama counts only the prompt tokens it
+  evaluated, so its token totals leave a reused prefix out;
 - critic agreement = verdicts where the programmatic checks and the LLM critic agreed / verdicts where
   both gave one (`agreement` is null when either had no verdict), counting every verdict, retries too;
 - only finished tasks count; a task interrupted by a crash is named in the run's notes;
@@ -24,7 +29,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
+from rvlab.agents.llm.timing import LLMTime
 from rvlab.runs.fold import RunFold, fold_run
+from rvlab.runs.recorder import read_jsonl
 from rvlab.runs.reuse import ReuseMetrics, SkillInfo, reuse_metrics, run_skills
 from rvlab.runs.rundir import SEED_LIBRARY, EvalInfo, RunDir
 
@@ -57,6 +64,11 @@ class RunMetrics:
     interrupted: str | None = None  # the task a crash left unfinished
     skills: list[SkillInfo] = field(default_factory=list)
     task_file: str | None = None  # the suite it ran instead of the curriculum
+    calls: LLMTime = field(default_factory=LLMTime)  # every LLM call's time, from llm.jsonl
+
+    @property
+    def llm_time(self) -> dict[str, Any]:
+        return self.calls.summary(len(self.completed))
 
     @property
     def attempted(self) -> list[dict[str, Any]]:
@@ -106,7 +118,7 @@ class RunMetrics:
             "verdicts": self.verdicts, "verdicts_comparable": self.comparable, "agreements": self.agreements,
             "critic_agreement": self.agreement_rate, "duration_s": self.duration_s, "interrupted": self.interrupted,
             "reuse": self.reuse.to_dict(), "skills": [s.to_dict() for s in self.skills], "task_file": self.task_file,
-            "tasks": self.tasks,
+            "llm_time": self.llm_time, "tasks": self.tasks,
         }
 
 
@@ -135,7 +147,7 @@ def run_metrics(run: RunDir | Path | str) -> RunMetrics:
                       seed=run.seed, tasks=[_with_failure(t, fold) for t in fold.tasks], verdicts=len(verdicts),
                       comparable=len(comparable), agreements=sum(1 for v in comparable if v.get("agreement") is True),
                       duration_s=round(run.duration_s, 3), interrupted=interrupted, skills=run_skills(run),
-                      task_file=run.task_file)
+                      task_file=run.task_file, calls=LLMTime().add_records(read_jsonl(run.path / "llm.jsonl")))
 
 
 def default_label(runs: list[RunMetrics]) -> str:
@@ -242,6 +254,7 @@ class RunSet:
         per_run = [len(r.completed) / len(r.attempted) for r in self.runs if r.attempted]
         comparable = sum(r.comparable for r in self.runs)
         reuse = reuse_metrics(s for r in self.runs for s in r.skills)
+        llm_time = self.llm_time()
         return {
             "runs": len(self.runs),
             "tasks_attempted": len(attempted),
@@ -261,7 +274,18 @@ class RunSet:
             "agreements": sum(r.agreements for r in self.runs),
             "critic_agreement": _rate(sum(r.agreements for r in self.runs), comparable),
             "reuse": reuse.to_dict(),
+            "llm_s_per_verified_task": llm_time["llm_s_per_verified_task"],
+            "prompt_eval_s": llm_time["total"]["prompt_eval_s"], "generation_s": llm_time["total"]["generation_s"],
+            "cached_share": llm_time["total"]["cached_share"],
+            "llm_time": llm_time,
         }
+
+    def llm_time(self) -> dict[str, Any]:
+        """The LLM time of every run of the set together, per verified task of the set."""
+        calls = LLMTime()
+        for r in self.runs:
+            calls.merge(r.calls)
+        return calls.summary(sum(len(r.completed) for r in self.runs))
 
     def to_dict(self) -> dict[str, Any]:
         data: dict[str, Any] = {"label": self.label, "sources": self.sources, "library": self.library,

@@ -53,6 +53,10 @@ AGGREGATE_ROWS: list[tuple[str, str, Fmt]] = [
     ("mean session duration (s)", "mean_duration_s", lambda v: num(v, 1)),
     ("LLM calls", "llm_calls", str),
     ("LLM latency, total (s)", "llm_latency_s", lambda v: num(v, 1)),
+    ("LLM s per verified task", "llm_s_per_verified_task", lambda v: num(v, 1)),
+    ("prompt evaluation, total (s, server)", "prompt_eval_s", lambda v: num(v, 1)),
+    ("generation, total (s, server)", "generation_s", lambda v: num(v, 1)),
+    ("cached share of prompt tokens", "cached_share", pct),
     ("execution wall time, total (s)", "exec_wall_s", lambda v: num(v, 1)),
 ]
 
@@ -110,6 +114,39 @@ def task_table(run: RunMetrics) -> str:
                      num(float(t.get("llm_latency_s") or 0), 2), num(float(t.get("exec_wall_s") or 0), 2),
                      yes_no(t.get("checks_passed")), yes_no(t.get("critic_success")), str(t.get("skill") or "-")])
     return md_table(header, rows) if rows else "(no finished tasks)"
+
+
+def llm_time_table(llm_time: dict[str, Any]) -> str:
+    """A row per role and the total: where the LLM time went, as the server reported it."""
+    header = ["role", "calls", "LLM s", "prompt eval s", "generation s", "split reported", "load s",
+              "cached share", "prompt tokens (counted)", "prompt tokens evaluated", "completion tokens"]
+
+    def row(name: str, d: dict[str, Any]) -> list[str]:
+        evaluated = d["prompt_tokens_evaluated"]
+        return [name, str(d["calls"]), num(d["llm_s"], 1), num(d["prompt_eval_s"], 1), num(d["generation_s"], 1),
+                f"{d['split_calls']}/{d['calls']}", num(d["load_s"], 1),
+                f"{pct(d['cached_share'])} ({d['cache_calls']}/{d['calls']})", str(d["prompt_tokens"]),
+                "-" if evaluated is None else f"{evaluated} ({d['evaluated_calls']}/{d['calls']})",
+                str(d["completion_tokens"])]
+
+    rows = [row(role, d) for role, d in llm_time["per_role"].items()] + [row("all", llm_time["total"])]
+    return md_table(header, rows)
+
+
+def llm_time_text(sets: list[RunSet]) -> str:
+    """The LLM time section's body: per set, the per-verified-task figure, the role table and what tokens count."""
+    parts = []
+    for s in sets:
+        lt = s.llm_time()
+        if not lt["total"]["calls"]:
+            continue
+        per_task = lt["llm_s_per_verified_task"]
+        head = f"**{s.label}**: " if len(sets) > 1 else ""
+        parts += [head + (f"{num(per_task, 1)} LLM s per verified task ({lt['verified_tasks']} verified)."
+                          if per_task is not None else "no verified task."), "", llm_time_table(lt), ""]
+        parts += [f"- prompt tokens in {n} call(s): {lt['counts'][kind]}"
+                  for kind, n in lt["total"]["prompt_tokens_counted"].items()] + [""]
+    return "\n".join(parts).strip()
 
 
 def skills_table(run: RunMetrics) -> str:
@@ -202,6 +239,9 @@ def render_markdown(sets: list[RunSet], plots: dict[str, Path] | None, out_dir: 
     if origins:
         parts += ["Evaluation:", "", *origins, ""]
     parts += ["## Aggregate", "", aggregate_table(sets), ""]
+    llm_time = llm_time_text(sets)
+    if llm_time:
+        parts += ["## LLM time", "", llm_time, ""]
     tasks = per_task_text(sets)
     if tasks:
         parts += ["## Per task", "", tasks, ""]

@@ -20,8 +20,11 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from rvlab.config import ConfigError, Settings, load_settings
+from rvlab.config import flatten as _flatten
 from rvlab.loop import CurriculumMemory, ResumePoint, TaskStats
+from rvlab.agents.llm.timing import LLMTime
 from rvlab.runs.fold import AttemptRecord, TaskRecord, fold_run
+from rvlab.runs.recorder import read_jsonl
 from rvlab.runs.rundir import RunDir
 
 SECRET_KEYS = ("llm.openai_api_key", "library.qdrant_api_key")
@@ -32,16 +35,6 @@ BACKENDS = ("ollama", "openai", "replay", "scripted")
 
 class ResumeError(ValueError):
     """The run directory cannot be continued (no recorded settings, or settings this version rejects)."""
-
-
-def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
 
 
 def _current_value(settings: Settings | None, dotted: str) -> Any:
@@ -156,6 +149,7 @@ class ResumePlan:
         loop.next_task_id = self.next_task_id
         loop.resume_point = self.point
         loop.wall_offset_s = self.wall_offset_s
+        loop.llm_time = LLMTime().add_records(read_jsonl(Path(self.run_dir) / "llm.jsonl"))
 
     def describe(self) -> str:
         done = [t for t in self.tasks if not t.skipped]

@@ -152,7 +152,7 @@ def make_backend(settings: Settings, notify: Notify = _stderr) -> LLMBackend:
     if llm.record:
         from rvlab.agents.llm.replay import RecordingBackend
 
-        backend = RecordingBackend(backend, llm.record)
+        backend = RecordingBackend(backend, llm.record, settings=settings.to_dict())
     return backend
 
 

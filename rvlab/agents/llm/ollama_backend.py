@@ -7,7 +7,8 @@ which setting to raise); transient failures (resets, 5xx, timeouts, empty output
 exponential backoff up to `llm.retries`.
 
 The small helpers shared with the OpenAI-compatible backend (retries, token estimates, message
-conversion, context-overflow wording) live here too, so each backend module stays self-contained.
+conversion, context-overflow wording) live here too; the limits on one call are in `limits`, and what the
+server says about its time in `timing`.
 """
 
 from __future__ import annotations
@@ -15,9 +16,8 @@ from __future__ import annotations
 import contextlib
 import re
 import sys
-import threading
 import time
-from typing import Any, Callable, Iterable, Iterator, Mapping, TypeVar
+from typing import Any, Callable, Iterable, Mapping, TypeVar
 from urllib.parse import urlsplit
 
 # httpx imports its command-line client (and with it rich, click and pygments) whenever those happen to be
@@ -30,6 +30,8 @@ import ollama  # noqa: E402
 import pydantic  # noqa: E402
 
 from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix
+from rvlab.agents.llm.limits import CallLimits, LimitedTransport, LimitHit, close_stream
+from rvlab.agents.llm.timing import from_ollama
 from rvlab.config import LLMSettings
 from rvlab.textsafe import escape_surrogates
 
@@ -43,10 +45,6 @@ _CONTEXT_WORDS = re.compile(
 )
 TIMEOUT_FIX = ("raise llm.timeout_s (e.g. RVLAB_LLM__TIMEOUT_S=600, or timeout_s under [llm] in rvlab.toml), "
                "use a smaller model, or lower the role's max_tokens")
-DEADLINE_FIX = ("raise llm.deadline_s (e.g. RVLAB_LLM__DEADLINE_S=2400, or deadline_s under [llm] in rvlab.toml), "
-                "use a faster model, or lower the role's max_tokens")
-WIRE_BASE_BYTES = 1 << 20  # headers, envelopes and the final message of one reply, whatever its length
-WIRE_BYTES_PER_TOKEN = 512  # an NDJSON/SSE envelope per streamed token, generously
 
 
 # ---- helpers shared by the HTTP backends ------------------------------------------------------------------
@@ -138,147 +136,6 @@ def deliver(on_token: TokenCallback, piece: str) -> None:
         raise CallbackFailed(exc) from exc
 
 
-# ---- limits on one call: an overall deadline and a reply-size cap --------------------------------------------
-
-
-class LimitHit(Exception):
-    """Raised inside the stream when a call passes its deadline or size cap; carries the user's `LLMError`.
-
-    Not an httpx, OS or value error, so no transport or client error handling catches it on the way out."""
-
-    def __init__(self, error: LLMError) -> None:
-        super().__init__(str(error))
-        self.error = error
-
-
-class CallLimits:
-    """The limits of one `complete()` call, retries included.
-
-    Why both: `llm.timeout_s` is only the longest gap between bytes, so a server that trickles a token every
-    few seconds, or streams without end, is bounded by neither it nor `num_predict`. The deadline bounds the
-    time (`llm.deadline_s`); the cap bounds the reply at `max_tokens x llm.reply_chars_per_token` characters
-    (thinking included) and the bytes on the wire at about as much again plus an envelope per token, so
-    memory and the run directory stay small whatever the server sends.
-    """
-
-    def __init__(self, llm: LLMSettings, max_tokens: int, where: str, *,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self.clock = clock
-        self.deadline_s = float(llm.deadline_s)
-        self.started = clock()
-        self.deadline = self.started + self.deadline_s
-        self.max_tokens = max(1, int(max_tokens))
-        self.per_token = max(1, int(llm.reply_chars_per_token))
-        self.max_chars = self.max_tokens * self.per_token
-        self.max_bytes = WIRE_BASE_BYTES + 6 * self.max_chars + WIRE_BYTES_PER_TOKEN * self.max_tokens
-        self.where = where
-        self.attempts = 0
-        self.chars = 0
-        self.bytes = 0
-
-    def begin_attempt(self) -> None:
-        self.attempts += 1
-        self.chars = self.bytes = 0
-
-    def remaining(self) -> float:
-        return self.deadline - self.clock()
-
-    def expired(self) -> bool:
-        return self.remaining() <= 0
-
-    def check_time(self) -> None:
-        if self.expired():
-            raise LimitHit(self.deadline_error("the reply was still arriving"))
-
-    def add_chars(self, n: int) -> None:
-        self.chars += n
-        if self.chars > self.max_chars:
-            raise LimitHit(LLMError(
-                f"the reply from {self.where} passed {self.max_chars:,} characters without ending "
-                f"(max_tokens {self.max_tokens} x llm.reply_chars_per_token {self.per_token}): the server does "
-                "not honour the token limit", "check the server; raise llm.reply_chars_per_token only if its "
-                "tokens really are that long"))
-
-    def add_bytes(self, n: int) -> None:
-        self.bytes += n
-        if self.bytes > self.max_bytes:
-            raise LimitHit(LLMError(
-                f"{self.where} sent more than {self.max_bytes:,} bytes for one reply (allowed for max_tokens "
-                f"{self.max_tokens} and llm.reply_chars_per_token {self.per_token}): a flood, not an answer",
-                "check that the server is a working model server (and the right host)"))
-
-    def deadline_error(self, why: str) -> LLMError:
-        tries = f"{self.attempts} attempts" if self.attempts != 1 else "1 attempt"
-        return LLMError(f"the call to {self.where} did not finish within llm.deadline_s = {self.deadline_s:g} s "
-                        f"({tries}; {why})", DEADLINE_FIX)
-
-
-class _LimitedStream(httpx.SyncByteStream):
-    """A response body that counts its bytes and watches the deadline as each chunk arrives."""
-
-    def __init__(self, inner: Any, limits: CallLimits) -> None:
-        self._inner = inner
-        self._limits = limits
-
-    def __iter__(self) -> Iterator[bytes]:
-        for chunk in self._inner:
-            self._limits.add_bytes(len(chunk))
-            self._limits.check_time()
-            yield chunk
-
-    def close(self) -> None:
-        close = getattr(self._inner, "close", None)
-        if close is not None:
-            close()
-
-
-class LimitedTransport(httpx.BaseTransport):
-    """An httpx transport that applies the current thread's `CallLimits` to every request it sends: no wait
-    (connect, read, write) longer than the time left, and a body that stops at the byte cap and the deadline.
-
-    Enforced under the client (Ollama's official one reads whole lines), so even one endless line without a
-    newline is cut off after `max_bytes` instead of being buffered whole."""
-
-    def __init__(self, inner: httpx.BaseTransport | None = None) -> None:
-        self.inner = inner or httpx.HTTPTransport()
-        self._local = threading.local()
-
-    @contextlib.contextmanager
-    def limits(self, limits: CallLimits) -> Iterator[CallLimits]:
-        previous = getattr(self._local, "limits", None)
-        self._local.limits = limits
-        try:
-            yield limits
-        finally:
-            self._local.limits = previous
-
-    def handle_request(self, request: httpx.Request) -> httpx.Response:
-        limits: CallLimits | None = getattr(self._local, "limits", None)
-        if limits is not None:
-            limits.check_time()
-            left = max(0.001, limits.remaining())
-            timeout = dict(request.extensions.get("timeout") or {})
-            for key in ("connect", "read", "write", "pool"):
-                value = timeout.get(key)
-                timeout[key] = left if value is None else min(float(value), left)
-            request.extensions["timeout"] = timeout
-        response = self.inner.handle_request(request)
-        if limits is not None:
-            response.stream = _LimitedStream(response.stream, limits)
-        return response
-
-    def close(self) -> None:
-        self.inner.close()
-
-
-def close_stream(stream: Any) -> None:
-    """End a streaming response now (a generator left to the garbage collector keeps its connection open)."""
-    close = getattr(stream, "close", None)
-    if close is not None:
-        with contextlib.suppress(Exception):
-            close()
-
-
 def normalize_host(host: str) -> str:
     """A full URL with scheme and port, by Ollama's own rules: `host` or `host:port` without a scheme means
     http on 11434; an explicit `http://host` means port 80 and `https://host` 443 (as `ollama` reads it)."""
@@ -295,6 +152,24 @@ def normalize_host(host: str) -> str:
     if ":" in hostname:
         hostname = f"[{hostname}]"
     return f"{parts.scheme}://{hostname}:{parts.port or default_port}{parts.path.rstrip('/')}"
+
+
+def role_stop(llm: LLMSettings, role: str) -> list[str]:
+    """The role's stop sequences (`llm.roles.<role>.stop`); none for a role the settings do not know."""
+    settings = llm.roles.get(role)
+    return [s for s in settings.stop if s] if settings is not None else []
+
+
+def keep_alive_value(text: str) -> str | float | None:
+    """`llm.ollama_keep_alive` as Ollama reads it: a number means seconds (a string of digits would be read as a
+    duration without a unit and refused), anything else a Go duration; "" leaves it to the server."""
+    text = (text or "").strip()
+    if not text:
+        return None
+    try:
+        return float(text) if "." in text else int(text)
+    except ValueError:
+        return text
 
 
 def http_timeout(timeout_s: float) -> httpx.Timeout:
@@ -345,6 +220,7 @@ class OllamaBackend:
         self.backoff_s = backoff_s
         self.sleep = sleep
         self.on_retry = on_retry
+        self.keep_alive = keep_alive_value(llm.ollama_keep_alive)
 
     def describe(self) -> str:
         return f"ollama {self.llm.model}{role_models_suffix(self.llm)} at {self.host}"
@@ -373,6 +249,9 @@ class OllamaBackend:
         options: dict[str, Any] = {"temperature": temperature, "num_predict": max_tokens}
         if self.llm.ollama_num_ctx > 0:
             options["num_ctx"] = self.llm.ollama_num_ctx
+        stop = role_stop(self.llm, role)
+        if stop:
+            options["stop"] = stop
         fmt = json_schema if (json_schema is not None and self.llm.structured_output) else None
         retried: list[str] = []
         started = time.monotonic()
@@ -395,6 +274,7 @@ class OllamaBackend:
             extra["thinking_chars"] = len(thinking)
         if final.total_duration:
             extra["server_total_s"] = final.total_duration / 1e9
+        extra["server_timing"] = from_ollama(final).to_dict()
         prompt_tokens, completion_tokens = final.prompt_eval_count, final.eval_count
         if prompt_tokens is None:
             prompt_tokens = estimate_prompt_tokens(msgs)
@@ -427,7 +307,8 @@ class OllamaBackend:
         try:
             limits.check_time()
             if self.stream:
-                stream = self.client.chat(model=model, messages=msgs, stream=True, options=options, format=fmt)
+                stream = self.client.chat(model=model, messages=msgs, stream=True, options=options, format=fmt,
+                                          keep_alive=self.keep_alive)
                 try:
                     for part in stream:
                         piece = escape_surrogates(part.message.content or "")
@@ -447,7 +328,8 @@ class OllamaBackend:
                 finally:
                     close_stream(stream)
             else:
-                final = self.client.chat(model=model, messages=msgs, stream=False, options=options, format=fmt)
+                final = self.client.chat(model=model, messages=msgs, stream=False, options=options, format=fmt,
+                                         keep_alive=self.keep_alive)
                 pieces.append(escape_surrogates(final.message.content or ""))
                 thinking.append(escape_surrogates(final.message.thinking or ""))
                 limits.add_chars(len(pieces[0]) + len(thinking[0]))
@@ -538,6 +420,6 @@ def _short(exc: BaseException, limit: int = 200) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
-__all__ = ["CallLimits", "LimitHit", "LimitedTransport", "OllamaBackend", "call_with_retries", "estimate_tokens",
+__all__ = ["OllamaBackend", "call_with_retries", "estimate_tokens",
            "estimate_prompt_tokens", "message_dicts",
-           "normalize_host", "looks_like_context_overflow"]
+           "normalize_host", "looks_like_context_overflow", "role_stop", "keep_alive_value"]

@@ -3,10 +3,11 @@
 Plain httpx rather than the `openai` package: one small request shape, no extra dependency, and the
 same error mapping and retry policy as the Ollama backend. Token counts come from the server's `usage`
 (requested in streams with `stream_options.include_usage`); a server that sends none gets a rough
-estimate that is marked as such in `extra`, never passed off as a count.
+estimate that is marked as such in `extra`, never passed off as a count. The cached part of the prompt
+(`usage.prompt_tokens_details.cached_tokens`) and llama.cpp's `timings` go into `extra["server_timing"]`.
 
-Servers differ in which optional request fields they accept: if one rejects `stream_options` or
-`response_format` with a 400 naming it, the field is dropped for this and later requests (noted in
+Servers differ in which optional request fields they accept: if one rejects `stream_options`,
+`response_format` or `stop` with a 400 naming it, the field is dropped for this and later requests (noted in
 `extra["dropped_fields"]`) instead of failing the run.
 
 Every call is bounded like the Ollama backend's (`CallLimits`: `llm.deadline_s` overall, a reply cap of
@@ -26,15 +27,12 @@ sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]  # keeps r
 import httpx  # noqa: E402
 
 from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix
+from rvlab.agents.llm.limits import CallLimits, LimitedTransport, LimitHit, close_stream
 from rvlab.agents.llm.ollama_backend import (
     TIMEOUT_FIX,
     CallbackFailed,
-    CallLimits,
-    LimitedTransport,
-    LimitHit,
     RetryCallback,
     call_with_retries,
-    close_stream,
     deliver,
     estimate_prompt_tokens,
     estimate_tokens,
@@ -42,11 +40,15 @@ from rvlab.agents.llm.ollama_backend import (
     looks_like_context_overflow,
     message_dicts,
     overflow_error,
+    role_stop,
 )
+from rvlab.agents.llm.timing import from_openai
 from rvlab.config import LLMSettings
 from rvlab.textsafe import escape_surrogates
 
-OPTIONAL_FIELDS = ("stream_options", "response_format")
+OPTIONAL_FIELDS = ("stream_options", "response_format", "stop")
+Reply = tuple[str, dict[str, Any] | None, str | None, str, dict[str, Any] | None]
+"""(text, usage, finish_reason, served model, llama.cpp timings) of one attempt."""
 ESTIMATE_NOTE = "rough estimate (about 4 characters a token): the server sent no usage"
 
 
@@ -121,6 +123,9 @@ class OpenAIBackend:
                                 "max_tokens": max_tokens, "stream": self.stream}
         if self.stream:
             body["stream_options"] = {"include_usage": True}
+        stop = role_stop(self.llm, role)
+        if stop:
+            body["stop"] = stop[:4]  # OpenAI's API takes at most 4
         if json_schema is not None and self.llm.structured_output:
             body["response_format"] = {"type": "json_schema",
                                        "json_schema": {"name": f"rvlab_{role}", "schema": json_schema}}
@@ -129,7 +134,7 @@ class OpenAIBackend:
         started = time.monotonic()
         limits = CallLimits(self.llm, max_tokens, f"the server at {self.base_url}")
 
-        def attempt() -> tuple[str, dict[str, Any] | None, str | None, str]:
+        def attempt() -> Reply:
             while True:
                 payload = {k: v for k, v in body.items() if k not in self.unsupported}
                 try:
@@ -140,7 +145,7 @@ class OpenAIBackend:
 
         scope = self.transport.limits(limits) if self.transport is not None else contextlib.nullcontext()
         with scope:
-            (text, usage, finish, served_model), attempts = call_with_retries(
+            (text, usage, finish, served_model, timings), attempts = call_with_retries(
                 attempt, retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep,
                 on_retry=self.on_retry, log=retried, limits=limits)
         latency = time.monotonic() - started
@@ -157,13 +162,14 @@ class OpenAIBackend:
         else:
             prompt_tokens, completion_tokens = estimate_prompt_tokens(msgs), estimate_tokens(text)
             extra["usage_estimated"] = ESTIMATE_NOTE
+        extra["server_timing"] = from_openai(usage, timings).to_dict()
         return LLMResponse(text=text, prompt_tokens=prompt_tokens, completion_tokens=completion_tokens,
                            latency_s=latency, model=served_model or model, backend=self.name, extra=extra)
 
     # ---- one attempt ---------------------------------------------------------------------------------
 
     def _once(self, payload: dict[str, Any], model: str, on_token: TokenCallback | None,
-              limits: CallLimits) -> tuple[str, dict[str, Any] | None, str | None, str]:
+              limits: CallLimits) -> Reply:
         limits.begin_attempt()
         try:
             limits.check_time()
@@ -174,14 +180,14 @@ class OpenAIBackend:
                         self._raise_status(r.status_code, r.text, model, payload)
                     lines = r.iter_lines()
                     try:
-                        text, usage, finish, served = self._read_sse(lines, on_token, limits)
+                        text, usage, finish, served, timings = self._read_sse(lines, on_token, limits)
                     finally:
                         close_stream(lines)
             else:
                 r = self.http.post("/chat/completions", json=payload)
                 if r.status_code >= 400:
                     self._raise_status(r.status_code, r.text, model, payload)
-                text, usage, finish, served = self._read_json(r, on_token, limits)
+                text, usage, finish, served, timings = self._read_json(r, on_token, limits)
         except CallbackFailed as failed:
             raise failed.original from None
         except LimitHit as hit:
@@ -197,12 +203,12 @@ class OpenAIBackend:
             raise LLMError(f"{model} at {self.base_url} returned empty output (finish_reason={finish!r})",
                            "retry; if it persists try another model (or llm.structured_output = false)",
                            transient=True)
-        return text, usage, finish, served
+        return text, usage, finish, served, timings
 
-    def _read_sse(self, lines: Any, on_token: TokenCallback | None, limits: CallLimits | None = None
-                  ) -> tuple[str, dict[str, Any] | None, str | None, str]:
+    def _read_sse(self, lines: Any, on_token: TokenCallback | None, limits: CallLimits | None = None) -> Reply:
         pieces: list[str] = []
         usage: dict[str, Any] | None = None
+        timings: dict[str, Any] | None = None
         finish: str | None = None
         served = ""
         done = False
@@ -226,6 +232,8 @@ class OpenAIBackend:
             served = chunk.get("model") or served
             if chunk.get("usage"):
                 usage = chunk["usage"]
+            if isinstance(chunk.get("timings"), dict):  # llama.cpp: on the last chunk
+                timings = chunk["timings"]
             for choice in chunk.get("choices") or []:
                 piece = escape_surrogates(str((choice.get("delta") or {}).get("content") or ""))
                 if limits is not None:
@@ -238,10 +246,10 @@ class OpenAIBackend:
         if not done and finish is None:
             raise LLMError(f"the stream from {self.base_url} ended early (no finish_reason, no [DONE])",
                            "retry; if it persists, check the server's log", transient=True)
-        return "".join(pieces), usage, finish, served
+        return "".join(pieces), usage, finish, served, timings
 
     def _read_json(self, r: httpx.Response, on_token: TokenCallback | None, limits: CallLimits | None = None
-                   ) -> tuple[str, dict[str, Any] | None, str | None, str]:
+                   ) -> Reply:
         try:
             data = r.json()
             choice = data["choices"][0]
@@ -252,7 +260,8 @@ class OpenAIBackend:
             limits.add_chars(len(text))
         if text and on_token is not None:
             deliver(on_token, text)
-        return text, data.get("usage"), choice.get("finish_reason"), data.get("model") or ""
+        timings = data.get("timings") if isinstance(data.get("timings"), dict) else None
+        return text, data.get("usage"), choice.get("finish_reason"), data.get("model") or "", timings
 
     # ---- errors ------------------------------------------------------------------------------------------
 

@@ -9,7 +9,8 @@ so the n-th request must have the recorded role and the recorded prompt; otherwi
 error naming the request that diverged and where.
 
 File format (one JSON object a line):
-  {"kind": "header", "format": "rvlab-llm-recording", "version": 1, "backend": ..., "describe": ..., "started": ...}
+  {"kind": "header", "format": "rvlab-llm-recording", "version": 1, "backend": ..., "describe": ..., "started": ...,
+   "settings": {the run's settings, secrets masked} (recordings made before this was added have none)}
   {"kind": "exchange", "seq": 0, "role": ..., "model": ..., "temperature": ..., "max_tokens": ...,
    "json_schema": ..., "messages": [{"role", "content"}], "response": {LLMResponse fields} | null,
    "error": {"message", "fix", "transient"} | null}
@@ -17,6 +18,10 @@ Recorded errors (`LLMError`) are replayed as the same errors, so failure paths r
 response keeps the recorded text, token counts, latency and model (they describe the recorded model's
 work, so reports of a replay match the original) but says `backend="replay"`, with the recorded
 backend in `extra["recorded_backend"]`.
+
+A recording carries the settings it was made with; `apply_recorded_settings` puts the ones that shape the
+run's requests (scene, seed, sandbox, loop, models) back before a replay, so `--llm replay --replay FILE`
+alone reproduces the run. Flags given on the command line still win (and are named in the notice).
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ import re
 import threading
 import time
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Callable, Mapping, TextIO
 
 from rvlab.agents.llm.base import LLMBackend, LLMError, LLMResponse, Message, TokenCallback
 from rvlab.agents.llm.ollama_backend import message_dicts, strip_fix
@@ -48,7 +53,7 @@ class RecordingBackend:
     `name` is the wrapped backend's: the answers come from it, the recording only watches.
     """
 
-    def __init__(self, inner: LLMBackend, path: str | Path) -> None:
+    def __init__(self, inner: LLMBackend, path: str | Path, settings: Mapping[str, Any] | None = None) -> None:
         self.inner = inner
         self.name = inner.name
         self.path = Path(path).expanduser()
@@ -56,8 +61,11 @@ class RecordingBackend:
         self._lock = threading.Lock()
         self._seq = 0
         self._file: TextIO | None = self.path.open("w", encoding="utf-8")
-        self._write({"kind": "header", "format": FORMAT, "version": VERSION, "backend": inner.name,
-                     "describe": inner.describe(), "started": _iso_now()})
+        header: dict[str, Any] = {"kind": "header", "format": FORMAT, "version": VERSION, "backend": inner.name,
+                                  "describe": inner.describe(), "started": _iso_now()}
+        if settings is not None:
+            header["settings"] = dict(settings)
+        self._write(header)
 
     def describe(self) -> str:
         return f"{self.inner.describe()} (recording to {self.path})"
@@ -136,11 +144,21 @@ def load_recording(path: str | Path) -> tuple[dict[str, Any], list[Exchange]]:
         raise LLMError(f"replay file {file} does not exist", "record one with --record FILE, then --replay FILE")
     header: dict[str, Any] = {}
     exchanges: list[Exchange] = []
-    for number, raw in enumerate(file.read_text(encoding="utf-8").splitlines(), start=1):
+    try:
+        text = file.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise LLMError(f"replay file {file} is not a recording: byte {exc.start} is not UTF-8 text (a binary file?)",
+                       "pass a file written by --record FILE") from None
+    except OSError as exc:
+        raise LLMError(f"cannot read replay file {file}: {exc.strerror or exc}", "check the path and its permissions")
+    # "\n" only: a recorded prompt may hold U+2028 and other characters that str.splitlines also ends lines at
+    for number, raw in enumerate(text.split("\n"), start=1):
         if not raw.strip():
             continue
         try:
             obj = json.loads(raw)
+            if not isinstance(obj, dict):
+                raise ValueError("not a JSON object")
             kind = obj.get("kind")
             if kind == "header":
                 header = obj
@@ -150,14 +168,85 @@ def load_recording(path: str | Path) -> tuple[dict[str, Any], list[Exchange]]:
             exchanges.append(Exchange(seq=int(obj["seq"]), role=str(obj["role"]),
                                       messages=message_dicts(obj["messages"]), response=obj.get("response"),
                                       error=obj.get("error"), line=number))
-        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        except (ValueError, KeyError, TypeError, AttributeError, RecursionError) as exc:
             # A truncated last line is what a killed recording leaves; anything else is a corrupt file.
-            raise LLMError(f"replay file {file}, line {number}: not a recorded exchange ({exc})",
+            detail = " ".join(str(exc).split())[:120]
+            raise LLMError(f"replay file {file}, line {number}: not a recorded exchange ({detail})",
                            "use a file written by --record (a run killed mid-write may leave a partial last "
                            "line: delete it)") from None
     if header and header.get("format") != FORMAT:
         raise LLMError(f"replay file {file} is not an rvlab LLM recording", "pass a file written by --record")
+    if not exchanges:
+        raise LLMError(f"replay file {file} holds no recorded exchanges", "pass a file written by --record FILE "
+                       "during a run that asked the LLM something")
     return header, exchanges
+
+
+# ---- the settings a recording was made with ----------------------------------------------------------------
+
+REPLAYED_SETTINGS = ("sim.scene", "sim.seed", "sim.speed", "sandbox.", "loop.", "llm.model", "llm.structured_output",
+                     "llm.roles.")
+"""Dotted keys (or prefixes) of the settings that decide which requests a run makes; the rest (home, library,
+hosts, timeouts, min_success) are the replaying user's own."""
+NOT_REPLAYED = ("loop.min_success",)
+
+
+def _current(settings: Any, dotted: str) -> Any:
+    node = settings
+    for part in dotted.split("."):
+        node = node.get(part) if isinstance(node, dict) else getattr(node, part, None)
+    return node
+
+
+def recorded_settings(header: Mapping[str, Any]) -> dict[str, Any]:
+    """The replayed settings of a recording's header as dotted keys; {} for a recording without settings."""
+    from rvlab.config import flatten
+
+    stored = header.get("settings")
+    if not isinstance(stored, Mapping):
+        return {}
+    return {k: v for k, v in flatten(stored).items()
+            if k not in NOT_REPLAYED and any(k == p or (p.endswith(".") and k.startswith(p)) for p in REPLAYED_SETTINGS)}
+
+
+def apply_recorded_settings(settings: Any, explicit: Mapping[str, Any] | None = None,
+                            notify: Callable[[str], None] | None = None) -> list[str]:
+    """Before a replay (`llm.backend = replay`, or `auto` with `llm.replay` set): set the recording's settings on
+    `settings` in place, except keys in `explicit` (the command line's flags, None = not given), and say which
+    changed in one line through `notify`. Returns the changed keys. A recording without settings changes nothing.
+
+    Raises `ConfigError` (bad input, exit 2) for a file that is not a recording or whose settings are invalid now.
+    """
+    from rvlab.config import ConfigError, set_dotted, validate
+
+    llm = settings.llm
+    if not llm.replay or llm.backend not in ("replay", "auto"):
+        return []
+    try:
+        header, _ = load_recording(llm.replay)
+    except LLMError as err:
+        raise ConfigError(str(err)) from None
+    given = {k for k, v in (explicit or {}).items() if v is not None}
+    changed, kept = [], []
+    for key, value in recorded_settings(header).items():
+        now = _current(settings, key)
+        if now == value:
+            continue
+        if key in given:
+            kept.append(f"{key} = {now!r} (recorded {value!r})")
+            continue
+        try:
+            set_dotted(settings, key, value, f"the settings recorded in {llm.replay}")
+        except ConfigError as exc:
+            raise ConfigError(f"{exc} (the recording was made by another rvlab version?)") from None
+        changed.append(f"{key} = {value!r} (was {now!r})")
+    validate(settings)
+    if notify is not None and (changed or kept):
+        line = f"replay: using the settings recorded in {llm.replay}: " + (", ".join(changed) or "none differ")
+        if kept:
+            line += "; kept from the command line: " + ", ".join(kept) + " (the replay may diverge)"
+        notify(line)
+    return [c.split(" = ", 1)[0] for c in changed]
 
 
 def _first_difference(a: str, b: str) -> int:
@@ -254,4 +343,5 @@ class ReplayBackend:
                            backend=self.name, extra=extra)
 
 
-__all__ = ["RecordingBackend", "ReplayBackend", "load_recording", "describe_divergence"]
+__all__ = ["RecordingBackend", "ReplayBackend", "apply_recorded_settings", "describe_divergence", "load_recording",
+           "recorded_settings"]
