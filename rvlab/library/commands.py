@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -99,10 +100,17 @@ def cmd_skills_list(args: argparse.Namespace, settings: Any, lib: SkillLibrary) 
     widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(("NAME", "VER", "STATUS", "OK/USES", "TAGS"))]
     widths[4] = min(widths[4], 24)
     header = ("NAME", "VER", "STATUS", "OK/USES", "TAGS", "DESCRIPTION")
+    # the description gets what the terminal has left (COLUMNS, or 100 when not a terminal), at least 20;
+    # in a narrow terminal the tags give way first
+    columns = shutil.get_terminal_size((100, 24)).columns
+    overflow = sum(widths) + 2 * len(widths) + 20 - columns
+    if overflow > 0:
+        widths[4] = max(8, widths[4] - overflow)
+    description = max(20, columns - sum(widths) - 2 * len(widths))
     print("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  " + header[5])
     for row in rows:
         cells = [_short(c, w).ljust(w) for c, w in zip(row[:5], widths)]
-        print("  ".join(cells) + "  " + _short(row[5], 70))
+        print("  ".join(cells) + "  " + _short(row[5], description))
     print(f"{len(records)} skills in {lib.root}")
     return 0
 
@@ -150,11 +158,25 @@ def cmd_skills_show(args: argparse.Namespace, settings: Any, lib: SkillLibrary) 
 def _check_search(args: argparse.Namespace) -> None:
     if args.k is not None and args.k < 1:
         raise _usage("-k must be at least 1")
+    if not str(args.query).strip():
+        raise _usage('QUERY is empty; say what the skill should do, e.g. rvlab skills search "stack two cubes"')
+
+
+def _load_embedder(lib: SkillLibrary) -> None:
+    """The model takes seconds to load (tens on a busy machine): say so instead of sitting silent."""
+    embedder = lib.embedder
+    if getattr(embedder, "loaded", True):
+        return
+    _progress("loading the embedding model (all-MiniLM-L6-v2; once per process) ...")
+    started = time.perf_counter()
+    embedder.load()
+    _progress(f"embedding model loaded in {time.perf_counter() - started:.1f} s")
 
 
 @_command(_check_search)
 def cmd_skills_search(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
     k = args.k if args.k is not None else max(1, settings.loop.top_k)
+    _load_embedder(lib)
     hits = lib.search(args.query, k)
     if getattr(args, "json", False):
         _emit({"query": args.query, "results": [h.to_dict() for h in hits]})
@@ -260,9 +282,48 @@ def cmd_skills_add(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -
 
 @_command()
 def cmd_skills_rm(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.deps import callers
+    from rvlab.library.store import parse_ref
+
+    name, pinned = parse_ref(args.name)
+    versions = lib.versions(name)
+    last = pinned is None or versions == [pinned]  # after this, no version of the name is left
+    users = callers(lib, name) if versions and last else []
+    if users and not getattr(args, "force", False):
+        _err(f"{name} is called by {', '.join(users)}; they would fail with 'no skill named {name}'. "
+             "Remove those first, or give --force (it can be put back with `rvlab skills restore "
+             f"{args.name}`)")
+        return 1
     removed = lib.remove(args.name)
     refs = ", ".join(r.ref for r in removed) or args.name
-    print(f"removed {refs} (the files are in {lib.root / 'trash'})")
+    if users:
+        print(f"rvlab: warning: {', '.join(users)} call {name}, which is gone now", file=sys.stderr)
+    print(f"removed {refs} to the trash ({lib.root / 'trash'}); put it back with `rvlab skills restore "
+          f"{args.name}`")
+    return 0
+
+
+@_command()
+def cmd_skills_trash(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.trash import list_trash
+
+    entries = list_trash(lib)
+    if getattr(args, "json", False):
+        _emit({"library": str(lib.root), "trash": [e.to_dict() for e in entries]})
+        return 0
+    for e in entries:
+        print(f"{e.name}  v{','.join(map(str, e.versions))}  removed {e.batch[:15]}  {e.path}")
+    print(f"{len(entries)} removed skill(s) in {lib.root / 'trash'}"
+          + ("; put one back with `rvlab skills restore NAME[@V]`" if entries else ""))
+    return 0
+
+
+@_command()
+def cmd_skills_restore(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
+    from rvlab.library.trash import restore
+
+    restored = restore(lib, args.name)
+    print(f"restored {', '.join(r.ref for r in restored)} from the trash")
     return 0
 
 
@@ -323,8 +384,17 @@ def cmd_skills_export(args: argparse.Namespace, settings: Any, lib: SkillLibrary
 
 
 def _check_import(args: argparse.Namespace) -> None:
+    import tarfile
+
     if not Path(args.archive).is_file():
         raise _usage(f"{args.archive}: no such file")
+    try:
+        is_archive = tarfile.is_tarfile(args.archive)
+    except OSError as exc:
+        raise _usage(f"{args.archive}: cannot be read ({exc.strerror or exc})") from None
+    if not is_archive:
+        raise _usage(f"{args.archive}: not a tar archive (gzip, bz2, xz or plain); give one written by "
+                     "`rvlab skills export`")
 
 
 @_command(_check_import)

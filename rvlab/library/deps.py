@@ -72,3 +72,15 @@ def render_tree(node: DepNode) -> list[str]:
 
     walk(node, "")
     return lines
+
+
+def callers(library: "SkillLibrary", name: str) -> list[str]:
+    """The stored skills (NAME@V, any version) whose code calls `name`: what breaks when `name` is removed."""
+    found = []
+    for record in library.list():
+        if record.name == name:
+            continue
+        for version in library.records(record.name):
+            if name in version.calls:
+                found.append(version.ref)
+    return found
