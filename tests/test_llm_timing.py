@@ -70,6 +70,7 @@ def test_a_proxy_that_sends_one_eval_duration_gives_no_split(fake: FakeOllama) -
     r = ask(ollama(fake))
     timing = r.extra["server_timing"]
     assert timing["prompt_eval_s"] is None and timing["generation_s"] is None and timing["server_total_s"] == 4.0
+    assert timing["prompt_counted"] == "proxy" and timing["prompt_evaluated"] is None  # the shim's count is all tokens
     totals = LLMTime()
     totals.add("planner", r.latency_s, r.extra, r.prompt_tokens, r.completion_tokens)
     line = describe_llm_time(totals.summary(verified=1))

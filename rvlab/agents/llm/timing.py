@@ -29,6 +29,8 @@ COUNTS = {
                  "counted)",
     "all": "all prompt tokens, cached ones included (the OpenAI-compatible usage.prompt_tokens)",
     "estimate": "a rough estimate (about 4 characters a token): the server reported no count",
+    "proxy": "prompt_eval_count from an Ollama API that reports no prompt_eval_duration: a proxy (such as "
+             "ollama_shim.py in front of llama.cpp) whose count may include cached tokens",
 }
 UNREPORTED = "not reported (the scripted stand-in, or a recording made before server timings were kept)"
 
@@ -69,10 +71,12 @@ def from_ollama(final: Any) -> ServerTiming:
     raw = {name: get(name) for name in OLLAMA_FIELDS if get(name) is not None}
     prompt_eval_s = _seconds(raw.get("prompt_eval_duration"), 1e9)
     generation_s = _seconds(raw.get("eval_duration"), 1e9)
-    if prompt_eval_s is None:  # eval_duration alone may cover the whole call (a proxy's): no split
+    counted = "evaluated" if "prompt_eval_count" in raw else "estimate"
+    if prompt_eval_s is None:  # a proxy's: eval_duration alone may cover the whole call, the count all tokens
         generation_s = None
-    return ServerTiming(api="ollama", prompt_counted="evaluated" if "prompt_eval_count" in raw else "estimate",
-                        prompt_evaluated=_int(raw.get("prompt_eval_count")),
+        counted = "proxy" if counted == "evaluated" else counted
+    return ServerTiming(api="ollama", prompt_counted=counted,
+                        prompt_evaluated=_int(raw.get("prompt_eval_count")) if counted == "evaluated" else None,
                         completion_tokens=_int(raw.get("eval_count")), prompt_eval_s=prompt_eval_s,
                         generation_s=generation_s, load_s=_seconds(raw.get("load_duration"), 1e9),
                         server_total_s=_seconds(raw.get("total_duration"), 1e9), reported=raw)
