@@ -314,10 +314,13 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
             results.append({"name": spec.name, "description": spec.description, "scene": key[0], "seed": key[1],
                             "checks_origin": given.checks_origin, "critic_only": given.critic_only,
                             "valid": given.proposal is not None, "problems": given.problems, "checks": checks,
+                            "repairs": list(given.proposal.repairs) if given.proposal is not None else [],
                             "decomposition": subgoals,
                             "tokens": sum(c.response.prompt_tokens + c.response.completion_tokens for c in given.calls),
                             "llm_calls": len(given.calls)})
-            line = (f"{spec.name}: checks {given.checks_origin}: {describe_checks(checks)}" if checks else
+            mended = given.proposal.repairs if given.proposal is not None else []
+            line = (f"{spec.name}: checks {given.checks_origin}: {describe_checks(checks)}"
+                    + (f" (mended: {'; '.join(mended)})" if mended else "") if checks else
                     f"{spec.name}: {'critic-only (no checks)' if given.proposal is not None else 'cannot run'}"
                     + (f": {'; '.join(given.problems[:2])}" if given.problems else ""))
             print(line, file=err if as_json else out, flush=True)

@@ -228,10 +228,10 @@ def test_overlapping_targets_say_where_both_objects_are_now():
 ])
 def test_checks_no_final_state_can_pass_are_refused(goal, named):
     """The 1.5B model wrote on_table for every cube of a tower as well as the stack: validation accepted a task
-    that could never be verified. The bottom cube on the table is fine; the upper one is a contradiction."""
+    that could never be verified. The bottom cube on the table is fine; the upper one is a contradiction.
+    (An LLM reply is mended instead, rvlab.agents.repair; these are checks as a person gives them.)"""
     checks = [goal, {"check": "on_table", "obj": "cube_red"}, {"check": "on_table", "obj": "cube_green"}]
-    p, problems = parse(proposal(checks=checks))
-    assert p is None
+    problems = cur.validate_proposal(cur.TaskProposal("t", "t", "", checks, 3), OBS)
     clash = [x for x in problems if "contradicts" in x]
     assert clash == [f"on_table(obj=cube_green) contradicts {named}: an object cannot rest on the table and there "
                      "at once; drop one of the two checks"], problems

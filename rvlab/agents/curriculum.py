@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
+from rvlab.agents.repair import repair_checks
 from rvlab.agents import prompts
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
@@ -52,6 +53,7 @@ class TaskProposal:
     required_skills: list[str] = field(default_factory=list)
     source: str = "curriculum"  # curriculum | user | suite | ladder (fallback when every LLM reply was invalid)
     checks_origin: str = ""  # given tasks: given | phrase_rules | llm | none (rvlab.tasks.given)
+    repairs: list[str] = field(default_factory=list)  # mends made to an LLM's checks (rvlab.agents.repair)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -61,7 +63,8 @@ class TaskProposal:
         return cls(name=str(data["name"]), description=str(data.get("description", "")),
                    success_criteria=str(data.get("success_criteria", "")), checks=list(data.get("checks", [])),
                    difficulty=int(data.get("difficulty", 1)), required_skills=list(data.get("required_skills", [])),
-                   source=str(data.get("source", "curriculum")), checks_origin=str(data.get("checks_origin", "")))
+                   source=str(data.get("source", "curriculum")), checks_origin=str(data.get("checks_origin", "")),
+                   repairs=[str(r) for r in data.get("repairs", [])])
 
     def to_prompt_text(self) -> str:
         """The task as every other prompt shows it; `Checks:` is one JSON line (read back by `task_from_text`)."""
@@ -474,6 +477,7 @@ def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *
     proposal, problems = proposal_from_data(data, source)
     if proposal is None:
         return None, problems
+    proposal.checks, proposal.repairs = repair_checks(proposal.checks)
     problems = validate_proposal(proposal, observation, completed, require_checks=require_checks)
     return (None, problems) if problems else (proposal, [])
 

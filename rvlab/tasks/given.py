@@ -79,6 +79,7 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
             derived = result.proposal
             checks = derived.checks
             proposal = _proposal(spec, checks, source)
+            proposal.repairs = list(derived.repairs)
             if spec.difficulty is None:
                 proposal.difficulty = max(derived.difficulty, _difficulty(spec, checks))
             return GivenTask(spec, proposal, "llm", calls=list(result.calls))
