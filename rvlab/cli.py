@@ -243,6 +243,12 @@ def build_parser() -> argparse.ArgumentParser:
     _llm_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.config_show:cmd_config")
+
+    # completion
+    p = add("completion", "print a shell completion script; e.g. bash: source <(rvlab completion bash), "
+            "zsh: the same in ~/.zshrc, fish: rvlab completion fish > ~/.config/fish/completions/rvlab.fish")
+    p.add_argument("shell", choices=["bash", "zsh", "fish"], help="the shell to complete in")
+    p.set_defaults(handler="rvlab.completion:cmd_completion")
     _json_anywhere(parser)
     return parser
 
