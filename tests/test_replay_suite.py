@@ -1,5 +1,6 @@
 """Regression: recorded real sessions with qwen2.5-coder:1.5b on the held-out suite (scenes/suites/offladder.toml)
-replay to the same outcomes: once from the library that model learned on the ladder (the ladder recording of
+replay to the same outcomes (the first 12 tasks: 8 verified from the ladder-learned library, 7 from the seed
+skills): once from the library that model learned on the ladder (the ladder recording of
 tests/test_replay_small_model.py is replayed first to rebuild it), once from the seed skills only; and the
 recorded derivation of checks from ten free-text phrasings (`--dry-run`) replays to the same checks.
 
@@ -46,6 +47,7 @@ def ladder_library(tmp_path_factory) -> Path:
     return home / "library"
 
 
+@pytest.mark.timeout(900)  # the first one also rebuilds the ladder library (a nine-task replay)
 @pytest.mark.parametrize("condition", ["learned", "seed"])
 def test_recorded_suite_runs_replay_to_the_same_outcomes(condition, ladder_library, tmp_path):
     expected = json.loads((FIXTURES / f"suite-{condition}.expected.json").read_text())
