@@ -220,7 +220,8 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
     code, why = exit_status(summary, settings.loop.min_success)
     if as_json:
         print(table, file=err)
-        print(json.dumps(json_summary(summary) | {"exit_code": code, "exit_reason": why}), file=out)
+        print(json.dumps(json_summary(summary) | {"exit_code": code, "exit_reason": why,
+                                                   "run_dir": str(session.recorder.dir)}), file=out)
     else:
         print(table, file=out)
     if why:

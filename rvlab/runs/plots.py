@@ -45,6 +45,17 @@ def _integer_axis(ax: Any, top: float) -> None:
     ax.set_ylim(0, top * 1.3)
 
 
+def _no_data(ax: Any, empty: bool) -> None:
+    """An empty evaluation (no task attempted) says so instead of drawing blank axes."""
+    if empty:
+        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="#777777",
+                fontsize=14)
+
+
+def _attempted(sets: list[RunSet]) -> int:
+    return sum(len(r.attempted) for s in sets for r in s.runs)
+
+
 def _run_labels(sets: list[RunSet]) -> list[str]:
     many = len(sets) > 1
     return [(f"{chr(65 + i)}{j + 1}" if many else f"run {j + 1}")
@@ -71,6 +82,7 @@ def plot_success_rates(sets: list[RunSet], path: Path) -> Path:
     ax.set_yticks(range(0, 101, 20))
     ax.set_ylabel("% of attempted tasks (dots: single runs)")
     ax.set_title(PLOTS["success_rates"])
+    _no_data(ax, _attempted(sets) == 0)
     ax.legend(fontsize=8, loc="upper center", ncol=len(sets))
     return _save(fig, path)
 
@@ -94,6 +106,7 @@ def plot_per_run(sets: list[RunSet], path: Path) -> Path:
     _integer_axis(ax, max(bottom + [1]))
     ax.set_ylabel("tasks")
     ax.set_title(PLOTS["per_run"])
+    _no_data(ax, not any(bottom))
     ax.legend(fontsize=8, loc="upper center", ncol=4)
     return _save(fig, path)
 
@@ -110,6 +123,7 @@ def plot_latency_vs_exec(sets: list[RunSet], path: Path) -> Path:
     ax.set_xlabel("LLM latency per task (s)")
     ax.set_ylabel("execution wall time per task (s)")
     ax.set_title(PLOTS["latency_vs_exec"])
+    _no_data(ax, not any(s.tasks for s in sets))
     ax.legend(fontsize=8)
     return _save(fig, path)
 
@@ -130,6 +144,7 @@ def plot_skills(sets: list[RunSet], path: Path) -> Path:
     _integer_axis(ax, max([1] + [v for values in series.values() for v in values]))
     ax.set_ylabel("skills")
     ax.set_title(PLOTS["skills"])
+    _no_data(ax, _attempted(sets) == 0)
     ax.legend(fontsize=8, loc="upper center", ncol=3)
     return _save(fig, path)
 
@@ -153,7 +168,7 @@ def plot_per_task(sets: list[RunSet], path: Path) -> Path:
         ax.legend(fontsize=8, loc="upper center", ncol=len(sets))
     else:
         ax.set_xticks([])
-        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="#777777")
+        _no_data(ax, True)
     ax.set_ylim(0, 125)
     ax.set_yticks(range(0, 101, 20))
     ax.set_xlabel("task")

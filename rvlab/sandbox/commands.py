@@ -58,6 +58,16 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+def skill_label(source: str, path: str) -> str:
+    """The skill's SKILL_METADATA name, else its file name (`my_skill.py` -> my_skill), else 'skill'."""
+    import re
+
+    from rvlab.sandbox.policy import skill_name_of
+
+    stem = Path(path).stem
+    return skill_name_of(source, default=stem if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", stem) else "skill")
+
+
 def exec_skill(source: str, kwargs: dict[str, Any], settings: Settings, scene: str, seed: int | None,
                timeout_s: float | None, skill_name: str | None = None) -> ExecutionResult:
     """Fresh world, the stored library behind skills.call, one sandboxed run."""
@@ -91,7 +101,9 @@ def format_summary(result: ExecutionResult, path: str) -> str:
              f"in {result.sim_time_s:.2f} s simulated / {result.wall_time_s:.2f} s wall, {result.calls} robot calls"]
     if result.error is not None:
         lines.append(f"error: {result.error.summary()}")
-    if result.restored:
+    if result.restored and result.ended == "compile_error":
+        lines.append("nothing ran: the world is as it was")
+    elif result.restored:
         lines.append("the world was restored to its state before the attempt")
     if result.logs:
         lines.append("log:")
@@ -107,7 +119,7 @@ def cmd_exec(args: argparse.Namespace, settings: Settings) -> int:
         raise _usage("--timeout: must be a positive number of seconds")
     scene = getattr(args, "scene", None) or settings.sim.scene
     seed = args.seed if getattr(args, "seed", None) is not None else settings.sim.seed
-    result = exec_skill(source, kwargs, settings, scene, seed, timeout)
+    result = exec_skill(source, kwargs, settings, scene, seed, timeout, skill_name=skill_label(source, args.file))
     if getattr(args, "json", False):
         print(json.dumps(_json_safe(result.to_dict())))
     else:
