@@ -178,10 +178,14 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sk("deps", "a skill's call tree")
     sp.add_argument("name", metavar="NAME", help="the skill whose calls to show")
     sp.add_argument("--json", action="store_true")
-    sp = sk("verify", "re-run skills on fresh seeded scenes and record pass/fail")
+    sp = sk("verify", "re-run each skill's learned task (its checks judge) on its own layout and re-targeted seeds")
+    sp.set_defaults(handler="rvlab.tasks.commands:cmd_skills_verify")
     sp.add_argument("name", nargs="?", default=None, metavar="NAME", help="the skill to verify (or --all)")
     sp.add_argument("--all", action="store_true", help="verify every stored skill")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seeds", type=int, default=0, metavar="N",
+                    help="also re-run each learned task on seeded layouts 1..N, re-targeted to each")
+    sp.add_argument("--seed", type=int, default=0,
+                    help="the seeded layout for skills that kept no learned task (they are judged by run() alone)")
     sp.add_argument("--json", action="store_true")
     sp = sk("export", "write the library to one archive")
     sp.add_argument("archive", metavar="ARCHIVE.tar.gz", help="the archive to write")
