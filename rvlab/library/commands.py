@@ -327,47 +327,6 @@ def cmd_skills_restore(args: argparse.Namespace, settings: Any, lib: SkillLibrar
     return 0
 
 
-def _check_verify(args: argparse.Namespace) -> None:
-    if args.all == bool(args.name):
-        raise _usage("give one skill NAME[@V] or --all")
-
-
-@_command(_check_verify)
-def cmd_skills_verify(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
-    from rvlab.library.verification import verify_stored
-
-    refs = [r.name for r in lib.list()] if args.all else [args.name]
-    if args.name:
-        lib.get(args.name)  # a clear "no skill named ..." before the simulator starts
-    seed = args.seed
-    lib.index
-    total = len(refs)
-    counter = {"n": 0}
-
-    def report(ref: str, verification, skipped: str | None) -> None:
-        counter["n"] += 1
-        if skipped:
-            _progress(f"[{counter['n']}/{total}] {ref}: skipped ({skipped})")
-        else:
-            state = "passed" if verification.ok else f"FAILED ({verification.ended}: {verification.error})"
-            _progress(f"[{counter['n']}/{total}] {ref}: {state}")
-
-    results = verify_stored(lib, refs, settings, seed, on_result=report)
-    failed = [ref for ref, v, _ in results if v is not None and not v.ok]
-    if getattr(args, "json", False):
-        _emit({"scene": settings.sim.scene, "seed": seed, "results": [
-            {"ref": ref, "name": ref.split("@")[0], "version": int(ref.split("@")[1]),
-             "ok": None if v is None else v.ok, "ended": None if v is None else v.ended,
-             "error": None if v is None else v.error, "skipped": skipped}
-            for ref, v, skipped in results]})
-    else:
-        passed = sum(1 for _, v, _ in results if v is not None and v.ok)
-        skipped_n = sum(1 for _, v, _ in results if v is None)
-        print(f"{passed} passed, {len(failed)} failed, {skipped_n} skipped on {settings.sim.scene} seed {seed}"
-              + (f"; failed: {', '.join(failed)}" if failed else ""))
-    return 1 if failed else 0
-
-
 def _check_export(args: argparse.Namespace) -> None:
     if not Path(args.archive).parent.is_dir():
         raise _usage(f"{Path(args.archive).parent}: no such directory")
@@ -436,14 +395,22 @@ def cmd_skills_doctor(args: argparse.Namespace, settings: Any, lib: SkillLibrary
     missing = [str(p) for p in sources if not p.exists()]
     if missing:
         raise _usage(f"--from: {', '.join(missing)} does not exist (give an export archive or a directory)")
-    report = run_doctor(lib, runs_dirs=[settings.runs_dir], sources=sources)
+    dry = getattr(args, "dry_run", False)
+    if dry:
+        from rvlab.library.doctor import dry_run_doctor
+
+        report = dry_run_doctor(lib, runs_dirs=[settings.runs_dir], sources=sources)
+    else:
+        report = run_doctor(lib, runs_dirs=[settings.runs_dir], sources=sources)
     if getattr(args, "json", False):
-        _emit(report.to_dict())
+        _emit(report.to_dict() | {"dry_run": dry})
     else:
         for f in report.findings:
-            mark = "repaired" if f.repaired else "NEEDS ATTENTION"
-            print(f"[{mark}] {f.kind}: {f.path}: {f.detail} -> {f.action}")
+            mark = ("would repair" if dry else "repaired") if f.repaired else "NEEDS ATTENTION"
+            detail = f.detail.replace(f"{f.path}: ", "").replace(f" {f.path}", " it")  # the path is printed once
+            print(f"[{mark}] {f.kind}: {f.path}: {detail} -> {'would have: ' if dry else ''}{f.action}")
         state = "healthy" if report.healthy else "needs attention"
         print(f"{report.skills} skills, {report.versions} versions, {report.indexed} indexed; "
-              f"{len(report.findings)} findings; library {state}")
+              f"{len(report.findings)} findings; library {state}"
+              + ("; dry run: nothing was changed (run without --dry-run to repair)" if dry else ""))
     return 0 if report.healthy else 1
