@@ -118,3 +118,9 @@ def test_verify_records_the_outcome_and_says_so_in_text(learned_home, capsys):
 def test_verify_seeds_out_of_range_is_a_usage_error(learned_home, capsys):
     assert main(["--home", str(learned_home), "skills", "verify", "--all", "--seeds", "-1"]) == 2
     assert "--seeds must be 0..100" in capsys.readouterr().err
+
+
+def test_defaults_the_model_rounded_still_move_with_their_target():
+    """The 1.5B model's L-shape skill has targets=[[0.367, 0.107], ...] for a check at [0.3667, 0.1074]."""
+    assert _shift([[0.367, 0.107]], [(0.3667, 0.1074)], -0.05, 0.0) == [pytest.approx([0.317, 0.107])]
+    assert _shift([[0.38, 0.107]], [(0.3667, 0.1074)], -0.05, 0.0) == [[0.38, 0.107]]

@@ -26,7 +26,8 @@ from rvlab.agents.curriculum import geometry_problems
 
 PASSED, FAILED, NOT_RETARGETABLE = "passed", "failed", "not re-targetable"
 LOG_TAIL = 3
-SAME = 1e-6
+SAME = 0.005
+"""A skill default this close to a task target (in x and y) is that target: models round the checks' numbers."""
 
 
 @dataclass
