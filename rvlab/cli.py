@@ -195,6 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true")
     sp = sk("doctor", "find and repair drift between files and index")
     sp.add_argument("--json", action="store_true")
+    sp.add_argument("--dry-run", action="store_true",
+                    help="only say what would be repaired (runs on a copy of the library; nothing changes)")
     sp.add_argument("--from", dest="sources", metavar="PATH", action="append", default=None,
                     help="an export archive (or a directory) to restore damaged skills from; repeatable "
                     "(the home's run directories are always searched)")

@@ -203,6 +203,36 @@ class _Doctor:
                      "updated it from the code" + (" and marked it unverified" if record.last_verified is None
                                                    and old_sha != parsed.sha256 else ""))
 
+    def check_quarantined_seeds(self) -> None:
+        """A seed skill with no version left in the library whose files are in quarantine (this run or an
+        earlier one put them there) is added again from the seed skills; one removed with `skills rm` is not."""
+        seed_dir = self.finder.seed_dir
+        quarantine = self.root / layout.QUARANTINE_DIR
+        if seed_dir is None or not quarantine.is_dir():
+            return
+        from rvlab.library.seeds import seed_files
+
+        for seed in seed_files(seed_dir):
+            name = seed.stem
+            if self.lib.versions(name) or not any(quarantine.glob(f"*/{layout.SKILLS_DIR}/{name}")):
+                continue
+            try:
+                record = self.lib.add(seed.read_text(encoding="utf-8"),
+                                      Provenance(source="seed", task=f"seed skill {seed.name}",
+                                                 extra={"seed_file": seed.name}),
+                                      verified=None, index=False, where=str(seed))
+            except (OSError, UnicodeDecodeError, LibraryError) as exc:
+                self.add("seed_missing", self.lib.skills_dir / name, f"the seed skill {name} is quarantined",
+                         f"could not re-seed it from {seed}: {exc}", repaired=False)
+                continue
+            for finding in self.report.findings:  # its damaged copy is no longer a loss
+                if finding.kind == "code_unreadable" and Path(finding.path).parent.name == name:
+                    finding.repaired = True
+            self.report.versions += 1
+            self.add("seed_reseeded", layout.code_path(self.root, name, record.version),
+                     f"the seed skill {name} had no readable version left (its damaged files are in quarantine)",
+                     f"re-seeded it from {seed} as {record.ref}")
+
     # -- index ---------------------------------------------------------------------------------------
 
     def check_index(self) -> None:
@@ -264,6 +294,7 @@ def run_doctor(library: SkillLibrary, *, check_index: bool = True, runs_dirs: li
     with library.write_lock():
         doc.check_manifest()
         doc.check_skills()
+        doc.check_quarantined_seeds()
         library.problems.clear()
         if check_index:
             doc.check_index()
@@ -271,3 +302,28 @@ def run_doctor(library: SkillLibrary, *, check_index: bool = True, runs_dirs: li
         doc.add("source_unreadable", problem.split(":", 1)[0].removeprefix("cannot read "), problem,
                 "not used", repaired=False)
     return doc.report
+
+def dry_run_doctor(library: SkillLibrary, *, runs_dirs: list[Path] | None = None,
+                   sources: list[Path] | None = None) -> DoctorReport:
+    """What `run_doctor` would find and do, without changing anything: it runs on a copy of the library (its
+    index too) in a temporary directory, and the report's paths name the real library. Against a Qdrant
+    server the index is not checked (its repair would write to the server)."""
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="rvlab-doctor-") as tmp:
+        copy = Path(tmp) / library.root.name
+        shutil.copytree(library.root, copy, ignore=shutil.ignore_patterns(layout.TRASH_DIR, layout.WRITE_LOCK),
+                        symlinks=True)
+        clone = SkillLibrary(copy, embedder=library.embedder, seed_dir=None)
+        runs = list(runs_dirs or []) + [library.root.parent / "runs"]
+        try:
+            report = run_doctor(clone, check_index=not library.qdrant_url, runs_dirs=runs, sources=sources)
+        finally:
+            clone.close()
+    real, fake = str(library.root), str(copy)
+    for finding in report.findings:
+        finding.path, finding.detail, finding.action = (text.replace(fake, real) for text in
+                                                        (finding.path, finding.detail, finding.action))
+    report.library = real
+    return report
