@@ -223,7 +223,14 @@ def build_parser() -> argparse.ArgumentParser:
             conflict_handler="resolve")
     _llm_options(p)
     p.add_argument("--runs", type=int, default=5, metavar="N", help="independent runs, seeds 0..N-1 (default 5)")
-    p.add_argument("--jobs", type=int, default=1, metavar="J", help="runs at a time (default 1)")
+    p.add_argument("--jobs", type=int, default=1, metavar="J",
+                   help="with --engine local: runs at a time (default 1)")
+    p.add_argument("--engine", choices=["local", "ray"], default=None,
+                   help="where runs execute: local processes (default; eval.engine) or one Ray task per run "
+                        "(needs rvlab[ray])")
+    p.add_argument("--address", metavar="ADDR", default=None,
+                   help="with --engine ray: the Ray cluster to join, e.g. auto (the one this machine is part of) "
+                        "or HEAD:6379 (default eval.ray_address; none: start a local Ray instance)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="the evaluation directory (default HOME/evals/<time>); must not hold one already")
     p.add_argument("--suite", metavar="NAME|FILE", default=None,

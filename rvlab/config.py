@@ -150,8 +150,20 @@ class LibrarySettings:
     path: str = ""  # default: <home>/library
     qdrant_url: str = ""
     qdrant_api_key: str = ""
+    # with qdrant_url: the server collection that is the shared library; every library directory naming the
+    # same collection is a cache of it. "" = a collection of this library's own (named after its id)
+    qdrant_collection: str = ""
     # a run finding the (embedded) library in use by another process waits this long before it refuses (exit 2)
     lock_wait_s: float = 0.0
+
+
+@dataclass
+class EvalSettings:
+    """`rvlab eval`: where its runs execute (see rvlab/runs/ray_engine.py for the Ray engine)."""
+
+    engine: str = "local"  # local (processes on this machine, --jobs at a time) | ray (one Ray task per run)
+    ray_address: str = ""  # an existing Ray cluster, e.g. auto or HEAD:6379; "" starts a local instance
+    ray_retries: int = 2  # a run whose Ray worker dies (node lost, worker killed) is started again this often
 
 
 @dataclass
@@ -162,6 +174,7 @@ class Settings:
     sandbox: SandboxSettings = field(default_factory=SandboxSettings)
     loop: LoopSettings = field(default_factory=LoopSettings)
     library: LibrarySettings = field(default_factory=LibrarySettings)
+    eval: EvalSettings = field(default_factory=EvalSettings)
 
     @property
     def home_dir(self) -> Path:
@@ -362,6 +375,7 @@ def validate(settings: Settings) -> None:
         "loop.planner_example": (settings.loop.planner_example, ("matched", "fixed")),
         "loop.reflection": (settings.loop.reflection, ("always", "when_checks_fail")),
         "loop.critic": (settings.loop.critic, ("always", "when_unchecked")),
+        "eval.engine": (settings.eval.engine, ("local", "ray")),
     }
     for key, (value, allowed) in choices.items():
         if value not in allowed:
@@ -379,6 +393,9 @@ def validate(settings: Settings) -> None:
                    "(a reply may hold max_tokens x this many characters)")
     if settings.loop.tasks < 1:
         raise _bad("loop.tasks", f"{settings.loop.tasks} must be at least 1 (the number of tasks to run)")
+    if settings.eval.ray_retries < 0:
+        raise _bad("eval.ray_retries", f"{settings.eval.ray_retries} must be 0 or more (times a run whose Ray "
+                   "worker died is started again)")
     if settings.loop.retries < 1:
         raise _bad("loop.retries", f"{settings.loop.retries} must be at least 1 (attempts per task)")
     if not 0.0 <= settings.loop.min_success <= 1.0:

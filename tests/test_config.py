@@ -37,7 +37,7 @@ def test_errors_name_the_setting(tmp_path: Path):
     with pytest.raises(ConfigError, match=r"rvlab.toml.loop.retries: expected an integer"):
         load_settings(environ={}, path=cfg)
     cfg.write_text("[lop]\n")
-    with pytest.raises(ConfigError, match=r"unknown setting 'lop'; allowed: home, library, llm"):
+    with pytest.raises(ConfigError, match=r"unknown setting 'lop'; allowed: eval, home, library, llm"):
         load_settings(environ={}, path=cfg)
     with pytest.raises(ConfigError, match=r"environment RVLAB_LOOP__RETRYS.loop: unknown setting 'retrys'; allowed: .*retries"):
         load_settings(environ={"RVLAB_LOOP__RETRYS": "2"}, path=tmp_path / "none.toml")

@@ -254,6 +254,9 @@ class _Doctor:
                          "; rebuilt from the files")
         if index.created:
             self.add("index_missing", where, "no collection", "built it from the files")
+        if lib.qdrant_url:  # the collection is the shared library (shared.py), synced when it was opened
+            self.report.indexed = index.count()
+            return
         expected = {r.name: SkillLibrary.entry_for(r) for r in lib.list()}
         actual = index.entries()
         stale = [n for n, e in expected.items() if actual.get(n) != e]
@@ -302,6 +305,7 @@ def run_doctor(library: SkillLibrary, *, check_index: bool = True, runs_dirs: li
         doc.add("source_unreadable", problem.split(":", 1)[0].removeprefix("cannot read "), problem,
                 "not used", repaired=False)
     return doc.report
+
 
 def dry_run_doctor(library: SkillLibrary, *, runs_dirs: list[Path] | None = None,
                    sources: list[Path] | None = None) -> DoctorReport:

@@ -1,8 +1,9 @@
 """The vector index over skill descriptions: Qdrant embedded (default) or a Qdrant server.
 
-The index is derived data: one point per skill name, holding the version retrieval should return, so it can
-always be rebuilt from the files. Local mode keeps it inside the library directory (portable, no server);
-`qdrant_url` points many machines at one server. The collection schema and payload are the same in both.
+Local mode keeps it inside the library directory (portable, no server) as derived data: one point per skill
+name, holding the version retrieval should return, so it can always be rebuilt from the files. With
+`qdrant_url` the collection on the server is the shared library itself: one point per stored version, with
+its code and sidecar (rvlab/library/shared.py), so many machines share it and a directory is its cache.
 
 Local mode takes an exclusive file lock for the life of the client; a second process gets LibraryLocked
 with the library's path instead of Qdrant's RuntimeError.
@@ -86,6 +87,23 @@ def local_lock_held(path: Path) -> bool:
     return False
 
 
+def server_client(config: IndexConfig) -> Any:
+    """The client for a Qdrant server. One function so that a test can put qdrant-client's local mode in the
+    server's place and still run every line of the server code path around it."""
+    from qdrant_client import QdrantClient
+
+    # No background version probe: it only warns later, on another thread; the first real call
+    # (collection_exists) reports an unreachable or refusing server as a LibraryError instead.
+    return QdrantClient(url=config.url, api_key=config.api_key or None, timeout=10, check_compatibility=False)
+
+
+def _match(**fields: Any) -> Any:
+    from qdrant_client import models
+
+    return models.Filter(must=[models.FieldCondition(key=k, match=models.MatchValue(value=v))
+                               for k, v in fields.items() if v is not None])
+
+
 class SkillIndex:
     """A thin, thread-safe wrapper over one Qdrant collection; every failure becomes a LibraryError."""
 
@@ -110,10 +128,7 @@ class SkillIndex:
 
         if self.config.url:
             try:
-                # No background version probe: it only warns later, on another thread; the first real call
-                # (collection_exists) reports an unreachable or refusing server as a LibraryError instead.
-                return QdrantClient(url=self.config.url, api_key=self.config.api_key or None, timeout=10,
-                                    check_compatibility=False)
+                return server_client(self.config)
             except Exception as exc:  # noqa: BLE001 - bad URL and friends
                 raise IndexUnavailable(f"cannot use Qdrant server {self.config.url}: {exc}") from None
         path = self.config.path
@@ -192,6 +207,49 @@ class SkillIndex:
                 if offset is None:
                     break
         return out
+
+    def payloads(self, name: str | None = None) -> list[dict[str, Any]]:
+        """Every point's payload (of one skill name, if given), in no particular order."""
+        out: list[dict[str, Any]] = []
+        with self._guard("reading the collection"):
+            offset = None
+            while True:
+                points, offset = self._client.scroll(self.config.collection, limit=512, offset=offset,
+                                                     scroll_filter=_match(name=name) if name else None,
+                                                     with_payload=True, with_vectors=False)
+                out += [dict(p.payload or {}) for p in points]
+                if offset is None:
+                    return out
+
+    def put(self, points: Sequence[tuple[str, Sequence[float], dict[str, Any]]]) -> None:
+        """Write points given as (id, vector, payload)."""
+        from qdrant_client import models
+
+        structs = [models.PointStruct(id=pid, vector=list(v), payload=pl) for pid, v, pl in points]
+        with self._guard("writing to the collection"):
+            for start in range(0, len(structs), 256):
+                self._client.upsert(self.config.collection, points=structs[start:start + 256], wait=True)
+
+    def set_payload(self, point: str, payload: dict[str, Any]) -> None:
+        """Change some payload keys of one point, keeping its vector and the other keys."""
+        with self._guard("updating the collection"):
+            self._client.set_payload(self.config.collection, payload=payload, points=[point], wait=True)
+
+    def delete_where(self, name: str, version: int | None = None, sha256: str | None = None) -> None:
+        """Delete the points of a skill name (one version of it, one code of that version, if given)."""
+        from qdrant_client import models
+
+        with self._guard("deleting from the collection"):
+            self._client.delete(self.config.collection, wait=True, points_selector=models.FilterSelector(
+                filter=_match(name=name, version=version, sha256=sha256)))
+
+    def delete_ids(self, ids: Sequence[str]) -> None:
+        from qdrant_client import models
+
+        if ids:
+            with self._guard("deleting from the collection"):
+                self._client.delete(self.config.collection, wait=True,
+                                    points_selector=models.PointIdsList(points=list(ids)))
 
     def upsert(self, entries: Sequence[IndexEntry], vectors: Sequence[Sequence[float]]) -> None:
         from qdrant_client import models

@@ -87,6 +87,7 @@ class SkillLibrary:
         *,
         qdrant_url: str = "",
         qdrant_api_key: str = "",
+        qdrant_collection: str = "",
         seed_dir: Path | None = None,
         embedder: Any = None,
         default_k: int = 3,
@@ -94,6 +95,8 @@ class SkillLibrary:
         self.root = Path(root).expanduser()
         self.qdrant_url = qdrant_url
         self.qdrant_api_key = qdrant_api_key
+        self.qdrant_collection = qdrant_collection
+        self._shared_tried = True  # server mode: the first read of the files syncs the cache once (after _open)
         self.default_k = default_k
         self._embedder = embedder
         self._index: SkillIndex | None = None
@@ -103,6 +106,7 @@ class SkillLibrary:
         """Damage noticed while reading (damaged sidecars, stale index hits); `doctor` repairs them."""
         self.manifest: dict[str, Any] = {}
         self.created = self._open(seed_dir)
+        self._shared_tried = False
 
     @classmethod
     def from_settings(cls, settings: Any, *, seed_dir: Path | None | str = "default") -> "SkillLibrary":
@@ -112,6 +116,7 @@ class SkillLibrary:
             settings.library_dir,
             qdrant_url=settings.library.qdrant_url,
             qdrant_api_key=settings.library.qdrant_api_key,
+            qdrant_collection=settings.library.qdrant_collection,
             seed_dir=seeds,  # type: ignore[arg-type]
             default_k=max(1, settings.loop.top_k),
         )
@@ -195,7 +200,8 @@ class SkillLibrary:
     # -- reading: the files ---------------------------------------------------------------------------
 
     def names(self) -> list[str]:
-        """Skill names with at least one stored version (SkillSource)."""
+        """Skill names with at least one stored version (SkillSource); in server mode after the cache's sync."""
+        self._ensure_shared()
         try:
             dirs = sorted(p for p in self.skills_dir.iterdir() if p.is_dir() and valid_name(p.name))
         except FileNotFoundError:
@@ -206,6 +212,7 @@ class SkillLibrary:
 
     def versions(self, name: str) -> list[int]:
         """Stored versions of `name`, ascending. A version exists when its code file does."""
+        self._ensure_shared()
         directory = self.skills_dir / name
         try:
             files = list(directory.iterdir())
@@ -307,6 +314,9 @@ class SkillLibrary:
         name, pinned = parse_ref(ref)
         pinned = version if version is not None else pinned
         versions = self.versions(name)
+        if self.qdrant_url and (not versions or (pinned is not None and pinned not in versions)):
+            self._pull([name])  # stored elsewhere since this cache last synced?
+            versions = self.versions(name)
         if not versions:
             close = difflib.get_close_matches(name, self.names(), n=3)
             hint = f"; did you mean {', '.join(close)}?" if close else "; see `rvlab skills list`"
@@ -449,6 +459,8 @@ class SkillLibrary:
             self._write_record(record)
         if index:
             self.sync_index([name])
+            if self.qdrant_url:  # a version that lost its number to another library's is kept as the next
+                record = next((r for r in self.records(name) if r.sha256 == record.sha256), record)
         return record
 
     def _code_sha(self, name: str, version: int) -> str:
@@ -484,6 +496,8 @@ class SkillLibrary:
             with contextlib.suppress(OSError):
                 if not any(directory.iterdir()):
                     directory.rmdir()
+            if self.qdrant_url and index:  # removed from the shared library, not only from this cache
+                self._shared().delete(name, targets, removed)
         if index:
             self.sync_index([name])
         return removed
@@ -556,10 +570,37 @@ class SkillLibrary:
         return thread
 
     def index_config(self) -> IndexConfig:
+        """Local mode: `<library>/index`. A server: the named collection (shared by every library naming it),
+        else one of this library's own (its id), as before collections could be named."""
         if self.qdrant_url:
-            suffix = self.library_id[:12] or "default"
-            return IndexConfig(url=self.qdrant_url, api_key=self.qdrant_api_key, collection=f"{COLLECTION}_{suffix}")
+            collection = self.qdrant_collection or f"{COLLECTION}_{self.library_id[:12] or 'default'}"
+            return IndexConfig(url=self.qdrant_url, api_key=self.qdrant_api_key, collection=collection)
         return IndexConfig(path=self.root / layout.INDEX_DIR)
+
+    # -- a library shared through a Qdrant server (rvlab/library/shared.py) -----------------------------
+
+    def _shared(self) -> Any:
+        from rvlab.library.shared import SharedLibrary
+
+        return SharedLibrary(self, self.index)
+
+    def _ensure_shared(self) -> None:
+        """Server mode, once per object: sync the cache with the server before the files are first read.
+        An unreachable server is noted and the cache is used as it is."""
+        if not self.qdrant_url or self._shared_tried or self._index is not None:
+            return
+        self._shared_tried = True
+        try:
+            self.index  # opening it syncs
+        except LibraryError as exc:
+            self._note(f"the shared library could not be synced ({exc}); using the local cache at {self.root}")
+
+    def _pull(self, names: list[str]) -> None:
+        """Server mode: take these names' versions from the server now (best effort, noted on failure)."""
+        try:
+            self._shared().sync(names)
+        except LibraryError as exc:
+            self._note(f"could not fetch {', '.join(names)} from the shared library: {exc}")
 
     @property
     def index(self) -> SkillIndex:
@@ -568,9 +609,13 @@ class SkillLibrary:
             if self._index is None:
                 idx, opened = acquire_index(self.index_config(), self.root)
                 self._index = idx
-                if opened and (idx.created or idx.count() == 0):
+                self._shared_tried = True
+                if opened and (self.qdrant_url or idx.created or idx.count() == 0):
                     try:
-                        self._build(self.list())
+                        if self.qdrant_url:
+                            self._shared().sync()
+                        else:
+                            self._build(self.list())
                     except BaseException:
                         self._index = None
                         release_index(idx)
@@ -637,6 +682,9 @@ class SkillLibrary:
         """Make the index agree with the files for these names (one point each, or none)."""
         names = list(names)
         index = self.index  # a fresh index builds itself from the files, which already include `names`
+        if self.qdrant_url:
+            self._shared().sync(names)
+            return
         upserts: list[SkillRecord] = []
         deletes: list[str] = []
         for name in names:
@@ -651,6 +699,9 @@ class SkillLibrary:
         """Rebuild the index from the files (a damaged local index is moved aside first). Returns points."""
         with self._lock:
             index = self.open_index(repair=True)
+            if self.qdrant_url:  # the server's collection is the shared library: never cleared, only rewritten
+                self._shared().sync(refresh=True)
+                return len(self.list())
             records = self.list()
             index.clear()
             self._build(records, progress)
@@ -668,6 +719,8 @@ class SkillLibrary:
         index = self.index  # opened (and lock taken) before the model loads: a locked library fails fast
         vector = self.embedder.embed_one(query)
         hits: list[SearchHit] = []
+        if self.qdrant_url:
+            return self._search_shared(index.search(vector, 4 * k + 8, tag_list or None), k)
         for entry, score in index.search(vector, k + 4, tag_list or None):
             if not layout.code_path(self.root, entry.name, entry.version).is_file():
                 self._note(f"index out of sync: {entry.name}@{entry.version} is indexed but not stored; "
@@ -679,6 +732,25 @@ class SkillLibrary:
                 self._note(str(exc))
                 continue
             hits.append(SearchHit(entry.name, entry.version, score, entry.description, list(entry.tags)))
+            if len(hits) == k:
+                break
+        return hits
+
+    def _search_shared(self, found: list[tuple[IndexEntry, float]], k: int) -> list[SearchHit]:
+        """Server mode: the points are versions, several per name; each name once, at its best score, as the
+        version the cache resolves it to (names stored elsewhere since the last sync are fetched first)."""
+        hits: list[SearchHit] = []
+        seen: set[str] = set()
+        for entry, score in found:
+            if entry.name in seen or not valid_name(entry.name) or not entry.description:
+                continue  # (a tombstone of a removed version has no description: nothing to find it by)
+            seen.add(entry.name)
+            if entry.version not in self.versions(entry.name):
+                self._pull([entry.name])
+            record = resolve(self.records(entry.name))
+            if record is None:
+                continue
+            hits.append(SearchHit(record.name, record.version, score, record.description, list(record.tags)))
             if len(hits) == k:
                 break
         return hits

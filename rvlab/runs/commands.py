@@ -129,6 +129,17 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
         raise _usage("--runs must be at least 1")
     if args.jobs < 1:
         raise _usage("--jobs must be at least 1")
+    engine = getattr(args, "engine", None) or settings.eval.engine
+    address = getattr(args, "address", None) or settings.eval.ray_address
+    if address and engine != "ray":
+        raise _usage("--address names a Ray cluster: it needs --engine ray")
+    if engine == "ray":
+        from rvlab.runs.ray_engine import EngineUnavailable, import_ray
+
+        try:
+            import_ray()
+        except EngineUnavailable as exc:
+            raise _usage(str(exc)) from None
     from rvlab.preflight import PreflightError, check_run
 
     try:  # every run would fail the same way: say it once, before any starts
@@ -141,14 +152,22 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
         settings.home_dir / "evals" / time.strftime("%Y%m%d-%H%M%S")
     if (out_dir / EVAL_FILE).exists() or (out_dir / "run-1").exists():
         raise _usage(f"{out_dir} already holds an evaluation; choose another --out")
-    plan = EvalPlan(out_dir=out_dir, runs=args.runs, jobs=args.jobs,
+    plan = EvalPlan(out_dir=out_dir, runs=args.runs, jobs=args.jobs, engine=engine, ray_address=address,
+                    ray_retries=settings.eval.ray_retries,
                     base_seed=settings.sim.seed if settings.sim.seed is not None else 0,
                     child_args=_forwarded(args), record=getattr(args, "record", None),
                     suite_name=suite_name, task_file=task_file, library=library)
-    print(f"eval: {plan.runs} run(s), {plan.jobs} at a time, into {out_dir}"
+    pace = f"{plan.jobs} at a time" if engine == "local" else "one Ray task each"
+    print(f"eval: {plan.runs} run(s), {pace}, into {out_dir}"
           + (f"; suite {suite_name} ({task_file})" if task_file else "")
           + f"; each run's library starts from {library or 'the seed skills only'}", file=err, flush=True)
-    outcomes = run_eval(plan, err)
+    from rvlab.runs.ray_engine import EngineUnavailable
+
+    try:
+        outcomes = run_eval(plan, err)
+    except EngineUnavailable as exc:  # e.g. no cluster at --address: nothing ran
+        print(f"rvlab: error: {exc}", file=err)
+        return 1
     run_dirs = [Path(d) for o in outcomes for d in o.run_dirs]
     # 3 = the run finished and no task succeeded: a data point of the evaluation, not a failed run
     failed = [o for o in outcomes if o.exit_code not in (0, 3)]

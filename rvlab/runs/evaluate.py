@@ -7,7 +7,9 @@ runs the suite's tasks (`--task-file`) instead of the curriculum, so runs and ev
 task: a held-out suite against the seed skills and against a learned library is the point. Separate
 processes because the simulator, the sandbox worker and the embedded index are per process, and a crash
 in one run must not take the others down. Each child is `python -m rvlab --auto --json --home ...`: the
-same path a person would run, nothing special for evaluation.
+same path a person would run, nothing special for evaluation. The engine decides only where those children
+run: `local` (default) as `--jobs` processes here, `ray` as one Ray task per run on a Ray cluster
+(ray_engine.py); both call `execute_run`, so the evaluation directory is the same either way.
 
 Layout of an evaluation directory:
     <eval>/eval.json                  the plan (suite, starting library, child commands) and each run's exit
@@ -31,12 +33,13 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Callable, TextIO
 
 from rvlab.library import layout
 from rvlab.library.skillfile import valid_name
 from rvlab.runs.rundir import EVAL_FILE, SEED_LIBRARY
 
+SHARED_COLLECTION_ENV = "RVLAB_LIBRARY__QDRANT_COLLECTION"
 # Child progress lines worth echoing: one per proposal, verdict and stored skill.
 _ECHO = re.compile(r"^\[task \d+\] (proposed |attempt \d+: (SUCCESS|failure)|stored skill )")
 
@@ -88,6 +91,9 @@ class EvalPlan:
     suite_name: str | None = None  # --suite: the suite's name ...
     task_file: Path | None = None  # ... and its file, which every run runs instead of the curriculum
     library: Path | None = None  # --library DIR: each run's library starts as a copy of DIR (None: seed skills)
+    engine: str = "local"  # local: `jobs` processes on this machine; ray: one Ray task per run (ray_engine.py)
+    ray_address: str = ""  # --address: an existing Ray cluster ("" starts a local Ray instance)
+    ray_retries: int = 2  # a run whose Ray worker dies is started again this many times
 
     @property
     def library_choice(self) -> str:
@@ -123,7 +129,7 @@ class RunOutcome:
     summary: dict[str, Any] | None = None
 
 
-class _Progress:
+class Progress:
     """Lines on stderr from several threads, never interleaved mid-line."""
 
     def __init__(self, out: TextIO) -> None:
@@ -134,14 +140,28 @@ class _Progress:
             print(text, file=self.out, flush=True)
 
 
-def _run_one(plan: EvalPlan, index: int, say: _Progress, procs: dict[int, subprocess.Popen],
-             stopping: threading.Event) -> RunOutcome:
+def finished_line(plan: EvalPlan, outcome: RunOutcome) -> str:
+    """The progress line for a finished run, the same for every engine."""
+    home = Path(outcome.home)
+    tasks = (outcome.summary or {}).get("tasks") or []
+    done = f"{sum(bool(t.get('success')) for t in tasks)}/{len(tasks)} tasks succeeded" if outcome.summary else \
+        f"no summary (see {home / 'stderr.log'})"
+    return (f"eval: run {outcome.index}/{plan.runs} finished (exit {outcome.exit_code}, "
+            f"{outcome.duration_s:.0f} s): {done}")
+
+
+def execute_run(plan: EvalPlan, index: int, say: Callable[[str], None],
+                on_start: Callable[[subprocess.Popen], None] | None = None,
+                preexec: Callable[[], None] | None = None, env: dict[str, str] | None = None) -> RunOutcome:
+    """One run from an empty home to its outcome: copy the starting library, run the child, read its summary.
+
+    Every engine runs exactly this (the local one in a thread, Ray in a task), so the evaluation directory
+    cannot depend on the engine. `on_start` gets the child process (to stop it on Ctrl-C); `preexec` runs in
+    the child before exec; `env` replaces the inherited environment."""
     from rvlab.runs.rundir import runs_under_home
 
     home = plan.home(index)
     outcome = RunOutcome(index, plan.seed(index), str(home))
-    if stopping.is_set():
-        return outcome
     home.mkdir(parents=True, exist_ok=True)
     if plan.library:
         try:
@@ -152,11 +172,17 @@ def _run_one(plan: EvalPlan, index: int, say: _Progress, procs: dict[int, subpro
         say(f"eval: run {index}/{plan.runs}: library starts as a copy of {plan.library} ({copied} skill files)")
     say(f"eval: run {index}/{plan.runs} started (seed {outcome.seed}, home {home})")
     started = time.perf_counter()
+    env = dict(env if env is not None else os.environ)
+    # With --qdrant-url each run keeps a collection of its own library's: a shared collection named in the
+    # settings would let the runs learn from one another
+    env[SHARED_COLLECTION_ENV] = ""
     with open(home / "stdout.json", "w", encoding="utf-8") as out, \
             open(home / "stderr.log", "w", encoding="utf-8") as log:
         proc = subprocess.Popen(plan.command(index), stdout=out, stderr=subprocess.PIPE, text=True,
-                                stdin=subprocess.DEVNULL, env=os.environ.copy())
-        procs[index] = proc
+                                stdin=subprocess.DEVNULL, env=env,
+                                preexec_fn=preexec)
+        if on_start:
+            on_start(proc)
         assert proc.stderr is not None
         for line in proc.stderr:
             log.write(line)
@@ -164,27 +190,36 @@ def _run_one(plan: EvalPlan, index: int, say: _Progress, procs: dict[int, subpro
             if _ECHO.match(line):
                 say(f"[run {index}] {line.rstrip()}")
         outcome.exit_code = proc.wait()
-        procs.pop(index, None)
     outcome.duration_s = round(time.perf_counter() - started, 3)
     outcome.run_dirs = [str(p) for p in runs_under_home(home)]
     try:
         outcome.summary = json.loads((home / "stdout.json").read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
         outcome.summary = None
-    tasks = (outcome.summary or {}).get("tasks") or []
-    done = f"{sum(bool(t.get('success')) for t in tasks)}/{len(tasks)} tasks succeeded" if outcome.summary else \
-        f"no summary (see {home / 'stderr.log'})"
-    say(f"eval: run {index}/{plan.runs} finished (exit {outcome.exit_code}, {outcome.duration_s:.0f} s): {done}")
+    return outcome
+
+
+def _run_one(plan: EvalPlan, index: int, say: Progress, procs: dict[int, subprocess.Popen],
+             stopping: threading.Event) -> RunOutcome:
+    if stopping.is_set():
+        return RunOutcome(index, plan.seed(index), str(plan.home(index)))
+    outcome = execute_run(plan, index, say, on_start=lambda proc: procs.__setitem__(index, proc))
+    procs.pop(index, None)
+    say(finished_line(plan, outcome))
     return outcome
 
 
 def run_eval(plan: EvalPlan, err: TextIO | None = None) -> list[RunOutcome]:
-    """Run the plan's runs, `plan.jobs` at a time; Ctrl-C stops the children and raises KeyboardInterrupt."""
+    """Run the plan's runs on its engine; Ctrl-C stops the children and raises KeyboardInterrupt."""
+    if plan.engine == "ray":
+        from rvlab.runs.ray_engine import run_eval_ray
+
+        return run_eval_ray(plan, err)
     plan.out_dir.mkdir(parents=True, exist_ok=True)
-    say = _Progress(err or sys.stderr)
+    say = Progress(err or sys.stderr)
     procs: dict[int, subprocess.Popen] = {}
     stopping = threading.Event()
-    _write_plan(plan, [])
+    write_plan(plan, [])
     pool = ThreadPoolExecutor(max_workers=max(1, plan.jobs))
     try:
         futures = [pool.submit(_run_one, plan, i, say, procs, stopping) for i in range(1, plan.runs + 1)]
@@ -196,13 +231,14 @@ def run_eval(plan: EvalPlan, err: TextIO | None = None) -> list[RunOutcome]:
         raise
     finally:
         pool.shutdown(wait=True)
-    _write_plan(plan, outcomes)
+    write_plan(plan, outcomes)
     return outcomes
 
 
-def _write_plan(plan: EvalPlan, outcomes: list[RunOutcome]) -> None:
+def write_plan(plan: EvalPlan, outcomes: list[RunOutcome]) -> None:
     suite = {"name": plan.suite_name or plan.task_file.stem, "path": str(plan.task_file)} if plan.task_file else None
-    data = {"runs": plan.runs, "jobs": plan.jobs, "base_seed": plan.base_seed, "child_args": plan.child_args,
+    data = {"runs": plan.runs, "jobs": plan.jobs, "engine": plan.engine, "base_seed": plan.base_seed,
+            "child_args": plan.child_args,
             "suite": suite, "library": plan.library_choice,
             "commands": [plan.command(i) for i in range(1, plan.runs + 1)],
             "outcomes": [{k: v for k, v in asdict(o).items() if k != "summary"} for o in outcomes]}
