@@ -470,32 +470,53 @@ class LearningLoop:
             self.emit(ev.CodeReady(self._task_id, attempt, planned.code, list(planned.problems)))
             if self.recorder is not None:
                 self.recorder.write_attempt_file(self._task_id, attempt, "code.py", planned.code)
-            self._state("awaiting_code", "approve, edit or regenerate the code")
-            decision = self.policy.review_code(self._task_id, attempt, planned.code, list(planned.problems))
-            if decision.action == "stop":
-                self._stop_requested()
-            if decision.action == "skip":
+            action, code, planned = self._review_code(
+                attempt, planned, lambda text: self.planner.validate(text, proposal, obs, skills, known,
+                                                                     callable_skills=callable_skills))
+            if action == "skip":
                 stats.ended = "skipped"
                 return
-            if decision.action == "regenerate":
+            if action == "regenerate":
                 attempt -= 1
                 continue
-            code = planned.code
-            if decision.code is not None and decision.code != planned.code:
-                code = decision.code
-                planned = self.planner.validate(code, proposal, obs, skills, known, callable_skills=callable_skills)
-                self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
-                # The record keeps both: code.py is what ran, generated.py what the planner wrote.
-                self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))
-                if self.recorder is not None:
-                    self.recorder.write_attempt_file(self._task_id, attempt, "generated.py", plan.skill.code)
-                    self.recorder.write_attempt_file(self._task_id, attempt, "code.py", code)
             if planned.problems:
                 feedback.append(format_feedback(attempt, problems=planned.problems))
                 stats.ended, stats.failure = "invalid_code", f"code refused before running: {planned.problems[0]}"
                 continue
             if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt):
                 return
+
+    def _review_code(self, attempt: int, generated: Any, validate: Callable[[str], Any]) -> tuple[str, str, Any]:
+        """Ask the policy about the code: (action, code to run, its validation). A person's edit is never
+        thrown away for the planner's next attempt: an edit that does not validate goes back to them with its
+        problems (each names its line) until they fix it, abandon it (regenerate, skip, stop) or approve the
+        same text again (then it is refused like generated code with problems, so any policy terminates)."""
+        self._state("awaiting_code", "approve, edit or regenerate the code")
+        code, planned = generated.code, generated
+        decision = self.policy.review_code(self._task_id, attempt, code, list(planned.problems))
+        while True:
+            if decision.action == "stop":
+                self._stop_requested()
+            if decision.action in ("skip", "regenerate"):
+                return decision.action, code, planned
+            if decision.code is None or decision.code == generated.code:
+                return "approve", generated.code, generated
+            if decision.code == code and planned is not generated:  # the same refused edit, approved again
+                return "approve", code, planned
+            code, planned = decision.code, validate(decision.code)
+            self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
+            if not planned.problems:
+                break
+            self.emit(ev.Notice(self._task_id, attempt, "warning", f"your edited code was not run: "
+                                f"{planned.problems[0]}; fix it, or regenerate or skip"))
+            self._state("awaiting_code", "fix the edited code, or regenerate or skip")
+            decision = self.policy.review_code(self._task_id, attempt, code, list(planned.problems))
+        # The record keeps both: code.py is what ran, generated.py what the planner wrote.
+        self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))
+        if self.recorder is not None:
+            self.recorder.write_attempt_file(self._task_id, attempt, "generated.py", generated.code)
+            self.recorder.write_attempt_file(self._task_id, attempt, "code.py", code)
+        return "approve", code, planned
 
     def _decompose(self, proposal: TaskProposal, shown: list[Any], library: list[Any]) -> Any:
         """The task's sub-goals (rvlab.agents.decompose) for the planner; shown and recorded. Learned skills
@@ -536,19 +557,24 @@ class LearningLoop:
             self.recorder.write_attempt_file(self._task_id, attempt, "result.json", result_dict)
         self._check_cancel()
 
-        self._state("judging", "programmatic checks and the LLM critic")
+        stopped = result_dict.get("ended") == "stopped"
+        self._state("judging", "not judged: the attempt was stopped" if stopped else
+                    "programmatic checks and the LLM critic")
         pre, post = result_dict.get("pre"), result_dict.get("post")
-        # Checks run even when the skill raised or returned false: they report what actually happened.
-        check_results = checks_mod.evaluate_all(proposal.checks, pre, post) if pre and post else []
+        # Checks run even when the skill raised or returned false: they report what actually happened. Not
+        # after a stop: the world was put back, so neither judge would see what the person saw.
+        check_results = checks_mod.evaluate_all(proposal.checks, pre, post) if pre and post and not stopped else []
         critic_verdict = None
-        if self.settings.loop.critic == "always" or not check_results:
+        if not stopped and (self.settings.loop.critic == "always" or not check_results):
             critic = self.critic.judge(proposal, pre, post, code, result_dict, on_token=self._token("critic"))
             self._called(stats, critic.call)
             critic_verdict = critic.verdict
         verdict = decide(check_results, critic_verdict, self.settings.loop.verdict_policy,
                          critic_asked=critic_verdict is not None or self.settings.loop.critic == "always")
         success = verdict.success and bool(result_dict.get("ok"))
-        if result_dict.get("ok"):
+        if stopped:
+            reason = "you stopped the attempt, so it was not judged; the world was restored"
+        elif result_dict.get("ok"):
             reason = verdict.reason
         elif result_dict.get("ended") == "returned":
             reason = f"run() returned {result_dict.get('returned')!r} (the skill reports failure); {verdict.reason}"

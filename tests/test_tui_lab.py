@@ -8,7 +8,7 @@ import pytest
 from rvlab.approval import CodeDecision, ProposalDecision, StoreDecision, VerdictDecision
 from rvlab.config import Settings
 from rvlab.tui.app import LabApp
-from rvlab.tui.screens.dialogs import ProblemModal
+from rvlab.tui.screens.dialogs import ConfirmModal, ProblemModal
 from test_tui_support import OBS, async_test, click_when_shown, fake_factory, wait_for
 
 SIZE = (160, 48)
@@ -18,6 +18,7 @@ def make_app(tmp_path, **kw):
     s = Settings()
     s.home = str(tmp_path / "home")
     s.llm.backend = "scripted"
+    s.llm.ollama_host = "http://127.0.0.1:9"  # the Settings screen asks the host for models: never a real one
     factory = kw.pop("factory", None) or fake_factory(**{k: kw.pop(k) for k in ("exec_s", "n_tasks") if k in kw})
     app = LabApp(s, session_factory=factory, renderer=False, **kw)
     return app, factory
@@ -100,7 +101,7 @@ async def test_regenerate_skip_and_edited_proposal(tmp_path):
         await wait_for(pilot, lambda: "_again" in (app.lab.task_card.proposal or {}).get("name", ""), what="regen")
         await to_stage(pilot, app, "proposal")
         await pilot.press("s")  # skip task 1
-        await wait_for(pilot, lambda: app.lab.task_id == 2 and app.lab.stage == "proposal", what="task 2")
+        await wait_for(pilot, lambda: app.lab.task_id == 1 and app.lab.stage == "proposal", what="task 2")
         await pilot.press("e")
         modal = app.screen
         modal.query_one("#p-name").value = "my_edited_task"
@@ -359,7 +360,14 @@ async def test_quit_cancels_a_waiting_loop(tmp_path):
     app, factory = make_app(tmp_path)
     async with app.run_test(size=SIZE) as pilot:
         await to_stage(pilot, app, "proposal")
-        await app.run_action("quit")  # as ctrl+q (pilot.press would wait for a screen that is going away)
+        await pilot.press("ctrl+q")  # a run is going: the lab asks first, as for ctrl+n
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the quit question")
+        await pilot.press("escape")  # no: the run goes on
+        await wait_for(pilot, lambda: not isinstance(app.screen, ConfirmModal), what="the question to close")
+        assert app.is_running and app.loop_running and app.lab.stage == "proposal"
+        await pilot.press("ctrl+q")
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the quit question")
+        await app.run_action("quit")  # ctrl+q again quits (pilot.press would wait for a screen going away)
         await wait_for(pilot, lambda: not app.is_running, what="the app to exit")
     assert factory.made[-1].closed
     assert decisions(factory)[-1] == ProposalDecision("stop")
@@ -412,7 +420,7 @@ async def test_the_store_dialog_waits_for_the_lab(tmp_path):
         await pilot.pause(0.2)
         assert app.current_mode == "skills" and not isinstance(app.screen, StoreModal)
         assert any("store the skill" in n.message for n in app._notifications)
-        await pilot.press("f1")
+        await pilot.press("escape")
         await wait_for(pilot, lambda: isinstance(app.screen, StoreModal), what="the store dialog in the lab")
         await pilot.press("ctrl+s")
         await wait_for(pilot, lambda: not app.loop_running, what="the run to end")

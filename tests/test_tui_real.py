@@ -151,6 +151,10 @@ async def test_stop_retry_override_and_cancel(tmp_path):
                        what="the table to show the restored positions")
         assert lab.objects.observation["holding"] is None
         assert lab.verdict.verdict["success"] is False and "FAILURE" in str(lab.verdict.render())
+        # not judged on the state at the stop (the world was put back): no checks, no critic call
+        stopped_verdict = lab.verdict.verdict
+        assert stopped_verdict["checks"] == [] and stopped_verdict["critic"] is None
+        assert "not judged" in stopped_verdict["reason"]
 
         app.session.world.realtime = 0.0  # flat out from here on
         await pilot.press("r")  # retry with reflection
@@ -227,16 +231,23 @@ async def test_a_sandbox_limit_is_a_notification_with_the_fix(tmp_path):
         log = log_text(app)
         assert "step_budget" in log and "world restored" in log and "Traceback" not in log
         assert lab.verdict.verdict["success"] is False
-        # an edit the loop's validation refuses is never run, and the lab says so
+        # an edit the loop's validation refuses is never run nor replaced: it comes back at the problem's line
         await pilot.press("r")
         await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 2, 60, what="attempt 2's code")
         await pilot.press("e")
         lab.code.editor.move_cursor((0, 0))
         await pilot.press(*"import os", "enter")
         await pilot.press("ctrl+r")
-        await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 3, 60, what="attempt 3's code")
-        assert "did not pass the loop's validation" in log_text(app)
-        assert lab.last_result["ended"] == "step_budget"  # attempt 2 never ran
+        await wait_for(pilot, lambda: lab.refused_edit is not None and lab.stage == "code", 60,
+                       what="the refused edit back in the editor")
+        assert lab.attempt == 2 and lab.code.code.startswith("import os\n")
+        assert lab.code.editor.selection.start == (0, 0) and app.focused is lab.code.editor  # at line 1
+        assert "line 1" in str(lab.code.query_one("#problems").render())
+        assert lab.last_result["ended"] == "step_budget"  # attempt 2 did not run
+        await pilot.press("ctrl+o")  # drop the edit: the planner's attempt 2 runs
+        await pilot.press("ctrl+r")
+        await stage(pilot, app, "verdict")
+        assert lab.attempt == 2 and lab.last_result["ended"] != "step_budget"
 
 
 @async_test

@@ -95,6 +95,14 @@ class FakeLibrary:
         return rec
 
 
+def _problems(code: str) -> list[str]:
+    try:
+        compile(code, "skill.py", "exec")
+    except SyntaxError as exc:
+        return [f"syntax error at line {exc.lineno}: {exc.msg}"]
+    return []
+
+
 class FakeLoop:
     """The loop's protocol with the approval policy and events, without a simulator or LLM."""
 
@@ -121,7 +129,7 @@ class FakeLoop:
         self.emit(ev.RunStarted(0, 0, run_id="fake-run", backend="scripted", models={"planner": "scripted"},
                                 scene="tabletop", seed=None, settings={}))
         done = ok = 0
-        for tid in range(1, n + 1):
+        for tid in range(n):  # numbered from 0, as the real loop (shown from 1)
             if self._cancel.is_set():
                 break
             success = self._task(tid)
@@ -160,6 +168,11 @@ class FakeLoop:
             self.emit(ev.CodeReady(tid, attempt, code=code, problems=[]))
             d = self.policy.review_code(tid, attempt, code, [])
             self.decisions.append(d)
+            while d.action == "approve" and d.code and d.code != code and (problems := _problems(d.code)):
+                # as the real loop: an edit that does not validate goes back to the person, never replaced
+                self.emit(ev.CodeReady(tid, attempt, code=d.code, problems=problems))
+                d = self.policy.review_code(tid, attempt, d.code, problems)
+                self.decisions.append(d)
             if d.action != "approve":
                 self.emit(ev.TaskFinished(tid, 0, summary={"success": False, "status": d.action}))
                 if d.action == "stop":

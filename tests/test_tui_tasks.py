@@ -246,7 +246,7 @@ async def test_the_decomposition_shows_as_sub_goals_until_the_next_task(tmp_path
         assert "decomposed into 2 sub-goal(s)" in "\n".join(app.lab.log_view.lines_text)
         assert "move_red_cube" in card  # the task is still shown above its sub-goals
         await pilot.press("s")  # skip: task 2 starts
-        await wait_for(pilot, lambda: app.lab.task_id == 2 and app.lab.stage == "proposal", what="task 2")
+        await wait_for(pilot, lambda: app.lab.task_id == 1 and app.lab.stage == "proposal", what="task 2")
         assert "sub-goals" not in str(app.lab.task_card.render())
 
 

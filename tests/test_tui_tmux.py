@@ -81,7 +81,7 @@ def test_proposal_to_stored_skill_in_a_real_terminal(tmp_path):
         assert first_paint_s < 8, f"the first screen took {first_paint_s:.1f} s"
 
         screen = pane.wait_for("waiting for you: review the proposed task", 90)
-        assert "task 0" in screen and "checks:" in screen
+        assert "task 1" in screen and "checks:" in screen  # numbered from 1, as --auto
         assert "Traceback" not in screen and "pybullet build time" not in screen
         pane.keys("a")
         pane.wait_for("waiting for you: review the skill code", 120)

@@ -114,6 +114,7 @@ class LabApp(App):
         self.loop_running = False
         self.executing = False
         self.settings_dirty = False
+        self.person_changes: dict[str, Any] = {}  # keys the person changed in Settings: what ctrl+w saves
         self.last_problem: Problem | None = None
         self.summary: dict[str, Any] | None = None
         self._loop_done = threading.Event()
@@ -159,6 +160,12 @@ class LabApp(App):
             self.call_after_refresh(self.start_run)
         else:
             self.lab.set_loop_state("idle: ctrl+n starts a run", "idle")
+
+    def action_help(self) -> None:
+        from rvlab.tui.screens.help import HelpScreen
+
+        if not isinstance(self.screen, HelpScreen):
+            self.push_screen(HelpScreen())
 
     def action_show_mode(self, mode: str) -> None:
         if mode != self.current_mode:
@@ -217,6 +224,8 @@ class LabApp(App):
         self._on_frame(observation)
 
     def on_frame_rendered(self, message: FrameRendered) -> None:
+        if self._installed_screen("lab") is None:
+            return
         self.current_observation = message.observation
         if message.strips is None and self.renderer is not None and self.renderer.error:
             self.lab.world.set_placeholder(f"no camera image ({self.renderer.error}); positions on the right")
@@ -266,6 +275,7 @@ class LabApp(App):
             self._loop_done.set()
 
     def on_session_ready(self, message: SessionReady) -> None:
+        self.last_problem = None
         self._broadcast("on_session_ready")
         self._preload_embeddings()
 
@@ -286,6 +296,8 @@ class LabApp(App):
         self.defer(self.lab.set_note, "")
 
     def on_loop_event(self, message: LoopEvent) -> None:
+        if self._installed_screen("lab") is None:  # the app is shutting down: nothing to show it on
+            return
         event = message.event
         if isinstance(event, RunStarted):
             self.history = RunHistory(live=True)
@@ -316,7 +328,7 @@ class LabApp(App):
 
     def on_tokens_pending(self, message: TokensPending) -> None:
         runs = self.pump.drain_tokens()
-        if runs:
+        if runs and self._installed_screen("lab") is not None:
             self.lab.handle_tokens(runs)
 
     def on_approval_requested(self, message: ApprovalRequested) -> None:
@@ -325,7 +337,7 @@ class LabApp(App):
             return
         self.lab.handle_request(request)
         if self.current_mode != "lab":
-            self.notify(f"{WAITING_TEXT[request.kind]} (F1 goes to the lab)", title="the loop is waiting")
+            self.notify(f"{WAITING_TEXT[request.kind]} (esc goes back to the lab)", title="the loop is waiting")
         elif request.kind != "store":
             self.bell()
 
@@ -429,6 +441,7 @@ class LabApp(App):
 
     def apply_settings(self, settings: Settings, changed: dict[str, Any]) -> None:
         self.settings = settings
+        self.person_changes.update(changed)
         if changed:
             self.settings_dirty = True
             self.notify("applied: " + ", ".join(f"{k}={v}" for k, v in changed.items())
@@ -460,6 +473,22 @@ class LabApp(App):
                 pass
 
     async def action_quit(self) -> None:
+        """ctrl+q: while a run is going, ask first (as ctrl+n does); ctrl+q again in the question quits."""
+        from rvlab.tui.screens.dialogs import ConfirmModal
+
+        if self._lab_closing:
+            return
+        if self.loop_running and not isinstance(self.screen, ConfirmModal):
+            def done(yes: bool | None) -> None:
+                if yes:
+                    self._close_lab()
+
+            self.push_screen(ConfirmModal("Cancel the current run and quit the lab? The world is restored and "
+                                          "the run's record is kept.", yes="Quit"), done)
+            return
+        self._close_lab()
+
+    def _close_lab(self) -> None:
         if self._lab_closing:
             return
         self._lab_closing = True
@@ -467,9 +496,12 @@ class LabApp(App):
         self._quit_worker()
 
     def _quit_worker(self) -> None:
+        # a lab closed without ever starting a session (the dialog said why) is not a success
+        failed = self.session is None and self.last_problem is not None
+
         def run() -> None:
             self._shutdown_lab()
-            self.defer(self.exit)
+            self.defer(self.exit, return_code=1 if failed else 0)
 
         threading.Thread(target=run, name="rvlab-quit", daemon=True).start()
 
@@ -557,6 +589,14 @@ def cmd_lab(args: Any, settings: Settings) -> int:
     if not sys.stdin.isatty() and not os.environ.get("RVLAB_LAB_FORCE"):
         print("rvlab: the lab needs a terminal; use `rvlab --auto` for a headless run", file=sys.stderr)
         return 2
+    if not getattr(args, "resume", None):  # a resumed run checks its own recorded settings
+        from rvlab.preflight import PreflightError, check_run
+
+        try:  # bad input is one line and exit 2 before the lab opens, not a dialog after it
+            check_run(settings)
+        except PreflightError as exc:
+            print(f"rvlab: error: {exc}", file=sys.stderr)
+            return 2
     app = LabApp(settings, n_tasks=getattr(args, "tasks", None))
     if getattr(args, "resume", None):
         from pathlib import Path

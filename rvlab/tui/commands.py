@@ -11,7 +11,7 @@ SCREEN_NAMES = {"lab": "Lab", "skills": "Skills", "runs": "Runs", "settings": "S
 
 
 def _key(key: str) -> str:
-    return {"slash": "/", "delete": "del"}.get(key, key)
+    return {"slash": "/", "delete": "del", "question_mark": "?"}.get(key, key)
 
 
 class LabCommands(Provider):
@@ -40,7 +40,8 @@ class LabCommands(Provider):
             yield ("New run", "start a new learning run (cancels the current one)", app.action_new_run)
         if app.loop_running:
             yield ("Cancel run", "stop the learning loop; the world is restored", app.action_cancel_run)
-        yield ("Quit", "leave the lab (the run is cancelled)", app.action_quit)
+        yield ("Help", "the workflow and every key (F1 or ?)", app.action_help)
+        # Quit comes from Textual's own system commands (it calls app.action_quit, which asks during a run)
 
     async def discover(self) -> Hits:
         for name, help_text, callback in self._commands():

@@ -36,6 +36,11 @@ def describe(exc: BaseException, log_path: Path | None = None) -> Problem:
         if "not available" in msg or "not found" in msg or "pull" in fix:
             title = "Model missing"
         return Problem(title, msg, fix, "llm")
+    from rvlab.sim.scene import SceneError
+
+    if isinstance(exc, SceneError):
+        return Problem("Scene problem", str(exc), "pick another scene (`rvlab scene list`) with --scene NAME|FILE, "
+                       "or fix the scene file", "config")
     if isinstance(exc, ConfigError):
         return Problem("Bad setting", str(exc), "fix the value in Settings (F4) or in rvlab.toml", "config")
     try:

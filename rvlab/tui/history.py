@@ -12,6 +12,11 @@ from pathlib import Path
 from typing import Any
 
 
+def task_number(task_id: int) -> int:
+    """The number a person sees for a task: the loop counts from 0, people (and `--auto`) from 1."""
+    return task_id + 1
+
+
 @dataclass
 class AttemptRow:
     task_id: int

@@ -3,6 +3,7 @@
 Remap in `<config dir>/keymap.toml` (next to rvlab.toml), e.g. `"lab.approve_proposal" = "y"`; values are
 Textual key names, comma-separated for several keys. Several actions share a key (`a` approves a proposal,
 approves-and-runs code, accepts a verdict): the screen enables only the one valid now, and the footer shows it.
+The help screen (F1, `rvlab.tui.screens.help`) lists these tables, remappings applied.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from pathlib import Path
 from textual.binding import Binding
 
 APP_BINDINGS = [
-    Binding("f1", "show_mode('lab')", "lab", id="app.lab"),
+    Binding("f1,question_mark", "help", "help", id="app.help"),
+    Binding("f5", "show_mode('lab')", "lab", id="app.lab", show=False),  # also esc on every other screen
     Binding("f2", "show_mode('skills')", "skills", id="app.skills"),
     Binding("f3", "show_mode('runs')", "runs", id="app.runs"),
     Binding("f4", "show_mode('settings')", "settings", id="app.settings"),
@@ -31,6 +33,7 @@ LAB_BINDINGS = [
     Binding("ctrl+r", "run_code", "run", id="lab.run_code", priority=True),
     Binding("e", "edit_code", "edit code", id="lab.edit_code"),
     Binding("d", "diff", "diff", id="lab.diff"),
+    Binding("ctrl+o", "drop_edit", "drop edit", id="lab.drop_edit", priority=True),
     # proposal and code
     Binding("g", "regenerate", "regenerate", id="lab.regenerate"),
     Binding("s", "skip", "skip", id="lab.skip"),

@@ -1,6 +1,6 @@
 """Writing the lab's settings back to rvlab.toml: the edited keys merged into what the file already has.
 
-Only the keys the Settings screen edits are written; other settings in the file are kept (comments are not:
+Only the keys the person changed on the Settings screen are written (a key set to None is removed); other settings in the file are kept (comments are not:
 the file is re-serialised). No TOML writer is a dependency, so this writes the small subset TOML needs here.
 """
 
@@ -18,6 +18,8 @@ def _value(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, (int, float)):
         return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
     return json.dumps(str(v))  # a JSON string is a valid TOML basic string
 
 
@@ -47,7 +49,10 @@ def merge(base: dict[str, Any], dotted: dict[str, Any]) -> dict[str, Any]:
         parts = key.split(".")
         for part in parts[:-1]:
             cursor = cursor.setdefault(part, {})
-        cursor[parts[-1]] = value
+        if value is None:
+            cursor.pop(parts[-1], None)  # TOML has no null: no value is no key
+        else:
+            cursor[parts[-1]] = value
     return out
 
 

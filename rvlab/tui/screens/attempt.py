@@ -11,7 +11,7 @@ from textual.containers import Vertical, VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Label, Static, TabbedContent, TabPane, TextArea
 
-from rvlab.tui.history import AttemptRow, TaskRow
+from rvlab.tui.history import AttemptRow, TaskRow, task_number
 from rvlab.tui.widgets.verdict_panel import VerdictPanel
 
 
@@ -26,7 +26,7 @@ class AttemptModal(ModalScreen[None]):
     def compose(self) -> ComposeResult:
         a = self.attempt_row
         with Vertical(classes="dialog-box -full"):
-            yield Label(f"task {self.task_row.task_id} {self.task_row.name} · attempt {a.attempt} · "
+            yield Label(f"task {task_number(self.task_row.task_id)} {self.task_row.name} · attempt {a.attempt} · "
                         f"{'success' if a.success else 'failure' if a.success is not None else 'no verdict'}",
                         classes="dialog-title")
             with TabbedContent(initial="tab-code"):

@@ -20,6 +20,7 @@ from rvlab.events import (CodeReady, DecompositionReady, Event, ExecutionFinishe
 from rvlab.tui import keymap
 from rvlab.tui.bridge import WAITING_TEXT, Request
 from rvlab.tui.errors import sandbox_problem
+from rvlab.tui.history import task_number
 from rvlab.tui.widgets.code_editor import CodePanel
 from rvlab.tui.widgets.object_table import ObjectTable
 from rvlab.tui.widgets.robot_log import RobotLog
@@ -35,7 +36,7 @@ STAGE_ACTIONS: dict[str, set[str]] = {
     "accept": {"verdict"}, "reject": {"verdict"}, "override": {"verdict"}, "retry": {"verdict"},
     "store_skill": {"verdict"},
 }
-TYPING_SAFE = {"run_code", "stop"}  # actions whose keys still work while typing in the editor
+TYPING_SAFE = {"run_code", "stop", "drop_edit"}  # actions whose keys still work while typing in the editor
 
 HINTS = {
     "proposal": "a approve · e edit · g regenerate · s skip · t type your own",
@@ -43,6 +44,8 @@ HINTS = {
     "verdict": "a accept · j reject · o override · r retry with reflection · v store",
     "store": "edit the name and description, ctrl+s to store, esc to skip",
 }
+FIX_HINT = ("fix your edit (the editor is at the problem) · ctrl+r runs · ctrl+o drops your edit · g regenerate · "
+            "s skip")
 
 
 class LabScreen(Screen):
@@ -54,11 +57,13 @@ class LabScreen(Screen):
         self.request: Request | None = None
         self.executing = False
         self.loop_state = "starting"
-        self.task_id = 0
+        self.task_id: int | None = None  # the loop's id (from 0); shown as task_number
         self.attempt = 0
         self.context = ""
         self.last_result: dict[str, Any] | None = None
-        self.edited_attempt = 0  # the attempt whose code the person edited, until it runs
+        self.generated_code = ""  # the planner's code of the attempt under review (what "drop edit" restores)
+        self.sent_edit: str | None = None  # the person's edit, sent to the loop and not yet validated
+        self.refused_edit: str | None = None  # the edit the loop's validation refused, back with the person
         self.note = ""  # background work the person should know about ("loading embedding model…")
 
     def compose(self) -> ComposeResult:
@@ -119,6 +124,8 @@ class LabScreen(Screen):
             return False
         if action in STAGE_ACTIONS:
             return self.stage in STAGE_ACTIONS[action]
+        if action == "drop_edit":
+            return self.stage == "code" and self.code.code != self.generated_code
         if action == "diff":
             return self.stage == "code" or self.code.has_previous
         if action == "stop":
@@ -134,6 +141,12 @@ class LabScreen(Screen):
         if self.is_mounted and not self.app.app_focus:
             for footer in self.query(Footer):
                 footer.call_after_refresh(footer.recompose)
+
+    NARROW_BELOW = 120
+    """Columns under which the object table gives its room to the world view (an 80-column terminal)."""
+
+    def on_resize(self, event: Any) -> None:
+        self.set_class(event.size.width < self.NARROW_BELOW, "-narrow")
 
     def on_descendant_focus(self) -> None:
         self.refresh_bindings()
@@ -155,8 +168,8 @@ class LabScreen(Screen):
 
     def _context_text(self) -> str:
         parts = []
-        if self.task_id:
-            parts.append(f"task {self.task_id}")
+        if self.task_id is not None:
+            parts.append(f"task {task_number(self.task_id)}")
         if self.attempt:
             parts.append(f"attempt {self.attempt}")
         if self.note:
@@ -173,7 +186,9 @@ class LabScreen(Screen):
         self.status.set(mode, text, self._context_text())
 
     def _show_state(self) -> None:
-        if self.stage:
+        if self.stage == "code" and self.refused_edit is not None:
+            self.show_status("waiting", f"your edited code did not validate  —  {FIX_HINT}")
+        elif self.stage:
             self.show_status("waiting", f"{WAITING_TEXT[self.stage]}  —  {HINTS[self.stage]}")
         elif self.executing:
             self.show_status("running", "running the skill in the sandbox  —  x stops it and restores the world")
@@ -196,24 +211,41 @@ class LabScreen(Screen):
 
     def handle_request(self, request: Request) -> None:
         self.request = request
-        self.task_id = request.task_id or self.task_id
+        self.task_id = request.task_id
         if request.attempt:
             self.attempt = request.attempt
         p = request.payload
         if request.kind == "proposal":
             self.task_card.show(p["proposal"], request.task_id)
         elif request.kind == "code":
-            if p.get("code") != self.code.code:
-                self.code.set_code(p.get("code", ""), request.attempt, p.get("problems"))
-            else:
-                self.code.set_problems(p.get("problems") or [])
-            self.code.editable = True
+            self._code_request(request)
         elif request.kind == "verdict":
             self.verdict.show(p["verdict"])
         elif request.kind == "store":
             self._open_store(request)
         self._show_state()
         self.refresh_bindings()
+
+    def _code_request(self, request: Request) -> None:
+        """Generated code to review, or the person's own edit back from the loop's validation: then the
+        edit stays in the editor, which opens at the line of the problem; it is never replaced by new code
+        unless the person asks (g), and ctrl+o goes back to the planner's code."""
+        code, problems = request.payload.get("code", ""), list(request.payload.get("problems") or [])
+        refused = self.sent_edit is not None and code == self.sent_edit and bool(problems)
+        self.sent_edit = None
+        if not refused:
+            self.generated_code, self.refused_edit = code, None
+            if code != self.code.code:
+                self.code.set_code(code, request.attempt, problems)
+            else:
+                self.code.set_problems(problems)
+            self.code.editable = True
+            return
+        self.refused_edit = code
+        self.code.editable = True
+        line = self.code.point_at_problem(problems)
+        self.log_view.warning("your edited code was not run" + (f" (the problem is at line {line})" if line else "")
+                              + ": fix it and ctrl+r, or ctrl+o drops your edit, g regenerates, s skips")
 
     def request_done(self) -> None:
         if self.focused is not None and self.focused.id == "editor":
@@ -244,36 +276,34 @@ class LabScreen(Screen):
             log.info(f"run {event.run_id} started: backend {event.backend}, scene {event.scene}, models "
                      + ", ".join(f"{k}={v}" for k, v in sorted(event.models.items())))
         elif isinstance(event, StateChanged):
-            if self.edited_attempt and event.state == "generating" and event.attempt > self.edited_attempt:
-                log.warning(f"your edited code for attempt {self.edited_attempt} did not pass the loop's validation "
-                            "(sandbox policy, names), so it was not run; the planner writes the next attempt")
-                self.edited_attempt = 0
             if event.attempt:
                 self.attempt = event.attempt
             text = event.state.replace("_", " ") + (f": {event.detail}" if event.detail else "")
             self.set_loop_state(text)
             return
         elif isinstance(event, ProposalReady):
-            self.task_id, self.attempt, self.edited_attempt = event.task_id, 0, 0
+            self.task_id, self.attempt = event.task_id, 0
             self.task_card.show(event.proposal, event.task_id)
             self.verdict.clear()
             self.code.reset()
-            log.info(f"task {event.task_id} proposed: {event.proposal.get('name', '?')}")
+            log.info(f"task {task_number(event.task_id)} proposed: {event.proposal.get('name', '?')}")
         elif isinstance(event, DecompositionReady):
-            self.task_card.show_decomposition(event.decomposition, event.task_id or None)
+            self.task_card.show_decomposition(event.decomposition, event.task_id)
             goals = event.decomposition.get("subgoals") or []
-            log.info(f"task {event.task_id} decomposed into {len(goals)} sub-goal(s)")
+            log.info(f"task {task_number(event.task_id)} decomposed into {len(goals)} sub-goal(s)")
         elif isinstance(event, LLMCalled):
             log.info(f"{event.role}: {event.model} ({event.backend}) {event.prompt_tokens}+{event.completion_tokens} "
                      f"tokens, {event.latency_s:.1f} s")
         elif isinstance(event, CodeReady):
             self.attempt = event.attempt or self.attempt
-            self.code.set_code(event.code, event.attempt, event.problems)
+            if self.sent_edit is not None and event.code == self.sent_edit:
+                self.code.set_problems(event.problems)  # the person's edit, validated: keep the editor as it is
+            else:
+                self.code.set_code(event.code, event.attempt, event.problems)
             for p in event.problems:
                 log.warning(p)
         elif isinstance(event, ExecutionStarted):
             self.executing = True
-            self.edited_attempt = 0
             self.attempt = event.attempt or self.attempt
             self.query_one("#stop", Button).disabled = False
             self.verdict.clear()
@@ -300,7 +330,7 @@ class LabScreen(Screen):
             s = event.summary
             ok = s.get("success")
             ended = s.get("ended") or s.get("status")
-            (log.success if ok else log.warning)(f"task {event.task_id} {s.get('name') or ''} finished: "
+            (log.success if ok else log.warning)(f"task {task_number(event.task_id)} {s.get('name') or ''} finished: "
                                                  f"{'success' if ok else 'no success'}"
                                                  + (f" ({ended})" if ended and ended != "success" else "")
                                                  + (f", stored {s['skill']}" if s.get("skill") else ""))
@@ -405,13 +435,26 @@ class LabScreen(Screen):
             self._answer(CodeDecision("skip"), "you skipped the task")
 
     def action_approve_code(self) -> None:
-        original = (self.request.payload.get("code") if self.request else None) or ""
         code = self.code.code
-        edited = code != original
+        if self.refused_edit is not None and code == self.refused_edit:
+            self.app.notify("your edit still has the problem shown under the code: fix it, or ctrl+o drops your "
+                            "edit, g regenerates, s skips", title="not run", severity="warning")
+            self.code.point_at_problem(self.request.payload.get("problems") or [] if self.request else [])
+            return
+        edited = code != self.generated_code
         self.code.mark_ran(code)
-        self.edited_attempt = self.attempt if edited else 0
+        self.sent_edit, self.refused_edit = (code if edited else None), None
         self._answer(CodeDecision("approve", code=code if edited else None),
                      "you edited the code and ran it" if edited else "you approved the code")
+
+    def action_drop_edit(self) -> None:
+        """Abandon the person's edit: the planner's code of this attempt is back in the editor."""
+        if self.code.code == self.generated_code:
+            return
+        self.refused_edit = None
+        self.code.set_code(self.generated_code, self.attempt, [])
+        self.log_view.info("you dropped your edit: the planner's code is back")
+        self._show_state()
 
     def action_run_code(self) -> None:
         self.action_approve_code()

@@ -14,7 +14,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Static
 
 from rvlab.tui import keymap
-from rvlab.tui.history import RunHistory, list_runs, load_run
+from rvlab.tui.history import RunHistory, list_runs, load_run, task_number
 from rvlab.tui.widgets.charts import MiniChart
 
 
@@ -121,11 +121,11 @@ class RunsScreen(Screen):
             rows = [task.attempts[k] for k in sorted(task.attempts)] or [None]
             for a in rows:
                 if a is None:
-                    table.add_row(str(task.task_id), task.name, "–", _ok(task.success), "", str(task.tokens),
-                                  f"{task.llm_latency_s:.1f}", "", "")
+                    table.add_row(str(task_number(task.task_id)), task.name, "–", _ok(task.success), "",
+                                  str(task.tokens), f"{task.llm_latency_s:.1f}", "", "")
                     self.attempt_keys.append((task.task_id, 0))
                     continue
-                table.add_row(str(task.task_id), task.name, str(a.attempt), _ok(a.success), a.ended,
+                table.add_row(str(task_number(task.task_id)), task.name, str(a.attempt), _ok(a.success), a.ended,
                               str(a.tokens), f"{a.llm_latency_s:.1f}",
                               "" if a.exec_wall_s is None else f"{a.exec_wall_s:.1f}",
                               "" if a.sim_time_s is None else f"{a.sim_time_s:.1f}")

@@ -1,10 +1,10 @@
-"""Settings: backend, host, model per role (listing the models the Ollama server has), temperatures,
-retries, top-k, sim speed, verdict policy. Apply (ctrl+s) uses them from the next run; save (ctrl+w) also
-writes them to rvlab.toml."""
+"""Settings: every setting rvlab.toml accepts (the fields come from `rvlab.config`'s dataclasses, see
+`rvlab.tui.settings_fields`), grouped as the file's tables. Apply (ctrl+s) uses them from the next run; save
+(ctrl+w) also writes to rvlab.toml what the person changed in the lab, and nothing else: not the defaults,
+not one-off flags such as --llm."""
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 from rich.text import Text
@@ -13,14 +13,22 @@ from textual.app import ComposeResult
 from textual.containers import Grid, VerticalScroll
 from textual.screen import Screen
 from textual.suggester import SuggestFromList
+from textual.widget import Widget
 from textual.widgets import Footer, Input, Label, Select, Static
 
-from rvlab.config import ROLES, ConfigError, Settings, set_dotted, validate
+from rvlab.config import ConfigError, Settings, set_dotted, validate
 from rvlab.tui import keymap
+from rvlab.tui.settings_fields import (SettingField, as_text, changed_keys, copy_settings, get_value,
+                                       setting_fields)
 
-BACKENDS = ("auto", "ollama", "openai", "replay", "scripted")
-POLICIES = ("checks_veto", "checks_only", "critic_only", "both_agree")
-SPEEDS = (("1x (real time)", 1.0), ("2x", 2.0), ("5x", 5.0), ("flat out", 0.0))
+HELP = {  # what a value means, where the type alone does not say
+    "sim.realtime": "0 = flat out, 1 = real time",
+    "sim.seed": "empty: the scene's own layout",
+    "sim.scene": "a scene name or the path of a scene TOML",
+    "loop.curriculum": "ladder: built-in tasks, no LLM call",
+    "loop.reflection": "when_checks_fail saves a call",
+    "llm.openai_base_url": "an OpenAI-compatible /v1 URL",
+}
 
 
 def wid(key: str) -> str:
@@ -32,9 +40,24 @@ def key_of(widget_id: str) -> str:
     return widget_id.removeprefix("set-").replace("__", ".")
 
 
-def speed_choice(realtime: float) -> float:
-    values = [v for _, v in SPEEDS]
-    return realtime if realtime in values else min(values, key=lambda v: abs(v - realtime))
+def field_widget(field: SettingField, value: Any) -> Widget:
+    if field.choices or field.base is bool:
+        options = [(c, c) for c in field.choices] if field.choices else [("true", True), ("false", False)]
+        return Select(options, value=value, allow_blank=False, id=wid(field.key), compact=True,
+                      tooltip=HELP.get(field.key))
+    kind = "integer" if field.base is int else "number" if field.base is float else "text"
+    placeholder = HELP.get(field.key, "(none)" if field.optional else "")
+    return Input(as_text(field, value), type=kind, password=field.secret, placeholder=placeholder,
+                 id=wid(field.key), compact=True, tooltip=HELP.get(field.key))
+
+
+def _scene_names() -> list[str]:
+    try:
+        from rvlab.sim.scene import scene_files
+
+        return sorted(scene_files())
+    except Exception:
+        return []
 
 
 class SettingsScreen(Screen):
@@ -48,41 +71,24 @@ class SettingsScreen(Screen):
         s: Settings = self.app.settings
         yield Static("settings", id="settings-status", classes="screen-status")
         with VerticalScroll(id="settings-form"):
-            with Grid(classes="settings-grid"):
-                yield Label("LLM backend")
-                yield Select([(b, b) for b in BACKENDS], value=s.llm.backend, allow_blank=False, id=wid("llm.backend"),
-                             compact=True)
-                yield Label("Ollama host")
-                yield Input(s.llm.ollama_host, id=wid("llm.ollama_host"), compact=True)
-                yield Label("default model")
-                yield Input(s.llm.model, id=wid("llm.model"), compact=True)
-                for role in ROLES:
-                    yield Label(f"{role} model")
-                    yield Input(s.llm.roles[role].model, placeholder="(the default model)",
-                                id=wid(f"llm.roles.{role}.model"), compact=True)
-                for role in ROLES:
-                    yield Label(f"{role} temperature")
-                    yield Input(str(s.llm.roles[role].temperature), type="number",
-                                id=wid(f"llm.roles.{role}.temperature"), compact=True)
-                yield Label("attempts per task")
-                yield Input(str(s.loop.retries), type="integer", id=wid("loop.retries"), compact=True)
-                yield Label("LLM request retries")
-                yield Input(str(s.llm.retries), type="integer", id=wid("llm.retries"), compact=True)
-                yield Label("skills retrieved (top-k)")
-                yield Input(str(s.loop.top_k), type="integer", id=wid("loop.top_k"), compact=True)
-                yield Label("sim speed")
-                yield Select(list(SPEEDS), value=speed_choice(s.sim.realtime), allow_blank=False, id=wid("sim.realtime"),
-                             compact=True)
-                yield Label("verdict policy")
-                yield Select([(p, p) for p in POLICIES], value=s.loop.verdict_policy, allow_blank=False,
-                             id=wid("loop.verdict_policy"), compact=True)
-            yield Static("", id="settings-models", classes="dialog-help")
             yield Static("", id="settings-problems", classes="dialog-help")
+            yield Static("", id="settings-models", classes="dialog-help")
+            sections: dict[str, list[SettingField]] = {}
+            for f in setting_fields():
+                sections.setdefault(f.section, []).append(f)
+            for section, fields in sections.items():
+                yield Label(f"[{section}]", classes="settings-section")
+                with Grid(classes="settings-grid"):
+                    for f in fields:
+                        yield Label(f.name, classes="settings-label")
+                        yield field_widget(f, get_value(s, f.key))
         yield Footer()
 
     def on_mount(self) -> None:
         self.say("ctrl+s applies from the next run (ctrl+n starts one) · ctrl+w also saves to rvlab.toml · "
                  "ctrl+l lists the server's models")
+        scene = self.query_one("#" + wid("sim.scene"), Input)
+        scene.suggester = SuggestFromList(_scene_names(), case_sensitive=False)
         self.action_list_models()
 
     def say(self, text: str, style: str = "") -> None:
@@ -116,6 +122,8 @@ class SettingsScreen(Screen):
             self.app.defer(self._show_models, probe.models, "")
 
     def _show_models(self, models: list[str] | None, message: str) -> None:
+        if not self.is_mounted or not self.query("#settings-models"):
+            return  # the lab closed while the server was asked
         box = self.query_one("#settings-models", Static)
         if models is None:
             box.update(Text(message, style="yellow"))
@@ -131,26 +139,38 @@ class SettingsScreen(Screen):
     # -- apply / save -----------------------------------------------------------------------------------------
 
     def values(self) -> dict[str, Any]:
+        """What the form shows, per dotted key (text of an Input, value of a Select)."""
         out: dict[str, Any] = {}
-        for inp in self.query(Input):
-            if inp.id and inp.id.startswith("set-"):
-                out[key_of(inp.id)] = inp.value.strip()
-        for sel in self.query(Select):
-            if sel.id and sel.id.startswith("set-"):
-                out[key_of(sel.id)] = sel.value
+        for widget in self.query("Input, Select"):
+            if widget.id and widget.id.startswith("set-"):
+                value = widget.value
+                out[key_of(widget.id)] = value.strip() if isinstance(value, str) else value
         return out
 
     def build(self) -> tuple[Settings | None, dict[str, Any], str]:
-        new = copy.deepcopy(self.app.settings)
+        """The settings with the form's edits, the keys that changed (new values), or a problem line. Only the
+        fields whose text differs from the current value are parsed, so an untouched field never changes."""
+        current: Settings = self.app.settings
+        new = copy_settings(current)
         values = self.values()
         try:
-            for key, value in values.items():
-                set_dotted(new, key, value, f"setting {key}")
+            for f in setting_fields():
+                shown = values.get(f.key)
+                old = get_value(current, f.key)
+                if shown is None or shown == old or shown == as_text(f, old):
+                    continue
+                set_dotted(new, f.key, shown, f"setting {f.key}")
             validate(new)
+            if (new.sim.scene, new.sim.seed) != (current.sim.scene, current.sim.seed):
+                from rvlab.sim.scene import SceneError, load_scene
+
+                try:
+                    load_scene(new.sim.scene, new.sim.seed)
+                except SceneError as exc:
+                    raise ConfigError(f"setting sim.scene: {exc}") from None
         except ConfigError as exc:
             return None, values, str(exc)
-        changed = {k: v for k, v in values.items() if _get(self.app.settings, k) != _get(new, k)}
-        return new, {k: _get(new, k) for k in changed}, ""
+        return new, changed_keys(current, new), ""
 
     def action_apply(self) -> bool:
         new, changed, problem = self.build()
@@ -168,18 +188,15 @@ class SettingsScreen(Screen):
 
         if not self.action_apply():
             return
+        changes: dict[str, Any] = self.app.person_changes
         path = config_file()
-        values = {k: _get(self.app.settings, k) for k in self.values()}
+        if not changes:
+            self.app.notify(f"nothing to save: you changed no setting here ({path} is unchanged)", title="settings")
+            return
         try:
-            save(path, values)
+            save(path, dict(changes))
         except Exception as exc:
             self.query_one("#settings-problems", Static).update(Text(f"✗ cannot write {path}: {exc}", style="red"))
             return
-        self.app.notify(f"saved to {path}", title="settings")
-
-
-def _get(settings: Settings, dotted: str) -> Any:
-    obj: Any = settings
-    for part in dotted.split("."):
-        obj = obj[part] if isinstance(obj, dict) else getattr(obj, part)
-    return obj
+        self.app.notify(f"saved {len(changes)} setting(s) you changed to {path}: " + ", ".join(sorted(changes)),
+                        title="settings")

@@ -4,6 +4,7 @@ against the previous attempt."""
 from __future__ import annotations
 
 import difflib
+import re
 from typing import Any
 
 from rich.text import Text
@@ -11,6 +12,18 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical, VerticalScroll
 from textual.widgets import ContentSwitcher, Static, TextArea
+from textual.widgets.text_area import Selection
+
+_LINE = re.compile(r"\bline (\d+)")
+
+
+def problem_line(problems: list[str]) -> int | None:
+    """The 1-based line the first problem names ("syntax error at line 7: ..."), if any does."""
+    for problem in problems:
+        match = _LINE.search(problem)
+        if match:
+            return int(match.group(1))
+    return None
 
 
 def diff_text(old: str, new: str, old_name: str = "previous attempt", new_name: str = "this attempt") -> Text:
@@ -147,6 +160,21 @@ class CodePanel(Vertical):
     def mark_ran(self, code: str) -> None:
         if self.attempt:
             self.attempts[self.attempt] = code
+
+    def point_at_problem(self, problems: list[str]) -> int | None:
+        """Put the person in the editor at the line the first problem names (selected, scrolled to), so an
+        edit the loop refused is fixed where it is wrong; returns that line (1-based) or None."""
+        self.set_problems(problems)
+        line = problem_line(problems)
+        editor = self.editor
+        if self.diffing:
+            self.show_diff(False)
+        editor.start_editing()
+        if line is not None and 1 <= line <= editor.document.line_count:
+            row = line - 1
+            editor.selection = Selection((row, 0), (row, len(editor.document.get_line(row))))
+            editor.scroll_cursor_visible(center=True)
+        return line
 
     def set_problems(self, problems: list[str]) -> None:
         box = self.query_one("#problems", Static)

@@ -1,4 +1,5 @@
-"""The skill library as a table (name, version, description, tags, uses, successes, last verified)."""
+"""The skill library as a table: name, version, description, tags, uses, success (successes of uses, as a rate),
+last verified, and the search match score while searching. The selected skill stays selected across reloads."""
 
 from __future__ import annotations
 
@@ -8,7 +9,14 @@ from typing import Any, Iterable
 from rich.text import Text
 from textual.widgets import DataTable
 
-COLUMNS = ("name", "v", "description", "tags", "uses", "ok", "last verified", "score")
+COLUMNS = ("name", "v", "description", "tags", "uses", "success", "last verified", "match")
+
+
+def success_text(uses: int, successes: int) -> Text:
+    if not uses:
+        return Text("–", style="dim")
+    rate = successes / uses
+    return Text(f"{successes}/{uses} {rate:.0%}", style="green" if rate >= 0.8 else "yellow" if rate >= 0.5 else "red")
 
 
 def _verified(record: Any) -> Text:
@@ -31,15 +39,21 @@ class SkillTable(DataTable):
             self.add_column(c, key=c)
 
     def show(self, records: Iterable[Any], scores: dict[str, float] | None = None) -> None:
+        selected, row = self.selected_ref, self.cursor_row
         self.clear()
         self.refs = []
         for r in records:
             ref = f"{r.name}@{r.version}"
-            score = "" if scores is None else f"{scores.get(ref, 0.0):.2f}"
+            score = "" if scores is None else f"{scores.get(ref, 0.0):.2f}"  # search similarity
             desc = r.description if len(r.description) <= 44 else r.description[:43] + "…"
-            self.add_row(r.name, str(r.version), desc, ", ".join(r.tags), str(r.uses), str(r.successes),
-                         _verified(r), score, key=ref)
+            self.add_row(r.name, str(r.version), desc, ", ".join(r.tags), str(r.uses),
+                         success_text(r.uses, r.successes), _verified(r), score, key=ref)
             self.refs.append(ref)
+        if self.refs:  # the same skill as before (another version of it, else the same row)
+            name = selected.split("@")[0] if selected else None
+            same = [i for i, ref in enumerate(self.refs) if ref == selected] or \
+                   [i for i, ref in enumerate(self.refs) if name and ref.split("@")[0] == name]
+            self.move_cursor(row=same[0] if same else min(row or 0, len(self.refs) - 1), animate=False)
 
     @property
     def selected_ref(self) -> str | None:

@@ -1,4 +1,5 @@
-"""One line that always says what the loop is doing or waiting for."""
+"""The line that always says what the loop is doing or waiting for (two lines when the context does not fit
+beside it, wrapped rather than cut off in a narrow terminal)."""
 
 from __future__ import annotations
 
@@ -30,7 +31,10 @@ class LoopStatus(Static):
         badge = {"idle": "○", "busy": "◌", "waiting": "●", "running": "▶", "error": "✗", "done": "✓"}[self.mode]
         line = Text(f" {badge} {self.text}", style="bold")
         if self.context:
-            pad = max(1, self.size.width - line.cell_len - len(self.context) - 1)
-            line.append(" " * pad)
+            width = self.size.width or 80
+            if line.cell_len + len(self.context) + 2 <= width:
+                line.append(" " * max(1, width - line.cell_len - len(self.context) - 1))
+            else:
+                line.append("\n   ")
             line.append(self.context, style="dim")
         return line

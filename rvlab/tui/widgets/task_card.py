@@ -10,6 +10,7 @@ from textual.widgets import Static
 
 from rvlab.tui.checks_text import CRITIC_ONLY, ORIGIN_TEXT, readable_check
 from rvlab.tui.decomposition import render_decomposition
+from rvlab.tui.history import task_number
 
 
 class TaskCard(Static):
@@ -28,13 +29,13 @@ class TaskCard(Static):
         self.decomposition = None
         self._stream = ""
         if task_id is not None:
-            self.border_title = f"task {task_id}"
+            self.border_title = f"task {task_number(task_id)}"
         self._redraw()
 
     def show_decomposition(self, decomposition: dict[str, Any] | None, task_id: int | None = None) -> None:
         self.decomposition = decomposition
         if task_id is not None:
-            self.border_title = f"task {task_id}"
+            self.border_title = f"task {task_number(task_id)}"
         self._redraw()
 
     def _redraw(self) -> None:
