@@ -257,6 +257,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.config_show:cmd_config")
 
+    # serve (the lab in a web browser; rvlab[web])
+    p = add("serve", "serve the lab to a web browser through textual-serve (one lab per tab; needs rvlab[web])")
+    _llm_options(p)
+    p.add_argument("--host", default="127.0.0.1", help="the address to listen on (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="the port to listen on (default 8000)")
+    p.set_defaults(handler="rvlab.tui.serve:cmd_serve")
+
     # completion
     p = add("completion", "print a shell completion script; e.g. bash: source <(rvlab completion bash), "
             "zsh: the same in ~/.zshrc, fish: rvlab completion fish > ~/.config/fish/completions/rvlab.fish")

@@ -401,7 +401,7 @@ def test_the_lab_needs_a_terminal(capsys, monkeypatch):
 
     from rvlab.tui.app import cmd_lab
 
-    monkeypatch.delenv("RVLAB_LAB_FORCE", raising=False)
+    monkeypatch.delenv("TEXTUAL_DRIVER", raising=False)
     monkeypatch.setattr("sys.stdin.isatty", lambda: False, raising=False)
     assert cmd_lab(argparse.Namespace(), Settings()) == 2
     assert "--auto" in capsys.readouterr().err

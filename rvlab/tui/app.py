@@ -586,9 +586,6 @@ class TerminalGuard:
 
 def cmd_lab(args: Any, settings: Settings) -> int:
     """`rvlab` with no subcommand: open the lab."""
-    if not sys.stdin.isatty() and not os.environ.get("RVLAB_LAB_FORCE"):
-        print("rvlab: the lab needs a terminal; use `rvlab --auto` for a headless run", file=sys.stderr)
-        return 2
     if not getattr(args, "resume", None):  # a resumed run checks its own recorded settings
         from rvlab.preflight import PreflightError, check_run
 
@@ -597,6 +594,10 @@ def cmd_lab(args: Any, settings: Settings) -> int:
         except PreflightError as exc:
             print(f"rvlab: error: {exc}", file=sys.stderr)
             return 2
+    # Textual's web driver (rvlab serve) draws through a pipe, not a terminal
+    if not sys.stdin.isatty() and not os.environ.get("TEXTUAL_DRIVER", "").endswith(":WebDriver"):
+        print("rvlab: the lab needs a terminal; use `rvlab --auto` for a headless run", file=sys.stderr)
+        return 2
     app = LabApp(settings, n_tasks=getattr(args, "tasks", None))
     if getattr(args, "resume", None):
         from pathlib import Path
