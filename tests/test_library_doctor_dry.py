@@ -4,25 +4,15 @@ skill whose files had to be quarantined is re-seeded (issue 16)."""
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pytest
-
-from rvlab.cli import main
+from inprocess import in_process_rvlab
 
 
 @pytest.fixture
 def rvlab(monkeypatch, capsys):
-    monkeypatch.setenv("RVLAB_CONFIG", os.devnull)
-
-    def run(home: Path, *args: str) -> tuple[int, str, str]:
-        capsys.readouterr()
-        code = main(["--home", str(home), *args])
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
-    return run
+    return in_process_rvlab(monkeypatch, capsys)
 
 
 def snapshot(root: Path) -> dict[str, bytes]:

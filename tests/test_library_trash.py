@@ -4,10 +4,10 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pytest
+from inprocess import in_process_rvlab
 
 CALLER = '''SKILL_METADATA = {
     "name": "open_twice",
@@ -24,18 +24,7 @@ def run(robot):
 
 @pytest.fixture
 def rvlab(monkeypatch, capsys):
-    """Runs `rvlab ARGS` in this process (the embedding model loads once) -> (exit code, stdout, stderr)."""
-    monkeypatch.setenv("RVLAB_CONFIG", os.devnull)
-
-    def run(home: Path, *args: str) -> tuple[int, str, str]:
-        from rvlab.cli import main
-
-        capsys.readouterr()
-        code = main(["--home", str(home), *args])
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
-    return run
+    return in_process_rvlab(monkeypatch, capsys)
 
 
 def test_rm_of_a_called_skill_refuses_then_force_and_restore(tmp_path: Path, rvlab) -> None:
