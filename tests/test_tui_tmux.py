@@ -76,7 +76,7 @@ def test_proposal_to_stored_skill_in_a_real_terminal(tmp_path):
     started = time.monotonic()
     pane.tmux("-f", "/dev/null", "new-session", "-d", "-s", "lab", "-x", "160", "-y", "48", command)
     try:
-        pane.wait_for("lab", 20)  # the footer's `f1 lab` is on the first screen
+        pane.wait_for("help", 20)  # the footer's `f1 help` is on the first screen
         first_paint_s = time.monotonic() - started
         assert first_paint_s < 8, f"the first screen took {first_paint_s:.1f} s"
 

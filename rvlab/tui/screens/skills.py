@@ -33,6 +33,7 @@ class SkillsScreen(Screen):
         self.records: list[Any] = []
         self.query_text = ""
         self.shown_ref: str | None = None
+        self._shown_query: str | None = None  # the query of the listing shown ("" = all skills)
         self.busy = ""
 
     def compose(self) -> ComposeResult:
@@ -85,12 +86,13 @@ class SkillsScreen(Screen):
         except Exception as exc:
             self.app.defer(self.app.show_problem, describe(exc, self.app.log_path))
             return
-        self.app.defer(self._show, records, None, f"{len(records)} skills in {library.root}")
+        self.app.defer(self._show, records, None, f"{len(records)} skills in {library.root}", "")
 
-    def _show(self, records: list[Any], scores: dict[str, float] | None, status: str) -> None:
+    def _show(self, records: list[Any], scores: dict[str, float] | None, status: str, query: str) -> None:
         self.records = records
         table = self.query_one(SkillTable)
-        table.show(records, scores)
+        table.show(records, scores, keep=query == self._shown_query)
+        self._shown_query = query
         self.say(status)
         self._show_detail((table.selected_ref or records[0].ref) if records else None)
 
@@ -140,7 +142,7 @@ class SkillsScreen(Screen):
         if query != self.query_text:
             return  # a newer query is on its way
         scores = {f"{h.name}@{h.version}": h.score for h in hits}
-        self.app.defer(self._show, records, scores, f"{len(records)} skills match “{query}”")
+        self.app.defer(self._show, records, scores, f"{len(records)} skills match “{query}”", query)
 
     def action_focus_search(self) -> None:
         self.query_one("#skills-search", Input).focus()

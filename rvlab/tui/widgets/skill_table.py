@@ -38,8 +38,10 @@ class SkillTable(DataTable):
         for c in COLUMNS:
             self.add_column(c, key=c)
 
-    def show(self, records: Iterable[Any], scores: dict[str, float] | None = None) -> None:
-        selected, row = self.selected_ref, self.cursor_row
+    def show(self, records: Iterable[Any], scores: dict[str, float] | None = None, keep: bool = True) -> None:
+        """`keep`: the same listing reloaded (after an action), so the selection stays; a new search starts at
+        its best hit."""
+        selected, row = (self.selected_ref, self.cursor_row) if keep else (None, 0)
         self.clear()
         self.refs = []
         for r in records:
@@ -49,7 +51,7 @@ class SkillTable(DataTable):
             self.add_row(r.name, str(r.version), desc, ", ".join(r.tags), str(r.uses),
                          success_text(r.uses, r.successes), _verified(r), score, key=ref)
             self.refs.append(ref)
-        if self.refs:  # the same skill as before (another version of it, else the same row)
+        if self.refs and keep:  # the same skill as before (another version of it, else the same row)
             name = selected.split("@")[0] if selected else None
             same = [i for i, ref in enumerate(self.refs) if ref == selected] or \
                    [i for i, ref in enumerate(self.refs) if name and ref.split("@")[0] == name]
