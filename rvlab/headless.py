@@ -97,11 +97,26 @@ def format_table(summary: dict[str, Any]) -> str:
                  f"mean attempts {summary['mean_attempts']:.2f}, tokens {summary['tokens_total']}, "
                  f"LLM {summary['llm_latency_s']:.1f} s, execution {summary['exec_wall_s']:.1f} s, "
                  f"wall {summary['wall_s']:.1f} s, critic/check disagreements {summary['disagreements']}")
+    c = summary.get("composition")
+    if c and c.get("learned"):
+        lines.append(f"library: {c['composed']} of {c['learned']} learned skills call a learned skill, call trees up "
+                     f"to {c['max_depth']} levels")
     if summary.get("llm_time"):
         from rvlab.agents.llm.timing import describe_llm_time
 
         lines.append(describe_llm_time(summary["llm_time"]))
     return "\n".join(lines)
+
+
+def library_composition(library: Any) -> dict[str, Any] | None:
+    """The library's composition figures after the run (`rvlab.library.composition`), None if unreadable."""
+    from rvlab.library.composition import composition
+    from rvlab.library.errors import LibraryError
+
+    try:
+        return composition(library).to_dict()
+    except (LibraryError, OSError):
+        return None
 
 
 def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
@@ -119,6 +134,7 @@ def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
         "task_file": summary.get("task_file"), "stopped": summary.get("stopped"),
         "unstored": summary.get("unstored") or [],
         "llm_latency_s": summary.get("llm_latency_s"), "llm_time": summary.get("llm_time"),
+        "composition": summary.get("composition"),
     }
 
 
@@ -213,9 +229,11 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.st
         print("rvlab: interrupted; the world was restored and the library is consistent", file=err)
         return 130
     finally:
+        composed = library_composition(session.library)
         session.close()
         if holder is not None:
             holder.close()
+    summary["composition"] = composed
     table = format_table(summary)
     code, why = exit_status(summary, settings.loop.min_success)
     if as_json:

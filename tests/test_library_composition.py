@@ -3,6 +3,8 @@ composes 5 of its 9 learned skills, three levels deep, and each composed skill i
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 
 import pytest
@@ -19,8 +21,17 @@ def test_code_lines_skip_blank_lines_and_comments():
 @pytest.fixture(scope="module")
 def ladder_home(tmp_path_factory):
     home = tmp_path_factory.mktemp("composition")
-    assert main(["--home", str(home), "--llm", "scripted", "--auto", "--tasks", "9", "--json"]) == 0
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["--home", str(home), "--llm", "scripted", "--auto", "--tasks", "9", "--json"]) == 0
+    (home / "summary.json").write_text(out.getvalue())
     return home
+
+
+def test_auto_json_summary_carries_the_library_composition(ladder_home):
+    figures = json.loads((ladder_home / "summary.json").read_text())["composition"]
+    assert (figures["learned"], figures["composed"], figures["max_depth"]) == (9, 5, 3)
+    assert {s["ref"].split("@")[0] for s in figures["skills"]} >= {"build_staircase"}
 
 
 def _depth(tree: dict) -> int:
@@ -40,3 +51,15 @@ def test_scripted_ladder_library_composes_five_of_nine_three_levels_deep(ladder_
         assert _depth(tree) == skill.depth
         assert set(skill.calls_learned) == {c["name"] for c in tree["calls"]} & learned
         assert skill.inlined_lines > 2 * skill.own_lines
+
+
+def test_report_shows_the_same_composition_as_the_library(ladder_home, capsys):
+    """`rvlab report` on the run that built the library gives the figures `skills deps` agrees with above."""
+    run = next((ladder_home / "runs").iterdir())
+    capsys.readouterr()
+    assert main(["--home", str(ladder_home), "report", str(run), "--out", str(ladder_home / "report"), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    figures = data["sets"][0]["aggregate"]["reuse"]["composition"]
+    assert (figures["learned"], figures["composed"], figures["max_depth"]) == (9, 5, 3)
+    text = (ladder_home / "report" / "report.md").read_text()
+    assert "learned skills calling a learned skill" in text and "55.6% (5/9), call trees up to 3 levels" in text

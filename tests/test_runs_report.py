@@ -66,7 +66,9 @@ def test_per_run_numbers_match_hand_computed():
     assert [t["attempts"] for t in alpha["tasks"]] == [1, 2, 2]
     assert alpha["reuse"] == {"learned": 2, "composed": 2, "share_composed": 1.0, "composed_skills": 2,
                               "composed_loc_mean": 6.0, "primitive_skills": 2, "primitive_loc_mean": 8.0,
-                              "reused": {"pick_and_place_cube": 2}, "distinct_reused": 1}
+                              "reused": {"pick_and_place_cube": 2}, "distinct_reused": 1,
+                              # both call only the seed skill: no learned skill calls a learned one; trees 2 deep
+                              "composition": {"learned": 2, "composed": 0, "rate": 0.0, "max_depth": 2, "skills": []}}
 
     beta = run_metrics(BETA).to_dict()
     assert [t["skipped"] for t in beta["tasks"]] == [False, True]  # the skipped task comes from summary.json

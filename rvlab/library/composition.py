@@ -7,15 +7,14 @@ The reference system's finding is that composition makes learning scale (a line 
   calls only the seed pick-and-place has depth 2; one that calls such a skill, 3);
 - for each composed skill, its own code lines against the lines it would take with every skill it reaches
   inlined once (each callee counted once, as a helper function would be).
-Built from the same call tree as `rvlab skills deps` (`rvlab.library.deps.call_tree`), so the two agree.
+Built from the calls recorded in the sidecars, the ones `rvlab skills deps` follows, so the two agree; the same
+figures are computed for a run's stored skills in `rvlab report` (`rvlab.runs.reuse`).
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any
-
-from rvlab.library.deps import DepNode, call_tree
+from typing import TYPE_CHECKING, Any, Mapping
 
 if TYPE_CHECKING:
     from rvlab.library.store import SkillLibrary
@@ -62,38 +61,50 @@ def code_lines(source: str) -> int:
     return sum(1 for line in source.splitlines() if line.strip() and not line.strip().startswith("#"))
 
 
-def composition(library: "SkillLibrary") -> Composition:
-    """The figures for the current version of every learned skill in `library`."""
-    records = {r.name: r for r in library.list()}
-    learned = {n for n, r in records.items() if getattr(r.provenance, "source", "") == "learned"}
-    lines: dict[str, int] = {}
+@dataclass(frozen=True)
+class Node:
+    """What the figures need of one skill: whom it calls, its code lines, whether it was learned."""
 
-    def own(name: str) -> int:
-        if name not in lines:
-            record = records[name]
-            lines[name] = code_lines(library.read_source(record.name, record.version))
-        return lines[name]
+    ref: str
+    calls: tuple[str, ...]
+    lines: int
+    learned: bool
 
-    def reached(node: DepNode, seen: set[str]) -> set[str]:
-        for child in node.children:
-            if child.status == "ok" and child.name in records and child.name not in seen:
-                seen.add(child.name)
-                reached(child, seen)
-        return seen
 
-    def depth(node: DepNode) -> int:
-        below = [depth(c) for c in node.children if c.status == "ok"]
+def figures(nodes: Mapping[str, Node]) -> Composition:
+    """The figures over `nodes` (by name); callees that are not among them count as nothing."""
+
+    def depth(name: str, path: tuple[str, ...]) -> int:
+        below = [depth(c, path + (name,)) for c in nodes[name].calls if c in nodes and c not in path + (name,)]
         return 1 + max(below, default=0)
 
+    def reached(name: str, seen: set[str]) -> set[str]:
+        for callee in nodes[name].calls:
+            if callee in nodes and callee not in seen and callee != name:
+                seen.add(callee)
+                reached(callee, seen)
+        return seen
+
+    learned = sorted(n for n, node in nodes.items() if node.learned)
     out = Composition(learned=len(learned))
-    for name in sorted(learned):
-        tree = call_tree(library, name)
-        direct = sorted({c.name for c in tree.children if c.status == "ok" and c.name in learned})
-        d = depth(tree)
+    for name in learned:
+        node = nodes[name]
+        direct = sorted({c for c in node.calls if c in nodes and nodes[c].learned and c != name})
+        d = depth(name, ())
         out.max_depth = max(out.max_depth, d)
         if direct:
             out.composed += 1
-            inlined = own(name) + sum(own(n) for n in reached(tree, set()))
-            out.skills.append(ComposedSkill(f"{tree.name}@{tree.version}", direct, d, own(name), inlined))
+            inlined = node.lines + sum(nodes[n].lines for n in reached(name, set()))
+            out.skills.append(ComposedSkill(node.ref, direct, d, node.lines, inlined))
     out.skills.sort(key=lambda s: (-s.depth, s.ref))
     return out
+
+
+def composition(library: "SkillLibrary") -> Composition:
+    """The figures for the current version of every skill in `library` (the calls `skills deps` follows)."""
+    nodes = {}
+    for r in library.list():
+        nodes[r.name] = Node(f"{r.name}@{r.version}", tuple(r.calls),
+                             code_lines(library.read_source(r.name, r.version)),
+                             getattr(r.provenance, "source", "") == "learned")
+    return figures(nodes)

@@ -76,7 +76,22 @@ def _reuse_rows(reuses: list[dict[str, Any]]) -> list[list[str]]:
                                                     for r in reuses],
         ["most reused skills"] + [", ".join(f"{k} x{v}" for k, v in list(r["reused"].items())[:5]) or "-"
                                   for r in reuses],
+        ["learned skills calling a learned skill"] + [_composed_cell(r.get("composition")) for r in reuses],
+        ["composed skills: own / inlined lines"] + [_lines_cell(r.get("composition")) for r in reuses],
     ]
+
+
+def _composed_cell(c: dict[str, Any] | None) -> str:
+    if not c:
+        return "-"
+    return f"{pct(c['rate'])} ({c['composed']}/{c['learned']}), call trees up to {c['max_depth']} levels"
+
+
+def _lines_cell(c: dict[str, Any] | None) -> str:
+    skills = (c or {}).get("skills") or []
+    if not skills:
+        return "-"
+    return f"{sum(s['own_lines'] for s in skills)} / {sum(s['inlined_lines'] for s in skills)} (n={len(skills)})"
 
 
 def aggregate_table(sets: list[RunSet]) -> str:

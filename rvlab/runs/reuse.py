@@ -42,7 +42,9 @@ class SkillInfo:
 
 
 def count_loc(source: str) -> int:
-    return sum(1 for line in source.splitlines() if line.strip() and not line.strip().startswith("#"))
+    from rvlab.library.composition import code_lines
+
+    return code_lines(source)
 
 
 def skill_calls(source: str) -> tuple[str, ...]:
@@ -139,3 +141,27 @@ def reuse_metrics(skills: Iterable[SkillInfo]) -> ReuseMetrics:
                         composed_loc=[s.loc for s in pool if s.composed],
                         primitive_loc=[s.loc for s in pool if not s.composed],
                         reused=dict(sorted(reused.items(), key=lambda kv: (-kv[1], kv[0]))))
+
+
+def run_composition(skills: Iterable[SkillInfo]) -> dict[str, Any]:
+    """One run's composition figures (`rvlab.library.composition`): learned skills calling a learned skill,
+    call-tree depth, own vs inlined lines. The latest stored version of each name stands for it, as in the
+    run's library, so the figures agree with `rvlab skills deps` on that library."""
+    from rvlab.library.composition import Node, figures
+
+    nodes: dict[str, Node] = {}
+    for s in skills:
+        if s.origin == "seed" and s.name in nodes:
+            continue
+        nodes[s.name] = Node(f"{s.name}@{s.version}", s.calls, s.loc, s.origin == "learned")
+    return figures(nodes).to_dict()
+
+
+def sum_compositions(runs: Iterable[dict[str, Any]]) -> dict[str, Any]:
+    """Several runs' figures together: counts added, the deepest tree, every composed skill."""
+    runs = list(runs)
+    learned = sum(r["learned"] for r in runs)
+    composed = sum(r["composed"] for r in runs)
+    return {"learned": learned, "composed": composed, "rate": round(composed / learned, 4) if learned else 0.0,
+            "max_depth": max((r["max_depth"] for r in runs), default=0),
+            "skills": [s for r in runs for s in r["skills"]]}
