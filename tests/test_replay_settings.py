@@ -5,6 +5,9 @@ Recordings without settings (tests/fixtures/replay/) replay exactly as before.""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -106,23 +109,25 @@ def test_files_that_are_not_recordings_give_one_line_and_exit_2(tmp_path: Path, 
     assert not (tmp_path / "home" / "runs").exists()
 
 
-def test_a_run_replays_from_the_file_alone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                           capsys: pytest.CaptureFixture) -> None:
+def test_a_run_replays_from_the_file_alone(tmp_path: Path) -> None:
     """Recorded with settings that change the requests (the ladder instead of the LLM curriculum, so no curriculum
-    call at all), replayed without them: the same tasks, the same outcome, and the notice says what was applied."""
-    for name in [n for n in __import__("os").environ if n.startswith("RVLAB_")]:
-        monkeypatch.delenv(name)
-    monkeypatch.setenv("RVLAB_CONFIG", "/dev/null")
+    call at all), replayed without them: the same tasks, the same outcome, and the notice says what was applied.
+    In subprocesses, as a user runs it (importing the headless runner here would bind this test's captured
+    streams as its defaults)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")} | {"RVLAB_CONFIG": os.devnull}
     path = tmp_path / "rec.jsonl"
-    monkeypatch.setenv("RVLAB_LOOP__CURRICULUM", "ladder")
-    assert main(["--auto", "--llm", "scripted", "--tasks", "1", "--record", str(path), "--json",
-                 "--home", str(tmp_path / "a")]) == 0
-    recorded = json.loads(capsys.readouterr().out)
-    monkeypatch.delenv("RVLAB_LOOP__CURRICULUM")
-    assert main(["--auto", "--llm", "replay", "--replay", str(path), "--json", "--home", str(tmp_path / "b")]) == 0
-    out = capsys.readouterr()
-    replayed = json.loads(out.out)
-    assert "loop.curriculum = 'ladder' (was 'llm')" in out.err and "loop.tasks = 1 (was 9)" in out.err
+
+    def rvlab(*args: str, **extra: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--json", *args], capture_output=True,
+                              text=True, timeout=300, env=env | extra)
+
+    made = rvlab("--llm", "scripted", "--tasks", "1", "--record", str(path), "--home", str(tmp_path / "a"),
+                 RVLAB_LOOP__CURRICULUM="ladder")
+    assert made.returncode == 0, made.stderr[-2000:]
+    out = rvlab("--llm", "replay", "--replay", str(path), "--home", str(tmp_path / "b"))
+    assert out.returncode == 0, out.stderr[-2000:]
+    recorded, replayed = json.loads(made.stdout), json.loads(out.stdout)
+    assert "loop.curriculum = 'ladder' (was 'llm')" in out.stderr and "loop.tasks = 1 (was 9)" in out.stderr
     assert replayed["backend"] == "replay"
     assert [(t["name"], t["success"], t["attempts"]) for t in replayed["tasks"]] == \
         [(t["name"], t["success"], t["attempts"]) for t in recorded["tasks"]]
