@@ -20,8 +20,8 @@ from rvlab.config import Settings
 class Progress:
     """Readable one-line progress per step of the loop, on stderr."""
 
-    def __init__(self, out: TextIO = sys.stderr) -> None:
-        self.out = out
+    def __init__(self, out: TextIO | None = None) -> None:
+        self.out = out if out is not None else sys.stderr  # read at call time: pytest and callers swap sys.stderr
 
     def __call__(self, event: ev.Event) -> None:
         line = self.describe(event)
@@ -158,12 +158,13 @@ def exit_status(summary: Mapping[str, Any], min_success: float = 0.0) -> tuple[i
     return 0, ""
 
 
-def run_headless(settings: Settings, as_json: bool = False, out: TextIO = sys.stdout, err: TextIO = sys.stderr,
+def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None = None, err: TextIO | None = None,
                  resume: str | None = None, overrides: Mapping[str, Any] | None = None,
                  given: list[Any] | None = None) -> int:
     """Run the loop without a screen. With `resume` (a run directory) continue that session instead: its
     recorded settings are used, with `overrides` (dotted keys from explicit flags) on top. `given`: tasks
     from a person (`rvlab solve`) instead of the curriculum; `loop.task_file` does the same from a file."""
+    out, err = out if out is not None else sys.stdout, err if err is not None else sys.stderr  # at call time
     from rvlab.agents.llm.base import LLMError
     from rvlab.library.errors import LibraryError, LibraryLocked
     from rvlab.library.store import SkillLibrary
@@ -304,10 +305,11 @@ def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
     return run_headless(settings, as_json=args.json, given=[spec])
 
 
-def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, out: TextIO = sys.stdout,
-                  err: TextIO = sys.stderr) -> int:
+def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, out: TextIO | None = None,
+                  err: TextIO | None = None) -> int:
     """`--dry-run`: the checks (and sub-goals) each task would run with, derived exactly as a run derives them,
     without planning or running anything. Exit 0 when every task has valid checks, 1 otherwise."""
+    out, err = out if out is not None else sys.stdout, err if err is not None else sys.stderr
     from rvlab.agents.decompose import decompose
     from rvlab.agents.llm import make_backend
     from rvlab.agents.llm.base import LLMError
