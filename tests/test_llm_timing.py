@@ -155,7 +155,7 @@ def test_totals_per_role_cached_share_and_seconds_per_verified_task(fake: FakeOl
     assert planner["calls"] == 2 and planner["cached_share"] == 0.45 and planner["prompt_eval_s"] == 4.5
     assert total["cached_share"] == round(1000 / 2400, 4) and total["generation_s"] == 5.0
     assert total["prompt_tokens_evaluated"] == 100 + 1000 + 300 and total["split_calls"] == 3
-    assert summary["llm_s_per_verified_task"] == round(total["llm_s"] / 2, 2)
+    assert summary["llm_s_per_verified_task"] == pytest.approx(total["llm_s"] / 2, abs=0.006)  # both rounded
     assert "all prompt tokens" in summary["counts"]["all"]
     assert "41.7%" in describe_llm_time(summary)
 
