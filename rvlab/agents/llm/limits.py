@@ -13,7 +13,7 @@ import threading
 import time
 from typing import Any, Callable, Iterator
 
-sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]  # keeps rich out: see ollama_backend.py
+sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]  # keeps rich out: see transport.py
 
 import httpx  # noqa: E402
 

@@ -6,134 +6,49 @@ Every failure becomes an `LLMError` whose `fix` names the remedy (`ollama serve`
 which setting to raise); transient failures (resets, 5xx, timeouts, empty output) are retried with
 exponential backoff up to `llm.retries`.
 
-The small helpers shared with the OpenAI-compatible backend (retries, token estimates, message
-conversion, context-overflow wording) live here too; the limits on one call are in `limits`, and what the
-server says about its time in `timing`.
+What it shares with the OpenAI-compatible backend (retries, timeouts, token estimates, message conversion,
+the wording of common failures) is in `transport`; the limits on one call are in `limits`, and what the
+server says about its time in `timing`. Only the Ollama-specific helpers (`normalize_host`,
+`keep_alive_value`) live here.
 """
 
 from __future__ import annotations
 
-import contextlib
-import re
 import sys
 import time
-from typing import Any, Callable, Iterable, Mapping, TypeVar
+from typing import Any, Callable
 from urllib.parse import urlsplit
 
-# httpx imports its command-line client (and with it rich, click and pygments) whenever those happen to be
-# installed, as they are here for the TUI; the core must not load rich. Marking the CLI module absent makes
-# httpx fall back to its stub `main` (only the `httpx` console script, a separate process, would use it).
-sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]
+sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]  # keeps rich out: see transport.py
 
 import httpx  # noqa: E402
 import ollama  # noqa: E402
 import pydantic  # noqa: E402
 
-from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix
-from rvlab.agents.llm.limits import CallLimits, LimitedTransport, LimitHit, close_stream
-from rvlab.agents.llm.timing import from_ollama
-from rvlab.config import LLMSettings
-from rvlab.textsafe import escape_surrogates
-
-T = TypeVar("T")
-RetryCallback = Callable[[int, LLMError, float], None]  # (attempt number, error, seconds until retry)
-
-CHARS_PER_TOKEN = 4  # rough, for estimates that are always marked as such
-_CONTEXT_WORDS = re.compile(
-    r"context.{0,20}(length|window|size)|maximum context|context_length_exceeded|too many tokens|prompt is too long",
-    re.IGNORECASE,
+from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix  # noqa: E402
+from rvlab.agents.llm.limits import CallLimits, LimitedTransport, LimitHit, close_stream  # noqa: E402
+from rvlab.agents.llm.timing import from_ollama  # noqa: E402
+from rvlab.agents.llm.transport import (  # noqa: E402
+    CallbackFailed,
+    RetryCallback,
+    call_with_retries,
+    deliver,
+    estimate_prompt_tokens,
+    estimate_tokens,
+    http_timeout,
+    limits_scope,
+    looks_like_context_overflow,
+    message_dicts,
+    overflow_error,
+    role_stop,
+    timeout_error,
+    transient_status,
 )
-TIMEOUT_FIX = ("raise llm.timeout_s (e.g. RVLAB_LLM__TIMEOUT_S=600, or timeout_s under [llm] in rvlab.toml), "
-               "use a smaller model, or lower the role's max_tokens")
+from rvlab.config import LLMSettings  # noqa: E402
+from rvlab.textsafe import escape_surrogates  # noqa: E402
 
 
-# ---- helpers shared by the HTTP backends ------------------------------------------------------------------
-
-
-def message_dicts(messages: Iterable[Message | Mapping[str, Any]]) -> list[dict[str, str]]:
-    """Plain `{role, content}` dicts; accepts `Message` or mappings so recordings can be fed back in.
-
-    Lone surrogates (say, from a JSON task file's description) are written as escapes: httpx encodes request
-    bodies as UTF-8, which cannot hold them, and would fail the request with a misleading error."""
-    out = []
-    for m in messages:
-        if isinstance(m, Message):
-            out.append({"role": m.role, "content": escape_surrogates(m.content)})
-        else:
-            out.append({"role": str(m["role"]), "content": escape_surrogates(str(m["content"]))})
-    return out
-
-
-def estimate_tokens(text: str) -> int:
-    return (len(text) + CHARS_PER_TOKEN - 1) // CHARS_PER_TOKEN
-
-
-def estimate_prompt_tokens(messages: list[dict[str, str]]) -> int:
-    """About 4 characters a token plus a few per message for the chat template."""
-    return sum(estimate_tokens(m["content"]) for m in messages) + 4 * len(messages)
-
-
-def looks_like_context_overflow(text: str) -> bool:
-    return bool(_CONTEXT_WORDS.search(text))
-
-
-def strip_fix(err: LLMError) -> str:
-    """The message of an `LLMError` without the ' (fix: ...)' suffix the base class appends."""
-    text = str(err.args[0]) if err.args else ""
-    suffix = f" (fix: {err.fix})"
-    return text[: -len(suffix)] if err.fix and text.endswith(suffix) else text
-
-
-def call_with_retries(
-    fn: Callable[[], T],
-    *,
-    retries: int,
-    backoff_s: float,
-    sleep: Callable[[float], None] = time.sleep,
-    on_retry: RetryCallback | None = None,
-    log: list[str] | None = None,
-    limits: CallLimits | None = None,
-) -> tuple[T, int]:
-    """Run `fn`, retrying transient `LLMError`s with exponential backoff; returns (result, attempts used).
-
-    Non-transient errors surface at once: a missing model or a server that is down will not fix
-    itself in a second, and the user should see the fix immediately. With `limits`, no retry starts
-    that the call's deadline leaves no time for.
-    """
-    attempt = 1
-    while True:
-        try:
-            return fn(), attempt
-        except LLMError as err:
-            if not err.transient or attempt > retries:
-                if attempt > 1:
-                    raise LLMError(f"{strip_fix(err)} (gave up after {attempt} attempts)", err.fix,
-                                   err.transient) from err
-                raise
-            delay = backoff_s * (2 ** (attempt - 1))
-            if limits is not None and limits.remaining() <= delay:
-                raise limits.deadline_error(f"no time left to retry after: {strip_fix(err)}") from err
-            if log is not None:
-                log.append(strip_fix(err))
-            if on_retry is not None:
-                on_retry(attempt, err, delay)
-            sleep(delay)
-            attempt += 1
-
-
-class CallbackFailed(Exception):
-    """Carries an exception raised by an `on_token` callback past the transport error mapping."""
-
-    def __init__(self, original: Exception) -> None:
-        super().__init__(str(original))
-        self.original = original
-
-
-def deliver(on_token: TokenCallback, piece: str) -> None:
-    try:
-        on_token(piece)
-    except Exception as exc:
-        raise CallbackFailed(exc) from exc
+# ---- Ollama's own helpers ------------------------------------------------------------------------------------
 
 
 def normalize_host(host: str) -> str:
@@ -154,12 +69,6 @@ def normalize_host(host: str) -> str:
     return f"{parts.scheme}://{hostname}:{parts.port or default_port}{parts.path.rstrip('/')}"
 
 
-def role_stop(llm: LLMSettings, role: str) -> list[str]:
-    """The role's stop sequences (`llm.roles.<role>.stop`); none for a role the settings do not know."""
-    settings = llm.roles.get(role)
-    return [s for s in settings.stop if s] if settings is not None else []
-
-
 def keep_alive_value(text: str) -> str | float | None:
     """`llm.ollama_keep_alive` as Ollama reads it: a number means seconds (a string of digits would be read as a
     duration without a unit and refused), anything else a Go duration; "" leaves it to the server."""
@@ -170,15 +79,6 @@ def keep_alive_value(text: str) -> str | float | None:
         return float(text) if "." in text else int(text)
     except ValueError:
         return text
-
-
-def http_timeout(timeout_s: float) -> httpx.Timeout:
-    """`llm.timeout_s` bounds every wait for data; connecting gets at most 10 s so an unreachable host fails fast."""
-    return httpx.Timeout(timeout_s, connect=min(timeout_s, 10.0))
-
-
-def overflow_error(where: str, detail: str, fix: str) -> LLMError:
-    return LLMError(f"the prompt does not fit the model's context window at {where}: {detail}", fix)
 
 
 # ---- the backend ---------------------------------------------------------------------------------------------
@@ -256,8 +156,7 @@ class OllamaBackend:
         retried: list[str] = []
         started = time.monotonic()
         limits = CallLimits(self.llm, max_tokens, f"Ollama at {self.host}")
-        scope = self.transport.limits(limits) if self.transport is not None else contextlib.nullcontext()
-        with scope:
+        with limits_scope(self.transport, limits):
             (text, final, thinking, first_token_s), attempts = call_with_retries(
                 lambda: self._once(model, msgs, options, fmt, on_token, started, limits),
                 retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep, on_retry=self.on_retry,
@@ -390,7 +289,7 @@ class OllamaBackend:
             if looks_like_context_overflow(detail):
                 return overflow_error(host, detail, "shorten the prompt (lower loop.top_k) or raise "
                                       "llm.ollama_num_ctx if the model supports a longer context")
-            if status >= 500 or status in (408, 429):
+            if transient_status(status):
                 return LLMError(f"Ollama at {host} failed with status {status}: {detail}",
                                 "retry; if it persists, read the `ollama serve` log (out of memory?)", transient=True)
             if status == -1:  # an {"error": ...} line inside a stream: the runner failed mid-generation
@@ -399,8 +298,7 @@ class OllamaBackend:
             return LLMError(f"Ollama at {host} rejected the request (status {status}): {detail}",
                             "check the model name and llm settings")
         if isinstance(exc, httpx.TimeoutException):
-            return LLMError(f"Ollama at {host} sent nothing for {self.llm.timeout_s:g} s "
-                            f"(llm.timeout_s; {type(exc).__name__})", TIMEOUT_FIX, transient=True)
+            return timeout_error(f"Ollama at {host}", self.llm.timeout_s, exc)
         if isinstance(exc, httpx.ConnectError) or (type(exc) is ConnectionError):
             return LLMError(f"cannot reach Ollama at {host}",
                             "start it with `ollama serve` (or set OLLAMA_HOST / llm.ollama_host to where it runs)")
@@ -420,6 +318,4 @@ def _short(exc: BaseException, limit: int = 200) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
-__all__ = ["OllamaBackend", "call_with_retries", "estimate_tokens",
-           "estimate_prompt_tokens", "message_dicts",
-           "normalize_host", "looks_like_context_overflow", "role_stop", "keep_alive_value"]
+__all__ = ["OllamaBackend", "normalize_host", "keep_alive_value"]

@@ -1,7 +1,7 @@
 """Any OpenAI-compatible chat endpoint (llama.cpp server, vLLM, LM Studio, Ollama's /v1) over httpx.
 
 Plain httpx rather than the `openai` package: one small request shape, no extra dependency, and the
-same error mapping and retry policy as the Ollama backend. Token counts come from the server's `usage`
+same retry policy, timeouts and token estimates as the Ollama backend (both use `transport`). Token counts come from the server's `usage`
 (requested in streams with `stream_options.include_usage`); a server that sends none gets a rough
 estimate that is marked as such in `extra`, never passed off as a count. The cached part of the prompt
 (`usage.prompt_tokens_details.cached_tokens`) and llama.cpp's `timings` go into `extra["server_timing"]`.
@@ -16,20 +16,19 @@ Every call is bounded like the Ollama backend's (`CallLimits`: `llm.deadline_s` 
 
 from __future__ import annotations
 
-import contextlib
 import json
 import sys
 import time
 from typing import Any, Callable
 
-sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]  # keeps rich out: see ollama_backend.py
+sys.modules.setdefault("httpx._main", None)  # type: ignore[arg-type]  # keeps rich out: see transport.py
 
 import httpx  # noqa: E402
 
-from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix
-from rvlab.agents.llm.limits import CallLimits, LimitedTransport, LimitHit, close_stream
-from rvlab.agents.llm.ollama_backend import (
-    TIMEOUT_FIX,
+from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix  # noqa: E402
+from rvlab.agents.llm.limits import CallLimits, LimitedTransport, LimitHit, close_stream  # noqa: E402
+from rvlab.agents.llm.timing import from_openai  # noqa: E402
+from rvlab.agents.llm.transport import (  # noqa: E402
     CallbackFailed,
     RetryCallback,
     call_with_retries,
@@ -37,14 +36,16 @@ from rvlab.agents.llm.ollama_backend import (
     estimate_prompt_tokens,
     estimate_tokens,
     http_timeout,
+    limits_scope,
     looks_like_context_overflow,
     message_dicts,
     overflow_error,
     role_stop,
+    timeout_error,
+    transient_status,
 )
-from rvlab.agents.llm.timing import from_openai
-from rvlab.config import LLMSettings
-from rvlab.textsafe import escape_surrogates
+from rvlab.config import LLMSettings  # noqa: E402
+from rvlab.textsafe import escape_surrogates  # noqa: E402
 
 OPTIONAL_FIELDS = ("stream_options", "response_format", "stop")
 Reply = tuple[str, dict[str, Any] | None, str | None, str, dict[str, Any] | None]
@@ -143,8 +144,7 @@ class OpenAIBackend:
                     self.unsupported.add(rej.field)
                     dropped.append(rej.field)
 
-        scope = self.transport.limits(limits) if self.transport is not None else contextlib.nullcontext()
-        with scope:
+        with limits_scope(self.transport, limits):
             (text, usage, finish, served_model, timings), attempts = call_with_retries(
                 attempt, retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep,
                 on_retry=self.on_retry, log=retried, limits=limits)
@@ -290,7 +290,7 @@ class OpenAIBackend:
                             "llm.openai_base_url usually ends in /v1 (e.g. http://127.0.0.1:8080/v1)")
         if looks_like_context_overflow(detail):
             return overflow_error(where, detail, self._overflow_fix())
-        if status >= 500 or status in (408, 429):
+        if transient_status(status):
             return LLMError(f"the server at {where} failed with status {status}: {detail}",
                             "retry; if it persists, check the server's log", transient=True)
         return LLMError(f"the server at {where} rejected the request (status {status}): {detail}",
@@ -306,8 +306,7 @@ class OpenAIBackend:
     def _map_transport(self, exc: httpx.HTTPError) -> LLMError:
         where = self.base_url
         if isinstance(exc, httpx.TimeoutException):
-            return LLMError(f"the server at {where} sent nothing for {self.llm.timeout_s:g} s "
-                            f"(llm.timeout_s; {type(exc).__name__})", TIMEOUT_FIX, transient=True)
+            return timeout_error(f"the server at {where}", self.llm.timeout_s, exc)
         if isinstance(exc, httpx.ConnectError):
             return LLMError(f"cannot reach the OpenAI-compatible server at {where}",
                             "start it (llama-server, vLLM, LM Studio, `ollama serve`) or set llm.openai_base_url")

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, TextIO
 
 from rvlab.agents.llm.base import LLMBackend, LLMError, LLMResponse, Message, TokenCallback
-from rvlab.agents.llm.ollama_backend import message_dicts, strip_fix
+from rvlab.agents.llm.transport import message_dicts, strip_fix
 
 FORMAT = "rvlab-llm-recording"
 VERSION = 1
