@@ -132,6 +132,7 @@ def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
         "mean_attempts": summary["mean_attempts"], "tokens_total": summary["tokens_total"],
         "disagreements": summary["disagreements"], "wall_s": summary["wall_s"],
         "task_file": summary.get("task_file"), "stopped": summary.get("stopped"),
+        "finished_early": summary.get("finished_early"),
         "unstored": summary.get("unstored") or [],
         "llm_latency_s": summary.get("llm_latency_s"), "llm_time": summary.get("llm_time"),
         "composition": summary.get("composition"),

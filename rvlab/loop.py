@@ -19,7 +19,7 @@ from rvlab import events as ev
 from rvlab.agents import checks as checks_mod
 from rvlab.agents.critic import Critic, decide
 from rvlab.agents.llm.timing import LLMTime
-from rvlab.agents.curriculum import Curriculum, TaskProposal
+from rvlab.agents.curriculum import Curriculum, TaskProposal, ladder_done
 from rvlab.agents.planner import Planner
 from rvlab.agents.prompts import LLMCall, SkillInfo
 from rvlab.agents.reflection import Reflector, format_feedback
@@ -68,6 +68,7 @@ class TaskStats:
     scene: str = ""
     seed: int | None = None
     unstored: str = ""  # verified, but the library refused it: why, where its code is kept, the command to add it
+    required_unresolved: list[str] = field(default_factory=list)  # required skills the library has no stand-in for
 
     def add_call(self, call: LLMCall) -> None:
         self.llm_calls += 1
@@ -87,6 +88,11 @@ class TaskStats:
 class CurriculumMemory:
     completed: list[str] = field(default_factory=list)
     failed: list[dict[str, Any]] = field(default_factory=list)
+    completed_tasks: list[dict[str, Any]] = field(default_factory=list)  # name, description, difficulty
+
+    def hardest(self) -> int:
+        """The highest difficulty completed so far: the curriculum never proposes below it."""
+        return max((int(t.get("difficulty") or 0) for t in self.completed_tasks), default=0)
 
 
 @dataclass
@@ -134,9 +140,11 @@ class LearningLoop:
         self.home_scene: tuple[str, int | None] = (settings.sim.scene, settings.sim.seed)  # a given task's default
         self.switch_world: Callable[[str, int | None], None] | None = None
         self._decomposition: Any = None  # the current task's sub-goals (rvlab.agents.decompose)
+        self._required: Any = None  # the current task's required skills, resolved (rvlab.library.required)
         self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
         self.llm_time = LLMTime()  # what the server said about each call's time (a resume seeds it)
         self.stop_reason = ""  # set when an error ended the run early (in the summary as `stopped`)
+        self.finished_early = ""  # a clean early end: the curriculum had no valid new task (`finished_early`)
         self.final_summary: dict[str, Any] | None = None  # the last run()'s summary, also when it raised
 
     # --- plumbing ----------------------------------------------------------------------------------------
@@ -227,6 +235,11 @@ class LearningLoop:
                     self.tasks.append(stats)
                 if self.recorder is not None:
                     self.recorder.write_summary(self.summary(time.perf_counter() - started))
+                if stats is not None and stats.ended == "no_proposal" and self.given is None:
+                    # The curriculum has no valid new task: asking again would repeat what was refused.
+                    self.finished_early = "the curriculum has no valid new task"
+                    self.emit(ev.Notice(task_id, 0, "info", f"{self.finished_early}; the run ends here"))
+                    break
             self._state("finished")
         except Cancelled:
             self._state("cancelled", "stopped by request; the world was restored")
@@ -282,6 +295,7 @@ class LearningLoop:
             "task_file": self.settings.loop.task_file or None,
             "wall_s": round(wall_s + self.wall_offset_s, 3),
             "stopped": self.stop_reason or None,  # why the run ended early (an LLM error), None when it did not
+            "finished_early": self.finished_early or None,  # a clean early end (no new task), None when it did not
             "unstored": [t.unstored for t in self.tasks if t.unstored],  # verified skills the library refused
         }
 
@@ -298,16 +312,21 @@ class LearningLoop:
 
             self._state("proposing", "taking the next task of the built-in ladder (loop.curriculum = ladder)")
             proposal = ladder_proposal(obs, self.memory.completed, self.memory.failed)
-            if proposal is None:
-                self.emit(ev.Notice(self._task_id, 0, "warning", "the ladder has no task left for this scene"))
-            return proposal
+            if proposal is not None:
+                return proposal
+            self.emit(ev.Notice(self._task_id, 0, "info", "the ladder is done for this scene: the curriculum now "
+                                "proposes tasks that build on the library"))
         self._state("proposing", "asking the curriculum for the next task")
+        past_ladder = request == "" and ladder_done(obs, self.memory.completed, self.memory.failed)
         result = self.curriculum.propose(obs, self._library_summary(), self.memory.completed, self.memory.failed,
-                                         request=request, on_token=self._token("curriculum"))
+                                         request=request, on_token=self._token("curriculum"),
+                                         similar=None if request else self._most_similar_completed,
+                                         min_difficulty=0 if request else self.memory.hardest(),
+                                         fallback=not past_ladder)
         for call in result.calls:
             self._called(stats, call)
         if result.proposal is None:
-            self.emit(ev.Notice(self._task_id, 0, "warning", "the curriculum gave no valid task: " +
+            self.emit(ev.Notice(self._task_id, 0, "warning", "the curriculum gave no valid new task: " +
                                 "; ".join(result.problems[:3])))
         elif result.fallback:
             self.emit(ev.Notice(self._task_id, 0, "warning", f"every curriculum reply was invalid "
@@ -415,9 +434,28 @@ class LearningLoop:
             self._attempts(proposal, stats, resume.next_attempt, list(resume.feedback))
         self._finish_task(proposal, stats)
 
+    def _most_similar_completed(self, description: str) -> tuple[str, float]:
+        """The completed task whose description is closest in meaning (the library's embedder): novelty is
+        judged by what a task asks, not by its name."""
+        done = [t for t in self.memory.completed_tasks if t.get("description")]
+        if not done:
+            return "", 0.0
+        try:
+            embedder = self.library.embedder
+            query = embedder.embed_one(description)
+            vectors = embedder.embed([str(t["description"]) for t in done])
+        except Exception as exc:  # novelty is then judged by name only; say so once per proposal
+            self.emit(ev.Notice(self._task_id, 0, "warning", f"novelty by meaning unavailable: {exc}"))
+            return "", 0.0
+        scores = [sum(a * b for a, b in zip(query, v)) for v in vectors]  # unit vectors: cosine similarity
+        best = max(range(len(done)), key=lambda i: scores[i])
+        return str(done[best]["name"]), float(scores[best])
+
     def _finish_task(self, proposal: TaskProposal, stats: TaskStats) -> None:
         if stats.success:
             self.memory.completed.append(proposal.name)
+            self.memory.completed_tasks.append({"name": proposal.name, "description": proposal.description,
+                                                "difficulty": proposal.difficulty})
         else:
             self.memory.failed.append({"name": proposal.name, "description": proposal.description,
                                        "reason": stats.ended})
@@ -432,7 +470,14 @@ class LearningLoop:
         except Exception as exc:
             self.emit(ev.Notice(self._task_id, 0, "warning", f"library search failed: {exc}"))
             hits = []
-        names = [h.name for h in hits] + [n for n in proposal.required_skills if n not in {h.name for h in hits}]
+        from rvlab.library.required import resolve_required
+
+        required = resolve_required(self.library, proposal.required_skills)
+        if required.describe():
+            self.emit(ev.Notice(self._task_id, 0, "warning" if required.unresolved else "info",
+                                f"required skills: {required.describe()}"))
+        self._required = required
+        names = [h.name for h in hits] + [n for n in required.skills() if n not in {h.name for h in hits}]
         for name in names:
             if name in seen:
                 continue
@@ -449,6 +494,11 @@ class LearningLoop:
         known = self.library.names()
         callable_skills = self.library.list()  # every skill's keywords, for validation (shown or not)
         decomposition = self._decompose(proposal, skills, callable_skills)
+        stats.required_unresolved = list(self._required.unresolved) if self._required is not None else []
+        shown = {getattr(s, "name", None) for s in skills}
+        for name in decomposition.shown_skills():  # a learned skill a sub-goal calls is shown, retrieved or not
+            if name not in shown:
+                skills.extend(s for s in callable_skills if getattr(s, "name", None) == name)
         feedback = [] if feedback is None else feedback
         retries = self.settings.loop.retries
         attempt = first_attempt - 1

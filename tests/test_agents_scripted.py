@@ -86,11 +86,23 @@ def test_all_nine_ladder_tasks_on_the_default_scene():
     assert order == ["cube_red", "cube_yellow", "cube_green", "cube_blue"]
 
 
+def test_past_the_ladder_the_stand_in_proposes_nothing_and_no_rung_repeats():
+    """The scripted stand-in invents no task: past the ladder its answer is refused (no name, difficulty 0), so
+    the curriculum reports that it has no valid new task instead of starting the ladder over."""
+    settings = scripted_settings("")
+    curriculum = cur.Curriculum(ScriptedBackend(settings), settings)
+    obs = scene(SIX_CUBES, box=None)
+    proposed = curriculum.propose(obs, [prompts.SkillInfo.from_any(SEED_SKILL)],
+                                  [n for n in LADDER_NAMES if n != "put_cube_in_box"], [], fallback=False)
+    assert not proposed.ok and proposed.proposal is None and not proposed.fallback
+    assert any("'name' must be" in p for p in proposed.problems)
+    assert len(proposed.calls) == cur.MAX_ASKS
+
+
 def test_six_cube_scene_without_box():
-    log, completed = run_ladder(scene(SIX_CUBES, box=None))
+    log, completed = run_ladder(scene(SIX_CUBES, box=None), tasks=8)
     assert "put_cube_in_box" not in completed
-    assert completed[:8] == [n for n in LADDER_NAMES if n != "put_cube_in_box"]
-    assert completed[8] == "place_cube_at_spot_round2"  # past the ladder: a new round, never a repeated name
+    assert completed == [n for n in LADDER_NAMES if n != "put_cube_in_box"]
     stair = next(e for e in log if e["task"].name == "staircase_of_cubes")
     stacks = [c["objs"] for c in stair["task"].checks if c["check"] == "stack"]
     assert [len(s) for s in stacks] == [2, 3]  # columns 1, 2, 3 with six cubes

@@ -195,10 +195,11 @@ def free_spots(obs: Obs, n: int = 4, half: float = 0.025, spread: float = 0.1) -
 
 # ------------------------------------------------------------------------------------------- prompt
 
-def task_names(items: Iterable[Any]) -> set[str]:
-    """Task names from what the loop keeps: names, (name, reason) pairs or {"name": ...} records."""
-    return {str(i[0]) if isinstance(i, (tuple, list)) else str(i.get("name")) if isinstance(i, Mapping) else str(i)
-            for i in items}
+def task_names(items: Iterable[Any]) -> list[str]:
+    """Task names from what the loop keeps: names, (name, reason) pairs or {"name": ...} records; in order,
+    repeats kept (a task that failed twice counts twice)."""
+    return [str(i[0]) if isinstance(i, (tuple, list)) else str(i.get("name")) if isinstance(i, Mapping) else str(i)
+            for i in items]
 
 
 def ladder_proposal(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = ()) -> "TaskProposal | None":
@@ -207,6 +208,11 @@ def ladder_proposal(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[An
 
     rung = next_rung(obs, task_names(completed), task_names(failed))
     return proposal_from_data(rung, source="ladder")[0] if rung is not None else None
+
+
+def ladder_done(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = ()) -> bool:
+    """True when the ladder has no task left for this scene (every rung completed or retried)."""
+    return ladder_proposal(obs, completed, failed) is None
 
 
 def _example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = (), mode: str = "next_rung") -> str:
@@ -270,7 +276,9 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
         completed=_task_list(completed), failed=_task_list(failed), checks=ck.vocabulary_text(),
         example=_example(observation, completed, failed, example_mode),
         example_note=("(a good next task for this scene: when unsure, answer with exactly this)"
-                      if example_mode == "next_rung" else "(the format to follow)"),
+                      if example_mode == "next_rung" and ladder_proposal(observation, completed, failed) is not None
+                      else "(the format to follow; your task must be new: harder than the completed ones, "
+                           "a structure that learned skills can build parts of)"),
         problems=problem_text)
 
 
@@ -497,6 +505,31 @@ class ProposalResult:
         return self.proposal is not None
 
 
+NOVELTY_MAX_SIMILARITY = 0.9
+"""A proposal whose description is this close (cosine similarity of all-MiniLM-L6-v2 embeddings) to a completed
+task's is the same task under another name. Measured on the ladder's descriptions (tabletop, fixed layout vs
+seed 3): the same rung re-targeted to other spots scores 0.93-1.00 against itself, two different rungs 0.37-0.83
+(line vs sort by colour the highest), and the off-ladder suite's tasks at most 0.86 against any rung."""
+
+Similar = Callable[[str], tuple[str, float]]
+"""The completed task a description is most like, and how alike (cosine similarity); ("", 0.0) when none."""
+
+
+def novelty_problems(proposal: TaskProposal, similar: Similar | None, min_difficulty: int) -> list[str]:
+    """Why a proposal does not move the curriculum forward: it repeats a completed task by meaning (not by
+    name), or it is easier than the hardest completed task (difficulty never goes back down)."""
+    problems = []
+    if proposal.difficulty < min_difficulty:
+        problems.append(f"difficulty {proposal.difficulty} is below the hardest completed task ({min_difficulty}): "
+                        "propose a harder task")
+    if similar is not None:
+        name, score = similar(proposal.description)
+        if name and score >= NOVELTY_MAX_SIMILARITY:
+            problems.append(f"the task is the completed task {name} again (description similarity {score:.2f}): "
+                            "propose a new structure, not the same one elsewhere")
+    return problems
+
+
 class Curriculum:
     """Asks the LLM for the next task and re-asks (up to `max_asks` times) with the problems found."""
 
@@ -505,7 +538,10 @@ class Curriculum:
 
     def propose(self, observation: Obs, library: Iterable[Any] = (), completed: Sequence[str] = (),
                 failed: Sequence[Any] = (), *, request: str = "", on_token: TokenCallback | None = None,
+                similar: Similar | None = None, min_difficulty: int = 0, fallback: bool = True,
                 ) -> ProposalResult:
+        """`similar` and `min_difficulty` judge novelty (not for a person's request); `fallback=False` never
+        takes the ladder's next task (past the ladder there is none to take)."""
         library = list(library)
         result = ProposalResult(None, [])
         problems: list[str] = []
@@ -518,13 +554,16 @@ class Curriculum:
             result.calls.append(call)
             proposal, problems = parse_proposal(call.response.text, observation, completed,
                                                 require_checks=not request, source="user" if request else "curriculum")
+            if proposal is not None and not request:
+                problems = novelty_problems(proposal, similar, min_difficulty)
+                proposal = None if problems else proposal
             if proposal is not None:
                 result.proposal, result.problems = proposal, []
                 return result
             result.rejected.append(problems)
             previous = call.response.text
         result.problems = problems
-        if not request and self.settings.loop.curriculum_fallback == "ladder":
+        if not request and fallback and self.settings.loop.curriculum_fallback == "ladder":
             # Every reply was invalid: take the ladder's next task for this scene, labelled as such.
             proposal = ladder_proposal(observation, completed, failed)
             if proposal is not None:

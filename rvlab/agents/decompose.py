@@ -11,12 +11,20 @@ targeted by matching its defaults against the task it was learned on; otherwise 
 `pick_and_place_cube`. Goals the sub-goals cannot express (lifted, height_of, order without targets) are named
 in `notes`, so the planner knows what is left to it.
 
+When a learned skill was verified on a task that moved several objects, one after another, each to its own
+target (its keyword parameters are a list of object names and a list of targets, and their defaults are that
+task's objects and targets), it can do every sub-goal of a new task of the same kind in one call: `whole_call`.
+That is how the library compounds: a square is a line skill called with four targets, not a new loop. The
+section ends with the run() keyword parameters that carry this task's values (copy-ready literals), because a
+small model copies the defaults of whatever skill it sees first, and those belong to another task.
+
 API: `decompose(checks, observation, skills=()) -> Decomposition` (plain data; `to_dict`, `prompt_text`,
 `status(check_results)`: which sub-goals the attempt reached, judged by the checks of each).
 """
 
 from __future__ import annotations
 
+import ast
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -50,6 +58,8 @@ class SubGoal:
 class Decomposition:
     subgoals: list[SubGoal] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    whole_call: str = ""  # one call of a learned skill that does every sub-goal ("" when none does)
+    whole_by: str = ""  # that skill's name
 
     def to_dict(self) -> dict[str, Any]:
         return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes)}
@@ -71,21 +81,54 @@ class Decomposition:
 
     def shown_skills(self) -> list[str]:
         """The learned skills the prompt's sub-goal calls use, in step order (the planner lists them first)."""
+        if self.whole_by:
+            return [self.whole_by]
         if not self._uniform():
             return []
         return list(dict.fromkeys(s.covered_by for s in self.subgoals if s.covered_by != SEED_PLACE))
+
+    def parameters(self) -> str:
+        """run()'s keyword parameters with this task's values: the one-call skill's arguments, the single
+        sub-goal's call arguments, or every object's name and target centre."""
+        if self.whole_call:
+            return _call_args(self.whole_call)
+        if len(self.subgoals) == 1:
+            s = self.subgoals[0]
+            return _call_args(s.call if self._uniform() or not s.seed_call else s.seed_call)
+        names = ", ".join(json.dumps(s.obj) for s in self.subgoals)
+        targets = ", ".join(_fmt(s.target) for s in self.subgoals)
+        return f"cube_names=[{names}], targets=[{targets}]"
 
     def prompt_text(self) -> str:
         """The planner's `Sub-goals` section: numbered steps with their calls, then what is left."""
         if not self.subgoals:
             return ""
-        lines = ["## Sub-goals (computed from the checks; do them in this order, one call each)"]
+        lines = ["## Sub-goals (computed from the checks; do them in this order" +
+                 (")" if self.whole_call else ", one call each)")]
         uniform = self._uniform()
         for s in self.subgoals:
             lines.append(f"{s.index}. {s.text}")
             lines.append(f"   {s.call if uniform or not s.seed_call else s.seed_call}")
+        if self.whole_call:
+            lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
+                         f"kind; it does the sub-goals in this order):")
+            lines.append(f"   {self.whole_call}")
         lines += [f"Note: {n}" for n in self.notes]
+        if self.parameters():
+            lines.append(f"run() keyword parameters with this task's values (use them as the defaults): "
+                         f"{self.parameters()}")
         return "\n".join(lines)
+
+
+def _call_args(call: str) -> str:
+    """`skills.call("x", a=1, b=[2])` -> `a=1, b=[2]`; "" for anything that is not such a call."""
+    try:
+        node = ast.parse(call, mode="eval").body
+        if not isinstance(node, ast.Call):
+            return ""
+        return ", ".join(f"{k.arg}={json.dumps(ast.literal_eval(k.value))}" for k in node.keywords)
+    except (SyntaxError, ValueError):
+        return ""
 
 
 def _r(v: float) -> float:
@@ -305,6 +348,57 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
     return f'skills.call("{name}", {body})'
 
 
+def _sequence_params(skill: Any) -> tuple[str, str, list[str], list[list[float]]] | None:
+    """(names keyword, targets keyword, their defaults) when run() takes a list of object names and a list of
+    targets of the same length, each target an [x, y] or [x, y, z] of numbers."""
+    names = [(k, v) for k, v in _params(skill).items()
+             if isinstance(v, list) and len(v) >= 2 and all(isinstance(n, str) for n in v)]
+    targets = [(k, v) for k, v in _params(skill).items()
+               if isinstance(v, list) and len(v) >= 2 and all(isinstance(t, list) and len(t) in (2, 3) and
+                                                              all(isinstance(c, (int, float)) for c in t) for t in v)]
+    if len(names) != 1 or len(targets) != 1 or len(names[0][1]) != len(targets[0][1]):
+        return None
+    return names[0][0], targets[0][0], list(names[0][1]), [list(t) for t in targets[0][1]]
+
+
+def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill: Any) -> str | None:
+    """One `skills.call(...)` of a learned skill that does every step, or None.
+
+    It does when it was learned on a task that moved several objects, its parameters are the names and the
+    targets (`_sequence_params`), its defaults are that task's objects with their checked targets (so the skill
+    moved each name to the target beside it), and each step's target is one the skill's targets can say: an
+    [x, y] default sets an object on the table, an [x, y, z] one sets its centre, so a skill that only ever took
+    [x, y] cannot put a cube on another."""
+    task = _learned_task(skill)
+    seq = _sequence_params(skill)
+    if task is None or seq is None or len(steps) < 2:
+        return None
+    names_kw, targets_kw, names, targets = seq
+    checks = [c for c in task.get("checks") or [] if ck.PREDICATES.get(str(c.get("check"))) is not None]
+    moved = set(ck.moved_objects(checks))
+    if not set(names) <= moved or len(set(names)) != len(names):
+        return None
+    checked_xy = {str(c["obj"]): list(c.get("xy") or c.get("xyz"))[:2] for c in checks
+                  if c.get("check") in ("near_xy", "at") and isinstance(c.get("obj"), str)}
+    matched = [n for n in names if n in checked_xy]
+    if not matched or any(not _close(targets[names.index(n)], checked_xy[n]) for n in matched):
+        return None
+    dims = {len(t) for t in targets}
+    objects = obs.get("objects") or {}
+    out: list[list[float]] = []
+    for obj, target, act in steps:
+        if obj not in objects:
+            return None
+        on_table = act in ("place", "out_of_the_way") and abs(float(target[2]) - _height(obs, obj) / 2) < 1e-3
+        if dims == {2} and not on_table:
+            return None
+        flat = dims == {2} or (dims == {2, 3} and on_table)
+        out.append([_r(target[0]), _r(target[1])] + ([] if flat else [_r(target[2])]))
+    name = SkillInfo.from_any(skill).name
+    return (f'skills.call("{name}", {names_kw}={json.dumps([s[0] for s in steps])}, '
+            f"{targets_kw}={json.dumps(out)})")
+
+
 def _seed_call(obj: str, target: Sequence[float]) -> str:
     return (f'skills.call("{SEED_PLACE}", cube_name="{obj}", target_xy={_fmt(target[:2])}, '
             f"target_z={_r(target[2]):g})")
@@ -355,4 +449,9 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
         judged = [] if act == "out_of_the_way" else [k for k, c in enumerate(valid) if obj in ck.moved_objects([c])]
         out.subgoals.append(SubGoal(i, obj, act, list(target), support, _text(obj, act, target, bases), by, call,
                                     judged, _seed_call(obj, target)))
+    for skill in skills:
+        whole = cover_all(steps, observation, skill)
+        if whole:
+            out.whole_call, out.whole_by = whole, SkillInfo.from_any(skill).name
+            break
     return out

@@ -9,6 +9,8 @@ stand-in answers with it.
 
 from __future__ import annotations
 
+from collections import Counter
+
 from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
@@ -240,23 +242,24 @@ LADDER: list[tuple[str, Callable[[Obs, list[str], str], Proposal | None]]] = [
     ("staircase_of_cubes", _rung_staircase),
 ]
 """The reference ladder, easiest first. Task names are stable so completed/failed lists can be read back."""
-MAX_ROUNDS = 8
+RETRIES_PER_RUNG = 2
+"""How often a failed rung is offered again (after every untried one), before the ladder counts it as done:
+past the ladder the curriculum builds on what the library holds instead of repeating rungs."""
 
 
-def next_rung(obs: Obs, completed: set[str] | Sequence[str] = (), failed: set[str] | Sequence[str] = (),
+def next_rung(obs: Obs, completed: set[str] | Sequence[str] = (), failed: Sequence[str] = (),
               rejected: set[str] | Sequence[str] = ()) -> dict[str, Any] | None:
-    """The easiest ladder task not completed (failed ones after untried ones) that this scene can host."""
-    completed, failed, rejected = set(completed), set(failed), set(rejected)
+    """The easiest ladder task not completed (failed ones after untried ones, each failed one offered again
+    until it failed `RETRIES_PER_RUNG` times) that this scene can host; None when the ladder is done."""
+    completed, rejected = set(completed), set(rejected)
+    failures = Counter(failed)
     cubes = _cubes(obs)
-    for rnd in range(MAX_ROUNDS):
-        suffix = "" if rnd == 0 else f"_round{rnd + 1}"
-        rotated = cubes[rnd % len(cubes):] + cubes[:rnd % len(cubes)] if cubes else []
-        for allow_failed in (False, True):
-            for key, build in LADDER:
-                name = key + suffix
-                if name in completed or name in rejected or ((name in failed) != allow_failed):
-                    continue
-                proposal = build(obs, rotated, name)
-                if proposal is not None:
-                    return proposal
+    for allow_failed in (False, True):
+        for key, build in LADDER:
+            tried = failures[key]
+            if key in completed or key in rejected or (tried > 0) != allow_failed or tried >= RETRIES_PER_RUNG:
+                continue
+            proposal = build(obs, cubes, key)
+            if proposal is not None:
+                return proposal
     return None

@@ -175,11 +175,13 @@ def plan_resume(run: RunDir, settings: Settings) -> ResumePlan:
     for t in tasks:
         if t.skipped:
             continue
+        record = fold.records.get(t.task_id)
+        task = (record.approved or record.proposal or {}) if record is not None else {}
         if t.success:
             memory.completed.append(t.name)
+            memory.completed_tasks.append({"name": t.name, "description": str(task.get("description", "")),
+                                           "difficulty": t.difficulty})
         else:
-            record = fold.records.get(t.task_id)
-            task = (record.approved or record.proposal or {}) if record is not None else {}
             memory.failed.append({"name": t.name, "description": str(task.get("description", "")),
                                   "reason": t.ended})
     point = resume_point(fold.pending, settings.loop.retries) if fold.pending is not None else None

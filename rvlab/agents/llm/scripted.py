@@ -66,12 +66,9 @@ def _py(value: Any) -> str:
 
 
 
-def _names_in(section: str) -> set[str]:
-    return {m.group(1) for m in re.finditer(r"^- ([a-z][a-z0-9_]*)", section, re.M)}
-
-
-def _base_name(task_name: str) -> str:
-    return re.sub(r"_round\d+$", "", task_name)
+def _names_in(section: str) -> list[str]:
+    """The task names a `- name: ...` list holds, in order, repeats kept (a task that failed twice)."""
+    return [m.group(1) for m in re.finditer(r"^- ([a-z][a-z0-9_]*)", section, re.M)]
 
 
 def _curriculum_answer(prompt: str) -> str:
@@ -89,8 +86,10 @@ def _curriculum_answer(prompt: str) -> str:
     proposal = next_rung(obs, completed, failed, rejected)
     if proposal is not None:
         return json.dumps(proposal)
-    raise LLMError("scripted backend: no ladder task fits this scene any more (every rung is completed, rejected "
-                   "or has no free space); it is a fixed script, not a model")
+    # The ladder is done and a fixed script invents nothing: it says so in an answer the curriculum refuses,
+    # so the run ends the way it does when a model has no valid new task.
+    return json.dumps({"name": "", "description": "the scripted stand-in has no task beyond the ladder",
+                       "success_criteria": "", "checks": [], "difficulty": 0, "required_skills": []})
 
 
 # --------------------------------------------------------------------------------------------- planner
@@ -548,7 +547,7 @@ def _planner_answer(prompt: str, faults: set[str]) -> str:
     listed = dict(prompts.parse_skills_text(_section(prompt, "skills", "planner", required=False)))
     first_attempt = not _section(prompt, "previous attempts", "planner", required=False)
     comp = _Composer(listed)
-    plan = PLANS.get(_base_name(task.name), _plan_generic)
+    plan = PLANS.get(task.name, _plan_generic)
     try:
         name, description, tags, params, body = plan(task, obs, comp)
     except (KeyError, IndexError, StopIteration, AssertionError, TypeError):
