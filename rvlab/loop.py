@@ -69,6 +69,7 @@ class TaskStats:
     seed: int | None = None
     unstored: str = ""  # verified, but the library refused it: why, where its code is kept, the command to add it
     required_unresolved: list[str] = field(default_factory=list)  # required skills the library has no stand-in for
+    same_as: str = ""  # verified but not stored: the library skill (ref) that does the same (rvlab.library.sameness)
 
     def add_call(self, call: LLMCall) -> None:
         self.llm_calls += 1
@@ -697,6 +698,8 @@ class LearningLoop:
         if not self.settings.loop.store:
             self.emit(ev.Notice(self._task_id, self._attempt, "info", "verified; not stored (loop.store = false)"))
             return
+        if self._same_as_library_skill(code, stats):
+            return
         naming_decision = self._naming(proposal, planned, code)
         self._state("awaiting_store", "store the verified skill (name and description editable)")
         decision = self.policy.review_store(self._task_id, naming_decision.name, naming_decision.description)
@@ -732,6 +735,26 @@ class LearningLoop:
             self.emit(ev.Notice(self._task_id, self._attempt, "info",
                                 f"stored as {record.name!r}: {naming_decision.renamed} (kept in its provenance)"))
         self.emit(ev.SkillStored(self._task_id, self._attempt, record.name, record.version))
+
+    def _same_as_library_skill(self, code: str, stats: TaskStats) -> bool:
+        """One skill per behaviour (rvlab.library.sameness): a verified skill that is a library skill with other
+        defaults is not stored; the task counts as solved by that skill, and the decision is recorded."""
+        from rvlab.library.sameness import same_behaviour
+
+        try:
+            same = same_behaviour(self.library, code)
+        except Exception:  # a library that cannot be read is reported when storing; no match then
+            return False
+        if same is None:
+            return False
+        stats.skill, stats.same_as = same.ref, same.ref
+        reason = (f"verified; not stored: it does what {same.ref} does (same calls and parameters, only the defaults "
+                  f"differ), so the task counts as solved by {same.ref}")
+        self.emit(ev.Notice(self._task_id, self._attempt, "info", reason))
+        if self.recorder is not None:
+            self.recorder.write_attempt_file(self._task_id, self._attempt, "store_decision.json",
+                                             {"decision": "not_stored", "same_as": same.ref, "reason": reason})
+        return True
 
     def _naming(self, proposal: TaskProposal, planned: Any, code: str) -> naming.NamingDecision:
         """The generic name and description the skill is stored under (rvlab.library.naming)."""

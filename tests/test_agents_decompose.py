@@ -114,3 +114,60 @@ def test_the_prompt_shows_learned_calls_only_when_one_skill_does_every_step():
     same = decompose(norm([{"check": "near_xy", "obj": "cube_yellow", "xy": [0.38, 0.1]},
                            {"check": "near_xy", "obj": "cube_red", "xy": [0.38, -0.1]}]), OBS, [PLACE])
     assert same.prompt_text().count('skills.call("place_cube_at"') == 2
+
+
+ROW_TASK = [{"check": "near_xy", "obj": o, "xy": xy} for o, xy in
+            (("cube_red", [0.35, 0.11]), ("cube_green", [0.43, 0.11]), ("cube_blue", [0.51, 0.11]))]
+ROW = learned("arrange_in_row", {"cube_names": ["cube_red", "cube_green", "cube_blue"],
+                                 "targets": [[0.35, 0.11], [0.43, 0.11], [0.51, 0.11]]}, ROW_TASK)
+MIXED = learned("build_pyramid", {"cube_names": ["cube_red", "cube_green", "cube_blue"],
+                                  "targets": [[0.448, 0.11], [0.512, 0.11], [0.48, 0.11, 0.075]]},
+                [{"check": "near_xy", "obj": "cube_red", "xy": [0.448, 0.11]},
+                 {"check": "near_xy", "obj": "cube_green", "xy": [0.512, 0.11]},
+                 {"check": "on_top", "a": "cube_blue", "b": ["cube_red", "cube_green"]}])
+SQUARE = [{"check": "near_xy", "obj": o, "xy": xy} for o, xy in
+          (("cube_red", [0.53, -0.3]), ("cube_green", [0.63, -0.3]), ("cube_blue", [0.53, -0.2]),
+           ("cube_yellow", [0.63, -0.2]))]
+TOWER = [{"check": "near_xy", "obj": "cube_red", "xy": [0.62, -0.28]},
+         {"check": "stack", "objs": ["cube_red", "cube_green", "cube_yellow"]}]
+
+
+def test_a_learned_row_skill_does_every_table_placement_of_a_new_task_in_one_call():
+    d = decompose(norm(SQUARE), OBS, [ROW])
+    assert d.whole_by == "arrange_in_row" and d.shown_skills() == ["arrange_in_row"]
+    assert d.whole_call == ('skills.call("arrange_in_row", cube_names=["cube_red", "cube_green", "cube_blue", '
+                            '"cube_yellow"], targets=[[0.53, -0.3], [0.63, -0.3], [0.53, -0.2], [0.63, -0.2]])')
+    text = d.prompt_text()
+    assert "All of them in one call of the learned skill arrange_in_row" in text and d.whole_call in text
+    assert text.splitlines()[-1].endswith('cube_names=["cube_red", "cube_green", "cube_blue", "cube_yellow"], '
+                                          'targets=[[0.53, -0.3], [0.63, -0.3], [0.53, -0.2], [0.63, -0.2]]')
+
+
+def test_a_skill_that_only_took_table_targets_is_not_offered_for_a_tower():
+    d = decompose(norm(TOWER), OBS, [ROW])
+    assert d.whole_call == "" and "one call of the learned skill" not in d.prompt_text()
+    # the parameters carry every object's full target centre instead
+    assert d.parameters() == ('cube_names=["cube_red", "cube_green", "cube_yellow"], '
+                              'targets=[[0.62, -0.28, 0.025], [0.62, -0.28, 0.075], [0.62, -0.28, 0.125]]')
+
+
+def test_a_skill_learned_with_table_and_raised_targets_says_each_the_way_it_learned_it():
+    d = decompose(norm(TOWER), OBS, [MIXED])
+    assert d.whole_by == "build_pyramid"
+    assert d.whole_call.endswith('targets=[[0.62, -0.28], [0.62, -0.28, 0.075], [0.62, -0.28, 0.125]])')
+
+
+def test_a_sequence_skill_whose_defaults_are_not_its_tasks_targets_is_not_trusted():
+    stale = learned("arrange_in_row", {"cube_names": ["cube_red", "cube_green", "cube_blue"],
+                                       "targets": [[0.3, 0.3], [0.43, 0.11], [0.51, 0.11]]}, ROW_TASK)
+    assert decompose(norm(SQUARE), OBS, [stale]).whole_call == ""
+    one_step = decompose(norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.37, 0.0]}]), OBS, [ROW])
+    assert one_step.whole_call == ""  # one object: its own sub-goal call, not a list
+
+
+def test_one_sub_goal_gives_its_calls_arguments_as_the_run_parameters():
+    d = decompose(norm([{"check": "near_xy", "obj": "cube_blue", "xy": [0.35, 0.3]},
+                        {"check": "on_table", "obj": "cube_blue"}]), OBS)
+    assert d.parameters() == 'cube_name="cube_blue", target_xy=[0.35, 0.3], target_z=0.025'
+    assert d.prompt_text().splitlines()[-1] == ("run() keyword parameters with this task's values (use them as the "
+                                                'defaults): cube_name="cube_blue", target_xy=[0.35, 0.3], target_z=0.025')

@@ -62,7 +62,8 @@ class Decomposition:
     whole_by: str = ""  # that skill's name
 
     def to_dict(self) -> dict[str, Any]:
-        return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes)}
+        return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes),
+                "whole_call": self.whole_call, "whole_by": self.whole_by}
 
     def status(self, results: Sequence[Any]) -> list[dict[str, Any]]:
         """Per sub-goal whether its checks passed (None: no check judges it, e.g. a parking move)."""

@@ -57,6 +57,8 @@ def render_decomposition(decomposition: Mapping[str, Any]) -> Text:
     text.append("\n" if goals else " none\n", style="dim")
     for line, goal in zip(subgoal_lines(decomposition), goals):
         text.append("  " + line + "\n", style="green" if goal.get("covered_by") else "")
+    if decomposition.get("whole_by"):
+        text.append(f"  all in one call of the learned skill {decomposition['whole_by']}\n", style="green")
     for note in decomposition.get("notes") or []:
         text.append(f"  note: {note}\n", style="italic dim")
     text.rstrip()
