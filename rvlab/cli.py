@@ -13,6 +13,7 @@ import sys
 from typing import Sequence
 
 from rvlab import __version__
+from rvlab.choices import BACKENDS, EVAL_ENGINES
 
 
 class UsageError(Exception):
@@ -49,7 +50,7 @@ def _common(parser: argparse.ArgumentParser, top: bool = False) -> None:
 
 def _llm_options(parser: argparse.ArgumentParser, top: bool = False) -> None:
     default = None if top else argparse.SUPPRESS
-    parser.add_argument("--llm", choices=["auto", "ollama", "openai", "replay", "scripted"], default=default,
+    parser.add_argument("--llm", choices=list(BACKENDS), default=default,
                         help="LLM backend (default auto: Ollama if a server answers, else the scripted stand-in)")
     parser.add_argument("--model", metavar="M", default=default, help="model for every role without its own model")
     parser.add_argument("--record", metavar="FILE", default=default, help="record every LLM exchange as JSON lines")
@@ -225,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=5, metavar="N", help="independent runs, seeds 0..N-1 (default 5)")
     p.add_argument("--jobs", type=int, default=1, metavar="J",
                    help="with --engine local: runs at a time (default 1)")
-    p.add_argument("--engine", choices=["local", "ray"], default=None,
+    p.add_argument("--engine", choices=list(EVAL_ENGINES), default=None,
                    help="where runs execute: local processes (default; eval.engine) or one Ray task per run "
                         "(needs rvlab[ray])")
     p.add_argument("--address", metavar="ADDR", default=None,

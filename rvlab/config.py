@@ -13,9 +13,23 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, get_args, get_origin, get_type_hints
+from typing import Any, Literal, Mapping, get_args, get_origin, get_type_hints
 
 import platformdirs
+
+from rvlab.choices import (
+    SETTING_CHOICES,
+    Backend,
+    CriticMode,
+    CurriculumExample,
+    CurriculumFallback,
+    CurriculumSource,
+    EvalEngine,
+    PlannerExample,
+    ReflectionMode,
+    SceneReset,
+    VerdictPolicy,
+)
 
 APP_NAME = "rvlab"
 _PACKAGED_DATA = Path(__file__).resolve().parent / "_data"
@@ -73,7 +87,7 @@ def _default_roles() -> dict[str, RoleSettings]:
 
 @dataclass
 class LLMSettings:
-    backend: str = "auto"  # auto | ollama | openai | replay | scripted
+    backend: Backend = "auto"  # the allowed values of this and every other choice: rvlab.choices
     model: str = "qwen2.5-coder:1.5b"
     ollama_host: str = "http://127.0.0.1:11434"
     ollama_num_ctx: int = 8192  # context window asked of Ollama (its default is small); 0 = server default
@@ -128,19 +142,21 @@ class LoopSettings:
     tasks: int = 9
     retries: int = 3  # attempts per task
     top_k: int = 3
-    verdict_policy: str = "checks_veto"  # checks_veto | checks_only | critic_only | both_agree
-    scene_reset: str = "per_attempt"  # per_attempt | per_task | carry_over
+    verdict_policy: VerdictPolicy = "checks_veto"  # how checks and critic combine (rvlab.agents.critic)
+    scene_reset: SceneReset = "per_attempt"
     min_success: float = 0.0
-    curriculum: str = "llm"  # llm (the curriculum agent proposes) | ladder (the built-in task ladder, no LLM call)
-    curriculum_example: str = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
-    planner_example: str = "matched"  # matched (the few-shot example closest to the task) | fixed (stack)
-    curriculum_fallback: str = "ladder"  # ladder (take the ladder's next task when every reply was invalid) | skip
+    # llm (the curriculum agent proposes) | ladder (the built-in task ladder, no LLM call)
+    curriculum: CurriculumSource = "llm"
+    curriculum_example: CurriculumExample = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
+    planner_example: PlannerExample = "matched"  # matched (the few-shot example closest to the task) | fixed (stack)
+    # ladder (take the ladder's next task when every reply was invalid) | skip
+    curriculum_fallback: CurriculumFallback = "ladder"
     # always | when_checks_fail: skip the reflection call when every check passed and only run() itself failed
     # (the feedback then names the fix; saves a call's tokens)
-    reflection: str = "always"
+    reflection: ReflectionMode = "always"
     # always | when_unchecked: call the LLM critic only for tasks without checks (with checks_veto, passed or
     # failed checks decide, so the critic's call decides nothing there)
-    critic: str = "always"
+    critic: CriticMode = "always"
     task_file: str = ""  # tasks from a file (rvlab.tasks.taskfile) instead of the curriculum; "" = curriculum
     store: bool = True  # store verified skills (False: verify only, e.g. `rvlab solve --no-store`)
 
@@ -161,7 +177,8 @@ class LibrarySettings:
 class EvalSettings:
     """`rvlab eval`: where its runs execute (see rvlab/runs/ray_engine.py for the Ray engine)."""
 
-    engine: str = "local"  # local (processes on this machine, --jobs at a time) | ray (one Ray task per run)
+    # local (processes on this machine, --jobs at a time) | ray (one Ray task per run)
+    engine: EvalEngine = "local"
     ray_address: str = ""  # an existing Ray cluster, e.g. auto or HEAD:6379; "" starts a local instance
     ray_retries: int = 2  # a run whose Ray worker dies (node lost, worker killed) is started again this often
 
@@ -228,6 +245,8 @@ def read_config_file(file: Path, explicit: bool = False) -> dict[str, Any]:
 def _coerce(value: Any, typ: Any, where: str) -> Any:
     """Convert a TOML or environment value to the field's declared type, or say what was expected."""
     origin = get_origin(typ)
+    if origin is Literal:  # one of rvlab.choices: read as a string, checked by `validate`
+        return _coerce(value, str, where)
     args = [a for a in get_args(typ) if a is not type(None)]
     if origin is not None and type(None) in get_args(typ):  # Optional[X]
         if value in (None, "", "none", "None"):
@@ -365,19 +384,9 @@ _KEEP_ALIVE = re.compile(r"-?\d+(\.\d+)?|-?(\d+(\.\d+)?(ns|us|µs|ms|s|m|h))+")
 
 def validate(settings: Settings) -> None:
     """Cross-field checks with messages that say what is allowed."""
-    choices = {
-        "llm.backend": (settings.llm.backend, ("auto", "ollama", "openai", "replay", "scripted")),
-        "loop.verdict_policy": (settings.loop.verdict_policy, ("checks_veto", "checks_only", "critic_only", "both_agree")),
-        "loop.scene_reset": (settings.loop.scene_reset, ("per_attempt", "per_task", "carry_over")),
-        "loop.curriculum_example": (settings.loop.curriculum_example, ("next_rung", "fixed")),
-        "loop.curriculum_fallback": (settings.loop.curriculum_fallback, ("ladder", "skip")),
-        "loop.curriculum": (settings.loop.curriculum, ("llm", "ladder")),
-        "loop.planner_example": (settings.loop.planner_example, ("matched", "fixed")),
-        "loop.reflection": (settings.loop.reflection, ("always", "when_checks_fail")),
-        "loop.critic": (settings.loop.critic, ("always", "when_unchecked")),
-        "eval.engine": (settings.eval.engine, ("local", "ray")),
-    }
-    for key, (value, allowed) in choices.items():
+    for key, allowed in SETTING_CHOICES.items():
+        section, name = key.split(".")
+        value = getattr(getattr(settings, section), name)
         if value not in allowed:
             raise _bad(key, f"{value!r} is not one of {', '.join(allowed)}")
     if not 0.0 < settings.sim.speed <= 1.0:

@@ -29,10 +29,11 @@ from rvlab.agents.checks import CheckResult
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.agents.reflection import describe_outcome, field_of, logs_text, state_changes
+from rvlab.choices import VERDICT_POLICIES, VerdictPolicy
 from rvlab.config import Settings
 
 Obs = Mapping[str, Any]
-POLICIES = ("checks_veto", "checks_only", "critic_only", "both_agree")
+POLICIES = VERDICT_POLICIES  # rvlab.choices: the one list (config validation and the Settings screen read it too)
 
 CRITIC_SCHEMA: dict[str, Any] = {
     "type": "object",
@@ -69,7 +70,7 @@ class Verdict:
     checks_passed: bool | None  # None: the task had no checks
     critic_success: bool | None  # None: no usable critic verdict
     agreement: bool | None  # None unless both judges gave a verdict
-    policy: str
+    policy: VerdictPolicy
     reason: str
     checks: list[dict[str, Any]] = field(default_factory=list)  # each CheckResult as a dict, for the record
     critic: dict[str, Any] | None = None  # the critic's verdict as a dict
@@ -169,7 +170,7 @@ def _first_failed(results: Sequence[CheckResult]) -> str:
 
 
 def decide(check_results: Sequence[CheckResult], critic_verdict: CriticVerdict | None,
-           policy: str = "checks_veto", critic_asked: bool = True) -> Verdict:
+           policy: VerdictPolicy = "checks_veto", critic_asked: bool = True) -> Verdict:
     """Combine the two judges under `policy`; see the module docstring for the table. `critic_asked` False:
     the critic was skipped on purpose (`loop.critic = when_unchecked`), which the reason says."""
     if policy not in POLICIES:

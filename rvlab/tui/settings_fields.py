@@ -1,8 +1,8 @@
 """Every setting rvlab.toml accepts, as the Settings screen edits it, derived from `rvlab.config`'s dataclasses
 so a new setting appears on the screen without being copied here. Plain Python (no textual).
 
-A field's allowed values live in `config.validate` (its one place); `choices_for` reads them back by asking
-`validate` about a value nothing allows, on otherwise default settings.
+A field's allowed values come from `rvlab.choices` (`SETTING_CHOICES`, which `config.validate` checks against
+too), so the screen offers exactly what validation accepts.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, get_args, get_origin, get_type_hints
 
-from rvlab.config import ROLES, ConfigError, Settings, validate
+from rvlab.choices import SETTING_CHOICES
+from rvlab.config import ROLES, Settings
 
 SECRET_KEYS = ("api_key",)  # fields whose value is shown masked
-_PROBE = "\x00not-a-choice"
 
 
 @dataclass(frozen=True)
@@ -69,29 +69,15 @@ def _walk(obj: Any, prefix: str) -> list[tuple[str, Any]]:
     return out
 
 
-def choices_for(key: str, typ: Any = str) -> tuple[str, ...]:
-    if typ is not str:
-        return ()
-    return _choices(key)
-
-
-@lru_cache(maxsize=None)
-def _choices(key: str) -> tuple[str, ...]:
-    probe = Settings()
-    set_value(probe, key, _PROBE)
-    try:
-        validate(probe)
-    except ConfigError as exc:
-        marker = " is not one of "
-        if exc.key == key and marker in exc.detail:
-            return tuple(c.strip() for c in exc.detail.split(marker, 1)[1].split(","))
-    return ()
+def choices_for(key: str) -> tuple[str, ...]:
+    """The values a setting may take (`rvlab.choices`); () for a free value."""
+    return SETTING_CHOICES.get(key, ())
 
 
 @lru_cache(maxsize=1)
 def setting_fields() -> tuple[SettingField, ...]:
     """Every settable key, in the dataclasses' order (sections as rvlab.toml's tables)."""
-    return tuple(SettingField(key, typ, choices_for(key, typ)) for key, typ in _walk(Settings(), ""))
+    return tuple(SettingField(key, typ, choices_for(key)) for key, typ in _walk(Settings(), ""))
 
 
 def get_value(settings: Settings, key: str) -> Any:

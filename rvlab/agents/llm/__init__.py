@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 from rvlab.agents.llm.base import LLMBackend, LLMError, LLMResponse, Message, TokenCallback
+from rvlab.choices import BACKENDS
 
 if TYPE_CHECKING:
     from rvlab.agents.llm.ollama_backend import OllamaBackend
@@ -21,7 +22,6 @@ if TYPE_CHECKING:
 
 Notify = Callable[[str], None]
 PROBE_TIMEOUT_S = 1.0
-BACKENDS = ("auto", "ollama", "openai", "replay", "scripted")
 
 _LAZY = {
     "OllamaBackend": "rvlab.agents.llm.ollama_backend",

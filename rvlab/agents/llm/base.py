@@ -44,7 +44,7 @@ TokenCallback = Callable[[str], None]
 
 
 class LLMBackend(Protocol):
-    name: str  # "ollama" | "openai" | "replay" | "scripted" (shown in every summary and log)
+    name: str  # shown in every summary and log: one of rvlab.choices.BACKEND_NAMES (test doubles use their own)
 
     def complete(
         self,

@@ -1,9 +1,9 @@
 """Any OpenAI-compatible chat endpoint (llama.cpp server, vLLM, LM Studio, Ollama's /v1) over httpx.
 
 Plain httpx rather than the `openai` package: one small request shape, no extra dependency, and the
-same retry policy, timeouts and token estimates as the Ollama backend (both use `transport`). Token counts come from the server's `usage`
-(requested in streams with `stream_options.include_usage`); a server that sends none gets a rough
-estimate that is marked as such in `extra`, never passed off as a count. The cached part of the prompt
+same retry policy, timeouts and token estimates as the Ollama backend (both use `transport`). Token counts
+come from the server's `usage` (requested in streams with `stream_options.include_usage`); a server that sends
+none gets a rough estimate that is marked as such in `extra`, never passed off as a count. The cached part of the prompt
 (`usage.prompt_tokens_details.cached_tokens`) and llama.cpp's `timings` go into `extra["server_timing"]`.
 
 Servers differ in which optional request fields they accept: if one rejects `stream_options`,

@@ -1,0 +1,104 @@
+"""Every closed set of values rvlab accepts, in one place: each a `Literal` type alias and the tuple of its values
+(`typing.get_args` of the alias, so the two cannot drift apart).
+
+Who reads them: the settings dataclasses annotate their fields with the aliases and `config.validate` checks
+values against `SETTING_CHOICES`; the CLI's argparse `choices=`, the lab's Settings screen
+(`tui.settings_fields`) and the verdict policy (`agents.critic.decide`) use the same tuples. A tuple's order is
+the order messages list the values in (`llm.backend: 'gpt' is not one of auto, ollama, ...`).
+
+Plain Python, no rvlab imports: the core, the CLI (which must start fast) and the TUI may all import it.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+# ---- llm ---------------------------------------------------------------------------------------------------
+
+BackendName = Literal["ollama", "openai", "replay", "scripted"]
+"""The backends that answer (`LLMBackend.name`, shown in every summary and log)."""
+BACKEND_NAMES: tuple[BackendName, ...] = get_args(BackendName)
+
+Backend = Literal["auto", BackendName]
+"""`llm.backend` / `--llm`: a backend, or `auto` (Ollama when a server answers, else the scripted stand-in)."""
+BACKENDS: tuple[Backend, ...] = get_args(Backend)
+
+# ---- loop --------------------------------------------------------------------------------------------------
+
+VerdictPolicy = Literal["checks_veto", "checks_only", "critic_only", "both_agree"]
+"""`loop.verdict_policy`: how the checks and the LLM critic combine (see `rvlab.agents.critic`)."""
+VERDICT_POLICIES: tuple[VerdictPolicy, ...] = get_args(VerdictPolicy)
+
+SceneReset = Literal["per_attempt", "per_task", "carry_over"]
+"""`loop.scene_reset`: when the scene is put back to its layout."""
+SCENE_RESETS: tuple[SceneReset, ...] = get_args(SceneReset)
+
+CurriculumSource = Literal["llm", "ladder"]
+"""`loop.curriculum`: llm (the curriculum agent proposes) | ladder (the built-in task ladder, no LLM call)."""
+CURRICULUM_SOURCES: tuple[CurriculumSource, ...] = get_args(CurriculumSource)
+
+CurriculumExample = Literal["next_rung", "fixed"]
+"""`loop.curriculum_example`: next_rung (the ladder's next task for this scene) | fixed."""
+CURRICULUM_EXAMPLES: tuple[CurriculumExample, ...] = get_args(CurriculumExample)
+
+CurriculumFallback = Literal["ladder", "skip"]
+"""`loop.curriculum_fallback`: ladder (take the ladder's next task when every reply was invalid) | skip."""
+CURRICULUM_FALLBACKS: tuple[CurriculumFallback, ...] = get_args(CurriculumFallback)
+
+PlannerExample = Literal["matched", "fixed"]
+"""`loop.planner_example`: matched (the few-shot example closest to the task) | fixed (stack)."""
+PLANNER_EXAMPLES: tuple[PlannerExample, ...] = get_args(PlannerExample)
+
+ReflectionMode = Literal["always", "when_checks_fail"]
+"""`loop.reflection`: when_checks_fail skips the reflection call when every check passed."""
+REFLECTION_MODES: tuple[ReflectionMode, ...] = get_args(ReflectionMode)
+
+CriticMode = Literal["always", "when_unchecked"]
+"""`loop.critic`: when_unchecked calls the LLM critic only for tasks without checks."""
+CRITIC_MODES: tuple[CriticMode, ...] = get_args(CriticMode)
+
+# ---- eval --------------------------------------------------------------------------------------------------
+
+EvalEngine = Literal["local", "ray"]
+"""`eval.engine` / `rvlab eval --engine`: local processes | one Ray task per run."""
+EVAL_ENGINES: tuple[EvalEngine, ...] = get_args(EvalEngine)
+
+# ---- the settings that take one of them ------------------------------------------------------------------
+
+SETTING_CHOICES: dict[str, tuple[str, ...]] = {
+    "llm.backend": BACKENDS,
+    "loop.verdict_policy": VERDICT_POLICIES,
+    "loop.scene_reset": SCENE_RESETS,
+    "loop.curriculum_example": CURRICULUM_EXAMPLES,
+    "loop.curriculum_fallback": CURRICULUM_FALLBACKS,
+    "loop.curriculum": CURRICULUM_SOURCES,
+    "loop.planner_example": PLANNER_EXAMPLES,
+    "loop.reflection": REFLECTION_MODES,
+    "loop.critic": CRITIC_MODES,
+    "eval.engine": EVAL_ENGINES,
+}
+"""Dotted setting -> its allowed values, in the order `config.validate` checks them (the first bad one is named)."""
+
+# ---- decisions at the approval points (rvlab.approval) -----------------------------------------------------
+
+ProposalAction = Literal["approve", "regenerate", "skip", "stop"]
+PROPOSAL_ACTIONS: tuple[ProposalAction, ...] = get_args(ProposalAction)
+
+CodeAction = Literal["approve", "regenerate", "skip", "stop"]
+CODE_ACTIONS: tuple[CodeAction, ...] = get_args(CodeAction)
+
+VerdictAction = Literal["accept", "reject", "override", "retry", "stop"]
+VERDICT_ACTIONS: tuple[VerdictAction, ...] = get_args(VerdictAction)
+
+StoreAction = Literal["store", "skip"]
+STORE_ACTIONS: tuple[StoreAction, ...] = get_args(StoreAction)
+
+
+__all__ = [
+    "BACKENDS", "BACKEND_NAMES", "CODE_ACTIONS", "CRITIC_MODES", "CURRICULUM_EXAMPLES", "CURRICULUM_FALLBACKS",
+    "CURRICULUM_SOURCES", "EVAL_ENGINES", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REFLECTION_MODES",
+    "SCENE_RESETS", "SETTING_CHOICES", "STORE_ACTIONS", "VERDICT_ACTIONS", "VERDICT_POLICIES",
+    "Backend", "BackendName", "CodeAction", "CriticMode", "CurriculumExample", "CurriculumFallback",
+    "CurriculumSource", "EvalEngine", "PlannerExample", "ProposalAction", "ReflectionMode", "SceneReset",
+    "StoreAction", "VerdictAction", "VerdictPolicy",
+]
