@@ -119,9 +119,11 @@ class LibrarySkillSource:
 
 
 def seed_skills_dir() -> Path:
-    from rvlab.config import REPO_ROOT
+    """The repository's seed skills (`skills/`): `rvlab.library.store.default_seed_dir`, the one definition; this
+    name stays for the callers that import it from the sandbox."""
+    from rvlab.library.store import default_seed_dir
 
-    return REPO_ROOT / "skills"
+    return default_seed_dir()
 
 
 def default_skill_source(settings: Any) -> SkillSource:
@@ -130,11 +132,9 @@ def default_skill_source(settings: Any) -> SkillSource:
     The stored library (`rvlab.library.store.SkillLibrary` is itself a SkillSource; a new library starts
     from the seed skills), or the repository's seed skills in `skills/` when the library cannot be opened.
     """
-    seeds = DirectorySkillSource(seed_skills_dir())
-    try:
-        from rvlab.library.store import SkillLibrary
-    except ImportError:
-        return seeds
+    from rvlab.library.store import SkillLibrary, default_seed_dir  # here: the sandbox loads without the library
+
+    seeds = DirectorySkillSource(default_seed_dir())
     try:
         library = SkillLibrary.from_settings(settings)
     except Exception:  # noqa: BLE001 - unreadable library: the seeds still work
