@@ -84,3 +84,34 @@ def test_planner_example_matches_the_kind_of_task():
     assert choose_example(place, "fixed") == "stack"
     text = build_prompt({"name": "t", "description": "d", "checks": place["checks"]}, obs)
     assert '"name": "place_cube_at"' in text and '"name": "stack_cubes"' not in text
+
+
+LADDER_DONE = ["place_cube_at_spot", "put_cube_in_box", "stack_two_cubes", "line_of_three_cubes",
+               "pyramid_of_three_cubes", "sort_cubes_by_colour", "l_shape_of_three_cubes", "square_of_four_cubes",
+               "staircase_of_cubes"]
+
+
+def test_past_the_ladder_the_example_is_a_new_composite_that_fits_the_scene_and_is_no_easier():
+    from rvlab.agents.curriculum import validate_proposal, proposal_from_data
+
+    for scene in ("tabletop", "six_cubes"):
+        with World(scene) as world:
+            obs = world.observation()
+        seen = set()
+        for seed in range(5):
+            prompt = build_prompt(obs, completed=LADDER_DONE, example_seed=seed, min_difficulty=8)
+            example = _example(prompt)
+            assert "when unsure, answer with exactly this" in prompt
+            assert example["name"] not in LADDER_DONE and example["difficulty"] >= 8
+            assert any(c["check"] in ("stack", "in_box", "aligned") for c in example["checks"])
+            proposal, problems = proposal_from_data(example)
+            assert proposal is not None and validate_proposal(proposal, obs, LADDER_DONE) == [], (scene, seed)
+            seen.add(example["description"])
+        assert len(seen) >= 4  # each ask (seed) gets another composite
+
+
+def test_when_no_composite_is_hard_enough_the_example_is_only_the_format():
+    with World("tabletop") as world:
+        obs = world.observation()
+    prompt = build_prompt(obs, completed=LADDER_DONE, min_difficulty=10)  # four cubes cannot make a 10
+    assert "(the format to follow; your task must be new" in prompt

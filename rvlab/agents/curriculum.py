@@ -215,17 +215,28 @@ def ladder_done(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] =
     return ladder_proposal(obs, completed, failed) is None
 
 
-def _example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = (), mode: str = "next_rung") -> str:
+def _next_example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = (), seed: int = 0,
+                  min_difficulty: int = 0) -> dict[str, Any] | None:
+    """The ladder's next task for this scene, else (past the ladder) a new composite of the parts the ladder
+    taught (`rvlab.agents.structures`); None when neither fits."""
+    from rvlab.agents.ladder import next_rung
+    from rvlab.agents.structures import composite_proposal
+
+    proposal = next_rung(obs, task_names(completed), task_names(failed))
+    return proposal if proposal is not None else composite_proposal(obs, seed, min_difficulty)
+
+
+def _example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = (), mode: str = "next_rung",
+             seed: int = 0, min_difficulty: int = 0) -> str:
     """The prompt's example answer, with real object names so a small model never needs to invent any.
 
     `next_rung` (the default): the next task of the reference ladder for this very scene (free targets,
     correct checks), so a small model that copies the example still proposes a sound, gradually harder task;
+    past the ladder a composite of its parts on this scene's free space (seeded: each ask and task differs);
     `fixed`: always the same stack-two example, leaving the choice of task wholly to the model.
     """
     if mode == "next_rung":
-        from rvlab.agents.ladder import next_rung
-
-        proposal = next_rung(obs, task_names(completed), task_names(failed))
+        proposal = _next_example(obs, completed, failed, seed, min_difficulty)
         if proposal is not None:
             return json.dumps(proposal)
     names = [n for n, o in (obs.get("objects") or {}).items() if o.get("shape", "box") == "box"] or \
@@ -252,7 +263,8 @@ def _task_list(items: Iterable[Any]) -> str:
 
 def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Iterable[str] = (),
                  failed: Iterable[Any] = (), *, problems: Sequence[str] = (), previous: str = "",
-                 request: str = "", example_mode: str = "next_rung") -> str:
+                 request: str = "", example_mode: str = "next_rung", example_seed: int = 0,
+                 min_difficulty: int = 0) -> str:
     """Render `prompts/curriculum.txt`, or `prompts/request.txt` for a person's request. `failed` items are names
     or (name, reason)."""
     spots = free_spots(observation)
@@ -274,9 +286,10 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
         workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
         skills=prompts.format_skills(library, with_params=False, max_description=120),
         completed=_task_list(completed), failed=_task_list(failed), checks=ck.vocabulary_text(),
-        example=_example(observation, completed, failed, example_mode),
+        example=_example(observation, completed, failed, example_mode, example_seed, min_difficulty),
         example_note=("(a good next task for this scene: when unsure, answer with exactly this)"
-                      if example_mode == "next_rung" and ladder_proposal(observation, completed, failed) is not None
+                      if example_mode == "next_rung" and
+                      _next_example(observation, completed, failed, example_seed, min_difficulty) is not None
                       else "(the format to follow; your task must be new: harder than the completed ones, "
                            "a structure that learned skills can build parts of)"),
         problems=problem_text)
@@ -546,9 +559,11 @@ class Curriculum:
         result = ProposalResult(None, [])
         problems: list[str] = []
         previous = ""
-        for _ in range(self.max_asks):
+        for ask in range(self.max_asks):
+            seed = 1000 * len(task_names(completed)) + 100 * len(task_names(failed)) + ask  # a new example each ask
             text = build_prompt(observation, library, completed, failed, problems=problems, previous=previous,
-                                request=request, example_mode=self.settings.loop.curriculum_example)
+                                request=request, example_mode=self.settings.loop.curriculum_example,
+                                example_seed=seed, min_difficulty=min_difficulty)
             call = prompts.ask(self.llm, self.settings, "curriculum", text, json_schema=PROPOSAL_SCHEMA,
                                on_token=on_token)
             result.calls.append(call)
