@@ -15,6 +15,10 @@ from typing import Literal, get_args
 
 # ---- llm ---------------------------------------------------------------------------------------------------
 
+Role = Literal["curriculum", "planner", "critic", "reflection"]
+"""The agent roles: each has its `llm.roles.<role>` settings (model, temperature, max_tokens, stop)."""
+ROLES: tuple[Role, ...] = get_args(Role)
+
 BackendName = Literal["ollama", "openai", "replay", "scripted"]
 """The backends that answer (`LLMBackend.name`, shown in every summary and log)."""
 BACKEND_NAMES: tuple[BackendName, ...] = get_args(BackendName)
@@ -63,6 +67,12 @@ EvalEngine = Literal["local", "ray"]
 """`eval.engine` / `rvlab eval --engine`: local processes | one Ray task per run."""
 EVAL_ENGINES: tuple[EvalEngine, ...] = get_args(EvalEngine)
 
+# ---- the command line ----------------------------------------------------------------------------------
+
+Shell = Literal["bash", "zsh", "fish"]
+"""`rvlab completion SHELL`."""
+SHELLS: tuple[Shell, ...] = get_args(Shell)
+
 # ---- the settings that take one of them ------------------------------------------------------------------
 
 SETTING_CHOICES: dict[str, tuple[str, ...]] = {
@@ -96,9 +106,9 @@ STORE_ACTIONS: tuple[StoreAction, ...] = get_args(StoreAction)
 
 __all__ = [
     "BACKENDS", "BACKEND_NAMES", "CODE_ACTIONS", "CRITIC_MODES", "CURRICULUM_EXAMPLES", "CURRICULUM_FALLBACKS",
-    "CURRICULUM_SOURCES", "EVAL_ENGINES", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REFLECTION_MODES",
-    "SCENE_RESETS", "SETTING_CHOICES", "STORE_ACTIONS", "VERDICT_ACTIONS", "VERDICT_POLICIES",
+    "CURRICULUM_SOURCES", "EVAL_ENGINES", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REFLECTION_MODES", "ROLES",
+    "SCENE_RESETS", "SETTING_CHOICES", "SHELLS", "STORE_ACTIONS", "VERDICT_ACTIONS", "VERDICT_POLICIES",
     "Backend", "BackendName", "CodeAction", "CriticMode", "CurriculumExample", "CurriculumFallback",
-    "CurriculumSource", "EvalEngine", "PlannerExample", "ProposalAction", "ReflectionMode", "SceneReset",
-    "StoreAction", "VerdictAction", "VerdictPolicy",
+    "CurriculumSource", "EvalEngine", "PlannerExample", "ProposalAction", "ReflectionMode", "Role", "SceneReset",
+    "Shell", "StoreAction", "VerdictAction", "VerdictPolicy",
 ]

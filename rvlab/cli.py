@@ -13,7 +13,7 @@ import sys
 from typing import Sequence
 
 from rvlab import __version__
-from rvlab.choices import BACKENDS, EVAL_ENGINES
+from rvlab.choices import BACKENDS, EVAL_ENGINES, SHELLS
 
 
 class UsageError(Exception):
@@ -268,7 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     # completion
     p = add("completion", "print a shell completion script; e.g. bash: source <(rvlab completion bash), "
             "zsh: the same in ~/.zshrc, fish: rvlab completion fish > ~/.config/fish/completions/rvlab.fish")
-    p.add_argument("shell", choices=["bash", "zsh", "fish"], help="the shell to complete in")
+    p.add_argument("shell", choices=list(SHELLS), help="the shell to complete in")
     p.set_defaults(handler="rvlab.completion:cmd_completion")
     _json_anywhere(parser)
     return parser

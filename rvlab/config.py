@@ -18,6 +18,7 @@ from typing import Any, Literal, Mapping, get_args, get_origin, get_type_hints
 import platformdirs
 
 from rvlab.choices import (
+    ROLES,
     SETTING_CHOICES,
     Backend,
     CriticMode,
@@ -37,8 +38,6 @@ REPO_ROOT = _PACKAGED_DATA if _PACKAGED_DATA.is_dir() else _PACKAGED_DATA.parent
 """Where `scenes/`, `prompts/` and `skills/` live: the copy inside the package in a wheel install (pyproject.toml
 maps the folders to rvlab/_data/...), else the project checkout (an editable install or a source tree)."""
 SCENES_DIR = REPO_ROOT / "scenes"  # scene TOMLs; held-out task suites in its suites/ folder
-
-ROLES = ("curriculum", "planner", "critic", "reflection")
 
 
 class ConfigError(ValueError):

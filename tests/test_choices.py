@@ -45,11 +45,13 @@ def test_every_tuple_is_its_literal() -> None:
              "CurriculumExample": "CURRICULUM_EXAMPLES", "CurriculumFallback": "CURRICULUM_FALLBACKS",
              "PlannerExample": "PLANNER_EXAMPLES", "ReflectionMode": "REFLECTION_MODES", "CriticMode": "CRITIC_MODES",
              "EvalEngine": "EVAL_ENGINES", "ProposalAction": "PROPOSAL_ACTIONS", "CodeAction": "CODE_ACTIONS",
-             "VerdictAction": "VERDICT_ACTIONS", "StoreAction": "STORE_ACTIONS"}
+             "VerdictAction": "VERDICT_ACTIONS", "StoreAction": "STORE_ACTIONS", "Role": "ROLES", "Shell": "SHELLS"}
     assert set(pairs) == set(aliases)
     for alias, values in pairs.items():
         assert getattr(choices, values) == get_args(aliases[alias])
     assert choices.BACKENDS == ("auto",) + choices.BACKEND_NAMES
+    assert choices.ROLES == ("curriculum", "planner", "critic", "reflection")
+    assert choices.SHELLS == ("bash", "zsh", "fish")
 
 
 def test_settings_choices_are_unchanged_and_annotate_their_fields() -> None:
@@ -100,6 +102,8 @@ def test_the_first_bad_choice_in_the_table_is_named() -> None:
 
 
 def test_cli_critic_and_settings_screen_read_the_same_tuples() -> None:
+    from rvlab import completion as completion_module
+    from rvlab import config
     from rvlab.agents import critic, llm
     from rvlab.cli import build_parser
     from rvlab.tui.settings_fields import setting_fields
@@ -112,6 +116,10 @@ def test_cli_critic_and_settings_screen_read_the_same_tuples() -> None:
     engine = next(a for a in eval_parser._actions if a.dest == "engine")
     assert tuple(engine.choices) == choices.EVAL_ENGINES
     assert critic.POLICIES is choices.VERDICT_POLICIES and llm.BACKENDS is choices.BACKENDS
+    completion = next(a for a in sub.choices["completion"]._actions if a.dest == "shell")
+    assert tuple(completion.choices) == choices.SHELLS
+    assert config.ROLES is choices.ROLES
+    assert completion_module.SHELLS == choices.SHELLS  # completion.py still has its own copy
     fields = {f.key: f.choices for f in setting_fields()}
     for key, allowed in EXPECTED.items():
         assert fields[key] == allowed
