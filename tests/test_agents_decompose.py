@@ -171,3 +171,14 @@ def test_one_sub_goal_gives_its_calls_arguments_as_the_run_parameters():
     assert d.parameters() == 'cube_name="cube_blue", target_xy=[0.35, 0.3], target_z=0.025'
     assert d.prompt_text().splitlines()[-1] == ("run() keyword parameters with this task's values (use them as the "
                                                 'defaults): cube_name="cube_blue", target_xy=[0.35, 0.3], target_z=0.025')
+
+
+def test_a_learned_skill_whose_default_position_cannot_be_retargeted_does_not_cover_the_step():
+    # learned on "stack cube_red on cube_green": target_xy is where cube_green stood, which no check names
+    stale_stack = learned("stack_two_cubes", {"cube_name": "cube_red", "target_xy": [0.55, -0.1], "target_z": 0.075},
+                          [{"check": "on_top", "a": "cube_red", "b": "cube_green"},
+                           {"check": "unchanged", "except": ["cube_red"]}])
+    d = decompose(norm([{"check": "on_top", "a": "cube_yellow", "b": "cube_blue"}]), OBS, [stale_stack])
+    assert d.subgoals[0].covered_by == "pick_and_place_cube"
+    assert d.subgoals[0].call == ('skills.call("pick_and_place_cube", cube_name="cube_yellow", target_xy=[0.45, 0], '
+                                  'target_z=0.075)')

@@ -215,9 +215,9 @@ def test_learned_skills_the_sub_goals_call_are_listed_first():
     steps = Decomposition([SubGoal(1, "cube_red", "place", [0.37, 0.0, 0.025], covered_by="place_one",
                                    call='skills.call("place_one", cube_name="cube_red", target_xy=[0.37, 0.0])')])
     text = build_prompt(task, scene(), [row, place], decomposition=steps)
-    listed = text[text.index("## Skills you can call"):text.index("## Scene now")]
+    listed = text[text.index("## Skills you can call"):text.index("## Task")]
     assert listed.index("place_one(") < listed.index("arrange_three(")
     seeded = Decomposition([SubGoal(1, "cube_red", "place", [0.37, 0.0, 0.025], call="...")])
     text = build_prompt(task, scene(), [row, place], decomposition=seeded)
-    listed = text[text.index("## Skills you can call"):text.index("## Scene now")]
+    listed = text[text.index("## Skills you can call"):text.index("## Task")]
     assert listed.index("arrange_three(") < listed.index("place_one(")  # the seed call: retrieval order kept

@@ -301,6 +301,12 @@ def _params(skill: Any) -> dict[str, Any]:
     return dict(SkillInfo.from_any(skill).params)
 
 
+def _position(value: Any) -> bool:
+    """An [x, y] or [x, y, z] default: a place of the learned task, which a call must re-target."""
+    return isinstance(value, list) and len(value) in (2, 3) and all(isinstance(v, (int, float)) and
+                                                                    not isinstance(v, bool) for v in value)
+
+
 def _close(a: Any, b: Sequence[float]) -> bool:
     return isinstance(a, list) and len(a) >= 2 and all(isinstance(v, (int, float)) for v in a) and \
         all(abs(float(x) - float(y)) < 1e-3 for x, y in zip(a, b))
@@ -340,6 +346,8 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
             targeted = True
     if obj not in args.values():
         return None
+    if any(_position(default) and name not in args for name, default in _params(skill).items()):
+        return None  # a position of the learned task that this sub-goal cannot re-target (a support's old spot)
     if step_action == "place" and not targeted:
         return None
     if step_action == "in_box" and not alone_in_box:
