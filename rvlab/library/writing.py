@@ -1,0 +1,227 @@
+"""The versioned write path: new versions, sidecar updates and removals, serialised and crash-safe.
+
+Why a module of its own: every change to a library directory goes through here, under one lock
+(`write_lock`: an RLock for threads, flock on `<library>/.write-lock` for processes), written atomically
+(`atomic`), never overwriting: a new version takes the next free number (`atomic_create_bytes` fails if
+another writer took it), a damaged sidecar in the way is moved to `<library>/quarantine/`, and removed
+versions go to `<library>/trash/` (`layout.move_aside`). Writers that change what a name resolves to
+update the index afterwards (`sync_index`, in `indexing`).
+
+`WritingMixin` is one part of `rvlab.library.store.SkillLibrary` (which holds the state it uses).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from rvlab.library import layout
+from rvlab.library.atomic import atomic_create_bytes, atomic_write_text
+from rvlab.library.errors import LibraryError, LibraryUnreadable, SidecarError, SkillNotFound
+from rvlab.library.records import Provenance, SkillRecord, Verification
+from rvlab.library.refs import parse_ref
+from rvlab.library.skillfile import parse_skill
+
+
+def _as_provenance(provenance: Provenance | dict[str, Any] | None) -> Provenance:
+    if provenance is None:
+        return Provenance()
+    if isinstance(provenance, Provenance):
+        return Provenance.from_dict(provenance.to_dict())  # a copy: the caller's object stays untouched
+    return Provenance.from_dict(dict(provenance))
+
+
+class WritingMixin:
+    """The write path of SkillLibrary; see the module docstring."""
+
+    root: Path
+    qdrant_url: str
+    _lock: threading.RLock
+    _write_depth: int
+
+    @contextlib.contextmanager
+    def write_lock(self) -> Iterator[None]:
+        """Serialise writers: threads by an RLock, processes by flock on `<library>/.write-lock`."""
+        with self._lock:
+            if self._write_depth:  # re-entered by the same thread: the flock is already ours
+                self._write_depth += 1
+                try:
+                    yield
+                finally:
+                    self._write_depth -= 1
+                return
+            try:
+                fh = open(self.root / layout.WRITE_LOCK, "a+")
+            except OSError as exc:
+                raise LibraryUnreadable(f"cannot write to the library directory {self.root}: "
+                                        f"{exc.strerror or exc}") from None
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX)
+                self._write_depth = 1
+                yield
+            finally:
+                self._write_depth = 0
+                fcntl.flock(fh, fcntl.LOCK_UN)
+                fh.close()
+
+    def _write_record(self, record: SkillRecord) -> None:
+        """Write a sidecar; a damaged one in the way is moved to quarantine first, never overwritten."""
+        path = layout.sidecar_path(self.root, record.name, record.version)
+        if path.exists():
+            try:
+                self.read_sidecar(record.name, record.version)
+            except SidecarError:
+                moved = layout.move_aside(self.root, path, layout.QUARANTINE_DIR, layout.stamp())
+                self._note(f"{path}: damaged; kept as {moved} and rewritten")
+        try:
+            atomic_write_text(path, json.dumps(record.to_dict(), indent=2, sort_keys=False) + "\n")
+        except OSError as exc:
+            raise LibraryError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+    def add(
+        self,
+        source: str,
+        provenance: Provenance | dict[str, Any] | None = None,
+        *,
+        verified: bool | Verification | None = True,
+        index: bool = True,
+        counts: tuple[int, int] = (0, 0),
+        where: str = "skill",
+    ) -> SkillRecord:
+        """Store `source` as the next version of the skill its SKILL_METADATA names.
+
+        The loop calls this only after a verified attempt, hence `verified=True` by default (recorded as
+        a passing verification now); pass a Verification to record a specific run, or None for "never run".
+        Code identical to a stored version of the same name is not stored twice: that version is returned
+        (with the new verification recorded). Raises InvalidSkill if the file is not a skill module.
+        """
+        parsed = parse_skill(source, where)
+        prov = _as_provenance(provenance)
+        if prov.source not in ("seed", "learned", "imported", "recovered"):
+            prov.extra.setdefault("source_detail", prov.source)
+            prov.source = "imported"
+        verification: Verification | None
+        if isinstance(verified, Verification):
+            verification = verified
+        elif verified is None:
+            verification = None
+        else:
+            verification = Verification(time=time.time(), ok=bool(verified), scene=prov.scene, seed=prov.seed,
+                                        ended="returned" if verified else None)
+        name = parsed.name
+        if index:
+            self.index  # opened first: if another process holds it, fail before anything is written
+        with self.write_lock():
+            for existing in self.records(name):
+                if existing.sha256 == parsed.sha256 and self._code_sha(name, existing.version) == parsed.sha256:
+                    if verification is not None:
+                        existing.last_verified = verification
+                        self._write_record(existing)
+                        if index:
+                            self.sync_index([name])
+                    return existing
+            directory = self.skills_dir / name
+            try:
+                directory.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise LibraryError(f"cannot create {directory}: {exc.strerror or exc}") from None
+            version = max(self.versions(name), default=0) + 1
+            data = source.encode("utf-8")
+            try:
+                while not atomic_create_bytes(layout.code_path(self.root, name, version), data):
+                    version += 1  # another writer took this number first: never overwrite
+            except OSError as exc:
+                raise LibraryError(f"cannot write to {directory}: {exc.strerror or exc}") from None
+            record = SkillRecord.from_parsed(parsed, version, prov)
+            record.last_verified = verification
+            record.uses, record.successes = counts
+            self._write_record(record)
+        if index:
+            self.sync_index([name])
+            if self.qdrant_url:  # a version that lost its number to another library's is kept as the next
+                record = next((r for r in self.records(name) if r.sha256 == record.sha256), record)
+        return record
+
+    def _code_sha(self, name: str, version: int) -> str:
+        from rvlab.library.skillfile import sha256_text
+
+        try:
+            return sha256_text(self.read_source(name, version))
+        except LibraryError:
+            return ""
+
+    def remove(self, ref: str, *, index: bool = True) -> list[SkillRecord]:
+        """Remove all versions of a name, or `name@N`. Files go to `<library>/trash/`, not oblivion."""
+        name, pinned = parse_ref(ref)
+        if index:
+            self.index  # fail before moving anything if the index cannot be updated
+        with self.write_lock():
+            versions = self.versions(name)
+            if not versions:
+                raise SkillNotFound(f"no skill named {name!r} in {self.root}")
+            if pinned is not None and pinned not in versions:
+                raise SkillNotFound(f"{name} has no version {pinned}; stored versions: "
+                                    + ", ".join(map(str, versions)))
+            targets = [pinned] if pinned is not None else versions
+            removed = []
+            batch = layout.stamp()
+            for v in targets:
+                with contextlib.suppress(LibraryError):
+                    removed.append(self.load(name, v))
+                for path in (layout.sidecar_path(self.root, name, v), layout.code_path(self.root, name, v)):
+                    if path.exists():
+                        layout.move_aside(self.root, path, layout.TRASH_DIR, batch)
+            directory = self.skills_dir / name
+            with contextlib.suppress(OSError):
+                if not any(directory.iterdir()):
+                    directory.rmdir()
+            if self.qdrant_url and index:  # removed from the shared library, not only from this cache
+                self._shared().delete(name, targets, removed)
+        if index:
+            self.sync_index([name])
+        return removed
+
+    def _update(self, name: str, version: int, change: Callable[[SkillRecord], None]) -> SkillRecord:
+        with self.write_lock():
+            if version not in self.versions(name):
+                raise SkillNotFound(f"{name} has no version {version}")
+            record = self.load(name, version)
+            change(record)
+            self._write_record(record)
+        return record
+
+    def record_use(self, ref: str, ok: bool, version: int | None = None) -> SkillRecord | None:
+        """Count one use (and a success if `ok`) of a version; never raises into the caller's loop."""
+        try:
+            record = self.get(ref, version)
+
+            def bump(r: SkillRecord) -> None:
+                r.uses += 1
+                r.successes += 1 if ok else 0
+
+            return self._update(record.name, record.version, bump)
+        except LibraryError as exc:
+            self._note(f"could not count a use of {ref}: {exc}")
+            return None
+
+    def record_verification(self, name: str, version: int, verification: Verification, *,
+                            index: bool = True) -> SkillRecord:
+        """Store the outcome of a re-run; may change which version a bare name resolves to."""
+        if index:
+            self.index
+        record = self._update(name, version, lambda r: setattr(r, "last_verified", verification))
+        if index:
+            self.sync_index([name])
+        return record
+
+    def write_record(self, record: SkillRecord) -> None:
+        """Overwrite a version's sidecar (doctor's repairs); the code file must exist."""
+        with self.write_lock():
+            if not layout.code_path(self.root, record.name, record.version).exists():
+                raise SkillNotFound(f"{record.ref}: no code file")
+            self._write_record(record)
