@@ -20,6 +20,10 @@ Worker failure: Ray re-runs a task whose worker process died (a node lost, a wor
 PR_SET_PDEATHSIG), and a task first clears what an earlier attempt left in its home, so a retried run starts
 from nothing and never shares its home with a stray child. A child that exits non-zero is an outcome, not
 a failure, and is not retried (as with the local engine).
+
+An unreachable --address: Ray's own connect keeps retrying for minutes (a GCS address) or 30 s (ray://)
+before it gives up, so the driver first opens a plain TCP connection to the address itself
+(`check_address`) and stops at once, with one line naming the address, when nothing answers there.
 """
 
 from __future__ import annotations
@@ -33,9 +37,12 @@ import logging
 import os
 import shutil
 import signal
+import socket
 import sys
 import tarfile
 import tempfile
+import threading
+import time
 import uuid
 from pathlib import Path
 from typing import Any, Callable, TextIO
@@ -47,6 +54,20 @@ TOKEN_FILE = ".ray-token"
 """Written into the evaluation directory by the driver: a worker that can read it shares the driver's disk."""
 PASSED_ENV = ("OLLAMA_HOST", "QDRANT_API_KEY", "OPENAI_API_KEY")
 """Besides RVLAB_*, the variables a child reads; passed from the driver so a cluster run uses its settings."""
+
+
+PROBE_TIMEOUT_S = 3.0
+"""How long `check_address` waits for the host name to resolve and for the address to accept a TCP
+connection. Ray's own connect to an address where no cluster runs keeps retrying for minutes (a GCS
+address) or 30 s (ray://) before it fails; a Ray head that is up accepts a connection in milliseconds,
+even across a data centre, so a few seconds tell a wrong or down address from a slow network."""
+GCS_PORT = 6379
+"""The port of a Ray head's GCS (`ray start --head` without --port): the HOST:PORT form of --address."""
+CLIENT_PORT = 10001
+"""The Ray Client server's port on a head (--ray-client-server-port's default): ray://HOST[:PORT]."""
+LOCAL_ADDRESSES = ("", "auto", "local")
+"""--address values that are not a network address: start a local Ray instance, or find the cluster this
+machine is part of (RAY_ADDRESS, or the one `ray start` recorded); Ray handles these itself."""
 
 
 class EngineUnavailable(RuntimeError):
@@ -150,14 +171,130 @@ def _driver_env() -> dict[str, str]:
     return {k: v for k, v in os.environ.items() if k.startswith("RVLAB_") or k in PASSED_ENV}
 
 
+def _split_address(address: str) -> tuple[str, int, bool] | None:
+    """(host, port, ray client?) of a HOST:PORT or ray://HOST[:PORT] address; None for a value this cannot
+    read (auto, local, another scheme, no port): those are left for Ray, which rejects a malformed one at once."""
+    address = address.strip()
+    client = False
+    if "://" in address:
+        scheme, address = address.split("://", 1)
+        if scheme != "ray":
+            return None
+        client = True
+        address = address.split("/", 1)[0]
+    if address.startswith("["):  # [IPv6]:PORT
+        host, sep, rest = address[1:].partition("]")
+        if not sep or (rest and not rest.startswith(":")):
+            return None
+        port_text = rest[1:]
+    elif address.count(":") == 1:
+        host, port_text = address.split(":")
+    elif ":" not in address:
+        host, port_text = address, ""
+    else:
+        return None
+    if not host or (not port_text and not client):
+        return None
+    try:
+        port = int(port_text) if port_text else CLIENT_PORT
+    except ValueError:
+        return None
+    return (host, port, client) if 0 < port < 65536 else None
+
+
+def _resolve(host: str, port: int, timeout: float) -> list[tuple] | str:
+    """The host's socket addresses, or why there are none; waits at most `timeout` (getaddrinfo has no
+    timeout of its own, and a DNS server that does not answer holds it for much longer)."""
+    result: list[Any] = []
+
+    def lookup() -> None:
+        try:
+            result.append(socket.getaddrinfo(host, port, type=socket.SOCK_STREAM))
+        except (OSError, UnicodeError) as exc:
+            result.append(exc)
+
+    worker = threading.Thread(target=lookup, name="rvlab-ray-address-lookup", daemon=True)
+    worker.start()
+    worker.join(timeout)
+    if not result:
+        return f"the host name {host} did not resolve within {timeout:g} s"
+    if isinstance(result[0], BaseException):
+        return f"the host name {host} does not resolve"
+    return [info[4] for info in result[0]] or f"the host name {host} does not resolve"
+
+
+def _loopback(host: str) -> bool:
+    return host == "localhost" or host.startswith("127.") or host in ("::1", "0:0:0:0:0:0:0:1")
+
+
+def _probe(host: str, port: int, timeout: float) -> str | None:
+    """None if `host:port` accepts a TCP connection within `timeout`, else why not (a short clause)."""
+    candidates = [host]
+    ray = sys.modules.get("ray")  # the driver has imported it; this does not pay for the import itself
+    if _loopback(host) and ray is not None:  # Ray connects to this machine's own IP in place of a loopback one
+        with contextlib.suppress(Exception):
+            candidates.append(ray.util.get_node_ip_address())
+    deadline = time.monotonic() + timeout
+    reason = None
+    for candidate in candidates:
+        addresses = _resolve(candidate, port, max(deadline - time.monotonic(), 0.1))
+        if isinstance(addresses, str):
+            reason = reason or addresses
+            continue
+        for sockaddr in addresses:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return reason or f"no answer within {timeout:g} s"
+            family = socket.AF_INET6 if len(sockaddr) == 4 else socket.AF_INET
+            try:
+                with socket.socket(family, socket.SOCK_STREAM) as sock:
+                    sock.settimeout(left)
+                    sock.connect(sockaddr)
+                return None
+            except socket.timeout:
+                reason = reason or f"no answer within {timeout:g} s"
+            except ConnectionRefusedError:
+                reason = reason or "nothing listens on that port (connection refused)"
+            except OSError as exc:
+                reason = reason or (exc.strerror or str(exc)).lower()
+    return reason or f"no answer within {timeout:g} s"
+
+
+def check_address(address: str, timeout: float = PROBE_TIMEOUT_S) -> None:
+    """Raise EngineUnavailable, with one line naming the address and what to check, when nothing answers a
+    TCP connection at --address (or at RAY_ADDRESS, which Ray uses for an empty or `auto` --address).
+    auto, local and empty otherwise pass untouched: Ray finds or starts the instance and says if it cannot."""
+    shown = address
+    if address.strip() in ("", "auto") and os.environ.get("RAY_ADDRESS", "").strip():
+        address = os.environ["RAY_ADDRESS"].strip()
+        shown = f"{address} (from RAY_ADDRESS)"
+    if address.strip() in LOCAL_ADDRESSES:
+        return
+    parts = _split_address(address)
+    if parts is None:
+        return
+    host, port, client = parts
+    reason = _probe(host, port, timeout)
+    if reason is None:
+        return
+    kind = (f"its Ray Client port ({CLIENT_PORT} unless the head set --ray-client-server-port)" if client
+            else f"its GCS port ({GCS_PORT} unless the head set --port)")
+    raise EngineUnavailable(f"--engine ray: cannot reach the Ray cluster at {shown}: {reason}; check that a Ray "
+                            f"head runs on {host} (`ray start --head` there) and that port {port} is {kind} "
+                            f"and open from this machine")
+
+
 def _connect(ray: Any, address: str) -> bool:
     """Join the cluster at `address`, or start a local Ray instance; True if this call started Ray."""
     if ray.is_initialized():
         return False
+    check_address(address)
     try:
         ray.init(address=address or None, include_dashboard=False, log_to_driver=False,
                  logging_level=logging.WARNING)
-    except (ConnectionError, RuntimeError, ValueError) as exc:
+    except Exception as exc:  # ConnectionError, ValueError, and a plain Exception for a node that did not start
+        with contextlib.suppress(Exception):  # stop what a failed start left running
+            ray.shutdown()
         where = f"the Ray cluster at {address}" if address else "a local Ray instance"
         raise EngineUnavailable(f"--engine ray: cannot start or reach {where}: {str(exc).splitlines()[0]}") \
             from None
@@ -177,17 +314,17 @@ def run_eval_ray(plan: EvalPlan, err: TextIO | None = None) -> list[RunOutcome]:
 def _run(plan: EvalPlan, err: TextIO) -> list[RunOutcome]:
     ray = import_ray()
     say = Progress(err)
-    plan.out_dir.mkdir(parents=True, exist_ok=True)
-    write_plan(plan, [])
-    token = uuid.uuid4().hex
+    started_here = _connect(ray, plan.ray_address)  # first: a cluster that cannot be reached leaves no directory
     token_path = plan.out_dir / TOKEN_FILE
-    token_path.write_text(token, encoding="utf-8")
-    started_here = _connect(ray, plan.ray_address)
-    task = ray.remote(num_cpus=1, max_retries=plan.ray_retries, retry_exceptions=False)(run_task)
-    library_files = _library_files(plan)
-    task_file = plan.task_file.read_bytes() if plan.task_file else None
     refs: dict[Any, int] = {}
     try:
+        plan.out_dir.mkdir(parents=True, exist_ok=True)
+        write_plan(plan, [])
+        token = uuid.uuid4().hex
+        token_path.write_text(token, encoding="utf-8")
+        task = ray.remote(num_cpus=1, max_retries=plan.ray_retries, retry_exceptions=False)(run_task)
+        library_files = _library_files(plan)
+        task_file = plan.task_file.read_bytes() if plan.task_file else None
         cpus = ray.cluster_resources().get("CPU", 0)
         where = f"the cluster at {plan.ray_address}" if plan.ray_address else "a local Ray instance"
         say(f"eval: {plan.runs} run(s) submitted to {where} ({cpus:g} CPUs, one run per CPU; a run whose "
