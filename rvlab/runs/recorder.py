@@ -9,6 +9,12 @@ Layout (documented in docs/ARCHITECTURE.md, "Run directory"):
     runs/<id>/attempts/<task_id>-<attempt>/skill.py   a verified skill exactly as it went to the library
     runs/<id>/summary.json       the run summary (written at the end, rewritten after every task)
 
+An event sink first: what an event carries in full (result.json and its split files, verdict.json,
+decomposition.json, the final summary.json) is written from that event (`DERIVED`); the files no event
+carries (task.json, code.py, generated.py, decision.json, store_decision.json, skill.py, tasks.json, the
+per-task summary, llm.jsonl's prompts and completions) come through the loop's one seam,
+`rvlab.loop.recording.RunRecord`, which calls `write_attempt_file`, `write_file`, `write_summary` and `llm`.
+
 JSON lines are appended and flushed line by line, so a crash loses at most the line being written.
 
 Any string can be recorded: what UTF-8 cannot hold (lone surrogates from a model's JSON escapes or a skill's
@@ -210,21 +216,47 @@ class RunRecorder:
     def write_settings(self, data: dict[str, Any]) -> None:
         self._write(self.dir / "settings.json", data)
 
+    # Files an event carries in full, written from the event (kind -> its field, the attempt's file or None
+    # for summary.json): the loop only emits the event.
+    DERIVED: dict[str, tuple[str, str | None]] = {
+        "decomposition_ready": ("decomposition", "decomposition.json"),
+        "execution_finished": ("result", "result.json"),  # with logs.txt, pre.json and post.json
+        "verdict_ready": ("verdict", "verdict.json"),
+        "run_finished": ("summary", None),
+    }
+
     def __call__(self, event: Event) -> None:
         if event.kind in self.SKIP:
             return
+        data = self._event_data(event)
+        if data is not None:
+            self.events.write(data)
+            if event.kind == "run_started":
+                self._note_models(data)
+        if event.kind in self.DERIVED:
+            self._write_derived(event)
+
+    def _event_data(self, event: Event) -> dict[str, Any] | None:
+        """The event as one line of events.jsonl (None, and reported, when not even its fields can be)."""
         try:
-            data = event.to_dict()
+            return event.to_dict()
         except Exception:  # noqa: BLE001 - asdict's deep copy fails on values nested thousands deep
             try:
                 data = {f.name: jsonable(getattr(event, f.name)) for f in dataclasses.fields(event)}
                 data["kind"] = event.kind
+                return data
             except Exception as exc:  # noqa: BLE001
                 self._reporter.report(f"a {event.kind} event", exc)
-                return
-        self.events.write(data)
-        if event.kind == "run_started":
-            self._note_models(data)
+                return None
+
+    def _write_derived(self, event: Event) -> None:
+        """The file an event carries (DERIVED), as the event holds it."""
+        field, name = self.DERIVED[event.kind]
+        content = getattr(event, field)
+        if name is None:
+            self.write_summary(content)
+        else:
+            self.write_attempt_file(event.task_id, event.attempt, name, content)
 
     def _note_models(self, started: dict[str, Any]) -> None:
         """Add the run id and the model per role (known once the backend is up) to settings.json."""

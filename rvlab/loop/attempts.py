@@ -1,0 +1,133 @@
+"""From an approved task to code that may run, attempt after attempt: retrieval (library search plus the
+task's required skills), sub-goals, the planner, and the review of its code (a person's edit is validated
+and asked about again until it may run or is abandoned). Each approved code goes on to `judging`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from rvlab import events as ev
+from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.reflection import format_feedback
+from rvlab.loop.judging import JudgingSteps
+from rvlab.loop.records import TaskStats
+
+
+class AttemptSteps(JudgingSteps):
+    def _retrieve(self, proposal: TaskProposal) -> list[Any]:
+        self._state("retrieving", f"searching the library for skills (top {self.settings.loop.top_k})")
+        found: list[Any] = []
+        seen: set[str] = set()
+        try:
+            hits = self.library.search(proposal.description, k=self.settings.loop.top_k)
+        except Exception as exc:
+            self.emit(ev.Notice(self._task_id, 0, "warning", f"library search failed: {exc}"))
+            hits = []
+        from rvlab.library.required import resolve_required
+
+        required = resolve_required(self.library, proposal.required_skills)
+        if required.describe():
+            self.emit(ev.Notice(self._task_id, 0, "warning" if required.unresolved else "info",
+                                f"required skills: {required.describe()}"))
+        self._required = required
+        names = [h.name for h in hits] + [n for n in required.skills() if n not in {h.name for h in hits}]
+        for name in names:
+            if name in seen:
+                continue
+            try:
+                found.append(self.library.get(name))
+                seen.add(name)
+            except Exception:
+                continue
+        return found
+
+    def _attempts(self, proposal: TaskProposal, stats: TaskStats, first_attempt: int = 1,
+                  feedback: list[str] | None = None) -> None:
+        skills = self._retrieve(proposal)
+        known = self.library.names()
+        callable_skills = self.library.list()  # every skill's keywords, for validation (shown or not)
+        decomposition = self._decompose(proposal, skills, callable_skills)
+        stats.required_unresolved = list(self._required.unresolved) if self._required is not None else []
+        shown = {s.name for s in skills}
+        for name in decomposition.shown_skills():  # a learned skill a sub-goal calls is shown, retrieved or not
+            if name not in shown:
+                skills.extend(s for s in callable_skills if s.name == name)
+        feedback = [] if feedback is None else feedback
+        retries = self.settings.loop.retries
+        attempt = first_attempt - 1
+        while attempt < retries:
+            attempt += 1
+            self._attempt = attempt
+            stats.attempts = attempt
+            self._check_cancel()
+            if self.settings.loop.scene_reset == "per_attempt":
+                self.world.reset()
+            self._frame()
+            obs = self.world.observation()
+            self._state("generating", f"attempt {attempt} of {retries}: writing the skill")
+            plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=known,
+                                     callable_skills=callable_skills, decomposition=decomposition,
+                                     on_token=self._token("planner"))
+            self._called(stats, plan.call)
+            planned = plan.skill
+            self.emit(ev.CodeReady(self._task_id, attempt, planned.code, list(planned.problems)))
+            self.record.planned_code(self._task_id, attempt, planned.code)
+            action, code, planned = self._review_code(
+                attempt, planned, lambda text: self.planner.validate(text, proposal, obs, skills, known,
+                                                                     callable_skills=callable_skills))
+            if action == "skip":
+                stats.ended = "skipped"
+                return
+            if action == "regenerate":
+                attempt -= 1
+                continue
+            if planned.problems:
+                feedback.append(format_feedback(attempt, problems=planned.problems))
+                stats.ended, stats.failure = "invalid_code", f"code refused before running: {planned.problems[0]}"
+                continue
+            if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt):
+                return
+
+    def _review_code(self, attempt: int, generated: Any, validate: Callable[[str], Any]) -> tuple[str, str, Any]:
+        """Ask the policy about the code: (action, code to run, its validation). A person's edit is never
+        thrown away for the planner's next attempt: an edit that does not validate goes back to them with its
+        problems (each names its line) until they fix it, abandon it (regenerate, skip, stop) or approve the
+        same text again (then it is refused like generated code with problems, so any policy terminates)."""
+        self._state("awaiting_code", "approve, edit or regenerate the code")
+        code, planned = generated.code, generated
+        decision = self.policy.review_code(self._task_id, attempt, code, list(planned.problems))
+        while True:
+            if decision.action == "stop":
+                self._stop_requested()
+            if decision.action in ("skip", "regenerate"):
+                return decision.action, code, planned
+            if decision.code is None or decision.code == generated.code:
+                return "approve", generated.code, generated
+            if decision.code == code and planned is not generated:  # the same refused edit, approved again
+                return "approve", code, planned
+            code, planned = decision.code, validate(decision.code)
+            self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
+            if not planned.problems:
+                break
+            self.emit(ev.Notice(self._task_id, attempt, "warning", f"your edited code was not run: "
+                                f"{planned.problems[0]}; fix it, or regenerate or skip"))
+            self._state("awaiting_code", "fix the edited code, or regenerate or skip")
+            decision = self.policy.review_code(self._task_id, attempt, code, list(planned.problems))
+        # The record keeps both: code.py is what ran, generated.py what the planner wrote.
+        self.emit(ev.Notice(self._task_id, attempt, "info", "the code was edited before running"))
+        self.record.edited_code(self._task_id, attempt, generated.code, code)
+        return "approve", code, planned
+
+    def _decompose(self, proposal: TaskProposal, shown: list[Any], library: list[Any]) -> Any:
+        """The task's sub-goals (rvlab.agents.decompose) for the planner; shown and recorded (the recorder
+        writes decomposition.json from the event). Learned skills that cover a sub-goal are preferred in its
+        call: the retrieved ones first."""
+        from rvlab.agents.decompose import decompose
+
+        learned = [s for s in shown + library if s.provenance.source == "learned"]
+        decomposition = decompose(proposal.checks, self.world.observation(), learned)
+        self._decomposition = decomposition
+        if decomposition.subgoals or decomposition.notes:
+            self.emit(ev.DecompositionReady(self._task_id, 0, decomposition.to_dict()))
+        return decomposition

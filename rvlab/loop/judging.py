@@ -1,0 +1,172 @@
+"""One attempt's code, run and judged: the sandbox, the programmatic checks, the LLM critic, the verdict
+policy, the record (`verdict_ready`), the policy's review, and then storing (`storing`) or the feedback for
+the next attempt (reflection). `_execute_and_judge` reads as that data flow (docs/ARCHITECTURE.md), one
+step a method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from rvlab import events as ev
+from rvlab.agents import checks as checks_mod
+from rvlab.agents.critic import decide
+from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.reflection import format_feedback
+from rvlab.loop.records import TaskStats
+from rvlab.loop.storing import StoringSteps
+
+
+@dataclass
+class Judgement:
+    """What the judges made of one attempt: the checks' results, the critic's verdict (None: not asked), the
+    verdict as recorded (`verdict.json`), whether it counts as a success, and why."""
+
+    check_results: list[Any]
+    critic: Any
+    verdict: dict[str, Any]
+    success: bool
+    reason: str
+
+
+class JudgingSteps(StoringSteps):
+    def _execute_and_judge(self, proposal: TaskProposal, planned: Any, code: str, stats: TaskStats,
+                           feedback: list[str], attempt: int) -> bool:
+        """Run one attempt and judge it; True when the task is finished (success, or a person accepted)."""
+        result = self._run_in_sandbox(planned, code, stats, attempt)
+        stopped = result.get("ended") == "stopped"
+        self._state("judging", "not judged: the attempt was stopped" if stopped else
+                    "programmatic checks and the LLM critic")
+        check_results = self._check(proposal, result, stopped)
+        critic = None if stopped else self._ask_critic(proposal, code, result, check_results, stats)
+        judged = self._apply_verdict_policy(result, check_results, critic, stopped, stats)
+        self.emit(ev.VerdictReady(self._task_id, attempt, judged.verdict))  # the recorder writes verdict.json
+        action, success = self._review_verdict(attempt, judged)
+        self._record_uses(planned, success)
+        if success:
+            stats.success = True
+            stats.first_attempt_success = attempt == 1
+            stats.ended, stats.failure = "success", ""
+            self._store(proposal, planned, code, judged.verdict, stats)
+            return True
+        stats.ended, stats.failure = "failed", judged.reason
+        if action == "reject" and attempt >= self.settings.loop.retries:
+            return True
+        feedback.append(self._feedback(proposal, code, result, judged, stats, attempt))
+        return False
+
+    def _run_in_sandbox(self, planned: Any, code: str, stats: TaskStats, attempt: int) -> dict[str, Any]:
+        """The code in the sandbox, frames and log lines streamed; its result as a dict (the recorder writes
+        result.json, logs.txt, pre.json and post.json from `execution_finished`)."""
+        self._state("executing", f"running {planned.name} in the sandbox")
+        self.emit(ev.ExecutionStarted(self._task_id, attempt, planned.name))
+        remove_listener = None
+        if self.frame_interval_s:
+            remove_listener = self.world.add_listener(
+                lambda w: self.emit(ev.Frame(self._task_id, attempt, w.observation())), self.frame_interval_s)
+        try:
+            result = self.runner.run(code, {}, planned.name,
+                                     on_log=lambda line: self.emit(ev.LogLine(self._task_id, attempt, line)))
+        finally:
+            if remove_listener is not None:
+                remove_listener()
+        result_dict = result.to_dict()
+        stats.exec_wall_s += float(result_dict.get("wall_time_s") or 0.0)
+        stats.exec_sim_s += float(result_dict.get("sim_time_s") or 0.0)
+        self.emit(ev.ExecutionFinished(self._task_id, attempt, result_dict))
+        self._frame()  # the sandbox restored the world on a failed ending: show what is there now
+        self._check_cancel()
+        return result_dict
+
+    def _check(self, proposal: TaskProposal, result: dict[str, Any], stopped: bool) -> list[Any]:
+        """The task's checks on the before/after observations. They run even when the skill raised or returned
+        false: they report what actually happened. Not after a stop: the world was put back, so neither judge
+        would see what the person saw."""
+        pre, post = result.get("pre"), result.get("post")
+        return checks_mod.evaluate_all(proposal.checks, pre, post) if pre and post and not stopped else []
+
+    def _ask_critic(self, proposal: TaskProposal, code: str, result: dict[str, Any], check_results: list[Any],
+                    stats: TaskStats) -> Any:
+        """The LLM critic's verdict, when `loop.critic = always` or no checks decided; else None."""
+        if not (self.settings.loop.critic == "always" or not check_results):
+            return None
+        critic = self.critic.judge(proposal, result.get("pre"), result.get("post"), code, result,
+                                   on_token=self._token("critic"))
+        self._called(stats, critic.call)
+        return critic.verdict
+
+    def _apply_verdict_policy(self, result: dict[str, Any], check_results: list[Any], critic_verdict: Any,
+                              stopped: bool, stats: TaskStats) -> Judgement:
+        """`loop.verdict_policy` over checks and critic, and what ran: the verdict as recorded and shown."""
+        verdict = decide(check_results, critic_verdict, self.settings.loop.verdict_policy,
+                         critic_asked=critic_verdict is not None or self.settings.loop.critic == "always")
+        success = verdict.success and bool(result.get("ok"))
+        if stopped:
+            reason = "you stopped the attempt, so it was not judged; the world was restored"
+        elif result.get("ok"):
+            reason = verdict.reason
+        elif result.get("ended") == "returned":
+            reason = f"run() returned {result.get('returned')!r} (the skill reports failure); {verdict.reason}"
+        else:
+            reason = f"the skill did not finish (ended: {result.get('ended')}); {verdict.reason}"
+        verdict_dict = {"success": success, "checks": [r.to_dict() for r in check_results],
+                        "checks_passed": verdict.checks_passed,
+                        "critic": critic_verdict.to_dict() if critic_verdict is not None else None,
+                        "critic_success": verdict.critic_success, "agreement": verdict.agreement,
+                        "policy": verdict.policy, "reason": reason, "execution_ok": bool(result.get("ok"))}
+        if self._decomposition is not None and self._decomposition.subgoals and check_results:
+            verdict_dict["subgoals"] = self._decomposition.status(check_results)
+        stats.checks_passed, stats.critic_success = verdict.checks_passed, verdict.critic_success
+        if verdict.agreement is False:
+            stats.disagreements += 1
+        return Judgement(check_results, critic_verdict, verdict_dict, success, reason)
+
+    def _review_verdict(self, attempt: int, judged: Judgement) -> tuple[str, bool]:
+        """The policy's decision on the verdict: (its action, whether the attempt counts as a success)."""
+        self._state("awaiting_verdict", "accept, reject, override or retry")
+        decision = self.policy.review_verdict(self._task_id, attempt, judged.verdict)
+        success = judged.success
+        if decision.action == "stop":
+            self._stop_requested()
+        if decision.action == "override":
+            success = bool(decision.success)
+        elif decision.action == "reject":
+            success = False
+        elif decision.action == "retry":
+            success = False
+        if decision.action != "accept":
+            self.record.verdict_decision(self._task_id, attempt, {"action": decision.action, "success": success,
+                                                                  "note": decision.note})
+            self.emit(ev.Notice(self._task_id, attempt, "info",
+                                f"verdict {decision.action}: the attempt counts as "
+                                f"{'success' if success else 'failure'}"))
+        return decision.action, success
+
+    def _record_uses(self, planned: Any, success: bool) -> None:
+        """One use (and a success) of every library skill the code calls."""
+        for callee in planned.calls:
+            try:
+                self.library.record_use(callee, success)
+            except Exception:
+                pass
+
+    def _feedback(self, proposal: TaskProposal, code: str, result: dict[str, Any], judged: Judgement,
+                  stats: TaskStats, attempt: int) -> str:
+        """What a failed attempt teaches the next one: its error, failed checks, and a reflection (not on the
+        last attempt, nor when every check passed and `loop.reflection = when_checks_fail`)."""
+        self._state("reflecting", "analysing the failure for the next attempt")
+        reflection = None
+        check_results = judged.check_results
+        checks_all_passed = bool(check_results) and all(r.passed for r in check_results)
+        skip_reflection = self.settings.loop.reflection == "when_checks_fail" and checks_all_passed
+        if attempt < self.settings.loop.retries and not skip_reflection:
+            refl = self.reflector.reflect(proposal, code, result, check_results, on_token=self._token("reflection"))
+            if refl.call is not None:
+                self._called(stats, refl.call)
+            reflection = refl.reflection
+            self.emit(ev.ReflectionReady(self._task_id, attempt, reflection.to_dict()))
+        # The judge that decided is the one fed back: with checks, their numbers (the 1.5B critic contradicted
+        # them in most attempts, e.g. "not at the target" for a cube 1 mm away); without checks, the critic.
+        return format_feedback(attempt, result=result, check_results=check_results, reflection=reflection,
+                               critic=None if check_results else judged.critic)

@@ -1,0 +1,205 @@
+"""`LearningLoop`: the Voyager cycle itself, task after task. It sets up the agents and the loop's state, runs
+the session (tasks, the summary after each, the end of the run on a cancel or an error) and one task
+(propose and review, or re-enter a resumed one; attempts; the curriculum's memory). The steps of a task are
+in `proposing`, `attempts`, `judging` and `storing`.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import TYPE_CHECKING, Any, Callable
+
+from rvlab import events as ev
+from rvlab.agents.critic import Critic
+from rvlab.agents.curriculum import Curriculum, TaskProposal
+from rvlab.agents.llm.timing import LLMTime
+from rvlab.agents.planner import Planner
+from rvlab.agents.reflection import Reflector
+from rvlab.approval import ApprovalPolicy
+from rvlab.config import Settings
+from rvlab.loop.attempts import AttemptSteps
+from rvlab.loop.plumbing import Cancelled, Emit
+from rvlab.loop.proposing import ProposingSteps
+from rvlab.loop.recording import RunRecord
+from rvlab.loop.records import CurriculumMemory, ResumePoint, TaskStats
+
+if TYPE_CHECKING:
+    from rvlab.agents.llm.base import LLMBackend
+    from rvlab.loop.ports import Library, Recorder, Runner, World
+
+
+class LearningLoop(ProposingSteps, AttemptSteps):
+    def __init__(self, settings: Settings, *, llm: LLMBackend, world: World, runner: Runner, library: Library,
+                 policy: ApprovalPolicy, emit: Emit, recorder: Recorder | None = None,
+                 frame_interval_s: float | None = None, memory: CurriculumMemory | None = None,
+                 start_task_id: int = 0) -> None:
+        self.settings = settings
+        self.llm, self.world, self.runner, self.library = llm, world, runner, library
+        self.policy, self._emit, self.recorder = policy, emit, recorder
+        self.record = RunRecord(recorder)  # the one seam to the run directory (rvlab.loop.recording)
+        self.curriculum = Curriculum(llm, settings)
+        self.planner = Planner(llm, settings)
+        self.critic = Critic(llm, settings)
+        self.reflector = Reflector(llm, settings)
+        self.memory = memory or CurriculumMemory()
+        self.tasks: list[TaskStats] = []
+        self.state = "idle"
+        self.next_task_id = start_task_id
+        self._cancel = threading.Event()
+        self._task_id = 0
+        self._attempt = 0
+        self.frame_interval_s = frame_interval_s
+        self.run_id = self.record.run_id
+        self.resume_point: ResumePoint | None = None  # set by rvlab.runs.resume; taken by the next task
+        # Tasks from people (a task file, a suite, `rvlab solve`): task i runs given[i]; None: the curriculum
+        # proposes. `switch_world(scene, seed)` rebuilds the world for a task in another scene (build_session).
+        self.given: list[Any] | None = None
+        self.home_scene: tuple[str, int | None] = (settings.sim.scene, settings.sim.seed)  # a given task's default
+        self.switch_world: Callable[[str, int | None], None] | None = None
+        self._decomposition: Any = None  # the current task's sub-goals (rvlab.agents.decompose)
+        self._required: Any = None  # the current task's required skills, resolved (rvlab.library.required)
+        self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
+        self.llm_time = LLMTime()  # what the server said about each call's time (a resume seeds it)
+        self.stop_reason = ""  # set when an error ended the run early (in the summary as `stopped`)
+        self.finished_early = ""  # a clean early end: the curriculum had no valid new task (`finished_early`)
+        self.final_summary: dict[str, Any] | None = None  # the last run()'s summary, also when it raised
+
+    # --- the run -----------------------------------------------------------------------------------------
+
+    def run(self, n_tasks: int | None = None) -> dict[str, Any]:
+        n = self.settings.loop.tasks if n_tasks is None else n_tasks
+        if self.given is not None:
+            n = min(n, max(0, len(self.given) - self.next_task_id))
+            self.record.given_tasks(self.given)
+        started = time.perf_counter()
+        self.emit(ev.RunStarted(self.next_task_id, 0, self.run_id, self.llm.name, self.models(),
+                                self.settings.sim.scene, self.settings.sim.seed, self.settings.to_dict()))
+        try:
+            for _ in range(n):
+                self._check_cancel()
+                task_id = self.next_task_id
+                self.next_task_id += 1
+                resume, self.resume_point = self.resume_point, None
+                stats = self.run_task(task_id, resume if resume is not None and resume.task_id == task_id else None)
+                if stats is not None:
+                    self.tasks.append(stats)
+                self.record.summary(lambda: self.summary(time.perf_counter() - started))
+                if stats is not None and stats.ended == "no_proposal" and self.given is None:
+                    # The curriculum has no valid new task: asking again would repeat what was refused.
+                    self.finished_early = "the curriculum has no valid new task"
+                    self.emit(ev.Notice(task_id, 0, "info", f"{self.finished_early}; the run ends here"))
+                    break
+            self._state("finished")
+        except Cancelled:
+            self._state("cancelled", "stopped by request; the world was restored")
+        except Exception as exc:
+            # An LLM error (or any other) ends the run, but the record still gets its summary and run_finished
+            # with the reason (the recorder writes summary.json from run_finished); the task that was running
+            # has no task_finished, so a resume re-enters it.
+            from rvlab.agents.llm.base import LLMError
+
+            self.stop_reason = f"{'LLM error' if isinstance(exc, LLMError) else type(exc).__name__}: {exc}"
+            self._state("finished", f"stopped: {self.stop_reason}")
+            self.final_summary = self.summary(time.perf_counter() - started)
+            self.emit(ev.RunFinished(self._task_id, self._attempt, self.final_summary))
+            raise
+        summary = self.summary(time.perf_counter() - started)
+        self.final_summary = summary
+        self.emit(ev.RunFinished(self._task_id, self._attempt, summary))
+        return summary
+
+    def summary(self, wall_s: float) -> dict[str, Any]:
+        done = [t for t in self.tasks if not t.skipped]
+        successes = [t for t in done if t.success]
+        tokens = sum(t.prompt_tokens + t.completion_tokens for t in self.tasks)
+        models = self.models()
+        distinct = sorted(set(models.values()))
+        return {
+            "run_id": self.run_id,
+            "backend": self.llm.name,
+            "backend_description": self.llm.describe(),
+            "model": distinct[0] if len(distinct) == 1 else models,
+            "scene": self.settings.sim.scene,
+            "seed": self.settings.sim.seed,
+            "tasks": [t.to_dict() for t in self.tasks],
+            "success_rate": round(len(successes) / len(done), 4) if done else 0.0,
+            "first_attempt_rate": round(sum(t.first_attempt_success for t in done) / len(done), 4) if done else 0.0,
+            "mean_attempts": round(sum(t.attempts for t in done) / len(done), 3) if done else 0.0,
+            "tokens_total": tokens,
+            "llm_calls": sum(t.llm_calls for t in self.tasks),
+            "llm_latency_s": round(sum(t.llm_latency_s for t in self.tasks), 3),
+            # per role: seconds per verified task, prompt evaluation vs generation, cached share of the prompt
+            "llm_time": self.llm_time.summary(len(successes)),
+            "exec_wall_s": round(sum(t.exec_wall_s for t in self.tasks), 3),
+            "disagreements": sum(t.disagreements for t in self.tasks),
+            "cancelled": self.cancelled,
+            "task_file": self.settings.loop.task_file or None,
+            "wall_s": round(wall_s + self.wall_offset_s, 3),
+            "stopped": self.stop_reason or None,  # why the run ended early (an LLM error), None when it did not
+            "finished_early": self.finished_early or None,  # a clean early end (no new task), None when it did not
+            "unstored": [t.unstored for t in self.tasks if t.unstored],  # verified skills the library refused
+        }
+
+    # --- one task ----------------------------------------------------------------------------------------
+
+    def run_task(self, task_id: int, resume: ResumePoint | None = None) -> TaskStats | None:
+        self._task_id, self._attempt = task_id, 0
+        stats = resume.stats if resume is not None else TaskStats(task_id, "")
+        if self.given is not None and resume is not None and resume.proposal is not None:
+            spec = self.given[task_id]
+            self._enter_scene(spec.scene, spec.seed)
+        if self.settings.loop.scene_reset in ("per_task", "per_attempt"):
+            self.world.reset()
+        if resume is not None and resume.proposal is not None:
+            self._resumed_task(TaskProposal.from_dict(resume.proposal), stats, resume)
+            return stats
+        proposal: TaskProposal | None = None
+        for _ in range(4):  # regenerate requests
+            proposal = self._propose(stats)
+            self._check_cancel()
+            if proposal is None and stats.ended == "invalid_task":
+                self.emit(ev.TaskFinished(stats.task_id, 0, stats.to_dict()))
+                return stats
+            if proposal is None:
+                stats.name, stats.skipped, stats.ended = "(no valid proposal)", True, "no_proposal"
+                return stats
+            self.emit(ev.ProposalReady(task_id, 0, proposal.to_dict()))
+            self._state("awaiting_proposal", "approve, edit, regenerate or skip the proposed task")
+            decision = self.policy.review_proposal(task_id, proposal.to_dict())
+            if decision.action == "stop":
+                self._stop_requested()
+            if decision.action == "skip":
+                stats.name, stats.skipped, stats.ended = proposal.name, True, "skipped"
+                return stats
+            if decision.action == "regenerate":
+                continue
+            if decision.proposal is not None:
+                proposal = TaskProposal.from_dict(decision.proposal)
+            break
+        assert proposal is not None
+        self.record.approved_task(task_id, proposal)  # the approved (maybe edited) task
+        stats.name, stats.difficulty = proposal.name, proposal.difficulty
+        stats.scene, stats.seed = self.settings.sim.scene, self.settings.sim.seed
+        stats.critic_only = not proposal.checks
+        self._attempts(proposal, stats)
+        self._finish_task(proposal, stats)
+        return stats
+
+    def _resumed_task(self, proposal: TaskProposal, stats: TaskStats, resume: ResumePoint) -> None:
+        stats.name, stats.difficulty = proposal.name, proposal.difficulty
+        where = "its outcome was recorded" if resume.decided else f"re-running from attempt {resume.next_attempt}"
+        self.emit(ev.Notice(stats.task_id, 0, "info", f"resuming task {proposal.name!r}: {where}"))
+        if not resume.decided:
+            self._attempts(proposal, stats, resume.next_attempt, list(resume.feedback))
+        self._finish_task(proposal, stats)
+
+    def _finish_task(self, proposal: TaskProposal, stats: TaskStats) -> None:
+        if stats.success:
+            self.memory.completed.append(proposal.name)
+            self.memory.completed_tasks.append({"name": proposal.name, "description": proposal.description,
+                                                "difficulty": proposal.difficulty})
+        else:
+            self.memory.failed.append({"name": proposal.name, "description": proposal.description,
+                                       "reason": stats.ended})
+        self.emit(ev.TaskFinished(stats.task_id, stats.attempts, stats.to_dict()))

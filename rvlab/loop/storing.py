@@ -1,0 +1,98 @@
+"""A verified skill into the library, the last step of a successful attempt: one skill per behaviour (a
+library skill with other defaults is not stored again), a generic name and description, the policy's
+review, the provenance, and the code kept in the run directory before the store so a refused store loses
+nothing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rvlab import events as ev
+from rvlab.agents import checks as checks_mod
+from rvlab.agents import naming
+from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.prompts import SkillInfo
+from rvlab.loop.plumbing import LoopBase
+from rvlab.loop.records import TaskStats
+
+
+class StoringSteps(LoopBase):
+    def _store(self, proposal: TaskProposal, planned: Any, code: str, verdict: dict[str, Any],
+               stats: TaskStats) -> None:
+        if not self.settings.loop.store:
+            self.emit(ev.Notice(self._task_id, self._attempt, "info", "verified; not stored (loop.store = false)"))
+            return
+        if self._same_as_library_skill(code, stats):
+            return
+        naming_decision = self._naming(proposal, planned, code)
+        self._state("awaiting_store", "store the verified skill (name and description editable)")
+        decision = self.policy.review_store(self._task_id, naming_decision.name, naming_decision.description)
+        if decision.action != "store":
+            return
+        self._state("storing", f"storing {decision.name or naming_decision.name}")
+        source = naming.set_metadata(code, decision.name or naming_decision.name,
+                                     decision.description or naming_decision.description, decision.tags or None)
+        critic = verdict.get("critic") or {}
+        extra: dict[str, Any] = {"run_id": self.run_id, "task_description": proposal.description,
+                                 "learned_task": proposal.to_dict()}
+        if (decision.name or naming_decision.name) != planned.name or naming_decision.redescribed:
+            extra.update({"proposed_name": planned.name, "proposed_description": planned.description,
+                          "renamed_because": naming_decision.renamed})
+        provenance = {"source": "learned", "task": proposal.name,
+                      "verdict": "success" if verdict["success"] else "failure",
+                      "confidence": critic.get("confidence"), "checks": verdict.get("checks", []),
+                      "scene": self.settings.sim.scene, "seed": self.settings.sim.seed,
+                      "model": self.models().get("planner"), "backend": self.llm.name, "extra": extra}
+        # the skill exactly as stored: what `skills doctor` restores from, and kept if the store fails
+        kept = self.record.kept_skill(self._task_id, self._attempt, source)
+        try:
+            record = self.library.add(source, provenance)
+        except Exception as exc:
+            from rvlab.runs.recorder import unstored_line
+
+            stats.unstored = unstored_line(exc, kept, self.library.root, self.settings.sim.scene,
+                                           self.settings.sim.seed)
+            self.emit(ev.Notice(self._task_id, self._attempt, "error", stats.unstored))
+            return
+        stats.skill = record.ref
+        if naming_decision.renamed:
+            self.emit(ev.Notice(self._task_id, self._attempt, "info",
+                                f"stored as {record.name!r}: {naming_decision.renamed} (kept in its provenance)"))
+        self.emit(ev.SkillStored(self._task_id, self._attempt, record.name, record.version))
+
+    def _same_as_library_skill(self, code: str, stats: TaskStats) -> bool:
+        """One skill per behaviour (rvlab.library.sameness): a verified skill that is a library skill with other
+        defaults is not stored; the task counts as solved by that skill, and the decision is recorded."""
+        from rvlab.library.sameness import same_behaviour
+
+        try:
+            same = same_behaviour(self.library, code)
+        except Exception:  # a library that cannot be read is reported when storing; no match then
+            return False
+        if same is None:
+            return False
+        stats.skill, stats.same_as = same.ref, same.ref
+        reason = (f"verified; not stored: it does what {same.ref} does (same calls and parameters, only the defaults "
+                  f"differ), so the task counts as solved by {same.ref}")
+        self.emit(ev.Notice(self._task_id, self._attempt, "info", reason))
+        self.record.store_decision(self._task_id, self._attempt,
+                                   {"decision": "not_stored", "same_as": same.ref, "reason": reason})
+        return True
+
+    def _naming(self, proposal: TaskProposal, planned: Any, code: str) -> naming.NamingDecision:
+        """The generic name and description the skill is stored under (rvlab.library.naming)."""
+        obs = self.world.observation()
+        objects = obs.get("objects") or {}
+        existing: dict[str, list[str] | None] = {}
+        for record in self._library_summary():
+            info = SkillInfo.from_any(record)
+            existing[info.name] = None if info.accepts_any_kwargs else list(info.params)
+        kinds = [str(c.get("check")) for c in proposal.checks]
+        return naming.decide_naming(
+            planned.name, planned.description, params=naming.run_keywords(code), calls=list(planned.calls),
+            check_kinds=kinds, moved=checks_mod.moved_objects(proposal.checks),
+            shapes={n: str(o.get("shape", "box")) for n, o in objects.items()},
+            object_names=list(objects),
+            colours=sorted({str(o.get("color")) for o in objects.values() if o.get("color")}),
+            task_name=proposal.name, existing_params=existing)
