@@ -1,0 +1,36 @@
+"""Regression: a recorded real session with qwen2.5-coder:1.5b (OpenAI-compatible API of
+../shared/tools/real-llm.sh, this CPU) of the ladder and what the curriculum builds past it replays to the same
+decisions: the nine rungs, then composites of the ladder's parts proposed by the model from the curriculum's
+example, until the model's reply is refused (easier than the hardest completed task) and the run ends cleanly.
+Recorded with the command in the expected file's "command". Only the model's answers are replayed; prompts,
+parsing, validation, novelty, sandboxed runs, checks, verdicts and the one-skill-per-behaviour rule run for real.
+A change to a prompt template makes the replay diverge with a message naming the request: re-record then.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+FIXTURES = Path(__file__).parent / "fixtures" / "replay"
+
+
+def test_recorded_open_ended_run_replays_to_the_same_outcome_and_composition(tmp_path):
+    expected = json.loads((FIXTURES / "open-curriculum.expected.json").read_text())
+    out = subprocess.run(
+        [sys.executable, "-m", "rvlab", "--auto", "--llm", "replay", "--replay", str(FIXTURES / "open-curriculum.jsonl"),
+         "--model", "qwen2.5-coder:1.5b", "--tasks", "12", "--json", "--home", str(tmp_path)],
+        capture_output=True, text=True, timeout=900, env={**os.environ, **expected["env"]})
+    assert out.returncode == 0, out.stderr[-3000:]
+    summary = json.loads(out.stdout)
+    got = [[t["name"], t["success"], t["attempts"], t["checks_passed"]] for t in summary["tasks"]]
+    assert got == expected["outcomes"]
+    assert summary["tokens_total"] == expected["tokens_total"]
+    assert summary["finished_early"] == expected["finished_early"] == "the curriculum has no valid new task"
+    names = [t["name"] for t in summary["tasks"] if not t["skipped"]]
+    assert len(names) == len(set(names)) and not any("_round" in n for n in names)  # no task repeated
+    difficulties = [t["difficulty"] for t in summary["tasks"] if t["success"]]
+    assert difficulties == sorted(difficulties)  # never back down
+    assert summary["composition"]["composed"] == expected["composition"]["composed"]
+    assert [s["ref"] for s in summary["composition"]["skills"]] == [s["ref"] for s in expected["composition"]["skills"]]
