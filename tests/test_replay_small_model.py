@@ -1,8 +1,9 @@
-"""Regression: a recorded real session with qwen2.5-coder:1.5b (Ollama API, this CPU) replays to the same
-decisions. The recording (tests/fixtures/replay/) was made with
+"""Regression: a recorded real session with qwen2.5-coder:1.5b (this CPU, ../shared/tools/real-llm.sh) replays to
+the same decisions. The recording (tests/fixtures/replay/) was made with
 
     RVLAB_LOOP__CURRICULUM=ladder RVLAB_LOOP__REFLECTION=when_checks_fail RVLAB_LOOP__CRITIC=when_unchecked \
-        rvlab --auto --llm ollama --model qwen2.5-coder:1.5b --tasks 9 --record FILE
+        RVLAB_LLM__OPENAI_BASE_URL=http://127.0.0.1:28080/v1 \
+        rvlab --auto --llm openai --model qwen2.5-coder:1.5b --tasks 9 --record FILE
 
 (the settings it was recorded with are in the expected summary's "env" and applied here)
 
