@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.agents import prompts
 from rvlab.agents.checks import CheckResult
-from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.agents.reflection import describe_outcome, field_of, logs_text, state_changes
 from rvlab.choices import VERDICT_POLICIES, VerdictPolicy

@@ -4,193 +4,50 @@ Why validation matters here: a small model invents object names, puts targets ou
 workspace or on top of each other, and re-proposes what it already did. Each of those is caught from the
 proposal and the current observation alone, and the model is re-asked with the problems spelled out
 (which is cheaper than a failed execution). A person can also type a task (`proposal_from_user_text`);
-common phrasings become machine-checkable checks without an LLM.
+common phrasings become machine-checkable checks without an LLM (`rvlab.agents.requests`).
 
 API: `Curriculum(llm, settings).propose(observation, library, completed, failed) -> ProposalResult`,
-`parse_proposal`, `validate_proposal`, `PROPOSAL_SCHEMA`, `free_spots`, `find_layout`.
+`parse_proposal`, `validate_proposal`, `geometry_problems`. The proposal itself (`TaskProposal`,
+`ProposalResult`, `PROPOSAL_SCHEMA`, `proposal_from_data`) is `rvlab.agents.proposal`, the table geometry
+(`free_spots`, `find_layout`, the workspace) `rvlab.agents.layout`, the typed-request rules
+`rvlab.agents.requests`; their names are re-exported here for existing callers.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import re
-from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.repair import repair_checks
 from rvlab.agents import prompts
+from rvlab.agents.ladder import next_rung
+from rvlab.agents.layout import BOX_WALL, FINGER_CLEARANCE, TABLE_Z, WORKSPACE_X, WORKSPACE_Y, find_layout, free_spots
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
+from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, TaskProposal, proposal_from_data,
+                                   task_from_text)
+from rvlab.agents.requests import checks_from_request, resolve_object, user_task_name
+from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
+
+__all__ = [  # defined elsewhere, kept importable from here (rvlab.loop, rvlab.tui, rvlab.headless, tests)
+    "TaskProposal", "ProposalResult", "PROPOSAL_SCHEMA", "NAME_RE", "proposal_from_data", "task_from_text",
+    "WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spots",
+    "resolve_object", "checks_from_request", "user_task_name",
+    # defined here
+    "CurriculumError", "MAX_ASKS", "Curriculum", "build_prompt", "parse_proposal", "validate_proposal",
+    "geometry_problems", "novelty_problems", "NOVELTY_MAX_SIMILARITY", "Similar", "task_names", "ladder_proposal",
+    "ladder_done", "proposal_from_user_text",
+]
 
 Obs = Mapping[str, Any]
 
-WORKSPACE_X = (0.3, 0.7)
-WORKSPACE_Y = (-0.4, 0.4)
-TABLE_Z = 0.0
-FINGER_CLEARANCE = (0.03, 0.05)
-"""Free space (x, y) kept between a target's footprint and any other object's, for the open fingers: they
-open to 8 cm across a 5 cm cube along world y when an object is set down at yaw 0 (the seed skill's
-default), so a neighbour along y needs more room than one along x (measured: 3 cm along y pushed it)."""
-BOX_WALL = 0.01
-"""Assumed box wall thickness: the observation gives the inner size only."""
 MAX_ASKS = 3
-NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
 
 
 class CurriculumError(RuntimeError):
     """No valid proposal after re-asking; carries the last problems."""
-
-
-@dataclass
-class TaskProposal:
-    name: str
-    description: str
-    success_criteria: str
-    checks: list[dict[str, Any]]
-    difficulty: int
-    required_skills: list[str] = field(default_factory=list)
-    source: str = "curriculum"  # curriculum | user | suite | ladder (fallback when every LLM reply was invalid)
-    checks_origin: str = ""  # given tasks: given | phrase_rules | llm | none (rvlab.tasks.given)
-    repairs: list[str] = field(default_factory=list)  # mends made to an LLM's checks (rvlab.agents.repair)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "TaskProposal":
-        return cls(name=str(data["name"]), description=str(data.get("description", "")),
-                   success_criteria=str(data.get("success_criteria", "")), checks=list(data.get("checks", [])),
-                   difficulty=int(data.get("difficulty", 1)), required_skills=list(data.get("required_skills", [])),
-                   source=str(data.get("source", "curriculum")), checks_origin=str(data.get("checks_origin", "")),
-                   repairs=[str(r) for r in data.get("repairs", [])])
-
-    def to_prompt_text(self) -> str:
-        """The task as every other prompt shows it; `Checks:` is one JSON line (read back by `task_from_text`)."""
-        return (f"Task: {self.name} (difficulty {self.difficulty})\n"
-                f"Description: {prompts.one_line(self.description)}\n"
-                f"Success when: {prompts.one_line(self.success_criteria) or 'all checks pass'}\n"
-                f"Checks: {json.dumps(self.checks, separators=(', ', ': '))}")
-
-
-def task_from_text(text: str) -> TaskProposal | None:
-    """Read `TaskProposal.to_prompt_text` back out of a prompt (the scripted backend does this)."""
-    name = re.search(r"^Task: ([a-z][a-z0-9_]*) \(difficulty (\d+)\)", text, re.M)
-    if not name:
-        return None
-    desc = re.search(r"^Description: (.*)$", text, re.M)
-    crit = re.search(r"^Success when: (.*)$", text, re.M)
-    checks_line = re.search(r"^Checks: (.*)$", text, re.M)
-    try:
-        checks = json.loads(checks_line.group(1)) if checks_line else []
-    except json.JSONDecodeError:
-        checks = []
-    return TaskProposal(name=name.group(1), description=desc.group(1) if desc else "",
-                        success_criteria=crit.group(1) if crit else "", checks=checks if isinstance(checks, list) else [],
-                        difficulty=int(name.group(2)))
-
-
-# ---------------------------------------------------------------------------------------- JSON schema
-
-PROPOSAL_SCHEMA: dict[str, Any] = {
-    "type": "object",
-    "properties": {
-        "name": {"type": "string"},
-        "description": {"type": "string"},
-        "success_criteria": {"type": "string"},
-        "checks": {"type": "array", "items": ck.CHECK_SCHEMA, "minItems": 1},
-        "difficulty": {"type": "integer", "minimum": 1, "maximum": 10},
-        "required_skills": {"type": "array", "items": {"type": "string"}},
-    },
-    "required": ["name", "description", "success_criteria", "checks", "difficulty", "required_skills"],
-    "additionalProperties": False,
-}
-"""For Ollama's `format` (structured output): the model can then only emit a proposal of this shape."""
-
-
-# --------------------------------------------------------------------------------------------- layout
-
-@dataclass(frozen=True)
-class _Rect:
-    x: float
-    y: float
-    hx: float
-    hy: float
-    label: str
-
-
-def _obstacles(obs: Obs, exclude: Iterable[str] = ()) -> list[_Rect]:
-    skip = set(exclude)
-    rects = [_Rect(o["position"][0], o["position"][1], *ck.half_extents_xy(o), name)
-             for name, o in (obs.get("objects") or {}).items() if name not in skip]
-    box = obs.get("box")
-    if box:
-        rects.append(_Rect(box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
-                           box["size"][1] / 2 + BOX_WALL, "box"))
-    return rects
-
-
-def _clear(x: float, y: float, half: float, rects: Sequence[_Rect],
-           clearance: tuple[float, float] = FINGER_CLEARANCE) -> bool:
-    return all(abs(x - r.x) >= r.hx + half + clearance[0] or abs(y - r.y) >= r.hy + half + clearance[1]
-               for r in rects)
-
-
-def _anchors(pref: tuple[float, float], margin: float) -> list[tuple[float, float]]:
-    xs = [round(WORKSPACE_X[0] + margin + 0.01 * i, 3)
-          for i in range(int(round((WORKSPACE_X[1] - WORKSPACE_X[0] - 2 * margin) / 0.01)) + 1)]
-    ys = [round(WORKSPACE_Y[0] + margin + 0.01 * i, 3)
-          for i in range(int(round((WORKSPACE_Y[1] - WORKSPACE_Y[0] - 2 * margin) / 0.01)) + 1)]
-    grid = [(x, y) for x in xs for y in ys]
-    grid.sort(key=lambda p: (round(math.hypot(p[0] - pref[0], p[1] - pref[1]), 4), p[0], p[1]))
-    return grid
-
-
-def _inside(x: float, y: float, margin: float) -> bool:
-    return (WORKSPACE_X[0] + margin - 1e-9 <= x <= WORKSPACE_X[1] - margin + 1e-9
-            and WORKSPACE_Y[0] + margin - 1e-9 <= y <= WORKSPACE_Y[1] - margin + 1e-9)
-
-
-def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]] | Callable[[str], Sequence[tuple[float, float]]], *,
-                axes: Sequence[str] = ("x", "y"), half: float = 0.025, pref: tuple[float, float] = (0.5, 0.0),
-                margin: float = 0.04) -> tuple[list[list[float]], str] | None:
-    """Free table positions for a formation: `offsets` (du, dv) relative to an anchor, u along `axis`
-    (or a function of the axis giving them, when spacing differs by direction).
-
-    Every target keeps finger clearance from every object's current footprint (moved ones included, since
-    they are still there while the first cubes are placed) and from the box. The formation's centroid is
-    kept as close to `pref` (the middle of the workspace) as possible. Deterministic. None if it fits nowhere.
-    """
-    rects = _obstacles(obs)
-    best: tuple[float, list[list[float]], str] | None = None
-    for axis in axes:
-        offs = list(offsets(axis) if callable(offsets) else offsets)
-        cu = sum(o[0] for o in offs) / len(offs)
-        cv = sum(o[1] for o in offs) / len(offs)
-        for ax, ay in _anchors((pref[0], pref[1]), margin):
-            if axis == "x":
-                pts = [[round(ax + du - cu, 4) + 0.0, round(ay + dv - cv, 4) + 0.0] for du, dv in offs]
-            else:
-                pts = [[round(ax + dv - cv, 4) + 0.0, round(ay + du - cu, 4) + 0.0] for du, dv in offs]
-            if all(_inside(p[0], p[1], margin) and _clear(p[0], p[1], half, rects) for p in pts):
-                score = math.hypot(ax - pref[0], ay - pref[1])
-                if best is None or score < best[0] - 1e-9:
-                    best = (score, pts, axis)
-                break
-    return (best[1], best[2]) if best else None
-
-
-def free_spots(obs: Obs, n: int = 4, half: float = 0.025, spread: float = 0.1) -> list[list[float]]:
-    """Up to n free table spots for a cube, `spread` apart, nearest the workspace centre first."""
-    rects = _obstacles(obs)
-    spots: list[list[float]] = []
-    for x, y in _anchors((0.5, 0.0), 0.04):
-        if _clear(x, y, half, rects) and all(math.hypot(x - s[0], y - s[1]) >= spread for s in spots):
-            spots.append([x, y])
-            if len(spots) == n:
-                break
-    return spots
 
 
 # ------------------------------------------------------------------------------------------- prompt
@@ -204,8 +61,6 @@ def task_names(items: Iterable[Any]) -> list[str]:
 
 def ladder_proposal(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = ()) -> "TaskProposal | None":
     """The ladder's next task for this scene as a proposal labelled `source: ladder` (None: nothing left)."""
-    from rvlab.agents.ladder import next_rung
-
     rung = next_rung(obs, task_names(completed), task_names(failed))
     return proposal_from_data(rung, source="ladder")[0] if rung is not None else None
 
@@ -219,9 +74,6 @@ def _next_example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any]
                   min_difficulty: int = 0) -> dict[str, Any] | None:
     """The ladder's next task for this scene, else (past the ladder) a new composite of the parts the ladder
     taught (`rvlab.agents.structures`); None when neither fits."""
-    from rvlab.agents.ladder import next_rung
-    from rvlab.agents.structures import composite_proposal
-
     proposal = next_rung(obs, task_names(completed), task_names(failed))
     return proposal if proposal is not None else composite_proposal(obs, seed, min_difficulty)
 
@@ -296,64 +148,6 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
 
 
 # ----------------------------------------------------------------------------------- parse / validate
-
-def _slug(text: str) -> str:
-    return re.sub(r"_+", "_", re.sub(r"[^a-z0-9]+", "_", str(text).strip().lower())).strip("_")
-
-
-def _coerce_int(value: Any) -> int | None:
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, int):
-        return value
-    if isinstance(value, float) and value.is_integer():
-        return int(value)
-    if isinstance(value, str) and value.strip().isdigit():
-        return int(value.strip())
-    return None
-
-
-def proposal_from_data(data: Mapping[str, Any], source: str = "curriculum") -> tuple[TaskProposal | None, list[str]]:
-    """Coerce a parsed JSON object into a TaskProposal, leniently where the meaning is unambiguous."""
-    problems: list[str] = []
-    raw_name = data.get("name")
-    if not isinstance(raw_name, str) or not raw_name.strip():
-        problems.append("'name' must be a short snake_case string, e.g. \"stack_two_cubes\"")
-        name = ""
-    else:
-        name = _slug(raw_name)
-        if not NAME_RE.match(name):
-            problems.append(f"'name' {prompts.one_line(raw_name, 80)!r} must be snake_case letters, digits and _, "
-                            "3-60 characters, starting with a letter")
-    description = data.get("description")
-    if not isinstance(description, str) or not description.strip():
-        problems.append("'description' must be a non-empty string saying what to do, with real object names")
-        description = ""
-    criteria = data.get("success_criteria", "")
-    if isinstance(criteria, list):
-        criteria = "; ".join(str(c) for c in criteria)
-    if not isinstance(criteria, str):
-        problems.append("'success_criteria' must be a string")
-        criteria = ""
-    difficulty = _coerce_int(data.get("difficulty", 1))
-    if difficulty is None or not 1 <= difficulty <= 10:
-        problems.append(f"'difficulty' must be an integer from 1 to 10, got {data.get('difficulty')!r}")
-        difficulty = 1
-    skills = data.get("required_skills", [])
-    if isinstance(skills, str):
-        skills = [s.strip() for s in skills.split(",") if s.strip()]
-    if not isinstance(skills, list) or not all(isinstance(s, str) for s in skills):
-        problems.append("'required_skills' must be a list of skill names")
-        skills = []
-    checks = data.get("checks", [])
-    if not isinstance(checks, list):
-        problems.append(f"'checks' must be a list of check objects, got {type(checks).__name__}")
-        checks = []
-    proposal = TaskProposal(name=name, description=prompts.one_line(description, 400),
-                            success_criteria=prompts.one_line(criteria, 400), checks=checks, difficulty=difficulty,
-                            required_skills=[str(s) for s in skills], source=source)
-    return (None if problems else proposal), problems
-
 
 def _fmt(p: Sequence[float]) -> str:
     return prompts.fmt_vec(p)
@@ -505,19 +299,6 @@ def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *
 
 # ---------------------------------------------------------------------------------------------- agent
 
-@dataclass
-class ProposalResult:
-    proposal: TaskProposal | None
-    problems: list[str]  # of the last reply when no proposal was accepted
-    calls: list[prompts.LLMCall] = field(default_factory=list)
-    rejected: list[list[str]] = field(default_factory=list)  # problems of each rejected reply, in order
-    fallback: bool = False  # every reply was invalid and the ladder's next task was taken instead
-
-    @property
-    def ok(self) -> bool:
-        return self.proposal is not None
-
-
 NOVELTY_MAX_SIMILARITY = 0.9
 """A proposal whose description is this close (cosine similarity of all-MiniLM-L6-v2 embeddings) to a completed
 task's is the same task under another name. Measured on the ladder's descriptions (tabletop, fixed layout vs
@@ -587,80 +368,6 @@ class Curriculum:
 
 
 # ------------------------------------------------------------------------------------- typed requests
-
-def resolve_object(phrase: str, obs: Obs) -> str | None:
-    """'cube_red', 'the red cube', 'red' -> an object name, when exactly one object matches."""
-    objects = obs.get("objects") or {}
-    text = phrase.strip().lower()
-    for name in objects:
-        if re.search(rf"\b{re.escape(name.lower())}\b", text):
-            return name
-    words = set(re.findall(r"[a-z]+", text))
-    matches = [n for n, o in objects.items() if str(o.get("color", "")).lower() in words]
-    if any(w in words for w in ("cube", "block")):
-        matches = [n for n in matches if objects[n].get("shape", "box") == "box"] or matches
-    if "cylinder" in words:
-        matches = [n for n in matches if objects[n].get("shape") == "cylinder"] or matches
-    return matches[0] if len(matches) == 1 else None
-
-
-_REQUEST_RULES = (
-    ("on_top", re.compile(r"\b(?:stack|put|place|set)\s+(?P<a>.+?)\s+(?:on top of|onto|on)\s+(?P<b>.+)$")),
-    ("in_box", re.compile(r"\b(?:put|place|drop|move|set)\s+(?P<a>.+?)\s+(?:into|inside|in)\s+(?:the\s+)?box\b")),
-    ("near_xy", re.compile(rf"\b(?:move|put|place|set)\s+(?P<a>.+?)\s+(?:to|at)\s+\(?\s*(?P<x>-?\d+(?:\.\d+)?)\s*,\s*"
-                           rf"(?P<y>-?\d+(?:\.\d+)?)")),
-    ("lifted", re.compile(r"\b(?:lift|raise|pick up)\s+(?P<a>.+?)(?:\s+(?:by\s+)?(?P<dz>\d+(?:\.\d+)?)\s*"
-                          r"(?P<unit>cm|mm|m|metres?|meters?|centimetres?|centimeters?)?\b.*)?\s*$")),
-)
-
-
-def _length(number: str, unit: str | None) -> float:
-    """A length a person typed, in metres: '10' 'cm' -> 0.1; a bare number is metres."""
-    unit = (unit or "m").lower()
-    scale = 0.001 if unit == "mm" else 0.01 if unit.startswith("c") else 1.0
-    return round(float(number) * scale, 4)
-
-
-def checks_from_request(text: str, obs: Obs) -> list[dict[str, Any]] | None:
-    """Checks for the phrasings a person most often types; None when the request is not one of them."""
-    lowered = " ".join(text.lower().split()).rstrip(".!")
-    for kind, pattern in _REQUEST_RULES:
-        m = pattern.search(lowered)
-        if not m:
-            continue
-        if re.search(r"\b(?:and|both|all)\b|,", m["a"]):
-            continue  # several objects: one rule would narrow the task to the first (the LLM reads lists)
-        a = resolve_object(m["a"], obs)
-        if a is None:
-            continue
-        if kind == "on_top":
-            b = resolve_object(m["b"], obs)
-            if b is None or b == a:
-                continue
-            checks: list[dict[str, Any]] = [{"check": "on_top", "a": a, "b": b, "tol": ck.DEFAULT_TOL}]
-        elif kind == "in_box":
-            checks = [{"check": "in_box", "obj": a, "tol": ck.DEFAULT_TOL}]
-        elif kind == "near_xy":
-            checks = [{"check": "near_xy", "obj": a, "xy": [float(m["x"]), float(m["y"])], "tol": ck.DEFAULT_TOL},
-                      {"check": "on_table", "obj": a, "tol": ck.DEFAULT_TOL}]
-        else:
-            checks = [{"check": "lifted", "obj": a, "dz": _length(m["dz"], m["unit"]) if m["dz"] else 0.05}]
-        if len(obs.get("objects") or {}) > 1 and kind != "lifted":
-            checks.append({"check": "unchanged", "except": [a], "tol": ck.DEFAULT_TOL})
-        return checks
-    return None
-
-
-def user_task_name(text: str, completed: Iterable[str]) -> str:
-    """`user_<first words>` for a typed task, numbered when that name was already completed."""
-    words = [w for w in _slug(text).split("_") if w and w not in ("the", "a", "an", "please")][:5]
-    base = ("user_" + "_".join(words))[:50].rstrip("_") if words else "user_task"
-    done = {c.lower() for c in completed}
-    name, n = base, 2
-    while name in done:
-        name, n = f"{base}_{n}", n + 1
-    return name
-
 
 def proposal_from_user_text(text: str, observation: Obs, completed: Sequence[str] = (), *,
                             llm: LLMBackend | None = None, settings: Settings | None = None,

@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
+from rvlab.agents.layout import free_spots
 from rvlab.agents.prompts import SkillInfo
 
 Obs = Mapping[str, Any]
@@ -279,8 +280,6 @@ def _order(final: dict[str, list[float]], action: dict[str, str], want: dict[str
 
 
 def _free_spot(obs: Obs, where: Mapping[str, Sequence[float]], final: Mapping[str, Sequence[float]]) -> list[float] | None:
-    from rvlab.agents.curriculum import free_spots
-
     moved = {**{n: {"position": list(p), "size": (obs.get("objects") or {})[n]["size"]} for n, p in where.items()}}
     for n, p in final.items():
         moved[f"__target_{n}"] = {"position": list(p), "size": (obs.get("objects") or {})[n]["size"]}

@@ -20,7 +20,7 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
-from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.decompose import Decomposition
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings

@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.agents import prompts
 from rvlab.agents.checks import CheckResult, format_results
-from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
 

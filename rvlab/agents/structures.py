@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import prompts
+from rvlab.agents.layout import find_layout
 
 Obs = Mapping[str, Any]
 ROW_SPACING = 0.08
@@ -105,8 +106,6 @@ def _part(obs: Obs, part: Part, cubes: list[str], taken: list[list[float]], rng:
 def composite_proposal(obs: Obs, seed: int, min_difficulty: int = 0) -> dict[str, Any] | None:
     """A composite of two or three parts over distinct cubes that fits this scene, at least `min_difficulty`
     hard (capped at 10, the top of the scale); None when no composition fits."""
-    from rvlab.agents.curriculum import find_layout  # the layout search lives with the curriculum
-
     rng = random.Random(seed)
     cubes = _cubes(obs)
     for _ in range(ATTEMPTS):

@@ -17,6 +17,8 @@ from typing import Any, Iterable, Mapping
 from rvlab.agents import checks as ck
 from rvlab.agents import curriculum as cur
 from rvlab.agents.prompts import LLMCall
+from rvlab.agents.proposal import TaskProposal
+from rvlab.agents.requests import checks_from_request
 from rvlab.tasks.taskfile import TaskSpec
 
 Obs = Mapping[str, Any]
@@ -28,7 +30,7 @@ class GivenTask:
     """The outcome of preparing one given task: a proposal to run, or the problems that stop it."""
 
     spec: TaskSpec
-    proposal: cur.TaskProposal | None
+    proposal: TaskProposal | None
     checks_origin: str
     problems: list[str] = field(default_factory=list)
     calls: list[LLMCall] = field(default_factory=list)
@@ -44,8 +46,8 @@ def _difficulty(spec: TaskSpec, checks: list[dict[str, Any]]) -> int:
     return min(10, 1 + len(ck.moved_objects(checks))) if checks else 3
 
 
-def _proposal(spec: TaskSpec, checks: list[dict[str, Any]], source: str) -> cur.TaskProposal:
-    return cur.TaskProposal(name=spec.name, description=spec.description,
+def _proposal(spec: TaskSpec, checks: list[dict[str, Any]], source: str) -> TaskProposal:
+    return TaskProposal(name=spec.name, description=spec.description,
                             success_criteria=spec.success_criteria or spec.description, checks=checks,
                             difficulty=_difficulty(spec, checks), required_skills=list(spec.required_skills),
                             source=source)
@@ -66,7 +68,7 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
         proposal = _proposal(spec, [dict(c) for c in spec.checks], source)
         problems = cur.validate_proposal(proposal, observation, require_checks=False)
         return GivenTask(spec, None if problems else proposal, "given", problems)
-    checks = cur.checks_from_request(spec.description, observation)
+    checks = checks_from_request(spec.description, observation)
     if checks is not None:
         proposal = _proposal(spec, checks, source)
         problems = cur.validate_proposal(proposal, observation)

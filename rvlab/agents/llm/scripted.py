@@ -28,9 +28,11 @@ import time
 from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
-from rvlab.agents import curriculum as cur
+from rvlab.agents import ladder
 from rvlab.agents import prompts
-from rvlab.agents.ladder import COLOUR_ORDER, _proposal, next_rung
+from rvlab.agents.ladder import COLOUR_ORDER, next_rung
+from rvlab.agents.proposal import TaskProposal, proposal_data, task_from_text
+from rvlab.agents.requests import checks_from_request, user_task_name
 from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
 
 Obs = Mapping[str, Any]
@@ -80,9 +82,9 @@ def _curriculum_answer(prompt: str) -> str:
     request = _section(prompt, "request", "curriculum", required=False)
     if request:
         text = request.split("\n")[0].strip()
-        checks = cur.checks_from_request(text, obs) or []
-        name = cur.user_task_name(text, completed)
-        return json.dumps(_proposal(name, text, text, checks, 3))
+        checks = checks_from_request(text, obs) or []
+        name = user_task_name(text, completed)
+        return json.dumps(proposal_data(name, text, text, checks, 3))
     proposal = next_rung(obs, completed, failed, rejected)
     if proposal is not None:
         return json.dumps(proposal)
@@ -169,7 +171,7 @@ def _body(template: str, **values: str) -> str:
     return string.Template(template).substitute(values)
 
 
-def _targets(task: cur.TaskProposal) -> dict[str, list[float]]:
+def _targets(task: TaskProposal) -> dict[str, list[float]]:
     out: dict[str, list[float]] = {}
     for c in task.checks:
         if c.get("check") == "near_xy":
@@ -179,7 +181,7 @@ def _targets(task: cur.TaskProposal) -> dict[str, list[float]]:
     return out
 
 
-def _first(task: cur.TaskProposal, kind: str) -> dict[str, Any] | None:
+def _first(task: TaskProposal, kind: str) -> dict[str, Any] | None:
     return next((c for c in task.checks if c.get("check") == kind), None)
 
 
@@ -190,9 +192,24 @@ def _axis_and_spacing(points: Sequence[Sequence[float]]) -> tuple[str, float]:
 
 Plan = tuple[str, str, list[str], dict[str, Any], str]
 """A planned skill: name, description, tags, run()'s keyword defaults, run()'s body."""
+PlanFn = Callable[[TaskProposal, Obs, _Composer], Plan]
+
+PLANS: dict[str, PlanFn] = {}
+"""The plan for each ladder task, by task name (registered with `plans`); any other task: `_plan_generic`."""
 
 
-def _plan_place(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+def plans(task: ladder.LadderTask) -> Callable[[PlanFn], PlanFn]:
+    """Register the decorated function as the stand-in's plan for that ladder task."""
+    def register(plan: PlanFn) -> PlanFn:
+        if task.name in PLANS:
+            raise ValueError(f"ladder task {task.name!r} has two scripted plans")
+        PLANS[task.name] = plan
+        return plan
+    return register
+
+
+@plans(ladder.place_cube_at_spot)
+def _plan_place(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     cube, xy = next(iter(_targets(task).items()))
     comp.helper(_NEAR)
     body = _body('''    if not $place:
@@ -204,7 +221,8 @@ def _plan_place(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
             ["pick", "place", "cube"], {"cube_name": cube, "target_xy": xy}, body)
 
 
-def _plan_box(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+@plans(ladder.put_cube_in_box)
+def _plan_box(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     check = _first(task, "in_box")
     assert check is not None
     body = _body('''    observation = robot.get_observation()
@@ -226,7 +244,8 @@ def _plan_box(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
             ["box", "place", "cube"], {"cube_name": check["obj"]}, body)
 
 
-def _plan_stack(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+@plans(ladder.stack_two_cubes)
+def _plan_stack(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     check = _first(task, "on_top")
     assert check is not None
     bottom = check["b"][0] if isinstance(check["b"], list) else check["b"]
@@ -267,7 +286,8 @@ _VERIFY_LINE = '''    ok = True
 '''
 
 
-def _plan_line(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+@plans(ladder.line_of_three_cubes)
+def _plan_line(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     names = list(targets)
     axis, spacing = _axis_and_spacing([targets[n] for n in names])
@@ -278,7 +298,8 @@ def _plan_line(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
             {"cube_names": names, "start_xy": targets[names[0]], "spacing": spacing, "axis": axis}, body)
 
 
-def _plan_pyramid(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+@plans(ladder.pyramid_of_three_cubes)
+def _plan_pyramid(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     top_check = _first(task, "on_top")
     assert top_check is not None
     bases = list(top_check["b"]) if isinstance(top_check["b"], list) else [top_check["b"]]
@@ -306,7 +327,8 @@ def _plan_pyramid(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
              "axis": axis}, body)
 
 
-def _plan_sort(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+@plans(ladder.sort_cubes_by_colour)
+def _plan_sort(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     order_check = _first(task, "order")
     ordered = list(order_check["objs"]) if order_check else list(targets)
@@ -334,7 +356,8 @@ def _plan_sort(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
              "colour_order": COLOUR_ORDER}, body)
 
 
-def _plan_l_shape(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+@plans(ladder.l_shape_of_three_cubes)
+def _plan_l_shape(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     names = list(targets)
     corner = targets[names[0]]
@@ -356,7 +379,8 @@ def _plan_l_shape(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
             {"cube_names": names, "corner_xy": corner, "spacing": spacing, "spacing_y": spacing_y}, body)
 
 
-def _plan_square(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+@plans(ladder.square_of_four_cubes)
+def _plan_square(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     names = sorted(targets, key=lambda n: (round(targets[n][1], 3), targets[n][0]))  # row by row
     corner = targets[names[0]]
@@ -378,7 +402,8 @@ def _plan_square(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
             {"cube_names": names, "corner_xy": corner, "spacing": spacing, "spacing_y": spacing_y}, body)
 
 
-def _plan_staircase(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+@plans(ladder.staircase_of_cubes)
+def _plan_staircase(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     targets = _targets(task)
     columns: list[list[str]] = []
     for c in task.checks:
@@ -433,7 +458,7 @@ $put_on            below = cube_names[k]
             {"cube_names": flat, "start_xy": targets[bases[0]], "spacing": spacing, "axis": axis}, body)
 
 
-def _plan_generic(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
+def _plan_generic(task: TaskProposal, obs: Obs, comp: _Composer) -> Plan:
     """Any other task: derive placements (object, xy, z) from its checks, supports first."""
     objects = obs.get("objects") or {}
     targets = _targets(task)
@@ -483,12 +508,6 @@ def _plan_generic(task: cur.TaskProposal, obs: Obs, comp: _Composer) -> Plan:
             "table), in the listed order.", ["place", "arrange"], {"placements": ordered}, body)
 
 
-PLANS: dict[str, Callable[[cur.TaskProposal, Obs, _Composer], Plan]] = {
-    "place_cube_at_spot": _plan_place, "put_cube_in_box": _plan_box, "stack_two_cubes": _plan_stack,
-    "line_of_three_cubes": _plan_line, "pyramid_of_three_cubes": _plan_pyramid,
-    "sort_cubes_by_colour": _plan_sort, "l_shape_of_three_cubes": _plan_l_shape,
-    "square_of_four_cubes": _plan_square, "staircase_of_cubes": _plan_staircase,
-}
 
 
 def _misspell(name: str) -> str:
@@ -540,7 +559,7 @@ def _inject_miss(params: dict[str, Any]) -> dict[str, Any]:
 
 
 def _planner_answer(prompt: str, faults: set[str]) -> str:
-    task = cur.task_from_text(_section(prompt, "task", "planner"))
+    task = task_from_text(_section(prompt, "task", "planner"))
     if task is None:
         raise LLMError("scripted backend: the planner prompt's '## Task' section has no 'Task: NAME (difficulty N)' line")
     obs = prompts.parse_observation_text(_section(prompt, "scene", "planner"))
@@ -564,7 +583,7 @@ def _planner_answer(prompt: str, faults: set[str]) -> str:
 # ---------------------------------------------------------------------------------------------- critic
 
 def _critic_answer(prompt: str, faults: set[str]) -> str:
-    task = cur.task_from_text(_section(prompt, "task", "critic"))
+    task = task_from_text(_section(prompt, "task", "critic"))
     pre = prompts.parse_observation_text(_section(prompt, "before", "critic"))
     post = prompts.parse_observation_text(_section(prompt, "after", "critic"))
     execution = _section(prompt, "execution", "critic", required=False)

@@ -1,0 +1,113 @@
+"""Table-layout geometry: free spots and formations on the table, clear of every object and the box.
+
+The workspace is the scene's (`rvlab.sim.scene.WORKSPACE_X` / `WORKSPACE_Y`, the one definition: scenes are
+validated against it, and every target the agents compute or accept must lie in it). Footprints are
+axis-aligned rectangles around each object's centre, the box grown by its wall; a target keeps
+`FINGER_CLEARANCE` from each. Candidate anchors are a 1 cm grid inside the workspace, nearest a preferred
+point first, so every search here is deterministic.
+
+API: `find_layout(obs, offsets, ...) -> (points, axis) | None`, `free_spots(obs, n, ...) -> [[x, y], ...]`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+from rvlab.agents import checks as ck
+from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
+
+__all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spots"]
+
+Obs = Mapping[str, Any]
+
+TABLE_Z = 0.0
+FINGER_CLEARANCE = (0.03, 0.05)
+"""Free space (x, y) kept between a target's footprint and any other object's, for the open fingers: they
+open to 8 cm across a 5 cm cube along world y when an object is set down at yaw 0 (the seed skill's
+default), so a neighbour along y needs more room than one along x (measured: 3 cm along y pushed it)."""
+BOX_WALL = 0.01
+"""Assumed box wall thickness: the observation gives the inner size only."""
+
+
+@dataclass(frozen=True)
+class _Rect:
+    x: float
+    y: float
+    hx: float
+    hy: float
+    label: str
+
+
+def _obstacles(obs: Obs, exclude: Iterable[str] = ()) -> list[_Rect]:
+    skip = set(exclude)
+    rects = [_Rect(o["position"][0], o["position"][1], *ck.half_extents_xy(o), name)
+             for name, o in (obs.get("objects") or {}).items() if name not in skip]
+    box = obs.get("box")
+    if box:
+        rects.append(_Rect(box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
+                           box["size"][1] / 2 + BOX_WALL, "box"))
+    return rects
+
+
+def _clear(x: float, y: float, half: float, rects: Sequence[_Rect],
+           clearance: tuple[float, float] = FINGER_CLEARANCE) -> bool:
+    return all(abs(x - r.x) >= r.hx + half + clearance[0] or abs(y - r.y) >= r.hy + half + clearance[1]
+               for r in rects)
+
+
+def _anchors(pref: tuple[float, float], margin: float) -> list[tuple[float, float]]:
+    xs = [round(WORKSPACE_X[0] + margin + 0.01 * i, 3)
+          for i in range(int(round((WORKSPACE_X[1] - WORKSPACE_X[0] - 2 * margin) / 0.01)) + 1)]
+    ys = [round(WORKSPACE_Y[0] + margin + 0.01 * i, 3)
+          for i in range(int(round((WORKSPACE_Y[1] - WORKSPACE_Y[0] - 2 * margin) / 0.01)) + 1)]
+    grid = [(x, y) for x in xs for y in ys]
+    grid.sort(key=lambda p: (round(math.hypot(p[0] - pref[0], p[1] - pref[1]), 4), p[0], p[1]))
+    return grid
+
+
+def _inside(x: float, y: float, margin: float) -> bool:
+    return (WORKSPACE_X[0] + margin - 1e-9 <= x <= WORKSPACE_X[1] - margin + 1e-9
+            and WORKSPACE_Y[0] + margin - 1e-9 <= y <= WORKSPACE_Y[1] - margin + 1e-9)
+
+
+def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]] | Callable[[str], Sequence[tuple[float, float]]], *,
+                axes: Sequence[str] = ("x", "y"), half: float = 0.025, pref: tuple[float, float] = (0.5, 0.0),
+                margin: float = 0.04) -> tuple[list[list[float]], str] | None:
+    """Free table positions for a formation: `offsets` (du, dv) relative to an anchor, u along `axis`
+    (or a function of the axis giving them, when spacing differs by direction).
+
+    Every target keeps finger clearance from every object's current footprint (moved ones included, since
+    they are still there while the first cubes are placed) and from the box. The formation's centroid is
+    kept as close to `pref` (the middle of the workspace) as possible. Deterministic. None if it fits nowhere.
+    """
+    rects = _obstacles(obs)
+    best: tuple[float, list[list[float]], str] | None = None
+    for axis in axes:
+        offs = list(offsets(axis) if callable(offsets) else offsets)
+        cu = sum(o[0] for o in offs) / len(offs)
+        cv = sum(o[1] for o in offs) / len(offs)
+        for ax, ay in _anchors((pref[0], pref[1]), margin):
+            if axis == "x":
+                pts = [[round(ax + du - cu, 4) + 0.0, round(ay + dv - cv, 4) + 0.0] for du, dv in offs]
+            else:
+                pts = [[round(ax + dv - cv, 4) + 0.0, round(ay + du - cu, 4) + 0.0] for du, dv in offs]
+            if all(_inside(p[0], p[1], margin) and _clear(p[0], p[1], half, rects) for p in pts):
+                score = math.hypot(ax - pref[0], ay - pref[1])
+                if best is None or score < best[0] - 1e-9:
+                    best = (score, pts, axis)
+                break
+    return (best[1], best[2]) if best else None
+
+
+def free_spots(obs: Obs, n: int = 4, half: float = 0.025, spread: float = 0.1) -> list[list[float]]:
+    """Up to n free table spots for a cube, `spread` apart, nearest the workspace centre first."""
+    rects = _obstacles(obs)
+    spots: list[list[float]] = []
+    for x, y in _anchors((0.5, 0.0), 0.04):
+        if _clear(x, y, half, rects) and all(math.hypot(x - s[0], y - s[1]) >= spread for s in spots):
+            spots.append([x, y])
+            if len(spots) == n:
+                break
+    return spots

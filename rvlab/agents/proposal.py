@@ -1,0 +1,165 @@
+"""A task proposal: what every agent is handed as "the task" (the curriculum proposes it, a person or a task
+file gives it, the planner, critic and reflection read it).
+
+`TaskProposal` is the task; `to_prompt_text` is how every prompt shows it and `task_from_text` reads it back
+(the scripted stand-in does). `proposal_from_data` coerces a parsed JSON object (an LLM's reply, a ladder
+rung) into one, leniently where the meaning is unambiguous; `proposal_data` writes the JSON object form the
+ladder and the scripted stand-in answer with. `ProposalResult` is what asking for a task returns.
+Validation against a scene is the curriculum's (`rvlab.agents.curriculum.validate_proposal`).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import asdict, dataclass, field
+from typing import Any, Mapping, Sequence
+
+from rvlab.agents import checks as ck
+from rvlab.agents import prompts
+
+NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
+
+
+@dataclass
+class TaskProposal:
+    name: str
+    description: str
+    success_criteria: str
+    checks: list[dict[str, Any]]
+    difficulty: int
+    required_skills: list[str] = field(default_factory=list)
+    source: str = "curriculum"  # curriculum | user | suite | ladder (fallback when every LLM reply was invalid)
+    checks_origin: str = ""  # given tasks: given | phrase_rules | llm | none (rvlab.tasks.given)
+    repairs: list[str] = field(default_factory=list)  # mends made to an LLM's checks (rvlab.agents.repair)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "TaskProposal":
+        return cls(name=str(data["name"]), description=str(data.get("description", "")),
+                   success_criteria=str(data.get("success_criteria", "")), checks=list(data.get("checks", [])),
+                   difficulty=int(data.get("difficulty", 1)), required_skills=list(data.get("required_skills", [])),
+                   source=str(data.get("source", "curriculum")), checks_origin=str(data.get("checks_origin", "")),
+                   repairs=[str(r) for r in data.get("repairs", [])])
+
+    def to_prompt_text(self) -> str:
+        """The task as every other prompt shows it; `Checks:` is one JSON line (read back by `task_from_text`)."""
+        return (f"Task: {self.name} (difficulty {self.difficulty})\n"
+                f"Description: {prompts.one_line(self.description)}\n"
+                f"Success when: {prompts.one_line(self.success_criteria) or 'all checks pass'}\n"
+                f"Checks: {json.dumps(self.checks, separators=(', ', ': '))}")
+
+
+def task_from_text(text: str) -> TaskProposal | None:
+    """Read `TaskProposal.to_prompt_text` back out of a prompt (the scripted backend does this)."""
+    name = re.search(r"^Task: ([a-z][a-z0-9_]*) \(difficulty (\d+)\)", text, re.M)
+    if not name:
+        return None
+    desc = re.search(r"^Description: (.*)$", text, re.M)
+    crit = re.search(r"^Success when: (.*)$", text, re.M)
+    checks_line = re.search(r"^Checks: (.*)$", text, re.M)
+    try:
+        checks = json.loads(checks_line.group(1)) if checks_line else []
+    except json.JSONDecodeError:
+        checks = []
+    return TaskProposal(name=name.group(1), description=desc.group(1) if desc else "",
+                        success_criteria=crit.group(1) if crit else "", checks=checks if isinstance(checks, list) else [],
+                        difficulty=int(name.group(2)))
+
+
+@dataclass
+class ProposalResult:
+    proposal: TaskProposal | None
+    problems: list[str]  # of the last reply when no proposal was accepted
+    calls: list[prompts.LLMCall] = field(default_factory=list)
+    rejected: list[list[str]] = field(default_factory=list)  # problems of each rejected reply, in order
+    fallback: bool = False  # every reply was invalid and the ladder's next task was taken instead
+
+    @property
+    def ok(self) -> bool:
+        return self.proposal is not None
+
+
+# ---------------------------------------------------------------------------------------- JSON form
+
+PROPOSAL_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {
+        "name": {"type": "string"},
+        "description": {"type": "string"},
+        "success_criteria": {"type": "string"},
+        "checks": {"type": "array", "items": ck.CHECK_SCHEMA, "minItems": 1},
+        "difficulty": {"type": "integer", "minimum": 1, "maximum": 10},
+        "required_skills": {"type": "array", "items": {"type": "string"}},
+    },
+    "required": ["name", "description", "success_criteria", "checks", "difficulty", "required_skills"],
+    "additionalProperties": False,
+}
+"""For Ollama's `format` (structured output): the model can then only emit a proposal of this shape."""
+
+
+def proposal_data(name: str, description: str, criteria: str, checks: list[dict[str, Any]], difficulty: int,
+                  skills: Sequence[str] = ("pick_and_place_cube",)) -> dict[str, Any]:
+    """A proposal as the JSON object a model answers with (keys in `PROPOSAL_SCHEMA`'s order)."""
+    return {"name": name, "description": description, "success_criteria": criteria, "checks": checks,
+            "difficulty": difficulty, "required_skills": list(skills)}
+
+
+def slug(text: str) -> str:
+    return re.sub(r"_+", "_", re.sub(r"[^a-z0-9]+", "_", str(text).strip().lower())).strip("_")
+
+
+def _coerce_int(value: Any) -> int | None:
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, str) and value.strip().isdigit():
+        return int(value.strip())
+    return None
+
+
+def proposal_from_data(data: Mapping[str, Any], source: str = "curriculum") -> tuple[TaskProposal | None, list[str]]:
+    """Coerce a parsed JSON object into a TaskProposal, leniently where the meaning is unambiguous."""
+    problems: list[str] = []
+    raw_name = data.get("name")
+    if not isinstance(raw_name, str) or not raw_name.strip():
+        problems.append("'name' must be a short snake_case string, e.g. \"stack_two_cubes\"")
+        name = ""
+    else:
+        name = slug(raw_name)
+        if not NAME_RE.match(name):
+            problems.append(f"'name' {prompts.one_line(raw_name, 80)!r} must be snake_case letters, digits and _, "
+                            "3-60 characters, starting with a letter")
+    description = data.get("description")
+    if not isinstance(description, str) or not description.strip():
+        problems.append("'description' must be a non-empty string saying what to do, with real object names")
+        description = ""
+    criteria = data.get("success_criteria", "")
+    if isinstance(criteria, list):
+        criteria = "; ".join(str(c) for c in criteria)
+    if not isinstance(criteria, str):
+        problems.append("'success_criteria' must be a string")
+        criteria = ""
+    difficulty = _coerce_int(data.get("difficulty", 1))
+    if difficulty is None or not 1 <= difficulty <= 10:
+        problems.append(f"'difficulty' must be an integer from 1 to 10, got {data.get('difficulty')!r}")
+        difficulty = 1
+    skills = data.get("required_skills", [])
+    if isinstance(skills, str):
+        skills = [s.strip() for s in skills.split(",") if s.strip()]
+    if not isinstance(skills, list) or not all(isinstance(s, str) for s in skills):
+        problems.append("'required_skills' must be a list of skill names")
+        skills = []
+    checks = data.get("checks", [])
+    if not isinstance(checks, list):
+        problems.append(f"'checks' must be a list of check objects, got {type(checks).__name__}")
+        checks = []
+    proposal = TaskProposal(name=name, description=prompts.one_line(description, 400),
+                            success_criteria=prompts.one_line(criteria, 400), checks=checks, difficulty=difficulty,
+                            required_skills=[str(s) for s in skills], source=source)
+    return (None if problems else proposal), problems
