@@ -1,6 +1,8 @@
 """`rvlab serve` in a real headless browser: Chromium (Debian's package) loads the page textual-serve serves,
 the lab starts behind it (scripted stand-in backend, a temporary home) and draws; the test reads the page's
-terminal through the DevTools protocol and checks that the world view and the task panel are on it.
+terminal through the DevTools protocol and checks that the world view and the task panel are on it, drawn
+across the whole terminal; then resizes the browser window smaller and back (1600x900 -> 800x600 -> 1600x900)
+and checks the lab redrew at each size and, back at the first, shows exactly what it showed before.
 
 The terminal draws on a canvas (xterm.js with WebGL), so its text is not in the DOM: a script installed before
 the page's own captures the page's xterm.js Terminal as it is created, and the test reads its screen buffer."""
@@ -12,10 +14,12 @@ import json
 import os
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
 import time
+from typing import Any
 
 import pytest
 
@@ -39,9 +43,13 @@ READ_SCREEN = """(() => {
   const t = window.__rvlabTerminal;
   if (!t) return "";
   const b = t.buffer.active, out = [];
-  for (let i = 0; i < b.length; i++) out.push(b.getLine(i).translateToString(true));
+  for (let i = 0; i < t.rows; i++) {
+    const line = b.getLine(b.viewportY + i);
+    out.push(line ? line.translateToString(true, 0, t.cols) : "");
+  }
   return out.join("\\n");
 })()"""
+TERMINAL_SIZE = "(() => { const t = window.__rvlabTerminal; return t ? [t.cols, t.rows] : null; })()"
 
 
 def _free_port() -> int:
@@ -78,10 +86,55 @@ class DevTools:
                 return message.get("result", {})
 
 
-async def _page_screen(url: str, profile: str, timeout: float) -> str:
+LOADING = "loading embedding model"  # the one thing a lab waiting for the person changes on its own
+
+
+class Page:
+    """One Chromium tab on the served lab, driven over the DevTools protocol."""
+
+    def __init__(self, tools: DevTools) -> None:
+        self.tools = tools
+
+    async def evaluate(self, expression: str):
+        result = await self.tools.call("Runtime.evaluate", expression=expression, returnByValue=True)
+        return result.get("result", {}).get("value")
+
+    async def screen(self) -> str:
+        return await self.evaluate(READ_SCREEN) or ""
+
+    async def terminal_size(self) -> tuple[int, int] | None:
+        size = await self.evaluate(TERMINAL_SIZE)
+        return tuple(size) if size else None
+
+    async def closed(self) -> bool:
+        return "-closed" in (await self.evaluate("document.body.className") or "")  # textual-serve's "Session ended"
+
+    async def resize_window(self, width: int, height: int) -> None:
+        window = await self.tools.call("Browser.getWindowForTarget")
+        await self.tools.call("Browser.setWindowBounds", windowId=window["windowId"],
+                              bounds={"width": width, "height": height})
+
+    async def settled(self, timeout: float, size: tuple[int, int] | None = None) -> str:
+        """The screen once the terminal has `size` (if given), the footer is drawn and three reads a second
+        apart agree; the last read on timeout."""
+        end, last, same = time.monotonic() + timeout, None, 0
+        screen = ""
+        while time.monotonic() < end:
+            screen, now = await self.screen(), await self.terminal_size()
+            lines = screen.split("\n")
+            ready = (size is None or now == size) and "palette" in lines[-1] and not await self.closed()
+            same = same + 1 if ready and screen == last else 0
+            if same >= 2:
+                return screen
+            last = screen
+            await asyncio.sleep(1)
+        return screen
+
+
+async def _in_browser(url: str, profile: str, scenario) -> Any:
     browser = subprocess.Popen([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                                 f"--user-data-dir={profile}", "--remote-debugging-port=0",
-                                "--window-size=1600,1000", "about:blank"],
+                                "--window-size=1600,900", "about:blank"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         match = None
@@ -99,32 +152,96 @@ async def _page_screen(url: str, profile: str, timeout: float) -> str:
                 await tools.call("Page.enable")
                 await tools.call("Page.addScriptToEvaluateOnNewDocument", source=CAPTURE)
                 await tools.call("Page.navigate", url=url)
-                screen, end = "", time.monotonic() + timeout
-                while time.monotonic() < end:
-                    result = await tools.call("Runtime.evaluate", expression=READ_SCREEN, returnByValue=True)
-                    screen = result.get("result", {}).get("value") or ""
-                    if all(word in screen for word in WORDS):
-                        return screen
-                    await asyncio.sleep(0.5)
-                return screen
+                return await scenario(Page(tools))
     finally:
         browser.kill()
         browser.wait(10)
 
 
-def test_the_lab_in_a_browser_shows_the_world_and_the_task(tmp_path):
+async def _show_then_resize(page: Page) -> dict[str, Any]:
+    seen: dict[str, Any] = {}
+    screen, end = "", time.monotonic() + 180
+    while time.monotonic() < end:
+        screen = await page.screen()
+        if all(word in screen for word in WORDS):
+            break
+        await asyncio.sleep(0.5)
+    seen["first"] = screen
+    if not all(word in screen for word in WORDS):
+        return seen
+    # the lab waiting for the person (first proposal) is still; then smaller and back, as a person drags
+    # the window's corner
+    end = time.monotonic() + 300
+    while time.monotonic() < end and "waiting for you" not in await page.screen() and not await page.closed():
+        await asyncio.sleep(1)
+    seen["closed"] = await page.closed()
+    if seen["closed"] or "waiting for you" not in await page.screen():
+        seen["large"] = await page.screen()
+        return seen
+    end = time.monotonic() + 90  # let the embedding model load first (its note changes the status line)
+    while time.monotonic() < end and LOADING in await page.screen() and not await page.closed():
+        await asyncio.sleep(1)
+    seen["large"], seen["large_size"] = await page.settled(45), await page.terminal_size()
+    for _ in range(2):
+        await page.resize_window(800, 600)
+        await asyncio.sleep(0.5)
+        small_size = await page.terminal_size()
+        seen["small"], seen["small_size"] = await page.settled(45, small_size), small_size
+        await page.resize_window(1600, 900)
+        seen["again"] = await page.settled(45, seen["large_size"])
+        if (LOADING in seen["large"]) == (LOADING in seen["again"]):
+            break
+        seen["large"] = seen["again"]  # the model finished loading meanwhile (a busy machine): once more
+    seen["again_size"], seen["closed_at_end"] = await page.terminal_size(), await page.closed()
+    return seen
+
+
+def _stop_group(proc: subprocess.Popen) -> None:
+    """End textual-serve and, with it or after it, every process of its group (the tab's lab, its workers)."""
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(15)
+    except (ProcessLookupError, subprocess.TimeoutExpired):
+        pass
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait(10)
+
+
+@pytest.mark.timeout(900)  # a session to its first proposal in a browser, at three sizes (slow on a busy machine)
+def test_the_lab_in_a_browser_shows_the_world_and_the_task_and_redraws_after_a_resize(tmp_path):
     port = _free_port()
     env = dict(os.environ, RVLAB_CONFIG=os.devnull, RVLAB_SIM__REALTIME="0")
+    # its own process group: textual-serve and the lab it started for the tab end together
     serve = subprocess.Popen([sys.executable, "-m", "rvlab", "serve", "--llm", "scripted", "--home",
                               str(tmp_path / "home"), "--port", str(port)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                             start_new_session=True)
     try:
         _wait_for_port(port, serve, 60)
-        screen = asyncio.run(_page_screen(f"http://127.0.0.1:{port}/", str(tmp_path / "chromium"), 90))
+        seen = asyncio.run(_in_browser(f"http://127.0.0.1:{port}/", str(tmp_path / "chromium"), _show_then_resize))
     finally:
-        serve.terminate()
-        try:
-            serve.wait(15)
-        except subprocess.TimeoutExpired:
-            serve.kill()
+        _stop_group(serve)
+    screen = seen["first"]
     assert all(word in screen for word in WORDS), f"the page did not show the lab:\n{screen}"
+
+    large = seen["large"]
+    assert not seen["closed"], f"the lab closed (textual-serve: Session ended); its last screen:\n{large}"
+    assert "waiting for you" in large, f"the lab never came to the first proposal:\n{large}"
+    small, again = seen["small"], seen["again"]
+    assert not seen["closed_at_end"], f"the lab closed while resized; its last screen:\n{again}"
+    cols, rows = seen["large_size"]
+    # the lab draws the whole terminal: every row, the status line and the panels to the right edge
+    assert len(large.split("\n")) == rows and "objects" in large, large
+    assert max(len(line) for line in large.split("\n")) > cols - 3, f"not drawn to the right edge:\n{large}"
+    small_cols, small_rows = seen["small_size"]
+    assert small_cols < cols and small_rows < rows, seen
+    assert small != large and "waiting for you" in small, f"the lab did not redraw smaller:\n{small}"
+    assert seen["again_size"] == seen["large_size"]
+    # back at the first size, the screen is what it was: nothing of the small layout is left over
+    before, after = large.split("\n"), again.split("\n")
+    diff = [f"row {i}: {b!r} -> {a!r}" for i, (b, a) in enumerate(zip(before, after)) if a != b]
+    assert not diff and len(before) == len(after), "after resizing back:\n" + "\n".join(diff) + f"\n{again}"
+

@@ -244,6 +244,7 @@ class LabApp(App):
         self._loop_done.clear()
         self.policy.reset()
         self.summary = None
+        self.last_problem = None  # a new run: whatever ended the last one is behind us (set again if this fails)
         self.refresh_bindings()
         # A daemon thread rather than a Textual worker: thread workers run in asyncio's default executor, which
         # the app joins at exit, and a loop blocked in a long LLM call must not keep the lab from closing.
@@ -496,8 +497,9 @@ class LabApp(App):
         self._quit_worker()
 
     def _quit_worker(self) -> None:
-        # a lab closed without ever starting a session (the dialog said why) is not a success
-        failed = self.session is None and self.last_problem is not None
+        # a lab closed after an error ended its last run (a session that did not start: an unloadable scene, an
+        # unexpected error; or a run an error stopped) is not a success: exit 1, as `rvlab --auto` does
+        failed = self.last_problem is not None
 
         def run() -> None:
             self._shutdown_lab()
@@ -525,6 +527,11 @@ def _keymap_file() -> Path:
     return config_dir() / "keymap.toml"
 
 
+def _web_driver() -> bool:
+    """The lab runs under Textual's web driver (a tab of `rvlab serve`; textual-serve sets TEXTUAL_DRIVER)."""
+    return os.environ.get("TEXTUAL_DRIVER", "").endswith(":WebDriver")
+
+
 class TerminalGuard:
     """Keep stray output off the screen while the lab runs.
 
@@ -542,7 +549,11 @@ class TerminalGuard:
     def __enter__(self) -> "TerminalGuard":
         # COLUMNS/LINES in the environment would pin the size (Textual reads it through shutil on every
         # resize); the terminal itself knows better.
-        self.env = {k: os.environ.pop(k) for k in ("COLUMNS", "LINES") if k in os.environ}
+        # Under `rvlab serve` they must stay: Textual's web driver takes its first size from COLUMNS and ROWS
+        # (the page's terminal, set by textual-serve), later ones from the browser. Without COLUMNS it started
+        # 80 wide, and that start-up size could be applied after the browser's real one: the lab then stayed 80
+        # columns wide in a wider page, an earlier full-width frame left over to the right of it.
+        self.env = {} if _web_driver() else {k: os.environ.pop(k) for k in ("COLUMNS", "LINES") if k in os.environ}
         try:
             if not (os.isatty(1) and os.isatty(2)):
                 return self
@@ -595,7 +606,7 @@ def cmd_lab(args: Any, settings: Settings) -> int:
             print(f"rvlab: error: {exc}", file=sys.stderr)
             return 2
     # Textual's web driver (rvlab serve) draws through a pipe, not a terminal
-    if not sys.stdin.isatty() and not os.environ.get("TEXTUAL_DRIVER", "").endswith(":WebDriver"):
+    if not sys.stdin.isatty() and not _web_driver():
         print("rvlab: the lab needs a terminal; use `rvlab --auto` for a headless run", file=sys.stderr)
         return 2
     app = LabApp(settings, n_tasks=getattr(args, "tasks", None))

@@ -136,11 +136,17 @@ class LabScreen(Screen):
 
     def refresh_bindings(self) -> None:
         """Also redraw the footer when the terminal window is not focused (Textual's footer waits for focus,
-        but the loop changes what is valid without a key press, and tmux panes never report focus)."""
+        but the loop changes what is valid without a key press, and tmux panes never report focus; under
+        `rvlab serve` Textual's web driver starts the app blurred, until the first key or click in the page).
+
+        The recompose must run in the footer's own context, as Textual's own footer refresh does (its signal
+        posts to the footer): `footer.call_after_refresh` called from here would run `Footer.compose` with
+        this screen as the active message pump, and its `data_bind(compact=Footer.compact)` then raises
+        ReactiveError ("Footer is not defined on LabScreen"), which closed the whole lab."""
         super().refresh_bindings()
         if self.is_mounted and not self.app.app_focus:
             for footer in self.query(Footer):
-                footer.call_after_refresh(footer.recompose)
+                footer.call_next(footer.call_after_refresh, footer.recompose)
 
     NARROW_BELOW = 120
     """Columns under which the object table gives its room to the world view (an 80-column terminal)."""

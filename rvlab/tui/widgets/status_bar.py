@@ -14,8 +14,10 @@ class LoopStatus(Static):
     """`set(mode, text)`: mode is one of MODES (it picks the colour); `context` is shown on the right."""
 
     mode: reactive[str] = reactive("idle")
-    text: reactive[str] = reactive("starting…")
-    context: reactive[str] = reactive("")
+    # layout: the height is auto (one line, or two when the context does not fit beside the text), so a new
+    # text or context must lay the line out again; a plain refresh kept the old height until the next resize
+    text: reactive[str] = reactive("starting…", layout=True)
+    context: reactive[str] = reactive("", layout=True)
 
     def set(self, mode: str, text: str, context: str | None = None) -> None:
         self.mode = mode if mode in MODES else "busy"
