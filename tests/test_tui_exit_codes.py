@@ -185,6 +185,15 @@ def _lab_in_tmux(tmp_path, args: str):
     return pane
 
 
+def _close(pane) -> None:
+    """Stop the private tmux server and remove its socket file (kill-server leaves it)."""
+    from pathlib import Path
+
+    pane.tmux("kill-server", check=False)
+    socket = Path(os.environ.get("TMUX_TMPDIR", "/tmp")) / f"tmux-{os.getuid()}" / pane.socket
+    socket.unlink(missing_ok=True)
+
+
 def test_the_real_lab_exits_1_when_closed_after_a_scene_that_does_not_load(tmp_path):
     # a resumed run checks its own recorded settings, in the lab: here a scene that is not there
     run = tmp_path / "run"
@@ -204,7 +213,7 @@ def test_the_real_lab_exits_1_when_closed_after_a_scene_that_does_not_load(tmp_p
         assert "rvlab: Scene problem: unknown scene 'nowhere'" in after  # the why, once the lab has closed
         assert "Traceback" not in after
     finally:
-        pane.tmux("kill-server", check=False)
+        _close(pane)
 
 
 def test_the_real_lab_exits_0_on_a_normal_quit_before_its_session_starts(tmp_path):
@@ -218,7 +227,7 @@ def test_the_real_lab_exits_0_on_a_normal_quit_before_its_session_starts(tmp_pat
         assert "lab-exit-status=0" in after
         assert "Traceback" not in after and "rvlab: " not in after
     finally:
-        pane.tmux("kill-server", check=False)
+        _close(pane)
 
 
 @async_test
