@@ -9,16 +9,10 @@ from pathlib import Path
 import pytest
 
 from rvlab.library.archive import export_library, import_library
-from rvlab.library.embeddings import get_embedder
 from rvlab.library.errors import LibraryError
 from rvlab.library.store import SkillLibrary
 
 FIXTURE_SKILLS = Path(__file__).parent / "fixtures" / "library" / "skills"
-
-
-@pytest.fixture(scope="session")
-def embedder():
-    return get_embedder().load()
 
 
 def make(tmp_path: Path, name: str, embedder, seeds=FIXTURE_SKILLS) -> SkillLibrary:

@@ -11,15 +11,9 @@ import pytest
 
 from rvlab.cli import main
 from rvlab.config import REPO_ROOT
-from rvlab.library.embeddings import get_embedder
 from rvlab.library.store import SkillLibrary
 
 FIXTURE_SKILLS = Path(__file__).parent / "fixtures" / "library" / "skills"
-
-
-@pytest.fixture(scope="session")
-def embedder():
-    return get_embedder().load()
 
 
 @pytest.fixture(autouse=True)

@@ -12,16 +12,10 @@ import pytest
 
 from rvlab.library import layout
 from rvlab.library.doctor import run_doctor
-from rvlab.library.embeddings import get_embedder
 from rvlab.library.index import IndexEntry
 from rvlab.library.store import SkillLibrary
 
 FIXTURE_SKILLS = Path(__file__).parent / "fixtures" / "library" / "skills"
-
-
-@pytest.fixture(scope="session")
-def embedder():
-    return get_embedder().load()
 
 
 @pytest.fixture(scope="module")

@@ -6,14 +6,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
-from inprocess import in_process_rvlab
-
-
-@pytest.fixture
-def rvlab(monkeypatch, capsys):
-    return in_process_rvlab(monkeypatch, capsys)
-
 
 def snapshot(root: Path) -> dict[str, bytes]:
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from rvlab.library import layout
-from rvlab.library.embeddings import DIMENSION, get_embedder
+from rvlab.library.embeddings import DIMENSION
 from rvlab.library.errors import IndexUnavailable, LibraryLocked
 from rvlab.library.index import IndexConfig, SkillIndex
 from rvlab.library.records import Verification
@@ -24,12 +24,6 @@ REPO = Path(__file__).resolve().parent.parent
 def skill(name: str, description: str, tags=("t",), body: str = "return True") -> str:
     return (f"SKILL_METADATA = {{'name': {name!r}, 'description': {description!r}, 'tags': {list(tags)!r}}}\n\n"
             f"def run(robot):\n    {body}\n")
-
-
-@pytest.fixture(scope="session")
-def embedder():
-    """The model loads once per test session (a few seconds); every library below shares it."""
-    return get_embedder().load()
 
 
 @pytest.fixture

@@ -5,17 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
-
-from rvlab.library.embeddings import get_embedder
 from rvlab.library.store import SkillLibrary
 
 FIXTURES = Path(__file__).parent / "fixtures" / "library"
-
-
-@pytest.fixture(scope="session")
-def embedder():
-    return get_embedder().load()
 
 
 def test_paraphrased_queries_find_the_right_skill(tmp_path: Path, embedder, capsys, record_property) -> None:

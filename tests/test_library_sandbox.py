@@ -10,16 +10,10 @@ from pathlib import Path
 import pytest
 
 from rvlab.cli import main
-from rvlab.library.embeddings import get_embedder
 from rvlab.library.store import SkillLibrary
 
 FIXTURE_SKILLS = Path(__file__).parent / "fixtures" / "library" / "skills"
 SEEDS = ("open_gripper_skill", "close_gripper_skill", "measure_gripper_opening", "move_to_position")
-
-
-@pytest.fixture(scope="session")
-def embedder():
-    return get_embedder().load()
 
 
 @pytest.fixture(autouse=True)

@@ -15,7 +15,6 @@ import pytest
 from rvlab.cli import main
 from rvlab.library import index as index_module
 from rvlab.library import layout
-from rvlab.library.embeddings import get_embedder
 from rvlab.library.shared import POINT_KIND, version_point_id
 from rvlab.library.store import SkillLibrary
 
@@ -24,11 +23,6 @@ COLLECTION = "team_skills"
 FIXTURE_SKILLS = Path(__file__).parent / "fixtures" / "library" / "skills"
 
 pytestmark = pytest.mark.filterwarnings("ignore:Payload indexes have no effect")
-
-
-@pytest.fixture(scope="session")
-def embedder():
-    return get_embedder().load()
 
 
 class _Connection:

@@ -6,9 +6,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
-from inprocess import in_process_rvlab
-
 CALLER = '''SKILL_METADATA = {
     "name": "open_twice",
     "description": "Open the gripper twice using the seed skill.",
@@ -20,11 +17,6 @@ def run(robot):
     skills.call("open_gripper_skill")
     return skills.call("open_gripper_skill")
 '''
-
-
-@pytest.fixture
-def rvlab(monkeypatch, capsys):
-    return in_process_rvlab(monkeypatch, capsys)
 
 
 def test_rm_of_a_called_skill_refuses_then_force_and_restore(tmp_path: Path, rvlab) -> None:

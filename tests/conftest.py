@@ -1,0 +1,27 @@
+"""Fixtures that several test files use, found by pytest without an import.
+
+Plain helpers stay in the modules that hold them and are imported by name (`test_agents_support`,
+`test_tui_support`, `fake_ollama`, `inprocess`); only pytest fixtures live here. Nothing from rvlab is
+imported at the top, so a session that uses none of these fixtures imports no more than before.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def embedder():
+    """The embedding model, loaded once per test session (a few seconds); every library in the tests shares
+    it (`get_embedder()` is the process-wide one)."""
+    from rvlab.library.embeddings import get_embedder
+
+    return get_embedder().load()
+
+
+@pytest.fixture
+def rvlab(monkeypatch, capsys):
+    """`rvlab(home, *args) -> (exit code, stdout, stderr)`: rvlab run in this process (tests/inprocess.py)."""
+    from inprocess import in_process_rvlab
+
+    return in_process_rvlab(monkeypatch, capsys)

@@ -1,0 +1,274 @@
+"""Layer contracts between rvlab's packages, checked on the source with `ast` (no import, no new dependency).
+
+The intended arrows (docs/ARCHITECTURE.md, "Layer contracts"): sim <- sandbox <- library, and agents <- loop
+<- runs, headless, tui at the top; only rvlab.tui imports textual or rich. Every `import` / `from ... import`
+counts, wherever it is: at module level, inside a function (a lazy import is still a dependency), under
+`if TYPE_CHECKING:`, and `importlib.import_module("literal")`. The cycle check between top-level packages
+counts only what runs at import time (module level, not TYPE_CHECKING), since only that can deadlock an import.
+
+A contract the current code breaks is not silenced: it is a named entry in KNOWN with the reason, and an
+entry that no longer matches an import fails too, so the list only shrinks.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "rvlab"
+
+# importer (a package prefix) -> packages it must not import from
+FORBIDDEN: dict[str, tuple[str, ...]] = {
+    "rvlab.sim": ("rvlab.sandbox", "rvlab.library", "rvlab.agents", "rvlab.loop", "rvlab.runs", "rvlab.tui",
+                  "rvlab.headless", "rvlab.tasks"),
+    "rvlab.sandbox": ("rvlab.agents", "rvlab.loop", "rvlab.runs", "rvlab.tui", "rvlab.headless", "rvlab.tasks",
+                      "rvlab.library"),
+    "rvlab.library": ("rvlab.agents", "rvlab.loop", "rvlab.runs", "rvlab.tui", "rvlab.headless"),
+}
+
+# Known violations, (importing module, imported module) -> why it is still there. Fix the import, then remove
+# the entry (test_known_violations_are_still_real fails until you do).
+KNOWN: dict[tuple[str, str], str] = {
+    ("rvlab.sandbox.sources", "rvlab.library.store"):
+        "issue 14: default_skill_source() opens the SkillLibrary lazily (function-local import); the library "
+        "should be handed to the sandbox as its SkillSource by the caller (loop, `rvlab exec`) instead",
+    ("rvlab.library.restore", "rvlab.agents.naming"):
+        "issue 14: doctor's restore replays the store-time SKILL_METADATA rewrite with agents.naming.set_metadata "
+        "(function-local import); set_metadata belongs below the library (e.g. library.skillfile), "
+        "with agents.naming importing it from there",
+}
+
+# Only these may import textual or rich. rvlab/cli.py is not among them: it launches the lab by name
+# ("rvlab.tui.app:cmd_lab", "rvlab.tui.serve:cmd_serve" through importlib), never importing textual itself.
+UI_PACKAGES = ("rvlab.tui",)
+UI_LIBRARIES = ("textual", "rich")
+
+
+@dataclass(frozen=True)
+class Import:
+    importer: str  # module doing the import, e.g. rvlab.sandbox.sources
+    imported: str  # module imported, e.g. rvlab.library.store (a name from a module counts as the module)
+    path: str  # file, relative to the repository
+    line: int
+    scope: str  # "module" (runs at import time), "function" (lazy) or "type_checking"
+
+    def where(self) -> str:
+        return f"{self.path}:{self.line} ({self.scope})"
+
+
+def module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def imports_of(source: str, module: str, *, is_package: bool, path: str = "<string>",
+               is_module=lambda name: False) -> list[Import]:
+    """Every import in `source` (module `module`), with its scope; `from M import n` is M.n when that is a
+    module (`is_module`), else M."""
+    tree = ast.parse(source, path)
+    package = module if is_package else module.rpartition(".")[0]
+    found: list[Import] = []
+
+    def add(target: str, node: ast.AST, scope: str) -> None:
+        found.append(Import(module, target, path, node.lineno, scope))  # type: ignore[attr-defined]
+
+    def visit(node: ast.AST, scope: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                visit(child, "function" if scope == "module" else scope)
+            elif isinstance(child, ast.If) and _is_type_checking(child.test):
+                for stmt in child.body:
+                    visit(ast.Module(body=[stmt], type_ignores=[]), "type_checking")
+                for stmt in child.orelse:
+                    visit(ast.Module(body=[stmt], type_ignores=[]), scope)
+            elif isinstance(child, ast.Import):
+                for alias in child.names:
+                    add(alias.name, child, scope)
+            elif isinstance(child, ast.ImportFrom):
+                if child.level:
+                    base = package.split(".")
+                    base = base[:len(base) - (child.level - 1)]
+                    target = ".".join(base + ([child.module] if child.module else []))
+                else:
+                    target = child.module or ""
+                for alias in child.names:
+                    add(f"{target}.{alias.name}" if is_module(f"{target}.{alias.name}") else target, child, scope)
+            elif (isinstance(child, ast.Call) and child.args and isinstance(child.args[0], ast.Constant)
+                  and isinstance(child.args[0].value, str)
+                  and ((isinstance(child.func, ast.Attribute) and child.func.attr == "import_module")
+                       or (isinstance(child.func, ast.Name) and child.func.id == "import_module"))):
+                add(child.args[0].value, child, scope)
+                visit(child, scope)
+            else:
+                visit(child, scope)
+
+    visit(tree, "module")
+    return found
+
+
+def _is_rvlab_module(name: str) -> bool:
+    path = ROOT.joinpath(*name.split("."))
+    return path.with_suffix(".py").is_file() or (path / "__init__.py").is_file()
+
+
+def collect(package: Path = PACKAGE) -> list[Import]:
+    out: list[Import] = []
+    for path in sorted(package.rglob("*.py")):
+        if "_data" in path.relative_to(package).parts or "__pycache__" in path.parts:
+            continue  # the wheel's data packages (scenes, prompts, seed skills) are not rvlab's code
+        out += imports_of(path.read_text(encoding="utf-8"), module_name(path, package.parent),
+                          is_package=path.name == "__init__.py", path=str(path.relative_to(package.parent)),
+                          is_module=_is_rvlab_module)
+    return out
+
+
+@pytest.fixture(scope="module")
+def imports() -> list[Import]:
+    found = collect()
+    assert len({i.importer for i in found}) > 50, "the walk found too few modules: is PACKAGE right?"
+    return found
+
+
+def within(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def contract_violations(imports: list[Import]) -> list[tuple[Import, str, str]]:
+    """(import, layer of the importer, package it must not import) for every broken contract."""
+    out = []
+    for imp in imports:
+        for layer, banned in FORBIDDEN.items():
+            if within(imp.importer, layer):
+                out += [(imp, layer, b) for b in banned if within(imp.imported, b)]
+    return out
+
+
+def test_layer_contracts(imports: list[Import]) -> None:
+    bad = [f"{imp.importer} imports {imp.imported} at {imp.where()}: {layer} must not import {banned}"
+           for imp, layer, banned in contract_violations(imports) if (imp.importer, imp.imported) not in KNOWN]
+    assert not bad, "layer contracts broken (docs/ARCHITECTURE.md, Layer contracts):\n" + "\n".join(bad)
+
+
+def test_known_violations_are_still_real(imports: list[Import]) -> None:
+    seen = {(imp.importer, imp.imported) for imp, _, _ in contract_violations(imports)}
+    stale = [f"{a} -> {b}" for a, b in KNOWN if (a, b) not in seen]
+    assert not stale, "fixed (or moved): remove from KNOWN in tests/test_layers.py: " + ", ".join(stale)
+
+
+def test_only_the_tui_imports_textual_or_rich(imports: list[Import]) -> None:
+    ui = [imp for imp in imports if imp.imported.split(".")[0] in UI_LIBRARIES]
+    assert any(within(imp.importer, "rvlab.tui") for imp in ui), "the walk missed the TUI's textual imports"
+    bad = [f"{imp.importer} imports {imp.imported} at {imp.where()}" for imp in ui
+           if not any(within(imp.importer, p) for p in UI_PACKAGES)]
+    assert not bad, "only rvlab.tui may import textual or rich:\n" + "\n".join(bad)
+
+
+def top_level(module: str) -> str:
+    """rvlab.sim.world -> rvlab.sim; rvlab.loop -> rvlab.loop; rvlab -> rvlab."""
+    return ".".join(module.split(".")[:2])
+
+
+def package_graph(imports: list[Import]) -> dict[str, dict[str, Import]]:
+    """Top-level package -> package it imports at import time -> one import that makes the edge."""
+    graph: dict[str, dict[str, Import]] = {}
+    for imp in imports:
+        if imp.scope != "module" or not within(imp.imported, "rvlab"):
+            continue
+        a, b = top_level(imp.importer), top_level(imp.imported)
+        if a != b and b != "rvlab":  # every module imports the root package; that is no arrow
+            graph.setdefault(a, {}).setdefault(b, imp)
+    return graph
+
+
+def find_cycle(graph: dict[str, dict[str, object]]) -> list[str] | None:
+    """One cycle as a path [a, b, ..., a], or None."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def dfs(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph.get(node, {})):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state and (cycle := dfs(nxt)):
+                return cycle
+        path.pop()
+        state[node] = 2
+        return None
+
+    for start in sorted(graph):
+        if start not in state and (cycle := dfs(start)):
+            return cycle
+    return None
+
+
+def test_no_import_cycle_between_top_level_packages(imports: list[Import]) -> None:
+    graph = package_graph(imports)
+    cycle = find_cycle(graph)
+    if cycle:
+        steps = [f"{a} -> {b}: {graph[a][b].importer} imports {graph[a][b].imported} at {graph[a][b].where()}"
+                 for a, b in zip(cycle, cycle[1:])]
+        pytest.fail("import cycle between top-level packages (module-level imports): " + " -> ".join(cycle)
+                    + "\n" + "\n".join(steps))
+
+
+# -- the checker itself ------------------------------------------------------------------------------------
+
+
+def test_imports_are_found_in_every_scope() -> None:
+    source = (
+        "from __future__ import annotations\n"
+        "import os\n"
+        "from typing import TYPE_CHECKING\n"
+        "from . import sibling\n"
+        "from ..other import thing\n"
+        "if TYPE_CHECKING:\n"
+        "    from rvlab.library.store import SkillLibrary\n"
+        "else:\n"
+        "    import json\n"
+        "try:\n"
+        "    import textual\n"
+        "except ImportError:\n"
+        "    pass\n"
+        "class A:\n"
+        "    import rich\n"
+        "    def m(self):\n"
+        "        from rvlab.agents import naming\n"
+        "def f():\n"
+        "    import importlib\n"
+        "    return importlib.import_module('rvlab.tui.app')\n"
+    )
+    found = imports_of(source, "rvlab.pkg.mod", is_package=False,
+                       is_module=lambda n: n in ("rvlab.pkg.sibling", "rvlab.agents.naming"))
+    got = {(i.imported, i.scope) for i in found}
+    assert got >= {("os", "module"), ("rvlab.pkg.sibling", "module"), ("rvlab.other", "module"),
+                   ("rvlab.library.store", "type_checking"), ("json", "module"), ("textual", "module"),
+                   ("rich", "module"), ("rvlab.agents.naming", "function"), ("importlib", "function"),
+                   ("rvlab.tui.app", "function")}, got
+
+
+def test_cycle_finder_reports_the_path() -> None:
+    assert find_cycle({"a": {"b": 1}, "b": {"c": 1}, "c": {}}) is None
+    assert find_cycle({"a": {"b": 1}, "b": {"c": 1}, "c": {"b": 1}}) == ["b", "c", "b"]
+    graph = package_graph([Import("rvlab.x.m", "rvlab.y", "x.py", 1, "module"),
+                           Import("rvlab.y", "rvlab.x.n", "y.py", 2, "module"),
+                           Import("rvlab.z", "rvlab.x", "z.py", 3, "function")])
+    assert find_cycle(graph) == ["rvlab.x", "rvlab.y", "rvlab.x"]
+    assert "rvlab.z" not in graph  # a function-local import cannot make an import-time cycle
+
+
+def test_the_walk_sees_every_scope_in_rvlab(imports: list[Import]) -> None:
+    scopes = {i.scope for i in imports if within(i.imported, "rvlab")}
+    assert scopes == {"module", "function", "type_checking"}, scopes
