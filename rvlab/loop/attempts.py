@@ -5,13 +5,16 @@ and asked about again until it may run or is abandoned). Each approved code goes
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from rvlab import events as ev
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
 from rvlab.loop.judging import JudgingSteps
 from rvlab.loop.records import TaskStats
+
+if TYPE_CHECKING:
+    from rvlab.agents.planner import PlannedSkill
 
 
 class AttemptSteps(JudgingSteps):
@@ -89,7 +92,8 @@ class AttemptSteps(JudgingSteps):
             if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt):
                 return
 
-    def _review_code(self, attempt: int, generated: Any, validate: Callable[[str], Any]) -> tuple[str, str, Any]:
+    def _review_code(self, attempt: int, generated: PlannedSkill, validate: Callable[[str], PlannedSkill]
+                     ) -> tuple[str, str, PlannedSkill]:
         """Ask the policy about the code: (action, code to run, its validation). A person's edit is never
         thrown away for the planner's next attempt: an edit that does not validate goes back to them with its
         problems (each names its line) until they fix it, abandon it (regenerate, skip, stop) or approve the

@@ -7,7 +7,7 @@ step a method.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rvlab import events as ev
 from rvlab.agents import checks as checks_mod
@@ -17,6 +17,10 @@ from rvlab.agents.reflection import format_feedback
 from rvlab.loop.records import TaskStats
 from rvlab.loop.storing import StoringSteps
 
+if TYPE_CHECKING:
+    from rvlab.agents.critic import CriticVerdict
+    from rvlab.agents.planner import PlannedSkill
+
 
 @dataclass
 class Judgement:
@@ -24,14 +28,14 @@ class Judgement:
     verdict as recorded (`verdict.json`), whether it counts as a success, and why."""
 
     check_results: list[Any]
-    critic: Any
+    critic: CriticVerdict | None
     verdict: dict[str, Any]
     success: bool
     reason: str
 
 
 class JudgingSteps(StoringSteps):
-    def _execute_and_judge(self, proposal: TaskProposal, planned: Any, code: str, stats: TaskStats,
+    def _execute_and_judge(self, proposal: TaskProposal, planned: PlannedSkill, code: str, stats: TaskStats,
                            feedback: list[str], attempt: int) -> bool:
         """Run one attempt and judge it; True when the task is finished (success, or a person accepted)."""
         result = self._run_in_sandbox(planned, code, stats, attempt)
@@ -56,7 +60,7 @@ class JudgingSteps(StoringSteps):
         feedback.append(self._feedback(proposal, code, result, judged, stats, attempt))
         return False
 
-    def _run_in_sandbox(self, planned: Any, code: str, stats: TaskStats, attempt: int) -> dict[str, Any]:
+    def _run_in_sandbox(self, planned: PlannedSkill, code: str, stats: TaskStats, attempt: int) -> dict[str, Any]:
         """The code in the sandbox, frames and log lines streamed; its result as a dict (the recorder writes
         result.json, logs.txt, pre.json and post.json from `execution_finished`)."""
         self._state("executing", f"running {planned.name} in the sandbox")
@@ -87,7 +91,7 @@ class JudgingSteps(StoringSteps):
         return checks_mod.evaluate_all(proposal.checks, pre, post) if pre and post and not stopped else []
 
     def _ask_critic(self, proposal: TaskProposal, code: str, result: dict[str, Any], check_results: list[Any],
-                    stats: TaskStats) -> Any:
+                    stats: TaskStats) -> CriticVerdict | None:
         """The LLM critic's verdict, when `loop.critic = always` or no checks decided; else None."""
         if not (self.settings.loop.critic == "always" or not check_results):
             return None
@@ -96,8 +100,8 @@ class JudgingSteps(StoringSteps):
         self._called(stats, critic.call)
         return critic.verdict
 
-    def _apply_verdict_policy(self, result: dict[str, Any], check_results: list[Any], critic_verdict: Any,
-                              stopped: bool, stats: TaskStats) -> Judgement:
+    def _apply_verdict_policy(self, result: dict[str, Any], check_results: list[Any],
+                              critic_verdict: CriticVerdict | None, stopped: bool, stats: TaskStats) -> Judgement:
         """`loop.verdict_policy` over checks and critic, and what ran: the verdict as recorded and shown."""
         verdict = decide(check_results, critic_verdict, self.settings.loop.verdict_policy,
                          critic_asked=critic_verdict is not None or self.settings.loop.critic == "always")
@@ -143,7 +147,7 @@ class JudgingSteps(StoringSteps):
                                 f"{'success' if success else 'failure'}"))
         return decision.action, success
 
-    def _record_uses(self, planned: Any, success: bool) -> None:
+    def _record_uses(self, planned: PlannedSkill, success: bool) -> None:
         """One use (and a success) of every library skill the code calls."""
         for callee in planned.calls:
             try:

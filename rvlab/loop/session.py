@@ -1,8 +1,8 @@
 """Session wiring: one run's world, sandbox runner, skill library, LLM backend and run recorder, built from
 settings around a `LearningLoop`, and released together.
 
-The only module of the loop that imports the simulator, the sandbox, the library store and the recorder
-(lazily, inside `build_session`): the steps see them through `rvlab.loop.ports`.
+Where the concrete collaborators are made (World, SandboxRunner, SkillLibrary, RunRecorder and the LLM
+backend, imported lazily inside `build_session`); the steps see them only through `rvlab.loop.ports`.
 """
 
 from __future__ import annotations

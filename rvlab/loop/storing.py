@@ -6,7 +6,7 @@ nothing.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rvlab import events as ev
 from rvlab.agents import checks as checks_mod
@@ -16,9 +16,12 @@ from rvlab.agents.prompts import SkillInfo
 from rvlab.loop.plumbing import LoopBase
 from rvlab.loop.records import TaskStats
 
+if TYPE_CHECKING:
+    from rvlab.agents.planner import PlannedSkill
+
 
 class StoringSteps(LoopBase):
-    def _store(self, proposal: TaskProposal, planned: Any, code: str, verdict: dict[str, Any],
+    def _store(self, proposal: TaskProposal, planned: PlannedSkill, code: str, verdict: dict[str, Any],
                stats: TaskStats) -> None:
         if not self.settings.loop.store:
             self.emit(ev.Notice(self._task_id, self._attempt, "info", "verified; not stored (loop.store = false)"))
@@ -80,7 +83,7 @@ class StoringSteps(LoopBase):
                                    {"decision": "not_stored", "same_as": same.ref, "reason": reason})
         return True
 
-    def _naming(self, proposal: TaskProposal, planned: Any, code: str) -> naming.NamingDecision:
+    def _naming(self, proposal: TaskProposal, planned: PlannedSkill, code: str) -> naming.NamingDecision:
         """The generic name and description the skill is stored under (rvlab.library.naming)."""
         obs = self.world.observation()
         objects = obs.get("objects") or {}
