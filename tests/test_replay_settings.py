@@ -71,8 +71,14 @@ def test_flags_given_on_the_command_line_win_and_are_named(tmp_path: Path) -> No
     assert "kept from the command line: loop.tasks = 2 (recorded 5)" in notices[0]
 
 
-def test_a_recording_without_settings_changes_nothing() -> None:
-    mine = fresh(**{"llm.backend": "replay", "llm.replay": str(FIXTURES / "suite-learned.jsonl")})
+def test_a_recording_without_settings_changes_nothing(tmp_path: Path) -> None:
+    # a recording made before recordings carried their settings: a real one with the header's settings removed
+    lines = (FIXTURES / "suite-learned.jsonl").read_text().splitlines()
+    header = json.loads(lines[0])
+    header.pop("settings")
+    old = tmp_path / "old.jsonl"
+    old.write_text("\n".join([json.dumps(header), *lines[1:3]]) + "\n")
+    mine = fresh(**{"llm.backend": "replay", "llm.replay": str(old)})
     before = mine.to_dict()
     notices: list[str] = []
     assert apply_recorded_settings(mine, {}, notices.append) == [] and notices == []
