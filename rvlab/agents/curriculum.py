@@ -78,28 +78,17 @@ def _next_example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any]
     return proposal if proposal is not None else composite_proposal(obs, seed, min_difficulty)
 
 
-def _example(obs: Obs, completed: Iterable[Any] = (), failed: Iterable[Any] = (), mode: str = "next_rung",
-             seed: int = 0, min_difficulty: int = 0) -> str:
-    """The prompt's example answer, with real object names so a small model never needs to invent any.
-
-    `next_rung` (the default): the next task of the reference ladder for this very scene (free targets,
-    correct checks), so a small model that copies the example still proposes a sound, gradually harder task;
-    past the ladder a composite of its parts on this scene's free space (seeded: each ask and task differs);
-    `fixed`: always the same stack-two example, leaving the choice of task wholly to the model.
-    """
-    if mode == "next_rung":
-        proposal = _next_example(obs, completed, failed, seed, min_difficulty)
-        if proposal is not None:
-            return json.dumps(proposal)
+def _fixed_example(obs: Obs) -> dict[str, Any]:
+    """The same stack-two example every time (`loop.curriculum_example = fixed`, or when neither a rung nor a
+    composite fits), with real object names so a small model never needs to invent any."""
     names = [n for n, o in (obs.get("objects") or {}).items() if o.get("shape", "box") == "box"] or \
         list(obs.get("objects") or {}) or ["cube_a", "cube_b"]
     a, b = names[0], names[1 % len(names)]
-    example = {"name": "stack_two_cubes", "description": f"Put {a} on top of {b}.",
-               "success_criteria": f"{a} rests centred on {b}; nothing else moves.",
-               "checks": [{"check": "on_top", "a": a, "b": b, "tol": 0.01},
-                          {"check": "unchanged", "except": [a], "tol": 0.01}],
-               "difficulty": 3, "required_skills": ["pick_and_place_cube"]}
-    return json.dumps(example)
+    return {"name": "stack_two_cubes", "description": f"Put {a} on top of {b}.",
+            "success_criteria": f"{a} rests centred on {b}; nothing else moves.",
+            "checks": [{"check": "on_top", "a": a, "b": b, "tol": 0.01},
+                       {"check": "unchanged", "except": [a], "tol": 0.01}],
+            "difficulty": 3, "required_skills": ["pick_and_place_cube"]}
 
 
 def _task_list(items: Iterable[Any]) -> str:
@@ -120,6 +109,12 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
     """Render `prompts/curriculum.txt`, or `prompts/request.txt` for a person's request. `failed` items are names
     or (name, reason)."""
     spots = free_spots(observation)
+    # `next_rung` (the default): the next task of the reference ladder for this very scene (free targets, correct
+    # checks), so a small model that copies the example still proposes a sound, gradually harder task; past the
+    # ladder a composite of its parts on this scene's free space (seeded: each ask and task differs). `fixed`:
+    # always the same stack-two example, leaving the choice of task wholly to the model.
+    suggested = (_next_example(observation, completed, failed, example_seed, min_difficulty)
+                 if example_mode == "next_rung" and not request else None)
     problem_text = ""
     if problems:
         problem_text = ("## Problems with your last proposal\n"
@@ -138,10 +133,9 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
         workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
         skills=prompts.format_skills(library, with_params=False, max_description=120),
         completed=_task_list(completed), failed=_task_list(failed), checks=ck.vocabulary_text(),
-        example=_example(observation, completed, failed, example_mode, example_seed, min_difficulty),
+        example=json.dumps(suggested if suggested is not None else _fixed_example(observation)),
         example_note=("(a good next task for this scene: when unsure, answer with exactly this)"
-                      if example_mode == "next_rung" and
-                      _next_example(observation, completed, failed, example_seed, min_difficulty) is not None
+                      if suggested is not None
                       else "(the format to follow; your task must be new: harder than the completed ones, "
                            "a structure that learned skills can build parts of)"),
         problems=problem_text)

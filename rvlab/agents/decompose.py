@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
-from rvlab.agents.layout import free_spots
+from rvlab.agents.layout import free_spots, object_height
 from rvlab.agents.prompts import SkillInfo
 
 Obs = Mapping[str, Any]
@@ -116,9 +116,9 @@ class Decomposition:
                          f"kind; it does the sub-goals in this order):")
             lines.append(f"   {self.whole_call}")
         lines += [f"Note: {n}" for n in self.notes]
-        if self.parameters():
-            lines.append(f"run() keyword parameters with this task's values (use them as the defaults): "
-                         f"{self.parameters()}")
+        parameters = self.parameters()
+        if parameters:
+            lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")
         return "\n".join(lines)
 
 
@@ -140,9 +140,6 @@ def _r(v: float) -> float:
 def _fmt(values: Sequence[float]) -> str:
     return "[" + ", ".join(f"{_r(v):g}" for v in values) + "]"
 
-
-def _height(obs: Obs, name: str) -> float:
-    return float((obs.get("objects") or {})[name]["size"][2])
 
 
 def _box_spots(box: Mapping[str, Any], sizes: Sequence[float]) -> list[list[float]]:
@@ -198,7 +195,7 @@ def _resolve(want: dict[str, dict[str, Any]], obs: Obs) -> tuple[dict[str, list[
     boxed = [o for o, w in want.items() if w.get("box")]
     box = obs.get("box")
     if boxed and box:
-        for obj, spot in zip(boxed, _box_spots(box, [_height(obs, o) for o in boxed])):
+        for obj, spot in zip(boxed, _box_spots(box, [object_height(obs, o) for o in boxed])):
             final[obj], action[obj] = spot, "in_box"
 
     def centre(name: str, depth: int = 0) -> list[float] | None:
@@ -213,11 +210,11 @@ def _resolve(want: dict[str, dict[str, Any]], obs: Obs) -> tuple[dict[str, list[
             bases = [centre(b, depth + 1) for b in w["on"]]
             if any(b is None for b in bases):
                 return None
-            top = max(b[2] + _height(obs, n) / 2 for b, n in zip(bases, w["on"]))  # type: ignore[index]
+            top = max(b[2] + object_height(obs, n) / 2 for b, n in zip(bases, w["on"]))  # type: ignore[index]
             xy = w.get("xy") or [sum(b[0] for b in bases) / len(bases), sum(b[1] for b in bases) / len(bases)]  # type: ignore[index]
-            final[name], action[name] = [xy[0], xy[1], top + _height(obs, name) / 2], "stack_on"
+            final[name], action[name] = [xy[0], xy[1], top + object_height(obs, name) / 2], "stack_on"
         elif "xy" in w:
-            z = w.get("z", _height(obs, name) / 2)
+            z = w.get("z", object_height(obs, name) / 2)
             final[name], action[name] = [w["xy"][0], w["xy"][1], z], "place"
         else:
             return None
@@ -237,7 +234,7 @@ def _occupies(obs: Obs, name: str, where: Sequence[float], target: Sequence[floa
     (ax, ay), (bx, by) = ck.half_extents_xy(objects[name]), ck.half_extents_xy(objects[other])
     dz = abs(where[2] - target[2])
     return abs(where[0] - target[0]) < ax + bx and abs(where[1] - target[1]) < ay + by and \
-        dz < (_height(obs, name) + _height(obs, other)) / 2
+        dz < (object_height(obs, name) + object_height(obs, other)) / 2
 
 
 def _order(final: dict[str, list[float]], action: dict[str, str], want: dict[str, dict[str, Any]], obs: Obs,
@@ -268,7 +265,7 @@ def _order(final: dict[str, list[float]], action: dict[str, str], want: dict[str
                 ready = [pending[0]]
             else:
                 parked.add(blocked)
-                spot3 = [spot[0], spot[1], _r(_height(obs, blocked) / 2)]
+                spot3 = [spot[0], spot[1], _r(object_height(obs, blocked) / 2)]
                 steps.append((blocked, spot3, "out_of_the_way"))
                 where[blocked] = spot3
                 continue
@@ -359,9 +356,10 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
 def _sequence_params(skill: Any) -> tuple[str, str, list[str], list[list[float]]] | None:
     """(names keyword, targets keyword, their defaults) when run() takes a list of object names and a list of
     targets of the same length, each target an [x, y] or [x, y, z] of numbers."""
-    names = [(k, v) for k, v in _params(skill).items()
+    params = _params(skill)
+    names = [(k, v) for k, v in params.items()
              if isinstance(v, list) and len(v) >= 2 and all(isinstance(n, str) for n in v)]
-    targets = [(k, v) for k, v in _params(skill).items()
+    targets = [(k, v) for k, v in params.items()
                if isinstance(v, list) and len(v) >= 2 and all(isinstance(t, list) and len(t) in (2, 3) and
                                                               all(isinstance(c, (int, float)) for c in t) for t in v)]
     if len(names) != 1 or len(targets) != 1 or len(names[0][1]) != len(targets[0][1]):
@@ -397,7 +395,7 @@ def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill
     for obj, target, act in steps:
         if obj not in objects:
             return None
-        on_table = act in ("place", "out_of_the_way") and abs(float(target[2]) - _height(obs, obj) / 2) < 1e-3
+        on_table = act in ("place", "out_of_the_way") and abs(float(target[2]) - object_height(obs, obj) / 2) < 1e-3
         if dims == {2} and not on_table:
             return None
         flat = dims == {2} or (dims == {2, 3} and on_table)

@@ -27,7 +27,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
-from rvlab.agents.layout import BOX_WALL, find_layout
+from rvlab.agents.layout import BOX_WALL, find_layout, object_height
 from rvlab.agents.proposal import proposal_data
 
 Obs = Mapping[str, Any]
@@ -83,17 +83,15 @@ def _xy(p: Sequence[float]) -> str:
     return prompts.fmt_vec(p, 3)
 
 
-def _height(obs: Obs, name: str) -> float:
-    return float((obs.get("objects") or {})[name]["size"][2])
 
-
-def _column_text(obs: Obs, column: Sequence[str]) -> str:
+def column_text(obs: Obs, column: Sequence[str], first: str | None = None) -> str:
     """`cube_green, then cube_blue on it with its centre at z 0.075`: small models do not work out the height
-    of a cube that goes on top (seen with a 1.5B model: it set every cube on the table), so the task says it."""
-    parts, z = [column[0]], _height(obs, column[0])
+    of a cube that goes on top (seen with a 1.5B model: it set every cube on the table), so the task says it.
+    `first` words the bottom object (default: its name)."""
+    parts, z = [column[0] if first is None else first], object_height(obs, column[0])
     for name in column[1:]:
-        parts.append(f"then {name} on it with its centre at z {z + _height(obs, name) / 2:.3f}")
-        z += _height(obs, name)
+        parts.append(f"then {name} on it with its centre at z {z + object_height(obs, name) / 2:.3f}")
+        z += object_height(obs, name)
     return ", ".join(parts)
 
 
@@ -246,7 +244,7 @@ def pyramid_of_three_cubes(obs: Obs, cubes: list[str]) -> Template | None:
     (p0, p1), _ = layout
     b0, b1, top = cubes[0], cubes[1], cubes[2]
     centre = [round((p0[0] + p1[0]) / 2, 4), round((p0[1] + p1[1]) / 2, 4)]
-    top_z = _height(obs, b0) + _height(obs, top) / 2
+    top_z = object_height(obs, b0) + object_height(obs, top) / 2
     return (
         f"Build a pyramid: {b0} at {_xy(p0)} and {b1} at {_xy(p1)} side by side, then {top} on top across both, "
         f"its centre at {_xy([*centre, top_z])}.",
@@ -352,7 +350,7 @@ def staircase_of_cubes(obs: Obs, cubes: list[str]) -> Template | None:
         checks.append({"check": "on_table", "obj": column[0], "tol": 0.01} if len(column) == 1
                       else {"check": "stack", "objs": column, "tol": 0.01})
     moved = [c for column in columns for c in column]
-    desc = "; ".join(f"column of {len(c)} ({_column_text(obs, c)}) at {_xy(p)}" for c, p in zip(columns, pts))
+    desc = "; ".join(f"column of {len(c)} ({column_text(obs, c)}) at {_xy(p)}" for c, p in zip(columns, pts))
     return (f"Build a staircase along {axis}: {desc}.",
             f"Columns of height {', '.join(map(str, heights))} stand {SPACING[axis]} m apart along {axis}.",
             checks + _others_unchanged(obs, moved))

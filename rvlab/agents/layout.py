@@ -18,7 +18,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
-__all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spots"]
+__all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spots",
+           "object_height"]
 
 Obs = Mapping[str, Any]
 
@@ -111,3 +112,8 @@ def free_spots(obs: Obs, n: int = 4, half: float = 0.025, spread: float = 0.1) -
             if len(spots) == n:
                 break
     return spots
+
+
+def object_height(obs: Obs, name: str) -> float:
+    """An object's height (its size along z): what stacking and resting on the table are computed from."""
+    return float((obs.get("objects") or {})[name]["size"][2])

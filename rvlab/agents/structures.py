@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import random
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 from rvlab.agents import prompts
+from rvlab.agents.ladder import column_text
 from rvlab.agents.layout import find_layout
 
 Obs = Mapping[str, Any]
@@ -49,9 +50,6 @@ def _cubes(obs: Obs) -> list[str]:
     return [n for n, o in (obs.get("objects") or {}).items() if o.get("shape", "box") == "box"]
 
 
-def _height(obs: Obs, name: str) -> float:
-    return float((obs.get("objects") or {})[name]["size"][2])
-
 
 def _xy(p: Sequence[float]) -> str:
     return prompts.fmt_vec(p, 3)
@@ -66,7 +64,7 @@ def _with_obstacles(obs: Obs, spots: Sequence[Sequence[float]]) -> dict[str, Any
 
 
 def _part(obs: Obs, part: Part, cubes: list[str], taken: list[list[float]], rng: random.Random,
-          find_layout: Callable[..., Any]) -> tuple[str, list[dict[str, Any]], list[list[float]]] | None:
+          ) -> tuple[str, list[dict[str, Any]], list[list[float]]] | None:
     """(description, checks, table spots used) for one part, or None when it does not fit."""
     pref = (rng.uniform(0.4, 0.6), rng.uniform(-0.25, 0.25))
     scene = _with_obstacles(obs, taken)
@@ -85,11 +83,7 @@ def _part(obs: Obs, part: Part, cubes: list[str], taken: list[list[float]], rng:
             return (f"place {cubes[0]} on the table at {_xy(xy)}",
                     [{"check": "near_xy", "obj": cubes[0], "xy": xy, "tol": 0.01},
                      {"check": "on_table", "obj": cubes[0], "tol": 0.01}], [xy])
-        z, parts = _height(obs, cubes[0]), [f"{cubes[0]} on the table"]
-        for name in cubes[1:]:
-            parts.append(f"then {name} on it with its centre at z {z + _height(obs, name) / 2:.3f}")
-            z += _height(obs, name)
-        return (f"build a tower at {_xy(xy)}: " + ", ".join(parts),
+        return (f"build a tower at {_xy(xy)}: " + column_text(obs, cubes, first=f"{cubes[0]} on the table"),
                 [{"check": "near_xy", "obj": cubes[0], "xy": xy, "tol": 0.01},
                  {"check": "stack", "objs": list(cubes), "tol": 0.01}], [xy])
     axis = rng.choice(("x", "y"))
@@ -121,7 +115,7 @@ def composite_proposal(obs: Obs, seed: int, min_difficulty: int = 0) -> dict[str
         texts, checks, taken, moved = [], [], [], []
         for part in parts:
             chosen, pool = pool[:part.size], pool[part.size:]
-            built = _part(obs, part, chosen, taken, rng, find_layout)
+            built = _part(obs, part, chosen, taken, rng)
             if built is None:
                 break
             text, part_checks, spots = built

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Callable
 from rvlab import events as ev
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
+from rvlab.library.required import RequiredSkills, resolve_required
 from rvlab.loop.judging import JudgingSteps
 from rvlab.loop.records import TaskStats
 
@@ -18,7 +19,9 @@ if TYPE_CHECKING:
 
 
 class AttemptSteps(JudgingSteps):
-    def _retrieve(self, proposal: TaskProposal) -> list[Any]:
+    def _retrieve(self, proposal: TaskProposal) -> tuple[list[Any], RequiredSkills]:
+        """The skills shown to the planner (search hits, then the required skills' stand-ins) and how the
+        required skills resolved."""
         self._state("retrieving", f"searching the library for skills (top {self.settings.loop.top_k})")
         found: list[Any] = []
         seen: set[str] = set()
@@ -27,13 +30,10 @@ class AttemptSteps(JudgingSteps):
         except Exception as exc:
             self.emit(ev.Notice(self._task_id, 0, "warning", f"library search failed: {exc}"))
             hits = []
-        from rvlab.library.required import resolve_required
-
         required = resolve_required(self.library, proposal.required_skills)
         if required.describe():
             self.emit(ev.Notice(self._task_id, 0, "warning" if required.unresolved else "info",
                                 f"required skills: {required.describe()}"))
-        self._required = required
         names = [h.name for h in hits] + [n for n in required.skills() if n not in {h.name for h in hits}]
         for name in names:
             if name in seen:
@@ -43,15 +43,15 @@ class AttemptSteps(JudgingSteps):
                 seen.add(name)
             except Exception:
                 continue
-        return found
+        return found, required
 
     def _attempts(self, proposal: TaskProposal, stats: TaskStats, first_attempt: int = 1,
                   feedback: list[str] | None = None) -> None:
-        skills = self._retrieve(proposal)
+        skills, required = self._retrieve(proposal)
         known = self.library.names()
         callable_skills = self.library.list()  # every skill's keywords, for validation (shown or not)
         decomposition = self._decompose(proposal, skills, callable_skills)
-        stats.required_unresolved = list(self._required.unresolved) if self._required is not None else []
+        stats.required_unresolved = list(required.unresolved)
         shown = {s.name for s in skills}
         for name in decomposition.shown_skills():  # a learned skill a sub-goal calls is shown, retrieved or not
             if name not in shown:

@@ -58,7 +58,6 @@ class LearningLoop(ProposingSteps, AttemptSteps):
         self.home_scene: tuple[str, int | None] = (settings.sim.scene, settings.sim.seed)  # a given task's default
         self.switch_world: Callable[[str, int | None], None] | None = None
         self._decomposition: Any = None  # the current task's sub-goals (rvlab.agents.decompose)
-        self._required: Any = None  # the current task's required skills, resolved (rvlab.library.required)
         self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
         self.llm_time = LLMTime()  # what the server said about each call's time (a resume seeds it)
         self.stop_reason = ""  # set when an error ended the run early (in the summary as `stopped`)

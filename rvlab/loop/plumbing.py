@@ -68,7 +68,6 @@ class LoopBase:
     _task_id: int
     _attempt: int
     _decomposition: Any
-    _required: Any
 
     def emit(self, event: ev.Event) -> None:
         self.record(event)

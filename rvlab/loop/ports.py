@@ -50,8 +50,6 @@ class Runner(Protocol):
 class Embedder(Protocol):
     def embed_one(self, text: str) -> Sequence[float]: ...
 
-    def embed(self, texts: Sequence[str]) -> Sequence[Sequence[float]]: ...
-
 
 class StoredSkill(Protocol):
     """`rvlab.library.records.SkillRecord`, as far as the loop reads one it stored."""

@@ -28,7 +28,9 @@ class ProposingSteps(LoopBase):
             self.emit(ev.Notice(self._task_id, 0, "info", "the ladder is done for this scene: the curriculum now "
                                 "proposes tasks that build on the library"))
         self._state("proposing", "asking the curriculum for the next task")
-        past_ladder = request == "" and ladder_done(obs, self.memory.completed, self.memory.failed)
+        # with loop.curriculum = ladder, getting here without a request means the ladder has just run out
+        past_ladder = not request and (self.settings.loop.curriculum == "ladder" or
+                                       ladder_done(obs, self.memory.completed, self.memory.failed))
         result = self.curriculum.propose(obs, self._library_summary(), self.memory.completed, self.memory.failed,
                                          request=request, on_token=self._token("curriculum"),
                                          similar=None if request else self._most_similar_completed,
@@ -103,7 +105,7 @@ class ProposingSteps(LoopBase):
         try:
             embedder = self.library.embedder
             query = embedder.embed_one(description)
-            vectors = embedder.embed([str(t["description"]) for t in done])
+            vectors = [embedder.embed_one(str(t["description"])) for t in done]  # cached: asked again each re-ask
         except Exception as exc:  # novelty is then judged by name only; say so once per proposal
             self.emit(ev.Notice(self._task_id, 0, "warning", f"novelty by meaning unavailable: {exc}"))
             return "", 0.0
