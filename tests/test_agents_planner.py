@@ -221,3 +221,28 @@ def test_learned_skills_the_sub_goals_call_are_listed_first():
     text = build_prompt(task, scene(), [row, place], decomposition=seeded)
     listed = text[text.index("## Skills you can call"):text.index("## Task")]
     assert listed.index("arrange_three(") < listed.index("place_one(")  # the seed call: retrieval order kept
+
+
+def test_when_one_learned_skill_does_every_sub_goal_the_example_calls_it_instead_of_a_loop():
+    """Shown the flat pick-and-place loop, the 1.5B model copied the loop in every recorded task whose sub-goals
+    offered one call of a learned skill: the example is then a skill that makes that one call (with the learned
+    skill's own defaults, not this task's values); any other composite task keeps the loop example."""
+    from rvlab.agents.decompose import Decomposition, SubGoal
+    from rvlab.agents.planner import build_prompt
+
+    row = prompts.SkillInfo("arrange_in_row", params={"cube_names": ["cube_red", "cube_green"],
+                                                      "targets": [[0.35, 0.11], [0.43, 0.11]]},
+                            description="Set cubes down in a row.")
+    task = {"name": "t", "description": "Put cube_blue at 0.4, 0.2 and cube_yellow at 0.5, 0.2.", "checks": [
+        {"check": "near_xy", "obj": "cube_blue", "xy": [0.4, 0.2]},
+        {"check": "near_xy", "obj": "cube_yellow", "xy": [0.5, 0.2]}]}
+    goals = [SubGoal(1, "cube_blue", "place", [0.4, 0.2, 0.025], covered_by="arrange_in_row"),
+             SubGoal(2, "cube_yellow", "place", [0.5, 0.2, 0.025], covered_by="arrange_in_row")]
+    whole = Decomposition(goals, whole_call='skills.call("arrange_in_row", cube_names=["cube_blue", "cube_yellow"], '
+                                            'targets=[[0.4, 0.2], [0.5, 0.2]])', whole_by="arrange_in_row")
+    example = prompts.sections(build_prompt(task, OBS, [SEED_SKILL, row], decomposition=whole))["good example"]
+    assert 'skills.call("arrange_in_row", cube_names=cube_names, targets=targets)' in example
+    assert 'cube_names=["cube_red", "cube_green"], targets=[[0.35, 0.11], [0.43, 0.11]]' in example
+    assert "pick_and_place_cube" not in example and "cube_blue" not in example
+    loop = prompts.sections(build_prompt(task, OBS, [SEED_SKILL, row], decomposition=Decomposition(goals)))
+    assert 'skills.call("pick_and_place_cube"' in loop["good example"]

@@ -60,3 +60,33 @@ def test_steps_example_accepts_two_and_three_element_targets(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["returned"] is True, (data["error"], data["logs"])
     assert abs(data["post"]["objects"]["cube_red"]["position"][2] - 0.075) < 0.005
+
+
+def test_composition_example_calls_the_learned_skill_once_and_runs_against_it(tmp_path, capsys):
+    """The example shown when one learned skill does every sub-goal: rendered from that skill's signature, it
+    passes static validation knowing the skill, and run in the sandbox against a library holding it (here the
+    several-cubes example stored as a skill) it moves the cubes through that one call and returns True."""
+    from rvlab.agents.planner import composition_example
+
+    row = SkillInfo("place_cubes_at_targets", params={"cube_names": ["cube_red", "cube_green", "cube_blue"],
+                                                      "targets": [[0.4, 0.1], [0.465, 0.1], [0.4325, 0.1, 0.075]]})
+    code = composition_example(row)
+    assert code is not None and code.count('skills.call("place_cubes_at_targets"') == 1
+    assert "pick_and_place_cube" not in code
+    assert validate_skill(code, known_objects=["cube_red", "cube_green", "cube_blue", "cube_yellow", "box"],
+                          skills=[PICK_AND_PLACE, row]).problems == []
+    home = str(tmp_path / "home")
+    assert main(["--home", home, "skills", "add", str(EXAMPLES_DIR / "line.py"), "--no-verify"]) == 0
+    example = tmp_path / "compose.py"
+    example.write_text(code)
+    capsys.readouterr()
+    assert main(["--home", home, "exec", str(example), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["ended"] == "returned" and data["returned"] is True, (data["error"], data["logs"])
+    assert abs(data["post"]["objects"]["cube_blue"]["position"][2] - 0.075) < 0.005
+
+
+def test_no_composition_example_for_a_skill_without_a_names_and_targets_signature():
+    from rvlab.agents.planner import composition_example
+
+    assert composition_example(PICK_AND_PLACE) is None

@@ -353,7 +353,7 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
     return f'skills.call("{name}", {body})'
 
 
-def _sequence_params(skill: Any) -> tuple[str, str, list[str], list[list[float]]] | None:
+def sequence_params(skill: Any) -> tuple[str, str, list[str], list[list[float]]] | None:
     """(names keyword, targets keyword, their defaults) when run() takes a list of object names and a list of
     targets of the same length, each target an [x, y] or [x, y, z] of numbers."""
     params = _params(skill)
@@ -371,12 +371,12 @@ def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill
     """One `skills.call(...)` of a learned skill that does every step, or None.
 
     It does when it was learned on a task that moved several objects, its parameters are the names and the
-    targets (`_sequence_params`), its defaults are that task's objects with their checked targets (so the skill
+    targets (`sequence_params`), its defaults are that task's objects with their checked targets (so the skill
     moved each name to the target beside it), and each step's target is one the skill's targets can say: an
     [x, y] default sets an object on the table, an [x, y, z] one sets its centre, so a skill that only ever took
     [x, y] cannot put a cube on another."""
     task = _learned_task(skill)
-    seq = _sequence_params(skill)
+    seq = sequence_params(skill)
     if task is None or seq is None or len(steps) < 2:
         return None
     names_kw, targets_kw, names, targets = seq

@@ -21,7 +21,7 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.proposal import TaskProposal
-from rvlab.agents.decompose import Decomposition
+from rvlab.agents.decompose import Decomposition, sequence_params
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
 from rvlab.agents.naming import complete_metadata
@@ -124,18 +124,50 @@ def example_code(name: str) -> str:
     return prompts.load_example(name).rstrip() + "\n"
 
 
+COMPOSE_TEMPLATE = "compose.tmpl"
+
+
+def composition_example(skill: Any) -> str | None:
+    """The few-shot example for a task one learned skill does in one call (`Decomposition.whole_call`): a skill
+    whose run() is that one call and a check, with the learned skill's own keywords and defaults (the task it
+    was verified on), never this task's values.
+
+    Why: a small model copies the example's structure. Shown the flat loop over pick_and_place_cube, it copied
+    the loop in all six recorded tasks whose sub-goals offered the one call, so no learned skill called another.
+    Built from the library skill's signature (any sequence skill), so it names no task."""
+    seq = sequence_params(skill)
+    if seq is None:
+        return None
+    names_kw, targets_kw, names, targets = seq
+    template = prompts.load_example_template(COMPOSE_TEMPLATE)
+    return prompts.render_text(template, {"skill": prompts.SkillInfo.from_any(skill).name, "names_kw": names_kw,
+                                          "targets_kw": targets_kw, "names": prompts.literal(names),
+                                          "targets": prompts.literal(targets)}, COMPOSE_TEMPLATE)
+
+
+def _example(task: TaskProposal | Mapping[str, Any], example_mode: str, decomposition: Decomposition | None,
+             skills: Sequence[Any]) -> str:
+    if example_mode == "matched" and decomposition is not None and decomposition.whole_by:
+        whole = next((s for s in skills if prompts.SkillInfo.from_any(s).name == decomposition.whole_by), None)
+        composed = composition_example(whole) if whole is not None else None
+        if composed:
+            return composed
+    actions = [s.action for s in decomposition.subgoals] if decomposition is not None else []
+    return example_code(choose_example(task, example_mode, actions))
+
+
 def build_prompt(task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
                  feedback: Sequence[str] = (), example_mode: str = "matched",
                  decomposition: Decomposition | None = None) -> str:
     """Render `prompts/planner.txt`: API and rules (fixed), the matched example, retrieved skills, scene, task,
     its sub-goals (`rvlab.agents.decompose`), prior feedback."""
-    actions = [s.action for s in decomposition.subgoals] if decomposition is not None else []
+    skills = list(skills)
     if decomposition is not None:
-        skills = _called_first(list(skills), decomposition.shown_skills())
+        skills = _called_first(skills, decomposition.shown_skills())
     return prompts.render("planner", skills=prompts.format_skills(skills), observation=prompts.format_observation(observation),
                           task=_task_text(task), feedback=feedback_section(feedback),
                           subgoals=decomposition.prompt_text() if decomposition is not None else "",
-                          example=example_code(choose_example(task, example_mode, actions)))
+                          example=_example(task, example_mode, decomposition, skills))
 
 
 def fixed_prompt_tokens() -> int:

@@ -65,6 +65,16 @@ def load_example(name: str) -> str:
                       f"{', '.join(str(d / 'examples') for d in template_dirs())})")
 
 
+def load_example_template(filename: str) -> str:
+    """An example that is a template (`examples/<filename>`, filled in per prompt), user prompt dir first."""
+    for directory in template_dirs():
+        path = directory / "examples" / filename
+        if path.is_file():
+            return path.read_text(encoding="utf-8")
+    raise PromptError(f"example template {filename!r} not found (looked in "
+                      f"{', '.join(str(d / 'examples') for d in template_dirs())})")
+
+
 def placeholders(template: str) -> set[str]:
     """The placeholder names a template uses (`$name` and `${name}`)."""
     names: set[str] = set()
@@ -351,7 +361,8 @@ class SkillInfo:
                    tags=list(get("tags", []) or []), accepts_any_kwargs=bool(get("accepts_any_kwargs", False)))
 
 
-def _literal(value: Any) -> str:
+def literal(value: Any) -> str:
+    """A default value as Python source the way prompts show it (short floats, double-quoted strings)."""
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, float):
@@ -360,14 +371,14 @@ def _literal(value: Any) -> str:
         text = fmt_num(value, 4).rstrip("0")
         return text + "0" if text.endswith(".") else text
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_literal(v) for v in value) + "]"
+        return "[" + ", ".join(literal(v) for v in value) + "]"
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{json.dumps(str(k))}: {_literal(v)}" for k, v in value.items()) + "}"
+        return "{" + ", ".join(f"{json.dumps(str(k))}: {literal(v)}" for k, v in value.items()) + "}"
     return repr(value)
 
 
 def format_signature(skill: SkillInfo) -> str:
-    args = [f"{k}={_literal(v)}" for k, v in skill.params.items()]
+    args = [f"{k}={literal(v)}" for k, v in skill.params.items()]
     if skill.accepts_any_kwargs:
         args.append("**kwargs")
     return f"{skill.name}({', '.join(args)})"
