@@ -101,6 +101,11 @@ def format_table(summary: dict[str, Any]) -> str:
     if c and c.get("learned"):
         lines.append(f"library: {c['composed']} of {c['learned']} learned skills call a learned skill, call trees up "
                      f"to {c['max_depth']} levels")
+    r = summary.get("solved_by_reuse")
+    if r and r.get("verified"):
+        lines.append(f"reuse: {r['by_composed_skill'] + r['by_existing_skill']} of {r['verified']} verified tasks "
+                     f"solved by a composed skill ({r['by_composed_skill']}) or an existing one "
+                     f"({r['by_existing_skill']}, nothing new stored)")
     if summary.get("llm_time"):
         from rvlab.agents.llm.timing import describe_llm_time
 
@@ -122,7 +127,7 @@ def library_composition(library: Any) -> dict[str, Any] | None:
 def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
     keys = ("name", "success", "attempts", "llm_calls", "prompt_tokens", "completion_tokens", "llm_latency_s",
             "exec_wall_s", "exec_sim_s", "checks_passed", "critic_success", "skill", "checks_origin", "critic_only",
-            "failure", "scene", "seed")
+            "failure", "scene", "seed", "same_as")
     return {
         "backend": summary["backend"], "model": summary["model"], "run_id": summary["run_id"],
         "tasks": [{k: t[k] for k in keys} | {"first_attempt_success": t["first_attempt_success"],
@@ -135,7 +140,7 @@ def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
         "finished_early": summary.get("finished_early"),
         "unstored": summary.get("unstored") or [],
         "llm_latency_s": summary.get("llm_latency_s"), "llm_time": summary.get("llm_time"),
-        "composition": summary.get("composition"),
+        "composition": summary.get("composition"), "solved_by_reuse": summary.get("solved_by_reuse"),
     }
 
 
@@ -236,6 +241,9 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
         if holder is not None:
             holder.close()
     summary["composition"] = composed
+    from rvlab.runs.reuse import solved_by_reuse
+
+    summary["solved_by_reuse"] = solved_by_reuse(summary["tasks"], composed)
     table = format_table(summary)
     code, why = exit_status(summary, settings.loop.min_success)
     if as_json:

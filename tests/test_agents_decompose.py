@@ -182,3 +182,13 @@ def test_a_learned_skill_whose_default_position_cannot_be_retargeted_does_not_co
     assert d.subgoals[0].covered_by == "pick_and_place_cube"
     assert d.subgoals[0].call == ('skills.call("pick_and_place_cube", cube_name="cube_yellow", target_xy=[0.45, 0], '
                                   'target_z=0.075)')
+
+
+def test_a_swap_is_not_offered_as_one_call_of_a_sequence_skill():
+    """A swap parks one object first, so it moves twice; a sequence skill was verified moving each object once
+    and its own check judges every name at the target beside it (a recorded swap failed that way)."""
+    swap = [{"check": "near_xy", "obj": "cube_red", "xy": [0.45, 0.0]},
+            {"check": "near_xy", "obj": "cube_blue", "xy": [0.45, -0.2]}]
+    d = decompose(norm(swap), OBS, [ROW])
+    assert [s.obj for s in d.subgoals].count("cube_red") == 2
+    assert d.whole_call == "" and d.whole_by == ""

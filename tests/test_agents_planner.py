@@ -246,3 +246,25 @@ def test_when_one_learned_skill_does_every_sub_goal_the_example_calls_it_instead
     assert "pick_and_place_cube" not in example and "cube_blue" not in example
     loop = prompts.sections(build_prompt(task, OBS, [SEED_SKILL, row], decomposition=Decomposition(goals)))
     assert 'skills.call("pick_and_place_cube"' in loop["good example"]
+
+
+def test_a_names_list_that_swaps_a_task_object_for_another_is_refused_before_running():
+    """The 1.5B model took a row's targets from the task but its names from the example's defaults: it moved a
+    cube the task keeps and left the task's own. That runs wrongly, so validation names both objects."""
+    row = {"name": "row", "description": "Line up cube_red, cube_green and cube_yellow.", "checks": [
+        {"check": "near_xy", "obj": o, "xy": [0.35, y]} for o, y in
+        (("cube_red", -0.1), ("cube_green", 0.0), ("cube_yellow", 0.1))] + [
+        {"check": "unchanged", "except": ["cube_red", "cube_green", "cube_yellow"]}]}
+    wrong = '''SKILL_METADATA = {"name": "place_row", "description": "Set cubes at targets.", "tags": ["place"]}
+
+def run(robot, cube_names=["cube_red", "cube_green", "cube_blue"], targets=[[0.35, -0.1], [0.35, 0.0], [0.35, 0.1]]):
+    for name, target in zip(cube_names, targets):
+        skills.call("pick_and_place_cube", cube_name=name, target_xy=target)
+    return True
+'''
+    refused = pl.Planner.validate(wrong, row, OBS, [SEED_SKILL])
+    assert any("cube_blue, which this task does not move" in p and "leaves out cube_yellow" in p
+               for p in refused.problems), refused.problems
+    right = pl.Planner.validate(wrong.replace('"cube_blue"]', '"cube_yellow"]'), row, OBS, [SEED_SKILL])
+    assert right.problems == []
+    assert pl.mover_problems({"cube_name": "cube_blue"}, row["checks"]) == []  # only a names-and-targets list

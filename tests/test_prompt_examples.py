@@ -90,3 +90,13 @@ def test_no_composition_example_for_a_skill_without_a_names_and_targets_signatur
     from rvlab.agents.planner import composition_example
 
     assert composition_example(PICK_AND_PLACE) is None
+
+
+def test_steps_example_judges_a_cube_moved_twice_where_it_ends(tmp_path, capsys):
+    """A swap parks one cube first: the example's check must judge it at its last target, not its parking spot."""
+    names, targets = ["cube_red", "cube_blue", "cube_red"], [[0.5, 0.11, 0.025], [0.45, -0.2, 0.025], [0.45, 0.0, 0.025]]
+    code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "steps.py"), "--kwargs",
+                 json.dumps({"cube_names": names, "targets": targets}), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["returned"] is True, (data["error"], data["logs"])
+    assert abs(data["post"]["objects"]["cube_red"]["position"][1] - 0.0) < 0.01

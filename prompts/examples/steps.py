@@ -8,6 +8,7 @@ def run(robot, cube_names=["cube_yellow", "cube_red"], targets=[[0.39, 0.13, 0.0
         if not skills.call("pick_and_place_cube", cube_name=name, target_xy=target[:2], target_z=z):
             robot.log(f"pick_and_place_cube failed for {name}")
             return False
-    errors = [math.dist(robot.get_object_position(n)[:len(t)], t) for n, t in zip(cube_names, targets)]
+    final = dict(zip(cube_names, targets))  # a cube moved twice is judged where it ends
+    errors = [math.dist(robot.get_object_position(n)[:len(t)], t) for n, t in final.items()]
     robot.log(f"errors from the targets: {errors}")
     return max(errors) < 0.01

@@ -379,6 +379,9 @@ def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill
     seq = sequence_params(skill)
     if task is None or seq is None or len(steps) < 2:
         return None
+    if len({obj for obj, _, _ in steps}) != len(steps):
+        return None  # an object moved twice (parked first): the skill was verified moving each object once,
+        # and its own check judges every name at the target beside it, so a parked object fails it
     names_kw, targets_kw, names, targets = seq
     checks = [c for c in task.get("checks") or [] if ck.PREDICATES.get(str(c.get("check"))) is not None]
     moved = set(ck.moved_objects(checks))

@@ -491,5 +491,29 @@ class Planner:
         # A missing or malformed name, description or tags never costs an attempt: the store derives the
         # final name and description anyway (rvlab.library.naming).
         code = complete_metadata(code, "learned_skill", proposal.description)
-        return validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
-                              skills=_with_signatures(list(skills), callable_skills))
+        skill = validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
+                               skills=_with_signatures(list(skills), callable_skills))
+        skill.problems += mover_problems(skill.params, proposal.checks)
+        return skill
+
+
+def mover_problems(params: Mapping[str, Any], checks: Sequence[Mapping[str, Any]]) -> list[str]:
+    """A run() whose keyword parameters are a list of names and a list of targets moves every name in its
+    default list. When that list holds an object the task does not move and leaves out one it must, the skill
+    would run wrongly, so the attempt is refused before it runs, naming both.
+
+    Seen with the 1.5B model: it took the targets from the task but the names from the example's defaults,
+    moved a cube the task keeps in place and left the task's own cube where it was, three attempts running,
+    while the feedback listed only the failed checks."""
+    seq = sequence_params(prompts.SkillInfo("run", params=dict(params)))
+    moved = ck.moved_objects(checks)
+    if seq is None or not moved:
+        return []
+    names_kw, _, names, _ = seq
+    kept = [n for n in names if n not in moved]
+    missing = [m for m in moved if m not in names]
+    if not kept or not missing:
+        return []
+    return [f"run()'s default {names_kw} names {', '.join(kept)}, which this task does not move, and leaves out "
+            f"{', '.join(missing)}, which it must move: take {names_kw} from the task's sub-goals (their run() "
+            f"keyword parameters)"]

@@ -25,8 +25,20 @@ def _split_known(cls: type, data: dict[str, Any]) -> tuple[dict[str, Any], dict[
     return known, extra
 
 
+class _FlatExtra:
+    """Sidecar records keep unknown keys in `extra` and write them back flat beside the known fields, so a
+    sidecar written by a newer rvlab round-trips through an older one."""
+
+    extra: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        data = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}  # type: ignore[arg-type]
+        data.update(self.extra)
+        return data
+
+
 @dataclass
-class Provenance:
+class Provenance(_FlatExtra):
     """How a version came to be: enough to reproduce or distrust it later."""
 
     source: str = "learned"
@@ -42,10 +54,6 @@ class Provenance:
     sha256: str = ""  # of the code this provenance describes
     extra: dict[str, Any] = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
-        data = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
-        data.update(self.extra)
-        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> "Provenance":
@@ -65,7 +73,7 @@ class Provenance:
 
 
 @dataclass
-class Verification:
+class Verification(_FlatExtra):
     """The latest sandbox run of a version on a fresh scene (`rvlab skills verify`, `skills add`)."""
 
     time: float
@@ -76,10 +84,6 @@ class Verification:
     error: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
-        data = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
-        data.update(self.extra)
-        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> "Verification | None":

@@ -32,7 +32,8 @@ from typing import Any, Iterable
 from rvlab.agents.llm.timing import LLMTime
 from rvlab.runs.fold import RunFold, fold_run
 from rvlab.runs.recorder import read_jsonl
-from rvlab.runs.reuse import ReuseMetrics, SkillInfo, reuse_metrics, run_composition, run_skills, sum_compositions
+from rvlab.runs.reuse import (ReuseMetrics, SkillInfo, reuse_metrics, run_composition, run_skills, solved_by_reuse,
+                              sum_compositions, sum_solved_by_reuse)
 from rvlab.runs.rundir import SEED_LIBRARY, EvalInfo, RunDir
 
 
@@ -117,7 +118,8 @@ class RunMetrics:
             "exec_wall_s": self.total("exec_wall_s"), "exec_sim_s": self.total("exec_sim_s"),
             "verdicts": self.verdicts, "verdicts_comparable": self.comparable, "agreements": self.agreements,
             "critic_agreement": self.agreement_rate, "duration_s": self.duration_s, "interrupted": self.interrupted,
-            "reuse": self.reuse.to_dict() | {"composition": run_composition(self.skills)},
+            "reuse": self.reuse.to_dict() | {"composition": (composition := run_composition(self.skills)),
+                                             "solved_by_reuse": solved_by_reuse(self.tasks, composition)},
             "skills": [s.to_dict() for s in self.skills], "task_file": self.task_file,
             "llm_time": self.llm_time, "tasks": self.tasks,
         }
@@ -274,7 +276,10 @@ class RunSet:
             "verdicts_comparable": comparable,
             "agreements": sum(r.agreements for r in self.runs),
             "critic_agreement": _rate(sum(r.agreements for r in self.runs), comparable),
-            "reuse": reuse.to_dict() | {"composition": sum_compositions(run_composition(r.skills) for r in self.runs)},
+            "reuse": reuse.to_dict() | {
+                "composition": sum_compositions(run_composition(r.skills) for r in self.runs),
+                "solved_by_reuse": sum_solved_by_reuse(solved_by_reuse(r.tasks, run_composition(r.skills))
+                                                       for r in self.runs)},
             "llm_s_per_verified_task": llm_time["llm_s_per_verified_task"],
             "prompt_eval_s": llm_time["total"]["prompt_eval_s"], "generation_s": llm_time["total"]["generation_s"],
             "cached_share": llm_time["total"]["cached_share"],

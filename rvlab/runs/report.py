@@ -78,7 +78,15 @@ def _reuse_rows(reuses: list[dict[str, Any]]) -> list[list[str]]:
                                   for r in reuses],
         ["learned skills calling a learned skill"] + [_composed_cell(r.get("composition")) for r in reuses],
         ["composed skills: own / inlined lines"] + [_lines_cell(r.get("composition")) for r in reuses],
+        ["verified tasks solved by reuse"] + [_solved_cell(r.get("solved_by_reuse")) for r in reuses],
     ]
+
+
+def _solved_cell(s: dict[str, Any] | None) -> str:
+    if not s or not s.get("verified"):
+        return "-"
+    return (f"{s['by_composed_skill'] + s['by_existing_skill']}/{s['verified']} ({s['by_composed_skill']} by a "
+            f"composed skill, {s['by_existing_skill']} by an existing one)")
 
 
 def _composed_cell(c: dict[str, Any] | None) -> str:

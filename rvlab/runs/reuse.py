@@ -17,7 +17,7 @@ import json
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 from rvlab.runs.rundir import RunDir
 
@@ -165,3 +165,28 @@ def sum_compositions(runs: Iterable[dict[str, Any]]) -> dict[str, Any]:
     return {"learned": learned, "composed": composed, "rate": round(composed / learned, 4) if learned else 0.0,
             "max_depth": max((r["max_depth"] for r in runs), default=0),
             "skills": [s for r in runs for s in r["skills"]]}
+
+
+def solved_by_reuse(tasks: Iterable[Mapping[str, Any]], composition: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Verified tasks whose solution is the library at work: the skill stored for it calls a learned skill, or
+    its code did what a library skill already does, so nothing new was stored (`same_as`, one skill per
+    behaviour).
+
+    Why beside the composition rate: once a general skill is learned (a row of cubes at given targets), every
+    later arrangement is that skill called with other targets. Those tasks add no skill, so the rate over stored
+    skills does not see them; this figure does."""
+    composed = {str(s.get("ref", "")).split("@")[0] for s in (composition or {}).get("skills") or []}
+    verified = [t for t in tasks if t.get("success")]
+    by_composed = [str(t.get("name")) for t in verified
+                   if not t.get("same_as") and str(t.get("skill") or "").split("@")[0] in composed]
+    by_existing = [str(t.get("name")) for t in verified if t.get("same_as")]
+    return {"verified": len(verified), "by_composed_skill": len(by_composed), "by_existing_skill": len(by_existing),
+            "tasks": by_composed + by_existing}
+
+
+def sum_solved_by_reuse(parts: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
+    parts = list(parts)
+    return {"verified": sum(p["verified"] for p in parts),
+            "by_composed_skill": sum(p["by_composed_skill"] for p in parts),
+            "by_existing_skill": sum(p["by_existing_skill"] for p in parts),
+            "tasks": [t for p in parts for t in p["tasks"]]}
