@@ -45,9 +45,9 @@ def test_a_layout_where_no_target_works_is_not_retargetable_with_the_reason():
 
 
 def test_shift_leaves_values_that_are_not_targets_alone():
-    assert _shift({"a": 1}, [(0.1, 0.2)], 0.1, 0.1) == {"a": 1}
-    assert _shift([0.1, 0.2], [(0.1, 0.2)], 0.05, -0.05) == pytest.approx([0.15, 0.15])
-    assert _shift([True, 0.2], [(1.0, 0.2)], 0.05, 0.0) == [True, 0.2]
+    assert _shift({"a": 1}, [(0.1, 0.2, 0.005)], 0.1, 0.1) == {"a": 1}
+    assert _shift([0.1, 0.2], [(0.1, 0.2, 0.005)], 0.05, -0.05) == pytest.approx([0.15, 0.15])
+    assert _shift([True, 0.2], [(1.0, 0.2, 0.005)], 0.05, 0.0) == [True, 0.2]
 
 
 class _Result:
@@ -122,5 +122,18 @@ def test_verify_seeds_out_of_range_is_a_usage_error(learned_home, capsys):
 
 def test_defaults_the_model_rounded_still_move_with_their_target():
     """The 1.5B model's L-shape skill has targets=[[0.367, 0.107], ...] for a check at [0.3667, 0.1074]."""
-    assert _shift([[0.367, 0.107]], [(0.3667, 0.1074)], -0.05, 0.0) == [pytest.approx([0.317, 0.107])]
-    assert _shift([[0.38, 0.107]], [(0.3667, 0.1074)], -0.05, 0.0) == [[0.38, 0.107]]
+    assert _shift([[0.367, 0.107]], [(0.3667, 0.1074, 0.005)], -0.05, 0.0) == [pytest.approx([0.317, 0.107])]
+    assert _shift([[0.38, 0.107]], [(0.3667, 0.1074, 0.005)], -0.05, 0.0) == [[0.38, 0.107]]
+
+
+def test_a_default_within_the_checks_tolerance_of_its_target_moves_with_it():
+    """A 1.5B skill kept the example's target_xy [0.5, 0.1] for a task at [0.5, 0.11] (tolerance 0.01): it passed
+    that check, so the default is that target, and on a layout where the target moves the default moves too
+    (it was left behind, and every seeded layout ran the skill at the stale spot)."""
+    place = [{"check": "near_xy", "obj": "cube_red", "xy": [0.62, -0.25], "tol": 0.01}] + PLACE[1:]
+    learned = scene()
+    now = moved(learned, cube_green=[0.62, -0.25, 0.025], cube_red=[0.40, -0.05, 0.025])
+    _, kwargs, retargeted = retarget(place, {"target_xy": [0.62, -0.26]}, learned, now)
+    assert retargeted and kwargs["target_xy"] == pytest.approx([0.57, -0.11])
+    _, far, _ = retarget(place, {"target_xy": [0.62, -0.27]}, learned, now)  # 2 cm off: another spot
+    assert far["target_xy"] == [0.62, -0.27]

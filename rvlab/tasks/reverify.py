@@ -17,6 +17,7 @@ hand-added ones) are run with their defaults and judged by run() alone, and the 
 from __future__ import annotations
 
 import copy
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -27,7 +28,10 @@ from rvlab.agents.curriculum import geometry_problems
 PASSED, FAILED, NOT_RETARGETABLE = "passed", "failed", "not re-targetable"
 LOG_TAIL = 3
 SAME = 0.005
-"""A skill default this close to a task target (in x and y) is that target: models round the checks' numbers."""
+"""A skill default this close to a task target (in x and y) is that target: models round the checks' numbers.
+A default farther off but within the target check's own tolerance is that target too: the skill passed the
+check with it (seen: a 1.5B skill kept the example's [0.5, 0.1] for a task at [0.5, 0.11], tolerance 0.01, and
+every seeded layout then ran it at the stale spot)."""
 
 
 @dataclass
@@ -87,12 +91,15 @@ def learned_task(record: Any) -> Mapping[str, Any] | None:
 
 # ------------------------------------------------------------------------------------------- re-targeting
 
-def _absolute_targets(checks: Sequence[Mapping[str, Any]]) -> list[tuple[float, float]]:
+def _absolute_targets(checks: Sequence[Mapping[str, Any]]) -> list[tuple[float, float, float]]:
+    """(x, y, how near a default must be to count as this target) of every absolute target."""
     out = []
     for c in checks:
         spot = c.get("xy") if c.get("check") == "near_xy" else c.get("xyz") if c.get("check") == "at" else None
         if isinstance(spot, (list, tuple)) and len(spot) >= 2:
-            out.append((float(spot[0]), float(spot[1])))
+            tol = c.get("tol")
+            near = max(SAME, float(tol)) if isinstance(tol, (int, float)) and not isinstance(tol, bool) else SAME
+            out.append((float(spot[0]), float(spot[1]), near))
     return out
 
 
@@ -101,10 +108,11 @@ def _is_point(value: Any) -> bool:
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value))
 
 
-def _shift(value: Any, targets: Sequence[tuple[float, float]], dx: float, dy: float) -> Any:
+def _shift(value: Any, targets: Sequence[tuple[float, float, float]], dx: float, dy: float) -> Any:
     """`value` with every [x, y] / [x, y, z] that is one of the task's targets moved by (dx, dy)."""
     if _is_point(value):
-        if any(abs(value[0] - tx) < SAME and abs(value[1] - ty) < SAME for tx, ty in targets):
+        if any(abs(value[0] - tx) < SAME and abs(value[1] - ty) < SAME
+               or math.hypot(value[0] - tx, value[1] - ty) <= near + 1e-9 for tx, ty, near in targets):
             moved = [round(value[0] + dx, 6), round(value[1] + dy, 6), *value[2:]]
             return type(value)(moved) if isinstance(value, tuple) else moved
         return value
