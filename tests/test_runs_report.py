@@ -68,7 +68,10 @@ def test_per_run_numbers_match_hand_computed():
                               "composed_loc_mean": 6.0, "primitive_skills": 2, "primitive_loc_mean": 8.0,
                               "reused": {"pick_and_place_cube": 2}, "distinct_reused": 1,
                               # both call only the seed skill: no learned skill calls a learned one; trees 2 deep
-                              "composition": {"learned": 2, "composed": 0, "rate": 0.0, "max_depth": 2, "skills": []}}
+                              "composition": {"learned": 2, "composed": 0, "rate": 0.0, "max_depth": 2, "skills": []},
+                              # two verified tasks, neither by a composed skill nor by one already stored
+                              "solved_by_reuse": {"verified": 2, "by_composed_skill": 0, "by_existing_skill": 0,
+                                                  "tasks": []}}
 
     beta = run_metrics(BETA).to_dict()
     assert [t["skipped"] for t in beta["tasks"]] == [False, True]  # the skipped task comes from summary.json
