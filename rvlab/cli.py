@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, metavar="N", help="seed for the scene layout")
     p.add_argument("--timeout", type=float, default=None, metavar="S", help="wall-clock limit in seconds")
     p.add_argument("--json", action="store_true")
-    p.set_defaults(handler="rvlab.sandbox.commands:cmd_exec")
+    p.set_defaults(handler="rvlab.library.commands:cmd_exec")  # the sandbox command, given the library
 
     # skills
     skills = add("skills", "the skill library")

@@ -32,15 +32,7 @@ FORBIDDEN: dict[str, tuple[str, ...]] = {
 
 # Known violations, (importing module, imported module) -> why it is still there. Fix the import, then remove
 # the entry (test_known_violations_are_still_real fails until you do).
-KNOWN: dict[tuple[str, str], str] = {
-    ("rvlab.sandbox.sources", "rvlab.library.store"):
-        "issue 14: default_skill_source() opens the SkillLibrary lazily (function-local import); the library "
-        "should be handed to the sandbox as its SkillSource by the caller (loop, `rvlab exec`) instead",
-    ("rvlab.library.restore", "rvlab.agents.naming"):
-        "issue 14: doctor's restore replays the store-time SKILL_METADATA rewrite with agents.naming.set_metadata "
-        "(function-local import); set_metadata belongs below the library (e.g. library.skillfile), "
-        "with agents.naming importing it from there",
-}
+KNOWN: dict[tuple[str, str], str] = {}
 
 # Only these may import textual or rich. rvlab/cli.py is not among them: it launches the lab by name
 # ("rvlab.tui.app:cmd_lab", "rvlab.tui.serve:cmd_serve" through importlib), never importing textual itself.

@@ -47,7 +47,7 @@ def test_declarations_are_extracted() -> None:
 
 
 def test_required_arguments() -> None:
-    src = 'SKILL_METADATA = {"name": "a", "description": "d"}\ndef run(robot, target, *, mode):\n    return True\n'
+    src = 'SKILL_METADATA = {"name": "abc", "description": "d"}\ndef run(robot, target, *, mode):\n    return True\n'
     p = parse_skill(src)
     assert [(k.name, k.required) for k in p.kwargs] == [("target", True), ("mode", True)]
     assert p.tags == () and not p.accepts_any_kwargs
@@ -65,15 +65,15 @@ def test_parsing_never_executes_the_code(tmp_path) -> None:
 @pytest.mark.parametrize("src, words", [
     ("def run(robot:\n", "syntax error at line 1"),
     ("def run(robot):\n    return True\n", "no SKILL_METADATA"),
-    ('SKILL_METADATA = dict(name="a", description="d")\ndef run(robot): pass\n', "literal dict"),
+    ('SKILL_METADATA = dict(name="abc", description="d")\ndef run(robot): pass\n', "literal dict"),
     ('SKILL_METADATA = ["a"]\ndef run(robot): pass\n', "must be a dict"),
     ('SKILL_METADATA = {"name": "a b", "description": "d"}\ndef run(robot): pass\n', "must be an identifier"),
     ('SKILL_METADATA = {"name": "../x", "description": "d"}\ndef run(robot): pass\n', "must be an identifier"),
-    ('SKILL_METADATA = {"name": "a", "description": "  "}\ndef run(robot): pass\n', "non-empty string"),
-    ('SKILL_METADATA = {"name": "a", "description": "d", "tags": [1]}\ndef run(robot): pass\n', "list of strings"),
-    ('SKILL_METADATA = {"name": "a", "description": "d"}\n', "no module-level `def run"),
-    ('SKILL_METADATA = {"name": "a", "description": "d"}\ndef run(): pass\n', "robot as its first argument"),
-    ('SKILL_METADATA = {"name": "a", "description": "d"}\nasync def run(robot): pass\n', "not async"),
+    ('SKILL_METADATA = {"name": "abc", "description": "  "}\ndef run(robot): pass\n', "non-empty string"),
+    ('SKILL_METADATA = {"name": "abc", "description": "d", "tags": [1]}\ndef run(robot): pass\n', "list of strings"),
+    ('SKILL_METADATA = {"name": "abc", "description": "d"}\n', "no module-level `def run"),
+    ('SKILL_METADATA = {"name": "abc", "description": "d"}\ndef run(): pass\n', "robot as its first argument"),
+    ('SKILL_METADATA = {"name": "abc", "description": "d"}\nasync def run(robot): pass\n', "not async"),
     ("x = 1\0\n", "cannot parse"),
 ])
 def test_invalid_files_get_clear_messages(src: str, words: str) -> None:

@@ -1,4 +1,5 @@
-"""rvlab.sandbox.sources: the seed directory has one definition, and the sandbox loads without the library."""
+"""rvlab.sandbox.sources: the seed directory is the library's, the sandbox loads without the library, and
+`rvlab exec` hands the sandbox the library before the seeds (rvlab.library.commands.exec_skill_source)."""
 
 from __future__ import annotations
 
@@ -6,8 +7,9 @@ import subprocess
 import sys
 
 from rvlab.config import REPO_ROOT
+from rvlab.library.commands import exec_skill_source
 from rvlab.library.store import default_seed_dir
-from rvlab.sandbox.sources import ChainSkillSource, DirectorySkillSource, default_skill_source, seed_skills_dir
+from rvlab.sandbox.sources import ChainSkillSource, DirectorySkillSource, seed_skills_dir
 
 
 def test_seed_skills_dir_is_the_librarys_seed_dir() -> None:
@@ -28,7 +30,7 @@ class _Unopenable:
 
 
 def test_an_unopenable_library_falls_back_to_the_seeds() -> None:
-    source = default_skill_source(_Unopenable())
+    source = exec_skill_source(_Unopenable())
     assert isinstance(source, DirectorySkillSource) and source.directory == default_seed_dir()
     assert "pick_and_place_cube" in source.names()
 
@@ -37,6 +39,6 @@ def test_the_library_comes_before_the_seeds(tmp_path) -> None:
     from rvlab.config import Settings
 
     settings = Settings(home=str(tmp_path))
-    source = default_skill_source(settings)
+    source = exec_skill_source(settings)
     assert isinstance(source, ChainSkillSource)
     assert isinstance(source.sources[-1], DirectorySkillSource) and source.sources[-1].directory == default_seed_dir()

@@ -7,7 +7,9 @@ what the code does (the checks it was verified against and the skills it calls),
 carries coordinates or object names by one derived from the checks and run()'s keywords. The model's own
 name and description are kept in the provenance.
 
-Pure functions over plain data: no library, no LLM.
+Pure functions over plain data: no library, no LLM. The code is read through `rvlab.skillcode` (the one model
+of a skill's code and the one skill-name rule); the SKILL_METADATA rewrite itself, `set_metadata`, lives there
+too, below the library, because `skills doctor` replays it (library.restore).
 """
 
 from __future__ import annotations
@@ -17,7 +19,10 @@ import re
 from dataclasses import dataclass
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
-NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
+from rvlab.skillcode import CodeUnparsable, parse_code, set_metadata, valid_skill_name
+
+__all__ = ["NamingDecision", "carries_task_details", "complete_metadata", "decide_naming", "derived_description",
+           "derived_name", "run_keywords", "set_metadata", "task_specific"]
 _NUMBER_WORDS = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six"}
 _COORDS = re.compile(r"[\[(]\s*-?\d+(?:\.\d+)?(?:\s*,\s*-?\d+(?:\.\d+)?)+\s*[\])]|\b-?\d+\.\d+\s*(?:m\b)?")
 
@@ -46,7 +51,7 @@ class NamingDecision:
 
 def task_specific(name: str, object_names: Collection[str], colours: Collection[str], task_name: str = "") -> str:
     """Why `name` names one task rather than a behaviour ("" when it is generic)."""
-    if not NAME_RE.match(name or ""):
+    if not valid_skill_name(name or ""):
         return "not a snake_case name"
     tokens = name.split("_")
     named = sorted({o for o in object_names if o != "box" and o in name} | {c for c in colours if c in tokens})
@@ -137,44 +142,11 @@ def decide_naming(name: str, description: str, *, params: Sequence[str], calls: 
 def run_keywords(source: str) -> list[str]:
     """run()'s keyword names (after `robot`), for the clash rule; [] when unreadable."""
     try:
-        tree = ast.parse(source)
-    except SyntaxError:
+        runs = parse_code(source).runs
+    except CodeUnparsable:
         return []
-    for node in tree.body:
-        if isinstance(node, ast.FunctionDef) and node.name == "run":
-            args = node.args.posonlyargs + node.args.args
-            return [a.arg for a in args[1:]] + [a.arg for a in node.args.kwonlyargs]
-    return []
-
-
-def _metadata_node(tree: ast.Module) -> ast.Assign | None:
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
-                                                for t in node.targets):
-            return node
-    return None
-
-
-def set_metadata(source: str, name: str | None = None, description: str | None = None,
-                 tags: list[str] | None = None) -> str:
-    """Rewrite the SKILL_METADATA literal (renamed at store time, or by a person before storing)."""
-    if not (name or description or tags):
-        return source
-    tree = ast.parse(source)
-    node = _metadata_node(tree)
-    if node is None:
-        return source
-    meta = ast.literal_eval(node.value)
-    if name:
-        meta["name"] = name
-    if description:
-        meta["description"] = description
-    if tags:
-        meta["tags"] = list(tags)
-    lines = source.splitlines(keepends=True)
-    start, end = node.lineno - 1, node.end_lineno or node.lineno
-    body = "SKILL_METADATA = {\n" + "".join(f"    {k!r}: {v!r},\n" for k, v in meta.items()) + "}\n"
-    return "".join(lines[:start]) + body + "".join(lines[end:])
+    first = next((r for r in runs if not r.is_async), None)  # the first plain `def run`, as this always read it
+    return list(first.keywords) if first is not None else []
 
 
 def complete_metadata(source: str, fallback_name: str, fallback_description: str) -> str:
@@ -182,12 +154,14 @@ def complete_metadata(source: str, fallback_name: str, fallback_description: str
     cosmetic slip never costs an attempt; the store derives the final name anyway. Unparsable code and a
     non-literal SKILL_METADATA are left for validation to report."""
     try:
-        tree = ast.parse(source)
-    except SyntaxError:
-        return _rebuild_broken_metadata(source, fallback_name, fallback_description)
-    node = _metadata_node(tree)
-    if node is None:
-        if not any(isinstance(n, ast.FunctionDef) and n.name == "run" for n in tree.body):
+        code = parse_code(source)
+    except CodeUnparsable as exc:
+        if isinstance(exc.error, SyntaxError):
+            return _rebuild_broken_metadata(source, fallback_name, fallback_description)
+        return source
+    decl = code.metadata
+    if decl is None:
+        if not any(not r.is_async for r in code.runs):
             return source
         meta_line = "SKILL_METADATA = " + repr({"name": fallback_name, "description": fallback_description,
                                                  "tags": []}) + "\n\n"
@@ -195,17 +169,14 @@ def complete_metadata(source: str, fallback_name: str, fallback_description: str
         at = next((i for i, line in enumerate(lines) if not line.startswith(("import ", "from ", "#")) and line.strip()),
                   0)
         return "".join(lines[:at]) + meta_line + "".join(lines[at:])
-    try:
-        meta = ast.literal_eval(node.value)
-    except (ValueError, SyntaxError, TypeError):
-        return source
-    if not isinstance(meta, dict):
+    meta = decl.mapping
+    if meta is None:  # not a literal, or not a dict
         return source
     name = meta.get("name")
-    fix_name = fallback_name if not isinstance(name, str) or not NAME_RE.match(name) else None
+    fix_name = fallback_name if not valid_skill_name(name) else None
     if isinstance(name, str) and fix_name:
         slug = re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
-        fix_name = slug if NAME_RE.match(slug) else fallback_name
+        fix_name = slug if valid_skill_name(slug) else fallback_name
     description = meta.get("description")
     fix_description = fallback_description if not isinstance(description, str) or not description.strip() else None
     tags = meta.get("tags")
@@ -231,7 +202,7 @@ def _rebuild_broken_metadata(source: str, fallback_name: str, fallback_descripti
     match = _META_NAME.search(lines[start])
     name = match.group(1) if match else fallback_name
     slug = re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
-    meta = {"name": slug if NAME_RE.match(slug) else fallback_name, "description": fallback_description,
+    meta = {"name": slug if valid_skill_name(slug) else fallback_name, "description": fallback_description,
             "tags": ["skill"]}
     fresh = "SKILL_METADATA = " + repr(meta) + "\n"
     stop = next((i for i in range(start + 1, len(lines)) if lines[i].startswith(("def ", "import ", "from ", "@",

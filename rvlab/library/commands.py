@@ -13,11 +13,14 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from rvlab.library.errors import InvalidSkill, LibraryError
 from rvlab.library.records import Provenance, SkillRecord
 from rvlab.library.store import SkillLibrary
+
+if TYPE_CHECKING:
+    from rvlab.sandbox.sources import SkillSource
 
 Handler = Callable[[argparse.Namespace, Any], int]
 
@@ -414,3 +417,28 @@ def cmd_skills_doctor(args: argparse.Namespace, settings: Any, lib: SkillLibrary
               f"{len(report.findings)} findings; library {state}"
               + ("; dry run: nothing was changed (run without --dry-run to repair)" if dry else ""))
     return 0 if report.healthy else 1
+
+
+# -- `rvlab exec`: the library behind skills.call ---------------------------------------------------------
+
+
+def exec_skill_source(settings: Any) -> SkillSource:
+    """What `skills.call` sees in `rvlab exec`: the stored library (a SkillLibrary is itself a SkillSource; a new
+    library starts from the seed skills) before the repository's seed skills, or the seeds alone when the
+    library cannot be opened. Made here, not in the sandbox: the sandbox is below the library."""
+    from rvlab.library.store import default_seed_dir
+    from rvlab.sandbox.sources import ChainSkillSource, DirectorySkillSource
+
+    seeds = DirectorySkillSource(default_seed_dir())
+    try:
+        library = SkillLibrary.from_settings(settings)
+    except Exception:  # noqa: BLE001 - unreadable library: the seeds still work
+        return seeds
+    return ChainSkillSource([library, seeds])
+
+
+def cmd_exec(args: argparse.Namespace, settings: Any) -> int:
+    """`rvlab exec SKILL.py` (`rvlab.sandbox.commands.cmd_exec`) with the library handed to the sandbox."""
+    from rvlab.sandbox.commands import cmd_exec as sandbox_exec
+
+    return sandbox_exec(args, settings, skills_for=exec_skill_source)

@@ -6,8 +6,8 @@ replace a truncated, emptied or overwritten code file. Where copies live:
 - the run directory that produced the skill (`provenance.run_id`, under the home's `runs/`): the loop writes
   the skill exactly as stored to `attempts/<task>-<n>/skill.py`; older runs have only `code.py` (and
   `generated.py`) as the planner wrote it, before the store renamed it, so those are also tried with the
-  store's SKILL_METADATA rewrite applied (`rvlab.agents.naming.set_metadata`) for the sidecar's name,
-  description and tags;
+  store's SKILL_METADATA rewrite applied (`rvlab.skillcode.set_metadata`, the one the loop uses) for the
+  sidecar's name, description and tags;
 - the repository's seed skills, for seeds (`provenance.seed_file`);
 - exports (`rvlab skills export` archives) and directories given with `doctor --from PATH`.
 
@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from rvlab.library.records import SkillRecord
+from rvlab.skillcode import set_metadata
 
 MAX_COPY_BYTES = 1_000_000  # a skill file is far smaller; bigger candidates are not read
 MAX_FILES_PER_SOURCE = 200_000
@@ -131,10 +132,8 @@ def _read(path: Path) -> Found | None:
 def _renamed(found: Found, record: SkillRecord) -> Iterator[Found]:
     """`found` with the store's metadata rewrite applied, as the loop did before storing it."""
     try:
-        from rvlab.agents.naming import set_metadata
-
         source = found.data.decode("utf-8")
-    except (ImportError, UnicodeDecodeError):
+    except UnicodeDecodeError:
         return
     variants: list[tuple[str, str, list[str] | None]] = [(record.name, record.description, None)]
     if record.tags:

@@ -2,23 +2,20 @@
 
 Skill code is untrusted (an LLM wrote it); only the sandbox may run it. Everything the library needs to
 know, the metadata, the keyword arguments `run` accepts with their defaults and the other skills it calls
-through `skills.call("name", ...)`, is recovered from the syntax tree.
+through `skills.call("name", ...)`, is recovered from the syntax tree by `rvlab.skillcode` (the one model of a
+skill's code, shared with the sandbox and the agents); this module adds the library's own checks and words
+them for `InvalidSkill`.
 """
 
 from __future__ import annotations
 
-import ast
 import hashlib
-import re
 from dataclasses import dataclass, field
 from typing import Any
 
 from rvlab.library.errors import InvalidSkill
-
-NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
-"""Skill names double as directory names and `skills.call` targets: identifiers, at most 64 characters."""
-
-_NO_DEFAULT = object()
+from rvlab.skillcode import (SKILL_NAME_RULE, CodeUnparsable, MetadataDecl, Param, RunDef, SkillCode, parse_code,
+                             valid_skill_name)
 
 
 @dataclass(frozen=True)
@@ -67,8 +64,9 @@ def sha256_text(source: str) -> str:
     return hashlib.sha256(source.encode("utf-8")).hexdigest()
 
 
-def valid_name(name: str) -> bool:
-    return bool(NAME_RE.match(name))
+valid_name = valid_skill_name
+"""The one skill-name rule (`rvlab.skillcode.SKILL_NAME_RE`): names are directory names and `skills.call`
+targets. Kept under this name for the library modules that import it from here."""
 
 
 def _jsonable(value: Any) -> Any:
@@ -84,96 +82,60 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _find_metadata(tree: ast.Module, where: str) -> dict[str, Any]:
-    for node in tree.body:
-        target: ast.expr | None = None
-        value: ast.expr | None = None
-        if isinstance(node, ast.Assign) and len(node.targets) == 1:
-            target, value = node.targets[0], node.value
-        elif isinstance(node, ast.AnnAssign) and node.value is not None:
-            target, value = node.target, node.value
-        if isinstance(target, ast.Name) and target.id == "SKILL_METADATA":
-            try:
-                meta = ast.literal_eval(value)
-            except (ValueError, SyntaxError, TypeError):
-                raise InvalidSkill(
-                    f"{where}: SKILL_METADATA must be a literal dict (strings, lists, numbers), "
-                    f"not computed at line {node.lineno}"
-                ) from None
-            if not isinstance(meta, dict):
-                raise InvalidSkill(f"{where}: SKILL_METADATA must be a dict, got {type(meta).__name__}")
-            return meta
-    raise InvalidSkill(
-        f"{where}: no SKILL_METADATA at module level; a skill declares "
-        'SKILL_METADATA = {"name": ..., "description": ..., "tags": [...]}'
-    )
+def _library_metadata(code: SkillCode, where: str) -> dict[str, Any]:
+    """The first `SKILL_METADATA = {...}` or `SKILL_METADATA: dict = {...}` (an assignment with other targets as
+    well does not count): the library's reading since its first format, kept so stored files read as before."""
+    decl: MetadataDecl | None = next((d for d in code.metadata_decls if d.annotated or not d.chained), None)
+    if decl is None:
+        raise InvalidSkill(
+            f"{where}: no SKILL_METADATA at module level; a skill declares "
+            'SKILL_METADATA = {"name": ..., "description": ..., "tags": [...]}'
+        )
+    if not decl.is_literal:
+        raise InvalidSkill(
+            f"{where}: SKILL_METADATA must be a literal dict (strings, lists, numbers), "
+            f"not computed at line {decl.span.start}"
+        )
+    if decl.mapping is None:
+        raise InvalidSkill(f"{where}: SKILL_METADATA must be a dict, got {type(decl.literal).__name__}")
+    return decl.mapping
 
 
-def _find_run(tree: ast.Module, where: str) -> ast.FunctionDef:
-    for node in tree.body:
-        if isinstance(node, ast.FunctionDef) and node.name == "run":
-            return node
-        if isinstance(node, ast.AsyncFunctionDef) and node.name == "run":
-            raise InvalidSkill(f"{where}: run must be a plain function, not async (line {node.lineno})")
-    raise InvalidSkill(f"{where}: no module-level `def run(robot, **kwargs)`")
-
-
-def _kwargs_of(run: ast.FunctionDef, where: str) -> tuple[tuple[KwargSpec, ...], bool]:
-    args = run.args
-    positional = list(args.posonlyargs) + list(args.args)
-    if not positional:
+def _library_run(code: SkillCode, where: str) -> RunDef:
+    """The first top-level `def run`; an `async def run` before it is refused (the sandbox could not call it)."""
+    if not code.runs:
+        raise InvalidSkill(f"{where}: no module-level `def run(robot, **kwargs)`")
+    run = code.runs[0]
+    if run.is_async:
+        raise InvalidSkill(f"{where}: run must be a plain function, not async (line {run.span.start})")
+    if not run.positional:
         raise InvalidSkill(f"{where}: run must take the robot as its first argument: def run(robot, ...)")
-    defaults: list[Any] = [_NO_DEFAULT] * (len(positional) - len(args.defaults)) + list(args.defaults)
-    pairs = list(zip(positional, defaults))[1:]  # skip `robot`
-    pairs += list(zip(args.kwonlyargs, args.kw_defaults))
-    specs: list[KwargSpec] = []
-    for arg, default in pairs:
-        if default is _NO_DEFAULT or default is None:
-            specs.append(KwargSpec(name=arg.arg, required=True))
-            continue
-        try:
-            specs.append(KwargSpec(name=arg.arg, default=_jsonable(ast.literal_eval(default))))
-        except (ValueError, SyntaxError, TypeError):
-            specs.append(KwargSpec(name=arg.arg, default_source=ast.unparse(default)))
-    return tuple(specs), args.kwarg is not None
+    return run
 
 
-def _calls_of(tree: ast.Module) -> tuple[str, ...]:
-    """Names passed as a string literal to `skills.call(...)` anywhere in the module, in first-seen order."""
-    seen: dict[str, None] = {}
-    for node in ast.walk(tree):
-        if not isinstance(node, ast.Call) or not node.args:
-            continue
-        func = node.func
-        if (
-            isinstance(func, ast.Attribute)
-            and func.attr == "call"
-            and isinstance(func.value, ast.Name)
-            and func.value.id == "skills"
-            and isinstance(node.args[0], ast.Constant)
-            and isinstance(node.args[0].value, str)
-        ):
-            seen.setdefault(node.args[0].value.split("@", 1)[0], None)
-    return tuple(seen)
+def _kwarg_spec(param: Param) -> KwargSpec:
+    if param.required:
+        return KwargSpec(name=param.name, required=True)
+    if param.is_literal:
+        return KwargSpec(name=param.name, default=_jsonable(param.literal))
+    return KwargSpec(name=param.name, default_source=param.default_source)
 
 
 def parse_skill(source: str, where: str = "skill") -> ParsedSkill:
     """Parse and check a skill module's declarations; raises InvalidSkill with a fix-it message."""
     try:
-        tree = ast.parse(source, filename=where)
-    except SyntaxError as exc:
-        if exc.lineno is None:  # e.g. null bytes: not a position problem
-            raise InvalidSkill(f"{where}: cannot parse: {exc.msg}") from None
-        raise InvalidSkill(f"{where}: syntax error at line {exc.lineno}: {exc.msg}") from None
-    except ValueError as exc:
-        raise InvalidSkill(f"{where}: cannot parse: {exc}") from None
-    meta = _find_metadata(tree, where)
+        code = parse_code(source)
+    except CodeUnparsable as exc:
+        error = exc.error
+        if isinstance(error, SyntaxError) and error.lineno is not None:
+            raise InvalidSkill(f"{where}: syntax error at line {error.lineno}: {error.msg}") from None
+        if isinstance(error, SyntaxError):  # no position to point at
+            raise InvalidSkill(f"{where}: cannot parse: {error.msg}") from None
+        raise InvalidSkill(f"{where}: cannot parse: {error}") from None
+    meta = _library_metadata(code, where)
     name = meta.get("name")
-    if not isinstance(name, str) or not valid_name(name):
-        raise InvalidSkill(
-            f"{where}: SKILL_METADATA['name'] must be an identifier (letters, digits, underscore; "
-            f"at most 64 characters), got {name!r}"
-        )
+    if not valid_name(name):
+        raise InvalidSkill(f"{where}: SKILL_METADATA['name'] must be an identifier of {SKILL_NAME_RULE}, got {name!r}")
     description = meta.get("description")
     if not isinstance(description, str) or not description.strip():
         raise InvalidSkill(
@@ -184,15 +146,14 @@ def parse_skill(source: str, where: str = "skill") -> ParsedSkill:
         tags = [tags]
     if not isinstance(tags, (list, tuple)) or not all(isinstance(t, str) for t in tags):
         raise InvalidSkill(f"{where}: SKILL_METADATA['tags'] must be a list of strings, got {tags!r}")
-    run = _find_run(tree, where)
-    kwargs, accepts_any = _kwargs_of(run, where)
+    run = _library_run(code, where)
     return ParsedSkill(
         name=name,
         description=" ".join(description.split()),
         tags=tuple(dict.fromkeys(t.strip() for t in tags if t.strip())),
-        kwargs=kwargs,
-        accepts_any_kwargs=accepts_any,
-        calls=_calls_of(tree),
+        kwargs=tuple(_kwarg_spec(p) for p in run.params),
+        accepts_any_kwargs=run.accepts_any,
+        calls=code.called,
         sha256=sha256_text(source),
         metadata=_jsonable(meta),
     )

@@ -10,13 +10,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from rvlab.config import Settings
 from rvlab.sandbox.result import ExecutionResult
+from rvlab.sandbox.sources import SkillSource
 
 MAX_FILE_BYTES = 1_000_000
+
+SkillsFor = Callable[[Settings], SkillSource]
+"""What `skills.call` sees in a run, made from the settings when the run starts."""
 
 
 def _usage(message: str) -> Exception:
@@ -59,20 +64,24 @@ def _json_safe(value: Any) -> Any:
 
 
 def skill_label(source: str, path: str) -> str:
-    """The skill's SKILL_METADATA name, else its file name (`my_skill.py` -> my_skill), else 'skill'."""
-    import re
-
+    """The skill's SKILL_METADATA name, else its file name (`my_skill.py` -> my_skill), else 'skill'; each only
+    when it is a skill name (`rvlab.skillcode.SKILL_NAME_RE`)."""
     from rvlab.sandbox.policy import skill_name_of
+    from rvlab.skillcode import valid_skill_name
 
     stem = Path(path).stem
-    return skill_name_of(source, default=stem if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", stem) else "skill")
+    return skill_name_of(source, default=stem if valid_skill_name(stem) else "skill")
 
 
 def exec_skill(source: str, kwargs: dict[str, Any], settings: Settings, scene: str, seed: int | None,
-               timeout_s: float | None, skill_name: str | None = None) -> ExecutionResult:
-    """Fresh world, the stored library behind skills.call, one sandboxed run."""
+               timeout_s: float | None, skill_name: str | None = None,
+               skills_for: SkillsFor | None = None) -> ExecutionResult:
+    """Fresh world, `skills_for(settings)` behind skills.call (the repository's seed skills without it), one
+    sandboxed run. The caller says where skills come from: the sandbox is below the library and never opens
+    it (`rvlab exec` hands it the library: `rvlab.library.commands.cmd_exec`). It is asked once the scene
+    has loaded, so a usage error touches no library."""
     from rvlab.sandbox.runner import SandboxRunner
-    from rvlab.sandbox.sources import default_skill_source
+    from rvlab.sandbox.sources import DirectorySkillSource, seed_skills_dir
     from rvlab.sim.scene import SceneError, load_scene
     from rvlab.sim.world import World
 
@@ -81,7 +90,7 @@ def exec_skill(source: str, kwargs: dict[str, Any], settings: Settings, scene: s
     except SceneError as exc:
         raise _usage(str(exc)) from None
     world = World(spec, seed=seed, speed=settings.sim.speed)
-    skills = default_skill_source(settings)
+    skills = skills_for(settings) if skills_for is not None else DirectorySkillSource(seed_skills_dir())
     try:
         with SandboxRunner(world, settings.sandbox, skills, warm=False) as runner:
             return runner.run(source, kwargs, skill_name, timeout_s=timeout_s)
@@ -111,7 +120,9 @@ def format_summary(result: ExecutionResult, path: str) -> str:
     return "\n".join(lines)
 
 
-def cmd_exec(args: argparse.Namespace, settings: Settings) -> int:
+def cmd_exec(args: argparse.Namespace, settings: Settings, skills_for: SkillsFor | None = None) -> int:
+    """`rvlab exec SKILL.py`; `skills_for` as in `exec_skill` (the CLI's handler, `rvlab.library.commands.cmd_exec`,
+    passes the library)."""
     source = read_skill_file(args.file)
     kwargs = parse_kwargs(getattr(args, "kwargs", "{}"))
     timeout = getattr(args, "timeout", None)
@@ -119,7 +130,8 @@ def cmd_exec(args: argparse.Namespace, settings: Settings) -> int:
         raise _usage("--timeout: must be a positive number of seconds")
     scene = getattr(args, "scene", None) or settings.sim.scene
     seed = args.seed if getattr(args, "seed", None) is not None else settings.sim.seed
-    result = exec_skill(source, kwargs, settings, scene, seed, timeout, skill_name=skill_label(source, args.file))
+    result = exec_skill(source, kwargs, settings, scene, seed, timeout, skill_name=skill_label(source, args.file),
+                        skills_for=skills_for)
     if getattr(args, "json", False):
         print(json.dumps(_json_safe(result.to_dict())))
     else:

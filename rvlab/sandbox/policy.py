@@ -1,4 +1,4 @@
-"""The language policy for skill code: RestrictedPython compile plus our stricter rules, and static checks.
+"""The language policy for skill code: RestrictedPython compile plus our stricter rules, and run()'s keywords.
 
 RestrictedPython rewrites attribute access, subscripts, iteration, writes and printing into calls to guard
 functions (supplied at run time by `guards.py`). On top of its rules this policy
@@ -16,34 +16,31 @@ functions (supplied at run time by `guards.py`). On top of its rules this policy
 Why not `sys.settrace`: CPython turns tracing off for good when a trace function raises, so a bare `except:`
 around the loop would silently disable the budget. Instrumenting the AST has no such hole and is cheaper.
 
-This module only imports `ast` and RestrictedPython, so the worker can import it quickly.
+This module only imports `ast`, RestrictedPython and `rvlab.skillcode` (plain `ast` too), so the worker can
+import it quickly. What a skill declares (run()'s keywords, its name) is read through `rvlab.skillcode`, the one
+model of a skill's code; the static validation that the planner and the library ask for before anything runs is
+`rvlab.sandbox.validation`.
 """
 
 from __future__ import annotations
 
 import ast
 import re
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from types import CodeType
+from typing import Any
 
 from RestrictedPython import compile_restricted_exec
 from RestrictedPython.transformer import RestrictingNodeTransformer, copy_locations
+
+from rvlab.skillcode import CodeUnparsable, parse_code, valid_skill_name
 
 MAX_SOURCE_CHARS = 200_000
 ALLOWED_IMPORTS = ("math",)
 STEP_FUNC = "_step_"
 STEP_VALUE_FUNC = "_stepv_"
 STEP_HANDLER_FUNC = "_steph_"  # at the top of except/finally blocks: handling an exception costs more steps
-
-# The robot methods as documented in docs/ARCHITECTURE.md. At run time the runner sends the real
-# `RobotAPI.METHODS`; this copy is only the default for static validation without the simulator.
-DEFAULT_ROBOT_METHODS = (
-    "move_ee", "open_gripper", "close_gripper", "wait", "get_object_position", "get_object_pose",
-    "list_objects", "get_ee_position", "get_gripper_width", "get_box_position", "get_observation", "log",
-)
-OBJECT_NAME_METHODS = ("get_object_position", "get_object_pose")
-SKILLS_METHODS = ("list", "has", "call")
 
 # Names skill code may not even mention, with what to do instead.
 FORBIDDEN_NAMES: dict[str, str] = {
@@ -269,40 +266,17 @@ class SkillSignature:
         return ", ".join(parts) if parts else "no keyword arguments"
 
 
-def _find_run(tree: ast.Module) -> ast.FunctionDef | None:
-    found = None
-    for stmt in tree.body:
-        if isinstance(stmt, ast.FunctionDef) and stmt.name == "run":
-            found = stmt  # the last definition wins, as at run time
-    return found
-
-
-def signature_of(func: ast.FunctionDef | ast.Lambda) -> SkillSignature:
-    args = func.args
-    positional = list(args.posonlyargs) + list(args.args)
-    robot = positional[0].arg if positional else None
-    rest = positional[1:]
-    defaults = list(args.defaults)
-    # defaults align with the tail of the positional parameters
-    pad: list[ast.expr | None] = [None] * (len(positional) - len(defaults)) + defaults  # type: ignore[list-item]
-    params: dict[str, str | None] = {}
-    for arg, default in zip(rest, pad[1:]):
-        params[arg.arg] = None if default is None else ast.unparse(default)
-    for arg, default in zip(args.kwonlyargs, args.kw_defaults):
-        params[arg.arg] = None if default is None else ast.unparse(default)
-    return SkillSignature(params=params, accepts_any=args.kwarg is not None, robot_param=robot)
-
-
 def skill_signature(source: str) -> SkillSignature:
-    """Parse `source` and describe its run(); ValueError when it does not parse or has no run()."""
+    """Describe the run() the sandbox would call (the last `def run`); ValueError when the source does not
+    parse or has no run()."""
     try:
-        tree = ast.parse(source)
-    except (SyntaxError, ValueError, RecursionError, MemoryError) as exc:
-        raise ValueError(f"skill source does not parse: {exc}") from None
-    run = _find_run(tree)
+        run = parse_code(source).run
+    except CodeUnparsable as exc:
+        raise ValueError(f"skill source does not parse: {exc.error}") from None
     if run is None:
         raise ValueError("skill source has no `def run(robot, **kwargs)`")
-    return signature_of(run)
+    return SkillSignature(params={p.name: p.default_source for p in run.params}, accepts_any=run.accepts_any,
+                          robot_param=run.robot)
 
 
 def accepted_kwargs(source: str) -> dict[str, str] | None:
@@ -331,210 +305,31 @@ def check_call_kwargs(skill: str, sig: SkillSignature, given: Iterable[str]) -> 
 
 
 # ---------------------------------------------------------------------------------------------------------
-# Static validation for the planner (before anything runs)
-
-KwargsLookup = Callable[[str], "Mapping[str, str] | None"]
+# The skill's name, and static validation (which lives in validation.py)
 
 
-def _literal_str(node: ast.AST | None) -> str | None:
-    if isinstance(node, ast.Constant) and isinstance(node.value, str):
-        return node.value
-    return None
+def validate_skill_source(source: str, *args: Any, **kwargs: Any) -> list[str]:
+    """`rvlab.sandbox.validation.validate_skill_source`, for the callers that import it from the policy.
 
+    Imported when called, so the worker, which imports this module on every start, never loads validation."""
+    from rvlab.sandbox.validation import validate_skill_source as validate
 
-def _metadata_problems(tree: ast.Module) -> list[str]:
-    value = None
-    line = None
-    for stmt in tree.body:
-        if isinstance(stmt, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
-                                                 for t in stmt.targets):
-            value, line = stmt.value, stmt.lineno
-    if value is None:
-        return ['missing SKILL_METADATA: add `SKILL_METADATA = {"name": "...", "description": "...", '
-                '"tags": [...]}` at the top level']
-    try:
-        meta = ast.literal_eval(value)
-    except (ValueError, SyntaxError, TypeError, RecursionError):
-        return [f"line {line}: SKILL_METADATA must be a literal dict (strings and lists only)"]
-    if not isinstance(meta, dict):
-        return [f"line {line}: SKILL_METADATA must be a dict with name, description and tags"]
-    problems = []
-    for key in ("name", "description"):
-        if not isinstance(meta.get(key), str) or not meta.get(key).strip():
-            problems.append(f"line {line}: SKILL_METADATA[{key!r}] must be a non-empty string")
-    tags = meta.get("tags")
-    if not isinstance(tags, (list, tuple)) or not all(isinstance(t, str) for t in tags):
-        problems.append(f"line {line}: SKILL_METADATA['tags'] must be a list of strings")
-    name = meta.get("name")
-    if isinstance(name, str) and name and not re.fullmatch(r"[a-z][a-z0-9_]*", name):
-        problems.append(f"line {line}: SKILL_METADATA['name'] {name!r} must be snake_case (a-z, 0-9, _)")
-    return problems
-
-
-def _run_problems(run: ast.FunctionDef | None) -> list[str]:
-    if run is None:
-        return ["missing `def run(robot, **kwargs)`: the skill's entry point"]
-    problems = []
-    args = run.args
-    positional = list(args.posonlyargs) + list(args.args)
-    if not positional:
-        problems.append(f"line {run.lineno}: run() must take the robot as its first parameter: "
-                        "`def run(robot, **kwargs)`")
-        return problems
-    if args.posonlyargs:
-        problems.append(f"line {run.lineno}: run() must not use positional-only parameters (`/`)")
-    if args.vararg is not None:
-        problems.append(f"line {run.lineno}: run() must not take *{args.vararg.arg}; skills are called "
-                        "with keyword arguments only")
-    no_default = positional[1:max(1, len(positional) - len(args.defaults))]
-    for arg in no_default:
-        problems.append(f"line {run.lineno}: parameter {arg.arg!r} of run() has no default; give every "
-                        f"parameter after robot a default, e.g. `{arg.arg}=...`, so the skill runs with no arguments")
-    for arg, default in zip(args.kwonlyargs, args.kw_defaults):
-        if default is None:
-            problems.append(f"line {run.lineno}: keyword parameter {arg.arg!r} of run() has no default")
-    return problems
-
-
-def _string_defaults(run: ast.FunctionDef | None) -> dict[str, str]:
-    if run is None:
-        return {}
-    args = run.args
-    positional = list(args.posonlyargs) + list(args.args)
-    out: dict[str, str] = {}
-    for arg, default in zip(positional[len(positional) - len(args.defaults):], args.defaults):
-        if _literal_str(default) is not None:
-            out[arg.arg] = _literal_str(default)  # type: ignore[assignment]
-    for arg, default in zip(args.kwonlyargs, args.kw_defaults):
-        if _literal_str(default) is not None:
-            out[arg.arg] = _literal_str(default)  # type: ignore[assignment]
-    return out
-
-
-def _call_target(node: ast.Call) -> tuple[str, str] | None:
-    """('robot', method) or ('skills', method) for `robot.m(...)` / `skills.m(...)` calls."""
-    func = node.func
-    if isinstance(func, ast.Attribute) and isinstance(func.value, ast.Name):
-        return func.value.id, func.attr
-    return None
-
-
-def validate_skill_source(
-    source: str,
-    known_objects: Iterable[str] | None = None,
-    known_skills: Iterable[str] | Mapping[str, Mapping[str, str] | None] | None = None,
-    skill_kwargs: KwargsLookup | None = None,
-    robot_methods: Iterable[str] | None = None,
-) -> list[str]:
-    """Problems a planner can fix before the code runs; an empty list means none were found.
-
-    Checks: compiles under the policy; SKILL_METADATA with name/description/tags; `def run(robot, **kwargs)`
-    with defaults for every other parameter; robot methods exist; literal object names passed to
-    `get_object_position/pose` are known; literal `skills.call("x", ...)` names are known and, when
-    `skill_kwargs(name)` (or a mapping `known_skills`) says what the callee accepts, keywords match.
-    """
-    problems: list[str] = []
-    try:
-        compile_skill(source, "validate")
-    except PolicyError as exc:
-        problems.extend(f"line {ln}: {msg}" if ln else msg for ln, msg in exc.problems)
-    try:
-        tree = ast.parse(source)
-    except (SyntaxError, ValueError, RecursionError, MemoryError):
-        return problems or ["the source does not parse"]
-    problems.extend(_metadata_problems(tree))
-    run = _find_run(tree)
-    problems.extend(_run_problems(run))
-
-    robot_name = "robot"
-    if run is not None:
-        positional = list(run.args.posonlyargs) + list(run.args.args)
-        if positional:
-            robot_name = positional[0].arg
-    methods = set(robot_methods or DEFAULT_ROBOT_METHODS)
-    objects = set(known_objects) if known_objects is not None else None
-    skill_names = set(known_skills) if known_skills is not None else None
-    if skill_kwargs is None and isinstance(known_skills, Mapping):
-        mapping = known_skills
-        skill_kwargs = lambda name: mapping.get(name)  # noqa: E731
-    string_params = _string_defaults(run)
-
-    def object_problem(node: ast.AST, method: str) -> str | None:
-        if objects is None:
-            return None
-        name = _literal_str(node)
-        origin = ""
-        if name is None and isinstance(node, ast.Name) and node.id in string_params:
-            name, origin = string_params[node.id], f" (the default of parameter {node.id!r})"
-        if name is not None and name not in objects:
-            return (f"line {node.lineno}: robot.{method}({name!r}){origin}: unknown object {name!r}; "
-                    f"known objects: {', '.join(sorted(objects))}")
-        return None
-
-    for node in ast.walk(tree):
-        if not isinstance(node, ast.Call):
-            continue
-        target = _call_target(node)
-        if target is None:
-            continue
-        owner, method = target
-        if owner in (robot_name, "robot"):
-            if method not in methods:
-                problems.append(f"line {node.lineno}: robot has no method {method!r}; "
-                                f"available: {', '.join(sorted(methods))}")
-            elif method in OBJECT_NAME_METHODS:
-                arg = node.args[0] if node.args else next((k.value for k in node.keywords if k.arg == "name"), None)
-                if arg is not None and (problem := object_problem(arg, method)):
-                    problems.append(problem)
-        elif owner == "skills":
-            if method not in SKILLS_METHODS:
-                problems.append(f"line {node.lineno}: skills has no method {method!r}; use skills.list(), "
-                                "skills.has(name) or skills.call(name, **kwargs)")
-                continue
-            if method != "call":
-                continue
-            callee = _literal_str(node.args[0]) if node.args else None
-            if callee is None:
-                continue
-            if skill_names is not None and callee not in skill_names:
-                known = ", ".join(sorted(skill_names)) or "none"
-                problems.append(f"line {node.lineno}: skills.call({callee!r}): no stored skill named {callee!r}; "
-                                f"known skills: {known}")
-                continue
-            if skill_kwargs is None or any(k.arg is None for k in node.keywords):
-                continue
-            accepted = skill_kwargs(callee)
-            if accepted is None:
-                continue
-            unknown = [k.arg for k in node.keywords if k.arg not in accepted]
-            if unknown:
-                described = ", ".join(f"{k}={v}" for k, v in accepted.items()) or "no keyword arguments"
-                problems.append(f"line {node.lineno}: skills.call({callee!r}) does not accept "
-                                f"{', '.join(map(repr, unknown))}; it accepts: {described}")
-    return problems
+    return validate(source, *args, **kwargs)
 
 
 def read_metadata(source: str) -> dict | None:
-    """SKILL_METADATA as a dict when it is a literal, else None (never executes anything)."""
+    """SKILL_METADATA as a dict when it is a literal, else None (never executes anything). The last assignment
+    counts: it is what the module binds when it runs."""
     try:
-        tree = ast.parse(source)
-    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        decl = parse_code(source).bound_metadata
+    except CodeUnparsable:
         return None
-    meta = None
-    for stmt in tree.body:
-        if isinstance(stmt, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
-                                                 for t in stmt.targets):
-            try:
-                meta = ast.literal_eval(stmt.value)
-            except (ValueError, SyntaxError, TypeError, RecursionError):
-                meta = None
-    return meta if isinstance(meta, dict) else None
+    return dict(decl.mapping) if decl is not None and decl.mapping is not None else None
 
 
 def skill_name_of(source: str, default: str = "skill") -> str:
-    """The skill's SKILL_METADATA name when it is a valid identifier, else `default`."""
+    """The skill's SKILL_METADATA name when it is a valid skill name (`rvlab.skillcode.SKILL_NAME_RE`), else
+    `default`."""
     meta = read_metadata(source)
     name = meta.get("name") if meta else None
-    if isinstance(name, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
-        return name
-    return default
+    return name if valid_skill_name(name) else default

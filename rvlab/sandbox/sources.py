@@ -1,17 +1,19 @@
 """Where `skills.call` finds stored skills: the library as seen from the sandbox.
 
 A `SkillSource` only has to name skills and return their source text; the sandbox compiles and runs that
-text under its own policy (stored skills are never imported directly).
+text under its own policy (stored skills are never imported directly). The sandbox never opens the library
+itself (it is below the library): whoever builds a runner hands it one, e.g. the loop's session its
+`SkillLibrary` (which is a SkillSource) and `rvlab exec` the library before the seeds
+(`rvlab.library.commands.exec_skill_source`).
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
-_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+from rvlab.skillcode import valid_skill_name
 
 
 @runtime_checkable
@@ -51,10 +53,10 @@ class DirectorySkillSource:
     def names(self) -> list[str]:
         if not self.directory.is_dir():
             return []
-        return sorted(p.stem for p in self.directory.glob("*.py") if _NAME_RE.fullmatch(p.stem))
+        return sorted(p.stem for p in self.directory.glob("*.py") if valid_skill_name(p.stem))
 
     def source(self, name: str) -> str | None:
-        if not _NAME_RE.fullmatch(name):
+        if not valid_skill_name(name):  # also what keeps a name from naming a path outside the directory
             return None
         path = self.directory / f"{name}.py"
         try:
@@ -119,24 +121,9 @@ class LibrarySkillSource:
 
 
 def seed_skills_dir() -> Path:
-    """The repository's seed skills (`skills/`): `rvlab.library.store.default_seed_dir`, the one definition; this
-    name stays for the callers that import it from the sandbox."""
-    from rvlab.library.store import default_seed_dir
+    """The repository's seed skills (`skills/`), the directory `rvlab.library.store.default_seed_dir` names too
+    (tests/test_sandbox_sources.py holds them equal): found from `rvlab.config.REPO_ROOT` here, since the sandbox
+    must not import the library."""
+    from rvlab.config import REPO_ROOT  # here: importing the sandbox stays light
 
-    return default_seed_dir()
-
-
-def default_skill_source(settings: Any) -> SkillSource:
-    """The integration point: what `skills.call` sees in `rvlab exec` and the loop.
-
-    The stored library (`rvlab.library.store.SkillLibrary` is itself a SkillSource; a new library starts
-    from the seed skills), or the repository's seed skills in `skills/` when the library cannot be opened.
-    """
-    from rvlab.library.store import SkillLibrary, default_seed_dir  # here: the sandbox loads without the library
-
-    seeds = DirectorySkillSource(default_seed_dir())
-    try:
-        library = SkillLibrary.from_settings(settings)
-    except Exception:  # noqa: BLE001 - unreadable library: the seeds still work
-        return seeds
-    return ChainSkillSource([library, seeds])
+    return REPO_ROOT / "skills"

@@ -1,8 +1,10 @@
-"""Store the verified skill: name, description and tags editable before storing."""
+"""Store the verified skill: name, description and tags editable before storing.
+
+The name a person types is checked against the one skill-name rule (`rvlab.skillcode`), the rule the loop's
+store-time naming and the library apply, so a name this dialog accepts is one the library stores.
+"""
 
 from __future__ import annotations
-
-import re
 
 from rich.text import Text
 from textual.app import ComposeResult
@@ -12,8 +14,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Input, Label, Static
 
 from rvlab.approval import StoreDecision
-
-NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
+from rvlab.skillcode import SKILL_NAME_RULE, valid_skill_name
 
 
 class StoreModal(ModalScreen[StoreDecision]):
@@ -52,9 +53,8 @@ class StoreModal(ModalScreen[StoreDecision]):
 
     def action_store(self) -> None:
         name = self.query_one("#s-name", Input).value.strip()
-        if not NAME_RE.match(name):
-            self.query_one("#s-problems", Static).update(
-                Text("✗ name: 3-60 characters, lower case letters, digits and _, starting with a letter", style="red"))
+        if not valid_skill_name(name):
+            self.query_one("#s-problems", Static).update(Text(f"✗ name: {SKILL_NAME_RULE}", style="red"))
             return
         description = self.query_one("#s-description", Input).value.strip()
         tags = [t.strip() for t in self.query_one("#s-tags", Input).value.split(",") if t.strip()]
