@@ -268,3 +268,19 @@ def run(robot, cube_names=["cube_red", "cube_green", "cube_blue"], targets=[[0.3
     right = pl.Planner.validate(wrong.replace('"cube_blue"]', '"cube_yellow"]'), row, OBS, [SEED_SKILL])
     assert right.problems == []
     assert pl.mover_problems({"cube_name": "cube_blue"}, row["checks"]) == []  # only a names-and-targets list
+
+
+def test_a_position_where_an_object_is_now_written_into_the_body_is_refused():
+    """A stored 1.5B stack skill sent its cube to target_xy=[0.55, -0.1], where the bottom cube stood when it was
+    learned: right on that layout only. run()'s defaults and the task's own targets are the task's numbers."""
+    fixed = GOOD.replace("target_xy=[bottom[0], bottom[1]]", "target_xy=[0.55, -0.1]")  # cube_green is at [0.55, -0.1]
+    problems = pl.Planner.validate(fixed, TASK, OBS, [SEED_SKILL]).problems
+    assert any("[0.55, -0.1] is where cube_green is now" in p and 'get_object_position("cube_green")' in p
+               for p in problems), problems
+    assert pl.Planner.validate(GOOD, TASK, OBS, [SEED_SKILL]).problems == []
+    swap = {"name": "swap", "description": "Swap cube_red and cube_blue.", "checks": [
+        {"check": "near_xy", "obj": "cube_red", "xy": [0.45, 0.0]}, {"check": "near_xy", "obj": "cube_blue", "xy": [0.45, -0.2]}]}
+    body = fixed.replace("[0.55, -0.1]", "[0.45, 0.0]")  # where cube_blue is now, but the task's own target
+    assert not any("is where" in p for p in pl.Planner.validate(body, swap, OBS, [SEED_SKILL]).problems)
+    default = GOOD.replace('bottom_cube="cube_green"', 'bottom_cube="cube_green", spot=[0.55, -0.1]')
+    assert not any("is where" in p for p in pl.Planner.validate(default, TASK, OBS, [SEED_SKILL]).problems)

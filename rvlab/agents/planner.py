@@ -494,7 +494,60 @@ class Planner:
         skill = validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
                                skills=_with_signatures(list(skills), callable_skills))
         skill.problems += mover_problems(skill.params, proposal.checks)
+        skill.problems += fixed_position_problems(code, observation, proposal.checks)
         return skill
+
+
+SAME_SPOT = 0.005
+"""A literal this close (in x and y) to where an object is now names that spot, not a coincidence."""
+
+
+def _point_literal(node: ast.AST) -> list[float] | None:
+    if not isinstance(node, (ast.List, ast.Tuple)) or len(node.elts) not in (2, 3):
+        return None
+    values = [_literal(e) for e in node.elts]
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return None
+    return [float(v) for v in values]
+
+
+def fixed_position_problems(code: str, observation: Obs, checks: Sequence[Mapping[str, Any]]) -> list[str]:
+    """An [x, y] or [x, y, z] literal in run()'s body at the spot where an object is now: the skill works on this
+    layout only (rule 2). run()'s defaults and the task's own targets are exempt, since those are the task's
+    numbers (a swap's targets are where the other cube is now).
+
+    Seen with the 1.5B model: a stored stack skill called pick_and_place_cube with target_xy=[0.55, -0.1], where
+    its bottom cube stood when it was learned; it passed there, failed every seeded layout, and every later task
+    that called it stacked onto empty table."""
+    try:
+        tree = ast.parse(code)
+    except SyntaxError:
+        return []
+    runs = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "run"]
+    if not runs:
+        return []
+    run = runs[-1]
+    defaults = {id(d) for d in run.args.defaults + [d for d in run.args.kw_defaults if d is not None]}
+    in_defaults = {id(n) for d in run.args.defaults + [d for d in run.args.kw_defaults if d is not None]
+                   for n in ast.walk(d)} | defaults
+    targets = [list(c.get("xy") or c.get("xyz"))[:2] for c in checks if c.get("check") in ("near_xy", "at")
+               and isinstance(c.get("xy") or c.get("xyz"), (list, tuple))]
+    objects = observation.get("objects") or {}
+    problems: list[str] = []
+    for node in ast.walk(run):
+        if id(node) in in_defaults:
+            continue
+        point = _point_literal(node)
+        if point is None or any(abs(point[0] - t[0]) < SAME_SPOT and abs(point[1] - t[1]) < SAME_SPOT for t in targets):
+            continue
+        for name, obj in objects.items():
+            x, y = obj["position"][0], obj["position"][1]
+            if abs(point[0] - x) < SAME_SPOT and abs(point[1] - y) < SAME_SPOT:
+                problems.append(f"line {node.lineno}: {prompts.literal(point)} is where {name} is now: read it at "
+                                f"run time with robot.get_object_position(\"{name}\"), so the skill works wherever "
+                                f"{name} is")
+                break
+    return problems
 
 
 def mover_problems(params: Mapping[str, Any], checks: Sequence[Mapping[str, Any]]) -> list[str]:
