@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 import sys
 
 import httpx
@@ -18,9 +19,11 @@ def test_both_backends_use_the_shared_helpers() -> None:
     for name in ("call_with_retries", "deliver", "CallbackFailed", "message_dicts", "estimate_tokens",
                  "estimate_prompt_tokens", "http_timeout", "overflow_error", "looks_like_context_overflow",
                  "role_stop", "timeout_error", "transient_status", "limits_scope"):
-        shared = getattr(transport, name)
-        assert getattr(ollama_backend, name) is shared, name
-        assert getattr(openai_backend, name) is shared, name
+        assert callable(getattr(transport, name)), name
+        for backend in (ollama_backend, openai_backend):
+            assert backend.transport is transport  # the module, not a copy of its helpers
+            assert f"transport.{name}" in Path(backend.__file__).read_text(), (backend.__name__, name)
+            assert not hasattr(backend, name), (backend.__name__, name)  # no local redefinition either
 
 
 def test_openai_backend_and_replay_do_not_load_the_ollama_client() -> None:

@@ -28,22 +28,7 @@ import pydantic  # noqa: E402
 from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix  # noqa: E402
 from rvlab.agents.llm.limits import CallLimits, LimitedTransport, LimitHit, close_stream  # noqa: E402
 from rvlab.agents.llm.timing import from_ollama  # noqa: E402
-from rvlab.agents.llm.transport import (  # noqa: E402
-    CallbackFailed,
-    RetryCallback,
-    call_with_retries,
-    deliver,
-    estimate_prompt_tokens,
-    estimate_tokens,
-    http_timeout,
-    limits_scope,
-    looks_like_context_overflow,
-    message_dicts,
-    overflow_error,
-    role_stop,
-    timeout_error,
-    transient_status,
-)
+from rvlab.agents.llm import transport  # noqa: E402
 from rvlab.config import LLMSettings  # noqa: E402
 from rvlab.textsafe import escape_surrogates  # noqa: E402
 
@@ -107,14 +92,14 @@ class OllamaBackend:
         stream: bool = True,
         backoff_s: float = 1.0,
         sleep: Callable[[float], None] = time.sleep,
-        on_retry: RetryCallback | None = None,
+        on_retry: transport.RetryCallback | None = None,
     ) -> None:
         self.llm = llm
         self.host = normalize_host(llm.ollama_host)
         self.transport: LimitedTransport | None = None
         if client is None:
             self.transport = LimitedTransport()
-            client = ollama.Client(host=self.host, timeout=http_timeout(llm.timeout_s), transport=self.transport)
+            client = ollama.Client(host=self.host, timeout=transport.http_timeout(llm.timeout_s), transport=self.transport)
         self.client = client
         self.stream = stream
         self.backoff_s = backoff_s
@@ -145,19 +130,19 @@ class OllamaBackend:
         on_token: TokenCallback | None = None,
     ) -> LLMResponse:
         model = model or self.llm.model
-        msgs = message_dicts(messages)
+        msgs = transport.message_dicts(messages)
         options: dict[str, Any] = {"temperature": temperature, "num_predict": max_tokens}
         if self.llm.ollama_num_ctx > 0:
             options["num_ctx"] = self.llm.ollama_num_ctx
-        stop = role_stop(self.llm, role)
+        stop = transport.role_stop(self.llm, role)
         if stop:
             options["stop"] = stop
         fmt = json_schema if (json_schema is not None and self.llm.structured_output) else None
         retried: list[str] = []
         started = time.monotonic()
         limits = CallLimits(self.llm, max_tokens, f"Ollama at {self.host}")
-        with limits_scope(self.transport, limits):
-            (text, final, thinking, first_token_s), attempts = call_with_retries(
+        with transport.limits_scope(self.transport, limits):
+            (text, final, thinking, first_token_s), attempts = transport.call_with_retries(
                 lambda: self._once(model, msgs, options, fmt, on_token, started, limits),
                 retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep, on_retry=self.on_retry,
                 log=retried, limits=limits,
@@ -176,10 +161,10 @@ class OllamaBackend:
         extra["server_timing"] = from_ollama(final).to_dict()
         prompt_tokens, completion_tokens = final.prompt_eval_count, final.eval_count
         if prompt_tokens is None:
-            prompt_tokens = estimate_prompt_tokens(msgs)
+            prompt_tokens = transport.estimate_prompt_tokens(msgs)
             extra["prompt_tokens_estimated"] = "rough estimate: the server reported no prompt_eval_count"
         if completion_tokens is None:
-            completion_tokens = estimate_tokens(text)
+            completion_tokens = transport.estimate_tokens(text)
             extra["completion_tokens_estimated"] = "rough estimate: the server reported no eval_count"
         if final.done_reason == "length":
             extra["truncated"] = f"output stopped at max_tokens={max_tokens}"
@@ -220,7 +205,7 @@ class OllamaBackend:
                                 first_token_s = time.monotonic() - started
                             pieces.append(piece)
                             if on_token is not None:
-                                deliver(on_token, piece)
+                                transport.deliver(on_token, piece)
                         if part.done:
                             final = part
                         limits.check_time()
@@ -233,8 +218,8 @@ class OllamaBackend:
                 thinking.append(escape_surrogates(final.message.thinking or ""))
                 limits.add_chars(len(pieces[0]) + len(thinking[0]))
                 if on_token is not None and pieces[0]:
-                    deliver(on_token, pieces[0])
-        except CallbackFailed as failed:
+                    transport.deliver(on_token, pieces[0])
+        except transport.CallbackFailed as failed:
             raise failed.original from None  # the consumer's own error (e.g. a cancel), not the server's
         except LimitHit as hit:
             raise hit.error from None
@@ -257,15 +242,15 @@ class OllamaBackend:
                f"(now {num_ctx or 'the server default'}) if {model} supports a longer context")
         prompt_count = final.prompt_eval_count or 0
         if final.done_reason == "length" and not text.strip() and not final.eval_count and not thinking:
-            raise overflow_error(self.host, f"{model} stopped ('length') before writing anything "
+            raise transport.overflow_error(self.host, f"{model} stopped ('length') before writing anything "
                                  f"(prompt_eval_count={prompt_count})", fix)
         if num_ctx and prompt_count >= num_ctx:
-            raise overflow_error(self.host, f"prompt_eval_count={prompt_count} reached num_ctx={num_ctx}", fix)
+            raise transport.overflow_error(self.host, f"prompt_eval_count={prompt_count} reached num_ctx={num_ctx}", fix)
         # Ollama truncates an over-long prompt to about half the window and answers 200; a conservative
         # estimate (5 characters a token) above the window with a smaller count means the prompt was cut.
         conservative = sum(len(m["content"]) for m in msgs) // 5
         if num_ctx and conservative > num_ctx and prompt_count < conservative:
-            raise overflow_error(self.host, f"the prompt is at least ~{conservative} tokens but num_ctx={num_ctx}; "
+            raise transport.overflow_error(self.host, f"the prompt is at least ~{conservative} tokens but num_ctx={num_ctx}; "
                                  f"Ollama kept only {prompt_count}", fix)
         if not text.strip():
             if thinking:
@@ -286,10 +271,10 @@ class OllamaBackend:
                 name = model or "MODEL"
                 return LLMError(f"model {name!r} is not available on Ollama at {host} ({detail})",
                                 f"`ollama pull {name}` (or pick a pulled model: `ollama list`)")
-            if looks_like_context_overflow(detail):
-                return overflow_error(host, detail, "shorten the prompt (lower loop.top_k) or raise "
+            if transport.looks_like_context_overflow(detail):
+                return transport.overflow_error(host, detail, "shorten the prompt (lower loop.top_k) or raise "
                                       "llm.ollama_num_ctx if the model supports a longer context")
-            if transient_status(status):
+            if transport.transient_status(status):
                 return LLMError(f"Ollama at {host} failed with status {status}: {detail}",
                                 "retry; if it persists, read the `ollama serve` log (out of memory?)", transient=True)
             if status == -1:  # an {"error": ...} line inside a stream: the runner failed mid-generation
@@ -298,7 +283,7 @@ class OllamaBackend:
             return LLMError(f"Ollama at {host} rejected the request (status {status}): {detail}",
                             "check the model name and llm settings")
         if isinstance(exc, httpx.TimeoutException):
-            return timeout_error(f"Ollama at {host}", self.llm.timeout_s, exc)
+            return transport.timeout_error(f"Ollama at {host}", self.llm.timeout_s, exc)
         if isinstance(exc, httpx.ConnectError) or (type(exc) is ConnectionError):
             return LLMError(f"cannot reach Ollama at {host}",
                             "start it with `ollama serve` (or set OLLAMA_HOST / llm.ollama_host to where it runs)")

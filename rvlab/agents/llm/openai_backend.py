@@ -28,22 +28,7 @@ import httpx  # noqa: E402
 from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback, role_models_suffix  # noqa: E402
 from rvlab.agents.llm.limits import CallLimits, LimitedTransport, LimitHit, close_stream  # noqa: E402
 from rvlab.agents.llm.timing import from_openai  # noqa: E402
-from rvlab.agents.llm.transport import (  # noqa: E402
-    CallbackFailed,
-    RetryCallback,
-    call_with_retries,
-    deliver,
-    estimate_prompt_tokens,
-    estimate_tokens,
-    http_timeout,
-    limits_scope,
-    looks_like_context_overflow,
-    message_dicts,
-    overflow_error,
-    role_stop,
-    timeout_error,
-    transient_status,
-)
+from rvlab.agents.llm import transport  # noqa: E402
 from rvlab.config import LLMSettings  # noqa: E402
 from rvlab.textsafe import escape_surrogates  # noqa: E402
 
@@ -74,7 +59,7 @@ class OpenAIBackend:
         stream: bool = True,
         backoff_s: float = 1.0,
         sleep: Callable[[float], None] = time.sleep,
-        on_retry: RetryCallback | None = None,
+        on_retry: transport.RetryCallback | None = None,
     ) -> None:
         self.llm = llm
         self.base_url = llm.openai_base_url.rstrip("/")
@@ -82,7 +67,7 @@ class OpenAIBackend:
         self.transport: LimitedTransport | None = None
         if http is None:
             self.transport = LimitedTransport()
-            http = httpx.Client(base_url=self.base_url, timeout=http_timeout(llm.timeout_s), headers=headers,
+            http = httpx.Client(base_url=self.base_url, timeout=transport.http_timeout(llm.timeout_s), headers=headers,
                                 transport=self.transport)
         self.http = http
         self.stream = stream
@@ -119,12 +104,12 @@ class OpenAIBackend:
         on_token: TokenCallback | None = None,
     ) -> LLMResponse:
         model = model or self.llm.model
-        msgs = message_dicts(messages)
+        msgs = transport.message_dicts(messages)
         body: dict[str, Any] = {"model": model, "messages": msgs, "temperature": temperature,
                                 "max_tokens": max_tokens, "stream": self.stream}
         if self.stream:
             body["stream_options"] = {"include_usage": True}
-        stop = role_stop(self.llm, role)
+        stop = transport.role_stop(self.llm, role)
         if stop:
             body["stop"] = stop[:4]  # OpenAI's API takes at most 4
         if json_schema is not None and self.llm.structured_output:
@@ -144,8 +129,8 @@ class OpenAIBackend:
                     self.unsupported.add(rej.field)
                     dropped.append(rej.field)
 
-        with limits_scope(self.transport, limits):
-            (text, usage, finish, served_model, timings), attempts = call_with_retries(
+        with transport.limits_scope(self.transport, limits):
+            (text, usage, finish, served_model, timings), attempts = transport.call_with_retries(
                 attempt, retries=self.llm.retries, backoff_s=self.backoff_s, sleep=self.sleep,
                 on_retry=self.on_retry, log=retried, limits=limits)
         latency = time.monotonic() - started
@@ -160,7 +145,7 @@ class OpenAIBackend:
         if usage and isinstance(usage.get("prompt_tokens"), int) and isinstance(usage.get("completion_tokens"), int):
             prompt_tokens, completion_tokens = usage["prompt_tokens"], usage["completion_tokens"]
         else:
-            prompt_tokens, completion_tokens = estimate_prompt_tokens(msgs), estimate_tokens(text)
+            prompt_tokens, completion_tokens = transport.estimate_prompt_tokens(msgs), transport.estimate_tokens(text)
             extra["usage_estimated"] = ESTIMATE_NOTE
         extra["server_timing"] = from_openai(usage, timings).to_dict()
         return LLMResponse(text=text, prompt_tokens=prompt_tokens, completion_tokens=completion_tokens,
@@ -188,7 +173,7 @@ class OpenAIBackend:
                 if r.status_code >= 400:
                     self._raise_status(r.status_code, r.text, model, payload)
                 text, usage, finish, served, timings = self._read_json(r, on_token, limits)
-        except CallbackFailed as failed:
+        except transport.CallbackFailed as failed:
             raise failed.original from None
         except LimitHit as hit:
             raise hit.error from None
@@ -197,7 +182,7 @@ class OpenAIBackend:
                 raise limits.deadline_error(f"the last wait ended: {type(exc).__name__}") from None
             raise self._map_transport(exc) from None
         if finish == "length" and not text.strip():
-            raise overflow_error(self.base_url, f"{model} stopped ('length') before writing anything",
+            raise transport.overflow_error(self.base_url, f"{model} stopped ('length') before writing anything",
                                  self._overflow_fix())
         if not text.strip():
             raise LLMError(f"{model} at {self.base_url} returned empty output (finish_reason={finish!r})",
@@ -241,7 +226,7 @@ class OpenAIBackend:
                 if piece:
                     pieces.append(piece)
                     if on_token is not None:
-                        deliver(on_token, piece)
+                        transport.deliver(on_token, piece)
                 finish = choice.get("finish_reason") or finish
         if not done and finish is None:
             raise LLMError(f"the stream from {self.base_url} ended early (no finish_reason, no [DONE])",
@@ -259,7 +244,7 @@ class OpenAIBackend:
         if limits is not None:
             limits.add_chars(len(text))
         if text and on_token is not None:
-            deliver(on_token, text)
+            transport.deliver(on_token, text)
         timings = data.get("timings") if isinstance(data.get("timings"), dict) else None
         return text, data.get("usage"), choice.get("finish_reason"), data.get("model") or "", timings
 
@@ -288,9 +273,9 @@ class OpenAIBackend:
                                 f"set llm.model to one the server lists (GET {where}/models)")
             return LLMError(f"{where}/chat/completions does not exist (status 404): {detail}",
                             "llm.openai_base_url usually ends in /v1 (e.g. http://127.0.0.1:8080/v1)")
-        if looks_like_context_overflow(detail):
-            return overflow_error(where, detail, self._overflow_fix())
-        if transient_status(status):
+        if transport.looks_like_context_overflow(detail):
+            return transport.overflow_error(where, detail, self._overflow_fix())
+        if transport.transient_status(status):
             return LLMError(f"the server at {where} failed with status {status}: {detail}",
                             "retry; if it persists, check the server's log", transient=True)
         return LLMError(f"the server at {where} rejected the request (status {status}): {detail}",
@@ -298,15 +283,15 @@ class OpenAIBackend:
 
     def _error_event(self, err: Any) -> LLMError:
         detail = err.get("message", str(err)) if isinstance(err, dict) else str(err)
-        if looks_like_context_overflow(detail):
-            return overflow_error(self.base_url, detail, self._overflow_fix())
+        if transport.looks_like_context_overflow(detail):
+            return transport.overflow_error(self.base_url, detail, self._overflow_fix())
         return LLMError(f"the server at {self.base_url} reported an error mid-stream: {detail}",
                         "retry; if it persists, check the server's log", transient=True)
 
     def _map_transport(self, exc: httpx.HTTPError) -> LLMError:
         where = self.base_url
         if isinstance(exc, httpx.TimeoutException):
-            return timeout_error(f"the server at {where}", self.llm.timeout_s, exc)
+            return transport.timeout_error(f"the server at {where}", self.llm.timeout_s, exc)
         if isinstance(exc, httpx.ConnectError):
             return LLMError(f"cannot reach the OpenAI-compatible server at {where}",
                             "start it (llama-server, vLLM, LM Studio, `ollama serve`) or set llm.openai_base_url")
