@@ -268,6 +268,10 @@ def run(robot, cube_names=["cube_red", "cube_green", "cube_blue"], targets=[[0.3
     right = pl.Planner.validate(wrong.replace('"cube_blue"]', '"cube_yellow"]'), row, OBS, [SEED_SKILL])
     assert right.problems == []
     assert pl.mover_problems({"cube_name": "cube_blue"}, row["checks"]) == []  # only a names-and-targets list
+    # given the sub-goals' order, the refusal quotes the names to copy (told only where to look, the model did not)
+    quoted = pl.mover_problems(refused.params, row["checks"], ["cube_red", "cube_green", "cube_yellow"])
+    assert quoted and quoted[0].endswith('use cube_names=["cube_red", "cube_green", "cube_yellow"], the sub-goals\' '
+                                         'objects in their order')
 
 
 def test_a_position_where_an_object_is_now_written_into_the_body_is_refused():

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ast
 import difflib
+import json
 import re
 from dataclasses import dataclass, field
 from typing import Any, Collection, Iterable, Mapping, Sequence
@@ -477,23 +478,25 @@ class Planner:
         text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example, decomposition)
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
-        skill = self.validate(code, task, observation, skills, known_skills, callable_skills=callable_skills)
+        skill = self.validate(code, task, observation, skills, known_skills, callable_skills=callable_skills,
+                              decomposition=decomposition)
         skill.problems = problems + skill.problems if problems else skill.problems
         return PlanResult(skill=skill, call=call)
 
     @staticmethod
     def validate(code: str, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
                  known_skills: Collection[str] | None = None, *,
-                 callable_skills: Iterable[Any] = ()) -> PlannedSkill:
+                 callable_skills: Iterable[Any] = (), decomposition: Decomposition | None = None) -> PlannedSkill:
         """The checks every piece of code gets before it runs: generated, or edited by a person. `skills` and
-        `callable_skills` as in `plan`."""
+        `callable_skills` as in `plan`; `decomposition` lets a refusal quote the sub-goals' objects."""
         proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
         # A missing or malformed name, description or tags never costs an attempt: the store derives the
         # final name and description anyway (rvlab.library.naming).
         code = complete_metadata(code, "learned_skill", proposal.description)
         skill = validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
                                skills=_with_signatures(list(skills), callable_skills))
-        skill.problems += mover_problems(skill.params, proposal.checks)
+        order = [g.obj for g in decomposition.subgoals] if decomposition is not None else []
+        skill.problems += mover_problems(skill.params, proposal.checks, order)
         skill.problems += fixed_position_problems(code, observation, proposal.checks)
         return skill
 
@@ -550,14 +553,16 @@ def fixed_position_problems(code: str, observation: Obs, checks: Sequence[Mappin
     return problems
 
 
-def mover_problems(params: Mapping[str, Any], checks: Sequence[Mapping[str, Any]]) -> list[str]:
+def mover_problems(params: Mapping[str, Any], checks: Sequence[Mapping[str, Any]],
+                   order: Sequence[str] = ()) -> list[str]:
     """A run() whose keyword parameters are a list of names and a list of targets moves every name in its
     default list. When that list holds an object the task does not move and leaves out one it must, the skill
     would run wrongly, so the attempt is refused before it runs, naming both.
 
     Seen with the 1.5B model: it took the targets from the task but the names from the example's defaults,
     moved a cube the task keeps in place and left the task's own cube where it was, three attempts running,
-    while the feedback listed only the failed checks."""
+    while the feedback listed only the failed checks; told to take the names from the sub-goals, it kept them
+    three attempts more, so the refusal quotes the sub-goals' objects as a literal to copy."""
     seq = sequence_params(prompts.SkillInfo("run", params=dict(params)))
     moved = ck.moved_objects(checks)
     if seq is None or not moved:
@@ -567,6 +572,7 @@ def mover_problems(params: Mapping[str, Any], checks: Sequence[Mapping[str, Any]
     missing = [m for m in moved if m not in names]
     if not kept or not missing:
         return []
+    fix = (f"use {names_kw}={json.dumps(list(order))}, the sub-goals' objects in their order" if order else
+           f"take {names_kw} from the task's sub-goals (their run() keyword parameters)")
     return [f"run()'s default {names_kw} names {', '.join(kept)}, which this task does not move, and leaves out "
-            f"{', '.join(missing)}, which it must move: take {names_kw} from the task's sub-goals (their run() "
-            f"keyword parameters)"]
+            f"{', '.join(missing)}, which it must move: {fix}"]

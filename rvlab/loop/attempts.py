@@ -78,7 +78,8 @@ class AttemptSteps(JudgingSteps):
             self.record.planned_code(self._task_id, attempt, planned.code)
             action, code, planned = self._review_code(
                 attempt, planned, lambda text: self.planner.validate(text, proposal, obs, skills, known,
-                                                                     callable_skills=callable_skills))
+                                                                     callable_skills=callable_skills,
+                                                                     decomposition=decomposition))
             if action == "skip":
                 stats.ended = "skipped"
                 return
