@@ -11,6 +11,11 @@ says by how much (the planner's next attempt and the report both need the number
 
 The robot is accurate to about a millimetre, so tolerances default to 1 cm and may not exceed 5 cm:
 wide tolerances were the reference system's workaround for a robot that missed by centimetres.
+
+This module is the one table, `PREDICATES`, and everything derived from it: validation and normalisation,
+evaluation, the prompt vocabulary and the JSON schema. What each predicate measures (the geometry on the
+observations, and the wording of its detail) is in rvlab.agents.check_geometry; the names callers use from there
+(`CheckError`, `half_extents_xy`, `AXES`) are re-exported here.
 """
 
 from __future__ import annotations
@@ -20,15 +25,17 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Callable, Collection, Mapping, Sequence
 
+from rvlab.agents import check_geometry as geo
+from rvlab.agents.check_geometry import AXES, CheckError, half_extents_xy
+
+__all__ = ["AXES", "ALIASES", "Arg", "CHECK_SCHEMA", "CheckError", "CheckResult", "DEFAULT_TOL", "MAX_TOL", "PREDICATES",
+           "Predicate", "all_passed", "evaluate", "evaluate_all", "format_results", "half_extents_xy", "moved_objects",
+           "normalize_check", "predicate_schema", "resolve_name", "validate_checks", "vocabulary_text"]
+
 Obs = Mapping[str, Any]
 
 DEFAULT_TOL = 0.01
 MAX_TOL = 0.05
-AXES = {"x": 0, "y": 1, "z": 2}
-
-
-class CheckError(ValueError):
-    """A check cannot be evaluated (bad arguments, object missing from the observation)."""
 
 
 @dataclass
@@ -72,235 +79,42 @@ class Predicate:
         return f"{self.name}({', '.join(parts)})"
 
 
-# --------------------------------------------------------------------------------------------- geometry
-
-def _obj(obs: Obs, name: str) -> Mapping[str, Any]:
-    objects = obs.get("objects") or {}
-    if name not in objects:
-        raise CheckError(f"object {name!r} is not in the observation; objects are {', '.join(objects) or 'none'}")
-    return objects[name]
-
-
-def _pos(obs: Obs, name: str) -> list[float]:
-    return [float(v) for v in _obj(obs, name)["position"]]
-
-
-def _size(obs: Obs, name: str) -> list[float]:
-    return [float(v) for v in _obj(obs, name).get("size", [0.05, 0.05, 0.05])]
-
-
-def half_extents_xy(o: Mapping[str, Any]) -> tuple[float, float]:
-    """Half extents of an object's axis-aligned footprint, accounting for its yaw."""
-    sx, sy = float(o.get("size", [0.05, 0.05])[0]), float(o.get("size", [0.05, 0.05])[1])
-    yaw = float(o.get("yaw", 0.0) or 0.0)
-    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
-    if o.get("shape") == "cylinder":
-        return sx / 2, sy / 2
-    return (c * sx + s * sy) / 2, (s * sx + c * sy) / 2
-
-
-def _r(v: float) -> float:
-    return round(float(v), 4)
-
-
-def _rv(vs: Sequence[float]) -> list[float]:
-    return [_r(v) for v in vs]
-
-
-def _not_held(obs: Obs, name: str) -> bool:
-    return obs.get("holding") != name
-
-
-# ------------------------------------------------------------------------------------------- predicates
-
-def _at(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    p, target, tol = _pos(post, a["obj"]), a["xyz"], a["tol"]
-    err = math.dist(p, target)
-    ok = err <= tol
-    return ok, (f"{a['obj']} at {_rv(p)}, {err:.4f} m from target {_rv(target)} "
-                f"({'<=' if ok else '>'} tol {tol})"), {"position": _rv(p), "target": _rv(target), "error": _r(err),
-                                                       "tol": tol}
-
-
-def _near_xy(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    p, target, tol = _pos(post, a["obj"]), a["xy"], a["tol"]
-    err = math.hypot(p[0] - target[0], p[1] - target[1])
-    ok = err <= tol
-    return ok, (f"{a['obj']} xy {_rv(p[:2])}, {err:.4f} m from target {_rv(target)} "
-                f"({'<=' if ok else '>'} tol {tol})"), {"position": _rv(p), "target": _rv(target), "error": _r(err),
-                                                       "tol": tol}
-
-
-def _rests_on(post: Obs, top: str, base: str, tol: float) -> tuple[bool, dict[str, Any]]:
-    to, bo = _obj(post, top), _obj(post, base)
-    pt, pb = _pos(post, top), _pos(post, base)
-    expected = (_size(post, top)[2] + _size(post, base)[2]) / 2
-    gap = pt[2] - pb[2]
-    (tx, ty), (bx, by) = half_extents_xy(to), half_extents_xy(bo)
-    overlap_x = (tx + bx) - abs(pt[0] - pb[0])
-    overlap_y = (ty + by) - abs(pt[1] - pb[1])
-    ok = abs(gap - expected) <= tol and overlap_x > 0 and overlap_y > 0
-    return ok, {"base": base, "z_gap": _r(gap), "expected_gap": _r(expected), "dx": _r(pt[0] - pb[0]),
-                "dy": _r(pt[1] - pb[1]), "overlap_x": _r(overlap_x), "overlap_y": _r(overlap_y)}
-
-
-def _on_top(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    bases = a["b"] if isinstance(a["b"], list) else [a["b"]]
-    per_base = []
-    ok = _not_held(post, a["a"])
-    for base in bases:
-        rest_ok, m = _rests_on(post, a["a"], base, a["tol"])
-        ok = ok and rest_ok
-        per_base.append(m)
-    parts = [f"on {m['base']}: z gap {m['z_gap']:.4f} (expected {m['expected_gap']:.4f} +-{a['tol']}), "
-             f"xy overlap {m['overlap_x']:.4f} x {m['overlap_y']:.4f}" for m in per_base]
-    held = "" if _not_held(post, a["a"]) else "; still held by the gripper"
-    return ok, f"{a['a']} " + "; ".join(parts) + held, {"supports": per_base, "held": not _not_held(post, a["a"]),
-                                                          "position": _rv(_pos(post, a["a"]))}
-
-
-def _in_box(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    box = post.get("box")
-    if not box:
-        raise CheckError("in_box: this scene has no box")
-    p = _pos(post, a["obj"])
-    bp, (ix, iy, wall) = box["position"], box["size"]
-    dx, dy, dz = p[0] - bp[0], p[1] - bp[1], p[2] - bp[2]
-    inside_xy = abs(dx) <= ix / 2 and abs(dy) <= iy / 2
-    below_top = -a["tol"] <= dz < wall
-    ok = inside_xy and below_top and _not_held(post, a["obj"])
-    detail = (f"{a['obj']} offset from box centre ({dx:.4f}, {dy:.4f}) vs inner half size ({ix / 2:.4f}, {iy / 2:.4f}); "
-              f"centre {dz:.4f} above the floor (wall height {wall:.4f})")
-    if not _not_held(post, a["obj"]):
-        detail += "; still held by the gripper"
-    return ok, detail, {"dx": _r(dx), "dy": _r(dy), "half_inner": [_r(ix / 2), _r(iy / 2)], "z_above_floor": _r(dz),
-                        "wall_height": _r(wall), "held": not _not_held(post, a["obj"])}
-
-
-def _aligned(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    across = 1 - AXES[a["axis"]]  # a row along x has equal y
-    values = [_pos(post, o)[across] for o in a["objs"]]
-    mean = sum(values) / len(values)
-    dev = max(abs(v - mean) for v in values)
-    ok = dev <= a["tol"]
-    other = "xy"[across]
-    return ok, (f"{', '.join(a['objs'])} along {a['axis']}: {other} values {_rv(values)}, max deviation {dev:.4f} "
-                f"({'<=' if ok else '>'} tol {a['tol']})"), {"values": _rv(values), "max_deviation": _r(dev),
-                                                            "tol": a["tol"]}
-
-
-def _spacing(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    ps = [_pos(post, o) for o in a["objs"]]
-    if a.get("axis"):
-        i = AXES[a["axis"]]
-        dists = [abs(q[i] - p[i]) for p, q in zip(ps, ps[1:])]
-    else:
-        dists = [math.hypot(q[0] - p[0], q[1] - p[1]) for p, q in zip(ps, ps[1:])]
-    err = max(abs(d - a["d"]) for d in dists)
-    ok = err <= a["tol"]
-    return ok, (f"{', '.join(a['objs'])}: neighbour distances {_rv(dists)} vs {a['d']}, max error {err:.4f} "
-                f"({'<=' if ok else '>'} tol {a['tol']})"), {"distances": _rv(dists), "max_error": _r(err),
-                                                            "tol": a["tol"]}
-
-
-def _order(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    i = AXES[a["axis"]]
-    values = [_pos(post, o)[i] for o in a["objs"]]
-    steps = [q - p for p, q in zip(values, values[1:])]
-    ok = all(s >= a["min_gap"] for s in steps)
-    return ok, (f"{', '.join(a['objs'])}: {a['axis']} = {_rv(values)} "
-                f"({'increasing' if ok else 'not increasing'} by at least {a['min_gap']})"), {
-        "values": _rv(values), "steps": _rv(steps)}
-
-
-def _unchanged_objs(a: dict[str, Any], pre: Obs) -> list[str]:
-    if a.get("objs"):
-        return list(a["objs"])
-    excluded = set(a.get("except") or [])
-    return [o for o in (pre.get("objects") or {}) if o not in excluded]
-
-
-def _unchanged(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    moved = {o: math.dist(_pos(pre, o), _pos(post, o)) for o in _unchanged_objs(a, pre)}
-    bad = {o: d for o, d in moved.items() if d > a["tol"]}
-    ok = not bad
-    detail = (f"{len(moved)} object(s) stayed within {a['tol']} m" if ok else
-              "moved: " + ", ".join(f"{o} by {d:.4f} m" for o, d in bad.items()) + f" (tol {a['tol']})")
-    return ok, detail, {"displacement": {o: _r(d) for o, d in moved.items()}, "tol": a["tol"]}
-
-
-def _lifted(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    dz = _pos(post, a["obj"])[2] - _pos(pre, a["obj"])[2]
-    ok = dz >= a["dz"]
-    return ok, f"{a['obj']} rose {dz:.4f} m ({'>=' if ok else '<'} {a['dz']})", {"dz": _r(dz), "required": a["dz"]}
-
-
-def _height_of(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    z = _pos(post, a["obj"])[2]
-    err = abs(z - a["z"])
-    ok = err <= a["tol"]
-    return ok, f"{a['obj']} centre z {z:.4f} vs {a['z']} ({'<=' if ok else '>'} tol {a['tol']})", {
-        "z": _r(z), "target": a["z"], "error": _r(err)}
-
-
-def _on_table(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    z, h = _pos(post, a["obj"])[2], _size(post, a["obj"])[2]
-    err = abs(z - h / 2)
-    ok = err <= a["tol"] and _not_held(post, a["obj"])
-    held = "" if _not_held(post, a["obj"]) else "; still held by the gripper"
-    return ok, f"{a['obj']} centre z {z:.4f}, resting on the table means {h / 2:.4f} (tol {a['tol']}){held}", {
-        "z": _r(z), "expected": _r(h / 2), "error": _r(err), "held": not _not_held(post, a["obj"])}
-
-
-def _stack(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    objs, tol = a["objs"], a["tol"]
-    ok_table, d_table, m_table = _on_table({"obj": objs[0], "tol": tol}, pre, post)
-    levels, ok = [m_table], ok_table
-    parts = [d_table]
-    for base, top in zip(objs, objs[1:]):
-        rest_ok, m = _rests_on(post, top, base, tol)
-        rest_ok = rest_ok and _not_held(post, top)
-        ok = ok and rest_ok
-        levels.append(m)
-        parts.append(f"{top} on {base}: z gap {m['z_gap']:.4f} (expected {m['expected_gap']:.4f}), "
-                     f"xy offset ({m['dx']:.4f}, {m['dy']:.4f})")
-    return ok, "; ".join(parts), {"levels": levels}
-
+# ------------------------------------------------------------------------------------------------ table
 
 PREDICATES: dict[str, Predicate] = {p.name: p for p in (
     Predicate("at", (Arg("obj", "object"), Arg("xyz", "xyz"), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "centre within tol of xyz", _at, moves=("obj",)),
+              "centre within tol of xyz", geo.at, moves=("obj",)),
     Predicate("near_xy", (Arg("obj", "object"), Arg("xy", "xy"), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "centre within tol of xy, any height", _near_xy, moves=("obj",)),
+              "centre within tol of xy, any height", geo.near_xy, moves=("obj",)),
     Predicate("on_top", (Arg("a", "object"), Arg("b", "object_or_objects"),
                          Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "a rests on b (b may be a list: a rests across all)", _on_top, moves=("a",)),
+              "a rests on b (b may be a list: a rests across all)", geo.on_top, moves=("a",)),
     Predicate("in_box", (Arg("obj", "object"), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "obj lies inside the box", _in_box,
+              "obj lies inside the box", geo.in_box,
               moves=("obj",)),
     Predicate("aligned", (Arg("objs", "objects", min_items=2), Arg("axis", "axis"),
                           Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "a straight row along axis", _aligned, moves=("objs",)),
+              "a straight row along axis", geo.aligned, moves=("objs",)),
     Predicate("spacing", (Arg("objs", "objects", min_items=2), Arg("d", "number", low=0, high=0.5),
                           Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL),
                           Arg("axis", "axis", False, None)),
-              "neighbours in list order d apart", _spacing,
+              "neighbours in list order d apart", geo.spacing,
               moves=("objs",)),
     Predicate("order", (Arg("objs", "objects", min_items=2), Arg("axis", "axis", axes=("x", "y", "z")),
                         Arg("min_gap", "number", False, 0.01, 0, 0.5)),
-              "coordinate on axis increases in list order", _order, moves=("objs",)),
+              "coordinate on axis increases in list order", geo.order, moves=("objs",)),
     Predicate("unchanged", (Arg("objs", "objects", False, None), Arg("except", "objects", False, None),
                             Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "objs (or all but except) did not move", _unchanged, goal=False),
+              "objs (or all but except) did not move", geo.unchanged, goal=False),
     Predicate("lifted", (Arg("obj", "object"), Arg("dz", "number", low=0, high=0.5)),
-              "centre rose by at least dz", _lifted, moves=("obj",)),
+              "centre rose by at least dz", geo.lifted, moves=("obj",)),
     Predicate("height_of", (Arg("obj", "object"), Arg("z", "number", low=-0.001, high=0.6),
                             Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "centre height within tol of z", _height_of, moves=("obj",)),
+              "centre height within tol of z", geo.height_of, moves=("obj",)),
     Predicate("on_table", (Arg("obj", "object"), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "resting on the table", _on_table, goal=False),
+              "resting on the table", geo.on_table, goal=False),
     Predicate("stack", (Arg("objs", "objects", min_items=2), Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)),
-              "a tower, bottom first, on the table", _stack, moves=("objs",)),
+              "a tower, bottom first, on the table", geo.stack, moves=("objs",)),
 )}
 
 ALIASES = {"predicate": "check", "type": "check", "object": "obj", "objects": "objs"}
