@@ -101,6 +101,7 @@ class MetadataDecl:
     literal: Any
     annotated: bool = False
     chained: bool = False
+    node: ast.stmt | None = field(default=None, repr=False, compare=False)  # in `SkillCode.tree`: read only
 
     @property
     def mapping(self) -> dict[str, Any] | None:
@@ -140,7 +141,7 @@ def _metadata_decl(node: ast.stmt) -> MetadataDecl | None:
         return None
     literal = _literal(value)
     is_literal = literal is not _NOT_LITERAL
-    return MetadataDecl(_span(node), is_literal, literal if is_literal else None, annotated, chained)
+    return MetadataDecl(_span(node), is_literal, literal if is_literal else None, annotated, chained, node)
 
 
 # ---- run() ----------------------------------------------------------------------------------------------------
@@ -184,6 +185,8 @@ class RunDef:
     positional_only: int = 0  # how many of `positional` come before a `/`
     vararg: str | None = None  # `*args`
     kwarg: str | None = None  # `**kwargs`
+    returns_value: bool = False  # a `return <value>` anywhere in it (nested functions included)
+    node: ast.FunctionDef | ast.AsyncFunctionDef | None = field(default=None, repr=False, compare=False)  # read only
 
     @property
     def robot(self) -> str | None:
@@ -219,6 +222,8 @@ def _run_def(node: ast.FunctionDef | ast.AsyncFunctionDef) -> RunDef:
         positional_only=len(args.posonlyargs),
         vararg=args.vararg.arg if args.vararg else None,
         kwarg=args.kwarg.arg if args.kwarg else None,
+        returns_value=any(isinstance(n, ast.Return) and n.value is not None for n in ast.walk(node)),
+        node=node,
     )
 
 
@@ -263,7 +268,7 @@ class SkillCode:
     `metadata_decls` and `runs` are every top-level SKILL_METADATA assignment and `def run`, in source order;
     `calls` every literal `skills.call`, in `ast.walk` order (breadth first: the order the library has always
     listed a skill's callees in). `tree` is the parsed module, for a consumer's own checks (the policy's walk
-    over robot calls); read it, never change it."""
+    over robot calls), and each declaration's `node` is its statement in it; read them, never change them."""
 
     source: str
     metadata_decls: tuple[MetadataDecl, ...]

@@ -15,8 +15,7 @@ import pytest
 from test_tui_support import async_test
 
 from rvlab import skillcode
-from rvlab.skillcode import (SKILL_NAME_RE, SKILL_NAME_RULE, CodeUnparsable, Span, parse_code, set_metadata,
-                             valid_skill_name)
+from rvlab.skillcode import SKILL_NAME_RE, SKILL_NAME_RULE, CodeUnparsable, parse_code, set_metadata, valid_skill_name
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -56,10 +55,10 @@ def test_parse_reads_metadata_signature_calls_and_spans() -> None:
     code = parse_code(GOOD)
     assert (code.name, code.description, code.tags) == ("stack_cubes", "Set one cube on top of another.",
                                                         ("stack", "cube"))
-    assert code.metadata_span == Span(3, 7)
-    assert code.run_span == Span(14, 16)
+    assert (code.metadata_span.start, code.metadata_span.end) == (3, 7)
+    assert (code.run_span.start, code.run_span.end) == (14, 16)
     run = code.run
-    assert run is not None and run.robot == "robot" and run.accepts_any and not run.is_async
+    assert run is not None and run.robot == "robot" and run.accepts_any and not run.is_async and run.returns_value
     assert run.keywords == ("top", "xy", "yaw", "height", "mode")
     by_name = {p.name: p for p in run.params}
     assert by_name["top"].literal == "cube_red" and by_name["top"].is_literal
@@ -79,6 +78,15 @@ def test_parsing_never_executes_anything(tmp_path) -> None:
     source = f"open({str(marker)!r}, 'w').write('x')\nraise SystemExit(3)\n" + GOOD
     assert parse_code(source).name == "stack_cubes"
     assert not marker.exists()
+
+
+def test_declarations_keep_their_statements_for_a_consumers_own_walk() -> None:
+    import ast
+
+    code = parse_code('x = "cube_rde"; SKILL_METADATA = {"name": "abc", "description": "d"}\ndef run(robot):\n    pass\n')
+    inside = [n.value for n in ast.walk(code.metadata.node) if isinstance(n, ast.Constant)]
+    assert sorted(inside) == ["abc", "d", "description", "name"]  # not "cube_rde", on the same line
+    assert code.run.node in code.tree.body and not code.run.returns_value
 
 
 def test_unparsable_code_says_why_and_where() -> None:
