@@ -83,22 +83,22 @@ def test_duplicate_code_is_not_stored_twice(lib: SkillLibrary) -> None:
 
 
 def test_resolution_prefers_the_latest_verified_version(lib: SkillLibrary) -> None:
-    lib.add(skill("s", body="return 1"), index=False)  # verified
-    lib.add(skill("s", body="return 2"), index=False, verified=None)  # never verified
-    assert lib.get("s").version == 1
-    lib.add(skill("s", body="return 3"), index=False)
-    assert lib.get("s").version == 3
-    lib.record_verification("s", 3, Verification(time=1.0, ok=False, ended="raised", error="boom"), index=False)
-    assert lib.get("s").version == 1  # v3 regressed: the latest verified one is v1 again
-    assert lib.get("s@3").status == "failed"
+    lib.add(skill("steady", body="return 1"), index=False)  # verified
+    lib.add(skill("steady", body="return 2"), index=False, verified=None)  # never verified
+    assert lib.get("steady").version == 1
+    lib.add(skill("steady", body="return 3"), index=False)
+    assert lib.get("steady").version == 3
+    lib.record_verification("steady", 3, Verification(time=1.0, ok=False, ended="raised", error="boom"), index=False)
+    assert lib.get("steady").version == 1  # v3 regressed: the latest verified one is v1 again
+    assert lib.get("steady@3").status == "failed"
 
 
 def test_skill_source_protocol(lib: SkillLibrary) -> None:
-    lib.add(skill("a"), index=False)
-    lib.add(skill("b"), index=False)
-    assert lib.names() == ["a", "b"]
-    assert "def run" in lib.source("a")
-    assert "a" in lib and "zzz" not in lib and len(lib) == 2
+    lib.add(skill("alpha"), index=False)
+    lib.add(skill("beta"), index=False)
+    assert lib.names() == ["alpha", "beta"]
+    assert "def run" in lib.source("alpha")
+    assert "alpha" in lib and "zzz" not in lib and len(lib) == 2
 
 
 def test_unknown_names_and_versions(lib: SkillLibrary) -> None:
@@ -119,31 +119,31 @@ def test_invalid_code_is_refused(lib: SkillLibrary) -> None:
 
 
 def test_record_use_counts(lib: SkillLibrary) -> None:
-    lib.add(skill("a"), index=False)
-    lib.record_use("a", ok=True)
-    lib.record_use("a", ok=False)
-    rec = lib.get("a")
+    lib.add(skill("alpha"), index=False)
+    lib.record_use("alpha", ok=True)
+    lib.record_use("alpha", ok=False)
+    rec = lib.get("alpha")
     assert (rec.uses, rec.successes) == (2, 1)
     assert lib.record_use("missing", ok=True) is None  # never raises into the loop
     assert any("missing" in p for p in lib.problems)
 
 
 def test_remove_moves_files_to_trash(lib: SkillLibrary) -> None:
-    lib.add(skill("a", body="return 1"), index=False)
-    lib.add(skill("a", body="return 2"), index=False)
-    assert [r.ref for r in lib.remove("a@1", index=False)] == ["a@1"]
-    assert lib.versions("a") == [2]
-    assert [r.ref for r in lib.remove("a", index=False)] == ["a@2"]
-    assert lib.names() == [] and not (lib.root / "skills" / "a").exists()
+    lib.add(skill("alpha", body="return 1"), index=False)
+    lib.add(skill("alpha", body="return 2"), index=False)
+    assert [r.ref for r in lib.remove("alpha@1", index=False)] == ["alpha@1"]
+    assert lib.versions("alpha") == [2]
+    assert [r.ref for r in lib.remove("alpha", index=False)] == ["alpha@2"]
+    assert lib.names() == [] and not (lib.root / "skills" / "alpha").exists()
     trashed = sorted(p.name for p in (lib.root / "trash").rglob("v*.*"))
     assert trashed == ["v1.json", "v1.py", "v2.json", "v2.py"]
     with pytest.raises(SkillNotFound):
-        lib.remove("a", index=False)
+        lib.remove("alpha", index=False)
 
 
 def test_crash_during_sidecar_write_keeps_the_old_one(lib: SkillLibrary, monkeypatch) -> None:
-    lib.add(skill("a"), index=False)
-    sidecar = lib.root / "skills" / "a" / "v1.json"
+    lib.add(skill("alpha"), index=False)
+    sidecar = lib.root / "skills" / "alpha" / "v1.json"
     before = sidecar.read_bytes()
 
     def crash(src, dst):
@@ -151,7 +151,7 @@ def test_crash_during_sidecar_write_keeps_the_old_one(lib: SkillLibrary, monkeyp
 
     monkeypatch.setattr(atomic.os, "replace", crash)
     with pytest.raises(LibraryError, match="No space left"):
-        lib.record_verification("a", 1, Verification(time=2.0, ok=False), index=False)
+        lib.record_verification("alpha", 1, Verification(time=2.0, ok=False), index=False)
     monkeypatch.undo()
     assert sidecar.read_bytes() == before
     assert not list(sidecar.parent.glob(atomic.TMP_PREFIX + "*"))  # the temp file was cleaned up
@@ -159,7 +159,7 @@ def test_crash_during_sidecar_write_keeps_the_old_one(lib: SkillLibrary, monkeyp
 
 def test_concurrent_writers_never_overwrite_a_version(lib: SkillLibrary) -> None:
     """Version numbers are claimed with an exclusive create: a stale count cannot clobber a file."""
-    path = layout.code_path(lib.root, "a", 1)
+    path = layout.code_path(lib.root, "alpha", 1)
     path.parent.mkdir(parents=True)
     assert atomic.atomic_create_bytes(path, b"first")
     assert not atomic.atomic_create_bytes(path, b"second")
@@ -167,33 +167,33 @@ def test_concurrent_writers_never_overwrite_a_version(lib: SkillLibrary) -> None
 
 
 def test_damaged_or_missing_sidecar_still_lists_the_skill(lib: SkillLibrary) -> None:
-    lib.add(skill("a", "Alpha."), index=False)
-    lib.add(skill("b", "Beta."), index=False)
-    (lib.root / "skills" / "a" / "v1.json").write_text("{ not json")
-    (lib.root / "skills" / "b" / "v1.json").unlink()
+    lib.add(skill("alpha", "Alpha."), index=False)
+    lib.add(skill("beta", "Beta."), index=False)
+    (lib.root / "skills" / "alpha" / "v1.json").write_text("{ not json")
+    (lib.root / "skills" / "beta" / "v1.json").unlink()
     recs = {r.name: r for r in lib.list()}
-    assert recs["a"].description == "Alpha." and recs["a"].provenance.source == "recovered"
-    assert recs["b"].description == "Beta."
+    assert recs["alpha"].description == "Alpha." and recs["alpha"].provenance.source == "recovered"
+    assert recs["beta"].description == "Beta."
     assert any("not readable JSON" in p for p in lib.problems) and any("sidecar missing" in p for p in lib.problems)
-    assert "def run" in lib.source("a")
+    assert "def run" in lib.source("alpha")
 
 
 def test_sidecar_without_code_is_not_a_version(lib: SkillLibrary) -> None:
-    lib.add(skill("a"), index=False)
-    shutil.copy(lib.root / "skills" / "a" / "v1.json", lib.root / "skills" / "a" / "v2.json")
-    assert lib.versions("a") == [1]
-    (lib.root / "skills" / "a" / "v1.py").unlink()  # the code file is gone
-    assert lib.names() == [] and lib.source("a") is None
+    lib.add(skill("alpha"), index=False)
+    shutil.copy(lib.root / "skills" / "alpha" / "v1.json", lib.root / "skills" / "alpha" / "v2.json")
+    assert lib.versions("alpha") == [1]
+    (lib.root / "skills" / "alpha" / "v1.py").unlink()  # the code file is gone
+    assert lib.names() == [] and lib.source("alpha") is None
     with pytest.raises(SkillNotFound):
-        lib.get("a")
+        lib.get("alpha")
 
 
 def test_unreadable_code_file_is_reported_not_fatal(lib: SkillLibrary) -> None:
-    lib.add(skill("a"), index=False)
-    lib.add(skill("b"), index=False)
-    (lib.root / "skills" / "a" / "v1.json").unlink()
-    (lib.root / "skills" / "a" / "v1.py").write_bytes(b"\xff\xfe garbage")
-    assert [r.name for r in lib.list()] == ["b"]
+    lib.add(skill("alpha"), index=False)
+    lib.add(skill("beta"), index=False)
+    (lib.root / "skills" / "alpha" / "v1.json").unlink()
+    (lib.root / "skills" / "alpha" / "v1.py").write_bytes(b"\xff\xfe garbage")
+    assert [r.name for r in lib.list()] == ["beta"]
     assert any("cannot read" in p for p in lib.problems)
 
 
@@ -248,10 +248,10 @@ def test_uncreatable_library_directory(tmp_path: Path, monkeypatch) -> None:
 
 
 def test_damaged_manifest_is_noted_not_fatal(lib: SkillLibrary) -> None:
-    lib.add(skill("a"), index=False)
+    lib.add(skill("alpha"), index=False)
     (lib.root / "library.json").write_text("garbage")
     again = SkillLibrary(lib.root)
-    assert again.names() == ["a"] and any("library.json" in p for p in again.problems)
+    assert again.names() == ["alpha"] and any("library.json" in p for p in again.problems)
 
 
 def test_new_library_is_seeded_with_copies(tmp_path: Path) -> None:
@@ -306,10 +306,10 @@ def test_provenance_as_a_dict_like_the_loop_passes(lib: SkillLibrary) -> None:
 
 
 def test_updating_a_damaged_sidecar_keeps_the_damaged_copy(lib: SkillLibrary) -> None:
-    lib.add(skill("a"), index=False)
-    sidecar = lib.root / "skills" / "a" / "v1.json"
+    lib.add(skill("alpha"), index=False)
+    sidecar = lib.root / "skills" / "alpha" / "v1.json"
     sidecar.write_text("{ half written")
-    lib.record_use("a", ok=True)
+    lib.record_use("alpha", ok=True)
     assert json.loads(sidecar.read_text())["uses"] == 1
     kept = list((lib.root / "quarantine").rglob("v1.json"))
     assert len(kept) == 1 and kept[0].read_text() == "{ half written"
