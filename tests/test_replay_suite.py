@@ -1,5 +1,5 @@
 """Regression: recorded real sessions with qwen2.5-coder:1.5b on the held-out suite (scenes/suites/offladder.toml)
-replay to the same outcomes (the first 12 tasks: 11 verified from the ladder-learned library, 9 from the seed
+replay to the same outcomes (the first 12 tasks: 12 verified from the ladder-learned library, 11 from the seed
 skills): once from the library that model learned on the ladder (the ladder recording of
 tests/test_replay_small_model.py is replayed first to rebuild it), once from the seed skills only; and the
 recorded derivation of checks from ten free-text phrasings (`--dry-run`) replays to the same checks.
