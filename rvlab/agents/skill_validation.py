@@ -50,36 +50,16 @@ class PlannedSkill:
 
 def _policy_problems(code: str, known_objects: Collection[str] | None, known_skills: Collection[str] | None
                      ) -> list[str]:
-    """The sandbox policy's verdict; a local equivalent while `rvlab.sandbox.policy` is not available."""
-    try:
-        from rvlab.sandbox.policy import validate_skill_source  # type: ignore[import-not-found]
-    except ImportError:
-        return _fallback_policy(code)
+    """The sandbox policy's verdict (it is the authority on what may run; imported here, when first needed,
+    since RestrictedPython is not light)."""
+    from rvlab.sandbox.policy import validate_skill_source
+
     kwargs: dict[str, Any] = {}
     if known_objects is not None:
         kwargs["known_objects"] = list(known_objects)
     if known_skills is not None:
         kwargs["known_skills"] = list(known_skills)
     return [str(p) for p in validate_skill_source(code, **kwargs)]
-
-
-def _fallback_policy(code: str) -> list[str]:
-    """RestrictedPython's compile errors plus the import rule (only `math`)."""
-    problems: list[str] = []
-    try:
-        from RestrictedPython import compile_restricted_exec
-        result = compile_restricted_exec(code, filename="<skill>")
-        problems += [str(e) for e in result.errors]
-    except ImportError:  # pragma: no cover - RestrictedPython is a dependency
-        pass
-    for node in ast.walk(ast.parse(code)):
-        if isinstance(node, ast.Import):
-            bad = [a.name for a in node.names if a.name != "math"]
-            if bad:
-                problems.append(f"line {node.lineno}: import of {', '.join(bad)} is not allowed; only `import math`")
-        elif isinstance(node, ast.ImportFrom):
-            problems.append(f"line {node.lineno}: `from {node.module} import ...` is not allowed; only `import math`")
-    return problems
 
 
 def _literal(node: ast.AST) -> Any:

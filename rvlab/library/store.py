@@ -42,6 +42,7 @@ from rvlab.library.reading import ReadingMixin
 from rvlab.library.records import Provenance, SearchHit, SkillRecord, Verification
 from rvlab.library.refs import parse_ref, resolve
 from rvlab.library.writing import WritingMixin, _as_provenance
+from rvlab.sandbox.sources import seed_skills_dir
 
 __all__ = [
     "LIBRARY_FORMAT", "Progress", "SkillLibrary", "default_seed_dir", "parse_ref", "resolve", "_as_provenance",
@@ -53,9 +54,8 @@ LIBRARY_FORMAT = 1
 
 
 def default_seed_dir() -> Path:
-    from rvlab.config import REPO_ROOT
-
-    return REPO_ROOT / "skills"
+    """The repository's seed skills: the sandbox's `seed_skills_dir`, the one place that names them."""
+    return seed_skills_dir()
 
 
 class SkillLibrary(ReadingMixin, WritingMixin, IndexingMixin):

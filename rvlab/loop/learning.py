@@ -32,8 +32,7 @@ if TYPE_CHECKING:
 class LearningLoop(ProposingSteps, AttemptSteps):
     def __init__(self, settings: Settings, *, llm: LLMBackend, world: World, runner: Runner, library: Library,
                  policy: ApprovalPolicy, emit: Emit, recorder: Recorder | None = None,
-                 frame_interval_s: float | None = None, memory: CurriculumMemory | None = None,
-                 start_task_id: int = 0) -> None:
+                 frame_interval_s: float | None = None) -> None:
         self.settings = settings
         self.llm, self.world, self.runner, self.library = llm, world, runner, library
         self.policy, self._emit, self.recorder = policy, emit, recorder
@@ -42,10 +41,10 @@ class LearningLoop(ProposingSteps, AttemptSteps):
         self.planner = Planner(llm, settings)
         self.critic = Critic(llm, settings)
         self.reflector = Reflector(llm, settings)
-        self.memory = memory or CurriculumMemory()
+        self.memory = CurriculumMemory()
         self.tasks: list[TaskStats] = []
         self.state = "idle"
-        self.next_task_id = start_task_id
+        self.next_task_id = 0
         self._cancel = threading.Event()
         self._task_id = 0
         self._attempt = 0
@@ -63,6 +62,14 @@ class LearningLoop(ProposingSteps, AttemptSteps):
         self.stop_reason = ""  # set when an error ended the run early (in the summary as `stopped`)
         self.finished_early = ""  # a clean early end: the curriculum had no valid new task (`finished_early`)
         self.final_summary: dict[str, Any] | None = None  # the last run()'s summary, also when it raised
+
+    def resume_from(self, tasks: list[TaskStats], memory: CurriculumMemory, next_task_id: int,
+                    point: ResumePoint | None, wall_offset_s: float, llm_time: LLMTime) -> None:
+        """Continue an interrupted session (`rvlab.runs.resume` folds its run directory into these): the tasks
+        already finished, what the curriculum remembers, the next task id, where the interrupted task stood
+        (taken by the next task), the wall time and LLM figures of the earlier segments."""
+        self.tasks, self.memory, self.next_task_id = list(tasks), memory, next_task_id
+        self.resume_point, self.wall_offset_s, self.llm_time = point, wall_offset_s, llm_time
 
     # --- the run -----------------------------------------------------------------------------------------
 

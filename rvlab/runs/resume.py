@@ -144,12 +144,8 @@ class ResumePlan:
         return max(0, self.total_tasks - len(self.tasks))
 
     def apply(self, loop: Any) -> None:
-        loop.tasks = list(self.tasks)
-        loop.memory = self.memory
-        loop.next_task_id = self.next_task_id
-        loop.resume_point = self.point
-        loop.wall_offset_s = self.wall_offset_s
-        loop.llm_time = LLMTime().add_records(read_jsonl(Path(self.run_dir) / "llm.jsonl"))
+        loop.resume_from(self.tasks, self.memory, self.next_task_id, self.point, self.wall_offset_s,
+                         LLMTime().add_records(read_jsonl(Path(self.run_dir) / "llm.jsonl")))
 
     def describe(self) -> str:
         done = [t for t in self.tasks if not t.skipped]

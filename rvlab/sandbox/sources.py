@@ -121,9 +121,9 @@ class LibrarySkillSource:
 
 
 def seed_skills_dir() -> Path:
-    """The repository's seed skills (`skills/`), the directory `rvlab.library.store.default_seed_dir` names too
-    (tests/test_sandbox_sources.py holds them equal): found from `rvlab.config.REPO_ROOT` here, since the sandbox
-    must not import the library."""
+    """The repository's seed skills (`skills/`), the one place that names them (`rvlab.library.store.
+    default_seed_dir` returns this): found from `rvlab.config.REPO_ROOT` here, since the sandbox must not
+    import the library."""
     from rvlab.config import REPO_ROOT  # here: importing the sandbox stays light
 
     return REPO_ROOT / "skills"
