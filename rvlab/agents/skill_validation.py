@@ -20,6 +20,7 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.decompose import sequence_params
+from rvlab.skillcode import CodeUnparsable, Param, RunDef, SkillCode, parse_code
 
 Obs = Mapping[str, Any]
 OBJECT_CALLS = ("get_object_position", "get_object_pose")
@@ -69,47 +70,45 @@ def _literal(node: ast.AST) -> Any:
         return ast.unparse(node)
 
 
-def _run_params(fn: ast.FunctionDef) -> tuple[dict[str, Any], list[str]]:
+def _value(param: Param) -> Any:
+    """A default as the prompt shows it: its value when it is a literal, else its source text."""
+    return param.literal if param.is_literal else param.default_source
+
+
+def _run_params(run: RunDef) -> tuple[dict[str, Any], list[str]]:
     problems: list[str] = []
-    args = fn.args
-    positional = args.posonlyargs + args.args
-    if not positional or positional[0].arg != "robot":
-        problems.append(f"line {fn.lineno}: run's first parameter must be `robot`: def run(robot, name=default, ...)")
-    rest = positional[1:]
-    defaults = [None] * (len(positional) - len(args.defaults)) + list(args.defaults)
+    line = run.span.start
+    if run.robot != "robot":
+        problems.append(f"line {line}: run's first parameter must be `robot`: def run(robot, name=default, ...)")
     params: dict[str, Any] = {}
-    for arg, default in zip(positional, defaults):
-        if arg in rest:
-            if default is None:
-                problems.append(f"line {fn.lineno}: parameter {arg.arg!r} of run needs a default value taken from "
-                                f"the task, e.g. {arg.arg}=...")
-            else:
-                params[arg.arg] = _literal(default)
-    for arg, default in zip(args.kwonlyargs, args.kw_defaults):
-        if default is None:
-            problems.append(f"line {fn.lineno}: parameter {arg.arg!r} of run needs a default value")
+    for param in run.positional[1:]:
+        if param.required:
+            problems.append(f"line {line}: parameter {param.name!r} of run needs a default value taken from "
+                            f"the task, e.g. {param.name}=...")
         else:
-            params[arg.arg] = _literal(default)
-    if args.vararg is not None:
-        problems.append(f"line {fn.lineno}: run must not take *{args.vararg.arg}; use keyword parameters with defaults")
-    if args.posonlyargs:
-        problems.append(f"line {fn.lineno}: run must not use positional-only parameters (/)")
+            params[param.name] = _value(param)
+    for param in run.keyword_only:
+        if param.required:
+            problems.append(f"line {line}: parameter {param.name!r} of run needs a default value")
+        else:
+            params[param.name] = _value(param)
+    if run.vararg is not None:
+        problems.append(f"line {line}: run must not take *{run.vararg}; use keyword parameters with defaults")
+    if run.positional_only:
+        problems.append(f"line {line}: run must not use positional-only parameters (/)")
     return params, problems
 
 
-def _metadata(tree: ast.Module) -> tuple[dict[str, Any] | None, ast.AST | None, list[str]]:
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SKILL_METADATA"
-                                                for t in node.targets):
-            try:
-                value = ast.literal_eval(node.value)
-            except (ValueError, SyntaxError, TypeError):
-                return None, node, [f"line {node.lineno}: SKILL_METADATA must be a literal dict of strings"]
-            if not isinstance(value, dict):
-                return None, node, [f"line {node.lineno}: SKILL_METADATA must be a dict"]
-            return value, node, []
-    return None, None, ['SKILL_METADATA is missing; start the module with SKILL_METADATA = {"name": "...", '
-                        '"description": "...", "tags": ["..."]}']
+def _metadata(model: SkillCode) -> tuple[dict[str, Any] | None, ast.AST | None, list[str]]:
+    decl = model.metadata
+    if decl is None:
+        return None, None, ['SKILL_METADATA is missing; start the module with SKILL_METADATA = {"name": "...", '
+                            '"description": "...", "tags": ["..."]}']
+    if not decl.is_literal:
+        return None, decl.node, [f"line {decl.span.start}: SKILL_METADATA must be a literal dict of strings"]
+    if decl.mapping is None:
+        return None, decl.node, [f"line {decl.span.start}: SKILL_METADATA must be a dict"]
+    return decl.mapping, decl.node, []
 
 
 def _object_problems(tree: ast.Module, metadata_node: ast.AST | None, known_objects: Collection[str]) -> list[str]:
@@ -201,12 +200,17 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
     if not code.strip():
         return PlannedSkill(code, "", "", ["the reply contained no code"])
     try:
-        tree = ast.parse(code)
-    except SyntaxError as exc:
-        line = (exc.text or "").strip()
-        return PlannedSkill(code, "", "", [f"syntax error at line {exc.lineno}: {exc.msg}" + (f": {line}" if line else "")])
+        model = parse_code(code)
+    except CodeUnparsable as unparsable:
+        exc = unparsable.error
+        if isinstance(exc, SyntaxError):
+            line = (exc.text or "").strip()
+            return PlannedSkill(code, "", "", [f"syntax error at line {exc.lineno}: {exc.msg}" +
+                                               (f": {line}" if line else "")])
+        return PlannedSkill(code, "", "", [f"the code does not parse: {exc}"])
+    tree = model.tree
     problems: list[str] = []
-    metadata, metadata_node, meta_problems = _metadata(tree)
+    metadata, metadata_node, meta_problems = _metadata(model)
     problems += meta_problems
     name = description = ""
     tags: list[str] = []
@@ -222,14 +226,13 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
             problems.append("SKILL_METADATA needs 'tags': a list of strings, e.g. [\"stack\", \"cube\"]")
         else:
             tags = list(raw_tags)
-    runs = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "run"]
     params: dict[str, Any] = {}
-    if not runs:
+    if model.run is None:
         problems.append("def run(robot, ...) is missing at the top level of the module")
     else:
-        params, run_problems = _run_params(runs[-1])
+        params, run_problems = _run_params(model.run)
         problems += run_problems
-        if not any(isinstance(n, ast.Return) and n.value is not None for n in ast.walk(runs[-1])):
+        if not model.run.returns_value:
             problems.append("run never returns a value; return True when the task is verifiably done, else False")
     calls, call_problems = _skill_call_problems(tree, known_skills, infos)
     problems += call_problems
@@ -277,13 +280,12 @@ def fixed_position_problems(code: str, observation: Obs, checks: Sequence[Mappin
     its bottom cube stood when it was learned; it passed there, failed every seeded layout, and every later task
     that called it stacked onto empty table."""
     try:
-        tree = ast.parse(code)
-    except SyntaxError:
+        model = parse_code(code)
+    except CodeUnparsable:
         return []
-    runs = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "run"]
-    if not runs:
+    run = model.run.node if model.run is not None else None
+    if not isinstance(run, ast.FunctionDef):
         return []
-    run = runs[-1]
     defaults = {id(d) for d in run.args.defaults + [d for d in run.args.kw_defaults if d is not None]}
     in_defaults = {id(n) for d in run.args.defaults + [d for d in run.args.kw_defaults if d is not None]
                    for n in ast.walk(d)} | defaults
