@@ -162,9 +162,9 @@ def test_sandbox_policy_is_used_when_present(monkeypatch):
         seen.update(objects=known_objects, skills=known_skills)
         return ["line 6: unknown object 'cube_rde' (policy wording)", "line 3: policy says no"]
 
-    module = types.ModuleType("rvlab.sandbox.policy")
+    module = types.ModuleType("rvlab.sandbox.validation")
     module.validate_skill_source = validate_skill_source
-    monkeypatch.setitem(sys.modules, "rvlab.sandbox.policy", module)
+    monkeypatch.setitem(sys.modules, "rvlab.sandbox.validation", module)
     problems = validate(GOOD.replace('"cube_red"', '"cube_rde"'), known_skills=["pick_and_place_cube"]).problems
     assert seen == {"objects": OBJECTS, "skills": ["pick_and_place_cube"]}
     assert "line 3: policy says no" in problems

@@ -53,7 +53,7 @@ def _policy_problems(code: str, known_objects: Collection[str] | None, known_ski
                      ) -> list[str]:
     """The sandbox policy's verdict (it is the authority on what may run; imported here, when first needed,
     since RestrictedPython is not light)."""
-    from rvlab.sandbox.policy import validate_skill_source
+    from rvlab.sandbox.validation import validate_skill_source
 
     kwargs: dict[str, Any] = {}
     if known_objects is not None:
@@ -111,8 +111,9 @@ def _metadata(model: SkillCode) -> tuple[dict[str, Any] | None, ast.AST | None, 
     return decl.mapping, decl.node, []
 
 
-def _object_problems(tree: ast.Module, metadata_node: ast.AST | None, known_objects: Collection[str]) -> list[str]:
+def _object_problems(model: SkillCode, metadata_node: ast.AST | None, known_objects: Collection[str]) -> list[str]:
     """String literals that are meant as object names but are not in the scene."""
+    tree = model.tree
     known = [o for o in known_objects]
     allowed = ", ".join(known)
     skip: set[int] = set()
@@ -143,46 +144,39 @@ def _object_problems(tree: ast.Module, metadata_node: ast.AST | None, known_obje
                 for kw in node.keywords:
                     if kw.arg and OBJECT_KWARG_RE.search(kw.arg) and isinstance(kw.value, ast.Constant):
                         flag(kw.value.value, node.lineno)
-    for node in tree.body:
-        if isinstance(node, ast.FunctionDef) and node.name == "run":
-            args = node.args.posonlyargs + node.args.args
-            defaults = [None] * (len(args) - len(node.args.defaults)) + list(node.args.defaults)
-            pairs = list(zip(args, defaults)) + list(zip(node.args.kwonlyargs, node.args.kw_defaults))
-            for arg, default in pairs:
-                if default is None or not OBJECT_KWARG_RE.search(arg.arg):
-                    continue
-                value = _literal(default)
-                for item in value if isinstance(value, list) else [value]:
-                    if isinstance(item, str):
-                        flag(item, node.lineno)
+    for run in model.runs:  # every plain `def run`, the robot's parameter included
+        if run.is_async:
+            continue
+        for param in run.positional + run.keyword_only:
+            if param.required or not OBJECT_KWARG_RE.search(param.name):
+                continue
+            value = _value(param)
+            for item in value if isinstance(value, list) else [value]:
+                if isinstance(item, str):
+                    flag(item, run.span.start)
     return [f"line {line}: unknown object {value!r}; objects are {allowed}" for value, line in flagged.items()]
 
 
-def _skill_call_problems(tree: ast.Module, known_skills: Collection[str] | None,
+def _skill_call_problems(model: SkillCode, known_skills: Collection[str] | None,
                          skill_params: Mapping[str, prompts.SkillInfo]) -> tuple[list[str], list[str]]:
     calls: list[str] = []
     problems: list[str] = []
-    for node in ast.walk(tree):
-        if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "call"
-                and isinstance(node.func.value, ast.Name) and node.func.value.id == "skills"):
-            continue
-        if not node.args or not isinstance(node.args[0], ast.Constant) or not isinstance(node.args[0].value, str):
-            continue
-        name = node.args[0].value
+    for call in model.calls:  # every skills.call("literal", ...), in ast.walk order
+        name = call.target
         if name not in calls:
             calls.append(name)
         if known_skills is not None and name not in known_skills:
-            problems.append(f"line {node.lineno}: unknown skill {name!r}; skills are {', '.join(sorted(known_skills))}")
+            problems.append(f"line {call.line}: unknown skill {name!r}; skills are {', '.join(sorted(known_skills))}")
             continue
         info = skill_params.get(name)
         if info is None or info.accepts_any_kwargs or not info.params:
             continue
-        for kw in node.keywords:
-            if kw.arg is not None and kw.arg not in info.params:
-                problems.append(f"line {node.lineno}: skills.call({name!r}) has no keyword {kw.arg!r}; it accepts "
+        for keyword in call.keywords:
+            if keyword is not None and keyword not in info.params:
+                problems.append(f"line {call.line}: skills.call({name!r}) has no keyword {keyword!r}; it accepts "
                                 f"{', '.join(info.params)}")
-        if len(node.args) > 1:
-            problems.append(f"line {node.lineno}: pass arguments to skills.call({name!r}) by keyword "
+        if call.positional > 1:
+            problems.append(f"line {call.line}: pass arguments to skills.call({name!r}) by keyword "
                             f"({', '.join(info.params)})")
     return calls, problems
 
@@ -208,7 +202,6 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
             return PlannedSkill(code, "", "", [f"syntax error at line {exc.lineno}: {exc.msg}" +
                                                (f": {line}" if line else "")])
         return PlannedSkill(code, "", "", [f"the code does not parse: {exc}"])
-    tree = model.tree
     problems: list[str] = []
     metadata, metadata_node, meta_problems = _metadata(model)
     problems += meta_problems
@@ -234,10 +227,10 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
         problems += run_problems
         if not model.run.returns_value:
             problems.append("run never returns a value; return True when the task is verifiably done, else False")
-    calls, call_problems = _skill_call_problems(tree, known_skills, infos)
+    calls, call_problems = _skill_call_problems(model, known_skills, infos)
     problems += call_problems
     if known_objects is not None:
-        problems += _object_problems(tree, metadata_node, known_objects)
+        problems += _object_problems(model, metadata_node, known_objects)
     problems += _new_problems(_policy_problems(code, known_objects, known_skills), problems)
     return PlannedSkill(code=code, name=name, description=description, problems=_dedupe(problems), params=params,
                         tags=tags, calls=calls)
