@@ -279,9 +279,8 @@ def fixed_position_problems(code: str, observation: Obs, checks: Sequence[Mappin
     run = model.run.node if model.run is not None else None
     if not isinstance(run, ast.FunctionDef):
         return []
-    defaults = {id(d) for d in run.args.defaults + [d for d in run.args.kw_defaults if d is not None]}
     in_defaults = {id(n) for d in run.args.defaults + [d for d in run.args.kw_defaults if d is not None]
-                   for n in ast.walk(d)} | defaults
+                   for n in ast.walk(d)}  # ast.walk yields each default itself too
     targets = [list(c.get("xy") or c.get("xyz"))[:2] for c in checks if c.get("check") in ("near_xy", "at")
                and isinstance(c.get("xy") or c.get("xyz"), (list, tuple))]
     objects = observation.get("objects") or {}

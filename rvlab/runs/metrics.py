@@ -257,6 +257,7 @@ class RunSet:
         per_run = [len(r.completed) / len(r.attempted) for r in self.runs if r.attempted]
         comparable = sum(r.comparable for r in self.runs)
         reuse = reuse_metrics(s for r in self.runs for s in r.skills)
+        compositions = [run_composition(r.skills) for r in self.runs]  # each run's once: two figures read it
         llm_time = self.llm_time()
         return {
             "runs": len(self.runs),
@@ -277,9 +278,9 @@ class RunSet:
             "agreements": sum(r.agreements for r in self.runs),
             "critic_agreement": _rate(sum(r.agreements for r in self.runs), comparable),
             "reuse": reuse.to_dict() | {
-                "composition": sum_compositions(run_composition(r.skills) for r in self.runs),
-                "solved_by_reuse": sum_solved_by_reuse(solved_by_reuse(r.tasks, run_composition(r.skills))
-                                                       for r in self.runs)},
+                "composition": sum_compositions(compositions),
+                "solved_by_reuse": sum_solved_by_reuse(solved_by_reuse(r.tasks, c)
+                                                       for r, c in zip(self.runs, compositions))},
             "llm_s_per_verified_task": llm_time["llm_s_per_verified_task"],
             "prompt_eval_s": llm_time["total"]["prompt_eval_s"], "generation_s": llm_time["total"]["generation_s"],
             "cached_share": llm_time["total"]["cached_share"],
