@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from rvlab.agents import planner as pl
@@ -288,3 +290,58 @@ def test_a_position_where_an_object_is_now_written_into_the_body_is_refused():
     assert not any("is where" in p for p in pl.Planner.validate(body, swap, OBS, [SEED_SKILL]).problems)
     default = GOOD.replace('bottom_cube="cube_green"', 'bottom_cube="cube_green", spot=[0.55, -0.1]')
     assert not any("is where" in p for p in pl.Planner.validate(default, TASK, OBS, [SEED_SKILL]).problems)
+
+
+def test_the_example_never_asks_for_parameters_the_sub_goals_do_not_give():
+    """The 1.5B model blended the relative-placement example's body (run(top_cube, bottom_cube)) with the
+    sub-goals' parameters (cube_name, target_xy, target_z) and failed on a KeyError: an example whose keywords
+    are not among the asked ones is replaced by one whose are; one that computes the rest itself is kept."""
+    from test_agents_decompose import OBS, norm
+
+    from rvlab.agents.decompose import decompose
+    from rvlab.agents.planner import EXAMPLES, agreeing_example, build_prompt, choose_example, example_keywords
+
+    on_top = norm([{"check": "on_top", "a": "cube_yellow", "b": "cube_blue"}])
+    d = decompose(on_top, OBS)
+    asked = d.parameter_names()
+    assert asked == ["cube_name", "target_xy", "target_z"]
+    assert choose_example({"checks": on_top}) == "stack"  # the kind of task, with no sub-goals to agree with
+    chosen = choose_example({"checks": on_top}, "matched", [s.action for s in d.subgoals], asked)
+    assert chosen != "stack" and set(example_keywords(chosen)) <= set(asked)
+    prompt = build_prompt({"name": "t", "description": "d", "checks": on_top}, OBS, decomposition=d)
+    example = prompt.split("## Good example", 1)[1].split("## Skills", 1)[0]
+    assert "top_cube" not in example and "def run(robot, cube_name=" in example
+    # a subset is no contradiction: the box example (cube_name) computes its target itself
+    assert agreeing_example("box", asked) == "box"
+    # several sub-goals ask for names and targets, which the row example has
+    row = decompose(norm([{"check": "in_box", "obj": "cube_green"}, {"check": "in_box", "obj": "cube_blue"}]), OBS)
+    assert set(example_keywords(agreeing_example("box", row.parameter_names()))) <= set(row.parameter_names())
+    # nothing agrees: the kind stays
+    assert agreeing_example("lift", ["unheard_of"]) == "lift"
+    assert all(example_keywords(name) for name in EXAMPLES)
+
+
+def test_names_and_targets_of_different_lengths_are_refused_with_the_sub_goals_targets():
+    """The 1.5B model took two [x, y] spots from a description for three cubes: zip stopped at the shorter list
+    and the third cube never moved. Refused before it runs, quoting the sub-goals' targets."""
+    from test_agents_decompose import OBS, norm
+
+    from rvlab.agents.decompose import decompose
+    from rvlab.agents.skill_validation import pairing_problems
+
+    checks = norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.43, 0.11]},
+                   {"check": "near_xy", "obj": "cube_green", "xy": [0.51, 0.11]},
+                   {"check": "stack", "objs": ["cube_green", "cube_blue"]}])
+    d = decompose(checks, OBS)
+    code = ('SKILL_METADATA = {"name": "build_columns", "description": "d", "tags": []}\n\n'
+            'def run(robot, cube_names=["cube_red", "cube_green", "cube_blue"], targets=[[0.43, 0.11], [0.51, 0.11]]):\n'
+            '    return skills.call("pick_and_place_cube", cube_name=cube_names[0], target_xy=targets[0][:2])\n')
+    skill = pl.Planner.validate(code, {"name": "t", "description": "d", "checks": checks}, OBS,
+                                [SEED_SKILL], decomposition=d)
+    (problem,) = [p for p in skill.problems if "entries for the 3 names" in p]
+    assert "cube_blue would get no target" in problem
+    assert json.dumps([g.target for g in d.subgoals]) in problem
+    # equal lengths, and a single target pair, are fine
+    assert pairing_problems({"cube_names": ["cube_red", "cube_blue"], "targets": [[0.4, 0.1], [0.5, 0.1]]}) == []
+    assert pairing_problems({"cube_name": "cube_red", "target_xy": [0.5, 0.1]}) == []
+    assert "own target" in pairing_problems({"names": ["cube_red", "cube_blue"], "spots": [[0.4, 0.1, 0.025]]})[0]

@@ -95,11 +95,24 @@ class Decomposition:
         if self.whole_call:
             return _call_args(self.whole_call)
         if len(self.subgoals) == 1:
-            s = self.subgoals[0]
-            return _call_args(s.call if self._uniform() or not s.seed_call else s.seed_call)
+            return _call_args(self._single_call())
         names = ", ".join(json.dumps(s.obj) for s in self.subgoals)
         targets = ", ".join(_fmt(s.target) for s in self.subgoals)
-        return f"cube_names=[{names}], targets=[{targets}]"
+        return f"{SEQUENCE_KEYWORDS[0]}=[{names}], {SEQUENCE_KEYWORDS[1]}=[{targets}]"
+
+    def parameter_names(self) -> list[str]:
+        """The names of `parameters()` (the planner's example must not contradict them); [] without sub-goals."""
+        if not self.subgoals:
+            return []
+        if self.whole_call:
+            return _call_keywords(self.whole_call)
+        if len(self.subgoals) == 1:
+            return _call_keywords(self._single_call())
+        return list(SEQUENCE_KEYWORDS)
+
+    def _single_call(self) -> str:
+        s = self.subgoals[0]
+        return s.call if self._uniform() or not s.seed_call else s.seed_call
 
     def prompt_text(self) -> str:
         """The planner's `Sub-goals` section: numbered steps with their calls, then what is left."""
@@ -120,6 +133,18 @@ class Decomposition:
         if parameters:
             lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")
         return "\n".join(lines)
+
+
+SEQUENCE_KEYWORDS = ("cube_names", "targets")  # run()'s parameters for several sub-goals: each name and its target
+
+
+def _call_keywords(call: str) -> list[str]:
+    """`skills.call("x", a=1, b=[2])` -> ["a", "b"]; [] for anything that is not such a call."""
+    try:
+        node = ast.parse(call, mode="eval").body
+    except SyntaxError:
+        return []
+    return [k.arg for k in node.keywords if k.arg] if isinstance(node, ast.Call) else []
 
 
 def _call_args(call: str) -> str:

@@ -23,9 +23,10 @@ from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.decompose import Decomposition, sequence_params
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
+from rvlab.skillcode import CodeUnparsable, parse_code
 from rvlab.agents.naming import complete_metadata
 from rvlab.agents.skill_validation import (PlannedSkill, fixed_position_problems, mover_problems,  # noqa: F401
-                                          validate_skill)
+                                          pairing_problems, validate_skill)
 
 Obs = Mapping[str, Any]
 
@@ -61,15 +62,45 @@ EXAMPLES = ("place", "box", "stack", "line", "steps", "lift")
 
 
 def choose_example(task: TaskProposal | Mapping[str, Any], mode: str = "matched",
-                   subgoal_actions: Sequence[str] = ()) -> str:
+                   subgoal_actions: Sequence[str] = (), keywords: Sequence[str] = ()) -> str:
     """Which few-shot example (`prompts/examples/<name>.py`) fits the task: small models copy the example's
     structure, so it should be the closest kind of task. A composite task (several sub-goals, not all plain
     table placements) gets the example that follows sub-goals in order with a full [x, y, z] target each; a row
     (three objects, or two with a spacing/alignment/order) the several-cubes one; a spacing check with one moving
     object is a placement next to something that stays, so it gets the one-cube example, not a row to copy.
-    `fixed` always shows the stack example."""
+    With `keywords` (the run() parameters the sub-goals ask for) the kind must also agree with them
+    (`agreeing_example`). `fixed` always shows the stack example."""
     if mode != "matched":
         return "stack"
+    kind = _kind_of_task(task, subgoal_actions)
+    return agreeing_example(kind, keywords) if keywords else kind
+
+
+def agreeing_example(kind: str, keywords: Sequence[str]) -> str:
+    """`kind`, or when its run() has a keyword the prompt does not ask for, the first example (EXAMPLES order)
+    whose keywords are all among `keywords`; `kind` when none is.
+
+    Why: an example with other parameters contradicts the sub-goals' "run() keyword parameters" line, and a
+    small model blends the two. Given the relative-placement example (run(top_cube, bottom_cube)) and sub-goal
+    parameters cube_name, target_xy, target_z, the 1.5B model kept the example's body with the sub-goals'
+    names and indexed the scene by a coordinate (KeyError), two attempts running. An example whose keywords are
+    a subset (it computes the rest itself) does not contradict them, and is kept."""
+    asked = set(keywords)
+    if set(example_keywords(kind)) <= asked:
+        return kind
+    return next((name for name in EXAMPLES if set(example_keywords(name)) <= asked), kind)
+
+
+def example_keywords(name: str) -> tuple[str, ...]:
+    """The keyword parameters of an example's run() (after the robot); () when it has none or does not parse."""
+    try:
+        run = parse_code(prompts.load_example(name)).run
+    except CodeUnparsable:
+        return ()
+    return run.keywords if run is not None else ()
+
+
+def _kind_of_task(task: TaskProposal | Mapping[str, Any], subgoal_actions: Sequence[str]) -> str:
     if len(subgoal_actions) >= 2 and any(a != "place" for a in subgoal_actions):
         return "steps"
     checks = task.checks if isinstance(task, TaskProposal) else list(task.get("checks") or [])
@@ -132,7 +163,8 @@ def _example(task: TaskProposal | Mapping[str, Any], example_mode: str, decompos
         if composed:
             return composed
     actions = [s.action for s in decomposition.subgoals] if decomposition is not None else []
-    return example_code(choose_example(task, example_mode, actions))
+    keywords = decomposition.parameter_names() if decomposition is not None else []
+    return example_code(choose_example(task, example_mode, actions, keywords))
 
 
 def build_prompt(task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
@@ -246,5 +278,7 @@ class Planner:
                                skills=_with_signatures(list(skills), callable_skills))
         order = [g.obj for g in decomposition.subgoals] if decomposition is not None else []
         skill.problems += mover_problems(skill.params, proposal.checks, order)
+        skill.problems += pairing_problems(skill.params, [g.target for g in decomposition.subgoals]
+                                           if decomposition is not None else [])
         skill.problems += fixed_position_problems(code, observation, proposal.checks)
         return skill
