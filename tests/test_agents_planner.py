@@ -293,32 +293,33 @@ def test_a_position_where_an_object_is_now_written_into_the_body_is_refused():
 
 
 def test_the_example_never_asks_for_parameters_the_sub_goals_do_not_give():
-    """The 1.5B model blended the relative-placement example's body (run(top_cube, bottom_cube)) with the
-    sub-goals' parameters (cube_name, target_xy, target_z) and failed on a KeyError: an example whose keywords
-    are not among the asked ones is replaced by one whose are; one that computes the rest itself is kept."""
+    """The 1.5B model blended the relative-placement example's body (run(top_cube, bottom_cube)) with sub-goal
+    parameters cube_name, target_xy, target_z and failed on a KeyError: an example whose keywords are not among
+    the asked ones is replaced by one whose are; one that computes the rest itself (a subset) is kept."""
     from test_agents_decompose import OBS, norm
 
-    from rvlab.agents.decompose import decompose
+    from rvlab.agents.decompose import RELATIVE_KEYWORDS, decompose
     from rvlab.agents.planner import EXAMPLES, agreeing_example, build_prompt, choose_example, example_keywords
 
+    absolute = ["cube_name", "target_xy", "target_z"]
+    chosen = agreeing_example("stack", absolute)
+    assert chosen != "stack" and set(example_keywords(chosen)) <= set(absolute)
+    assert agreeing_example("box", absolute) == "box"  # a subset: it computes its target itself
+    assert agreeing_example("lift", ["unheard_of"]) == "lift"  # nothing agrees: the kind stays
+    assert all(example_keywords(name) for name in EXAMPLES)
+    # one cube set on another that stays: the two names, which the relative example has
     on_top = norm([{"check": "on_top", "a": "cube_yellow", "b": "cube_blue"}])
     d = decompose(on_top, OBS)
-    asked = d.parameter_names()
-    assert asked == ["cube_name", "target_xy", "target_z"]
-    assert choose_example({"checks": on_top}) == "stack"  # the kind of task, with no sub-goals to agree with
-    chosen = choose_example({"checks": on_top}, "matched", [s.action for s in d.subgoals], asked)
-    assert chosen != "stack" and set(example_keywords(chosen)) <= set(asked)
+    assert d.parameter_names() == list(RELATIVE_KEYWORDS)
+    assert d.parameters() == 'top_cube="cube_yellow", bottom_cube="cube_blue"'
+    assert choose_example({"checks": on_top}, "matched", [s.action for s in d.subgoals], d.parameter_names()) == "stack"
     prompt = build_prompt({"name": "t", "description": "d", "checks": on_top}, OBS, decomposition=d)
     example = prompt.split("## Good example", 1)[1].split("## Skills", 1)[0]
-    assert "top_cube" not in example and "def run(robot, cube_name=" in example
-    # a subset is no contradiction: the box example (cube_name) computes its target itself
-    assert agreeing_example("box", asked) == "box"
-    # several sub-goals ask for names and targets, which the row example has
+    assert 'def run(robot, top_cube="cube_red", bottom_cube="cube_green")' in example
+    assert 'run() keyword parameters with this task\'s values (use them as the defaults): top_cube="cube_yellow"' in prompt
+    # several sub-goals ask for names and targets, which the row and steps examples have
     row = decompose(norm([{"check": "in_box", "obj": "cube_green"}, {"check": "in_box", "obj": "cube_blue"}]), OBS)
     assert set(example_keywords(agreeing_example("box", row.parameter_names()))) <= set(row.parameter_names())
-    # nothing agrees: the kind stays
-    assert agreeing_example("lift", ["unheard_of"]) == "lift"
-    assert all(example_keywords(name) for name in EXAMPLES)
 
 
 def test_names_and_targets_of_different_lengths_are_refused_with_the_sub_goals_targets():

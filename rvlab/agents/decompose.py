@@ -95,6 +95,9 @@ class Decomposition:
         if self.whole_call:
             return _call_args(self.whole_call)
         if len(self.subgoals) == 1:
+            relative = self._relative()
+            if relative:
+                return ", ".join(f"{k}={json.dumps(v)}" for k, v in relative.items())
             return _call_args(self._single_call())
         names = ", ".join(json.dumps(s.obj) for s in self.subgoals)
         targets = ", ".join(_fmt(s.target) for s in self.subgoals)
@@ -107,8 +110,21 @@ class Decomposition:
         if self.whole_call:
             return _call_keywords(self.whole_call)
         if len(self.subgoals) == 1:
-            return _call_keywords(self._single_call())
+            return list(self._relative()) or _call_keywords(self._single_call())
         return list(SEQUENCE_KEYWORDS)
+
+    def _relative(self) -> dict[str, str]:
+        """For one object set on one other with the seed skill: run()'s parameters are the two names
+        (RELATIVE_KEYWORDS), and the target is read from the support at run time (rule 5), not given.
+
+        Why: with the seed call's absolute target_xy/target_z as parameters, the 1.5B model's stack skill became
+        a placement at the support's spot of the day. Such a skill is right on that layout only, and `cover`
+        cannot re-target it (the spot is no parameter of any later task), so no later task reused it. With the
+        two names it works wherever the support is, and `cover` maps them onto a later sub-goal's."""
+        s = self.subgoals[0]
+        if s.action != "stack_on" or s.support is None or s.covered_by != SEED_PLACE:
+            return {}
+        return dict(zip(RELATIVE_KEYWORDS, (s.obj, s.support)))
 
     def _single_call(self) -> str:
         s = self.subgoals[0]
@@ -136,6 +152,7 @@ class Decomposition:
 
 
 SEQUENCE_KEYWORDS = ("cube_names", "targets")  # run()'s parameters for several sub-goals: each name and its target
+RELATIVE_KEYWORDS = ("top_cube", "bottom_cube")  # for one object set on another: the two names
 
 
 def _call_keywords(call: str) -> list[str]:
