@@ -6,15 +6,14 @@ import pytest
 
 from rvlab import events as ev
 from rvlab.approval import AutoApproval, CodeDecision, StoreDecision, VerdictDecision
-from rvlab.config import load_settings
 from rvlab.agents.naming import set_metadata
 from rvlab.loop import build_session
+from loop_support import Collector, loop_settings
 
 
 def _settings(tmp_path, **overrides):
-    base = {"home": str(tmp_path / "home"), "llm.backend": "scripted", "loop.tasks": 2}
-    base.update(overrides)
-    return load_settings(base, environ={}, path=tmp_path / "none.toml")
+    """`loop_settings` with two tasks for a run that is not given a count."""
+    return loop_settings(tmp_path, **{"loop.tasks": 2, **overrides})
 
 
 def _run(settings, events, policy, tasks=1):
@@ -25,14 +24,6 @@ def _run(settings, events, policy, tasks=1):
     finally:
         session.close()
     return session, summary
-
-
-class Collector(list):
-    def __call__(self, event):
-        self.append(event)
-
-    def kinds(self):
-        return [e.kind for e in self]
 
 
 def test_two_tasks_succeed_and_are_stored(tmp_path):

@@ -13,24 +13,13 @@ import pytest
 from rvlab import events as ev
 from rvlab.agents import curriculum as cur
 from rvlab.approval import AutoApproval
-from rvlab.config import load_settings
 from rvlab.library.embeddings import get_embedder
 from rvlab.library.required import resolve_required
 from rvlab.library.store import SkillLibrary
 from rvlab.loop import build_session
+from loop_support import Collector, loop_settings
 
 SEEDS = Path(__file__).resolve().parents[1] / "skills"
-
-
-class Collector(list):
-    def __call__(self, event):
-        self.append(event)
-
-
-def _settings(tmp_path, **overrides):
-    base = {"home": str(tmp_path / "home"), "llm.backend": "scripted"}
-    base.update(overrides)
-    return load_settings(base, environ={}, path=tmp_path / "none.toml")
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +29,7 @@ def embedder():
 
 def test_past_the_ladder_the_run_ends_cleanly_without_repeating_a_rung(tmp_path):
     events = Collector()
-    session = build_session(_settings(tmp_path, **{"loop.curriculum": "ladder"}), events, AutoApproval())
+    session = build_session(loop_settings(tmp_path, **{"loop.curriculum": "ladder"}), events, AutoApproval())
     try:
         summary = session.loop.run(12)
     finally:
@@ -86,7 +75,7 @@ def test_an_unresolved_required_skill_is_reported_in_the_run_not_dropped(tmp_pat
                     'checks = [{check = "in_box", obj = "cube_blue"}, {check = "unchanged", except = ["cube_blue"]}]\n'
                     'required_skills = ["juggle_three_oranges_while_singing"]\n')
     events = Collector()
-    session = build_session(_settings(tmp_path, **{"loop.task_file": str(path)}), events, AutoApproval())
+    session = build_session(loop_settings(tmp_path, **{"loop.task_file": str(path)}), events, AutoApproval())
     try:
         summary = session.loop.run(1)
     finally:
@@ -124,7 +113,7 @@ def test_a_verified_copy_of_a_library_skill_with_other_defaults_is_not_stored(tm
             ' {{check = "unchanged", except = ["cube_red"]}}]\n')
     path.write_text(task.format(name="red_here", x=0.4, y=0.1) + task.format(name="red_there", x=0.62, y=-0.25))
     events = Collector()
-    session = build_session(_settings(tmp_path, **{"loop.task_file": str(path)}), events, AutoApproval())
+    session = build_session(loop_settings(tmp_path, **{"loop.task_file": str(path)}), events, AutoApproval())
     try:
         summary = session.loop.run(2)
         stored = [e for e in events if isinstance(e, ev.SkillStored)]

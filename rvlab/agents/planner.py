@@ -280,5 +280,6 @@ class Planner:
         skill.problems += mover_problems(skill.params, proposal.checks, order)
         skill.problems += pairing_problems(skill.params, [g.target for g in decomposition.subgoals]
                                            if decomposition is not None else [])
-        skill.problems += fixed_position_problems(code, observation, proposal.checks)
+        skill.problems += fixed_position_problems(skill.model if skill.model is not None else code, observation,
+                                                  proposal.checks)
         return skill

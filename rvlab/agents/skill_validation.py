@@ -37,6 +37,9 @@ class PlannedSkill:
     params: dict[str, Any] = field(default_factory=dict)  # run()'s keyword parameters and defaults
     tags: list[str] = field(default_factory=list)
     calls: list[str] = field(default_factory=list)  # skills it calls through skills.call
+    # The parse of `code` these checks read (None when it did not parse), so that later checks of the same code
+    # (fixed_position_problems) need not parse it again; not part of to_dict.
+    model: SkillCode | None = field(default=None, repr=False, compare=False)
 
     @property
     def ok(self) -> bool:
@@ -233,7 +236,7 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
         problems += _object_problems(model, metadata_node, known_objects)
     problems += _new_problems(_policy_problems(code, known_objects, known_skills), problems)
     return PlannedSkill(code=code, name=name, description=description, problems=_dedupe(problems), params=params,
-                        tags=tags, calls=calls)
+                        tags=tags, calls=calls, model=model)
 
 
 def _new_problems(policy: Iterable[str], ours: Sequence[str]) -> list[str]:
@@ -264,18 +267,24 @@ def _point_literal(node: ast.AST) -> list[float] | None:
     return [float(v) for v in values]
 
 
-def fixed_position_problems(code: str, observation: Obs, checks: Sequence[Mapping[str, Any]]) -> list[str]:
+def fixed_position_problems(code: str | SkillCode, observation: Obs, checks: Sequence[Mapping[str, Any]]
+                            ) -> list[str]:
     """An [x, y] or [x, y, z] literal in run()'s body at the spot where an object is now: the skill works on this
     layout only (rule 2). run()'s defaults and the task's own targets are exempt, since those are the task's
     numbers (a swap's targets are where the other cube is now).
 
     Seen with the 1.5B model: a stored stack skill called pick_and_place_cube with target_xy=[0.55, -0.1], where
     its bottom cube stood when it was learned; it passed there, failed every seeded layout, and every later task
-    that called it stacked onto empty table."""
-    try:
-        model = parse_code(code)
-    except CodeUnparsable:
-        return []
+    that called it stacked onto empty table.
+
+    `code` is the source, or its SkillCode when the caller has parsed it already (`PlannedSkill.model`)."""
+    if isinstance(code, SkillCode):
+        model = code
+    else:
+        try:
+            model = parse_code(code)
+        except CodeUnparsable:
+            return []
     run = model.run.node if model.run is not None else None
     if not isinstance(run, ast.FunctionDef):
         return []
