@@ -1,8 +1,9 @@
 """Regression: recorded real sessions with qwen2.5-coder:1.5b on the held-out suite (scenes/suites/offladder.toml)
-replay to the same outcomes (the first 12 tasks: 12 verified from the ladder-learned library, 11 from the seed
-skills): once from the library that model learned on the ladder (the ladder recording of
-tests/test_replay_small_model.py is replayed first to rebuild it), once from the seed skills only; and the
-recorded derivation of checks from ten free-text phrasings (`--dry-run`) replays to the same checks.
+replay to the same outcomes (all 25 tasks, each meeting the starting library as it is, `--no-store`: 25 verified
+from the ladder-learned library, 23 from the seed skills only): once from the library that model learned on the
+ladder (the ladder recording of tests/test_replay_small_model.py is replayed first to rebuild it), once from the
+seed skills only; and the recorded derivation of checks from ten free-text phrasings (`--dry-run`) replays to the
+same checks.
 
 Only the model's answers are replayed; prompt building, parsing, validation, sub-goals, sandboxed execution,
 checks and the verdict policy run for real. A change to a prompt template, an example, the suite or the seed
@@ -56,11 +57,22 @@ def test_recorded_suite_runs_replay_to_the_same_outcomes(condition, ladder_libra
         from rvlab.runs.evaluate import copy_library
 
         copy_library(ladder_library, home / "library")
+    before = skill_names(home / "library")
     summary = replay(FIXTURES / f"suite-{condition}.jsonl", home, "--auto", "--task-file", str(SUITE),
-                     "--tasks", str(len(expected["outcomes"])), env=expected["env"])
+                     "--tasks", str(len(expected["outcomes"])), *expected.get("args", []), env=expected["env"])
     assert summary["backend"] == "replay"
     assert outcomes(summary) == [tuple(t) for t in expected["outcomes"]]
     assert summary["tokens_total"] == expected["tokens_total"]
+    if "--no-store" in expected.get("args", []):  # each task met the starting library as it was
+        from rvlab.sandbox.sources import seed_skills_dir
+
+        seeds = {p.stem for p in seed_skills_dir().glob("*.py")}
+        assert skill_names(home / "library") - before <= seeds  # nothing learned was added
+        assert all(t["same_as"] == t["skill"] for t in summary["tasks"] if t.get("skill"))  # an existing skill
+
+
+def skill_names(library: Path) -> set[str]:
+    return {p.name for p in (library / "skills").iterdir()} if (library / "skills").is_dir() else set()
 
 
 def test_recorded_check_derivation_replays_to_the_same_checks(tmp_path):

@@ -44,6 +44,7 @@ class TaskStats:
     unstored: str = ""  # verified, but the library refused it: why, where its code is kept, the command to add it
     required_unresolved: list[str] = field(default_factory=list)  # required skills the library has no stand-in for
     same_as: str = ""  # verified but not stored: the library skill (ref) that does the same (rvlab.library.sameness)
+    calls_learned: list[str] = field(default_factory=list)  # verified: the learned library skills its code calls
 
     def add_call(self, call: LLMCall) -> None:
         self.llm_calls += 1

@@ -23,10 +23,11 @@ if TYPE_CHECKING:
 class StoringSteps(LoopBase):
     def _store(self, proposal: TaskProposal, planned: PlannedSkill, code: str, verdict: dict[str, Any],
                stats: TaskStats) -> None:
+        stats.calls_learned = self._learned_calls(code)
+        if self._same_as_library_skill(code, stats):
+            return
         if not self.settings.loop.store:
             self.emit(ev.Notice(self._task_id, self._attempt, "info", "verified; not stored (loop.store = false)"))
-            return
-        if self._same_as_library_skill(code, stats):
             return
         naming_decision = self._naming(proposal, planned, code)
         self._state("awaiting_store", "store the verified skill (name and description editable)")
@@ -63,6 +64,18 @@ class StoringSteps(LoopBase):
             self.emit(ev.Notice(self._task_id, self._attempt, "info",
                                 f"stored as {record.name!r}: {naming_decision.renamed} (kept in its provenance)"))
         self.emit(ev.SkillStored(self._task_id, self._attempt, record.name, record.version))
+
+    def _learned_calls(self, code: str) -> list[str]:
+        """The learned library skills the verified code calls, stored or not: the library at work even when
+        nothing is stored (`--no-store`, a frozen library under evaluation)."""
+        from rvlab.skillcode import CodeUnparsable, parse_code
+
+        try:
+            called = parse_code(code).called
+        except CodeUnparsable:
+            return []
+        learned = {r.name for r in self._library_summary() if r.provenance.source == "learned"}
+        return [name for name in dict.fromkeys(called) if name in learned]
 
     def _same_as_library_skill(self, code: str, stats: TaskStats) -> bool:
         """One skill per behaviour (rvlab.library.sameness): a verified skill that is a library skill with other

@@ -168,7 +168,8 @@ def sum_compositions(runs: Iterable[dict[str, Any]]) -> dict[str, Any]:
 
 
 def solved_by_reuse(tasks: Iterable[Mapping[str, Any]], composition: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Verified tasks whose solution is the library at work: the skill stored for it calls a learned skill, or
+    """Verified tasks whose solution is the library at work: its verified code calls a learned skill (the
+    task's `calls_learned`, stored or not; for older runs without it, the skill stored for it calls one), or
     its code did what a library skill already does, so nothing new was stored (`same_as`, one skill per
     behaviour).
 
@@ -178,7 +179,8 @@ def solved_by_reuse(tasks: Iterable[Mapping[str, Any]], composition: Mapping[str
     composed = {str(s.get("ref", "")).split("@")[0] for s in (composition or {}).get("skills") or []}
     verified = [t for t in tasks if t.get("success")]
     by_composed = [str(t.get("name")) for t in verified
-                   if not t.get("same_as") and str(t.get("skill") or "").split("@")[0] in composed]
+                   if not t.get("same_as") and (t.get("calls_learned")
+                                                or str(t.get("skill") or "").split("@")[0] in composed)]
     by_existing = [str(t.get("name")) for t in verified if t.get("same_as")]
     return {"verified": len(verified), "by_composed_skill": len(by_composed), "by_existing_skill": len(by_existing),
             "tasks": by_composed + by_existing}
