@@ -239,6 +239,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--library", metavar="DIR|seed", default=argparse.SUPPRESS,
                    help="where each run's library starts: 'seed' (default) = the seed skills only; DIR = a copy "
                         "of that library's skills (DIR itself is never written)")
+    p.add_argument("--no-store", action="store_true", default=argparse.SUPPRESS,
+                   help="each run verifies skills but stores none, so every task meets the starting library as "
+                        "it is (with --library seed: the seed skills only)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.runs.commands:cmd_eval")
     p = add("report", "tables and plots from run directories")

@@ -249,7 +249,9 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
     if as_json:
         print(table, file=err)
         print(json.dumps(json_summary(summary) | {"exit_code": code, "exit_reason": why,
-                                                   "run_dir": str(session.recorder.dir)}), file=out)
+                                                   "run_dir": str(session.recorder.dir),
+                                                   # False: --no-store, verified skills were not stored
+                                                   "store": session.settings.loop.store}), file=out)
     else:
         print(table, file=out)
     if why:

@@ -112,3 +112,66 @@ def test_the_cli_says_one_line_naming_the_address_and_exits_non_zero(tmp_path, c
                                                      f"at {address}: "), captured.err
     assert "Traceback" not in captured.err
     assert not out.exists()  # nothing ran: the evaluation directory is not started
+
+
+MALFORMED = ("BADADDRESS", "head.example", "head:port", "head:99999", "head:0", "a:b:c", "ray://head:port",
+             "ray://", "http://head:8265", "no_such_module_xyz://head")
+
+
+@pytest.mark.parametrize("address", MALFORMED)
+def test_a_malformed_address_is_a_usage_problem_naming_the_forms(address):
+    problem = ray_engine.address_problem(address)
+    assert problem == f"--address: {address!r} is not a Ray address; give {ray_engine.ADDRESS_FORMS}"
+    assert "\n" not in problem
+    for form in ("HOST:PORT", "ray://HOST[:PORT]", "auto", "local"):
+        assert form in ray_engine.ADDRESS_FORMS
+
+
+@pytest.mark.parametrize("address", ["", "auto", "local", "head.example:6379", "10.0.0.2:6380", "[::1]:6379",
+                                     "ray://head.example", "ray://head.example:10001", "json://x"])
+def test_well_formed_addresses_and_those_ray_takes_itself_pass(address):
+    assert ray_engine.address_problem(address) is None  # json:// stands for an installed module's scheme
+
+
+def test_a_malformed_ray_address_variable_is_named_for_an_empty_or_auto_address(monkeypatch):
+    monkeypatch.setenv("RAY_ADDRESS", "BADADDRESS")
+    for address in ("", "auto"):
+        problem = ray_engine.address_problem(address, "eval.ray_address")
+        assert problem is not None and problem.startswith(
+            "eval.ray_address: RAY_ADDRESS='BADADDRESS' (which Ray uses for an empty or auto eval.ray_address) "
+            "is not a Ray address; give HOST:PORT"), problem
+    assert ray_engine.address_problem("local") is None  # Ray does not read RAY_ADDRESS for local
+    assert ray_engine.address_problem("head.example:6379") is None
+
+
+def _ray_must_not_be_touched(monkeypatch) -> None:
+    def refuse(*_: object, **__: object) -> None:
+        raise AssertionError("a malformed address must be refused before Ray is imported or joined")
+
+    monkeypatch.setattr(ray_engine, "import_ray", refuse)
+    monkeypatch.setattr(ray_engine, "_connect", refuse)
+
+
+@pytest.mark.parametrize("where", ["flag", "setting"])
+def test_the_cli_refuses_a_malformed_address_with_exit_2_and_one_line(where, tmp_path, capsys, monkeypatch):
+    """Without Ray: the check comes before Ray is imported, so it holds whether or not the extra is installed."""
+    from rvlab.cli import main
+
+    for name in [n for n in os.environ if n.startswith("RVLAB_")]:
+        monkeypatch.delenv(name)
+    _ray_must_not_be_touched(monkeypatch)
+    out = tmp_path / "eval"
+    argv = ["--home", str(tmp_path / "home"), "eval", "--engine", "ray", "--runs", "1", "--llm", "scripted",
+            "--out", str(out)]
+    if where == "flag":
+        argv += ["--address", "BADADDRESS"]
+        named = "--address"
+    else:
+        monkeypatch.setenv("RVLAB_EVAL__RAY_ADDRESS", "BADADDRESS")
+        named = "eval.ray_address"
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (f"rvlab: error: {named}: 'BADADDRESS' is not a Ray address; give "
+                            f"{ray_engine.ADDRESS_FORMS}\n")
+    assert not out.exists()

@@ -13,13 +13,15 @@ from __future__ import annotations
 from rvlab.library.errors import SkillNotFound
 from rvlab.library.records import SkillRecord
 from rvlab.library.skillfile import valid_name
+from rvlab.skillcode import SKILL_NAME_RULE
 
 
 def parse_ref(ref: str) -> tuple[str, int | None]:
     """`name` -> (name, None); `name@2` or `name@v2` -> (name, 2). Raises SkillNotFound on nonsense."""
     name, sep, ver = ref.strip().partition("@")
     if not valid_name(name):
-        raise SkillNotFound(f"{ref!r} is not a skill name (letters, digits and underscores; NAME or NAME@VERSION)")
+        raise SkillNotFound(f"{ref!r} is not a skill name: a name is {SKILL_NAME_RULE}; give NAME or "
+                           f"NAME@VERSION")
     if not sep:
         return name, None
     ver = ver[1:] if ver[:1] in ("v", "V") else ver

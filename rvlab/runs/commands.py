@@ -76,8 +76,10 @@ def cmd_report(args: argparse.Namespace, settings: Settings, out: TextIO | None 
     return 0
 
 
-def _forwarded(args: argparse.Namespace) -> list[str]:
-    """The flags each child run gets as given (unset ones are left to the child's own settings layers)."""
+def _forwarded(args: argparse.Namespace, store: bool = True) -> list[str]:
+    """The flags each child run gets as given (unset ones are left to the child's own settings layers), and
+    `--no-store` when the evaluation stores nothing (`store` is the effective loop.store: the flag, the
+    environment or the config file), so every child command says so itself, on any engine's machine."""
     flags = [("--llm", "llm"), ("--model", "model"), ("--replay", "replay"), ("--scene", "scene"),
              ("--retries", "retries"), ("--tasks", "tasks"), ("--qdrant-url", "qdrant_url")]
     out: list[str] = []
@@ -85,6 +87,8 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
         value = getattr(args, name, None)
         if value is not None:
             out += [flag, str(value)]
+    if not store:
+        out.append("--no-store")
     return out
 
 
@@ -134,8 +138,11 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
     if address and engine != "ray":
         raise _usage("--address names a Ray cluster: it needs --engine ray")
     if engine == "ray":
-        from rvlab.runs.ray_engine import EngineUnavailable, import_ray
+        from rvlab.runs.ray_engine import EngineUnavailable, address_problem, import_ray
 
+        problem = address_problem(address, "--address" if getattr(args, "address", None) else "eval.ray_address")
+        if problem:
+            raise _usage(problem)
         try:
             import_ray()
         except EngineUnavailable as exc:
@@ -155,12 +162,14 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
     plan = EvalPlan(out_dir=out_dir, runs=args.runs, jobs=args.jobs, engine=engine, ray_address=address,
                     ray_retries=settings.eval.ray_retries,
                     base_seed=settings.sim.seed if settings.sim.seed is not None else 0,
-                    child_args=_forwarded(args), record=getattr(args, "record", None),
-                    suite_name=suite_name, task_file=task_file, library=library)
+                    child_args=_forwarded(args, settings.loop.store), record=getattr(args, "record", None),
+                    suite_name=suite_name, task_file=task_file, library=library, store=settings.loop.store)
     pace = f"{plan.jobs} at a time" if engine == "local" else "one Ray task each"
     print(f"eval: {plan.runs} run(s), {pace}, into {out_dir}"
           + (f"; suite {suite_name} ({task_file})" if task_file else "")
-          + f"; each run's library starts from {library or 'the seed skills only'}", file=err, flush=True)
+          + f"; each run's library starts from {library or 'the seed skills only'}"
+          + ("" if plan.store else " and gains no skill (--no-store: verified skills are not stored)"),
+          file=err, flush=True)
     from rvlab.runs.ray_engine import EngineUnavailable
 
     try:
@@ -177,7 +186,8 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
     sets = [RunSet.load(run_dirs, sources=[out_dir], origin=read_eval_info(out_dir))]
     files = write_report(sets, out_dir)
     print(f"wrote {files.markdown} and {len(files.plots)} plot(s)", file=err)
-    extra = {"eval": {"dir": str(out_dir), "suite": sets[0].suite, "library": plan.library_choice, "runs": [
+    extra = {"eval": {"dir": str(out_dir), "suite": sets[0].suite, "library": plan.library_choice,
+                      "store": plan.store, "runs": [
         {"index": o.index, "seed": o.seed, "home": o.home, "exit_code": o.exit_code, "duration_s": o.duration_s,
          "run_dirs": o.run_dirs} for o in outcomes]}}
     _print_result(files, sets, args.json, out, extra)

@@ -2,7 +2,9 @@
 
 Independent means: each run starts from the same library (the seed skills only, or with `--library DIR` a
 copy of DIR's skill files in `<eval>/run-<i>/library`), has its own scene seed (base seed + i - 1) and its
-own run directory, so no run can learn from another and DIR is never written. With `--suite` every run
+own run directory, so no run can learn from another and DIR is never written. With `--no-store` no run
+stores what it verifies either, so every task of a run meets the starting library as it is (eval.json
+records `store: false`; older ones, without the field, stored). With `--suite` every run
 runs the suite's tasks (`--task-file`) instead of the curriculum, so runs and evaluations compare task by
 task: a held-out suite against the seed skills and against a learned library is the point. Separate
 processes because the simulator, the sandbox worker and the embedded index are per process, and a crash
@@ -12,8 +14,8 @@ run: `local` (default) as `--jobs` processes here, `ray` as one Ray task per run
 (ray_engine.py); both call `execute_run`, so the evaluation directory is the same either way.
 
 Layout of an evaluation directory:
-    <eval>/eval.json                  the plan (suite, starting library, child commands) and each run's exit
-                                      status, seed, duration and run directory
+    <eval>/eval.json                  the plan (suite, starting library, whether runs store skills, child
+                                      commands) and each run's exit status, seed, duration and run directory
     <eval>/run-<i>/                   the run's home: library/, runs/<id>/ (a normal run directory)
     <eval>/run-<i>/stdout.json        the run's JSON summary
     <eval>/run-<i>/stderr.log         its progress
@@ -94,6 +96,8 @@ class EvalPlan:
     engine: str = "local"  # local: `jobs` processes on this machine; ray: one Ray task per run (ray_engine.py)
     ray_address: str = ""  # --address: an existing Ray cluster ("" starts a local Ray instance)
     ray_retries: int = 2  # a run whose Ray worker dies is started again this many times
+    store: bool = True  # False (--no-store): each run verifies skills but stores none, so its library stays
+    # the starting one and every task meets that library as it is (a true seed-skills-only ablation)
 
     @property
     def library_choice(self) -> str:
@@ -239,7 +243,7 @@ def write_plan(plan: EvalPlan, outcomes: list[RunOutcome]) -> None:
     suite = {"name": plan.suite_name or plan.task_file.stem, "path": str(plan.task_file)} if plan.task_file else None
     data = {"runs": plan.runs, "jobs": plan.jobs, "engine": plan.engine, "base_seed": plan.base_seed,
             "child_args": plan.child_args,
-            "suite": suite, "library": plan.library_choice,
+            "suite": suite, "library": plan.library_choice, "store": plan.store,
             "commands": [plan.command(i) for i in range(1, plan.runs + 1)],
             "outcomes": [{k: v for k, v in asdict(o).items() if k != "summary"} for o in outcomes]}
     (plan.out_dir / EVAL_FILE).write_text(json.dumps(data, indent=2), encoding="utf-8")

@@ -66,6 +66,7 @@ class RunMetrics:
     skills: list[SkillInfo] = field(default_factory=list)
     task_file: str | None = None  # the suite it ran instead of the curriculum
     calls: LLMTime = field(default_factory=LLMTime)  # every LLM call's time, from llm.jsonl
+    store: bool | None = None  # loop.store as settings.json records it: False = --no-store (None: not recorded)
 
     @property
     def llm_time(self) -> dict[str, Any]:
@@ -120,7 +121,7 @@ class RunMetrics:
             "critic_agreement": self.agreement_rate, "duration_s": self.duration_s, "interrupted": self.interrupted,
             "reuse": self.reuse.to_dict() | {"composition": (composition := run_composition(self.skills)),
                                              "solved_by_reuse": solved_by_reuse(self.tasks, composition)},
-            "skills": [s.to_dict() for s in self.skills], "task_file": self.task_file,
+            "skills": [s.to_dict() for s in self.skills], "task_file": self.task_file, "store": self.store,
             "llm_time": self.llm_time, "tasks": self.tasks,
         }
 
@@ -150,7 +151,13 @@ def run_metrics(run: RunDir | Path | str) -> RunMetrics:
                       seed=run.seed, tasks=[_with_failure(t, fold) for t in fold.tasks], verdicts=len(verdicts),
                       comparable=len(comparable), agreements=sum(1 for v in comparable if v.get("agreement") is True),
                       duration_s=round(run.duration_s, 3), interrupted=interrupted, skills=run_skills(run),
-                      task_file=run.task_file, calls=LLMTime().add_records(read_jsonl(run.path / "llm.jsonl")))
+                      task_file=run.task_file, calls=LLMTime().add_records(read_jsonl(run.path / "llm.jsonl")),
+                      store=_recorded_store(run))
+
+
+def _recorded_store(run: RunDir) -> bool | None:
+    value = run.setting("loop.store")
+    return value if isinstance(value, bool) else None
 
 
 def default_label(runs: list[RunMetrics]) -> str:
@@ -225,6 +232,16 @@ class RunSet:
         return self.origin.suite if self.origin else None
 
     @property
+    def store(self) -> bool | None:
+        """Whether the runs stored the skills they verified: as the evaluation's plan says, else as every
+        run's settings say (None when they differ or do not say). False: each run's library stayed as it
+        started (`--no-store`)."""
+        if self.origin is not None:
+            return self.origin.store
+        values = {r.store for r in self.runs}
+        return values.pop() if len(values) == 1 else None
+
+    @property
     def named_tasks(self) -> bool:
         """The runs ran a suite: their task names mean the same task in every run, so per-task rows compare."""
         return self.suite is not None or any(r.task_file for r in self.runs)
@@ -233,7 +250,7 @@ class RunSet:
     def short_label(self) -> str:
         """The set's name in per-task tables: its starting library when recorded, else its directories' names."""
         if self.library:
-            return library_label(self.library)
+            return library_label(self.library) + (", nothing stored" if self.store is False else "")
         return ", ".join(Path(p).name for p in self.sources) or self.label
 
     def per_task(self) -> list[TaskRow]:
@@ -296,7 +313,7 @@ class RunSet:
 
     def to_dict(self) -> dict[str, Any]:
         data: dict[str, Any] = {"label": self.label, "sources": self.sources, "library": self.library,
-                                "suite": self.suite, "aggregate": self.aggregate()}
+                                "suite": self.suite, "store": self.store, "aggregate": self.aggregate()}
         if self.named_tasks:
             rows = self.per_task()
             data["per_task"] = [row.to_dict() for row in rows]

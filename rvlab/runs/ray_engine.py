@@ -21,6 +21,8 @@ PR_SET_PDEATHSIG), and a task first clears what an earlier attempt left in its h
 from nothing and never shares its home with a stray child. A child that exits non-zero is an outcome, not
 a failure, and is not retried (as with the local engine).
 
+A malformed --address (no port, a port that is no number, `head.example`): a usage error, said before Ray is
+imported (`address_problem`, exit 2), since Ray would only reject it from ray.init or after trying to connect.
 An unreachable --address: Ray's own connect keeps retrying for minutes (a GCS address) or 30 s (ray://)
 before it gives up, so the driver first opens a plain TCP connection to the address itself
 (`check_address`) and stops at once, with one line naming the address, when nothing answers there.
@@ -32,6 +34,7 @@ import contextlib
 import ctypes
 import ctypes.util
 import dataclasses
+import importlib.util
 import io
 import logging
 import os
@@ -173,7 +176,8 @@ def _driver_env() -> dict[str, str]:
 
 def _split_address(address: str) -> tuple[str, int, bool] | None:
     """(host, port, ray client?) of a HOST:PORT or ray://HOST[:PORT] address; None for a value this cannot
-    read (auto, local, another scheme, no port): those are left for Ray, which rejects a malformed one at once."""
+    read (auto, local, another scheme, no port, a port that is no number in 1-65535): `address_problem` says
+    which of those Ray can take (auto, local, another scheme's module) and refuses the rest."""
     address = address.strip()
     client = False
     if "://" in address:
@@ -200,6 +204,33 @@ def _split_address(address: str) -> tuple[str, int, bool] | None:
     except ValueError:
         return None
     return (host, port, client) if 0 < port < 65536 else None
+
+
+ADDRESS_FORMS = (f"HOST:PORT (a Ray head's GCS port, {GCS_PORT} by default; [IPv6]:PORT), "
+                 f"ray://HOST[:PORT] (its Ray Client port, {CLIENT_PORT} by default), auto or local")
+"""What --address may be, in words (`address_problem` says a value is none of them)."""
+
+
+def address_problem(address: str, flag: str = "--address") -> str | None:
+    """None when `address` has a form Ray can join or handles itself (auto, local, empty, or `module://...`
+    for an installed module, which Ray hands the address to), else one line naming `flag` and what is
+    allowed. With an empty or `auto` address, RAY_ADDRESS (which Ray then uses) is the value checked.
+
+    A usage error, checked before Ray is imported: Ray rejects a malformed address only from ray.init, once
+    the evaluation has begun, and one whose port is no number or out of range only after trying to connect."""
+    shown = repr(address)
+    if address.strip() in ("", "auto") and os.environ.get("RAY_ADDRESS", "").strip():
+        address = os.environ["RAY_ADDRESS"].strip()
+        shown = f"RAY_ADDRESS={address!r} (which Ray uses for an empty or auto {flag})"
+    value = address.strip()
+    if value in LOCAL_ADDRESSES or _split_address(value) is not None:
+        return None
+    scheme = value.split("://", 1)[0] if "://" in value else None
+    if scheme and scheme not in ("ray", "http", "https") and scheme.isidentifier():
+        with contextlib.suppress(ImportError, ValueError):
+            if importlib.util.find_spec(scheme) is not None:
+                return None  # e.g. anyscale://...: Ray passes the address to that module's ClientBuilder
+    return f"{flag}: {shown} is not a Ray address; give {ADDRESS_FORMS}"
 
 
 def _resolve(host: str, port: int, timeout: float) -> list[tuple] | str:

@@ -120,8 +120,17 @@ def run_table(runs: list[RunMetrics]) -> str:
                      str(len(r.attempted)), str(len(r.completed)), pct(r.success_rate), pct(r.first_attempt_rate),
                      num(r.mean_attempts), str(r.tokens), num(r.total("llm_latency_s"), 1),
                      num(r.total("exec_wall_s"), 1), f"{pct(r.agreement_rate)} ({r.agreements}/{r.comparable})",
-                     str(reuse.learned), num(r.duration_s, 1), r.interrupted or ""])
+                     str(reuse.learned), num(r.duration_s, 1), _run_notes(r)])
     return md_table(header, rows)
+
+
+NOT_STORED = "nothing stored (--no-store: loop.store = false)"
+"""A run that verified skills but stored none, as the report says it."""
+
+
+def _run_notes(run: RunMetrics) -> str:
+    notes = [run.interrupted or "", NOT_STORED if run.store is False else ""]
+    return "; ".join(n for n in notes if n)
 
 
 def task_table(run: RunMetrics) -> str:
@@ -175,7 +184,7 @@ def llm_time_text(sets: list[RunSet]) -> str:
 def skills_table(run: RunMetrics) -> str:
     learned = [s for s in run.skills if s.origin == "learned"]
     if not learned:
-        return "(no skills stored)"
+        return "(none: --no-store, loop.store = false)" if run.store is False else "(no skills stored)"
     return md_table(["skill", "task", "calls", "lines of code", "read from"],
                     [[f"{s.name}@{s.version}", "-" if s.task_id is None else str(s.task_id + 1),
                       ", ".join(s.calls) or "(robot API only)", str(s.loc), s.found_in] for s in learned])
@@ -230,16 +239,24 @@ def per_task_text(sets: list[RunSet]) -> str:
     return verified_line(sets) + "\n\n" + per_task_table(sets)
 
 
+KEPT = "gained no skill: the runs verified skills but stored none (--no-store)"
+"""What the origin line says of a set whose runs stored nothing (use counts still change, skills do not)."""
+
+
 def origin_lines(sets: list[RunSet]) -> list[str]:
-    """What each set's evaluation ran: the suite and the starting library (when eval.json records them)."""
+    """What each set's evaluation ran: the suite, the starting library and whether the runs stored what they
+    verified (when eval.json records them; for runs of no evaluation, only a set that stored nothing)."""
     lines = []
     for s in sets:
         if s.suite is None and s.library is None:
+            if s.store is False:
+                lines.append(f"- {s.label}: each run's library {KEPT}.")
             continue
         suite = f"suite **{s.suite.get('name')}** ({s.suite.get('path')})" if s.suite else "the curriculum"
         start = "seed skills only" if s.library == SEED_LIBRARY else \
             f"a copy of {s.library} ({library_label(s.library)})" if s.library else "(not recorded)"
-        lines.append(f"- {s.label}: {suite}; each run's library started from {start}.")
+        lines.append(f"- {s.label}: {suite}; each run's library started from {start}"
+                     + (f" and {KEPT}, so every task met it as it was" if s.store is False else "") + ".")
     return lines
 
 
@@ -260,7 +277,7 @@ def render_markdown(sets: list[RunSet], plots: dict[str, Path] | None, out_dir: 
              ""]
     origins = origin_lines(sets)
     if origins:
-        parts += ["Evaluation:", "", *origins, ""]
+        parts += ["Evaluation:" if any(s.origin for s in sets) else "Runs:", "", *origins, ""]
     parts += ["## Aggregate", "", aggregate_table(sets), ""]
     llm_time = llm_time_text(sets)
     if llm_time:

@@ -211,11 +211,12 @@ SEED_LIBRARY = "seed"
 
 @dataclass
 class EvalInfo:
-    """How an evaluation's runs started, as its `eval.json` records it (older ones record neither field)."""
+    """How an evaluation's runs started, as its `eval.json` records it (older ones record none of the fields)."""
 
     path: Path
     library: str | None = None  # SEED_LIBRARY, or the absolute directory each run's library was copied from
     suite: dict[str, str] | None = None  # {"name", "path"} when the runs ran a suite instead of the curriculum
+    store: bool = True  # False: `--no-store`, no run stored a skill (eval.json without the field: they did)
 
 
 def read_eval_info(path: Path | str) -> EvalInfo | None:
@@ -226,16 +227,18 @@ def read_eval_info(path: Path | str) -> EvalInfo | None:
         return None
     library, suite = data.get("library"), data.get("suite")
     return EvalInfo(path=path, library=str(library) if library else None,
-                    suite={str(k): str(v) for k, v in suite.items()} if isinstance(suite, dict) else None)
+                    suite={str(k): str(v) for k, v in suite.items()} if isinstance(suite, dict) else None,
+                    store=data.get("store") is not False)
 
 
 def shared_eval_info(paths: Iterable[Path | str]) -> EvalInfo | None:
     """The origin a set of directories shares: every one an evaluation directory with the same starting
-    library and suite (a report's set is then named after them); None otherwise."""
+    library, suite and storing (a report's set is then named after them); None otherwise."""
     infos = [read_eval_info(p) for p in paths]
     if not infos or any(i is None for i in infos):
         return None
     first = infos[0]
     assert first is not None
-    same = all(i is not None and (i.library, i.suite) == (first.library, first.suite) for i in infos)
+    same = all(i is not None and (i.library, i.suite, i.store) == (first.library, first.suite, first.store)
+               for i in infos)
     return first if same else None
