@@ -127,7 +127,7 @@ def library_composition(library: Any) -> dict[str, Any] | None:
 def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
     keys = ("name", "success", "attempts", "llm_calls", "prompt_tokens", "completion_tokens", "llm_latency_s",
             "exec_wall_s", "exec_sim_s", "checks_passed", "critic_success", "skill", "checks_origin", "critic_only",
-            "failure", "scene", "seed", "same_as")
+            "failure", "scene", "seed", "same_as", "calls_learned")
     return {
         "backend": summary["backend"], "model": summary["model"], "run_id": summary["run_id"],
         "tasks": [{k: t[k] for k in keys} | {"first_attempt_success": t["first_attempt_success"],

@@ -1,7 +1,7 @@
 """Regression: a recorded real session with qwen2.5-coder:1.5b (OpenAI-compatible API of
 ../shared/tools/real-llm.sh, this CPU) of the ladder and what the curriculum builds past it replays to the same
-decisions: the nine rungs, then composites of the ladder's parts proposed by the model from the curriculum's
-example, until the model's reply is refused (easier than the hardest completed task) and the run ends cleanly.
+decisions: the nine rungs, then what the model proposes past them from the curriculum's example (in this
+recording, three replies in a row easier than the hardest completed task, all refused), and the run ends cleanly.
 Recorded with the command in the expected file's "command". Only the model's answers are replayed; prompts,
 parsing, validation, novelty, sandboxed runs, checks, verdicts and the one-skill-per-behaviour rule run for real.
 A change to a prompt template makes the replay diverge with a message naming the request: re-record then.
