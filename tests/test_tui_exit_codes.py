@@ -84,6 +84,41 @@ async def test_quitting_while_the_first_session_is_still_starting_exits_0(tmp_pa
     assert app.return_code == 0
 
 
+@async_test
+async def test_a_session_built_after_the_lab_closed_runs_nothing_and_is_released(tmp_path, monkeypatch):
+    # The lab stops waiting for a session still being built (SHUTDOWN_WAIT_S) and closes; the session the
+    # factory returns afterwards must not start a run (it did: its events went to a record, and its attempts to
+    # a world, that the shutdown then closed under it) and must be closed, since nothing else holds it.
+    import threading
+
+    import rvlab.tui.control as control
+
+    monkeypatch.setattr(control, "SHUTDOWN_WAIT_S", 0.2)
+    release = threading.Event()
+    good = fake_factory()
+    ran = []
+
+    def slow(settings, emit, policy):
+        release.wait(30)
+        session = good(settings, emit, policy)
+        session.loop.run = lambda n_tasks=None: ran.append(n_tasks) or {}
+        return session
+
+    app = make_app(tmp_path, slow)
+    async with app.run_test(size=SIZE) as pilot:
+        await wait_for(pilot, lambda: app.loop_running, what="the loop to start")
+        await pilot.press("ctrl+q")
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the quit question")
+        await app.run_action("quit")
+        await wait_for(pilot, lambda: not app.is_running, timeout=30, what="the app to exit")
+    assert app.return_code == 0 and good.made == []  # it closed while the session was still being built
+    release.set()
+    app._loop_thread.join(30)
+    assert not app._loop_thread.is_alive()
+    assert len(good.made) == 1 and good.made[0].closed and ran == []
+    assert app.session is None
+
+
 @pytest.mark.parametrize("how", ["close the dialog, then ctrl+q", "ctrl+q from the dialog"])
 @async_test
 async def test_quitting_after_a_scene_that_does_not_load_exits_1(tmp_path, how):
@@ -170,6 +205,13 @@ async def test_a_retry_that_starts_clears_the_error_and_quit_exits_0(tmp_path):
 
 TMUX = shutil.which("tmux")
 
+# Deadlines, not expected times: each wait ends as soon as its text is on the screen (about a second each on an
+# idle machine). On a loaded one (the suite beside other work) a new Python process needs tens of seconds to
+# import Textual and draw, and as long again to exit after the lab closes: the lab first waits up to
+# SHUTDOWN_WAIT_S for the session still being built, and the interpreter's teardown (its last garbage
+# collection, with torch loaded by then) took 15 s of a 28 s close under load.
+FIRST_SCREEN_S, EXIT_S = 120, 120
+
 
 def _lab_in_tmux(tmp_path, args: str):
     from test_tui_tmux import Pane, rvlab_binary
@@ -194,6 +236,7 @@ def _close(pane) -> None:
     socket.unlink(missing_ok=True)
 
 
+@pytest.mark.timeout(420)  # generous deadlines (FIRST_SCREEN_S, EXIT_S): see above
 def test_the_real_lab_exits_1_when_closed_after_a_scene_that_does_not_load(tmp_path):
     # a resumed run checks its own recorded settings, in the lab: here a scene that is not there
     run = tmp_path / "run"
@@ -202,13 +245,13 @@ def test_the_real_lab_exits_1_when_closed_after_a_scene_that_does_not_load(tmp_p
         "home": str(tmp_path / "home"), "llm": {"backend": "scripted"}, "sim": {"scene": "nowhere"}}}))
     pane = _lab_in_tmux(tmp_path, f"--resume {run}")
     try:
-        pane.wait_for("Scene problem", 60)
+        pane.wait_for("Scene problem", FIRST_SCREEN_S + 60)
         pane.keys("Escape")  # Close the dialog, then quit
         deadline = time.monotonic() + 10
         while "fix: pick another scene" in pane.screen() and time.monotonic() < deadline:
             time.sleep(0.2)
         pane.keys("C-q")
-        after = pane.wait_for("lab-exit-status=", 30)
+        after = pane.wait_for("lab-exit-status=", EXIT_S)
         assert "lab-exit-status=1" in after
         assert "rvlab: Scene problem: unknown scene 'nowhere'" in after  # the why, once the lab has closed
         assert "Traceback" not in after
@@ -216,14 +259,20 @@ def test_the_real_lab_exits_1_when_closed_after_a_scene_that_does_not_load(tmp_p
         _close(pane)
 
 
+@pytest.mark.timeout(420)  # the sum of the generous deadlines below, with room
 def test_the_real_lab_exits_0_on_a_normal_quit_before_its_session_starts(tmp_path):
     pane = _lab_in_tmux(tmp_path, "")
     try:
-        pane.wait_for("help", 30)  # the first screen; the session is still being built behind it
+        pane.wait_for("help", FIRST_SCREEN_S)  # the first screen
+        # The run starts just after the first paint (`call_after_refresh`): until then ctrl+q has no run to
+        # cancel and quits without asking. The footer's `X cancel run` (valid while a run is going) says it has
+        # started; the status says the session is still being built behind it.
+        screen = pane.wait_for("cancel run", 60)
+        assert "starting: loading the simulator" in screen, screen
         pane.keys("C-q")
-        pane.wait_for("Cancel the current run and quit", 20)
+        pane.wait_for("Cancel the current run and quit", 60)
         pane.keys("y")
-        after = pane.wait_for("lab-exit-status=", 30)
+        after = pane.wait_for("lab-exit-status=", EXIT_S)
         assert "lab-exit-status=0" in after
         assert "Traceback" not in after and "rvlab: " not in after
     finally:

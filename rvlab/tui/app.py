@@ -72,6 +72,7 @@ class LabApp(LoopDriver, RunControl, FrameFeed, App):
         self._loop_done = threading.Event()
         self._loop_done.set()
         self._lab_closing = False
+        self._session_lock = threading.Lock()  # `session` installed vs the lab closing (control._mark_closing)
         self.log_path = settings.home_dir / "lab.log"
         self.set_keymap(keymap.load_keymap(_keymap_file()))
 

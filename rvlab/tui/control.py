@@ -99,8 +99,16 @@ class RunControl:
                 pass
         return self._loop_done.wait(wait_s)
 
+    def _mark_closing(self) -> None:
+        """From now on the lab is closing. Under the lock the loop thread takes to install a session it has just
+        built: either that session is in `self.session` before this returns (the shutdown cancels and closes
+        it), or the loop thread sees the lab closing and releases the session itself, running nothing on it."""
+        with self._session_lock:
+            self._lab_closing = True
+
     def _close_session(self) -> None:
-        session, self.session = self.session, None
+        with self._session_lock:
+            session, self.session = self.session, None
         self.pump.close()
         if session is not None:
             try:
@@ -127,7 +135,7 @@ class RunControl:
     def _close_lab(self) -> None:
         if self._lab_closing:
             return
-        self._lab_closing = True
+        self._mark_closing()
         self.lab.set_loop_state("closing: cancelling the run and restoring the world…", "busy")
         self._quit_worker()
 
@@ -143,14 +151,14 @@ class RunControl:
         threading.Thread(target=run, name="rvlab-quit", daemon=True).start()
 
     def _shutdown_lab(self) -> None:
-        self._lab_closing = True
+        self._mark_closing()
         self._stop_loop(SHUTDOWN_WAIT_S)
         self._close_session()
         if self.renderer is not None:
             self.renderer.stop()
 
     def on_unmount(self) -> None:
-        self._lab_closing = True
+        self._mark_closing()
         self.policy.cancel()
         self.pump.close()
         threading.Thread(target=self._shutdown_lab, name="rvlab-shutdown", daemon=True).start()

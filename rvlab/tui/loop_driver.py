@@ -57,9 +57,22 @@ class LoopDriver:
                            "busy")
                 try:
                     self.pump = self._new_pump()
-                    self.session = self.session_factory(self.settings, self.pump, self.policy)
+                    session = self.session_factory(self.settings, self.pump, self.policy)
                 except BaseException as exc:
                     self.post_message(LoopFailed(describe(exc, self.log_path), "start"))
+                    return
+                with self._session_lock:  # as the lab's closing marks itself (`_mark_closing`)
+                    late = self._lab_closing
+                    if not late:
+                        self.session = session
+                if late:
+                    # The lab began to close while this session was being built: its shutdown found no session
+                    # to close and may have stopped waiting for this thread. Nothing runs on it (a run started
+                    # here wrote to a record and a world the shutdown then closed under it); release it here.
+                    try:
+                        session.close()
+                    except Exception:
+                        pass
                     return
                 self.post_message(SessionReady())
             try:
