@@ -19,7 +19,7 @@ import socket
 import subprocess
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 import pytest
 
@@ -114,9 +114,16 @@ class Page:
         await self.tools.call("Browser.setWindowBounds", windowId=window["windowId"],
                               bounds={"width": width, "height": height})
 
-    async def settled(self, timeout: float, size: tuple[int, int] | None = None) -> str:
-        """The screen once the terminal has `size` (if given), the footer is drawn and three reads a second
-        apart agree; the last read on timeout."""
+    async def settled(self, timeout: float, size: tuple[int, int] | None = None,
+                      until: Callable[[str], bool] | None = None) -> str:
+        """The screen once the terminal has `size` (if given), the footer is drawn, three reads a second apart
+        agree and `until(screen)` (if given) holds; the last read on timeout (the caller's assertion then says
+        what was wrong with it).
+
+        Three equal reads are not enough on their own after a resize: the world view keeps showing its last
+        frame, cut or padded to the new size, until the renderer has drawn one at that size, and on a busy
+        machine that takes longer than the rest of the screen, which is by then still. `until` names what the
+        screen is waiting for."""
         end, last, same = time.monotonic() + timeout, None, 0
         screen = ""
         while time.monotonic() < end:
@@ -124,11 +131,25 @@ class Page:
             lines = screen.split("\n")
             ready = (size is None or now == size) and "palette" in lines[-1] and not await self.closed()
             same = same + 1 if ready and screen == last else 0
-            if same >= 2:
+            if same >= 2 and (until is None or until(screen)):
                 return screen
             last = screen
             await asyncio.sleep(1)
         return screen
+
+    async def new_size(self, old: tuple[int, int] | None, timeout: float) -> tuple[int, int] | None:
+        """The terminal's size once it is no longer `old` and two reads half a second apart agree (the page's
+        terminal follows a window resize on its own time: a fixed wait read the old size on a busy machine);
+        the last read on timeout."""
+        end, last = time.monotonic() + timeout, None
+        size = await self.terminal_size()
+        while time.monotonic() < end:
+            size = await self.terminal_size()
+            if size != old and size == last:
+                return size
+            last = size
+            await asyncio.sleep(0.5)
+        return size
 
 
 async def _in_browser(url: str, profile: str, scenario) -> Any:
@@ -178,22 +199,57 @@ async def _show_then_resize(page: Page) -> dict[str, Any]:
     if seen["closed"] or "waiting for you" not in await page.screen():
         seen["large"] = await page.screen()
         return seen
-    end = time.monotonic() + 90  # let the embedding model load first (its note changes the status line)
+    # let the embedding model load first (its note changes the status line): torch and the model, seconds of
+    # CPU, minutes on a busy machine; the resizes below still cope with it finishing between them
+    end = time.monotonic() + 240
     while time.monotonic() < end and LOADING in await page.screen() and not await page.closed():
         await asyncio.sleep(1)
-    seen["large"], seen["large_size"] = await page.settled(45), await page.terminal_size()
+    seen["large"] = await page.settled(60, until=_world_fills_its_panel)
+    seen["large_size"] = await page.terminal_size()
     for _ in range(2):
+        large = seen["large"]
         await page.resize_window(800, 600)
-        await asyncio.sleep(0.5)
-        small_size = await page.terminal_size()
-        seen["small"], seen["small_size"] = await page.settled(45, small_size), small_size
+        small_size = await page.new_size(seen["large_size"], 60)
+        # smaller: the lab's layout at the new size, with the world view drawn across its panel (a frame of
+        # the new width, not the large one cut down)
+        seen["small"], seen["small_size"] = await page.settled(120, small_size, until=_world_fills_its_panel), \
+            small_size
         await page.resize_window(1600, 900)
-        seen["again"] = await page.settled(45, seen["large_size"])
-        if (LOADING in seen["large"]) == (LOADING in seen["again"]):
+        # back: what was there before (the world view redrawn at this size again), or the loading note's change
+        seen["again"] = await page.settled(
+            120, seen["large_size"], until=lambda screen: screen == large or _loading_changed(large, screen))
+        if not _loading_changed(large, seen["again"]):
             break
         seen["large"] = seen["again"]  # the model finished loading meanwhile (a busy machine): once more
     seen["again_size"], seen["closed_at_end"] = await page.terminal_size(), await page.closed()
     return seen
+
+
+def _loading_changed(before: str, after: str) -> bool:
+    return (LOADING in before) != (LOADING in after)
+
+
+def _world_rows(screen: str) -> list[str]:
+    """The world view's rows: what lies between the two side borders of its panel, below `─ world ─`."""
+    lines = screen.split("\n")
+    top = next((i for i, line in enumerate(lines) if "─ world ─" in line), None)
+    if top is None:
+        return []
+    start = lines[top].index("─ world ─")
+    left = lines[top].rfind("╭", 0, start)
+    right = lines[top].find("╮", start)
+    rows = []
+    for line in lines[top + 1:]:
+        if left < 0 or right < 0 or len(line) <= right or line[left] != "│" or line[right] != "│":
+            break
+        rows.append(line[left + 1:right])
+    return rows
+
+
+def _world_fills_its_panel(screen: str) -> bool:
+    """The camera image spans the world panel's width on every row (half blocks edge to edge)."""
+    rows = _world_rows(screen)
+    return bool(rows) and all(row.strip() and set(row) == {"\u2580"} for row in rows)
 
 
 def _stop_group(proc: subprocess.Popen) -> None:
@@ -239,6 +295,7 @@ def test_the_lab_in_a_browser_shows_the_world_and_the_task_and_redraws_after_a_r
     small_cols, small_rows = seen["small_size"]
     assert small_cols < cols and small_rows < rows, seen
     assert small != large and "waiting for you" in small, f"the lab did not redraw smaller:\n{small}"
+    assert _world_fills_its_panel(large) and _world_fills_its_panel(small), f"a world view not redrawn:\n{small}"
     assert seen["again_size"] == seen["large_size"]
     # back at the first size, the screen is what it was: nothing of the small layout is left over
     before, after = large.split("\n"), again.split("\n")
