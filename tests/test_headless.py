@@ -1,19 +1,41 @@
-"""`rvlab --auto` headless: the nine-task ladder with the scripted stand-in, JSON summary, exit codes."""
+"""`rvlab --auto` headless: the nine-task ladder with the scripted stand-in, JSON summary, exit codes.
+
+What these cost is CPU, so on a loaded machine (the suite beside other work) their time grows with the load. As
+subprocesses each paid for a fresh interpreter importing torch and loading the embedding model: the ladder took
+~13 s of CPU, half of it that, and under load came to 237 s of its 240 s budget; a one-task run cost nearly as
+much. So they run in this process (the `rvlab` fixture, as tests/test_library_composition.py runs the
+ladder) with the session's embedding model, loaded in the first test below (which checks what the ladder's
+reuse starts from); the ladder itself is then ~6 s of CPU. The real process's exit status and its stdout
+carrying exactly one JSON document are checked by the subprocess runs of tests/test_cli_small_fixes.py and
+tests/test_runs_resume.py.
+"""
 
 import json
-import subprocess
-import sys
+
+import pytest
+
+FIRST_TASK = "Pick up cube_red and place it on the table at [0.500, 0.100]."  # the scripted ladder's first rung
 
 
-def _auto(tmp_path, *args):
-    return subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--llm", "scripted", "--home", str(tmp_path),
-                           *args], capture_output=True, text=True, timeout=300)
+# Loading torch and the embedding model (the `embedder` fixture, once per test session) is ~5 s of CPU and no
+# waiting; with two busy processes beside the suite it took 188 s, and this test's index build 41 s more.
+@pytest.mark.timeout(480)  # twice that: CPU work, not a wait that could hang
+def test_the_seed_library_finds_the_first_rungs_skill_by_meaning(tmp_path, embedder):
+    # the embedding model, offline, on the seed skills a new home starts with (the ladder composes from these)
+    from rvlab.library.store import SkillLibrary, default_seed_dir
+
+    library = SkillLibrary(tmp_path / "library", seed_dir=default_seed_dir(), embedder=embedder)
+    try:
+        hits = library.search(FIRST_TASK, k=3)
+    finally:
+        library.close()
+    assert hits and hits[0].name == "pick_and_place_cube", hits
 
 
-def test_nine_task_ladder_with_scripted_backend(tmp_path):
-    out = _auto(tmp_path, "--tasks", "9", "--json", "--min-success", "0.85")
-    assert out.returncode == 0, out.stderr[-2000:]
-    summary = json.loads(out.stdout)
+def test_nine_task_ladder_with_scripted_backend(tmp_path, rvlab, embedder):
+    code, out, err = rvlab(tmp_path, "--auto", "--llm", "scripted", "--tasks", "9", "--json", "--min-success", "0.85")
+    assert code == 0, err[-2000:]
+    summary = json.loads(out)
     assert summary["backend"] == "scripted"
     assert len(summary["tasks"]) == 9
     assert sum(t["success"] for t in summary["tasks"]) >= 8
@@ -22,25 +44,25 @@ def test_nine_task_ladder_with_scripted_backend(tmp_path):
                     "llm_latency_s", "exec_wall_s", "exec_sim_s", "checks_passed", "critic_success", "skill"):
             assert key in task
     assert summary["tokens_total"] == sum(t["prompt_tokens"] + t["completion_tokens"] for t in summary["tasks"])
-    assert "backend scripted" in out.stderr and "stored skill" in out.stderr  # progress and table on stderr
+    assert "backend scripted" in err and "stored skill" in err  # progress and table on stderr
     # the library kept the learned skills, composed from the seed
-    listing = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(tmp_path), "skills", "list", "--json"],
-                             capture_output=True, text=True, check=True)
-    names = {s["name"] for s in json.loads(listing.stdout)["skills"]}
+    code, listing, err = rvlab(tmp_path, "skills", "list", "--json")
+    assert code == 0, err
+    names = {s["name"] for s in json.loads(listing)["skills"]}
     assert {"pick_and_place_cube", "stack_cubes"} <= names
     run_dirs = list((tmp_path / "runs").iterdir())
     assert len(run_dirs) == 1 and (run_dirs[0] / "events.jsonl").stat().st_size > 0
 
 
-def test_min_success_sets_exit_status(tmp_path):
-    out = _auto(tmp_path, "--tasks", "1", "--retries", "1", "--min-success", "0.5")
+def test_min_success_sets_exit_status(tmp_path, rvlab, embedder, monkeypatch):
+    # main()'s return value is the process's exit status (`raise SystemExit(main())`, and the console script)
+    code, out, err = rvlab(tmp_path, "--auto", "--llm", "scripted", "--tasks", "1", "--retries", "1",
+                           "--min-success", "0.5")
     # with one attempt, the scripted backend's first try succeeds: the rate is 1.0, exit 0
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert "success 100%" in out.stdout
-    env_fault = {"RVLAB_LLM__SCRIPTED_FAULTS": "bug_first"}
-    import os
-    out = subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--llm", "scripted", "--home", str(tmp_path),
-                          "--tasks", "1", "--retries", "1", "--min-success", "0.5"], capture_output=True, text=True,
-                         timeout=300, env={**os.environ, **env_fault})
-    assert out.returncode == 1
-    assert "below --min-success" in out.stderr
+    assert code == 0, err[-2000:]
+    assert "success 100%" in out
+    monkeypatch.setenv("RVLAB_LLM__SCRIPTED_FAULTS", "bug_first")
+    code, out, err = rvlab(tmp_path, "--auto", "--llm", "scripted", "--tasks", "1", "--retries", "1",
+                           "--min-success", "0.5")
+    assert code == 1, err[-2000:]
+    assert "below --min-success" in err
