@@ -339,10 +339,12 @@ def _params(skill: Any) -> dict[str, Any]:
     return dict(SkillInfo.from_any(skill).params)
 
 
-def _position(value: Any) -> bool:
-    """An [x, y] or [x, y, z] default: a place of the learned task, which a call must re-target."""
-    return isinstance(value, list) and len(value) in (2, 3) and all(isinstance(v, (int, float)) and
-                                                                    not isinstance(v, bool) for v in value)
+def is_position(value: Any, bools: bool = False) -> bool:
+    """An [x, y] or [x, y, z] list of numbers (a skill's default place: a call must re-target it). True and False
+    count as numbers only with `bools`, which keeps `sequence_params`' targets test as it always was (the robot
+    API refuses them as coordinates)."""
+    return isinstance(value, list) and len(value) in (2, 3) and all(
+        isinstance(v, (int, float)) and (bools or not isinstance(v, bool)) for v in value)
 
 
 def _close(a: Any, b: Sequence[float]) -> bool:
@@ -384,7 +386,7 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
             targeted = True
     if obj not in args.values():
         return None
-    if any(_position(default) and name not in args for name, default in _params(skill).items()):
+    if any(is_position(default) and name not in args for name, default in _params(skill).items()):
         return None  # a position of the learned task that this sub-goal cannot re-target (a support's old spot)
     if step_action == "place" and not targeted:
         return None
@@ -395,18 +397,28 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
     return f'skills.call("{name}", {body})'
 
 
+def sequence_lists(params: Mapping[str, Any], min_len: int = 1, bools: bool = False
+                   ) -> tuple[tuple[str, list[str]], tuple[str, list[Any]]] | None:
+    """((names keyword, its default), (targets keyword, its default)) when run()'s defaults hold exactly one list
+    of object names and exactly one list of targets (each `is_position`), both at least `min_len` long; their
+    lengths may differ (`sequence_params` wants them equal, `pairing_problems` refuses them when they are not)."""
+    names = [(k, v) for k, v in params.items()
+             if isinstance(v, list) and len(v) >= min_len and all(isinstance(n, str) for n in v)]
+    targets = [(k, v) for k, v in params.items()
+               if isinstance(v, list) and len(v) >= min_len and all(is_position(t, bools) for t in v)]
+    if len(names) != 1 or len(targets) != 1:
+        return None
+    return names[0], targets[0]
+
+
 def sequence_params(skill: Any) -> tuple[str, str, list[str], list[list[float]]] | None:
     """(names keyword, targets keyword, their defaults) when run() takes a list of object names and a list of
     targets of the same length, each target an [x, y] or [x, y, z] of numbers."""
-    params = _params(skill)
-    names = [(k, v) for k, v in params.items()
-             if isinstance(v, list) and len(v) >= 2 and all(isinstance(n, str) for n in v)]
-    targets = [(k, v) for k, v in params.items()
-               if isinstance(v, list) and len(v) >= 2 and all(isinstance(t, list) and len(t) in (2, 3) and
-                                                              all(isinstance(c, (int, float)) for c in t) for t in v)]
-    if len(names) != 1 or len(targets) != 1 or len(names[0][1]) != len(targets[0][1]):
+    found = sequence_lists(_params(skill), min_len=2, bools=True)
+    if found is None or len(found[0][1]) != len(found[1][1]):
         return None
-    return names[0][0], targets[0][0], list(names[0][1]), [list(t) for t in targets[0][1]]
+    (names_kw, names), (targets_kw, targets) = found
+    return names_kw, targets_kw, list(names), [list(t) for t in targets]
 
 
 def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill: Any) -> str | None:

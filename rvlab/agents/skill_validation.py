@@ -19,7 +19,7 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
-from rvlab.agents.decompose import sequence_params
+from rvlab.agents.decompose import sequence_lists, sequence_params
 from rvlab.skillcode import CodeUnparsable, Param, RunDef, SkillCode, parse_code
 
 Obs = Mapping[str, Any]
@@ -342,18 +342,12 @@ def pairing_problems(params: Mapping[str, Any], targets: Sequence[Sequence[float
 
     Seen with the 1.5B model: it took two [x, y] spots from the task's description for three cubes, one of
     them to be set on another, so the third cube never moved and the second stayed on the table."""
-    names = [(k, v) for k, v in params.items() if isinstance(v, list) and v and all(isinstance(n, str) for n in v)]
-    spots = [(k, v) for k, v in params.items() if isinstance(v, list) and v and all(_is_point(t) for t in v)]
-    if len(names) != 1 or len(spots) != 1 or len(names[0][1]) == len(spots[0][1]):
+    found = sequence_lists(params)
+    if found is None or len(found[0][1]) == len(found[1][1]):
         return []
-    (names_kw, name_list), (targets_kw, target_list) = names[0], spots[0]
+    (names_kw, name_list), (targets_kw, target_list) = found
     fix = (f"use {targets_kw}={json.dumps([list(t) for t in targets])}, the sub-goals' target centres in their "
            f"order" if len(targets) == len(name_list) else "give each name its own target, in the same order")
     return [f"run()'s default {targets_kw} has {len(target_list)} entries for the {len(name_list)} names in "
             f"{names_kw}, so {', '.join(name_list[len(target_list):]) or 'a target'} would get "
             f"{'no target' if len(target_list) < len(name_list) else 'a target meant for no object'}: {fix}"]
-
-
-def _is_point(value: Any) -> bool:
-    return (isinstance(value, list) and len(value) in (2, 3)
-            and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in value))
