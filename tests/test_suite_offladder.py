@@ -16,22 +16,18 @@ import pytest
 from rvlab.agents import checks as ck
 from rvlab.agents import curriculum as cur
 from rvlab.agents.ladder import LADDER
-from rvlab.tasks import given
 from rvlab.tasks.suites import resolve_suite
 from rvlab.tasks.taskfile import TaskSpec, load_task_file
+from suite_support import (REPO, SCENES, Lab, assert_held_out, assert_reference_passes,
+                                 assert_table_target_clear,
+                                 assert_valid_and_not_done, check_targets, pair_pattern, prepared, scene_of,
+                                 task_observation)
 
-REPO = Path(__file__).resolve().parents[1]
 SUITE_PATH = REPO / "scenes" / "suites" / "offladder.toml"
-DEFAULT_SCENE = "tabletop"
-SCENES = ("tabletop", "six_cubes", "cubes_and_cylinders")
 
 SUITE = load_task_file(SUITE_PATH)
 TASKS: dict[str, TaskSpec] = {t.name: t for t in SUITE.tasks}
 NAMES = list(TASKS)
-
-
-def scene_of(task: TaskSpec) -> str:
-    return task.scene or DEFAULT_SCENE
 
 
 # ------------------------------------------------------------------------------- reference solutions
@@ -125,55 +121,9 @@ def run(robot, moves=[]):
 
 # ----------------------------------------------------------------------------------------- fixtures
 
-_OBS: dict[str, dict[str, Any]] = {}
-
-
-def initial_observation(scene: str) -> dict[str, Any]:
-    if scene not in _OBS:
-        from rvlab.sim.world import World
-
-        world = World(scene)
-        try:
-            _OBS[scene] = world.observation()
-        finally:
-            world.close()
-    return _OBS[scene]
-
-
-def prepared(task: TaskSpec, obs: dict[str, Any]) -> given.GivenTask:
-    return given.prepare(task, obs, source="suite")
-
-
-class _Lab:
-    """One world and one sandbox runner per scene, reset before every task."""
-
-    def __init__(self) -> None:
-        self.worlds: dict[str, Any] = {}
-        self.runners: dict[str, Any] = {}
-
-    def run(self, scene: str, moves: list[dict[str, Any]]):
-        from rvlab.config import SandboxSettings
-        from rvlab.sandbox.runner import SandboxRunner
-        from rvlab.sandbox.sources import DirectorySkillSource, seed_skills_dir
-        from rvlab.sim.world import World
-
-        if scene not in self.worlds:
-            self.worlds[scene] = World(scene)
-            self.runners[scene] = SandboxRunner(self.worlds[scene], SandboxSettings(),
-                                                DirectorySkillSource(seed_skills_dir()))
-        self.worlds[scene].reset()
-        return self.runners[scene].run(REFERENCE_SKILL, {"moves": moves})
-
-    def close(self) -> None:
-        for runner in self.runners.values():
-            runner.close()
-        for world in self.worlds.values():
-            world.close()
-
-
 @pytest.fixture(scope="module")
 def lab():
-    lab = _Lab()
+    lab = Lab(REFERENCE_SKILL)
     yield lab
     lab.close()
 
@@ -209,25 +159,7 @@ def test_suite_mixes_scenes_difficulties_and_check_origins():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_task_is_valid_for_its_scene_and_not_done_yet(name):
-    task = TASKS[name]
-    obs = initial_observation(scene_of(task))
-    if task.checks is not None:
-        proposal = cur.TaskProposal(name=task.name, description=task.description,
-                                    success_criteria=task.success_criteria, checks=[dict(c) for c in task.checks],
-                                    difficulty=task.difficulty or 1)
-        assert cur.validate_proposal(proposal, obs) == []
-        checks = proposal.checks
-    else:
-        # no checks on purpose: the description must be one the phrase rules turn into checks
-        checks = cur.checks_from_request(task.description, obs)
-        assert checks, f"the phrase rules give no checks for {task.description!r}"
-    prep = prepared(task, obs)
-    assert prep.problems == [] and prep.proposal is not None
-    assert prep.checks_origin == ("given" if task.checks is not None else "phrase_rules")
-    assert prep.proposal.checks == checks
-    results = ck.evaluate_all(checks, obs, obs)
-    assert not all(r.passed for r in results), f"{name} is already done in the initial scene"
-    assert any(ck.PREDICATES[c["check"]].goal for c in checks)
+    assert_valid_and_not_done(TASKS[name])
 
 
 def _table_targets(checks: list[dict[str, Any]]) -> list[tuple[str, list[float]]]:
@@ -243,27 +175,10 @@ def test_table_targets_keep_finger_clearance_from_what_stays(name):
     """Targets inside the workspace, with the open fingers' clearance (3 cm along x, 5 cm along y) from every
     object the task leaves where it is, and clear of the box."""
     task = TASKS[name]
-    obs = initial_observation(scene_of(task))
-    checks = prepared(task, obs).proposal.checks
-    moved = set(ck.moved_objects(checks))
-    cx, cy = cur.FINGER_CLEARANCE
-    for obj, (x, y) in _table_targets(checks):
-        hx, hy = ck.half_extents_xy(obs["objects"][obj])
-        assert cur.WORKSPACE_X[0] + hx <= x <= cur.WORKSPACE_X[1] - hx, (obj, x)
-        assert cur.WORKSPACE_Y[0] + hy <= y <= cur.WORKSPACE_Y[1] - hy, (obj, y)
-        for other, o in obs["objects"].items():
-            if other in moved:
-                continue
-            ox, oy = o["position"][:2]
-            wx, wy = ck.half_extents_xy(o)
-            assert abs(x - ox) >= hx + wx + cx - 1e-9 or abs(y - oy) >= hy + wy + cy - 1e-9, \
-                f"{obj} target {[x, y]} is too close to {other} at {[ox, oy]}"
-        box = obs.get("box")
-        if box and not any(c["check"] == "in_box" and c["obj"] == obj for c in checks):
-            bx, by = box["position"][:2]
-            bhx, bhy = box["size"][0] / 2 + cur.BOX_WALL, box["size"][1] / 2 + cur.BOX_WALL
-            assert abs(x - bx) >= bhx + hx + cx - 1e-9 or abs(y - by) >= bhy + hy + cy - 1e-9, \
-                f"{obj} target {[x, y]} is too close to the box"
+    obs = task_observation(task)
+    checks = prepared(task).proposal.checks
+    for obj, xy in _table_targets(checks):
+        assert_table_target_clear(obs, checks, obj, xy)
 
 
 # ------------------------------------------------------------------------------------ 2. achievable
@@ -274,61 +189,21 @@ def test_every_task_has_a_reference_solution():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_reference_solution_passes_every_check(name, lab):
-    task = TASKS[name]
-    scene = scene_of(task)
-    checks = prepared(task, initial_observation(scene)).proposal.checks
-    result = lab.run(scene, SOLUTIONS[name])
-    assert result.ended == "returned", (result.error, result.logs)
-    results = ck.evaluate_all(checks, result.pre, result.post)
-    assert all(r.passed for r in results), ck.format_results(results) + "\n" + "\n".join(result.logs)
-    assert result.returned is True, result.logs  # every move landed within 1 cm as well
+    assert_reference_passes(lab, TASKS[name], SOLUTIONS[name])
 
 
 # -------------------------------------------------------------------------------------- 3. held out
 
-def _scanned_files() -> list[Path]:
-    files = [p for p in (REPO / "prompts").rglob("*") if p.is_file()]
-    files += sorted((REPO / "rvlab" / "agents").rglob("*.py"))
-    assert files
-    return files
-
-
-def _number_pattern(v: float) -> str:
-    text = f"{abs(v):.6f}".rstrip("0")
-    whole, frac = text.split(".")
-    sign = "-" if v < 0 else ""
-    return sign + re.escape(whole) + (rf"\.{frac}0*" if frac else r"(?:\.0*)?")
-
-
-def _targets() -> set[tuple[float, float]]:
-    out: set[tuple[float, float]] = set()
-    for task in SUITE.tasks:
-        checks = prepared(task, initial_observation(scene_of(task))).proposal.checks
-        for c in checks:
-            for key in ("xy", "xyz"):
-                if key in c:
-                    out.add((float(c[key][0]), float(c[key][1])))
-    return out
-
-
 def test_no_prompt_or_agent_names_a_suite_task_or_target():
-    texts = {p: p.read_text(encoding="utf-8", errors="replace") for p in _scanned_files()}
-    targets = _targets()
-    assert len(targets) >= 10
-    for path, text in texts.items():
-        for name in NAMES:
-            assert not re.search(rf"\b{re.escape(name)}\b", text), f"{path} names the suite task {name}"
-        for x, y in targets:
-            pattern = rf"(?<![\d.]){_number_pattern(x)}\s*,\s*{_number_pattern(y)}(?!\.?\d)"
-            match = re.search(pattern, text)
-            assert match is None, f"{path} contains the suite target {[x, y]}: {match.group(0)!r}"
+    assert len(check_targets(SUITE)) >= 10
+    assert_held_out(SUITE)
 
 
 def test_number_pattern_matches_the_usual_spellings():
-    p = rf"(?<![\d.]){_number_pattern(0.35)}\s*,\s*{_number_pattern(0.0)}(?!\.?\d)"
+    p = pair_pattern(0.35, 0.0)
     assert re.search(p, "[0.35, 0.0]") and re.search(p, "(0.350,0)") and re.search(p, "0.35, 0.00")
     assert not re.search(p, "[0.355, 0.0]") and not re.search(p, "[0.35, 0.01]") and not re.search(p, "10.35, 0.0")
-    q = rf"(?<![\d.]){_number_pattern(0.62)}\s*,\s*{_number_pattern(-0.28)}(?!\.?\d)"
+    q = pair_pattern(0.62, -0.28)
     assert re.search(q, "[0.62, -0.28]") and not re.search(q, "[0.62, 0.28]")
 
 
