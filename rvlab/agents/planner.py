@@ -13,6 +13,7 @@ API: `Planner(llm, settings).plan(task, observation, skills, feedback) -> PlanRe
 from __future__ import annotations
 
 import ast
+import functools
 import re
 from dataclasses import dataclass
 from typing import Any, Collection, Iterable, Mapping, Sequence
@@ -93,8 +94,15 @@ def agreeing_example(kind: str, keywords: Sequence[str]) -> str:
 
 def example_keywords(name: str) -> tuple[str, ...]:
     """The keyword parameters of an example's run() (after the robot); () when it has none or does not parse."""
+    return _run_keywords(prompts.load_example(name))
+
+
+@functools.lru_cache(maxsize=64)
+def _run_keywords(source: str) -> tuple[str, ...]:
+    """Cached by the example's text, not its path: reading it is a tenth of parsing it, and an example rewritten
+    (a user's prompt dir, a test's temp dir) is parsed afresh whatever its mtime says."""
     try:
-        run = parse_code(prompts.load_example(name)).run
+        run = parse_code(source).run
     except CodeUnparsable:
         return ()
     return run.keywords if run is not None else ()
