@@ -46,6 +46,37 @@ def test_on_top_of_an_object_that_stays_uses_where_it_is_now():
     assert steps(d) == [("cube_yellow", "stack_on", [0.45, 0.0, 0.075])] and d.subgoals[0].support == "cube_blue"
 
 
+def test_a_tower_on_an_object_where_it_stands_builds_on_it_and_leaves_it_put():
+    d = decompose(norm([{"check": "stack", "objs": ["cube_blue", "cube_green", "cube_red"]},
+                        {"check": "unchanged", "except": ["cube_green", "cube_red"]}]), OBS)
+    assert steps(d) == [("cube_green", "stack_on", [0.45, 0.0, 0.075]), ("cube_red", "stack_on", [0.45, 0.0, 0.125])]
+    assert d.notes == []
+
+
+def test_a_column_bottom_that_is_not_on_the_table_has_no_spot_to_stay_at():
+    raised = {**OBS, "objects": {**OBS["objects"], "cube_blue": {**OBS["objects"]["cube_blue"],
+                                                                  "position": [0.45, 0.0, 0.075]}}}
+    d = decompose(norm([{"check": "stack", "objs": ["cube_blue", "cube_green"]}]), raised)
+    assert any("no target for cube_blue" in n for n in d.notes)
+
+
+def test_a_spot_fixed_by_distance_side_and_line_from_a_neighbour_continues_a_row():
+    d = decompose(norm([{"check": "spacing", "objs": ["cube_blue", "cube_red", "cube_yellow"], "d": 0.12, "axis": "y"},
+                        {"check": "aligned", "objs": ["cube_blue", "cube_red", "cube_yellow"], "axis": "y"},
+                        {"check": "order", "objs": ["cube_yellow", "cube_red", "cube_blue"], "axis": "y"},
+                        {"check": "unchanged", "except": ["cube_red", "cube_yellow"]}]), OBS)
+    assert steps(d) == [("cube_red", "place", [0.45, -0.12, 0.025]), ("cube_yellow", "place", [0.45, -0.24, 0.025])]
+    assert d.notes == []  # the row is implied by the targets
+
+
+def test_a_distance_without_a_side_or_a_line_is_left_to_the_skill():
+    spacing = {"check": "spacing", "objs": ["cube_blue", "cube_red"], "d": 0.12, "axis": "y"}
+    for extra in ([{"check": "aligned", "objs": ["cube_blue", "cube_red"], "axis": "y"}],
+                  [{"check": "order", "objs": ["cube_red", "cube_blue"], "axis": "y"}]):
+        d = decompose(norm([spacing, *extra, {"check": "unchanged", "except": ["cube_red"]}]), OBS)
+        assert d.subgoals == []
+
+
 def test_a_swap_moves_one_object_out_of_the_way_first():
     d = decompose(norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.45, 0.0]},
                         {"check": "near_xy", "obj": "cube_blue", "xy": [0.45, -0.2]}]), OBS)

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
-from rvlab.agents.layout import free_spots, object_height
+from rvlab.agents.layout import TABLE_Z, free_spots, object_height
 from rvlab.agents.prompts import SkillInfo
 
 Obs = Mapping[str, Any]
@@ -228,6 +228,46 @@ def _targets(checks: Sequence[Mapping[str, Any]], obs: Obs
     return want, notes
 
 
+def _kept(checks: Sequence[Mapping[str, Any]], objects: Iterable[str]) -> set[str]:
+    """The objects an `unchanged` check keeps where they are."""
+    kept: set[str] = set()
+    for c in checks:
+        if c.get("check") == "unchanged":
+            kept |= set(c.get("objs") or []) or {o for o in objects if o not in set(c.get("except") or [])}
+    return kept
+
+
+def _offset_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs) -> None:
+    """Targets fixed only by distance from a neighbour ("8 cm in front of X, in line with it"): an object no
+    check gives a spot, whose distance from its neighbour in a `spacing` list is given along an axis, whose side
+    an `order` check on that axis gives and whose other coordinate an `aligned` check on it ties to the
+    neighbour's, goes to the neighbour's centre offset by that distance (the neighbour's final centre when it
+    moves too, so a row is continued step by step). Anything less is left to the skill, as before."""
+    objects = obs.get("objects") or {}
+    kept = _kept(checks, objects)
+
+    def together(kind: str, axis: str, a: str, b: str) -> list[str] | None:
+        return next((list(c["objs"]) for c in checks if c.get("check") == kind and c.get("axis") == axis
+                     and a in c.get("objs", []) and b in c.get("objs", [])), None)
+
+    for c in checks:
+        if c.get("check") != "spacing" or not c.get("axis"):
+            continue
+        objs, axis = list(c["objs"]), str(c["axis"])
+        for i, name in enumerate(objs):
+            if name in want or name in kept or name not in objects:
+                continue
+            for j in (i - 1, i + 1):
+                if not 0 <= j < len(objs) or objs[j] == name:
+                    continue
+                ordered = together("order", axis, name, objs[j])
+                if ordered is None or together("aligned", axis, name, objs[j]) is None:
+                    continue
+                side = 1.0 if ordered.index(name) > ordered.index(objs[j]) else -1.0
+                want[name] = {"from": (objs[j], axis, side * float(c["d"]))}
+                break
+
+
 def _resolve(want: dict[str, dict[str, Any]], obs: Obs) -> tuple[dict[str, list[float]], dict[str, str], list[str]]:
     """Final centres, the action of each object, and what could not be resolved."""
     objects = obs.get("objects") or {}
@@ -258,6 +298,18 @@ def _resolve(want: dict[str, dict[str, Any]], obs: Obs) -> tuple[dict[str, list[
         elif "xy" in w:
             z = w.get("z", object_height(obs, name) / 2)
             final[name], action[name] = [w["xy"][0], w["xy"][1], z], "place"
+        elif "from" in w:
+            ref, axis, d = w["from"]
+            base = centre(ref, depth + 1)
+            if base is None:
+                return None
+            xy = [base[0], base[1]]
+            xy[ck.AXES[axis]] += d
+            final[name], action[name] = [xy[0], xy[1], object_height(obs, name) / 2], "place"
+        elif set(w) == {"table"} and _on_table_now(obs, name):
+            # A column's bottom that no check gives a spot ("a tower on X where it stands") stays put: the
+            # column is built on it, and it is no sub-goal.
+            return [float(v) for v in objects[name]["position"]]
         else:
             return None
         return final[name]
@@ -268,6 +320,12 @@ def _resolve(want: dict[str, dict[str, Any]], obs: Obs) -> tuple[dict[str, list[
         if centre(name) is None:
             notes.append(f"no target for {name} follows from the checks: the skill must choose one")
     return {k: [_r(v) for v in p] for k, p in final.items()}, action, notes
+
+
+def _on_table_now(obs: Obs, name: str) -> bool:
+    """Does `name` rest on the table (its centre half its height above it, within a check's tolerance)?"""
+    position = ((obs.get("objects") or {}).get(name) or {}).get("position")
+    return bool(position) and abs(float(position[2]) - TABLE_Z - object_height(obs, name) / 2) <= ck.DEFAULT_TOL
 
 
 def _occupies(obs: Obs, name: str, where: Sequence[float], target: Sequence[float], other: str) -> bool:
@@ -485,6 +543,7 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     if not valid or any(o not in objects for o in ck.moved_objects(valid)):
         return Decomposition()
     want, uncovered = _targets(valid, observation)
+    _offset_targets(valid, want, observation)
     final, action, notes = _resolve(want, observation)
     for c in uncovered:  # a row or an order is implied when every object in it has a target or stays put
         objs = c.get("objs") or [c.get("obj")]

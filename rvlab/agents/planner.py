@@ -15,7 +15,7 @@ from __future__ import annotations
 import ast
 import functools
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
@@ -26,6 +26,7 @@ from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
 from rvlab.skillcode import CodeUnparsable, parse_code
 from rvlab.agents.naming import complete_metadata
+from rvlab.agents.run_defaults import mend_run_defaults, parameter_values
 from rvlab.agents.skill_validation import (PlannedSkill, fixed_position_problems, mover_problems,  # noqa: F401
                                           pairing_problems, validate_skill)
 
@@ -38,6 +39,7 @@ MAX_FEEDBACK_CHARS = 1800
 class PlanResult:
     skill: PlannedSkill
     call: prompts.LLMCall
+    mends: list[str] = field(default_factory=list)  # run() defaults set to the task's values (run_defaults)
 
 
 # ---------------------------------------------------------------------------------------------- prompt
@@ -267,10 +269,13 @@ class Planner:
         text = build_prompt(task, observation, skills, feedback, self.settings.loop.planner_example, decomposition)
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
+        mends: list[str] = []
+        if decomposition is not None:
+            code, mends = mend_run_defaults(code, parameter_values(decomposition.parameters()))
         skill = self.validate(code, task, observation, skills, known_skills, callable_skills=callable_skills,
                               decomposition=decomposition)
         skill.problems = problems + skill.problems if problems else skill.problems
-        return PlanResult(skill=skill, call=call)
+        return PlanResult(skill=skill, call=call, mends=mends)
 
     @staticmethod
     def validate(code: str, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),

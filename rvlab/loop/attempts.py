@@ -74,6 +74,8 @@ class AttemptSteps(JudgingSteps):
                                      on_token=self._token("planner"))
             self._called(stats, plan.call)
             planned = plan.skill
+            for mend in plan.mends:
+                self.emit(ev.Notice(self._task_id, attempt, "info", f"mended: {mend}"))
             self.emit(ev.CodeReady(self._task_id, attempt, planned.code, list(planned.problems)))
             self.record.planned_code(self._task_id, attempt, planned.code)
             action, code, planned = self._review_code(
