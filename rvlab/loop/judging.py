@@ -22,6 +22,18 @@ if TYPE_CHECKING:
     from rvlab.agents.planner import PlannedSkill
 
 
+def attempt_run_name(planned: PlannedSkill) -> str:
+    """The name an attempt runs under in the sandbox (the root of its call chain). An attempt is no library
+    skill yet, and its SKILL_METADATA name is the library's business until it is stored (agents.naming then
+    renames a name the skill calls). So when the model names its skill after a library skill it calls, the
+    attempt runs under another name: calling that library skill is composition, not a cycle. Seen with the
+    1.5B model: a skill named like the library's stack skill, calling it, failed with "composition cycle"."""
+    name = planned.name or "attempt"
+    while name in planned.calls:
+        name += "_attempt"
+    return name
+
+
 @dataclass
 class Judgement:
     """What the judges made of one attempt: the checks' results, the critic's verdict (None: not asked), the
@@ -70,7 +82,7 @@ class JudgingSteps(StoringSteps):
             remove_listener = self.world.add_listener(
                 lambda w: self.emit(ev.Frame(self._task_id, attempt, w.observation())), self.frame_interval_s)
         try:
-            result = self.runner.run(code, {}, planned.name,
+            result = self.runner.run(code, {}, attempt_run_name(planned),
                                      on_log=lambda line: self.emit(ev.LogLine(self._task_id, attempt, line)))
         finally:
             if remove_listener is not None:

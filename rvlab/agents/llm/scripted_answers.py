@@ -18,7 +18,7 @@ from rvlab.agents import prompts
 from rvlab.agents.ladder import next_rung
 from rvlab.agents.llm.base import LLMError
 from rvlab.agents.llm.scripted_code import Composer, skill_module
-from rvlab.agents.llm.scripted_faults import inject_bug, inject_miss
+from rvlab.agents.llm.scripted_faults import fault_lines, inject_bug, inject_miss
 from rvlab.agents.llm.scripted_plans import PLANS, plan_generic
 from rvlab.agents.proposal import proposal_data, task_from_text
 from rvlab.agents.requests import checks_from_request, user_task_name
@@ -80,11 +80,12 @@ def planner_answer(prompt: str, faults: set[str]) -> str:
     except (KeyError, IndexError, StopIteration, AssertionError, TypeError):
         comp = Composer(listed)
         name, description, tags, params, body = plan_generic(task, obs, comp)
+    faulty = params
     if "bug_first" in faults and first_attempt:
-        params = inject_bug(params, obs)
+        faulty = inject_bug(faulty, obs)
     if "miss_first" in faults and first_attempt:
-        params = inject_miss(params)
-    code = skill_module(name, description, tags, params, body, comp)
+        faulty = inject_miss(faulty)
+    code = skill_module(name, description, tags, params, fault_lines(params, faulty) + body, comp)
     return f"Skill `{name}` for task {task.name}:\n\n```python\n{code}```\n"
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+from rvlab.agents.llm.scripted_code import py
+
 FAULTS = ("bug_first", "miss_first", "wrong_verdict")
 
 
@@ -34,6 +36,14 @@ def inject_bug(params: dict[str, Any], obs: Mapping[str, Any]) -> dict[str, Any]
                     out[key] = value[:i] + [[_misspell(item[0])] + item[1:]] + value[i + 1:]
                     return out
     return out
+
+
+def fault_lines(params: Mapping[str, Any], faulty: Mapping[str, Any]) -> str:
+    """The faults as run()'s first lines, rebinding a parameter to its faulty value. In the body, not the
+    defaults: the planner mends defaults that contradict the task's sub-goals (agents.run_defaults), and a
+    fault must reach validation or the sandbox to exercise the repair paths."""
+    return "".join(f"    {key} = {py(value)}  # the stand-in's deliberate fault\n"
+                   for key, value in faulty.items() if params.get(key) != value)
 
 
 def _shift_first_xy(value: Any, dx: float) -> tuple[Any, bool]:
