@@ -6,7 +6,7 @@ nothing.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Sequence
 
 from rvlab import events as ev
 from rvlab.agents import checks as checks_mod
@@ -23,13 +23,14 @@ if TYPE_CHECKING:
 class StoringSteps(LoopBase):
     def _store(self, proposal: TaskProposal, planned: PlannedSkill, code: str, verdict: dict[str, Any],
                stats: TaskStats) -> None:
-        stats.calls_learned = self._learned_calls(code)
+        library = self._library_summary()  # one listing serves the learned calls and the naming
+        stats.calls_learned = self._learned_calls(code, library)
         if self._same_as_library_skill(code, stats):
             return
         if not self.settings.loop.store:
             self.emit(ev.Notice(self._task_id, self._attempt, "info", "verified; not stored (loop.store = false)"))
             return
-        naming_decision = self._naming(proposal, planned, code)
+        naming_decision = self._naming(proposal, planned, code, library)
         self._state("awaiting_store", "store the verified skill (name and description editable)")
         decision = self.policy.review_store(self._task_id, naming_decision.name, naming_decision.description)
         if decision.action != "store":
@@ -65,16 +66,17 @@ class StoringSteps(LoopBase):
                                 f"stored as {record.name!r}: {naming_decision.renamed} (kept in its provenance)"))
         self.emit(ev.SkillStored(self._task_id, self._attempt, record.name, record.version))
 
-    def _learned_calls(self, code: str) -> list[str]:
+    def _learned_calls(self, code: str, library: Sequence[Any]) -> list[str]:
         """The learned library skills the verified code calls, stored or not: the library at work even when
-        nothing is stored (`--no-store`, a frozen library under evaluation)."""
+        nothing is stored (`--no-store`, a frozen library under evaluation). `library`: its records, listed once
+        per store."""
         from rvlab.skillcode import CodeUnparsable, parse_code
 
         try:
             called = parse_code(code).called
         except CodeUnparsable:
             return []
-        learned = {r.name for r in self._library_summary() if r.provenance.source == "learned"}
+        learned = {r.name for r in library if r.provenance.source == "learned"}
         return [name for name in dict.fromkeys(called) if name in learned]
 
     def _same_as_library_skill(self, code: str, stats: TaskStats) -> bool:
@@ -96,12 +98,13 @@ class StoringSteps(LoopBase):
                                    {"decision": "not_stored", "same_as": same.ref, "reason": reason})
         return True
 
-    def _naming(self, proposal: TaskProposal, planned: PlannedSkill, code: str) -> naming.NamingDecision:
+    def _naming(self, proposal: TaskProposal, planned: PlannedSkill, code: str,
+                library: Sequence[Any]) -> naming.NamingDecision:
         """The generic name and description the skill is stored under (rvlab.library.naming)."""
         obs = self.world.observation()
         objects = obs.get("objects") or {}
         existing: dict[str, list[str] | None] = {}
-        for record in self._library_summary():
+        for record in library:
             info = SkillInfo.from_any(record)
             existing[info.name] = None if info.accepts_any_kwargs else list(info.params)
         kinds = [str(c.get("check")) for c in proposal.checks]
