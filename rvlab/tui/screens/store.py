@@ -29,7 +29,7 @@ class StoreModal(ModalScreen[StoreDecision]):
     def compose(self) -> ComposeResult:
         with Vertical(classes="dialog-box -wide"):
             yield Label("Store as a skill", classes="dialog-title")
-            yield Label("name (lower_case_with_underscores)")
+            yield Label(f"name ({SKILL_NAME_RULE})")
             yield Input(self.skill_name, id="s-name")
             yield Label("description (what retrieval searches)")
             yield Input(self.description, id="s-description")
