@@ -1,8 +1,9 @@
 """Fixtures that several test files use, found by pytest without an import.
 
 Plain helpers stay in the modules that hold them and are imported by name (`test_agents_support`,
-`test_tui_support`, `fake_ollama`, `inprocess`); only pytest fixtures live here. Nothing from rvlab is
-imported at the top, so a session that uses none of these fixtures imports no more than before.
+`test_tui_support`, `fake_ollama`, `inprocess`, `loop_support`: the learning loop's event `Collector` and
+`loop_settings`, the scripted backend with its home under tmp_path); only pytest fixtures live here. Nothing
+from rvlab is imported at the top, so a session that uses none of these fixtures imports no more than before.
 """
 
 from __future__ import annotations
