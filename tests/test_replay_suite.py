@@ -1,9 +1,10 @@
-"""Regression: recorded real sessions with qwen2.5-coder:1.5b on the held-out suite (scenes/suites/offladder.toml)
-replay to the same outcomes (all 25 tasks, each meeting the starting library as it is, `--no-store`: 25 verified
-from the ladder-learned library, 23 from the seed skills only): once from the library that model learned on the
+"""Regression: recorded real sessions with qwen2.5-coder:1.5b on the held-out suites replay to the same outcomes,
+each task meeting the starting library as it is (`--no-store`): once from the library that model learned on the
 ladder (the ladder recording of tests/test_replay_small_model.py is replayed first to rebuild it), once from the
-seed skills only; and the recorded derivation of checks from ten free-text phrasings (`--dry-run`) replays to the
-same checks.
+seed skills only. `offladder` (scenes/suites/offladder.toml, 25 tasks at fixed layouts: 25 verified from the
+ladder-learned library, 23 from the seed skills) and `relational` (19 tasks worded by relation on randomised
+layouts; figures in the expected files). And the recorded derivation of checks from ten free-text phrasings
+(`--dry-run`) replays to the same checks.
 
 Only the model's answers are replayed; prompt building, parsing, validation, sub-goals, sandboxed execution,
 checks and the verdict policy run for real. A change to a prompt template, an example, the suite or the seed
@@ -23,7 +24,11 @@ from pathlib import Path
 import pytest
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
-SUITE = Path(__file__).resolve().parents[1] / "scenes" / "suites" / "offladder.toml"
+SUITES = Path(__file__).resolve().parents[1] / "scenes" / "suites"
+RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES
+    ("offladder", "learned"): "suite-learned", ("offladder", "seed"): "suite-seed",
+    ("relational", "learned"): "relational-learned", ("relational", "seed"): "relational-seed",
+}
 
 
 def replay(recording: Path, home: Path, *args: str, env: dict[str, str] | None = None) -> dict:
@@ -49,16 +54,17 @@ def ladder_library(tmp_path_factory) -> Path:
 
 
 @pytest.mark.timeout(900)  # the first one also rebuilds the ladder library (a nine-task replay)
-@pytest.mark.parametrize("condition", ["learned", "seed"])
-def test_recorded_suite_runs_replay_to_the_same_outcomes(condition, ladder_library, tmp_path):
-    expected = json.loads((FIXTURES / f"suite-{condition}.expected.json").read_text())
+@pytest.mark.parametrize("suite, condition", list(RECORDINGS))
+def test_recorded_suite_runs_replay_to_the_same_outcomes(suite, condition, ladder_library, tmp_path):
+    stem = RECORDINGS[(suite, condition)]
+    expected = json.loads((FIXTURES / f"{stem}.expected.json").read_text())
     home = tmp_path / "home"
     if condition == "learned":
         from rvlab.runs.evaluate import copy_library
 
         copy_library(ladder_library, home / "library")
     before = skill_names(home / "library")
-    summary = replay(FIXTURES / f"suite-{condition}.jsonl", home, "--auto", "--task-file", str(SUITE),
+    summary = replay(FIXTURES / f"{stem}.jsonl", home, "--auto", "--task-file", str(SUITES / f"{suite}.toml"),
                      "--tasks", str(len(expected["outcomes"])), *expected.get("args", []), env=expected["env"])
     assert summary["backend"] == "replay"
     assert outcomes(summary) == [tuple(t) for t in expected["outcomes"]]
