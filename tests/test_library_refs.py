@@ -42,5 +42,5 @@ def test_the_cli_prints_the_rule(tmp_path, capsys, monkeypatch):
 
     for name in [n for n in os.environ if n.startswith("RVLAB_")]:
         monkeypatch.delenv(name)
-    assert main(["--home", str(tmp_path / "home"), "skills", "show", "Move_To"]) == 1
+    assert main(["--home", str(tmp_path / "home"), "skills", "show", "Move_To"]) == 2  # a usage error
     assert SKILL_NAME_RULE in capsys.readouterr().err

@@ -118,7 +118,19 @@ def cmd_skills_list(args: argparse.Namespace, settings: Any, lib: SkillLibrary) 
     return 0
 
 
-@_command()
+def _check_ref(args: argparse.Namespace) -> None:
+    """A NAME[@V] that is no skill reference at all is a usage error (exit 2); a well-formed one the library
+    does not hold stays a library error (exit 1)."""
+    from rvlab.library.errors import SkillNotFound
+    from rvlab.library.refs import parse_ref
+
+    try:
+        parse_ref(args.name)
+    except SkillNotFound as exc:
+        raise _usage(f"NAME[@V]: {exc}") from None
+
+
+@_command(_check_ref)
 def cmd_skills_show(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
     record = lib.get(args.name)
     source = lib.read_source(record.name, record.version)
