@@ -2,7 +2,7 @@
 each task meeting the starting library as it is (`--no-store`): once from the library that model learned on the
 ladder (the ladder recording of tests/test_replay_small_model.py is replayed first to rebuild it), once from the
 seed skills only. `offladder` (scenes/suites/offladder.toml, 25 tasks at fixed layouts: 25 verified from the
-ladder-learned library, 23 from the seed skills) and `relational` (19 tasks worded by relation on randomised
+ladder-learned library, 25 from the seed skills) and `relational` (19 tasks worded by relation on randomised
 layouts; figures in the expected files). And the recorded derivation of checks from ten free-text phrasings
 (`--dry-run`) replays to the same checks.
 
