@@ -50,6 +50,17 @@ def prepared(task: TaskSpec) -> given.GivenTask:
     return given.prepare(task, task_observation(task), source="suite")
 
 
+def assert_suite_found(name: str, suite: TaskFile, path: Path) -> None:
+    """`name` resolves to the suite's file, which has a name, a description, 12+ tasks and no name twice."""
+    from rvlab.tasks.suites import resolve_suite
+
+    assert resolve_suite(name) == path.resolve()
+    assert suite.name == name and suite.description
+    assert len(suite.tasks) >= 12
+    names = [t.name for t in suite.tasks]
+    assert len(names) == len(set(names))
+
+
 def assert_valid_and_not_done(task: TaskSpec) -> list[dict[str, Any]]:
     """The task's checks (given, or from the phrase rules) validate against its scene and are not met before
     anything moves; returns them."""

@@ -16,12 +16,10 @@ import pytest
 from rvlab.agents import checks as ck
 from rvlab.agents import curriculum as cur
 from rvlab.agents.ladder import LADDER
-from rvlab.tasks.suites import resolve_suite
 from rvlab.tasks.taskfile import TaskSpec, load_task_file
-from suite_support import (REPO, SCENES, Lab, assert_held_out, assert_reference_passes,
-                                 assert_table_target_clear,
-                                 assert_valid_and_not_done, check_targets, pair_pattern, prepared, scene_of,
-                                 task_observation)
+from suite_support import (REPO, SCENES, Lab, assert_held_out, assert_reference_passes, assert_suite_found,
+                           assert_table_target_clear, assert_valid_and_not_done, check_targets, pair_pattern,
+                           prepared, scene_of, task_observation)
 
 SUITE_PATH = REPO / "scenes" / "suites" / "offladder.toml"
 
@@ -131,10 +129,7 @@ def lab():
 # ----------------------------------------------------------------------------------------- 1. loads
 
 def test_suite_loads_and_is_found_by_name():
-    assert resolve_suite("offladder") == SUITE_PATH.resolve()
-    assert SUITE.name == "offladder" and SUITE.description
-    assert len(SUITE.tasks) >= 12
-    assert len(NAMES) == len(set(NAMES))
+    assert_suite_found("offladder", SUITE, SUITE_PATH)
 
 
 def test_no_task_is_a_ladder_task():

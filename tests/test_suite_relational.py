@@ -16,10 +16,10 @@ import pytest
 
 from rvlab.agents import checks as ck
 from rvlab.agents.ladder import LADDER
-from rvlab.tasks.suites import resolve_suite
 from rvlab.tasks.taskfile import TaskSpec, load_task_file
-from suite_support import (REPO, SCENES, Lab, assert_held_out, assert_reference_passes, assert_table_target_clear,
-                           assert_valid_and_not_done, prepared, scene_of, task_observation)
+from suite_support import (REPO, SCENES, Lab, assert_held_out, assert_reference_passes, assert_suite_found,
+                           assert_table_target_clear, assert_valid_and_not_done, prepared, scene_of,
+                           task_observation)
 
 SUITE_PATH = REPO / "scenes" / "suites" / "relational.toml"
 SUITE = load_task_file(SUITE_PATH)
@@ -108,10 +108,7 @@ def lab():
 # ----------------------------------------------------------------------------------------- 1. loads
 
 def test_suite_loads_and_is_found_by_name():
-    assert resolve_suite("relational") == SUITE_PATH.resolve()
-    assert SUITE.name == "relational" and SUITE.description
-    assert len(SUITE.tasks) >= 12
-    assert len(NAMES) == len(set(NAMES))
+    assert_suite_found("relational", SUITE, SUITE_PATH)
 
 
 def test_no_task_is_a_ladder_task_or_an_offladder_task():

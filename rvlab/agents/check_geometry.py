@@ -164,7 +164,8 @@ def order(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, 
         "values": _rv(values), "steps": _rv(steps)}
 
 
-def _unchanged_objs(a: dict[str, Any], pre: Obs) -> list[str]:
+def unchanged_objs(a: Mapping[str, Any], pre: Obs) -> list[str]:
+    """The objects an `unchanged` check keeps where they are (its objs, or every object but its except)."""
     if a.get("objs"):
         return list(a["objs"])
     excluded = set(a.get("except") or [])
@@ -172,7 +173,7 @@ def _unchanged_objs(a: dict[str, Any], pre: Obs) -> list[str]:
 
 
 def unchanged(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
-    moved = {o: math.dist(_pos(pre, o), _pos(post, o)) for o in _unchanged_objs(a, pre)}
+    moved = {o: math.dist(_pos(pre, o), _pos(post, o)) for o in unchanged_objs(a, pre)}
     bad = {o: d for o, d in moved.items() if d > a["tol"]}
     ok = not bad
     detail = (f"{len(moved)} object(s) stayed within {a['tol']} m" if ok else

@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
+from rvlab.agents.check_geometry import unchanged_objs
 from rvlab.agents.layout import TABLE_Z, free_spots, object_height
 from rvlab.agents.prompts import SkillInfo
 
@@ -228,15 +229,6 @@ def _targets(checks: Sequence[Mapping[str, Any]], obs: Obs
     return want, notes
 
 
-def _kept(checks: Sequence[Mapping[str, Any]], objects: Iterable[str]) -> set[str]:
-    """The objects an `unchanged` check keeps where they are."""
-    kept: set[str] = set()
-    for c in checks:
-        if c.get("check") == "unchanged":
-            kept |= set(c.get("objs") or []) or {o for o in objects if o not in set(c.get("except") or [])}
-    return kept
-
-
 def _offset_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs) -> None:
     """Targets fixed only by distance from a neighbour ("8 cm in front of X, in line with it"): an object no
     check gives a spot, whose distance from its neighbour in a `spacing` list is given along an axis, whose side
@@ -244,7 +236,7 @@ def _offset_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[st
     neighbour's, goes to the neighbour's centre offset by that distance (the neighbour's final centre when it
     moves too, so a row is continued step by step). Anything less is left to the skill, as before."""
     objects = obs.get("objects") or {}
-    kept = _kept(checks, objects)
+    kept = {o for c in checks if c.get("check") == "unchanged" for o in unchanged_objs(c, obs)}
 
     def together(kind: str, axis: str, a: str, b: str) -> list[str] | None:
         return next((list(c["objs"]) for c in checks if c.get("check") == kind and c.get("axis") == axis
