@@ -31,8 +31,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
-from rvlab.agents.check_geometry import unchanged_objs
-from rvlab.agents.layout import TABLE_Z, free_spots, object_height
+from rvlab.agents.check_geometry import on_table, unchanged_objs
+from rvlab.agents.layout import free_spots, object_height
 from rvlab.agents.prompts import SkillInfo
 
 Obs = Mapping[str, Any]
@@ -315,9 +315,8 @@ def _resolve(want: dict[str, dict[str, Any]], obs: Obs) -> tuple[dict[str, list[
 
 
 def _on_table_now(obs: Obs, name: str) -> bool:
-    """Does `name` rest on the table (its centre half its height above it, within a check's tolerance)?"""
-    position = ((obs.get("objects") or {}).get(name) or {}).get("position")
-    return bool(position) and abs(float(position[2]) - TABLE_Z - object_height(obs, name) / 2) <= ck.DEFAULT_TOL
+    """Does `name` rest on the table now (the on_table predicate, at a check's default tolerance)?"""
+    return on_table({"obj": name, "tol": ck.DEFAULT_TOL}, obs, obs)[0]
 
 
 def _occupies(obs: Obs, name: str, where: Sequence[float], target: Sequence[float], other: str) -> bool:
