@@ -195,7 +195,7 @@ def test_every_consumer_agrees_on_a_name(name: str) -> None:
     assert (not flagged) == ok, flagged
     assert (skill_name_of(source, "fallback_name") == name) == ok
     # the store-time naming keeps it (planner validation completes metadata with it), or replaces it
-    assert (naming.task_specific(name, [], []) != "not a snake_case name") == ok
+    assert (naming.task_specific(name, [], []) != naming.NOT_A_NAME) == ok
     completed = parse_code(naming.complete_metadata(source, "learned_skill", "Do it.")).name
     assert (completed == name) == ok and valid_skill_name(completed)
 

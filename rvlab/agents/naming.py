@@ -19,7 +19,7 @@ import re
 from dataclasses import dataclass
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
-from rvlab.skillcode import CodeUnparsable, parse_code, set_metadata, valid_skill_name
+from rvlab.skillcode import SKILL_NAME_RULE, CodeUnparsable, parse_code, set_metadata, valid_skill_name
 
 __all__ = ["NamingDecision", "carries_task_details", "complete_metadata", "decide_naming", "derived_description",
            "derived_name", "run_keywords", "set_metadata", "task_specific"]
@@ -41,6 +41,10 @@ _ACTIONS: tuple[tuple[str, str, str], ...] = (
 )
 
 
+NOT_A_NAME = f"not a snake_case name ({SKILL_NAME_RULE})"
+"""Why a name that breaks the one name rule is replaced (the rule stated, so the reason says what is allowed)."""
+
+
 @dataclass
 class NamingDecision:
     name: str
@@ -52,7 +56,7 @@ class NamingDecision:
 def task_specific(name: str, object_names: Collection[str], colours: Collection[str], task_name: str = "") -> str:
     """Why `name` names one task rather than a behaviour ("" when it is generic)."""
     if not valid_skill_name(name or ""):
-        return "not a snake_case name"
+        return NOT_A_NAME
     tokens = name.split("_")
     named = sorted({o for o in object_names if o != "box" and o in name} | {c for c in colours if c in tokens})
     if named:
