@@ -156,6 +156,7 @@ class Param:
     default_source: str | None = None
     is_literal: bool = False
     literal: Any = None
+    default_node: ast.expr | None = field(default=None, repr=False, compare=False)  # its place in the source; read only
 
     @property
     def required(self) -> bool:
@@ -167,8 +168,8 @@ def _param(arg: ast.arg, default: ast.expr | None) -> Param:
         return Param(arg.arg)
     literal = _literal(default)
     if literal is _NOT_LITERAL:
-        return Param(arg.arg, ast.unparse(default))
-    return Param(arg.arg, ast.unparse(default), True, literal)
+        return Param(arg.arg, ast.unparse(default), default_node=default)
+    return Param(arg.arg, ast.unparse(default), True, literal, default)
 
 
 @dataclass(frozen=True)

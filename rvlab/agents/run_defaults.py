@@ -22,7 +22,7 @@ import json
 import math
 from typing import Any, Mapping
 
-from rvlab.skillcode import RUN
+from rvlab.skillcode import CodeUnparsable, parse_code
 
 CLOSE = 1e-4
 """Numbers within this of the task's value are the same value written with other rounding (not mended)."""
@@ -59,14 +59,6 @@ def _kind(value: Any) -> str | None:
     return None
 
 
-def _defaults(run: ast.FunctionDef) -> dict[str, ast.expr]:
-    args = run.args
-    positional = list(args.posonlyargs) + list(args.args)
-    out = dict(zip([a.arg for a in positional[len(positional) - len(args.defaults):]], args.defaults))
-    out.update({a.arg: d for a, d in zip(args.kwonlyargs, args.kw_defaults) if d is not None})
-    return out
-
-
 def _offset(lines: list[str], line: int, col: int) -> int:
     """Character offset of (1-based line, UTF-8 byte column) in the source."""
     return sum(len(text) for text in lines[:line - 1]) + len(lines[line - 1].encode("utf-8")[:col].decode("utf-8"))
@@ -79,31 +71,27 @@ def mend_run_defaults(source: str, values: Mapping[str, Any]) -> tuple[str, list
     if not values:
         return source, []
     try:
-        tree = ast.parse(source)
-    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        run = next((r for r in parse_code(source).runs if not r.is_async), None)
+    except CodeUnparsable:
         return source, []
-    run = next((n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == RUN), None)
     if run is None:
         return source, []
     lines = source.splitlines(keepends=True)
     edits: list[tuple[int, int, str]] = []
     notes: list[str] = []
-    for name, node in _defaults(run).items():
-        if name not in values:
-            continue
-        try:
-            current = ast.literal_eval(node)
-        except ValueError:
-            continue  # not a literal: computed on purpose
-        wanted = values[name]
+    for param in run.params:
+        node = param.default_node
+        if param.name not in values or node is None or not param.is_literal:
+            continue  # no default, or one computed on purpose
+        current, wanted = param.literal, values[param.name]
         if _kind(current) is None or _kind(current) != _kind(wanted) or _same(current, wanted):
             continue
         start = _offset(lines, node.lineno, node.col_offset)
         end = _offset(lines, node.end_lineno or node.lineno, node.end_col_offset or node.col_offset)
         text = json.dumps(wanted)
         edits.append((start, end, text))
-        notes.append(f"run()'s default {name}={source[start:end]} is not this task's value: set to {name}={text} "
-                     f"(the sub-goals' run() keyword parameters)")
+        notes.append(f"run()'s default {param.name}={source[start:end]} is not this task's value: set to "
+                     f"{param.name}={text} (the sub-goals' run() keyword parameters)")
     for start, end, text in sorted(edits, reverse=True):
         source = source[:start] + text + source[end:]
     return source, notes
