@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-from test_agents_support import scene
+from test_agents_support import moved, scene
 
 from rvlab.agents import checks as ck
 from rvlab.agents.decompose import decompose
@@ -103,6 +103,68 @@ def test_goals_without_a_sub_goal_are_named_and_rows_with_targets_are_not():
                           {"check": "aligned", "objs": ["cube_red", "cube_green"], "axis": "x"}]), OBS)
     assert len(row.subgoals) == 2 and row.notes == []
     assert decompose([], OBS).prompt_text() == ""
+
+
+def assert_clear_of(target, name):
+    o = OBS["objects"][name]["position"]
+    assert abs(target[0] - o[0]) >= 0.08 - 1e-9 or abs(target[1] - o[1]) >= 0.1 - 1e-9, (target, name)
+
+
+THREE = ["cube_red", "cube_green", "cube_blue"]
+
+
+def test_a_row_no_check_anchors_is_set_at_free_spots_in_its_order():
+    checks = norm([{"check": "aligned", "objs": THREE, "axis": "y"},
+                   {"check": "spacing", "objs": THREE, "d": 0.1, "axis": "y"},
+                   {"check": "order", "objs": THREE, "axis": "y"},
+                   {"check": "unchanged", "except": THREE}])
+    d = decompose(checks, OBS)
+    targets = {s.obj: s.target for s in d.subgoals}
+    assert sorted(targets) == sorted(THREE) and all(s.action == "place" for s in d.subgoals)
+    assert all(r.passed for r in ck.evaluate_all(checks, OBS, moved(OBS, **{s.obj: s.target for s in d.subgoals}))), d.to_dict()
+    for t in targets.values():
+        assert_clear_of(t, "cube_yellow")
+        bx, by = OBS["box"]["position"][:2]
+        assert abs(t[0] - bx) >= 0.13 - 1e-9 or abs(t[1] - by) >= 0.15 - 1e-9, t
+    assert d.notes == []  # the row is implied by the chosen spots
+
+
+def test_a_row_runs_the_way_its_order_check_says():
+    d = decompose(norm([{"check": "spacing", "objs": THREE, "d": 0.1, "axis": "x"},
+                        {"check": "order", "objs": list(reversed(THREE)), "axis": "x"}]), OBS)
+    xs = [next(s.target[0] for s in d.subgoals if s.obj == n) for n in THREE]
+    assert xs[0] > xs[1] > xs[2] and abs(xs[0] - xs[1] - 0.1) < 1e-6
+
+
+def test_a_row_too_tight_for_the_open_fingers_is_left_to_the_skill():
+    d = decompose(norm([{"check": "spacing", "objs": THREE, "d": 0.07, "axis": "y"},
+                        {"check": "aligned", "objs": THREE, "axis": "y"}]), OBS)
+    assert d.subgoals == [] and any(n.startswith("spacing(") and "not a sub-goal" in n for n in d.notes)
+
+
+def test_further_along_an_axis_than_an_object_that_stays_goes_past_it_by_the_gap():
+    checks = norm([{"check": "order", "objs": ["cube_blue", "cube_red"], "axis": "y", "min_gap": 0.1},
+                   {"check": "on_table", "obj": "cube_red"}, {"check": "unchanged", "except": ["cube_red"]}])
+    (step,) = decompose(checks, OBS).subgoals
+    assert step.obj == "cube_red" and step.action == "place"
+    assert step.target[1] >= OBS["objects"]["cube_blue"]["position"][1] + 0.1 + 0.01 - 1e-9
+    for other in ("cube_green", "cube_blue", "cube_yellow"):
+        assert_clear_of(step.target, other)
+
+
+def test_higher_than_an_object_that_stays_rests_on_it():
+    checks = norm([{"check": "order", "objs": ["cube_green", "cube_yellow"], "axis": "z", "min_gap": 0.04},
+                   {"check": "unchanged", "except": ["cube_yellow"]}])
+    d = decompose(checks, OBS)
+    assert steps(d) == [("cube_yellow", "stack_on", [0.55, -0.1, 0.075])] and d.subgoals[0].support == "cube_green"
+    higher = decompose(norm([{"check": "order", "objs": ["cube_green", "cube_yellow"], "axis": "z", "min_gap": 0.06},
+                             {"check": "unchanged", "except": ["cube_yellow"]}]), OBS)
+    assert higher.subgoals == []  # resting on it would not clear the gap: the skill's to choose
+
+
+def test_an_order_between_two_objects_that_may_both_move_is_left_to_the_skill():
+    d = decompose(norm([{"check": "order", "objs": ["cube_blue", "cube_red"], "axis": "y", "min_gap": 0.1}]), OBS)
+    assert d.subgoals == []
 
 
 def learned(name, params, task_checks):

@@ -1,7 +1,8 @@
 """The held-out suite `scenes/suites/goals.toml`: tasks stated as goals without spots (a row somewhere, a lift,
 further than, higher than). It loads, every task is valid for its scene and seed and not done yet, no check
-gives a moved object a target (so the decomposition computes no sub-goal and the skill chooses the geometry:
-the suite's point), every task is achievable (a reference solution run in the sandbox passes all its checks),
+gives a moved object a target (the suite's point: when it was written the decomposition computed no sub-goal
+for any of them, and the skill had to choose the geometry; since then it chooses spots for rows and orders, and
+the objects at those spots meet the checks), every task is achievable (a reference solution run in the sandbox passes all its checks),
 the reference's spots are clear, and no prompt, example or agent module names a suite task.
 
 The reference solutions live here and nowhere else; their spots are chosen by hand for each task's layout.
@@ -9,6 +10,7 @@ The reference solutions live here and nowhere else; their spots are chosen by ha
 
 from __future__ import annotations
 
+import copy
 import re
 from typing import Any
 
@@ -147,11 +149,22 @@ def test_task_is_valid_for_its_scene_and_not_done_yet(name):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_no_sub_goal_follows_from_the_checks(name):
-    """The suite's point: the decomposition can name no target, so the skill has to choose the spots."""
+def test_the_spots_the_decomposition_chooses_meet_the_checks(name):
+    """No check gives a spot; the decomposition chooses them (rows at free spots, past or on the other object),
+    and the objects at those spots meet every check. A lift is no sub-goal: it stays the skill's."""
     task = TASKS[name]
-    decomposition = decompose(prepared(task).proposal.checks, task_observation(task))
-    assert decomposition.subgoals == [], decomposition.to_dict()
+    obs = task_observation(task)
+    checks = prepared(task).proposal.checks
+    decomposition = decompose(checks, obs)
+    if any(c["check"] == "lifted" for c in checks):
+        assert decomposition.subgoals == [] and "lifted(" in decomposition.notes[0]
+        return
+    assert decomposition.subgoals and decomposition.notes == [], decomposition.to_dict()
+    post = copy.deepcopy(obs)
+    for step in decomposition.subgoals:
+        post["objects"][step.obj]["position"] = list(step.target)
+    results = ck.evaluate_all(checks, obs, post)
+    assert all(r.passed for r in results), ck.format_results(results)
 
 
 @pytest.mark.parametrize("name", [n for n, moves in SOLUTIONS.items() if any("xy" in m for m in moves)])

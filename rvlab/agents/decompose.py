@@ -32,7 +32,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.check_geometry import on_table, unchanged_objs
-from rvlab.agents.layout import free_spots, object_height
+from rvlab.agents.layout import FINGER_CLEARANCE, find_layout, free_spot_near, free_spots, object_height
 from rvlab.agents.prompts import SkillInfo
 
 Obs = Mapping[str, Any]
@@ -227,6 +227,104 @@ def _targets(checks: Sequence[Mapping[str, Any]], obs: Obs
         elif kind not in _COVERED:
             notes.append(c)  # worded in decompose(), once the targets are known
     return want, notes
+
+
+CHOSEN_MARGIN = 0.01
+"""How far past an `order` check's minimum gap a chosen spot goes, so the robot's millimetres do not decide it."""
+
+
+def _chosen_row_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs) -> None:
+    """Spots for goals that fix none, chosen here rather than left to the skill: the 1.5B model, given no
+    target, wrote run(robot, cube_names=[], targets=[]) and moved nothing, or put the wrong object on top.
+
+    - A row: every object of a `spacing` list along an axis has no other target and is not kept; the row
+      goes, in list order (or the order an `order` check on that axis gives), at free table spots nearest the
+      workspace middle (`layout.find_layout`; clear of where the row's objects stand when it fits, else over
+      them, and `_order` moves them in turn). Only when the spacing leaves the open fingers room.
+    - Further along x or y (`_chosen_order_targets`): a two-object `order` whose one object moves, in no row,
+      and whose other is kept; the mover goes to the free spot nearest where it is that is past the other by
+      the gap.
+    - Higher: a two-object `order` on z whose upper object moves and whose lower one is kept; the upper one
+      rests on the lower one when that clears the gap.
+    Anything else stays the skill's to choose, as before."""
+    objects = obs.get("objects") or {}
+    kept = {o for c in checks if c.get("check") == "unchanged" for o in unchanged_objs(c, obs)}
+
+    def open_(name: str) -> bool:
+        return name in objects and name not in want and name not in kept
+
+    for c in checks:
+        if c.get("check") != "spacing" or c.get("axis") not in ("x", "y"):
+            continue
+        objs, axis, d = list(c["objs"]), str(c["axis"]), float(c["d"])
+        if len(set(objs)) != len(objs) or not all(open_(o) for o in objs):
+            continue
+        half = max(_half_width(obs, o) for o in objs)
+        if d < 2 * half + FINGER_CLEARANCE[ck.AXES[axis]]:
+            continue  # too tight for the fingers: left to the skill
+        sign = 1.0
+        for o in checks:
+            if o.get("check") == "order" and o.get("axis") == axis and set(objs) <= set(o["objs"]):
+                ranks = [list(o["objs"]).index(n) for n in objs]
+                sign = 1.0 if ranks == sorted(ranks) else -1.0 if ranks == sorted(ranks, reverse=True) else 0.0
+                if float(o.get("min_gap", 0.0)) > d:
+                    sign = 0.0
+        if not sign:
+            continue
+        offsets = [(sign * i * d, 0.0) for i in range(len(objs))]
+        # clear of where the row's own objects stand if it fits; else over them (`_order` moves them first)
+        placed = find_layout(obs, offsets, axes=(axis,), half=half) or \
+            find_layout(obs, offsets, axes=(axis,), half=half, exclude=objs)
+        if placed:
+            for name, xy in zip(objs, placed[0]):
+                want[name] = {"xy": [_r(xy[0]), _r(xy[1])]}
+
+
+def _chosen_order_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs) -> None:
+    """The `order` half of `_chosen_row_targets`, run after `_offset_targets` (a spot that a spacing fixes wins)."""
+    objects = obs.get("objects") or {}
+    kept = {o for c in checks if c.get("check") == "unchanged" for o in unchanged_objs(c, obs)}
+    in_rows = {o for c in checks if c.get("check") in ("aligned", "spacing") for o in c["objs"]}
+
+    def open_(name: str) -> bool:
+        return name in objects and name not in want and name not in kept and name not in in_rows
+
+    for c in checks:
+        if c.get("check") != "order" or len(c.get("objs", [])) != 2:
+            continue
+        (low, high), axis, gap = c["objs"], str(c["axis"]), float(c.get("min_gap", 0.0))
+        mover, other = (high, low) if open_(high) and low in kept else (low, high) if open_(low) and \
+            high in kept else (None, None)
+        if mover is None:
+            continue
+        ref = [float(v) for v in objects[other]["position"]]
+        if axis == "z":
+            if mover == high and (object_height(obs, low) + object_height(obs, high)) / 2 >= gap + CHOSEN_MARGIN \
+                    and not _covered(obs, low):
+                want[mover] = {"on": [low]}
+            continue
+        i = ck.AXES[axis]
+        past = ref[i] + (gap + CHOSEN_MARGIN if mover == high else -gap - CHOSEN_MARGIN)
+        here = [float(v) for v in objects[mover]["position"][:2]]
+        pref = (past if i == 0 else here[0], past if i == 1 else here[1])
+        beyond = (lambda x, y: (x, y)[i] >= past) if mover == high else (lambda x, y: (x, y)[i] <= past)
+        spot = free_spot_near(obs, pref, beyond, half=_half_width(obs, mover))
+        if spot:
+            want[mover] = {"xy": [_r(spot[0]), _r(spot[1])]}
+
+
+def _half_width(obs: Obs, name: str) -> float:
+    """Half an object's larger footprint side as it will be set down (square to the axes, yaw 0)."""
+    return max(float(v) for v in (obs.get("objects") or {})[name]["size"][:2]) / 2
+
+
+def _covered(obs: Obs, name: str) -> bool:
+    """Does another object rest on `name` now (so nothing more can be set on it)?"""
+    objects = obs.get("objects") or {}
+    base = objects[name]
+    return any(other != name and abs(o["position"][0] - base["position"][0]) < ck.half_extents_xy(base)[0] and
+               abs(o["position"][1] - base["position"][1]) < ck.half_extents_xy(base)[1] and
+               o["position"][2] > base["position"][2] + object_height(obs, name) / 2 for other, o in objects.items())
 
 
 def _offset_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs) -> None:
@@ -534,11 +632,16 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     if not valid or any(o not in objects for o in ck.moved_objects(valid)):
         return Decomposition()
     want, uncovered = _targets(valid, observation)
+    _chosen_row_targets(valid, want, observation)
     _offset_targets(valid, want, observation)
+    _chosen_order_targets(valid, want, observation)
     final, action, notes = _resolve(want, observation)
+    kept = {o for c in valid if c.get("check") == "unchanged" for o in unchanged_objs(c, observation)}
+    moved = set(ck.moved_objects(valid)) - kept
     for c in uncovered:  # a row or an order is implied when every object in it has a target or stays put
         objs = c.get("objs") or [c.get("obj")]
-        if not (c.get("check") in ("aligned", "spacing", "order") and all(o in final or o not in want for o in objs)):
+        if not (c.get("check") in ("aligned", "spacing", "order") and
+                all(o in final or (o not in want and o not in moved) for o in objs)):
             notes.insert(0, f"{c['check']}({', '.join(f'{k}={v}' for k, v in c.items() if k != 'check')}) is not a "
                          "sub-goal: make sure the skill achieves it")
     if not final:

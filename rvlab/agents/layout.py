@@ -6,7 +6,8 @@ axis-aligned rectangles around each object's centre, the box grown by its wall; 
 `FINGER_CLEARANCE` from each. Candidate anchors are a 1 cm grid inside the workspace, nearest a preferred
 point first, so every search here is deterministic.
 
-API: `find_layout(obs, offsets, ...) -> (points, axis) | None`, `free_spots(obs, n, ...) -> [[x, y], ...]`.
+API: `find_layout(obs, offsets, ...) -> (points, axis) | None`, `free_spots(obs, n, ...) -> [[x, y], ...]`,
+`free_spot_near(obs, pref, accept, ...) -> [x, y] | None`.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
-__all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spots",
-           "object_height"]
+__all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spot_near",
+           "free_spots", "object_height"]
 
 Obs = Mapping[str, Any]
 
@@ -75,15 +76,16 @@ def _inside(x: float, y: float, margin: float) -> bool:
 
 def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]] | Callable[[str], Sequence[tuple[float, float]]], *,
                 axes: Sequence[str] = ("x", "y"), half: float = 0.025, pref: tuple[float, float] = (0.5, 0.0),
-                margin: float = 0.04) -> tuple[list[list[float]], str] | None:
+                margin: float = 0.04, exclude: Iterable[str] = ()) -> tuple[list[list[float]], str] | None:
     """Free table positions for a formation: `offsets` (du, dv) relative to an anchor, u along `axis`
     (or a function of the axis giving them, when spacing differs by direction).
 
     Every target keeps finger clearance from every object's current footprint (moved ones included, since
     they are still there while the first cubes are placed) and from the box. The formation's centroid is
     kept as close to `pref` (the middle of the workspace) as possible. Deterministic. None if it fits nowhere.
+    `exclude`: objects whose current footprint does not count (the caller moves them out of the way first).
     """
-    rects = _obstacles(obs)
+    rects = _obstacles(obs, exclude)
     best: tuple[float, list[list[float]], str] | None = None
     for axis in axes:
         offs = list(offsets(axis) if callable(offsets) else offsets)
@@ -112,6 +114,17 @@ def free_spots(obs: Obs, n: int = 4, half: float = 0.025, spread: float = 0.1) -
             if len(spots) == n:
                 break
     return spots
+
+
+def free_spot_near(obs: Obs, pref: tuple[float, float], accept: Callable[[float, float], bool], *,
+                   half: float = 0.025, margin: float = 0.04) -> list[float] | None:
+    """The free table spot nearest `pref` (on the 1 cm grid, clear of every object and the box) that `accept`
+    takes; None when there is none. Deterministic."""
+    rects = _obstacles(obs)
+    for x, y in _anchors(pref, margin):
+        if _inside(x, y, margin) and accept(x, y) and _clear(x, y, half, rects):
+            return [x, y]
+    return None
 
 
 def object_height(obs: Obs, name: str) -> float:
