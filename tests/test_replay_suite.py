@@ -3,7 +3,7 @@ each task meeting the starting library as it is (`--no-store`): once from the li
 ladder (the ladder recording of tests/test_replay_small_model.py is replayed first to rebuild it), once from the
 seed skills only. `offladder` (scenes/suites/offladder.toml, 25 tasks at fixed layouts: 25 verified from the
 ladder-learned library, 25 from the seed skills) and `relational` (19 tasks worded by relation on randomised
-layouts; figures in the expected files). And the recorded derivation of checks from ten free-text phrasings
+layouts) and `goals` (16 goals stated without spots; figures in the expected files). And the recorded derivation of checks from ten free-text phrasings
 (`--dry-run`) replays to the same checks.
 
 Only the model's answers are replayed; prompt building, parsing, validation, sub-goals, sandboxed execution,
@@ -28,6 +28,7 @@ SUITES = Path(__file__).resolve().parents[1] / "scenes" / "suites"
 RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES
     ("offladder", "learned"): "suite-learned", ("offladder", "seed"): "suite-seed",
     ("relational", "learned"): "relational-learned", ("relational", "seed"): "relational-seed",
+    ("goals", "learned"): "goals-learned", ("goals", "seed"): "goals-seed",
 }
 
 
