@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
+
+import pytest
 
 from rvlab.agents import checks as ck
 from rvlab.agents import curriculum as cur
@@ -112,6 +114,35 @@ class Lab:
             runner.close()
         for world in self.worlds.values():
             world.close()
+
+
+def lab_fixture(reference_skill: str):
+    """A module-scoped `lab` fixture running `reference_skill` (assign it to `lab` in a suite's test module)."""
+    @pytest.fixture(scope="module")
+    def lab():
+        lab = Lab(reference_skill)
+        yield lab
+        lab.close()
+
+    return lab
+
+
+def assert_off_ladder(names: Iterable[str], other_suites: Iterable[str] = ()) -> None:
+    """No name is a ladder task or starts with one, and none is a task of the named other suites."""
+    from rvlab.agents.ladder import LADDER
+    from rvlab.tasks.taskfile import load_task_file
+
+    ladder = [key for key, _ in LADDER]
+    others = {t.name for s in other_suites for t in load_task_file(REPO / "scenes" / "suites" / f"{s}.toml").tasks}
+    for name in names:
+        assert name not in ladder and not any(name.startswith(key) for key in ladder), name
+        assert name not in others, name
+
+
+def assert_no_solution_in(path: Path) -> None:
+    """The suite file itself carries no solution (no skill code, no skills.call)."""
+    text = path.read_text(encoding="utf-8")
+    assert "skills.call" not in text and "def run" not in text
 
 
 def assert_reference_passes(lab: Lab, task: TaskSpec, moves: list[dict[str, Any]]) -> None:

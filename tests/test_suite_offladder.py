@@ -8,18 +8,16 @@ The reference solutions live here and nowhere else: the suite is held-out data t
 from __future__ import annotations
 
 import re
-from pathlib import Path
 from typing import Any
 
 import pytest
 
-from rvlab.agents import checks as ck
-from rvlab.agents import curriculum as cur
 from rvlab.agents.ladder import LADDER
 from rvlab.tasks.taskfile import TaskSpec, load_task_file
-from suite_support import (REPO, SCENES, Lab, assert_held_out, assert_reference_passes, assert_suite_found,
-                           assert_table_target_clear, assert_valid_and_not_done, check_targets, pair_pattern,
-                           prepared, scene_of, task_observation)
+from suite_support import (REPO, SCENES, assert_held_out, assert_no_solution_in, assert_off_ladder,
+                           assert_reference_passes, assert_suite_found, assert_table_target_clear,
+                           assert_valid_and_not_done, check_targets, lab_fixture, pair_pattern, prepared, scene_of,
+                           task_observation)
 
 SUITE_PATH = REPO / "scenes" / "suites" / "offladder.toml"
 
@@ -119,11 +117,7 @@ def run(robot, moves=[]):
 
 # ----------------------------------------------------------------------------------------- fixtures
 
-@pytest.fixture(scope="module")
-def lab():
-    lab = Lab(REFERENCE_SKILL)
-    yield lab
-    lab.close()
+lab = lab_fixture(REFERENCE_SKILL)
 
 
 # ----------------------------------------------------------------------------------------- 1. loads
@@ -137,7 +131,7 @@ def test_no_task_is_a_ladder_task():
     for name in NAMES:
         base = re.sub(r"_round\d+$", "", name)
         assert base not in ladder, f"{name} is the ladder task {base}"
-        assert not any(name.startswith(key) for key in ladder), name
+    assert_off_ladder(NAMES)
 
 
 def test_suite_mixes_scenes_difficulties_and_check_origins():
@@ -203,6 +197,4 @@ def test_number_pattern_matches_the_usual_spellings():
 
 
 def test_reference_solutions_stay_in_this_file():
-    """The suite file itself carries no solution (no skill code, no skills.call)."""
-    text = SUITE_PATH.read_text(encoding="utf-8")
-    assert "skills.call" not in text and "def run" not in text
+    assert_no_solution_in(SUITE_PATH)

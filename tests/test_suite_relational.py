@@ -15,11 +15,10 @@ from typing import Any
 import pytest
 
 from rvlab.agents import checks as ck
-from rvlab.agents.ladder import LADDER
 from rvlab.tasks.taskfile import TaskSpec, load_task_file
-from suite_support import (REPO, SCENES, Lab, assert_held_out, assert_reference_passes, assert_suite_found,
-                           assert_table_target_clear, assert_valid_and_not_done, prepared, scene_of,
-                           task_observation)
+from suite_support import (REPO, SCENES, assert_held_out, assert_no_solution_in, assert_off_ladder,
+                           assert_reference_passes, assert_suite_found, assert_table_target_clear,
+                           assert_valid_and_not_done, lab_fixture, prepared, scene_of, task_observation)
 
 SUITE_PATH = REPO / "scenes" / "suites" / "relational.toml"
 SUITE = load_task_file(SUITE_PATH)
@@ -98,11 +97,7 @@ def run(robot, moves=[]):
 '''
 
 
-@pytest.fixture(scope="module")
-def lab():
-    lab = Lab(REFERENCE_SKILL)
-    yield lab
-    lab.close()
+lab = lab_fixture(REFERENCE_SKILL)
 
 
 # ----------------------------------------------------------------------------------------- 1. loads
@@ -112,11 +107,7 @@ def test_suite_loads_and_is_found_by_name():
 
 
 def test_no_task_is_a_ladder_task_or_an_offladder_task():
-    ladder = [key for key, _ in LADDER]
-    offladder = {t.name for t in load_task_file(REPO / "scenes" / "suites" / "offladder.toml").tasks}
-    for name in NAMES:
-        assert name not in ladder and not any(name.startswith(key) for key in ladder), name
-        assert name not in offladder, name
+    assert_off_ladder(NAMES, ["offladder"])
 
 
 def test_tasks_are_relational_on_randomised_layouts():
@@ -176,5 +167,4 @@ def test_no_prompt_or_agent_names_a_suite_task():
 
 
 def test_reference_solutions_stay_in_this_file():
-    text = SUITE_PATH.read_text(encoding="utf-8")
-    assert "skills.call" not in text and "def run" not in text
+    assert_no_solution_in(SUITE_PATH)
