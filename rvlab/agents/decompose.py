@@ -32,7 +32,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.check_geometry import on_table, unchanged_objs
-from rvlab.agents.layout import FINGER_CLEARANCE, find_layout, free_spot_near, free_spots, object_height
+from rvlab.agents.layout import (FINGER_CLEARANCE, find_layout, free_spot_near, free_spots, has_something_on_top,
+                                 object_height)
 from rvlab.agents.prompts import SkillInfo
 
 Obs = Mapping[str, Any]
@@ -233,7 +234,8 @@ CHOSEN_MARGIN = 0.01
 """How far past an `order` check's minimum gap a chosen spot goes, so the robot's millimetres do not decide it."""
 
 
-def _chosen_row_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs) -> None:
+def _chosen_row_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs,
+                        kept: set[str]) -> None:
     """Spots for goals that fix none, chosen here rather than left to the skill: the 1.5B model, given no
     target, wrote run(robot, cube_names=[], targets=[]) and moved nothing, or put the wrong object on top.
 
@@ -248,7 +250,6 @@ def _chosen_row_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dic
       rests on the lower one when that clears the gap.
     Anything else stays the skill's to choose, as before."""
     objects = obs.get("objects") or {}
-    kept = {o for c in checks if c.get("check") == "unchanged" for o in unchanged_objs(c, obs)}
 
     def open_(name: str) -> bool:
         return name in objects and name not in want and name not in kept
@@ -280,10 +281,10 @@ def _chosen_row_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dic
                 want[name] = {"xy": [_r(xy[0]), _r(xy[1])]}
 
 
-def _chosen_order_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs) -> None:
+def _chosen_order_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs,
+                          kept: set[str]) -> None:
     """The `order` half of `_chosen_row_targets`, run after `_offset_targets` (a spot that a spacing fixes wins)."""
     objects = obs.get("objects") or {}
-    kept = {o for c in checks if c.get("check") == "unchanged" for o in unchanged_objs(c, obs)}
     in_rows = {o for c in checks if c.get("check") in ("aligned", "spacing") for o in c["objs"]}
 
     def open_(name: str) -> bool:
@@ -300,7 +301,7 @@ def _chosen_order_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, d
         ref = [float(v) for v in objects[other]["position"]]
         if axis == "z":
             if mover == high and (object_height(obs, low) + object_height(obs, high)) / 2 >= gap + CHOSEN_MARGIN \
-                    and not _covered(obs, low):
+                    and not has_something_on_top(obs, low):
                 want[mover] = {"on": [low]}
             continue
         i = ck.AXES[axis]
@@ -318,23 +319,14 @@ def _half_width(obs: Obs, name: str) -> float:
     return max(float(v) for v in (obs.get("objects") or {})[name]["size"][:2]) / 2
 
 
-def _covered(obs: Obs, name: str) -> bool:
-    """Does another object rest on `name` now (so nothing more can be set on it)?"""
-    objects = obs.get("objects") or {}
-    base = objects[name]
-    return any(other != name and abs(o["position"][0] - base["position"][0]) < ck.half_extents_xy(base)[0] and
-               abs(o["position"][1] - base["position"][1]) < ck.half_extents_xy(base)[1] and
-               o["position"][2] > base["position"][2] + object_height(obs, name) / 2 for other, o in objects.items())
-
-
-def _offset_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs) -> None:
+def _offset_targets(checks: Sequence[Mapping[str, Any]], want: dict[str, dict[str, Any]], obs: Obs,
+                    kept: set[str]) -> None:
     """Targets fixed only by distance from a neighbour ("8 cm in front of X, in line with it"): an object no
     check gives a spot, whose distance from its neighbour in a `spacing` list is given along an axis, whose side
     an `order` check on that axis gives and whose other coordinate an `aligned` check on it ties to the
     neighbour's, goes to the neighbour's centre offset by that distance (the neighbour's final centre when it
     moves too, so a row is continued step by step). Anything less is left to the skill, as before."""
     objects = obs.get("objects") or {}
-    kept = {o for c in checks if c.get("check") == "unchanged" for o in unchanged_objs(c, obs)}
 
     def together(kind: str, axis: str, a: str, b: str) -> list[str] | None:
         return next((list(c["objs"]) for c in checks if c.get("check") == kind and c.get("axis") == axis
@@ -632,11 +624,11 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     if not valid or any(o not in objects for o in ck.moved_objects(valid)):
         return Decomposition()
     want, uncovered = _targets(valid, observation)
-    _chosen_row_targets(valid, want, observation)
-    _offset_targets(valid, want, observation)
-    _chosen_order_targets(valid, want, observation)
-    final, action, notes = _resolve(want, observation)
     kept = {o for c in valid if c.get("check") == "unchanged" for o in unchanged_objs(c, observation)}
+    _chosen_row_targets(valid, want, observation, kept)
+    _offset_targets(valid, want, observation, kept)
+    _chosen_order_targets(valid, want, observation, kept)
+    final, action, notes = _resolve(want, observation)
     moved = set(ck.moved_objects(valid)) - kept
     for c in uncovered:  # a row or an order is implied when every object in it has a target or stays put
         objs = c.get("objs") or [c.get("obj")]

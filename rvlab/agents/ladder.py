@@ -25,9 +25,8 @@ from dataclasses import dataclass
 
 from typing import Any, Callable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents import prompts
-from rvlab.agents.layout import BOX_WALL, find_layout, object_height
+from rvlab.agents.layout import BOX_WALL, find_layout, has_something_on_top, object_height
 from rvlab.agents.proposal import proposal_data
 
 Obs = Mapping[str, Any]
@@ -57,12 +56,7 @@ def _cubes(obs: Obs) -> list[str]:
         if box and abs(x - box["position"][0]) < box["size"][0] / 2 + BOX_WALL and \
                 abs(y - box["position"][1]) < box["size"][1] / 2 + BOX_WALL:
             continue
-        hx, hy = ck.half_extents_xy(o)
-        covered = any(other != name and q["position"][2] > z + h / 4
-                      and abs(q["position"][0] - x) < hx + ck.half_extents_xy(q)[0]
-                      and abs(q["position"][1] - y) < hy + ck.half_extents_xy(q)[1]
-                      for other, q in objects.items())
-        if not covered:
+        if not has_something_on_top(obs, name):
             out.append(name)
     return out
 

@@ -7,7 +7,7 @@ axis-aligned rectangles around each object's centre, the box grown by its wall; 
 point first, so every search here is deterministic.
 
 API: `find_layout(obs, offsets, ...) -> (points, axis) | None`, `free_spots(obs, n, ...) -> [[x, y], ...]`,
-`free_spot_near(obs, pref, accept, ...) -> [x, y] | None`.
+`free_spot_near(obs, pref, accept, ...) -> [x, y] | None`, `has_something_on_top(obs, name)`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from rvlab.agents import checks as ck
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
 __all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spot_near",
-           "free_spots", "object_height"]
+           "free_spots", "has_something_on_top", "object_height"]
 
 Obs = Mapping[str, Any]
 
@@ -125,6 +125,19 @@ def free_spot_near(obs: Obs, pref: tuple[float, float], accept: Callable[[float,
         if _inside(x, y, margin) and accept(x, y) and _clear(x, y, half, rects):
             return [x, y]
     return None
+
+
+def has_something_on_top(obs: Obs, name: str) -> bool:
+    """Does another object stand over `name` (footprints overlapping, its centre above a quarter of `name`'s
+    height over `name`'s centre)? Such an object is not free to move, and nothing more can be set on it."""
+    objects = obs.get("objects") or {}
+    o = objects[name]
+    x, y, z = o["position"]
+    hx, hy = ck.half_extents_xy(o)
+    return any(other != name and q["position"][2] > z + o["size"][2] / 4
+               and abs(q["position"][0] - x) < hx + ck.half_extents_xy(q)[0]
+               and abs(q["position"][1] - y) < hy + ck.half_extents_xy(q)[1]
+               for other, q in objects.items())
 
 
 def object_height(obs: Obs, name: str) -> float:
