@@ -4,7 +4,10 @@ the real loop's side is covered in test_tui_real and test_loop_edits)."""
 
 from __future__ import annotations
 
+import pytest
+
 from rvlab.approval import CodeDecision
+from rvlab.tui.screens.dialogs import ConfirmModal
 from test_tui_lab import make_app, to_stage
 from test_tui_support import CODE, async_test, wait_for
 
@@ -67,3 +70,71 @@ async def test_dropping_a_refused_edit_runs_the_planner_code(tmp_path):
         await to_stage(pilot, app, "verdict")
         assert factory.made[-1].loop.ran_code == [CODE]
         assert factory.made[-1].loop.decisions[-1] == CodeDecision("approve", code=None)
+
+
+async def type_unsent_edit(pilot, app, text="    robot.log('mine')"):
+    """Approve the task, edit the code and leave the editor (Esc) without running it."""
+    lab = app.lab
+    await to_stage(pilot, app, "proposal")
+    await pilot.press("a")
+    await to_stage(pilot, app, "code")
+    await pilot.press("e")
+    lab.code.editor.move_cursor((4, 0))
+    await pilot.press(*text, "enter", "escape")
+    assert app.focused is None and text in lab.code.code
+    return lab.code.code
+
+
+def kept_edits(factory):
+    folder = factory.made[-1].recorder.dir / "edits"
+    return sorted(folder.glob("*.py")) if folder.is_dir() else []
+
+
+@pytest.mark.parametrize("key, decision", [("g", CodeDecision("regenerate")), ("s", CodeDecision("skip"))])
+@async_test
+async def test_regenerate_or_skip_asks_before_dropping_an_unsent_edit(tmp_path, key, decision):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        edit = await type_unsent_edit(pilot, app)
+        sent = len(factory.made[-1].loop.decisions)
+        await pilot.press(key)
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the question")
+        assert "has not run" in app.screen.question
+        await pilot.press("n")  # no: the edit stays, nothing is sent
+        await wait_for(pilot, lambda: not isinstance(app.screen, ConfirmModal), what="the question to close")
+        assert app.lab.code.code == edit and app.lab.stage == "code"
+        assert len(factory.made[-1].loop.decisions) == sent and kept_edits(factory) == []
+        await pilot.press(key)
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the question")
+        await pilot.press("y")
+        await wait_for(pilot, lambda: len(factory.made[-1].loop.decisions) > sent, what="the decision")
+        assert factory.made[-1].loop.decisions[sent] == decision
+        kept = kept_edits(factory)
+        assert [p.name for p in kept] == ["000-1.py"] and kept[0].read_text() == edit
+        assert f"your edit is kept in {kept[0]}" in "\n".join(app.lab.log_view.lines_text)
+
+
+@async_test
+async def test_regenerate_without_an_edit_asks_nothing(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        await pilot.press("g")
+        await wait_for(pilot, lambda: len(factory.made[-1].loop.decisions) == 2, what="the regenerate decision")
+        assert factory.made[-1].loop.decisions[1] == CodeDecision("regenerate")
+        assert not isinstance(app.screen, ConfirmModal) and kept_edits(factory) == []
+
+
+@async_test
+async def test_cancelling_the_run_keeps_an_unsent_edit(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        edit = await type_unsent_edit(pilot, app)
+        app.lab.action_cancel_run()
+        if isinstance(app.screen, ConfirmModal):  # the whole run: asked first
+            await pilot.press("y")
+        await wait_for(pilot, lambda: not app.loop_running, what="the run to end")
+        kept = kept_edits(factory)
+        assert len(kept) == 1 and kept[0].read_text() == edit

@@ -8,6 +8,7 @@ import copy
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 from rvlab import events as ev
@@ -254,11 +255,18 @@ class FakeLoop:
         self._stop.set()
 
 
+@dataclass
+class FakeRecorder:
+    dir: Path  # the run directory (where the lab keeps a person's dropped code edits)
+
+
 class FakeSession:
-    def __init__(self, emit: Callable[[ev.Event], None], policy: Any, llm: Any = None, **kw: Any) -> None:
+    def __init__(self, emit: Callable[[ev.Event], None], policy: Any, llm: Any = None, run_dir: Path | None = None,
+                 **kw: Any) -> None:
         self.llm = llm  # the session's LLM backend (the lab derives checks for typed tasks with it)
         self.library = FakeLibrary()
         self.loop = FakeLoop(emit, policy, self.library, **kw)
+        self.recorder = FakeRecorder(run_dir) if run_dir is not None else None
         self.closed = False
 
     def close(self) -> None:
@@ -269,7 +277,7 @@ def fake_factory(**kw: Any) -> Callable[..., FakeSession]:
     made: list[FakeSession] = []
 
     def factory(settings: Any, emit: Callable[[ev.Event], None], policy: Any) -> FakeSession:
-        session = FakeSession(emit, policy, **kw)
+        session = FakeSession(emit, policy, run_dir=settings.runs_dir / f"fake-run-{len(made)}", **kw)
         made.append(session)
         return session
 

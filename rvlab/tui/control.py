@@ -42,6 +42,7 @@ class RunControl:
     def action_cancel_run(self) -> None:
         if not self.loop_running:
             return
+        self.lab.keep_unsent_edit()  # before the question it answers is withdrawn
         self.policy.cancel()
         if self.session is not None:
             self._control("cancel")
@@ -58,9 +59,15 @@ class RunControl:
             if yes:
                 self._restart(fresh=True)
 
-        self.push_screen(ConfirmModal("Cancel the current run and start a new one?", yes="New run"), done)
+        self.push_screen(ConfirmModal("Cancel the current run and start a new one?" + self._edit_note(), yes="New run"),
+                         done)
+
+    def _edit_note(self) -> str:
+        """The sentence a question that drops the run adds when the person's edit has not run."""
+        return " Your unsent code edit is kept in the run directory (edits/)." if self.lab.unsent_edit() else ""
 
     def _restart(self, fresh: bool) -> None:
+        self.lab.keep_unsent_edit()
         self.action_show_mode("lab")
         self.lab.set_loop_state("starting a new run…", "busy")
         self._restart_worker(fresh)
@@ -128,13 +135,14 @@ class RunControl:
                     self._close_lab()
 
             self.push_screen(ConfirmModal("Cancel the current run and quit the lab? The world is restored and "
-                                          "the run's record is kept.", yes="Quit"), done)
+                                          "the run's record is kept." + self._edit_note(), yes="Quit"), done)
             return
         self._close_lab()
 
     def _close_lab(self) -> None:
         if self._lab_closing:
             return
+        self.lab.keep_unsent_edit()
         self._mark_closing()
         self.lab.set_loop_state("closing: cancelling the run and restoring the world…", "busy")
         self._quit_worker()

@@ -8,7 +8,8 @@ are valid at each stage is lab.py's (`check_action`), what the loop asks is `lab
 
 from __future__ import annotations
 
-from typing import Any
+from pathlib import Path
+from typing import Any, Callable
 
 from textual.widgets import Button
 
@@ -72,13 +73,61 @@ class LabActions:
         if self.stage == "proposal":
             self._answer(ProposalDecision("regenerate"), "you asked for another task")
         elif self.stage == "code":
-            self._answer(CodeDecision("regenerate"), "you asked for new code")
+            self.ask_before_dropping_edit("Regenerate", "new code from the planner replaces it", lambda: self._answer(
+                CodeDecision("regenerate"), "you asked for new code"))
 
     def action_skip(self) -> None:
         if self.stage == "proposal":
             self._answer(ProposalDecision("skip"), "you skipped the task")
         elif self.stage == "code":
-            self._answer(CodeDecision("skip"), "you skipped the task")
+            self.ask_before_dropping_edit("Skip", "skipping the task drops it", lambda: self._answer(
+                CodeDecision("skip"), "you skipped the task"))
+
+    # -- an edit that has not run ---------------------------------------------------------------------------
+
+    def unsent_edit(self) -> str | None:
+        """The person's edit of the code under review that the loop has not run (None when there is none):
+        what regenerate, skip, cancel, a new run or quitting would otherwise drop without a trace."""
+        if self.stage != "code":
+            return None
+        code = self.code.code
+        return code if code != self.generated_code and code.strip() else None
+
+    def keep_unsent_edit(self) -> Path | None:
+        """Copy an unsent edit into the run directory's edits/ folder (see `rvlab.tui.edits`) and say where;
+        None when there is no edit or it could not be written (then the person is told, not a traceback)."""
+        from rvlab.tui.edits import edits_folder, keep_edit
+
+        code = self.unsent_edit()
+        if code is None:
+            return None
+        app: Any = self.app
+        folder = edits_folder(getattr(app, "session", None), app.settings.runs_dir / "lab")
+        try:
+            path = keep_edit(folder, self.task_id, self.attempt, code)
+        except OSError as exc:
+            app.notify(f"your edit could not be kept in {folder}: {exc}", title="edit not kept", severity="error")
+            return None
+        self.log_view.info(f"your edit is kept in {path}")
+        return path
+
+    def ask_before_dropping_edit(self, verb: str, effect: str, proceed: Callable[[], None]) -> None:
+        """Run `proceed` at once when there is no unsent edit; otherwise ask first, and on yes keep a copy of
+        the edit and then proceed (the question is dropped if the loop moved on meanwhile)."""
+        from rvlab.tui.screens.dialogs import ConfirmModal
+
+        if self.unsent_edit() is None:
+            proceed()
+            return
+        request = self.request
+
+        def done(yes: bool | None) -> None:
+            if yes and request is self.request:
+                self.keep_unsent_edit()
+                proceed()
+
+        self.app.push_screen(ConfirmModal(f"Your edit of the code has not run: {effect}. A copy is kept in the run "
+                                          f"directory (edits/).", yes=verb), done)
 
     def action_approve_code(self) -> None:
         code = self.code.code
