@@ -136,3 +136,36 @@ def test_make_backend_records_and_replays(fake: FakeOllama, tmp_path: Path) -> N
     settings.llm.record = str(path)
     with pytest.raises(LLMError, match="same file"):
         make_backend(settings)
+
+
+def test_a_replay_accepts_a_simulated_figure_that_drifted_in_its_last_digits(fake: FakeOllama, tmp_path: Path) -> None:
+    """Physics figures differ between CPUs in their last digits; a replay matches them within 2 mm, and nothing else."""
+    path = tmp_path / "session.jsonl"
+    fake.queue(Reply(text="ok", prompt_eval_count=3, eval_count=1))
+    recorder = RecordingBackend(OllamaBackend(LLMSettings(ollama_host=fake.url, retries=0)), path)
+    recorded = [Message("user", "attempt 2: cube_red moved 0.275 m, 0.0712 above; tol 0.01")]
+    call(recorder, "reflection", recorded)
+    recorder.close()
+
+    def replays(text: str) -> bool:
+        try:
+            call(ReplayBackend(path), "reflection", [Message("user", text)])
+        except LLMError:
+            return False
+        return True
+
+    assert replays("attempt 2: cube_red moved 0.276 m, 0.0719 above; tol 0.01")  # the AMD host's figures
+    assert replays("attempt 2: cube_red moved 0.274 m, 0.0712 above; tol 0.01")
+    assert not replays("attempt 2: cube_red moved 0.285 m, 0.0712 above; tol 0.01")  # a centimetre is a change
+    assert not replays("attempt 3: cube_red moved 0.275 m, 0.0712 above; tol 0.01")  # integers match exactly
+    assert not replays("attempt 2: cube_blue moved 0.275 m, 0.0712 above; tol 0.01")  # so do words
+    assert not replays("attempt 2: cube_red moved 0.275 m; tol 0.01")  # and the figures' count
+
+
+def test_figure_comparison_allows_a_flipped_rounding_of_a_coarse_figure() -> None:
+    from rvlab.agents.llm.replay import same_up_to_figures
+
+    assert same_up_to_figures("off by 0.28 m", "off by 0.27 m")  # one unit of the last printed place
+    assert not same_up_to_figures("off by 0.28 m", "off by 0.26 m")
+    assert same_up_to_figures("x=-0.001", "x=0.001")
+    assert not same_up_to_figures("version 2.13.0", "version 2.13.1")  # not a decimal figure: text

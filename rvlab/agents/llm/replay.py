@@ -5,7 +5,8 @@ regression test that reproduces the run's decisions exactly. `RecordingBackend` 
 (`--record FILE`) and writes one line per request, flushed as it happens so a crashed run keeps what
 it had. `ReplayBackend` (`--llm replay --replay FILE`) answers the n-th request with the n-th
 recorded response. A replay that silently answered a different question would be worse than none,
-so the n-th request must have the recorded role and the recorded prompt; otherwise it fails with an
+so the n-th request must have the recorded role and the recorded prompt (decimal figures may differ by a
+simulated figure's last digits, which vary between CPUs: `same_up_to_figures`); otherwise it fails with an
 error naming the request that diverged and where.
 
 File format (one JSON object a line):
@@ -261,12 +262,43 @@ def _snippet(text: str, at: int, width: int = 40) -> str:
     return text[max(0, at - 10): at + width]
 
 
+_DECIMAL = re.compile(r"-?\d+\.(\d+)")
+FIGURE_TOLERANCE = 0.002
+"""How far a decimal figure in a prompt may drift from the recorded one (2 mm for lengths in metres). The physics
+differs between CPUs in the last digits (Intel with AVX-512 and AMD without: "moved 0.276 m" against a recorded
+"0.275 m"), so a replay that matched figures exactly would pass on the recording's machine and diverge on another."""
+
+
+def _figure_close(old: str, new: str) -> bool:
+    """Two printed decimals are the same figure: within FIGURE_TOLERANCE, or one unit of the coarser last place
+    (a figure whose rounding flipped). Integers never come here: counts and indices must match exactly."""
+    places = min(len(_DECIMAL.fullmatch(old).group(1)), len(_DECIMAL.fullmatch(new).group(1)))  # type: ignore[union-attr]
+    allowed = max(FIGURE_TOLERANCE, 10.0 ** -places) + 1e-12
+    return abs(float(old) - float(new)) <= allowed
+
+
+def same_up_to_figures(old: str, new: str) -> bool:
+    """True when two prompts differ only in decimal figures that are close (`_figure_close`): the same words, the
+    same integers, the same punctuation, in the same order. What a prompt says stays checked exactly; only the
+    simulated figures' last digits may differ."""
+    if old == new:
+        return True
+    old_words, new_words = _DECIMAL.split(old), _DECIMAL.split(new)
+    old_figures, new_figures = [m.group(0) for m in _DECIMAL.finditer(old)], [m.group(0) for m in _DECIMAL.finditer(new)]
+    if len(old_figures) != len(new_figures):
+        return False
+    if old_words[::2] != new_words[::2]:  # split() interleaves the captured decimals; the text is at even places
+        return False
+    return all(a == b or _figure_close(a, b) for a, b in zip(old_figures, new_figures))
+
+
 def describe_divergence(recorded: list[dict[str, str]], now: list[dict[str, str]]) -> str | None:
-    """None when the prompts are equal, else where they first differ (message index, role, character)."""
+    """None when the prompts are equal (decimal figures within `FIGURE_TOLERANCE`), else where they first differ
+    (message index, role, character)."""
     for i, (old, new) in enumerate(zip(recorded, now)):
         if old["role"] != new["role"]:
             return f"message {i} is {new['role']!r} now but was {old['role']!r}"
-        if old["content"] != new["content"]:
+        if not same_up_to_figures(old["content"], new["content"]):
             at = _first_difference(old["content"], new["content"])
             return (f"message {i} ({new['role']}) differs at character {at}: recorded "
                     f"{_snippet(old['content'], at)!r}, now {_snippet(new['content'], at)!r}")
@@ -343,5 +375,5 @@ class ReplayBackend:
                            backend=self.name, extra=extra)
 
 
-__all__ = ["RecordingBackend", "ReplayBackend", "apply_recorded_settings", "describe_divergence", "load_recording",
-           "recorded_settings"]
+__all__ = ["FIGURE_TOLERANCE", "RecordingBackend", "ReplayBackend", "apply_recorded_settings", "describe_divergence",
+           "load_recording", "recorded_settings", "same_up_to_figures"]
