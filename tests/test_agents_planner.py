@@ -10,6 +10,8 @@ from rvlab.agents import planner as pl
 from rvlab.agents import prompts
 from rvlab.agents.curriculum import TaskProposal
 from test_agents_support import SEED_SKILL, FakeLLM, scene, scripted_settings
+from rvlab import config
+from rvlab.agents import planner, prompts
 
 OBS = scene()
 OBJECTS = prompts.known_objects(OBS)
@@ -346,3 +348,29 @@ def test_names_and_targets_of_different_lengths_are_refused_with_the_sub_goals_t
     assert pairing_problems({"cube_names": ["cube_red", "cube_blue"], "targets": [[0.4, 0.1], [0.5, 0.1]]}) == []
     assert pairing_problems({"cube_name": "cube_red", "target_xy": [0.5, 0.1]}) == []
     assert "own target" in pairing_problems({"names": ["cube_red", "cube_blue"], "spots": [[0.4, 0.1, 0.025]]})[0]
+
+
+# ---- example_keywords: parsed once per text, a rewritten example read afresh ----
+
+def test_example_keywords_follow_a_rewritten_example(tmp_path, monkeypatch):
+    monkeypatch.setattr(config, "config_dir", lambda: tmp_path)
+    examples = tmp_path / "prompts" / "examples"
+    examples.mkdir(parents=True)
+    path = examples / "place.py"
+    path.write_text("def run(robot, cube_name='cube_red', target_xy=[0.5, 0.0]):\n    return True\n")
+    assert planner.example_keywords("place") == ("cube_name", "target_xy")
+    path.write_text("def run(robot, cube_name='cube_red'):\n    return True\n")  # same second, maybe same mtime
+    assert planner.example_keywords("place") == ("cube_name",)
+    path.write_text("def run(robot, cube_name=:\n")
+    assert planner.example_keywords("place") == ()
+
+
+def test_example_keywords_parse_each_text_once(monkeypatch):
+    parsed: list[str] = []
+    real = planner.parse_code
+    monkeypatch.setattr(planner, "parse_code", lambda source: parsed.append(source) or real(source))
+    planner._run_keywords.cache_clear()
+    first = [planner.example_keywords(name) for name in planner.EXAMPLES]
+    again = [planner.example_keywords(name) for name in planner.EXAMPLES]
+    assert first == again and all(first)
+    assert sorted(parsed) == sorted({prompts.load_example(name) for name in planner.EXAMPLES})

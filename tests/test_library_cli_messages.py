@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from rvlab.cli import main
+from rvlab.skillcode import SKILL_NAME_RULE
 
 
 @pytest.fixture(autouse=True)
@@ -44,3 +45,27 @@ def test_skills_list_fits_the_terminal_width(capsys, monkeypatch) -> None:
         rows = lines[:-1]  # the last line is the count
         assert len(rows) > 2 and all(len(r) <= columns for r in rows), (columns, max(map(len, rows)))
         assert any(len(r) > columns - 10 for r in rows[1:])  # the description uses the room there is
+
+
+# ---- skills show: a malformed NAME[@V] is a usage error (exit 2), an unknown well-formed one exit 1 ----
+
+def _clean_env(monkeypatch):
+    for name in [n for n in os.environ if n.startswith("RVLAB_")]:
+        monkeypatch.delenv(name)
+
+
+def test_a_malformed_name_is_a_usage_error(tmp_path, capsys, monkeypatch):
+    _clean_env(monkeypatch)
+    for bad in ("Move_To", "ab", "stack/cubes", "stack_cubes@x"):
+        assert main(["--home", str(tmp_path / "home"), "skills", "show", bad]) == 2, bad
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("rvlab: error: NAME[@V]: ") and repr(bad) in err, err
+    assert main(["--home", str(tmp_path / "home"), "skills", "show", "Move_To"]) == 2
+    assert SKILL_NAME_RULE in capsys.readouterr().err
+
+
+def test_an_unknown_well_formed_name_keeps_exit_1(tmp_path, capsys, monkeypatch):
+    _clean_env(monkeypatch)
+    assert main(["--home", str(tmp_path / "home"), "skills", "show", "no_such_skill"]) == 1
+    err = capsys.readouterr().err
+    assert "no_such_skill" in err and "usage" not in err.lower()

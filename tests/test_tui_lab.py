@@ -10,6 +10,8 @@ from rvlab.config import Settings
 from rvlab.tui.app import LabApp
 from rvlab.tui.screens.dialogs import ConfirmModal, ProblemModal
 from test_tui_support import OBS, async_test, click_when_shown, fake_factory, wait_for
+from test_tui_support import async_test
+from rvlab.skillcode import SKILL_NAME_RULE
 
 SIZE = (160, 48)
 
@@ -425,3 +427,41 @@ async def test_the_store_dialog_waits_for_the_lab(tmp_path):
         await pilot.press("ctrl+s")
         await wait_for(pilot, lambda: not app.loop_running, what="the run to end")
         assert decisions(factory)[-1].action == "store"
+
+
+@async_test
+async def test_cancel_run_asks_first(tmp_path):
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        await to_stage(pilot, app, "proposal")
+        await pilot.press("X")  # next to x (stop the attempt): the whole run, so the lab asks
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the cancel question")
+        assert "Cancel the whole run?" in app.screen.question
+        await pilot.press("n")
+        await wait_for(pilot, lambda: not isinstance(app.screen, ConfirmModal), what="the question to close")
+        assert app.loop_running and app.lab.stage == "proposal" and decisions(factory) == []
+        await pilot.press("X")
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the cancel question")
+        await pilot.press("y")
+        await wait_for(pilot, lambda: not app.loop_running, what="the run to end")
+        assert decisions(factory) == [ProposalDecision("stop")]
+        assert "run cancelled" in app.lab.status.text
+
+
+# ---- the store dialog labels the name with the one skill-name rule ----
+
+@async_test
+async def test_the_store_dialog_labels_the_name_with_the_rule() -> None:
+    from textual.app import App
+    from textual.widgets import Label
+
+    from rvlab.tui.screens.store import StoreModal
+
+    app = App()
+    async with app.run_test(size=(120, 40)) as pilot:
+        modal = StoreModal("stack_two_cubes", "Stack cubes.", ["stack"])
+        app.push_screen(modal)
+        await pilot.pause()
+        labels = [str(label.render()) for label in modal.query(Label)]
+        assert f"name ({SKILL_NAME_RULE})" in labels
+        assert not any("lower_case_with_underscores" in text for text in labels)
