@@ -6,11 +6,15 @@ subprocesses each paid for a fresh interpreter importing torch and loading the e
 much. So they run in this process (the `rvlab` fixture, as tests/test_library_composition.py runs the
 ladder) with the session's embedding model, loaded in the first test below (which checks what the ladder's
 reuse starts from); the ladder itself is then ~6 s of CPU. The real process's exit status and its stdout
-carrying exactly one JSON document are checked by the subprocess runs of tests/test_cli_small_fixes.py and
+carrying exactly one JSON document are checked by the subprocess run at the end of this file and by
 tests/test_runs_resume.py.
 """
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -66,3 +70,60 @@ def test_min_success_sets_exit_status(tmp_path, rvlab, embedder, monkeypatch):
                            "--min-success", "0.5")
     assert code == 1, err[-2000:]
     assert "below --min-success" in err
+
+
+HOSTILE = "\x1b[2J\x1b]0;PWNED\x07"  # clears the screen and sets the terminal's title when printed raw
+RAW_CONTROLS = ("\x1b", "\x07", "\x00", "\x9b")
+
+
+def _has_raw_control(text: str) -> bool:
+    return any(c in text for c in RAW_CONTROLS)
+
+
+def test_progress_lines_escape_what_skills_and_models_wrote():
+    # a skill that prints or raises escape sequences, a proposal whose description holds them: the progress
+    # on stderr shows them as visible escapes
+    import io
+
+    from rvlab import events as ev
+    from rvlab.headless import Progress
+
+    out = io.StringIO()
+    say = Progress(out)
+    say(ev.ProposalReady(task_id=0, attempt=0, proposal={"name": "t", "difficulty": 1,
+                                                         "description": f"put it\x00 {HOSTILE}"}))
+    say(ev.ExecutionFinished(task_id=0, attempt=1, result={
+        "ended": "raised", "wall_time_s": 0.1, "sim_time_s": 0.2,
+        "error": {"type": "RuntimeError", "message": HOSTILE}}))
+    say(ev.Notice(task_id=0, attempt=1, level="warning", text=HOSTILE))
+    text = out.getvalue()
+    assert not _has_raw_control(text) and text.count("\n") == 3
+    assert text.count("\\x1b") == 6
+
+
+def test_a_hostile_task_text_reaches_no_terminal_raw(tmp_path, rvlab, embedder):
+    # `rvlab solve` and a task file with ESC, BEL and NUL in the description: progress, table and the
+    # JSON summary carry none of them raw (JSON writes them as \u escapes)
+    code, out, err = rvlab(tmp_path, "solve", f"put cube_red in the box {HOSTILE}", "--llm", "scripted",
+                           "--no-store")
+    assert code == 0, err[-2000:]
+    assert not _has_raw_control(out + err) and "\\x1b]0;PWNED\\x07" in err
+    task_file = tmp_path / "tasks.toml"
+    task_file.write_text('[[tasks]]\nname = "box_red"\ndescription = "put cube_red in the box '
+                         '\\u001b[2J\\u0007\\u0000"\n', encoding="utf-8")
+    code, out, err = rvlab(tmp_path, "--auto", "--llm", "scripted", "--task-file", str(task_file), "--json",
+                           "--no-store")
+    assert code == 0, err[-2000:]
+    assert not _has_raw_control(out + err)
+    assert json.loads(out)["tasks"][0]["name"] == "box_red"
+
+
+def test_the_real_process_prints_one_json_summary_naming_its_run_directory(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")} | {"RVLAB_CONFIG": os.devnull}
+    out = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(tmp_path / "home"), "--auto", "--llm",
+                          "scripted", "--tasks", "1", "--json"], capture_output=True, text=True, timeout=300, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    summary = json.loads(out.stdout)
+    run_dir = Path(summary["run_dir"])
+    assert run_dir.parent == tmp_path / "home" / "runs" and run_dir.name == summary["run_id"]
+    assert (run_dir / "events.jsonl").is_file()

@@ -95,3 +95,18 @@ def test_bench_sandbox_json(capsys, monkeypatch):
     monkeypatch.setattr(bench, "run_bench", lambda *a, **k: report)
     code, out, _ = run_cli(capsys, "bench", "sandbox", "--json")
     assert code == 0 and json.loads(out) == report
+
+
+def test_exec_names_an_unnamed_skill_by_its_file(tmp_path, home, capsys):
+    skill = write(tmp_path, "wave_hello.py", "def run(robot):\n    return True\n")
+    code, out, err = run_cli(capsys, "--home", home, "exec", skill)
+    assert code == 0, err
+    assert "skill 'wave_hello' ok" in out and "'skill'" not in out
+
+
+def test_exec_after_a_compile_error_says_nothing_ran(tmp_path, home, capsys):
+    skill = write(tmp_path, "typo.py", "def run(robot):\n    retur True\n")
+    code, out, _ = run_cli(capsys, "--home", home, "exec", skill)
+    assert code == 1
+    assert "compile_error" in out and "line 2" in out
+    assert "restored" not in out and "nothing ran" in out
