@@ -1,5 +1,5 @@
 """Bad input is refused before the first task: one line naming the option, exit 2, no traceback, no run
-directory (issue 16). The library lock is covered in test_robust_library.py."""
+directory (issue 16). The library lock is covered in test_library_integrity.py."""
 
 from __future__ import annotations
 
