@@ -267,10 +267,11 @@ def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
         overrides = settings_overrides(args)  # only flags given now override the run's recorded settings
     elif settings.loop.task_file:
         from rvlab.cli import UsageError
-        from rvlab.tasks.taskfile import TaskFileError, load_task_file
+        from rvlab.tasks.given import load_runnable
+        from rvlab.tasks.taskfile import TaskFileError
 
         try:  # checked before anything starts, so a typo costs one line
-            task_file = load_task_file(settings.loop.task_file)
+            task_file = load_runnable(settings.loop.task_file)
         except TaskFileError as exc:
             raise UsageError(str(exc)) from None
         settings.loop.task_file = str(task_file.path)

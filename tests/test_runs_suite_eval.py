@@ -195,4 +195,8 @@ def test_eval_refuses_unknown_suites_and_non_libraries(tmp_path, capsys, suite):
     assert list(empty.iterdir()) == []  # checking it did not turn it into a library
     err = error("--library", str(tmp_path / "missing"), "eval", "--suite", str(suite), "--out", str(out))
     assert "--library: " in err and "no such directory" in err  # before the subcommand means the same
+    nowhere = tmp_path / "nowhere.toml"
+    nowhere.write_text(suite.read_text().replace('scene = "tabletop"', 'scene = "nowhere"'))
+    err = error("eval", "--suite", str(nowhere), "--runs", "1", "--out", str(out))
+    assert "--suite: " in err and "nowhere.toml: scene: unknown scene 'nowhere'" in err  # before any run
     assert not out.exists()

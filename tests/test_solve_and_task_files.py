@@ -122,3 +122,26 @@ def test_with_loop_critic_when_unchecked_the_critic_is_asked_only_without_checks
     assert (0, "critic") not in roles and (1, "critic") not in roles and (2, "critic") in roles
     tasks = json.loads(out.stdout)["tasks"]
     assert tasks[0]["success"] and tasks[0]["critic_success"] is None
+
+
+def refused_before_anything(out: subprocess.CompletedProcess, home: Path, *fields: str) -> None:
+    """A refused command: exit 2, one error line naming `fields`, no traceback, nothing on stdout (so `--json`
+    readers get no half document), and no run directory."""
+    assert out.returncode == 2, (out.returncode, out.stderr[-2000:])
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rvlab: error: "), out.stderr[-2000:]
+    assert all(field in lines[0] for field in fields), (fields, lines[0])
+    assert out.stdout == ""
+    assert not (home / "runs").exists() or not any((home / "runs").iterdir())
+
+
+def test_an_unknown_scene_in_a_task_file_is_refused_before_a_run_directory(tmp_path):
+    file_level = tmp_path / "file_level.toml"
+    file_level.write_text('scene = "nowhere"\n[[tasks]]\nname = "red_in_box"\ndescription = "put cube_red in the box"\n')
+    per_task = tmp_path / "per_task.toml"
+    per_task.write_text(TASKS.replace('scene = "six_cubes"', 'scene = "nowhere"'))
+    home = tmp_path / "home"
+    for path, field in ((file_level, "file_level.toml: scene"), (per_task, "tasks[1] (purple_on_orange).scene")):
+        for extra in ((), ("--dry-run",), ("--json",)):
+            out = rvlab("--auto", "--task-file", str(path), "--llm", "scripted", *extra, home=home)
+            refused_before_anything(out, home, field, "'nowhere'")

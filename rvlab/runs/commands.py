@@ -96,12 +96,13 @@ def _suite(value: str | None) -> tuple[str | None, Path | None]:
     """`--suite NAME|FILE` -> (the suite's name, its file), read once here so a bad file fails before any run."""
     if not value:
         return None, None
+    from rvlab.tasks.given import load_runnable
     from rvlab.tasks.suites import resolve_suite
-    from rvlab.tasks.taskfile import TaskFileError, load_task_file
+    from rvlab.tasks.taskfile import TaskFileError
 
     try:
         path = resolve_suite(value)
-        return load_task_file(path).name, path
+        return load_runnable(path).name, path
     except TaskFileError as exc:
         raise _usage(f"--suite: {exc}") from None
 

@@ -19,7 +19,7 @@ from rvlab.agents import curriculum as cur
 from rvlab.agents.prompts import LLMCall
 from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.requests import checks_from_request
-from rvlab.tasks.taskfile import TaskSpec
+from rvlab.tasks.taskfile import TaskFile, TaskFileError, TaskSpec, load_task_file
 
 Obs = Mapping[str, Any]
 ORIGINS = ("given", "phrase_rules", "llm", "none")
@@ -88,6 +88,38 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
         return GivenTask(spec, _proposal(spec, [], source), "none",
                          problems=list(result.problems), calls=list(result.calls))
     return GivenTask(spec, _proposal(spec, [], source), "none")
+
+
+def _field(task_file: TaskFile, index: int, name: str, value: Any) -> str:
+    """`FILE: scene` when task `index` inherited the file's value, else `FILE: tasks[i] (NAME).scene`."""
+    inherited = not task_file.single and value == getattr(task_file, name)
+    return f"{task_file.label}: {name}" if inherited else f"{task_file.where(index)}.{name}"
+
+
+def check_scenes(task_file: TaskFile) -> None:
+    """Refuse a task file whose scene (or a seed's layout of it) cannot be loaded, before a run directory or a
+    world is made: one TaskFileError naming the file and the field. Tasks without a scene run in `sim.scene`,
+    which the run's preflight checks as `--scene`."""
+    from rvlab.sim.scene import SceneError, load_scene
+
+    loaded: set[tuple[str, int | None]] = set()
+    for i, spec in enumerate(task_file.tasks):
+        for key, name in (((spec.scene, None), "scene"), ((spec.scene, spec.seed), "seed")):
+            if spec.scene is None or key in loaded:
+                continue
+            try:
+                load_scene(*key)
+            except SceneError as exc:
+                raise TaskFileError(f"{_field(task_file, i, name, getattr(spec, name))}: {exc}") from None
+            loaded.add(key)
+
+
+def load_runnable(path: Any) -> TaskFile:
+    """A task file every task of which can start: read it, then refuse what would fail only once a run is
+    made (an unknown scene). Raises TaskFileError with one line."""
+    task_file = load_task_file(path)
+    check_scenes(task_file)
+    return task_file
 
 
 def describe_checks(checks: Iterable[Mapping[str, Any]]) -> str:

@@ -58,10 +58,22 @@ class TaskSpec:
 
 @dataclass
 class TaskFile:
+    """A parsed task file; `scene`/`seed` are the file-level defaults, kept so an error in one can name the
+    file's field rather than every task that inherited it."""
+
     name: str
     description: str
     path: Path | None
     tasks: list[TaskSpec]
+    label: str = ""
+    scene: str | None = None
+    seed: int | None = None
+    single: bool = False  # a file without [[tasks]]: its one task is the file itself
+
+    def where(self, index: int) -> str:
+        """The prefix every error about task `index` starts with, as parsing writes it."""
+        task = "task" if self.single else f"tasks[{index}]"
+        return f"{self.label}: {task} ({self.tasks[index].name})"
 
 
 def _task(raw: Any, where: str, defaults: Mapping[str, Any]) -> TaskSpec:
@@ -110,7 +122,7 @@ def parse_task_data(data: Any, label: str, default_name: str = "tasks", path: Pa
     if not isinstance(data, Mapping):
         raise TaskFileError(f"{label}: expected a table of tasks, got {type(data).__name__}")
     if "tasks" not in data:
-        return TaskFile(default_name, "", path, [_task(data, f"{label}: task", {})])
+        return TaskFile(default_name, "", path, [_task(data, f"{label}: task", {})], label=label, single=True)
     unknown = sorted(set(data) - set(FILE_KEYS))
     if unknown:
         raise TaskFileError(f"{label}: unknown top-level field {unknown[0]!r}; fields are {', '.join(FILE_KEYS)} "
@@ -129,7 +141,8 @@ def parse_task_data(data: Any, label: str, default_name: str = "tasks", path: Pa
     if not isinstance(name, str) or not name.strip():
         raise TaskFileError(f"{label}: name: must be a non-empty string")
     description = data.get("description", "")
-    return TaskFile(name, description if isinstance(description, str) else "", path, tasks)
+    return TaskFile(name, description if isinstance(description, str) else "", path, tasks, label=label,
+                    scene=defaults["scene"], seed=defaults["seed"])
 
 
 def load_task_file(path: str | Path) -> TaskFile:
