@@ -132,9 +132,10 @@ async def test_cancelling_the_run_keeps_an_unsent_edit(tmp_path):
     app, factory = make_app(tmp_path)
     async with app.run_test(size=SIZE) as pilot:
         edit = await type_unsent_edit(pilot, app)
-        app.lab.action_cancel_run()
-        if isinstance(app.screen, ConfirmModal):  # the whole run: asked first
-            await pilot.press("y")
+        await pilot.press("X")
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the question")
+        assert "unsent code edit is kept" in app.screen.question
+        await pilot.press("y")
         await wait_for(pilot, lambda: not app.loop_running, what="the run to end")
         kept = kept_edits(factory)
         assert len(kept) == 1 and kept[0].read_text() == edit

@@ -9,7 +9,7 @@ import pytest
 
 from rvlab.config import Settings
 from rvlab.tui.app import LabApp
-from rvlab.tui.screens.dialogs import ProblemModal
+from rvlab.tui.screens.dialogs import ConfirmModal, ProblemModal
 from test_tui_support import async_test, click_when_shown, wait_for
 
 pytest.importorskip("pybullet")
@@ -170,7 +170,9 @@ async def test_stop_retry_override_and_cancel(tmp_path):
         await pilot.press("ctrl+s")
         await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 3, 60, what="attempt 3 after override")
         assert "you overrode the verdict: failure (I want it placed more gently)" in log_text(app)
-        await pilot.press("X")  # cancel the run
+        await pilot.press("X")  # cancel the run: asked first
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), 10, what="the cancel question")
+        await pilot.press("y")
         await wait_for(pilot, lambda: not app.loop_running, 30, what="the run to be cancelled")
         assert "run cancelled" in lab.status.text
         assert app.history.tasks[lab.task_id].attempts[2].success is True  # the verdict as judged, before override

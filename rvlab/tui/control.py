@@ -40,6 +40,22 @@ class RunControl:
         threading.Thread(target=run, name=f"rvlab-{what}", daemon=True).start()
 
     def action_cancel_run(self) -> None:
+        """X (next to x, which stops only the attempt): the whole run ends, so ask first, as ctrl+n and ctrl+q do."""
+        from rvlab.tui.screens.dialogs import ConfirmModal
+
+        if not self.loop_running or isinstance(self.screen, ConfirmModal):
+            return
+
+        def done(yes: bool | None) -> None:
+            if yes:
+                self.cancel_run()
+
+        self.push_screen(ConfirmModal("Cancel the whole run? The world is restored and the run's record is kept; "
+                                      "x stops only the running attempt." + self._edit_note(), yes="Cancel run"),
+                         done)
+
+    def cancel_run(self) -> None:
+        """End the run now (the person confirmed): withdraw the pending question and cancel the loop."""
         if not self.loop_running:
             return
         self.lab.keep_unsent_edit()  # before the question it answers is withdrawn
