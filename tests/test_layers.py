@@ -28,6 +28,9 @@ FORBIDDEN: dict[str, tuple[str, ...]] = {
     "rvlab.sandbox": ("rvlab.agents", "rvlab.loop", "rvlab.runs", "rvlab.tui", "rvlab.headless", "rvlab.tasks",
                       "rvlab.library"),
     "rvlab.library": ("rvlab.agents", "rvlab.loop", "rvlab.runs", "rvlab.tui", "rvlab.headless"),
+    # the goal model (predicates, geometry, table layout, solver): below the agents, beside the sim
+    "rvlab.goals": ("rvlab.agents", "rvlab.loop", "rvlab.runs", "rvlab.tui", "rvlab.library", "rvlab.sandbox",
+                    "rvlab.headless", "rvlab.tasks", "rvlab.bench"),
 }
 
 # Known violations, (importing module, imported module) -> why it is still there. Fix the import, then remove

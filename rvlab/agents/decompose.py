@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
-from rvlab.agents.check_geometry import on_table, unchanged_objs
+from rvlab.goals.geometry import on_table, unchanged_objs
 from rvlab.agents.layout import (FINGER_CLEARANCE, find_layout, free_spot_near, free_spots, has_something_on_top,
                                  object_height)
 from rvlab.agents.prompts import SkillInfo

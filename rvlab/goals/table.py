@@ -1,5 +1,8 @@
 """Table-layout geometry: free spots and formations on the table, clear of every object and the box.
 
+It lives in the goal model (rvlab.goals) because the solver places free coordinates with it; the agents'
+importers reach it through rvlab.agents.layout, which re-exports these names.
+
 The workspace is the scene's (`rvlab.sim.scene.WORKSPACE_X` / `WORKSPACE_Y`, the one definition: scenes are
 validated against it, and every target the agents compute or accept must lie in it). Footprints are
 axis-aligned rectangles around each object's centre, the box grown by its wall; a target keeps
@@ -16,7 +19,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
+from rvlab.goals.geometry import half_extents_xy
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
 __all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spot_near",
@@ -44,7 +47,7 @@ class _Rect:
 
 def _obstacles(obs: Obs, exclude: Iterable[str] = ()) -> list[_Rect]:
     skip = set(exclude)
-    rects = [_Rect(o["position"][0], o["position"][1], *ck.half_extents_xy(o), name)
+    rects = [_Rect(o["position"][0], o["position"][1], *half_extents_xy(o), name)
              for name, o in (obs.get("objects") or {}).items() if name not in skip]
     box = obs.get("box")
     if box:
@@ -133,10 +136,10 @@ def has_something_on_top(obs: Obs, name: str) -> bool:
     objects = obs.get("objects") or {}
     o = objects[name]
     x, y, z = o["position"]
-    hx, hy = ck.half_extents_xy(o)
+    hx, hy = half_extents_xy(o)
     return any(other != name and q["position"][2] > z + o["size"][2] / 4
-               and abs(q["position"][0] - x) < hx + ck.half_extents_xy(q)[0]
-               and abs(q["position"][1] - y) < hy + ck.half_extents_xy(q)[1]
+               and abs(q["position"][0] - x) < hx + half_extents_xy(q)[0]
+               and abs(q["position"][1] - y) < hy + half_extents_xy(q)[1]
                for other, q in objects.items())
 
 

@@ -1,0 +1,3 @@
+"""The goal model: predicates as registered classes with declared constraints, their geometry, the table layout,
+and the solver that turns a goal into per-object targets and ordered moves. Below rvlab.agents (which may import
+it); it imports nothing above rvlab.sim."""

@@ -1,0 +1,307 @@
+"""The predicate registry: one registered class per predicate of the goal vocabulary (ManiSkill's registered
+tasks are the model).
+
+Why one class each: a predicate's meaning used to be spread over the critic, the decomposition, the repair
+and the curriculum. Each class here owns all of it: its arguments (`args`, from which validation, defaults,
+the prompt vocabulary and the JSON schema follow), the extra validation its arguments need, `evaluate(pre,
+post)` (a named result with the measured numbers, measured by rvlab.goals.geometry), which objects it moves,
+which objects it involves, and the constraint it puts on the final state declared as data
+(rvlab.goals.constraints), which the solver reads without knowing the predicate. `tightened` is the same
+check with margins, which the solver plans against so the robot's millimetres do not decide the outcome.
+
+API: `REGISTRY` (name -> predicate instance), `normalize(check, objects)`, `evaluate(check, pre, post)`,
+`CheckResult`. Checks travel as normalised dicts (the files', prompts' and recordings' shape).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar, Collection, Mapping
+
+from rvlab.goals import geometry as geo
+from rvlab.goals.args import DEFAULT_TOL, MAX_TOL, Arg, check_arg, tol_arg
+from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
+                                     Ordered, Raised, RestsOn)
+
+__all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "evaluate", "normalize", "register"]
+
+Obs = Mapping[str, Any]
+Measure = Callable[[dict[str, Any], Obs, Obs], "tuple[bool, str, dict[str, Any]]"]
+ALIASES = {"predicate": "check", "type": "check", "object": "obj", "objects": "objs"}
+PLAN_MARGIN = 0.01
+"""How far past a minimum (an order's gap, a lift's height) the solver plans, and how much of a tolerance it
+keeps in reserve, so physics' millimetres do not decide a check."""
+
+
+@dataclass
+class CheckResult:
+    name: str
+    passed: bool
+    detail: str
+    measured: dict[str, Any]
+    check: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "passed": self.passed, "detail": self.detail, "measured": self.measured,
+                "check": self.check}
+
+
+def _names(value: Any) -> list[str]:
+    return [v for v in (value if isinstance(value, list) else [value]) if isinstance(v, str)]
+
+
+class GoalPredicate:
+    """Base of every registered predicate; subclasses set the class attributes and `constraints`."""
+
+    name: ClassVar[str]
+    args: ClassVar[tuple[Arg, ...]]
+    doc: ClassVar[str]
+    goal: ClassVar[bool] = True  # asks for a change (False for guards such as `unchanged`)
+    moves: ClassVar[tuple[str, ...]] = ()  # argument names whose objects the task moves
+    measure: ClassVar[Measure]
+
+    def signature(self) -> str:
+        parts = [a.name if a.required else f"{a.name}={a.default}" for a in self.args]
+        return f"{self.name}({', '.join(parts)})"
+
+    def extra_problems(self, a: Mapping[str, Any]) -> list[str]:
+        """Problems the arguments have together (each argument alone is checked by its `Arg`)."""
+        return []
+
+    def moved(self, a: Mapping[str, Any]) -> list[str]:
+        return [n for arg in self.moves for n in _names(a.get(arg))]
+
+    def involved(self, a: Mapping[str, Any], obs: Obs) -> list[str]:
+        """Every object whose final place this check reads."""
+        return [n for arg in self.args if arg.kind in ("object", "objects", "object_or_objects")
+                for n in _names(a.get(arg.name))]
+
+    def constraints(self, a: Mapping[str, Any], obs: Obs, source: int) -> list[Constraint]:
+        raise NotImplementedError
+
+    def tightened(self, a: Mapping[str, Any]) -> dict[str, Any]:
+        """The check the solver plans against: tolerances halved (a reserve for the robot's error)."""
+        out = dict(a)
+        if "tol" in out:
+            out["tol"] = float(out["tol"]) / 2
+        return out
+
+    def evaluate(self, a: Mapping[str, Any], pre: Obs, post: Obs) -> CheckResult:
+        passed, detail, measured = type(self).measure(dict(a), pre, post)
+        return CheckResult(self.name, bool(passed), f"{self.name}: {detail}", measured, dict(a))
+
+
+REGISTRY: dict[str, GoalPredicate] = {}
+
+
+def register(cls: type[GoalPredicate]) -> type[GoalPredicate]:
+    REGISTRY[cls.name] = cls()
+    return cls
+
+
+def _tol() -> Arg:
+    return tol_arg()
+
+
+@register
+class At(GoalPredicate):
+    name, doc, moves = "at", "centre within tol of xyz", ("obj",)
+    args = (Arg("obj", "object"), Arg("xyz", "xyz"), _tol())
+    measure = staticmethod(geo.at)
+
+    def constraints(self, a, obs, source):
+        x, y, z = a["xyz"]
+        return [FixedPoint(source, a["obj"], x, y, z, a["tol"])]
+
+
+@register
+class NearXY(GoalPredicate):
+    name, doc, moves = "near_xy", "centre within tol of xy, any height", ("obj",)
+    args = (Arg("obj", "object"), Arg("xy", "xy"), _tol())
+    measure = staticmethod(geo.near_xy)
+
+    def constraints(self, a, obs, source):
+        return [FixedPoint(source, a["obj"], a["xy"][0], a["xy"][1], None, a["tol"])]
+
+
+@register
+class OnTop(GoalPredicate):
+    name, doc, moves = "on_top", "a rests on b (b may be a list: a rests across all)", ("a",)
+    args = (Arg("a", "object"), Arg("b", "object_or_objects"), _tol())
+    measure = staticmethod(geo.on_top)
+
+    def extra_problems(self, a):
+        if a["a"] in _names(a["b"]):
+            return [f"check on_top: an object cannot rest on itself ({a['a']!r})"]
+        return []
+
+    def constraints(self, a, obs, source):
+        return [RestsOn(source, a["a"], tuple(_names(a["b"])), a["tol"])]
+
+
+@register
+class InBox(GoalPredicate):
+    name, doc, moves = "in_box", "obj lies inside the box", ("obj",)
+    args = (Arg("obj", "object"), _tol())
+    measure = staticmethod(geo.in_box)
+
+    def constraints(self, a, obs, source):
+        return [Inside(source, a["obj"], "box", a["tol"])]
+
+
+@register
+class AlignedRow(GoalPredicate):
+    name, doc, moves = "aligned", "a straight row along axis", ("objs",)
+    args = (Arg("objs", "objects", min_items=2), Arg("axis", "axis"), _tol())
+    measure = staticmethod(geo.aligned)
+
+    def constraints(self, a, obs, source):
+        return [Aligned(source, tuple(a["objs"]), a["axis"], a["tol"])]
+
+
+@register
+class Spacing(GoalPredicate):
+    name, doc, moves = "spacing", "neighbours in list order d apart", ("objs",)
+    args = (Arg("objs", "objects", min_items=2), Arg("d", "number", low=0, high=0.5), _tol(),
+            Arg("axis", "axis", False, None))
+    measure = staticmethod(geo.spacing)
+
+    def constraints(self, a, obs, source):
+        objs = a["objs"]
+        return [Offset(source, p, q, a["d"], a.get("axis"), a["tol"]) for p, q in zip(objs, objs[1:])]
+
+
+@register
+class Order(GoalPredicate):
+    name, doc, moves = "order", "coordinate on axis increases in list order", ("objs",)
+    args = (Arg("objs", "objects", min_items=2), Arg("axis", "axis", axes=("x", "y", "z")),
+            Arg("min_gap", "number", False, 0.01, 0, 0.5))
+    measure = staticmethod(geo.order)
+
+    def constraints(self, a, obs, source):
+        objs = a["objs"]
+        return [Ordered(source, p, q, a["axis"], a["min_gap"]) for p, q in zip(objs, objs[1:])]
+
+    def tightened(self, a):
+        return {**a, "min_gap": float(a["min_gap"]) + PLAN_MARGIN / 2}
+
+
+@register
+class Unchanged(GoalPredicate):
+    name, doc, goal = "unchanged", "objs (or all but except) did not move", False
+    args = (Arg("objs", "objects", False, None), Arg("except", "objects", False, None), _tol())
+    measure = staticmethod(geo.unchanged)
+
+    def extra_problems(self, a):
+        if not a.get("objs") and "except" not in a:
+            return ["check unchanged: give 'objs' (objects that must not move) or 'except' "
+                    "(every other object must not move)"]
+        return []
+
+    def involved(self, a, obs):
+        return geo.unchanged_objs(a, obs)
+
+    def constraints(self, a, obs, source):
+        return [Kept(source, tuple(geo.unchanged_objs(a, obs)), a["tol"])]
+
+
+@register
+class Lifted(GoalPredicate):
+    name, doc, moves = "lifted", "centre rose by at least dz", ("obj",)
+    args = (Arg("obj", "object"), Arg("dz", "number", low=0, high=0.5))
+    measure = staticmethod(geo.lifted)
+
+    def constraints(self, a, obs, source):
+        return [Raised(source, a["obj"], a["dz"])]
+
+    def tightened(self, a):
+        return {**a, "dz": float(a["dz"]) + PLAN_MARGIN / 2}
+
+
+@register
+class HeightOf(GoalPredicate):
+    name, doc, moves = "height_of", "centre height within tol of z", ("obj",)
+    args = (Arg("obj", "object"), Arg("z", "number", low=-0.001, high=0.6), _tol())
+    measure = staticmethod(geo.height_of)
+
+    def constraints(self, a, obs, source):
+        return [AtHeight(source, a["obj"], a["z"], a["tol"])]
+
+
+@register
+class OnTableRest(GoalPredicate):
+    name, doc, goal = "on_table", "resting on the table", False
+    args = (Arg("obj", "object"), _tol())
+    measure = staticmethod(geo.on_table)
+
+    def constraints(self, a, obs, source):
+        return [OnTable(source, a["obj"], a["tol"])]
+
+
+@register
+class Stack(GoalPredicate):
+    name, doc, moves = "stack", "a tower, bottom first, on the table", ("objs",)
+    args = (Arg("objs", "objects", min_items=2), _tol())
+    measure = staticmethod(geo.stack)
+
+    def extra_problems(self, a):
+        return ["check stack: needs at least 2 objects, bottom first"] if len(a["objs"]) < 2 else []
+
+    def constraints(self, a, obs, source):
+        objs = a["objs"]
+        return [OnTable(source, objs[0], a["tol"])] + [RestsOn(source, top, (base,), a["tol"])
+                                                       for base, top in zip(objs, objs[1:])]
+
+
+# ------------------------------------------------------------------------------------ parse and evaluate
+
+def normalize(check: Any, objects: Collection[str] | None = None) -> tuple[dict[str, Any], list[str]]:
+    """Validate one check against the vocabulary (and the scene's object names when given).
+
+    Returns the check with aliases resolved and defaults filled in, and a list of problems, each naming
+    what is allowed. An empty problem list means the check can be evaluated.
+    """
+    if not isinstance(check, Mapping):
+        return {}, [f"a check must be a JSON object like {{\"check\": \"near_xy\", ...}}, got {check!r}"]
+    data = {ALIASES.get(k, k): v for k, v in check.items()}
+    name = data.get("check")
+    if name not in REGISTRY:
+        return dict(data), [f"unknown check {name!r}; allowed: {', '.join(REGISTRY)}"]
+    pred = REGISTRY[name]
+    out: dict[str, Any] = {"check": name}
+    problems: list[str] = []
+    arg_names = [a.name for a in pred.args]
+    for key in data:
+        if key != "check" and key not in arg_names:
+            problems.append(f"check {name}: unknown argument {key!r}; arguments are {', '.join(arg_names)}")
+    movable = [o for o in objects if o != "box"] if objects is not None else None
+    for arg in pred.args:
+        if arg.name not in data or data[arg.name] is None:
+            if arg.required:
+                problems.append(f"check {name}: missing argument {arg.name!r} ({pred.signature()})")
+            elif arg.default is not None:
+                out[arg.name] = arg.default
+            continue
+        value, arg_problems = check_arg(name, arg, data[arg.name], movable)
+        problems += arg_problems
+        out[arg.name] = value
+    if name == "unchanged" or not problems:  # `unchanged` says what it needs even beside other problems
+        problems += pred.extra_problems(out)
+    return out, problems
+
+
+def evaluate(check: Mapping[str, Any], pre: Obs, post: Obs) -> CheckResult:
+    """Evaluate one check on the pre/post observations; never raises (a bad check is a failed result)."""
+    normalised, problems = normalize(check)
+    name = str(normalised.get("check", "invalid"))
+    if problems:
+        return CheckResult(name, False, "invalid check: " + "; ".join(problems), {}, dict(check))
+    try:
+        return REGISTRY[name].evaluate(normalised, pre, post)
+    except geo.CheckError as exc:
+        return CheckResult(name, False, str(exc), {}, normalised)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        return CheckResult(name, False, f"could not evaluate on this observation: {exc!r}", {}, normalised)
+
+
+__all__ += ["DEFAULT_TOL", "MAX_TOL", "PLAN_MARGIN"]
