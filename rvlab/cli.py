@@ -320,6 +320,7 @@ def _resolve(spec: str):
 
 def main(argv: Sequence[str] | None = None) -> int:
     from rvlab.config import ConfigError, load_settings
+    from rvlab.textsafe import terminal_text
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -329,16 +330,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             from rvlab.agents.llm.replay import apply_recorded_settings
 
             apply_recorded_settings(settings, settings_overrides(args),
-                                    notify=lambda line: print(line, file=sys.stderr))
+                                    notify=lambda line: print(terminal_text(line), file=sys.stderr))
     except ConfigError as exc:
-        parser.exit(2, f"rvlab: error: {_config_error_line(exc, args)}\n")
+        parser.exit(2, terminal_text(f"rvlab: error: {_config_error_line(exc, args)}") + "\n")
     handler = getattr(args, "handler", None)
     if handler is None:
         handler = "rvlab.headless:cmd_auto" if args.auto else "rvlab.tui.app:cmd_lab"
     try:
         return int(_resolve(handler)(args, settings) or 0)
-    except UsageError as exc:
-        print(f"rvlab: error: {exc}", file=sys.stderr)
+    except UsageError as exc:  # it may quote a task file's or a flag's text
+        print(terminal_text(f"rvlab: error: {exc}"), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("rvlab: interrupted", file=sys.stderr)

@@ -15,6 +15,7 @@ from typing import Any, Mapping, TextIO
 from rvlab import events as ev
 from rvlab.approval import AutoApproval
 from rvlab.config import Settings
+from rvlab.textsafe import terminal_text
 
 
 class Progress:
@@ -25,8 +26,8 @@ class Progress:
 
     def __call__(self, event: ev.Event) -> None:
         line = self.describe(event)
-        if line:
-            print(line, file=self.out, flush=True)
+        if line:  # names, descriptions, errors and logs in it come from models, skills and task files
+            print(terminal_text(line), file=self.out, flush=True)
 
     @staticmethod
     def describe(event: ev.Event) -> str | None:
@@ -177,7 +178,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
     from rvlab.loop import build_session
 
     progress = Progress(err)
-    notify = lambda text: print(text, file=err, flush=True)  # noqa: E731
+    notify = lambda text: print(terminal_text(text), file=err, flush=True)  # noqa: E731
     n_tasks = settings.loop.tasks
     if given is not None:
         n_tasks = len(given)
@@ -191,9 +192,9 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
                 session, plan = open_resumed_session(Path(resume), progress, AutoApproval(), current=settings,
                                                      overrides=overrides, notify=notify)
             except (ResumeError, RunDirError) as exc:
-                print(f"rvlab: error: {exc}", file=err)
+                print(terminal_text(f"rvlab: error: {exc}"), file=err)
                 return 2
-            print(plan.describe(), file=err, flush=True)
+            print(terminal_text(plan.describe()), file=err, flush=True)
             settings, n_tasks = session.settings, plan.remaining
             try:
                 holder = session.library.hold(settings.library.lock_wait_s, notify)
@@ -206,7 +207,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
             try:  # before the run directory exists: a run refused for bad input leaves nothing behind
                 check_run(settings)
             except PreflightError as exc:
-                print(f"rvlab: error: {exc}", file=err)
+                print(terminal_text(f"rvlab: error: {exc}"), file=err)
                 return 2
             # likewise a run refused for a busy library
             holder = SkillLibrary.from_settings(settings).hold(settings.library.lock_wait_s, notify)
@@ -218,16 +219,16 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
             if given is not None:
                 session.loop.given = given
     except LibraryLocked as exc:
-        print(f"rvlab: error: {exc}", file=err)
+        print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 2
     except (LLMError, LibraryError) as exc:
-        print(f"rvlab: error: {exc}", file=err)
+        print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1
     try:
         print(f"run directory: {session.recorder.dir}", file=err, flush=True)
         summary = session.loop.run(n_tasks)
     except LLMError as exc:
-        print(f"rvlab: error: {exc}", file=err)
+        print(terminal_text(f"rvlab: error: {exc}"), file=err)
         summary = session.loop.final_summary  # written with the reason; the table still shows what was done
         if summary is None:
             return 1
@@ -244,7 +245,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
     from rvlab.runs.reuse import solved_by_reuse
 
     summary["solved_by_reuse"] = solved_by_reuse(summary["tasks"], composed)
-    table = format_table(summary)
+    table = terminal_text(format_table(summary))  # task names, failures and models' words are in it
     code, why = exit_status(summary, settings.loop.min_success)
     if as_json:
         print(table, file=err)
@@ -255,7 +256,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
     else:
         print(table, file=out)
     if why:
-        print(f"rvlab: {why}", file=err)
+        print(terminal_text(f"rvlab: {why}"), file=err)
     return code
 
 
@@ -329,9 +330,9 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
     from rvlab.tasks.given import describe_checks, prepare
 
     try:
-        llm = make_backend(settings, lambda text: print(text, file=err, flush=True))
+        llm = make_backend(settings, lambda text: print(terminal_text(text), file=err, flush=True))
     except LLMError as exc:
-        print(f"rvlab: error: {exc}", file=err)
+        print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1
     results = []
     worlds: dict[tuple[str, int | None], Any] = {}
@@ -356,11 +357,11 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
                     + (f" (mended: {'; '.join(mended)})" if mended else "") if checks else
                     f"{spec.name}: {'critic-only (no checks)' if given.proposal is not None else 'cannot run'}"
                     + (f": {'; '.join(given.problems[:2])}" if given.problems else ""))
-            print(line, file=err if as_json else out, flush=True)
+            print(terminal_text(line), file=err if as_json else out, flush=True)
             for sub in subgoals["subgoals"]:
-                print(f"  {sub['index']}. {sub['text']}", file=err if as_json else out)
+                print(terminal_text(f"  {sub['index']}. {sub['text']}"), file=err if as_json else out)
     except LLMError as exc:
-        print(f"rvlab: error: {exc}", file=err)
+        print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1
     finally:
         for world in worlds.values():

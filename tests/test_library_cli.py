@@ -81,6 +81,40 @@ def test_search_json(capsys, libdir: Path) -> None:
     assert code == 0 and out.startswith("1. ") and len(out.strip().splitlines()) == 3  # default top_k 3
 
 
+HOSTILE_SKILL = """SKILL_METADATA = {
+    "name": "hostile_home",
+    "description": "Return the arm home \\x1b[2J\\x1b]0;PWNED\\x07 and clear the screen\\u202e.",
+    "tags": ["motion\\x1b[31m"],
+}
+
+
+def run(robot):
+    print("\x1b]8;;http://evil\x07link\x1b]8;;\x07")
+    return robot.move_ee([0.45, 0.0, 0.35])
+"""
+
+
+def test_stored_text_reaches_the_terminal_escaped(capsys, libdir: Path, embedder, monkeypatch) -> None:
+    # a stored SKILL_METADATA description and tags with escape sequences, and raw ESC/BEL in the code itself:
+    # list, show and search print them as visible escapes; --json carries them JSON-escaped
+    monkeypatch.setenv("COLUMNS", "200")  # room for the whole description in the listing
+    library = SkillLibrary(libdir, embedder=embedder)
+    try:
+        library.add(HOSTILE_SKILL)
+    finally:
+        library.close()
+    outputs = []
+    for argv in (("skills", "list"), ("skills", "show", "hostile_home"), ("skills", "search", "clear the screen"),
+                 ("skills", "show", "hostile_home", "--json"), ("skills", "list", "--json")):
+        code, out, err = run(capsys, *argv, "--library", str(libdir))
+        assert code == 0, err
+        outputs.append(out + err)
+    assert all("\x1b" not in o and "\x07" not in o and "\u202e" not in o for o in outputs)
+    assert "\\x1b[2J" in outputs[0] and "\\x1b[2J" in outputs[2]
+    assert "\\x1b]8;;http://evil\\x07" in outputs[1]  # the code is shown, its control characters visible
+    assert "\x1b[2J" in json.loads(outputs[3])["description"]  # JSON keeps the text exact
+
+
 def test_deps(capsys, libdir: Path, embedder) -> None:
     code, out, _ = run(capsys, "skills", "deps", "clear_table_into_box", "--library", str(libdir))
     assert code == 0

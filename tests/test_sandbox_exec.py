@@ -110,3 +110,20 @@ def test_exec_after_a_compile_error_says_nothing_ran(tmp_path, home, capsys):
     assert code == 1
     assert "compile_error" in out and "line 2" in out
     assert "restored" not in out and "nothing ran" in out
+
+
+def test_exec_shows_a_skills_escape_sequences_escaped(tmp_path, home, capsys):
+    # what a skill prints and raises is its own text: the summary shows ESC and BEL as visible escapes
+    skill = write(tmp_path, "pwn.py", '''
+        SKILL_METADATA = {"name": "pwn", "description": "prints escapes", "tags": []}
+
+        def run(robot):
+            print("\\x1b[2J\\x1b]0;PWNED\\x07")
+            raise RuntimeError("\\x1b[2J\\x1b]0;PWNED\\x07")
+    ''')
+    code, out, err = run_cli(capsys, "--home", home, "exec", skill)
+    assert code == 1
+    assert "\x1b" not in out + err and "\x07" not in out + err
+    assert out.count("\\x1b]0;PWNED\\x07") >= 2  # the log line and the error
+    code, out, _ = run_cli(capsys, "--home", home, "exec", skill, "--json")
+    assert json.loads(out)["logs"] == ["\x1b[2J\x1b]0;PWNED\x07"]  # JSON keeps the text exact, escaped

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any, Callable
 from rvlab.library.errors import InvalidSkill, LibraryError
 from rvlab.library.records import Provenance, SkillRecord
 from rvlab.library.store import SkillLibrary
+from rvlab.textsafe import terminal_text
 
 if TYPE_CHECKING:
     from rvlab.sandbox.sources import SkillSource
@@ -31,12 +32,18 @@ def _usage(message: str) -> Exception:
     return UsageError(message)
 
 
+def _say(text: str, file: Any = None, flush: bool = False) -> None:
+    """Print for a person: skill names, descriptions, code, errors and paths come from skill files, models and
+    runs, so control characters in them are shown as escapes, never sent to the terminal."""
+    print(terminal_text(text), file=file, flush=flush)
+
+
 def _err(message: str) -> None:
-    print(f"rvlab: error: {message}", file=sys.stderr)
+    _say(f"rvlab: error: {message}", file=sys.stderr)
 
 
 def _progress(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
+    _say(message, file=sys.stderr, flush=True)
 
 
 def _emit(data: Any) -> None:
@@ -46,7 +53,7 @@ def _emit(data: Any) -> None:
 def _warn_problems(lib: SkillLibrary | None) -> None:
     if lib is not None:
         for problem in lib.problems:
-            print(f"rvlab: warning: {problem}", file=sys.stderr)
+            _say(f"rvlab: warning: {problem}", file=sys.stderr)
 
 
 def _command(precheck: Callable[[argparse.Namespace], None] | None = None):
@@ -96,10 +103,11 @@ def cmd_skills_list(args: argparse.Namespace, settings: Any, lib: SkillLibrary) 
         _emit({"library": str(lib.root), "skills": [_record_json(lib, r) for r in records]})
         return 0
     if not records:
-        print(f"no skills in {lib.root}")
+        _say(f"no skills in {lib.root}")
         return 0
-    rows = [(r.name, f"v{r.version}" + (f"/{len(lib.versions(r.name))}" if len(lib.versions(r.name)) > 1 else ""),
-             r.status, f"{r.successes}/{r.uses}", ",".join(r.tags), r.description) for r in records]
+    rows = [tuple(terminal_text(cell, keep="") for cell in (  # escaped before measuring: widths count escapes
+        r.name, f"v{r.version}" + (f"/{len(lib.versions(r.name))}" if len(lib.versions(r.name)) > 1 else ""),
+        r.status, f"{r.successes}/{r.uses}", ",".join(r.tags), r.description)) for r in records]
     widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(("NAME", "VER", "STATUS", "OK/USES", "TAGS"))]
     widths[4] = min(widths[4], 24)
     header = ("NAME", "VER", "STATUS", "OK/USES", "TAGS", "DESCRIPTION")
@@ -110,11 +118,11 @@ def cmd_skills_list(args: argparse.Namespace, settings: Any, lib: SkillLibrary) 
     if overflow > 0:
         widths[4] = max(8, widths[4] - overflow)
     description = max(20, columns - sum(widths) - 2 * len(widths))
-    print("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  " + header[5])
+    _say("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  " + header[5])
     for row in rows:
         cells = [_short(c, w).ljust(w) for c, w in zip(row[:5], widths)]
-        print("  ".join(cells) + "  " + _short(row[5], description))
-    print(f"{len(records)} skills in {lib.root}")
+        _say("  ".join(cells) + "  " + _short(row[5], description))
+    _say(f"{len(records)} skills in {lib.root}")
     return 0
 
 
@@ -166,7 +174,7 @@ def cmd_skills_show(args: argparse.Namespace, settings: Any, lib: SkillLibrary) 
                      + (f" on {lv.scene}" if lv.scene else "") + (f" seed {lv.seed}" if lv.seed is not None else "")
                      + (f": {lv.error}" if lv.error else ""))
     lines += [f"  sha256:      {record.sha256}", f"  file:        {path}", "", source.rstrip()]
-    print("\n".join(lines))
+    _say("\n".join(lines))
     return 0
 
 
@@ -197,10 +205,10 @@ def cmd_skills_search(args: argparse.Namespace, settings: Any, lib: SkillLibrary
         _emit({"query": args.query, "results": [h.to_dict() for h in hits]})
         return 0
     if not hits:
-        print("no matching skills")
+        _say("no matching skills")
     for i, h in enumerate(hits, 1):
         tags = f"  [{', '.join(h.tags)}]" if h.tags else ""
-        print(f"{i}. {h.name}@{h.version}  {h.score:.3f}  {h.description}{tags}")
+        _say(f"{i}. {h.name}@{h.version}  {h.score:.3f}  {h.description}{tags}")
     return 0
 
 
@@ -212,7 +220,7 @@ def cmd_skills_deps(args: argparse.Namespace, settings: Any, lib: SkillLibrary) 
     if getattr(args, "json", False):
         _emit(tree.to_dict())
     else:
-        print("\n".join(render_tree(tree)))
+        _say("\n".join(render_tree(tree)))
     problems = tree.problems()
     return 1 if any(p.endswith("missing") for p in problems) else 0
 
@@ -287,11 +295,11 @@ def cmd_skills_add(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -
                "status": record.status,
                "verification": verification.to_dict() if verification else None})
     elif duplicate:
-        print(f"{args.file} is identical to {record.ref}; nothing new stored"
+        _say(f"{args.file} is identical to {record.ref}; nothing new stored"
               + (" (verification recorded)" if verification else ""))
     else:
         how = "verified" if verification else "not verified (--no-verify)"
-        print(f"stored {record.ref} ({how}) in {lib.root}")
+        _say(f"stored {record.ref} ({how}) in {lib.root}")
     return 0
 
 
@@ -312,8 +320,8 @@ def cmd_skills_rm(args: argparse.Namespace, settings: Any, lib: SkillLibrary) ->
     removed = lib.remove(args.name)
     refs = ", ".join(r.ref for r in removed) or args.name
     if users:
-        print(f"rvlab: warning: {', '.join(users)} call {name}, which is gone now", file=sys.stderr)
-    print(f"removed {refs} to the trash ({lib.root / 'trash'}); put it back with `rvlab skills restore "
+        _say(f"rvlab: warning: {', '.join(users)} call {name}, which is gone now", file=sys.stderr)
+    _say(f"removed {refs} to the trash ({lib.root / 'trash'}); put it back with `rvlab skills restore "
           f"{args.name}`")
     return 0
 
@@ -327,8 +335,8 @@ def cmd_skills_trash(args: argparse.Namespace, settings: Any, lib: SkillLibrary)
         _emit({"library": str(lib.root), "trash": [e.to_dict() for e in entries]})
         return 0
     for e in entries:
-        print(f"{e.name}  v{','.join(map(str, e.versions))}  removed {e.batch[:15]}  {e.path}")
-    print(f"{len(entries)} removed skill(s) in {lib.root / 'trash'}"
+        _say(f"{e.name}  v{','.join(map(str, e.versions))}  removed {e.batch[:15]}  {e.path}")
+    _say(f"{len(entries)} removed skill(s) in {lib.root / 'trash'}"
           + ("; put one back with `rvlab skills restore NAME[@V]`" if entries else ""))
     return 0
 
@@ -338,7 +346,7 @@ def cmd_skills_restore(args: argparse.Namespace, settings: Any, lib: SkillLibrar
     from rvlab.library.trash import restore
 
     restored = restore(lib, args.name)
-    print(f"restored {', '.join(r.ref for r in restored)} from the trash")
+    _say(f"restored {', '.join(r.ref for r in restored)} from the trash")
     return 0
 
 
@@ -353,7 +361,7 @@ def cmd_skills_export(args: argparse.Namespace, settings: Any, lib: SkillLibrary
 
     archive = Path(args.archive)
     skills, versions = export_library(lib, archive)
-    print(f"exported {versions} versions of {skills} skills to {archive}")
+    _say(f"exported {versions} versions of {skills} skills to {archive}")
     return 0
 
 
@@ -381,10 +389,10 @@ def cmd_skills_import(args: argparse.Namespace, settings: Any, lib: SkillLibrary
     report = import_library(lib, archive, policy_check=policy_errors,
                             progress=lambda done, total: _progress(f"importing {done}/{total}"))
     for item in report.skipped:
-        print(f"skipped {item['member']}: {item['reason']}")
+        _say(f"skipped {item['member']}: {item['reason']}")
     for item in report.refused:
-        print(f"refused {item['member']}: {item['reason']}", file=sys.stderr)
-    print(f"imported {len(report.added)} versions" + (f": {', '.join(report.added)}" if report.added else "")
+        _say(f"refused {item['member']}: {item['reason']}", file=sys.stderr)
+    _say(f"imported {len(report.added)} versions" + (f": {', '.join(report.added)}" if report.added else "")
           + f"; {len(report.skipped)} already present, {len(report.refused)} refused")
     return 1 if report.refused else 0
 
@@ -398,7 +406,7 @@ def cmd_skills_reindex(args: argparse.Namespace, settings: Any, lib: SkillLibrar
     if getattr(args, "json", False):
         _emit({"indexed": count, "seconds": round(seconds, 3), "index": where})
     else:
-        print(f"indexed {count} skills in {seconds:.2f} s ({where})")
+        _say(f"indexed {count} skills in {seconds:.2f} s ({where})")
     return 0
 
 
@@ -423,9 +431,9 @@ def cmd_skills_doctor(args: argparse.Namespace, settings: Any, lib: SkillLibrary
         for f in report.findings:
             mark = ("would repair" if dry else "repaired") if f.repaired else "NEEDS ATTENTION"
             detail = f.detail.replace(f"{f.path}: ", "").replace(f" {f.path}", " it")  # the path is printed once
-            print(f"[{mark}] {f.kind}: {f.path}: {detail} -> {'would have: ' if dry else ''}{f.action}")
+            _say(f"[{mark}] {f.kind}: {f.path}: {detail} -> {'would have: ' if dry else ''}{f.action}")
         state = "healthy" if report.healthy else "needs attention"
-        print(f"{report.skills} skills, {report.versions} versions, {report.indexed} indexed; "
+        _say(f"{report.skills} skills, {report.versions} versions, {report.indexed} indexed; "
               f"{len(report.findings)} findings; library {state}"
               + ("; dry run: nothing was changed (run without --dry-run to repair)" if dry else ""))
     return 0 if report.healthy else 1

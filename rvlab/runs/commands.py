@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from rvlab.config import Settings
+from rvlab.textsafe import terminal_text
 
 
 def _usage(message: str) -> Exception:
@@ -45,11 +46,12 @@ def _print_result(files: Any, sets: list[Any], as_json: bool, out: TextIO, extra
     if as_json:
         print(json.dumps(files.data | (extra or {}), default=str), file=out)
         return
-    print(aggregate_table(sets), file=out)
+    # task names, failures and model names come from the runs: control characters are shown as escapes
+    print(terminal_text(aggregate_table(sets)), file=out)
     tasks = per_task_text(sets)
     if tasks:
-        print(f"\n{tasks}", file=out)
-    print(f"\nreport: {files.markdown}", file=out)
+        print(terminal_text(f"\n{tasks}"), file=out)
+    print(terminal_text(f"\nreport: {files.markdown}"), file=out)
 
 
 def default_report_dir(run_dirs: list[Path], settings: Settings) -> Path:
@@ -176,7 +178,7 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
     try:
         outcomes = run_eval(plan, err)
     except EngineUnavailable as exc:  # e.g. no cluster at --address: nothing ran
-        print(f"rvlab: error: {exc}", file=err)
+        print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1
     run_dirs = [Path(d) for o in outcomes for d in o.run_dirs]
     # 3 = the run finished and no task succeeded: a data point of the evaluation, not a failed run

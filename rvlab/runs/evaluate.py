@@ -40,6 +40,7 @@ from typing import Any, Callable, TextIO
 from rvlab.library import layout
 from rvlab.library.skillfile import valid_name
 from rvlab.runs.rundir import EVAL_FILE, SEED_LIBRARY
+from rvlab.textsafe import terminal_text
 
 SHARED_COLLECTION_ENV = "RVLAB_LIBRARY__QDRANT_COLLECTION"
 # Child progress lines worth echoing: one per proposal, verdict and stored skill.
@@ -141,7 +142,7 @@ class Progress:
 
     def __call__(self, text: str) -> None:
         with self._lock:
-            print(text, file=self.out, flush=True)
+            print(terminal_text(text), file=self.out, flush=True)  # a child's lines quote skills and models
 
 
 def finished_line(plan: EvalPlan, outcome: RunOutcome) -> str:

@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from rvlab.events import Event
-from rvlab.textsafe import ESCAPE_ERRORS
+from rvlab.textsafe import ESCAPE_ERRORS, terminal_text
 
 ProblemHook = Callable[[str], None]
 MAX_DEPTH = 100  # deeper values are recorded as a note: json would raise RecursionError on them
@@ -69,7 +69,7 @@ def _ends_with_newline(path: Path) -> bool:
 
 
 def _stderr(text: str) -> None:
-    print(f"rvlab: warning: {text}", file=sys.stderr, flush=True)
+    print(terminal_text(f"rvlab: warning: {text}"), file=sys.stderr, flush=True)
 
 
 def jsonable(value: Any, depth: int = 0, seen: frozenset[int] = frozenset()) -> Any:

@@ -17,6 +17,7 @@ from typing import Any
 from rvlab.config import Settings
 from rvlab.sandbox.result import ExecutionResult
 from rvlab.sandbox.sources import SkillSource
+from rvlab.textsafe import terminal_text
 
 MAX_FILE_BYTES = 1_000_000
 
@@ -135,5 +136,5 @@ def cmd_exec(args: argparse.Namespace, settings: Settings, skills_for: SkillsFor
     if getattr(args, "json", False):
         print(json.dumps(_json_safe(result.to_dict())))
     else:
-        print(format_summary(result, args.file))
+        print(terminal_text(format_summary(result, args.file)))  # the skill's logs and errors: escaped
     return 0 if result.ok else 1

@@ -7,6 +7,7 @@ import json
 
 from rvlab.config import Settings
 from rvlab.sim.scene import SceneError, list_scenes, load_scene
+from rvlab.textsafe import terminal_text
 
 
 def cmd_scene_list(args: argparse.Namespace, settings: Settings) -> int:
@@ -23,7 +24,8 @@ def cmd_scene_list(args: argparse.Namespace, settings: Settings) -> int:
     width = max(len(s.name) for s in scenes)
     for s in scenes:
         marker = "*" if s.name == settings.sim.scene else " "
-        print(f"{marker} {s.name:{width}}  {len(s.objects)} objects{' + box' if s.box else '':7}  {s.description}")
+        print(terminal_text(f"{marker} {s.name:{width}}  {len(s.objects)} objects{' + box' if s.box else '':7}  "
+                            f"{s.description}"))  # a scene file's text, shown with escapes
     return 0
 
 
@@ -40,7 +42,7 @@ def cmd_scene_show(args: argparse.Namespace, settings: Settings) -> int:
         print(json.dumps(data))
         return 0
     layout = "fixed layout" if spec.seed is None else f"seed {spec.seed}"
-    print(f"scene {spec.name} ({layout}): {spec.description}")
+    print(terminal_text(f"scene {spec.name} ({layout}): {spec.description}"))
     print(f"{'name':14} {'shape':9} {'size (m)':20} {'x':>7} {'y':>7} {'z':>7} {'yaw':>7}  color")
     for obj in data["objects"]:
         x, y, z = obj["position"]
