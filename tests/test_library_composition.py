@@ -63,3 +63,21 @@ def test_report_shows_the_same_composition_as_the_library(ladder_home, capsys):
     assert (figures["learned"], figures["composed"], figures["max_depth"]) == (9, 5, 3)
     text = (ladder_home / "report" / "report.md").read_text()
     assert "learned skills calling a learned skill" in text and "55.6% (5/9), call trees up to 3 levels" in text
+
+
+def test_each_stored_skill_names_the_learned_skills_it_calls_and_took_a_free_name(ladder_home):
+    """What storing reads from the library: which learned skills the verified code calls (the task's
+    `calls_learned`, what reuse is counted by) and which names are taken (a new skill never clashes)."""
+    tasks = json.loads((ladder_home / "summary.json").read_text())["tasks"]
+    lib = SkillLibrary(ladder_home / "library")
+    learned = [r for r in lib.list() if r.provenance.source == "learned"]
+    seeds = {r.name for r in lib.list() if r.provenance.source != "learned"}
+    lib.close()
+    names = [r.name for r in learned]
+    assert len(names) == len(set(names)) == 9 and not set(names) & seeds
+    calls = [t["calls_learned"] for t in tasks if t["success"]]
+    assert sum(bool(c) for c in calls) == 5  # the five composed skills, each calling what an earlier rung stored
+    stored_before: set[str] = set()
+    for task in tasks:
+        assert set(task["calls_learned"]) <= stored_before, task["name"]
+        stored_before |= {task["skill"].split("@")[0]} if task.get("skill") else set()
