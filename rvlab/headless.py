@@ -272,7 +272,7 @@ def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
         from rvlab.tasks.taskfile import TaskFileError
 
         try:  # checked before anything starts, so a typo costs one line
-            task_file = load_runnable(settings.loop.task_file)
+            task_file = load_runnable(settings.loop.task_file, settings.sim.scene)
         except TaskFileError as exc:
             raise UsageError(str(exc)) from None
         settings.loop.task_file = str(task_file.path)
@@ -299,16 +299,7 @@ def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
     name = args.name or user_task_name(text, ())
     if not TASK_NAME_RE.match(name):
         raise UsageError(f"--name: {name!r} must be snake_case (a-z, 0-9, _), 3-60 characters, starting with a letter")
-    checks = None
-    if args.checks is not None:
-        try:
-            checks = json.loads(args.checks)
-        except json.JSONDecodeError as exc:
-            raise UsageError(f"--checks: not valid JSON ({exc.msg} at column {exc.colno})") from None
-        if isinstance(checks, dict):
-            checks = [checks]
-        if not isinstance(checks, list) or not all(isinstance(c, dict) for c in checks):
-            raise UsageError('--checks: must be a JSON list of checks, e.g. [{"check": "in_box", "obj": "cube_red"}]')
+    checks = None if args.checks is None else _checks_flag(args.checks, settings)
     settings.loop.task_file = ""
     spec = TaskSpec(name=name, description=text, checks=checks, scene=settings.sim.scene, seed=settings.sim.seed)
     if args.dry_run:
@@ -316,6 +307,31 @@ def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
     if settings.loop.min_success == 0.0:
         settings.loop.min_success = 1.0  # the one task must succeed
     return run_headless(settings, as_json=args.json, given=[spec])
+
+
+def _checks_flag(text: str, settings: Settings) -> list[dict[str, Any]]:
+    """`solve --checks JSON` -> the checks, refused as a usage error (before anything runs) when they are no
+    JSON list of checks or name a check, argument or object the scene does not have."""
+    from rvlab.cli import UsageError
+    from rvlab.preflight import PreflightError, check_scene
+    from rvlab.tasks.given import check_problems
+
+    try:
+        checks = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UsageError(f"--checks: not valid JSON ({exc.msg} at column {exc.colno})") from None
+    if isinstance(checks, dict):
+        checks = [checks]
+    if not isinstance(checks, list) or not all(isinstance(c, dict) for c in checks):
+        raise UsageError('--checks: must be a JSON list of checks, e.g. [{"check": "in_box", "obj": "cube_red"}]')
+    try:
+        check_scene(settings)
+    except PreflightError as exc:
+        raise UsageError(str(exc)) from None
+    problems = check_problems(checks, settings.sim.scene)
+    if problems:
+        raise UsageError(f"--checks: {problems[0]}")
+    return checks
 
 
 def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, out: TextIO | None = None,

@@ -145,3 +145,18 @@ def test_an_unknown_scene_in_a_task_file_is_refused_before_a_run_directory(tmp_p
         for extra in ((), ("--dry-run",), ("--json",)):
             out = rvlab("--auto", "--task-file", str(path), "--llm", "scripted", *extra, home=home)
             refused_before_anything(out, home, field, "'nowhere'")
+
+
+def test_an_unknown_check_or_object_is_refused_before_anything_runs(tmp_path):
+    home = tmp_path / "home"
+    for check, named in (('{check = "in_boxx", obj = "cube_red"}', "'in_boxx'"),
+                         ('{check = "in_box", obj = "cube_nope"}', "'cube_nope'")):
+        path = tmp_path / "tasks.toml"
+        path.write_text(f'[[tasks]]\nname = "red_in_box"\ndescription = "put cube_red in the box"\nchecks = [{check}]\n')
+        for extra in ((), ("--dry-run",)):
+            out = rvlab("--auto", "--task-file", str(path), "--llm", "scripted", *extra, home=home)
+            refused_before_anything(out, home, "tasks[0] (red_in_box).checks[0]", named)
+    checks = json.dumps([{"check": "in_box", "obj": "cube_nope"}])
+    for extra in ((), ("--dry-run",), ("--json",)):
+        out = rvlab("solve", "put the cube in the box", "--checks", checks, "--llm", "scripted", *extra, home=home)
+        refused_before_anything(out, home, "--checks", "'cube_nope'", "cube_red")

@@ -63,3 +63,19 @@ def test_no_usable_llm_answer_leaves_a_critic_only_task_with_the_reason():
         given = prepare(TaskSpec("make_a_tower", "make a tower of all four cubes"), OBS, llm=OllamaBackend(settings.llm),
                         settings=settings)
     assert given.checks_origin == "none" and given.critic_only and given.problems and len(given.calls) == 3
+
+
+def test_a_runnable_task_file_has_only_checks_its_scene_can_evaluate(tmp_path):
+    import pytest
+
+    from rvlab.tasks.given import load_runnable
+    from rvlab.tasks.taskfile import TaskFileError
+
+    path = tmp_path / "tasks.toml"
+    task = '[[tasks]]\nname = "{name}"\ndescription = "x"\nscene = "{scene}"\nchecks = [{{check = "in_box", obj = "{obj}"}}]\n'
+    path.write_text(task.format(name="green_in", scene="tabletop", obj="green_cube")
+                    + task.format(name="purple_in", scene="six_cubes", obj="cube_purple"))
+    assert [t.name for t in load_runnable(path, "tabletop").tasks] == ["green_in", "purple_in"]
+    path.write_text(task.format(name="purple_in", scene="tabletop", obj="cube_purple"))
+    with pytest.raises(TaskFileError, match=r"tasks\[0\] \(purple_in\)\.checks\[0\]: .*'cube_purple'"):
+        load_runnable(path, "six_cubes")  # checked against the task's own scene

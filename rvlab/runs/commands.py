@@ -94,8 +94,9 @@ def _forwarded(args: argparse.Namespace, store: bool = True) -> list[str]:
     return out
 
 
-def _suite(value: str | None) -> tuple[str | None, Path | None]:
-    """`--suite NAME|FILE` -> (the suite's name, its file), read once here so a bad file fails before any run."""
+def _suite(value: str | None, scene: str) -> tuple[str | None, Path | None]:
+    """`--suite NAME|FILE` -> (the suite's name, its file), read once here so a bad file fails before any run
+    (`scene`: where its tasks without a scene run)."""
     if not value:
         return None, None
     from rvlab.tasks.given import load_runnable
@@ -104,7 +105,7 @@ def _suite(value: str | None) -> tuple[str | None, Path | None]:
 
     try:
         path = resolve_suite(value)
-        return load_runnable(path).name, path
+        return load_runnable(path, scene).name, path
     except TaskFileError as exc:
         raise _usage(f"--suite: {exc}") from None
 
@@ -156,7 +157,7 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
         check_run(settings)
     except PreflightError as exc:
         raise _usage(str(exc)) from None
-    suite_name, task_file = _suite(getattr(args, "suite", None))
+    suite_name, task_file = _suite(getattr(args, "suite", None), settings.sim.scene)
     library = _starting_library(getattr(args, "library", None))
     out_dir = Path(args.out).expanduser() if args.out else \
         settings.home_dir / "evals" / time.strftime("%Y%m%d-%H%M%S")

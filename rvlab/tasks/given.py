@@ -114,11 +114,45 @@ def check_scenes(task_file: TaskFile) -> None:
             loaded.add(key)
 
 
-def load_runnable(path: Any) -> TaskFile:
+def scene_objects(scene: str) -> list[str]:
+    """What a check may name in `scene` (its movable objects, then `box` if it has one), read from the scene
+    file without a simulator; raises SceneError."""
+    from rvlab.sim.scene import load_scene
+
+    spec = load_scene(scene)
+    return spec.object_names + (["box"] if spec.box is not None else [])
+
+
+def check_problems(checks: list[dict[str, Any]], scene: str) -> list[str]:
+    """What makes given checks unusable in any layout of `scene`: an unknown check, argument or object, a
+    value of the wrong kind (each problem names what is allowed). Geometry is the run's to judge."""
+    return ck.validate_checks(checks, scene_objects(scene))[1]
+
+
+def check_given_checks(task_file: TaskFile, default_scene: str) -> None:
+    """Refuse a task whose given checks no run could evaluate, before anything is made (one TaskFileError
+    naming the file, the task and the check); tasks without a scene run in `default_scene` (sim.scene; when
+    that does not load, the run's preflight says so as `--scene`)."""
+    from rvlab.sim.scene import SceneError
+
+    for i, spec in enumerate(task_file.tasks):
+        if spec.checks is None:
+            continue
+        try:
+            problems = check_problems(spec.checks, spec.scene or default_scene)
+        except SceneError:
+            continue
+        if problems:
+            raise TaskFileError(f"{task_file.where(i)}.{problems[0]}")
+
+
+def load_runnable(path: Any, default_scene: str) -> TaskFile:
     """A task file every task of which can start: read it, then refuse what would fail only once a run is
-    made (an unknown scene). Raises TaskFileError with one line."""
+    made (an unknown scene, a check naming no predicate or object). Raises TaskFileError with one line;
+    `default_scene` (sim.scene, checked by the run's preflight) is where tasks without a scene run."""
     task_file = load_task_file(path)
     check_scenes(task_file)
+    check_given_checks(task_file, default_scene)
     return task_file
 
 
