@@ -186,3 +186,54 @@ def test_locked_index_is_reported(lib: SkillLibrary) -> None:
         holder.communicate("", timeout=60)
     assert kinds(report) == ["index_locked"] and not report.healthy
     assert "another rvlab process" in report.findings[0].detail and str(lib.root) in report.findings[0].detail
+
+
+def test_a_symlinked_code_file_is_moved_aside_never_written_through(lib: SkillLibrary, tmp_path: Path) -> None:
+    outside = tmp_path / "outside.py"
+    outside.write_text("print('not a stored version')\n")
+    code = lib.root / "skills" / "rotate_object" / "v1.py"
+    code.unlink()
+    code.symlink_to(outside)
+    report = run_doctor(lib)  # no exception, the whole library checked
+    assert kinds(report) == ["code_missing", "index_orphan", "symlink"] and not report.healthy
+    assert outside.read_text() == "print('not a stored version')\n"  # the link's target is untouched
+    assert not code.exists() and not code.is_symlink()
+    moved = [p for p in (lib.root / layout.QUARANTINE_DIR).rglob("v1.py") if p.is_symlink()]
+    assert len(moved) == 1 and moved[0].readlink() == outside
+    assert "skills/rotate_object/v1.json" in quarantined(lib)  # kept, not deleted
+    assert run_doctor(lib).healthy
+
+
+def test_a_symlinked_skill_directory_is_not_followed(lib: SkillLibrary, tmp_path: Path) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    shutil.copytree(lib.root / "skills" / "return_home", elsewhere)
+    (lib.root / "skills" / "linked_home").symlink_to(elsewhere, target_is_directory=True)
+    report = run_doctor(lib)
+    assert "symlink" in kinds(report) and not report.healthy
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["v1.json", "v1.py"]  # untouched
+    assert "linked_home" not in lib.names()
+
+
+def test_deleted_code_is_restored_from_the_run_that_produced_it(lib: SkillLibrary, tmp_path: Path) -> None:
+    code = lib.root / "skills" / "push_object" / "v1.py"
+    stored = code.read_bytes()
+    sidecar = code.with_suffix(".json")
+    data = json.loads(sidecar.read_text())
+    data["provenance"]["run_id"] = "20260101-000000-abc"
+    sidecar.write_text(json.dumps(data))
+    attempt = tmp_path / "runs" / "20260101-000000-abc" / "attempts" / "push_it-1"  # the runs/ beside the library
+    attempt.mkdir(parents=True)
+    (attempt / "skill.py").write_bytes(stored)
+    code.unlink()
+    report = run_doctor(lib)
+    assert kinds(report) == ["code_restored"] and report.healthy
+    assert code.read_bytes() == stored and lib.get("push_object").ref == "push_object@1"
+
+
+def test_deleted_code_without_a_copy_is_reported_not_called_healthy(lib: SkillLibrary) -> None:
+    code = lib.root / "skills" / "push_object" / "v1.py"
+    sidecar_before = code.with_suffix(".json").read_bytes()
+    code.unlink()
+    report = run_doctor(lib)
+    assert "code_missing" in kinds(report) and not report.healthy
+    assert quarantined(lib)["skills/push_object/v1.json"] == sidecar_before

@@ -5,8 +5,11 @@ The rules: a code file is the truth when it matches the sha256 its sidecar recor
 skill, the seed skills, or an export given with `--from` (`rvlab.library.restore`); the damaged file goes to
 quarantine. Without a copy, code that still parses is kept as an edit (sidecar updated, marked unverified) and
 code that does not is quarantined with its sidecar, reported as not restored. A sidecar that is missing or
-damaged is rebuilt from its code (the damaged one is kept in quarantine); crash leftovers (`.tmp-*`) and
-sidecars without code go to quarantine too. Nothing is deleted. The index is then made to agree with the
+damaged is rebuilt from its code (the damaged one is kept in quarantine); a sidecar whose code file is gone
+gets its code back from a copy the same way, or goes to quarantine reported as missing code (for a person);
+crash leftovers (`.tmp-*`) and unreadable sidecars without code go to quarantine too. A symbolic link among
+the skills is moved aside itself, never followed or written through (then handled as a missing file). Nothing
+is deleted. The index is then made to agree with the
 files (missing, stale and orphan points), and a local index that cannot be opened is moved aside and rebuilt.
 """
 
@@ -105,6 +108,11 @@ class _Doctor:
                 else:
                     self.add("stray_file", entry, "not a skill directory", "left in place", repaired=True)
                 continue
+            if entry.is_symlink():  # not followed: what it points to is outside the library's files
+                self.add("symlink", entry, f"a symbolic link to {_link_target(entry)}, not a skill directory",
+                         f"moved the link to {self.quarantine(entry)} (what it points to is untouched)",
+                         repaired=False)
+                continue
             if not valid_name(entry.name):
                 self.add("stray_directory", entry, "not a valid skill name", "left in place", repaired=True)
                 continue
@@ -115,18 +123,49 @@ class _Doctor:
         self.check_leftovers(directory)
         codes: dict[int, Path] = {}
         sidecars: dict[int, Path] = {}
-        for f in directory.iterdir():
+        for f in sorted(directory.iterdir()):
             m = layout.VERSION_FILE_RE.match(f.name)
-            if m:
+            if m and f.is_symlink():
+                self.move_link(f)  # then treated as missing: restored from a copy, or rebuilt from the code
+            elif m:
                 (codes if m.group(2) == "py" else sidecars)[int(m.group(1))] = f
         for version, sidecar in sorted(sidecars.items()):
-            if version not in codes:
-                self.add("orphan_sidecar", sidecar, f"{name}@{version} has a sidecar but no code",
-                         f"moved to {self.quarantine(sidecar)}")
+            if version not in codes and self.restore_missing(name, version, sidecar):
+                codes[version] = layout.code_path(self.root, name, version)
         for version, code in sorted(codes.items()):
             self.check_version(name, version, code)
         if any(layout.VERSION_FILE_RE.match(f.name) for f in directory.iterdir()):
             self.report.skills += 1
+
+    def move_link(self, link: Path) -> None:
+        """A library file that is a symbolic link is moved aside, never read or written through: a write would
+        land wherever it points, and what it points to is no stored version."""
+        target = _link_target(link)
+        self.add("symlink", link, f"a symbolic link to {target}, not a file of the library",
+                 f"moved the link to {self.quarantine(link)} (what it points to is untouched)")
+
+    def restore_missing(self, name: str, version: int, sidecar: Path) -> bool:
+        """A sidecar whose code file is gone: the code is written back from a byte-identical copy (the run
+        that produced it, the seeds, `--from`) and True returned; else the sidecar is moved to quarantine
+        (nothing deleted) and the version reported as missing code, for a person."""
+        try:
+            stored = self.lib.read_sidecar(name, version)
+        except SidecarError:
+            self.add("orphan_sidecar", sidecar, f"{name}@{version} has a sidecar but no code",
+                     f"moved to {self.quarantine(sidecar)}")
+            return False
+        code = layout.code_path(self.root, name, version)
+        found = self.finder.find(stored)
+        if found is not None:
+            atomic_write_bytes(code, found.data)
+            self.add("code_restored", code, f"{stored.ref}: the code file is missing",
+                     f"restored it from {found.where}")
+            return True
+        self.add("code_missing", code, f"{stored.ref}: the code file is missing",
+                 f"could not restore it: no copy with sha256 {stored.sha256[:12]}... in "
+                 f"{self.finder.searched(stored)}; its sidecar moved to {self.quarantine(sidecar)}",
+                 repaired=False)
+        return False
 
     def restore(self, code: Path, stored: SkillRecord, data: bytes | None) -> bytes | None:
         """Replace a code file that does not match its sidecar's sha256 by an intact copy; the new bytes, or
@@ -225,8 +264,8 @@ class _Doctor:
                 self.add("seed_missing", self.lib.skills_dir / name, f"the seed skill {name} is quarantined",
                          f"could not re-seed it from {seed}: {exc}", repaired=False)
                 continue
-            for finding in self.report.findings:  # its damaged copy is no longer a loss
-                if finding.kind == "code_unreadable" and Path(finding.path).parent.name == name:
+            for finding in self.report.findings:  # its damaged or missing copy is no longer a loss
+                if finding.kind in ("code_unreadable", "code_missing") and Path(finding.path).parent.name == name:
                     finding.repaired = True
             self.report.versions += 1
             self.add("seed_reseeded", layout.code_path(self.root, name, record.version),
@@ -278,6 +317,13 @@ class _Doctor:
             self.add("index_count", where, f"{index.count()} points for {len(expected)} skills", "rebuilt the index")
             lib.reindex()
         self.report.indexed = lib.index.count()
+
+
+def _link_target(link: Path) -> str:
+    try:
+        return str(link.readlink())
+    except OSError:
+        return "an unreadable target"
 
 
 def run_doctor(library: SkillLibrary, *, check_index: bool = True, runs_dirs: list[Path] | None = None,

@@ -45,9 +45,10 @@ def move_aside(root: Path, path: Path, area: str, batch: str) -> Path:
     """Move `path` (inside `root`) to `<root>/<area>/<batch>/<same relative path>`; returns the new path.
 
     A rename within one file system is atomic, so the file is always somewhere; a name clash in the batch
-    gets a numeric suffix rather than overwriting.
+    gets a numeric suffix rather than overwriting. A symbolic link is moved itself: its last component is
+    never resolved, so the link, not what it points to (maybe outside the library), is what moves.
     """
-    rel = path.resolve().relative_to(root.resolve())
+    rel = (path.parent.resolve() / path.name).relative_to(root.resolve())
     dest = root / area / batch / rel
     dest.parent.mkdir(parents=True, exist_ok=True)
     candidate, n = dest, 1
