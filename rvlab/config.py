@@ -31,6 +31,7 @@ from rvlab.choices import (
     SceneReset,
     VerdictPolicy,
 )
+from rvlab.nesting import NestingError, loads_json, loads_toml
 
 APP_NAME = "rvlab"
 _PACKAGED_DATA = Path(__file__).resolve().parent / "_data"
@@ -234,9 +235,11 @@ def read_config_file(file: Path, explicit: bool = False) -> dict[str, Any]:
                               f"rvlab.toml, or unset it (RVLAB_CONFIG={os.devnull} reads no file)")
         return {}
     try:
-        return tomllib.loads(file.read_text(encoding="utf-8"))
+        return loads_toml(file.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{file}: not valid TOML: {exc}") from None
+    except NestingError as exc:
+        raise ConfigError(f"{file}: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{file}: cannot be read ({exc})") from None
 
@@ -284,7 +287,7 @@ def _string_list(value: Any, where: str) -> list[str]:
         text = value.strip()
         if text.startswith("["):
             try:
-                value = json.loads(text)
+                value = loads_json(text)
             except ValueError as exc:
                 raise ConfigError(f"{where}: not a JSON array of strings: {exc}") from None
         else:

@@ -313,11 +313,14 @@ def _checks_flag(text: str, settings: Settings) -> list[dict[str, Any]]:
     """`solve --checks JSON` -> the checks, refused as a usage error (before anything runs) when they are no
     JSON list of checks or name a check, argument or object the scene does not have."""
     from rvlab.cli import UsageError
+    from rvlab.nesting import NestingError, loads_json
     from rvlab.preflight import PreflightError, check_scene
     from rvlab.tasks.given import check_problems
 
     try:
-        checks = json.loads(text)
+        checks = loads_json(text)
+    except NestingError as exc:
+        raise UsageError(f"--checks: {exc}") from None
     except json.JSONDecodeError as exc:
         raise UsageError(f"--checks: not valid JSON ({exc.msg} at column {exc.colno})") from None
     if isinstance(checks, dict):

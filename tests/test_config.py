@@ -53,3 +53,12 @@ def test_home_before_or_after_the_subcommand():
     for argv in (["--home", "/x", "scene", "list"], ["scene", "list", "--home", "/x"], ["scene", "--home", "/x", "list"]):
         args = parser.parse_args(argv)
         assert settings_overrides(args)["home"] == "/x", argv
+
+
+def test_a_deeply_nested_config_is_a_config_error(tmp_path: Path):
+    cfg = tmp_path / "rvlab.toml"
+    cfg.write_text("[llm]\nstop = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ConfigError, match="rvlab.toml: nested more than"):
+        load_settings(environ={}, path=cfg)
+    with pytest.raises(ConfigError, match="stop: not a JSON array of strings: nested more than"):
+        load_settings(environ={"RVLAB_LLM__ROLES__PLANNER__STOP": "[" * 5000 + "]" * 5000}, path=tmp_path / "no.toml")

@@ -75,6 +75,7 @@ def test_exec_binary_garbage_is_a_failure_not_a_crash(tmp_path, home, capsys):
     (["exec", "/nonexistent/skill.py"], "no such file"),
     (["exec", "__FILE__", "--kwargs", "{not json"], "--kwargs"),
     (["exec", "__FILE__", "--kwargs", "[1, 2]"], "JSON object"),
+    (["exec", "__FILE__", "--kwargs", "[" * 5000 + "]" * 5000], "--kwargs: nested more than"),
     (["exec", "__FILE__", "--scene", "no_such_scene"], "no_such_scene"),
     (["exec", "__FILE__", "--timeout", "-1"], "--timeout"),
 ])
@@ -82,7 +83,7 @@ def test_exec_usage_errors_exit_2(tmp_path, home, capsys, argv, fragment):
     skill = write(tmp_path, "ok.py", "def run(robot):\n    return True\n")
     argv = [skill if a == "__FILE__" else a for a in argv]
     code, _, err = run_cli(capsys, "--home", home, *argv)
-    assert code == 2 and fragment in err
+    assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
 
 
 def test_bench_sandbox_json(capsys, monkeypatch):

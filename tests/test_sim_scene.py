@@ -87,3 +87,10 @@ def test_seeded_layout_is_reproducible_and_keeps_clearance():
             for p in objs[:i]:
                 gap = math.dist(o.position, p.position) - o.footprint_radius - p.footprint_radius
                 assert gap >= spec.layout.min_clearance - 1e-9
+
+
+def test_a_deeply_nested_scene_file_is_a_scene_error(tmp_path: Path):
+    path = tmp_path / "deep.toml"
+    path.write_text("objects = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(SceneError, match="deep.toml: nested more than"):
+        load_scene(path)

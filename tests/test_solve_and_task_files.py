@@ -160,3 +160,13 @@ def test_an_unknown_check_or_object_is_refused_before_anything_runs(tmp_path):
     for extra in ((), ("--dry-run",), ("--json",)):
         out = rvlab("solve", "put the cube in the box", "--checks", checks, "--llm", "scripted", *extra, home=home)
         refused_before_anything(out, home, "--checks", "'cube_nope'", "cube_red")
+
+
+def test_deeply_nested_checks_or_task_files_are_one_line_with_exit_2(tmp_path):
+    home, deep = tmp_path / "home", "[" * 5000 + "]" * 5000
+    out = rvlab("solve", "put cube_red in the box", "--checks", deep, "--llm", "scripted", home=home)
+    refused_before_anything(out, home, "--checks: nested more than")
+    path = tmp_path / "deep.json"
+    path.write_text(deep)
+    out = rvlab("--auto", "--task-file", str(path), "--llm", "scripted", "--json", home=home)
+    refused_before_anything(out, home, "deep.json: nested more than")

@@ -83,3 +83,14 @@ def test_suites_resolve_by_name_or_path(tmp_path):
         resolve_suite("other", tmp_path)
     assert [s.name for s in list_suites(tmp_path)] == ["held_out"]
     assert "offladder" in [s.name for s in list_suites()]  # the shipped held-out suite
+
+
+@pytest.mark.parametrize("name, text", [
+    ("deep.json", "[" * 5000 + "]" * 5000),
+    ("deep.toml", "x = " + "[" * 5000 + "]" * 5000),
+    ("nested.toml", '[[tasks]]\nname = "abc"\ndescription = "x"\nchecks = [' + "{a = " * 5000 + "1" + "}" * 5000 + "]\n"),
+])
+def test_a_deeply_nested_task_file_is_one_error_naming_it(tmp_path, name, text):
+    path = write(tmp_path, text, name)
+    with pytest.raises(TaskFileError, match=rf"{name}: nested more than"):
+        load_task_file(path)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from rvlab.config import Settings
+from rvlab.nesting import NestingError, loads_json
 from rvlab.sandbox.result import ExecutionResult
 from rvlab.sandbox.sources import SkillSource
 from rvlab.textsafe import terminal_text
@@ -45,7 +46,9 @@ def read_skill_file(path: str) -> str:
 
 def parse_kwargs(text: str | None) -> dict[str, Any]:
     try:
-        value = json.loads(text or "{}")
+        value = loads_json(text or "{}")
+    except NestingError as exc:
+        raise _usage(f"--kwargs: {exc}") from None
     except ValueError as exc:
         raise _usage(f"--kwargs: not valid JSON ({exc}); example: --kwargs '{{\"cube_name\": \"cube_red\"}}'") from None
     if not isinstance(value, dict):

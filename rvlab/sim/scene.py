@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from rvlab.config import SCENES_DIR
+from rvlab.nesting import NestingError, loads_toml
 
 WORKSPACE_X = (0.3, 0.7)
 WORKSPACE_Y = (-0.4, 0.4)
@@ -248,9 +249,11 @@ def _check_layout(r: _Reader, objects: tuple[ObjectSpec, ...], box: BoxSpec | No
 def parse_scene(text: str, path: Path) -> SceneSpec:
     r = _Reader(path)
     try:
-        data = tomllib.loads(text)
+        data = loads_toml(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    except NestingError as exc:
+        raise SceneError(f"{path}: {exc}") from None
     r.only(data, "(top level)", {"scene", "table", "robot", "layout", "objects", "box"})
     head = r.table(data, "scene", required=True)
     r.only(head, "scene", {"name", "description"})

@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from rvlab.nesting import NestingError, loads_json, loads_toml
+
 TASK_NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
 TASK_KEYS = ("name", "description", "success_criteria", "difficulty", "checks", "scene", "seed", "required_skills")
 FILE_KEYS = ("name", "description", "scene", "seed", "tasks")
@@ -159,15 +161,22 @@ def load_task_file(path: str | Path) -> TaskFile:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise TaskFileError(f"{label}: not a text file (a task file is TOML or JSON, UTF-8)") from None
-    suffix = path.suffix.lower()
-    if suffix == ".json" or (suffix != ".toml" and text.lstrip().startswith(("{", "[{"))):
+    return parse_task_data(_document(text, path.suffix.lower(), label), label, default_name=path.stem,
+                           path=path.resolve())
+
+
+def _document(text: str, suffix: str, label: str) -> Any:
+    """A task file's text -> its data (JSON for `.json` or text that starts like a JSON task, else TOML),
+    bounded in nesting depth (`rvlab.nesting`); every problem one TaskFileError naming the file."""
+    try:
+        if suffix == ".json" or (suffix != ".toml" and text.lstrip().startswith(("{", "[{"))):
+            try:
+                return loads_json(text)
+            except json.JSONDecodeError as exc:
+                raise TaskFileError(f"{label}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
         try:
-            data: Any = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise TaskFileError(f"{label}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
-    else:
-        try:
-            data = tomllib.loads(text)
+            return loads_toml(text)
         except tomllib.TOMLDecodeError as exc:
             raise TaskFileError(f"{label}: invalid TOML: {exc}") from None
-    return parse_task_data(data, label, default_name=path.stem, path=path.resolve())
+    except NestingError as exc:
+        raise TaskFileError(f"{label}: {exc}") from None
