@@ -237,3 +237,24 @@ def test_deleted_code_without_a_copy_is_reported_not_called_healthy(lib: SkillLi
     report = run_doctor(lib)
     assert "code_missing" in kinds(report) and not report.healthy
     assert quarantined(lib)["skills/push_object/v1.json"] == sidecar_before
+
+
+def test_a_huge_code_file_is_never_read_whole(lib: SkillLibrary) -> None:
+    import tracemalloc
+
+    code = lib.root / "skills" / "rotate_object" / "v1.py"
+    with open(code, "r+b") as fh:
+        fh.truncate(1 << 30)  # 1 GB, sparse: only a read costs memory
+    tracemalloc.start()
+    try:
+        assert "rotate_object" not in [r.name for r in lib.list()]
+        assert any("rotate_object" in p for p in lib.problems)
+        report = run_doctor(lib)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 100_000_000
+    assert "code_unreadable" in kinds(report) and not report.healthy
+    assert not code.exists()  # moved aside, not deleted: its size is kept in quarantine
+    (moved,) = [p for p in (lib.root / layout.QUARANTINE_DIR).rglob("v1.py") if "rotate_object" in str(p)]
+    assert moved.stat().st_size == 1 << 30

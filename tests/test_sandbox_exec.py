@@ -98,6 +98,28 @@ def test_bench_sandbox_json(capsys, monkeypatch):
     assert code == 0 and json.loads(out) == report
 
 
+def sparse_file(path, size: int = 1 << 30) -> str:
+    """A file of `size` bytes that costs no disk (sparse): only reading it would cost memory."""
+    with open(path, "wb") as fh:
+        fh.truncate(size)
+    return str(path)
+
+
+def test_exec_and_skills_add_refuse_a_huge_file_before_reading_it(tmp_path, home, capsys):
+    import tracemalloc
+
+    huge = sparse_file(tmp_path / "huge.py")
+    tracemalloc.start()
+    try:
+        for argv in (["exec", huge], ["skills", "add", huge]):
+            code, out, err = run_cli(capsys, "--home", home, *argv)
+            assert code == 2 and "huge.py" in err and f"{1 << 30:,}" in err, err
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50_000_000  # what a read of the file would take is 1 GB
+
+
 def test_exec_names_an_unnamed_skill_by_its_file(tmp_path, home, capsys):
     skill = write(tmp_path, "wave_hello.py", "def run(robot):\n    return True\n")
     code, out, err = run_cli(capsys, "--home", home, "exec", skill)

@@ -75,6 +75,24 @@ def test_missing_and_binary_files_are_one_line(tmp_path):
         load_task_file(tmp_path / "bin.toml")
 
 
+def test_a_huge_task_file_is_refused_before_it_is_read(tmp_path):
+    import tracemalloc
+
+    from rvlab.tasks.taskfile import MAX_TASK_FILE_BYTES
+
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as fh:
+        fh.truncate(1 << 30)  # 1 GB, sparse: costs no disk, only a read would cost memory
+    tracemalloc.start()
+    try:
+        with pytest.raises(TaskFileError, match="huge.toml") as info:
+            load_task_file(huge)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 2 * MAX_TASK_FILE_BYTES and f"{1 << 30:,}" in str(info.value)
+
+
 def test_suites_resolve_by_name_or_path(tmp_path):
     write(tmp_path, '[[tasks]]\nname = "abc"\ndescription = "x"\n', "held_out.toml")
     assert resolve_suite("held_out", tmp_path) == (tmp_path / "held_out.toml").resolve()

@@ -229,12 +229,14 @@ def cmd_skills_deps(args: argparse.Namespace, settings: Any, lib: SkillLibrary) 
 
 
 def _read_skill_file(file: str) -> str:
-    path = Path(file)
-    if not path.is_file():
-        raise _usage(f"{file}: no such file")
+    """The file to store, strictly UTF-8; missing, unreadable or too big is a usage error, checked before
+    more than the biggest skill is read (`rvlab exec` reads the same way)."""
+    from rvlab.sandbox.commands import read_skill_bytes
+
+    data = read_skill_bytes(file)
     try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise _usage(f"cannot read {file}: {exc}") from None
 
 

@@ -23,6 +23,7 @@ from typing import Any
 from rvlab.library import layout
 from rvlab.library.atomic import TMP_PREFIX, atomic_write_bytes
 from rvlab.library.errors import InvalidSkill, LibraryError, LibraryLocked, SidecarError
+from rvlab.library.reading import read_code_bytes
 from rvlab.library.records import Provenance, SkillRecord
 from rvlab.library.restore import CopyFinder, sha256_bytes
 from rvlab.library.skillfile import parse_skill, valid_name
@@ -188,8 +189,8 @@ class _Doctor:
         except SidecarError:
             stored = None
         try:
-            data: bytes | None = code.read_bytes()
-        except OSError:
+            data: bytes | None = read_code_bytes(code)  # a huge file is not read: it counts as unreadable
+        except (OSError, LibraryError):
             data = None
         if stored is not None and stored.sha256 and (data is None or sha256_bytes(data) != stored.sha256):
             data = self.restore(code, stored, data) or data

@@ -20,11 +20,25 @@ import json
 import threading
 from pathlib import Path
 
+from rvlab.filesize import FileTooLarge, read_at_most
 from rvlab.library import layout
 from rvlab.library.errors import LibraryError, LibraryUnreadable, SidecarError, SkillDamaged, SkillNotFound
 from rvlab.library.records import Provenance, SkillRecord
 from rvlab.library.refs import parse_ref, resolve
 from rvlab.library.skillfile import parse_skill, valid_name
+from rvlab.sandbox.policy import MAX_SOURCE_BYTES
+
+MAX_SIDECAR_BYTES = 1_000_000  # a sidecar is a few kB; one bigger is damaged, not read into memory
+
+
+def read_code_bytes(path: Path) -> bytes:
+    """A stored code file's bytes, never more than the biggest skill: a bigger file raises LibraryError before
+    it is read (a library file replaced by a huge one must not cost its size in memory on every listing)."""
+    try:
+        return read_at_most(path, MAX_SOURCE_BYTES)
+    except FileTooLarge as exc:
+        raise LibraryError(f"cannot read {exc}: more than any skill can be; `rvlab skills doctor` moves it "
+                           "aside") from None
 
 
 class ReadingMixin:
@@ -72,7 +86,7 @@ class ReadingMixin:
         through `load` / `verified_source`, which compare it with the sidecar's sha256 first."""
         path = layout.code_path(self.root, name, version)
         try:
-            return path.read_text(encoding="utf-8")
+            return read_code_bytes(path).decode("utf-8")
         except FileNotFoundError:
             raise SkillNotFound(f"{name}@{version}: {path} does not exist") from None
         except (OSError, UnicodeDecodeError) as exc:
@@ -85,7 +99,7 @@ class ReadingMixin:
         run; only the hash says it is not what was verified. A mismatch raises SkillDamaged (and is noted)."""
         path = layout.code_path(self.root, record.name, record.version)
         try:
-            data = path.read_bytes()
+            data = read_code_bytes(path)
         except FileNotFoundError:
             raise SkillNotFound(f"{record.ref}: {path} does not exist") from None
         except OSError as exc:
@@ -106,7 +120,7 @@ class ReadingMixin:
         """The stored sidecar as is; SidecarError if missing or damaged (doctor repairs)."""
         path = layout.sidecar_path(self.root, name, version)
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
+            data = json.loads(read_at_most(path, MAX_SIDECAR_BYTES).decode("utf-8"))
         except FileNotFoundError:
             raise SidecarError(f"{path}: sidecar missing") from None
         except (OSError, UnicodeDecodeError, ValueError) as exc:

@@ -15,12 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from rvlab.config import Settings
+from rvlab.filesize import FileTooLarge, read_at_most
 from rvlab.nesting import NestingError, loads_json
+from rvlab.sandbox.policy import MAX_SOURCE_BYTES, MAX_SOURCE_CHARS
 from rvlab.sandbox.result import ExecutionResult
 from rvlab.sandbox.sources import SkillSource
 from rvlab.textsafe import terminal_text
 
-MAX_FILE_BYTES = 1_000_000
 
 SkillsFor = Callable[[Settings], SkillSource]
 """What `skills.call` sees in a run, made from the settings when the run starts."""
@@ -32,14 +33,24 @@ def _usage(message: str) -> Exception:
     return UsageError(message)
 
 
-def read_skill_file(path: str) -> str:
+def read_skill_bytes(path: str) -> bytes:
+    """A skill file's bytes, refused as a usage error (exit 2) when missing, unreadable or bigger than any skill
+    can be, before more than that is read."""
     file = Path(path)
     if not file.is_file():
         raise _usage(f"{path}: no such file")
     try:
-        data = file.read_bytes()[: MAX_FILE_BYTES + 1]
+        return read_at_most(file, MAX_SOURCE_BYTES)
+    except FileTooLarge as exc:
+        size = f"{exc.size:,} bytes" if exc.size is not None else "too long"
+        raise _usage(f"{path}: {size}; a skill is at most {MAX_SOURCE_CHARS:,} characters") from None
     except OSError as exc:
         raise _usage(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def read_skill_file(path: str) -> str:
+    """`rvlab exec`'s view of a skill file: any bytes, decoded leniently (see below)."""
+    data = read_skill_bytes(path)
     # undecodable bytes become U+FFFD and then a compile error with a line number, never a crash here
     return data.decode("utf-8", errors="replace")
 

@@ -37,6 +37,7 @@ from RestrictedPython.transformer import RestrictingNodeTransformer, copy_locati
 from rvlab.skillcode import CodeUnparsable, parse_code, valid_skill_name
 
 MAX_SOURCE_CHARS = 200_000
+MAX_SOURCE_BYTES = 4 * MAX_SOURCE_CHARS  # UTF-8 takes at most 4 bytes a character: a bigger file is too long
 ALLOWED_IMPORTS = ("math",)
 STEP_FUNC = "_step_"
 STEP_VALUE_FUNC = "_stepv_"

@@ -147,12 +147,22 @@ def parse_task_data(data: Any, label: str, default_name: str = "tasks", path: Pa
                     scene=defaults["scene"], seed=defaults["seed"])
 
 
+MAX_TASK_FILE_BYTES = 2_000_000
+"""A task file is a few kB (the suites are under 20 kB); a bigger one is refused before it is read whole."""
+
+
 def load_task_file(path: str | Path) -> TaskFile:
     """Read a task file (`.toml`, else JSON); every problem is one TaskFileError line naming the file."""
+    from rvlab.filesize import FileTooLarge, read_at_most
+
     path = Path(path).expanduser()
     label = str(path)
     try:
-        raw = path.read_bytes()
+        raw = read_at_most(path, MAX_TASK_FILE_BYTES)
+    except FileTooLarge as exc:
+        raise TaskFileError(f"{label}: {exc.size:,} bytes; a task file is at most {MAX_TASK_FILE_BYTES:,} bytes"
+                            if exc.size is not None else
+                            f"{label}: a task file is at most {MAX_TASK_FILE_BYTES:,} bytes") from None
     except FileNotFoundError:
         raise TaskFileError(f"{label}: no such task file") from None
     except OSError as exc:
