@@ -92,3 +92,29 @@ def test_feedback_says_keep_the_moves_when_checks_passed_but_run_failed():
                                                                             check_results=results)
     # A failure the checks saw gets no such hint: the moves were wrong there.
     assert "Keep the moves" not in rf.format_feedback(1, result=RESULT, check_results=evaluate_all(TASK.checks, PRE, POST))
+
+
+STOPPED = {"ok": False, "returned": None, "ended": "stopped", "logs": ["start", "picking cube_red"],
+           "error": {"type": "Stopped", "message": "the attempt was stopped by request; the world was restored"},
+           "pre": PRE, "post": PRE, "sim_time_s": 1.5}
+
+
+def test_a_stopped_attempt_is_not_a_code_error_to_the_planner():
+    text = rf.format_feedback(1, result=STOPPED)
+    assert text.splitlines()[0] == "### Attempt 1 was stopped"
+    assert "not an error in the code" in text and "Last log lines: start | picking cube_red" in text
+    assert "Error:" not in text and "Stopped:" not in text
+    assert rf.describe_outcome(STOPPED) == rf.STOPPED_OUTCOME + "\nsimulated time: 1.5 s"
+    # every other ending reads as before (recorded sessions replay these prompts byte for byte)
+    assert rf.describe_outcome(RESULT) == ("ended: raised, returned: False\nerror: KeyError at line 7 (in "
+                                           "stack_cubes): 'cube_rde'\nsimulated time: 3.0 s")
+    assert rf.format_feedback(1, result=RESULT).splitlines()[:3] == [
+        "### Attempt 1 failed", "Error: KeyError at line 7 (in stack_cubes): 'cube_rde'",
+        "Ended: raised, run returned False"]
+
+
+def test_the_scripted_reflection_on_a_stopped_attempt_names_no_line_to_fix():
+    from rvlab.agents.llm.scripted_answers import reflection_answer
+
+    answer = reflection_answer(rf.build_prompt(TASK, "def run(robot):\n    return True\n", STOPPED))
+    assert "fix the line named in the error" not in answer and "stopped by the person" in answer

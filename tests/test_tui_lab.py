@@ -154,7 +154,13 @@ async def test_stop_a_running_attempt_restores_the_world(tmp_path):
         assert "stopped" in log and "world restored" in log
         await wait_for(pilot, lambda: app.lab.objects.observation["objects"]["cube_red"]["position"][1] == -0.2,
                        what="the restored position")
-        assert "FAILURE" in str(app.lab.verdict.render())
+        shown = str(app.lab.verdict.render())
+        # not judged, and the task's check named as not run: not mistaken for a task without checks
+        assert "NOT JUDGED" in shown and "near_xy(cube_red, [0.5, 0.1]" in shown and "not run" in shown
+        assert "critic-only" not in shown and "agreement" not in shown
+        await pilot.press("r")  # retry: attempt 1's verdict does not stay beside attempt 2's code
+        await wait_for(pilot, lambda: app.lab.stage == "code" and app.lab.attempt == 2, what="attempt 2")
+        assert app.lab.verdict.verdict is None and "no verdict yet" in str(app.lab.verdict.render())
 
 
 @async_test

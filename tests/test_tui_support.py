@@ -190,6 +190,9 @@ class FakeLoop:
                        "agreement": True, "policy": "checks_veto", "reason": "all checks passed" if result["ok"]
                        else "the attempt did not finish", "checks": checks,
                        "critic": {"success": result["ok"], "reasoning": "the cube is at the target", "confidence": 0.9}}
+            if result["ended"] == "stopped":  # as the real loop: a stopped attempt is not judged at all
+                verdict.update(checks=[], checks_passed=None, critic=None, critic_success=None, agreement=None,
+                               reason="you stopped the attempt, so it was not judged; the world was restored")
             self.emit(ev.TokenStreamed(tid, attempt, role="critic", text='{"success": true'))
             self.emit(ev.VerdictReady(tid, attempt, verdict=verdict))
             d = self.policy.review_verdict(tid, attempt, verdict)

@@ -25,6 +25,10 @@ Obs = Mapping[str, Any]
 MOVE_EPS = 0.002  # displacements below this are simulation noise, not "moved"
 MAX_LOG_LINES = 12
 MAX_CODE_CHARS = 4000
+STOPPED_OUTCOME = ("ended: stopped by the person before run() finished (not an error in the code; nothing was "
+                   "judged and the world was put back as it was before the attempt)")
+"""How a stopped attempt ended, in the reflection prompt and the next attempt's feedback. The sandbox reports
+a stop as an error ("Stopped: ...") and a model reads any error as a line to fix; a person's stop is none."""
 
 REFLECTION_SCHEMA: dict[str, Any] = {
     "type": "object",
@@ -118,6 +122,8 @@ def describe_outcome(result: Any, problems: Sequence[str] = ()) -> str:
         return "The code was rejected before running:\n" + "\n".join(f"- {p}" for p in problems)
     if result is None:
         return "The code did not run."
+    if field_of(result, "ended") == "stopped":
+        return "\n".join([STOPPED_OUTCOME] + _sim_time_lines(result))
     lines = [f"ended: {field_of(result, 'ended', '?')}, returned: {field_of(result, 'returned')!r}"]
     error = describe_error(result)
     if error:
@@ -126,6 +132,11 @@ def describe_outcome(result: Any, problems: Sequence[str] = ()) -> str:
     if sim is not None:
         lines.append(f"simulated time: {float(sim):.1f} s")
     return "\n".join(lines)
+
+
+def _sim_time_lines(result: Any) -> list[str]:
+    sim = field_of(result, "sim_time_s")
+    return [f"simulated time: {float(sim):.1f} s"] if sim is not None else []
 
 
 def logs_text(result: Any, limit: int = MAX_LOG_LINES) -> str:
@@ -158,8 +169,14 @@ def format_feedback(attempt: int, *, problems: Sequence[str] = (), result: Any =
     Always carries the facts: code problems found before running, the error with its line, the return
     value, each failed check with its numbers, what moved; then the reflection when there is one.
     """
-    lines = [f"### Attempt {attempt} failed"]
-    if problems:
+    stopped = not problems and field_of(result, "ended") == "stopped"
+    lines = [f"### Attempt {attempt} was stopped" if stopped else f"### Attempt {attempt} failed"]
+    if stopped:
+        lines.append(STOPPED_OUTCOME[0].upper() + STOPPED_OUTCOME[1:] + ".")
+        logs = [str(x) for x in (field_of(result, "logs") or [])][-3:]
+        if logs:
+            lines.append("Last log lines: " + " | ".join(prompts.one_line(x, 160) for x in logs))
+    elif problems:
         lines.append("The code was rejected before running:")
         lines += [f"- {p}" for p in problems]
     elif result is not None:

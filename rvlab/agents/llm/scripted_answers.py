@@ -148,6 +148,11 @@ def reflection_answer(prompt: str) -> str:
                 fixes.append(f"fix the syntax: {p}")
             else:
                 fixes.append(f"fix: {p}")
+    elif "stopped by the person" in happened:
+        analysis = "The person stopped the attempt before it finished; the code raised no error."
+        root = "stopped by the person (not an error in the code)"
+        fixes = ["do what the task asks in as few robot moves as possible",
+                 "log each step, so a person watching can see the skill's progress"]
     elif "error:" in happened:
         error = re.search(r"error: (.*)", happened)
         text = error.group(1) if error else happened

@@ -38,8 +38,9 @@ class AttemptModal(ModalScreen[None]):
                         yield Static(self._logs(), id="attempt-logs")
                 with TabPane("verdict", id="tab-verdict"):
                     with VerticalScroll():
-                        yield Static(VerdictPanel.render_verdict(a.verdict) if a.verdict else Text("no verdict"),
-                                     id="attempt-verdict")
+                        yield Static(VerdictPanel.render_verdict(
+                            a.verdict, ended=a.ended, planned=self.task_row.proposal.get("checks") or [])
+                            if a.verdict else Text("no verdict"), id="attempt-verdict")
 
     def _logs(self) -> Text:
         a = self.attempt_row

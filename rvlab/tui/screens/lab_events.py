@@ -34,7 +34,7 @@ class LabEvents:
         elif request.kind == "code":
             self._code_request(request)
         elif request.kind == "verdict":
-            self.verdict.show(p["verdict"])
+            self._show_verdict(p["verdict"], request.attempt)
         elif request.kind == "store":
             self._open_store(request)
         self._show_state()
@@ -60,6 +60,20 @@ class LabEvents:
         line = self.code.point_at_problem(problems)
         self.log_view.warning("your edited code was not run" + (f" (the problem is at line {line})" if line else "")
                               + ": fix it and ctrl+r, or ctrl+o drops your edit, g regenerates, s skips")
+
+    def _show_verdict(self, verdict: dict[str, Any], attempt: int) -> None:
+        """The verdict of `attempt`, with how the attempt ended (a stopped one was not judged) and the task's
+        checks, so a verdict without check results is not mistaken for a task without checks."""
+        ended = str((self.last_result or {}).get("ended", ""))
+        planned = (self.task_card.proposal or {}).get("checks") or []
+        self.verdict.show(verdict, attempt=attempt or self.attempt, ended=ended, planned=planned)
+
+    def _next_attempt(self, attempt: int) -> None:
+        """The loop moved on to `attempt`: the verdict of an earlier one no longer belongs on screen."""
+        if attempt:
+            self.attempt = attempt
+            if self.verdict.attempt and attempt > self.verdict.attempt:
+                self.verdict.clear()
 
     def request_done(self) -> None:
         if self.focused is not None and self.focused.id == "editor":
@@ -90,13 +104,12 @@ class LabEvents:
             log.info(f"run {event.run_id} started: backend {event.backend}, scene {event.scene}, models "
                      + ", ".join(f"{k}={v}" for k, v in sorted(event.models.items())))
         elif isinstance(event, StateChanged):
-            if event.attempt:
-                self.attempt = event.attempt
+            self._next_attempt(event.attempt)
             text = event.state.replace("_", " ") + (f": {event.detail}" if event.detail else "")
             self.set_loop_state(text)
             return
         elif isinstance(event, ProposalReady):
-            self.task_id, self.attempt = event.task_id, 0
+            self.task_id, self.attempt, self.last_result = event.task_id, 0, None
             self.task_card.show(event.proposal, event.task_id)
             self.verdict.clear()
             self.code.reset()
@@ -109,7 +122,7 @@ class LabEvents:
             log.info(f"{event.role}: {event.model} ({event.backend}) {event.prompt_tokens}+{event.completion_tokens} "
                      f"tokens, {event.latency_s:.1f} s")
         elif isinstance(event, CodeReady):
-            self.attempt = event.attempt or self.attempt
+            self._next_attempt(event.attempt)
             if self.sent_edit is not None and event.code == self.sent_edit:
                 self.code.set_problems(event.problems)  # the person's edit, validated: keep the editor as it is
             else:
@@ -119,6 +132,7 @@ class LabEvents:
         elif isinstance(event, ExecutionStarted):
             self.executing = True
             self.attempt = event.attempt or self.attempt
+            self.last_result = None
             self.query_one("#stop", Button).disabled = False
             self.verdict.clear()
             log.info(f"running {event.skill_name} (attempt {event.attempt})")
@@ -127,7 +141,7 @@ class LabEvents:
         elif isinstance(event, ExecutionFinished):
             self._execution_finished(event.result)
         elif isinstance(event, VerdictReady):
-            self.verdict.show(event.verdict)
+            self._show_verdict(event.verdict, event.attempt)
             v = event.verdict
             (log.success if v.get("success") else log.error)(
                 f"verdict: {'success' if v.get('success') else 'failure'}" + (f" ({v['reason']})" if v.get("reason")

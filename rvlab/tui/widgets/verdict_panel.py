@@ -1,15 +1,22 @@
 """The verdict: each programmatic check with its numbers (or the critic-only label when the task had none), the
-LLM critic's reasoning and confidence, agreement."""
+LLM critic's reasoning and confidence, agreement.
+
+A stopped attempt is not judged (the loop runs no check on a world it put back): its verdict carries no check
+results, which alone would read as a task without checks. So the panel is told how the attempt ended and which
+checks the task has, and says "not judged" with the checks that did not run.
+"""
 
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, Sequence
 
 from rich.text import Text
 from textual.widgets import Static
 
-from rvlab.tui.checks_text import CRITIC_ONLY
+from rvlab.tui.checks_text import CRITIC_ONLY, readable_check
+
+NOT_JUDGED = "not judged: you stopped the attempt, so no check ran and the critic was not asked"
 
 
 def _yn(v: Any) -> str:
@@ -31,17 +38,24 @@ def _measured(m: Any) -> str:
 
 
 class VerdictPanel(Static):
-    """`show(verdict, decided=None)`; `stream(text)` while the critic writes; `clear()`."""
+    """`show(verdict, decided, attempt=, ended=, planned=)`; `stream(text)` while the critic writes; `clear()`.
+
+    `attempt` is the attempt the verdict is of, so the lab clears it once the next attempt starts (a verdict
+    left over from attempt 1 beside attempt 2's code reads as attempt 2's)."""
 
     def __init__(self, **kw: Any) -> None:
         super().__init__("no verdict yet", **kw)
         self.verdict: dict[str, Any] | None = None
         self.decision = ""
+        self.attempt = 0
+        self.ended = ""
+        self.planned: list[Any] = []
         self._stream = ""
         self.border_title = "verdict"
 
     def clear(self) -> None:
         self.verdict, self.decision, self._stream = None, "", ""
+        self.attempt, self.ended, self.planned = 0, "", []
         self.set_class(False, "-success")
         self.set_class(False, "-failure")
         self.update(Text("no verdict yet", style="dim"))
@@ -50,24 +64,33 @@ class VerdictPanel(Static):
         self._stream = (self._stream + text)[-800:]
         self.update(Text("the critic is judging…\n", style="italic dim") + Text(self._stream, style="dim"))
 
-    def show(self, verdict: dict[str, Any], decided: str = "") -> None:
+    def show(self, verdict: dict[str, Any], decided: str = "", *, attempt: int = 0, ended: str = "",
+             planned: Sequence[Any] = ()) -> None:
         self.verdict = verdict
         self.decision = decided
+        self.attempt, self.ended, self.planned = attempt, ended, list(planned)
         self._stream = ""
         ok = bool(verdict.get("success"))
         self.set_class(ok, "-success")
         self.set_class(not ok, "-failure")
-        self.update(self.render_verdict(verdict, decided))
+        self.update(self.render_verdict(verdict, decided, ended=ended, planned=planned))
 
     def mark(self, decided: str) -> None:
         if self.verdict is not None:
-            self.show(self.verdict, decided)
+            self.show(self.verdict, decided, attempt=self.attempt, ended=self.ended, planned=self.planned)
 
     @staticmethod
-    def render_verdict(v: dict[str, Any], decided: str = "") -> Text:
+    def render_verdict(v: dict[str, Any], decided: str = "", *, ended: str = "", planned: Sequence[Any] = ()
+                       ) -> Text:
+        """The verdict as text. `ended` is how the attempt ended ("stopped": not judged) and `planned` the
+        task's checks, named as not run when the verdict has no results for them."""
         ok = bool(v.get("success"))
+        stopped = ended == "stopped"
         text = Text()
-        text.append(" SUCCESS " if ok else " FAILURE ", style="bold black on green" if ok else "bold white on red")
+        if stopped and not ok:
+            text.append(" NOT JUDGED ", style="bold black on yellow")
+        else:
+            text.append(" SUCCESS " if ok else " FAILURE ", style="bold black on green" if ok else "bold white on red")
         if v.get("policy"):
             text.append(f"  policy {v['policy']}", style="dim")
         if decided:
@@ -90,6 +113,14 @@ class VerdictPanel(Static):
                     text.append(f"  {detail}\n", style="" if passed else "red")
                 else:
                     text.append(_measured(c.get("measured")) + "\n", style="dim")
+        elif stopped:
+            text.append(NOT_JUDGED + "\n", style="bold yellow")
+            for check in planned:
+                text.append("  · ", style="dim")
+                text.append(readable_check(check), style="bold")
+                text.append("  not run\n", style="dim")
+        elif planned:
+            text.append(f"checks: not evaluated ({len(planned)} in the task)\n", style="bold yellow")
         else:
             text.append(CRITIC_ONLY + "\n", style="bold yellow")
         critic = v.get("critic") or {}
@@ -106,6 +137,8 @@ class VerdictPanel(Static):
             if critic.get("reasoning"):
                 text.append("  " + str(critic["reasoning"]) + "\n", style="italic")
         agreement = v.get("agreement")
+        if stopped and agreement is None:
+            return text  # neither judge spoke: there is nothing to agree on
         text.append("agreement: ", style="bold")
         text.append("–" if agreement is None else ("yes" if agreement else "NO: the judges disagree"),
                     style="" if agreement in (None, True) else "bold yellow")
