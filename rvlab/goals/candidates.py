@@ -1,0 +1,295 @@
+"""Candidate centres for one object, given what is decided: the solver's branching.
+
+Why this shape: every relative constraint, once its partner is decided, either fixes a coordinate (aligned:
+the partner's across value; an offset along an axis: the partner's value plus or minus the distance), bounds
+one (an order: past the partner by the gap), or puts the centre on a circle (an offset in the plane); fixed
+points fix both. What stays free is searched on the table's 1 cm grid, nearest the object's own start first
+(the fewest and shortest moves), keeping the open fingers' clearance from everything decided and from the box
+(rvlab.goals.table's rule). Candidates are spread (no two within `SPREAD`), so backtracking tries different
+places rather than the same one shifted by a centimetre. Which candidate is right is never decided here: the
+search evaluates the goal's checks on each.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterator, Mapping, Sequence
+
+import numpy as np
+
+from rvlab.goals.constraints import Aligned, Constraint, FixedPoint, Offset, Ordered
+from rvlab.goals.geometry import AXES
+from rvlab.goals.state import Placement, footprint
+from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
+
+__all__ = ["BOX_SPOT_GAP", "Level", "MARGIN", "SPREAD", "candidates"]
+
+Level = tuple[str, tuple[str, ...]]  # ("table", ()), ("box", ()), ("on", supports)
+MARGIN = 0.04  # the workspace's edge kept free (as rvlab.goals.table's anchors)
+SPREAD = 0.04
+BOX_SPOT_GAP = 0.015  # between neighbours in the box: two 5 cm cubes side by side in 13 cm with room to spare
+ORDER_MARGIN = 0.01  # past an order's gap, so the robot's millimetres do not decide it
+SAME = 1e-4
+
+_XS = np.round(np.arange(WORKSPACE_X[0] + MARGIN, WORKSPACE_X[1] - MARGIN + 1e-9, 0.01), 3)
+_YS = np.round(np.arange(WORKSPACE_Y[0] + MARGIN, WORKSPACE_Y[1] - MARGIN + 1e-9, 0.01), 3)
+_GX, _GY = (a.ravel() for a in np.meshgrid(_XS, _YS, indexing="ij"))
+
+
+@dataclass
+class Rules:
+    """What the decided partners say about one object's centre on the table."""
+    values: dict[str, list[float] | None] = field(default_factory=lambda: {"x": None, "y": None})
+    low: dict[str, float] = field(default_factory=lambda: {"x": WORKSPACE_X[0] + MARGIN, "y": WORKSPACE_Y[0] + MARGIN})
+    high: dict[str, float] = field(default_factory=lambda: {"x": WORKSPACE_X[1] - MARGIN, "y": WORKSPACE_Y[1] - MARGIN})
+    circles: list[tuple[float, float, float]] = field(default_factory=list)  # (x, y, radius)
+
+    def fix(self, axis: str, options: Sequence[float]) -> None:
+        old = self.values[axis]
+        new = list(options) if old is None else [v for v in old if any(abs(v - o) < SAME for o in options)]
+        self.values[axis] = new
+
+    def allowed(self, axis: str) -> list[float] | None:
+        vals = self.values[axis]
+        if vals is None:
+            return None
+        return [v for v in vals if self.low[axis] - 1e-9 <= v <= self.high[axis] + 1e-9]
+
+
+Bounds = Mapping[str, Mapping[str, tuple[float, float]]]  # object -> axis -> (low, high)
+
+
+def order_bounds(cons: Sequence[Constraint], place: Placement, movable: Sequence[str]) -> dict[str, dict[str, tuple[float, float]]]:
+    """Each movable object's range on x and y before anything is decided: the reachable table, narrowed by the
+    orders it is in, transitively (an object that must be past two others cannot start at the table's edge)."""
+    b = {o: {"x": (WORKSPACE_X[0] + MARGIN, WORKSPACE_X[1] - MARGIN),
+             "y": (WORKSPACE_Y[0] + MARGIN, WORKSPACE_Y[1] - MARGIN)} for o in movable}
+    for o, pos in place.decided.items():
+        b[o] = {"x": (pos[0], pos[0]), "y": (pos[1], pos[1])}
+    orders = [c for c in cons if isinstance(c, Ordered) and c.axis in ("x", "y") and c.a in b and c.b in b]
+    for _ in range(len(b) + 1):
+        changed = False
+        for c in orders:
+            (la, ha), (lb, hb) = b[c.a][c.axis], b[c.b][c.axis]
+            step = c.gap + ORDER_MARGIN
+            nb, na = (max(lb, la + step), hb), (la, min(ha, hb - step))
+            if c.b in movable and nb != (lb, hb):
+                b[c.b] = {**b[c.b], c.axis: nb}
+                changed = True
+            if c.a in movable and na != (la, ha):
+                b[c.a] = {**b[c.a], c.axis: na}
+                changed = True
+        if not changed:
+            break
+    return b
+
+
+def rules_for(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Mapping[str, Mapping[str, float]],
+              bounds: Bounds | None = None) -> Rules:
+    """The coordinate rules on `obj` from its constraints whose partners are decided, from coordinates its
+    equalities carry from elsewhere (`fixed`: a fixed point reached through rests-on and aligned), and from its
+    order bounds."""
+    r = Rules()
+    for axis, (low, high) in ((bounds or {}).get(obj) or {}).items():
+        r.low[axis], r.high[axis] = max(r.low[axis], low), min(r.high[axis], high)
+    for axis, v in fixed.get(obj, {}).items():
+        r.fix(axis, [v])
+    for c in cons:
+        if isinstance(c, FixedPoint) and c.obj == obj:
+            r.fix("x", [c.x])
+            r.fix("y", [c.y])
+        elif isinstance(c, Aligned) and obj in c.objs:
+            across = "xy"[1 - AXES[c.axis]]
+            partners = [o for o in c.objs if o != obj and o in place.decided]
+            if partners:
+                r.fix(across, [place.decided[partners[0]][AXES[across]]])
+        elif isinstance(c, Offset) and obj in (c.a, c.b):
+            other = c.b if obj == c.a else c.a
+            if other not in place.decided:
+                continue
+            p = place.decided[other]
+            if c.axis is None:
+                r.circles.append((p[0], p[1], c.d))
+            else:
+                i = AXES[c.axis]
+                r.fix(c.axis, [p[i] + c.d, p[i] - c.d])
+        elif isinstance(c, Ordered) and c.axis in ("x", "y") and obj in (c.a, c.b):
+            other = c.b if obj == c.a else c.a
+            if other not in place.decided:
+                continue
+            v = place.decided[other][AXES[c.axis]]
+            if obj == c.b:
+                r.low[c.axis] = max(r.low[c.axis], v + c.gap + ORDER_MARGIN)
+            else:
+                r.high[c.axis] = min(r.high[c.axis], v - c.gap - ORDER_MARGIN)
+    return r
+
+
+def _rects(place: Placement, obj: str, also: Sequence[str]) -> np.ndarray:
+    """Footprints (x, y, hx, hy) to keep clear of: every decided object, the named undecided ones at their
+    start, and the box grown by its wall."""
+    rows = []
+    for name in list(place.decided) + [a for a in also if a not in place.decided]:
+        if name == obj:
+            continue
+        o = place.obj(name)
+        rows.append((o["position"][0], o["position"][1], *footprint(o)))
+    box = place.start.get("box")
+    if box:
+        rows.append((box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
+                     box["size"][1] / 2 + BOX_WALL))
+    return np.array(rows, dtype=float).reshape(-1, 4)
+
+
+def _clear(xs: np.ndarray, ys: np.ndarray, half: tuple[float, float], rects: np.ndarray) -> np.ndarray:
+    ok = np.ones(len(xs), dtype=bool)
+    cx, cy = FINGER_CLEARANCE
+    for rx, ry, hx, hy in rects:
+        ok &= (np.abs(xs - rx) >= hx + half[0] + cx - 1e-9) | (np.abs(ys - ry) >= hy + half[1] + cy - 1e-9)
+    return ok
+
+
+def _points(r: Rules, pref: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Every point the rules allow, nearest `pref` first (grid points where a coordinate is free)."""
+    xs, ys = r.allowed("x"), r.allowed("y")
+    if r.circles:
+        cx, cy, d = r.circles[0]
+        pts = []
+        if xs is not None or ys is not None:
+            for x in xs if xs is not None else []:
+                if abs(x - cx) <= d:
+                    h = math.sqrt(max(d * d - (x - cx) ** 2, 0.0))
+                    pts += [(x, cy + h), (x, cy - h)]
+            for y in ys if ys is not None else []:
+                if abs(y - cy) <= d:
+                    h = math.sqrt(max(d * d - (y - cy) ** 2, 0.0))
+                    pts += [(cx + h, y), (cx - h, y)]
+        else:
+            pts = [(cx + d * math.cos(k * math.pi / 8), cy + d * math.sin(k * math.pi / 8)) for k in range(16)]
+        px = np.array([p[0] for p in pts], dtype=float)
+        py = np.array([p[1] for p in pts], dtype=float)
+        keep = (px >= r.low["x"] - 1e-9) & (px <= r.high["x"] + 1e-9) & (py >= r.low["y"] - 1e-9) & \
+            (py <= r.high["y"] + 1e-9)
+        px, py = px[keep], py[keep]
+    elif xs is not None and ys is not None:
+        px = np.array([x for x in xs for _ in ys], dtype=float)
+        py = np.array([y for _ in xs for y in ys], dtype=float)
+    else:
+        if xs is not None:
+            gx = np.array(xs, dtype=float)
+        else:
+            gx = _XS[(_XS >= r.low["x"] - 1e-9) & (_XS <= r.high["x"] + 1e-9)]
+            if r.low["x"] <= pref[0] <= r.high["x"]:
+                gx = np.concatenate([[pref[0]], gx])
+        if ys is not None:
+            gy = np.array(ys, dtype=float)
+        else:
+            gy = _YS[(_YS >= r.low["y"] - 1e-9) & (_YS <= r.high["y"] + 1e-9)]
+            if r.low["y"] <= pref[1] <= r.high["y"]:
+                gy = np.concatenate([[pref[1]], gy])
+        px, py = (a.ravel() for a in np.meshgrid(gx, gy, indexing="ij"))
+    order = np.lexsort((py, px, np.round(np.hypot(px - pref[0], py - pref[1]), 4)))
+    return px[order], py[order]
+
+
+def _spread(px: np.ndarray, py: np.ndarray, k: int) -> Iterator[tuple[float, float]]:
+    taken: list[tuple[float, float]] = []
+    for x, y in zip(px.tolist(), py.tolist()):
+        if all(math.hypot(x - a, y - b) >= SPREAD for a, b in taken):
+            taken.append((x, y))
+            yield x, y
+            if len(taken) == k:
+                return
+
+
+def table_candidates(obj: str, r: Rules, place: Placement, waiting: Sequence[str], k: int) -> list[list[float]]:
+    """Up to k centres on the table: first those clear of the waiting movers' start spots too, then the rest."""
+    o = place.start["objects"][obj]
+    half = (o["size"][0] / 2, o["size"][1] / 2)  # set down square to the axes
+    z = o["size"][2] / 2
+    start = (float(o["position"][0]), float(o["position"][1]))
+    px, py = _points(r, start)
+    if len(px) == 0:
+        return []
+    out: list[list[float]] = []
+    stay = abs(px[0] - start[0]) < SAME and abs(py[0] - start[1]) < SAME
+    if stay:  # where it stands: already clear of what it started beside
+        out.append([start[0], start[1], float(o["position"][2])])
+    for also in (waiting, ()):
+        ok = _clear(px, py, half, _rects(place, obj, also))
+        for x, y in _spread(px[ok], py[ok], k):
+            if not any(abs(x - c[0]) < SAME and abs(y - c[1]) < SAME for c in out):
+                out.append([round(x, 4) + 0.0, round(y, 4) + 0.0, z])
+        if len(out) >= k:
+            break
+    return out[:k]
+
+
+def box_slots(place: Placement, obj: str, count: int) -> list[list[float]]:
+    """Floor spots in the box for `count` objects: the centre for one, side by side along x for two (the
+    fingers close along y), rows of two beyond; the other slots after, for when some are taken."""
+    box = place.start["box"]
+    bx, by, floor = box["position"]
+    o = place.start["objects"][obj]
+    width = max(max(place.start["objects"][n]["size"][:2]) for n in place.start["objects"]) + BOX_SPOT_GAP
+    grid = [(c - 0.5, r - 0.5) for r in range(2) for c in range(2)]
+    pairs = [(-0.5, 0.0), (0.5, 0.0)]
+    pattern = [(0.0, 0.0)] + pairs + grid if count <= 1 else pairs + grid if count == 2 else grid + pairs
+    spots = [[bx + u * width, by + v * width, floor + o["size"][2] / 2] for u, v in pattern]
+    inner = (box["size"][0] / 2 - o["size"][0] / 2, box["size"][1] / 2 - o["size"][1] / 2)
+    return [[round(s[0], 4), round(s[1], 4), round(s[2], 4)] for s in spots
+            if abs(s[0] - bx) <= inner[0] + 1e-9 and abs(s[1] - by) <= inner[1] + 1e-9]
+
+
+def open_ended(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Mapping[str, Mapping[str, float]],
+               bounds: Bounds) -> bool:
+    """Can `obj` (undecided) still get a centre on the table, by its rules alone? A cheap look ahead, so a
+    choice that leaves a later object no room is dropped at once rather than after everything in between."""
+    r = rules_for(obj, cons, place, fixed, bounds)
+    return all(r.low[a] <= r.high[a] + 1e-9 and r.allowed(a) != [] for a in "xy")
+
+
+def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placement,
+               fixed: Mapping[str, Mapping[str, float]], waiting: Sequence[str], box_count: int,
+               bounds: Bounds | None = None, k: int = 4) -> list[list[float]]:
+    """Centres for `obj` at `level` to try, best first; [] when the level cannot be reached now."""
+    kind, supports = level
+    o = place.start["objects"][obj]
+    if kind == "on":
+        if any(s not in place.decided for s in supports):
+            return []
+        xs = [place.decided[s][0] for s in supports]
+        ys = [place.decided[s][1] for s in supports]
+        z = max(place.top(s) for s in supports) + o["size"][2] / 2
+        return [[round(sum(xs) / len(xs), 4), round(sum(ys) / len(ys), 4), round(z, 4)]]
+    if kind == "box":
+        if not place.start.get("box"):
+            return []
+        r = rules_for(obj, cons, place, fixed)
+        xs, ys = r.values["x"], r.values["y"]
+        slots = box_slots(place, obj, box_count)
+        if xs is not None and ys is not None:  # a spot the checks fix, in the box
+            slots = [[x, y, slots[0][2]] for x in xs for y in ys] if slots else []
+        return [s for s in slots if (xs is None or any(abs(s[0] - v) < SAME for v in xs))
+                and (ys is None or any(abs(s[1] - v) < SAME for v in ys))]
+    return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds), place, waiting, k)
+
+
+def co_support_rules(obj: str, partners: Sequence[str], place: Placement) -> list[list[float]]:
+    """Spots beside a decided co-support (two objects that carry one across them): one footprint and the
+    fingers' clearance away along x or y, so what rests across them overlaps both."""
+    out = []
+    o = place.start["objects"][obj]
+    for p in partners:
+        if p not in place.decided:
+            continue
+        q = place.obj(p)
+        for axis in (0, 1):
+            step = (o["size"][axis] + footprint(q)[axis] * 2) / 2 + FINGER_CLEARANCE[axis]
+            for sign in (1.0, -1.0):
+                c = list(place.decided[p])
+                c[axis] += sign * step
+                c[2] = o["size"][2] / 2
+                out.append([round(c[0], 4), round(c[1], 4), c[2]])
+    return out

@@ -1,0 +1,259 @@
+"""Random valid goals on random seeded layouts of every scene: the proof that the solver is general.
+
+Why generated: goals found on the suites stopped being held out once rules were added for them. A drawn goal
+is built from a witness: a random final state that the seed skill can reach (objects set down on free table
+spots with the fingers' clearance, beside another object at a distance along an axis, on top of another, in the
+box), from which checks true in that state are drawn (every predicate of the registry, relations between the
+moved objects and the kept ones). So a witness goal is satisfiable by construction, and the solver declaring it
+impossible is a bug. A share of draws adds one check drawn blind (a spot, an order, a distance, a height), which
+may contradict the others: those test the other half, that impossibility is found and is real.
+
+API: `draw_goal(rng) -> DrawnGoal` (scene, seed, observation, checks, witness or None).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+from typing import Any
+
+from rvlab.goals.candidates import box_slots
+from rvlab.goals.observe import moved_to, seeded_observation
+from rvlab.goals.predicates import REGISTRY, normalize
+from rvlab.goals.state import Placement, footprint
+from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
+
+__all__ = ["SCENES", "DrawnGoal", "draw_goal"]
+
+SCENES = ("tabletop", "six_cubes", "cubes_and_cylinders")
+MARGIN = 0.05  # kept from the workspace's edge by witness spots
+
+
+@dataclass
+class DrawnGoal:
+    scene: str
+    seed: int
+    observation: dict[str, Any]
+    checks: list[dict[str, Any]]
+    witness: dict[str, list[float]] | None  # a final state meeting every check; None when one was drawn blind
+    movers: list[str] = field(default_factory=list)  # the objects the witness moves
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"scene": self.scene, "seed": self.seed, "checks": self.checks, "witness": self.witness,
+                "movers": self.movers}
+
+
+def _clear(place: Placement, obj: str, x: float, y: float) -> bool:
+    o = place.start["objects"][obj]
+    hx, hy = o["size"][0] / 2, o["size"][1] / 2
+    if not (WORKSPACE_X[0] + MARGIN <= x <= WORKSPACE_X[1] - MARGIN and
+            WORKSPACE_Y[0] + MARGIN <= y <= WORKSPACE_Y[1] - MARGIN):
+        return False
+    cx, cy = FINGER_CLEARANCE
+    rects = [(place.obj(n)["position"], footprint(place.obj(n))) for n in place.decided if n != obj]
+    box = place.start.get("box")
+    if box:
+        rects.append((box["position"], (box["size"][0] / 2 + BOX_WALL, box["size"][1] / 2 + BOX_WALL)))
+    return all(abs(x - p[0]) >= h[0] + hx + cx + 0.002 or abs(y - p[1]) >= h[1] + hy + cy + 0.002 for p, h in rects)
+
+
+def _set(place: Placement, obj: str, centre: list[float], level: tuple[str, tuple[str, ...]]) -> None:
+    place.decided[obj] = [round(v, 4) + 0.0 for v in centre]
+    place.moved.add(obj)
+    place.level[obj] = level
+
+
+def _witness_move(rng: random.Random, place: Placement, obj: str, relations: list[tuple]) -> bool:
+    """Set `obj` somewhere reachable: a free spot, beside a decided object, on one, or in the box."""
+    o = place.start["objects"][obj]
+    h = o["size"][2]
+    kinds = ["free", "beside", "beside", "on"] + (["box"] if place.start.get("box") else [])
+    for _ in range(30):
+        kind = rng.choice(kinds)
+        if kind == "free":
+            x, y = rng.uniform(*WORKSPACE_X), rng.uniform(*WORKSPACE_Y)
+            x, y = round(x, 2), round(y, 2)
+            if _clear(place, obj, x, y):
+                _set(place, obj, [x, y, h / 2], ("table", ()))
+                relations.append(("free", obj))
+                return True
+        elif kind == "beside":
+            partner = rng.choice([p for p in place.decided if place.level.get(p, ("table", ()))[0] == "table"
+                                  and abs(place.decided[p][2] - place.start["objects"][p]["size"][2] / 2) < 1e-3]
+                                 or [None])
+            if partner is None:
+                continue
+            axis = rng.choice("xy")
+            i = "xy".index(axis)
+            q = place.obj(partner)
+            least = o["size"][i] / 2 + footprint(q)[i] + FINGER_CLEARANCE[i] + 0.005
+            d = round(least + rng.choice([0.0, 0.01, 0.02, 0.04, 0.06]), 3)
+            sign = rng.choice((1.0, -1.0))
+            c = [q["position"][0], q["position"][1]]
+            c[i] += sign * d
+            if rng.random() < 0.3:
+                c[1 - i] += round(rng.uniform(-0.04, 0.04), 3)
+            if _clear(place, obj, c[0], c[1]):
+                _set(place, obj, [c[0], c[1], h / 2], ("table", ()))
+                relations.append(("beside", obj, partner, axis, d, abs(c[1 - i] - q["position"][1 - i]) < 1e-6))
+                return True
+        elif kind == "on":
+            bases = [p for p in place.decided if place.level.get(p, ("table", ()))[0] != "box"
+                     and not place.something_on(p) and place.top(p) < 0.12]
+            if not bases:
+                continue
+            base = rng.choice(bases)
+            b = place.obj(base)
+            _set(place, obj, [b["position"][0], b["position"][1], place.top(base) + h / 2], ("on", (base,)))
+            relations.append(("on", obj, base))
+            return True
+        elif kind == "box":
+            taken = [n for n in place.decided if place.level.get(n, ("table", ()))[0] == "box"]
+            if len(taken) >= 2:
+                continue
+            for spot in box_slots(place, obj, 2):
+                if all(abs(place.decided[t][0] - spot[0]) > 0.05 or abs(place.decided[t][1] - spot[1]) > 0.05
+                       for t in taken):
+                    _set(place, obj, spot, ("box", ()))
+                    relations.append(("box", obj))
+                    return True
+    return False
+
+
+def _true_checks(rng: random.Random, place: Placement, movers: list[str], relations: list[tuple],
+                 kept: list[str]) -> list[dict[str, Any]]:
+    """Checks that hold in the witness, about the movers and their relations to each other and to the rest."""
+    out: list[dict[str, Any]] = []
+    pos = place.decided
+    for m in movers:
+        p = pos[m]
+        out.append(rng.choice([{"check": "near_xy", "obj": m, "xy": p[:2]}, {"check": "at", "obj": m, "xyz": p},
+                               {"check": "height_of", "obj": m, "z": p[2]}]))
+    for rel in relations:
+        if rel[0] == "on":
+            _, top, base = rel
+            out.append({"check": "on_top", "a": top, "b": base})
+            out.append({"check": "order", "objs": [base, top], "axis": "z", "min_gap": 0.03})
+            rise = pos[top][2] - place.start["objects"][top]["position"][2]
+            if rise > 0.03:
+                out.append({"check": "lifted", "obj": top, "dz": round(rise - 0.015, 3)})
+            chain = [top, base]
+            while place.level.get(chain[-1], ("table", ()))[0] == "on":
+                chain.append(place.level[chain[-1]][1][0])
+            if chain[-1] in place.decided and abs(pos[chain[-1]][2] - place.start["objects"][chain[-1]]["size"][2] / 2) < 1e-3:
+                out.append({"check": "stack", "objs": chain[::-1]})
+        elif rel[0] == "beside":
+            _, obj, partner, axis, d, aligned = rel
+            pair = [partner, obj] if pos[obj]["xy".index(axis)] > pos[partner]["xy".index(axis)] else [obj, partner]
+            out.append({"check": "spacing", "objs": [partner, obj], "d": d, "axis": axis})
+            if aligned:
+                out.append({"check": "aligned", "objs": [partner, obj], "axis": axis})
+                if rng.random() < 0.3:
+                    out.append({"check": "spacing", "objs": [partner, obj], "d": d})
+            out.append({"check": "order", "objs": pair, "axis": axis, "min_gap": round(d / 2, 3)})
+        elif rel[0] == "box":
+            out.append({"check": "in_box", "obj": rel[1]})
+        elif rel[0] == "free":
+            out.append({"check": "on_table", "obj": rel[1]})
+    names = list(place.start["objects"])
+    for _ in range(3):  # orders between any two objects, moved or kept, as they end
+        a, b = rng.sample(names, 2)
+        axis = rng.choice("xy")
+        i = "xy".index(axis)
+        lo, hi = (a, b) if pos[a][i] < pos[b][i] else (b, a)
+        gap = pos[hi][i] - pos[lo][i]
+        if gap > 0.04:
+            out.append({"check": "order", "objs": [lo, hi], "axis": axis, "min_gap": round(gap / 3, 3)})
+    lows = [n for n in names if n not in movers]
+    if len(movers) >= 3:  # an order of three moved objects along an axis, as they end
+        axis = rng.choice("xy")
+        i = "xy".index(axis)
+        trio = sorted(rng.sample(movers, 3), key=lambda n: pos[n][i])
+        steps = [pos[q][i] - pos[p][i] for p, q in zip(trio, trio[1:])]
+        if min(steps) > 0.03:
+            out.append({"check": "order", "objs": trio, "axis": axis, "min_gap": round(min(steps) / 2, 3)})
+    if kept:
+        out.append(rng.choice([{"check": "unchanged", "objs": rng.sample(kept, min(len(kept), rng.randint(1, 2)))},
+                               {"check": "unchanged", "except": list(movers)}]))
+    del lows
+    return out
+
+
+def _blind(rng: random.Random, obs: dict[str, Any], movers: list[str]) -> dict[str, Any]:
+    """One check drawn without a witness: it may contradict the others."""
+    m = rng.choice(movers)
+    names = list(obs["objects"])
+    kind = rng.choice(["near_xy", "order", "spacing", "height_of", "lifted", "on_top", "aligned"])
+    if kind == "near_xy":
+        return {"check": "near_xy", "obj": m, "xy": [round(rng.uniform(0.35, 0.65), 2), round(rng.uniform(-0.3, 0.3), 2)]}
+    if kind == "order":
+        return {"check": "order", "objs": rng.sample(names, rng.choice([2, 2, 3])), "axis": rng.choice("xyz"),
+                "min_gap": rng.choice([0.01, 0.05, 0.1, 0.2])}
+    if kind == "spacing":
+        return {"check": "spacing", "objs": rng.sample(names, 2), "d": rng.choice([0.03, 0.09, 0.12, 0.3]),
+                "axis": rng.choice(["x", "y", None])}
+    if kind == "height_of":
+        return {"check": "height_of", "obj": m, "z": rng.choice([0.025, 0.05, 0.075, 0.2])}
+    if kind == "lifted":
+        return {"check": "lifted", "obj": m, "dz": rng.choice([0.02, 0.04, 0.3])}
+    if kind == "on_top":
+        return {"check": "on_top", "a": m, "b": rng.choice([n for n in names if n != m])}
+    return {"check": "aligned", "objs": rng.sample(names, rng.choice([2, 3])), "axis": rng.choice("xy")}
+
+
+def _valid(checks: list[dict[str, Any]], obs: dict[str, Any]) -> list[dict[str, Any]]:
+    names = list(obs["objects"]) + (["box"] if obs.get("box") else [])
+    out = []
+    for c in checks:
+        norm, problems = normalize({k: v for k, v in c.items() if v is not None}, names)
+        if not problems:
+            out.append(norm)
+    return out
+
+
+def _holds(checks: list[dict[str, Any]], pre: dict[str, Any], post: dict[str, Any]) -> bool:
+    return all(REGISTRY[c["check"]].evaluate(c, pre, post).passed for c in checks)
+
+
+def draw_goal(rng: random.Random, blind_share: float = 0.15, scenes: tuple[str, ...] = SCENES) -> DrawnGoal:
+    """A random goal: 1-4 moved objects on a random seeded layout, 2-6 checks true in a witness (and, for
+    `blind_share` of the draws, one more drawn blind), not already met at the start."""
+    while True:
+        scene, seed = rng.choice(scenes), rng.randrange(1_000_000)
+        obs = seeded_observation(scene, seed)
+        names = list(obs["objects"])
+        movers = rng.sample(names, rng.randint(1, min(4, len(names) - 1)))
+        kept = [n for n in names if n not in movers]
+        place = Placement(obs, {n: list(obs["objects"][n]["position"]) for n in kept})
+        relations: list[tuple] = []
+        if not all(_witness_move(rng, place, m, relations) for m in movers):
+            continue
+        witness = {m: place.decided[m] for m in movers}
+        post = moved_to(obs, witness)
+        pool = _valid(_true_checks(rng, place, movers, relations, kept), obs)
+        pool = [c for c in pool if REGISTRY[c["check"]].evaluate(c, obs, post).passed]
+        goal_checks = [c for c in pool if REGISTRY[c["check"]].goal]
+        if not goal_checks:
+            continue
+        n = rng.randint(2, 6)
+        chosen = rng.sample(pool, min(n, len(pool)))
+        for m in movers:  # every mover is asked to move by a goal check
+            if not any(m in REGISTRY[c["check"]].moved(c) for c in chosen):
+                mine = [c for c in goal_checks if m in REGISTRY[c["check"]].moved(c)]
+                if mine:
+                    chosen.append(rng.choice(mine))
+        chosen = chosen[:6]
+        if len(chosen) < 2 or _holds(chosen, obs, obs):
+            continue
+        blind = rng.random() < blind_share
+        if blind:
+            extra = _valid([_blind(rng, obs, movers)], obs)
+            if not extra:
+                continue
+            chosen = chosen[:5] + extra
+        moved = [m for m in movers if any(m in REGISTRY[c["check"]].involved(c, obs) for c in chosen)]
+        return DrawnGoal(scene, seed, obs, chosen, None if blind else witness, moved)
+
+
+_ = math

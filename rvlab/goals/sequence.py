@@ -1,0 +1,111 @@
+"""The order of the moves that take every object to its target, with a parking spot when targets block.
+
+Why separate from the search: where objects end up and in which order they get there are different questions.
+A move can go when its supports are already at their targets and its target is free: no object that still has
+to move stands there (within the fingers' clearance, at that height), and nothing that still has to move stands
+on it. When no move can go (two objects trade places, or a ring of them), one of them is set down first at a
+free table spot clear of every object and every target, and moved on later.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from rvlab.goals.candidates import Rules, _clear, _points
+from rvlab.goals.state import Placement, footprint
+from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE
+
+__all__ = ["Move", "order_moves"]
+
+
+@dataclass
+class Move:
+    obj: str
+    target: list[float]  # the centre it is set down at
+    kind: str  # place | stack_on | in_box | park
+    supports: tuple[str, ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"obj": self.obj, "target": list(self.target), "kind": self.kind, "supports": list(self.supports)}
+
+
+def _blocks(obs: Mapping[str, Any], mover: str, target: list[float], other: str, where: list[float]) -> bool:
+    """Does `other`, standing at `where`, sit in the way of setting `mover` down at `target`?"""
+    a, b = obs["objects"][mover], obs["objects"][other]
+    (ax, ay), (bx, by) = (a["size"][0] / 2, a["size"][1] / 2), footprint({**b, "position": where})
+    cx, cy = FINGER_CLEARANCE
+    dz = abs(where[2] - target[2])
+    return abs(where[0] - target[0]) < ax + bx + cx and abs(where[1] - target[1]) < ay + by + cy and \
+        dz < (a["size"][2] + b["size"][2]) / 2
+
+
+def _on(obs: Mapping[str, Any], top: str, top_at: list[float], base: str, base_at: list[float]) -> bool:
+    t, b = obs["objects"][top], obs["objects"][base]
+    (tx, ty), (bx, by) = footprint({**t, "position": top_at}), footprint({**b, "position": base_at})
+    return top_at[2] > base_at[2] + b["size"][2] / 4 and abs(top_at[0] - base_at[0]) < tx + bx and \
+        abs(top_at[1] - base_at[1]) < ty + by
+
+
+def _parking(obs: Mapping[str, Any], obj: str, where: Mapping[str, list[float]],
+             targets: Mapping[str, list[float]]) -> list[float] | None:
+    rows = [(p[0], p[1], *footprint({**obs["objects"][n], "position": p})) for n, p in where.items() if n != obj]
+    rows += [(p[0], p[1], obs["objects"][n]["size"][0] / 2, obs["objects"][n]["size"][1] / 2)
+             for n, p in targets.items()]
+    box = obs.get("box")
+    if box:
+        rows.append((box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
+                     box["size"][1] / 2 + BOX_WALL))
+    o = obs["objects"][obj]
+    px, py = _points(Rules(), (float(where[obj][0]), float(where[obj][1])))
+    ok = _clear(px, py, (o["size"][0] / 2, o["size"][1] / 2), np.array(rows, dtype=float).reshape(-1, 4))
+    if not ok.any():
+        return None
+    i = int(np.argmax(ok))
+    return [round(float(px[i]), 4), round(float(py[i]), 4), o["size"][2] / 2]
+
+
+def order_moves(place: Placement, movers: list[str]) -> tuple[list[Move], list[str]]:
+    """The moves to `place`'s targets for `movers` (objects whose target differs from where they start)."""
+    obs = place.start
+    where = {n: [float(v) for v in o["position"]] for n, o in obs["objects"].items()}
+    targets = {m: place.decided[m] for m in movers}
+    pending = list(movers)
+    moves: list[Move] = []
+    notes: list[str] = []
+    parked: set[str] = set()
+    while pending:
+        ready = []
+        for m in pending:
+            kind, supports = place.level.get(m, ("table", ()))
+            if any(s in pending for s in supports):
+                continue
+            if any(o != m and o in pending and _blocks(obs, m, targets[m], o, where[o]) for o in obs["objects"]):
+                continue
+            if any(o != m and o in pending and _on(obs, o, where[o], m, where[m]) for o in obs["objects"]):
+                continue
+            ready.append(m)
+        if ready:
+            m = ready[0]
+            kind, supports = place.level.get(m, ("table", ()))
+            moves.append(Move(m, list(targets[m]), {"on": "stack_on", "box": "in_box"}.get(kind, "place"),
+                              tuple(supports)))
+            where[m] = list(targets[m])
+            pending.remove(m)
+            continue
+        blocker = next((o for o in pending if o not in parked and
+                        not any(_on(obs, t, where[t], o, where[o]) for t in pending if t != o)), None)
+        spot = None if blocker is None else _parking(obs, blocker, where, {m: targets[m] for m in pending})
+        if blocker is None or spot is None:
+            notes.append("the targets block each other and no free spot was found to set one aside: "
+                         "the moves are in no safe order")
+            m = pending.pop(0)
+            moves.append(Move(m, list(targets[m]), "place"))
+            where[m] = list(targets[m])
+            continue
+        parked.add(blocker)
+        moves.append(Move(blocker, spot, "park"))
+        where[blocker] = spot
+    return moves, notes

@@ -1,0 +1,319 @@
+"""One solver over the predicates' declared constraints: per-object targets, ordered moves, and the predicted
+final state the goal's checks are judged on.
+
+Why one solver: the decomposition grew a rule per combination of checks it met on a suite, and a combination
+it had not met got no sub-goal. Here no rule knows a predicate or a combination: the checks become
+constraints (rvlab.goals.constraints, declared by rvlab.goals.predicates), and
+
+1. a sound relaxation (rvlab.goals.relax) proves the goal impossible when it is, naming the checks in conflict;
+2. every object a check names and none keeps is a variable; the rest stay where they are;
+3. a fixed coordinate travels along equalities (resting on one support, aligned) to the objects they tie;
+4. objects are decided in dependency order (supports first, then the most anchored and most related), each over
+   its levels (table, box, on a decided support) and its candidate centres (rvlab.goals.candidates: fixed by
+   what is decided, free coordinates on free reachable table spots keeping the fingers' clearance);
+5. each candidate is judged by the goal's own checks that can be judged by then, with margins
+   (`GoalPredicate.tightened`), and the search backtracks;
+6. the moves are ordered (rvlab.goals.sequence: supports first, parking when targets block).
+
+A goal the search cannot place within its budget is named as left to the skill, never claimed impossible.
+
+API: `solve(checks, observation) -> Solution` (checks as dicts; normalised here).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterator, Mapping, Sequence
+
+from rvlab.goals import relax
+from rvlab.goals.candidates import Level, candidates, co_support_rules, open_ended, order_bounds
+from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
+                                     Ordered, Raised, RestsOn)
+from rvlab.goals.geometry import AXES, CheckError
+from rvlab.goals.observe import moved_to
+from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
+from rvlab.goals.sequence import Move, order_moves
+from rvlab.goals.state import Placement
+
+__all__ = ["Goal", "Move", "Solution", "solve"]
+
+Obs = Mapping[str, Any]
+BUDGET = 600  # candidates tried before the search gives up (left to the skill)
+SAME = 1e-4
+
+
+@dataclass
+class Goal:
+    """A goal's checks parsed once: normalised, their predicates, constraints and the objects involved."""
+    checks: list[dict[str, Any]]
+    preds: list[GoalPredicate]
+    constraints: list[Constraint]
+    involved: list[list[str]]
+    problems: list[str]
+
+    @classmethod
+    def parse(cls, checks: Sequence[Mapping[str, Any]], obs: Obs) -> "Goal":
+        out, preds, cons, involved, problems = [], [], [], [], []
+        names = list(obs.get("objects") or {}) + (["box"] if obs.get("box") else [])
+        for i, raw in enumerate(checks):
+            c, ps = normalize(raw, names)
+            problems += [f"checks[{i}]: {p}" for p in ps]
+            if ps:
+                continue
+            pred = REGISTRY[c["check"]]
+            out.append(c)
+            preds.append(pred)
+            cons += pred.constraints(c, obs, len(out) - 1)
+            involved.append(pred.involved(c, obs))
+        return cls(out, preds, cons, involved, problems)
+
+    def describe(self, index: int) -> str:
+        c = self.checks[index]
+        return f"{c['check']}({', '.join(f'{k}={v}' for k, v in c.items() if k != 'check')})"
+
+
+@dataclass
+class Solution:
+    status: str  # solved | unsatisfiable | left_to_skill | invalid
+    targets: dict[str, list[float]] = field(default_factory=dict)  # every moved object's final centre
+    moves: list[Move] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    conflicts: list[int] = field(default_factory=list)  # checks that cannot hold together (unsatisfiable)
+    left: list[int] = field(default_factory=list)  # checks left to the skill
+    predicted: dict[str, Any] | None = None  # the start with every moved object at its target
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"status": self.status, "targets": self.targets, "moves": [m.to_dict() for m in self.moves],
+                "notes": list(self.notes), "conflicts": list(self.conflicts), "left": list(self.left)}
+
+
+def _levels(obj: str, goal: Goal, obs: Obs) -> list[Level]:
+    """Where `obj` may end: on its named supports, in the box, on the table, or, when only a height is asked of
+    it, on any other object as well."""
+    cons = [c for c in goal.constraints if obj in c.objects()]
+    supports = tuple(dict.fromkeys(s for c in cons if isinstance(c, RestsOn) and c.obj == obj for s in c.supports))
+    if supports:
+        return [("on", supports)]
+    asked: list[Level] = []
+    if any(isinstance(c, Inside) and c.obj == obj for c in cons):
+        asked.append(("box", ()))
+    if any(isinstance(c, OnTable) and c.obj == obj for c in cons):
+        asked.append(("table", ()))
+    if asked:
+        return asked
+    others: list[Level] = [("on", (o,)) for o in obs["objects"] if o != obj]
+    return [("table", ())] + ([("box", ())] if obs.get("box") else []) + others
+
+
+def _carried(goal: Goal, obs: Obs, movable: set[str]) -> dict[str, dict[str, float]]:
+    """Coordinates fixed for objects with no fixed point of their own, carried along equalities: resting on a
+    single support shares x and y, an aligned row shares the coordinate across it."""
+    links: list[tuple[str, str, str]] = []
+    for c in goal.constraints:
+        if isinstance(c, RestsOn) and len(c.supports) == 1:
+            links += [(c.obj, c.supports[0], a) for a in "xy"]
+        elif isinstance(c, Aligned):
+            across = "xy"[1 - AXES[c.axis]]
+            links += [(p, q, across) for p, q in zip(c.objs, c.objs[1:])]
+    known: dict[str, dict[str, float]] = {}
+    for c in goal.constraints:
+        if isinstance(c, FixedPoint):
+            known.setdefault(c.obj, {}).update(x=c.x, y=c.y)
+    for o in obs["objects"]:
+        if o not in movable:
+            known.setdefault(o, {}).update(x=obs["objects"][o]["position"][0], y=obs["objects"][o]["position"][1])
+    changed = True
+    while changed:
+        changed = False
+        for a, b, axis in links:
+            for p, q in ((a, b), (b, a)):
+                if axis in known.get(p, {}) and axis not in known.get(q, {}) and q in movable:
+                    known.setdefault(q, {})[axis] = known[p][axis]
+                    changed = True
+    return {o: v for o, v in known.items() if o in movable}
+
+
+def _needs_height(o: str, goal: Goal, obs: Obs) -> bool:
+    """Is `o` asked to end above the table (a height, a lift, higher than another)? Such an object is decided
+    after the others, when the supports it may rest on are."""
+    half = obs["objects"][o]["size"][2] / 2
+    for c in goal.constraints:
+        if isinstance(c, (AtHeight, FixedPoint)) and c.obj == o and c.z is not None and abs(c.z - half) > c.tol / 2:
+            return True
+        if (isinstance(c, Raised) and c.obj == o) or (isinstance(c, Ordered) and c.axis == "z" and c.b == o):
+            return True
+    return False
+
+
+def _order(movable: list[str], goal: Goal, levels: Mapping[str, list[Level]], carried: Mapping[str, Any],
+           static: set[str], obs: Obs) -> list[str]:
+    """Decide supports first, then the objects whose spot is fixed, then the most related; objects that only
+    need some height last (their supports are decided by then)."""
+    decided, left, out = set(static), list(movable), []
+    high = {o: _needs_height(o, goal, obs) for o in movable}
+    while left:
+        def score(o: str) -> tuple:
+            lv = levels[o]
+            ready = not (len(lv) == 1 and lv[0][0] == "on" and any(s not in decided for s in lv[0][1]))
+            pinned = len(carried.get(o, {})) == 2 or lv[0][0] == "box"
+            related = sum(1 for c in goal.constraints if o in c.objects()
+                          for p in c.objects() if p != o and p in decided)
+            return (ready, not high[o], pinned, related, bool(carried.get(o)), -movable.index(o))
+        best = max(left, key=score)
+        out.append(best)
+        decided.add(best)
+        left.remove(best)
+    return out
+
+
+class _Budget(Exception):
+    pass
+
+
+class _Search:
+    def __init__(self, goal: Goal, obs: Obs, movable: list[str], kept: set[str], budget: int) -> None:
+        self.goal, self.obs = goal, obs
+        self.plan = [(p, p.tightened(c), set(inv)) for p, c, inv in zip(goal.preds, goal.checks, goal.involved)]
+        static = {o for o in obs["objects"] if o not in movable}
+        self.movable = set(movable)
+        self.free = {o for o in static if o not in kept}  # no check names or keeps them: they may carry others
+        self.levels = {o: _levels(o, goal, obs) for o in movable}
+        self.carried = _carried(goal, obs, set(movable))
+        self.order = _order(movable, goal, self.levels, self.carried, static, obs)
+        self.cons = {o: [c for c in goal.constraints if o in c.objects()] for o in obs["objects"]}
+        self.box_count = sum(1 for o in movable if self.levels[o] == [("box", ())])
+        self.co_supports = {o: [s for c in goal.constraints if isinstance(c, RestsOn) and o in c.supports
+                                for s in c.supports if s != o] for o in movable}
+        self.budget, self.nodes, self.deepest = budget, 0, -1
+        self.root = Placement(obs, {o: [float(v) for v in obs["objects"][o]["position"]] for o in static})
+        self.bounds = order_bounds(goal.constraints, self.root, movable)
+        self.partners = {o: sorted({p for c in self.cons[o] for p in c.objects() if p != o and p in self.movable
+                                    and all(lv[0] == "table" for lv in self.levels[p][:1])})
+                         for o in obs["objects"]}
+
+    def _judged(self, obj: str, place: Placement, final: bool) -> bool:
+        post = place.observation()
+        for (pred, tight, inv), real in zip(self.plan, self.goal.checks):
+            if obj not in inv and not final:
+                continue
+            if not inv <= place.decided.keys():
+                continue
+            try:
+                if not type(pred).measure(tight, self.obs, post)[0]:
+                    return False
+                if final and not type(pred).measure(dict(real), self.obs, post)[0]:
+                    return False
+            except (CheckError, KeyError, IndexError, ValueError, TypeError):
+                return False
+        return True
+
+    def _physical(self, obj: str, level: Level, place: Placement) -> bool:
+        kind, supports = level
+        if kind == "on":
+            return not any(place.something_on(s, besides=obj) for s in supports) and \
+                not any(place.level.get(s, ("table", ()))[0] == "box" for s in supports)
+        if kind == "box":
+            me = place.obj(obj)
+            for other in place.decided:
+                if other == obj:
+                    continue
+                q = place.obj(other)
+                if abs(q["position"][0] - me["position"][0]) < (q["size"][0] + me["size"][0]) / 2 and \
+                        abs(q["position"][1] - me["position"][1]) < (q["size"][1] + me["size"][1]) / 2 and \
+                        abs(q["position"][2] - me["position"][2]) < (q["size"][2] + me["size"][2]) / 2:
+                    return False
+        return True
+
+    def run(self, remaining: list[str], place: Placement) -> Placement | None:
+        """Decide `remaining` in order over `place`, backtracking; the first placement meeting every check."""
+        if not remaining:
+            return place if self._judged("", place, final=True) else None
+        self.deepest = max(self.deepest, len(self.order) - len(remaining))
+        obj, waiting = remaining[0], remaining[1:]
+        for nxt in self._decide(obj, place, waiting, {}, 0):
+            found = self.run([r for r in waiting if r not in nxt.decided], nxt)
+            if found is not None:
+                return found
+        return None
+
+    def _recruitable(self, support: str, place: Placement) -> bool:
+        """May the search decide `support` now, to carry what rests on it: a movable object not decided yet, or
+        one no check names (nor keeps) that has not moved."""
+        if support in self.movable:
+            return support not in place.decided
+        return support in self.free and support not in place.moved and not place.something_on(support)
+
+    def _decide(self, obj: str, place: Placement, waiting: list[str], carry: dict[str, float],
+                depth: int) -> Iterator[Placement]:
+        """Every judged way of deciding `obj` (and, for a level on an undecided support, the support under it
+        first, with the coordinates `obj` is held to carried down to it)."""
+        for level in self.levels.get(obj) or _levels(obj, self.goal, self.obs):
+            kind, supports = level
+            if kind == "on" and len(supports) == 1 and self._recruitable(supports[0], place) and depth < 2:
+                below = {**self.carried.get(obj, {}), **carry}
+                for fixed in self._held(obj):
+                    below.update(fixed)
+                for under in self._decide(supports[0], place, waiting, below, depth + 1):
+                    yield from self._place(obj, level, under, waiting, carry)
+                if supports[0] in self.movable:
+                    continue
+            yield from self._place(obj, level, place, waiting, carry)
+
+    def _held(self, obj: str) -> list[dict[str, float]]:
+        return [{"x": c.x, "y": c.y} for c in self.cons.get(obj, []) if isinstance(c, FixedPoint) and c.obj == obj]
+
+    def _place(self, obj: str, level: Level, place: Placement, waiting: list[str],
+               carry: dict[str, float]) -> Iterator[Placement]:
+        fixed = dict(self.carried)
+        if carry:
+            fixed[obj] = {**self.carried.get(obj, {}), **carry}
+        spots = candidates(obj, level, self.cons.get(obj, []), place, fixed, waiting, self.box_count, self.bounds)
+        if level[0] == "table" and self.co_supports.get(obj):
+            spots = co_support_rules(obj, self.co_supports[obj], place) + spots
+        start = self.obs["objects"][obj]["position"]
+        for spot in spots:
+            if carry and any(abs(spot[AXES[a]] - v) > SAME for a, v in carry.items()):
+                continue
+            self.nodes += 1
+            if self.nodes > self.budget:
+                raise _Budget()
+            nxt = place.copy()
+            nxt.decided[obj] = spot
+            if any(abs(a - b) > SAME for a, b in zip(spot, start)):
+                nxt.moved.add(obj)
+            nxt.level[obj] = level
+            if self._physical(obj, level, nxt) and self._judged(obj, nxt, final=False) and \
+                    all(open_ended(p, self.cons[p], nxt, fixed, self.bounds) for p in self.partners[obj]
+                        if p not in nxt.decided):
+                yield nxt
+
+
+def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -> Solution:
+    goal = Goal.parse(checks, obs)
+    if goal.problems:
+        return Solution("invalid", notes=goal.problems)
+    objects = obs["objects"]
+    kept = {o for c in goal.constraints if isinstance(c, Kept) for o in c.objs}
+    named = [o for inv in goal.involved for o in inv if o in objects]
+    movable = [o for o in dict.fromkeys(named) if o not in kept]
+    conflict = relax.conflicts(goal.constraints, obs, set(movable))
+    if conflict is not None:
+        ids = sorted(conflict)
+        return Solution("unsatisfiable", conflicts=ids,
+                        notes=["no placement meets these checks together: " +
+                               "; ".join(goal.describe(k) for k in ids)])
+    search = _Search(goal, obs, movable, kept, budget)
+    try:
+        found = search.run(list(search.order), search.root)
+    except _Budget:
+        found = None
+    if found is None:
+        stuck = search.order[max(search.deepest, 0)] if search.order else ""
+        left = [k for k, inv in enumerate(goal.involved) if stuck in inv] or list(range(len(goal.checks)))
+        return Solution("left_to_skill", left=left,
+                        notes=[f"no reachable placement for {stuck} meets {goal.describe(k)}: left to the skill"
+                               for k in left])
+    movers = [o for o in list(search.order) + sorted(search.free) if o in found.moved]
+    targets = {o: [round(v, 4) + 0.0 for v in found.decided[o]] for o in movers}
+    moves, notes = order_moves(found, movers)
+    return Solution("solved", targets=targets, moves=moves, notes=notes, predicted=moved_to(obs, targets))
