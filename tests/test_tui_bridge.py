@@ -3,6 +3,7 @@ half-block conversion, error descriptions, settings file writing."""
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 import tomllib
@@ -106,6 +107,21 @@ def test_load_run_reads_events_and_tolerates_a_torn_line(tmp_path):
     (run / "attempts" / "000-1" / "code.py").write_text("print(1)\n")
     h = load_run(run)
     assert h.tasks[0].name == "t0" and h.tasks[0].attempts[1].code == "print(1)\n"
+
+
+def test_a_past_run_names_the_task_that_ran_not_the_proposal(tmp_path):
+    # the person typed their own task (t) over the curriculum's proposal: task.json holds what ran
+    run = tmp_path / "r1"
+    (run / "attempts" / "000-0").mkdir(parents=True)
+    (run / "attempts" / "000-0" / "task.json").write_text(json.dumps({"name": "my_typed_task",
+                                                                        "description": "what I typed"}))
+    lines = [ev.ProposalReady(0, 0, {"name": "curriculum_idea"}).to_dict(),
+             ev.ProposalReady(1, 0, {"name": "second_idea"}).to_dict(),
+             ev.TaskFinished(1, 0, {"name": "second_as_run", "success": False}).to_dict()]
+    (run / "events.jsonl").write_text("".join(json.dumps(line) + "\n" for line in lines))
+    h = load_run(run)
+    assert h.tasks[0].name == "my_typed_task" and h.tasks[0].description == "what I typed"
+    assert h.tasks[1].name == "second_as_run"  # the loop's own name in task_finished, without task.json
 
 
 def test_half_blocks_two_pixel_rows_per_line():

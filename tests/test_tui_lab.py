@@ -133,6 +133,10 @@ async def test_type_your_own_task(tmp_path):
         d = decisions(factory)[0]
         assert d.action == "approve" and d.proposal["source"] == "user"
         assert d.proposal["checks"] and d.proposal["checks"][0]["obj"] == "cube_green"
+        await pilot.press("f3")  # the Runs screen names the task that runs, not the curriculum's proposal
+        table = app.screen.query_one("#attempts-table")
+        await wait_for(pilot, lambda: table.row_count >= 1, what="the live run's rows")
+        assert table.get_row_at(0)[1] == d.proposal["name"] != "move_red_cube"
 
 
 @async_test

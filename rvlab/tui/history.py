@@ -97,6 +97,15 @@ class RunHistory:
             self.tasks[task_id] = TaskRow(task_id)
         return self.tasks[task_id]
 
+    def approved(self, task_id: int, proposal: dict[str, Any]) -> None:
+        """The task as the person approved it (typed with t, or edited): what runs, so what the Runs screen
+        names. `proposal_ready` carries only what the curriculum proposed before the person replaced it."""
+        task = self.task(task_id)
+        task.proposal = dict(proposal)
+        task.name = str(proposal.get("name", "") or task.name)
+        task.description = str(proposal.get("description", "") or task.description)
+        task.difficulty = proposal.get("difficulty", task.difficulty)
+
     def add(self, event: dict[str, Any]) -> None:
         kind = event.get("kind")
         task_id = int(event.get("task_id", 0) or 0)
@@ -152,7 +161,10 @@ class RunHistory:
         elif kind == "skill_stored":
             self.task(task_id).stored = f"{event.get('name')}@{event.get('version')}"
         elif kind == "task_finished":
-            self.task(task_id).summary = event.get("summary") or {}
+            task = self.task(task_id)
+            task.summary = event.get("summary") or {}
+            if task.summary.get("name") and not task.summary.get("skipped"):
+                task.name = str(task.summary["name"])  # the loop's name for the task that ran
 
     # -- figures for the charts ------------------------------------------------------------------------------
 
@@ -206,8 +218,17 @@ def load_run(run_dir: Path) -> RunHistory:
             history.summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
         except (OSError, ValueError):
             pass
-    # attempt files fill in what the events leave out (code of attempts written before events carried it)
+    # attempt files fill in what the events leave out: the task as approved (`<task>-0/task.json`, a typed or
+    # edited task replaces the proposal), and code of attempts written before events carried it
     for task in history.tasks.values():
+        approved = run_dir / "attempts" / f"{task.task_id:03d}-0" / "task.json"
+        if approved.is_file():
+            try:
+                data = json.loads(approved.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                data = None
+            if isinstance(data, dict):
+                history.approved(task.task_id, data)
         for row in task.attempts.values():
             adir = run_dir / "attempts" / f"{task.task_id:03d}-{row.attempt}"
             if not row.code and (adir / "code.py").is_file():

@@ -35,10 +35,21 @@ class LabActions:
 
         def done(proposal: dict | None) -> None:
             if proposal is not None and request is self.request:
-                self.task_card.show(proposal, self.task_id)
-                self._answer(ProposalDecision("approve", proposal=proposal), "you edited and approved the task")
+                self._approve_own(proposal, "you edited and approved the task")
 
         self.app.push_screen(ProposalModal(self.task_card.proposal or {}, self.app.observation_for_person), done)
+
+    def _approve_own(self, proposal: dict, note: str) -> None:
+        """Run the person's task instead of the proposal: shown in the task card and named in the Runs screen's
+        live history (which has only the curriculum's proposal until the task finishes)."""
+        self.task_card.show(proposal, self.task_id)
+        task_id = self.task_id
+        if self.app.answer(ProposalDecision("approve", proposal=proposal)):
+            history = getattr(self.app, "history", None)
+            if history is not None and task_id is not None:
+                history.approved(task_id, proposal)
+            self.log_view.info(note)
+            self.request_done()
 
     def derive_context(self) -> Any:
         """What turning typed text into checks needs: the world as the lab sees it, the tasks already done,
@@ -61,11 +72,9 @@ class LabActions:
 
         def done(proposal: dict | None) -> None:
             if proposal is not None and request is self.request:
-                self.task_card.show(proposal, self.task_id)
                 origin = CRITIC_ONLY if not proposal.get("checks") else ORIGIN_TEXT.get(
                     str(proposal.get("checks_origin")), "")
-                self._answer(ProposalDecision("approve", proposal=proposal),
-                             "you set your own task" + (f" ({origin})" if origin else ""))
+                self._approve_own(proposal, "you set your own task" + (f" ({origin})" if origin else ""))
 
         self.app.push_screen(TaskTextModal(self.derive_context()), done)
 
