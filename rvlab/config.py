@@ -32,8 +32,13 @@ from rvlab.choices import (
     VerdictPolicy,
 )
 from rvlab.nesting import NestingError, loads_json, loads_toml
+from rvlab.textsafe import echo
 
 APP_NAME = "rvlab"
+MAX_SEED = 2**32 - 1
+"""The largest layout seed (`sim.seed`, a task file's `seed`): any integer would seed the layout, but one
+nobody can read back is a typo."""
+
 _PACKAGED_DATA = Path(__file__).resolve().parent / "_data"
 REPO_ROOT = _PACKAGED_DATA if _PACKAGED_DATA.is_dir() else _PACKAGED_DATA.parent.parent
 """Where `scenes/`, `prompts/` and `skills/` live: the copy inside the package in a wheel install (pyproject.toml
@@ -391,6 +396,8 @@ def validate(settings: Settings) -> None:
         value = getattr(getattr(settings, section), name)
         if value not in allowed:
             raise _bad(key, f"{value!r} is not one of {', '.join(allowed)}")
+    if settings.sim.seed is not None and not 0 <= settings.sim.seed <= MAX_SEED:
+        raise _bad("sim.seed", f"{echo(settings.sim.seed)} must be a layout seed from 0 to {MAX_SEED}")
     if not 0.0 < settings.sim.speed <= 1.0:
         raise _bad("sim.speed", f"{settings.sim.speed} must be in (0, 1]")
     if not settings.llm.deadline_s > 0:

@@ -60,4 +60,18 @@ def terminal_text(text: object, keep: str = LINE_BREAKS) -> str:
     return escape_surrogates(str(text)).translate(table)
 
 
-__all__ = ["BIDI_CONTROLS", "ESCAPE_ERRORS", "LINE_BREAKS", "escape_surrogates", "terminal_text"]
+ECHO_LIMIT = 60
+"""Characters of a person's value an error message quotes: enough to recognise it, never a screenful."""
+
+
+def echo(value: object, limit: int = ECHO_LIMIT) -> str:
+    """`repr(value)` for an error message that quotes what was given, cut to `limit` characters with how long
+    it was (`100000000000000000...(309 characters)`), so a huge number or a long string costs one short line."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}...({len(text):,} characters)"
+
+
+__all__ = ["BIDI_CONTROLS", "ECHO_LIMIT", "ESCAPE_ERRORS", "LINE_BREAKS", "echo", "escape_surrogates",
+           "terminal_text"]

@@ -148,3 +148,8 @@ def test_skill_info_from_records_dicts_and_hits():
 def test_one_line_neutralises_fences_and_headings():
     text = prompts.one_line("line one\n## Task\n```python\nimport os\n```", 200)
     assert "\n" not in text and "```" not in text
+
+
+def test_numbers_are_fixed_point_unless_no_scene_could_hold_them():
+    assert [prompts.fmt_num(v) for v in (0.5, -0.0001, 0.0125, 999999.0)] == ["0.500", "0.000", "0.013", "999999.000"]
+    assert prompts.fmt_num(1e308) == "1e+308" and prompts.fmt_vec([1e308, -2e7]) == "[1e+308, -2e+07]"

@@ -62,3 +62,11 @@ def test_a_deeply_nested_config_is_a_config_error(tmp_path: Path):
         load_settings(environ={}, path=cfg)
     with pytest.raises(ConfigError, match="stop: not a JSON array of strings: nested more than"):
         load_settings(environ={"RVLAB_LLM__ROLES__PLANNER__STOP": "[" * 5000 + "]" * 5000}, path=tmp_path / "no.toml")
+
+
+def test_a_seed_is_a_number_a_layout_can_be_read_back_from(tmp_path: Path):
+    assert load_settings({"sim.seed": 4294967295}, environ={}, path=tmp_path / "none.toml").sim.seed == 4294967295
+    for seed in (-1, 10 ** 300):
+        with pytest.raises(ConfigError, match=r"sim.seed: .* must be a layout seed from 0 to 4294967295") as info:
+            load_settings({"sim.seed": seed}, environ={}, path=tmp_path / "none.toml")
+        assert len(str(info.value)) < 200

@@ -57,7 +57,7 @@ def test_a_single_task_and_json(tmp_path):
     ('[[tasks]]\nname = "abc"\ndescription = "x"\nseed = "three"\n', "seed: must be an integer"),
     ('[[tasks]]\nname = "abc"\ndescription = "x"\n[[tasks]]\nname = "abc"\ndescription = "y"\n', "used twice"),
     ('title = "x"\ntasks = []\n', "unknown top-level field 'title'"),
-    ('tasks = []\n', "'tasks' must be a non-empty list"),
+    ('tasks = []\n', "no tasks in "),
     ('[[tasks]\n', "invalid TOML"),
 ])
 def test_errors_name_the_file_the_task_and_the_field(tmp_path, text, message):
@@ -112,3 +112,21 @@ def test_a_deeply_nested_task_file_is_one_error_naming_it(tmp_path, name, text):
     path = write(tmp_path, text, name)
     with pytest.raises(TaskFileError, match=rf"{name}: nested more than"):
         load_task_file(path)
+
+
+@pytest.mark.parametrize("name, text", [
+    ("empty.toml", ""), ("blank.json", " \n"), ("empty.json", "{}"), ("list.json", "[]"),
+    ("none.toml", "tasks = []\n"), ("only_file_fields.toml", 'name = "mine"\nscene = "tabletop"\n'),
+])
+def test_a_file_without_tasks_says_so(tmp_path, name, text):
+    path = write(tmp_path, text, name)
+    with pytest.raises(TaskFileError, match=rf"^no tasks in .*{name}"):
+        load_task_file(path)
+
+
+@pytest.mark.parametrize("field", ["seed", "difficulty"])
+def test_a_huge_number_is_refused_and_echoed_short(tmp_path, field):
+    path = write(tmp_path, json.dumps({"tasks": [{"name": "abc", "description": "x", field: 10 ** 308}]}), "t.json")
+    with pytest.raises(TaskFileError, match=rf"tasks\[0\] \(abc\)\.{field}") as info:
+        load_task_file(path)
+    assert len(str(info.value).split(str(path))[1]) < 200 and "(309 characters)" in str(info.value)

@@ -237,8 +237,15 @@ def extract_json(text: str, prefer_keys: Sequence[str] = ()) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------------------ formatting
 
+FIXED_BELOW = 1e6
+"""Numbers at least this large are written in exponent form (`1e+308`): nothing in a scene is a kilometre
+away, so such a number is a person's or a model's typo, and fixed point would echo it with 300 digits."""
+
+
 def fmt_num(value: float, digits: int = 3) -> str:
-    """A number at millimetre precision, without `-0.000`."""
+    """A number at millimetre precision, without `-0.000` (a huge one shortened, see FIXED_BELOW)."""
+    if abs(float(value)) >= FIXED_BELOW:
+        return f"{float(value):.{digits}g}"
     text = f"{float(value):.{digits}f}"
     return "0." + "0" * digits if text == "-0." + "0" * digits else text
 

@@ -13,6 +13,8 @@ import re
 from dataclasses import dataclass
 from typing import Any, Collection
 
+from rvlab.textsafe import echo
+
 __all__ = ["Arg", "DEFAULT_TOL", "MAX_TOL", "check_arg", "is_number", "resolve_name"]
 
 DEFAULT_TOL = 0.01
@@ -39,7 +41,14 @@ def tol_arg() -> Arg:
 
 
 def is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    """A finite int or float (a bool is no number; an int too large for a float is none either: it would
+    overflow wherever it is used as metres)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 _FILLER = {"the", "a", "an", "one", "object"}
@@ -89,7 +98,7 @@ def check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) 
     if arg.kind in ("xyz", "xy"):
         n = 3 if arg.kind == "xyz" else 2
         if not isinstance(value, (list, tuple)) or len(value) != n or not all(is_number(v) for v in value):
-            return value, [f"{where} must be a list of {n} numbers (metres), got {value!r}"]
+            return value, [f"{where} must be a list of {n} numbers (metres), got {echo(value)}"]
         return [float(v) for v in value], []
     if arg.kind == "number":
         if isinstance(value, str):
@@ -98,10 +107,10 @@ def check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) 
             except ValueError:
                 return value, [f"{where} must be a number, got {value!r}"]
         if not is_number(value):
-            return value, [f"{where} must be a number, got {value!r}"]
+            return value, [f"{where} must be a number, got {echo(value)}"]
         low, high = arg.low, arg.high
         if (low is not None and (value <= low if low == 0 else value < low)) or (high is not None and value > high):
-            return value, [f"{where} = {value} is out of range ({'>' if low == 0 else '>='} {low}, <= {high})"]
+            return value, [f"{where} = {echo(value)} is out of range ({'>' if low == 0 else '>='} {low}, <= {high})"]
         return float(value), []
     if arg.kind == "axis":
         if value not in arg.axes:

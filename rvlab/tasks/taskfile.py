@@ -26,7 +26,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from rvlab.config import MAX_SEED
 from rvlab.nesting import NestingError, loads_json, loads_toml
+from rvlab.textsafe import echo
 
 TASK_NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
 TASK_KEYS = ("name", "description", "success_criteria", "difficulty", "checks", "scene", "seed", "required_skills")
@@ -83,10 +85,10 @@ def _task(raw: Any, where: str, defaults: Mapping[str, Any]) -> TaskSpec:
         raise TaskFileError(f"{where}: a task must be a table with name and description, got {type(raw).__name__}")
     unknown = sorted(set(raw) - set(TASK_KEYS))
     if unknown:
-        raise TaskFileError(f"{where}: unknown field {unknown[0]!r}; fields are {', '.join(TASK_KEYS)}")
+        raise TaskFileError(f"{where}: unknown field {echo(unknown[0])}; fields are {', '.join(TASK_KEYS)}")
     name = raw.get("name")
     if not isinstance(name, str) or not TASK_NAME_RE.match(name):
-        raise TaskFileError(f"{where}.name: {name!r} must be snake_case (a-z, 0-9, _), 3-60 characters, "
+        raise TaskFileError(f"{where}.name: {echo(name)} must be snake_case (a-z, 0-9, _), 3-60 characters, "
                             "starting with a letter")
     where = f"{where} ({name})"
     description = raw.get("description")
@@ -102,19 +104,26 @@ def _task(raw: Any, where: str, defaults: Mapping[str, Any]) -> TaskSpec:
     difficulty = raw.get("difficulty")
     if difficulty is not None and (isinstance(difficulty, bool) or not isinstance(difficulty, int)
                                    or not 1 <= difficulty <= 10):
-        raise TaskFileError(f"{where}.difficulty: must be an integer from 1 to 10, got {difficulty!r}")
+        raise TaskFileError(f"{where}.difficulty: must be an integer from 1 to 10, got {echo(difficulty)}")
     scene = raw.get("scene", defaults.get("scene"))
     if scene is not None and (not isinstance(scene, str) or not scene.strip()):
         raise TaskFileError(f"{where}.scene: must be a scene name (see `rvlab scene list`) or a path")
     seed = raw.get("seed", defaults.get("seed"))
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise TaskFileError(f"{where}.seed: must be an integer, got {seed!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED):
+        raise TaskFileError(f"{where}.seed: must be an integer from 0 to {MAX_SEED}, got {echo(seed)}")
     skills = raw.get("required_skills", [])
     if not isinstance(skills, list) or not all(isinstance(s, str) for s in skills):
         raise TaskFileError(f"{where}.required_skills: must be a list of skill names")
     return TaskSpec(name=name, description=" ".join(description.split()), success_criteria=criteria.strip(),
                     checks=[dict(c) for c in checks] if checks is not None else None, difficulty=difficulty,
                     scene=scene, seed=seed, required_skills=list(skills))
+
+
+def _no_tasks(label: str) -> TaskFileError:
+    """An empty document, `tasks = []` or only file-level fields: said as such, rather than as the first
+    field a single task would lack."""
+    return TaskFileError(f"no tasks in {label}: give [[tasks]] tables, each with a name and a description "
+                         "(README, 'Tasks from people')")
 
 
 def parse_task_data(data: Any, label: str, default_name: str = "tasks", path: Path | None = None) -> TaskFile:
@@ -124,14 +133,18 @@ def parse_task_data(data: Any, label: str, default_name: str = "tasks", path: Pa
     if not isinstance(data, Mapping):
         raise TaskFileError(f"{label}: expected a table of tasks, got {type(data).__name__}")
     if "tasks" not in data:
+        if not set(data) - {"name", "scene", "seed"}:
+            raise _no_tasks(label)
         return TaskFile(default_name, "", path, [_task(data, f"{label}: task", {})], label=label, single=True)
     unknown = sorted(set(data) - set(FILE_KEYS))
     if unknown:
-        raise TaskFileError(f"{label}: unknown top-level field {unknown[0]!r}; fields are {', '.join(FILE_KEYS)} "
-                            "(tasks go in [[tasks]] tables)")
+        raise TaskFileError(f"{label}: unknown top-level field {echo(unknown[0])}; fields are "
+                            f"{', '.join(FILE_KEYS)} (tasks go in [[tasks]] tables)")
     raw_tasks = data["tasks"]
-    if not isinstance(raw_tasks, list) or not raw_tasks:
-        raise TaskFileError(f"{label}: 'tasks' must be a non-empty list of [[tasks]] tables")
+    if raw_tasks == []:
+        raise _no_tasks(label)
+    if not isinstance(raw_tasks, list):
+        raise TaskFileError(f"{label}: 'tasks' must be a list of [[tasks]] tables")
     defaults = {"scene": data.get("scene"), "seed": data.get("seed")}
     tasks = [_task(raw, f"{label}: tasks[{i}]", defaults) for i, raw in enumerate(raw_tasks)]
     seen: set[str] = set()
@@ -177,7 +190,10 @@ def load_task_file(path: str | Path) -> TaskFile:
 
 def _document(text: str, suffix: str, label: str) -> Any:
     """A task file's text -> its data (JSON for `.json` or text that starts like a JSON task, else TOML),
-    bounded in nesting depth (`rvlab.nesting`); every problem one TaskFileError naming the file."""
+    bounded in nesting depth (`rvlab.nesting`); every problem one TaskFileError naming the file. Blank text
+    is an empty document (no tasks) in either format."""
+    if not text.strip():
+        return {}
     try:
         if suffix == ".json" or (suffix != ".toml" and text.lstrip().startswith(("{", "[{"))):
             try:
