@@ -165,6 +165,14 @@ def exit_status(summary: Mapping[str, Any], min_success: float = 0.0) -> tuple[i
     return 0, ""
 
 
+def resume_command(run_dir: Path) -> str:
+    """The command that continues an interrupted run (its recorded settings come with it, so nothing else is
+    needed), quoted for a POSIX shell."""
+    import shlex
+
+    return f"rvlab --auto --resume {shlex.quote(str(run_dir))}"
+
+
 def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None = None, err: TextIO | None = None,
                  resume: str | None = None, overrides: Mapping[str, Any] | None = None,
                  given: list[Any] | None = None) -> int:
@@ -234,7 +242,8 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
             return 1
     except KeyboardInterrupt:
         session.loop.cancel()
-        print("rvlab: interrupted; the world was restored and the library is consistent", file=err)
+        print("rvlab: interrupted; the world was restored and the library is consistent; to go on: "
+              f"{resume_command(session.recorder.dir)}", file=err)
         return 130
     finally:
         composed = library_composition(session.library)

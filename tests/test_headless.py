@@ -127,3 +127,45 @@ def test_the_real_process_prints_one_json_summary_naming_its_run_directory(tmp_p
     run_dir = Path(summary["run_dir"])
     assert run_dir.parent == tmp_path / "home" / "runs" and run_dir.name == summary["run_id"]
     assert (run_dir / "events.jsonl").is_file()
+
+
+def test_ctrl_c_exits_130_and_prints_the_command_that_resumes_the_run(tmp_path):
+    import shlex
+    import signal
+    import time
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")} | {"RVLAB_CONFIG": os.devnull}
+    home = ["--home", str(tmp_path / "home")]
+    proc = subprocess.Popen([sys.executable, "-m", "rvlab", *home, "--auto", "--llm", "scripted", "--tasks", "3"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    lines = []
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:  # interrupt once the first task is under way
+        line = proc.stderr.readline()
+        lines.append(line)
+        if "[task 1]" in line or not line:
+            break
+    proc.send_signal(signal.SIGINT)
+    _, rest = proc.communicate(timeout=120)
+    assert proc.returncode == 130, "".join(lines) + rest
+    resume = [line for line in rest.splitlines() if "rvlab --auto --resume " in line]
+    assert len(resume) == 1, rest
+    command = shlex.split(resume[0].split("to go on: ", 1)[1])
+    assert command[:3] == ["rvlab", "--auto", "--resume"] and Path(command[3]).parent == tmp_path / "home" / "runs"
+    # as printed (no --home): the run directory carries its settings
+    again = subprocess.run([sys.executable, "-m", "rvlab", *command[1:], "--tasks", "1", "--json"],
+                           capture_output=True, text=True, timeout=300, env=env)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert json.loads(again.stdout)["run_dir"] == command[3]  # the same run, continued
+
+
+def test_a_run_warns_once_per_damaged_skill_before_its_first_task(tmp_path, rvlab, embedder):
+    code, _, err = rvlab(tmp_path, "skills", "list")  # a new home: the seed skills
+    assert code == 0, err
+    code_file = tmp_path / "library" / "skills" / "approach_object" / "v1.py"
+    code_file.write_text(code_file.read_text()[:40])  # truncated: no longer what was stored
+    code, out, err = rvlab(tmp_path, "--auto", "--llm", "scripted", "--tasks", "1", "--no-store")
+    assert code == 0, err[-2000:]
+    warnings = [line for line in err.splitlines() if line.startswith("rvlab: warning: approach_object@1")]
+    assert len(warnings) == 1 and "rvlab skills doctor" in warnings[0]
+    assert err.index(warnings[0]) < err.index("run directory:")  # said before the first task
