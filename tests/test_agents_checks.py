@@ -185,3 +185,16 @@ def test_object_names_written_as_words_resolve_to_the_one_scene_object():
     assert out[1]["objs"] == ["cube_green", "cylinder_red"]
     _, problems = ck.validate_checks([{"check": "in_box", "obj": "red"}], objects)  # two red objects: not guessed
     assert "unknown object 'red'" in problems[0]
+
+
+def test_identical_checks_are_kept_once_and_their_count_is_capped():
+    objects = ["cube_red", "cube_blue"]
+    same = {"check": "in_box", "obj": "cube_red"}
+    alias = {"predicate": "in_box", "object": "cube_red", "tol": 0.01}  # the same check once normalised
+    out, problems = ck.validate_checks([same] * 3000 + [alias, {"check": "in_box", "obj": "cube_blue"}], objects)
+    assert problems == [] and [c["obj"] for c in out] == ["cube_red", "cube_blue"]
+    distinct = [{"check": "near_xy", "obj": "cube_red", "xy": [0.3 + i / 10_000, 0.0]} for i in range(20_000)]
+    out, problems = ck.validate_checks(distinct[:ck.MAX_CHECKS], objects)
+    assert problems == [] and len(out) == ck.MAX_CHECKS
+    out, problems = ck.validate_checks(distinct, objects)
+    assert len(problems) == 1 and str(ck.MAX_CHECKS) in problems[0] and len(problems[0]) < 200

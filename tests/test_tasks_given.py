@@ -27,6 +27,28 @@ def test_given_checks_are_validated_against_the_scene():
     assert unknown.proposal is None and "cube_pink" in unknown.problems[0]
 
 
+def test_given_duplicate_checks_run_once():
+    same = {"check": "on_top", "a": "cube_yellow", "b": "cube_blue"}
+    given = prepare(TaskSpec("yellow_up", "Stack cube_yellow on cube_blue.", checks=[same] * 3000), OBS)
+    assert given.proposal is not None and len(given.proposal.checks) == 1
+
+
+def test_a_task_file_with_too_many_checks_is_one_short_error(tmp_path):
+    import pytest
+
+    from rvlab.agents.checks import MAX_CHECKS
+    from rvlab.tasks.given import load_runnable
+    from rvlab.tasks.taskfile import TaskFileError
+
+    checks = ", ".join(f'{{check = "near_xy", obj = "cube_red", xy = [{0.3 + i / 100_000:.5f}, 0.0]}}'
+                       for i in range(20_000))
+    path = tmp_path / "many.toml"
+    path.write_text(f'[[tasks]]\nname = "many_checks"\ndescription = "x"\nchecks = [{checks}]\n')
+    with pytest.raises(TaskFileError, match=rf"many_checks\)\.checks: more than {MAX_CHECKS}") as info:
+        load_runnable(path, "tabletop")
+    assert len(str(info.value)) < 300
+
+
 def test_phrase_rules_cover_common_phrasings_without_an_llm():
     given = prepare(TaskSpec("blue_in_box", "Put the blue cube in the box"), OBS)
     assert given.checks_origin == "phrase_rules" and given.calls == []

@@ -86,3 +86,83 @@ async def test_a_scene_that_does_not_load_is_refused_with_its_reason(tmp_path, m
         await wait_for(pilot, lambda: any("nothing to save" in n.message for n in app._notifications),
                        what="the notice")
         assert not (tmp_path / "rvlab.toml").exists()
+
+
+@async_test
+async def test_rows_sit_under_their_rvlab_toml_table_headers(tmp_path):
+    app, _ = make_app(tmp_path, autostart=False)
+    async with app.run_test(size=SIZE) as pilot:
+        screen = await _open(pilot, app)
+        headers = [str(label.render()) for label in screen.query(".settings-section")]
+        for table in ("[llm]", "[sim]", "[sandbox]", "[loop]", "[library]", "[eval]", "[llm.roles.planner]"):
+            assert table in headers, headers
+        # the two `retries` rows are told apart by the header above each
+        order = [w.id for w in screen.query(".settings-section, .settings-value")]
+        assert order.index("section-set-llm") < order.index("set-llm__retries") < order.index("section-set-loop") \
+            < order.index("set-loop__retries")
+
+
+@async_test
+async def test_a_scripted_backend_asks_no_model_server_until_asked(tmp_path):
+    from fake_ollama import FakeOllama
+
+    with FakeOllama(models=["qwen2.5-coder:1.5b"]) as fake:
+        app, _ = make_app(tmp_path, autostart=False)  # backend "scripted", as `--llm scripted` gives
+        app.settings.llm.ollama_host = fake.url
+        async with app.run_test(size=SIZE) as pilot:
+            screen = await _open(pilot, app)
+            models = screen.query_one("#settings-models")
+            await wait_for(pilot, lambda: "no model server is asked" in str(models.render()), what="the notice")
+            assert fake.received == []
+            await pilot.press("ctrl+l")  # asked: now the server is
+            await wait_for(pilot, lambda: "qwen2.5-coder:1.5b" in str(models.render()), what="the models")
+            assert [r.path for r in fake.received] and all(r.path.startswith("/api") for r in fake.received)
+
+
+@async_test
+async def test_tab_skips_secret_fields_and_shows_where_it_is(tmp_path):
+    app, _ = make_app(tmp_path, autostart=False)
+    async with app.run_test(size=SIZE) as pilot:
+        screen = await _open(pilot, app)
+        reached = []
+        for _ in range(len(setting_fields()) + 2):
+            await pilot.press("tab")
+            reached.append(app.focused.id)
+        secrets = {f"set-{f.key.replace('.', '__')}" for f in setting_fields() if f.secret}
+        assert secrets and not secrets & set(reached)
+        assert "set-llm__openai_base_url" in reached and "set-llm__timeout_s" in reached
+        # the focused field is drawn differently from the others
+        model, host = screen.query_one("#set-llm__model", Input), screen.query_one("#set-llm__ollama_host", Input)
+        model.focus()
+        await wait_for(pilot, lambda: model.styles.background != host.styles.background, what="the focus colour")
+        # a click edits a secret on purpose
+        key = screen.query_one("#set-llm__openai_api_key", Input)
+        key.scroll_visible(animate=False)
+        await pilot.pause()
+        await pilot.click("#set-llm__openai_api_key")
+        await wait_for(pilot, lambda: app.focused is key, what="the secret field focused by a click")
+
+
+@async_test
+async def test_the_filter_narrows_the_rows_and_esc_brings_them_back(tmp_path):
+    app, _ = make_app(tmp_path, autostart=False)
+    async with app.run_test(size=SIZE) as pilot:
+        screen = await _open(pilot, app)
+        assert app.focused.id == "settings-filter"  # type to filter at once, as on the Skills screen
+        await pilot.press(*"retries")
+        shown = {w.id for w in screen.query(".settings-value") if w.display}
+        assert {"set-llm__retries", "set-loop__retries"} <= shown
+        assert all("retries" in i for i in shown) and "set-llm__model" not in shown
+        sections = {w.id for w in screen.query(".settings-section") if w.display}
+        assert "section-set-llm" in sections and "section-set-loop" in sections
+        assert "section-set-sandbox" not in sections
+        assert f"{len(shown)} of {len(setting_fields())} settings match" in str(
+            screen.query_one("#settings-status").render())
+        await pilot.press("escape")  # clears the filter; a second esc would go back to the lab
+        assert app.current_mode == "settings"
+        assert all(w.display for w in screen.query(".settings-value"))
+        assert app.focused is None
+        await pilot.press("slash")  # comes back to the filter
+        assert app.focused.id == "settings-filter" and screen.query_one("#settings-filter", Input).value == ""
+        await pilot.press("escape", "escape")
+        assert app.current_mode == "lab"

@@ -21,6 +21,7 @@ names callers use from there (`CheckError`, `half_extents_xy`, `AXES`) are re-ex
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from typing import Any, Callable, Collection, Mapping, Sequence
 
@@ -30,7 +31,7 @@ from rvlab.goals.geometry import AXES, CheckError, half_extents_xy
 from rvlab.goals.predicates import ALIASES, CheckResult
 
 __all__ = ["AXES", "ALIASES", "Arg", "CHECK_SCHEMA", "CheckError", "CheckResult", "DEFAULT_TOL", "MAX_TOL", "PREDICATES",
-           "Predicate", "all_passed", "evaluate", "evaluate_all", "format_results", "half_extents_xy", "moved_objects",
+           "MAX_CHECKS", "Predicate", "all_passed", "evaluate", "evaluate_all", "format_results", "half_extents_xy", "moved_objects",
            "normalize_check", "predicate_schema", "resolve_name", "validate_checks", "vocabulary_text"]
 
 Obs = Mapping[str, Any]
@@ -66,13 +67,37 @@ def normalize_check(check: Any, objects: Collection[str] | None = None) -> tuple
     return registry.normalize(check, objects)
 
 
+MAX_CHECKS = 64
+"""Distinct checks one task may have. The biggest task anywhere (suites, ladder) has under 20; every check is
+prompt text on every attempt, so 20,000 of them cost over a million tokens for nothing a check could add."""
+
+
+def _check_key(check: Any) -> str:
+    """What makes two checks the same check: equal JSON (key order aside)."""
+    return json.dumps(check, sort_keys=True, default=repr)
+
+
 def validate_checks(checks: Any, objects: Collection[str] | None = None) -> tuple[list[dict[str, Any]], list[str]]:
-    """Normalise a list of checks; problems are prefixed with the check's index."""
+    """Normalise a list of checks; problems are prefixed with the check's index. A check identical to an
+    earlier one (as given, or once normalised) is dropped: it can change no verdict, only cost tokens. More
+    than MAX_CHECKS distinct checks is one problem, found without normalising the rest."""
     if not isinstance(checks, list):
         return [], [f"'checks' must be a list of check objects, got {type(checks).__name__}"]
     out, problems = [], []
+    seen, kept = set(), set()  # checks as given, and once normalised
     for i, check in enumerate(checks):
+        raw = _check_key(check)
+        if raw in seen:
+            continue
+        seen.add(raw)
         normalised, ps = normalize_check(check, objects)
+        key = _check_key(normalised)
+        if not ps and key in kept:
+            continue
+        kept.add(key)
+        if len(out) == MAX_CHECKS:
+            return out, [f"checks: more than {MAX_CHECKS} distinct checks ({len(checks):,} given); a task has at "
+                         f"most {MAX_CHECKS}"]
         out.append(normalised)
         problems += [f"checks[{i}]: {p}" for p in ps]
     return out, problems

@@ -68,6 +68,7 @@ RUNS_BINDINGS = [
 
 SETTINGS_BINDINGS = [
     Binding("escape", "back", "back", id="settings.back"),
+    Binding("slash", "focus_filter", "filter", id="settings.filter"),
     Binding("ctrl+s", "apply", "apply", id="settings.apply", priority=True),
     Binding("ctrl+w", "save", "save to rvlab.toml", id="settings.save", priority=True),
     Binding("ctrl+l", "list_models", "list models", id="settings.models"),

@@ -1,7 +1,12 @@
 """Settings: every setting rvlab.toml accepts (the fields come from `rvlab.config`'s dataclasses, see
-`rvlab.tui.settings_fields`), grouped as the file's tables. Apply (ctrl+s) uses them from the next run; save
-(ctrl+w) also writes to rvlab.toml what the person changed in the lab, and nothing else: not the defaults,
-not one-off flags such as --llm."""
+`rvlab.tui.settings_fields`), grouped under the file's table headers ([llm], [loop]…: several tables have a
+`retries` or a `model`). Apply (ctrl+s) uses them from the next run; save (ctrl+w) also writes to rvlab.toml
+what the person changed in the lab, and nothing else: not the defaults, not one-off flags such as --llm.
+
+The filter (/) narrows the rows to the keys containing its words. The Ollama server is asked for its models
+only when the backend may use it (ollama, auto) or the person asks (ctrl+l): `--llm scripted` sends nothing
+to any host. Secret fields (API keys) are left out of Tab's round, so typing never lands unseen in one; a
+click edits them."""
 
 from __future__ import annotations
 
@@ -11,6 +16,7 @@ from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.containers import Grid, VerticalScroll
+from textual.events import Click
 from textual.screen import Screen
 from textual.suggester import SuggestFromList
 from textual.widget import Widget
@@ -40,15 +46,50 @@ def key_of(widget_id: str) -> str:
     return widget_id.removeprefix("set-").replace("__", ".")
 
 
+PROBED_BACKENDS = ("ollama", "auto")
+"""Backends that may talk to the Ollama server: only for these does opening Settings ask it for its models."""
+
+
+class SecretInput(Input):
+    """A masked field (an API key) outside Tab's round: typed text is invisible, so it is edited only on
+    purpose, by a click; it leaves the round again when focus moves on."""
+
+    def on_mount(self) -> None:
+        self.can_focus = False
+
+    def on_click(self, event: Click) -> None:
+        if not self.has_focus:
+            self.can_focus = True
+            self.focus()
+
+    def on_blur(self) -> None:
+        self.can_focus = False
+
+
 def field_widget(field: SettingField, value: Any) -> Widget:
     if field.choices or field.base is bool:
         options = [(c, c) for c in field.choices] if field.choices else [("true", True), ("false", False)]
         return Select(options, value=value, allow_blank=False, id=wid(field.key), compact=True,
-                      tooltip=HELP.get(field.key))
+                      tooltip=HELP.get(field.key), classes="settings-value")
     kind = "integer" if field.base is int else "number" if field.base is float else "text"
     placeholder = HELP.get(field.key, "(none)" if field.optional else "")
-    return Input(as_text(field, value), type=kind, password=field.secret, placeholder=placeholder,
-                 id=wid(field.key), compact=True, tooltip=HELP.get(field.key))
+    if field.secret:
+        return SecretInput(as_text(field, value), password=True, id=wid(field.key), compact=True,
+                           placeholder="secret, hidden as you type: click to set", classes="settings-value",
+                           tooltip="not in Tab's round: click to edit")
+    return Input(as_text(field, value), type=kind, placeholder=placeholder, id=wid(field.key), compact=True,
+                 tooltip=HELP.get(field.key), classes="settings-value")
+
+
+def section_title(section: str) -> Text:
+    """The rvlab.toml table a row belongs to, as the file writes it (plain text: `[llm]` is not markup)."""
+    return Text("top level (no table)" if section == "general" else f"[{section}]")
+
+
+def matches(field: SettingField, words: list[str]) -> bool:
+    """Whether a row stays under the filter: every word in its dotted key or its help text."""
+    hay = f"{field.key} {HELP.get(field.key, '')}".lower()
+    return all(w in hay for w in words)
 
 
 def _scene_names() -> list[str]:
@@ -70,6 +111,8 @@ class SettingsScreen(Screen):
     def compose(self) -> ComposeResult:
         s: Settings = self.app.settings
         yield Static("settings", id="settings-status", classes="screen-status")
+        yield Input(placeholder="filter: type words of a setting's name (e.g. retries, planner model), / comes "
+                    "back here", id="settings-filter", compact=True)
         with VerticalScroll(id="settings-form"):
             yield Static("", id="settings-problems", classes="dialog-help")
             yield Static("", id="settings-models", classes="dialog-help")
@@ -77,24 +120,70 @@ class SettingsScreen(Screen):
             for f in setting_fields():
                 sections.setdefault(f.section, []).append(f)
             for section, fields in sections.items():
-                yield Label(f"[{section}]", classes="settings-section")
-                with Grid(classes="settings-grid"):
+                yield Label(section_title(section), classes="settings-section", id=f"section-{wid(section)}")
+                with Grid(classes="settings-grid", id=f"grid-{wid(section)}"):
                     for f in fields:
-                        yield Label(f.name, classes="settings-label")
+                        yield Label(f.name, classes="settings-label", id=f"label-{wid(f.key)}")
                         yield field_widget(f, get_value(s, f.key))
         yield Footer()
 
     def on_mount(self) -> None:
-        self.say("ctrl+s applies from the next run (ctrl+n starts one) · ctrl+w also saves to rvlab.toml · "
-                 "ctrl+l lists the server's models")
+        self.show_hint()
         scene = self.query_one("#" + wid("sim.scene"), Input)
         scene.suggester = SuggestFromList(_scene_names(), case_sensitive=False)
-        self.action_list_models()
+        backend = self.app.settings.llm.backend
+        if backend in PROBED_BACKENDS:
+            self.action_list_models()
+        else:
+            host = self.app.settings.llm.ollama_host
+            self.query_one("#settings-models", Static).update(Text(
+                f"backend {backend}: no model server is asked (ctrl+l asks the Ollama server at {host} for its "
+                "models)", style="italic"))
+
+    # -- filter ---------------------------------------------------------------------------------------------
+
+    def action_focus_filter(self) -> None:
+        self.query_one("#settings-filter", Input).focus()
+
+    def on_input_changed(self, event: Input.Changed) -> None:
+        if event.input.id == "settings-filter":
+            event.stop()
+            self.apply_filter(event.value)
+
+    def apply_filter(self, text: str) -> int:
+        """Show only the rows whose key (or help) holds every word of `text`, and the headers of their
+        tables; returns how many rows are shown."""
+        words = text.lower().split()
+        shown_in: dict[str, int] = {}
+        for f in setting_fields():
+            keep = matches(f, words)
+            self.query_one("#" + wid(f.key)).display = keep
+            self.query_one(f"#label-{wid(f.key)}").display = keep
+            shown_in[f.section] = shown_in.get(f.section, 0) + keep
+        for section, n in shown_in.items():
+            self.query_one(f"#section-{wid(section)}").display = n > 0
+            self.query_one(f"#grid-{wid(section)}").display = n > 0
+        total = sum(shown_in.values())
+        if words:
+            self.say(f"{total} of {len(setting_fields())} settings match “{text.strip()}” · esc clears the filter")
+        else:
+            self.show_hint()
+        return total
+
+    def show_hint(self) -> None:
+        self.say("ctrl+s applies from the next run (ctrl+n starts one) · ctrl+w also saves to rvlab.toml · "
+                 "ctrl+l lists the server's models · / filters")
 
     def say(self, text: str, style: str = "") -> None:
         self.query_one("#settings-status", Static).update(Text(text, style=style))
 
     def action_back(self) -> None:
+        """Esc: clears the filter first (so the whole form is back), then goes back to the lab."""
+        box = self.query_one("#settings-filter", Input)
+        if box.value:
+            box.value = ""
+            self.set_focus(None)
+            return
         self.app.action_show_mode("lab")
 
     # -- models ---------------------------------------------------------------------------------------------
@@ -141,7 +230,7 @@ class SettingsScreen(Screen):
     def values(self) -> dict[str, Any]:
         """What the form shows, per dotted key (text of an Input, value of a Select)."""
         out: dict[str, Any] = {}
-        for widget in self.query("Input, Select"):
+        for widget in self.query(".settings-value"):
             if widget.id and widget.id.startswith("set-"):
                 value = widget.value
                 out[key_of(widget.id)] = value.strip() if isinstance(value, str) else value
