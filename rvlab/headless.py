@@ -232,6 +232,8 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
     except (LLMError, LibraryError) as exc:
         print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1
+    for line in holder.damaged() if holder is not None else ():
+        notify(f"rvlab: warning: {line}")  # not served: the run would learn (and store) it again unawares
     try:
         print(f"run directory: {session.recorder.dir}", file=err, flush=True)
         summary = session.loop.run(n_tasks)

@@ -60,6 +60,18 @@ def test_add_writes_code_and_sidecar(lib: SkillLibrary) -> None:
     assert not list(code.parent.glob(atomic.TMP_PREFIX + "*"))
 
 
+def test_damaged_lists_each_version_that_is_not_served(lib: SkillLibrary) -> None:
+    for name in ("lift", "push", "spin", "wave"):
+        lib.add(skill(name), index=False)
+    assert lib.damaged() == []
+    (lib.root / "skills" / "lift" / "v1.py").write_text(skill("lift")[:30])  # truncated
+    (lib.root / "skills" / "push" / "v1.py").unlink()  # gone, its sidecar left
+    (lib.root / "skills" / "spin" / "v1.py").write_bytes(b"\xff\xfe")  # not text
+    lines = lib.damaged()
+    assert [line.split(":")[0] for line in lines] == ["lift@1", "push@1", "spin@1"]
+    assert all("rvlab skills doctor" in line for line in lines)
+
+
 def test_relearning_bumps_the_version_and_pins_work(lib: SkillLibrary) -> None:
     v1 = lib.add(skill("lift", "Lift v1."), index=False)
     v2 = lib.add(skill("lift", "Lift v2.", body="return 2"), index=False)

@@ -203,6 +203,29 @@ class ReadingMixin:
                 out.append(record)
         return out
 
+    def damaged(self) -> list[str]:
+        """One line per stored version that is not served, each naming `rvlab skills doctor`: code that does
+        not match its sidecar's sha256, cannot be read, or is missing beside its sidecar. A run says these
+        before its first task: otherwise it learns such a skill again as if it had never been stored."""
+        try:
+            dirs = sorted(p for p in self.skills_dir.iterdir() if p.is_dir() and valid_name(p.name))
+        except OSError:
+            return []  # no skills directory: nothing stored, nothing damaged
+        lines = []
+        for directory in dirs:
+            versions = self.versions(directory.name)
+            for version in versions:
+                try:
+                    self.load(directory.name, version)
+                except LibraryError as exc:
+                    lines.append(str(exc) if "skills doctor" in str(exc) else f"{exc}; run `rvlab skills doctor`")
+            for sidecar in sorted(directory.glob("v*.json")):
+                m = layout.VERSION_FILE_RE.match(sidecar.name)
+                if m and int(m.group(1)) not in versions:
+                    lines.append(f"{directory.name}@{m.group(1)}: its code file is missing beside {sidecar}; "
+                                 "`rvlab skills doctor` restores it from the run that produced it")
+        return lines
+
     def all_records(self) -> list[SkillRecord]:
         return [r for name in self.names() for r in self.records(name)]
 
