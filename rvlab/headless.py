@@ -228,7 +228,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
                 session.loop.given = given
     except LibraryLocked as exc:
         print(terminal_text(f"rvlab: error: {exc}"), file=err)
-        return 2
+        return exc.exit_status
     except (LLMError, LibraryError) as exc:
         print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1

@@ -139,6 +139,23 @@ def test_rm(capsys, libdir: Path) -> None:
     assert "return_home" not in [r["name"] for r in json.loads(out)["results"]]
 
 
+def test_a_library_in_use_is_exit_2_as_for_a_run(capsys, libdir: Path) -> None:
+    import subprocess
+    import sys
+
+    holder = subprocess.Popen(  # another process holding the library, as a running lab or --auto does
+        [sys.executable, "-c", "import sys; from rvlab.library.store import SkillLibrary; "
+         f"SkillLibrary({str(libdir)!r}).hold(); print('held', flush=True); sys.stdin.read()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        code, _, err = run(capsys, "skills", "rm", "return_home", "--force", "--library", str(libdir))
+    finally:
+        holder.communicate("", timeout=60)
+    assert code == 2 and "in use by another rvlab process" in err
+    assert (libdir / "skills" / "return_home" / "v1.py").exists()  # nothing removed
+
+
 def test_reindex_and_doctor(capsys, libdir: Path) -> None:
     code, out, err = run(capsys, "skills", "reindex", "--json", "--library", str(libdir))
     assert code == 0 and json.loads(out)["indexed"] == 16 and "indexed 16/16" in err

@@ -1,7 +1,8 @@
 """`rvlab skills ...`: thin handlers over SkillLibrary; output for people, or JSON with `--json`.
 
 Exit status: 0 success, 1 the operation failed (message on stderr), 2 usage errors (raised as the CLI's
-UsageError: a missing file, bad --kwargs). Progress of long work goes to stderr so stdout stays parseable.
+UsageError: a missing file, bad --kwargs) or the library in use by another process (as for `--auto`).
+Progress of long work goes to stderr so stdout stays parseable.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
-from rvlab.library.errors import InvalidSkill, LibraryError
+from rvlab.library.errors import InvalidSkill, LibraryError, LibraryLocked
 from rvlab.library.records import Provenance, SkillRecord
 from rvlab.library.store import SkillLibrary
 from rvlab.textsafe import terminal_text
@@ -58,7 +59,8 @@ def _warn_problems(lib: SkillLibrary | None) -> None:
 
 def _command(precheck: Callable[[argparse.Namespace], None] | None = None):
     """Check the arguments (usage errors before anything is touched), open the library, run the handler,
-    and turn library errors into a message with exit status 1."""
+    and turn library errors into a message with exit status 1; a library another process holds is 2, the
+    status a run gives for the same thing."""
 
     def wrap(fn: Callable[[argparse.Namespace, Any, SkillLibrary], int]) -> Handler:
         @functools.wraps(fn)
@@ -69,6 +71,9 @@ def _command(precheck: Callable[[argparse.Namespace], None] | None = None):
             try:
                 lib = SkillLibrary.from_settings(settings)
                 return fn(args, settings, lib)
+            except LibraryLocked as exc:
+                _err(str(exc))
+                return exc.exit_status
             except LibraryError as exc:
                 _err(str(exc))
                 return 1

@@ -18,6 +18,9 @@ class LibraryUnreadable(LibraryError):
 class LibraryLocked(LibraryError):
     """Another process holds the embedded Qdrant index of this library (local mode allows one at a time)."""
 
+    exit_status = 2
+    """What every command refused for it exits with (`--auto`, `skills ...`): the README's 'in use' status."""
+
 
 class IndexUnavailable(LibraryError):
     """The vector index cannot be opened or reached (corrupt local files, unreachable server)."""
