@@ -154,6 +154,15 @@ def test_returning_false_is_not_ok_and_not_restored(world, runner):
     assert result.post["ee_position"] != result.pre["ee_position"]
 
 
+@pytest.mark.parametrize("value", ['float("nan")', 'float("inf")', '[1.0, float("-inf")]',
+                                   '{"ok": True, "error": [0.1, float("nan")]}'])
+def test_a_non_finite_number_in_the_result_is_not_success(runner, value):
+    # bool(float("nan")) is True: a skill whose arithmetic went wrong must not read as ok
+    result = runner.run(f"def run(robot):\n    return {value}\n")
+    assert result.ended == "returned" and result.error is None and not result.ok
+    assert runner.run("def run(robot):\n    return {'ok': True, 'error': 0.004}\n").ok  # finite: still ok
+
+
 def test_hooks_see_logs_and_frames_in_order(runner):
     logs, frames = [], []
     source = dedent('''

@@ -7,11 +7,12 @@ pulling in process management.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 ENDINGS = (
-    "returned",  # run() returned (ok when the value is truthy)
+    "returned",  # run() returned (ok when the value is truthy and holds no NaN or infinity: `returned_ok`)
     "raised",  # skill code raised an exception (including robot API errors it did not catch)
     "compile_error",  # the source does not compile under the sandbox policy
     "step_budget",  # too many loop iterations / calls: almost always an infinite loop
@@ -21,6 +22,29 @@ ENDINGS = (
     "worker_crash",  # the worker died or broke the protocol
     "stopped",  # SandboxRunner.stop() was called
 )
+
+
+def finite(value: Any) -> bool:
+    """False when a float anywhere in `value` (nested lists, tuples, dict keys and values) is NaN or infinite.
+    Walked without recursion: a returned value may be deeply nested."""
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, float) and not math.isfinite(item):
+            return False
+        if isinstance(item, dict):
+            stack.extend(item.keys())
+            stack.extend(item.values())
+        elif isinstance(item, (list, tuple)):
+            stack.extend(item)
+    return True
+
+
+def returned_ok(value: Any) -> bool:
+    """Whether what run() returned counts as success: truthy and finite. Why finite: `bool(float("nan"))` is
+    True, so a skill whose arithmetic failed (`return dist < tol and math.nan`, `return error` with error NaN)
+    read as success; a NaN or infinity in a result is a computation gone wrong, never an achievement."""
+    return bool(value) and finite(value)
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from rvlab.config import SandboxSettings
 from rvlab.sandbox.policy import MAX_SOURCE_CHARS, skill_name_of
 from rvlab.sandbox.process import ExitInfo, WorkerLimits, WorkerPool, WorkerProcess
 from rvlab.sandbox.protocol import ProtocolError
-from rvlab.sandbox.result import ENDINGS, ErrorInfo, ExecutionResult
+from rvlab.sandbox.result import ENDINGS, ErrorInfo, ExecutionResult, returned_ok
 from rvlab.sandbox.sources import EmptySkillSource, SkillSource
 from rvlab.textsafe import escape_surrogates
 
@@ -272,7 +272,7 @@ class SandboxRunner:
             self.timings["served_until"] = t_end
         if ended not in ENDINGS:  # pragma: no cover - defensive
             ended = "worker_crash"
-        ok = ended == "returned" and bool(returned)
+        ok = ended == "returned" and returned_ok(returned)
         return ExecutionResult(
             ok=ok, returned=returned, error=error, logs=attempt.logs, pre=pre, post=post,
             sim_time_s=sim_time,
