@@ -214,8 +214,11 @@ def table_candidates(obj: str, r: Rules, place: Placement, waiting: Sequence[str
         return []
     out: list[list[float]] = []
     stay = abs(px[0] - start[0]) < SAME and abs(py[0] - start[1]) < SAME
-    if stay:  # where it stands: already clear of what it started beside
-        out.append([start[0], start[1], float(o["position"][2])])
+    if stay:  # where it stands: clear of what it started beside; it must be clear of what moved since too
+        near = np.array([(p["position"][0], p["position"][1], *footprint(p))
+                         for p in (place.obj(n) for n in place.moved if n != obj)], dtype=float).reshape(-1, 4)
+        if _clear(px[:1], py[:1], footprint(o), near)[0]:
+            out.append([start[0], start[1], float(o["position"][2])])
     for also in (waiting, ()):
         ok = _clear(px, py, half, _rects(place, obj, also))
         for x, y in _spread(px[ok], py[ok], k):

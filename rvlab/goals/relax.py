@@ -104,12 +104,13 @@ def build(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str],
     objects = obs["objects"]
     r = Relaxation()
     involved = {o for c in cons for o in c.objects() if o in objects}
+    keeps = {o: c.source for c in cons if isinstance(c, Kept) for o in c.objs}  # still because a check says so
     for o in involved:
         pos = objects[o]["position"]
         if o not in movable:
             for axis in "xyz":
-                r.upper((o, axis), pos[AXES[axis]], -1)
-                r.lower((o, axis), pos[AXES[axis]], -1)
+                r.upper((o, axis), pos[AXES[axis]], keeps.get(o, -1))
+                r.lower((o, axis), pos[AXES[axis]], keeps.get(o, -1))
             continue
         r.lower((o, "x"), WORKSPACE_X[0], -1)
         r.upper((o, "x"), WORKSPACE_X[1], -1)

@@ -8,9 +8,10 @@ constraints (rvlab.goals.constraints, declared by rvlab.goals.predicates), and
 1. a sound relaxation (rvlab.goals.relax) proves the goal impossible when it is, naming the checks in conflict;
 2. every object a check names and none keeps is a variable; the rest stay where they are;
 3. a fixed coordinate travels along equalities (resting on one support, aligned) to the objects they tie;
-4. objects are decided in dependency order (supports first, then the most anchored and most related), each over
-   its levels (table, box, on a decided support) and its candidate centres (rvlab.goals.candidates: fixed by
-   what is decided, free coordinates on free reachable table spots keeping the fingers' clearance);
+4. objects are decided in dependency order (named supports first, then the most anchored and most related),
+   each over its levels (table, box, on a support: a decided one, or one decided there and then, under it) and
+   its candidate centres (rvlab.goals.candidates: fixed by what is decided, bounded by orders, free
+   coordinates on free reachable table spots keeping the fingers' clearance);
 5. each candidate is judged by the goal's own checks that can be judged by then, with margins
    (`GoalPredicate.tightened`), and the search backtracks;
 6. the moves are ordered (rvlab.goals.sequence: supports first, parking when targets block).
@@ -33,7 +34,7 @@ from rvlab.goals.geometry import AXES, CheckError
 from rvlab.goals.observe import moved_to
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
 from rvlab.goals.sequence import Move, order_moves
-from rvlab.goals.state import Placement
+from rvlab.goals.state import Placement, footprint
 
 __all__ = ["Goal", "Move", "Solution", "solve"]
 
@@ -101,7 +102,9 @@ def _levels(obj: str, goal: Goal, obs: Obs) -> list[Level]:
         asked.append(("table", ()))
     if asked:
         return asked
-    others: list[Level] = [("on", (o,)) for o in obs["objects"] if o != obj]
+    # a flat top carries better than a round one: box-shaped supports are tried first
+    others: list[Level] = [("on", (o,)) for o in sorted((o for o in obs["objects"] if o != obj),
+                                                        key=lambda o: obs["objects"][o].get("shape") != "box")]
     return [("table", ())] + ([("box", ())] if obs.get("box") else []) + others
 
 
@@ -134,8 +137,7 @@ def _carried(goal: Goal, obs: Obs, movable: set[str]) -> dict[str, dict[str, flo
 
 
 def _needs_height(o: str, goal: Goal, obs: Obs) -> bool:
-    """Is `o` asked to end above the table (a height, a lift, higher than another)? Such an object is decided
-    after the others, when the supports it may rest on are."""
+    """Is `o` asked to end above the table (a height, a lift, higher than another)?"""
     half = obs["objects"][o]["size"][2] / 2
     for c in goal.constraints:
         if isinstance(c, (AtHeight, FixedPoint)) and c.obj == o and c.z is not None and abs(c.z - half) > c.tol / 2:
@@ -147,8 +149,9 @@ def _needs_height(o: str, goal: Goal, obs: Obs) -> bool:
 
 def _order(movable: list[str], goal: Goal, levels: Mapping[str, list[Level]], carried: Mapping[str, Any],
            static: set[str], obs: Obs) -> list[str]:
-    """Decide supports first, then the objects whose spot is fixed, then the most related; objects that only
-    need some height last (their supports are decided by then)."""
+    """Decide named supports first, then the objects whose spot is fixed, then the most related. An object asked
+    to end high is not put off: deciding it early lets it recruit its support (an undecided object, set down
+    under it), where deciding the support first would have put it anywhere."""
     decided, left, out = set(static), list(movable), []
     high = {o: _needs_height(o, goal, obs) for o in movable}
     while left:
@@ -158,7 +161,7 @@ def _order(movable: list[str], goal: Goal, levels: Mapping[str, list[Level]], ca
             pinned = len(carried.get(o, {})) == 2 or lv[0][0] == "box"
             related = sum(1 for c in goal.constraints if o in c.objects()
                           for p in c.objects() if p != o and p in decided)
-            return (ready, not high[o], pinned, related, bool(carried.get(o)), -movable.index(o))
+            return (ready, pinned, related, bool(carried.get(o)), not high[o], -movable.index(o))
         best = max(left, key=score)
         out.append(best)
         decided.add(best)
@@ -208,20 +211,22 @@ class _Search:
         return True
 
     def _physical(self, obj: str, level: Level, place: Placement) -> bool:
+        """Bodies do not intersect, and a support carries one object (not one in the box, which the walls
+        hide from the fingers)."""
         kind, supports = level
+        me = place.obj(obj)
+        (mx, my), mp = footprint(me), me["position"]
+        for other in place.decided:
+            if other == obj:
+                continue
+            q = place.obj(other)
+            (qx, qy), qp = footprint(q), q["position"]
+            if abs(qp[0] - mp[0]) < qx + mx - 1e-4 and abs(qp[1] - mp[1]) < qy + my - 1e-4 and \
+                    abs(qp[2] - mp[2]) < (q["size"][2] + me["size"][2]) / 2 - 1e-4:
+                return False
         if kind == "on":
             return not any(place.something_on(s, besides=obj) for s in supports) and \
                 not any(place.level.get(s, ("table", ()))[0] == "box" for s in supports)
-        if kind == "box":
-            me = place.obj(obj)
-            for other in place.decided:
-                if other == obj:
-                    continue
-                q = place.obj(other)
-                if abs(q["position"][0] - me["position"][0]) < (q["size"][0] + me["size"][0]) / 2 and \
-                        abs(q["position"][1] - me["position"][1]) < (q["size"][1] + me["size"][1]) / 2 and \
-                        abs(q["position"][2] - me["position"][2]) < (q["size"][2] + me["size"][2]) / 2:
-                    return False
         return True
 
     def run(self, remaining: list[str], place: Placement) -> Placement | None:

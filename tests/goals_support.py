@@ -1,0 +1,72 @@
+"""Helpers for the goal model's tests (no tests here): an independent brute-force search for a placement of
+one object that meets every check of a goal, and the physical plausibility of a predicted final state.
+
+Independent of the solver on purpose: it shares only the predicates' own evaluation (what a check means), not
+the solver's candidates, relaxation or margins.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+from typing import Any, Iterable, Mapping, Sequence
+
+from rvlab.goals.geometry import half_extents_xy
+from rvlab.goals.predicates import REGISTRY, normalize
+from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
+
+
+def normalised(checks: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    out = [normalize(c)[0] for c in checks]
+    assert all(c.get("check") in REGISTRY for c in out), out
+    return out
+
+
+def passes(checks: Sequence[Mapping[str, Any]], pre: Mapping[str, Any], post: Mapping[str, Any]) -> bool:
+    return all(REGISTRY[c["check"]].evaluate(c, pre, post).passed for c in normalised(checks))
+
+
+def overlapping(post: Mapping[str, Any], a: str, b: str) -> bool:
+    """Do two objects' bodies intersect (footprints and heights both overlapping)?"""
+    oa, ob = post["objects"][a], post["objects"][b]
+    (ax, ay), (bx, by) = half_extents_xy(oa), half_extents_xy(ob)
+    pa, pb = oa["position"], ob["position"]
+    return abs(pa[0] - pb[0]) < ax + bx - 1e-4 and abs(pa[1] - pb[1]) < ay + by - 1e-4 and \
+        abs(pa[2] - pb[2]) < (oa["size"][2] + ob["size"][2]) / 2 - 1e-4
+
+
+def collisions(post: Mapping[str, Any]) -> list[tuple[str, str]]:
+    return [(a, b) for a, b in itertools.combinations(post["objects"], 2) if overlapping(post, a, b)]
+
+
+def _levels(obs: Mapping[str, Any], obj: str) -> list[float]:
+    h = obs["objects"][obj]["size"][2]
+    out = [h / 2]
+    if obs.get("box"):
+        out.append(obs["box"]["position"][2] + h / 2)
+    out += [o["position"][2] + o["size"][2] / 2 + h / 2 for n, o in obs["objects"].items() if n != obj]
+    return out
+
+
+def brute_force(checks: Sequence[Mapping[str, Any]], obs: Mapping[str, Any], obj: str,
+                extra_xy: Iterable[tuple[float, float]] = (), step: float = 0.005) -> list[float] | None:
+    """A centre for `obj` (everything else where it is) at which every check passes and `obj` intersects no
+    other object: every point of a `step` grid over the workspace and `extra_xy`, at every height it can rest
+    at (the table, the box floor, the top of any other object). None when there is none."""
+    xs = [WORKSPACE_X[0] + step * i for i in range(int((WORKSPACE_X[1] - WORKSPACE_X[0]) / step) + 1)]
+    ys = [WORKSPACE_Y[0] + step * i for i in range(int((WORKSPACE_Y[1] - WORKSPACE_Y[0]) / step) + 1)]
+    points = list(extra_xy) + [(x, y) for x in xs for y in ys]
+    checks = normalised(checks)
+    post = copy.deepcopy(dict(obs))
+    post["holding"] = None
+    me = post["objects"][obj]
+    me["yaw"] = 0.0
+    others = [n for n in post["objects"] if n != obj]
+    for z in _levels(obs, obj):
+        for x, y in points:
+            me["position"] = [x, y, z]
+            if any(overlapping(post, obj, n) for n in others):
+                continue
+            if all(REGISTRY[c["check"]].evaluate(c, obs, post).passed for c in checks):
+                return [x, y, z]
+    return None
