@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Mapping, TextIO
 
 from rvlab import events as ev
+from rvlab.agents.llm.base import backend_label, backend_line
 from rvlab.approval import AutoApproval
 from rvlab.config import Settings
 from rvlab.textsafe import terminal_text
@@ -56,7 +57,7 @@ class Progress:
             return f"{t} stored skill {event.name}@{event.version}"
         if isinstance(event, ev.LLMCalled):
             return (f"{t} {event.role}: {event.prompt_tokens}+{event.completion_tokens} tokens, "
-                    f"{event.latency_s:.2f} s ({event.backend} {event.model})")
+                    f"{event.latency_s:.2f} s ({backend_label(event.backend, event.model)})")
         if isinstance(event, ev.Notice):
             return f"{event.level}: {event.text}"
         return None
@@ -93,7 +94,8 @@ def format_table(summary: dict[str, Any]) -> str:
         lines.append("")
         lines += [f"#{i} {t['name']}: {t['failure'][:160]}" for i, t in failures]
     lines.append("")
-    lines.append(f"backend {summary['backend']} ({summary['backend_description']}), model {summary['model']}")
+    lines.append("backend " + backend_line(summary["backend"], summary.get("backend_description", ""),
+                                           summary.get("model", "")))
     lines.append(f"success {summary['success_rate']:.0%}, first attempt {summary['first_attempt_rate']:.0%}, "
                  f"mean attempts {summary['mean_attempts']:.2f}, tokens {summary['tokens_total']}, "
                  f"LLM {summary['llm_latency_s']:.1f} s, execution {summary['exec_wall_s']:.1f} s, "

@@ -136,7 +136,7 @@ def test_a_report_of_one_no_store_run_says_it_stored_nothing(no_store_eval, tmp_
     [only] = json.loads(capsys.readouterr().out)["sets"]
     assert only["library"] is None and only["store"] is False and only["runs"][0]["store"] is False
     md = (tmp_path / "r" / "report.md").read_text()
-    assert "Runs:\n\n- scripted scripted: each run's library gained no skill: the runs verified skills but " \
+    assert "Runs:\n\n- scripted: each run's library gained no skill: the runs verified skills but " \
            "stored none (--no-store)." in md
     assert "(none: --no-store, loop.store = false)" in md  # its "Skills stored" section
 

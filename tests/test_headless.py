@@ -169,3 +169,12 @@ def test_a_run_warns_once_per_damaged_skill_before_its_first_task(tmp_path, rvla
     warnings = [line for line in err.splitlines() if line.startswith("rvlab: warning: approach_object@1")]
     assert len(warnings) == 1 and "rvlab skills doctor" in warnings[0]
     assert err.index(warnings[0]) < err.index("run directory:")  # said before the first task
+
+
+def test_progress_names_the_scripted_stand_in_once():
+    from rvlab import events as ev
+    from rvlab.headless import Progress
+
+    line = Progress.describe(ev.LLMCalled(0, 1, role="planner", backend="scripted", model="scripted",
+                                          prompt_tokens=10, completion_tokens=2, latency_s=0.0))
+    assert line.endswith("(scripted)")

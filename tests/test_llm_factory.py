@@ -118,3 +118,15 @@ def test_backends_do_not_load_rich() -> None:
             "print(sorted(k for k in sys.modules if k.split('.')[0] in ('rich', 'textual')))\n" % closed_port())
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_backend_is_named_once_with_its_model_where_it_has_one():
+    from rvlab.agents.llm.base import backend_label, backend_line
+    from rvlab.agents.llm.scripted import ScriptedBackend
+
+    assert backend_label("scripted", "scripted") == "scripted" and backend_label("ollama", "qwen") == "ollama qwen"
+    scripted = ScriptedBackend()
+    line = backend_line("scripted", scripted.describe(), "scripted")
+    assert line == scripted.describe() and line.count("scripted") == 1
+    assert backend_line("ollama", "ollama qwen at http://h", "qwen") == "ollama qwen at http://h"
+    assert backend_line("replay", "replay of f.jsonl", "qwen") == "replay of f.jsonl, model qwen"

@@ -136,7 +136,7 @@ def test_report_command_json_and_compare(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["report", str(SET_A), "--compare", str(SET_B), "--out", str(out), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert [s["label"] for s in data["sets"]] == ["A: scripted scripted", "B: ollama qwen-x"]
+    assert [s["label"] for s in data["sets"]] == ["A: scripted", "B: ollama qwen-x"]
     assert [len(s["runs"]) for s in data["sets"]] == [2, 1]
     assert data["sets"][1]["aggregate"]["llm_latency_s"] == 7.0
     assert (out / "report.md").is_file() and len(list((out / "plots").glob("*.png"))) == 4

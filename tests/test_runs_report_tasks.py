@@ -74,7 +74,7 @@ def test_report_files_carry_the_per_task_section_and_plot(sets, tmp_path):
     files = write_report(sets, tmp_path / "out")
     md = files.markdown.read_text()
     assert "## Per task" in md and "seed skills: 3/5 verified vs library learned/library: 1/1" in md
-    assert "- scripted scripted: suite **mini** (/suites/mini.toml); each run's library started from seed " \
+    assert "- scripted: suite **mini** (/suites/mini.toml); each run's library started from seed " \
            "skills only." in md
     assert "started from a copy of /data/learned/library (library learned/library)." in md
     assert files.plots["per_task"].read_bytes().startswith(PNG_MAGIC) and "(plots/per_task.png)" in md

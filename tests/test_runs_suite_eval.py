@@ -160,8 +160,8 @@ def test_report_compare_shows_both_sets_per_task(seed_eval, dir_eval, tmp_path, 
     seed, lib = data["sets"]
     assert (seed["library"], lib["library"]) == ("seed", dir_eval[1]["eval"]["library"])
     # same backend and model on both sides: the aggregate's labels say where each started
-    assert [seed["label"], lib["label"]] == ["A: scripted scripted (seed skills)",
-                                             "B: scripted scripted (library run-1/library)"]
+    assert [seed["label"], lib["label"]] == ["A: scripted (seed skills)",
+                                             "B: scripted (library run-1/library)"]
     assert [r["name"] for r in seed["per_task"]] == [r["name"] for r in lib["per_task"]] == TASKS
     md = (out / "report.md").read_text()
     line = "seed skills: {verified}/{total} verified vs library run-1/library: ".format(**seed["per_task_verified"]) \

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
+from rvlab.agents.llm.base import backend_label
 from rvlab.agents.llm.timing import LLMTime
 from rvlab.runs.fold import RunFold, fold_run
 from rvlab.runs.recorder import read_jsonl
@@ -161,7 +162,7 @@ def _recorded_store(run: RunDir) -> bool | None:
 
 
 def default_label(runs: list[RunMetrics]) -> str:
-    pairs = sorted({f"{r.backend} {r.model}" for r in runs})
+    pairs = sorted({backend_label(r.backend, r.model) for r in runs})
     return pairs[0] if len(pairs) == 1 else "mixed: " + "; ".join(pairs)
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from rvlab.agents.llm.base import backend_label
 from rvlab.runs.metrics import RunMetrics, RunSet, TaskRow, library_label, task_labels
 from rvlab.runs.rundir import SEED_LIBRARY
 from rvlab.runs.metrics import __doc__ as METRICS_DOC
@@ -298,7 +299,8 @@ def render_markdown(sets: list[RunSet], plots: dict[str, Path] | None, out_dir: 
     for i, s in enumerate(sets):
         for j, r in enumerate(s.runs, 1):
             tag = f"{chr(65 + i)}{j}" if many else f"run {j}"
-            parts += [f"### {tag}: {r.run_id} ({r.backend} {r.model}, seed {'-' if r.seed is None else r.seed})", "",
+            seed = "-" if r.seed is None else r.seed
+            parts += [f"### {tag}: {r.run_id} ({backend_label(r.backend, r.model)}, seed {seed})", "",
                       task_table(r), ""]
             if r.interrupted:
                 parts += [f"Note: {r.interrupted}; resume it with `rvlab --auto --resume {r.path}`.", ""]

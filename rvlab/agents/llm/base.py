@@ -67,3 +67,16 @@ def role_models_suffix(llm: Any) -> str:
     """`, planner: m2, critic: m3` for roles whose model differs from `llm.model` (for describe())."""
     own = {r: s.model for r, s in llm.roles.items() if s.model and s.model != llm.model}
     return "".join(f", {role}: {model}" for role, model in own.items())
+
+
+def backend_label(backend: str, model: str) -> str:
+    """`ollama qwen2.5-coder:1.5b`, or just `scripted` where the model is the backend's own name (the scripted
+    stand-in has no model; saying its name twice reads as a typo)."""
+    return backend if not model or model == backend else f"{backend} {model}"
+
+
+def backend_line(backend: str, description: str, model: str) -> str:
+    """A run's backend in one phrase: its description (which starts with the backend and names the model),
+    plus the model only where the description does not already say it."""
+    text = description or backend
+    return text if not model or model == backend or model in text else f"{text}, model {model}"

@@ -12,6 +12,7 @@ from typing import Any
 
 from textual.widgets import Button
 
+from rvlab.agents.llm.base import backend_label
 from rvlab.events import (CodeReady, DecompositionReady, Event, ExecutionFinished, ExecutionStarted, LLMCalled,
                           LogLine, Notice, ProposalReady, ReflectionReady, RunFinished, RunStarted, SkillStored,
                           StateChanged, TaskFinished, VerdictReady)
@@ -119,8 +120,8 @@ class LabEvents:
             goals = event.decomposition.get("subgoals") or []
             log.info(f"task {task_number(event.task_id)} decomposed into {len(goals)} sub-goal(s)")
         elif isinstance(event, LLMCalled):
-            log.info(f"{event.role}: {event.model} ({event.backend}) {event.prompt_tokens}+{event.completion_tokens} "
-                     f"tokens, {event.latency_s:.1f} s")
+            log.info(f"{event.role}: {backend_label(event.backend, event.model)} {event.prompt_tokens}+"
+                     f"{event.completion_tokens} tokens, {event.latency_s:.1f} s")
         elif isinstance(event, CodeReady):
             self._next_attempt(event.attempt)
             if self.sent_edit is not None and event.code == self.sent_edit:
