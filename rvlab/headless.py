@@ -359,7 +359,7 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
     from rvlab.agents.llm import make_backend
     from rvlab.agents.llm.base import LLMError
     from rvlab.sim.world import World
-    from rvlab.tasks.given import describe_checks, prepare
+    from rvlab.tasks.given import ORIGIN_WORDS, describe_checks, prepare
 
     try:
         llm = make_backend(settings, lambda text: print(terminal_text(text), file=err, flush=True))
@@ -385,7 +385,7 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
                             "tokens": sum(c.response.prompt_tokens + c.response.completion_tokens for c in given.calls),
                             "llm_calls": len(given.calls)})
             mended = given.proposal.repairs if given.proposal is not None else []
-            line = (f"{spec.name}: checks {given.checks_origin}: {describe_checks(checks)}"
+            line = (f"{spec.name}: checks {ORIGIN_WORDS[given.checks_origin]}: {describe_checks(checks)}"
                     + (f" (mended: {'; '.join(mended)})" if mended else "") if checks else
                     f"{spec.name}: {'critic-only (no checks)' if given.proposal is not None else 'cannot run'}"
                     + (f": {'; '.join(given.problems[:2])}" if given.problems else ""))

@@ -170,3 +170,11 @@ def test_deeply_nested_checks_or_task_files_are_one_line_with_exit_2(tmp_path):
     path.write_text(deep)
     out = rvlab("--auto", "--task-file", str(path), "--llm", "scripted", "--json", home=home)
     refused_before_anything(out, home, "deep.json: nested more than")
+
+
+def test_a_dry_run_says_where_the_checks_came_from_as_the_run_does(tmp_path):
+    from rvlab.tasks.given import ORIGIN_WORDS
+
+    out = rvlab("solve", "Put the blue cube in the box", "--dry-run", "--llm", "scripted", home=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert f"checks {ORIGIN_WORDS['phrase_rules']}: in_box(obj=cube_blue)" in out.stdout

@@ -50,7 +50,7 @@ class ProposingSteps(LoopBase):
     def _given_task(self, stats: TaskStats) -> TaskProposal | None:
         """The next task from a person: its scene, then its checks (given, phrase rules or the LLM), shown
         before anything runs; a task whose checks do not fit the scene fails here with the problems named."""
-        from rvlab.tasks.given import describe_checks, prepare
+        from rvlab.tasks.given import ORIGIN_WORDS, describe_checks, prepare
 
         assert self.given is not None
         spec = self.given[self._task_id]
@@ -69,8 +69,7 @@ class ProposingSteps(LoopBase):
                                 f"{self.settings.sim.scene}: {stats.failure}"))
             return None
         stats.critic_only = prepared.critic_only
-        origin = {"given": "as given", "phrase_rules": "from the phrase rules", "llm": "derived by the LLM",
-                  "none": ""}[prepared.checks_origin]
+        origin = ORIGIN_WORDS[prepared.checks_origin]
         if prepared.critic_only:
             why = f" ({'; '.join(prepared.problems[:2])})" if prepared.problems else ""
             self.emit(ev.Notice(self._task_id, 0, "warning", f"task {spec.name!r} has no programmatic checks{why}: "

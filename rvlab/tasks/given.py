@@ -23,6 +23,8 @@ from rvlab.tasks.taskfile import TaskFile, TaskFileError, TaskSpec, load_task_fi
 
 Obs = Mapping[str, Any]
 ORIGINS = ("given", "phrase_rules", "llm", "none")
+ORIGIN_WORDS = {"given": "as given", "phrase_rules": "from the phrase rules", "llm": "derived by the LLM", "none": ""}
+"""How outputs say where checks came from (`checks from the phrase rules: ...`), the README's words."""
 
 
 @dataclass
