@@ -302,26 +302,30 @@ def _string_list(value: Any, where: str) -> list[str]:
     return list(value)
 
 
-def _apply(obj: Any, data: Mapping[str, Any], where: str) -> None:
+def _apply(obj: Any, data: Mapping[str, Any], where: str, prefix: str = "") -> None:
+    """Set `data` (nested tables) on `obj`. Errors name the source (`where`: a file, `environment NAME`) and
+    the dotted key in it apart: `rvlab.toml: loop.retries: expected an integer` (`prefix`: the tables above)."""
     hints = get_type_hints(type(obj))
     for key, value in data.items():
+        path = f"{prefix}{key}"
         if key not in hints:
             allowed = ", ".join(sorted(hints))
-            raise ConfigError(f"{where}: unknown setting {key!r}; allowed: {allowed}")
+            raise ConfigError(f"{where}: unknown setting {path!r}; allowed{' in ' + prefix[:-1] if prefix else ''}: "
+                              f"{allowed}")
         current = getattr(obj, key)
         if key == "roles" and isinstance(obj, LLMSettings):
             if not isinstance(value, Mapping):
-                raise ConfigError(f"{where}.roles: expected a table of roles")
+                raise ConfigError(f"{where}: {path}: expected a table of roles")
             for role, role_data in value.items():
                 if role not in ROLES:
-                    raise ConfigError(f"{where}.roles: unknown role {role!r}; roles are {', '.join(ROLES)}")
-                _apply(current[role], role_data, f"{where}.roles.{role}")
+                    raise ConfigError(f"{where}: {path}: unknown role {role!r}; roles are {', '.join(ROLES)}")
+                _apply(current[role], role_data, where, f"{path}.{role}.")
         elif dataclasses.is_dataclass(current):
             if not isinstance(value, Mapping):
-                raise ConfigError(f"{where}.{key}: expected a table")
-            _apply(current, value, f"{where}.{key}")
+                raise ConfigError(f"{where}: {path}: expected a table")
+            _apply(current, value, where, f"{path}.")
         else:
-            setattr(obj, key, _coerce(value, hints[key], f"{where}.{key}"))
+            setattr(obj, key, _coerce(value, hints[key], f"{where}: {path}"))
 
 
 def flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

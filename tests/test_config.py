@@ -34,12 +34,12 @@ def test_layers_override_in_order(tmp_path: Path):
 def test_errors_name_the_setting(tmp_path: Path):
     cfg = tmp_path / "rvlab.toml"
     cfg.write_text("[loop]\nretries = 'many'\n")
-    with pytest.raises(ConfigError, match=r"rvlab.toml.loop.retries: expected an integer"):
+    with pytest.raises(ConfigError, match=r"rvlab.toml: loop.retries: expected an integer"):
         load_settings(environ={}, path=cfg)
     cfg.write_text("[lop]\n")
     with pytest.raises(ConfigError, match=r"unknown setting 'lop'; allowed: eval, home, library, llm"):
         load_settings(environ={}, path=cfg)
-    with pytest.raises(ConfigError, match=r"environment RVLAB_LOOP__RETRYS.loop: unknown setting 'retrys'; allowed: .*retries"):
+    with pytest.raises(ConfigError, match=r"environment RVLAB_LOOP__RETRYS: unknown setting 'loop.retrys'; allowed in loop: .*retries"):
         load_settings(environ={"RVLAB_LOOP__RETRYS": "2"}, path=tmp_path / "none.toml")
     with pytest.raises(ConfigError, match=r"llm.backend: 'gpt' is not one of auto, ollama"):
         load_settings({"llm.backend": "gpt"}, environ={}, path=tmp_path / "none.toml")
