@@ -42,7 +42,9 @@ def test_a_refused_edit_is_asked_again_with_its_problem_and_the_fix_runs(tmp_pat
     assert task["success"] and task["attempts"] == 1
     assert "fixed by a person" in [e.text for e in events if isinstance(e, ev.LogLine)]
     notices = [e.text for e in events if isinstance(e, ev.Notice)]
-    assert any(t.startswith("your edited code was not run: ") for t in notices)
+    assert any(t.startswith("your edited code was not run") for t in notices)
+    said = [e for e in events if p2[0] in getattr(e, "text", "") + " ".join(getattr(e, "problems", []) or [])]
+    assert [type(e) for e in said] == [ev.CodeReady]  # the problem is said once, with the code it is in
     planner_calls = [e for e in events if isinstance(e, ev.LLMCalled) and e.role == "planner"]
     assert len(planner_calls) == 1
     attempt = session.recorder.dir / "attempts" / "000-1"

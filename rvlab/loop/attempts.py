@@ -117,8 +117,9 @@ class AttemptSteps(JudgingSteps):
             self.emit(ev.CodeReady(self._task_id, attempt, code, list(planned.problems)))
             if not planned.problems:
                 break
-            self.emit(ev.Notice(self._task_id, attempt, "warning", f"your edited code was not run: "
-                                f"{planned.problems[0]}; fix it, or regenerate or skip"))
+            # the problems travel with the CodeReady above: said once, not again in the notice
+            self.emit(ev.Notice(self._task_id, attempt, "warning", "your edited code was not run (its problems "
+                                "are shown with it); fix it, or regenerate or skip"))
             self._state("awaiting_code", "fix the edited code, or regenerate or skip")
             decision = self.policy.review_code(self._task_id, attempt, code, list(planned.problems))
         # The record keeps both: code.py is what ran, generated.py what the planner wrote.
