@@ -34,3 +34,11 @@ async def test_the_selection_survives_a_reload(tmp_path):
         app.screen.reload()
         await wait_for(pilot, lambda: len(table.refs) == 2, what="the reload")
         assert table.selected_ref == "place_cube@2"
+
+
+def test_a_search_says_when_it_lists_the_whole_library():
+    from rvlab.tui.screens.skills import search_status
+
+    assert search_status(6, 6, "stack", k=10).startswith("all 6 skills")  # every skill ranked: no "6 match"
+    assert search_status(10, 10, "stack", k=10).startswith("the 10 skills closest")
+    assert search_status(0, 0, "stack", k=10).startswith("no skills")

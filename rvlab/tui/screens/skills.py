@@ -24,6 +24,16 @@ SEARCH_DELAY_S = 0.3
 SEARCH_K = 10
 
 
+def search_status(shown: int, hits: int, query: str, k: int = SEARCH_K) -> str:
+    """What a search shows, in words: a search by meaning ranks every skill, so all of them "match"; fewer
+    hits than asked for means the whole library is listed, closest first."""
+    if not shown:
+        return f"no skills to rank against “{query}”"
+    if hits < k:
+        return f"all {shown} skills, closest to “{query}” first"
+    return f"the {shown} skills closest to “{query}”"
+
+
 class SkillsScreen(Screen):
     BINDINGS = keymap.SKILLS_BINDINGS
 
@@ -142,7 +152,7 @@ class SkillsScreen(Screen):
         if query != self.query_text:
             return  # a newer query is on its way
         scores = {f"{h.name}@{h.version}": h.score for h in hits}
-        self.app.defer(self._show, records, scores, f"{len(records)} skills match “{query}”", query)
+        self.app.defer(self._show, records, scores, search_status(len(records), len(hits), query), query)
 
     def action_focus_search(self) -> None:
         self.query_one("#skills-search", Input).focus()
