@@ -131,6 +131,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the attempt mix (default 0)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.soak:cmd_bench_soak")
+    p = bench_sub.add_parser("planner", help="the goal solver on generated goals: solved share, unsatisfiable share, "
+                             "silent failures, time per goal, and M draws executed with the seed skill in physics")
+    _common(p)
+    p.add_argument("--draws", type=int, default=2000, metavar="N", help="goals to draw and solve (default 2000)")
+    p.add_argument("--execute", type=int, default=100, metavar="M",
+                   help="solved draws also run in the sandbox with the seed skill (default 100; 0: none)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the draws (default 0)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.bench.planner:cmd_bench_planner")
 
     # exec
     p = add("exec", "run a skill file in the sandbox against a fresh scene")
