@@ -27,7 +27,7 @@ pytest.importorskip("textual_serve")
 aiohttp = pytest.importorskip("aiohttp")  # textual-serve's own dependency: the DevTools client here
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium (apt-get install chromium; .ci/run does)")
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium (apt-get install chromium; .ci/run does)")
 
 CAPTURE = """
 Object.defineProperty(Object.prototype, "terminal", {
@@ -266,6 +266,7 @@ def _stop_group(proc: subprocess.Popen) -> None:
     proc.wait(10)
 
 
+@needs_chromium
 @pytest.mark.timeout(900)  # a session to its first proposal in a browser, at three sizes (slow on a busy machine)
 def test_the_lab_in_a_browser_shows_the_world_and_the_task_and_redraws_after_a_resize(tmp_path):
     port = _free_port()
@@ -302,3 +303,49 @@ def test_the_lab_in_a_browser_shows_the_world_and_the_task_and_redraws_after_a_r
     diff = [f"row {i}: {b!r} -> {a!r}" for i, (b, a) in enumerate(zip(before, after)) if a != b]
     assert not diff and len(before) == len(after), "after resizing back:\n" + "\n".join(diff) + f"\n{again}"
 
+
+
+def test_a_tab_starts_the_installed_rvlab_from_a_folder_holding_another(tmp_path):
+    # `rvlab serve` started where a folder named rvlab sits: the tab's command must not import it
+    import shlex
+
+    from rvlab.tui.serve import lab_command
+
+    (tmp_path / "rvlab").mkdir()
+    (tmp_path / "rvlab" / "__init__.py").write_text("raise ImportError('not the rvlab you installed')\n")
+    out = subprocess.run(shlex.split(lab_command()) + ["--version"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith("rvlab")
+
+
+def test_a_lab_that_fails_to_start_shows_its_error_in_the_page():
+    # textual-serve leaves the page on its splash and writes the child's stderr to the server's terminal;
+    # the tab's terminal gets the status and the error instead, its control characters escaped
+    import shlex
+
+    from textual_serve.download_manager import DownloadManager
+
+    from rvlab.tui.serve import lab_service_class
+
+    failing = shlex.join([sys.executable, "-c", "import sys; sys.stderr.write('Traceback ...\\n\\x1b]0;PWNED\\x07"
+                                                "ImportError: boom\\n'); sys.exit(3)"])
+    page: list[bytes] = []
+
+    async def write_bytes(data: bytes) -> bool:
+        page.append(data)
+        return True
+
+    async def ignore(*_: Any) -> None:
+        return None
+
+    async def session() -> None:
+        service = lab_service_class()(failing, write_bytes=write_bytes, write_str=ignore, close=ignore,
+                                      download_manager=DownloadManager())
+        await service.start(80, 24)
+        await asyncio.wait_for(service._task, 60)
+
+    asyncio.run(session())
+    shown = b"".join(page)
+    assert b"status 3" in shown and b"ImportError: boom" in shown
+    assert b"PWNED\x07" not in shown and b"\\x1b]0;PWNED\\x07" in shown  # the child's escapes are text
