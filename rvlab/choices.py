@@ -73,6 +73,10 @@ Shell = Literal["bash", "zsh", "fish"]
 """`rvlab completion SHELL`."""
 SHELLS: tuple[Shell, ...] = get_args(Shell)
 
+NameKind = Literal["skills", "scenes", "suites"]
+"""`rvlab completion --names KIND`: the names the completion scripts ask for when Tab is pressed."""
+NAME_KINDS: tuple[NameKind, ...] = get_args(NameKind)
+
 # ---- the settings that take one of them ------------------------------------------------------------------
 
 SETTING_CHOICES: dict[str, tuple[str, ...]] = {
@@ -106,9 +110,9 @@ STORE_ACTIONS: tuple[StoreAction, ...] = get_args(StoreAction)
 
 __all__ = [
     "BACKENDS", "BACKEND_NAMES", "CODE_ACTIONS", "CRITIC_MODES", "CURRICULUM_EXAMPLES", "CURRICULUM_FALLBACKS",
-    "CURRICULUM_SOURCES", "EVAL_ENGINES", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REFLECTION_MODES", "ROLES",
+    "CURRICULUM_SOURCES", "EVAL_ENGINES", "NAME_KINDS", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REFLECTION_MODES", "ROLES",
     "SCENE_RESETS", "SETTING_CHOICES", "SHELLS", "STORE_ACTIONS", "VERDICT_ACTIONS", "VERDICT_POLICIES",
     "Backend", "BackendName", "CodeAction", "CriticMode", "CurriculumExample", "CurriculumFallback",
-    "CurriculumSource", "EvalEngine", "PlannerExample", "ProposalAction", "ReflectionMode", "Role", "SceneReset",
+    "CurriculumSource", "EvalEngine", "NameKind", "PlannerExample", "ProposalAction", "ReflectionMode", "Role", "SceneReset",
     "Shell", "StoreAction", "VerdictAction", "VerdictPolicy",
 ]

@@ -13,7 +13,7 @@ import sys
 from typing import Sequence
 
 from rvlab import __version__
-from rvlab.choices import BACKENDS, EVAL_ENGINES, SHELLS
+from rvlab.choices import BACKENDS, EVAL_ENGINES, NAME_KINDS, SHELLS
 
 
 class UsageError(Exception):
@@ -280,7 +280,10 @@ def build_parser() -> argparse.ArgumentParser:
     # completion
     p = add("completion", "print a shell completion script; e.g. bash: source <(rvlab completion bash), "
             "zsh: the same in ~/.zshrc, fish: rvlab completion fish > ~/.config/fish/completions/rvlab.fish")
-    p.add_argument("shell", choices=list(SHELLS), help="the shell to complete in")
+    p.add_argument("shell", nargs="?", choices=list(SHELLS), help="the shell to complete in")
+    p.add_argument("--names", choices=list(NAME_KINDS), default=None,
+                   help="print the names of one kind, one a line, instead of a script (what the scripts ask for "
+                        "when Tab completes a skill, scene or suite)")
     p.set_defaults(handler="rvlab.completion:cmd_completion")
     _json_anywhere(parser)
     return parser

@@ -45,7 +45,8 @@ def test_every_tuple_is_its_literal() -> None:
              "CurriculumExample": "CURRICULUM_EXAMPLES", "CurriculumFallback": "CURRICULUM_FALLBACKS",
              "PlannerExample": "PLANNER_EXAMPLES", "ReflectionMode": "REFLECTION_MODES", "CriticMode": "CRITIC_MODES",
              "EvalEngine": "EVAL_ENGINES", "ProposalAction": "PROPOSAL_ACTIONS", "CodeAction": "CODE_ACTIONS",
-             "VerdictAction": "VERDICT_ACTIONS", "StoreAction": "STORE_ACTIONS", "Role": "ROLES", "Shell": "SHELLS"}
+             "VerdictAction": "VERDICT_ACTIONS", "StoreAction": "STORE_ACTIONS", "Role": "ROLES", "Shell": "SHELLS",
+             "NameKind": "NAME_KINDS"}
     assert set(pairs) == set(aliases)
     for alias, values in pairs.items():
         assert getattr(choices, values) == get_args(aliases[alias])
