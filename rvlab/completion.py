@@ -216,11 +216,11 @@ def names(kind: str, settings: Any) -> list[str]:
         return sorted(p.stem for p in suites_dir().glob("*.toml"))
     from rvlab.library import layout
 
-    skills = settings.library_dir / layout.SKILLS_DIR
     try:
-        return sorted(d.name for d in skills.iterdir()
+        folders = [d for d in (settings.library_dir / layout.SKILLS_DIR).iterdir() if d.is_dir()]
+        return sorted(d.name for d in folders
                       if any(layout.VERSION_FILE_RE.match(f.name) and f.suffix == ".py" for f in d.iterdir()))
-    except OSError:
+    except OSError:  # no library yet, or one this user cannot read: nothing to offer
         return []
 
 

@@ -67,6 +67,7 @@ def test_skill_scene_and_suite_values_complete_the_names_rvlab_has(tmp_path) -> 
         (home / "library" / "skills" / name).mkdir(parents=True)
         (home / "library" / "skills" / name / "v1.py").write_text("def run(robot):\n    return True\n")
     (home / "library" / "skills" / "no_code_yet").mkdir()
+    (home / "library" / "skills" / "stray.txt").write_text("not a skill")
     env = {**os.environ, "RVLAB_HOME": str(home), "RVLAB_CONFIG": os.devnull,
            "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
     text = script("bash")
