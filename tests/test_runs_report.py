@@ -163,3 +163,18 @@ def test_runs_package_imports_no_ui_and_plots_lazily():
             "print(','.join(sorted(m for m in sys.modules if m.split('.')[0] in ('textual', 'rich', 'matplotlib'))))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_report_prints_a_runs_text_with_its_control_characters_escaped(tmp_path, capsys):
+    # a task name and a model name as a model or a hand-edited run could write them
+    run = tmp_path / "alpha"
+    shutil.copytree(ALPHA, run)
+    summary = json.loads((run / "summary.json").read_text())
+    summary["model"] = "qwen\x1b]0;PWNED\x07"
+    summary["tasks"][0]["name"] = "place\x1b[2J_cube"
+    summary["tasks"][0]["failure"] = "failed \x1b[31mred\x1b[0m"
+    (run / "summary.json").write_text(json.dumps(summary))
+    assert main(["report", str(run)]) == 0
+    captured = capsys.readouterr()
+    assert "\x1b" not in captured.out + captured.err and "\x07" not in captured.out + captured.err
+    assert "qwen\\x1b]0;PWNED\\x07" in captured.out  # shown, as visible escapes
