@@ -22,15 +22,37 @@ def test_help_lists_every_bound_key_with_remaps():
                      keymap.SETTINGS_BINDINGS):
         for b in bindings:
             assert any(what == b.description for _, what in described), b.id
-    assert ("Lab", "y", "approve") in rows  # the person's key, not the default
-    assert ("Everywhere", "f1, ?", "help") in rows and ("Lab", "ctrl+o", "drop edit") in rows
+    assert ("Lab · 1 task", "y", "approve") in rows  # the person's key, not the default
+    assert ("Everywhere", "f1, ?", "help") in rows and ("Lab · 2 code", "ctrl+o", "drop edit") in rows
     assert "How a run goes" in WORKFLOW and "ctrl+o drops it" in WORKFLOW
 
 
-def _text(renderable) -> str:
+def test_help_lists_a_key_once_per_stage():
+    rows = key_rows()
+    sections = {section for section, _, _ in rows}
+    for section in sections:
+        keys = [k for s, keys, _ in rows if s == section for k in keys.split(", ")]
+        assert len(keys) == len(set(keys)), (section, keys)
+    a = {section: what for section, keys, what in rows if keys == "a"}
+    assert a == {"Lab · 1 task": "approve", "Lab · 2 code": "approve & run", "Lab · 4 verdict": "accept"}
+    assert ("Lab · 3 run", "x", "stop") in rows and ("Skills (F2)", "del, D", "delete") in rows
+
+
+def test_help_text_wraps_to_the_terminal_not_at_a_fixed_width():
+    from rvlab.tui.screens.help import WORKFLOW_INTRO, help_renderable
+
+    wide = _text(help_renderable(), width=200).splitlines()
+    assert any(line.strip() == WORKFLOW_INTRO for line in wide)  # one paragraph, one line when it fits
+    narrow = _text(help_renderable(), width=80).splitlines()
+    assert max(len(line.rstrip()) for line in narrow) <= 80
+    step3 = next(i for i, line in enumerate(narrow) if "3." in line and "Run:" in line)
+    assert narrow[step3 + 1].startswith("     ")  # a step wraps under its own text, not under its number
+
+
+def _text(renderable, width=150) -> str:
     from rich.console import Console
 
-    console = Console(width=150, record=True, file=open("/dev/null", "w"))
+    console = Console(width=width, record=True, file=open("/dev/null", "w"))
     console.print(renderable)
     return console.export_text()
 

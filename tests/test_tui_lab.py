@@ -396,6 +396,45 @@ async def test_layout_survives_small_and_large_terminals(tmp_path, size):
 
 
 @async_test
+async def test_at_80x24_the_footer_keeps_help_and_quit_and_the_task_card_its_checks(tmp_path):
+    from textual.widgets._footer import FooterKey
+
+    from rvlab.tui.widgets.footer import key_width
+
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=(80, 24)) as pilot:
+        lab = app.lab
+
+        def footer_keys():
+            return [k for k in lab.query(FooterKey) if k.region.area]
+
+        await to_stage(pilot, app, "proposal")
+        await wait_for(pilot, lambda: any(k.description == "approve" for k in footer_keys()), what="the footer")
+        shown = [k.description for k in footer_keys()]
+        assert {"help", "quit", "approve", "edit", "type your task"} <= set(shown), shown
+        assert sum(key_width(k) for k in footer_keys()) <= 80
+        assert all(k.region.right <= 80 for k in footer_keys())
+        # the card being approved shows all of it, its check included (no scrolling needed)
+        card = lab.task_card
+
+        def needed_lines() -> int:  # the card's text wrapped to the card's width
+            from rich.console import Console
+
+            return len(card.render_proposal(card.proposal).wrap(Console(width=200), card.size.width))
+
+        assert "near_xy(cube_red" in str(card.render())
+        await wait_for(pilot, lambda: card.size.width and card.size.height >= needed_lines() >= 6,
+                       what="the whole task card in view")
+        assert lab.status.size.height <= 3
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        await wait_for(pilot, lambda: any(k.description == "approve & run" for k in footer_keys()),
+                       what="the code stage's footer")
+        assert {"help", "quit"} <= {k.description for k in footer_keys()}
+        assert lab.code.size.height >= 3
+
+
+@async_test
 async def test_keys_can_be_remapped(tmp_path, monkeypatch):
     keymap = tmp_path / "keymap.toml"
     keymap.write_text('"lab.approve_proposal" = "y"\n')

@@ -75,6 +75,24 @@ SETTINGS_BINDINGS = [
 ]
 
 
+FOOTER_FIRST = ("help", "quit")
+"""Keys the footer always keeps: the way to every other key (F1) and the way out (ctrl+q)."""
+FOOTER_LATER = ("stop", "command_palette", "back", "cancel_run", "new_run", "show_mode('skills')",
+                "show_mode('runs')", "show_mode('settings')")
+"""Keys the footer drops first when it is short of room, last-listed first; a screen's own keys for the
+stage (approve, edit, search...) rank between these and FOOTER_FIRST."""
+PALETTE_RANK = 2 + FOOTER_LATER.index("command_palette")
+
+
+def footer_rank(action: str) -> int:
+    """The footer's rank of a binding's action: lower is kept first (see `widgets.footer.LabFooter`)."""
+    if action in FOOTER_FIRST:
+        return 0
+    if action in FOOTER_LATER:
+        return 2 + FOOTER_LATER.index(action)
+    return 1
+
+
 def load_keymap(path: Path) -> dict[str, str]:
     """User remappings from a TOML file of `binding id = "keys"`; a missing or bad file means none."""
     try:

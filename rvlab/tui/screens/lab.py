@@ -23,6 +23,7 @@ from rvlab.tui.history import task_number
 from rvlab.tui.screens.lab_actions import LabActions
 from rvlab.tui.screens.lab_events import LabEvents
 from rvlab.tui.widgets.code_editor import CodePanel
+from rvlab.tui.widgets.footer import LabFooter
 from rvlab.tui.widgets.object_table import ObjectTable
 from rvlab.tui.widgets.robot_log import RobotLog
 from rvlab.tui.widgets.status_bar import LoopStatus
@@ -81,7 +82,7 @@ class LabScreen(LabEvents, LabActions, Screen):
                         yield Button("■ stop (x)", id="stop", variant="error", disabled=True, compact=True)
                 yield RobotLog(id="log")
                 yield VerdictPanel(id="verdict")
-        yield Footer()
+        yield LabFooter()
 
     # -- quick access --------------------------------------------------------------------------------------
 
@@ -193,6 +194,7 @@ class LabScreen(LabEvents, LabActions, Screen):
         self.status.set(mode, text, self._context_text())
 
     def _show_state(self) -> None:
+        self.set_class(self.stage == "proposal", "-task-review")
         if self.stage == "code" and self.refused_edit is not None:
             self.show_status("waiting", f"your edited code did not validate  —  {FIX_HINT}")
         elif self.stage:

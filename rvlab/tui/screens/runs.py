@@ -11,9 +11,10 @@ from textual import work
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Static
+from textual.widgets import DataTable, Static
 
 from rvlab.tui import keymap
+from rvlab.tui.widgets.footer import LabFooter
 from rvlab.tui.history import RunHistory, list_runs, load_run, task_number
 from rvlab.tui.widgets.charts import MiniChart
 
@@ -42,7 +43,7 @@ class RunsScreen(Screen):
                     yield MiniChart("tokens per task", id="chart-tokens")
             attempts: DataTable = DataTable(id="attempts-table", cursor_type="row", zebra_stripes=True)
             yield attempts
-        yield Footer()
+        yield LabFooter()
 
     def on_mount(self) -> None:
         self.query_one("#runs-table", DataTable).add_columns("run", "backend", "tasks", "ok", "tokens")

@@ -20,10 +20,11 @@ from textual.events import Click
 from textual.screen import Screen
 from textual.suggester import SuggestFromList
 from textual.widget import Widget
-from textual.widgets import Footer, Input, Label, Select, Static
+from textual.widgets import Input, Label, Select, Static
 
 from rvlab.config import ConfigError, Settings, set_dotted, validate
 from rvlab.tui import keymap
+from rvlab.tui.widgets.footer import LabFooter
 from rvlab.tui.settings_fields import (SettingField, as_text, changed_keys, copy_settings, get_value,
                                        setting_fields)
 
@@ -125,7 +126,7 @@ class SettingsScreen(Screen):
                     for f in fields:
                         yield Label(f.name, classes="settings-label", id=f"label-{wid(f.key)}")
                         yield field_widget(f, get_value(s, f.key))
-        yield Footer()
+        yield LabFooter()
 
     def on_mount(self) -> None:
         self.show_hint()

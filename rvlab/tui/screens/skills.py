@@ -13,9 +13,10 @@ from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.timer import Timer
-from textual.widgets import DataTable, Footer, Input, Static, TextArea
+from textual.widgets import DataTable, Input, Static, TextArea
 
 from rvlab.tui import keymap
+from rvlab.tui.widgets.footer import LabFooter
 from rvlab.tui.errors import describe
 from rvlab.tui.widgets.call_tree import CallTree
 from rvlab.tui.widgets.skill_table import SkillTable
@@ -56,7 +57,7 @@ class SkillsScreen(Screen):
                 yield Static("", id="skill-meta")
                 yield TextArea.code_editor("", language="python", read_only=True, id="skill-code")
                 yield CallTree(id="skill-tree")
-        yield Footer()
+        yield LabFooter()
 
     # -- library access ---------------------------------------------------------------------------------------
 

@@ -1,5 +1,5 @@
-"""The line that always says what the loop is doing or waiting for (two lines when the context does not fit
-beside it, wrapped rather than cut off in a narrow terminal)."""
+"""The line that always says what the loop is doing or waiting for (the context on a second line when it does
+not fit beside it; the text wraps rather than being cut off in a narrow terminal, the context is cut)."""
 
 from __future__ import annotations
 
@@ -36,7 +36,10 @@ class LoopStatus(Static):
             width = self.size.width or 80
             if line.cell_len + len(self.context) + 2 <= width:
                 line.append(" " * max(1, width - line.cell_len - len(self.context) - 1))
-            else:
+                line.append(self.context, style="dim")
+            else:  # a line of its own, cut rather than wrapped: the rows below are the lab's (80x24)
+                context = Text(self.context, style="dim")
+                context.truncate(max(8, width - 4), overflow="ellipsis")
                 line.append("\n   ")
-            line.append(self.context, style="dim")
+                line.append_text(context)
         return line
