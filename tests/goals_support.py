@@ -70,3 +70,26 @@ def brute_force(checks: Sequence[Mapping[str, Any]], obs: Mapping[str, Any], obj
             if all(REGISTRY[c["check"]].evaluate(c, obs, post).passed for c in checks):
                 return [x, y, z]
     return None
+
+
+def unsupported(post: Mapping[str, Any]) -> list[str]:
+    """Objects above the table that nothing carries: no other object's top under their bottom (footprints
+    overlapping) and not on the box floor."""
+    out = []
+    box = post.get("box")
+    for name, o in post["objects"].items():
+        bottom = o["position"][2] - o["size"][2] / 2
+        if bottom < 0.002:
+            continue
+        if box and abs(bottom - box["position"][2]) < 0.002 and \
+                abs(o["position"][0] - box["position"][0]) <= box["size"][0] / 2 and \
+                abs(o["position"][1] - box["position"][1]) <= box["size"][1] / 2:
+            continue
+        (hx, hy) = half_extents_xy(o)
+        carried = any(abs(q["position"][2] + q["size"][2] / 2 - bottom) < 0.002
+                      and abs(q["position"][0] - o["position"][0]) < hx + half_extents_xy(q)[0]
+                      and abs(q["position"][1] - o["position"][1]) < hy + half_extents_xy(q)[1]
+                      for n, q in post["objects"].items() if n != name)
+        if not carried:
+            out.append(name)
+    return out

@@ -12,7 +12,7 @@ import random
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from goals_support import brute_force, collisions, passes
+from goals_support import brute_force, collisions, passes, unsupported
 from rvlab.goals.constraints import Kept
 from rvlab.goals.generate import SCENES, draw_goal
 from rvlab.goals.observe import seeded_observation
@@ -32,6 +32,8 @@ def _assert_solution_sound(draw, solution) -> None:
     if solution.status == "solved":
         assert passes(draw.checks, obs, solution.predicted), (draw.to_dict(), solution.to_dict())
         assert collisions(solution.predicted) == [], (draw.to_dict(), solution.to_dict())
+        assert unsupported(solution.predicted) == [], (draw.to_dict(), solution.to_dict())
+        assert solution.notes == [], solution.notes  # the moves have a safe order
         finals = {m.obj: m.target for m in solution.moves if m.kind != "park"}
         assert finals == solution.targets
         for target in solution.targets.values():

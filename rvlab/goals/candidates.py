@@ -272,8 +272,12 @@ def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placem
         r = rules_for(obj, cons, place, fixed)
         xs, ys = r.values["x"], r.values["y"]
         slots = box_slots(place, obj, box_count)
-        if xs is not None and ys is not None:  # a spot the checks fix, in the box
-            slots = [[x, y, slots[0][2]] for x in xs for y in ys] if slots else []
+        if xs is not None and ys is not None:  # a spot the checks fix, when it is inside the box
+            box, o = place.start["box"], place.start["objects"][obj]
+            inner = (box["size"][0] / 2 - o["size"][0] / 2, box["size"][1] / 2 - o["size"][1] / 2)
+            slots = [[x, y, slots[0][2]] for x in xs for y in ys
+                     if abs(x - box["position"][0]) <= inner[0] + 1e-9 and abs(y - box["position"][1]) <= inner[1] + 1e-9
+                     ] if slots else []
         return [s for s in slots if (xs is None or any(abs(s[0] - v) < SAME for v in xs))
                 and (ys is None or any(abs(s[1] - v) < SAME for v in ys))]
     return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds), place, waiting, k)

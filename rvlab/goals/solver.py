@@ -188,6 +188,8 @@ class _Search:
         self.co_supports = {o: [s for c in goal.constraints if isinstance(c, RestsOn) and o in c.supports
                                 for s in c.supports if s != o] for o in movable}
         self.budget, self.nodes, self.deepest = budget, 0, -1
+        self.order_all = list(self.order) + sorted(self.free)
+        self.moves: list[Move] = []
         self.root = Placement(obs, {o: [float(v) for v in obs["objects"][o]["position"]] for o in static})
         self.bounds = order_bounds(goal.constraints, self.root, movable)
         self.partners = {o: sorted({p for c in self.cons[o] for p in c.objects() if p != o and p in self.movable
@@ -230,12 +232,16 @@ class _Search:
         return True
 
     def run(self, remaining: list[str], place: Placement) -> Placement | None:
-        """Decide `remaining` in order over `place`, backtracking; the first placement meeting every check."""
+        """Decide `remaining` in order over `place`, backtracking; the first placement meeting every check whose
+        moves can be put in a safe order."""
         if not remaining:
-            return place if self._judged("", place, final=True) else None
+            if not self._judged("", place, final=True):
+                return None
+            self.moves, unsafe = order_moves(place, [o for o in self.order_all if o in place.moved])
+            return None if unsafe else place
         self.deepest = max(self.deepest, len(self.order) - len(remaining))
         obj, waiting = remaining[0], remaining[1:]
-        for nxt in self._decide(obj, place, waiting, {}, 0):
+        for nxt in self._decide(obj, place, waiting, {}, (obj,)):
             found = self.run([r for r in waiting if r not in nxt.decided], nxt)
             if found is not None:
                 return found
@@ -249,16 +255,19 @@ class _Search:
         return support in self.free and support not in place.moved and not place.something_on(support)
 
     def _decide(self, obj: str, place: Placement, waiting: list[str], carry: dict[str, float],
-                depth: int) -> Iterator[Placement]:
+                chain: tuple[str, ...]) -> Iterator[Placement]:
         """Every judged way of deciding `obj` (and, for a level on an undecided support, the support under it
-        first, with the coordinates `obj` is held to carried down to it)."""
+        first, with the coordinates `obj` is held to carried down to it). `chain`: the objects being decided
+        above it, which cannot be under it."""
         for level in self.levels.get(obj) or _levels(obj, self.goal, self.obs):
             kind, supports = level
-            if kind == "on" and len(supports) == 1 and self._recruitable(supports[0], place) and depth < 2:
+            if any(s in chain for s in supports):
+                continue
+            if kind == "on" and len(supports) == 1 and self._recruitable(supports[0], place) and len(chain) < 3:
                 below = {**self.carried.get(obj, {}), **carry}
                 for fixed in self._held(obj):
                     below.update(fixed)
-                for under in self._decide(supports[0], place, waiting, below, depth + 1):
+                for under in self._decide(supports[0], place, waiting, below, chain + (supports[0],)):
                     yield from self._place(obj, level, under, waiting, carry)
                 if supports[0] in self.movable:
                     continue
@@ -318,7 +327,6 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
         return Solution("left_to_skill", left=left,
                         notes=[f"no reachable placement for {stuck} meets {goal.describe(k)}: left to the skill"
                                for k in left])
-    movers = [o for o in list(search.order) + sorted(search.free) if o in found.moved]
+    movers = [o for o in search.order_all if o in found.moved]
     targets = {o: [round(v, 4) + 0.0 for v in found.decided[o]] for o in movers}
-    moves, notes = order_moves(found, movers)
-    return Solution("solved", targets=targets, moves=moves, notes=notes, predicted=moved_to(obs, targets))
+    return Solution("solved", targets=targets, moves=search.moves, predicted=moved_to(obs, targets))
