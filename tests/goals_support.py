@@ -1,5 +1,5 @@
 """Helpers for the goal model's tests (no tests here): an independent brute-force search for a placement of
-one object that meets every check of a goal, and the physical plausibility of a predicted final state.
+one object that meets every check of a goal.
 
 Independent of the solver on purpose: it shares only the predicates' own evaluation (what a check means), not
 the solver's candidates, relaxation or margins.
@@ -8,10 +8,9 @@ the solver's candidates, relaxation or margins.
 from __future__ import annotations
 
 import copy
-import itertools
 from typing import Any, Iterable, Mapping, Sequence
 
-from rvlab.goals.geometry import half_extents_xy
+from rvlab.goals.plausible import overlapping
 from rvlab.goals.predicates import REGISTRY, normalize
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
@@ -24,19 +23,6 @@ def normalised(checks: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
 def passes(checks: Sequence[Mapping[str, Any]], pre: Mapping[str, Any], post: Mapping[str, Any]) -> bool:
     return all(REGISTRY[c["check"]].evaluate(c, pre, post).passed for c in normalised(checks))
-
-
-def overlapping(post: Mapping[str, Any], a: str, b: str) -> bool:
-    """Do two objects' bodies intersect (footprints and heights both overlapping)?"""
-    oa, ob = post["objects"][a], post["objects"][b]
-    (ax, ay), (bx, by) = half_extents_xy(oa), half_extents_xy(ob)
-    pa, pb = oa["position"], ob["position"]
-    return abs(pa[0] - pb[0]) < ax + bx - 1e-4 and abs(pa[1] - pb[1]) < ay + by - 1e-4 and \
-        abs(pa[2] - pb[2]) < (oa["size"][2] + ob["size"][2]) / 2 - 1e-4
-
-
-def collisions(post: Mapping[str, Any]) -> list[tuple[str, str]]:
-    return [(a, b) for a, b in itertools.combinations(post["objects"], 2) if overlapping(post, a, b)]
 
 
 def _levels(obs: Mapping[str, Any], obj: str) -> list[float]:
@@ -71,25 +57,3 @@ def brute_force(checks: Sequence[Mapping[str, Any]], obs: Mapping[str, Any], obj
                 return [x, y, z]
     return None
 
-
-def unsupported(post: Mapping[str, Any]) -> list[str]:
-    """Objects above the table that nothing carries: no other object's top under their bottom (footprints
-    overlapping) and not on the box floor."""
-    out = []
-    box = post.get("box")
-    for name, o in post["objects"].items():
-        bottom = o["position"][2] - o["size"][2] / 2
-        if bottom < 0.002:
-            continue
-        if box and abs(bottom - box["position"][2]) < 0.002 and \
-                abs(o["position"][0] - box["position"][0]) <= box["size"][0] / 2 and \
-                abs(o["position"][1] - box["position"][1]) <= box["size"][1] / 2:
-            continue
-        (hx, hy) = half_extents_xy(o)
-        carried = any(abs(q["position"][2] + q["size"][2] / 2 - bottom) < 0.002
-                      and abs(q["position"][0] - o["position"][0]) < hx + half_extents_xy(q)[0]
-                      and abs(q["position"][1] - o["position"][1]) < hy + half_extents_xy(q)[1]
-                      for n, q in post["objects"].items() if n != name)
-        if not carried:
-            out.append(name)
-    return out

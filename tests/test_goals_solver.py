@@ -12,7 +12,8 @@ import random
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from goals_support import brute_force, collisions, passes, unsupported
+from goals_support import brute_force, passes
+from rvlab.goals.plausible import collisions, unsupported
 from rvlab.goals.constraints import Kept
 from rvlab.goals.generate import SCENES, draw_goal
 from rvlab.goals.observe import seeded_observation

@@ -3,7 +3,8 @@
 Every draw is solved (rvlab.goals.solver) and judged on the solver's predicted final state: the goal's checks
 evaluated with each moved object at its target. Figures: the share of satisfiable draws solved (a draw is
 satisfiable when it has a witness, or the solver solved it), the share declared unsatisfiable, silent failures
-(sub-goals given but a check fails on the predicted state: must be 0), and the solver's time per goal. Then
+(sub-goals given but a check fails on the predicted state, or bodies intersect there, or one floats: must
+be 0), and the solver's time per goal. Then
 `--execute M` of the solved draws are run in physics: the solver's moves, each one call of the seed skill
 `pick_and_place_cube` inside the sandbox (a move onto supports reads where the supports really are), and
 the goal's checks judged on the real final observation. No LLM anywhere.
@@ -22,6 +23,7 @@ from typing import Any, Callable
 
 from rvlab.config import Settings
 from rvlab.goals.generate import DrawnGoal, draw_goal
+from rvlab.goals.plausible import collisions, unsupported
 from rvlab.goals.predicates import REGISTRY, CheckResult, evaluate
 from rvlab.goals.solver import Solution, solve
 
@@ -107,8 +109,11 @@ def execute_draw(lab: GoalLab, draw: DrawnGoal) -> tuple[Solution, Executed | No
 
 
 def predicted_ok(draw: DrawnGoal, solution: Solution) -> bool:
-    assert solution.predicted is not None
-    return all(REGISTRY[c["check"]].evaluate(c, draw.observation, solution.predicted).passed for c in draw.checks)
+    """Every check passes on the predicted state, no bodies intersect there and nothing floats."""
+    post = solution.predicted
+    assert post is not None
+    return all(REGISTRY[c["check"]].evaluate(c, draw.observation, post).passed for c in draw.checks) and \
+        not collisions(post) and not unsupported(post)
 
 
 def run_planner_bench(draws: int, execute: int, seed: int = 0,
