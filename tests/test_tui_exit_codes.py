@@ -175,6 +175,7 @@ async def test_quitting_after_an_error_stopped_the_run_exits_1(tmp_path):
         await wait_for(pilot, lambda: not isinstance(app.screen, ProblemModal), what="the dialog to close")
         await pilot.press("ctrl+q")
         await wait_for(pilot, lambda: not app.is_running, what="the app to exit")
+    assert app.wait_closed(10)  # the teardown finishes after the lab has gone
     assert app.return_code == 1 and good.made[-1].closed
 
 

@@ -381,9 +381,39 @@ async def test_quit_cancels_a_waiting_loop(tmp_path):
         await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the quit question")
         await app.run_action("quit")  # ctrl+q again quits (pilot.press would wait for a screen going away)
         await wait_for(pilot, lambda: not app.is_running, what="the app to exit")
-    assert factory.made[-1].closed
+    assert app.wait_closed(10) and factory.made[-1].closed
     assert decisions(factory)[-1] == ProposalDecision("stop")
     assert app.return_code == 0
+
+
+def test_quitting_is_quick_while_the_model_loads_and_the_session_closes_slowly(tmp_path):
+    """The lab is gone within 2 s of the confirmed quit, the event loop included (a thread job still loading
+    the embedding model held it for the whole load); the slow close finishes after it (`wait_closed`)."""
+    import asyncio
+    import time
+
+    from rvlab.tui.control import RunControl
+
+    app, factory = make_app(tmp_path, factory=fake_factory(close_s=3.0, embed_load_s=8.0))
+    quit_at = []
+
+    async def scenario():
+        async with app.run_test(size=SIZE) as pilot:
+            await to_stage(pilot, app, "proposal")
+            await wait_for(pilot, lambda: "loading embedding model" in app.lab.status.context, what="the model load")
+            await pilot.press("ctrl+q")
+            await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the quit question")
+            quit_at.append(time.monotonic())
+            await app.run_action("quit")
+            await wait_for(pilot, lambda: not app.is_running, what="the app to exit")
+
+    asyncio.run(scenario())
+    gone_s = time.monotonic() - quit_at[0]
+    assert gone_s < 2.0, f"the lab took {gone_s:.1f} s to go"
+    session = factory.made[-1]
+    assert not session.closed  # still closing: after the lab has gone, not before
+    assert isinstance(app, RunControl) and app.wait_closed(10) and session.closed
+    assert decisions(factory)[-1] == ProposalDecision("stop")
 
 
 @pytest.mark.parametrize("size", [(80, 24), (200, 60)])

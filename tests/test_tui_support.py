@@ -263,16 +263,32 @@ class FakeRecorder:
     dir: Path  # the run directory (where the lab keeps a person's dropped code edits)
 
 
+class SlowEmbedder:
+    """An embedding model that takes `load_s` seconds to load (the real one took 12.5 s on a loaded box)."""
+
+    def __init__(self, load_s: float) -> None:
+        self.load_s = load_s
+        self.loaded = False
+
+    def load(self) -> None:
+        time.sleep(self.load_s)
+        self.loaded = True
+
+
 class FakeSession:
     def __init__(self, emit: Callable[[ev.Event], None], policy: Any, llm: Any = None, run_dir: Path | None = None,
-                 **kw: Any) -> None:
+                 close_s: float = 0.0, embed_load_s: float | None = None, **kw: Any) -> None:
         self.llm = llm  # the session's LLM backend (the lab derives checks for typed tasks with it)
         self.library = FakeLibrary()
+        if embed_load_s is not None:
+            self.library.embedder = SlowEmbedder(embed_load_s)
         self.loop = FakeLoop(emit, policy, self.library, **kw)
         self.recorder = FakeRecorder(run_dir) if run_dir is not None else None
+        self.close_s = close_s  # how long closing takes (the sandbox worker, the simulator, the record)
         self.closed = False
 
     def close(self) -> None:
+        time.sleep(self.close_s)
         self.closed = True
 
 

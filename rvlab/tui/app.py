@@ -14,6 +14,7 @@ here, as is `TerminalGuard`).
 
 from __future__ import annotations
 
+import asyncio
 import threading
 from pathlib import Path
 from typing import Any, Callable
@@ -37,6 +38,7 @@ from rvlab.tui.screens.runs import RunsScreen
 from rvlab.tui.screens.settings import SettingsScreen
 from rvlab.tui.screens.skills import SkillsScreen
 from rvlab.tui.sessions import SessionFactory, default_session_factory, resumed_session_factory
+from rvlab.tui.threads import DaemonExecutor
 
 
 class LabApp(LoopDriver, RunControl, FrameFeed, App):
@@ -73,6 +75,7 @@ class LabApp(LoopDriver, RunControl, FrameFeed, App):
         self._loop_done.set()
         self._lab_closing = False
         self._session_lock = threading.Lock()  # `session` installed vs the lab closing (control._mark_closing)
+        self._teardown: threading.Thread | None = None  # control._start_teardown: stop the loop, close the session
         self.log_path = settings.home_dir / "lab.log"
         self.set_keymap(keymap.load_keymap(_keymap_file()))
 
@@ -110,6 +113,8 @@ class LabApp(LoopDriver, RunControl, FrameFeed, App):
         return screen if isinstance(screen, Screen) and screen.is_mounted else None
 
     def on_mount(self) -> None:
+        # thread workers on daemon threads: a job still running at quit must not hold the process (threads.py)
+        asyncio.get_running_loop().set_default_executor(DaemonExecutor())
         self.lab.show_status("busy", "starting: loading the simulator, sandbox and skill library…")
         if self.use_renderer:
             self.call_after_refresh(self._start_renderer)

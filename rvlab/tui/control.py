@@ -156,23 +156,33 @@ class RunControl:
         self._close_lab()
 
     def _close_lab(self) -> None:
+        """Quit now: the screen goes at once and the terminal is the person's again; cancelling the loop,
+        restoring the world and closing the run record go on in the teardown thread, which `cmd_lab` waits
+        for after the terminal is restored (on a loaded machine that took 15 s with the lab still drawn)."""
         if self._lab_closing:
             return
         self.lab.keep_unsent_edit()
         self._mark_closing()
-        self.lab.set_loop_state("closing: cancelling the run and restoring the world…", "busy")
-        self._quit_worker()
-
-    def _quit_worker(self) -> None:
         # a lab closed after an error ended its last run (a session that did not start: an unloadable scene, an
         # unexpected error; or a run an error stopped) is not a success: exit 1, as `rvlab --auto` does
         failed = self.last_problem is not None
+        self._start_teardown()
+        self.exit(return_code=1 if failed else 0)
 
-        def run() -> None:
-            self._shutdown_lab()
-            self.defer(self.exit, return_code=1 if failed else 0)
+    def _start_teardown(self) -> threading.Thread:
+        """The one teardown thread (`_shutdown_lab`), started by a quit or when the app unmounts."""
+        if self._teardown is None:
+            self._teardown = threading.Thread(target=self._shutdown_lab, name="rvlab-shutdown", daemon=True)
+            self._teardown.start()
+        return self._teardown
 
-        threading.Thread(target=run, name="rvlab-quit", daemon=True).start()
+    def wait_closed(self, timeout: float) -> bool:
+        """Wait up to `timeout` seconds for the teardown; True once the loop stopped and the session closed."""
+        teardown = self._teardown
+        if teardown is None:
+            return True
+        teardown.join(timeout)
+        return not teardown.is_alive()
 
     def _shutdown_lab(self) -> None:
         self._mark_closing()
@@ -185,4 +195,4 @@ class RunControl:
         self._mark_closing()
         self.policy.cancel()
         self.pump.close()
-        threading.Thread(target=self._shutdown_lab, name="rvlab-shutdown", daemon=True).start()
+        self._start_teardown()

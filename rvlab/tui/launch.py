@@ -17,6 +17,12 @@ from typing import Any
 from rvlab.config import Settings
 
 
+TEARDOWN_QUIET_S = 0.5
+"""A teardown shorter than this ends without a word; a longer one says what the shell prompt waits for."""
+TEARDOWN_WAIT_S = 30.0
+"""The longest the process waits for the loop to stop and the session to close after the lab has gone."""
+
+
 def _web_driver() -> bool:
     """The lab runs under Textual's web driver (a tab of `rvlab serve`; textual-serve sets TEXTUAL_DRIVER)."""
     return os.environ.get("TEXTUAL_DRIVER", "").endswith(":WebDriver")
@@ -111,7 +117,10 @@ def cmd_lab(args: Any, settings: Settings) -> int:
 
         app.session_factory = resumed_session_factory(args.resume, app, settings_overrides(args))
     with TerminalGuard(settings.home_dir / "lab-output.log"):
-        app.run()
+        app.run()  # returns with the terminal restored; the run's teardown may still be going (wait_closed)
+        if not app.wait_closed(TEARDOWN_QUIET_S):
+            print("rvlab: closing the run: restoring the world and closing its record…", file=sys.stderr, flush=True)
+            app.wait_closed(TEARDOWN_WAIT_S)
     if app.last_problem is not None and app.return_code not in (None, 0):
         print(f"rvlab: {app.last_problem.title}: {app.last_problem.message}", file=sys.stderr)
     return int(app.return_code or 0)
