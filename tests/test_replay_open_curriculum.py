@@ -9,22 +9,20 @@ A change to a prompt template makes the replay diverge with a message naming the
 """
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
+
+from inprocess import run_rvlab
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
 
 
 def test_recorded_open_ended_run_replays_to_the_same_outcome_and_composition(tmp_path):
     expected = json.loads((FIXTURES / "open-curriculum.expected.json").read_text())
-    out = subprocess.run(
-        [sys.executable, "-m", "rvlab", "--auto", "--llm", "replay", "--replay", str(FIXTURES / "open-curriculum.jsonl"),
-         "--model", "qwen2.5-coder:1.5b", "--tasks", "12", "--json", "--home", str(tmp_path)],
-        capture_output=True, text=True, timeout=900, env={**os.environ, **expected["env"]})
-    assert out.returncode == 0, out.stderr[-3000:]
-    summary = json.loads(out.stdout)
+    code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / "open-curriculum.jsonl"),
+                                "--model", "qwen2.5-coder:1.5b", "--tasks", "12", "--json", "--home", str(tmp_path)],
+                               expected["env"])
+    assert code == 0, err[-3000:]
+    summary = json.loads(out)
     got = [[t["name"], t["success"], t["attempts"], t["checks_passed"]] for t in summary["tasks"]]
     assert got == expected["outcomes"]
     assert summary["tokens_total"] == expected["tokens_total"]

@@ -13,24 +13,20 @@ template makes the replay diverge (with a message naming the request): re-record
 """
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
+
+from inprocess import run_rvlab
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
 
 
 def test_recorded_small_model_session_replays_to_the_same_outcome(tmp_path):
     expected = json.loads((FIXTURES / "qwen2.5-coder-1.5b.expected.json").read_text())
-    env = {**os.environ, **expected["env"]}
-    out = subprocess.run(
-        [sys.executable, "-m", "rvlab", "--auto", "--llm", "replay", "--replay",
-         str(FIXTURES / "qwen2.5-coder-1.5b.jsonl"), "--model", "qwen2.5-coder:1.5b",
-         "--tasks", str(len(expected["tasks"])), "--json", "--home", str(tmp_path)],
-        capture_output=True, text=True, timeout=600, env=env)
-    assert out.returncode == 0, out.stderr[-3000:]
-    summary = json.loads(out.stdout)
+    code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / "qwen2.5-coder-1.5b.jsonl"),
+                                "--model", "qwen2.5-coder:1.5b", "--tasks", str(len(expected["tasks"])), "--json",
+                                "--home", str(tmp_path)], expected["env"])
+    assert code == 0, err[-3000:]
+    summary = json.loads(out)
     assert summary["backend"] == "replay"
     got = [(t["name"], t["success"], t["attempts"], t["checks_passed"]) for t in summary["tasks"]]
     want = [(t["name"], t["success"], t["attempts"], t["checks_passed"]) for t in expected["tasks"]]

@@ -15,13 +15,11 @@ file's "command").
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import subprocess
-import sys
+import tomllib
 from pathlib import Path
 
 import pytest
+from inprocess import run_rvlab
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
 SUITES = Path(__file__).resolve().parents[1] / "scenes" / "suites"
@@ -33,11 +31,10 @@ RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES
 
 
 def replay(recording: Path, home: Path, *args: str, env: dict[str, str] | None = None) -> dict:
-    out = subprocess.run([sys.executable, "-m", "rvlab", "--llm", "replay", "--replay", str(recording),
-                          "--model", "qwen2.5-coder:1.5b", "--json", "--home", str(home), *args],
-                         capture_output=True, text=True, timeout=900, env={**os.environ, **(env or {})})
-    assert out.returncode in (0, 1), out.stderr[-3000:]
-    return json.loads(out.stdout)
+    code, out, err = run_rvlab(["--llm", "replay", "--replay", str(recording), "--model", "qwen2.5-coder:1.5b",
+                                "--json", "--home", str(home), *args], env)
+    assert code in (0, 1), err[-3000:]
+    return json.loads(out)
 
 
 def outcomes(summary: dict) -> list[tuple]:
@@ -82,14 +79,39 @@ def skill_names(library: Path) -> set[str]:
     return {p.name for p in (library / "skills").iterdir()} if (library / "skills").is_dir() else set()
 
 
+def phrase_rule_tasks(task_file: str, scene: str = "tabletop") -> dict[str, str]:
+    """The recorded phrasings the phrase rules answer now, name -> description: no LLM is asked for them (a
+    list of objects, e.g. the tower of all four cubes, is a rule's since the model was recorded)."""
+    from rvlab.agents.requests import checks_from_request
+    from rvlab.sim.scene import load_scene
+
+    spec = load_scene(scene)
+    obs = {"objects": {o.name: {"color": o.color, "shape": o.shape} for o in spec.objects}, "box": spec.box}
+    tasks = tomllib.loads(task_file)["tasks"]
+    return {t["name"]: t["description"] for t in tasks if checks_from_request(t["description"], obs) is not None}
+
+
+def without_exchanges_for(recording: Path, descriptions: list[str], out: Path) -> Path:
+    """A copy of `recording` without the exchanges that asked about `descriptions` (the other prompts, and so
+    the replay of each, are unchanged)."""
+    header, *lines = recording.read_text(encoding="utf-8").splitlines(keepends=True)
+    kept = [line for line in lines if not any(d in json.loads(line)["messages"][-1]["content"] for d in descriptions)]
+    out.write_text(header + "".join(kept), encoding="utf-8")
+    return out
+
+
 def test_recorded_check_derivation_replays_to_the_same_checks(tmp_path):
     expected = json.loads((FIXTURES / "phrasings.expected.json").read_text())
     tasks = tmp_path / "phrasings.toml"
     tasks.write_text(expected["task_file"])
-    out = subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--task-file", str(tasks), "--dry-run",
-                          "--llm", "replay", "--replay", str(FIXTURES / "phrasings.jsonl"), "--model",
-                          "qwen2.5-coder:1.5b", "--json", "--home", str(tmp_path / "home")],
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode in (0, 1), out.stderr[-3000:]
-    got = {t["name"]: (t["checks_origin"], t["checks"]) for t in json.loads(out.stdout)["tasks"]}
-    assert got == {name: (origin, checks) for name, (origin, checks) in expected["derived"].items()}
+    handled = phrase_rule_tasks(expected["task_file"])
+    assert set(handled) == {"p01", "p02"}  # a tower of all four cubes; two cubes into the box
+    recording = without_exchanges_for(FIXTURES / "phrasings.jsonl", list(handled.values()), tmp_path / "asked.jsonl")
+    code, out, err = run_rvlab(["--auto", "--task-file", str(tasks), "--dry-run", "--llm", "replay", "--replay",
+                                str(recording), "--model", "qwen2.5-coder:1.5b", "--json",
+                                "--home", str(tmp_path / "home")])
+    assert code in (0, 1), err[-3000:]
+    got = {t["name"]: (t["checks_origin"], t["checks"]) for t in json.loads(out)["tasks"]}
+    assert {name for name, (origin, _) in got.items() if origin == "phrase_rules"} == set(handled)
+    assert {n: v for n, v in got.items() if n not in handled} == {
+        name: (origin, checks) for name, (origin, checks) in expected["derived"].items() if name not in handled}
