@@ -13,6 +13,7 @@ search evaluates the goal's checks on each.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import dataclass, field
 from typing import Iterator, Mapping, Sequence
 
@@ -133,8 +134,8 @@ def _rects(place: Placement, obj: str, also: Sequence[str]) -> np.ndarray:
     for name in list(place.decided) + [a for a in also if a not in place.decided]:
         if name == obj:
             continue
-        o = place.obj(name)
-        rows.append((o["position"][0], o["position"][1], *footprint(o)))
+        c = place.centre(name)
+        rows.append((c[0], c[1], *place.half(name)))
     box = place.start.get("box")
     if box:
         rows.append((box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
@@ -148,6 +149,13 @@ def _clear(xs: np.ndarray, ys: np.ndarray, half: tuple[float, float], rects: np.
     for rx, ry, hx, hy in rects:
         ok &= (np.abs(xs - rx) >= hx + half[0] + cx - 1e-9) | (np.abs(ys - ry) >= hy + half[1] + cy - 1e-9)
     return ok
+
+
+@lru_cache(maxsize=256)
+def _sorted_grid(x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
+    """The whole table grid, nearest (x, y) first (ties by x, then y): computed once per preferred point."""
+    order = np.lexsort((_GY, _GX, np.round(np.hypot(_GX - x, _GY - y), 4)))
+    return _GX[order], _GY[order]
 
 
 def _points(r: Rules, pref: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -175,6 +183,14 @@ def _points(r: Rules, pref: tuple[float, float]) -> tuple[np.ndarray, np.ndarray
     elif xs is not None and ys is not None:
         px = np.array([x for x in xs for _ in ys], dtype=float)
         py = np.array([y for _ in xs for y in ys], dtype=float)
+    elif xs is None and ys is None:
+        gx, gy = _sorted_grid(round(pref[0], 4), round(pref[1], 4))
+        keep = (gx >= r.low["x"] - 1e-9) & (gx <= r.high["x"] + 1e-9) & (gy >= r.low["y"] - 1e-9) & \
+            (gy <= r.high["y"] + 1e-9)
+        px, py = gx[keep], gy[keep]
+        if r.low["x"] <= pref[0] <= r.high["x"] and r.low["y"] <= pref[1] <= r.high["y"]:
+            px, py = np.concatenate([[pref[0]], px]), np.concatenate([[pref[1]], py])
+        return px, py
     else:
         if xs is not None:
             gx = np.array(xs, dtype=float)

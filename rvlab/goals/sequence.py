@@ -32,28 +32,36 @@ class Move:
         return {"obj": self.obj, "target": list(self.target), "kind": self.kind, "supports": list(self.supports)}
 
 
-def _blocks(obs: Mapping[str, Any], mover: str, target: list[float], other: str, where: list[float]) -> bool:
+def _half(obs: Mapping[str, Any], name: str, turned: set[str]) -> tuple[float, float]:
+    """Half extents of `name`'s footprint: square to the axes once a move has set it down (yaw 0)."""
+    o = obs["objects"][name]
+    return (o["size"][0] / 2, o["size"][1] / 2) if name in turned else footprint(o)
+
+
+def _blocks(obs: Mapping[str, Any], mover: str, target: list[float], other: str, where: list[float],
+            turned: set[str]) -> bool:
     """Does `other`, standing at `where`, sit in the way of setting `mover` down at `target`?"""
     a, b = obs["objects"][mover], obs["objects"][other]
-    (ax, ay), (bx, by) = (a["size"][0] / 2, a["size"][1] / 2), footprint({**b, "position": where})
+    (ax, ay), (bx, by) = (a["size"][0] / 2, a["size"][1] / 2), _half(obs, other, turned)
     cx, cy = FINGER_CLEARANCE
     dz = abs(where[2] - target[2])
-    return abs(where[0] - target[0]) < ax + bx + cx and abs(where[1] - target[1]) < ay + by + cy and \
+    return abs(where[0] - target[0]) < ax + bx + cx - 1e-9 and abs(where[1] - target[1]) < ay + by + cy - 1e-9 and \
         dz < (a["size"][2] + b["size"][2]) / 2
 
 
-def _on(obs: Mapping[str, Any], top: str, top_at: list[float], base: str, base_at: list[float]) -> bool:
-    t, b = obs["objects"][top], obs["objects"][base]
-    (tx, ty), (bx, by) = footprint({**t, "position": top_at}), footprint({**b, "position": base_at})
+def _on(obs: Mapping[str, Any], top: str, top_at: list[float], base: str, base_at: list[float],
+        turned: set[str]) -> bool:
+    b = obs["objects"][base]
+    (tx, ty), (bx, by) = _half(obs, top, turned), _half(obs, base, turned)
     return top_at[2] > base_at[2] + b["size"][2] / 4 and abs(top_at[0] - base_at[0]) < tx + bx and \
         abs(top_at[1] - base_at[1]) < ty + by
 
 
 def _parking(obs: Mapping[str, Any], obj: str, where: Mapping[str, list[float]],
-             targets: Mapping[str, list[float]]) -> list[float] | None:
-    rows = [(p[0], p[1], *footprint({**obs["objects"][n], "position": p})) for n, p in where.items() if n != obj]
+             targets: Mapping[str, list[float]], turned: set[str]) -> list[float] | None:
+    rows = [(p[0], p[1], *_half(obs, n, turned)) for n, p in where.items() if n != obj]
     rows += [(p[0], p[1], obs["objects"][n]["size"][0] / 2, obs["objects"][n]["size"][1] / 2)
-             for n, p in targets.items()]
+             for n, p in targets.items() if n != obj]
     box = obs.get("box")
     if box:
         rows.append((box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
@@ -76,28 +84,30 @@ def order_moves(place: Placement, movers: list[str]) -> tuple[list[Move], list[s
     moves: list[Move] = []
     notes: list[str] = []
     parked: set[str] = set()
+    turned: set[str] = set()  # set down by a move: square to the axes
+
+    def in_way(m: str) -> list[str]:
+        return [o for o in pending if o != m and _blocks(obs, m, targets[m], o, where[o], turned)]
+
+    def carrying(m: str) -> bool:
+        return any(o != m and _on(obs, o, where[o], m, where[m], turned) for o in pending)
+
     while pending:
-        ready = []
-        for m in pending:
-            kind, supports = place.level.get(m, ("table", ()))
-            if any(s in pending for s in supports):
-                continue
-            if any(o != m and o in pending and _blocks(obs, m, targets[m], o, where[o]) for o in obs["objects"]):
-                continue
-            if any(o != m and o in pending and _on(obs, o, where[o], m, where[m]) for o in obs["objects"]):
-                continue
-            ready.append(m)
+        ready = [m for m in pending if not any(s in pending for s in place.level.get(m, ("table", ()))[1])
+                 and not in_way(m) and not carrying(m)]
         if ready:
             m = ready[0]
             kind, supports = place.level.get(m, ("table", ()))
             moves.append(Move(m, list(targets[m]), {"on": "stack_on", "box": "in_box"}.get(kind, "place"),
                               tuple(supports)))
             where[m] = list(targets[m])
+            turned.add(m)
             pending.remove(m)
             continue
-        blocker = next((o for o in pending if o not in parked and
-                        not any(_on(obs, t, where[t], o, where[o]) for t in pending if t != o)), None)
-        spot = None if blocker is None else _parking(obs, blocker, where, {m: targets[m] for m in pending})
+        # set aside one that stands where another must go (and carries nothing), at a spot clear of all
+        blockers = [o for m in pending for o in in_way(m)]
+        blocker = next((o for o in dict.fromkeys(blockers) if o not in parked and not carrying(o)), None)
+        spot = None if blocker is None else _parking(obs, blocker, where, {m: targets[m] for m in pending}, turned)
         if blocker is None or spot is None:
             notes.append("the targets block each other and no free spot was found to set one aside: "
                          "the moves are in no safe order")
@@ -108,4 +118,5 @@ def order_moves(place: Placement, movers: list[str]) -> tuple[list[Move], list[s
         parked.add(blocker)
         moves.append(Move(blocker, spot, "park"))
         where[blocker] = spot
+        turned.add(blocker)
     return moves, notes

@@ -34,7 +34,7 @@ from rvlab.goals.geometry import AXES, CheckError
 from rvlab.goals.observe import moved_to
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
 from rvlab.goals.sequence import Move, order_moves
-from rvlab.goals.state import Placement, footprint
+from rvlab.goals.state import Placement
 
 __all__ = ["Goal", "Move", "Solution", "solve"]
 
@@ -216,15 +216,14 @@ class _Search:
         """Bodies do not intersect, and a support carries one object (not one in the box, which the walls
         hide from the fingers)."""
         kind, supports = level
-        me = place.obj(obj)
-        (mx, my), mp = footprint(me), me["position"]
-        for other in place.decided:
+        objects = place.start["objects"]
+        (mx, my), mp, mh = place.half(obj), place.decided[obj], objects[obj]["size"][2]
+        for other, qp in place.decided.items():
             if other == obj:
                 continue
-            q = place.obj(other)
-            (qx, qy), qp = footprint(q), q["position"]
+            qx, qy = place.half(other)
             if abs(qp[0] - mp[0]) < qx + mx - 1e-4 and abs(qp[1] - mp[1]) < qy + my - 1e-4 and \
-                    abs(qp[2] - mp[2]) < (q["size"][2] + me["size"][2]) / 2 - 1e-4:
+                    abs(qp[2] - mp[2]) < (objects[other]["size"][2] + mh) / 2 - 1e-4:
                 return False
         if kind == "on":
             return not any(place.something_on(s, besides=obj) for s in supports) and \

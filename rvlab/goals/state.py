@@ -27,9 +27,23 @@ class Placement:
     decided: dict[str, list[float]] = field(default_factory=dict)  # name -> centre
     moved: set[str] = field(default_factory=set)  # decided names set down by a move (yaw 0)
     level: dict[str, tuple[str, tuple[str, ...]]] = field(default_factory=dict)  # name -> (kind, supports)
+    halves: dict[str, tuple[tuple[float, float], tuple[float, float]]] = field(default_factory=dict)
+    # name -> (footprint half extents as it started, set down square to the axes): shared by copies
+
+    def __post_init__(self) -> None:
+        if not self.halves:
+            for n, o in self.start["objects"].items():
+                self.halves[n] = (footprint(o), (o["size"][0] / 2, o["size"][1] / 2))
 
     def copy(self) -> "Placement":
-        return Placement(self.start, dict(self.decided), set(self.moved), dict(self.level))
+        return Placement(self.start, dict(self.decided), set(self.moved), dict(self.level), self.halves)
+
+    def half(self, name: str) -> tuple[float, float]:
+        """Half extents of `name`'s footprint where it is decided (square to the axes once moved)."""
+        return self.halves[name][1 if name in self.moved else 0]
+
+    def centre(self, name: str) -> list[float]:
+        return self.decided[name] if name in self.decided else self.start["objects"][name]["position"]
 
     def obj(self, name: str) -> dict[str, Any]:
         o = dict(self.start["objects"][name])
@@ -50,15 +64,14 @@ class Placement:
 
     def something_on(self, name: str, besides: str = "") -> bool:
         """Does a decided object stand over `name` (footprints overlapping, centre higher)?"""
-        base = self.obj(name)
-        bx, by, bz = base["position"]
-        hx, hy = footprint(base)
+        bx, by, bz = self.centre(name)
+        hx, hy = self.half(name)
+        quarter = self.start["objects"][name]["size"][2] / 4
         for other in self.decided:
             if other in (name, besides):
                 continue
-            q = self.obj(other)
-            qx, qy = footprint(q)
-            if q["position"][2] > bz + base["size"][2] / 4 and abs(q["position"][0] - bx) < hx + qx \
-                    and abs(q["position"][1] - by) < hy + qy:
+            qx, qy = self.half(other)
+            q = self.decided[other]
+            if q[2] > bz + quarter and abs(q[0] - bx) < hx + qx and abs(q[1] - by) < hy + qy:
                 return True
         return False
