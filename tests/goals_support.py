@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 from typing import Any, Iterable, Mapping, Sequence
 
+from rvlab.goals.geometry import half_extents_xy
 from rvlab.goals.plausible import overlapping
 from rvlab.goals.predicates import REGISTRY, normalize
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
@@ -25,35 +26,46 @@ def passes(checks: Sequence[Mapping[str, Any]], pre: Mapping[str, Any], post: Ma
     return all(REGISTRY[c["check"]].evaluate(c, pre, post).passed for c in normalised(checks))
 
 
-def _levels(obs: Mapping[str, Any], obj: str) -> list[float]:
-    h = obs["objects"][obj]["size"][2]
-    out = [h / 2]
-    if obs.get("box"):
-        out.append(obs["box"]["position"][2] + h / 2)
-    out += [o["position"][2] + o["size"][2] / 2 + h / 2 for n, o in obs["objects"].items() if n != obj]
+def _rests(obs: Mapping[str, Any], obj: str) -> list[tuple[float, Any]]:
+    """Every height `obj` can rest at, each with the test of a centre that rests there (the table anywhere,
+    the box floor inside the box, another object's top over that object)."""
+    o = obs["objects"][obj]
+    h, (hx, hy) = o["size"][2], (o["size"][0] / 2, o["size"][1] / 2)
+    out: list[tuple[float, Any]] = [(h / 2, lambda x, y: True)]
+    box = obs.get("box")
+    if box:
+        (bx, by, floor), (ix, iy, _) = box["position"], box["size"]
+        out.append((floor + h / 2, lambda x, y: abs(x - bx) <= ix / 2 and abs(y - by) <= iy / 2))
+    for n, q in obs["objects"].items():
+        if n == obj:
+            continue
+        (qx, qy), (px, py, pz) = half_extents_xy(q), q["position"]
+        out.append((pz + q["size"][2] / 2 + h / 2,
+                    lambda x, y, px=px, py=py, qx=qx, qy=qy: abs(x - px) < qx + hx and abs(y - py) < qy + hy))
     return out
 
 
 def brute_force(checks: Sequence[Mapping[str, Any]], obs: Mapping[str, Any], obj: str,
                 extra_xy: Iterable[tuple[float, float]] = (), step: float = 0.005) -> list[float] | None:
-    """A centre for `obj` (everything else where it is) at which every check passes and `obj` intersects no
-    other object: every point of a `step` grid over the workspace and `extra_xy`, at every height it can rest
-    at (the table, the box floor, the top of any other object). None when there is none."""
-    xs = [WORKSPACE_X[0] + step * i for i in range(int((WORKSPACE_X[1] - WORKSPACE_X[0]) / step) + 1)]
-    ys = [WORKSPACE_Y[0] + step * i for i in range(int((WORKSPACE_Y[1] - WORKSPACE_Y[0]) / step) + 1)]
-    points = list(extra_xy) + [(x, y) for x in xs for y in ys]
+    """A centre for `obj` (everything else where it is) at which every check passes, resting on something and
+    intersecting no other object: every point of a `step` grid over the workspace and `extra_xy`, at every
+    height it can rest at (the table, the box floor, the top of any other object). None when there is none."""
     checks = normalised(checks)
+    xs = [WORKSPACE_X[0] + step * i for i in range(int(round((WORKSPACE_X[1] - WORKSPACE_X[0]) / step)) + 1)]
+    ys = [WORKSPACE_Y[0] + step * i for i in range(int(round((WORKSPACE_Y[1] - WORKSPACE_Y[0]) / step)) + 1)]
+    points = list(extra_xy) + [(x, y) for x in xs for y in ys]
     post = copy.deepcopy(dict(obs))
     post["holding"] = None
     me = post["objects"][obj]
     me["yaw"] = 0.0
     others = [n for n in post["objects"] if n != obj]
-    for z in _levels(obs, obj):
+    for z, rests in _rests(obs, obj):
         for x, y in points:
+            if not rests(x, y):
+                continue
             me["position"] = [x, y, z]
             if any(overlapping(post, obj, n) for n in others):
                 continue
             if all(REGISTRY[c["check"]].evaluate(c, obs, post).passed for c in checks):
                 return [x, y, z]
     return None
-

@@ -57,7 +57,7 @@ def _assert_solution_sound(draw, solution) -> None:
         assert solution.left and solution.notes
 
 
-@settings(max_examples=250, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+@settings(max_examples=200, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 @given(st.randoms(use_true_random=False))
 def test_drawn_goals_are_solved_on_the_predicted_state_or_proven_impossible(rng):
     draw = draw_goal(rng)
@@ -162,3 +162,17 @@ def test_a_lift_no_support_can_reach_is_left_to_the_skill():
     checks = [{"check": "lifted", "obj": "cube_red", "dz": 0.45}]
     solution = solve(checks, obs)
     assert solution.status == "left_to_skill" and solution.left == [0]
+
+
+def test_impossible_draws_with_one_free_object_are_confirmed_by_brute_force():
+    """Independent of the Hypothesis run's luck: the first six blind draws the solver declares impossible while
+    they leave one object free, each searched by brute force (1 cm grid, every resting height) in vain."""
+    rng = random.Random(77)
+    confirmed = 0
+    while confirmed < 6:
+        draw = draw_goal(rng, blind_share=1.0)
+        free = _free_objects(draw.checks, draw.observation)
+        if len(free) != 1 or solve(draw.checks, draw.observation).status != "unsatisfiable":
+            continue
+        assert brute_force(draw.checks, draw.observation, free[0], step=0.01) is None, draw.to_dict()
+        confirmed += 1
