@@ -226,7 +226,7 @@ async def test_screens_and_escape(tmp_path):
         await wait_for(pilot, lambda: app.screen.query_one("SkillTable").row_count == 1, what="skills listed")
         assert app.focused.id == "skills-search"  # type to search at once
         await pilot.press(*"pick")
-        await wait_for(pilot, lambda: "match “pick”" in str(app.screen.query_one("#skills-status").render()),
+        await wait_for(pilot, lambda: "closest to “pick”" in str(app.screen.query_one("#skills-status").render()),
                        what="a search result")
         assert app.screen.query_one("SkillTable").refs == ["pick_and_place_cube@1"]
         assert "def run" in app.screen.query_one("#skill-code").text
@@ -280,6 +280,17 @@ async def test_runs_screen_opens_an_attempt(tmp_path):
         assert "moving step 1" in str(modal.query_one("#attempt-logs").render())
         await pilot.press("escape")
         assert app.screen is runs
+        # sort by a header click (again: the other way) and filter by words
+        try_x = sum(c.get_render_width(table) for c in table.ordered_columns[:2]) + 1  # the "try" header
+        await pilot.click("#attempts-table", offset=(try_x, 0))
+        assert runs.attempt_keys[:2] == [(0, 1), (0, 2)]
+        await pilot.click("#attempts-table", offset=(try_x, 0))
+        assert runs.attempt_keys[:2] == [(0, 2), (0, 1)]
+        assert "sorted by try ↓" in str(runs.query_one("#runs-status").render())
+        await pilot.press("f", *"returned")
+        assert runs.attempt_keys == [(0, 1)] and table.row_count == 1
+        await pilot.press("escape")
+        assert table.row_count >= 2 and app.screen is runs
 
 
 @async_test

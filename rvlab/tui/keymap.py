@@ -51,6 +51,8 @@ LAB_BINDINGS = [
 
 SKILLS_BINDINGS = [
     Binding("slash", "focus_search", "search", id="skills.search"),
+    Binding("f", "focus_filter", "filter", id="skills.filter"),
+    Binding("s", "sort", "sort", id="skills.sort"),
     Binding("escape", "back", "back", id="skills.back"),
     Binding("r", "reverify", "re-verify", id="skills.reverify"),
     Binding("delete", "delete", "delete", id="skills.delete"),
@@ -63,6 +65,8 @@ RUNS_BINDINGS = [
     Binding("escape", "back", "back", id="runs.back"),
     Binding("enter", "open_attempt", "open attempt", id="runs.open", show=False),
     Binding("o", "open_attempt", "open attempt", id="runs.open_o"),
+    Binding("f", "focus_filter", "filter", id="runs.filter"),
+    Binding("s", "sort", "sort", id="runs.sort"),
     Binding("ctrl+l", "reload", "reload", id="runs.reload"),
 ]
 

@@ -1,5 +1,7 @@
 """Runs: the history of tasks and attempts (tokens, LLM latency, execution time), small charts of success and
-tokens per task, and any past attempt's code, logs and verdict. The current run is live (fed by the app)."""
+tokens per task, and any past attempt's code, logs and verdict. The current run is live (fed by the app).
+The attempts can be filtered by words (f: a task's name, how an attempt ended, ok or failed) and sorted (s
+steps through tokens, LLM time, execution time, task; a click on a column header sorts by it)."""
 
 from __future__ import annotations
 
@@ -11,16 +13,40 @@ from textual import work
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Static
+from textual.widgets import DataTable, Input, Static
 
 from rvlab.tui import keymap
 from rvlab.tui.widgets.footer import LabFooter
-from rvlab.tui.history import RunHistory, list_runs, load_run, task_number
+from rvlab.tui.history import AttemptRow, RunHistory, TaskRow, list_runs, load_run, task_number
+from rvlab.tui.table_view import TableView
 from rvlab.tui.widgets.charts import MiniChart
 
 
 def _ok(v: bool | None) -> Text:
     return Text("–", style="dim") if v is None else Text("✓", style="green") if v else Text("✗", style="red")
+
+
+ATTEMPT_COLUMNS = ("task", "name", "try", "ok", "ended", "tokens", "LLM s", "exec s", "sim s")
+Row = tuple[TaskRow, "AttemptRow | None"]
+
+
+def row_text(row: Row) -> str:
+    """What the filter looks in: the task's name, how the attempt ended, and ok / failed."""
+    task, a = row
+    success = task.success if a is None else a.success
+    return f"{task.name} {a.ended if a else ''} {'ok' if success else 'failed' if success is not None else ''}"
+
+
+def row_value(row: Row, column: str) -> object:
+    """The value a column sorts by (None: listed last)."""
+    task, a = row
+    values: dict[str, object] = {
+        "task": task.task_id, "name": task.name, "try": a.attempt if a else None,
+        "ok": None if (a.success if a else task.success) is None else bool(a.success if a else task.success),
+        "ended": (a.ended or None) if a else None, "tokens": a.tokens if a else task.tokens,
+        "LLM s": a.llm_latency_s if a else task.llm_latency_s, "exec s": a.exec_wall_s if a else None,
+        "sim s": a.sim_time_s if a else None}
+    return values.get(column)
 
 
 class RunsScreen(Screen):
@@ -31,6 +57,9 @@ class RunsScreen(Screen):
         self.runs: dict[str, RunHistory] = {}
         self.selected_run: str | None = None
         self.attempt_keys: list[tuple[int, int]] = []
+        self._status = "runs"
+        self.view = TableView(cycle=("tokens", "LLM s", "exec s", "task"),
+                              descending=frozenset({"tokens", "LLM s", "exec s", "sim s", "ok"}))
 
     def compose(self) -> ComposeResult:
         yield Static("runs", id="runs-status", classes="screen-status")
@@ -41,14 +70,18 @@ class RunsScreen(Screen):
                 with Horizontal(id="runs-charts"):
                     yield MiniChart("success per task", id="chart-success")
                     yield MiniChart("tokens per task", id="chart-tokens")
-            attempts: DataTable = DataTable(id="attempts-table", cursor_type="row", zebra_stripes=True)
-            yield attempts
+            with Vertical(id="runs-right"):
+                yield Input(placeholder="filter attempts: words in the task's name, how it ended, ok or failed "
+                            "(f comes here, esc clears)", id="runs-filter", compact=True)
+                attempts: DataTable = DataTable(id="attempts-table", cursor_type="row", zebra_stripes=True)
+                yield attempts
         yield LabFooter()
 
     def on_mount(self) -> None:
         self.query_one("#runs-table", DataTable).add_columns("run", "backend", "tasks", "ok", "tokens")
-        self.query_one("#attempts-table", DataTable).add_columns("task", "name", "try", "ok", "ended", "tokens",
-                                                                  "LLM s", "exec s", "sim s")
+        table = self.query_one("#attempts-table", DataTable)
+        for column in ATTEMPT_COLUMNS:
+            table.add_column(column, key=column)
 
     def on_screen_resume(self) -> None:
         self.reload()
@@ -57,7 +90,31 @@ class RunsScreen(Screen):
         self.reload()
 
     def action_back(self) -> None:
+        """Esc: clears the filter first (when typing in it), then goes back to the lab."""
+        box = self.query_one("#runs-filter", Input)
+        if self.focused is box and box.value:
+            box.value = ""
+            return
         self.app.action_show_mode("lab")
+
+    # -- sort and filter ----------------------------------------------------------------------------------
+
+    def action_focus_filter(self) -> None:
+        self.query_one("#runs-filter", Input).focus()
+
+    def action_sort(self) -> None:
+        self.view.next_sort()
+        self._show_run(self.selected_run)
+
+    def on_input_changed(self, event: Input.Changed) -> None:
+        if event.input.id == "runs-filter":
+            self.view.set_filter(event.value)
+            self._show_run(self.selected_run)
+
+    def on_data_table_header_selected(self, event: DataTable.HeaderSelected) -> None:
+        if event.data_table.id == "attempts-table":
+            self.view.click(str(event.column_key.value))
+            self._show_run(self.selected_run)
 
     def reload(self) -> None:
         self._load(self.app.settings.runs_dir)
@@ -84,9 +141,9 @@ class RunsScreen(Screen):
             h = self.runs[run_id]
             label = Text(run_id + (" (live)" if h is live else ""), style="bold" if h is live else "")
             table.add_row(label, h.backend, str(h.n_tasks), str(h.n_success), str(h.total_tokens), key=run_id)
-        self.query_one("#runs-status", Static).update(
-            f"{len(order)} run{'' if len(order) == 1 else 's'} in {self.app.settings.runs_dir}  ·  "
-            "o or Enter opens an attempt")
+        self._status = (f"{len(order)} run{'' if len(order) == 1 else 's'} in {self.app.settings.runs_dir}  ·  "
+                        "o or Enter opens an attempt")
+        self.query_one("#runs-status", Static).update(self._status)
         if order:
             self.selected_run = self.selected_run if self.selected_run in self.runs else order[0]
             self._show_run(self.selected_run)
@@ -118,19 +175,21 @@ class RunsScreen(Screen):
         self.attempt_keys = []
         if history is None:
             return
-        for task in history.ordered_tasks():
-            rows = [task.attempts[k] for k in sorted(task.attempts)] or [None]
-            for a in rows:
-                if a is None:
-                    table.add_row(str(task_number(task.task_id)), task.name, "–", _ok(task.success), "",
-                                  str(task.tokens), f"{task.llm_latency_s:.1f}", "", "")
-                    self.attempt_keys.append((task.task_id, 0))
-                    continue
-                table.add_row(str(task_number(task.task_id)), task.name, str(a.attempt), _ok(a.success), a.ended,
-                              str(a.tokens), f"{a.llm_latency_s:.1f}",
-                              "" if a.exec_wall_s is None else f"{a.exec_wall_s:.1f}",
-                              "" if a.sim_time_s is None else f"{a.sim_time_s:.1f}")
-                self.attempt_keys.append((task.task_id, a.attempt))
+        rows: list[Row] = [(task, a) for task in history.ordered_tasks()
+                           for a in ([task.attempts[k] for k in sorted(task.attempts)] or [None])]
+        shown = self.view.apply(rows, row_text, row_value)
+        self._say_view(len(shown), len(rows))
+        for task, a in shown:  # one row an attempt (a task without attempts: one row of its own)
+            if a is None:
+                table.add_row(str(task_number(task.task_id)), task.name, "–", _ok(task.success), "",
+                              str(task.tokens), f"{task.llm_latency_s:.1f}", "", "")
+                self.attempt_keys.append((task.task_id, 0))
+                continue
+            table.add_row(str(task_number(task.task_id)), task.name, str(a.attempt), _ok(a.success), a.ended,
+                          str(a.tokens), f"{a.llm_latency_s:.1f}",
+                          "" if a.exec_wall_s is None else f"{a.exec_wall_s:.1f}",
+                          "" if a.sim_time_s is None else f"{a.sim_time_s:.1f}")
+            self.attempt_keys.append((task.task_id, a.attempt))
         if cursor is not None and 0 <= cursor < table.row_count:
             table.move_cursor(row=cursor, animate=False)
         succ = history.success_series()
@@ -138,7 +197,14 @@ class RunsScreen(Screen):
             succ, f"{history.n_success}/{history.n_tasks}" if history.n_tasks else "")
         self.query_one("#chart-tokens", MiniChart).set_values(history.tokens_series(), f"{history.total_tokens} total")
 
+    def _say_view(self, shown: int, total: int) -> None:
+        view = self.view.describe(shown, total)
+        self.query_one("#runs-status", Static).update(self._status + (f"  ·  {view}" if view else ""))
+
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        typing = self.focused is not None and self.focused.id == "runs-filter"
+        if typing and action in ("open_attempt", "focus_filter", "sort"):
+            return False  # the keys type into the filter (Enter or Tab goes to the table)
         if action == "open_attempt":
             return bool(self.attempt_keys) or None
         return True

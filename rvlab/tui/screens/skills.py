@@ -1,5 +1,5 @@
-"""Skills: the library as a table, the selected skill's code and call tree, semantic search as you type,
-re-verify, delete, export. Library calls run in thread workers (the library is thread-safe); the first
+"""Skills: the library as a table, the selected skill's code and call tree, semantic search as you type, a
+filter by words (f) and a sort (s, or a click on a column header), re-verify, delete, export. Library calls run in thread workers (the library is thread-safe); the first
 search loads the embedding model, which the screen says."""
 
 from __future__ import annotations
@@ -46,11 +46,14 @@ class SkillsScreen(Screen):
         self.shown_ref: str | None = None
         self._shown_query: str | None = None  # the query of the listing shown ("" = all skills)
         self.busy = ""
+        self._status = "skills"  # the listing's own status line (`_say_view` adds the sort and filter)
 
     def compose(self) -> ComposeResult:
         yield Static("skills", id="skills-status", classes="screen-status")
         yield Input(placeholder="search skills by meaning: type to search, / to come back here, esc to go back",
                     id="skills-search")
+        yield Input(placeholder="filter: words in the name, tags or description (f comes here, esc clears)",
+                    id="skills-filter", compact=True)
         with Horizontal(id="skills-main"):
             yield SkillTable(id="skills-table")
             with Vertical(id="skill-detail"):
@@ -104,12 +107,45 @@ class SkillsScreen(Screen):
         table = self.query_one(SkillTable)
         table.show(records, scores, keep=query == self._shown_query)
         self._shown_query = query
-        self.say(status)
-        self._show_detail((table.selected_ref or records[0].ref) if records else None)
+        self._status = status
+        self._say_view()
+        self._show_detail(table.selected_ref)
+
+    # -- sort and filter ------------------------------------------------------------------------------------
+
+    def _say_view(self) -> None:
+        """The listing's status, with the sort and the filter when set (`2 of 5` shown)."""
+        table = self.query_one(SkillTable)
+        view = table.view.describe(len(table.refs), table.total)
+        self.say(self._status + (f"  ·  {view}" if view else ""))
+
+    def action_sort(self) -> None:
+        table = self.query_one(SkillTable)
+        table.view.next_sort()
+        table.rewrite()
+        self._say_view()
+
+    def on_skill_table_view_changed(self, event: SkillTable.ViewChanged) -> None:
+        self._say_view()
+
+    def action_focus_filter(self) -> None:
+        self.query_one("#skills-filter", Input).focus()
+
+    NARROW_BELOW = 120
+    """Columns under which the detail goes below the table (the table's columns need the whole width)."""
+
+    def on_resize(self, event: Any) -> None:
+        self.set_class(event.size.width < self.NARROW_BELOW, "-narrow")
 
     # -- search -------------------------------------------------------------------------------------------------
 
     def on_input_changed(self, event: Input.Changed) -> None:
+        if event.input.id == "skills-filter":
+            table = self.query_one(SkillTable)
+            table.view.set_filter(event.value)
+            table.rewrite()
+            self._say_view()
+            return
         if event.input.id != "skills-search":
             return
         self.query_text = event.value.strip()
@@ -159,9 +195,10 @@ class SkillsScreen(Screen):
         self.query_one("#skills-search", Input).focus()
 
     def action_back(self) -> None:
-        search = self.query_one("#skills-search", Input)
-        if self.focused is search and search.value:
-            search.value = ""
+        """Esc: clears the search or filter being typed in first, then goes back to the lab."""
+        box = self.focused
+        if isinstance(box, Input) and box.id in ("skills-search", "skills-filter") and box.value:
+            box.value = ""
             return
         self.app.action_show_mode("lab")
 
@@ -212,8 +249,8 @@ class SkillsScreen(Screen):
         self.refresh_bindings()
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
-        typing = self.focused is not None and self.focused.id == "skills-search"
-        if typing and action in ("reverify", "delete", "export", "focus_search"):
+        typing = self.focused is not None and self.focused.id in ("skills-search", "skills-filter")
+        if typing and action in ("reverify", "delete", "export", "focus_search", "focus_filter", "sort"):
             return False  # the keys type into the search box (Enter or Tab goes to the table)
         if action in ("reverify", "delete", "export"):
             if self.library is None:
