@@ -224,3 +224,14 @@ def test_scripted_reflection_after_a_runtime_failure():
         task, "...", {"returned": None, "ended": "raised", "pre": obs, "post": obs,
                       "error": {"type": "NameError", "message": "name 'x' is not defined", "line": 9}})
     assert "line 9" in err.reflection.root_cause
+
+
+@pytest.mark.parametrize("faults", ["", "wrong_verdict"])
+def test_the_stand_in_critic_never_verifies_a_task_without_checks(faults):
+    obs = scene()
+    task = cur.TaskProposal("wave_hello", "Wave at the camera.", "", [], 3)
+    done = moved(obs, cube_red=[0.59, -0.1, 0.025])  # something moved and run() returned True: still no verdict
+    result = {"returned": True, "error": None, "ended": "returned", "logs": [], "pre": obs, "post": done}
+    judged = cr.Critic(ScriptedBackend(scripted_settings(faults)), scripted_settings()).judge(task, result=result)
+    assert judged.verdict.parsed and not judged.verdict.success
+    assert not cr.decide([], judged.verdict, "checks_veto").success

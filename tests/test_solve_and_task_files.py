@@ -77,6 +77,9 @@ name = "purple_on_orange"
 description = "Stack cube_purple on cube_orange."
 scene = "six_cubes"
 [[tasks]]
+name = "wave_at_the_camera"
+description = "wave at the camera"
+[[tasks]]
 name = "tower_anywhere"
 description = "make a tower of all four cubes"
 '''
@@ -91,11 +94,14 @@ def test_a_task_file_runs_every_task_in_its_scene_and_labels_critic_only(tmp_pat
     assert summary["task_file"] == str(path.resolve())
     got = [(t["name"], t["scene"], t["checks_origin"], t["critic_only"]) for t in summary["tasks"]]
     assert got == [("yellow_on_blue", "tabletop", "given", False), ("purple_on_orange", "six_cubes", "phrase_rules", False),
-                   ("tower_anywhere", "tabletop", "none", True)]
-    assert all(t["success"] for t in summary["tasks"][:2])
+                   ("wave_at_the_camera", "tabletop", "none", True), ("tower_anywhere", "tabletop", "phrase_rules", False)]
+    assert [t["success"] for t in summary["tasks"]] == [True, True, False, True]
+    # the scripted stand-in cannot judge words: a critic-only task is never verified, so nothing is stored for it
+    assert summary["tasks"][2]["skill"] is None and summary["tasks"][2]["attempts"] == 3
     assert "critic-only, judged by the LLM critic alone" in out.stderr and "(critic-only)" in out.stderr
     recorded = json.loads((run_dir(tmp_path / "home") / "tasks.json").read_text())
-    assert [t["name"] for t in recorded["tasks"]] == ["yellow_on_blue", "purple_on_orange", "tower_anywhere"]
+    assert [t["name"] for t in recorded["tasks"]] == ["yellow_on_blue", "purple_on_orange", "wave_at_the_camera",
+                                                      "tower_anywhere"]
 
 
 def test_a_task_file_run_resumes_from_its_own_record(tmp_path):
@@ -108,7 +114,7 @@ def test_a_task_file_run_resumes_from_its_own_record(tmp_path):
     again = rvlab("--auto", "--resume", str(run_dir(home)), "--tasks", "3", "--json", home=home)
     assert again.returncode == 0, again.stderr[-2000:]
     names = [t["name"] for t in json.loads(again.stdout)["tasks"]]
-    assert names == ["yellow_on_blue", "purple_on_orange", "tower_anywhere"]
+    assert names == ["yellow_on_blue", "purple_on_orange", "wave_at_the_camera"]
 
 
 def test_with_loop_critic_when_unchecked_the_critic_is_asked_only_without_checks(tmp_path):
@@ -120,6 +126,7 @@ def test_with_loop_critic_when_unchecked_the_critic_is_asked_only_without_checks
     assert out.returncode == 0, out.stderr[-2000:]
     roles = [(r["task_id"], r["role"]) for r in read_jsonl(run_dir(tmp_path / "home") / "llm.jsonl")]
     assert (0, "critic") not in roles and (1, "critic") not in roles and (2, "critic") in roles
+    assert (3, "critic") not in roles
     tasks = json.loads(out.stdout)["tasks"]
     assert tasks[0]["success"] and tasks[0]["critic_success"] is None
 
@@ -178,3 +185,16 @@ def test_a_dry_run_says_where_the_checks_came_from_as_the_run_does(tmp_path):
     out = rvlab("solve", "Put the blue cube in the box", "--dry-run", "--llm", "scripted", home=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     assert f"checks {ORIGIN_WORDS['phrase_rules']}: in_box(obj=cube_blue)" in out.stdout
+
+
+def test_the_readme_solve_examples_get_checks_that_say_what_they_ask(tmp_path):
+    for text, expected in (("make a tower of all four cubes", [("stack", ["cube_red", "cube_green", "cube_blue",
+                                                                         "cube_yellow"])]),
+                           ("put cube_green and cube_blue into the box", [("in_box", "cube_green"),
+                                                                           ("in_box", "cube_blue"),
+                                                                           ("unchanged", None)])):
+        out = rvlab("solve", text, "--dry-run", "--llm", "scripted", "--json", home=tmp_path)
+        assert out.returncode == 0, out.stderr[-2000:]
+        (task,) = json.loads(out.stdout)["tasks"]
+        assert task["checks_origin"] == "phrase_rules" and not task["critic_only"]
+        assert [(c["check"], c.get("objs") or c.get("obj")) for c in task["checks"]] == expected

@@ -57,7 +57,10 @@ def test_phrase_rules_cover_common_phrasings_without_an_llm():
 
 def test_a_list_of_objects_is_not_narrowed_to_the_first_by_a_rule():
     given = prepare(TaskSpec("two_in_box", "Put cube_green and cube_blue in the box"), OBS)
-    assert given.checks_origin == "none" and given.critic_only  # no LLM given: critic-only, said so
+    assert given.checks_origin == "phrase_rules" and not given.critic_only
+    assert [c.get("obj") for c in given.proposal.checks if c["check"] == "in_box"] == ["cube_green", "cube_blue"]
+    given = prepare(TaskSpec("two_on_one", "Put cube_green and cube_blue on cube_red"), OBS)
+    assert given.checks_origin == "none" and given.critic_only  # no rule holds it, no LLM given: said so
 
 
 def test_free_text_goes_to_the_llm_and_its_checks_are_validated():
@@ -68,13 +71,13 @@ def test_free_text_goes_to_the_llm_and_its_checks_are_validated():
     with FakeOllama() as fake:
         settings.llm.ollama_host = fake.url
         fake.queue(Reply(text="not json at all"), Reply(text=json.dumps(reply)))
-        given = prepare(TaskSpec("make_a_tower", "make a tower of all four cubes"), OBS, llm=OllamaBackend(settings.llm),
+        given = prepare(TaskSpec("make_a_tower", "build a tower of three cubes"), OBS, llm=OllamaBackend(settings.llm),
                         settings=settings)
         assert fake.errors == []
     assert given.checks_origin == "llm" and len(given.calls) == 2  # re-asked once with the problem named
-    assert given.proposal.name == "make_a_tower" and given.proposal.description == "make a tower of all four cubes"
+    assert given.proposal.name == "make_a_tower" and given.proposal.description == "build a tower of three cubes"
     assert given.proposal.checks[0]["check"] == "stack" and given.proposal.difficulty == 6
-    assert "make a tower of all four cubes" in given.calls[0].prompt and "Request from a person" in given.calls[0].prompt
+    assert "build a tower of three cubes" in given.calls[0].prompt and "Request from a person" in given.calls[0].prompt
 
 
 def test_no_usable_llm_answer_leaves_a_critic_only_task_with_the_reason():
@@ -82,7 +85,7 @@ def test_no_usable_llm_answer_leaves_a_critic_only_task_with_the_reason():
     with FakeOllama() as fake:
         settings.llm.ollama_host = fake.url
         fake.queue(*[Reply(text='{"name": "x"}')] * 3)
-        given = prepare(TaskSpec("make_a_tower", "make a tower of all four cubes"), OBS, llm=OllamaBackend(settings.llm),
+        given = prepare(TaskSpec("make_a_tower", "build a tower of three cubes"), OBS, llm=OllamaBackend(settings.llm),
                         settings=settings)
     assert given.checks_origin == "none" and given.critic_only and given.problems and len(given.calls) == 3
 

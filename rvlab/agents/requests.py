@@ -1,11 +1,15 @@
 """Typed requests: the phrasings a person most often types, turned into checks without an LLM.
 
 "stack the red cube on the green one", "put cube_blue in the box", "move cube_red to 0.5, 0.1", "lift the red
-cube by 10 cm": each becomes the checks a verifier can evaluate, with the objects resolved by name or by
-colour and shape (only when exactly one object matches). A request that names several objects, or any other
-phrasing, is left to the LLM (`rvlab.agents.curriculum.proposal_from_user_text`, `rvlab.tasks.given`).
+cube by 10 cm", "put cube_green and cube_blue into the box", "make a tower of all four cubes": each becomes the
+checks a verifier can evaluate, with the objects resolved by name or by colour and shape (only when exactly one
+object matches each part). A list of objects ("A, B and C", "the red and green cubes", "all four cubes", "both
+cylinders") is resolved whole or not at all, and goes only to a rule that can hold all of it (into the box, a
+tower); a rule never narrows a request to its first object. Any other phrasing is left to the LLM
+(`rvlab.agents.curriculum.proposal_from_user_text`, `rvlab.tasks.given`).
 
-API: `resolve_object(phrase, obs)`, `checks_from_request(text, obs)`, `user_task_name(text, completed)`.
+API: `resolve_object(phrase, obs)`, `resolve_objects(phrase, obs)`, `checks_from_request(text, obs)`,
+`user_task_name(text, completed)`.
 """
 
 from __future__ import annotations
@@ -35,6 +39,66 @@ def resolve_object(phrase: str, obs: Obs) -> str | None:
     return matches[0] if len(matches) == 1 else None
 
 
+_NUMBERS = {"two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8, "both": 2}
+_KINDS = {"cube": "box", "cubes": "box", "block": "box", "blocks": "box", "cylinder": "cylinder",
+          "cylinders": "cylinder", "objects": None, "things": None}
+"""What a plural phrase may count, and the shape each noun means (None: any object)."""
+
+
+_LIST_WORDS = {"the", "a", "an", "all", "every", "each", "both", "of", "one", "ones", "and", "other"}
+
+
+def _only_objects(text: str, obs: Obs) -> bool:
+    """A phrase that says nothing but which objects ('all four red cubes', 'cube_red, cube_green and the blue
+    one'): a list rule must not drop the rest of a request, such as a spot ('... at 0.5, 0.1')."""
+    objects = obs.get("objects") or {}
+    known = _LIST_WORDS | set(_NUMBERS) | set(_KINDS) | {n.lower() for n in objects} \
+        | {str(o.get("color", "")).lower() for o in objects.values()}
+    return all(w in known or w.isdigit() for w in re.findall(r"[a-z0-9_]+", text))
+
+
+def _all_of(text: str, obs: Obs) -> list[str] | None:
+    """'all four cubes', 'all the cylinders', 'both cubes', 'every cube': the scene's objects of that kind (and
+    colour, when one is named), in scene order; None when the count said is not the count there is."""
+    objects = obs.get("objects") or {}
+    words = re.findall(r"[a-z]+", text)
+    nouns = [w for w in words if w in _KINDS]
+    if len(nouns) != 1:
+        return None
+    shape = _KINDS[nouns[0]]
+    colours = {str(o.get("color", "")).lower() for o in objects.values()} & set(words)
+    found = [n for n, o in objects.items() if (shape is None or o.get("shape", "box") == shape)
+             and (not colours or str(o.get("color", "")).lower() in colours)]
+    counts = [_NUMBERS.get(w) or (int(w) if w.isdigit() else None) for w in re.findall(r"[a-z0-9]+", text)]
+    said = [c for c in counts if c]
+    if len(found) < 2 or (said and said[0] != len(found)):
+        return None
+    return found
+
+
+def resolve_objects(phrase: str, obs: Obs) -> list[str] | None:
+    """'cube_green and cube_blue', 'the red, green and blue cubes', 'all four cubes' -> every object named, in
+    the order given (scene order for 'all'); one object -> a list of one; None unless every part resolves to
+    its own object (a rule then leaves the request to the LLM rather than guess)."""
+    text = phrase.strip().lower()
+    parts = [p for p in re.split(r"\s*,\s*(?:and\s+)?|\s+and\s+", text) if p.strip()]
+    plural = bool(re.search(r"\b(?:all|every|both)\b", text))
+    if len(parts) == 1 and not plural:
+        one = resolve_object(text, obs)
+        return [one] if one is not None else None
+    if not _only_objects(text, obs):
+        return None
+    if plural:
+        return _all_of(text, obs)
+    noun = next((w for w in reversed(re.findall(r"[a-z]+", text)) if w in _KINDS), "")
+    singular = noun[:-1] if noun.endswith("s") else noun  # 'the red and green cubes': each part is a cube
+    names = [resolve_object(p if not singular or re.search(rf"\b{singular}s?\b", p) else f"{p} {singular}", obs)
+             for p in parts]
+    if None in names or len(set(names)) != len(names):
+        return None
+    return names  # type: ignore[return-value]
+
+
 _REQUEST_RULES = (
     ("on_top", re.compile(r"\b(?:stack|put|place|set)\s+(?P<a>.+?)\s+(?:on top of|onto|on)\s+(?P<b>.+)$")),
     ("in_box", re.compile(r"\b(?:put|place|drop|move|set)\s+(?P<a>.+?)\s+(?:into|inside|in)\s+(?:the\s+)?box\b")),
@@ -42,7 +106,12 @@ _REQUEST_RULES = (
                            rf"(?P<y>-?\d+(?:\.\d+)?)")),
     ("lifted", re.compile(r"\b(?:lift|raise|pick up)\s+(?P<a>.+?)(?:\s+(?:by\s+)?(?P<dz>\d+(?:\.\d+)?)\s*"
                           r"(?P<unit>cm|mm|m|metres?|meters?|centimetres?|centimeters?)?\b.*)?\s*$")),
+    ("stack", re.compile(r"\b(?:make|build|form|create|stack)\s+(?:a|one)\s+(?:tower|stack|pile)\s+"
+                         r"(?:of|with|from|out of)\s+(?P<a>.+)$")),
+    ("stack", re.compile(r"^(?:please\s+)?stack\s+(?P<a>.+?)(?:\s+(?:into|in)\s+(?:a|one)\s+(?:tower|stack|pile))?$")),
 )
+_MANY = {"in_box", "stack"}
+"""The rules whose checks hold a list of objects: each object into the box, a tower bottom first."""
 
 
 def _length(number: str, unit: str | None) -> float:
@@ -52,32 +121,39 @@ def _length(number: str, unit: str | None) -> float:
     return round(float(number) * scale, 4)
 
 
+def _rule_checks(kind: str, names: list[str], m: re.Match[str], obs: Obs) -> list[dict[str, Any]] | None:
+    """The goal checks of one matched rule for its resolved objects; None when the rule cannot hold them."""
+    a = names[0]
+    if kind == "on_top":
+        b = resolve_object(m["b"], obs)
+        return None if b is None or b == a else [{"check": "on_top", "a": a, "b": b, "tol": ck.DEFAULT_TOL}]
+    if kind == "in_box":
+        return [{"check": "in_box", "obj": n, "tol": ck.DEFAULT_TOL} for n in names]
+    if kind == "stack":
+        return [{"check": "stack", "objs": names, "tol": ck.DEFAULT_TOL}] if len(names) >= 2 else None
+    if kind == "near_xy":
+        return [{"check": "near_xy", "obj": a, "xy": [float(m["x"]), float(m["y"])], "tol": ck.DEFAULT_TOL},
+                {"check": "on_table", "obj": a, "tol": ck.DEFAULT_TOL}]
+    return [{"check": "lifted", "obj": a, "dz": _length(m["dz"], m["unit"]) if m["dz"] else 0.05}]
+
+
 def checks_from_request(text: str, obs: Obs) -> list[dict[str, Any]] | None:
-    """Checks for the phrasings a person most often types; None when the request is not one of them."""
+    """Checks for the phrasings a person most often types; None when the request is not one of them. Every
+    object the request names is in the checks: a list goes only to a rule that holds a list (_MANY)."""
     lowered = " ".join(text.lower().split()).rstrip(".!")
     for kind, pattern in _REQUEST_RULES:
         m = pattern.search(lowered)
         if not m:
             continue
-        if re.search(r"\b(?:and|both|all)\b|,", m["a"]):
-            continue  # several objects: one rule would narrow the task to the first (the LLM reads lists)
-        a = resolve_object(m["a"], obs)
-        if a is None:
+        names = resolve_objects(m["a"], obs)
+        if names is None or (len(names) > 1 and kind not in _MANY):
             continue
-        if kind == "on_top":
-            b = resolve_object(m["b"], obs)
-            if b is None or b == a:
-                continue
-            checks: list[dict[str, Any]] = [{"check": "on_top", "a": a, "b": b, "tol": ck.DEFAULT_TOL}]
-        elif kind == "in_box":
-            checks = [{"check": "in_box", "obj": a, "tol": ck.DEFAULT_TOL}]
-        elif kind == "near_xy":
-            checks = [{"check": "near_xy", "obj": a, "xy": [float(m["x"]), float(m["y"])], "tol": ck.DEFAULT_TOL},
-                      {"check": "on_table", "obj": a, "tol": ck.DEFAULT_TOL}]
-        else:
-            checks = [{"check": "lifted", "obj": a, "dz": _length(m["dz"], m["unit"]) if m["dz"] else 0.05}]
-        if len(obs.get("objects") or {}) > 1 and kind != "lifted":
-            checks.append({"check": "unchanged", "except": [a], "tol": ck.DEFAULT_TOL})
+        checks = _rule_checks(kind, names, m, obs)
+        if checks is None:
+            continue
+        others = [n for n in obs.get("objects") or {} if n not in names]
+        if others and kind != "lifted":
+            checks.append({"check": "unchanged", "except": names, "tol": ck.DEFAULT_TOL})
         return checks
     return None
 

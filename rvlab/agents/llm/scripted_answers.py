@@ -92,7 +92,8 @@ def planner_answer(prompt: str, faults: set[str]) -> str:
 # ---------------------------------------------------------------------------------------------- critic
 
 def critic_answer(prompt: str, faults: set[str]) -> str:
-    """A JSON verdict: the task's checks on the Before/After numbers, else what ran and what moved."""
+    """A JSON verdict: the task's checks on the Before/After numbers; without checks always a failure (the
+    stand-in cannot read a task's words, so a critic-only skill is never stored as verified on its say)."""
     task = task_from_text(_section(prompt, "task", "critic"))
     pre = prompts.parse_observation_text(_section(prompt, "before", "critic"))
     post = prompts.parse_observation_text(_section(prompt, "after", "critic"))
@@ -110,14 +111,13 @@ def critic_answer(prompt: str, faults: set[str]) -> str:
         close = [r for r in results if isinstance(r.measured.get("error"), float) and r.measured.get("tol")
                  and r.measured["error"] > 0.7 * r.measured["tol"]]
         confidence = 0.9 if not close else 0.7
-    else:
-        changes = _section(prompt, "changes", "critic", required=False)
-        moved = "moved" in changes
-        success = returned_true and not errored and moved
-        reasoning = (f"No checks given; the skill returned {'True' if returned_true else 'not True'}, "
-                     f"{'raised an error' if errored else 'raised no error'}, and "
-                     f"{'objects moved: ' + prompts.one_line(changes, 200) if moved else 'nothing moved'}.")
-        confidence = 0.6
+    else:  # a critic-only task: what it asks is in words, which a stand-in cannot read; never "verified"
+        success, confidence = False, 0.0
+        reasoning = (f"No checks given, and the scripted stand-in is not an LLM: it cannot judge a task from its "
+                     f"description, so it never verifies one (the skill returned "
+                     f"{'True' if returned_true else 'not True'} and {'raised' if errored else 'raised no'} error). "
+                     "Give the task checks, or judge it with a model.")
+        return json.dumps({"success": success, "reasoning": reasoning, "confidence": confidence})
     if "wrong_verdict" in faults and not success:
         success, confidence = True, 0.8
         reasoning = "The skill ran and the cubes look about right. (scripted fault: wrong_verdict)"

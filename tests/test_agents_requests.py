@@ -1,0 +1,63 @@
+"""rvlab.agents.requests: typed requests to checks without an LLM. A list of objects is resolved whole or not at
+all, goes only to a rule that holds a list, and a rule never drops part of a request (it is left to the LLM)."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+from test_agents_support import scene
+
+from rvlab.agents.requests import checks_from_request, resolve_objects
+
+OBS = scene()  # cube_red, cube_green, cube_blue, cube_yellow and a box
+FOUR = ["cube_red", "cube_green", "cube_blue", "cube_yellow"]
+
+
+def goals(text: str) -> list[tuple] | None:
+    checks = checks_from_request(text, OBS)
+    return None if checks is None else [(c["check"], c.get("obj") or c.get("objs") or c.get("a")) for c in checks]
+
+
+@pytest.mark.parametrize("phrase, names", [
+    ("cube_green and cube_blue", ["cube_green", "cube_blue"]),
+    ("the red, green and yellow cubes", ["cube_red", "cube_green", "cube_yellow"]),
+    ("all four cubes", FOUR), ("all the cubes", FOUR), ("every cube", FOUR),
+    ("the blue cube", ["cube_blue"]),
+    ("all three cubes", None),  # there are four: which three is a guess
+    ("both cubes", None),
+    ("cube_red and the purple cube", None),  # every part must resolve
+    ("cube_red and cube_red", None),
+    ("all four cubes at 0.5, 0.1", None),  # more than objects: not a list of objects
+])
+def test_a_list_of_objects_resolves_whole_or_not_at_all(phrase, names):
+    assert resolve_objects(phrase, OBS) == names
+
+
+def test_lists_go_to_rules_that_hold_every_object():
+    assert goals("make a tower of all four cubes") == [("stack", FOUR)]  # every object in it: none kept
+    assert goals("stack cube_red, cube_green and cube_blue") == [("stack", FOUR[:3]), ("unchanged", None)]
+    assert goals("put cube_green and cube_blue into the box") == [
+        ("in_box", "cube_green"), ("in_box", "cube_blue"), ("unchanged", None)]
+    assert checks_from_request("put cube_green and cube_blue into the box", OBS)[-1]["except"] == [
+        "cube_green", "cube_blue"]
+
+
+@pytest.mark.parametrize("text", [
+    "put cube_red and cube_blue on cube_green",  # two objects on one: no rule holds it
+    "move cube_red and cube_blue to 0.5, 0.1",
+    "lift the red and green cubes",
+    "make a tower of all four cubes at 0.5, 0.1",  # the spot would be dropped
+    "build a tower of three cubes",
+])
+def test_a_rule_never_narrows_or_drops_part_of_a_request(text):
+    assert checks_from_request(text, OBS) is None
+
+
+def test_the_recorded_free_text_phrasings_other_than_lists_still_go_to_the_llm():
+    recorded = json.loads((Path(__file__).parent / "fixtures" / "replay" / "phrasings.expected.json").read_text())
+    tasks = tomllib.loads(recorded["task_file"])["tasks"]
+    handled = {t["name"] for t in tasks if checks_from_request(t["description"], OBS) is not None}
+    assert handled == {"p01", "p02"}  # the tower of all four cubes and the two cubes into the box
