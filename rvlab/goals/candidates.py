@@ -30,6 +30,9 @@ Level = tuple[str, tuple[str, ...]]  # ("table", ()), ("box", ()), ("on", suppor
 MARGIN = 0.04  # the workspace's edge kept free (as rvlab.goals.table's anchors)
 SPREAD = 0.04
 BOX_SPOT_GAP = 0.015  # between neighbours in the box: two 5 cm cubes side by side in 13 cm with room to spare
+FIXED_CLEARANCE = (BOX_SPOT_GAP, FINGER_CLEARANCE[1])
+"""What a spot the checks fix keeps from its neighbours: the fingers close along y, so along x a gap as in the
+box is enough (formations such as a pyramid's base need it); along y they need their full room."""
 ORDER_MARGIN = 0.01  # past an order's gap, so the robot's millimetres do not decide it
 SAME = 1e-4
 
@@ -50,6 +53,16 @@ class Rules:
         old = self.values[axis]
         new = list(options) if old is None else [v for v in old if any(abs(v - o) < SAME for o in options)]
         self.values[axis] = new
+
+    def admits(self, x: float, y: float) -> bool:
+        """Do the rules allow a centre at (x, y)?"""
+        for axis, v in (("x", x), ("y", y)):
+            vals = self.values[axis]
+            if not self.low[axis] - 1e-9 <= v <= self.high[axis] + 1e-9:
+                return False
+            if vals is not None and not any(abs(v - o) < SAME for o in vals):
+                return False
+        return all(abs(math.hypot(x - cx, y - cy) - d) < SAME for cx, cy, d in self.circles)
 
     def allowed(self, axis: str) -> list[float] | None:
         vals = self.values[axis]
@@ -143,9 +156,10 @@ def _rects(place: Placement, obj: str, also: Sequence[str]) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(-1, 4)
 
 
-def _clear(xs: np.ndarray, ys: np.ndarray, half: tuple[float, float], rects: np.ndarray) -> np.ndarray:
+def _clear(xs: np.ndarray, ys: np.ndarray, half: tuple[float, float], rects: np.ndarray,
+           clearance: tuple[float, float] = FINGER_CLEARANCE) -> np.ndarray:
     ok = np.ones(len(xs), dtype=bool)
-    cx, cy = FINGER_CLEARANCE
+    cx, cy = clearance
     for rx, ry, hx, hy in rects:
         ok &= (np.abs(xs - rx) >= hx + half[0] + cx - 1e-9) | (np.abs(ys - ry) >= hy + half[1] + cy - 1e-9)
     return ok
@@ -209,35 +223,51 @@ def _points(r: Rules, pref: tuple[float, float]) -> tuple[np.ndarray, np.ndarray
     return px[order], py[order]
 
 
-def _spread(px: np.ndarray, py: np.ndarray, k: int) -> Iterator[tuple[float, float]]:
+def _spread(px: np.ndarray, py: np.ndarray, k: int, spread: float = SPREAD) -> Iterator[tuple[float, float]]:
     taken: list[tuple[float, float]] = []
     for x, y in zip(px.tolist(), py.tolist()):
-        if all(math.hypot(x - a, y - b) >= SPREAD for a, b in taken):
+        if all(math.hypot(x - a, y - b) >= spread for a, b in taken):
             taken.append((x, y))
             yield x, y
             if len(taken) == k:
                 return
 
 
-def table_candidates(obj: str, r: Rules, place: Placement, waiting: Sequence[str], k: int) -> list[list[float]]:
-    """Up to k centres on the table: first those clear of the waiting movers' start spots too, then the rest."""
+def _preferred(r: Rules, start: tuple[float, float]) -> tuple[float, float]:
+    """Where to look first: the start, or, on an axis an order narrows, the start kept off the narrowed end by a
+    quarter of the room (an object placed at the very edge its order allows leaves the next one none)."""
+    out = list(start)
+    for i, axis in enumerate("xy"):
+        full = (WORKSPACE_X if axis == "x" else WORKSPACE_Y)
+        lo, hi = r.low[axis], r.high[axis]
+        if lo > full[0] + MARGIN + 1e-9 or hi < full[1] - MARGIN - 1e-9:
+            room = (hi - lo) / 4
+            out[i] = min(max(out[i], lo + room), hi - room) if hi > lo else out[i]
+    return out[0], out[1]
+
+
+def table_candidates(obj: str, r: Rules, place: Placement, waiting: Sequence[str], k: int,
+                     spread: float = SPREAD) -> list[list[float]]:
+    """Up to k centres on the table: first those clear of the waiting movers' start spots too, then the rest.
+    A spot the rules fix in both coordinates (the checks chose it, not the solver) keeps only the gap the
+    fingers need (`FIXED_CLEARANCE`); a spot the solver chooses keeps the full clearance."""
     o = place.start["objects"][obj]
+    chosen = r.allowed("x") is None or r.allowed("y") is None or bool(r.circles)
     half = (o["size"][0] / 2, o["size"][1] / 2)  # set down square to the axes
     z = o["size"][2] / 2
     start = (float(o["position"][0]), float(o["position"][1]))
-    px, py = _points(r, start)
-    if len(px) == 0:
-        return []
     out: list[list[float]] = []
-    stay = abs(px[0] - start[0]) < SAME and abs(py[0] - start[1]) < SAME
-    if stay:  # where it stands: clear of what it started beside; it must be clear of what moved since too
+    if r.admits(*start):  # where it stands: clear of what it started beside; it must be clear of what moved since
         near = np.array([(p["position"][0], p["position"][1], *footprint(p))
                          for p in (place.obj(n) for n in place.moved if n != obj)], dtype=float).reshape(-1, 4)
-        if _clear(px[:1], py[:1], footprint(o), near)[0]:
+        if _clear(np.array([start[0]]), np.array([start[1]]), footprint(o), near)[0]:
             out.append([start[0], start[1], float(o["position"][2])])
+    px, py = _points(r, _preferred(r, start))
+    if len(px) == 0:
+        return out
     for also in (waiting, ()):
-        ok = _clear(px, py, half, _rects(place, obj, also))
-        for x, y in _spread(px[ok], py[ok], k):
+        ok = _clear(px, py, half, _rects(place, obj, also), FINGER_CLEARANCE if chosen else FIXED_CLEARANCE)
+        for x, y in _spread(px[ok], py[ok], k, spread):
             if not any(abs(x - c[0]) < SAME and abs(y - c[1]) < SAME for c in out):
                 out.append([round(x, 4) + 0.0, round(y, 4) + 0.0, z])
         if len(out) >= k:
@@ -271,7 +301,7 @@ def open_ended(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Ma
 
 def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placement,
                fixed: Mapping[str, Mapping[str, float]], waiting: Sequence[str], box_count: int,
-               bounds: Bounds | None = None, k: int = 4) -> list[list[float]]:
+               bounds: Bounds | None = None, k: int = 4, spread: float = SPREAD) -> list[list[float]]:
     """Centres for `obj` at `level` to try, best first; [] when the level cannot be reached now."""
     kind, supports = level
     o = place.start["objects"][obj]
@@ -296,7 +326,7 @@ def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placem
                      ] if slots else []
         return [s for s in slots if (xs is None or any(abs(s[0] - v) < SAME for v in xs))
                 and (ys is None or any(abs(s[1] - v) < SAME for v in ys))]
-    return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds), place, waiting, k)
+    return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds), place, waiting, k, spread)
 
 
 def co_support_rules(obj: str, partners: Sequence[str], place: Placement) -> list[list[float]]:

@@ -13,7 +13,6 @@ API: `draw_goal(rng) -> DrawnGoal` (scene, seed, observation, checks, witness or
 
 from __future__ import annotations
 
-import math
 import random
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,6 +27,8 @@ __all__ = ["SCENES", "DrawnGoal", "draw_goal"]
 
 SCENES = ("tabletop", "six_cubes", "cubes_and_cylinders")
 MARGIN = 0.05  # kept from the workspace's edge by witness spots
+TIGHT_GAP = 0.015  # between neighbours side by side along x (the box's spots have it too)
+ROW_SHARE = 0.2  # of the draws with three or more movers: the first ones set in a row first
 
 
 @dataclass
@@ -44,18 +45,22 @@ class DrawnGoal:
                 "movers": self.movers}
 
 
-def _clear(place: Placement, obj: str, x: float, y: float) -> bool:
+def _clear(place: Placement, obj: str, x: float, y: float, tight: str = "") -> bool:
+    """Is (x, y) a spot the seed skill can set `obj` down at: in the reachable table, clear of the box and of
+    every decided object by the fingers' clearance (of `tight` only by a gap along x, where the fingers do not
+    reach: they close along y)."""
     o = place.start["objects"][obj]
     hx, hy = o["size"][0] / 2, o["size"][1] / 2
     if not (WORKSPACE_X[0] + MARGIN <= x <= WORKSPACE_X[1] - MARGIN and
             WORKSPACE_Y[0] + MARGIN <= y <= WORKSPACE_Y[1] - MARGIN):
         return False
     cx, cy = FINGER_CLEARANCE
-    rects = [(place.obj(n)["position"], footprint(place.obj(n))) for n in place.decided if n != obj]
+    rects = [(place.obj(n)["position"], footprint(place.obj(n)), n == tight) for n in place.decided if n != obj]
     box = place.start.get("box")
     if box:
-        rects.append((box["position"], (box["size"][0] / 2 + BOX_WALL, box["size"][1] / 2 + BOX_WALL)))
-    return all(abs(x - p[0]) >= h[0] + hx + cx + 0.002 or abs(y - p[1]) >= h[1] + hy + cy + 0.002 for p, h in rects)
+        rects.append((box["position"], (box["size"][0] / 2 + BOX_WALL, box["size"][1] / 2 + BOX_WALL), False))
+    return all(abs(x - p[0]) >= h[0] + hx + (TIGHT_GAP if t else cx + 0.002) or
+               abs(y - p[1]) >= h[1] + hy + cy + 0.002 for p, h, t in rects)
 
 
 def _set(place: Placement, obj: str, centre: list[float], level: tuple[str, tuple[str, ...]]) -> None:
@@ -87,20 +92,20 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
             axis = rng.choice("xy")
             i = "xy".index(axis)
             q = place.obj(partner)
-            least = o["size"][i] / 2 + footprint(q)[i] + FINGER_CLEARANCE[i] + 0.005
-            d = round(least + rng.choice([0.0, 0.01, 0.02, 0.04, 0.06]), 3)
+            tight = axis == "x" and rng.random() < 0.25  # side by side along x, as a formation's spots are
+            least = o["size"][i] / 2 + footprint(q)[i] + (TIGHT_GAP if tight else FINGER_CLEARANCE[i] + 0.005)
+            d = round(least + (0.0 if tight else rng.choice([0.0, 0.01, 0.02, 0.04, 0.06])), 3)
             sign = rng.choice((1.0, -1.0))
             c = [q["position"][0], q["position"][1]]
             c[i] += sign * d
-            if rng.random() < 0.3:
+            if rng.random() < 0.3 and not tight:
                 c[1 - i] += round(rng.uniform(-0.04, 0.04), 3)
-            if _clear(place, obj, c[0], c[1]):
+            if _clear(place, obj, c[0], c[1], tight=partner if tight else ""):
                 _set(place, obj, [c[0], c[1], h / 2], ("table", ()))
                 relations.append(("beside", obj, partner, axis, d, abs(c[1 - i] - q["position"][1 - i]) < 1e-6))
                 return True
         elif kind == "on":
-            bases = [p for p in place.decided if place.level.get(p, ("table", ()))[0] != "box"
-                     and not place.something_on(p) and place.top(p) < 0.12]
+            bases = [p for p in place.decided if not place.something_on(p) and place.top(p) < 0.12]
             if not bases:
                 continue
             base = rng.choice(bases)
@@ -118,6 +123,34 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
                     _set(place, obj, spot, ("box", ()))
                     relations.append(("box", obj))
                     return True
+    return False
+
+
+def _witness_row(rng: random.Random, place: Placement, objs: list[str], relations: list[tuple]) -> bool:
+    """Set `objs` in a straight row along a random axis, neighbours d apart, at a random free anchor."""
+    axis = rng.choice("xy")
+    i = "xy".index(axis)
+    sizes = [place.start["objects"][o]["size"][i] for o in objs]
+    d = round(max(sizes) + FINGER_CLEARANCE[i] + 0.005 + rng.choice([0.0, 0.01, 0.03]), 3)
+    for _ in range(30):
+        anchor = [round(rng.uniform(*WORKSPACE_X), 2), round(rng.uniform(*WORKSPACE_Y), 2)]
+        spots = []
+        for k, _ in enumerate(objs):
+            c = list(anchor)
+            c[i] += k * d
+            spots.append(c)
+        trial = place.copy()
+        ok = True
+        for o, c in zip(objs, spots):
+            if not _clear(trial, o, c[0], c[1]):
+                ok = False
+                break
+            _set(trial, o, [c[0], c[1], place.start["objects"][o]["size"][2] / 2], ("table", ()))
+        if ok:
+            for o in objs:
+                _set(place, o, trial.decided[o], ("table", ()))
+            relations.append(("row", list(objs), axis, d))
+            return True
     return False
 
 
@@ -152,6 +185,11 @@ def _true_checks(rng: random.Random, place: Placement, movers: list[str], relati
                 if rng.random() < 0.3:
                     out.append({"check": "spacing", "objs": [partner, obj], "d": d})
             out.append({"check": "order", "objs": pair, "axis": axis, "min_gap": round(d / 2, 3)})
+        elif rel[0] == "row":
+            _, objs, axis, d = rel
+            out.append({"check": "aligned", "objs": objs, "axis": axis})
+            out.append({"check": "spacing", "objs": objs, "d": d, "axis": axis})
+            out.append({"check": "order", "objs": objs, "axis": axis, "min_gap": round(d / 2, 3)})
         elif rel[0] == "box":
             out.append({"check": "in_box", "obj": rel[1]})
         elif rel[0] == "free":
@@ -165,7 +203,6 @@ def _true_checks(rng: random.Random, place: Placement, movers: list[str], relati
         gap = pos[hi][i] - pos[lo][i]
         if gap > 0.04:
             out.append({"check": "order", "objs": [lo, hi], "axis": axis, "min_gap": round(gap / 3, 3)})
-    lows = [n for n in names if n not in movers]
     if len(movers) >= 3:  # an order of three moved objects along an axis, as they end
         axis = rng.choice("xy")
         i = "xy".index(axis)
@@ -176,7 +213,6 @@ def _true_checks(rng: random.Random, place: Placement, movers: list[str], relati
     if kept:
         out.append(rng.choice([{"check": "unchanged", "objs": rng.sample(kept, min(len(kept), rng.randint(1, 2)))},
                                {"check": "unchanged", "except": list(movers)}]))
-    del lows
     return out
 
 
@@ -227,7 +263,10 @@ def draw_goal(rng: random.Random, blind_share: float = 0.15, scenes: tuple[str, 
         kept = [n for n in names if n not in movers]
         place = Placement(obs, {n: list(obs["objects"][n]["position"]) for n in kept})
         relations: list[tuple] = []
-        if not all(_witness_move(rng, place, m, relations) for m in movers):
+        row = movers[:rng.randint(3, len(movers))] if len(movers) >= 3 and rng.random() < ROW_SHARE else []
+        if row and not _witness_row(rng, place, row, relations):
+            continue
+        if not all(_witness_move(rng, place, m, relations) for m in movers if m not in row):
             continue
         witness = {m: place.decided[m] for m in movers}
         post = moved_to(obs, witness)
@@ -256,4 +295,3 @@ def draw_goal(rng: random.Random, blind_share: float = 0.15, scenes: tuple[str, 
         return DrawnGoal(scene, seed, obs, chosen, None if blind else witness, moved)
 
 
-_ = math

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping, Sequence
 
 from rvlab.goals import relax
-from rvlab.goals.candidates import Level, candidates, co_support_rules, open_ended, order_bounds
+from rvlab.goals.candidates import SPREAD, Level, candidates, co_support_rules, open_ended, order_bounds
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
                                      Ordered, Raised, RestsOn)
 from rvlab.goals.geometry import AXES, CheckError
@@ -189,6 +189,8 @@ class _Search:
                                 for s in c.supports if s != o] for o in movable}
         self.budget, self.nodes, self.deepest = budget, 0, -1
         self.order_all = list(self.order) + sorted(self.free)
+        self.formation = {o: {p for c in self.cons[o] if isinstance(c, (Offset, Aligned)) for p in c.objects()
+                              if p != o and p in self.movable} for o in obs["objects"]}
         self.moves: list[Move] = []
         self.root = Placement(obs, {o: [float(v) for v in obs["objects"][o]["position"]] for o in static})
         self.bounds = order_bounds(goal.constraints, self.root, movable)
@@ -213,8 +215,7 @@ class _Search:
         return True
 
     def _physical(self, obj: str, level: Level, place: Placement) -> bool:
-        """Bodies do not intersect, and a support carries one object (not one in the box, which the walls
-        hide from the fingers)."""
+        """Bodies do not intersect, and a support carries one object."""
         kind, supports = level
         objects = place.start["objects"]
         (mx, my), mp, mh = place.half(obj), place.decided[obj], objects[obj]["size"][2]
@@ -226,8 +227,7 @@ class _Search:
                     abs(qp[2] - mp[2]) < (objects[other]["size"][2] + mh) / 2 - 1e-4:
                 return False
         if kind == "on":
-            return not any(place.something_on(s, besides=obj) for s in supports) and \
-                not any(place.level.get(s, ("table", ()))[0] == "box" for s in supports)
+            return not any(place.something_on(s, besides=obj) for s in supports)
         return True
 
     def run(self, remaining: list[str], place: Placement) -> Placement | None:
@@ -280,7 +280,11 @@ class _Search:
         fixed = dict(self.carried)
         if carry:
             fixed[obj] = {**self.carried.get(obj, {}), **carry}
-        spots = candidates(obj, level, self.cons.get(obj, []), place, fixed, waiting, self.box_count, self.bounds)
+        # an object that fixes where undecided others go (a row's first) gets more and wider-spread spots, so a
+        # formation that does not fit beside one spot is tried elsewhere on the table
+        ahead = len(self.formation.get(obj, set()) - place.decided.keys())
+        spots = candidates(obj, level, self.cons.get(obj, []), place, fixed, waiting, self.box_count, self.bounds,
+                           k=4 + 2 * ahead, spread=SPREAD + 0.03 * ahead)
         if level[0] == "table" and self.co_supports.get(obj):
             spots = co_support_rules(obj, self.co_supports[obj], place) + spots
         start = self.obs["objects"][obj]["position"]
