@@ -19,6 +19,7 @@ def test_bench_reports_all_figures(monkeypatch, capsys) -> None:
     assert data["embed_ms_per_description"]["batched"] > 0 and data["query_target_ms_at_1000"] == 20.0
     assert data["meets_query_target"] is None  # no 1,000-skill run here
     assert "bench library:" in err
+    assert "bench library: 0 of 11 phases done · loading the embedding model" in err  # a count and a phase
 
 
 def test_synthetic_descriptions_are_distinct() -> None:

@@ -21,6 +21,7 @@ def test_eval_two_independent_runs_in_parallel_then_one_report(tmp_path):
     runs = data["eval"]["runs"]
     assert [(r["index"], r["seed"], r["exit_code"]) for r in runs] == [(1, 0, 0), (2, 1, 0)]
     assert "eval: run 2/2 finished" in done.stderr and "[run 1] [task 1]" in done.stderr  # progress on stderr
+    assert "eval: 1 of 2 runs done" in done.stderr and "eval: 2 of 2 runs done" in done.stderr  # the count
 
     # each run: its own home, library and run directory, started from the seed skills only
     libraries = []

@@ -74,6 +74,7 @@ def run_bench(queries: int = 50, sizes: tuple[int, ...] = SIZES, progress=None) 
     from rvlab.library.store import SkillLibrary
 
     say = progress or (lambda msg: None)
+    say("loading the embedding model")
     embedder = get_embedder()
     t = time.perf_counter()
     was_loaded = embedder.loaded
@@ -147,9 +148,21 @@ def run_bench(queries: int = 50, sizes: tuple[int, ...] = SIZES, progress=None) 
     return result
 
 
+def bench_steps(sizes: tuple[int, ...] = SIZES) -> int:
+    """The phases `run_bench` reports: loading the model, embedding, then three for each library size."""
+    return 2 + 3 * len(sizes)
+
+
 def cmd_bench_library(args: argparse.Namespace, settings: Any) -> int:
+    from rvlab.progress import StatusLine
+
     as_json = getattr(args, "json", False)
-    result = run_bench(progress=lambda msg: print(f"bench library: {msg}", file=sys.stderr, flush=True))
+    # a status line on stderr: phase k of n and the time so far (the phases differ too much to estimate)
+    status = StatusLine(sys.stderr, "bench library", total=bench_steps(), unit="phase", estimate=False)
+    try:
+        result = run_bench(progress=status.step)
+    finally:
+        status.close()
     if as_json:
         print(json.dumps(result, indent=2))
         return 0

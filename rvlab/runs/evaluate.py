@@ -135,12 +135,16 @@ class RunOutcome:
 
 
 class Progress:
-    """Lines on stderr from several threads, never interleaved mid-line."""
+    """Lines on stderr from several threads, never interleaved mid-line; with `status` (a
+    `rvlab.progress.StatusLine`), through it, so its count and estimate stay under them on a terminal."""
 
-    def __init__(self, out: TextIO) -> None:
-        self.out, self._lock = out, threading.Lock()
+    def __init__(self, out: TextIO, status: Any = None) -> None:
+        self.out, self._lock, self.status = out, threading.Lock(), status
 
     def __call__(self, text: str) -> None:
+        if self.status is not None:
+            self.status.line(text)  # escaped there: a child's lines quote skills and models
+            return
         with self._lock:
             print(terminal_text(text), file=self.out, flush=True)  # a child's lines quote skills and models
 
@@ -208,9 +212,13 @@ def _run_one(plan: EvalPlan, index: int, say: Progress, procs: dict[int, subproc
              stopping: threading.Event) -> RunOutcome:
     if stopping.is_set():
         return RunOutcome(index, plan.seed(index), str(plan.home(index)))
+    if say.status is not None:
+        say.status.start_one()
     outcome = execute_run(plan, index, say, on_start=lambda proc: procs.__setitem__(index, proc))
     procs.pop(index, None)
     say(finished_line(plan, outcome))
+    if say.status is not None:
+        say.status.finish_one(outcome.duration_s)
     return outcome
 
 
@@ -220,8 +228,11 @@ def run_eval(plan: EvalPlan, err: TextIO | None = None) -> list[RunOutcome]:
         from rvlab.runs.ray_engine import run_eval_ray
 
         return run_eval_ray(plan, err)
+    from rvlab.progress import StatusLine
+
     plan.out_dir.mkdir(parents=True, exist_ok=True)
-    say = Progress(err or sys.stderr)
+    out = err or sys.stderr
+    say = Progress(out, StatusLine(out, "eval", total=plan.runs, unit="run", parallel=plan.jobs))
     procs: dict[int, subprocess.Popen] = {}
     stopping = threading.Event()
     write_plan(plan, [])
@@ -236,6 +247,7 @@ def run_eval(plan: EvalPlan, err: TextIO | None = None) -> list[RunOutcome]:
         raise
     finally:
         pool.shutdown(wait=True)
+        say.status.close()
     write_plan(plan, outcomes)
     return outcomes
 
