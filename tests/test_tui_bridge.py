@@ -218,7 +218,8 @@ def test_settings_file_merges_and_round_trips(tmp_path):
 
 
 @pytest.mark.parametrize("module", ["rvlab.tui.bridge", "rvlab.tui.history", "rvlab.tui.errors",
-                                    "rvlab.tui.settings_file"])
+                                    "rvlab.tui.settings_file", "rvlab.tui.edits", "rvlab.tui.timings",
+                                    "rvlab.tui.threads", "rvlab.tui.table_view", "rvlab.progress"])
 def test_plain_modules_do_not_need_textual(module):
     import subprocess
     import sys

@@ -397,6 +397,25 @@ async def test_quit_cancels_a_waiting_loop(tmp_path):
     assert app.return_code == 0
 
 
+@async_test
+async def test_the_status_line_counts_the_embedding_model_load_and_learns_its_length(tmp_path):
+    import re
+
+    from rvlab.tui.timings import EMBEDDING_LOAD, read_timing
+
+    note = re.compile(r"loading embedding model… (\d+) s")
+    for run in (1, 2):
+        app, factory = make_app(tmp_path, factory=fake_factory(embed_load_s=2.2))
+        async with app.run_test(size=SIZE) as pilot:
+            context = lambda: app.lab.status.context  # noqa: E731
+            await wait_for(pilot, lambda: (m := note.search(context())) and int(m.group(1)) >= 1,
+                           what="the seconds counted")
+            if run == 2:  # the first load's time is the estimate
+                assert "of about 2 s" in context()
+            await wait_for(pilot, lambda: "loading" not in context(), what="the note to go once loaded")
+        assert 2.0 <= read_timing(app.settings.home_dir, EMBEDDING_LOAD) < 10
+
+
 def test_quitting_is_quick_while_the_model_loads_and_the_session_closes_slowly(tmp_path):
     """The lab is gone within 2 s of the confirmed quit, the event loop included (a thread job still loading
     the embedding model held it for the whole load); the slow close finishes after it (`wait_closed`)."""

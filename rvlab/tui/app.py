@@ -76,6 +76,7 @@ class LabApp(LoopDriver, RunControl, FrameFeed, App):
         self._lab_closing = False
         self._session_lock = threading.Lock()  # `session` installed vs the lab closing (control._mark_closing)
         self._teardown: threading.Thread | None = None  # control._start_teardown: stop the loop, close the session
+        self._loading_timer: Any = None  # loop_driver._show_loading: the status line's seconds while a model loads
         self.log_path = settings.home_dir / "lab.log"
         self.set_keymap(keymap.load_keymap(_keymap_file()))
 

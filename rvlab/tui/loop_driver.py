@@ -10,6 +10,7 @@ LabApp.__init__.
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any
 
 from textual import work
@@ -94,19 +95,43 @@ class LoopDriver:
 
     @work(thread=True, exclusive=True, group="embeddings", exit_on_error=False)
     def _preload_embeddings(self) -> None:
-        """Load torch and the embedding model now, while the person reads the first proposal, and say so."""
+        """Load torch and the embedding model now, while the person reads the first proposal, and say so in
+        the status line with the seconds so far and the last load's time (`rvlab.tui.timings`)."""
+        from rvlab.tui.timings import EMBEDDING_LOAD, read_timing, write_timing
+
         embedder = getattr(self.library, "embedder", None)
         if embedder is None or getattr(embedder, "loaded", True):
             return
-        self.defer(self.lab.set_note, "loading embedding model…")
+        home = self.settings.home_dir
+        started = time.monotonic()
+        self.defer(self._show_loading, "embedding model", started, read_timing(home, EMBEDDING_LOAD))
         try:
             embedder.load()
         except Exception as exc:
-            self.defer(self.lab.set_note, "")
+            self.defer(self._show_loading, "", 0.0, None)
             self.defer(self.notify, f"the embedding model did not load ({exc}); skill search will fail until it "
                        "does", title="embeddings", severity="warning")
             return
-        self.defer(self.lab.set_note, "")
+        write_timing(home, EMBEDDING_LOAD, time.monotonic() - started)
+        self.defer(self._show_loading, "", 0.0, None)
+
+    def _show_loading(self, what: str, started: float, last_s: float | None) -> None:
+        """The status line's note while `what` loads, counting seconds (every second); '' ends it."""
+        from rvlab.tui.timings import loading_note
+
+        timer = self._loading_timer
+        if timer is not None:
+            timer.stop()
+            self._loading_timer = None
+        if not what:
+            self.lab.set_note("")
+            return
+
+        def tick() -> None:
+            self.lab.set_note(loading_note(what, time.monotonic() - started, last_s))
+
+        tick()
+        self._loading_timer = self.set_interval(1.0, tick)
 
     def on_loop_event(self, message: LoopEvent) -> None:
         if self._installed_screen("lab") is None:  # the app is shutting down: nothing to show it on
