@@ -147,11 +147,12 @@ def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def exit_status(summary: Mapping[str, Any], min_success: float = 0.0) -> tuple[int, str]:
+def exit_status(summary: Mapping[str, Any], min_success: float = 0.0, bar: str = "") -> tuple[int, str]:
     """The exit status of a finished headless run and why (the rule is in README.md, "Using it", Headless):
     1 when an error stopped it early, a verified skill could not be stored, or the success rate is below
     `--min-success`; else 3 when tasks ran and none succeeded; else 0. (2 is a usage error or a library in
-    use by another process, 130 an interrupt; both end before a summary.)"""
+    use by another process, 130 an interrupt; both end before a summary.) `bar` says where the success rate to
+    reach came from, when no flag set it (default: `--min-success R`)."""
     tasks = summary.get("tasks") or []
     if summary.get("stopped"):
         return 1, f"the run stopped early: {summary['stopped']}"
@@ -160,8 +161,8 @@ def exit_status(summary: Mapping[str, Any], min_success: float = 0.0) -> tuple[i
         return 1, (f"{len(unstored)} verified skill(s) could not be stored; their code is kept in the run "
                    "directory (the error lines above give the command that adds each)")
     if min_success and summary.get("success_rate", 0.0) < min_success:
-        return 1, (f"success rate {summary.get('success_rate', 0.0):.0%} is below --min-success "
-                   f"{min_success:.0%}")
+        return 1, (f"success rate {summary.get('success_rate', 0.0):.0%} is below "
+                   f"{bar or f'--min-success {min_success:.0%}'}")
     if tasks and not any(t.get("success") for t in tasks):
         return 3, f"no task succeeded ({len(tasks)} task(s))"
     return 0, ""
@@ -177,10 +178,11 @@ def resume_command(run_dir: Path) -> str:
 
 def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None = None, err: TextIO | None = None,
                  resume: str | None = None, overrides: Mapping[str, Any] | None = None,
-                 given: list[Any] | None = None) -> int:
+                 given: list[Any] | None = None, bar: str = "") -> int:
     """Run the loop without a screen. With `resume` (a run directory) continue that session instead: its
     recorded settings are used, with `overrides` (dotted keys from explicit flags) on top. `given`: tasks
-    from a person (`rvlab solve`) instead of the curriculum; `loop.task_file` does the same from a file."""
+    from a person (`rvlab solve`) instead of the curriculum; `loop.task_file` does the same from a file.
+    `bar`: where `loop.min_success` came from when no flag set it (see `exit_status`)."""
     out, err = out if out is not None else sys.stdout, err if err is not None else sys.stderr  # at call time
     from rvlab.agents.llm.base import LLMError
     from rvlab.library.errors import LibraryError, LibraryLocked
@@ -259,7 +261,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
 
     summary["solved_by_reuse"] = solved_by_reuse(summary["tasks"], composed)
     table = terminal_text(format_table(summary))  # task names, failures and models' words are in it
-    code, why = exit_status(summary, settings.loop.min_success)
+    code, why = exit_status(summary, settings.loop.min_success, bar)
     if as_json:
         print(table, file=err)
         print(json.dumps(json_summary(summary) | {"exit_code": code, "exit_reason": why,
@@ -317,9 +319,10 @@ def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
     spec = TaskSpec(name=name, description=text, checks=checks, scene=settings.sim.scene, seed=settings.sim.seed)
     if args.dry_run:
         return preview_given(settings, [spec], as_json=args.json)
-    if settings.loop.min_success == 0.0:
-        settings.loop.min_success = 1.0  # the one task must succeed
-    return run_headless(settings, as_json=args.json, given=[spec])
+    bar = ""
+    if settings.loop.min_success == 0.0:  # the one task must succeed; said as solve's rule, not a flag's
+        settings.loop.min_success, bar = 1.0, "100%: `rvlab solve` fails unless its task succeeds"
+    return run_headless(settings, as_json=args.json, given=[spec], bar=bar)
 
 
 def _checks_flag(text: str, settings: Settings) -> list[dict[str, Any]]:

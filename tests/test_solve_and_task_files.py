@@ -54,8 +54,13 @@ def test_solve_fails_with_exit_1_and_names_why(tmp_path):
     checks = json.dumps([{"check": "near_xy", "obj": "cube_red", "xy": [0.9, 0.0]}])
     out = rvlab("solve", "far away", "--checks", checks, "--llm", "scripted", "--json", home=tmp_path)
     assert out.returncode == 1
-    (task,) = json.loads(out.stdout)["tasks"]
+    summary = json.loads(out.stdout)
+    (task,) = summary["tasks"]
     assert not task["success"] and "outside the workspace" in task["failure"]
+    assert summary["exit_code"] == 1 and "--min-success" not in summary["exit_reason"]  # a flag never given
+    given = rvlab("--min-success", "0.5", "solve", "far away", "--checks", checks, "--llm", "scripted", "--json",
+                  home=tmp_path)
+    assert given.returncode == 1 and "--min-success 50%" in json.loads(given.stdout)["exit_reason"]
 
 
 def test_bad_input_is_one_line_with_exit_2(tmp_path):
