@@ -168,7 +168,7 @@ def _clear(xs: np.ndarray, ys: np.ndarray, half: tuple[float, float], rects: np.
 @lru_cache(maxsize=256)
 def _sorted_grid(x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
     """The whole table grid, nearest (x, y) first (ties by x, then y): computed once per preferred point."""
-    order = np.lexsort((_GY, _GX, np.round(np.hypot(_GX - x, _GY - y), 4)))
+    order = np.argsort(np.round(np.hypot(_GX - x, _GY - y), 4), kind="stable")  # the grid is x-major already
     return _GX[order], _GY[order]
 
 
@@ -225,12 +225,13 @@ def _points(r: Rules, pref: tuple[float, float]) -> tuple[np.ndarray, np.ndarray
 
 def _spread(px: np.ndarray, py: np.ndarray, k: int, spread: float = SPREAD) -> Iterator[tuple[float, float]]:
     taken: list[tuple[float, float]] = []
-    for x, y in zip(px.tolist(), py.tolist()):
-        if all(math.hypot(x - a, y - b) >= spread for a, b in taken):
-            taken.append((x, y))
-            yield x, y
-            if len(taken) == k:
-                return
+    for start in range(0, len(px), 256):  # in chunks: the first few hundred points nearly always suffice
+        for x, y in zip(px[start:start + 256].tolist(), py[start:start + 256].tolist()):
+            if all(math.hypot(x - a, y - b) >= spread for a, b in taken):
+                taken.append((x, y))
+                yield x, y
+                if len(taken) == k:
+                    return
 
 
 def _preferred(r: Rules, start: tuple[float, float]) -> tuple[float, float]:
