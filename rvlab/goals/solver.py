@@ -75,6 +75,8 @@ class Goal:
 
 @dataclass
 class Solution:
+    """What the solver says about a goal: solved (targets, ordered moves, the predicted final state),
+    unsatisfiable (the checks in conflict), left to the skill (the checks it could not place), or invalid."""
     status: str  # solved | unsatisfiable | left_to_skill | invalid
     targets: dict[str, list[float]] = field(default_factory=dict)  # every moved object's final centre
     moves: list[Move] = field(default_factory=list)
@@ -170,10 +172,13 @@ def _order(movable: list[str], goal: Goal, levels: Mapping[str, list[Level]], ca
 
 
 class _Budget(Exception):
-    pass
+    """The search tried `BUDGET` candidates: it stops and names the goal as left to the skill."""
 
 
 class _Search:
+    """One goal's depth-first search: the order objects are decided in, each one's levels and constraints, and
+    what the candidates need (carried coordinates, order bounds, partners to look ahead to)."""
+
     def __init__(self, goal: Goal, obs: Obs, movable: list[str], kept: set[str], budget: int) -> None:
         self.goal, self.obs = goal, obs
         self.plan = [(p, p.tightened(c), set(inv)) for p, c, inv in zip(goal.preds, goal.checks, goal.involved)]
