@@ -198,3 +198,18 @@ def test_identical_checks_are_kept_once_and_their_count_is_capped():
     assert problems == [] and len(out) == ck.MAX_CHECKS
     out, problems = ck.validate_checks(distinct, objects)
     assert len(problems) == 1 and str(ck.MAX_CHECKS) in problems[0] and len(problems[0]) < 200
+
+
+@pytest.mark.parametrize("check", [
+    {"check": "in_box", "obj": "x" * 1_000_000},  # a 1 MB name
+    {"check": "near_xy", "obj": "cube_red", "xy": [0.5] * 100_000},
+    {"check": "in_box", "obj": "cube_red", "z" * 300_000: 1},
+    {"check": "y" * 100_000},
+    "z" * 100_000,
+    {"check": "stack", "objs": ["cube_red"] * 100_000},
+    {"check": "stack", "objs": [f"cube_{i}" for i in range(100_000)]},  # 100,000 unknown objects
+])
+def test_a_huge_value_in_a_check_makes_short_problems(check):
+    _, problems = ck.validate_checks([check], ["cube_red", "cube_blue"])
+    assert problems and len(problems) <= ck.MAX_PROBLEMS_PER_CHECK + 1
+    assert sum(len(p) for p in problems) < 3_000

@@ -72,6 +72,18 @@ MAX_CHECKS = 64
 prompt text on every attempt, so 20,000 of them cost over a million tokens for nothing a check could add."""
 
 
+MAX_PROBLEMS_PER_CHECK = 10
+"""Problems named for one check; a check with 100,000 unknown objects or arguments gets one more line saying
+how many were left out, not 100,000 lines (8 MB) in an error or a re-ask prompt."""
+
+
+def _first_problems(problems: list[str]) -> list[str]:
+    if len(problems) <= MAX_PROBLEMS_PER_CHECK:
+        return problems
+    left = len(problems) - MAX_PROBLEMS_PER_CHECK
+    return problems[:MAX_PROBLEMS_PER_CHECK] + [f"and {left:,} more problem{'s' if left > 1 else ''} like these"]
+
+
 def _check_key(check: Any) -> str:
     """What makes two checks the same check: equal JSON (key order aside)."""
     return json.dumps(check, sort_keys=True, default=repr)
@@ -99,7 +111,7 @@ def validate_checks(checks: Any, objects: Collection[str] | None = None) -> tupl
             return out, [f"checks: more than {MAX_CHECKS} distinct checks ({len(checks):,} given); a task has at "
                          f"most {MAX_CHECKS}"]
         out.append(normalised)
-        problems += [f"checks[{i}]: {p}" for p in ps]
+        problems += [f"checks[{i}]: {p}" for p in _first_problems(ps)]
     return out, problems
 
 

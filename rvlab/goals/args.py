@@ -74,9 +74,9 @@ def check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) 
 
     def known(name: Any) -> list[str]:
         if not isinstance(name, str):
-            return [f"{where} must name an object (a string), got {name!r}"]
+            return [f"{where} must name an object (a string), got {echo(name)}"]
         if objects is not None and name not in objects:
-            return [f"{where}: unknown object {name!r}; objects are {allowed}"]
+            return [f"{where}: unknown object {echo(name)}; objects are {allowed}"]
         return []
 
     if arg.kind == "object":
@@ -91,7 +91,7 @@ def check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) 
         value = [resolve_name(v, objects) for v in value]
         problems = [p for v in value for p in known(v)]
         if len(set(map(str, value))) != len(value):
-            problems.append(f"{where} lists an object twice: {value}")
+            problems.append(f"{where} lists an object twice: {echo(value)}")
         if len(value) < arg.min_items:
             problems.append(f"{where} needs at least {arg.min_items} objects, got {len(value)}")
         return value, problems
@@ -105,7 +105,7 @@ def check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) 
             try:
                 value = float(value)
             except ValueError:
-                return value, [f"{where} must be a number, got {value!r}"]
+                return value, [f"{where} must be a number, got {echo(value)}"]
         if not is_number(value):
             return value, [f"{where} must be a number, got {echo(value)}"]
         low, high = arg.low, arg.high

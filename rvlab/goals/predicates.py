@@ -20,6 +20,7 @@ from typing import Any, Callable, ClassVar, Collection, Mapping
 
 from rvlab.goals import geometry as geo
 from rvlab.goals.args import DEFAULT_TOL, MAX_TOL, Arg, check_arg, tol_arg
+from rvlab.textsafe import echo
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
                                      Ordered, Raised, RestsOn)
 
@@ -262,18 +263,18 @@ def normalize(check: Any, objects: Collection[str] | None = None) -> tuple[dict[
     what is allowed. An empty problem list means the check can be evaluated.
     """
     if not isinstance(check, Mapping):
-        return {}, [f"a check must be a JSON object like {{\"check\": \"near_xy\", ...}}, got {check!r}"]
+        return {}, [f"a check must be a JSON object like {{\"check\": \"near_xy\", ...}}, got {echo(check)}"]
     data = {ALIASES.get(k, k): v for k, v in check.items()}
     name = data.get("check")
     if name not in REGISTRY:
-        return dict(data), [f"unknown check {name!r}; allowed: {', '.join(REGISTRY)}"]
+        return dict(data), [f"unknown check {echo(name)}; allowed: {', '.join(REGISTRY)}"]
     pred = REGISTRY[name]
     out: dict[str, Any] = {"check": name}
     problems: list[str] = []
     arg_names = [a.name for a in pred.args]
     for key in data:
         if key != "check" and key not in arg_names:
-            problems.append(f"check {name}: unknown argument {key!r}; arguments are {', '.join(arg_names)}")
+            problems.append(f"check {name}: unknown argument {echo(key)}; arguments are {', '.join(arg_names)}")
     movable = [o for o in objects if o != "box"] if objects is not None else None
     for arg in pred.args:
         if arg.name not in data or data[arg.name] is None:
