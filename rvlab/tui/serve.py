@@ -81,7 +81,10 @@ def lab_service_class() -> type:
             except asyncio.TimeoutError:
                 return  # still running: not a failure to report
             if status != 0:
-                await self.remote_write_bytes(failure_page(status, self._stderr_copy.tail))
+                try:
+                    await self.remote_write_bytes(failure_page(status, self._stderr_copy.tail))
+                except (ConnectionError, RuntimeError):
+                    pass  # the tab is gone: nobody to show it to (the server's terminal has it)
 
     return LabService
 
