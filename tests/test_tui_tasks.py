@@ -127,7 +127,7 @@ async def test_free_text_asks_the_model_for_checks_in_a_worker(tmp_path):
         app, factory = make_app(tmp_path, llm=llm, ollama_url=fake.url)
         async with app.run_test(size=SIZE) as pilot:
             modal = await open_task_dialog(pilot, app)
-            await pilot.press(*"make a tower of both cubes", "enter")
+            await pilot.press(*"build a tower, red cube on top", "enter")
             await wait_for(pilot, lambda: llm.waiting.is_set(), what="the model to be asked")
             assert f"asking the model ({DEFAULT_MODEL}) for checks" in shown(modal, "#task-help")
             await pilot.press("ctrl+s")  # the UI still answers while the model thinks; nothing is used yet
@@ -137,7 +137,7 @@ async def test_free_text_asks_the_model_for_checks_in_a_worker(tmp_path):
             requests = fake.chat_requests()
             assert len(requests) == 1
             prompt = "\n".join(m["content"] for m in requests[0].body["messages"])
-            assert "make a tower of both cubes" in prompt and "Request from a person" in prompt
+            assert "build a tower, red cube on top" in prompt and "Request from a person" in prompt
             readable = shown(modal, ".checks-readable")
             assert "stack([cube_green, cube_red])" in readable and "unchanged(except=[cube_red])" in readable
             assert "checks from the model" in shown(modal, "#task-summary")
