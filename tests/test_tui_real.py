@@ -90,7 +90,7 @@ async def test_proposal_to_stored_skill_found_by_search(tmp_path):
         await wait_for(pilot, lambda: "place_red_cube_by_hand@1" in skills.query_one("SkillTable").refs, 30,
                        what="the stored skill in the table")
         await pilot.press(*"red cube onto a free spot edited in the lab")
-        await wait_for(pilot, lambda: "match" in str(skills.query_one("#skills-status").render()), 90,
+        await wait_for(pilot, lambda: "closest" in str(skills.query_one("#skills-status").render()), 90,
                        what="the semantic search")
         table = skills.query_one("SkillTable")
         assert table.refs[0] == "place_red_cube_by_hand@1"
