@@ -43,9 +43,10 @@ def test_policy_blocks_until_the_person_answers():
 
 
 def test_cancel_unblocks_with_stop_and_later_questions_stop_at_once():
-    policy = PersonApproval(lambda r: None)
+    asked = threading.Event()
+    policy = PersonApproval(lambda r: asked.set())
     t, box = _in_thread(lambda: policy.review_code(1, 2, "code", []))
-    time.sleep(0.05)
+    assert asked.wait(2)  # the question is pending
     policy.cancel()
     t.join(2)
     assert box["value"] == CodeDecision("stop")

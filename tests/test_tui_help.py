@@ -77,9 +77,14 @@ async def _palette_names(pilot, app, query: str) -> list[str]:
     await pilot.press("ctrl+p")
     await wait_for(pilot, lambda: isinstance(app.screen, CommandPalette), what="the command palette")
     await pilot.press(*query)
-    await pilot.pause(0.5)
     palette = app.screen
-    names = [str(option.prompt) for option in palette.query_one("CommandList").options]
+
+    def names() -> list[str]:
+        return [str(option.prompt) for option in palette.query_one("CommandList").options]
+
+    # the palette searches as you type: wait for its answer to the whole query, not a fixed time
+    await wait_for(pilot, lambda: any(query.lower() in n.lower() for n in names()), what=f"palette hits for {query}")
+    names = names()
     await pilot.press("escape")
     return names
 

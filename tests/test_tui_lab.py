@@ -201,15 +201,18 @@ async def test_palette_lists_only_the_actions_valid_now(tmp_path):
         assert "approve" in names and "regenerate" in names and "accept" not in names and "stop" not in names
         footer_keys = {b.binding.description for b in app.screen.active_bindings.values() if b.enabled}
         assert "approve" in footer_keys and "accept" not in footer_keys
-        await pilot.press("ctrl+p")
-        await pilot.pause(0.3)
-        await pilot.press(*"approve")
-        await pilot.pause(0.5)
-        from textual.command import CommandList
+        from textual.command import CommandList, CommandPalette
 
+        await pilot.press("ctrl+p")
+        await wait_for(pilot, lambda: isinstance(app.screen, CommandPalette), what="the command palette")
+        await pilot.press(*"approve")
         options = app.screen.query_one(CommandList)
-        prompts = [str(options.get_option_at_index(i).prompt) for i in range(options.option_count)]
-        assert any("Lab: approve" in p for p in prompts), prompts
+
+        def prompts() -> list[str]:
+            return [str(options.get_option_at_index(i).prompt) for i in range(options.option_count)]
+
+        await wait_for(pilot, lambda: any("Lab: approve" in p for p in prompts()), what="Lab: approve listed")
+        prompts = prompts()
         assert not any("accept" in p for p in prompts)
         await pilot.press("enter")
         await to_stage(pilot, app, "code")
@@ -257,8 +260,8 @@ async def test_waiting_elsewhere_is_announced(tmp_path):
         await pilot.press("f2")
         app.start_run()
         await wait_for(pilot, lambda: app.lab.stage == "proposal", what="proposal")
-        await pilot.pause(0.1)
-        assert any("waiting for you" in n.message for n in app._notifications)
+        await wait_for(pilot, lambda: any("waiting for you" in n.message for n in app._notifications),
+                       what="the notification")
 
 
 @async_test
@@ -528,9 +531,10 @@ async def test_the_store_dialog_waits_for_the_lab(tmp_path):
         await pilot.press("f2")
         app.lab.action_accept()
         await to_stage(pilot, app, "store")
-        await pilot.pause(0.2)
+        # the notice is sent as the store question arrives, where a dialog would have been opened
+        await wait_for(pilot, lambda: any("store the skill" in n.message for n in app._notifications),
+                       what="the notification")
         assert app.current_mode == "skills" and not isinstance(app.screen, StoreModal)
-        assert any("store the skill" in n.message for n in app._notifications)
         await pilot.press("escape")
         await wait_for(pilot, lambda: isinstance(app.screen, StoreModal), what="the store dialog in the lab")
         await pilot.press("ctrl+s")

@@ -6,7 +6,10 @@ and look at them (tests/__snapshots__/)."""
 
 from __future__ import annotations
 
+import asyncio
+
 import pytest
+from textual.widgets._footer import FooterKey
 
 from rvlab.tui.widgets.robot_log import RobotLog
 from test_tui_lab import make_app
@@ -29,8 +32,13 @@ def _waiting_for_the_proposal(app):
         table = app.lab.objects.query_one("#objects-table")
         await wait_for(pilot, lambda: table.row_count == len(OBS["objects"]), 10, what="the object rows")
         await wait_for(pilot, lambda: "waiting for you" in app.lab.status.text, 10, what="the status line")
+        # the footer is recomposed after the bindings change: wait for the stage's keys in it, then for idle
+        await wait_for(pilot, lambda: any(k.description == "approve" for k in app.lab.query(FooterKey)), 10,
+                       what="the footer's keys")
         await pilot.wait_for_scheduled_animations()
-        await pilot.pause(0.2)
+        painted = asyncio.Event()
+        app.screen.call_after_refresh(painted.set)  # runs once the screen has been drawn with all of the above
+        await asyncio.wait_for(painted.wait(), 10)
 
     return run_before
 

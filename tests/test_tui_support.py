@@ -333,11 +333,6 @@ def stage(app: Any) -> str:
     return app.lab.stage
 
 
-async def settle(pilot: Any, seconds: float = 0.1) -> None:
-    await pilot.pause(seconds)
-    await asyncio.sleep(0)
-
-
 def async_test(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Run an async test function with asyncio (no pytest plugin needed); fixtures pass through."""
     import functools

@@ -10,6 +10,10 @@ from textual.containers import Vertical
 from textual.widgets import DataTable, Static
 
 
+NAME_WIDTH = 16  # as #world-side's width in lab.tcss allows
+COORD_WIDTH = 6  # "+0.450"
+
+
 def _f(v: Any) -> str:
     try:
         return f"{float(v):+.3f}"
@@ -28,7 +32,11 @@ class ObjectTable(Vertical):
     def compose(self) -> ComposeResult:
         yield Static("gripper: –", id="gripper")
         table: DataTable = DataTable(id="objects-table", cursor_type="none", zebra_stripes=True)
-        table.add_columns("object", "x", "y", "z")
+        # fixed widths (names to NAME_WIDTH, coordinates as +0.000): DataTable sizes auto columns only when it is
+        # next idle, and rows drawn before that kept the header's widths until a cell changed
+        table.add_column("object", width=NAME_WIDTH, key="object")
+        for axis in ("x", "y", "z"):
+            table.add_column(axis, width=COORD_WIDTH, key=axis)
         yield table
 
     def update_observation(self, obs: dict[str, Any]) -> None:
