@@ -61,8 +61,8 @@ def test_a_tower_on_an_object_where_it_stands_builds_on_it_and_leaves_it_put():
 def test_a_column_bottom_that_is_not_on_the_table_has_no_spot_to_stay_at():
     raised = {**OBS, "objects": {**OBS["objects"], "cube_blue": {**OBS["objects"]["cube_blue"],
                                                                   "position": [0.45, 0.0, 0.075]}}}
-    d = decompose(norm([{"check": "stack", "objs": ["cube_blue", "cube_green"]}]), raised)
-    assert any("no target for cube_blue" in n for n in d.notes)
+    d = decompose(norm([{"check": "stack", "objs": ["cube_blue", "cube_green"]}]), raised, solver_fallback=False)
+    assert any("no target for cube_blue" in n for n in d.notes)  # the rules alone (the solver: tests/test_goals_*)
 
 
 def test_a_spot_fixed_by_distance_side_and_line_from_a_neighbour_continues_a_row():
@@ -78,8 +78,9 @@ def test_a_distance_without_a_side_or_a_line_is_left_to_the_skill():
     spacing = {"check": "spacing", "objs": ["cube_blue", "cube_red"], "d": 0.12, "axis": "y"}
     for extra in ([{"check": "aligned", "objs": ["cube_blue", "cube_red"], "axis": "y"}],
                   [{"check": "order", "objs": ["cube_red", "cube_blue"], "axis": "y"}]):
-        d = decompose(norm([spacing, *extra, {"check": "unchanged", "except": ["cube_red"]}]), OBS)
-        assert d.subgoals == []
+        d = decompose(norm([spacing, *extra, {"check": "unchanged", "except": ["cube_red"]}]), OBS,
+                      solver_fallback=False)
+        assert d.subgoals == []  # the rules alone; the goal solver gives these sub-goals (tests/test_goals_decompose)
 
 
 def test_a_swap_moves_one_object_out_of_the_way_first():
@@ -101,8 +102,8 @@ def test_a_pyramid_top_rests_across_both_bases():
 
 
 def test_goals_without_a_sub_goal_are_named_and_rows_with_targets_are_not():
-    lifted = decompose(norm([{"check": "lifted", "obj": "cube_red", "dz": 0.1}]), OBS)
-    assert lifted.subgoals == [] and "lifted(obj=cube_red" in lifted.notes[0]
+    lifted = decompose(norm([{"check": "lifted", "obj": "cube_red", "dz": 0.1}]), OBS, solver_fallback=False)
+    assert lifted.subgoals == [] and "lifted(obj=cube_red" in lifted.notes[0]  # the rules alone
     row = decompose(norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.35, 0.1]},
                           {"check": "near_xy", "obj": "cube_green", "xy": [0.43, 0.1]},
                           {"check": "aligned", "objs": ["cube_red", "cube_green"], "axis": "x"}]), OBS)
@@ -168,8 +169,9 @@ def test_higher_than_an_object_that_stays_rests_on_it():
 
 
 def test_an_order_between_two_objects_that_may_both_move_is_left_to_the_skill():
-    d = decompose(norm([{"check": "order", "objs": ["cube_blue", "cube_red"], "axis": "y", "min_gap": 0.1}]), OBS)
-    assert d.subgoals == []
+    d = decompose(norm([{"check": "order", "objs": ["cube_blue", "cube_red"], "axis": "y", "min_gap": 0.1}]), OBS,
+                  solver_fallback=False)
+    assert d.subgoals == []  # the rules alone; the goal solver gives these sub-goals (tests/test_goals_decompose)
 
 
 def learned(name, params, task_checks):

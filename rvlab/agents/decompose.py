@@ -35,6 +35,7 @@ from rvlab.goals.geometry import on_table, unchanged_objs
 from rvlab.agents.layout import (FINGER_CLEARANCE, find_layout, free_spot_near, free_spots, has_something_on_top,
                                  object_height)
 from rvlab.agents.prompts import SkillInfo
+from rvlab.goals.solver import solve
 
 Obs = Mapping[str, Any]
 SEED_PLACE = "pick_and_place_cube"
@@ -617,8 +618,12 @@ def _text(obj: str, action: str, target: Sequence[float], bases: Sequence[str]) 
     return f"{obj}: on the table at {_fmt(target[:2])}, centre {where}"
 
 
-def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Iterable[Any] = ()) -> Decomposition:
-    """Sub-goals for a task's (normalised) checks in this scene; empty when the checks fix no target."""
+def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Iterable[Any] = (),
+              solver_fallback: bool = True) -> Decomposition:
+    """Sub-goals for a task's (normalised) checks in this scene; empty when the checks fix no target and the goal
+    solver finds none either. `solver_fallback=False`: the rules alone, as before the solver (the recorded
+    sessions' prompts were made with them; tests/test_goals_decompose.py shows the two agree on every recorded
+    task)."""
     objects = observation.get("objects") or {}
     valid = [c for c in checks if str(c.get("check")) in ck.PREDICATES]
     if not valid or any(o not in objects for o in ck.moved_objects(valid)):
@@ -637,23 +642,45 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
             notes.insert(0, f"{c['check']}({', '.join(f'{k}={v}' for k, v in c.items() if k != 'check')}) is not a "
                          "sub-goal: make sure the skill achieves it")
     if not final:
-        return Decomposition(notes=notes)
+        solved = _solved_steps(valid, observation) if solver_fallback else None
+        if solved is None:
+            return Decomposition(notes=notes)
+        return _subgoals(*solved, valid, observation, skills, [])  # the solver's sub-goals achieve what was noted
     steps, order_notes = _order(final, action, want, observation)
     notes += order_notes
+    bases_of = {o: list(w.get("on") or []) for o, w in want.items()}
+    return _subgoals(steps, bases_of, valid, observation, skills, notes)
+
+
+def _solved_steps(valid: Sequence[Mapping[str, Any]], observation: Obs
+                  ) -> tuple[list[tuple[str, list[float], str]], dict[str, list[str]]] | None:
+    """The goal solver's moves (rvlab.goals.solver) as steps, for goals the rules above give no sub-goal at all;
+    None when it has none either (impossible, or left to the skill)."""
+    solution = solve(valid, observation)
+    if solution.status != "solved" or not solution.moves:
+        return None
+    steps = [(m.obj, list(m.target), {"park": "out_of_the_way"}.get(m.kind, m.kind)) for m in solution.moves]
+    return steps, {m.obj: list(m.supports) for m in solution.moves if m.kind == "stack_on"}
+
+
+def _subgoals(steps: Sequence[tuple[str, Sequence[float], str]], bases_of: Mapping[str, list[str]],
+              valid: Sequence[Mapping[str, Any]], observation: Obs, skills: Iterable[Any],
+              notes: list[str]) -> Decomposition:
+    """One sub-goal per step, each with its call (a learned skill that covers it, else the seed skill), and the
+    one call of a learned sequence skill that does them all, when one does."""
     skills = list(skills)
-    boxed = sum(1 for a in action.values() if a == "in_box")
+    boxed = sum(1 for _, _, a in steps if a == "in_box")
     out = Decomposition(notes=notes)
     for i, (obj, target, act) in enumerate(steps, 1):
-        support = (want.get(obj, {}).get("on") or [None])[0] if act == "stack_on" else None
-        if act == "stack_on" and len(want[obj]["on"]) > 1:
-            support = None  # rests across several: only the seed call expresses that
+        bases = list(bases_of.get(obj) or []) if act == "stack_on" else []
+        support = bases[0] if act == "stack_on" and len(bases) == 1 else None
+        # rests across several: only the seed call expresses that
         call, by = _seed_call(obj, target), SEED_PLACE
         for skill in skills:
             learned = cover(act, obj, target, support, skill, boxed == 1)
             if learned:
                 call, by = learned, SkillInfo.from_any(skill).name
                 break
-        bases = list(want.get(obj, {}).get("on") or []) if act == "stack_on" else []
         judged = [] if act == "out_of_the_way" else [k for k, c in enumerate(valid) if obj in ck.moved_objects([c])]
         out.subgoals.append(SubGoal(i, obj, act, list(target), support, _text(obj, act, target, bases), by, call,
                                     judged, _seed_call(obj, target)))
