@@ -94,3 +94,24 @@ def test_a_deeply_nested_scene_file_is_a_scene_error(tmp_path: Path):
     path.write_text("objects = " + "[" * 5000 + "]" * 5000 + "\n")
     with pytest.raises(SceneError, match="deep.toml: nested more than"):
         load_scene(path)
+
+
+def test_a_huge_scene_file_is_refused_by_its_size_before_it_is_read(tmp_path: Path):
+    import tracemalloc
+
+    from rvlab.sim.scene import MAX_SCENE_FILE_BYTES
+
+    huge = tmp_path / "huge.toml"
+    with huge.open("wb") as fh:  # sparse: a gigabyte on paper, nothing on disk
+        fh.truncate(1 << 30)
+    tracemalloc.start()
+    with pytest.raises(SceneError) as info:
+        load_scene(huge)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert str(huge) in str(info.value) and f"{MAX_SCENE_FILE_BYTES:,}" in str(info.value)
+    assert peak < 2 * MAX_SCENE_FILE_BYTES
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"name = \"x\"\n\xff\xfe")
+    with pytest.raises(SceneError, match="not UTF-8"):
+        load_scene(binary)

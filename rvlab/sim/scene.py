@@ -15,8 +15,11 @@ from pathlib import Path
 from typing import Any
 
 from rvlab.config import SCENES_DIR
+from rvlab.filesize import FileTooLarge, read_at_most
 from rvlab.nesting import NestingError, loads_toml
 
+MAX_SCENE_FILE_BYTES = 1_000_000
+"""A scene file is a few kilobytes of TOML; the cap is checked before the bytes are read (rvlab.filesize)."""
 WORKSPACE_X = (0.3, 0.7)
 WORKSPACE_Y = (-0.4, 0.4)
 """The reachable table area (x, y in metres, robot base at the origin), the one definition: scenes are validated
@@ -314,7 +317,13 @@ def load_scene(name_or_path: str | Path, seed: int | None = None, directory: Pat
         path = files[str(name_or_path)]
     if not path.is_file():
         raise SceneError(f"{path}: scene file not found")
-    spec = parse_scene(path.read_text(encoding="utf-8"), path)
+    try:
+        text = read_at_most(path, MAX_SCENE_FILE_BYTES).decode("utf-8")
+    except FileTooLarge as exc:
+        raise SceneError(f"{exc} (a scene file)") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{path}: byte {exc.start} is not UTF-8 text") from None
+    spec = parse_scene(text, path)
     return randomize(spec, seed) if seed is not None else spec
 
 
