@@ -330,7 +330,7 @@ def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placem
     return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds), place, waiting, k, spread)
 
 
-def co_support_rules(obj: str, partners: Sequence[str], place: Placement) -> list[list[float]]:
+def co_support_spots(obj: str, partners: Sequence[str], place: Placement) -> list[list[float]]:
     """Spots beside a decided co-support (two objects that carry one across them): one footprint and the
     fingers' clearance away along x or y, so what rests across them overlaps both."""
     out = []

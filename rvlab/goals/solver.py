@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping, Sequence
 
 from rvlab.goals import relax
-from rvlab.goals.candidates import SPREAD, Level, candidates, co_support_rules, open_ended, order_bounds
+from rvlab.goals.candidates import SPREAD, Level, candidates, co_support_spots, open_ended, order_bounds
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
                                      Ordered, Raised, RestsOn)
 from rvlab.goals.geometry import AXES, CheckError
@@ -291,7 +291,7 @@ class _Search:
         spots = candidates(obj, level, self.cons.get(obj, []), place, fixed, waiting, self.box_count, self.bounds,
                            k=4 + 2 * ahead, spread=SPREAD + 0.03 * ahead)
         if level[0] == "table" and self.co_supports.get(obj):
-            spots = co_support_rules(obj, self.co_supports[obj], place) + spots
+            spots = co_support_spots(obj, self.co_supports[obj], place) + spots
         start = self.obs["objects"][obj]["position"]
         for spot in spots:
             if carry and any(abs(spot[AXES[a]] - v) > SAME for a, v in carry.items()):
