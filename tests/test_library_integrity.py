@@ -14,23 +14,37 @@ import shlex
 import shutil
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from inprocess import run_rvlab
 
 from rvlab.library.errors import SkillDamaged
 from rvlab.library.store import SkillLibrary
 from rvlab.runs.recorder import read_jsonl
 
 
-def rvlab(*args: str, home: Path, env: dict[str, str] | None = None, timeout: float = 600
-          ) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rvlab", *args, "--home", str(home)], capture_output=True,
-                          text=True, timeout=timeout, env={**os.environ, **(env or {})})
+@dataclass(frozen=True)
+class Ran:
+    returncode: int
+    stdout: str
+    stderr: str
 
 
-def auto(home: Path, *args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+def rvlab(*args: str, home: Path, env: dict[str, str] | None = None) -> Ran:
+    """rvlab in this process (tests/inprocess.run_rvlab: no second torch import and model load per run)."""
+    return Ran(*run_rvlab([*args, "--home", str(home)], env))
+
+
+def auto(home: Path, *args: str, env: dict[str, str] | None = None) -> Ran:
     return rvlab("--auto", "--llm", "scripted", "--json", *args, home=home, env=env)
+
+
+def auto_process(home: Path, *args: str) -> subprocess.CompletedProcess:
+    """A run in a process of its own: for the library lock, which another process holds."""
+    return subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--llm", "scripted", "--json", *args, "--home",
+                           str(home)], capture_output=True, text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +161,7 @@ def test_doctor_restores_a_seed_from_the_repository(home: Path) -> None:
 def test_a_run_refuses_with_exit_2_while_another_process_holds_the_library(home: Path) -> None:
     runs_before = set((home / "runs").iterdir())
     with SkillLibrary(home / "library").hold():
-        out = auto(home, "--tasks", "1")
+        out = auto_process(home, "--tasks", "1")
     assert out.returncode == 2, out.stderr[-2000:]
     line = out.stderr.strip().splitlines()[-1]
     assert line.startswith("rvlab: error: the skill library at") and "in use by another rvlab process" in line
