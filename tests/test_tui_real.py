@@ -150,7 +150,10 @@ async def test_stop_retry_override_and_cancel(tmp_path):
         await wait_for(pilot, lambda: lab.objects.observation["objects"] == pre["objects"], 10,
                        what="the table to show the restored positions")
         assert lab.objects.observation["holding"] is None
-        assert lab.verdict.verdict["success"] is False and "FAILURE" in str(lab.verdict.render())
+        shown = str(lab.verdict.render())
+        # not judged, the task's checks named as not run (not "critic-only", as for a task without checks)
+        assert lab.verdict.verdict["success"] is False and "NOT JUDGED" in shown and "critic-only" not in shown
+        assert shown.count("not run") == len(lab.task_card.proposal["checks"]) >= 1
         # not judged on the state at the stop (the world was put back): no checks, no critic call
         stopped_verdict = lab.verdict.verdict
         assert stopped_verdict["checks"] == [] and stopped_verdict["critic"] is None
@@ -160,6 +163,9 @@ async def test_stop_retry_override_and_cancel(tmp_path):
         await pilot.press("r")  # retry with reflection
         await wait_for(pilot, lambda: lab.stage == "code" and lab.attempt == 2, 60, what="attempt 2's code")
         assert "reflection:" in log_text(app)
+        assert lab.verdict.verdict is None  # attempt 1's verdict is not left beside attempt 2's code
+        # the planner was told of a stop by the person, not of an error to fix
+        assert "fix the line named in the error" not in log_text(app) and "stopped by the person" in log_text(app)
         await pilot.press("a")
         await stage(pilot, app, "verdict")
         assert lab.verdict.verdict["success"] is True
