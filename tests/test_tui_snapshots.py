@@ -36,9 +36,7 @@ def _waiting_for_the_proposal(app):
         await wait_for(pilot, lambda: any(k.description == "approve" for k in app.lab.query(FooterKey)), 10,
                        what="the footer's keys")
         await pilot.wait_for_scheduled_animations()
-        painted = asyncio.Event()
-        app.screen.call_after_refresh(painted.set)  # runs once the screen has been drawn with all of the above
-        await asyncio.wait_for(painted.wait(), 10)
+        await _painted(app)
 
     return run_before
 
@@ -49,7 +47,29 @@ def test_lab_waiting_for_the_proposal(snap_compare, tmp_path, size):
     assert snap_compare(app, terminal_size=SIZES[size], run_before=_waiting_for_the_proposal(app))
 
 
+async def _painted(app) -> None:
+    """Until the screen has been drawn with everything laid out so far (a screenshot taken sooner, on a
+    loaded machine, caught the help's scrollbar before its text was laid out)."""
+    painted = asyncio.Event()
+    app.screen.call_after_refresh(painted.set)
+    await asyncio.wait_for(painted.wait(), 10)
+
+
+def _help_open(app):
+    async def run_before(pilot) -> None:
+        from rvlab.tui.screens.help import HelpScreen
+
+        await wait_for(pilot, lambda: "ctrl+n" in app.lab.status.text, 10, what="the idle lab")
+        await pilot.press("f1")
+        await wait_for(pilot, lambda: isinstance(app.screen, HelpScreen) and app.screen.query("#help-text")
+                       and app.screen.query_one("#help-text").size.height > 0, 10, what="the help laid out")
+        await pilot.wait_for_scheduled_animations()
+        await _painted(app)
+
+    return run_before
+
+
 @pytest.mark.parametrize("size", sorted(SIZES))
 def test_help_screen(snap_compare, tmp_path, size):
     app, _ = make_app(tmp_path, autostart=False)
-    assert snap_compare(app, terminal_size=SIZES[size], press=["f1"])
+    assert snap_compare(app, terminal_size=SIZES[size], run_before=_help_open(app))
