@@ -14,10 +14,7 @@ from typing import Sequence
 
 from rvlab import __version__
 from rvlab.choices import BACKENDS, EVAL_ENGINES, NAME_KINDS, SHELLS
-
-
-class UsageError(Exception):
-    """Bad command-line input; printed as `rvlab: error: ...` with exit status 2."""
+from rvlab.usage import FLAG_SETTINGS, UsageError, settings_overrides  # noqa: F401 (the handlers' names, kept here too)
 
 
 SCENE_HELP = "scene name (see `rvlab scene list`) or the path of a scene .toml"
@@ -284,36 +281,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--names", choices=list(NAME_KINDS), default=None,
                    help="print the names of one kind, one a line, instead of a script (what the scripts ask for "
                         "when Tab completes a skill, scene or suite)")
-    p.set_defaults(handler="rvlab.completion:cmd_completion")
+    p.set_defaults(handler="rvlab.completion:cmd_completion", build_parser=build_parser)  # the tree it completes
     _json_anywhere(parser)
     return parser
-
-
-# (flag, argparse dest, dotted settings key): CLI flags are the last settings layer
-FLAG_SETTINGS = (
-    ("--home", "home", "home"),
-    ("--library", "library", "library.path"),
-    ("--qdrant-url", "qdrant_url", "library.qdrant_url"),
-    ("--llm", "llm", "llm.backend"),
-    ("--model", "model", "llm.model"),
-    ("--record", "record", "llm.record"),
-    ("--replay", "replay", "llm.replay"),
-    ("--scene", "scene", "sim.scene"),
-    ("--seed", "seed", "sim.seed"),
-    ("--speed", "speed", "sim.speed"),
-    ("--retries", "retries", "loop.retries"),
-    ("--tasks", "tasks", "loop.tasks"),
-    ("--min-success", "min_success", "loop.min_success"),
-    ("--task-file", "task_file", "loop.task_file"),
-    ("--no-store", "no_store", "loop.store"),
-)
-
-
-def settings_overrides(args: argparse.Namespace) -> dict:
-    """Map CLI flags to dotted settings keys (the last layer)."""
-    overrides = {key: getattr(args, dest, None) for _, dest, key in FLAG_SETTINGS}
-    overrides["loop.store"] = False if overrides["loop.store"] else None
-    return overrides
 
 
 def _config_error_line(exc: Exception, args: argparse.Namespace) -> str:
@@ -347,7 +317,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.exit(2, terminal_text(f"rvlab: error: {_config_error_line(exc, args)}") + "\n")
     handler = getattr(args, "handler", None)
     if handler is None:
-        handler = "rvlab.headless:cmd_auto" if args.auto else "rvlab.tui.app:cmd_lab"
+        handler = "rvlab.headless:cmd_auto" if args.auto else "rvlab.tui.launch:cmd_lab"
     try:
         return int(_resolve(handler)(args, settings) or 0)
     except UsageError as exc:  # it may quote a task file's or a flag's text

@@ -225,14 +225,14 @@ def names(kind: str, settings: Any) -> list[str]:
 
 
 def cmd_completion(args: argparse.Namespace, settings: Any) -> int:
-    from rvlab.cli import UsageError, build_parser
+    from rvlab.usage import UsageError
 
     if args.names:
         sys.stdout.write("".join(f"{name}\n" for name in names(args.names, settings)))
         return 0
     if args.shell is None:
         raise UsageError("completion: give a shell (bash, zsh or fish)")
-    root = tree(build_parser())
+    root = tree(args.build_parser())  # cli.py hands over its parser builder (it dispatches here)
     script = {"bash": bash_script, "zsh": zsh_script, "fish": fish_script}[args.shell](root)
     sys.stdout.write(script)
     return 0

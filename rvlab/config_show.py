@@ -99,7 +99,7 @@ def format_text(doc: dict[str, Any]) -> str:
 
 
 def cmd_config(args: argparse.Namespace, settings: Settings, out: TextIO | None = None) -> int:
-    from rvlab.cli import FLAG_SETTINGS, settings_overrides
+    from rvlab.usage import FLAG_SETTINGS, settings_overrides
 
     out = out or sys.stdout
     doc = explain(settings, settings_overrides(args), {key: flag for flag, _, key in FLAG_SETTINGS})

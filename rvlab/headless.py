@@ -278,11 +278,11 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
 def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
     overrides = None
     if args.resume:
-        from rvlab.cli import settings_overrides
+        from rvlab.usage import settings_overrides
 
         overrides = settings_overrides(args)  # only flags given now override the run's recorded settings
     elif settings.loop.task_file:
-        from rvlab.cli import UsageError
+        from rvlab.usage import UsageError
         from rvlab.tasks.given import load_runnable
         from rvlab.tasks.taskfile import TaskFileError
 
@@ -296,7 +296,7 @@ def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
         if args.dry_run:
             return preview_given(settings, task_file.tasks[:settings.loop.tasks], as_json=args.json)
     if getattr(args, "dry_run", False):
-        from rvlab.cli import UsageError
+        from rvlab.usage import UsageError
 
         raise UsageError("--dry-run: give --task-file FILE (or use `rvlab solve TEXT --dry-run`)")
     return run_headless(settings, as_json=args.json, resume=args.resume, overrides=overrides)
@@ -305,7 +305,7 @@ def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
 def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
     """`rvlab solve "TEXT"`: one task from a person, exactly like a curriculum task; exit 1 unless it succeeds."""
     from rvlab.agents.curriculum import user_task_name
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
     from rvlab.tasks.taskfile import TASK_NAME_RE, TaskSpec
 
     text = " ".join(str(args.text).split())
@@ -328,7 +328,7 @@ def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
 def _checks_flag(text: str, settings: Settings) -> list[dict[str, Any]]:
     """`solve --checks JSON` -> the checks, refused as a usage error (before anything runs) when they are no
     JSON list of checks or name a check, argument or object the scene does not have."""
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
     from rvlab.nesting import NestingError, loads_json
     from rvlab.preflight import PreflightError, check_scene
     from rvlab.tasks.given import check_problems

@@ -22,7 +22,7 @@ from inprocess import run_rvlab
 
 from rvlab.library.errors import SkillDamaged
 from rvlab.library.store import SkillLibrary
-from rvlab.runs.recorder import read_jsonl
+from rvlab.loop.recorder import read_jsonl
 
 
 @dataclass(frozen=True)

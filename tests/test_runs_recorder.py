@@ -17,7 +17,7 @@ from pathlib import Path
 from fake_ollama import FakeOllama, Reply
 
 from rvlab import events as ev
-from rvlab.runs.recorder import RunRecorder, read_jsonl
+from rvlab.loop.recorder import RunRecorder, read_jsonl
 
 HOSTILE = ["\ud800", "\udfff", "x\udc80y", "\ud83e\udd16", "\x00", "\x1b[2J\x1b]0;pwned\x07", "\u2028", "\u2029",
            "\x85", "\x1c\x1d\x1e", "\x0b\x0c", "\r", "\r\n", "line1\nline2", "\ufeff", "\U0001F916", "e\u0301",

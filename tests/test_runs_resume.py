@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from rvlab.config import load_settings
-from rvlab.runs.recorder import read_jsonl
+from rvlab.loop.recorder import read_jsonl
 from rvlab.runs.resume import ResumeError, plan_resume, resumed_settings
 from rvlab.runs.rundir import RunDir
 
@@ -99,7 +99,7 @@ def test_unapproved_proposal_is_proposed_again_and_torn_line_ignored(tmp_path):
     point = _plan(run).point
     assert point.proposal is None and point.stats.llm_calls == 1  # the curriculum call stays counted
     # the recorder ends the torn line before appending, so the next segment's first line survives
-    from rvlab.runs.recorder import RunRecorder
+    from rvlab.loop.recorder import RunRecorder
 
     rec = RunRecorder(run.path.parent, run.path.name, resume=True)
     rec.events.write({"kind": "notice", "task_id": 1, "attempt": 0, "level": "info", "text": "after"})

@@ -13,8 +13,8 @@ from rvlab.sandbox.policy import (
     compile_skill,
     skill_name_of,
     skill_signature,
-    validate_skill_source,
 )
+from rvlab.sandbox.validation import validate_skill_source
 from rvlab.sandbox.sources import DirectorySkillSource, seed_skills_dir
 
 GOOD = textwrap.dedent('''

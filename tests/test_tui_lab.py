@@ -513,7 +513,7 @@ async def test_keys_can_be_remapped(tmp_path, monkeypatch):
 def test_the_lab_needs_a_terminal(capsys, monkeypatch):
     import argparse
 
-    from rvlab.tui.app import cmd_lab
+    from rvlab.tui.launch import cmd_lab
 
     monkeypatch.delenv("TEXTUAL_DRIVER", raising=False)
     monkeypatch.setattr("sys.stdin.isatty", lambda: False, raising=False)

@@ -17,7 +17,8 @@ from textual import events
 from textual.widgets import Footer
 
 from rvlab.config import Settings
-from rvlab.tui.app import LabApp, TerminalGuard
+from rvlab.tui.app import LabApp
+from rvlab.tui.launch import TerminalGuard
 from rvlab.tui.screens.dialogs import ConfirmModal
 from test_tui_support import async_test, fake_factory, wait_for
 

@@ -113,7 +113,7 @@ def run_motion_bench(trials: int, speed: float, seed: int = 0, progress=None) ->
 
 
 def cmd_bench_motion(args: argparse.Namespace, settings: Settings) -> int:
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
 
     if args.trials < 1:
         raise UsageError("--trials must be at least 1")

@@ -185,7 +185,7 @@ def run_planner_bench(draws: int, execute: int, seed: int = 0,
 
 
 def cmd_bench_planner(args: argparse.Namespace, settings: Settings) -> int:
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
 
     if args.draws < 1:
         raise UsageError("--draws must be at least 1")

@@ -251,7 +251,7 @@ def format_report(r: SoakReport) -> str:
 def cmd_bench_soak(args: argparse.Namespace, settings: Settings) -> int:
     attempts = int(getattr(args, "attempts", 1000) or 1000)
     if attempts < 1:
-        from rvlab.cli import UsageError
+        from rvlab.usage import UsageError
 
         raise UsageError(f"--attempts: {attempts} must be at least 1")
     report = run_soak(attempts, seed=int(getattr(args, "seed", 0) or 0), scene=settings.sim.scene,

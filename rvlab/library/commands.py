@@ -28,7 +28,7 @@ Handler = Callable[[argparse.Namespace, Any], int]
 
 
 def _usage(message: str) -> Exception:
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
 
     return UsageError(message)
 

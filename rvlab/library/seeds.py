@@ -8,13 +8,18 @@ never verified in this library until `rvlab skills verify` runs them; the reposi
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 from rvlab.library.errors import LibraryError
 from rvlab.library.records import Provenance, SkillRecord
 
-if TYPE_CHECKING:
-    from rvlab.library.store import SkillLibrary
+
+class AddsSkills(Protocol):
+    """What seeding uses of a `SkillLibrary` (rvlab.library.store, which imports this module: not imported here)."""
+
+    problems: list[str]
+
+    def add(self, source: str, provenance: Provenance, **kwargs: Any) -> SkillRecord: ...
 
 
 def seed_files(seed_dir: Path) -> list[Path]:
@@ -23,7 +28,7 @@ def seed_files(seed_dir: Path) -> list[Path]:
     return sorted(p for p in seed_dir.glob("*.py") if not p.name.startswith("_"))
 
 
-def seed_library(library: "SkillLibrary", seed_dir: Path) -> list[SkillRecord]:
+def seed_library(library: AddsSkills, seed_dir: Path) -> list[SkillRecord]:
     """Add every seed skill (files only; the index builds itself when first opened)."""
     added = []
     for path in seed_files(seed_dir):

@@ -29,7 +29,7 @@ import hashlib
 import time
 import uuid
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Iterable
+from typing import TYPE_CHECKING, Any, ContextManager, Iterable, Protocol
 
 from rvlab.library import layout
 from rvlab.library.atomic import atomic_create_bytes
@@ -40,7 +40,23 @@ from rvlab.library.skillfile import valid_name
 
 if TYPE_CHECKING:
     from rvlab.library.index import SkillIndex
-    from rvlab.library.store import SkillLibrary
+
+
+class HoldingLibrary(Protocol):
+    """What a shared library uses of the `SkillLibrary` that holds it (rvlab.library.store, which imports this
+    module when it meets a server: not imported here)."""
+
+    root: Any
+    library_id: str
+    embedder: Any
+
+    def names(self) -> list[str]: ...
+    def records(self, name: str) -> list[SkillRecord]: ...
+    def verified_source(self, record: SkillRecord) -> str: ...
+    def write_lock(self) -> ContextManager[Any]: ...
+    def _write_record(self, record: SkillRecord) -> Any: ...
+    def _note(self, text: str) -> None: ...
+
 
 POINT_KIND = "skill_version"
 REMOVED_KIND = "skill_removed"
@@ -134,7 +150,7 @@ def winners(versions: Iterable[SharedVersion]) -> dict[int, SharedVersion]:
 class SharedLibrary:
     """The store's side of a server: fetch points, take them into the cache, share the cache's versions."""
 
-    def __init__(self, library: "SkillLibrary", index: "SkillIndex") -> None:
+    def __init__(self, library: HoldingLibrary, index: "SkillIndex") -> None:
         self.library = library
         self.index = index
         self.removed: dict[str, dict[tuple[Any, Any], float]] = {}

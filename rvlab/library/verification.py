@@ -25,7 +25,7 @@ class SandboxUnavailable(LibraryError):
 def policy_errors(source: str) -> list[str]:
     """Why `source` does not compile under the sandbox policy (empty list: it does)."""
     try:
-        from rvlab.sandbox.policy import validate_skill_source
+        from rvlab.sandbox.validation import validate_skill_source
     except ImportError as exc:
         raise SandboxUnavailable(f"the sandbox policy is not available ({exc}); cannot check skill code") from None
     return [str(e) for e in validate_skill_source(source)]

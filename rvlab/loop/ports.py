@@ -85,13 +85,13 @@ class Library(Protocol):
 
 
 class Lines(Protocol):
-    """An append-only JSON-lines file (`rvlab.runs.recorder.JsonLines`)."""
+    """An append-only JSON-lines file (`rvlab.loop.recorder.JsonLines`)."""
 
     def write(self, record: dict[str, Any]) -> None: ...
 
 
 class Recorder(Protocol):
-    """`rvlab.runs.recorder.RunRecorder`: an event sink that writes the run directory.
+    """`rvlab.loop.recorder.RunRecorder`: an event sink that writes the run directory.
 
     The loop reaches it only through `rvlab.loop.recording.RunRecord`: events, plus one method per file that
     no event carries."""

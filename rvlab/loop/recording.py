@@ -1,4 +1,4 @@
-"""The loop's one seam to the run record (`rvlab.runs.recorder.RunRecorder`, or none).
+"""The loop's one seam to the run record (`rvlab.loop.recorder.RunRecorder`, or none).
 
 The recorder is an event sink: it hears every event first and writes what an event carries on its own
 (`result.json` with `logs.txt`, `pre.json` and `post.json` from `execution_finished`, `verdict.json` from

@@ -51,7 +51,7 @@ def build_session(settings: Settings, emit: Emit, policy: ApprovalPolicy, *,
     """Wire world, sandbox, library, LLM backend and run recorder for one session."""
     from rvlab.agents.llm import make_backend
     from rvlab.library.store import SkillLibrary
-    from rvlab.runs.recorder import RunRecorder
+    from rvlab.loop.recorder import RunRecorder
     from rvlab.sandbox.runner import SandboxRunner
     from rvlab.sim.world import World
 

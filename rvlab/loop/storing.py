@@ -54,7 +54,7 @@ class StoringSteps(LoopBase):
         try:
             record = self.library.add(source, provenance)
         except Exception as exc:
-            from rvlab.runs.recorder import unstored_line
+            from rvlab.loop.recorder import unstored_line
 
             stats.unstored = unstored_line(exc, kept, self.library.root, self.settings.sim.scene,
                                            self.settings.sim.seed)

@@ -18,7 +18,7 @@ from rvlab.textsafe import terminal_text
 
 
 def _usage(message: str) -> Exception:
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
 
     return UsageError(message)
 
@@ -174,10 +174,10 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
           + f"; each run's library starts from {library or 'the seed skills only'}"
           + ("" if plan.store else " and gains no skill (--no-store: verified skills are not stored)"),
           file=err, flush=True)
-    from rvlab.runs.ray_engine import EngineUnavailable
+    from rvlab.runs.ray_engine import EngineUnavailable, run_eval_ray
 
     try:
-        outcomes = run_eval(plan, err)
+        outcomes = (run_eval_ray if plan.engine == "ray" else run_eval)(plan, err)
     except EngineUnavailable as exc:  # e.g. no cluster at --address: nothing ran
         print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1

@@ -223,11 +223,8 @@ def _run_one(plan: EvalPlan, index: int, say: Progress, procs: dict[int, subproc
 
 
 def run_eval(plan: EvalPlan, err: TextIO | None = None) -> list[RunOutcome]:
-    """Run the plan's runs on its engine; Ctrl-C stops the children and raises KeyboardInterrupt."""
-    if plan.engine == "ray":
-        from rvlab.runs.ray_engine import run_eval_ray
-
-        return run_eval_ray(plan, err)
+    """Run the plan's runs here, `plan.jobs` at a time; Ctrl-C stops the children and raises KeyboardInterrupt.
+    The ray engine is `rvlab.runs.ray_engine.run_eval_ray` (which builds on this module; `cmd_eval` picks)."""
     from rvlab.progress import StatusLine
 
     plan.out_dir.mkdir(parents=True, exist_ok=True)

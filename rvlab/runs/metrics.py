@@ -32,7 +32,7 @@ from typing import Any, Iterable
 from rvlab.agents.llm.base import backend_label
 from rvlab.agents.llm.timing import LLMTime
 from rvlab.runs.fold import RunFold, fold_run
-from rvlab.runs.recorder import read_jsonl
+from rvlab.loop.recorder import read_jsonl
 from rvlab.runs.reuse import (ReuseMetrics, SkillInfo, reuse_metrics, run_composition, run_skills, solved_by_reuse,
                               sum_compositions, sum_solved_by_reuse)
 from rvlab.runs.rundir import SEED_LIBRARY, EvalInfo, RunDir

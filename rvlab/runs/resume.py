@@ -24,7 +24,7 @@ from rvlab.config import flatten as _flatten
 from rvlab.loop import CurriculumMemory, ResumePoint, TaskStats
 from rvlab.agents.llm.timing import LLMTime
 from rvlab.runs.fold import AttemptRecord, TaskRecord, fold_run
-from rvlab.runs.recorder import read_jsonl
+from rvlab.loop.recorder import read_jsonl
 from rvlab.runs.rundir import RunDir
 
 SECRET_KEYS = ("llm.openai_api_key", "library.qdrant_api_key")

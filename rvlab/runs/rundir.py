@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
-from rvlab.runs.recorder import read_jsonl
+from rvlab.loop.recorder import read_jsonl
 
 
 class RunDirError(ValueError):

@@ -28,7 +28,7 @@ SkillsFor = Callable[[Settings], SkillSource]
 
 
 def _usage(message: str) -> Exception:
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
 
     return UsageError(message)
 

@@ -29,7 +29,6 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from types import CodeType
-from typing import Any
 
 from RestrictedPython import compile_restricted_exec
 from RestrictedPython.transformer import RestrictingNodeTransformer, copy_locations
@@ -306,16 +305,7 @@ def check_call_kwargs(skill: str, sig: SkillSignature, given: Iterable[str]) -> 
 
 
 # ---------------------------------------------------------------------------------------------------------
-# The skill's name, and static validation (which lives in validation.py)
-
-
-def validate_skill_source(source: str, *args: Any, **kwargs: Any) -> list[str]:
-    """`rvlab.sandbox.validation.validate_skill_source`, for the callers that import it from the policy.
-
-    Imported when called, so the worker, which imports this module on every start, never loads validation."""
-    from rvlab.sandbox.validation import validate_skill_source as validate
-
-    return validate(source, *args, **kwargs)
+# The skill's name and its metadata (static validation is validation.py's, which imports this module)
 
 
 def read_metadata(source: str) -> dict | None:

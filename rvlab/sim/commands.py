@@ -11,7 +11,7 @@ from rvlab.textsafe import terminal_text
 
 
 def cmd_scene_list(args: argparse.Namespace, settings: Settings) -> int:
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
 
     try:
         scenes = list_scenes()
@@ -30,7 +30,7 @@ def cmd_scene_list(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def cmd_scene_show(args: argparse.Namespace, settings: Settings) -> int:
-    from rvlab.cli import UsageError
+    from rvlab.usage import UsageError
 
     name = args.name or settings.sim.scene
     try:

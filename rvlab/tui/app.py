@@ -8,8 +8,8 @@ session (pybullet world, sandbox, library, LLM backend) is built in the loop wor
 
 LabApp is the message hub and owns the state; its jobs are mixed in from one module each: `loop_driver`
 (the loop's thread and its messages), `control` (new run, cancel, stop, quit), `frames` (the world's
-pictures). `sessions` makes sessions, `launch` opens the lab from the command line (`cmd_lab`, re-exported
-here, as is `TerminalGuard`).
+pictures). `sessions` makes sessions, `launch` opens the lab from the command line (`cmd_lab`,
+`TerminalGuard`; it imports this module, never the reverse).
 """
 
 from __future__ import annotations
@@ -30,7 +30,6 @@ from rvlab.tui.control import RunControl
 from rvlab.tui.errors import Problem
 from rvlab.tui.frames import FrameFeed
 from rvlab.tui.history import RunHistory
-from rvlab.tui.launch import TerminalGuard, cmd_lab
 from rvlab.tui.loop_driver import LoopDriver
 from rvlab.tui.messages import ApprovalRequested, Deferred, LoopEvent, TokensPending
 from rvlab.tui.screens.lab import LabScreen
@@ -155,4 +154,4 @@ def _keymap_file() -> Path:
     return config_dir() / "keymap.toml"
 
 
-__all__ = ["LabApp", "TerminalGuard", "cmd_lab", "resumed_session_factory"]
+__all__ = ["LabApp", "resumed_session_factory"]

@@ -2,9 +2,9 @@
 
 Separate from app.py because this is process-level work around the Textual app rather than inside it:
 argument checks before the first paint (exit 2, one line), `--resume`, the terminal's file descriptors and
-environment, and the exit status afterwards. `rvlab.tui.app` re-exports both names (cli.py launches
-`rvlab.tui.app:cmd_lab`); LabApp is imported inside `cmd_lab` so that the two modules do not import each other
-at load time.
+environment, and the exit status afterwards. cli.py launches
+`rvlab.tui.launch:cmd_lab`; this module imports `rvlab.tui.app` (inside `cmd_lab`, so that `rvlab --help` never
+loads textual), and app.py never imports this one.
 """
 
 from __future__ import annotations
@@ -113,7 +113,7 @@ def cmd_lab(args: Any, settings: Settings) -> int:
         if not Path(args.resume).expanduser().is_dir():
             print(f"rvlab: error: --resume {args.resume}: no such run directory", file=sys.stderr)
             return 2
-        from rvlab.cli import settings_overrides
+        from rvlab.usage import settings_overrides
 
         app.session_factory = resumed_session_factory(args.resume, app, settings_overrides(args))
     with TerminalGuard(settings.home_dir / "lab-output.log"):

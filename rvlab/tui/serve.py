@@ -105,7 +105,7 @@ def cmd_serve(args: Any, settings: Settings) -> int:
     except ImportError:
         print("rvlab: error: rvlab serve needs textual-serve: pip install 'rvlab[web]'", file=sys.stderr)
         return 2
-    from rvlab.cli import settings_overrides
+    from rvlab.usage import settings_overrides
     from rvlab.preflight import PreflightError, check_run
 
     try:  # bad input is one line here, not a broken page per browser tab

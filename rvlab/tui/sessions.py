@@ -7,13 +7,16 @@ Separate from app.py because this is the seam between the lab and the loop packa
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable
+from typing import Any, Callable, Protocol
 
 from rvlab.config import Settings
 from rvlab.events import Event
 
-if TYPE_CHECKING:
-    from rvlab.tui.app import LabApp
+
+class CountsTasks(Protocol):
+    """What a resumed session sets on the lab (`LabApp`, which imports this module: not imported here)."""
+
+    n_tasks: int | None
 
 SessionFactory = Callable[[Settings, Callable[[Event], None], Any], Any]
 FRAME_INTERVAL_S = 0.05
@@ -32,7 +35,7 @@ def default_session_factory(settings: Settings, emit: Callable[[Event], None], p
     return build_session(settings, emit, policy, notify=notify, frame_interval_s=FRAME_INTERVAL_S)
 
 
-def resumed_session_factory(run_dir: str, app: "LabApp", overrides: dict[str, Any] | None = None) -> SessionFactory:
+def resumed_session_factory(run_dir: str, app: CountsTasks, overrides: dict[str, Any] | None = None) -> SessionFactory:
     """The first session continues `run_dir` (curriculum memory, counters, library; a half-finished attempt
     is re-run); later sessions (ctrl+n) start fresh."""
     used = False
