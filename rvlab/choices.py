@@ -57,8 +57,10 @@ ReflectionMode = Literal["always", "when_checks_fail"]
 """`loop.reflection`: when_checks_fail skips the reflection call when every check passed."""
 REFLECTION_MODES: tuple[ReflectionMode, ...] = get_args(ReflectionMode)
 
-CriticMode = Literal["always", "when_unchecked"]
-"""`loop.critic`: when_unchecked calls the LLM critic only for tasks without checks."""
+CriticMode = Literal["when_it_decides", "always", "when_unchecked"]
+"""`loop.critic`: when_it_decides (the default) calls the LLM critic only where `loop.verdict_policy` lets its answer
+change the verdict (`agents.critic.critic_decides`); when_unchecked only for tasks without checks; always on
+every attempt (its verdict is then recorded beside the checks', for the disagreement figure)."""
 CRITIC_MODES: tuple[CriticMode, ...] = get_args(CriticMode)
 
 # ---- eval --------------------------------------------------------------------------------------------------

@@ -159,9 +159,10 @@ class LoopSettings:
     # always | when_checks_fail: skip the reflection call when every check passed and only run() itself failed
     # (the feedback then names the fix; saves a call's tokens)
     reflection: ReflectionMode = "always"
-    # always | when_unchecked: call the LLM critic only for tasks without checks (with checks_veto, passed or
-    # failed checks decide, so the critic's call decides nothing there)
-    critic: CriticMode = "always"
+    # when_it_decides | always | when_unchecked: when_it_decides asks the LLM critic only where the verdict policy
+    # lets its answer change the verdict (with checks_veto: tasks without checks), so no call is spent that
+    # decides nothing (10-20 s each with a small local model); always asks on every attempt
+    critic: CriticMode = "when_it_decides"
     task_file: str = ""  # tasks from a file (rvlab.tasks.taskfile) instead of the curriculum; "" = curriculum
     store: bool = True  # store verified skills (False: verify only, e.g. `rvlab solve --no-store`)
 

@@ -100,3 +100,27 @@ def test_critic_prompt_has_before_after_changes_and_execution_but_not_the_code()
     assert "PASS" not in prompt  # the critic does not see the checks' results
     assert llm.prompts[0][2] == cr.CRITIC_SCHEMA
     assert out.verdict.success and out.call.role == "critic"
+
+
+def test_every_verdict_policy_says_where_the_critic_decides():
+    from rvlab.choices import VERDICT_POLICIES
+
+    assert set(cr.CRITIC_DECIDES) == set(VERDICT_POLICIES)
+    cases = {"all passed": [CheckResult("c", True, "", {})],
+             "one failed": [CheckResult("c", True, "", {}), CheckResult("d", False, "", {})], "no checks": []}
+    for policy in VERDICT_POLICIES:
+        for name, checks in cases.items():
+            assert cr.should_ask_critic("always", policy, checks)
+            assert cr.should_ask_critic("when_unchecked", policy, checks) == (not checks)
+            # when_it_decides: asked exactly where the critic's answer can flip the verdict
+            outcomes = {cr.decide(checks, cr.CriticVerdict(success=s, confidence=0.9, reasoning=""), policy).success
+                        for s in (True, False)}
+            assert cr.should_ask_critic("when_it_decides", policy, checks) == (len(outcomes) == 2), (policy, name)
+
+
+def test_a_skipped_critic_is_named_by_the_mode_that_skipped_it():
+    checks = [CheckResult("c", True, "", {})]
+    kept = cr.decide(checks, None, "checks_veto", critic_asked=False)  # the wording in recorded prompts
+    assert kept.reason.endswith("the critic was not asked (loop.critic = when_unchecked)")
+    default = cr.decide(checks, None, "checks_veto", critic_asked=False, critic_mode="when_it_decides")
+    assert default.success and default.reason.endswith(cr.NOT_ASKED["when_it_decides"])

@@ -23,12 +23,12 @@ EXPECTED = {
     "loop.curriculum": ("llm", "ladder"),
     "loop.planner_example": ("matched", "fixed"),
     "loop.reflection": ("always", "when_checks_fail"),
-    "loop.critic": ("always", "when_unchecked"),
+    "loop.critic": ("when_it_decides", "always", "when_unchecked"),
     "eval.engine": ("local", "ray"),
 }
 DEFAULTS = {"llm.backend": "auto", "loop.verdict_policy": "checks_veto", "loop.scene_reset": "per_attempt",
             "loop.curriculum_example": "next_rung", "loop.curriculum_fallback": "ladder", "loop.curriculum": "llm",
-            "loop.planner_example": "matched", "loop.reflection": "always", "loop.critic": "always",
+            "loop.planner_example": "matched", "loop.reflection": "always", "loop.critic": "when_it_decides",
             "eval.engine": "local"}
 
 
@@ -87,7 +87,7 @@ def test_validation_messages_are_unchanged(key: str) -> None:
 
 
 def test_choice_values_are_read_as_strings_from_any_layer(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match=r"^loop.critic: '5' is not one of always, when_unchecked$"):
+    with pytest.raises(ConfigError, match=r"^loop.critic: '5' is not one of when_it_decides, always, when_unchecked$"):
         load_settings({"loop.critic": 5}, environ={}, path=tmp_path / "none.toml")
     settings = load_settings({"loop.curriculum": "ladder"}, environ={"RVLAB_LOOP__CRITIC": "when_unchecked"},
                              path=tmp_path / "none.toml")

@@ -86,7 +86,8 @@ class Editor(AutoApproval):
 
 def test_wrong_verdict_fault_is_vetoed_by_checks_and_edited_code_runs(tmp_path):
     events = Collector()
-    _, summary = _run(_settings(tmp_path, **{"llm.scripted_faults": "wrong_verdict"}), events, Editor())
+    _, summary = _run(_settings(tmp_path, **{"llm.scripted_faults": "wrong_verdict", "loop.critic": "always"}), events,
+                      Editor())  # always: the critic is asked where the checks decide, so the two can disagree
     first = next(e for e in events if isinstance(e, ev.VerdictReady)).verdict
     assert "doing nothing" in [e.text for e in events if isinstance(e, ev.LogLine)]
     assert first["critic_success"] is True and first["checks_passed"] is False

@@ -58,7 +58,7 @@ def test_the_header_carries_the_settings_and_a_replay_applies_them_with_a_notice
                                                                                           7, 3)
     assert mine.llm.roles["planner"].max_tokens == 900 and mine.home == str(tmp_path / "mine")  # home is yours
     assert set(changed) == {"loop.curriculum", "loop.critic", "sim.seed", "loop.tasks", "llm.roles.planner.max_tokens"}
-    assert len(notices) == 1 and "loop.critic = 'when_unchecked' (was 'always')" in notices[0]
+    assert len(notices) == 1 and "loop.critic = 'when_unchecked' (was 'when_it_decides')" in notices[0]
 
 
 def test_flags_given_on_the_command_line_win_and_are_named(tmp_path: Path) -> None:

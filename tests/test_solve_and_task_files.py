@@ -122,12 +122,14 @@ def test_a_task_file_run_resumes_from_its_own_record(tmp_path):
     assert names == ["yellow_on_blue", "purple_on_orange", "wave_at_the_camera"]
 
 
-def test_with_loop_critic_when_unchecked_the_critic_is_asked_only_without_checks(tmp_path):
+def test_by_default_the_critic_is_asked_only_where_it_decides_the_verdict(tmp_path):
+    """loop.critic = when_it_decides under checks_veto: no critic call for a task whose checks decide."""
     path = tmp_path / "tasks.toml"
     path.write_text(TASKS)
+    env = {k: v for k, v in __import__("os").environ.items() if not k.startswith("RVLAB_")}
     out = subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--task-file", str(path), "--llm", "scripted",
                           "--json", "--home", str(tmp_path / "home")], capture_output=True, text=True, timeout=300,
-                         env={**__import__("os").environ, "RVLAB_LOOP__CRITIC": "when_unchecked"})
+                         env=env | {"RVLAB_CONFIG": __import__("os").devnull})
     assert out.returncode == 0, out.stderr[-2000:]
     roles = [(r["task_id"], r["role"]) for r in read_jsonl(run_dir(tmp_path / "home") / "llm.jsonl")]
     assert (0, "critic") not in roles and (1, "critic") not in roles and (2, "critic") in roles

@@ -22,14 +22,14 @@ from __future__ import annotations
 
 import re
 from dataclasses import asdict, dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import prompts
 from rvlab.agents.checks import CheckResult
 from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.agents.reflection import describe_outcome, field_of, logs_text, state_changes
-from rvlab.choices import VERDICT_POLICIES, VerdictPolicy
+from rvlab.choices import VERDICT_POLICIES, CriticMode, VerdictPolicy
 from rvlab.config import Settings
 
 Obs = Mapping[str, Any]
@@ -169,19 +169,55 @@ def _first_failed(results: Sequence[CheckResult]) -> str:
     return f"{len(failed)} of {len(results)} checks failed (first: {failed[0].detail})" if failed else ""
 
 
+CRITIC_DECIDES: dict[str, Callable[[bool | None], bool]] = {
+    "checks_veto": lambda passed: passed is None,  # checks decide when there are any
+    "checks_only": lambda passed: False,  # the critic never decides
+    "critic_only": lambda passed: True,
+    "both_agree": lambda passed: passed is True,  # failed or missing checks fail whatever the critic says
+}
+"""Per verdict policy: can the critic's answer change the verdict, given the checks' outcome (all passed: True,
+one failed: False, no checks: None)? `decide` is the table this must agree with (a test checks every case)."""
+
+
+def checks_outcome(check_results: Sequence[CheckResult]) -> bool | None:
+    """All passed (True), one failed (False), or no checks (None): what a verdict policy reads of the checks."""
+    return None if not check_results else all(r.passed for r in check_results)
+
+
+def critic_decides(policy: VerdictPolicy, checks_passed: bool | None) -> bool:
+    """Whether asking the critic can change the verdict: `loop.critic = when_it_decides` asks only then."""
+    return CRITIC_DECIDES[policy](checks_passed)
+
+
+def should_ask_critic(mode: CriticMode, policy: VerdictPolicy, check_results: Sequence[CheckResult]) -> bool:
+    """`loop.critic` over one attempt: always, only without checks, or only where the answer can decide."""
+    if mode == "always":
+        return True
+    if mode == "when_unchecked":
+        return not check_results
+    return critic_decides(policy, checks_outcome(check_results))
+
+
+NOT_ASKED = {"when_unchecked": "the critic was not asked (loop.critic = when_unchecked)",
+             "when_it_decides": "the critic was not asked (its answer could not change this verdict)"}
+"""What a verdict's reason says when `loop.critic` skipped the critic on purpose (the first wording is in
+recorded prompts: kept as it was)."""
+
+
 def decide(check_results: Sequence[CheckResult], critic_verdict: CriticVerdict | None,
-           policy: VerdictPolicy = "checks_veto", critic_asked: bool = True) -> Verdict:
+           policy: VerdictPolicy = "checks_veto", critic_asked: bool = True,
+           critic_mode: CriticMode = "when_unchecked") -> Verdict:
     """Combine the two judges under `policy`; see the module docstring for the table. `critic_asked` False:
-    the critic was skipped on purpose (`loop.critic = when_unchecked`), which the reason says."""
+    the critic was skipped on purpose (`critic_mode`, `loop.critic`), which the reason says."""
     if policy not in POLICIES:
         raise ValueError(f"unknown verdict policy {policy!r}; policies are {', '.join(POLICIES)}")
-    checks_passed = None if not check_results else all(r.passed for r in check_results)
+    checks_passed = checks_outcome(check_results)
     critic_success = critic_verdict.success if critic_verdict is not None and critic_verdict.parsed else None
     agreement = None if checks_passed is None or critic_success is None else checks_passed == critic_success
     n = len(check_results)
     checks_text = ("no programmatic checks" if checks_passed is None else
                    f"all {n} checks passed" if checks_passed else _first_failed(check_results))
-    critic_text = ("the critic was not asked (loop.critic = when_unchecked)" if not critic_asked else
+    critic_text = (NOT_ASKED.get(critic_mode, NOT_ASKED["when_unchecked"]) if not critic_asked else
                    "no usable critic verdict" if critic_success is None else
                    f"the critic said {'success' if critic_success else 'failure'} "
                    f"(confidence {critic_verdict.confidence:.2f})")  # type: ignore[union-attr]

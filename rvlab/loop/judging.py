@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from rvlab import events as ev
 from rvlab.agents import checks as checks_mod
-from rvlab.agents.critic import decide
+from rvlab.agents.critic import decide, should_ask_critic
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
 from rvlab.loop.records import TaskStats
@@ -104,8 +104,8 @@ class JudgingSteps(StoringSteps):
 
     def _ask_critic(self, proposal: TaskProposal, code: str, result: dict[str, Any], check_results: list[Any],
                     stats: TaskStats) -> CriticVerdict | None:
-        """The LLM critic's verdict, when `loop.critic = always` or no checks decided; else None."""
-        if not (self.settings.loop.critic == "always" or not check_results):
+        """The LLM critic's verdict where `loop.critic` asks for it (by default: where it can decide); else None."""
+        if not should_ask_critic(self.settings.loop.critic, self.settings.loop.verdict_policy, check_results):
             return None
         critic = self.critic.judge(proposal, result.get("pre"), result.get("post"), code, result,
                                    on_token=self._token("critic"))
@@ -115,8 +115,10 @@ class JudgingSteps(StoringSteps):
     def _apply_verdict_policy(self, result: dict[str, Any], check_results: list[Any],
                               critic_verdict: CriticVerdict | None, stopped: bool, stats: TaskStats) -> Judgement:
         """`loop.verdict_policy` over checks and critic, and what ran: the verdict as recorded and shown."""
-        verdict = decide(check_results, critic_verdict, self.settings.loop.verdict_policy,
-                         critic_asked=critic_verdict is not None or self.settings.loop.critic == "always")
+        loop = self.settings.loop
+        asked = critic_verdict is not None or should_ask_critic(loop.critic, loop.verdict_policy, check_results)
+        verdict = decide(check_results, critic_verdict, loop.verdict_policy, critic_asked=asked,
+                         critic_mode=loop.critic)
         success = verdict.success and bool(result.get("ok"))
         if stopped:
             reason = "you stopped the attempt, so it was not judged; the world was restored"
