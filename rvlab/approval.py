@@ -25,7 +25,7 @@ class CodeDecision:
 
 @dataclass(frozen=True)
 class VerdictDecision:
-    action: str  # "accept" | "reject" | "override" | "retry" | "stop"
+    action: str  # "accept" | "reject" | "override" | "retry" | "stop" | "ask_critic" (then asked again)
     success: bool | None = None  # with "override": the person's judgement
     note: str = ""
 

@@ -103,7 +103,9 @@ PROPOSAL_ACTIONS: tuple[ProposalAction, ...] = get_args(ProposalAction)
 CodeAction = Literal["approve", "regenerate", "skip", "stop"]
 CODE_ACTIONS: tuple[CodeAction, ...] = get_args(CodeAction)
 
-VerdictAction = Literal["accept", "reject", "override", "retry", "stop"]
+VerdictAction = Literal["accept", "reject", "override", "retry", "stop", "ask_critic"]
+"""ask_critic: a person asks the LLM critic's opinion of an attempt it was not asked about (`loop.critic`);
+the verdict is judged again with it and shown for a decision."""
 VERDICT_ACTIONS: tuple[VerdictAction, ...] = get_args(VerdictAction)
 
 StoreAction = Literal["store", "skip"]

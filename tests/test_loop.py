@@ -174,3 +174,30 @@ def test_reflection_setting_skips_the_call_when_every_check_passed(tmp_path, mod
     second = [p["prompt"] for p in prompts if p["role"] == "planner"][1]
     assert "Keep the moves exactly as they were" in second
     assert summary["tasks"][0]["success"] and summary["tasks"][0]["attempts"] == 2
+
+
+class AsksTheCritic(AutoApproval):
+    """Asks for the critic's opinion on each verdict that has none (twice: the second ask asks nothing more)."""
+
+    def __init__(self):
+        self.verdicts: list[dict] = []
+
+    def review_verdict(self, task_id, attempt, verdict):
+        self.verdicts.append(verdict)
+        if len(self.verdicts) <= 2:
+            return VerdictDecision("ask_critic")
+        return VerdictDecision("accept")
+
+
+def test_a_person_can_ask_the_critic_about_a_checked_attempt_it_was_not_asked_about(tmp_path):
+    person, events = AsksTheCritic(), Collector()
+    _, summary = _run(_settings(tmp_path), events, person)
+    first, second, third = person.verdicts
+    assert first["critic"] is None and first["checks_passed"] is True  # by default the checks decide alone
+    assert second["critic"] is not None and second["critic_success"] is not None  # asked once, on request
+    assert third == second  # asking again repeats nothing
+    roles = [e.role for e in events if isinstance(e, ev.LLMCalled)]
+    task = summary["tasks"][0]
+    assert task["success"] and task["critic_success"] == second["critic_success"]
+    assert [e.verdict for e in events if isinstance(e, ev.VerdictReady)] == [first, second]
+    assert roles.count("critic") == 1

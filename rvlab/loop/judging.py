@@ -59,6 +59,12 @@ class JudgingSteps(StoringSteps):
         judged = self._apply_verdict_policy(result, check_results, critic, stopped, stats)
         self.emit(ev.VerdictReady(self._task_id, attempt, judged.verdict))  # the recorder writes verdict.json
         action, success = self._review_verdict(attempt, judged)
+        while action == "ask_critic":  # a person wants the opinion `loop.critic` did not ask for
+            if critic is None and not stopped:
+                critic = self._critic_call(proposal, code, result, stats)
+                judged = self._apply_verdict_policy(result, check_results, critic, stopped, stats)
+                self.emit(ev.VerdictReady(self._task_id, attempt, judged.verdict))
+            action, success = self._review_verdict(attempt, judged)
         self._record_uses(planned, success)
         if success:
             stats.success = True
@@ -107,6 +113,11 @@ class JudgingSteps(StoringSteps):
         """The LLM critic's verdict where `loop.critic` asks for it (by default: where it can decide); else None."""
         if not should_ask_critic(self.settings.loop.critic, self.settings.loop.verdict_policy, check_results):
             return None
+        return self._critic_call(proposal, code, result, stats)
+
+    def _critic_call(self, proposal: TaskProposal, code: str, result: dict[str, Any], stats: TaskStats
+                     ) -> CriticVerdict:
+        """One LLM critic call on the attempt, counted in the task's calls and tokens."""
         critic = self.critic.judge(proposal, result.get("pre"), result.get("post"), code, result,
                                    on_token=self._token("critic"))
         self._called(stats, critic.call)
@@ -145,6 +156,8 @@ class JudgingSteps(StoringSteps):
         self._state("awaiting_verdict", "accept, reject, override or retry")
         decision = self.policy.review_verdict(self._task_id, attempt, judged.verdict)
         success = judged.success
+        if decision.action == "ask_critic":
+            return decision.action, success  # judged again with the critic's opinion, then asked again
         if decision.action == "stop":
             self._stop_requested()
         if decision.action == "override":
