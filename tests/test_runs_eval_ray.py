@@ -96,6 +96,7 @@ def test_ray_engine_matches_the_local_engine_and_retries_a_killed_worker(tmp_pat
     assert code == 0, err[-3000:]
     assert killed, "the test did not manage to kill run 1's Ray worker"
     assert "submitted to a local Ray instance" in err and f"eval: run {RUNS}/{RUNS} finished" in err
+    assert f"eval: {RUNS} of {RUNS} runs done" in err  # the status line's count
 
     # the same outcomes run by run, the same report figures, the same files
     assert [(r["index"], r["seed"], r["exit_code"]) for r in remote["eval"]["runs"]] == \

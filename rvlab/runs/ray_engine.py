@@ -357,6 +357,10 @@ def _run(plan: EvalPlan, err: TextIO) -> list[RunOutcome]:
         library_files = _library_files(plan)
         task_file = plan.task_file.read_bytes() if plan.task_file else None
         cpus = ray.cluster_resources().get("CPU", 0)
+        from rvlab.progress import StatusLine
+
+        # runs done, the time so far and the time left, one run per CPU at a time (rvlab.progress)
+        say.status = StatusLine(err, "eval", total=plan.runs, unit="run", parallel=max(1, int(cpus)))
         where = f"the cluster at {plan.ray_address}" if plan.ray_address else "a local Ray instance"
         say(f"eval: {plan.runs} run(s) submitted to {where} ({cpus:g} CPUs, one run per CPU; a run whose "
             f"worker dies is retried up to {plan.ray_retries} time(s))")
@@ -368,12 +372,15 @@ def _run(plan: EvalPlan, err: TextIO) -> list[RunOutcome]:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
                 outcomes[refs[ref]] = _gather(ray, plan, refs[ref], ref, say)
+                say.status.finish_one(outcomes[refs[ref]].duration_s)
     except KeyboardInterrupt:
         for ref in refs:
             with contextlib.suppress(Exception):
                 ray.cancel(ref, force=True)
         raise
     finally:
+        if say.status is not None:
+            say.status.close()
         token_path.unlink(missing_ok=True)
         if started_here:
             ray.shutdown()
