@@ -16,10 +16,10 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Input, Static
 
 from rvlab.tui import keymap
-from rvlab.tui.widgets.footer import LabFooter
 from rvlab.tui.history import AttemptRow, RunHistory, TaskRow, list_runs, load_run, task_number
 from rvlab.tui.table_view import TableView
 from rvlab.tui.widgets.charts import MiniChart
+from rvlab.tui.widgets.footer import LabFooter
 
 
 def _ok(v: bool | None) -> Text:

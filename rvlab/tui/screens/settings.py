@@ -24,9 +24,9 @@ from textual.widgets import Input, Label, Select, Static
 
 from rvlab.config import ConfigError, Settings, set_dotted, validate
 from rvlab.tui import keymap
-from rvlab.tui.widgets.footer import LabFooter
 from rvlab.tui.settings_fields import (SettingField, as_text, changed_keys, copy_settings, get_value,
                                        setting_fields)
+from rvlab.tui.widgets.footer import LabFooter
 
 HELP = {  # what a value means, where the type alone does not say
     "sim.realtime": "0 = flat out, 1 = real time",

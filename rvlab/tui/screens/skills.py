@@ -16,9 +16,9 @@ from textual.timer import Timer
 from textual.widgets import DataTable, Input, Static, TextArea
 
 from rvlab.tui import keymap
-from rvlab.tui.widgets.footer import LabFooter
 from rvlab.tui.errors import describe
 from rvlab.tui.widgets.call_tree import CallTree
+from rvlab.tui.widgets.footer import LabFooter
 from rvlab.tui.widgets.skill_table import SkillTable
 
 SEARCH_DELAY_S = 0.3
