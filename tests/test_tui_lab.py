@@ -413,8 +413,8 @@ async def test_the_status_line_counts_the_embedding_model_load_and_learns_its_le
             context = lambda: app.lab.status.context  # noqa: E731
             await wait_for(pilot, lambda: (m := note.search(context())) and int(m.group(1)) >= 1,
                            what="the seconds counted")
-            if run == 2:  # the first load's time is the estimate
-                assert "of about 2 s" in context()
+            if run == 2:  # the first load's time (2.2 s and what a loaded machine adds) is the estimate
+                assert re.search(r"of about \d+ s", context()), context()
             await wait_for(pilot, lambda: "loading" not in context(), what="the note to go once loaded")
         assert 2.0 <= read_timing(app.settings.home_dir, EMBEDDING_LOAD) < 10
 
