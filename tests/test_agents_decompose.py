@@ -12,7 +12,7 @@ from rvlab.agents.decompose import decompose
 import random
 from typing import Any
 from rvlab.agents import prompts
-from rvlab.agents.decompose import is_position, sequence_lists, sequence_params
+from rvlab.agents.skill_cover import is_position, sequence_lists, sequence_params
 from rvlab.agents.skill_validation import pairing_problems
 
 OBS = scene()  # cube_red [0.45, -0.2], cube_green [0.55, -0.1], cube_blue [0.45, 0.0], cube_yellow [0.6, 0.08], box

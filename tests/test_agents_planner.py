@@ -207,7 +207,7 @@ def test_matched_example_follows_how_many_objects_move():
 def test_learned_skills_the_sub_goals_call_are_listed_first():
     """A one-cube placement copied the three-cube skill retrieval ranked first although its sub-goal called a
     learned one-cube skill: the called learned skills lead the list; the rest keep retrieval order."""
-    from rvlab.agents.decompose import Decomposition, SubGoal
+    from rvlab.agents.subgoals import Decomposition, SubGoal
     from rvlab.agents.planner import build_prompt
 
     row = prompts.SkillInfo("arrange_three", params={"cube_names": ["cube_red"], "targets": [[0.4, 0.1]]},
@@ -231,7 +231,7 @@ def test_when_one_learned_skill_does_every_sub_goal_the_example_calls_it_instead
     """Shown the flat pick-and-place loop, the 1.5B model copied the loop in every recorded task whose sub-goals
     offered one call of a learned skill: the example is then a skill that makes that one call (with the learned
     skill's own defaults, not this task's values); any other composite task keeps the loop example."""
-    from rvlab.agents.decompose import Decomposition, SubGoal
+    from rvlab.agents.subgoals import Decomposition, SubGoal
     from rvlab.agents.planner import build_prompt
 
     row = prompts.SkillInfo("arrange_in_row", params={"cube_names": ["cube_red", "cube_green"],
@@ -300,7 +300,8 @@ def test_the_example_never_asks_for_parameters_the_sub_goals_do_not_give():
     the asked ones is replaced by one whose are; one that computes the rest itself (a subset) is kept."""
     from test_agents_decompose import OBS, norm
 
-    from rvlab.agents.decompose import RELATIVE_KEYWORDS, decompose
+    from rvlab.agents.decompose import decompose
+    from rvlab.agents.subgoals import RELATIVE_KEYWORDS
     from rvlab.agents.planner import EXAMPLES, agreeing_example, build_prompt, choose_example, example_keywords
 
     absolute = ["cube_name", "target_xy", "target_z"]

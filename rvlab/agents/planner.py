@@ -21,7 +21,8 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.proposal import TaskProposal
-from rvlab.agents.decompose import Decomposition, sequence_params
+from rvlab.agents.skill_cover import sequence_params
+from rvlab.agents.subgoals import Decomposition
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
 from rvlab.skillcode import CodeUnparsable, parse_code

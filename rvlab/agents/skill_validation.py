@@ -19,7 +19,7 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
-from rvlab.agents.decompose import sequence_lists, sequence_params
+from rvlab.agents.skill_cover import sequence_lists, sequence_params
 from rvlab.skillcode import CodeUnparsable, Param, RunDef, SkillCode, parse_code
 
 Obs = Mapping[str, Any]

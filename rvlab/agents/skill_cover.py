@@ -1,0 +1,151 @@
+"""Which learned skill covers a sub-goal: one verified on a task of the same kind, re-targeted by matching its
+defaults against the task it was learned on (`cover`), and a sequence skill (a list of names and a list of
+targets) that does every sub-goal in one call (`cover_all`). Part of `rvlab.agents.decompose`; the planner and
+the skill checks read `sequence_params` / `sequence_lists`."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Mapping, Sequence
+
+from rvlab.agents import checks as ck
+from rvlab.agents.prompts import SkillInfo
+from rvlab.agents.subgoals import Obs, _r
+from rvlab.goals.geometry import on_table
+from rvlab.goals.table import object_height
+
+
+# ------------------------------------------------------------------------------------------ coverage
+
+def _learned_task(skill: Any) -> Mapping[str, Any] | None:
+    prov = getattr(skill, "provenance", None)
+    extra = getattr(prov, "extra", None) or {}
+    task = extra.get("learned_task") if isinstance(extra, Mapping) else None
+    return task if isinstance(task, Mapping) else None
+
+
+def _params(skill: Any) -> dict[str, Any]:
+    return dict(SkillInfo.from_any(skill).params)
+
+
+def is_position(value: Any, bools: bool = False) -> bool:
+    """An [x, y] or [x, y, z] list of numbers (a skill's default place: a call must re-target it). True and False
+    count as numbers only with `bools`, which keeps `sequence_params`' targets test as it always was (the robot
+    API refuses them as coordinates)."""
+    return isinstance(value, list) and len(value) in (2, 3) and all(
+        isinstance(v, (int, float)) and (bools or not isinstance(v, bool)) for v in value)
+
+
+def _close(a: Any, b: Sequence[float]) -> bool:
+    return isinstance(a, list) and len(a) >= 2 and all(isinstance(v, (int, float)) for v in a) and \
+        all(abs(float(x) - float(y)) < 1e-3 for x, y in zip(a, b))
+
+
+def cover(step_action: str, obj: str, target: Sequence[float], support: str | None, skill: Any,
+          alone_in_box: bool) -> str | None:
+    """A `skills.call(...)` of a learned skill re-targeted to this sub-goal, or None when it does not cover it.
+
+    A skill covers a sub-goal when it was learned on a task that moved one object in the same way, and every
+    default that names that task's object, support or target maps onto this sub-goal's."""
+    task = _learned_task(skill)
+    if task is None:
+        return None
+    checks = [c for c in task.get("checks") or [] if ck.PREDICATES.get(str(c.get("check"))) is not None]
+    moved = ck.moved_objects(checks)
+    if len(moved) != 1:
+        return None
+    kinds = {str(c.get("check")) for c in checks if ck.PREDICATES[str(c["check"])].goal}
+    learned_obj = moved[0]
+    learned_support = next((c["b"] for c in checks if c.get("check") == "on_top" and isinstance(c.get("b"), str)), None)
+    learned_xy = next((list(c.get("xy") or c.get("xyz"))[:2] for c in checks if c.get("check") in ("near_xy", "at")), None)
+    wanted = {"stack_on": {"on_top"}, "place": {"near_xy", "at"}, "in_box": {"in_box"}}.get(step_action)
+    if wanted is None or not kinds or not kinds <= wanted:
+        return None
+    args: dict[str, Any] = {}
+    targeted = False
+    for name, default in _params(skill).items():
+        if default == learned_obj:
+            args[name] = obj
+        elif learned_support is not None and default == learned_support:
+            if support is None:
+                return None
+            args[name] = support
+        elif learned_xy is not None and _close(default, learned_xy):
+            args[name] = [_r(target[0]), _r(target[1])] + ([_r(target[2])] if len(default) > 2 else [])
+            targeted = True
+    if obj not in args.values():
+        return None
+    if any(is_position(default) and name not in args for name, default in _params(skill).items()):
+        return None  # a position of the learned task that this sub-goal cannot re-target (a support's old spot)
+    if step_action == "place" and not targeted:
+        return None
+    if step_action == "in_box" and not alone_in_box:
+        return None  # it puts the object at the box centre: with others in the box they need distinct spots
+    name = SkillInfo.from_any(skill).name
+    body = ", ".join(f"{k}={json.dumps(v)}" for k, v in args.items())
+    return f'skills.call("{name}", {body})'
+
+
+def sequence_lists(params: Mapping[str, Any], min_len: int = 1, bools: bool = False
+                   ) -> tuple[tuple[str, list[str]], tuple[str, list[Any]]] | None:
+    """((names keyword, its default), (targets keyword, its default)) when run()'s defaults hold exactly one list
+    of object names and exactly one list of targets (each `is_position`), both at least `min_len` long; their
+    lengths may differ (`sequence_params` wants them equal, `pairing_problems` refuses them when they are not)."""
+    names = [(k, v) for k, v in params.items()
+             if isinstance(v, list) and len(v) >= min_len and all(isinstance(n, str) for n in v)]
+    targets = [(k, v) for k, v in params.items()
+               if isinstance(v, list) and len(v) >= min_len and all(is_position(t, bools) for t in v)]
+    if len(names) != 1 or len(targets) != 1:
+        return None
+    return names[0], targets[0]
+
+
+def sequence_params(skill: Any) -> tuple[str, str, list[str], list[list[float]]] | None:
+    """(names keyword, targets keyword, their defaults) when run() takes a list of object names and a list of
+    targets of the same length, each target an [x, y] or [x, y, z] of numbers."""
+    found = sequence_lists(_params(skill), min_len=2, bools=True)
+    if found is None or len(found[0][1]) != len(found[1][1]):
+        return None
+    (names_kw, names), (targets_kw, targets) = found
+    return names_kw, targets_kw, list(names), [list(t) for t in targets]
+
+
+def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill: Any) -> str | None:
+    """One `skills.call(...)` of a learned skill that does every step, or None.
+
+    It does when it was learned on a task that moved several objects, its parameters are the names and the
+    targets (`sequence_params`), its defaults are that task's objects with their checked targets (so the skill
+    moved each name to the target beside it), and each step's target is one the skill's targets can say: an
+    [x, y] default sets an object on the table, an [x, y, z] one sets its centre, so a skill that only ever took
+    [x, y] cannot put a cube on another."""
+    task = _learned_task(skill)
+    seq = sequence_params(skill)
+    if task is None or seq is None or len(steps) < 2:
+        return None
+    if len({obj for obj, _, _ in steps}) != len(steps):
+        return None  # an object moved twice (parked first): the skill was verified moving each object once,
+        # and its own check judges every name at the target beside it, so a parked object fails it
+    names_kw, targets_kw, names, targets = seq
+    checks = [c for c in task.get("checks") or [] if ck.PREDICATES.get(str(c.get("check"))) is not None]
+    moved = set(ck.moved_objects(checks))
+    if not set(names) <= moved or len(set(names)) != len(names):
+        return None
+    checked_xy = {str(c["obj"]): list(c.get("xy") or c.get("xyz"))[:2] for c in checks
+                  if c.get("check") in ("near_xy", "at") and isinstance(c.get("obj"), str)}
+    matched = [n for n in names if n in checked_xy]
+    if not matched or any(not _close(targets[names.index(n)], checked_xy[n]) for n in matched):
+        return None
+    dims = {len(t) for t in targets}
+    objects = obs.get("objects") or {}
+    out: list[list[float]] = []
+    for obj, target, act in steps:
+        if obj not in objects:
+            return None
+        on_table = act in ("place", "out_of_the_way") and abs(float(target[2]) - object_height(obs, obj) / 2) < 1e-3
+        if dims == {2} and not on_table:
+            return None
+        flat = dims == {2} or (dims == {2, 3} and on_table)
+        out.append([_r(target[0]), _r(target[1])] + ([] if flat else [_r(target[2])]))
+    name = SkillInfo.from_any(skill).name
+    return (f'skills.call("{name}", {names_kw}={json.dumps([s[0] for s in steps])}, '
+            f"{targets_kw}={json.dumps(out)})")

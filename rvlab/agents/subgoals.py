@@ -1,0 +1,157 @@
+"""A task's sub-goals as plain data: `SubGoal` (one move: the object, its action and target centre, the call that
+does it) and `Decomposition` (the sub-goals, what is left to the skill, the one call of a learned sequence skill
+that does them all), with the prompt text the planner is shown (`prompt_text`; recorded prompts depend on it
+byte for byte). Made by `rvlab.agents.decompose.decompose`."""
+
+from __future__ import annotations
+
+import ast
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any, Mapping, Sequence
+
+
+Obs = Mapping[str, Any]
+SEED_PLACE = "pick_and_place_cube"
+
+
+@dataclass
+class SubGoal:
+    index: int
+    obj: str
+    action: str  # place | stack_on | in_box | out_of_the_way
+    target: list[float]  # centre [x, y, z] the object must reach
+    support: str | None = None
+    text: str = ""
+    covered_by: str = SEED_PLACE
+    call: str = ""
+    checks: list[int] = field(default_factory=list)  # indices of the task's checks that judge this object's move
+    seed_call: str = ""  # the same step with the seed skill (what the prompt shows when the steps mix skills)
+
+
+@dataclass
+class Decomposition:
+    subgoals: list[SubGoal] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    whole_call: str = ""  # one call of a learned skill that does every sub-goal ("" when none does)
+    whole_by: str = ""  # that skill's name
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes),
+                "whole_call": self.whole_call, "whole_by": self.whole_by}
+
+    def status(self, results: Sequence[Any]) -> list[dict[str, Any]]:
+        """Per sub-goal whether its checks passed (None: no check judges it, e.g. a parking move)."""
+        out = []
+        for s in self.subgoals:
+            judged = [results[k] for k in s.checks if k < len(results)]
+            out.append({"index": s.index, "obj": s.obj, "text": s.text,
+                        "reached": all(r.passed for r in judged) if judged else None})
+        return out
+
+    def _uniform(self) -> bool:
+        # One learned skill for every step keeps the steps a loop over one call; steps that would mix skills
+        # with different keywords are shown with the seed skill (a small model copied one learned call's
+        # keywords into every step of a mixed list and placed a cube on the table that belonged on top).
+        return len({s.covered_by for s in self.subgoals}) == 1
+
+    def shown_skills(self) -> list[str]:
+        """The learned skills the prompt's sub-goal calls use, in step order (the planner lists them first)."""
+        if self.whole_by:
+            return [self.whole_by]
+        if not self._uniform():
+            return []
+        return list(dict.fromkeys(s.covered_by for s in self.subgoals if s.covered_by != SEED_PLACE))
+
+    def parameters(self) -> str:
+        """run()'s keyword parameters with this task's values: the one-call skill's arguments, the single
+        sub-goal's call arguments, or every object's name and target centre."""
+        if self.whole_call:
+            return _call_args(self.whole_call)
+        if len(self.subgoals) == 1:
+            relative = self._relative()
+            if relative:
+                return ", ".join(f"{k}={json.dumps(v)}" for k, v in relative.items())
+            return _call_args(self._single_call())
+        names = ", ".join(json.dumps(s.obj) for s in self.subgoals)
+        targets = ", ".join(_fmt(s.target) for s in self.subgoals)
+        return f"{SEQUENCE_KEYWORDS[0]}=[{names}], {SEQUENCE_KEYWORDS[1]}=[{targets}]"
+
+    def parameter_names(self) -> list[str]:
+        """The names of `parameters()` (the planner's example must not contradict them); [] without sub-goals."""
+        if not self.subgoals:
+            return []
+        if self.whole_call:
+            return _call_keywords(self.whole_call)
+        if len(self.subgoals) == 1:
+            return list(self._relative()) or _call_keywords(self._single_call())
+        return list(SEQUENCE_KEYWORDS)
+
+    def _relative(self) -> dict[str, str]:
+        """For one object set on one other with the seed skill: run()'s parameters are the two names
+        (RELATIVE_KEYWORDS), and the target is read from the support at run time (rule 5), not given.
+
+        Why: with the seed call's absolute target_xy/target_z as parameters, the 1.5B model's stack skill became
+        a placement at the support's spot of the day. Such a skill is right on that layout only, and `cover`
+        cannot re-target it (the spot is no parameter of any later task), so no later task reused it. With the
+        two names it works wherever the support is, and `cover` maps them onto a later sub-goal's."""
+        s = self.subgoals[0]
+        if s.action != "stack_on" or s.support is None or s.covered_by != SEED_PLACE:
+            return {}
+        return dict(zip(RELATIVE_KEYWORDS, (s.obj, s.support)))
+
+    def _single_call(self) -> str:
+        s = self.subgoals[0]
+        return s.call if self._uniform() or not s.seed_call else s.seed_call
+
+    def prompt_text(self) -> str:
+        """The planner's `Sub-goals` section: numbered steps with their calls, then what is left."""
+        if not self.subgoals:
+            return ""
+        lines = ["## Sub-goals (computed from the checks; do them in this order" +
+                 (")" if self.whole_call else ", one call each)")]
+        uniform = self._uniform()
+        for s in self.subgoals:
+            lines.append(f"{s.index}. {s.text}")
+            lines.append(f"   {s.call if uniform or not s.seed_call else s.seed_call}")
+        if self.whole_call:
+            lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
+                         f"kind; it does the sub-goals in this order):")
+            lines.append(f"   {self.whole_call}")
+        lines += [f"Note: {n}" for n in self.notes]
+        parameters = self.parameters()
+        if parameters:
+            lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")
+        return "\n".join(lines)
+
+
+SEQUENCE_KEYWORDS = ("cube_names", "targets")  # run()'s parameters for several sub-goals: each name and its target
+RELATIVE_KEYWORDS = ("top_cube", "bottom_cube")  # for one object set on another: the two names
+
+
+def _call_keywords(call: str) -> list[str]:
+    """`skills.call("x", a=1, b=[2])` -> ["a", "b"]; [] for anything that is not such a call."""
+    try:
+        node = ast.parse(call, mode="eval").body
+    except SyntaxError:
+        return []
+    return [k.arg for k in node.keywords if k.arg] if isinstance(node, ast.Call) else []
+
+
+def _call_args(call: str) -> str:
+    """`skills.call("x", a=1, b=[2])` -> `a=1, b=[2]`; "" for anything that is not such a call."""
+    try:
+        node = ast.parse(call, mode="eval").body
+        if not isinstance(node, ast.Call):
+            return ""
+        return ", ".join(f"{k.arg}={json.dumps(ast.literal_eval(k.value))}" for k in node.keywords)
+    except (SyntaxError, ValueError):
+        return ""
+
+
+def _r(v: float) -> float:
+    return round(float(v), 4) + 0.0
+
+
+def _fmt(values: Sequence[float]) -> str:
+    return "[" + ", ".join(f"{_r(v):g}" for v in values) + "]"
