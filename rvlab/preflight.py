@@ -3,7 +3,7 @@ minutes of work or a run that learns skills it cannot store.
 
 Numbers in range are `rvlab.config.validate`'s job (every layer goes through it); the library lock is taken by
 the run itself (`SkillLibrary.hold`, waiting `library.lock_wait_s`). What is left needs the world outside the
-settings: the scene file and a Qdrant server.
+settings: the scene file, a task file and a Qdrant server.
 """
 
 from __future__ import annotations
@@ -53,8 +53,23 @@ def check_qdrant(settings: Settings, timeout_s: float = QDRANT_PROBE_TIMEOUT_S) 
                              f"does; {fix}")
 
 
+def check_task_file(settings: Settings) -> None:
+    """A `loop.task_file` every task of which can start (`tasks.given.load_runnable`: it reads, its scenes load,
+    its checks name known predicates and objects and can hold together), for the lab as for `--auto`."""
+    if not settings.loop.task_file:
+        return
+    from rvlab.tasks.given import load_runnable
+    from rvlab.tasks.taskfile import TaskFileError
+
+    try:
+        load_runnable(settings.loop.task_file, settings.sim.scene, settings.sim.seed)
+    except TaskFileError as exc:
+        raise PreflightError(str(exc)) from None
+
+
 def check_run(settings: Settings) -> None:
     """Everything a run can check before its first task (each is cheap: a TOML parse, one HTTP request);
     raises PreflightError with one line."""
     check_scene(settings)
+    check_task_file(settings)
     check_qdrant(settings)

@@ -120,3 +120,11 @@ def test_the_pybullet_banner_is_not_printed(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr
     assert "pybullet build time" not in out.stdout + out.stderr
     assert out.stdout.lstrip().startswith("{")
+
+
+def test_the_lab_refuses_a_task_file_that_cannot_start_before_it_opens(tmp_path: Path) -> None:
+    tasks = tmp_path / "tasks.toml"
+    tasks.write_text('scene = "nowhere"\n[[tasks]]\nname = "red_in_box"\ndescription = "put cube_red in the box"\n')
+    line = refused(rvlab(tmp_path, "--task-file", str(tasks), "--llm", "scripted"), str(tasks), "scene")
+    assert "the lab needs a terminal" not in line  # refused for the file, before the terminal is looked at
+    assert not (tmp_path / "home" / "runs").exists()
