@@ -214,12 +214,12 @@ def names(kind: str, settings: Any) -> list[str]:
         from rvlab.tasks.suites import suites_dir
 
         return sorted(p.stem for p in suites_dir().glob("*.toml"))
-    from rvlab.library import layout
+    from rvlab.library import dirlayout
 
     try:
-        folders = [d for d in (settings.library_dir / layout.SKILLS_DIR).iterdir() if d.is_dir()]
+        folders = [d for d in (settings.library_dir / dirlayout.SKILLS_DIR).iterdir() if d.is_dir()]
         return sorted(d.name for d in folders
-                      if any(layout.VERSION_FILE_RE.match(f.name) and f.suffix == ".py" for f in d.iterdir()))
+                      if any(dirlayout.VERSION_FILE_RE.match(f.name) and f.suffix == ".py" for f in d.iterdir()))
     except OSError:  # no library yet, or one this user cannot read: nothing to offer
         return []
 

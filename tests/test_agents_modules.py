@@ -8,8 +8,9 @@ import ast
 from pathlib import Path
 
 from rvlab.agents import curriculum as cur
-from rvlab.agents import ladder, layout, proposal, requests
+from rvlab.agents import ladder, proposal, requests
 from rvlab.agents.llm import scripted
+from rvlab.goals import table as layout
 from rvlab.sim import scene
 
 AGENTS = Path(__file__).resolve().parent.parent / "rvlab" / "agents"
@@ -57,9 +58,10 @@ def test_no_import_cycle_among_the_agents_lazy_imports_included():
     for node in sorted(graph):
         if node not in seen:
             walk(node, [])
-    # the ladder needs only the layout and the proposal, never the curriculum that shows it
+    # the ladder needs only the proposal (and the table layout, rvlab.goals.table), never the curriculum that
+    # shows it
     assert "rvlab.agents.curriculum" not in graph["rvlab.agents.ladder"]
-    assert {"rvlab.agents.layout", "rvlab.agents.proposal"} <= graph["rvlab.agents.ladder"]
+    assert "rvlab.agents.proposal" in graph["rvlab.agents.ladder"]
 
 
 def test_one_workspace_definition_from_the_scene():

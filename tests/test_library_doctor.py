@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.doctor import run_doctor
 from rvlab.library.index import IndexEntry
 from rvlab.library.store import SkillLibrary
@@ -43,7 +43,7 @@ def kinds(report) -> list[str]:
 
 
 def quarantined(lib: SkillLibrary) -> dict[str, bytes]:
-    q = lib.root / layout.QUARANTINE_DIR
+    q = lib.root / dirlayout.QUARANTINE_DIR
     return {str(p.relative_to(q)).split("/", 1)[1]: p.read_bytes() for p in q.rglob("*") if p.is_file()}
 
 
@@ -198,7 +198,7 @@ def test_a_symlinked_code_file_is_moved_aside_never_written_through(lib: SkillLi
     assert kinds(report) == ["code_missing", "index_orphan", "symlink"] and not report.healthy
     assert outside.read_text() == "print('not a stored version')\n"  # the link's target is untouched
     assert not code.exists() and not code.is_symlink()
-    moved = [p for p in (lib.root / layout.QUARANTINE_DIR).rglob("v1.py") if p.is_symlink()]
+    moved = [p for p in (lib.root / dirlayout.QUARANTINE_DIR).rglob("v1.py") if p.is_symlink()]
     assert len(moved) == 1 and moved[0].readlink() == outside
     assert "skills/rotate_object/v1.json" in quarantined(lib)  # kept, not deleted
     assert run_doctor(lib).healthy
@@ -256,5 +256,5 @@ def test_a_huge_code_file_is_never_read_whole(lib: SkillLibrary) -> None:
     assert peak < 100_000_000
     assert "code_unreadable" in kinds(report) and not report.healthy
     assert not code.exists()  # moved aside, not deleted: its size is kept in quarantine
-    (moved,) = [p for p in (lib.root / layout.QUARANTINE_DIR).rglob("v1.py") if "rotate_object" in str(p)]
+    (moved,) = [p for p in (lib.root / dirlayout.QUARANTINE_DIR).rglob("v1.py") if "rotate_object" in str(p)]
     assert moved.stat().st_size == 1 << 30

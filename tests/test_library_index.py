@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.embeddings import DIMENSION
 from rvlab.library.errors import IndexUnavailable, LibraryLocked
 from rvlab.library.index import IndexConfig, SkillIndex
@@ -191,7 +191,7 @@ def test_damaged_local_index_gives_clear_error_and_reindex_repairs(lib: SkillLib
     assert "rvlab skills reindex" in str(info.value) and "skill files are intact" in str(info.value)
     assert other.reindex() == len(other.names())
     assert other.search("drop a block into the container", k=1)[0].name == "put_cube_in_box"
-    quarantined = list((lib.root / layout.QUARANTINE_DIR).rglob("meta.json"))
+    quarantined = list((lib.root / dirlayout.QUARANTINE_DIR).rglob("meta.json"))
     assert quarantined and quarantined[0].read_text() == "{ broken"  # moved aside, not deleted
     other.close()
 

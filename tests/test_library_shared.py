@@ -14,7 +14,7 @@ import pytest
 
 from rvlab.cli import main
 from rvlab.library import index as index_module
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.shared import POINT_KIND, version_point_id
 from rvlab.library.store import SkillLibrary
 
@@ -106,7 +106,7 @@ def test_a_skill_added_in_one_directory_is_listed_searched_shown_and_run_from_an
     shown = json.loads(out)
     assert shown["source"] == wide.read_text()
     assert shown["provenance"]["sha256"] == hashlib.sha256(wide.read_bytes()).hexdigest()
-    cached = layout.code_path(second, "open_wide_and_report", 1)
+    cached = dirlayout.code_path(second, "open_wide_and_report", 1)
     assert cached.read_bytes() == (first / "skills" / "open_wide_and_report" / "v1.py").read_bytes()
 
     # run from the second directory: in the sandbox, skills.call finding the other shared skill in the cache
@@ -151,7 +151,7 @@ def test_conflicting_versions_are_renumbered_never_overwritten(tmp_path: Path, s
     a.close()
     a = lib(tmp_path / "a", embedder, seeds=None)
     assert a.versions("shake_gripper") == [1] and versions_on(client) == seeds + 1
-    assert list((tmp_path / "a" / layout.TRASH_DIR).rglob("shake_gripper/v2.py"))
+    assert list((tmp_path / "a" / dirlayout.TRASH_DIR).rglob("shake_gripper/v2.py"))
     assert any("removed from the shared library by another library" in p for p in a.problems)
     assert a.add(ours, verified=None).ref == "shake_gripper@2"  # stored again on purpose: shared again
     b.close()

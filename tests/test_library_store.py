@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from rvlab.library import atomic, layout
+from rvlab.library import atomic, dirlayout
 from rvlab.library.errors import InvalidSkill, LibraryError, LibraryUnreadable, SkillNotFound
 from rvlab.library.records import Provenance, Verification
 from rvlab.library.store import SkillLibrary, parse_ref
@@ -171,7 +171,7 @@ def test_crash_during_sidecar_write_keeps_the_old_one(lib: SkillLibrary, monkeyp
 
 def test_concurrent_writers_never_overwrite_a_version(lib: SkillLibrary) -> None:
     """Version numbers are claimed with an exclusive create: a stale count cannot clobber a file."""
-    path = layout.code_path(lib.root, "alpha", 1)
+    path = dirlayout.code_path(lib.root, "alpha", 1)
     path.parent.mkdir(parents=True)
     assert atomic.atomic_create_bytes(path, b"first")
     assert not atomic.atomic_create_bytes(path, b"second")

@@ -12,7 +12,7 @@ manner of ManiSkill's registered tasks: the builder's name is the task's name (w
 docstring says which cubes it takes, where the targets go and when it succeeds, and `TASKS` holds them in
 ladder order (the order of registration below). What "randomisation" there is comes from the scene: the
 cubes are the scene's free cubes in scene order (`_cubes`), and every target is the free table space nearest
-the workspace centre (`rvlab.agents.layout.find_layout`), so a seeded layout moves the targets and a fixed
+the workspace centre (`rvlab.goals.table.find_layout`), so a seeded layout moves the targets and a fixed
 one always gives the same task. Every rung's checks end with `unchanged` for the scene's other objects (when
 there are any).
 """
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import prompts
-from rvlab.agents.layout import BOX_WALL, find_layout, has_something_on_top, object_height
 from rvlab.agents.proposal import proposal_data
+from rvlab.goals.table import BOX_WALL, find_layout, has_something_on_top, object_height
 
 Obs = Mapping[str, Any]
 

@@ -1,6 +1,6 @@
 """The table layout's names for the agents' modules: the geometry itself is rvlab.goals.table (the goal model,
-where the solver places free coordinates with it); this module only re-exports it so the ladder, the curriculum,
-the structures and decompose keep importing `rvlab.agents.layout`."""
+where the solver places free coordinates with it); this module only re-exports it for the curriculum, its last
+importer (the ladder, the structures and the decomposition import rvlab.goals.table)."""
 
 from __future__ import annotations
 

@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.agents import prompts
 from rvlab.agents.ladder import column_text
-from rvlab.agents.layout import find_layout
+from rvlab.goals.table import find_layout
 
 Obs = Mapping[str, Any]
 ROW_SPACING = 0.08

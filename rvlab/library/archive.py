@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.errors import InvalidSkill, LibraryError, SidecarError
 from rvlab.library.records import Provenance, SkillRecord
 from rvlab.library.skillfile import parse_skill, sha256_text, valid_name
@@ -55,15 +55,15 @@ def export_library(library: "SkillLibrary", archive: Path) -> tuple[int, int]:
     fd, tmp = tempfile.mkstemp(prefix=".tmp-export-", suffix=".tar.gz", dir=archive.parent)
     try:
         with os.fdopen(fd, "wb") as fh, tarfile.open(fileobj=fh, mode="w:gz") as tar:
-            manifest = library.root / layout.LIBRARY_FILE
+            manifest = library.root / dirlayout.LIBRARY_FILE
             if manifest.is_file():
-                tar.add(manifest, arcname=f"{ARCHIVE_ROOT}/{layout.LIBRARY_FILE}", recursive=False)
+                tar.add(manifest, arcname=f"{ARCHIVE_ROOT}/{dirlayout.LIBRARY_FILE}", recursive=False)
             for name in names:
                 for version in library.versions(name):
-                    for path in (layout.code_path(library.root, name, version),
-                                 layout.sidecar_path(library.root, name, version)):
+                    for path in (dirlayout.code_path(library.root, name, version),
+                                 dirlayout.sidecar_path(library.root, name, version)):
                         if path.is_file():
-                            tar.add(path, arcname=f"{ARCHIVE_ROOT}/{layout.SKILLS_DIR}/{name}/{path.name}",
+                            tar.add(path, arcname=f"{ARCHIVE_ROOT}/{dirlayout.SKILLS_DIR}/{name}/{path.name}",
                                     recursive=False)
                     count += 1
             fh.flush()
@@ -78,11 +78,11 @@ def export_library(library: "SkillLibrary", archive: Path) -> tuple[int, int]:
 def _member_key(member_name: str) -> tuple[str, int, str] | None:
     """`[prefix/]skills/<name>/v<N>.<ext>` -> (name, N, ext); anything else -> None."""
     parts = [p for p in member_name.replace("\\", "/").split("/") if p not in ("", ".")]
-    if len(parts) == 4 and parts[1] == layout.SKILLS_DIR:
+    if len(parts) == 4 and parts[1] == dirlayout.SKILLS_DIR:
         parts = parts[1:]
-    if len(parts) != 3 or parts[0] != layout.SKILLS_DIR or ".." in parts:
+    if len(parts) != 3 or parts[0] != dirlayout.SKILLS_DIR or ".." in parts:
         return None
-    m = layout.VERSION_FILE_RE.match(parts[2])
+    m = dirlayout.VERSION_FILE_RE.match(parts[2])
     if not m or not valid_name(parts[1]):
         return None
     return parts[1], int(m.group(1)), m.group(2)

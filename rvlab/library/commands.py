@@ -147,9 +147,9 @@ def _check_ref(args: argparse.Namespace) -> None:
 def cmd_skills_show(args: argparse.Namespace, settings: Any, lib: SkillLibrary) -> int:
     record = lib.get(args.name)
     source = lib.read_source(record.name, record.version)
-    from rvlab.library import layout
+    from rvlab.library import dirlayout
 
-    path = layout.code_path(lib.root, record.name, record.version)
+    path = dirlayout.code_path(lib.root, record.name, record.version)
     if getattr(args, "json", False):
         data = _record_json(lib, record)
         data.update({"path": str(path), "source": source})

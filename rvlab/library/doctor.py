@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.atomic import TMP_PREFIX, atomic_write_bytes
 from rvlab.library.errors import InvalidSkill, LibraryError, LibraryLocked, SidecarError
 from rvlab.library.reading import read_code_bytes
@@ -63,19 +63,19 @@ class _Doctor:
         self.lib = library
         self.root = library.root
         self.finder = finder
-        self.batch = layout.stamp()
+        self.batch = dirlayout.stamp()
         self.report = DoctorReport(library=str(library.root))
 
     def add(self, kind: str, path: Path | str, detail: str, action: str, repaired: bool = True) -> None:
         self.report.findings.append(Finding(kind, str(path), detail, action, repaired))
 
     def quarantine(self, path: Path) -> Path:
-        return layout.move_aside(self.root, path, layout.QUARANTINE_DIR, self.batch)
+        return dirlayout.move_aside(self.root, path, dirlayout.QUARANTINE_DIR, self.batch)
 
     # -- files ---------------------------------------------------------------------------------------
 
     def check_manifest(self) -> None:
-        path = self.root / layout.LIBRARY_FILE
+        path = self.root / dirlayout.LIBRARY_FILE
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
             if isinstance(data, dict) and data.get("id"):
@@ -125,17 +125,17 @@ class _Doctor:
         codes: dict[int, Path] = {}
         sidecars: dict[int, Path] = {}
         for f in sorted(directory.iterdir()):
-            m = layout.VERSION_FILE_RE.match(f.name)
+            m = dirlayout.VERSION_FILE_RE.match(f.name)
             if m and f.is_symlink():
                 self.move_link(f)  # then treated as missing: restored from a copy, or rebuilt from the code
             elif m:
                 (codes if m.group(2) == "py" else sidecars)[int(m.group(1))] = f
         for version, sidecar in sorted(sidecars.items()):
             if version not in codes and self.restore_missing(name, version, sidecar):
-                codes[version] = layout.code_path(self.root, name, version)
+                codes[version] = dirlayout.code_path(self.root, name, version)
         for version, code in sorted(codes.items()):
             self.check_version(name, version, code)
-        if any(layout.VERSION_FILE_RE.match(f.name) for f in directory.iterdir()):
+        if any(dirlayout.VERSION_FILE_RE.match(f.name) for f in directory.iterdir()):
             self.report.skills += 1
 
     def move_link(self, link: Path) -> None:
@@ -155,7 +155,7 @@ class _Doctor:
             self.add("orphan_sidecar", sidecar, f"{name}@{version} has a sidecar but no code",
                      f"moved to {self.quarantine(sidecar)}")
             return False
-        code = layout.code_path(self.root, name, version)
+        code = dirlayout.code_path(self.root, name, version)
         found = self.finder.find(stored)
         if found is not None:
             atomic_write_bytes(code, found.data)
@@ -183,7 +183,7 @@ class _Doctor:
         return found.data
 
     def check_version(self, name: str, version: int, code: Path) -> None:
-        sidecar = layout.sidecar_path(self.root, name, version)
+        sidecar = dirlayout.sidecar_path(self.root, name, version)
         try:
             stored: SkillRecord | None = self.lib.read_sidecar(name, version)
         except SidecarError:
@@ -247,14 +247,14 @@ class _Doctor:
         """A seed skill with no version left in the library whose files are in quarantine (this run or an
         earlier one put them there) is added again from the seed skills; one removed with `skills rm` is not."""
         seed_dir = self.finder.seed_dir
-        quarantine = self.root / layout.QUARANTINE_DIR
+        quarantine = self.root / dirlayout.QUARANTINE_DIR
         if seed_dir is None or not quarantine.is_dir():
             return
         from rvlab.library.seeds import seed_files
 
         for seed in seed_files(seed_dir):
             name = seed.stem
-            if self.lib.versions(name) or not any(quarantine.glob(f"*/{layout.SKILLS_DIR}/{name}")):
+            if self.lib.versions(name) or not any(quarantine.glob(f"*/{dirlayout.SKILLS_DIR}/{name}")):
                 continue
             try:
                 record = self.lib.add(seed.read_text(encoding="utf-8"),
@@ -269,7 +269,7 @@ class _Doctor:
                 if finding.kind in ("code_unreadable", "code_missing") and Path(finding.path).parent.name == name:
                     finding.repaired = True
             self.report.versions += 1
-            self.add("seed_reseeded", layout.code_path(self.root, name, record.version),
+            self.add("seed_reseeded", dirlayout.code_path(self.root, name, record.version),
                      f"the seed skill {name} had no readable version left (its damaged files are in quarantine)",
                      f"re-seeded it from {seed} as {record.ref}")
 
@@ -364,7 +364,7 @@ def dry_run_doctor(library: SkillLibrary, *, runs_dirs: list[Path] | None = None
 
     with tempfile.TemporaryDirectory(prefix="rvlab-doctor-") as tmp:
         copy = Path(tmp) / library.root.name
-        shutil.copytree(library.root, copy, ignore=shutil.ignore_patterns(layout.TRASH_DIR, layout.WRITE_LOCK),
+        shutil.copytree(library.root, copy, ignore=shutil.ignore_patterns(dirlayout.TRASH_DIR, dirlayout.WRITE_LOCK),
                         symlinks=True)
         clone = SkillLibrary(copy, embedder=library.embedder, seed_dir=None)
         runs = list(runs_dirs or []) + [library.root.parent / "runs"]

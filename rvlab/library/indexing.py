@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.errors import IndexUnavailable, LibraryError, LibraryLocked
 from rvlab.library.index import COLLECTION, IndexConfig, IndexEntry, SkillIndex, acquire_index, release_index
 from rvlab.library.records import SearchHit, SkillRecord
@@ -72,7 +72,7 @@ class IndexingMixin:
         if self.qdrant_url:
             collection = self.qdrant_collection or f"{COLLECTION}_{self.library_id[:12] or 'default'}"
             return IndexConfig(url=self.qdrant_url, api_key=self.qdrant_api_key, collection=collection)
-        return IndexConfig(path=self.root / layout.INDEX_DIR)
+        return IndexConfig(path=self.root / dirlayout.INDEX_DIR)
 
     # -- a library shared through a Qdrant server (rvlab/library/shared.py) -----------------------------
 
@@ -154,9 +154,9 @@ class IndexingMixin:
         except IndexUnavailable:
             if not repair or self.qdrant_url:
                 raise
-            path = self.root / layout.INDEX_DIR
+            path = self.root / dirlayout.INDEX_DIR
             if path.exists():
-                moved = layout.move_aside(self.root, path, layout.QUARANTINE_DIR, layout.stamp())
+                moved = dirlayout.move_aside(self.root, path, dirlayout.QUARANTINE_DIR, dirlayout.stamp())
                 self._note(f"the damaged index was moved to {moved}")
             return self.index
 
@@ -219,7 +219,7 @@ class IndexingMixin:
         if self.qdrant_url:
             return self._search_shared(index.search(vector, 4 * k + 8, tag_list or None), k)
         for entry, score in index.search(vector, k + 4, tag_list or None):
-            if not layout.code_path(self.root, entry.name, entry.version).is_file():
+            if not dirlayout.code_path(self.root, entry.name, entry.version).is_file():
                 self._note(f"index out of sync: {entry.name}@{entry.version} is indexed but not stored; "
                            "run `rvlab skills doctor`")
                 continue

@@ -21,7 +21,7 @@ import threading
 from pathlib import Path
 
 from rvlab.filesize import FileTooLarge, read_at_most
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.errors import LibraryError, LibraryUnreadable, SidecarError, SkillDamaged, SkillNotFound
 from rvlab.library.records import Provenance, SkillRecord
 from rvlab.library.refs import parse_ref, resolve
@@ -51,7 +51,7 @@ class ReadingMixin:
 
     @property
     def skills_dir(self) -> Path:
-        return self.root / layout.SKILLS_DIR
+        return self.root / dirlayout.SKILLS_DIR
 
     def names(self) -> list[str]:
         """Skill names with at least one stored version (SkillSource); in server mode after the cache's sync."""
@@ -76,7 +76,7 @@ class ReadingMixin:
             raise LibraryUnreadable(f"cannot read {directory}: {exc.strerror or exc}") from None
         out = []
         for f in files:
-            m = layout.VERSION_FILE_RE.match(f.name)
+            m = dirlayout.VERSION_FILE_RE.match(f.name)
             if m and m.group(2) == "py":
                 out.append(int(m.group(1)))
         return sorted(out)
@@ -84,7 +84,7 @@ class ReadingMixin:
     def read_source(self, name: str, version: int) -> str:
         """The code file as it is on disk, unchecked (doctor's view); everything that serves a skill goes
         through `load` / `verified_source`, which compare it with the sidecar's sha256 first."""
-        path = layout.code_path(self.root, name, version)
+        path = dirlayout.code_path(self.root, name, version)
         try:
             return read_code_bytes(path).decode("utf-8")
         except FileNotFoundError:
@@ -97,7 +97,7 @@ class ReadingMixin:
 
         Why on every read: a truncated or emptied file still parses often enough to be listed, searched and
         run; only the hash says it is not what was verified. A mismatch raises SkillDamaged (and is noted)."""
-        path = layout.code_path(self.root, record.name, record.version)
+        path = dirlayout.code_path(self.root, record.name, record.version)
         try:
             data = read_code_bytes(path)
         except FileNotFoundError:
@@ -118,7 +118,7 @@ class ReadingMixin:
 
     def read_sidecar(self, name: str, version: int) -> SkillRecord:
         """The stored sidecar as is; SidecarError if missing or damaged (doctor repairs)."""
-        path = layout.sidecar_path(self.root, name, version)
+        path = dirlayout.sidecar_path(self.root, name, version)
         try:
             data = json.loads(read_at_most(path, MAX_SIDECAR_BYTES).decode("utf-8"))
         except FileNotFoundError:
@@ -140,7 +140,7 @@ class ReadingMixin:
             record = self.read_sidecar(name, version)
         except SidecarError as exc:
             source = self.read_source(name, version)
-            parsed = parse_skill(source, str(layout.code_path(self.root, name, version)))
+            parsed = parse_skill(source, str(dirlayout.code_path(self.root, name, version)))
             record = SkillRecord.from_parsed(parsed, version, Provenance(source="recovered"))
             record.name = name
             self._note(f"{exc}; using the code's own metadata (run `rvlab skills doctor` to repair)")
@@ -220,7 +220,7 @@ class ReadingMixin:
                 except LibraryError as exc:
                     lines.append(str(exc) if "skills doctor" in str(exc) else f"{exc}; run `rvlab skills doctor`")
             for sidecar in sorted(directory.glob("v*.json")):
-                m = layout.VERSION_FILE_RE.match(sidecar.name)
+                m = dirlayout.VERSION_FILE_RE.match(sidecar.name)
                 if m and int(m.group(1)) not in versions:
                     lines.append(f"{directory.name}@{m.group(1)}: its code file is missing beside {sidecar}; "
                                  "`rvlab skills doctor` restores it from the run that produced it")

@@ -31,7 +31,7 @@ import uuid
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ContextManager, Iterable, Protocol
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.atomic import atomic_create_bytes
 from rvlab.library.embeddings import DIMENSION, MODEL_NAME
 from rvlab.library.errors import LibraryError, SidecarError
@@ -249,7 +249,7 @@ class SharedLibrary:
         """Write a checked version into the cache, never over an existing file (a damaged cached copy stays
         for `skills doctor`); None if it could not be written."""
         lib = self.library
-        path = layout.code_path(lib.root, held.name, held.version)
+        path = dirlayout.code_path(lib.root, held.name, held.version)
         path.parent.mkdir(parents=True, exist_ok=True)
         if not atomic_create_bytes(path, held.source.encode("utf-8")):
             lib._note(f"{held.name}@{held.version}: not taken from the shared library: {path} exists and is "
@@ -262,24 +262,24 @@ class SharedLibrary:
     def _trash(self, record: SkillRecord) -> None:
         """Another library removed this version from the shared library: the cache lets it go (to trash)."""
         lib = self.library
-        batch = layout.stamp()
-        for path in (layout.sidecar_path(lib.root, record.name, record.version),
-                     layout.code_path(lib.root, record.name, record.version)):
+        batch = dirlayout.stamp()
+        for path in (dirlayout.sidecar_path(lib.root, record.name, record.version),
+                     dirlayout.code_path(lib.root, record.name, record.version)):
             if path.exists():
-                layout.move_aside(lib.root, path, layout.TRASH_DIR, batch)
+                dirlayout.move_aside(lib.root, path, dirlayout.TRASH_DIR, batch)
         lib._note(f"{record.ref} was removed from the shared library by another library; moved to "
-                  f"{lib.root / layout.TRASH_DIR / batch}")
+                  f"{lib.root / dirlayout.TRASH_DIR / batch}")
 
     def _renumber(self, record: SkillRecord, target: int) -> SkillRecord:
         """Move a cached version to number `target` (code first, so it is never absent; never overwriting)."""
         lib = self.library
-        old_code = layout.code_path(lib.root, record.name, record.version)
+        old_code = dirlayout.code_path(lib.root, record.name, record.version)
         data = lib.verified_source(record).encode("utf-8")
-        if not atomic_create_bytes(layout.code_path(lib.root, record.name, target), data):
+        if not atomic_create_bytes(dirlayout.code_path(lib.root, record.name, target), data):
             raise LibraryError(f"{record.name}@{target} exists: cannot renumber {record.ref} to it")
         moved = SkillRecord.from_dict(record.to_dict() | {"version": target})
         lib._write_record(moved)
-        layout.sidecar_path(lib.root, record.name, record.version).unlink(missing_ok=True)
+        dirlayout.sidecar_path(lib.root, record.name, record.version).unlink(missing_ok=True)
         old_code.unlink(missing_ok=True)
         return moved
 

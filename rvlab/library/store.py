@@ -25,7 +25,7 @@ import uuid
 from pathlib import Path
 from typing import Any
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.atomic import atomic_write_text
 from rvlab.library.errors import (
     IndexUnavailable,
@@ -120,16 +120,16 @@ class SkillLibrary(ReadingMixin, WritingMixin, IndexingMixin):
             raise LibraryUnreadable(f"cannot read the library directory {root}: {exc.strerror or exc}") from None
         if entries is not None and (self.skills_dir.exists() and not os.access(self.skills_dir, os.R_OK | os.X_OK)):
             raise LibraryUnreadable(f"cannot read {self.skills_dir}: permission denied")
-        if entries and layout.LIBRARY_FILE not in entries and layout.SKILLS_DIR not in entries:
+        if entries and dirlayout.LIBRARY_FILE not in entries and dirlayout.SKILLS_DIR not in entries:
             raise LibraryUnreadable(
-                f"{root} is not an rvlab skill library (no {layout.LIBRARY_FILE} or {layout.SKILLS_DIR}/) and is "
+                f"{root} is not an rvlab skill library (no {dirlayout.LIBRARY_FILE} or {dirlayout.SKILLS_DIR}/) and is "
                 "not empty; point --library at an existing library or a new or empty directory")
         created = not entries
         try:
             self.skills_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise LibraryUnreadable(f"cannot create the library directory {root}: {exc.strerror or exc}") from None
-        manifest_path = root / layout.LIBRARY_FILE
+        manifest_path = root / dirlayout.LIBRARY_FILE
         if manifest_path.exists():
             try:
                 self.manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
@@ -155,7 +155,7 @@ class SkillLibrary(ReadingMixin, WritingMixin, IndexingMixin):
 
     def _write_manifest(self) -> None:
         try:
-            atomic_write_text(self.root / layout.LIBRARY_FILE, json.dumps(self.manifest, indent=2) + "\n")
+            atomic_write_text(self.root / dirlayout.LIBRARY_FILE, json.dumps(self.manifest, indent=2) + "\n")
         except OSError as exc:
             raise LibraryUnreadable(f"cannot write to the library directory {self.root}: "
                                     f"{exc.strerror or exc}") from None

@@ -11,7 +11,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.errors import LibraryError
 from rvlab.library.records import SkillRecord
 from rvlab.library.store import SkillLibrary, parse_ref
@@ -36,13 +36,13 @@ class TrashEntry:
 
 def list_trash(library: SkillLibrary) -> list[TrashEntry]:
     """Every removed skill, oldest removal first."""
-    trash = library.root / layout.TRASH_DIR
+    trash = library.root / dirlayout.TRASH_DIR
     entries = []
     for batch in sorted(p for p in trash.iterdir() if p.is_dir()) if trash.is_dir() else []:
-        skills = batch / layout.SKILLS_DIR
+        skills = batch / dirlayout.SKILLS_DIR
         for directory in sorted(p for p in skills.iterdir() if p.is_dir()) if skills.is_dir() else []:
             versions = sorted({int(m.group(1)) for f in directory.iterdir()
-                               if (m := layout.VERSION_FILE_RE.match(f.name)) and m.group(2) == "py"})
+                               if (m := dirlayout.VERSION_FILE_RE.match(f.name)) and m.group(2) == "py"})
             if versions:
                 entries.append(TrashEntry(batch.name, directory.name, tuple(versions), directory))
     return entries
@@ -57,7 +57,7 @@ def restore(library: SkillLibrary, ref: str) -> list[SkillRecord]:
     candidates = [e for e in list_trash(library) if e.name == name and (pinned is None or pinned in e.versions)]
     if not candidates:
         held = sorted({e.name for e in list_trash(library)})
-        raise NotInTrash(f"no removed skill {ref!r} in {library.root / layout.TRASH_DIR}"
+        raise NotInTrash(f"no removed skill {ref!r} in {library.root / dirlayout.TRASH_DIR}"
                          + (f"; the trash holds: {', '.join(held)}" if held else "; the trash is empty"))
     entry = candidates[-1]
     versions = [pinned] if pinned is not None else list(entry.versions)
@@ -73,7 +73,7 @@ def restore(library: SkillLibrary, ref: str) -> list[SkillRecord]:
                 source = entry.path / f"v{version}.{kind}"
                 if source.exists():
                     os.replace(source, target / source.name)
-        _prune(entry.path, library.root / layout.TRASH_DIR)
+        _prune(entry.path, library.root / dirlayout.TRASH_DIR)
     library.sync_index([name])
     return [library.load(name, v) for v in versions]
 

@@ -4,7 +4,7 @@ Why a module of its own: every change to a library directory goes through here, 
 (`write_lock`: an RLock for threads, flock on `<library>/.write-lock` for processes), written atomically
 (`atomic`), never overwriting: a new version takes the next free number (`atomic_create_bytes` fails if
 another writer took it), a damaged sidecar in the way is moved to `<library>/quarantine/`, and removed
-versions go to `<library>/trash/` (`layout.move_aside`). Writers that change what a name resolves to
+versions go to `<library>/trash/` (`dirlayout.move_aside`). Writers that change what a name resolves to
 update the index afterwards (`sync_index`, in `indexing`).
 
 `WritingMixin` is one part of `rvlab.library.store.SkillLibrary` (which holds the state it uses).
@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.atomic import atomic_create_bytes, atomic_write_text
 from rvlab.library.errors import LibraryError, LibraryUnreadable, SidecarError, SkillNotFound
 from rvlab.library.records import Provenance, SkillRecord, Verification
@@ -56,7 +56,7 @@ class WritingMixin:
                     self._write_depth -= 1
                 return
             try:
-                fh = open(self.root / layout.WRITE_LOCK, "a+")
+                fh = open(self.root / dirlayout.WRITE_LOCK, "a+")
             except OSError as exc:
                 raise LibraryUnreadable(f"cannot write to the library directory {self.root}: "
                                         f"{exc.strerror or exc}") from None
@@ -71,12 +71,12 @@ class WritingMixin:
 
     def _write_record(self, record: SkillRecord) -> None:
         """Write a sidecar; a damaged one in the way is moved to quarantine first, never overwritten."""
-        path = layout.sidecar_path(self.root, record.name, record.version)
+        path = dirlayout.sidecar_path(self.root, record.name, record.version)
         if path.exists():
             try:
                 self.read_sidecar(record.name, record.version)
             except SidecarError:
-                moved = layout.move_aside(self.root, path, layout.QUARANTINE_DIR, layout.stamp())
+                moved = dirlayout.move_aside(self.root, path, dirlayout.QUARANTINE_DIR, dirlayout.stamp())
                 self._note(f"{path}: damaged; kept as {moved} and rewritten")
         try:
             atomic_write_text(path, json.dumps(record.to_dict(), indent=2, sort_keys=False) + "\n")
@@ -133,7 +133,7 @@ class WritingMixin:
             version = max(self.versions(name), default=0) + 1
             data = source.encode("utf-8")
             try:
-                while not atomic_create_bytes(layout.code_path(self.root, name, version), data):
+                while not atomic_create_bytes(dirlayout.code_path(self.root, name, version), data):
                     version += 1  # another writer took this number first: never overwrite
             except OSError as exc:
                 raise LibraryError(f"cannot write to {directory}: {exc.strerror or exc}") from None
@@ -169,13 +169,13 @@ class WritingMixin:
                                     + ", ".join(map(str, versions)))
             targets = [pinned] if pinned is not None else versions
             removed = []
-            batch = layout.stamp()
+            batch = dirlayout.stamp()
             for v in targets:
                 with contextlib.suppress(LibraryError):
                     removed.append(self.load(name, v))
-                for path in (layout.sidecar_path(self.root, name, v), layout.code_path(self.root, name, v)):
+                for path in (dirlayout.sidecar_path(self.root, name, v), dirlayout.code_path(self.root, name, v)):
                     if path.exists():
-                        layout.move_aside(self.root, path, layout.TRASH_DIR, batch)
+                        dirlayout.move_aside(self.root, path, dirlayout.TRASH_DIR, batch)
             directory = self.skills_dir / name
             with contextlib.suppress(OSError):
                 if not any(directory.iterdir()):
@@ -222,6 +222,6 @@ class WritingMixin:
     def write_record(self, record: SkillRecord) -> None:
         """Overwrite a version's sidecar (doctor's repairs); the code file must exist."""
         with self.write_lock():
-            if not layout.code_path(self.root, record.name, record.version).exists():
+            if not dirlayout.code_path(self.root, record.name, record.version).exists():
                 raise SkillNotFound(f"{record.ref}: no code file")
             self._write_record(record)

@@ -21,7 +21,7 @@ The package, one job a module (docs/ARCHITECTURE.md, "Loop states and approval")
 
 from rvlab.loop.learning import LearningLoop
 from rvlab.loop.plumbing import STATES, Cancelled, Emit
-from rvlab.loop.records import CurriculumMemory, ResumePoint, TaskStats
+from rvlab.loop.run_state import CurriculumMemory, ResumePoint, TaskStats
 from rvlab.loop.session import Session, _given_tasks, build_session
 
 __all__ = ["STATES", "Cancelled", "CurriculumMemory", "Emit", "LearningLoop", "ResumePoint", "Session",

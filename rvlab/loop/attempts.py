@@ -12,7 +12,7 @@ from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
 from rvlab.library.required import RequiredSkills, resolve_required
 from rvlab.loop.judging import JudgingSteps
-from rvlab.loop.records import TaskStats
+from rvlab.loop.run_state import TaskStats
 
 if TYPE_CHECKING:
     from rvlab.agents.planner import PlannedSkill

@@ -14,7 +14,7 @@ from rvlab.agents import checks as checks_mod
 from rvlab.agents.critic import decide, should_ask_critic
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
-from rvlab.loop.records import TaskStats
+from rvlab.loop.run_state import TaskStats
 from rvlab.loop.storing import StoringSteps
 
 if TYPE_CHECKING:

@@ -22,7 +22,7 @@ from rvlab.loop.attempts import AttemptSteps
 from rvlab.loop.plumbing import Cancelled, Emit
 from rvlab.loop.proposing import ProposingSteps
 from rvlab.loop.recording import RunRecord
-from rvlab.loop.records import CurriculumMemory, ResumePoint, TaskStats
+from rvlab.loop.run_state import CurriculumMemory, ResumePoint, TaskStats
 
 if TYPE_CHECKING:
     from rvlab.agents.llm.base import LLMBackend

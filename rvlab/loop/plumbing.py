@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from rvlab.approval import ApprovalPolicy
     from rvlab.config import Settings
     from rvlab.loop.ports import Library, Recorder, Runner, World
-    from rvlab.loop.records import CurriculumMemory, TaskStats
+    from rvlab.loop.run_state import CurriculumMemory, TaskStats
     from rvlab.loop.recording import RunRecord
 
 STATES = ("idle", "proposing", "awaiting_proposal", "retrieving", "generating", "awaiting_code", "executing",

@@ -8,7 +8,7 @@ from __future__ import annotations
 from rvlab import events as ev
 from rvlab.agents.curriculum import TaskProposal, ladder_done
 from rvlab.loop.plumbing import LoopBase
-from rvlab.loop.records import TaskStats
+from rvlab.loop.run_state import TaskStats
 
 
 class ProposingSteps(LoopBase):

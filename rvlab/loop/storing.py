@@ -14,7 +14,7 @@ from rvlab.agents import naming
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.prompts import SkillInfo
 from rvlab.loop.plumbing import LoopBase
-from rvlab.loop.records import TaskStats
+from rvlab.loop.run_state import TaskStats
 
 if TYPE_CHECKING:
     from rvlab.agents.planner import PlannedSkill

@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.library.skillfile import valid_name
 from rvlab.runs.rundir import EVAL_FILE, SEED_LIBRARY
 from rvlab.textsafe import terminal_text
@@ -59,8 +59,8 @@ def check_library(path: Path) -> Path:
     path = path.expanduser()
     if not path.is_dir():
         raise NotALibrary(f"{path}: no such directory")
-    if not (path / layout.SKILLS_DIR).is_dir():
-        raise NotALibrary(f"{path} is not a skill library (no {layout.SKILLS_DIR}/ folder)")
+    if not (path / dirlayout.SKILLS_DIR).is_dir():
+        raise NotALibrary(f"{path} is not a skill library (no {dirlayout.SKILLS_DIR}/ folder)")
     return path.resolve()
 
 
@@ -73,13 +73,13 @@ def copy_library(source: Path, dest: Path) -> int:
     opens `dest` as an existing library, writes a new manifest, and builds the index from the files on its
     first search, the same path as after `rvlab skills reindex`, so search agrees with the files."""
     copied = 0
-    for skill in sorted(p for p in (source / layout.SKILLS_DIR).iterdir() if p.is_dir() and valid_name(p.name)):
-        for file in sorted(f for f in skill.iterdir() if f.is_file() and layout.VERSION_FILE_RE.match(f.name)):
-            target = dest / layout.SKILLS_DIR / skill.name / file.name
+    for skill in sorted(p for p in (source / dirlayout.SKILLS_DIR).iterdir() if p.is_dir() and valid_name(p.name)):
+        for file in sorted(f for f in skill.iterdir() if f.is_file() and dirlayout.VERSION_FILE_RE.match(f.name)):
+            target = dest / dirlayout.SKILLS_DIR / skill.name / file.name
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(file, target)
             copied += 1
-    (dest / layout.SKILLS_DIR).mkdir(parents=True, exist_ok=True)
+    (dest / dirlayout.SKILLS_DIR).mkdir(parents=True, exist_ok=True)
     return copied
 
 

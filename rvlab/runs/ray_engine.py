@@ -50,7 +50,7 @@ import uuid
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-from rvlab.library import layout
+from rvlab.library import dirlayout
 from rvlab.runs.evaluate import EvalPlan, Progress, RunOutcome, execute_run, finished_line, write_plan
 
 TOKEN_FILE = ".ray-token"
@@ -104,8 +104,8 @@ def _library_files(plan: EvalPlan) -> dict[str, bytes]:
     if not plan.library:
         return {}
     files: dict[str, bytes] = {}
-    for path in sorted((plan.library / layout.SKILLS_DIR).glob("*/*")):
-        if path.is_file() and layout.VERSION_FILE_RE.match(path.name):
+    for path in sorted((plan.library / dirlayout.SKILLS_DIR).glob("*/*")):
+        if path.is_file() and dirlayout.VERSION_FILE_RE.match(path.name):
             files[str(path.relative_to(plan.library))] = path.read_bytes()
     return files
 
@@ -118,7 +118,7 @@ def _stage(plan: EvalPlan, staging: Path, library_files: dict[str, bytes], task_
             target = staging / "library" / rel
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
-        (staging / "library" / layout.SKILLS_DIR).mkdir(parents=True, exist_ok=True)
+        (staging / "library" / dirlayout.SKILLS_DIR).mkdir(parents=True, exist_ok=True)
         changes["library"] = staging / "library"
     if plan.task_file and task_file is not None and not plan.task_file.is_file():
         target = staging / plan.task_file.name

@@ -23,7 +23,7 @@ MAX_SCENE_FILE_BYTES = 1_000_000
 WORKSPACE_X = (0.3, 0.7)
 WORKSPACE_Y = (-0.4, 0.4)
 """The reachable table area (x, y in metres, robot base at the origin), the one definition: scenes are validated
-against it here, and the agents lay out and check targets in it (`rvlab.agents.layout` imports it)."""
+against it here, and the agents lay out and check targets in it (`rvlab.goals.table` imports it)."""
 SHAPES = ("box", "cylinder")
 COLORS: dict[str, tuple[float, float, float, float]] = {
     "red": (0.85, 0.12, 0.12, 1.0),
