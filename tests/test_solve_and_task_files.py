@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from rvlab.runs.recorder import read_jsonl
+from rvlab.loop.recorder import read_jsonl
 
 
 def rvlab(*args: str, home: Path) -> subprocess.CompletedProcess:
