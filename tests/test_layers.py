@@ -315,6 +315,17 @@ def test_cli_handlers_are_seen(imports: list[Import]) -> None:
     assert {"rvlab.tui.launch", "rvlab.headless", "rvlab.completion", "rvlab.library.commands"} <= handlers, handlers
 
 
+MAX_MODULE_LINES = 500
+
+
+def test_no_module_over_500_lines() -> None:
+    """A module that outgrows 500 lines is cut by job (docs/ARCHITECTURE.md), as agents/decompose.py was."""
+    long = sorted(f"{path.relative_to(ROOT)}: {n} lines" for path in PACKAGE.rglob("*.py")
+                  if "_data" not in path.relative_to(PACKAGE).parts and "__pycache__" not in path.parts
+                  and (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES)
+    assert not long, f"modules over {MAX_MODULE_LINES} lines (cut them by job):\n" + "\n".join(long)
+
+
 def test_every_contract_names_real_packages() -> None:
     names = [*FORBIDDEN, *(b for banned in FORBIDDEN.values() for b in banned)]
     missing = sorted({n for n in names if n != "rvlab" and not _is_rvlab_module(n)})
