@@ -14,7 +14,7 @@ from typing import Sequence
 
 from rvlab import __version__
 from rvlab.choices import BACKENDS, EVAL_ENGINES, NAME_KINDS, SHELLS
-from rvlab.usage import FLAG_SETTINGS, UsageError, settings_overrides  # noqa: F401 (the handlers' names, kept here too)
+from rvlab.usage import FLAG_SETTINGS, UsageError, settings_overrides
 
 
 SCENE_HELP = "scene name (see `rvlab scene list`) or the path of a scene .toml"
