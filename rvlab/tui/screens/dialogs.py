@@ -35,7 +35,10 @@ class ProblemModal(ModalScreen[str]):
                     yield Button(label, id=f"act-{action}", variant="primary" if i == 0 else "default")
 
     def on_mount(self) -> None:
-        self.query(Button).first().focus()
+        # none when the lab quits while the dialog is opening (ctrl+q at once): the app is going anyway
+        buttons = self.query(Button)
+        if buttons:
+            buttons.first().focus()
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         event.stop()
