@@ -419,16 +419,16 @@ async def test_the_status_line_counts_the_embedding_model_load_and_learns_its_le
         assert 2.0 <= read_timing(app.settings.home_dir, EMBEDDING_LOAD) < 10
 
 
-def test_quitting_is_quick_while_the_model_loads_and_the_session_closes_slowly(tmp_path):
-    """The lab is gone within 2 s of the confirmed quit, the event loop included (a thread job still loading
-    the embedding model held it for the whole load); the slow close finishes after it (`wait_closed`)."""
+def test_quitting_does_not_wait_for_the_model_load_or_the_session_close(tmp_path):
+    """A confirmed quit ends the lab at once: its event loop is gone while a thread job is still loading the
+    embedding model (which once held the process for the whole load, 15 s) and while the session is still
+    closing; the close finishes after it (`wait_closed`). Asserted by order, not by a time: the load takes
+    20 s and the close 3 s, so a lab that waited for either would be seen to."""
     import asyncio
-    import time
 
     from rvlab.tui.control import RunControl
 
-    app, factory = make_app(tmp_path, factory=fake_factory(close_s=3.0, embed_load_s=8.0))
-    quit_at = []
+    app, factory = make_app(tmp_path, factory=fake_factory(close_s=3.0, embed_load_s=20.0))
 
     async def scenario():
         async with app.run_test(size=SIZE) as pilot:
@@ -436,15 +436,13 @@ def test_quitting_is_quick_while_the_model_loads_and_the_session_closes_slowly(t
             await wait_for(pilot, lambda: "loading embedding model" in app.lab.status.context, what="the model load")
             await pilot.press("ctrl+q")
             await wait_for(pilot, lambda: isinstance(app.screen, ConfirmModal), what="the quit question")
-            quit_at.append(time.monotonic())
             await app.run_action("quit")
             await wait_for(pilot, lambda: not app.is_running, what="the app to exit")
 
     asyncio.run(scenario())
-    gone_s = time.monotonic() - quit_at[0]
-    assert gone_s < 2.0, f"the lab took {gone_s:.1f} s to go"
     session = factory.made[-1]
-    assert not session.closed  # still closing: after the lab has gone, not before
+    assert not session.library.embedder.loaded  # gone before the model had loaded
+    assert not session.closed  # and before the session had closed
     assert isinstance(app, RunControl) and app.wait_closed(10) and session.closed
     assert decisions(factory)[-1] == ProposalDecision("stop")
 
