@@ -70,6 +70,13 @@ async def test_proposal_to_stored_skill_found_by_search(tmp_path):
         assert lab.world.frames > frames_before  # the view followed the run
         verdict = lab.verdict.verdict
         assert verdict["success"] is True and verdict["checks"] and all(c["passed"] for c in verdict["checks"])
+        assert verdict["critic"] is None  # the checks decide, so by default the critic is not asked...
+        assert app.lab.check_action("ask_critic", ()) is True
+        await pilot.press("c")  # ...until the person asks for its opinion
+        await wait_for(pilot, lambda: lab.stage == "verdict" and (lab.verdict.verdict or {}).get("critic"), 60,
+                       what="the verdict with the critic's opinion")
+        verdict = lab.verdict.verdict
+        assert app.lab.check_action("ask_critic", ()) is False  # asked once
         shown = str(lab.verdict.render())
         assert "SUCCESS" in shown and "critic" in shown and "confidence 90%" in shown
         assert verdict["checks"][0]["name"] in shown

@@ -45,6 +45,7 @@ LAB_BINDINGS = [
     Binding("o", "override", "override", id="lab.override"),
     Binding("r", "retry", "retry w/ reflection", id="lab.retry"),
     Binding("v", "store_skill", "store…", id="lab.store"),
+    Binding("c", "ask_critic", "ask critic", id="lab.ask_critic"),
     # the whole run
     Binding("X", "cancel_run", "cancel run", id="lab.cancel_run"),
 ]

@@ -30,8 +30,9 @@ WORKFLOW_STEPS = [
     "never dropped silently: g, s and X ask first and keep a copy in the run directory (edits/).",
     "Run: the world view and the object table follow the robot; x stops the attempt and restores the world (a "
     "stopped attempt is not judged).",
-    "Verdict: the checks and the LLM critic judge the attempt. a accepts, j rejects, o overrides, r retries with "
-    "a reflection, v stores the skill (overriding a failure).",
+    "Verdict: the checks judge the attempt, and the LLM critic where its answer can decide (loop.critic); c asks "
+    "the critic anyway. a accepts, j rejects, o overrides, r retries with a reflection, v stores the skill "
+    "(overriding a failure).",
     "Store: name and describe the verified skill; ctrl+s stores it in the library, esc skips.",
 ]
 WORKFLOW_END = ("ctrl+n starts a new run, X cancels the run (the world is restored), ctrl+q quits (both ask first "

@@ -134,6 +134,10 @@ class LabScreen(LabEvents, LabActions, Screen):
             return self.executing
         if action == "cancel_run":
             return bool(getattr(self.app, "loop_running", False))
+        if action == "ask_critic":  # the critic's opinion of a judged attempt it was not asked about
+            verdict = self.verdict.verdict or {}
+            return self.stage == "verdict" and bool(verdict) and verdict.get("critic") is None \
+                and self.verdict.ended != "stopped"
         return True
 
     def refresh_bindings(self) -> None:

@@ -190,6 +190,12 @@ class LabActions:
     def action_reject(self) -> None:
         self._answer(VerdictDecision("reject"), "you rejected the attempt")
 
+    def action_ask_critic(self) -> None:
+        """The LLM critic's opinion of this attempt (by default it is asked only where it decides): the loop
+        asks it once, judges again and shows the new verdict for a decision."""
+        self._answer(VerdictDecision("ask_critic"), "you asked for the critic's opinion")
+        self.verdict.stream("")
+
     def action_retry(self) -> None:
         self._answer(VerdictDecision("retry"), "you asked for a retry with reflection")
 
