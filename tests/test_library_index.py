@@ -172,7 +172,7 @@ def test_second_process_gets_a_clear_message(lib: SkillLibrary) -> None:
     env = dict(os.environ, RVLAB_CONFIG=os.devnull)  # no config file
     proc = subprocess.run([sys.executable, "-m", "rvlab", "skills", "search", "pick up a cube", "--library",
                            str(lib.root)], capture_output=True, text=True, env=env, cwd=REPO, timeout=120)
-    assert proc.returncode == 1
+    assert proc.returncode == 2  # as a run refused for the same reason (LibraryLocked.exit_status)
     assert "Traceback" not in proc.stderr
     assert str(lib.root) in proc.stderr and "in use by another rvlab process" in proc.stderr
     # ... while reading commands keep working

@@ -175,7 +175,7 @@ def test_resume_after_a_crash_mid_attempt_loses_nothing(tmp_path):
     assert second["name"] == proposal_before[-1]["name"] and len(proposal_before) == 1
     # the interrupted attempt 2 was re-run once, with attempt 1's feedback (else bug_first would strike again)
     assert second["success"] and second["attempts"] == 2 and not second["first_attempt_success"]
-    assert second["llm_calls"] == len(spent_before) + 2  # + the re-run's planner and critic
+    assert second["llm_calls"] == len(spent_before) + 1  # + the re-run's planner (its checks decide: no critic)
     assert second["prompt_tokens"] >= sum(e["prompt_tokens"] for e in spent_before)
     assert summary["tokens_total"] == sum(t["prompt_tokens"] + t["completion_tokens"] for t in summary["tasks"])
 
