@@ -287,7 +287,8 @@ def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:
         from rvlab.tasks.taskfile import TaskFileError
 
         try:  # checked before anything starts, so a typo costs one line
-            task_file = load_runnable(settings.loop.task_file, settings.sim.scene)
+            task_file = load_runnable(settings.loop.task_file, settings.sim.scene, settings.sim.seed,
+                                      settings.loop.scene_reset)
         except TaskFileError as exc:
             raise UsageError(str(exc)) from None
         settings.loop.task_file = str(task_file.path)
@@ -327,7 +328,8 @@ def cmd_solve(args: argparse.Namespace, settings: Settings) -> int:
 
 def _checks_flag(text: str, settings: Settings) -> list[dict[str, Any]]:
     """`solve --checks JSON` -> the checks, refused as a usage error (before anything runs) when they are no
-    JSON list of checks or name a check, argument or object the scene does not have."""
+    JSON list of checks, name a check, argument or object the scene does not have, or cannot hold together in
+    the layout the task starts from."""
     from rvlab.usage import UsageError
     from rvlab.nesting import NestingError, loads_json
     from rvlab.preflight import PreflightError, check_scene
@@ -347,7 +349,7 @@ def _checks_flag(text: str, settings: Settings) -> list[dict[str, Any]]:
         check_scene(settings)
     except PreflightError as exc:
         raise UsageError(str(exc)) from None
-    problems = check_problems(checks, settings.sim.scene)
+    problems = check_problems(checks, settings.sim.scene, settings.sim.seed)  # the one task starts at the layout
     if problems:
         raise UsageError(f"--checks: {problems[0]}")
     return checks

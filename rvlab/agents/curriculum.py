@@ -30,6 +30,7 @@ from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, Tas
 from rvlab.agents.requests import checks_from_request, resolve_object, user_task_name
 from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
+from rvlab.goals.solver import conflict
 
 __all__ = [  # defined elsewhere, kept importable from here (rvlab.loop, rvlab.tui, rvlab.headless, tests)
     "TaskProposal", "ProposalResult", "PROPOSAL_SCHEMA", "NAME_RE", "proposal_from_data", "task_from_text",
@@ -247,6 +248,24 @@ def _contradictions(checks: Sequence[Mapping[str, Any]]) -> list[str]:
             for c in checks if c.get("check") == "on_table" and str(c.get("obj")) in elsewhere]
 
 
+def unsatisfiable(checks: Sequence[Any], observation: Obs) -> list[str]:
+    """One problem naming the checks the goal solver proves cannot hold together in this scene, else [] (also
+    for checks that do not validate: their problems are validation's). Every place a goal enters asks this (a
+    proposal, a given task before its run, the lab's edit), so an impossible goal is refused before an attempt
+    is spent on it. Each check is normalised here and none is dropped, so `checks[i]` is the writer's i. Said
+    only where the geometry checks found nothing: they name a lone check's trouble in its own words (a target
+    outside the workspace, no box) and keep the path they had, and a re-ask is not told one clash twice."""
+    names = prompts.known_objects(observation)
+    written = [ck.normalize_check(c, names) for c in checks]
+    if any(ps for _, ps in written):
+        return []
+    normalised = [c for c, _ in written]
+    if geometry_problems(normalised, observation):
+        return []
+    found = conflict(normalised, observation)
+    return [found.text] if found else []
+
+
 def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Iterable[str] = (), *,
                       require_checks: bool = True) -> list[str]:
     """Everything wrong with a proposal for this scene; normalises its checks in place when they are valid."""
@@ -266,6 +285,8 @@ def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Itera
         return problems
     proposal.checks = normalised
     problems += geometry_problems(normalised, observation)
+    if not problems:
+        problems += unsatisfiable(normalised, observation)
     goals = [c for c in normalised if ck.PREDICATES[c["check"]].goal]
     if not goals:
         problems.append("the checks only guard (unchanged, on_table); add one that requires a change "

@@ -40,10 +40,11 @@ class Relaxation:
     def lower(self, n: Node, w: float, src: int) -> None:
         self.edges.append((n, ORIGIN, -w, frozenset({src})))
 
-    def between(self, a: Node, b: Node, low: float, high: float, src: int) -> None:
-        """low <= value(b) - value(a) <= high."""
-        self.edges.append((a, b, high, frozenset({src})))
-        self.edges.append((b, a, -low, frozenset({src})))
+    def between(self, a: Node, b: Node, low: float, high: float, src: int | frozenset[int]) -> None:
+        """low <= value(b) - value(a) <= high (`src`: one check, or every check the bound rests on)."""
+        srcs = src if isinstance(src, frozenset) else frozenset({src})
+        self.edges.append((a, b, high, srcs))
+        self.edges.append((b, a, -low, srcs))
 
     def negative_cycle(self) -> frozenset[int] | None:
         """The checks on one negative cycle, or None when the system is feasible."""
@@ -76,27 +77,37 @@ def _max_half(o: Mapping[str, Any]) -> float:
     return math.hypot(o["size"][0], o["size"][1]) / 2 if o.get("shape") != "cylinder" else o["size"][0] / 2
 
 
+def _still(cons: Sequence[Constraint], obj: str) -> int:
+    """The check that keeps a still object where it is (`unchanged`), or -1 when nothing asks it to move."""
+    return next((c.source for c in cons if isinstance(c, Kept) and obj in c.objs), -1)
+
+
 def _level(cons: Sequence[Constraint], obj: str, obs: Mapping[str, Any], movable: set[str]
-           ) -> tuple[float, float] | None:
-    """(centre height, slack) that `obj` is forced to by a constraint on it alone, or its height when it does
-    not move."""
+           ) -> tuple[float, float, int] | None:
+    """(centre height, slack, the check forcing it) that `obj` is forced to by a constraint on it alone, or its
+    height when it does not move."""
     if obj not in movable:
-        return float(obs["objects"][obj]["position"][2]), 0.0
+        return float(obs["objects"][obj]["position"][2]), 0.0, _still(cons, obj)
     for c in cons:
         if isinstance(c, OnTable) and c.obj == obj:
-            return obs["objects"][obj]["size"][2] / 2, c.tol
+            return obs["objects"][obj]["size"][2] / 2, c.tol, c.source
         if isinstance(c, (AtHeight, FixedPoint)) and getattr(c, "obj") == obj and getattr(c, "z", None) is not None:
-            return float(c.z), c.tol  # type: ignore[arg-type]
+            return float(c.z), c.tol, c.source  # type: ignore[arg-type]
     return None
 
 
-def _same_level(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str], a: str, b: str) -> bool:
-    """Are `a` and `b` forced to heights at which their bodies overlap in z (so they cannot share a spot)?"""
+def _same_level(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str], a: str, b: str
+                ) -> frozenset[int] | None:
+    """The checks that force `a` and `b` to heights at which their bodies overlap in z (so they cannot share a
+    spot; empty when neither moves), or None when nothing does. Why the checks: a conflict that rests on
+    these heights must name them, or a person drops the wrong check."""
     la, lb = _level(cons, a, obs, movable), _level(cons, b, obs, movable)
     if la is None or lb is None:
-        return False
+        return None
     objects = obs["objects"]
-    return abs(la[0] - lb[0]) + la[1] + lb[1] < (objects[a]["size"][2] + objects[b]["size"][2]) / 2 - 1e-6
+    if abs(la[0] - lb[0]) + la[1] + lb[1] >= (objects[a]["size"][2] + objects[b]["size"][2]) / 2 - 1e-6:
+        return None
+    return frozenset(s for s in (la[2], lb[2]) if s >= 0)
 
 
 def build(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str],
@@ -179,9 +190,9 @@ def build(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str],
 
 
 def _same_row_pairs(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str]
-                    ) -> list[tuple[str, str, str, float, int]]:
+                    ) -> list[tuple[str, str, str, float, frozenset[int]]]:
     """Pairs that are forced onto one row (aligned) at one level, so they must be apart along the row:
-    (a, b, axis, the least distance of their centres, the aligned check)."""
+    (a, b, axis, the least distance of their centres, the aligned check and those forcing the level)."""
     objects = obs["objects"]
     out = []
     for c in cons:
@@ -189,12 +200,13 @@ def _same_row_pairs(cons: Sequence[Constraint], obs: Mapping[str, Any], movable:
             continue
         u = AXES[c.axis]
         for a, b in itertools.combinations(c.objs, 2):
-            if not _same_level(cons, obs, movable, a, b):
+            level = _same_level(cons, obs, movable, a, b)
+            if level is None:
                 continue
             (ua, va), (ub, vb) = _least_halves(objects[a], a in movable), _least_halves(objects[b], b in movable)
             if 2 * c.tol >= va[1 - u] + vb[1 - u]:
                 continue  # the row's tolerance lets them pass beside each other
-            out.append((a, b, c.axis, ua[u] + ub[u], c.source))
+            out.append((a, b, c.axis, ua[u] + ub[u], level | {c.source}))
     return out
 
 
@@ -213,7 +225,7 @@ def _pinned(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str
     """(x, y, slack, check) when `obj`'s centre is held in place: a fixed point, kept, or not moving (-1)."""
     if obj not in movable:
         p = obs["objects"][obj]["position"]
-        return float(p[0]), float(p[1]), 0.0, -1
+        return float(p[0]), float(p[1]), 0.0, _still(cons, obj)
     for c in cons:
         if isinstance(c, FixedPoint) and c.obj == obj:
             return c.x, c.y, c.tol, c.source
@@ -230,12 +242,15 @@ def _forced_overlaps(cons: Sequence[Constraint], obs: Mapping[str, Any], movable
             continue
         for b in names[i + 1:]:
             pb = _pinned(cons, obs, movable, b)
-            if pb is None or (pa[3] < 0 and pb[3] < 0) or not _same_level(cons, obs, movable, a, b):
+            if pb is None or (a not in movable and b not in movable):
+                continue
+            level = _same_level(cons, obs, movable, a, b)
+            if level is None:
                 continue
             (ha, _), (hb, _) = _least_halves(objects[a], a in movable), _least_halves(objects[b], b in movable)
             slack = pa[2] + pb[2]
             if abs(pa[0] - pb[0]) + slack < ha[0] + hb[0] and abs(pa[1] - pb[1]) + slack < ha[1] + hb[1]:
-                return frozenset(s for s in (pa[3], pb[3]) if s >= 0)
+                return level | frozenset(s for s in (pa[3], pb[3]) if s >= 0)
     return None
 
 

@@ -18,7 +18,9 @@ constraints (rvlab.goals.constraints, declared by rvlab.goals.predicates), and
 
 A goal the search cannot place within its budget is named as left to the skill, never claimed impossible.
 
-API: `solve(checks, observation) -> Solution` (checks as dicts; normalised here).
+API: `solve(checks, observation) -> Solution` (checks as dicts; normalised here); `conflict(checks, observation)
+-> Conflict | None`, the relaxation's proof alone (cheap), for validation to refuse an impossible goal where a
+task enters.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
 from rvlab.goals.sequence import Move, order_moves
 from rvlab.goals.state import Placement
 
-__all__ = ["Goal", "Move", "Solution", "solve"]
+__all__ = ["Conflict", "Goal", "Move", "Solution", "conflict", "solve"]
 
 Obs = Mapping[str, Any]
 BUDGET = 600  # candidates tried before the search gives up (left to the skill)
@@ -310,17 +312,55 @@ class _Search:
                 yield nxt
 
 
+def _movable(goal: Goal, obs: Obs) -> tuple[list[str], set[str]]:
+    """(the objects the goal's checks name and none keeps, in first-mention order; the kept ones)."""
+    kept = {o for c in goal.constraints if isinstance(c, Kept) for o in c.objs}
+    named = [o for inv in goal.involved for o in inv if o in obs["objects"]]
+    return [o for o in dict.fromkeys(named) if o not in kept], kept
+
+
+def _proven(goal: Goal, obs: Obs, movable: Sequence[str]) -> list[int] | None:
+    """The checks the sound relaxation proves cannot hold together (sorted), or None when it proves nothing."""
+    found = relax.conflicts(goal.constraints, obs, set(movable))
+    return None if found is None else sorted(found)
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """A goal proven impossible: the indices of the checks in conflict (into the checks as given) and one line
+    naming them, for a person or a model to drop or change one."""
+    checks: tuple[int, ...]
+    text: str
+
+
+def conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> Conflict | None:
+    """The checks no final state can meet together, proven by the relaxation alone (no search: it is cheap, so
+    every place a task enters can ask). Why: an impossible goal costs every attempt the loop gives it, and the
+    model that wrote it can only fix it if told which checks clash. None when the checks do not parse (their
+    problems are validation's to name) and whenever nothing is proven: a goal the search might fail to place is
+    left to the skill, never refused."""
+    goal = Goal.parse(checks, obs)
+    if goal.problems:
+        return None
+    ids = _proven(goal, obs, _movable(goal, obs)[0])
+    if not ids:  # nothing proven, or a cycle of the scene's own bounds alone: no check to name
+        return None
+    which = [f"checks[{k}]" for k in ids]
+    described = "; ".join(goal.describe(k) for k in ids)
+    if len(which) == 1:
+        return Conflict(tuple(ids), f"{which[0]} cannot hold ({described}): no final state meets it; drop or change it")
+    names = ", ".join(which[:-1]) + f" and {which[-1]}"
+    return Conflict(tuple(ids), f"{names} cannot hold together ({described}): no final state meets them all; "
+                                "drop or change one of them")
+
+
 def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -> Solution:
     goal = Goal.parse(checks, obs)
     if goal.problems:
         return Solution("invalid", notes=goal.problems)
-    objects = obs["objects"]
-    kept = {o for c in goal.constraints if isinstance(c, Kept) for o in c.objs}
-    named = [o for inv in goal.involved for o in inv if o in objects]
-    movable = [o for o in dict.fromkeys(named) if o not in kept]
-    conflict = relax.conflicts(goal.constraints, obs, set(movable))
-    if conflict is not None:
-        ids = sorted(conflict)
+    movable, kept = _movable(goal, obs)
+    ids = _proven(goal, obs, movable)
+    if ids is not None:
         return Solution("unsatisfiable", conflicts=ids,
                         notes=["no placement meets these checks together: " +
                                "; ".join(goal.describe(k) for k in ids)])

@@ -125,36 +125,63 @@ def scene_objects(scene: str) -> list[str]:
     return spec.object_names + (["box"] if spec.box is not None else [])
 
 
-def check_problems(checks: list[dict[str, Any]], scene: str) -> list[str]:
-    """What makes given checks unusable in any layout of `scene`: an unknown check, argument or object, a
-    value of the wrong kind (each problem names what is allowed). Geometry is the run's to judge."""
-    return ck.validate_checks(checks, scene_objects(scene))[1]
+NO_LAYOUT = object()
+"""`check_problems(layout=NO_LAYOUT)`: the layout a task will start from is not known here (an evaluation runs
+each task at its own seeds), so nothing is judged that depends on where the objects stand."""
 
 
-def check_given_checks(task_file: TaskFile, default_scene: str) -> None:
-    """Refuse a task whose given checks no run could evaluate, before anything is made (one TaskFileError
-    naming the file, the task and the check); tasks without a scene run in `default_scene` (sim.scene; when
-    that does not load, the run's preflight says so as `--scene`)."""
+def check_problems(checks: list[dict[str, Any]], scene: str, layout: Any = NO_LAYOUT) -> list[str]:
+    """What makes given checks unusable: in any layout of `scene`, an unknown check, argument or object, a
+    value of the wrong kind (each problem names what is allowed); and, given the `layout` seed the task
+    starts from (None: the scene's fixed layout), checks the goal solver proves cannot hold together there
+    (`curriculum.unsatisfiable`). Other geometry is the run's to judge."""
+    problems = ck.validate_checks(checks, scene_objects(scene))[1]
+    if problems or layout is NO_LAYOUT:
+        return problems
+    from rvlab.goals.observe import seeded_observation
+
+    return cur.unsatisfiable(checks, seeded_observation(scene, layout))
+
+
+def _starting_layout(index: int, spec: TaskSpec, default_seed: int | None, scene_reset: str | None) -> Any:
+    """The seed of the layout task `index` starts from, or NO_LAYOUT when that is not known before the run:
+    the scene is put back to its layout before every task unless it carries over, and then only the first
+    task starts from it. `scene_reset` None: the caller does not say (nothing depends on a layout)."""
+    if scene_reset is None or (scene_reset == "carry_over" and index > 0):
+        return NO_LAYOUT
+    return spec.seed if spec.seed is not None else default_seed
+
+
+def check_given_checks(task_file: TaskFile, default_scene: str, default_seed: int | None = None,
+                       scene_reset: str | None = None) -> None:
+    """Refuse a task whose given checks no run could evaluate, or that the goal solver proves impossible in the
+    layout it starts from, before anything is made (one TaskFileError naming the file, the task and the
+    checks); tasks without a scene run in `default_scene` (sim.scene; when that does not load, the run's
+    preflight says so as `--scene`), without a seed at `default_seed` (sim.seed)."""
     from rvlab.sim.scene import SceneError
 
     for i, spec in enumerate(task_file.tasks):
         if spec.checks is None:
             continue
         try:
-            problems = check_problems(spec.checks, spec.scene or default_scene)
+            problems = check_problems(spec.checks, spec.scene or default_scene,
+                                      _starting_layout(i, spec, default_seed, scene_reset))
         except SceneError:
             continue
         if problems:
             raise TaskFileError(f"{task_file.where(i)}.{problems[0]}")
 
 
-def load_runnable(path: Any, default_scene: str) -> TaskFile:
+def load_runnable(path: Any, default_scene: str, default_seed: int | None = None,
+                  scene_reset: str | None = None) -> TaskFile:
     """A task file every task of which can start: read it, then refuse what would fail only once a run is
-    made (an unknown scene, a check naming no predicate or object). Raises TaskFileError with one line;
-    `default_scene` (sim.scene, checked by the run's preflight) is where tasks without a scene run."""
+    made (an unknown scene, a check naming no predicate or object, given checks that cannot hold together).
+    Raises TaskFileError with one line; `default_scene` and `default_seed` (sim.scene and sim.seed, checked by
+    the run's preflight) are where tasks without their own run; `scene_reset` (loop.scene_reset) says which
+    tasks start from their layout (None: not known, as in an evaluation; no goal is then judged on one)."""
     task_file = load_task_file(path)
     check_scenes(task_file)
-    check_given_checks(task_file, default_scene)
+    check_given_checks(task_file, default_scene, default_seed, scene_reset)
     return task_file
 
 

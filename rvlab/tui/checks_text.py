@@ -98,11 +98,17 @@ def known_objects(observation: Mapping[str, Any] | None) -> list[str] | None:
 
 def vocabulary_problems(checks: list[Any], observation: Mapping[str, Any] | None
                         ) -> tuple[list[dict[str, Any]], list[str]]:
-    """`rvlab.agents.checks.validate_checks` against the scene's names: (normalised checks, problems).
-    A problem here means the check cannot be evaluated, so the lab refuses it (and keeps the text)."""
+    """`rvlab.agents.checks.validate_checks` against the scene's names, then the goal solver's proof that the
+    checks cannot hold together in this scene (`rvlab.agents.curriculum.unsatisfiable`): (normalised checks,
+    problems). A problem here means the checks cannot be evaluated or can never pass together, so the lab
+    refuses them (and keeps the text); what is only doubtful is an objection (`proposal_objections`)."""
     from rvlab.agents.checks import validate_checks
+    from rvlab.agents.curriculum import unsatisfiable
 
-    return validate_checks(checks, known_objects(observation))
+    normalised, problems = validate_checks(checks, known_objects(observation))
+    if problems or observation is None or known_objects(observation) is None:
+        return normalised, problems
+    return normalised, unsatisfiable(checks, observation)
 
 
 def proposal_objections(proposal: Mapping[str, Any], observation: Mapping[str, Any] | None,
