@@ -154,8 +154,8 @@ async def test_stop_a_running_attempt_restores_the_world(tmp_path):
         assert "x stops it" in app.lab.status.text
         await pilot.click("#stop")
         await to_stage(pilot, app, "verdict")
-        log = "\n".join(app.lab.log_view.lines_text)
-        assert "stopped" in log and "world restored" in log
+        log = lambda: "\n".join(app.lab.log_view.lines_text)  # noqa: E731 (the log catches up on a busy machine)
+        await wait_for(pilot, lambda: "stopped" in log() and "world restored" in log(), what="the stop in the log")
         await wait_for(pilot, lambda: app.lab.objects.observation["objects"]["cube_red"]["position"][1] == -0.2,
                        what="the restored position")
         shown = str(app.lab.verdict.render())
