@@ -9,7 +9,7 @@ common phrasings become machine-checkable checks without an LLM (`rvlab.agents.r
 API: `Curriculum(llm, settings).propose(observation, library, completed, failed) -> ProposalResult`,
 `parse_proposal`, `validate_proposal`, `geometry_problems`. The proposal itself (`TaskProposal`,
 `ProposalResult`, `PROPOSAL_SCHEMA`, `proposal_from_data`) is `rvlab.agents.proposal`, the table geometry
-(`free_spots`, `find_layout`, the workspace) `rvlab.agents.layout`, the typed-request rules
+(`free_spots`, `find_layout`, the workspace) `rvlab.goals.table`, the typed-request rules
 `rvlab.agents.requests`; their names are re-exported here for existing callers.
 """
 
@@ -23,7 +23,7 @@ from rvlab.agents import checks as ck
 from rvlab.agents.repair import repair_checks
 from rvlab.agents import prompts
 from rvlab.agents.ladder import next_rung
-from rvlab.agents.layout import BOX_WALL, FINGER_CLEARANCE, TABLE_Z, WORKSPACE_X, WORKSPACE_Y, find_layout, free_spots
+from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, TABLE_Z, WORKSPACE_X, WORKSPACE_Y, find_layout, free_spots
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, TaskProposal, proposal_from_data,
                                    task_from_text)

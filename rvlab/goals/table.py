@@ -1,7 +1,7 @@
 """Table-layout geometry: free spots and formations on the table, clear of every object and the box.
 
 It lives in the goal model (rvlab.goals) because the solver places free coordinates with it; the agents import
-it from here (rvlab.agents.layout re-exports these names for the curriculum).
+it from here.
 
 The workspace is the scene's (`rvlab.sim.scene.WORKSPACE_X` / `WORKSPACE_Y`, the one definition: scenes are
 validated against it, and every target the agents compute or accept must lie in it). Footprints are
