@@ -15,16 +15,19 @@ SIZE = (160, 48)
 BROKEN_LINE = "    if True"  # line 6 of the edited module: a syntax error
 
 
-async def type_broken_edit(pilot, app):
-    lab = app.lab
+async def type_edit(pilot, app, text: str, row: int, *then: str) -> None:
+    """Approve the task, type `text` as a new line at `row` of the code, then press `then`."""
     await to_stage(pilot, app, "proposal")
     await pilot.press("a")
     await to_stage(pilot, app, "code")
     await pilot.press("e")
-    lab.code.editor.move_cursor((5, 0))
-    await pilot.press(*BROKEN_LINE, "enter")
-    await pilot.press("ctrl+r")
-    await wait_for(pilot, lambda: lab.refused_edit is not None and lab.stage == "code", what="the edit back")
+    app.lab.code.editor.move_cursor((row, 0))
+    await pilot.press(*text, "enter", *then)
+
+
+async def type_broken_edit(pilot, app):
+    await type_edit(pilot, app, BROKEN_LINE, 5, "ctrl+r")
+    await wait_for(pilot, lambda: app.lab.refused_edit is not None and app.lab.stage == "code", what="the edit back")
 
 
 @async_test
@@ -74,15 +77,9 @@ async def test_dropping_a_refused_edit_runs_the_planner_code(tmp_path):
 
 async def type_unsent_edit(pilot, app, text="    robot.log('mine')"):
     """Approve the task, edit the code and leave the editor (Esc) without running it."""
-    lab = app.lab
-    await to_stage(pilot, app, "proposal")
-    await pilot.press("a")
-    await to_stage(pilot, app, "code")
-    await pilot.press("e")
-    lab.code.editor.move_cursor((4, 0))
-    await pilot.press(*text, "enter", "escape")
-    assert app.focused is None and text in lab.code.code
-    return lab.code.code
+    await type_edit(pilot, app, text, 4, "escape")
+    assert app.focused is None and text in app.lab.code.code
+    return app.lab.code.code
 
 
 def kept_edits(factory):
