@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from rvlab.agents import checks as ck
 from rvlab.agents import planner as pl
 from rvlab.agents import prompts
 from rvlab.agents.curriculum import TaskProposal
@@ -277,6 +278,20 @@ def run(robot, cube_names=["cube_red", "cube_green", "cube_blue"], targets=[[0.3
     assert quoted and quoted[0].endswith('use cube_names=["cube_red", "cube_green", "cube_yellow"], the sub-goals\' '
                                          'objects in their order')
 
+
+
+def test_an_object_an_unchanged_check_keeps_is_never_one_the_skill_must_move():
+    """One answer to "which objects move" (`checks.moving_objects`): a spacing names its reference object too,
+    but with `unchanged` excepting only the other, the reference stays; the refusal must not ask to move it."""
+    checks = [{"check": "spacing", "objs": ["cube_red", "cube_green"], "axis": "x", "distance": 0.1},
+              {"check": "unchanged", "except": ["cube_red"]}]
+    assert ck.moving_objects(checks) == ["cube_red"] and ck.moved_objects(checks) == ["cube_red", "cube_green"]
+    assert ck.moving_objects(checks[:1]) == ["cube_red", "cube_green"]  # nothing kept: both may move
+    kept_by_name = [checks[0], {"check": "unchanged", "objs": ["cube_green"]}]
+    assert ck.moving_objects(kept_by_name) == ["cube_red"]
+    (problem,) = pl.mover_problems({"cube_names": ["cube_blue", "cube_yellow"], "targets": [[0.5, 0.1], [0.6, 0.1]]},
+                                   checks)
+    assert "leaves out cube_red, which it must move" in problem and "cube_green" not in problem
 
 def test_a_position_where_an_object_is_now_written_into_the_body_is_refused():
     """A stored 1.5B stack skill sent its cube to target_xy=[0.55, -0.1], where the bottom cube stood when it was

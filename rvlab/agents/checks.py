@@ -27,12 +27,12 @@ from typing import Any, Callable, Collection, Mapping, Sequence
 
 from rvlab.goals import predicates as registry
 from rvlab.goals.args import DEFAULT_TOL, MAX_TOL, Arg, resolve_name
-from rvlab.goals.geometry import AXES, CheckError, half_extents_xy
+from rvlab.goals.geometry import AXES, CheckError, half_extents_xy, unchanged_keeps
 from rvlab.goals.predicates import ALIASES, CheckResult
 
 __all__ = ["AXES", "ALIASES", "Arg", "CHECK_SCHEMA", "CheckError", "CheckResult", "DEFAULT_TOL", "MAX_TOL", "PREDICATES",
-           "MAX_CHECKS", "Predicate", "all_passed", "evaluate", "evaluate_all", "format_results", "half_extents_xy", "moved_objects",
-           "normalize_check", "predicate_schema", "resolve_name", "validate_checks", "vocabulary_text"]
+           "MAX_CHECKS", "Predicate", "all_passed", "evaluate", "evaluate_all", "format_results", "half_extents_xy",
+           "moved_objects", "moving_objects", "normalize_check", "predicate_schema", "resolve_name", "validate_checks", "vocabulary_text"]
 
 Obs = Mapping[str, Any]
 
@@ -142,6 +142,14 @@ def moved_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
                 if isinstance(name, str) and name not in out:
                     out.append(name)
     return out
+
+
+def moving_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The objects a task moves: those its checks ask to move (`moved_objects`) that no `unchanged` check keeps
+    in place (a spacing check names its reference object too, which stays put when `unchanged` excepts only the
+    other). The one answer the planner, the skill validation and the decomposition give."""
+    kept = [c for c in checks if c.get("check") == "unchanged"]
+    return [m for m in moved_objects(checks) if not any(unchanged_keeps(c, m) for c in kept)]
 
 
 def format_results(results: Sequence[CheckResult], only_failed: bool = False) -> str:

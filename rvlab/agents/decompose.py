@@ -73,7 +73,7 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     _offset_targets(valid, want, observation, kept)
     _chosen_order_targets(valid, want, observation, kept)
     final, action, notes = _resolve(want, observation)
-    moved = set(ck.moved_objects(valid)) - kept
+    moved = set(ck.moving_objects(valid))
     for c in uncovered:  # a row or an order is implied when every object in it has a target or stays put
         objs = c.get("objs") or [c.get("obj")]
         if not (c.get("check") in ("aligned", "spacing", "order") and

@@ -115,7 +115,7 @@ def _kind_of_task(task: TaskProposal | Mapping[str, Any], subgoal_actions: Seque
     if len(subgoal_actions) >= 2 and any(a != "place" for a in subgoal_actions):
         return "steps"
     checks = task.checks if isinstance(task, TaskProposal) else list(task.get("checks") or [])
-    moved = _moving_objects(checks)
+    moved = ck.moving_objects(checks)
     if len(moved) >= 3 or (len(moved) >= 2 and any(c.get("check") in ("aligned", "spacing", "order") for c in checks)):
         return "line"
     votes = [EXAMPLE_FOR_PREDICATE.get(str(c.get("check")), "") for c in checks]
@@ -123,14 +123,6 @@ def _kind_of_task(task: TaskProposal | Mapping[str, Any], subgoal_actions: Seque
         if name in votes:
             return name
     return "stack"
-
-
-def _moving_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The objects the checks move, less those an `unchanged` check keeps in place (a spacing check names its
-    reference object too, which stays put when `unchanged` excepts only the other)."""
-    moved = ck.moved_objects(checks)
-    kept_free = [set(c["except"]) for c in checks if c.get("check") == "unchanged" and isinstance(c.get("except"), list)]
-    return [m for m in moved if all(m in free for free in kept_free)]
 
 
 def _called_first(skills: list[Any], called: Sequence[str]) -> list[Any]:

@@ -321,7 +321,7 @@ def mover_problems(params: Mapping[str, Any], checks: Sequence[Mapping[str, Any]
     while the feedback listed only the failed checks; told to take the names from the sub-goals, it kept them
     three attempts more, so the refusal quotes the sub-goals' objects as a literal to copy."""
     seq = sequence_params(prompts.SkillInfo("run", params=dict(params)))
-    moved = ck.moved_objects(checks)
+    moved = ck.moving_objects(checks)
     if seq is None or not moved:
         return []
     names_kw, _, names, _ = seq

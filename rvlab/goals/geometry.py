@@ -165,12 +165,19 @@ def order(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, 
         "values": _rv(values), "steps": _rv(steps)}
 
 
+def unchanged_keeps(a: Mapping[str, Any], name: str) -> bool:
+    """Whether an `unchanged` check keeps `name` where it is: named in its objs, or (without objs) not in its
+    except. Needs no scene, so what a task moves can be read from its checks alone (`checks.moving_objects`)."""
+    if a.get("objs"):
+        return name in a["objs"]
+    return name not in (a.get("except") or [])
+
+
 def unchanged_objs(a: Mapping[str, Any], pre: Obs) -> list[str]:
     """The objects an `unchanged` check keeps where they are (its objs, or every object but its except)."""
     if a.get("objs"):
         return list(a["objs"])
-    excluded = set(a.get("except") or [])
-    return [o for o in (pre.get("objects") or {}) if o not in excluded]
+    return [o for o in (pre.get("objects") or {}) if unchanged_keeps(a, o)]
 
 
 def unchanged(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
