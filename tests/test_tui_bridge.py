@@ -110,6 +110,24 @@ def test_load_run_reads_events_and_tolerates_a_torn_line(tmp_path):
     assert h.tasks[0].name == "t0" and h.tasks[0].attempts[1].code == "print(1)\n"
 
 
+
+def test_a_past_runs_event_with_a_line_separator_in_its_text_is_not_lost(tmp_path):
+    """The Runs screen reads events as the report does (one reader): U+2028 and U+0085 in a skill's log line or
+    a model's text stay inside their event (json.dumps writes them raw, and str.splitlines would cut there)."""
+    from rvlab.runs.fold import fold_run
+    from rvlab.runs.rundir import RunDir
+
+    run = tmp_path / "r1"
+    (run / "attempts").mkdir(parents=True)
+    lines = [ev.ProposalReady(0, 0, {"name": "t0", "description": "a\u2028b\u0085c"}).to_dict(),
+             ev.TaskFinished(0, 0, {"name": "t0", "success": True}).to_dict(),
+             ev.ProposalReady(1, 0, {"name": "t1"}).to_dict()]
+    (run / "events.jsonl").write_text("".join(json.dumps(line, ensure_ascii=False) + "\n" for line in lines),
+                                      encoding="utf-8")
+    h = load_run(run)
+    assert sorted(h.tasks) == [0, 1] and h.tasks[0].description == "a\u2028b\u0085c"
+    assert sorted(fold_run(RunDir.load(run)).records) == sorted(h.tasks)  # the report's fold sees the same tasks
+
 def test_a_past_run_names_the_task_that_ran_not_the_proposal(tmp_path):
     # the person typed their own task (t) over the curriculum's proposal: task.json holds what ran
     run = tmp_path / "r1"

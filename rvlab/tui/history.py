@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rvlab.loop.recorder import read_jsonl
+
 
 def task_number(task_id: int) -> int:
     """The number a person sees for a task: the loop counts from 0, people (and `--auto`) from 1."""
@@ -191,22 +193,9 @@ class RunHistory:
 
 
 def read_events(path: Path) -> list[dict[str, Any]]:
-    out: list[dict[str, Any]] = []
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError:
-        return out
-    for line in text.splitlines():
-        line = line.strip()
-        if not line:
-            continue
-        try:
-            data = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a torn last line
-        if isinstance(data, dict):
-            out.append(data)
-    return out
+    """The run's events as the report reads them (`loop.recorder.read_jsonl`, the one reader: lines split on
+    "\n" only, so an event whose text holds U+2028 is not cut in two and lost), objects only."""
+    return [event for event in read_jsonl(path) if isinstance(event, dict)]
 
 
 def load_run(run_dir: Path) -> RunHistory:
