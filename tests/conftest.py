@@ -26,3 +26,12 @@ def rvlab(monkeypatch, capsys):
     from inprocess import in_process_rvlab
 
     return in_process_rvlab(monkeypatch, capsys)
+
+
+def pytest_collection_modifyitems(items):
+    """Test files holding a test marked `long` run first. Under the README's `-n 2 --dist loadfile` a file runs
+    whole in one process, in collection order, so a long file collected late (the browser test, near the end
+    of the alphabet) ran alone at the end while the other process sat idle: longest first balances the two.
+    The sort is stable, so every other order is kept."""
+    long_files = {item.nodeid.split("::")[0] for item in items if item.get_closest_marker("long")}
+    items.sort(key=lambda item: item.nodeid.split("::")[0] not in long_files)

@@ -21,6 +21,8 @@ from pathlib import Path
 import pytest
 from inprocess import run_rvlab
 
+pytestmark = pytest.mark.long  # seven suite replays and the ladder they start from
+
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
 SUITES = Path(__file__).resolve().parents[1] / "scenes" / "suites"
 RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES

@@ -78,6 +78,7 @@ def _kill_first_worker_of_run_1(out: Path, killed: list[int], stop: threading.Ev
         time.sleep(0.2)
 
 
+@pytest.mark.long  # a local Ray instance, two evaluations and a killed worker
 def test_ray_engine_matches_the_local_engine_and_retries_a_killed_worker(tmp_path, capsys, ray_instance,
                                                                           clean_env):
     code, local, _ = _eval(tmp_path, capsys, "local", "--jobs", "2")

@@ -267,6 +267,7 @@ def _stop_group(proc: subprocess.Popen) -> None:
 
 
 @needs_chromium
+@pytest.mark.long  # minutes: a real browser, the lab to its first proposal, three sizes
 @pytest.mark.timeout(900)  # a session to its first proposal in a browser, at three sizes (slow on a busy machine)
 def test_the_lab_in_a_browser_shows_the_world_and_the_task_and_redraws_after_a_resize(tmp_path):
     port = _free_port()
