@@ -30,6 +30,7 @@ from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, Tas
 from rvlab.agents.requests import checks_from_request, resolve_object, user_task_name
 from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
+from rvlab.goals.geometry import rest_places, resting_z
 from rvlab.goals.solver import conflict
 
 __all__ = [  # defined elsewhere, kept importable from here (rvlab.loop, rvlab.tui, rvlab.headless, tests)
@@ -161,16 +162,11 @@ def geometry_problems(checks: Sequence[Mapping[str, Any]], obs: Obs) -> list[str
     objects = obs.get("objects") or {}
     problems: list[str] = []
     targets: dict[str, tuple[float, float, float | None]] = {}
-    supported: set[str] = set()
-    boxed: set[str] = set()
+    places = rest_places(checks)
+    boxed = {o for o, p in places.items() if p.kind == "box"}
+    off_table = boxed | {o for o, p in places.items() if p.kind == "on"}  # the target's height is not the table's
     for c in checks:
         kind = c.get("check")
-        if kind == "on_top":
-            supported.add(c["a"])
-        elif kind == "stack":
-            supported.update(c["objs"][1:])
-        elif kind == "in_box":
-            boxed.add(c["obj"])
         if kind not in ("at", "near_xy"):
             continue
         obj = c["obj"]
@@ -190,10 +186,10 @@ def geometry_problems(checks: Sequence[Mapping[str, Any]], obs: Obs) -> list[str
     for obj, (x, y, z) in targets.items():
         if obj not in objects:
             continue
-        h = float(objects[obj]["size"][2])
-        if z is not None and z < h / 2 - 0.005:
-            problems.append(f"target height {z:.3f} for {obj} is below the table (resting on it means {h / 2:.3f})")
-        zz = z if z is not None else (None if obj in supported or obj in boxed else h / 2)
+        on_table = resting_z(objects[obj])
+        if z is not None and z < on_table - 0.005:
+            problems.append(f"target height {z:.3f} for {obj} is below the table (resting on it means {on_table:.3f})")
+        zz = z if z is not None else (None if obj in off_table else on_table)
         if zz is not None:
             resting[obj] = (x, y, zz)
     names = list(resting)
@@ -233,16 +229,7 @@ def _contradictions(checks: Sequence[Mapping[str, Any]]) -> list[str]:
     """Checks no final state can pass together: an object resting on the table and also on another object,
     in the box or held up. A small model writes on_table for every object of a tower; the task could then
     never be verified, so it is refused with the pair named."""
-    elsewhere: dict[str, str] = {}
-    for c in checks:
-        kind = c.get("check")
-        if kind == "on_top":
-            elsewhere.setdefault(str(c.get("a")), f"on_top(a={c.get('a')}, b={c.get('b')})")
-        elif kind == "stack":
-            for name in list(c.get("objs") or [])[1:]:
-                elsewhere.setdefault(str(name), f"stack(objs=[{', '.join(map(str, c.get('objs') or []))}])")
-        elif kind in ("in_box", "lifted"):
-            elsewhere.setdefault(str(c.get("obj")), f"{kind}(obj={c.get('obj')})")
+    elsewhere = {o: p.said for o, p in rest_places(checks).items()}
     return [f"on_table(obj={c.get('obj')}) contradicts {elsewhere[str(c.get('obj'))]}: an object cannot rest on "
             f"the table and there at once; drop one of the two checks"
             for c in checks if c.get("check") == "on_table" and str(c.get("obj")) in elsewhere]

@@ -16,28 +16,16 @@ from __future__ import annotations
 from typing import Any, Mapping, Sequence
 
 from rvlab.agents import checks as ck
+from rvlab.goals.geometry import rest_places
 
 TABLE_TOP_Z = 0.005
-
-
-def _elsewhere(checks: Sequence[Mapping[str, Any]]) -> set[str]:
-    out: set[str] = set()
-    for c in checks:
-        kind = c.get("check")
-        if kind == "on_top":
-            out.add(str(c.get("a")))
-        elif kind == "stack":
-            out.update(str(n) for n in list(c.get("objs") or [])[1:])
-        elif kind in ("in_box", "lifted"):
-            out.add(str(c.get("obj")))
-    return out
 
 
 def repair_checks(checks: Sequence[Mapping[str, Any]]) -> tuple[list[dict[str, Any]], list[str]]:
     """The mended checks and one line per mend (empty when nothing needed mending)."""
     out: list[dict[str, Any]] = []
     notes: list[str] = []
-    elsewhere = _elsewhere(checks)
+    elsewhere = rest_places(checks)  # on an object, in the box or up
     for c in checks:
         kind = c.get("check")
         if kind == "on_table" and str(c.get("obj")) in elsewhere:

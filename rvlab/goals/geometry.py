@@ -13,6 +13,7 @@ as `checks.half_extents_xy`.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 Obs = Mapping[str, Any]
@@ -49,6 +50,46 @@ def half_extents_xy(o: Mapping[str, Any]) -> tuple[float, float]:
     if o.get("shape") == "cylinder":
         return sx / 2, sy / 2
     return (c * sx + s * sy) / 2, (s * sx + c * sy) / 2
+
+
+def resting_z(o: Mapping[str, Any], floor: float = 0.0) -> float:
+    """The centre height of an object resting on a surface at `floor` (the table top 0, a support's top, the
+    box's floor): the one resting-height rule that the predicates measure against and the curriculum and the
+    decomposition place targets with."""
+    return floor + float(o.get("size", [0.05, 0.05, 0.05])[2]) / 2
+
+
+def top_z(o: Mapping[str, Any]) -> float:
+    """The height of an object's top face (what something resting on it stands on)."""
+    return float(o["position"][2]) + float(o.get("size", [0.05, 0.05, 0.05])[2]) / 2
+
+
+@dataclass(frozen=True)
+class RestPlace:
+    """Where a task's checks put an object to rest other than on the table: on other objects (`on`), in the box
+    (`box`) or held up (`up`, a lift); `said` is the check that says so, as the curriculum's messages write it."""
+
+    kind: str
+    said: str
+
+
+def rest_places(checks: Sequence[Mapping[str, Any]]) -> dict[str, RestPlace]:
+    """Each object some check puts to rest elsewhere than the table, with the first check that says so. The one
+    reading of "where does it rest" that the repair (a boilerplate on_table dropped), the curriculum (targets
+    and contradictions) and the decomposition share."""
+    out: dict[str, RestPlace] = {}
+    for c in checks:
+        kind = c.get("check")
+        if kind == "on_top":
+            out.setdefault(str(c.get("a")), RestPlace("on", f"on_top(a={c.get('a')}, b={c.get('b')})"))
+        elif kind == "stack":
+            said = f"stack(objs=[{', '.join(map(str, c.get('objs') or []))}])"
+            for name in list(c.get("objs") or [])[1:]:
+                out.setdefault(str(name), RestPlace("on", said))
+        elif kind in ("in_box", "lifted"):
+            out.setdefault(str(c.get("obj")), RestPlace("box" if kind == "in_box" else "up",
+                                                        f"{kind}(obj={c.get('obj')})"))
+    return out
 
 
 def _r(v: float) -> float:
@@ -205,7 +246,7 @@ def height_of(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[s
 
 def on_table(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
     z, h = _pos(post, a["obj"])[2], _size(post, a["obj"])[2]
-    err = abs(z - h / 2)
+    err = abs(z - resting_z(_obj(post, a["obj"])))
     ok = err <= a["tol"] and _not_held(post, a["obj"])
     held = "" if _not_held(post, a["obj"]) else "; still held by the gripper"
     return ok, f"{a['obj']} centre z {z:.4f}, resting on the table means {h / 2:.4f} (tol {a['tol']}){held}", {
