@@ -168,7 +168,9 @@ def test_schema_accepts_every_valid_check_and_rejects_unknown():
     assert schema_errors({"check": "inside", "obj": "a"}, ck.CHECK_SCHEMA)
     assert set(ck.PREDICATES) >= {"at", "near_xy", "on_top", "in_box", "aligned", "spacing", "order", "unchanged",
                                   "lifted"}
-    assert len(ck.vocabulary_text().splitlines()) == len(ck.PREDICATES)
+    basic = [n for n, p in ck.PREDICATES.items() if ck.registry.REGISTRY[n].vocabulary == "basic"]
+    assert len(ck.vocabulary_text().splitlines()) == len(basic) == len(ck.CHECK_SCHEMA["anyOf"])
+    assert len(ck.vocabulary_text(("basic", "relational")).splitlines()) == len(ck.PREDICATES)
 
 
 def test_moved_objects():

@@ -35,13 +35,15 @@ DECLARED = [
 
 
 def test_one_registered_class_per_predicate_and_the_agents_table_is_derived_from_it():
-    assert set(REGISTRY) == set(ck.PREDICATES) == {c["check"] for c, _, _ in DECLARED}
+    relational = {"offset", "between", "beside"}  # declared in tests/test_goals_relational.py
+    assert set(REGISTRY) == set(ck.PREDICATES) == {c["check"] for c, _, _ in DECLARED} | relational
     assert len({type(p) for p in REGISTRY.values()}) == len(REGISTRY)
     for name, pred in REGISTRY.items():
         assert isinstance(pred, GoalPredicate) and pred.name == name
         assert ck.PREDICATES[name].args == pred.args and ck.PREDICATES[name].doc == pred.doc
         assert ck.PREDICATES[name].fn is type(pred).measure
-    assert ck.vocabulary_text().splitlines() == [f"- {p.signature()}: {p.doc}" for p in REGISTRY.values()]
+    assert ck.vocabulary_text().splitlines() == [f"- {p.signature()}: {p.doc}" for p in REGISTRY.values()
+                                                 if p.name not in relational]
 
 
 @pytest.mark.parametrize("check,constraints,moved", DECLARED, ids=[c["check"] for c, _, _ in DECLARED])

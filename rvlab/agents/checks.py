@@ -26,11 +26,12 @@ from dataclasses import dataclass
 from typing import Any, Callable, Collection, Mapping, Sequence
 
 from rvlab.goals import predicates as registry
+from rvlab.goals.check import Check
 from rvlab.goals.args import DEFAULT_TOL, MAX_TOL, Arg, resolve_name
 from rvlab.goals.geometry import AXES, CheckError, half_extents_xy, unchanged_keeps
 from rvlab.goals.predicates import ALIASES, CheckResult
 
-__all__ = ["AXES", "ALIASES", "Arg", "CHECK_SCHEMA", "CheckError", "CheckResult", "DEFAULT_TOL", "MAX_TOL", "PREDICATES",
+__all__ = ["AXES", "ALIASES", "Arg", "Check", "CHECK_SCHEMA", "CheckError", "CheckResult", "DEFAULT_TOL", "MAX_TOL", "PREDICATES",
            "MAX_CHECKS", "Predicate", "all_passed", "evaluate", "evaluate_all", "format_results", "half_extents_xy",
            "moved_objects", "moving_objects", "normalize_check", "predicate_schema", "resolve_name", "validate_checks", "vocabulary_text"]
 
@@ -86,16 +87,19 @@ def _first_problems(problems: list[str]) -> list[str]:
 
 def _check_key(check: Any) -> str:
     """What makes two checks the same check: equal JSON (key order aside)."""
-    return json.dumps(check, sort_keys=True, default=repr)
+    return json.dumps(check.to_dict() if isinstance(check, Check) else check, sort_keys=True, default=repr)
 
 
-def validate_checks(checks: Any, objects: Collection[str] | None = None) -> tuple[list[dict[str, Any]], list[str]]:
-    """Normalise a list of checks; problems are prefixed with the check's index. A check identical to an
-    earlier one (as given, or once normalised) is dropped: it can change no verdict, only cost tokens. More
-    than MAX_CHECKS distinct checks is one problem, found without normalising the rest."""
+def validate_checks(checks: Any, objects: Collection[str] | None = None) -> tuple[list[Check], list[str]]:
+    """Parse a list of checks into typed checks (`rvlab.goals.check.Check`, made here for every place a task
+    enters); problems are prefixed with the check's index, and a check with problems is left out of the list.
+    A check identical to an earlier one (as given, or once normalised) is dropped: it can change no verdict,
+    only cost tokens. More than MAX_CHECKS distinct checks is one problem, found without normalising the rest."""
     if not isinstance(checks, list):
         return [], [f"'checks' must be a list of check objects, got {type(checks).__name__}"]
-    out, problems = [], []
+    out: list[Check] = []
+    problems: list[str] = []
+    count = 0  # distinct checks, valid or not
     seen, kept = set(), set()  # checks as given, and once normalised
     for i, check in enumerate(checks):
         raw = _check_key(check)
@@ -107,11 +111,14 @@ def validate_checks(checks: Any, objects: Collection[str] | None = None) -> tupl
         if not ps and key in kept:
             continue
         kept.add(key)
-        if len(out) == MAX_CHECKS:
+        if count == MAX_CHECKS:
             return out, [f"checks: more than {MAX_CHECKS} distinct checks ({len(checks):,} given); a task has at "
                          f"most {MAX_CHECKS}"]
-        out.append(normalised)
-        problems += [f"checks[{i}]: {p}" for p in _first_problems(ps)]
+        count += 1
+        if ps:
+            problems += [f"checks[{i}]: {p}" for p in _first_problems(ps)]
+        else:
+            out.append(Check(registry.REGISTRY[normalised["check"]], normalised))
     return out, problems
 
 
@@ -121,7 +128,7 @@ def evaluate(check: Mapping[str, Any], pre: Obs, post: Obs) -> CheckResult:
 
 
 def evaluate_all(checks: Sequence[Mapping[str, Any]], pre: Obs, post: Obs) -> list[CheckResult]:
-    return [evaluate(c, pre, post) for c in checks]
+    return [c.evaluate(pre, post) if isinstance(c, Check) else evaluate(c, pre, post) for c in checks]
 
 
 def all_passed(results: Sequence[CheckResult]) -> bool | None:
@@ -157,9 +164,19 @@ def format_results(results: Sequence[CheckResult], only_failed: bool = False) ->
     return "\n".join(lines) if lines else "(none)"
 
 
-def vocabulary_text() -> str:
+PROMPT_VOCABULARY = ("basic",)
+"""The predicates the model's prompts and schema list (a predicate's `vocabulary`): the relational ones
+(rvlab.goals.predicates_relational) are written by the phrase rules and task files and validated from anyone,
+but kept out of the prompts so that every recorded prompt stays byte-identical until a recording offers them."""
+
+
+def _in_prompt(name: str, vocabulary: tuple[str, ...]) -> bool:
+    return registry.REGISTRY[name].vocabulary in vocabulary
+
+
+def vocabulary_text(vocabulary: tuple[str, ...] = PROMPT_VOCABULARY) -> str:
     """The predicate list for the curriculum prompt: one compact line each."""
-    return "\n".join(f"- {p.signature()}: {p.doc}" for p in PREDICATES.values())
+    return "\n".join(f"- {p.signature()}: {p.doc}" for p in PREDICATES.values() if _in_prompt(p.name, vocabulary))
 
 
 # ---------------------------------------------------------------------------------------- JSON schema
@@ -183,5 +200,6 @@ def predicate_schema(pred: Predicate) -> dict[str, Any]:
             "additionalProperties": False}
 
 
-CHECK_SCHEMA: dict[str, Any] = {"anyOf": [predicate_schema(p) for p in PREDICATES.values()]}
+CHECK_SCHEMA: dict[str, Any] = {"anyOf": [predicate_schema(p) for p in PREDICATES.values()
+                                          if _in_prompt(p.name, PROMPT_VOCABULARY)]}
 """JSON schema of one check (for structured output of task proposals)."""

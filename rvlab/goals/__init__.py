@@ -1,3 +1,5 @@
 """The goal model: predicates as registered classes with declared constraints, their geometry, the table layout,
 and the solver that turns a goal into per-object targets and ordered moves. Below rvlab.agents (which may import
 it); it imports nothing above rvlab.sim."""
+
+from rvlab.goals import predicates_relational as _relational  # noqa: F401  registers the relational predicates

@@ -10,7 +10,8 @@ which objects it involves, and the constraint it puts on the final state declare
 check with margins, which the solver plans against so the robot's millimetres do not decide the outcome.
 
 API: `REGISTRY` (name -> predicate instance), `normalize(check, objects)`, `evaluate(check, pre, post)`,
-`CheckResult`. Checks travel as normalised dicts (the files', prompts' and recordings' shape).
+`CheckResult`. Inside the core a check is a typed `rvlab.goals.check.Check` (parsed once where a task enters);
+its `to_dict()` is the normalised dict of the files', prompts' and recordings' shape.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from rvlab.textsafe import echo
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
                                      Ordered, Raised, RestsOn)
 
-__all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "evaluate", "normalize", "register"]
+__all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "evaluate", "evaluate_normalised", "normalize", "register"]
 
 Obs = Mapping[str, Any]
 Measure = Callable[[dict[str, Any], Obs, Obs], "tuple[bool, str, dict[str, Any]]"]
@@ -60,6 +61,7 @@ class GoalPredicate:
     goal: ClassVar[bool] = True  # asks for a change (False for guards such as `unchanged`)
     moves: ClassVar[tuple[str, ...]] = ()  # argument names whose objects the task moves
     measure: ClassVar[Measure]
+    vocabulary: ClassVar[str] = "basic"  # which prompt vocabulary lists it (agents.checks.vocabulary_text)
 
     def signature(self) -> str:
         parts = [a.name if a.required else f"{a.name}={a.default}" for a in self.args]
@@ -79,6 +81,10 @@ class GoalPredicate:
 
     def constraints(self, a: Mapping[str, Any], obs: Obs, source: int) -> list[Constraint]:
         raise NotImplementedError
+
+    def words(self, a: Mapping[str, Any]) -> str:
+        """The check as a person says it (rvlab.goals.readback joins a goal's into one sentence)."""
+        return f"{self.name}({', '.join(f'{k}={v}' for k, v in a.items() if k not in ('check', 'tol'))})"
 
     def tightened(self, a: Mapping[str, Any]) -> dict[str, Any]:
         """The check the solver plans against: tolerances halved (a reserve for the robot's error)."""
@@ -100,6 +106,15 @@ def register(cls: type[GoalPredicate]) -> type[GoalPredicate]:
     return cls
 
 
+def _and(names: list[str]) -> str:
+    """'a', 'a and b', 'a, b and c': names as a sentence lists them."""
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
+
+
+def _xyz(values: list[float]) -> str:
+    return ", ".join(f"{v:g}" for v in values)
+
+
 def _tol() -> Arg:
     return tol_arg()
 
@@ -114,6 +129,9 @@ class At(GoalPredicate):
         x, y, z = a["xyz"]
         return [FixedPoint(source, a["obj"], x, y, z, a["tol"])]
 
+    def words(self, a):
+        return f"put {a['obj']} at ({_xyz(a['xyz'])})"
+
 
 @register
 class NearXY(GoalPredicate):
@@ -123,6 +141,9 @@ class NearXY(GoalPredicate):
 
     def constraints(self, a, obs, source):
         return [FixedPoint(source, a["obj"], a["xy"][0], a["xy"][1], None, a["tol"])]
+
+    def words(self, a):
+        return f"put {a['obj']} at ({_xyz(a['xy'])})"
 
 
 @register
@@ -139,6 +160,9 @@ class OnTop(GoalPredicate):
     def constraints(self, a, obs, source):
         return [RestsOn(source, a["a"], tuple(_names(a["b"])), a["tol"])]
 
+    def words(self, a):
+        return f"put {a['a']} on {_and(_names(a['b']))}"
+
 
 @register
 class InBox(GoalPredicate):
@@ -149,6 +173,9 @@ class InBox(GoalPredicate):
     def constraints(self, a, obs, source):
         return [Inside(source, a["obj"], "box", a["tol"])]
 
+    def words(self, a):
+        return f"put {a['obj']} in the box"
+
 
 @register
 class AlignedRow(GoalPredicate):
@@ -158,6 +185,9 @@ class AlignedRow(GoalPredicate):
 
     def constraints(self, a, obs, source):
         return [Aligned(source, tuple(a["objs"]), a["axis"], a["tol"])]
+
+    def words(self, a):
+        return f"line up {_and(a['objs'])} in a row along {a['axis']}"
 
 
 @register
@@ -170,6 +200,10 @@ class Spacing(GoalPredicate):
     def constraints(self, a, obs, source):
         objs = a["objs"]
         return [Offset(source, p, q, a["d"], a.get("axis"), a["tol"]) for p, q in zip(objs, objs[1:])]
+
+    def words(self, a):
+        along = f" along {a['axis']}" if a.get("axis") else ""
+        return f"space {_and(a['objs'])} {a['d'] * 100:g} cm apart{along}, in that order"
 
 
 @register
@@ -185,6 +219,9 @@ class Order(GoalPredicate):
 
     def tightened(self, a):
         return {**a, "min_gap": float(a["min_gap"]) + PLAN_MARGIN / 2}
+
+    def words(self, a):
+        return f"order {_and(a['objs'])} by increasing {a['axis']}"
 
 
 @register
@@ -205,6 +242,12 @@ class Unchanged(GoalPredicate):
     def constraints(self, a, obs, source):
         return [Kept(source, tuple(geo.unchanged_objs(a, obs)), a["tol"])]
 
+    def words(self, a):
+        if a.get("objs"):
+            one = len(a["objs"]) == 1
+            return f"{_and(a['objs'])} {'stays where it is' if one else 'stay where they are'}"
+        return "everything else stays" if a.get("except") else "nothing moves"
+
 
 @register
 class Lifted(GoalPredicate):
@@ -218,6 +261,9 @@ class Lifted(GoalPredicate):
     def tightened(self, a):
         return {**a, "dz": float(a["dz"]) + PLAN_MARGIN / 2}
 
+    def words(self, a):
+        return f"lift {a['obj']} by at least {a['dz'] * 100:g} cm"
+
 
 @register
 class HeightOf(GoalPredicate):
@@ -228,6 +274,9 @@ class HeightOf(GoalPredicate):
     def constraints(self, a, obs, source):
         return [AtHeight(source, a["obj"], a["z"], a["tol"])]
 
+    def words(self, a):
+        return f"hold {a['obj']} with its centre {a['z'] * 100:g} cm above the table"
+
 
 @register
 class OnTableRest(GoalPredicate):
@@ -237,6 +286,9 @@ class OnTableRest(GoalPredicate):
 
     def constraints(self, a, obs, source):
         return [OnTable(source, a["obj"], a["tol"])]
+
+    def words(self, a):
+        return f"{a['obj']} rests on the table"
 
 
 @register
@@ -252,6 +304,9 @@ class Stack(GoalPredicate):
         objs = a["objs"]
         return [OnTable(source, objs[0], a["tol"])] + [RestsOn(source, top, (base,), a["tol"])
                                                        for base, top in zip(objs, objs[1:])]
+
+    def words(self, a):
+        return f"stack {_and(a['objs'])} into a tower, {a['objs'][0]} at the bottom"
 
 
 # ------------------------------------------------------------------------------------ parse and evaluate
@@ -297,12 +352,18 @@ def evaluate(check: Mapping[str, Any], pre: Obs, post: Obs) -> CheckResult:
     name = str(normalised.get("check", "invalid"))
     if problems:
         return CheckResult(name, False, "invalid check: " + "; ".join(problems), {}, dict(check))
+    return evaluate_normalised(REGISTRY[name], normalised, pre, post)
+
+
+def evaluate_normalised(pred: GoalPredicate, normalised: Mapping[str, Any], pre: Obs, post: Obs) -> CheckResult:
+    """`evaluate` for a check already normalised (a typed `rvlab.goals.check.Check`): no second parse."""
+    name = pred.name
     try:
-        return REGISTRY[name].evaluate(normalised, pre, post)
+        return pred.evaluate(normalised, pre, post)
     except geo.CheckError as exc:
-        return CheckResult(name, False, str(exc), {}, normalised)
+        return CheckResult(name, False, str(exc), {}, dict(normalised))
     except (KeyError, TypeError, ValueError, IndexError) as exc:
-        return CheckResult(name, False, f"could not evaluate on this observation: {exc!r}", {}, normalised)
+        return CheckResult(name, False, f"could not evaluate on this observation: {exc!r}", {}, dict(normalised))
 
 
 __all__ += ["DEFAULT_TOL", "MAX_TOL", "PLAN_MARGIN"]

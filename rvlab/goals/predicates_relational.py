@@ -1,0 +1,183 @@
+"""Relational predicates: a place named by its relation to objects (an offset in a direction, halfway between
+two objects, beside one on a side), whose numbers rvlab computes and the writer of the goal never does.
+
+Why: a small model asked for "10 cm closer to the robot" has to compute a coordinate, and gets it wrong (issue
+29). Code as Policies is the model: the goal says the relation, these classes compute the point from the
+scene (the start observation for the solver's constraint, the final one when judging), so a phrase rule or a
+model writes only names, a distance and a direction.
+
+The constraint each declares is a `FixedPoint` computed from the start observation: exact for an offset from an
+object's own start, and for references the goal keeps where they stand (the phrase rules always keep every
+other object). A reference that the same goal moves too would need a constraint relative to its final place
+(`RelativePoint` below: the solver does not place it yet, so these predicates do not emit it); their
+`evaluate` always judges against the reference's final place, so such a goal is judged right either way.
+
+Directions are the robot's: it stands at the origin looking along +x, so left is +y and right is -y;
+`towards_robot` / `away_from_robot` point from the reference point to the robot's base, or away from it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from rvlab.goals.args import Arg, tol_arg
+from rvlab.goals.constraints import Constraint, FixedPoint
+from rvlab.goals.geometry import CheckError, half_extents_xy
+from rvlab.goals.predicates import GoalPredicate, register
+
+__all__ = ["DIRECTIONS", "Beside", "Between", "OffsetFrom", "RelativePoint", "direction_vector", "target_xy"]
+
+Obs = Mapping[str, Any]
+DIRECTIONS = ("left", "right", "towards_robot", "away_from_robot", "+x", "-x", "+y", "-y")
+"""Where an offset points; the robot's view (left = +y)."""
+DIRECTION_WORDS = {"left": "to the left", "right": "to the right", "towards_robot": "towards the robot",
+                   "away_from_robot": "away from the robot", "+x": "along +x", "-x": "along -x",
+                   "+y": "along +y", "-y": "along -y"}
+_FIXED = {"left": (0.0, 1.0), "right": (0.0, -1.0), "+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0),
+          "-y": (0.0, -1.0)}
+
+
+@dataclass(frozen=True)
+class RelativePoint(Constraint):
+    """`obj`'s centre at weights . (final centres of `refs`) + (dx, dy): what an offset from, or a point between,
+    objects that the same goal also moves needs. Not yet placed by rvlab.goals.solver (its owner's to add)."""
+    obj: str
+    refs: tuple[str, ...]
+    weights: tuple[float, ...]
+    dx: float
+    dy: float
+    tol: float
+
+    def objects(self) -> tuple[str, ...]:
+        return (self.obj, *self.refs)
+
+
+def direction_vector(direction: str, origin_xy: tuple[float, float]) -> tuple[float, float]:
+    """The unit vector of `direction` seen from `origin_xy` (towards/away from the robot depends on where)."""
+    if direction in _FIXED:
+        return _FIXED[direction]
+    x, y = origin_xy
+    norm = math.hypot(x, y)
+    if norm < 1e-9:
+        raise CheckError(f"direction {direction}: the reference stands on the robot's base")
+    sign = -1.0 if direction == "towards_robot" else 1.0
+    return sign * x / norm, sign * y / norm
+
+
+def _xy(obs: Obs, name: str) -> tuple[float, float]:
+    objects = obs.get("objects") or {}
+    if name == "box" and obs.get("box"):
+        p = obs["box"]["position"]
+    elif name in objects:
+        p = objects[name]["position"]
+    else:
+        raise CheckError(f"no object {name!r} in the observation")
+    return float(p[0]), float(p[1])
+
+
+def _reach(o: Mapping[str, Any], u: tuple[float, float]) -> float:
+    """How far an object's footprint reaches from its centre in direction u (its axis-aligned extent)."""
+    hx, hy = half_extents_xy(o)
+    return hx * abs(u[0]) + hy * abs(u[1])
+
+
+def target_xy(check: Mapping[str, Any], ref_obs: Obs, own_obs: Obs) -> tuple[float, float]:
+    """Where a relational check puts its object: references read in `ref_obs`, the object's own start (an
+    offset without a reference) in `own_obs`. The one computation the constraint and the evaluation share."""
+    name = check["check"]
+    if name == "offset":
+        ref = check.get("ref")
+        base = _xy(own_obs, check["obj"]) if ref in (None, check["obj"]) else _xy(ref_obs, ref)
+        ux, uy = direction_vector(check["direction"], base)
+        return base[0] + check["d"] * ux, base[1] + check["d"] * uy
+    if name == "between":
+        (ax, ay), (bx, by), f = _xy(ref_obs, check["a"]), _xy(ref_obs, check["b"]), check["frac"]
+        return ax + f * (bx - ax), ay + f * (by - ay)
+    if name == "beside":
+        base = _xy(ref_obs, check["ref"])
+        u = direction_vector(check["side"], base)
+        objects = {**(own_obs.get("objects") or {}), **(ref_obs.get("objects") or {})}
+        if check["obj"] not in objects or check["ref"] not in objects:
+            raise CheckError(f"beside: {check['obj']!r} or {check['ref']!r} is not a movable object here")
+        d = _reach(objects[check["obj"]], u) + _reach(objects[check["ref"]], u) + check["gap"]
+        return base[0] + d * u[0], base[1] + d * u[1]
+    raise AssertionError(name)
+
+
+def _measure(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
+    tx, ty = target_xy(a, post, pre)
+    x, y = _xy(post, a["obj"])
+    err = math.hypot(x - tx, y - ty)
+    return err <= a["tol"], f"{a['obj']} is {err:.3f} m from the spot ({tx:.3f}, {ty:.3f}); tol {a['tol']}", \
+        {"target_xy": [round(tx, 4), round(ty, 4)], "xy": [round(x, 4), round(y, 4)], "error": round(err, 4)}
+
+
+def _cm(d: float) -> str:
+    return f"{d * 100:g} cm"
+
+
+class _Relational(GoalPredicate):
+    """Shared by the relational predicates: one measure, a fixed point from the start, the robot's words."""
+    measure = staticmethod(_measure)
+    vocabulary = "relational"
+
+    def constraints(self, a, obs, source):
+        try:
+            x, y = target_xy(a, obs, obs)
+        except CheckError:
+            return []
+        return [FixedPoint(source, a["obj"], x, y, None, a["tol"])]
+
+
+@register
+class OffsetFrom(_Relational):
+    name, moves = "offset", ("obj",)
+    doc = "centre d from ref's centre (its own start when ref is omitted) in direction, any height"
+    args = (Arg("obj", "object"), Arg("d", "number", low=0, high=0.5),
+            Arg("direction", "axis", axes=DIRECTIONS), Arg("ref", "object", False, None), tol_arg())
+
+    def extra_problems(self, a):
+        return ["check offset: 'ref' names another object (omit it for the object's own start)"] \
+            if a.get("ref") == a["obj"] else []
+
+    def words(self, a):
+        ref = a.get("ref")
+        where = "from where it stands" if ref is None else f"from {ref}"
+        return f"move {a['obj']} {_cm(a['d'])} {DIRECTION_WORDS[a['direction']]} {where}"
+
+
+@register
+class Between(_Relational):
+    name, moves = "between", ("obj",)
+    doc = "centre at frac of the way from a to b (0.5: halfway), any height"
+    args = (Arg("obj", "object"), Arg("a", "object"), Arg("b", "object"),
+            Arg("frac", "number", False, 0.5, 0, 1), tol_arg())
+
+    def extra_problems(self, a):
+        if len({a["obj"], a["a"], a["b"]}) < 3:
+            return [f"check between: obj, a and b must be three different objects, got {a['obj']!r}, "
+                    f"{a['a']!r}, {a['b']!r}"]
+        return []
+
+    def words(self, a):
+        if abs(a["frac"] - 0.5) < 1e-9:
+            return f"put {a['obj']} halfway between {a['a']} and {a['b']}"
+        return f"put {a['obj']} {a['frac']:g} of the way from {a['a']} to {a['b']}"
+
+
+@register
+class Beside(_Relational):
+    name, moves = "beside", ("obj",)
+    doc = "next to ref on side, gap between their sides, any height"
+    args = (Arg("obj", "object"), Arg("ref", "object"), Arg("side", "axis", axes=DIRECTIONS),
+            Arg("gap", "number", False, 0.02, 0, 0.2), tol_arg())
+
+    def extra_problems(self, a):
+        return [f"check beside: an object cannot be beside itself ({a['obj']!r})"] if a["obj"] == a["ref"] else []
+
+    def words(self, a):
+        side = {"left": "on its left", "right": "on its right", "towards_robot": "on the robot's side",
+                "away_from_robot": "on the far side from the robot"}.get(a["side"], f"on its {a['side']} side")
+        return f"put {a['obj']} next to {a['ref']} {side}"
