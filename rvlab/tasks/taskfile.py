@@ -13,8 +13,13 @@ and the field, so a typo costs one line, not a traceback.
     name = "stack_yellow_on_blue"
     description = "Stack cube_yellow on top of cube_blue."
     checks = [{check = "on_top", a = "cube_yellow", b = "cube_blue"}]   # optional
+    judge = [{check = "on_top", a = "cube_yellow", b = "cube_blue"}]    # optional: what was meant (hidden)
 
 A file without `[[tasks]]` is a single task (its own name, description, checks, ...).
+
+A task's `judge` is what the person meant, in the checks vocabulary: a words suite's way to measure "done as
+meant" (`rvlab.runs.meant`) against rvlab's own "verified". It is kept apart from the task (`TaskFile.judges`,
+never a `TaskSpec` field), so nothing that hands a task on (proposal, prompts, events, `tasks.json`) can carry it.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from rvlab.textsafe import echo
 
 TASK_NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
 TASK_KEYS = ("name", "description", "success_criteria", "difficulty", "checks", "scene", "seed", "required_skills")
+JUDGE_KEY = "judge"  # read by the file only, never a TaskSpec field (see the module docstring)
 FILE_KEYS = ("name", "description", "scene", "seed", "tasks")
 
 
@@ -73,6 +79,7 @@ class TaskFile:
     scene: str | None = None
     seed: int | None = None
     single: bool = False  # a file without [[tasks]]: its one task is the file itself
+    judges: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # task name -> its hidden judge
 
     def where(self, index: int) -> str:
         """The prefix every error about task `index` starts with, as parsing writes it."""
@@ -83,9 +90,10 @@ class TaskFile:
 def _task(raw: Any, where: str, defaults: Mapping[str, Any]) -> TaskSpec:
     if not isinstance(raw, Mapping):
         raise TaskFileError(f"{where}: a task must be a table with name and description, got {type(raw).__name__}")
-    unknown = sorted(set(raw) - set(TASK_KEYS))
+    unknown = sorted(set(raw) - set(TASK_KEYS) - {JUDGE_KEY})
     if unknown:
-        raise TaskFileError(f"{where}: unknown field {echo(unknown[0])}; fields are {', '.join(TASK_KEYS)}")
+        raise TaskFileError(f"{where}: unknown field {echo(unknown[0])}; fields are {', '.join(TASK_KEYS)}, "
+                            f"{JUDGE_KEY}")
     name = raw.get("name")
     if not isinstance(name, str) or not TASK_NAME_RE.match(name):
         raise TaskFileError(f"{where}.name: {echo(name)} must be snake_case (a-z, 0-9, _), 3-60 characters, "
@@ -119,6 +127,27 @@ def _task(raw: Any, where: str, defaults: Mapping[str, Any]) -> TaskSpec:
                     scene=scene, seed=seed, required_skills=list(skills))
 
 
+def _judge(raw: Mapping[str, Any], where: str) -> list[dict[str, Any]] | None:
+    """A task's `judge` as data (None when it has none); checked against the vocabulary and the scene where it
+    is evaluated (`rvlab.runs.meant`), which knows the scene."""
+    judge = raw.get(JUDGE_KEY)
+    if judge is None:
+        return None
+    if not isinstance(judge, list) or not judge or not all(isinstance(c, Mapping) for c in judge):
+        raise TaskFileError(f"{where}.{JUDGE_KEY}: must be a non-empty list of check tables like "
+                            '{check = "in_box", obj = "cube_red"}: what the person meant')
+    return [dict(c) for c in judge]
+
+
+def _judges(raws: list[Any], tasks: list[TaskSpec], where: list[str]) -> dict[str, list[dict[str, Any]]]:
+    out = {}
+    for raw, task, at in zip(raws, tasks, where):
+        judge = _judge(raw, f"{at} ({task.name})")
+        if judge is not None:
+            out[task.name] = judge
+    return out
+
+
 def _no_tasks(label: str) -> TaskFileError:
     """An empty document, `tasks = []` or only file-level fields: said as such, rather than as the first
     field a single task would lack."""
@@ -135,7 +164,9 @@ def parse_task_data(data: Any, label: str, default_name: str = "tasks", path: Pa
     if "tasks" not in data:
         if not set(data) - {"name", "scene", "seed"}:
             raise _no_tasks(label)
-        return TaskFile(default_name, "", path, [_task(data, f"{label}: task", {})], label=label, single=True)
+        task = _task(data, f"{label}: task", {})
+        return TaskFile(default_name, "", path, [task], label=label, single=True,
+                        judges=_judges([data], [task], [f"{label}: task"]))
     unknown = sorted(set(data) - set(FILE_KEYS))
     if unknown:
         raise TaskFileError(f"{label}: unknown top-level field {echo(unknown[0])}; fields are "
@@ -157,7 +188,8 @@ def parse_task_data(data: Any, label: str, default_name: str = "tasks", path: Pa
         raise TaskFileError(f"{label}: name: must be a non-empty string")
     description = data.get("description", "")
     return TaskFile(name, description if isinstance(description, str) else "", path, tasks, label=label,
-                    scene=defaults["scene"], seed=defaults["seed"])
+                    scene=defaults["scene"], seed=defaults["seed"],
+                    judges=_judges(raw_tasks, tasks, [f"{label}: tasks[{i}]" for i in range(len(tasks))]))
 
 
 MAX_TASK_FILE_BYTES = 2_000_000
