@@ -38,6 +38,21 @@ class MoveOutcome:
 
 
 @dataclass
+class LinearOutcome:
+    """How a guarded straight-line move ended: at the target, or stopped by force or by being blocked."""
+
+    reached: bool
+    stopped: str  # "reached", "force" (contact force over the limit) or "blocked" (the arm could not follow)
+    contact: bool  # touched something other than what the fingers hold
+    peak_force_n: float
+    error_m: float
+    sim_time_s: float = 0.0
+
+
+BLOCKED_LAG_RAD = 0.08  # joint-space lag behind the plan that means the arm is held back (stalled against something)
+
+
+@dataclass
 class ControlState:
     """What the motors are commanded to do; saved with snapshots (pybullet's saveState does not keep it)."""
 
@@ -172,6 +187,61 @@ class Panda:
         reason = "" if ok else f"ended {err * 1000:.1f} mm from the target (pos_tolerance {tolerance * 1000:.1f} mm)"
         return MoveOutcome(ok, err, reason, elapsed)
 
+    def contact_force(self, ignore: int | None) -> float:
+        """Total normal force on the arm and hand from every body except `ignore` (what the fingers hold)."""
+        total = 0.0
+        for c in pb.getContactPoints(bodyA=self.body, physicsClientId=self.client):
+            if c[2] != self.body and c[2] != ignore:
+                total += c[9]
+        return total
+
+    def move_linear(self, target: np.ndarray, yaw: float | None, max_force: float, timeout_s: float
+                    ) -> LinearOutcome:
+        """A straight line to `target` that stops where it is when the contact force passes `max_force` or the
+        arm is held back; what the fingers held at the start (a handle) does not count as contact."""
+        check_reach(target, self.base)
+        q0 = np.array(self.control.arm_q)
+        start, rot = self.kin.forward(q0)
+        yaw_start = yaw_of(rot)
+        path = plan_line(self.kin, q0, start, target, yaw_start, yaw_start if yaw is None else yaw, self.limits,
+                         self.dt)
+        held = self.held_body()
+        elapsed, peak, touched = 0.0, 0.0, False
+        stopped = ""
+        for q_row, qd_row in zip(path.q.tolist(), path.qd.tolist()):
+            if elapsed >= timeout_s:
+                stopped = "timeout"
+                break
+            self.control.arm_q = q_row
+            self.apply_arm(qd_row)
+            self._step(1)
+            self._account_limits()
+            elapsed += self.dt
+            force = self.contact_force(held)
+            touched = touched or force >= CONTACT_FORCE
+            peak = max(peak, force)
+            if force > max_force:
+                stopped = "force"
+                break
+            if float(np.max(np.abs(self.q() - np.array(q_row)))) > BLOCKED_LAG_RAD:
+                stopped = "blocked"
+                break
+        if stopped:
+            self._hold_here()
+            self._step(12)
+            elapsed += 12 * self.dt
+        else:
+            self.apply_control()
+            for _ in range(60):
+                self._step(1)
+                elapsed += self.dt
+                if float(np.max(np.abs(self.qd()))) < 0.02:
+                    break
+        err = float(np.linalg.norm(self.ee_pose()[0] - target))
+        reached = not stopped and err <= 0.005
+        return LinearOutcome(reached, stopped or ("reached" if reached else "blocked"), touched, round(peak, 2),
+                             err, elapsed)
+
     def _hold_here(self) -> None:
         self.control.arm_q = list(self.q())
         self.apply_control()
@@ -234,4 +304,4 @@ class Panda:
         self.kin.close()
 
 
-__all__ = ["Panda", "MoveOutcome", "Unreachable", "ControlState"]
+__all__ = ["Panda", "MoveOutcome", "LinearOutcome", "Unreachable", "ControlState"]

@@ -13,6 +13,7 @@ from typing import Any, Callable
 import numpy as np
 
 from rvlab.sim.motion import Unreachable
+from rvlab.sim.panda import MAX_WIDTH
 from rvlab.sim.world import DT, World
 
 MAX_LOG_LINE = 500
@@ -58,9 +59,15 @@ class RobotAPI:
 
     METHODS = ("move_ee", "open_gripper", "close_gripper", "wait", "get_object_position", "get_object_pose",
                "list_objects", "get_ee_position", "get_gripper_width", "get_box_position", "get_observation", "log")
+    FIXTURE_METHODS = ("move_ee_linear", "get_handle_pose", "get_joint_state", "list_fixtures")
+    """Offered only in a scene with a drawer, a lidded box or an object too wide to grasp (`needs_fixture_api`),
+    so the method list of every other scene, and every message quoting it, stays as it was. There is no
+    method that sets a joint: a drawer moves only because the hand pulled it."""
 
     def __init__(self, world: World, on_log: Callable[[str], None] | None = None) -> None:
         self.world = world
+        if needs_fixture_api(world):
+            self.METHODS = RobotAPI.METHODS + RobotAPI.FIXTURE_METHODS
         self.logs: list[str] = []
         self.on_log = on_log
         self._budget_end: int | None = None
@@ -131,6 +138,28 @@ class RobotAPI:
         self._remaining_s()
         return outcome.ok
 
+    def move_ee_linear(self, target_xyz: Any, max_force: Any = 30.0, yaw: Any = None, timeout_s: Any = 10.0
+                       ) -> dict[str, Any]:
+        """Move the grasp point in a straight line (gripper down) for pushing and pulling: it stops where it is
+        when the contact force on the arm passes `max_force` newtons or the arm is held back. What the fingers
+        hold at the start (a handle) is not counted as contact."""
+        target = _xyz(target_xyz, "move_ee_linear target_xyz")
+        force = _number(max_force, "move_ee_linear max_force (newtons)", 1.0, 200.0)
+        yaw_value = None if yaw is None else _number(yaw, "move_ee_linear yaw (radians)", -2 * math.pi, 2 * math.pi)
+        timeout = min(_number(timeout_s, "move_ee_linear timeout_s", 0.01, 60.0), self._remaining_s())
+        try:
+            out = self.world.panda.move_linear(target, yaw_value, force, timeout)
+        except Unreachable as exc:
+            self._log(f"move_ee_linear({_fmt(target)}) failed: unreachable: {exc}")
+            return {"reached": False, "stopped": "unreachable", "contact": False, "peak_force_n": 0.0,
+                    "position": self.get_ee_position()}
+        if not out.reached:
+            self._log(f"move_ee_linear({_fmt(target)}) stopped: {out.stopped} "
+                      f"({out.error_m * 1000:.0f} mm from the target, peak force {out.peak_force_n:.1f} N)")
+        self._remaining_s()
+        return {"reached": out.reached, "stopped": out.stopped, "contact": out.contact,
+                "peak_force_n": out.peak_force_n, "position": self.get_ee_position()}
+
     def open_gripper(self, width: Any = 0.08, steps: Any = 120) -> None:
         """Open (or set) the fingers to `width` metres (0 .. 0.08); runs at least `steps` steps."""
         w = _number(width, "open_gripper width", 0.0, 0.08)
@@ -176,12 +205,44 @@ class RobotAPI:
                                 f"{', '.join(self.world.all_names)}")
         return self.world.box_position()
 
+    def _fixture(self, name: Any) -> str:
+        names = list(self.world.fixtures.items) if self.world.fixtures is not None else []
+        if not isinstance(name, str) or name not in names:
+            raise RobotAPIError(f"unknown drawer or lidded box {name!r}; they are {', '.join(names) or '(none)'}")
+        return name
+
+    def list_fixtures(self) -> list[str]:
+        """The drawers and lidded boxes (their names are also their joints' owners)."""
+        return list(self.world.fixtures.items) if self.world.fixtures is not None else []
+
+    def get_handle_pose(self, name: Any) -> dict[str, Any]:
+        """Where to grasp or lift: a drawer's handle centre (pull along `pull_direction`), a lid's front lip."""
+        fixtures = self.world.fixtures
+        assert fixtures is not None
+        pos, yaw = fixtures.handle_pose(self._fixture(name))
+        outward = [round(-math.cos(yaw), 6), round(-math.sin(yaw), 6), 0.0]
+        return {"position": [round(v, 6) for v in pos], "yaw": round(yaw, 5), "pull_direction": outward}
+
+    def get_joint_state(self, name: Any) -> dict[str, Any]:
+        """A drawer's travel (m) or a lid's angle (rad), its limits and how far open it is (0 closed .. 1)."""
+        fixtures = self.world.fixtures
+        assert fixtures is not None
+        key = self._fixture(name)
+        return {"position": round(fixtures.joint(key), 6), "limits": list(fixtures.items[key].spec.limits),
+                "open_fraction": round(fixtures.open_fraction(key), 4)}
+
     def get_observation(self) -> dict[str, Any]:
         return self.world.observation()
 
     def log(self, msg: Any = "") -> None:
         text = msg if isinstance(msg, str) else repr(msg)
         self._log(text[:MAX_LOG_LINE] + (" ..." if len(text) > MAX_LOG_LINE else ""))
+
+
+def needs_fixture_api(world: World) -> bool:
+    """A scene with a drawer or lidded box, or with an object too wide for the open fingers (only pushed)."""
+    return bool(world.scene.fixtures) or any(
+        o.shape == "box" and min(o.size[0], o.size[1]) > MAX_WIDTH for o in world.scene.objects)
 
 
 def _fmt(v: np.ndarray) -> str:

@@ -16,6 +16,7 @@ from typing import Any
 
 from rvlab.config import SCENES_DIR
 from rvlab.filesize import FileTooLarge, read_at_most
+from rvlab.sim.fixtures import FIXTURE_TABLES, DrawerSpec, LidBoxSpec, parse_drawer, parse_lid_box
 from rvlab.nesting import NestingError, loads_toml
 
 MAX_SCENE_FILE_BYTES = 1_000_000
@@ -99,6 +100,13 @@ class SceneSpec:
     box: BoxSpec | None
     layout: LayoutSpec
     seed: int | None = None
+    drawers: tuple[DrawerSpec, ...] = ()
+    lid_boxes: tuple[LidBoxSpec, ...] = ()
+
+    @property
+    def fixtures(self) -> tuple[DrawerSpec | LidBoxSpec, ...]:
+        """The articulated fixtures (rvlab.sim.fixtures); empty for a scene of objects and an open box."""
+        return (*self.drawers, *self.lid_boxes)
 
     @property
     def object_names(self) -> list[str]:
@@ -124,7 +132,16 @@ class SceneSpec:
                 "name": self.box.name, "position": [*self.box.position, self.box.floor_thickness],
                 "inner_size": list(self.box.inner_size), "wall_height": self.box.wall_height,
             },
+            **({"fixtures": [_fixture_dict(f) for f in self.fixtures]} if self.fixtures else {}),
         }
+
+
+def _fixture_dict(f: DrawerSpec | LidBoxSpec) -> dict[str, Any]:
+    """A fixture as `scene show --json` gives it (its joint: kind, name, limits)."""
+    drawer = isinstance(f, DrawerSpec)
+    return {"name": f.name, "kind": "drawer" if drawer else "lid_box", "position": list(f.position), "yaw": f.yaw,
+            "joint": {"name": f.name if drawer else f"{f.name}_lid", "type": "prismatic" if drawer else "revolute",
+                      "limits": list(f.limits), "unit": "m" if drawer else "rad"}}
 
 
 # --- parsing ---------------------------------------------------------------------------------------------
@@ -233,11 +250,14 @@ def _parse_box(r: _Reader, raw: dict) -> BoxSpec:
     )
 
 
-def _check_layout(r: _Reader, objects: tuple[ObjectSpec, ...], box: BoxSpec | None, clearance: float = 0.0) -> None:
-    """Objects must not overlap each other or the box, and must start inside the reachable workspace."""
+def _check_layout(r: _Reader, objects: tuple[ObjectSpec, ...], box: BoxSpec | None, clearance: float = 0.0,
+                  fixtures: tuple[DrawerSpec | LidBoxSpec, ...] = ()) -> None:
+    """Objects must not overlap each other, the box or a fixture (a drawer counted pulled out), and must start
+    inside the reachable workspace."""
     placed: list[tuple[str, float, float, float]] = [(o.name, *o.position, o.footprint_radius) for o in objects]
     if box is not None:
         placed.append((box.name, *box.position, box.footprint_radius))
+    placed += [(f.name, *f.footprint_centre(), f.footprint_radius) for f in fixtures]
     for i, (name, x, y, rad) in enumerate(placed):
         if not (WORKSPACE_X[0] <= x <= WORKSPACE_X[1] and WORKSPACE_Y[0] <= y <= WORKSPACE_Y[1]):
             raise r.fail(f"{name}.position", f"[{x}, {y}] is outside the workspace x in {list(WORKSPACE_X)}, "
@@ -257,7 +277,7 @@ def parse_scene(text: str, path: Path) -> SceneSpec:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
     except NestingError as exc:
         raise SceneError(f"{path}: {exc}") from None
-    r.only(data, "(top level)", {"scene", "table", "robot", "layout", "objects", "box"})
+    r.only(data, "(top level)", {"scene", "table", "robot", "layout", "objects", "box", *FIXTURE_TABLES})
     head = r.table(data, "scene", required=True)
     r.only(head, "scene", {"name", "description"})
     table = r.table(data, "table")
@@ -281,10 +301,13 @@ def parse_scene(text: str, path: Path) -> SceneSpec:
     box = _parse_box(r, r.table(data, "box")) if "box" in data else None
     if box is not None:
         names.append(box.name)
+    drawers = tuple(parse_drawer(r, raw, i, tuple(COLORS)) for i, raw in enumerate(_array(r, data, "drawers")))
+    lid_boxes = tuple(parse_lid_box(r, raw, i, tuple(COLORS)) for i, raw in enumerate(_array(r, data, "lid_boxes")))
+    names += [f.name for f in (*drawers, *lid_boxes)]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
         raise r.fail("objects", f"duplicate names: {', '.join(duplicates)}")
-    _check_layout(r, objects, box)
+    _check_layout(r, objects, box, fixtures=(*drawers, *lid_boxes))
     return SceneSpec(
         name=r.string(head, "name", "scene"),
         description=r.string(head, "description", "scene", default=""),
@@ -294,7 +317,16 @@ def parse_scene(text: str, path: Path) -> SceneSpec:
         objects=objects,
         box=box,
         layout=layout,
+        drawers=drawers,
+        lid_boxes=lid_boxes,
     )
+
+
+def _array(r: _Reader, data: dict, key: str) -> list:
+    value = data.get(key, [])
+    if not isinstance(value, list):
+        raise r.fail(key, f"expected an array of tables ([[{key}]])")
+    return value
 
 
 def scene_files(directory: Path = SCENES_DIR) -> dict[str, Path]:
@@ -337,6 +369,11 @@ def randomize(spec: SceneSpec, seed: int) -> SceneSpec:
         if box is not None:
             box = replace(box, position=_sample_free(rng, layout, box.footprint_radius, placed))
             placed.append((*box.position, box.footprint_radius))
+        try:
+            drawers = tuple(_place_fixture(rng, layout, f, placed) for f in spec.drawers)
+            lid_boxes = tuple(_place_fixture(rng, layout, f, placed) for f in spec.lid_boxes)
+        except _NoRoom:
+            continue
         objects = []
         try:
             for obj in spec.objects:
@@ -345,6 +382,8 @@ def randomize(spec: SceneSpec, seed: int) -> SceneSpec:
                 objects.append(replace(obj, position=xy, yaw=round(rng.uniform(*layout.yaw_range), 4)))
         except _NoRoom:
             continue
+        if spec.fixtures:
+            return replace(spec, objects=tuple(objects), box=box, seed=seed, drawers=drawers, lid_boxes=lid_boxes)
         return replace(spec, objects=tuple(objects), box=box, seed=seed)
     raise SceneError(f"{spec.path}: layout: cannot place {len(spec.objects)} objects with min_clearance "
                      f"{layout.min_clearance} in the region; enlarge layout.region_x/region_y or reduce the clearance")
@@ -354,11 +393,28 @@ class _NoRoom(Exception):
     pass
 
 
+def _span(region: tuple[float, float], radius: float) -> tuple[float, float]:
+    low, high = region[0] + radius, region[1] - radius
+    return (low, high) if low <= high else ((region[0] + region[1]) / 2,) * 2
+
+
+def _place_fixture(rng: random.Random, layout: LayoutSpec, fixture, placed: list[tuple[float, float, float]]):
+    """A fixture's seeded spot: its footprint (a drawer's counted pulled out) free, its yaw as in the file."""
+    centre = fixture.footprint_centre()
+    dx, dy = fixture.position[0] - centre[0], fixture.position[1] - centre[1]
+    cx, cy = _sample_free(rng, layout, fixture.footprint_radius, placed)
+    placed.append((cx, cy, fixture.footprint_radius))
+    return replace(fixture, position=(round(cx + dx, 4), round(cy + dy, 4)))
+
+
 def _sample_free(rng: random.Random, layout: LayoutSpec, radius: float,
                  placed: list[tuple[float, float, float]]) -> tuple[float, float]:
+    # A footprint wider than the region (a drawer pulled out) keeps its centre in the region's middle.
+    x_lo, x_hi = _span(layout.region_x, radius)
+    y_lo, y_hi = _span(layout.region_y, radius)
     for _ in range(500):
-        x = round(rng.uniform(layout.region_x[0] + radius, layout.region_x[1] - radius), 4)
-        y = round(rng.uniform(layout.region_y[0] + radius, layout.region_y[1] - radius), 4)
+        x = round(rng.uniform(x_lo, x_hi), 4)
+        y = round(rng.uniform(y_lo, y_hi), 4)
         if all(math.hypot(x - px, y - py) >= radius + pr + layout.min_clearance for px, py, pr in placed):
             return (x, y)
     raise _NoRoom()

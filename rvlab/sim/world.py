@@ -15,6 +15,7 @@ from typing import Any, Callable
 import pybullet as pb
 import pybullet_data
 
+from rvlab.sim.fixture_build import FixtureSet
 from rvlab.sim.panda import ControlState, Panda
 from rvlab.sim.scene import COLORS, BoxSpec, ObjectSpec, SceneSpec, load_scene
 
@@ -61,7 +62,13 @@ class World:
         self.panda = Panda(self.client, self.scene.base_position, DT, self.step, speed=speed)
         self.bodies: dict[str, int] = {o.name: self._make_object(o) for o in self.scene.objects}
         self.box_body = self._make_box(self.scene.box) if self.scene.box is not None else None
+        # Drawers and lidded boxes (rvlab.sim.fixture_build): built only when the scene has them, after every
+        # other body, so a scene without them is built and stepped exactly as before.
+        self.fixtures = (FixtureSet(self.client, self.scene.drawers, self.scene.lid_boxes, COLORS)
+                         if self.scene.fixtures else None)
         self._body_names = {b: n for n, b in self.bodies.items()}
+        if self.fixtures is not None:  # holding a handle: `holding` names the drawer or the box
+            self._body_names.update({f.body: n for n, f in self.fixtures.items.items()})
         self._settle()
         self._initial = self.snapshot()
 
@@ -210,6 +217,8 @@ class World:
         if spec.box is not None and self.box_body is not None:
             pb.resetBasePositionAndOrientation(self.box_body, [spec.box.position[0], spec.box.position[1], 0.0],
                                               [0, 0, 0, 1], physicsClientId=self.client)
+        if self.fixtures is not None:
+            self.fixtures.place(spec.drawers, spec.lid_boxes)
         self.scene = spec
         self.panda.reset()
         self._settle()
@@ -279,6 +288,8 @@ class World:
             "box": None if box is None else {"position": self.box_position(),
                                               "size": [*box.inner_size, box.wall_height]},
             "sim_time_s": round(self.sim_time, 4),
+            # joint states of drawers and lids: only in a scene that has them (old observations unchanged)
+            **({"articulated": self.fixtures.observation()} if self.fixtures is not None else {}),
         }
 
     def exact_state(self) -> list[float]:
@@ -291,6 +302,8 @@ class World:
         for s in pb.getJointStates(self.panda.body, list(range(pb.getNumJoints(self.panda.body, physicsClientId=self.client))),
                                    physicsClientId=self.client):
             out += [s[0], s[1]]
+        if self.fixtures is not None:
+            out += self.fixtures.exact_state()
         return out
 
 
