@@ -1,0 +1,100 @@
+"""A typed check: one validated, normalised check of a task, bound to its predicate class.
+
+Why a type: checks used to travel as dicts through every agent, each reading `c.get("check")` and looking the
+predicate up again. A `Check` is made once, where a task enters (the curriculum's proposal, a task file,
+`rvlab solve --checks`, the lab's edit: `parse_checks`), from a check that validated; inside the core it is
+what a task's checks are (`TaskProposal.checks`). It is a read-only mapping of its normalised arguments, so code
+that reads a check's fields (the decomposition, the solver, the scripted stand-in) reads it unchanged, and
+`to_dict()` gives exactly the normalised dict, key order included, for the edges (files, JSON, prompts,
+recordings, events), so every prompt and recorded event stays byte-identical.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Collection, Iterator, Sequence
+
+from rvlab.goals.constraints import Constraint
+from rvlab.goals.predicates import REGISTRY, CheckResult, GoalPredicate, evaluate_normalised, normalize
+
+__all__ = ["Check", "as_check", "parse_check", "to_dicts"]
+
+Obs = Mapping[str, Any]
+
+
+@dataclass(frozen=True, eq=False)
+class Check(Mapping[str, Any]):
+    """One check: its predicate (from the registry) and its normalised arguments (`check` first)."""
+
+    predicate: GoalPredicate
+    _data: dict[str, Any] = field(repr=False)
+
+    @property
+    def name(self) -> str:
+        return self.predicate.name
+
+    # ------------------------------------------------------------------------------ a read-only mapping
+    def __getitem__(self, key: str) -> Any:
+        value = self._data[key]
+        return list(value) if isinstance(value, list) else value  # a reader cannot change the check
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __repr__(self) -> str:
+        return f"Check({self._data!r})"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The normalised dict (the shape of files, prompts and recordings), a copy the caller may change."""
+        return copy.deepcopy(self._data)
+
+    # ---------------------------------------------------------------------------------- its meaning
+    @property
+    def goal(self) -> bool:
+        """Asks for a change (False for guards such as `unchanged` and `on_table`)."""
+        return self.predicate.goal
+
+    @property
+    def moved_objects(self) -> list[str]:
+        """The objects this check asks to move (targets and supports excluded)."""
+        return self.predicate.moved(self._data)
+
+    def involved(self, obs: Obs) -> list[str]:
+        return self.predicate.involved(self._data, obs)
+
+    def constraints(self, obs: Obs, source: int) -> list[Constraint]:
+        return self.predicate.constraints(self._data, obs, source)
+
+    def evaluate(self, pre: Obs, post: Obs) -> CheckResult:
+        """The named result with measured numbers; never raises (the registry's `evaluate`)."""
+        return evaluate_normalised(self.predicate, self._data, pre, post)
+
+
+def parse_check(raw: Any, objects: Collection[str] | None = None) -> tuple[Check | None, list[str]]:
+    """A check as written (a file's table, a model's JSON object, a person's edit) -> (Check, []) when it
+    validates against the vocabulary (and the scene's objects when given), else (None, problems)."""
+    if isinstance(raw, Check) and objects is None:
+        return raw, []
+    normalised, problems = normalize(raw, objects)
+    if problems:
+        return None, problems
+    return Check(REGISTRY[normalised["check"]], normalised), []
+
+
+def as_check(raw: Mapping[str, Any]) -> Check:
+    """A check already known to be valid (a recording, a run directory, the ladder's own rungs) as a Check;
+    ValueError naming the problem when it is not."""
+    check, problems = parse_check(raw)
+    if check is None:
+        raise ValueError("invalid check: " + "; ".join(problems))
+    return check
+
+
+def to_dicts(checks: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Checks for an edge (JSON, a prompt, a recording): each as its plain normalised dict."""
+    return [c.to_dict() if isinstance(c, Check) else dict(c) for c in checks]
