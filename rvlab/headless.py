@@ -386,7 +386,7 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
                             "checks_origin": given.checks_origin, "critic_only": given.critic_only,
                             "valid": given.proposal is not None, "problems": given.problems, "checks": checks,
                             "repairs": list(given.proposal.repairs) if given.proposal is not None else [],
-                            "decomposition": subgoals,
+                            "decomposition": subgoals, "readback": given.readback, "selected": given.selected,
                             "tokens": sum(c.response.prompt_tokens + c.response.completion_tokens for c in given.calls),
                             "llm_calls": len(given.calls)})
             mended = given.proposal.repairs if given.proposal is not None else []
@@ -395,6 +395,8 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
                     f"{spec.name}: {'critic-only (no checks)' if given.proposal is not None else 'cannot run'}"
                     + (f": {'; '.join(given.problems[:2])}" if given.problems else ""))
             print(terminal_text(line), file=err if as_json else out, flush=True)
+            for said in ([f"reads: {given.readback}"] if given.readback else []) + given.selected:
+                print(terminal_text(f"  {said}"), file=err if as_json else out)
             for sub in subgoals["subgoals"]:
                 print(terminal_text(f"  {sub['index']}. {sub['text']}"), file=err if as_json else out)
     except LLMError as exc:

@@ -18,6 +18,7 @@ import re
 from typing import Any, Iterable, Mapping
 
 from rvlab.agents import checks as ck
+from rvlab.agents.phrases_relational import reference, relational_checks
 from rvlab.agents.proposal import slug
 
 Obs = Mapping[str, Any]
@@ -84,7 +85,7 @@ def resolve_objects(phrase: str, obs: Obs) -> list[str] | None:
     parts = [p for p in re.split(r"\s*,\s*(?:and\s+)?|\s+and\s+", text) if p.strip()]
     plural = bool(re.search(r"\b(?:all|every|both)\b", text))
     if len(parts) == 1 and not plural:
-        one = resolve_object(text, obs)
+        one = reference(text, obs, resolve_object)  # a referring phrase whole, or one object's words only
         return [one] if one is not None else None
     if not _only_objects(text, obs):
         return None
@@ -101,11 +102,11 @@ def resolve_objects(phrase: str, obs: Obs) -> list[str] | None:
 
 _REQUEST_RULES = (
     ("on_top", re.compile(r"\b(?:stack|put|place|set)\s+(?P<a>.+?)\s+(?:on top of|onto|on)\s+(?P<b>.+)$")),
-    ("in_box", re.compile(r"\b(?:put|place|drop|move|set)\s+(?P<a>.+?)\s+(?:into|inside|in)\s+(?:the\s+)?box\b")),
+    ("in_box", re.compile(r"\b(?:put|place|drop|move|set)\s+(?P<a>.+?)\s+(?:into|inside|in)\s+(?:the\s+)?box$")),
     ("near_xy", re.compile(rf"\b(?:move|put|place|set)\s+(?P<a>.+?)\s+(?:to|at)\s+\(?\s*(?P<x>-?\d+(?:\.\d+)?)\s*,\s*"
-                           rf"(?P<y>-?\d+(?:\.\d+)?)")),
+                           rf"(?P<y>-?\d+(?:\.\d+)?)\s*\)?")),
     ("lifted", re.compile(r"\b(?:lift|raise|pick up)\s+(?P<a>.+?)(?:\s+(?:by\s+)?(?P<dz>\d+(?:\.\d+)?)\s*"
-                          r"(?P<unit>cm|mm|m|metres?|meters?|centimetres?|centimeters?)?\b.*)?\s*$")),
+                          r"(?P<unit>cm|mm|m|metres?|meters?|centimetres?|centimeters?)?(?:\s+(?:up|higher))?)?$")),
     ("stack", re.compile(r"\b(?:make|build|form|create|stack)\s+(?:a|one)\s+(?:tower|stack|pile)\s+"
                          r"(?:of|with|from|out of)\s+(?P<a>.+)$")),
     ("stack", re.compile(r"^(?:please\s+)?stack\s+(?P<a>.+?)(?:\s+(?:into|in)\s+(?:a|one)\s+(?:tower|stack|pile))?$")),
@@ -125,7 +126,7 @@ def _rule_checks(kind: str, names: list[str], m: re.Match[str], obs: Obs) -> lis
     """The goal checks of one matched rule for its resolved objects; None when the rule cannot hold them."""
     a = names[0]
     if kind == "on_top":
-        b = resolve_object(m["b"], obs)
+        b = reference(m["b"], obs, resolve_object)
         return None if b is None or b == a else [{"check": "on_top", "a": a, "b": b, "tol": ck.DEFAULT_TOL}]
     if kind == "in_box":
         return [{"check": "in_box", "obj": n, "tol": ck.DEFAULT_TOL} for n in names]
@@ -137,13 +138,28 @@ def _rule_checks(kind: str, names: list[str], m: re.Match[str], obs: Obs) -> lis
     return [{"check": "lifted", "obj": a, "dz": _length(m["dz"], m["unit"]) if m["dz"] else 0.05}]
 
 
+_POLITE = re.compile(r"^(?:(?:please|now|ok|okay|can you|could you|would you)\s+)*(?P<rest>.*?)(?:\s+please)?$")
+
+
+def _request_text(text: str) -> str:
+    """The request as the rules read it: lower case, single spaces, no polite words around it, no final stop."""
+    lowered = " ".join(text.lower().split()).rstrip(".!?").strip()
+    m = _POLITE.match(lowered)
+    return m["rest"] if m else lowered
+
+
 def checks_from_request(text: str, obs: Obs) -> list[dict[str, Any]] | None:
     """Checks for the phrasings a person most often types; None when the request is not one of them. Every
-    object the request names is in the checks: a list goes only to a rule that holds a list (_MANY)."""
-    lowered = " ".join(text.lower().split()).rstrip(".!")
+    object the request names is in the checks: a list goes only to a rule that holds a list (_MANY). A rule
+    reads the whole request or nothing (a match that leaves words before or after it is no match), and a
+    referring phrase is read whole or not at all (rvlab.agents.phrases_relational)."""
+    lowered = _request_text(text)
+    relational = relational_checks(lowered, obs, resolve_object)
+    if relational is not None:
+        return relational
     for kind, pattern in _REQUEST_RULES:
         m = pattern.search(lowered)
-        if not m:
+        if not m or m.start() != 0 or m.end() != len(lowered):
             continue
         names = resolve_objects(m["a"], obs)
         if names is None or (len(names) > 1 and kind not in _MANY):

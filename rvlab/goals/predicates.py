@@ -246,7 +246,7 @@ class Unchanged(GoalPredicate):
         if a.get("objs"):
             one = len(a["objs"]) == 1
             return f"{_and(a['objs'])} {'stays where it is' if one else 'stay where they are'}"
-        return "everything else stays" if a.get("except") else "nothing moves"
+        return f"everything but {_and(a['except'])} stays" if a.get("except") else "nothing moves"
 
 
 @register

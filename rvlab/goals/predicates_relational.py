@@ -27,7 +27,7 @@ from rvlab.goals.constraints import Constraint, FixedPoint
 from rvlab.goals.geometry import CheckError, half_extents_xy
 from rvlab.goals.predicates import GoalPredicate, register
 
-__all__ = ["DIRECTIONS", "Beside", "Between", "OffsetFrom", "RelativePoint", "direction_vector", "target_xy"]
+__all__ = ["BESIDE_GAP", "DIRECTIONS", "Beside", "Between", "OffsetFrom", "RelativePoint", "direction_vector", "target_xy"]
 
 Obs = Mapping[str, Any]
 DIRECTIONS = ("left", "right", "towards_robot", "away_from_robot", "+x", "-x", "+y", "-y")
@@ -35,6 +35,8 @@ DIRECTIONS = ("left", "right", "towards_robot", "away_from_robot", "+x", "-x", "
 DIRECTION_WORDS = {"left": "to the left", "right": "to the right", "towards_robot": "towards the robot",
                    "away_from_robot": "away from the robot", "+x": "along +x", "-x": "along -x",
                    "+y": "along +y", "-y": "along -y"}
+BESIDE_GAP = 0.05
+"""Beside's default gap between the two sides: room for the gripper's fingers (goals.table.FINGER_CLEARANCE)."""
 _FIXED = {"left": (0.0, 1.0), "right": (0.0, -1.0), "+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0),
           "-y": (0.0, -1.0)}
 
@@ -144,8 +146,9 @@ class OffsetFrom(_Relational):
 
     def words(self, a):
         ref = a.get("ref")
-        where = "from where it stands" if ref is None else f"from {ref}"
-        return f"move {a['obj']} {_cm(a['d'])} {DIRECTION_WORDS[a['direction']]} {where}"
+        if ref is None:  # from its own start
+            return f"move {a['obj']} {_cm(a['d'])} {DIRECTION_WORDS[a['direction']]}"
+        return f"put {a['obj']} {_cm(a['d'])} {DIRECTION_WORDS[a['direction']]} of {ref}"
 
 
 @register
@@ -172,7 +175,7 @@ class Beside(_Relational):
     name, moves = "beside", ("obj",)
     doc = "next to ref on side, gap between their sides, any height"
     args = (Arg("obj", "object"), Arg("ref", "object"), Arg("side", "axis", axes=DIRECTIONS),
-            Arg("gap", "number", False, 0.02, 0, 0.2), tol_arg())
+            Arg("gap", "number", False, BESIDE_GAP, 0, 0.2), tol_arg())
 
     def extra_problems(self, a):
         return [f"check beside: an object cannot be beside itself ({a['obj']!r})"] if a["obj"] == a["ref"] else []

@@ -19,6 +19,8 @@ from rvlab.agents import curriculum as cur
 from rvlab.agents.prompts import LLMCall
 from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.requests import checks_from_request
+from rvlab.goals import selectors
+from rvlab.goals.readback import readback
 from rvlab.tasks.taskfile import TaskFile, TaskFileError, TaskSpec, load_task_file
 
 Obs = Mapping[str, Any]
@@ -36,10 +38,16 @@ class GivenTask:
     checks_origin: str
     problems: list[str] = field(default_factory=list)
     calls: list[LLMCall] = field(default_factory=list)
+    selected: list[str] = field(default_factory=list)  # each selector resolved: "checks[0].obj: ... = name"
 
     @property
     def critic_only(self) -> bool:
         return self.proposal is not None and not self.proposal.checks
+
+    @property
+    def readback(self) -> str:
+        """The goal said back in one sentence (rvlab.goals.readback), for a person to read before it runs."""
+        return readback(self.proposal.checks) if self.proposal is not None and self.proposal.checks else ""
 
 
 def _difficulty(spec: TaskSpec, checks: list[dict[str, Any]]) -> int:
@@ -67,9 +75,13 @@ def prepare(spec: TaskSpec, observation: Obs, *, llm: Any = None, settings: Any 
 def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, library: Iterable[Any], source: str,
              on_token: Any) -> GivenTask:
     if spec.checks is not None:
-        proposal = _proposal(spec, [dict(c) for c in spec.checks], source)
+        checks, resolved, problems = selectors.resolve_checks([dict(c) for c in spec.checks], observation)
+        selected = [r.line() for r in resolved]
+        if problems:  # a selector that names nothing (or two objects alike) at this start: one line each
+            return GivenTask(spec, None, "given", problems, selected=selected)
+        proposal = _proposal(spec, checks, source)
         problems = cur.validate_proposal(proposal, observation, require_checks=False)
-        return GivenTask(spec, None if problems else proposal, "given", problems)
+        return GivenTask(spec, None if problems else proposal, "given", problems, selected=selected)
     checks = checks_from_request(spec.description, observation)
     if checks is not None:
         proposal = _proposal(spec, checks, source)
@@ -135,11 +147,18 @@ def check_problems(checks: list[dict[str, Any]], scene: str, layout: Any = NO_LA
     value of the wrong kind (each problem names what is allowed); and, given the `layout` seed the task
     starts from (None: the scene's fixed layout), checks the goal solver proves cannot hold together there
     (`curriculum.unsatisfiable`). Other geometry is the run's to judge."""
+    from rvlab.goals.observe import seeded_observation
+
+    if any(isinstance(c, Mapping) and any(selectors.is_selector(v) or isinstance(v, list) and any(
+            selectors.is_selector(x) for x in v) for v in c.values()) for c in checks):
+        known = layout is not NO_LAYOUT  # else: selectors resolved on the scene's own layout for their form only
+        checks, _, problems = selectors.resolve_checks(checks, seeded_observation(scene, layout if known else None),
+                                                       layout_known=known)
+        if problems:
+            return problems
     problems = ck.validate_checks(checks, scene_objects(scene))[1]
     if problems or layout is NO_LAYOUT:
         return problems
-    from rvlab.goals.observe import seeded_observation
-
     return cur.unsatisfiable(checks, seeded_observation(scene, layout))
 
 

@@ -1,0 +1,197 @@
+"""Phrase rules for relational requests and referring expressions: the common forms turned into relational
+checks (rvlab.goals.predicates_relational) and selectors (rvlab.goals.selectors) without an LLM call.
+
+"move the red cube 10 cm to the left", "move cube_red 5 cm closer to the robot", "put cube_blue 8 cm to the
+right of cube_green", "place cube_blue halfway between cube_red and cube_yellow", "put the yellow cube to the
+left of the red one", "put the cube nearest to the box next to cube_red on its right".
+
+Why a grammar and not keyword spotting: a rule that takes part of a sentence verifies the wrong goal without
+a word (issue 29). Each form here is matched against the whole request, every object phrase in it must be one
+object (a name, a colour and shape, or a referring phrase that picks exactly one object of the start scene),
+and a phrase that holds a referring word this grammar cannot read is no object at all, so the request goes to
+the model rather than to a guess. The rule writes only names, a distance and a direction; rvlab computes the
+point.
+
+API: `reference(phrase, obs)`, `relational_checks(text, obs)`, `REFERRING_WORDS`.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any, Callable, Mapping
+
+from rvlab.goals.args import DEFAULT_TOL
+from rvlab.goals.predicates_relational import BESIDE_GAP
+from rvlab.goals.selectors import SelectorError, resolve
+
+__all__ = ["REFERRING_WORDS", "reference", "relational_checks", "length_m"]
+
+Obs = Mapping[str, Any]
+Resolve = Callable[[str, Obs], "str | None"]
+
+REFERRING_WORDS = re.compile(r"\b(?:nearest|closest|furthest|farthest|leftmost|rightmost|topmost|top|"
+                             r"on top|left|right|between|next|beside|near|far|closer|further|farther)\b")
+"""Words that make a phrase describe an object by its relation to others: such a phrase is either read whole
+by `reference` or is no object (never the object it is measured from)."""
+
+_KIND = r"(?P<kind>cube|block|cylinder|object|one|thing)"
+_KIND_OF = {"cube": "cube", "block": "cube", "cylinder": "cylinder", "object": "object", "one": "object",
+            "thing": "object"}
+_ROBOT = r"(?:the robot|the robot's base|the base|you|me)"
+_SELECTOR_FORMS = (
+    re.compile(rf"^the (?:(?P<color>[a-z]+) )?{_KIND} (?:that is |which is )?(?P<how>nearest|closest|furthest|"
+               rf"farthest) (?:to|from) (?P<to>.+)$"),
+    re.compile(rf"^the (?P<how>leftmost|rightmost) (?:(?P<color>[a-z]+) )?{_KIND}$"),
+    re.compile(rf"^the (?:(?P<color>[a-z]+) )?{_KIND} (?:that is |which is )?(?P<how>on top)$"),
+    re.compile(rf"^the (?P<how>top|topmost) (?:(?P<color>[a-z]+) )?{_KIND}$"),
+)
+_HOW = {"nearest": "nearest", "closest": "nearest", "furthest": "furthest", "farthest": "furthest",
+        "leftmost": "leftmost", "rightmost": "rightmost", "on top": "top", "top": "top", "topmost": "top"}
+
+
+def _selector(phrase: str, obs: Obs, plain: Resolve) -> dict[str, Any] | None:
+    colours = {str(o.get("color", "")).lower() for o in (obs.get("objects") or {}).values()}
+    for form in _SELECTOR_FORMS:
+        m = form.match(phrase)
+        if not m:
+            continue
+        if m["color"] is not None and m["color"] not in colours:
+            return None
+        sel: dict[str, Any] = {"select": _HOW[m["how"]], "kind": _KIND_OF[m["kind"]]}
+        if m["color"]:
+            sel["color"] = m["color"]
+        if "to" in m.groupdict() and m["to"] is not None:
+            to = m["to"]
+            if re.fullmatch(_ROBOT, to):
+                sel["to"] = "robot"
+            elif re.fullmatch(r"(?:the )?box", to):
+                sel["to"] = "box"
+            else:
+                if REFERRING_WORDS.search(to):
+                    return None  # one level of reference: "nearest to the leftmost cube" is the model's
+                name = plain(to, obs)
+                if name is None:
+                    return None
+                sel["to"] = name
+        return sel
+    return None
+
+
+def reference(phrase: str, obs: Obs, plain: Resolve) -> str | None:
+    """One object the phrase names: a referring phrase resolved against the start scene (`obs`), else the
+    `plain` resolver's answer (a name, a colour and shape); None when it names no single object, and always
+    when it holds a referring word that it does not say whole."""
+    text = " ".join(phrase.strip().lower().split())
+    sel = _selector(text, obs, plain)
+    if sel is not None:
+        try:
+            found = resolve(sel, obs)
+        except SelectorError:
+            return None
+        return found if isinstance(found, str) else None
+    if REFERRING_WORDS.search(text) or not set(re.findall(r"[a-z0-9_']+", text)) <= _object_words(obs):
+        return None
+    return plain(text, obs)
+
+
+def _object_words(obs: Obs) -> set[str]:
+    """The words a phrase naming one object may hold: articles, nouns of kind, the scene's names and colours."""
+    objects = obs.get("objects") or {}
+    return {"the", "a", "an", "cube", "block", "cylinder", "object", "one", "thing"} | \
+        {n.lower() for n in objects} | {str(o.get("color", "")).lower() for o in objects.values()}
+
+
+_UNIT = r"(?P<unit>mm|cm|m|millimet(?:re|er)s?|centimet(?:re|er)s?|met(?:re|er)s?)"
+_DIST = rf"(?P<n>\d+(?:\.\d+)?)\s*{_UNIT}"
+_DIR_OWN = (rf"(?P<dir>(?:to the |towards the |toward the )?(?:left|right)|(?:closer to|nearer to|towards|toward) "
+            rf"{_ROBOT}|(?:further from|farther from|away from) {_ROBOT}|along (?:the )?[+-]?[xy](?: axis)?|"
+            rf"in the [+-]?[xy] direction)")
+_MOVE = r"(?:move|shift|slide|put|place|set)"
+_PUT = r"(?:put|place|set|move)"
+
+
+def length_m(number: str, unit: str) -> float:
+    """A length a person typed, in metres ('10', 'cm' -> 0.1; 'millimetres' are mm, not metres)."""
+    u = unit.lower()
+    scale = 0.001 if u == "mm" or u.startswith("milli") else 0.01 if u.startswith("c") else 1.0
+    return round(float(number) * scale, 4)
+
+
+def _direction(words: str) -> str:
+    if words.endswith("left"):
+        return "left"
+    if words.endswith("right"):
+        return "right"
+    if re.match(r"(?:closer|nearer|towards|toward)\b", words):
+        return "towards_robot"
+    if re.match(r"(?:further|farther|away)\b", words):
+        return "away_from_robot"
+    m = re.search(r"([+-]?)([xy])", words.split(" ", 1)[1] if " " in words else words)
+    assert m is not None, words
+    return f"{m[1] or '+'}{m[2]}"
+
+
+_FORMS = (
+    ("offset", re.compile(rf"^{_MOVE} (?P<obj>.+?) {_DIST} {_DIR_OWN}$")),
+    ("offset", re.compile(rf"^{_MOVE} (?P<obj>.+?) {_DIR_OWN} by {_DIST}$")),
+    ("offset_ref", re.compile(rf"^{_PUT} (?P<obj>.+?) {_DIST} (?:to the )?(?P<side>left|right) of (?P<ref>.+)$")),
+    ("between", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?:halfway |midway |right |exactly |in )?"
+                           r"between (?P<pair>.+)$")),
+    ("between", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) in the middle (?:between|of) (?P<pair>.+)$")),
+    ("beside", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?:right |just |directly |immediately )?"
+                          r"(?:to the |on the )(?P<side>left|right) of (?P<ref>.+)$")),
+    ("beside", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?:right |just |directly )?(?:next to|beside) "
+                          r"(?P<ref>.+?),? on (?:the|its) (?P<side>left|right)(?: side| hand side)?$")),
+)
+
+
+def _pair(text: str, obs: Obs, plain: Resolve) -> tuple[str, str] | None:
+    """'A and B' split at the one ' and ' where both sides are one object each; None if none or several."""
+    found = set()
+    for m in re.finditer(r" and ", text):
+        a, b = reference(text[:m.start()], obs, plain), reference(text[m.end():], obs, plain)
+        if a is not None and b is not None:
+            found.add((a, b))
+    return found.pop() if len(found) == 1 else None
+
+
+def _one(kind: str, m: re.Match[str], obs: Obs, plain: Resolve) -> dict[str, Any] | None:
+    obj = reference(m["obj"], obs, plain)
+    if obj is None:
+        return None
+    if kind == "offset":
+        return {"check": "offset", "obj": obj, "d": length_m(m["n"], m["unit"]), "direction": _direction(m["dir"]),
+                "tol": DEFAULT_TOL}
+    if kind == "between":
+        pair = _pair(m["pair"], obs, plain)
+        if pair is None or obj in pair or pair[0] == pair[1]:
+            return None
+        return {"check": "between", "obj": obj, "a": pair[0], "b": pair[1], "frac": 0.5, "tol": DEFAULT_TOL}
+    ref = reference(m["ref"], obs, plain)
+    if ref is None or ref == obj:
+        return None
+    if kind == "offset_ref":
+        return {"check": "offset", "obj": obj, "d": length_m(m["n"], m["unit"]), "direction": m["side"],
+                "ref": ref, "tol": DEFAULT_TOL}
+    return {"check": "beside", "obj": obj, "ref": ref, "side": m["side"], "gap": BESIDE_GAP, "tol": DEFAULT_TOL}
+
+
+def relational_checks(text: str, obs: Obs, plain: Resolve) -> list[dict[str, Any]] | None:
+    """The checks of a relational request said whole (`text` normalised: lower case, single spaces, no polite
+    prefix or final stop): the relation, the object resting on the table, everything else staying. None
+    when no form reads all of it, or when two readings disagree (the model's then)."""
+    readings = []
+    for kind, form in _FORMS:
+        m = form.match(text)
+        if m is None:
+            continue
+        check = _one(kind, m, obs, plain)
+        if check is not None and check not in readings:
+            readings.append(check)
+    if len(readings) != 1:
+        return None
+    check = readings[0]
+    checks = [check, {"check": "on_table", "obj": check["obj"], "tol": DEFAULT_TOL}]
+    if any(n != check["obj"] for n in obs.get("objects") or {}):
+        checks.append({"check": "unchanged", "except": [check["obj"]], "tol": DEFAULT_TOL})
+    return checks
