@@ -3,13 +3,14 @@
 Why a module of its own: reading needs only the files (no index, no embedding model, no write lock), so
 `skills list` works while another process holds the embedded index; keeping the read path apart makes it
 plain that nothing here writes (except noting problems in memory) or opens the index, apart from the
-server-mode sync (`_ensure_shared`, `_pull`, in `indexing`) before the cache is first read.
+server-mode sync before the cache is first read (the `remote` it is given: `indexing.LibraryIndex`).
 
 Every read that serves code (`load`, `source`, `list`, `get`) compares it with the sha256 in its sidecar
 (`verified_source`): a truncated or edited file is noted in `problems` and not served. `read_source` and
 `read_sidecar` are the unchecked views doctor uses.
 
-`ReadingMixin` is one part of `rvlab.library.store.SkillLibrary` (which holds the state it uses).
+`SkillReader` is handed what it reads (the directory, the problem log, and in server mode the remote cache
+it syncs); `rvlab.library.store.SkillLibrary` holds one and serves its read methods.
 """
 
 from __future__ import annotations
@@ -17,12 +18,13 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
-import threading
 from pathlib import Path
+from typing import Protocol
 
 from rvlab.filesize import FileTooLarge, read_at_most
 from rvlab.library import dirlayout
 from rvlab.library.errors import LibraryError, LibraryUnreadable, SidecarError, SkillDamaged, SkillNotFound
+from rvlab.library.problems import ProblemLog
 from rvlab.library.records import Provenance, SkillRecord
 from rvlab.library.refs import parse_ref, resolve
 from rvlab.library.skillfile import parse_skill, valid_name
@@ -41,13 +43,34 @@ def read_code_bytes(path: Path) -> bytes:
                            "aside") from None
 
 
-class ReadingMixin:
-    """The read path of SkillLibrary: files in, records and verified code out."""
+class RemoteCache(Protocol):
+    """A library shared through a Qdrant server, of which the directory is a cache (`indexing.LibraryIndex`)."""
 
-    root: Path
-    qdrant_url: str
-    problems: list[str]
-    _lock: threading.RLock
+    def ensure_synced(self) -> None:
+        """Sync the cache with the server once, before the files are first read (best effort)."""
+
+    def pull(self, names: list[str]) -> None:
+        """Take these names' versions from the server now (best effort)."""
+
+
+class SkillReader:
+    """The read path of a library: files in, records and verified code out.
+
+    Given the library's directory and the problem log it notes damage in; `remote` (server mode only) is the
+    cache sync that runs before the files are first read and when a name is missing."""
+
+    def __init__(self, root: Path, problems: ProblemLog, remote: RemoteCache | None = None) -> None:
+        self.root = root
+        self.problems = problems
+        self.remote = remote
+
+    def _ensure_shared(self) -> None:
+        if self.remote is not None:
+            self.remote.ensure_synced()
+
+    def _pull(self, names: list[str]) -> None:
+        if self.remote is not None:
+            self.remote.pull(names)
 
     @property
     def skills_dir(self) -> Path:
@@ -149,9 +172,7 @@ class ReadingMixin:
         return record
 
     def _note(self, problem: str) -> None:
-        with self._lock:
-            if problem not in self.problems:
-                self.problems.append(problem)
+        self.problems.note(problem)
 
     def records(self, name: str) -> list[SkillRecord]:
         """Every readable version of `name`, ascending; unreadable ones are noted in `problems`."""
@@ -168,7 +189,7 @@ class ReadingMixin:
         name, pinned = parse_ref(ref)
         pinned = version if version is not None else pinned
         versions = self.versions(name)
-        if self.qdrant_url and (not versions or (pinned is not None and pinned not in versions)):
+        if self.remote is not None and (not versions or (pinned is not None and pinned not in versions)):
             self._pull([name])  # stored elsewhere since this cache last synced?
             versions = self.versions(name)
         if not versions:

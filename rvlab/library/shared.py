@@ -54,8 +54,8 @@ class HoldingLibrary(Protocol):
     def records(self, name: str) -> list[SkillRecord]: ...
     def verified_source(self, record: SkillRecord) -> str: ...
     def write_lock(self) -> ContextManager[Any]: ...
-    def _write_record(self, record: SkillRecord) -> Any: ...
-    def _note(self, text: str) -> None: ...
+    def write_sidecar(self, record: SkillRecord) -> Any: ...
+    def note(self, text: str) -> None: ...
 
 
 POINT_KIND = "skill_version"
@@ -171,7 +171,7 @@ class SharedLibrary:
             try:
                 version = SharedVersion.from_payload(payload)
             except PointRejected as exc:
-                self.library._note(f"shared library {self.index.config.where}: a point was not taken: {exc}")
+                self.library.note(f"shared library {self.index.config.where}: a point was not taken: {exc}")
                 continue
             out.setdefault(version.name, []).append(version)
         return out
@@ -217,7 +217,7 @@ class SharedLibrary:
             if target is None or target in local:
                 target = max(set(local) | {v.version for v in shared}) + 1
             moved = self._renumber(record, target)
-            lib._note(f"{name}@{version} of this library conflicted with the shared {name}@{version} (other code, "
+            lib.note(f"{name}@{version} of this library conflicted with the shared {name}@{version} (other code, "
                       f"stored first by another library); kept as {name}@{target}")
             self.index.delete_where(name, version, record.sha256)  # its own losing point, if it made one
             del local[version]
@@ -243,7 +243,7 @@ class SharedLibrary:
             self.index.set_payload(version_point_id(mine.name, mine.version, mine.sha256), {"record": mine.to_dict()})
         elif when(theirs) > when(mine):
             mine.last_verified = theirs.last_verified
-            self.library._write_record(mine)
+            self.library.write_sidecar(mine)
 
     def _take(self, held: SharedVersion) -> SkillRecord | None:
         """Write a checked version into the cache, never over an existing file (a damaged cached copy stays
@@ -252,11 +252,11 @@ class SharedLibrary:
         path = dirlayout.code_path(lib.root, held.name, held.version)
         path.parent.mkdir(parents=True, exist_ok=True)
         if not atomic_create_bytes(path, held.source.encode("utf-8")):
-            lib._note(f"{held.name}@{held.version}: not taken from the shared library: {path} exists and is "
+            lib.note(f"{held.name}@{held.version}: not taken from the shared library: {path} exists and is "
                       "not readable as that version; `rvlab skills doctor` repairs it")
             return None
         record = SkillRecord.from_dict(held.record.to_dict())
-        lib._write_record(record)
+        lib.write_sidecar(record)
         return record
 
     def _trash(self, record: SkillRecord) -> None:
@@ -267,7 +267,7 @@ class SharedLibrary:
                      dirlayout.code_path(lib.root, record.name, record.version)):
             if path.exists():
                 dirlayout.move_aside(lib.root, path, dirlayout.TRASH_DIR, batch)
-        lib._note(f"{record.ref} was removed from the shared library by another library; moved to "
+        lib.note(f"{record.ref} was removed from the shared library by another library; moved to "
                   f"{lib.root / dirlayout.TRASH_DIR / batch}")
 
     def _renumber(self, record: SkillRecord, target: int) -> SkillRecord:
@@ -278,7 +278,7 @@ class SharedLibrary:
         if not atomic_create_bytes(dirlayout.code_path(lib.root, record.name, target), data):
             raise LibraryError(f"{record.name}@{target} exists: cannot renumber {record.ref} to it")
         moved = SkillRecord.from_dict(record.to_dict() | {"version": target})
-        lib._write_record(moved)
+        lib.write_sidecar(moved)
         dirlayout.sidecar_path(lib.root, record.name, record.version).unlink(missing_ok=True)
         old_code.unlink(missing_ok=True)
         return moved

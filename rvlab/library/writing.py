@@ -5,9 +5,10 @@ Why a module of its own: every change to a library directory goes through here, 
 (`atomic`), never overwriting: a new version takes the next free number (`atomic_create_bytes` fails if
 another writer took it), a damaged sidecar in the way is moved to `<library>/quarantine/`, and removed
 versions go to `<library>/trash/` (`dirlayout.move_aside`). Writers that change what a name resolves to
-update the index afterwards (`sync_index`, in `indexing`).
+update the index afterwards (`LibraryIndex.sync`, in `indexing`).
 
-`WritingMixin` is one part of `rvlab.library.store.SkillLibrary` (which holds the state it uses).
+`SkillWriter` is handed what it needs (the directory, the reader, the problem log, the library's lock and
+its index); `rvlab.library.store.SkillLibrary` holds one and serves its write methods.
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ from typing import Any, Callable, Iterator
 from rvlab.library import dirlayout
 from rvlab.library.atomic import atomic_create_bytes, atomic_write_text
 from rvlab.library.errors import LibraryError, LibraryUnreadable, SidecarError, SkillNotFound
+from rvlab.library.indexing import LibraryIndex
+from rvlab.library.problems import ProblemLog
+from rvlab.library.reading import SkillReader
 from rvlab.library.records import Provenance, SkillRecord, Verification
 from rvlab.library.refs import parse_ref
 from rvlab.library.skillfile import parse_skill
@@ -36,13 +40,17 @@ def _as_provenance(provenance: Provenance | dict[str, Any] | None) -> Provenance
     return Provenance.from_dict(dict(provenance))
 
 
-class WritingMixin:
-    """The write path of SkillLibrary; see the module docstring."""
+class SkillWriter:
+    """The write path of a library; see the module docstring."""
 
-    root: Path
-    qdrant_url: str
-    _lock: threading.RLock
-    _write_depth: int
+    def __init__(self, root: Path, reader: SkillReader, problems: ProblemLog, lock: threading.RLock,
+                 index: LibraryIndex) -> None:
+        self.root = root
+        self.reader = reader
+        self.problems = problems
+        self.index = index
+        self._lock = lock
+        self._write_depth = 0
 
     @contextlib.contextmanager
     def write_lock(self) -> Iterator[None]:
@@ -69,15 +77,15 @@ class WritingMixin:
                 fcntl.flock(fh, fcntl.LOCK_UN)
                 fh.close()
 
-    def _write_record(self, record: SkillRecord) -> None:
+    def write_sidecar(self, record: SkillRecord) -> None:
         """Write a sidecar; a damaged one in the way is moved to quarantine first, never overwritten."""
         path = dirlayout.sidecar_path(self.root, record.name, record.version)
         if path.exists():
             try:
-                self.read_sidecar(record.name, record.version)
+                self.reader.read_sidecar(record.name, record.version)
             except SidecarError:
                 moved = dirlayout.move_aside(self.root, path, dirlayout.QUARANTINE_DIR, dirlayout.stamp())
-                self._note(f"{path}: damaged; kept as {moved} and rewritten")
+                self.problems.note(f"{path}: damaged; kept as {moved} and rewritten")
         try:
             atomic_write_text(path, json.dumps(record.to_dict(), indent=2, sort_keys=False) + "\n")
         except OSError as exc:
@@ -115,22 +123,22 @@ class WritingMixin:
                                         ended="returned" if verified else None)
         name = parsed.name
         if index:
-            self.index  # opened first: if another process holds it, fail before anything is written
+            self.index.open_index()  # opened first: if another process holds it, fail before anything is written
         with self.write_lock():
-            for existing in self.records(name):
+            for existing in self.reader.records(name):
                 if existing.sha256 == parsed.sha256 and self._code_sha(name, existing.version) == parsed.sha256:
                     if verification is not None:
                         existing.last_verified = verification
-                        self._write_record(existing)
+                        self.write_sidecar(existing)
                         if index:
-                            self.sync_index([name])
+                            self.index.sync([name])
                     return existing
-            directory = self.skills_dir / name
+            directory = self.reader.skills_dir / name
             try:
                 directory.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise LibraryError(f"cannot create {directory}: {exc.strerror or exc}") from None
-            version = max(self.versions(name), default=0) + 1
+            version = max(self.reader.versions(name), default=0) + 1
             data = source.encode("utf-8")
             try:
                 while not atomic_create_bytes(dirlayout.code_path(self.root, name, version), data):
@@ -140,18 +148,18 @@ class WritingMixin:
             record = SkillRecord.from_parsed(parsed, version, prov)
             record.last_verified = verification
             record.uses, record.successes = counts
-            self._write_record(record)
+            self.write_sidecar(record)
         if index:
-            self.sync_index([name])
-            if self.qdrant_url:  # a version that lost its number to another library's is kept as the next
-                record = next((r for r in self.records(name) if r.sha256 == record.sha256), record)
+            self.index.sync([name])
+            if self.index.is_shared:  # a version that lost its number to another library's is kept as the next
+                record = next((r for r in self.reader.records(name) if r.sha256 == record.sha256), record)
         return record
 
     def _code_sha(self, name: str, version: int) -> str:
         from rvlab.library.skillfile import sha256_text
 
         try:
-            return sha256_text(self.read_source(name, version))
+            return sha256_text(self.reader.read_source(name, version))
         except LibraryError:
             return ""
 
@@ -159,9 +167,9 @@ class WritingMixin:
         """Remove all versions of a name, or `name@N`. Files go to `<library>/trash/`, not oblivion."""
         name, pinned = parse_ref(ref)
         if index:
-            self.index  # fail before moving anything if the index cannot be updated
+            self.index.open_index()  # fail before moving anything if the index cannot be updated
         with self.write_lock():
-            versions = self.versions(name)
+            versions = self.reader.versions(name)
             if not versions:
                 raise SkillNotFound(f"no skill named {name!r} in {self.root}")
             if pinned is not None and pinned not in versions:
@@ -172,33 +180,33 @@ class WritingMixin:
             batch = dirlayout.stamp()
             for v in targets:
                 with contextlib.suppress(LibraryError):
-                    removed.append(self.load(name, v))
+                    removed.append(self.reader.load(name, v))
                 for path in (dirlayout.sidecar_path(self.root, name, v), dirlayout.code_path(self.root, name, v)):
                     if path.exists():
                         dirlayout.move_aside(self.root, path, dirlayout.TRASH_DIR, batch)
-            directory = self.skills_dir / name
+            directory = self.reader.skills_dir / name
             with contextlib.suppress(OSError):
                 if not any(directory.iterdir()):
                     directory.rmdir()
-            if self.qdrant_url and index:  # removed from the shared library, not only from this cache
-                self._shared().delete(name, targets, removed)
+            if self.index.is_shared and index:  # removed from the shared library, not only from this cache
+                self.index.shared().delete(name, targets, removed)
         if index:
-            self.sync_index([name])
+            self.index.sync([name])
         return removed
 
     def _update(self, name: str, version: int, change: Callable[[SkillRecord], None]) -> SkillRecord:
         with self.write_lock():
-            if version not in self.versions(name):
+            if version not in self.reader.versions(name):
                 raise SkillNotFound(f"{name} has no version {version}")
-            record = self.load(name, version)
+            record = self.reader.load(name, version)
             change(record)
-            self._write_record(record)
+            self.write_sidecar(record)
         return record
 
     def record_use(self, ref: str, ok: bool, version: int | None = None) -> SkillRecord | None:
         """Count one use (and a success if `ok`) of a version; never raises into the caller's loop."""
         try:
-            record = self.get(ref, version)
+            record = self.reader.get(ref, version)
 
             def bump(r: SkillRecord) -> None:
                 r.uses += 1
@@ -206,17 +214,17 @@ class WritingMixin:
 
             return self._update(record.name, record.version, bump)
         except LibraryError as exc:
-            self._note(f"could not count a use of {ref}: {exc}")
+            self.problems.note(f"could not count a use of {ref}: {exc}")
             return None
 
     def record_verification(self, name: str, version: int, verification: Verification, *,
                             index: bool = True) -> SkillRecord:
         """Store the outcome of a re-run; may change which version a bare name resolves to."""
         if index:
-            self.index
+            self.index.open_index()
         record = self._update(name, version, lambda r: setattr(r, "last_verified", verification))
         if index:
-            self.sync_index([name])
+            self.index.sync([name])
         return record
 
     def write_record(self, record: SkillRecord) -> None:
@@ -224,4 +232,4 @@ class WritingMixin:
         with self.write_lock():
             if not dirlayout.code_path(self.root, record.name, record.version).exists():
                 raise SkillNotFound(f"{record.ref}: no code file")
-            self._write_record(record)
+            self.write_sidecar(record)

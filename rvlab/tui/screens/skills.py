@@ -171,8 +171,7 @@ class SkillsScreen(Screen):
     @work(thread=True, exclusive=True, group="skills-search", exit_on_error=False)
     def search(self, query: str) -> None:
         library = self.library
-        embedder = getattr(library, "_embedder", None)
-        if embedder is None or not getattr(embedder, "loaded", False):
+        if not getattr(library, "vectors_ready", False):  # the model is still loading (or not started)
             self.app.defer(self.say, "loading embedding model… (first search only)", "italic")
         try:
             hits = library.search(query, k=SEARCH_K)
