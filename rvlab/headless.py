@@ -384,7 +384,7 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
             subgoals = decompose(checks, obs).to_dict() if checks else {"subgoals": [], "notes": []}
             results.append({"name": spec.name, "description": spec.description, "scene": key[0], "seed": key[1],
                             "checks_origin": given.checks_origin, "critic_only": given.critic_only,
-                            "valid": given.proposal is not None, "problems": given.problems, "checks": checks,
+                            "valid": given.proposal is not None, "problems": given.problems, "checks": [dict(c) for c in checks],
                             "repairs": list(given.proposal.repairs) if given.proposal is not None else [],
                             "decomposition": subgoals, "readback": given.readback, "selected": given.selected,
                             "tokens": sum(c.response.prompt_tokens + c.response.completion_tokens for c in given.calls),

@@ -24,6 +24,7 @@ from inprocess import run_rvlab
 pytestmark = pytest.mark.long  # seven suite replays and the ladder they start from
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
+PLAN_EVERY_ATTEMPT = {"RVLAB_LOOP__REUSE": "plan"}  # recorded planning every attempt: no direct reuse (loop.reuse)
 SUITES = Path(__file__).resolve().parents[1] / "scenes" / "suites"
 RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES
     ("offladder", "learned"): "suite-learned", ("offladder", "seed"): "suite-seed",
@@ -34,7 +35,7 @@ RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES
 
 def replay(recording: Path, home: Path, *args: str, env: dict[str, str] | None = None) -> dict:
     code, out, err = run_rvlab(["--llm", "replay", "--replay", str(recording), "--model", "qwen2.5-coder:1.5b",
-                                "--json", "--home", str(home), *args], env)
+                                "--json", "--home", str(home), *args], (env or {}) | PLAN_EVERY_ATTEMPT)
     assert code in (0, 1), err[-3000:]
     return json.loads(out)
 
@@ -83,14 +84,19 @@ def skill_names(library: Path) -> set[str]:
 
 def phrase_rule_tasks(task_file: str, scene: str = "tabletop") -> dict[str, str]:
     """The recorded phrasings the phrase rules answer now, name -> description: no LLM is asked for them (a
-    list of objects, e.g. the tower of all four cubes, is a rule's since the model was recorded)."""
-    from rvlab.agents.requests import checks_from_request
-    from rvlab.sim.scene import load_scene
+    list of objects, e.g. the tower of all four cubes, is a rule's since the model was recorded). Prepared as
+    the dry run prepares them, on the layout it starts from (in physics): a rule's goal that validation refuses there (a
+    between whose spot a kept object holds) goes to the model as recorded."""
+    from rvlab.sim.world import World
+    from rvlab.tasks.given import prepare
+    from rvlab.tasks.taskfile import TaskSpec
 
-    spec = load_scene(scene)
-    obs = {"objects": {o.name: {"color": o.color, "shape": o.shape} for o in spec.objects}, "box": spec.box}
+    world = World(scene, seed=None)
+    obs = world.observation()
+    world.close()
     tasks = tomllib.loads(task_file)["tasks"]
-    return {t["name"]: t["description"] for t in tasks if checks_from_request(t["description"], obs) is not None}
+    return {t["name"]: t["description"] for t in tasks
+            if prepare(TaskSpec(name=t["name"], description=t["description"]), obs).checks_origin == "phrase_rules"}
 
 
 def without_exchanges_for(recording: Path, descriptions: list[str], out: Path) -> Path:
