@@ -18,8 +18,9 @@ from typing import Any
 
 import pybullet as pb
 
-from rvlab.sim.fixtures import GAP, WALL, DrawerSpec, LidBoxSpec
+from rvlab.sim.fixtures import GAP, LID_LIP, WALL, DrawerSpec, LidBoxSpec
 
+SELF_COLLISION = pb.URDF_USE_SELF_COLLISION | pb.URDF_USE_SELF_COLLISION_INCLUDE_PARENT
 Part = tuple[tuple[float, float, float], tuple[float, float, float]]  # (size, centre)
 
 
@@ -37,11 +38,14 @@ def _parts_xml(parts: list[Part], rgba: tuple[float, ...]) -> str:
 def _urdf(name: str, base: list[Part], moving: list[Part], mass: float, joint: str, origin: tuple[float, ...],
           axis: tuple[float, float, float], limits: tuple[float, float], rgba: tuple[float, ...]) -> str:
     inertia = mass * 0.002  # a small, well-conditioned inertia; the joint leaves the link one degree of freedom
+    volumes = [a * b * c for (a, b, c), _ in moving]
+    com = [sum(v * centre[i] for v, (_, centre) in zip(volumes, moving)) / sum(volumes) for i in range(3)]
     return (
         f'<?xml version="1.0"?><robot name="{name}">'
         f'<link name="base"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>'
         f"</inertial>{_parts_xml(base, rgba)}</link>"
-        f'<link name="moving"><inertial><mass value="{mass:g}"/><inertia ixx="{inertia:g}" ixy="0" ixz="0" '
+        f'<link name="moving"><inertial><origin xyz="{com[0]:.6f} {com[1]:.6f} {com[2]:.6f}"/>'
+        f'<mass value="{mass:g}"/><inertia ixx="{inertia:g}" ixy="0" ixz="0" '
         f'iyy="{inertia:g}" iyz="0" izz="{inertia:g}"/></inertial>{_parts_xml(moving, rgba)}</link>'
         f'<joint name="{name}" type="{joint}"><parent link="base"/><child link="moving"/>'
         f'<origin xyz="{origin[0]:.6f} {origin[1]:.6f} {origin[2]:.6f}"/>'
@@ -83,9 +87,16 @@ def lid_box_urdf(b: LidBoxSpec, rgba: tuple[float, ...]) -> str:
         ((w, oy, h), (ox / 2 - w / 2, 0, h / 2)), ((w, oy, h), (-(ox / 2 - w / 2), 0, h / 2)),
         ((ox - 2 * w, w, h), (0, oy / 2 - w / 2, h / 2)), ((ox - 2 * w, w, h), (0, -(oy / 2 - w / 2), h / 2)),
     ]
-    lid_len = ox + b.tab_length
-    lid: list[Part] = [((lid_len, oy, w), (-lid_len / 2, 0, w / 2))]
+    lid_len = ox + LID_LIP
+    hx, hy, hz = b.handle_size
+    lid: list[Part] = [((lid_len, oy, w), (-lid_len / 2, 0, w / 2)), ((hx, hy, hz), lid_handle_local(b))]
     return _urdf(f"{b.name}_lid", box, lid, b.lid_mass, "revolute", (ox / 2, 0, h), (0, 1, 0), b.limits, rgba)
+
+
+def lid_handle_local(b: LidBoxSpec) -> tuple[float, float, float]:
+    """The lid's handle centre in the lid's frame (the hinge): `handle_inset` in from the lid's front edge."""
+    lid_len = b.outer_size[0] + LID_LIP
+    return (-(lid_len - b.handle_inset), 0.0, WALL + b.handle_size[2] / 2)
 
 
 @dataclass
@@ -107,8 +118,7 @@ class Fixture:
         """The handle's centre in the moving link's frame (a lid's: the middle of its overhanging lip)."""
         if isinstance(self.spec, DrawerSpec):
             return self.spec.handle_position
-        ox, _ = self.spec.outer_size
-        return (-(ox + self.spec.tab_length / 2), 0.0, WALL / 2)
+        return lid_handle_local(self.spec)
 
 
 class FixtureSet:
@@ -124,8 +134,10 @@ class FixtureSet:
                         else lid_box_urdf(spec, colors[spec.color]))
                 path = Path(tmp) / f"{spec.name}.urdf"
                 path.write_text(text)
+                # the moving part collides with its own base: the walls stop a lid and the back a drawer even
+                # when the arm pushes harder than pybullet's joint limit holds
                 body = pb.loadURDF(str(path), [*spec.position, 0.0], pb.getQuaternionFromEuler([0, 0, spec.yaw]),
-                                   useFixedBase=True, physicsClientId=client)
+                                   useFixedBase=True, flags=SELF_COLLISION, physicsClientId=client)
                 self.items[spec.name] = Fixture(spec, body)
                 self._dynamics(self.items[spec.name])
         self._place_joints()
@@ -163,6 +175,14 @@ class FixtureSet:
         state = pb.getLinkState(f.body, 0, computeForwardKinematics=True, physicsClientId=self.client)
         pos, _ = pb.multiplyTransforms(state[4], state[5], f.handle_local(), [0, 0, 0, 1])
         return list(pos), f.spec.yaw
+
+    def hinge(self, name: str) -> list[float] | None:
+        """A lid's hinge axis point (world; the axis runs along the box's local y), None for a drawer."""
+        f = self.items[name]
+        if isinstance(f.spec, DrawerSpec):
+            return None
+        state = pb.getLinkState(f.body, 0, computeForwardKinematics=True, physicsClientId=self.client)
+        return [round(v, 6) for v in state[4]]
 
     def interior(self, name: str) -> dict[str, Any]:
         """Where a thing put in the fixture lies: the inside's floor centre (world), its size and yaw."""

@@ -22,9 +22,11 @@ __all__ = ["DrawerSpec", "LidBoxSpec", "parse_drawer", "parse_lid_box", "FIXTURE
 
 FIXTURE_TABLES = ("drawers", "lid_boxes")
 """The scene file's arrays of tables for these kinds ([[drawers]], [[lid_boxes]])."""
+MAX_WIDTH_GRASP = 0.07  # m: a handle must fit between the open fingers (0.08 m) with room to spare
 MAX_FIXTURE_SIZE = 0.3  # m: a fixture larger than this does not fit the reachable table area with room to work
 WALL = 0.01  # m: the thickness of a cabinet's and a drawer's panels
 GAP = 0.002  # m: the clearance between a drawer and its cabinet
+LID_LIP = 0.01  # m: how far a lid overhangs its box's front wall
 
 
 class _Fields(Protocol):
@@ -100,7 +102,8 @@ class LidBoxSpec:
     friction: float  # N m
     damping: float
     lid_mass: float
-    tab_length: float  # m: how far the lid's front lip overhangs the front wall (what a finger lifts)
+    handle_size: tuple[float, float, float]  # a fin standing on the lid near its front edge (x along the lid)
+    handle_inset: float  # m: from the lid's front edge to the handle's centre
     color: str
 
     @property
@@ -114,7 +117,7 @@ class LidBoxSpec:
     @property
     def footprint_radius(self) -> float:
         ox, oy = self.outer_size
-        return math.hypot(ox / 2 + self.tab_length, oy / 2)
+        return math.hypot(ox / 2 + LID_LIP, oy / 2)
 
     def footprint_centre(self, position: tuple[float, float] | None = None) -> tuple[float, float]:
         return self.position if position is None else position
@@ -179,8 +182,17 @@ def parse_lid_box(r: _Fields, raw: Any, index: int, colors: tuple[str, ...]) -> 
     if not isinstance(raw, dict):
         raise r.fail(where, "expected a table ([[lid_boxes]])")
     r.only(raw, where, {"name", "position", "yaw", "inner_size", "wall_height", "limits", "friction", "damping",
-                        "lid_mass", "tab_length", "color"})
+                        "lid_mass", "handle_size", "handle_inset", "color"})
     inner = _size(r, raw, "inner_size", where, 2, (0.12, 0.12))
+    handle_size = _size(r, raw, "handle_size", where, 3, (0.05, 0.02, 0.03))
+    inset = r.number(raw, "handle_inset", where, default=0.035, positive=True)
+    lid_length = inner[0] + 2 * WALL + LID_LIP
+    if not handle_size[0] / 2 <= inset <= lid_length - handle_size[0] / 2:
+        raise r.fail(f"{where}.handle_inset", f"{inset:g} puts the handle off the lid; allowed "
+                                              f"{handle_size[0] / 2:g} .. {lid_length - handle_size[0] / 2:g} m")
+    if handle_size[1] > MAX_WIDTH_GRASP:
+        raise r.fail(f"{where}.handle_size", f"a handle {handle_size[1]:g} m wide cannot be grasped (the fingers "
+                                             f"open {MAX_WIDTH_GRASP:g} m)")
     return LidBoxSpec(
         name=_name(r, raw, where), position=r.vector(raw, "position", where, 2),  # type: ignore[arg-type]
         yaw=r.number(raw, "yaw", where, default=0.0), inner_size=inner,  # type: ignore[arg-type]
@@ -189,6 +201,6 @@ def parse_lid_box(r: _Fields, raw: Any, index: int, colors: tuple[str, ...]) -> 
         friction=r.number(raw, "friction", where, default=0.02, positive=True),
         damping=r.number(raw, "damping", where, default=0.05, positive=True),
         lid_mass=r.number(raw, "lid_mass", where, default=0.1, positive=True),
-        tab_length=r.number(raw, "tab_length", where, default=0.03, positive=True),
+        handle_size=handle_size, handle_inset=inset,  # type: ignore[arg-type]
         color=r.string(raw, "color", where, default="brown", choices=colors),
     )

@@ -15,7 +15,7 @@ import pybullet as pb
 
 from rvlab.sim.kinematics import (ARM_JOINTS, EE_LINK, FINGER_JOINTS, Q_LOWER, Q_UPPER, QD_MAX, READY_Q,
                                   PandaKinematics, down_orientation)
-from rvlab.sim.motion import MotionLimits, Unreachable, check_reach, plan_line, yaw_of
+from rvlab.sim.motion import CART_V, MotionLimits, Unreachable, check_reach, plan_line, yaw_of
 
 ARM_FORCES = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
 FINGER_SPEED = 0.08  # m/s per finger (the real hand: about 0.05-0.1 m/s)
@@ -195,15 +195,18 @@ class Panda:
                 total += c[9]
         return total
 
-    def move_linear(self, target: np.ndarray, yaw: float | None, max_force: float, timeout_s: float
-                    ) -> LinearOutcome:
-        """A straight line to `target` that stops where it is when the contact force passes `max_force` or the
-        arm is held back; what the fingers held at the start (a handle) does not count as contact."""
+    def move_linear(self, target: np.ndarray, yaw: float | None, max_force: float, timeout_s: float,
+                    max_speed: float) -> LinearOutcome:
+        """A straight line to `target` at no more than `max_speed` m/s that stops where it is when the contact
+        force passes `max_force` or the arm is held back; what the fingers held at the start (a handle) does
+        not count as contact. Slow, because a push at the free motion's speed strikes with an impulse of tens
+        of newtons before anything slides."""
         check_reach(target, self.base)
         q0 = np.array(self.control.arm_q)
         start, rot = self.kin.forward(q0)
         yaw_start = yaw_of(rot)
-        path = plan_line(self.kin, q0, start, target, yaw_start, yaw_start if yaw is None else yaw, self.limits,
+        limits = self.limits.slowed(min(1.0, max_speed / (CART_V * self.limits.speed)))
+        path = plan_line(self.kin, q0, start, target, yaw_start, yaw_start if yaw is None else yaw, limits,
                          self.dt)
         held = self.held_body()
         elapsed, peak, touched = 0.0, 0.0, False

@@ -138,17 +138,18 @@ class RobotAPI:
         self._remaining_s()
         return outcome.ok
 
-    def move_ee_linear(self, target_xyz: Any, max_force: Any = 30.0, yaw: Any = None, timeout_s: Any = 10.0
-                       ) -> dict[str, Any]:
-        """Move the grasp point in a straight line (gripper down) for pushing and pulling: it stops where it is
-        when the contact force on the arm passes `max_force` newtons or the arm is held back. What the fingers
-        hold at the start (a handle) is not counted as contact."""
+    def move_ee_linear(self, target_xyz: Any, max_force: Any = 30.0, yaw: Any = None, speed: Any = 0.1,
+                       timeout_s: Any = 10.0) -> dict[str, Any]:
+        """Move the grasp point in a straight line (gripper down) at up to `speed` m/s, for pushing and pulling:
+        it stops where it is when the contact force on the arm passes `max_force` newtons or the arm is held
+        back. What the fingers hold at the start (a handle) is not counted as contact."""
         target = _xyz(target_xyz, "move_ee_linear target_xyz")
         force = _number(max_force, "move_ee_linear max_force (newtons)", 1.0, 200.0)
+        max_speed = _number(speed, "move_ee_linear speed (m/s)", 0.01, 0.5)
         yaw_value = None if yaw is None else _number(yaw, "move_ee_linear yaw (radians)", -2 * math.pi, 2 * math.pi)
         timeout = min(_number(timeout_s, "move_ee_linear timeout_s", 0.01, 60.0), self._remaining_s())
         try:
-            out = self.world.panda.move_linear(target, yaw_value, force, timeout)
+            out = self.world.panda.move_linear(target, yaw_value, force, timeout, max_speed)
         except Unreachable as exc:
             self._log(f"move_ee_linear({_fmt(target)}) failed: unreachable: {exc}")
             return {"reached": False, "stopped": "unreachable", "contact": False, "peak_force_n": 0.0,
@@ -216,12 +217,20 @@ class RobotAPI:
         return list(self.world.fixtures.items) if self.world.fixtures is not None else []
 
     def get_handle_pose(self, name: Any) -> dict[str, Any]:
-        """Where to grasp or lift: a drawer's handle centre (pull along `pull_direction`), a lid's front lip."""
+        """Where to grasp: a drawer's handle centre (pull along `pull_direction`), or a lid's handle (it turns
+        about `hinge`, a point on the axis, which runs across the box; the lid opens towards `pull_direction`
+        turned up)."""
         fixtures = self.world.fixtures
         assert fixtures is not None
-        pos, yaw = fixtures.handle_pose(self._fixture(name))
+        key = self._fixture(name)
+        pos, yaw = fixtures.handle_pose(key)
         outward = [round(-math.cos(yaw), 6), round(-math.sin(yaw), 6), 0.0]
-        return {"position": [round(v, 6) for v in pos], "yaw": round(yaw, 5), "pull_direction": outward}
+        out: dict[str, Any] = {"position": [round(v, 6) for v in pos], "yaw": round(yaw, 5),
+                               "pull_direction": outward}
+        hinge = fixtures.hinge(key)
+        if hinge is not None:
+            out["hinge"] = hinge
+        return out
 
     def get_joint_state(self, name: Any) -> dict[str, Any]:
         """A drawer's travel (m) or a lid's angle (rad), its limits and how far open it is (0 closed .. 1)."""
