@@ -252,9 +252,18 @@ async def test_a_sandbox_limit_is_a_notification_with_the_fix(tmp_path):
         await pilot.press("e")
         lab.code.editor.move_cursor((0, 0))
         await pilot.press(*"import os", "enter")
+        logged, seen, handle = len(lab.log_view.lines_text), [], lab.handle_event
+        lab.handle_event = lambda event: (seen.append(event), handle(event))
         await pilot.press("ctrl+r")
         await wait_for(pilot, lambda: lab.refused_edit is not None and lab.stage == "code", 60,
                        what="the refused edit back in the editor")
+        lab.handle_event = handle
+        # the refusal is logged once: a warning per problem of its CodeReady and the lab's line saying where
+        # the edit failed, while the loop's warning notice that says the same is not logged a second time
+        problems = [e.problems for e in seen if e.kind == "code_ready"][-1]
+        assert problems and any(e.kind == "notice" and e.level == "warning" for e in seen)
+        warnings = [line for line in lab.log_view.lines_text[logged:] if line.startswith("⚠ ")]
+        assert len(warnings) == len(problems) + 1
         assert lab.attempt == 2 and lab.code.code.startswith("import os\n")
         assert lab.code.editor.selection.start == (0, 0) and app.focused is lab.code.editor  # at line 1
         assert "line 1" in str(lab.code.query_one("#problems").render())

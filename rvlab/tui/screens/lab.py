@@ -66,6 +66,7 @@ class LabScreen(LabEvents, LabActions, Screen):
         self.generated_code = ""  # the planner's code of the attempt under review (what "drop edit" restores)
         self.sent_edit: str | None = None  # the person's edit, sent to the loop and not yet validated
         self.refused_edit: str | None = None  # the edit the loop's validation refused, back with the person
+        self.refusal_at: tuple[int, int] | None = None  # (task, attempt) whose edit the loop just refused
         self.note = ""  # background work the person should know about ("loading embedding model…")
 
     def compose(self) -> ComposeResult:

@@ -48,6 +48,7 @@ class LabEvents:
         code, problems = request.payload.get("code", ""), list(request.payload.get("problems") or [])
         refused = self.sent_edit is not None and code == self.sent_edit and bool(problems)
         self.sent_edit = None
+        self.refusal_at = None  # the refusal's notice (posted before this request) has been handled
         if not refused:
             self.generated_code, self.refused_edit = code, None
             if code != self.code.code:
@@ -126,6 +127,9 @@ class LabEvents:
             self._next_attempt(event.attempt)
             if self.sent_edit is not None and event.code == self.sent_edit:
                 self.code.set_problems(event.problems)  # the person's edit, validated: keep the editor as it is
+                # refused: the loop's warning notice that follows is said by `_code_request`'s line, with the
+                # problem's line and the keys that go on, so it is not logged a second time
+                self.refusal_at = (event.task_id, event.attempt) if event.problems else None
             else:
                 self.code.set_code(event.code, event.attempt, event.problems)
             for p in event.problems:
@@ -168,7 +172,10 @@ class LabEvents:
             keys = ("success_rate", "first_attempt_rate", "tokens_total", "llm_calls", "exec_wall_s", "wall_s")
             log.info("run finished: " + ", ".join(f"{k.replace('_', ' ')} {s[k]}" for k in keys if k in s))
         elif isinstance(event, Notice):
-            {"error": log.error, "warning": log.warning}.get(event.level, log.info)(event.text)
+            if event.level == "warning" and self.refusal_at == (event.task_id, event.attempt):
+                self.refusal_at = None  # the refusal's notice: `_code_request` logs the refusal once
+            else:
+                {"error": log.error, "warning": log.warning}.get(event.level, log.info)(event.text)
         self._show_state()
         self.refresh_bindings()
 
