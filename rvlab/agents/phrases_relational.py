@@ -67,9 +67,7 @@ def _selector(phrase: str, obs: Obs, plain: Resolve) -> dict[str, Any] | None:
             elif re.fullmatch(r"(?:the )?box", to):
                 sel["to"] = "box"
             else:
-                if REFERRING_WORDS.search(to):
-                    return None  # one level of reference: "nearest to the leftmost cube" is the model's
-                name = plain(to, obs)
+                name = _plain(to, obs, plain)  # one level: "nearest to the leftmost cube" is the model's
                 if name is None:
                     return None
                 sel["to"] = name
@@ -89,7 +87,12 @@ def reference(phrase: str, obs: Obs, plain: Resolve) -> str | None:
         except SelectorError:
             return None
         return found if isinstance(found, str) else None
-    if REFERRING_WORDS.search(text) or not set(re.findall(r"[a-z0-9_']+", text)) <= _object_words(obs):
+    return _plain(text, obs, plain)
+
+
+def _plain(text: str, obs: Obs, plain: Resolve) -> str | None:
+    """One object said by its own words only (a name, a colour, a kind, articles); anything more is no object."""
+    if REFERRING_WORDS.search(text) or not set(re.findall(r"[^ ]+", text)) <= _object_words(obs):
         return None
     return plain(text, obs)
 
