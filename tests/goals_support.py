@@ -1,8 +1,9 @@
-"""Helpers for the goal model's tests (no tests here): an independent brute-force search for a placement of
-one object that meets every check of a goal.
+"""Helpers for the goal model's tests (no tests here): the recorded goals (every task of the held-out suites,
+every rung of the ladder on seeded layouts of each scene), and an independent brute-force search for a
+placement of one object that meets every check of a goal.
 
-Independent of the solver on purpose: it shares only the predicates' own evaluation (what a check means), not
-the solver's candidates, relaxation or margins.
+The brute force is independent of the solver on purpose: it shares only the predicates' own evaluation (what a
+check means), not the solver's candidates, relaxation or margins.
 """
 
 from __future__ import annotations
@@ -10,10 +11,43 @@ from __future__ import annotations
 import copy
 from typing import Any, Iterable, Mapping, Sequence
 
+from pathlib import Path
+
 from rvlab.goals.geometry import half_extents_xy
 from rvlab.goals.plausible import overlapping
 from rvlab.goals.predicates import REGISTRY, normalize
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
+
+REPO = Path(__file__).resolve().parents[1]
+SCENES = ("tabletop", "six_cubes", "cubes_and_cylinders")
+
+
+def suite_tasks() -> list[tuple[str, Any]]:
+    """(suite name, task) for every task of the held-out suites (read-only: nothing may be tuned to them)."""
+    from rvlab.tasks.taskfile import load_task_file
+    return [(path.stem, task) for path in sorted((REPO / "scenes" / "suites").glob("*.toml"))
+            for task in load_task_file(path).tasks]
+
+
+def suite_goal(task: Any) -> tuple[list[Any], dict[str, Any]]:
+    """A suite task's checks as a run prepares them, and the layout it starts from."""
+    from rvlab.goals.observe import seeded_observation
+    from rvlab.tasks import given
+    obs = seeded_observation(task.scene or "tabletop", task.seed)
+    return list(given.prepare(task, obs, source="suite").proposal.checks), obs
+
+
+def ladder_goals(scene: str, seed: int | None) -> tuple[list[list[Any]], dict[str, Any]]:
+    """The checks of every ladder rung that builds on this layout, and the layout."""
+    from rvlab.agents.ladder import LADDER
+    from rvlab.goals.observe import seeded_observation
+    obs = seeded_observation(scene, seed)
+    goals = []
+    for name, build in LADDER:
+        proposal = build(obs, None, name)
+        if proposal is not None:
+            goals.append(list(proposal["checks"] if isinstance(proposal, dict) else proposal.checks))
+    return goals, obs
 
 
 def normalised(checks: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:

@@ -58,11 +58,18 @@ def test_a_tower_on_an_object_where_it_stands_builds_on_it_and_leaves_it_put():
     assert d.notes == []
 
 
-def test_a_column_bottom_that_is_not_on_the_table_has_no_spot_to_stay_at():
+def meets(checks, obs, d) -> bool:
+    """Do the checks pass with every sub-goal's object at its target (the predicted final state)?"""
+    return all(r.passed for r in ck.evaluate_all(checks, obs, moved(obs, **{s.obj: s.target for s in d.subgoals})))
+
+
+def test_a_column_bottom_that_is_not_on_the_table_is_set_on_the_table_first():
     raised = {**OBS, "objects": {**OBS["objects"], "cube_blue": {**OBS["objects"]["cube_blue"],
                                                                   "position": [0.45, 0.0, 0.075]}}}
-    d = decompose(norm([{"check": "stack", "objs": ["cube_blue", "cube_green"]}]), raised, solver_fallback=False)
-    assert any("no target for cube_blue" in n for n in d.notes)  # the rules alone (the solver: tests/test_goals_*)
+    checks = norm([{"check": "stack", "objs": ["cube_blue", "cube_green"]}])
+    d = decompose(checks, raised)
+    assert [(s.obj, s.action) for s in d.subgoals] == [("cube_blue", "place"), ("cube_green", "stack_on")]
+    assert d.subgoals[0].target[2] == 0.025 and meets(checks, raised, d) and d.notes == []
 
 
 def test_a_spot_fixed_by_distance_side_and_line_from_a_neighbour_continues_a_row():
@@ -74,13 +81,13 @@ def test_a_spot_fixed_by_distance_side_and_line_from_a_neighbour_continues_a_row
     assert d.notes == []  # the row is implied by the targets
 
 
-def test_a_distance_without_a_side_or_a_line_is_left_to_the_skill():
+def test_a_distance_without_a_side_or_without_a_line_still_gets_a_sub_goal_that_meets_it():
     spacing = {"check": "spacing", "objs": ["cube_blue", "cube_red"], "d": 0.12, "axis": "y"}
     for extra in ([{"check": "aligned", "objs": ["cube_blue", "cube_red"], "axis": "y"}],
                   [{"check": "order", "objs": ["cube_red", "cube_blue"], "axis": "y"}]):
-        d = decompose(norm([spacing, *extra, {"check": "unchanged", "except": ["cube_red"]}]), OBS,
-                      solver_fallback=False)
-        assert d.subgoals == []  # the rules alone; the goal solver gives these sub-goals (tests/test_goals_decompose)
+        checks = norm([spacing, *extra, {"check": "unchanged", "except": ["cube_red"]}])
+        d = decompose(checks, OBS)
+        assert [s.obj for s in d.subgoals] == ["cube_red"] and meets(checks, OBS, d) and d.notes == []
 
 
 def test_a_swap_moves_one_object_out_of_the_way_first():
@@ -102,13 +109,25 @@ def test_a_pyramid_top_rests_across_both_bases():
 
 
 def test_goals_without_a_sub_goal_are_named_and_rows_with_targets_are_not():
-    lifted = decompose(norm([{"check": "lifted", "obj": "cube_red", "dz": 0.1}]), OBS, solver_fallback=False)
-    assert lifted.subgoals == [] and "lifted(obj=cube_red" in lifted.notes[0]  # the rules alone
+    lifted = decompose(norm([{"check": "lifted", "obj": "cube_red", "dz": 0.1},
+                             {"check": "unchanged", "except": ["cube_red"]}]), OBS)
+    assert lifted.subgoals == [] and len(lifted.notes) == 1  # nothing may carry it that high: it must be held
+    assert lifted.notes[0].startswith("lifted(obj=cube_red") and "held up" in lifted.notes[0]
     row = decompose(norm([{"check": "near_xy", "obj": "cube_red", "xy": [0.35, 0.1]},
                           {"check": "near_xy", "obj": "cube_green", "xy": [0.43, 0.1]},
                           {"check": "aligned", "objs": ["cube_red", "cube_green"], "axis": "x"}]), OBS)
     assert len(row.subgoals) == 2 and row.notes == []
     assert decompose([], OBS).prompt_text() == ""
+
+
+def test_an_impossible_goal_gets_no_sub_goal_and_a_note_naming_the_conflict():
+    for clash in ([{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.1]},
+                   {"check": "near_xy", "obj": "cube_green", "xy": [0.5, 0.1]},
+                   {"check": "on_table", "obj": "cube_red"}, {"check": "on_table", "obj": "cube_green"}],
+                  [{"check": "on_table", "obj": "cube_red"}, {"check": "height_of", "obj": "cube_red", "z": 0.2}]):
+        d = decompose(norm(clash), OBS)
+        assert d.subgoals == [] and len(d.notes) == 1 and d.prompt_text() == ""
+        assert all(c["check"] + "(" in d.notes[0] for c in clash)  # every check in conflict is named
 
 
 def assert_clear_of(target, name):
@@ -168,10 +187,10 @@ def test_higher_than_an_object_that_stays_rests_on_it():
     assert higher.subgoals == []  # resting on it would not clear the gap: the skill's to choose
 
 
-def test_an_order_between_two_objects_that_may_both_move_is_left_to_the_skill():
-    d = decompose(norm([{"check": "order", "objs": ["cube_blue", "cube_red"], "axis": "y", "min_gap": 0.1}]), OBS,
-                  solver_fallback=False)
-    assert d.subgoals == []  # the rules alone; the goal solver gives these sub-goals (tests/test_goals_decompose)
+def test_an_order_between_two_objects_that_may_both_move_moves_the_fewest():
+    checks = norm([{"check": "order", "objs": ["cube_blue", "cube_red"], "axis": "y", "min_gap": 0.1}])
+    d = decompose(checks, OBS)
+    assert len(d.subgoals) == 1 and meets(checks, OBS, d) and d.notes == []
 
 
 def learned(name, params, task_checks):

@@ -6,22 +6,15 @@ a failure found here is reproduced by the generator first (tests/test_goals_solv
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
+from goals_support import SCENES, ladder_goals, suite_goal, suite_tasks
 
-from rvlab.agents.ladder import LADDER
-from rvlab.goals.observe import seeded_observation
 from rvlab.goals.plausible import collisions, unsupported
 from rvlab.goals.predicates import evaluate
 from rvlab.goals.solver import solve
-from rvlab.tasks import given
-from rvlab.tasks.taskfile import load_task_file
 
-REPO = Path(__file__).resolve().parents[1]
-SUITES = [(path.stem, task) for path in sorted((REPO / "scenes" / "suites").glob("*.toml"))
-          for task in load_task_file(path).tasks]
-LAYOUTS = [(scene, seed) for scene in ("tabletop", "six_cubes", "cubes_and_cylinders") for seed in (None, 1, 2)]
+SUITES = suite_tasks()
+LAYOUTS = [(scene, seed) for scene in SCENES for seed in (None, 1, 2)]
 
 
 def _judge(checks, obs) -> None:
@@ -36,17 +29,12 @@ def _judge(checks, obs) -> None:
 
 @pytest.mark.parametrize("suite,task", SUITES, ids=[f"{s}:{t.name}" for s, t in SUITES])
 def test_every_suite_task_is_solved_or_a_lift_left_to_the_skill(suite, task):
-    obs = seeded_observation(task.scene or "tabletop", task.seed)
-    _judge(given.prepare(task, obs, source="suite").proposal.checks, obs)
+    _judge(*suite_goal(task))
 
 
 @pytest.mark.parametrize("scene,seed", LAYOUTS)
 def test_every_ladder_rung_is_solved(scene, seed):
-    obs = seeded_observation(scene, seed)
-    built = 0
-    for name, build in LADDER:
-        proposal = build(obs, None, name)
-        if proposal is not None:
-            _judge(proposal["checks"] if isinstance(proposal, dict) else proposal.checks, obs)
-            built += 1
-    assert built >= 7
+    goals, obs = ladder_goals(scene, seed)
+    for checks in goals:
+        _judge(checks, obs)
+    assert len(goals) >= 7

@@ -1,29 +1,29 @@
-"""Decompose a task into sub-goals that one pick-and-place each achieves, computed from its checks.
+"""Decompose a task into sub-goals that one pick-and-place each achieves: the goal solver's moves, worded.
 
 Why: a small model fails a composite task on geometry it has to work out itself (both cubes set at the box
 centre, so the second lands on the first; a tower whose upper cubes go on the table; a swap that drops a cube
-onto the other). The checks already say where every moved object must end up, so the geometry is computed
-here, for any task in the check vocabulary, and the planner composes the pieces (Code as Policies' "write each
-undefined piece as its own step"): one sub-goal per moved object, in an order in which each target is free and
-each support is already in place, each with the centre it must reach and the skill call that achieves it.
+onto the other). The checks already say where every moved object must end up, so the geometry is computed by
+one solver over the predicates' declared constraints (`rvlab.goals.solver.solve`; no rule here knows a
+predicate or a combination of them), and the planner composes the pieces (Code as Policies' "write each
+undefined piece as its own step"): one sub-goal per move, in the solver's order (supports first, a parking
+move when targets block), each with the centre it must reach and the skill call that achieves it. What the
+solver cannot place is said in `notes`: a goal it proves impossible (the checks in conflict, no sub-goal), or
+checks it leaves to the skill, each with why (a lift must be held up; a check that puts no constraint on where
+objects end is no pick-and-place).
+
 Where a learned skill covers a sub-goal (it was verified on a task of the same kind), the call uses it, re-
 targeted by matching its defaults against the task it was learned on; otherwise the seed skill
-`pick_and_place_cube`. Goals the sub-goals cannot express (lifted, height_of, order without targets) are named
-in `notes`, so the planner knows what is left to it.
-
-When a learned skill was verified on a task that moved several objects, one after another, each to its own
-target (its keyword parameters are a list of object names and a list of targets, and their defaults are that
-task's objects and targets), it can do every sub-goal of a new task of the same kind in one call: `whole_call`.
-That is how the library compounds: a square is a line skill called with four targets, not a new loop. The
-section ends with the run() keyword parameters that carry this task's values (copy-ready literals), because a
-small model copies the defaults of whatever skill it sees first, and those belong to another task.
+`pick_and_place_cube`. When a learned skill was verified on a task that moved several objects, one after
+another, each to its own target, it can do every sub-goal of a new task of the same kind in one call
+(`whole_call`): a square is a line skill called with four targets, not a new loop. The section ends with the
+run() keyword parameters that carry this task's values (copy-ready literals), because a small model copies
+the defaults of whatever skill it sees first, and those belong to another task.
 
 API: `decompose(checks, observation, skills=()) -> Decomposition` (plain data; `to_dict`, `prompt_text`,
 `status(check_results)`: which sub-goals the attempt reached, judged by the checks of each).
 
-Cut by job: `subgoals` (SubGoal, Decomposition and its prompt text), `subgoal_targets` (where each object must
-end up), `subgoal_order` (the order of the moves, parking), `skill_cover` (the learned skill that covers a step,
-or all of them); this module puts them together and words each step.
+Cut by job: `subgoals` (SubGoal, Decomposition and its prompt text, the figures' format), `skill_cover` (the
+learned skill that covers a step, or all of them); this module asks the solver and words each step.
 """
 
 from __future__ import annotations
@@ -33,73 +33,65 @@ from typing import Any, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.skill_cover import cover, cover_all
-from rvlab.agents.subgoal_order import _order
-from rvlab.agents.subgoal_targets import (_chosen_order_targets, _chosen_row_targets, _offset_targets, _resolve,
-                                          _targets)
-from rvlab.agents.subgoals import Decomposition, Obs, SEED_PLACE, SubGoal, _fmt, _r
-from rvlab.goals.geometry import unchanged_objs
-from rvlab.goals.solver import solve
+from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, SubGoal, fmt, rounded
+from rvlab.goals.constraints import AtHeight, Constraint, Raised
+from rvlab.goals.solver import Goal, Solution, solve
+
+ACTIONS = {"place": "place", "stack_on": "stack_on", "in_box": "in_box", "park": "out_of_the_way"}
+"""The solver's move kinds as the sub-goals' actions (a parking move is set 'out of the way')."""
 
 
 def _seed_call(obj: str, target: Sequence[float]) -> str:
-    return (f'skills.call("{SEED_PLACE}", cube_name="{obj}", target_xy={_fmt(target[:2])}, '
-            f"target_z={_r(target[2]):g})")
+    return (f'skills.call("{SEED_PLACE}", cube_name="{obj}", target_xy={fmt(target[:2])}, '
+            f"target_z={rounded(target[2]):g})")
 
 
 def _text(obj: str, action: str, target: Sequence[float], bases: Sequence[str]) -> str:
-    where = _fmt(target)
+    where = fmt(target)
     if action == "stack_on":
         return f"{obj}: onto {' and '.join(bases)}, centre {where}"
     if action == "in_box":
         return f"{obj}: into the box at its own spot, centre {where}"
     if action == "out_of_the_way":
         return f"{obj}: out of the way first, to the free spot {where} (its target is taken)"
-    return f"{obj}: on the table at {_fmt(target[:2])}, centre {where}"
+    return f"{obj}: on the table at {fmt(target[:2])}, centre {where}"
 
 
-def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Iterable[Any] = (),
-              solver_fallback: bool = True) -> Decomposition:
-    """Sub-goals for a task's (normalised) checks in this scene; empty when the checks fix no target and the goal
-    solver finds none either. `solver_fallback=False`: the rules alone, as before the solver (the recorded
-    sessions' prompts were made with them; tests/test_goals_decompose.py shows the two agree on every recorded
-    task)."""
+def _why_left(constraints: Sequence[Constraint]) -> str:
+    """Why the solver could not make a check a sub-goal, from what the check constrains (not which check it is)."""
+    if not constraints:
+        return "it puts no constraint on where objects end, so it is no pick-and-place"
+    if any(isinstance(c, (Raised, AtHeight)) for c in constraints):
+        return "nothing the object can rest on holds it at that height, so it must be held up"
+    return "no reachable placement meets it together with the other checks"
+
+
+def _notes(solution: Solution, goal: Goal) -> list[str]:
+    """What is left to the skill, said honestly: the conflict of an impossible goal, or each check the solver
+    left (or that constrains nothing) with why."""
+    if solution.status in ("unsatisfiable", "invalid"):
+        return list(solution.notes)
+    left = list(solution.left) if solution.status == "left_to_skill" else []
+    left += [k for k, pred in enumerate(goal.preds) if pred.goal and k not in left
+             and not any(c.source == k for c in goal.constraints)]
+    return [f"{goal.describe(k)} is not a sub-goal ({_why_left([c for c in goal.constraints if c.source == k])}): "
+            "make sure the skill achieves it" for k in sorted(left)]
+
+
+def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Iterable[Any] = ()) -> Decomposition:
+    """Sub-goals for a task's (normalised) checks in this scene: the solver's moves; none (with the reason in
+    `notes`) when it proves the goal impossible or leaves it to the skill."""
     objects = observation.get("objects") or {}
     valid = [c for c in checks if str(c.get("check")) in ck.PREDICATES]
     if not valid or any(o not in objects for o in ck.moved_objects(valid)):
         return Decomposition()
-    want, uncovered = _targets(valid, observation)
-    kept = {o for c in valid if c.get("check") == "unchanged" for o in unchanged_objs(c, observation)}
-    _chosen_row_targets(valid, want, observation, kept)
-    _offset_targets(valid, want, observation, kept)
-    _chosen_order_targets(valid, want, observation, kept)
-    final, action, notes = _resolve(want, observation)
-    moved = set(ck.moving_objects(valid))
-    for c in uncovered:  # a row or an order is implied when every object in it has a target or stays put
-        objs = c.get("objs") or [c.get("obj")]
-        if not (c.get("check") in ("aligned", "spacing", "order") and
-                all(o in final or (o not in want and o not in moved) for o in objs)):
-            notes.insert(0, f"{c['check']}({', '.join(f'{k}={v}' for k, v in c.items() if k != 'check')}) is not a "
-                         "sub-goal: make sure the skill achieves it")
-    if not final:
-        solved = _solved_steps(valid, observation) if solver_fallback else None
-        if solved is None:
-            return Decomposition(notes=notes)
-        return _subgoals(*solved, valid, observation, skills, [])  # the solver's sub-goals achieve what was noted
-    steps, order_notes = _order(final, action, want, observation)
-    notes += order_notes
-    bases_of = {o: list(w.get("on") or []) for o, w in want.items()}
-    return _subgoals(steps, bases_of, valid, observation, skills, notes)
-
-
-def _solved_steps(valid: Sequence[Mapping[str, Any]], observation: Obs
-                  ) -> tuple[list[tuple[str, list[float], str]], dict[str, list[str]]] | None:
-    """The goal solver's moves (rvlab.goals.solver) as steps, for goals the rules above give no sub-goal at all;
-    None when it has none either (impossible, or left to the skill)."""
     solution = solve(valid, observation)
+    notes = _notes(solution, Goal.parse(valid, observation))
     if solution.status != "solved" or not solution.moves:
-        return None
-    steps = [(m.obj, list(m.target), {"park": "out_of_the_way"}.get(m.kind, m.kind)) for m in solution.moves]
-    return steps, {m.obj: list(m.supports) for m in solution.moves if m.kind == "stack_on"}
+        return Decomposition(notes=notes)
+    steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in solution.moves]
+    bases_of = {m.obj: list(m.supports) for m in solution.moves if m.kind == "stack_on"}
+    return _subgoals(steps, bases_of, valid, observation, skills, notes)
 
 
 def _subgoals(steps: Sequence[tuple[str, Sequence[float], str]], bases_of: Mapping[str, list[str]],

@@ -10,8 +10,7 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.prompts import SkillInfo
-from rvlab.agents.subgoals import Obs, _r
-from rvlab.goals.geometry import on_table
+from rvlab.agents.subgoals import Obs, rounded
 from rvlab.goals.table import object_height
 
 
@@ -71,7 +70,7 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
                 return None
             args[name] = support
         elif learned_xy is not None and _close(default, learned_xy):
-            args[name] = [_r(target[0]), _r(target[1])] + ([_r(target[2])] if len(default) > 2 else [])
+            args[name] = [rounded(target[0]), rounded(target[1])] + ([rounded(target[2])] if len(default) > 2 else [])
             targeted = True
     if obj not in args.values():
         return None
@@ -145,7 +144,7 @@ def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill
         if dims == {2} and not on_table:
             return None
         flat = dims == {2} or (dims == {2, 3} and on_table)
-        out.append([_r(target[0]), _r(target[1])] + ([] if flat else [_r(target[2])]))
+        out.append([rounded(target[0]), rounded(target[1])] + ([] if flat else [rounded(target[2])]))
     name = SkillInfo.from_any(skill).name
     return (f'skills.call("{name}", {names_kw}={json.dumps([s[0] for s in steps])}, '
             f"{targets_kw}={json.dumps(out)})")

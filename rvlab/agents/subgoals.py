@@ -74,7 +74,7 @@ class Decomposition:
                 return ", ".join(f"{k}={json.dumps(v)}" for k, v in relative.items())
             return _call_args(self._single_call())
         names = ", ".join(json.dumps(s.obj) for s in self.subgoals)
-        targets = ", ".join(_fmt(s.target) for s in self.subgoals)
+        targets = ", ".join(fmt(s.target) for s in self.subgoals)
         return f"{SEQUENCE_KEYWORDS[0]}=[{names}], {SEQUENCE_KEYWORDS[1]}=[{targets}]"
 
     def parameter_names(self) -> list[str]:
@@ -149,9 +149,11 @@ def _call_args(call: str) -> str:
         return ""
 
 
-def _r(v: float) -> float:
+def rounded(v: float) -> float:
+    """A figure as the sub-goals show it: to 0.1 mm, never -0.0 (the prompts' one format for coordinates)."""
     return round(float(v), 4) + 0.0
 
 
-def _fmt(values: Sequence[float]) -> str:
-    return "[" + ", ".join(f"{_r(v):g}" for v in values) + "]"
+def fmt(values: Sequence[float]) -> str:
+    """A coordinate list as the prompts write it: `[0.45, 0, 0.025]`."""
+    return "[" + ", ".join(f"{rounded(v):g}" for v in values) + "]"

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 from dataclasses import dataclass, field
-from typing import Iterator, Mapping, Sequence
+from typing import Collection, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -31,8 +31,13 @@ MARGIN = 0.04  # the workspace's edge kept free (as rvlab.goals.table's anchors)
 SPREAD = 0.04
 BOX_SPOT_GAP = 0.015  # between neighbours in the box: two 5 cm cubes side by side in 13 cm with room to spare
 FIXED_CLEARANCE = (BOX_SPOT_GAP, FINGER_CLEARANCE[1])
-"""What a spot the checks fix keeps from its neighbours: the fingers close along y, so along x a gap as in the
-box is enough (formations such as a pyramid's base need it); along y they need their full room."""
+"""What a spot fixed by its relations to decided objects keeps from its neighbours: the fingers close along y,
+so along x a gap as in the box is enough (formations such as a pyramid's base need it); along y they need their
+full room."""
+GIVEN_CLEARANCE = (0.0, 0.0)
+"""What a spot the checks name outright (a fixed point, or one carried to a support under it) keeps: nothing
+beyond not intersecting. The person chose that spot, so the solver takes it as given rather than calling the
+goal unreachable (cubes set 5 cm apart, side by side, is a goal people write)."""
 ORDER_MARGIN = 0.01  # past an order's gap, so the robot's millimetres do not decide it
 SAME = 1e-4
 
@@ -48,6 +53,7 @@ class Rules:
     low: dict[str, float] = field(default_factory=lambda: {"x": WORKSPACE_X[0] + MARGIN, "y": WORKSPACE_Y[0] + MARGIN})
     high: dict[str, float] = field(default_factory=lambda: {"x": WORKSPACE_X[1] - MARGIN, "y": WORKSPACE_Y[1] - MARGIN})
     circles: list[tuple[float, float, float]] = field(default_factory=list)  # (x, y, radius)
+    given: set[str] = field(default_factory=set)  # axes a fixed point of the checks fixes (not a relation)
 
     def fix(self, axis: str, options: Sequence[float]) -> None:
         old = self.values[axis]
@@ -109,10 +115,12 @@ def rules_for(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Map
         r.low[axis], r.high[axis] = max(r.low[axis], low), min(r.high[axis], high)
     for axis, v in fixed.get(obj, {}).items():
         r.fix(axis, [v])
+        r.given.add(axis)
     for c in cons:
         if isinstance(c, FixedPoint) and c.obj == obj:
             r.fix("x", [c.x])
             r.fix("y", [c.y])
+            r.given |= {"x", "y"}
         elif isinstance(c, Aligned) and obj in c.objs:
             across = "xy"[1 - AXES[c.axis]]
             partners = [o for o in c.objs if o != obj and o in place.decided]
@@ -234,11 +242,15 @@ def _spread(px: np.ndarray, py: np.ndarray, k: int, spread: float = SPREAD) -> I
                     return
 
 
-def _preferred(r: Rules, start: tuple[float, float]) -> tuple[float, float]:
-    """Where to look first: the start, or, on an axis an order narrows, the start kept off the narrowed end by a
-    quarter of the room (an object placed at the very edge its order allows leaves the next one none)."""
+def _preferred(r: Rules, start: tuple[float, float], ahead: Collection[str] = "xy") -> tuple[float, float]:
+    """Where to look first: the start, or, on an axis an order narrows and where an undecided object is still to
+    be ordered against this one (`ahead`), the start kept off the narrowed end by a quarter of the room (an
+    object placed at the very edge its order allows leaves the next one none). Past an order whose partners are
+    all decided, the nearest spot that clears it is the shortest move."""
     out = list(start)
     for i, axis in enumerate("xy"):
+        if axis not in ahead:
+            continue
         full = (WORKSPACE_X if axis == "x" else WORKSPACE_Y)
         lo, hi = r.low[axis], r.high[axis]
         if lo > full[0] + MARGIN + 1e-9 or hi < full[1] - MARGIN - 1e-9:
@@ -248,10 +260,10 @@ def _preferred(r: Rules, start: tuple[float, float]) -> tuple[float, float]:
 
 
 def table_candidates(obj: str, r: Rules, place: Placement, waiting: Sequence[str], k: int,
-                     spread: float = SPREAD) -> list[list[float]]:
+                     spread: float = SPREAD, ahead: Collection[str] = "xy") -> list[list[float]]:
     """Up to k centres on the table: first those clear of the waiting movers' start spots too, then the rest.
-    A spot the rules fix in both coordinates (the checks chose it, not the solver) keeps only the gap the
-    fingers need (`FIXED_CLEARANCE`); a spot the solver chooses keeps the full clearance."""
+    A spot the rules fix in both coordinates keeps only the gap the fingers need (`FIXED_CLEARANCE`), none when
+    the checks name it outright (`GIVEN_CLEARANCE`); a spot the solver chooses keeps the full clearance."""
     o = place.start["objects"][obj]
     chosen = r.allowed("x") is None or r.allowed("y") is None or bool(r.circles)
     half = (o["size"][0] / 2, o["size"][1] / 2)  # set down square to the axes
@@ -263,11 +275,12 @@ def table_candidates(obj: str, r: Rules, place: Placement, waiting: Sequence[str
                          for p in (place.obj(n) for n in place.moved if n != obj)], dtype=float).reshape(-1, 4)
         if _clear(np.array([start[0]]), np.array([start[1]]), footprint(o), near)[0]:
             out.append([start[0], start[1], float(o["position"][2])])
-    px, py = _points(r, _preferred(r, start))
+    px, py = _points(r, _preferred(r, start, ahead))
     if len(px) == 0:
         return out
     for also in (waiting, ()):
-        ok = _clear(px, py, half, _rects(place, obj, also), FINGER_CLEARANCE if chosen else FIXED_CLEARANCE)
+        room = FINGER_CLEARANCE if chosen else GIVEN_CLEARANCE if r.given == {"x", "y"} else FIXED_CLEARANCE
+        ok = _clear(px, py, half, _rects(place, obj, also), room)
         for x, y in _spread(px[ok], py[ok], k, spread):
             if not any(abs(x - c[0]) < SAME and abs(y - c[1]) < SAME for c in out):
                 out.append([round(x, 4) + 0.0, round(y, 4) + 0.0, z])
@@ -327,7 +340,9 @@ def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placem
                      ] if slots else []
         return [s for s in slots if (xs is None or any(abs(s[0] - v) < SAME for v in xs))
                 and (ys is None or any(abs(s[1] - v) < SAME for v in ys))]
-    return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds), place, waiting, k, spread)
+    ahead = {c.axis for c in cons if isinstance(c, Ordered) and obj in (c.a, c.b)
+             and (c.b if obj == c.a else c.a) not in place.decided}
+    return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds), place, waiting, k, spread, ahead)
 
 
 def co_support_spots(obj: str, partners: Sequence[str], place: Placement) -> list[list[float]]:

@@ -4,7 +4,7 @@ Why separate from the search: where objects end up and in which order they get t
 A move can go when its supports are already at their targets and its target is free: no object that still has
 to move stands there (within the fingers' clearance, at that height), and nothing that still has to move stands
 on it. When no move can go (two objects trade places, or a ring of them), one of them is set down first at a
-free table spot clear of every object and every target, and moved on later.
+free table spot clear of every object and every target (nearest the workspace middle), and moved on later.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 
 from rvlab.goals.candidates import Rules, _clear, _points
 from rvlab.goals.state import Placement, footprint
-from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE
+from rvlab.goals.table import BOX_WALL
 
 __all__ = ["Move", "order_moves"]
 
@@ -40,12 +40,13 @@ def _half(obs: Mapping[str, Any], name: str, turned: set[str]) -> tuple[float, f
 
 def _blocks(obs: Mapping[str, Any], mover: str, target: list[float], other: str, where: list[float],
             turned: set[str]) -> bool:
-    """Does `other`, standing at `where`, sit in the way of setting `mover` down at `target`?"""
+    """Does `other`, standing at `where`, sit in the way of setting `mover` down at `target`: would the two
+    bodies intersect? Only that: a neighbour within the fingers' clearance of a target is a spot the checks or
+    the candidates already vetted, and holding a move back for it reorders steps for nothing."""
     a, b = obs["objects"][mover], obs["objects"][other]
     (ax, ay), (bx, by) = (a["size"][0] / 2, a["size"][1] / 2), _half(obs, other, turned)
-    cx, cy = FINGER_CLEARANCE
     dz = abs(where[2] - target[2])
-    return abs(where[0] - target[0]) < ax + bx + cx - 1e-9 and abs(where[1] - target[1]) < ay + by + cy - 1e-9 and \
+    return abs(where[0] - target[0]) < ax + bx - 1e-9 and abs(where[1] - target[1]) < ay + by - 1e-9 and \
         dz < (a["size"][2] + b["size"][2]) / 2
 
 
@@ -57,9 +58,14 @@ def _on(obs: Mapping[str, Any], top: str, top_at: list[float], base: str, base_a
         abs(top_at[1] - base_at[1]) < ty + by
 
 
+PARK_NEAR = (0.5, 0.0)
+"""Where a parking spot is looked for first: the workspace middle, where the arm reaches best and the next move
+starts from (rvlab.goals.table.free_spots' preference too)."""
+
+
 def _parking(obs: Mapping[str, Any], obj: str, where: Mapping[str, list[float]],
              targets: Mapping[str, list[float]], turned: set[str]) -> list[float] | None:
-    rows = [(p[0], p[1], *_half(obs, n, turned)) for n, p in where.items() if n != obj]
+    rows = [(p[0], p[1], *_half(obs, n, turned)) for n, p in where.items()]  # its own spot too: it must leave it
     rows += [(p[0], p[1], obs["objects"][n]["size"][0] / 2, obs["objects"][n]["size"][1] / 2)
              for n, p in targets.items() if n != obj]
     box = obs.get("box")
@@ -67,7 +73,7 @@ def _parking(obs: Mapping[str, Any], obj: str, where: Mapping[str, list[float]],
         rows.append((box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
                      box["size"][1] / 2 + BOX_WALL))
     o = obs["objects"][obj]
-    px, py = _points(Rules(), (float(where[obj][0]), float(where[obj][1])))
+    px, py = _points(Rules(), PARK_NEAR)
     ok = _clear(px, py, (o["size"][0] / 2, o["size"][1] / 2), np.array(rows, dtype=float).reshape(-1, 4))
     if not ok.any():
         return None
@@ -105,8 +111,9 @@ def order_moves(place: Placement, movers: list[str]) -> tuple[list[Move], list[s
             pending.remove(m)
             continue
         # set aside one that stands where another must go (and carries nothing), at a spot clear of all
-        blockers = [o for m in pending for o in in_way(m)]
-        blocker = next((o for o in dict.fromkeys(blockers) if o not in parked and not carrying(o)), None)
+        # the first, in the moves' order, that stands in another's way (in a swap or a ring, the first of them)
+        blockers = {o for m in pending for o in in_way(m)}
+        blocker = next((o for o in pending if o in blockers and o not in parked and not carrying(o)), None)
         spot = None if blocker is None else _parking(obs, blocker, where, {m: targets[m] for m in pending}, turned)
         if blocker is None or spot is None:
             notes.append("the targets block each other and no free spot was found to set one aside: "

@@ -30,6 +30,7 @@ from typing import Any, Iterator, Mapping, Sequence
 
 from rvlab.goals import relax
 from rvlab.goals.candidates import SPREAD, Level, candidates, co_support_spots, open_ended, order_bounds
+from rvlab.goals.formation import row_spots
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
                                      Ordered, Raised, RestsOn)
 from rvlab.goals.geometry import AXES, CheckError
@@ -106,9 +107,12 @@ def _levels(obj: str, goal: Goal, obs: Obs) -> list[Level]:
         asked.append(("table", ()))
     if asked:
         return asked
-    # a flat top carries better than a round one: box-shaped supports are tried first
+    # an object its checks relate it to is tried first (an order on z asks for "above that one"), then a flat top
+    # before a round one
+    related = {p for c in cons for p in c.objects() if p != obj}
     others: list[Level] = [("on", (o,)) for o in sorted((o for o in obs["objects"] if o != obj),
-                                                        key=lambda o: obs["objects"][o].get("shape") != "box")]
+                                                        key=lambda o: (o not in related,
+                                                                       obs["objects"][o].get("shape") != "box"))]
     return [("table", ())] + ([("box", ())] if obs.get("box") else []) + others
 
 
@@ -196,11 +200,15 @@ class _Search:
                                 for s in c.supports if s != o] for o in movable}
         self.budget, self.nodes, self.deepest = budget, 0, -1
         self.order_all = list(self.order) + sorted(self.free)
+        # the moves go in the order the checks name the objects (the way a person lists the steps), any support
+        # recruited from the free objects after them; order_moves puts supports first and parks where blocked
+        self.mentioned = list(movable) + sorted(self.free)
         self.formation = {o: {p for c in self.cons[o] if isinstance(c, (Offset, Aligned)) for p in c.objects()
                               if p != o and p in self.movable} for o in obs["objects"]}
         self.moves: list[Move] = []
         self.root = Placement(obs, {o: [float(v) for v in obs["objects"][o]["position"]] for o in static})
         self.bounds = order_bounds(goal.constraints, self.root, movable)
+        self.rows = row_spots(goal.constraints, obs, movable)  # free rows' spots: tried first (rvlab.goals.formation)
         self.partners = {o: sorted({p for c in self.cons[o] for p in c.objects() if p != o and p in self.movable
                                     and all(lv[0] == "table" for lv in self.levels[p][:1])})
                          for o in obs["objects"]}
@@ -243,7 +251,7 @@ class _Search:
         if not remaining:
             if not self._judged("", place, final=True):
                 return None
-            self.moves, unsafe = order_moves(place, [o for o in self.order_all if o in place.moved])
+            self.moves, unsafe = order_moves(place, [o for o in self.mentioned if o in place.moved])
             return None if unsafe else place
         self.deepest = max(self.deepest, len(self.order) - len(remaining))
         obj, waiting = remaining[0], remaining[1:]
@@ -294,6 +302,8 @@ class _Search:
                            k=4 + 2 * ahead, spread=SPREAD + 0.03 * ahead)
         if level[0] == "table" and self.co_supports.get(obj):
             spots = co_support_spots(obj, self.co_supports[obj], place) + spots
+        if level[0] == "table" and obj in self.rows and not carry:
+            spots = [self.rows[obj]] + spots
         start = self.obs["objects"][obj]["position"]
         for spot in spots:
             if carry and any(abs(spot[AXES[a]] - v) > SAME for a, v in carry.items()):
@@ -375,6 +385,6 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
         return Solution("left_to_skill", left=left,
                         notes=[f"no reachable placement for {stuck} meets {goal.describe(k)}: left to the skill"
                                for k in left])
-    movers = [o for o in search.order_all if o in found.moved]
+    movers = [o for o in search.mentioned if o in found.moved]
     targets = {o: [round(v, 4) + 0.0 for v in found.decided[o]] for o in movers}
     return Solution("solved", targets=targets, moves=search.moves, predicted=moved_to(obs, targets))
