@@ -335,10 +335,17 @@ def parse_code(source: str) -> SkillCode:
     return SkillCode(source, decls, runs, calls, tree)
 
 
+def code_of(source: "str | SkillCode") -> SkillCode:
+    """`source`'s model: itself when it is one already, else `parse_code(source)`. Every consumer of a skill's
+    code takes either, so one attempt parses its code once and hands the model on (the planner's mends, the
+    metadata completion, the skill validation, the sandbox's source check), re-parsing only a rewritten source."""
+    return source if isinstance(source, SkillCode) else parse_code(source)
+
+
 # ---- the store-time rewrite -----------------------------------------------------------------------------------
 
 
-def set_metadata(source: str, name: str | None = None, description: str | None = None,
+def set_metadata(source: "str | SkillCode", name: str | None = None, description: str | None = None,
                  tags: list[str] | None = None) -> str:
     """`source` with its SKILL_METADATA literal (`SkillCode.metadata`) rewritten; every other line unchanged.
 
@@ -350,8 +357,10 @@ def set_metadata(source: str, name: str | None = None, description: str | None =
     Unchanged when nothing is given or there is no SKILL_METADATA; CodeUnparsable for code that does not
     parse and ValueError for a SKILL_METADATA that is not a literal dict."""
     if not (name or description or tags):
-        return source
-    decl = parse_code(source).metadata
+        return source.source if isinstance(source, SkillCode) else source
+    code = code_of(source)
+    source = code.source
+    decl = code.metadata
     if decl is None:
         return source
     if decl.mapping is None:

@@ -3,7 +3,7 @@
 import json
 import re
 
-from rvlab.agents.curriculum import build_prompt, parse_proposal
+from rvlab.agents.curriculum import TaskProposal, build_prompt, parse_proposal
 from rvlab.sim.world import World
 
 
@@ -76,13 +76,14 @@ def test_planner_example_matches_the_kind_of_task():
     for name, build in LADDER:
         proposal = build(obs, ["cube_red", "cube_green", "cube_blue", "cube_yellow"], name)
         if proposal is not None:
-            kinds[name] = choose_example(proposal)
+            kinds[name] = choose_example(TaskProposal.from_dict(proposal))
     assert kinds["place_cube_at_spot"] == "place" and kinds["put_cube_in_box"] == "box"
     assert kinds["stack_two_cubes"] == "stack" and kinds["line_of_three_cubes"] == "line"
     assert kinds["pyramid_of_three_cubes"] == "line"
     place = {"checks": [{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.1]}]}
-    assert choose_example(place, "fixed") == "stack"
-    text = build_prompt({"name": "t", "description": "d", "checks": place["checks"]}, obs)
+    task = TaskProposal.from_dict({"name": "t", "description": "d", "checks": place["checks"]})
+    assert choose_example(task, "fixed") == "stack"
+    text = build_prompt(task, obs)
     assert '"name": "place_cube_at"' in text and '"name": "stack_cubes"' not in text
 
 

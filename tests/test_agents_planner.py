@@ -16,6 +16,11 @@ from rvlab.agents import planner, prompts
 
 OBS = scene()
 OBJECTS = prompts.known_objects(OBS)
+
+def _task(**fields):
+    """A task made where tasks enter (checks typed), from the fields a test names."""
+    return TaskProposal.from_dict({"name": "t", "description": "d", **fields})
+
 TASK = TaskProposal("stack_red_on_green", "Put cube_red on cube_green.", "cube_red on cube_green",
                     [{"check": "on_top", "a": "cube_red", "b": "cube_green", "tol": 0.01}], 3, ["pick_and_place_cube"])
 
@@ -121,7 +126,7 @@ def test_a_task_specific_or_clashing_name_does_not_fail_the_attempt(name):
 def test_planner_validation_completes_missing_metadata_instead_of_failing():
     obs = {"objects": {"cube_red": {"position": [0.45, -0.2, 0.025], "size": [0.05] * 3, "color": "red"},
                        "cube_green": {"position": [0.55, -0.1, 0.025], "size": [0.05] * 3, "color": "green"}}}
-    task = {"name": "stack_it", "description": "Put cube_red on cube_green.", "checks": [], "difficulty": 2}
+    task = TaskProposal.from_dict({"name": "stack_it", "description": "Put cube_red on cube_green.", "checks": [], "difficulty": 2})
     for code in (GOOD.replace('"name": "stack_cubes", ', ""), GOOD.replace('"stack_cubes"', '"Stack Cubes!"'),
                  GOOD.replace(', "tags": ["stack"]', "")):
         planned = pl.Planner.validate(code, task, obs, [{"name": "pick_and_place_cube",
@@ -200,9 +205,9 @@ def test_matched_example_follows_how_many_objects_move():
                 {"check": "near_xy", "obj": "cube_red", "xy": [0.4, 0.1]},
                 {"check": "near_xy", "obj": "cube_blue", "xy": [0.4, 0.18]}]
     lift = [{"check": "lifted", "obj": "cube_red", "dz": 0.1}, {"check": "unchanged", "except": ["cube_red"]}]
-    assert choose_example({"checks": beside}) == "place"
-    assert choose_example({"checks": pair_row}) == "line"
-    assert choose_example({"checks": lift}) == "lift"
+    assert choose_example(_task(checks=beside)) == "place"
+    assert choose_example(_task(checks=pair_row)) == "line"
+    assert choose_example(_task(checks=lift)) == "lift"
 
 
 def test_learned_skills_the_sub_goals_call_are_listed_first():
@@ -215,8 +220,8 @@ def test_learned_skills_the_sub_goals_call_are_listed_first():
                             description="Set three cubes down in a row.")
     place = prompts.SkillInfo("place_one", params={"cube_name": "cube_red", "target_xy": [0.5, 0.1]},
                               description="Set one cube down on the table.")
-    task = {"name": "t", "description": "Put cube_red at 0.37, 0.", "checks": [
-        {"check": "near_xy", "obj": "cube_red", "xy": [0.37, 0.0]}]}
+    task = TaskProposal.from_dict({"name": "t", "description": "Put cube_red at 0.37, 0.", "checks": [
+        {"check": "near_xy", "obj": "cube_red", "xy": [0.37, 0.0]}]})
     steps = Decomposition([SubGoal(1, "cube_red", "place", [0.37, 0.0, 0.025], covered_by="place_one",
                                    call='skills.call("place_one", cube_name="cube_red", target_xy=[0.37, 0.0])')])
     text = build_prompt(task, scene(), [row, place], decomposition=steps)
@@ -238,9 +243,9 @@ def test_when_one_learned_skill_does_every_sub_goal_the_example_calls_it_instead
     row = prompts.SkillInfo("arrange_in_row", params={"cube_names": ["cube_red", "cube_green"],
                                                       "targets": [[0.35, 0.11], [0.43, 0.11]]},
                             description="Set cubes down in a row.")
-    task = {"name": "t", "description": "Put cube_blue at 0.4, 0.2 and cube_yellow at 0.5, 0.2.", "checks": [
+    task = TaskProposal.from_dict({"name": "t", "description": "Put cube_blue at 0.4, 0.2 and cube_yellow at 0.5, 0.2.", "checks": [
         {"check": "near_xy", "obj": "cube_blue", "xy": [0.4, 0.2]},
-        {"check": "near_xy", "obj": "cube_yellow", "xy": [0.5, 0.2]}]}
+        {"check": "near_xy", "obj": "cube_yellow", "xy": [0.5, 0.2]}]})
     goals = [SubGoal(1, "cube_blue", "place", [0.4, 0.2, 0.025], covered_by="arrange_in_row"),
              SubGoal(2, "cube_yellow", "place", [0.5, 0.2, 0.025], covered_by="arrange_in_row")]
     whole = Decomposition(goals, whole_call='skills.call("arrange_in_row", cube_names=["cube_blue", "cube_yellow"], '
@@ -256,10 +261,10 @@ def test_when_one_learned_skill_does_every_sub_goal_the_example_calls_it_instead
 def test_a_names_list_that_swaps_a_task_object_for_another_is_refused_before_running():
     """The 1.5B model took a row's targets from the task but its names from the example's defaults: it moved a
     cube the task keeps and left the task's own. That runs wrongly, so validation names both objects."""
-    row = {"name": "row", "description": "Line up cube_red, cube_green and cube_yellow.", "checks": [
+    row = TaskProposal.from_dict({"name": "row", "description": "Line up cube_red, cube_green and cube_yellow.", "checks": [
         {"check": "near_xy", "obj": o, "xy": [0.35, y]} for o, y in
         (("cube_red", -0.1), ("cube_green", 0.0), ("cube_yellow", 0.1))] + [
-        {"check": "unchanged", "except": ["cube_red", "cube_green", "cube_yellow"]}]}
+        {"check": "unchanged", "except": ["cube_red", "cube_green", "cube_yellow"]}]})
     wrong = '''SKILL_METADATA = {"name": "place_row", "description": "Set cubes at targets.", "tags": ["place"]}
 
 def run(robot, cube_names=["cube_red", "cube_green", "cube_blue"], targets=[[0.35, -0.1], [0.35, 0.0], [0.35, 0.1]]):
@@ -272,9 +277,9 @@ def run(robot, cube_names=["cube_red", "cube_green", "cube_blue"], targets=[[0.3
                for p in refused.problems), refused.problems
     right = pl.Planner.validate(wrong.replace('"cube_blue"]', '"cube_yellow"]'), row, OBS, [SEED_SKILL])
     assert right.problems == []
-    assert pl.mover_problems({"cube_name": "cube_blue"}, row["checks"]) == []  # only a names-and-targets list
+    assert pl.mover_problems({"cube_name": "cube_blue"}, row.checks) == []  # only a names-and-targets list
     # given the sub-goals' order, the refusal quotes the names to copy (told only where to look, the model did not)
-    quoted = pl.mover_problems(refused.params, row["checks"], ["cube_red", "cube_green", "cube_yellow"])
+    quoted = pl.mover_problems(refused.params, row.checks, ["cube_red", "cube_green", "cube_yellow"])
     assert quoted and quoted[0].endswith('use cube_names=["cube_red", "cube_green", "cube_yellow"], the sub-goals\' '
                                          'objects in their order')
 
@@ -301,8 +306,8 @@ def test_a_position_where_an_object_is_now_written_into_the_body_is_refused():
     assert any("[0.55, -0.1] is where cube_green is now" in p and 'get_object_position("cube_green")' in p
                for p in problems), problems
     assert pl.Planner.validate(GOOD, TASK, OBS, [SEED_SKILL]).problems == []
-    swap = {"name": "swap", "description": "Swap cube_red and cube_blue.", "checks": [
-        {"check": "near_xy", "obj": "cube_red", "xy": [0.45, 0.0]}, {"check": "near_xy", "obj": "cube_blue", "xy": [0.45, -0.2]}]}
+    swap = TaskProposal.from_dict({"name": "swap", "description": "Swap cube_red and cube_blue.", "checks": [
+        {"check": "near_xy", "obj": "cube_red", "xy": [0.45, 0.0]}, {"check": "near_xy", "obj": "cube_blue", "xy": [0.45, -0.2]}]})
     body = fixed.replace("[0.55, -0.1]", "[0.45, 0.0]")  # where cube_blue is now, but the task's own target
     assert not any("is where" in p for p in pl.Planner.validate(body, swap, OBS, [SEED_SKILL]).problems)
     default = GOOD.replace('bottom_cube="cube_green"', 'bottom_cube="cube_green", spot=[0.55, -0.1]')
@@ -330,8 +335,8 @@ def test_the_example_never_asks_for_parameters_the_sub_goals_do_not_give():
     d = decompose(on_top, OBS)
     assert d.parameter_names() == list(RELATIVE_KEYWORDS)
     assert d.parameters() == 'top_cube="cube_yellow", bottom_cube="cube_blue"'
-    assert choose_example({"checks": on_top}, "matched", [s.action for s in d.subgoals], d.parameter_names()) == "stack"
-    prompt = build_prompt({"name": "t", "description": "d", "checks": on_top}, OBS, decomposition=d)
+    assert choose_example(_task(checks=on_top), "matched", [s.action for s in d.subgoals], d.parameter_names()) == "stack"
+    prompt = build_prompt(_task(checks=on_top), OBS, decomposition=d)
     example = prompt.split("## Good example", 1)[1].split("## Skills", 1)[0]
     assert 'def run(robot, top_cube="cube_red", bottom_cube="cube_green")' in example
     assert 'run() keyword parameters with this task\'s values (use them as the defaults): top_cube="cube_yellow"' in prompt
@@ -355,7 +360,7 @@ def test_names_and_targets_of_different_lengths_are_refused_with_the_sub_goals_t
     code = ('SKILL_METADATA = {"name": "build_columns", "description": "d", "tags": []}\n\n'
             'def run(robot, cube_names=["cube_red", "cube_green", "cube_blue"], targets=[[0.43, 0.11], [0.51, 0.11]]):\n'
             '    return skills.call("pick_and_place_cube", cube_name=cube_names[0], target_xy=targets[0][:2])\n')
-    skill = pl.Planner.validate(code, {"name": "t", "description": "d", "checks": checks}, OBS,
+    skill = pl.Planner.validate(code, _task(checks=checks), OBS,
                                 [SEED_SKILL], decomposition=d)
     (problem,) = [p for p in skill.problems if "entries for the 3 names" in p]
     assert "cube_blue would get no target" in problem

@@ -136,15 +136,14 @@ def parse_verdict(text: str) -> CriticVerdict:
     return CriticVerdict(False, "unusable critic reply: " + prompts.one_line(text, 200), 0.0, parsed=False)
 
 
-def build_prompt(task: TaskProposal | Mapping[str, Any], pre: Obs | None, post: Obs | None, code: str = "",
+def build_prompt(task: TaskProposal, pre: Obs | None, post: Obs | None, code: str = "",
                  result: Any = None) -> str:
     """The critic judges the world, not the code: `code` is accepted for callers but not shown (about 400
     tokens a call, and what the code claims is exactly what the critic must not take on trust)."""
-    proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
     pre = pre if pre is not None else field_of(result, "pre")
     post = post if post is not None else field_of(result, "post")
     return prompts.render(
-        "critic", task=proposal.to_prompt_text(),
+        "critic", task=task.to_prompt_text(),
         pre=prompts.format_observation(pre) if pre else "(unknown)",
         post=prompts.format_observation(post) if post else "(unknown)",
         changes="\n".join(state_changes(pre, post)) or "(nothing moved)",
@@ -157,7 +156,7 @@ class Critic:
     def __init__(self, llm: LLMBackend, settings: Settings) -> None:
         self.llm, self.settings = llm, settings
 
-    def judge(self, task: TaskProposal | Mapping[str, Any], pre: Obs | None = None, post: Obs | None = None,
+    def judge(self, task: TaskProposal, pre: Obs | None = None, post: Obs | None = None,
               code: str = "", result: Any = None, *, on_token: TokenCallback | None = None) -> CriticResult:
         text = build_prompt(task, pre, post, code, result)
         call = prompts.ask(self.llm, self.settings, "critic", text, json_schema=CRITIC_SCHEMA, on_token=on_token)

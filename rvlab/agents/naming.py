@@ -19,7 +19,8 @@ import re
 from dataclasses import dataclass
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
-from rvlab.skillcode import SKILL_NAME_RULE, CodeUnparsable, parse_code, set_metadata, valid_skill_name
+from rvlab.skillcode import (SKILL_NAME_RULE, CodeUnparsable, SkillCode, code_of, set_metadata,
+                             valid_skill_name)
 
 __all__ = ["NamingDecision", "carries_task_details", "complete_metadata", "decide_naming", "derived_description",
            "derived_name", "run_keywords", "set_metadata", "task_specific"]
@@ -143,26 +144,28 @@ def decide_naming(name: str, description: str, *, params: Sequence[str], calls: 
     return NamingDecision(final, final_description, f"the model's name {name!r} {why}" if why else "", redescribe)
 
 
-def run_keywords(source: str) -> list[str]:
+def run_keywords(source: str | SkillCode) -> list[str]:
     """run()'s keyword names (after `robot`), for the clash rule; [] when unreadable."""
     try:
-        runs = parse_code(source).runs
+        runs = code_of(source).runs
     except CodeUnparsable:
         return []
     first = next((r for r in runs if not r.is_async), None)  # the first plain `def run`, as this always read it
     return list(first.keywords) if first is not None else []
 
 
-def complete_metadata(source: str, fallback_name: str, fallback_description: str) -> str:
+def complete_metadata(source: str | SkillCode, fallback_name: str, fallback_description: str) -> str:
     """Fill what SKILL_METADATA lacks (a missing or malformed name, an empty description, no tags), so that a
     cosmetic slip never costs an attempt; the store derives the final name anyway. Unparsable code and a
     non-literal SKILL_METADATA are left for validation to report."""
     try:
-        code = parse_code(source)
+        code = code_of(source)
     except CodeUnparsable as exc:
+        assert isinstance(source, str)  # a SkillCode parsed
         if isinstance(exc.error, SyntaxError):
             return _rebuild_broken_metadata(source, fallback_name, fallback_description)
         return source
+    source = code.source
     decl = code.metadata
     if decl is None:
         if not any(not r.is_async for r in code.runs):
@@ -189,7 +192,7 @@ def complete_metadata(source: str, fallback_name: str, fallback_description: str
         fix_tags = [str(t) for t in tags] if isinstance(tags, list) else ["skill"]
     if not (fix_name or fix_description or fix_tags):
         return source
-    return set_metadata(source, fix_name, fix_description, fix_tags)
+    return set_metadata(code, fix_name, fix_description, fix_tags)
 
 
 _META_NAME = re.compile(r"""["']name["']\s*:\s*["']([^"']+)["']""")

@@ -25,7 +25,7 @@ from rvlab.agents.skill_cover import sequence_params
 from rvlab.agents.subgoals import Decomposition
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
-from rvlab.skillcode import CodeUnparsable, parse_code
+from rvlab.skillcode import CodeUnparsable, SkillCode, parse_code
 from rvlab.agents.naming import complete_metadata
 from rvlab.agents.run_defaults import mend_run_defaults, parameter_values
 from rvlab.agents.skill_validation import (PlannedSkill, fixed_position_problems, mover_problems,  # noqa: F401
@@ -45,9 +45,8 @@ class PlanResult:
 
 # ---------------------------------------------------------------------------------------------- prompt
 
-def _task_text(task: TaskProposal | Mapping[str, Any]) -> str:
-    proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
-    return proposal.to_prompt_text()
+def _task_text(task: TaskProposal) -> str:
+    return task.to_prompt_text()
 
 
 def feedback_section(feedback: Sequence[str]) -> str:
@@ -65,7 +64,7 @@ EXAMPLE_FOR_PREDICATE = {"near_xy": "place", "at": "place", "on_table": "place",
 EXAMPLES = ("place", "box", "stack", "line", "steps", "lift")
 
 
-def choose_example(task: TaskProposal | Mapping[str, Any], mode: str = "matched",
+def choose_example(task: TaskProposal, mode: str = "matched",
                    subgoal_actions: Sequence[str] = (), keywords: Sequence[str] = ()) -> str:
     """Which few-shot example (`prompts/examples/<name>.py`) fits the task: small models copy the example's
     structure, so it should be the closest kind of task. A composite task (several sub-goals, not all plain
@@ -111,10 +110,10 @@ def _run_keywords(source: str) -> tuple[str, ...]:
     return run.keywords if run is not None else ()
 
 
-def _kind_of_task(task: TaskProposal | Mapping[str, Any], subgoal_actions: Sequence[str]) -> str:
+def _kind_of_task(task: TaskProposal, subgoal_actions: Sequence[str]) -> str:
     if len(subgoal_actions) >= 2 and any(a != "place" for a in subgoal_actions):
         return "steps"
-    checks = task.checks if isinstance(task, TaskProposal) else list(task.get("checks") or [])
+    checks = task.checks
     moved = ck.moving_objects(checks)
     if len(moved) >= 3 or (len(moved) >= 2 and any(c.get("check") in ("aligned", "spacing", "order") for c in checks)):
         return "line"
@@ -158,7 +157,7 @@ def composition_example(skill: Any) -> str | None:
                                           "targets": prompts.literal(targets)}, COMPOSE_TEMPLATE)
 
 
-def _example(task: TaskProposal | Mapping[str, Any], example_mode: str, decomposition: Decomposition | None,
+def _example(task: TaskProposal, example_mode: str, decomposition: Decomposition | None,
              skills: Sequence[Any]) -> str:
     if example_mode == "matched" and decomposition is not None and decomposition.whole_by:
         whole = next((s for s in skills if prompts.SkillInfo.from_any(s).name == decomposition.whole_by), None)
@@ -170,7 +169,7 @@ def _example(task: TaskProposal | Mapping[str, Any], example_mode: str, decompos
     return example_code(choose_example(task, example_mode, actions, keywords))
 
 
-def build_prompt(task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
+def build_prompt(task: TaskProposal, observation: Obs, skills: Iterable[Any] = (),
                  feedback: Sequence[str] = (), example_mode: str = "matched",
                  decomposition: Decomposition | None = None) -> str:
     """Render `prompts/planner.txt`: API and rules (fixed), the matched example, retrieved skills, scene, task,
@@ -239,6 +238,14 @@ def extract_code(text: str) -> tuple[str, list[str]]:
 
 # ---------------------------------------------------------------------------------------------- agent
 
+def _parsed(code: str) -> SkillCode | None:
+    """The code's model, or None when it does not parse (validation then says why, in its own words)."""
+    try:
+        return parse_code(code)
+    except CodeUnparsable:
+        return None
+
+
 def _with_signatures(shown: Sequence[Any], others: Iterable[Any]) -> list[Any]:
     """The shown skills plus every other callable skill, by name (the shown entry wins)."""
     names = {prompts.SkillInfo.from_any(s).name for s in shown}
@@ -251,7 +258,7 @@ class Planner:
     def __init__(self, llm: LLMBackend, settings: Settings) -> None:
         self.llm, self.settings = llm, settings
 
-    def plan(self, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
+    def plan(self, task: TaskProposal, observation: Obs, skills: Iterable[Any] = (),
              feedback: Sequence[str] = (), *, known_skills: Collection[str] | None = None,
              callable_skills: Iterable[Any] = (), decomposition: Decomposition | None = None,
              on_token: TokenCallback | None = None) -> PlanResult:
@@ -263,29 +270,33 @@ class Planner:
         call = prompts.ask(self.llm, self.settings, "planner", text, on_token=on_token)
         code, problems = extract_code(call.response.text)
         mends: list[str] = []
+        model = _parsed(code)  # the one parse of this attempt's code, handed on (re-parsed only when rewritten)
         if decomposition is not None:
-            code, mends = mend_run_defaults(code, parameter_values(decomposition.parameters()))
-        skill = self.validate(code, task, observation, skills, known_skills, callable_skills=callable_skills,
-                              decomposition=decomposition)
+            code, mends = mend_run_defaults(model or code, parameter_values(decomposition.parameters()))
+        skill = self.validate(model if model is not None and not mends else code, task, observation, skills,
+                              known_skills, callable_skills=callable_skills, decomposition=decomposition)
         skill.problems = problems + skill.problems if problems else skill.problems
         return PlanResult(skill=skill, call=call, mends=mends)
 
     @staticmethod
-    def validate(code: str, task: TaskProposal | Mapping[str, Any], observation: Obs, skills: Iterable[Any] = (),
+    def validate(code: str | SkillCode, task: TaskProposal, observation: Obs, skills: Iterable[Any] = (),
                  known_skills: Collection[str] | None = None, *,
                  callable_skills: Iterable[Any] = (), decomposition: Decomposition | None = None) -> PlannedSkill:
         """The checks every piece of code gets before it runs: generated, or edited by a person. `skills` and
         `callable_skills` as in `plan`; `decomposition` lets a refusal quote the sub-goals' objects."""
-        proposal = task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)
         # A missing or malformed name, description or tags never costs an attempt: the store derives the
         # final name and description anyway (rvlab.library.naming).
-        code = complete_metadata(code, "learned_skill", proposal.description)
-        skill = validate_skill(code, known_objects=prompts.known_objects(observation), known_skills=known_skills,
+        model = code if isinstance(code, SkillCode) else _parsed(code)
+        source = model.source if model is not None else str(code)
+        completed = complete_metadata(model or source, "learned_skill", task.description)
+        if completed != source:  # SKILL_METADATA was completed: the rewritten source is read once more
+            model = _parsed(completed)
+        skill = validate_skill(model or completed, known_objects=prompts.known_objects(observation), known_skills=known_skills,
                                skills=_with_signatures(list(skills), callable_skills))
         order = [g.obj for g in decomposition.subgoals] if decomposition is not None else []
-        skill.problems += mover_problems(skill.params, proposal.checks, order)
+        skill.problems += mover_problems(skill.params, task.checks, order)
         skill.problems += pairing_problems(skill.params, [g.target for g in decomposition.subgoals]
                                            if decomposition is not None else [])
-        skill.problems += fixed_position_problems(skill.model if skill.model is not None else code, observation,
-                                                  proposal.checks)
+        skill.problems += fixed_position_problems(skill.model if skill.model is not None else completed,
+                                                  observation, task.checks)
         return skill

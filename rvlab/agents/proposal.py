@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import json
 import re
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
+from rvlab.goals.check import Check, parse_check, to_dicts
 
 NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
 
@@ -26,15 +27,21 @@ class TaskProposal:
     name: str
     description: str
     success_criteria: str
-    checks: list[dict[str, Any]]
+    checks: list[Check]  # typed where the task enters (see __post_init__); dicts only at the edges (to_dict)
     difficulty: int
     required_skills: list[str] = field(default_factory=list)
     source: str = "curriculum"  # curriculum | user | suite | ladder (fallback when every LLM reply was invalid)
     checks_origin: str = ""  # given tasks: given | phrase_rules | llm | none (rvlab.tasks.given)
     repairs: list[str] = field(default_factory=list)  # mends made to an LLM's checks (rvlab.agents.repair)
 
+    def __post_init__(self) -> None:
+        """Where a task enters (a model's reply, a task file, a person's edit, a recording read back) its checks
+        become typed `Check`s; one that does not validate is kept as written, for the validation that every
+        entry runs (`curriculum.validate_proposal`) to refuse with its problem named."""
+        self.checks = [c if isinstance(c, Check) else (parse_check(c)[0] or c) for c in self.checks]
+
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {**asdict(replace(self, checks=[])), "checks": to_dicts(self.checks)}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TaskProposal":
@@ -49,7 +56,7 @@ class TaskProposal:
         return (f"Task: {self.name} (difficulty {self.difficulty})\n"
                 f"Description: {prompts.one_line(self.description)}\n"
                 f"Success when: {prompts.one_line(self.success_criteria) or 'all checks pass'}\n"
-                f"Checks: {json.dumps(self.checks, separators=(', ', ': '))}")
+                f"Checks: {json.dumps(to_dicts(self.checks), separators=(', ', ': '))}")
 
 
 def task_from_text(text: str) -> TaskProposal | None:

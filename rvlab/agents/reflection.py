@@ -147,11 +147,11 @@ def logs_text(result: Any, limit: int = MAX_LOG_LINES) -> str:
     return "\n".join(prompts.one_line(x, 300) for x in logs) or "(none)"
 
 
-def _task_text(task: TaskProposal | Mapping[str, Any]) -> str:
-    return (task if isinstance(task, TaskProposal) else TaskProposal.from_dict(task)).to_prompt_text()
+def _task_text(task: TaskProposal) -> str:
+    return task.to_prompt_text()
 
 
-def build_prompt(task: TaskProposal | Mapping[str, Any], code: str, result: Any = None,
+def build_prompt(task: TaskProposal, code: str, result: Any = None,
                  check_results: Sequence[CheckResult] = (), problems: Sequence[str] = ()) -> str:
     changes = state_changes(field_of(result, "pre"), field_of(result, "post"))
     return prompts.render(
@@ -238,7 +238,7 @@ class Reflector:
     def __init__(self, llm: LLMBackend, settings: Settings) -> None:
         self.llm, self.settings = llm, settings
 
-    def reflect(self, task: TaskProposal | Mapping[str, Any], code: str, result: Any = None,
+    def reflect(self, task: TaskProposal, code: str, result: Any = None,
                 check_results: Sequence[CheckResult] = (), problems: Sequence[str] = (), *,
                 on_token: TokenCallback | None = None) -> ReflectionResult:
         text = build_prompt(task, code, result, check_results, problems)

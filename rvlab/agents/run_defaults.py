@@ -22,7 +22,7 @@ import json
 import math
 from typing import Any, Mapping
 
-from rvlab.skillcode import CodeUnparsable, parse_code
+from rvlab.skillcode import CodeUnparsable, SkillCode, code_of
 
 CLOSE = 1e-4
 """Numbers within this of the task's value are the same value written with other rounding (not mended)."""
@@ -64,16 +64,18 @@ def _offset(lines: list[str], line: int, col: int) -> int:
     return sum(len(text) for text in lines[:line - 1]) + len(lines[line - 1].encode("utf-8")[:col].decode("utf-8"))
 
 
-def mend_run_defaults(source: str, values: Mapping[str, Any]) -> tuple[str, list[str]]:
+def mend_run_defaults(source: str | SkillCode, values: Mapping[str, Any]) -> tuple[str, list[str]]:
     """`source` with every literal run() default that `values` gives another value of the same kind replaced by
     that value, and one line per mend; `source` unchanged (and no lines) when nothing contradicts the values
     or the code does not parse."""
     if not values:
-        return source, []
+        return (source.source if isinstance(source, SkillCode) else source), []
     try:
-        run = next((r for r in parse_code(source).runs if not r.is_async), None)
+        code = code_of(source)
     except CodeUnparsable:
-        return source, []
+        return str(source), []
+    source = code.source
+    run = next((r for r in code.runs if not r.is_async), None)
     if run is None:
         return source, []
     lines = source.splitlines(keepends=True)

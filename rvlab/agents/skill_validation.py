@@ -52,7 +52,7 @@ class PlannedSkill:
 
 # ----------------------------------------------------------------------------------------- validation
 
-def _policy_problems(code: str, known_objects: Collection[str] | None, known_skills: Collection[str] | None
+def _policy_problems(code: SkillCode, known_objects: Collection[str] | None, known_skills: Collection[str] | None
                      ) -> list[str]:
     """The sandbox policy's verdict (it is the authority on what may run; imported here, when first needed,
     since RestrictedPython is not light)."""
@@ -184,20 +184,24 @@ def _skill_call_problems(model: SkillCode, known_skills: Collection[str] | None,
     return calls, problems
 
 
-def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
+def validate_skill(code: str | SkillCode, *, known_objects: Collection[str] | None = None,
                    known_skills: Collection[str] | None = None, skills: Iterable[Any] = (),
                    ) -> PlannedSkill:
     """Check a skill module before it runs; every problem names the line and the fix.
 
-    `skills` (SkillInfo-like) supply callee keyword arguments; `known_skills` defaults to their names.
+    `code` is the source, or its SkillCode when the caller parsed it already (then it is not parsed again:
+    this validation and the sandbox's read the one model). `skills` (SkillInfo-like) supply callee keyword
+    arguments; `known_skills` defaults to their names.
     """
+    parsed = code if isinstance(code, SkillCode) else None
+    code = parsed.source if parsed is not None else code
     infos = {i.name: i for i in (prompts.SkillInfo.from_any(s) for s in skills)}
     if known_skills is None and infos:
         known_skills = list(infos)
     if not code.strip():
         return PlannedSkill(code, "", "", ["the reply contained no code"])
     try:
-        model = parse_code(code)
+        model = parsed if parsed is not None else parse_code(code)
     except CodeUnparsable as unparsable:
         exc = unparsable.error
         if isinstance(exc, SyntaxError):
@@ -234,7 +238,7 @@ def validate_skill(code: str, *, known_objects: Collection[str] | None = None,
     problems += call_problems
     if known_objects is not None:
         problems += _object_problems(model, metadata_node, known_objects)
-    problems += _new_problems(_policy_problems(code, known_objects, known_skills), problems)
+    problems += _new_problems(_policy_problems(model, known_objects, known_skills), problems)
     return PlannedSkill(code=code, name=name, description=description, problems=_dedupe(problems), params=params,
                         tags=tags, calls=calls, model=model)
 

@@ -19,7 +19,8 @@ import ast
 from collections.abc import Callable, Iterable, Mapping
 
 from rvlab.sandbox.policy import PolicyError, compile_skill
-from rvlab.skillcode import SKILL_NAME_RULE, CodeUnparsable, MetadataDecl, RunDef, parse_code, valid_skill_name
+from rvlab.skillcode import (SKILL_NAME_RULE, CodeUnparsable, MetadataDecl, RunDef, SkillCode, code_of,
+                             valid_skill_name)
 
 # The robot methods as documented in docs/ARCHITECTURE.md. At run time the runner sends the real
 # `RobotAPI.METHODS`; this copy is only the default for static validation without the simulator.
@@ -103,7 +104,7 @@ def _call_target(node: ast.Call) -> tuple[str, str] | None:
 
 
 def validate_skill_source(
-    source: str,
+    source: str | SkillCode,
     known_objects: Iterable[str] | None = None,
     known_skills: Iterable[str] | Mapping[str, Mapping[str, str] | None] | None = None,
     skill_kwargs: KwargsLookup | None = None,
@@ -117,12 +118,13 @@ def validate_skill_source(
     `skill_kwargs(name)` (or a mapping `known_skills`) says what the callee accepts, keywords match.
     """
     problems: list[str] = []
+    text = source.source if isinstance(source, SkillCode) else source
     try:
-        compile_skill(source, "validate")
+        compile_skill(text, "validate")
     except PolicyError as exc:
         problems.extend(f"line {ln}: {msg}" if ln else msg for ln, msg in exc.problems)
     try:
-        code = parse_code(source)
+        code = code_of(source)  # the caller's model when it parsed the code already
     except CodeUnparsable:
         return problems or ["the source does not parse"]
     problems.extend(_metadata_problems(code.bound_metadata))
