@@ -8,6 +8,7 @@ from typing import Any
 from rich.text import Text
 from textual.widgets import Static
 
+from rvlab.goals.readback import readback
 from rvlab.tui.checks_text import CRITIC_ONLY, ORIGIN_TEXT, readable_check
 from rvlab.tui.decomposition import render_decomposition
 from rvlab.tui.history import task_number
@@ -72,6 +73,8 @@ class TaskCard(Static):
             text.append("\n")
             for c in checks:
                 text.append("  • " + readable_check(c) + "\n", style="cyan")
+            text.append("reads: ", style="bold dim")  # the goal said back, for a person to approve or edit
+            text.append(readback(checks) + "\n")
         else:
             text.append(CRITIC_ONLY + "\n", style="bold yellow")
         if p.get("required_skills"):
