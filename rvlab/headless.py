@@ -37,7 +37,12 @@ class Progress:
             return f"run {event.run_id}: backend {event.backend}, scene {event.scene}, seed {event.seed}"
         if isinstance(event, ev.ProposalReady):
             p = event.proposal
-            return f"{t} proposed {p.get('name')!r} (difficulty {p.get('difficulty')}): {p.get('description')}"
+            line = f"{t} proposed {p.get('name')!r} (difficulty {p.get('difficulty')}): {p.get('description')}"
+            if p.get("checks"):  # the goal said back, so a log shows what will be verified, not only the words
+                from rvlab.goals.readback import readback
+
+                line += f"\n{t} reads: {readback(p['checks'])}"
+            return line
         if isinstance(event, ev.CodeReady):
             note = f" - rejected before running: {event.problems[0]}" if event.problems else ""
             return f"{t} attempt {event.attempt}: code ready ({len(event.code.splitlines())} lines){note}"
