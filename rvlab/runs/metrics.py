@@ -20,7 +20,12 @@ Definitions (the report repeats them under its tables, so a reader never has to 
 - only finished tasks count; a task interrupted by a crash is named in the run's notes;
 - per task (runs that ran a suite, i.e. named tasks): verified = runs in which the task succeeded / runs
   that ran it; mean attempts and mean tokens are over those runs; why it failed = the failure of the last
-  attempt in each run where the task was not verified (failed checks, the error, or the verdict's reason).
+  attempt in each run where the task was not verified (failed checks, the error, or the verdict's reason);
+- verified by checks = successful tasks whose programmatic checks passed; judged by the critic alone = successful
+  tasks that had no checks (critic-only: a small model's word, counted apart and never the same as verified);
+- done as meant (suites whose tasks carry a hidden `judge`, rvlab/runs/meant.py): the judge evaluated on the
+  task's recorded start and final observations, over judged tasks (skipped ones too: nothing was done);
+  verified but not done as meant = verified tasks the judge fails (rvlab's derived checks were wrong: target 0).
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from typing import Any, Iterable
 from rvlab.agents.llm.base import backend_label
 from rvlab.agents.llm.timing import LLMTime
 from rvlab.runs.fold import RunFold, fold_run
+from rvlab.runs.meant import judged_tasks, meant_counts, suite_judges
 from rvlab.loop.recorder import read_jsonl
 from rvlab.runs.reuse import (ReuseMetrics, SkillInfo, reuse_metrics, run_composition, run_skills, solved_by_reuse,
                               sum_compositions, sum_solved_by_reuse)
@@ -48,6 +54,25 @@ def _mean(values: list[float], digits: int = 3) -> float | None:
 
 def _tokens(task: dict[str, Any]) -> int:
     return int(task.get("prompt_tokens") or 0) + int(task.get("completion_tokens") or 0)
+
+
+def critic_judged(task: dict[str, Any]) -> bool:
+    """A task without programmatic checks, judged by the critic alone (summaries before `critic_only` was
+    recorded: no check result)."""
+    return bool(task.get("critic_only")) or ("critic_only" not in task and task.get("checks_passed") is None)
+
+
+def verified_by(tasks: list[dict[str, Any]]) -> dict[str, int]:
+    """Successes counted apart: by the checks, and by the critic alone (see the definitions above)."""
+    done = [t for t in tasks if t.get("success") and not t.get("skipped")]
+    critic = sum(critic_judged(t) for t in done)
+    return {"checks": len(done) - critic, "critic": critic}
+
+
+def meant_figures(tasks: list[dict[str, Any]]) -> dict[str, Any]:
+    """The done-as-meant counts with their rate (None when no task had a judge)."""
+    counts = meant_counts(tasks)
+    return counts | {"rate": _rate(counts["done_as_meant"], counts["judged"])}
 
 
 @dataclass
@@ -123,6 +148,7 @@ class RunMetrics:
             "reuse": self.reuse.to_dict() | {"composition": (composition := run_composition(self.skills)),
                                              "solved_by_reuse": solved_by_reuse(self.tasks, composition)},
             "skills": [s.to_dict() for s in self.skills], "task_file": self.task_file, "store": self.store,
+            "verified_by": verified_by(self.tasks), "done_as_meant": meant_figures(self.tasks),
             "llm_time": self.llm_time, "tasks": self.tasks,
         }
 
@@ -148,8 +174,9 @@ def run_metrics(run: RunDir | Path | str) -> RunMetrics:
     if fold.pending is not None:
         task = fold.pending.approved or fold.pending.proposal or {}
         interrupted = f"task {fold.pending.task_id + 1} {task.get('name') or '(no proposal yet)'} was interrupted"
+    tasks = judged_tasks([_with_failure(t, fold) for t in fold.tasks], fold.records, suite_judges(run.task_file))
     return RunMetrics(run_id=run.run_id, path=str(run.path), backend=run.backend, model=run.model, scene=run.scene,
-                      seed=run.seed, tasks=[_with_failure(t, fold) for t in fold.tasks], verdicts=len(verdicts),
+                      seed=run.seed, tasks=tasks, verdicts=len(verdicts),
                       comparable=len(comparable), agreements=sum(1 for v in comparable if v.get("agreement") is True),
                       duration_s=round(run.duration_s, 3), interrupted=interrupted, skills=run_skills(run),
                       task_file=run.task_file, calls=LLMTime().add_records(read_jsonl(run.path / "llm.jsonl")),
@@ -186,14 +213,24 @@ class TaskRow:
     mean_attempts: float | None
     mean_tokens: float | None
     failures: dict[str, int] = field(default_factory=dict)  # why it failed -> in how many runs
+    judged: int = 0  # runs in which a hidden judge was evaluated on it
+    meant: int = 0  # ... and passed: done as meant
+    verified_not_meant: int = 0  # runs in which it was verified but the judge failed it
+    critic_judged: int = 0  # runs in which it succeeded on the critic's word alone (no checks)
 
     @property
     def share(self) -> float | None:
         return _rate(self.verified, self.runs)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "runs": self.runs, "verified": self.verified, "verified_share": self.share,
+        data = {"name": self.name, "runs": self.runs, "verified": self.verified, "verified_share": self.share,
                 "mean_attempts": self.mean_attempts, "mean_tokens": self.mean_tokens, "failures": self.failures}
+        if self.critic_judged:  # verified on the critic's word alone in some runs: said apart
+            data["critic_judged"] = self.critic_judged
+        if self.judged:  # the task had a hidden judge (a words suite)
+            data |= {"judged": self.judged, "done_as_meant": self.meant,
+                     "done_as_meant_share": _rate(self.meant, self.judged), "verified_not_meant": self.verified_not_meant}
+        return data
 
 
 def _task_row(name: str, per_run: list[list[dict[str, Any]]]) -> TaskRow:
@@ -204,9 +241,13 @@ def _task_row(name: str, per_run: list[list[dict[str, Any]]]) -> TaskRow:
         if not ok:
             reason = str(ts[-1].get("failure") or "(no reason recorded)")
             failures[reason] = failures.get(reason, 0) + 1
+    last = [ts[-1] for ts in per_run]  # the instance a repeated name ended with, in each run
+    meant = meant_counts(last)
     return TaskRow(name=name, runs=len(per_run), verified=sum(verified),
                    mean_attempts=_mean([float(sum(int(t.get("attempts") or 0) for t in ts)) for ts in per_run]),
-                   mean_tokens=_mean([float(sum(_tokens(t) for t in ts)) for ts in per_run], 1), failures=failures)
+                   mean_tokens=_mean([float(sum(_tokens(t) for t in ts)) for ts in per_run], 1), failures=failures,
+                   judged=meant["judged"], meant=meant["done_as_meant"], verified_not_meant=meant["verified_not_meant"],
+                   critic_judged=sum(bool(t.get("success")) and critic_judged(t) for t in last))
 
 
 @dataclass
@@ -295,6 +336,8 @@ class RunSet:
             "verdicts_comparable": comparable,
             "agreements": sum(r.agreements for r in self.runs),
             "critic_agreement": _rate(sum(r.agreements for r in self.runs), comparable),
+            "verified_by": verified_by(self.tasks),
+            "done_as_meant": meant_figures(self.tasks),
             "reuse": reuse.to_dict() | {
                 "composition": sum_compositions(compositions),
                 "solved_by_reuse": sum_solved_by_reuse(solved_by_reuse(r.tasks, c)
@@ -319,6 +362,10 @@ class RunSet:
             rows = self.per_task()
             data["per_task"] = [row.to_dict() for row in rows]
             data["per_task_verified"] = {"verified": sum(r.verified for r in rows), "total": sum(r.runs for r in rows)}
+            if any(r.judged for r in rows):  # a suite with hidden judges: done as meant beside verified
+                data["per_task_verified"] |= {"judged": sum(r.judged for r in rows),
+                                              "done_as_meant": sum(r.meant for r in rows),
+                                              "verified_not_meant": sum(r.verified_not_meant for r in rows)}
         return data | {"runs": [r.to_dict() for r in self.runs]}
 
 
