@@ -8,19 +8,17 @@ pyramid code calls that skill when the library lists it."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
+from inprocess import run_rvlab
 
 from rvlab.runs.reuse import solved_by_reuse
 
 
 def auto(home, *args: str) -> dict:
-    out = subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--llm", "scripted", "--json", "--home", str(home),
-                          *args], capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return json.loads(out.stdout)
+    code, out, err = run_rvlab(["--auto", "--llm", "scripted", "--json", "--home", str(home), *args])
+    assert code == 0, err[-2000:]
+    return json.loads(out)
 
 
 def skills_of(home) -> set[str]:

@@ -9,12 +9,11 @@ holds them."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 from fake_ollama import FakeOllama, Reply
+from inprocess import completed
 
 from rvlab import events as ev
 from rvlab.loop.recorder import RunRecorder, read_jsonl
@@ -133,9 +132,10 @@ def task(name: str, cube: str) -> dict:
 
 
 def rvlab(home: Path, fake: FakeOllama, *args: str) -> subprocess.CompletedProcess:
-    env = {**os.environ, "OLLAMA_HOST": fake.url, "RVLAB_LOOP__CRITIC": "when_unchecked"}
-    return subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--home", str(home), "--json", *args],
-                          capture_output=True, text=True, timeout=600, env=env, errors="backslashreplace")
+    """`rvlab --auto` in this process, its output taken through streams a child's pipes would be (strict UTF-8
+    stdout: text a real process could not print fails here too; tests/inprocess.py)."""
+    return completed(["--auto", "--home", str(home), "--json", *args],
+                     {"OLLAMA_HOST": fake.url, "RVLAB_LOOP__CRITIC": "when_unchecked"})
 
 
 def test_hostile_strings_through_a_run_and_its_resume(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from inprocess import completed, without_rvlab_settings
 
 from rvlab.config import load_settings
 from rvlab.loop.recorder import read_jsonl
@@ -163,8 +164,8 @@ def test_resume_after_a_crash_mid_attempt_loses_nothing(tmp_path):
     assert len(json.loads((run_dir / "summary.json").read_text())["tasks"]) == 1
 
     # no --tasks, --seed or fault flags: the run's own settings.json says 2 tasks, seed 3, bug_first
-    out = subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--llm", "scripted", "--json", "--resume",
-                          str(run_dir)], capture_output=True, text=True, timeout=300, env=env)
+    # the resume runs in this process (tests/inprocess.py): the crash above is the one that needs a process
+    out = completed(["--auto", "--llm", "scripted", "--json", "--resume", str(run_dir)], without_rvlab_settings())
     assert out.returncode == 0, out.stderr[-3000:]
     assert "re-runs attempt 2" in out.stderr
     summary = json.loads(out.stdout)
@@ -197,8 +198,7 @@ def test_resume_after_a_crash_mid_attempt_loses_nothing(tmp_path):
     assert not any(p.endswith("/v2.py") for p in stored)  # nothing stored twice
 
     # resuming a finished run runs nothing and keeps the numbers
-    again = subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--llm", "scripted", "--json", "--resume",
-                            str(run_dir)], capture_output=True, text=True, timeout=300, env=env)
+    again = completed(["--auto", "--llm", "scripted", "--json", "--resume", str(run_dir)], without_rvlab_settings())
     assert again.returncode == 0, again.stderr[-2000:]
     assert "nothing left to run" in again.stderr
     assert json.loads(again.stdout)["tasks"] == summary["tasks"]

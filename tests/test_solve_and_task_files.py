@@ -5,16 +5,19 @@ these are plumbing tests, not evidence of learning."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
-import sys
 from pathlib import Path
+
+from inprocess import completed, without_rvlab_settings
 
 from rvlab.loop.recorder import read_jsonl
 
 
 def rvlab(*args: str, home: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rvlab", *args, "--home", str(home)], capture_output=True, text=True,
-                          timeout=300)
+    """`rvlab ARGS --home HOME` run in this process (tests/inprocess.py), with no user config file: these tests are
+    about what rvlab does with the input, not about its process."""
+    return completed([*args, "--home", str(home)], {"RVLAB_CONFIG": os.devnull})
 
 
 def run_dir(home: Path) -> Path:
@@ -126,10 +129,8 @@ def test_by_default_the_critic_is_asked_only_where_it_decides_the_verdict(tmp_pa
     """loop.critic = when_it_decides under checks_veto: no critic call for a task whose checks decide."""
     path = tmp_path / "tasks.toml"
     path.write_text(TASKS)
-    env = {k: v for k, v in __import__("os").environ.items() if not k.startswith("RVLAB_")}
-    out = subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--task-file", str(path), "--llm", "scripted",
-                          "--json", "--home", str(tmp_path / "home")], capture_output=True, text=True, timeout=300,
-                         env=env | {"RVLAB_CONFIG": __import__("os").devnull})
+    out = completed(["--auto", "--task-file", str(path), "--llm", "scripted", "--json", "--home",
+                     str(tmp_path / "home")], without_rvlab_settings())
     assert out.returncode == 0, out.stderr[-2000:]
     roles = [(r["task_id"], r["role"]) for r in read_jsonl(run_dir(tmp_path / "home") / "llm.jsonl")]
     assert (0, "critic") not in roles and (1, "critic") not in roles and (2, "critic") in roles
