@@ -91,29 +91,36 @@ def test_no_code_at_all():
     assert code == "" and "no Python code found" in problems[0]
 
 
-@pytest.mark.parametrize("code, message", [
-    (GOOD.replace('"cube_red"', '"cube_rde"'), "unknown object 'cube_rde'; objects are cube_red"),
-    (GOOD.replace('"cube_red"', '"cube_1"'), "unknown object 'cube_1'"),
-    (GOOD.replace("robot.get_object_position(bottom_cube)", 'robot.get_object_position("blue")'),
-     "unknown object 'blue'"),
-    (GOOD.replace('"pick_and_place_cube"', '"pick_place"'), "unknown skill 'pick_place'; skills are pick_and_place_cube"),
-    (GOOD.replace("cube_name=top_cube", "cube=top_cube"), "has no keyword 'cube'; it accepts cube_name, target_xy"),
-    (GOOD.replace("SKILL_METADATA = ", "META = "), "SKILL_METADATA is missing"),
-    (GOOD.replace('"tags": ["stack"]', '"tags": 5'), "needs 'tags'"),
-    (GOOD.replace(', "tags": ["stack"]', ""), "needs 'tags'"),
-    (GOOD.replace('"name": "stack_cubes", ', ""), "needs \"name\""),
-    (GOOD.replace("def run(robot, top_cube=\"cube_red\", bottom_cube=\"cube_green\")", "def run(robot, top_cube, bottom_cube)"),
-     "needs a default value"),
-    (GOOD.replace("def run(robot,", "def run(arm,"), "first parameter must be `robot`"),
-    (GOOD.replace("def run(", "def execute("), "def run(robot, ...) is missing"),
-    (GOOD.replace("    return ok and", "    ok = ok and"), "never returns a value"),
-    (GOOD.replace("import math", "import os"), "not allowed"),
-    (GOOD.replace('"stack_cubes"', '"Stack Cubes!"'), "must be snake_case"),
-    (GOOD.replace("    top = ", "    top = = "), "syntax error at line 9"),
+@pytest.mark.parametrize("code, subject", [
+    (GOOD.replace('"cube_red"', '"cube_rde"'), "'cube_rde'"),  # a misspelt default, read by get_object_position
+    (GOOD.replace('"cube_red"', '"cube_1"'), "'cube_1'"),
+    (GOOD.replace("robot.get_object_position(bottom_cube)", 'robot.get_object_position("blue")'), "'blue'"),
+    (GOOD.replace('"pick_and_place_cube"', '"pick_place"'), "'pick_place'"),
+    (GOOD.replace("cube_name=top_cube", "cube=top_cube"), "'cube'"),
+    (GOOD.replace("SKILL_METADATA = ", "META = "), "SKILL_METADATA"),
+    (GOOD.replace('"tags": ["stack"]', '"tags": 5'), "'tags'"),
+    (GOOD.replace(', "tags": ["stack"]', ""), "'tags'"),
+    (GOOD.replace('"name": "stack_cubes", ', ""), "'name'"),
+    (GOOD.replace("def run(robot, top_cube=\"cube_red\", bottom_cube=\"cube_green\")",
+                  "def run(robot, top_cube=\"cube_red\", *, bottom_cube)"), "'bottom_cube'"),
+    (GOOD.replace("def run(robot,", "def run(arm,"), "`robot`"),
+    (GOOD.replace("def run(", "def execute("), "def run(robot"),
+    (GOOD.replace("    return ok and", "    ok = ok and"), "return"),
+    (GOOD.replace("import math", "import os"), "'os'"),
+    (GOOD.replace('"stack_cubes"', '"Stack Cubes!"'), "'Stack Cubes!'"),
+    (GOOD.replace("    top = ", "    top = = "), "line 9"),
 ])
-def test_validation_problems_name_the_fix(code, message):
+def test_each_kind_of_problem_yields_exactly_one_message(code, subject):
+    """One pass owns each problem (the sandbox's for the contract, the policy and the names it knows, the
+    planner's for what only it knows), so a mistake is said once, naming what to fix."""
     problems = validate(code).problems
-    assert any(message in p for p in problems), problems
+    assert len(problems) == 1 and subject in problems[0], problems
+
+
+def test_two_problems_are_two_messages():
+    code = GOOD.replace("SKILL_METADATA = ", "META = ").replace('"cube_red"', '"cube_rde"')
+    problems = validate(code).problems
+    assert len(problems) == 2 and sum("'cube_rde'" in p for p in problems) == 1, problems
 
 
 @pytest.mark.parametrize("name", ["stack_cube_red_on_cube_green", "stack_red_on_green", "task_3", "stack_cubes_2",
@@ -166,19 +173,21 @@ def test_sandbox_policy_is_used_when_present(monkeypatch):
     import sys
     import types
 
+    from rvlab.sandbox.validation import SourceProblem
+
     seen = {}
 
-    def validate_skill_source(source, known_objects=None, known_skills=None):
+    def source_problems(source, known_objects=None, known_skills=None):
         seen.update(objects=known_objects, skills=known_skills)
-        return ["line 6: unknown object 'cube_rde' (policy wording)", "line 3: policy says no"]
+        return [SourceProblem("object", "line 6: unknown object 'cube_rde' (policy wording)", "cube_rde"),
+                SourceProblem("policy", "line 3: policy says no")]
 
     module = types.ModuleType("rvlab.sandbox.validation")
-    module.validate_skill_source = validate_skill_source
+    module.source_problems = source_problems
     monkeypatch.setitem(sys.modules, "rvlab.sandbox.validation", module)
     problems = validate(GOOD.replace('"cube_red"', '"cube_rde"'), known_skills=["pick_and_place_cube"]).problems
     assert seen == {"objects": OBJECTS, "skills": ["pick_and_place_cube"]}
-    assert "line 3: policy says no" in problems
-    assert sum("cube_rde" in p for p in problems) == 1  # the same problem is not reported twice
+    assert problems == ["line 6: unknown object 'cube_rde' (policy wording)", "line 3: policy says no"]
 
 
 def test_calls_to_library_skills_not_shown_are_checked_for_their_keywords():

@@ -52,18 +52,19 @@ class PlannedSkill:
 
 # ----------------------------------------------------------------------------------------- validation
 
-def _policy_problems(code: SkillCode, known_objects: Collection[str] | None, known_skills: Collection[str] | None
-                     ) -> list[str]:
-    """The sandbox policy's verdict (it is the authority on what may run; imported here, when first needed,
-    since RestrictedPython is not light)."""
-    from rvlab.sandbox.validation import validate_skill_source
+def _sandbox_problems(code: SkillCode, known_objects: Collection[str] | None, known_skills: Collection[str] | None
+                      ) -> list[Any]:
+    """The sandbox's pass over the code (`rvlab.sandbox.validation.source_problems`: the policy, the skill
+    contract, robot methods, literal object and skill names): it is the authority on what may run, and each
+    problem it finds is said by it alone. Imported when first needed, since RestrictedPython is not light."""
+    from rvlab.sandbox.validation import source_problems
 
     kwargs: dict[str, Any] = {}
     if known_objects is not None:
         kwargs["known_objects"] = list(known_objects)
     if known_skills is not None:
         kwargs["known_skills"] = list(known_skills)
-    return [str(p) for p in validate_skill_source(code, **kwargs)]
+    return list(source_problems(code, **kwargs))
 
 
 def _literal(node: ast.AST) -> Any:
@@ -79,43 +80,30 @@ def _value(param: Param) -> Any:
 
 
 def _run_params(run: RunDef) -> tuple[dict[str, Any], list[str]]:
+    """run()'s keyword parameters with their defaults, and the one rule of its signature the sandbox does not
+    have (its first parameter is called `robot`: the prompts and the examples say `robot.`); a missing default,
+    `*args` and `/` are the sandbox's to say."""
     problems: list[str] = []
-    line = run.span.start
-    if run.robot != "robot":
-        problems.append(f"line {line}: run's first parameter must be `robot`: def run(robot, name=default, ...)")
-    params: dict[str, Any] = {}
-    for param in run.positional[1:]:
-        if param.required:
-            problems.append(f"line {line}: parameter {param.name!r} of run needs a default value taken from "
-                            f"the task, e.g. {param.name}=...")
-        else:
-            params[param.name] = _value(param)
-    for param in run.keyword_only:
-        if param.required:
-            problems.append(f"line {line}: parameter {param.name!r} of run needs a default value")
-        else:
-            params[param.name] = _value(param)
-    if run.vararg is not None:
-        problems.append(f"line {line}: run must not take *{run.vararg}; use keyword parameters with defaults")
-    if run.positional_only:
-        problems.append(f"line {line}: run must not use positional-only parameters (/)")
+    if run.positional and run.robot != "robot":
+        problems.append(f"line {run.span.start}: run's first parameter must be `robot`: "
+                        "def run(robot, name=default, ...)")
+    params = {p.name: _value(p) for p in run.params if not p.required}
     return params, problems
 
 
-def _metadata(model: SkillCode) -> tuple[dict[str, Any] | None, ast.AST | None, list[str]]:
+def _metadata(model: SkillCode) -> tuple[dict[str, Any] | None, ast.AST | None]:
+    """The SKILL_METADATA literal the store-time naming reads (the first), and its statement; whether it is
+    complete is the sandbox's to say."""
     decl = model.metadata
     if decl is None:
-        return None, None, ['SKILL_METADATA is missing; start the module with SKILL_METADATA = {"name": "...", '
-                            '"description": "...", "tags": ["..."]}']
-    if not decl.is_literal:
-        return None, decl.node, [f"line {decl.span.start}: SKILL_METADATA must be a literal dict of strings"]
-    if decl.mapping is None:
-        return None, decl.node, [f"line {decl.span.start}: SKILL_METADATA must be a dict"]
-    return decl.mapping, decl.node, []
+        return None, None
+    return decl.mapping, decl.node
 
 
-def _object_problems(model: SkillCode, metadata_node: ast.AST | None, known_objects: Collection[str]) -> list[str]:
-    """String literals that are meant as object names but are not in the scene."""
+def _object_problems(model: SkillCode, metadata_node: ast.AST | None, known_objects: Collection[str],
+                     said: Collection[str] = ()) -> list[str]:
+    """String literals that are meant as object names but are not in the scene (`said`: names the sandbox's pass
+    already called unknown, which it alone reports)."""
     tree = model.tree
     known = [o for o in known_objects]
     allowed = ", ".join(known)
@@ -157,7 +145,8 @@ def _object_problems(model: SkillCode, metadata_node: ast.AST | None, known_obje
             for item in value if isinstance(value, list) else [value]:
                 if isinstance(item, str):
                     flag(item, run.span.start)
-    return [f"line {line}: unknown object {value!r}; objects are {allowed}" for value, line in flagged.items()]
+    return [f"line {line}: unknown object {value!r}; objects are {allowed}" for value, line in flagged.items()
+            if value not in said]
 
 
 def _skill_call_problems(model: SkillCode, known_skills: Collection[str] | None,
@@ -169,8 +158,7 @@ def _skill_call_problems(model: SkillCode, known_skills: Collection[str] | None,
         if name not in calls:
             calls.append(name)
         if known_skills is not None and name not in known_skills:
-            problems.append(f"line {call.line}: unknown skill {name!r}; skills are {', '.join(sorted(known_skills))}")
-            continue
+            continue  # the sandbox's pass names an unknown skill
         info = skill_params.get(name)
         if info is None or info.accepts_any_kwargs or not info.params:
             continue
@@ -209,27 +197,23 @@ def validate_skill(code: str | SkillCode, *, known_objects: Collection[str] | No
             return PlannedSkill(code, "", "", [f"syntax error at line {exc.lineno}: {exc.msg}" +
                                                (f": {line}" if line else "")])
         return PlannedSkill(code, "", "", [f"the code does not parse: {exc}"])
-    problems: list[str] = []
-    metadata, metadata_node, meta_problems = _metadata(model)
-    problems += meta_problems
+    # The sandbox's pass first: the policy, SKILL_METADATA, run()'s signature, robot methods, literal object and
+    # skill names. What follows adds only what it does not know: the library's keywords, the `robot` name, a
+    # return value, object names meant but misspelt (every problem is said once, by the check that owns it).
+    found = _sandbox_problems(model, known_objects, known_skills)
+    problems: list[str] = [p.text for p in found]
+    said = {p.subject for p in found if p.kind == "object" and p.subject}
+    metadata, metadata_node = _metadata(model)
     name = description = ""
     tags: list[str] = []
     if metadata is not None:
         name = metadata.get("name") if isinstance(metadata.get("name"), str) else ""
         description = metadata.get("description") if isinstance(metadata.get("description"), str) else ""
-        raw_tags = metadata.get("tags")  # required by the sandbox policy (the library would default it)
-        if not name:
-            problems.append("SKILL_METADATA needs \"name\": a generic snake_case skill name")
-        if not description.strip():
-            problems.append("SKILL_METADATA needs \"description\": one sentence saying what the skill does in general")
-        if not isinstance(raw_tags, list) or not all(isinstance(t, str) for t in raw_tags):
-            problems.append("SKILL_METADATA needs 'tags': a list of strings, e.g. [\"stack\", \"cube\"]")
-        else:
+        raw_tags = metadata.get("tags")
+        if isinstance(raw_tags, list) and all(isinstance(t, str) for t in raw_tags):
             tags = list(raw_tags)
     params: dict[str, Any] = {}
-    if model.run is None:
-        problems.append("def run(robot, ...) is missing at the top level of the module")
-    else:
+    if model.run is not None:
         params, run_problems = _run_params(model.run)
         problems += run_problems
         if not model.run.returns_value:
@@ -237,17 +221,9 @@ def validate_skill(code: str | SkillCode, *, known_objects: Collection[str] | No
     calls, call_problems = _skill_call_problems(model, known_skills, infos)
     problems += call_problems
     if known_objects is not None:
-        problems += _object_problems(model, metadata_node, known_objects)
-    problems += _new_problems(_policy_problems(model, known_objects, known_skills), problems)
+        problems += _object_problems(model, metadata_node, known_objects, said)
     return PlannedSkill(code=code, name=name, description=description, problems=_dedupe(problems), params=params,
                         tags=tags, calls=calls, model=model)
-
-
-def _new_problems(policy: Iterable[str], ours: Sequence[str]) -> list[str]:
-    """The policy's problems that do not repeat ours in other words (a shared quoted name, like
-    'cube_rde', means the same mistake; one clear message is better than two)."""
-    seen = {q for p in ours for q in re.findall(r"'([^']+)'", p)}
-    return [p for p in policy if p not in ours and not set(re.findall(r"'([^']+)'", p)) & seen]
 
 
 def _dedupe(items: Iterable[str]) -> list[str]:

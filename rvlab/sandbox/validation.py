@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ast
 from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
 
 from rvlab.sandbox.policy import PolicyError, compile_skill
 from rvlab.skillcode import (SKILL_NAME_RULE, CodeUnparsable, MetadataDecl, RunDef, SkillCode, code_of,
@@ -32,6 +33,23 @@ OBJECT_NAME_METHODS = ("get_object_position", "get_object_pose")
 SKILLS_METHODS = ("list", "has", "call")
 
 KwargsLookup = Callable[[str], "Mapping[str, str] | None"]
+
+
+@dataclass(frozen=True)
+class SourceProblem:
+    """One problem of a skill's source, found by the one pass that owns it (`source_problems`).
+
+    `kind` says which check found it (policy, metadata, run, robot_method, object, skills_method, unknown_skill,
+    keywords) and `subject` the name it is about (an object, a skill), so a caller adding its own checks of the
+    same code (the planner's, rvlab.agents.skill_validation) leaves these problems to this pass instead of
+    saying them a second time in other words."""
+
+    kind: str
+    text: str
+    subject: str | None = None
+
+    def __str__(self) -> str:
+        return self.text
 
 
 def _literal_str(node: ast.AST | None) -> str | None:
@@ -116,20 +134,33 @@ def validate_skill_source(
     with defaults for every other parameter; robot methods exist; literal object names passed to
     `get_object_position/pose` are known; literal `skills.call("x", ...)` names are known and, when
     `skill_kwargs(name)` (or a mapping `known_skills`) says what the callee accepts, keywords match.
+    `source` may be the code's SkillCode when the caller parsed it already (it is then not parsed again).
     """
-    problems: list[str] = []
+    return [p.text for p in source_problems(source, known_objects, known_skills, skill_kwargs, robot_methods)]
+
+
+def source_problems(
+    source: str | SkillCode,
+    known_objects: Iterable[str] | None = None,
+    known_skills: Iterable[str] | Mapping[str, Mapping[str, str] | None] | None = None,
+    skill_kwargs: KwargsLookup | None = None,
+    robot_methods: Iterable[str] | None = None,
+) -> list[SourceProblem]:
+    """`validate_skill_source`'s problems with what each is about (`SourceProblem`): the one pass over the
+    skill contract, the policy and the names, which the planner's validation builds on."""
+    problems: list[SourceProblem] = []
     text = source.source if isinstance(source, SkillCode) else source
     try:
         compile_skill(text, "validate")
     except PolicyError as exc:
-        problems.extend(f"line {ln}: {msg}" if ln else msg for ln, msg in exc.problems)
+        problems.extend(SourceProblem("policy", f"line {ln}: {msg}" if ln else msg) for ln, msg in exc.problems)
     try:
         code = code_of(source)  # the caller's model when it parsed the code already
     except CodeUnparsable:
-        return problems or ["the source does not parse"]
-    problems.extend(_metadata_problems(code.bound_metadata))
+        return problems or [SourceProblem("policy", "the source does not parse")]
+    problems.extend(SourceProblem("metadata", p) for p in _metadata_problems(code.bound_metadata))
     run = code.run
-    problems.extend(_run_problems(run))
+    problems.extend(SourceProblem("run", p) for p in _run_problems(run))
 
     robot_name = (run.robot if run is not None else None) or "robot"
     methods = set(robot_methods or DEFAULT_ROBOT_METHODS)
@@ -140,7 +171,7 @@ def validate_skill_source(
         skill_kwargs = lambda name: mapping.get(name)  # noqa: E731
     string_params = _string_defaults(run)
 
-    def object_problem(node: ast.AST, method: str) -> str | None:
+    def object_problem(node: ast.AST, method: str) -> SourceProblem | None:
         if objects is None:
             return None
         name = _literal_str(node)
@@ -148,8 +179,8 @@ def validate_skill_source(
         if name is None and isinstance(node, ast.Name) and node.id in string_params:
             name, origin = string_params[node.id], f" (the default of parameter {node.id!r})"
         if name is not None and name not in objects:
-            return (f"line {node.lineno}: robot.{method}({name!r}){origin}: unknown object {name!r}; "
-                    f"known objects: {', '.join(sorted(objects))}")
+            return SourceProblem("object", f"line {node.lineno}: robot.{method}({name!r}){origin}: unknown object "
+                                 f"{name!r}; known objects: {', '.join(sorted(objects))}", name)
         return None
 
     for node in ast.walk(code.tree):
@@ -161,16 +192,17 @@ def validate_skill_source(
         owner, method = target
         if owner in (robot_name, "robot"):
             if method not in methods:
-                problems.append(f"line {node.lineno}: robot has no method {method!r}; "
-                                f"available: {', '.join(sorted(methods))}")
+                problems.append(SourceProblem("robot_method", f"line {node.lineno}: robot has no method {method!r}; "
+                                              f"available: {', '.join(sorted(methods))}", method))
             elif method in OBJECT_NAME_METHODS:
                 arg = node.args[0] if node.args else next((k.value for k in node.keywords if k.arg == "name"), None)
                 if arg is not None and (problem := object_problem(arg, method)):
                     problems.append(problem)
         elif owner == "skills":
             if method not in SKILLS_METHODS:
-                problems.append(f"line {node.lineno}: skills has no method {method!r}; use skills.list(), "
-                                "skills.has(name) or skills.call(name, **kwargs)")
+                problems.append(SourceProblem("skills_method", f"line {node.lineno}: skills has no method {method!r};"
+                                              " use skills.list(), skills.has(name) or skills.call(name, **kwargs)",
+                                              method))
                 continue
             if method != "call":
                 continue
@@ -179,8 +211,8 @@ def validate_skill_source(
                 continue
             if skill_names is not None and callee not in skill_names:
                 known = ", ".join(sorted(skill_names)) or "none"
-                problems.append(f"line {node.lineno}: skills.call({callee!r}): no stored skill named {callee!r}; "
-                                f"known skills: {known}")
+                problems.append(SourceProblem("unknown_skill", f"line {node.lineno}: skills.call({callee!r}): no "
+                                              f"stored skill named {callee!r}; known skills: {known}", callee))
                 continue
             if skill_kwargs is None or any(k.arg is None for k in node.keywords):
                 continue
@@ -190,6 +222,7 @@ def validate_skill_source(
             unknown = [k.arg for k in node.keywords if k.arg not in accepted]
             if unknown:
                 described = ", ".join(f"{k}={v}" for k, v in accepted.items()) or "no keyword arguments"
-                problems.append(f"line {node.lineno}: skills.call({callee!r}) does not accept "
-                                f"{', '.join(map(repr, unknown))}; it accepts: {described}")
+                problems.append(SourceProblem("keywords", f"line {node.lineno}: skills.call({callee!r}) does not "
+                                              f"accept {', '.join(map(repr, unknown))}; it accepts: {described}",
+                                              callee))
     return problems
