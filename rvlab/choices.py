@@ -57,6 +57,12 @@ ReflectionMode = Literal["always", "when_checks_fail"]
 """`loop.reflection`: when_checks_fail skips the reflection call when every check passed."""
 REFLECTION_MODES: tuple[ReflectionMode, ...] = get_args(ReflectionMode)
 
+ReuseMode = Literal["direct", "plan"]
+"""`loop.reuse`: direct (a task whose sub-goals a verified library skill covers, all in one call or each in
+order, is first tried with those calls as the code, with no planner call; a failure feeds a planned attempt) |
+plan (the planner writes every attempt)."""
+REUSE_MODES: tuple[ReuseMode, ...] = get_args(ReuseMode)
+
 CriticMode = Literal["when_it_decides", "always", "when_unchecked"]
 """`loop.critic`: when_it_decides (the default) calls the LLM critic only where `loop.verdict_policy` lets its answer
 change the verdict (`agents.critic.critic_decides`); when_unchecked only for tasks without checks; always on
@@ -91,6 +97,7 @@ SETTING_CHOICES: dict[str, tuple[str, ...]] = {
     "loop.planner_example": PLANNER_EXAMPLES,
     "loop.reflection": REFLECTION_MODES,
     "loop.critic": CRITIC_MODES,
+    "loop.reuse": REUSE_MODES,
     "eval.engine": EVAL_ENGINES,
 }
 """Dotted setting -> its allowed values, in the order `config.validate` checks them (the first bad one is named)."""
@@ -114,9 +121,9 @@ STORE_ACTIONS: tuple[StoreAction, ...] = get_args(StoreAction)
 
 __all__ = [
     "BACKENDS", "BACKEND_NAMES", "CODE_ACTIONS", "CRITIC_MODES", "CURRICULUM_EXAMPLES", "CURRICULUM_FALLBACKS",
-    "CURRICULUM_SOURCES", "EVAL_ENGINES", "NAME_KINDS", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REFLECTION_MODES", "ROLES",
+    "CURRICULUM_SOURCES", "EVAL_ENGINES", "NAME_KINDS", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REFLECTION_MODES", "REUSE_MODES", "ROLES",
     "SCENE_RESETS", "SETTING_CHOICES", "SHELLS", "STORE_ACTIONS", "VERDICT_ACTIONS", "VERDICT_POLICIES",
     "Backend", "BackendName", "CodeAction", "CriticMode", "CurriculumExample", "CurriculumFallback",
-    "CurriculumSource", "EvalEngine", "NameKind", "PlannerExample", "ProposalAction", "ReflectionMode", "Role", "SceneReset",
+    "CurriculumSource", "EvalEngine", "NameKind", "PlannerExample", "ProposalAction", "ReflectionMode", "ReuseMode", "Role", "SceneReset",
     "Shell", "StoreAction", "VerdictAction", "VerdictPolicy",
 ]

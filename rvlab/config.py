@@ -28,6 +28,7 @@ from rvlab.choices import (
     EvalEngine,
     PlannerExample,
     ReflectionMode,
+    ReuseMode,
     SceneReset,
     VerdictPolicy,
 )
@@ -163,6 +164,9 @@ class LoopSettings:
     # lets its answer change the verdict (with checks_veto: tasks without checks), so no call is spent that
     # decides nothing (10-20 s each with a small local model); always asks on every attempt
     critic: CriticMode = "when_it_decides"
+    # direct | plan: direct tries a task whose sub-goals verified library skills cover with those calls first,
+    # no planner call (issue 30); its failure is the feedback of a planned attempt. plan: the planner writes all
+    reuse: ReuseMode = "direct"
     task_file: str = ""  # tasks from a file (rvlab.tasks.taskfile) instead of the curriculum; "" = curriculum
     store: bool = True  # store verified skills (False: verify only, e.g. `rvlab solve --no-store`)
 

@@ -73,6 +73,7 @@ class CodeReady(Event):
     kind: ClassVar[str] = "code_ready"
     code: str
     problems: list[str]  # static validation problems (empty when the code may run)
+    reused: str = ""  # direct reuse (rvlab.loop.direct_reuse): the NAME@V the code calls, no planner call; "" planned
 
 
 @dataclass(frozen=True)

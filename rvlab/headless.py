@@ -45,6 +45,8 @@ class Progress:
             return line
         if isinstance(event, ev.CodeReady):
             note = f" - rejected before running: {event.problems[0]}" if event.problems else ""
+            if event.reused:
+                return f"{t} attempt {event.attempt}: reused, not planned: {event.reused} (no planner call){note}"
             return f"{t} attempt {event.attempt}: code ready ({len(event.code.splitlines())} lines){note}"
         if isinstance(event, ev.ExecutionFinished):
             r = event.result
@@ -114,6 +116,8 @@ def format_table(summary: dict[str, Any]) -> str:
         lines.append(f"reuse: {r['by_composed_skill'] + r['by_existing_skill']} of {r['verified']} verified tasks "
                      f"solved by a composed skill ({r['by_composed_skill']}) or an existing one "
                      f"({r['by_existing_skill']}, nothing new stored)")
+        if r.get("directly"):
+            lines.append(f"direct reuse: {r['directly']} of {r['verified']} verified tasks with no planner call")
     if summary.get("llm_time"):
         from rvlab.agents.llm.timing import describe_llm_time
 
@@ -135,7 +139,7 @@ def library_composition(library: Any) -> dict[str, Any] | None:
 def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
     keys = ("name", "success", "attempts", "llm_calls", "prompt_tokens", "completion_tokens", "llm_latency_s",
             "exec_wall_s", "exec_sim_s", "checks_passed", "critic_success", "skill", "checks_origin", "critic_only",
-            "failure", "scene", "seed", "same_as", "calls_learned")
+            "failure", "scene", "seed", "same_as", "calls_learned", "reused", "reuse_verified")
     return {
         "backend": summary["backend"], "model": summary["model"], "run_id": summary["run_id"],
         "tasks": [{k: t[k] for k in keys} | {"first_attempt_success": t["first_attempt_success"],

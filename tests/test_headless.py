@@ -66,6 +66,7 @@ def test_min_success_sets_exit_status(tmp_path, rvlab, embedder, monkeypatch):
     assert code == 0, err[-2000:]
     assert "success 100%" in out
     monkeypatch.setenv("RVLAB_LLM__SCRIPTED_FAULTS", "bug_first")
+    monkeypatch.setenv("RVLAB_LOOP__REUSE", "plan")  # the planner's bug must run, not the first run's skill reused
     code, out, err = rvlab(tmp_path, "--auto", "--llm", "scripted", "--tasks", "1", "--retries", "1",
                            "--min-success", "0.5")
     assert code == 1, err[-2000:]

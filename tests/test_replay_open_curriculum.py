@@ -14,13 +14,14 @@ from pathlib import Path
 from inprocess import run_rvlab
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
+PLAN_EVERY_ATTEMPT = {"RVLAB_LOOP__REUSE": "plan"}  # recorded planning every attempt: no direct reuse (loop.reuse)
 
 
 def test_recorded_open_ended_run_replays_to_the_same_outcome_and_composition(tmp_path):
     expected = json.loads((FIXTURES / "open-curriculum.expected.json").read_text())
     code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / "open-curriculum.jsonl"),
                                 "--model", "qwen2.5-coder:1.5b", "--tasks", "12", "--json", "--home", str(tmp_path)],
-                               expected["env"])
+                               expected["env"] | PLAN_EVERY_ATTEMPT)
     assert code == 0, err[-3000:]
     summary = json.loads(out)
     got = [[t["name"], t["success"], t["attempts"], t["checks_passed"]] for t in summary["tasks"]]

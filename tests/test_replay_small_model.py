@@ -18,13 +18,14 @@ from pathlib import Path
 from inprocess import run_rvlab
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
+PLAN_EVERY_ATTEMPT = {"RVLAB_LOOP__REUSE": "plan"}  # recorded planning every attempt: no direct reuse (loop.reuse)
 
 
 def test_recorded_small_model_session_replays_to_the_same_outcome(tmp_path):
     expected = json.loads((FIXTURES / "qwen2.5-coder-1.5b.expected.json").read_text())
     code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / "qwen2.5-coder-1.5b.jsonl"),
                                 "--model", "qwen2.5-coder:1.5b", "--tasks", str(len(expected["tasks"])), "--json",
-                                "--home", str(tmp_path)], expected["env"])
+                                "--home", str(tmp_path)], expected["env"] | PLAN_EVERY_ATTEMPT)
     assert code == 0, err[-3000:]
     summary = json.loads(out)
     assert summary["backend"] == "replay"

@@ -71,7 +71,7 @@ def test_per_run_numbers_match_hand_computed():
                               "composition": {"learned": 2, "composed": 0, "rate": 0.0, "max_depth": 2, "skills": []},
                               # two verified tasks, neither by a composed skill nor by one already stored
                               "solved_by_reuse": {"verified": 2, "by_composed_skill": 0, "by_existing_skill": 0,
-                                                  "tasks": []}}
+                                                  "tasks": [], "directly": 0}}
 
     beta = run_metrics(BETA).to_dict()
     assert [t["skipped"] for t in beta["tasks"]] == [False, True]  # the skipped task comes from summary.json

@@ -19,7 +19,7 @@ TASKS = [
 def test_counts_composed_and_existing_skills_among_verified_tasks_only():
     solved = solved_by_reuse(TASKS, COMPOSITION)
     assert solved == {"verified": 3, "by_composed_skill": 1, "by_existing_skill": 1,
-                      "tasks": ["pyramid_task", "square_task"]}
+                      "tasks": ["pyramid_task", "square_task"], "directly": 0}
     assert _solved_cell(solved) == "2/3 (1 by a composed skill, 1 by an existing one)"
 
 
@@ -29,3 +29,14 @@ def test_without_composed_skills_only_same_behaviour_counts_and_runs_add_up():
     total = sum_solved_by_reuse([alone, solved_by_reuse(TASKS, COMPOSITION)])
     assert (total["verified"], total["by_composed_skill"], total["by_existing_skill"]) == (6, 1, 2)
     assert _solved_cell({"verified": 0}) == "-"
+
+
+def test_tasks_direct_reuse_verified_are_counted_and_shown():
+    tasks = TASKS + [{"name": "row_again", "success": True, "skill": "row@1", "same_as": "row@1", "reused": "row@1",
+                      "reuse_verified": True},
+                     {"name": "row_planned", "success": True, "skill": "row@2", "same_as": "", "reused": "row@1",
+                      "reuse_verified": False}]
+    solved = solved_by_reuse(tasks, COMPOSITION)
+    assert (solved["verified"], solved["by_existing_skill"], solved["directly"]) == (5, 2, 1)
+    assert _solved_cell(solved).endswith(", 1 by direct reuse with no planner call")
+    assert sum_solved_by_reuse([solved, solved])["directly"] == 2

@@ -11,6 +11,7 @@ from rvlab import events as ev
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
 from rvlab.library.required import RequiredSkills, resolve_required
+from rvlab.loop.direct_reuse import ReusePlan, build_reuse
 from rvlab.loop.judging import JudgingSteps
 from rvlab.loop.run_state import TaskStats
 
@@ -58,8 +59,12 @@ class AttemptSteps(JudgingSteps):
                 skills.extend(s for s in callable_skills if s.name == name)
         feedback = [] if feedback is None else feedback
         retries = self.settings.loop.retries
+        # Direct reuse (rvlab.loop.direct_reuse): tried first, with no planner call, and on top of the planner's
+        # retries, so a task it does not solve still gets every planned attempt (no task lost to direct reuse).
+        reuse = self._reuse_plan(decomposition, callable_skills) if first_attempt == 1 and not feedback else None
+        last = retries + (1 if reuse is not None else 0)
         attempt = first_attempt - 1
-        while attempt < retries:
+        while attempt < last:
             attempt += 1
             self._attempt = attempt
             stats.attempts = attempt
@@ -68,7 +73,16 @@ class AttemptSteps(JudgingSteps):
                 self.world.reset()
             self._frame()
             obs = self.world.observation()
-            self._state("generating", f"attempt {attempt} of {retries}: writing the skill")
+            if reuse is not None:
+                direct, reuse = reuse, None
+                outcome = self._direct_attempt(direct, proposal, obs, skills, known, callable_skills, decomposition,
+                                               stats, feedback, attempt, last)
+                if outcome == "done":
+                    return
+                if outcome == "plan":  # not tried (refused, or a person asked for a planned attempt)
+                    attempt, last = attempt - 1, last - 1
+                continue
+            self._state("generating", f"attempt {attempt} of {last}: writing the skill")
             plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=known,
                                      callable_skills=callable_skills, decomposition=decomposition,
                                      on_token=self._token("planner"))
@@ -92,16 +106,59 @@ class AttemptSteps(JudgingSteps):
                 feedback.append(format_feedback(attempt, problems=planned.problems))
                 stats.ended, stats.failure = "invalid_code", f"code refused before running: {planned.problems[0]}"
                 continue
-            if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt):
+            if self._execute_and_judge(proposal, planned, code, stats, feedback, attempt, last):
                 return
 
-    def _review_code(self, attempt: int, generated: PlannedSkill, validate: Callable[[str], PlannedSkill]
-                     ) -> tuple[str, str, PlannedSkill]:
+    def _reuse_plan(self, decomposition: Any, library: list[Any]) -> ReusePlan | None:
+        """The direct-reuse attempt for this task when `loop.reuse = direct` and verified library skills cover
+        every sub-goal; None otherwise."""
+        if self.settings.loop.reuse != "direct":
+            return None
+        return build_reuse(decomposition, library)
+
+    def _direct_attempt(self, reuse: ReusePlan, proposal: TaskProposal, obs: dict[str, Any], skills: list[Any],
+                        known: list[str], callable_skills: list[Any], decomposition: Any, stats: TaskStats,
+                        feedback: list[str], attempt: int, last: int) -> str:
+        """One attempt whose code rvlab wrote from the covering calls: validated like any code, shown (a person
+        may approve, edit, skip, or regenerate: ask for a planned attempt instead), run and judged. Returns
+        "done" (the task is finished), "failed" (its failure is in `feedback`) or "plan" (not run)."""
+        self._state("generating", f"attempt {attempt} of {last}: reusing {reuse.reused} directly (no planner call)")
+
+        def validate(text: str) -> PlannedSkill:
+            return self.planner.validate(text, proposal, obs, skills, known, callable_skills=callable_skills,
+                                         decomposition=decomposition)
+
+        planned = validate(reuse.code)
+        if planned.problems:  # the same validation as a planned attempt: refused, the planner writes the code
+            self.emit(ev.Notice(self._task_id, attempt, "warning", f"direct reuse of {reuse.reused} not tried: "
+                                f"{planned.problems[0]}"))
+            return "plan"
+        stats.reused = reuse.reused
+        self.emit(ev.CodeReady(self._task_id, attempt, planned.code, [], reused=reuse.reused))
+        self.record.planned_code(self._task_id, attempt, planned.code)
+        action, code, planned = self._review_code(attempt, planned, validate, f"reused, not planned: {reuse.reused}; "
+                                                  "approve, edit, or regenerate for a planned attempt instead")
+        if action == "skip":
+            stats.ended = "skipped"
+            return "done"
+        if action == "regenerate":
+            stats.reused = ""
+            self.emit(ev.Notice(self._task_id, attempt, "info", "a planned attempt instead of direct reuse"))
+            return "plan"
+        if planned.problems:  # a person's edit refused again and approved as it is
+            feedback.append(format_feedback(attempt, problems=planned.problems))
+            stats.ended, stats.failure = "invalid_code", f"code refused before running: {planned.problems[0]}"
+            return "failed"
+        done = self._execute_and_judge(proposal, planned, code, stats, feedback, attempt, last, reuse=reuse)
+        return "done" if done else "failed"
+
+    def _review_code(self, attempt: int, generated: PlannedSkill, validate: Callable[[str], PlannedSkill],
+                     ask: str = "approve, edit or regenerate the code") -> tuple[str, str, PlannedSkill]:
         """Ask the policy about the code: (action, code to run, its validation). A person's edit is never
         thrown away for the planner's next attempt: an edit that does not validate goes back to them with its
         problems (each names its line) until they fix it, abandon it (regenerate, skip, stop) or approve the
         same text again (then it is refused like generated code with problems, so any policy terminates)."""
-        self._state("awaiting_code", "approve, edit or regenerate the code")
+        self._state("awaiting_code", ask)
         code, planned = generated.code, generated
         decision = self.policy.review_code(self._task_id, attempt, code, list(planned.problems))
         while True:

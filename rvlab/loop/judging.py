@@ -14,6 +14,7 @@ from rvlab.agents import checks as checks_mod
 from rvlab.agents.critic import decide, should_ask_critic
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
+from rvlab.loop.direct_reuse import ReusePlan
 from rvlab.loop.run_state import TaskStats
 from rvlab.loop.storing import StoringSteps
 
@@ -48,34 +49,45 @@ class Judgement:
 
 class JudgingSteps(StoringSteps):
     def _execute_and_judge(self, proposal: TaskProposal, planned: PlannedSkill, code: str, stats: TaskStats,
-                           feedback: list[str], attempt: int) -> bool:
-        """Run one attempt and judge it; True when the task is finished (success, or a person accepted)."""
+                           feedback: list[str], attempt: int, last: int, reuse: ReusePlan | None = None) -> bool:
+        """Run one attempt and judge it; True when the task is finished (success, or a person accepted, or
+        rejected the last attempt `last`). `reuse`: the attempt is direct reuse (no planner call)."""
         result = self._run_in_sandbox(planned, code, stats, attempt)
         stopped = result.get("ended") == "stopped"
         self._state("judging", "not judged: the attempt was stopped" if stopped else
                     "programmatic checks and the LLM critic")
         check_results = self._check(proposal, result, stopped)
-        critic = None if stopped else self._ask_critic(proposal, code, result, check_results, stats)
-        judged = self._apply_verdict_policy(result, check_results, critic, stopped, stats)
-        self.emit(ev.VerdictReady(self._task_id, attempt, judged.verdict))  # the recorder writes verdict.json
-        action, success = self._review_verdict(attempt, judged)
-        while action == "ask_critic":  # a person wants the opinion `loop.critic` did not ask for
-            if critic is None and not stopped:
-                critic = self._critic_call(proposal, code, result, stats)
-                judged = self._apply_verdict_policy(result, check_results, critic, stopped, stats)
-                self.emit(ev.VerdictReady(self._task_id, attempt, judged.verdict))
+        # whether `loop.critic` asks the critic: decided once, here, and passed to the verdict policy (after a
+        # stop it is not called: the world was put back, so it would not see what the person saw)
+        asked = should_ask_critic(self.settings.loop.critic, self.settings.loop.verdict_policy, check_results)
+        critic = self._critic_call(proposal, code, result, stats) if asked and not stopped else None
+        judged: Judgement | None = None
+        while True:
+            if judged is None:
+                judged = self._apply_verdict_policy(result, check_results, critic, asked or critic is not None,
+                                                    stopped, stats, reuse)
+                self.emit(ev.VerdictReady(self._task_id, attempt, judged.verdict))  # the recorder: verdict.json
             action, success = self._review_verdict(attempt, judged)
+            if action != "ask_critic":
+                break
+            if critic is None and not stopped:  # a person wants the opinion `loop.critic` did not ask for
+                critic, asked, judged = self._critic_call(proposal, code, result, stats), True, None
         self._record_uses(planned, success)
         if success:
             stats.success = True
             stats.first_attempt_success = attempt == 1
             stats.ended, stats.failure = "success", ""
-            self._store(proposal, planned, code, judged.verdict, stats)
+            stats.reuse_verified = reuse is not None
+            if reuse is not None and reuse.single and code == reuse.code:
+                self._solved_by_reuse(reuse.refs[0], stats)  # that skill again: nothing new to store
+            else:
+                self._store(proposal, planned, code, judged.verdict, stats)
             return True
         stats.ended, stats.failure = "failed", judged.reason
-        if action == "reject" and attempt >= self.settings.loop.retries:
+        if action == "reject" and attempt >= last:
             return True
-        feedback.append(self._feedback(proposal, code, result, judged, stats, attempt))
+        feedback.append(self._feedback(proposal, code, result, judged, stats, attempt, last,
+                                       reflect=reuse is None))
         return False
 
     def _run_in_sandbox(self, planned: PlannedSkill, code: str, stats: TaskStats, attempt: int) -> dict[str, Any]:
@@ -108,13 +120,6 @@ class JudgingSteps(StoringSteps):
         pre, post = result.get("pre"), result.get("post")
         return checks_mod.evaluate_all(proposal.checks, pre, post) if pre and post and not stopped else []
 
-    def _ask_critic(self, proposal: TaskProposal, code: str, result: dict[str, Any], check_results: list[Any],
-                    stats: TaskStats) -> CriticVerdict | None:
-        """The LLM critic's verdict where `loop.critic` asks for it (by default: where it can decide); else None."""
-        if not should_ask_critic(self.settings.loop.critic, self.settings.loop.verdict_policy, check_results):
-            return None
-        return self._critic_call(proposal, code, result, stats)
-
     def _critic_call(self, proposal: TaskProposal, code: str, result: dict[str, Any], stats: TaskStats
                      ) -> CriticVerdict:
         """One LLM critic call on the attempt, counted in the task's calls and tokens."""
@@ -124,10 +129,11 @@ class JudgingSteps(StoringSteps):
         return critic.verdict
 
     def _apply_verdict_policy(self, result: dict[str, Any], check_results: list[Any],
-                              critic_verdict: CriticVerdict | None, stopped: bool, stats: TaskStats) -> Judgement:
-        """`loop.verdict_policy` over checks and critic, and what ran: the verdict as recorded and shown."""
+                              critic_verdict: CriticVerdict | None, asked: bool, stopped: bool, stats: TaskStats,
+                              reuse: ReusePlan | None = None) -> Judgement:
+        """`loop.verdict_policy` over checks and critic, and what ran: the verdict as recorded and shown.
+        `asked`: whether the critic was asked (the decision `_execute_and_judge` made, not made again here)."""
         loop = self.settings.loop
-        asked = critic_verdict is not None or should_ask_critic(loop.critic, loop.verdict_policy, check_results)
         verdict = decide(check_results, critic_verdict, loop.verdict_policy, critic_asked=asked,
                          critic_mode=loop.critic)
         success = verdict.success and bool(result.get("ok"))
@@ -146,6 +152,8 @@ class JudgingSteps(StoringSteps):
                         "policy": verdict.policy, "reason": reason, "execution_ok": bool(result.get("ok"))}
         if self._decomposition is not None and self._decomposition.subgoals and check_results:
             verdict_dict["subgoals"] = self._decomposition.status(check_results)
+        if reuse is not None:
+            verdict_dict["reused"] = reuse.reused  # direct reuse, not planned (the lab says so)
         stats.checks_passed, stats.critic_success = verdict.checks_passed, verdict.critic_success
         if verdict.agreement is False:
             stats.disagreements += 1
@@ -183,15 +191,16 @@ class JudgingSteps(StoringSteps):
                 pass
 
     def _feedback(self, proposal: TaskProposal, code: str, result: dict[str, Any], judged: Judgement,
-                  stats: TaskStats, attempt: int) -> str:
+                  stats: TaskStats, attempt: int, last: int, reflect: bool = True) -> str:
         """What a failed attempt teaches the next one: its error, failed checks, and a reflection (not on the
-        last attempt, nor when every check passed and `loop.reflection = when_checks_fail`)."""
+        last attempt, nor when every check passed and `loop.reflection = when_checks_fail`, nor for direct
+        reuse (`reflect` False): code no model wrote is fed back as its facts, with no model call)."""
         self._state("reflecting", "analysing the failure for the next attempt")
         reflection = None
         check_results = judged.check_results
         checks_all_passed = bool(check_results) and all(r.passed for r in check_results)
         skip_reflection = self.settings.loop.reflection == "when_checks_fail" and checks_all_passed
-        if attempt < self.settings.loop.retries and not skip_reflection:
+        if reflect and attempt < last and not skip_reflection:
             refl = self.reflector.reflect(proposal, code, result, check_results, on_token=self._token("reflection"))
             if refl.call is not None:
                 self._called(stats, refl.call)

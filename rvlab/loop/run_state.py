@@ -45,6 +45,8 @@ class TaskStats:
     required_unresolved: list[str] = field(default_factory=list)  # required skills the library has no stand-in for
     same_as: str = ""  # verified but not stored: the library skill (ref) that does the same (rvlab.library.sameness)
     calls_learned: list[str] = field(default_factory=list)  # verified: the learned library skills its code calls
+    reused: str = ""  # direct reuse tried (rvlab.loop.direct_reuse): the NAME@V it called, no planner call; "" none
+    reuse_verified: bool = False  # that direct attempt verified the task (else a planned attempt took over)
 
     def add_call(self, call: LLMCall) -> None:
         self.llm_calls += 1

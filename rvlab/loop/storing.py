@@ -98,6 +98,16 @@ class StoringSteps(LoopBase):
                                    {"decision": "not_stored", "same_as": same.ref, "reason": reason})
         return True
 
+    def _solved_by_reuse(self, ref: str, stats: TaskStats) -> None:
+        """A verified direct-reuse attempt of one call: the task is solved by that library skill again, with this
+        task's arguments, so nothing is stored (one skill per behaviour) and the decision is recorded."""
+        stats.skill, stats.same_as = ref, ref
+        stats.calls_learned = [ref.rsplit("@", 1)[0]]
+        reason = f"verified by direct reuse of {ref} (no planner call); not stored: the task counts as solved by {ref}"
+        self.emit(ev.Notice(self._task_id, self._attempt, "info", reason))
+        self.record.store_decision(self._task_id, self._attempt,
+                                   {"decision": "not_stored", "same_as": ref, "reused": ref, "reason": reason})
+
     def _naming(self, proposal: TaskProposal, planned: PlannedSkill, code: str,
                 library: Sequence[Any]) -> naming.NamingDecision:
         """The generic name and description the skill is stored under (rvlab.library.naming)."""

@@ -171,7 +171,7 @@ def solved_by_reuse(tasks: Iterable[Mapping[str, Any]], composition: Mapping[str
     """Verified tasks whose solution is the library at work: its verified code calls a learned skill (the
     task's `calls_learned`, stored or not; for older runs without it, the skill stored for it calls one), or
     its code did what a library skill already does, so nothing new was stored (`same_as`, one skill per
-    behaviour).
+    behaviour). `directly`: how many of them direct reuse verified with no planner call (`reuse_verified`).
 
     Why beside the composition rate: once a general skill is learned (a row of cubes at given targets), every
     later arrangement is that skill called with other targets. Those tasks add no skill, so the rate over stored
@@ -182,8 +182,9 @@ def solved_by_reuse(tasks: Iterable[Mapping[str, Any]], composition: Mapping[str
                    if not t.get("same_as") and (t.get("calls_learned")
                                                 or str(t.get("skill") or "").split("@")[0] in composed)]
     by_existing = [str(t.get("name")) for t in verified if t.get("same_as")]
+    directly = [str(t.get("name")) for t in verified if t.get("reuse_verified")]  # no planner call (loop.reuse)
     return {"verified": len(verified), "by_composed_skill": len(by_composed), "by_existing_skill": len(by_existing),
-            "tasks": by_composed + by_existing}
+            "tasks": by_composed + by_existing, "directly": len(directly)}
 
 
 def sum_solved_by_reuse(parts: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
@@ -191,4 +192,5 @@ def sum_solved_by_reuse(parts: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
     return {"verified": sum(p["verified"] for p in parts),
             "by_composed_skill": sum(p["by_composed_skill"] for p in parts),
             "by_existing_skill": sum(p["by_existing_skill"] for p in parts),
-            "tasks": [t for p in parts for t in p["tasks"]]}
+            "tasks": [t for p in parts for t in p["tasks"]],
+            "directly": sum(p.get("directly", 0) for p in parts)}

@@ -98,6 +98,8 @@ class VerdictPanel(Static):
         text.append("\n")
         if v.get("reason"):
             text.append(str(v["reason"]) + "\n", style="italic")
+        if v.get("reused"):  # direct reuse (loop.reuse): the library skill's call, no planner call
+            text.append(f"reused, not planned: {v['reused']}\n", style="bold cyan")
         checks = v.get("checks") or []
         if checks:
             text.append(f"checks: {_yn(v.get('checks_passed'))}\n", style="bold")

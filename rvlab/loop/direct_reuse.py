@@ -1,0 +1,145 @@
+"""Direct reuse (issue 30): a task whose sub-goals verified library skills already do is tried with those calls
+as its code, with no planner call.
+
+Why: with a learned library most tasks are reuse (a stored skill called again, re-targeted), yet each waited
+20-40 s for a small model to write a few lines around a call the decomposition had already computed. Voyager's
+inference mode retrieves a verified skill and runs it; a library hit needs no generation.
+
+When: every sub-goal is covered by one call of a learned sequence skill (`Decomposition.whole_call`), or each
+sub-goal by a covering learned skill (`SubGoal.covered_by`, never the seed skill), in the decomposition's order;
+and every skill called is verified (learned on a task judged by its checks, its last library run not failed).
+The code is a small skill whose run() makes those calls, the call's arguments as run()'s keyword defaults (the
+task's values, where the skill validation expects them), and it goes through the same validation, sandbox and
+checks as any attempt. Building it is pure (`build_reuse`); the loop runs it (`rvlab.loop.attempts`).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+from rvlab.agents.subgoals import SEED_PLACE, Decomposition
+
+REUSE_TAG = "reuse"
+
+
+@dataclass(frozen=True)
+class Call:
+    """One `skills.call(NAME, kw=literal, ...)` of the decomposition: the skill and its literal arguments."""
+
+    skill: str
+    kwargs: tuple[tuple[str, Any], ...]
+
+
+@dataclass(frozen=True)
+class ReusePlan:
+    """The code of a direct-reuse attempt and what it reuses: `refs` are the called skills' NAME@V in call
+    order (each once); `single` when the code is one call, so a verified attempt is that skill again."""
+
+    code: str
+    refs: tuple[str, ...]
+    calls: tuple[Call, ...]
+
+    @property
+    def reused(self) -> str:
+        """`NAME@V`, or several joined by ", " (the events', summary's and report's `reused`)."""
+        return ", ".join(self.refs)
+
+    @property
+    def single(self) -> bool:
+        return len(self.calls) == 1
+
+
+def parse_call(text: str) -> Call | None:
+    """`skills.call("x", a=1, b=[2])` -> Call("x", (("a", 1), ("b", [2]))); None for anything else (a call whose
+    arguments are not all keyword literals cannot be made from run()'s defaults)."""
+    try:
+        node = ast.parse(text.strip(), mode="eval").body
+    except SyntaxError:
+        return None
+    if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "call"
+            and isinstance(node.func.value, ast.Name) and node.func.value.id == "skills"):
+        return None
+    if len(node.args) != 1 or not isinstance(node.args[0], ast.Constant) or not isinstance(node.args[0].value, str):
+        return None
+    kwargs: list[tuple[str, Any]] = []
+    for kw in node.keywords:
+        if kw.arg is None:
+            return None
+        try:
+            kwargs.append((kw.arg, ast.literal_eval(kw.value)))
+        except ValueError:
+            return None
+    return Call(node.args[0].value, tuple(kwargs))
+
+
+def covering_calls(decomposition: Decomposition) -> list[Call] | None:
+    """The calls that do the whole task with learned skills, in order; None when some sub-goal is left to the
+    seed skill (or to the model: notes say what the sub-goals cannot express)."""
+    if not decomposition.subgoals or decomposition.notes:
+        return None
+    if decomposition.whole_call:
+        whole = parse_call(decomposition.whole_call)
+        return [whole] if whole is not None else None
+    if any(s.covered_by == SEED_PLACE or not s.call for s in decomposition.subgoals):
+        return None
+    calls = [parse_call(s.call) for s in decomposition.subgoals]
+    if any(c is None or c.skill != s.covered_by for c, s in zip(calls, decomposition.subgoals)):
+        return None
+    return [c for c in calls if c is not None]
+
+
+def is_verified(record: Any) -> bool:
+    """A learned skill the loop verified by a task's checks (a critic-only success is no proof), whose last run
+    in this library (when there was one) did not fail."""
+    provenance = getattr(record, "provenance", None)
+    return (getattr(provenance, "source", None) == "learned" and getattr(provenance, "verdict", None) == "success"
+            and bool(getattr(provenance, "checks", None)) and getattr(record, "status", "verified") != "failed")
+
+
+def build_reuse(decomposition: Decomposition, library: Sequence[Any]) -> ReusePlan | None:
+    """The direct-reuse code for this task, or None when verified library skills do not cover it. `library`:
+    the records the decomposition's calls may name (every skill the loop lists)."""
+    calls = covering_calls(decomposition)
+    if not calls:
+        return None
+    by_name = {r.name: r for r in library}
+    refs: list[str] = []
+    for call in calls:
+        record = by_name.get(call.skill)
+        if record is None or not is_verified(record):
+            return None
+        if record.ref not in refs:
+            refs.append(record.ref)
+    return ReusePlan(reuse_code(calls), tuple(refs), tuple(calls))
+
+
+def reuse_code(calls: Sequence[Call]) -> str:
+    """A skill whose run() makes `calls` in order and fails at the first that fails. One call keeps its own
+    keywords as run()'s parameters; several are numbered (`step2_cube_name`), so no two steps share one."""
+    several = len(calls) > 1
+    params: list[str] = []
+    body: list[str] = []
+    for i, call in enumerate(calls, 1):
+        names = [(f"step{i}_{k}" if several else k, k, v) for k, v in call.kwargs]
+        params += [f"{p}={_literal(v)}" for p, _, v in names]
+        args = "".join(f", {k}={p}" for p, k, _ in names)
+        body += [f"    if not skills.call({json.dumps(call.skill)}{args}):",
+                 f"        robot.log({json.dumps(f'{call.skill} failed' + (f' (step {i})' if several else ''))})",
+                 "        return False"]
+    skills = list(dict.fromkeys(c.skill for c in calls))
+    name = "reuse_" + "_then_".join(skills)
+    description = (f"Do the task in one call of the verified skill {skills[0]}." if not several else
+                   f"Do the task's {len(calls)} steps in order, each one call of a verified skill "
+                   f"({', '.join(skills)}).")
+    metadata = {"name": name, "description": description, "tags": [REUSE_TAG]}
+    signature = ", ".join(["robot", *params])
+    return "\n".join([f"SKILL_METADATA = {json.dumps(metadata)}", "", "", f"def run({signature}):", *body,
+                      "    return True", ""])
+
+
+def _literal(value: Any) -> str:
+    """A Python literal for a parsed argument (repr keeps strings, numbers, lists and booleans as Python)."""
+    return repr(value)
