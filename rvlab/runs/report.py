@@ -87,7 +87,8 @@ def _solved_cell(s: dict[str, Any] | None) -> str:
     if not s or not s.get("verified"):
         return "-"
     return (f"{s['by_composed_skill'] + s['by_existing_skill']}/{s['verified']} ({s['by_composed_skill']} by a "
-            f"composed skill, {s['by_existing_skill']} by an existing one)")
+            f"composed skill, {s['by_existing_skill']} by an existing one)" +
+            (f", {s['directly']} by direct reuse with no planner call" if s.get("directly") else ""))
 
 
 def _composed_cell(c: dict[str, Any] | None) -> str:
@@ -145,8 +146,16 @@ def task_table(run: RunMetrics) -> str:
                      str(t.get("llm_calls", 0)),
                      str(int(t.get("prompt_tokens") or 0) + int(t.get("completion_tokens") or 0)),
                      num(float(t.get("llm_latency_s") or 0), 2), num(float(t.get("exec_wall_s") or 0), 2),
-                     yes_no(t.get("checks_passed")), yes_no(t.get("critic_success")), str(t.get("skill") or "-")])
+                     yes_no(t.get("checks_passed")), yes_no(t.get("critic_success")), _skill_cell(t)])
     return md_table(header, rows) if rows else "(no finished tasks)"
+
+
+def _skill_cell(task: dict[str, Any]) -> str:
+    """The task's skill, and the library skill direct reuse called (`reused: NAME@V`; planned after it failed)."""
+    cell = str(task.get("skill") or "-")
+    if task.get("reused"):
+        cell += f"; reused: {task['reused']}" + ("" if task.get("reuse_verified") else " (failed, then planned)")
+    return cell
 
 
 def llm_time_table(llm_time: dict[str, Any]) -> str:
