@@ -86,6 +86,7 @@ class DevTools:
                 return message.get("result", {})
 
 
+FOOTER_KEPT = "quit"  # the footer keeps ^q quit at every width (keymap.FOOTER_FIRST); it drops ^p palette first
 LOADING = "loading embedding model"  # the one thing a lab waiting for the person changes on its own
 
 
@@ -118,7 +119,8 @@ class Page:
                       until: Callable[[str], bool] | None = None) -> str:
         """The screen once the terminal has `size` (if given), the footer is drawn, three reads a second apart
         agree and `until(screen)` (if given) holds; the last read on timeout (the caller's assertion then says
-        what was wrong with it).
+        what was wrong with it). The footer counts as drawn by the key it keeps at any width: waiting for one it
+        drops when short of room (the palette, gone at 800x600) sat out the whole timeout at the small size.
 
         Three equal reads are not enough on their own after a resize: the world view keeps showing its last
         frame, cut or padded to the new size, until the renderer has drawn one at that size, and on a busy
@@ -129,7 +131,7 @@ class Page:
         while time.monotonic() < end:
             screen, now = await self.screen(), await self.terminal_size()
             lines = screen.split("\n")
-            ready = (size is None or now == size) and "palette" in lines[-1] and not await self.closed()
+            ready = (size is None or now == size) and FOOTER_KEPT in lines[-1] and not await self.closed()
             same = same + 1 if ready and screen == last else 0
             if same >= 2 and (until is None or until(screen)):
                 return screen
