@@ -75,10 +75,11 @@ def _selector(phrase: str, obs: Obs, plain: Resolve) -> dict[str, Any] | None:
     return None
 
 
-def reference(phrase: str, obs: Obs, plain: Resolve) -> str | None:
+def reference(phrase: str, obs: Obs, plain: Resolve, seen: list[str] | None = None) -> str | None:
     """One object the phrase names: a referring phrase resolved against the start scene (`obs`), else the
     `plain` resolver's answer (a name, a colour and shape); None when it names no single object, and always
-    when it holds a referring word that it does not say whole."""
+    when it holds a referring word that it does not say whole. A referring phrase resolved is added to `seen`
+    ('the cube nearest to the box = cube_yellow'), so what the rules picked can be shown."""
     text = " ".join(phrase.strip().lower().split())
     sel = _selector(text, obs, plain)
     if sel is not None:
@@ -86,6 +87,8 @@ def reference(phrase: str, obs: Obs, plain: Resolve) -> str | None:
             found = resolve(sel, obs)
         except SelectorError:
             return None
+        if isinstance(found, str) and seen is not None:
+            seen.append(f"{text} = {found}")
         return found if isinstance(found, str) else None
     return _plain(text, obs, plain)
 
@@ -148,29 +151,34 @@ _FORMS = (
 )
 
 
-def _pair(text: str, obs: Obs, plain: Resolve) -> tuple[str, str] | None:
+def _pair(text: str, obs: Obs, plain: Resolve, seen: list[str]) -> tuple[str, str] | None:
     """'A and B' split at the one ' and ' where both sides are one object each; None if none or several."""
-    found = set()
+    found: dict[tuple[str, str], list[str]] = {}
     for m in re.finditer(r" and ", text):
-        a, b = reference(text[:m.start()], obs, plain), reference(text[m.end():], obs, plain)
+        said: list[str] = []
+        a, b = reference(text[:m.start()], obs, plain, said), reference(text[m.end():], obs, plain, said)
         if a is not None and b is not None:
-            found.add((a, b))
-    return found.pop() if len(found) == 1 else None
+            found.setdefault((a, b), said)
+    if len(found) != 1:
+        return None
+    (pair, said), = found.items()
+    seen += said
+    return pair
 
 
-def _one(kind: str, m: re.Match[str], obs: Obs, plain: Resolve) -> dict[str, Any] | None:
-    obj = reference(m["obj"], obs, plain)
+def _one(kind: str, m: re.Match[str], obs: Obs, plain: Resolve, seen: list[str]) -> dict[str, Any] | None:
+    obj = reference(m["obj"], obs, plain, seen)
     if obj is None:
         return None
     if kind == "offset":
         return {"check": "offset", "obj": obj, "d": length_m(m["n"], m["unit"]), "direction": _direction(m["dir"]),
                 "tol": DEFAULT_TOL}
     if kind == "between":
-        pair = _pair(m["pair"], obs, plain)
+        pair = _pair(m["pair"], obs, plain, seen)
         if pair is None or obj in pair or pair[0] == pair[1]:
             return None
         return {"check": "between", "obj": obj, "a": pair[0], "b": pair[1], "frac": 0.5, "tol": DEFAULT_TOL}
-    ref = reference(m["ref"], obs, plain)
+    ref = reference(m["ref"], obs, plain, seen)
     if ref is None or ref == obj:
         return None
     if kind == "offset_ref":
@@ -179,21 +187,25 @@ def _one(kind: str, m: re.Match[str], obs: Obs, plain: Resolve) -> dict[str, Any
     return {"check": "beside", "obj": obj, "ref": ref, "side": m["side"], "gap": BESIDE_GAP, "tol": DEFAULT_TOL}
 
 
-def relational_checks(text: str, obs: Obs, plain: Resolve) -> list[dict[str, Any]] | None:
+def relational_checks(text: str, obs: Obs, plain: Resolve, seen: list[str] | None = None
+                      ) -> list[dict[str, Any]] | None:
     """The checks of a relational request said whole (`text` normalised: lower case, single spaces, no polite
     prefix or final stop): the relation, the object resting on the table, everything else staying. None
     when no form reads all of it, or when two readings disagree (the model's then)."""
-    readings = []
+    readings: list[tuple[dict[str, Any], list[str]]] = []
     for kind, form in _FORMS:
         m = form.match(text)
         if m is None:
             continue
-        check = _one(kind, m, obs, plain)
-        if check is not None and check not in readings:
-            readings.append(check)
+        said: list[str] = []
+        check = _one(kind, m, obs, plain, said)
+        if check is not None and check not in [r[0] for r in readings]:
+            readings.append((check, said))
     if len(readings) != 1:
         return None
-    check = readings[0]
+    check, said = readings[0]
+    if seen is not None:
+        seen += said
     checks = [check, {"check": "on_table", "obj": check["obj"], "tol": DEFAULT_TOL}]
     if any(n != check["obj"] for n in obs.get("objects") or {}):
         checks.append({"check": "unchanged", "except": [check["obj"]], "tol": DEFAULT_TOL})

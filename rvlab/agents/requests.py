@@ -77,7 +77,7 @@ def _all_of(text: str, obs: Obs) -> list[str] | None:
     return found
 
 
-def resolve_objects(phrase: str, obs: Obs) -> list[str] | None:
+def resolve_objects(phrase: str, obs: Obs, seen: list[str] | None = None) -> list[str] | None:
     """'cube_green and cube_blue', 'the red, green and blue cubes', 'all four cubes' -> every object named, in
     the order given (scene order for 'all'); one object -> a list of one; None unless every part resolves to
     its own object (a rule then leaves the request to the LLM rather than guess)."""
@@ -85,7 +85,7 @@ def resolve_objects(phrase: str, obs: Obs) -> list[str] | None:
     parts = [p for p in re.split(r"\s*,\s*(?:and\s+)?|\s+and\s+", text) if p.strip()]
     plural = bool(re.search(r"\b(?:all|every|both)\b", text))
     if len(parts) == 1 and not plural:
-        one = reference(text, obs, resolve_object)  # a referring phrase whole, or one object's words only
+        one = reference(text, obs, resolve_object, seen)  # a referring phrase whole, or one object's words only
         return [one] if one is not None else None
     if not _only_objects(text, obs):
         return None
@@ -122,11 +122,12 @@ def _length(number: str, unit: str | None) -> float:
     return round(float(number) * scale, 4)
 
 
-def _rule_checks(kind: str, names: list[str], m: re.Match[str], obs: Obs) -> list[dict[str, Any]] | None:
+def _rule_checks(kind: str, names: list[str], m: re.Match[str], obs: Obs,
+                 seen: list[str]) -> list[dict[str, Any]] | None:
     """The goal checks of one matched rule for its resolved objects; None when the rule cannot hold them."""
     a = names[0]
     if kind == "on_top":
-        b = reference(m["b"], obs, resolve_object)
+        b = reference(m["b"], obs, resolve_object, seen)
         return None if b is None or b == a else [{"check": "on_top", "a": a, "b": b, "tol": ck.DEFAULT_TOL}]
     if kind == "in_box":
         return [{"check": "in_box", "obj": n, "tol": ck.DEFAULT_TOL} for n in names]
@@ -148,25 +149,29 @@ def _request_text(text: str) -> str:
     return m["rest"] if m else lowered
 
 
-def checks_from_request(text: str, obs: Obs) -> list[dict[str, Any]] | None:
+def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> list[dict[str, Any]] | None:
     """Checks for the phrasings a person most often types; None when the request is not one of them. Every
     object the request names is in the checks: a list goes only to a rule that holds a list (_MANY). A rule
     reads the whole request or nothing (a match that leaves words before or after it is no match), and a
-    referring phrase is read whole or not at all (rvlab.agents.phrases_relational)."""
+    referring phrase is read whole or not at all (rvlab.agents.phrases_relational); each one the rules read is
+    added to `seen` ('the cube nearest to the box = cube_yellow')."""
     lowered = _request_text(text)
-    relational = relational_checks(lowered, obs, resolve_object)
+    relational = relational_checks(lowered, obs, resolve_object, seen)
     if relational is not None:
         return relational
     for kind, pattern in _REQUEST_RULES:
         m = pattern.search(lowered)
         if not m or m.start() != 0 or m.end() != len(lowered):
             continue
-        names = resolve_objects(m["a"], obs)
+        said: list[str] = []
+        names = resolve_objects(m["a"], obs, said)
         if names is None or (len(names) > 1 and kind not in _MANY):
             continue
-        checks = _rule_checks(kind, names, m, obs)
+        checks = _rule_checks(kind, names, m, obs, said)
         if checks is None:
             continue
+        if seen is not None:
+            seen += said
         others = [n for n in obs.get("objects") or {} if n not in names]
         if others and kind != "lifted":
             checks.append({"check": "unchanged", "except": names, "tol": ck.DEFAULT_TOL})

@@ -82,12 +82,13 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
         proposal = _proposal(spec, checks, source)
         problems = cur.validate_proposal(proposal, observation, require_checks=False)
         return GivenTask(spec, None if problems else proposal, "given", problems, selected=selected)
-    checks = checks_from_request(spec.description, observation)
+    seen: list[str] = []  # the referring phrases the rules resolved, shown with the checks
+    checks = checks_from_request(spec.description, observation, seen)
     if checks is not None:
         proposal = _proposal(spec, checks, source)
         problems = cur.validate_proposal(proposal, observation)
         if not problems:
-            return GivenTask(spec, proposal, "phrase_rules")
+            return GivenTask(spec, proposal, "phrase_rules", selected=seen)
     if llm is not None and settings is not None:
         result = cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
                                                        on_token=on_token)
