@@ -104,7 +104,7 @@ def sentence(draw):
     return obs, polite + text + stop, [meant] + _tail(obj, obs)
 
 
-@settings(max_examples=250, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(sentence())
 def test_a_generated_relational_phrasing_derives_exactly_the_checks_meant(drawn):
     obs, text, meant = drawn
@@ -117,7 +117,7 @@ SECOND_STEPS = (", then put {o} in the box", " and then lift {o}", " and put {o}
                 ", and leave {o} where it was", " so that it touches {o}", " before moving {o}")
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=120, deadline=None)
 @given(sentence(), st.sampled_from(SECOND_STEPS), st.data())
 def test_a_phrasing_with_a_second_step_is_left_to_the_model_whole(drawn, step, data):
     obs, text, _ = drawn

@@ -81,3 +81,15 @@ def test_dry_run_text_shows_the_sentence_under_the_checks(tmp_path):
     lines = out.splitlines()
     assert code == 0 and "checks from the phrase rules: beside(obj=cube_yellow, ref=cube_red, side=left" in lines[0]
     assert lines[1] == "  reads: put cube_yellow next to cube_red on its left on the table, everything else stays"
+
+
+def test_the_headless_log_reads_a_checked_proposal_back_on_the_next_line():
+    from rvlab import events as ev
+    from rvlab.headless import Progress
+
+    proposal = {"name": "t", "difficulty": 2, "description": "words",
+                "checks": [{"check": "beside", "obj": "cube_red", "ref": "cube_blue", "side": "left"}]}
+    lines = Progress.describe(ev.ProposalReady(0, 0, proposal)).splitlines()
+    assert lines == ["[task 1] proposed 't' (difficulty 2): words",
+                     "[task 1] reads: put cube_red next to cube_blue on its left"]
+    assert len(Progress.describe(ev.ProposalReady(0, 0, {**proposal, "checks": []})).splitlines()) == 1
