@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from rvlab.agents.llm.base import backend_label
-from rvlab.runs.metrics import RunMetrics, RunSet, TaskRow, library_label, task_labels
+from rvlab.runs.metrics import RunMetrics, RunSet, TaskRow, critic_judged, library_label, task_labels
 from rvlab.runs.rundir import SEED_LIBRARY
 from rvlab.runs.metrics import __doc__ as METRICS_DOC
 
@@ -104,9 +104,26 @@ def _lines_cell(c: dict[str, Any] | None) -> str:
     return f"{sum(s['own_lines'] for s in skills)} / {sum(s['inlined_lines'] for s in skills)} (n={len(skills)})"
 
 
+def _verified_by(agg: dict[str, Any]) -> str:
+    by = agg.get("verified_by") or {}
+    return f"{by.get('checks', 0)} by checks, {by.get('critic', 0)} by the critic alone (critic-only)"
+
+
+def _meant_rows(aggs: list[dict[str, Any]]) -> list[list[str]]:
+    """Done as meant beside verified, for sets whose tasks had a hidden judge (none: no rows)."""
+    meant = [a.get("done_as_meant") or {} for a in aggs]
+    if not any(m.get("judged") for m in meant):
+        return []
+    return [["done as meant (hidden judge)"] + [f"{pct(m.get('rate'))} ({m.get('done_as_meant', 0)}/"
+                                                f"{m.get('judged', 0)})" for m in meant],
+            ["verified but not done as meant"] + [str(m.get("verified_not_meant", 0)) for m in meant]]
+
+
 def aggregate_table(sets: list[RunSet]) -> str:
     aggs = [s.aggregate() for s in sets]
     rows = [[label] + [fmt(a[key]) for a in aggs] for label, key, fmt in AGGREGATE_ROWS]
+    rows.append(["tasks completed, by whom"] + [_verified_by(a) for a in aggs])
+    rows += _meant_rows(aggs)
     rows.append(["critic agreement (programmatic vs LLM)"] + [_agreement(a) for a in aggs])
     rows += _reuse_rows([a["reuse"] for a in aggs])
     return md_table(["metric"] + [s.label for s in sets], rows)
@@ -146,7 +163,8 @@ def task_table(run: RunMetrics) -> str:
                      str(t.get("llm_calls", 0)),
                      str(int(t.get("prompt_tokens") or 0) + int(t.get("completion_tokens") or 0)),
                      num(float(t.get("llm_latency_s") or 0), 2), num(float(t.get("exec_wall_s") or 0), 2),
-                     yes_no(t.get("checks_passed")), yes_no(t.get("critic_success")), _skill_cell(t)])
+                     "critic-only" if critic_judged(t) else yes_no(t.get("checks_passed")),
+                     yes_no(t.get("critic_success")), _skill_cell(t)])
     return md_table(header, rows) if rows else "(no finished tasks)"
 
 
@@ -208,20 +226,33 @@ def _failures(row: TaskRow | None, width: int = 160) -> str:
                      for reason, n in row.failures.items())
 
 
-def _task_cells(row: TaskRow | None) -> list[str]:
+def _task_cells(row: TaskRow | None, meant: bool = False) -> list[str]:
     if row is None:
-        return ["-", "-", "-"]
-    return [f"{row.verified}/{row.runs}", num(row.mean_attempts), num(row.mean_tokens, 0)]
+        return ["-"] * (5 if meant else 3)
+    verified = f"{row.verified}/{row.runs}" + (f" ({row.critic_judged} critic-only)" if row.critic_judged else "")
+    cells = [verified, num(row.mean_attempts), num(row.mean_tokens, 0)]
+    if meant:
+        cells += [f"{row.meant}/{row.judged}" if row.judged else "-", str(row.verified_not_meant)]
+    return cells
+
+
+def _judged(sets: list[RunSet]) -> bool:
+    """Whether any task of the sets had a hidden judge (then the per-task figures show "done as meant")."""
+    return any(r.judged for s in sets for r in s.per_task())
 
 
 def verified_line(sets: list[RunSet]) -> str:
     """The overall figure, `seed skills: 5/12 verified vs library x: 9/12`: over every (task, run) pair, how
     many verified the task."""
-    parts = []
+    parts, meant = [], []
     for label, s in zip(task_labels(sets), sets):
         rows = s.per_task()
         parts.append(f"{label}: {sum(r.verified for r in rows)}/{sum(r.runs for r in rows)}")
-    return parts[0] + " verified" + "".join(f" vs {p}" for p in parts[1:]) + " (task runs)"
+        if any(r.judged for r in rows):
+            meant.append(f"{label}: {sum(r.meant for r in rows)}/{sum(r.judged for r in rows)} done as meant, "
+                         f"{sum(r.verified_not_meant for r in rows)} verified but not done as meant")
+    line = parts[0] + " verified" + "".join(f" vs {p}" for p in parts[1:]) + " (task runs)"
+    return line + ("\n\n" + "; ".join(meant) + " (hidden judge on the final state)" if meant else "")
 
 
 def per_task_table(sets: list[RunSet]) -> str:
@@ -231,12 +262,14 @@ def per_task_table(sets: list[RunSet]) -> str:
     names = list(dict.fromkeys(name for rows in rows_by_set for name in rows))
     if not names:
         return "(no finished tasks)"
-    columns = ["verified (runs)", "mean attempts", "mean tokens"]
+    meant = _judged(sets)
+    columns = ["verified (runs)", "mean attempts", "mean tokens"] + \
+        (["done as meant (runs)", "verified, not as meant"] if meant else [])
     header = ["task"] + [f"{c}: {label}" if len(sets) > 1 else c for c in columns for label in labels] + \
         [f"why it failed: {label}" if len(sets) > 1 else "why it failed" for label in labels]
     table = []
     for name in names:
-        cells = [_task_cells(rows.get(name)) for rows in rows_by_set]
+        cells = [_task_cells(rows.get(name), meant) for rows in rows_by_set]
         table.append([name] + [c[i] for i in range(len(columns)) for c in cells]
                      + [_failures(rows.get(name)) for rows in rows_by_set])
     return md_table(header, table)

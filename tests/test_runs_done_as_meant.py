@@ -1,0 +1,141 @@
+""""Done as meant" beside "verified": a suite's hidden judge evaluated on each task's recorded final world by
+`rvlab eval --suite` and `rvlab report`, per task and overall, with the count of tasks verified but not done as
+meant; and the judge reaches no request a run makes.
+
+The fixture suite (tests/fixtures/words_fixture.toml) has one task whose given checks are what was meant, one
+whose checks name the wrong cube (verified, not done as meant) and one in words only that no phrase rule knows
+(critic-only: the scripted stand-in never verifies it). The LLM is the scripted backend, a labelled offline
+stand-in, or the real Ollama client against the fake server: these tests are about the plumbing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fake_ollama import FakeOllama
+from rvlab.cli import main
+from rvlab.goals.observe import moved_to, seeded_observation
+from rvlab.runs.fold import AttemptRecord, TaskRecord
+from rvlab.runs.meant import judge_task, meant_counts
+from rvlab.tasks.taskfile import load_task_file
+
+FIXTURE = Path(__file__).parent / "fixtures" / "words_fixture.toml"
+JUDGES = load_task_file(FIXTURE).judges
+SECRETS = ("0.0437", "0.0291")  # the judges' tolerances: in no check, prompt or example of rvlab
+
+
+def _eval(tmp: Path, llm: str, env_extra: dict[str, str] | None = None, *extra: str) -> tuple[Path, dict]:
+    out_dir = tmp / f"eval-{llm}"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")} | (env_extra or {})
+    done = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(tmp / "home"), "eval", "--suite",
+                           str(FIXTURE), "--runs", "1", "--retries", "1", "--llm", llm, *extra,
+                           "--out", str(out_dir), "--json"], capture_output=True, text=True, timeout=900, env=env)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out_dir, json.loads(done.stdout)
+
+
+@pytest.fixture(scope="module")
+def scripted_eval(tmp_path_factory) -> tuple[Path, dict, Path]:
+    tmp = tmp_path_factory.mktemp("meant")
+    out_dir, data = _eval(tmp, "scripted", None, "--record", str(tmp / "rec.jsonl"))
+    return out_dir, data, tmp / "rec.run-1.jsonl"
+
+
+def test_eval_shows_done_as_meant_beside_verified(scripted_eval):
+    out_dir, data, _ = scripted_eval
+    [only] = data["sets"]
+    rows = {r["name"]: r for r in only["per_task"]}
+    assert {n: (r["verified"], r["judged"], r["done_as_meant"], r["verified_not_meant"]) for n, r in rows.items()} == {
+        "red_into_box": (1, 1, 1, 0),
+        "green_into_box_wrong_checks": (1, 1, 0, 1),  # the checks named the wrong cube: verified, not meant
+        "tidy_up_words_only": (0, 1, 0, 0),
+    }
+    agg = only["aggregate"]
+    assert agg["done_as_meant"] == {"judged": 3, "done_as_meant": 1, "verified": 2, "verified_not_meant": 1,
+                                    "rate": round(1 / 3, 4)}
+    assert only["per_task_verified"] == {"verified": 2, "total": 3, "judged": 3, "done_as_meant": 1,
+                                         "verified_not_meant": 1}
+    assert agg["verified_by"] == {"checks": 2, "critic": 0}
+    tasks = {t["name"]: t for t in only["runs"][0]["tasks"]}
+    wrong = tasks["green_into_box_wrong_checks"]
+    assert wrong["done_as_meant"] is False and any(f.startswith("in_box: cube_green") for f in wrong["judge_failed"])
+    assert tasks["tidy_up_words_only"]["critic_only"] is True and tasks["tidy_up_words_only"]["success"] is False
+    assert tasks["red_into_box"]["judge_failed"] == []
+
+    md = (out_dir / "report.md").read_text()
+    assert "| done as meant (hidden judge) | 33.3% (1/3) |" in md
+    assert "| verified but not done as meant | 1 |" in md
+    assert "| green_into_box_wrong_checks | 1/1 | 1.00 |" in md and "| 0/1 | 1 | - |" in md
+
+
+def test_report_reads_the_same_figures_back(scripted_eval, tmp_path, capsys):
+    out_dir, data, _ = scripted_eval
+    assert main(["report", str(out_dir), "--out", str(tmp_path / "r"), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)["sets"][0]
+    assert again["aggregate"]["done_as_meant"] == data["sets"][0]["aggregate"]["done_as_meant"]
+    assert again["per_task"] == data["sets"][0]["per_task"]
+
+
+def test_the_judge_reaches_no_request_and_no_record_of_the_run(scripted_eval):
+    out_dir, _, recording = scripted_eval
+    texts = [recording.read_text(encoding="utf-8")]
+    [run_dir] = (out_dir / "run-1" / "runs").iterdir()
+    texts += [p.read_text(encoding="utf-8") for p in run_dir.rglob("*") if p.is_file()]
+    assert "tidy" in texts[0]  # the words-only task's words did reach the model
+    for text in texts:
+        for secret in SECRETS:
+            assert secret not in text
+
+
+def test_no_judge_text_in_any_request_to_an_ollama_server(tmp_path):
+    with FakeOllama() as fake:
+        _eval(tmp_path, "ollama", {"OLLAMA_HOST": fake.url})
+        bodies = [json.dumps(r.body) for r in fake.chat_requests()]
+        assert fake.errors == []
+    assert bodies and any("make the table look tidy" in b for b in bodies)  # the words were asked about
+    for body in bodies:
+        for secret in SECRETS:
+            assert secret not in body
+        for judge in JUDGES.values():
+            for check in judge:
+                assert json.dumps(check) not in body
+
+
+# ------------------------------------------------------------------------------------- judge_task alone
+
+def _record(*results: dict) -> TaskRecord:
+    record = TaskRecord(0)
+    for n, result in enumerate(results, 1):
+        record.attempts[n] = AttemptRecord(n, started=True, result=result)
+    return record
+
+
+def test_the_judge_reads_the_first_start_and_the_last_final_world():
+    start = seeded_observation("tabletop", None)
+    boxed = moved_to(start, {"cube_red": [0.50, 0.27, 0.025]})
+    judge = JUDGES["red_into_box"]
+    assert judge_task(judge, _record({"pre": start, "post": boxed})).done is True
+    # a first attempt that knocked cube_blue, a second (from a reset world) that did it right
+    knocked = moved_to(start, {"cube_blue": [0.40, 0.10, 0.025]})
+    assert judge_task(judge, _record({"pre": start, "post": knocked}, {"pre": start, "post": boxed})).done is True
+    # the last attempt's world is what counts: a right first attempt and a wrong last one is not done as meant
+    last_wrong = judge_task(judge, _record({"pre": start, "post": boxed}, {"pre": start, "post": knocked}))
+    assert last_wrong.done is False and len(last_wrong.failed) == 2
+    # an attempt rejected before running has no observations: the one that ran decides
+    assert judge_task(judge, _record({"pre": start, "post": boxed}, {})).done is True
+
+
+def test_nothing_ran_is_not_done_and_a_judge_that_fits_no_scene_cannot_say():
+    assert judge_task(JUDGES["red_into_box"], _record()).to_dict() == {
+        "done_as_meant": False, "judge_failed": [], "judge_problem": "nothing ran"}
+    start = seeded_observation("six_cubes", None)
+    unknown = judge_task([{"check": "in_box", "obj": "cube_grey"}], _record({"pre": start, "post": start}))
+    assert unknown.done is None and "cube_grey" in unknown.problem
+    tasks = [{"name": "a", "success": True, "done_as_meant": None}, {"name": "b", "success": True}]
+    assert meant_counts(tasks) == {"judged": 1, "done_as_meant": 0, "verified": 1, "verified_not_meant": 0}
