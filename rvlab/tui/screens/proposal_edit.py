@@ -20,6 +20,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Input, Label, Static
 from textual.worker import get_current_worker
 
+from rvlab.goals.check import to_dicts
 from rvlab.tui.checks_text import CRITIC_ONLY, ORIGIN_TEXT, proposal_objections
 from rvlab.tui.derive import DeriveContext, Derived, asks_model, critic_only_task, derive_task
 from rvlab.tui.widgets.checks_editor import ChecksEditor
@@ -74,6 +75,7 @@ class ProposalModal(ModalScreen["dict | None"]):
     def collect(self) -> tuple[dict[str, Any] | None, list[str]]:
         get = lambda wid: self.query_one(wid, Input).value.strip()  # noqa: E731
         checks, problems = self.checks_editor.validate()
+        checks = to_dicts(checks) if checks is not None else None  # typed checks; the dialog's result is a dict
         try:
             difficulty = int(get("#p-difficulty") or 1)
         except ValueError:
@@ -317,6 +319,7 @@ class TaskTextModal(ModalScreen["dict | None"]):
             return
         editor = self.checks_editor
         checks, problems = editor.validate()
+        checks = to_dicts(checks) if checks is not None else None  # typed checks; the dialog's result is a dict
         if checks is None:
             self._say(Text("✗ the checks do not validate (problems below); fix them or empty them for a "
                            "critic-only task. Your text is kept.", style="red"))
