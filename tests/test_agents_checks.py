@@ -170,7 +170,7 @@ def test_schema_accepts_every_valid_check_and_rejects_unknown():
                                   "lifted"}
     basic = [n for n, p in ck.PREDICATES.items() if ck.registry.REGISTRY[n].vocabulary == "basic"]
     assert len(ck.vocabulary_text().splitlines()) == len(basic) == len(ck.CHECK_SCHEMA["anyOf"])
-    assert len(ck.vocabulary_text(("basic", "relational")).splitlines()) == len(ck.PREDICATES)
+    assert len(ck.vocabulary_text(("basic", "relational", "articulated")).splitlines()) == len(ck.PREDICATES)
 
 
 def test_moved_objects():

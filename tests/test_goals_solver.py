@@ -68,7 +68,9 @@ def test_drawn_goals_are_solved_on_the_predicted_state_or_proven_impossible(rng)
 def test_the_generator_covers_every_predicate_scene_and_size_and_the_solver_solves_witness_goals():
     rng = random.Random(2026)
     draws = [draw_goal(rng) for _ in range(400)]
-    assert {c["check"] for d in draws for c in d.checks} == set(REGISTRY)
+    # the joint, inside and yaw predicates are no placement (left to the skill): tests/test_goals_articulated.py
+    assert {c["check"] for d in draws for c in d.checks} == {n for n, p in REGISTRY.items()
+                                                            if p.vocabulary != "articulated"}
     assert {d.scene for d in draws} == set(SCENES)
     assert {len(d.movers) for d in draws} >= {1, 2, 3, 4}
     kept_relations = sum(1 for d in draws if any(

@@ -189,7 +189,7 @@ def _arg_schema(arg: Arg) -> dict[str, Any]:
         "object": name, "objects": names, "object_or_objects": {"anyOf": [name, names]},
         "xyz": {"type": "array", "items": number, "minItems": 3, "maxItems": 3},
         "xy": {"type": "array", "items": number, "minItems": 2, "maxItems": 2},
-        "number": number, "axis": {"type": "string", "enum": list(arg.axes)},
+        "number": number, "axis": {"type": "string", "enum": list(arg.axes)}, "fixture": name,
     }[arg.kind]
 
 

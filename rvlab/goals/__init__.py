@@ -3,3 +3,4 @@ and the solver that turns a goal into per-object targets and ordered moves. Belo
 it); it imports nothing above rvlab.sim."""
 
 from rvlab.goals import predicates_relational as _relational  # noqa: F401  registers the relational predicates
+from rvlab.goals import predicates_articulated as _articulated  # noqa: F401  registers joint, inside and yaw predicates

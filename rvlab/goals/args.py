@@ -23,7 +23,8 @@ MAX_TOL = 0.05
 
 @dataclass(frozen=True)
 class Arg:
-    """One predicate argument. kind: object, objects, object_or_objects, xyz, xy, number, axis."""
+    """One predicate argument. kind: object, objects, object_or_objects, xyz, xy, number, axis, fixture (a drawer
+    or lidded box, named in the observation's `articulated`; checked when evaluated)."""
 
     name: str
     kind: str
@@ -112,6 +113,9 @@ def check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) 
         if (low is not None and (value <= low if low == 0 else value < low)) or (high is not None and value > high):
             return value, [f"{where} = {echo(value)} is out of range ({'>' if low == 0 else '>='} {low}, <= {high})"]
         return float(value), []
+    if arg.kind == "fixture":
+        return value, ([] if isinstance(value, str) and value else
+                       [f"{where} must name a drawer or lidded box (a string), got {echo(value)}"])
     if arg.kind == "axis":
         if value not in arg.axes:
             return value, [f"{where} must be one of {', '.join(arg.axes)}, got {value!r}"]

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Aligned", "AtHeight", "Constraint", "FixedPoint", "Inside", "Kept", "Offset", "OnTable", "Ordered",
-           "Raised", "RestsOn"]
+__all__ = ["Aligned", "AtHeight", "Constraint", "FixedPoint", "Inside", "Kept", "LeftToSkill", "Offset", "OnTable",
+           "Ordered", "Raised", "RestsOn"]
 
 
 @dataclass(frozen=True)
@@ -133,3 +133,15 @@ class AtHeight(Constraint):
 
     def objects(self) -> tuple[str, ...]:
         return (self.obj,)
+
+
+@dataclass(frozen=True)
+class LeftToSkill(Constraint):
+    """What no placement of object centres achieves (a joint's state, an object's yaw, a place inside a drawer
+    that must be opened first): the solver breaks it down no further and names the check as left to the skill,
+    `why` saying what the skill has to do."""
+    objs: tuple[str, ...]
+    why: str
+
+    def objects(self) -> tuple[str, ...]:
+        return self.objs

@@ -31,8 +31,8 @@ from typing import Any, Iterator, Mapping, Sequence
 from rvlab.goals import relax
 from rvlab.goals.candidates import SPREAD, Level, candidates, co_support_spots, open_ended, order_bounds
 from rvlab.goals.formation import row_spots
-from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
-                                     Ordered, Raised, RestsOn)
+from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, LeftToSkill, Offset,
+                                     OnTable, Ordered, Raised, RestsOn)
 from rvlab.goals.geometry import AXES, CheckError
 from rvlab.goals.observe import moved_to
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
@@ -368,6 +368,10 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
     goal = Goal.parse(checks, obs)
     if goal.problems:
         return Solution("invalid", notes=goal.problems)
+    skill_only = [c for c in goal.constraints if isinstance(c, LeftToSkill)]
+    if skill_only:  # a joint, a yaw, a drawer's inside: no placement of centres does it
+        return Solution("left_to_skill", left=sorted({c.source for c in skill_only}),
+                        notes=[f"{goal.describe(c.source)}: {c.why}: left to the skill" for c in skill_only])
     movable, kept = _movable(goal, obs)
     ids = _proven(goal, obs, movable)
     if ids is not None:

@@ -1,0 +1,240 @@
+"""Predicates over drawers, lids and yaws: a joint at a value, open, closed; inside a container (a drawer, a
+lidded box or the open box) with its lid or drawer closed or not; an object's yaw modulo its symmetry, or turned
+by an angle.
+
+Why they declare `LeftToSkill`: none of them is a placement of object centres. Opening a drawer is a pull on
+its handle, a yaw is a turn of the hand, and a place inside a drawer exists only once the drawer is out; the
+solver (rvlab.goals.solver) breaks these down no further and says so in its notes instead of pretending a
+pick-and-place does them. They are registered with vocabulary "articulated", so prompts and schemas that list
+the "basic" vocabulary (every recorded prompt) are unchanged; `vocabularies_for(obs)` names the vocabularies a
+scene's observation can use, for a prompt that should offer them.
+
+The joint states are read from the observation's `articulated` table (rvlab.sim.world), present only in a
+scene with fixtures; yaws from the objects' `yaw` (the body's own rotation, continuous through a turn).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from rvlab.goals.args import Arg, tol_arg
+from rvlab.goals.constraints import LeftToSkill
+from rvlab.goals.geometry import CheckError, half_extents_xy
+from rvlab.goals.predicates import GoalPredicate, register
+
+__all__ = ["CLOSED_FRACTION", "VOCABULARY", "Inside", "IsClosed", "IsOpen", "JointAt", "TurnedBy", "YawIs",
+           "symmetry_of", "vocabularies_for"]
+
+Obs = Mapping[str, Any]
+VOCABULARY = "articulated"
+CLOSED_FRACTION = 0.05
+"""A drawer or lid counts as closed at most this fraction of its travel open (a drawer's 5 mm in 10 cm)."""
+YAW_TOL = 0.1  # rad, ~6 degrees
+
+
+def vocabularies_for(obs: Obs) -> tuple[str, ...]:
+    """The predicate vocabularies an observation's scene can use: "basic" always, "articulated" with fixtures."""
+    return ("basic", VOCABULARY) if obs.get("articulated") else ("basic",)
+
+
+def _fixture(obs: Obs, name: str) -> Mapping[str, Any]:
+    table = obs.get("articulated") or {}
+    if name not in table:
+        raise CheckError(f"no drawer or lidded box {name!r} in this scene; they are {', '.join(table) or 'none'}")
+    return table[name]
+
+
+def _wrap(angle: float, period: float = 2 * math.pi) -> float:
+    """`angle` into [-period/2, period/2)."""
+    return (angle + period / 2) % period - period / 2
+
+
+def symmetry_of(o: Mapping[str, Any]) -> float:
+    """The turn after which an object looks the same: a square box a quarter turn, any other box a half turn."""
+    if o.get("shape") != "box":
+        raise CheckError("a cylinder looks the same at every yaw; a yaw check needs a box")
+    sx, sy = float(o["size"][0]), float(o["size"][1])
+    return math.pi / 2 if abs(sx - sy) < 1e-6 else math.pi
+
+
+def _obj(obs: Obs, name: str) -> Mapping[str, Any]:
+    objects = obs.get("objects") or {}
+    if name not in objects:
+        raise CheckError(f"object {name!r} is not in the observation; objects are {', '.join(objects) or 'none'}")
+    return objects[name]
+
+
+class _Articulated(GoalPredicate):
+    vocabulary = VOCABULARY
+    why = ""
+
+    def involved(self, a, obs):
+        return [a["obj"]] if "obj" in a and a["obj"] in (obs.get("objects") or {}) else []
+
+    def constraints(self, a, obs, source):
+        return [LeftToSkill(source, tuple(self.involved(a, obs)), self.why)]
+
+
+# --- joints ---------------------------------------------------------------------------------------------------
+
+
+def _joint_at(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
+    f = _fixture(post, a["obj"])
+    q = float(f["joint_position"])
+    ok = abs(q - a["value"]) <= a["tol"]
+    return ok, f"{a['obj']} joint at {q:.4f} (asked {a['value']:.4f} +- {a['tol']:.4f})", {"joint_position": q}
+
+
+def _is_open(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
+    frac = float(_fixture(post, a["obj"])["open_fraction"])
+    return frac >= a["fraction"], f"{a['obj']} open {frac:.2f} of its travel (asked >= {a['fraction']:.2f})", \
+        {"open_fraction": frac}
+
+
+def _is_closed(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
+    frac = float(_fixture(post, a["obj"])["open_fraction"])
+    return frac <= a["tol"], f"{a['obj']} open {frac:.2f} of its travel (closed is <= {a['tol']:.2f})", \
+        {"open_fraction": frac}
+
+
+@register
+class JointAt(_Articulated):
+    name, doc = "joint_at", "a drawer's travel (m) or a lid's angle (rad) within tol of value"
+    args = (Arg("obj", "fixture"), Arg("value", "number", low=-0.001, high=math.pi), tol_arg())
+    measure = staticmethod(_joint_at)
+    why = "a joint moves only when the hand pulls or pushes its handle"
+
+    def words(self, a):
+        return f"set {a['obj']} to {a['value']:g}"
+
+
+@register
+class IsOpen(_Articulated):
+    name, doc = "is_open", "a drawer or lid open at least `fraction` of its travel"
+    args = (Arg("obj", "fixture"), Arg("fraction", "number", False, 0.8, 0, 1.0))
+    measure = staticmethod(_is_open)
+    why = "opening is a pull on the handle, not a pick-and-place"
+
+    def words(self, a):
+        return f"open {a['obj']}"
+
+    def tightened(self, a):
+        return {**a, "fraction": min(1.0, float(a["fraction"]) + 0.05)}
+
+
+@register
+class IsClosed(_Articulated):
+    name, doc = "is_closed", "a drawer or lid closed (open at most tol of its travel)"
+    args = (Arg("obj", "fixture"), Arg("tol", "number", False, CLOSED_FRACTION, 0, 0.5))
+    measure = staticmethod(_is_closed)
+    why = "closing is a push on the drawer or the lid, not a pick-and-place"
+
+    def words(self, a):
+        return f"close {a['obj']}"
+
+
+# --- inside a container ----------------------------------------------------------------------------------------
+
+
+def _interior(post: Obs, container: str) -> tuple[list[float], list[float], float, float | None]:
+    """(floor centre, inner size x/y/depth, yaw, open fraction or None for the open box)."""
+    if container == "box" and post.get("box"):
+        box = post["box"]
+        return [float(v) for v in box["position"]], [float(v) for v in box["size"]], 0.0, None
+    f = _fixture(post, container)
+    inner = f["interior"]
+    return [float(v) for v in inner["center"]], [float(v) for v in inner["size"]], float(inner["yaw"]), \
+        float(f["open_fraction"])
+
+
+def _inside(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
+    o = _obj(post, a["obj"])
+    centre, (ix, iy, depth), yaw, frac = _interior(post, a["container"])
+    p = [float(v) for v in o["position"]]
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = p[0] - centre[0], p[1] - centre[1]
+    lx, ly = c * dx + s * dy, -s * dx + c * dy
+    hx, hy = half_extents_xy({**o, "yaw": float(o.get("yaw", 0.0)) - yaw})
+    bottom = p[2] - float(o["size"][2]) / 2 - centre[2]
+    tol = a["tol"]
+    inside_xy = abs(lx) <= ix / 2 - hx + tol and abs(ly) <= iy / 2 - hy + tol
+    low_enough = -tol <= bottom <= depth
+    held = post.get("holding") == a["obj"]
+    state = a["state"]
+    closed = frac is not None and frac <= CLOSED_FRACTION
+    state_ok = state == "any" or (frac is not None and (closed if state == "closed" else not closed))
+    ok = inside_xy and low_enough and not held and state_ok
+    detail = (f"{a['obj']} at ({lx:.4f}, {ly:.4f}) from the inside's centre (room +-{ix / 2 - hx:.4f}, "
+              f"+-{iy / 2 - hy:.4f}); bottom {bottom:.4f} above its floor (depth {depth:.4f})")
+    if frac is not None:
+        detail += f"; {a['container']} open {frac:.2f}"
+    if state != "any" and not state_ok:
+        detail += f" (asked {state})"
+    if held:
+        detail += "; still held by the gripper"
+    return ok, detail, {"local": [round(lx, 5), round(ly, 5)], "bottom": round(bottom, 5), "held": held,
+                        "open_fraction": frac}
+
+
+@register
+class Inside(_Articulated):
+    name, doc, moves = "in_container", "obj rests inside a drawer, a lidded box or the box; state open/closed/any", ("obj",)
+    args = (Arg("obj", "object"), Arg("container", "fixture"),
+            Arg("state", "axis", False, "any", axes=("any", "open", "closed")), tol_arg())
+    measure = staticmethod(_inside)
+    why = "a drawer's or a lidded box's inside is reachable only once it is open"
+
+    def extra_problems(self, a):
+        if a["container"] == "box" and a["state"] != "any":
+            return ["check in_container: the box has no lid; its state can only be 'any'"]
+        return []
+
+    def words(self, a):
+        closed = {"closed": " and close it", "open": " and leave it open"}.get(a["state"], "")
+        return f"put {a['obj']} in {a['container']}{closed}"
+
+
+# --- yaw ------------------------------------------------------------------------------------------------------------
+
+
+def _yaw_is(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
+    o = _obj(post, a["obj"])
+    period = symmetry_of(o) if a.get("symmetry") is None else math.radians(a["symmetry"])
+    off = _wrap(float(o["yaw"]) - a["yaw"], period)
+    ok = abs(off) <= a["tol"] and post.get("holding") != a["obj"]
+    return ok, (f"{a['obj']} yaw {float(o['yaw']):.4f} is {off:+.4f} rad from {a['yaw']:.4f} modulo "
+                f"{period:.4f} (tol {a['tol']:.4f})"), {"off": round(off, 5), "period": round(period, 5)}
+
+
+def _turned_by(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
+    before, after = float(_obj(pre, a["obj"])["yaw"]), float(_obj(post, a["obj"])["yaw"])
+    turned = _wrap(after - before)
+    off = _wrap(turned - a["angle"])
+    ok = abs(off) <= a["tol"] and post.get("holding") != a["obj"]
+    return ok, f"{a['obj']} turned {turned:+.4f} rad (asked {a['angle']:+.4f} +- {a['tol']:.4f})", \
+        {"turned": round(turned, 5)}
+
+
+@register
+class YawIs(_Articulated):
+    name, doc, moves = "yaw_is", "obj's yaw (rad) modulo its symmetry (cube: 90 deg) within tol", ("obj",)
+    args = (Arg("obj", "object"), Arg("yaw", "number", low=-2 * math.pi, high=2 * math.pi),
+            Arg("tol", "number", False, YAW_TOL, 0, 0.5), Arg("symmetry", "number", False, None, 0, 360))
+    measure = staticmethod(_yaw_is)
+    why = "the solver places centres, not yaws: the turn is the skill's"
+
+    def words(self, a):
+        return f"turn {a['obj']} to {math.degrees(a['yaw']):.0f} degrees"
+
+
+@register
+class TurnedBy(_Articulated):
+    name, doc, moves = "turned_by", "obj turned by angle (rad, + counter-clockwise) from its start", ("obj",)
+    args = (Arg("obj", "object"), Arg("angle", "number", low=-math.pi, high=math.pi),
+            Arg("tol", "number", False, YAW_TOL, 0, 0.5))
+    measure = staticmethod(_turned_by)
+    why = "the solver places centres, not yaws: the turn is the skill's"
+
+    def words(self, a):
+        return f"turn {a['obj']} by {math.degrees(a['angle']):.0f} degrees"
