@@ -186,3 +186,48 @@ def test_the_gripper_cannot_lift_the_wide_block(workshop):
     api.close_gripper()
     api.move_ee([x, y, 0.2])
     assert api.get_object_position("block")[2] == pytest.approx(z, abs=0.005)
+
+
+# --- through the sandbox -------------------------------------------------------------------------------------
+
+SKILL = '''
+SKILL_METADATA = {"name": "pull_out", "description": "pull a drawer out by its handle", "tags": ["drawer"]}
+
+def run(robot, drawer="drawer", distance=0.1):
+    pose = robot.get_handle_pose(drawer)
+    x, y, z = pose["position"]
+    d = pose["pull_direction"]
+    robot.open_gripper(0.08)
+    robot.move_ee([x, y, z + 0.1], yaw=pose["yaw"])
+    robot.move_ee([x, y, z], yaw=pose["yaw"], pos_tolerance=0.003)
+    if not robot.close_gripper():
+        return False
+    robot.move_ee_linear([x + d[0] * distance, y + d[1] * distance, z], max_force=60)
+    robot.open_gripper(0.08)
+    return robot.get_joint_state(drawer)["open_fraction"]
+'''
+
+
+def test_a_skill_in_the_sandbox_opens_the_drawer_with_the_new_methods_and_cannot_set_a_joint(workshop):
+    from rvlab.config import SandboxSettings
+    from rvlab.sandbox.runner import SandboxRunner
+    from rvlab.sandbox.sources import MappingSkillSource
+    from rvlab.sandbox.validation import FIXTURE_ROBOT_METHODS, validate_skill_source
+
+    assert FIXTURE_ROBOT_METHODS == RobotAPI.FIXTURE_METHODS
+    assert validate_skill_source(SKILL) == []
+    world, _ = workshop
+    world.reset()
+    settings = SandboxSettings(wall_timeout_s=60.0, sim_budget_s=60.0, cpu_limit_s=20, memory_limit_mb=400,
+                               step_budget=500_000, max_output_chars=5_000, max_call_depth=8)
+    runner = SandboxRunner(world, settings, MappingSkillSource({}))
+    try:
+        result = runner.run(SKILL)
+        assert result.ok, (result.error, result.logs)
+        assert result.returned > 0.8 and result.post["articulated"]["drawer"]["open_fraction"] > 0.8
+        assert result.pre["articulated"]["drawer"]["open_fraction"] < 0.05
+        cheat = runner.run(SKILL.replace('return robot.get_joint_state(drawer)["open_fraction"]',
+                                         'return robot.set_joint_state(drawer, 0.1)'))
+        assert not cheat.ok and "set_joint_state" in str(cheat.error)
+    finally:
+        runner.close()

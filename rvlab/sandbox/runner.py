@@ -28,7 +28,7 @@ from rvlab.textsafe import escape_surrogates
 LogHook = Callable[[str], None]
 FrameHook = Callable[[dict], None]
 
-MOTION_METHODS = frozenset({"move_ee", "open_gripper", "close_gripper", "wait"})
+MOTION_METHODS = frozenset({"move_ee", "move_ee_linear", "open_gripper", "close_gripper", "wait"})
 RECURSION_FRAMES = 200  # skill-level recursion allowed inside the worker
 MAX_ERROR_TEXT = 4000
 

@@ -29,6 +29,9 @@ DEFAULT_ROBOT_METHODS = (
     "move_ee", "open_gripper", "close_gripper", "wait", "get_object_position", "get_object_pose",
     "list_objects", "get_ee_position", "get_gripper_width", "get_box_position", "get_observation", "log",
 )
+# `RobotAPI.FIXTURE_METHODS`: offered only in a scene with a drawer, a lidded box or an object too wide to grasp.
+# Accepted by default validation (which knows no scene) but not listed in its message, whose text stays as it was.
+FIXTURE_ROBOT_METHODS = ("move_ee_linear", "get_handle_pose", "get_joint_state", "list_fixtures")
 OBJECT_NAME_METHODS = ("get_object_position", "get_object_pose")
 SKILLS_METHODS = ("list", "has", "call")
 
@@ -191,7 +194,7 @@ def source_problems(
             continue
         owner, method = target
         if owner in (robot_name, "robot"):
-            if method not in methods:
+            if method not in methods and not (robot_methods is None and method in FIXTURE_ROBOT_METHODS):
                 problems.append(SourceProblem("robot_method", f"line {node.lineno}: robot has no method {method!r}; "
                                               f"available: {', '.join(sorted(methods))}", method))
             elif method in OBJECT_NAME_METHODS:
