@@ -59,7 +59,7 @@ UNITS = (("cm", 0.01), ("centimetres", 0.01), ("mm", 0.001))
 OWN_DIRECTIONS = (("to the left", "left"), ("left", "left"), ("to the right", "right"),
                   ("closer to the robot", "towards_robot"), ("towards the robot", "towards_robot"),
                   ("away from the robot", "away_from_robot"), ("along +x", "+x"), ("along -y", "-y"),
-                  ("in the -x direction", "-x"))
+                  ("in the -x direction", "-x"), ("along the y axis", "+y"), ("in the x direction", "+x"))
 
 
 def _tail(obj, obs):

@@ -132,7 +132,7 @@ def _direction(words: str) -> str:
         return "towards_robot"
     if re.match(r"(?:further|farther|away)\b", words):
         return "away_from_robot"
-    m = re.search(r"([+-]?)([xy])", words.split(" ", 1)[1] if " " in words else words)
+    m = re.search(r"(?<![a-z])([+-]?)([xy])(?![a-z])", words)  # 'along the -y axis', 'in the x direction'
     assert m is not None, words
     return f"{m[1] or '+'}{m[2]}"
 
