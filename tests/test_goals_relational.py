@@ -157,3 +157,15 @@ def test_a_relational_goal_of_each_kind_runs_in_physics_and_its_checks_pass(lab,
     assert executed is not None and executed.passed, ([r.detail for r in executed.results if not r.passed],
                                                       executed.logs)
     assert [r.name for r in executed.results][0] == goal[0]["check"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 80), st.sampled_from(("offset", "between", "beside")))
+def test_a_reference_the_goal_moves_into_the_box_is_not_refused(seed, kind):
+    """The fixed point is the reference's start; a goal that also moves the reference is left to the skill
+    (RelativePoint is not placed yet), never refused on that point."""
+    obs = seeded_observation("tabletop", seed)
+    rel = {"offset": {"check": "offset", "obj": B, "d": 0.12, "direction": "right", "ref": R},
+           "between": {"check": "between", "obj": B, "a": R, "b": G},
+           "beside": {"check": "beside", "obj": B, "ref": R, "side": "left"}}[kind]
+    assert conflict([rel, {"check": "in_box", "obj": R}], obs) is None
