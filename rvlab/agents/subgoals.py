@@ -155,5 +155,5 @@ def rounded(v: float) -> float:
 
 
 def fmt(values: Sequence[float]) -> str:
-    """A coordinate list as the prompts write it: `[0.45, 0, 0.025]`."""
+    """A coordinate list as the prompts write it: `[x, y, z]`, each figure `rounded` and written with `:g`."""
     return "[" + ", ".join(f"{rounded(v):g}" for v in values) + "]"

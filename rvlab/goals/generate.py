@@ -20,6 +20,7 @@ from typing import Any
 from rvlab.goals.candidates import box_slots
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.goals.predicates import REGISTRY, normalize
+from rvlab.goals.predicates_relational import DIRECTIONS, target_xy
 from rvlab.goals.state import Placement, footprint
 from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
 
@@ -73,7 +74,7 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
     """Set `obj` somewhere reachable: a free spot, beside a decided object, on one, or in the box."""
     o = place.start["objects"][obj]
     h = o["size"][2]
-    kinds = ["free", "beside", "beside", "on"] + (["box"] if place.start.get("box") else [])
+    kinds = ["free", "beside", "beside", "on", "relation"] + (["box"] if place.start.get("box") else [])
     for _ in range(30):
         kind = rng.choice(kinds)
         if kind == "free":
@@ -104,6 +105,17 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
                 _set(place, obj, [c[0], c[1], h / 2], ("table", ()))
                 relations.append(("beside", obj, partner, axis, d, abs(c[1 - i] - q["position"][1 - i]) < 1e-6))
                 return True
+        elif kind == "relation":
+            raw = _relational(rng, place, obj)
+            check, problems = normalize(raw, list(place.start["objects"])) if raw else (None, ["none"])
+            if problems:
+                continue
+            x, y = target_xy(check, place.start, place.start)
+            x, y = round(x, 4), round(y, 4)
+            if _clear(place, obj, x, y):
+                _set(place, obj, [x, y, h / 2], ("table", ()))
+                relations.append(("relation", check))
+                return True
         elif kind == "on":
             bases = [p for p in place.decided if not place.something_on(p) and place.top(p) < 0.12]
             if not bases:
@@ -124,6 +136,25 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
                     relations.append(("box", obj))
                     return True
     return False
+
+
+def _relational(rng: random.Random, place: Placement, obj: str) -> dict[str, Any] | None:
+    """A relational check that places `obj` from objects that stay where they start (an offset from one, or
+    from its own start; halfway or a fraction of the way between two; beside one on a side), whose point is
+    computed from the start as the predicates' constraint is; None when no object stays."""
+    kept = [n for n in place.decided if n not in place.moved and n != obj]
+    kind = rng.choice(["offset", "offset", "between", "beside"])
+    direction = rng.choice(DIRECTIONS)
+    if kind == "offset":
+        ref = rng.choice(kept + [None])
+        return {"check": "offset", "obj": obj, "d": rng.choice([0.08, 0.1, 0.12, 0.15]), "direction": direction,
+                **({"ref": ref} if ref else {})}
+    if kind == "between" and len(kept) >= 2:
+        a, b = rng.sample(kept, 2)
+        return {"check": "between", "obj": obj, "a": a, "b": b, "frac": rng.choice([0.5, 0.5, 0.3, 0.7])}
+    if kind == "beside" and kept:
+        return {"check": "beside", "obj": obj, "ref": rng.choice(kept), "side": direction}
+    return None
 
 
 def _witness_row(rng: random.Random, place: Placement, objs: list[str], relations: list[tuple]) -> bool:
@@ -192,6 +223,8 @@ def _true_checks(rng: random.Random, place: Placement, movers: list[str], relati
             out.append({"check": "order", "objs": objs, "axis": axis, "min_gap": round(d / 2, 3)})
         elif rel[0] == "box":
             out.append({"check": "in_box", "obj": rel[1]})
+        elif rel[0] == "relation":
+            out.append(rel[1])
         elif rel[0] == "free":
             out.append({"check": "on_table", "obj": rel[1]})
     names = list(place.start["objects"])
