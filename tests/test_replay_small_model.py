@@ -12,22 +12,16 @@ for real against the recorded completions; only the model's thinking is replayed
 template makes the replay diverge (with a message naming the request): re-record then.
 """
 
-import json
-from pathlib import Path
-
-from inprocess import run_rvlab
-
-FIXTURES = Path(__file__).parent / "fixtures" / "replay"
-PLAN_EVERY_ATTEMPT = {"RVLAB_LOOP__REUSE": "plan"}  # recorded planning every attempt: no direct reuse (loop.reuse)
+from ladder_replay import expected as ladder_expected
+from ladder_replay import ladder_replay
 
 
-def test_recorded_small_model_session_replays_to_the_same_outcome(tmp_path):
-    expected = json.loads((FIXTURES / "qwen2.5-coder-1.5b.expected.json").read_text())
-    code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / "qwen2.5-coder-1.5b.jsonl"),
-                                "--model", "qwen2.5-coder:1.5b", "--tasks", str(len(expected["tasks"])), "--json",
-                                "--home", str(tmp_path)], expected["env"] | PLAN_EVERY_ATTEMPT)
-    assert code == 0, err[-3000:]
-    summary = json.loads(out)
+def test_recorded_small_model_session_replays_to_the_same_outcome(tmp_path_factory):
+    # the replay is made once per session: test_replay_suite starts its learned-library runs from its library
+    expected = ladder_expected()
+    replayed = ladder_replay(tmp_path_factory)
+    assert replayed.code == 0, replayed.err[-3000:]
+    summary = replayed.summary
     assert summary["backend"] == "replay"
     got = [(t["name"], t["success"], t["attempts"], t["checks_passed"]) for t in summary["tasks"]]
     want = [(t["name"], t["success"], t["attempts"], t["checks_passed"]) for t in expected["tasks"]]

@@ -20,11 +20,11 @@ from pathlib import Path
 
 import pytest
 from inprocess import run_rvlab
+from ladder_replay import PLAN_EVERY_ATTEMPT, ladder_replay
 
 pytestmark = pytest.mark.long  # seven suite replays and the ladder they start from
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
-PLAN_EVERY_ATTEMPT = {"RVLAB_LOOP__REUSE": "plan"}  # recorded planning every attempt: no direct reuse (loop.reuse)
 SUITES = Path(__file__).resolve().parents[1] / "scenes" / "suites"
 RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES
     ("offladder", "learned"): "suite-learned", ("offladder", "seed"): "suite-seed",
@@ -46,12 +46,11 @@ def outcomes(summary: dict) -> list[tuple]:
 
 @pytest.fixture(scope="module")
 def ladder_library(tmp_path_factory) -> Path:
-    """The library the 1.5B model learned on the ladder, rebuilt by replaying its recording."""
-    expected = json.loads((FIXTURES / "qwen2.5-coder-1.5b.expected.json").read_text())
-    home = tmp_path_factory.mktemp("ladder")
-    replay(FIXTURES / "qwen2.5-coder-1.5b.jsonl", home, "--auto", "--tasks", str(len(expected["tasks"])),
-           env=expected["env"])
-    return home / "library"
+    """The library the 1.5B model learned on the ladder, rebuilt by replaying its recording (once a session,
+    shared with test_replay_small_model: tests/ladder_replay.py); copied before use, never written."""
+    replayed = ladder_replay(tmp_path_factory)
+    assert replayed.code in (0, 1), replayed.err[-3000:]
+    return replayed.library
 
 
 @pytest.mark.timeout(900)  # the first one also rebuilds the ladder library (a nine-task replay)
