@@ -4,11 +4,11 @@ import json
 import subprocess
 import sys
 
-from rvlab.bench.motion import run_motion_bench
+from rvlab.bench.motion import run_fixture_bench, run_motion_bench
 
 
 def test_bench_motion_reports_all_fields():
-    result = run_motion_bench(trials=2, speed=1.0, seed=1)
+    result = run_motion_bench(trials=2, speed=1.0, seed=1, fixture_trials=0)
     for key in ("trials", "pick_success_rate", "place_success_rate", "ee_error_mm", "place_error_mm",
                 "tower_height_ok", "joint_limit_violations", "real_time_factor", "pick_place_sim_s",
                 "pick_place_wall_s"):
@@ -27,3 +27,15 @@ def test_bench_cli_json(tmp_path):
                           "--json"], capture_output=True, text=True, check=True)
     data = json.loads(out.stdout.strip().splitlines()[-1])
     assert data["trials"] == 1
+
+
+def test_bench_motion_reports_the_drawer_the_lid_and_the_push():
+    result = run_fixture_bench(trials=2, speed=1.0, seed=0)
+    assert result["fixture_trials"] == 2
+    for key in ("drawer_open", "drawer_close", "lid_open", "lid_close"):
+        assert result[key]["success_rate"] == 1.0, (key, result[key])
+        assert result[key]["sim_s"] > 0
+    assert result["drawer_open"]["open_fraction"]["p50"] > 0.8
+    assert result["drawer_close"]["open_fraction"]["max"] < 0.05
+    push = result["push"]
+    assert push["trials"] >= 1 and push["success_rate"] == 1.0 and push["error_mm"]["max"] < 15.0

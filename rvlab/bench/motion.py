@@ -1,7 +1,10 @@
 """`rvlab bench motion`: accuracy and speed of the simulated Panda, as figures (not a timed test).
 
 Each trial lays the scene out from its own seed, picks one cube and places it on a random free spot; a
-four-cube tower at the end shows the grasp and the physics hold a stack.
+four-cube tower at the end shows the grasp and the physics hold a stack. Then, on seeded layouts of the
+workshop scene (one per trial, at most `MAX_FIXTURE_TRIALS`), the reference motions (rvlab.sim.reference_motions,
+robot API calls only) open and close the drawer and the lid and push the wide block 10 cm: success over the
+seeds, simulated time and final error.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import time
 from typing import Any
 
 from rvlab.config import Settings
+from rvlab.sim import reference_motions as rm
 from rvlab.sim.manipulation import pick_and_place
 from rvlab.sim.robot_api import RobotAPI
 from rvlab.sim.world import World
@@ -62,7 +66,78 @@ def _tower(world: World, api: RobotAPI) -> bool:
         math.dist(obs[n]["position"][:2], base_xy) < 0.01 for n in names)
 
 
-def run_motion_bench(trials: int, speed: float, seed: int = 0, progress=None) -> dict[str, Any]:
+MAX_FIXTURE_TRIALS = 10
+FIXTURE_SCENE = "workshop"
+PUSH_DISTANCE = 0.10  # m
+PUSH_TOLERANCE = 0.015  # m from the spot the block was pushed to
+DIRECTIONS = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
+
+
+def _push_direction(world: World, name: str) -> tuple[float, float] | None:
+    """An axis direction along which `name` can slide PUSH_DISTANCE and stay in reach, clear of everything else
+    (and with room behind it for the fingers)."""
+    scene = world.scene
+    obs = world.observation()
+    me = scene.object(name)
+    x, y, _ = obs["objects"][name]["position"]
+    others = [(*obs["objects"][o.name]["position"][:2], o.footprint_radius) for o in scene.objects if o.name != name]
+    others += [(*f.footprint_centre(), f.footprint_radius) for f in scene.fixtures]
+    for dx, dy in DIRECTIONS:
+        # where the block passes and ends (its footprint), and where the fingers start behind it
+        spots = [(x + dx * t, y + dy * t, me.footprint_radius) for t in (PUSH_DISTANCE / 2, PUSH_DISTANCE)]
+        back = max(me.size[0], me.size[1]) / 2 + rm.PUSH_GAP + rm.FINGER_HALF
+        spots.append((x - dx * back, y - dy * back, 0.02))
+        if not all(0.3 <= px <= 0.7 and -0.38 <= py <= 0.38 for px, py, _ in spots):
+            continue
+        if all(math.hypot(px - ox, py - oy) > pr + r for px, py, pr in spots for ox, oy, r in others):
+            return (dx, dy)
+    return None
+
+
+def run_fixture_bench(trials: int, speed: float, seed: int = 0) -> dict[str, Any]:
+    """Drawer open/close, lid open/close and a push, one trial per seeded workshop layout."""
+    world = World(FIXTURE_SCENE, speed=speed)
+    api = RobotAPI(world)
+    figures: dict[str, list] = {k: [] for k in ("drawer_open", "drawer_close", "lid_open", "lid_close")}
+    times: dict[str, list[float]] = {k: [] for k in (*figures, "push")}
+    push_errors: list[float] = []
+    pushed = 0
+    for trial in range(trials):
+        world.relayout(seed * 100_000 + trial)
+        for key, motion, name in (("drawer_open", rm.open_drawer, "drawer"), ("drawer_close", rm.close_drawer, "drawer"),
+                                  ("lid_open", rm.open_lid, "chest"), ("lid_close", rm.close_lid, "chest")):
+            s0 = world.sim_time
+            figures[key].append(motion(api, name))
+            times[key].append(world.sim_time - s0)
+        direction = _push_direction(world, "block")
+        if direction is None:
+            continue
+        s0 = world.sim_time
+        out = rm.push_object(api, "block", direction, PUSH_DISTANCE)
+        times["push"].append(world.sim_time - s0)
+        push_errors.append(out.error_m * 1000)
+        pushed += out.error_m <= PUSH_TOLERANCE
+    world.close()
+
+    def summary(key: str) -> dict[str, Any]:
+        outcomes = figures[key]
+        return {"success_rate": round(sum(o.ok for o in outcomes) / len(outcomes), 4) if outcomes else 0.0,
+                "open_fraction": _percentiles([o.open_fraction for o in outcomes]),
+                "sim_s": round(statistics.median(times[key]), 3) if times[key] else 0.0}
+
+    return {
+        "fixture_trials": trials,
+        **{key: summary(key) for key in figures},
+        "push": {"trials": len(push_errors), "success_rate": round(pushed / len(push_errors), 4) if push_errors else 0.0,
+                 "error_mm": _percentiles(push_errors),
+                 "sim_s": round(statistics.median(times["push"]), 3) if times["push"] else 0.0},
+    }
+
+
+def run_motion_bench(trials: int, speed: float, seed: int = 0, progress=None,
+                     fixture_trials: int | None = None) -> dict[str, Any]:
+    """The pick-and-place figures over `trials` layouts, then the fixtures' over `fixture_trials` (by default
+    one per trial, at most MAX_FIXTURE_TRIALS)."""
     world = World("tabletop", speed=speed)
     api = RobotAPI(world)
     rng = random.Random(seed)
@@ -109,6 +184,9 @@ def run_motion_bench(trials: int, speed: float, seed: int = 0, progress=None) ->
         "pick_place_wall_s": round(statistics.median(wall_times), 3) if wall_times else 0.0,
     }
     world.close()
+    n = max(1, min(trials, MAX_FIXTURE_TRIALS)) if fixture_trials is None else fixture_trials
+    if n:
+        result.update(run_fixture_bench(n, speed, seed))
     return result
 
 
