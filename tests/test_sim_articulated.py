@@ -231,3 +231,16 @@ def test_a_skill_in_the_sandbox_opens_the_drawer_with_the_new_methods_and_cannot
         assert not cheat.ok and "set_joint_state" in str(cheat.error)
     finally:
         runner.close()
+
+
+def test_scene_show_lists_the_workshop_joints(rvlab, tmp_path):
+    import json
+
+    code, out, _ = rvlab(tmp_path, "scene", "show", "workshop", "--json")
+    assert code == 0
+    joints = {f["joint"]["name"]: (f["joint"]["type"], f["joint"]["limits"]) for f in json.loads(out)["fixtures"]}
+    assert joints == {"drawer": ("prismatic", [0.0, 0.1]), "chest_lid": ("revolute", [0.0, 1.9])}
+    code, out, _ = rvlab(tmp_path, "scene", "show", "workshop")
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.strip()}
+    assert rows["drawer"][1:3] == ["drawer", "drawer"] and "prismatic," in rows["drawer"]
+    assert rows["chest"][1:3] == ["lid_box", "chest_lid"] and "revolute," in rows["chest"]

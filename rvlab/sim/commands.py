@@ -54,4 +54,12 @@ def cmd_scene_show(args: argparse.Namespace, settings: Settings) -> int:
         inner = "x".join(f"{v:g}" for v in box["inner_size"])
         print(f"{box['name']:14} {'open box':9} {inner + ' inner':20} {x:7.3f} {y:7.3f} {z:7.3f} {0:7.3f}  "
               f"walls {box['wall_height']:g} m")
+    fixtures = data.get("fixtures", [])
+    if fixtures:
+        print(f"{'joints':14} {'kind':9} {'joint':20} {'x':>7} {'y':>7} {'':>7} {'yaw':>7}  type, limits")
+    for f in fixtures:
+        j = f["joint"]
+        low, high = j["limits"]
+        print(f"{f['name']:14} {f['kind']:9} {j['name']:20} {f['position'][0]:7.3f} {f['position'][1]:7.3f} "
+              f"{'':7} {f['yaw']:7.3f}  {j['type']}, {low:g} .. {high:g} {j['unit']}")
     return 0
