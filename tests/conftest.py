@@ -8,6 +8,8 @@ from rvlab is imported at the top, so a session that uses none of these fixtures
 
 from __future__ import annotations
 
+import collections
+
 import pytest
 
 
@@ -28,10 +30,23 @@ def rvlab(monkeypatch, capsys):
     return in_process_rvlab(monkeypatch, capsys)
 
 
+def pytest_configure(config):
+    """Keep the order `pytest_collection_modifyitems` gives. pytest-xdist's `--dist loadfile` reorders the files
+    by their number of tests unless told not to (`--loadscope-reorder`, on by default), which put the few-test
+    long files (the browser test, the Ray evaluation) near the end of the queue whatever order they were
+    collected in, so one process ran them alone while the other sat idle."""
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
 def pytest_collection_modifyitems(items):
-    """Test files holding a test marked `long` run first. Under the README's `-n 2 --dist loadfile` a file runs
-    whole in one process, in collection order, so a long file collected late (the browser test, near the end
-    of the alphabet) ran alone at the end while the other process sat idle: longest first balances the two.
-    The sort is stable, so every other order is kept."""
-    long_files = {item.nodeid.split("::")[0] for item in items if item.get_closest_marker("long")}
-    items.sort(key=lambda item: item.nodeid.split("::")[0] not in long_files)
+    """Test files holding a test marked `long` run first, then the rest by their number of tests, most first
+    (xdist's own heuristic for the work a file holds). Under the README's `-n 2 --dist loadfile` a file runs
+    whole in one process and each process takes the next file from the front of this order, so the long ones
+    start at once and what is left for the end is small files. The sort is stable: within a file, and among
+    files of one rank, the collected order is kept."""
+    files = [item.nodeid.split("::")[0] for item in items]
+    long_files = {f for f, item in zip(files, items) if item.get_closest_marker("long")}
+    counts = collections.Counter(files)
+    rank = {id(item): (f not in long_files, -counts[f]) for f, item in zip(files, items)}
+    items.sort(key=lambda item: rank[id(item)])
