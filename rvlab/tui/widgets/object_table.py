@@ -21,6 +21,13 @@ def _f(v: Any) -> str:
         return "?"
 
 
+def _pct(v: Any) -> str:
+    try:
+        return f"{float(v) * 100:.0f}%"
+    except (TypeError, ValueError):
+        return "?"
+
+
 class ObjectTable(Vertical):
     """`update_observation(obs)`: one row per object (x, y, z in metres), the gripper line above."""
 
@@ -54,6 +61,9 @@ class ObjectTable(Vertical):
         t = obs.get("sim_time_s")
         if isinstance(t, (int, float)):
             line.append(f"  t={t:.1f}s", style="dim")
+        for name, joint in (obs.get("articulated") or {}).items():  # drawers and lids: only where a scene has them
+            line.append(f"\n{name} ", style="bold")
+            line.append(f"{_pct(joint.get('open_fraction'))} open, joint {_f(joint.get('joint_position'))}")
         self.query_one("#gripper", Static).update(line)
         table = self.query_one("#objects-table", DataTable)
         objects = obs.get("objects") or {}
