@@ -244,3 +244,12 @@ def test_scene_show_lists_the_workshop_joints(rvlab, tmp_path):
     rows = {line.split()[0]: line.split() for line in out.splitlines() if line.strip()}
     assert rows["drawer"][1:3] == ["drawer", "drawer"] and "prismatic," in rows["drawer"]
     assert rows["chest"][1:3] == ["lid_box", "chest_lid"] and "revolute," in rows["chest"]
+
+
+def test_the_fixture_api_text_names_every_fixture_method_and_no_other_scene_offers_them():
+    from rvlab.sim.robot_api import FIXTURE_API_TEXT
+
+    assert all(f"robot.{m}(" in FIXTURE_API_TEXT for m in RobotAPI.FIXTURE_METHODS)
+    for scene in ("tabletop", "six_cubes", "cubes_and_cylinders"):
+        with World(scene) as world:
+            assert RobotAPI(world).METHODS == RobotAPI.METHODS

@@ -248,6 +248,15 @@ class RobotAPI:
         self._log(text[:MAX_LOG_LINE] + (" ..." if len(text) > MAX_LOG_LINE else ""))
 
 
+FIXTURE_API_TEXT = """\
+- robot.list_fixtures() -> names of the drawers and lidded boxes; robot.get_joint_state(name) -> {"position" (a drawer: metres pulled out; a lid: radians open), "limits", "open_fraction" (0 closed .. 1)}
+- robot.get_handle_pose(name) -> {"position" [x, y, z] of the handle, "yaw" (grasp it with move_ee(..., yaw=yaw)), "pull_direction" [dx, dy, 0] (a drawer opens along it), "hinge" [x, y, z] (a lid turns about a line through it across the box)}
+- robot.move_ee_linear(target_xyz, max_force=30.0, yaw=None, speed=0.1) -> {"reached", "stopped", "contact", "peak_force_n", "position"}: a slow straight line that stops where it is on a force over max_force newtons or when held back: for pushing and pulling
+- the fingers open 8 cm: a wider object can only be pushed; no method sets a joint, a drawer moves when the hand pulls it"""
+"""The prompt's lines for `FIXTURE_METHODS`, for a prompt to add in a scene that offers them (`needs_fixture_api`):
+kept here beside the methods, and out of the fixed API text every other scene's recorded prompts hold."""
+
+
 def needs_fixture_api(world: World) -> bool:
     """A scene with a drawer or lidded box, or with an object too wide for the open fingers (only pushed)."""
     return bool(world.scene.fixtures) or any(

@@ -12,7 +12,7 @@ import random
 import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from rvlab.config import SCENES_DIR
 from rvlab.filesize import FileTooLarge, read_at_most
@@ -250,6 +250,9 @@ def _parse_box(r: _Reader, raw: dict) -> BoxSpec:
     )
 
 
+_Fixture = TypeVar("_Fixture", DrawerSpec, LidBoxSpec)
+
+
 def _check_layout(r: _Reader, objects: tuple[ObjectSpec, ...], box: BoxSpec | None, clearance: float = 0.0,
                   fixtures: tuple[DrawerSpec | LidBoxSpec, ...] = ()) -> None:
     """Objects must not overlap each other, the box or a fixture (a drawer counted pulled out), and must start
@@ -398,7 +401,8 @@ def _span(region: tuple[float, float], radius: float) -> tuple[float, float]:
     return (low, high) if low <= high else ((region[0] + region[1]) / 2,) * 2
 
 
-def _place_fixture(rng: random.Random, layout: LayoutSpec, fixture, placed: list[tuple[float, float, float]]):
+def _place_fixture(rng: random.Random, layout: LayoutSpec, fixture: _Fixture,
+                   placed: list[tuple[float, float, float]]) -> _Fixture:
     """A fixture's seeded spot: its footprint (a drawer's counted pulled out) free, its yaw as in the file."""
     centre = fixture.footprint_centre()
     dx, dy = fixture.position[0] - centre[0], fixture.position[1] - centre[1]
