@@ -8,6 +8,7 @@ import pytest
 
 from rvlab.agents import curriculum as cur
 from rvlab.agents import prompts
+from rvlab.agents.scene_schema import proposal_schema
 from test_agents_support import SEED_SKILL, FakeLLM, schema_errors, scene, scripted_settings
 
 OBS = scene()
@@ -156,7 +157,7 @@ def test_reask_with_problems_until_valid():
     second, third = llm.prompts[1][1], llm.prompts[2][1]
     assert "## Problems with your last proposal" in second and "no JSON object" in second
     assert "unknown object 'cube_1'" in third and "Rejected: {" in third
-    assert llm.prompts[0][2] == cur.PROPOSAL_SCHEMA  # structured output requested
+    assert llm.prompts[0][2] == proposal_schema(OBS)  # structured output requested, in this scene's names
 
 
 def test_gives_up_after_max_asks_with_the_last_problems():

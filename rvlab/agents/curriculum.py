@@ -25,6 +25,7 @@ from rvlab.agents import prompts
 from rvlab.agents.ladder import next_rung
 from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, TABLE_Z, WORKSPACE_X, WORKSPACE_Y, find_layout, free_spots
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
+from rvlab.agents.scene_schema import proposal_schema
 from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, TaskProposal, proposal_from_data,
                                    task_from_text)
 from rvlab.agents.requests import checks_from_request, resolve_object, user_task_name
@@ -347,8 +348,8 @@ class Curriculum:
             text = build_prompt(observation, library, completed, failed, problems=problems, previous=previous,
                                 request=request, example_mode=self.settings.loop.curriculum_example,
                                 example_seed=seed, min_difficulty=min_difficulty)
-            call = prompts.ask(self.llm, self.settings, "curriculum", text, json_schema=PROPOSAL_SCHEMA,
-                               on_token=on_token)
+            call = prompts.ask(self.llm, self.settings, "curriculum", text,
+                               json_schema=proposal_schema(observation), on_token=on_token)  # this scene's names
             result.calls.append(call)
             proposal, problems = parse_proposal(call.response.text, observation, completed,
                                                 require_checks=not request, source="user" if request else "curriculum")
