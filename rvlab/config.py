@@ -169,6 +169,9 @@ class LoopSettings:
     reuse: ReuseMode = "direct"
     task_file: str = ""  # tasks from a file (rvlab.tasks.taskfile) instead of the curriculum; "" = curriculum
     store: bool = True  # store verified skills (False: verify only, e.g. `rvlab solve --no-store`)
+    # a task with no checks is judged by the LLM critic alone (critic-only), which a small model cannot do: such a
+    # success is counted apart and its skill is not stored as verified unless this is true
+    store_critic_only: bool = False
 
 
 @dataclass
