@@ -1,7 +1,7 @@
 """One attempt's code, run and judged: the sandbox, the programmatic checks, the LLM critic, the verdict
-policy, the record (`verdict_ready`), the policy's review, and then storing (`storing`) or the feedback for
-the next attempt (reflection). `_execute_and_judge` reads as that data flow (docs/ARCHITECTURE.md), one
-step a method.
+policy, the record (`verdict_ready`), the policy's review, and then storing (`storing.Storer`) or the feedback
+for the next attempt (reflection). `Judge.execute_and_judge` reads as that data flow (docs/ARCHITECTURE.md),
+one step a method, and returns what became of the attempt (`AttemptOutcome`).
 """
 
 from __future__ import annotations
@@ -16,11 +16,14 @@ from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
 from rvlab.loop.direct_reuse import ReusePlan
 from rvlab.loop.run_state import TaskStats
-from rvlab.loop.storing import StoringSteps
+from rvlab.loop.storing import Storer
 
 if TYPE_CHECKING:
-    from rvlab.agents.critic import CriticVerdict
+    from rvlab.agents.critic import Critic, CriticVerdict
     from rvlab.agents.planner import PlannedSkill
+    from rvlab.agents.reflection import Reflector
+    from rvlab.agents.subgoals import Decomposition
+    from rvlab.loop.plumbing import LoopContext
 
 
 def attempt_run_name(planned: PlannedSkill) -> str:
@@ -47,26 +50,42 @@ class Judgement:
     reason: str
 
 
-class JudgingSteps(StoringSteps):
-    def _execute_and_judge(self, proposal: TaskProposal, planned: PlannedSkill, code: str, stats: TaskStats,
-                           feedback: list[str], attempt: int, last: int, reuse: ReusePlan | None = None) -> bool:
-        """Run one attempt and judge it; True when the task is finished (success, or a person accepted, or
-        rejected the last attempt `last`). `reuse`: the attempt is direct reuse (no planner call)."""
+@dataclass(frozen=True)
+class AttemptOutcome:
+    """What became of one judged attempt: whether the task is finished (a success, or a person rejected the last
+    attempt) and, when it goes on, the feedback for the next attempt."""
+
+    finished: bool
+    feedback: str | None = None
+
+
+class Judge:
+    """The judging stage: handed the loop's context, the critic and reflector it asks, and the storer a verified
+    attempt goes to. The figures of the task go into its `TaskStats`."""
+
+    def __init__(self, ctx: LoopContext, critic: Critic, reflector: Reflector, storer: Storer) -> None:
+        self.ctx, self.critic, self.reflector, self.storer = ctx, critic, reflector, storer
+
+    def execute_and_judge(self, proposal: TaskProposal, planned: PlannedSkill, code: str, stats: TaskStats,
+                          attempt: int, last: int, decomposition: Decomposition | None,
+                          reuse: ReusePlan | None = None) -> AttemptOutcome:
+        """Run one attempt and judge it. `last`: the task's last attempt; `decomposition`: its sub-goals (their
+        status goes into the verdict); `reuse`: the attempt is direct reuse (no planner call)."""
         result = self._run_in_sandbox(planned, code, stats, attempt)
         stopped = result.get("ended") == "stopped"
-        self._state("judging", "not judged: the attempt was stopped" if stopped else
-                    "programmatic checks and the LLM critic")
+        self.ctx.set_state("judging", "not judged: the attempt was stopped" if stopped else
+                           "programmatic checks and the LLM critic")
         check_results = self._check(proposal, result, stopped)
         # whether `loop.critic` asks the critic: decided once, here, and passed to the verdict policy (after a
         # stop it is not called: the world was put back, so it would not see what the person saw)
-        asked = should_ask_critic(self.settings.loop.critic, self.settings.loop.verdict_policy, check_results)
+        asked = should_ask_critic(self.ctx.settings.loop.critic, self.ctx.settings.loop.verdict_policy, check_results)
         critic = self._critic_call(proposal, code, result, stats) if asked and not stopped else None
         judged: Judgement | None = None
         while True:
             if judged is None:
                 judged = self._apply_verdict_policy(result, check_results, critic, asked or critic is not None,
-                                                    stopped, stats, reuse)
-                self.emit(ev.VerdictReady(self._task_id, attempt, judged.verdict))  # the recorder: verdict.json
+                                                    stopped, stats, decomposition, reuse)
+                self.ctx.emit(ev.VerdictReady(self.ctx.task_id, attempt, judged.verdict))  # the recorder: verdict.json
             action, success = self._review_verdict(attempt, judged)
             if action != "ask_critic":
                 break
@@ -79,38 +98,38 @@ class JudgingSteps(StoringSteps):
             stats.ended, stats.failure = "success", ""
             stats.reuse_verified = reuse is not None
             if reuse is not None and reuse.single and code == reuse.code:
-                self._solved_by_reuse(reuse.refs[0], stats)  # that skill again: nothing new to store
+                self.storer.solved_by_reuse(reuse.refs[0], stats)  # that skill again: nothing new to store
             else:
-                self._store(proposal, planned, code, judged.verdict, stats)
-            return True
+                self.storer.store(proposal, planned, code, judged.verdict, stats)
+            return AttemptOutcome(True)
         stats.ended, stats.failure = "failed", judged.reason
         if action == "reject" and attempt >= last:
-            return True
-        feedback.append(self._feedback(proposal, code, result, judged, stats, attempt, last,
-                                       reflect=reuse is None))
-        return False
+            return AttemptOutcome(True)
+        return AttemptOutcome(False, self._feedback(proposal, code, result, judged, stats, attempt, last,
+                                                    reflect=reuse is None))
 
     def _run_in_sandbox(self, planned: PlannedSkill, code: str, stats: TaskStats, attempt: int) -> dict[str, Any]:
         """The code in the sandbox, frames and log lines streamed; its result as a dict (the recorder writes
         result.json, logs.txt, pre.json and post.json from `execution_finished`)."""
-        self._state("executing", f"running {planned.name} in the sandbox")
-        self.emit(ev.ExecutionStarted(self._task_id, attempt, planned.name))
+        self.ctx.set_state("executing", f"running {planned.name} in the sandbox")
+        self.ctx.emit(ev.ExecutionStarted(self.ctx.task_id, attempt, planned.name))
         remove_listener = None
-        if self.frame_interval_s:
-            remove_listener = self.world.add_listener(
-                lambda w: self.emit(ev.Frame(self._task_id, attempt, w.observation())), self.frame_interval_s)
+        if self.ctx.frame_interval_s:
+            remove_listener = self.ctx.world.add_listener(
+                lambda w: self.ctx.emit(ev.Frame(self.ctx.task_id, attempt, w.observation())),
+                self.ctx.frame_interval_s)
         try:
-            result = self.runner.run(code, {}, attempt_run_name(planned),
-                                     on_log=lambda line: self.emit(ev.LogLine(self._task_id, attempt, line)))
+            result = self.ctx.runner.run(code, {}, attempt_run_name(planned),
+                                         on_log=lambda line: self.ctx.emit(ev.LogLine(self.ctx.task_id, attempt, line)))
         finally:
             if remove_listener is not None:
                 remove_listener()
         result_dict = result.to_dict()
         stats.exec_wall_s += float(result_dict.get("wall_time_s") or 0.0)
         stats.exec_sim_s += float(result_dict.get("sim_time_s") or 0.0)
-        self.emit(ev.ExecutionFinished(self._task_id, attempt, result_dict))
-        self._frame()  # the sandbox restored the world on a failed ending: show what is there now
-        self._check_cancel()
+        self.ctx.emit(ev.ExecutionFinished(self.ctx.task_id, attempt, result_dict))
+        self.ctx.frame()  # the sandbox restored the world on a failed ending: show what is there now
+        self.ctx.check_cancel()
         return result_dict
 
     def _check(self, proposal: TaskProposal, result: dict[str, Any], stopped: bool) -> list[Any]:
@@ -124,16 +143,16 @@ class JudgingSteps(StoringSteps):
                      ) -> CriticVerdict:
         """One LLM critic call on the attempt, counted in the task's calls and tokens."""
         critic = self.critic.judge(proposal, result.get("pre"), result.get("post"), code, result,
-                                   on_token=self._token("critic"))
-        self._called(stats, critic.call)
+                                   on_token=self.ctx.token("critic"))
+        self.ctx.called(stats, critic.call)
         return critic.verdict
 
     def _apply_verdict_policy(self, result: dict[str, Any], check_results: list[Any],
                               critic_verdict: CriticVerdict | None, asked: bool, stopped: bool, stats: TaskStats,
-                              reuse: ReusePlan | None = None) -> Judgement:
+                              decomposition: Decomposition | None, reuse: ReusePlan | None = None) -> Judgement:
         """`loop.verdict_policy` over checks and critic, and what ran: the verdict as recorded and shown.
-        `asked`: whether the critic was asked (the decision `_execute_and_judge` made, not made again here)."""
-        loop = self.settings.loop
+        `asked`: whether the critic was asked (the decision `execute_and_judge` made, not made again here)."""
+        loop = self.ctx.settings.loop
         verdict = decide(check_results, critic_verdict, loop.verdict_policy, critic_asked=asked,
                          critic_mode=loop.critic)
         success = verdict.success and bool(result.get("ok"))
@@ -150,8 +169,8 @@ class JudgingSteps(StoringSteps):
                         "critic": critic_verdict.to_dict() if critic_verdict is not None else None,
                         "critic_success": verdict.critic_success, "agreement": verdict.agreement,
                         "policy": verdict.policy, "reason": reason, "execution_ok": bool(result.get("ok"))}
-        if self._decomposition is not None and self._decomposition.subgoals and check_results:
-            verdict_dict["subgoals"] = self._decomposition.status(check_results)
+        if decomposition is not None and decomposition.subgoals and check_results:
+            verdict_dict["subgoals"] = decomposition.status(check_results)
         if reuse is not None:
             verdict_dict["reused"] = reuse.reused  # direct reuse, not planned (the lab says so)
         stats.checks_passed, stats.critic_success = verdict.checks_passed, verdict.critic_success
@@ -161,13 +180,13 @@ class JudgingSteps(StoringSteps):
 
     def _review_verdict(self, attempt: int, judged: Judgement) -> tuple[str, bool]:
         """The policy's decision on the verdict: (its action, whether the attempt counts as a success)."""
-        self._state("awaiting_verdict", "accept, reject, override or retry")
-        decision = self.policy.review_verdict(self._task_id, attempt, judged.verdict)
+        self.ctx.set_state("awaiting_verdict", "accept, reject, override or retry")
+        decision = self.ctx.policy.review_verdict(self.ctx.task_id, attempt, judged.verdict)
         success = judged.success
         if decision.action == "ask_critic":
             return decision.action, success  # judged again with the critic's opinion, then asked again
         if decision.action == "stop":
-            self._stop_requested()
+            self.ctx.stop_requested()
         if decision.action == "override":
             success = bool(decision.success)
         elif decision.action == "reject":
@@ -175,18 +194,18 @@ class JudgingSteps(StoringSteps):
         elif decision.action == "retry":
             success = False
         if decision.action != "accept":
-            self.record.verdict_decision(self._task_id, attempt, {"action": decision.action, "success": success,
-                                                                  "note": decision.note})
-            self.emit(ev.Notice(self._task_id, attempt, "info",
-                                f"verdict {decision.action}: the attempt counts as "
-                                f"{'success' if success else 'failure'}"))
+            self.ctx.record.verdict_decision(self.ctx.task_id, attempt, {"action": decision.action, "success": success,
+                                                                         "note": decision.note})
+            self.ctx.emit(ev.Notice(self.ctx.task_id, attempt, "info",
+                                    f"verdict {decision.action}: the attempt counts as "
+                                    f"{'success' if success else 'failure'}"))
         return decision.action, success
 
     def _record_uses(self, planned: PlannedSkill, success: bool) -> None:
         """One use (and a success) of every library skill the code calls."""
         for callee in planned.calls:
             try:
-                self.library.record_use(callee, success)
+                self.ctx.library.record_use(callee, success)
             except Exception:
                 pass
 
@@ -195,17 +214,17 @@ class JudgingSteps(StoringSteps):
         """What a failed attempt teaches the next one: its error, failed checks, and a reflection (not on the
         last attempt, nor when every check passed and `loop.reflection = when_checks_fail`, nor for direct
         reuse (`reflect` False): code no model wrote is fed back as its facts, with no model call)."""
-        self._state("reflecting", "analysing the failure for the next attempt")
+        self.ctx.set_state("reflecting", "analysing the failure for the next attempt")
         reflection = None
         check_results = judged.check_results
         checks_all_passed = bool(check_results) and all(r.passed for r in check_results)
-        skip_reflection = self.settings.loop.reflection == "when_checks_fail" and checks_all_passed
+        skip_reflection = self.ctx.settings.loop.reflection == "when_checks_fail" and checks_all_passed
         if reflect and attempt < last and not skip_reflection:
-            refl = self.reflector.reflect(proposal, code, result, check_results, on_token=self._token("reflection"))
+            refl = self.reflector.reflect(proposal, code, result, check_results, on_token=self.ctx.token("reflection"))
             if refl.call is not None:
-                self._called(stats, refl.call)
+                self.ctx.called(stats, refl.call)
             reflection = refl.reflection
-            self.emit(ev.ReflectionReady(self._task_id, attempt, reflection.to_dict()))
+            self.ctx.emit(ev.ReflectionReady(self.ctx.task_id, attempt, reflection.to_dict()))
         # The judge that decided is the one fed back: with checks, their numbers (the 1.5B critic contradicted
         # them in most attempts, e.g. "not at the target" for a cube 1 mm away); without checks, the critic.
         return format_feedback(attempt, result=result, check_results=check_results, reflection=reflection,

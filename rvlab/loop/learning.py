@@ -1,12 +1,12 @@
-"""`LearningLoop`: the Voyager cycle itself, task after task. It sets up the agents and the loop's state, runs
-the session (tasks, the summary after each, the end of the run on a cancel or an error) and one task
-(propose and review, or re-enter a resumed one; attempts; the curriculum's memory). The steps of a task are
-in `proposing`, `attempts`, `judging` and `storing`.
+"""`LearningLoop`: the Voyager cycle itself, task after task. It sets up the agents, the shared context
+(`plumbing.LoopContext`) and the stages it composes (`proposing.Proposer`, `attempts.Attempts`,
+`judging.Judge`, `storing.Storer`: each handed what it needs), runs the session (tasks, the summary after each,
+the end of the run on a cancel or an error) and one task (propose and review, or re-enter a resumed one; its
+attempts; the curriculum's memory).
 """
 
 from __future__ import annotations
 
-import threading
 import time
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -18,47 +18,45 @@ from rvlab.agents.planner import Planner
 from rvlab.agents.reflection import Reflector
 from rvlab.approval import ApprovalPolicy
 from rvlab.config import Settings
-from rvlab.loop.attempts import AttemptSteps
-from rvlab.loop.plumbing import Cancelled, Emit
-from rvlab.loop.proposing import ProposingSteps
+from rvlab.loop.attempts import Attempts
+from rvlab.loop.judging import Judge
+from rvlab.loop.plumbing import Cancelled, Emit, LoopContext
+from rvlab.loop.proposing import Proposer, SceneHome
 from rvlab.loop.recording import RunRecord
 from rvlab.loop.run_state import CurriculumMemory, ResumePoint, TaskStats
+from rvlab.loop.storing import Storer
 
 if TYPE_CHECKING:
     from rvlab.agents.llm.base import LLMBackend
     from rvlab.loop.ports import Library, Recorder, Runner, World
 
 
-class LearningLoop(ProposingSteps, AttemptSteps):
+class LearningLoop:
     def __init__(self, settings: Settings, *, llm: LLMBackend, world: World, runner: Runner, library: Library,
                  policy: ApprovalPolicy, emit: Emit, recorder: Recorder | None = None,
                  frame_interval_s: float | None = None) -> None:
-        self.settings = settings
-        self.llm, self.world, self.runner, self.library = llm, world, runner, library
-        self.policy, self._emit, self.recorder = policy, emit, recorder
+        self.settings, self.llm, self.library, self.policy, self.recorder = settings, llm, library, policy, recorder
         self.record = RunRecord(recorder)  # the one seam to the run directory (rvlab.loop.recording)
+        self.ctx = LoopContext(settings, llm=llm, world=world, runner=runner, library=library, policy=policy,
+                               emit=emit, record=self.record, frame_interval_s=frame_interval_s)
         self.curriculum = Curriculum(llm, settings)
         self.planner = Planner(llm, settings)
         self.critic = Critic(llm, settings)
         self.reflector = Reflector(llm, settings)
+        self.run_id = self.record.run_id
+        self.storer = Storer(self.ctx, self.run_id)
+        self.proposer = Proposer(self.ctx, self.curriculum)
+        self.attempts = Attempts(self.ctx, self.planner, Judge(self.ctx, self.critic, self.reflector, self.storer))
         self.memory = CurriculumMemory()
         self.tasks: list[TaskStats] = []
-        self.state = "idle"
         self.next_task_id = 0
-        self._cancel = threading.Event()
-        self._task_id = 0
-        self._attempt = 0
-        self.frame_interval_s = frame_interval_s
-        self.run_id = self.record.run_id
         self.resume_point: ResumePoint | None = None  # set by rvlab.runs.resume; taken by the next task
         # Tasks from people (a task file, a suite, `rvlab solve`): task i runs given[i]; None: the curriculum
         # proposes. `switch_world(scene, seed)` rebuilds the world for a task in another scene (build_session).
         self.given: list[Any] | None = None
         self.home_scene: tuple[str, int | None] = (settings.sim.scene, settings.sim.seed)  # a given task's default
         self.switch_world: Callable[[str, int | None], None] | None = None
-        self._decomposition: Any = None  # the current task's sub-goals (rvlab.agents.decompose)
         self.wall_offset_s = 0.0  # wall time of earlier segments of a resumed session
-        self.llm_time = LLMTime()  # what the server said about each call's time (a resume seeds it)
         self.stop_reason = ""  # set when an error ended the run early (in the summary as `stopped`)
         self.finished_early = ""  # a clean early end: the curriculum had no valid new task (`finished_early`)
         self.final_summary: dict[str, Any] | None = None  # the last run()'s summary, also when it raised
@@ -69,7 +67,58 @@ class LearningLoop(ProposingSteps, AttemptSteps):
         already finished, what the curriculum remembers, the next task id, where the interrupted task stood
         (taken by the next task), the wall time and LLM figures of the earlier segments."""
         self.tasks, self.memory, self.next_task_id = list(tasks), memory, next_task_id
-        self.resume_point, self.wall_offset_s, self.llm_time = point, wall_offset_s, llm_time
+        self.resume_point, self.wall_offset_s, self.ctx.llm_time = point, wall_offset_s, llm_time
+
+    # --- what the session and the views read and set: the context's ------------------------------------------
+
+    @property
+    def world(self) -> World:
+        return self.ctx.world
+
+    @world.setter
+    def world(self, world: World) -> None:  # a given task in another scene (build_session's switch_world)
+        self.ctx.world = world
+
+    @property
+    def runner(self) -> Runner:
+        return self.ctx.runner
+
+    @runner.setter
+    def runner(self, runner: Runner) -> None:
+        self.ctx.runner = runner
+
+    @property
+    def state(self) -> str:
+        return self.ctx.state
+
+    @property
+    def llm_time(self) -> LLMTime:
+        return self.ctx.llm_time
+
+    @property
+    def frame_interval_s(self) -> float | None:
+        return self.ctx.frame_interval_s
+
+    @property
+    def cancelled(self) -> bool:
+        return self.ctx.cancel_event.is_set()
+
+    def cancel(self) -> None:
+        """Stop the run from any thread: the running attempt is killed and the world restored."""
+        self.ctx.cancel()
+
+    def stop_attempt(self) -> None:
+        self.ctx.runner.stop()
+
+    def emit(self, event: ev.Event) -> None:
+        self.ctx.emit(event)
+
+    def models(self) -> dict[str, str]:
+        """The model per role (in the summary, `run_started` and a stored skill's provenance)."""
+        return self.ctx.models()
+
+    def _scenes(self) -> SceneHome:
+        return SceneHome(self.home_scene, self.switch_world)
 
     # --- the run -----------------------------------------------------------------------------------------
 
@@ -83,7 +132,7 @@ class LearningLoop(ProposingSteps, AttemptSteps):
                                 self.settings.sim.scene, self.settings.sim.seed, self.settings.to_dict()))
         try:
             for _ in range(n):
-                self._check_cancel()
+                self.ctx.check_cancel()
                 task_id = self.next_task_id
                 self.next_task_id += 1
                 resume, self.resume_point = self.resume_point, None
@@ -96,9 +145,9 @@ class LearningLoop(ProposingSteps, AttemptSteps):
                     self.finished_early = "the curriculum has no valid new task"
                     self.emit(ev.Notice(task_id, 0, "info", f"{self.finished_early}; the run ends here"))
                     break
-            self._state("finished")
+            self.ctx.set_state("finished")
         except Cancelled:
-            self._state("cancelled", "stopped by request; the world was restored")
+            self.ctx.set_state("cancelled", "stopped by request; the world was restored")
         except Exception as exc:
             # An LLM error (or any other) ends the run, but the record still gets its summary and run_finished
             # with the reason (the recorder writes summary.json from run_finished); the task that was running
@@ -106,13 +155,13 @@ class LearningLoop(ProposingSteps, AttemptSteps):
             from rvlab.agents.llm.base import LLMError
 
             self.stop_reason = f"{'LLM error' if isinstance(exc, LLMError) else type(exc).__name__}: {exc}"
-            self._state("finished", f"stopped: {self.stop_reason}")
+            self.ctx.set_state("finished", f"stopped: {self.stop_reason}")
             self.final_summary = self.summary(time.perf_counter() - started)
-            self.emit(ev.RunFinished(self._task_id, self._attempt, self.final_summary))
+            self.emit(ev.RunFinished(self.ctx.task_id, self.ctx.attempt, self.final_summary))
             raise
         summary = self.summary(time.perf_counter() - started)
         self.final_summary = summary
-        self.emit(ev.RunFinished(self._task_id, self._attempt, summary))
+        self.emit(ev.RunFinished(self.ctx.task_id, self.ctx.attempt, summary))
         return summary
 
     def summary(self, wall_s: float) -> dict[str, Any]:
@@ -150,11 +199,11 @@ class LearningLoop(ProposingSteps, AttemptSteps):
     # --- one task ----------------------------------------------------------------------------------------
 
     def run_task(self, task_id: int, resume: ResumePoint | None = None) -> TaskStats | None:
-        self._task_id, self._attempt = task_id, 0
+        self.ctx.task_id, self.ctx.attempt = task_id, 0
         stats = resume.stats if resume is not None else TaskStats(task_id, "")
         if self.given is not None and resume is not None and resume.proposal is not None:
             spec = self.given[task_id]
-            self._enter_scene(spec.scene, spec.seed)
+            self.proposer.enter_scene(spec.scene, spec.seed, self._scenes())
         if self.settings.loop.scene_reset in ("per_task", "per_attempt"):
             self.world.reset()
         if resume is not None and resume.proposal is not None:
@@ -163,7 +212,7 @@ class LearningLoop(ProposingSteps, AttemptSteps):
         proposal: TaskProposal | None = None
         for _ in range(4):  # regenerate requests
             proposal = self._propose(stats)
-            self._check_cancel()
+            self.ctx.check_cancel()
             if proposal is None and stats.ended == "invalid_task":
                 self.emit(ev.TaskFinished(stats.task_id, 0, stats.to_dict()))
                 return stats
@@ -171,10 +220,10 @@ class LearningLoop(ProposingSteps, AttemptSteps):
                 stats.name, stats.skipped, stats.ended = "(no valid proposal)", True, "no_proposal"
                 return stats
             self.emit(ev.ProposalReady(task_id, 0, proposal.to_dict()))
-            self._state("awaiting_proposal", "approve, edit, regenerate or skip the proposed task")
+            self.ctx.set_state("awaiting_proposal", "approve, edit, regenerate or skip the proposed task")
             decision = self.policy.review_proposal(task_id, proposal.to_dict())
             if decision.action == "stop":
-                self._stop_requested()
+                self.ctx.stop_requested()
             if decision.action == "skip":
                 stats.name, stats.skipped, stats.ended = proposal.name, True, "skipped"
                 return stats
@@ -188,16 +237,21 @@ class LearningLoop(ProposingSteps, AttemptSteps):
         stats.name, stats.difficulty = proposal.name, proposal.difficulty
         stats.scene, stats.seed = self.settings.sim.scene, self.settings.sim.seed
         stats.critic_only = not proposal.checks
-        self._attempts(proposal, stats)
+        self.attempts.run(proposal, stats)
         self._finish_task(proposal, stats)
         return stats
+
+    def _propose(self, stats: TaskStats) -> TaskProposal | None:
+        spec = self.given[self.ctx.task_id] if self.given is not None else None
+        return self.proposer.propose(stats, self.memory, spec, self._scenes())
 
     def _resumed_task(self, proposal: TaskProposal, stats: TaskStats, resume: ResumePoint) -> None:
         stats.name, stats.difficulty = proposal.name, proposal.difficulty
         where = "its outcome was recorded" if resume.decided else f"re-running from attempt {resume.next_attempt}"
         self.emit(ev.Notice(stats.task_id, 0, "info", f"resuming task {proposal.name!r}: {where}"))
         if not resume.decided:
-            self._attempts(proposal, stats, resume.next_attempt, list(resume.feedback))
+            self.attempts.run(proposal, stats, resume.next_attempt, list(resume.feedback),
+                              reused_first=resume.reused_first)
         self._finish_task(proposal, stats)
 
     def _finish_task(self, proposal: TaskProposal, stats: TaskStats) -> None:

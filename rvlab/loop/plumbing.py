@@ -1,8 +1,10 @@
-"""The loop's plumbing, shared by every step: its states, events out (the record first, then the session's
+"""The loop's plumbing, shared by every stage: its states, events out (the record first, then the session's
 emit), cancellation from any thread, token streaming, frames, and the accounting of each LLM call.
 
-`LoopBase` declares the attributes the steps (`proposing`, `attempts`, `judging`, `storing`) rely on, typed
-with the Protocols of `rvlab.loop.ports`; `rvlab.loop.learning.LearningLoop` sets them and drives the cycle.
+`LoopContext` is a collaborator, not a base class: `rvlab.loop.learning.LearningLoop` makes one and hands it to
+each stage (`proposing.Proposer`, `attempts.Attempts`, `judging.Judge`, `storing.Storer`) with the agent that
+stage drives, so every stage's inputs are its constructor's and its methods' arguments, typed with the
+Protocols of `rvlab.loop.ports`, and a reader can follow every call.
 """
 
 from __future__ import annotations
@@ -11,20 +13,16 @@ import threading
 from typing import TYPE_CHECKING, Any, Callable
 
 from rvlab import events as ev
+from rvlab.agents.llm.timing import LLMTime
 
 if TYPE_CHECKING:
-    from rvlab.agents.critic import Critic
-    from rvlab.agents.curriculum import Curriculum
     from rvlab.agents.llm.base import LLMBackend
-    from rvlab.agents.llm.timing import LLMTime
-    from rvlab.agents.planner import Planner
     from rvlab.agents.prompts import LLMCall
-    from rvlab.agents.reflection import Reflector
     from rvlab.approval import ApprovalPolicy
     from rvlab.config import Settings
-    from rvlab.loop.ports import Library, Recorder, Runner, World
-    from rvlab.loop.run_state import CurriculumMemory, TaskStats
+    from rvlab.loop.ports import Library, Runner, World
     from rvlab.loop.recording import RunRecord
+    from rvlab.loop.run_state import TaskStats
 
 STATES = ("idle", "proposing", "awaiting_proposal", "retrieving", "generating", "awaiting_code", "executing",
           "judging", "awaiting_verdict", "reflecting", "awaiting_store", "storing", "finished", "cancelled")
@@ -39,85 +37,69 @@ class Cancelled(BaseException):
     from the token callback, it ends a streaming LLM call at once."""
 
 
-class LoopBase:
-    """The attributes every step uses, and the plumbing between them."""
+class LoopContext:
+    """What every stage shares: the settings, the backend, the world and sandbox runner (a given task in another
+    scene replaces both), the library, the approval policy, the record, where the loop is (task, attempt,
+    state), cancellation, and the LLM time the server reported. One per loop."""
 
-    settings: Settings
-    llm: LLMBackend
-    world: World
-    runner: Runner
-    library: Library
-    policy: ApprovalPolicy
-    recorder: Recorder | None
-    record: RunRecord
-    curriculum: Curriculum
-    planner: Planner
-    critic: Critic
-    reflector: Reflector
-    memory: CurriculumMemory
-    tasks: list[TaskStats]
-    state: str
-    run_id: str
-    frame_interval_s: float | None
-    llm_time: LLMTime
-    given: list[Any] | None
-    home_scene: tuple[str, int | None]
-    switch_world: Callable[[str, int | None], None] | None
-    _emit: Emit
-    _cancel: threading.Event
-    _task_id: int
-    _attempt: int
-    _decomposition: Any
+    def __init__(self, settings: Settings, *, llm: LLMBackend, world: World, runner: Runner, library: Library,
+                 policy: ApprovalPolicy, emit: Emit, record: RunRecord, frame_interval_s: float | None) -> None:
+        self.settings, self.llm, self.world, self.runner, self.library = settings, llm, world, runner, library
+        self.policy, self.record, self.frame_interval_s = policy, record, frame_interval_s
+        self._emit = emit
+        self.cancel_event = threading.Event()
+        self.task_id = 0
+        self.attempt = 0
+        self.state = "idle"
+        self.llm_time = LLMTime()  # what the server said about each call's time (a resume seeds it)
 
     def emit(self, event: ev.Event) -> None:
         self.record(event)
         self._emit(event)
 
-    def _state(self, state: str, detail: str = "") -> None:
+    def set_state(self, state: str, detail: str = "") -> None:
         self.state = state
-        self.emit(ev.StateChanged(self._task_id, self._attempt, state, detail))
+        self.emit(ev.StateChanged(self.task_id, self.attempt, state, detail))
 
-    def _check_cancel(self) -> None:
-        if self._cancel.is_set():
+    def notice(self, level: str, text: str, attempt: int | None = None) -> None:
+        """A notice for the current task (at `attempt`, else the current one)."""
+        self.emit(ev.Notice(self.task_id, self.attempt if attempt is None else attempt, level, text))
+
+    def check_cancel(self) -> None:
+        if self.cancel_event.is_set():
             raise Cancelled()
 
     def cancel(self) -> None:
         """Stop the run from any thread: the running attempt is killed and the world restored."""
-        self._cancel.set()
-        self.stop_attempt()
-
-    def stop_attempt(self) -> None:
+        self.cancel_event.set()
         self.runner.stop()
 
-    @property
-    def cancelled(self) -> bool:
-        return self._cancel.is_set()
-
-    def _token(self, role: str) -> Callable[[str], None]:
+    def token(self, role: str) -> Callable[[str], None]:
         def on_token(text: str) -> None:
-            if self._cancel.is_set():
+            if self.cancel_event.is_set():
                 raise Cancelled()
-            self.emit(ev.TokenStreamed(self._task_id, self._attempt, role, text))
+            self.emit(ev.TokenStreamed(self.task_id, self.attempt, role, text))
 
         return on_token
 
-    def _stop_requested(self) -> None:
+    def stop_requested(self) -> None:
         """A policy answered "stop": the same as cancel() from the loop's own thread."""
-        self._cancel.set()
+        self.cancel_event.set()
         raise Cancelled()
 
-    def _frame(self) -> None:
+    def frame(self) -> None:
         """One frame of the current world (after a reset or restore), so a view never shows a stale scene."""
         if self.frame_interval_s:
-            self.emit(ev.Frame(self._task_id, self._attempt, self.world.observation()))
+            self.emit(ev.Frame(self.task_id, self.attempt, self.world.observation()))
 
-    def _called(self, stats: TaskStats, call: LLMCall) -> None:
+    def called(self, stats: TaskStats, call: LLMCall) -> None:
+        """One LLM call: counted in the task's figures and the run's LLM time, announced and recorded."""
         stats.add_call(call)
         r = call.response
         self.llm_time.add(call.role, r.latency_s, r.extra, r.prompt_tokens, r.completion_tokens)
-        self.emit(ev.LLMCalled(self._task_id, self._attempt, call.role, r.model, r.backend, r.prompt_tokens,
+        self.emit(ev.LLMCalled(self.task_id, self.attempt, call.role, r.model, r.backend, r.prompt_tokens,
                                r.completion_tokens, round(r.latency_s, 3)))
-        self.record.llm_exchange(self._task_id, self._attempt, call)
+        self.record.llm_exchange(self.task_id, self.attempt, call)
 
     def models(self) -> dict[str, str]:
         """The model per role (in the summary, `run_started` and a stored skill's provenance)."""
@@ -125,7 +107,7 @@ class LoopBase:
             return {role: "scripted" for role in self.settings.llm.roles}
         return {role: self.settings.llm.model_for(role) for role in self.settings.llm.roles}
 
-    def _library_summary(self) -> list[Any]:
+    def library_summary(self) -> list[Any]:
         try:
             return list(self.library.list())
         except Exception:  # a damaged library must not stop learning; doctor repairs it

@@ -81,6 +81,7 @@ class ResumePoint:
     was never approved, so propose again), `stats` already counts what was spent, `next_attempt` is the
     first attempt without a recorded outcome (it is re-run from the start), `feedback` is what the earlier
     attempts taught, and `decided` means the outcome is recorded and only the bookkeeping is left.
+    `reused_first`: attempt 1 was direct reuse (no planner call), so the task has one attempt more.
     """
 
     task_id: int
@@ -89,3 +90,4 @@ class ResumePoint:
     next_attempt: int = 1
     feedback: list[str] = field(default_factory=list)
     decided: bool = False
+    reused_first: bool = False  # its attempt 1 was direct reuse: the planner's retries come after it

@@ -13,29 +13,47 @@ from rvlab.agents import checks as checks_mod
 from rvlab.agents import naming
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.prompts import SkillInfo
-from rvlab.loop.plumbing import LoopBase
 from rvlab.loop.run_state import TaskStats
 
 if TYPE_CHECKING:
     from rvlab.agents.planner import PlannedSkill
+    from rvlab.loop.plumbing import LoopContext
 
 
-class StoringSteps(LoopBase):
-    def _store(self, proposal: TaskProposal, planned: PlannedSkill, code: str, verdict: dict[str, Any],
-               stats: TaskStats) -> None:
-        library = self._library_summary()  # one listing serves the learned calls and the naming
-        stats.calls_learned = self._learned_calls(code, library)
-        if self._same_as_library_skill(code, stats):
+CRITIC_ONLY_NOT_STORED = ("judged by the LLM critic alone (no checks): not stored as verified "
+                          "(loop.store_critic_only = false)")
+"""A critic-only success is a small model's word, which cannot tell success from failure (issue 29): counted
+apart in the summary and the report, and by default kept out of the library."""
+
+class Storer:
+    """The storing stage: handed the loop's context; `store` and `solved_by_reuse` record their outcome in the
+    task's `TaskStats` (skill, same_as, calls_learned, unstored), the figures the summary reads."""
+
+    def __init__(self, ctx: LoopContext, run_id: str) -> None:
+        self.ctx, self.run_id = ctx, run_id
+
+    def store(self, proposal: TaskProposal, planned: PlannedSkill, code: str, verdict: dict[str, Any],
+              stats: TaskStats) -> None:
+        """The verified skill into the library, unless it is a library skill again or a person declines."""
+        ctx = self.ctx
+        library = ctx.library_summary()  # one listing serves the learned calls and the naming
+        stats.calls_learned = self.learned_calls(code, library)
+        if self.same_as_library_skill(code, stats):
             return
-        if not self.settings.loop.store:
-            self.emit(ev.Notice(self._task_id, self._attempt, "info", "verified; not stored (loop.store = false)"))
+        if not ctx.settings.loop.store:
+            ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "info", "verified; not stored (loop.store = false)"))
             return
-        naming_decision = self._naming(proposal, planned, code, library)
-        self._state("awaiting_store", "store the verified skill (name and description editable)")
-        decision = self.policy.review_store(self._task_id, naming_decision.name, naming_decision.description)
+        if not proposal.checks and not ctx.settings.loop.store_critic_only:  # the critic's word alone
+            ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "warning", CRITIC_ONLY_NOT_STORED))
+            ctx.record.store_decision(ctx.task_id, ctx.attempt, {"decision": "not_stored", "critic_only": True,
+                                                                 "reason": CRITIC_ONLY_NOT_STORED})
+            return
+        naming_decision = self.name_for(proposal, planned, code, library)
+        ctx.set_state("awaiting_store", "store the verified skill (name and description editable)")
+        decision = ctx.policy.review_store(ctx.task_id, naming_decision.name, naming_decision.description)
         if decision.action != "store":
             return
-        self._state("storing", f"storing {decision.name or naming_decision.name}")
+        ctx.set_state("storing", f"storing {decision.name or naming_decision.name}")
         source = naming.set_metadata(code, decision.name or naming_decision.name,
                                      decision.description or naming_decision.description, decision.tags or None)
         critic = verdict.get("critic") or {}
@@ -47,26 +65,26 @@ class StoringSteps(LoopBase):
         provenance = {"source": "learned", "task": proposal.name,
                       "verdict": "success" if verdict["success"] else "failure",
                       "confidence": critic.get("confidence"), "checks": verdict.get("checks", []),
-                      "scene": self.settings.sim.scene, "seed": self.settings.sim.seed,
-                      "model": self.models().get("planner"), "backend": self.llm.name, "extra": extra}
+                      "scene": ctx.settings.sim.scene, "seed": ctx.settings.sim.seed,
+                      "model": ctx.models().get("planner"), "backend": ctx.llm.name, "extra": extra}
         # the skill exactly as stored: what `skills doctor` restores from, and kept if the store fails
-        kept = self.record.kept_skill(self._task_id, self._attempt, source)
+        kept = ctx.record.kept_skill(ctx.task_id, ctx.attempt, source)
         try:
-            record = self.library.add(source, provenance)
+            record = ctx.library.add(source, provenance)
         except Exception as exc:
             from rvlab.loop.recorder import unstored_line
 
-            stats.unstored = unstored_line(exc, kept, self.library.root, self.settings.sim.scene,
-                                           self.settings.sim.seed)
-            self.emit(ev.Notice(self._task_id, self._attempt, "error", stats.unstored))
+            stats.unstored = unstored_line(exc, kept, ctx.library.root, ctx.settings.sim.scene,
+                                           ctx.settings.sim.seed)
+            ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "error", stats.unstored))
             return
         stats.skill = record.ref
         if naming_decision.renamed:
-            self.emit(ev.Notice(self._task_id, self._attempt, "info",
-                                f"stored as {record.name!r}: {naming_decision.renamed} (kept in its provenance)"))
-        self.emit(ev.SkillStored(self._task_id, self._attempt, record.name, record.version))
+            ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "info",
+                               f"stored as {record.name!r}: {naming_decision.renamed} (kept in its provenance)"))
+        ctx.emit(ev.SkillStored(ctx.task_id, ctx.attempt, record.name, record.version))
 
-    def _learned_calls(self, code: str, library: Sequence[Any]) -> list[str]:
+    def learned_calls(self, code: str, library: Sequence[Any]) -> list[str]:
         """The learned library skills the verified code calls, stored or not: the library at work even when
         nothing is stored (`--no-store`, a frozen library under evaluation). `library`: its records, listed once
         per store."""
@@ -79,13 +97,14 @@ class StoringSteps(LoopBase):
         learned = {r.name for r in library if r.provenance.source == "learned"}
         return [name for name in dict.fromkeys(called) if name in learned]
 
-    def _same_as_library_skill(self, code: str, stats: TaskStats) -> bool:
+    def same_as_library_skill(self, code: str, stats: TaskStats) -> bool:
         """One skill per behaviour (rvlab.library.sameness): a verified skill that is a library skill with other
         defaults is not stored; the task counts as solved by that skill, and the decision is recorded."""
+        ctx = self.ctx
         from rvlab.library.sameness import same_behaviour
 
         try:
-            same = same_behaviour(self.library, code)
+            same = same_behaviour(ctx.library, code)
         except Exception:  # a library that cannot be read is reported when storing; no match then
             return False
         if same is None:
@@ -93,25 +112,27 @@ class StoringSteps(LoopBase):
         stats.skill, stats.same_as = same.ref, same.ref
         reason = (f"verified; not stored: it does what {same.ref} does (same calls and parameters, only the defaults "
                   f"differ), so the task counts as solved by {same.ref}")
-        self.emit(ev.Notice(self._task_id, self._attempt, "info", reason))
-        self.record.store_decision(self._task_id, self._attempt,
+        ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "info", reason))
+        ctx.record.store_decision(ctx.task_id, ctx.attempt,
                                    {"decision": "not_stored", "same_as": same.ref, "reason": reason})
         return True
 
-    def _solved_by_reuse(self, ref: str, stats: TaskStats) -> None:
+    def solved_by_reuse(self, ref: str, stats: TaskStats) -> None:
         """A verified direct-reuse attempt of one call: the task is solved by that library skill again, with this
         task's arguments, so nothing is stored (one skill per behaviour) and the decision is recorded."""
+        ctx = self.ctx
         stats.skill, stats.same_as = ref, ref
         stats.calls_learned = [ref.rsplit("@", 1)[0]]
         reason = f"verified by direct reuse of {ref} (no planner call); not stored: the task counts as solved by {ref}"
-        self.emit(ev.Notice(self._task_id, self._attempt, "info", reason))
-        self.record.store_decision(self._task_id, self._attempt,
+        ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "info", reason))
+        ctx.record.store_decision(ctx.task_id, ctx.attempt,
                                    {"decision": "not_stored", "same_as": ref, "reused": ref, "reason": reason})
 
-    def _naming(self, proposal: TaskProposal, planned: PlannedSkill, code: str,
-                library: Sequence[Any]) -> naming.NamingDecision:
+    def name_for(self, proposal: TaskProposal, planned: PlannedSkill, code: str,
+                 library: Sequence[Any]) -> naming.NamingDecision:
         """The generic name and description the skill is stored under (rvlab.library.naming)."""
-        obs = self.world.observation()
+        ctx = self.ctx
+        obs = ctx.world.observation()
         objects = obs.get("objects") or {}
         existing: dict[str, list[str] | None] = {}
         for record in library:

@@ -31,6 +31,7 @@ class AttemptRecord:
     verdict: dict[str, Any] | None = None
     reflection: dict[str, Any] | None = None
     stored: tuple[str, int] | None = None  # (name, version) of the skill stored from this attempt
+    reused: str = ""  # direct reuse (code_ready.reused): the library skill(s) its code called, no planner call
 
     @property
     def invalid(self) -> bool:
@@ -162,7 +163,8 @@ def fold_run(run: RunDir) -> RunFold:
             r.llm_calls.append(event)
         elif kind == "code_ready":  # a new (or regenerated, or re-run) attempt: forget what came before
             r.attempts[attempt] = AttemptRecord(attempt, code=event.get("code"),
-                                                problems=list(event.get("problems") or []))
+                                                problems=list(event.get("problems") or []),
+                                                reused=str(event.get("reused") or ""))
         elif kind in ("execution_started", "execution_finished", "verdict_ready", "reflection_ready", "skill_stored"):
             a = r.attempts.setdefault(attempt, AttemptRecord(attempt))
             if kind == "execution_started":

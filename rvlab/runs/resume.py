@@ -120,9 +120,12 @@ def resume_point(record: TaskRecord, retries: int) -> ResumePoint:
         decided = True
     elif last is not None:
         stats.ended = "invalid_code" if last.invalid else "failed"
-        decided = len(done) >= retries
+        decided = len(done) >= retries + (1 if done[0].reused else 0)  # direct reuse comes on top of the retries
+    if done and done[0].reused:
+        stats.reused = done[0].reused
     return ResumePoint(record.task_id, stats, proposal=dict(record.approved), next_attempt=len(done) + 1,
-                       feedback=[_feedback(a) for a in done if not a.success], decided=decided)
+                       feedback=[_feedback(a) for a in done if not a.success], decided=decided,
+                       reused_first=bool(done and done[0].reused))
 
 
 @dataclass

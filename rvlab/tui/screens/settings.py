@@ -34,6 +34,7 @@ HELP = {  # what a value means, where the type alone does not say
     "sim.scene": "a scene name or the path of a scene TOML",
     "loop.curriculum": "ladder: built-in tasks, no LLM call",
     "loop.reflection": "when_checks_fail saves a call",
+    "loop.reuse": "direct: a covered task runs its library skill, no planner call",
     "llm.openai_base_url": "an OpenAI-compatible /v1 URL",
 }
 

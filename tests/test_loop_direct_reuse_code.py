@@ -1,0 +1,84 @@
+"""The code direct reuse writes (rvlab.loop.direct_reuse), over generated goals: whenever learned skills cover
+every sub-goal of a drawn goal, the code is a skill that passes the same validation as planned code and makes
+exactly the decomposition's calls, in order; whenever a sub-goal is left to the seed skill (or the skill is not
+verified by checks), there is no direct-reuse code. No LLM, no physics (the end-to-end runs are in
+tests/test_loop_direct_reuse.py)."""
+
+from __future__ import annotations
+
+import random
+from types import SimpleNamespace
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.decompose import decompose
+from rvlab.agents.planner import Planner
+from rvlab.goals.generate import draw_goal
+from rvlab.loop.direct_reuse import build_reuse, covering_calls, parse_call
+from rvlab.skillcode import parse_code
+
+
+def learned(name: str, params: dict, checks: list[dict], verdict: str = "success", judged: bool = True):
+    """A library record as the loop stores it: learned on a one-object task with `checks`."""
+    provenance = SimpleNamespace(source="learned", verdict=verdict, checks=[{"passed": True}] if judged else [],
+                                 extra={"learned_task": {"name": f"{name}_task", "checks": checks}})
+    return SimpleNamespace(name=name, version=2, ref=f"{name}@2", params=params, provenance=provenance,
+                           status="unverified", description="", tags=[], accepts_any_kwargs=False)
+
+
+PLACE = learned("set_cube_down", {"cube_name": "cube_red", "target_xy": [0.5, 0.1]},
+                [{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.1]}])
+STACK = learned("put_cube_on", {"top": "cube_red", "bottom": "cube_blue"},
+                [{"check": "on_top", "a": "cube_red", "b": "cube_blue"}])
+SKILLS = [PLACE, STACK]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(min_value=0, max_value=2**31))
+def test_covered_goals_get_valid_code_making_the_decompositions_calls(seed):
+    goal = draw_goal(random.Random(seed))
+    decomposition = decompose(goal.checks, goal.observation, SKILLS)
+    reuse = build_reuse(decomposition, SKILLS)
+    covered = bool(decomposition.subgoals) and not decomposition.notes and (
+        bool(decomposition.whole_call) or all(s.covered_by != "pick_and_place_cube" for s in decomposition.subgoals))
+    assert (reuse is not None) == covered
+    if reuse is None:
+        return
+    wanted = [decomposition.whole_call] if decomposition.whole_call else [s.call for s in decomposition.subgoals]
+    assert [c for c in reuse.calls] == [parse_call(c) for c in wanted]
+    proposal = TaskProposal.from_dict({"name": "drawn", "description": "a drawn goal", "checks": goal.checks})
+    checked = Planner.validate(reuse.code, proposal, goal.observation, SKILLS,
+                               [s.name for s in SKILLS] + ["pick_and_place_cube"], callable_skills=SKILLS,
+                               decomposition=decomposition)
+    assert checked.problems == []
+    assert list(parse_code(reuse.code).called) == list(dict.fromkeys(c.skill for c in reuse.calls))
+    assert reuse.refs == tuple(dict.fromkeys(f"{c.skill}@2" for c in reuse.calls))
+
+
+def test_a_skill_not_verified_by_checks_is_not_reused():
+    checks = [{"check": "near_xy", "obj": "cube_green", "xy": [0.42, 0.2]}]
+    obs = draw_goal(random.Random(1)).observation
+    for doubtful in (learned("set_cube_down", PLACE.params, PLACE.provenance.extra["learned_task"]["checks"],
+                             verdict="failure"),
+                     learned("set_cube_down", PLACE.params, PLACE.provenance.extra["learned_task"]["checks"],
+                             judged=False)):
+        decomposition = decompose(checks, obs, [doubtful])
+        if decomposition.subgoals and decomposition.subgoals[0].covered_by == "set_cube_down":
+            assert covering_calls(decomposition) is not None and build_reuse(decomposition, [doubtful]) is None
+
+
+def test_several_calls_get_their_own_numbered_parameters():
+    from rvlab.loop.direct_reuse import Call, reuse_code
+
+    code = reuse_code([Call("a", (("cube_name", "cube_red"), ("target_xy", [0.4, 0.1]))),
+                       Call("a", (("cube_name", "cube_blue"), ("target_xy", [0.5, -0.1])))])
+    assert list(parse_code(code).called) == ["a"]  # each callee once
+    import ast
+
+    run = next(n for n in ast.parse(code).body if isinstance(n, ast.FunctionDef) and n.name == "run")
+    names = [a.arg for a in run.args.args][1:]  # after robot
+    defaults = dict(zip(names, (ast.literal_eval(d) for d in run.args.defaults)))
+    assert defaults == {"step1_cube_name": "cube_red", "step1_target_xy": [0.4, 0.1],
+                        "step2_cube_name": "cube_blue", "step2_target_xy": [0.5, -0.1]}
