@@ -20,7 +20,7 @@ from typing import Any
 from rvlab.goals.candidates import box_slots
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.goals.predicates import REGISTRY, normalize
-from rvlab.goals.predicates_relational import DIRECTIONS, target_xy
+from rvlab.goals.predicates_relational import DIRECTIONS
 from rvlab.goals.state import Placement, footprint
 from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
 
@@ -110,8 +110,10 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
             check, problems = normalize(raw, list(place.start["objects"])) if raw else (None, ["none"])
             if problems:
                 continue
-            x, y = target_xy(check, place.start, place.start)
-            x, y = round(x, 4), round(y, 4)
+            point = REGISTRY[check["check"]].constraints(check, place.start, 0)  # the solver's own fixed point
+            if not point:
+                continue
+            x, y = round(point[0].x, 4), round(point[0].y, 4)
             if _clear(place, obj, x, y):
                 _set(place, obj, [x, y, h / 2], ("table", ()))
                 relations.append(("relation", check))
