@@ -75,7 +75,8 @@ def sentence(draw):
     obs = draw(scene_obs())
     names = list(obs["objects"])
     obj, a, b = draw(st.permutations(names))[:3]
-    form = draw(st.sampled_from(("offset", "offset_by", "offset_ref", "between", "beside", "beside_next")))
+    form = draw(st.sampled_from(("offset", "offset_by", "offset_ref", "between", "fraction", "beside",
+                                 "beside_next")))
     n = draw(st.integers(1, 30))
     unit, scale = draw(st.sampled_from(UNITS))
     d = round(n * scale, 4)
@@ -95,6 +96,13 @@ def sentence(draw):
         how = draw(st.sampled_from(("halfway between", "midway between", "between", "in the middle between")))
         text = f"{verb} {said_obj} {how} {draw(phrase_for(obs, a))} and {draw(phrase_for(obs, b))}"
         meant = {"check": "between", "obj": obj, "a": a, "b": b, "frac": 0.5, "tol": TOL}
+    elif form == "fraction":
+        pct = draw(st.integers(1, 99))
+        words, frac = draw(st.sampled_from((("a third", 1 / 3), ("two thirds", 2 / 3), ("a quarter", 0.25),
+                                            ("three quarters", 0.75), ("halfway", 0.5), (f"{pct}%", pct / 100))))
+        way = "" if words == "halfway" else " of the way"
+        text = f"{verb} {said_obj} {words}{way} from {draw(phrase_for(obs, a))} to {draw(phrase_for(obs, b))}"
+        meant = {"check": "between", "obj": obj, "a": a, "b": b, "frac": round(frac, 4), "tol": TOL}
     else:
         side = draw(st.sampled_from(("left", "right")))
         ref = draw(phrase_for(obs, a))

@@ -32,6 +32,7 @@ def test_the_issue_s_sentence():
     ([{"check": "near_xy", "obj": "a", "xy": [0.5, 0.1]}, {"check": "unchanged", "objs": ["b"]}],
      "put a at (0.5, 0.1), b stays where it is"),
     ([{"check": "lifted", "obj": "a", "dz": 0.05}], "lift a by at least 5 cm"),
+    ([{"check": "between", "obj": "a", "a": "b", "b": "c", "frac": 0.25}], "put a 25% of the way from b to c"),
     ([], "no checks: the critic alone judges"),
 ])
 def test_goals_read_back_from_their_predicates_words(checks, sentence):

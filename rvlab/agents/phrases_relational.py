@@ -144,6 +144,9 @@ _FORMS = (
     ("between", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?:halfway |midway |right |exactly |in )?"
                            r"between (?P<pair>.+)$")),
     ("between", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) in the middle (?:between|of) (?P<pair>.+)$")),
+    ("fraction", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?P<frac>(?:a|one|two|three) (?:third|quarter|fifth)s?|"
+                            r"half|\d{1,2}(?:\.\d+)? ?%) (?:of the way|the way) from (?P<pair>.+)$")),
+    ("fraction", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?P<frac>halfway) from (?P<pair>.+)$")),
     ("beside", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?:right |just |directly |immediately )?"
                           r"(?:to the |on the )(?P<side>left|right) of (?P<ref>.+)$")),
     ("beside", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?:right |just |directly )?(?:next to|beside) "
@@ -151,10 +154,26 @@ _FORMS = (
 )
 
 
-def _pair(text: str, obs: Obs, plain: Resolve, seen: list[str]) -> tuple[str, str] | None:
-    """'A and B' split at the one ' and ' where both sides are one object each; None if none or several."""
+_FRACTIONS = {"a": 1, "one": 1, "two": 2, "three": 3, "third": 3, "quarter": 4, "fifth": 5}
+
+
+def _fraction(words: str) -> float | None:
+    """'a third' 1/3, 'two thirds' 2/3, 'three quarters' 0.75, 'half' 0.5, '30 %' 0.3; None past the ends."""
+    if words in ("half", "halfway"):
+        return 0.5
+    if words.endswith("%"):
+        f = float(words.rstrip("% ")) / 100
+    else:
+        count, part = words.split(" ")
+        f = _FRACTIONS[count] / _FRACTIONS[part.rstrip("s")]
+    return round(f, 4) if 0 < f < 1 else None
+
+
+def _pair(text: str, obs: Obs, plain: Resolve, seen: list[str], sep: str = " and ") -> tuple[str, str] | None:
+    """'A and B' (or 'A to B') split at the one `sep` where both sides are one object each; None if none or
+    several."""
     found: dict[tuple[str, str], list[str]] = {}
-    for m in re.finditer(r" and ", text):
+    for m in re.finditer(re.escape(sep), text):
         said: list[str] = []
         a, b = reference(text[:m.start()], obs, plain, said), reference(text[m.end():], obs, plain, said)
         if a is not None and b is not None:
@@ -173,11 +192,12 @@ def _one(kind: str, m: re.Match[str], obs: Obs, plain: Resolve, seen: list[str])
     if kind == "offset":
         return {"check": "offset", "obj": obj, "d": length_m(m["n"], m["unit"]), "direction": _direction(m["dir"]),
                 "tol": DEFAULT_TOL}
-    if kind == "between":
-        pair = _pair(m["pair"], obs, plain, seen)
-        if pair is None or obj in pair or pair[0] == pair[1]:
+    if kind in ("between", "fraction"):
+        pair = _pair(m["pair"], obs, plain, seen, " and " if kind == "between" else " to ")
+        frac = 0.5 if kind == "between" else _fraction(m["frac"])
+        if pair is None or obj in pair or pair[0] == pair[1] or frac is None:
             return None
-        return {"check": "between", "obj": obj, "a": pair[0], "b": pair[1], "frac": 0.5, "tol": DEFAULT_TOL}
+        return {"check": "between", "obj": obj, "a": pair[0], "b": pair[1], "frac": frac, "tol": DEFAULT_TOL}
     ref = reference(m["ref"], obs, plain, seen)
     if ref is None or ref == obj:
         return None

@@ -167,7 +167,7 @@ class Between(_Relational):
     def words(self, a):
         if abs(a["frac"] - 0.5) < 1e-9:
             return f"put {a['obj']} halfway between {a['a']} and {a['b']}"
-        return f"put {a['obj']} {a['frac']:g} of the way from {a['a']} to {a['b']}"
+        return f"put {a['obj']} {a['frac'] * 100:.0f}% of the way from {a['a']} to {a['b']}"
 
 
 @register
