@@ -107,6 +107,9 @@ def format_table(summary: dict[str, Any]) -> str:
                  f"mean attempts {summary['mean_attempts']:.2f}, tokens {summary['tokens_total']}, "
                  f"LLM {summary['llm_latency_s']:.1f} s, execution {summary['exec_wall_s']:.1f} s, "
                  f"wall {summary['wall_s']:.1f} s, critic/check disagreements {summary['disagreements']}")
+    by = summary.get("verified_by") or {}
+    if by.get("critic"):  # said apart: a critic-only success is a small model's word, not a check's
+        lines.append(f"succeeded: {by.get('checks', 0)} by checks, {by['critic']} by the critic alone (critic-only)")
     c = summary.get("composition")
     if c and c.get("learned"):
         lines.append(f"library: {c['composed']} of {c['learned']} learned skills call a learned skill, call trees up "
@@ -146,6 +149,7 @@ def json_summary(summary: dict[str, Any]) -> dict[str, Any]:
                                               "skipped": t["skipped"], "difficulty": t["difficulty"]}
                   for t in [{k: None for k in keys} | t for t in summary["tasks"]]],
         "success_rate": summary["success_rate"], "first_attempt_rate": summary["first_attempt_rate"],
+        "verified_by": summary.get("verified_by"),
         "mean_attempts": summary["mean_attempts"], "tokens_total": summary["tokens_total"],
         "disagreements": summary["disagreements"], "wall_s": summary["wall_s"],
         "task_file": summary.get("task_file"), "stopped": summary.get("stopped"),

@@ -59,6 +59,7 @@ def test_a_critic_only_success_is_labelled_counted_apart_and_not_stored_by_defau
     [task] = summary["tasks"]
     assert task["critic_only"] is True and task["checks_origin"] == "none" and task["success"] is True
     assert "(critic-only)" in err  # the headless line says whose word it was
+    assert summary["verified_by"] == {"checks": 0, "critic": 1}
     metrics = run_metrics(run_dir).to_dict()
     assert metrics["verified_by"] == {"checks": 0, "critic": 1}
     decision = run_dir / "attempts" / "000-1" / "store_decision.json"

@@ -179,6 +179,9 @@ class LearningLoop:
             "seed": self.settings.sim.seed,
             "tasks": [t.to_dict() for t in self.tasks],
             "success_rate": round(len(successes) / len(done), 4) if done else 0.0,
+            # successes counted apart: by the checks, and on the LLM critic's word alone (critic-only tasks)
+            "verified_by": {"checks": sum(not t.critic_only for t in successes),
+                            "critic": sum(t.critic_only for t in successes)},
             "first_attempt_rate": round(sum(t.first_attempt_success for t in done) / len(done), 4) if done else 0.0,
             "mean_attempts": round(sum(t.attempts for t in done) / len(done), 3) if done else 0.0,
             "tokens_total": tokens,
