@@ -124,13 +124,25 @@ async def test_tab_skips_secret_fields_and_shows_where_it_is(tmp_path):
     app, _ = make_app(tmp_path, autostart=False)
     async with app.run_test(size=SIZE) as pilot:
         screen = await _open(pilot, app)
-        reached = []
-        for _ in range(len(setting_fields()) + 2):
+        # Tab moves to the next widget of the focus chain, so a field is reached only from the one before it:
+        # at every secret field, Tab from the field before lands on the next field that is no secret, and
+        # shift+Tab from there comes back (a full round of Tab presses, one a second on a loaded machine
+        # since every focus change restyles the screen, showed no more)
+        fields = setting_fields()
+        ids = [f"set-{f.key.replace('.', '__')}" for f in fields]
+        secrets = {i for i, f in zip(ids, fields) if f.secret}
+        assert secrets and not secrets & {w.id for w in screen.focus_chain}
+        for k, field_id in enumerate(ids):
+            if field_id not in secrets or (k and ids[k - 1] in secrets):
+                continue
+            before = screen.query_one(f"#{ids[k - 1]}")
+            after = next(i for i in ids[k + 1:] if i not in secrets)
+            before.focus()
+            await wait_for(pilot, lambda: app.focused is before, what=f"{before.id} focused")
             await pilot.press("tab")
-            reached.append(app.focused.id)
-        secrets = {f"set-{f.key.replace('.', '__')}" for f in setting_fields() if f.secret}
-        assert secrets and not secrets & set(reached)
-        assert "set-llm__openai_base_url" in reached and "set-llm__timeout_s" in reached
+            assert app.focused.id == after, (field_id, app.focused.id)
+            await pilot.press("shift+tab")
+            assert app.focused is before, (field_id, app.focused.id)
         # the focused field is drawn differently from the others
         model, host = screen.query_one("#set-llm__model", Input), screen.query_one("#set-llm__ollama_host", Input)
         model.focus()
