@@ -38,4 +38,4 @@ def test_bench_motion_reports_the_drawer_the_lid_and_the_push():
     assert result["drawer_open"]["open_fraction"]["p50"] > 0.8
     assert result["drawer_close"]["open_fraction"]["max"] < 0.05
     push = result["push"]
-    assert push["trials"] >= 1 and push["success_rate"] == 1.0 and push["error_mm"]["max"] < 15.0
+    assert push["trials"] == 2 and push["success_rate"] == 1.0 and push["error_mm"]["max"] < 15.0

@@ -70,23 +70,26 @@ MAX_FIXTURE_TRIALS = 10
 FIXTURE_SCENE = "workshop"
 PUSH_DISTANCE = 0.10  # m
 PUSH_TOLERANCE = 0.015  # m from the spot the block was pushed to
-DIRECTIONS = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
+PUSH_LAYOUT_TRIES = 10  # seeded layouts tried per trial for one where the block has a clear side
+
 
 
 def _push_direction(world: World, name: str) -> tuple[float, float] | None:
-    """An axis direction along which `name` can slide PUSH_DISTANCE and stay in reach, clear of everything else
+    """A direction square to one of the object's faces (a face pushed flat does not turn it) along which `name` can slide PUSH_DISTANCE and stay in reach, clear of everything else
     (and with room behind it for the fingers)."""
     scene = world.scene
     obs = world.observation()
     me = scene.object(name)
     x, y, _ = obs["objects"][name]["position"]
+    yaw = obs["objects"][name]["yaw"]
+    directions = [(math.cos(yaw + k * math.pi / 2), math.sin(yaw + k * math.pi / 2)) for k in range(4)]
     others = [(*obs["objects"][o.name]["position"][:2], o.footprint_radius) for o in scene.objects if o.name != name]
     others += [(*f.footprint_centre(), f.footprint_radius) for f in scene.fixtures]
-    for dx, dy in DIRECTIONS:
+    for dx, dy in directions:
         # where the block passes and ends (its footprint), and where the fingers start behind it
         spots = [(x + dx * t, y + dy * t, me.footprint_radius) for t in (PUSH_DISTANCE / 2, PUSH_DISTANCE)]
         back = max(me.size[0], me.size[1]) / 2 + rm.PUSH_GAP + rm.FINGER_HALF
-        spots.append((x - dx * back, y - dy * back, 0.02))
+        spots.append((x - dx * back, y - dy * back, 0.045))  # the open fingers span 8 cm across the push
         if not all(0.3 <= px <= 0.7 and -0.38 <= py <= 0.38 for px, py, _ in spots):
             continue
         if all(math.hypot(px - ox, py - oy) > pr + r for px, py, pr in spots for ox, oy, r in others):
@@ -110,6 +113,11 @@ def run_fixture_bench(trials: int, speed: float, seed: int = 0) -> dict[str, Any
             figures[key].append(motion(api, name))
             times[key].append(world.sim_time - s0)
         direction = _push_direction(world, "block")
+        for extra in range(1, PUSH_LAYOUT_TRIES):  # a crowded layout leaves the block no clear side: take the next
+            if direction is not None:
+                break
+            world.relayout(seed * 100_000 + trial + extra * 10_000)
+            direction = _push_direction(world, "block")
         if direction is None:
             continue
         s0 = world.sim_time
