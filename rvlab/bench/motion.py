@@ -75,7 +75,8 @@ PUSH_LAYOUT_TRIES = 10  # seeded layouts tried per trial for one where the block
 
 
 def _push_direction(world: World, name: str) -> tuple[float, float] | None:
-    """A direction square to one of the object's faces (a face pushed flat does not turn it) along which `name` can slide PUSH_DISTANCE and stay in reach, clear of everything else
+    """A direction square to one of the object's faces (a face pushed flat does not turn it) along which `name`
+    can slide PUSH_DISTANCE and stay in reach, clear of everything else
     (and with room behind it for the fingers)."""
     scene = world.scene
     obs = world.observation()
@@ -97,6 +98,11 @@ def _push_direction(world: World, name: str) -> tuple[float, float] | None:
     return None
 
 
+MOTIONS = (("drawer_open", rm.open_drawer, "drawer"), ("drawer_close", rm.close_drawer, "drawer"),
+           ("lid_open", rm.open_lid, "chest"), ("lid_close", rm.close_lid, "chest"))
+"""The workshop's fixtures, each opened then closed by its reference motion."""
+
+
 def run_fixture_bench(trials: int, speed: float, seed: int = 0) -> dict[str, Any]:
     """Drawer open/close, lid open/close and a push, one trial per seeded workshop layout."""
     world = World(FIXTURE_SCENE, speed=speed)
@@ -107,8 +113,7 @@ def run_fixture_bench(trials: int, speed: float, seed: int = 0) -> dict[str, Any
     pushed = 0
     for trial in range(trials):
         world.relayout(seed * 100_000 + trial)
-        for key, motion, name in (("drawer_open", rm.open_drawer, "drawer"), ("drawer_close", rm.close_drawer, "drawer"),
-                                  ("lid_open", rm.open_lid, "chest"), ("lid_close", rm.close_lid, "chest")):
+        for key, motion, name in MOTIONS:
             s0 = world.sim_time
             figures[key].append(motion(api, name))
             times[key].append(world.sim_time - s0)
@@ -136,7 +141,8 @@ def run_fixture_bench(trials: int, speed: float, seed: int = 0) -> dict[str, Any
     return {
         "fixture_trials": trials,
         **{key: summary(key) for key in figures},
-        "push": {"trials": len(push_errors), "success_rate": round(pushed / len(push_errors), 4) if push_errors else 0.0,
+        "push": {"trials": len(push_errors),
+                 "success_rate": round(pushed / len(push_errors), 4) if push_errors else 0.0,
                  "error_mm": _percentiles(push_errors),
                  "sim_s": round(statistics.median(times["push"]), 3) if times["push"] else 0.0},
     }

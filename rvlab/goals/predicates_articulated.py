@@ -179,7 +179,8 @@ def _inside(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str
 
 @register
 class Inside(_Articulated):
-    name, doc, moves = "in_container", "obj rests inside a drawer, a lidded box or the box; state open/closed/any", ("obj",)
+    name, moves = "in_container", ("obj",)
+    doc = "obj rests inside a drawer, a lidded box or the box; state open/closed/any"
     args = (Arg("obj", "object"), Arg("container", "fixture"),
             Arg("state", "axis", False, "any", axes=("any", "open", "closed")), tol_arg())
     measure = staticmethod(_inside)

@@ -104,14 +104,17 @@ def _lid_arc(api: RobotAPI, name: str, degrees: float) -> None:
 
 
 def open_lid(api: RobotAPI, name: str) -> FixtureOutcome:
+    """Grasp the lid's fin and carry it up round the hinge to OPEN_LID_DEG, where it stays."""
     state = api.get_joint_state(name)
-    _lid_arc(api, name, math.degrees(min(state["limits"][1], math.radians(OPEN_LID_DEG))) - math.degrees(state["position"]))
+    goal = min(state["limits"][1], math.radians(OPEN_LID_DEG))
+    _lid_arc(api, name, math.degrees(goal - state["position"]))
     api.wait(120)
     fraction = api.get_joint_state(name)["open_fraction"]
     return FixtureOutcome(api.get_joint_state(name)["position"] > math.radians(OPEN_LID_DEG) - 0.2, fraction)
 
 
 def close_lid(api: RobotAPI, name: str) -> FixtureOutcome:
+    """Grasp the fin and carry the lid back down onto the walls (a little past closed: the walls stop it)."""
     state = api.get_joint_state(name)
     _lid_arc(api, name, -math.degrees(state["position"]) - 5.0)
     api.wait(120)
