@@ -426,8 +426,6 @@ def test_quitting_does_not_wait_for_the_model_load_or_the_session_close(tmp_path
     20 s and the close 3 s, so a lab that waited for either would be seen to."""
     import asyncio
 
-    from rvlab.tui.control import RunControl
-
     app, factory = make_app(tmp_path, factory=fake_factory(close_s=3.0, embed_load_s=20.0))
 
     async def scenario():
@@ -443,7 +441,7 @@ def test_quitting_does_not_wait_for_the_model_load_or_the_session_close(tmp_path
     session = factory.made[-1]
     assert not session.library.embedder.loaded  # gone before the model had loaded
     assert not session.closed  # and before the session had closed
-    assert isinstance(app, RunControl) and app.wait_closed(10) and session.closed
+    assert app.wait_closed(10) and session.closed
     assert decisions(factory)[-1] == ProposalDecision("stop")
 
 
