@@ -139,3 +139,26 @@ def test_nothing_ran_is_not_done_and_a_judge_that_fits_no_scene_cannot_say():
     assert unknown.done is None and "cube_grey" in unknown.problem
     tasks = [{"name": "a", "success": True, "done_as_meant": None}, {"name": "b", "success": True}]
     assert meant_counts(tasks) == {"judged": 1, "done_as_meant": 0, "verified": 1, "verified_not_meant": 0}
+
+
+# ------------------------------------------------------------------------------------- bad judges
+
+def test_a_judge_that_fits_no_scene_is_one_line_before_any_run(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(FIXTURE.read_text().replace('obj = "cube_blue", tol = 0.0291', 'obj = "cube_grey", tol = 0.0291'))
+    assert main(["--home", str(tmp_path / "home"), "eval", "--suite", str(bad), "--runs", "1", "--llm", "scripted",
+                 "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rvlab: error: --suite: ") and "\n" not in err
+    assert f"{bad}: tasks[2] (tidy_up_words_only).judge: " in err and "unknown object 'cube_grey'" in err
+    assert not (tmp_path / "never").exists()
+
+
+@pytest.mark.parametrize("judge", ['"in the box"', "[]", '[1, 2]'])
+def test_a_judge_that_is_no_list_of_checks_names_the_field(tmp_path, judge):
+    from rvlab.tasks.taskfile import TaskFileError
+
+    path = tmp_path / "t.toml"
+    path.write_text(f'[[tasks]]\nname = "abc"\ndescription = "put it away"\njudge = {judge}\n')
+    with pytest.raises(TaskFileError, match=r"t\.toml: tasks\[0\] \(abc\)\.judge: must be a non-empty list of check"):
+        load_task_file(path)

@@ -100,12 +100,14 @@ def _suite(value: str | None, scene: str) -> tuple[str | None, Path | None]:
     if not value:
         return None, None
     from rvlab.tasks.given import load_runnable
-    from rvlab.tasks.suites import resolve_suite
+    from rvlab.tasks.suites import check_judges, resolve_suite
     from rvlab.tasks.taskfile import TaskFileError
 
     try:
         path = resolve_suite(value)
-        return load_runnable(path, scene).name, path
+        task_file = load_runnable(path, scene)
+        check_judges(task_file, scene)  # a hidden judge that fits no scene: said before any run
+        return task_file.name, path
     except TaskFileError as exc:
         raise _usage(f"--suite: {exc}") from None
 

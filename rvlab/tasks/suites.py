@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rvlab.config import SCENES_DIR
-from rvlab.tasks.taskfile import TaskFile, TaskFileError, load_task_file
+from rvlab.tasks.taskfile import JUDGE_KEY, TaskFile, TaskFileError, load_task_file
 
 
 def suites_dir() -> Path:
@@ -35,3 +35,24 @@ def resolve_suite(name_or_path: str | Path, directory: Path | None = None) -> Pa
         return path.resolve()
     known = ", ".join(sorted(p.stem for p in directory.glob("*.toml"))) if directory.is_dir() else ""
     raise TaskFileError(f"unknown suite {text!r}; suites are: {known or '(none)'} (or give a task file's path)")
+
+
+def check_judges(task_file: TaskFile, default_scene: str) -> None:
+    """Every hidden judge (`judge = [...]`) validates against its task's scene, else one TaskFileError naming the
+    file, the task and the problem: found when an evaluation starts, not after every run has been paid for
+    (rvlab.runs.meant would have to say "cannot say" for each). Scenes are already known to exist here."""
+    from rvlab.agents.checks import validate_checks
+    from rvlab.sim.scene import load_scene
+
+    names: dict[str, list[str]] = {}
+    for i, task in enumerate(task_file.tasks):
+        judge = task_file.judges.get(task.name)
+        if judge is None:
+            continue
+        scene = task.scene or task_file.scene or default_scene
+        if scene not in names:
+            spec = load_scene(scene)
+            names[scene] = [o.name for o in spec.objects] + (["box"] if spec.box is not None else [])
+        _, problems = validate_checks(judge, names[scene])
+        if problems:
+            raise TaskFileError(f"{task_file.where(i)}.{JUDGE_KEY}: {problems[0]}")
