@@ -10,9 +10,12 @@ import copy
 
 import pytest
 from goals_support import SCENES, ladder_goals, suite_goal, suite_tasks
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from rvlab.agents import checks as ck
 from rvlab.agents.decompose import decompose
+from rvlab.goals.generate import draw_goal
 from rvlab.goals.observe import seeded_observation
 from rvlab.goals.solver import solve
 
@@ -36,6 +39,9 @@ def _is_the_solution(checks, obs) -> None:
     if solution.status == "solved":
         assert d.notes == []
         assert all(r.passed for r in ck.evaluate_all(checks, obs, _predicted(obs, d)))
+    elif solution.status == "unsatisfiable":  # one note, naming every check in conflict
+        assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == 1
+        assert all(f"{checks[k]['check']}(" in d.notes[0] for k in solution.conflicts)
     else:
         assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == len(solution.left)
 
@@ -50,6 +56,14 @@ def test_ladder_rungs_decompose_into_the_solvers_moves(scene, seed):
     goals, obs = ladder_goals(scene, seed)
     for checks in goals:
         _is_the_solution(checks, obs)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+@given(st.randoms(use_true_random=False))
+def test_drawn_goals_decompose_into_the_solvers_moves(rng):
+    """Generated goals on every scene (witness and blind draws): the same holds for goals no one wrote."""
+    draw = draw_goal(rng)
+    _is_the_solution(draw.checks, draw.observation)
 
 
 @pytest.mark.parametrize("probe", ["beside_without_aligned", "order_of_three"])
