@@ -253,3 +253,13 @@ def test_the_fixture_api_text_names_every_fixture_method_and_no_other_scene_offe
     for scene in ("tabletop", "six_cubes", "cubes_and_cylinders"):
         with World(scene) as world:
             assert RobotAPI(world).METHODS == RobotAPI.METHODS
+
+
+def test_fixture_calls_in_a_scene_without_fixtures_are_one_line_errors():
+    with World("six_cubes") as world:
+        api = RobotAPI(world)
+        for call in (lambda: api.get_handle_pose("drawer"), lambda: api.get_joint_state("drawer")):
+            with pytest.raises(RobotAPIError, match=r"unknown drawer or lidded box 'drawer'; they are \(none\)"):
+                call()
+        with pytest.raises(RobotAPIError, match="robot has no method 'move_ee_linear'"):
+            api.call("move_ee_linear", [[0.4, 0.0, 0.2]])

@@ -220,9 +220,9 @@ class RobotAPI:
         """Where to grasp: a drawer's handle centre (pull along `pull_direction`), or a lid's handle (it turns
         about `hinge`, a point on the axis, which runs across the box; the lid opens towards `pull_direction`
         turned up)."""
-        fixtures = self.world.fixtures
-        assert fixtures is not None
         key = self._fixture(name)
+        fixtures = self.world.fixtures
+        assert fixtures is not None  # _fixture found the name
         pos, yaw = fixtures.handle_pose(key)
         outward = [round(-math.cos(yaw), 6), round(-math.sin(yaw), 6), 0.0]
         out: dict[str, Any] = {"position": [round(v, 6) for v in pos], "yaw": round(yaw, 5),
@@ -234,9 +234,9 @@ class RobotAPI:
 
     def get_joint_state(self, name: Any) -> dict[str, Any]:
         """A drawer's travel (m) or a lid's angle (rad), its limits and how far open it is (0 closed .. 1)."""
-        fixtures = self.world.fixtures
-        assert fixtures is not None
         key = self._fixture(name)
+        fixtures = self.world.fixtures
+        assert fixtures is not None  # _fixture found the name
         return {"position": round(fixtures.joint(key), 6), "limits": list(fixtures.items[key].spec.limits),
                 "open_fraction": round(fixtures.open_fraction(key), 4)}
 
