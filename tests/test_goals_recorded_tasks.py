@@ -1,8 +1,9 @@
 """The solver on the tasks people wrote (the three held-out suites) and on the ladder (every rung, every scene,
 three layouts each), none of which it has a rule for: each is solved, with its checks passing and no bodies
 intersecting or floating on the predicted state, except a lift higher than anything can carry the object,
-which is left to the skill (it must hold the object up). Read-only: nothing here feeds back into the solver;
-a failure found here is reproduced by the generator first (tests/test_goals_solver.py)."""
+which is left to the skill (it must hold the object up), and a task with a joint, an inside or a yaw (the
+workshop suite), whose checks of those kinds alone the solver leaves to the skill. Read-only: nothing here feeds
+back into the solver; a failure found here is reproduced by the generator first (tests/test_goals_solver.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import pytest
 from goals_support import SCENES, ladder_goals, suite_goal, suite_tasks
 
 from rvlab.goals.plausible import collisions, unsupported
-from rvlab.goals.predicates import evaluate
+from rvlab.goals.predicates import REGISTRY, evaluate
+from rvlab.goals.predicates_articulated import VOCABULARY as ARTICULATED
 from rvlab.goals.solver import solve
 
 SUITES = suite_tasks()
@@ -20,7 +22,13 @@ LAYOUTS = [(scene, seed) for scene in SCENES for seed in (None, 1, 2)]
 def _judge(checks, obs) -> None:
     solution = solve(checks, obs)
     if solution.status == "left_to_skill":
-        assert {c["check"] for c in checks if c["check"] != "unchanged"} == {"lifted"}, solution.to_dict()
+        kinds = {c["check"] for c in checks if c["check"] != "unchanged"}
+        articulated = {k for k in kinds if REGISTRY[k].vocabulary == ARTICULATED}
+        if articulated:  # a joint, an inside or a yaw (the workshop suite): no pick-and-place does it, and
+            left = {checks[i]["check"] for i in solution.to_dict()["left"]}  # the solver leaves only those
+            assert left and left <= articulated, solution.to_dict()
+            return
+        assert kinds == {"lifted"}, solution.to_dict()
         return
     assert solution.status == "solved", solution.to_dict()
     failed = [r.detail for r in (evaluate(c, obs, solution.predicted) for c in checks) if not r.passed]
