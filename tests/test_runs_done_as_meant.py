@@ -22,11 +22,12 @@ from fake_ollama import FakeOllama
 from rvlab.cli import main
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.runs.fold import AttemptRecord, TaskRecord
-from rvlab.runs.meant import judge_task, meant_counts
+from rvlab.runs.meant import Judge, judge_task, meant_counts, suite_judges
 from rvlab.tasks.taskfile import load_task_file
 
 FIXTURE = Path(__file__).parent / "fixtures" / "words_fixture.toml"
 JUDGES = load_task_file(FIXTURE).judges
+MEANT = suite_judges(FIXTURE)  # the same, with the layout each was written for
 SECRETS = ("0.0437", "0.0291")  # the judges' tolerances: in no check, prompt or example of rvlab
 
 
@@ -49,6 +50,8 @@ def scripted_eval(tmp_path_factory) -> tuple[Path, dict, Path]:
 
 def test_eval_shows_done_as_meant_beside_verified(scripted_eval):
     out_dir, data, _ = scripted_eval
+    plan = json.loads((out_dir / "eval.json").read_text())
+    assert plan["fixed_layout"] is True and "--seed" not in plan["commands"][0]  # judged: the layouts it names
     [only] = data["sets"]
     rows = {r["name"]: r for r in only["per_task"]}
     assert {n: (r["verified"], r["judged"], r["done_as_meant"], r["verified_not_meant"]) for n, r in rows.items()} == {
@@ -57,8 +60,8 @@ def test_eval_shows_done_as_meant_beside_verified(scripted_eval):
         "tidy_up_words_only": (0, 1, 0, 0),
     }
     agg = only["aggregate"]
-    assert agg["done_as_meant"] == {"judged": 3, "done_as_meant": 1, "verified": 2, "verified_not_meant": 1,
-                                    "rate": round(1 / 3, 4)}
+    assert agg["done_as_meant"] == {"judged": 3, "cannot_say": 0, "done_as_meant": 1, "verified": 2,
+                                    "verified_not_meant": 1, "rate": round(1 / 3, 4)}
     assert only["per_task_verified"] == {"verified": 2, "total": 3, "judged": 3, "done_as_meant": 1,
                                          "verified_not_meant": 1}
     assert agg["verified_by"] == {"checks": 2, "critic": 0}
@@ -119,7 +122,7 @@ def _record(*results: dict) -> TaskRecord:
 def test_the_judge_reads_the_first_start_and_the_last_final_world():
     start = seeded_observation("tabletop", None)
     boxed = moved_to(start, {"cube_red": [0.50, 0.27, 0.025]})
-    judge = JUDGES["red_into_box"]
+    judge = MEANT["red_into_box"]
     assert judge_task(judge, _record({"pre": start, "post": boxed})).done is True
     # a first attempt that knocked cube_blue, a second (from a reset world) that did it right
     knocked = moved_to(start, {"cube_blue": [0.40, 0.10, 0.025]})
@@ -132,13 +135,26 @@ def test_the_judge_reads_the_first_start_and_the_last_final_world():
 
 
 def test_nothing_ran_is_not_done_and_a_judge_that_fits_no_scene_cannot_say():
-    assert judge_task(JUDGES["red_into_box"], _record()).to_dict() == {
+    assert judge_task(MEANT["red_into_box"], _record()).to_dict() == {
         "done_as_meant": False, "judge_failed": [], "judge_problem": "nothing ran"}
     start = seeded_observation("six_cubes", None)
-    unknown = judge_task([{"check": "in_box", "obj": "cube_grey"}], _record({"pre": start, "post": start}))
+    unknown = judge_task(Judge([{"check": "in_box", "obj": "cube_grey"}], "six_cubes"),
+                         _record({"pre": start, "post": start}))
     assert unknown.done is None and "cube_grey" in unknown.problem
-    tasks = [{"name": "a", "success": True, "done_as_meant": None}, {"name": "b", "success": True}]
-    assert meant_counts(tasks) == {"judged": 1, "done_as_meant": 0, "verified": 1, "verified_not_meant": 0}
+    tasks = [{"name": "a", "success": True, "done_as_meant": None}, {"name": "b", "success": True},
+             {"name": "c", "success": True, "done_as_meant": False}]
+    assert meant_counts(tasks) == {"judged": 1, "cannot_say": 1, "done_as_meant": 0, "verified": 1,
+                                   "verified_not_meant": 1}
+
+
+def test_a_task_that_started_on_another_layout_is_not_judged_on_it():
+    """A judge names spots and objects on the layout its file names: on a seeded layout it cannot say."""
+    seeded = seeded_observation("tabletop", 3)
+    boxed = moved_to(seeded, {"cube_red": list(seeded["box"]["position"][:2]) + [0.025]})
+    other = judge_task(MEANT["red_into_box"], _record({"pre": seeded, "post": boxed}))
+    assert other.done is None and "another layout" in other.problem and "fixed layout" in other.problem
+    written_for = Judge(MEANT["red_into_box"].checks, "tabletop", 3)
+    assert judge_task(written_for, _record({"pre": seeded, "post": boxed})).done is True
 
 
 # ------------------------------------------------------------------------------------- bad judges

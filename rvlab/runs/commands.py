@@ -128,7 +128,7 @@ def _starting_library(value: str | None) -> Path | None:
 
 def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = None,
              err: TextIO | None = None) -> int:
-    from rvlab.runs.evaluate import EvalPlan, run_eval
+    from rvlab.runs.evaluate import EvalPlan, judged_suite, run_eval
     from rvlab.runs.metrics import RunSet
     from rvlab.runs.report import write_report
     from rvlab.runs.rundir import EVAL_FILE, read_eval_info
@@ -169,7 +169,8 @@ def cmd_eval(args: argparse.Namespace, settings: Settings, out: TextIO | None = 
                     ray_retries=settings.eval.ray_retries,
                     base_seed=settings.sim.seed if settings.sim.seed is not None else 0,
                     child_args=_forwarded(args, settings.loop.store), record=getattr(args, "record", None),
-                    suite_name=suite_name, task_file=task_file, library=library, store=settings.loop.store)
+                    suite_name=suite_name, task_file=task_file, library=library, store=settings.loop.store,
+                    fixed_layout=judged_suite(task_file))
     pace = f"{plan.jobs} at a time" if engine == "local" else "one Ray task each"
     print(f"eval: {plan.runs} run(s), {pace}, into {out_dir}"
           + (f"; suite {suite_name} ({task_file})" if task_file else "")

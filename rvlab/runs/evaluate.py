@@ -5,8 +5,10 @@ copy of DIR's skill files in `<eval>/run-<i>/library`), has its own scene seed (
 own run directory, so no run can learn from another and DIR is never written. With `--no-store` no run
 stores what it verifies either, so every task of a run meets the starting library as it is (eval.json
 records `store: false`; older ones, without the field, stored). With `--suite` every run
-runs the suite's tasks (`--task-file`) instead of the curriculum, so runs and evaluations compare task by
-task: a held-out suite against the seed skills and against a learned library is the point. Separate
+runs the suite's tasks (`--task-file`) instead of the curriculum (a suite whose tasks carry hidden judges
+gives its runs no seed: a judge is written for the layout its task file names, the task's seed or else the
+scene's fixed layout, so every run starts each task there; rvlab.runs.meant), so runs and evaluations compare
+task by task: a held-out suite against the seed skills and against a learned library is the point. Separate
 processes because the simulator, the sandbox worker and the embedded index are per process, and a crash
 in one run must not take the others down. Each child is `python -m rvlab --auto --json --home ...`: the
 same path a person would run, nothing special for evaluation. The engine decides only where those children
@@ -99,6 +101,8 @@ class EvalPlan:
     ray_retries: int = 2  # a run whose Ray worker dies is started again this many times
     store: bool = True  # False (--no-store): each run verifies skills but stores none, so its library stays
     # the starting one and every task meets that library as it is (a true seed-skills-only ablation)
+    fixed_layout: bool = False  # no seed of the runs' own: tasks start on the layouts their file names (judged
+    # suites, `judged_suite`)
 
     @property
     def library_choice(self) -> str:
@@ -108,13 +112,14 @@ class EvalPlan:
     def home(self, index: int) -> Path:
         return self.out_dir / f"run-{index}"
 
-    def seed(self, index: int) -> int:
-        return self.base_seed + index - 1
+    def seed(self, index: int) -> int | None:
+        return None if self.fixed_layout else self.base_seed + index - 1
 
     def command(self, index: int) -> list[str]:
         home = self.home(index)
+        seed = self.seed(index)
         cmd = [sys.executable, "-m", "rvlab", "--auto", "--json", "--home", str(home), "--library",
-               str(home / "library"), "--seed", str(self.seed(index)), *self.child_args]
+               str(home / "library"), *(["--seed", str(seed)] if seed is not None else []), *self.child_args]
         if self.task_file:
             cmd += ["--task-file", str(self.task_file)]
         if self.record:
@@ -123,10 +128,17 @@ class EvalPlan:
         return cmd
 
 
+def judged_suite(task_file: Path | None) -> bool:
+    """Whether a suite's tasks carry hidden judges (then its runs keep the layouts its file names)."""
+    from rvlab.runs.meant import suite_judges
+
+    return bool(task_file and suite_judges(task_file))
+
+
 @dataclass
 class RunOutcome:
     index: int
-    seed: int
+    seed: int | None
     home: str
     exit_code: int | None = None
     duration_s: float = 0.0
@@ -179,7 +191,8 @@ def execute_run(plan: EvalPlan, index: int, say: Callable[[str], None],
             say(f"eval: run {index}/{plan.runs} not started: cannot copy the library {plan.library}: {exc}")
             return outcome
         say(f"eval: run {index}/{plan.runs}: library starts as a copy of {plan.library} ({copied} skill files)")
-    say(f"eval: run {index}/{plan.runs} started (seed {outcome.seed}, home {home})")
+    layout = f"seed {outcome.seed}" if outcome.seed is not None else "the layouts the suite names"
+    say(f"eval: run {index}/{plan.runs} started ({layout}, home {home})")
     started = time.perf_counter()
     env = dict(env if env is not None else os.environ)
     # With --qdrant-url each run keeps a collection of its own library's: a shared collection named in the
@@ -253,7 +266,7 @@ def write_plan(plan: EvalPlan, outcomes: list[RunOutcome]) -> None:
     suite = {"name": plan.suite_name or plan.task_file.stem, "path": str(plan.task_file)} if plan.task_file else None
     data = {"runs": plan.runs, "jobs": plan.jobs, "engine": plan.engine, "base_seed": plan.base_seed,
             "child_args": plan.child_args,
-            "suite": suite, "library": plan.library_choice, "store": plan.store,
+            "suite": suite, "library": plan.library_choice, "store": plan.store, "fixed_layout": plan.fixed_layout,
             "commands": [plan.command(i) for i in range(1, plan.runs + 1)],
             "outcomes": [{k: v for k, v in asdict(o).items() if k != "summary"} for o in outcomes]}
     (plan.out_dir / EVAL_FILE).write_text(json.dumps(data, indent=2), encoding="utf-8")

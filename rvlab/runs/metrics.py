@@ -174,7 +174,8 @@ def run_metrics(run: RunDir | Path | str) -> RunMetrics:
     if fold.pending is not None:
         task = fold.pending.approved or fold.pending.proposal or {}
         interrupted = f"task {fold.pending.task_id + 1} {task.get('name') or '(no proposal yet)'} was interrupted"
-    tasks = judged_tasks([_with_failure(t, fold) for t in fold.tasks], fold.records, suite_judges(run.task_file))
+    tasks = judged_tasks([_with_failure(t, fold) for t in fold.tasks], fold.records, suite_judges(run.task_file),
+                         run.scene)
     return RunMetrics(run_id=run.run_id, path=str(run.path), backend=run.backend, model=run.model, scene=run.scene,
                       seed=run.seed, tasks=tasks, verdicts=len(verdicts),
                       comparable=len(comparable), agreements=sum(1 for v in comparable if v.get("agreement") is True),

@@ -112,11 +112,13 @@ def _verified_by(agg: dict[str, Any]) -> str:
 def _meant_rows(aggs: list[dict[str, Any]]) -> list[list[str]]:
     """Done as meant beside verified, for sets whose tasks had a hidden judge (none: no rows)."""
     meant = [a.get("done_as_meant") or {} for a in aggs]
-    if not any(m.get("judged") for m in meant):
+    if not any(m.get("judged") or m.get("cannot_say") for m in meant):
         return []
     return [["done as meant (hidden judge)"] + [f"{pct(m.get('rate'))} ({m.get('done_as_meant', 0)}/"
                                                 f"{m.get('judged', 0)})" for m in meant],
-            ["verified but not done as meant"] + [str(m.get("verified_not_meant", 0)) for m in meant]]
+            ["verified but not done as meant"] + [str(m.get("verified_not_meant", 0)) for m in meant]] + \
+        ([["judge cannot say (another layout, or a judge that fits no scene)"]
+          + [str(m.get("cannot_say", 0)) for m in meant]] if any(m.get("cannot_say") for m in meant) else [])
 
 
 def aggregate_table(sets: list[RunSet]) -> str:
