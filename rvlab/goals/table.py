@@ -17,7 +17,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
 
 from rvlab.goals.geometry import half_extents_xy
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
@@ -62,7 +65,37 @@ def _clear(x: float, y: float, half: float, rects: Sequence[_Rect],
                for r in rects)
 
 
-def _anchors(pref: tuple[float, float], margin: float) -> list[tuple[float, float]]:
+@lru_cache(maxsize=64)
+def _anchor_arrays(pref: tuple[float, float], margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """`_anchors` as two arrays, in the same order (for a vectorised first pass)."""
+    grid = _anchors(pref, margin)
+    return np.array([p[0] for p in grid]), np.array([p[1] for p in grid])
+
+
+def _loose_fit(ax: np.ndarray, ay: np.ndarray, pts: Sequence[tuple[float, float]], half: float,
+               rects: Sequence[_Rect], margin: float) -> np.ndarray:
+    """Anchors whose formation points may fit (`pts`: offsets from the anchor), by a test 0.1 mm looser
+    than the exact one, so no anchor the exact test takes is dropped; only these are then tested exactly."""
+    ok = np.ones(len(ax), dtype=bool)
+    slack = 1e-4  # the exact test rounds the points to 0.1 mm first
+    for du, dv in pts:
+        x, y = ax + du, ay + dv
+        ok &= (x >= WORKSPACE_X[0] + margin - slack) & (x <= WORKSPACE_X[1] - margin + slack) & \
+            (y >= WORKSPACE_Y[0] + margin - slack) & (y <= WORKSPACE_Y[1] - margin + slack)
+        for r in rects:
+            ok &= (np.abs(x - r.x) >= r.hx + half + FINGER_CLEARANCE[0] - slack) | \
+                (np.abs(y - r.y) >= r.hy + half + FINGER_CLEARANCE[1] - slack)
+    return ok
+
+
+@lru_cache(maxsize=32)  # about 0.4 MB each
+def _anchors(pref: tuple[float, float], margin: float) -> tuple[tuple[float, float], ...]:
+    """The 1 cm grid inside the workspace less `margin`, nearest `pref` first (ties by x, then y); computed once
+    per preferred point (read only)."""
+    return tuple(_sorted_anchors(pref, margin))
+
+
+def _sorted_anchors(pref: tuple[float, float], margin: float) -> list[tuple[float, float]]:
     xs = [round(WORKSPACE_X[0] + margin + 0.01 * i, 3)
           for i in range(int(round((WORKSPACE_X[1] - WORKSPACE_X[0] - 2 * margin) / 0.01)) + 1)]
     ys = [round(WORKSPACE_Y[0] + margin + 0.01 * i, 3)
@@ -90,11 +123,15 @@ def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]] | Callable[[str
     """
     rects = _obstacles(obs, exclude)
     best: tuple[float, list[list[float]], str] | None = None
+    anchors = _anchors((pref[0], pref[1]), margin)
+    gx, gy = _anchor_arrays((pref[0], pref[1]), margin)
     for axis in axes:
         offs = list(offsets(axis) if callable(offsets) else offsets)
         cu = sum(o[0] for o in offs) / len(offs)
         cv = sum(o[1] for o in offs) / len(offs)
-        for ax, ay in _anchors((pref[0], pref[1]), margin):
+        rel = [(du - cu, dv - cv) if axis == "x" else (dv - cv, du - cu) for du, dv in offs]
+        maybe = np.flatnonzero(_loose_fit(gx, gy, rel, half, rects, margin))
+        for ax, ay in (anchors[i] for i in maybe):  # in anchor order; each tested exactly as before
             if axis == "x":
                 pts = [[round(ax + du - cu, 4) + 0.0, round(ay + dv - cv, 4) + 0.0] for du, dv in offs]
             else:
