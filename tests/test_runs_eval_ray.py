@@ -23,7 +23,13 @@ RUNS, TASKS = 2, 2
 
 @pytest.fixture(scope="module")
 def ray_instance():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    """A local Ray instance whose workers run at the tests' own priority. Ray starts its workers at nice 15
+    (RAY_worker_niceness), so the runs' children, started by a worker, got almost no CPU while the other test
+    process of `-n 2` was busy: the test took 36 s on an idle machine, 213 s at load 12, and passed or hit
+    the 240 s timeout by what the other process happened to run."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("RAY_worker_niceness", "0")  # read by the raylet ray.init starts
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
 
@@ -79,6 +85,7 @@ def _kill_first_worker_of_run_1(out: Path, killed: list[int], stop: threading.Ev
 
 
 @pytest.mark.long  # a local Ray instance, two evaluations and a killed worker
+@pytest.mark.timeout(600)  # six rvlab children and a Ray instance: minutes on a loaded machine, as the replays
 def test_ray_engine_matches_the_local_engine_and_retries_a_killed_worker(tmp_path, capsys, ray_instance,
                                                                           clean_env):
     code, local, _ = _eval(tmp_path, capsys, "local", "--jobs", "2")
