@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import prompts
+from rvlab.agents.ladder_fixtures import FIXTURE_RUNGS, too_wide
 from rvlab.agents.proposal import proposal_data
 from rvlab.goals.table import BOX_WALL, find_layout, has_something_on_top, object_height
 
@@ -42,12 +43,13 @@ COLOUR_ORDER = ["red", "orange", "yellow", "green", "cyan", "blue", "purple", "m
 
 
 def _cubes(obs: Obs) -> list[str]:
-    """Cubes free to move: box-shaped, resting on the table, nothing on top, not in the box."""
+    """Cubes free to move: box-shaped, narrow enough to grasp, resting on the table, nothing on top, not in the
+    box."""
     objects = obs.get("objects") or {}
     box = obs.get("box")
     out = []
     for name, o in objects.items():
-        if o.get("shape", "box") != "box":
+        if o.get("shape", "box") != "box" or too_wide(o):
             continue
         x, y, z = o["position"]
         h = o["size"][2]
@@ -350,6 +352,22 @@ def staircase_of_cubes(obs: Obs, cubes: list[str]) -> Template | None:
             checks + _others_unchanged(obs, moved))
 
 
+# ----------------------------------------------------------------------------- the part for scenes with fixtures
+
+FIXTURE_PART: tuple[str, ...] = tuple(
+    ladder_task(difficulty, skills)(builder).name for difficulty, skills, builder in FIXTURE_RUNGS)
+"""The rungs of the ladder's second part (rvlab.agents.ladder_fixtures), registered after the first part's: on
+a scene whose observation has fixtures they are the ladder (the first part's targets are found without the
+fixtures' footprints), on any other scene they are never offered, so its ladder is the first part as before."""
+
+
+def _part(obs: Obs) -> list[LadderTask]:
+    """The rungs this scene's ladder offers, in order."""
+    if obs.get("articulated"):
+        return [t for t in TASKS if t.name in FIXTURE_PART]
+    return [t for t in TASKS if t.name not in FIXTURE_PART]
+
+
 # ------------------------------------------------------------------------------------------ curriculum
 
 LADDER: list[tuple[str, Callable[[Obs, list[str], str], Proposal | None]]] = [(t.name, t.build) for t in TASKS]
@@ -362,13 +380,15 @@ past the ladder the curriculum builds on what the library holds instead of repea
 
 def next_rung(obs: Obs, completed: set[str] | Sequence[str] = (), failed: Sequence[str] = (),
               rejected: set[str] | Sequence[str] = ()) -> dict[str, Any] | None:
-    """The easiest ladder task not completed (failed ones after untried ones, each failed one offered again
-    until it failed `RETRIES_PER_RUNG` times) that this scene can host; None when the ladder is done."""
+    """The easiest ladder task of this scene's part (`_part`) not completed (failed ones after untried ones, each
+    failed one offered again until it failed `RETRIES_PER_RUNG` times) that this scene can host; None when the
+    ladder is done."""
     completed, rejected = set(completed), set(rejected)
     failures = Counter(failed)
     cubes = _cubes(obs)
+    part = _part(obs)
     for allow_failed in (False, True):
-        for task in TASKS:
+        for task in part:
             key = task.name
             tried = failures[key]
             if key in completed or key in rejected or (tried > 0) != allow_failed or tried >= RETRIES_PER_RUNG:

@@ -1,0 +1,306 @@
+"""The ladder's second part, for a scene with fixtures: drawers, lidded boxes, blocks to push, cubes to turn.
+
+Why a part of its own: none of these tasks is a pick-and-place, so the skills the ladder's first part teaches
+cannot do them and the solver leaves them to the skill (rvlab.goals.predicates_articulated). A small model
+needs a path: the primitives first (open a drawer, close it, open a lid, close it, push a block, turn a cube),
+then composites that call them (a cube shut in the drawer, a cube shut in the lidded box, a cube set against a
+pushed block). `rvlab.agents.ladder` registers the builders below, in this order, after its own rungs, and
+offers only these on a scene whose observation has fixtures.
+
+Every builder reads the observation only: the fixtures' names, kinds and joint limits from its `articulated`
+table, the objects' sizes and positions; no coordinate is fixed. A builder returns None when the scene cannot
+host the task now, including when its checks would already hold (a close rung on a closed drawer: with the
+default `loop.scene_reset = per_attempt` the close primitives are learned inside the composites).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
+
+from rvlab.agents import prompts
+from rvlab.goals.geometry import half_extents_xy
+from rvlab.goals.predicates_articulated import CLOSED_FRACTION
+from rvlab.sim.panda import MAX_WIDTH
+from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
+
+Obs = Mapping[str, Any]
+Template = tuple[str, str, list[dict[str, Any]]]
+
+OPEN_FRACTION = 0.8
+"""How far a drawer counts as opened by the open rung: most of its travel, room for a cube behind the front."""
+UPRIGHT_MARGIN = 0.1  # rad past upright a lid is opened to, so it stays open under its own weight
+PUSH_DISTANCES = (0.1, 0.07, 0.05)
+"""How far the push rungs move a block, the longest that fits first: far enough that a nudge does not do it,
+short enough to stay on a table with fixtures."""
+PUSH_TOL = 0.02  # a pushed block slides; 2 cm is what a careful push reaches (rvlab bench motion)
+TURN = math.pi / 2
+AGAINST_GAP = 0.005  # a cube set against a block: 5 mm between their faces
+FIXTURE_MARGIN = 0.03  # walls, lid and handle around a fixture's inside (m), kept clear of pushed blocks
+FINGER_ROOM = 0.02  # half the closed fingers' footprint, kept free behind a block before a push
+PUSH_DIRECTIONS = ((-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 0.0))
+"""Tried in this order: towards the robot first (the hand pushes from behind the block), then sideways."""
+
+
+def fixtures_of(obs: Obs, kind: str) -> list[str]:
+    """The scene's fixtures of one kind (`drawer`, `lid_box`), in scene order."""
+    return [n for n, f in (obs.get("articulated") or {}).items() if f.get("kind") == kind]
+
+
+def too_wide(o: Mapping[str, Any]) -> bool:
+    """A box the open fingers cannot straddle either way: it can only be pushed."""
+    return o.get("shape", "box") == "box" and min(float(o["size"][0]), float(o["size"][1])) > MAX_WIDTH
+
+
+def pushables(obs: Obs) -> list[str]:
+    return [n for n, o in (obs.get("objects") or {}).items() if too_wide(o)]
+
+
+def _unchanged(obs: Obs, moved: Sequence[str]) -> list[dict[str, Any]]:
+    """Nothing but `moved` moves (every object named when nothing is: `unchanged` needs one list or the other)."""
+    objects = obs.get("objects") or {}
+    if not moved:
+        return [{"check": "unchanged", "objs": list(objects), "tol": 0.01}] if objects else []
+    if any(n not in moved for n in objects):
+        return [{"check": "unchanged", "except": list(moved), "tol": 0.01}]
+    return []
+
+
+def open_fraction_for(fixture: Mapping[str, Any]) -> float:
+    """The open rung's fraction: a drawer most of its travel; a lid that turns past upright, just past it (a lid
+    short of upright falls shut again), else most of its travel."""
+    lo, hi = (float(v) for v in fixture["limits"])
+    if fixture.get("kind") == "lid_box" and hi - lo > math.pi / 2 + UPRIGHT_MARGIN:
+        return round(min(1.0, (math.pi / 2 + UPRIGHT_MARGIN - lo) / (hi - lo)), 2)
+    return OPEN_FRACTION
+
+
+def _is_open(obs: Obs, name: str) -> bool:
+    return float(obs["articulated"][name]["open_fraction"]) > CLOSED_FRACTION
+
+
+# -------------------------------------------------------------------------------------- free table for a push
+
+@dataclass(frozen=True)
+class _Rect:
+    x: float
+    y: float
+    hx: float
+    hy: float
+
+    def overlaps(self, other: "_Rect") -> bool:
+        return abs(self.x - other.x) < self.hx + other.hx and abs(self.y - other.y) < self.hy + other.hy
+
+
+def _fixture_rect(f: Mapping[str, Any]) -> _Rect:
+    """A fixture's footprint, axis-aligned: its inside with walls around, grown to its handle and, for a drawer,
+    by its whole travel towards the handle (the drawer may be pulled out)."""
+    inner = f["interior"]
+    c, s = abs(math.cos(float(inner["yaw"]))), abs(math.sin(float(inner["yaw"])))
+    sx, sy = float(inner["size"][0]), float(inner["size"][1])
+    hx, hy = (c * sx + s * sy) / 2 + FIXTURE_MARGIN, (s * sx + c * sy) / 2 + FIXTURE_MARGIN
+    cx, cy = float(inner["center"][0]), float(inner["center"][1])
+    xs, ys = [cx - hx, cx + hx], [cy - hy, cy + hy]
+    handle = [float(v) for v in f["handle"][:2]]
+    if f.get("kind") == "drawer":
+        d = math.hypot(handle[0] - cx, handle[1] - cy) or 1.0
+        travel = float(f["limits"][1]) - float(f["joint_position"])
+        handle = [handle[0] + (handle[0] - cx) / d * travel, handle[1] + (handle[1] - cy) / d * travel]
+    xs += [handle[0] - FIXTURE_MARGIN, handle[0] + FIXTURE_MARGIN]
+    ys += [handle[1] - FIXTURE_MARGIN, handle[1] + FIXTURE_MARGIN]
+    return _Rect((min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2, (max(xs) - min(xs)) / 2, (max(ys) - min(ys)) / 2)
+
+
+def _obstacles(obs: Obs, skip: Sequence[str]) -> list[_Rect]:
+    rects = [_Rect(o["position"][0], o["position"][1], *half_extents_xy(o))
+             for n, o in (obs.get("objects") or {}).items() if n not in skip]
+    return rects + [_fixture_rect(f) for f in (obs.get("articulated") or {}).values()]
+
+
+def push_target(obs: Obs, name: str, room: float = 0.0) -> tuple[list[float], tuple[float, float]] | None:
+    """Where a push takes the object, and the direction: the longest of PUSH_DISTANCES and the first of
+    PUSH_DIRECTIONS whose
+    swept path (and the hand's room behind the object, and `room` beyond it) stays in the workspace and clear of
+    every other object and fixture."""
+    o = obs["objects"][name]
+    x, y = float(o["position"][0]), float(o["position"][1])
+    hx, hy = half_extents_xy(o)
+    rects = _obstacles(obs, [name])
+    for dist, (dx, dy) in ((d, v) for d in PUSH_DISTANCES for v in PUSH_DIRECTIONS):
+        tx, ty = x + dx * dist, y + dy * dist
+        ex, ey = tx + dx * room, ty + dy * room
+        swept = _Rect((x + ex) / 2, (y + ey) / 2, abs(ex - x) / 2 + hx + 0.01, abs(ey - y) / 2 + hy + 0.01)
+        reach = FINGER_ROOM + (hx if dx else hy)  # the closed fingers' room behind the block at the start
+        fingers = _Rect(x - dx * reach, y - dy * reach, FINGER_ROOM, FINGER_ROOM)
+        inside = WORKSPACE_X[0] <= tx - hx and tx + hx <= WORKSPACE_X[1] and \
+            WORKSPACE_Y[0] <= ty - hy and ty + hy <= WORKSPACE_Y[1]
+        if inside and not any(swept.overlaps(r) or fingers.overlaps(r) for r in rects):
+            return [round(tx, 4), round(ty, 4)], (dx, dy)
+    return None
+
+
+SIDE_OF = {(-1.0, 0.0): "towards_robot", (1.0, 0.0): "away_from_robot", (0.0, 1.0): "left", (0.0, -1.0): "right"}
+
+
+# ------------------------------------------------------------------------------------------------ the rungs
+# Each builder takes (obs, cubes): `cubes` are the scene's free graspable cubes (rvlab.agents.ladder._cubes).
+
+def open_drawer(obs: Obs, cubes: list[str]) -> Template | None:
+    """Open a drawer by pulling its handle.
+
+    Fixture: the first drawer, while closed. Success: is_open(drawer, OPEN_FRACTION); no object moves.
+    """
+    drawers = [d for d in fixtures_of(obs, "drawer") if not _is_open(obs, d)]
+    if not drawers:
+        return None
+    d = drawers[0]
+    frac = open_fraction_for(obs["articulated"][d])
+    return (f"Open {d} by pulling its handle, at least {frac:.0%} of its travel.",
+            f"{d} is open at least {frac:.0%} of its travel; no object moves.",
+            [{"check": "is_open", "obj": d, "fraction": frac}] + _unchanged(obs, []))
+
+
+def close_drawer(obs: Obs, cubes: list[str]) -> Template | None:
+    """Push an open drawer closed.
+
+    Fixture: the first drawer that is open. Success: is_closed(drawer); no object moves.
+    """
+    drawers = [d for d in fixtures_of(obs, "drawer") if _is_open(obs, d)]
+    if not drawers:
+        return None
+    d = drawers[0]
+    return (f"Push {d} closed.", f"{d} is closed; no object moves.",
+            [{"check": "is_closed", "obj": d}] + _unchanged(obs, []))
+
+
+def open_lid(obs: Obs, cubes: list[str]) -> Template | None:
+    """Open a lidded box by lifting its lid by the handle.
+
+    Fixture: the first lidded box, while closed. Success: is_open(box, the fraction past upright); no object
+    moves.
+    """
+    boxes = [b for b in fixtures_of(obs, "lid_box") if not _is_open(obs, b)]
+    if not boxes:
+        return None
+    b = boxes[0]
+    frac = open_fraction_for(obs["articulated"][b])
+    return (f"Open the lid of {b} by its handle, at least {frac:.0%} of its travel so it stays open.",
+            f"The lid of {b} is open at least {frac:.0%} of its travel; no object moves.",
+            [{"check": "is_open", "obj": b, "fraction": frac}] + _unchanged(obs, []))
+
+
+def close_lid(obs: Obs, cubes: list[str]) -> Template | None:
+    """Close an open lid.
+
+    Fixture: the first lidded box that is open. Success: is_closed(box); no object moves.
+    """
+    boxes = [b for b in fixtures_of(obs, "lid_box") if _is_open(obs, b)]
+    if not boxes:
+        return None
+    b = boxes[0]
+    return (f"Close the lid of {b}.", f"The lid of {b} is closed; no object moves.",
+            [{"check": "is_closed", "obj": b}] + _unchanged(obs, []))
+
+
+def push_block(obs: Obs, cubes: list[str]) -> Template | None:
+    """Push an object too wide to grasp along the table.
+
+    Object: the first one too wide for the open fingers. Target: up to 10 cm along the first clear direction
+    (`push_target`). Success: near_xy(block, target, PUSH_TOL); nothing else moves.
+    """
+    for block in pushables(obs):
+        found = push_target(obs, block)
+        if found is not None:
+            xy, _ = found
+            return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)} (it is too wide to grasp).",
+                    f"{block} rests within {PUSH_TOL * 100:g} cm of {prompts.fmt_vec(xy, 3)}; nothing else moves.",
+                    [{"check": "near_xy", "obj": block, "xy": xy, "tol": PUSH_TOL}] + _unchanged(obs, [block]))
+    return None
+
+
+def turn_cube(obs: Obs, cubes: list[str]) -> Template | None:
+    """Turn a cube a quarter turn where it stands.
+
+    Cubes: the first free cube. Success: turned_by(cube, +90 degrees), near_xy(cube, where it stands, 1 cm),
+    on_table; nothing else moves.
+    """
+    if not cubes:
+        return None
+    c = cubes[0]
+    xy = [round(float(v), 4) for v in obs["objects"][c]["position"][:2]]
+    return (f"Turn {c} a quarter turn counter-clockwise where it stands, at {prompts.fmt_vec(xy, 3)}.",
+            f"{c} is turned by 90 degrees and rests on the table within 1 cm of where it stood; nothing else moves.",
+            [{"check": "turned_by", "obj": c, "angle": round(TURN, 4), "tol": 0.1},
+             {"check": "near_xy", "obj": c, "xy": xy, "tol": 0.01}, {"check": "on_table", "obj": c, "tol": 0.01}]
+            + _unchanged(obs, [c]))
+
+
+def _cube_shut_in(obs: Obs, cubes: list[str], kind: str) -> Template | None:
+    fixtures = fixtures_of(obs, kind)
+    if not cubes or not fixtures:
+        return None
+    c, f = cubes[0], fixtures[0]
+    inner = obs["articulated"][f]["interior"]["size"]
+    hx, hy = half_extents_xy(obs["objects"][c])
+    if 2 * hx > float(inner[0]) or 2 * hy > float(inner[1]):
+        return None
+    what = f if kind == "drawer" else f"the lid of {f}"
+    return (f"Open {what}, put {c} inside {f}, then close {what}.",
+            f"{c} rests inside {f} and {what} is closed; nothing else moves.",
+            [{"check": "in_container", "obj": c, "container": f, "state": "closed", "tol": 0.01}]
+            + _unchanged(obs, [c]))
+
+
+def cube_shut_in_drawer(obs: Obs, cubes: list[str]) -> Template | None:
+    """Put a cube into a drawer and close it.
+
+    Cubes: the first free cube that fits; fixture: the first drawer. Success: in_container(cube, drawer,
+    closed); nothing else moves.
+    """
+    return _cube_shut_in(obs, cubes, "drawer")
+
+
+def cube_shut_in_lid_box(obs: Obs, cubes: list[str]) -> Template | None:
+    """Open a lidded box, put a cube in, close the lid.
+
+    Cubes: the first free cube that fits; fixture: the first lidded box. Success: in_container(cube, box,
+    closed); nothing else moves.
+    """
+    return _cube_shut_in(obs, cubes, "lid_box")
+
+
+def cube_against_pushed_block(obs: Obs, cubes: list[str]) -> Template | None:
+    """Push a block, then set a cube against its front face.
+
+    Object: the first one too wide to grasp, pushed as in `push_block` with room left for a cube ahead of it;
+    cubes: the first free cube. Success: near_xy(block, target, PUSH_TOL), beside(cube, block, the side the
+    push faced, AGAINST_GAP) and on_table(cube); nothing else moves.
+    """
+    if not cubes:
+        return None
+    c = cubes[0]
+    room = 2 * max(half_extents_xy(obs["objects"][c])) + AGAINST_GAP + 0.04
+    for block in pushables(obs):
+        found = push_target(obs, block, room=room)
+        if found is None:
+            continue
+        xy, direction = found
+        side = SIDE_OF[direction]
+        return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)}, then set {c} on the table against its "
+                f"{side.replace('_', ' ')} face, {AGAINST_GAP * 1000:g} mm from it.",
+                f"{block} rests within {PUSH_TOL * 100:g} cm of {prompts.fmt_vec(xy, 3)}; {c} rests on the table "
+                f"against it on the {side.replace('_', ' ')} side; nothing else moves.",
+                [{"check": "near_xy", "obj": block, "xy": xy, "tol": PUSH_TOL},
+                 {"check": "beside", "obj": c, "ref": block, "side": side, "gap": AGAINST_GAP, "tol": 0.01},
+                 {"check": "on_table", "obj": c, "tol": 0.01}] + _unchanged(obs, [block, c]))
+    return None
+
+
+PLACE = ("pick_and_place_cube",)
+FIXTURE_RUNGS: list[tuple[int, tuple[str, ...], Callable[[Obs, list[str]], Template | None]]] = [
+    (2, (), open_drawer), (2, (), close_drawer), (3, (), open_lid), (3, (), close_lid), (4, (), push_block),
+    (4, (), turn_cube), (6, PLACE, cube_shut_in_drawer), (7, PLACE, cube_shut_in_lid_box),
+    (8, PLACE, cube_against_pushed_block)]
+"""(difficulty, skills it builds on, builder), primitives first, then composites; `rvlab.agents.ladder` registers
+them in this order. No seed skill opens, pushes or turns: the primitives build on none."""
