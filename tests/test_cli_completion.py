@@ -74,7 +74,7 @@ def test_skill_scene_and_suite_values_complete_the_names_rvlab_has(tmp_path) -> 
     assert complete_in_bash(text, ["rvlab", "skills", "show", ""], env) == ["place_row", "stack_cube"]
     assert complete_in_bash(text, ["rvlab", "skills", "deps", "st"], env) == ["stack_cube"]
     assert set(complete_in_bash(text, ["rvlab", "--auto", "--scene", ""], env)) == {
-        "tabletop", "six_cubes", "cubes_and_cylinders"}
+        "tabletop", "six_cubes", "cubes_and_cylinders", "workshop"}
     assert complete_in_bash(text, ["rvlab", "scene", "show", "six"], env) == ["six_cubes"]
     assert {"offladder", "relational", "goals"} <= set(complete_in_bash(text, ["rvlab", "eval", "--suite", ""], env))
     assert complete_in_bash(text, ["rvlab", "eval", "--suite", "/et"], env) == ["/etc"]  # a path still works
