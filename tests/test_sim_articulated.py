@@ -263,3 +263,22 @@ def test_fixture_calls_in_a_scene_without_fixtures_are_one_line_errors():
                 call()
         with pytest.raises(RobotAPIError, match="robot has no method 'move_ee_linear'"):
             api.call("move_ee_linear", [[0.4, 0.0, 0.2]])
+
+
+def test_the_world_view_draws_the_drawer_where_its_joint_is(workshop):
+    import copy
+
+    from rvlab.sim.camera import SceneRenderer
+
+    world, _ = workshop
+    world.reset()
+    closed = world.observation()
+    opened = copy.deepcopy(closed)
+    opened["articulated"]["drawer"]["joint_position"] = 0.1
+    renderer = SceneRenderer(world.scene)
+    try:
+        a, b = renderer.render(closed, 96, 64), renderer.render(opened, 96, 64)
+        assert a.shape == (64, 96, 3) and int((a != b).any(axis=2).sum()) > 20  # the tray drawn out
+        assert (renderer.render(closed, 96, 64) == a).all()
+    finally:
+        renderer.close()

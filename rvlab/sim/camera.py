@@ -11,6 +11,7 @@ import numpy as np
 import pybullet as pb
 import pybullet_data
 
+from rvlab.sim.fixture_build import FixtureSet
 from rvlab.sim.kinematics import ARM_JOINTS, FINGER_JOINTS
 from rvlab.sim.scene import COLORS, SceneSpec, load_scene
 
@@ -47,6 +48,9 @@ class SceneRenderer:
                                             visualFramePositions=[p[1] for p in parts],
                                             rgbaColors=[COLORS[box.color]] * 5, physicsClientId=c)
             pb.createMultiBody(0, -1, vis, [box.position[0], box.position[1], 0.0], physicsClientId=c)
+        # drawers and lids, posed from the observation's joint states (this copy is never stepped)
+        self.fixtures = (FixtureSet(c, self.scene.drawers, self.scene.lid_boxes, COLORS)
+                         if self.scene.fixtures else None)
         self.view = pb.computeViewMatrix(cameraEyePosition=[1.2, 0.0, 0.62], cameraTargetPosition=[0.38, 0.0, 0.22],
                                          cameraUpVector=[0, 0, 1], physicsClientId=c)
 
@@ -61,6 +65,11 @@ class SceneRenderer:
             if name in self.bodies:
                 orn = pb.getQuaternionFromEuler([0, 0, float(obj.get("yaw", 0.0))])
                 pb.resetBasePositionAndOrientation(self.bodies[name], obj["position"], orn, physicsClientId=c)
+        if self.fixtures is not None:
+            for name, joint in (observation.get("articulated") or {}).items():
+                if name in self.fixtures.items:
+                    pb.resetJointState(self.fixtures.items[name].body, 0, float(joint["joint_position"]),
+                                       physicsClientId=c)
 
     def render(self, observation: dict, width: int = 96, height: int = 64) -> np.ndarray:
         """An RGB image (height, width, 3) uint8 of the posed scene, tiny software renderer (no GPU)."""
