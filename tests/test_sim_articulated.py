@@ -282,3 +282,15 @@ def test_the_world_view_draws_the_drawer_where_its_joint_is(workshop):
         assert (renderer.render(closed, 96, 64) == a).all()
     finally:
         renderer.close()
+
+
+def test_a_restored_world_opens_the_drawer_the_same_way_twice(workshop):
+    world, api = workshop
+    world.reset()
+    api.wait(600)  # long enough for everything at rest to fall asleep
+    snap = world.snapshot()
+    first = rm.open_drawer(api, "drawer").open_fraction
+    world.restore(snap)
+    second = rm.open_drawer(api, "drawer").open_fraction
+    world.discard(snap)
+    assert first > 0.8 and second == pytest.approx(first, abs=0.01)

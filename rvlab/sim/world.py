@@ -191,6 +191,9 @@ class World:
     def _set_activation_all(self, state: int) -> None:
         for body in self.bodies.values():
             pb.changeDynamics(body, -1, activationState=state, physicsClientId=self.client)
+        if self.fixtures is not None:  # a drawer restored asleep would keep a stale bounding box too
+            for fixture in self.fixtures.items.values():
+                pb.changeDynamics(fixture.body, -1, activationState=state, physicsClientId=self.client)
 
     def _settle(self) -> None:
         """Let a fresh layout settle, then put what rests to sleep at once rather than after the 2 s timeout
