@@ -30,10 +30,11 @@ from rvlab.goals.check import Check
 from rvlab.goals.args import DEFAULT_TOL, MAX_TOL, Arg, resolve_name
 from rvlab.goals.geometry import AXES, CheckError, half_extents_xy, unchanged_keeps
 from rvlab.goals.predicates import ALIASES, CheckResult
+from rvlab.goals.predicates_articulated import VOCABULARY as ARTICULATED, vocabularies_for
 
 __all__ = ["AXES", "ALIASES", "Arg", "Check", "CHECK_SCHEMA", "CheckError", "CheckResult", "DEFAULT_TOL", "MAX_TOL", "PREDICATES",
            "MAX_CHECKS", "Predicate", "all_passed", "evaluate", "evaluate_all", "format_results", "half_extents_xy",
-           "moved_objects", "moving_objects", "normalize_check", "predicate_schema", "resolve_name", "validate_checks", "vocabulary_text"]
+           "moved_objects", "moving_objects", "normalize_check", "predicate_schema", "prompt_vocabulary", "resolve_name", "validate_checks", "vocabulary_text"]
 
 Obs = Mapping[str, Any]
 
@@ -168,6 +169,13 @@ PROMPT_VOCABULARY = ("basic",)
 """The predicates the model's prompts and schema list (a predicate's `vocabulary`): the relational ones
 (rvlab.goals.predicates_relational) are written by the phrase rules and task files and validated from anyone,
 but kept out of the prompts so that every recorded prompt stays byte-identical until a recording offers them."""
+
+
+def prompt_vocabulary(observation: Obs) -> tuple[str, ...]:
+    """The vocabularies a prompt for this scene lists: `PROMPT_VOCABULARY`, plus the articulated predicates
+    where the scene's observation has fixtures (rvlab.goals.predicates_articulated.vocabularies_for), so a
+    scene without fixtures gets exactly the prompt text it always had."""
+    return PROMPT_VOCABULARY + ((ARTICULATED,) if ARTICULATED in vocabularies_for(observation) else ())
 
 
 def _in_prompt(name: str, vocabulary: tuple[str, ...]) -> bool:

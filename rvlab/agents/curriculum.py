@@ -128,14 +128,16 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
             "request", objects=prompts.format_observation(observation, gripper=False),
             free_spots=", ".join(prompts.fmt_vec(s, 2) for s in spots) or "(none found)",
             workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
-            checks=ck.vocabulary_text(), request=prompts.one_line(request, 500), problems=problem_text)
+            checks=ck.vocabulary_text(ck.prompt_vocabulary(observation)), request=prompts.one_line(request, 500),
+            problems=problem_text)
     return prompts.render(
         "curriculum",
         objects=prompts.format_observation(observation, gripper=False),
         free_spots=", ".join(prompts.fmt_vec(s, 2) for s in spots) or "(none found)",
         workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
         skills=prompts.format_skills(library, with_params=False, max_description=120),
-        completed=_task_list(completed), failed=_task_list(failed), checks=ck.vocabulary_text(),
+        completed=_task_list(completed), failed=_task_list(failed),
+        checks=ck.vocabulary_text(ck.prompt_vocabulary(observation)),
         example=json.dumps(suggested if suggested is not None else _fixed_example(observation)),
         example_note=("(a good next task for this scene: when unsure, answer with exactly this)"
                       if suggested is not None
@@ -349,7 +351,8 @@ class Curriculum:
                                 request=request, example_mode=self.settings.loop.curriculum_example,
                                 example_seed=seed, min_difficulty=min_difficulty)
             call = prompts.ask(self.llm, self.settings, "curriculum", text,
-                               json_schema=proposal_schema(observation), on_token=on_token)  # this scene's names
+                               json_schema=proposal_schema(observation, ck.prompt_vocabulary(observation)),
+                               on_token=on_token)  # this scene's names and vocabulary
             result.calls.append(call)
             proposal, problems = parse_proposal(call.response.text, observation, completed,
                                                 require_checks=not request, source="user" if request else "curriculum")

@@ -30,7 +30,9 @@ Template = tuple[str, str, list[dict[str, Any]]]
 
 OPEN_FRACTION = 0.8
 """How far a drawer counts as opened by the open rung: most of its travel, room for a cube behind the front."""
-UPRIGHT_MARGIN = 0.1  # rad past upright a lid is opened to, so it stays open under its own weight
+UPRIGHT_MARGIN = math.radians(10)
+"""How far short of upright the open rung asks a lid: near upright its weight hardly pulls it shut (the hinge's
+friction holds it) and its handle is still in front of the hinge, in reach to close it again."""
 PUSH_DISTANCES = (0.1, 0.07, 0.05)
 """How far the push rungs move a block, the longest that fits first: far enough that a nudge does not do it,
 short enough to stay on a table with fixtures."""
@@ -68,11 +70,11 @@ def _unchanged(obs: Obs, moved: Sequence[str]) -> list[dict[str, Any]]:
 
 
 def open_fraction_for(fixture: Mapping[str, Any]) -> float:
-    """The open rung's fraction: a drawer most of its travel; a lid that turns past upright, just past it (a lid
-    short of upright falls shut again), else most of its travel."""
+    """The open rung's fraction: a drawer most of its travel (OPEN_FRACTION); a lid UPRIGHT_MARGIN short of
+    upright when its travel goes that far, else most of its travel."""
     lo, hi = (float(v) for v in fixture["limits"])
-    if fixture.get("kind") == "lid_box" and hi - lo > math.pi / 2 + UPRIGHT_MARGIN:
-        return round(min(1.0, (math.pi / 2 + UPRIGHT_MARGIN - lo) / (hi - lo)), 2)
+    if fixture.get("kind") == "lid_box" and hi - lo > math.pi / 2 - UPRIGHT_MARGIN:
+        return round(min(OPEN_FRACTION, (math.pi / 2 - UPRIGHT_MARGIN - lo) / (hi - lo)), 2)
     return OPEN_FRACTION
 
 
@@ -177,15 +179,14 @@ def close_drawer(obs: Obs, cubes: list[str]) -> Template | None:
 def open_lid(obs: Obs, cubes: list[str]) -> Template | None:
     """Open a lidded box by lifting its lid by the handle.
 
-    Fixture: the first lidded box, while closed. Success: is_open(box, the fraction past upright); no object
-    moves.
+    Fixture: the first lidded box, while closed. Success: is_open(box, `open_fraction_for`); no object moves.
     """
     boxes = [b for b in fixtures_of(obs, "lid_box") if not _is_open(obs, b)]
     if not boxes:
         return None
     b = boxes[0]
     frac = open_fraction_for(obs["articulated"][b])
-    return (f"Open the lid of {b} by its handle, at least {frac:.0%} of its travel so it stays open.",
+    return (f"Open the lid of {b} by its handle, at least {frac:.0%} of its travel (near upright, so it stays open).",
             f"The lid of {b} is open at least {frac:.0%} of its travel; no object moves.",
             [{"check": "is_open", "obj": b, "fraction": frac}] + _unchanged(obs, []))
 

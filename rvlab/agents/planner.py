@@ -20,11 +20,13 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
+from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.skill_cover import sequence_params
 from rvlab.agents.subgoals import Decomposition
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
+from rvlab.sim.robot_api import FIXTURE_API_TEXT
 from rvlab.skillcode import CodeUnparsable, SkillCode, parse_code
 from rvlab.agents.naming import complete_metadata
 from rvlab.agents.run_defaults import mend_run_defaults, parameter_values
@@ -169,6 +171,22 @@ def _example(task: TaskProposal, example_mode: str, decomposition: Decomposition
     return example_code(choose_example(task, example_mode, actions, keywords))
 
 
+def fixture_api_section(observation: Obs) -> str:
+    """The API lines a scene with fixtures (or an object too wide to grasp) adds after the fixed ones: the robot's
+    fixture methods (`rvlab.sim.robot_api.FIXTURE_API_TEXT`, the sandbox offers them in exactly such a scene) and
+    the checks of the articulated vocabulary its tasks may carry. Empty elsewhere, so every other scene's prompt
+    is the one it always was (the template's `$fixture_api` ends a line)."""
+    objects = (observation.get("objects") or {}).values()
+    extra = tuple(v for v in ck.prompt_vocabulary(observation) if v not in ck.PROMPT_VOCABULARY)
+    if not extra and not any(too_wide(o) for o in objects):
+        return ""
+    text = "\n" + FIXTURE_API_TEXT
+    if extra:
+        lines = ck.vocabulary_text(extra).splitlines()
+        text += "\n- checks about joints, insides and yaws a task may carry:\n" + "\n".join("  " + x for x in lines)
+    return text
+
+
 def build_prompt(task: TaskProposal, observation: Obs, skills: Iterable[Any] = (),
                  feedback: Sequence[str] = (), example_mode: str = "matched",
                  decomposition: Decomposition | None = None) -> str:
@@ -180,7 +198,8 @@ def build_prompt(task: TaskProposal, observation: Obs, skills: Iterable[Any] = (
     return prompts.render("planner", skills=prompts.format_skills(skills), observation=prompts.format_observation(observation),
                           task=_task_text(task), feedback=feedback_section(feedback),
                           subgoals=decomposition.prompt_text() if decomposition is not None else "",
-                          example=_example(task, example_mode, decomposition, skills))
+                          example=_example(task, example_mode, decomposition, skills),
+                          fixture_api=fixture_api_section(observation))
 
 
 def fixed_prompt_tokens() -> int:

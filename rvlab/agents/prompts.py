@@ -280,11 +280,25 @@ def format_observation(obs: Mapping[str, Any], *, gripper: bool = True) -> str:
                      f" wall height {fmt_num(s[2])}")
     else:
         lines.append("box: none in this scene")
+    lines += [fixture_line(name, f) for name, f in (obs.get("articulated") or {}).items()]
     if gripper and "ee_position" in obs:
         holding = obs.get("holding") or "nothing"
         lines.append(f"gripper: at {fmt_vec(obs['ee_position'])}, width {fmt_num(obs.get('gripper_width', 0.0))},"
                      f" holding {holding}")
     return "\n".join(lines)
+
+
+def fixture_line(name: str, f: Mapping[str, Any]) -> str:
+    """`drawer: drawer open 0.00 (joint 0 in [0, 0.1] m), handle [..], inside floor centre [..] 0.128x0.116, depth
+    0.058`: a fixture's kind, how far open, where to take it and where things go in (only scenes with fixtures
+    have any, so every other prompt is unchanged)."""
+    lid = f.get("kind") == "lid_box"
+    lo, hi = f["limits"]
+    inner = f["interior"]
+    return (f"{name}: {'lidded box' if lid else 'drawer'} open {float(f['open_fraction']):.2f} (joint "
+            f"{_trim(float(f['joint_position']))} in [{_trim(lo)}, {_trim(hi)}] {'rad' if lid else 'm'}), handle "
+            f"{fmt_vec(f['handle'])}, inside floor centre {fmt_vec(inner['center'])} {fmt_num(inner['size'][0])}x"
+            f"{fmt_num(inner['size'][1])}, depth {fmt_num(inner['size'][2])}")
 
 
 _NUM = r"-?\d+(?:\.\d+)?"

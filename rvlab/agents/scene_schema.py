@@ -50,7 +50,9 @@ def _point(n: int) -> dict[str, Any]:
     return {"type": "array", "items": coord, "minItems": n, "maxItems": n}
 
 
-def _arg_schema(arg: Arg, names: Sequence[str]) -> dict[str, Any]:
+def _arg_schema(arg: Arg, names: Sequence[str], fixtures: Sequence[str] = ()) -> dict[str, Any]:
+    if arg.kind == "fixture":  # the scene's drawers and lidded boxes (offered only where it has some)
+        return {"type": "string", "enum": list(fixtures)}
     name = {"type": "string", "enum": list(names)}
     many = {"type": "array", "items": name, "minItems": arg.min_items, "maxItems": len(names), "uniqueItems": True}
     if arg.kind == "object":
@@ -68,9 +70,9 @@ def _arg_schema(arg: Arg, names: Sequence[str]) -> dict[str, Any]:
     raise AssertionError(arg.kind)
 
 
-def _predicate_schema(pred: ck.Predicate, movable: Sequence[str]) -> dict[str, Any]:
+def _predicate_schema(pred: ck.Predicate, movable: Sequence[str], fixtures: Sequence[str] = ()) -> dict[str, Any]:
     props: dict[str, Any] = {"check": {"type": "string", "enum": [pred.name]}}
-    props.update({arg.name: _arg_schema(arg, movable) for arg in pred.args})
+    props.update({arg.name: _arg_schema(arg, movable, fixtures) for arg in pred.args})
     return {"type": "object", "properties": props,
             "required": ["check"] + [a.name for a in pred.args if a.required], "additionalProperties": False}
 
@@ -83,7 +85,8 @@ def check_schema(observation: Mapping[str, Any],
     box = bool(observation.get("box"))
     preds = [p for p in ck.PREDICATES.values()
              if REGISTRY[p.name].vocabulary in vocabulary and (box or p.name not in _NEEDS_BOX)]
-    return {"anyOf": [_predicate_schema(p, movable) for p in preds]}
+    fixtures = list(observation.get("articulated") or {})
+    return {"anyOf": [_predicate_schema(p, movable, fixtures) for p in preds]}
 
 
 def proposal_schema(observation: Mapping[str, Any],

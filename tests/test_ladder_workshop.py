@@ -1,0 +1,152 @@
+"""The ladder's second part on a scene with fixtures, and the prompts such a scene gets.
+
+On the workshop's default and seeded layouts every rung of the part builds a proposal whose checks validate
+(the registry's and the curriculum's own validation) and are not met at the start; the close rungs once the
+drawer or lid was opened by the hand in real physics. The ladder offers only the part there and never on the
+tabletop. The planner's and the curriculum's prompts list the fixture methods and the articulated checks on the
+workshop and none of them on the tabletop (names found in the text), and the proposal schema offers the
+articulated predicates with the scene's fixtures as their only names.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import rvlab.goals  # noqa: F401  registers every predicate
+from rvlab.agents import checks as ck
+from rvlab.agents import curriculum, ladder, planner
+from rvlab.agents.ladder_fixtures import FIXTURE_RUNGS
+from rvlab.agents.proposal import TaskProposal
+from rvlab.agents.scene_schema import proposal_schema
+from rvlab.goals.predicates import REGISTRY
+from rvlab.goals.predicates_articulated import VOCABULARY
+from rvlab.sim import reference_motions as rm
+from rvlab.sim.robot_api import RobotAPI
+from rvlab.sim.world import World
+
+ARTICULATED = sorted(n for n, p in REGISTRY.items() if p.vocabulary == VOCABULARY)
+FIXTURE_METHODS = RobotAPI.FIXTURE_METHODS
+CLOSE_RUNGS = {"close_drawer": ("drawer", rm.open_drawer), "close_lid": ("lid_box", rm.open_lid)}
+LAYOUTS = [None, 2, 4, 7]
+"""The default layout and seeded ones where the block has a clear path for both push rungs (on some seeds the
+block is boxed in and the push rungs rightly build nothing; `test_push_rungs_build_nothing_without_a_clear_path`)."""
+
+
+def _observe(seed):
+    with World("workshop", seed=seed) as world:
+        return world.observation()
+
+
+@pytest.fixture(scope="module")
+def layouts():
+    return {seed: _observe(seed) for seed in LAYOUTS}
+
+
+def _names(obs):
+    return list(obs["objects"]) + list(obs.get("articulated") or {})
+
+
+def _assert_valid_and_unmet(proposal, obs):
+    checks, problems = ck.validate_checks(proposal["checks"], _names(obs))
+    assert problems == [] and len(checks) == len(proposal["checks"])
+    task, problems = curriculum.parse_proposal(json.dumps(proposal), obs)
+    assert problems == [] and task is not None and task.name == proposal["name"]
+    results = ck.evaluate_all(checks, obs, obs)
+    goal = [r for c, r in zip(checks, results) if ck.PREDICATES[c["check"]].goal]
+    assert goal and not all(r.passed for r in goal), [r.detail for r in results]
+
+
+@pytest.mark.parametrize("seed", LAYOUTS)
+def test_every_rung_but_the_close_ones_builds_valid_checks_not_met_at_the_start(layouts, seed):
+    obs = layouts[seed]
+    built = {}
+    for name in ladder.FIXTURE_PART:
+        proposal = ladder.task_named(name).build(obs)
+        if name in CLOSE_RUNGS:
+            assert proposal is None  # the fixture is closed at the start: closing it would already be done
+            continue
+        assert proposal is not None, name
+        _assert_valid_and_unmet(proposal, obs)
+        built[name] = {c["check"] for c in proposal["checks"]}
+    assert built["open_drawer"] >= {"is_open"} and built["turn_cube"] >= {"turned_by"}
+    assert built["cube_shut_in_drawer"] >= {"in_container"} and built["cube_shut_in_lid_box"] >= {"in_container"}
+    assert built["cube_against_pushed_block"] >= {"near_xy", "beside"}
+
+
+@pytest.mark.parametrize("rung", sorted(CLOSE_RUNGS))
+def test_a_close_rung_builds_once_the_hand_opened_the_fixture(rung):
+    kind, open_it = CLOSE_RUNGS[rung]
+    with World("workshop") as world:
+        api = RobotAPI(world)
+        name = next(n for n, f in world.observation()["articulated"].items() if f["kind"] == kind)
+        assert open_it(api, name).open_fraction > 0.3
+        obs = world.observation()
+    proposal = ladder.task_named(rung).build(obs)
+    assert proposal is not None and proposal["checks"][0] == {"check": "is_closed", "obj": name}
+    _assert_valid_and_unmet(proposal, obs)
+
+
+def test_push_rungs_build_nothing_without_a_clear_path_and_the_block_is_no_cube():
+    obs = _observe(1)  # the block boxed in by the fixtures and cubes
+    assert ladder.task_named("push_block").build(obs) is None
+    assert ladder.task_named("cube_against_pushed_block").build(obs) is None
+    assert ladder.task_named("open_drawer").build(obs) is not None
+    assert "block" in obs["objects"] and "block" not in ladder._cubes(obs)
+
+
+def test_the_parts_order_and_no_seed_skill_for_opening_pushing_or_turning():
+    assert [b.__name__ for _, _, b in FIXTURE_RUNGS] == list(ladder.FIXTURE_PART)
+    assert list(ladder.FIXTURE_PART) == [t.name for t in ladder.TASKS][-len(FIXTURE_RUNGS):]
+    primitives = {"open_drawer", "close_drawer", "open_lid", "close_lid", "push_block", "turn_cube"}
+    assert all(ladder.task_named(n).required_skills == () for n in primitives)
+    assert all(ladder.task_named(n).difficulty > max(ladder.task_named(p).difficulty for p in primitives)
+               for n in set(ladder.FIXTURE_PART) - primitives)
+
+
+def _walk(obs):
+    """The rungs next_rung offers, each counted as completed in turn."""
+    done: list[str] = []
+    while (proposal := ladder.next_rung(obs, completed=done)) is not None:
+        done.append(proposal["name"])
+    return done
+
+
+def test_the_workshop_ladder_is_the_part_and_the_tabletop_ladder_is_the_first_part(layouts):
+    assert _walk(layouts[None]) == [n for n in ladder.FIXTURE_PART if n not in CLOSE_RUNGS]
+    with World("tabletop") as world:
+        tabletop = _walk(world.observation())
+    assert tabletop and not set(tabletop) & set(ladder.FIXTURE_PART)
+    assert tabletop == [t.name for t in ladder.TASKS if t.name not in ladder.FIXTURE_PART][:len(tabletop)]
+
+
+def _mentioned(text, names):
+    return sorted(n for n in names if f"{n}(" in text)
+
+
+def test_planner_and_curriculum_prompts_offer_fixtures_only_on_the_workshop(layouts):
+    obs = layouts[None]
+    task = TaskProposal.from_dict(ladder.next_rung(obs))
+    with World("tabletop") as world:
+        table_obs = world.observation()
+    table_task = TaskProposal.from_dict(ladder.next_rung(table_obs))
+    workshop_plan, table_plan = planner.build_prompt(task, obs), planner.build_prompt(table_task, table_obs)
+    assert _mentioned(workshop_plan, FIXTURE_METHODS) == sorted(FIXTURE_METHODS)
+    assert _mentioned(workshop_plan, ARTICULATED) == ARTICULATED
+    assert _mentioned(table_plan, FIXTURE_METHODS) == [] and _mentioned(table_plan, ARTICULATED) == []
+    workshop_curriculum, table_curriculum = curriculum.build_prompt(obs), curriculum.build_prompt(table_obs)
+    assert _mentioned(workshop_curriculum, ARTICULATED) == ARTICULATED
+    assert _mentioned(table_curriculum, ARTICULATED) == []
+    assert all(f"{n}: " in workshop_curriculum for n in obs["articulated"])  # the fixtures are in the scene text
+
+
+def test_the_proposal_schema_offers_the_articulated_predicates_with_the_scenes_fixtures(layouts):
+    obs = layouts[None]
+    schema = proposal_schema(obs, ck.prompt_vocabulary(obs))["properties"]["checks"]["items"]["anyOf"]
+    by_name = {s["properties"]["check"]["enum"][0]: s for s in schema}
+    assert set(ARTICULATED) <= set(by_name)
+    assert by_name["is_open"]["properties"]["obj"]["enum"] == list(obs["articulated"])
+    with World("tabletop") as world:
+        table_obs = world.observation()
+    assert ck.prompt_vocabulary(table_obs) == ck.PROMPT_VOCABULARY
