@@ -22,7 +22,10 @@ def test_code_lines_skip_blank_lines_and_comments():
 def ladder_home(tmp_path_factory):
     home = tmp_path_factory.mktemp("composition")
     out = io.StringIO()
-    with contextlib.redirect_stdout(out):
+    # the scripted planner's composition: every attempt planned (loop.reuse = plan; direct reuse would run the
+    # covered rungs as calls of the skills learned before them, tests/test_loop_direct_reuse.py)
+    with contextlib.redirect_stdout(out), pytest.MonkeyPatch.context() as patch:
+        patch.setenv("RVLAB_LOOP__REUSE", "plan")
         assert main(["--home", str(home), "--llm", "scripted", "--auto", "--tasks", "9", "--json"]) == 0
     (home / "summary.json").write_text(out.getvalue())
     return home

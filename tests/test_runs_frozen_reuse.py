@@ -16,7 +16,10 @@ from rvlab.runs.reuse import solved_by_reuse
 
 
 def auto(home, *args: str) -> dict:
-    code, out, err = run_rvlab(["--auto", "--llm", "scripted", "--json", "--home", str(home), *args])
+    # the scripted planner's skills, every attempt planned (loop.reuse = plan): direct reuse of what the first run
+    # learned would solve the frozen run's tasks without the planner (tests/test_loop_direct_reuse.py)
+    code, out, err = run_rvlab(["--auto", "--llm", "scripted", "--json", "--home", str(home), *args],
+                               {"RVLAB_LOOP__REUSE": "plan"})
     assert code == 0, err[-2000:]
     return json.loads(out)
 
@@ -49,4 +52,4 @@ def test_calls_learned_counts_a_task_as_composed_without_a_stored_skill():
              {"name": "b", "success": True, "skill": None, "same_as": "", "calls_learned": []},
              {"name": "c", "success": False, "skill": None, "same_as": "", "calls_learned": ["row"]}]
     assert solved_by_reuse(tasks, None) == {"verified": 2, "by_composed_skill": 1, "by_existing_skill": 0,
-                                            "tasks": ["a"]}
+                                            "tasks": ["a"], "directly": 0}

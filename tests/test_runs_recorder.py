@@ -135,7 +135,8 @@ def rvlab(home: Path, fake: FakeOllama, *args: str) -> subprocess.CompletedProce
     """`rvlab --auto` in this process, its output taken through streams a child's pipes would be (strict UTF-8
     stdout: text a real process could not print fails here too; tests/inprocess.py)."""
     return completed(["--auto", "--home", str(home), "--json", *args],
-                     {"OLLAMA_HOST": fake.url, "RVLAB_LOOP__CRITIC": "when_unchecked"})
+                     {"OLLAMA_HOST": fake.url, "RVLAB_LOOP__CRITIC": "when_unchecked",
+                      "RVLAB_LOOP__REUSE": "plan"})  # both tasks planned: the hostile text reaches both prompts
 
 
 def test_hostile_strings_through_a_run_and_its_resume(tmp_path: Path) -> None:

@@ -165,6 +165,7 @@ class Attempts:
                                     f"tried: {planned.problems[0]}"))
             return "plan", None
         stats.reused = reuse.reused
+        built = planned.code  # the direct-reuse code as validated (its metadata completed): what a person may edit
         self.ctx.emit(ev.CodeReady(self.ctx.task_id, attempt, planned.code, [], reused=reuse.reused))
         self.ctx.record.planned_code(self.ctx.task_id, attempt, planned.code)
         action, code, planned = self._review_code(attempt, planned, validate, f"reused, not planned: {reuse.reused}; "
@@ -180,7 +181,7 @@ class Attempts:
             stats.ended, stats.failure = "invalid_code", f"code refused before running: {planned.problems[0]}"
             return "failed", format_feedback(attempt, problems=planned.problems)
         judged = self.judge.execute_and_judge(task.proposal, planned, code, stats, attempt, last, task.decomposition,
-                                              reuse=reuse)
+                                              reuse=reuse, edited=code != built)
         return ("done", None) if judged.finished else ("failed", judged.feedback)
 
     def _review_code(self, attempt: int, generated: PlannedSkill, validate: Callable[[str], PlannedSkill],

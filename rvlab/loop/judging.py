@@ -68,9 +68,10 @@ class Judge:
 
     def execute_and_judge(self, proposal: TaskProposal, planned: PlannedSkill, code: str, stats: TaskStats,
                           attempt: int, last: int, decomposition: Decomposition | None,
-                          reuse: ReusePlan | None = None) -> AttemptOutcome:
+                          reuse: ReusePlan | None = None, edited: bool = False) -> AttemptOutcome:
         """Run one attempt and judge it. `last`: the task's last attempt; `decomposition`: its sub-goals (their
-        status goes into the verdict); `reuse`: the attempt is direct reuse (no planner call)."""
+        status goes into the verdict); `reuse`: the attempt is direct reuse (no planner call), `edited` when a
+        person changed its code before it ran."""
         result = self._run_in_sandbox(planned, code, stats, attempt)
         stopped = result.get("ended") == "stopped"
         self.ctx.set_state("judging", "not judged: the attempt was stopped" if stopped else
@@ -97,10 +98,11 @@ class Judge:
             stats.first_attempt_success = attempt == 1
             stats.ended, stats.failure = "success", ""
             stats.reuse_verified = reuse is not None
-            if reuse is not None and reuse.single and code == reuse.code:
+            if reuse is not None and reuse.single and not edited:
                 self.storer.solved_by_reuse(reuse.refs[0], stats)  # that skill again: nothing new to store
-            else:
-                self.storer.store(proposal, planned, code, judged.verdict, stats)
+            else:  # direct reuse's composite is named for what it does (no model proposed a name)
+                self.storer.store(proposal, planned, code, judged.verdict, stats,
+                                  generic_name=reuse is not None and not edited)
             return AttemptOutcome(True)
         stats.ended, stats.failure = "failed", judged.reason
         if action == "reject" and attempt >= last:

@@ -33,8 +33,9 @@ class Storer:
         self.ctx, self.run_id = ctx, run_id
 
     def store(self, proposal: TaskProposal, planned: PlannedSkill, code: str, verdict: dict[str, Any],
-              stats: TaskStats) -> None:
-        """The verified skill into the library, unless it is a library skill again or a person declines."""
+              stats: TaskStats, generic_name: bool = False) -> None:
+        """The verified skill into the library, unless it is a library skill again or a person declines.
+        `generic_name`: store it under the name derived from what it does (rvlab.agents.naming), not its own."""
         ctx = self.ctx
         library = ctx.library_summary()  # one listing serves the learned calls and the naming
         stats.calls_learned = self.learned_calls(code, library)
@@ -48,7 +49,7 @@ class Storer:
             ctx.record.store_decision(ctx.task_id, ctx.attempt, {"decision": "not_stored", "critic_only": True,
                                                                  "reason": CRITIC_ONLY_NOT_STORED})
             return
-        naming_decision = self.name_for(proposal, planned, code, library)
+        naming_decision = self.name_for(proposal, planned, code, library, generic_name)
         ctx.set_state("awaiting_store", "store the verified skill (name and description editable)")
         decision = ctx.policy.review_store(ctx.task_id, naming_decision.name, naming_decision.description)
         if decision.action != "store":
@@ -129,7 +130,7 @@ class Storer:
                                    {"decision": "not_stored", "same_as": ref, "reused": ref, "reason": reason})
 
     def name_for(self, proposal: TaskProposal, planned: PlannedSkill, code: str,
-                 library: Sequence[Any]) -> naming.NamingDecision:
+                 library: Sequence[Any], generic_name: bool = False) -> naming.NamingDecision:
         """The generic name and description the skill is stored under (rvlab.library.naming)."""
         ctx = self.ctx
         obs = ctx.world.observation()
@@ -139,10 +140,12 @@ class Storer:
             info = SkillInfo.from_any(record)
             existing[info.name] = None if info.accepts_any_kwargs else list(info.params)
         kinds = [str(c.get("check")) for c in proposal.checks]
+        moved = checks_mod.moved_objects(proposal.checks)
+        shapes = {n: str(o.get("shape", "box")) for n, o in objects.items()}
+        name = naming.derived_name(kinds, moved, shapes) if generic_name else planned.name
         return naming.decide_naming(
-            planned.name, planned.description, params=naming.run_keywords(code), calls=list(planned.calls),
-            check_kinds=kinds, moved=checks_mod.moved_objects(proposal.checks),
-            shapes={n: str(o.get("shape", "box")) for n, o in objects.items()},
+            name, planned.description, params=naming.run_keywords(code), calls=list(planned.calls),
+            check_kinds=kinds, moved=moved, shapes=shapes,
             object_names=list(objects),
             colours=sorted({str(o.get("color")) for o in objects.values() if o.get("color")}),
             task_name=proposal.name, existing_params=existing)
