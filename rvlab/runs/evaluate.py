@@ -191,7 +191,7 @@ def execute_run(plan: EvalPlan, index: int, say: Callable[[str], None],
             say(f"eval: run {index}/{plan.runs} not started: cannot copy the library {plan.library}: {exc}")
             return outcome
         say(f"eval: run {index}/{plan.runs}: library starts as a copy of {plan.library} ({copied} skill files)")
-    layout = f"seed {outcome.seed}" if outcome.seed is not None else "the layouts the suite names"
+    layout = f"seed {outcome.seed if outcome.seed is not None else 'none: the layouts the suite names'}"
     say(f"eval: run {index}/{plan.runs} started ({layout}, home {home})")
     started = time.perf_counter()
     env = dict(env if env is not None else os.environ)
