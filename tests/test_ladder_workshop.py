@@ -98,7 +98,9 @@ def test_push_rungs_build_nothing_without_a_clear_path_and_the_block_is_no_cube(
 
 def test_the_parts_order_and_no_seed_skill_for_opening_pushing_or_turning():
     assert [b.__name__ for _, _, b in FIXTURE_RUNGS] == list(ladder.FIXTURE_PART)
-    assert list(ladder.FIXTURE_PART) == [t.name for t in ladder.TASKS][-len(FIXTURE_RUNGS):]
+    assert list(ladder.FIXTURE_PART) == [t.name for t in ladder.FIXTURE_TASKS]
+    assert not {t.name for t in ladder.TASKS} & set(ladder.FIXTURE_PART)  # the first part is the nine as before
+    assert [name for name, _ in ladder.LADDER] == [t.name for t in ladder.TASKS]
     primitives = {"open_drawer", "close_drawer", "open_lid", "close_lid", "push_block", "turn_cube"}
     assert all(ladder.task_named(n).required_skills == () for n in primitives)
     assert all(ladder.task_named(n).difficulty > max(ladder.task_named(p).difficulty for p in primitives)
@@ -118,11 +120,19 @@ def test_the_workshop_ladder_is_the_part_and_the_tabletop_ladder_is_the_first_pa
     with World("tabletop") as world:
         tabletop = _walk(world.observation())
     assert tabletop and not set(tabletop) & set(ladder.FIXTURE_PART)
-    assert tabletop == [t.name for t in ladder.TASKS if t.name not in ladder.FIXTURE_PART][:len(tabletop)]
+    assert tabletop == [t.name for t in ladder.TASKS][:len(tabletop)]
 
 
 def _mentioned(text, names):
     return sorted(n for n in names if f"{n}(" in text)
+
+
+def test_the_fixture_lines_go_after_the_robot_methods_and_nowhere_else():
+    prompt = "head\n- robot.a()\n- robot.b()\n- skills.call()\ntail\n"
+    assert planner.with_fixture_api(prompt, "") == prompt
+    assert planner.with_fixture_api(prompt, "- robot.c()\n  x").split("\n") == \
+        ["head", "- robot.a()", "- robot.b()", "- robot.c()", "  x", "- skills.call()", "tail", ""]
+    assert planner.with_fixture_api("no api\n", "- robot.c()") == "no api\n- robot.c()\n"
 
 
 def test_planner_and_curriculum_prompts_offer_fixtures_only_on_the_workshop(layouts):

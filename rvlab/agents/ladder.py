@@ -133,20 +133,26 @@ TASKS: list[LadderTask] = []
 """The reference ladder, easiest first (the order of registration)."""
 
 
-def ladder_task(difficulty: int, skills: Sequence[str] = PLACE_SKILLS) -> Callable[[Builder], LadderTask]:
-    """Register the decorated builder as the next rung, named after the function."""
+FIXTURE_TASKS: list[LadderTask] = []
+"""The ladder's second part, for a scene with fixtures (rvlab.agents.ladder_fixtures), easiest first."""
+
+
+def ladder_task(difficulty: int, skills: Sequence[str] = PLACE_SKILLS,
+                part: list[LadderTask] = TASKS) -> Callable[[Builder], LadderTask]:
+    """Register the decorated builder as the next rung of `part` (the first part by default), named after the
+    function."""
     def register(builder: Builder) -> LadderTask:
         task = LadderTask(builder.__name__, difficulty, tuple(skills), builder)
-        if any(t.name == task.name for t in TASKS):
+        if any(t.name == task.name for t in TASKS + FIXTURE_TASKS):
             raise ValueError(f"ladder task {task.name!r} is registered twice")
-        TASKS.append(task)
+        part.append(task)
         return task
     return register
 
 
 def task_named(name: str) -> LadderTask | None:
-    """The ladder task of that name (None: not a ladder task)."""
-    return next((t for t in TASKS if t.name == name), None)
+    """The ladder task of that name, in either part (None: not a ladder task)."""
+    return next((t for t in TASKS + FIXTURE_TASKS if t.name == name), None)
 
 
 # ------------------------------------------------------------------------------------------- the rungs
@@ -354,18 +360,17 @@ def staircase_of_cubes(obs: Obs, cubes: list[str]) -> Template | None:
 
 # ----------------------------------------------------------------------------- the part for scenes with fixtures
 
-FIXTURE_PART: tuple[str, ...] = tuple(
-    ladder_task(difficulty, skills)(builder).name for difficulty, skills, builder in FIXTURE_RUNGS)
-"""The rungs of the ladder's second part (rvlab.agents.ladder_fixtures), registered after the first part's: on
-a scene whose observation has fixtures they are the ladder (the first part's targets are found without the
-fixtures' footprints), on any other scene they are never offered, so its ladder is the first part as before."""
+for _difficulty, _skills, _builder in FIXTURE_RUNGS:
+    ladder_task(_difficulty, _skills, FIXTURE_TASKS)(_builder)
+FIXTURE_PART: tuple[str, ...] = tuple(t.name for t in FIXTURE_TASKS)
+"""The second part's rungs by name: on a scene whose observation has fixtures they are the ladder (the first
+part's targets are found without the fixtures' footprints), on any other scene they are never offered, so its
+ladder is the first part (`TASKS`, `LADDER`) as before."""
 
 
 def _part(obs: Obs) -> list[LadderTask]:
     """The rungs this scene's ladder offers, in order."""
-    if obs.get("articulated"):
-        return [t for t in TASKS if t.name in FIXTURE_PART]
-    return [t for t in TASKS if t.name not in FIXTURE_PART]
+    return FIXTURE_TASKS if obs.get("articulated") else TASKS
 
 
 # ------------------------------------------------------------------------------------------ curriculum

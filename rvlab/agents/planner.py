@@ -175,16 +175,32 @@ def fixture_api_section(observation: Obs) -> str:
     """The API lines a scene with fixtures (or an object too wide to grasp) adds after the fixed ones: the robot's
     fixture methods (`rvlab.sim.robot_api.FIXTURE_API_TEXT`, the sandbox offers them in exactly such a scene) and
     the checks of the articulated vocabulary its tasks may carry. Empty elsewhere, so every other scene's prompt
-    is the one it always was (the template's `$fixture_api` ends a line)."""
+    is the one it always was (`with_fixture_api` puts them after the template's robot methods)."""
     objects = (observation.get("objects") or {}).values()
     extra = tuple(v for v in ck.prompt_vocabulary(observation) if v not in ck.PROMPT_VOCABULARY)
     if not extra and not any(too_wide(o) for o in objects):
         return ""
-    text = "\n" + FIXTURE_API_TEXT
+    text = FIXTURE_API_TEXT
     if extra:
         lines = ck.vocabulary_text(extra).splitlines()
         text += "\n- checks about joints, insides and yaws a task may carry:\n" + "\n".join("  " + x for x in lines)
     return text
+
+
+def with_fixture_api(prompt: str, section: str) -> str:
+    """`prompt` with `section` after the last line of its first run of `- robot.` API lines (a user's template
+    without one: at the end), so the template file, every placeholder and every other scene's prompt stay as
+    they are."""
+    if not section:
+        return prompt
+    lines = prompt.split("\n")
+    first = next((i for i, line in enumerate(lines) if line.startswith("- robot.")), None)
+    if first is None:
+        return prompt.rstrip("\n") + "\n" + section + "\n"
+    last = first
+    while last + 1 < len(lines) and lines[last + 1].startswith("- robot."):
+        last += 1
+    return "\n".join(lines[:last + 1] + section.split("\n") + lines[last + 1:])
 
 
 def build_prompt(task: TaskProposal, observation: Obs, skills: Iterable[Any] = (),
@@ -195,11 +211,12 @@ def build_prompt(task: TaskProposal, observation: Obs, skills: Iterable[Any] = (
     skills = list(skills)
     if decomposition is not None:
         skills = _called_first(skills, decomposition.shown_skills())
-    return prompts.render("planner", skills=prompts.format_skills(skills), observation=prompts.format_observation(observation),
+    text = prompts.render("planner", skills=prompts.format_skills(skills),
+                          observation=prompts.format_observation(observation),
                           task=_task_text(task), feedback=feedback_section(feedback),
                           subgoals=decomposition.prompt_text() if decomposition is not None else "",
-                          example=_example(task, example_mode, decomposition, skills),
-                          fixture_api=fixture_api_section(observation))
+                          example=_example(task, example_mode, decomposition, skills))
+    return with_fixture_api(text, fixture_api_section(observation))
 
 
 def fixed_prompt_tokens() -> int:
