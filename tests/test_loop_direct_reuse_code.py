@@ -82,3 +82,25 @@ def test_several_calls_get_their_own_numbered_parameters():
     defaults = dict(zip(names, (ast.literal_eval(d) for d in run.args.defaults)))
     assert defaults == {"step1_cube_name": "cube_red", "step1_target_xy": [0.4, 0.1],
                         "step2_cube_name": "cube_blue", "step2_target_xy": [0.5, -0.1]}
+
+
+def test_a_resumed_task_whose_first_attempt_was_direct_reuse_keeps_every_planned_retry():
+    from rvlab.runs.fold import AttemptRecord, TaskRecord
+    from rvlab.runs.resume import resume_point
+
+    failed = {"success": False, "checks": [{"name": "near_xy", "passed": False, "detail": "cube_green 9 cm off"}],
+              "checks_passed": False, "reason": "a check failed"}
+    task = {"name": "green_to_spot", "description": "x", "checks": [], "difficulty": 1}
+
+    def record(*reused: str) -> TaskRecord:
+        attempts = {n: AttemptRecord(n, code="...", started=True, result={"ok": True}, verdict=failed, reused=r)
+                    for n, r in enumerate(reused, 1)}
+        return TaskRecord(0, proposal=task, approved=task, attempts=attempts)
+
+    direct_then_planned = resume_point(record("place_cube_at@1", "", ""), retries=3)
+    assert (direct_then_planned.next_attempt, direct_then_planned.reused_first) == (4, True)
+    assert not direct_then_planned.decided  # one planned retry is still to come
+    assert direct_then_planned.stats.reused == "place_cube_at@1"
+    assert resume_point(record("place_cube_at@1", "", "", ""), retries=3).decided  # all three planned ran
+    planned_only = resume_point(record("", "", ""), retries=3)
+    assert planned_only.decided and not planned_only.reused_first
