@@ -40,3 +40,12 @@ def test_tasks_direct_reuse_verified_are_counted_and_shown():
     assert (solved["verified"], solved["by_existing_skill"], solved["directly"]) == (5, 2, 1)
     assert _solved_cell(solved).endswith(", 1 by direct reuse with no planner call")
     assert sum_solved_by_reuse([solved, solved])["directly"] == 2
+
+
+def test_the_report_task_table_names_what_direct_reuse_called():
+    from rvlab.runs.report import _skill_cell
+
+    assert _skill_cell({"skill": "row@1", "reused": "row@1", "reuse_verified": True}) == "row@1; reused: row@1"
+    assert _skill_cell({"skill": "row@2", "reused": "row@1", "reuse_verified": False}) == (
+        "row@2; reused: row@1 (failed, then planned)")
+    assert _skill_cell({"skill": "row@2", "reused": ""}) == "row@2"
