@@ -1,9 +1,9 @@
 """Phrase rules for relational requests and referring expressions: the common forms turned into relational
 checks (rvlab.goals.predicates_relational) and selectors (rvlab.goals.selectors) without an LLM call.
 
-"move the red cube 10 cm to the left", "move cube_red 5 cm closer to the robot", "put cube_blue 8 cm to the
-right of cube_green", "place cube_blue halfway between cube_red and cube_yellow", "put the yellow cube to the
-left of the red one", "put the cube nearest to the box next to cube_red on its right".
+"move the green cube 7 cm to the right", "move cube_yellow 6 cm away from the robot", "put cube_blue 8 cm to
+the right of cube_green", "place cube_green halfway between cube_blue and cube_yellow", "put the blue cube to
+the right of the green one", "put the cylinder closest to cube_blue next to cube_yellow on its left".
 
 Why a grammar and not keyword spotting: a rule that takes part of a sentence verifies the wrong goal without
 a word (issue 29). Each form here is matched against the whole request, every object phrase in it must be one
@@ -79,7 +79,7 @@ def reference(phrase: str, obs: Obs, plain: Resolve, seen: list[str] | None = No
     """One object the phrase names: a referring phrase resolved against the start scene (`obs`), else the
     `plain` resolver's answer (a name, a colour and shape); None when it names no single object, and always
     when it holds a referring word that it does not say whole. A referring phrase resolved is added to `seen`
-    ('the cube nearest to the box = cube_yellow'), so what the rules picked can be shown."""
+    ('the cube nearest to cube_yellow = cube_green'), so what the rules picked can be shown."""
     text = " ".join(phrase.strip().lower().split())
     sel = _selector(text, obs, plain)
     if sel is not None:

@@ -1,9 +1,9 @@
 """Typed requests: the phrasings a person most often types, turned into checks without an LLM.
 
 "stack the red cube on the green one", "put cube_blue in the box", "move cube_red to 0.5, 0.1", "lift the red
-cube by 10 cm", "put cube_green and cube_blue into the box", "make a tower of all four cubes": each becomes the
+cube by 10 cm", "put cube_yellow and cube_green into the box", "make a tower of every cube": each becomes the
 checks a verifier can evaluate, with the objects resolved by name or by colour and shape (only when exactly one
-object matches each part). A list of objects ("A, B and C", "the red and green cubes", "all four cubes", "both
+object matches each part). A list of objects ("A, B and C", "the yellow and blue cubes", "all three cubes", "all the
 cylinders") is resolved whole or not at all, and goes only to a rule that can hold all of it (into the box, a
 tower); a rule never narrows a request to its first object. Any other phrasing is left to the LLM
 (`rvlab.agents.curriculum.proposal_from_user_text`, `rvlab.tasks.given`).
@@ -59,7 +59,7 @@ def _only_objects(text: str, obs: Obs) -> bool:
 
 
 def _all_of(text: str, obs: Obs) -> list[str] | None:
-    """'all four cubes', 'all the cylinders', 'both cubes', 'every cube': the scene's objects of that kind (and
+    """'all three cubes', 'all the cylinders', 'both cubes', 'every cube': the scene's objects of that kind (and
     colour, when one is named), in scene order; None when the count said is not the count there is."""
     objects = obs.get("objects") or {}
     words = re.findall(r"[a-z]+", text)
@@ -78,7 +78,7 @@ def _all_of(text: str, obs: Obs) -> list[str] | None:
 
 
 def resolve_objects(phrase: str, obs: Obs, seen: list[str] | None = None) -> list[str] | None:
-    """'cube_green and cube_blue', 'the red, green and blue cubes', 'all four cubes' -> every object named, in
+    """'cube_yellow and cube_green', 'the yellow, red and blue cubes', 'all three cubes' -> every object named, in
     the order given (scene order for 'all'); one object -> a list of one; None unless every part resolves to
     its own object (a rule then leaves the request to the LLM rather than guess)."""
     text = phrase.strip().lower()
@@ -92,7 +92,7 @@ def resolve_objects(phrase: str, obs: Obs, seen: list[str] | None = None) -> lis
     if plural:
         return _all_of(text, obs)
     noun = next((w for w in reversed(re.findall(r"[a-z]+", text)) if w in _KINDS), "")
-    singular = noun[:-1] if noun.endswith("s") else noun  # 'the red and green cubes': each part is a cube
+    singular = noun[:-1] if noun.endswith("s") else noun  # 'the yellow and blue cubes': each part is a cube
     names = [resolve_object(p if not singular or re.search(rf"\b{singular}s?\b", p) else f"{p} {singular}", obs)
              for p in parts]
     if None in names or len(set(names)) != len(names):
@@ -154,7 +154,7 @@ def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> l
     object the request names is in the checks: a list goes only to a rule that holds a list (_MANY). A rule
     reads the whole request or nothing (a match that leaves words before or after it is no match), and a
     referring phrase is read whole or not at all (rvlab.agents.phrases_relational); each one the rules read is
-    added to `seen` ('the cube nearest to the box = cube_yellow')."""
+    added to `seen` ('the cube nearest to cube_yellow = cube_green')."""
     lowered = _request_text(text)
     relational = relational_checks(lowered, obs, resolve_object, seen)
     if relational is not None:

@@ -1,7 +1,7 @@
 """Relational predicates: a place named by its relation to objects (an offset in a direction, halfway between
 two objects, beside one on a side), whose numbers rvlab computes and the writer of the goal never does.
 
-Why: a small model asked for "10 cm closer to the robot" has to compute a coordinate, and gets it wrong (issue
+Why: a small model asked for "a few cm closer to the robot" has to compute a coordinate, and gets it wrong (issue
 29). Code as Policies is the model: the goal says the relation, these classes compute the point from the
 scene (the start observation for the solver's constraint, the final one when judging), so a phrase rule or a
 model writes only names, a distance and a direction.

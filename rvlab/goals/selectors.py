@@ -1,8 +1,8 @@
-"""Selectors: an object named by a property of the scene at the start of a task ("the cube nearest to the box",
-"the leftmost cylinder", "the one on top", "the cubes in the box"), resolved to scene names before a goal is
+"""Selectors: an object named by a property of the scene at the start of a task ("the cylinder nearest to cube_red",
+"the rightmost cylinder", "the one on top", "the ones in the box"), resolved to scene names before a goal is
 validated, so nothing downstream ever sees a description where a name belongs.
 
-Why: a small model wrote "the cube closest to the box" verbatim as an object name (issue 29), and a phrase
+Why: a small model wrote a referring phrase verbatim as an object name (issue 29), and a phrase
 rule took the box for the cube. Here the reference is data a model or a rule writes, and rvlab measures the
 start observation to pick the object; a selector that picks nothing, or cannot decide between two, is one
 line naming it, never a guess.
