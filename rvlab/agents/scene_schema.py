@@ -11,9 +11,11 @@ and every number with its range. A reply that still fails validation is then a b
 critic-only task.
 
 What a schema cannot say, the arguments taken together (an object resting on itself, an `unchanged` naming
-neither list: each predicate's `extra_problems`) and a goal no state meets, stays validation's and the solver's; the grammar engines ignore what they do not support (llama.cpp: number bounds), which only makes the
-schema looser, never wrong. Replays compare the prompt's messages, not the schema, so recorded runs replay
-unchanged (rvlab.agents.llm.replay).
+neither list: each predicate's `extra_problems`) and a goal no state meets, stays validation's and the
+solver's; the grammar engines ignore what they do not support (llama.cpp: number bounds), which only makes the
+schema looser, never wrong. Each check's shape (JSON types, required arguments, item counts) is
+agents.checks.predicate_schema's; this module only narrows it to one scene. Replays compare the prompt's
+messages, not the schema, so recorded runs replay unchanged (rvlab.agents.llm.replay).
 """
 
 from __future__ import annotations
@@ -36,45 +38,37 @@ side, so no reachable spot is cut off and no absurd one (a coordinate in centime
 _NEEDS_BOX = ("in_box",)  # predicates about the box: offered only where the scene has one
 
 
-def _number(arg: Arg) -> dict[str, Any]:
-    out: dict[str, Any] = {"type": "number"}
-    if arg.low is not None:
-        out["exclusiveMinimum" if arg.low == 0 else "minimum"] = arg.low  # as rvlab.goals.args.check_arg reads it
-    if arg.high is not None:
-        out["maximum"] = arg.high
+def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: Sequence[str] = ()) -> dict[str, Any]:
+    """The argument's schema in every scene (`shape`, agents.checks.predicate_schema: its JSON types and item
+    counts) narrowed to this scene: names as enums, numbers and coordinates with their bounds. Built on the
+    shape rather than beside it, so an argument kind or item count is said in one place."""
+    out = copy.deepcopy(shape)
+    if arg.kind == "fixture":  # the scene's drawers and lidded boxes (offered only where it has some)
+        return out | {"enum": list(fixtures)}
+    name = {"type": "string", "enum": list(names)}
+    many = {"items": name, "maxItems": len(names), "uniqueItems": True}
+    if arg.kind == "object":
+        return out | name
+    if arg.kind == "objects":
+        return out | many
+    if arg.kind == "object_or_objects":
+        one, several = out["anyOf"]
+        return {"anyOf": [one | name, several | many]}
+    if arg.kind in ("xy", "xyz"):
+        out["items"] |= {"minimum": -COORD_LIMIT, "maximum": COORD_LIMIT}
+    elif arg.kind == "number":
+        if arg.low is not None:  # as rvlab.goals.args.check_arg reads it: a low of 0 is exclusive
+            out["exclusiveMinimum" if arg.low == 0 else "minimum"] = arg.low
+        if arg.high is not None:
+            out["maximum"] = arg.high
     return out
 
 
-def _point(n: int) -> dict[str, Any]:
-    coord = {"type": "number", "minimum": -COORD_LIMIT, "maximum": COORD_LIMIT}
-    return {"type": "array", "items": coord, "minItems": n, "maxItems": n}
-
-
-def _arg_schema(arg: Arg, names: Sequence[str], fixtures: Sequence[str] = ()) -> dict[str, Any]:
-    if arg.kind == "fixture":  # the scene's drawers and lidded boxes (offered only where it has some)
-        return {"type": "string", "enum": list(fixtures)}
-    name = {"type": "string", "enum": list(names)}
-    many = {"type": "array", "items": name, "minItems": arg.min_items, "maxItems": len(names), "uniqueItems": True}
-    if arg.kind == "object":
-        return name
-    if arg.kind == "objects":
-        return many
-    if arg.kind == "object_or_objects":
-        return {"anyOf": [name, many]}
-    if arg.kind in ("xy", "xyz"):
-        return _point(len(arg.kind))
-    if arg.kind == "number":
-        return _number(arg)
-    if arg.kind == "axis":
-        return {"type": "string", "enum": list(arg.axes)}
-    raise AssertionError(arg.kind)
-
-
 def _predicate_schema(pred: ck.Predicate, movable: Sequence[str], fixtures: Sequence[str] = ()) -> dict[str, Any]:
-    props: dict[str, Any] = {"check": {"type": "string", "enum": [pred.name]}}
-    props.update({arg.name: _arg_schema(arg, movable, fixtures) for arg in pred.args})
-    return {"type": "object", "properties": props,
-            "required": ["check"] + [a.name for a in pred.args if a.required], "additionalProperties": False}
+    schema = ck.predicate_schema(pred)
+    schema["properties"].update({arg.name: _narrowed(arg, schema["properties"][arg.name], movable, fixtures)
+                                 for arg in pred.args})
+    return schema
 
 
 def check_schema(observation: Mapping[str, Any],
