@@ -160,3 +160,25 @@ def test_the_proposal_schema_offers_the_articulated_predicates_with_the_scenes_f
     with World("tabletop") as world:
         table_obs = world.observation()
     assert ck.prompt_vocabulary(table_obs) == ck.PROMPT_VOCABULARY
+
+
+def test_a_scripted_ladder_run_on_the_workshop_walks_the_part_without_crashing(tmp_path):
+    """The scripted stand-in cannot open a drawer (it is no evidence of learning): the run must offer the part's
+    rungs in order, judge each by its checks, and store nothing the checks did not pass."""
+    from rvlab.approval import AutoApproval
+    from rvlab.loop import build_session
+    from loop_support import Collector, loop_settings
+
+    offered = _walk(_observe(None))
+    settings = loop_settings(tmp_path, **{"loop.curriculum": "ladder", "sim.scene": "workshop", "loop.retries": 1})
+    session = build_session(settings, Collector(), AutoApproval())
+    try:
+        summary = session.loop.run(len(offered))
+    finally:
+        session.close()
+    tasks = summary["tasks"]
+    assert [t["name"] for t in tasks] == offered and summary["stopped"] is None
+    assert all(t["scene"] == "workshop" and not t["skipped"] for t in tasks)
+    assert all(t["checks_passed"] == t["success"] and not t["critic_only"] for t in tasks)
+    stored = {t["skill"] for t in tasks if t["skill"]}
+    assert stored <= {t["skill"] for t in tasks if t["success"]}
