@@ -18,7 +18,7 @@ import re
 from typing import Any, Iterable, Mapping
 
 from rvlab.agents import checks as ck
-from rvlab.agents.phrases_relational import reference, relational_checks
+from rvlab.agents.phrases_relational import length_m, reference, relational_checks
 from rvlab.agents.proposal import slug
 
 Obs = Mapping[str, Any]
@@ -115,13 +115,6 @@ _MANY = {"in_box", "stack"}
 """The rules whose checks hold a list of objects: each object into the box, a tower bottom first."""
 
 
-def _length(number: str, unit: str | None) -> float:
-    """A length a person typed, in metres: '10' 'cm' -> 0.1; a bare number is metres."""
-    unit = (unit or "m").lower()
-    scale = 0.001 if unit == "mm" else 0.01 if unit.startswith("c") else 1.0
-    return round(float(number) * scale, 4)
-
-
 def _rule_checks(kind: str, names: list[str], m: re.Match[str], obs: Obs,
                  seen: list[str]) -> list[dict[str, Any]] | None:
     """The goal checks of one matched rule for its resolved objects; None when the rule cannot hold them."""
@@ -136,7 +129,7 @@ def _rule_checks(kind: str, names: list[str], m: re.Match[str], obs: Obs,
     if kind == "near_xy":
         return [{"check": "near_xy", "obj": a, "xy": [float(m["x"]), float(m["y"])], "tol": ck.DEFAULT_TOL},
                 {"check": "on_table", "obj": a, "tol": ck.DEFAULT_TOL}]
-    return [{"check": "lifted", "obj": a, "dz": _length(m["dz"], m["unit"]) if m["dz"] else 0.05}]
+    return [{"check": "lifted", "obj": a, "dz": length_m(m["dz"], m["unit"] or "m") if m["dz"] else 0.05}]
 
 
 _POLITE = re.compile(r"^(?:(?:please|now|ok|okay|can you|could you|would you)\s+)*(?P<rest>.*?)(?:\s+please)?$")
