@@ -49,8 +49,9 @@ def test_nearest_and_furthest_pick_what_the_layout_measures(drawn, how, kind, da
     dist = sorted(((math.hypot(obs["objects"][n]["position"][0] - tx, obs["objects"][n]["position"][1] - ty), n)
                    for n in pool), reverse=how == "furthest")
     if len(dist) > 1 and abs(dist[0][0] - dist[1][0]) < 0.005:
-        with pytest.raises(NoMatch, match="equally"):
+        with pytest.raises(NoMatch) as tie:
             resolve(sel, obs)
+        assert {dist[0][1], dist[1][1]} <= set(tie.value.tied)  # the objects it cannot tell apart
         return
     assert resolve(sel, obs) == dist[0][1]
 
@@ -78,23 +79,27 @@ def test_top_and_in_box_read_the_start_scene():
     scene = {**obs, "objects": objects}
     assert resolve({"select": "top"}, scene) == "cube_green"
     assert resolve({"select": "in_box"}, scene) == ["cube_blue"]
-    with pytest.raises(NoMatch, match="on top matches nothing"):
+    with pytest.raises(NoMatch) as none:
         resolve({"select": "top"}, obs)  # nothing is stacked at the start
+    assert none.value.tied == ()
 
 
-@pytest.mark.parametrize("sel, problem", [
-    ({"select": "closest", "to": "box"}, "selector 'closest'; allowed: nearest"),
-    ({"select": "nearest"}, "needs 'to'"),
-    ({"select": "leftmost", "to": "box"}, "takes no 'to'"),
-    ({"select": "nearest", "to": "cube_gone"}, "unknown object 'cube_gone'"),
-    ({"select": "all", "color": "purple"}, "selector color 'purple'"),
-    ({"select": "all", "kind": "sphere"}, "selector kind 'sphere'"),
-    ({"select": "all", "size": 3}, "unknown selector field 'size'"),
+@pytest.mark.parametrize("sel, field, value", [
+    ({"select": "closest", "to": "box"}, "select", "closest"),
+    ({"select": "nearest"}, "to", None),
+    ({"select": "leftmost", "to": "box"}, "to", None),
+    ({"select": "nearest", "to": "cube_gone"}, "to", "cube_gone"),
+    ({"select": "all", "color": "purple"}, "color", "purple"),
+    ({"select": "all", "kind": "sphere"}, "kind", "sphere"),
+    ({"select": "all", "size": 3}, "size", "size"),
 ])
-def test_a_bad_selector_is_one_line_naming_it(sel, problem):
+def test_a_bad_selector_is_one_line_naming_it(sel, field, value):
     with pytest.raises(SelectorError) as exc:
         resolve(sel, seeded_observation("tabletop", 3))
-    assert problem in str(exc.value) and "\n" not in str(exc.value)
+    assert not isinstance(exc.value, NoMatch)  # malformed here, whatever the layout
+    assert exc.value.field == field and "\n" not in str(exc.value)
+    if value is not None:  # the value at fault, quoted as given
+        assert repr(value) in str(exc.value)
 
 
 def test_selectors_in_checks_resolve_in_place_and_say_what_they_picked():

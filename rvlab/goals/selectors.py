@@ -37,11 +37,22 @@ _KEYS = {"select", "to", "kind", "color"}
 
 
 class SelectorError(ValueError):
-    """A selector that is malformed, matches nothing or cannot decide (one line naming it)."""
+    """A selector that is malformed, matches nothing or cannot decide (one line naming it). `field` is the
+    selector's field at fault ('select', 'to', 'kind', 'color' or the unknown one), so a caller or a test
+    reads which part was wrong from data rather than from the sentence."""
+
+    def __init__(self, message: str, field: str = "select") -> None:
+        super().__init__(message)
+        self.field = field
 
 
 class NoMatch(SelectorError):
-    """A well-formed selector that this layout answers with no object or with a tie (another layout may not)."""
+    """A well-formed selector that this layout answers with no object or with a tie (another layout may not).
+    `tied`: the objects it cannot tell apart (empty when nothing matches)."""
+
+    def __init__(self, message: str, tied: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.tied = tied
 
 
 def is_selector(value: Any) -> bool:
@@ -68,12 +79,12 @@ def _point(obs: Obs, name: str) -> tuple[float, float]:
         return 0.0, 0.0
     if name == "box":
         if not obs.get("box"):
-            raise SelectorError("the scene has no box")
+            raise SelectorError("the scene has no box", "to")
         p = obs["box"]["position"]
     else:
         objects = obs.get("objects") or {}
         if name not in objects:
-            raise SelectorError(f"unknown object {echo(name)} to measure from; objects are {', '.join(objects)}")
+            raise SelectorError(f"unknown object {echo(name)} to measure from; objects are {', '.join(objects)}", "to")
         p = objects[name]["position"]
     return float(p[0]), float(p[1])
 
@@ -81,15 +92,16 @@ def _point(obs: Obs, name: str) -> tuple[float, float]:
 def _candidates(sel: Mapping[str, Any], obs: Obs) -> list[str]:
     unknown = set(sel) - _KEYS
     if unknown:
-        raise SelectorError(f"unknown selector field {echo(sorted(unknown)[0])}; fields are {', '.join(sorted(_KEYS))}")
+        field = sorted(unknown)[0]
+        raise SelectorError(f"unknown selector field {echo(field)}; fields are {', '.join(sorted(_KEYS))}", str(field))
     kind = sel.get("kind") or "object"
     if kind not in KINDS:
-        raise SelectorError(f"selector kind {echo(kind)}; allowed: {', '.join(KINDS)}")
+        raise SelectorError(f"selector kind {echo(kind)}; allowed: {', '.join(KINDS)}", "kind")
     objects = obs.get("objects") or {}
     colors = {str(o.get("color", "")).lower() for o in objects.values()}
     color = sel.get("color")
     if color is not None and str(color).lower() not in colors:
-        raise SelectorError(f"selector color {echo(color)}; colours here are {', '.join(sorted(colors))}")
+        raise SelectorError(f"selector color {echo(color)}; colours here are {', '.join(sorted(colors))}", "color")
     shape = KINDS[kind]
     return [n for n, o in objects.items() if (shape is None or o.get("shape", "box") == shape)
             and (color is None or str(o.get("color", "")).lower() == str(color).lower()) and n != sel.get("to")]
@@ -117,9 +129,9 @@ def resolve(sel: Mapping[str, Any], obs: Obs) -> str | list[str]:
     if how not in ONE + MANY:
         raise SelectorError(f"selector {echo(how)}; allowed: {', '.join(ONE + MANY)}")
     if how in ("nearest", "furthest") and not isinstance(sel.get("to"), str):
-        raise SelectorError(f"selector {how} needs 'to': an object, 'box' or 'robot'")
+        raise SelectorError(f"selector {how} needs 'to': an object, 'box' or 'robot'", "to")
     if how not in ("nearest", "furthest") and "to" in sel:
-        raise SelectorError(f"selector {how} takes no 'to'")
+        raise SelectorError(f"selector {how} takes no 'to'", "to")
     found = _candidates(sel, obs)
     objects = obs.get("objects") or {}
     if how == "all":
@@ -141,7 +153,7 @@ def resolve(sel: Mapping[str, Any], obs: Obs) -> str | list[str]:
         best = (min if how in ("nearest", "rightmost") else max)(key.values())
         chosen = [n for n in found if abs(key[n] - best) < TIE]
         if len(chosen) > 1:
-            raise NoMatch(f"{words(sel)} matches {len(chosen)} objects equally ({', '.join(chosen)})")
+            raise NoMatch(f"{words(sel)} matches {len(chosen)} objects equally ({', '.join(chosen)})", tuple(chosen))
         return chosen[0]
     if not chosen:
         raise NoMatch(f"{words(sel)} matches nothing in this scene")
