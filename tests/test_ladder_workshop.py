@@ -182,3 +182,17 @@ def test_a_scripted_ladder_run_on_the_workshop_walks_the_part_without_crashing(t
     assert all(t["checks_passed"] == t["success"] and not t["critic_only"] for t in tasks)
     stored = {t["skill"] for t in tasks if t["skill"]}
     assert stored <= {t["skill"] for t in tasks if t["success"]}
+
+
+def test_the_scene_text_reads_back_the_fixtures_so_the_scripted_curriculum_sees_them(layouts):
+    from rvlab.agents import prompts
+
+    obs = layouts[None]
+    back = prompts.parse_observation_text(prompts.format_observation(obs))
+    assert {n: f["kind"] for n, f in back["articulated"].items()} == {n: f["kind"] for n, f in obs["articulated"].items()}
+    for name, f in obs["articulated"].items():
+        assert back["articulated"][name]["limits"] == f["limits"]
+        assert max(abs(a - b) for a, b in zip(back["articulated"][name]["handle"], f["handle"])) <= 0.0005
+    assert ladder.next_rung(back) == ladder.next_rung(obs)
+    with World("tabletop") as world:
+        assert "articulated" not in prompts.parse_observation_text(prompts.format_observation(world.observation()))

@@ -290,7 +290,7 @@ def format_observation(obs: Mapping[str, Any], *, gripper: bool = True) -> str:
 
 def fixture_line(name: str, f: Mapping[str, Any]) -> str:
     """`drawer: drawer open 0.00 (joint 0 in [0, 0.1] m), handle [..], inside floor centre [..] 0.128x0.116, depth
-    0.058`: a fixture's kind, how far open, where to take it and where things go in (only scenes with fixtures
+    0.058, yaw 0` (read back by `parse_observation_text`): a fixture's kind, how far open, where to take it and where things go in (only scenes with fixtures
     have any, so every other prompt is unchanged)."""
     lid = f.get("kind") == "lid_box"
     lo, hi = f["limits"]
@@ -298,7 +298,7 @@ def fixture_line(name: str, f: Mapping[str, Any]) -> str:
     return (f"{name}: {'lidded box' if lid else 'drawer'} open {float(f['open_fraction']):.2f} (joint "
             f"{_trim(float(f['joint_position']))} in [{_trim(lo)}, {_trim(hi)}] {'rad' if lid else 'm'}), handle "
             f"{fmt_vec(f['handle'])}, inside floor centre {fmt_vec(inner['center'])} {fmt_num(inner['size'][0])}x"
-            f"{fmt_num(inner['size'][1])}, depth {fmt_num(inner['size'][2])}")
+            f"{fmt_num(inner['size'][1])}, depth {fmt_num(inner['size'][2])}, yaw {_trim(float(inner['yaw']), 2)}")
 
 
 _NUM = r"-?\d+(?:\.\d+)?"
@@ -306,6 +306,11 @@ _OBJ_LINE = re.compile(rf"^(?P<name>[A-Za-z_][\w]*): \[(?P<pos>{_NUM}, {_NUM}, {
                        rf"(?P<shape>\w+) (?P<sx>{_NUM})(?:x(?P<sy>{_NUM})x(?P<sz>{_NUM}))? yaw (?P<yaw>{_NUM})\s*$", re.M)
 _BOX_LINE = re.compile(rf"^box: floor centre \[(?P<pos>{_NUM}, {_NUM}, {_NUM})\], inner (?P<ix>{_NUM})x(?P<iy>{_NUM}),"
                        rf" wall height (?P<h>{_NUM})", re.M)
+_FIXTURE_LINE = re.compile(
+    rf"^(?P<name>[A-Za-z_]\w*): (?P<kind>drawer|lidded box) open (?P<frac>{_NUM}) \(joint (?P<q>{_NUM}) in "
+    rf"\[(?P<lo>{_NUM}), (?P<hi>{_NUM})\] (?:m|rad)\), handle \[(?P<handle>{_NUM}, {_NUM}, {_NUM})\], inside floor "
+    rf"centre \[(?P<centre>{_NUM}, {_NUM}, {_NUM})\] (?P<ix>{_NUM})x(?P<iy>{_NUM}), depth (?P<depth>{_NUM}), "
+    rf"yaw (?P<yaw>{_NUM})\s*$", re.M)
 _GRIPPER_LINE = re.compile(rf"^gripper: at \[(?P<pos>{_NUM}, {_NUM}, {_NUM})\], width (?P<w>{_NUM}), holding (?P<h>\S+)",
                            re.M)
 
@@ -325,6 +330,15 @@ def parse_observation_text(text: str) -> dict[str, Any]:
     box = _BOX_LINE.search(text)
     if box:
         obs["box"] = {"position": _floats(box["pos"]), "size": [float(box["ix"]), float(box["iy"]), float(box["h"])]}
+    fixtures = {m["name"]: {"kind": "lid_box" if m["kind"] == "lidded box" else "drawer",
+                            "joint_position": float(m["q"]), "limits": [float(m["lo"]), float(m["hi"])],
+                            "open_fraction": float(m["frac"]), "handle": _floats(m["handle"]),
+                            "interior": {"center": _floats(m["centre"]),
+                                         "size": [float(m["ix"]), float(m["iy"]), float(m["depth"])],
+                                         "yaw": float(m["yaw"])}}
+                for m in _FIXTURE_LINE.finditer(text)}
+    if fixtures:  # only a scene with fixtures has the key, as in the world's observation
+        obs["articulated"] = fixtures
     grip = _GRIPPER_LINE.search(text)
     if grip:
         obs["ee_position"] = _floats(grip["pos"])
