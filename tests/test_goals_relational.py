@@ -5,7 +5,9 @@ solver's moves done by the seed skill in the sandbox) with its checks passing.""
 
 from __future__ import annotations
 
+
 import math
+import re
 
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -57,15 +59,24 @@ def test_beside_leaves_the_gap_between_the_sides():
     assert (tx, ry - ty) == pytest.approx((rx, reach + 0.03), abs=1e-6)
 
 
-@pytest.mark.parametrize("check, problem", [
-    ({"check": "offset", "obj": R, "d": 0.1, "direction": "up"}, "'direction' must be one of left, right"),
-    ({"check": "offset", "obj": R, "d": 0.1, "direction": "left", "ref": R}, "names another object"),
-    ({"check": "between", "obj": R, "a": R, "b": G}, "three different objects"),
-    ({"check": "beside", "obj": R, "ref": R, "side": "left"}, "cannot be beside itself"),
-    ({"check": "offset", "obj": R, "d": 0.9, "direction": "left"}, "out of range"),
+@pytest.mark.parametrize("check, argument", [
+    ({"check": "offset", "obj": R, "d": 0.1, "direction": "up"}, "direction"),
+    ({"check": "offset", "obj": R, "d": 0.1, "direction": 7}, "direction"),
+    ({"check": "offset", "obj": R, "d": 0.1, "direction": "left", "ref": R}, "ref"),
+    ({"check": "between", "obj": R, "a": R, "b": G}, "a"),
+    ({"check": "between", "obj": R, "a": G, "b": G}, "b"),
+    ({"check": "between", "obj": R, "a": G, "b": B, "frac": 1.5}, "frac"),
+    ({"check": "between", "obj": R, "a": G, "b": B, "frac": "half"}, "frac"),
+    ({"check": "beside", "obj": R, "ref": R, "side": "left"}, "ref"),
+    ({"check": "beside", "obj": R, "ref": G, "side": "up"}, "side"),
+    ({"check": "offset", "obj": R, "d": 0.9, "direction": "left"}, "d"),
 ])
-def test_bad_relational_checks_name_the_problem(check, problem):
-    assert any(problem in p for p in normalize(check, list(OBS["objects"]))[1])
+def test_bad_relational_checks_name_the_argument(check, argument):
+    """One problem, and it names the predicate and the argument at fault (`check NAME: 'ARG' ...`)."""
+    fixed, problems = normalize(check, list(OBS["objects"]))
+    assert len(problems) == 1, problems
+    named = re.match(r"check (\w+): '(\w+)'", problems[0])
+    assert named is not None and named.groups() == (check["check"], argument), problems[0]
 
 
 @st.composite

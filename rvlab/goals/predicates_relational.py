@@ -159,9 +159,12 @@ class Between(_Relational):
             Arg("frac", "number", False, 0.5, 0, 1), tol_arg())
 
     def extra_problems(self, a):
-        if len({a["obj"], a["a"], a["b"]}) < 3:
-            return [f"check between: obj, a and b must be three different objects, got {a['obj']!r}, "
-                    f"{a['a']!r}, {a['b']!r}"]
+        seen = [a["obj"]]
+        for arg in ("a", "b"):  # the first argument that repeats one before it is the one named
+            if a[arg] in seen:
+                return [f"check between: {arg!r} repeats an object: obj, a and b must be three different objects, "
+                        f"got {a['obj']!r}, {a['a']!r}, {a['b']!r}"]
+            seen.append(a[arg])
         return []
 
     def words(self, a):
@@ -178,7 +181,8 @@ class Beside(_Relational):
             Arg("gap", "number", False, BESIDE_GAP, 0, 0.2), tol_arg())
 
     def extra_problems(self, a):
-        return [f"check beside: an object cannot be beside itself ({a['obj']!r})"] if a["obj"] == a["ref"] else []
+        return [f"check beside: 'ref' is obj itself ({a['obj']!r}): an object cannot be beside itself"] \
+            if a["obj"] == a["ref"] else []
 
     def words(self, a):
         side = {"left": "on its left", "right": "on its right", "towards_robot": "on the robot's side",
