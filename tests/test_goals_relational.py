@@ -5,7 +5,6 @@ solver's moves done by the seed skill in the sandbox) with its checks passing.""
 
 from __future__ import annotations
 
-
 import math
 import re
 
