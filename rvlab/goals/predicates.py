@@ -28,6 +28,8 @@ from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, 
 __all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "evaluate", "evaluate_normalised", "normalize", "register"]
 
 Obs = Mapping[str, Any]
+Args = Mapping[str, Any]
+"""A check as `normalize` returns it (its name under "check", every argument with its default filled in)."""
 Measure = Callable[[dict[str, Any], Obs, Obs], "tuple[bool, str, dict[str, Any]]"]
 ALIASES = {"predicate": "check", "type": "check", "object": "obj", "objects": "objs"}
 PLAN_MARGIN = 0.01
@@ -125,11 +127,11 @@ class At(GoalPredicate):
     args = (Arg("obj", "object"), Arg("xyz", "xyz"), _tol())
     measure = staticmethod(geo.at)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         x, y, z = a["xyz"]
         return [FixedPoint(source, a["obj"], x, y, z, a["tol"])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"put {a['obj']} at ({_xyz(a['xyz'])})"
 
 
@@ -139,10 +141,10 @@ class NearXY(GoalPredicate):
     args = (Arg("obj", "object"), Arg("xy", "xy"), _tol())
     measure = staticmethod(geo.near_xy)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [FixedPoint(source, a["obj"], a["xy"][0], a["xy"][1], None, a["tol"])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"put {a['obj']} at ({_xyz(a['xy'])})"
 
 
@@ -152,15 +154,15 @@ class OnTop(GoalPredicate):
     args = (Arg("a", "object"), Arg("b", "object_or_objects"), _tol())
     measure = staticmethod(geo.on_top)
 
-    def extra_problems(self, a):
+    def extra_problems(self, a: Args) -> list[str]:
         if a["a"] in _names(a["b"]):
             return [f"check on_top: an object cannot rest on itself ({a['a']!r})"]
         return []
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [RestsOn(source, a["a"], tuple(_names(a["b"])), a["tol"])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"put {a['a']} on {_and(_names(a['b']))}"
 
 
@@ -170,10 +172,10 @@ class InBox(GoalPredicate):
     args = (Arg("obj", "object"), _tol())
     measure = staticmethod(geo.in_box)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [Inside(source, a["obj"], "box", a["tol"])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"put {a['obj']} in the box"
 
 
@@ -183,10 +185,10 @@ class AlignedRow(GoalPredicate):
     args = (Arg("objs", "objects", min_items=2), Arg("axis", "axis"), _tol())
     measure = staticmethod(geo.aligned)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [Aligned(source, tuple(a["objs"]), a["axis"], a["tol"])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"line up {_and(a['objs'])} in a row along {a['axis']}"
 
 
@@ -197,11 +199,11 @@ class Spacing(GoalPredicate):
             Arg("axis", "axis", False, None))
     measure = staticmethod(geo.spacing)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         objs = a["objs"]
         return [Offset(source, p, q, a["d"], a.get("axis"), a["tol"]) for p, q in zip(objs, objs[1:])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         along = f" along {a['axis']}" if a.get("axis") else ""
         return f"space {_and(a['objs'])} {a['d'] * 100:g} cm apart{along}, in that order"
 
@@ -213,14 +215,14 @@ class Order(GoalPredicate):
             Arg("min_gap", "number", False, 0.01, 0, 0.5))
     measure = staticmethod(geo.order)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         objs = a["objs"]
         return [Ordered(source, p, q, a["axis"], a["min_gap"]) for p, q in zip(objs, objs[1:])]
 
-    def tightened(self, a):
+    def tightened(self, a: Args) -> dict[str, Any]:
         return {**a, "min_gap": float(a["min_gap"]) + PLAN_MARGIN / 2}
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"order {_and(a['objs'])} by increasing {a['axis']}"
 
 
@@ -230,19 +232,19 @@ class Unchanged(GoalPredicate):
     args = (Arg("objs", "objects", False, None), Arg("except", "objects", False, None), _tol())
     measure = staticmethod(geo.unchanged)
 
-    def extra_problems(self, a):
+    def extra_problems(self, a: Args) -> list[str]:
         if not a.get("objs") and "except" not in a:
             return ["check unchanged: give 'objs' (objects that must not move) or 'except' "
                     "(every other object must not move)"]
         return []
 
-    def involved(self, a, obs):
+    def involved(self, a: Args, obs: Obs) -> list[str]:
         return geo.unchanged_objs(a, obs)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [Kept(source, tuple(geo.unchanged_objs(a, obs)), a["tol"])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         if a.get("objs"):
             one = len(a["objs"]) == 1
             return f"{_and(a['objs'])} {'stays where it is' if one else 'stay where they are'}"
@@ -255,13 +257,13 @@ class Lifted(GoalPredicate):
     args = (Arg("obj", "object"), Arg("dz", "number", low=0, high=0.5))
     measure = staticmethod(geo.lifted)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [Raised(source, a["obj"], a["dz"])]
 
-    def tightened(self, a):
+    def tightened(self, a: Args) -> dict[str, Any]:
         return {**a, "dz": float(a["dz"]) + PLAN_MARGIN / 2}
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"lift {a['obj']} by at least {a['dz'] * 100:g} cm"
 
 
@@ -271,10 +273,10 @@ class HeightOf(GoalPredicate):
     args = (Arg("obj", "object"), Arg("z", "number", low=-0.001, high=0.6), _tol())
     measure = staticmethod(geo.height_of)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [AtHeight(source, a["obj"], a["z"], a["tol"])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"hold {a['obj']} with its centre {a['z'] * 100:g} cm above the table"
 
 
@@ -284,10 +286,10 @@ class OnTableRest(GoalPredicate):
     args = (Arg("obj", "object"), _tol())
     measure = staticmethod(geo.on_table)
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [OnTable(source, a["obj"], a["tol"])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"{a['obj']} rests on the table"
 
 
@@ -297,15 +299,15 @@ class Stack(GoalPredicate):
     args = (Arg("objs", "objects", min_items=2), _tol())
     measure = staticmethod(geo.stack)
 
-    def extra_problems(self, a):
+    def extra_problems(self, a: Args) -> list[str]:
         return ["check stack: needs at least 2 objects, bottom first"] if len(a["objs"]) < 2 else []
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         objs = a["objs"]
         return [OnTable(source, objs[0], a["tol"])] + [RestsOn(source, top, (base,), a["tol"])
                                                        for base, top in zip(objs, objs[1:])]
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         return f"stack {_and(a['objs'])} into a tower, {a['objs'][0]} at the bottom"
 
 

@@ -25,7 +25,7 @@ from typing import Any, Mapping
 from rvlab.goals.args import Arg, tol_arg
 from rvlab.goals.constraints import Constraint, FixedPoint
 from rvlab.goals.geometry import CheckError, half_extents_xy
-from rvlab.goals.predicates import GoalPredicate, register
+from rvlab.goals.predicates import Args, GoalPredicate, register
 
 __all__ = ["BESIDE_GAP", "DIRECTIONS", "Beside", "Between", "OffsetFrom", "RelativePoint", "direction_vector", "target_xy"]
 
@@ -125,7 +125,7 @@ class _Relational(GoalPredicate):
     measure = staticmethod(_measure)
     vocabulary = "relational"
 
-    def constraints(self, a, obs, source):
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         try:
             x, y = target_xy(a, obs, obs)
         except CheckError:
@@ -140,11 +140,11 @@ class OffsetFrom(_Relational):
     args = (Arg("obj", "object"), Arg("d", "number", low=0, high=0.5),
             Arg("direction", "axis", axes=DIRECTIONS), Arg("ref", "object", False, None), tol_arg())
 
-    def extra_problems(self, a):
+    def extra_problems(self, a: Args) -> list[str]:
         return ["check offset: 'ref' names another object (omit it for the object's own start)"] \
             if a.get("ref") == a["obj"] else []
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         ref = a.get("ref")
         if ref is None:  # from its own start
             return f"move {a['obj']} {_cm(a['d'])} {DIRECTION_WORDS[a['direction']]}"
@@ -158,7 +158,7 @@ class Between(_Relational):
     args = (Arg("obj", "object"), Arg("a", "object"), Arg("b", "object"),
             Arg("frac", "number", False, 0.5, 0, 1), tol_arg())
 
-    def extra_problems(self, a):
+    def extra_problems(self, a: Args) -> list[str]:
         seen = [a["obj"]]
         for arg in ("a", "b"):  # the first argument that repeats one before it is the one named
             if a[arg] in seen:
@@ -167,7 +167,7 @@ class Between(_Relational):
             seen.append(a[arg])
         return []
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         if abs(a["frac"] - 0.5) < 1e-9:
             return f"put {a['obj']} halfway between {a['a']} and {a['b']}"
         return f"put {a['obj']} {a['frac'] * 100:.0f}% of the way from {a['a']} to {a['b']}"
@@ -180,11 +180,11 @@ class Beside(_Relational):
     args = (Arg("obj", "object"), Arg("ref", "object"), Arg("side", "axis", axes=DIRECTIONS),
             Arg("gap", "number", False, BESIDE_GAP, 0, 0.2), tol_arg())
 
-    def extra_problems(self, a):
+    def extra_problems(self, a: Args) -> list[str]:
         return [f"check beside: 'ref' is obj itself ({a['obj']!r}): an object cannot be beside itself"] \
             if a["obj"] == a["ref"] else []
 
-    def words(self, a):
+    def words(self, a: Args) -> str:
         side = {"left": "on its left", "right": "on its right", "towards_robot": "on the robot's side",
                 "away_from_robot": "on the far side from the robot"}.get(a["side"], f"on its {a['side']} side")
         return f"put {a['obj']} next to {a['ref']} {side}"
