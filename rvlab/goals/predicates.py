@@ -25,7 +25,8 @@ from rvlab.textsafe import echo
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
                                      Ordered, Raised, RestsOn)
 
-__all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "evaluate", "evaluate_normalised", "normalize", "register"]
+__all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "evaluate", "evaluate_normalised", "moved_objects",
+           "normalize", "register"]
 
 Obs = Mapping[str, Any]
 Args = Mapping[str, Any]
@@ -101,6 +102,18 @@ class GoalPredicate:
 
 
 REGISTRY: dict[str, GoalPredicate] = {}
+
+
+def moved_objects(checks: Collection[Mapping[str, Any]]) -> list[str]:
+    """The objects a goal's checks ask to move (each predicate's `moved`: targets and supports excluded), in
+    first-mention order; a check of no registered predicate moves nothing (validation names it)."""
+    out: list[str] = []
+    for check in checks:
+        pred = REGISTRY.get(str(check.get("check")))
+        for name in pred.moved(check) if pred is not None else []:
+            if name not in out:
+                out.append(name)
+    return out
 
 
 def register(cls: type[GoalPredicate]) -> type[GoalPredicate]:

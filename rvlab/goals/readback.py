@@ -12,18 +12,9 @@ from __future__ import annotations
 
 from typing import Any, Mapping, Sequence
 
-from rvlab.goals.predicates import REGISTRY, normalize
+from rvlab.goals.predicates import REGISTRY, moved_objects, normalize
 
 __all__ = ["readback"]
-
-
-def _moved(checks: Sequence[Mapping[str, Any]]) -> list[str]:
-    out: list[str] = []
-    for c in checks:
-        for name in REGISTRY[c["check"]].moved(c):
-            if name not in out:
-                out.append(name)
-    return out
 
 
 def readback(checks: Sequence[Any]) -> str:
@@ -36,7 +27,7 @@ def readback(checks: Sequence[Any]) -> str:
         normal.append(c)
     if not normal:
         return "no checks: the critic alone judges"
-    moved = _moved(normal)
+    moved = moved_objects(normal)
     goals, guards, tabled = [], [], set()
     for c in normal:
         pred = REGISTRY[c["check"]]
