@@ -101,6 +101,8 @@ class Proposer:
         else:
             self.ctx.emit(ev.Notice(self.ctx.task_id, 0, "info", f"checks {origin}: "
                                     f"{describe_checks(prepared.proposal.checks)}"))
+        for picked in prepared.selected:  # each referring phrase or selector as resolved, as the dry run shows it
+            self.ctx.emit(ev.Notice(self.ctx.task_id, 0, "info", f"selected: {picked}"))
         return prepared.proposal
 
     def enter_scene(self, scene: str | None, seed: int | None, scenes: SceneHome) -> None:
