@@ -189,7 +189,8 @@ def test_the_scene_text_reads_back_the_fixtures_so_the_scripted_curriculum_sees_
 
     obs = layouts[None]
     back = prompts.parse_observation_text(prompts.format_observation(obs))
-    assert {n: f["kind"] for n, f in back["articulated"].items()} == {n: f["kind"] for n, f in obs["articulated"].items()}
+    kinds = {n: f["kind"] for n, f in obs["articulated"].items()}
+    assert {n: f["kind"] for n, f in back["articulated"].items()} == kinds
     for name, f in obs["articulated"].items():
         assert back["articulated"][name]["limits"] == f["limits"]
         assert max(abs(a - b) for a, b in zip(back["articulated"][name]["handle"], f["handle"])) <= 0.0005

@@ -290,8 +290,8 @@ def format_observation(obs: Mapping[str, Any], *, gripper: bool = True) -> str:
 
 def fixture_line(name: str, f: Mapping[str, Any]) -> str:
     """`drawer: drawer open 0.00 (joint 0 in [0, 0.1] m), handle [..], inside floor centre [..] 0.128x0.116, depth
-    0.058, yaw 0` (read back by `parse_observation_text`): a fixture's kind, how far open, where to take it and where things go in (only scenes with fixtures
-    have any, so every other prompt is unchanged)."""
+    0.058, yaw 0` (read back by `parse_observation_text`): a fixture's kind, how far open, where to take it and
+    where things go in. Only scenes with fixtures have any, so every other prompt is unchanged."""
     lid = f.get("kind") == "lid_box"
     lo, hi = f["limits"]
     inner = f["interior"]
