@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 from typing import Any, Mapping, Sequence
 
+from rvlab.goals.fixture_table import fixture_table
 from rvlab.sim.scene import SceneSpec, load_scene
 
 __all__ = ["moved_to", "scene_observation", "seeded_observation"]
@@ -25,7 +26,8 @@ def scene_observation(spec: SceneSpec) -> dict[str, Any]:
             "objects": objects,
             "box": None if box is None else {"position": [box.position[0], box.position[1], box.floor_thickness],
                                               "size": [*box.inner_size, box.wall_height]},
-            "sim_time_s": 0.0}
+            "sim_time_s": 0.0,
+            **({"articulated": fixture_table(spec.drawers, spec.lid_boxes)} if spec.fixtures else {})}
 
 
 def seeded_observation(scene: str, seed: int | None) -> dict[str, Any]:
