@@ -12,7 +12,6 @@ Nothing here runs rvlab on the suite's words: no phrase rule or model sees them.
 
 from __future__ import annotations
 
-import ast
 import re
 from collections import Counter
 from typing import Any
@@ -94,24 +93,18 @@ def _supports(checks: list[dict[str, Any]]) -> set[str]:
     return out
 
 
-def _model_text(path) -> str:
-    """What a file can show the model: a prompt file whole; of a module, its string literals but its docstrings
-    (a docstring is read by developers only; this suite's phrasings are everyday ones a docstring may use too)."""
-    text = path.read_text(encoding="utf-8", errors="replace")
-    if path.suffix != ".py":
-        return text
-    tree = ast.parse(text)
-    docs = {id(node.body[0].value) for node in ast.walk(tree)
-            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body
-            and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)}
-    return "\n".join(n.value for n in ast.walk(tree)
-                     if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in docs)
+def _code_files() -> list:
+    """Every prompt and every module of rvlab (not only what the model is shown): a rule, an example, a
+    docstring or a message that quotes a held-out task tunes to it wherever it stands, and a docstring is
+    where an example is copied from next."""
+    return sorted({*scanned_files(), *(REPO / "rvlab").rglob("*.py")})
 
 
-def test_no_prompt_or_agent_module_names_a_words_task_or_quotes_it():
-    """(The judges' spots are round numbers a prompt's own examples may use too, so they are not grepped.)"""
-    for path in scanned_files():
-        text = _model_text(path)
+def test_no_prompt_or_module_names_a_words_task_or_quotes_it():
+    """Whole text, docstrings and comments included. (The judges' spots are round numbers a prompt's own
+    examples may use too, so they are not grepped.)"""
+    for path in _code_files():
+        text = path.read_text(encoding="utf-8", errors="replace")
         lowered = " ".join(text.lower().split())
         for task in SUITE.tasks:
             assert not re.search(rf"\b{re.escape(task.name)}\b", text), f"{path} names the words task {task.name}"
