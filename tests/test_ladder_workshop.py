@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import rvlab.goals  # noqa: F401  registers every predicate
 from rvlab.agents import checks as ck
@@ -197,3 +198,29 @@ def test_the_scene_text_reads_back_the_fixtures_so_the_scripted_curriculum_sees_
     assert ladder.next_rung(back) == ladder.next_rung(obs)
     with World("tabletop") as world:
         assert "articulated" not in prompts.parse_observation_text(prompts.format_observation(world.observation()))
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000))
+def test_on_any_seeded_layout_what_a_rung_builds_is_valid_unmet_and_its_push_stays_clear(seed):
+    """Seeded layouts move the cabinet, the lidded box, the block and the cubes: the open, turn and shut-in
+    rungs build on every one; a push rung builds where the block has a clear path, and then its target keeps
+    the block inside the workspace and off every fixture's footprint and every other object."""
+    from rvlab.agents import ladder_fixtures as lf
+
+    obs = _observe(seed)
+    always = {"open_drawer", "open_lid", "turn_cube", "cube_shut_in_drawer", "cube_shut_in_lid_box"}
+    for name in ladder.FIXTURE_PART:
+        proposal = ladder.task_named(name).build(obs)
+        if name in always:
+            assert proposal is not None, name
+        if proposal is None:
+            continue
+        _assert_valid_and_unmet(proposal, obs)
+        for check in proposal["checks"]:
+            if check["check"] == "near_xy" and check["obj"] in lf.pushables(obs):
+                hx, hy = ck.half_extents_xy(obs["objects"][check["obj"]])
+                at = lf._Rect(check["xy"][0], check["xy"][1], hx, hy)
+                assert not any(at.overlaps(r) for r in lf._obstacles(obs, [check["obj"]]))
+                assert lf.WORKSPACE_X[0] <= at.x - hx and at.x + hx <= lf.WORKSPACE_X[1]
+                assert lf.WORKSPACE_Y[0] <= at.y - hy and at.y + hy <= lf.WORKSPACE_Y[1]
