@@ -69,19 +69,31 @@ def test_a_skill_not_verified_by_checks_is_not_reused():
             assert covering_calls(decomposition) is not None and build_reuse(decomposition, [doubtful]) is None
 
 
-def test_several_calls_get_their_own_numbered_parameters():
-    from rvlab.loop.direct_reuse import Call, reuse_code
-
-    code = reuse_code([Call("a", (("cube_name", "cube_red"), ("target_xy", [0.4, 0.1]))),
-                       Call("a", (("cube_name", "cube_blue"), ("target_xy", [0.5, -0.1])))])
-    assert list(parse_code(code).called) == ["a"]  # each callee once
+def run_defaults(code: str) -> dict:
     import ast
 
     run = next(n for n in ast.parse(code).body if isinstance(n, ast.FunctionDef) and n.name == "run")
     names = [a.arg for a in run.args.args][1:]  # after robot
-    defaults = dict(zip(names, (ast.literal_eval(d) for d in run.args.defaults)))
-    assert defaults == {"step1_cube_name": "cube_red", "step1_target_xy": [0.4, 0.1],
-                        "step2_cube_name": "cube_blue", "step2_target_xy": [0.5, -0.1]}
+    return dict(zip(names, (ast.literal_eval(d) for d in run.args.defaults)))
+
+
+def test_steps_of_one_skill_become_a_sequence_skill_and_mixed_steps_get_numbered_parameters():
+    from rvlab.agents.skill_cover import sequence_params
+    from rvlab.loop.direct_reuse import Call, reuse_code
+
+    row = reuse_code([Call("a", (("cube_name", "cube_red"), ("target_xy", [0.4, 0.1]), ("clearance", 0.04))),
+                      Call("a", (("cube_name", "cube_blue"), ("target_xy", [0.5, -0.1]), ("clearance", 0.04)))])
+    assert list(parse_code(row).called) == ["a"]
+    defaults = run_defaults(row)
+    assert defaults == {"cube_names": ["cube_red", "cube_blue"], "targets": [[0.4, 0.1], [0.5, -0.1]],
+                        "clearance": 0.04}
+    # the shape `cover_all` offers again as one call for a later task of the same kind
+    assert sequence_params(SimpleNamespace(name="row", params=defaults)) is not None
+    mixed = reuse_code([Call("a", (("cube_name", "cube_red"), ("target_xy", [0.4, 0.1]))),
+                        Call("b", (("top", "cube_blue"), ("bottom", "cube_red")))])
+    assert list(parse_code(mixed).called) == ["a", "b"]
+    assert run_defaults(mixed) == {"step1_cube_name": "cube_red", "step1_target_xy": [0.4, 0.1],
+                                   "step2_top": "cube_blue", "step2_bottom": "cube_red"}
 
 
 def test_a_resumed_task_whose_first_attempt_was_direct_reuse_keeps_every_planned_retry():

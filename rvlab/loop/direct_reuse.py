@@ -20,7 +20,8 @@ import json
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from rvlab.agents.subgoals import SEED_PLACE, Decomposition
+from rvlab.agents.skill_cover import is_position
+from rvlab.agents.subgoals import SEED_PLACE, SEQUENCE_KEYWORDS, Decomposition
 
 REUSE_TAG = "reuse"
 
@@ -118,7 +119,12 @@ def build_reuse(decomposition: Decomposition, library: Sequence[Any]) -> ReusePl
 
 def reuse_code(calls: Sequence[Call]) -> str:
     """A skill whose run() makes `calls` in order and fails at the first that fails. One call keeps its own
-    keywords as run()'s parameters; several are numbered (`step2_cube_name`), so no two steps share one."""
+    keywords as run()'s parameters; several calls of one skill that differ only in an object name and a position
+    become a loop over a list of names and a list of targets (`_sequence_code`); other steps are numbered
+    (`step2_cube_name`), so no two steps share a parameter."""
+    sequence = _sequence_code(calls)
+    if sequence is not None:
+        return sequence
     several = len(calls) > 1
     params: list[str] = []
     body: list[str] = []
@@ -130,11 +136,46 @@ def reuse_code(calls: Sequence[Call]) -> str:
                  f"        robot.log({json.dumps(f'{call.skill} failed' + (f' (step {i})' if several else ''))})",
                  "        return False"]
     skills = list(dict.fromkeys(c.skill for c in calls))
-    name = "reuse_" + "_then_".join(skills)
     description = (f"Do the task in one call of the verified skill {skills[0]}." if not several else
                    f"Do the task's {len(calls)} steps in order, each one call of a verified skill "
                    f"({', '.join(skills)}).")
-    metadata = {"name": name, "description": description, "tags": [REUSE_TAG]}
+    return _skill(skills, description, params, body)
+
+
+def _sequence_code(calls: Sequence[Call]) -> str | None:
+    """For two or more calls of one skill with the same keywords, where exactly one keyword names an object and
+    one is a position in every call (the rest equal): run(robot, cube_names=[...], targets=[...], ...) looping
+    over the calls. Why: that is the shape of a sequence skill (`skill_cover.sequence_params`), so a verified
+    composite stored from it is offered again as one call for a later task of the same kind (`whole_call`),
+    where numbered steps would fit no other task."""
+    if len(calls) < 2 or len({c.skill for c in calls}) != 1:
+        return None
+    if len({tuple(k for k, _ in c.kwargs) for c in calls}) != 1:
+        return None
+    args = [dict(c.kwargs) for c in calls]
+    keys = [k for k, _ in calls[0].kwargs]
+    names = [k for k in keys if all(isinstance(a[k], str) for a in args) and len({a[k] for a in args}) == len(args)]
+    places = [k for k in keys if all(is_position(a[k]) for a in args)]
+    common = [k for k in keys if k not in names + places]
+    if len(names) != 1 or len(places) != 1 or any(a[k] != args[0][k] for a in args for k in common):
+        return None
+    names_kw, targets_kw = SEQUENCE_KEYWORDS
+    (name_key,), (place_key,) = names, places
+    skill = calls[0].skill
+    params = [f"{names_kw}={_literal([a[name_key] for a in args])}",
+              f"{targets_kw}={_literal([a[place_key] for a in args])}",
+              *(f"{k}={_literal(args[0][k])}" for k in common)]
+    call_args = "".join(f", {k}={k}" for k in common)
+    body = [f"    for name, target in zip({names_kw}, {targets_kw}):",
+            f"        if not skills.call({json.dumps(skill)}, {name_key}=name, {place_key}=target{call_args}):",
+            f"            robot.log(f\"{skill} failed for {{name}}\")",
+            "            return False"]
+    return _skill([skill], f"Do each step with one call of the verified skill {skill}, object by object.", params,
+                  body)
+
+
+def _skill(skills: Sequence[str], description: str, params: Sequence[str], body: Sequence[str]) -> str:
+    metadata = {"name": "reuse_" + "_then_".join(skills), "description": description, "tags": [REUSE_TAG]}
     signature = ", ".join(["robot", *params])
     return "\n".join([f"SKILL_METADATA = {json.dumps(metadata)}", "", "", f"def run({signature}):", *body,
                       "    return True", ""])
