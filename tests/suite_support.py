@@ -215,12 +215,15 @@ def check_targets(suite: TaskFile) -> set[tuple[float, float]]:
 
 
 def assert_held_out(suite: TaskFile) -> None:
-    """No prompt or agent module names one of the suite's tasks or check targets."""
+    """No prompt or agent module names one of the suite's tasks or check targets, or quotes a task's words
+    (anywhere in it, docstrings included: an example is copied from there next)."""
     texts = {p: p.read_text(encoding="utf-8", errors="replace") for p in scanned_files()}
     targets = check_targets(suite)
     for path, text in texts.items():
+        lowered = " ".join(text.lower().split())
         for task in suite.tasks:
             assert not re.search(rf"\b{re.escape(task.name)}\b", text), f"{path} names the suite task {task.name}"
+            assert " ".join(task.description.lower().split()) not in lowered, f"{path} quotes the task {task.name}"
         for x, y in targets:
             match = re.search(pair_pattern(x, y), text)
             assert match is None, f"{path} contains the suite target {[x, y]}: {match.group(0)!r}"
