@@ -30,9 +30,11 @@ Template = tuple[str, str, list[dict[str, Any]]]
 
 OPEN_FRACTION = 0.8
 """How far a drawer counts as opened by the open rung: most of its travel, room for a cube behind the front."""
-UPRIGHT_MARGIN = math.radians(10)
+UPRIGHT_MARGIN = math.radians(15)
 """How far short of upright the open rung asks a lid: near upright its weight hardly pulls it shut (the hinge's
-friction holds it) and its handle is still in front of the hinge, in reach to close it again."""
+friction holds it), it hangs over the opening by a quarter of its length at most (sin 15 deg), and its handle is
+still in front of the hinge, in reach to close it again. A lid let go settles back a few degrees (the motion
+bench's lid, let go at 80 deg, rests at 78), so the margin leaves room for that."""
 PUSH_DISTANCES = (0.1, 0.07, 0.05)
 """How far the push rungs move a block, the longest that fits first: far enough that a nudge does not do it,
 short enough to stay on a table with fixtures."""
