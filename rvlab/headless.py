@@ -376,8 +376,10 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
     from rvlab.agents.decompose import decompose
     from rvlab.agents.llm import make_backend
     from rvlab.agents.llm.base import LLMError
+    from rvlab.sim.scene import SceneError
     from rvlab.sim.world import World
     from rvlab.tasks.given import ORIGIN_WORDS, describe_checks, prepare
+    from rvlab.usage import UsageError
 
     try:
         llm = make_backend(settings, lambda text: print(terminal_text(text), file=err, flush=True))
@@ -415,6 +417,8 @@ def preview_given(settings: Settings, specs: list[Any], as_json: bool = False, o
     except LLMError as exc:
         print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1
+    except SceneError as exc:  # a task's scene file that does not parse: its one line, as a run says it
+        raise UsageError(str(exc)) from None
     finally:
         for world in worlds.values():
             world.close()

@@ -111,3 +111,15 @@ def test_the_headless_log_escapes_a_models_names_in_the_read_back():
     assert len(lines) == 2 and lines[1].startswith("[task 1] reads: ")
     assert not any(c in out.getvalue() for c in "\x1b\x07\x9b")
     assert "cube_\\x1b]8;;http://x\\x07red\\x9b2J" in lines[1]  # the name, visible in the read-back
+
+
+def test_a_dry_run_on_a_scene_file_that_does_not_parse_is_one_line(tmp_path, capsys):
+    scene = tmp_path / "hostile.toml"
+    tabletop = (Path(__file__).parents[1] / "scenes" / "tabletop.toml").read_text()
+    scene.write_text(tabletop.replace('name = "cube_red"', 'name = "cube_\\u001b[2Jred"', 1))
+    code = main(["--home", str(tmp_path / "home"), "solve", "put the blue cube in the box", "--dry-run", "--llm",
+                 "scripted", "--scene", str(scene)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "\x1b" not in err, err
+    m = re.match(r"^rvlab: error: (?P<file>[^:]+): (?P<field>objects\[\d+\]\.\w+): ", err)
+    assert m is not None and (Path(m["file"]), m["field"]) == (scene, "objects[0].name"), err
