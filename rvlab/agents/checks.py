@@ -34,7 +34,8 @@ from rvlab.goals.predicates_articulated import VOCABULARY as ARTICULATED, vocabu
 
 __all__ = ["AXES", "ALIASES", "Arg", "Check", "CHECK_SCHEMA", "CheckError", "CheckResult", "DEFAULT_TOL", "MAX_TOL", "PREDICATES",
            "MAX_CHECKS", "Predicate", "all_passed", "evaluate", "evaluate_all", "format_results", "half_extents_xy",
-           "moved_objects", "moving_objects", "normalize_check", "predicate_schema", "prompt_vocabulary", "resolve_name", "validate_checks", "vocabulary_text"]
+           "moved_objects", "moving_objects", "normalize_check", "predicate_schema", "prompt_vocabulary",
+           "resolve_name", "validate_checks", "vocabulary_text"]
 
 Obs = Mapping[str, Any]
 
