@@ -163,3 +163,18 @@ def test_a_referring_phrase_read_whole_names_the_object_the_scene_measures(obs, 
     assume(dist[1][0] - dist[0][0] > 0.01)  # a clear nearest
     got = checks_from_request(f"put the cube nearest to {ref} in the box", obs)
     assert got is not None and got[0] == {"check": "in_box", "obj": dist[0][1], "tol": TOL}
+
+
+TWO_AS_ONE = ("move {x} 5 cm to the left", "put {x} 8 cm to the right of {z}", "put {x} next to {z} on its right",
+              "place {x} halfway between {z} and {w}", "put {x} in the box", "stack {x} on {z}", "lift {x}",
+              "move {x} to 0.5, 0.1")
+
+
+@settings(max_examples=120, deadline=None)
+@given(scene_obs(), st.sampled_from(TWO_AS_ONE), st.data())
+def test_two_objects_said_where_one_belongs_are_left_to_the_model(obs, form, data):
+    """'cube_red cube_blue' (or 'the red cube cube_blue') where one object belongs names no object: a rule that
+    took the first would verify a narrower goal than the request, and keep the other where it is."""
+    x, y, z, w = data.draw(st.permutations(list(obs["objects"])))[:4]
+    two = f"{data.draw(phrase_for(obs, x))} {data.draw(phrase_for(obs, y))}"
+    assert checks_from_request(form.format(x=two, z=z, w=w), obs) is None

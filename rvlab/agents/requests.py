@@ -25,19 +25,29 @@ Obs = Mapping[str, Any]
 
 
 def resolve_object(phrase: str, obs: Obs) -> str | None:
-    """'cube_red', 'the red cube', 'red' -> an object name, when exactly one object matches."""
+    """'cube_red', 'the red cube', 'red' -> an object name, when exactly one object matches. A phrase that
+    names two objects ('cube_red cube_blue', 'cube_red the green cube') is none: taking the first would narrow
+    the request to it."""
     objects = obs.get("objects") or {}
     text = phrase.strip().lower()
-    for name in objects:
-        if re.search(rf"\b{re.escape(name.lower())}\b", text):
-            return name
-    words = set(re.findall(r"[a-z]+", text))
-    matches = [n for n, o in objects.items() if str(o.get("color", "")).lower() in words]
-    if any(w in words for w in ("cube", "block")):
-        matches = [n for n in matches if objects[n].get("shape", "box") == "box"] or matches
-    if "cylinder" in words:
-        matches = [n for n in matches if objects[n].get("shape") == "cylinder"] or matches
+    named = [name for name in objects if re.search(rf"\b{re.escape(name.lower())}\b", text)]
+    words = set(re.findall(r"[a-z]+", re.sub(rf"\b{re.escape(named[0].lower())}\b", " ", text) if named else text))
+    colours = words & {str(o.get("color", "")).lower() for o in objects.values()}
+    shapes = {_SHAPE_WORDS[w] for w in words if w in _SHAPE_WORDS}
+    if len(named) > 1 or len(colours) > 1 or len(shapes) > 1:  # two objects said: no one of them
+        return None
+    if named:  # its name, and maybe its own colour or kind, nothing said of another object
+        own = objects[named[0]]
+        fits = colours <= {str(own.get("color", "")).lower()} and shapes <= {own.get("shape", "box")}
+        return named[0] if fits else None
+    matches = [n for n, o in objects.items() if str(o.get("color", "")).lower() in colours]
+    if shapes:
+        matches = [n for n in matches if objects[n].get("shape", "box") in shapes] or matches
     return matches[0] if len(matches) == 1 else None
+
+
+_SHAPE_WORDS = {"cube": "box", "block": "box", "cylinder": "cylinder"}
+"""A noun that names one object's shape (the observation's `shape`)."""
 
 
 _NUMBERS = {"two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8, "both": 2}
