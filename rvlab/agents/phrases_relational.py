@@ -24,7 +24,7 @@ from rvlab.goals.args import DEFAULT_TOL
 from rvlab.goals.predicates_relational import BESIDE_GAP
 from rvlab.goals.selectors import SelectorError, resolve
 
-__all__ = ["REFERRING_WORDS", "reference", "relational_checks", "length_m"]
+__all__ = ["KIND_WORDS", "REFERRING_WORDS", "reference", "relational_checks", "length_m"]
 
 Obs = Mapping[str, Any]
 Resolve = Callable[[str, Obs], "str | None"]
@@ -34,9 +34,11 @@ REFERRING_WORDS = re.compile(r"\b(?:nearest|closest|furthest|farthest|leftmost|r
 """Words that make a phrase describe an object by its relation to others: such a phrase is either read whole
 by `reference` or is no object (never the object it is measured from)."""
 
-_KIND = r"(?P<kind>cube|block|cylinder|object|one|thing)"
-_KIND_OF = {"cube": "cube", "block": "cube", "cylinder": "cylinder", "object": "object", "one": "object",
-            "thing": "object"}
+KIND_WORDS = {"cube": "cube", "block": "cube", "cylinder": "cylinder", "object": "object", "one": "object",
+              "thing": "object"}
+"""A noun for one object -> the selector kind it means (rvlab.goals.selectors.KINDS gives that kind's shape):
+the one table of the words a person calls an object by, for the referring phrases and the plain requests."""
+_KIND = rf"(?P<kind>{'|'.join(KIND_WORDS)})"
 _ROBOT = r"(?:the robot|the robot's base|the base|you|me)"
 _SELECTOR_FORMS = (
     re.compile(rf"^the (?:(?P<color>[a-z]+) )?{_KIND} (?:that is |which is )?(?P<how>nearest|closest|furthest|"
@@ -57,7 +59,7 @@ def _selector(phrase: str, obs: Obs, plain: Resolve) -> dict[str, Any] | None:
             continue
         if m["color"] is not None and m["color"] not in colours:
             return None
-        sel: dict[str, Any] = {"select": _HOW[m["how"]], "kind": _KIND_OF[m["kind"]]}
+        sel: dict[str, Any] = {"select": _HOW[m["how"]], "kind": KIND_WORDS[m["kind"]]}
         if m["color"]:
             sel["color"] = m["color"]
         if "to" in m.groupdict() and m["to"] is not None:
@@ -103,7 +105,7 @@ def _plain(text: str, obs: Obs, plain: Resolve) -> str | None:
 def _object_words(obs: Obs) -> set[str]:
     """The words a phrase naming one object may hold: articles, nouns of kind, the scene's names and colours."""
     objects = obs.get("objects") or {}
-    return {"the", "a", "an", "cube", "block", "cylinder", "object", "one", "thing"} | \
+    return {"the", "a", "an", *KIND_WORDS} | \
         {n.lower() for n in objects} | {str(o.get("color", "")).lower() for o in objects.values()}
 
 

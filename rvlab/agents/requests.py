@@ -18,8 +18,9 @@ import re
 from typing import Any, Iterable, Mapping
 
 from rvlab.agents import checks as ck
-from rvlab.agents.phrases_relational import length_m, reference, relational_checks
+from rvlab.agents.phrases_relational import KIND_WORDS, length_m, reference, relational_checks
 from rvlab.agents.proposal import slug
+from rvlab.goals.selectors import KINDS
 
 Obs = Mapping[str, Any]
 
@@ -46,13 +47,12 @@ def resolve_object(phrase: str, obs: Obs) -> str | None:
     return matches[0] if len(matches) == 1 else None
 
 
-_SHAPE_WORDS = {"cube": "box", "block": "box", "cylinder": "cylinder"}
-"""A noun that names one object's shape (the observation's `shape`)."""
+_SHAPE_WORDS = {w: shape for w, kind in KIND_WORDS.items() if (shape := KINDS[kind]) is not None}
+"""A noun that names one object's shape ('cube' -> the observation's "box"); 'object', 'one' name none."""
 
 
 _NUMBERS = {"two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8, "both": 2}
-_KINDS = {"cube": "box", "cubes": "box", "block": "box", "blocks": "box", "cylinder": "cylinder",
-          "cylinders": "cylinder", "objects": None, "things": None}
+_KINDS = {**_SHAPE_WORDS, **{f"{w}s": shape for w, shape in _SHAPE_WORDS.items()}, "objects": None, "things": None}
 """What a plural phrase may count, and the shape each noun means (None: any object)."""
 
 
