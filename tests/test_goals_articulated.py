@@ -91,7 +91,7 @@ def test_a_cylinder_has_no_yaw_to_ask_for():
 def test_the_solver_leaves_every_such_check_to_the_skill_and_says_why(obs, extra, new, first):
     goal = [new, extra] if first else [extra, new]
     sol = solve(goal, obs)
-    assert sol.status == "left_to_skill" and sol.left == [goal.index(new)]
+    assert sol.status == "partial" and sol.left == [goal.index(new)]  # the placement part is planned
     assert len(sol.notes) == 1 and sol.notes[0].endswith("left to the skill") and new["check"] in sol.notes[0]
 
 

@@ -42,6 +42,11 @@ def _is_the_solution(checks, obs) -> None:
     elif solution.status == "unsatisfiable":  # one note, naming every check in conflict
         assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == 1
         assert all(f"{checks[k]['check']}(" in d.notes[0] for k in solution.conflicts)
+    elif solution.status == "partial":  # the placement part as sub-goals, one note per check left to the skill
+        assert len(d.notes) >= len(solution.left)
+        assert all(k not in s.checks for s in d.subgoals for k in solution.left)
+        skill = set(solution.left)
+        assert all(r.passed for k, r in enumerate(ck.evaluate_all(checks, obs, solution.predicted)) if k not in skill)
     else:
         assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == len(solution.left)
 

@@ -24,14 +24,20 @@ def _judge(checks, obs) -> None:
     if solution.status == "left_to_skill":
         kinds = {c["check"] for c in checks if c["check"] != "unchanged"}
         articulated = {k for k in kinds if REGISTRY[k].vocabulary == ARTICULATED}
-        if articulated:  # a joint, an inside or a yaw (the workshop suite): no pick-and-place does it, and
-            left = {checks[i]["check"] for i in solution.to_dict()["left"]}  # the solver leaves only those
-            assert left and left <= articulated, solution.to_dict()
+        if articulated:  # a joint, an inside or a yaw (the workshop suite): no pick-and-place does it; every
+            left = {checks[i]["check"] for i in solution.to_dict()["left"]}  # such check is named, and any other
+            assert articulated <= left, solution.to_dict()  # left is the placement part's own: alone, it is left too
+            if left - articulated:
+                base = [c for c in checks if REGISTRY[c["check"]].vocabulary != ARTICULATED]
+                assert solve(base, obs).status == "left_to_skill", solution.to_dict()
             return
         assert kinds == {"lifted"}, solution.to_dict()
         return
-    assert solution.status == "solved", solution.to_dict()
-    failed = [r.detail for r in (evaluate(c, obs, solution.predicted) for c in checks) if not r.passed]
+    assert solution.status in ("solved", "partial"), solution.to_dict()
+    skill = set(solution.left)  # partial: the placement part planned, a joint, an inside's state or a yaw left
+    assert skill <= {k for k, c in enumerate(checks) if REGISTRY[c["check"]].vocabulary == ARTICULATED}
+    failed = [r.detail for k, r in ((k, evaluate(c, obs, solution.predicted)) for k, c in enumerate(checks))
+              if not r.passed and k not in skill]
     assert failed == [] and collisions(solution.predicted) == [] and unsupported(solution.predicted) == []
 
 

@@ -28,7 +28,7 @@ learned skill that covers a step, or all of them); this module asks the solver a
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Mapping, Sequence
+from typing import AbstractSet as Set, Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.prompts import SkillInfo
@@ -71,6 +71,10 @@ def _notes(solution: Solution, goal: Goal) -> list[str]:
     left (or that constrains nothing) with why."""
     if solution.status in ("unsatisfiable", "invalid"):
         return list(solution.notes)
+    if solution.status == "partial":  # the solver's own notes say what the skill does (and in which order)
+        return list(solution.notes) + [
+            f"{goal.describe(k)} is not a sub-goal ({_why_left([])}): make sure the skill achieves it"
+            for k, pred in enumerate(goal.preds) if pred.goal and not any(c.source == k for c in goal.constraints)]
     left = list(solution.left) if solution.status == "left_to_skill" else []
     left += [k for k, pred in enumerate(goal.preds) if pred.goal and k not in left
              and not any(c.source == k for c in goal.constraints)]
@@ -87,18 +91,20 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
         return Decomposition()
     solution = solve(valid, observation)
     notes = _notes(solution, Goal.parse(valid, observation))
-    if solution.status != "solved" or not solution.moves:
+    if solution.status not in ("solved", "partial") or not solution.moves:
         return Decomposition(notes=notes)
     steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in solution.moves]
     bases_of = {m.obj: list(m.supports) for m in solution.moves if m.kind == "stack_on"}
-    return _subgoals(steps, bases_of, valid, observation, skills, notes)
+    return _subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left))
 
 
 def _subgoals(steps: Sequence[tuple[str, Sequence[float], str]], bases_of: Mapping[str, list[str]],
               valid: Sequence[Mapping[str, Any]], observation: Obs, skills: Iterable[Any],
-              notes: list[str]) -> Decomposition:
+              notes: list[str], skill_checks: Set[int] = frozenset()) -> Decomposition:
     """One sub-goal per step, each with its call (a learned skill that covers it, else the seed skill), and the
-    one call of a learned sequence skill that does them all, when one does."""
+    one call of a learned sequence skill that does them all, when one does. A step is judged by the checks on
+    its object the placement achieves, not by those left to the skill (`skill_checks`: a joint's final state is
+    set after the step)."""
     skills = list(skills)
     boxed = sum(1 for _, _, a in steps if a == "in_box")
     out = Decomposition(notes=notes)
@@ -112,7 +118,8 @@ def _subgoals(steps: Sequence[tuple[str, Sequence[float], str]], bases_of: Mappi
             if learned:
                 call, by = learned, SkillInfo.from_any(skill).name
                 break
-        judged = [] if act == "out_of_the_way" else [k for k, c in enumerate(valid) if obj in ck.moved_objects([c])]
+        judged = [] if act == "out_of_the_way" else [k for k, c in enumerate(valid)
+                                                     if obj in ck.moved_objects([c]) and k not in skill_checks]
         out.subgoals.append(SubGoal(i, obj, act, list(target), support, _text(obj, act, target, bases), by, call,
                                     judged, _seed_call(obj, target)))
     for skill in skills:

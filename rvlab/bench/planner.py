@@ -112,14 +112,16 @@ def predicted_ok(draw: DrawnGoal, solution: Solution) -> bool:
     """Every check passes on the predicted state, no bodies intersect there and nothing floats."""
     post = solution.predicted
     assert post is not None
-    return all(REGISTRY[c["check"]].evaluate(c, draw.observation, post).passed for c in draw.checks) and \
+    skill = set(solution.left)  # a partial plan's checks the skill achieves (a joint, a yaw): not predicted
+    return all(REGISTRY[c["check"]].evaluate(c, draw.observation, post).passed
+               for k, c in enumerate(draw.checks) if k not in skill) and \
         not collisions(post) and not unsupported(post)
 
 
 def run_planner_bench(draws: int, execute: int, seed: int = 0,
                       progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
     rng = random.Random(seed)
-    counts = {"solved": 0, "unsatisfiable": 0, "left_to_skill": 0, "invalid": 0}
+    counts = {"solved": 0, "partial": 0, "unsatisfiable": 0, "left_to_skill": 0, "invalid": 0}
     witness_draws = witness_solved = silent = 0
     unsound: list[dict[str, Any]] = []
     times: list[float] = []

@@ -20,13 +20,14 @@ from typing import Collection, Iterator, Mapping, Sequence
 import numpy as np
 
 from rvlab.goals.constraints import Aligned, Constraint, FixedPoint, Offset, Ordered
+from rvlab.goals.skill_part import open_interior
 from rvlab.goals.geometry import AXES
 from rvlab.goals.state import Placement, footprint
 from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
 
 __all__ = ["BOX_SPOT_GAP", "Level", "MARGIN", "SPREAD", "candidates"]
 
-Level = tuple[str, tuple[str, ...]]  # ("table", ()), ("box", ()), ("on", supports)
+Level = tuple[str, tuple[str, ...]]  # ("table", ()), ("box", ()), ("on", supports), ("inside", (fixture,))
 MARGIN = 0.04  # the workspace's edge kept free (as rvlab.goals.table's anchors)
 SPREAD = 0.04
 BOX_SPOT_GAP = 0.015  # between neighbours in the box: two 5 cm cubes side by side in 13 cm with room to spare
@@ -326,6 +327,14 @@ def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placem
         ys = [place.decided[s][1] for s in supports]
         z = max(place.top(s) for s in supports) + o["size"][2] / 2
         return [[round(sum(xs) / len(xs), 4), round(sum(ys) / len(ys), 4), round(z, 4)]]
+    if kind == "inside":  # a fixture's interior as it is when open (rvlab.goals.skill_part), at a spot fixed there
+        spot = open_interior(place.start, supports[0])
+        r = rules_for(obj, cons, place, fixed, bounds)
+        xs, ys = r.values["x"], r.values["y"]
+        if spot is None or xs is None or ys is None:
+            return []
+        z = spot[0][2] + o["size"][2] / 2
+        return [[round(x, 4) + 0.0, round(y, 4) + 0.0, round(z, 4) + 0.0] for x in xs for y in ys]
     if kind == "box":
         if not place.start.get("box"):
             return []

@@ -19,12 +19,13 @@ from typing import Any
 
 from rvlab.goals.candidates import box_slots
 from rvlab.goals.observe import moved_to, seeded_observation
+from rvlab.goals.plausible import unsupported
 from rvlab.goals.predicates import REGISTRY, normalize
 from rvlab.goals.predicates_relational import DIRECTIONS
 from rvlab.goals.state import Placement, footprint
 from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
 
-__all__ = ["SCENES", "DrawnGoal", "draw_goal"]
+__all__ = ["FIXTURE_SCENES", "SCENES", "DrawnGoal", "draw_fixture_goal", "draw_goal"]
 
 SCENES = ("tabletop", "six_cubes", "cubes_and_cylinders")
 MARGIN = 0.05  # kept from the workspace's edge by witness spots
@@ -330,3 +331,56 @@ def draw_goal(rng: random.Random, blind_share: float = 0.15, scenes: tuple[str, 
         return DrawnGoal(scene, seed, obs, chosen, None if blind else witness, moved)
 
 
+
+
+FIXTURE_SCENES = ("workshop",)
+
+
+def _fits(o: dict[str, Any], inner: dict[str, Any]) -> bool:
+    """Does the object stand in the interior, whichever way it is turned?"""
+    return max(o["size"][:2]) + 0.01 <= min(inner["size"][:2]) and o["size"][2] <= inner["size"][2] + 0.01
+
+
+def _carries(post: dict[str, Any], name: str) -> bool:
+    """Does something rest on `name` in `post` (it would float were `name` taken away)?"""
+    return bool(unsupported({**post, "objects": {n: o for n, o in post["objects"].items() if n != name}}))
+
+
+def draw_fixture_goal(rng: random.Random, scenes: tuple[str, ...] = FIXTURE_SCENES) -> DrawnGoal:
+    """A witness placement goal on a scene with fixtures (drawers, lidded boxes) plus checks only a skill achieves:
+    an object the placement part leaves alone put into a fixture (its state drawn), that fixture's joint asked
+    to match, another fixture's joint, an object's yaw. The placement part keeps its witness; the skill's part
+    has none here (a joint and a yaw are not in a witness of centres), so such a draw is judged on the placement
+    part: sub-goals whose checks pass on the predicted state, and the rest named as left to the skill."""
+    while True:
+        base = draw_goal(rng, blind_share=0.0, scenes=scenes)
+        obs = base.observation
+        table = obs.get("articulated") or {}
+        named = {o for c in base.checks for o in REGISTRY[c["check"]].involved(c, obs)}
+        extra: list[dict[str, Any]] = []
+        into: list[str] = []
+        # nor one the witness's final state rests something on (a support no check names): it stays put
+        post = moved_to(obs, base.witness or {})
+        spare = [o for o in obs["objects"] if o not in named and o not in (base.witness or {})
+                 and not _carries(post, o)]
+        for name in rng.sample(spare, min(len(spare), rng.randint(0, 2))):
+            roomy = [f for f, e in table.items() if _fits(obs["objects"][name], e["interior"])]
+            if not roomy:
+                continue
+            f = into[0] if into and rng.random() < 0.5 and into[0] in roomy else rng.choice(roomy)
+            state = rng.choice(("any", "open", "closed"))
+            extra.append({"check": "in_container", "obj": name, "container": f, "state": state})
+            into.append(f)
+            if state != "any" and rng.random() < 0.5:
+                extra.append({"check": "is_closed" if state == "closed" else "is_open", "obj": f})
+        others = [f for f in table if f not in into]
+        if others and rng.random() < 0.3:
+            f = rng.choice(others)
+            extra.append(rng.choice([{"check": "is_open", "obj": f},
+                                     {"check": "joint_at", "obj": f, "value": round(rng.uniform(*table[f]["limits"]), 3)}]))
+        cubes = [o for o, v in obs["objects"].items() if v["shape"] == "box" and o not in named]
+        if cubes and rng.random() < 0.3:
+            extra.append({"check": "yaw_is", "obj": rng.choice(cubes), "yaw": round(rng.uniform(-0.7, 0.7), 3)})
+        extra = _valid(extra, obs)
+        if extra:
+            return DrawnGoal(base.scene, base.seed, obs, base.checks + extra[:3], base.witness, base.movers)

@@ -8,6 +8,7 @@ tests and in `rvlab bench planner` (a predicted state that fails them is a silen
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Any, Mapping
 
 from rvlab.goals.geometry import half_extents_xy
@@ -31,11 +32,20 @@ def collisions(post: Mapping[str, Any]) -> list[tuple[str, str]]:
     return [(a, b) for a, b in itertools.combinations(post["objects"], 2) if overlapping(post, a, b)]
 
 
+def _on_floor(o: Mapping[str, Any], bottom: float, inner: Mapping[str, Any]) -> bool:
+    """Does `o`'s centre stand over an interior's floor (its own frame, turned by its yaw), its bottom on it?"""
+    (cx, cy, floor), (ix, iy, _), yaw = inner["center"], inner["size"], float(inner["yaw"])
+    dx, dy = o["position"][0] - cx, o["position"][1] - cy
+    c, s = math.cos(yaw), math.sin(yaw)
+    return abs(bottom - floor) < REST and abs(c * dx + s * dy) <= ix / 2 and abs(-s * dx + c * dy) <= iy / 2
+
+
 def unsupported(post: Mapping[str, Any]) -> list[str]:
     """Objects above the table that nothing carries: no other object's top under their bottom (footprints
-    overlapping) and not on the box floor."""
+    overlapping) and not on the box floor nor on a fixture's inside floor (its `articulated` interior)."""
     out = []
     box = post.get("box")
+    floors = [f["interior"] for f in (post.get("articulated") or {}).values()]
     for name, o in post["objects"].items():
         bottom = o["position"][2] - o["size"][2] / 2
         if bottom < REST:
@@ -43,6 +53,8 @@ def unsupported(post: Mapping[str, Any]) -> list[str]:
         if box and abs(bottom - box["position"][2]) < REST and \
                 abs(o["position"][0] - box["position"][0]) <= box["size"][0] / 2 and \
                 abs(o["position"][1] - box["position"][1]) <= box["size"][1] / 2:
+            continue
+        if any(_on_floor(o, bottom, inner) for inner in floors):
             continue
         hx, hy = half_extents_xy(o)
         carried = any(abs(q["position"][2] + q["size"][2] / 2 - bottom) < REST

@@ -25,7 +25,7 @@ task enters.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Iterator, Mapping, Sequence
 
 from rvlab.goals import relax
@@ -37,6 +37,7 @@ from rvlab.goals.geometry import AXES, CheckError
 from rvlab.goals.observe import moved_to
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
 from rvlab.goals.sequence import Move, order_moves
+from rvlab.goals.skill_part import SkillPart, opened, split
 from rvlab.goals.state import Placement
 
 __all__ = ["Conflict", "Goal", "Move", "Solution", "conflict", "solve"]
@@ -54,6 +55,8 @@ class Goal:
     constraints: list[Constraint]
     involved: list[list[str]]
     problems: list[str]
+    skill: frozenset[int] = frozenset()  # checks the skill achieves: not judged on the predicted state
+    inside: Mapping[str, str] = field(default_factory=dict)  # object -> the fixture it is set down inside
 
     @classmethod
     def parse(cls, checks: Sequence[Mapping[str, Any]], obs: Obs) -> "Goal":
@@ -78,9 +81,10 @@ class Goal:
 
 @dataclass
 class Solution:
-    """What the solver says about a goal: solved (targets, ordered moves, the predicted final state),
+    """What the solver says about a goal: solved (targets, ordered moves, the predicted final state), partial
+    (solved but for the checks in `left`, a joint, a yaw or an inside's state, that only the skill achieves),
     unsatisfiable (the checks in conflict), left to the skill (the checks it could not place), or invalid."""
-    status: str  # solved | unsatisfiable | left_to_skill | invalid
+    status: str  # solved | partial | unsatisfiable | left_to_skill | invalid
     targets: dict[str, list[float]] = field(default_factory=dict)  # every moved object's final centre
     moves: list[Move] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
@@ -96,6 +100,8 @@ class Solution:
 def _levels(obj: str, goal: Goal, obs: Obs) -> list[Level]:
     """Where `obj` may end: on its named supports, in the box, on the table, or, when only a height is asked of
     it, on any other object as well."""
+    if obj in goal.inside:
+        return [("inside", (goal.inside[obj],))]
     cons = [c for c in goal.constraints if obj in c.objects()]
     supports = tuple(dict.fromkeys(s for c in cons if isinstance(c, RestsOn) and c.obj == obj for s in c.supports))
     if supports:
@@ -215,8 +221,8 @@ class _Search:
 
     def _judged(self, obj: str, place: Placement, final: bool) -> bool:
         post = place.observation()
-        for (pred, tight, inv), real in zip(self.plan, self.goal.checks):
-            if obj not in inv and not final:
+        for index, ((pred, tight, inv), real) in enumerate(zip(self.plan, self.goal.checks)):
+            if (obj not in inv and not final) or index in self.goal.skill:
                 continue
             if not inv <= place.decided.keys():
                 continue
@@ -325,7 +331,8 @@ class _Search:
 def _movable(goal: Goal, obs: Obs) -> tuple[list[str], set[str]]:
     """(the objects the goal's checks name and none keeps, in first-mention order; the kept ones)."""
     kept = {o for c in goal.constraints if isinstance(c, Kept) for o in c.objs}
-    named = [o for inv in goal.involved for o in inv if o in obs["objects"]]
+    named = [o for k, inv in enumerate(goal.involved) for o in inv if o in obs["objects"] and k not in goal.skill]
+    named += [c.obj for c in goal.constraints if isinstance(c, FixedPoint)]  # an interior's spot (skill_part)
     return [o for o in dict.fromkeys(named) if o not in kept], kept
 
 
@@ -352,6 +359,7 @@ def conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> Conflict | None:
     goal = Goal.parse(checks, obs)
     if goal.problems:
         return None
+    goal, _ = _placement_part(goal, obs)
     ids = _proven(goal, obs, _movable(goal, obs)[0])
     if not ids:  # nothing proven, or a cycle of the scene's own bounds alone: no check to name
         return None
@@ -368,10 +376,7 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
     goal = Goal.parse(checks, obs)
     if goal.problems:
         return Solution("invalid", notes=goal.problems)
-    skill_only = [c for c in goal.constraints if isinstance(c, LeftToSkill)]
-    if skill_only:  # a joint, a yaw, a drawer's inside: no placement of centres does it
-        return Solution("left_to_skill", left=sorted({c.source for c in skill_only}),
-                        notes=[f"{goal.describe(c.source)}: {c.why}: left to the skill" for c in skill_only])
+    goal, part = _placement_part(goal, obs)
     movable, kept = _movable(goal, obs)
     ids = _proven(goal, obs, movable)
     if ids is not None:
@@ -385,10 +390,27 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
         found = None
     if found is None:
         stuck = search.order[max(search.deepest, 0)] if search.order else ""
-        left = [k for k, inv in enumerate(goal.involved) if stuck in inv] or list(range(len(goal.checks)))
-        return Solution("left_to_skill", left=left,
+        left = [k for k, inv in enumerate(goal.involved) if stuck in inv and k not in goal.skill] or \
+            [k for k in range(len(goal.checks)) if k not in goal.skill]
+        skill = [] if part is None else part.left
+        return Solution("left_to_skill", left=sorted(set(left) | set(skill)),
                         notes=[f"no reachable placement for {stuck} meets {goal.describe(k)}: left to the skill"
-                               for k in left])
+                               for k in left] + ([] if part is None else part.notes))
     movers = [o for o in search.mentioned if o in found.moved]
     targets = {o: [round(v, 4) + 0.0 for v in found.decided[o]] for o in movers}
-    return Solution("solved", targets=targets, moves=search.moves, predicted=moved_to(obs, targets))
+    if part is None:
+        return Solution("solved", targets=targets, moves=search.moves, predicted=moved_to(obs, targets))
+    predicted = moved_to(obs, targets)
+    if obs.get("articulated"):
+        predicted["articulated"] = opened(obs, part.opened)
+    return Solution("partial" if part.left else "solved", targets=targets, moves=search.moves, notes=part.notes,
+                    left=part.left, predicted=predicted)
+
+
+def _placement_part(goal: Goal, obs: Obs) -> tuple[Goal, SkillPart | None]:
+    """The goal with the skill's checks replaced by what they say about centres (rvlab.goals.skill_part), and
+    that split; the goal itself and None when it has no check left to the skill."""
+    if not any(isinstance(c, LeftToSkill) for c in goal.constraints):
+        return goal, None
+    part = split(goal.checks, goal.constraints, goal.involved, goal.describe, obs)
+    return replace(goal, constraints=part.constraints, skill=frozenset(part.left), inside=part.inside), part
