@@ -52,13 +52,10 @@ _HOW = {"nearest": "nearest", "closest": "nearest", "furthest": "furthest", "far
 
 
 def _selector(phrase: str, obs: Obs, plain: Resolve) -> dict[str, Any] | None:
-    colours = {str(o.get("color", "")).lower() for o in (obs.get("objects") or {}).values()}
-    for form in _SELECTOR_FORMS:
+    for form in _SELECTOR_FORMS:  # a colour the scene lacks is the selector's to refuse (goals.selectors)
         m = form.match(phrase)
         if not m:
             continue
-        if m["color"] is not None and m["color"] not in colours:
-            return None
         sel: dict[str, Any] = {"select": _HOW[m["how"]], "kind": KIND_WORDS[m["kind"]]}
         if m["color"]:
             sel["color"] = m["color"]
