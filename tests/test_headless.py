@@ -104,14 +104,18 @@ def test_progress_lines_escape_what_skills_and_models_wrote():
 
 def test_a_hostile_task_text_reaches_no_terminal_raw(tmp_path, rvlab, embedder):
     # `rvlab solve` and a task file with ESC, BEL and NUL in the description: progress, table and the
-    # JSON summary carry none of them raw (JSON writes them as \u escapes)
-    code, out, err = rvlab(tmp_path, "solve", f"put cube_red in the box {HOSTILE}", "--llm", "scripted",
-                           "--no-store")
+    # JSON summary carry none of them raw (JSON writes them as \u escapes). The checks are given, so the task
+    # verifies and every output of a finished task is exercised (a phrase rule reads a request whole, and
+    # these words with control characters after them are no phrasing it knows)
+    checks = json.dumps([{"check": "in_box", "obj": "cube_red"}])
+    code, out, err = rvlab(tmp_path, "solve", f"put cube_red in the box {HOSTILE}", "--checks", checks, "--llm",
+                           "scripted", "--no-store")
     assert code == 0, err[-2000:]
     assert not _has_raw_control(out + err) and "\\x1b]0;PWNED\\x07" in err
     task_file = tmp_path / "tasks.toml"
     task_file.write_text('[[tasks]]\nname = "box_red"\ndescription = "put cube_red in the box '
-                         '\\u001b[2J\\u0007\\u0000"\n', encoding="utf-8")
+                         '\\u001b[2J\\u0007\\u0000"\nchecks = [{check = "in_box", obj = "cube_red"}]\n',
+                         encoding="utf-8")
     code, out, err = rvlab(tmp_path, "--auto", "--llm", "scripted", "--task-file", str(task_file), "--json",
                            "--no-store")
     assert code == 0, err[-2000:]
