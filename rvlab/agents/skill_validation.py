@@ -20,6 +20,9 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.skill_cover import sequence_lists, sequence_params
+from rvlab.goals.constraints import FixedPoint
+from rvlab.goals.geometry import CheckError
+from rvlab.goals.predicates import REGISTRY, normalize
 from rvlab.skillcode import CodeUnparsable, Param, RunDef, SkillCode, parse_code
 
 Obs = Mapping[str, Any]
@@ -247,6 +250,23 @@ def _point_literal(node: ast.AST) -> list[float] | None:
     return [float(v) for v in values]
 
 
+def fixed_spots(checks: Sequence[Mapping[str, Any]], observation: Obs) -> list[tuple[float, float]]:
+    """The (x, y) spots the task's own checks fix: each predicate's declared `FixedPoint` constraints (an `at`,
+    a `near_xy`, and the points the relational ones compute from the start), as the solver reads them, instead
+    of a list of predicates and argument names here. A check that does not validate fixes nothing."""
+    spots: list[tuple[float, float]] = []
+    for i, raw in enumerate(checks):
+        check, problems = normalize(dict(raw))
+        if problems:
+            continue
+        try:
+            constraints = REGISTRY[check["check"]].constraints(check, observation, i)
+        except (CheckError, KeyError):  # an object or the box the observation lacks: validation names it
+            continue
+        spots += [(c.x, c.y) for c in constraints if isinstance(c, FixedPoint)]
+    return spots
+
+
 def fixed_position_problems(code: str | SkillCode, observation: Obs, checks: Sequence[Mapping[str, Any]]
                             ) -> list[str]:
     """An [x, y] or [x, y, z] literal in run()'s body at the spot where an object is now: the skill works on this
@@ -270,8 +290,7 @@ def fixed_position_problems(code: str | SkillCode, observation: Obs, checks: Seq
         return []
     in_defaults = {id(n) for d in run.args.defaults + [d for d in run.args.kw_defaults if d is not None]
                    for n in ast.walk(d)}  # ast.walk yields each default itself too
-    targets = [list(c.get("xy") or c.get("xyz"))[:2] for c in checks if c.get("check") in ("near_xy", "at")
-               and isinstance(c.get("xy") or c.get("xyz"), (list, tuple))]
+    targets = fixed_spots(checks, observation)
     objects = observation.get("objects") or {}
     problems: list[str] = []
     for node in ast.walk(run):
