@@ -20,9 +20,10 @@ from typing import Any, Collection, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.skill_cover import sequence_lists, sequence_params
-from rvlab.goals.constraints import FixedPoint
+from rvlab.goals.constraints import Constraint, FixedPoint
 from rvlab.goals.geometry import CheckError
 from rvlab.goals.predicates import REGISTRY, normalize
+from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.skillcode import CodeUnparsable, Param, RunDef, SkillCode, parse_code
 
 Obs = Mapping[str, Any]
@@ -251,9 +252,9 @@ def _point_literal(node: ast.AST) -> list[float] | None:
 
 
 def fixed_spots(checks: Sequence[Mapping[str, Any]], observation: Obs) -> list[tuple[float, float]]:
-    """The (x, y) spots the task's own checks fix: each predicate's declared `FixedPoint` constraints (an `at`,
-    a `near_xy`, and the points the relational ones compute from the start), as the solver reads them, instead
-    of a list of predicates and argument names here. A check that does not validate fixes nothing."""
+    """The (x, y) spots the task's own checks fix on the start layout: each predicate's declared point
+    constraints (an `at`, a `near_xy`, the relational ones' points), as the solver reads them, instead of a
+    list of predicates and argument names here. A check that does not validate fixes nothing."""
     spots: list[tuple[float, float]] = []
     for i, raw in enumerate(checks):
         check, problems = normalize(dict(raw))
@@ -263,8 +264,26 @@ def fixed_spots(checks: Sequence[Mapping[str, Any]], observation: Obs) -> list[t
             constraints = REGISTRY[check["check"]].constraints(check, observation, i)
         except (CheckError, KeyError):  # an object or the box the observation lacks: validation names it
             continue
-        spots += [(c.x, c.y) for c in constraints if isinstance(c, FixedPoint)]
+        for c in constraints:
+            spot = _start_spot(c, observation)
+            if spot is not None:
+                spots.append(spot)
     return spots
+
+
+def _start_spot(constraint: Constraint, observation: Obs) -> tuple[float, float] | None:
+    """Where a point constraint puts its object on the start layout, the one a skill could hard-code: a
+    `FixedPoint` as it is, a `RelativePoint` from its references' start places; None for any other kind."""
+    if isinstance(constraint, FixedPoint):
+        return constraint.x, constraint.y
+    if not isinstance(constraint, RelativePoint):
+        return None
+    objects = observation.get("objects") or {}
+    if any(r not in objects for r in constraint.refs):
+        return None
+    x = sum(w * float(objects[r]["position"][0]) for r, w in zip(constraint.refs, constraint.weights))
+    y = sum(w * float(objects[r]["position"][1]) for r, w in zip(constraint.refs, constraint.weights))
+    return x + constraint.dx, y + constraint.dy
 
 
 def fixed_position_problems(code: str | SkillCode, observation: Obs, checks: Sequence[Mapping[str, Any]]
