@@ -11,6 +11,7 @@ import re
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from rvlab.goals.candidates import relative_xy
 from rvlab.goals.constraints import FixedPoint
 from rvlab.goals.geometry import half_extents_xy
 from rvlab.goals.observe import seeded_observation
@@ -101,7 +102,10 @@ def test_an_object_at_the_computed_point_passes_and_one_tol_and_more_away_fails(
     obs, check = drawn
     pred = REGISTRY[check["check"]]
     tx, ty = target_xy(check, obs, obs)
-    assert pred.constraints(check, obs, 0) == [FixedPoint(0, check["obj"], tx, ty, None, check["tol"])]
+    (declared,) = pred.constraints(check, obs, 0)  # a fixed point, or one relative to references (at the start)
+    at = {n: v["position"] for n, v in obs["objects"].items()}
+    point = (declared.x, declared.y) if isinstance(declared, FixedPoint) else relative_xy(declared, at)
+    assert point == pytest.approx((tx, ty), abs=1e-12) and (declared.obj, declared.tol) == (check["obj"], check["tol"])
     assert pred.evaluate(check, obs, _moved(obs, check["obj"], (tx, ty))).passed
     off = (tx + 1.5 * check["tol"] * math.cos(angle), ty + 1.5 * check["tol"] * math.sin(angle))
     result = pred.evaluate(check, obs, _moved(obs, check["obj"], off))

@@ -20,6 +20,7 @@ from typing import Collection, Iterator, Mapping, Sequence
 import numpy as np
 
 from rvlab.goals.constraints import Aligned, Constraint, FixedPoint, Offset, Ordered
+from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.skill_part import open_interior
 from rvlab.goals.geometry import AXES
 from rvlab.goals.state import Placement, footprint
@@ -104,6 +105,20 @@ def order_bounds(cons: Sequence[Constraint], place: Placement, movable: Sequence
         if not changed:
             break
     return b
+
+
+def relative_xy(c: RelativePoint, at: Mapping[str, Sequence[float]]) -> tuple[float, float]:
+    """The point of a relative constraint from its references' centres `at`: the first reference plus the
+    weighted differences of the others from it, plus (dx, dy). For weights summing to one this is the affine
+    combination; for references kept where they stand it is the predicate's own sum (`a + f * (b - a)`, or the
+    reference plus the step from it), so a resolved point is the fixed one it replaces (to a rounding of the
+    last bit at most, far below the 0.1 mm the targets are rounded to)."""
+    p0 = at[c.refs[0]]
+    x, y = float(p0[0]), float(p0[1])
+    for ref, w in zip(c.refs[1:], c.weights[1:]):
+        x += w * (float(at[ref][0]) - float(p0[0]))
+        y += w * (float(at[ref][1]) - float(p0[1]))
+    return x + c.dx, y + c.dy
 
 
 def rules_for(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Mapping[str, Mapping[str, float]],

@@ -18,10 +18,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rvlab.goals.candidates import box_slots
+from rvlab.goals.geometry import CheckError
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.goals.plausible import unsupported
 from rvlab.goals.predicates import REGISTRY, normalize
-from rvlab.goals.predicates_relational import DIRECTIONS
+from rvlab.goals.predicates_relational import DIRECTIONS, target_xy
 from rvlab.goals.state import Placement, footprint
 from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
 
@@ -111,10 +112,14 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
             check, problems = normalize(raw, list(place.start["objects"])) if raw else (None, ["none"])
             if problems:
                 continue
-            point = REGISTRY[check["check"]].constraints(check, place.start, 0)  # the solver's own fixed point
-            if not point:
+            # the point from where its references end (decided by now; obj set down square), as it is judged
+            post = place.observation()
+            post["objects"] = {**post["objects"], obj: {**post["objects"][obj], "yaw": 0.0}}
+            try:
+                tx, ty = target_xy(check, post, place.start)
+            except CheckError:
                 continue
-            x, y = round(point[0].x, 4), round(point[0].y, 4)
+            x, y = round(tx, 4), round(ty, 4)
             if _clear(place, obj, x, y):
                 _set(place, obj, [x, y, h / 2], ("table", ()))
                 relations.append(("relation", check))
@@ -142,10 +147,10 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
 
 
 def _relational(rng: random.Random, place: Placement, obj: str) -> dict[str, Any] | None:
-    """A relational check that places `obj` from objects that stay where they start (an offset from one, or
-    from its own start; halfway or a fraction of the way between two; beside one on a side), whose point is
-    computed from the start as the predicates' constraint is; None when no object stays."""
-    kept = [n for n in place.decided if n not in place.moved and n != obj]
+    """A relational check that places `obj` from objects decided before it, kept or moved by the same goal (an
+    offset from one, or from its own start; halfway or a fraction of the way between two; beside one on a
+    side), its point computed from where they end; None when no object is decided."""
+    kept = [n for n in place.decided if n != obj]  # moved ones too: a reference the same goal moves
     kind = rng.choice(["offset", "offset", "between", "beside"])
     direction = rng.choice(DIRECTIONS)
     if kind == "offset":

@@ -6,11 +6,10 @@ Why: a small model asked for "a few cm closer to the robot" has to compute a coo
 scene (the start observation for the solver's constraint, the final one when judging), so a phrase rule or a
 model writes only names, a distance and a direction.
 
-The constraint each declares is a `FixedPoint` computed from the start observation: exact for an offset from an
-object's own start, and for references the goal keeps where they stand (the phrase rules always keep every
-other object). A reference that the same goal moves too would need a constraint relative to its final place
-(`RelativePoint` below: the solver does not place it yet, so these predicates do not emit it); their
-`evaluate` always judges against the reference's final place, so such a goal is judged right either way.
+The constraint each declares: a `FixedPoint` for an offset from an object's own start; a `RelativePoint` for a
+place measured from other objects (its step from them computed from the start observation), which the solver
+makes the fixed point it is when the references stay where they stand, and resolves after them when the same
+goal moves one (rvlab.goals.solver). Their `evaluate` always judges against the references' final places.
 
 Directions are the robot's: it stands at the origin looking along +x, so left is +y and right is -y;
 `towards_robot` / `away_from_robot` point from the reference point to the robot's base, or away from it.
@@ -44,7 +43,7 @@ _FIXED = {"left": (0.0, 1.0), "right": (0.0, -1.0), "+x": (1.0, 0.0), "-x": (-1.
 @dataclass(frozen=True)
 class RelativePoint(Constraint):
     """`obj`'s centre at weights . (final centres of `refs`) + (dx, dy): what an offset from, or a point between,
-    objects that the same goal also moves needs. Not yet placed by rvlab.goals.solver (its owner's to add)."""
+    objects that the same goal also moves needs (the solver decides the references first)."""
     obj: str
     refs: tuple[str, ...]
     weights: tuple[float, ...]
@@ -130,7 +129,21 @@ class _Relational(GoalPredicate):
             x, y = target_xy(a, obs, obs)
         except CheckError:
             return []
-        return [FixedPoint(source, a["obj"], x, y, None, a["tol"])]
+        refs = _refs(a)
+        if not refs:  # an offset from its own start: fixed
+            return [FixedPoint(source, a["obj"], x, y, None, a["tol"])]
+        if len(refs) == 2:  # between: f of the way from a to b
+            return [RelativePoint(source, a["obj"], refs, (1 - a["frac"], a["frac"]), 0.0, 0.0, a["tol"])]
+        base = _xy(obs, refs[0])  # offset or beside: the same step from the reference as target_xy's
+        return [RelativePoint(source, a["obj"], refs, (1.0,), x - base[0], y - base[1], a["tol"])]
+
+
+def _refs(a: Args) -> tuple[str, ...]:
+    """The objects a relational check's point is measured from (none for an offset from the object's start)."""
+    if a["check"] == "between":
+        return (a["a"], a["b"])
+    ref = a.get("ref")
+    return () if ref in (None, a["obj"]) else (ref,)
 
 
 @register

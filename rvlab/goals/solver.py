@@ -29,13 +29,15 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Iterator, Mapping, Sequence
 
 from rvlab.goals import relax
-from rvlab.goals.candidates import SPREAD, Level, candidates, co_support_spots, open_ended, order_bounds
+from rvlab.goals.candidates import (SPREAD, Level, candidates, co_support_spots, open_ended, order_bounds,
+                                    relative_xy)
 from rvlab.goals.formation import row_spots
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, LeftToSkill, Offset,
                                      OnTable, Ordered, Raised, RestsOn)
 from rvlab.goals.geometry import AXES, CheckError
 from rvlab.goals.observe import moved_to
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
+from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.sequence import Move, order_moves
 from rvlab.goals.skill_part import SkillPart, opened, split
 from rvlab.goals.state import Placement
@@ -171,7 +173,10 @@ def _order(movable: list[str], goal: Goal, levels: Mapping[str, list[Level]], ca
     while left:
         def score(o: str) -> tuple:
             lv = levels[o]
-            ready = not (len(lv) == 1 and lv[0][0] == "on" and any(s not in decided for s in lv[0][1]))
+            ready = not (len(lv) == 1 and lv[0][0] == "on" and any(s not in decided for s in lv[0][1])) and \
+                (len(carried.get(o, {})) == 2 or
+                 all(q in decided for c in goal.constraints if isinstance(c, RelativePoint) and c.obj == o
+                     for q in c.refs))  # a point relative to objects that move: after them, unless fixed itself
             pinned = len(carried.get(o, {})) == 2 or lv[0][0] == "box"
             related = sum(1 for c in goal.constraints if o in c.objects()
                           for p in c.objects() if p != o and p in decided)
@@ -293,6 +298,48 @@ class _Search:
                     continue
             yield from self._place(obj, level, place, waiting, carry)
 
+    def _resolved(self, obj: str, place: Placement) -> list[Constraint]:
+        """`obj`'s constraints with each point relative to objects decided by now made a fixed point: the
+        check's predicate declares it again on the state with its references where they were decided (their
+        direction from the robot and their footprints as set down, `obj`'s too), so the point is the one it
+        judges."""
+        cons = self.cons.get(obj, [])
+        if not any(isinstance(c, RelativePoint) for c in cons):
+            return cons
+        out: list[Constraint] = []
+        for c in cons:
+            if isinstance(c, RelativePoint) and c.obj == obj and all(q in place.decided for q in c.refs):
+                again = self._declared(c, place, obj, None)
+                if again is not None:
+                    x, y = relative_xy(again, {q: place.decided[q] for q in c.refs})
+                    out.append(FixedPoint(c.source, obj, x, y, None, c.tol))
+                    continue
+            elif isinstance(c, RelativePoint) and c.refs == (obj,) and c.obj in place.decided:
+                # the other way round: the object is placed (a spot the checks fix), its one reference follows
+                p, guess = place.decided[c.obj], None
+                for _ in range(2):  # the step may depend on where the reference is (towards the robot)
+                    again = self._declared(c, place, obj, guess)
+                    if again is None:
+                        break
+                    guess = [p[0] - again.dx, p[1] - again.dy]
+                if guess is not None:
+                    out.append(FixedPoint(c.source, obj, guess[0], guess[1], None, c.tol))
+                    continue
+            out.append(c)
+        return out
+
+    def _declared(self, c: RelativePoint, place: Placement, obj: str, at: list[float] | None) -> RelativePoint | None:
+        """The check's relative point declared again on the state decided so far, `obj` set down square to the
+        axes (at `at`, when given)."""
+        post = place.observation()
+        o = {**post["objects"][obj], "yaw": 0.0}
+        if at is not None:
+            o["position"] = [at[0], at[1], o["position"][2]]
+        post["objects"] = {**post["objects"], obj: o}
+        again = [d for d in self.goal.preds[c.source].constraints(self.goal.checks[c.source], post, c.source)
+                 if isinstance(d, RelativePoint)]
+        return again[0] if again else None
+
     def _held(self, obj: str) -> list[dict[str, float]]:
         return [{"x": c.x, "y": c.y} for c in self.cons.get(obj, []) if isinstance(c, FixedPoint) and c.obj == obj]
 
@@ -304,7 +351,7 @@ class _Search:
         # an object that fixes where undecided others go (a row's first) gets more and wider-spread spots, so a
         # formation that does not fit beside one spot is tried elsewhere on the table
         ahead = len(self.formation.get(obj, set()) - place.decided.keys())
-        spots = candidates(obj, level, self.cons.get(obj, []), place, fixed, waiting, self.box_count, self.bounds,
+        spots = candidates(obj, level, self._resolved(obj, place), place, fixed, waiting, self.box_count, self.bounds,
                            k=4 + 2 * ahead, spread=SPREAD + 0.03 * ahead)
         if level[0] == "table" and self.co_supports.get(obj):
             spots = co_support_spots(obj, self.co_supports[obj], place) + spots
@@ -360,7 +407,8 @@ def conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> Conflict | None:
     if goal.problems:
         return None
     goal, _ = _placement_part(goal, obs)
-    ids = _proven(goal, obs, _movable(goal, obs)[0])
+    movable = _movable(goal, obs)[0]
+    ids = _proven(_fixed_relatives(goal, obs, set(movable)), obs, movable)
     if not ids:  # nothing proven, or a cycle of the scene's own bounds alone: no check to name
         return None
     which = [f"checks[{k}]" for k in ids]
@@ -378,6 +426,7 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
         return Solution("invalid", notes=goal.problems)
     goal, part = _placement_part(goal, obs)
     movable, kept = _movable(goal, obs)
+    goal = _fixed_relatives(goal, obs, set(movable))
     ids = _proven(goal, obs, movable)
     if ids is not None:
         return Solution("unsatisfiable", conflicts=ids,
@@ -405,6 +454,25 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
         predicted["articulated"] = opened(obs, part.opened)
     return Solution("partial" if part.left else "solved", targets=targets, moves=search.moves, notes=part.notes,
                     left=part.left, predicted=predicted)
+
+
+def _fixed_relatives(goal: Goal, obs: Obs, movable: set[str]) -> Goal:
+    """The goal with each point relative to objects that all stay where they are made the fixed point it is
+    (the relaxation and the search's fixed coordinates know those); a point relative to an object that moves
+    stays relative, and the search resolves it once its references are decided."""
+    if not any(isinstance(c, RelativePoint) for c in goal.constraints):
+        return goal
+    at = {o: v["position"] for o, v in obs["objects"].items()}
+    if obs.get("box"):
+        at.setdefault("box", obs["box"]["position"])
+    out: list[Constraint] = []
+    for c in goal.constraints:
+        if isinstance(c, RelativePoint) and not any(q in movable for q in c.refs):
+            x, y = relative_xy(c, at)
+            out.append(FixedPoint(c.source, c.obj, x, y, None, c.tol))
+        else:
+            out.append(c)
+    return replace(goal, constraints=out)
 
 
 def _placement_part(goal: Goal, obs: Obs) -> tuple[Goal, SkillPart | None]:
