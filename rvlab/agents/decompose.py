@@ -52,6 +52,8 @@ def _text(obj: str, action: str, target: Sequence[float], bases: Sequence[str]) 
         return f"{obj}: onto {' and '.join(bases)}, centre {where}"
     if action == "in_box":
         return f"{obj}: into the box at its own spot, centre {where}"
+    if action == "place" and bases:
+        return f"{obj}: into {bases[0]}, opened first, centre {where}"
     if action == "out_of_the_way":
         return f"{obj}: out of the way first, to the free spot {where} (its target is taken)"
     return f"{obj}: on the table at {fmt(target[:2])}, centre {where}"
@@ -94,7 +96,8 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     if solution.status not in ("solved", "partial") or not solution.moves:
         return Decomposition(notes=notes)
     steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in solution.moves]
-    bases_of = {m.obj: list(m.supports) for m in solution.moves if m.kind == "stack_on"}
+    # a place move with supports is one into a fixture's interior (its level names the fixture)
+    bases_of = {m.obj: list(m.supports) for m in solution.moves if m.kind in ("stack_on", "place") and m.supports}
     return _subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left))
 
 
@@ -109,7 +112,7 @@ def _subgoals(steps: Sequence[tuple[str, Sequence[float], str]], bases_of: Mappi
     boxed = sum(1 for _, _, a in steps if a == "in_box")
     out = Decomposition(notes=notes)
     for i, (obj, target, act) in enumerate(steps, 1):
-        bases = list(bases_of.get(obj) or []) if act == "stack_on" else []
+        bases = list(bases_of.get(obj) or []) if act in ("stack_on", "place") else []
         support = bases[0] if act == "stack_on" and len(bases) == 1 else None
         # rests across several: only the seed call expresses that
         call, by = _seed_call(obj, target), SEED_PLACE
