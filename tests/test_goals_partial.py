@@ -18,6 +18,10 @@ from rvlab.goals.predicates import REGISTRY, evaluate
 from rvlab.goals.predicates_articulated import VOCABULARY
 from rvlab.goals.skill_part import open_interior
 from rvlab.goals.solver import solve
+from rvlab.sim import reference_motions as rm
+from rvlab.sim.manipulation import pick_and_place
+from rvlab.sim.robot_api import RobotAPI
+from rvlab.sim.world import World
 
 
 def _inside_open(check, predicted) -> bool:
@@ -96,3 +100,23 @@ def test_decompose_words_the_placement_part_and_keeps_the_joint_checks_out_of_it
     assert all(0 not in s.checks and 1 not in s.checks for s in d.subgoals)
     assert [s.checks for s in d.subgoals if s.obj == "cube_green"] == [[2]]
     assert len(d.notes) == 2
+
+
+def test_the_partial_plan_runs_in_physics_with_the_reference_motions_doing_the_skills_part():
+    """The solver's spot in the drawer, planned from the closed world's observation, is where the cube lands
+    once the drawer is opened; the closing (the skill's part, here a reference motion) then completes the goal."""
+    checks = [{"check": "in_container", "obj": "cube_green", "container": "drawer", "state": "closed"},
+              {"check": "is_closed", "obj": "drawer"}]
+    with World("workshop") as world:
+        api = RobotAPI(world)
+        pre = world.observation()
+        sol = solve(checks, pre)
+        assert sol.status == "partial" and [m.obj for m in sol.moves] == ["cube_green"]
+        assert rm.open_drawer(api, "drawer").ok
+        target = sol.moves[0].target
+        assert pick_and_place(api, "cube_green", (target[0], target[1]), target[2]).placed
+        opened = world.observation()
+        assert evaluate({**checks[0], "state": "any"}, pre, opened).passed
+        assert rm.close_drawer(api, "drawer").ok
+        post = world.observation()
+        assert all(evaluate(c, pre, post).passed for c in checks)
