@@ -29,8 +29,9 @@ def _xy(obs, name):
 
 
 def _moved(obs, name, xy):
+    """The object set down at xy square to the axes, as the seed skill sets it down (target_yaw 0)."""
     objects = dict(obs["objects"])
-    objects[name] = {**objects[name], "position": [xy[0], xy[1], objects[name]["position"][2]]}
+    objects[name] = {**objects[name], "position": [xy[0], xy[1], objects[name]["position"][2]], "yaw": 0.0}
     return {**obs, "objects": objects}
 
 
@@ -101,8 +102,9 @@ def relational_check(draw):
 def test_an_object_at_the_computed_point_passes_and_one_tol_and_more_away_fails(drawn, angle):
     obs, check = drawn
     pred = REGISTRY[check["check"]]
-    tx, ty = target_xy(check, obs, obs)
-    (declared,) = pred.constraints(check, obs, 0)  # a fixed point, or one relative to references (at the start)
+    tx, ty = target_xy(check, _moved(obs, check["obj"], obs["objects"][check["obj"]]["position"]), obs)
+    (declared,) = pred.constraints(check, obs, 0)  # a fixed point, or one relative to references (at the start),
+    # for the object set down square, however turned it starts
     at = {n: v["position"] for n, v in obs["objects"].items()}
     point = (declared.x, declared.y) if isinstance(declared, FixedPoint) else relative_xy(declared, at)
     assert point == pytest.approx((tx, ty), abs=1e-12) and (declared.obj, declared.tol) == (check["obj"], check["tol"])
@@ -183,3 +185,18 @@ def test_a_reference_the_goal_moves_into_the_box_is_not_refused(seed, kind):
            "between": {"check": "between", "obj": B, "a": R, "b": G},
            "beside": {"check": "beside", "obj": B, "ref": R, "side": "left"}}[kind]
     assert conflict([rel, {"check": "in_box", "obj": R}], obs) is None
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.4, math.pi / 4])
+def test_beside_a_kept_cube_is_solved_however_turned_the_mover_starts(yaw):
+    # the point is planned for the footprint the mover has when set down (square, as the seed skill sets it),
+    # so a turned start does not put the plan a few millimetres off the spot the check measures
+    objects = {n: dict(o) for n, o in OBS["objects"].items()}
+    objects[R]["yaw"] = yaw
+    obs = {**OBS, "objects": objects}
+    checks = [normalize({"check": "beside", "obj": R, "ref": G, "side": side}, list(objects))[0]
+              for side in ("right",)]
+    checks.append(normalize({"check": "unchanged", "except": [R]}, list(objects))[0])
+    solution = solve(checks, obs)
+    assert solution.status == "solved", solution.to_dict()
+    assert all(REGISTRY[c["check"]].evaluate(c, obs, solution.predicted).passed for c in checks)

@@ -126,7 +126,7 @@ class _Relational(GoalPredicate):
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         try:
-            x, y = target_xy(a, obs, obs)
+            x, y = target_xy(a, _set_down_square(obs, a["obj"]), obs)
         except CheckError:
             return []
         refs = _refs(a)
@@ -136,6 +136,17 @@ class _Relational(GoalPredicate):
             return [RelativePoint(source, a["obj"], refs, (1 - a["frac"], a["frac"]), 0.0, 0.0, a["tol"])]
         base = _xy(obs, refs[0])  # offset or beside: the same step from the reference as target_xy's
         return [RelativePoint(source, a["obj"], refs, (1.0,), x - base[0], y - base[1], a["tol"])]
+
+
+def _set_down_square(obs: Obs, name: str) -> Obs:
+    """The observation with the moved object turned square to the axes, as a pick-and-place sets it down: the
+    plan's point is for the footprint the object will have there, which the check measures, not its start's
+    (a turned cube reaches up to 1.4 times as far, and `beside` would plan the wrong gap)."""
+    objects = dict(obs.get("objects") or {})
+    if name not in objects:
+        return obs
+    objects[name] = {**objects[name], "yaw": 0.0}
+    return {**obs, "objects": objects}
 
 
 def _refs(a: Args) -> tuple[str, ...]:
