@@ -139,18 +139,9 @@ def all_passed(results: Sequence[CheckResult]) -> bool | None:
 
 
 def moved_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The objects a task's checks ask to move (targets, supports excluded), in first-mention order."""
-    out: list[str] = []
-    for check in checks:
-        pred = PREDICATES.get(str(check.get("check")))
-        if pred is None:
-            continue
-        for arg in pred.moves:
-            value = check.get(arg)
-            for name in value if isinstance(value, list) else [value]:
-                if isinstance(name, str) and name not in out:
-                    out.append(name)
-    return out
+    """The objects a task's checks ask to move (targets, supports excluded), in first-mention order: the
+    registry's answer (rvlab.goals.predicates.moved_objects, each predicate's own `moved`)."""
+    return registry.moved_objects(checks)
 
 
 def moving_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
