@@ -38,8 +38,8 @@ def test_generated_mixed_goals_get_the_placement_part_planned(seed):
         sol = solve(draw.checks, draw.observation)
         skill = [k for k, c in enumerate(draw.checks) if REGISTRY[c["check"]].vocabulary == VOCABULARY]
         assert skill, draw.to_dict()
-        if sol.status == "left_to_skill":  # no placement found (the generator's witness spots do not avoid the
-            assert set(skill) <= set(sol.left), draw.to_dict()  # fixtures' footprints): the skill's part is named
+        if sol.status == "left_to_skill":  # no placement found (the witness may stand where the solver keeps
+            assert set(skill) <= set(sol.left), draw.to_dict()  # finger room): the skill's part is still named
             continue
         assert sol.status == "partial", draw.to_dict()
         partial += 1
@@ -60,7 +60,7 @@ def test_generated_mixed_goals_get_the_placement_part_planned(seed):
                 # a yaw leaves the position free: the object stays, unless recruited to carry another
                 carries = unsupported({**post, "objects": {n: o for n, o in post["objects"].items() if n != c["obj"]}})
                 assert c["obj"] not in moved or carries, (draw.to_dict(), sol.to_dict())
-    assert partial >= 30
+    assert partial >= 36  # the witnesses and the solver both keep clear of the fixtures' footprints
 
 
 def test_a_drawer_spot_is_where_its_inside_slides_to():

@@ -207,6 +207,7 @@ def test_on_any_seeded_layout_what_a_rung_builds_is_valid_unmet_and_its_push_sta
     rungs build on every one; a push rung builds where the block has a clear path, and then its target keeps
     the block inside the workspace and off every fixture's footprint and every other object."""
     from rvlab.agents import ladder_fixtures as lf
+    from rvlab.goals.table import Rect, obstacles
 
     obs = _observe(seed)
     always = {"open_drawer", "open_lid", "turn_cube", "cube_shut_in_drawer", "cube_shut_in_lid_box"}
@@ -220,7 +221,7 @@ def test_on_any_seeded_layout_what_a_rung_builds_is_valid_unmet_and_its_push_sta
         for check in proposal["checks"]:
             if check["check"] == "near_xy" and check["obj"] in lf.pushables(obs):
                 hx, hy = ck.half_extents_xy(obs["objects"][check["obj"]])
-                at = lf._Rect(check["xy"][0], check["xy"][1], hx, hy)
-                assert not any(at.overlaps(r) for r in lf._obstacles(obs, [check["obj"]]))
+                at = Rect(check["xy"][0], check["xy"][1], hx, hy)
+                assert not any(at.overlaps(r) for r in obstacles(obs, [check["obj"]]))
                 assert lf.WORKSPACE_X[0] <= at.x - hx and at.x + hx <= lf.WORKSPACE_X[1]
                 assert lf.WORKSPACE_Y[0] <= at.y - hy and at.y + hy <= lf.WORKSPACE_Y[1]

@@ -16,12 +16,12 @@ default `loop.scene_reset = per_attempt` the close primitives are learned inside
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import prompts
 from rvlab.goals.geometry import half_extents_xy
 from rvlab.goals.predicates_articulated import CLOSED_FRACTION
+from rvlab.goals.table import Rect, obstacles
 from rvlab.sim.panda import MAX_WIDTH
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
@@ -41,7 +41,6 @@ short enough to stay on a table with fixtures."""
 PUSH_TOL = 0.02  # a pushed block slides; 2 cm is what a careful push reaches (rvlab bench motion)
 TURN = math.pi / 2
 AGAINST_GAP = 0.005  # a cube set against a block: 5 mm between their faces
-FIXTURE_MARGIN = 0.03  # walls, lid and handle around a fixture's inside (m), kept clear of pushed blocks
 FINGER_ROOM = 0.02  # half the closed fingers' footprint, kept free behind a block before a push
 PUSH_DIRECTIONS = ((-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 0.0))
 """Tried in this order: towards the robot first (the hand pushes from behind the block), then sideways."""
@@ -86,42 +85,6 @@ def _is_open(obs: Obs, name: str) -> bool:
 
 # -------------------------------------------------------------------------------------- free table for a push
 
-@dataclass(frozen=True)
-class _Rect:
-    x: float
-    y: float
-    hx: float
-    hy: float
-
-    def overlaps(self, other: "_Rect") -> bool:
-        return abs(self.x - other.x) < self.hx + other.hx and abs(self.y - other.y) < self.hy + other.hy
-
-
-def _fixture_rect(f: Mapping[str, Any]) -> _Rect:
-    """A fixture's footprint, axis-aligned: its inside with walls around, grown to its handle and, for a drawer,
-    by its whole travel towards the handle (the drawer may be pulled out)."""
-    inner = f["interior"]
-    c, s = abs(math.cos(float(inner["yaw"]))), abs(math.sin(float(inner["yaw"])))
-    sx, sy = float(inner["size"][0]), float(inner["size"][1])
-    hx, hy = (c * sx + s * sy) / 2 + FIXTURE_MARGIN, (s * sx + c * sy) / 2 + FIXTURE_MARGIN
-    cx, cy = float(inner["center"][0]), float(inner["center"][1])
-    xs, ys = [cx - hx, cx + hx], [cy - hy, cy + hy]
-    handle = [float(v) for v in f["handle"][:2]]
-    if f.get("kind") == "drawer":
-        d = math.hypot(handle[0] - cx, handle[1] - cy) or 1.0
-        travel = float(f["limits"][1]) - float(f["joint_position"])
-        handle = [handle[0] + (handle[0] - cx) / d * travel, handle[1] + (handle[1] - cy) / d * travel]
-    xs += [handle[0] - FIXTURE_MARGIN, handle[0] + FIXTURE_MARGIN]
-    ys += [handle[1] - FIXTURE_MARGIN, handle[1] + FIXTURE_MARGIN]
-    return _Rect((min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2, (max(xs) - min(xs)) / 2, (max(ys) - min(ys)) / 2)
-
-
-def _obstacles(obs: Obs, skip: Sequence[str]) -> list[_Rect]:
-    rects = [_Rect(o["position"][0], o["position"][1], *half_extents_xy(o))
-             for n, o in (obs.get("objects") or {}).items() if n not in skip]
-    return rects + [_fixture_rect(f) for f in (obs.get("articulated") or {}).values()]
-
-
 def push_target(obs: Obs, name: str, room: float = 0.0) -> tuple[list[float], tuple[float, float]] | None:
     """Where a push takes the object, and the direction: the longest of PUSH_DISTANCES and the first of
     PUSH_DIRECTIONS whose
@@ -130,13 +93,13 @@ def push_target(obs: Obs, name: str, room: float = 0.0) -> tuple[list[float], tu
     o = obs["objects"][name]
     x, y = float(o["position"][0]), float(o["position"][1])
     hx, hy = half_extents_xy(o)
-    rects = _obstacles(obs, [name])
+    rects = obstacles(obs, [name])  # the objects, the box, the fixtures with their travel
     for dist, (dx, dy) in ((d, v) for d in PUSH_DISTANCES for v in PUSH_DIRECTIONS):
         tx, ty = x + dx * dist, y + dy * dist
         ex, ey = tx + dx * room, ty + dy * room
-        swept = _Rect((x + ex) / 2, (y + ey) / 2, abs(ex - x) / 2 + hx + 0.01, abs(ey - y) / 2 + hy + 0.01)
+        swept = Rect((x + ex) / 2, (y + ey) / 2, abs(ex - x) / 2 + hx + 0.01, abs(ey - y) / 2 + hy + 0.01)
         reach = FINGER_ROOM + (hx if dx else hy)  # the closed fingers' room behind the block at the start
-        fingers = _Rect(x - dx * reach, y - dy * reach, FINGER_ROOM, FINGER_ROOM)
+        fingers = Rect(x - dx * reach, y - dy * reach, FINGER_ROOM, FINGER_ROOM)
         inside = WORKSPACE_X[0] <= tx - hx and tx + hx <= WORKSPACE_X[1] and \
             WORKSPACE_Y[0] <= ty - hy and ty + hy <= WORKSPACE_Y[1]
         if inside and not any(swept.overlaps(r) or fingers.overlaps(r) for r in rects):

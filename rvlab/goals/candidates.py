@@ -24,7 +24,7 @@ from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.skill_part import open_interior
 from rvlab.goals.geometry import AXES
 from rvlab.goals.state import Placement, footprint
-from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
+from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y, fixture_footprints
 
 __all__ = ["BOX_SPOT_GAP", "Level", "MARGIN", "SPREAD", "candidates"]
 
@@ -177,6 +177,7 @@ def _rects(place: Placement, obj: str, also: Sequence[str]) -> np.ndarray:
     if box:
         rows.append((box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
                      box["size"][1] / 2 + BOX_WALL))
+    rows += [(r.x, r.y, r.hx, r.hy) for r in fixture_footprints(place.start)]  # a drawer's travel, a lid's box
     return np.array(rows, dtype=float).reshape(-1, 4)
 
 

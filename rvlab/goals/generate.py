@@ -24,7 +24,7 @@ from rvlab.goals.plausible import unsupported
 from rvlab.goals.predicates import REGISTRY, normalize
 from rvlab.goals.predicates_relational import DIRECTIONS, target_xy
 from rvlab.goals.state import Placement, footprint
-from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y
+from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y, fixture_footprints
 
 __all__ = ["FIXTURE_SCENES", "SCENES", "DrawnGoal", "draw_fixture_goal", "draw_goal"]
 
@@ -49,9 +49,9 @@ class DrawnGoal:
 
 
 def _clear(place: Placement, obj: str, x: float, y: float, tight: str = "") -> bool:
-    """Is (x, y) a spot the seed skill can set `obj` down at: in the reachable table, clear of the box and of
-    every decided object by the fingers' clearance (of `tight` only by a gap along x, where the fingers do not
-    reach: they close along y)."""
+    """Is (x, y) a spot the seed skill can set `obj` down at: in the reachable table, clear of the box, the
+    fixtures (a drawer's travel included) and every decided object by the fingers' clearance (of `tight` only
+    by a gap along x, where the fingers do not reach: they close along y)."""
     o = place.start["objects"][obj]
     hx, hy = o["size"][0] / 2, o["size"][1] / 2
     if not (WORKSPACE_X[0] + MARGIN <= x <= WORKSPACE_X[1] - MARGIN and
@@ -62,6 +62,7 @@ def _clear(place: Placement, obj: str, x: float, y: float, tight: str = "") -> b
     box = place.start.get("box")
     if box:
         rects.append((box["position"], (box["size"][0] / 2 + BOX_WALL, box["size"][1] / 2 + BOX_WALL), False))
+    rects += [((r.x, r.y), (r.hx, r.hy), False) for r in fixture_footprints(place.start)]
     return all(abs(x - p[0]) >= h[0] + hx + (TIGHT_GAP if t else cx + 0.002) or
                abs(y - p[1]) >= h[1] + hy + cy + 0.002 for p, h, t in rects)
 

@@ -25,8 +25,9 @@ import numpy as np
 from rvlab.goals.geometry import half_extents_xy
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
-__all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "find_layout", "free_spot_near",
-           "free_spots", "has_something_on_top", "object_height"]
+__all__ = ["WORKSPACE_X", "WORKSPACE_Y", "TABLE_Z", "FINGER_CLEARANCE", "BOX_WALL", "FIXTURE_MARGIN", "Rect",
+           "find_layout", "fixture_footprint", "fixture_footprints", "free_spot_near", "free_spots",
+           "has_something_on_top", "object_height", "obstacles"]
 
 Obs = Mapping[str, Any]
 
@@ -39,27 +40,62 @@ BOX_WALL = 0.01
 """Assumed box wall thickness: the observation gives the inner size only."""
 
 
+FIXTURE_MARGIN = 0.03
+"""Walls, lid and handle around a fixture's inside (m): the observation gives the inside only."""
+
+
 @dataclass(frozen=True)
-class _Rect:
+class Rect:
+    """An axis-aligned footprint: centre and half extents."""
     x: float
     y: float
     hx: float
     hy: float
-    label: str
+    label: str = ""
+
+    def overlaps(self, other: "Rect") -> bool:
+        return abs(self.x - other.x) < self.hx + other.hx and abs(self.y - other.y) < self.hy + other.hy
 
 
-def _obstacles(obs: Obs, exclude: Iterable[str] = ()) -> list[_Rect]:
+def fixture_footprint(name: str, f: Mapping[str, Any]) -> Rect:
+    """A fixture's footprint (an entry of the observation's `articulated` table), axis-aligned: its inside with
+    walls around, grown to its handle and, for a drawer, by its whole travel towards the handle (it may be
+    pulled out), so nothing is set or pushed where the drawer slides or the hand grasps."""
+    inner = f["interior"]
+    c, s = abs(math.cos(float(inner["yaw"]))), abs(math.sin(float(inner["yaw"])))
+    sx, sy = float(inner["size"][0]), float(inner["size"][1])
+    hx, hy = (c * sx + s * sy) / 2 + FIXTURE_MARGIN, (s * sx + c * sy) / 2 + FIXTURE_MARGIN
+    cx, cy = float(inner["center"][0]), float(inner["center"][1])
+    xs, ys = [cx - hx, cx + hx], [cy - hy, cy + hy]
+    handle = [float(v) for v in f["handle"][:2]]
+    if f.get("kind") == "drawer":
+        d = math.hypot(handle[0] - cx, handle[1] - cy) or 1.0
+        travel = float(f["limits"][1]) - float(f["joint_position"])
+        handle = [handle[0] + (handle[0] - cx) / d * travel, handle[1] + (handle[1] - cy) / d * travel]
+    xs += [handle[0] - FIXTURE_MARGIN, handle[0] + FIXTURE_MARGIN]
+    ys += [handle[1] - FIXTURE_MARGIN, handle[1] + FIXTURE_MARGIN]
+    return Rect((min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2, (max(xs) - min(xs)) / 2,
+                (max(ys) - min(ys)) / 2, name)
+
+
+def fixture_footprints(obs: Obs) -> list[Rect]:
+    """Every fixture's footprint (none in a scene without fixtures, so other scenes' layouts are unchanged)."""
+    return [fixture_footprint(name, f) for name, f in (obs.get("articulated") or {}).items()]
+
+
+def obstacles(obs: Obs, exclude: Iterable[str] = ()) -> list[Rect]:
+    """Every footprint a spot keeps clear of: the objects (but `exclude`), the box grown by its wall, the fixtures."""
     skip = set(exclude)
-    rects = [_Rect(o["position"][0], o["position"][1], *half_extents_xy(o), name)
+    rects = [Rect(o["position"][0], o["position"][1], *half_extents_xy(o), name)
              for name, o in (obs.get("objects") or {}).items() if name not in skip]
     box = obs.get("box")
     if box:
-        rects.append(_Rect(box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
-                           box["size"][1] / 2 + BOX_WALL, "box"))
-    return rects
+        rects.append(Rect(box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
+                          box["size"][1] / 2 + BOX_WALL, "box"))
+    return rects + fixture_footprints(obs)
 
 
-def _clear(x: float, y: float, half: float, rects: Sequence[_Rect],
+def _clear(x: float, y: float, half: float, rects: Sequence[Rect],
            clearance: tuple[float, float] = FINGER_CLEARANCE) -> bool:
     return all(abs(x - r.x) >= r.hx + half + clearance[0] or abs(y - r.y) >= r.hy + half + clearance[1]
                for r in rects)
@@ -73,7 +109,7 @@ def _anchor_arrays(pref: tuple[float, float], margin: float) -> tuple[np.ndarray
 
 
 def _loose_fit(ax: np.ndarray, ay: np.ndarray, pts: Sequence[tuple[float, float]], half: float,
-               rects: Sequence[_Rect], margin: float) -> np.ndarray:
+               rects: Sequence[Rect], margin: float) -> np.ndarray:
     """Anchors whose formation points may fit (`pts`: offsets from the anchor), by a test 0.1 mm looser
     than the exact one, so no anchor the exact test takes is dropped; only these are then tested exactly."""
     ok = np.ones(len(ax), dtype=bool)
@@ -121,7 +157,7 @@ def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]] | Callable[[str
     kept as close to `pref` (the middle of the workspace) as possible. Deterministic. None if it fits nowhere.
     `exclude`: objects whose current footprint does not count (the caller moves them out of the way first).
     """
-    rects = _obstacles(obs, exclude)
+    rects = obstacles(obs, exclude)
     best: tuple[float, list[list[float]], str] | None = None
     anchors = _anchors((pref[0], pref[1]), margin)
     gx, gy = _anchor_arrays((pref[0], pref[1]), margin)
@@ -146,7 +182,7 @@ def find_layout(obs: Obs, offsets: Sequence[tuple[float, float]] | Callable[[str
 
 def free_spots(obs: Obs, n: int = 4, half: float = 0.025, spread: float = 0.1) -> list[list[float]]:
     """Up to n free table spots for a cube, `spread` apart, nearest the workspace centre first."""
-    rects = _obstacles(obs)
+    rects = obstacles(obs)
     spots: list[list[float]] = []
     for x, y in _anchors((0.5, 0.0), 0.04):
         if _clear(x, y, half, rects) and all(math.hypot(x - s[0], y - s[1]) >= spread for s in spots):
@@ -160,7 +196,7 @@ def free_spot_near(obs: Obs, pref: tuple[float, float], accept: Callable[[float,
                    half: float = 0.025, margin: float = 0.04) -> list[float] | None:
     """The free table spot nearest `pref` (on the 1 cm grid, clear of every object and the box) that `accept`
     takes; None when there is none. Deterministic."""
-    rects = _obstacles(obs)
+    rects = obstacles(obs)
     for x, y in _anchors(pref, margin):
         if _inside(x, y, margin) and accept(x, y) and _clear(x, y, half, rects):
             return [x, y]
