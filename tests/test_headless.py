@@ -134,6 +134,16 @@ def test_the_real_process_prints_one_json_summary_naming_its_run_directory(tmp_p
     assert (run_dir / "events.jsonl").is_file()
 
 
+def _as_from_a_terminal() -> None:
+    """The child starts with Ctrl-C as a shell gives it: SIGINT neither ignored nor blocked. Both are inherited
+    through exec, and under `pytest -n 2` the worker running this file has, after some earlier file (not yet
+    found), left SIGINT so that the child ran all its tasks through the signal and exited 0 (CI, twice)."""
+    import signal
+
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_exits_130_and_prints_the_command_that_resumes_the_run(tmp_path):
     import shlex
     import signal
@@ -142,7 +152,8 @@ def test_ctrl_c_exits_130_and_prints_the_command_that_resumes_the_run(tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")} | {"RVLAB_CONFIG": os.devnull}
     home = ["--home", str(tmp_path / "home")]
     proc = subprocess.Popen([sys.executable, "-m", "rvlab", *home, "--auto", "--llm", "scripted", "--tasks", "3"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_as_from_a_terminal)
     lines = []
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline:  # interrupt once the first task is under way
@@ -151,7 +162,8 @@ def test_ctrl_c_exits_130_and_prints_the_command_that_resumes_the_run(tmp_path):
         if "[task 1]" in line or not line:
             break
     proc.send_signal(signal.SIGINT)
-    _, rest = proc.communicate(timeout=120)
+    rest = proc.stderr.read()  # through the same buffer as readline: communicate() would skip what it holds
+    proc.wait(timeout=120)
     assert proc.returncode == 130, "".join(lines) + rest
     resume = [line for line in rest.splitlines() if "rvlab --auto --resume " in line]
     assert len(resume) == 1, rest
