@@ -234,12 +234,13 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
             except PreflightError as exc:
                 print(terminal_text(f"rvlab: error: {exc}"), file=err)
                 return 2
-            # likewise a run refused for a busy library
-            holder = SkillLibrary.from_settings(settings).hold(settings.library.lock_wait_s, notify)
+            holder = _hold_library(SkillLibrary.from_settings(settings), settings, notify,
+                                   given is not None or bool(settings.loop.task_file))
             try:
                 session = build_session(settings, progress, AutoApproval(), notify=notify)
             except BaseException:
-                holder.close()
+                if holder is not None:
+                    holder.close()
                 raise
             if given is not None:
                 session.loop.given = given
@@ -249,7 +250,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
     except (LLMError, LibraryError) as exc:
         print(terminal_text(f"rvlab: error: {exc}"), file=err)
         return 1
-    for line in holder.damaged() if holder is not None else ():
+    for line in (holder if holder is not None else session.library).damaged():
         notify(f"rvlab: warning: {line}")  # not served: the run would learn (and store) it again unawares
     try:
         print(f"run directory: {session.recorder.dir}", file=err, flush=True)
@@ -286,6 +287,20 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
     if why:
         print(terminal_text(f"rvlab: {why}"), file=err)
     return code
+
+
+def _hold_library(library: Any, settings: Settings, notify: Any, given: bool) -> Any:
+    """The library held from before the first task (a run refused for a busy library is refused before anything
+    runs), or None when the run does not need it held: with `loop.store = false` nothing is written to the
+    index, so a run whose first task may be direct reuse opens it (and waits for the embedding model) only
+    when it searches. The model loads in the background from the start only when the first task will search
+    (`rvlab.loop.attempts.searches_first`)."""
+    from rvlab.loop.attempts import searches_first
+
+    warm = searches_first(settings.loop.reuse, given, library.list())
+    if not warm and not settings.loop.store:
+        return None
+    return library.hold(settings.library.lock_wait_s, notify, warm=warm)
 
 
 def cmd_auto(args: argparse.Namespace, settings: Settings) -> int:

@@ -178,20 +178,22 @@ class LibraryIndex:
             return self._index
 
     def hold(self, wait_s: float = 0.0, notify: Callable[[str], None] | None = None, *,
-             poll_s: float = 0.5, sleep: Callable[[float], None] = time.sleep) -> None:
+             poll_s: float = 0.5, sleep: Callable[[float], None] = time.sleep, warm: bool = True) -> None:
         """Open the index now and keep it (with its lock, in local mode) until `close()`.
 
         A run calls this before its first task: the embedded index admits one process at a time, and a run
         that found it locked only when storing its first verified skill would have learned for nothing. If
         another process holds it, wait up to `wait_s` seconds (saying so once through `notify`), then raise
         LibraryLocked naming the setting. A Qdrant server has no such lock: this returns at once. Once held,
-        the embedding model starts loading in the background (`warm`)."""
+        the embedding model starts loading in the background (`warm`), unless `warm` is False: a run whose
+        first task may need no search (direct reuse) loads it only when a search asks for it."""
         deadline = time.monotonic() + max(0.0, wait_s)
         told = False
         while True:
             try:
                 self.index
-                self.warm()
+                if warm:
+                    self.warm()
                 return
             except LibraryLocked as exc:
                 left = deadline - time.monotonic()

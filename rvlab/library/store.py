@@ -284,9 +284,9 @@ class SkillLibrary:
         return self.vector_index.config()
 
     def hold(self, wait_s: float = 0.0, notify: Callable[[str], None] | None = None, *,
-             poll_s: float = 0.5, sleep: Callable[[float], None] = time.sleep) -> "SkillLibrary":
+             poll_s: float = 0.5, sleep: Callable[[float], None] = time.sleep, warm: bool = True) -> "SkillLibrary":
         """Open the index now and keep it until `close()` (see `LibraryIndex.hold`); returns self."""
-        self.vector_index.hold(wait_s, notify, poll_s=poll_s, sleep=sleep)
+        self.vector_index.hold(wait_s, notify, poll_s=poll_s, sleep=sleep, warm=warm)
         return self
 
     def open_index(self, *, repair: bool = False) -> SkillIndex:

@@ -7,13 +7,13 @@ Each approved code goes on to the judge (`judging.Judge`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 from rvlab import events as ev
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
 from rvlab.library.required import RequiredSkills, resolve_required
-from rvlab.loop.direct_reuse import ReusePlan, build_reuse
+from rvlab.loop.direct_reuse import ReusePlan, build_reuse, is_verified
 from rvlab.loop.judging import Judge
 from rvlab.loop.run_state import TaskStats
 
@@ -21,6 +21,15 @@ if TYPE_CHECKING:
     from rvlab.agents.planner import PlannedSkill, Planner
     from rvlab.agents.subgoals import Decomposition
     from rvlab.loop.plumbing import LoopContext
+
+
+def searches_first(reuse: str, given: bool, library: Iterable[Any]) -> bool:
+    """Whether a run's first task searches the library before its first attempt, so that the embedding model is
+    worth loading in the background from the start (`SkillLibrary.hold(warm=...)`): with the curriculum (its
+    novelty is judged by meaning, its tasks name required skills), with `loop.reuse = plan`, and when no skill
+    in `library` is one direct reuse may call (a seed library). Otherwise a given task may be done by direct
+    reuse, which needs no vectors: loading torch and the model then would only take CPU from its attempt."""
+    return not given or reuse != "direct" or not any(is_verified(r) for r in library)
 
 
 @dataclass
@@ -78,20 +87,19 @@ class Attempts:
             feedback: list[str] | None = None, *, reused_first: bool = False) -> None:
         """The task's attempts from `first_attempt` (a resumed task re-enters with the feedback it had, and
         `reused_first` when its attempt 1 was direct reuse)."""
-        skills, required = self._retrieve(proposal)
-        callable_skills = self.ctx.library.list()  # every skill's keywords, for validation (shown or not)
-        task = TaskInputs(proposal, skills, self.ctx.library.names(), callable_skills,
-                          self._decompose(proposal, skills, callable_skills))
-        stats.required_unresolved = list(required.unresolved)
-        shown = {s.name for s in skills}
-        for name in task.decomposition.shown_skills():  # a learned skill a sub-goal calls is shown, retrieved or not
-            if name not in shown:
-                skills.extend(s for s in callable_skills if s.name == name)
         feedback = [] if feedback is None else feedback
-        retries = self.ctx.settings.loop.retries
+        fresh = first_attempt == 1 and not feedback
         # Direct reuse (rvlab.loop.direct_reuse): tried first, with no planner call, and on top of the planner's
         # retries, so a task it does not solve still gets every planned attempt (no task lost to direct reuse).
-        reuse = self._reuse_plan(task.decomposition, callable_skills) if first_attempt == 1 and not feedback else None
+        # When no search can change it, it runs before the library is searched (`_unsearched`): the search (and
+        # the embedding model it waits for) is then done only if a planned attempt follows.
+        early = self._unsearched(proposal) if fresh else None
+        if early is not None:
+            reuse, task = early
+        else:
+            task = self._searched(proposal, stats)
+            reuse = self._reuse_plan(task.decomposition, task.callable_skills) if fresh else None
+        retries = self.ctx.settings.loop.retries
         last = retries + (1 if reuse is not None or reused_first else 0)
         attempt = first_attempt - 1
         while attempt < last:
@@ -112,10 +120,12 @@ class Attempts:
                     attempt, last = attempt - 1, last - 1
                 if lesson is not None:
                     feedback.append(lesson)
+                if early is not None:  # the planned attempts to come show the planner the search's skills
+                    task, early = self._searched(proposal, stats, task), None
                 continue
             self.ctx.set_state("generating", f"attempt {attempt} of {last}: writing the skill")
-            plan = self.planner.plan(proposal, obs, skills, feedback, known_skills=task.known,
-                                     callable_skills=callable_skills, decomposition=task.decomposition,
+            plan = self.planner.plan(proposal, obs, task.skills, feedback, known_skills=task.known,
+                                     callable_skills=task.callable_skills, decomposition=task.decomposition,
                                      on_token=self.ctx.token("planner"))
             self.ctx.called(stats, plan.call)
             planned = plan.skill
@@ -140,6 +150,51 @@ class Attempts:
                 return
             if judged.feedback is not None:
                 feedback.append(judged.feedback)
+
+    def _searched(self, proposal: TaskProposal, stats: TaskStats, unsearched: TaskInputs | None = None
+                  ) -> TaskInputs:
+        """What the planned attempts are written against: the search's skills (waiting for the embedding model
+        if it is still loading), then those a sub-goal calls. After a direct attempt (`unsearched`), its listing
+        and sub-goals stand: `_unsearched` proved that no search result changes them."""
+        skills, required = self._retrieve(proposal)
+        if unsearched is None:
+            callable_skills = self.ctx.library.list()  # every skill's keywords, for validation (shown or not)
+            task = TaskInputs(proposal, skills, self.ctx.library.names(), callable_skills,
+                              self._decompose(proposal, skills, callable_skills))
+        else:
+            task = TaskInputs(proposal, skills, unsearched.known, unsearched.callable_skills,
+                              unsearched.decomposition)
+        stats.required_unresolved = list(required.unresolved)
+        shown = {s.name for s in skills}
+        for name in task.decomposition.shown_skills():  # a learned skill a sub-goal calls is shown, retrieved or not
+            if name not in shown:
+                skills.extend(s for s in task.callable_skills if s.name == name)
+        return task
+
+    def _unsearched(self, proposal: TaskProposal) -> tuple[ReusePlan, TaskInputs] | None:
+        """The direct-reuse attempt and its inputs without searching the library, when no search could change
+        them; None when the task goes through the search first (as every planned attempt does).
+
+        Why it is safe: the search only orders the skills the decomposition looks at (the retrieved ones
+        first), and a sub-goal's call is the first learned skill that covers it. Decomposed with the library's
+        learned skills in their order and in the reverse order, the same sub-goals mean each is covered by one
+        skill at most, so any order the search gives yields these sub-goals and this direct-reuse code. Not
+        tried with `loop.reuse = plan`, with required skills (resolved by meaning: a search), or with a shared
+        library (a search may fetch skills its cache lacks)."""
+        library = self.ctx.library
+        if self.ctx.settings.loop.reuse != "direct" or proposal.required_skills or getattr(library, "qdrant_url", ""):
+            return None
+        callable_skills = library.list()
+        learned = [s for s in callable_skills if s.provenance.source == "learned"]
+        if not learned:
+            return None
+        decomposition = self._decomposition(proposal, learned)
+        reuse = build_reuse(decomposition, callable_skills)
+        if reuse is None or self._decomposition(proposal, learned[::-1]).to_dict() != decomposition.to_dict():
+            return None
+        self._announce(decomposition)
+        shown = [s for name in decomposition.shown_skills() for s in callable_skills if s.name == name]
+        return reuse, TaskInputs(proposal, shown, library.names(), callable_skills, decomposition)
 
     def _reuse_plan(self, decomposition: Decomposition, library: list[Any]) -> ReusePlan | None:
         """The direct-reuse attempt for this task when `loop.reuse = direct` and verified library skills cover
@@ -220,10 +275,17 @@ class Attempts:
         """The task's sub-goals (rvlab.agents.decompose) for the planner; shown and recorded (the recorder
         writes decomposition.json from the event). Learned skills that cover a sub-goal are preferred in its
         call: the retrieved ones first."""
+        learned = [s for s in shown + library if s.provenance.source == "learned"]
+        decomposition = self._decomposition(proposal, learned)
+        self._announce(decomposition)
+        return decomposition
+
+    def _decomposition(self, proposal: TaskProposal, learned: list[Any]) -> Decomposition:
+        """The sub-goals with `learned` as the skills a sub-goal's call may use, the first that covers it."""
         from rvlab.agents.decompose import decompose
 
-        learned = [s for s in shown + library if s.provenance.source == "learned"]
-        decomposition = decompose(proposal.checks, self.ctx.world.observation(), learned)
+        return decompose(proposal.checks, self.ctx.world.observation(), learned)
+
+    def _announce(self, decomposition: Decomposition) -> None:
         if decomposition.subgoals or decomposition.notes:
             self.ctx.emit(ev.DecompositionReady(self.ctx.task_id, 0, decomposition.to_dict()))
-        return decomposition
