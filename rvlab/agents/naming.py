@@ -5,7 +5,8 @@ the description. Neither makes the code run wrongly, so the planner's validation
 instead, when the skill is stored, a task-specific or clashing name is replaced by a generic one derived from
 what the code does (the checks it was verified against and the skills it calls), and a description that
 carries coordinates or object names by one derived from the checks and run()'s keywords. The model's own
-name and description are kept in the provenance.
+name and description are kept in the provenance. The words come from the predicate classes themselves
+(`goals.predicates.skill_words`: each class's verb, phrase and rank), so no table here names a predicate.
 
 Pure functions over plain data: no library, no LLM. The code is read through `rvlab.skillcode` (the one model
 of a skill's code and the one skill-name rule); the SKILL_METADATA rewrite itself, `set_metadata`, lives there
@@ -19,6 +20,7 @@ import re
 from dataclasses import dataclass
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
+from rvlab.goals.predicates import skill_words
 from rvlab.skillcode import (SKILL_NAME_RULE, CodeUnparsable, SkillCode, code_of, set_metadata,
                              valid_skill_name)
 
@@ -26,21 +28,6 @@ __all__ = ["NamingDecision", "carries_task_details", "complete_metadata", "decid
            "derived_name", "run_keywords", "set_metadata", "task_specific"]
 _NUMBER_WORDS = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six"}
 _COORDS = re.compile(r"[\[(]\s*-?\d+(?:\.\d+)?(?:\s*,\s*-?\d+(?:\.\d+)?)+\s*[\])]|\b-?\d+\.\d+\s*(?:m\b)?")
-
-# predicate -> (verb for a name, phrase for a description); the first predicate kind in this order wins the name
-_ACTIONS: tuple[tuple[str, str, str], ...] = (
-    ("stack", "stack", "stack objects into a column, bottom first"),
-    ("on_top", "stack", "set one object centred on top of another"),
-    ("in_box", "put_in_box", "put objects into the open box, each at its own spot"),
-    ("aligned", "arrange", "arrange objects in a straight row"),
-    ("spacing", "arrange", "keep objects evenly spaced"),
-    ("order", "arrange", "order objects along an axis"),
-    ("at", "place", "set objects with their centres at target x, y, z positions"),
-    ("near_xy", "place", "set objects down at target x, y positions on the table"),
-    ("height_of", "lift", "hold an object at a target height"),
-    ("lifted", "lift", "lift an object off the table"),
-)
-
 
 NOT_A_NAME = f"not a snake_case name ({SKILL_NAME_RULE})"
 """Why a name that breaks the one name rule is replaced (the rule stated, so the reason says what is allowed)."""
@@ -76,17 +63,20 @@ def _noun(moved: Sequence[str], shapes: Mapping[str, str]) -> str:
 
 
 def derived_name(check_kinds: Sequence[str], moved: Sequence[str], shapes: Mapping[str, str]) -> str:
-    """`stack_cubes`, `put_cubes_in_box`, `place_cube`, `arrange_objects`: what the checks ask, generically."""
-    verb = next((v for kind, v, _ in _ACTIONS if kind in check_kinds), "move")
+    """`stack_cubes`, `put_cubes_in_box`, `place_cube`, `arrange_objects`: what the checks ask, generically (the
+    verb of the best-ranked predicate's words, `goals.predicates.skill_words`; `move` when none has words)."""
+    words = skill_words(check_kinds)
+    verb = words[0].verb if words else "move"
     noun = _noun(moved, shapes)
     return f"put_{noun}_in_box" if verb == "put_in_box" else f"{verb}_{noun}"
 
 
 def derived_description(check_kinds: Sequence[str], params: Iterable[str]) -> str:
+    """The checks' predicates' phrases by rank (each predicate's own words), and run()'s keywords."""
     phrases: list[str] = []
-    for kind, _, phrase in _ACTIONS:
-        if kind in check_kinds and phrase not in phrases:
-            phrases.append(phrase)
+    for words in skill_words(check_kinds):
+        if words.phrase not in phrases:
+            phrases.append(words.phrase)
     what = "; ".join(phrases) if phrases else "move objects to new positions"
     keywords = ", ".join(params)
     text = what[0].upper() + what[1:] + "."

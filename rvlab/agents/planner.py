@@ -26,6 +26,7 @@ from rvlab.agents.skill_cover import sequence_params
 from rvlab.agents.subgoals import Decomposition
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.config import Settings
+from rvlab.goals.predicates import fitting_examples
 from rvlab.sim.robot_api import FIXTURE_API_TEXT
 from rvlab.skillcode import CodeUnparsable, SkillCode, parse_code
 from rvlab.agents.naming import complete_metadata
@@ -61,9 +62,10 @@ def feedback_section(feedback: Sequence[str]) -> str:
     return ("## Previous attempts (they failed; fix these problems, do not repeat them)\n" + "\n\n".join(parts))
 
 
-EXAMPLE_FOR_PREDICATE = {"near_xy": "place", "at": "place", "on_table": "place", "in_box": "box", "on_top": "stack",
-                         "stack": "stack", "height_of": "stack", "lifted": "lift"}
 EXAMPLES = ("place", "box", "stack", "line", "steps", "lift")
+EXAMPLE_PRECEDENCE = ("line", "lift", "box", "stack", "place")
+"""Which example wins when the checks' predicates name different ones (each predicate names the one that fits
+it, `goals.predicates.fitting_examples`): a row over any one object's move, a held object over one set down."""
 
 
 def choose_example(task: TaskProposal, mode: str = "matched",
@@ -117,13 +119,10 @@ def _kind_of_task(task: TaskProposal, subgoal_actions: Sequence[str]) -> str:
         return "steps"
     checks = task.checks
     moved = ck.moving_objects(checks)
-    if len(moved) >= 3 or (len(moved) >= 2 and any(c.get("check") in ("aligned", "spacing", "order") for c in checks)):
+    if len(moved) >= 3:
         return "line"
-    votes = [EXAMPLE_FOR_PREDICATE.get(str(c.get("check")), "") for c in checks]
-    for name in ("lift", "box", "stack", "place"):
-        if name in votes:
-            return name
-    return "stack"
+    votes = fitting_examples(checks, several=len(moved) >= 2)
+    return next((name for name in EXAMPLE_PRECEDENCE if name in votes), next((v for v in votes if v), "stack"))
 
 
 def _called_first(skills: list[Any], called: Sequence[str]) -> list[Any]:

@@ -10,14 +10,15 @@ which objects it involves, and the constraint it puts on the final state declare
 check with margins, which the solver plans against so the robot's millimetres do not decide the outcome.
 
 API: `REGISTRY` (name -> predicate instance), `normalize(check, objects)`, `evaluate(check, pre, post)`,
-`CheckResult`. Inside the core a check is a typed `rvlab.goals.check.Check` (parsed once where a task enters);
+`CheckResult`; `skill_words(kinds)` and `fitting_examples(checks)`, each class's words for a stored skill and
+the planner's example that fits it, read through the registry (agents.naming, agents.planner). Inside the core a check is a typed `rvlab.goals.check.Check` (parsed once where a task enters);
 its `to_dict()` is the normalised dict of the files', prompts' and recordings' shape.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Collection, Mapping
+from typing import Any, Callable, ClassVar, Collection, Iterable, Mapping
 
 from rvlab.goals import geometry as geo
 from rvlab.goals.args import DEFAULT_TOL, MAX_TOL, Arg, check_arg, tol_arg
@@ -25,8 +26,8 @@ from rvlab.textsafe import echo
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
                                      Ordered, Raised, RestsOn)
 
-__all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "evaluate", "evaluate_normalised", "moved_objects",
-           "normalize", "register"]
+__all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "SkillWords", "evaluate", "evaluate_normalised",
+           "fitting_examples", "moved_objects", "normalize", "register", "skill_words"]
 
 Obs = Mapping[str, Any]
 Args = Mapping[str, Any]
@@ -51,6 +52,18 @@ class CheckResult:
                 "check": self.check}
 
 
+@dataclass(frozen=True)
+class SkillWords:
+    """A predicate's words for a skill verified on a goal that holds it (agents.naming): the verb of a generic
+    name (`stack` -> stack_cubes), the phrase of a generic description, and its rank among the predicates'
+    words. The lowest rank a goal holds gives the name (a tower with spacing is still a stack); the phrases
+    are listed by rank. Why a rank and not the goal's order: a name says the most telling thing a skill does,
+    whichever check the writer of the goal put first."""
+    verb: str
+    phrase: str
+    rank: int
+
+
 def _names(value: Any) -> list[str]:
     return [v for v in (value if isinstance(value, list) else [value]) if isinstance(v, str)]
 
@@ -65,6 +78,9 @@ class GoalPredicate:
     moves: ClassVar[tuple[str, ...]] = ()  # argument names whose objects the task moves
     measure: ClassVar[Measure]
     vocabulary: ClassVar[str] = "basic"  # which prompt vocabulary lists it (agents.checks.vocabulary_text)
+    naming: ClassVar[SkillWords | None] = None  # its words for a stored skill's name and description (None: none)
+    example: ClassVar[str] = ""  # the planner's example (prompts/examples/<name>.py) that fits it ("": none)
+    row_example: ClassVar[str] = ""  # the example that fits it when the goal moves two or more objects
 
     def signature(self) -> str:
         parts = [a.name if a.required else f"{a.name}={a.default}" for a in self.args]
@@ -116,6 +132,24 @@ def moved_objects(checks: Collection[Mapping[str, Any]]) -> list[str]:
     return out
 
 
+def skill_words(kinds: Iterable[str]) -> list[SkillWords]:
+    """The words of the predicates named in `kinds` (check names), by rank, each once; a name of no registered
+    predicate, or of one without words, adds none."""
+    words = {REGISTRY[k].naming for k in kinds if k in REGISTRY}
+    return sorted((w for w in words if w is not None), key=lambda w: w.rank)
+
+
+def fitting_examples(checks: Iterable[Mapping[str, Any]], several: bool) -> list[str]:
+    """The planner's examples the checks' predicates say fit them, in the checks' order ("" where one says
+    none): each predicate's `row_example` when the goal moves `several` objects and it has one, else its
+    `example`. A check of no registered predicate (kept as written for validation to refuse) fits none."""
+    out: list[str] = []
+    for check in checks:
+        pred = REGISTRY.get(str(check.get("check")))
+        out.append("" if pred is None else (pred.row_example if several and pred.row_example else pred.example))
+    return out
+
+
 def register(cls: type[GoalPredicate]) -> type[GoalPredicate]:
     REGISTRY[cls.name] = cls()
     return cls
@@ -137,6 +171,8 @@ def _tol() -> Arg:
 @register
 class At(GoalPredicate):
     name, doc, moves = "at", "centre within tol of xyz", ("obj",)
+    naming = SkillWords("place", "set objects with their centres at target x, y, z positions", 6)
+    example = "place"
     args = (Arg("obj", "object"), Arg("xyz", "xyz"), _tol())
     measure = staticmethod(geo.at)
 
@@ -151,6 +187,8 @@ class At(GoalPredicate):
 @register
 class NearXY(GoalPredicate):
     name, doc, moves = "near_xy", "centre within tol of xy, any height", ("obj",)
+    naming = SkillWords("place", "set objects down at target x, y positions on the table", 7)
+    example = "place"
     args = (Arg("obj", "object"), Arg("xy", "xy"), _tol())
     measure = staticmethod(geo.near_xy)
 
@@ -164,6 +202,8 @@ class NearXY(GoalPredicate):
 @register
 class OnTop(GoalPredicate):
     name, doc, moves = "on_top", "a rests on b (b may be a list: a rests across all)", ("a",)
+    naming = SkillWords("stack", "set one object centred on top of another", 1)
+    example = "stack"
     args = (Arg("a", "object"), Arg("b", "object_or_objects"), _tol())
     measure = staticmethod(geo.on_top)
 
@@ -182,6 +222,8 @@ class OnTop(GoalPredicate):
 @register
 class InBox(GoalPredicate):
     name, doc, moves = "in_box", "obj lies inside the box", ("obj",)
+    naming = SkillWords("put_in_box", "put objects into the open box, each at its own spot", 2)
+    example = "box"
     args = (Arg("obj", "object"), _tol())
     measure = staticmethod(geo.in_box)
 
@@ -195,6 +237,8 @@ class InBox(GoalPredicate):
 @register
 class AlignedRow(GoalPredicate):
     name, doc, moves = "aligned", "a straight row along axis", ("objs",)
+    naming = SkillWords("arrange", "arrange objects in a straight row", 3)
+    row_example = "line"
     args = (Arg("objs", "objects", min_items=2), Arg("axis", "axis"), _tol())
     measure = staticmethod(geo.aligned)
 
@@ -208,6 +252,8 @@ class AlignedRow(GoalPredicate):
 @register
 class Spacing(GoalPredicate):
     name, doc, moves = "spacing", "neighbours in list order d apart", ("objs",)
+    naming = SkillWords("arrange", "keep objects evenly spaced", 4)
+    row_example = "line"
     args = (Arg("objs", "objects", min_items=2), Arg("d", "number", low=0, high=0.5), _tol(),
             Arg("axis", "axis", False, None))
     measure = staticmethod(geo.spacing)
@@ -224,6 +270,8 @@ class Spacing(GoalPredicate):
 @register
 class Order(GoalPredicate):
     name, doc, moves = "order", "coordinate on axis increases in list order", ("objs",)
+    naming = SkillWords("arrange", "order objects along an axis", 5)
+    row_example = "line"
     args = (Arg("objs", "objects", min_items=2), Arg("axis", "axis", axes=("x", "y", "z")),
             Arg("min_gap", "number", False, 0.01, 0, 0.5))
     measure = staticmethod(geo.order)
@@ -267,6 +315,8 @@ class Unchanged(GoalPredicate):
 @register
 class Lifted(GoalPredicate):
     name, doc, moves = "lifted", "centre rose by at least dz", ("obj",)
+    naming = SkillWords("lift", "lift an object off the table", 9)
+    example = "lift"
     args = (Arg("obj", "object"), Arg("dz", "number", low=0, high=0.5))
     measure = staticmethod(geo.lifted)
 
@@ -283,6 +333,8 @@ class Lifted(GoalPredicate):
 @register
 class HeightOf(GoalPredicate):
     name, doc, moves = "height_of", "centre height within tol of z", ("obj",)
+    naming = SkillWords("lift", "hold an object at a target height", 8)
+    example = "stack"
     args = (Arg("obj", "object"), Arg("z", "number", low=-0.001, high=0.6), _tol())
     measure = staticmethod(geo.height_of)
 
@@ -296,6 +348,7 @@ class HeightOf(GoalPredicate):
 @register
 class OnTableRest(GoalPredicate):
     name, doc, goal = "on_table", "resting on the table", False
+    example = "place"
     args = (Arg("obj", "object"), _tol())
     measure = staticmethod(geo.on_table)
 
@@ -309,6 +362,8 @@ class OnTableRest(GoalPredicate):
 @register
 class Stack(GoalPredicate):
     name, doc, moves = "stack", "a tower, bottom first, on the table", ("objs",)
+    naming = SkillWords("stack", "stack objects into a column, bottom first", 0)
+    example = "stack"
     args = (Arg("objs", "objects", min_items=2), _tol())
     measure = staticmethod(geo.stack)
 
