@@ -11,6 +11,7 @@ from typing import Any, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.subgoals import Obs, rounded
+from rvlab.goals.predicates import named_point
 from rvlab.goals.table import object_height
 
 
@@ -56,7 +57,7 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
     kinds = {str(c.get("check")) for c in checks if ck.PREDICATES[str(c["check"])].goal}
     learned_obj = moved[0]
     learned_support = next((c["b"] for c in checks if c.get("check") == "on_top" and isinstance(c.get("b"), str)), None)
-    learned_xy = next((list(c.get("xy") or c.get("xyz"))[:2] for c in checks if c.get("check") in ("near_xy", "at")), None)
+    learned_xy = next((list(p[:2]) for p in map(named_point, checks) if p is not None), None)
     wanted = {"stack_on": {"on_top"}, "place": {"near_xy", "at"}, "in_box": {"in_box"}}.get(step_action)
     if wanted is None or not kinds or not kinds <= wanted:
         return None
@@ -129,8 +130,8 @@ def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill
     moved = set(ck.moved_objects(checks))
     if not set(names) <= moved or len(set(names)) != len(names):
         return None
-    checked_xy = {str(c["obj"]): list(c.get("xy") or c.get("xyz"))[:2] for c in checks
-                  if c.get("check") in ("near_xy", "at") and isinstance(c.get("obj"), str)}
+    checked_xy = {str(c["obj"]): list(p[:2]) for c in checks
+                  if (p := named_point(c)) is not None and isinstance(c.get("obj"), str)}
     matched = [n for n in names if n in checked_xy]
     if not matched or any(not _close(targets[names.index(n)], checked_xy[n]) for n in matched):
         return None

@@ -64,6 +64,11 @@ class Check(Mapping[str, Any]):
         """The objects this check asks to move (targets and supports excluded)."""
         return self.predicate.moved(self._data)
 
+    @property
+    def named_point(self) -> tuple[float, ...] | None:
+        """The target point the check writes out in its own numbers (an `at`'s xyz, a `near_xy`'s xy), else None."""
+        return self.predicate.named_point(self._data)
+
     def involved(self, obs: Obs) -> list[str]:
         return self.predicate.involved(self._data, obs)
 

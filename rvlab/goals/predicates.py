@@ -27,7 +27,7 @@ from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, 
                                      Ordered, Raised, RestsOn)
 
 __all__ = ["ALIASES", "CheckResult", "GoalPredicate", "REGISTRY", "SkillWords", "evaluate", "evaluate_normalised",
-           "fitting_examples", "moved_objects", "normalize", "register", "skill_words"]
+           "fitting_examples", "moved_objects", "named_point", "normalize", "register", "skill_words"]
 
 Obs = Mapping[str, Any]
 Args = Mapping[str, Any]
@@ -101,6 +101,13 @@ class GoalPredicate:
     def constraints(self, a: Mapping[str, Any], obs: Obs, source: int) -> list[Constraint]:
         raise NotImplementedError
 
+    def named_point(self, a: Mapping[str, Any]) -> tuple[float, ...] | None:
+        """The target point the check writes out in its own numbers ((x, y) or (x, y, z)), read without a scene;
+        None for a check that names none (a relation's point is computed from the scene: its constraint).
+        Why: a learned skill is re-targeted by matching its defaults against its learned task's points
+        (agents.skill_cover), where no start observation of that task is at hand."""
+        return None
+
     def words(self, a: Mapping[str, Any]) -> str:
         """The check as a person says it (rvlab.goals.readback joins a goal's into one sentence)."""
         return f"{self.name}({', '.join(f'{k}={v}' for k, v in a.items() if k not in ('check', 'tol'))})"
@@ -168,6 +175,22 @@ def _tol() -> Arg:
     return tol_arg()
 
 
+def _point(value: Any, dims: int) -> tuple[float, ...] | None:
+    """`value` as a point of `dims` numbers, None when it is not one (a check as written may be malformed)."""
+    if not isinstance(value, (list, tuple)) or len(value) != dims:
+        return None
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return None
+    return tuple(float(v) for v in value)
+
+
+def named_point(check: Mapping[str, Any]) -> tuple[float, ...] | None:
+    """The point a check writes out (its predicate's `named_point`); None for any other check, and for one of no
+    registered predicate."""
+    pred = REGISTRY.get(str(check.get("check")))
+    return pred.named_point(check) if pred is not None else None
+
+
 @register
 class At(GoalPredicate):
     name, doc, moves = "at", "centre within tol of xyz", ("obj",)
@@ -179,6 +202,9 @@ class At(GoalPredicate):
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         x, y, z = a["xyz"]
         return [FixedPoint(source, a["obj"], x, y, z, a["tol"])]
+
+    def named_point(self, a: Args) -> tuple[float, ...] | None:
+        return _point(a.get("xyz"), 3)
 
     def words(self, a: Args) -> str:
         return f"put {a['obj']} at ({_xyz(a['xyz'])})"
@@ -194,6 +220,9 @@ class NearXY(GoalPredicate):
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [FixedPoint(source, a["obj"], a["xy"][0], a["xy"][1], None, a["tol"])]
+
+    def named_point(self, a: Args) -> tuple[float, ...] | None:
+        return _point(a.get("xy"), 2)
 
     def words(self, a: Args) -> str:
         return f"put {a['obj']} at ({_xyz(a['xy'])})"
