@@ -137,6 +137,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the draws (default 0)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.planner:cmd_bench_planner")
+    p = bench_sub.add_parser("solve", help="`rvlab solve TEXT --no-store` from process start, phase by phase: "
+                             "start, first attempt, the attempt, total, CPU (a copy of the library)")
+    _common(p)
+    p.add_argument("text", nargs="?", default="put cube_red in the box", metavar="TEXT",
+                   help='the task in words (default "put cube_red in the box")')
+    p.add_argument("--seeds", action="store_true", help="a new library of the seed skills instead of --library's")
+    p.add_argument("--runs", type=int, default=3, metavar="N", help="timed runs after one warm-up (default 3)")
+    p.add_argument("--llm", choices=list(BACKENDS), default="scripted",
+                   help="LLM backend of the runs (default scripted: no model call is timed)")
+    p.add_argument("--scene", default=None, metavar="NAME|FILE", help=SCENE_HELP + " (default sim.scene)")
+    p.add_argument("--imports", action="store_true",
+                   help="run under python -X importtime and name the heavy modules each run imported")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.bench.solve:cmd_bench_solve")
 
     # exec
     p = add("exec", "run a skill file in the sandbox against a fresh scene")
