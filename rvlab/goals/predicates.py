@@ -191,41 +191,41 @@ def named_point(check: Mapping[str, Any]) -> tuple[float, ...] | None:
     return pred.named_point(check) if pred is not None else None
 
 
-@register
-class At(GoalPredicate):
-    name, doc, moves = "at", "centre within tol of xyz", ("obj",)
-    naming = SkillWords("place", "set objects with their centres at target x, y, z positions", 6)
+class _AtPoint(GoalPredicate):
+    """A centre at a point the check writes out (`point_arg`: [x, y] or [x, y, z]). The point is read in one
+    place, `named_point`, from which the fixed-point constraint and the words follow."""
+
+    point_arg: ClassVar[str]
+    moves = ("obj",)
     example = "place"
+
+    def named_point(self, a: Args) -> tuple[float, ...] | None:
+        return _point(a.get(self.point_arg), 3 if self.point_arg == "xyz" else 2)
+
+    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
+        point = self.named_point(a)
+        if point is None:  # a check that did not validate fixes nothing (validation names it)
+            return []
+        return [FixedPoint(source, a["obj"], point[0], point[1], point[2] if len(point) > 2 else None, a["tol"])]
+
+    def words(self, a: Args) -> str:
+        return f"put {a['obj']} at ({_xyz(a[self.point_arg])})"
+
+
+@register
+class At(_AtPoint):
+    name, doc, point_arg = "at", "centre within tol of xyz", "xyz"
+    naming = SkillWords("place", "set objects with their centres at target x, y, z positions", 6)
     args = (Arg("obj", "object"), Arg("xyz", "xyz"), _tol())
     measure = staticmethod(geo.at)
 
-    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
-        x, y, z = a["xyz"]
-        return [FixedPoint(source, a["obj"], x, y, z, a["tol"])]
-
-    def named_point(self, a: Args) -> tuple[float, ...] | None:
-        return _point(a.get("xyz"), 3)
-
-    def words(self, a: Args) -> str:
-        return f"put {a['obj']} at ({_xyz(a['xyz'])})"
-
 
 @register
-class NearXY(GoalPredicate):
-    name, doc, moves = "near_xy", "centre within tol of xy, any height", ("obj",)
+class NearXY(_AtPoint):
+    name, doc, point_arg = "near_xy", "centre within tol of xy, any height", "xy"
     naming = SkillWords("place", "set objects down at target x, y positions on the table", 7)
-    example = "place"
     args = (Arg("obj", "object"), Arg("xy", "xy"), _tol())
     measure = staticmethod(geo.near_xy)
-
-    def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
-        return [FixedPoint(source, a["obj"], a["xy"][0], a["xy"][1], None, a["tol"])]
-
-    def named_point(self, a: Args) -> tuple[float, ...] | None:
-        return _point(a.get("xy"), 2)
-
-    def words(self, a: Args) -> str:
-        return f"put {a['obj']} at ({_xyz(a['xy'])})"
 
 
 @register
