@@ -15,8 +15,10 @@ from typing import Literal, get_args
 
 # ---- llm ---------------------------------------------------------------------------------------------------
 
-Role = Literal["curriculum", "planner", "critic", "reflection"]
-"""The agent roles: each has its `llm.roles.<role>` settings (model, temperature, max_tokens, stop)."""
+Role = Literal["curriculum", "planner", "critic", "reflection", "words"]
+"""The agent roles: each has its `llm.roles.<role>` settings (model, temperature, max_tokens, stop). `words`
+turns a person's request into checks (the request prompt): faithful, so nearly greedy, where the curriculum's own
+proposals want variety."""
 ROLES: tuple[Role, ...] = get_args(Role)
 
 BackendName = Literal["ollama", "openai", "replay", "scripted"]

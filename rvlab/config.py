@@ -88,6 +88,7 @@ def _default_roles() -> dict[str, RoleSettings]:
         "planner": RoleSettings(temperature=0.25, max_tokens=1500, stop=[FENCE_END]),
         "critic": RoleSettings(temperature=0.1, max_tokens=300, stop=[FENCE_END]),
         "reflection": RoleSettings(temperature=0.1, max_tokens=600, stop=[FENCE_END]),
+        "words": RoleSettings(temperature=0.1, max_tokens=500, stop=[FENCE_END]),
     }
 
 

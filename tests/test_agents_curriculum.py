@@ -203,7 +203,7 @@ def test_typed_task_names_do_not_collide_and_free_text_has_no_checks():
 def test_typed_json_and_llm_fallback():
     j = cur.proposal_from_user_text(json.dumps(proposal()), OBS)
     assert j.ok and j.proposal.source == "user"
-    llm = FakeLLM({"curriculum": [json.dumps(proposal(name="wave_around", checks=[]))]})
+    llm = FakeLLM({"words": [json.dumps(proposal(name="wave_around", checks=[]))]})
     r = cur.proposal_from_user_text("wave the arm around", OBS, llm=llm, settings=scripted_settings())
     assert r.ok and r.proposal.name == "wave_around"
     assert "## Request from a person\nwave the arm around" in llm.prompts[0][1]

@@ -52,7 +52,7 @@ def test_every_tuple_is_its_literal() -> None:
     for alias, values in pairs.items():
         assert getattr(choices, values) == get_args(aliases[alias])
     assert choices.BACKENDS == ("auto",) + choices.BACKEND_NAMES
-    assert choices.ROLES == ("curriculum", "planner", "critic", "reflection")
+    assert choices.ROLES == ("curriculum", "planner", "critic", "reflection", "words")
     assert choices.SHELLS == ("bash", "zsh", "fish")
 
 

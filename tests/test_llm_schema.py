@@ -98,6 +98,11 @@ def test_what_the_old_schema_let_through_this_one_refuses():
     assert "enum" not in old["in_box"]["properties"]["obj"]  # the scene-free schema took any string
 
 
+def request_schema(obs: dict[str, Any]) -> dict[str, Any]:
+    """The schema a person's request is sent with: the request prompt's vocabulary, selectors where names go."""
+    return proposal_schema(obs, ck.request_vocabulary(obs), with_selectors=True)
+
+
 def _ollama_settings(url: str):
     from rvlab.config import Settings
 
@@ -115,7 +120,7 @@ def test_the_request_for_checks_carries_the_scene_schema_to_ollama():
         settings_ = _ollama_settings(fake.url)
         prepare(spec, obs, llm=make_backend(settings_), settings=settings_, source="user")
         bodies = [r.body for r in fake.chat_requests()]
-    assert bodies and all(b.get("format") == proposal_schema(obs) for b in bodies)
+    assert bodies and all(b.get("format") == request_schema(obs) for b in bodies)
 
 
 def test_the_openai_compatible_request_carries_it_as_response_format():
@@ -131,5 +136,5 @@ def test_the_openai_compatible_request_carries_it_as_response_format():
     assert bodies
     for body in bodies:
         sent = body["response_format"]
-        assert sent["type"] == "json_schema" and sent["json_schema"]["schema"] == proposal_schema(obs)
+        assert sent["type"] == "json_schema" and sent["json_schema"]["schema"] == request_schema(obs)
         assert json.dumps(sent).count('"in_box"') == 0  # six_cubes has no box

@@ -170,6 +170,18 @@ def prompt_vocabulary(observation: Obs) -> tuple[str, ...]:
     return PROMPT_VOCABULARY + ((ARTICULATED,) if ARTICULATED in vocabularies_for(observation) else ())
 
 
+REQUEST_VOCABULARY = ("relational",)
+"""What the request prompt (a person's words to checks) lists beside `prompt_vocabulary`: the relational
+predicates, so a small model writes a relation (an offset, beside, between) and rvlab computes the spot; asked
+for a coordinate, it did the arithmetic wrong (issue 29). The curriculum's prompt does not list them: its
+proposals are tasks of the model's own choosing, and its recordings stay byte-identical."""
+
+
+def request_vocabulary(observation: Obs) -> tuple[str, ...]:
+    """The vocabularies of the request prompt and its schema for this scene."""
+    return prompt_vocabulary(observation) + REQUEST_VOCABULARY
+
+
 def _in_prompt(name: str, vocabulary: tuple[str, ...]) -> bool:
     return registry.REGISTRY[name].vocabulary in vocabulary
 

@@ -31,6 +31,7 @@ from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, Tas
 from rvlab.agents.requests import checks_from_request, resolve_object, user_task_name
 from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
+from rvlab.goals import selectors
 from rvlab.goals.geometry import rest_places, resting_z
 from rvlab.goals.solver import conflict
 
@@ -128,7 +129,7 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
             "request", objects=prompts.format_observation(observation, gripper=False),
             free_spots=", ".join(prompts.fmt_vec(s, 2) for s in spots) or "(none found)",
             workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
-            checks=ck.vocabulary_text(ck.prompt_vocabulary(observation)), request=prompts.one_line(request, 500),
+            checks=ck.vocabulary_text(ck.request_vocabulary(observation)), request=prompts.one_line(request, 500),
             problems=problem_text)
     return prompts.render(
         "curriculum",
@@ -288,12 +289,21 @@ def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Itera
 
 
 def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *, require_checks: bool = True,
-                   source: str = "curriculum") -> tuple[TaskProposal | None, list[str]]:
-    """An LLM reply -> (valid proposal, []) or (None, problems)."""
+                   source: str = "curriculum", selected: list[str] | None = None
+                   ) -> tuple[TaskProposal | None, list[str]]:
+    """An LLM reply -> (valid proposal, []) or (None, problems). Selectors in its checks (the request prompt
+    offers them) are resolved on `observation` first; each one resolved is added to `selected`."""
     try:
         data = prompts.extract_json(text, prefer_keys=("checks", "name"))
     except prompts.JSONExtractError as exc:
         return None, [str(exc) + "; answer with one JSON object only"]
+    if isinstance(data, dict) and isinstance(data.get("checks"), list):
+        checks, resolved, problems = selectors.resolve_checks(data["checks"], observation)
+        if problems:
+            return None, problems
+        data = {**data, "checks": checks}
+        if selected is not None:
+            selected += [r.line() for r in resolved]
     proposal, problems = proposal_from_data(data, source)
     if proposal is None:
         return None, problems
@@ -350,12 +360,15 @@ class Curriculum:
             text = build_prompt(observation, library, completed, failed, problems=problems, previous=previous,
                                 request=request, example_mode=self.settings.loop.curriculum_example,
                                 example_seed=seed, min_difficulty=min_difficulty)
-            call = prompts.ask(self.llm, self.settings, "curriculum", text,
-                               json_schema=proposal_schema(observation, ck.prompt_vocabulary(observation)),
+            schema = (proposal_schema(observation, ck.request_vocabulary(observation), with_selectors=True) if request
+                      else proposal_schema(observation, ck.prompt_vocabulary(observation)))
+            call = prompts.ask(self.llm, self.settings, "words" if request else "curriculum", text, json_schema=schema,
                                on_token=on_token)  # this scene's names and vocabulary
             result.calls.append(call)
-            proposal, problems = parse_proposal(call.response.text, observation, completed,
+            selected: list[str] = []
+            proposal, problems = parse_proposal(call.response.text, observation, completed, selected=selected,
                                                 require_checks=not request, source="user" if request else "curriculum")
+            result.selected = selected
             if proposal is not None and not request:
                 problems = novelty_problems(proposal, similar, min_difficulty)
                 proposal = None if problems else proposal

@@ -18,6 +18,7 @@ from typing import Any, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.goals.check import Check, parse_check, to_dicts
+from rvlab.sim.start_state import parse_start
 
 NAME_RE = re.compile(r"^[a-z][a-z0-9_]{2,59}$")
 
@@ -33,6 +34,7 @@ class TaskProposal:
     source: str = "curriculum"  # curriculum | user | suite | ladder (fallback when every LLM reply was invalid)
     checks_origin: str = ""  # given tasks: given | phrase_rules | llm | none (rvlab.tasks.given)
     repairs: list[str] = field(default_factory=list)  # mends made to an LLM's checks (rvlab.agents.repair)
+    start: dict[str, list[str]] = field(default_factory=dict)  # a declared starting setup (rvlab.sim.start_state)
 
     def __post_init__(self) -> None:
         """Where a task enters (a model's reply, a task file, a person's edit, a recording read back) its checks
@@ -41,7 +43,10 @@ class TaskProposal:
         self.checks = [c if isinstance(c, Check) else (parse_check(c)[0] or c) for c in self.checks]
 
     def to_dict(self) -> dict[str, Any]:
-        return {**asdict(replace(self, checks=[])), "checks": to_dicts(self.checks)}
+        out = {**asdict(replace(self, checks=[])), "checks": to_dicts(self.checks)}
+        if not self.start:  # no start: the dict every recording and task file holds, unchanged
+            del out["start"]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TaskProposal":
@@ -49,7 +54,7 @@ class TaskProposal:
                    success_criteria=str(data.get("success_criteria", "")), checks=list(data.get("checks", [])),
                    difficulty=int(data.get("difficulty", 1)), required_skills=list(data.get("required_skills", [])),
                    source=str(data.get("source", "curriculum")), checks_origin=str(data.get("checks_origin", "")),
-                   repairs=[str(r) for r in data.get("repairs", [])])
+                   repairs=[str(r) for r in data.get("repairs", [])], start=parse_start(data.get("start")))
 
     def to_prompt_text(self) -> str:
         """The task as every other prompt shows it; `Checks:` is one JSON line (read back by `task_from_text`)."""
@@ -83,6 +88,7 @@ class ProposalResult:
     calls: list[prompts.LLMCall] = field(default_factory=list)
     rejected: list[list[str]] = field(default_factory=list)  # problems of each rejected reply, in order
     fallback: bool = False  # every reply was invalid and the ladder's next task was taken instead
+    selected: list[str] = field(default_factory=list)  # the accepted reply's selectors, resolved ("checks[0].obj: ...")
 
     @property
     def ok(self) -> bool:
@@ -166,7 +172,12 @@ def proposal_from_data(data: Mapping[str, Any], source: str = "curriculum") -> t
     if not isinstance(checks, list):
         problems.append(f"'checks' must be a list of check objects, got {type(checks).__name__}")
         checks = []
+    try:
+        start = parse_start(data.get("start"))
+    except ValueError as exc:
+        problems.append(str(exc))
+        start = {}
     proposal = TaskProposal(name=name, description=prompts.one_line(description, 400),
                             success_criteria=prompts.one_line(criteria, 400), checks=checks, difficulty=difficulty,
-                            required_skills=[str(s) for s in skills], source=source)
+                            required_skills=[str(s) for s in skills], source=source, start=start)
     return (None if problems else proposal), problems

@@ -26,10 +26,11 @@ from typing import Any, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents.prompts import known_objects
 from rvlab.agents.proposal import PROPOSAL_SCHEMA
+from rvlab.goals import selectors
 from rvlab.goals.args import Arg
 from rvlab.goals.predicates import REGISTRY
 
-__all__ = ["COORD_LIMIT", "check_schema", "proposal_schema"]
+__all__ = ["COORD_LIMIT", "check_schema", "proposal_schema", "selector_schemas"]
 
 COORD_LIMIT = 1.0
 """|x|, |y| and z of a point in a check, metres: beyond the Panda's reach (0.855 m from the shoulder) on every
@@ -38,22 +39,43 @@ side, so no reachable spot is cut off and no absurd one (a coordinate in centime
 _NEEDS_BOX = ("in_box",)  # predicates about the box: offered only where the scene has one
 
 
-def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: Sequence[str] = ()) -> dict[str, Any]:
+def selector_schemas(observation: Mapping[str, Any], names: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The schemas of a selector (rvlab.goals.selectors) in this scene: (one object, a list of objects). `to`
+    names an object, the robot or the box; `kind` and `color` only what the scene has."""
+    colours = sorted({str(o["color"]) for o in (observation.get("objects") or {}).values() if o.get("color")})
+    to = list(names) + ["robot"] + (["box"] if observation.get("box") else [])
+    props = {"to": {"type": "string", "enum": to}, "kind": {"type": "string", "enum": list(selectors.KINDS)}}
+    if colours:
+        props["color"] = {"type": "string", "enum": colours}
+
+    def shape(how: Sequence[str]) -> dict[str, Any]:
+        return {"type": "object", "properties": {"select": {"type": "string", "enum": list(how)}, **props},
+                "required": ["select"], "additionalProperties": False}
+    many = tuple(m for m in selectors.MANY if m != "in_box" or observation.get("box"))  # the ones in a box it has
+    return shape(selectors.ONE), shape(selectors.ONE + many)
+
+
+def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: Sequence[str] = (),
+              select: tuple[dict[str, Any], dict[str, Any]] | None = None) -> dict[str, Any]:
     """The argument's schema in every scene (`shape`, agents.checks.predicate_schema: its JSON types and item
     counts) narrowed to this scene: names as enums, numbers and coordinates with their bounds. Built on the
-    shape rather than beside it, so an argument kind or item count is said in one place."""
+    shape rather than beside it, so an argument kind or item count is said in one place. `select` (the
+    request prompt's: `selector_schemas`): an object may also be written as a selector, which rvlab resolves
+    to scene names before validation."""
     out = copy.deepcopy(shape)
     if arg.kind == "fixture":  # the scene's drawers and lidded boxes (offered only where it has some)
         return out | {"enum": list(fixtures)}
     name = {"type": "string", "enum": list(names)}
     many = {"items": name, "maxItems": len(names), "uniqueItems": True}
+    if select is not None:  # a list may hold names and selectors (one selector may name several objects)
+        many = {"items": {"anyOf": [name, select[1]]}}
     if arg.kind == "object":
-        return out | name
+        return (out | name) if select is None else {"anyOf": [out | name, select[0]]}
     if arg.kind == "objects":
         return out | many
     if arg.kind == "object_or_objects":
         one, several = out["anyOf"]
-        return {"anyOf": [one | name, several | many]}
+        return {"anyOf": [one | name, several | many] + ([select[1]] if select is not None else [])}
     if arg.kind in ("xy", "xyz"):
         out["items"] |= {"minimum": -COORD_LIMIT, "maximum": COORD_LIMIT}
     elif arg.kind == "number":
@@ -64,28 +86,30 @@ def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: S
     return out
 
 
-def _predicate_schema(pred: ck.Predicate, movable: Sequence[str], fixtures: Sequence[str] = ()) -> dict[str, Any]:
+def _predicate_schema(pred: ck.Predicate, movable: Sequence[str], fixtures: Sequence[str] = (),
+                      select: tuple[dict[str, Any], dict[str, Any]] | None = None) -> dict[str, Any]:
     schema = ck.predicate_schema(pred)
-    schema["properties"].update({arg.name: _narrowed(arg, schema["properties"][arg.name], movable, fixtures)
+    schema["properties"].update({arg.name: _narrowed(arg, schema["properties"][arg.name], movable, fixtures, select)
                                  for arg in pred.args})
     return schema
 
 
-def check_schema(observation: Mapping[str, Any],
-                 vocabulary: tuple[str, ...] = ck.PROMPT_VOCABULARY) -> dict[str, Any]:
+def check_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] = ck.PROMPT_VOCABULARY,
+                 with_selectors: bool = False) -> dict[str, Any]:
     """The schema of one check in this scene: the prompt's predicates (`vocabulary`, as the prompt lists them),
-    their arguments and the scene's names."""
+    their arguments and the scene's names (or, `with_selectors`, a selector where a name goes)."""
     movable = [o for o in known_objects(observation) if o != "box"]  # as validation reads names (goals.predicates)
     box = bool(observation.get("box"))
     preds = [p for p in ck.PREDICATES.values()
              if REGISTRY[p.name].vocabulary in vocabulary and (box or p.name not in _NEEDS_BOX)]
     fixtures = list(observation.get("articulated") or {})
-    return {"anyOf": [_predicate_schema(p, movable, fixtures) for p in preds]}
+    select = selector_schemas(observation, movable) if with_selectors else None
+    return {"anyOf": [_predicate_schema(p, movable, fixtures, select) for p in preds]}
 
 
-def proposal_schema(observation: Mapping[str, Any],
-                    vocabulary: tuple[str, ...] = ck.PROMPT_VOCABULARY) -> dict[str, Any]:
+def proposal_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] = ck.PROMPT_VOCABULARY,
+                    with_selectors: bool = False) -> dict[str, Any]:
     """`PROPOSAL_SCHEMA` with its checks constrained to this scene (`check_schema`)."""
     schema = copy.deepcopy(PROPOSAL_SCHEMA)
-    schema["properties"]["checks"]["items"] = check_schema(observation, vocabulary)
+    schema["properties"]["checks"]["items"] = check_schema(observation, vocabulary, with_selectors)
     return schema

@@ -92,6 +92,7 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
     if llm is not None and settings is not None:
         result = cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
                                                        on_token=on_token)
+        calls = list(result.calls)
         if result.proposal is not None and result.proposal.checks:
             derived = result.proposal
             checks = derived.checks
@@ -99,9 +100,8 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
             proposal.repairs = list(derived.repairs)
             if spec.difficulty is None:
                 proposal.difficulty = max(derived.difficulty, _difficulty(spec, checks))
-            return GivenTask(spec, proposal, "llm", calls=list(result.calls))
-        return GivenTask(spec, _proposal(spec, [], source), "none",
-                         problems=list(result.problems), calls=list(result.calls))
+            return GivenTask(spec, proposal, "llm", calls=calls, selected=list(result.selected))
+        return GivenTask(spec, _proposal(spec, [], source), "none", problems=list(result.problems), calls=calls)
     return GivenTask(spec, _proposal(spec, [], source), "none")
 
 

@@ -34,6 +34,7 @@ from rvlab.agents.llm.base import LLMError, LLMResponse, Message, TokenCallback
 from rvlab.agents.llm.scripted_answers import critic_answer, curriculum_answer, planner_answer, reflection_answer
 from rvlab.agents.llm.scripted_faults import FAULTS
 from rvlab.agents.llm.scripted_plans import PLANS, plans
+from rvlab.choices import ROLES
 
 __all__ = ["FAULTS", "PLANS", "ScriptedBackend", "plans"]
 
@@ -71,8 +72,10 @@ class ScriptedBackend:
             text = critic_answer(prompt, self.faults)
         elif role == "reflection":
             text = reflection_answer(prompt)
+        elif role == "words":  # a person's request turned into checks: answered as the curriculum's prompt is
+            text = curriculum_answer(prompt)
         else:
-            raise LLMError(f"scripted backend: unknown role {role!r}; roles are curriculum, planner, critic, reflection")
+            raise LLMError(f"scripted backend: unknown role {role!r}; roles are {', '.join(ROLES)}")
         if on_token is not None:
             for line in text.splitlines(keepends=True):
                 on_token(line)
