@@ -1,8 +1,9 @@
 """The ladder's second part on a scene with fixtures, and the prompts such a scene gets.
 
 On the workshop's default and seeded layouts every rung of the part builds a proposal whose checks validate
-(the registry's and the curriculum's own validation) and are not met at the start; the close rungs once the
-drawer or lid was opened by the hand in real physics. The ladder offers only the part there and never on the
+(the registry's and the curriculum's own validation) and are not met at the start; a close rung on a closed
+fixture declares a start that the arm brings about in real physics (rvlab.sim.start_state), and its checks are
+unmet there and met once the hand closed it; a push rung only where the hand itself has room. The ladder offers only the part there and never on the
 tabletop. The planner's and the curriculum's prompts list the fixture methods and the articulated checks on the
 workshop and none of them on the tabletop (names found in the text), and the proposal schema offers the
 articulated predicates with the scene's fixtures as their only names.
@@ -17,7 +18,7 @@ from hypothesis import given, settings, strategies as st
 
 import rvlab.goals  # noqa: F401  registers every predicate
 from rvlab.agents import checks as ck
-from rvlab.agents import curriculum, ladder, planner
+from rvlab.agents import curriculum, ladder, ladder_fixtures, planner
 from rvlab.agents.ladder_fixtures import FIXTURE_RUNGS
 from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.scene_schema import proposal_schema
@@ -31,8 +32,11 @@ ARTICULATED = sorted(n for n, p in REGISTRY.items() if p.vocabulary == VOCABULAR
 FIXTURE_METHODS = RobotAPI.FIXTURE_METHODS
 CLOSE_RUNGS = {"close_drawer": ("drawer", rm.open_drawer), "close_lid": ("lid_box", rm.open_lid)}
 LAYOUTS = [None, 2, 4, 7]
-"""The default layout and seeded ones where the block has a clear path for both push rungs (on some seeds the
-block is boxed in and the push rungs rightly build nothing; `test_push_rungs_build_nothing_without_a_clear_path`)."""
+"""The default layout and seeded ones; on 4 and 7 the block has a clear path for both push rungs (elsewhere the
+block or the hand pushing it is boxed in and they rightly build nothing; see
+`test_push_rungs_build_nothing_without_a_clear_path`)."""
+BOTH_PUSHES = {4, 7}
+PUSH_RUNGS = {"push_block", "cube_against_pushed_block"}
 
 
 def _observe(seed):
@@ -60,20 +64,66 @@ def _assert_valid_and_unmet(proposal, obs):
 
 
 @pytest.mark.parametrize("seed", LAYOUTS)
-def test_every_rung_but_the_close_ones_builds_valid_checks_not_met_at_the_start(layouts, seed):
+def test_every_rung_builds_valid_checks_not_met_at_the_start_a_close_rung_with_its_start(layouts, seed):
     obs = layouts[seed]
     built = {}
     for name in ladder.FIXTURE_PART:
         proposal = ladder.task_named(name).build(obs)
-        if name in CLOSE_RUNGS:
-            assert proposal is None  # the fixture is closed at the start: closing it would already be done
+        if name in PUSH_RUNGS and seed not in BOTH_PUSHES and proposal is None:
             continue
         assert proposal is not None, name
+        if name in CLOSE_RUNGS:  # the fixture is closed here: the rung starts from it opened by the arm
+            kind, _ = CLOSE_RUNGS[name]
+            assert proposal["start"] == {"open": [ladder_fixtures.fixtures_of(obs, kind)[0]]}
+            continue
+        assert "start" not in proposal
         _assert_valid_and_unmet(proposal, obs)
         built[name] = {c["check"] for c in proposal["checks"]}
     assert built["open_drawer"] >= {"is_open"} and built["turn_cube"] >= {"turned_by"}
     assert built["cube_shut_in_drawer"] >= {"in_container"} and built["cube_shut_in_lid_box"] >= {"in_container"}
-    assert built["cube_against_pushed_block"] >= {"near_xy", "beside"}
+    if seed in BOTH_PUSHES:
+        assert built["cube_against_pushed_block"] >= {"near_xy", "beside"}
+
+
+@pytest.mark.parametrize("rung", sorted(CLOSE_RUNGS))
+def test_a_close_rung_starts_from_its_fixture_opened_by_the_arm_and_the_hand_can_close_it(rung):
+    """The start is brought about through the robot API (nothing sets a joint), every reset of the task goes
+    back to it, its checks are unmet there and pass once the reference motion closed the fixture; clearing the
+    start, a reset is the scene file's closed state again."""
+    from rvlab.sim.start_state import bring_about
+
+    kind, _ = CLOSE_RUNGS[rung]
+    close_it = {"drawer": rm.close_drawer, "lid_box": rm.close_lid}[kind]
+    with World("workshop") as world:
+        proposal = ladder.task_named(rung).build(world.observation())
+        name = proposal["start"]["open"][0]
+        reached = bring_about(world, proposal["start"])
+        assert reached[name] > 0.5
+        world.reset()
+        start = world.observation()
+        assert start["articulated"][name]["open_fraction"] == pytest.approx(reached[name], abs=0.02)
+        assert start["holding"] is None
+        _assert_valid_and_unmet(proposal, start)
+        assert close_it(RobotAPI(world), name).ok
+        checks, _ = ck.validate_checks(proposal["checks"], _names(start))
+        assert all(r.passed for r in ck.evaluate_all(checks, start, world.observation()))
+        world.clear_start()
+        world.reset()
+        assert world.observation()["articulated"][name]["open_fraction"] < 0.01
+
+
+def test_a_start_naming_no_fixture_is_refused_in_one_line():
+    from rvlab.sim.start_state import parse_start, start_problems
+
+    obs = _observe(None)
+    assert start_problems({"open": ["drawer"]}, obs) == []
+    assert start_problems({"open": ["cupboard"]}, obs) == [
+        "start.open: 'cupboard' is no drawer or lidded box of this scene; they are drawer, chest"]
+    with pytest.raises(ValueError, match="start.shut is not a starting setup; allowed: open"):
+        parse_start({"shut": ["drawer"]})
+    proposal = ladder.task_named("close_drawer").build(obs)
+    assert TaskProposal.from_dict(proposal).to_dict()["start"] == {"open": ["drawer"]}
+    assert "start" not in TaskProposal.from_dict(ladder.task_named("open_drawer").build(obs)).to_dict()
 
 
 @pytest.mark.parametrize("rung", sorted(CLOSE_RUNGS))
@@ -86,6 +136,7 @@ def test_a_close_rung_builds_once_the_hand_opened_the_fixture(rung):
         obs = world.observation()
     proposal = ladder.task_named(rung).build(obs)
     assert proposal is not None and proposal["checks"][0] == {"check": "is_closed", "obj": name}
+    assert "start" not in proposal  # open already: nothing to set up
     _assert_valid_and_unmet(proposal, obs)
 
 
@@ -117,7 +168,9 @@ def _walk(obs):
 
 
 def test_the_workshop_ladder_is_the_part_and_the_tabletop_ladder_is_the_first_part(layouts):
-    assert _walk(layouts[None]) == [n for n in ladder.FIXTURE_PART if n not in CLOSE_RUNGS]
+    obs = layouts[None]
+    assert _walk(obs) == [n for n in ladder.FIXTURE_PART if ladder.task_named(n).build(obs) is not None]
+    assert set(CLOSE_RUNGS) <= set(_walk(obs))
     with World("tabletop") as world:
         tabletop = _walk(world.observation())
     assert tabletop and not set(tabletop) & set(ladder.FIXTURE_PART)
@@ -216,6 +269,9 @@ def test_on_any_seeded_layout_what_a_rung_builds_is_valid_unmet_and_its_push_sta
         if name in always:
             assert proposal is not None, name
         if proposal is None:
+            continue
+        if "start" in proposal:  # a close rung: unmet from its start (checked in physics above)
+            assert name in CLOSE_RUNGS and proposal["checks"][0]["check"] == "is_closed"
             continue
         _assert_valid_and_unmet(proposal, obs)
         for check in proposal["checks"]:

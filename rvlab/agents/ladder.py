@@ -94,8 +94,9 @@ def column_text(obs: Obs, column: Sequence[str], first: str | None = None) -> st
 # ------------------------------------------------------------------------------------------- registry
 
 Proposal = dict[str, Any]
-Template = tuple[str, str, list[dict[str, Any]]]
-"""What a builder returns for a scene: the task's description, its success criteria and its checks."""
+Template = tuple[str, str, list[dict[str, Any]]] | tuple[str, str, list[dict[str, Any]], dict[str, list[str]]]
+"""What a builder returns for a scene: the task's description, its success criteria and its checks, and for a
+fixture rung that needs one, its start (`rvlab.sim.start_state`: what the arm sets up before the attempts)."""
 Builder = Callable[[Obs, list[str]], "Template | None"]
 
 PLACE_SKILLS = ("pick_and_place_cube",)
@@ -124,9 +125,12 @@ class LadderTask:
         template = self.builder(obs, _cubes(obs) if cubes is None else cubes)
         if template is None:
             return None
-        description, criteria, checks = template
-        return proposal_data(self.name if name is None else name, description, criteria, checks, self.difficulty,
+        description, criteria, checks = template[:3]
+        data = proposal_data(self.name if name is None else name, description, criteria, checks, self.difficulty,
                              self.required_skills)
+        if len(template) > 3 and template[3]:  # a fixture rung's declared start (rvlab.sim.start_state)
+            data["start"] = template[3]
+        return data
 
 
 TASKS: list[LadderTask] = []

@@ -9,8 +9,14 @@ offers only these on a scene whose observation has fixtures.
 
 Every builder reads the observation only: the fixtures' names, kinds and joint limits from its `articulated`
 table, the objects' sizes and positions; no coordinate is fixed. A builder returns None when the scene cannot
-host the task now, including when its checks would already hold (a close rung on a closed drawer: with the
-default `loop.scene_reset = per_attempt` the close primitives are learned inside the composites).
+host the task now. A close rung on a closed fixture declares a start (`rvlab.sim.start_state`: the arm opens
+the fixture before the first attempt, and every attempt is reset to that), because with the default
+`loop.scene_reset = per_attempt` every task starts from the scene file, where everything is closed, and a
+close task would otherwise never be offered.
+
+What a rung says is what a small model needs to write the primitive from the robot API alone: which handle,
+which way its joint moves (the handle pose's `pull_direction`, a lid's `hinge`) and how far, every figure
+computed from the observation (a fixture's travel from its limits, a push's direction from its target).
 """
 
 from __future__ import annotations
@@ -23,10 +29,13 @@ from rvlab.goals.geometry import half_extents_xy
 from rvlab.goals.predicates_articulated import CLOSED_FRACTION
 from rvlab.goals.table import Rect, obstacles
 from rvlab.sim.panda import MAX_WIDTH
+from rvlab.sim.reference_motions import PUSH_WIDTH
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
 Obs = Mapping[str, Any]
-Template = tuple[str, str, list[dict[str, Any]]]
+Template = tuple[str, str, list[dict[str, Any]]] | tuple[str, str, list[dict[str, Any]], dict[str, list[str]]]
+"""(description, success criteria, checks[, start]): a start only where the task needs one
+(`rvlab.sim.start_state`)."""
 
 OPEN_FRACTION = 0.8
 """How far a drawer counts as opened by the open rung: most of its travel, room for a cube behind the front."""
@@ -42,8 +51,18 @@ PUSH_TOL = 0.02  # a pushed block slides; 2 cm is what a careful push reaches (r
 TURN = math.pi / 2
 AGAINST_GAP = 0.005  # a cube set against a block: 5 mm between their faces
 FINGER_ROOM = 0.02  # half the closed fingers' footprint, kept free behind a block before a push
+FINGERS_ACROSS = PUSH_WIDTH / 2 + 0.025  # half the pushing fingers' span across the push: the opening, a finger, room
+HAND_HALF = 0.11
+"""Half the hand's width along its fingers' axis (the Panda hand's bounding box is 21 cm across), with room: a
+push with the fingers across it sweeps this wide above the fingers. Seen on the workshop: a push whose fingers
+had room struck the lidded box with the hand, 250 N, and the block never moved."""
+HAND_DEPTH = 0.04  # half the hand's depth across its fingers' axis, with room
+HAND_UNDERSIDE = 0.06  # m above the table: the hand's underside while the fingers push at a low object's middle
 PUSH_DIRECTIONS = ((-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 0.0))
 """Tried in this order: towards the robot first (the hand pushes from behind the block), then sideways."""
+LID_SETTLE = math.radians(5)
+"""How much further than asked an open rung tells the hand to carry a lid: let go, it settles back a few
+degrees (carried to 75 degrees, the workshop's lid rests at 69.5)."""
 
 
 def fixtures_of(obs: Obs, kind: str) -> list[str]:
@@ -94,24 +113,61 @@ def push_target(obs: Obs, name: str, room: float = 0.0) -> tuple[list[float], tu
     x, y = float(o["position"][0]), float(o["position"][1])
     hx, hy = half_extents_xy(o)
     rects = obstacles(obs, [name])  # the objects, the box, the fixtures with their travel
+    tall = _tall(obs, name)
     for dist, (dx, dy) in ((d, v) for d in PUSH_DISTANCES for v in PUSH_DIRECTIONS):
         tx, ty = x + dx * dist, y + dy * dist
         ex, ey = tx + dx * room, ty + dy * room
         swept = Rect((x + ex) / 2, (y + ey) / 2, abs(ex - x) / 2 + hx + 0.01, abs(ey - y) / 2 + hy + 0.01)
-        reach = FINGER_ROOM + (hx if dx else hy)  # the closed fingers' room behind the block at the start
-        fingers = Rect(x - dx * reach, y - dy * reach, FINGER_ROOM, FINGER_ROOM)
+        reach = FINGER_ROOM + (hx if dx else hy)  # the fingers' room behind the block at the start
+        fingers = Rect(x - dx * reach, y - dy * reach, FINGER_ROOM if dx else FINGERS_ACROSS,
+                       FINGERS_ACROSS if dx else FINGER_ROOM)
         inside = WORKSPACE_X[0] <= tx - hx and tx + hx <= WORKSPACE_X[1] and \
             WORKSPACE_Y[0] <= ty - hy and ty + hy <= WORKSPACE_Y[1]
-        if inside and not any(swept.overlaps(r) or fingers.overlaps(r) for r in rects):
+        if inside and not any(swept.overlaps(r) or fingers.overlaps(r) for r in rects) and \
+                not any(_hand_sweep(x, y, (dx, dy), reach, dist).overlaps(r) for r in tall):
             return [round(tx, 4), round(ty, 4)], (dx, dy)
     return None
 
 
+def _tall(obs: Obs, exclude: str) -> list[Rect]:
+    """What the hand itself would strike on a push: the fixtures, the box, and objects taller than the hand's
+    underside at the push's height (the hand is wider than the fingers, and only they go lower)."""
+    objects = obs.get("objects") or {}
+    short = {n for n, o in objects.items() if float(o["position"][2]) + float(o["size"][2]) / 2 < HAND_UNDERSIDE}
+    return obstacles(obs, short | {exclude})
+
+
+def _hand_sweep(x: float, y: float, d: tuple[float, float], reach: float, dist: float) -> Rect:
+    """The hand's footprint from behind the object to the push's end: HAND_HALF across the push (the fingers'
+    axis lies across it), HAND_DEPTH along it."""
+    start = (x - d[0] * reach, y - d[1] * reach)
+    end = (start[0] + d[0] * (dist + FINGER_ROOM), start[1] + d[1] * (dist + FINGER_ROOM))
+    along = abs(end[0] - start[0]) / 2 + HAND_DEPTH if d[0] else HAND_HALF
+    across = abs(end[1] - start[1]) / 2 + HAND_DEPTH if d[1] else HAND_HALF
+    return Rect((start[0] + end[0]) / 2, (start[1] + end[1]) / 2, along, across)
+
+
 SIDE_OF = {(-1.0, 0.0): "towards_robot", (1.0, 0.0): "away_from_robot", (0.0, 1.0): "left", (0.0, -1.0): "right"}
+WAY_WORDS = {"towards_robot": "towards the robot, -x", "away_from_robot": "away from the robot, +x",
+             "left": "to the left, +y", "right": "to the right, -y"}
+FACE_WORDS = {"towards_robot": "the face towards the robot", "away_from_robot": "the face away from the robot",
+              "left": "its left face (+y)", "right": "its right face (-y)"}
+
+
+def _push_words(obs: Obs, block: str, xy: Sequence[float], direction: tuple[float, float]) -> str:
+    """Which way and how far a push goes, as the skill computes it: from the block's centre to the target."""
+    x, y = (float(v) for v in obs["objects"][block]["position"][:2])
+    distance = math.hypot(float(xy[0]) - x, float(xy[1]) - y)
+    return f"{distance:.3g} m {WAY_WORDS[SIDE_OF[direction]]}"
 
 
 # ------------------------------------------------------------------------------------------------ the rungs
 # Each builder takes (obs, cubes): `cubes` are the scene's free graspable cubes (rvlab.agents.ladder._cubes).
+
+def _travel_words(fixture: Mapping[str, Any], metres: float) -> str:
+    """A joint's distance as a skill reads it: a drawer's in metres, a lid's in degrees."""
+    return f"{metres:.3g} m" if fixture.get("kind") == "drawer" else f"{math.degrees(metres):.0f} degrees"
+
 
 def open_drawer(obs: Obs, cubes: list[str]) -> Template | None:
     """Open a drawer by pulling its handle.
@@ -122,8 +178,11 @@ def open_drawer(obs: Obs, cubes: list[str]) -> Template | None:
     if not drawers:
         return None
     d = drawers[0]
-    frac = open_fraction_for(obs["articulated"][d])
-    return (f"Open {d} by pulling its handle, at least {frac:.0%} of its travel.",
+    f = obs["articulated"][d]
+    frac, left = open_fraction_for(f), float(f["limits"][1]) - float(f["joint_position"])
+    return (f"Open {d} by its handle: grasp the handle and pull it out along the handle pose's pull_direction "
+            f"by {left:.3g} m (the travel it has left; at least {frac:.0%} of its travel is asked), then let go "
+            f"and move up.",
             f"{d} is open at least {frac:.0%} of its travel; no object moves.",
             [{"check": "is_open", "obj": d, "fraction": frac}] + _unchanged(obs, []))
 
@@ -131,14 +190,19 @@ def open_drawer(obs: Obs, cubes: list[str]) -> Template | None:
 def close_drawer(obs: Obs, cubes: list[str]) -> Template | None:
     """Push an open drawer closed.
 
-    Fixture: the first drawer that is open. Success: is_closed(drawer); no object moves.
+    Fixture: the first drawer; when none is open, the first one with a start that opens it (the arm pulls it
+    out before the first attempt). Success: is_closed(drawer); no object moves.
     """
-    drawers = [d for d in fixtures_of(obs, "drawer") if _is_open(obs, d)]
+    drawers = fixtures_of(obs, "drawer")
     if not drawers:
         return None
-    d = drawers[0]
-    return (f"Push {d} closed.", f"{d} is closed; no object moves.",
-            [{"check": "is_closed", "obj": d}] + _unchanged(obs, []))
+    d = next((n for n in drawers if _is_open(obs, n)), drawers[0])
+    start = {} if _is_open(obs, d) else {"open": [d]}
+    return (f"Close {d}{' (it starts pulled out)' if start else ''}: grasp its handle and push it in against "
+            f"the handle pose's pull_direction by as far as it is out (robot.get_joint_state({d!r})"
+            f"['position'] metres), then let go and move up.",
+            f"{d} is closed; no object moves.",
+            [{"check": "is_closed", "obj": d}] + _unchanged(obs, []), start)
 
 
 def open_lid(obs: Obs, cubes: list[str]) -> Template | None:
@@ -150,8 +214,13 @@ def open_lid(obs: Obs, cubes: list[str]) -> Template | None:
     if not boxes:
         return None
     b = boxes[0]
-    frac = open_fraction_for(obs["articulated"][b])
-    return (f"Open the lid of {b} by its handle, at least {frac:.0%} of its travel (near upright, so it stays open).",
+    f = obs["articulated"][b]
+    lo, hi = (float(v) for v in f["limits"])
+    frac = open_fraction_for(f)
+    carry = min(hi, lo + frac * (hi - lo) + LID_SETTLE) - float(f["joint_position"])
+    return (f"Open the lid of {b} by its handle: grasp the handle and carry it up round the lid's hinge by "
+            f"{_travel_words(f, carry)} (at least {frac:.0%} of its travel is asked: near upright, so it stays "
+            f"open), then let go and move up.",
             f"The lid of {b} is open at least {frac:.0%} of its travel; no object moves.",
             [{"check": "is_open", "obj": b, "fraction": frac}] + _unchanged(obs, []))
 
@@ -159,14 +228,19 @@ def open_lid(obs: Obs, cubes: list[str]) -> Template | None:
 def close_lid(obs: Obs, cubes: list[str]) -> Template | None:
     """Close an open lid.
 
-    Fixture: the first lidded box that is open. Success: is_closed(box); no object moves.
+    Fixture: the first lidded box; when none is open, the first one with a start that opens it (the arm lifts
+    it to where it stays open before the first attempt). Success: is_closed(box); no object moves.
     """
-    boxes = [b for b in fixtures_of(obs, "lid_box") if _is_open(obs, b)]
+    boxes = fixtures_of(obs, "lid_box")
     if not boxes:
         return None
-    b = boxes[0]
-    return (f"Close the lid of {b}.", f"The lid of {b} is closed; no object moves.",
-            [{"check": "is_closed", "obj": b}] + _unchanged(obs, []))
+    b = next((n for n in boxes if _is_open(obs, n)), boxes[0])
+    start = {} if _is_open(obs, b) else {"open": [b]}
+    return (f"Close the lid of {b}{' (it starts open)' if start else ''}: grasp its handle and carry it down "
+            f"round the lid's hinge by the angle it is open (robot.get_joint_state({b!r})['position'] radians) "
+            f"and 5 degrees more (the walls stop it), then let go and move up.",
+            f"The lid of {b} is closed; no object moves.",
+            [{"check": "is_closed", "obj": b}] + _unchanged(obs, []), start)
 
 
 def push_block(obs: Obs, cubes: list[str]) -> Template | None:
@@ -178,8 +252,10 @@ def push_block(obs: Obs, cubes: list[str]) -> Template | None:
     for block in pushables(obs):
         found = push_target(obs, block)
         if found is not None:
-            xy, _ = found
-            return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)} (it is too wide to grasp).",
+            xy, direction = found
+            return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)} (it is too wide to grasp: no "
+                    f"pick_and_place_cube): {_push_words(obs, block, xy, direction)}, with the open fingers across "
+                    f"the push behind the face opposite the target, in one move_ee_linear; then move back and up.",
                     f"{block} rests within {PUSH_TOL * 100:g} cm of {prompts.fmt_vec(xy, 3)}; nothing else moves.",
                     [{"check": "near_xy", "obj": block, "xy": xy, "tol": PUSH_TOL}] + _unchanged(obs, [block]))
     return None
@@ -195,7 +271,9 @@ def turn_cube(obs: Obs, cubes: list[str]) -> Template | None:
         return None
     c = cubes[0]
     xy = [round(float(v), 4) for v in obs["objects"][c]["position"][:2]]
-    return (f"Turn {c} a quarter turn counter-clockwise where it stands, at {prompts.fmt_vec(xy, 3)}.",
+    return (f"Turn {c} a quarter turn counter-clockwise (+90 degrees) where it stands, at {prompts.fmt_vec(xy, 3)}: "
+            f"pick it up and set it back down on the same spot with the hand turned by +90 degrees "
+            f"(pick_and_place_cube with target_yaw = its yaw now + {TURN:.4f}).",
             f"{c} is turned by 90 degrees and rests on the table within 1 cm of where it stood; nothing else moves.",
             [{"check": "turned_by", "obj": c, "angle": round(TURN, 4), "tol": 0.1},
              {"check": "near_xy", "obj": c, "xy": xy, "tol": 0.01}, {"check": "on_table", "obj": c, "tol": 0.01}]
@@ -212,7 +290,8 @@ def _cube_shut_in(obs: Obs, cubes: list[str], kind: str) -> Template | None:
     if 2 * hx > float(inner[0]) or 2 * hy > float(inner[1]):
         return None
     what = f if kind == "drawer" else f"the lid of {f}"
-    return (f"Open {what}, put {c} inside {f}, then close {what}.",
+    return (f"Open {what}, put {c} inside {f}, then close {what}: open and close it by its handle (the skills "
+            f"that open and close it, where the library has them), and set {c} in while it is open.",
             f"{c} rests inside {f} and {what} is closed; nothing else moves.",
             [{"check": "in_container", "obj": c, "container": f, "state": "closed", "tol": 0.01}]
             + _unchanged(obs, [c]))
@@ -253,8 +332,9 @@ def cube_against_pushed_block(obs: Obs, cubes: list[str]) -> Template | None:
             continue
         xy, direction = found
         side = SIDE_OF[direction]
-        return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)}, then set {c} on the table against its "
-                f"{side.replace('_', ' ')} face, {AGAINST_GAP * 1000:g} mm from it.",
+        return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)} ({_push_words(obs, block, xy, direction)}; "
+                f"it is too wide to grasp), then set {c} on the table against {FACE_WORDS[side]}, "
+                f"{AGAINST_GAP * 1000:g} mm from it.",
                 f"{block} rests within {PUSH_TOL * 100:g} cm of {prompts.fmt_vec(xy, 3)}; {c} rests on the table "
                 f"against it on the {side.replace('_', ' ')} side; nothing else moves.",
                 [{"check": "near_xy", "obj": block, "xy": xy, "tol": PUSH_TOL},

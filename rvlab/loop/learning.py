@@ -240,7 +240,7 @@ class LearningLoop:
         stats.name, stats.difficulty = proposal.name, proposal.difficulty
         stats.scene, stats.seed = self.settings.sim.scene, self.settings.sim.seed
         stats.critic_only = not proposal.checks
-        self.attempts.run(proposal, stats)
+        self._attempts_from_start(proposal, stats)
         self._finish_task(proposal, stats)
         return stats
 
@@ -253,9 +253,32 @@ class LearningLoop:
         where = "its outcome was recorded" if resume.decided else f"re-running from attempt {resume.next_attempt}"
         self.emit(ev.Notice(stats.task_id, 0, "info", f"resuming task {proposal.name!r}: {where}"))
         if not resume.decided:
-            self.attempts.run(proposal, stats, resume.next_attempt, list(resume.feedback),
-                              reused_first=resume.reused_first)
+            self._attempts_from_start(proposal, stats, resume.next_attempt, list(resume.feedback),
+                                      reused_first=resume.reused_first)
         self._finish_task(proposal, stats)
+
+    def _attempts_from_start(self, proposal: TaskProposal, stats: TaskStats, *args: Any, **kwargs: Any) -> None:
+        """The task's attempts, from its declared start when it has one (`rvlab.sim.start_state`: the arm brings
+        it about, every attempt is reset to it, and the next task starts from the scene file again)."""
+        if not proposal.start:
+            self.attempts.run(proposal, stats, *args, **kwargs)
+            return
+        from rvlab.sim.start_state import StartFailed, bring_about
+
+        try:
+            reached = bring_about(self.world, proposal.start)  # type: ignore[arg-type]  # the session's sim World
+        except StartFailed as exc:
+            stats.ended, stats.failure = "invalid_task", f"its start could not be set up: {exc}"
+            self.emit(ev.Notice(stats.task_id, 0, "error", f"task {proposal.name!r}: {stats.failure}"))
+            return
+        opened = ", ".join(f"{name} {fraction:.0%} open" for name, fraction in reached.items())
+        self.emit(ev.Notice(stats.task_id, 0, "info", f"task {proposal.name!r} starts from its declared setup, "
+                            f"brought about by the arm: {opened}"))
+        self.ctx.frame()
+        try:
+            self.attempts.run(proposal, stats, *args, **kwargs)
+        finally:
+            self.world.clear_start()
 
     def _finish_task(self, proposal: TaskProposal, stats: TaskStats) -> None:
         if stats.success:

@@ -17,6 +17,10 @@ from rvlab.sim.robot_api import RobotAPI
 APPROACH = 0.1  # m above a handle before going down to it
 PUSH_GAP = 0.03  # m between the fingers and the object before a push starts
 FINGER_HALF = 0.01  # m: half the fingers' thickness across the push, where they meet the object
+PUSH_WIDTH = 0.04
+"""The fingers' opening for a push: two contacts 4 cm apart keep the object from turning, and the fingers stay
+clear of neighbours that fully open ones (8 cm and two fingers) strike; seen on the workshop, a push with the
+fingers open 8 cm tipped the cube beside the block and stopped at 58 N, at 4 cm it ended 1 mm from its spot."""
 OPEN_LID_DEG = 80.0  # short of upright: the hinge's friction holds the lid there and its handle stays in reach
 ARC_STEP_DEG = 10.0  # a lid's arc in straight chords of this many degrees (sag under 1 mm at 15 cm)
 
@@ -123,7 +127,7 @@ def close_lid(api: RobotAPI, name: str) -> FixtureOutcome:
 
 
 def push_object(api: RobotAPI, name: str, direction: tuple[float, float], distance: float) -> PushOutcome:
-    """Push an object across the table with the open fingers spread across the push (two contacts keep it
+    """Push an object across the table with the fingers PUSH_WIDTH apart across the push (two contacts keep it
     from turning), from a gap behind it, `distance` along `direction`."""
     obs = api.get_observation()["objects"][name]
     (x, y, z), yaw, size = obs["position"], obs["yaw"], obs["size"]
@@ -136,7 +140,7 @@ def push_object(api: RobotAPI, name: str, direction: tuple[float, float], distan
     height = min(size[2] / 2, 0.03)
     back = half + PUSH_GAP + FINGER_HALF
     sx, sy = x - dx * back, y - dy * back
-    api.open_gripper(0.08)
+    api.open_gripper(PUSH_WIDTH)
     api.move_ee([sx, sy, size[2] + 0.08], yaw=finger_yaw)
     api.move_ee([sx, sy, height], yaw=finger_yaw)
     travel = PUSH_GAP + distance

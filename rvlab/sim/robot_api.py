@@ -249,9 +249,13 @@ class RobotAPI:
 
 
 FIXTURE_API_TEXT = """\
-- robot.list_fixtures() -> names of the drawers and lidded boxes; robot.get_joint_state(name) -> {"position" (a drawer: metres pulled out; a lid: radians open), "limits", "open_fraction" (0 closed .. 1)}
-- robot.get_handle_pose(name) -> {"position" [x, y, z] of the handle, "yaw" (grasp it with move_ee(..., yaw=yaw)), "pull_direction" [dx, dy, 0] (a drawer opens along it), "hinge" [x, y, z] (a lid turns about a line through it across the box)}
+- robot.list_fixtures() -> names of the drawers and lidded boxes; robot.get_joint_state(name) -> {"position" (a drawer: metres pulled out; a lid: radians open), "limits", "open_fraction" (0 closed .. 1)}; robot.get_observation()["articulated"][name] holds the same and "kind" ("drawer" or "lid_box"), "interior" {"center" (its floor), "size"}
+- robot.get_handle_pose(name) -> {"position" [x, y, z] of the handle, "yaw", "pull_direction" [dx, dy, 0] (a drawer slides out along it; a lid opens up and back, away from it), "hinge" [x, y, z] (a lid's: it turns about a line through this point across the box)}
 - robot.move_ee_linear(target_xyz, max_force=30.0, yaw=None, speed=0.1) -> {"reached", "stopped", "contact", "peak_force_n", "position"}: a slow straight line that stops where it is on a force over max_force newtons or when held back: for pushing and pulling
+- grasp a handle: robot.open_gripper(0.08), move_ee 10 cm above its position, then down to it (a lid's: 1.5 cm above it), both with yaw=its yaw, then robot.close_gripper(); let go: robot.open_gripper(0.08), then move_ee 8 cm up
+- a held drawer handle: move_ee_linear(position + d * pull_direction) pulls the drawer out d metres; position - d * pull_direction pushes it in d metres
+- a held lid handle moves on a circle about the hinge line: take g = robot.get_ee_position(), u = pull_direction, r = math.hypot(s, g[2] - hinge[2]) and a0 = math.atan2(g[2] - hinge[2], s), where s = (g[0] - hinge[0]) * u[0] + (g[1] - hinge[1]) * u[1]; the grasp point at angle a is [hinge[0] + r * math.cos(a) * u[0], hinge[1] + r * math.cos(a) * u[1], hinge[2] + r * math.sin(a)]; carry it there with one move_ee_linear per 10 degrees, a from a0 to a0 + the angle to open (a0 - the angle to close)
+- push an object too wide to grasp along a unit direction [dx, dy]: robot.open_gripper(0.04) with yaw = math.atan2(dy, dx) taken into -pi/2 .. pi/2 (add or subtract math.pi; the fingers then lie across the push); move_ee above, then down to its centre - (half its size along the push + 0.04) * [dx, dy] at half its height (at most 0.03); move_ee_linear along [dx, dy] by the distance + 0.03 with max_force=40; move back 2 cm and up
 - the fingers open 8 cm: a wider object can only be pushed; no method sets a joint, a drawer moves when the hand pulls it"""
 """The prompt's lines for `FIXTURE_METHODS`, for a prompt to add in a scene that offers them (`needs_fixture_api`):
 kept here beside the methods, and out of the fixed API text every other scene's recorded prompts hold."""

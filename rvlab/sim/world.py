@@ -71,6 +71,7 @@ class World:
             self._body_names.update({f.body: n for n, f in self.fixtures.items.items()})
         self._settle()
         self._initial = self.snapshot()
+        self._start: WorldSnapshot | None = None  # a task's declared start (rvlab.sim.start_state), else None
 
     # --- building ----------------------------------------------------------------------------------------
 
@@ -222,6 +223,7 @@ class World:
                                               [0, 0, 0, 1], physicsClientId=self.client)
         if self.fixtures is not None:
             self.fixtures.place(spec.drawers, spec.lid_boxes)
+        self.clear_start()
         self.scene = spec
         self.panda.reset()
         self._settle()
@@ -230,12 +232,26 @@ class World:
         pb.removeState(old.state_id, physicsClientId=self.client)
 
     def discard(self, snap: WorldSnapshot) -> None:
-        if snap is not self._initial:
+        if snap is not self._initial and snap is not self._start:
             pb.removeState(snap.state_id, physicsClientId=self.client)
 
     def reset(self) -> None:
-        """Back to the scene's initial state (as loaded, after settling)."""
-        self.restore(self._initial)
+        """Back to the scene's initial state (as loaded, after settling), or to the task's start while one is
+        kept (`keep_as_start`)."""
+        self.restore(self._start or self._initial)
+
+    def keep_as_start(self) -> None:
+        """Make the state now what `reset` restores, until `clear_start`: a task's start that the arm brought
+        about (rvlab.sim.start_state), never one set by hand."""
+        old, self._start = self._start, self.snapshot()
+        if old is not None:
+            pb.removeState(old.state_id, physicsClientId=self.client)
+
+    def clear_start(self) -> None:
+        """`reset` restores the scene's initial state again (the task with a start is over)."""
+        old, self._start = self._start, None
+        if old is not None:
+            pb.removeState(old.state_id, physicsClientId=self.client)
 
     def close(self) -> None:
         self.panda.close()
