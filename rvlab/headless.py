@@ -235,7 +235,7 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
                 print(terminal_text(f"rvlab: error: {exc}"), file=err)
                 return 2
             holder = _hold_library(SkillLibrary.from_settings(settings), settings, notify,
-                                   given is not None or bool(settings.loop.task_file))
+                                   given is not None or bool(settings.loop.task_file), n_tasks)
             try:
                 session = build_session(settings, progress, AutoApproval(), notify=notify)
             except BaseException:
@@ -289,15 +289,16 @@ def run_headless(settings: Settings, as_json: bool = False, out: TextIO | None =
     return code
 
 
-def _hold_library(library: Any, settings: Settings, notify: Any, given: bool) -> Any:
+def _hold_library(library: Any, settings: Settings, notify: Any, given: bool, n_tasks: int) -> Any:
     """The library held from before the first task (a run refused for a busy library is refused before anything
     runs), or None when the run does not need it held: with `loop.store = false` nothing is written to the
-    index, so a run whose first task may be direct reuse opens it (and waits for the embedding model) only
-    when it searches. The model loads in the background from the start only when the first task will search
-    (`rvlab.loop.attempts.searches_first`)."""
+    index, so a one-task run that may be direct reuse opens it (and waits for the embedding model) only when
+    it searches. The model loads in the background from the start when the first task will search
+    (`rvlab.loop.attempts.searches_first`), and in a run of several tasks, where a later task's search would
+    otherwise wait for the whole load instead of overlapping it with the first task."""
     from rvlab.loop.attempts import searches_first
 
-    warm = searches_first(settings.loop.reuse, given, library.list())
+    warm = n_tasks > 1 or searches_first(settings.loop.reuse, given, library.list())
     if not warm and not settings.loop.store:
         return None
     return library.hold(settings.library.lock_wait_s, notify, warm=warm)
