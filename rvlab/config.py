@@ -173,6 +173,9 @@ class LoopSettings:
     # a task with no checks is judged by the LLM critic alone (critic-only), which a small model cannot do: such a
     # success is counted apart and its skill is not stored as verified unless this is true
     store_critic_only: bool = False
+    # attempts for a task without checks (at most loop.retries): each more is a planner, a critic and a reflection
+    # call (4-5 min with the 1.5B model on 2 cores) judged by a critic that cannot tell success from failure
+    critic_only_retries: int = 1
 
 
 @dataclass
@@ -427,6 +430,9 @@ def validate(settings: Settings) -> None:
     if settings.eval.ray_retries < 0:
         raise _bad("eval.ray_retries", f"{settings.eval.ray_retries} must be 0 or more (times a run whose Ray "
                    "worker died is started again)")
+    if settings.loop.critic_only_retries < 1:
+        raise _bad("loop.critic_only_retries", f"{settings.loop.critic_only_retries} must be at least 1 (attempts "
+                   "for a task without checks)")
     if settings.loop.retries < 1:
         raise _bad("loop.retries", f"{settings.loop.retries} must be at least 1 (attempts per task)")
     if not 0.0 <= settings.loop.min_success <= 1.0:

@@ -69,3 +69,22 @@ def test_a_critic_only_success_is_labelled_counted_apart_and_not_stored_by_defau
         assert _learned(tmp_path / "home") == [] and task["skill"] in (None, "")
         assert json.loads(decision.read_text()) == {"decision": "not_stored", "critic_only": True,
                                                     "reason": CRITIC_ONLY_NOT_STORED}
+
+
+@pytest.mark.parametrize("critic_only_retries, attempts", [(None, 1), (2, 2)])
+def test_a_critic_only_task_gets_one_attempt_unless_told_more(tmp_path, critic_only_retries, attempts):
+    """Each further attempt of a task without checks is a planner, a critic and a reflection call, judged by a
+    critic that cannot tell success from failure: by default there is one (`loop.critic_only_retries`), at
+    most `loop.retries`."""
+    tasks = tmp_path / "tasks.json"
+    tasks.write_text(json.dumps({"tasks": [{"name": "tidy_red", "description": WORDS}]}))
+    failed = json.dumps({"success": False, "reasoning": "nothing moved", "confidence": 0.9})
+    env = {} if critic_only_retries is None else {"RVLAB_LOOP__CRITIC_ONLY_RETRIES": str(critic_only_retries)}
+    with FakeOllama() as fake:
+        fake.queue(Reply(text=PROPOSAL), Reply(text=PLAN), Reply(text=failed))
+        fake.default = Reply(text=failed)
+        out = completed(["--auto", "--home", str(tmp_path / "home"), "--json", "--llm", "ollama", "--task-file",
+                         str(tasks), "--tasks", "1", "--retries", "3"], {"OLLAMA_HOST": fake.url, **env})
+    [task] = json.loads(out.stdout)["tasks"]
+    assert task["critic_only"] is True and task["success"] is False
+    assert task["attempts"] == attempts

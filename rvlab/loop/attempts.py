@@ -99,7 +99,8 @@ class Attempts:
         else:
             task = self._searched(proposal, stats)
             reuse = self._reuse_plan(task.decomposition, task.callable_skills) if fresh else None
-        retries = self.ctx.settings.loop.retries
+        loop = self.ctx.settings.loop
+        retries = loop.retries if proposal.checks else min(loop.retries, loop.critic_only_retries)
         last = retries + (1 if reuse is not None or reused_first else 0)
         attempt = first_attempt - 1
         while attempt < last:
