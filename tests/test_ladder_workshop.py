@@ -281,3 +281,37 @@ def test_on_any_seeded_layout_what_a_rung_builds_is_valid_unmet_and_its_push_sta
                 assert not any(at.overlaps(r) for r in obstacles(obs, [check["obj"]]))
                 assert lf.WORKSPACE_X[0] <= at.x - hx and at.x + hx <= lf.WORKSPACE_X[1]
                 assert lf.WORKSPACE_Y[0] <= at.y - hy and at.y + hy <= lf.WORKSPACE_Y[1]
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000), step=st.sampled_from([(0.0, 0.05), (0.0, -0.05), (-0.05, 0.0), (0.05, 0.0)]))
+def test_the_sub_goals_never_pick_an_object_too_wide_to_grasp(seed, step):
+    """Moving the block is a push: no sub-goal picks it, and where the solver moves it a note says to push it to
+    the solver's target; a cube placed in the same goal keeps its seed-call sub-goal."""
+    from rvlab.agents.decompose import decompose
+    from rvlab.goals.solver import solve
+    from rvlab.goals.table import find_layout
+
+    obs = _observe(seed)
+    block = ladder_fixtures.pushables(obs)[0]
+    x, y = obs["objects"][block]["position"][:2]
+    target = [round(x + step[0], 3), round(y + step[1], 3)]
+    cube = ladder._cubes(obs)[0]
+    spot = find_layout(obs, [(0.0, 0.0)])
+    checks = [{"check": "near_xy", "obj": block, "xy": target, "tol": 0.02}]
+    if spot is not None:
+        checks.append({"check": "near_xy", "obj": cube, "xy": spot[0][0], "tol": 0.01})
+    normalised, problems = ck.validate_checks(checks, _names(obs))
+    assert problems == []
+    solution, d = solve(normalised, obs), decompose(normalised, obs)
+    assert all(s.obj != block and f'"{block}"' not in s.call for s in d.subgoals)
+    for move in (m for m in solution.moves if m.obj == block):
+        assert any(n.startswith(f"{block} is too wide") and prompts_fmt(move.target) in n for n in d.notes)
+    if any(m.obj == cube for m in solution.moves):
+        assert [s.obj for s in d.subgoals] == [cube] and "pick_and_place_cube" in d.subgoals[0].call
+
+
+def prompts_fmt(target):
+    from rvlab.agents.subgoals import fmt
+
+    return fmt(list(target)[:2])

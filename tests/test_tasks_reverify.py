@@ -137,3 +137,43 @@ def test_a_default_within_the_checks_tolerance_of_its_target_moves_with_it():
     assert retargeted and kwargs["target_xy"] == pytest.approx([0.57, -0.11])
     _, far, _ = retarget(place, {"target_xy": [0.62, -0.27]}, learned, now)  # 2 cm off: another spot
     assert far["target_xy"] == [0.62, -0.27]
+
+
+def test_a_learned_task_with_a_start_is_reverified_from_that_start():
+    """A close task starts from its fixture opened by the arm (rvlab.sim.start_state); re-run on the scene file's
+    closed drawer, a skill that does nothing would pass its is_closed check. From the start it fails, naming it."""
+    from types import SimpleNamespace
+
+    from rvlab.agents import ladder
+    from rvlab.config import Settings
+    from rvlab.sim.world import World
+    from rvlab.tasks.reverify import TaskReverifier
+
+    with World("workshop") as world:
+        task = ladder.task_named("close_drawer").build(world.observation())
+    source = ('SKILL_METADATA = {"name": "do_nothing", "description": "Does nothing.", "tags": []}\n\n'
+              "def run(robot):\n    return True\n")
+
+    class Library:
+        def read_source(self, name, version):
+            return source
+
+        def names(self):
+            return []
+
+        def source(self, name):
+            return None
+
+    def record(learned):
+        prov = SimpleNamespace(scene="workshop", seed=None, extra={"learned_task": learned})
+        return SimpleNamespace(name="do_nothing", version=1, ref="do_nothing@1", kwargs=[], provenance=prov,
+                               kwarg_defaults=lambda: {})
+
+    verifier = TaskReverifier(Library(), Settings())
+    try:
+        from_start = verifier.verify(record(task)).layouts
+        without = verifier.verify(record({k: v for k, v in task.items() if k != "start"})).layouts
+    finally:
+        verifier.close()
+    assert [r.status for r in from_start] == ["failed"] and from_start[0].failed_checks[0].startswith("is_closed")
+    assert [r.status for r in without] == ["passed"]

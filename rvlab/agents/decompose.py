@@ -31,6 +31,7 @@ from __future__ import annotations
 from typing import AbstractSet as Set, Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
+from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.skill_cover import cover, cover_all
 from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, SubGoal, fmt, rounded
@@ -93,11 +94,16 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
         return Decomposition()
     solution = solve(valid, observation)
     notes = _notes(solution, Goal.parse(valid, observation))
-    if solution.status not in ("solved", "partial") or not solution.moves:
+    # an object the open fingers cannot straddle is pushed, never picked: its move is the skill's, said so
+    pushed = {m.obj for m in solution.moves if too_wide(objects[m.obj])}
+    notes += [f"{m.obj} is too wide for the open fingers, so no pick-and-place moves it: push it along the table "
+              f"until its centre is at {fmt(list(m.target)[:2])}" for m in solution.moves if m.obj in pushed]
+    moves = [m for m in solution.moves if m.obj not in pushed]
+    if solution.status not in ("solved", "partial") or not moves:
         return Decomposition(notes=notes)
-    steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in solution.moves]
+    steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in moves]
     # a place move with supports is one into a fixture's interior (its level names the fixture)
-    bases_of = {m.obj: list(m.supports) for m in solution.moves if m.kind in ("stack_on", "place") and m.supports}
+    bases_of = {m.obj: list(m.supports) for m in moves if m.kind in ("stack_on", "place") and m.supports}
     return _subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left))
 
 

@@ -21,6 +21,7 @@ ARM_FORCES = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
 FINGER_SPEED = 0.08  # m/s per finger (the real hand: about 0.05-0.1 m/s)
 GRASP_FORCE = 40.0  # N squeeze while holding
 CONTACT_FORCE = 0.5  # N normal force that counts as touching
+SQUEEZE_COS = 0.5  # a finger's contact squeezes when its normal is within 60 degrees of the closing axis
 MAX_WIDTH = 0.08
 _Q_LOW_TOL = [float(v) - 1e-3 for v in Q_LOWER]  # limit accounting tolerances, as plain floats
 _Q_HIGH_TOL = [float(v) + 1e-3 for v in Q_UPPER]
@@ -108,13 +109,25 @@ class Panda:
         states = pb.getJointStates(self.body, FINGER_JOINTS, physicsClientId=self.client)
         return float(states[0][0] + states[1][0])
 
+    def closing_axis(self) -> tuple[float, float, float]:
+        """The fingers' line of travel in the world (the hand's y axis): a squeeze pushes along it."""
+        _, rot = self.ee_pose()
+        return float(rot[0, 1]), float(rot[1, 1]), float(rot[2, 1])
+
     def finger_contacts(self) -> tuple[set[int], set[int]]:
-        """Bodies touching each finger with at least CONTACT_FORCE newtons."""
+        """Bodies each finger presses on from the side, with at least CONTACT_FORCE newtons.
+
+        A contact counts only when its normal lies within 60 degrees of the fingers' line of travel
+        (SQUEEZE_COS): fingertips resting on top of an object too wide to straddle press on it along the
+        vertical, and counted, `close_gripper` reported that object held (and the observation's `holding`
+        named it) while the fingers closed on nothing but its top face."""
+        ax, ay, az = self.closing_axis()
         found: list[set[int]] = []
         for finger in FINGER_JOINTS:
             bodies = set()
             for c in pb.getContactPoints(bodyA=self.body, linkIndexA=finger, physicsClientId=self.client):
-                if c[2] != self.body and c[9] >= CONTACT_FORCE:
+                if c[2] != self.body and c[9] >= CONTACT_FORCE and \
+                        abs(c[7][0] * ax + c[7][1] * ay + c[7][2] * az) >= SQUEEZE_COS:
                     bodies.add(c[2])
             found.append(bodies)
         return found[0], found[1]

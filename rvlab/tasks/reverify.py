@@ -202,13 +202,19 @@ class TaskReverifier:
         source = self.library.read_source(record.name, record.version)
         checks = [dict(c) for c in task["checks"]] if task else None
         kwargs = record.kwarg_defaults()
+        start = task.get("start") if task else None  # the learned task's declared start (rvlab.sim.start_state)
         world.relayout(getattr(prov, "seed", None) if task else seed)
         learned = world.observation()
         first = "learned" if task else f"seed {seed}"
-        out.layouts.append(self._run(runner, world, source, record.name, first, checks, kwargs, False))
+        out.layouts.append(self._from_start(world, start, first) or
+                           self._run(runner, world, source, record.name, first, checks, kwargs, False))
         for other in seeds if task else ():
             world.relayout(other)
             planned = retarget(checks, kwargs, learned, world.observation())
+            unset = self._from_start(world, start, f"seed {other}")
+            if unset is not None:
+                out.layouts.append(unset)
+                continue
             if isinstance(planned, str):
                 out.layouts.append(LayoutResult(f"seed {other}", NOT_RETARGETABLE, planned))
                 continue
@@ -216,6 +222,21 @@ class TaskReverifier:
             out.layouts.append(self._run(runner, world, source, record.name, f"seed {other}", moved_checks,
                                          moved_kwargs, retargeted))
         return out
+
+    @staticmethod
+    def _from_start(world: Any, start: Any, layout: str) -> LayoutResult | None:
+        """Bring the learned task's start about on this layout, as the loop did before its attempts (a close
+        skill re-run on a closed drawer would pass without doing anything); a failed layout when the arm could
+        not, None when it did or there is none."""
+        if not start:
+            return None
+        from rvlab.sim.start_state import StartFailed, bring_about
+
+        try:
+            bring_about(world, start)
+        except StartFailed as exc:
+            return LayoutResult(layout, FAILED, f"its start could not be set up: {exc}", [], False, {})
+        return None
 
     @staticmethod
     def _run(runner: Any, world: Any, source: str, name: str, layout: str, checks: list[dict[str, Any]] | None,
