@@ -8,6 +8,10 @@ task, the events as they happen, so after a crash only the events know about the
 An attempt is *complete* when its outcome is recorded: the code was rejected before running, or a
 verdict came back (and, for a success, the skill was stored). Anything less is half-finished and is
 re-run from the start by a resume.
+
+One fold for every reader: `EventFold.add(event)` takes the events one at a time, so the lab's Runs screen
+(rvlab.tui.history, fed live or from `events.jsonl`) and `rvlab report` / resume (`fold_run`) read a run the
+same way; what one shows, the other does too.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ class AttemptRecord:
     reflection: dict[str, Any] | None = None
     stored: tuple[str, int] | None = None  # (name, version) of the skill stored from this attempt
     reused: str = ""  # direct reuse (code_ready.reused): the library skill(s) its code called, no planner call
+    logs: list[str] = field(default_factory=list)  # the skill's log lines as they came (log_line)
 
     @property
     def invalid(self) -> bool:
@@ -133,28 +138,31 @@ def _interrupted_stats(record: TaskRecord) -> dict[str, Any]:
             "checks_passed": None, "critic_success": None, "skill": None, "skipped": True, "ended": "interrupted"}
 
 
-def fold_run(run: RunDir) -> RunFold:
-    records: dict[int, TaskRecord] = {}
-    started_ids: set[int] = set()
-    next_from_start = 0
+class EventFold:
+    """The events folded one at a time into task records (`add`), for a live run and a recorded one alike."""
 
-    def rec(task_id: int) -> TaskRecord:
-        if task_id not in records:
-            records[task_id] = TaskRecord(task_id)
-        return records[task_id]
+    def __init__(self) -> None:
+        self.records: dict[int, TaskRecord] = {}
+        self.started_ids: set[int] = set()
+        self.next_from_start = 0
 
-    for event in run.events:
+    def record(self, task_id: int) -> TaskRecord:
+        if task_id not in self.records:
+            self.records[task_id] = TaskRecord(task_id)
+        return self.records[task_id]
+
+    def add(self, event: dict[str, Any]) -> None:
         kind = event.get("kind")
         task_id = event.get("task_id")
         if not isinstance(task_id, int):
-            continue
+            return
         attempt = int(event.get("attempt") or 0)
         if kind == "run_started":
-            next_from_start = max(next_from_start, task_id)
+            self.next_from_start = max(self.next_from_start, task_id)
         if kind in _NOT_TASK_ACTIVITY or (kind == "state_changed" and event.get("state") in ("finished", "cancelled")):
-            continue
-        started_ids.add(task_id)
-        r = rec(task_id)
+            return
+        self.started_ids.add(task_id)
+        r = self.record(task_id)
         if attempt >= 1 or (kind == "state_changed" and event.get("state") == "retrieving"):
             r.past_proposal = True
         if kind == "proposal_ready":
@@ -165,7 +173,8 @@ def fold_run(run: RunDir) -> RunFold:
             r.attempts[attempt] = AttemptRecord(attempt, code=event.get("code"),
                                                 problems=list(event.get("problems") or []),
                                                 reused=str(event.get("reused") or ""))
-        elif kind in ("execution_started", "execution_finished", "verdict_ready", "reflection_ready", "skill_stored"):
+        elif kind in ("execution_started", "execution_finished", "verdict_ready", "reflection_ready", "skill_stored",
+                      "log_line"):
             a = r.attempts.setdefault(attempt, AttemptRecord(attempt))
             if kind == "execution_started":
                 a.started = True
@@ -178,30 +187,43 @@ def fold_run(run: RunDir) -> RunFold:
                 r.verdicts.append(a.verdict)
             elif kind == "reflection_ready":
                 a.reflection = event.get("reflection")
+            elif kind == "log_line":
+                a.logs.append(str(event.get("text", "")))
             else:
                 a.stored = (str(event.get("name")), int(event.get("version") or 0))
         elif kind == "task_finished":
             r.finished = dict(event.get("summary") or {})
 
-    for task_id, r in records.items():
-        approved = run.attempt_json(task_id, 0, "task.json")
-        if isinstance(approved, dict) and approved.get("name"):
-            r.approved = approved
-        elif r.past_proposal and r.proposal:
-            r.approved = r.proposal
+    def result(self, run: RunDir) -> RunFold:
+        """The fold of a whole run directory: the approved tasks (task.json), the summary's skipped tasks, the task
+        that was running and the next task id."""
+        records = self.records
+        for task_id, r in records.items():
+            approved = run.attempt_json(task_id, 0, "task.json")
+            if isinstance(approved, dict) and approved.get("name"):
+                r.approved = approved
+            elif r.past_proposal and r.proposal:
+                r.approved = r.proposal
 
-    finished: dict[int, dict[str, Any]] = {tid: r.finished for tid, r in records.items() if r.finished}
-    for task in (run.summary or {}).get("tasks") or []:
-        if isinstance(task, dict) and isinstance(task.get("task_id"), int):
-            finished.setdefault(task["task_id"], task)
-    unfinished = sorted(tid for tid in started_ids if tid not in finished)
-    pending = records[unfinished[-1]] if unfinished else None
-    for tid in unfinished[:-1]:  # only the last task can be running; an earlier one was dropped mid-way
-        finished[tid] = _interrupted_stats(records[tid])
-    known = set(finished) | started_ids
-    if pending is not None:
-        next_task_id = pending.task_id
-    else:
-        next_task_id = max(known) + 1 if known else next_from_start
-    return RunFold(records=records, tasks=[finished[tid] for tid in sorted(finished)], pending=pending,
-                   next_task_id=next_task_id)
+        finished: dict[int, dict[str, Any]] = {tid: r.finished for tid, r in records.items() if r.finished}
+        for task in (run.summary or {}).get("tasks") or []:
+            if isinstance(task, dict) and isinstance(task.get("task_id"), int):
+                finished.setdefault(task["task_id"], task)
+        unfinished = sorted(tid for tid in self.started_ids if tid not in finished)
+        pending = records[unfinished[-1]] if unfinished else None
+        for tid in unfinished[:-1]:  # only the last task can be running; an earlier one was dropped mid-way
+            finished[tid] = _interrupted_stats(records[tid])
+        known = set(finished) | self.started_ids
+        if pending is not None:
+            next_task_id = pending.task_id
+        else:
+            next_task_id = max(known) + 1 if known else self.next_from_start
+        return RunFold(records=records, tasks=[finished[tid] for tid in sorted(finished)], pending=pending,
+                       next_task_id=next_task_id)
+
+
+def fold_run(run: RunDir) -> RunFold:
+    fold = EventFold()
+    for event in run.events:
+        fold.add(event)
+    return fold.result(run)

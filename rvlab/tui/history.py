@@ -1,6 +1,9 @@
-"""Runs as the lab's Runs screen shows them: a fold over a run's events (live, or from `events.jsonl`).
+"""Runs as the lab's Runs screen shows them: a view over the one fold of a run's events (rvlab.runs.fold.EventFold,
+the fold `rvlab report` and resume read too), live or from `events.jsonl`.
 
-Plain Python (no textual): `RunHistory.add(event_dict)` for every event, `load_run(dir)` for a past run,
+Why a view and not a fold of its own: two folds of the same events drifted (an event one showed, the other
+lost). `RunHistory.add(event_dict)` hands every event to the fold; `tasks` builds the rows the screen shows from
+the fold's records each time it is read. Plain Python (no textual): `load_run(dir)` for a past run,
 `list_runs(runs_dir)` for the run directories, newest first.
 """
 
@@ -12,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from rvlab.loop.recorder import read_jsonl
+from rvlab.runs.fold import AttemptRecord, EventFold, TaskRecord
 
 
 def task_number(task_id: int) -> int:
@@ -75,10 +79,58 @@ class TaskRow:
     def exec_wall_s(self) -> float:
         return sum(a.exec_wall_s or 0.0 for a in self.attempts.values())
 
-    def attempt(self, n: int) -> AttemptRow:
-        if n not in self.attempts:
-            self.attempts[n] = AttemptRow(self.task_id, n)
-        return self.attempts[n]
+
+def _calls_of(record: TaskRecord, attempt: int) -> list[dict[str, Any]]:
+    return [c for c in record.llm_calls if int(c.get("attempt") or 0) == attempt]
+
+
+def _attempt_numbers(record: TaskRecord) -> list[int]:
+    """The attempts the fold holds, and those an LLM call was made for (a planner call whose code never came)."""
+    called = {int(c.get("attempt") or 0) for c in record.llm_calls}
+    return sorted(set(record.attempts) | {n for n in called if n > 0})
+
+
+def attempt_row(record: TaskRecord, n: int) -> AttemptRow:
+    """One attempt as the screen shows it: the fold's record and the LLM calls made for it."""
+    a = record.attempts.get(n) or AttemptRecord(n)
+    calls = _calls_of(record, n)
+    result = a.result or {}
+    logs = list(a.logs) or [str(x) for x in result.get("logs") or []]
+    return AttemptRow(record.task_id, n, code=str(a.code or ""), problems=list(a.problems),
+                      prompt_tokens=sum(int(c.get("prompt_tokens") or 0) for c in calls),
+                      completion_tokens=sum(int(c.get("completion_tokens") or 0) for c in calls),
+                      llm_latency_s=sum(float(c.get("latency_s") or 0.0) for c in calls), llm_calls=len(calls),
+                      exec_wall_s=result.get("wall_time_s") if a.result is not None else None,
+                      sim_time_s=result.get("sim_time_s") if a.result is not None else None,
+                      ended=str(result.get("ended", "")), error=result.get("error"), logs=logs, verdict=a.verdict,
+                      reflection=a.reflection)
+
+
+def task_row(record: TaskRecord) -> TaskRow:
+    """One task as the screen shows it. Its name: the loop's own once it finished (not skipped), else the task
+    as approved (a person's typed or edited task replaces the proposal), else the proposal's."""
+    proposal = dict(record.approved or record.proposal or {})
+    approved, proposed = record.approved or {}, record.proposal or {}
+    finished = record.finished
+    name = str(approved.get("name") or proposed.get("name") or "")
+    if finished and finished.get("name") and not finished.get("skipped"):
+        name = str(finished["name"])
+    stored = [a.stored for _, a in sorted(record.attempts.items()) if a.stored is not None]
+    spent = record.spent()
+    return TaskRow(record.task_id, name=name,
+                   description=str(approved.get("description") or proposed.get("description") or ""),
+                   difficulty=approved.get("difficulty", proposed.get("difficulty")), proposal=proposal,
+                   attempts={n: attempt_row(record, n) for n in _attempt_numbers(record)},
+                   prompt_tokens=spent["prompt_tokens"], completion_tokens=spent["completion_tokens"],
+                   llm_latency_s=spent["llm_latency_s"], summary=finished,
+                   stored=f"{stored[-1][0]}@{stored[-1][1]}" if stored else "")
+
+
+def _shown(record: TaskRecord) -> bool:
+    """A task the screen lists: one with a proposal, an approved task, an LLM call, an attempt or a result (not
+    one only a state change has named yet)."""
+    return bool(record.proposal or record.approved or record.llm_calls or record.attempts
+                or record.finished is not None)
 
 
 @dataclass
@@ -91,27 +143,21 @@ class RunHistory:
     started: float | None = None
     finished: float | None = None
     summary: dict[str, Any] | None = None
-    tasks: dict[int, TaskRow] = field(default_factory=dict)
     live: bool = False
+    fold: EventFold = field(default_factory=EventFold)
 
-    def task(self, task_id: int) -> TaskRow:
-        if task_id not in self.tasks:
-            self.tasks[task_id] = TaskRow(task_id)
-        return self.tasks[task_id]
+    @property
+    def tasks(self) -> dict[int, TaskRow]:
+        """The rows, built from the fold as it is now (task id -> row, in task order)."""
+        return {tid: task_row(r) for tid, r in sorted(self.fold.records.items()) if _shown(r)}
 
     def approved(self, task_id: int, proposal: dict[str, Any]) -> None:
         """The task as the person approved it (typed with t, or edited): what runs, so what the Runs screen
         names. `proposal_ready` carries only what the curriculum proposed before the person replaced it."""
-        task = self.task(task_id)
-        task.proposal = dict(proposal)
-        task.name = str(proposal.get("name", "") or task.name)
-        task.description = str(proposal.get("description", "") or task.description)
-        task.difficulty = proposal.get("difficulty", task.difficulty)
+        self.fold.record(task_id).approved = dict(proposal)
 
     def add(self, event: dict[str, Any]) -> None:
         kind = event.get("kind")
-        task_id = int(event.get("task_id", 0) or 0)
-        attempt = int(event.get("attempt", 0) or 0)
         if kind == "run_started":
             self.run_id = str(event.get("run_id", self.run_id))
             self.backend = str(event.get("backend", ""))
@@ -121,57 +167,12 @@ class RunHistory:
         elif kind == "run_finished":
             self.finished = event.get("t")
             self.summary = event.get("summary")
-        elif kind == "proposal_ready":
-            task = self.task(task_id)
-            proposal = event.get("proposal") or {}
-            task.proposal = proposal
-            task.name = str(proposal.get("name", ""))
-            task.description = str(proposal.get("description", ""))
-            task.difficulty = proposal.get("difficulty")
-        elif kind == "llm_called":
-            task = self.task(task_id)
-            pt, ct, lat = int(event.get("prompt_tokens", 0)), int(event.get("completion_tokens", 0)), float(
-                event.get("latency_s", 0.0))
-            task.prompt_tokens += pt
-            task.completion_tokens += ct
-            task.llm_latency_s += lat
-            if attempt > 0:
-                row = task.attempt(attempt)
-                row.prompt_tokens += pt
-                row.completion_tokens += ct
-                row.llm_latency_s += lat
-                row.llm_calls += 1
-        elif kind == "code_ready":
-            row = self.task(task_id).attempt(max(1, attempt))
-            row.code = str(event.get("code", ""))
-            row.problems = list(event.get("problems") or [])
-        elif kind == "log_line":
-            self.task(task_id).attempt(max(1, attempt)).logs.append(str(event.get("text", "")))
-        elif kind == "execution_finished":
-            row = self.task(task_id).attempt(max(1, attempt))
-            result = event.get("result") or {}
-            row.exec_wall_s = result.get("wall_time_s")
-            row.sim_time_s = result.get("sim_time_s")
-            row.ended = str(result.get("ended", ""))
-            row.error = result.get("error")
-            if result.get("logs") and not row.logs:
-                row.logs = [str(x) for x in result["logs"]]
-        elif kind == "verdict_ready":
-            self.task(task_id).attempt(max(1, attempt)).verdict = event.get("verdict")
-        elif kind == "reflection_ready":
-            self.task(task_id).attempt(max(1, attempt)).reflection = event.get("reflection")
-        elif kind == "skill_stored":
-            self.task(task_id).stored = f"{event.get('name')}@{event.get('version')}"
-        elif kind == "task_finished":
-            task = self.task(task_id)
-            task.summary = event.get("summary") or {}
-            if task.summary.get("name") and not task.summary.get("skipped"):
-                task.name = str(task.summary["name"])  # the loop's name for the task that ran
+        self.fold.add(event)
 
     # -- figures for the charts ------------------------------------------------------------------------------
 
     def ordered_tasks(self) -> list[TaskRow]:
-        return [self.tasks[k] for k in sorted(self.tasks)]
+        return list(self.tasks.values())
 
     def success_series(self) -> list[float]:
         return [1.0 if t.success else 0.0 for t in self.ordered_tasks() if t.success is not None]
@@ -198,31 +199,31 @@ def read_events(path: Path) -> list[dict[str, Any]]:
     return [event for event in read_jsonl(path) if isinstance(event, dict)]
 
 
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
 def load_run(run_dir: Path) -> RunHistory:
     history = RunHistory(run_id=run_dir.name, path=run_dir)
     for event in read_events(run_dir / "events.jsonl"):
         history.add(event)
     if history.summary is None and (run_dir / "summary.json").is_file():
-        try:
-            history.summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            pass
+        history.summary = _read_json(run_dir / "summary.json")
     # attempt files fill in what the events leave out: the task as approved (`<task>-0/task.json`, a typed or
     # edited task replaces the proposal), and code of attempts written before events carried it
-    for task in history.tasks.values():
-        approved = run_dir / "attempts" / f"{task.task_id:03d}-0" / "task.json"
-        if approved.is_file():
-            try:
-                data = json.loads(approved.read_text(encoding="utf-8"))
-            except (OSError, ValueError):
-                data = None
-            if isinstance(data, dict):
-                history.approved(task.task_id, data)
-        for row in task.attempts.values():
-            adir = run_dir / "attempts" / f"{task.task_id:03d}-{row.attempt}"
-            if not row.code and (adir / "code.py").is_file():
+    for task_id, record in history.fold.records.items():
+        approved = run_dir / "attempts" / f"{task_id:03d}-0" / "task.json"
+        data = _read_json(approved) if approved.is_file() else None
+        if isinstance(data, dict):
+            record.approved = data
+        for n in _attempt_numbers(record):
+            code = run_dir / "attempts" / f"{task_id:03d}-{n}" / "code.py"
+            if not (record.attempts.get(n) and record.attempts[n].code) and code.is_file():
                 try:
-                    row.code = (adir / "code.py").read_text(encoding="utf-8")
+                    record.attempts.setdefault(n, AttemptRecord(n)).code = code.read_text(encoding="utf-8")
                 except OSError:
                     pass
     return history
