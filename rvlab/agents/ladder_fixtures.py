@@ -254,8 +254,9 @@ def push_block(obs: Obs, cubes: list[str]) -> Template | None:
         if found is not None:
             xy, direction = found
             return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)} (it is too wide to grasp: no "
-                    f"pick_and_place_cube): {_push_words(obs, block, xy, direction)}, with the open fingers across "
-                    f"the push behind the face opposite the target, in one move_ee_linear; then move back and up.",
+                    f"pick_and_place_cube): {_push_words(obs, block, xy, direction)}, with the fingers "
+                    f"{PUSH_WIDTH * 100:g} cm apart across the push behind the face opposite the target, in one "
+                    f"move_ee_linear; then move back and up.",
                     f"{block} rests within {PUSH_TOL * 100:g} cm of {prompts.fmt_vec(xy, 3)}; nothing else moves.",
                     [{"check": "near_xy", "obj": block, "xy": xy, "tol": PUSH_TOL}] + _unchanged(obs, [block]))
     return None
