@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from inprocess import completed, without_rvlab_settings
+
 FIRST_TASK = "Pick up cube_red and place it on the table at [0.500, 0.100]."  # the scripted ladder's first rung
 
 
@@ -169,9 +171,9 @@ def test_ctrl_c_exits_130_and_prints_the_command_that_resumes_the_run(tmp_path):
     assert len(resume) == 1, rest
     command = shlex.split(resume[0].split("to go on: ", 1)[1])
     assert command[:3] == ["rvlab", "--auto", "--resume"] and Path(command[3]).parent == tmp_path / "home" / "runs"
-    # as printed (no --home): the run directory carries its settings
-    again = subprocess.run([sys.executable, "-m", "rvlab", *command[1:], "--tasks", "1", "--json"],
-                           capture_output=True, text=True, timeout=300, env=env)
+    # as printed (no --home): the run directory carries its settings. Run in this process (a second child would
+    # import torch and load the embedding model again, ~12 s of CPU): what is tested is the printed command
+    again = completed([*command[1:], "--tasks", "1", "--json"], without_rvlab_settings())
     assert again.returncode == 0, again.stderr[-2000:]
     assert json.loads(again.stdout)["run_dir"] == command[3]  # the same run, continued
 

@@ -5,12 +5,11 @@ Recordings without settings (tests/fixtures/replay/) replay exactly as before.""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from inprocess import completed, without_rvlab_settings
 
 from rvlab.agents.llm.base import LLMResponse, Message
 from rvlab.agents.llm.replay import RecordingBackend, apply_recorded_settings, load_recording, recorded_settings
@@ -115,17 +114,17 @@ def test_files_that_are_not_recordings_give_one_line_and_exit_2(tmp_path: Path, 
     assert not (tmp_path / "home" / "runs").exists()
 
 
+@pytest.mark.timeout(480)  # the first in-process run of a worker loads torch and the embedding model (CPU, no wait)
 def test_a_run_replays_from_the_file_alone(tmp_path: Path) -> None:
     """Recorded with settings that change the requests (the ladder instead of the LLM curriculum, so no curriculum
     call at all), replayed without them: the same tasks, the same outcome, and the notice says what was applied.
-    In subprocesses, as a user runs it (importing the headless runner here would bind this test's captured
-    streams as its defaults)."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")} | {"RVLAB_CONFIG": os.devnull}
+    Both runs in this process with streams like a child's (tests/inprocess.py; rvlab reads sys.stdout and
+    sys.stderr at call time): two children would each import torch and load the embedding model again."""
+    env = without_rvlab_settings()
     path = tmp_path / "rec.jsonl"
 
     def rvlab(*args: str, **extra: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--json", *args], capture_output=True,
-                              text=True, timeout=300, env=env | extra)
+        return completed(["--auto", "--json", *args], env | extra)
 
     made = rvlab("--llm", "scripted", "--tasks", "1", "--record", str(path), "--home", str(tmp_path / "a"),
                  RVLAB_LOOP__CURRICULUM="ladder")

@@ -1,27 +1,29 @@
-"""`rvlab eval`: independent runs as separate processes (fresh library and own seed each), then one report."""
+"""`rvlab eval`: independent runs as separate processes (fresh library and own seed each), then one report.
+
+The evaluation is tests/local_eval.py's, made once per session (tests/test_runs_eval_ray.py compares the Ray
+engine's with it): its parent in this process, its two runs real children started by the local engine."""
 
 import json
 import os
-import subprocess
-import sys
+
+import pytest
+from local_eval import local_eval
 
 from rvlab.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def test_eval_two_independent_runs_in_parallel_then_one_report(tmp_path):
-    out_dir = tmp_path / "eval"
-    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")}
-    done = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(tmp_path / "home"), "eval", "--runs", "2",
-                           "--tasks", "1", "--llm", "scripted", "--jobs", "2", "--out", str(out_dir), "--json"],
-                          capture_output=True, text=True, timeout=600, env=env)
-    assert done.returncode == 0, done.stderr[-3000:]
-    data = json.loads(done.stdout)  # exactly one JSON document on stdout
+@pytest.mark.timeout(600)  # two rvlab children, or waiting for the Ray test's process to finish making them
+def test_eval_two_independent_runs_in_parallel_then_one_report(tmp_path_factory):
+    made = local_eval(tmp_path_factory)
+    out_dir, err = made.out_dir, made.err
+    assert made.code == 0, err[-3000:]
+    data = made.data  # exactly one JSON document on stdout
     runs = data["eval"]["runs"]
     assert [(r["index"], r["seed"], r["exit_code"]) for r in runs] == [(1, 0, 0), (2, 1, 0)]
-    assert "eval: run 2/2 finished" in done.stderr and "[run 1] [task 1]" in done.stderr  # progress on stderr
-    assert "eval: 1 of 2 runs done" in done.stderr and "eval: 2 of 2 runs done" in done.stderr  # the count
+    assert "eval: run 2/2 finished" in err and "[run 1] [task 1]" in err  # progress on stderr
+    assert "eval: 1 of 2 runs done" in err and "eval: 2 of 2 runs done" in err  # the count
 
     # each run: its own home, library and run directory, started from the seed skills only
     libraries = []

@@ -10,12 +10,10 @@ The suite's third task cannot be done by placing cubes (it asks for a cube held 
 
 import hashlib
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from inprocess import completed, without_rvlab_settings
 
 from rvlab.cli import main
 
@@ -50,11 +48,10 @@ def _tree_hash(root: Path) -> dict[str, str]:
 
 def _eval(tmp: Path, name: str, suite: Path, library: str) -> tuple[Path, dict]:
     out_dir = tmp / name
-    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")}
-    done = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(tmp / "home"), "eval", "--suite", str(suite),
-                           "--library", library, "--runs", "1", "--retries", "2", "--llm", "scripted",
-                           "--record", str(tmp / f"{name}.jsonl"), "--out", str(out_dir), "--json"],
-                          capture_output=True, text=True, timeout=600, env=env)
+    # the evaluation's parent in this process (tests/inprocess.py); its run is a child, as the engine starts it
+    done = completed(["--home", str(tmp / "home"), "eval", "--suite", str(suite), "--library", library,
+                      "--runs", "1", "--retries", "2", "--llm", "scripted", "--record", str(tmp / f"{name}.jsonl"),
+                      "--out", str(out_dir), "--json"], without_rvlab_settings())
     assert done.returncode == 0, done.stderr[-3000:]
     return out_dir, json.loads(done.stdout)
 

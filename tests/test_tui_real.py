@@ -277,14 +277,14 @@ async def test_a_sandbox_limit_is_a_notification_with_the_fix(tmp_path):
 @async_test
 async def test_lab_resumes_a_headless_run(tmp_path):
     """`rvlab --resume RUN_DIR` in the lab: the curriculum memory carries over, so the next task is proposed."""
-    import subprocess
-    import sys
-
+    from inprocess import run_rvlab, without_rvlab_settings
     from rvlab.tui.app import resumed_session_factory
 
     home = tmp_path / "home"
-    subprocess.run([sys.executable, "-m", "rvlab", "--auto", "--llm", "scripted", "--tasks", "1", "--home", str(home)],
-                   check=True, capture_output=True, timeout=300)
+    # the headless run in this process (a child would import torch and load the embedding model again)
+    code, _, err = run_rvlab(["--auto", "--llm", "scripted", "--tasks", "1", "--home", str(home)],
+                             without_rvlab_settings())
+    assert code == 0, err[-2000:]
     run_dir = next((home / "runs").iterdir())
     app = real_app(tmp_path)
     app.session_factory = resumed_session_factory(str(run_dir), app, {"loop.tasks": 2})
