@@ -150,7 +150,8 @@ def test_a_failed_direct_attempt_searches_then_plans_with_the_search_s_skills(tm
                              "retrieving", "generating", "code_ready 2", "verdict_ready 2"]
     assert model.loads == 1 and index_opens == [library]  # the planned attempt's search needed both
     prompt = planner["messages"][-1]["content"]
-    hits = SkillLibrary(library).search("put cube_green in the box", k=loop_settings(tmp_path).loop.top_k)
+    with SkillLibrary(library) as reader:
+        hits = reader.search("put cube_green in the box", k=loop_settings(tmp_path).loop.top_k)
     assert {h.name for h in hits} <= {name for name, _ in parse_skills_text(prompt)}  # the search's skills shown
     assert "Attempt 1 failed" in prompt
 
@@ -192,3 +193,20 @@ def test_a_direct_reuse_solve_imports_neither_torch_nor_qdrant_nor_the_lab(tmp_p
     assert run.returncode == 0, run.stderr
     assert json.loads(run.stdout.strip().splitlines()[-1])["tasks"][0]["reused"] == "put_cube_in_box@1"
     assert json.loads(seen.read_text()) == {"code": 0, "imported": []}
+
+
+@pytest.mark.parametrize("required, searched", [("pick_and_place_cube", False), ("drop_into_container", True)])
+def test_a_required_skill_found_by_name_needs_no_search_one_found_by_meaning_does(tmp_path, model, index_opens,
+                                                                                   required, searched):
+    library = learned_library(tmp_path / "lib", (in_box_skill(), "cube_red"))
+    tasks = tmp_path / "tasks.toml"
+    tasks.write_text(f'[[tasks]]\nname = "green_in_box"\ndescription = "Put cube_green into the box."\n'
+                     f'checks = [{{check = "in_box", obj = "cube_green"}}]\nrequired_skills = ["{required}"]\n')
+    with FakeOllama() as fake:
+        code, out, err = run_rvlab(["--auto", "--task-file", str(tasks), "--no-store", "--json", "--home",
+                                    str(tmp_path / "home"), "--library", str(library), "--llm", "ollama"],
+                                   env={"RVLAB_CONFIG": os.devnull, "RVLAB_LLM__OLLAMA_HOST": fake.url})
+        assert fake.chat_requests() == [] and fake.errors == []
+    [task] = json.loads(out.strip().splitlines()[-1])["tasks"]
+    assert code == 0 and (task["reused"], task["llm_calls"]) == ("put_cube_in_box@1", 0), err
+    assert (model.loads, index_opens) == ((1, [library]) if searched else (0, []))

@@ -180,10 +180,13 @@ class Attempts:
         first), and a sub-goal's call is the first learned skill that covers it. Decomposed with the library's
         learned skills in their order and in the reverse order, the same sub-goals mean each is covered by one
         skill at most, so any order the search gives yields these sub-goals and this direct-reuse code. Not
-        tried with `loop.reuse = plan`, with required skills (resolved by meaning: a search), or with a shared
-        library (a search may fetch skills its cache lacks)."""
+        tried with `loop.reuse = plan`, with a required skill the library has no skill of that name for (it is
+        resolved by meaning: a search), or with a shared library (a search may fetch skills its cache lacks)."""
         library = self.ctx.library
-        if self.ctx.settings.loop.reuse != "direct" or proposal.required_skills or getattr(library, "qdrant_url", ""):
+        if self.ctx.settings.loop.reuse != "direct" or getattr(library, "qdrant_url", ""):
+            return None
+        names = library.names()
+        if any(str(n) not in names for n in proposal.required_skills if str(n).strip()):  # as resolve_required
             return None
         callable_skills = library.list()
         learned = [s for s in callable_skills if s.provenance.source == "learned"]
@@ -195,7 +198,7 @@ class Attempts:
             return None
         self._announce(decomposition)
         shown = [s for name in decomposition.shown_skills() for s in callable_skills if s.name == name]
-        return reuse, TaskInputs(proposal, shown, library.names(), callable_skills, decomposition)
+        return reuse, TaskInputs(proposal, shown, names, callable_skills, decomposition)
 
     def _reuse_plan(self, decomposition: Decomposition, library: list[Any]) -> ReusePlan | None:
         """The direct-reuse attempt for this task when `loop.reuse = direct` and verified library skills cover
