@@ -24,6 +24,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.curriculum import geometry_problems
+from rvlab.goals.predicates import named_point
 
 PASSED, FAILED, NOT_RETARGETABLE = "passed", "failed", "not re-targetable"
 LOG_TAIL = 3
@@ -95,8 +96,8 @@ def _absolute_targets(checks: Sequence[Mapping[str, Any]]) -> list[tuple[float, 
     """(x, y, how near a default must be to count as this target) of every absolute target."""
     out = []
     for c in checks:
-        spot = c.get("xy") if c.get("check") == "near_xy" else c.get("xyz") if c.get("check") == "at" else None
-        if isinstance(spot, (list, tuple)) and len(spot) >= 2:
+        spot = named_point(c)  # the point the check writes out (its predicate's one reading of it)
+        if spot is not None:
             tol = c.get("tol")
             near = max(SAME, float(tol)) if isinstance(tol, (int, float)) and not isinstance(tol, bool) else SAME
             out.append((float(spot[0]), float(spot[1]), near))
