@@ -11,21 +11,27 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
+import hypothesis
 import pytest
+from hypothesis import strategies as st
 from fake_ollama import FakeOllama, Reply
 from inprocess import run_rvlab
 from loop_support import loop_settings
 
+from rvlab.agents.decompose import decompose
 from rvlab.agents.prompts import parse_skills_text
+from rvlab.goals.generate import draw_goal
 from rvlab.library import embeddings, indexing
 from rvlab.library.embeddings import Embedder
 from rvlab.library.store import SkillLibrary, default_seed_dir
-from rvlab.loop.attempts import searches_first
+from rvlab.loop.attempts import same_in_any_order, searches_first
 
 IN_BOX = '''SKILL_METADATA = {{
     'name': '{name}',
@@ -60,6 +66,15 @@ def learned_library(root: Path, *skills: tuple[str, str]) -> Path:
                              "checks": [{"name": c["check"], "passed": True, "check": c} for c in checks],
                              "scene": "tabletop", "extra": {"learned_task": task}}, index=False)
     return root
+
+
+def learned_record(name: str, params: dict, checks: list[dict]) -> SimpleNamespace:
+    """A library record as the loop stores one, learned on a one-object task with `checks` (no files: the
+    decomposition reads only these fields)."""
+    provenance = SimpleNamespace(source="learned", verdict="success", checks=[{"passed": True}],
+                                 extra={"learned_task": {"name": f"{name}_task", "checks": checks}})
+    return SimpleNamespace(name=name, version=1, ref=f"{name}@1", params=params, provenance=provenance,
+                           status="verified", description="", tags=[], accepts_any_kwargs=False)
 
 
 class CountingEmbedder(Embedder):
@@ -210,3 +225,37 @@ def test_a_required_skill_found_by_name_needs_no_search_one_found_by_meaning_doe
     [task] = json.loads(out.strip().splitlines()[-1])["tasks"]
     assert code == 0 and (task["reused"], task["llm_calls"]) == ("put_cube_in_box@1", 0), err
     assert (model.loads, index_opens) == ((1, [library]) if searched else (0, []))
+
+
+# ---- the rule it rests on, over generated goals: the reversed order agrees only when every order does ----------
+
+PLACE = learned_record("set_cube_down", {"cube_name": "cube_red", "target_xy": [0.5, 0.1]},
+                       [{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.1]}])
+PLACE_TOO = learned_record("place_block", {"block": "cube_blue", "spot": [0.4, -0.1]},
+                           [{"check": "near_xy", "obj": "cube_blue", "xy": [0.4, -0.1]}])
+STACK = learned_record("put_cube_on", {"top": "cube_red", "bottom": "cube_blue"},
+                       [{"check": "on_top", "a": "cube_red", "b": "cube_blue"}])
+POOL = [PLACE, PLACE_TOO, STACK]
+
+
+@hypothesis.settings(max_examples=40, deadline=None)
+@hypothesis.given(st.integers(min_value=0, max_value=2**31), st.lists(st.booleans(), min_size=3, max_size=3))
+def test_sub_goals_the_reversed_order_agrees_on_are_those_of_every_search_order(seed, keep):
+    rng = random.Random(seed)
+    goal = draw_goal(rng)
+    skills = [s for s, k in zip(POOL, keep) if k]
+    forward = decompose(goal.checks, goal.observation, skills)
+    if not same_in_any_order(goal.checks, goal.observation, skills, forward):
+        return  # some sub-goal has two covering skills: the search's order decides, and the loop searches first
+    for _ in range(4):  # the search's hits first (any of them, any order), then the library's order
+        shown = rng.sample(skills, rng.randint(0, len(skills)))
+        assert decompose(goal.checks, goal.observation, shown + skills).to_dict() == forward.to_dict()
+
+
+def test_two_skills_covering_one_sub_goal_are_not_the_same_in_any_order():
+    goal = next(g for g in (draw_goal(random.Random(s)) for s in range(200))
+                if any(c["check"] == "near_xy" for c in g.checks))
+    forward = decompose(goal.checks, goal.observation, [PLACE, PLACE_TOO])
+    assert forward.subgoals and {s.covered_by for s in forward.subgoals} & {"set_cube_down", "place_block"}
+    assert not same_in_any_order(goal.checks, goal.observation, [PLACE, PLACE_TOO], forward)
+    assert same_in_any_order(goal.checks, goal.observation, [PLACE], decompose(goal.checks, goal.observation, [PLACE]))

@@ -32,6 +32,17 @@ def searches_first(reuse: str, given: bool, library: Iterable[Any]) -> bool:
     return not given or reuse != "direct" or not any(is_verified(r) for r in library)
 
 
+def same_in_any_order(checks: Any, observation: dict[str, Any], learned: list[Any], decomposition: Decomposition
+                      ) -> bool:
+    """Whether `decomposition` (of `checks` with `learned` in this order) is what any order of `learned` gives,
+    repeats included (the search's hits first, then the library): a sub-goal's call, and the one call of them all,
+    is the first learned skill that covers it, so the reversed order gives the same sub-goals only when each is
+    covered by one skill at most, and then every order does."""
+    from rvlab.agents.decompose import decompose
+
+    return decompose(checks, observation, learned[::-1]).to_dict() == decomposition.to_dict()
+
+
 @dataclass
 class TaskInputs:
     """What every attempt of one task is written and validated against: the task, the skills shown to the
@@ -194,7 +205,8 @@ class Attempts:
             return None
         decomposition = self._decomposition(proposal, learned)
         reuse = build_reuse(decomposition, callable_skills)
-        if reuse is None or self._decomposition(proposal, learned[::-1]).to_dict() != decomposition.to_dict():
+        if reuse is None or not same_in_any_order(proposal.checks, self.ctx.world.observation(), learned,
+                                                  decomposition):
             return None
         self._announce(decomposition)
         shown = [s for name in decomposition.shown_skills() for s in callable_skills if s.name == name]
