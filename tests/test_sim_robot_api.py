@@ -63,3 +63,19 @@ def test_no_box_scene_says_so():
             RobotAPI(w).get_box_position()
     finally:
         w.close()
+
+
+def test_a_fixture_named_where_an_object_belongs_is_said_to_be_a_fixture():
+    """A small model asked robot.get_object_position for the drawer three attempts running: in a scene with
+    fixtures, the planner's validation says what the name is and how it is read, not only 'unknown object'."""
+    from rvlab.agents.skill_validation import validate_skill
+
+    code = ('SKILL_METADATA = {"name": "open_it", "description": "Open the drawer.", "tags": []}\n\n'
+            'def run(robot, drawer_name="drawer"):\n'
+            '    x, y, z = robot.get_object_position(drawer_name)\n'
+            '    return True\n')
+    skill = validate_skill(code, known_objects=["cube_red"], known_fixtures=["drawer"])
+    [problem] = [p for p in skill.problems if "'drawer'" in p]
+    assert "get_handle_pose('drawer')" in problem and "unknown object" not in problem
+    plain = validate_skill(code, known_objects=["cube_red"])  # a scene without fixtures: the name is unknown
+    assert any("unknown object 'drawer'" in p for p in plain.problems)

@@ -327,7 +327,8 @@ class Planner:
         if completed != source:  # SKILL_METADATA was completed: the rewritten source is read once more
             model = _parsed(completed)
         skill = validate_skill(model or completed, known_objects=prompts.known_objects(observation), known_skills=known_skills,
-                               skills=_with_signatures(list(skills), callable_skills))
+                               skills=_with_signatures(list(skills), callable_skills),
+                               known_fixtures=list(observation.get("articulated") or {}))
         order = [g.obj for g in decomposition.subgoals] if decomposition is not None else []
         skill.problems += mover_problems(skill.params, task.checks, order)
         skill.problems += pairing_problems(skill.params, [g.target for g in decomposition.subgoals]

@@ -56,8 +56,8 @@ class PlannedSkill:
 
 # ----------------------------------------------------------------------------------------- validation
 
-def _sandbox_problems(code: SkillCode, known_objects: Collection[str] | None, known_skills: Collection[str] | None
-                      ) -> list[Any]:
+def _sandbox_problems(code: SkillCode, known_objects: Collection[str] | None, known_skills: Collection[str] | None,
+                      known_fixtures: Collection[str] = ()) -> list[Any]:
     """The sandbox's pass over the code (`rvlab.sandbox.validation.source_problems`: the policy, the skill
     contract, robot methods, literal object and skill names): it is the authority on what may run, and each
     problem it finds is said by it alone. Imported when first needed, since RestrictedPython is not light."""
@@ -68,7 +68,7 @@ def _sandbox_problems(code: SkillCode, known_objects: Collection[str] | None, kn
         kwargs["known_objects"] = list(known_objects)
     if known_skills is not None:
         kwargs["known_skills"] = list(known_skills)
-    return list(source_problems(code, **kwargs))
+    return list(source_problems(code, **kwargs, known_fixtures=list(known_fixtures)))
 
 
 def _literal(node: ast.AST) -> Any:
@@ -178,7 +178,7 @@ def _skill_call_problems(model: SkillCode, known_skills: Collection[str] | None,
 
 def validate_skill(code: str | SkillCode, *, known_objects: Collection[str] | None = None,
                    known_skills: Collection[str] | None = None, skills: Iterable[Any] = (),
-                   ) -> PlannedSkill:
+                   known_fixtures: Collection[str] = ()) -> PlannedSkill:
     """Check a skill module before it runs; every problem names the line and the fix.
 
     `code` is the source, or its SkillCode when the caller parsed it already (then it is not parsed again:
@@ -204,7 +204,7 @@ def validate_skill(code: str | SkillCode, *, known_objects: Collection[str] | No
     # The sandbox's pass first: the policy, SKILL_METADATA, run()'s signature, robot methods, literal object and
     # skill names. What follows adds only what it does not know: the library's keywords, the `robot` name, a
     # return value, object names meant but misspelt (every problem is said once, by the check that owns it).
-    found = _sandbox_problems(model, known_objects, known_skills)
+    found = _sandbox_problems(model, known_objects, known_skills, known_fixtures)
     problems: list[str] = [p.text for p in found]
     said = {p.subject for p in found if p.kind == "object" and p.subject}
     metadata, metadata_node = _metadata(model)

@@ -148,9 +148,11 @@ def source_problems(
     known_skills: Iterable[str] | Mapping[str, Mapping[str, str] | None] | None = None,
     skill_kwargs: KwargsLookup | None = None,
     robot_methods: Iterable[str] | None = None,
+    known_fixtures: Iterable[str] = (),
 ) -> list[SourceProblem]:
     """`validate_skill_source`'s problems with what each is about (`SourceProblem`): the one pass over the
-    skill contract, the policy and the names, which the planner's validation builds on."""
+    skill contract, the policy and the names, which the planner's validation builds on. `known_fixtures` (the
+    scene's drawers and lidded boxes): one named where an object belongs is said to be a fixture."""
     problems: list[SourceProblem] = []
     text = source.source if isinstance(source, SkillCode) else source
     try:
@@ -173,6 +175,7 @@ def source_problems(
         mapping = known_skills
         skill_kwargs = lambda name: mapping.get(name)  # noqa: E731
     string_params = _string_defaults(run)
+    fixtures = set(known_fixtures)
 
     def object_problem(node: ast.AST, method: str) -> SourceProblem | None:
         if objects is None:
@@ -181,6 +184,10 @@ def source_problems(
         origin = ""
         if name is None and isinstance(node, ast.Name) and node.id in string_params:
             name, origin = string_params[node.id], f" (the default of parameter {node.id!r})"
+        if name is not None and name in fixtures:  # a small model asked the object calls for a drawer, thrice over
+            return SourceProblem("object", f"line {node.lineno}: robot.{method}({name!r}){origin}: {name!r} is a "
+                                 f"fixture, not an object: robot.get_handle_pose({name!r}) and "
+                                 f"robot.get_joint_state({name!r}) read it", name)
         if name is not None and name not in objects:
             return SourceProblem("object", f"line {node.lineno}: robot.{method}({name!r}){origin}: unknown object "
                                  f"{name!r}; known objects: {', '.join(sorted(objects))}", name)
