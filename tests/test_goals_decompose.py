@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from rvlab.agents import checks as ck
 from rvlab.agents.decompose import decompose
+from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.goals.generate import draw_goal
 from rvlab.goals.observe import seeded_observation
 from rvlab.goals.solver import solve
@@ -24,21 +25,26 @@ LAYOUTS = [(scene, seed) for scene in SCENES for seed in (None, 1, 2, 3)]
 ACTION = {"place": "place", "stack_on": "stack_on", "in_box": "in_box", "park": "out_of_the_way"}
 
 
-def _predicted(obs, decomposition):
+def _predicted(obs, decomposition, pushed=()):
     post = copy.deepcopy(obs)
-    for step in decomposition.subgoals:
-        post["objects"][step.obj]["position"] = list(step.target)
-        post["objects"][step.obj]["yaw"] = 0.0
+    for obj, target in [(s.obj, s.target) for s in decomposition.subgoals] + [(m.obj, m.target) for m in pushed]:
+        post["objects"][obj]["position"] = list(target)
+        post["objects"][obj]["yaw"] = 0.0
     return post
 
 
 def _is_the_solution(checks, obs) -> None:
+    """The sub-goals are the solver's moves, but for an object too wide for the open fingers: that move is a
+    note to push it (no pick-and-place moves it), one per such move."""
     d, solution = decompose(checks, obs), solve(checks, obs)
+    pushed = [m for m in solution.moves if too_wide(obs["objects"][m.obj])]
     assert [(s.obj, s.action, s.target) for s in d.subgoals] == \
-        [(m.obj, ACTION[m.kind], m.target) for m in solution.moves]
+        [(m.obj, ACTION[m.kind], m.target) for m in solution.moves if m not in pushed]
+    push_notes = [n for n in d.notes if " is too wide for the open fingers" in n]
+    assert len(push_notes) == len(pushed)
     if solution.status == "solved":
-        assert d.notes == []
-        assert all(r.passed for r in ck.evaluate_all(checks, obs, _predicted(obs, d)))
+        assert d.notes == push_notes
+        assert all(r.passed for r in ck.evaluate_all(checks, obs, _predicted(obs, d, pushed)))
     elif solution.status == "unsatisfiable":  # one note, naming every check in conflict
         assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == 1
         assert all(f"{checks[k]['check']}(" in d.notes[0] for k in solution.conflicts)
@@ -48,7 +54,7 @@ def _is_the_solution(checks, obs) -> None:
         skill = set(solution.left)
         assert all(r.passed for k, r in enumerate(ck.evaluate_all(checks, obs, solution.predicted)) if k not in skill)
     else:
-        assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == len(solution.left)
+        assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == len(solution.left) + len(pushed)
 
 
 @pytest.mark.parametrize("suite,task", SUITES, ids=[f"{s}:{t.name}" for s, t in SUITES])
