@@ -1,6 +1,7 @@
 """`rvlab eval --engine ray` on a local Ray instance started here (the machine's two CPUs), scripted backend:
 the same evaluation directory and report as the local engine for the same seeds, also when a Ray worker
-is killed in the middle of a run (the run is retried from nothing)."""
+is killed in the middle of a run (the run is retried from nothing). The local engine's evaluation is the one
+tests/test_runs_eval.py asserts on, made once per session (tests/local_eval.py)."""
 
 from __future__ import annotations
 
@@ -13,12 +14,11 @@ import time
 from pathlib import Path
 
 import pytest
+from local_eval import RUNS, TASKS, local_eval
 
 ray = pytest.importorskip("ray")
 
 from rvlab.cli import main  # noqa: E402
-
-RUNS, TASKS = 2, 2
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +36,10 @@ def ray_instance():
 
 @pytest.fixture
 def clean_env(monkeypatch):
+    """The defaults, as the shared local evaluation runs with (tests/inprocess.without_rvlab_settings)."""
     for name in [n for n in os.environ if n.startswith("RVLAB_")]:
         monkeypatch.delenv(name)
+    monkeypatch.setenv("RVLAB_CONFIG", os.devnull)
 
 
 def _eval(tmp_path: Path, capsys, name: str, *extra: str) -> tuple[int, dict, str]:
@@ -86,10 +88,11 @@ def _kill_first_worker_of_run_1(out: Path, killed: list[int], stop: threading.Ev
 
 @pytest.mark.long  # a local Ray instance, two evaluations and a killed worker
 @pytest.mark.timeout(600)  # six rvlab children and a Ray instance: minutes on a loaded machine, as the replays
-def test_ray_engine_matches_the_local_engine_and_retries_a_killed_worker(tmp_path, capsys, ray_instance,
-                                                                          clean_env):
-    code, local, _ = _eval(tmp_path, capsys, "local", "--jobs", "2")
-    assert code == 0
+def test_ray_engine_matches_the_local_engine_and_retries_a_killed_worker(tmp_path, tmp_path_factory, capsys,
+                                                                          ray_instance, clean_env):
+    made = local_eval(tmp_path_factory)  # --jobs RUNS: both runs at once, as the Ray instance's two CPUs run them
+    assert made.code == 0, made.err[-3000:]
+    local, local_out = made.data, made.out_dir
 
     killed: list[int] = []
     stop = threading.Event()
@@ -113,15 +116,16 @@ def test_ray_engine_matches_the_local_engine_and_retries_a_killed_worker(tmp_pat
     for key in ("runs", "tasks_attempted", "tasks_completed", "success_rate", "first_attempt_rate",
                 "tokens_total", "llm_calls", "reuse"):
         assert remote["sets"][0]["aggregate"][key] == local["sets"][0]["aggregate"][key], key
-    assert _files(tmp_path / "ray") == _files(tmp_path / "local")
+    assert _files(tmp_path / "ray") == _files(local_out)
     for run in remote["eval"]["runs"]:  # one run directory each: the killed attempt left nothing behind
         home = tmp_path / "ray" / f"run-{run['index']}"
         assert len(run["run_dirs"]) == 1 and run["run_dirs"][0].startswith(str(home))
 
-    plan_local = json.loads((tmp_path / "local" / "eval.json").read_text())
+    plan_local = json.loads((local_out / "eval.json").read_text())
     plan_ray = json.loads((tmp_path / "ray" / "eval.json").read_text())
     assert (plan_local["engine"], plan_ray["engine"]) == ("local", "ray")
-    assert [[a.replace("/ray/", "/local/") for a in c] for c in plan_ray["commands"]] == plan_local["commands"]
+    assert [[a.replace(str(tmp_path / "ray"), str(local_out)) for a in c] for c in plan_ray["commands"]] == \
+        plan_local["commands"]
 
 
 def test_an_address_needs_the_ray_engine(tmp_path, capsys, clean_env):
