@@ -216,6 +216,7 @@ def test_the_proposal_schema_offers_the_articulated_predicates_with_the_scenes_f
     assert ck.prompt_vocabulary(table_obs) == ck.PROMPT_VOCABULARY
 
 
+@pytest.mark.timeout(600)  # nine tasks, two of them set up by the arm first: over 240 s of wall under a loaded CPU
 def test_a_scripted_ladder_run_on_the_workshop_walks_the_part_without_crashing(tmp_path):
     """The scripted stand-in cannot open a drawer (it is no evidence of learning): the run must offer the part's
     rungs in order, judge each by its checks, and store nothing the checks did not pass."""

@@ -11,10 +11,13 @@ of this layout in it) and takes the rung's own values as run() defaults, as the 
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from rvlab.agents import checks as ck
 from rvlab.agents import ladder
+from rvlab.agents.ladder_fixtures import lid_carry
 from rvlab.config import SandboxSettings
 from rvlab.sandbox.runner import SandboxRunner
 from rvlab.sandbox.sources import DirectorySkillSource, seed_skills_dir
@@ -123,7 +126,8 @@ def _skill(rung: str, obs) -> str:
     elif rung == "close_drawer":
         body = CLOSE_DRAWER
     elif rung == "open_lid":
-        body = LID.format(degrees=80)  # what the rung's description says (rvlab.agents.ladder_fixtures)
+        # the angle the rung's description says (rvlab.agents.ladder_fixtures), in whole degrees as it words it
+        body = LID.format(degrees=round(math.degrees(lid_carry(obs["articulated"][checks[0]["obj"]]))))
     elif rung == "close_lid":
         body = CLOSE_LID
     elif rung == "push_block":

@@ -60,9 +60,9 @@ HAND_DEPTH = 0.04  # half the hand's depth across its fingers' axis, with room
 HAND_UNDERSIDE = 0.06  # m above the table: the hand's underside while the fingers push at a low object's middle
 PUSH_DIRECTIONS = ((-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 0.0))
 """Tried in this order: towards the robot first (the hand pushes from behind the block), then sideways."""
-LID_SETTLE = math.radians(5)
-"""How much further than asked an open rung tells the hand to carry a lid: let go, it settles back a few
-degrees (carried to 75 degrees, the workshop's lid rests at 69.5)."""
+LID_SETTLE = math.radians(8)
+"""How much further than asked an open rung tells the hand to carry a lid: it lags the hand a few degrees and,
+let go, settles back a few more (carried 80 degrees at the API text's speed, the workshop's lid rests at 77)."""
 
 
 def fixtures_of(obs: Obs, kind: str) -> list[str]:
@@ -205,6 +205,13 @@ def close_drawer(obs: Obs, cubes: list[str]) -> Template | None:
             [{"check": "is_closed", "obj": d}] + _unchanged(obs, []), start)
 
 
+def lid_carry(fixture: Mapping[str, Any]) -> float:
+    """How far (radians) the open rung tells the hand to carry a lid from where it is: to the asked fraction
+    and LID_SETTLE more, never past its limit."""
+    lo, hi = (float(v) for v in fixture["limits"])
+    return min(hi, lo + open_fraction_for(fixture) * (hi - lo) + LID_SETTLE) - float(fixture["joint_position"])
+
+
 def open_lid(obs: Obs, cubes: list[str]) -> Template | None:
     """Open a lidded box by lifting its lid by the handle.
 
@@ -215,9 +222,7 @@ def open_lid(obs: Obs, cubes: list[str]) -> Template | None:
         return None
     b = boxes[0]
     f = obs["articulated"][b]
-    lo, hi = (float(v) for v in f["limits"])
-    frac = open_fraction_for(f)
-    carry = min(hi, lo + frac * (hi - lo) + LID_SETTLE) - float(f["joint_position"])
+    frac, carry = open_fraction_for(f), lid_carry(f)
     return (f"Open the lid of {b} by its handle: grasp the handle and carry it up round the lid's hinge by "
             f"{_travel_words(f, carry)} (at least {frac:.0%} of its travel is asked: near upright, so it stays "
             f"open), then let go and move up.",
