@@ -6,7 +6,8 @@ subprocesses each paid for a fresh interpreter importing torch and loading the e
 much. So they run in this process (the `rvlab` fixture, as tests/test_library_composition.py runs the
 ladder) with the session's embedding model, loaded in the first test below (which checks what the ladder's
 reuse starts from); the ladder itself is then ~6 s of CPU. The real process's exit status and its stdout
-carrying exactly one JSON document are checked by the subprocess run at the end of this file and by
+carrying exactly one JSON document are checked on the session's local evaluation's runs (real `rvlab --auto
+--json` children, tests/local_eval.py) at the end of this file, with SIGINT on a child of its own, and by
 tests/test_runs_resume.py.
 """
 
@@ -19,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from inprocess import completed, without_rvlab_settings
+from local_eval import local_eval
 
 FIRST_TASK = "Pick up cube_red and place it on the table at [0.500, 0.100]."  # the scripted ladder's first rung
 
@@ -125,15 +127,20 @@ def test_a_hostile_task_text_reaches_no_terminal_raw(tmp_path, rvlab, embedder):
     assert json.loads(out)["tasks"][0]["name"] == "box_red"
 
 
-def test_the_real_process_prints_one_json_summary_naming_its_run_directory(tmp_path):
-    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")} | {"RVLAB_CONFIG": os.devnull}
-    out = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(tmp_path / "home"), "--auto", "--llm",
-                          "scripted", "--tasks", "1", "--json"], capture_output=True, text=True, timeout=300, env=env)
-    assert out.returncode == 0, out.stderr[-2000:]
-    summary = json.loads(out.stdout)
-    run_dir = Path(summary["run_dir"])
-    assert run_dir.parent == tmp_path / "home" / "runs" and run_dir.name == summary["run_id"]
-    assert (run_dir / "events.jsonl").is_file()
+@pytest.mark.timeout(600)  # two rvlab children, or waiting for another test process to finish making them
+def test_the_real_process_prints_one_json_summary_naming_its_run_directory(tmp_path_factory):
+    """`rvlab --auto --llm scripted --tasks 1 --json --home HOME` as real processes: the runs of the session's
+    local evaluation are exactly that (tests/local_eval.py; the engine keeps each child's stdout as written, in
+    HOME/stdout.json), so no child of its own is started for this (another torch import and model load)."""
+    made = local_eval(tmp_path_factory)
+    assert made.code == 0, made.err[-3000:]
+    for run in made.data["eval"]["runs"]:
+        home = made.out_dir / f"run-{run['index']}"
+        assert run["exit_code"] == 0
+        summary = json.loads((home / "stdout.json").read_text(encoding="utf-8"))  # one JSON document, nothing else
+        run_dir = Path(summary["run_dir"])
+        assert run_dir.parent == home / "runs" and run_dir.name == summary["run_id"]
+        assert (run_dir / "events.jsonl").is_file()
 
 
 def _as_from_a_terminal() -> None:
