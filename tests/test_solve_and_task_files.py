@@ -105,7 +105,7 @@ def test_a_task_file_runs_every_task_in_its_scene_and_labels_critic_only(tmp_pat
                    ("wave_at_the_camera", "tabletop", "none", True), ("tower_anywhere", "tabletop", "phrase_rules", False)]
     assert [t["success"] for t in summary["tasks"]] == [True, True, False, True]
     # the scripted stand-in cannot judge words: a critic-only task is never verified, so nothing is stored for it
-    assert summary["tasks"][2]["skill"] is None and summary["tasks"][2]["attempts"] == 3
+    assert summary["tasks"][2]["skill"] is None and summary["tasks"][2]["attempts"] == 1  # loop.critic_only_retries
     assert "critic-only, judged by the LLM critic alone" in out.stderr and "(critic-only)" in out.stderr
     recorded = json.loads((run_dir(tmp_path / "home") / "tasks.json").read_text())
     assert [t["name"] for t in recorded["tasks"]] == ["yellow_on_blue", "purple_on_orange", "wave_at_the_camera",
