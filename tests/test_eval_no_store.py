@@ -10,11 +10,10 @@ The LLM is the scripted backend: a labelled offline stand-in, not an LLM. What i
 import json
 import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from inprocess import completed, without_rvlab_settings
 
 from rvlab.cli import main
 from rvlab.library.store import default_seed_dir
@@ -38,7 +37,9 @@ name = "stack_yellow_on_blue"
 description = "Stack cube_yellow on top of cube_blue."
 checks = [{ check = "on_top", a = "cube_yellow", b = "cube_blue" }]
 """
-RUNS = 2
+RUNS = 1  # one real child: what a child told --no-store does; that every child of a many-run evaluation is
+# told it is the plan's, checked for two runs by test_every_way_of_saying_no_store_reaches_the_plan_and_each_child
+# (a second real child cost another interpreter importing torch and loading the embedding model, ~14 s of CPU)
 NOT_STORED_NOTICE = "verified; not stored (loop.store = false)"  # the loop's notice (rvlab/loop/storing.py)
 
 
@@ -67,13 +68,11 @@ def no_store_eval(tmp_path_factory) -> tuple[Path, dict, str]:
     suite = work / "mini.toml"
     suite.write_text(SUITE)
     out_dir = work / "seed-only"
-    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")}
-    # the README's ablation command: --no-store after the subcommand
-    done = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(work / "home"), "eval", "--suite", str(suite),
-                           "--library", "seed", "--no-store", "--runs", str(RUNS), "--jobs", str(RUNS),
-                           "--retries", "2", "--llm", "scripted", "--record", str(work / "rec.jsonl"),
-                           "--out", str(out_dir), "--json"],
-                          capture_output=True, text=True, timeout=1800, env=env)
+    # the README's ablation command: --no-store after the subcommand. The evaluation's parent runs in this
+    # process (tests/inprocess.py: no interpreter importing rvlab and matplotlib again); its runs are children
+    done = completed(["--home", str(work / "home"), "eval", "--suite", str(suite), "--library", "seed", "--no-store",
+                      "--runs", str(RUNS), "--jobs", str(RUNS), "--retries", "2", "--llm", "scripted",
+                      "--record", str(work / "rec.jsonl"), "--out", str(out_dir), "--json"], without_rvlab_settings())
     assert done.returncode == 0, done.stderr[-3000:]
     return out_dir, json.loads(done.stdout), done.stderr
 
