@@ -54,7 +54,8 @@ def contradictions(draw) -> tuple[str, int, dict, list[dict]]:
 
 # --------------------------------------------------------------------------------------- soundness
 
-@settings(max_examples=200, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+# 100 draws in CI; `rvlab bench planner --draws 2000` holds the large numbers
+@settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 @given(st.randoms(use_true_random=False))
 def test_a_satisfiable_drawn_goal_is_never_refused_and_a_refusal_is_the_solvers_proof(rng):
     draw = draw_goal(rng)

@@ -57,7 +57,8 @@ def _assert_solution_sound(draw, solution) -> None:
         assert solution.left and solution.notes
 
 
-@settings(max_examples=200, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+# 100 draws here beside the 400 of the coverage test below; `rvlab bench planner --draws 2000` holds the large numbers
+@settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 @given(st.randoms(use_true_random=False))
 def test_drawn_goals_are_solved_on_the_predicted_state_or_proven_impossible(rng):
     draw = draw_goal(rng)
