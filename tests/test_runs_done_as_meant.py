@@ -11,14 +11,12 @@ stand-in, or the real Ollama client against the fake server: these tests are abo
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from fake_ollama import FakeOllama
+from inprocess import completed, without_rvlab_settings
 from rvlab.cli import main
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.runs.fold import AttemptRecord, TaskRecord
@@ -33,10 +31,10 @@ SECRETS = ("0.0437", "0.0291")  # the judges' tolerances: in no check, prompt or
 
 def _eval(tmp: Path, llm: str, env_extra: dict[str, str] | None = None, *extra: str) -> tuple[Path, dict]:
     out_dir = tmp / f"eval-{llm}"
-    env = {k: v for k, v in os.environ.items() if not k.startswith("RVLAB_")} | (env_extra or {})
-    done = subprocess.run([sys.executable, "-m", "rvlab", "--home", str(tmp / "home"), "eval", "--suite",
-                           str(FIXTURE), "--runs", "1", "--retries", "1", "--llm", llm, *extra,
-                           "--out", str(out_dir), "--json"], capture_output=True, text=True, timeout=900, env=env)
+    # the evaluation's parent in this process (tests/inprocess.py); its run is a child, as the engine starts it
+    done = completed(["--home", str(tmp / "home"), "eval", "--suite", str(FIXTURE), "--runs", "1", "--retries", "1",
+                      "--llm", llm, *extra, "--out", str(out_dir), "--json"],
+                     without_rvlab_settings() | (env_extra or {}))
     assert done.returncode == 0, done.stderr[-3000:]
     return out_dir, json.loads(done.stdout)
 
@@ -48,6 +46,7 @@ def scripted_eval(tmp_path_factory) -> tuple[Path, dict, Path]:
     return out_dir, data, tmp / "rec.run-1.jsonl"
 
 
+@pytest.mark.timeout(900)  # whichever runs first waits for the evaluation (an rvlab child; slow on a busy machine)
 def test_eval_shows_done_as_meant_beside_verified(scripted_eval):
     out_dir, data, _ = scripted_eval
     plan = json.loads((out_dir / "eval.json").read_text())
@@ -77,6 +76,7 @@ def test_eval_shows_done_as_meant_beside_verified(scripted_eval):
     assert "| green_into_box_wrong_checks | 1/1 | 1.00 |" in md and "| 0/1 | 1 | - |" in md
 
 
+@pytest.mark.timeout(900)  # whichever runs first waits for the evaluation (an rvlab child; slow on a busy machine)
 def test_report_reads_the_same_figures_back(scripted_eval, tmp_path, capsys):
     out_dir, data, _ = scripted_eval
     assert main(["report", str(out_dir), "--out", str(tmp_path / "r"), "--json"]) == 0
@@ -85,6 +85,7 @@ def test_report_reads_the_same_figures_back(scripted_eval, tmp_path, capsys):
     assert again["per_task"] == data["sets"][0]["per_task"]
 
 
+@pytest.mark.timeout(900)  # whichever runs first waits for the evaluation (an rvlab child; slow on a busy machine)
 def test_the_judge_reaches_no_request_and_no_record_of_the_run(scripted_eval):
     out_dir, _, recording = scripted_eval
     texts = [recording.read_text(encoding="utf-8")]
@@ -96,6 +97,7 @@ def test_the_judge_reaches_no_request_and_no_record_of_the_run(scripted_eval):
             assert secret not in text
 
 
+@pytest.mark.timeout(900)  # an evaluation with an rvlab child (slow on a busy machine)
 def test_no_judge_text_in_any_request_to_an_ollama_server(tmp_path):
     with FakeOllama() as fake:
         _eval(tmp_path, "ollama", {"OLLAMA_HOST": fake.url})
