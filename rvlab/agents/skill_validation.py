@@ -68,7 +68,9 @@ def _sandbox_problems(code: SkillCode, known_objects: Collection[str] | None, kn
         kwargs["known_objects"] = list(known_objects)
     if known_skills is not None:
         kwargs["known_skills"] = list(known_skills)
-    return list(source_problems(code, **kwargs, known_fixtures=list(known_fixtures)))
+    if known_fixtures:
+        kwargs["known_fixtures"] = list(known_fixtures)
+    return list(source_problems(code, **kwargs))
 
 
 def _literal(node: ast.AST) -> Any:
