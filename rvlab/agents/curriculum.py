@@ -368,12 +368,11 @@ class Curriculum:
             selected: list[str] = []
             proposal, problems = parse_proposal(call.response.text, observation, completed, selected=selected,
                                                 require_checks=not request, source="user" if request else "curriculum")
-            result.selected = selected
             if proposal is not None and not request:
                 problems = novelty_problems(proposal, similar, min_difficulty)
                 proposal = None if problems else proposal
             if proposal is not None:
-                result.proposal, result.problems = proposal, []
+                result.proposal, result.problems, result.selected = proposal, [], selected
                 return result
             result.rejected.append(problems)
             previous = call.response.text
