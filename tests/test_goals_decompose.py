@@ -35,18 +35,18 @@ def _predicted(obs, decomposition, pushed=()):
 
 def _is_the_solution(checks, obs) -> None:
     """The sub-goals are the solver's moves, but for an object too wide for the open fingers: that move is a
-    note to push it (no pick-and-place moves it), one per such move."""
+    push (no pick-and-place moves it), one per such move, and the prompt shows it even with no sub-goal."""
     d, solution = decompose(checks, obs), solve(checks, obs)
     pushed = [m for m in solution.moves if too_wide(obs["objects"][m.obj])]
     assert [(s.obj, s.action, s.target) for s in d.subgoals] == \
         [(m.obj, ACTION[m.kind], m.target) for m in solution.moves if m not in pushed]
-    push_notes = [n for n in d.notes if " is too wide for the open fingers" in n]
-    assert len(push_notes) == len(pushed)
+    assert len(d.pushes) == len(pushed) and all(" is too wide for the open fingers" in n for n in d.pushes)
+    assert all(n in d.prompt_text() for n in d.pushes)
     if solution.status == "solved":
-        assert d.notes == push_notes
+        assert d.notes == []
         assert all(r.passed for r in ck.evaluate_all(checks, obs, _predicted(obs, d, pushed)))
     elif solution.status == "unsatisfiable":  # one note, naming every check in conflict
-        assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == 1
+        assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == 1 and d.pushes == []
         assert all(f"{checks[k]['check']}(" in d.notes[0] for k in solution.conflicts)
     elif solution.status == "partial":  # the placement part as sub-goals, one note per check left to the skill
         assert len(d.notes) >= len(solution.left)
@@ -54,7 +54,8 @@ def _is_the_solution(checks, obs) -> None:
         skill = set(solution.left)
         assert all(r.passed for k, r in enumerate(ck.evaluate_all(checks, obs, solution.predicted)) if k not in skill)
     else:
-        assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == len(solution.left) + len(pushed)
+        assert d.subgoals == [] and len(d.notes) == len(solution.left)
+        assert (d.prompt_text() == "") == (not pushed)
 
 
 @pytest.mark.parametrize("suite,task", SUITES, ids=[f"{s}:{t.name}" for s, t in SUITES])

@@ -23,21 +23,39 @@ def test_every_matched_example_exists():
     assert sorted(p.stem for p in EXAMPLES_DIR.glob("*.py")) == sorted(EXAMPLES)
 
 
+FIXTURE_EXAMPLES = ("handle",)
+"""Examples for a fixture's joint: shown on the workshop scene, where they grasp a handle and move no object."""
+
+
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_example_passes_static_validation_against_the_seed_skills(name):
     checked = validate_skill((EXAMPLES_DIR / f"{name}.py").read_text(),
                              known_objects=["cube_red", "cube_green", "cube_blue", "cube_yellow", "box"],
-                             skills=[PICK_AND_PLACE])
+                             skills=[PICK_AND_PLACE], known_fixtures=["drawer", "chest"])
     assert checked.problems == []
 
 
-@pytest.mark.parametrize("name", EXAMPLES)
+@pytest.mark.parametrize("name", [n for n in EXAMPLES if n not in FIXTURE_EXAMPLES])
 def test_example_runs_in_the_sandbox_and_returns_true(name, tmp_path, capsys):
     code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / f"{name}.py"), "--json"])
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["ended"] == "returned" and data["returned"] is True, (data["error"], data["logs"])
     moved = [n for n, o in data["post"]["objects"].items() if o["position"] != data["pre"]["objects"][n]["position"]]
     assert moved, "the example moved nothing"
+
+
+@pytest.mark.parametrize("fixture", ["drawer", "chest"])
+def test_handle_example_holds_each_kind_of_handle_and_leaves_the_joint_where_it_was(fixture, tmp_path, capsys):
+    """The fixture example grasps a drawer's and a lidded box's handle (the gripper holds it), then lets go
+    having moved neither the joint nor any object: it shows the handle API and solves no task by itself."""
+    code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "handle.py"), "--scene", "workshop",
+                 "--kwargs", json.dumps({"fixture": fixture}), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["ended"] == "returned" and data["returned"] is True, (data["error"], data["logs"])
+    for name, joint in data["post"]["articulated"].items():
+        assert abs(joint["joint_position"] - data["pre"]["articulated"][name]["joint_position"]) < 0.005, name
+    for name, o in data["post"]["objects"].items():
+        assert o["position"] == pytest.approx(data["pre"]["objects"][name]["position"], abs=0.002), name
 
 
 def test_several_cubes_example_accepts_two_and_three_element_targets(tmp_path, capsys):

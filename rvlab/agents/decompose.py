@@ -28,6 +28,7 @@ learned skill that covers a step, or all of them); this module asks the solver a
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import AbstractSet as Set, Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
@@ -96,15 +97,15 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     notes = _notes(solution, Goal.parse(valid, observation))
     # an object the open fingers cannot straddle is pushed, never picked: its move is the skill's, said so
     pushed = {m.obj for m in solution.moves if too_wide(objects[m.obj])}
-    notes += [f"{m.obj} is too wide for the open fingers, so no pick-and-place moves it: push it along the table "
+    pushes = [f"{m.obj} is too wide for the open fingers, so no pick-and-place moves it: push it along the table "
               f"until its centre is at {fmt(list(m.target)[:2])}" for m in solution.moves if m.obj in pushed]
     moves = [m for m in solution.moves if m.obj not in pushed]
     if solution.status not in ("solved", "partial") or not moves:
-        return Decomposition(notes=notes)
+        return Decomposition(notes=notes, pushes=pushes)
     steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in moves]
     # a place move with supports is one into a fixture's interior (its level names the fixture)
     bases_of = {m.obj: list(m.supports) for m in moves if m.kind in ("stack_on", "place") and m.supports}
-    return _subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left))
+    return replace(_subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left)), pushes=pushes)
 
 
 def _subgoals(steps: Sequence[tuple[str, Sequence[float], str]], bases_of: Mapping[str, list[str]],

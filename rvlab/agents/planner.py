@@ -62,10 +62,11 @@ def feedback_section(feedback: Sequence[str]) -> str:
     return ("## Previous attempts (they failed; fix these problems, do not repeat them)\n" + "\n\n".join(parts))
 
 
-EXAMPLES = ("place", "box", "stack", "line", "steps", "lift")
-EXAMPLE_PRECEDENCE = ("line", "lift", "box", "stack", "place")
+EXAMPLES = ("place", "box", "stack", "line", "steps", "lift", "handle")
+EXAMPLE_PRECEDENCE = ("line", "lift", "box", "stack", "place", "handle")
 """Which example wins when the checks' predicates name different ones (each predicate names the one that fits
-it, `goals.predicates.fitting_examples`): a row over any one object's move, a held object over one set down."""
+it, `goals.predicates.fitting_examples`): a row over any one object's move, a held object over one set down,
+any object's move over a fixture's handle (a drawer kept closed beside a placement is no handle task)."""
 
 
 def choose_example(task: TaskProposal, mode: str = "matched",

@@ -33,11 +33,12 @@ class SubGoal:
 class Decomposition:
     subgoals: list[SubGoal] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    pushes: list[str] = field(default_factory=list)  # moves the solver computed that no pick-and-place makes
     whole_call: str = ""  # one call of a learned skill that does every sub-goal ("" when none does)
     whole_by: str = ""  # that skill's name
 
     def to_dict(self) -> dict[str, Any]:
-        return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes),
+        return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes), "pushes": list(self.pushes),
                 "whole_call": self.whole_call, "whole_by": self.whole_by}
 
     def status(self, results: Sequence[Any]) -> list[dict[str, Any]]:
@@ -105,9 +106,13 @@ class Decomposition:
         return s.call if self._uniform() or not s.seed_call else s.seed_call
 
     def prompt_text(self) -> str:
-        """The planner's `Sub-goals` section: numbered steps with their calls, then what is left."""
+        """The planner's `Sub-goals` section: numbered steps with their calls, then what is left. With no
+        sub-goal the pushes still go out: each names a target the solver computed (where a too-wide object's
+        centre must end), which the model must never work out itself. The other notes only explain why a check
+        is no sub-goal, which the checks and the API already say when there are none."""
         if not self.subgoals:
-            return ""
+            return "\n".join(["## Moves computed from the checks"] + [f"Note: {n}" for n in self.pushes]) \
+                if self.pushes else ""
         lines = ["## Sub-goals (computed from the checks; do them in this order" +
                  (")" if self.whole_call else ", one call each)")]
         uniform = self._uniform()
@@ -118,7 +123,7 @@ class Decomposition:
             lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
                          f"kind; it does the sub-goals in this order):")
             lines.append(f"   {self.whole_call}")
-        lines += [f"Note: {n}" for n in self.notes]
+        lines += [f"Note: {n}" for n in self.notes + self.pushes]
         parameters = self.parameters()
         if parameters:
             lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")

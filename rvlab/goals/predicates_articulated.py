@@ -79,6 +79,10 @@ class _Articulated(GoalPredicate):
 # --- joints ---------------------------------------------------------------------------------------------------
 
 
+class _Joint(_Articulated):
+    example = "handle"  # a joint moves through its handle: the planner's example grasps one, no pick-and-place
+
+
 def _joint_at(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
     f = _fixture(post, a["obj"])
     q = float(f["joint_position"])
@@ -99,7 +103,7 @@ def _is_closed(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[
 
 
 @register
-class JointAt(_Articulated):
+class JointAt(_Joint):
     name, doc = "joint_at", "a drawer's travel (m) or a lid's angle (rad) within tol of value"
     args = (Arg("obj", "fixture"), Arg("value", "number", low=-0.001, high=math.pi), tol_arg())
     measure = staticmethod(_joint_at)
@@ -110,7 +114,7 @@ class JointAt(_Articulated):
 
 
 @register
-class IsOpen(_Articulated):
+class IsOpen(_Joint):
     name, doc = "is_open", "a drawer or lid open at least `fraction` of its travel"
     args = (Arg("obj", "fixture"), Arg("fraction", "number", False, 0.8, 0, 1.0))
     measure = staticmethod(_is_open)
@@ -124,7 +128,7 @@ class IsOpen(_Articulated):
 
 
 @register
-class IsClosed(_Articulated):
+class IsClosed(_Joint):
     name, doc = "is_closed", "a drawer or lid closed (open at most tol of its travel)"
     args = (Arg("obj", "fixture"), Arg("tol", "number", False, CLOSED_FRACTION, 0, 0.5))
     measure = staticmethod(_is_closed)

@@ -303,5 +303,5 @@ class Attempts:
         return decompose(proposal.checks, self.ctx.world.observation(), learned)
 
     def _announce(self, decomposition: Decomposition) -> None:
-        if decomposition.subgoals or decomposition.notes:
+        if decomposition.subgoals or decomposition.notes or decomposition.pushes:
             self.ctx.emit(ev.DecompositionReady(self.ctx.task_id, 0, decomposition.to_dict()))

@@ -79,7 +79,7 @@ def parse_call(text: str) -> Call | None:
 def covering_calls(decomposition: Decomposition) -> list[Call] | None:
     """The calls that do the whole task with learned skills, in order; None when some sub-goal is left to the
     seed skill (or to the model: notes say what the sub-goals cannot express)."""
-    if not decomposition.subgoals or decomposition.notes:
+    if not decomposition.subgoals or decomposition.notes or decomposition.pushes:
         return None
     if decomposition.whole_call:
         whole = parse_call(decomposition.whole_call)

@@ -59,7 +59,7 @@ def render_decomposition(decomposition: Mapping[str, Any]) -> Text:
         text.append("  " + line + "\n", style="green" if goal.get("covered_by") else "")
     if decomposition.get("whole_by"):
         text.append(f"  all in one call of the learned skill {decomposition['whole_by']}\n", style="green")
-    for note in decomposition.get("notes") or []:
+    for note in [*(decomposition.get("notes") or []), *(decomposition.get("pushes") or [])]:
         text.append(f"  note: {note}\n", style="italic dim")
     text.rstrip()
     return text
