@@ -81,6 +81,10 @@ class GoalPredicate:
     naming: ClassVar[SkillWords | None] = None  # its words for a stored skill's name and description (None: none)
     example: ClassVar[str] = ""  # the planner's example (prompts/examples/<name>.py) that fits it ("": none)
     row_example: ClassVar[str] = ""  # the example that fits it when the goal moves two or more objects
+    # other ways a person says it, beside `words` (which the read-back and recorded prompts keep): templates that
+    # rvlab.goals.phrasing fills and picks by form ("" always; "b+" b names several, "objs-" one, "axis=y")
+    phrasings: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+    phrasing_values: ClassVar[Mapping[str, Mapping[str, tuple[str, ...]]]] = {}  # `{arg:key}`: key's words for a value
 
     def signature(self) -> str:
         parts = [a.name if a.required else f"{a.name}={a.default}" for a in self.args]
@@ -198,6 +202,8 @@ class _AtPoint(GoalPredicate):
     point_arg: ClassVar[str]
     moves = ("obj",)
     example = "place"
+    phrasings = {"": ("put {obj} at {xyz:xyz}", "move {obj} so that its centre is at {xyz:xyz}", "move {obj} to {xy:xy}",
+                      "put {obj} at {xy:xy}", "place {obj} at the spot {xy:xy}", "{obj} goes to {xy:xy}")}
 
     def named_point(self, a: Args) -> tuple[float, ...] | None:
         return _point(a.get(self.point_arg), 3 if self.point_arg == "xyz" else 2)
@@ -234,6 +240,8 @@ class OnTop(GoalPredicate):
     naming = SkillWords("stack", "set one object centred on top of another", 1)
     example = "stack"
     args = (Arg("a", "object"), Arg("b", "object_or_objects"), _tol())
+    phrasings = {"": ("put {a} on {b}", "stack {a} on top of {b}", "place {a} onto {b}", "set {a} down on {b}"),
+                 "b+": ("put {a} on {b}, resting across them", "lay {a} across {b}")}
     measure = staticmethod(geo.on_top)
 
     def extra_problems(self, a: Args) -> list[str]:
@@ -254,6 +262,8 @@ class InBox(GoalPredicate):
     naming = SkillWords("put_in_box", "put objects into the open box, each at its own spot", 2)
     example = "box"
     args = (Arg("obj", "object"), _tol())
+    phrasings = {"": ("put {obj} in the box", "drop {obj} into the box", "place {obj} inside the box",
+                      "{obj} goes in the box")}
     measure = staticmethod(geo.in_box)
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
@@ -270,6 +280,7 @@ class AlignedRow(GoalPredicate):
     row_example = "line"
     args = (Arg("objs", "objects", min_items=2), Arg("axis", "axis"), _tol())
     measure = staticmethod(geo.aligned)
+    phrasings = {"": ("line up {objs} in a row along {axis:axis}", "put {objs} in a straight line along {axis:axis}")}
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [Aligned(source, tuple(a["objs"]), a["axis"], a["tol"])]
@@ -286,6 +297,10 @@ class Spacing(GoalPredicate):
     args = (Arg("objs", "objects", min_items=2), Arg("d", "number", low=0, high=0.5), _tol(),
             Arg("axis", "axis", False, None))
     measure = staticmethod(geo.spacing)
+    phrasings = {"": ("space {objs} {d:cm} apart along {axis:axis}, in that order",
+                      "space {objs} {d:cm} apart, in that order",
+                      "set {objs} one after another along {axis:axis}, neighbours {d:cm} apart",
+                      "put {objs} so that each is {d:cm} from the next, in that order")}
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         objs = a["objs"]
@@ -304,6 +319,11 @@ class Order(GoalPredicate):
     args = (Arg("objs", "objects", min_items=2), Arg("axis", "axis", axes=("x", "y", "z")),
             Arg("min_gap", "number", False, 0.01, 0, 0.5))
     measure = staticmethod(geo.order)
+    phrasings = {"": ("order {objs} by increasing {axis}", "arrange {objs} in order of increasing {axis}",
+                      "order {objs} by increasing {axis}, each at least {min_gap:cm} beyond the one before"),
+                 "axis=y": ("arrange {objs} from right to left, in that order",
+                            "arrange {objs} from right to left, each at least {min_gap:cm} further left than the last"),
+                 "axis=z": ("put {objs} one above the other, in that order from the bottom",)}
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         objs = a["objs"]
@@ -321,6 +341,10 @@ class Unchanged(GoalPredicate):
     name, doc, goal = "unchanged", "objs (or all but except) did not move", False
     args = (Arg("objs", "objects", False, None), Arg("except", "objects", False, None), _tol())
     measure = staticmethod(geo.unchanged)
+    phrasings = {"": ("don't move {objs}", "leave {objs} alone", "everything but {except} stays where it is",
+                      "move nothing except {except}"), "objs-": ("keep {objs} where it is", "{objs} stays put"),
+                 "objs+": ("keep {objs} where they are",),  # "rest": when `except` is all that the goal moves
+                 "rest": ("everything else stays", "don't move anything else", "keep the rest where it is")}
 
     def extra_problems(self, a: Args) -> list[str]:
         if not a.get("objs") and "except" not in a:
@@ -348,6 +372,8 @@ class Lifted(GoalPredicate):
     example = "lift"
     args = (Arg("obj", "object"), Arg("dz", "number", low=0, high=0.5))
     measure = staticmethod(geo.lifted)
+    phrasings = {"": ("lift {obj} by at least {dz:cm}", "raise {obj} at least {dz:cm}",
+                      "{obj} should end up at least {dz:cm} higher than it starts")}
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [Raised(source, a["obj"], a["dz"])]
@@ -366,6 +392,8 @@ class HeightOf(GoalPredicate):
     example = "stack"
     args = (Arg("obj", "object"), Arg("z", "number", low=-0.001, high=0.6), _tol())
     measure = staticmethod(geo.height_of)
+    phrasings = {"": ("hold {obj} with its centre {z:cm} above the table",
+                      "{obj} should end with its centre {z:cm} above the table")}
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [AtHeight(source, a["obj"], a["z"], a["tol"])]
@@ -380,6 +408,7 @@ class OnTableRest(GoalPredicate):
     example = "place"
     args = (Arg("obj", "object"), _tol())
     measure = staticmethod(geo.on_table)
+    phrasings = {"": ("{obj} rests on the table", "set {obj} down on the table", "{obj} should end up on the table")}
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [OnTable(source, a["obj"], a["tol"])]
@@ -395,6 +424,8 @@ class Stack(GoalPredicate):
     example = "stack"
     args = (Arg("objs", "objects", min_items=2), _tol())
     measure = staticmethod(geo.stack)
+    phrasings = {"": ("stack {objs} into a tower, {objs[0]} at the bottom", "build a tower of {objs}, bottom first",
+                      "pile {objs} into a tower with {objs[0]} at the bottom and {objs[-1]} on top")}
 
     def extra_problems(self, a: Args) -> list[str]:
         return ["check stack: needs at least 2 objects, bottom first"] if len(a["objs"]) < 2 else []

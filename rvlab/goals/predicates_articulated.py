@@ -106,6 +106,7 @@ def _is_closed(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[
 class JointAt(_Joint):
     name, doc = "joint_at", "a drawer's travel (m) or a lid's angle (rad) within tol of value"
     args = (Arg("obj", "fixture"), Arg("value", "number", low=-0.001, high=math.pi), tol_arg())
+    phrasings = {"": ("set {obj} to {value:num}", "bring {obj}'s joint to {value:num}")}
     measure = staticmethod(_joint_at)
     why = "a joint moves only when the hand pulls or pushes its handle"
 
@@ -117,6 +118,7 @@ class JointAt(_Joint):
 class IsOpen(_Joint):
     name, doc = "is_open", "a drawer or lid open at least `fraction` of its travel"
     args = (Arg("obj", "fixture"), Arg("fraction", "number", False, 0.8, 0, 1.0))
+    phrasings = {"": ("open {obj}", "pull {obj} open", "open {obj} at least {fraction:pct} of the way")}
     measure = staticmethod(_is_open)
     why = "opening is a pull on the handle, not a pick-and-place"
 
@@ -131,6 +133,7 @@ class IsOpen(_Joint):
 class IsClosed(_Joint):
     name, doc = "is_closed", "a drawer or lid closed (open at most tol of its travel)"
     args = (Arg("obj", "fixture"), Arg("tol", "number", False, CLOSED_FRACTION, 0, 0.5))
+    phrasings = {"": ("close {obj}", "shut {obj}", "push {obj} closed")}
     measure = staticmethod(_is_closed)
     why = "closing is a push on the drawer or the lid, not a pick-and-place"
 
@@ -187,6 +190,9 @@ class Inside(_Articulated):
     doc = "obj rests inside a drawer, a lidded box or the box; state open/closed/any"
     args = (Arg("obj", "object"), Arg("container", "fixture"),
             Arg("state", "axis", False, "any", axes=("any", "open", "closed")), tol_arg())
+    phrasings = {"state=any": ("put {obj} in {container}", "place {obj} inside {container}"),
+                 "state=closed": ("put {obj} in {container} and close it", "put {obj} inside {container}, then shut it"),
+                 "state=open": ("put {obj} in {container} and leave it open",)}
     measure = staticmethod(_inside)
     why = "a drawer's or a lidded box's inside is reachable only once it is open"
 
@@ -226,6 +232,7 @@ class YawIs(_Articulated):
     name, doc, moves = "yaw_is", "obj's yaw (rad) modulo its symmetry (cube: 90 deg) within tol", ("obj",)
     args = (Arg("obj", "object"), Arg("yaw", "number", low=-2 * math.pi, high=2 * math.pi),
             Arg("tol", "number", False, YAW_TOL, 0, 0.5), Arg("symmetry", "number", False, None, 0, 360))
+    phrasings = {"": ("turn {obj} to {yaw:deg}", "rotate {obj} to a yaw of {yaw:deg}")}
     measure = staticmethod(_yaw_is)
     why = "the solver places centres, not yaws: the turn is the skill's"
 
@@ -239,6 +246,7 @@ class TurnedBy(_Articulated):
     args = (Arg("obj", "object"), Arg("angle", "number", low=-math.pi, high=math.pi),
             Arg("tol", "number", False, YAW_TOL, 0, 0.5))
     measure = staticmethod(_turned_by)
+    phrasings = {"": ("turn {obj} by {angle:deg}", "rotate {obj} {angle:deg} from where it is")}
     why = "the solver places centres, not yaws: the turn is the skill's"
 
     def words(self, a):

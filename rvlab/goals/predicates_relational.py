@@ -123,6 +123,17 @@ class _Relational(GoalPredicate):
     """Shared by the relational predicates: one measure, a fixed point from the start, the robot's words."""
     measure = staticmethod(_measure)
     vocabulary = "relational"
+    phrasing_values = {"say": {"left": ("to the left", "left"), "right": ("to the right", "right"),
+                               "towards_robot": ("towards the robot", "closer to the robot"),
+                               "away_from_robot": ("away from the robot", "further from the robot"),
+                               "+x": ("along +x", "in the +x direction"), "-x": ("along -x", "in the -x direction"),
+                               "+y": ("along +y", "in the +y direction"), "-y": ("along -y", "in the -y direction")},
+                       "side": {"left": ("on its left", "on the left side"), "right": ("on its right", "on the right side"),
+                                "towards_robot": ("on the robot's side", "on the side nearer the robot"),
+                                "away_from_robot": ("on the far side from the robot", "on the side away from the robot"),
+                                "+x": ("on its +x side",), "-x": ("on its -x side",), "+y": ("on its +y side",),
+                                "-y": ("on its -y side",)}}
+    """The words of a direction (`{direction:say}`) and of a side (`{side:side}`) in generated phrasings."""
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         try:
@@ -163,6 +174,11 @@ class OffsetFrom(_Relational):
     doc = "centre d from ref's centre (its own start when ref is omitted) in direction, any height"
     args = (Arg("obj", "object"), Arg("d", "number", low=0, high=0.5),
             Arg("direction", "axis", axes=DIRECTIONS), Arg("ref", "object", False, None), tol_arg())
+    phrasings = {"": ("move {obj} {d:cm} {direction:say}", "shift {obj} {direction:say} by {d:cm}",
+                      "nudge {obj} {d:cm} {direction:say}", "put {obj} {d:cm} from {ref} {direction:say}",
+                      "place {obj} so that it is {d:cm} {direction:say} from {ref}"),
+                 "direction=left": ("put {obj} {d:cm} to the left of {ref}",),
+                 "direction=right": ("put {obj} {d:cm} to the right of {ref}",)}
 
     def extra_problems(self, a: Args) -> list[str]:
         return ["check offset: 'ref' names another object (omit it for the object's own start)"] \
@@ -181,6 +197,9 @@ class Between(_Relational):
     doc = "centre at frac of the way from a to b (0.5: halfway), any height"
     args = (Arg("obj", "object"), Arg("a", "object"), Arg("b", "object"),
             Arg("frac", "number", False, 0.5, 0, 1), tol_arg())
+    phrasings = {"": ("put {obj} {frac:pct} of the way from {a} to {b}",), "frac=0.5": (
+        "put {obj} halfway between {a} and {b}", "place {obj} midway between {a} and {b}",
+        "put {obj} in the middle between {a} and {b}")}
 
     def extra_problems(self, a: Args) -> list[str]:
         seen = [a["obj"]]
@@ -203,6 +222,9 @@ class Beside(_Relational):
     doc = "next to ref on side, gap between their sides, any height"
     args = (Arg("obj", "object"), Arg("ref", "object"), Arg("side", "axis", axes=DIRECTIONS),
             Arg("gap", "number", False, BESIDE_GAP, 0, 0.2), tol_arg())
+    phrasings = {"": ("put {obj} next to {ref} {side:side}", "place {obj} beside {ref} {side:side}",
+                      "put {obj} next to {ref} {side:side}, {gap:cm} between them"),
+                 "side=left": ("put {obj} to the left of {ref}",), "side=right": ("put {obj} to the right of {ref}",)}
 
     def extra_problems(self, a: Args) -> list[str]:
         return [f"check beside: 'ref' is obj itself ({a['obj']!r}): an object cannot be beside itself"] \
