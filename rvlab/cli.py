@@ -137,6 +137,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the draws (default 0)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.planner:cmd_bench_planner")
+    p = bench_sub.add_parser("words", help="generated phrasings of generated goals derived into checks as `rvlab "
+                             "solve TEXT --dry-run` does, judged on the solver's prediction: meant, wrong, refused")
+    _common(p)
+    p.add_argument("--draws", type=int, default=40, metavar="N", help="goals to draw (default 40)")
+    p.add_argument("--phrasings", type=int, default=2, metavar="K", help="phrasings of each goal (default 2)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", dest="draw_seed", help="seed of the draws (default 0)")
+    p.add_argument("--scenes", default="tabletop,six_cubes,cubes_and_cylinders,workshop", metavar="A,B",
+                   help="scenes to draw on (default all four)")
+    p.add_argument("--examples", type=int, default=5, metavar="N", help="wrong derivations to show (default 5)")
+    for flag, text in (("--llm", "LLM backend of the words role (default llm.backend)"),
+                       ("--model", "model for every role without its own"),
+                       ("--record", "record every LLM exchange as JSON lines"),
+                       ("--replay", "recording to play back with --llm replay")):
+        p.add_argument(flag, default=argparse.SUPPRESS, help=text, metavar="X",
+                       **({"choices": list(BACKENDS)} if flag == "--llm" else {}))
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(handler="rvlab.bench.words:cmd_bench_words")
     p = bench_sub.add_parser("solve", help="`rvlab solve TEXT --no-store` from process start, phase by phase: "
                              "start, first attempt, the attempt, total, CPU (a copy of the library)")
     _common(p)

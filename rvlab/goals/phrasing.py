@@ -25,8 +25,10 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+from rvlab.goals.constraints import FixedPoint
 from rvlab.goals.generate import DrawnGoal
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, moved_objects
+from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.selectors import KINDS, SelectorError, resolve
 
 __all__ = ["WAYS", "Phrasing", "Reference", "phrase", "phrasings", "references"]
@@ -67,6 +69,7 @@ class Phrasing:
     references: dict[str, Reference] = field(default_factory=dict)  # object -> how this phrasing says it
     rest_said: bool | None = None  # "everything else stays": said, left implicit, or None (no such check)
     connective: str = "and"
+    unsaid: list[int] = field(default_factory=list)  # intended checks left implicit (what stays, on the table)
 
     @property
     def kinds(self) -> list[str]:
@@ -82,7 +85,8 @@ class Phrasing:
     def to_dict(self) -> dict[str, Any]:
         return {"text": self.text, "intended": self.intended, "scene": self.scene, "seed": self.seed,
                 "references": {n: {"text": r.text, "how": r.how} for n, r in self.references.items()},
-                "rest_said": self.rest_said, "connective": self.connective, "kinds": self.kinds, "ways": self.ways}
+                "rest_said": self.rest_said, "connective": self.connective, "unsaid": self.unsaid,
+                "kinds": self.kinds, "ways": self.ways}
 
 
 # ------------------------------------------------------------------------------------------- referring to objects
@@ -259,6 +263,13 @@ def _is_rest(c: Mapping[str, Any], moved: Sequence[str]) -> bool:
     return c["check"] == "unchanged" and not c.get("objs") and bool(moved) and set(c.get("except") or []) == set(moved)
 
 
+def _placed_on_table(obj: str, goals: Sequence[Mapping[str, Any]], obs: Obs) -> bool:
+    """Does a goal check put `obj` at a spot of the table, at any height (a point, a relation), so that a
+    person saying it means "on the table" without a word ("move it 5 cm to the left")?"""
+    return any(isinstance(k, (FixedPoint, RelativePoint)) and k.obj == obj and getattr(k, "z", None) is None
+               for c in goals for k in REGISTRY[c["check"]].constraints(c, obs, 0))
+
+
 def _join(parts: list[str], style: str) -> str:
     if len(parts) == 1:
         return parts[0]
@@ -282,30 +293,36 @@ def phrase(checks: Sequence[Mapping[str, Any]], obs: Obs, rng: random.Random, pr
     guards = [c for c in intended if not REGISTRY[c["check"]].goal]
     guards.sort(key=lambda c: c["check"] == "unchanged")  # what rests on the table first, what stays last
     rest_said: bool | None = None
+    unsaid: list[int] = []
     said = [clause(c, refs, rng) for c in goals]
     for c in guards:
         if _is_rest(c, moved):
             rest_said = rng.random() < 0.5
             if rest_said:
                 said.append(clause(c, refs, rng, rest=True))
-        else:
+                continue
+        elif not (c["check"] == "on_table" and _placed_on_table(c["obj"], goals, obs) and rng.random() < 0.5):
             said.append(clause(c, refs, rng))
+            continue
+        unsaid.append(intended.index(c))
     verb_led = [i for i, (_, verb) in enumerate(said) if verb]
     if verb_led and verb_led[0]:  # a request starts with what to do ("please the cube goes ..." is no sentence)
         said.insert(0, said.pop(verb_led[0]))
     style, polite = rng.choice(CONNECTIVES), rng.choice(POLITE)
     text = (polite if verb_led else "") + _join([t for t, _ in said], style) + rng.choice(ENDS)
-    return Phrasing(text, intended, scene, seed, refs, rest_said, style)
+    return Phrasing(text, intended, scene, seed, refs, rest_said, style, sorted(unsaid))
 
 
 def phrasings(goal: DrawnGoal, rng: random.Random, k: int = 3) -> list[Phrasing]:
-    """Up to `k` different phrasings of a drawn goal, the i-th preferring WAYS[i % 3] to refer to its objects."""
+    """Up to `k` different phrasings of a drawn goal, each preferring the next of WAYS (from a drawn one) to
+    refer to its objects."""
     out: list[Phrasing] = []
     seen: set[str] = set()
+    start = rng.randrange(len(WAYS))
     for i in range(4 * k):
         if len(out) >= k:
             break
-        p = phrase(goal.checks, goal.observation, rng, WAYS[i % len(WAYS)], goal.scene, goal.seed)
+        p = phrase(goal.checks, goal.observation, rng, WAYS[(start + i) % len(WAYS)], goal.scene, goal.seed)
         if p.text not in seen:
             seen.add(p.text)
             out.append(p)
