@@ -9,36 +9,60 @@ table top) for cubes that rest on the table. Both have one reading:
   at x, y": it becomes `near_xy` + `on_table` with the same tolerance.
 Only LLM replies are mended (`curriculum.parse_proposal`); checks a person gives are validated as written and
 refused with the problem named. Each mend is kept with the proposal (`TaskProposal.repairs`), so it is shown.
+Both read the validated, typed check (rvlab.goals.check.Check), never a raw field: the point of a check is its
+predicate's `named_point`, an object's rest on the table is the `OnTable` a guard declares. A check that does
+not validate is kept as written, unmended (its intent is in doubt; validation names its problem), and every
+check is returned as written, so what a model wrote reaches the prompt and the recording unchanged.
 """
 
 from __future__ import annotations
 
 from typing import Any, Mapping, Sequence
 
-from rvlab.agents import checks as ck
+from rvlab.goals.args import DEFAULT_TOL
+from rvlab.goals.check import Check, parse_check
+from rvlab.goals.constraints import OnTable
 from rvlab.goals.geometry import rest_places
 
 TABLE_TOP_Z = 0.005
 
 
+def _resting_on_table(check: Check | None) -> str | None:
+    """The object a guard check says only that it rests on the table (its one constraint an `OnTable`), else None."""
+    cons = check.own_constraints() if check is not None and not check.goal else []
+    return cons[0].obj if len(cons) == 1 and isinstance(cons[0], OnTable) else None
+
+
+def _at_table_top(check: Check | None) -> tuple[str, tuple[float, ...]] | None:
+    """(object, (x, y, z)) of a check that puts one object's centre at a point whose height is the table top,
+    else None: below any object's resting centre, so the point can only mean "resting on the table at x, y"."""
+    point = check.named_point if check is not None else None
+    moved = check.moved_objects if check is not None else []
+    if point is None or len(point) != 3 or abs(point[2]) > TABLE_TOP_Z or len(moved) != 1:
+        return None
+    return moved[0], point
+
+
 def repair_checks(checks: Sequence[Mapping[str, Any]]) -> tuple[list[dict[str, Any]], list[str]]:
     """The mended checks and one line per mend (empty when nothing needed mending)."""
+    typed = [c if isinstance(c, Check) else parse_check(c)[0] for c in checks]  # None: it does not validate
+    on_table = {o for o in map(_resting_on_table, typed) if o is not None}
     out: list[dict[str, Any]] = []
     notes: list[str] = []
     elsewhere = rest_places(checks)  # on an object, in the box or up
-    for c in checks:
-        kind = c.get("check")
-        if kind == "on_table" and str(c.get("obj")) in elsewhere:
-            notes.append(f"dropped on_table(obj={c.get('obj')}): another check puts it on an object, in the box or up")
+    for c, t in zip(checks, typed):
+        obj = _resting_on_table(t)
+        if obj is not None and obj in elsewhere:
+            notes.append(f"dropped on_table(obj={obj}): another check puts it on an object, in the box or up")
             continue
-        xyz = c.get("xyz")
-        if (kind == "at" and isinstance(xyz, (list, tuple)) and len(xyz) == 3 and isinstance(xyz[2], (int, float))
-                and abs(float(xyz[2])) <= TABLE_TOP_Z):
-            tol = c.get("tol", ck.DEFAULT_TOL)
-            out.append({"check": "near_xy", "obj": c.get("obj"), "xy": [xyz[0], xyz[1]], "tol": tol})
-            if not any(o.get("check") == "on_table" and o.get("obj") == c.get("obj") for o in checks):
-                out.append({"check": "on_table", "obj": c.get("obj"), "tol": tol})
-            notes.append(f"at(obj={c.get('obj')}) with z {xyz[2]} (the table top) read as near_xy + on_table")
+        table_top = _at_table_top(t)
+        if t is not None and table_top is not None:
+            obj, (x, y, z) = table_top
+            tol = t.get("tol", DEFAULT_TOL)
+            out.append({"check": "near_xy", "obj": obj, "xy": [x, y], "tol": tol})
+            if obj not in on_table:
+                out.append({"check": "on_table", "obj": obj, "tol": tol})
+            notes.append(f"{t.name}(obj={obj}) with z {z} (the table top) read as near_xy + on_table")
             continue
         out.append(dict(c))
     return out, notes

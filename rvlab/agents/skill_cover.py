@@ -11,7 +11,9 @@ from typing import Any, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.subgoals import Obs, rounded
-from rvlab.goals.predicates import named_point
+from rvlab.goals.check import Check, parse_check
+from rvlab.goals.constraints import RestsOn
+from rvlab.goals.predicates import REGISTRY, named_point
 from rvlab.goals.table import object_height
 
 
@@ -22,6 +24,23 @@ def _learned_task(skill: Any) -> Mapping[str, Any] | None:
     extra = getattr(prov, "extra", None) or {}
     task = extra.get("learned_task") if isinstance(extra, Mapping) else None
     return task if isinstance(task, Mapping) else None
+
+
+def _learned_checks(skill: Any) -> list[Check] | None:
+    """The checks of the task the skill was learned on, typed (a check of no registered predicate is passed
+    over); None when it has no learned task or one of its checks does not validate (then nothing says what the
+    skill did)."""
+    task = _learned_task(skill)
+    if task is None:
+        return None
+    out: list[Check] = []
+    for raw in task.get("checks") or []:
+        if str(raw.get("check")) in REGISTRY:
+            check, _ = parse_check(raw)
+            if check is None:
+                return None
+            out.append(check)
+    return out
 
 
 def _params(skill: Any) -> dict[str, Any]:
@@ -42,25 +61,27 @@ def _close(a: Any, b: Sequence[float]) -> bool:
 
 
 def cover(step_action: str, obj: str, target: Sequence[float], support: str | None, skill: Any,
-          alone_in_box: bool) -> str | None:
+          alone: bool) -> str | None:
     """A `skills.call(...)` of a learned skill re-targeted to this sub-goal, or None when it does not cover it.
 
-    A skill covers a sub-goal when it was learned on a task that moved one object in the same way, and every
-    default that names that task's object, support or target maps onto this sub-goal's."""
-    task = _learned_task(skill)
-    if task is None:
+    A skill covers a sub-goal when it was learned on a task that moved one object in the same way (every goal
+    check of that task is met by one pick-and-place of this step's kind, as its constraints declare:
+    `Check.one_move`), and every default that names that task's object, support or target maps onto this
+    sub-goal's. `alone`: the object is the only one this task puts in its place (the box)."""
+    checks = _learned_checks(skill)
+    if checks is None:
         return None
-    checks = [c for c in task.get("checks") or [] if ck.PREDICATES.get(str(c.get("check"))) is not None]
     moved = ck.moved_objects(checks)
-    if len(moved) != 1:
+    moves = {c.one_move for c in checks if c.goal}  # how one pick-and-place meets each goal check (None: it does not)
+    if len(moved) != 1 or len(moves) != 1:
         return None
-    kinds = {str(c.get("check")) for c in checks if ck.PREDICATES[str(c["check"])].goal}
+    (how,) = moves
+    if how is None or how.move != step_action:
+        return None
     learned_obj = moved[0]
-    learned_support = next((c["b"] for c in checks if c.get("check") == "on_top" and isinstance(c.get("b"), str)), None)
-    learned_xy = next((list(p[:2]) for p in map(named_point, checks) if p is not None), None)
-    wanted = {"stack_on": {"on_top"}, "place": {"near_xy", "at"}, "in_box": {"in_box"}}.get(step_action)
-    if wanted is None or not kinds or not kinds <= wanted:
-        return None
+    learned_support = next((c.supports[0] for check in checks for c in check.own_constraints()
+                            if isinstance(c, RestsOn) and len(c.supports) == 1), None)
+    learned_xy = next((list(p[:2]) for p in (c.named_point for c in checks) if p is not None), None)
     args: dict[str, Any] = {}
     targeted = False
     for name, default in _params(skill).items():
@@ -77,10 +98,10 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
         return None
     if any(is_position(default) and name not in args for name, default in _params(skill).items()):
         return None  # a position of the learned task that this sub-goal cannot re-target (a support's old spot)
-    if step_action == "place" and not targeted:
-        return None
-    if step_action == "in_box" and not alone_in_box:
-        return None  # it puts the object at the box centre: with others in the box they need distinct spots
+    if how.point and not targeted:
+        return None  # the learned check wrote the point: a skill not re-targeted to it sets the object at the old one
+    if how.shared and not alone:
+        return None  # it sets the object where it set the learned one: others sharing the place need their own spots
     name = SkillInfo.from_any(skill).name
     body = ", ".join(f"{k}={json.dumps(v)}" for k, v in args.items())
     return f'skills.call("{name}", {body})'
@@ -126,7 +147,7 @@ def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill
         return None  # an object moved twice (parked first): the skill was verified moving each object once,
         # and its own check judges every name at the target beside it, so a parked object fails it
     names_kw, targets_kw, names, targets = seq
-    checks = [c for c in task.get("checks") or [] if ck.PREDICATES.get(str(c.get("check"))) is not None]
+    checks = _learned_checks(skill) or []
     moved = set(ck.moved_objects(checks))
     if not set(names) <= moved or len(set(names)) != len(names):
         return None

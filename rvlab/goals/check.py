@@ -16,12 +16,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Collection, Iterator, Sequence
 
-from rvlab.goals.constraints import Constraint
+from rvlab.goals.constraints import Constraint, OneMove
+from rvlab.goals.geometry import CheckError
 from rvlab.goals.predicates import REGISTRY, CheckResult, GoalPredicate, evaluate_normalised, normalize
 
 __all__ = ["Check", "as_check", "parse_check", "to_dicts"]
 
 Obs = Mapping[str, Any]
+NO_SCENE: Obs = {"objects": {}, "holding": None, "box": None}
+"""The observation a check's own constraints are read in: none (a learned task's checks come without theirs)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +77,24 @@ class Check(Mapping[str, Any]):
 
     def constraints(self, obs: Obs, source: int) -> list[Constraint]:
         return self.predicate.constraints(self._data, obs, source)
+
+    def own_constraints(self) -> list[Constraint]:
+        """The constraints the check declares in its own numbers, read with no scene (`NO_SCENE`): a place
+        computed from a scene (a relation's) is none; [] when the predicate needs a scene to say anything."""
+        try:
+            return self.constraints(NO_SCENE, 0)
+        except (CheckError, KeyError):
+            return []
+
+    @property
+    def one_move(self) -> OneMove | None:
+        """The one pick-and-place that meets this check by itself: the `one_move` every constraint it declares in
+        its own numbers names; None when one names none (an order, a height, a rest on the table), they differ
+        (a tower: its bottom on the table, the others on supports), or it declares none without a scene.
+        Why: which learned skill covers a sub-goal (agents.skill_cover) follows from what its learned task's
+        checks constrain, not from their names."""
+        moves = {type(c).one_move for c in self.own_constraints()}
+        return moves.pop() if len(moves) == 1 else None
 
     def evaluate(self, pre: Obs, post: Obs) -> CheckResult:
         """The named result with measured numbers; never raises (the registry's `evaluate`)."""

@@ -5,19 +5,36 @@ which objects move, what a row implies). Here each predicate says once what it c
 kinds the solver handles without knowing which predicate produced them, so a new combination of predicates
 needs no new rule. Every constraint remembers the index of the check it came from (`source`), so a conflict
 names the checks. Lengths in metres; axes "x", "y" (and "z" where stated).
+
+A constraint that one pick-and-place meets by itself declares how (`one_move`, a `OneMove`): the learned-skill
+cover (rvlab.agents.skill_cover) matches a skill learned on such a check to a sub-goal by it, so a new predicate
+whose constraint is a placement is covered with no table of predicate names to extend.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 __all__ = ["Aligned", "AtHeight", "Constraint", "FixedPoint", "Inside", "Kept", "LeftToSkill", "Offset", "OnTable",
-           "Ordered", "Raised", "RestsOn"]
+           "OneMove", "Ordered", "Raised", "RestsOn"]
+
+
+@dataclass(frozen=True)
+class OneMove:
+    """How one pick-and-place meets a constraint by itself: the solver's move (`move`, a kind of
+    rvlab.goals.sequence.Move: place, stack_on, in_box); `point`: the spot is a point the check writes, so a skill
+    doing it must take that point as an argument; `shared`: several objects may share the place, each at a spot
+    the solver picks, so a skill that takes no spot does it only for the place's one occupant."""
+    move: str
+    point: bool = False
+    shared: bool = False
 
 
 @dataclass(frozen=True)
 class Constraint:
     source: int  # index of the check in the goal
+    one_move: ClassVar[OneMove | None] = None  # None: no single pick-and-place meets it by itself
 
     def objects(self) -> tuple[str, ...]:
         raise NotImplementedError
@@ -26,6 +43,7 @@ class Constraint:
 @dataclass(frozen=True)
 class FixedPoint(Constraint):
     """The object's centre at (x, y), and at height z when z is given."""
+    one_move: ClassVar[OneMove | None] = OneMove("place", point=True)
     obj: str
     x: float
     y: float
@@ -39,6 +57,7 @@ class FixedPoint(Constraint):
 @dataclass(frozen=True)
 class RestsOn(Constraint):
     """The object rests on every support (its bottom on their tops, footprints overlapping), released."""
+    one_move: ClassVar[OneMove | None] = OneMove("stack_on")
     obj: str
     supports: tuple[str, ...]
     tol: float
@@ -60,6 +79,7 @@ class OnTable(Constraint):
 @dataclass(frozen=True)
 class Inside(Constraint):
     """The object lies inside the container (the scene's box), released."""
+    one_move: ClassVar[OneMove | None] = OneMove("in_box", shared=True)
     obj: str
     container: str
     tol: float
