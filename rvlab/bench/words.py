@@ -57,17 +57,32 @@ def derive_with(llm: Any, settings: Settings) -> Deriver:
     return derive
 
 
-def draw_judged_goal(rng: random.Random, scenes: Sequence[str]) -> tuple[DrawnGoal, set[int], int]:
-    """A goal on one of `scenes` (fixture scenes draw fixture goals) whose intended checks the solver predicts;
-    also the checks a skill achieves, and how many draws were passed over."""
-    for skipped in range(REDRAWS):
+def accepted(goal: DrawnGoal) -> bool:
+    """Would rvlab run the drawn checks given as checks (tasks.given.prepare: validation, geometry, the solver's
+    proof)? A goal it refuses as given can be meant by no derivation: that is validation's matter, not words'."""
+    from rvlab.tasks.given import prepare
+    from rvlab.tasks.taskfile import TaskSpec
+
+    spec = TaskSpec(name="words_bench", description="", checks=goal.checks, scene=goal.scene, seed=goal.seed)
+    return not prepare(spec, goal.observation).problems
+
+
+def draw_judged_goal(rng: random.Random, scenes: Sequence[str]) -> tuple[DrawnGoal, set[int], dict[str, int]]:
+    """A goal on one of `scenes` (fixture scenes draw fixture goals) that rvlab accepts as given checks and whose
+    checks the solver predicts; also the checks a skill achieves, and the draws passed over, by reason."""
+    passed = {"refused_as_given": 0, "no_prediction": 0}
+    for _ in range(REDRAWS):
         scene = rng.choice(list(scenes))
         goal = draw_fixture_goal(rng, (scene,)) if scene in FIXTURE_SCENES else \
             draw_goal(rng, blind_share=0.0, scenes=(scene,))
+        if not accepted(goal):
+            passed["refused_as_given"] += 1
+            continue
         left = skill_part(goal.checks, goal.observation)
         if left is not None:
-            return goal, left, skipped
-    raise RuntimeError(f"no goal with a prediction in {REDRAWS} draws on {', '.join(scenes)}")
+            return goal, left, passed
+        passed["no_prediction"] += 1
+    raise RuntimeError(f"no goal rvlab accepts with a prediction in {REDRAWS} draws on {', '.join(scenes)}")
 
 
 def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int, derive: Deriver,
@@ -75,12 +90,12 @@ def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int,
     """Draw, phrase, derive and judge; the figures and every phrasing's row."""
     rng = random.Random(seed)
     rows: list[dict[str, Any]] = []
-    skipped = 0
+    skipped = {"refused_as_given": 0, "no_prediction": 0}
     t0 = time.process_time()
     total = draws * per_goal
     for i in range(draws):
         goal, left, passed = draw_judged_goal(rng, scenes)
-        skipped += passed
+        skipped = {k: v + passed[k] for k, v in skipped.items()}
         for p in phrasings(goal, random.Random(f"{seed}:{i}"), per_goal):
             d = derive(p, goal.observation)
             j = judge(p.intended, d.checks, goal.observation, left)

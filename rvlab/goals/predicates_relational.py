@@ -128,12 +128,16 @@ class _Relational(GoalPredicate):
                                "away_from_robot": ("away from the robot", "further from the robot"),
                                "+x": ("along +x", "in the +x direction"), "-x": ("along -x", "in the -x direction"),
                                "+y": ("along +y", "in the +y direction"), "-y": ("along -y", "in the -y direction")},
+                       "from": {"left": ("to the left",), "right": ("to the right",), "towards_robot": ("towards the robot",),
+                                "away_from_robot": ("away from the robot",), "+x": ("along +x",), "-x": ("along -x",),
+                                "+y": ("along +y",), "-y": ("along -y",)},
                        "side": {"left": ("on its left", "on the left side"), "right": ("on its right", "on the right side"),
                                 "towards_robot": ("on the robot's side", "on the side nearer the robot"),
                                 "away_from_robot": ("on the far side from the robot", "on the side away from the robot"),
                                 "+x": ("on its +x side",), "-x": ("on its -x side",), "+y": ("on its +y side",),
                                 "-y": ("on its -y side",)}}
-    """The words of a direction (`{direction:say}`) and of a side (`{side:side}`) in generated phrasings."""
+    """The words of a direction (`{direction:say}`; after a reference, `{direction:from}`) and of a side
+    (`{side:side}`) in generated phrasings."""
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         try:
@@ -175,8 +179,8 @@ class OffsetFrom(_Relational):
     args = (Arg("obj", "object"), Arg("d", "number", low=0, high=0.5),
             Arg("direction", "axis", axes=DIRECTIONS), Arg("ref", "object", False, None), tol_arg())
     phrasings = {"": ("move {obj} {d:cm} {direction:say}", "shift {obj} {direction:say} by {d:cm}",
-                      "nudge {obj} {d:cm} {direction:say}", "put {obj} {d:cm} from {ref} {direction:say}",
-                      "place {obj} so that it is {d:cm} {direction:say} from {ref}"),
+                      "nudge {obj} {d:cm} {direction:say}", "put {obj} {d:cm} from {ref} {direction:from}",
+                      "place {obj} {d:cm} away from {ref}, {direction:from}"),
                  "direction=left": ("put {obj} {d:cm} to the left of {ref}",),
                  "direction=right": ("put {obj} {d:cm} to the right of {ref}",)}
 
