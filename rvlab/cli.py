@@ -146,6 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenes", default="tabletop,six_cubes,cubes_and_cylinders,workshop", metavar="A,B",
                    help="scenes to draw on (default all four)")
     p.add_argument("--examples", type=int, default=5, metavar="N", help="wrong derivations to show (default 5)")
+    p.add_argument("--max-checks", type=int, default=0, metavar="N",
+                   help="only goals of at most N checks, the size of an everyday request (default 0: any)")
     for flag, text in (("--llm", "LLM backend of the words role (default llm.backend)"),
                        ("--model", "model for every role without its own"),
                        ("--record", "record every LLM exchange as JSON lines"),

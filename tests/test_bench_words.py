@@ -124,3 +124,10 @@ def test_the_phrase_rules_on_generated_phrasings_of_their_forms_are_meant_or_lea
     assert all(o == "meant" for _, _, o in by_rules), [r for r in by_rules if r[2] != "meant"][:3]
     assert all(o == "refused" for _, origin, o in rows if origin == "none")
     assert len(by_rules) >= len(rows) // 10, len(by_rules)
+
+
+def test_max_checks_keeps_to_goals_of_an_everyday_size():
+    result = run_words_bench(6, 4, ALL_SCENES, 1, lambda p, obs: Derivation(list(p.intended), "model"),
+                             max_checks=2)
+    assert all(len(r["intended"]) <= 2 for r in result["results"]) and len(result["results"]) == 6
+    assert result["skipped_draws"]["more_checks"] > 0 and result["overall"]["meant"] == 6

@@ -45,7 +45,7 @@ def test_the_scripted_bench_reports_every_phrasing_once_and_the_same_twice(tmp_p
 
 def test_a_bad_argument_is_one_line_naming_the_flag(tmp_path):
     for args, flag in ((["--draws", "0"], "--draws"), (["--scenes", "kitchen"], "--scenes"),
-                       (["--phrasings", "-1"], "--phrasings")):
+                       (["--phrasings", "-1"], "--phrasings"), (["--max-checks", "-2"], "--max-checks")):
         code, out, err = run_rvlab(["bench", "words", "--llm", "scripted", "--home", str(tmp_path), *args], ENV)
         assert code == 2 and out == "" and err.count("\n") == 1 and flag in err, (args, err)
 

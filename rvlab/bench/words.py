@@ -34,8 +34,10 @@ __all__ = ["ALL_SCENES", "derive_with", "draw_judged_goal", "run_words_bench", "
 ALL_SCENES = SCENES + FIXTURE_SCENES
 ORIGIN_OF = {"phrase_rules": "rules", "llm": "model"}
 """rvlab.tasks.given's checks_origin -> the bench's origin (anything else: none)."""
-REDRAWS = 50
-"""Draws tried for one goal the solver itself gives a prediction for (nearly every witness goal)."""
+REDRAWS = 200
+"""Draws tried for one goal that fits (nearly every witness goal does; with --max-checks 2, about one in four)."""
+SKIPPED = ("more_checks", "refused_as_given", "no_prediction")
+"""Why a draw is passed over: more checks than asked, refused by rvlab as given checks, no prediction."""
 Progress = Callable[[int, int, str], None]
 
 
@@ -67,14 +69,19 @@ def accepted(goal: DrawnGoal) -> bool:
     return not prepare(spec, goal.observation).problems
 
 
-def draw_judged_goal(rng: random.Random, scenes: Sequence[str]) -> tuple[DrawnGoal, set[int], dict[str, int]]:
-    """A goal on one of `scenes` (fixture scenes draw fixture goals) that rvlab accepts as given checks and whose
-    checks the solver predicts; also the checks a skill achieves, and the draws passed over, by reason."""
-    passed = {"refused_as_given": 0, "no_prediction": 0}
+def draw_judged_goal(rng: random.Random, scenes: Sequence[str], max_checks: int = 0
+                     ) -> tuple[DrawnGoal, set[int], dict[str, int]]:
+    """A goal on one of `scenes` (fixture scenes draw fixture goals), of at most `max_checks` checks (0: any),
+    that rvlab accepts as given checks and whose checks the solver predicts; also the checks a skill achieves,
+    and the draws passed over, by reason."""
+    passed = dict.fromkeys(SKIPPED, 0)
     for _ in range(REDRAWS):
         scene = rng.choice(list(scenes))
         goal = draw_fixture_goal(rng, (scene,)) if scene in FIXTURE_SCENES else \
             draw_goal(rng, blind_share=0.0, scenes=(scene,))
+        if max_checks and len(goal.checks) > max_checks:
+            passed["more_checks"] += 1
+            continue
         if not accepted(goal):
             passed["refused_as_given"] += 1
             continue
@@ -86,15 +93,15 @@ def draw_judged_goal(rng: random.Random, scenes: Sequence[str]) -> tuple[DrawnGo
 
 
 def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int, derive: Deriver,
-                    progress: Progress | None = None, examples: int = 5) -> dict[str, Any]:
+                    progress: Progress | None = None, examples: int = 5, max_checks: int = 0) -> dict[str, Any]:
     """Draw, phrase, derive and judge; the figures and every phrasing's row."""
     rng = random.Random(seed)
     rows: list[dict[str, Any]] = []
-    skipped = {"refused_as_given": 0, "no_prediction": 0}
+    skipped = dict.fromkeys(SKIPPED, 0)
     t0 = time.process_time()
     total = draws * per_goal
     for i in range(draws):
-        goal, left, passed = draw_judged_goal(rng, scenes)
+        goal, left, passed = draw_judged_goal(rng, scenes, max_checks)
         skipped = {k: v + passed[k] for k, v in skipped.items()}
         for p in phrasings(goal, random.Random(f"{seed}:{i}"), per_goal):
             d = derive(p, goal.observation)
@@ -105,7 +112,7 @@ def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int,
             if progress:
                 progress(len(rows), total, j.outcome)
     wrong = [r for r in rows if r["outcome"] == "wrong"]
-    return {"draws": draws, "seed": seed, "scenes": list(scenes), "phrasings_per_goal": per_goal,
+    return {"draws": draws, "seed": seed, "scenes": list(scenes), "phrasings_per_goal": per_goal, "max_checks": max_checks,
             "phrasings": len(rows), "skipped_draws": skipped, **tally(rows),
             "llm_calls": sum(r["llm_calls"] for r in rows), "tokens": sum(r["tokens"] for r in rows),
             "llm_s": round(sum(r["llm_s"] for r in rows), 2), "cpu_s": round(time.process_time() - t0, 2),
@@ -162,7 +169,7 @@ def cmd_bench_words(args: argparse.Namespace, settings: Settings) -> int:
     from rvlab.usage import UsageError
 
     for flag, value, least in (("--draws", args.draws, 1), ("--phrasings", args.phrasings, 1),
-                               ("--examples", args.examples, 0)):
+                               ("--examples", args.examples, 0), ("--max-checks", args.max_checks, 0)):
         if value < least:
             raise UsageError(f"{flag}: must be at least {least}, got {value}")
     scenes = _scenes(args.scenes)
@@ -180,7 +187,7 @@ def cmd_bench_words(args: argparse.Namespace, settings: Settings) -> int:
 
     try:
         result = run_words_bench(args.draws, args.draw_seed, scenes, args.phrasings, derive_with(llm, settings),
-                                 progress, args.examples)
+                                 progress, args.examples, args.max_checks)
     except LLMError as exc:
         print(terminal_text(f"rvlab: error: {exc}"), file=sys.stderr)
         return 1
