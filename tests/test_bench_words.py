@@ -131,3 +131,30 @@ def test_max_checks_keeps_to_goals_of_an_everyday_size():
                              max_checks=2)
     assert all(len(r["intended"]) <= 2 for r in result["results"]) and len(result["results"]) == 6
     assert result["skipped_draws"]["more_checks"] > 0 and result["overall"]["meant"] == 6
+
+
+def test_a_passing_llm_failure_costs_one_phrasing_and_a_lasting_one_ends_the_bench():
+    import pytest
+
+    from rvlab.agents.llm.base import LLMError
+
+    def failing(when):
+        calls = []
+
+        def derive(p, obs):
+            calls.append(p.text)
+            if when(len(calls)):
+                raise LLMError("the server timed out", transient=True)
+            return Derivation(list(p.intended), "model")
+        return derive
+
+    result = run_words_bench(3, 7, ALL_SCENES, 2, failing(lambda n: n == 2))
+    assert [r["outcome"] for r in result["results"]] == ["meant", "refused"] + ["meant"] * 4
+    assert result["llm_errors"] == 1 and result["results"][1]["problems"][0].startswith("LLM error")
+    with pytest.raises(LLMError):
+        run_words_bench(3, 7, ALL_SCENES, 2, failing(lambda n: n >= 2))
+
+    def diverged(p, obs):
+        raise LLMError("replay diverged at request #1")
+    with pytest.raises(LLMError):
+        run_words_bench(1, 7, ALL_SCENES, 1, diverged)

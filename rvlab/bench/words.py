@@ -23,6 +23,7 @@ import sys
 import time
 from typing import Any, Callable, Sequence
 
+from rvlab.agents.llm.base import LLMError
 from rvlab.bench.words_judge import Derivation, Deriver, judge, skill_part, tally
 from rvlab.config import Settings
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, DrawnGoal, draw_fixture_goal, draw_goal
@@ -38,7 +39,10 @@ REDRAWS = 200
 """Draws tried for one goal that fits (nearly every witness goal does; with --max-checks 2, about one in four)."""
 SKIPPED = ("more_checks", "refused_as_given", "no_prediction")
 """Why a draw is passed over: more checks than asked, refused by rvlab as given checks, no prediction."""
-Progress = Callable[[int, int, str], None]
+FAILED_IN_A_ROW = 3
+"""Transient LLM failures (after the backend's own retries) in a row that end the bench: one costs a phrasing
+(counted refused, with the error), a server that went away costs the rest."""
+Progress = Callable[[int, int, str, int], None]
 
 
 def derive_with(llm: Any, settings: Settings) -> Deriver:
@@ -99,22 +103,30 @@ def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int,
     rows: list[dict[str, Any]] = []
     skipped = dict.fromkeys(SKIPPED, 0)
     t0 = time.process_time()
-    total = draws * per_goal
+    total, errors, in_a_row = draws * per_goal, 0, 0
     for i in range(draws):
         goal, left, passed = draw_judged_goal(rng, scenes, max_checks)
         skipped = {k: v + passed[k] for k, v in skipped.items()}
         for p in phrasings(goal, random.Random(f"{seed}:{i}"), per_goal):
-            d = derive(p, goal.observation)
+            try:
+                d = derive(p, goal.observation)
+                in_a_row = 0
+            except LLMError as exc:  # a replay that diverged, or a server that refuses, ends it at once
+                errors, in_a_row = errors + 1, in_a_row + 1
+                if not exc.transient or in_a_row >= FAILED_IN_A_ROW:
+                    raise
+                d = Derivation([], "none", [f"LLM error: {exc}"])
             j = judge(p.intended, d.checks, goal.observation, left)
             rows.append({"draw": i, **p.to_dict(), "derived": d.checks, "origin": d.origin,
                          **j.to_dict(), "problems": d.problems[:3], "selected": d.selected,
                          "llm_calls": d.llm_calls, "tokens": d.tokens, "llm_s": d.llm_s})
             if progress:
-                progress(len(rows), total, j.outcome)
+                progress(len(rows), total, j.outcome, d.llm_calls)
     wrong = [r for r in rows if r["outcome"] == "wrong"]
     return {"draws": draws, "seed": seed, "scenes": list(scenes), "phrasings_per_goal": per_goal, "max_checks": max_checks,
             "phrasings": len(rows), "skipped_draws": skipped, **tally(rows),
-            "llm_calls": sum(r["llm_calls"] for r in rows), "tokens": sum(r["tokens"] for r in rows),
+            "llm_calls": sum(r["llm_calls"] for r in rows), "llm_errors": errors,
+            "tokens": sum(r["tokens"] for r in rows),
             "llm_s": round(sum(r["llm_s"] for r in rows), 2), "cpu_s": round(time.process_time() - t0, 2),
             "wrong_examples": [{k: r[k] for k in ("text", "scene", "seed", "origin", "intended", "derived", "failed")}
                                for r in wrong[:examples]],
@@ -180,9 +192,10 @@ def cmd_bench_words(args: argparse.Namespace, settings: Settings) -> int:
         return 1
     tty = sys.stderr.isatty()
 
-    def progress(done: int, total: int, outcome: str) -> None:
-        if tty or done == total or done % 10 == 0:
-            print(f"\rbench words: {done}/{total} ({outcome})", end="" if tty and done < total else "\n",
+    def progress(done: int, total: int, outcome: str, calls: int) -> None:
+        if tty or calls or done == total or done % 10 == 0:  # a model call takes long: say each one
+            print(f"\rbench words: {done}/{total} ({outcome}{', model' if calls else ''})",
+                  end="" if tty and done < total else "\n",
                   file=sys.stderr, flush=True)
 
     try:
