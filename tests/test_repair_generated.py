@@ -10,10 +10,11 @@ import random
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rvlab.agents import curriculum as cur
 from rvlab.agents.repair import TABLE_TOP_Z, repair_checks
 from rvlab.goals.check import as_check
 from rvlab.goals.generate import draw_goal
-from rvlab.goals.geometry import resting_z
+from rvlab.goals.geometry import rest_places, resting_z
 from rvlab.goals.observe import moved_to
 from rvlab.goals.predicates import evaluate
 
@@ -47,3 +48,17 @@ def test_an_at_on_the_table_top_reads_as_resting_there_and_nothing_else_changes(
 def test_a_check_that_does_not_validate_is_kept_as_written_and_not_mended():
     bad = [{"check": "at", "obj": "cube_red", "xyz": [0.4, 0.1, 0.0], "tol": 0.02, "speed": "fast"}]
     assert repair_checks(bad) == (bad, [])
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(min_value=0, max_value=2**31))
+def test_a_guard_on_an_object_another_check_rests_elsewhere_is_dropped_by_the_repair_and_refused_as_given(seed):
+    """The one reading of the boilerplate guard (`Check.rests_on_table`) serves both: the repair drops each
+    on_table added for an object the drawn goal puts on an object, in the box or up, and the curriculum refuses
+    each one in a goal given so."""
+    goal = draw_goal(random.Random(seed), blind_share=0.0)
+    checks = [as_check(c).to_dict() for c in goal.checks]
+    extra = [{"check": "on_table", "obj": o, "tol": 0.01} for o in sorted(rest_places(checks))]
+    mended, notes = repair_checks(checks + extra)
+    assert mended == checks and len(notes) == len(extra)
+    assert cur._contradictions(checks) == [] and len(cur._contradictions(checks + extra)) == len(extra)

@@ -32,7 +32,9 @@ from rvlab.agents.requests import checks_from_request, resolve_object, user_task
 from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
 from rvlab.goals import selectors
+from rvlab.goals.check import parse_check
 from rvlab.goals.geometry import rest_places, resting_z
+from rvlab.goals.predicates import named_point
 from rvlab.goals.solver import conflict
 
 __all__ = [  # defined elsewhere, kept importable from here (rvlab.loop, rvlab.tui, rvlab.headless, tests)
@@ -170,11 +172,11 @@ def geometry_problems(checks: Sequence[Mapping[str, Any]], obs: Obs) -> list[str
     boxed = {o for o, p in places.items() if p.kind == "box"}
     off_table = boxed | {o for o, p in places.items() if p.kind == "on"}  # the target's height is not the table's
     for c in checks:
-        kind = c.get("check")
-        if kind not in ("at", "near_xy"):
+        point, moved_by = named_point(c), ck.moved_objects([c])  # the centre it writes out (x, y[, z])
+        if point is None or len(moved_by) != 1:
             continue
-        obj = c["obj"]
-        t = (c["xyz"][0], c["xyz"][1], c["xyz"][2]) if kind == "at" else (c["xy"][0], c["xy"][1], None)
+        obj = moved_by[0]
+        t = (point[0], point[1], point[2] if len(point) > 2 else None)
         if not (WORKSPACE_X[0] <= t[0] <= WORKSPACE_X[1] and WORKSPACE_Y[0] <= t[1] <= WORKSPACE_Y[1]):
             problems.append(f"target {_fmt(t[:2])} for {obj} is outside the workspace x in [{WORKSPACE_X[0]}, "
                             f"{WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]")
@@ -234,9 +236,9 @@ def _contradictions(checks: Sequence[Mapping[str, Any]]) -> list[str]:
     in the box or held up. A small model writes on_table for every object of a tower; the task could then
     never be verified, so it is refused with the pair named."""
     elsewhere = {o: p.said for o, p in rest_places(checks).items()}
-    return [f"on_table(obj={c.get('obj')}) contradicts {elsewhere[str(c.get('obj'))]}: an object cannot rest on "
-            f"the table and there at once; drop one of the two checks"
-            for c in checks if c.get("check") == "on_table" and str(c.get("obj")) in elsewhere]
+    guarded = [t.rests_on_table for t in (parse_check(c)[0] for c in checks) if t is not None]  # a Check as it is
+    return [f"on_table(obj={obj}) contradicts {elsewhere[obj]}: an object cannot rest on the table and there at "
+            f"once; drop one of the two checks" for obj in guarded if obj is not None and obj in elsewhere]
 
 
 def unsatisfiable(checks: Sequence[Any], observation: Obs) -> list[str]:

@@ -10,9 +10,9 @@ table top) for cubes that rest on the table. Both have one reading:
 Only LLM replies are mended (`curriculum.parse_proposal`); checks a person gives are validated as written and
 refused with the problem named. Each mend is kept with the proposal (`TaskProposal.repairs`), so it is shown.
 Both read the validated, typed check (rvlab.goals.check.Check), never a raw field: the point of a check is its
-predicate's `named_point`, an object's rest on the table is the `OnTable` a guard declares. A check that does
-not validate is kept as written, unmended (its intent is in doubt; validation names its problem), and every
-check is returned as written, so what a model wrote reaches the prompt and the recording unchanged.
+predicate's `named_point`, the guard is `Check.rests_on_table`. A check that does not validate is kept as
+written, unmended (its intent is in doubt; validation names its problem), and every check is returned as
+written, so what a model wrote reaches the prompt and the recording unchanged.
 """
 
 from __future__ import annotations
@@ -21,16 +21,9 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.goals.args import DEFAULT_TOL
 from rvlab.goals.check import Check, parse_check
-from rvlab.goals.constraints import OnTable
 from rvlab.goals.geometry import rest_places
 
 TABLE_TOP_Z = 0.005
-
-
-def _resting_on_table(check: Check | None) -> str | None:
-    """The object a guard check says only that it rests on the table (its one constraint an `OnTable`), else None."""
-    cons = check.own_constraints() if check is not None and not check.goal else []
-    return cons[0].obj if len(cons) == 1 and isinstance(cons[0], OnTable) else None
 
 
 def _at_table_top(check: Check | None) -> tuple[str, tuple[float, ...]] | None:
@@ -45,13 +38,13 @@ def _at_table_top(check: Check | None) -> tuple[str, tuple[float, ...]] | None:
 
 def repair_checks(checks: Sequence[Mapping[str, Any]]) -> tuple[list[dict[str, Any]], list[str]]:
     """The mended checks and one line per mend (empty when nothing needed mending)."""
-    typed = [c if isinstance(c, Check) else parse_check(c)[0] for c in checks]  # None: it does not validate
-    on_table = {o for o in map(_resting_on_table, typed) if o is not None}
+    typed = [parse_check(c)[0] for c in checks]  # a Check as it is; None: it does not validate
+    on_table = {t.rests_on_table for t in typed if t is not None} - {None}
     out: list[dict[str, Any]] = []
     notes: list[str] = []
     elsewhere = rest_places(checks)  # on an object, in the box or up
     for c, t in zip(checks, typed):
-        obj = _resting_on_table(t)
+        obj = t.rests_on_table if t is not None else None
         if obj is not None and obj in elsewhere:
             notes.append(f"dropped on_table(obj={obj}): another check puts it on an object, in the box or up")
             continue

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Collection, Iterator, Sequence
 
-from rvlab.goals.constraints import Constraint, OneMove
+from rvlab.goals.constraints import Constraint, OnTable, OneMove
 from rvlab.goals.geometry import CheckError
 from rvlab.goals.predicates import REGISTRY, CheckResult, GoalPredicate, evaluate_normalised, normalize
 
@@ -95,6 +95,14 @@ class Check(Mapping[str, Any]):
         checks constrain, not from their names."""
         moves = {type(c).one_move for c in self.own_constraints()}
         return moves.pop() if len(moves) == 1 else None
+
+    @property
+    def rests_on_table(self) -> str | None:
+        """The object a guard check asks only to rest on the table (its one constraint an `OnTable`), else None.
+        Why: a small model writes it for every object of a tower; the repair drops it where another check puts
+        the object elsewhere, and the curriculum refuses it as a contradiction in a check given so."""
+        cons = [] if self.goal else self.own_constraints()
+        return cons[0].obj if len(cons) == 1 and isinstance(cons[0], OnTable) else None
 
     def evaluate(self, pre: Obs, post: Obs) -> CheckResult:
         """The named result with measured numbers; never raises (the registry's `evaluate`)."""
