@@ -323,7 +323,7 @@ class Order(GoalPredicate):
                       "order {objs} by increasing {axis}, each at least {min_gap:cm} beyond the one before"),
                  "axis=y": ("arrange {objs} from right to left, in that order",
                             "arrange {objs} from right to left, each at least {min_gap:cm} further left than the last"),
-                 "axis=z": ("put {objs} one above the other, in that order from the bottom",)}
+                 "axis=z": ("order {objs} by height, the lowest first",)}
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         objs = a["objs"]
