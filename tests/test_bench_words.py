@@ -98,7 +98,10 @@ def _rule_goals(rng: random.Random):
                  [{"check": "offset", "obj": obj, "d": d + 0.04, "direction": rng.choice(("left", "right")), "ref": a}]
                  + rest,
                  [{"check": "between", "obj": obj, "a": a, "b": b}] + rest,
-                 [{"check": "beside", "obj": obj, "ref": a, "side": rng.choice(("left", "right"))}] + rest]
+                 [{"check": "beside", "obj": obj, "ref": a, "side": rng.choice(("left", "right"))}] + rest,
+                 [{"check": "near_xy", "obj": obj, "xy": [round(rng.uniform(0.35, 0.65), 2),
+                                                          round(rng.uniform(-0.3, 0.3), 2)]}] + rest,
+                 [{"check": "stack", "objs": [obj, a]}, {"check": "unchanged", "except": [obj, a]}]]
         if obs.get("box"):
             forms.append([{"check": "in_box", "obj": obj}, rest[1]])
         checks = [normalize({**c, "tol": TOL} if "tol" in normalize(c)[0] else c)[0] for c in rng.choice(forms)]
