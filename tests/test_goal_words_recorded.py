@@ -115,7 +115,7 @@ def test_the_recording_covers_every_predicate_name_and_example():
     assert {c["check"] for e in entries for c in e["checks"]} == set(REGISTRY)
     verbs = {e["name"].split("_")[0] for e in entries}
     assert {"stack", "put", "arrange", "place", "lift", "move"} <= verbs
-    assert {e["example"] for e in entries} == {"place", "box", "stack", "line", "lift"}
+    assert {e["example"] for e in entries} == {"place", "box", "stack", "line", "lift", "handle"}
 
 
 if __name__ == "__main__" and "--record" in sys.argv:

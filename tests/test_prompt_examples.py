@@ -24,7 +24,7 @@ def test_every_matched_example_exists():
 
 
 FIXTURE_EXAMPLES = ("handle",)
-"""Examples for a fixture's joint: shown on the workshop scene, where they grasp a handle and move no object."""
+"""Examples for a fixture's joint: run on the workshop scene, where they carry a handle and move no object."""
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -44,16 +44,17 @@ def test_example_runs_in_the_sandbox_and_returns_true(name, tmp_path, capsys):
     assert moved, "the example moved nothing"
 
 
-@pytest.mark.parametrize("fixture", ["drawer", "chest"])
-def test_handle_example_holds_each_kind_of_handle_and_leaves_the_joint_where_it_was(fixture, tmp_path, capsys):
-    """The fixture example grasps a drawer's and a lidded box's handle (the gripper holds it), then lets go
-    having moved neither the joint nor any object: it shows the handle API and solves no task by itself."""
+@pytest.mark.parametrize("fixture, travel", [("drawer", 0.08), ("drawer", 0.05), ("chest", 1.4)])
+def test_handle_example_carries_each_kind_of_joint_by_its_travel(fixture, travel, tmp_path, capsys):
+    """The fixture example, given a fixture and a travel as the prompt's parameters line gives them, grasps a
+    drawer's or a lidded box's handle and carries the joint that far (a drawer along its pull direction, a lid
+    round its hinge, where it settles a few degrees back) in physics, moving no object, and returns True."""
     code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "handle.py"), "--scene", "workshop",
-                 "--kwargs", json.dumps({"fixture": fixture}), "--json"])
+                 "--kwargs", json.dumps({"fixture": fixture, "travel": travel}), "--json"])
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["ended"] == "returned" and data["returned"] is True, (data["error"], data["logs"])
-    for name, joint in data["post"]["articulated"].items():
-        assert abs(joint["joint_position"] - data["pre"]["articulated"][name]["joint_position"]) < 0.005, name
+    moved = data["post"]["articulated"][fixture]["joint_position"] - data["pre"]["articulated"][fixture]["joint_position"]
+    assert moved == pytest.approx(travel, abs=0.005 if fixture == "drawer" else 0.12)
     for name, o in data["post"]["objects"].items():
         assert o["position"] == pytest.approx(data["pre"]["objects"][name]["position"], abs=0.002), name
 

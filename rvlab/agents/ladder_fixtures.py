@@ -26,7 +26,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import prompts
 from rvlab.goals.geometry import half_extents_xy
-from rvlab.goals.predicates_articulated import CLOSED_FRACTION
+from rvlab.goals.predicates_articulated import CLOSED_FRACTION, IsOpen
 from rvlab.goals.table import Rect, obstacles
 from rvlab.sim.panda import MAX_WIDTH
 from rvlab.sim.reference_motions import PUSH_WIDTH
@@ -60,9 +60,6 @@ HAND_DEPTH = 0.04  # half the hand's depth across its fingers' axis, with room
 HAND_UNDERSIDE = 0.06  # m above the table: the hand's underside while the fingers push at a low object's middle
 PUSH_DIRECTIONS = ((-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 0.0))
 """Tried in this order: towards the robot first (the hand pushes from behind the block), then sideways."""
-LID_SETTLE = math.radians(8)
-"""How much further than asked an open rung tells the hand to carry a lid: it lags the hand a few degrees and,
-let go, settles back a few more (carried 80 degrees at the API text's speed, the workshop's lid rests at 77)."""
 
 
 def fixtures_of(obs: Obs, kind: str) -> list[str]:
@@ -206,10 +203,10 @@ def close_drawer(obs: Obs, cubes: list[str]) -> Template | None:
 
 
 def lid_carry(fixture: Mapping[str, Any]) -> float:
-    """How far (radians) the open rung tells the hand to carry a lid from where it is: to the asked fraction
-    and LID_SETTLE more, never past its limit."""
-    lo, hi = (float(v) for v in fixture["limits"])
-    return min(hi, lo + open_fraction_for(fixture) * (hi - lo) + LID_SETTLE) - float(fixture["joint_position"])
+    """How far (radians) the open rung tells the hand to carry a lid from where it is: the open check's own
+    target (`IsOpen.target`: the asked fraction and LID_SETTLE more, never past its limit)."""
+    check = {"obj": "", "fraction": open_fraction_for(fixture)}
+    return IsOpen().target(check, fixture) - float(fixture["joint_position"])
 
 
 def open_lid(obs: Obs, cubes: list[str]) -> Template | None:

@@ -30,15 +30,30 @@ class SubGoal:
 
 
 @dataclass
+class JointMove:
+    """A fixture's joint carried by its handle: `travel` from where it is (metres along a drawer's pull
+    direction, radians about a lid's hinge; + opens), computed by the check's predicate (`travel`)."""
+    fixture: str
+    kind: str  # drawer | lid_box
+    travel: float
+    text: str = ""
+
+
+JOINT_KEYWORDS = ("fixture", "travel")  # run()'s parameters for one joint move: which fixture, how far
+
+
+@dataclass
 class Decomposition:
     subgoals: list[SubGoal] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     pushes: list[str] = field(default_factory=list)  # moves the solver computed that no pick-and-place makes
+    joints: list[JointMove] = field(default_factory=list)  # joints the checks need carried, in check order
     whole_call: str = ""  # one call of a learned skill that does every sub-goal ("" when none does)
     whole_by: str = ""  # that skill's name
 
     def to_dict(self) -> dict[str, Any]:
         return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes), "pushes": list(self.pushes),
+                "joints": [asdict(j) for j in self.joints],
                 "whole_call": self.whole_call, "whole_by": self.whole_by}
 
     def status(self, results: Sequence[Any]) -> list[dict[str, Any]]:
@@ -66,7 +81,10 @@ class Decomposition:
 
     def parameters(self) -> str:
         """run()'s keyword parameters with this task's values: the one-call skill's arguments, the single
-        sub-goal's call arguments, or every object's name and target centre."""
+        sub-goal's call arguments, or every object's name and target centre; with no sub-goal, the one joint
+        move's fixture and travel."""
+        if not self.subgoals:
+            return self._joint_parameters()
         if self.whole_call:
             return _call_args(self.whole_call)
         if len(self.subgoals) == 1:
@@ -81,7 +99,7 @@ class Decomposition:
     def parameter_names(self) -> list[str]:
         """The names of `parameters()` (the planner's example must not contradict them); [] without sub-goals."""
         if not self.subgoals:
-            return []
+            return list(JOINT_KEYWORDS) if self._joint_parameters() else []
         if self.whole_call:
             return _call_keywords(self.whole_call)
         if len(self.subgoals) == 1:
@@ -101,18 +119,33 @@ class Decomposition:
             return {}
         return dict(zip(RELATIVE_KEYWORDS, (s.obj, s.support)))
 
+    def _joint_parameters(self) -> str:
+        """`fixture="drawer", travel=0.08` for a task whose one sub-goal-free move is one joint's; else ""."""
+        if len(self.joints) != 1:
+            return ""
+        j = self.joints[0]
+        return f"{JOINT_KEYWORDS[0]}={json.dumps(j.fixture)}, {JOINT_KEYWORDS[1]}={j.travel:g}"
+
+    def _joint_lines(self) -> list[str]:
+        return [f"Note: {j.text}" for j in self.joints]
+
     def _single_call(self) -> str:
         s = self.subgoals[0]
         return s.call if self._uniform() or not s.seed_call else s.seed_call
 
     def prompt_text(self) -> str:
         """The planner's `Sub-goals` section: numbered steps with their calls, then what is left. With no
-        sub-goal the pushes still go out: each names a target the solver computed (where a too-wide object's
-        centre must end), which the model must never work out itself. The other notes only explain why a check
-        is no sub-goal, which the checks and the API already say when there are none."""
+        sub-goal the pushes and joint moves still go out: each names a target rvlab computed (where a too-wide
+        object's centre must end, how far to carry a handle), which the model must never work out itself. The
+        other notes only explain why a check is no sub-goal, which the checks and the API already say."""
         if not self.subgoals:
-            return "\n".join(["## Moves computed from the checks"] + [f"Note: {n}" for n in self.pushes]) \
-                if self.pushes else ""
+            if not (self.pushes or self.joints):
+                return ""
+            lines = ["## Moves computed from the checks"] + [f"Note: {n}" for n in self.pushes] + self._joint_lines()
+            parameters = self.parameters()
+            if parameters:
+                lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")
+            return "\n".join(lines)
         lines = ["## Sub-goals (computed from the checks; do them in this order" +
                  (")" if self.whole_call else ", one call each)")]
         uniform = self._uniform()
@@ -123,7 +156,7 @@ class Decomposition:
             lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
                          f"kind; it does the sub-goals in this order):")
             lines.append(f"   {self.whole_call}")
-        lines += [f"Note: {n}" for n in self.notes + self.pushes]
+        lines += [f"Note: {n}" for n in self.notes + self.pushes] + self._joint_lines()
         parameters = self.parameters()
         if parameters:
             lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")

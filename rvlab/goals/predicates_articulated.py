@@ -23,7 +23,7 @@ from rvlab.goals.constraints import LeftToSkill
 from rvlab.goals.geometry import CheckError, half_extents_xy
 from rvlab.goals.predicates import GoalPredicate, register
 
-__all__ = ["CLOSED_FRACTION", "VOCABULARY", "Inside", "IsClosed", "IsOpen", "JointAt", "TurnedBy", "YawIs",
+__all__ = ["CLOSED_FRACTION", "LID_CLOSE_PAST", "LID_SETTLE", "VOCABULARY", "Inside", "IsClosed", "IsOpen", "JointAt", "TurnedBy", "YawIs",
            "symmetry_of", "vocabularies_for"]
 
 Obs = Mapping[str, Any]
@@ -79,8 +79,29 @@ class _Articulated(GoalPredicate):
 # --- joints ---------------------------------------------------------------------------------------------------
 
 
+LID_SETTLE = math.radians(8)
+"""How far past the asked fraction a lid is carried open: let go there, it settles back a few degrees."""
+LID_CLOSE_PAST = math.radians(5)
+"""How far past closed a lid is carried down: the walls stop it, so it ends shut however it was held."""
+
+
 class _Joint(_Articulated):
-    example = "handle"  # a joint moves through its handle: the planner's example grasps one, no pick-and-place
+    example = "handle"  # a joint moves through its handle: the planner's example carries one, no pick-and-place
+
+    def target(self, a: dict[str, Any], fixture: Mapping[str, Any]) -> float:
+        """The joint value the hand carries the joint to so that the check passes (metres or radians)."""
+        raise NotImplementedError
+
+    def travel(self, a: dict[str, Any], obs: Obs) -> float | None:
+        """How far the hand must carry the joint from where it is now for this check to pass: metres along a
+        drawer's pull direction or radians about a lid's hinge, + opening; None when it passes already.
+
+        Why rvlab computes it: the model writes the carry (a copy of the handle example with this number as
+        its default) and never works out a joint's travel from limits and fractions itself."""
+        fixture = _fixture(obs, a["obj"])
+        if self.measure(a, obs, obs)[0]:
+            return None
+        return round(self.target(a, fixture) - float(fixture["joint_position"]), 4)
 
 
 def _joint_at(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[str, Any]]:
@@ -113,6 +134,9 @@ class JointAt(_Joint):
     def words(self, a):
         return f"set {a['obj']} to {a['value']:g}"
 
+    def target(self, a, fixture):
+        return float(a["value"])
+
 
 @register
 class IsOpen(_Joint):
@@ -128,6 +152,13 @@ class IsOpen(_Joint):
     def tightened(self, a):
         return {**a, "fraction": min(1.0, float(a["fraction"]) + 0.05)}
 
+    def target(self, a, fixture):
+        """A drawer all its travel out; a lid to the asked fraction and LID_SETTLE more, never past its limit."""
+        lo, hi = (float(v) for v in fixture["limits"])
+        if fixture.get("kind") == "drawer":
+            return hi
+        return min(hi, lo + float(a["fraction"]) * (hi - lo) + LID_SETTLE)
+
 
 @register
 class IsClosed(_Joint):
@@ -139,6 +170,10 @@ class IsClosed(_Joint):
 
     def words(self, a):
         return f"close {a['obj']}"
+
+    def target(self, a, fixture):
+        lo = float(fixture["limits"][0])
+        return lo if fixture.get("kind") == "drawer" else lo - LID_CLOSE_PAST
 
 
 # --- inside a container ----------------------------------------------------------------------------------------
