@@ -161,3 +161,20 @@ def test_a_passing_llm_failure_costs_one_phrasing_and_a_lasting_one_ends_the_ben
         raise LLMError("replay diverged at request #1")
     with pytest.raises(LLMError):
         run_words_bench(1, 7, ALL_SCENES, 1, diverged)
+
+
+def test_the_table_shows_the_wrong_derivations_with_generated_text_escaped():
+    import io
+
+    from rvlab.bench.words import print_table
+
+    result = run_words_bench(12, 2, ("tabletop",), 1, lambda p, obs: Derivation(_shifted(p.intended), "model"))
+    assert result["overall"]["wrong"] >= 1
+    shown = result["wrong_examples"][0]
+    shown["text"] += " \x1b[2J"  # what reaches the terminal may be a model's text: escaped, never run
+    shown["derived"] = shown["derived"] + [{"check": "in_box", "obj": "\x1b]0;title\x07cube"}]
+    out = io.StringIO()
+    print_table(result, "scripted", out)
+    text = out.getvalue()
+    assert "\x1b" not in text
+    assert sum(line.startswith("wrong (model") for line in text.splitlines()) == len(result["wrong_examples"])
