@@ -71,12 +71,12 @@ def test_a_phrasing_names_only_its_scene_and_says_every_object_its_goal_moves(se
 
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 10_000), st.booleans())
-def test_every_drawn_check_has_a_template_of_its_own_predicate(seed, fixtures):
-    """No check falls back to its read-back words: each predicate's templates say every argument it has
-    (the tolerance apart), so the judge and the words are about the same goal."""
+def test_every_drawn_check_has_two_templates_of_its_own_predicate(seed, fixtures):
+    """No check falls back to its read-back words, and none has one wording only: each predicate's templates say
+    every argument it has (the tolerance apart), so the judge and the words are about the same goal."""
     goal = _goal(random.Random(seed), fixtures)
     for c in goal.checks:
-        assert templates(REGISTRY[c["check"]], c), c
+        assert len(templates(REGISTRY[c["check"]], c)) >= 2, c
 
 
 def test_everything_else_stays_and_on_the_table_are_said_or_left_implicit():

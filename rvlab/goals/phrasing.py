@@ -11,6 +11,13 @@ classes, this module only fills and joins them), the clauses in a drawn order wi
 "everything else stays" said or left implicit where the goal's `unchanged` check is exactly that. Seeded and
 deterministic: the same rng gives the same phrasings.
 
+Templates (`GoalPredicate.phrasings`, a class's own data beside its `words`, which the read-back and every
+recorded prompt keep): by form, "" always, "arg=v" when the argument is v, "arg+" when it names several
+objects, "arg-" one, "rest" for an `unchanged` that excepts exactly what the goal moves; `{arg}` an object by
+its reference, `{arg[0]}` a list's first, `{arg:cm}` a length, `{arg:xy}` a point, `{arg:key}` the class's
+`phrasing_values[key]` words for the value. A template is used only where it names every argument that is not
+its default and none that is absent, so what is said is what is checked.
+
 What it is not: the wordings are rvlab's own, so a derivation that reads them all is necessary, not sufficient;
 the held-out words suite stays the figure that counts (rvlab bench words says so).
 

@@ -81,8 +81,7 @@ class GoalPredicate:
     naming: ClassVar[SkillWords | None] = None  # its words for a stored skill's name and description (None: none)
     example: ClassVar[str] = ""  # the planner's example (prompts/examples/<name>.py) that fits it ("": none)
     row_example: ClassVar[str] = ""  # the example that fits it when the goal moves two or more objects
-    # other ways a person says it, beside `words` (which the read-back and recorded prompts keep): templates that
-    # rvlab.goals.phrasing fills and picks by form ("" always; "b+" b names several, "objs-" one, "axis=y")
+    # other ways a person says it beside `words`: templates by form, filled by rvlab.goals.phrasing (its docstring)
     phrasings: ClassVar[Mapping[str, tuple[str, ...]]] = {}
     phrasing_values: ClassVar[Mapping[str, Mapping[str, tuple[str, ...]]]] = {}  # `{arg:key}`: key's words for a value
 
@@ -320,10 +319,12 @@ class Order(GoalPredicate):
             Arg("min_gap", "number", False, 0.01, 0, 0.5))
     measure = staticmethod(geo.order)
     phrasings = {"": ("order {objs} by increasing {axis}", "arrange {objs} in order of increasing {axis}",
-                      "order {objs} by increasing {axis}, each at least {min_gap:cm} beyond the one before"),
+                      "order {objs} by increasing {axis}, each at least {min_gap:cm} beyond the one before",
+                      "arrange {objs} by increasing {axis}, neighbours at least {min_gap:cm} apart along it"),
                  "axis=y": ("arrange {objs} from right to left, in that order",
                             "arrange {objs} from right to left, each at least {min_gap:cm} further left than the last"),
-                 "axis=z": ("order {objs} by height, the lowest first",)}
+                 "axis=z": ("order {objs} by height, the lowest first",
+                            "order {objs} by height, each centre at least {min_gap:cm} above the one before")}
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         objs = a["objs"]

@@ -227,7 +227,8 @@ class Inside(_Articulated):
             Arg("state", "axis", False, "any", axes=("any", "open", "closed")), tol_arg())
     phrasings = {"state=any": ("put {obj} in {container}", "place {obj} inside {container}"),
                  "state=closed": ("put {obj} in {container} and close it", "put {obj} inside {container}, then shut it"),
-                 "state=open": ("put {obj} in {container} and leave it open",)}
+                 "state=open": ("put {obj} in {container} and leave it open",
+                                "place {obj} inside {container}, keeping it open")}
     measure = staticmethod(_inside)
     why = "a drawer's or a lidded box's inside is reachable only once it is open"
 
