@@ -28,6 +28,7 @@ from rvlab.bench.words_judge import Derivation, Deriver, judge, skill_part, tall
 from rvlab.config import Settings
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, DrawnGoal, draw_fixture_goal, draw_goal
 from rvlab.goals.phrasing import Phrasing, phrasings
+from rvlab.goals.readback import readback
 from rvlab.textsafe import terminal_text
 
 __all__ = ["ALL_SCENES", "derive_with", "draw_judged_goal", "run_words_bench", "cmd_bench_words"]
@@ -117,7 +118,8 @@ def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int,
                     raise
                 d = Derivation([], "none", [f"LLM error: {exc}"])
             j = judge(p.intended, d.checks, goal.observation, left)
-            rows.append({"draw": i, **p.to_dict(), "derived": d.checks, "origin": d.origin,
+            rows.append({"draw": i, **p.to_dict(), "derived": d.checks, "reads": readback(d.checks) if d.checks else "",
+                         "origin": d.origin,
                          **j.to_dict(), "problems": d.problems[:3], "selected": d.selected,
                          "llm_calls": d.llm_calls, "tokens": d.tokens, "llm_s": d.llm_s})
             if progress:
@@ -128,7 +130,8 @@ def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int,
             "llm_calls": sum(r["llm_calls"] for r in rows), "llm_errors": errors,
             "tokens": sum(r["tokens"] for r in rows),
             "llm_s": round(sum(r["llm_s"] for r in rows), 2), "cpu_s": round(time.process_time() - t0, 2),
-            "wrong_examples": [{k: r[k] for k in ("text", "scene", "seed", "origin", "intended", "derived", "failed")}
+            "wrong_examples": [{k: r[k] for k in ("text", "scene", "seed", "origin", "intended", "derived", "reads",
+                                                  "failed")}
                                for r in wrong[:examples]],
             "results": rows}
 
@@ -170,6 +173,7 @@ def print_table(result: dict[str, Any], backend: str, out: Any = None) -> None:
         say(f"wrong ({ex['origin']}, {ex['scene']} seed {ex['seed']}): {ex['text']}")
         say(f"  intended: {describe_checks(ex['intended'])}")
         say(f"  derived:  {describe_checks(ex['derived'])}")
+        say(f"  reads:    {ex['reads']}")
         say(f"  fails:    {'; '.join(ex['failed'][:3])}")
     say("(generated from rvlab's own words: necessary, not sufficient; the held-out words suite is the figure "
         "that counts)")
