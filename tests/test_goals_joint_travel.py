@@ -61,3 +61,60 @@ def test_the_decomposition_has_one_joint_move_per_joint_check_that_fails_at_the_
     assert all(j.kind == obs["articulated"][j.fixture]["kind"] for j in d.joints)
     if len(failing) == 1 and not d.subgoals:  # the prompt's parameters line: that fixture and its travel
         assert d.parameter_names() == ["fixture", "travel"] and f'"{failing[0]["obj"]}"' in d.parameters()
+
+
+def _into_closed(seed: int):
+    """A generated fixture goal with its first fixture asked to hold one more object, shut."""
+    rng = random.Random(seed)
+    while True:
+        draw = draw_fixture_goal(rng)
+        inside = [c for c in draw.checks if c["check"] == "in_container" and c["container"] in draw.observation["articulated"]]
+        if inside:
+            return draw, inside
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000))
+def test_a_fixture_something_goes_into_is_opened_before_and_set_after(seed):
+    """Whatever else the goal asks: a closed fixture an object is placed into is carried open before the
+    placements, and each joint state the goal asks of the end (its own joint checks, an inside's state) is
+    met by carrying it on from there: replaying the moves' travels from the start meets every one."""
+    draw, inside = _into_closed(seed)
+    obs = draw.observation
+    d = decompose(draw.checks, obs)
+    if not d.subgoals:
+        return  # the placement part is left to the skill: no order of joint moves to check
+    placed = {c["container"] for c in inside if any(s.obj == c["obj"] for s in d.subgoals)}
+    before = [j for j in d.joints if j.when == "before"]
+    assert {j.fixture for j in before} == {f for f in placed if obs["articulated"][f]["open_fraction"] < 0.5}
+    assert all(j.travel > 0 for j in before)
+    end = obs
+    for j in d.joints:
+        end = _with_joint(end, j.fixture, float(end["articulated"][j.fixture]["joint_position"]) + j.travel)
+    for check in draw.checks:
+        for joint_check in REGISTRY[check["check"]].joint_checks(check, obs) if hasattr(REGISTRY[check["check"]], "joint_checks") else []:
+            assert evaluate(joint_check, obs, end).passed, (joint_check, d.joints)
+
+
+class _Learned:
+    """A library record as the decomposition reads it: run()'s keywords and the task it was verified on."""
+    def __init__(self, name, params, checks):
+        self.name, self.kwargs, self.description = name, params, ""
+        self.provenance = type("P", (), {"extra": {"learned_task": {"checks": checks}}})()
+
+
+def test_a_joint_move_calls_a_learned_carry_of_the_same_kind_of_fixture_the_same_way_first():
+    draw = next(d for d in (draw_fixture_goal(random.Random(s)) for s in range(200))
+                if any(f["kind"] == "drawer" for f in d.observation["articulated"].values()))
+    obs = draw.observation
+    drawer = next(n for n, f in obs["articulated"].items() if f["kind"] == "drawer")
+    lid = next((n for n, f in obs["articulated"].items() if f["kind"] == "lid_box"), None)
+    params = {"fixture": drawer, "travel": 0.05}
+    library = [_Learned("shut_it", params, [{"check": "is_closed", "obj": drawer}]),
+               _Learned("pull_it", params, [{"check": "is_open", "obj": drawer, "fraction": 0.8}]),
+               _Learned("place_it", {"cube_name": "cube_red", "target_xy": [0.5, 0.0]}, [])]
+    d = decompose([{"check": "is_open", "obj": drawer, "fraction": 0.8}], obs, library)
+    assert [j.call for j in d.joints] == [f'skills.call("pull_it", fixture="{drawer}", travel={d.joints[0].travel:g})']
+    if lid is not None:  # a drawer's carry is no lid's
+        d = decompose([{"check": "is_open", "obj": lid, "fraction": 0.5}], obs, library)
+        assert [j.call for j in d.joints] == [""]

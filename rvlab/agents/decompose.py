@@ -28,17 +28,16 @@ learned skill that covers a step, or all of them); this module asks the solver a
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from typing import AbstractSet as Set, Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
+from rvlab.agents.joint_moves import joint_moves
 from rvlab.agents.skill_cover import cover, cover_all
-from rvlab.agents.subgoals import SEED_PLACE, Decomposition, JointMove, Obs, SubGoal, fmt, rounded
+from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, SubGoal, fmt, rounded
 from rvlab.goals.constraints import AtHeight, Constraint, Raised
-from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.solver import Goal, Solution, solve
 
 ACTIONS = {"place": "place", "stack_on": "stack_on", "in_box": "in_box", "park": "out_of_the_way"}
@@ -102,7 +101,9 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     pushes = [f"{m.obj} is too wide for the open fingers, so no pick-and-place moves it: push it along the table "
               f"until its centre is at {fmt(list(m.target)[:2])}" for m in solution.moves if m.obj in pushed]
     moves = [m for m in solution.moves if m.obj not in pushed]
-    joints = joint_moves(valid, observation)
+    skills = list(skills)
+    opened = (solution.predicted or {}).get("articulated") if solution.status in ("solved", "partial") else None
+    joints = joint_moves(valid, observation, opened if moves else None, skills)
     if solution.status not in ("solved", "partial") or not moves:
         return Decomposition(notes=notes, pushes=pushes, joints=joints)
     steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in moves]
@@ -110,27 +111,6 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     bases_of = {m.obj: list(m.supports) for m in moves if m.kind in ("stack_on", "place") and m.supports}
     return replace(_subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left)), pushes=pushes,
                    joints=joints)
-
-
-def joint_moves(checks: Sequence[Mapping[str, Any]], observation: Obs) -> list[JointMove]:
-    """Each joint the checks need carried from where it is (a check of a predicate with `travel` that fails at
-    the start), with the travel its predicate computes and the words the prompt shows."""
-    out: list[JointMove] = []
-    for check in checks:
-        travel = getattr(REGISTRY.get(str(check.get("check"))), "travel", None)
-        distance = travel(check, observation) if travel is not None else None
-        if distance is None:
-            continue
-        name = str(check["obj"])
-        kind = str(observation["articulated"][name].get("kind", ""))
-        if kind == "drawer":
-            way = "out along its pull_direction (opening)" if distance > 0 else "in against its pull_direction"
-            text = f"{name}: carry its handle {abs(distance):.3g} m {way}"
-        else:
-            way = "up round the hinge (opening)" if distance > 0 else "down round the hinge (closing)"
-            text = f"{name}: carry its handle {abs(math.degrees(distance)):.0f} degrees {way}"
-        out.append(JointMove(name, kind, distance, f"{text} (travel={distance:g} from where it is now)"))
-    return out
 
 
 def _subgoals(steps: Sequence[tuple[str, Sequence[float], str]], bases_of: Mapping[str, list[str]],

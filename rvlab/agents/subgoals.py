@@ -37,6 +37,8 @@ class JointMove:
     kind: str  # drawer | lid_box
     travel: float
     text: str = ""
+    when: str = ""  # before | after the placement sub-goals ("" in a task without any)
+    call: str = ""  # a learned skill's call that makes the move ("" when the library has none)
 
 
 JOINT_KEYWORDS = ("fixture", "travel")  # run()'s parameters for one joint move: which fixture, how far
@@ -127,7 +129,17 @@ class Decomposition:
         return f"{JOINT_KEYWORDS[0]}={json.dumps(j.fixture)}, {JOINT_KEYWORDS[1]}={j.travel:g}"
 
     def _joint_lines(self) -> list[str]:
-        return [f"Note: {j.text}" for j in self.joints]
+        """Each joint move, with the learned skill's call that makes it when the library has one."""
+        return [line for j in self.joints for line in [f"Note: {j.text}"] + ([f"   {j.call}"] if j.call else [])]
+
+    def _steps(self) -> list[tuple[str, str]]:
+        """(text, call) of every step in order: joint moves before the placements, the placements, the joint
+        moves after them. Without joint moves these are the sub-goals as they always were numbered."""
+        uniform = self._uniform()
+        joint = lambda j: (j.text, j.call or "(no library skill does this yet: carry the handle in this skill)")  # noqa: E731
+        return [joint(j) for j in self.joints if j.when == "before"] + \
+            [(s.text, s.call if uniform or not s.seed_call else s.seed_call) for s in self.subgoals] + \
+            [joint(j) for j in self.joints if j.when != "before"]
 
     def _single_call(self) -> str:
         s = self.subgoals[0]
@@ -148,15 +160,14 @@ class Decomposition:
             return "\n".join(lines)
         lines = ["## Sub-goals (computed from the checks; do them in this order" +
                  (")" if self.whole_call else ", one call each)")]
-        uniform = self._uniform()
-        for s in self.subgoals:
-            lines.append(f"{s.index}. {s.text}")
-            lines.append(f"   {s.call if uniform or not s.seed_call else s.seed_call}")
+        for number, (text, call) in enumerate(self._steps(), start=1):
+            lines.append(f"{number}. {text}")
+            lines.append(f"   {call}")
         if self.whole_call:
             lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
                          f"kind; it does the sub-goals in this order):")
             lines.append(f"   {self.whole_call}")
-        lines += [f"Note: {n}" for n in self.notes + self.pushes] + self._joint_lines()
+        lines += [f"Note: {n}" for n in self.notes + self.pushes]
         parameters = self.parameters()
         if parameters:
             lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")

@@ -75,6 +75,11 @@ class _Articulated(GoalPredicate):
     def constraints(self, a, obs, source):
         return [LeftToSkill(source, tuple(self.involved(a, obs)), self.why)]
 
+    def joint_checks(self, a: dict[str, Any], obs: Obs) -> list[dict[str, Any]]:
+        """The joint checks (of `_Joint` predicates) this check asks of a fixture's final state: what the
+        joint moves after the placements must meet (rvlab.agents.joint_moves)."""
+        return []
+
 
 # --- joints ---------------------------------------------------------------------------------------------------
 
@@ -91,6 +96,9 @@ class _Joint(_Articulated):
     def target(self, a: dict[str, Any], fixture: Mapping[str, Any]) -> float:
         """The joint value the hand carries the joint to so that the check passes (metres or radians)."""
         raise NotImplementedError
+
+    def joint_checks(self, a, obs):
+        return [a]
 
     def travel(self, a: dict[str, Any], obs: Obs) -> float | None:
         """How far the hand must carry the joint from where it is now for this check to pass: metres along a
@@ -236,6 +244,14 @@ class Inside(_Articulated):
         if a["container"] == "box" and a["state"] != "any":
             return ["check in_container: the box has no lid; its state can only be 'any'"]
         return []
+
+    def joint_checks(self, a, obs):
+        """A drawer's or lidded box's state asked with the inside: closed, or open (more than closed)."""
+        if a["state"] == "any" or a["container"] not in (obs.get("articulated") or {}):
+            return []
+        if a["state"] == "closed":
+            return [{"check": "is_closed", "obj": a["container"], "tol": CLOSED_FRACTION}]
+        return [{"check": "is_open", "obj": a["container"], "fraction": min(1.0, 2 * CLOSED_FRACTION)}]
 
     def words(self, a):
         closed = {"closed": " and close it", "open": " and leave it open"}.get(a["state"], "")
