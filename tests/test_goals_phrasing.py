@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, draw_fixture_goal, draw_goal
 from rvlab.goals.observe import seeded_observation
-from rvlab.goals.phrasing import NOUNS, WAYS, phrase, phrasings, references, templates
+from rvlab.goals.phrasing import MAX_CHARS, NOUNS, WAYS, phrase, phrasings, references, templates
 from rvlab.goals.predicates import REGISTRY, moved_objects
 from rvlab.goals.selectors import resolve
 
@@ -53,6 +53,7 @@ def test_a_phrasing_names_only_its_scene_and_says_every_object_its_goal_moves(se
     own = set(obs["objects"]) | set(obs.get("articulated") or {})
     for p in phrasings(goal, rng, 3):
         assert p.intended == goal.checks  # the judge is the drawn goal, never read back from the words
+        assert len(p.text) <= MAX_CHARS
         assert _names_in(p.text) <= own, p.text
         for name in moved_objects(goal.checks):
             ref = p.references[name]

@@ -38,8 +38,9 @@ ORIGIN_OF = {"phrase_rules": "rules", "llm": "model"}
 """rvlab.tasks.given's checks_origin -> the bench's origin (anything else: none)."""
 REDRAWS = 200
 """Draws tried for one goal that fits (nearly every witness goal does; with --max-checks 2, about one in four)."""
-SKIPPED = ("more_checks", "refused_as_given", "no_prediction")
-"""Why a draw is passed over: more checks than asked, refused by rvlab as given checks, no prediction."""
+SKIPPED = ("more_checks", "refused_as_given", "no_prediction", "too_long")
+"""Why a draw is passed over: more checks than asked, refused by rvlab as given checks, no prediction, or fewer
+different phrasings of it short enough to type (rvlab.goals.phrasing.MAX_CHARS) than asked."""
 FAILED_IN_A_ROW = 3
 """Transient LLM failures (after the backend's own retries) in a row that end the bench: one costs a phrasing
 (counted refused, with the error), a server that went away costs the rest."""
@@ -106,9 +107,15 @@ def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int,
     t0 = time.process_time()
     total, errors, in_a_row = draws * per_goal, 0, 0
     for i in range(draws):
-        goal, left, passed = draw_judged_goal(rng, scenes, max_checks)
-        skipped = {k: v + passed[k] for k, v in skipped.items()}
-        for p in phrasings(goal, random.Random(f"{seed}:{i}"), per_goal):
+        said: list[Phrasing] = []
+        for _ in range(REDRAWS):
+            goal, left, passed = draw_judged_goal(rng, scenes, max_checks)
+            skipped = {k: v + passed.get(k, 0) for k, v in skipped.items()}
+            said = phrasings(goal, random.Random(f"{seed}:{i}"), per_goal)
+            if len(said) == per_goal:
+                break
+            skipped["too_long"] += 1
+        for p in said:
             try:
                 d = derive(p, goal.observation)
                 in_a_row = 0

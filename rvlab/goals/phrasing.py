@@ -38,7 +38,7 @@ from rvlab.goals.predicates import REGISTRY, GoalPredicate, moved_objects
 from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.selectors import KINDS, SelectorError, resolve
 
-__all__ = ["WAYS", "Phrasing", "Reference", "phrase", "phrasings", "references"]
+__all__ = ["MAX_CHARS", "WAYS", "Phrasing", "Reference", "phrase", "phrasings", "references"]
 
 Obs = Mapping[str, Any]
 WAYS = ("name", "colour", "selector")
@@ -51,6 +51,9 @@ SELECTOR_PHRASES = {"nearest": ("the {kind} nearest to {to}", "the {kind} closes
                     "rightmost": ("the rightmost {kind}", "the {kind} furthest to the right"),
                     "top": ("the {kind} on top",)}
 """A selector said (rvlab.goals.selectors.words is its one plain reading; these are a person's ways)."""
+MAX_CHARS = 400
+"""The longest phrasing made: a person types no longer request (and the request prompt cuts one at 500
+characters, so a longer one would be judged on words the deriver never saw)."""
 CONNECTIVES = ("and", "then", "sentences", "semicolons")
 POLITE = ("", "", "please ", "could you ", "can you ", "I'd like you to ")
 ENDS = ("", "", ".", "!")
@@ -320,9 +323,9 @@ def phrase(checks: Sequence[Mapping[str, Any]], obs: Obs, rng: random.Random, pr
     return Phrasing(text, intended, scene, seed, refs, rest_said, style, sorted(unsaid))
 
 
-def phrasings(goal: DrawnGoal, rng: random.Random, k: int = 3) -> list[Phrasing]:
+def phrasings(goal: DrawnGoal, rng: random.Random, k: int = 3, max_chars: int = MAX_CHARS) -> list[Phrasing]:
     """Up to `k` different phrasings of a drawn goal, each preferring the next of WAYS (from a drawn one) to
-    refer to its objects."""
+    refer to its objects, none longer than `max_chars` (none at all for a goal too long to say so)."""
     out: list[Phrasing] = []
     seen: set[str] = set()
     start = rng.randrange(len(WAYS))
@@ -330,7 +333,7 @@ def phrasings(goal: DrawnGoal, rng: random.Random, k: int = 3) -> list[Phrasing]
         if len(out) >= k:
             break
         p = phrase(goal.checks, goal.observation, rng, WAYS[(start + i) % len(WAYS)], goal.scene, goal.seed)
-        if p.text not in seen:
+        if p.text not in seen and len(p.text) <= max_chars:
             seen.add(p.text)
             out.append(p)
     return out
