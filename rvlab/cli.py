@@ -148,11 +148,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--examples", type=int, default=5, metavar="N", help="wrong derivations to show (default 5)")
     p.add_argument("--max-checks", type=int, default=0, metavar="N",
                    help="only goals of at most N checks, the size of an everyday request (default 0: any)")
-    for flag, text in (("--llm", "LLM backend of the words role (default llm.backend)"),
-                       ("--model", "model for every role without its own"),
-                       ("--record", "record every LLM exchange as JSON lines"),
-                       ("--replay", "recording to play back with --llm replay")):
-        p.add_argument(flag, default=argparse.SUPPRESS, help=text, metavar="X",
+    for flag, meta, text in (("--llm", None, "LLM backend of the words role (default llm.backend)"),
+                             ("--model", "M", "model for every role without its own"),
+                             ("--record", "FILE", "record every LLM exchange as JSON lines"),
+                             ("--replay", "FILE", "recording to play back with --llm replay (the same flags)")):
+        p.add_argument(flag, default=argparse.SUPPRESS, help=text, metavar=meta,
                        **({"choices": list(BACKENDS)} if flag == "--llm" else {}))
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler="rvlab.bench.words:cmd_bench_words")
