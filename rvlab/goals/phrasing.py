@@ -36,7 +36,7 @@ from rvlab.goals.constraints import FixedPoint
 from rvlab.goals.generate import DrawnGoal
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, moved_objects
 from rvlab.goals.predicates_relational import RelativePoint
-from rvlab.goals.selectors import KINDS, SelectorError, resolve
+from rvlab.goals.selectors import SelectorError, resolve
 
 __all__ = ["MAX_CHARS", "WAYS", "Phrasing", "Reference", "phrase", "phrasings", "references"]
 
@@ -44,7 +44,8 @@ Obs = Mapping[str, Any]
 WAYS = ("name", "colour", "selector")
 """How a phrasing refers to an object: its scene name, its colour and kind, or a selector of the start scene."""
 NOUNS = {"box": ("cube", "block"), "cylinder": ("cylinder",)}
-"""An observation's shape -> the nouns a person calls such an object (rvlab.agents.phrases_relational reads these)."""
+"""An observation's shape -> the nouns a person calls such an object (the phrase rules' own table of nouns,
+rvlab.agents.phrases_relational.KIND_WORDS, knows these; the core cannot import it)."""
 SELECTOR_PHRASES = {"nearest": ("the {kind} nearest to {to}", "the {kind} closest to {to}"),
                     "furthest": ("the {kind} furthest from {to}", "the {kind} farthest from {to}"),
                     "leftmost": ("the leftmost {kind}", "the {kind} furthest to the left"),
