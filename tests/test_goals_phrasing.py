@@ -113,3 +113,11 @@ def test_a_goal_moving_one_object_can_be_said_in_one_clause():
     texts = {phrase(goal, obs, random.Random(s)).text for s in range(40)}
     implicit = [t for t in texts if "box" in t and not re.search(r"else|rest|except|but", t)]
     assert implicit and all("cube_red" in t or "red" in t or "the " in t for t in implicit)
+
+
+def test_the_nouns_said_are_nouns_the_phrase_rules_read_as_that_kind():
+    from rvlab.agents.phrases_relational import KIND_WORDS
+    from rvlab.goals.selectors import KINDS
+
+    for shape, nouns in NOUNS.items():
+        assert all(KINDS[KIND_WORDS[n]] == shape for n in nouns), shape
