@@ -34,7 +34,7 @@ from typing import AbstractSet as Set, Any, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
-from rvlab.agents.joint_moves import joint_moves
+from rvlab.agents.joint_moves import accounted_for, joint_moves
 from rvlab.agents.skill_cover import cover, cover_all
 from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, SubGoal, fmt, rounded
 from rvlab.goals.constraints import AtHeight, Constraint, Raised
@@ -71,20 +71,23 @@ def _why_left(constraints: Sequence[Constraint]) -> str:
     return "no reachable placement meets it together with the other checks"
 
 
-def _notes(solution: Solution, goal: Goal) -> list[str]:
+def _notes(solution: Solution, goal: Goal, accounted: Set[int] = frozenset()) -> list[str]:
     """What is left to the skill, said honestly: the conflict of an impossible goal, or each check the solver
-    left (or that constrains nothing) with why."""
+    left (or that constrains nothing) with why; none for a check the joint moves make whole (`accounted`)."""
     if solution.status in ("unsatisfiable", "invalid"):
         return list(solution.notes)
     if solution.status == "partial":  # the solver's own notes say what the skill does (and in which order)
-        return list(solution.notes) + [
+        own = [n for k, n in zip(solution.left, solution.notes) if k not in accounted] \
+            if len(solution.left) == len(solution.notes) else list(solution.notes)
+        return own + [
             f"{goal.describe(k)} is not a sub-goal ({_why_left([])}): make sure the skill achieves it"
-            for k, pred in enumerate(goal.preds) if pred.goal and not any(c.source == k for c in goal.constraints)]
+            for k, pred in enumerate(goal.preds) if pred.goal and k not in accounted
+            and not any(c.source == k for c in goal.constraints)]
     left = list(solution.left) if solution.status == "left_to_skill" else []
     left += [k for k, pred in enumerate(goal.preds) if pred.goal and k not in left
              and not any(c.source == k for c in goal.constraints)]
     return [f"{goal.describe(k)} is not a sub-goal ({_why_left([c for c in goal.constraints if c.source == k])}): "
-            "make sure the skill achieves it" for k in sorted(left)]
+            "make sure the skill achieves it" for k in sorted(left) if k not in accounted]
 
 
 def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Iterable[Any] = ()) -> Decomposition:
@@ -95,15 +98,17 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     if not valid or any(o not in objects for o in ck.moved_objects(valid)):
         return Decomposition()
     solution = solve(valid, observation)
-    notes = _notes(solution, Goal.parse(valid, observation))
     # an object the open fingers cannot straddle is pushed, never picked: its move is the skill's, said so
     pushed = {m.obj for m in solution.moves if too_wide(objects[m.obj])}
     pushes = [f"{m.obj} is too wide for the open fingers, so no pick-and-place moves it: push it along the table "
               f"until its centre is at {fmt(list(m.target)[:2])}" for m in solution.moves if m.obj in pushed]
     moves = [m for m in solution.moves if m.obj not in pushed]
     skills = list(skills)
-    opened = (solution.predicted or {}).get("articulated") if solution.status in ("solved", "partial") else None
+    placing = solution.status in ("solved", "partial")
+    opened = (solution.predicted or {}).get("articulated") if placing else None
     joints = joint_moves(valid, observation, opened if moves else None, skills)
+    accounted = accounted_for(valid, {m.obj for m in moves}) if placing or not ck.moved_objects(valid) else set()
+    notes = _notes(solution, Goal.parse(valid, observation), accounted)
     if solution.status not in ("solved", "partial") or not moves:
         return Decomposition(notes=notes, pushes=pushes, joints=joints)
     steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in moves]

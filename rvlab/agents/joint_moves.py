@@ -13,13 +13,26 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable, Mapping, Sequence
 
+from rvlab.agents import checks as ck
 from rvlab.agents.ladder_fixtures import open_fraction_for
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.subgoals import JOINT_KEYWORDS, JointMove, Obs
 from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.predicates_articulated import IsOpen
 
-__all__ = ["joint_moves"]
+__all__ = ["accounted_for", "joint_moves"]
+
+
+def accounted_for(checks: Sequence[Mapping[str, Any]], placed: set[str]) -> set[int]:
+    """The checks the sub-goals and the joint moves make whole, so no note leaves them to the skill: those
+    whose rest is their joint checks (`rest_is_joint`) once every object they move is among `placed`."""
+    out = set()
+    for k, check in enumerate(checks):
+        pred = REGISTRY.get(str(check.get("check")))
+        if pred is not None and getattr(pred, "rest_is_joint", False) and \
+                all(o in placed for o in ck.moved_objects([check])):
+            out.add(k)
+    return out
 
 
 def joint_moves(checks: Sequence[Mapping[str, Any]], observation: Obs, opened: Mapping[str, Any] | None = None,

@@ -68,6 +68,7 @@ def _obj(obs: Obs, name: str) -> Mapping[str, Any]:
 class _Articulated(GoalPredicate):
     vocabulary = VOCABULARY
     why = ""
+    rest_is_joint = False  # once its objects are placed, all that is left of it is its `joint_checks`
 
     def involved(self, a, obs):
         return [a["obj"]] if "obj" in a and a["obj"] in (obs.get("objects") or {}) else []
@@ -92,6 +93,7 @@ LID_CLOSE_PAST = math.radians(5)
 
 class _Joint(_Articulated):
     example = "handle"  # a joint moves through its handle: the planner's example carries one, no pick-and-place
+    rest_is_joint = True
 
     def target(self, a: dict[str, Any], fixture: Mapping[str, Any]) -> float:
         """The joint value the hand carries the joint to so that the check passes (metres or radians)."""
@@ -239,6 +241,7 @@ class Inside(_Articulated):
                                 "place {obj} inside {container}, keeping it open")}
     measure = staticmethod(_inside)
     why = "a drawer's or a lidded box's inside is reachable only once it is open"
+    rest_is_joint = True  # the object set inside (a sub-goal), then the container's state (a joint move)
 
     def extra_problems(self, a):
         if a["container"] == "box" and a["state"] != "any":

@@ -77,19 +77,24 @@ def parse_call(text: str) -> Call | None:
 
 
 def covering_calls(decomposition: Decomposition) -> list[Call] | None:
-    """The calls that do the whole task with learned skills, in order; None when some sub-goal is left to the
-    seed skill (or to the model: notes say what the sub-goals cannot express)."""
-    if not decomposition.subgoals or decomposition.notes or decomposition.pushes:
+    """The calls that do the whole task with learned skills, in order (joint moves before the placements, the
+    placements, joint moves after them); None when some sub-goal is left to the seed skill, a joint move has no
+    learned carry, or something is left to the model (notes say what the steps cannot express, pushes)."""
+    d = decomposition
+    if not (d.subgoals or d.joints) or d.notes or d.pushes:
         return None
-    if decomposition.whole_call:
-        whole = parse_call(decomposition.whole_call)
+    if d.whole_call and not d.joints:
+        whole = parse_call(d.whole_call)
         return [whole] if whole is not None else None
-    if any(s.covered_by == SEED_PLACE or not s.call for s in decomposition.subgoals):
+    if any(s.covered_by == SEED_PLACE or not s.call for s in d.subgoals) or any(not j.call for j in d.joints):
         return None
-    calls = [parse_call(s.call) for s in decomposition.subgoals]
-    if any(c is None or c.skill != s.covered_by for c, s in zip(calls, decomposition.subgoals)):
+    calls = [parse_call(s.call) for s in d.subgoals]
+    if any(c is None or c.skill != s.covered_by for c, s in zip(calls, d.subgoals)):
         return None
-    return [c for c in calls if c is not None]
+    before = [parse_call(j.call) for j in d.joints if j.when == "before"]
+    after = [parse_call(j.call) for j in d.joints if j.when != "before"]
+    steps = before + calls + after
+    return None if any(c is None for c in steps) else [c for c in steps if c is not None]
 
 
 def is_verified(record: Any) -> bool:

@@ -1,0 +1,53 @@
+"""Direct reuse of a learned joint carry (issues 30 and 31): once a skill that carries a fixture's handle by a
+travel is verified (here on opening a drawer), a later task that asks another joint state of that kind of
+fixture is done by calling it with the travel rvlab computes, with no planner request, and its checks pass in
+physics. The real Ollama client against the fake Ollama server, the real library, sandbox and physics."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from fake_ollama import FakeOllama, Reply
+from loop_support import Collector, loop_settings
+
+from rvlab.approval import AutoApproval
+from rvlab.loop import build_session
+
+HANDLE_EXAMPLE = Path(__file__).resolve().parents[1] / "prompts" / "examples" / "handle.py"
+
+
+def test_a_joint_task_a_learned_carry_covers_runs_it_with_the_computed_travel_and_no_planner_request(tmp_path):
+    # the reply the 1.5B model gave on such a prompt: the example with the parameters line's values as defaults
+    carry = HANDLE_EXAMPLE.read_text().replace('"name": "carry_fixture_handle"', '"name": "carry_handle"') \
+        .replace("travel=0.03", "travel=0.1")
+    tasks = tmp_path / "tasks.toml"
+    tasks.write_text('''[[tasks]]
+name = "drawer_open"
+description = "Open the drawer."
+checks = [{check = "is_open", obj = "drawer", fraction = 0.8}]
+
+[[tasks]]
+name = "drawer_half_out"
+description = "Pull the drawer out half way."
+checks = [{check = "joint_at", obj = "drawer", value = 0.05, tol = 0.01}]
+''')
+    events = Collector()
+    with FakeOllama() as fake:
+        fake.queue(Reply(text=f"```python\n{carry}```"))
+        settings = loop_settings(tmp_path, **{"llm.backend": "ollama", "llm.ollama_host": fake.url,
+                                              "sim.scene": "workshop", "loop.task_file": str(tasks),
+                                              "loop.reuse": "direct", "loop.tasks": 2})
+        session = build_session(settings, events, AutoApproval())
+        try:
+            summary = session.loop.run(2)
+        finally:
+            session.close()
+        assert fake.errors == []
+        planner = [r.body for r in fake.chat_requests()]
+    learned, reused = summary["tasks"]
+    assert learned["success"] and len(planner) == 1
+    assert "travel=0.1" in json.dumps(planner[0]["messages"])  # the travel the prompt gave the model
+    assert reused["success"] and reused["llm_calls"] == 0 and reused["reused"] == learned["skill"]
+    code = next(e.code for e in events if getattr(e, "kind", "") == "code_ready" and e.task_id == 1)
+    assert 'skills.call("carry_handle"' in code and "0.05" in code
