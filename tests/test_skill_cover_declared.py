@@ -117,3 +117,17 @@ def test_a_stack_skill_learned_on_a_support_written_as_a_list_of_one_is_retarget
     d = decompose(_norm([{"check": "on_top", "a": "cube_blue", "b": "cube_yellow"}]), OBS, [listed])
     assert d.subgoals[-1].covered_by == "stack_on_listed"
     assert d.subgoals[-1].call == 'skills.call("stack_on_listed", top="cube_blue", bottom="cube_yellow")'
+
+
+def test_a_stack_skill_covers_only_a_support_it_can_be_told_or_was_learned_on():
+    """A skill learned resting across two supports covers no sub-goal (a sub-goal's call names one support);
+    one with no support parameter covers a stack onto the support it was learned on, not onto another (its
+    call could not say the new one: the object would go onto the old)."""
+    across = learned("stack_across", {"top": "cube_red", "bottoms": ["cube_green", "cube_blue"]},
+                     [{"check": "on_top", "a": "cube_red", "b": ["cube_green", "cube_blue"]}])
+    fixed = learned("stack_on_green", {"top": "cube_red"}, [{"check": "on_top", "a": "cube_red", "b": "cube_green"}])
+    onto_yellow = decompose(_norm([{"check": "on_top", "a": "cube_blue", "b": "cube_yellow"}]), OBS, [across, fixed])
+    assert [s.covered_by for s in onto_yellow.subgoals] == ["pick_and_place_cube"]
+    onto_green = decompose(_norm([{"check": "on_top", "a": "cube_blue", "b": "cube_green"}]), OBS, [across, fixed])
+    assert [s.covered_by for s in onto_green.subgoals] == ["stack_on_green"]
+    assert onto_green.subgoals[0].call == 'skills.call("stack_on_green", top="cube_blue")'

@@ -6,7 +6,9 @@ Why recorded: the cover used to read which predicates judge a move from a table 
 reads what each learned check declares (its constraints' one move, rvlab.goals.constraints.OneMove). The
 recording was made by the table's cover before that change, so this test shows every decision stayed. When a
 change to the cover is meant to change decisions, record again (`python tests/test_skill_cover_recorded.py
---record`) and say why in the commit; never edit the file by hand.
+--record`) and say why in the commit; never edit the file by hand. Recorded again once since: a skill learned
+resting across two supports (`stack_on_two`) no longer covers a stack onto one support (its call kept the
+learned supports), its 109 decisions the only ones that changed.
 """
 
 from __future__ import annotations

@@ -79,11 +79,13 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
     if how is None or how.move != step_action:
         return None
     learned_obj = moved[0]
-    learned_support = next((c.supports[0] for check in checks for c in check.own_constraints()
-                            if isinstance(c, RestsOn) and len(c.supports) == 1), None)
+    rests = [c.supports for check in checks for c in check.own_constraints() if isinstance(c, RestsOn)]
+    if any(len(supports) != 1 for supports in rests):
+        return None  # learned resting across several supports: a sub-goal's call names one (several: the seed's)
+    learned_support = rests[0][0] if rests else None
     learned_xy = next((list(p[:2]) for p in (c.named_point for c in checks) if p is not None), None)
     args: dict[str, Any] = {}
-    targeted = False
+    targeted = supported = False
     for name, default in _params(skill).items():
         if default == learned_obj:
             args[name] = obj
@@ -91,6 +93,7 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
             if support is None:
                 return None
             args[name] = support
+            supported = True
         elif learned_xy is not None and _close(default, learned_xy):
             args[name] = [rounded(target[0]), rounded(target[1])] + ([rounded(target[2])] if len(default) > 2 else [])
             targeted = True
@@ -98,6 +101,8 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
         return None
     if any(is_position(default) and name not in args for name, default in _params(skill).items()):
         return None  # a position of the learned task that this sub-goal cannot re-target (a support's old spot)
+    if learned_support not in (None, support) and not supported:
+        return None  # no parameter re-targets the learned support: the object would go onto the old one
     if how.point and not targeted:
         return None  # the learned check wrote the point: a skill not re-targeted to it sets the object at the old one
     if how.shared and not alone:
