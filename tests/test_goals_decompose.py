@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from rvlab.agents import checks as ck
 from rvlab.agents.decompose import decompose
+from rvlab.agents.joint_moves import accounted_for
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.goals.generate import draw_goal
 from rvlab.goals.observe import seeded_observation
@@ -49,12 +50,15 @@ def _is_the_solution(checks, obs) -> None:
         assert d.subgoals == [] and d.prompt_text() == "" and len(d.notes) == 1 and d.pushes == []
         assert all(f"{checks[k]['check']}(" in d.notes[0] for k in solution.conflicts)
     elif solution.status == "partial":  # the placement part as sub-goals, one note per check left to the skill
-        assert len(d.notes) >= len(solution.left)
+        # but for those the placements and the joint moves make whole (a joint, an inside once its object is in)
+        whole = accounted_for(checks, {m.obj for m in solution.moves if m not in pushed})
+        assert len(d.notes) >= len([k for k in solution.left if k not in whole])
         assert all(k not in s.checks for s in d.subgoals for k in solution.left)
         skill = set(solution.left)
         assert all(r.passed for k, r in enumerate(ck.evaluate_all(checks, obs, solution.predicted)) if k not in skill)
     else:
-        assert d.subgoals == [] and len(d.notes) == len(solution.left)
+        whole = accounted_for(checks, set()) if not ck.moved_objects(checks) else set()
+        assert d.subgoals == [] and len(d.notes) == len([k for k in solution.left if k not in whole])
         assert (d.prompt_text() == "") == (not pushed)
 
 
