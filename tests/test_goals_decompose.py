@@ -41,8 +41,8 @@ def _is_the_solution(checks, obs) -> None:
     pushed = [m for m in solution.moves if too_wide(obs["objects"][m.obj])]
     assert [(s.obj, s.action, s.target) for s in d.subgoals] == \
         [(m.obj, ACTION[m.kind], m.target) for m in solution.moves if m not in pushed]
-    assert len(d.pushes) == len(pushed) and all(" is too wide for the open fingers" in n for n in d.pushes)
-    assert all(n in d.prompt_text() for n in d.pushes)
+    assert [(p.obj, p.target_xy) for p in d.pushes] == [(m.obj, list(m.target)[:2]) for m in pushed]
+    assert all(p.text in d.prompt_text() for p in d.pushes)
     if solution.status == "solved":
         assert d.notes == []
         assert all(r.passed for r in ck.evaluate_all(checks, obs, _predicted(obs, d, pushed)))

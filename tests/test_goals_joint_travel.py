@@ -118,3 +118,22 @@ def test_a_joint_move_calls_a_learned_carry_of_the_same_kind_of_fixture_the_same
     if lid is not None:  # a drawer's carry is no lid's
         d = decompose([{"check": "is_open", "obj": lid, "fraction": 0.5}], obs, library)
         assert [j.call for j in d.joints] == [""]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.floats(-3.0, 3.0))
+def test_a_cube_turned_by_its_turn_meets_its_yaw_check(seed, start_yaw):
+    """A yaw check's `turn` (the angle the prompt gives the model) is right from any start yaw: the object
+    turned by it meets the check; None only where the check holds already."""
+    draw = draw_fixture_goal(random.Random(seed))
+    obs = copy.deepcopy(draw.observation)
+    cubes = [n for n, o in obs["objects"].items() if o["shape"] == "box" and abs(o["size"][0] - o["size"][1]) < 1e-6]
+    obs["objects"][cubes[0]]["yaw"] = start_yaw
+    for check in ({"check": "yaw_is", "obj": cubes[0], "yaw": round(start_yaw / 3, 3), "tol": 0.1, "symmetry": None},
+                  {"check": "turned_by", "obj": cubes[0], "angle": 1.2, "tol": 0.1}):
+        turn = REGISTRY[check["check"]].turn(check, obs)
+        assert (turn is None) == evaluate(check, obs, obs).passed
+        if turn is not None:
+            post = copy.deepcopy(obs)
+            post["objects"][cubes[0]]["yaw"] = start_yaw + turn
+            assert evaluate(check, obs, post).passed, (check, turn)

@@ -307,8 +307,8 @@ def test_the_sub_goals_never_pick_an_object_too_wide_to_grasp(seed, step):
     solution, d = solve(normalised, obs), decompose(normalised, obs)
     assert all(s.obj != block and f'"{block}"' not in s.call for s in d.subgoals)
     for move in (m for m in solution.moves if m.obj == block):
-        assert any(n.startswith(f"{block} is too wide") and prompts_fmt(move.target) in n for n in d.pushes)
-        assert any(n in d.prompt_text() for n in d.pushes)
+        assert any(p.obj == block and prompts_fmt(move.target) in p.text for p in d.pushes)
+        assert any(p.text in d.prompt_text() for p in d.pushes)
     if any(m.obj == cube for m in solution.moves):
         assert [s.obj for s in d.subgoals] == [cube] and "pick_and_place_cube" in d.subgoals[0].call
 

@@ -23,14 +23,15 @@ def test_every_matched_example_exists():
     assert sorted(p.stem for p in EXAMPLES_DIR.glob("*.py")) == sorted(EXAMPLES)
 
 
-FIXTURE_EXAMPLES = ("handle",)
-"""Examples for a fixture's joint: run on the workshop scene, where they carry a handle and move no object."""
+FIXTURE_EXAMPLES = ("handle", "push", "turn")
+"""Examples run on the workshop scene: a fixture's handle carried, an object too wide to grasp pushed, a cube
+turned where it stands."""
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_example_passes_static_validation_against_the_seed_skills(name):
     checked = validate_skill((EXAMPLES_DIR / f"{name}.py").read_text(),
-                             known_objects=["cube_red", "cube_green", "cube_blue", "cube_yellow", "box"],
+                             known_objects=["cube_red", "cube_green", "cube_blue", "cube_yellow", "box", "block"],
                              skills=[PICK_AND_PLACE], known_fixtures=["drawer", "chest"])
     assert checked.problems == []
 
@@ -57,6 +58,29 @@ def test_handle_example_carries_each_kind_of_joint_by_its_travel(fixture, travel
     assert moved == pytest.approx(travel, abs=0.005 if fixture == "drawer" else 0.12)
     for name, o in data["post"]["objects"].items():
         assert o["position"] == pytest.approx(data["pre"]["objects"][name]["position"], abs=0.002), name
+
+
+@pytest.mark.parametrize("target", [[0.42, 0.17], [0.47, 0.10]])
+def test_push_example_pushes_the_wide_block_to_its_target(target, tmp_path, capsys):
+    """The push example, given the object and target the prompt's parameters line gives, pushes the workshop's
+    block (too wide to grasp) until its centre is within 2 cm of the target, in physics, and returns True."""
+    code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "push.py"), "--scene", "workshop",
+                 "--kwargs", json.dumps({"obj": "block", "target_xy": target}), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["ended"] == "returned" and data["returned"] is True, (data["error"], data["logs"])
+    x, y, _ = data["post"]["objects"]["block"]["position"]
+    assert abs(x - target[0]) < 0.02 and abs(y - target[1]) < 0.02
+
+
+@pytest.mark.parametrize("cube, angle", [("cube_red", 1.5708), ("cube_green", -0.6)])
+def test_turn_example_turns_a_cube_by_its_angle_where_it_stands(cube, angle, tmp_path, capsys):
+    code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "turn.py"), "--scene", "workshop",
+                 "--kwargs", json.dumps({"cube_name": cube, "angle": angle}), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["returned"] is True, (data["error"], data["logs"])
+    pre, post = data["pre"]["objects"][cube], data["post"]["objects"][cube]
+    assert post["yaw"] - pre["yaw"] == pytest.approx(angle, abs=0.1)
+    assert post["position"][:2] == pytest.approx(pre["position"][:2], abs=0.01)
 
 
 def test_several_cubes_example_accepts_two_and_three_element_targets(tmp_path, capsys):

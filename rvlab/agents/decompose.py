@@ -36,8 +36,9 @@ from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.joint_moves import accounted_for, joint_moves
 from rvlab.agents.skill_cover import cover, cover_all
-from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, SubGoal, fmt, rounded
+from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, PushMove, SubGoal, TurnMove, fmt, rounded
 from rvlab.goals.constraints import AtHeight, Constraint, Raised
+from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.solver import Goal, Solution, solve
 
 ACTIONS = {"place": "place", "stack_on": "stack_on", "in_box": "in_box", "park": "out_of_the_way"}
@@ -100,22 +101,29 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     solution = solve(valid, observation)
     # an object the open fingers cannot straddle is pushed, never picked: its move is the skill's, said so
     pushed = {m.obj for m in solution.moves if too_wide(objects[m.obj])}
-    pushes = [f"{m.obj} is too wide for the open fingers, so no pick-and-place moves it: push it along the table "
-              f"until its centre is at {fmt(list(m.target)[:2])}" for m in solution.moves if m.obj in pushed]
+    pushes = [PushMove(m.obj, [rounded(v) for v in list(m.target)[:2]]) for m in solution.moves if m.obj in pushed]
     moves = [m for m in solution.moves if m.obj not in pushed]
     skills = list(skills)
     placing = solution.status in ("solved", "partial")
     opened = (solution.predicted or {}).get("articulated") if placing else None
     joints = joint_moves(valid, observation, opened if moves else None, skills)
+    turns = [TurnMove(str(c["obj"]), angle) for c in valid
+             if (angle := _turn_of(c, observation)) is not None]
     accounted = accounted_for(valid, {m.obj for m in moves}) if placing or not ck.moved_objects(valid) else set()
     notes = _notes(solution, Goal.parse(valid, observation), accounted)
     if solution.status not in ("solved", "partial") or not moves:
-        return Decomposition(notes=notes, pushes=pushes, joints=joints)
+        return Decomposition(notes=notes, pushes=pushes, joints=joints, turns=turns)
     steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in moves]
     # a place move with supports is one into a fixture's interior (its level names the fixture)
     bases_of = {m.obj: list(m.supports) for m in moves if m.kind in ("stack_on", "place") and m.supports}
     return replace(_subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left)), pushes=pushes,
-                   joints=joints)
+                   joints=joints, turns=turns)
+
+
+def _turn_of(check: Mapping[str, Any], observation: Obs) -> float | None:
+    """The turn a yaw check asks of its object from now (its predicate's `turn`); None for any other check."""
+    turn = getattr(REGISTRY.get(str(check.get("check"))), "turn", None)
+    return turn(check, observation) if turn is not None else None
 
 
 def _subgoals(steps: Sequence[tuple[str, Sequence[float], str]], bases_of: Mapping[str, list[str]],

@@ -62,8 +62,10 @@ def feedback_section(feedback: Sequence[str]) -> str:
     return ("## Previous attempts (they failed; fix these problems, do not repeat them)\n" + "\n\n".join(parts))
 
 
-EXAMPLES = ("place", "box", "stack", "line", "steps", "lift", "handle")
+EXAMPLES = ("place", "box", "stack", "line", "steps", "lift", "handle", "push", "turn")
 EXAMPLE_PRECEDENCE = ("line", "lift", "box", "stack", "place", "handle")
+PUSH_ACTION = "push"  # a move the solver computed for an object too wide to pick (Decomposition.pushes)
+TURN_ACTION = "turn"  # an object turned where it stands by the angle its yaw check computes (Decomposition.turns)
 """Which example wins when the checks' predicates name different ones (each predicate names the one that fits
 it, `goals.predicates.fitting_examples`): a row over any one object's move, a held object over one set down,
 any object's move over a fixture's handle (a drawer kept closed beside a placement is no handle task)."""
@@ -116,6 +118,8 @@ def _run_keywords(source: str) -> tuple[str, ...]:
 
 
 def _kind_of_task(task: TaskProposal, subgoal_actions: Sequence[str]) -> str:
+    if list(subgoal_actions) in ([PUSH_ACTION], [TURN_ACTION]):
+        return subgoal_actions[0]
     if len(subgoal_actions) >= 2 and any(a != "place" for a in subgoal_actions):
         return "steps"
     checks = task.checks
@@ -167,6 +171,9 @@ def _example(task: TaskProposal, example_mode: str, decomposition: Decomposition
         if composed:
             return composed
     actions = [s.action for s in decomposition.subgoals] if decomposition is not None else []
+    if decomposition is not None and not actions and decomposition.parameter_names():
+        # the task's one move is a push or a turn: its own example (a joint's is the handle one, by predicate)
+        actions = [PUSH_ACTION] if decomposition.pushes else [TURN_ACTION] if decomposition.turns else []
     keywords = decomposition.parameter_names() if decomposition is not None else []
     return example_code(choose_example(task, example_mode, actions, keywords))
 

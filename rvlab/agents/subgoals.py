@@ -6,6 +6,7 @@ byte for byte). Made by `rvlab.agents.decompose.decompose`."""
 from __future__ import annotations
 
 import ast
+import math
 import json
 from dataclasses import asdict, dataclass, field
 from typing import Any, Mapping, Sequence
@@ -45,17 +46,51 @@ JOINT_KEYWORDS = ("fixture", "travel")  # run()'s parameters for one joint move:
 
 
 @dataclass
+class PushMove:
+    """An object too wide for the open fingers, pushed along the table until its centre is at `target_xy`
+    (the solver's target for it: no pick-and-place moves it)."""
+    obj: str
+    target_xy: list[float]
+
+    @property
+    def text(self) -> str:
+        return (f"{self.obj} is too wide for the open fingers, so no pick-and-place moves it: push it along the "
+                f"table until its centre is at {fmt(self.target_xy)}")
+
+
+PUSH_KEYWORDS = ("obj", "target_xy")  # run()'s parameters for one push: which object, where its centre ends
+
+
+@dataclass
+class TurnMove:
+    """An object turned about the vertical where it stands by `angle` (rad, + counter-clockwise) from its yaw
+    now, as its yaw check computes it (`turn`)."""
+    obj: str
+    angle: float
+
+    @property
+    def text(self) -> str:
+        way = "counter-clockwise" if self.angle > 0 else "clockwise"
+        return (f"{self.obj}: turn it {abs(math.degrees(self.angle)):.0f} degrees {way} where it stands "
+                f"(angle={self.angle:g} rad from its yaw now)")
+
+
+TURN_KEYWORDS = ("cube_name", "angle")  # run()'s parameters for one turn: which object, by how much
+
+
+@dataclass
 class Decomposition:
     subgoals: list[SubGoal] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
-    pushes: list[str] = field(default_factory=list)  # moves the solver computed that no pick-and-place makes
+    pushes: list[PushMove] = field(default_factory=list)  # moves the solver computed that no pick-and-place makes
     joints: list[JointMove] = field(default_factory=list)  # joints the checks need carried, in check order
+    turns: list[TurnMove] = field(default_factory=list)  # objects the checks need turned where they stand
     whole_call: str = ""  # one call of a learned skill that does every sub-goal ("" when none does)
     whole_by: str = ""  # that skill's name
 
     def to_dict(self) -> dict[str, Any]:
-        return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes), "pushes": list(self.pushes),
-                "joints": [asdict(j) for j in self.joints],
+        return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes), "pushes": [p.text for p in self.pushes],
+                "joints": [asdict(j) for j in self.joints], "turns": [t.text for t in self.turns],
                 "whole_call": self.whole_call, "whole_by": self.whole_by}
 
     def status(self, results: Sequence[Any]) -> list[dict[str, Any]]:
@@ -101,7 +136,8 @@ class Decomposition:
     def parameter_names(self) -> list[str]:
         """The names of `parameters()` (the planner's example must not contradict them); [] without sub-goals."""
         if not self.subgoals:
-            return list(JOINT_KEYWORDS) if self._joint_parameters() else []
+            one = self._one_move()
+            return list(one[0]) if one is not None else []
         if self.whole_call:
             return _call_keywords(self.whole_call)
         if len(self.subgoals) == 1:
@@ -121,12 +157,23 @@ class Decomposition:
             return {}
         return dict(zip(RELATIVE_KEYWORDS, (s.obj, s.support)))
 
-    def _joint_parameters(self) -> str:
-        """`fixture="drawer", travel=0.08` for a task whose one sub-goal-free move is one joint's; else ""."""
-        if len(self.joints) != 1:
-            return ""
+    def _one_move(self) -> tuple[tuple[str, str], str] | None:
+        """For a task with no sub-goal whose one move is one joint's, one push's or one turn's: its run()
+        keywords and their values (`fixture="drawer", travel=0.08`); None otherwise."""
+        if len(self.joints) + len(self.pushes) + len(self.turns) != 1:
+            return None
+        if self.pushes:
+            p = self.pushes[0]
+            return PUSH_KEYWORDS, f"{PUSH_KEYWORDS[0]}={json.dumps(p.obj)}, {PUSH_KEYWORDS[1]}={fmt(p.target_xy)}"
+        if self.turns:
+            t = self.turns[0]
+            return TURN_KEYWORDS, f"{TURN_KEYWORDS[0]}={json.dumps(t.obj)}, {TURN_KEYWORDS[1]}={t.angle:g}"
         j = self.joints[0]
-        return f"{JOINT_KEYWORDS[0]}={json.dumps(j.fixture)}, {JOINT_KEYWORDS[1]}={j.travel:g}"
+        return JOINT_KEYWORDS, f"{JOINT_KEYWORDS[0]}={json.dumps(j.fixture)}, {JOINT_KEYWORDS[1]}={j.travel:g}"
+
+    def _joint_parameters(self) -> str:
+        one = self._one_move()
+        return one[1] if one is not None else ""
 
     def _joint_lines(self) -> list[str]:
         """Each joint move, with the learned skill's call that makes it when the library has one."""
@@ -151,9 +198,10 @@ class Decomposition:
         object's centre must end, how far to carry a handle), which the model must never work out itself. The
         other notes only explain why a check is no sub-goal, which the checks and the API already say."""
         if not self.subgoals:
-            if not (self.pushes or self.joints):
+            if not (self.pushes or self.joints or self.turns):
                 return ""
-            lines = ["## Moves computed from the checks"] + [f"Note: {n}" for n in self.pushes] + self._joint_lines()
+            lines = ["## Moves computed from the checks"] + [f"Note: {p.text}" for p in self.pushes] + \
+                self._joint_lines() + [f"Note: {t.text}" for t in self.turns]
             parameters = self.parameters()
             if parameters:
                 lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")
@@ -167,7 +215,7 @@ class Decomposition:
             lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
                          f"kind; it does the sub-goals in this order):")
             lines.append(f"   {self.whole_call}")
-        lines += [f"Note: {n}" for n in self.notes + self.pushes]
+        lines += [f"Note: {n}" for n in self.notes + [p.text for p in self.pushes] + [t.text for t in self.turns]]
         parameters = self.parameters()
         if parameters:
             lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")

@@ -291,6 +291,15 @@ class YawIs(_Articulated):
     measure = staticmethod(_yaw_is)
     why = "the solver places centres, not yaws: the turn is the skill's"
 
+    def turn(self, a: dict[str, Any], obs: Obs) -> float | None:
+        """The smallest turn (rad, + counter-clockwise) from the object's yaw now that meets the check, modulo
+        its symmetry; None when it is met already. rvlab computes it, so the model never subtracts angles."""
+        if self.measure(a, obs, obs)[0]:
+            return None
+        o = _obj(obs, a["obj"])
+        period = symmetry_of(o) if a.get("symmetry") is None else math.radians(a["symmetry"])
+        return round(-_wrap(float(o["yaw"]) - a["yaw"], period), 4)
+
     def words(self, a):
         return f"turn {a['obj']} to {math.degrees(a['yaw']):.0f} degrees"
 
@@ -303,6 +312,10 @@ class TurnedBy(_Articulated):
     measure = staticmethod(_turned_by)
     phrasings = {"": ("turn {obj} by {angle:deg}", "rotate {obj} {angle:deg} from where it is")}
     why = "the solver places centres, not yaws: the turn is the skill's"
+
+    def turn(self, a: dict[str, Any], obs: Obs) -> float | None:
+        """The turn from the object's yaw at the start of the task: the check's angle (None for a zero one)."""
+        return round(float(a["angle"]), 4) if abs(float(a["angle"])) > a["tol"] else None
 
     def words(self, a):
         return f"turn {a['obj']} by {math.degrees(a['angle']):.0f} degrees"
