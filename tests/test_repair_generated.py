@@ -14,7 +14,8 @@ from rvlab.agents import curriculum as cur
 from rvlab.agents.repair import TABLE_TOP_Z, repair_checks
 from rvlab.goals.check import as_check
 from rvlab.goals.generate import draw_goal
-from rvlab.goals.geometry import rest_places, resting_z
+from rvlab.goals.geometry import resting_z
+from rvlab.goals.predicates import rest_places
 from rvlab.goals.observe import moved_to
 from rvlab.goals.predicates import evaluate
 

@@ -28,7 +28,7 @@ from typing import Any, Callable, Collection, Mapping, Sequence
 from rvlab.goals import predicates as registry
 from rvlab.goals.check import Check
 from rvlab.goals.args import DEFAULT_TOL, MAX_TOL, Arg, resolve_name
-from rvlab.goals.geometry import AXES, CheckError, half_extents_xy, unchanged_keeps
+from rvlab.goals.geometry import AXES, CheckError, half_extents_xy
 from rvlab.goals.predicates import ALIASES, CheckResult
 from rvlab.goals.predicates_articulated import VOCABULARY as ARTICULATED, vocabularies_for
 
@@ -147,9 +147,9 @@ def moved_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
 def moving_objects(checks: Sequence[Mapping[str, Any]]) -> list[str]:
     """The objects a task moves: those its checks ask to move (`moved_objects`) that no `unchanged` check keeps
     in place (a spacing check names its reference object too, which stays put when `unchanged` excepts only the
-    other). The one answer the planner, the skill validation and the decomposition give."""
-    kept = [c for c in checks if c.get("check") == "unchanged"]
-    return [m for m in moved_objects(checks) if not any(unchanged_keeps(c, m) for c in kept)]
+    other: each predicate's `keeps`). The one answer the planner, the skill validation and the decomposition give."""
+    keeping = [(pred, c) for c in checks if (pred := registry.REGISTRY.get(str(c.get("check")))) is not None]
+    return [m for m in moved_objects(checks) if not any(pred.keeps(c, m) for pred, c in keeping)]
 
 
 def format_results(results: Sequence[CheckResult], only_failed: bool = False) -> str:

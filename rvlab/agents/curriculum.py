@@ -33,8 +33,8 @@ from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
 from rvlab.goals import selectors
 from rvlab.goals.check import parse_check
-from rvlab.goals.geometry import rest_places, resting_z
-from rvlab.goals.predicates import named_point
+from rvlab.goals.geometry import resting_z
+from rvlab.goals.predicates import REGISTRY, named_point, rest_places
 from rvlab.goals.solver import conflict
 
 __all__ = [  # defined elsewhere, kept importable from here (rvlab.loop, rvlab.tui, rvlab.headless, tests)
@@ -225,8 +225,9 @@ def geometry_problems(checks: Sequence[Mapping[str, Any]], obs: Obs) -> list[str
                 problems.append(f"target {_fmt([ax, ay])} for {a} overlaps the box (x {bx_ - hx:.3f}..{bx_ + hx:.3f},"
                                 f" y {by_ - hy:.3f}..{by_ + hy:.3f}); choose a free spot")
     for c in checks:
-        if c.get("check") == "in_box" and not obs.get("box"):
-            problems.append(f"in_box({c['obj']}): this scene has no box")
+        pred = REGISTRY.get(str(c.get("check")))
+        if pred is not None and pred.needs_box and not obs.get("box"):
+            problems.append(f"{pred.name}({', '.join(pred.moved(c))}): this scene has no box")
     problems.extend(_contradictions(checks))
     return problems
 

@@ -21,7 +21,7 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.goals.args import DEFAULT_TOL
 from rvlab.goals.check import Check, parse_check
-from rvlab.goals.geometry import rest_places
+from rvlab.goals.predicates import rest_places
 
 TABLE_TOP_Z = 0.005
 

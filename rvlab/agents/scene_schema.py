@@ -36,8 +36,6 @@ COORD_LIMIT = 1.0
 """|x|, |y| and z of a point in a check, metres: beyond the Panda's reach (0.855 m from the shoulder) on every
 side, so no reachable spot is cut off and no absurd one (a coordinate in centimetres, 45.0) can be written."""
 
-_NEEDS_BOX = ("in_box",)  # predicates about the box: offered only where the scene has one
-
 
 def selector_schemas(observation: Mapping[str, Any], names: Sequence[str]) -> tuple[dict[str, Any], dict[str, Any]]:
     """The schemas of a selector (rvlab.goals.selectors) in this scene: (one object, a list of objects). `to`
@@ -101,7 +99,7 @@ def check_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] = c
     movable = [o for o in known_objects(observation) if o != "box"]  # as validation reads names (goals.predicates)
     box = bool(observation.get("box"))
     preds = [p for p in ck.PREDICATES.values()
-             if REGISTRY[p.name].vocabulary in vocabulary and (box or p.name not in _NEEDS_BOX)]
+             if REGISTRY[p.name].vocabulary in vocabulary and (box or not REGISTRY[p.name].needs_box)]
     fixtures = list(observation.get("articulated") or {})
     select = selector_schemas(observation, movable) if with_selectors else None
     return {"anyOf": [_predicate_schema(p, movable, fixtures, select) for p in preds]}

@@ -13,7 +13,6 @@ as `checks.half_extents_xy`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 Obs = Mapping[str, Any]
@@ -64,32 +63,11 @@ def top_z(o: Mapping[str, Any]) -> float:
     return float(o["position"][2]) + float(o.get("size", [0.05, 0.05, 0.05])[2]) / 2
 
 
-@dataclass(frozen=True)
-class RestPlace:
-    """Where a task's checks put an object to rest other than on the table: on other objects (`on`), in the box
-    (`box`) or held up (`up`, a lift); `said` is the check that says so, as the curriculum's messages write it."""
-
-    kind: str
-    said: str
-
-
-def rest_places(checks: Sequence[Mapping[str, Any]]) -> dict[str, RestPlace]:
-    """Each object some check puts to rest elsewhere than the table, with the first check that says so. The one
-    reading of "where does it rest" that the repair (a boilerplate on_table dropped), the curriculum (targets
-    and contradictions) and the decomposition share."""
-    out: dict[str, RestPlace] = {}
-    for c in checks:
-        kind = c.get("check")
-        if kind == "on_top":
-            out.setdefault(str(c.get("a")), RestPlace("on", f"on_top(a={c.get('a')}, b={c.get('b')})"))
-        elif kind == "stack":
-            said = f"stack(objs=[{', '.join(map(str, c.get('objs') or []))}])"
-            for name in list(c.get("objs") or [])[1:]:
-                out.setdefault(str(name), RestPlace("on", said))
-        elif kind in ("in_box", "lifted"):
-            out.setdefault(str(c.get("obj")), RestPlace("box" if kind == "in_box" else "up",
-                                                        f"{kind}(obj={c.get('obj')})"))
-    return out
+def shifted_xy(point: Sequence[float], dx: float, dy: float) -> list[float]:
+    """`point` ([x, y] or [x, y, z]) moved by (dx, dy) on the table, its height kept as written, rounded to a
+    micrometre: how a written target and a skill's default equal to it follow a layout's shift
+    (rvlab.tasks.reverify)."""
+    return [round(point[0] + dx, 6), round(point[1] + dy, 6), *point[2:]]
 
 
 def _r(v: float) -> float:

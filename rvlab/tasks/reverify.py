@@ -24,7 +24,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.curriculum import geometry_problems
-from rvlab.goals.predicates import named_point
+from rvlab.goals.geometry import shifted_xy
+from rvlab.goals.predicates import named_point, point_moved
 
 PASSED, FAILED, NOT_RETARGETABLE = "passed", "failed", "not re-targetable"
 LOG_TAIL = 3
@@ -114,7 +115,7 @@ def _shift(value: Any, targets: Sequence[tuple[float, float, float]], dx: float,
     if _is_point(value):
         if any(abs(value[0] - tx) < SAME and abs(value[1] - ty) < SAME
                or math.hypot(value[0] - tx, value[1] - ty) <= near + 1e-9 for tx, ty, near in targets):
-            moved = [round(value[0] + dx, 6), round(value[1] + dy, 6), *value[2:]]
+            moved = shifted_xy(value, dx, dy)
             return type(value)(moved) if isinstance(value, tuple) else moved
         return value
     if isinstance(value, (list, tuple)):
@@ -136,13 +137,7 @@ def retarget(checks: Sequence[Mapping[str, Any]], kwargs: Mapping[str, Any], lea
         return problems[0]
     dx = after[anchor]["position"][0] - before[anchor]["position"][0]
     dy = after[anchor]["position"][1] - before[anchor]["position"][1]
-    shifted = []
-    for c in checks:
-        c = copy.deepcopy(c)
-        key = "xy" if c.get("check") == "near_xy" else "xyz" if c.get("check") == "at" else None
-        if key:
-            c[key] = [round(c[key][0] + dx, 6), round(c[key][1] + dy, 6), *c[key][2:]]
-        shifted.append(c)
+    shifted = [point_moved(copy.deepcopy(c), dx, dy) for c in checks]
     again = geometry_problems(shifted, now)
     if again:
         return f"{problems[0]}; moved with {anchor}: {again[0]}"
