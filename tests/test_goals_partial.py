@@ -99,7 +99,9 @@ def test_decompose_words_the_placement_part_and_keeps_the_joint_checks_out_of_it
     assert sorted(s.obj for s in d.subgoals) == ["cube_green", "cube_red"]
     assert all(0 not in s.checks and 1 not in s.checks for s in d.subgoals)
     assert [s.checks for s in d.subgoals if s.obj == "cube_green"] == [[2]]
-    assert len(d.notes) == 2
+    # the joint checks are no notes but joint moves: the drawer opened before the placements, closed after
+    assert d.notes == [] and [(j.fixture, j.when, j.travel > 0) for j in d.joints] == \
+        [("drawer", "before", True), ("drawer", "after", False)]
 
 
 def test_the_partial_plan_runs_in_physics_with_the_reference_motions_doing_the_skills_part():
