@@ -84,3 +84,24 @@ def test_the_planner_mends_the_models_code_and_says_so_but_a_persons_code_is_val
     assert len(result.mends) == 2 and all("not this task's value" in m for m in result.mends)
     edited = pl.Planner.validate(COPIED, task, OBS, [SEED_SKILL], decomposition=decomposition)
     assert edited.code == COPIED and edited.params == {"top_cube": "cube_red", "bottom_cube": "cube_green"}
+
+
+def test_a_single_moves_figures_are_mended_numbers_and_all_and_sub_goal_numbers_are_not():
+    """A task whose one move is a turn (or a joint carry, a push): the copied example's default angle becomes
+    the task's angle. A number beside sub-goals (a target_z) stays the model's, as it always was."""
+    import random
+
+    from rvlab.goals.generate import draw_fixture_goal
+
+    obs = draw_fixture_goal(random.Random(3)).observation
+    cube = next(n for n, o in obs["objects"].items() if o["shape"] == "box" and o["size"][0] == o["size"][1])
+    d = decompose([{"check": "turned_by", "obj": cube, "angle": 1.5708, "tol": 0.1}], obs)
+    assert d.move_figures() and d.parameter_names() == ["cube_name", "angle"]
+    copied = f'def run(robot, cube_name="{cube}", angle=0.5):\n    return True\n'
+    mended, notes = mend_run_defaults(copied, parameter_values(d.parameters()), numbers=d.move_figures())
+    assert defaults(mended) == {"cube_name": cube, "angle": 1.5708} and len(notes) == 1
+    placed = decompose(ON_TOP, OBS)
+    assert not placed.move_figures()
+    source = 'def run(robot, cube_name="cube_green", target_z=0.09):\n    return True\n'
+    assert mend_run_defaults(source, {"cube_name": "cube_green", "target_z": 0.075},
+                             numbers=placed.move_figures()) == (source, [])

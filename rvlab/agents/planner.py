@@ -315,7 +315,8 @@ class Planner:
         mends: list[str] = []
         model = _parsed(code)  # the one parse of this attempt's code, handed on (re-parsed only when rewritten)
         if decomposition is not None:
-            code, mends = mend_run_defaults(model or code, parameter_values(decomposition.parameters()))
+            code, mends = mend_run_defaults(model or code, parameter_values(decomposition.parameters()),
+                                            numbers=decomposition.move_figures())
         skill = self.validate(model if model is not None and not mends else code, task, observation, skills,
                               known_skills, callable_skills=callable_skills, decomposition=decomposition)
         skill.problems = problems + skill.problems if problems else skill.problems

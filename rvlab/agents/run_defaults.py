@@ -51,11 +51,13 @@ def _same(a: Any, b: Any) -> bool:
     return a == b
 
 
-def _kind(value: Any) -> str | None:
+def _kind(value: Any, numbers: bool = False) -> str | None:
     if isinstance(value, str):
         return "name"
     if isinstance(value, (list, tuple)):
         return "list"
+    if numbers and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return "number"
     return None
 
 
@@ -64,10 +66,14 @@ def _offset(lines: list[str], line: int, col: int) -> int:
     return sum(len(text) for text in lines[:line - 1]) + len(lines[line - 1].encode("utf-8")[:col].decode("utf-8"))
 
 
-def mend_run_defaults(source: str | SkillCode, values: Mapping[str, Any]) -> tuple[str, list[str]]:
+def mend_run_defaults(source: str | SkillCode, values: Mapping[str, Any],
+                      numbers: bool = False) -> tuple[str, list[str]]:
     """`source` with every literal run() default that `values` gives another value of the same kind replaced by
     that value, and one line per mend; `source` unchanged (and no lines) when nothing contradicts the values
-    or the code does not parse."""
+    or the code does not parse. Names and lists are mended always; a number only with `numbers`, for values
+    that are one move's figures (a joint's travel, a turn's angle: `Decomposition.move_figures`), where a
+    number has no other meaning. Why: the 1.5B model copied the turn example whole, its default angle too, and
+    turned the cube by that instead of the angle the prompt gave."""
     if not values:
         return (source.source if isinstance(source, SkillCode) else source), []
     try:
@@ -86,7 +92,8 @@ def mend_run_defaults(source: str | SkillCode, values: Mapping[str, Any]) -> tup
         if param.name not in values or node is None or not param.is_literal:
             continue  # no default, or one computed on purpose
         current, wanted = param.literal, values[param.name]
-        if _kind(current) is None or _kind(current) != _kind(wanted) or _same(current, wanted):
+        if _kind(current, numbers) is None or _kind(current, numbers) != _kind(wanted, numbers) or \
+                _same(current, wanted):
             continue
         start = _offset(lines, node.lineno, node.col_offset)
         end = _offset(lines, node.end_lineno or node.lineno, node.end_col_offset or node.col_offset)

@@ -171,6 +171,11 @@ class Decomposition:
         j = self.joints[0]
         return JOINT_KEYWORDS, f"{JOINT_KEYWORDS[0]}={json.dumps(j.fixture)}, {JOINT_KEYWORDS[1]}={j.travel:g}"
 
+    def move_figures(self) -> bool:
+        """Whether `parameters()` are one joint's, push's or turn's move: numbers there are that move's
+        figures, which a skill's defaults must not contradict (`run_defaults.mend_run_defaults`)."""
+        return not self.subgoals and self._one_move() is not None
+
     def _joint_parameters(self) -> str:
         one = self._one_move()
         return one[1] if one is not None else ""
