@@ -402,3 +402,15 @@ def test_sequence_lists_keeps_unequal_lengths() -> None:
     assert sequence_lists(params) == (("cubes", ["cube_red", "cube_blue"]), ("targets", [[0.5, 0.1]]))
     assert sequence_lists(params, min_len=2) is None
     assert sequence_params(prompts.SkillInfo("run", params=params)) is None
+
+
+def test_a_skill_learned_by_pushing_a_wide_object_covers_no_pick_and_place():
+    """Learned on near_xy of an object too wide to grasp, the skill pushed it (loop.storing records the pushed
+    objects): offered to set a cube down it would push the cube along the table, so it covers no sub-goal,
+    while the same skill learned on a graspable object does."""
+    checks = norm([{"check": "near_xy", "obj": "cube_yellow", "xy": [0.38, 0.1]}])
+    pushed = learned("place_cube", {"obj": "cube_red", "target_xy": [0.5, 0.11]},
+                     [{"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.11]}])
+    pushed.provenance.extra["learned_moves"] = {"pushed": ["cube_red"], "fixture_kinds": {}}
+    assert [s.covered_by for s in decompose(checks, OBS, [PLACE]).subgoals] == ["place_cube_at"]
+    assert [s.covered_by for s in decompose(checks, OBS, [pushed]).subgoals] == ["pick_and_place_cube"]

@@ -110,13 +110,13 @@ def _direction(check: Mapping[str, Any]) -> int:
 
 def _learned_joints(skill: Any, scene_kinds: Mapping[str, str]) -> list[tuple[Mapping[str, Any], str]]:
     """(joint check, its fixture's kind) of the task the skill was verified on, from its provenance: the kinds
-    it recorded (`fixture_kinds`), else those of the fixtures of that name in this scene."""
+    it recorded (`learned_moves.fixture_kinds`, loop.storing), else those of the fixtures of that name here."""
     prov = getattr(skill, "provenance", None)
     extra = getattr(prov, "extra", None) or {}
     task = extra.get("learned_task") if isinstance(extra, Mapping) else None
     if not isinstance(task, Mapping):
         return []
-    kinds = task.get("fixture_kinds") or scene_kinds
+    kinds = (extra.get("learned_moves") or {}).get("fixture_kinds") or scene_kinds
     out = []
     for check in task.get("checks") or []:
         if hasattr(REGISTRY.get(str(check.get("check"))), "travel") and str(check.get("obj")) in kinds:

@@ -26,6 +26,14 @@ def _learned_task(skill: Any) -> Mapping[str, Any] | None:
     return task if isinstance(task, Mapping) else None
 
 
+def pushed_when_learned(skill: Any) -> bool:
+    """Whether the task the skill was verified on moved an object too wide to grasp (it pushed it: loop.storing
+    records `learned_moves.pushed`): such a skill covers no pick-and-place sub-goal."""
+    extra = getattr(getattr(skill, "provenance", None), "extra", None) or {}
+    moves = extra.get("learned_moves") if isinstance(extra, Mapping) else None
+    return bool(isinstance(moves, Mapping) and moves.get("pushed"))
+
+
 def _learned_checks(skill: Any) -> list[Check] | None:
     """The checks of the task the skill was learned on, typed (a check of no registered predicate is passed
     over); None when it has no learned task or one of its checks does not validate (then nothing says what the
@@ -69,7 +77,7 @@ def cover(step_action: str, obj: str, target: Sequence[float], support: str | No
     `Check.one_move`), and every default that names that task's object, support or target maps onto this
     sub-goal's. `alone`: the object is the only one this task puts in its place (the box)."""
     checks = _learned_checks(skill)
-    if checks is None:
+    if checks is None or pushed_when_learned(skill):
         return None
     moved = ck.moved_objects(checks)
     moves = {c.one_move for c in checks if c.goal}  # how one pick-and-place meets each goal check (None: it does not)
@@ -146,7 +154,7 @@ def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill
     [x, y] cannot put a cube on another."""
     task = _learned_task(skill)
     seq = sequence_params(skill)
-    if task is None or seq is None or len(steps) < 2:
+    if task is None or seq is None or len(steps) < 2 or pushed_when_learned(skill):
         return None
     if len({obj for obj, _, _ in steps}) != len(steps):
         return None  # an object moved twice (parked first): the skill was verified moving each object once,

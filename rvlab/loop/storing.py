@@ -12,6 +12,7 @@ from rvlab import events as ev
 from rvlab.agents import checks as checks_mod
 from rvlab.agents import naming
 from rvlab.agents.curriculum import TaskProposal
+from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
 from rvlab.loop.run_state import TaskStats
 
@@ -59,7 +60,7 @@ class Storer:
                                      decision.description or naming_decision.description, decision.tags or None)
         critic = verdict.get("critic") or {}
         extra: dict[str, Any] = {"run_id": self.run_id, "task_description": proposal.description,
-                                 "learned_task": proposal.to_dict()}
+                                 "learned_task": proposal.to_dict(), "learned_moves": self.learned_moves(proposal)}
         if (decision.name or naming_decision.name) != planned.name or naming_decision.redescribed:
             extra.update({"proposed_name": planned.name, "proposed_description": planned.description,
                           "renamed_because": naming_decision.renamed})
@@ -128,6 +129,17 @@ class Storer:
         ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "info", reason))
         ctx.record.store_decision(ctx.task_id, ctx.attempt,
                                    {"decision": "not_stored", "same_as": ref, "reused": ref, "reason": reason})
+
+    def learned_moves(self, proposal: TaskProposal) -> dict[str, Any]:
+        """What a later decomposition must know of how the task was done that its checks do not say: the moved
+        objects too wide to grasp, so pushed (a push skill covers no pick-and-place: learned on the wide block
+        by near_xy, it was offered to set a cube into a drawer and pushed it along the table), and the kind
+        of each fixture its checks name (a learned carry covers moves of the same kind of fixture only)."""
+        obs = self.ctx.world.observation()
+        objects = obs.get("objects") or {}
+        return {"pushed": [o for o in checks_mod.moved_objects(proposal.checks) if o in objects
+                           and too_wide(objects[o])],
+                "fixture_kinds": {n: str(f.get("kind", "")) for n, f in (obs.get("articulated") or {}).items()}}
 
     def name_for(self, proposal: TaskProposal, planned: PlannedSkill, code: str,
                  library: Sequence[Any], generic_name: bool = False) -> naming.NamingDecision:
