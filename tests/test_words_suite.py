@@ -20,6 +20,7 @@ import pytest
 
 from rvlab.agents import checks as ck
 from rvlab.goals.observe import moved_to, seeded_observation
+from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.solver import conflict, solve
 from rvlab.tasks.taskfile import TaskSpec, load_task_file
 from suite_support import REPO, scanned_files
@@ -80,7 +81,7 @@ def test_every_judge_keeps_what_the_person_did_not_mention(name):
     kept = [c for c in checks if c["check"] == "unchanged"]
     assert kept, f"{name}: no unchanged check"
     for obj in set(obs["objects"]) - moved:
-        assert any(ck.unchanged_keeps(c, obj) for c in kept) or obj in _supports(checks), (name, obj)
+        assert any(REGISTRY["unchanged"].keeps(c, obj) for c in kept) or obj in _supports(checks), (name, obj)
 
 
 def _supports(checks: list[dict[str, Any]]) -> set[str]:
