@@ -3,9 +3,9 @@
 - `workshop-ladder`: the ladder's second part (drawer and lid opened and closed, a block pushed, a cube turned,
   then cubes shut in the drawer and the chest and a cube set against the pushed block), from the seed skills,
   storing what verifies; the replay stores the same skills under the same names.
-- `workshop-learned` / `workshop-seed`: the held-out workshop suite (scenes/suites/workshop.toml, 16 tasks, never
-  tuned to) with `--no-store`, from the library the ladder learned (rebuilt here by replaying the ladder) and
-  from the seed skills alone. Present only once recorded (each expected file's "command" says how).
+
+(The held-out workshop suite's runs from this library and from the seed skills are not recorded yet: both were
+stopped for time; their partial figures are in the README.)
 
 Only the model's answers are replayed; prompts, validation, the joint/push/turn moves, direct reuse, sandboxed
 physics and checks all run for real, so a change to any of them that changes a prompt makes the replay diverge
@@ -58,17 +58,3 @@ def test_the_workshop_ladder_replays_to_the_same_outcomes_and_stores_the_same_sk
     assert outcomes(summary) == expected["outcomes"]
     assert sorted(p.name for p in (home / "library" / "skills").iterdir()) == expected["library"]
     assert summary["tokens_total"] == expected["tokens_total"]
-
-
-@pytest.mark.parametrize("condition", ["learned", "seed"])
-def test_the_workshop_suite_replays_to_the_same_outcomes(condition, ladder, tmp_path):
-    stem = f"workshop-{condition}"
-    if not (FIXTURES / f"{stem}.jsonl").exists():
-        pytest.skip(f"{stem} not recorded yet")
-    home = tmp_path / "home"
-    if condition == "learned":
-        from rvlab.runs.evaluate import copy_library
-
-        copy_library(ladder[1] / "library", home / "library")
-    summary = _replay(stem, home, "--task-file", str(SUITE))
-    assert outcomes(summary) == _expected(stem)["outcomes"]
