@@ -23,7 +23,6 @@ from inprocess import run_rvlab
 pytestmark = pytest.mark.long
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
-SUITE = Path(__file__).resolve().parents[1] / "scenes" / "suites" / "workshop.toml"
 
 
 def _expected(stem: str) -> dict:
