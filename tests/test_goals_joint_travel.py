@@ -91,9 +91,15 @@ def test_a_fixture_something_goes_into_is_opened_before_and_set_after(seed):
     end = obs
     for j in d.joints:
         end = _with_joint(end, j.fixture, float(end["articulated"][j.fixture]["joint_position"]) + j.travel)
-    for check in draw.checks:
-        for joint_check in REGISTRY[check["check"]].joint_checks(check, obs) if hasattr(REGISTRY[check["check"]], "joint_checks") else []:
-            assert evaluate(joint_check, obs, end).passed, (joint_check, d.joints)
+    asked = [jc for check in draw.checks if hasattr(REGISTRY[check["check"]], "joint_checks")
+             for jc in REGISTRY[check["check"]].joint_checks(check, obs)]
+    ways = {}  # fixture -> the directions its end states ask: both is a goal no joint can meet (drawn so)
+    for jc in asked:
+        ways.setdefault(jc["obj"], set()).add({"is_open": 1, "is_closed": -1}.get(jc["check"], 0))
+    for joint_check in asked:
+        if {1, -1} <= ways[joint_check["obj"]]:
+            continue  # open and closed at once: a contradiction, not a move to check
+        assert evaluate(joint_check, obs, end).passed, (joint_check, d.joints)
 
 
 class _Learned:
