@@ -16,6 +16,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from rvlab.agents import checks as ck
 from rvlab.agents.ladder_fixtures import open_fraction_for
 from rvlab.agents.prompts import SkillInfo
+from rvlab.agents.skill_cover import learned
 from rvlab.agents.subgoals import JOINT_KEYWORDS, JointMove, Obs
 from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.predicates_articulated import IsOpen
@@ -104,19 +105,17 @@ def _covering(kind: str, travel: float, skills: list[Any], scene_kinds: Mapping[
 
 
 def _direction(check: Mapping[str, Any]) -> int:
-    """+1 for a check that opens, -1 for one that closes, 0 for a joint set to a value (either way)."""
-    return {"is_open": 1, "is_closed": -1}.get(str(check.get("check")), 0)
+    """The way the check's joint predicate moves a joint (`_Joint.direction`: +1 opens, -1 closes, 0 either)."""
+    return int(getattr(REGISTRY.get(str(check.get("check"))), "direction", 0))
 
 
 def _learned_joints(skill: Any, scene_kinds: Mapping[str, str]) -> list[tuple[Mapping[str, Any], str]]:
     """(joint check, its fixture's kind) of the task the skill was verified on, from its provenance: the kinds
     it recorded (`learned_moves.fixture_kinds`, loop.storing), else those of the fixtures of that name here."""
-    prov = getattr(skill, "provenance", None)
-    extra = getattr(prov, "extra", None) or {}
-    task = extra.get("learned_task") if isinstance(extra, Mapping) else None
-    if not isinstance(task, Mapping):
+    task = learned(skill, "learned_task")
+    if task is None:
         return []
-    kinds = (extra.get("learned_moves") or {}).get("fixture_kinds") or scene_kinds
+    kinds = (learned(skill, "learned_moves") or {}).get("fixture_kinds") or scene_kinds
     out = []
     for check in task.get("checks") or []:
         if hasattr(REGISTRY.get(str(check.get("check"))), "travel") and str(check.get("obj")) in kinds:

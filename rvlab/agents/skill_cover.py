@@ -19,19 +19,22 @@ from rvlab.goals.table import object_height
 
 # ------------------------------------------------------------------------------------------ coverage
 
+def learned(skill: Any, key: str) -> Mapping[str, Any] | None:
+    """One table of what the store recorded of the task a skill was verified on (`learned_task`: its proposal;
+    `learned_moves`: what it pushed, its fixtures' kinds; loop.storing), or None when it has none."""
+    extra = getattr(getattr(skill, "provenance", None), "extra", None) or {}
+    value = extra.get(key) if isinstance(extra, Mapping) else None
+    return value if isinstance(value, Mapping) else None
+
+
 def _learned_task(skill: Any) -> Mapping[str, Any] | None:
-    prov = getattr(skill, "provenance", None)
-    extra = getattr(prov, "extra", None) or {}
-    task = extra.get("learned_task") if isinstance(extra, Mapping) else None
-    return task if isinstance(task, Mapping) else None
+    return learned(skill, "learned_task")
 
 
 def pushed_when_learned(skill: Any) -> bool:
     """Whether the task the skill was verified on moved an object too wide to grasp (it pushed it: loop.storing
     records `learned_moves.pushed`): such a skill covers no pick-and-place sub-goal."""
-    extra = getattr(getattr(skill, "provenance", None), "extra", None) or {}
-    moves = extra.get("learned_moves") if isinstance(extra, Mapping) else None
-    return bool(isinstance(moves, Mapping) and moves.get("pushed"))
+    return bool((learned(skill, "learned_moves") or {}).get("pushed"))
 
 
 def _learned_checks(skill: Any) -> list[Check] | None:

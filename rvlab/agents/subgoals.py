@@ -121,7 +121,8 @@ class Decomposition:
         sub-goal's call arguments, or every object's name and target centre; with no sub-goal, the one joint
         move's fixture and travel."""
         if not self.subgoals:
-            return self._joint_parameters()
+            one = self._one_move()
+            return one[1] if one is not None else ""
         if self.whole_call:
             return _call_args(self.whole_call)
         if len(self.subgoals) == 1:
@@ -175,10 +176,6 @@ class Decomposition:
         """Whether `parameters()` are one joint's, push's or turn's move: numbers there are that move's
         figures, which a skill's defaults must not contradict (`run_defaults.mend_run_defaults`)."""
         return not self.subgoals and self._one_move() is not None
-
-    def _joint_parameters(self) -> str:
-        one = self._one_move()
-        return one[1] if one is not None else ""
 
     def _joint_lines(self) -> list[str]:
         """Each joint move, with the learned skill's call that makes it when the library has one."""

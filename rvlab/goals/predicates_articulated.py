@@ -92,6 +92,7 @@ LID_CLOSE_PAST = math.radians(5)
 
 
 class _Joint(_Articulated):
+    direction = 0  # +1 a check that opens, -1 one that closes, 0 a joint set to a value (either way)
     example = "handle"  # a joint moves through its handle: the planner's example carries one, no pick-and-place
     rest_is_joint = True
 
@@ -150,6 +151,7 @@ class JointAt(_Joint):
 
 @register
 class IsOpen(_Joint):
+    direction = 1
     name, doc = "is_open", "a drawer or lid open at least `fraction` of its travel"
     args = (Arg("obj", "fixture"), Arg("fraction", "number", False, 0.8, 0, 1.0))
     phrasings = {"": ("open {obj}", "pull {obj} open", "open {obj} at least {fraction:pct} of the way")}
@@ -172,6 +174,7 @@ class IsOpen(_Joint):
 
 @register
 class IsClosed(_Joint):
+    direction = -1
     name, doc = "is_closed", "a drawer or lid closed (open at most tol of its travel)"
     args = (Arg("obj", "fixture"), Arg("tol", "number", False, CLOSED_FRACTION, 0, 0.5))
     phrasings = {"": ("close {obj}", "shut {obj}", "push {obj} closed")}
