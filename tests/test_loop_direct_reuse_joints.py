@@ -51,3 +51,59 @@ checks = [{check = "joint_at", obj = "drawer", value = 0.05, tol = 0.01}]
     assert reused["success"] and reused["llm_calls"] == 0 and reused["reused"] == learned["skill"]
     code = next(e.code for e in events if getattr(e, "kind", "") == "code_ready" and e.task_id == 1)
     assert 'skills.call("carry_handle"' in code and "0.05" in code
+
+
+COMPOSITE = '''SKILL_METADATA = {"name": "cube_into_drawer_shut", "description": "Put a cube into the drawer and shut it.",
+                  "tags": ["drawer", "cube"]}
+
+
+def run(robot, cube_name="cube_red", target_xy=[0.494, -0.22], target_z=0.046):
+    if not skills.call("carry_handle", fixture="drawer", travel=0.1):
+        return False
+    if not skills.call("pick_and_place_cube", cube_name=cube_name, target_xy=target_xy, target_z=target_z):
+        return False
+    return skills.call("carry_handle", fixture="drawer", travel=-0.1)
+'''
+
+
+def test_a_composite_learned_on_one_cube_shuts_another_in_the_drawer_with_no_planner_request(tmp_path):
+    """A composite verified on one cube into the shut drawer does the same task for another cube whole, by
+    direct reuse (its joint moves included), and the other cube ends inside the shut drawer in physics."""
+    carry = HANDLE_EXAMPLE.read_text().replace('"name": "carry_fixture_handle"', '"name": "carry_handle"') \
+        .replace("travel=0.03", "travel=0.1")
+    tasks = tmp_path / "tasks.toml"
+    tasks.write_text('''[[tasks]]
+name = "drawer_open"
+description = "Open the drawer."
+checks = [{check = "is_open", obj = "drawer", fraction = 0.8}]
+
+[[tasks]]
+name = "red_shut_in"
+description = "Put cube_red into the drawer and shut it."
+checks = [{check = "in_container", obj = "cube_red", container = "drawer", state = "closed"},
+          {check = "unchanged", except = ["cube_red"]}]
+
+[[tasks]]
+name = "green_shut_in"
+description = "Put cube_green into the drawer and shut it."
+checks = [{check = "in_container", obj = "cube_green", container = "drawer", state = "closed"},
+          {check = "unchanged", except = ["cube_green"]}]
+''')
+    events = Collector()
+    with FakeOllama() as fake:
+        fake.queue(Reply(text=f"```python\n{carry}```"), Reply(text=f"```python\n{COMPOSITE}```"))
+        settings = loop_settings(tmp_path, **{"llm.backend": "ollama", "llm.ollama_host": fake.url,
+                                              "sim.scene": "workshop", "loop.task_file": str(tasks),
+                                              "loop.reuse": "direct", "loop.tasks": 3})
+        session = build_session(settings, events, AutoApproval())
+        try:
+            summary = session.loop.run(3)
+        finally:
+            session.close()
+        assert fake.errors == []
+        planner = [r.body for r in fake.chat_requests()]
+    opened, composite, reused = summary["tasks"]
+    assert opened["success"] and composite["success"] and len(planner) == 2
+    assert reused["success"] and reused["llm_calls"] == 0 and reused["reused"] == composite["skill"]
+    code = next(e.code for e in events if getattr(e, "kind", "") == "code_ready" and e.task_id == 2)
+    assert 'skills.call("cube_into_drawer_shut", cube_name=cube_name' in code and "cube_name='cube_green'" in code

@@ -15,7 +15,10 @@ Where a learned skill covers a sub-goal (it was verified on a task of the same k
 targeted by matching its defaults against the task it was learned on; otherwise the seed skill
 `pick_and_place_cube`. When a learned skill was verified on a task that moved several objects, one after
 another, each to its own target, it can do every sub-goal of a new task of the same kind in one call
-(`whole_call`): a square is a line skill called with four targets, not a new loop. The section ends with the
+(`whole_call`): a square is a line skill called with four targets, not a new loop. A composite verified on a
+task of this kind with another object (a cube into the drawer and the drawer shut) does the whole task, its
+joint moves, pushes and turns included (`whole_moves`); each push and turn carries a learned push's or turn's
+call as each joint move carries a learned carry's (`joint_moves`). The section ends with the
 run() keyword parameters that carry this task's values (copy-ready literals), because a small model copies
 the defaults of whatever skill it sees first, and those belong to another task.
 
@@ -35,7 +38,7 @@ from rvlab.agents import checks as ck
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.joint_moves import accounted_for, joint_moves
-from rvlab.agents.skill_cover import cover, cover_all
+from rvlab.agents.skill_cover import cover, cover_all, cover_push, cover_task, cover_turn
 from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, PushMove, SubGoal, TurnMove, fmt, rounded
 from rvlab.goals.constraints import AtHeight, Constraint, Raised
 from rvlab.goals.predicates import REGISTRY
@@ -101,14 +104,14 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     solution = solve(valid, observation)
     # an object the open fingers cannot straddle is pushed, never picked: its move is the skill's, said so
     pushed = {m.obj for m in solution.moves if too_wide(objects[m.obj])}
-    pushes = [PushMove(m.obj, [rounded(v) for v in list(m.target)[:2]]) for m in solution.moves if m.obj in pushed]
-    moves = [m for m in solution.moves if m.obj not in pushed]
     skills = list(skills)
+    pushes = [_push(m.obj, m.target, skills) for m in solution.moves if m.obj in pushed]
+    moves = [m for m in solution.moves if m.obj not in pushed]
     placing = solution.status in ("solved", "partial")
     opened = (solution.predicted or {}).get("articulated") if placing else None
     joints = joint_moves(valid, observation, opened if moves else None, skills)
-    turns = [TurnMove(str(c["obj"]), angle) for c in valid
-             if (angle := _turn_of(c, observation)) is not None]
+    turns = [TurnMove(str(c["obj"]), angle, next((t for s in skills if (t := cover_turn(str(c["obj"]), angle, s))), ""))
+             for c in valid if (angle := _turn_of(c, observation)) is not None]
     accounted = accounted_for(valid, {m.obj for m in moves}) if placing or not ck.moved_objects(valid) else set()
     notes = _notes(solution, Goal.parse(valid, observation), accounted)
     if solution.status not in ("solved", "partial") or not moves:
@@ -116,8 +119,30 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in moves]
     # a place move with supports is one into a fixture's interior (its level names the fixture)
     bases_of = {m.obj: list(m.supports) for m in moves if m.kind in ("stack_on", "place") and m.supports}
-    return replace(_subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left)), pushes=pushes,
-                   joints=joints, turns=turns)
+    out = replace(_subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left)), pushes=pushes,
+                  joints=joints, turns=turns)
+    return _whole_task(out, valid, observation, skills) if (joints or pushes or turns) else out
+
+
+def _whole_task(d: Decomposition, valid: Sequence[Mapping[str, Any]], observation: Obs,
+                skills: Sequence[Any]) -> Decomposition:
+    """`d` with the one call of a learned skill that does the whole task, its joint moves, pushes and turns
+    included (`cover_task`), when one does. Only for a task with such moves and one placement: without them
+    `cover` and `cover_all` already say which skills do the placements."""
+    if len(d.subgoals) != 1 or d.notes:
+        return d
+    s = d.subgoals[0]
+    for skill in skills:
+        whole = cover_task(valid, observation, s.obj, s.target, skill)
+        if whole:
+            return replace(d, whole_call=whole, whole_by=SkillInfo.from_any(skill).name, whole_moves=True)
+    return d
+
+
+def _push(obj: str, target: Sequence[float], skills: Sequence[Any]) -> PushMove:
+    """The push of a too-wide object to the solver's target, with the first learned push that makes it."""
+    xy = [rounded(v) for v in list(target)[:2]]
+    return PushMove(obj, xy, next((c for skill in skills if (c := cover_push(obj, xy, skill))), ""))
 
 
 def _turn_of(check: Mapping[str, Any], observation: Obs) -> float | None:

@@ -10,7 +10,7 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.agents.prompts import SkillInfo
-from rvlab.agents.subgoals import Obs, rounded
+from rvlab.agents.subgoals import PUSH_KEYWORDS, TURN_KEYWORDS, Obs, rounded
 from rvlab.goals.check import Check, parse_check
 from rvlab.goals.constraints import RestsOn
 from rvlab.goals.predicates import REGISTRY, named_point
@@ -186,3 +186,83 @@ def cover_all(steps: Sequence[tuple[str, Sequence[float], str]], obs: Obs, skill
     name = SkillInfo.from_any(skill).name
     return (f'skills.call("{name}", {names_kw}={json.dumps([s[0] for s in steps])}, '
             f"{targets_kw}={json.dumps(out)})")
+
+
+def cover_push(obj: str, target_xy: Sequence[float], skill: Any) -> str | None:
+    """A `skills.call(...)` of a learned push for an object too wide to pick, or None: run() takes the object
+    and where its centre ends (PUSH_KEYWORDS), and the task it was verified on pushed an object (loop.storing's
+    `learned_moves.pushed`), so it is a push whatever its defaults name."""
+    if not pushed_when_learned(skill) or not set(PUSH_KEYWORDS) <= set(_params(skill)):
+        return None
+    name, target = PUSH_KEYWORDS
+    return (f'skills.call("{SkillInfo.from_any(skill).name}", {name}={json.dumps(obj)}, '
+            f"{target}={json.dumps([rounded(v) for v in list(target_xy)[:2]])})")
+
+
+def cover_turn(obj: str, angle: float, skill: Any) -> str | None:
+    """A `skills.call(...)` of a learned turn, or None: run() takes the object and the angle (TURN_KEYWORDS),
+    and the task it was verified on asked a yaw of the object its default names (a predicate with `turn`)."""
+    params = _params(skill)
+    if not set(TURN_KEYWORDS) <= set(params) or pushed_when_learned(skill):
+        return None
+    turned = params[TURN_KEYWORDS[0]]
+    if not any(hasattr(c.predicate, "turn") and c.get("obj") == turned for c in _learned_checks(skill) or []):
+        return None
+    return f'skills.call("{SkillInfo.from_any(skill).name}", {TURN_KEYWORDS[0]}={json.dumps(obj)}, {TURN_KEYWORDS[1]}={angle:g})'
+
+
+def _swapped(value: Any, a: str, b: str) -> Any:
+    """`value` with the names `a` and `b` exchanged wherever they appear (in lists and mappings too)."""
+    if isinstance(value, str):
+        return b if value == a else a if value == b else value
+    if isinstance(value, list):
+        return [_swapped(v, a, b) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _swapped(v, a, b) for k, v in value.items()}
+    return value
+
+
+def _asked(check: Mapping[str, Any]) -> dict[str, Any]:
+    """A goal check as asked, without its tolerance: what two tasks must share to be of one kind."""
+    return {k: v for k, v in check.items() if k != "tol"}
+
+
+def cover_task(checks: Sequence[Mapping[str, Any]], obs: Obs, obj: str, target: Sequence[float],
+               skill: Any) -> str | None:
+    """One `skills.call(...)` of a learned skill that does the whole task, its joint moves, pushes and turns
+    included, or None.
+
+    It does when one of its parameters names an object its learned task moved (the one placed: `obj` here, set
+    at `target`) and that task's goal checks are this task's with the two names exchanged: every goal check of this task that does not
+    hold now is one of them, and each of them is one of this task's goal checks (tolerances aside). Its call
+    names `obj` where a default names the learned object, and re-targets each position default that is this
+    task's `target` already (a position it cannot map means it does something this task does not say).
+    Why: a composite (open a drawer, put a cube in, close it) was verified doing exactly that; a later task of
+    the same kind with another cube is the same call, with no model call to write it again (Voyager's reuse)."""
+    learned_checks = _learned_checks(skill)
+    if not learned_checks or pushed_when_learned(skill):
+        return None
+    goals = [c for c in learned_checks if c.goal]
+    named = [d for d in _params(skill).values() if isinstance(d, str) and d in ck.moved_objects(goals)]
+    if len(named) != 1:
+        return None  # no parameter, or several, name an object the learned task moved: which one is placed?
+    renamed = [_asked(_swapped(c.to_dict(), named[0], obj)) for c in goals]
+    task = [parse_check(c)[0] for c in checks]
+    if any(c is None for c in task):
+        return None
+    asked = [_asked(c.to_dict()) for c in task if c is not None and c.goal]
+    failing = [_asked(c.to_dict()) for c in task if c is not None and c.goal and not c.evaluate(obs, obs).passed]
+    if not failing or any(c not in renamed for c in failing) or any(c not in asked for c in renamed):
+        return None
+    args: dict[str, Any] = {}
+    for name, default in _params(skill).items():
+        if default == named[0]:
+            args[name] = obj
+        elif is_position(default):
+            if not _close(default, target) or (len(default) > 2 and abs(float(default[2]) - float(target[2])) > 1e-3):
+                return None
+            args[name] = [rounded(v) for v in list(target)[:len(default)]]
+    if obj not in args.values():
+        return None
+    body = ", ".join(f"{k}={json.dumps(v)}" for k, v in args.items())
+    return f'skills.call("{SkillInfo.from_any(skill).name}", {body})'

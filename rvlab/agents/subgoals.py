@@ -51,6 +51,7 @@ class PushMove:
     (the solver's target for it: no pick-and-place moves it)."""
     obj: str
     target_xy: list[float]
+    call: str = ""  # a learned push's call that makes the move ("" when the library has none)
 
     @property
     def text(self) -> str:
@@ -67,6 +68,7 @@ class TurnMove:
     now, as its yaw check computes it (`turn`)."""
     obj: str
     angle: float
+    call: str = ""  # a learned turn's call that makes the move ("" when the library has none)
 
     @property
     def text(self) -> str:
@@ -87,11 +89,13 @@ class Decomposition:
     turns: list[TurnMove] = field(default_factory=list)  # objects the checks need turned where they stand
     whole_call: str = ""  # one call of a learned skill that does every sub-goal ("" when none does)
     whole_by: str = ""  # that skill's name
+    whole_moves: bool = False  # the whole call makes the joint moves, pushes and turns too (skill_cover.cover_task)
 
     def to_dict(self) -> dict[str, Any]:
+        # whole_moves only when set: a decomposition without it is the dict every recording holds
         return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes), "pushes": [p.text for p in self.pushes],
                 "joints": [asdict(j) for j in self.joints], "turns": [t.text for t in self.turns],
-                "whole_call": self.whole_call, "whole_by": self.whole_by}
+                "whole_call": self.whole_call, "whole_by": self.whole_by} | ({"whole_moves": True} if self.whole_moves else {})
 
     def status(self, results: Sequence[Any]) -> list[dict[str, Any]]:
         """Per sub-goal whether its checks passed (None: no check judges it, e.g. a parking move)."""
@@ -181,6 +185,14 @@ class Decomposition:
         """Each joint move, with the learned skill's call that makes it when the library has one."""
         return [line for j in self.joints for line in [f"Note: {j.text}"] + ([f"   {j.call}"] if j.call else [])]
 
+    def _push_lines(self) -> list[str]:
+        """Each push, with the learned push's call that makes it when the library has one."""
+        return [line for p in self.pushes for line in [f"Note: {p.text}"] + ([f"   {p.call}"] if p.call else [])]
+
+    def _turn_lines(self) -> list[str]:
+        """Each turn, with the learned turn's call that makes it when the library has one."""
+        return [line for t in self.turns for line in [f"Note: {t.text}"] + ([f"   {t.call}"] if t.call else [])]
+
     def _steps(self) -> list[tuple[str, str]]:
         """(text, call) of every step in order: joint moves before the placements, the placements, the joint
         moves after them. Without joint moves these are the sub-goals as they always were numbered."""
@@ -202,8 +214,8 @@ class Decomposition:
         if not self.subgoals:
             if not (self.pushes or self.joints or self.turns):
                 return ""
-            lines = ["## Moves computed from the checks"] + [f"Note: {p.text}" for p in self.pushes] + \
-                self._joint_lines() + [f"Note: {t.text}" for t in self.turns]
+            lines = ["## Moves computed from the checks"] + self._push_lines() + \
+                self._joint_lines() + self._turn_lines()
             parameters = self.parameters()
             if parameters:
                 lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")
@@ -217,7 +229,7 @@ class Decomposition:
             lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
                          f"kind; it does the sub-goals in this order):")
             lines.append(f"   {self.whole_call}")
-        lines += [f"Note: {n}" for n in self.notes + [p.text for p in self.pushes] + [t.text for t in self.turns]]
+        lines += [f"Note: {n}" for n in self.notes] + self._push_lines() + self._turn_lines()
         parameters = self.parameters()
         if parameters:
             lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")

@@ -78,22 +78,29 @@ def parse_call(text: str) -> Call | None:
 
 def covering_calls(decomposition: Decomposition) -> list[Call] | None:
     """The calls that do the whole task with learned skills, in order (joint moves before the placements, the
-    placements, joint moves after them); None when some sub-goal is left to the seed skill, a joint move has no
-    learned carry, or something is left to the model (notes say what the steps cannot express, pushes)."""
+    placements, joint moves after them), or the one call that does all of it, its moves included (a composite
+    learned on a task of this kind: `whole_moves`); None when some sub-goal is left to the seed skill, a joint
+    move, push or turn has no learned skill that makes it, or something is left to the model (notes say what the
+    steps cannot express)."""
     d = decomposition
-    if not (d.subgoals or d.joints) or d.notes or d.pushes:
-        return None
-    if d.whole_call and not d.joints:
+    if d.whole_moves and not d.notes:
         whole = parse_call(d.whole_call)
         return [whole] if whole is not None else None
-    if any(s.covered_by == SEED_PLACE or not s.call for s in d.subgoals) or any(not j.call for j in d.joints):
+    if not (d.subgoals or d.joints or d.pushes or d.turns) or d.notes:
+        return None
+    if d.whole_call and not (d.joints or d.pushes or d.turns):
+        whole = parse_call(d.whole_call)
+        return [whole] if whole is not None else None
+    if any(s.covered_by == SEED_PLACE or not s.call for s in d.subgoals) or \
+            any(not m.call for m in [*d.joints, *d.pushes, *d.turns]):
         return None
     calls = [parse_call(s.call) for s in d.subgoals]
     if any(c is None or c.skill != s.covered_by for c, s in zip(calls, d.subgoals)):
         return None
     before = [parse_call(j.call) for j in d.joints if j.when == "before"]
     after = [parse_call(j.call) for j in d.joints if j.when != "before"]
-    steps = before + calls + after
+    # a pushed object first (a placement's target may be set against where it ends), a turn after its placement
+    steps = before + [parse_call(p.call) for p in d.pushes] + calls + [parse_call(t.call) for t in d.turns] + after
     return None if any(c is None for c in steps) else [c for c in steps if c is not None]
 
 

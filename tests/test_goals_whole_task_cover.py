@@ -1,0 +1,146 @@
+"""A composite learned on a task of one kind does a later task of that kind whole (issues 30 and 31): over
+generated fixture goals with one placement and joint moves, pushes or turns, a skill verified on the same goal
+for another object of that size, set at the same place, covers the task in one call that names this task's
+object, its joint moves included (`whole_moves`, which direct reuse runs with no model call); a skill verified
+on less than the task asks, or on more, or at another place, does not. Each push and turn calls a learned push
+or turn, and direct reuse makes every move in order."""
+
+from __future__ import annotations
+
+import random
+
+from hypothesis import given, settings, strategies as st
+
+import rvlab.goals  # noqa: F401  registers every predicate
+from rvlab.agents.checks import moved_objects
+from rvlab.agents.decompose import decompose
+from rvlab.agents.subgoals import rounded
+from rvlab.goals.generate import draw_fixture_goal
+from rvlab.goals.predicates import evaluate
+from rvlab.loop.direct_reuse import covering_calls
+
+
+class _Learned:
+    """A library record as the decomposition reads it: run()'s keywords and the task it was verified on."""
+    def __init__(self, name, params, checks):
+        self.name, self.kwargs, self.description = name, params, ""
+        self.provenance = type("P", (), {"extra": {"learned_task": {"checks": checks}}})()
+
+
+def _swapped(value, a, b):
+    if isinstance(value, str):
+        return b if value == a else a if value == b else value
+    if isinstance(value, list):
+        return [_swapped(v, a, b) for v in value]
+    if isinstance(value, dict):
+        return {k: _swapped(v, a, b) for k, v in value.items()}
+    return value
+
+
+def _case(seed):
+    """A generated fixture goal whose decomposition is one placement plus moves no pick-and-place makes, an
+    object of the placed one's size to exchange it with, and the composite learned on the exchanged task."""
+    rng = random.Random(seed)
+    while True:
+        draw = draw_fixture_goal(rng)
+        obs, checks = draw.observation, draw.checks
+        d = decompose(checks, obs)
+        if len(d.subgoals) != 1 or d.notes or not (d.joints or d.pushes or d.turns):
+            continue
+        placed = d.subgoals[0]
+        if placed.obj not in moved_objects(checks):
+            continue  # set aside for another object's sake: no check of the task names it as moved
+        objects = obs["objects"]
+        twins = [n for n, o in objects.items() if n != placed.obj and o["shape"] == objects[placed.obj]["shape"]
+                 and o["size"] == objects[placed.obj]["size"]]
+        if not twins:
+            continue
+        twin = rng.choice(twins)
+        learned_checks = _swapped(checks, placed.obj, twin)  # verified setting the twin where this task sets its object
+        skill = _Learned("put_it_away", {"cube_name": twin, "target_xy": [rounded(v) for v in placed.target[:2]]},
+                         learned_checks)
+        return obs, checks, placed, twin, skill
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000))
+def test_a_composite_of_this_kind_covers_the_whole_task_with_this_tasks_object(seed):
+    obs, checks, placed, _, skill = _case(seed)
+    d = decompose(checks, obs, [skill])
+    xy = ", ".join(f"{rounded(v):g}" for v in placed.target[:2])
+    assert d.whole_moves and d.whole_by == "put_it_away"
+    assert d.whole_call == f'skills.call("put_it_away", cube_name="{placed.obj}", target_xy=[{xy}])'
+    calls = covering_calls(d)
+    assert calls is not None and [c.skill for c in calls] == ["put_it_away"]  # one call, joint moves included
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000))
+def test_a_composite_verified_on_less_or_more_than_the_task_asks_covers_nothing(seed):
+    obs, checks, placed, twin, skill = _case(seed)
+    learned_checks = skill.provenance.extra["learned_task"]["checks"]
+    failing = [k for k, c in enumerate(checks) if not evaluate(c, obs, obs).passed and c["check"] != "unchanged"]
+    dropped = [c for k, c in enumerate(learned_checks) if k != failing[-1]]
+    less = _Learned("put_it_away", dict(skill.kwargs), dropped)
+    more = _Learned("put_it_away", dict(skill.kwargs),
+                    learned_checks + [{"check": "turned_by", "obj": twin, "angle": 1.0, "tol": 0.1}])
+    elsewhere = _Learned("put_it_away", dict(skill.kwargs, target_xy=[placed.target[0] + 0.05, placed.target[1]]),
+                         learned_checks)
+    for other in (less, more, elsewhere):
+        d = decompose(checks, obs, [other])
+        assert not d.whole_moves and not (d.whole_call and d.whole_by == "put_it_away" and d.joints)
+
+
+class _Pushed(_Learned):
+    """A record whose task pushed an object (loop.storing's `learned_moves.pushed`)."""
+    def __init__(self, name, params, checks, pushed):
+        super().__init__(name, params, checks)
+        self.provenance.extra["learned_moves"] = {"pushed": pushed}
+
+
+def _with(kind, seed):
+    rng = random.Random(seed)
+    while True:
+        draw = draw_fixture_goal(rng)
+        d = decompose(draw.checks, draw.observation)
+        if getattr(d, kind):
+            return draw, d
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000))
+def test_each_push_calls_a_learned_push_with_the_solvers_target_and_no_other_skill(seed):
+    draw, d = _with("pushes", seed)
+    push = _Pushed("shove", {"obj": "other_block", "target_xy": [0.4, 0.1]},
+                   [{"check": "near_xy", "obj": "other_block", "xy": [0.4, 0.1]}], ["other_block"])
+    placer = _Learned("set_it", {"obj": "other_block", "target_xy": [0.4, 0.1]},
+                      [{"check": "near_xy", "obj": "other_block", "xy": [0.4, 0.1]}])  # learned by a pick-and-place
+    with_push = decompose(draw.checks, draw.observation, [placer, push])
+    assert [p.call for p in with_push.pushes] == [
+        f'skills.call("shove", obj="{p.obj}", target_xy=[{rounded(p.target_xy[0])}, {rounded(p.target_xy[1])}])'
+        for p in d.pushes]
+    assert all(not p.call for p in decompose(draw.checks, draw.observation, [placer]).pushes)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000))
+def test_each_turn_calls_a_learned_turn_with_the_angle_from_its_yaw_now(seed):
+    draw, d = _with("turns", seed)
+    turn = _Learned("spin", {"cube_name": "cube_x", "angle": 0.5},
+                    [{"check": "turned_by", "obj": "cube_x", "angle": 0.5}])
+    other = _Learned("spin_not", {"cube_name": "cube_x", "angle": 0.5}, [{"check": "near_xy", "obj": "cube_x", "xy": [0.4, 0.1]}])
+    turned = decompose(draw.checks, draw.observation, [other, turn])
+    assert [t.call for t in turned.turns] == [f'skills.call("spin", cube_name="{t.obj}", angle={t.angle:g})' for t in d.turns]
+    assert all(not t.call for t in decompose(draw.checks, draw.observation, [other]).turns)
+
+
+def test_direct_reuse_makes_every_move_in_order_and_none_when_one_has_no_learned_skill():
+    from rvlab.agents.subgoals import Decomposition, JointMove, PushMove, SubGoal, TurnMove
+    call = lambda name: f'skills.call("{name}", x=1)'  # noqa: E731
+    d = Decomposition(subgoals=[SubGoal(1, "cube_red", "place", [0.5, 0.0, 0.025], None, "", "put", call("put"), [], "")],
+                      joints=[JointMove("drawer", "drawer", 0.1, "", "before", call("open")),
+                              JointMove("drawer", "drawer", -0.1, "", "after", call("shut"))],
+                      pushes=[PushMove("block", [0.4, 0.1], call("shove"))], turns=[TurnMove("cube_red", 1.0, call("spin"))])
+    assert [c.skill for c in covering_calls(d)] == ["open", "shove", "put", "spin", "shut"]
+    d.turns[0].call = ""
+    assert covering_calls(d) is None
