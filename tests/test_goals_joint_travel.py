@@ -14,7 +14,9 @@ from hypothesis import given, settings, strategies as st
 import rvlab.goals  # noqa: F401  registers every predicate
 from rvlab.agents.decompose import decompose
 from rvlab.goals.generate import draw_fixture_goal
-from rvlab.goals.predicates import REGISTRY, evaluate
+from rvlab.goals.predicates import REGISTRY, evaluate, normalize
+from rvlab.goals.predicates_articulated import joint_conflict
+from rvlab.goals.solver import conflict, solve
 
 
 def _with_joint(obs: dict, name: str, q: float) -> dict:
@@ -57,6 +59,9 @@ def test_the_decomposition_has_one_joint_move_per_joint_check_that_fails_at_the_
     obs, joints = _started_anywhere(seed, fractions)
     failing = [c for c in joints if not evaluate(c, obs, obs).passed]
     d = decompose(joints, obs)
+    if joint_conflict(joints, obs) is not None:  # one joint asked two states no position meets: refused, no move
+        assert d.joints == [] and d.notes and conflict(joints, obs) is not None
+        return
     assert [j.fixture for j in d.joints] == [c["obj"] for c in failing]
     assert all(j.kind == obs["articulated"][j.fixture]["kind"] for j in d.joints)
     if len(failing) == 1 and not d.subgoals:  # the prompt's parameters line: that fixture and its travel
@@ -82,6 +87,9 @@ def test_a_fixture_something_goes_into_is_opened_before_and_set_after(seed):
     draw, inside = _into_closed(seed)
     obs = draw.observation
     d = decompose(draw.checks, obs)
+    if joint_conflict(draw.checks, obs) is not None:  # refused: see test_joint_states_no_position_meets_...
+        assert not (d.joints or d.subgoals)
+        return
     if not d.subgoals:
         return  # the placement part is left to the skill: no order of joint moves to check
     placed = {c["container"] for c in inside if any(s.obj == c["obj"] for s in d.subgoals)}
@@ -93,12 +101,7 @@ def test_a_fixture_something_goes_into_is_opened_before_and_set_after(seed):
         end = _with_joint(end, j.fixture, float(end["articulated"][j.fixture]["joint_position"]) + j.travel)
     asked = [jc for check in draw.checks if hasattr(REGISTRY[check["check"]], "joint_checks")
              for jc in REGISTRY[check["check"]].joint_checks(check, obs)]
-    ways = {}  # fixture -> the directions its end states ask: both is a goal no joint can meet (drawn so)
-    for jc in asked:
-        ways.setdefault(jc["obj"], set()).add({"is_open": 1, "is_closed": -1}.get(jc["check"], 0))
     for joint_check in asked:
-        if {1, -1} <= ways[joint_check["obj"]]:
-            continue  # open and closed at once: a contradiction, not a move to check
         assert evaluate(joint_check, obs, end).passed, (joint_check, d.joints)
 
 
@@ -143,3 +146,25 @@ def test_a_cube_turned_by_its_turn_meets_its_yaw_check(seed, start_yaw):
             post = copy.deepcopy(obs)
             post["objects"][cubes[0]]["yaw"] = start_yaw + turn
             assert evaluate(check, obs, post).passed, (check, turn)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.1, 1.0), st.floats(0.01, 0.09), st.booleans())
+def test_joint_states_no_position_meets_together_are_refused_naming_both_checks(seed, fraction, closed_tol, inside):
+    """Over generated fixture goals: a fixture asked open (at least `fraction`) and closed (at most `closed_tol`)
+    at once, by its own checks or by an inside's state, is a conflict the solver proves and names before
+    anything runs; asked open and to a position within that opening, it is none."""
+    draw = draw_fixture_goal(random.Random(seed))
+    obs = draw.observation
+    fixture = sorted(obs["articulated"])[seed % len(obs["articulated"])]
+    lo, hi = (float(v) for v in obs["articulated"][fixture]["limits"])
+    cube = next(n for n, o in obs["objects"].items() if max(o["size"][:2]) <= 0.06)
+    shut = ({"check": "in_container", "obj": cube, "container": fixture, "state": "closed"} if inside
+            else {"check": "is_closed", "obj": fixture, "tol": round(closed_tol, 3)})
+    opened = {"check": "is_open", "obj": fixture, "fraction": round(fraction, 3)}
+    checks = [normalize(c)[0] for c in (opened, shut)]
+    found = conflict(checks, obs)
+    assert found is not None and found.checks == (0, 1)
+    assert solve(checks, obs).status == "unsatisfiable" and decompose(checks, obs).joints == []
+    within = normalize({"check": "joint_at", "obj": fixture, "value": round(hi - 0.001, 4), "tol": 0.001})[0]
+    assert joint_conflict([checks[0], within], obs) is None

@@ -7,6 +7,7 @@ or turn, and direct reuse makes every move in order."""
 
 from __future__ import annotations
 
+import json
 import random
 
 from hypothesis import given, settings, strategies as st
@@ -67,9 +68,9 @@ def _case(seed):
 def test_a_composite_of_this_kind_covers_the_whole_task_with_this_tasks_object(seed):
     obs, checks, placed, _, skill = _case(seed)
     d = decompose(checks, obs, [skill])
-    xy = ", ".join(f"{rounded(v):g}" for v in placed.target[:2])
+    xy = json.dumps([rounded(v) for v in placed.target[:2]])
     assert d.whole_moves and d.whole_by == "put_it_away"
-    assert d.whole_call == f'skills.call("put_it_away", cube_name="{placed.obj}", target_xy=[{xy}])'
+    assert d.whole_call == f'skills.call("put_it_away", cube_name="{placed.obj}", target_xy={xy})'
     calls = covering_calls(d)
     assert calls is not None and [c.skill for c in calls] == ["put_it_away"]  # one call, joint moves included
 
@@ -117,8 +118,7 @@ def test_each_push_calls_a_learned_push_with_the_solvers_target_and_no_other_ski
                       [{"check": "near_xy", "obj": "other_block", "xy": [0.4, 0.1]}])  # learned by a pick-and-place
     with_push = decompose(draw.checks, draw.observation, [placer, push])
     assert [p.call for p in with_push.pushes] == [
-        f'skills.call("shove", obj="{p.obj}", target_xy=[{rounded(p.target_xy[0])}, {rounded(p.target_xy[1])}])'
-        for p in d.pushes]
+        f'skills.call("shove", obj="{p.obj}", target_xy={json.dumps(p.target_xy)})' for p in d.pushes]
     assert all(not p.call for p in decompose(draw.checks, draw.observation, [placer]).pushes)
 
 

@@ -102,6 +102,8 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     if not valid or any(o not in objects for o in ck.moved_objects(valid)):
         return Decomposition()
     solution = solve(valid, observation)
+    if solution.status == "unsatisfiable":  # no move of any kind is worth making: the checks' conflict is said
+        return Decomposition(notes=list(solution.notes))
     # an object the open fingers cannot straddle is pushed, never picked: its move is the skill's, said so
     pushed = {m.obj for m in solution.moves if too_wide(objects[m.obj])}
     skills = list(skills)

@@ -16,12 +16,12 @@ scene with fixtures; yaws from the objects' `yaw` (the body's own rotation, cont
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from rvlab.goals.args import Arg, tol_arg
 from rvlab.goals.constraints import LeftToSkill
 from rvlab.goals.geometry import CheckError, half_extents_xy
-from rvlab.goals.predicates import GoalPredicate, register
+from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize, register
 
 __all__ = ["CLOSED_FRACTION", "LID_CLOSE_PAST", "LID_SETTLE", "VOCABULARY", "Inside", "IsClosed", "IsOpen", "JointAt", "TurnedBy", "YawIs",
            "symmetry_of", "vocabularies_for"]
@@ -103,6 +103,11 @@ class _Joint(_Articulated):
     def joint_checks(self, a, obs):
         return [a]
 
+    def accepted(self, a: dict[str, Any], fixture: Mapping[str, Any]) -> tuple[float, float]:
+        """The joint positions at which the check passes, [low, high] (metres or radians): what two checks on
+        one joint must share for a final state to meet both (`joint_conflict`)."""
+        raise NotImplementedError
+
     def travel(self, a: dict[str, Any], obs: Obs) -> float | None:
         """How far the hand must carry the joint from where it is now for this check to pass: metres along a
         drawer's pull direction or radians about a lid's hinge, + opening; None when it passes already.
@@ -148,6 +153,9 @@ class JointAt(_Joint):
     def target(self, a, fixture):
         return float(a["value"])
 
+    def accepted(self, a, fixture):
+        return float(a["value"]) - a["tol"], float(a["value"]) + a["tol"]
+
 
 @register
 class IsOpen(_Joint):
@@ -171,6 +179,10 @@ class IsOpen(_Joint):
             return hi
         return min(hi, lo + float(a["fraction"]) * (hi - lo) + LID_SETTLE)
 
+    def accepted(self, a, fixture):
+        lo, hi = (float(v) for v in fixture["limits"])
+        return lo + float(a["fraction"]) * (hi - lo), hi
+
 
 @register
 class IsClosed(_Joint):
@@ -187,6 +199,36 @@ class IsClosed(_Joint):
     def target(self, a, fixture):
         lo = float(fixture["limits"][0])
         return lo if fixture.get("kind") == "drawer" else lo - LID_CLOSE_PAST
+
+    def accepted(self, a, fixture):
+        lo, hi = (float(v) for v in fixture["limits"])
+        return lo, lo + float(a["tol"]) * (hi - lo)
+
+
+def joint_conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> tuple[int, int] | None:
+    """Two of the (normalised) checks that ask one joint for states no position of it meets together (open
+    and closed, two values apart), as their indices; None when every joint's asks overlap. A check asks what
+    its joint checks say (`joint_checks`: its own, an inside's state). Pairs suffice: intervals on one line
+    that meet pairwise meet all together.
+    Why: such a goal costs every attempt the loop gives it, and the model that wrote it (a swap of states, an
+    'open it and close it' read as one end state) can fix it only when told which checks clash."""
+    table = obs.get("articulated") or {}
+    asks: dict[str, list[tuple[int, float, float]]] = {}
+    for k, check in enumerate(checks):
+        pred = REGISTRY.get(str(check.get("check")))
+        if not isinstance(pred, _Articulated):
+            continue
+        for jc in pred.joint_checks(dict(check), obs):
+            joint = REGISTRY.get(str(jc.get("check")))
+            if isinstance(joint, _Joint) and jc.get("obj") in table:
+                low, high = joint.accepted(normalize(jc)[0], table[jc["obj"]])
+                asks.setdefault(str(jc["obj"]), []).append((k, low, high))
+    for found in asks.values():
+        for i, (k, lo_k, hi_k) in enumerate(found):
+            for m, lo_m, hi_m in found[i + 1:]:
+                if k != m and (hi_k < lo_m - 1e-9 or hi_m < lo_k - 1e-9):
+                    return k, m
+    return None
 
 
 # --- inside a container ----------------------------------------------------------------------------------------
