@@ -25,6 +25,18 @@ def test_targets_that_are_still_free_stay_where_they_are():
     assert not retargeted and checks[0]["xy"] == [0.62, -0.25] and kwargs == {"target_xy": [0.62, -0.25]}
 
 
+def test_a_target_where_its_object_stood_follows_the_object_to_its_new_start():
+    learned = scene()  # cube_red at [0.45, -0.2]
+    start = list(learned["objects"]["cube_red"]["position"][:2])
+    in_place = [{"check": "turned_by", "obj": "cube_red", "angle": 1.5708, "tol": 0.1},
+                {"check": "near_xy", "obj": "cube_red", "xy": start, "tol": 0.01},
+                {"check": "unchanged", "except": ["cube_red"], "tol": 0.01}]
+    now = moved(learned, cube_red=[0.40, -0.05, 0.025])  # its old spot still free
+    checks, kwargs, retargeted = retarget(in_place, {"cube_name": "cube_red", "angle": 1.5708}, learned, now)
+    assert retargeted and checks[1]["xy"] == pytest.approx([0.40, -0.05])
+    assert kwargs == {"cube_name": "cube_red", "angle": 1.5708}
+
+
 def test_an_occupied_target_moves_with_the_object_and_so_do_the_skill_defaults():
     learned = scene()  # cube_red at [0.45, -0.2]
     now = moved(learned, cube_green=[0.62, -0.25, 0.025], cube_red=[0.40, -0.05, 0.025])

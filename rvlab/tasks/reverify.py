@@ -5,8 +5,9 @@ layout a learned skill then "failed" for a stale reason (its default target is o
 reason given was "run returned False". A learned skill keeps its task (the proposal with its checks, in its
 provenance as `learned_task`), so that task is re-run and judged by its checks, like the loop judges it:
 - on its own layout (the scene and seed it was learned on);
-- with `seeds`, on seeded layouts of that scene, re-targeted. Absolute targets stay where they are while they
-  are still free (relative checks such as on_top, stack or in_box follow the objects by themselves); when one
+- with `seeds`, on seeded layouts of that scene, re-targeted. A target at its own object's learned start
+  (a cube turned where it stands) follows that object to its start on the new layout. Other absolute targets
+  stay where they are while they are still free (relative checks such as on_top, stack or in_box follow the objects by themselves); when one
   is not, every absolute target, and every default of the skill equal to one, moves with the first object the
   task moves. A layout where neither is valid is reported as `not re-targetable` with the geometry problem,
   never as failed.
@@ -123,16 +124,30 @@ def _shift(value: Any, targets: Sequence[tuple[float, float, float]], dx: float,
     return value
 
 
+def _kept_at_own_start(checks: Sequence[Mapping[str, Any]], before: Mapping[str, Any],
+                       after: Mapping[str, Any]) -> str | None:
+    """The object a check's point kept where it stood at the learned start (a cube turned in place: its
+    `near_xy` is its own start), when one did; its targets mean "where it stands", so they follow it."""
+    for c in checks:
+        obj, spot = c.get("obj"), named_point(c)
+        if spot is not None and isinstance(obj, str) and obj in before and obj in after:
+            start = before[obj]["position"]
+            if math.hypot(float(spot[0]) - float(start[0]), float(spot[1]) - float(start[1])) < SAME:
+                return obj
+    return None
+
+
 def retarget(checks: Sequence[Mapping[str, Any]], kwargs: Mapping[str, Any], learned: Mapping[str, Any],
              now: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str, Any], bool] | str:
     """The task's checks and the skill's arguments for the layout `now`, or why it cannot be re-targeted."""
     checks = [dict(c) for c in checks]
     problems = geometry_problems(checks, now)
-    if not problems:
+    before, after = learned.get("objects") or {}, now.get("objects") or {}
+    own = _kept_at_own_start(checks, before, after)
+    if not problems and own is None:
         return checks, dict(kwargs), False
     targets = _absolute_targets(checks)
-    before, after = learned.get("objects") or {}, now.get("objects") or {}
-    anchor = next((m for m in ck.moved_objects(checks) if m in before and m in after), None)
+    anchor = own or next((m for m in ck.moved_objects(checks) if m in before and m in after), None)
     if not targets or anchor is None:
         return problems[0]
     dx = after[anchor]["position"][0] - before[anchor]["position"][0]
@@ -140,7 +155,7 @@ def retarget(checks: Sequence[Mapping[str, Any]], kwargs: Mapping[str, Any], lea
     shifted = [point_moved(copy.deepcopy(c), dx, dy) for c in checks]
     again = geometry_problems(shifted, now)
     if again:
-        return f"{problems[0]}; moved with {anchor}: {again[0]}"
+        return f"{problems[0]}; moved with {anchor}: {again[0]}" if problems else f"moved with {anchor}: {again[0]}"
     return shifted, {k: _shift(v, targets, dx, dy) for k, v in kwargs.items()}, True
 
 
