@@ -14,6 +14,7 @@ from rvlab.agents.requests import checks_from_request
 from rvlab.goals.observe import seeded_observation
 from rvlab.goals.predicates_relational import BESIDE_GAP
 from rvlab.goals.selectors import NoMatch, resolve
+from rvlab.goals.solver import conflict
 
 SCENES = ("tabletop", "six_cubes", "cubes_and_cylinders")
 TOL = 0.01
@@ -121,16 +122,42 @@ def test_a_generated_relational_phrasing_derives_exactly_the_checks_meant(drawn)
     assert [{k: (round(v, 4) if isinstance(v, float) else v) for k, v in c.items()} for c in got] == meant, text
 
 
-SECOND_STEPS = (", then put {o} in the box", " and then lift {o}", " and put {o} on top of it", " then swap them",
-                ", and leave {o} where it was", " so that it touches {o}", " before moving {o}")
+UNREAD_STEPS = (" and put {o} on top of it", " then swap them", ", and leave {o} where it was",
+                " so that it touches {o}", " before moving {o}", ", then put {o} where it was")
+READ_STEPS = ((", then put {o} in the box", {"check": "in_box", "obj": "{o}", "tol": TOL}),
+              (" and then lift {o}", {"check": "lifted", "obj": "{o}", "dz": 0.05}),
+              ("; {o} goes into the box", {"check": "in_box", "obj": "{o}", "tol": TOL}))
 
 
 @settings(max_examples=120, deadline=None)
-@given(sentence(), st.sampled_from(SECOND_STEPS), st.data())
-def test_a_phrasing_with_a_second_step_is_left_to_the_model_whole(drawn, step, data):
+@given(sentence(), st.sampled_from(UNREAD_STEPS), st.data())
+def test_a_phrasing_with_a_second_step_no_rule_reads_is_left_to_the_model_whole(drawn, step, data):
     obs, text, _ = drawn
     other = data.draw(st.sampled_from(list(obs["objects"])))
     assert checks_from_request(text.rstrip(".!") + step.format(o=other), obs) is None
+
+
+@settings(max_examples=120, deadline=None)
+@given(sentence(), st.sampled_from(READ_STEPS), st.data())
+def test_a_second_step_a_rule_reads_joins_the_first_in_one_goal(drawn, step, data):
+    """Both clauses' checks, the first's object on the table unless the second rests it elsewhere (raised, in
+    the box), and one guard for what neither moves; nothing when the goal solver proves the two cannot hold
+    together (the same object boxed and moved along the table, say)."""
+    obs, text, meant = drawn
+    other = data.draw(st.sampled_from(list(obs["objects"])))
+    words, second = step[0].format(o=other), {k: v.format(o=other) if isinstance(v, str) else v
+                                              for k, v in step[1].items()}
+    got = checks_from_request(text.rstrip(".!") + words, obs)
+    relation = meant[0]
+    moved = list(dict.fromkeys([relation["obj"], other]))
+    others = [n for n in obs["objects"] if n not in moved]
+    expected = [relation, second] + ([{"check": "on_table", "obj": relation["obj"], "tol": TOL}]
+                                     if other != relation["obj"] else []) + (
+        [{"check": "unchanged", "except": moved, "tol": TOL}] if others else [])
+    if conflict(expected, obs) is not None:
+        assert got is None, text + words
+    else:
+        assert got == expected, text + words
 
 
 @settings(max_examples=150, deadline=None)

@@ -12,7 +12,7 @@ and a phrase that holds a referring word this grammar cannot read is no object a
 the model rather than to a guess. The rule writes only names, a distance and a direction; rvlab computes the
 point.
 
-API: `reference(phrase, obs)`, `relational_checks(text, obs)`, `REFERRING_WORDS`.
+API: `reference(phrase, obs)`, `relational_check(text, obs)`, `REFERRING_WORDS`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from rvlab.goals.args import DEFAULT_TOL
 from rvlab.goals.predicates_relational import BESIDE_GAP
 from rvlab.goals.selectors import SelectorError, resolve
 
-__all__ = ["KIND_WORDS", "REFERRING_WORDS", "reference", "relational_checks", "length_m"]
+__all__ = ["KIND_WORDS", "REFERRING_WORDS", "reference", "relational_check", "length_m"]
 
 Obs = Mapping[str, Any]
 Resolve = Callable[[str, Obs], "str | None"]
@@ -206,11 +206,11 @@ def _one(kind: str, m: re.Match[str], obs: Obs, plain: Resolve, seen: list[str])
     return {"check": "beside", "obj": obj, "ref": ref, "side": m["side"], "gap": BESIDE_GAP, "tol": DEFAULT_TOL}
 
 
-def relational_checks(text: str, obs: Obs, plain: Resolve, seen: list[str] | None = None
-                      ) -> list[dict[str, Any]] | None:
-    """The checks of a relational request said whole (`text` normalised: lower case, single spaces, no polite
-    prefix or final stop): the relation, the object resting on the table, everything else staying. None
-    when no form reads all of it, or when two readings disagree (the model's then)."""
+def relational_check(text: str, obs: Obs, plain: Resolve, seen: list[str] | None = None) -> dict[str, Any] | None:
+    """The relational check of one clause said whole (`text` normalised: lower case, single spaces, no polite
+    words, no final stop); None when no form reads all of it, or when two readings disagree (the model's then).
+    The object it places rests on the table and the rest stays: the clause composition adds those guards once
+    for a whole request (rvlab.agents.phrase_clauses)."""
     readings: list[tuple[dict[str, Any], list[str]]] = []
     for kind, form in _FORMS:
         m = form.match(text)
@@ -225,7 +225,4 @@ def relational_checks(text: str, obs: Obs, plain: Resolve, seen: list[str] | Non
     check, said = readings[0]
     if seen is not None:
         seen += said
-    checks = [check, {"check": "on_table", "obj": check["obj"], "tol": DEFAULT_TOL}]
-    if any(n != check["obj"] for n in obs.get("objects") or {}):
-        checks.append({"check": "unchanged", "except": [check["obj"]], "tol": DEFAULT_TOL})
-    return checks
+    return check

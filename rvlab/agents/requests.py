@@ -18,7 +18,9 @@ import re
 from typing import Any, Iterable, Mapping
 
 from rvlab.agents import checks as ck
-from rvlab.agents.phrases_relational import KIND_WORDS, length_m, reference, relational_checks
+from rvlab.agents.phrase_clauses import Clause, compose_request, request_text
+from rvlab.agents.phrases_order import kept_clause, ordered_tower
+from rvlab.agents.phrases_relational import KIND_WORDS, length_m, reference, relational_check
 from rvlab.agents.proposal import slug
 from rvlab.goals.selectors import KINDS
 
@@ -110,76 +112,101 @@ def resolve_objects(phrase: str, obs: Obs, seen: list[str] | None = None) -> lis
     return names  # type: ignore[return-value]
 
 
+_OBJ = r"(?P<a>.+?)"
+_NUM = r"-?\d+(?:\.\d+)?"
+_POINT = (rf"\(?\s*(?:x\s*=?\s*)?(?P<x>{_NUM})\s*,\s*(?:y\s*=?\s*)?(?P<y>{_NUM})"
+          rf"(?:\s*,\s*(?:z\s*=?\s*)?(?P<z>{_NUM}))?\s*\)?")
+_DZ = r"(?P<dz>\d+(?:\.\d+)?)\s*(?P<unit>mm|cm|m|millimet(?:re|er)s?|centimet(?:re|er)s?|met(?:re|er)s?)?"
+_BOX = r"(?:into|inside|in)\s+(?:the\s+)?box"
+_TOWER = r"(?:a|one)\s+(?:tower|stack|pile)"
 _REQUEST_RULES = (
-    ("on_top", re.compile(r"\b(?:stack|put|place|set)\s+(?P<a>.+?)\s+(?:on top of|onto|on)\s+(?P<b>.+)$")),
-    ("in_box", re.compile(r"\b(?:put|place|drop|move|set)\s+(?P<a>.+?)\s+(?:into|inside|in)\s+(?:the\s+)?box$")),
-    ("near_xy", re.compile(rf"\b(?:move|put|place|set)\s+(?P<a>.+?)\s+(?:to|at)\s+\(?\s*(?P<x>-?\d+(?:\.\d+)?)\s*,\s*"
-                           rf"(?P<y>-?\d+(?:\.\d+)?)\s*\)?")),
-    ("lifted", re.compile(r"\b(?:lift|raise|pick up)\s+(?P<a>.+?)(?:\s+(?:by\s+)?(?P<dz>\d+(?:\.\d+)?)\s*"
-                          r"(?P<unit>cm|mm|m|metres?|meters?|centimetres?|centimeters?)?(?:\s+(?:up|higher))?)?$")),
-    ("stack", re.compile(r"\b(?:make|build|form|create|stack)\s+(?:a|one)\s+(?:tower|stack|pile)\s+"
-                         r"(?:of|with|from|out of)\s+(?P<a>.+)$")),
-    ("stack", re.compile(r"^(?:please\s+)?stack\s+(?P<a>.+?)(?:\s+(?:into|in)\s+(?:a|one)\s+(?:tower|stack|pile))?$")),
+    ("on_top", re.compile(rf"^(?:stack|put|place|set|lay)\s+{_OBJ}\s+(?:down\s+)?(?:on top of|onto|on)\s+(?P<b>.+)$")),
+    ("on_table", re.compile(rf"^(?:put|place|set|lay|leave)\s+{_OBJ}\s+(?:down\s+|back\s+)?on the table$")),
+    ("on_table", re.compile(rf"^{_OBJ}\s+(?:rests?|should rest|stays?|should stay|ends? up|should end up|should be)"
+                            r"\s+on the table$")),
+    ("in_box", re.compile(rf"^(?:put|place|drop|move|set)\s+{_OBJ}\s+{_BOX}$")),
+    ("in_box", re.compile(rf"^{_OBJ}\s+(?:goes|go|should go|belongs?|ends? up|should end up)\s+{_BOX}$")),
+    ("point", re.compile(rf"^(?:move|put|place|set)\s+{_OBJ}\s+(?:to|at)\s+(?:the\s+(?:spot|point|position)\s+)?"
+                         rf"{_POINT}$")),
+    ("point", re.compile(rf"^(?:move|put|place|set)\s+{_OBJ}\s+so that its (?:centre|center) is at\s+{_POINT}$")),
+    ("point", re.compile(rf"^{_OBJ}\s+(?:goes|should go)\s+to\s+(?:the\s+spot\s+)?{_POINT}$")),
+    ("lifted", re.compile(rf"^(?:lift|raise|pick up)\s+{_OBJ}(?:\s+(?:by\s+)?(?:at least\s+)?{_DZ}"
+                          r"(?:\s+(?:up|higher))?)?$")),
+    ("lifted", re.compile(rf"^{_OBJ}\s+should end up (?:at least\s+)?{_DZ} higher than it start(?:s|ed)$")),
+    ("height_of", re.compile(rf"^(?:hold|keep)\s+{_OBJ}\s+with its (?:centre|center) {_DZ} above the table$")),
+    ("height_of", re.compile(rf"^{_OBJ}\s+should end (?:up )?with its (?:centre|center) {_DZ} above the table$")),
+    ("stack", re.compile(rf"^(?:make|build|form|create|stack)\s+{_TOWER}\s+(?:of|with|from|out of)\s+{_OBJ}$")),
+    ("stack", re.compile(rf"^(?:stack|pile)\s+{_OBJ}(?:\s+(?:up\s+)?(?:into|in|as)\s+{_TOWER})?$")),
 )
-_MANY = {"in_box", "stack"}
-"""The rules whose checks hold a list of objects: each object into the box, a tower bottom first."""
+_MANY = {"in_box", "stack", "on_table"}
+"""The rules whose checks hold a list of objects: each object into the box or on the table, a tower bottom
+first."""
+_NEUTRAL = {"lifted", "height_of", "on_table"}
+"""The rules that do not add "everything else stays" (a lift alone leaves the scene's other objects free, as
+it always has); another clause of the request may."""
 
 
-def _rule_checks(kind: str, names: list[str], m: re.Match[str], obs: Obs,
-                 seen: list[str]) -> list[dict[str, Any]] | None:
-    """The goal checks of one matched rule for its resolved objects; None when the rule cannot hold them."""
-    a = names[0]
+def _rule_clause(kind: str, names: list[str], m: re.Match[str], obs: Obs, seen: list[str]) -> Clause | None:
+    """What one matched rule says of its resolved objects; None when the rule cannot hold them."""
+    a, tol = names[0], ck.DEFAULT_TOL
+    keeps = kind not in _NEUTRAL
     if kind == "on_top":
         b = reference(m["b"], obs, resolve_object, seen)
-        return None if b is None or b == a else [{"check": "on_top", "a": a, "b": b, "tol": ck.DEFAULT_TOL}]
-    if kind == "in_box":
-        return [{"check": "in_box", "obj": n, "tol": ck.DEFAULT_TOL} for n in names]
+        return None if b is None or b == a else Clause(({"check": "on_top", "a": a, "b": b, "tol": tol},), (), keeps)
+    if kind in ("in_box", "on_table"):
+        return Clause(tuple({"check": kind, "obj": n, "tol": tol} for n in names), (), keeps)
     if kind == "stack":
-        return [{"check": "stack", "objs": names, "tol": ck.DEFAULT_TOL}] if len(names) >= 2 else None
-    if kind == "near_xy":
-        return [{"check": "near_xy", "obj": a, "xy": [float(m["x"]), float(m["y"])], "tol": ck.DEFAULT_TOL},
-                {"check": "on_table", "obj": a, "tol": ck.DEFAULT_TOL}]
-    return [{"check": "lifted", "obj": a, "dz": length_m(m["dz"], m["unit"] or "m") if m["dz"] else 0.05}]
+        return Clause(({"check": "stack", "objs": names, "tol": tol},), (), keeps) if len(names) >= 2 else None
+    if kind == "point":
+        x, y = float(m["x"]), float(m["y"])
+        if m["z"] is not None:
+            return Clause(({"check": "at", "obj": a, "xyz": [x, y, float(m["z"])], "tol": tol},), (), keeps)
+        return Clause(({"check": "near_xy", "obj": a, "xy": [x, y], "tol": tol},), (a,), keeps)
+    dz = length_m(m["dz"], m["unit"] or "m") if m["dz"] else 0.05
+    if kind == "height_of":
+        return Clause(({"check": "height_of", "obj": a, "z": dz, "tol": tol},), (), keeps)
+    return Clause(({"check": "lifted", "obj": a, "dz": dz},), (), keeps)
 
 
-_POLITE = re.compile(r"^(?:(?:please|now|ok|okay|can you|could you|would you)\s+)*(?P<rest>.*?)(?:\s+please)?$")
-
-
-def _request_text(text: str) -> str:
-    """The request as the rules read it: lower case, single spaces, no polite words around it, no final stop."""
-    lowered = " ".join(text.lower().split()).rstrip(".!?").strip()
-    m = _POLITE.match(lowered)
-    return m["rest"] if m else lowered
-
-
-def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> list[dict[str, Any]] | None:
-    """Checks for the phrasings a person most often types; None when the request is not one of them. Every
-    object the request names is in the checks: a list goes only to a rule that holds a list (_MANY). A rule
-    reads the whole request or nothing (a match that leaves words before or after it is no match), and a
-    referring phrase is read whole or not at all (rvlab.agents.phrases_relational); each one the rules read is
-    added to `seen` ('the cube nearest to cube_yellow = cube_green')."""
-    lowered = _request_text(text)
-    relational = relational_checks(lowered, obs, resolve_object, seen)
-    if relational is not None:
-        return relational
+def _plain_clause(text: str, obs: Obs, only: str | None = None) -> Clause | None:
+    """One clause read by the table of rules (`only`: by the rules of that kind), its referring phrases kept."""
     for kind, pattern in _REQUEST_RULES:
-        m = pattern.search(lowered)
-        if not m or m.start() != 0 or m.end() != len(lowered):
+        m = pattern.fullmatch(text)
+        if not m or (only is not None and kind != only):
             continue
         said: list[str] = []
         names = resolve_objects(m["a"], obs, said)
         if names is None or (len(names) > 1 and kind not in _MANY):
             continue
-        checks = _rule_checks(kind, names, m, obs, said)
-        if checks is None:
-            continue
-        if seen is not None:
-            seen += said
-        others = [n for n in obs.get("objects") or {} if n not in names]
-        if others and kind != "lifted":
-            checks.append({"check": "unchanged", "except": names, "tol": ck.DEFAULT_TOL})
-        return checks
+        found = _rule_clause(kind, names, m, obs, said)
+        if found is not None:
+            return Clause(found.checks, found.table, found.keeps_rest, said=tuple(said))
     return None
+
+
+def read_clause(text: str, obs: Obs) -> Clause | None:
+    """One clause (normalised by phrase_clauses.request_text) read whole by exactly one kind of rule: a relation
+    (phrases_relational), a tower with its order said (phrases_order), what stays (phrases_order), or the
+    table above; None otherwise."""
+    said: list[str] = []
+    relation = relational_check(text, obs, resolve_object, said)
+    if relation is not None:
+        return Clause((relation,), (relation["obj"],), True, said=tuple(said))
+    ordered = ordered_tower(text, obs, lambda body: _plain_clause(body, obs, "stack"),
+                            lambda phrase: reference(phrase, obs, resolve_object))
+    if ordered is not None:
+        return ordered
+    return kept_clause(text, obs, resolve_objects) or _plain_clause(text, obs)
+
+
+def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> list[dict[str, Any]] | None:
+    """Checks for the phrasings a person most often types, in one clause or several ("put cube_red in the box,
+    then move the green cube 5 cm to the left"); None when the request is not made only of them. Every object
+    a clause names is in its checks: a list goes only to a rule that holds a list (_MANY). A rule reads a whole
+    clause or nothing, every word of the request belongs to a clause read (phrase_clauses), and a referring
+    phrase is read whole or not at all (phrases_relational); each one read is added to `seen` ('the cube
+    nearest to cube_yellow = cube_green')."""
+    return compose_request(request_text(text), obs, read_clause, seen)
 
 
 def user_task_name(text: str, completed: Iterable[str]) -> str:

@@ -1,0 +1,170 @@
+"""A request of several clauses read by the phrase rules: split at the connectives a person uses, each clause
+read on its own, the checks joined into one goal, or the whole request left to the model.
+
+"put cube_red in the box, then move the green cube 5 cm to the left and leave cube_blue alone": three clauses,
+each one a rule reads (rvlab.agents.requests), joined into one goal with one `unchanged` guard for the objects
+no clause moves.
+
+Why all or nothing: a rule that reads the first clause and drops the rest verifies the wrong goal without a word
+(issue 29), so every word of the request must belong to a clause a rule reads. Why the cuts are searched, not
+fixed: "and" joins two verb phrases ("... in the box and lift cube_blue") but also the objects of one ("put
+cube_red and cube_blue in the box"), and a comma ends a clause but also sits inside one ("stack A and B into a
+tower, A at the bottom"); so every way to cut the request at its connectives is tried, a cut counts only when
+each piece is a whole clause some rule reads, and two cuttings that mean different goals leave the request to
+the model. Clauses that contradict (one object put in two places) are refused whole by the goal solver's own
+satisfiability check (rvlab.goals.solver.conflict), never by a second one written here.
+
+API: `Clause`, `request_text(text)`, `cut_points(text)`, `compose_request(text, obs, read_clause, seen)`.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any, Callable, Mapping, Sequence
+
+from rvlab.agents import checks as ck
+from rvlab.goals.args import DEFAULT_TOL
+from rvlab.goals.predicates_base import moved_objects, rest_places
+from rvlab.goals.solver import conflict
+
+__all__ = ["Clause", "MAX_READINGS", "compose_request", "cut_points", "request_text"]
+
+Obs = Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class Clause:
+    """What a rule read in one clause: the checks it says, and what the rules' convention adds around them (an
+    object put at a spot of the table rests on it; everything the request does not move stays), so that the
+    guards are built once for the whole request rather than once per clause."""
+    checks: tuple[dict[str, Any], ...]
+    table: tuple[str, ...] = ()  # objects a spot said without a height puts on the table (unless said otherwise)
+    keeps_rest: bool = False  # the rule's convention: the objects the request does not move stay
+    rest_except: tuple[str, ...] | None = None  # "everything but X stays": what it lets move; () "everything else"
+    said: tuple[str, ...] = ()  # the referring phrases the clause resolved ('the cube nearest to X = cube_red')
+
+
+ReadClause = Callable[[str, Obs], "Clause | None"]
+
+MAX_READINGS = 16
+"""Cuttings of one request that each read whole, past which it is left to the model (a request that reads so
+many ways is no request a rule can be sure of)."""
+
+_LEAD = re.compile(r"^(?:(?:please|now|ok|okay|so|and|also|then|can you|could you|would you|will you|"
+                   r"i'd like you to|i would like you to|i want you to|i need you to|i want|i'd like|"
+                   r"i would like)\s+)+")
+_TAIL = re.compile(r"(?:,?\s+(?:please|thanks|thank you))+$")
+
+
+def request_text(text: str) -> str:
+    """A request or clause as the rules read it: lower case, single spaces, no final stop, no polite or framing
+    words before it ("please", "could you", "I'd like you to", "now") nor after it ("please", "thanks")."""
+    lowered = " ".join(text.lower().replace("\u2019", "'").split()).rstrip(".!?").strip()
+    lowered = _TAIL.sub("", _LEAD.sub("", lowered)).rstrip(",.!? ").strip()
+    return lowered
+
+
+_CUTS = (
+    re.compile(r"\s*[,;.]?\s+(?:and then|then|after that|afterwards|next|finally|and finally)\b,?\s+"),
+    re.compile(r"\s*[,;]\s*(?:and\s+)?"),
+    re.compile(r"\.\s+"),
+    re.compile(r"\s+and\s+"),
+)
+"""Where a clause may end: a word connective ("and then", ", then", "after that"), a comma or semicolon (with or
+without "and"), the end of a sentence, a bare "and". A decimal point is no cut (a sentence's stop has a space
+after it)."""
+
+
+def cut_points(text: str) -> list[tuple[int, int]]:
+    """Every (start, end) span of `text` that a connective covers, each once, in order of start."""
+    spans = {(m.start(), m.end()) for form in _CUTS for m in form.finditer(text) if 0 < m.start() and m.end() < len(text)}
+    return sorted(spans)
+
+
+def compose_request(text: str, obs: Obs, read_clause: ReadClause, seen: list[str] | None = None
+                    ) -> list[dict[str, Any]] | None:
+    """The checks of a whole request (`text` as `request_text` gives it): the one goal every cutting of it into
+    clauses that each read gives (a single clause is one such cutting), with the guards built once; None when
+    no cutting reads whole, two mean different goals, or the clauses contradict."""
+    spans = cut_points(text)
+
+    @lru_cache(maxsize=None)
+    def clause(start: int, end: int) -> Clause | None:
+        piece = request_text(text[start:end])
+        return read_clause(piece, obs) if piece else None
+
+    @lru_cache(maxsize=None)
+    def readings(start: int) -> tuple[tuple[Clause, ...], ...] | None:
+        """Every way to read text[start:] as clauses; None once there are more than MAX_READINGS."""
+        out: list[tuple[Clause, ...]] = []
+        whole = clause(start, len(text))
+        if whole is not None:
+            out.append((whole,))
+        for cut_start, cut_end in spans:
+            if cut_start <= start:
+                continue
+            head = clause(start, cut_start)
+            if head is None:
+                continue
+            rest = readings(cut_end)
+            if rest is None:
+                return None
+            out += [(head, *r) for r in rest]
+            if len(out) > MAX_READINGS:
+                return None
+        return tuple(out)
+
+    found = readings(0)
+    if not found:
+        return None
+    goals: dict[str, tuple[list[dict[str, Any]], tuple[Clause, ...]]] = {}
+    for reading in found:
+        checks = joined(reading, obs)
+        if checks is None:
+            return None  # a cutting whose clauses contradict: the request is not one a rule can be sure of
+        goals.setdefault(json.dumps(checks, sort_keys=True), (checks, reading))
+    if len(goals) != 1:
+        return None  # two cuttings, two goals: the model's
+    (checks, reading), = goals.values()
+    if seen is not None:
+        seen += [s for c in reading for s in c.said if s not in seen]
+    return checks
+
+
+def joined(clauses: Sequence[Clause], obs: Obs) -> list[dict[str, Any]] | None:
+    """One goal from the clauses: what each says, in order (each check once); an object a spot puts on the table
+    rests there unless another clause rests it elsewhere (on an object, in the box, raised); one `unchanged` for
+    what no clause moves when a clause's rule keeps the rest or the request says so. None when the request says
+    no change, an object is both kept and moved, "everything but X stays" names other objects than the request
+    moves, or the goal solver proves the clauses cannot hold together."""
+    said: list[dict[str, Any]] = []
+    for c in clauses:
+        said += [dict(x) for x in c.checks if dict(x) not in said]
+    moved = moved_objects(said)
+    if not moved:
+        return None  # only guards ("leave cube_red alone"): no task a rule should set
+    kept = {n for x in said if x["check"] == "unchanged" for n in x.get("objs") or []}
+    if kept & set(moved):
+        return None
+    elsewhere = set(rest_places([x for x in said if x["check"] != "on_table"]))
+    for c in clauses:
+        for obj in c.table:
+            rest = {"check": "on_table", "obj": obj, "tol": DEFAULT_TOL}
+            if obj not in elsewhere and rest not in said:
+                said.append(rest)
+    excepts = [set(c.rest_except) for c in clauses if c.rest_except]
+    if any(e != set(moved) for e in excepts):
+        return None
+    others = [n for n in obs.get("objects") or {} if n not in moved]
+    if others and any(c.keeps_rest or c.rest_except is not None for c in clauses):
+        said = [x for x in said if not (x["check"] == "unchanged" and x.get("objs"))]  # the guard holds them
+        said.append({"check": "unchanged", "except": list(moved), "tol": DEFAULT_TOL})
+    names = list(obs.get("objects") or {}) + (["box"] if obs.get("box") else [])
+    if ck.validate_checks([dict(x) for x in said], names)[1]:
+        return None
+    if len(clauses) > 1 and conflict(said, obs) is not None:  # clauses that contradict; a lone clause's
+        return None  # geometry is validation's to name (tasks.given), as it always was
+    return said
