@@ -27,7 +27,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.goals.args import DEFAULT_TOL
-from rvlab.goals.predicates_base import moved_objects, rest_places
+from rvlab.goals.geometry import rest_places
+from rvlab.goals.predicates import moved_objects
 from rvlab.goals.solver import conflict
 
 __all__ = ["Clause", "MAX_READINGS", "compose_request", "cut_points", "request_text"]
@@ -136,32 +137,32 @@ def compose_request(text: str, obs: Obs, read_clause: ReadClause, seen: list[str
 
 def joined(clauses: Sequence[Clause], obs: Obs) -> list[dict[str, Any]] | None:
     """One goal from the clauses: what each says, in order (each check once); an object a spot puts on the table
-    rests there unless another clause rests it elsewhere (on an object, in the box, raised); one `unchanged` for
-    what no clause moves when a clause's rule keeps the rest or the request says so. None when the request says
-    no change, an object is both kept and moved, "everything but X stays" names other objects than the request
-    moves, or the goal solver proves the clauses cannot hold together."""
+    rests there unless another clause rests it elsewhere (on an object, in the box, raised); one `unchanged`:
+    "everything but X stays" as said (a tower's bottom, say, moved by no one, stays), else, when a clause's rule
+    keeps the rest or the request says "everything else stays", everything no clause moves. None when the
+    request says no change, says two different "everything but", or (several clauses) the goal solver proves
+    the clauses cannot hold together: an object kept and moved, one object put in two places."""
     said: list[dict[str, Any]] = []
     for c in clauses:
         said += [dict(x) for x in c.checks if dict(x) not in said]
     moved = moved_objects(said)
     if not moved:
         return None  # only guards ("leave cube_red alone"): no task a rule should set
-    kept = {n for x in said if x["check"] == "unchanged" for n in x.get("objs") or []}
-    if kept & set(moved):
-        return None
     elsewhere = set(rest_places([x for x in said if x["check"] != "on_table"]))
     for c in clauses:
         for obj in c.table:
             rest = {"check": "on_table", "obj": obj, "tol": DEFAULT_TOL}
             if obj not in elsewhere and rest not in said:
                 said.append(rest)
-    excepts = [set(c.rest_except) for c in clauses if c.rest_except]
-    if any(e != set(moved) for e in excepts):
+    excepts = {c.rest_except for c in clauses if c.rest_except}
+    if len(excepts) > 1:
         return None
-    others = [n for n in obs.get("objects") or {} if n not in moved]
+    free = list(next(iter(excepts))) if excepts else list(moved)
+    others = [n for n in obs.get("objects") or {} if n not in free]
     if others and any(c.keeps_rest or c.rest_except is not None for c in clauses):
-        said = [x for x in said if not (x["check"] == "unchanged" and x.get("objs"))]  # the guard holds them
-        said.append({"check": "unchanged", "except": list(moved), "tol": DEFAULT_TOL})
+        # a keep the guard holds is said once, by the guard
+        said = [x for x in said if not (x["check"] == "unchanged" and set(x.get("objs") or []) <= set(others))]
+        said.append({"check": "unchanged", "except": free, "tol": DEFAULT_TOL})
     names = list(obs.get("objects") or {}) + (["box"] if obs.get("box") else [])
     if ck.validate_checks([dict(x) for x in said], names)[1]:
         return None

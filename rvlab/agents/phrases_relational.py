@@ -21,6 +21,7 @@ import re
 from typing import Any, Callable, Mapping
 
 from rvlab.goals.args import DEFAULT_TOL
+from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.predicates_relational import BESIDE_GAP
 from rvlab.goals.selectors import SelectorError, resolve
 
@@ -40,14 +41,17 @@ KIND_WORDS = {"cube": "cube", "block": "cube", "cylinder": "cylinder", "object":
 the one table of the words a person calls an object by, for the referring phrases and the plain requests."""
 _KIND = rf"(?P<kind>{'|'.join(KIND_WORDS)})"
 _ROBOT = r"(?:the robot|the robot's base|the base|you|me)"
-_SELECTOR_FORMS = (
+_SELECTOR_FORMS = (  # "furthest to the left" before "furthest from X": its "the left" is no object
+    re.compile(rf"^the (?:(?P<color>[a-z]+) )?{_KIND} (?:that is |which is )?(?P<how>(?:furthest|farthest|most) to the "
+               rf"(?:left|right))$"),
     re.compile(rf"^the (?:(?P<color>[a-z]+) )?{_KIND} (?:that is |which is )?(?P<how>nearest|closest|furthest|"
                rf"farthest) (?:to|from) (?P<to>.+)$"),
     re.compile(rf"^the (?P<how>leftmost|rightmost) (?:(?P<color>[a-z]+) )?{_KIND}$"),
     re.compile(rf"^the (?:(?P<color>[a-z]+) )?{_KIND} (?:that is |which is )?(?P<how>on top)$"),
     re.compile(rf"^the (?P<how>top|topmost) (?:(?P<color>[a-z]+) )?{_KIND}$"),
 )
-_HOW = {"nearest": "nearest", "closest": "nearest", "furthest": "furthest", "farthest": "furthest",
+_HOW = {**{f"{w} to the {side}": f"{side}most" for w in ("furthest", "farthest", "most") for side in ("left", "right")},
+        "nearest": "nearest", "closest": "nearest", "furthest": "furthest", "farthest": "furthest",
         "leftmost": "leftmost", "rightmost": "rightmost", "on top": "top", "top": "top", "topmost": "top"}
 
 
@@ -136,8 +140,16 @@ def _direction(words: str) -> str:
     return f"{m[1] or '+'}{m[2]}"
 
 
+_DIR_FROM = (rf"(?P<dir>to the (?:left|right)|(?:towards|toward|closer to|nearer to) the robot|(?:away|further|"
+             rf"farther) from the robot|along [+-]?[xy]|in the [+-]?[xy] direction)")
+_SIDES = {w: side for side, words in REGISTRY["beside"].phrasing_values["side"].items() for w in words}
+"""A side said in the words the beside predicate owns ('on the far side from the robot' -> away_from_robot)."""
+_GAP = r"(?:,? (?P<gn>\d+(?:\.\d+)?)\s*(?P<gunit>mm|cm|m|millimet(?:re|er)s?|centimet(?:re|er)s?|met(?:re|er)s?) between them)?"
 _FORMS = (
     ("offset", re.compile(rf"^{_MOVE} (?P<obj>.+?) {_DIST} {_DIR_OWN}$")),
+    ("offset_from", re.compile(rf"^{_PUT} (?P<obj>.+?) {_DIST} (?:away )?from (?P<ref>.+?),? {_DIR_FROM}$")),
+    ("beside_said", re.compile(rf"^{_PUT} (?P<obj>.+?) (?:right |just |directly )?(?:next to|beside) (?P<ref>.+?),? "
+                               rf"(?P<sidew>on (?:its|the) [^,]+?){_GAP}$")),
     ("offset", re.compile(rf"^{_MOVE} (?P<obj>.+?) {_DIR_OWN} by {_DIST}$")),
     ("offset_ref", re.compile(rf"^{_PUT} (?P<obj>.+?) {_DIST} (?:to the )?(?P<side>left|right) of (?P<ref>.+)$")),
     ("between", re.compile(r"^(?:put|place|set|move) (?P<obj>.+?) (?:halfway |midway |right |exactly |in )?"
@@ -200,9 +212,15 @@ def _one(kind: str, m: re.Match[str], obs: Obs, plain: Resolve, seen: list[str])
     ref = reference(m["ref"], obs, plain, seen)
     if ref is None or ref == obj:
         return None
-    if kind == "offset_ref":
-        return {"check": "offset", "obj": obj, "d": length_m(m["n"], m["unit"]), "direction": m["side"],
+    if kind in ("offset_ref", "offset_from"):
+        direction = m["side"] if kind == "offset_ref" else _direction(m["dir"])
+        return {"check": "offset", "obj": obj, "d": length_m(m["n"], m["unit"]), "direction": direction,
                 "ref": ref, "tol": DEFAULT_TOL}
+    if kind == "beside_said":
+        side = _SIDES.get(m["sidew"])
+        gap = length_m(m["gn"], m["gunit"]) if m["gn"] else BESIDE_GAP
+        return None if side is None else {"check": "beside", "obj": obj, "ref": ref, "side": side, "gap": gap,
+                                          "tol": DEFAULT_TOL}
     return {"check": "beside", "obj": obj, "ref": ref, "side": m["side"], "gap": BESIDE_GAP, "tol": DEFAULT_TOL}
 
 
