@@ -27,8 +27,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import checks as ck
 from rvlab.goals.args import DEFAULT_TOL
-from rvlab.goals.geometry import rest_places
-from rvlab.goals.predicates import moved_objects
+from rvlab.goals.predicates import moved_objects, rest_places
 from rvlab.goals.solver import conflict
 
 __all__ = ["Clause", "MAX_READINGS", "compose_request", "cut_points", "request_text"]
