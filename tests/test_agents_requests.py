@@ -61,3 +61,44 @@ def test_the_recorded_free_text_phrasings_other_than_lists_still_go_to_the_llm()
     tasks = tomllib.loads(recorded["task_file"])["tasks"]
     handled = {t["name"] for t in tasks if checks_from_request(t["description"], OBS) is not None}
     assert handled == {"p01", "p02", "p10"}  # the tower of all four cubes, two cubes into the box, a between
+
+
+@pytest.mark.parametrize("text, check", [
+    ("set cube_red down on cube_blue", {"check": "on_top", "a": "cube_red", "b": "cube_blue", "tol": 0.01}),
+    ("place the red cube down on top of the blue cube", {"check": "on_top", "a": "cube_red", "b": "cube_blue", "tol": 0.01}),
+    ("put cube_red at x 0.63, y 0.05", {"check": "near_xy", "obj": "cube_red", "xy": [0.63, 0.05], "tol": 0.01}),
+    ("place cube_red at the spot (0.5, -0.1)", {"check": "near_xy", "obj": "cube_red", "xy": [0.5, -0.1], "tol": 0.01}),
+    ("cube_red goes to 0.5, 0.1", {"check": "near_xy", "obj": "cube_red", "xy": [0.5, 0.1], "tol": 0.01}),
+    ("move cube_red so that its centre is at x 0.4, y 0.2, z 0.025",
+     {"check": "at", "obj": "cube_red", "xyz": [0.4, 0.2, 0.025], "tol": 0.01}),
+    ("the red cube goes in the box", {"check": "in_box", "obj": "cube_red", "tol": 0.01}),
+    ("cube_red should end up inside the box", {"check": "in_box", "obj": "cube_red", "tol": 0.01}),
+    ("raise cube_red at least 35 mm", {"check": "lifted", "obj": "cube_red", "dz": 0.035}),
+    ("cube_red should end up at least 3.5 cm higher than it starts", {"check": "lifted", "obj": "cube_red", "dz": 0.035}),
+    ("hold cube_red with its centre 7.5 cm above the table",
+     {"check": "height_of", "obj": "cube_red", "z": 0.075, "tol": 0.01}),
+    ("put cube_red 12 cm from cube_blue to the right",
+     {"check": "offset", "obj": "cube_red", "d": 0.12, "direction": "right", "ref": "cube_blue", "tol": 0.01}),
+    ("place cube_red 120 mm away from cube_blue, towards the robot",
+     {"check": "offset", "obj": "cube_red", "d": 0.12, "direction": "towards_robot", "ref": "cube_blue", "tol": 0.01}),
+    ("put cube_red next to cube_blue on the far side from the robot, 4 cm between them",
+     {"check": "beside", "obj": "cube_red", "ref": "cube_blue", "side": "away_from_robot", "gap": 0.04, "tol": 0.01}),
+    ("place cube_red beside cube_blue on its -y side",
+     {"check": "beside", "obj": "cube_red", "ref": "cube_blue", "side": "-y", "gap": 0.05, "tol": 0.01}),
+])
+def test_the_forms_generated_phrasings_use_are_read_over_any_object_reference(text, check):
+    got = checks_from_request(text, OBS)
+    assert got is not None and got[0] == check, text
+    spot = check["check"] in ("near_xy", "offset", "beside")  # a spot of the table: it rests there
+    assert ({"check": "on_table", "obj": "cube_red", "tol": 0.01} in got) == spot
+
+
+@pytest.mark.parametrize("text", [
+    "put cube_red at x 0.63",  # half a point
+    "set cube_red down on cube_red",
+    "cube_red goes in the box and",
+    "put cube_red next to cube_blue on its upper side",  # no side the beside predicate says
+    "put cube_red 12 cm from cube_blue",  # no direction
+])
+def test_a_form_said_in_part_is_no_form(text):
+    assert checks_from_request(text, OBS) is None

@@ -5,10 +5,12 @@ cube by 10 cm", "put cube_yellow and cube_green into the box", "make a tower of 
 checks a verifier can evaluate, with the objects resolved by name or by colour and shape (only when exactly one
 object matches each part). A list of objects ("A, B and C", "the yellow and blue cubes", "all three cubes", "all the
 cylinders") is resolved whole or not at all, and goes only to a rule that can hold all of it (into the box, a
-tower); a rule never narrows a request to its first object. Any other phrasing is left to the LLM
-(`rvlab.agents.curriculum.proposal_from_user_text`, `rvlab.tasks.given`).
+tower); a rule never narrows a request to its first object. A request of several clauses ("put cube_red in the
+box, then set cube_blue down on cube_green") is read clause by clause (rvlab.agents.phrase_clauses), every
+clause by a rule or none. Any other phrasing is left to the LLM (`rvlab.agents.curriculum.proposal_from_user_text`,
+`rvlab.tasks.given`).
 
-API: `resolve_object(phrase, obs)`, `resolve_objects(phrase, obs)`, `checks_from_request(text, obs)`,
+API: `resolve_object(phrase, obs)`, `resolve_objects(phrase, obs)`, `read_clause(text, obs)`, `checks_from_request(text, obs)`,
 `user_task_name(text, completed)`.
 """
 
