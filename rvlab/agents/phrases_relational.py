@@ -25,7 +25,7 @@ from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.predicates_relational import BESIDE_GAP
 from rvlab.goals.selectors import SelectorError, resolve
 
-__all__ = ["KIND_WORDS", "REFERRING_WORDS", "reference", "relational_check", "length_m"]
+__all__ = ["KIND_WORDS", "REFERRING_WORDS", "reference", "relational_check", "length_m", "UNIT_WORDS"]
 
 Obs = Mapping[str, Any]
 Resolve = Callable[[str, Obs], "str | None"]
@@ -110,7 +110,9 @@ def _object_words(obs: Obs) -> set[str]:
         {n.lower() for n in objects} | {str(o.get("color", "")).lower() for o in objects.values()}
 
 
-_UNIT = r"(?P<unit>mm|cm|m|millimet(?:re|er)s?|centimet(?:re|er)s?|met(?:re|er)s?)"
+UNIT_WORDS = r"mm|cm|m|millimet(?:re|er)s?|centimet(?:re|er)s?|met(?:re|er)s?"
+"""The units a length is typed in (`length_m` reads each), for every rule that reads a length."""
+_UNIT = rf"(?P<unit>{UNIT_WORDS})"
 _DIST = rf"(?P<n>\d+(?:\.\d+)?)\s*{_UNIT}"
 _DIR_OWN = (rf"(?P<dir>(?:to the |towards the |toward the )?(?:left|right)|(?:closer to|nearer to|towards|toward) "
             rf"{_ROBOT}|(?:further from|farther from|away from) {_ROBOT}|along (?:the )?[+-]?[xy](?: axis)?|"
@@ -144,7 +146,7 @@ _DIR_FROM = (rf"(?P<dir>to the (?:left|right)|(?:towards|toward|closer to|nearer
              rf"farther) from the robot|along [+-]?[xy]|in the [+-]?[xy] direction)")
 _SIDES = {w: side for side, words in REGISTRY["beside"].phrasing_values["side"].items() for w in words}
 """A side said in the words the beside predicate owns ('on the far side from the robot' -> away_from_robot)."""
-_GAP = r"(?:,? (?P<gn>\d+(?:\.\d+)?)\s*(?P<gunit>mm|cm|m|millimet(?:re|er)s?|centimet(?:re|er)s?|met(?:re|er)s?) between them)?"
+_GAP = rf"(?:,? (?P<gn>\d+(?:\.\d+)?)\s*(?P<gunit>{UNIT_WORDS}) between them)?"
 _FORMS = (
     ("offset", re.compile(rf"^{_MOVE} (?P<obj>.+?) {_DIST} {_DIR_OWN}$")),
     ("offset_from", re.compile(rf"^{_PUT} (?P<obj>.+?) {_DIST} (?:away )?from (?P<ref>.+?),? {_DIR_FROM}$")),

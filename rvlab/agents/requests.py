@@ -22,7 +22,7 @@ from typing import Any, Iterable, Mapping
 from rvlab.agents import checks as ck
 from rvlab.agents.phrase_clauses import Clause, compose_request, request_text
 from rvlab.agents.phrases_order import kept_clause, ordered_tower
-from rvlab.agents.phrases_relational import KIND_WORDS, length_m, reference, relational_check
+from rvlab.agents.phrases_relational import KIND_WORDS, UNIT_WORDS, length_m, reference, relational_check
 from rvlab.agents.proposal import slug
 from rvlab.goals.selectors import KINDS
 
@@ -118,7 +118,7 @@ _OBJ = r"(?P<a>.+?)"
 _NUM = r"-?\d+(?:\.\d+)?"
 _POINT = (rf"\(?\s*(?:x\s*=?\s*)?(?P<x>{_NUM})\s*,\s*(?:y\s*=?\s*)?(?P<y>{_NUM})"
           rf"(?:\s*,\s*(?:z\s*=?\s*)?(?P<z>{_NUM}))?\s*\)?")
-_DZ = r"(?P<dz>\d+(?:\.\d+)?)\s*(?P<unit>mm|cm|m|millimet(?:re|er)s?|centimet(?:re|er)s?|met(?:re|er)s?)?"
+_DZ = rf"(?P<dz>\d+(?:\.\d+)?)\s*(?P<unit>{UNIT_WORDS})?"
 _BOX = r"(?:into|inside|in)\s+(?:the\s+)?box"
 _TOWER = r"(?:a|one)\s+(?:tower|stack|pile)"
 _REQUEST_RULES = (
