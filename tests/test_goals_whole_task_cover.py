@@ -15,6 +15,7 @@ from hypothesis import given, settings, strategies as st
 import rvlab.goals  # noqa: F401  registers every predicate
 from rvlab.agents.checks import moved_objects
 from rvlab.agents.decompose import decompose
+from rvlab.agents.skill_cover import _swapped
 from rvlab.agents.subgoals import rounded
 from rvlab.goals.generate import draw_fixture_goal
 from rvlab.goals.predicates import evaluate
@@ -26,16 +27,6 @@ class _Learned:
     def __init__(self, name, params, checks):
         self.name, self.kwargs, self.description = name, params, ""
         self.provenance = type("P", (), {"extra": {"learned_task": {"checks": checks}}})()
-
-
-def _swapped(value, a, b):
-    if isinstance(value, str):
-        return b if value == a else a if value == b else value
-    if isinstance(value, list):
-        return [_swapped(v, a, b) for v in value]
-    if isinstance(value, dict):
-        return {k: _swapped(v, a, b) for k, v in value.items()}
-    return value
 
 
 def _case(seed):

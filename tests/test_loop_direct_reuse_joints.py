@@ -17,34 +17,46 @@ from rvlab.loop import build_session
 HANDLE_EXAMPLE = Path(__file__).resolve().parents[1] / "prompts" / "examples" / "handle.py"
 
 
-def test_a_joint_task_a_learned_carry_covers_runs_it_with_the_computed_travel_and_no_planner_request(tmp_path):
-    # the reply the 1.5B model gave on such a prompt: the example with the parameters line's values as defaults
-    carry = HANDLE_EXAMPLE.read_text().replace('"name": "carry_fixture_handle"', '"name": "carry_handle"') \
-        .replace("travel=0.03", "travel=0.1")
-    tasks = tmp_path / "tasks.toml"
-    tasks.write_text('''[[tasks]]
+# the reply the 1.5B model gave on such a prompt: the example with the parameters line's values as defaults
+CARRY = HANDLE_EXAMPLE.read_text().replace('"name": "carry_fixture_handle"', '"name": "carry_handle"') \
+    .replace("travel=0.03", "travel=0.1")
+
+OPEN_THE_DRAWER = '''[[tasks]]
 name = "drawer_open"
 description = "Open the drawer."
 checks = [{check = "is_open", obj = "drawer", fraction = 0.8}]
+'''
 
-[[tasks]]
-name = "drawer_half_out"
-description = "Pull the drawer out half way."
-checks = [{check = "joint_at", obj = "drawer", value = 0.05, tol = 0.01}]
-''')
+
+def _run(tmp_path, tasks_toml: str, replies: list[str]) -> tuple[dict, list, list]:
+    """The loop over `tasks_toml` on the workshop, direct reuse on, the planner answered by `replies` in turn:
+    (summary, events, the planner requests)."""
+    tasks = tmp_path / "tasks.toml"
+    tasks.write_text(tasks_toml)
+    count = tasks_toml.count("[[tasks]]")
     events = Collector()
     with FakeOllama() as fake:
-        fake.queue(Reply(text=f"```python\n{carry}```"))
+        fake.queue(*(Reply(text=f"```python\n{r}```") for r in replies))
         settings = loop_settings(tmp_path, **{"llm.backend": "ollama", "llm.ollama_host": fake.url,
                                               "sim.scene": "workshop", "loop.task_file": str(tasks),
-                                              "loop.reuse": "direct", "loop.tasks": 2})
+                                              "loop.reuse": "direct", "loop.tasks": count})
         session = build_session(settings, events, AutoApproval())
         try:
-            summary = session.loop.run(2)
+            summary = session.loop.run(count)
         finally:
             session.close()
         assert fake.errors == []
         planner = [r.body for r in fake.chat_requests()]
+    return summary, events, planner
+
+
+def test_a_joint_task_a_learned_carry_covers_runs_it_with_the_computed_travel_and_no_planner_request(tmp_path):
+    summary, events, planner = _run(tmp_path, OPEN_THE_DRAWER + '''
+[[tasks]]
+name = "drawer_half_out"
+description = "Pull the drawer out half way."
+checks = [{check = "joint_at", obj = "drawer", value = 0.05, tol = 0.01}]
+''', [CARRY])
     learned, reused = summary["tasks"]
     assert learned["success"] and len(planner) == 1
     assert "travel=0.1" in json.dumps(planner[0]["messages"])  # the travel the prompt gave the model
@@ -69,14 +81,7 @@ def run(robot, cube_name="cube_red", target_xy=[0.494, -0.22], target_z=0.046):
 def test_a_composite_learned_on_one_cube_shuts_another_in_the_drawer_with_no_planner_request(tmp_path):
     """A composite verified on one cube into the shut drawer does the same task for another cube whole, by
     direct reuse (its joint moves included), and the other cube ends inside the shut drawer in physics."""
-    carry = HANDLE_EXAMPLE.read_text().replace('"name": "carry_fixture_handle"', '"name": "carry_handle"') \
-        .replace("travel=0.03", "travel=0.1")
-    tasks = tmp_path / "tasks.toml"
-    tasks.write_text('''[[tasks]]
-name = "drawer_open"
-description = "Open the drawer."
-checks = [{check = "is_open", obj = "drawer", fraction = 0.8}]
-
+    summary, events, planner = _run(tmp_path, OPEN_THE_DRAWER + '''
 [[tasks]]
 name = "red_shut_in"
 description = "Put cube_red into the drawer and shut it."
@@ -88,20 +93,7 @@ name = "green_shut_in"
 description = "Put cube_green into the drawer and shut it."
 checks = [{check = "in_container", obj = "cube_green", container = "drawer", state = "closed"},
           {check = "unchanged", except = ["cube_green"]}]
-''')
-    events = Collector()
-    with FakeOllama() as fake:
-        fake.queue(Reply(text=f"```python\n{carry}```"), Reply(text=f"```python\n{COMPOSITE}```"))
-        settings = loop_settings(tmp_path, **{"llm.backend": "ollama", "llm.ollama_host": fake.url,
-                                              "sim.scene": "workshop", "loop.task_file": str(tasks),
-                                              "loop.reuse": "direct", "loop.tasks": 3})
-        session = build_session(settings, events, AutoApproval())
-        try:
-            summary = session.loop.run(3)
-        finally:
-            session.close()
-        assert fake.errors == []
-        planner = [r.body for r in fake.chat_requests()]
+''', [CARRY, COMPOSITE])
     opened, composite, reused = summary["tasks"]
     assert opened["success"] and composite["success"] and len(planner) == 2
     assert reused["success"] and reused["llm_calls"] == 0 and reused["reused"] == composite["skill"]
