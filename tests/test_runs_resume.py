@@ -212,3 +212,19 @@ def test_resume_of_something_that_is_not_a_run_fails_clearly(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert main(["--auto", "--llm", "scripted", "--home", str(tmp_path), "--resume", str(tmp_path / "empty")]) == 2
     assert "empty run directory" in capsys.readouterr().err
+
+
+def test_a_resumed_run_records_its_llm_exchanges_beside_the_recording_never_over_it(tmp_path):
+    run = RunDir.load(ALPHA_HOME / "runs" / "alpha")
+    data = json.loads((run.path / "settings.json").read_text())
+    recording = tmp_path / "session.jsonl"
+    data["settings"]["llm"]["record"] = str(recording)
+    copy = tmp_path / "run"
+    copy.mkdir()
+    (copy / "settings.json").write_text(json.dumps(data))
+    assert resumed_settings(RunDir.load(copy)).llm.record == str(recording)  # nothing recorded yet: that file
+    recording.write_text('{"kind": "header"}\n')
+    assert resumed_settings(RunDir.load(copy)).llm.record == str(tmp_path / "session.resumed-1.jsonl")
+    (tmp_path / "session.resumed-1.jsonl").write_text('{"kind": "header"}\n')
+    assert resumed_settings(RunDir.load(copy)).llm.record == str(tmp_path / "session.resumed-2.jsonl")
+    assert recording.read_text() == '{"kind": "header"}\n'

@@ -62,10 +62,24 @@ def resumed_settings(run: RunDir, current: Settings | None = None,
     if layers.get("llm.backend") == "auto" and run.settings.get("backend") in BACKENDS:
         layers["llm.backend"] = run.settings["backend"]
     layers.update({k: v for k, v in (overrides or {}).items() if v is not None})
+    if layers.get("llm.record"):
+        layers["llm.record"] = str(continued_recording(Path(str(layers["llm.record"])).expanduser()))
     try:
         return load_settings(layers, environ={}, path=Path(os.devnull))
     except ConfigError as exc:
         raise ResumeError(f"{run.path}: the recorded settings are not valid now: {exc}") from None
+
+
+def continued_recording(path: Path) -> Path:
+    """Where a resumed run records its LLM exchanges: `path` while nothing is there yet, else the first free
+    `<stem>.resumed-N.jsonl` beside it. Why: a recorder starts its file anew, and the exchanges before the
+    stop are the run's too (a replay plays the first file up to the stop, then the resume from the next)."""
+    if not path.exists() or path.stat().st_size == 0:
+        return path
+    n = 1
+    while (candidate := path.with_name(f"{path.stem}.resumed-{n}{path.suffix}")).exists():
+        n += 1
+    return candidate
 
 
 def _task_stats(data: Mapping[str, Any]) -> TaskStats:
@@ -139,6 +153,7 @@ class ResumePlan:
     point: ResumePoint | None
     total_tasks: int
     wall_offset_s: float
+    recording: str = ""  # where the resumed run records its LLM exchanges (continued_recording), "" for none
 
     @property
     def remaining(self) -> int:
@@ -162,6 +177,8 @@ class ResumePlan:
                 parts.append(f"task {self.point.task_id + 1} {name!r} has its outcome recorded")
             else:
                 parts.append(f"task {self.point.task_id + 1} {name!r} re-runs attempt {self.point.next_attempt}")
+        if self.recording:
+            parts.append(f"LLM exchanges recorded to {self.recording}")
         parts.append(f"{self.remaining} task(s) to run" if self.remaining else
                      "nothing left to run (pass --tasks N for a larger total)")
         return "; ".join(parts)
@@ -185,7 +202,8 @@ def plan_resume(run: RunDir, settings: Settings) -> ResumePlan:
                                   "reason": t.ended})
     point = resume_point(fold.pending, settings.loop.retries) if fold.pending is not None else None
     return ResumePlan(run_dir=run.path, tasks=tasks, memory=memory, next_task_id=fold.next_task_id, point=point,
-                      total_tasks=settings.loop.tasks, wall_offset_s=round(sum(run.segment_durations()), 3))
+                      total_tasks=settings.loop.tasks, wall_offset_s=round(sum(run.segment_durations()), 3),
+                      recording=settings.llm.record)
 
 
 def open_resumed_session(run_dir: Path | str, emit: Callable[[Any], None], policy: Any, *,
