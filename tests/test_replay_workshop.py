@@ -4,8 +4,9 @@
   then cubes shut in the drawer and the chest and a cube set against the pushed block), from the seed skills,
   storing what verifies; the replay stores the same skills under the same names.
 
-(The held-out workshop suite's runs from this library and from the seed skills are not recorded yet: both were
-stopped for time; their partial figures are in the README.)
+- `workshop-learned` / `workshop-seed`: the held-out workshop suite (scenes/suites/workshop.toml, 16 tasks,
+  `--no-store`), once from the library the ladder replay stores, once from the seed skills only; each replays to
+  the same outcomes, direct reuse included, and adds no skill to its library.
 
 Only the model's answers are replayed; prompts, validation, the joint/push/turn moves, direct reuse, sandboxed
 physics and checks all run for real, so a change to any of them that changes a prompt makes the replay diverge
@@ -57,3 +58,48 @@ def test_the_workshop_ladder_replays_to_the_same_outcomes_and_stores_the_same_sk
     assert outcomes(summary) == expected["outcomes"]
     assert sorted(p.name for p in (home / "library" / "skills").iterdir()) == expected["library"]
     assert summary["tokens_total"] == expected["tokens_total"]
+
+
+SUITE = Path(__file__).resolve().parents[1] / "scenes" / "suites" / "workshop.toml"
+
+
+def _replay_stopped_then_resumed(stem: str, home: Path) -> dict:
+    """The suite run as it happened: the first recording replays up to the error that stopped it (the server's
+    context was full: two runs shared it), then `--resume` of that run directory replays the rest from the
+    resumed recording (`<stem>.resumed-1.jsonl`, where a resume records: runs.resume.continued_recording)."""
+    expected = _expected(stem)
+    code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / f"{stem}.jsonl"), "--model",
+                                "qwen2.5-coder:1.5b", "--task-file", str(SUITE), "--tasks", str(len(expected["outcomes"])),
+                                "--json", "--home", str(home), *expected.get("args", [])], expected["env"])
+    stopped = json.loads(out)
+    assert code != 0 and len(stopped["tasks"]) == expected["stopped_after"], err[-3000:]
+    (run_dir,) = (home / "runs").iterdir()
+    code, out, err = run_rvlab(["--auto", "--resume", str(run_dir), "--llm", "replay", "--replay",
+                                str(FIXTURES / f"{stem}.resumed-1.jsonl"), "--json", "--home", str(home)],
+                               expected["env"])
+    assert code in (0, 1), err[-3000:]
+    return json.loads(out)
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("condition", ["learned", "seed"])
+def test_the_held_out_workshop_suite_replays_to_the_same_outcomes_from_each_library(condition, ladder, tmp_path):
+    stem = f"workshop-{condition}"
+    expected = _expected(stem)
+    home = tmp_path / "home"
+    if condition == "learned":
+        from rvlab.runs.evaluate import copy_library
+
+        copy_library(ladder[1] / "library", home / "library")
+    before = _skills(home / "library")
+    summary = _replay_stopped_then_resumed(stem, home)
+    assert outcomes(summary) == expected["outcomes"]
+    assert summary["tokens_total"] == expected["tokens_total"]
+    from rvlab.sandbox.sources import seed_skills_dir
+
+    seeds = {p.stem for p in seed_skills_dir().glob("*.py")}
+    assert _skills(home / "library") - before <= seeds  # --no-store: nothing learned was added
+
+
+def _skills(library: Path) -> set[str]:
+    return {p.name for p in (library / "skills").iterdir()} if (library / "skills").is_dir() else set()
