@@ -38,7 +38,7 @@ from rvlab.agents import checks as ck
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.joint_moves import accounted_for, joint_moves
-from rvlab.agents.skill_cover import cover, cover_all, cover_push, cover_task, cover_turn
+from rvlab.agents.skill_cover import cover, cover_all, cover_push, cover_task, cover_turn, task_asks
 from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, PushMove, SubGoal, TurnMove, fmt, rounded
 from rvlab.goals.constraints import AtHeight, Constraint, Raised
 from rvlab.goals.predicates import REGISTRY
@@ -112,8 +112,7 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     placing = solution.status in ("solved", "partial")
     opened = (solution.predicted or {}).get("articulated") if placing else None
     joints = joint_moves(valid, observation, opened if moves else None, skills)
-    turns = [TurnMove(str(c["obj"]), angle, next((t for s in skills if (t := cover_turn(str(c["obj"]), angle, s))), ""))
-             for c in valid if (angle := _turn_of(c, observation)) is not None]
+    turns = [_turn(str(c["obj"]), angle, skills) for c in valid if (angle := _turn_of(c, observation)) is not None]
     accounted = accounted_for(valid, {m.obj for m in moves}) if placing or not ck.moved_objects(valid) else set()
     notes = _notes(solution, Goal.parse(valid, observation), accounted)
     if solution.status not in ("solved", "partial") or not moves:
@@ -131,11 +130,12 @@ def _whole_task(d: Decomposition, valid: Sequence[Mapping[str, Any]], observatio
     """`d` with the one call of a learned skill that does the whole task, its joint moves, pushes and turns
     included (`cover_task`), when one does. Only for a task with such moves and one placement: without them
     `cover` and `cover_all` already say which skills do the placements."""
-    if len(d.subgoals) != 1 or d.notes:
+    asks = task_asks(valid, observation) if len(d.subgoals) == 1 and not d.notes else None
+    if asks is None:
         return d
     s = d.subgoals[0]
     for skill in skills:
-        whole = cover_task(valid, observation, s.obj, s.target, skill)
+        whole = cover_task(asks, s.obj, s.target, skill)
         if whole:
             return replace(d, whole_call=whole, whole_by=SkillInfo.from_any(skill).name, whole_moves=True)
     return d
@@ -145,6 +145,11 @@ def _push(obj: str, target: Sequence[float], skills: Sequence[Any]) -> PushMove:
     """The push of a too-wide object to the solver's target, with the first learned push that makes it."""
     xy = [rounded(v) for v in list(target)[:2]]
     return PushMove(obj, xy, next((c for skill in skills if (c := cover_push(obj, xy, skill))), ""))
+
+
+def _turn(obj: str, angle: float, skills: Sequence[Any]) -> TurnMove:
+    """The turn of an object where it stands, with the first learned turn that makes it."""
+    return TurnMove(obj, angle, next((c for skill in skills if (c := cover_turn(obj, angle, skill))), ""))
 
 
 def _turn_of(check: Mapping[str, Any], observation: Obs) -> float | None:

@@ -208,7 +208,8 @@ def cover_turn(obj: str, angle: float, skill: Any) -> str | None:
     turned = params[TURN_KEYWORDS[0]]
     if not any(hasattr(c.predicate, "turn") and c.get("obj") == turned for c in _learned_checks(skill) or []):
         return None
-    return f'skills.call("{SkillInfo.from_any(skill).name}", {TURN_KEYWORDS[0]}={json.dumps(obj)}, {TURN_KEYWORDS[1]}={angle:g})'
+    name, by = TURN_KEYWORDS
+    return f'skills.call("{SkillInfo.from_any(skill).name}", {name}={json.dumps(obj)}, {by}={angle:g})'
 
 
 def _swapped(value: Any, a: str, b: str) -> Any:
@@ -227,31 +228,43 @@ def _asked(check: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in check.items() if k != "tol"}
 
 
-def cover_task(checks: Sequence[Mapping[str, Any]], obs: Obs, obj: str, target: Sequence[float],
-               skill: Any) -> str | None:
+Asks = tuple[list[dict[str, Any]], list[dict[str, Any]]]
+"""A task's goal checks as asked, and those of them failing now (`task_asks`)."""
+
+
+def task_asks(checks: Sequence[Mapping[str, Any]], obs: Obs) -> Asks | None:
+    """(this task's goal checks as asked, those of them that do not hold now), each without its tolerance, for
+    `cover_task` to hold every library skill against (read once per task); None when a check does not validate."""
+    task = [parse_check(c)[0] for c in checks]
+    typed = [c for c in task if c is not None]
+    if len(typed) != len(task):
+        return None
+    goals = [c for c in typed if c.goal]
+    return [_asked(c.to_dict()) for c in goals], [_asked(c.to_dict()) for c in goals if not c.evaluate(obs, obs).passed]
+
+
+def cover_task(asks: Asks, obj: str, target: Sequence[float], skill: Any) -> str | None:
     """One `skills.call(...)` of a learned skill that does the whole task, its joint moves, pushes and turns
-    included, or None.
+    included, or None. `asks`: the task's goal checks and those failing now (`task_asks`).
 
     It does when one of its parameters names an object its learned task moved (the one placed: `obj` here, set
-    at `target`) and that task's goal checks are this task's with the two names exchanged: every goal check of this task that does not
-    hold now is one of them, and each of them is one of this task's goal checks (tolerances aside). Its call
-    names `obj` where a default names the learned object, and re-targets each position default that is this
-    task's `target` already (a position it cannot map means it does something this task does not say).
+    at `target`) and that task's goal checks are this task's with the two names exchanged: every goal check of
+    this task that does not hold now is one of them, and each of them is one of this task's goal checks
+    (tolerances aside). Its call names `obj` where a default names the learned object, and re-targets each
+    position default that is this task's `target` already (a position it cannot map means it does something
+    this task does not say).
     Why: a composite (open a drawer, put a cube in, close it) was verified doing exactly that; a later task of
     the same kind with another cube is the same call, with no model call to write it again (Voyager's reuse)."""
     learned_checks = _learned_checks(skill)
     if not learned_checks or pushed_when_learned(skill):
         return None
     goals = [c for c in learned_checks if c.goal]
-    named = [d for d in _params(skill).values() if isinstance(d, str) and d in ck.moved_objects(goals)]
+    moved = ck.moved_objects(goals)
+    named = [d for d in _params(skill).values() if isinstance(d, str) and d in moved]
     if len(named) != 1:
         return None  # no parameter, or several, name an object the learned task moved: which one is placed?
     renamed = [_asked(_swapped(c.to_dict(), named[0], obj)) for c in goals]
-    task = [parse_check(c)[0] for c in checks]
-    if any(c is None for c in task):
-        return None
-    asked = [_asked(c.to_dict()) for c in task if c is not None and c.goal]
-    failing = [_asked(c.to_dict()) for c in task if c is not None and c.goal and not c.evaluate(obs, obs).passed]
+    asked, failing = asks
     if not failing or any(c not in renamed for c in failing) or any(c not in asked for c in renamed):
         return None
     args: dict[str, Any] = {}
@@ -259,7 +272,7 @@ def cover_task(checks: Sequence[Mapping[str, Any]], obs: Obs, obj: str, target: 
         if default == named[0]:
             args[name] = obj
         elif is_position(default):
-            if not _close(default, target) or (len(default) > 2 and abs(float(default[2]) - float(target[2])) > 1e-3):
+            if not _close(default, target):  # x, y and (a 3-long default) z
                 return None
             args[name] = [rounded(v) for v in list(target)[:len(default)]]
     if obj not in args.values():

@@ -400,7 +400,8 @@ class Conflict:
 
 def conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> Conflict | None:
     """The checks no final state can meet together, proven by the joints' accepted positions
-    (`joint_conflict`) and the relaxation alone (no search: it is cheap, so every place a task enters can ask). Why: an impossible goal costs every attempt the loop gives it, and the
+    (`joint_conflict`) and the relaxation alone (no search: it is cheap, so every place a task enters can ask).
+    Why: an impossible goal costs every attempt the loop gives it, and the
     model that wrote it can only fix it if told which checks clash. None when the checks do not parse (their
     problems are validation's to name) and whenever nothing is proven: a goal the search might fail to place is
     left to the skill, never refused."""

@@ -7,8 +7,8 @@ provenance as `learned_task`), so that task is re-run and judged by its checks, 
 - on its own layout (the scene and seed it was learned on);
 - with `seeds`, on seeded layouts of that scene, re-targeted. A target at its own object's learned start
   (a cube turned where it stands) follows that object to its start on the new layout. Other absolute targets
-  stay where they are while they are still free (relative checks such as on_top, stack or in_box follow the objects by themselves); when one
-  is not, every absolute target, and every default of the skill equal to one, moves with the first object the
+  stay where they are while they are still free (relative checks such as on_top, stack or in_box follow the
+  objects by themselves); when one is not, every absolute target, and every default of the skill equal to one, moves with the first object the
   task moves. A layout where neither is valid is reported as `not re-targetable` with the geometry problem,
   never as failed.
 A failure names its failed checks and the end of the skill's log. Skills with no learned task (seed skills,
