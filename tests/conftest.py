@@ -41,7 +41,7 @@ def pytest_configure(config):
 
 def pytest_collection_modifyitems(items):
     """Test files holding a test marked `long` run first, then the rest by their number of tests, most first
-    (xdist's own heuristic for the work a file holds). Under the README's `-n 2 --dist loadfile` a file runs
+    (xdist's own heuristic for the work a file holds). Under the README's `-n 3 --dist loadfile` a file runs
     whole in one process and each process takes the next file from the front of this order, so the long ones
     start at once and what is left for the end is small files. The sort is stable: within a file, and among
     files of one rank, the collected order is kept."""

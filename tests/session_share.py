@@ -1,7 +1,7 @@
 """Work made once per test session and shared by the test files that read it (the ladder replay, the local
 two-run evaluation).
 
-Under `-n 2 --dist loadfile` two files that need the same expensive result (minutes of physics, or children
+Under `-n 3 --dist loadfile` two files that need the same expensive result (minutes of physics, or children
 that each import torch and load the embedding model) may run in different worker processes, so the result is
 kept on disk under the session's base temporary directory, which every worker of the session shares, and made
 under a file lock by whichever worker asks first; the other waits for it or finds it done. The directory's
