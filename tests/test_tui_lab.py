@@ -494,6 +494,29 @@ async def test_at_80x24_the_footer_keeps_help_and_quit_and_the_task_card_its_che
 
 
 @async_test
+async def test_the_footer_is_composed_again_only_when_its_keys_change(tmp_path):
+    """The lab refreshes its bindings on every loop event; the footer's keys are mounted anew only when what
+    they show changed (a recompose per log line was a fifth of the lab's CPU time)."""
+    from textual.widgets._footer import FooterKey
+
+    app, factory = make_app(tmp_path)
+    async with app.run_test(size=SIZE) as pilot:
+        lab = app.lab
+        await to_stage(pilot, app, "proposal")
+        await wait_for(pilot, lambda: any(k.description == "approve" for k in lab.query(FooterKey)), what="the footer")
+        before = [id(k) for k in lab.query(FooterKey)]
+        for _ in range(5):
+            lab.refresh_bindings()
+            await pilot.pause()
+        assert [id(k) for k in lab.query(FooterKey)] == before  # the same key widgets: nothing recomposed
+        await pilot.press("a")
+        await to_stage(pilot, app, "code")
+        await wait_for(pilot, lambda: any(k.description == "approve & run" for k in lab.query(FooterKey)),
+                       what="the code stage's footer")
+        assert not {id(k) for k in lab.query(FooterKey)} & set(before)  # other keys valid: composed anew
+
+
+@async_test
 async def test_keys_can_be_remapped(tmp_path, monkeypatch):
     keymap = tmp_path / "keymap.toml"
     keymap.write_text('"lab.approve_proposal" = "y"\n')

@@ -44,6 +44,26 @@ class LabFooter(Footer):
     def __init__(self, **kw: Any) -> None:
         super().__init__(**kw)
         self._laid_out_for = 0
+        self._composed_for: tuple[Any, ...] | None = None
+
+    def _shown(self) -> tuple[Any, ...]:
+        """What the footer draws: its width and each shown key with its state (enabled, tooltip)."""
+        keys = tuple((b.key, b.action, b.description, enabled, tooltip)
+                     for _, b, enabled, tooltip in self.screen.active_bindings.values() if b.show)
+        return self.size.width or self.app.size.width, keys, self.compact, self.show_command_palette
+
+    async def recompose(self) -> None:
+        """Compose the keys again only when what they show changed. Why: the lab refreshes its bindings on
+        every loop event (what is valid changes without a key press), and a recompose mounts every key anew
+        and restyles it; with a run's log lines that was a fifth of the lab's CPU time, for the same footer."""
+        if not self.is_attached or self._pruning or not self._bindings_ready:
+            await super().recompose()  # nothing to compare: Textual's own checks decide (a detached footer has no screen)
+            return
+        shown = self._shown()
+        if shown == self._composed_for and self.children:
+            return
+        self._composed_for = shown
+        await super().recompose()
 
     def compose(self) -> ComposeResult:
         keys = [w for w in super().compose() if isinstance(w, FooterKey)]
