@@ -15,10 +15,12 @@ from hypothesis import given, settings, strategies as st
 import rvlab.goals  # noqa: F401  registers every predicate
 from rvlab.agents.checks import moved_objects
 from rvlab.agents.decompose import decompose
+from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.skill_cover import _swapped
 from rvlab.agents.subgoals import rounded
 from rvlab.goals.generate import draw_fixture_goal
-from rvlab.goals.predicates import evaluate
+from rvlab.goals.predicates import REGISTRY, evaluate
+from rvlab.goals.solver import Goal, solve
 from rvlab.loop.direct_reuse import covering_calls
 
 
@@ -121,7 +123,8 @@ def test_each_turn_calls_a_learned_turn_with_the_angle_from_its_yaw_now(seed):
                     [{"check": "turned_by", "obj": "cube_x", "angle": 0.5}])
     other = _Learned("spin_not", {"cube_name": "cube_x", "angle": 0.5}, [{"check": "near_xy", "obj": "cube_x", "xy": [0.4, 0.1]}])
     turned = decompose(draw.checks, draw.observation, [other, turn])
-    assert [t.call for t in turned.turns] == [f'skills.call("spin", cube_name="{t.obj}", angle={t.angle:g})' for t in d.turns]
+    assert [t.call for t in turned.turns] == [f'skills.call("spin", cube_name="{t.obj}", angle={t.angle:g})'
+                                              if not too_wide(draw.observation["objects"][t.obj]) else "" for t in d.turns]
     assert all(not t.call for t in decompose(draw.checks, draw.observation, [other]).turns)
 
 
@@ -135,3 +138,53 @@ def test_direct_reuse_makes_every_move_in_order_and_none_when_one_has_no_learned
     assert [c.skill for c in covering_calls(d)] == ["open", "shove", "put", "spin", "shut"]
     d.turns[0].call = ""
     assert covering_calls(d) is None
+
+
+def _yaw_checked(checks, obs, d):
+    """Each yaw check's index -> whether a turn where its object stands makes it: no move of the solver's takes
+    the object (placed, parked or pushed) and the fingers can grasp it."""
+    moved = {m.obj for m in solve(checks, obs).moves}
+    return {k: c["obj"] not in moved and not too_wide(obs["objects"][c["obj"]])
+            for k, c in enumerate(checks) if hasattr(REGISTRY[c["check"]], "turn")}
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000))
+def test_a_turn_where_the_object_stands_makes_its_yaw_check_whole(seed):
+    """Over generated fixture goals with a yaw check: the note on a check that a turn in place makes is still
+    said (the prompt is as recorded) but not left undone; one on an object some move takes, or too wide to
+    grasp (a learned turn held one it could grasp, so none is offered), stays undone."""
+    draw, _ = _with("turns", seed)
+    turn = _Learned("spin", {"cube_name": "cube_x", "angle": 0.5}, [{"check": "turned_by", "obj": "cube_x", "angle": 0.5}])
+    d = decompose(draw.checks, draw.observation, [turn])
+    made = _yaw_checked(draw.checks, draw.observation, d)
+    goal = Goal.parse(draw.checks, draw.observation)
+    for k, whole in made.items():
+        said = [n for n in d.notes if n.startswith(goal.describe(k))]
+        assert all(n in d.made_by_turns for n in said) == whole, (draw.checks[k], d.notes, d.made_by_turns)
+        assert all(n not in d.undone() for n in said) == whole
+    assert set(d.made_by_turns) <= set(d.notes)
+    for t in d.turns:
+        assert bool(t.call) == (not too_wide(draw.observation["objects"][t.obj]))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.booleans(), st.floats(-1.4, 1.4))
+def test_a_task_of_turns_alone_is_the_learned_turns_calls(seed, absolute, angle):
+    """A generated layout's graspable cube asked a yaw (or a turn from its start) is done by the learned turn,
+    called with the angle rvlab computed: direct reuse needs no model; without a learned turn, it is planned."""
+    draw = draw_fixture_goal(random.Random(seed))
+    obs = draw.observation
+    cubes = sorted(n for n, o in obs["objects"].items() if o["shape"] == "box" and not too_wide(o))
+    cube = random.Random(seed).choice(cubes)
+    check = ({"check": "yaw_is", "obj": cube, "yaw": round(angle, 3), "tol": 0.1} if absolute
+             else {"check": "turned_by", "obj": cube, "angle": round(angle, 3), "tol": 0.1})
+    turn = _Learned("spin", {"cube_name": "cube_x", "angle": 0.5}, [{"check": "turned_by", "obj": "cube_x", "angle": 0.5}])
+    d = decompose([check], obs, [turn])
+    calls = covering_calls(d)
+    if not d.turns:  # met already (a yaw within its tolerance, modulo the cube's symmetry)
+        assert evaluate(check, obs, obs).passed and calls is None
+        return
+    assert not d.undone() and len(d.turns) == 1
+    assert [(c.skill, dict(c.kwargs)) for c in calls] == [("spin", {"cube_name": cube, "angle": d.turns[0].angle})]
+    assert covering_calls(decompose([check], obs)) is None  # no learned turn: the planner writes it

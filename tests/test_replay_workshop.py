@@ -6,7 +6,9 @@
 
 - `workshop-learned` / `workshop-seed`: the held-out workshop suite (scenes/suites/workshop.toml, 16 tasks,
   `--no-store`), once from the library the ladder replay stores, once from the seed skills only; each replays to
-  the same outcomes, direct reuse included, and adds no skill to its library.
+  the same outcomes, direct reuse included, and adds no skill to its library. A task that direct reuse does
+  since the recording (`direct_since_recorded` in the expected file, with why) asks the model nothing: its
+  exchanges are left out of the replay and it must be done by the named skill.
 
 Only the model's answers are replayed; prompts, validation, the joint/push/turn moves, direct reuse, sandboxed
 physics and checks all run for real, so a change to any of them that changes a prompt makes the replay diverge
@@ -63,22 +65,44 @@ def test_the_workshop_ladder_replays_to_the_same_outcomes_and_stores_the_same_sk
 SUITE = Path(__file__).resolve().parents[1] / "scenes" / "suites" / "workshop.toml"
 
 
-def _replay_stopped_then_resumed(stem: str, home: Path) -> dict:
+def _without_exchanges_for(recording: Path, descriptions: list[str], out: Path) -> tuple[Path, int]:
+    """A copy of `recording` without the exchanges that asked about `descriptions` (tasks that no longer ask the
+    model), and the tokens those exchanges counted."""
+    header, *lines = recording.read_text(encoding="utf-8").splitlines(keepends=True)
+    asked = lambda line: any(d in json.loads(line)["messages"][-1]["content"] for d in descriptions)  # noqa: E731
+    left_out = [json.loads(line)["response"] for line in lines if asked(line)]
+    out.write_text(header + "".join(line for line in lines if not asked(line)), encoding="utf-8")
+    return out, sum(r["prompt_tokens"] + r["completion_tokens"] for r in left_out)
+
+
+def _direct_since_recorded(expected: dict) -> dict[str, str]:
+    """Task name -> the skill@version that does it with no model call since the recording (`direct_since_recorded`
+    in the expected file, with why): its exchanges are left out of the replay, the rest replays as recorded."""
+    return dict(expected.get("direct_since_recorded", {}).get("tasks", {}))
+
+
+def _replay_stopped_then_resumed(stem: str, home: Path, work: Path) -> tuple[dict, int]:
     """The suite run as it happened: the first recording replays up to the error that stopped it (the server's
     context was full: two runs shared it), then `--resume` of that run directory replays the rest from the
-    resumed recording (`<stem>.resumed-1.jsonl`, where a resume records: runs.resume.continued_recording)."""
+    resumed recording (`<stem>.resumed-1.jsonl`, where a resume records: runs.resume.continued_recording). Also
+    the tokens of the exchanges left out for tasks done directly since the recording."""
     expected = _expected(stem)
-    code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / f"{stem}.jsonl"), "--model",
+    import tomllib
+
+    described = {t["name"]: t["description"] for t in tomllib.loads(SUITE.read_text(encoding="utf-8"))["tasks"]}
+    direct = [described[name] for name in _direct_since_recorded(expected)]
+    first, tokens = _without_exchanges_for(FIXTURES / f"{stem}.jsonl", direct, work / "first.jsonl")
+    resumed, more = _without_exchanges_for(FIXTURES / f"{stem}.resumed-1.jsonl", direct, work / "resumed.jsonl")
+    code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(first), "--model",
                                 "qwen2.5-coder:1.5b", "--task-file", str(SUITE), "--tasks", str(len(expected["outcomes"])),
                                 "--json", "--home", str(home), *expected.get("args", [])], expected["env"])
     stopped = json.loads(out)
     assert code != 0 and len(stopped["tasks"]) == expected["stopped_after"], err[-3000:]
     (run_dir,) = (home / "runs").iterdir()
     code, out, err = run_rvlab(["--auto", "--resume", str(run_dir), "--llm", "replay", "--replay",
-                                str(FIXTURES / f"{stem}.resumed-1.jsonl"), "--json", "--home", str(home)],
-                               expected["env"])
+                                str(resumed), "--json", "--home", str(home)], expected["env"])
     assert code in (0, 1), err[-3000:]
-    return json.loads(out)
+    return json.loads(out), tokens + more
 
 
 @pytest.mark.timeout(900)
@@ -92,9 +116,11 @@ def test_the_held_out_workshop_suite_replays_to_the_same_outcomes_from_each_libr
 
         copy_library(ladder[1] / "library", home / "library")
     before = _skills(home / "library")
-    summary = _replay_stopped_then_resumed(stem, home)
-    assert outcomes(summary) == expected["outcomes"]
-    assert summary["tokens_total"] == expected["tokens_total"]
+    summary, left_out = _replay_stopped_then_resumed(stem, home, tmp_path)
+    direct = _direct_since_recorded(expected)
+    assert outcomes(summary) == [[name, *rest[:-1], direct.get(name, rest[-1])] for name, *rest in expected["outcomes"]]
+    assert all(t["llm_calls"] == 0 for t in summary["tasks"] if t["name"] in direct)
+    assert summary["tokens_total"] == expected["tokens_total"] - left_out
     from rvlab.sandbox.sources import seed_skills_dir
 
     seeds = {p.stem for p in seed_skills_dir().glob("*.py")}

@@ -112,16 +112,20 @@ def decompose(checks: Sequence[Mapping[str, Any]], observation: Obs, skills: Ite
     placing = solution.status in ("solved", "partial")
     opened = (solution.predicted or {}).get("articulated") if placing else None
     joints = joint_moves(valid, observation, opened if moves else None, skills)
-    turns = [_turn(str(c["obj"]), angle, skills) for c in valid if (angle := _turn_of(c, observation)) is not None]
+    turns = [_turn(str(c["obj"]), angle, objects, skills) for c in valid
+             if (angle := _turn_of(c, observation)) is not None]
     accounted = accounted_for(valid, {m.obj for m in moves}) if placing or not ck.moved_objects(valid) else set()
-    notes = _notes(solution, Goal.parse(valid, observation), accounted)
+    goal = Goal.parse(valid, observation)
+    notes = _notes(solution, goal, accounted)
+    undone = _notes(solution, goal, accounted | _turned_in_place(valid, objects, {m.obj for m in solution.moves}))
+    made_by_turns = [n for n in notes if n not in undone]
     if solution.status not in ("solved", "partial") or not moves:
-        return Decomposition(notes=notes, pushes=pushes, joints=joints, turns=turns)
+        return Decomposition(notes=notes, pushes=pushes, joints=joints, turns=turns, made_by_turns=made_by_turns)
     steps = [(m.obj, list(m.target), ACTIONS[m.kind]) for m in moves]
     # a place move with supports is one into a fixture's interior (its level names the fixture)
     bases_of = {m.obj: list(m.supports) for m in moves if m.kind in ("stack_on", "place") and m.supports}
     out = replace(_subgoals(steps, bases_of, valid, observation, skills, notes, set(solution.left)), pushes=pushes,
-                  joints=joints, turns=turns)
+                  joints=joints, turns=turns, made_by_turns=made_by_turns)
     return _whole_task(out, valid, observation, skills) if (joints or pushes or turns) else out
 
 
@@ -130,7 +134,7 @@ def _whole_task(d: Decomposition, valid: Sequence[Mapping[str, Any]], observatio
     """`d` with the one call of a learned skill that does the whole task, its joint moves, pushes and turns
     included (`cover_task`), when one does. Only for a task with such moves and one placement: without them
     `cover` and `cover_all` already say which skills do the placements."""
-    asks = task_asks(valid, observation) if len(d.subgoals) == 1 and not d.notes else None
+    asks = task_asks(valid, observation) if len(d.subgoals) == 1 and not d.undone() else None
     if asks is None:
         return d
     s = d.subgoals[0]
@@ -147,9 +151,19 @@ def _push(obj: str, target: Sequence[float], skills: Sequence[Any]) -> PushMove:
     return PushMove(obj, xy, next((c for skill in skills if (c := cover_push(obj, xy, skill))), ""))
 
 
-def _turn(obj: str, angle: float, skills: Sequence[Any]) -> TurnMove:
-    """The turn of an object where it stands, with the first learned turn that makes it."""
-    return TurnMove(obj, angle, next((c for skill in skills if (c := cover_turn(obj, angle, skill))), ""))
+def _turn(obj: str, angle: float, objects: Mapping[str, Any], skills: Sequence[Any]) -> TurnMove:
+    """The turn of an object where it stands, with the first learned turn that makes it. None makes the turn of
+    an object too wide for the open fingers: a learned turn was verified on one it could grasp."""
+    graspable = obj in objects and not too_wide(objects[obj])
+    return TurnMove(obj, angle, next((c for skill in skills if graspable and (c := cover_turn(obj, angle, skill))), ""))
+
+
+def _turned_in_place(valid: Sequence[Mapping[str, Any]], objects: Mapping[str, Any], moved: Set[str]) -> set[int]:
+    """The yaw checks a turn where the object stands makes whole: its predicate computes the turn (`turn`), no
+    move of the solver's places, parks or pushes the object (the turn is from its yaw now), and the fingers can
+    grasp it."""
+    return {k for k, c in enumerate(valid) if getattr(REGISTRY.get(str(c.get("check"))), "turn", None) is not None
+            and (obj := str(c.get("obj"))) in objects and obj not in moved and not too_wide(objects[obj])}
 
 
 def _turn_of(check: Mapping[str, Any], observation: Obs) -> float | None:

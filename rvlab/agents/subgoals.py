@@ -90,12 +90,21 @@ class Decomposition:
     whole_call: str = ""  # one call of a learned skill that does every sub-goal ("" when none does)
     whole_by: str = ""  # that skill's name
     whole_moves: bool = False  # the whole call makes the joint moves, pushes and turns too (skill_cover.cover_task)
+    made_by_turns: list[str] = field(default_factory=list)
+    """The notes (among `notes`) on a yaw check that a turn where the object stands makes whole: still said to a
+    planner (the turn is the skill's, and the prompts stay as recorded), but nothing left undone once every turn
+    carries a learned call (`undone`)."""
+
+    def undone(self) -> list[str]:
+        """The notes on what no computed move makes: what is left to a model's code."""
+        return [n for n in self.notes if n not in self.made_by_turns]
 
     def to_dict(self) -> dict[str, Any]:
-        # whole_moves only when set: a decomposition without it is the dict every recording holds
+        # whole_moves and made_by_turns only when set: a decomposition without them is the dict every recording holds
         return {"subgoals": [asdict(s) for s in self.subgoals], "notes": list(self.notes), "pushes": [p.text for p in self.pushes],
                 "joints": [asdict(j) for j in self.joints], "turns": [t.text for t in self.turns],
-                "whole_call": self.whole_call, "whole_by": self.whole_by} | ({"whole_moves": True} if self.whole_moves else {})
+                "whole_call": self.whole_call, "whole_by": self.whole_by} | ({"whole_moves": True} if self.whole_moves else {}) \
+            | ({"made_by_turns": list(self.made_by_turns)} if self.made_by_turns else {})
 
     def status(self, results: Sequence[Any]) -> list[dict[str, Any]]:
         """Per sub-goal whether its checks passed (None: no check judges it, e.g. a parking move)."""

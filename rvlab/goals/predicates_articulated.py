@@ -359,8 +359,9 @@ class TurnedBy(_Articulated):
     why = "the solver places centres, not yaws: the turn is the skill's"
 
     def turn(self, a: dict[str, Any], obs: Obs) -> float | None:
-        """The turn from the object's yaw at the start of the task: the check's angle (None for a zero one)."""
-        return round(float(a["angle"]), 4) if abs(float(a["angle"])) > a["tol"] else None
+        """The turn from the object's yaw at the start of the task: the check's angle; None when the check passes
+        with no turn at all (its angle within its tolerance, judged as the check judges it, float for float)."""
+        return None if self.measure(a, obs, obs)[0] else round(float(a["angle"]), 4)
 
     def words(self, a):
         return f"turn {a['obj']} by {math.degrees(a['angle']):.0f} degrees"

@@ -83,10 +83,10 @@ def covering_calls(decomposition: Decomposition) -> list[Call] | None:
     move, push or turn has no learned skill that makes it, or something is left to the model (notes say what the
     steps cannot express)."""
     d = decomposition
-    if d.whole_moves and not d.notes:
+    if d.whole_moves and not d.undone():
         whole = parse_call(d.whole_call)
         return [whole] if whole is not None else None
-    if not (d.subgoals or d.joints or d.pushes or d.turns) or d.notes:
+    if not (d.subgoals or d.joints or d.pushes or d.turns) or d.undone():
         return None
     if d.whole_call and not (d.joints or d.pushes or d.turns):
         whole = parse_call(d.whole_call)
