@@ -231,6 +231,42 @@ def joint_conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> tuple[int, 
     return None
 
 
+def _yaw_pieces(centre: float, period: float, tol: float) -> list[tuple[float, float]]:
+    """The yaws in [-pi, pi] (where an observation's yaw lies) within `tol` of centre + k * period."""
+    if period <= 0:
+        return [(max(-math.pi, centre - tol), min(math.pi, centre + tol))]
+    k = math.floor((-math.pi - tol - centre) / period)
+    out = []
+    while centre + k * period - tol <= math.pi:
+        lo, hi = max(-math.pi, centre + k * period - tol), min(math.pi, centre + k * period + tol)
+        if lo <= hi:
+            out.append((lo, hi))
+        k += 1
+    return out
+
+
+def yaw_conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> tuple[int, int] | None:
+    """Two of the (normalised) checks that ask one object for yaws no final yaw meets together (turned to 30
+    degrees and to 60, a turn by 90 degrees and a yaw kept square), as their indices; None when every object's
+    asks overlap. Each yaw check says which final yaws pass (`accepted_yaws`: within its tolerance of a centre,
+    modulo a period: the object's symmetry, or a full turn for a turn from the start), as the measured yaw lies
+    in [-pi, pi]. Pairs suffice for the contradictions a goal states (two asks that cannot hold at once).
+    Why: as `joint_conflict`, such a goal costs every attempt the loop gives it."""
+    asks: dict[str, list[tuple[int, list[tuple[float, float]]]]] = {}
+    objects = obs.get("objects") or {}
+    for k, check in enumerate(checks):
+        accepted = getattr(REGISTRY.get(str(check.get("check"))), "accepted_yaws", None)
+        if accepted is None or check.get("obj") not in objects:
+            continue
+        asks.setdefault(str(check["obj"]), []).append((k, _yaw_pieces(*accepted(dict(check), obs))))
+    for found in asks.values():
+        for i, (k, pieces_k) in enumerate(found):
+            for m, pieces_m in found[i + 1:]:
+                if not any(lo <= hi2 + 1e-9 and lo2 <= hi + 1e-9 for lo, hi in pieces_k for lo2, hi2 in pieces_m):
+                    return k, m
+    return None
+
+
 # --- inside a container ----------------------------------------------------------------------------------------
 
 
@@ -336,6 +372,12 @@ class YawIs(_Articulated):
     measure = staticmethod(_yaw_is)
     why = "the solver places centres, not yaws: the turn is the skill's"
 
+    def accepted_yaws(self, a: dict[str, Any], obs: Obs) -> tuple[float, float, float]:
+        """(centre, period, tol): the final yaws that pass are those within tol of centre + k * period."""
+        o = _obj(obs, a["obj"])
+        return float(a["yaw"]), symmetry_of(o) if a.get("symmetry") is None else math.radians(a["symmetry"]), \
+            float(a["tol"])
+
     def turn(self, a: dict[str, Any], obs: Obs) -> float | None:
         """The smallest turn (rad, + counter-clockwise) from the object's yaw now that meets the check, modulo
         its symmetry; None when it is met already. rvlab computes it, so the model never subtracts angles."""
@@ -357,6 +399,10 @@ class TurnedBy(_Articulated):
     measure = staticmethod(_turned_by)
     phrasings = {"": ("turn {obj} by {angle:deg}", "rotate {obj} {angle:deg} from where it is")}
     why = "the solver places centres, not yaws: the turn is the skill's"
+
+    def accepted_yaws(self, a: dict[str, Any], obs: Obs) -> tuple[float, float, float]:
+        """(centre, period, tol): the final yaws that pass, from the object's yaw at the start (`obs`)."""
+        return float(_obj(obs, a["obj"])["yaw"]) + float(a["angle"]), 2 * math.pi, float(a["tol"])
 
     def turn(self, a: dict[str, Any], obs: Obs) -> float | None:
         """The turn from the object's yaw at the start of the task: the check's angle; None when the check passes
