@@ -11,7 +11,7 @@ import every name from rvlab.goals.predicates, which re-exports this module; the
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Collection, Iterable, Mapping
+from typing import Any, Callable, ClassVar, Collection, Iterable, Mapping, Sequence
 
 from rvlab.goals.args import Arg, tol_arg
 from rvlab.goals.constraints import Constraint
@@ -131,6 +131,16 @@ class GoalPredicate:
     def words(self, a: Mapping[str, Any]) -> str:
         """The check as a person says it (rvlab.goals.readback joins a goal's into one sentence)."""
         return f"{self.name}({', '.join(f'{k}={v}' for k, v in a.items() if k not in ('check', 'tol'))})"
+
+    def qualifies(self, a: Mapping[str, Any]) -> tuple[str, str] | None:
+        """(object, words) when this check only says where an object a goal moves comes to rest: the read-back
+        adds the words to that goal ("... on the table") instead of a clause of its own. None for the rest."""
+        return None
+
+    def words_beside(self, a: Mapping[str, Any], moved: Sequence[str]) -> str:
+        """The check's words beside a goal that moves `moved` (a guard of everything but those: "everything
+        else stays"); its own words otherwise."""
+        return self.words(a)
 
     def tightened(self, a: Mapping[str, Any]) -> dict[str, Any]:
         """The check the solver plans against: tolerances halved (a reserve for the robot's error)."""

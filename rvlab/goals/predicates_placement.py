@@ -10,7 +10,7 @@ imports this module first, so these are registered first and in this order (the 
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Sequence
 
 from rvlab.goals import geometry as geo
 from rvlab.goals.args import Arg
@@ -204,6 +204,11 @@ class Unchanged(GoalPredicate):
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [Kept(source, tuple(geo.unchanged_objs(a, obs)), a["tol"])]
 
+    def words_beside(self, a: Args, moved: Sequence[str]) -> str:
+        if not a.get("objs") and moved and set(a.get("except") or []) == set(moved):
+            return "everything else stays"
+        return self.words(a)
+
     def words(self, a: Args) -> str:
         if a.get("objs"):
             one = len(a["objs"]) == 1
@@ -261,6 +266,9 @@ class OnTableRest(GoalPredicate):
 
     def constraints(self, a: Args, obs: Obs, source: int) -> list[Constraint]:
         return [OnTable(source, a["obj"], a["tol"])]
+
+    def qualifies(self, a: Args) -> tuple[str, str]:
+        return str(a["obj"]), "on the table"
 
     def words(self, a: Args) -> str:
         return f"{a['obj']} rests on the table"

@@ -28,11 +28,12 @@ def readback(checks: Sequence[Any]) -> str:
     if not normal:
         return "no checks: the critic alone judges"
     moved = moved_objects(normal)
-    goals, guards, tabled = [], [], set()
+    goals, guards, rest = [], [], {}  # rest: a moved object -> (where it rests, the check that says so)
     for c in normal:
         pred = REGISTRY[c["check"]]
-        if c["check"] == "on_table" and c["obj"] in moved:
-            tabled.add(c["obj"])
+        qualified = pred.qualifies(c)
+        if qualified is not None and qualified[0] in moved:
+            rest[qualified[0]] = (qualified[1], c)
         elif pred.goal:
             goals.append(c)
         else:
@@ -40,15 +41,12 @@ def readback(checks: Sequence[Any]) -> str:
     parts = []
     for c in goals:
         text = REGISTRY[c["check"]].words(c)
-        own = [o for o in REGISTRY[c["check"]].moved(c) if o in tabled]
-        if own:
-            text += " on the table"
-            tabled -= set(own)
+        own = [o for o in REGISTRY[c["check"]].moved(c) if o in rest]
+        if own:  # said once for the goal, for every object of it that rests there
+            text += f" {rest[own[0]][0]}"
+            for o in own:
+                rest.pop(o)
         parts.append(text)
-    parts += [REGISTRY["on_table"].words({"obj": o}) for o in moved if o in tabled]
-    for c in guards:
-        if c["check"] == "unchanged" and not c.get("objs") and set(c.get("except") or []) == set(moved) and moved:
-            parts.append("everything else stays")
-        else:
-            parts.append(REGISTRY[c["check"]].words(c))
+    parts += [REGISTRY[c["check"]].words(c) for o in moved if o in rest for c in [rest.pop(o)[1]]]
+    parts += [REGISTRY[c["check"]].words_beside(c, moved) for c in guards]
     return ", ".join(parts)
