@@ -63,3 +63,57 @@ def test_a_guard_on_an_object_another_check_rests_elsewhere_is_dropped_by_the_re
     mended, notes = repair_checks(checks + extra)
     assert mended == checks and len(notes) == len(extra)
     assert cur._contradictions(checks) == [] and len(cur._contradictions(checks + extra)) == len(extra)
+
+
+def _copied_bare(value: float, text: str) -> float | None:
+    """The bare number a model copies for a length said in `text` (as rvlab.goals.phrasing says it): the
+    centimetres or millimetres written there, None when the length is not said."""
+    import re
+
+    cm = round(value * 100, 2)
+    if re.search(rf"(?<![\d.]){re.escape(f'{cm:g}')}\s*(cm|centimetres)", text):
+        return cm
+    mm = round(cm * 10)
+    return float(mm) if re.search(rf"(?<![\d.]){mm} mm", text) else None
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(min_value=0, max_value=2**31))
+def test_a_length_copied_as_the_bare_number_the_request_says_is_read_in_metres(seed):
+    """Over generated goals said in words: a reply that copies each length as the number the request wrote
+    (11.7 for "11.7 cm", 76 for "76 mm") is mended to the drawn metres wherever that number is out of its
+    range as metres, one note each; a number the request says in both units, or one in range, is kept."""
+    from rvlab.agents.repair import _length_args, quoted_lengths
+    from rvlab.goals.phrasing import phrasings
+    from rvlab.goals.predicates import normalize
+
+    rng = random.Random(seed)
+    goal = draw_goal(rng, blind_share=0.0)
+    said = phrasings(goal, rng, 1)
+    if not said:
+        return
+    text = said[0].text
+    checks = [normalize(c)[0] for c in said[0].intended]
+    assert repair_checks(checks, text) == repair_checks(checks)  # lengths in metres already: nothing to convert
+    lengths = quoted_lengths(text)
+    copied, expected, mends = [], [], 0
+    for c in checks:
+        out, back = dict(c), dict(c)
+        for arg in _length_args(c):
+            bare = _copied_bare(float(c[arg.name]), text) if arg.name in c else None
+            if bare is None:
+                continue
+            out[arg.name] = bare
+            if bare > arg.high and bare in lengths:
+                mends += 1
+            else:
+                back[arg.name] = bare  # kept as written: in range as metres, or its unit in doubt
+        copied.append(out)
+        expected.append(back)
+    mended, notes = repair_checks(copied, text)
+    kept = repair_checks(expected, "")[0]  # what the other mends make of the expected checks
+    assert len(mended) == len(kept) and len(notes) >= mends
+    for m, e in zip(mended, kept):
+        assert m.keys() == e.keys()
+        for k in m:
+            assert (abs(m[k] - e[k]) < 1e-6) if isinstance(m[k], float) and isinstance(e[k], float) else m[k] == e[k]
