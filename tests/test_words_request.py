@@ -73,3 +73,31 @@ def test_a_selector_that_picks_nothing_is_sent_back_to_the_model_with_its_reason
     assert result.ok and len(result.calls) == 2
     assert result.rejected and result.rejected[0][0].startswith("checks[0].obj")
     assert result.proposal.checks[0].to_dict()["obj"] == resolve({"select": "leftmost", "kind": "cube"}, obs)
+
+
+@pytest.mark.parametrize("scene", [*SCENES, "workshop"])
+def test_no_list_in_the_request_schema_is_unbounded(scene):
+    """Every array of the request's schema (names and selectors, coordinates) has a bound no larger than the scene
+    can fill, so constrained decoding closes a list a small model would otherwise run on with (a run of the
+    same names to the token limit, no JSON at all): the real 1.5B model did so on generated phrasings."""
+    obs = seeded_observation(scene, 0)
+    schema = proposal_schema(obs, ck.request_vocabulary(obs), with_selectors=True)
+    n = len(obs["objects"])
+
+    def arrays(node):
+        if isinstance(node, dict):
+            if node.get("type") == "array" or "items" in node:
+                yield node
+            for v in node.values():
+                yield from arrays(v)
+        elif isinstance(node, list):
+            for v in node:
+                yield from arrays(v)
+
+    checks = schema["properties"]["checks"]
+    found = [a for a in arrays(checks["items"])]
+    assert found and all("maxItems" in a for a in found), [a for a in found if "maxItems" not in a][:2]
+    assert all(a["maxItems"] <= max(n, 3) for a in found)
+    repeated = {"check": "stack", "objs": [sorted(obs["objects"])[0]] * (n + 1)}
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({"checks": [repeated]}, {"type": "object", "properties": {"checks": checks}})

@@ -65,8 +65,10 @@ def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: S
         return out | {"enum": list(fixtures)}
     name = {"type": "string", "enum": list(names)}
     many = {"items": name, "maxItems": len(names), "uniqueItems": True}
-    if select is not None:  # a list may hold names and selectors (one selector may name several objects)
-        many = {"items": {"anyOf": [name, select[1]]}}
+    if select is not None:  # a list may hold names and selectors (one selector may name several objects), but
+        # never more entries than the scene has objects: more repeat one, and with no bound a small model's
+        # list ran on to the reply's token limit (repeating the same names), so the reply was no JSON at all
+        many = {"items": {"anyOf": [name, select[1]]}, "maxItems": len(names), "uniqueItems": True}
     if arg.kind == "object":
         return (out | name) if select is None else {"anyOf": [out | name, select[0]]}
     if arg.kind == "objects":
