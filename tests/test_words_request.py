@@ -101,3 +101,6 @@ def test_no_list_in_the_request_schema_is_unbounded(scene):
     repeated = {"check": "stack", "objs": [sorted(obs["objects"])[0]] * (n + 1)}
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({"checks": [repeated]}, {"type": "object", "properties": {"checks": checks}})
+    texts = {k: v for k, v in schema["properties"].items() if v.get("type") == "string"}
+    assert texts and all("maxLength" in v for v in texts.values())  # a text run on is closed too
+    assert "maxItems" in schema["properties"]["required_skills"]

@@ -99,13 +99,15 @@ class ProposalResult:
 
 PROPOSAL_SCHEMA: dict[str, Any] = {
     "type": "object",
-    "properties": {
-        "name": {"type": "string"},
-        "description": {"type": "string"},
-        "success_criteria": {"type": "string"},
+    "properties": {  # every text and list bounded (far above any recorded reply: name 64 characters, description
+        # 284, success criteria 166, 3 skills), so constrained decoding closes a string a small model runs on in:
+        # the 1.5B model's success criteria ran to the reply's token limit, and such a reply is no JSON at all
+        "name": {"type": "string", "maxLength": 80},
+        "description": {"type": "string", "maxLength": 600},
+        "success_criteria": {"type": "string", "maxLength": 400},
         "checks": {"type": "array", "items": ck.CHECK_SCHEMA, "minItems": 1},
         "difficulty": {"type": "integer", "minimum": 1, "maximum": 10},
-        "required_skills": {"type": "array", "items": {"type": "string"}},
+        "required_skills": {"type": "array", "items": {"type": "string", "maxLength": 80}, "maxItems": 8},
     },
     "required": ["name", "description", "success_criteria", "checks", "difficulty", "required_skills"],
     "additionalProperties": False,
