@@ -81,14 +81,16 @@ class RoleSettings:
 
 def _default_roles() -> dict[str, RoleSettings]:
     # max_tokens: about twice the longest reply each role gave in the recorded small-model sessions (planner 657
-    # tokens, reflection 311, curriculum 247; the critic answers a short JSON verdict), so a runaway reply stops
-    # early instead of generating for minutes; the stop ends a reply where its fenced block ends
+    # tokens, reflection 311, curriculum 247, words 386 complete; the critic answers a short JSON verdict), so a
+    # runaway reply stops early instead of generating for minutes; the stop ends a reply where its fenced block
+    # ends. Words had 500: 7 of its 82 recorded replies (and half of rvlab bench words' with selectors) were cut
+    # there mid-JSON and refused; the proposal schema bounds every text and list, so a reply ends anyway
     return {
         "curriculum": RoleSettings(temperature=0.7, max_tokens=500, stop=[FENCE_END]),
         "planner": RoleSettings(temperature=0.25, max_tokens=1500, stop=[FENCE_END]),
         "critic": RoleSettings(temperature=0.1, max_tokens=300, stop=[FENCE_END]),
         "reflection": RoleSettings(temperature=0.1, max_tokens=600, stop=[FENCE_END]),
-        "words": RoleSettings(temperature=0.1, max_tokens=500, stop=[FENCE_END]),
+        "words": RoleSettings(temperature=0.1, max_tokens=800, stop=[FENCE_END]),
     }
 
 
