@@ -292,11 +292,10 @@ def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Itera
 
 
 def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *, require_checks: bool = True,
-                   source: str = "curriculum", selected: list[str] | None = None, request: str = ""
+                   source: str = "curriculum", selected: list[str] | None = None
                    ) -> tuple[TaskProposal | None, list[str]]:
     """An LLM reply -> (valid proposal, []) or (None, problems). Selectors in its checks (the request prompt
-    offers them) are resolved on `observation` first; each one resolved is added to `selected`. `request`: the
-    person's words the reply turns into checks (its quoted lengths mend bare copies: `repair_checks`)."""
+    offers them) are resolved on `observation` first; each one resolved is added to `selected`."""
     try:
         data = prompts.extract_json(text, prefer_keys=("checks", "name"))
     except prompts.JSONExtractError as exc:
@@ -311,7 +310,7 @@ def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *
     proposal, problems = proposal_from_data(data, source)
     if proposal is None:
         return None, problems
-    proposal.checks, proposal.repairs = repair_checks(proposal.checks, request)
+    proposal.checks, proposal.repairs = repair_checks(proposal.checks)
     problems = validate_proposal(proposal, observation, completed, require_checks=require_checks)
     return (None, problems) if problems else (proposal, [])
 
@@ -371,8 +370,7 @@ class Curriculum:
             result.calls.append(call)
             selected: list[str] = []
             proposal, problems = parse_proposal(call.response.text, observation, completed, selected=selected,
-                                                require_checks=not request, source="user" if request else "curriculum",
-                                                request=request)
+                                                require_checks=not request, source="user" if request else "curriculum")
             if proposal is not None and not request:
                 problems = novelty_problems(proposal, similar, min_difficulty)
                 proposal = None if problems else proposal

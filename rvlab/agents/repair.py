@@ -17,51 +17,13 @@ written, so what a model wrote reaches the prompt and the recording unchanged.
 
 from __future__ import annotations
 
-import re
 from typing import Any, Mapping, Sequence
 
 from rvlab.goals.args import DEFAULT_TOL
 from rvlab.goals.check import Check, parse_check
-from rvlab.goals.predicates import REGISTRY, rest_places
+from rvlab.goals.predicates import rest_places
 
 TABLE_TOP_Z = 0.005
-
-_QUOTED_LENGTH = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)\s*(cm|centimet(?:re|er)s?|mm|millimet(?:re|er)s?)(?![a-z])", re.I)
-_PER_METRE = {"c": 100.0, "m": 1000.0}  # by the unit's first letter: centi-, milli-
-
-
-def quoted_lengths(request: str) -> dict[float, float]:
-    """Each length the request states in centimetres or millimetres: its bare number -> metres. A number quoted
-    in both units is left out (which one a bare copy of it means is in doubt)."""
-    seen: dict[float, set[float]] = {}
-    for number, unit in _QUOTED_LENGTH.findall(request):
-        seen.setdefault(float(number), set()).add(round(float(number) / _PER_METRE[unit[0].lower()], 6))
-    return {n: next(iter(m)) for n, m in seen.items() if len(m) == 1}
-
-
-def _length_args(check: Mapping[str, Any]) -> list[Any]:
-    """The check's arguments that are lengths in metres: those its predicate's phrasings say as a length
-    (`{name:cm}`, rvlab.goals.phrasing), with their ranges."""
-    pred = REGISTRY.get(str(check.get("check")))
-    if pred is None:
-        return []
-    said = {m for ways in pred.phrasings.values() for way in ways for m in re.findall(r"\{(\w+):cm\}", way)}
-    return [a for a in pred.args if a.kind == "number" and a.name in said]
-
-
-def _in_metres(check: Mapping[str, Any], lengths: Mapping[float, float]) -> tuple[dict[str, Any], list[str]]:
-    """`check` with each length argument that copies a quoted length's bare number, out of its range in metres
-    and in range once converted, set to that length in metres ("11.7" for "11.7 cm" -> 0.117)."""
-    out, notes = dict(check), []
-    for arg in _length_args(check):
-        v = check.get(arg.name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or v <= arg.high or float(v) not in lengths:
-            continue
-        metres = lengths[float(v)]
-        if arg.low < metres <= arg.high:
-            out[arg.name] = metres
-            notes.append(f"{check['check']}: {arg.name} {v:g} read as {metres:g} m (the request says it in cm or mm)")
-    return out, notes
 
 
 def _at_table_top(check: Check | None) -> tuple[str, tuple[float, ...]] | None:
@@ -74,17 +36,12 @@ def _at_table_top(check: Check | None) -> tuple[str, tuple[float, ...]] | None:
     return moved[0], point
 
 
-def repair_checks(checks: Sequence[Mapping[str, Any]], request: str = "") -> tuple[list[dict[str, Any]], list[str]]:
-    """The mended checks and one line per mend (empty when nothing needed mending). With the person's
-    `request`, a length it states in cm or mm that the model copied as a bare number of metres is converted
-    first (`quoted_lengths`): the model writes the number, rvlab does the arithmetic."""
-    lengths = quoted_lengths(request) if request else {}
-    converted = [_in_metres(c, lengths) if lengths and isinstance(c, Mapping) else (c, []) for c in checks]
-    checks = [c for c, _ in converted]
+def repair_checks(checks: Sequence[Mapping[str, Any]]) -> tuple[list[dict[str, Any]], list[str]]:
+    """The mended checks and one line per mend (empty when nothing needed mending)."""
     typed = [parse_check(c)[0] for c in checks]  # a Check as it is; None: it does not validate
     on_table = {t.rests_on_table for t in typed if t is not None} - {None}
     out: list[dict[str, Any]] = []
-    notes: list[str] = [n for _, ns in converted for n in ns]
+    notes: list[str] = []
     elsewhere = rest_places(checks)  # on an object, in the box or up
     for c, t in zip(checks, typed):
         obj = t.rests_on_table if t is not None else None
