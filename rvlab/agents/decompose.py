@@ -151,10 +151,15 @@ def _push(obj: str, target: Sequence[float], skills: Sequence[Any]) -> PushMove:
     return PushMove(obj, xy, next((c for skill in skills if (c := cover_push(obj, xy, skill))), ""))
 
 
+def _graspable(obj: str, objects: Mapping[str, Any]) -> bool:
+    """The open fingers can straddle it: what a learned turn (verified on an object it picked up) can turn."""
+    return obj in objects and not too_wide(objects[obj])
+
+
 def _turn(obj: str, angle: float, objects: Mapping[str, Any], skills: Sequence[Any]) -> TurnMove:
-    """The turn of an object where it stands, with the first learned turn that makes it. None makes the turn of
-    an object too wide for the open fingers: a learned turn was verified on one it could grasp."""
-    graspable = obj in objects and not too_wide(objects[obj])
+    """The turn of an object where it stands, with the first learned turn that makes it; none for an object
+    the fingers cannot grasp (`_graspable`)."""
+    graspable = _graspable(obj, objects)
     return TurnMove(obj, angle, next((c for skill in skills if graspable and (c := cover_turn(obj, angle, skill))), ""))
 
 
@@ -163,7 +168,7 @@ def _turned_in_place(valid: Sequence[Mapping[str, Any]], objects: Mapping[str, A
     move of the solver's places, parks or pushes the object (the turn is from its yaw now), and the fingers can
     grasp it."""
     return {k for k, c in enumerate(valid) if getattr(REGISTRY.get(str(c.get("check"))), "turn", None) is not None
-            and (obj := str(c.get("obj"))) in objects and obj not in moved and not too_wide(objects[obj])}
+            and (obj := str(c.get("obj"))) not in moved and _graspable(obj, objects)}
 
 
 def _turn_of(check: Mapping[str, Any], observation: Obs) -> float | None:

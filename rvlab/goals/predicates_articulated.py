@@ -267,6 +267,17 @@ def yaw_conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> tuple[int, in
     return None
 
 
+def pose_conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> tuple[tuple[int, int], str] | None:
+    """The first two checks that ask one joint or one object's yaw for states no final state meets together,
+    with what they clash over ("joint position", "yaw"); None when neither does (`joint_conflict`, then
+    `yaw_conflict`, only as far as needed)."""
+    for find, what in ((joint_conflict, "joint position"), (yaw_conflict, "yaw")):
+        found = find(checks, obs)
+        if found is not None:
+            return found, what
+    return None
+
+
 # --- inside a container ----------------------------------------------------------------------------------------
 
 

@@ -47,6 +47,6 @@ def readback(checks: Sequence[Any]) -> str:
             for o in own:
                 rest.pop(o)
         parts.append(text)
-    parts += [REGISTRY[c["check"]].words(c) for o in moved if o in rest for c in [rest.pop(o)[1]]]
+    parts += [REGISTRY[rest[o][1]["check"]].words(rest[o][1]) for o in moved if o in rest]  # no goal said them
     parts += [REGISTRY[c["check"]].words_beside(c, moved) for c in guards]
     return ", ".join(parts)

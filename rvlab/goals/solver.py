@@ -37,7 +37,7 @@ from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, 
 from rvlab.goals.geometry import AXES, CheckError
 from rvlab.goals.observe import moved_to
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
-from rvlab.goals.predicates_articulated import joint_conflict, yaw_conflict
+from rvlab.goals.predicates_articulated import pose_conflict
 from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.sequence import Move, order_moves
 from rvlab.goals.skill_part import SkillPart, opened, split
@@ -400,7 +400,7 @@ class Conflict:
 
 def conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> Conflict | None:
     """The checks no final state can meet together, proven by the joints' accepted positions
-    (`joint_conflict`), the yaws' (`yaw_conflict`) and the relaxation alone (no search: it is cheap, so every
+    and the yaws' (`pose_conflict`) and the relaxation alone (no search: it is cheap, so every
     place a task enters can ask). Why: an impossible goal costs every attempt the loop gives it, and the
     model that wrote it can only fix it if told which checks clash. None when the checks do not parse (their
     problems are validation's to name) and whenever nothing is proven: a goal the search might fail to place is
@@ -408,9 +408,9 @@ def conflict(checks: Sequence[Mapping[str, Any]], obs: Obs) -> Conflict | None:
     goal = Goal.parse(checks, obs)
     if goal.problems:
         return None
-    clash = joint_conflict(goal.checks, obs) or yaw_conflict(goal.checks, obs)
+    clash = pose_conflict(goal.checks, obs)
     if clash is not None:
-        return _conflict(goal, list(clash))
+        return _conflict(goal, list(clash[0]))
     goal, _ = _placement_part(goal, obs)
     movable = _movable(goal, obs)[0]
     ids = _proven(_fixed_relatives(goal, obs, set(movable)), obs, movable)
@@ -433,11 +433,11 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
     goal = Goal.parse(checks, obs)
     if goal.problems:
         return Solution("invalid", notes=goal.problems)
-    for found, what in ((joint_conflict(goal.checks, obs), "joint position"), (yaw_conflict(goal.checks, obs), "yaw")):
-        if found is not None:
-            return Solution("unsatisfiable", conflicts=list(found),
-                            notes=[f"no {what} meets these checks together: " +
-                                   "; ".join(goal.describe(k) for k in found)])
+    clash = pose_conflict(goal.checks, obs)
+    if clash is not None:
+        found, what = clash
+        return Solution("unsatisfiable", conflicts=list(found),
+                        notes=[f"no {what} meets these checks together: " + "; ".join(goal.describe(k) for k in found)])
     goal, part = _placement_part(goal, obs)
     movable, kept = _movable(goal, obs)
     goal = _fixed_relatives(goal, obs, set(movable))
