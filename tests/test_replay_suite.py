@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 from inprocess import run_rvlab
+from recording_edit import without_exchanges_for
 from ladder_replay import PLAN_EVERY_ATTEMPT, ladder_replay
 
 pytestmark = pytest.mark.long  # seven suite replays and the ladder they start from
@@ -96,15 +97,6 @@ def phrase_rule_tasks(task_file: str, scene: str = "tabletop") -> dict[str, str]
     tasks = tomllib.loads(task_file)["tasks"]
     return {t["name"]: t["description"] for t in tasks
             if prepare(TaskSpec(name=t["name"], description=t["description"]), obs).checks_origin == "phrase_rules"}
-
-
-def without_exchanges_for(recording: Path, descriptions: list[str], out: Path) -> Path:
-    """A copy of `recording` without the exchanges that asked about `descriptions` (the other prompts, and so
-    the replay of each, are unchanged)."""
-    header, *lines = recording.read_text(encoding="utf-8").splitlines(keepends=True)
-    kept = [line for line in lines if not any(d in json.loads(line)["messages"][-1]["content"] for d in descriptions)]
-    out.write_text(header + "".join(kept), encoding="utf-8")
-    return out
 
 
 def test_recorded_check_derivation_replays_to_the_same_checks(tmp_path):

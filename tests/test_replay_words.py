@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 from inprocess import run_rvlab
+from recording_edit import without_exchanges_for
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
 SUITE = Path(__file__).resolve().parents[1] / "scenes" / "suites" / "words.toml"
@@ -41,14 +42,6 @@ def rule_read(suite: Path) -> dict[str, str]:
         obs = seeded_observation(t.get("scene", suite_toml.get("scene", "tabletop")), t.get("seed"))
         if prepare(TaskSpec(name=t["name"], description=t["description"]), obs).checks_origin == "phrase_rules":
             out[t["name"]] = t["description"]
-    return out
-
-
-def without_exchanges_for(recording: Path, descriptions: list[str], out: Path) -> Path:
-    """A copy of `recording` without the exchanges that asked about `descriptions`."""
-    header, *lines = recording.read_text(encoding="utf-8").splitlines(keepends=True)
-    kept = [line for line in lines if not any(d in json.loads(line)["messages"][-1]["content"] for d in descriptions)]
-    out.write_text(header + "".join(kept), encoding="utf-8")
     return out
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import pytest
 from inprocess import run_rvlab
+from recording_edit import tokens_of_exchanges_for, without_exchanges_for
 
 pytestmark = pytest.mark.long
 
@@ -65,16 +66,6 @@ def test_the_workshop_ladder_replays_to_the_same_outcomes_and_stores_the_same_sk
 SUITE = Path(__file__).resolve().parents[1] / "scenes" / "suites" / "workshop.toml"
 
 
-def _without_exchanges_for(recording: Path, descriptions: list[str], out: Path) -> tuple[Path, int]:
-    """A copy of `recording` without the exchanges that asked about `descriptions` (tasks that no longer ask the
-    model), and the tokens those exchanges counted."""
-    header, *lines = recording.read_text(encoding="utf-8").splitlines(keepends=True)
-    asked = lambda line: any(d in json.loads(line)["messages"][-1]["content"] for d in descriptions)  # noqa: E731
-    left_out = [json.loads(line)["response"] for line in lines if asked(line)]
-    out.write_text(header + "".join(line for line in lines if not asked(line)), encoding="utf-8")
-    return out, sum(r["prompt_tokens"] + r["completion_tokens"] for r in left_out)
-
-
 def _direct_since_recorded(expected: dict) -> dict[str, str]:
     """Task name -> the skill@version that does it with no model call since the recording (`direct_since_recorded`
     in the expected file, with why): its exchanges are left out of the replay, the rest replays as recorded."""
@@ -91,8 +82,9 @@ def _replay_stopped_then_resumed(stem: str, home: Path, work: Path) -> tuple[dic
 
     described = {t["name"]: t["description"] for t in tomllib.loads(SUITE.read_text(encoding="utf-8"))["tasks"]}
     direct = [described[name] for name in _direct_since_recorded(expected)]
-    first, tokens = _without_exchanges_for(FIXTURES / f"{stem}.jsonl", direct, work / "first.jsonl")
-    resumed, more = _without_exchanges_for(FIXTURES / f"{stem}.resumed-1.jsonl", direct, work / "resumed.jsonl")
+    recorded = [FIXTURES / f"{stem}.jsonl", FIXTURES / f"{stem}.resumed-1.jsonl"]
+    first, resumed = (without_exchanges_for(r, direct, work / r.name) for r in recorded)
+    left_out = sum(tokens_of_exchanges_for(r, direct) for r in recorded)
     code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(first), "--model",
                                 "qwen2.5-coder:1.5b", "--task-file", str(SUITE), "--tasks", str(len(expected["outcomes"])),
                                 "--json", "--home", str(home), *expected.get("args", [])], expected["env"])
@@ -102,7 +94,7 @@ def _replay_stopped_then_resumed(stem: str, home: Path, work: Path) -> tuple[dic
     code, out, err = run_rvlab(["--auto", "--resume", str(run_dir), "--llm", "replay", "--replay",
                                 str(resumed), "--json", "--home", str(home)], expected["env"])
     assert code in (0, 1), err[-3000:]
-    return json.loads(out), tokens + more
+    return json.loads(out), left_out
 
 
 @pytest.mark.timeout(900)
