@@ -14,8 +14,8 @@ from typing import Any, Iterable
 
 import pytest
 
-from rvlab.agents import checks as ck
 from rvlab.agents import curriculum as cur
+from rvlab.goals import vocabulary as ck
 from rvlab.tasks import given
 from rvlab.tasks.taskfile import TaskFile, TaskSpec
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rvlab.agents import checks as ck
+from rvlab.goals import vocabulary as ck
 from test_agents_support import cube, moved, scene, schema_errors
 
 PRE = scene()

@@ -7,8 +7,8 @@ import json
 import pytest
 
 from rvlab.agents import critic as cr
-from rvlab.agents.checks import CheckResult
 from rvlab.agents.curriculum import TaskProposal
+from rvlab.goals.vocabulary import CheckResult
 from test_agents_support import FakeLLM, moved, scene, scripted_settings
 
 PASS = CheckResult("near_xy", True, "near_xy: ok", {"error": 0.002})

@@ -230,7 +230,7 @@ def test_overlapping_targets_say_where_both_objects_are_now():
 def test_checks_no_final_state_can_pass_are_refused(goal, named):
     """The 1.5B model wrote on_table for every cube of a tower as well as the stack: validation accepted a task
     that could never be verified. The bottom cube on the table is fine; the upper one is a contradiction.
-    (An LLM reply is mended instead, rvlab.agents.repair; these are checks as a person gives them.)"""
+    (An LLM reply is mended instead, rvlab.goals.repair; these are checks as a person gives them.)"""
     checks = [goal, {"check": "on_table", "obj": "cube_red"}, {"check": "on_table", "obj": "cube_green"}]
     problems = cur.validate_proposal(cur.TaskProposal("t", "t", "", checks, 3), OBS)
     clash = [x for x in problems if "contradicts" in x]

@@ -7,8 +7,8 @@ from types import SimpleNamespace
 
 from test_agents_support import moved, scene
 
-from rvlab.agents import checks as ck
 from rvlab.agents.decompose import decompose
+from rvlab.goals import vocabulary as ck
 import random
 from typing import Any
 from rvlab.agents import prompts

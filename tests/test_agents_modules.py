@@ -8,9 +8,10 @@ import ast
 from pathlib import Path
 
 from rvlab.agents import curriculum as cur
-from rvlab.agents import ladder, proposal, requests
+from rvlab.agents import ladder, proposal
 from rvlab.agents.llm import scripted
 from rvlab.goals import table as layout
+from rvlab.goals.phrases import requests
 from rvlab.sim import scene
 
 AGENTS = Path(__file__).resolve().parent.parent / "rvlab" / "agents"
@@ -81,7 +82,7 @@ def test_curriculum_keeps_the_names_its_callers_import():
     assert cur.proposal_from_data is proposal.proposal_from_data
     assert cur.free_spots is layout.free_spots and cur.find_layout is layout.find_layout
     assert cur.BOX_WALL == layout.BOX_WALL and cur.FINGER_CLEARANCE == layout.FINGER_CLEARANCE
-    assert cur.checks_from_request is requests.checks_from_request and cur.user_task_name is requests.user_task_name
+    assert cur.checks_from_request is requests.checks_from_request and cur.user_task_name is proposal.user_task_name
     assert cur.resolve_object is requests.resolve_object
     for name in ("Curriculum", "ladder_done", "ladder_proposal", "proposal_from_user_text", "validate_proposal",
                  "parse_proposal", "geometry_problems", "novelty_problems", "build_prompt", "MAX_ASKS"):

@@ -6,10 +6,10 @@ import json
 
 import pytest
 
-from rvlab.agents import checks as ck
 from rvlab.agents import planner as pl
 from rvlab.agents import prompts
 from rvlab.agents.curriculum import TaskProposal
+from rvlab.goals import vocabulary as ck
 from test_agents_support import SEED_SKILL, FakeLLM, scene, scripted_settings
 from rvlab import config
 from rvlab.agents import planner, prompts

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from rvlab.agents import reflection as rf
-from rvlab.agents.checks import evaluate_all
 from rvlab.agents.curriculum import TaskProposal
+from rvlab.goals.vocabulary import evaluate_all
 from test_agents_support import FakeLLM, moved, scene, scripted_settings
 
 PRE = scene()

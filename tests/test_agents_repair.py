@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 
 from rvlab.agents import curriculum as cur
-from rvlab.agents.repair import repair_checks
+from rvlab.goals.repair import repair_checks
 from test_agents_support import scene
 
 TOWER = [{"check": "on_table", "obj": "cube_red"}, {"check": "on_table", "obj": "cube_green"},

@@ -1,4 +1,4 @@
-"""rvlab.agents.requests: typed requests to checks without an LLM. A list of objects is resolved whole or not at
+"""rvlab.goals.phrases.requests: typed requests to checks without an LLM. A list of objects is resolved whole or not at
 all, goes only to a rule that holds a list, and a rule never drops part of a request (it is left to the LLM)."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from test_agents_support import scene
 
-from rvlab.agents.requests import checks_from_request, resolve_objects
+from rvlab.goals.phrases.requests import checks_from_request, resolve_objects
 
 OBS = scene()  # cube_red, cube_green, cube_blue, cube_yellow and a box
 FOUR = ["cube_red", "cube_green", "cube_blue", "cube_yellow"]

@@ -7,15 +7,15 @@ import json
 
 import pytest
 
-from rvlab.agents import checks as ck
 from rvlab.agents import critic as cr
 from rvlab.agents import curriculum as cur
 from rvlab.agents import planner as pl
 from rvlab.agents import prompts
 from rvlab.agents import reflection as rf
-from rvlab.agents.llm.base import LLMError, Message
 from rvlab.agents.ladder import LADDER
+from rvlab.agents.llm.base import LLMError, Message
 from rvlab.agents.llm.scripted import ScriptedBackend
+from rvlab.goals import vocabulary as ck
 from test_agents_support import (SEED_SKILL, SIX_CUBES, FakeRobot, FakeSkills, moved, run_skill, scene, schema_errors,
                                  scripted_settings)
 

@@ -27,7 +27,7 @@ PARAMS = ("cube_names", "targets")
 def words_of(checks: list[dict[str, Any]], shapes: dict[str, str]) -> dict[str, Any]:
     """What the code makes of one goal's checks: the derived name, the description (without and with run()
     keywords) and the planner's matched example (no sub-goals, no keywords: the check-driven part)."""
-    from rvlab.agents import checks as ck
+    from rvlab.goals import vocabulary as ck
     from rvlab.agents import naming
     from rvlab.agents.planner import choose_example
     from rvlab.agents.proposal import TaskProposal

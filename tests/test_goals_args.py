@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rvlab.agents import checks as ck
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import is_number
 
 

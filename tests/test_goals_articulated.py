@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import rvlab.goals  # noqa: F401  registers every predicate
-from rvlab.agents import checks
+from rvlab.goals import vocabulary as checks
 from rvlab.goals.predicates import REGISTRY, evaluate
 from rvlab.goals.predicates_articulated import VOCABULARY, vocabularies_for
 from rvlab.goals.solver import solve

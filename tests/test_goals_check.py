@@ -11,9 +11,9 @@ import json
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from rvlab.agents import checks as ck
 from rvlab.agents.curriculum import validate_proposal
 from rvlab.agents.proposal import TaskProposal
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.check import Check, as_check, parse_check, to_dicts
 from rvlab.goals.generate import draw_goal
 from rvlab.goals.predicates import REGISTRY, evaluate, normalize

@@ -10,9 +10,9 @@ import random
 
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from rvlab.agents import checks as ck
 from rvlab.agents.curriculum import geometry_problems
 from rvlab.agents.scene_schema import check_schema
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.check import as_check
 from rvlab.goals.constraints import Inside, Kept, Raised, RestsOn
 from rvlab.goals.generate import draw_goal

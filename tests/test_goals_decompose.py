@@ -13,10 +13,10 @@ from goals_support import SCENES, ladder_goals, suite_goal, suite_tasks
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rvlab.agents import checks as ck
 from rvlab.agents.decompose import decompose
 from rvlab.agents.joint_moves import accounted_for
 from rvlab.agents.ladder_fixtures import too_wide
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.generate import draw_goal
 from rvlab.goals.observe import seeded_observation
 from rvlab.goals.solver import solve

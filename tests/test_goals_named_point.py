@@ -8,8 +8,8 @@ from types import SimpleNamespace
 
 from test_agents_support import scene
 
-from rvlab.agents import checks as ck
 from rvlab.agents.decompose import decompose
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.check import as_check
 from rvlab.goals.generate import draw_fixture_goal, draw_goal
 from rvlab.goals.predicates import named_point

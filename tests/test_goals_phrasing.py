@@ -116,7 +116,7 @@ def test_a_goal_moving_one_object_can_be_said_in_one_clause():
 
 
 def test_the_nouns_said_are_nouns_the_phrase_rules_read_as_that_kind():
-    from rvlab.agents.phrases_relational import KIND_WORDS
+    from rvlab.goals.phrases.relational import KIND_WORDS
     from rvlab.goals.selectors import KINDS
 
     for shape, nouns in NOUNS.items():

@@ -1,12 +1,12 @@
 """The predicate registry (rvlab.goals.predicates): one registered class per predicate, each declaring the
 constraint it puts on the final state as data, which objects it moves and involves, and evaluating to a named
-result with measured numbers; the agents' table (rvlab.agents.checks) is derived from it."""
+result with measured numbers; the agents' table (rvlab.goals.vocabulary) is derived from it."""
 
 from __future__ import annotations
 
 import pytest
 
-from rvlab.agents import checks as ck
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.constraints import (Aligned, AtHeight, FixedPoint, Inside, Kept, Offset, OnTable, Ordered, Raised,
                                      RestsOn)
 from rvlab.goals.observe import seeded_observation

@@ -1,10 +1,10 @@
 """The one resting-height rule (rvlab.goals.geometry.resting_z, rvlab.goals.predicates.rest_places) and its users agree."""
 
 from rvlab.agents.curriculum import geometry_problems
-from rvlab.agents.repair import repair_checks
 from rvlab.goals.geometry import resting_z, top_z
 from rvlab.goals.predicates import RestPlace, rest_places
 from rvlab.goals.predicates import evaluate
+from rvlab.goals.repair import repair_checks
 
 CUBE = {"position": [0.5, 0.0, 0.025], "size": [0.05, 0.05, 0.05], "yaw": 0.0, "shape": "box"}
 TALL = {"position": [0.5, 0.2, 0.04], "size": [0.04, 0.04, 0.08], "yaw": 0.0, "shape": "cylinder"}

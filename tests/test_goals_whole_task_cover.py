@@ -12,15 +12,15 @@ import random
 
 from hypothesis import given, settings, strategies as st
 
-import rvlab.goals  # noqa: F401  registers every predicate
-from rvlab.agents.checks import moved_objects
 from rvlab.agents.decompose import decompose
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.skill_cover import _swapped
 from rvlab.agents.subgoals import rounded
+import rvlab.goals  # noqa: F401  registers every predicate
 from rvlab.goals.generate import draw_fixture_goal
 from rvlab.goals.predicates import REGISTRY, evaluate
 from rvlab.goals.solver import Goal, solve
+from rvlab.goals.vocabulary import moved_objects
 from rvlab.loop.direct_reuse import covering_calls
 
 

@@ -16,12 +16,12 @@ import json
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import rvlab.goals  # noqa: F401  registers every predicate
-from rvlab.agents import checks as ck
 from rvlab.agents import curriculum, ladder, ladder_fixtures, planner
 from rvlab.agents.ladder_fixtures import FIXTURE_RUNGS
 from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.scene_schema import proposal_schema
+import rvlab.goals  # noqa: F401  registers every predicate
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.predicates_articulated import VOCABULARY
 from rvlab.sim import reference_motions as rm

@@ -1,4 +1,4 @@
-"""rvlab.agents.phrase_clauses: a request of several clauses is read whole or left to the model. An object list
+"""rvlab.goals.phrases.clauses: a request of several clauses is read whole or left to the model. An object list
 is no clause break, a clause no rule reads sends the whole request to the model, contradicting clauses are
 refused whole, and the guards are built once for the whole request. Generated phrasings
 (rvlab.goals.phrasing) of generated goals show it general: whatever the rules read of them is what was meant,
@@ -12,10 +12,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 from test_agents_support import scene
 
-from rvlab.agents.phrase_clauses import cut_points, request_text
-from rvlab.agents.requests import checks_from_request
 from rvlab.bench.words import ALL_SCENES, draw_judged_goal
 from rvlab.bench.words_judge import judge
+from rvlab.goals.phrases.clauses import cut_points, request_text
+from rvlab.goals.phrases.requests import checks_from_request
 from rvlab.goals.phrasing import phrasings
 
 OBS = scene()  # cube_red, cube_green, cube_blue, cube_yellow and a box

@@ -10,8 +10,8 @@ import math
 
 from hypothesis import assume, given, settings, strategies as st
 
-from rvlab.agents.requests import checks_from_request
 from rvlab.goals.observe import seeded_observation
+from rvlab.goals.phrases.requests import checks_from_request
 from rvlab.goals.predicates_relational import BESIDE_GAP
 from rvlab.goals.selectors import NoMatch, resolve
 from rvlab.goals.solver import conflict

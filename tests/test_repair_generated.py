@@ -1,4 +1,4 @@
-"""The repair of a small model's goal mistakes (rvlab.agents.repair), over generated goals: a drawn goal needs no
+"""The repair of a small model's goal mistakes (rvlab.goals.repair), over generated goals: a drawn goal needs no
 mend; the same goal with every `at` lowered to the table top is read as resting on the table at the same x, y
 (near_xy + on_table, the at's tolerance), every other check kept as written, one note per mend, and the mended
 goal passes on the drawn witness wherever the at's object rests on the table there. No LLM, no physics."""
@@ -11,13 +11,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rvlab.agents import curriculum as cur
-from rvlab.agents.repair import TABLE_TOP_Z, repair_checks
 from rvlab.goals.check import as_check
 from rvlab.goals.generate import draw_goal
 from rvlab.goals.geometry import resting_z
-from rvlab.goals.predicates import rest_places
 from rvlab.goals.observe import moved_to
+from rvlab.goals.predicates import rest_places
 from rvlab.goals.predicates import evaluate
+from rvlab.goals.repair import TABLE_TOP_Z, repair_checks
 
 
 @settings(max_examples=40, deadline=None)

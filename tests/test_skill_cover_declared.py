@@ -10,8 +10,8 @@ import pytest
 from test_agents_support import scene
 from test_skill_cover_recorded import learned
 
-from rvlab.agents import checks as ck
 from rvlab.agents.decompose import decompose
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import Arg, tol_arg
 from rvlab.goals.check import as_check
 from rvlab.goals.constraints import Constraint, FixedPoint, Inside, OneMove, Raised

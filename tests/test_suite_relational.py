@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from rvlab.agents import checks as ck
+from rvlab.goals import vocabulary as ck
 from rvlab.tasks.taskfile import TaskSpec, load_task_file
 from suite_support import (REPO, SCENES, assert_held_out, assert_no_solution_in, assert_off_ladder,
                            assert_reference_passes, assert_suite_found, assert_table_target_clear,

@@ -36,7 +36,7 @@ def test_given_duplicate_checks_run_once():
 def test_a_task_file_with_too_many_checks_is_one_short_error(tmp_path):
     import pytest
 
-    from rvlab.agents.checks import MAX_CHECKS
+    from rvlab.goals.vocabulary import MAX_CHECKS
     from rvlab.tasks.given import load_runnable
     from rvlab.tasks.taskfile import TaskFileError
 

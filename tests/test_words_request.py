@@ -12,9 +12,9 @@ import json
 import jsonschema
 import pytest
 
-from rvlab.agents import checks as ck
 from rvlab.agents import curriculum as cur
 from rvlab.agents.scene_schema import proposal_schema
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.observe import seeded_observation
 from rvlab.goals.selectors import resolve
 from rvlab.tasks.given import prepare

@@ -18,7 +18,7 @@ from typing import Any
 
 import pytest
 
-from rvlab.agents import checks as ck
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.solver import conflict, solve

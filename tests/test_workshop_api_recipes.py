@@ -15,10 +15,10 @@ import math
 
 import pytest
 
-from rvlab.agents import checks as ck
 from rvlab.agents import ladder
 from rvlab.agents.ladder_fixtures import lid_carry
 from rvlab.config import SandboxSettings
+from rvlab.goals import vocabulary as ck
 from rvlab.sandbox.runner import SandboxRunner
 from rvlab.sandbox.sources import DirectorySkillSource, seed_skills_dir
 from rvlab.sim.robot_api import FIXTURE_API_TEXT

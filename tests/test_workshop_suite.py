@@ -19,7 +19,7 @@ from typing import Any
 
 import pytest
 
-from rvlab.agents import checks as ck
+from rvlab.goals import vocabulary as ck
 from rvlab.goals import predicates as registry
 from rvlab.goals.predicates_articulated import VOCABULARY as ARTICULATED
 from rvlab.goals.predicates_relational import target_xy

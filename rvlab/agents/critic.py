@@ -1,6 +1,6 @@
 """The LLM critic and the verdict policy that combines it with the programmatic checks.
 
-Two independent judges: the checks (`rvlab.agents.checks`) measure the final state against the task's
+Two independent judges: the checks (`rvlab.goals.vocabulary`) measure the final state against the task's
 predicates; the LLM critic reads the same task, the before/after positions, the run's outcome and logs, and
 answers `{success, reasoning, confidence}`. It is not shown the checks' results, so agreement means
 something. The reference system trusted its LLM critic alone; rvlab reports both and their agreement.
@@ -25,12 +25,12 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import prompts
-from rvlab.agents.checks import CheckResult
-from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
+from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.reflection import describe_outcome, field_of, logs_text, state_changes
 from rvlab.choices import VERDICT_POLICIES, CriticMode, VerdictPolicy
 from rvlab.config import Settings
+from rvlab.goals.vocabulary import CheckResult
 
 Obs = Mapping[str, Any]
 POLICIES = VERDICT_POLICIES  # rvlab.choices: the one list (config validation and the Settings screen read it too)

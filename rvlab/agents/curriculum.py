@@ -4,13 +4,13 @@ Why validation matters here: a small model invents object names, puts targets ou
 workspace or on top of each other, and re-proposes what it already did. Each of those is caught from the
 proposal and the current observation alone, and the model is re-asked with the problems spelled out
 (which is cheaper than a failed execution). A person can also type a task (`proposal_from_user_text`);
-common phrasings become machine-checkable checks without an LLM (`rvlab.agents.requests`).
+common phrasings become machine-checkable checks without an LLM (`rvlab.goals.phrases.requests`).
 
 API: `Curriculum(llm, settings).propose(observation, library, completed, failed) -> ProposalResult`,
 `parse_proposal`, `validate_proposal`, `geometry_problems`. The proposal itself (`TaskProposal`,
 `ProposalResult`, `PROPOSAL_SCHEMA`, `proposal_from_data`) is `rvlab.agents.proposal`, the table geometry
 (`free_spots`, `find_layout`, the workspace) `rvlab.goals.table`, the typed-request rules
-`rvlab.agents.requests`; their names are re-exported here for existing callers.
+`rvlab.goals.phrases.requests`; their names are re-exported here for existing callers.
 """
 
 from __future__ import annotations
@@ -19,23 +19,23 @@ import json
 import math
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
-from rvlab.agents.repair import repair_checks
 from rvlab.agents import prompts
 from rvlab.agents.ladder import next_rung
-from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, TABLE_Z, WORKSPACE_X, WORKSPACE_Y, find_layout, free_spots
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
-from rvlab.agents.scene_schema import proposal_schema
 from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, TaskProposal, proposal_from_data,
-                                   task_from_text)
-from rvlab.agents.requests import checks_from_request, resolve_object, user_task_name
+                                   task_from_text, user_task_name)
+from rvlab.agents.scene_schema import proposal_schema
 from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
+from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
 from rvlab.goals.check import parse_check
 from rvlab.goals.geometry import resting_z
+from rvlab.goals.phrases.requests import checks_from_request, resolve_object
 from rvlab.goals.predicates import REGISTRY, named_point, rest_places
+from rvlab.goals.repair import repair_checks
 from rvlab.goals.solver import conflict
+from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, TABLE_Z, WORKSPACE_X, WORKSPACE_Y, find_layout, free_spots
 
 __all__ = [  # defined elsewhere, kept importable from here (rvlab.loop, rvlab.tui, rvlab.headless, tests)
     "TaskProposal", "ProposalResult", "PROPOSAL_SCHEMA", "NAME_RE", "proposal_from_data", "task_from_text",

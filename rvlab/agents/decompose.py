@@ -34,12 +34,12 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import AbstractSet as Set, Any, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
+from rvlab.agents.joint_moves import accounted_for, joint_moves
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
-from rvlab.agents.joint_moves import accounted_for, joint_moves
 from rvlab.agents.skill_cover import cover, cover_all, cover_push, cover_task, cover_turn, task_asks
 from rvlab.agents.subgoals import SEED_PLACE, Decomposition, Obs, PushMove, SubGoal, TurnMove, fmt, rounded
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.constraints import AtHeight, Constraint, Raised
 from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.solver import Goal, Solution, solve

@@ -13,11 +13,11 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents.ladder_fixtures import open_fraction_for
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.skill_cover import learned
 from rvlab.agents.subgoals import JOINT_KEYWORDS, JointMove, Obs
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.predicates_articulated import IsOpen
 

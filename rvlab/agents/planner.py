@@ -18,21 +18,21 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.ladder_fixtures import too_wide
-from rvlab.agents.proposal import TaskProposal
-from rvlab.agents.skill_cover import sequence_params
-from rvlab.agents.subgoals import Decomposition
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
+from rvlab.agents.naming import complete_metadata
+from rvlab.agents.proposal import TaskProposal
+from rvlab.agents.run_defaults import mend_run_defaults, parameter_values
+from rvlab.agents.skill_cover import sequence_params
+from rvlab.agents.skill_validation import (PlannedSkill, fixed_position_problems, mover_problems,  # noqa: F401
+                                          pairing_problems, validate_skill)
+from rvlab.agents.subgoals import Decomposition
 from rvlab.config import Settings
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.predicates import fitting_examples
 from rvlab.sim.robot_api import FIXTURE_API_TEXT
 from rvlab.skillcode import CodeUnparsable, SkillCode, parse_code
-from rvlab.agents.naming import complete_metadata
-from rvlab.agents.run_defaults import mend_run_defaults, parameter_values
-from rvlab.agents.skill_validation import (PlannedSkill, fixed_position_problems, mover_problems,  # noqa: F401
-                                          pairing_problems, validate_skill)
 
 Obs = Mapping[str, Any]
 

@@ -13,10 +13,10 @@ from __future__ import annotations
 import json
 import re
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents import prompts
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.check import Check, parse_check, to_dicts
 from rvlab.sim.start_state import parse_start
 
@@ -33,7 +33,7 @@ class TaskProposal:
     required_skills: list[str] = field(default_factory=list)
     source: str = "curriculum"  # curriculum | user | suite | ladder (fallback when every LLM reply was invalid)
     checks_origin: str = ""  # given tasks: given | phrase_rules | llm | none (rvlab.tasks.given)
-    repairs: list[str] = field(default_factory=list)  # mends made to an LLM's checks (rvlab.agents.repair)
+    repairs: list[str] = field(default_factory=list)  # mends made to an LLM's checks (rvlab.goals.repair)
     start: dict[str, list[str]] = field(default_factory=dict)  # a declared starting setup (rvlab.sim.start_state)
 
     def __post_init__(self) -> None:
@@ -124,6 +124,17 @@ def proposal_data(name: str, description: str, criteria: str, checks: list[dict[
 
 def slug(text: str) -> str:
     return re.sub(r"_+", "_", re.sub(r"[^a-z0-9]+", "_", str(text).strip().lower())).strip("_")
+
+
+def user_task_name(text: str, completed: Iterable[str]) -> str:
+    """`user_<first words>` for a typed task, numbered when that name was already completed."""
+    words = [w for w in slug(text).split("_") if w and w not in ("the", "a", "an", "please")][:5]
+    base = ("user_" + "_".join(words))[:50].rstrip("_") if words else "user_task"
+    done = {c.lower() for c in completed}
+    name, n = base, 2
+    while name in done:
+        name, n = f"{base}_{n}", n + 1
+    return name
 
 
 def _coerce_int(value: Any) -> int | None:

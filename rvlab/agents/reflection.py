@@ -16,10 +16,10 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Mapping, Sequence
 
 from rvlab.agents import prompts
-from rvlab.agents.checks import CheckResult, format_results
-from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
+from rvlab.agents.proposal import TaskProposal
 from rvlab.config import Settings
+from rvlab.goals.vocabulary import CheckResult, format_results
 
 Obs = Mapping[str, Any]
 MOVE_EPS = 0.002  # displacements below this are simulation noise, not "moved"

@@ -14,7 +14,7 @@ What a schema cannot say, the arguments taken together (an object resting on its
 neither list: each predicate's `extra_problems`) and a goal no state meets, stays validation's and the
 solver's; the grammar engines ignore what they do not support (llama.cpp: number bounds), which only makes the
 schema looser, never wrong. Each check's shape (JSON types, required arguments, item counts) is
-agents.checks.predicate_schema's; this module only narrows it to one scene. Replays compare the prompt's
+goals.vocabulary.predicate_schema's; this module only narrows it to one scene. Replays compare the prompt's
 messages, not the schema, so recorded runs replay unchanged (rvlab.agents.llm.replay).
 """
 
@@ -23,9 +23,9 @@ from __future__ import annotations
 import copy
 from typing import Any, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents.prompts import known_objects
 from rvlab.agents.proposal import PROPOSAL_SCHEMA
+from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
 from rvlab.goals.args import Arg
 from rvlab.goals.predicates import REGISTRY
@@ -55,7 +55,7 @@ def selector_schemas(observation: Mapping[str, Any], names: Sequence[str]) -> tu
 
 def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: Sequence[str] = (),
               select: tuple[dict[str, Any], dict[str, Any]] | None = None) -> dict[str, Any]:
-    """The argument's schema in every scene (`shape`, agents.checks.predicate_schema: its JSON types and item
+    """The argument's schema in every scene (`shape`, goals.vocabulary.predicate_schema: its JSON types and item
     counts) narrowed to this scene: names as enums, numbers and coordinates with their bounds. Built on the
     shape rather than beside it, so an argument kind or item count is said in one place. `select` (the
     request prompt's: `selector_schemas`): an object may also be written as a selector, which rvlab resolves

@@ -8,9 +8,9 @@ from __future__ import annotations
 import json
 from typing import Any, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents.prompts import SkillInfo
 from rvlab.agents.subgoals import PUSH_KEYWORDS, TURN_KEYWORDS, Obs, rounded
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.check import Check, parse_check
 from rvlab.goals.constraints import RestsOn
 from rvlab.goals.predicates import REGISTRY, named_point

@@ -17,9 +17,9 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.skill_cover import sequence_lists, sequence_params
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.constraints import Constraint, FixedPoint
 from rvlab.goals.geometry import CheckError
 from rvlab.goals.predicates import REGISTRY, normalize

@@ -19,8 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents.prompts import known_objects
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import DEFAULT_TOL, is_number
 from rvlab.goals.phrasing import WAYS, Phrasing
 from rvlab.goals.solver import solve

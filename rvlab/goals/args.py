@@ -2,8 +2,8 @@
 
 Why here: every predicate of the goal model (rvlab.goals.predicates) declares its arguments with `Arg`, and the
 same declaration gives the validation messages (which a small model reads when it re-asks, so their wording
-is part of the prompts), the defaults filled in and the JSON schema (rvlab.agents.checks). Moved from
-rvlab.agents.checks unchanged.
+is part of the prompts), the defaults filled in and the JSON schema (rvlab.goals.vocabulary). Moved from
+rvlab.goals.vocabulary unchanged.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """What each check predicate measures on observation dicts: the geometry behind `checks.PREDICATES`.
 
 It is the goal model's (rvlab.goals), below the agents, so the predicate registry and the solver measure with
-the same functions the critic does. Separate from rvlab.agents.checks because that module is the one table (names, arguments, docs, validation,
+the same functions the critic does. Separate from rvlab.goals.vocabulary because that module is the one table (names, arguments, docs, validation,
 the prompt vocabulary and the JSON schema) and this one is only arithmetic on positions and sizes: one function
 per predicate, `(arguments, pre, post) -> (passed, detail, measured)`, called by `checks.evaluate` with
 arguments that `checks.normalize_check` has already validated and filled in. The details are the text the

@@ -44,8 +44,9 @@ Obs = Mapping[str, Any]
 WAYS = ("name", "colour", "selector")
 """How a phrasing refers to an object: its scene name, its colour and kind, or a selector of the start scene."""
 NOUNS = {"box": ("cube", "block"), "cylinder": ("cylinder",)}
-"""An observation's shape -> the nouns a person calls such an object (the phrase rules' own table of nouns,
-rvlab.agents.phrases_relational.KIND_WORDS, knows these; the core cannot import it)."""
+"""An observation's shape -> the nouns a person calls such an object. The phrase rules' table of nouns
+(rvlab.goals.phrases.relational.KIND_WORDS) reads each of these as that shape; the generator keeps its own list so
+that it says what people say rather than echo what the rules already know."""
 SELECTOR_PHRASES = {"nearest": ("the {kind} nearest to {to}", "the {kind} closest to {to}"),
                     "furthest": ("the {kind} furthest from {to}", "the {kind} farthest from {to}"),
                     "leftmost": ("the leftmost {kind}", "the {kind} furthest to the left"),

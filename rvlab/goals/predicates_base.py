@@ -77,7 +77,7 @@ class GoalPredicate:
     goal: ClassVar[bool] = True  # asks for a change (False for guards such as `unchanged`)
     moves: ClassVar[tuple[str, ...]] = ()  # argument names whose objects the task moves
     measure: ClassVar[Measure]
-    vocabulary: ClassVar[str] = "basic"  # which prompt vocabulary lists it (agents.checks.vocabulary_text)
+    vocabulary: ClassVar[str] = "basic"  # which prompt vocabulary lists it (goals.vocabulary.vocabulary_text)
     needs_box: ClassVar[bool] = False  # asks for the scene's box: offered, and allowed, only where it has one
     always_extra_problems: ClassVar[bool] = False  # `extra_problems` said even beside its arguments' problems
     naming: ClassVar[SkillWords | None] = None  # its words for a stored skill's name and description (None: none)
@@ -100,7 +100,7 @@ class GoalPredicate:
 
     def keeps(self, a: Mapping[str, Any], name: str) -> bool:
         """Whether this check keeps the object `name` where it is, read from the check alone (no scene): so what
-        a task moves is its checks' moved objects less the kept ones (agents.checks.moving_objects)."""
+        a task moves is its checks' moved objects less the kept ones (goals.vocabulary.moving_objects)."""
         return False
 
     def rests(self, a: Mapping[str, Any]) -> list[tuple[str, RestPlace]]:

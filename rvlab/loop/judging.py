@@ -10,10 +10,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from rvlab import events as ev
-from rvlab.agents import checks as checks_mod
 from rvlab.agents.critic import decide, should_ask_critic
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.reflection import format_feedback
+from rvlab.goals import vocabulary
 from rvlab.loop.direct_reuse import ReusePlan
 from rvlab.loop.run_state import TaskStats
 from rvlab.loop.storing import Storer
@@ -139,7 +139,7 @@ class Judge:
         false: they report what actually happened. Not after a stop: the world was put back, so neither judge
         would see what the person saw."""
         pre, post = result.get("pre"), result.get("post")
-        return checks_mod.evaluate_all(proposal.checks, pre, post) if pre and post and not stopped else []
+        return vocabulary.evaluate_all(proposal.checks, pre, post) if pre and post and not stopped else []
 
     def _critic_call(self, proposal: TaskProposal, code: str, result: dict[str, Any], stats: TaskStats
                      ) -> CriticVerdict:

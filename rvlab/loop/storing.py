@@ -9,11 +9,11 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any, Sequence
 
 from rvlab import events as ev
-from rvlab.agents import checks as checks_mod
 from rvlab.agents import naming
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
+from rvlab.goals import vocabulary
 from rvlab.loop.run_state import TaskStats
 
 if TYPE_CHECKING:
@@ -137,7 +137,7 @@ class Storer:
         of each fixture its checks name (a learned carry covers moves of the same kind of fixture only)."""
         obs = self.ctx.world.observation()
         objects = obs.get("objects") or {}
-        return {"pushed": [o for o in checks_mod.moved_objects(proposal.checks) if o in objects
+        return {"pushed": [o for o in vocabulary.moved_objects(proposal.checks) if o in objects
                            and too_wide(objects[o])],
                 "fixture_kinds": {n: str(f.get("kind", "")) for n, f in (obs.get("articulated") or {}).items()}}
 
@@ -152,7 +152,7 @@ class Storer:
             info = SkillInfo.from_any(record)
             existing[info.name] = None if info.accepts_any_kwargs else list(info.params)
         kinds = [str(c.get("check")) for c in proposal.checks]
-        moved = checks_mod.moved_objects(proposal.checks)
+        moved = vocabulary.moved_objects(proposal.checks)
         shapes = {n: str(o.get("shape", "box")) for n, o in objects.items()}
         name = naming.derived_name(kinds, moved, shapes) if generic_name else planned.name
         return naming.decide_naming(

@@ -19,12 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from rvlab.agents.llm.timing import LLMTime
 from rvlab.config import ConfigError, Settings, load_settings
 from rvlab.config import flatten as _flatten
 from rvlab.loop import CurriculumMemory, ResumePoint, TaskStats
-from rvlab.agents.llm.timing import LLMTime
-from rvlab.runs.fold import AttemptRecord, TaskRecord, fold_run
 from rvlab.loop.recorder import read_jsonl
+from rvlab.runs.fold import AttemptRecord, TaskRecord, fold_run
 from rvlab.runs.rundir import RunDir
 
 SECRET_KEYS = ("llm.openai_api_key", "library.qdrant_api_key")
@@ -89,7 +89,7 @@ def _task_stats(data: Mapping[str, Any]) -> TaskStats:
 
 def _feedback(attempt: AttemptRecord) -> str:
     """The planner feedback the loop gave after this failed attempt, rebuilt from its recorded outcome."""
-    from rvlab.agents.checks import CheckResult
+    from rvlab.goals.vocabulary import CheckResult
     from rvlab.agents.critic import CriticVerdict
     from rvlab.agents.reflection import Reflection, format_feedback
 

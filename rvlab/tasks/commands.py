@@ -1,6 +1,6 @@
 """`rvlab skills verify`: re-run stored versions on the tasks they were learned for (`rvlab.tasks.reverify`).
 
-It lives above the library because judging a task needs its checks (`rvlab.agents.checks`) and the scene's
+It lives above the library because judging a task needs its checks (`rvlab.goals.vocabulary`) and the scene's
 geometry rules, which the library layer must not import. Output as the other `skills` commands: a line per
 version on stderr as it finishes, a summary (or one JSON document with `--json`) on stdout; exit 1 when a
 version failed on a layout it could be re-targeted to.

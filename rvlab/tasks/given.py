@@ -14,12 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping
 
-from rvlab.agents import checks as ck
 from rvlab.agents import curriculum as cur
 from rvlab.agents.prompts import LLMCall
 from rvlab.agents.proposal import TaskProposal
-from rvlab.agents.requests import checks_from_request
+from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
+from rvlab.goals.phrases.requests import checks_from_request
 from rvlab.goals.readback import readback
 from rvlab.tasks.taskfile import TaskFile, TaskFileError, TaskSpec, load_task_file
 

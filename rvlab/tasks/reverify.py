@@ -23,8 +23,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
 from rvlab.agents.curriculum import geometry_problems
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.geometry import shifted_xy
 from rvlab.goals.predicates import named_point, point_moved
 

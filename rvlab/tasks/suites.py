@@ -41,7 +41,7 @@ def check_judges(task_file: TaskFile, default_scene: str) -> None:
     """Every hidden judge (`judge = [...]`) validates against its task's scene, else one TaskFileError naming the
     file, the task and the problem: found when an evaluation starts, not after every run has been paid for
     (rvlab.runs.meant would have to say "cannot say" for each). Scenes are already known to exist here."""
-    from rvlab.agents.checks import validate_checks
+    from rvlab.goals.vocabulary import validate_checks
     from rvlab.sim.scene import load_scene
 
     names: dict[str, list[str]] = {}

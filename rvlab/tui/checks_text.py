@@ -2,7 +2,7 @@
 cube_blue)`), one JSON object a line to edit, and the curriculum's own validation of an edit.
 
 Plain functions (no textual) so the task card, the verdict panel and both task dialogs say the same thing,
-and the core's vocabulary (`rvlab.agents.checks`) stays the only judge of what a valid check is.
+and the core's vocabulary (`rvlab.goals.vocabulary`) stays the only judge of what a valid check is.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def readable_check(check: Any) -> str:
     name = str(check.get("check", "?"))
     args = {k: v for k, v in check.items() if k != "check"}
     try:
-        from rvlab.agents.checks import PREDICATES
+        from rvlab.goals.vocabulary import PREDICATES
 
         pred = PREDICATES.get(name)
     except ImportError:  # pragma: no cover - the core is always there
@@ -98,11 +98,11 @@ def known_objects(observation: Mapping[str, Any] | None) -> list[str] | None:
 
 def vocabulary_problems(checks: list[Any], observation: Mapping[str, Any] | None
                         ) -> tuple[list[dict[str, Any]], list[str]]:
-    """`rvlab.agents.checks.validate_checks` against the scene's names, then the goal solver's proof that the
+    """`rvlab.goals.vocabulary.validate_checks` against the scene's names, then the goal solver's proof that the
     checks cannot hold together in this scene (`rvlab.agents.curriculum.unsatisfiable`): (normalised checks,
     problems). A problem here means the checks cannot be evaluated or can never pass together, so the lab
     refuses them (and keeps the text); what is only doubtful is an objection (`proposal_objections`)."""
-    from rvlab.agents.checks import validate_checks
+    from rvlab.goals.vocabulary import validate_checks
     from rvlab.agents.curriculum import unsatisfiable
 
     normalised, problems = validate_checks(checks, known_objects(observation))

@@ -13,15 +13,15 @@ from __future__ import annotations
 import json
 import re
 
-from rvlab.agents import checks as ck
 from rvlab.agents import prompts
 from rvlab.agents.ladder import next_rung
 from rvlab.agents.llm.base import LLMError
 from rvlab.agents.llm.scripted_code import Composer, skill_module
 from rvlab.agents.llm.scripted_faults import fault_lines, inject_bug, inject_miss
 from rvlab.agents.llm.scripted_plans import PLANS, plan_generic
-from rvlab.agents.proposal import proposal_data, task_from_text
-from rvlab.agents.requests import checks_from_request, user_task_name
+from rvlab.agents.proposal import proposal_data, task_from_text, user_task_name
+from rvlab.goals import vocabulary as ck
+from rvlab.goals.phrases.requests import checks_from_request
 
 
 def _section(text: str, prefix: str, role: str, required: bool = True) -> str:

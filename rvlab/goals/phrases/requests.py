@@ -6,24 +6,22 @@ checks a verifier can evaluate, with the objects resolved by name or by colour a
 object matches each part). A list of objects ("A, B and C", "the yellow and blue cubes", "all three cubes", "all the
 cylinders") is resolved whole or not at all, and goes only to a rule that can hold all of it (into the box, a
 tower); a rule never narrows a request to its first object. A request of several clauses ("put cube_red in the
-box, then set cube_blue down on cube_green") is read clause by clause (rvlab.agents.phrase_clauses), every
+box, then set cube_blue down on cube_green") is read clause by clause (rvlab.goals.phrases.clauses), every
 clause by a rule or none. Any other phrasing is left to the LLM (`rvlab.agents.curriculum.proposal_from_user_text`,
 `rvlab.tasks.given`).
 
-API: `resolve_object(phrase, obs)`, `resolve_objects(phrase, obs)`, `read_clause(text, obs)`, `checks_from_request(text, obs)`,
-`user_task_name(text, completed)`.
+API: `resolve_object(phrase, obs)`, `resolve_objects(phrase, obs)`, `read_clause(text, obs)`, `checks_from_request(text, obs)`.
 """
 
 from __future__ import annotations
 
 import re
-from typing import Any, Iterable, Mapping
+from typing import Any, Mapping
 
-from rvlab.agents import checks as ck
-from rvlab.agents.phrase_clauses import Clause, compose_request, request_text
-from rvlab.agents.phrases_order import kept_clause, ordered_tower
-from rvlab.agents.phrases_relational import KIND_WORDS, UNIT_WORDS, length_m, reference, relational_check
-from rvlab.agents.proposal import slug
+from rvlab.goals import vocabulary as ck
+from rvlab.goals.phrases.clauses import Clause, compose_request, request_text
+from rvlab.goals.phrases.order import kept_clause, ordered_tower
+from rvlab.goals.phrases.relational import KIND_WORDS, UNIT_WORDS, length_m, reference, relational_check
 from rvlab.goals.selectors import KINDS
 
 Obs = Mapping[str, Any]
@@ -209,14 +207,3 @@ def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> l
     phrase is read whole or not at all (phrases_relational); each one read is added to `seen` ('the cube
     nearest to cube_yellow = cube_green')."""
     return compose_request(request_text(text), obs, read_clause, seen)
-
-
-def user_task_name(text: str, completed: Iterable[str]) -> str:
-    """`user_<first words>` for a typed task, numbered when that name was already completed."""
-    words = [w for w in slug(text).split("_") if w and w not in ("the", "a", "an", "please")][:5]
-    base = ("user_" + "_".join(words))[:50].rstrip("_") if words else "user_task"
-    done = {c.lower() for c in completed}
-    name, n = base, 2
-    while name in done:
-        name, n = f"{base}_{n}", n + 1
-    return name

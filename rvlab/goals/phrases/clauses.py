@@ -2,7 +2,7 @@
 read on its own, the checks joined into one goal, or the whole request left to the model.
 
 "put cube_red in the box, then move the green cube 5 cm to the left and leave cube_blue alone": three clauses,
-each one a rule reads (rvlab.agents.requests), joined into one goal with one `unchanged` guard for the objects
+each one a rule reads (rvlab.goals.phrases.requests), joined into one goal with one `unchanged` guard for the objects
 no clause moves.
 
 Why all or nothing: a rule that reads the first clause and drops the rest verifies the wrong goal without a word
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Callable, Mapping, Sequence
 
-from rvlab.agents import checks as ck
+from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import DEFAULT_TOL
 from rvlab.goals.predicates import moved_objects, rest_places
 from rvlab.goals.solver import conflict

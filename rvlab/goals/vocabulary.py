@@ -26,8 +26,8 @@ from dataclasses import dataclass
 from typing import Any, Callable, Collection, Mapping, Sequence
 
 from rvlab.goals import predicates as registry
-from rvlab.goals.check import Check
 from rvlab.goals.args import DEFAULT_TOL, MAX_TOL, Arg, resolve_name
+from rvlab.goals.check import Check
 from rvlab.goals.geometry import AXES, CheckError, half_extents_xy
 from rvlab.goals.predicates import ALIASES, CheckResult
 from rvlab.goals.predicates_articulated import VOCABULARY as ARTICULATED, vocabularies_for

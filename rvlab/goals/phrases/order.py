@@ -4,9 +4,9 @@ the rest of a request.
 "stack A and B into a tower, A at the bottom", "pile A, B and C into a tower with A at the bottom and C on top",
 "build a tower of A and B, bottom first": a tower whose order words pin one order of its objects. "everything
 else stays", "move nothing except A", "leave B alone", "keep B and C where they are": the guards a request
-says in words (rvlab.agents.phrase_clauses builds one `unchanged` for the whole request from them).
+says in words (rvlab.goals.phrases.clauses builds one `unchanged` for the whole request from them).
 
-Why here and not as more rows of the request table (rvlab.agents.requests): an order phrase names objects the
+Why here and not as more rows of the request table (rvlab.goals.phrases.requests): an order phrase names objects the
 tower already names, so it is read against the tower's list, and a guard is a clause of its own that moves
 nothing; each reads whole or not at all, like every rule.
 
@@ -19,8 +19,8 @@ import itertools
 import re
 from typing import Any, Callable, Mapping, Sequence
 
-from rvlab.agents.phrase_clauses import Clause
 from rvlab.goals.args import DEFAULT_TOL
+from rvlab.goals.phrases.clauses import Clause
 
 __all__ = ["kept_clause", "ordered_tower", "tower_order"]
 

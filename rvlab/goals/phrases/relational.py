@@ -230,7 +230,7 @@ def relational_check(text: str, obs: Obs, plain: Resolve, seen: list[str] | None
     """The relational check of one clause said whole (`text` normalised: lower case, single spaces, no polite
     words, no final stop); None when no form reads all of it, or when two readings disagree (the model's then).
     The object it places rests on the table and the rest stays: the clause composition adds those guards once
-    for a whole request (rvlab.agents.phrase_clauses)."""
+    for a whole request (rvlab.goals.phrases.clauses)."""
     readings: list[tuple[dict[str, Any], list[str]]] = []
     for kind, form in _FORMS:
         m = form.match(text)
