@@ -25,10 +25,9 @@ import math
 from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.agents import prompts
-from rvlab.goals.geometry import half_extents_xy
+from rvlab.goals.geometry import half_extents_xy, pushed_only
 from rvlab.goals.predicates_articulated import CLOSED_FRACTION, IsOpen
 from rvlab.goals.table import Rect, obstacles
-from rvlab.sim.panda import MAX_WIDTH
 from rvlab.sim.reference_motions import PUSH_WIDTH
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
@@ -68,8 +67,9 @@ def fixtures_of(obs: Obs, kind: str) -> list[str]:
 
 
 def too_wide(o: Mapping[str, Any]) -> bool:
-    """A box the open fingers cannot straddle either way: it can only be pushed."""
-    return o.get("shape", "box") == "box" and min(float(o["size"][0]), float(o["size"][1])) > MAX_WIDTH
+    """A box the open fingers cannot straddle either way: it can only be pushed (the goal model's one rule,
+    rvlab.goals.geometry.pushed_only, which the solver keeps on the table)."""
+    return pushed_only(o)
 
 
 def pushables(obs: Obs) -> list[str]:

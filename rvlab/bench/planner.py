@@ -8,6 +8,12 @@ be 0), and the solver's time per goal. Then
 `--execute M` of the solved draws are run in physics: the solver's moves, each one call of the seed skill
 `pick_and_place_cube` inside the sandbox (a move onto supports reads where the supports really are), and
 the goal's checks judged on the real final observation. No LLM anywhere.
+
+One draw in `PUSH_EVERY` is a push goal (rvlab.goals.generate_push: the workshop's block too wide to grasp,
+pushed across the reachable table, to a spot a cube no check names stands on, a cube near a fixture), drawn from
+a stream of its own so the placement draws are the same sequence as before; `by_kind` gives the figures of each.
+A predicted state with such an object off the table is a silent failure (rvlab.goals.plausible.lifted_pushed).
+Physics executes only draws whose moves are all pick-and-places (the seed skill cannot push).
 """
 
 from __future__ import annotations
@@ -23,13 +29,16 @@ from typing import Any, Callable
 
 from rvlab.config import Settings
 from rvlab.goals.generate import DrawnGoal, draw_goal
-from rvlab.goals.plausible import collisions, unsupported
+from rvlab.goals.generate_push import draw_push_goal
+from rvlab.goals.geometry import pushed_only
+from rvlab.goals.plausible import collisions, lifted_pushed, unsupported
 from rvlab.goals.predicates import REGISTRY, CheckResult, evaluate
 from rvlab.goals.solver import Solution, solve
 
 TARGET_SOLVED = 0.97
 TARGET_EXECUTED = 0.95
 TARGET_MS = 20.0
+PUSH_EVERY = 5  # one draw in five is a push goal
 
 EXECUTOR = '''
 SKILL_METADATA = {"name": "goal_moves", "description": "Runs a solver's moves with the seed skill.", "tags": []}
@@ -115,30 +124,39 @@ def predicted_ok(draw: DrawnGoal, solution: Solution) -> bool:
     skill = set(solution.left)  # a partial plan's checks the skill achieves (a joint, a yaw): not predicted
     return all(REGISTRY[c["check"]].evaluate(c, draw.observation, post).passed
                for k, c in enumerate(draw.checks) if k not in skill) and \
-        not collisions(post) and not unsupported(post)
+        not collisions(post) and not unsupported(post) and not lifted_pushed(post)
 
 
 def run_planner_bench(draws: int, execute: int, seed: int = 0,
                       progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
-    rng = random.Random(seed)
+    rng, push_rng = random.Random(seed), random.Random(seed + 2)
     counts = {"solved": 0, "partial": 0, "unsatisfiable": 0, "left_to_skill": 0, "invalid": 0}
     witness_draws = witness_solved = silent = 0
     unsound: list[dict[str, Any]] = []
     times: list[float] = []
     solved_draws: list[DrawnGoal] = []
+    kinds = {k: {"draws": 0, "witness": 0, "witness_solved": 0, "solved": 0, "silent_failures": 0}
+             for k in ("placement", "push")}
     for i in range(draws):
-        draw = draw_goal(rng)
+        kind = "push" if i % PUSH_EVERY == PUSH_EVERY - 1 else "placement"
+        draw = draw_push_goal(push_rng) if kind == "push" else draw_goal(rng)
         t0 = time.perf_counter()
         solution = solve(draw.checks, draw.observation)
         times.append((time.perf_counter() - t0) * 1000)
         counts[solution.status] += 1
         witness_draws += draw.witness is not None
+        k = kinds[kind]
+        k["draws"] += 1
+        k["witness"] += draw.witness is not None
         if solution.status == "solved":
             witness_solved += draw.witness is not None
+            k["solved"] += 1
+            k["witness_solved"] += draw.witness is not None
             if predicted_ok(draw, solution):
                 solved_draws.append(draw)
             else:
                 silent += 1
+                k["silent_failures"] += 1
         elif solution.status == "unsatisfiable" and draw.witness is not None:
             unsound.append(draw.to_dict())  # a goal with a witness declared impossible: a solver bug
         if progress:
@@ -156,13 +174,17 @@ def run_planner_bench(draws: int, execute: int, seed: int = 0,
         "ms_per_goal_mean": round(statistics.fmean(times), 3),
         "ms_per_goal_p95": round(sorted(times)[max(0, int(0.95 * len(times)) - 1)], 3),
         "ms_per_goal_max": round(max(times), 3),
+        "by_kind": {k: {**v, "witness_solved_share": round(v["witness_solved"] / v["witness"], 4) if v["witness"]
+                        else None} for k, v in kinds.items()},
     }
     if execute:
         lab = GoalLab()
         passed = done = 0
         failures: list[dict[str, Any]] = []
         exec_rng = random.Random(seed + 1)
-        picked = exec_rng.sample(solved_draws, min(execute, len(solved_draws)))
+        placing = [d for d in solved_draws if not any(pushed_only(d.observation["objects"][o])
+                                                          for o in solve(d.checks, d.observation).targets)]
+        picked = exec_rng.sample(placing, min(execute, len(placing)))
         t0 = time.perf_counter()
         try:
             for i, draw in enumerate(picked):

@@ -8,7 +8,8 @@ moved objects and the kept ones). So a witness goal is satisfiable by constructi
 impossible is a bug. A share of draws adds one check drawn blind (a spot, an order, a distance, a height), which
 may contradict the others: those test the other half, that impossibility is found and is real.
 
-API: `draw_goal(rng) -> DrawnGoal` (scene, seed, observation, checks, witness or None).
+API: `draw_goal(rng) -> DrawnGoal` (scene, seed, observation, checks, witness or None); `draw_fixture_goal` adds
+checks only a skill achieves; `rvlab.goals.generate_push.draw_push_goal` pushes an object too wide to grasp.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rvlab.goals.candidates import box_slots
-from rvlab.goals.geometry import CheckError
+from rvlab.goals.geometry import CheckError, pushed_only
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.goals.plausible import unsupported
 from rvlab.goals.predicates import REGISTRY, normalize
@@ -78,6 +79,8 @@ def _witness_move(rng: random.Random, place: Placement, obj: str, relations: lis
     o = place.start["objects"][obj]
     h = o["size"][2]
     kinds = ["free", "beside", "beside", "on", "relation"] + (["box"] if place.start.get("box") else [])
+    if pushed_only(o):  # a push never lifts it: it ends on the table
+        kinds = [k for k in kinds if k not in ("on", "box")]
     for _ in range(30):
         kind = rng.choice(kinds)
         if kind == "free":

@@ -51,6 +51,18 @@ def half_extents_xy(o: Mapping[str, Any]) -> tuple[float, float]:
     return (c * sx + s * sy) / 2, (s * sx + c * sy) / 2
 
 
+OPEN_FINGERS = 0.08
+"""How far the gripper's fingers open (m; rvlab.sim.panda.MAX_WIDTH, tested equal): a box wider than this both
+ways cannot be grasped."""
+
+
+def pushed_only(o: Mapping[str, Any]) -> bool:
+    """Can the object only be pushed: a box the open fingers cannot straddle either way? Such an object never
+    leaves the table: nothing can lift it onto another object, into a container or to a height."""
+    size = o.get("size", [0.05, 0.05, 0.05])
+    return o.get("shape", "box") == "box" and min(float(size[0]), float(size[1])) > OPEN_FINGERS
+
+
 def resting_z(o: Mapping[str, Any], floor: float = 0.0) -> float:
     """The centre height of an object resting on a surface at `floor` (the table top 0, a support's top, the
     box's floor): the one resting-height rule that the predicates measure against and the curriculum and the

@@ -1,4 +1,5 @@
-"""Is a predicted final state physically possible? No two bodies intersect, and nothing floats.
+"""Is a predicted final state physically possible? No two bodies intersect, nothing floats, and nothing that can
+only be pushed has left the table.
 
 Why: the goal's checks alone allow states no robot can leave behind (two cubes in one place, a cube resting
 on nothing at the height a check asked for), so the solver's predicted state is judged by these too, in its
@@ -11,9 +12,9 @@ import itertools
 import math
 from typing import Any, Mapping
 
-from rvlab.goals.geometry import half_extents_xy
+from rvlab.goals.geometry import half_extents_xy, pushed_only
 
-__all__ = ["collisions", "overlapping", "unsupported"]
+__all__ = ["collisions", "lifted_pushed", "overlapping", "unsupported"]
 
 EPS = 1e-4
 REST = 0.002  # how far a bottom may be from what carries it
@@ -64,3 +65,10 @@ def unsupported(post: Mapping[str, Any]) -> list[str]:
         if not carried:
             out.append(name)
     return out
+
+
+def lifted_pushed(post: Mapping[str, Any]) -> list[str]:
+    """Objects that can only be pushed (too wide for the open fingers) standing anywhere but on the table: no
+    robot leaves such a state behind, whatever carries them."""
+    return [n for n, o in post["objects"].items()
+            if pushed_only(o) and o["position"][2] - o["size"][2] / 2 > REST]

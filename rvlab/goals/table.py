@@ -57,10 +57,11 @@ class Rect:
         return abs(self.x - other.x) < self.hx + other.hx and abs(self.y - other.y) < self.hy + other.hy
 
 
-def fixture_footprint(name: str, f: Mapping[str, Any]) -> Rect:
+def fixture_footprint(name: str, f: Mapping[str, Any], swept: bool = True) -> Rect:
     """A fixture's footprint (an entry of the observation's `articulated` table), axis-aligned: its inside with
     walls around, grown to its handle and, for a drawer, by its whole travel towards the handle (it may be
-    pulled out), so nothing is set or pushed where the drawer slides or the hand grasps."""
+    pulled out), so nothing is set or pushed where the drawer slides or the hand grasps. `swept=False`: the
+    fixture as it stands, for a goal that leaves its joint alone (where the drawer would slide is free then)."""
     inner = f["interior"]
     c, s = abs(math.cos(float(inner["yaw"]))), abs(math.sin(float(inner["yaw"])))
     sx, sy = float(inner["size"][0]), float(inner["size"][1])
@@ -68,7 +69,7 @@ def fixture_footprint(name: str, f: Mapping[str, Any]) -> Rect:
     cx, cy = float(inner["center"][0]), float(inner["center"][1])
     xs, ys = [cx - hx, cx + hx], [cy - hy, cy + hy]
     handle = [float(v) for v in f["handle"][:2]]
-    if f.get("kind") == "drawer":
+    if f.get("kind") == "drawer" and swept:
         d = math.hypot(handle[0] - cx, handle[1] - cy) or 1.0
         travel = float(f["limits"][1]) - float(f["joint_position"])
         handle = [handle[0] + (handle[0] - cx) / d * travel, handle[1] + (handle[1] - cy) / d * travel]
@@ -78,9 +79,11 @@ def fixture_footprint(name: str, f: Mapping[str, Any]) -> Rect:
                 (max(ys) - min(ys)) / 2, name)
 
 
-def fixture_footprints(obs: Obs) -> list[Rect]:
-    """Every fixture's footprint (none in a scene without fixtures, so other scenes' layouts are unchanged)."""
-    return [fixture_footprint(name, f) for name, f in (obs.get("articulated") or {}).items()]
+def fixture_footprints(obs: Obs, still: Iterable[str] = ()) -> list[Rect]:
+    """Every fixture's footprint (none in a scene without fixtures, so other scenes' layouts are unchanged);
+    those named in `still`, whose joints stay, without the drawer's travel."""
+    keep = set(still)
+    return [fixture_footprint(name, f, name not in keep) for name, f in (obs.get("articulated") or {}).items()]
 
 
 def obstacles(obs: Obs, exclude: Iterable[str] = ()) -> list[Rect]:
