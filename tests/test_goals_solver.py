@@ -35,8 +35,8 @@ def _assert_solution_sound(draw, solution) -> None:
         assert collisions(solution.predicted) == [], (draw.to_dict(), solution.to_dict())
         assert unsupported(solution.predicted) == [], (draw.to_dict(), solution.to_dict())
         assert solution.notes == [], solution.notes  # the moves have a safe order
-        finals = {m.obj: m.target for m in solution.moves if m.kind != "park"}
-        assert finals == solution.targets
+        finals = {m.obj: m.target for m in solution.moves}  # each object's last move ends at its target (a
+        assert finals == solution.targets  # park is its last when it only makes way: no check names it)
         for target in solution.targets.values():
             assert WORKSPACE_X[0] <= target[0] <= WORKSPACE_X[1] and WORKSPACE_Y[0] <= target[1] <= WORKSPACE_Y[1]
         moved = set()

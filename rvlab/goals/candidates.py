@@ -41,6 +41,12 @@ GIVEN_CLEARANCE = (0.0, 0.0)
 beyond not intersecting. The person chose that spot, so the solver takes it as given rather than calling the
 goal unreachable (cubes set 5 cm apart, side by side, is a goal people write)."""
 ORDER_MARGIN = 0.01  # past an order's gap, so the robot's millimetres do not decide it
+DISC_SHARE = 0.9  # of the planned (halved) tolerance a widened spot may lie from its written point
+DISC_STEP = 0.0025  # the grid a written point's disc is sampled on
+DISC_ROOMS = (FINGER_CLEARANCE, FIXED_CLEARANCE, (DISC_STEP, DISC_STEP), GIVEN_CLEARANCE)
+"""The room a spot in a written point's disc keeps from its neighbours, most first: the fingers' room, then
+the gap a relation keeps, then a step of the disc's grid (a pushed block sliding past a cube does not rub it),
+then only not intersecting."""
 SAME = 1e-4
 
 _XS = np.round(np.arange(WORKSPACE_X[0] + MARGIN, WORKSPACE_X[1] - MARGIN + 1e-9, 0.01), 3)
@@ -56,6 +62,7 @@ class Rules:
     high: dict[str, float] = field(default_factory=lambda: {"x": WORKSPACE_X[1] - MARGIN, "y": WORKSPACE_Y[1] - MARGIN})
     circles: list[tuple[float, float, float]] = field(default_factory=list)  # (x, y, radius)
     given: set[str] = field(default_factory=set)  # axes a fixed point of the checks fixes (not a relation)
+    disc: tuple[float, float, float] | None = None  # widened: (x, y, radius) a written point's tolerance allows
 
     def fix(self, axis: str, options: Sequence[float]) -> None:
         old = self.values[axis]
@@ -122,12 +129,18 @@ def relative_xy(c: RelativePoint, at: Mapping[str, Sequence[float]]) -> tuple[fl
 
 
 def rules_for(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Mapping[str, Mapping[str, float]],
-              bounds: Bounds | None = None) -> Rules:
+              bounds: Bounds | None = None, wide: bool = False) -> Rules:
     """The coordinate rules on `obj` from its constraints whose partners are decided, from coordinates its
     equalities carry from elsewhere (`fixed`: a fixed point reached through rests-on and aligned), and from its
-    order bounds."""
+    order bounds. `wide`: a point the checks write for `obj` is a disc, its tolerance as the solver plans it
+    (half), inside the workspace itself rather than its kept edge (the person named the spot)."""
     r = Rules()
-    for axis, (low, high) in ((bounds or {}).get(obj) or {}).items():
+    written = [c for c in cons if isinstance(c, FixedPoint) and c.obj == obj]
+    if wide and written:
+        c = written[0]
+        r.disc = (c.x, c.y, c.tol / 2 * DISC_SHARE)
+        r.low, r.high = {"x": WORKSPACE_X[0], "y": WORKSPACE_Y[0]}, {"x": WORKSPACE_X[1], "y": WORKSPACE_Y[1]}
+    for axis, (low, high) in (() if r.disc else ((bounds or {}).get(obj) or {}).items()):
         r.low[axis], r.high[axis] = max(r.low[axis], low), min(r.high[axis], high)
     for axis, v in fixed.get(obj, {}).items():
         r.fix(axis, [v])
@@ -164,9 +177,10 @@ def rules_for(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Map
     return r
 
 
-def _rects(place: Placement, obj: str, also: Sequence[str]) -> np.ndarray:
+def _rects(place: Placement, obj: str, also: Sequence[str], still: Collection[str] | None = None) -> np.ndarray:
     """Footprints (x, y, hx, hy) to keep clear of: every decided object, the named undecided ones at their
-    start, and the box grown by its wall."""
+    start, the box grown by its wall, and the fixtures (those in `still`, whose joints the goal leaves alone,
+    as they stand: no drawer's travel)."""
     rows = []
     for name in list(place.decided) + [a for a in also if a not in place.decided]:
         if name == obj:
@@ -177,7 +191,7 @@ def _rects(place: Placement, obj: str, also: Sequence[str]) -> np.ndarray:
     if box:
         rows.append((box["position"][0], box["position"][1], box["size"][0] / 2 + BOX_WALL,
                      box["size"][1] / 2 + BOX_WALL))
-    rows += [(r.x, r.y, r.hx, r.hy) for r in fixture_footprints(place.start)]  # a drawer's travel, a lid's box
+    rows += [(r.x, r.y, r.hx, r.hy) for r in fixture_footprints(place.start, still or ())]  # a drawer's travel
     return np.array(rows, dtype=float).reshape(-1, 4)
 
 
@@ -276,8 +290,25 @@ def _preferred(r: Rules, start: tuple[float, float], ahead: Collection[str] = "x
     return out[0], out[1]
 
 
+def _disc_points(r: Rules) -> tuple[np.ndarray, np.ndarray]:
+    """A written point's disc on a fine grid, the point itself first, then nearest it; inside the rules' bounds
+    (the workspace)."""
+    assert r.disc is not None
+    cx, cy, rad = r.disc
+    n = int(rad / DISC_STEP)
+    steps = np.arange(-n, n + 1) * DISC_STEP
+    gx, gy = (a.ravel() for a in np.meshgrid(cx + steps, cy + steps, indexing="ij"))
+    d = np.hypot(gx - cx, gy - cy)
+    keep = (d <= rad + 1e-9) & (gx >= r.low["x"] - 1e-9) & (gx <= r.high["x"] + 1e-9) & \
+        (gy >= r.low["y"] - 1e-9) & (gy <= r.high["y"] + 1e-9)
+    gx, gy, d = gx[keep], gy[keep], d[keep]
+    order = np.lexsort((gy, gx, np.round(d, 6)))
+    return gx[order], gy[order]
+
+
 def table_candidates(obj: str, r: Rules, place: Placement, waiting: Sequence[str], k: int,
-                     spread: float = SPREAD, ahead: Collection[str] = "xy") -> list[list[float]]:
+                     spread: float = SPREAD, ahead: Collection[str] = "xy",
+                     still: Collection[str] | None = None) -> list[list[float]]:
     """Up to k centres on the table: first those clear of the waiting movers' start spots too, then the rest.
     A spot the rules fix in both coordinates keeps only the gap the fingers need (`FIXED_CLEARANCE`), none when
     the checks name it outright (`GIVEN_CLEARANCE`); a spot the solver chooses keeps the full clearance."""
@@ -292,13 +323,24 @@ def table_candidates(obj: str, r: Rules, place: Placement, waiting: Sequence[str
                          for p in (place.obj(n) for n in place.moved if n != obj)], dtype=float).reshape(-1, 4)
         if _clear(np.array([start[0]]), np.array([start[1]]), footprint(o), near)[0]:
             out.append([start[0], start[1], float(o["position"][2])])
-    px, py = _points(r, _preferred(r, start, ahead))
+    px, py = _disc_points(r) if r.disc else _points(r, _preferred(r, start, ahead))
     if len(px) == 0:
         return out
     for also in (waiting, ()):
         room = FINGER_CLEARANCE if chosen else GIVEN_CLEARANCE if r.given == {"x", "y"} else FIXED_CLEARANCE
-        ok = _clear(px, py, half, _rects(place, obj, also), room)
-        for x, y in _spread(px[ok], py[ok], k, spread):
+        rects = _rects(place, obj, also, still)
+        if r.disc:  # a written point's disc: the spots keeping the most room first, each nearest the point
+            tiers = [_clear(px, py, half, rects, t) for t in DISC_ROOMS]
+            ok = np.zeros(len(px), dtype=bool)
+            rank = np.full(len(px), len(tiers))
+            for i, t in reversed(list(enumerate(tiers))):
+                rank[t] = i
+                ok |= t
+            order = np.argsort(rank, kind="stable")
+            px, py, ok = px[order], py[order], ok[order]
+        else:
+            ok = _clear(px, py, half, rects, room)
+        for x, y in _spread(px[ok], py[ok], k, DISC_STEP * 2 if r.disc else spread):
             if not any(abs(x - c[0]) < SAME and abs(y - c[1]) < SAME for c in out):
                 out.append([round(x, 4) + 0.0, round(y, 4) + 0.0, z])
         if len(out) >= k:
@@ -332,8 +374,11 @@ def open_ended(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Ma
 
 def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placement,
                fixed: Mapping[str, Mapping[str, float]], waiting: Sequence[str], box_count: int,
-               bounds: Bounds | None = None, k: int = 4, spread: float = SPREAD) -> list[list[float]]:
-    """Centres for `obj` at `level` to try, best first; [] when the level cannot be reached now."""
+               bounds: Bounds | None = None, k: int = 4, spread: float = SPREAD,
+               still: Collection[str] | None = None) -> list[list[float]]:
+    """Centres for `obj` at `level` to try, best first; [] when the level cannot be reached now. `still`: the
+    search is widened (rvlab.goals.search): a point the checks write is its tolerance's disc, and the fixtures
+    named are those whose joints the goal leaves alone."""
     kind, supports = level
     o = place.start["objects"][obj]
     if kind == "on":
@@ -367,7 +412,9 @@ def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placem
                 and (ys is None or any(abs(s[1] - v) < SAME for v in ys))]
     ahead = {c.axis for c in cons if isinstance(c, Ordered) and obj in (c.a, c.b)
              and (c.b if obj == c.a else c.a) not in place.decided}
-    return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds), place, waiting, k, spread, ahead)
+    wide = still is not None
+    return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds, wide), place, waiting, k, spread, ahead,
+                            still)
 
 
 def co_support_spots(obj: str, partners: Sequence[str], place: Placement) -> list[list[float]]:

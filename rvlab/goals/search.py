@@ -18,11 +18,12 @@ from rvlab.goals.candidates import (SPREAD, Level, candidates, co_support_spots,
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Offset, OnTable, Ordered,
                                      Raised, RestsOn)
 from rvlab.goals.formation import row_spots
-from rvlab.goals.geometry import AXES, CheckError
+from rvlab.goals.geometry import AXES, CheckError, pushed_only
 from rvlab.goals.goal import Goal
 from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.sequence import Move, order_moves
 from rvlab.goals.state import Placement
+from rvlab.goals.table import FINGER_CLEARANCE
 
 __all__ = ["Budget", "Search", "levels"]
 
@@ -31,7 +32,15 @@ SAME = 1e-4
 
 def levels(obj: str, goal: Goal, obs: Obs) -> list[Level]:
     """Where `obj` may end: on its named supports, in the box, on the table, or, when only a height is asked of
-    it, on any other object as well."""
+    it, on any other object as well. An object that can only be pushed (too wide for the open fingers) ends on
+    the table or nowhere: no push lifts it onto anything."""
+    found = _levels(obj, goal, obs)
+    if pushed_only(obs["objects"][obj]):
+        return [lv for lv in found if lv[0] == "table"]
+    return found
+
+
+def _levels(obj: str, goal: Goal, obs: Obs) -> list[Level]:
     if obj in goal.inside:
         return [("inside", (goal.inside[obj],))]
     cons = [c for c in goal.constraints if obj in c.objects()]
@@ -107,7 +116,7 @@ def _order(movable: list[str], goal: Goal, levels: Mapping[str, list[Level]], ca
                 (len(carried.get(o, {})) == 2 or
                  all(q in decided for c in goal.constraints if isinstance(c, RelativePoint) and c.obj == o
                      for q in c.refs))  # a point relative to objects that move: after them, unless fixed itself
-            pinned = len(carried.get(o, {})) == 2 or lv[0][0] == "box"
+            pinned = len(carried.get(o, {})) == 2 or lv[:1] == [("box", ())]
             related = sum(1 for c in goal.constraints if o in c.objects()
                           for p in c.objects() if p != o and p in decided)
             return (ready, pinned, related, bool(carried.get(o)), not high[o], -movable.index(o))
@@ -126,8 +135,14 @@ class Search:
     """One goal's depth-first search: the order objects are decided in, each one's levels and constraints, and
     what the candidates need (carried coordinates, order bounds, partners to look ahead to)."""
 
-    def __init__(self, goal: Goal, obs: Obs, movable: list[str], kept: set[str], budget: int) -> None:
+    def __init__(self, goal: Goal, obs: Obs, movable: list[str], kept: set[str], budget: int,
+                 wide: bool = False) -> None:
         self.goal, self.obs = goal, obs
+        # widened (`wide`, when the search as written found nothing): a written point is its tolerance's disc,
+        # an object no check names that stands where a target goes is set aside, and a fixture no check names
+        # keeps only its body free (its joint stays, so where a drawer would slide is table like any other)
+        named = {v for c in goal.checks for v in _strings(c.values())}
+        self.still = [f for f in obs.get("articulated") or {} if f not in named] if wide else None
         self.plan = [(p, p.tightened(c), set(inv)) for p, c, inv in zip(goal.preds, goal.checks, goal.involved)]
         static = {o for o in obs["objects"] if o not in movable}
         self.movable = set(movable)
@@ -282,13 +297,14 @@ class Search:
         # formation that does not fit beside one spot is tried elsewhere on the table
         ahead = len(self.formation.get(obj, set()) - place.decided.keys())
         spots = candidates(obj, level, self._resolved(obj, place), place, fixed, waiting, self.box_count, self.bounds,
-                           k=4 + 2 * ahead, spread=SPREAD + 0.03 * ahead)
+                           k=4 + 2 * ahead, spread=SPREAD + 0.03 * ahead, still=self.still)
         if level[0] == "table" and self.co_supports.get(obj):
             spots = co_support_spots(obj, self.co_supports[obj], place) + spots
         if level[0] == "table" and obj in self.rows and not carry:
             spots = [self.rows[obj]] + spots
         start = self.obs["objects"][obj]["position"]
-        for spot in spots:
+        aside = self._aside_spots(obj, level, place, fixed, waiting, spots)
+        for spot, blockers in [(sp, []) for sp in spots] + aside:
             if carry and any(abs(spot[AXES[a]] - v) > SAME for a, v in carry.items()):
                 continue
             self.nodes += 1
@@ -299,7 +315,61 @@ class Search:
             if any(abs(a - b) > SAME for a, b in zip(spot, start)):
                 nxt.moved.add(obj)
             nxt.level[obj] = level
+            if blockers and not self._set_aside(blockers, nxt, waiting):
+                continue
             if self._physical(obj, level, nxt) and self._judged(obj, nxt, final=False) and \
                     all(open_ended(p, self.cons[p], nxt, fixed, self.bounds) for p in self.partners[obj]
                         if p not in nxt.decided):
                 yield nxt
+
+    def _aside_spots(self, obj: str, level: Level, place: Placement, fixed: Mapping[str, Any], waiting: list[str],
+                     spots: list[list[float]]) -> list[tuple[list[float], list[str]]]:
+        """Widened only: table spots for `obj` that objects no check names (nor keeps, nor anything rests on, not
+        moved yet) stand in the way of, each with those objects, to be set aside first. Tried after every spot
+        that needs no such move."""
+        if self.still is None or level[0] != "table":
+            return []
+        free = [o for o in sorted(self.free) if o in place.decided and o not in place.moved
+                and not place.something_on(o)]
+        if not free:
+            return []
+        bare = place.copy()
+        for o in free:
+            del bare.decided[o]
+        found = candidates(obj, level, self._resolved(obj, place), bare, fixed, waiting, self.box_count, self.bounds,
+                           k=4, still=self.still)
+        half = place.half(obj)
+        out = []
+        for spot in found:
+            if any(all(abs(a - b) < SAME for a, b in zip(spot, q)) for q in spots):
+                continue
+            near = [o for o in free if abs(place.decided[o][0] - spot[0]) < place.half(o)[0] + half[0] + FINGER_CLEARANCE[0]
+                    and abs(place.decided[o][1] - spot[1]) < place.half(o)[1] + half[1] + FINGER_CLEARANCE[1]]
+            if near:
+                out.append((spot, near))
+        return out
+
+    def _set_aside(self, blockers: list[str], place: Placement, waiting: list[str]) -> bool:
+        """Set each of `blockers` down at the free table spot nearest where it stands, clear of everything decided
+        (the target it makes way for included) by the fingers' room: a parking move that is its final place."""
+        for b in blockers:
+            spots = candidates(b, ("table", ()), [], place, {}, waiting, 0, None, k=1, still=self.still)
+            if not spots:
+                return False
+            place.decided[b] = spots[0]
+            place.moved.add(b)
+            place.level[b] = ("table", ())
+            place.aside.add(b)
+            if not self._physical(b, ("table", ()), place):
+                return False
+        return True
+
+
+def _strings(values: Any) -> Iterator[str]:
+    """Every name a check's argument values hold (strings, and strings in lists)."""
+    for v in values:
+        if isinstance(v, str):
+            yield v
+        elif isinstance(v, (list, tuple)):
+            yield from _strings(v)
+

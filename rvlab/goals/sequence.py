@@ -5,6 +5,8 @@ A move can go when its supports are already at their targets and its target is f
 to move stands there (within the fingers' clearance, at that height), and nothing that still has to move stands
 on it. When no move can go (two objects trade places, or a ring of them), one of them is set down first at a
 free table spot clear of every object and every target (nearest the workspace middle), and moved on later.
+An object the search set aside (`Placement.aside`: no check names it, it stood where a target goes) has a
+parking move as its last: that spot is where it ends.
 """
 
 from __future__ import annotations
@@ -104,8 +106,8 @@ def order_moves(place: Placement, movers: list[str]) -> tuple[list[Move], list[s
         if ready:
             m = ready[0]
             kind, supports = place.level.get(m, ("table", ()))
-            moves.append(Move(m, list(targets[m]), {"on": "stack_on", "box": "in_box"}.get(kind, "place"),
-                              tuple(supports)))
+            moves.append(Move(m, list(targets[m]), "park" if m in place.aside else
+                              {"on": "stack_on", "box": "in_box"}.get(kind, "place"), tuple(supports)))
             where[m] = list(targets[m])
             turned.add(m)
             pending.remove(m)

@@ -137,18 +137,17 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
         return Solution("unsatisfiable", conflicts=ids,
                         notes=["no placement meets these checks together: " +
                                "; ".join(goal.describe(k) for k in ids)])
-    search = Search(goal, obs, movable, kept, budget)
-    try:
-        found = search.run(list(search.order), search.root)
-    except Budget:
-        found = None
+    search, found = _search(goal, obs, movable, kept, budget)
     if found is None:
         stuck = search.order[max(search.deepest, 0)] if search.order else ""
         left = [k for k, inv in enumerate(goal.involved) if stuck in inv and k not in goal.skill] or \
             [k for k in range(len(goal.checks)) if k not in goal.skill]
         skill = [] if part is None else part.left
+        why = f"no reachable placement for {stuck} meets"
+        if stuck and not search.levels.get(stuck, [("table", ())]):  # a push never lifts it (search.levels)
+            why = f"{stuck} can only be pushed (too wide for the open fingers), so it stays on the table, against"
         return Solution("left_to_skill", left=sorted(set(left) | set(skill)),
-                        notes=[f"no reachable placement for {stuck} meets {goal.describe(k)}: left to the skill"
+                        notes=[f"{why} {goal.describe(k)}: left to the skill"
                                for k in left] + ([] if part is None else part.notes))
     movers = [o for o in search.mentioned if o in found.moved]
     targets = {o: [round(v, 4) + 0.0 for v in found.decided[o]] for o in movers}
@@ -159,6 +158,21 @@ def solve(checks: Sequence[Mapping[str, Any]], obs: Obs, budget: int = BUDGET) -
         predicted["articulated"] = opened(obs, part.opened)
     return Solution("partial" if part.left else "solved", targets=targets, moves=search.moves, notes=part.notes,
                     left=part.left, predicted=predicted)
+
+
+def _search(goal: Goal, obs: Obs, movable: list[str], kept: set[str], budget: int) -> tuple[Search, Any]:
+    """The search as the checks are written first (a written point as written, every object where it stands, a
+    drawer's travel kept free); only when that finds nothing, widened (rvlab.goals.search): the fewest changes
+    to the scene a goal needs, and goals solved as written keep their targets."""
+    for wide in (False, True):
+        search = Search(goal, obs, movable, kept, budget, wide)
+        try:
+            found = search.run(list(search.order), search.root)
+        except Budget:
+            found = None
+        if found is not None:
+            return search, found
+    return search, None
 
 
 def _fixed_relatives(goal: Goal, obs: Obs, movable: set[str]) -> Goal:

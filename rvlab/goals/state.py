@@ -29,6 +29,7 @@ class Placement:
     level: dict[str, tuple[str, tuple[str, ...]]] = field(default_factory=dict)  # name -> (kind, supports)
     halves: dict[str, tuple[tuple[float, float], tuple[float, float]]] = field(default_factory=dict)
     # name -> (footprint half extents as it started, set down square to the axes): shared by copies
+    aside: set[str] = field(default_factory=set)  # objects no check names, set aside from where a target goes
 
     def __post_init__(self) -> None:
         if not self.halves:
@@ -36,7 +37,7 @@ class Placement:
                 self.halves[n] = (footprint(o), (o["size"][0] / 2, o["size"][1] / 2))
 
     def copy(self) -> "Placement":
-        return Placement(self.start, dict(self.decided), set(self.moved), dict(self.level), self.halves)
+        return Placement(self.start, dict(self.decided), set(self.moved), dict(self.level), self.halves, set(self.aside))
 
     def half(self, name: str) -> tuple[float, float]:
         """Half extents of `name`'s footprint where it is decided (square to the axes once moved)."""
