@@ -185,8 +185,8 @@ def _plain_clause(text: str, obs: Obs, only: str | None = None) -> Clause | None
 
 
 def read_clause(text: str, obs: Obs) -> Clause | None:
-    """One clause (normalised by phrase_clauses.request_text) read whole by exactly one kind of rule: a relation
-    (phrases_relational), a tower with its order said (phrases_order), what stays (phrases_order), or the
+    """One clause (normalised by clauses.request_text) read whole by exactly one kind of rule: a relation
+    (relational), a tower with its order said (order), what stays (order), or the
     table above; None otherwise."""
     said: list[str] = []
     relation = relational_check(text, obs, resolve_object, said)
@@ -203,7 +203,7 @@ def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> l
     """Checks for the phrasings a person most often types, in one clause or several ("put cube_red in the box,
     then move the green cube 5 cm to the left"); None when the request is not made only of them. Every object
     a clause names is in its checks: a list goes only to a rule that holds a list (_MANY). A rule reads a whole
-    clause or nothing, every word of the request belongs to a clause read (phrase_clauses), and a referring
-    phrase is read whole or not at all (phrases_relational); each one read is added to `seen` ('the cube
+    clause or nothing, every word of the request belongs to a clause read (clauses), and a referring
+    phrase is read whole or not at all (relational); each one read is added to `seen` ('the cube
     nearest to cube_yellow = cube_green')."""
     return compose_request(request_text(text), obs, read_clause, seen)
