@@ -51,6 +51,11 @@ CurriculumFallback = Literal["ladder", "skip"]
 """`loop.curriculum_fallback`: ladder (take the ladder's next task when every reply was invalid) | skip."""
 CURRICULUM_FALLBACKS: tuple[CurriculumFallback, ...] = get_args(CurriculumFallback)
 
+RequestExamples = Literal["fixed", "similar"]
+REQUEST_EXAMPLES: tuple[RequestExamples, ...] = get_args(RequestExamples)
+"""`loop.request_examples`: fixed (the request prompt's two examples) | similar (and the generated examples most
+like the request, rvlab.agents.request_examples)."""
+
 PlannerExample = Literal["matched", "fixed"]
 """`loop.planner_example`: matched (the few-shot example closest to the task) | fixed (stack)."""
 PLANNER_EXAMPLES: tuple[PlannerExample, ...] = get_args(PlannerExample)
@@ -97,6 +102,7 @@ SETTING_CHOICES: dict[str, tuple[str, ...]] = {
     "loop.curriculum_fallback": CURRICULUM_FALLBACKS,
     "loop.curriculum": CURRICULUM_SOURCES,
     "loop.planner_example": PLANNER_EXAMPLES,
+    "loop.request_examples": REQUEST_EXAMPLES,
     "loop.reflection": REFLECTION_MODES,
     "loop.critic": CRITIC_MODES,
     "loop.reuse": REUSE_MODES,
@@ -123,9 +129,9 @@ STORE_ACTIONS: tuple[StoreAction, ...] = get_args(StoreAction)
 
 __all__ = [
     "BACKENDS", "BACKEND_NAMES", "CODE_ACTIONS", "CRITIC_MODES", "CURRICULUM_EXAMPLES", "CURRICULUM_FALLBACKS",
-    "CURRICULUM_SOURCES", "EVAL_ENGINES", "NAME_KINDS", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REFLECTION_MODES", "REUSE_MODES", "ROLES",
+    "CURRICULUM_SOURCES", "EVAL_ENGINES", "NAME_KINDS", "PLANNER_EXAMPLES", "PROPOSAL_ACTIONS", "REQUEST_EXAMPLES", "REFLECTION_MODES", "REUSE_MODES", "ROLES",
     "SCENE_RESETS", "SETTING_CHOICES", "SHELLS", "STORE_ACTIONS", "VERDICT_ACTIONS", "VERDICT_POLICIES",
     "Backend", "BackendName", "CodeAction", "CriticMode", "CurriculumExample", "CurriculumFallback",
-    "CurriculumSource", "EvalEngine", "NameKind", "PlannerExample", "ProposalAction", "ReflectionMode", "ReuseMode", "Role", "SceneReset",
+    "CurriculumSource", "EvalEngine", "NameKind", "PlannerExample", "ProposalAction", "RequestExamples", "ReflectionMode", "ReuseMode", "Role", "SceneReset",
     "Shell", "StoreAction", "VerdictAction", "VerdictPolicy",
 ]

@@ -27,6 +27,7 @@ from rvlab.choices import (
     CurriculumSource,
     EvalEngine,
     PlannerExample,
+    RequestExamples,
     ReflectionMode,
     ReuseMode,
     SceneReset,
@@ -158,6 +159,9 @@ class LoopSettings:
     curriculum: CurriculumSource = "llm"
     curriculum_example: CurriculumExample = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
     planner_example: PlannerExample = "matched"  # matched (the few-shot example closest to the task) | fixed (stack)
+    # fixed | similar: the request prompt (a person's words to checks) shows, besides its two examples, the two
+    # generated examples most like the request (rvlab.agents.request_examples)
+    request_examples: RequestExamples = "fixed"
     # ladder (take the ladder's next task when every reply was invalid) | skip
     curriculum_fallback: CurriculumFallback = "ladder"
     # always | when_checks_fail: skip the reflection call when every check passed and only run() itself failed

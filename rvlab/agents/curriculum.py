@@ -24,6 +24,7 @@ from rvlab.agents.ladder import next_rung
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, TaskProposal, proposal_from_data,
                                    task_from_text, user_task_name)
+from rvlab.agents.request_examples import examples_text
 from rvlab.agents.scene_schema import proposal_schema
 from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
@@ -111,9 +112,9 @@ def _task_list(items: Iterable[Any]) -> str:
 def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Iterable[str] = (),
                  failed: Iterable[Any] = (), *, problems: Sequence[str] = (), previous: str = "",
                  request: str = "", example_mode: str = "next_rung", example_seed: int = 0,
-                 min_difficulty: int = 0) -> str:
-    """Render `prompts/curriculum.txt`, or `prompts/request.txt` for a person's request. `failed` items are names
-    or (name, reason)."""
+                 min_difficulty: int = 0, request_examples: str = "fixed") -> str:
+    """Render `prompts/curriculum.txt`, or `prompts/request.txt` for a person's request (`request_examples`:
+    `similar` adds the generated examples most like it). `failed` items are names or (name, reason)."""
     spots = free_spots(observation)
     # `next_rung` (the default): the next task of the reference ladder for this very scene (free targets, correct
     # checks), so a small model that copies the example still proposes a sound, gradually harder task; past the
@@ -132,7 +133,8 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
             free_spots=", ".join(prompts.fmt_vec(s, 2) for s in spots) or "(none found)",
             workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
             checks=ck.vocabulary_text(ck.request_vocabulary(observation)), request=prompts.one_line(request, 500),
-            problems=problem_text)
+            problems=problem_text,
+            similar=examples_text(request, observation) if request_examples == "similar" else "")
     return prompts.render(
         "curriculum",
         objects=prompts.format_observation(observation, gripper=False),
@@ -362,7 +364,8 @@ class Curriculum:
             seed = 1000 * len(task_names(completed)) + 100 * len(task_names(failed)) + ask  # a new example each ask
             text = build_prompt(observation, library, completed, failed, problems=problems, previous=previous,
                                 request=request, example_mode=self.settings.loop.curriculum_example,
-                                example_seed=seed, min_difficulty=min_difficulty)
+                                example_seed=seed, min_difficulty=min_difficulty,
+                                request_examples=self.settings.loop.request_examples)
             schema = (proposal_schema(observation, ck.request_vocabulary(observation), with_selectors=True) if request
                       else proposal_schema(observation, ck.prompt_vocabulary(observation)))
             call = prompts.ask(self.llm, self.settings, "words" if request else "curriculum", text, json_schema=schema,
