@@ -23,4 +23,4 @@ def tokens_of_exchanges_for(recording: Path, descriptions: list[str]) -> int:
     """The prompt and completion tokens of the exchanges `without_exchanges_for` leaves out."""
     _, *lines = recording.read_text(encoding="utf-8").splitlines()
     replies = [json.loads(line)["response"] for line in lines if _asks_about(line, descriptions)]
-    return sum(r["prompt_tokens"] + r["completion_tokens"] for r in replies)
+    return sum(r["prompt_tokens"] + r["completion_tokens"] for r in replies if r)  # an error has no reply

@@ -106,15 +106,19 @@ class Proposer:
         return prepared.proposal
 
     def enter_scene(self, scene: str | None, seed: int | None, scenes: SceneHome) -> None:
-        """Put the world in the task's scene and layout (a given task may name either)."""
+        """Put the world in the task's scene and layout (a given task may name either), in a world built for it
+        where the session can build one. Why a new world and not a relayout: Bullet keeps state a restore cannot
+        reset (rvlab.sim.world.World.restore), so in a reused world a task's physics depends on the tasks run
+        before it; a suite's task must give the same result whatever ran before it (both conditions of a
+        comparison, a resumed run, a suite with a task left out)."""
         scene = scene or scenes.home[0]
         seed = seed if seed is not None else scenes.home[1]
-        if scene == self.ctx.settings.sim.scene and seed == self.ctx.settings.sim.seed:
-            return
-        if scene != self.ctx.settings.sim.scene:
-            if scenes.switch is None:
-                raise RuntimeError("this loop cannot change scenes (no switch_world)")
+        if scenes.switch is not None:
             scenes.switch(scene, seed)
+        elif scene == self.ctx.settings.sim.scene and seed == self.ctx.settings.sim.seed:
+            return
+        elif scene != self.ctx.settings.sim.scene:
+            raise RuntimeError("this loop cannot change scenes (no switch_world)")
         else:
             self.ctx.world.relayout(seed)
         self.ctx.settings.sim.scene, self.ctx.settings.sim.seed = scene, seed
