@@ -32,6 +32,7 @@ class Proposer:
 
     def __init__(self, ctx: LoopContext, curriculum: Curriculum) -> None:
         self.ctx, self.curriculum = ctx, curriculum
+        self._entered = False  # a given task has entered the world (the next one gets a world of its own)
 
     def propose(self, stats: TaskStats, memory: CurriculumMemory, spec: Any = None, scenes: SceneHome | None = None,
                 request: str = "") -> TaskProposal | None:
@@ -113,9 +114,13 @@ class Proposer:
         comparison, a resumed run, a suite with a task left out)."""
         scene = scene or scenes.home[0]
         seed = seed if seed is not None else scenes.home[1]
+        same = scene == self.ctx.settings.sim.scene and seed == self.ctx.settings.sim.seed
+        first, self._entered = not self._entered, True
+        if same and first:  # the session's own world, built for this layout and not yet run: as good as new
+            return
         if scenes.switch is not None:
             scenes.switch(scene, seed)
-        elif scene == self.ctx.settings.sim.scene and seed == self.ctx.settings.sim.seed:
+        elif same:
             return
         elif scene != self.ctx.settings.sim.scene:
             raise RuntimeError("this loop cannot change scenes (no switch_world)")
