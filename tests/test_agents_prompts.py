@@ -11,7 +11,7 @@ from test_agents_support import scene
 TEMPLATE_PLACEHOLDERS = {
     "curriculum": {"objects", "free_spots", "workspace", "skills", "completed", "failed", "checks", "example", "example_note",
                    "problems"},
-    "request": {"objects", "free_spots", "workspace", "checks", "request", "problems"},
+    "request": {"objects", "free_spots", "workspace", "checks", "request", "problems", "similar"},
     "planner": {"skills", "observation", "task", "subgoals", "feedback", "example"},
     "critic": {"task", "pre", "post", "changes", "execution", "logs"},
     "reflection": {"task", "code", "outcome", "failed_checks", "changes", "logs"},

@@ -22,6 +22,7 @@ EXPECTED = {
     "loop.curriculum_fallback": ("ladder", "skip"),
     "loop.curriculum": ("llm", "ladder"),
     "loop.planner_example": ("matched", "fixed"),
+    "loop.request_examples": ("fixed", "similar"),
     "loop.reflection": ("always", "when_checks_fail"),
     "loop.critic": ("when_it_decides", "always", "when_unchecked"),
     "loop.reuse": ("direct", "plan"),
@@ -29,7 +30,7 @@ EXPECTED = {
 }
 DEFAULTS = {"llm.backend": "auto", "loop.verdict_policy": "checks_veto", "loop.scene_reset": "per_attempt",
             "loop.curriculum_example": "next_rung", "loop.curriculum_fallback": "ladder", "loop.curriculum": "llm",
-            "loop.planner_example": "matched", "loop.reflection": "always", "loop.critic": "when_it_decides",
+            "loop.planner_example": "matched", "loop.request_examples": "fixed", "loop.reflection": "always", "loop.critic": "when_it_decides",
             "loop.reuse": "direct", "eval.engine": "local"}
 
 
@@ -44,7 +45,7 @@ def test_every_tuple_is_its_literal() -> None:
     pairs = {"Backend": "BACKENDS", "BackendName": "BACKEND_NAMES", "VerdictPolicy": "VERDICT_POLICIES",
              "SceneReset": "SCENE_RESETS", "CurriculumSource": "CURRICULUM_SOURCES",
              "CurriculumExample": "CURRICULUM_EXAMPLES", "CurriculumFallback": "CURRICULUM_FALLBACKS",
-             "PlannerExample": "PLANNER_EXAMPLES", "ReflectionMode": "REFLECTION_MODES", "ReuseMode": "REUSE_MODES", "CriticMode": "CRITIC_MODES",
+             "PlannerExample": "PLANNER_EXAMPLES", "RequestExamples": "REQUEST_EXAMPLES", "ReflectionMode": "REFLECTION_MODES", "ReuseMode": "REUSE_MODES", "CriticMode": "CRITIC_MODES",
              "EvalEngine": "EVAL_ENGINES", "ProposalAction": "PROPOSAL_ACTIONS", "CodeAction": "CODE_ACTIONS",
              "VerdictAction": "VERDICT_ACTIONS", "StoreAction": "STORE_ACTIONS", "Role": "ROLES", "Shell": "SHELLS",
              "NameKind": "NAME_KINDS"}
