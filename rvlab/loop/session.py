@@ -82,17 +82,13 @@ def build_session(settings: Settings, emit: Emit, policy: ApprovalPolicy, *,
     loop.given = _given_tasks(settings, run_dir)
 
     def switch_world(scene: str, seed: int | None) -> None:
-        """A given task in another scene: a new world and sandbox runner (the library stays)."""
+        """A world built for a given task (another scene or layout, or the same one anew): the sandbox runner and
+        its warm worker stay (a worker holds no world: the runner hands it the world's API each attempt), as
+        does the library."""
         new_world = World(scene, seed=seed, speed=settings.sim.speed, realtime=settings.sim.realtime)
-        try:
-            new_runner = SandboxRunner(new_world, settings.sandbox, library)
-        except Exception:
-            new_world.close()
-            raise
-        old_world, old_runner = loop.world, loop.runner
-        loop.world, loop.runner = new_world, new_runner
-        session.world, session.runner = new_world, new_runner
-        old_runner.close()
+        old_world = loop.world
+        loop.runner.use_world(new_world)
+        loop.world = session.world = new_world
         old_world.close()
 
     loop.switch_world = switch_world

@@ -143,6 +143,11 @@ class SandboxRunner:
 
     # --- public API --------------------------------------------------------------------------------------
 
+    def use_world(self, world: Any) -> None:
+        """Run the next attempts against `world` (a given task's own world); not while an attempt runs."""
+        with self._run_lock:
+            self.world = world
+
     def stop(self) -> None:
         """Kill the current attempt (safe from any thread); the world is restored and run() returns."""
         self._stop.set()
