@@ -135,6 +135,7 @@ def run_planner_bench(draws: int, execute: int, seed: int = 0,
     unsound: list[dict[str, Any]] = []
     times: list[float] = []
     solved_draws: list[DrawnGoal] = []
+    placing: list[DrawnGoal] = []  # the solved draws whose moves are all pick-and-places: physics can run them
     kinds = {k: {"draws": 0, "witness": 0, "witness_solved": 0, "solved": 0, "silent_failures": 0}
              for k in ("placement", "push")}
     for i in range(draws):
@@ -154,6 +155,8 @@ def run_planner_bench(draws: int, execute: int, seed: int = 0,
             k["witness_solved"] += draw.witness is not None
             if predicted_ok(draw, solution):
                 solved_draws.append(draw)
+                if not any(pushed_only(draw.observation["objects"][o]) for o in solution.targets):
+                    placing.append(draw)
             else:
                 silent += 1
                 k["silent_failures"] += 1
@@ -182,8 +185,6 @@ def run_planner_bench(draws: int, execute: int, seed: int = 0,
         passed = done = 0
         failures: list[dict[str, Any]] = []
         exec_rng = random.Random(seed + 1)
-        placing = [d for d in solved_draws if not any(pushed_only(d.observation["objects"][o])
-                                                          for o in solve(d.checks, d.observation).targets)]
         picked = exec_rng.sample(placing, min(execute, len(placing)))
         t0 = time.perf_counter()
         try:
