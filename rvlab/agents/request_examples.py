@@ -35,6 +35,7 @@ from functools import lru_cache
 from typing import Any, Mapping, Sequence
 
 from rvlab.agents import prompts
+from rvlab.agents.proposal import slug
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, draw_fixture_goal, draw_goal
 from rvlab.goals.phrasing import phrase
@@ -69,7 +70,7 @@ class Example:
     def answer(self) -> dict[str, Any]:
         """The reply the request prompt asks for, as the model should write it for `text`."""
         sentence = self.text.rstrip(".!")
-        return {"name": prompts.one_line(re.sub(r"[^a-z0-9]+", "_", sentence.lower()).strip("_"), 48),
+        return {"name": prompts.one_line(slug(sentence), 48),
                 "description": sentence[:1].upper() + sentence[1:] + ".", "success_criteria": sentence + ".",
                 "checks": list(self.checks), "difficulty": len(self.checks), "required_skills": []}
 
