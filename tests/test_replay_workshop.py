@@ -77,7 +77,7 @@ def _direct_since_recorded(expected: dict) -> dict[str, str]:
     return dict(expected.get("direct_since_recorded", {}).get("tasks", {}))
 
 
-def _replanned_since_recorded(expected: dict) -> list[str]:
+def _left_out_of_replay(expected: dict) -> list[str]:
     """The tasks left out of the replay because the code since changed what they are asked or how their
     physics runs (`left_out_of_replay` in the expected file, task -> why)."""
     return list(expected.get("left_out_of_replay", {}))
@@ -106,9 +106,9 @@ def _replay_stopped_then_resumed(stem: str, home: Path, work: Path) -> tuple[dic
     expected = _expected(stem)
     import tomllib
 
-    tasks = [t["name"] for t in tomllib.loads(SUITE.read_text(encoding="utf-8"))["tasks"]]
     described = {t["name"]: t["description"] for t in tomllib.loads(SUITE.read_text(encoding="utf-8"))["tasks"]}
-    out_of_replay = _replanned_since_recorded(expected)
+    tasks = list(described)
+    out_of_replay = _left_out_of_replay(expected)
     left = [described[name] for name in [*_direct_since_recorded(expected), *out_of_replay]]
     recorded = [FIXTURES / f"{stem}.jsonl", FIXTURES / f"{stem}.resumed-1.jsonl"]
     first, resumed = (without_exchanges_for(r, left, work / r.name) for r in recorded)
@@ -156,9 +156,9 @@ def test_the_held_out_workshop_suite_replays_to_the_same_outcomes_from_each_libr
         copy_library(ladder[1] / "library", home / "library")
     before = _skills(home / "library")
     summary, left_out = _replay_stopped_then_resumed(stem, home, tmp_path)
-    direct, replanned = _direct_since_recorded(expected), _replanned_since_recorded(expected)
+    direct, not_replayed = _direct_since_recorded(expected), _left_out_of_replay(expected)
     assert outcomes(summary) == [[name, *rest[:-1], direct.get(name, rest[-1])] for name, *rest in expected["outcomes"]
-                                 if name not in replanned]
+                                 if name not in not_replayed]
     assert all(t["llm_calls"] == 0 for t in summary["tasks"] if t["name"] in direct)
     assert summary["tokens_total"] == expected["tokens_total"] - left_out
     from rvlab.sandbox.sources import seed_skills_dir
