@@ -214,6 +214,26 @@ def test_worker_killed_from_outside_is_a_crash_and_recovers(world, runner):
     assert runner.run("def run(robot):\n    return 2\n").returned == 2
 
 
+def test_the_wall_limit_is_the_skills_and_a_slow_worker_start_does_not_use_it(runner, monkeypatch):
+    """A worker that takes longer to start than the limit (a loaded machine) still gives the skill its whole
+    limit: a quick skill returns, a spinning one ends on the wall limit, neither as a worker that did not start."""
+    from rvlab.sandbox.process import WorkerProcess
+
+    started = WorkerProcess.wait_ready
+
+    def slow_start(self, timeout):
+        import time
+
+        time.sleep(0.8)
+        return started(self, timeout)
+
+    monkeypatch.setattr(WorkerProcess, "wait_ready", slow_start)
+    quick = runner.run("def run(robot):\n    return 5\n", timeout_s=0.5)
+    assert quick.ended == "returned" and quick.returned == 5
+    spin = runner.run("def run(robot):\n    while True:\n        robot.get_ee_position()\n", timeout_s=0.5)
+    assert spin.ended == "wall_timeout" and spin.restored
+
+
 def test_wall_timeout_default_is_above_the_sim_budget():
     assert default_wall_timeout(SandboxSettings(sim_budget_s=120.0)) > 120.0
     assert default_wall_timeout(SandboxSettings(wall_timeout_s=7.5)) == 7.5

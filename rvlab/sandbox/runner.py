@@ -19,7 +19,7 @@ from typing import Any
 
 from rvlab.config import SandboxSettings
 from rvlab.sandbox.policy import MAX_SOURCE_CHARS, skill_name_of
-from rvlab.sandbox.process import ExitInfo, WorkerLimits, WorkerPool, WorkerProcess
+from rvlab.sandbox.process import READY_TIMEOUT_S, ExitInfo, WorkerLimits, WorkerPool, WorkerProcess
 from rvlab.sandbox.protocol import ProtocolError
 from rvlab.sandbox.result import ENDINGS, ErrorInfo, ExecutionResult, returned_ok
 from rvlab.sandbox.sources import EmptySkillSource, SkillSource
@@ -230,7 +230,7 @@ class SandboxRunner:
         t0 = time.perf_counter()
         self._drain_wakeups()
         wall_limit = float(timeout_s) if timeout_s and timeout_s > 0 else default_wall_timeout(self.settings)
-        deadline = t0 + wall_limit
+        self.timings["deadline"] = t0 + wall_limit  # until the worker is ready (_serve restarts it from there)
         api = self._new_api()
         snapshot = self.world.snapshot()
         pre = self._observe()
@@ -251,8 +251,7 @@ class SandboxRunner:
                 else:
                     self.last_worker_pid = worker.pid
                     try:
-                        ended, returned, error = self._serve(worker, source, kwargs, name, deadline, wall_limit,
-                                                             attempt)
+                        ended, returned, error = self._serve(worker, source, kwargs, name, wall_limit, attempt)
                     except Exception as exc:  # noqa: BLE001 - a sandbox bug must still give a result
                         ended, returned = "worker_crash", None
                         error = ErrorInfo("WorkerCrash", f"internal sandbox error: {type(exc).__name__}: {exc}",
@@ -273,7 +272,6 @@ class SandboxRunner:
             if callable(discard):
                 discard(snapshot)  # pybullet keeps saved states in memory until removed
             self.timings["restored"] = time.perf_counter()
-            self.timings["deadline"] = deadline
             self.timings["served_until"] = t_end
         if ended not in ENDINGS:  # pragma: no cover - defensive
             ended = "worker_crash"
@@ -291,15 +289,21 @@ class SandboxRunner:
         except Exception:  # noqa: BLE001 - an observation failure must not lose the result
             return None
 
-    def _serve(self, worker: WorkerProcess, source: str, kwargs: dict[str, Any], name: str, deadline: float,
-               wall_limit: float, attempt: _Attempt) -> tuple[str, Any, ErrorInfo | None]:
-        """Drive the worker until it reports `done`, dies, runs out of time or is stopped."""
+    def _serve(self, worker: WorkerProcess, source: str, kwargs: dict[str, Any], name: str, wall_limit: float,
+               attempt: _Attempt) -> tuple[str, Any, ErrorInfo | None]:
+        """Drive the worker until it reports `done`, dies, runs out of time or is stopped.
+
+        The wall limit is the skill's: it starts once the worker is ready. Why: a worker spawned on a loaded
+        machine can take longer to start than a short limit (`exec --timeout 0.5`), and a limit that counted
+        the start-up reported a skill that never ran as a crashed worker; the start-up has its own allowance
+        (READY_TIMEOUT_S)."""
         methods = list(getattr(attempt.api, "METHODS", ()))
         channel = worker.channel
         t_ready = time.perf_counter()
-        if not worker.wait_ready(max(0.1, min(deadline - time.perf_counter(), 20.0))):
+        if not worker.wait_ready(READY_TIMEOUT_S):
             return self._crashed(worker, "the sandbox worker did not start")
         self.timings["ready"] = time.perf_counter() - t_ready
+        deadline = self.timings["deadline"] = time.perf_counter() + wall_limit
         try:
             channel.send({
                 "t": "run", "source": source, "name": name, "kwargs": kwargs, "methods": methods,
