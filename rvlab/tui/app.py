@@ -322,7 +322,15 @@ class LabApp(App):
     # -- frames (`frames`) ----------------------------------------------------------------------------------
 
     def _start_renderer(self) -> None:
-        world = self.lab.query_one(WorldView)
+        """Start the frame renderer at the world view's size, once the lab screen has one: on a loaded machine
+        the first refresh can come before the lab screen composed its widgets, so then it waits a refresh more."""
+        if self._lab_closing or not self.is_running:
+            return
+        views = self.lab.query(WorldView)
+        if not views:
+            self.call_after_refresh(self._start_renderer)
+            return
+        world = views.first()
         self.frames.start(world.size.width, world.size.height)
 
     def on_frame_rendered(self, message: FrameRendered) -> None:
