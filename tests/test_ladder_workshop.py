@@ -32,10 +32,10 @@ ARTICULATED = sorted(n for n, p in REGISTRY.items() if p.vocabulary == VOCABULAR
 FIXTURE_METHODS = RobotAPI.FIXTURE_METHODS
 CLOSE_RUNGS = {"close_drawer": ("drawer", rm.open_drawer), "close_lid": ("lid_box", rm.open_lid)}
 LAYOUTS = [None, 2, 4, 7]
-"""The default layout and seeded ones; on 4 and 7 the block has a clear path for both push rungs (elsewhere the
-block or the hand pushing it is boxed in and they rightly build nothing; see
+"""The default layout and seeded ones; on the default, 4 and 7 the block has a clear path for both push rungs
+(on 2 the block or the hand pushing it is boxed in and they rightly build nothing; see
 `test_push_rungs_build_nothing_without_a_clear_path`)."""
-BOTH_PUSHES = {4, 7}
+BOTH_PUSHES = {None, 4, 7}
 PUSH_RUNGS = {"push_block", "cube_against_pushed_block"}
 
 
@@ -138,6 +138,31 @@ def test_a_close_rung_builds_once_the_hand_opened_the_fixture(rung):
     assert proposal is not None and proposal["checks"][0] == {"check": "is_closed", "obj": name}
     assert "start" not in proposal  # open already: nothing to set up
     _assert_valid_and_unmet(proposal, obs)
+
+
+def test_a_cube_is_set_against_the_pushed_block_wherever_the_block_can_be_pushed():
+    """On seeded layouts (no physics: the spec's observation), the composite builds wherever the push rung does,
+    against a face with room for the cube; the solver plans the block's push and the cube's place, and with each
+    at its planned spot every check holds."""
+    from rvlab.agents.decompose import decompose
+    from rvlab.goals.observe import moved_to, seeded_observation
+
+    sides = set()
+    for seed in range(1, 40):
+        obs = seeded_observation("workshop", seed)
+        pushed = ladder.task_named("push_block").build(obs)
+        proposal = ladder.task_named("cube_against_pushed_block").build(obs)
+        assert (proposal is None) == (pushed is None), seed
+        if proposal is None:
+            continue
+        d = decompose(proposal["checks"], obs)
+        (push,), (place,) = d.pushes, d.subgoals
+        block_z = obs["objects"][push.obj]["position"][2]
+        final = moved_to(obs, {push.obj: [*push.target_xy, block_z], place.obj: place.target})
+        checks, _ = ck.validate_checks(proposal["checks"], _names(obs))
+        assert all(r.passed for r in ck.evaluate_all(checks, obs, final)), seed
+        sides.add(proposal["checks"][1]["side"])
+    assert len(sides) >= 2  # not one face on every layout
 
 
 def test_push_rungs_build_nothing_without_a_clear_path_and_the_block_is_no_cube():

@@ -39,11 +39,22 @@ def _expected(stem: str) -> dict:
 
 
 def _replay(stem: str, home: Path, *args: str) -> dict:
+    """The recording replayed; a session recorded in two segments (`resumed_after`: the first segment's tasks,
+    with why) replays the first for those tasks, then `--resume` of its run directory replays the rest from
+    `<stem>.resumed-1.jsonl` (where a resume records: runs.resume.continued_recording)."""
     expected = _expected(stem)
+    total = len(expected["outcomes"])
+    first = int(expected.get("resumed_after", {}).get("tasks", total))
     code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / f"{stem}.jsonl"), "--model",
-                                "qwen2.5-coder:1.5b", "--tasks", str(len(expected["outcomes"])), "--json", "--home",
+                                "qwen2.5-coder:1.5b", "--tasks", str(first), "--json", "--home",
                                 str(home), *expected.get("args", []), *args], expected["env"])
     assert code in (0, 1), err[-3000:]
+    if first < total:
+        (run_dir,) = (home / "runs").iterdir()
+        code, out, err = run_rvlab(["--auto", "--resume", str(run_dir), "--llm", "replay", "--replay",
+                                    str(FIXTURES / f"{stem}.resumed-1.jsonl"), "--tasks", str(total), "--json",
+                                    "--home", str(home)], expected["env"])
+        assert code in (0, 1), err[-3000:]
     summary = json.loads(out)
     assert summary["backend"] == "replay"
     return summary
@@ -110,13 +121,6 @@ def _replay_stopped_then_resumed(stem: str, home: Path, work: Path) -> tuple[dic
     tasks = list(described)
     out_of_replay = _left_out_of_replay(expected)
     left = [described[name] for name in [*_direct_since_recorded(expected), *out_of_replay]]
-    recorded = [FIXTURES / f"{stem}.jsonl", FIXTURES / f"{stem}.resumed-1.jsonl"]
-    first, resumed = (without_exchanges_for(r, left, work / r.name) for r in recorded)
-    left_out = sum(tokens_of_exchanges_for(r, left) for r in recorded)
-    stop = expected["stopped_after"]  # the index of the task the error stopped
-    before = [n for n in tasks[:stop] if n not in out_of_replay]
-    after = [n for n in tasks[stop + 1:] if n not in out_of_replay]
-
     def run(recording: Path, names: list[str], label: str) -> tuple[int, dict, str]:
         # tasks that ask the model nothing (all done by direct reuse) have no exchanges to replay: the labelled
         # stand-in backend then, which a task that did ask would answer otherwise and so fail the comparison
@@ -127,6 +131,19 @@ def _replay_stopped_then_resumed(stem: str, home: Path, work: Path) -> tuple[dic
                                     "--tasks", str(len(names) + 1), "--json", "--home", str(home),
                                     *expected.get("args", [])], expected["env"])
         return code, json.loads(out), err
+
+    recorded = [FIXTURES / f"{stem}.jsonl", FIXTURES / f"{stem}.resumed-1.jsonl"]
+    recorded = [r for r in recorded if r.exists()]
+    left_out = sum(tokens_of_exchanges_for(r, left) for r in recorded)
+    if "stopped_after" not in expected:  # recorded in one go
+        names = [n for n in tasks if n not in out_of_replay]
+        code, summary, err = run(without_exchanges_for(recorded[0], left, work / recorded[0].name), names, "all")
+        assert code in (0, 1, 3) and [t["name"] for t in summary["tasks"]] == names, err[-3000:]
+        return summary, left_out
+    first, resumed = (without_exchanges_for(r, left, work / r.name) for r in recorded)
+    stop = expected["stopped_after"]  # the index of the task the error stopped
+    before = [n for n in tasks[:stop] if n not in out_of_replay]
+    after = [n for n in tasks[stop + 1:] if n not in out_of_replay]
 
     if tasks[stop] in out_of_replay:
         runs = [run(first, before, "before"), run(resumed, after, "after")]

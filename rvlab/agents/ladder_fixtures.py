@@ -22,7 +22,7 @@ computed from the observation (a fixture's travel from its limits, a push's dire
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from rvlab.agents import prompts
 from rvlab.goals.geometry import half_extents_xy, pushed_only
@@ -102,8 +102,12 @@ def _is_open(obs: Obs, name: str) -> bool:
 # -------------------------------------------------------------------------------------- free table for a push
 
 def push_target(obs: Obs, name: str, room: float = 0.0) -> tuple[list[float], tuple[float, float]] | None:
-    """Where a push takes the object, and the direction: the longest of PUSH_DISTANCES and the first of
-    PUSH_DIRECTIONS whose
+    """Where a push takes the object, and the direction: the first of `push_targets`, or None."""
+    return next(push_targets(obs, name, room), None)
+
+
+def push_targets(obs: Obs, name: str, room: float = 0.0) -> Iterator[tuple[list[float], tuple[float, float]]]:
+    """Every push that fits, the longest of PUSH_DISTANCES first and, for each, PUSH_DIRECTIONS in order: its
     swept path (and the hand's room behind the object, and `room` beyond it) stays in the workspace and clear of
     every other object and fixture."""
     o = obs["objects"][name]
@@ -118,12 +122,28 @@ def push_target(obs: Obs, name: str, room: float = 0.0) -> tuple[list[float], tu
         reach = FINGER_ROOM + (hx if dx else hy)  # the fingers' room behind the block at the start
         fingers = Rect(x - dx * reach, y - dy * reach, FINGER_ROOM if dx else FINGERS_ACROSS,
                        FINGERS_ACROSS if dx else FINGER_ROOM)
-        inside = WORKSPACE_X[0] <= tx - hx and tx + hx <= WORKSPACE_X[1] and \
-            WORKSPACE_Y[0] <= ty - hy and ty + hy <= WORKSPACE_Y[1]
-        if inside and not any(swept.overlaps(r) or fingers.overlaps(r) for r in rects) and \
+        if _in_workspace(Rect(tx, ty, hx, hy)) and \
+                not any(swept.overlaps(r) or fingers.overlaps(r) for r in rects) and \
                 not any(_hand_sweep(x, y, (dx, dy), reach, dist).overlaps(r) for r in tall):
-            return [round(tx, 4), round(ty, 4)], (dx, dy)
-    return None
+            yield [round(tx, 4), round(ty, 4)], (dx, dy)
+
+
+def _in_workspace(r: Rect) -> bool:
+    return WORKSPACE_X[0] <= r.x - r.hx and r.x + r.hx <= WORKSPACE_X[1] and \
+        WORKSPACE_Y[0] <= r.y - r.hy and r.y + r.hy <= WORKSPACE_Y[1]
+
+
+def against_spot(obs: Obs, block: str, xy: Sequence[float], side: str, cube: str) -> Rect | None:
+    """The footprint `cube` takes set against `block`'s face on `side` once the block rests at `xy`
+    (AGAINST_GAP between the faces), with the fingers' room around it; None when that is off the workspace or on
+    another object or fixture (the block's and the cube's own start places are free by then)."""
+    (ux, uy), = [d for d, s in SIDE_OF.items() if s == side]
+    bx, by = half_extents_xy(obs["objects"][block])
+    cx, cy = half_extents_xy(obs["objects"][cube])
+    reach = (bx + cx if ux else by + cy) + AGAINST_GAP
+    spot = Rect(float(xy[0]) + ux * reach, float(xy[1]) + uy * reach, cx + FINGER_ROOM, cy + FINGER_ROOM)
+    clear = not any(spot.overlaps(r) for r in obstacles(obs, [block, cube]))
+    return spot if clear and _in_workspace(Rect(spot.x, spot.y, cx, cy)) else None
 
 
 def _tall(obs: Obs, exclude: str) -> list[Rect]:
@@ -147,6 +167,10 @@ def _hand_sweep(x: float, y: float, d: tuple[float, float], reach: float, dist: 
 SIDE_OF = {(-1.0, 0.0): "towards_robot", (1.0, 0.0): "away_from_robot", (0.0, 1.0): "left", (0.0, -1.0): "right"}
 WAY_WORDS = {"towards_robot": "towards the robot, -x", "away_from_robot": "away from the robot, +x",
              "left": "to the left, +y", "right": "to the right, -y"}
+AGAINST_SIDES = {d: (SIDE_OF[d], *(SIDE_OF[p] for p in ((d[1], d[0]), (-d[1], -d[0]))),
+                     SIDE_OF[(-d[0], -d[1])]) for d in SIDE_OF}
+"""For a push in a direction, the faces a cube is set against, in order: the face the push led with (the cube a
+stop ahead of it), the two faces across the push, the face the hand pushed (where the hand stood is free)."""
 FACE_WORDS = {"towards_robot": "the face towards the robot", "away_from_robot": "the face away from the robot",
               "left": "its left face (+y)", "right": "its right face (-y)"}
 
@@ -319,30 +343,29 @@ def cube_shut_in_lid_box(obs: Obs, cubes: list[str]) -> Template | None:
 
 
 def cube_against_pushed_block(obs: Obs, cubes: list[str]) -> Template | None:
-    """Push a block, then set a cube against its front face.
+    """Push a block, then set a cube against one of its faces.
 
-    Object: the first one too wide to grasp, pushed as in `push_block` with room left for a cube ahead of it;
-    cubes: the first free cube. Success: near_xy(block, target, PUSH_TOL), beside(cube, block, the side the
-    push faced, AGAINST_GAP) and on_table(cube); nothing else moves.
+    Object: the first one too wide to grasp, pushed as in `push_block` (any push that fits, the longest first);
+    cubes: the first free cube; side: the face of the pushed block where the cube fits (`against_spot`), in
+    `AGAINST_SIDES` order over every push before the next face (a stop ahead of the block where any push leaves
+    room for one). Success: near_xy(block, target, PUSH_TOL), beside(cube, block, side,
+    AGAINST_GAP) and on_table(cube); nothing else moves.
     """
     if not cubes:
         return None
     c = cubes[0]
-    room = 2 * max(half_extents_xy(obs["objects"][c])) + AGAINST_GAP + 0.04
-    for block in pushables(obs):
-        found = push_target(obs, block, room=room)
-        if found is None:
-            continue
-        xy, direction = found
-        side = SIDE_OF[direction]
-        return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)} ({_push_words(obs, block, xy, direction)}; "
-                f"it is too wide to grasp), then set {c} on the table against {FACE_WORDS[side]}, "
-                f"{AGAINST_GAP * 1000:g} mm from it.",
-                f"{block} rests within {PUSH_TOL * 100:g} cm of {prompts.fmt_vec(xy, 3)}; {c} rests on the table "
-                f"against it on the {side.replace('_', ' ')} side; nothing else moves.",
-                [{"check": "near_xy", "obj": block, "xy": xy, "tol": PUSH_TOL},
-                 {"check": "beside", "obj": c, "ref": block, "side": side, "gap": AGAINST_GAP, "tol": 0.01},
-                 {"check": "on_table", "obj": c, "tol": 0.01}] + _unchanged(obs, [block, c]))
+    found = ((block, xy, direction, AGAINST_SIDES[direction][rank]) for block in pushables(obs)
+             for rank in range(4) for xy, direction in push_targets(obs, block))
+    for block, xy, direction, side in found:
+        if against_spot(obs, block, xy, side, c):
+            return (f"Push {block} along the table to {prompts.fmt_vec(xy, 3)} "
+                    f"({_push_words(obs, block, xy, direction)}; it is too wide to grasp), then set {c} on the "
+                    f"table against {FACE_WORDS[side]}, {AGAINST_GAP * 1000:g} mm from it.",
+                    f"{block} rests within {PUSH_TOL * 100:g} cm of {prompts.fmt_vec(xy, 3)}; {c} rests on the "
+                    f"table against it on the {side.replace('_', ' ')} side; nothing else moves.",
+                    [{"check": "near_xy", "obj": block, "xy": xy, "tol": PUSH_TOL},
+                     {"check": "beside", "obj": c, "ref": block, "side": side, "gap": AGAINST_GAP, "tol": 0.01},
+                     {"check": "on_table", "obj": c, "tol": 0.01}] + _unchanged(obs, [block, c]))
     return None
 
 
