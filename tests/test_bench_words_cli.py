@@ -82,7 +82,15 @@ def _replies(result: dict) -> tuple[list[Reply], list[str], str]:
     return replies, expected, wrong
 
 
-def test_the_real_clients_against_the_fake_server_recorded_and_replayed(tmp_path):
+def test_the_real_clients_against_the_fake_server_recorded_and_replayed(tmp_path, monkeypatch):
+    # the phrase rules read nearly every generated phrasing: every second one is left to the model here, so
+    # that the model's part of the bench is exercised whatever the rules read
+    from rvlab.tasks import given
+
+    texts = [r["text"] for r in _bench(tmp_path / "all", "--llm", "scripted")[1]["results"]]
+    rules = given.checks_from_request
+    monkeypatch.setattr(given, "checks_from_request",
+                        lambda text, obs, seen=None: None if text in texts[1::2] else rules(text, obs, seen))
     scripted = _bench(tmp_path / "s", "--llm", "scripted")[1]
     replies, expected, wrong = _replies(scripted)
     assert replies and wrong  # some phrasings go to the model, and one of them gets a wrong goal back

@@ -22,6 +22,7 @@ from rvlab.goals import vocabulary as ck
 from rvlab.goals.phrases.clauses import Clause, compose_request, request_text
 from rvlab.goals.phrases.order import kept_clause, ordered_tower
 from rvlab.goals.phrases.relational import KIND_WORDS, UNIT_WORDS, length_m, reference, relational_check
+from rvlab.goals.phrases.templates import NEUTRAL, template_clause
 from rvlab.goals.selectors import KINDS
 
 Obs = Mapping[str, Any]
@@ -90,9 +91,10 @@ def _all_of(text: str, obs: Obs) -> list[str] | None:
 
 
 def resolve_objects(phrase: str, obs: Obs, seen: list[str] | None = None) -> list[str] | None:
-    """'cube_yellow and cube_green', 'the yellow, red and blue cubes', 'all three cubes' -> every object named, in
-    the order given (scene order for 'all'); one object -> a list of one; None unless every part resolves to
-    its own object (a rule then leaves the request to the LLM rather than guess)."""
+    """'cube_yellow and cube_green', 'the yellow, red and blue cubes', 'all three cubes', 'cube_red and the cube
+    nearest to the box' -> every object named, in the order given (scene order for 'all'); one object -> a list
+    of one; None unless every part resolves to its own object (a rule then leaves the request to the LLM rather
+    than guess)."""
     text = phrase.strip().lower()
     parts = [p for p in re.split(r"\s*,\s*(?:and\s+)?|\s+and\s+", text) if p.strip()]
     plural = bool(re.search(r"\b(?:all|every|both)\b", text))
@@ -100,15 +102,34 @@ def resolve_objects(phrase: str, obs: Obs, seen: list[str] | None = None) -> lis
         one = reference(text, obs, resolve_object, seen)  # a referring phrase whole, or one object's words only
         return [one] if one is not None else None
     if not _only_objects(text, obs):
-        return None
+        return None if plural else _each_referred(parts, obs, seen)
     if plural:
         return _all_of(text, obs)
     noun = next((w for w in reversed(re.findall(r"[a-z]+", text)) if w in _KINDS), "")
     singular = noun[:-1] if noun.endswith("s") else noun  # 'the yellow and blue cubes': each part is a cube
-    names = [resolve_object(p if not singular or re.search(rf"\b{singular}s?\b", p) else f"{p} {singular}", obs)
-             for p in parts]
+    names = [resolve_object(p if not singular or _names_one(p, obs) else f"{p} {singular}", obs) for p in parts]
     if None in names or len(set(names)) != len(names):
         return None
+    return names  # type: ignore[return-value]
+
+
+def _names_one(part: str, obs: Obs) -> bool:
+    """A part that holds an object's own name or a noun of its own ('cylinder_white' in 'cylinder_white and
+    cube_blue', 'the green block' in 'the green block and the white cylinder'): it takes no noun from the rest
+    of the list, which 'the yellow and blue cubes' gives its bare colours."""
+    return bool(set(re.findall(r"[a-z]+", part)) & set(_KINDS)) or \
+        any(re.search(rf"\b{re.escape(n.lower())}\b", part) for n in obs.get("objects") or {})
+
+
+def _each_referred(parts: list[str], obs: Obs, seen: list[str] | None) -> list[str] | None:
+    """A list whose parts are each one object, some of them by a referring phrase read whole ('cube_red and the
+    leftmost cylinder'); None unless every part is its own object."""
+    said: list[str] = []
+    names = [reference(p, obs, resolve_object, said) for p in parts]
+    if None in names or len(set(names)) != len(names):
+        return None
+    if seen is not None:
+        seen.extend(said)
     return names  # type: ignore[return-value]
 
 
@@ -141,15 +162,12 @@ _REQUEST_RULES = (
 _MANY = {"in_box", "stack", "on_table"}
 """The rules whose checks hold a list of objects: each object into the box or on the table, a tower bottom
 first."""
-_NEUTRAL = {"lifted", "height_of", "on_table"}
-"""The rules that do not add "everything else stays" (a lift alone leaves the scene's other objects free, as
-it always has); another clause of the request may."""
 
 
 def _rule_clause(kind: str, names: list[str], m: re.Match[str], obs: Obs, seen: list[str]) -> Clause | None:
     """What one matched rule says of its resolved objects; None when the rule cannot hold them."""
     a, tol = names[0], ck.DEFAULT_TOL
-    keeps = kind not in _NEUTRAL
+    keeps = kind not in NEUTRAL
     if kind == "on_top":
         b = reference(m["b"], obs, resolve_object, seen)
         return None if b is None or b == a else Clause(({"check": "on_top", "a": a, "b": b, "tol": tol},), (), keeps)
@@ -186,8 +204,8 @@ def _plain_clause(text: str, obs: Obs, only: str | None = None) -> Clause | None
 
 def read_clause(text: str, obs: Obs) -> Clause | None:
     """One clause (normalised by clauses.request_text) read whole by exactly one kind of rule: a relation
-    (relational), a tower with its order said (order), what stays (order), or the
-    table above; None otherwise."""
+    (relational), a tower with its order said (order), what stays (order), the table above, or else a
+    predicate's own wording (templates); None otherwise."""
     said: list[str] = []
     relation = relational_check(text, obs, resolve_object, said)
     if relation is not None:
@@ -196,7 +214,9 @@ def read_clause(text: str, obs: Obs) -> Clause | None:
                             lambda phrase: reference(phrase, obs, resolve_object))
     if ordered is not None:
         return ordered
-    return kept_clause(text, obs, resolve_objects) or _plain_clause(text, obs)
+    return kept_clause(text, obs, resolve_objects) or _plain_clause(text, obs) or \
+        template_clause(text, obs, lambda phrase, seen: reference(phrase, obs, resolve_object, seen),
+                        lambda phrase, seen: resolve_objects(phrase, obs, seen))
 
 
 def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> list[dict[str, Any]] | None:
