@@ -73,3 +73,14 @@ def test_a_list_with_a_referring_phrase_or_names_of_two_kinds_is_every_object_sa
     assert leftmost is not None and len(leftmost) == 1
     assert resolve_objects("cube_red and the leftmost cylinder", obs) == ["cube_red", *leftmost]
     assert resolve_objects("cube_red and the cylinder on the shelf", obs) is None
+
+
+def test_a_request_of_more_connectives_than_a_person_types_is_left_to_the_model():
+    """Every span between two connectives is read, so their number is bounded (clauses.MAX_CUTS): past it the
+    request goes to the model whole, however readable each clause is."""
+    from rvlab.goals.phrases.clauses import MAX_CUTS
+
+    obs = seeded_observation("tabletop", None)
+    few = ", ".join(["lift cube_red by at least 2 cm"] * 3)
+    assert checks_from_request(few, obs) == [{"check": "lifted", "obj": "cube_red", "dz": 0.02}]
+    assert checks_from_request(", ".join(["lift cube_red by at least 2 cm"] * (MAX_CUTS + 2)), obs) is None

@@ -30,7 +30,7 @@ from rvlab.goals.args import DEFAULT_TOL
 from rvlab.goals.predicates import moved_objects, rest_places
 from rvlab.goals.solver import conflict
 
-__all__ = ["Clause", "MAX_READINGS", "compose_request", "cut_points", "request_text"]
+__all__ = ["Clause", "MAX_CUTS", "MAX_READINGS", "compose_request", "cut_points", "request_text"]
 
 Obs = Mapping[str, Any]
 
@@ -52,6 +52,11 @@ ReadClause = Callable[[str, Obs], "Clause | None"]
 MAX_READINGS = 16
 """Cuttings of one request that each read whole, past which it is left to the model (a request that reads so
 many ways is no request a rule can be sure of)."""
+
+MAX_CUTS = 40
+"""Connectives in one request past which it is left to the model: every span between two of them is read, so
+the work grows with their square (a request of 1,000 commas took 100 s), and no request a person types as
+clauses has so many (900 generated phrasings of up to 400 characters have at most 19)."""
 
 _LEAD = re.compile(r"^(?:(?:please|now|ok|okay|so|and|also|then|can you|could you|would you|will you|"
                    r"i'd like you to|i would like you to|i want you to|i need you to|i want|i'd like|"
@@ -90,6 +95,8 @@ def compose_request(text: str, obs: Obs, read_clause: ReadClause, seen: list[str
     clauses that each read gives (a single clause is one such cutting), with the guards built once; None when
     no cutting reads whole, two mean different goals, or the clauses contradict."""
     spans = cut_points(text)
+    if len(spans) > MAX_CUTS:
+        return None
 
     @lru_cache(maxsize=None)
     def clause(start: int, end: int) -> Clause | None:
