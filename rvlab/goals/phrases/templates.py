@@ -181,6 +181,11 @@ def _read(t: _Template, m: re.Match[str], obs: Obs, one: One, many: Many, said: 
     fixed = _form_value(t.form, args)
     if fixed is not None:
         check[fixed[0]] = fixed[1]
+    elif t.form and t.form[-1] in "+-":  # "b+": said of several objects, "objs-" of one
+        value = check.get(t.form[:-1])
+        count = len(value) if isinstance(value, list) else 1
+        if (count > 1) != (t.form[-1] == "+"):
+            return None
     for name, index, value in picks:
         listed = check.get(name)
         if not isinstance(listed, list) or not value or listed[index] != value:
