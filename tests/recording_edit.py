@@ -18,9 +18,3 @@ def without_exchanges_for(recording: Path, descriptions: list[str], out: Path) -
     out.write_text(header + "".join(line for line in lines if not _asks_about(line, descriptions)), encoding="utf-8")
     return out
 
-
-def tokens_of_exchanges_for(recording: Path, descriptions: list[str]) -> int:
-    """The prompt and completion tokens of the exchanges `without_exchanges_for` leaves out."""
-    _, *lines = recording.read_text(encoding="utf-8").splitlines()
-    replies = [json.loads(line)["response"] for line in lines if _asks_about(line, descriptions)]
-    return sum(r["prompt_tokens"] + r["completion_tokens"] for r in replies if r)  # an error has no reply
