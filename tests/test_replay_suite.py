@@ -31,12 +31,22 @@ RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES
     ("offladder", "learned"): "suite-learned", ("offladder", "seed"): "suite-seed",
     ("relational", "learned"): "relational-learned", ("relational", "seed"): "relational-seed",
     ("goals", "learned"): "goals-learned", ("goals", "seed"): "goals-seed",
+    ("offladder", "direct"): "offladder-direct", ("relational", "direct"): "relational-direct",
+    ("goals", "direct"): "goals-direct",
 }
+"""`learned` and `seed` were recorded planning every attempt (`loop.reuse = plan`); `direct` from the
+ladder-learned library with the default `loop.reuse = direct` (its expected file's env says so), where a task
+that learned skills cover asks the model nothing (issue 30)."""
 
 
 def replay(recording: Path, home: Path, *args: str, env: dict[str, str] | None = None) -> dict:
-    code, out, err = run_rvlab(["--llm", "replay", "--replay", str(recording), "--model", "qwen2.5-coder:1.5b",
-                                "--json", "--home", str(home), *args], (env or {}) | PLAN_EVERY_ATTEMPT)
+    """The recording replayed. A session that asked the model nothing (every task done by direct reuse) recorded
+    no exchange, and a replay needs one: it runs on the labelled stand-in then, and the caller's comparison of
+    tokens (0 recorded) fails if any task asked it anything."""
+    asked = len(recording.read_text(encoding="utf-8").splitlines()) > 1
+    backend = ["--llm", "replay", "--replay", str(recording)] if asked else ["--llm", "scripted"]
+    code, out, err = run_rvlab([*backend, "--model", "qwen2.5-coder:1.5b", "--json", "--home", str(home), *args],
+                               PLAN_EVERY_ATTEMPT | (env or {}))
     assert code in (0, 1), err[-3000:]
     return json.loads(out)
 
@@ -60,16 +70,19 @@ def test_recorded_suite_runs_replay_to_the_same_outcomes(suite, condition, ladde
     stem = RECORDINGS[(suite, condition)]
     expected = json.loads((FIXTURES / f"{stem}.expected.json").read_text())
     home = tmp_path / "home"
-    if condition == "learned":
+    if condition in ("learned", "direct"):
         from rvlab.runs.evaluate import copy_library
 
         copy_library(ladder_library, home / "library")
     before = skill_names(home / "library")
     summary = replay(FIXTURES / f"{stem}.jsonl", home, "--auto", "--task-file", str(SUITES / f"{suite}.toml"),
                      "--tasks", str(len(expected["outcomes"])), *expected.get("args", []), env=expected["env"])
-    assert summary["backend"] == "replay"
+    assert summary["backend"] == ("replay" if expected["tokens_total"] else "scripted")
     assert outcomes(summary) == [tuple(t) for t in expected["outcomes"]]
     assert summary["tokens_total"] == expected["tokens_total"]
+    reused = {t["name"]: t["reused"] for t in summary["tasks"] if t.get("reused")}
+    assert reused == expected.get("reused", {})  # done by direct reuse, and by which skill
+    assert all(t["llm_calls"] == 0 for t in summary["tasks"] if t["name"] in reused and t["attempts"] == 1)
     if "--no-store" in expected.get("args", []):  # each task met the starting library as it was
         from rvlab.sandbox.sources import seed_skills_dir
 
