@@ -182,6 +182,10 @@ class LoopSettings:
     # attempts for a task without checks (at most loop.retries): each more is a planner, a critic and a reflection
     # call (4-5 min with the 1.5B model on 2 cores) judged by a critic that cannot tell success from failure
     critic_only_retries: int = 1
+    # a person's words derived into checks by the model this many times; only a goal that more than half of the
+    # derivations mean (rvlab.goals.agreement) is used, else the task has none: a wrong derivation a run verifies
+    # without a word is worse than none. 1 = once, as always (each more is a words call)
+    words_agreement: int = 1
 
 
 @dataclass
@@ -439,6 +443,9 @@ def validate(settings: Settings) -> None:
     if settings.loop.critic_only_retries < 1:
         raise _bad("loop.critic_only_retries", f"{settings.loop.critic_only_retries} must be at least 1 (attempts "
                    "for a task without checks)")
+    if not 1 <= settings.loop.words_agreement <= 5:
+        raise _bad("loop.words_agreement", f"{settings.loop.words_agreement} must be 1 to 5 (times a person's words "
+                   "are derived into checks; 1 = once)")
     if settings.loop.retries < 1:
         raise _bad("loop.retries", f"{settings.loop.retries} must be at least 1 (attempts per task)")
     if not 0.0 <= settings.loop.min_success <= 1.0:

@@ -19,11 +19,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from rvlab.agents.prompts import known_objects
-from rvlab.goals import vocabulary as ck
-from rvlab.goals.args import DEFAULT_TOL, is_number
+from rvlab.goals import agreement
+from rvlab.goals.agreement import same_check
 from rvlab.goals.phrasing import WAYS, Phrasing
-from rvlab.goals.solver import solve
 
 __all__ = ["ORIGINS", "OUTCOMES", "Derivation", "Deriver", "Judgement", "judge", "same_check", "tally"]
 
@@ -31,8 +29,6 @@ Obs = Mapping[str, Any]
 OUTCOMES = ("meant", "wrong", "refused")
 ORIGINS = ("rules", "model", "none")
 """Where derived checks came from: the phrase rules, the `words` model role, or nowhere (no valid checks)."""
-JUDGED = ("solved", "partial")
-"""Solver statuses with a predicted end state to judge."""
 
 
 @dataclass
@@ -62,50 +58,21 @@ class Judgement:
         return {"outcome": self.outcome, "reason": self.reason, "status": self.status, "failed": self.failed}
 
 
-def _close(a: Any, b: Any, tol: float) -> bool:
-    if is_number(a) and is_number(b):
-        return abs(float(a) - float(b)) <= tol + 1e-9
-    if isinstance(a, list) and isinstance(b, list):
-        return len(a) == len(b) and all(_close(x, y, tol) for x, y in zip(a, b))
-    return a == b
-
-
-def same_check(intended: Mapping[str, Any], derived: Mapping[str, Any]) -> bool:
-    """The same predicate with the same arguments, numbers within the intended check's tolerance."""
-    if intended.get("check") != derived.get("check") or set(intended) != set(derived):
-        return False
-    tol = float(intended.get("tol", DEFAULT_TOL)) if is_number(intended.get("tol", DEFAULT_TOL)) else DEFAULT_TOL
-    return all(k == "tol" or _close(v, derived[k], tol) for k, v in intended.items())
-
-
 def skill_part(intended: Sequence[Mapping[str, Any]], obs: Obs) -> set[int] | None:
-    """The intended checks only a skill achieves (not in a prediction); None when the solver gives the intended
-    goal itself no prediction (then no derivation can be judged, and the bench draws another goal)."""
-    solution = solve(intended, obs)
-    return set(solution.left) if solution.status in JUDGED and solution.predicted is not None else None
+    """The intended checks only a skill achieves (rvlab.goals.agreement.skill_part)."""
+    return agreement.skill_part(intended, obs)
 
 
 def judge(intended: Sequence[Mapping[str, Any]], derived: Sequence[Any], obs: Obs,
           left: Iterable[int] = ()) -> Judgement:
-    """`derived` checks judged by `intended` on the derived goal's predicted end state; `left` the intended
-    checks a skill achieves (`skill_part`), matched against the derived checks instead."""
-    if not derived:
-        return Judgement("refused", "no checks")
-    normalised, problems = ck.validate_checks(list(derived), known_objects(obs))
-    if problems:
-        return Judgement("refused", f"invalid: {problems[0]}")
-    solution = solve(normalised, obs)
-    if solution.status not in JUDGED or solution.predicted is None:
-        return Judgement("refused", solution.status, solution.status)
-    skill = set(left)
-    judged = [c for i, c in enumerate(intended) if i not in skill]
-    failed = [r.detail for r in ck.evaluate_all(judged, obs, solution.predicted) if not r.passed]
-    mine = [c.to_dict() if hasattr(c, "to_dict") else dict(c) for c in normalised]
-    failed += [f"{intended[i]['check']}: no derived check says it" for i in sorted(skill)
-               if not any(same_check(intended[i], d) for d in mine)]
-    if failed:
-        return Judgement("wrong", "; ".join(f.split(":")[0] for f in failed), solution.status, failed)
-    return Judgement("meant", "", solution.status)
+    """`derived` checks judged by `intended` on the derived goal's predicted end state (the goal model's one
+    reading, rvlab.goals.agreement.read_against); `left` the intended checks a skill achieves (`skill_part`)."""
+    reading = agreement.read_against(intended, derived, obs, left)
+    if reading.refused:
+        return Judgement("refused", reading.refused, reading.status)
+    if reading.failed:
+        return Judgement("wrong", "; ".join(f.split(":")[0] for f in reading.failed), reading.status, reading.failed)
+    return Judgement("meant", "", reading.status)
 
 
 def _bucket() -> dict[str, Any]:

@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping
 from rvlab.agents import curriculum as cur
 from rvlab.agents.prompts import LLMCall
 from rvlab.agents.proposal import TaskProposal
+from rvlab.goals import agreement
 from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
 from rvlab.goals.phrases.requests import checks_from_request
@@ -93,6 +94,11 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
         result = cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
                                                        on_token=on_token)
         calls = list(result.calls)
+        k = int(getattr(settings.loop, "words_agreement", 1) or 1)
+        if k > 1 and result.proposal is not None and result.proposal.checks:
+            result, calls, disagreement = _agreed(result, k, observation, library, spec, llm, settings, on_token)
+            if disagreement:
+                return GivenTask(spec, _proposal(spec, [], source), "none", problems=[disagreement], calls=calls)
         if result.proposal is not None and result.proposal.checks:
             derived = result.proposal
             checks = derived.checks
@@ -103,6 +109,28 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
             return GivenTask(spec, proposal, "llm", calls=calls, selected=list(result.selected))
         return GivenTask(spec, _proposal(spec, [], source), "none", problems=list(result.problems), calls=calls)
     return GivenTask(spec, _proposal(spec, [], source), "none")
+
+
+def _agreed(first: Any, k: int, observation: Obs, library: Iterable[Any], spec: TaskSpec, llm: Any, settings: Any,
+            on_token: Any) -> tuple[Any, list[LLMCall], str]:
+    """`loop.words_agreement`: the words derived k times in all (the first given), and the derivation that more
+    than half of them mean (rvlab.goals.agreement.agree); a derivation with no valid checks means none. Returns
+    the chosen result, every call, and '' or the one-line problem when no goal has that majority."""
+    results, calls = [first], list(first.calls)
+    for _ in range(k - 1):
+        again = cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
+                                                      on_token=on_token)
+        results.append(again)
+        calls += list(again.calls)
+    goals = [[c.to_dict() if hasattr(c, "to_dict") else dict(c) for c in r.proposal.checks]
+             if r.proposal is not None and r.proposal.checks else [] for r in results]
+    for i, goal in enumerate(goals):
+        votes = sum(1 for other in goals if goal and other and agreement.agree(goal, other, observation))
+        if votes * 2 > k:
+            return results[i], calls, ""
+    said = sum(1 for g in goals if g)
+    return first, calls, (f"the {k} derivations of the words into checks disagree ({said} gave checks, no goal was "
+                          f"meant by more than half; loop.words_agreement = {k})")
 
 
 def _field(task_file: TaskFile, index: int, name: str, value: Any) -> str:
