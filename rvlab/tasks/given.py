@@ -12,7 +12,7 @@ The checks decide a verdict, so where they come from is recorded with the task (
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 from rvlab.agents import curriculum as cur
 from rvlab.agents.prompts import LLMCall
@@ -91,12 +91,15 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
         if not problems:
             return GivenTask(spec, proposal, "phrase_rules", selected=seen)
     if llm is not None and settings is not None:
-        result = cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
-                                                       on_token=on_token)
+        def derive() -> Any:
+            return cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
+                                                         on_token=on_token)
+
+        result = derive()
         calls = list(result.calls)
         k = int(getattr(settings.loop, "words_agreement", 1) or 1)
         if k > 1 and result.proposal is not None and result.proposal.checks:
-            result, calls, disagreement = _agreed(result, k, observation, library, spec, llm, settings, on_token)
+            result, calls, disagreement = _agreed(result, k, derive, observation)
             if disagreement:
                 return GivenTask(spec, _proposal(spec, [], source), "none", problems=[disagreement], calls=calls)
         if result.proposal is not None and result.proposal.checks:
@@ -111,17 +114,13 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
     return GivenTask(spec, _proposal(spec, [], source), "none")
 
 
-def _agreed(first: Any, k: int, observation: Obs, library: Iterable[Any], spec: TaskSpec, llm: Any, settings: Any,
-            on_token: Any) -> tuple[Any, list[LLMCall], str]:
-    """`loop.words_agreement`: the words derived k times in all (the first given), and the derivation that more
-    than half of them mean (rvlab.goals.agreement.agree); a derivation with no valid checks means none. Returns
-    the chosen result, every call, and '' or the one-line problem when no goal has that majority."""
-    results, calls = [first], list(first.calls)
-    for _ in range(k - 1):
-        again = cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
-                                                      on_token=on_token)
-        results.append(again)
-        calls += list(again.calls)
+def _agreed(first: Any, k: int, derive: Callable[[], Any], observation: Obs) -> tuple[Any, list[LLMCall], str]:
+    """`loop.words_agreement`: the words derived k times in all (the first given, `derive` for the rest), and the
+    derivation that more than half of them mean (rvlab.goals.agreement.agree); a derivation with no valid checks
+    means none. Returns the chosen result, every call, and '' or the one-line problem when no goal has that
+    majority."""
+    results = [first, *(derive() for _ in range(k - 1))]
+    calls = [c for r in results for c in r.calls]
     goals = [[c.to_dict() if hasattr(c, "to_dict") else dict(c) for c in r.proposal.checks]
              if r.proposal is not None and r.proposal.checks else [] for r in results]
     for i, goal in enumerate(goals):
