@@ -26,6 +26,7 @@ from typing import Any, Callable, Sequence
 from rvlab.agents.llm.base import LLMError
 from rvlab.bench.words_judge import Derivation, Deriver, judge, skill_part, tally
 from rvlab.config import Settings
+from rvlab.goals.check import to_dicts
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, DrawnGoal, draw_fixture_goal, draw_goal
 from rvlab.goals.phrasing import Phrasing, phrasings
 from rvlab.goals.readback import readback
@@ -55,7 +56,7 @@ def derive_with(llm: Any, settings: Settings) -> Deriver:
     def derive(p: Phrasing, obs: Any) -> Derivation:
         spec = TaskSpec(name="words_bench", description=p.text, scene=p.scene, seed=p.seed)
         given = prepare(spec, obs, llm=llm, settings=settings)
-        checks = [c.to_dict() if hasattr(c, "to_dict") else dict(c) for c in given.proposal.checks] \
+        checks = to_dicts(given.proposal.checks) \
             if given.proposal is not None else []
         return Derivation(checks, ORIGIN_OF.get(given.checks_origin, "none") if checks else "none",
                           list(given.problems), len(given.calls),

@@ -19,6 +19,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import DEFAULT_TOL, is_number
+from rvlab.goals.check import to_dicts
 from rvlab.goals.solver import solve
 
 __all__ = ["JUDGED", "Reading", "agree", "read_against", "same_check", "skill_part"]
@@ -85,7 +86,7 @@ def read_against(intended: Sequence[Mapping[str, Any]], derived: Sequence[Any], 
     skill = set(left)
     judged = [c for i, c in enumerate(intended) if i not in skill]
     failed = [r.detail for r in ck.evaluate_all(judged, obs, solution.predicted) if not r.passed]
-    mine = [c.to_dict() if hasattr(c, "to_dict") else dict(c) for c in normalised]
+    mine = to_dicts(normalised)
     failed += [f"{intended[i]['check']}: no derived check says it" for i in sorted(skill)
                if not any(same_check(intended[i], d) for d in mine)]
     return Reading("", solution.status, failed)

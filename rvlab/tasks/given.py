@@ -20,6 +20,7 @@ from rvlab.agents.proposal import TaskProposal
 from rvlab.goals import agreement
 from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
+from rvlab.goals.check import to_dicts
 from rvlab.goals.phrases.requests import checks_from_request
 from rvlab.goals.readback import readback
 from rvlab.tasks.taskfile import TaskFile, TaskFileError, TaskSpec, load_task_file
@@ -97,7 +98,7 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
 
         result = derive()
         calls = list(result.calls)
-        k = int(getattr(settings.loop, "words_agreement", 1) or 1)
+        k = settings.loop.words_agreement
         if k > 1 and result.proposal is not None and result.proposal.checks:
             result, calls, disagreement = _agreed(result, k, derive, observation)
             if disagreement:
@@ -121,8 +122,7 @@ def _agreed(first: Any, k: int, derive: Callable[[], Any], observation: Obs) -> 
     majority."""
     results = [first, *(derive() for _ in range(k - 1))]
     calls = [c for r in results for c in r.calls]
-    goals = [[c.to_dict() if hasattr(c, "to_dict") else dict(c) for c in r.proposal.checks]
-             if r.proposal is not None and r.proposal.checks else [] for r in results]
+    goals = [to_dicts(r.proposal.checks) if r.proposal is not None and r.proposal.checks else [] for r in results]
     for i, goal in enumerate(goals):
         votes = sum(1 for other in goals if goal and other and agreement.agree(goal, other, observation))
         if votes * 2 > k:
