@@ -9,8 +9,18 @@ from rvlab is imported at the top, so a session that uses none of these fixtures
 from __future__ import annotations
 
 import collections
+import os
 
 import pytest
+from hypothesis import settings
+
+# Generated tests draw the same examples on every run unless told otherwise: a test command that fails on one
+# run and passes on the next (examples drawn from a fresh seed each time) cannot gate what lands. The draws
+# still come from the generators, so what they show holds for cases nobody chose; to look further, run with
+# RVLAB_HYPOTHESIS=explore (a fresh seed each run) and fix what it finds in the mechanism, never in the test.
+settings.register_profile("fixed", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("RVLAB_HYPOTHESIS", "fixed"))
 
 
 @pytest.fixture(scope="session")

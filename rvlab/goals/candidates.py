@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Collection, Iterator, Mapping, Sequence
 
 import numpy as np
@@ -415,6 +415,36 @@ def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placem
     wide = still is not None
     return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds, wide), place, waiting, k, spread, ahead,
                             still)
+
+
+def span_candidates(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Mapping[str, Mapping[str, float]],
+                    waiting: Sequence[str], boxes: Sequence[tuple[tuple[float, float] | None, tuple[float, float] | None]],
+                    bounds: Bounds | None = None, k: int = 4, spread: float = SPREAD,
+                    still: Collection[str] | None = None) -> list[list[float]]:
+    """Table centres for `obj` inside each of `boxes` (a span on x and on y, None for a free axis: where the
+    goal's relations carried through undecided objects let it go, rvlab.goals.propagate), up to k a box, by
+    the same rules and clearances as `candidates`. A span of no width fixes that coordinate."""
+    wide = still is not None
+    base = rules_for(obj, cons, place, fixed, bounds, wide)
+    ahead = {c.axis for c in cons if isinstance(c, Ordered) and obj in (c.a, c.b)
+             and (c.b if obj == c.a else c.a) not in place.decided}
+    out: list[list[float]] = []
+    for box in boxes:
+        r = replace(base, values=dict(base.values), low=dict(base.low), high=dict(base.high),
+                    circles=list(base.circles), given=set(base.given))
+        for axis, span in zip("xy", box):
+            if span is None:
+                continue
+            lo, hi = span
+            r.low[axis], r.high[axis] = max(r.low[axis], lo - 1e-6), min(r.high[axis], hi + 1e-6)
+            if hi - lo < 1e-6:
+                r.fix(axis, [round((lo + hi) / 2, 6)])
+        if any(r.low[a] > r.high[a] or r.allowed(a) == [] for a in "xy"):
+            continue
+        for spot in table_candidates(obj, r, place, waiting, k, spread, ahead, still):
+            if not any(all(abs(a - b) < SAME for a, b in zip(spot, q)) for q in out):
+                out.append(spot)
+    return out
 
 
 def co_support_spots(obj: str, partners: Sequence[str], place: Placement) -> list[list[float]]:

@@ -111,8 +111,11 @@ def _same_level(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set
 
 
 def build(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str],
-          signs: Mapping[tuple[str, str, str], float]) -> Relaxation:
+          signs: Mapping[tuple[str, str, str], float], start: Mapping[str, Any] | None = None) -> Relaxation:
+    """The edges for one choice of sides (`signs`). `obs`: where the objects that do not move stand; `start`
+    (default `obs`): the scene before anything moved, which a lift and a kept spot are measured from."""
     objects = obs["objects"]
+    before = (start or obs)["objects"]
     r = Relaxation()
     involved = {o for c in cons for o in c.objects() if o in objects}
     keeps = {o: c.source for c in cons if isinstance(c, Kept) for o in c.objs}  # still because a check says so
@@ -140,7 +143,7 @@ def build(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str],
             for o in c.objs:
                 if o in movable:
                     for axis in "xyz":
-                        v = objects[o]["position"][AXES[axis]]
+                        v = before[o]["position"][AXES[axis]]
                         r.upper((o, axis), v + c.tol, s)
                         r.lower((o, axis), v - c.tol, s)
         elif isinstance(c, RestsOn):
@@ -170,7 +173,7 @@ def build(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str],
             r.upper((c.obj, "z"), c.z + c.tol, s)
             r.lower((c.obj, "z"), c.z - c.tol, s)
         elif isinstance(c, Raised):
-            r.lower((c.obj, "z"), objects[c.obj]["position"][2] + c.dz, s)
+            r.lower((c.obj, "z"), before[c.obj]["position"][2] + c.dz, s)
         elif isinstance(c, Ordered):
             r.between((c.a, c.axis), (c.b, c.axis), c.gap, math.inf, s)
         elif isinstance(c, Aligned):
@@ -254,8 +257,11 @@ def _forced_overlaps(cons: Sequence[Constraint], obs: Mapping[str, Any], movable
     return None
 
 
-def conflicts(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str]) -> frozenset[int] | None:
-    """The checks that cannot hold together, or None when the relaxation has a solution."""
+def conflicts(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[str],
+              start: Mapping[str, Any] | None = None) -> frozenset[int] | None:
+    """The checks that cannot hold together, or None when the relaxation has a solution. `obs` with `start`:
+    a partial placement (the objects decided stand where `obs` has them, the others are `movable`) over the
+    scene as it started, so the search can ask whether what it decided still leaves a way."""
     overlap = _forced_overlaps(cons, obs, movable)
     if overlap:
         return overlap
@@ -269,7 +275,7 @@ def conflicts(cons: Sequence[Constraint], obs: Mapping[str, Any], movable: set[s
     found: set[int] = set()
     for choice in itertools.product((1.0, -1.0), repeat=len(keys)):
         signs = dict(zip(keys, choice))
-        r = build(cons, obs, movable, signs)
+        r = build(cons, obs, movable, signs, start)
         for a, b, axis, least, src in apart:
             sign = signs.get((a, b, axis))
             if sign is None:

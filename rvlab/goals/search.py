@@ -14,13 +14,15 @@ from __future__ import annotations
 from typing import Any, Iterator, Mapping
 
 from rvlab.goals.candidates import (SPREAD, Level, candidates, co_support_spots, open_ended, order_bounds,
-                                    relative_xy)
+                                    relative_xy, span_candidates)
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Offset, OnTable, Ordered,
                                      Raised, RestsOn)
 from rvlab.goals.formation import row_spots
 from rvlab.goals.geometry import AXES, CheckError, pushed_only
 from rvlab.goals.goal import Goal
 from rvlab.goals.predicates_relational import RelativePoint
+from rvlab.goals.propagate import spans, spans_of
+from rvlab.goals import relax
 from rvlab.goals.sequence import Move, order_moves
 from rvlab.goals.state import Placement
 from rvlab.goals.table import FINGER_CLEARANCE
@@ -136,8 +138,11 @@ class Search:
     what the candidates need (carried coordinates, order bounds, partners to look ahead to)."""
 
     def __init__(self, goal: Goal, obs: Obs, movable: list[str], kept: set[str], budget: int,
-                 wide: bool = False) -> None:
+                 wide: bool = False, spanned: bool = False) -> None:
         self.goal, self.obs = goal, obs
+        # spanned (when the passes without found nothing): each table level's candidates are followed by spots
+        # inside the spans the relations carried through undecided objects leave (rvlab.goals.propagate)
+        self.spanned = spanned
         # widened (`wide`, when the search as written found nothing): a written point is its tolerance's disc,
         # an object no check names that stands where a target goes is set aside, and a fixture no check names
         # keeps only its body free (its joint stays, so where a drawer would slide is table like any other)
@@ -241,7 +246,7 @@ class Search:
                     yield from self._place(obj, level, under, waiting, carry)
                 if supports[0] in self.movable:
                     continue
-            yield from self._place(obj, level, place, waiting, carry)
+            yield from self._place(obj, level, place, waiting, carry, chain[-2] if len(chain) > 1 else None)
 
     def _resolved(self, obj: str, place: Placement) -> list[Constraint]:
         """`obj`'s constraints with each point relative to objects decided by now made a fixed point: the
@@ -289,7 +294,9 @@ class Search:
         return [{"x": c.x, "y": c.y} for c in self.cons.get(obj, []) if isinstance(c, FixedPoint) and c.obj == obj]
 
     def _place(self, obj: str, level: Level, place: Placement, waiting: list[str],
-               carry: dict[str, float]) -> Iterator[Placement]:
+               carry: dict[str, float], above: str | None = None) -> Iterator[Placement]:
+        """Every judged spot for `obj` at `level`; `above`: the object `obj` is decided to carry (its support
+        recruited for it), which the spans know it will carry."""
         fixed = dict(self.carried)
         if carry:
             fixed[obj] = {**self.carried.get(obj, {}), **carry}
@@ -304,7 +311,11 @@ class Search:
             spots = [self.rows[obj]] + spots
         start = self.obs["objects"][obj]["position"]
         aside = self._aside_spots(obj, level, place, fixed, waiting, spots)
-        for spot, blockers in [(sp, []) for sp in spots] + aside:
+        tried = [(sp, []) for sp in spots] + aside
+        if self.spanned and level[0] == "table" and not carry:
+            tried += [(sp, []) for sp in self._span_spots(obj, place, fixed, waiting, [t[0] for t in tried],
+                                                          4 + 2 * ahead, SPREAD + 0.03 * ahead, above)]
+        for spot, blockers in tried:
             if carry and any(abs(spot[AXES[a]] - v) > SAME for a, v in carry.items()):
                 continue
             self.nodes += 1
@@ -319,8 +330,32 @@ class Search:
                 continue
             if self._physical(obj, level, nxt) and self._judged(obj, nxt, final=False) and \
                     all(open_ended(p, self.cons[p], nxt, fixed, self.bounds) for p in self.partners[obj]
-                        if p not in nxt.decided):
+                        if p not in nxt.decided) and self._possible(nxt):
                 yield nxt
+
+    def _possible(self, place: Placement) -> bool:
+        """Propagating only: does the goal's sound relaxation (rvlab.goals.relax) still have a solution with the
+        objects decided so far where they are? A branch it proves dead (an object decided on the table that
+        another must end below) is dropped at once, rather than after every level of the objects after it."""
+        if not self.spanned:
+            return True
+        undecided = {o for o in self.movable if o not in place.decided}
+        return relax.conflicts(self.goal.constraints, place.observation(), undecided, self.obs) is None
+
+    def _span_spots(self, obj: str, place: Placement, fixed: Mapping[str, Any], waiting: list[str],
+                    known: list[list[float]], k: int, spread: float, above: str | None) -> list[list[float]]:
+        """Table spots for `obj` inside the spans the goal's relations, carried through the undecided objects,
+        leave it (rvlab.goals.propagate), other than `known`. Carrying `above`, it shares that one's centre."""
+        cons = list(self.goal.constraints)
+        if above is not None:
+            cons.append(RestsOn(-1, above, (obj,), 0.0))
+        found = spans(cons, place, [o for o in self.movable if o not in place.decided], self.still is not None)
+        boxes = spans_of(found, obj)
+        if not boxes:
+            return []
+        out = span_candidates(obj, self._resolved(obj, place), place, fixed, waiting, boxes, self.bounds, k,
+                              spread, self.still)
+        return [sp for sp in out if not any(all(abs(a - b) < SAME for a, b in zip(sp, q)) for q in known)]
 
     def _aside_spots(self, obj: str, level: Level, place: Placement, fixed: Mapping[str, Any], waiting: list[str],
                      spots: list[list[float]]) -> list[tuple[list[float], list[str]]]:

@@ -164,8 +164,8 @@ def _search(goal: Goal, obs: Obs, movable: list[str], kept: set[str], budget: in
     """The search as the checks are written first (a written point as written, every object where it stands, a
     drawer's travel kept free); only when that finds nothing, widened (rvlab.goals.search): the fewest changes
     to the scene a goal needs, and goals solved as written keep their targets."""
-    for wide in (False, True):
-        search = Search(goal, obs, movable, kept, budget, wide)
+    for wide, spanned in ((False, False), (True, False), (False, True), (True, True)):
+        search = Search(goal, obs, movable, kept, budget, wide, spanned)
         try:
             found = search.run(list(search.order), search.root)
         except Budget:
