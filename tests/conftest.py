@@ -17,10 +17,10 @@ from hypothesis import settings
 # Generated tests draw the same examples on every run unless told otherwise: a test command that fails on one
 # run and passes on the next (examples drawn from a fresh seed each time) cannot gate what lands. The draws
 # still come from the generators, so what they show holds for cases nobody chose; to look further, run with
-# RVLAB_HYPOTHESIS=explore (a fresh seed each run) and fix what it finds in the mechanism, never in the test.
+# HYPOTHESIS_PROFILE=explore (a fresh seed each run) and fix what it finds in the mechanism, never in the test.
 settings.register_profile("fixed", derandomize=True)
 settings.register_profile("explore", derandomize=False)
-settings.load_profile(os.environ.get("RVLAB_HYPOTHESIS", "fixed"))
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "fixed"))
 
 
 @pytest.fixture(scope="session")
