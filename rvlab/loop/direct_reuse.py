@@ -6,8 +6,10 @@ Why: with a learned library most tasks are reuse (a stored skill called again, r
 inference mode retrieves a verified skill and runs it; a library hit needs no generation.
 
 When: every sub-goal is covered by one call of a learned sequence skill (`Decomposition.whole_call`), or each
-sub-goal by a covering learned skill (`SubGoal.covered_by`, never the seed skill), in the decomposition's order;
-and every skill called is verified (learned on a task judged by its checks, its last library run not failed).
+sub-goal by a covering skill (`SubGoal.covered_by`) and each joint move, push and turn by a learned one, in the
+decomposition's order, with at least one learned skill among them (a placement may be the seed skill's call
+beside learned steps; placements alone, the seed skill's only, are the planner's); and every learned skill
+called is verified (learned on a task judged by its checks, its last library run not failed).
 The code is a small skill whose run() makes those calls, the call's arguments as run()'s keyword defaults (the
 task's values, where the skill validation expects them), and it goes through the same validation, sandbox and
 checks as any attempt. Building it is pure (`build_reuse`); the loop runs it (`rvlab.loop.attempts`).
@@ -77,11 +79,13 @@ def parse_call(text: str) -> Call | None:
 
 
 def covering_calls(decomposition: Decomposition) -> list[Call] | None:
-    """The calls that do the whole task with learned skills, in order (joint moves before the placements, the
-    placements, joint moves after them), or the one call that does all of it, its moves included (a composite
-    learned on a task of this kind: `whole_moves`); None when some sub-goal is left to the seed skill, a joint
-    move, push or turn has no learned skill that makes it, or something is left to the model (notes say what the
-    steps cannot express)."""
+    """The calls that do the whole task, in order (joint moves before the placements, the placements, joint moves
+    after them), or the one call that does all of it, its moves included (a composite learned on a task of this
+    kind: `whole_moves`); None when a joint move, push or turn has no learned skill that makes it, when nothing
+    in the task is a learned skill's (placements the seed skill alone covers), or when something is left to the
+    model (notes say what the steps cannot express). A placement only the seed skill covers is its seed call
+    beside the learned steps: the call the planner is shown for it, so a task whose fixtures, pushes and turns
+    the library learned needs no planner call to write it (Voyager's composition of what was learned)."""
     d = decomposition
     if d.whole_moves and not d.undone():
         whole = parse_call(d.whole_call)
@@ -91,9 +95,11 @@ def covering_calls(decomposition: Decomposition) -> list[Call] | None:
     if d.whole_call and not (d.joints or d.pushes or d.turns):
         whole = parse_call(d.whole_call)
         return [whole] if whole is not None else None
-    if any(s.covered_by == SEED_PLACE or not s.call for s in d.subgoals) or \
-            any(not m.call for m in [*d.joints, *d.pushes, *d.turns]):
+    moves = [*d.joints, *d.pushes, *d.turns]
+    if any(not s.call for s in d.subgoals) or any(not m.call for m in moves):
         return None
+    if not moves and all(s.covered_by == SEED_PLACE for s in d.subgoals):
+        return None  # nothing learned in it: the seed skill's placements are the planner's to write
     calls = [parse_call(s.call) for s in d.subgoals]
     if any(c is None or c.skill != s.covered_by for c, s in zip(calls, d.subgoals)):
         return None
@@ -112,6 +118,11 @@ def is_verified(record: Any) -> bool:
             and bool(getattr(provenance, "checks", None)) and getattr(record, "status", "verified") != "failed")
 
 
+def _is_seed_place(record: Any) -> bool:
+    """The seed pick-and-place itself (the repository's, tested by its own tests): a placement's call."""
+    return record.name == SEED_PLACE and getattr(getattr(record, "provenance", None), "source", None) == "seed"
+
+
 def build_reuse(decomposition: Decomposition, library: Sequence[Any]) -> ReusePlan | None:
     """The direct-reuse code for this task, or None when verified library skills do not cover it. `library`:
     the records the decomposition's calls may name (every skill the loop lists)."""
@@ -122,7 +133,7 @@ def build_reuse(decomposition: Decomposition, library: Sequence[Any]) -> ReusePl
     refs: list[str] = []
     for call in calls:
         record = by_name.get(call.skill)
-        if record is None or not is_verified(record):
+        if record is None or not (is_verified(record) or _is_seed_place(record)):
             return None
         if record.ref not in refs:
             refs.append(record.ref)
