@@ -65,22 +65,12 @@ checks = [{check = "joint_at", obj = "drawer", value = 0.05, tol = 0.01}]
     assert 'skills.call("carry_handle"' in code and "0.05" in code
 
 
-COMPOSITE = '''SKILL_METADATA = {"name": "cube_into_drawer_shut", "description": "Put a cube into the drawer and shut it.",
-                  "tags": ["drawer", "cube"]}
-
-
-def run(robot, cube_name="cube_red", target_xy=[0.494, -0.22], target_z=0.046):
-    if not skills.call("carry_handle", fixture="drawer", travel=0.1):
-        return False
-    if not skills.call("pick_and_place_cube", cube_name=cube_name, target_xy=target_xy, target_z=target_z):
-        return False
-    return skills.call("carry_handle", fixture="drawer", travel=-0.1)
-'''
-
-
-def test_a_composite_learned_on_one_cube_shuts_another_in_the_drawer_with_no_planner_request(tmp_path):
-    """A composite verified on one cube into the shut drawer does the same task for another cube whole, by
-    direct reuse (its joint moves included), and the other cube ends inside the shut drawer in physics."""
+def test_a_cube_shut_in_the_drawer_once_the_carry_is_learned_is_the_carry_the_seed_placement_and_the_carry_back(
+        tmp_path):
+    """Once a carry is verified, a cube into the shut drawer needs no planner request: rvlab writes the carry out,
+    the seed skill's placement into the drawer and the carry back (direct reuse of the learned step beside the
+    seed one), and the cube ends inside the shut drawer in physics. That chain, verified and stored, is then one
+    call for another cube."""
     summary, events, planner = _run(tmp_path, OPEN_THE_DRAWER + '''
 [[tasks]]
 name = "red_shut_in"
@@ -93,9 +83,13 @@ name = "green_shut_in"
 description = "Put cube_green into the drawer and shut it."
 checks = [{check = "in_container", obj = "cube_green", container = "drawer", state = "closed"},
           {check = "unchanged", except = ["cube_green"]}]
-''', [CARRY, COMPOSITE])
-    opened, composite, reused = summary["tasks"]
-    assert opened["success"] and composite["success"] and len(planner) == 2
-    assert reused["success"] and reused["llm_calls"] == 0 and reused["reused"] == composite["skill"]
-    code = next(e.code for e in events if getattr(e, "kind", "") == "code_ready" and e.task_id == 2)
-    assert 'skills.call("cube_into_drawer_shut", cube_name=cube_name' in code and "cube_name='cube_green'" in code
+''', [CARRY])
+    opened, red, green = summary["tasks"]
+    assert opened["success"] and len(planner) == 1
+    for task in (red, green):
+        assert task["success"] and task["llm_calls"] == 0 and task["checks_passed"], task
+    assert red["reused"] == "carry_handle@1, pick_and_place_cube@1" and red["skill"]
+    assert green["reused"] == red["skill"]  # the chain verified on the red cube, stored, is one call for the green
+    code = next(e.code for e in events if getattr(e, "kind", "") == "code_ready" and e.task_id == 1)
+    calls = [line.strip() for line in code.splitlines() if "skills.call(" in line]
+    assert [c.split('"')[1] for c in calls] == ["carry_handle", "pick_and_place_cube", "carry_handle"], code
