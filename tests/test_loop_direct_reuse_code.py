@@ -1,7 +1,8 @@
 """The code direct reuse writes (rvlab.loop.direct_reuse), over generated goals: whenever learned skills cover
 every sub-goal of a drawn goal, the code is a skill that passes the same validation as planned code and makes
-exactly the decomposition's calls, in order; whenever a sub-goal is left to the seed skill (or the skill is not
-verified by checks), there is no direct-reuse code. No LLM, no physics (the end-to-end runs are in
+exactly the decomposition's calls, in order (a placement only the seed skill covers as its seed call); whenever
+every sub-goal is left to the seed skill (or a learned skill is not verified by checks), there is no direct-reuse
+code. No LLM, no physics (the end-to-end runs are in
 tests/test_loop_direct_reuse.py)."""
 
 from __future__ import annotations
@@ -33,6 +34,10 @@ PLACE = learned("set_cube_down", {"cube_name": "cube_red", "target_xy": [0.5, 0.
 STACK = learned("put_cube_on", {"top": "cube_red", "bottom": "cube_blue"},
                 [{"check": "on_top", "a": "cube_red", "b": "cube_blue"}])
 SKILLS = [PLACE, STACK]
+SEED = SimpleNamespace(name="pick_and_place_cube", version=1, ref="pick_and_place_cube@1", params={},
+                       provenance=SimpleNamespace(source="seed", verdict=None, checks=[], extra={}),
+                       status="verified", description="", tags=[], accepts_any_kwargs=False)
+LIBRARY = [*SKILLS, SEED]  # what the loop lists: the learned skills and the seed ones
 
 
 @settings(max_examples=40, deadline=None)
@@ -40,9 +45,10 @@ SKILLS = [PLACE, STACK]
 def test_covered_goals_get_valid_code_making_the_decompositions_calls(seed):
     goal = draw_goal(random.Random(seed))
     decomposition = decompose(goal.checks, goal.observation, SKILLS)
-    reuse = build_reuse(decomposition, SKILLS)
+    reuse = build_reuse(decomposition, LIBRARY)
+    # a placement only the seed skill covers goes beside learned ones; the seed skill's placements alone do not
     covered = bool(decomposition.subgoals) and not decomposition.notes and (
-        bool(decomposition.whole_call) or all(s.covered_by != "pick_and_place_cube" for s in decomposition.subgoals))
+        bool(decomposition.whole_call) or any(s.covered_by != "pick_and_place_cube" for s in decomposition.subgoals))
     assert (reuse is not None) == covered
     if reuse is None:
         return
@@ -54,7 +60,7 @@ def test_covered_goals_get_valid_code_making_the_decompositions_calls(seed):
                                decomposition=decomposition)
     assert checked.problems == []
     assert list(parse_code(reuse.code).called) == list(dict.fromkeys(c.skill for c in reuse.calls))
-    assert reuse.refs == tuple(dict.fromkeys(f"{c.skill}@2" for c in reuse.calls))
+    assert reuse.refs == tuple(dict.fromkeys(f"{c.skill}@{1 if c.skill == SEED.name else 2}" for c in reuse.calls))
 
 
 def test_a_skill_not_verified_by_checks_is_not_reused():
