@@ -88,7 +88,8 @@ checks = [{check = "in_container", obj = "cube_green", container = "drawer", sta
     assert opened["success"] and len(planner) == 1
     for task in (red, green):
         assert task["success"] and task["llm_calls"] == 0 and task["checks_passed"], task
-    assert red["reused"] == "carry_handle@1, pick_and_place_cube@1" and red["skill"]
+    assert red["reused"] == "carry_handle@1, pick_and_place_cube@1"
+    assert red["skill"].split("@")[0].endswith("_with_carry_handle")  # named for the learned skill it composes
     assert green["reused"] == red["skill"]  # the chain verified on the red cube, stored, is one call for the green
     code = next(e.code for e in events if getattr(e, "kind", "") == "code_ready" and e.task_id == 1)
     calls = [line.strip() for line in code.splitlines() if "skills.call(" in line]

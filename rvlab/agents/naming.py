@@ -62,13 +62,19 @@ def _noun(moved: Sequence[str], shapes: Mapping[str, str]) -> str:
     return base if len(moved) <= 1 else base + "s"
 
 
-def derived_name(check_kinds: Sequence[str], moved: Sequence[str], shapes: Mapping[str, str]) -> str:
+def derived_name(check_kinds: Sequence[str], moved: Sequence[str], shapes: Mapping[str, str],
+                 using: Sequence[str] = ()) -> str:
     """`stack_cubes`, `put_cubes_in_box`, `place_cube`, `arrange_objects`: what the checks ask, generically (the
-    verb of the best-ranked predicate's words, `goals.predicates.skill_words`; `move` when none has words)."""
+    verb of the best-ranked predicate's words, `goals.predicates.skill_words`; `move` when none has words).
+    `using`: the learned skills a composite calls, named after it (`move_cube_with_open_lid`), so composites of
+    one kind of check that call different skills are different skills, not versions of one."""
     words = skill_words(check_kinds)
     verb = words[0].verb if words else "move"
     noun = _noun(moved, shapes)
-    return f"put_{noun}_in_box" if verb == "put_in_box" else f"{verb}_{noun}"
+    name = f"put_{noun}_in_box" if verb == "put_in_box" else f"{verb}_{noun}"
+    if using:
+        name = f"{name}_with_{'_and_'.join(using)}"
+    return name if valid_skill_name(name) else name[:60].rstrip("_")
 
 
 def derived_description(check_kinds: Sequence[str], params: Iterable[str]) -> str:

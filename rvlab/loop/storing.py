@@ -141,6 +141,12 @@ class Storer:
                            and too_wide(objects[o])],
                 "fixture_kinds": {n: str(f.get("kind", "")) for n, f in (obs.get("articulated") or {}).items()}}
 
+    @staticmethod
+    def _learned_calls(planned: PlannedSkill, library: Sequence[Any]) -> list[str]:
+        """The learned skills `planned` calls, in call order (what tells two composites of the same checks apart)."""
+        learned = {r.name for r in library if getattr(getattr(r, "provenance", None), "source", None) == "learned"}
+        return [c for c in dict.fromkeys(planned.calls) if c in learned]
+
     def name_for(self, proposal: TaskProposal, planned: PlannedSkill, code: str,
                  library: Sequence[Any], generic_name: bool = False) -> naming.NamingDecision:
         """The generic name and description the skill is stored under (rvlab.library.naming)."""
@@ -154,7 +160,8 @@ class Storer:
         kinds = [str(c.get("check")) for c in proposal.checks]
         moved = vocabulary.moved_objects(proposal.checks)
         shapes = {n: str(o.get("shape", "box")) for n, o in objects.items()}
-        name = naming.derived_name(kinds, moved, shapes) if generic_name else planned.name
+        name = naming.derived_name(kinds, moved, shapes, self._learned_calls(planned, library)) if generic_name \
+            else planned.name
         return naming.decide_naming(
             name, planned.description, params=naming.run_keywords(code), calls=list(planned.calls),
             check_kinds=kinds, moved=moved, shapes=shapes,
