@@ -2,9 +2,7 @@
 
 - `workshop-ladder`: the ladder's second part (drawer and lid opened and closed, a block pushed, a cube turned,
   then cubes shut in the drawer and the chest and a cube set against the pushed block), from the seed skills,
-  storing what verifies; the replay stores the same skills under the same names. It was recorded in two
-  segments (`resumed_after` in the expected file, with why): the first replays for its tasks, then `--resume`
-  of that run replays the rest.
+  storing what verifies; the replay stores the same skills under the same names. Recorded in one go.
 
 - `workshop-learned` / `workshop-seed`: the held-out workshop suite (scenes/suites/workshop.toml, 16 tasks,
   `--no-store`), once from the library the ladder replay stores, once from the seed skills only, each task in a
@@ -35,22 +33,12 @@ def _expected(stem: str) -> dict:
 
 
 def _replay(stem: str, home: Path, *args: str) -> dict:
-    """The recording replayed; a session recorded in two segments (`resumed_after`: the first segment's tasks,
-    with why) replays the first for those tasks, then `--resume` of its run directory replays the rest from
-    `<stem>.resumed-1.jsonl` (where a resume records: runs.resume.continued_recording)."""
+    """The recording replayed, for as many tasks as it has outcomes."""
     expected = _expected(stem)
-    total = len(expected["outcomes"])
-    first = int(expected.get("resumed_after", {}).get("tasks", total))
     code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / f"{stem}.jsonl"), "--model",
-                                "qwen2.5-coder:1.5b", "--tasks", str(first), "--json", "--home",
+                                "qwen2.5-coder:1.5b", "--tasks", str(len(expected["outcomes"])), "--json", "--home",
                                 str(home), *expected.get("args", []), *args], expected["env"])
     assert code in (0, 1, 3), err[-3000:]  # 3: none verified
-    if first < total:
-        (run_dir,) = (home / "runs").iterdir()
-        code, out, err = run_rvlab(["--auto", "--resume", str(run_dir), "--llm", "replay", "--replay",
-                                    str(FIXTURES / f"{stem}.resumed-1.jsonl"), "--tasks", str(total), "--json",
-                                    "--home", str(home)], expected["env"])
-        assert code in (0, 1), err[-3000:]
     summary = json.loads(out)
     assert summary["backend"] == "replay"
     return summary
