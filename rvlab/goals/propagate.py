@@ -16,7 +16,8 @@ The spans only add candidates (rvlab.goals.search tries them in a pass of their 
 tries first found nothing): relations this model leaves out (a point relative to moving objects, several
 supports, heights) are left out, never guessed, so a span is at most wider than the truth.
 
-API: `spans(constraints, place, undecided, wide) -> {obj: {"x": [(lo, hi), ...], "y": [...]}}`.
+API: `spans(constraints, place, undecided, wide) -> {obj: {"x": [(lo, hi), ...], "y": [...]}} | None`;
+`spans_of(found, obj)`: that object's boxes, each x span with each y span.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from rvlab.goals.geometry import AXES
 from rvlab.goals.state import Placement
 from rvlab.goals.table import WORKSPACE_X, WORKSPACE_Y
 
-__all__ = ["Span", "spans"]
+__all__ = ["Span", "spans", "spans_of"]
 
 Span = tuple[float, float]
 ORIGIN = ""
