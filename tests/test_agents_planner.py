@@ -10,12 +10,13 @@ from rvlab.agents import planner as pl
 from rvlab.agents import prompts
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.goals import vocabulary as ck
+from rvlab.goals.goal import known_objects
 from test_agents_support import SEED_SKILL, FakeLLM, scene, scripted_settings
 from rvlab import config
 from rvlab.agents import planner, prompts
 
 OBS = scene()
-OBJECTS = prompts.known_objects(OBS)
+OBJECTS = known_objects(OBS)
 
 def _task(**fields):
     """A task made where tasks enter (checks typed), from the fields a test names."""

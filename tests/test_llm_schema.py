@@ -18,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from fake_ollama import FakeOllama
-from rvlab.agents.prompts import known_objects
+from rvlab.goals.goal import known_objects
 from rvlab.agents.scene_schema import COORD_LIMIT, check_schema, proposal_schema
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import MAX_TOL

@@ -32,6 +32,7 @@ from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
 from rvlab.goals.check import parse_check
 from rvlab.goals.geometry import resting_z
+from rvlab.goals.goal import known_objects
 from rvlab.goals.phrases.requests import checks_from_request, resolve_object
 from rvlab.goals.predicates import REGISTRY, named_point, rest_places
 from rvlab.goals.repair import repair_checks
@@ -251,7 +252,7 @@ def unsatisfiable(checks: Sequence[Any], observation: Obs) -> list[str]:
     is spent on it. Each check is normalised here and none is dropped, so `checks[i]` is the writer's i. Said
     only where the geometry checks found nothing: they name a lone check's trouble in its own words (a target
     outside the workspace, no box) and keep the path they had, and a re-ask is not told one clash twice."""
-    names = prompts.known_objects(observation)
+    names = known_objects(observation)
     written = [ck.normalize_check(c, names) for c in checks]
     if any(ps for _, ps in written):
         return []
@@ -270,7 +271,7 @@ def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Itera
     if proposal.name.lower() in done:
         problems.append(f"task {proposal.name!r} was already completed; propose a different task "
                         f"(completed: {', '.join(sorted(done))})")
-    objects = prompts.known_objects(observation)
+    objects = known_objects(observation)
     if not proposal.checks:
         if require_checks:
             problems.append("'checks' is empty; give machine-checkable checks from the list (at least one)")

@@ -31,6 +31,7 @@ from rvlab.agents.subgoals import Decomposition
 from rvlab.config import Settings
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.predicates import fitting_examples
+from rvlab.goals.goal import known_objects
 from rvlab.sim.robot_api import FIXTURE_API_TEXT
 from rvlab.skillcode import CodeUnparsable, SkillCode, parse_code
 
@@ -335,7 +336,7 @@ class Planner:
         completed = complete_metadata(model or source, "learned_skill", task.description)
         if completed != source:  # SKILL_METADATA was completed: the rewritten source is read once more
             model = _parsed(completed)
-        skill = validate_skill(model or completed, known_objects=prompts.known_objects(observation), known_skills=known_skills,
+        skill = validate_skill(model or completed, known_objects=known_objects(observation), known_skills=known_skills,
                                skills=_with_signatures(list(skills), callable_skills),
                                known_fixtures=list(observation.get("articulated") or {}))
         order = [g.obj for g in decomposition.subgoals] if decomposition is not None else []

@@ -347,11 +347,6 @@ def parse_observation_text(text: str) -> dict[str, Any]:
     return obs
 
 
-def known_objects(obs: Mapping[str, Any]) -> list[str]:
-    """What `list_objects()` returns for this observation: movable objects, then `box` if there is one."""
-    return list(obs.get("objects") or {}) + (["box"] if obs.get("box") else [])
-
-
 # ---------------------------------------------------------------------------------------------- skills
 
 @dataclass

@@ -23,7 +23,7 @@ from __future__ import annotations
 import copy
 from typing import Any, Mapping, Sequence
 
-from rvlab.agents.prompts import known_objects
+from rvlab.goals.goal import known_objects
 from rvlab.agents.proposal import PROPOSAL_SCHEMA
 from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors

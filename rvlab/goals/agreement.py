@@ -20,6 +20,7 @@ from typing import Any, Iterable, Mapping, Sequence
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import DEFAULT_TOL, is_number
 from rvlab.goals.check import to_dicts
+from rvlab.goals.goal import known_objects
 from rvlab.goals.solver import solve
 
 __all__ = ["JUDGED", "Reading", "agree", "read_against", "same_check", "skill_part"]
@@ -40,12 +41,6 @@ class Reading:
     @property
     def means_it(self) -> bool:
         return not self.refused and not self.failed
-
-
-def _names(obs: Obs) -> list[str]:
-    """What a check may name as an object: the movable objects, then the box (a fixture is checked when a check
-    is evaluated)."""
-    return [*(obs.get("objects") or {}), *(["box"] if obs.get("box") else [])]
 
 
 def _close(a: Any, b: Any, tol: float) -> bool:
@@ -77,7 +72,7 @@ def read_against(intended: Sequence[Mapping[str, Any]], derived: Sequence[Any], 
     skill achieves (`skill_part`), matched against the derived checks instead."""
     if not derived:
         return Reading("no checks")
-    normalised, problems = ck.validate_checks(list(derived), _names(obs))
+    normalised, problems = ck.validate_checks(list(derived), known_objects(obs))
     if problems:
         return Reading(f"invalid: {problems[0]}")
     solution = solve(normalised, obs)

@@ -372,6 +372,12 @@ def open_ended(obj: str, cons: Sequence[Constraint], place: Placement, fixed: Ma
     return all(r.low[a] <= r.high[a] + 1e-9 and r.allowed(a) != [] for a in "xy")
 
 
+def _ahead(obj: str, cons: Sequence[Constraint], place: Placement) -> set[str]:
+    """The axes an order still to be met against an undecided object narrows for `obj`."""
+    return {c.axis for c in cons if isinstance(c, Ordered) and obj in (c.a, c.b)
+            and (c.b if obj == c.a else c.a) not in place.decided}
+
+
 def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placement,
                fixed: Mapping[str, Mapping[str, float]], waiting: Sequence[str], box_count: int,
                bounds: Bounds | None = None, k: int = 4, spread: float = SPREAD,
@@ -410,8 +416,7 @@ def candidates(obj: str, level: Level, cons: Sequence[Constraint], place: Placem
                      ] if slots else []
         return [s for s in slots if (xs is None or any(abs(s[0] - v) < SAME for v in xs))
                 and (ys is None or any(abs(s[1] - v) < SAME for v in ys))]
-    ahead = {c.axis for c in cons if isinstance(c, Ordered) and obj in (c.a, c.b)
-             and (c.b if obj == c.a else c.a) not in place.decided}
+    ahead = _ahead(obj, cons, place)
     wide = still is not None
     return table_candidates(obj, rules_for(obj, cons, place, fixed, bounds, wide), place, waiting, k, spread, ahead,
                             still)
@@ -426,8 +431,7 @@ def span_candidates(obj: str, cons: Sequence[Constraint], place: Placement, fixe
     the same rules and clearances as `candidates`. A span of no width fixes that coordinate."""
     wide = still is not None
     base = rules_for(obj, cons, place, fixed, bounds, wide)
-    ahead = {c.axis for c in cons if isinstance(c, Ordered) and obj in (c.a, c.b)
-             and (c.b if obj == c.a else c.a) not in place.decided}
+    ahead = _ahead(obj, cons, place)
     out: list[list[float]] = []
     for box in boxes:
         r = replace(base, values=dict(base.values), low=dict(base.low), high=dict(base.high),

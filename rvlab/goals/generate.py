@@ -20,6 +20,7 @@ from typing import Any
 
 from rvlab.goals.candidates import box_slots
 from rvlab.goals.geometry import CheckError, pushed_only
+from rvlab.goals.goal import known_objects
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.goals.plausible import unsupported
 from rvlab.goals.predicates import REGISTRY, normalize
@@ -284,7 +285,7 @@ def _blind(rng: random.Random, obs: dict[str, Any], movers: list[str]) -> dict[s
 
 
 def _valid(checks: list[dict[str, Any]], obs: dict[str, Any]) -> list[dict[str, Any]]:
-    names = list(obs["objects"]) + (["box"] if obs.get("box") else [])
+    names = known_objects(obs)
     out = []
     for c in checks:
         norm, problems = normalize({k: v for k, v in c.items() if v is not None}, names)

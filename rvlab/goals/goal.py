@@ -13,9 +13,15 @@ from typing import Any, Mapping, Sequence
 from rvlab.goals.constraints import Constraint
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, normalize
 
-__all__ = ["Goal"]
+__all__ = ["Goal", "known_objects"]
 
 Obs = Mapping[str, Any]
+
+
+def known_objects(obs: Mapping[str, Any]) -> list[str]:
+    """What a check may name as an object in this observation (what `list_objects()` returns): the movable
+    objects, then `box` if there is one."""
+    return list(obs.get("objects") or {}) + (["box"] if obs.get("box") else [])
 
 
 @dataclass
@@ -32,7 +38,7 @@ class Goal:
     @classmethod
     def parse(cls, checks: Sequence[Mapping[str, Any]], obs: Obs) -> "Goal":
         out, preds, cons, involved, problems = [], [], [], [], []
-        names = list(obs.get("objects") or {}) + (["box"] if obs.get("box") else [])
+        names = known_objects(obs)
         for i, raw in enumerate(checks):
             c, ps = normalize(raw, names)
             problems += [f"checks[{i}]: {p}" for p in ps]

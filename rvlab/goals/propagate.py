@@ -7,7 +7,7 @@ B, C's spot is fixed on x already, but C's candidates know nothing of it and are
 the search finds the goal then hangs on the order the checks were written in. Here the relations are read as
 the candidates realize them (an alignment and a distance along an axis as equalities, an order past its gap and
 margin, a single support as the same centre) and written as difference constraints per coordinate
-(`v - u <= w`, rvlab.goals.relax's form), whose tightest bounds Bellman-Ford gives. A distance along an axis has
+(`v - u <= w`, rvlab.goals.relax's `Relaxation`), whose tightest bounds Bellman-Ford gives (`bounds`). A distance along an axis has
 two sides: each is its own system, and an object's spans are the feasible systems' bounds (a distance to a
 decided object that fits on one side only leaves one span). x and y are independent systems here, so their
 sides are chosen apart.
@@ -29,53 +29,15 @@ from typing import Mapping, Sequence
 from rvlab.goals.candidates import MARGIN, ORDER_MARGIN
 from rvlab.goals.constraints import Aligned, Constraint, FixedPoint, Inside, Offset, Ordered, RestsOn
 from rvlab.goals.geometry import AXES
+from rvlab.goals.relax import ORIGIN, Relaxation
 from rvlab.goals.state import Placement
 from rvlab.goals.table import WORKSPACE_X, WORKSPACE_Y
 
 __all__ = ["Span", "spans", "spans_of"]
 
 Span = tuple[float, float]
-ORIGIN = ""
 MAX_SIDES = 6  # distances whose side is chosen (2**6 systems an axis at most); past them, both sides in one span
 EPS = 1e-9
-
-
-class _System:
-    """Edges `x[v] - x[u] <= w` on one axis, over object names and the origin (the value 0)."""
-
-    def __init__(self) -> None:
-        self.edges: list[tuple[str, str, float]] = []
-
-    def between(self, a: str, b: str, low: float, high: float) -> None:
-        """low <= x[b] - x[a] <= high."""
-        self.edges.append((a, b, high))
-        self.edges.append((b, a, -low))
-
-    def within(self, n: str, low: float, high: float) -> None:
-        self.between(ORIGIN, n, low, high)
-
-    def _distances(self, edges: Sequence[tuple[str, str, float]], nodes: set[str]) -> dict[str, float] | None:
-        dist = {n: math.inf for n in nodes}
-        dist[ORIGIN] = 0.0
-        for _ in range(len(nodes)):
-            changed = False
-            for u, v, w in edges:
-                if dist[u] + w < dist[v] - EPS:
-                    dist[v], changed = dist[u] + w, True
-            if not changed:
-                return dist
-        return None  # still relaxing after |nodes| rounds: a negative cycle, no value meets them all
-
-    def bounds(self) -> dict[str, Span] | None:
-        """Each node's tightest (low, high), or None when the system has no solution."""
-        nodes = {ORIGIN} | {u for u, _, _ in self.edges} | {v for _, v, _ in self.edges}
-        upper = self._distances(self.edges, nodes)
-        if upper is None:
-            return None
-        lower = self._distances([(v, u, w) for u, v, w in self.edges], nodes)
-        if lower is None:
-            return None
-        return {n: (-lower[n], upper[n]) for n in nodes if n != ORIGIN}
 
 
 def _fixed_relations(cons: Sequence[Constraint], axis: str, place: Placement, wide: bool
@@ -113,33 +75,29 @@ def _axis_spans(cons: Sequence[Constraint], axis: str, place: Placement, undecid
     if not names & undecided:
         return {}
     lo, hi = (WORKSPACE_X if axis == "x" else WORKSPACE_Y)
-    base = _System()
+    base = Relaxation()
     for n in names:
-        if n in undecided:
-            base.within(n, lo + MARGIN, hi - MARGIN)
-        else:
-            v = place.decided[n][AXES[axis]]
-            base.within(n, v, v)
+        v = (lo + MARGIN, hi - MARGIN) if n in undecided else (place.decided[n][AXES[axis]],) * 2
+        base.between(ORIGIN, (n, axis), *v, -1)
     for r in relations:
         if len(r) == 4 and r[0] in names and r[1] in names:
-            base.between(*r)  # type: ignore[misc]
+            base.between((r[0], axis), (r[1], axis), r[2], r[3], -1)  # type: ignore[misc]
         elif len(r) == 3 and r[0] in names:
-            base.within(*r)  # type: ignore[misc]
+            base.between(ORIGIN, (r[0], axis), r[1], r[2], -1)  # type: ignore[misc]
     sided = [c for c in sided if c.a in names and c.b in names and not (c.a in place.decided and c.b in place.decided)]
     chosen, both = sided[:MAX_SIDES], sided[MAX_SIDES:]
     for c in both:
-        base.between(c.a, c.b, -c.d, c.d)
+        base.between((c.a, axis), (c.b, axis), -c.d, c.d, -1)
     found: dict[str, list[Span]] = {}
     for signs in itertools.product((1.0, -1.0), repeat=len(chosen)):
-        system = _System()
-        system.edges = list(base.edges)
+        system = Relaxation(list(base.edges))
         for c, s in zip(chosen, signs):
-            system.between(c.a, c.b, s * c.d, s * c.d)
+            system.between((c.a, axis), (c.b, axis), s * c.d, s * c.d, -1)
         bounds = system.bounds()
         if bounds is None:
             continue
         for n in names & undecided:
-            span = bounds[n]
+            span = bounds[(n, axis)]
             if span[0] <= span[1] + EPS and span not in found.setdefault(n, []):
                 found[n].append(span)
     return found or None

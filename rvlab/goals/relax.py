@@ -15,14 +15,14 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.goals.constraints import (Aligned, AtHeight, Constraint, FixedPoint, Inside, Kept, Offset, OnTable,
                                      Ordered, Raised, RestsOn)
 from rvlab.goals.geometry import AXES, half_extents_xy
 from rvlab.sim.scene import WORKSPACE_X, WORKSPACE_Y
 
-__all__ = ["Relaxation", "conflicts"]
+__all__ = ["ORIGIN", "Relaxation", "conflicts"]
 
 ORIGIN = ("", "")
 Node = tuple[str, str]  # (object, axis)
@@ -45,6 +45,17 @@ class Relaxation:
         srcs = src if isinstance(src, frozenset) else frozenset({src})
         self.edges.append((a, b, high, srcs))
         self.edges.append((b, a, -low, srcs))
+
+    def bounds(self) -> dict[Node, tuple[float, float]] | None:
+        """Each node's tightest (low, high) from the origin's edges (shortest paths to it and from it), or None
+        when the system has no solution. Why here: the search's spans (rvlab.goals.propagate) are the same
+        difference constraints, read for where an object can still go rather than for a proof."""
+        nodes = {ORIGIN} | {u for u, _, _, _ in self.edges} | {v for _, v, _, _ in self.edges}
+        upper = _shortest(((u, v, w) for u, v, w, _ in self.edges), nodes)
+        lower = None if upper is None else _shortest(((v, u, w) for u, v, w, _ in self.edges), nodes)
+        if upper is None or lower is None:
+            return None
+        return {n: (-lower[n], upper[n]) for n in nodes if n != ORIGIN}
 
     def negative_cycle(self) -> frozenset[int] | None:
         """The checks on one negative cycle, or None when the system is feasible."""
@@ -70,6 +81,21 @@ class Relaxation:
             if cur == node:
                 break
         return frozenset(s for s in cycle if s >= 0)
+
+
+def _shortest(edges: Iterable[tuple[Node, Node, float]], nodes: set[Node]) -> dict[Node, float] | None:
+    """Bellman-Ford from the origin over `edges` (u, v, w); None when a negative cycle is reachable."""
+    edges = list(edges)
+    dist = {n: math.inf for n in nodes}
+    dist[ORIGIN] = 0.0
+    for _ in range(len(nodes)):
+        changed = False
+        for u, v, w in edges:
+            if dist[u] + w < dist[v] - EPS:
+                dist[v], changed = dist[u] + w, True
+        if not changed:
+            return dist
+    return None
 
 
 def _max_half(o: Mapping[str, Any]) -> float:

@@ -91,9 +91,9 @@ def known_objects(observation: Mapping[str, Any] | None) -> list[str] | None:
     """The scene's object names to check names against (None: the scene is unknown, names are not checked)."""
     if not observation or not observation.get("objects"):
         return None
-    from rvlab.agents import prompts
+    from rvlab.goals import goal
 
-    return list(prompts.known_objects(observation))
+    return list(goal.known_objects(observation))
 
 
 def vocabulary_problems(checks: list[Any], observation: Mapping[str, Any] | None

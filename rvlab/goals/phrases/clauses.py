@@ -27,6 +27,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import DEFAULT_TOL
+from rvlab.goals.goal import known_objects
 from rvlab.goals.predicates import moved_objects, rest_places
 from rvlab.goals.solver import conflict
 
@@ -169,7 +170,7 @@ def joined(clauses: Sequence[Clause], obs: Obs) -> list[dict[str, Any]] | None:
         # a keep the guard holds is said once, by the guard
         said = [x for x in said if not (x["check"] == "unchanged" and set(x.get("objs") or []) <= set(others))]
         said.append({"check": "unchanged", "except": free, "tol": DEFAULT_TOL})
-    names = list(obs.get("objects") or {}) + (["box"] if obs.get("box") else [])
+    names = known_objects(obs)
     if ck.validate_checks([dict(x) for x in said], names)[1]:
         return None
     if len(clauses) > 1 and conflict(said, obs) is not None:  # clauses that contradict; a lone clause's
