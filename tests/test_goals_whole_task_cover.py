@@ -21,7 +21,7 @@ from rvlab.goals.generate import draw_fixture_goal
 from rvlab.goals.predicates import REGISTRY, evaluate
 from rvlab.goals.solver import Goal, solve
 from rvlab.goals.vocabulary import moved_objects
-from rvlab.loop.direct_reuse import covering_calls
+from rvlab.agents.covering import covering_calls
 
 
 class _Learned:
@@ -83,6 +83,31 @@ def test_a_composite_verified_on_less_or_more_than_the_task_asks_covers_nothing(
     for other in (less, more, elsewhere):
         d = decompose(checks, obs, [other])
         assert not d.whole_moves and not (d.whole_call and d.whole_by == "put_it_away" and d.joints)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.floats(-0.2, 0.2), st.floats(-0.2, 0.2))
+def test_a_default_where_the_learned_task_placed_its_object_is_re_targeted_to_this_tasks_spot(seed, dx, dy):
+    """A composite learned on another layout keeps that layout's spot as its default (inside a drawer that stands
+    elsewhere now); the store keeps where the solver placed the object (`learned_moves.placed`), so that default
+    is the placement's target and this task's call re-targets it. Without the record it is a position the task
+    does not say, and the composite covers nothing."""
+    obs, checks, placed, twin, skill = _case(seed)
+    there = [rounded(placed.target[0] + dx), rounded(placed.target[1] + dy)]
+    if abs(there[0] - rounded(placed.target[0])) < 2e-3 and abs(there[1] - rounded(placed.target[1])) < 2e-3:
+        return  # the same spot: covered by the rule before
+    learned_checks = skill.provenance.extra["learned_task"]["checks"]
+    unrecorded = _Learned("put_it_away", dict(skill.kwargs, target_xy=there), learned_checks)
+    assert not decompose(checks, obs, [unrecorded]).whole_moves
+    recorded = _Learned("put_it_away", dict(skill.kwargs, target_xy=there), learned_checks)
+    recorded.provenance.extra["learned_moves"] = {"placed": {twin: [*there, placed.target[2]]}}
+    d = decompose(checks, obs, [recorded])
+    xy = json.dumps([rounded(v) for v in placed.target[:2]])
+    assert d.whole_moves and d.whole_call == f'skills.call("put_it_away", cube_name="{placed.obj}", target_xy={xy})'
+    elsewhere = _Learned("put_it_away", dict(skill.kwargs, target_xy=there), learned_checks)
+    elsewhere.provenance.extra["learned_moves"] = {"placed": {placed.obj: [*there, placed.target[2]]}}
+    if placed.obj != twin:  # the spot recorded for another object than the one its default names
+        assert not decompose(checks, obs, [elsewhere]).whole_moves
 
 
 class _Pushed(_Learned):

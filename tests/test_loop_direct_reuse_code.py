@@ -17,7 +17,8 @@ from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.decompose import decompose
 from rvlab.agents.planner import Planner
 from rvlab.goals.generate import draw_goal
-from rvlab.loop.direct_reuse import build_reuse, covering_calls, parse_call
+from rvlab.agents.covering import covering_calls, parse_call
+from rvlab.loop.direct_reuse import build_reuse
 from rvlab.skillcode import parse_code
 
 
@@ -85,7 +86,8 @@ def run_defaults(code: str) -> dict:
 
 def test_steps_of_one_skill_become_a_sequence_skill_and_mixed_steps_get_numbered_parameters():
     from rvlab.agents.skill_cover import sequence_params
-    from rvlab.loop.direct_reuse import Call, reuse_code
+    from rvlab.agents.covering import Call
+    from rvlab.loop.direct_reuse import reuse_code
 
     row = reuse_code([Call("a", (("cube_name", "cube_red"), ("target_xy", [0.4, 0.1]), ("clearance", 0.04))),
                       Call("a", (("cube_name", "cube_blue"), ("target_xy", [0.5, -0.1]), ("clearance", 0.04)))])

@@ -87,3 +87,22 @@ def test_the_held_out_workshop_suite_replays_to_the_same_outcomes_from_each_libr
 
 def _skills(library: Path) -> set[str]:
     return {p.name for p in (library / "skills").iterdir()} if (library / "skills").is_dir() else set()
+
+
+def test_the_chains_the_ladder_stored_hold_where_the_fixtures_stand_elsewhere(ladder, tmp_path):
+    """`skills verify --seeds` on the stored chains (open the drawer or the lid, put the cube in, close it): on
+    seeded layouts the drawer and the chest stand elsewhere, so the spot inside them the chain has as its
+    default is the ladder layout's; the re-targeted call is the one the loop would make (the solver's spot, as
+    `learned_moves.placed` maps it), and every layout passes by the task's checks."""
+    from rvlab.runs.evaluate import copy_library
+
+    home = tmp_path / "home"
+    copy_library(ladder[1] / "library", home / "library")
+    for chain in ("move_cube_with_open_drawer", "move_cube_with_open_lid"):
+        code, out, err = run_rvlab(["skills", "verify", chain, "--seeds", "2", "--json", "--home", str(home)])
+        assert code == 0, err[-2000:]
+        (result,) = json.loads(out)["results"]
+        assert [r["status"] for r in result["layouts"]] == ["passed"] * 3
+        learned, *seeded = result["layouts"]
+        spot = next(k for k in learned["kwargs"] if k.endswith("target_xy"))
+        assert all(r["retargeted"] and r["kwargs"][spot] != learned["kwargs"][spot] for r in seeded)

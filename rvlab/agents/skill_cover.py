@@ -252,7 +252,8 @@ def cover_task(asks: Asks, obj: str, target: Sequence[float], skill: Any) -> str
     this task that does not hold now is one of them, and each of them is one of this task's goal checks
     (tolerances aside). Its call names `obj` where a default names the learned object, and re-targets each
     position default that is this task's `target` already (a position it cannot map means it does something
-    this task does not say).
+    this task does not say); so does each default at the spot the solver computed for the learned object on
+    the learned layout (`learned_moves.placed`, kept by the store): that default was the placement's target.
     Why: a composite (open a drawer, put a cube in, close it) was verified doing exactly that; a later task of
     the same kind with another cube is the same call, with no model call to write it again (Voyager's reuse)."""
     learned_checks = _learned_checks(skill)
@@ -267,12 +268,15 @@ def cover_task(asks: Asks, obj: str, target: Sequence[float], skill: Any) -> str
     asked, failing = asks
     if not failing or any(c not in renamed for c in failing) or any(c not in asked for c in renamed):
         return None
+    placed = (learned(skill, "learned_moves") or {}).get("placed") or {}
+    spot = placed.get(named[0]) if isinstance(placed, Mapping) else None
     args: dict[str, Any] = {}
     for name, default in _params(skill).items():
         if default == named[0]:
             args[name] = obj
         elif is_position(default):
-            if not _close(default, target):  # x, y and (a 3-long default) z
+            # this task's target already, or where the solver put the learned object (the same step, re-targeted)
+            if not (_close(default, target) or (is_position(spot) and _close(default, spot))):
                 return None
             args[name] = [rounded(v) for v in list(target)[:len(default)]]
     if obj not in args.values():

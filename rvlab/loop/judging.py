@@ -102,7 +102,7 @@ class Judge:
                 self.storer.solved_by_reuse(reuse.refs[0], stats)  # that skill again: nothing new to store
             else:  # direct reuse's composite is named for what it does (no model proposed a name)
                 self.storer.store(proposal, planned, code, judged.verdict, stats,
-                                  generic_name=reuse is not None and not edited)
+                                  generic_name=reuse is not None and not edited, decomposition=decomposition)
             return AttemptOutcome(True)
         stats.ended, stats.failure = "failed", judged.reason
         if action == "reject" and attempt >= last:

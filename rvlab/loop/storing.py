@@ -13,6 +13,7 @@ from rvlab.agents import naming
 from rvlab.agents.curriculum import TaskProposal
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.prompts import SkillInfo
+from rvlab.agents.subgoals import Decomposition
 from rvlab.goals import vocabulary
 from rvlab.loop.run_state import TaskStats
 
@@ -34,9 +35,10 @@ class Storer:
         self.ctx, self.run_id = ctx, run_id
 
     def store(self, proposal: TaskProposal, planned: PlannedSkill, code: str, verdict: dict[str, Any],
-              stats: TaskStats, generic_name: bool = False) -> None:
+              stats: TaskStats, generic_name: bool = False, decomposition: Decomposition | None = None) -> None:
         """The verified skill into the library, unless it is a library skill again or a person declines.
-        `generic_name`: store it under the name derived from what it does (rvlab.agents.naming), not its own."""
+        `generic_name`: store it under the name derived from what it does (rvlab.agents.naming), not its own.
+        `decomposition`: the task's sub-goals, whose computed targets the store keeps (`learned_moves`)."""
         ctx = self.ctx
         library = ctx.library_summary()  # one listing serves the learned calls and the naming
         stats.calls_learned = self.learned_calls(code, library)
@@ -60,7 +62,7 @@ class Storer:
                                      decision.description or naming_decision.description, decision.tags or None)
         critic = verdict.get("critic") or {}
         extra: dict[str, Any] = {"run_id": self.run_id, "task_description": proposal.description,
-                                 "learned_task": proposal.to_dict(), "learned_moves": self.learned_moves(proposal)}
+                                 "learned_task": proposal.to_dict(), "learned_moves": self.learned_moves(proposal, decomposition)}
         if (decision.name or naming_decision.name) != planned.name or naming_decision.redescribed:
             extra.update({"proposed_name": planned.name, "proposed_description": planned.description,
                           "renamed_because": naming_decision.renamed})
@@ -130,16 +132,22 @@ class Storer:
         ctx.record.store_decision(ctx.task_id, ctx.attempt,
                                    {"decision": "not_stored", "same_as": ref, "reused": ref, "reason": reason})
 
-    def learned_moves(self, proposal: TaskProposal) -> dict[str, Any]:
+    def learned_moves(self, proposal: TaskProposal, decomposition: Decomposition | None = None) -> dict[str, Any]:
         """What a later decomposition must know of how the task was done that its checks do not say: the moved
         objects too wide to grasp, so pushed (a push skill covers no pick-and-place: learned on the wide block
-        by near_xy, it was offered to set a cube into a drawer and pushed it along the table), and the kind
-        of each fixture its checks name (a learned carry covers moves of the same kind of fixture only)."""
+        by near_xy, it was offered to set a cube into a drawer and pushed it along the table), the kind of
+        each fixture its checks name (a learned carry covers moves of the same kind of fixture only), and the
+        centre the solver computed for each object placed (`placed`): a default at that spot is the placement's
+        target, which a later task of the same kind re-targets (`skill_cover.cover_task`), though no check
+        names it (a spot inside a drawer that stands elsewhere on another layout)."""
         obs = self.ctx.world.observation()
         objects = obs.get("objects") or {}
-        return {"pushed": [o for o in vocabulary.moved_objects(proposal.checks) if o in objects
-                           and too_wide(objects[o])],
-                "fixture_kinds": {n: str(f.get("kind", "")) for n, f in (obs.get("articulated") or {}).items()}}
+        out: dict[str, Any] = {
+            "pushed": [o for o in vocabulary.moved_objects(proposal.checks) if o in objects and too_wide(objects[o])],
+            "fixture_kinds": {n: str(f.get("kind", "")) for n, f in (obs.get("articulated") or {}).items()}}
+        if decomposition is not None and decomposition.subgoals:
+            out["placed"] = {s.obj: list(s.target) for s in decomposition.subgoals}
+        return out
 
     @staticmethod
     def _learned_calls(planned: PlannedSkill, library: Sequence[Any]) -> list[str]:

@@ -10,7 +10,10 @@ provenance as `learned_task`), so that task is re-run and judged by its checks, 
   stay where they are while they are still free (relative checks such as on_top, stack or in_box follow the
   objects by themselves); when one is not, every absolute target, and every default of the skill equal to one, moves with the first object the
   task moves. A layout where neither is valid is reported as `not re-targetable` with the geometry problem,
-  never as failed.
+  never as failed. The skill is then called as the loop would call it there, when the loop would call it
+  alone: with the arguments of direct reuse's one covering call of the re-targeted task
+  (`rvlab.agents.covering`), so a stored chain's spot inside a fixture that stands elsewhere now is the
+  solver's spot on this layout, not the default of the layout it was learned on.
 A failure names its failed checks and the end of the skill's log. Skills with no learned task (seed skills,
 hand-added ones) are run with their defaults and judged by run() alone, and the result says so.
 """
@@ -23,7 +26,9 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+from rvlab.agents.covering import covering_calls
 from rvlab.agents.curriculum import geometry_problems
+from rvlab.agents.decompose import decompose
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.geometry import shifted_xy
 from rvlab.goals.predicates import named_point, point_moved
@@ -159,6 +164,19 @@ def retarget(checks: Sequence[Mapping[str, Any]], kwargs: Mapping[str, Any], lea
     return shifted, {k: _shift(v, targets, dx, dy) for k, v in kwargs.items()}, True
 
 
+def loop_arguments(record: Any, checks: Sequence[Mapping[str, Any]], observation: Mapping[str, Any]
+                   ) -> dict[str, Any] | None:
+    """The arguments the loop would call `record` with for `checks` in `observation` (direct reuse's one
+    covering call of the task's decomposition, when it is this skill's), or None when the loop would not call
+    it alone. Why: a stored chain's defaults are the spots of the layout it was learned on (a cube's place
+    inside a drawer that stands elsewhere now), which no shift of the checks' targets reaches; the solver
+    places them again, as it does when the skill is reused."""
+    calls = covering_calls(decompose(checks, observation, [record]))
+    if calls is None or len(calls) != 1 or calls[0].skill != record.name:
+        return None
+    return dict(calls[0].kwargs)
+
+
 # ------------------------------------------------------------------------------------------- judging
 
 def judge(result: Any, checks: Sequence[Mapping[str, Any]] | None) -> tuple[bool, str, list[str]]:
@@ -230,6 +248,9 @@ class TaskReverifier:
                 out.layouts.append(LayoutResult(f"seed {other}", NOT_RETARGETABLE, planned))
                 continue
             moved_checks, moved_kwargs, retargeted = planned
+            called = loop_arguments(record, moved_checks, world.observation())
+            if called is not None and any(moved_kwargs.get(k) != v for k, v in called.items()):
+                moved_kwargs, retargeted = {**moved_kwargs, **called}, True
             out.layouts.append(self._run(runner, world, source, record.name, f"seed {other}", moved_checks,
                                          moved_kwargs, retargeted))
         return out
