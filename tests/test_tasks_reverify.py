@@ -1,6 +1,6 @@
 """`skills verify` re-runs the task a skill was learned for and judges it by that task's checks: on its own
-layout, and with --seeds on seeded layouts with the task re-targeted (its absolute targets kept while free,
-else moved with the object), a layout where that is impossible reported as not re-targetable, never as a
+layout, and with --seeds on seeded layouts with the task re-targeted (its absolute targets keep their offset
+from the moved object's start, else stay while free), a layout where that is impossible reported as not re-targetable, never as a
 failure; every failure names its failed check."""
 
 from __future__ import annotations
@@ -18,11 +18,25 @@ PLACE = [{"check": "near_xy", "obj": "cube_red", "xy": [0.62, -0.25], "tol": 0.0
          {"check": "unchanged", "except": ["cube_red"], "tol": 0.01}]
 
 
-def test_targets_that_are_still_free_stay_where_they_are():
+def test_targets_keep_their_offset_from_the_moved_objects_new_start():
+    learned = scene()  # cube_red at [0.45, -0.2]
+    now = moved(learned, cube_red=[0.4, -0.25, 0.025])  # the learned spot is still free; the move is the task
+    checks, kwargs, retargeted = retarget(PLACE, {"target_xy": [0.62, -0.25]}, learned, now)
+    assert retargeted and checks[0]["xy"] == pytest.approx([0.57, -0.30])
+    assert kwargs == {"target_xy": pytest.approx([0.57, -0.30])}
+
+
+def test_a_moved_target_that_is_not_valid_keeps_the_spot_while_it_is_free():
     learned = scene()
-    now = moved(learned, cube_red=[0.4, 0.1, 0.025])
+    now = moved(learned, cube_red=[0.70, 0.10, 0.025])  # the same move would leave the workspace
     checks, kwargs, retargeted = retarget(PLACE, {"target_xy": [0.62, -0.25]}, learned, now)
     assert not retargeted and checks[0]["xy"] == [0.62, -0.25] and kwargs == {"target_xy": [0.62, -0.25]}
+
+
+def test_an_object_at_its_learned_start_leaves_the_task_as_it_was():
+    learned = scene()
+    checks, kwargs, retargeted = retarget(PLACE, {"target_xy": [0.62, -0.25]}, learned, learned)
+    assert not retargeted and checks[0]["xy"] == [0.62, -0.25]
 
 
 def test_a_target_where_its_object_stood_follows_the_object_to_its_new_start():
@@ -37,7 +51,7 @@ def test_a_target_where_its_object_stood_follows_the_object_to_its_new_start():
     assert kwargs == {"cube_name": "cube_red", "angle": 1.5708}
 
 
-def test_an_occupied_target_moves_with_the_object_and_so_do_the_skill_defaults():
+def test_the_skill_defaults_at_a_target_move_with_it_and_the_others_stay():
     learned = scene()  # cube_red at [0.45, -0.2]
     now = moved(learned, cube_green=[0.62, -0.25, 0.025], cube_red=[0.40, -0.05, 0.025])
     checks, kwargs, retargeted = retarget(PLACE, {"target_xy": [0.62, -0.25], "cube_name": "cube_red",

@@ -6,11 +6,12 @@ reason given was "run returned False". A learned skill keeps its task (the propo
 provenance as `learned_task`), so that task is re-run and judged by its checks, like the loop judges it:
 - on its own layout (the scene and seed it was learned on);
 - with `seeds`, on seeded layouts of that scene, re-targeted. A target at its own object's learned start
-  (a cube turned where it stands) follows that object to its start on the new layout. Other absolute targets
-  stay where they are while they are still free (relative checks such as on_top, stack or in_box follow the
-  objects by themselves); when one is not, every absolute target, and every default of the skill equal to one, moves with the first object the
-  task moves. A layout where neither is valid is reported as `not re-targetable` with the geometry problem,
-  never as failed. The skill is then called as the loop would call it there, when the loop would call it
+  (a cube turned where it stands) follows that object to its start on the new layout; every other absolute
+  target, and every default of the skill equal to one, keeps its offset from the start of the first object
+  the task moves (the same move from its new start; relative checks such as on_top, stack or in_box follow
+  the objects by themselves). Where that target is not valid, the spot itself is kept while it is free. A
+  layout where neither is valid is reported as `not re-targetable` with the geometry problem, never as
+  failed. The skill is then called as the loop would call it there, when the loop would call it
   alone: with the arguments of direct reuse's one covering call of the re-targeted task
   (`rvlab.agents.covering`), so a stored chain's spot inside a fixture that stands elsewhere now is the
   solver's spot on this layout, not the default of the layout it was learned on.
@@ -144,24 +145,32 @@ def _kept_at_own_start(checks: Sequence[Mapping[str, Any]], before: Mapping[str,
 
 def retarget(checks: Sequence[Mapping[str, Any]], kwargs: Mapping[str, Any], learned: Mapping[str, Any],
              now: Mapping[str, Any]) -> tuple[list[dict[str, Any]], dict[str, Any], bool] | str:
-    """The task's checks and the skill's arguments for the layout `now`, or why it cannot be re-targeted."""
+    """The task's checks and the skill's arguments for the layout `now`, or why it cannot be re-targeted.
+
+    Every absolute target keeps its offset from the start of the object the task moves (the object kept at its
+    own start, else the first moved one): the same move from where that object stands now. Why not the spot
+    itself: from another start it is another task (a block pushed 7 cm on the learned layout was asked to go
+    33 cm across the table, through the other objects, and the push stopped on them). When the moved target
+    is not valid there (`geometry_problems`), the spot itself is kept while it is free."""
     checks = [dict(c) for c in checks]
-    problems = geometry_problems(checks, now)
     before, after = learned.get("objects") or {}, now.get("objects") or {}
     own = _kept_at_own_start(checks, before, after)
-    if not problems and own is None:
-        return checks, dict(kwargs), False
     targets = _absolute_targets(checks)
     anchor = own or next((m for m in ck.moved_objects(checks) if m in before and m in after), None)
-    if not targets or anchor is None:
-        return problems[0]
-    dx = after[anchor]["position"][0] - before[anchor]["position"][0]
-    dy = after[anchor]["position"][1] - before[anchor]["position"][1]
-    shifted = [point_moved(copy.deepcopy(c), dx, dy) for c in checks]
-    again = geometry_problems(shifted, now)
-    if again:
-        return f"{problems[0]}; moved with {anchor}: {again[0]}" if problems else f"moved with {anchor}: {again[0]}"
-    return shifted, {k: _shift(v, targets, dx, dy) for k, v in kwargs.items()}, True
+    moved_problem = ""
+    if targets and anchor is not None:
+        dx = after[anchor]["position"][0] - before[anchor]["position"][0]
+        dy = after[anchor]["position"][1] - before[anchor]["position"][1]
+        if abs(dx) > 1e-9 or abs(dy) > 1e-9:
+            shifted = [point_moved(copy.deepcopy(c), dx, dy) for c in checks]
+            again = geometry_problems(shifted, now)
+            if not again:
+                return shifted, {k: _shift(v, targets, dx, dy) for k, v in kwargs.items()}, True
+            moved_problem = f"moved with {anchor}: {again[0]}"
+    problems = geometry_problems(checks, now)
+    if not problems:
+        return checks, dict(kwargs), False
+    return f"{problems[0]}; {moved_problem}" if moved_problem else problems[0]
 
 
 def loop_arguments(record: Any, checks: Sequence[Mapping[str, Any]], observation: Mapping[str, Any]
