@@ -10,6 +10,49 @@ SKILL_METADATA = {
 }
 
 
+FINGER_REACH = 0.055  # from the held object's centre to a finger's outer face, the fingers open 8 cm
+FINGER_HALF_WIDTH = 0.012  # half the width of a finger pad, across the closing direction
+
+
+def footprint_corners(cx, cy, yaw, hx, hy):
+    c, s = math.cos(yaw), math.sin(yaw)
+    return [(cx + c * a - s * b, cy + s * a + c * b) for a, b in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))]
+
+
+def footprints_overlap(p, q):
+    """Whether two convex footprints (corner lists) overlap: no separating axis among their edges' normals."""
+    for poly in (p, q):
+        for i in range(len(poly)):
+            x1, y1 = poly[i]
+            x2, y2 = poly[(i + 1) % len(poly)]
+            nx, ny = y1 - y2, x2 - x1
+            a = [nx * x + ny * y for x, y in p]
+            b = [nx * x + ny * y for x, y in q]
+            if max(a) < min(b) or max(b) < min(a):
+                return False
+    return True
+
+
+def fingers_blocked(obs, name, tx, ty, hand_yaw):
+    """Whether the open fingers, closing across the hand's yaw at the target, would meet another object's
+    footprint (a cube set 5 mm beside a block: the finger between them pushed the block 1-3 cm)."""
+    c, s = -math.sin(hand_yaw), math.cos(hand_yaw)  # the direction the fingers close along
+    pads = [footprint_corners(tx + k * (FINGER_REACH - 0.0075) * c, ty + k * (FINGER_REACH - 0.0075) * s, hand_yaw,
+                     FINGER_HALF_WIDTH, 0.0075) for k in (1, -1)]
+    for other, o in obs["objects"].items():
+        if other == name:
+            continue
+        ox, oy, _ = o["position"]
+        if o["shape"] == "cylinder":
+            r = o["size"][0] / 2
+            foot = footprint_corners(ox, oy, 0.0, r, r)
+        else:
+            foot = footprint_corners(ox, oy, o.get("yaw", 0.0), o["size"][0] / 2, o["size"][1] / 2)
+        if any(footprints_overlap(pad, foot) for pad in pads):
+            return True
+    return False
+
+
 def run(robot, cube_name="cube_red", target_xy=(0.5, 0.0), target_z=None, target_yaw=0.0, clearance=0.04):
     """Picks `cube_name`, carries it above everything on the table and releases it at target_xy / target_z.
 
@@ -58,6 +101,13 @@ def run(robot, cube_name="cube_red", target_xy=(0.5, 0.0), target_z=None, target
         robot.log("pick_and_place_cube: " + cube_name + " slipped out of the gripper while lifting")
         robot.open_gripper(0.08)
         return False
+    # An object square in plan looks the same turned a quarter: set it down with the fingers closing along the
+    # other axis when only that keeps them clear of its neighbours.
+    if yaw is not None and abs(obj["size"][0] - obj["size"][1]) < 1e-3 or obj["shape"] == "cylinder":
+        turned = target_yaw + math.pi / 2 if target_yaw <= 0 else target_yaw - math.pi / 2
+        if fingers_blocked(obs, cube_name, tx, ty, target_yaw) and not fingers_blocked(obs, cube_name, tx, ty, turned):
+            robot.log("pick_and_place_cube: the fingers would meet a neighbour at the target; set down turned a quarter")
+            target_yaw = turned
     if not robot.move_ee([tx, ty, high], pos_tolerance=0.003, yaw=target_yaw):
         robot.log("pick_and_place_cube: cannot reach above the target " + str([tx, ty]))
         return False

@@ -71,3 +71,14 @@ def test_a_syntax_error_inside_skill_metadata_alone_is_repaired():
     assert meta == {"name": "pyramid_of_cubes", "description": "Build it.", "tags": ["skill"]}
     really_broken = broken.replace("    return True", "    return True)")
     assert naming.complete_metadata(really_broken, "learned_skill", "Build it.") == really_broken
+
+
+def test_a_skill_that_moves_only_objects_too_wide_to_grasp_is_named_a_push():
+    """The model's `push_block` names an object, so the name is derived; the block was pushed, not placed."""
+    d = naming.decide_naming("push_block", "Push block to [0.42, 0.17].", params=["obj", "target_xy"], calls=[],
+                             check_kinds=["near_xy", "unchanged"], moved=["block"], shapes={"block": "box"},
+                             object_names=["block", *OBJECTS], colours=COLOURS, task_name="push_block",
+                             existing_params={}, pushed=["block"])
+    assert d.name == "push_object" and "mentions block" in d.renamed
+    assert naming.derived_name(["near_xy"], ["block", "cube_red"], SHAPES, pushed=["block"]) == "place_cubes"
+    assert naming.derived_name(["near_xy"], ["block"], {"block": "box"}) == "place_cube"  # not said to be pushed

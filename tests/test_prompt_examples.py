@@ -72,6 +72,41 @@ def test_push_example_pushes_the_wide_block_to_its_target(target, tmp_path, caps
     assert abs(x - target[0]) < 0.02 and abs(y - target[1]) < 0.02
 
 
+def _turned_block_layouts(count: int) -> list[tuple[int, list[float]]]:
+    """Seeded workshop layouts whose block stands turned by more than 0.2 rad, each with a target 7 cm from the
+    block's start along a table axis that is free (the layout's own geometry, no physics)."""
+    from rvlab.agents.curriculum import geometry_problems
+    from rvlab.goals.observe import seeded_observation
+
+    out: list[tuple[int, list[float]]] = []
+    for seed in range(1, 60):
+        obs = seeded_observation("workshop", seed)
+        block = obs["objects"]["block"]
+        if abs(block["yaw"]) < 0.2:
+            continue
+        for dx, dy in ((0.0, 0.07), (0.07, 0.0), (0.0, -0.07), (-0.07, 0.0)):
+            target = [round(block["position"][0] + dx, 4), round(block["position"][1] + dy, 4)]
+            if not geometry_problems([{"check": "near_xy", "obj": "block", "xy": target, "tol": 0.02}], obs):
+                out.append((seed, target))
+                break
+        if len(out) == count:
+            return out
+    return out
+
+
+@pytest.mark.parametrize("seed, target", _turned_block_layouts(2))
+def test_push_example_moves_a_turned_block_without_turning_it_aside(seed, target, tmp_path, capsys):
+    """A block that stands turned is pushed by the face whose normal is nearest the push, the fingers flat along
+    it: pushed across at the finger line's angle, its corner met first and it swung flush and slid 2-3 cm
+    aside (seeded layouts, issue 31's re-verification)."""
+    code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "push.py"), "--scene", "workshop",
+                 "--seed", str(seed), "--kwargs", json.dumps({"obj": "block", "target_xy": target}), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["returned"] is True, (data["error"], data["logs"])
+    x, y, _ = data["post"]["objects"]["block"]["position"]
+    assert abs(x - target[0]) < 0.01 and abs(y - target[1]) < 0.01
+
+
 @pytest.mark.parametrize("cube, angle", [("cube_green", -0.6)])
 def test_turn_example_turns_a_cube_by_its_angle_where_it_stands(cube, angle, tmp_path, capsys):
     code = main(["--home", str(tmp_path / "home"), "exec", str(EXAMPLES_DIR / "turn.py"), "--scene", "workshop",

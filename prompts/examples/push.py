@@ -1,6 +1,6 @@
 import math
 
-SKILL_METADATA = {"name": "push_object_to", "description": "Push an object too wide to grasp along the table, with the fingers across the push, until its centre is at a target x, y.", "tags": ["push"]}
+SKILL_METADATA = {"name": "push_object_to", "description": "Push an object too wide to grasp along the table, the fingers flat against the face it is pushed by, until its centre is at a target x, y.", "tags": ["push"]}
 
 def run(robot, obj="block", target_xy=[0.45, 0.05]):
     o = robot.get_observation()["objects"][obj]
@@ -10,12 +10,18 @@ def run(robot, obj="block", target_xy=[0.45, 0.05]):
     if distance < 0.005:
         return True
     dx, dy = (target_xy[0] - x) / distance, (target_xy[1] - y) / distance
-    yaw = math.atan2(dy, dx)
+    # the face pushed is the one whose normal is nearest the push; the fingers lie flat along it
+    c, s = math.cos(o["yaw"]), math.sin(o["yaw"])
+    along_x, along_y = dx * c + dy * s, dy * c - dx * s
+    if abs(along_x) * sy >= abs(along_y) * sx:
+        yaw, reach = math.atan2(s, c), sx / 2 / abs(along_x)
+    else:
+        yaw, reach = math.atan2(c, -s), sy / 2 / abs(along_y)
     while yaw > math.pi / 2:
         yaw -= math.pi
     while yaw < -math.pi / 2:
         yaw += math.pi
-    back = abs(dx) * sx / 2 + abs(dy) * sy / 2 + 0.04
+    back = reach + 0.04
     h = min(sz / 2, 0.03)
     px, py = x - back * dx, y - back * dy
     robot.open_gripper(0.04)

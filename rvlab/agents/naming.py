@@ -63,14 +63,18 @@ def _noun(moved: Sequence[str], shapes: Mapping[str, str]) -> str:
 
 
 def derived_name(check_kinds: Sequence[str], moved: Sequence[str], shapes: Mapping[str, str],
-                 using: Sequence[str] = ()) -> str:
+                 using: Sequence[str] = (), pushed: Collection[str] = ()) -> str:
     """`stack_cubes`, `put_cubes_in_box`, `place_cube`, `arrange_objects`: what the checks ask, generically (the
     verb of the best-ranked predicate's words, `goals.predicates.skill_words`; `move` when none has words).
     `using`: the learned skills a composite calls, named after it (`move_cube_with_open_lid`), so composites of
-    one kind of check that call different skills are different skills, not versions of one."""
+    one kind of check that call different skills are different skills, not versions of one. `pushed`: the
+    moved objects too wide to grasp; when they are all it moves, the skill pushes (`push_object`): a block
+    pushed to a spot was stored as `place_cube`, a pick-and-place's name for a skill no pick-and-place is."""
     words = skill_words(check_kinds)
     verb = words[0].verb if words else "move"
     noun = _noun(moved, shapes)
+    if moved and all(o in pushed for o in moved):
+        verb, noun = "push", "object" if len(moved) == 1 else "objects"
     name = f"put_{noun}_in_box" if verb == "put_in_box" else f"{verb}_{noun}"
     if using:
         name = f"{name}_with_{'_and_'.join(using)}"
@@ -113,7 +117,8 @@ def _unique(name: str, taken: Any, words: Sequence[str]) -> str:
 def decide_naming(name: str, description: str, *, params: Sequence[str], calls: Collection[str],
                   check_kinds: Sequence[str], moved: Sequence[str], shapes: Mapping[str, str],
                   object_names: Collection[str], colours: Collection[str], task_name: str,
-                  existing_params: Mapping[str, Sequence[str] | None]) -> NamingDecision:
+                  existing_params: Mapping[str, Sequence[str] | None],
+                  pushed: Collection[str] = ()) -> NamingDecision:
     """The name and description to store a verified skill under.
 
     `existing_params`: library skill name -> its run() keywords (None: any). Storing under an existing name
@@ -134,7 +139,7 @@ def decide_naming(name: str, description: str, *, params: Sequence[str], calls: 
     final = name
     if why:
         count = _NUMBER_WORDS.get(len(moved), "")
-        final = _unique(derived_name(check_kinds, moved, shapes), clash, [count] if count else [])
+        final = _unique(derived_name(check_kinds, moved, shapes, pushed=pushed), clash, [count] if count else [])
     redescribe = not (description or "").strip() or carries_task_details(description, object_names)
     final_description = derived_description(check_kinds, params) if redescribe else description
     return NamingDecision(final, final_description, f"the model's name {name!r} {why}" if why else "", redescribe)

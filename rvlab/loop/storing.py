@@ -168,11 +168,12 @@ class Storer:
         kinds = [str(c.get("check")) for c in proposal.checks]
         moved = vocabulary.moved_objects(proposal.checks)
         shapes = {n: str(o.get("shape", "box")) for n, o in objects.items()}
-        name = naming.derived_name(kinds, moved, shapes, self._learned_calls(planned, library)) if generic_name \
-            else planned.name
+        pushed = [o for o in moved if o in objects and too_wide(objects[o])]
+        name = naming.derived_name(kinds, moved, shapes, self._learned_calls(planned, library), pushed) \
+            if generic_name else planned.name
         return naming.decide_naming(
             name, planned.description, params=naming.run_keywords(code), calls=list(planned.calls),
             check_kinds=kinds, moved=moved, shapes=shapes,
             object_names=list(objects),
             colours=sorted({str(o.get("color")) for o in objects.values() if o.get("color")}),
-            task_name=proposal.name, existing_params=existing)
+            task_name=proposal.name, existing_params=existing, pushed=pushed)
