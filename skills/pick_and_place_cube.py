@@ -57,7 +57,9 @@ def run(robot, cube_name="cube_red", target_xy=(0.5, 0.0), target_z=None, target
     """Picks `cube_name`, carries it above everything on the table and releases it at target_xy / target_z.
 
     Returns True when the object ends within 1 cm of the target in x and y and within 1 cm of target_z.
-    `target_xy` may be [x, y, z]: with no target_z, its z is the centre height.
+    `target_xy` may be [x, y, z]: with no target_z, its z is the centre height. With `target_yaw` at its default
+    (no yaw asked), an object square in plan is set down turned a quarter when only that keeps the open fingers
+    off a neighbour at the target.
     """
     obs = robot.get_observation()
     if cube_name not in obs["objects"]:
@@ -101,9 +103,11 @@ def run(robot, cube_name="cube_red", target_xy=(0.5, 0.0), target_z=None, target
         robot.log("pick_and_place_cube: " + cube_name + " slipped out of the gripper while lifting")
         robot.open_gripper(0.08)
         return False
-    # An object square in plan looks the same turned a quarter: set it down with the fingers closing along the
-    # other axis when only that keeps them clear of its neighbours.
-    if yaw is not None and abs(obj["size"][0] - obj["size"][1]) < 1e-3 or obj["shape"] == "cylinder":
+    # With no yaw asked (target_yaw at its default), an object square in plan may end turned a quarter, which
+    # looks the same: set it down with the fingers closing along the other axis when only that keeps them clear
+    # of its neighbours. An asked yaw (a turn) is kept as asked.
+    square = yaw is not None and abs(obj["size"][0] - obj["size"][1]) < 1e-3 or obj["shape"] == "cylinder"
+    if target_yaw == 0.0 and square:
         turned = target_yaw + math.pi / 2 if target_yaw <= 0 else target_yaw - math.pi / 2
         if fingers_blocked(obs, cube_name, tx, ty, target_yaw) and not fingers_blocked(obs, cube_name, tx, ty, turned):
             robot.log("pick_and_place_cube: the fingers would meet a neighbour at the target; set down turned a quarter")
