@@ -12,6 +12,7 @@ SKILL_METADATA = {
 
 FINGER_REACH = 0.055  # from the held object's centre to a finger's outer face, the fingers open 8 cm
 FINGER_HALF_WIDTH = 0.012  # half the width of a finger pad, across the closing direction
+FINGER_HALF_THICKNESS = 0.0075  # half a finger's thickness, along the closing direction
 
 
 def footprint_corners(cx, cy, yaw, hx, hy):
@@ -37,8 +38,9 @@ def fingers_blocked(obs, name, tx, ty, hand_yaw):
     """Whether the open fingers, closing across the hand's yaw at the target, would meet another object's
     footprint (a cube set 5 mm beside a block: the finger between them pushed the block 1-3 cm)."""
     c, s = -math.sin(hand_yaw), math.cos(hand_yaw)  # the direction the fingers close along
-    pads = [footprint_corners(tx + k * (FINGER_REACH - 0.0075) * c, ty + k * (FINGER_REACH - 0.0075) * s, hand_yaw,
-                     FINGER_HALF_WIDTH, 0.0075) for k in (1, -1)]
+    middle = FINGER_REACH - FINGER_HALF_THICKNESS  # from the held object's centre to a finger's middle
+    pads = [footprint_corners(tx + k * middle * c, ty + k * middle * s, hand_yaw, FINGER_HALF_WIDTH,
+                              FINGER_HALF_THICKNESS) for k in (1, -1)]
     for other, o in obs["objects"].items():
         if other == name:
             continue
@@ -106,9 +108,9 @@ def run(robot, cube_name="cube_red", target_xy=(0.5, 0.0), target_z=None, target
     # With no yaw asked (target_yaw at its default), an object square in plan may end turned a quarter, which
     # looks the same: set it down with the fingers closing along the other axis when only that keeps them clear
     # of its neighbours. An asked yaw (a turn) is kept as asked.
-    square = yaw is not None and abs(obj["size"][0] - obj["size"][1]) < 1e-3 or obj["shape"] == "cylinder"
+    square = (yaw is not None and abs(obj["size"][0] - obj["size"][1]) < 1e-3) or obj["shape"] == "cylinder"
     if target_yaw == 0.0 and square:
-        turned = target_yaw + math.pi / 2 if target_yaw <= 0 else target_yaw - math.pi / 2
+        turned = math.pi / 2
         if fingers_blocked(obs, cube_name, tx, ty, target_yaw) and not fingers_blocked(obs, cube_name, tx, ty, turned):
             robot.log("pick_and_place_cube: the fingers would meet a neighbour at the target; set down turned a quarter")
             target_yaw = turned

@@ -6,7 +6,7 @@ nothing.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from rvlab import events as ev
 from rvlab.agents import naming
@@ -26,6 +26,11 @@ CRITIC_ONLY_NOT_STORED = ("judged by the LLM critic alone (no checks): not store
                           "(loop.store_critic_only = false)")
 """A critic-only success is a small model's word, which cannot tell success from failure (issue 29): counted
 apart in the summary and the report, and by default kept out of the library."""
+
+def _pushed(moved: Sequence[str], objects: Mapping[str, Any]) -> list[str]:
+    """The moved objects too wide for the open fingers: pushed, never picked (the name and `learned_moves` say so)."""
+    return [o for o in moved if o in objects and too_wide(objects[o])]
+
 
 class Storer:
     """The storing stage: handed the loop's context; `store` and `solved_by_reuse` record their outcome in the
@@ -143,7 +148,7 @@ class Storer:
         obs = self.ctx.world.observation()
         objects = obs.get("objects") or {}
         out: dict[str, Any] = {
-            "pushed": [o for o in vocabulary.moved_objects(proposal.checks) if o in objects and too_wide(objects[o])],
+            "pushed": _pushed(vocabulary.moved_objects(proposal.checks), objects),
             "fixture_kinds": {n: str(f.get("kind", "")) for n, f in (obs.get("articulated") or {}).items()}}
         if decomposition is not None and decomposition.subgoals:
             out["placed"] = {s.obj: list(s.target) for s in decomposition.subgoals}
@@ -168,7 +173,7 @@ class Storer:
         kinds = [str(c.get("check")) for c in proposal.checks]
         moved = vocabulary.moved_objects(proposal.checks)
         shapes = {n: str(o.get("shape", "box")) for n, o in objects.items()}
-        pushed = [o for o in moved if o in objects and too_wide(objects[o])]
+        pushed = _pushed(moved, objects)
         name = naming.derived_name(kinds, moved, shapes, self._learned_calls(planned, library), pushed) \
             if generic_name else planned.name
         return naming.decide_naming(
