@@ -56,8 +56,9 @@ REQUEST_EXAMPLES: tuple[RequestExamples, ...] = get_args(RequestExamples)
 """`loop.request_examples`: fixed (the request prompt's two examples) | similar (and the generated examples most
 like the request, rvlab.agents.request_examples)."""
 
-PlannerExample = Literal["matched", "fixed"]
-"""`loop.planner_example`: matched (the few-shot example closest to the task) | fixed (stack)."""
+PlannerExample = Literal["calls", "matched", "fixed"]
+"""`loop.planner_example`: calls (matched, cut to its calls where the sub-goals name every call, and run() alone
+asked for) | matched (the few-shot example closest to the task, a whole module) | fixed (stack)."""
 PLANNER_EXAMPLES: tuple[PlannerExample, ...] = get_args(PlannerExample)
 
 ReflectionMode = Literal["always", "when_checks_fail"]

@@ -158,7 +158,9 @@ class LoopSettings:
     # llm (the curriculum agent proposes) | ladder (the built-in task ladder, no LLM call)
     curriculum: CurriculumSource = "llm"
     curriculum_example: CurriculumExample = "next_rung"  # next_rung (the ladder's next task for this scene) | fixed
-    planner_example: PlannerExample = "matched"  # matched (the few-shot example closest to the task) | fixed (stack)
+    # calls (matched, cut to its calls where the sub-goals name every call; run() alone asked for) | matched (the
+    # few-shot example closest to the task, a whole module) | fixed (stack)
+    planner_example: PlannerExample = "calls"
     # fixed | similar: the request prompt (a person's words to checks) shows, besides its two examples, the two
     # generated examples most like the request (rvlab.agents.request_examples)
     request_examples: RequestExamples = "fixed"

@@ -12,7 +12,7 @@ TEMPLATE_PLACEHOLDERS = {
     "curriculum": {"objects", "free_spots", "workspace", "skills", "completed", "failed", "checks", "example", "example_note",
                    "problems"},
     "request": {"objects", "free_spots", "workspace", "checks", "request", "problems", "similar"},
-    "planner": {"skills", "observation", "task", "subgoals", "feedback", "example"},
+    "planner": {"skills", "observation", "task", "subgoals", "feedback", "example", "check_rule", "answer"},
     "critic": {"task", "pre", "post", "changes", "execution", "logs"},
     "reflection": {"task", "code", "outcome", "failed_checks", "changes", "logs"},
 }

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any, Collection, Iterable, Mapping, Sequence
 
 from rvlab.agents import prompts
+from rvlab.agents.call_example import calls_only, names_every_call
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.agents.naming import complete_metadata
@@ -164,6 +165,32 @@ def composition_example(skill: Any) -> str | None:
                                           "targets": prompts.literal(targets)}, COMPOSE_TEMPLATE)
 
 
+CALLS_MODE = "calls"  # loop.planner_example: the matched example cut to its calls where the sub-goals name them all
+REPLY_FORMS = "planner_reply"  # prompts/planner_reply.toml: what the reply holds, per form
+
+
+def planner_example(task: TaskProposal, example_mode: str, decomposition: Decomposition | None,
+                    skills: Sequence[Any]) -> tuple[str, str]:
+    """(the example's code, the reply form it asks for: "module" or "calls"). With `calls`, a task whose sub-goals
+    name every call gets the matched example cut to its calls (`call_example.calls_only`) and is asked for run()
+    alone; any other task gets the matched example whole, as with `matched`."""
+    if example_mode != CALLS_MODE:
+        return _example(task, example_mode, decomposition, skills), "module"
+    full = _example(task, "matched", decomposition, skills)
+    cut = calls_only(full) if names_every_call(decomposition) else None
+    return (cut, "calls") if cut else (full, "module")
+
+
+def reply_form(form: str) -> dict[str, str]:
+    """The planner template's lines for a reply form (`prompts/planner_reply.toml`): `check_rule`, `answer`."""
+    table = prompts.load_table(REPLY_FORMS)
+    lines = table.get(form)
+    if not isinstance(lines, dict) or not all(isinstance(lines.get(k), str) for k in ("check_rule", "answer")):
+        raise prompts.PromptError(f"prompt table {REPLY_FORMS!r} needs a [{form}] table with check_rule and answer "
+                                  f"strings")
+    return {"check_rule": lines["check_rule"], "answer": lines["answer"]}
+
+
 def _example(task: TaskProposal, example_mode: str, decomposition: Decomposition | None,
              skills: Sequence[Any]) -> str:
     if example_mode == "matched" and decomposition is not None and decomposition.whole_by:
@@ -214,23 +241,26 @@ def with_fixture_api(prompt: str, section: str) -> str:
 def build_prompt(task: TaskProposal, observation: Obs, skills: Iterable[Any] = (),
                  feedback: Sequence[str] = (), example_mode: str = "matched",
                  decomposition: Decomposition | None = None) -> str:
-    """Render `prompts/planner.txt`: API and rules (fixed), the matched example, retrieved skills, scene, task,
-    its sub-goals (`rvlab.agents.decompose`), prior feedback."""
+    """Render `prompts/planner.txt`: API and rules (fixed), the matched example (cut to its calls with `calls`,
+    and the reply asked for with it), retrieved skills, scene, task, its sub-goals (`rvlab.agents.decompose`),
+    prior feedback."""
     skills = list(skills)
     if decomposition is not None:
         skills = _called_first(skills, decomposition.shown_skills())
+    example, form = planner_example(task, example_mode, decomposition, skills)
     text = prompts.render("planner", skills=prompts.format_skills(skills),
                           observation=prompts.format_observation(observation),
                           task=_task_text(task), feedback=feedback_section(feedback),
                           subgoals=decomposition.prompt_text() if decomposition is not None else "",
-                          example=_example(task, example_mode, decomposition, skills))
+                          example=example, **reply_form(form))
     return with_fixture_api(text, fixture_api_section(observation))
 
 
 def fixed_prompt_tokens() -> int:
     """Estimated tokens of the planner template alone (what every planner call pays before any content)."""
     template = prompts.load_template("planner")
-    return prompts.count_tokens(prompts.render_text(template, {k: "" for k in prompts.placeholders(template)}))
+    values = {k: "" for k in prompts.placeholders(template)} | reply_form("module")
+    return prompts.count_tokens(prompts.render_text(template, values))
 
 
 # ----------------------------------------------------------------------------------------- extraction

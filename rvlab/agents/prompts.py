@@ -18,6 +18,7 @@ import json
 import math
 import re
 import string
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -53,6 +54,20 @@ def template_path(name: str) -> Path:
 
 def load_template(name: str) -> str:
     return template_path(name).read_text(encoding="utf-8")
+
+
+def load_table(name: str) -> dict[str, Any]:
+    """A prompt's table of texts, `<name>.toml` (user prompt dir first): the lines a template takes in one of
+    several forms. A broken file is a `PromptError` naming it."""
+    for directory in template_dirs():
+        path = directory / f"{name}.toml"
+        if path.is_file():
+            try:
+                return tomllib.loads(path.read_text(encoding="utf-8"))
+            except tomllib.TOMLDecodeError as exc:
+                raise PromptError(f"{path}: not valid TOML ({exc})") from None
+    raise PromptError(f"prompt table {name!r} not found (looked in "
+                      f"{', '.join(str(d / (name + '.toml')) for d in template_dirs())})")
 
 
 def load_example(name: str) -> str:

@@ -1,0 +1,88 @@
+"""The planner's example cut to the calls it makes, for tasks whose sub-goals already name every call.
+
+Why: when rvlab's solver has computed every step and the call that makes it (`Decomposition`), what is left to the
+model is putting those calls into run() with the task's values as defaults. The full examples also write
+SKILL_METADATA and a result check, and a small model copies them: the 1.5B model's replies on such tasks were
+200-300 generated tokens (20-30 s on this CPU), of which the name, the description (the task's own text copied)
+and the check were half. rvlab derives the name and description when a module has none
+(`naming.complete_metadata`), and the task's checks judge the result, so neither needs generating: the example
+cut to its calls asks for the lines that do the work and nothing else.
+
+The cut is made on any example's source (a hand-written one, the composition template, a user's own), so it
+names no task: the module without SKILL_METADATA, run()'s statements up to its last `skills.call`, then
+`return True`; an import the rest no longer uses is dropped. An example whose run() calls no skill (a robot
+motion written out) is no cut example: None.
+"""
+
+from __future__ import annotations
+
+import ast
+
+from rvlab.agents.subgoals import Decomposition
+
+METADATA = "SKILL_METADATA"
+
+
+def names_every_call(decomposition: Decomposition | None) -> bool:
+    """Whether the sub-goals (and the joint moves, pushes and turns) give the call that makes every step, and
+    nothing of the task is left to the model's code (no note on what the steps cannot express)."""
+    d = decomposition
+    if d is None or d.undone():
+        return False
+    moves = [*d.joints, *d.pushes, *d.turns]
+    if not (d.subgoals or moves):
+        return False
+    return all(s.call for s in d.subgoals) and all(m.call for m in moves)
+
+
+def _calls_a_skill(node: ast.AST) -> bool:
+    return any(isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == "call"
+               and isinstance(n.func.value, ast.Name) and n.func.value.id == "skills" for n in ast.walk(node))
+
+
+def _source_lines(lines: list[str], node: ast.stmt) -> list[str]:
+    start = min([node.lineno] + [d.lineno for d in getattr(node, "decorator_list", [])])
+    return lines[start - 1:node.end_lineno]
+
+
+def calls_only(source: str) -> str | None:
+    """`source` (an example module) as the lines that make its calls: see the module's docstring. None when it
+    does not parse, has no run(), or its run() calls no skill."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return None
+    lines = source.splitlines()
+    run = next((n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "run"), None)
+    if run is None:
+        return None
+    last = max((i for i, stmt in enumerate(run.body) if _calls_a_skill(stmt)), default=None)
+    if last is None:
+        return None
+    kept = run.body[:last + 1]
+    body = [line for stmt in kept for line in _source_lines(lines, stmt)]
+    if not isinstance(kept[-1], ast.Return):
+        body.append(" " * kept[0].col_offset + "return True")
+    header = lines[run.lineno - 1:kept[0].lineno - 1]
+    function = "\n".join(header + body)
+    module: list[str] = []
+    for node in tree.body:
+        if node is run:
+            module.append(function)
+        elif isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == METADATA for t in node.targets):
+            continue
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names = [(a.asname or a.name).split(".")[0] for a in node.names]
+            if any(_uses(function, name) for name in names):
+                module.append("\n".join(_source_lines(lines, node)))
+        else:
+            module.append("\n".join(_source_lines(lines, node)))
+    return "\n\n".join(module).strip() + "\n"
+
+
+def _uses(code: str, name: str) -> bool:
+    try:
+        tree = ast.parse(code)
+    except SyntaxError:
+        return True
+    return any(isinstance(n, ast.Name) and n.id == name for n in ast.walk(tree))
