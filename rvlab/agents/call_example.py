@@ -10,7 +10,8 @@ cut to its calls asks for the lines that do the work and nothing else.
 
 The cut is made on any example's source (a hand-written one, the composition template, a user's own), so it
 names no task: the module without SKILL_METADATA, run()'s statements up to its last `skills.call`, then
-`return True`; an import the rest no longer uses is dropped. An example whose run() calls no skill (a robot
+`return True`; `robot.log` lines (the skill called logs its own failure) and an import the rest no longer uses
+are dropped. An example whose run() calls no skill (a robot
 motion written out) is no cut example: None.
 """
 
@@ -40,9 +41,31 @@ def _calls_a_skill(node: ast.AST) -> bool:
                and isinstance(n.func.value, ast.Name) and n.func.value.id == "skills" for n in ast.walk(node))
 
 
+def _first_line(node: ast.stmt) -> int:
+    return min([node.lineno] + [d.lineno for d in getattr(node, "decorator_list", [])])
+
+
 def _source_lines(lines: list[str], node: ast.stmt) -> list[str]:
-    start = min([node.lineno] + [d.lineno for d in getattr(node, "decorator_list", [])])
-    return lines[start - 1:node.end_lineno]
+    return lines[_first_line(node) - 1:node.end_lineno]
+
+
+def _is_log(stmt: ast.stmt) -> bool:
+    call = stmt.value if isinstance(stmt, ast.Expr) else None
+    return (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute) and call.func.attr == "log"
+            and isinstance(call.func.value, ast.Name) and call.func.value.id == "robot")
+
+
+def _log_lines(statements: list[ast.stmt]) -> set[int]:
+    """The lines of `robot.log(...)` statements inside blocks that hold something else too: the skill called
+    logs its own failure, and a block never ends up empty."""
+    out: set[int] = set()
+    for stmt in statements:
+        for node in ast.walk(stmt):
+            for block in (getattr(node, "body", None), getattr(node, "orelse", None)):
+                if isinstance(block, list) and any(not _is_log(s) for s in block if isinstance(s, ast.stmt)):
+                    out |= {n for s in block if isinstance(s, ast.stmt) and _is_log(s)
+                            for n in range(s.lineno, s.end_lineno + 1)}
+    return out
 
 
 def calls_only(source: str) -> str | None:
@@ -60,7 +83,9 @@ def calls_only(source: str) -> str | None:
     if last is None:
         return None
     kept = run.body[:last + 1]
-    body = [line for stmt in kept for line in _source_lines(lines, stmt)]
+    dropped = {n for stmt in kept for n in range(stmt.lineno, stmt.end_lineno + 1)} & _log_lines(kept)
+    body = [line for stmt in kept for n, line in zip(range(_first_line(stmt), stmt.end_lineno + 1),
+                                                     _source_lines(lines, stmt)) if n not in dropped]
     if not isinstance(kept[-1], ast.Return):
         body.append(" " * kept[0].col_offset + "return True")
     header = lines[run.lineno - 1:kept[0].lineno - 1]
