@@ -46,6 +46,16 @@ def test_the_same_name_with_the_same_keywords_is_a_new_version_not_a_clash():
     assert d.name == "stack_cubes" and not d.renamed
 
 
+def test_code_that_gave_no_name_is_always_named_by_what_it_does_never_a_version_of_another():
+    # run() alone (the cut example's reply form): SKILL_METADATA was completed with the placeholder name
+    box_params = ("cube_name", "target_xy", "target_z")
+    placed = {naming.UNNAMED: list(box_params)}  # a placement stored before under the placeholder, same keywords
+    d = decide(naming.UNNAMED, kinds=("in_box", "unchanged"), moved=("cube_red",), params=box_params, existing=placed)
+    assert d.name == "put_cube_in_box" and d.renamed
+    assert decide(naming.UNNAMED, kinds=("near_xy", "on_table"), moved=("cube_red",), params=box_params).name \
+        == "place_cube"
+
+
 def test_a_description_with_coordinates_or_object_names_is_derived():
     d = decide("stack_cubes", "Put cube_yellow on cube_blue at [0.450, 0.000].")
     assert d.redescribed and "[" not in d.description and "cube_yellow" not in d.description

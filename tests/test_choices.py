@@ -21,7 +21,7 @@ EXPECTED = {
     "loop.curriculum_example": ("next_rung", "fixed"),
     "loop.curriculum_fallback": ("ladder", "skip"),
     "loop.curriculum": ("llm", "ladder"),
-    "loop.planner_example": ("matched", "fixed"),
+    "loop.planner_example": ("calls", "matched", "fixed"),
     "loop.request_examples": ("fixed", "similar"),
     "loop.reflection": ("always", "when_checks_fail"),
     "loop.critic": ("when_it_decides", "always", "when_unchecked"),
@@ -30,7 +30,7 @@ EXPECTED = {
 }
 DEFAULTS = {"llm.backend": "auto", "loop.verdict_policy": "checks_veto", "loop.scene_reset": "per_attempt",
             "loop.curriculum_example": "next_rung", "loop.curriculum_fallback": "ladder", "loop.curriculum": "llm",
-            "loop.planner_example": "matched", "loop.request_examples": "fixed", "loop.reflection": "always", "loop.critic": "when_it_decides",
+            "loop.planner_example": "calls", "loop.request_examples": "fixed", "loop.reflection": "always", "loop.critic": "when_it_decides",
             "loop.reuse": "direct", "eval.engine": "local"}
 
 

@@ -24,10 +24,17 @@ from rvlab.goals.predicates import skill_words
 from rvlab.skillcode import (SKILL_NAME_RULE, CodeUnparsable, SkillCode, code_of, set_metadata,
                              valid_skill_name)
 
-__all__ = ["NamingDecision", "carries_task_details", "complete_metadata", "decide_naming", "derived_description",
+__all__ = ["UNNAMED", "NamingDecision", "carries_task_details", "complete_metadata", "decide_naming", "derived_description",
            "derived_name", "run_keywords", "set_metadata", "task_specific"]
 _NUMBER_WORDS = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six"}
 _COORDS = re.compile(r"[\[(]\s*-?\d+(?:\.\d+)?(?:\s*,\s*-?\d+(?:\.\d+)?)+\s*[\])]|\b-?\d+\.\d+\s*(?:m\b)?")
+
+UNNAMED = "learned_skill"
+"""The name `complete_metadata` gives code that names itself nowhere (the planner's fallback): no name of the
+model's, so the store always derives one. Kept as a name, the code without SKILL_METADATA that the cut example
+asks for (`call_example`) stored a box skill as a second version of the placement skill before it, the two
+taking the same keywords."""
+NOT_GIVEN = "was not given"
 
 NOT_A_NAME = f"not a snake_case name ({SKILL_NAME_RULE})"
 """Why a name that breaks the one name rule is replaced (the rule stated, so the reason says what is allowed)."""
@@ -133,7 +140,7 @@ def decide_naming(name: str, description: str, *, params: Sequence[str], calls: 
         theirs = existing_params[candidate]
         return theirs is not None and sorted(theirs) != sorted(params)
 
-    why = task_specific(name, object_names, colours, task_name)
+    why = NOT_GIVEN if name == UNNAMED else task_specific(name, object_names, colours, task_name)
     if not why and clash(name):
         why = "is a library skill it calls" if name in calls else "is taken by a library skill with other keywords"
     final = name

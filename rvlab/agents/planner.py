@@ -22,7 +22,7 @@ from rvlab.agents import prompts
 from rvlab.agents.call_example import calls_only, names_every_call
 from rvlab.agents.ladder_fixtures import too_wide
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
-from rvlab.agents.naming import complete_metadata
+from rvlab.agents.naming import UNNAMED, complete_metadata
 from rvlab.agents.proposal import TaskProposal
 from rvlab.agents.run_defaults import mend_run_defaults, parameter_values
 from rvlab.agents.skill_cover import sequence_params
@@ -363,7 +363,7 @@ class Planner:
         # final name and description anyway (rvlab.library.naming).
         model = code if isinstance(code, SkillCode) else _parsed(code)
         source = model.source if model is not None else str(code)
-        completed = complete_metadata(model or source, "learned_skill", task.description)
+        completed = complete_metadata(model or source, UNNAMED, task.description)
         if completed != source:  # SKILL_METADATA was completed: the rewritten source is read once more
             model = _parsed(completed)
         skill = validate_skill(model or completed, known_objects=known_objects(observation), known_skills=known_skills,
