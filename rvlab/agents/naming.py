@@ -34,7 +34,7 @@ UNNAMED = "learned_skill"
 model's, so the store always derives one. Kept as a name, the code without SKILL_METADATA that the cut example
 asks for (`call_example`) stored a box skill as a second version of the placement skill before it, the two
 taking the same keywords."""
-NOT_GIVEN = "was not given"
+NOT_GIVEN = "the code gave no name"
 
 NOT_A_NAME = f"not a snake_case name ({SKILL_NAME_RULE})"
 """Why a name that breaks the one name rule is replaced (the rule stated, so the reason says what is allowed)."""
@@ -149,7 +149,8 @@ def decide_naming(name: str, description: str, *, params: Sequence[str], calls: 
         final = _unique(derived_name(check_kinds, moved, shapes, pushed=pushed), clash, [count] if count else [])
     redescribe = not (description or "").strip() or carries_task_details(description, object_names)
     final_description = derived_description(check_kinds, params) if redescribe else description
-    return NamingDecision(final, final_description, f"the model's name {name!r} {why}" if why else "", redescribe)
+    reason = "" if not why else NOT_GIVEN if why == NOT_GIVEN else f"the model's name {name!r} {why}"
+    return NamingDecision(final, final_description, reason, redescribe)
 
 
 def run_keywords(source: str | SkillCode) -> list[str]:
