@@ -24,7 +24,7 @@ from rvlab.goals.predicates import skill_words
 from rvlab.skillcode import (SKILL_NAME_RULE, CodeUnparsable, SkillCode, code_of, set_metadata,
                              valid_skill_name)
 
-__all__ = ["UNNAMED", "NamingDecision", "carries_task_details", "complete_metadata", "decide_naming", "derived_description",
+__all__ = ["NOT_GIVEN", "UNNAMED", "NamingDecision", "carries_task_details", "complete_metadata", "decide_naming", "derived_description",
            "derived_name", "run_keywords", "set_metadata", "task_specific"]
 _NUMBER_WORDS = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six"}
 _COORDS = re.compile(r"[\[(]\s*-?\d+(?:\.\d+)?(?:\s*,\s*-?\d+(?:\.\d+)?)+\s*[\])]|\b-?\d+\.\d+\s*(?:m\b)?")
