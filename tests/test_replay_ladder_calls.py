@@ -16,14 +16,14 @@ import json
 from pathlib import Path
 
 import pytest
-from inprocess import run_rvlab
+from ladder_replay import CALLS, ladder_replay
 
 from rvlab.agents import naming
 
 pytestmark = pytest.mark.long
 
 FIXTURES = Path(__file__).parent / "fixtures" / "replay"
-STEM = "ladder-calls"
+STEM = CALLS
 
 
 def _expected() -> dict:
@@ -39,13 +39,10 @@ def _recorded_replies() -> list[tuple[str, str, int]]:
 
 @pytest.fixture(scope="module")
 def replayed(tmp_path_factory) -> tuple[dict, Path]:
-    expected = _expected()
-    home = tmp_path_factory.mktemp(STEM) / "home"
-    code, out, err = run_rvlab(["--auto", "--llm", "replay", "--replay", str(FIXTURES / f"{STEM}.jsonl"), "--model",
-                                "qwen2.5-coder:1.5b", "--tasks", str(len(expected["outcomes"])), "--json", "--home",
-                                str(home)], expected["env"])
-    assert code == 0, err[-3000:]
-    return json.loads(out), home
+    """The replay, made once a session and shared with test_replay_suite's `direct` runs (tests/ladder_replay.py)."""
+    made = ladder_replay(tmp_path_factory, CALLS)
+    assert made.code == 0, made.err[-3000:]
+    return made.summary, made.home
 
 
 def test_the_ladder_replays_to_the_same_outcomes_calls_and_library(replayed):

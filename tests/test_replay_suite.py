@@ -1,7 +1,7 @@
 """Regression: recorded real sessions with qwen2.5-coder:1.5b on the held-out suites replay to the same outcomes,
 each task meeting the starting library as it is (`--no-store`): once from the library that model learned on the
-ladder (the ladder recording of tests/test_replay_small_model.py is replayed first to rebuild it), once from the
-seed skills only. `offladder` (scenes/suites/offladder.toml, 25 tasks at fixed layouts: 25 verified from the
+ladder (a ladder recording is replayed first to rebuild it: tests/ladder_replay.py), once from the seed skills
+only. `offladder` (scenes/suites/offladder.toml, 25 tasks at fixed layouts: 25 verified from the
 ladder-learned library, 25 from the seed skills) and `relational` (19 tasks worded by relation on randomised
 layouts) and `goals` (16 goals stated without spots; figures in the expected files). And the recorded derivation of checks from ten free-text phrasings
 (`--dry-run`) replays to the same checks.
@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 from inprocess import run_rvlab
 from recording_edit import without_exchanges_for
-from ladder_replay import PLAN_EVERY_ATTEMPT, ladder_replay
+from ladder_replay import CALLS, PLAN_EVERY_ATTEMPT, PLANNED, ladder_replay
 
 pytestmark = pytest.mark.long  # seven suite replays and the ladder they start from
 
@@ -34,9 +34,12 @@ RECORDINGS = {  # (suite, condition) -> the recording's stem in FIXTURES
     ("offladder", "direct"): "offladder-direct", ("relational", "direct"): "relational-direct",
     ("goals", "direct"): "goals-direct",
 }
-"""`learned` and `seed` were recorded planning every attempt (`loop.reuse = plan`); `direct` from the
-ladder-learned library with the default `loop.reuse = direct` (its expected file's env says so), where a task
-that learned skills cover asks the model nothing (issue 30)."""
+"""`learned` and `seed` were recorded planning every attempt (`loop.reuse = plan`), `learned` from the library of
+the ladder recorded so (`qwen2.5-coder-1.5b`); `direct` with today's defaults (`loop.reuse = direct`, its
+expected file's env says so, and `loop.planner_example = calls`) from the library of the ladder recorded with
+them (`ladder-calls`), where a task that learned skills cover asks the model nothing (issue 30)."""
+LIBRARY_OF = {"learned": PLANNED, "direct": CALLS}
+"""Which ladder recording's library each condition starts from (the seed condition: none)."""
 
 
 def replay(recording: Path, home: Path, *args: str, env: dict[str, str] | None = None) -> dict:
@@ -56,12 +59,16 @@ def outcomes(summary: dict) -> list[tuple]:
 
 
 @pytest.fixture(scope="module")
-def ladder_library(tmp_path_factory) -> Path:
-    """The library the 1.5B model learned on the ladder, rebuilt by replaying its recording (once a session,
-    shared with test_replay_small_model: tests/ladder_replay.py); copied before use, never written."""
-    replayed = ladder_replay(tmp_path_factory)
-    assert replayed.code in (0, 1), replayed.err[-3000:]
-    return replayed.library
+def ladder_library(tmp_path_factory):
+    """`library(condition)`: the library the 1.5B model learned on the ladder recording the condition starts from,
+    rebuilt by replaying it (once a session, shared with test_replay_small_model and test_replay_ladder_calls:
+    tests/ladder_replay.py); copied before use, never written."""
+    def library(condition: str) -> Path:
+        replayed = ladder_replay(tmp_path_factory, LIBRARY_OF[condition])
+        assert replayed.code in (0, 1), replayed.err[-3000:]
+        return replayed.library
+
+    return library
 
 
 @pytest.mark.timeout(900)  # the first one also rebuilds the ladder library (a nine-task replay)
@@ -73,7 +80,7 @@ def test_recorded_suite_runs_replay_to_the_same_outcomes(suite, condition, ladde
     if condition in ("learned", "direct"):
         from rvlab.runs.evaluate import copy_library
 
-        copy_library(ladder_library, home / "library")
+        copy_library(ladder_library(condition), home / "library")
     before = skill_names(home / "library")
     summary = replay(FIXTURES / f"{stem}.jsonl", home, "--auto", "--task-file", str(SUITES / f"{suite}.toml"),
                      "--tasks", str(len(expected["outcomes"])), *expected.get("args", []), env=expected["env"])
