@@ -148,6 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--examples", type=int, default=5, metavar="N", help="wrong derivations to show (default 5)")
     p.add_argument("--max-checks", type=int, default=0, metavar="N",
                    help="only goals of at most N checks, the size of an everyday request (default 0: any)")
+    p.add_argument("--no-rules", action="store_true",
+                   help="derive every phrasing by the model, the phrase rules skipped (the generated phrasings are "
+                        "the rules' own forms, so with them the model is rarely asked)")
     for flag, meta, text in (("--llm", None, "LLM backend of the words role (default llm.backend)"),
                              ("--model", "M", "model for every role without its own"),
                              ("--record", "FILE", "record every LLM exchange as JSON lines"),

@@ -178,3 +178,20 @@ def test_the_table_shows_the_wrong_derivations_with_generated_text_escaped():
     text = out.getvalue()
     assert "\x1b" not in text
     assert sum(line.startswith("wrong (model") for line in text.splitlines()) == len(result["wrong_examples"])
+
+
+def test_without_the_rules_every_phrasing_goes_to_the_model():
+    """`--no-rules`: the generated phrasings are the rules' own forms, so a bench of the model path skips them."""
+    from rvlab.config import Settings
+    from test_agents_support import FakeLLM
+
+    result = run_words_bench(4, 0, ("tabletop",), 1, derive_with(None, Settings()), max_checks=2)
+    read = [r for r in result["results"] if r["origin"] == "rules"]
+    assert read  # seed 0 draws phrasings the rules read
+    llm = FakeLLM({"words": ["no checks from me"], "curriculum": ["no checks from me"]})
+    settings = Settings()
+    settings.llm.backend = "scripted"
+    skipped = run_words_bench(4, 0, ("tabletop",), 1, derive_with(llm, settings, rules=False), max_checks=2)
+    assert [r["text"] for r in skipped["results"]] == [r["text"] for r in result["results"]]
+    assert all(r["origin"] != "rules" and r["llm_calls"] >= 1 for r in skipped["results"])
+    assert len(llm.prompts) >= len(skipped["results"])

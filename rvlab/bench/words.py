@@ -48,14 +48,15 @@ FAILED_IN_A_ROW = 3
 Progress = Callable[[int, int, str, int], None]
 
 
-def derive_with(llm: Any, settings: Settings) -> Deriver:
-    """The derivation `rvlab solve TEXT --dry-run` makes (tasks.given.prepare), through `llm`."""
+def derive_with(llm: Any, settings: Settings, rules: bool = True) -> Deriver:
+    """The derivation `rvlab solve TEXT --dry-run` makes (tasks.given.prepare), through `llm`; with `rules=False`
+    the phrase rules are skipped, so the model derives every phrasing."""
     from rvlab.tasks.given import prepare
     from rvlab.tasks.taskfile import TaskSpec
 
     def derive(p: Phrasing, obs: Any) -> Derivation:
         spec = TaskSpec(name="words_bench", description=p.text, scene=p.scene, seed=p.seed)
-        given = prepare(spec, obs, llm=llm, settings=settings)
+        given = prepare(spec, obs, llm=llm, settings=settings, rules=rules)
         checks = to_dicts(given.proposal.checks) \
             if given.proposal is not None else []
         return Derivation(checks, ORIGIN_OF.get(given.checks_origin, "none") if checks else "none",
@@ -169,7 +170,8 @@ def print_table(result: dict[str, Any], backend: str, out: Any = None) -> None:
     out = out if out is not None else sys.stdout
     say = lambda line: print(terminal_text(line), file=out)  # noqa: E731  generated text reaches a terminal
     say(f"bench words: {result['phrasings']} phrasings of {result['draws']} drawn goals (seed {result['seed']}, "
-        f"scenes {', '.join(result['scenes'])}), backend {backend}")
+        f"scenes {', '.join(result['scenes'])}), backend {backend}"
+        + ("" if result.get("rules", True) else ", phrase rules skipped"))
     say(f"  {'':24} {'n':>5}  {'meant':>11}  {'wrong':>11}  {'refused':>11}")
     say(_row("overall", result["overall"]))
     for group in ("origin", "kind", "reference"):
@@ -211,8 +213,9 @@ def cmd_bench_words(args: argparse.Namespace, settings: Settings) -> int:
                   file=sys.stderr, flush=True)
 
     try:
-        result = run_words_bench(args.draws, args.draw_seed, scenes, args.phrasings, derive_with(llm, settings),
-                                 progress, args.examples, args.max_checks)
+        result = run_words_bench(args.draws, args.draw_seed, scenes, args.phrasings,
+                                 derive_with(llm, settings, rules=not args.no_rules), progress, args.examples,
+                                 args.max_checks)
     except LLMError as exc:
         print(terminal_text(f"rvlab: error: {exc}"), file=sys.stderr)
         return 1
@@ -221,6 +224,7 @@ def cmd_bench_words(args: argparse.Namespace, settings: Settings) -> int:
         if close is not None:
             close()
     result["backend"] = llm.name
+    result["rules"] = not args.no_rules
     if args.json:
         print(json.dumps(result))
     else:

@@ -66,16 +66,18 @@ def _proposal(spec: TaskSpec, checks: list[dict[str, Any]], source: str) -> Task
 
 
 def prepare(spec: TaskSpec, observation: Obs, *, llm: Any = None, settings: Any = None, library: Iterable[Any] = (),
-            source: str = "user", on_token: Any = None) -> GivenTask:
-    """Checks given, else from the phrase rules, else from the LLM (when one is given), else none."""
-    given = _prepare(spec, observation, llm=llm, settings=settings, library=library, source=source, on_token=on_token)
+            source: str = "user", on_token: Any = None, rules: bool = True) -> GivenTask:
+    """Checks given, else from the phrase rules, else from the LLM (when one is given), else none. `rules=False`
+    skips the phrase rules (`rvlab bench words --no-rules` measures the model alone)."""
+    given = _prepare(spec, observation, llm=llm, settings=settings, library=library, source=source, on_token=on_token,
+                     rules=rules)
     if given.proposal is not None:
         given.proposal.checks_origin = given.checks_origin
     return given
 
 
 def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, library: Iterable[Any], source: str,
-             on_token: Any) -> GivenTask:
+             on_token: Any, rules: bool) -> GivenTask:
     if spec.checks is not None:
         checks, resolved, problems = selectors.resolve_checks([dict(c) for c in spec.checks], observation)
         selected = [r.line() for r in resolved]
@@ -85,7 +87,7 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
         problems = cur.validate_proposal(proposal, observation, require_checks=False)
         return GivenTask(spec, None if problems else proposal, "given", problems, selected=selected)
     seen: list[str] = []  # the referring phrases the rules resolved, shown with the checks
-    checks = checks_from_request(spec.description, observation, seen)
+    checks = checks_from_request(spec.description, observation, seen) if rules else None
     if checks is not None:
         proposal = _proposal(spec, checks, source)
         problems = cur.validate_proposal(proposal, observation)
