@@ -20,8 +20,7 @@ from __future__ import annotations
 import ast
 
 from rvlab.agents.subgoals import Decomposition
-
-METADATA = "SKILL_METADATA"
+from rvlab.skillcode import CodeUnparsable, parse_code
 
 
 def names_every_call(decomposition: Decomposition | None) -> bool:
@@ -36,17 +35,9 @@ def names_every_call(decomposition: Decomposition | None) -> bool:
     return all(s.call for s in d.subgoals) and all(m.call for m in moves)
 
 
-def _calls_a_skill(node: ast.AST) -> bool:
-    return any(isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == "call"
-               and isinstance(n.func.value, ast.Name) and n.func.value.id == "skills" for n in ast.walk(node))
-
-
-def _first_line(node: ast.stmt) -> int:
-    return min([node.lineno] + [d.lineno for d in getattr(node, "decorator_list", [])])
-
-
-def _source_lines(lines: list[str], node: ast.stmt) -> list[str]:
-    return lines[_first_line(node) - 1:node.end_lineno]
+def _lines_of(node: ast.stmt) -> range:
+    first = min([node.lineno] + [d.lineno for d in getattr(node, "decorator_list", [])])
+    return range(first, (node.end_lineno or node.lineno) + 1)
 
 
 def _is_log(stmt: ast.stmt) -> bool:
@@ -63,45 +54,45 @@ def _log_lines(statements: list[ast.stmt]) -> set[int]:
         for node in ast.walk(stmt):
             for block in (getattr(node, "body", None), getattr(node, "orelse", None)):
                 if isinstance(block, list) and any(not _is_log(s) for s in block if isinstance(s, ast.stmt)):
-                    out |= {n for s in block if isinstance(s, ast.stmt) and _is_log(s)
-                            for n in range(s.lineno, s.end_lineno + 1)}
+                    out |= {n for s in block if isinstance(s, ast.stmt) and _is_log(s) for n in _lines_of(s)}
     return out
 
 
 def calls_only(source: str) -> str | None:
     """`source` (an example module) as the lines that make its calls: see the module's docstring. None when it
-    does not parse, has no run(), or its run() calls no skill."""
+    does not parse, has no run(), or its run() calls no skill. Read through `rvlab.skillcode`, the one model of
+    a skill's code (its run(), its SKILL_METADATA statements, its `skills.call`s)."""
     try:
-        tree = ast.parse(source)
-    except SyntaxError:
+        code = parse_code(source)
+    except CodeUnparsable:
         return None
-    lines = source.splitlines()
-    run = next((n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "run"), None)
+    run = code.run.node if code.run is not None else None
     if run is None:
         return None
-    last = max((i for i, stmt in enumerate(run.body) if _calls_a_skill(stmt)), default=None)
+    call_lines = {c.line for c in code.calls}
+    last = max((i for i, stmt in enumerate(run.body) if call_lines & set(_lines_of(stmt))), default=None)
     if last is None:
         return None
+    lines = source.splitlines()
     kept = run.body[:last + 1]
-    dropped = {n for stmt in kept for n in range(stmt.lineno, stmt.end_lineno + 1)} & _log_lines(kept)
-    body = [line for stmt in kept for n, line in zip(range(_first_line(stmt), stmt.end_lineno + 1),
-                                                     _source_lines(lines, stmt)) if n not in dropped]
+    dropped = _log_lines(kept)
+    body = [lines[n - 1] for stmt in kept for n in _lines_of(stmt) if n not in dropped]
     if not isinstance(kept[-1], ast.Return):
         body.append(" " * kept[0].col_offset + "return True")
-    header = lines[run.lineno - 1:kept[0].lineno - 1]
-    function = "\n".join(header + body)
+    function = "\n".join(lines[run.lineno - 1:kept[0].lineno - 1] + body)
+    metadata = {id(d.node) for d in code.metadata_decls}
     module: list[str] = []
-    for node in tree.body:
+    for node in code.tree.body:
         if node is run:
             module.append(function)
-        elif isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == METADATA for t in node.targets):
+        elif id(node) in metadata:
             continue
         elif isinstance(node, (ast.Import, ast.ImportFrom)):
             names = [(a.asname or a.name).split(".")[0] for a in node.names]
             if any(_uses(function, name) for name in names):
-                module.append("\n".join(_source_lines(lines, node)))
+                module.append("\n".join(lines[n - 1] for n in _lines_of(node)))
         else:
-            module.append("\n".join(_source_lines(lines, node)))
+            module.append("\n".join(lines[n - 1] for n in _lines_of(node)))
     return "\n\n".join(module).strip() + "\n"
 
 
