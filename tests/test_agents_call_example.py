@@ -84,19 +84,33 @@ def test_generated_goals_get_the_cut_example_exactly_where_the_sub_goals_name_ev
     example = _section(calls, "good example")
     assert "SKILL_METADATA" not in example and cut.strip() in example
     assert pl._run_keywords(cut) == pl._run_keywords(full_example)  # the parameters line is as agreeable as before
-    # everything but the example and the two reply lines is the matched prompt's
+    # everything but the example, the two reply lines and a relative step's line is the matched prompt's
     strip = lambda text, form, ex: text.replace(ex.strip(), "").replace(form["answer"], "").replace(  # noqa: E731
         form["check_rule"], "")
+    steps_matched, steps_calls = _section(matched, d.prompt_text().splitlines()[0][3:].lower()), None
+    relative = d._relative()
+    if relative:  # one object set on another: the target is read at run time, never written out beside the example
+        steps_calls = d.prompt_text(relative_read=True)
+        assert steps_calls in calls and d.prompt_text() not in calls
+        support = next(s.support for s in d.subgoals)
+        written = [line for line in steps_calls.splitlines() if line.strip().startswith("skills.call(")]
+        assert not written and "robot.get_object_position(bottom_cube)" in steps_calls
+        assert relative["bottom_cube"] == support
+        calls = calls.replace(steps_calls, d.prompt_text())
+    else:
+        assert steps_matched and steps_matched in calls
     assert strip(calls, short, cut) == strip(matched, module, full_example)
 
 
-def test_the_drawn_goals_hold_both_kinds_so_the_property_above_tests_both():
-    kinds = {"cut": 0, "whole": 0}
-    for seed in range(60):
+def test_the_drawn_goals_hold_every_kind_so_the_property_above_tests_each():
+    kinds = {"cut": 0, "whole": 0, "relative": 0}
+    for seed in range(120):
         obs, task, d = _draw(seed)
         full, _ = pl.planner_example(task, "matched", d, [SEED_SKILL])
-        kinds["cut" if names_every_call(d) and calls_only(full) else "whole"] += 1
-    assert kinds["cut"] >= 10 and kinds["whole"] >= 5, kinds  # a joint move with no learned skill, a lift, a note
+        cut = names_every_call(d) and calls_only(full)
+        kinds["cut" if cut else "whole"] += 1
+        kinds["relative"] += bool(cut and d._relative())
+    assert kinds["cut"] >= 10 and kinds["whole"] >= 5 and kinds["relative"] >= 1, kinds
 
 
 def test_a_reply_in_the_cut_form_is_a_valid_skill_named_by_rvlab():

@@ -215,11 +215,17 @@ class Decomposition:
         s = self.subgoals[0]
         return s.call if self._uniform() or not s.seed_call else s.seed_call
 
-    def prompt_text(self) -> str:
+    def prompt_text(self, relative_read: bool = False) -> str:
         """The planner's `Sub-goals` section: numbered steps with their calls, then what is left. With no
         sub-goal the pushes and joint moves still go out: each names a target rvlab computed (where a too-wide
         object's centre must end, how far to carry a handle), which the model must never work out itself. The
-        other notes only explain why a check is no sub-goal, which the checks and the API already say."""
+        other notes only explain why a check is no sub-goal, which the checks and the API already say.
+
+        `relative_read` (the planner's cut example, which reads the support's position itself): for one object
+        set on one other (`_relative`), the step says where its target is read instead of the seed call with
+        that target written out. Why: shown both, the 1.5B model copied the written-out target into the
+        example's call, which validation refuses (a position where an object is now), in every recorded
+        first attempt at a stack."""
         if not self.subgoals:
             if not (self.pushes or self.joints or self.turns):
                 return ""
@@ -231,9 +237,10 @@ class Decomposition:
             return "\n".join(lines)
         lines = ["## Sub-goals (computed from the checks; do them in this order" +
                  (")" if self.whole_call else ", one call each)")]
+        relative = self._relative() if relative_read else {}
         for number, (text, call) in enumerate(self._steps(), start=1):
             lines.append(f"{number}. {text}")
-            lines.append(f"   {call}")
+            lines.append(f"   {_read_at_run_time(relative)}" if relative else f"   {call}")
         if self.whole_call:
             lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
                          f"kind; it does the sub-goals in this order):")
@@ -247,6 +254,14 @@ class Decomposition:
 
 SEQUENCE_KEYWORDS = ("cube_names", "targets")  # run()'s parameters for several sub-goals: each name and its target
 RELATIVE_KEYWORDS = ("top_cube", "bottom_cube")  # for one object set on another: the two names
+
+
+def _read_at_run_time(relative: dict[str, str]) -> str:
+    """The step line of a placement onto another object whose target run() reads: which parameter names the
+    support, and that its position is read when the skill runs (rule 5 gives the height)."""
+    top, bottom = RELATIVE_KEYWORDS
+    return (f"its target is read when the skill runs: {bottom}'s x, y from robot.get_object_position({bottom}), "
+            f"z by rule 5; {top} is the object moved")
 
 
 def _call_keywords(call: str) -> list[str]:
