@@ -113,6 +113,20 @@ def test_the_drawn_goals_hold_every_kind_so_the_property_above_tests_each():
     assert kinds["cut"] >= 10 and kinds["whole"] >= 5 and kinds["relative"] >= 1, kinds
 
 
+def test_a_stack_among_other_steps_keeps_every_step_call():
+    """Only a task that is one placement onto one other object reads its target at run time; where such a
+    placement is one step of several (run() takes names and targets), every step keeps its call."""
+    seen = 0
+    for seed in range(200):
+        obs, task, d = _draw(seed)
+        if len(d.subgoals) < 2 or d.subgoals[0].action != "stack_on" or not names_every_call(d):
+            continue
+        prompt = pl.build_prompt(task, obs, [SEED_SKILL], example_mode="calls", decomposition=d)
+        assert d.prompt_text() in prompt and "read when the skill runs" not in prompt
+        seen += 1
+    assert seen >= 5
+
+
 def test_a_reply_in_the_cut_form_is_a_valid_skill_named_by_rvlab():
     obs = scene()
     task = TaskProposal.from_dict({"name": "place_it", "description": "Put cube_red on the table at [0.5, 0.1].",

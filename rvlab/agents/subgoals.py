@@ -166,6 +166,8 @@ class Decomposition:
         a placement at the support's spot of the day. Such a skill is right on that layout only, and `cover`
         cannot re-target it (the spot is no parameter of any later task), so no later task reused it. With the
         two names it works wherever the support is, and `cover` maps them onto a later sub-goal's."""
+        if len(self.subgoals) != 1:
+            return {}
         s = self.subgoals[0]
         if s.action != "stack_on" or s.support is None or s.covered_by != SEED_PLACE:
             return {}
@@ -237,10 +239,10 @@ class Decomposition:
             return "\n".join(lines)
         lines = ["## Sub-goals (computed from the checks; do them in this order" +
                  (")" if self.whole_call else ", one call each)")]
-        relative = self._relative() if relative_read else {}
+        relative = relative_read and bool(self._relative())
         for number, (text, call) in enumerate(self._steps(), start=1):
             lines.append(f"{number}. {text}")
-            lines.append(f"   {_read_at_run_time(relative)}" if relative else f"   {call}")
+            lines.append(f"   {READ_AT_RUN_TIME}" if relative else f"   {call}")
         if self.whole_call:
             lines.append(f"All of them in one call of the learned skill {self.whole_by} (verified on a task of this "
                          f"kind; it does the sub-goals in this order):")
@@ -256,12 +258,11 @@ SEQUENCE_KEYWORDS = ("cube_names", "targets")  # run()'s parameters for several 
 RELATIVE_KEYWORDS = ("top_cube", "bottom_cube")  # for one object set on another: the two names
 
 
-def _read_at_run_time(relative: dict[str, str]) -> str:
-    """The step line of a placement onto another object whose target run() reads: which parameter names the
-    support, and that its position is read when the skill runs (rule 5 gives the height)."""
-    top, bottom = RELATIVE_KEYWORDS
-    return (f"its target is read when the skill runs: {bottom}'s x, y from robot.get_object_position({bottom}), "
-            f"z by rule 5; {top} is the object moved")
+READ_AT_RUN_TIME = (f"its target is read when the skill runs: {RELATIVE_KEYWORDS[1]}'s x, y from "
+                    f"robot.get_object_position({RELATIVE_KEYWORDS[1]}), z by rule 5; {RELATIVE_KEYWORDS[0]} is the "
+                    f"object moved")
+"""The step line of a placement onto one other object whose target run() reads (`prompt_text(relative_read=True)`):
+which parameter names the support, and that its position is read when the skill runs (rule 5 gives the height)."""
 
 
 def _call_keywords(call: str) -> list[str]:
