@@ -87,18 +87,19 @@ def test_generated_goals_get_the_cut_example_exactly_where_the_sub_goals_name_ev
     # everything but the example, the two reply lines and a relative step's line is the matched prompt's
     strip = lambda text, form, ex: text.replace(ex.strip(), "").replace(form["answer"], "").replace(  # noqa: E731
         form["check_rule"], "")
-    steps_matched, steps_calls = _section(matched, d.prompt_text().splitlines()[0][3:].lower()), None
-    relative = d._relative()
-    if relative:  # one object set on another: the target is read at run time, never written out beside the example
-        steps_calls = d.prompt_text(relative_read=True)
-        assert steps_calls in calls and d.prompt_text() not in calls
-        support = next(s.support for s in d.subgoals)
+    keywords = pl._run_keywords(cut)
+    steps_calls = d.prompt_text(relative_read=True, only=keywords)
+    assert steps_calls in calls
+    asked = [line for line in steps_calls.splitlines() if line.startswith("run() keyword parameters")]
+    names = d.parameter_names()
+    if asked and set(keywords) & set(names):  # the line asks only for what the example's run() takes
+        assert all(f" {k}=" not in " " + asked[0].split(": ", 1)[1] for k in names if k not in keywords)
+    if d._relative():  # one object set on another: the target is read at run time, never written out
         written = [line for line in steps_calls.splitlines() if line.strip().startswith("skills.call(")]
         assert not written and "robot.get_object_position(bottom_cube)" in steps_calls
-        assert relative["bottom_cube"] == support
-        calls = calls.replace(steps_calls, d.prompt_text())
     else:
-        assert steps_matched and steps_matched in calls
+        assert all(line in calls for line in d.prompt_text().splitlines() if not line.startswith("run() keyword"))
+    calls = calls.replace(steps_calls, d.prompt_text())
     assert strip(calls, short, cut) == strip(matched, module, full_example)
 
 

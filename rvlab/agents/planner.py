@@ -251,7 +251,8 @@ def build_prompt(task: TaskProposal, observation: Obs, skills: Iterable[Any] = (
     text = prompts.render("planner", skills=prompts.format_skills(skills),
                           observation=prompts.format_observation(observation),
                           task=_task_text(task), feedback=feedback_section(feedback),
-                          subgoals=decomposition.prompt_text(relative_read=form == "calls")
+                          subgoals=decomposition.prompt_text(relative_read=form == "calls",
+                                                             only=_run_keywords(example) if form == "calls" else ())
                           if decomposition is not None else "",
                           example=example, **reply_form(form))
     return with_fixture_api(text, fixture_api_section(observation))

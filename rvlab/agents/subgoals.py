@@ -9,7 +9,9 @@ import ast
 import math
 import json
 from dataclasses import asdict, dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Collection, Mapping, Sequence
+
+from rvlab.agents.run_defaults import parameter_values
 
 
 Obs = Mapping[str, Any]
@@ -217,7 +219,7 @@ class Decomposition:
         s = self.subgoals[0]
         return s.call if self._uniform() or not s.seed_call else s.seed_call
 
-    def prompt_text(self, relative_read: bool = False) -> str:
+    def prompt_text(self, relative_read: bool = False, only: Collection[str] = ()) -> str:
         """The planner's `Sub-goals` section: numbered steps with their calls, then what is left. With no
         sub-goal the pushes and joint moves still go out: each names a target rvlab computed (where a too-wide
         object's centre must end, how far to carry a handle), which the model must never work out itself. The
@@ -227,13 +229,19 @@ class Decomposition:
         set on one other (`_relative`), the step says where its target is read instead of the seed call with
         that target written out. Why: shown both, the 1.5B model copied the written-out target into the
         example's call, which validation refuses (a position where an object is now), in every recorded
-        first attempt at a stack."""
+        first attempt at a stack.
+
+        `only` (the cut example's run() keywords): when they are some of the parameters but not all (the example
+        computes the others itself, `planner.agreeing_example`), the parameters line gives just those. Why: shown
+        the box example's run(cube_name) beside a line asking for cube_name, target_xy and target_z, the 1.5B model
+        declared all three and used one, in 4 of 4 recorded ladders; direct reuse cannot re-target such a
+        skill (a position default nothing names), so a later "put cube_red in the box" was planned again."""
         if not self.subgoals:
             if not (self.pushes or self.joints or self.turns):
                 return ""
             lines = ["## Moves computed from the checks"] + self._push_lines() + \
                 self._joint_lines() + self._turn_lines()
-            parameters = self.parameters()
+            parameters = self._shown_parameters(only)
             if parameters:
                 lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")
             return "\n".join(lines)
@@ -248,10 +256,20 @@ class Decomposition:
                          f"kind; it does the sub-goals in this order):")
             lines.append(f"   {self.whole_call}")
         lines += [f"Note: {n}" for n in self.notes] + self._push_lines() + self._turn_lines()
-        parameters = self.parameters()
+        parameters = self._shown_parameters(only)
         if parameters:
             lines.append(f"run() keyword parameters with this task's values (use them as the defaults): {parameters}")
         return "\n".join(lines)
+
+    def _shown_parameters(self, only: Collection[str]) -> str:
+        """`parameters()`, or just the ones in `only` when those are some of them but not all."""
+        parameters = self.parameters()
+        names = self.parameter_names()
+        keep = [n for n in names if n in only]
+        if not keep or len(keep) == len(names):
+            return parameters
+        values = parameter_values(parameters)
+        return ", ".join(f"{k}={json.dumps(values[k])}" for k in keep if k in values)
 
 
 SEQUENCE_KEYWORDS = ("cube_names", "targets")  # run()'s parameters for several sub-goals: each name and its target
