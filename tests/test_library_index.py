@@ -233,6 +233,26 @@ def test_writes_fail_cleanly_while_another_process_holds_the_index(lib: SkillLib
     other.close()
 
 
+def test_exit_closes_the_index_before_the_interpreter_tears_down(lib: SkillLibrary) -> None:
+    """A process that exits holding a library closes its index in the exit handlers, not in a finalizer.
+
+    The child runs the interpreter's exit handlers itself, then waits: its index must be free already
+    (left to the client's finalizer, the close could import while a daemon thread held an import lock,
+    and the process hung at exit)."""
+    lib.close()
+    child = subprocess.Popen(
+        [sys.executable, "-c", "import atexit, sys; from rvlab.library.store import SkillLibrary; "
+         f"SkillLibrary({str(lib.root)!r}).hold(warm=False); atexit._run_exitfuncs(); "
+         "print('exited', flush=True); sys.stdin.read()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=REPO)
+    try:
+        assert child.stdout.readline().strip() == "exited"
+        SkillIndex(IndexConfig(path=lib.root / "index"), lib.root).close()  # LibraryLocked if still held
+    finally:
+        child.communicate("", timeout=60)
+    assert child.returncode == 0
+
+
 def test_preload_in_the_background(fresh: SkillLibrary) -> None:
     thread = fresh.preload()
     thread.join(timeout=120)

@@ -11,6 +11,7 @@ with the library's path instead of Qdrant's RuntimeError.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import fcntl
 import threading
@@ -317,6 +318,21 @@ def acquire_index(config: IndexConfig, library_dir: Path) -> tuple[SkillIndex, b
         index = SkillIndex(config, library_dir)
         _open_local[key] = [index, 1]
         return index, True
+
+
+@atexit.register
+def _close_open_indexes() -> None:
+    """Close every embedded index still open when the interpreter exits, before it tears modules down.
+
+    Why: otherwise the Qdrant client closes from its `__del__` during finalization, where its close imports
+    `portalocker`; if the embedder's daemon thread is mid-import then (a library held with `warm`, a
+    process exiting within seconds), that import waits on a module lock the frozen thread keeps and the
+    process never exits (1 exit in 3 hung, measured)."""
+    with _open_lock:
+        entries = list(_open_local.values())
+        _open_local.clear()
+    for index, _handles in entries:
+        index.close()
 
 
 def release_index(index: SkillIndex) -> None:
