@@ -78,6 +78,7 @@ class RoleSettings:
     temperature: float = 0.2
     max_tokens: int = 1000
     stop: list[str] = field(default_factory=list)  # stop sequences sent to the server (the reply ends before one)
+    retry_temperature: float | None = None  # a re-ask's (the problems named); None: `temperature` again
 
 
 def _default_roles() -> dict[str, RoleSettings]:
@@ -91,7 +92,9 @@ def _default_roles() -> dict[str, RoleSettings]:
         "planner": RoleSettings(temperature=0.25, max_tokens=1500, stop=[FENCE_END]),
         "critic": RoleSettings(temperature=0.1, max_tokens=300, stop=[FENCE_END]),
         "reflection": RoleSettings(temperature=0.1, max_tokens=600, stop=[FENCE_END]),
-        "words": RoleSettings(temperature=0.1, max_tokens=800, stop=[FENCE_END]),
+        # words re-asks warmer: at 0.1 the 1.5B model gave the same reply to all three asks of 10 of the 13
+        # generated phrasings it was asked three times for (rvlab bench words --no-rules, seed 11), problems named
+        "words": RoleSettings(temperature=0.1, max_tokens=800, stop=[FENCE_END], retry_temperature=0.6),
     }
 
 
@@ -464,6 +467,9 @@ def validate(settings: Settings) -> None:
         if not 0.0 <= settings.llm.roles[role].temperature <= 2.0:
             raise _bad(f"llm.roles.{role}.temperature", f"{settings.llm.roles[role].temperature:g} must be "
                        "between 0 and 2")
+        retry = settings.llm.roles[role].retry_temperature
+        if retry is not None and not 0.0 <= retry <= 2.0:
+            raise _bad(f"llm.roles.{role}.retry_temperature", f"{retry:g} must be between 0 and 2")
 
 
 def load_settings(

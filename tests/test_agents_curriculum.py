@@ -203,10 +203,17 @@ def test_typed_task_names_do_not_collide_and_free_text_has_no_checks():
 def test_typed_json_and_llm_fallback():
     j = cur.proposal_from_user_text(json.dumps(proposal()), OBS)
     assert j.ok and j.proposal.source == "user"
-    llm = FakeLLM({"words": [json.dumps(proposal(name="wave_around", checks=[]))]})
+    llm = FakeLLM({"words": [json.dumps({"checks": [{"check": "in_box", "obj": "cube_red"}]})]})
+    r = cur.proposal_from_user_text("tidy up: the red one goes away, boxed", OBS, llm=llm, settings=scripted_settings())
+    assert "## Request from a person\ntidy up: the red one goes away, boxed" in llm.prompts[0][1]
+    # the reply holds the checks alone: the task is named and described by the request itself
+    assert r.ok and r.proposal.name == "user_tidy_up_red_one_goes"
+    assert r.proposal.description == "tidy up: the red one goes away, boxed" and r.proposal.source == "user"
+    assert [c["check"] for c in r.proposal.checks] == ["in_box"] and r.proposal.difficulty == 2
+    # a reply that is some other object is refused with the shape it must have
+    llm = FakeLLM({"words": [json.dumps(proposal(name="wave_around", checks=[]))] * 3})
     r = cur.proposal_from_user_text("wave the arm around", OBS, llm=llm, settings=scripted_settings())
-    assert r.ok and r.proposal.name == "wave_around"
-    assert "## Request from a person\nwave the arm around" in llm.prompts[0][1]
+    assert r.ok and r.proposal.name == "user_wave_arm_around" and r.proposal.checks == []
 
 
 def test_overlapping_targets_say_where_both_objects_are_now():

@@ -51,6 +51,7 @@ class FakeLLM:
     def __init__(self, replies: dict[str, list[str]]) -> None:
         self.replies = {k: list(v) for k, v in replies.items()}
         self.prompts: list[tuple[str, str, Any]] = []
+        self.temperatures: list[float] = []
 
     def describe(self) -> str:
         return "fake test backend"
@@ -58,6 +59,7 @@ class FakeLLM:
     def complete(self, role: str, messages: list[Message], *, temperature: float, max_tokens: int, model: str,
                  json_schema: dict | None = None, on_token=None) -> LLMResponse:
         self.prompts.append((role, "\n".join(m.content for m in messages), json_schema))
+        self.temperatures.append(temperature)
         queue = self.replies[role]
         text = queue.pop(0) if len(queue) > 1 else queue[0]
         return LLMResponse(text=text, prompt_tokens=10, completion_tokens=5, latency_s=0.0, model="fake", backend="fake")

@@ -19,6 +19,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from fake_ollama import FakeOllama
 from rvlab.goals.goal import known_objects
+from rvlab.agents import scene_schema
 from rvlab.agents.scene_schema import COORD_LIMIT, check_schema, proposal_schema
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import MAX_TOL
@@ -99,8 +100,13 @@ def test_what_the_old_schema_let_through_this_one_refuses():
 
 
 def request_schema(obs: dict[str, Any]) -> dict[str, Any]:
-    """The schema a person's request is sent with: the request prompt's vocabulary, selectors where names go."""
-    return proposal_schema(obs, ck.request_vocabulary(obs), with_selectors=True)
+    """The schema a person's request is sent with: its checks alone, in the request prompt's vocabulary, with
+    selectors where names go and units where lengths go."""
+    schema = scene_schema.request_schema(obs)
+    assert schema["required"] == ["checks"] and list(schema["properties"]) == ["checks"]
+    assert schema["properties"]["checks"]["items"] == check_schema(obs, ck.request_vocabulary(obs),
+                                                                   with_selectors=True, with_units=True)
+    return schema
 
 
 def _ollama_settings(url: str):

@@ -94,5 +94,5 @@ def test_fixed_examples_leave_the_prompt_as_it_was_and_similar_adds_them():
     fixed, similar = (build_prompt(obs, request=request, request_examples=m) for m in ("fixed", "similar"))
     assert "$similar" not in fixed and "Requests like this one" not in fixed
     added = rx.examples_text(request, obs)
-    assert added and similar == fixed.replace('"required_skills": []}\n\n## Request from',
-                                              '"required_skills": []}' + added + "\n\n## Request from", 1)
+    assert added and similar == fixed.replace('"tol": 0.01}]}\n\n## Request from',
+                                              '"tol": 0.01}]}' + added + "\n\n## Request from", 1)

@@ -64,9 +64,7 @@ def test_a_list_of_objects_is_not_narrowed_to_the_first_by_a_rule():
 
 
 def test_free_text_goes_to_the_llm_and_its_checks_are_validated():
-    reply = {"name": "tower", "description": "Make a tower", "success_criteria": "a tower",
-             "checks": [{"check": "stack", "objs": ["cube_red", "cube_green", "cube_blue", "cube_yellow"]}],
-             "difficulty": 6, "required_skills": []}
+    reply = {"checks": [{"check": "stack", "objs": ["cube_red", "cube_green", "cube_blue", "cube_yellow"]}]}
     settings = Settings()
     with FakeOllama() as fake:
         settings.llm.ollama_host = fake.url
@@ -76,7 +74,7 @@ def test_free_text_goes_to_the_llm_and_its_checks_are_validated():
         assert fake.errors == []
     assert given.checks_origin == "llm" and len(given.calls) == 2  # re-asked once with the problem named
     assert given.proposal.name == "make_a_tower" and given.proposal.description == "build a tower of three cubes"
-    assert given.proposal.checks[0]["check"] == "stack" and given.proposal.difficulty == 6
+    assert given.proposal.checks[0]["check"] == "stack" and given.proposal.difficulty == 5  # 1 + objects moved
     assert "build a tower of three cubes" in given.calls[0].prompt and "Request from a person" in given.calls[0].prompt
 
 

@@ -23,9 +23,9 @@ from rvlab.agents import prompts
 from rvlab.agents.ladder import next_rung
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.agents.proposal import (NAME_RE, PROPOSAL_SCHEMA, ProposalResult, TaskProposal, proposal_from_data,
-                                   task_from_text, user_task_name)
+                                   task_from_text, user_proposal, user_task_name)
 from rvlab.agents.request_examples import examples_text
-from rvlab.agents.scene_schema import proposal_schema
+from rvlab.agents.scene_schema import proposal_schema, request_schema
 from rvlab.agents.structures import composite_proposal
 from rvlab.config import Settings
 from rvlab.goals import vocabulary as ck
@@ -295,10 +295,12 @@ def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Itera
 
 
 def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *, require_checks: bool = True,
-                   source: str = "curriculum", selected: list[str] | None = None
+                   source: str = "curriculum", selected: list[str] | None = None, request: str = ""
                    ) -> tuple[TaskProposal | None, list[str]]:
     """An LLM reply -> (valid proposal, []) or (None, problems). Selectors in its checks (the request prompt
-    offers them) are resolved on `observation` first; each one resolved is added to `selected`."""
+    offers them) are resolved on `observation` first; each one resolved is added to `selected`. With `request`
+    (a person's words) the reply holds the checks alone (`REQUEST_SCHEMA`) and the task is the request's own
+    (`user_proposal`): whatever else a reply holds is ignored."""
     try:
         data = prompts.extract_json(text, prefer_keys=("checks", "name"))
     except prompts.JSONExtractError as exc:
@@ -310,7 +312,12 @@ def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *
         data = {**data, "checks": checks}
         if selected is not None:
             selected += [r.line() for r in resolved]
-    proposal, problems = proposal_from_data(data, source)
+    if request:
+        if not isinstance(data, dict) or not isinstance(data.get("checks"), list):
+            return None, ["the reply must be a JSON object with the key checks, a list of check objects"]
+        proposal, problems = user_proposal(request, data["checks"], completed), []
+    else:
+        proposal, problems = proposal_from_data(data, source)
     if proposal is None:
         return None, problems
     proposal.checks, proposal.repairs = repair_checks(proposal.checks)
@@ -367,14 +374,15 @@ class Curriculum:
                                 request=request, example_mode=self.settings.loop.curriculum_example,
                                 example_seed=seed, min_difficulty=min_difficulty,
                                 request_examples=self.settings.loop.request_examples)
-            schema = (proposal_schema(observation, ck.request_vocabulary(observation), with_selectors=True) if request
+            schema = (request_schema(observation) if request
                       else proposal_schema(observation, ck.prompt_vocabulary(observation)))
             call = prompts.ask(self.llm, self.settings, "words" if request else "curriculum", text, json_schema=schema,
-                               on_token=on_token)  # this scene's names and vocabulary
+                               on_token=on_token, retry=ask > 0)  # this scene's names and vocabulary
             result.calls.append(call)
             selected: list[str] = []
             proposal, problems = parse_proposal(call.response.text, observation, completed, selected=selected,
-                                                require_checks=not request, source="user" if request else "curriculum")
+                                                require_checks=not request, source="user" if request else "curriculum",
+                                                request=request)
             if proposal is not None and not request:
                 problems = novelty_problems(proposal, similar, min_difficulty)
                 proposal = None if problems else proposal
@@ -409,9 +417,7 @@ def proposal_from_user_text(text: str, observation: Obs, completed: Sequence[str
         return ProposalResult(None, ["the task text is empty"])
     checks = checks_from_request(stripped, observation)
     if checks is not None:
-        proposal = TaskProposal(name=user_task_name(stripped, completed), description=prompts.one_line(stripped, 400),
-                                success_criteria=prompts.one_line(stripped, 400), checks=checks,
-                                difficulty=min(10, 1 + len(ck.moved_objects(checks))), source="user")
+        proposal = user_proposal(stripped, checks, completed)
         problems = validate_proposal(proposal, observation, completed)
         if not problems or llm is None or settings is None:
             return ProposalResult(None if problems else proposal, problems)

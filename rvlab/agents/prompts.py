@@ -176,14 +176,19 @@ class LLMCall:
 
 
 def ask(llm: LLMBackend, settings: config.Settings, role: str, prompt: str, *,
-        json_schema: dict[str, Any] | None = None, on_token: TokenCallback | None = None) -> LLMCall:
+        json_schema: dict[str, Any] | None = None, on_token: TokenCallback | None = None,
+        retry: bool = False) -> LLMCall:
     """Send a rendered prompt with the role's model, temperature and token limit from the settings.
 
     The JSON schema is passed only when `llm.structured_output` is on (a setting, not a model special case).
+    `retry`: a re-ask after refused replies, at the role's `retry_temperature` where it has one.
     """
     role_settings = settings.llm.role(role)
+    temperature = role_settings.temperature
+    if retry and role_settings.retry_temperature is not None:
+        temperature = role_settings.retry_temperature
     response = llm.complete(
-        role, to_messages(prompt), temperature=role_settings.temperature, max_tokens=role_settings.max_tokens,
+        role, to_messages(prompt), temperature=temperature, max_tokens=role_settings.max_tokens,
         model=settings.llm.model_for(role), json_schema=json_schema if settings.llm.structured_output else None,
         on_token=on_token)
     return LLMCall(role=role, prompt=prompt, response=response, prompt_tokens_estimate=count_tokens(prompt))

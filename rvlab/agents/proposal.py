@@ -114,6 +114,17 @@ PROPOSAL_SCHEMA: dict[str, Any] = {
 }
 """For Ollama's `format` (structured output): the model can then only emit a proposal of this shape."""
 
+REQUEST_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {"checks": {"type": "array", "items": ck.CHECK_SCHEMA, "minItems": 1}},
+    "required": ["checks"],
+    "additionalProperties": False,
+}
+"""A person's words answered: the checks alone. The request already says the rest (its name is derived from
+it and it is the description, as for a request the phrase rules read: `user_proposal`), and measured with
+qwen2.5-coder:1.5b the name, description and criteria took about half of each reply's 210-487 tokens, and a
+name over 60 characters refused a whole derivation whose checks were valid."""
+
 
 def proposal_data(name: str, description: str, criteria: str, checks: list[dict[str, Any]], difficulty: int,
                   skills: Sequence[str] = ("pick_and_place_cube",)) -> dict[str, Any]:
@@ -135,6 +146,16 @@ def user_task_name(text: str, completed: Iterable[str]) -> str:
     while name in done:
         name, n = f"{base}_{n}", n + 1
     return name
+
+
+def user_proposal(text: str, checks: list[Any], completed: Iterable[str] = ()) -> TaskProposal:
+    """A person's request as a task, whichever way its checks came (the phrase rules or the model's reply,
+    which holds the checks alone: `REQUEST_SCHEMA`): named from its words, described by them, as hard as the
+    objects it moves."""
+    text = prompts.one_line(text.strip(), 400)
+    moved = len(ck.moved_objects([c for c in checks if isinstance(c, Mapping)]))  # the rest validation refuses
+    return TaskProposal(name=user_task_name(text, completed), description=text, success_criteria=text,
+                        checks=checks, difficulty=min(10, 1 + moved), source="user")
 
 
 def _coerce_int(value: Any) -> int | None:

@@ -35,8 +35,8 @@ from functools import lru_cache
 from typing import Any, Mapping, Sequence
 
 from rvlab.agents import prompts
-from rvlab.agents.proposal import slug
 from rvlab.goals import vocabulary as ck
+from rvlab.goals.args import is_number, said_quantity
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, draw_fixture_goal, draw_goal
 from rvlab.goals.phrasing import phrase
 from rvlab.goals.predicates import REGISTRY
@@ -68,11 +68,16 @@ class Example:
         return frozenset(c["check"] for c in self.checks)
 
     def answer(self) -> dict[str, Any]:
-        """The reply the request prompt asks for, as the model should write it for `text`."""
-        sentence = self.text.rstrip(".!")
-        return {"name": prompts.one_line(slug(sentence), 48),
-                "description": sentence[:1].upper() + sentence[1:] + ".", "success_criteria": sentence + ".",
-                "checks": list(self.checks), "difficulty": len(self.checks), "required_skills": []}
+        """The reply the request prompt asks for, as the model should write it for `text`: the checks alone
+        (`rvlab.agents.proposal.REQUEST_SCHEMA`), every length and angle with its unit."""
+        return {"checks": [_with_units(c) for c in self.checks]}
+
+
+def _with_units(check: Mapping[str, Any]) -> dict[str, Any]:
+    """A check as the request's schema has a model write it: a length or an angle with its unit."""
+    pred = REGISTRY.get(str(check.get("check")))
+    units = {a.name: a.unit for a in pred.args if a.unit} if pred is not None else {}
+    return {k: said_quantity(v, units[k]) if k in units and is_number(v) else v for k, v in check.items()}
 
 
 # ------------------------------------------------------------------------------------------------ the bank

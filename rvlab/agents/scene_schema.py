@@ -24,13 +24,13 @@ import copy
 from typing import Any, Mapping, Sequence
 
 from rvlab.goals.goal import known_objects
-from rvlab.agents.proposal import PROPOSAL_SCHEMA
+from rvlab.agents.proposal import PROPOSAL_SCHEMA, REQUEST_SCHEMA
 from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
-from rvlab.goals.args import Arg
+from rvlab.goals.args import Arg, quantity_pattern
 from rvlab.goals.predicates import REGISTRY
 
-__all__ = ["COORD_LIMIT", "check_schema", "proposal_schema", "selector_schemas"]
+__all__ = ["COORD_LIMIT", "check_schema", "proposal_schema", "request_schema", "selector_schemas"]
 
 COORD_LIMIT = 1.0
 """|x|, |y| and z of a point in a check, metres: beyond the Panda's reach (0.855 m from the shoulder) on every
@@ -54,12 +54,14 @@ def selector_schemas(observation: Mapping[str, Any], names: Sequence[str]) -> tu
 
 
 def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: Sequence[str] = (),
-              select: tuple[dict[str, Any], dict[str, Any]] | None = None) -> dict[str, Any]:
+              select: tuple[dict[str, Any], dict[str, Any]] | None = None, units: bool = False) -> dict[str, Any]:
     """The argument's schema in every scene (`shape`, goals.vocabulary.predicate_schema: its JSON types and item
     counts) narrowed to this scene: names as enums, numbers and coordinates with their bounds. Built on the
     shape rather than beside it, so an argument kind or item count is said in one place. `select` (the
     request prompt's: `selector_schemas`): an object may also be written as a selector, which rvlab resolves
-    to scene names before validation."""
+    to scene names before validation. `units` (the request's too): a length or an angle is written with its
+    unit ("10.5 cm", `rvlab.goals.args.quantity`), which rvlab converts; validation still takes a bare number
+    as metres (or radians) from anything else that writes checks."""
     out = copy.deepcopy(shape)
     if arg.kind == "fixture":  # the scene's drawers and lidded boxes (offered only where it has some)
         return out | {"enum": list(fixtures)}
@@ -83,28 +85,33 @@ def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: S
             out["exclusiveMinimum" if arg.low == 0 else "minimum"] = arg.low
         if arg.high is not None:
             out["maximum"] = arg.high
+        if units and arg.unit:  # only with its unit: offered a number too, the 1.5B model wrote 10.5 for
+            # "10.5 cm" even when asked for the unit (llama.cpp's grammar does not hold number bounds)
+            return {"type": "string", "pattern": quantity_pattern(arg.unit)}
     return out
 
 
 def _predicate_schema(pred: ck.Predicate, movable: Sequence[str], fixtures: Sequence[str] = (),
-                      select: tuple[dict[str, Any], dict[str, Any]] | None = None) -> dict[str, Any]:
+                      select: tuple[dict[str, Any], dict[str, Any]] | None = None, units: bool = False
+                      ) -> dict[str, Any]:
     schema = ck.predicate_schema(pred)
-    schema["properties"].update({arg.name: _narrowed(arg, schema["properties"][arg.name], movable, fixtures, select)
-                                 for arg in pred.args})
+    schema["properties"].update({arg.name: _narrowed(arg, schema["properties"][arg.name], movable, fixtures, select,
+                                                     units) for arg in pred.args})
     return schema
 
 
 def check_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] = ck.PROMPT_VOCABULARY,
-                 with_selectors: bool = False) -> dict[str, Any]:
+                 with_selectors: bool = False, with_units: bool = False) -> dict[str, Any]:
     """The schema of one check in this scene: the prompt's predicates (`vocabulary`, as the prompt lists them),
-    their arguments and the scene's names (or, `with_selectors`, a selector where a name goes)."""
+    their arguments and the scene's names (or, `with_selectors`, a selector where a name goes; `with_units`, a
+    length or angle with its unit where its number goes)."""
     movable = [o for o in known_objects(observation) if o != "box"]  # as validation reads names (goals.predicates)
     box = bool(observation.get("box"))
     preds = [p for p in ck.PREDICATES.values()
              if REGISTRY[p.name].vocabulary in vocabulary and (box or not REGISTRY[p.name].needs_box)]
     fixtures = list(observation.get("articulated") or {})
     select = selector_schemas(observation, movable) if with_selectors else None
-    return {"anyOf": [_predicate_schema(p, movable, fixtures, select) for p in preds]}
+    return {"anyOf": [_predicate_schema(p, movable, fixtures, select, with_units) for p in preds]}
 
 
 def proposal_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] = ck.PROMPT_VOCABULARY,
@@ -112,4 +119,13 @@ def proposal_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] 
     """`PROPOSAL_SCHEMA` with its checks constrained to this scene (`check_schema`)."""
     schema = copy.deepcopy(PROPOSAL_SCHEMA)
     schema["properties"]["checks"]["items"] = check_schema(observation, vocabulary, with_selectors)
+    return schema
+
+
+def request_schema(observation: Mapping[str, Any]) -> dict[str, Any]:
+    """`REQUEST_SCHEMA` (a person's words: the checks alone) with its checks constrained to this scene: the
+    request's predicates, a selector where a name goes and a unit where a length or an angle goes."""
+    schema = copy.deepcopy(REQUEST_SCHEMA)
+    schema["properties"]["checks"]["items"] = check_schema(observation, ck.request_vocabulary(observation),
+                                                           with_selectors=True, with_units=True)
     return schema

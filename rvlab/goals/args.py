@@ -15,7 +15,9 @@ from typing import Any, Collection
 
 from rvlab.textsafe import echo
 
-__all__ = ["Arg", "DEFAULT_TOL", "MAX_TOL", "check_arg", "is_number", "resolve_name"]
+__all__ = ["Arg", "DEFAULT_TOL", "MAX_TOL", "UNITS", "check_arg", "is_number", "quantity", "quantity_pattern",
+           "said_quantity",
+           "resolve_name"]
 
 DEFAULT_TOL = 0.01
 MAX_TOL = 0.05
@@ -34,11 +36,53 @@ class Arg:
     high: float | None = None
     axes: tuple[str, ...] = ("x", "y")
     min_items: int = 1
+    unit: str = ""  # numbers: "m" (a length) or "rad" (an angle): the value may be written with a unit of that kind
+
+
+UNITS: dict[str, dict[str, float]] = {
+    "m": {"m": 1.0, "metre": 1.0, "metres": 1.0, "meter": 1.0, "meters": 1.0,
+          "cm": 0.01, "centimetre": 0.01, "centimetres": 0.01, "centimeter": 0.01, "centimeters": 0.01,
+          "mm": 0.001, "millimetre": 0.001, "millimetres": 0.001, "millimeter": 0.001, "millimeters": 0.001},
+    "rad": {"rad": 1.0, "radian": 1.0, "radians": 1.0,
+            "deg": math.pi / 180, "degree": math.pi / 180, "degrees": math.pi / 180, "°": math.pi / 180},
+}
+"""The units a quantity may be written in, by the unit a predicate reads it in, and each one's factor.
+
+Why: a person says "10.5 cm" or "90 degrees", and a small model copies the number as it reads it (10.5 for
+"10.5 cm": measured with qwen2.5-coder:1.5b, 6 of 16 generated phrasings refused for it, unchanged after two
+re-asks naming the range). Writing the quantity with its unit leaves the conversion to rvlab, as every other
+number in a goal is (Code as Policies' way: the model names, rvlab computes)."""
+
+_SHORT_UNITS = {"m": ("cm", "mm", "m"), "rad": ("deg", "rad")}  # the forms the schema's pattern offers
+_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+(?:\.\d*)?|\.\d+))\s*([a-z°]+)\s*$")
+
+
+def quantity(text: str, unit: str) -> float | None:
+    """`text` ("10.5 cm", "90 degrees", "0.3m") in `unit` (10.5 cm -> 0.105 for "m"), or None when it is no
+    number with a unit of that kind."""
+    found = _QUANTITY.match(text.lower()) if unit in UNITS else None
+    factor = UNITS[unit].get(found.group(2)) if found else None
+    return None if factor is None else round(float(found.group(1)) * factor, 9)  # 10.1 cm is 0.101, not 0.10099..
+
+
+def said_quantity(value: float, unit: str) -> str:
+    """A quantity in `unit` written as a person says it, the way `quantity` reads it back: 0.105 m -> "10.5 cm",
+    1.5708 rad -> "90 deg" (for examples shown to a model held to `quantity_pattern`)."""
+    if unit == "m":
+        return f"{round(value * 100, 2):g} cm"
+    return f"{round(math.degrees(value), 2):g} deg"
+
+
+def quantity_pattern(unit: str) -> str:
+    """The JSON-schema pattern of a quantity written with its unit ("10.5 cm", "90 deg"), for constrained
+    decoding: the short forms only, so the grammar stays small (`quantity` reads the long ones too)."""
+    sign = "-?" if unit == "rad" else ""
+    return f"^{sign}[0-9]+(\\.[0-9]+)? ?({'|'.join(_SHORT_UNITS[unit])})$"
 
 
 def tol_arg() -> Arg:
     """The optional tolerance every positional predicate takes (1 cm by default, at most 5 cm)."""
-    return Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)
+    return Arg("tol", "number", False, DEFAULT_TOL, 0, MAX_TOL)  # no unit: nobody says a tolerance
 
 
 def is_number(v: Any) -> bool:
@@ -66,6 +110,21 @@ def resolve_name(value: Any, objects: Collection[str] | None) -> Any:
         return value
     same = [o for o in objects if set(re.split(r"[^a-z0-9]+", o.lower())) == words]
     return same[0] if len(same) == 1 else value
+
+
+def _length_hint(value: Any) -> str:
+    """Said after a length out of range: the number a small model copies from "10.5 cm" is out of range as
+    metres. Lengths only: an angle's message stays as recorded replays (the workshop ladder) hold it."""
+    said = echo(value)
+    if len(said) > 12:  # no length anyone says: the message stays short (it is prompt text on a re-ask)
+        return ""
+    return (f'; a bare number is metres: write the length with its unit as the request gives it, "{said} cm" or '
+            f'"{said} mm"')
+
+
+def _with_unit(arg: Arg) -> str:
+    return {"m": ' (metres) or a length with its unit, as "3 cm"',
+            "rad": ' (radians) or an angle with its unit, as "90 deg"'}.get(arg.unit, "")
 
 
 def check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) -> tuple[Any, list[str]]:
@@ -103,15 +162,17 @@ def check_arg(pred: str, arg: Arg, value: Any, objects: Collection[str] | None) 
         return [float(v) for v in value], []
     if arg.kind == "number":
         if isinstance(value, str):
+            written = quantity(value, arg.unit)
             try:
-                value = float(value)
+                value = float(value) if written is None else written
             except ValueError:
-                return value, [f"{where} must be a number, got {echo(value)}"]
+                return value, [f"{where} must be a number{_with_unit(arg)}, got {echo(value)}"]
         if not is_number(value):
-            return value, [f"{where} must be a number, got {echo(value)}"]
+            return value, [f"{where} must be a number{_with_unit(arg)}, got {echo(value)}"]
         low, high = arg.low, arg.high
         if (low is not None and (value <= low if low == 0 else value < low)) or (high is not None and value > high):
-            return value, [f"{where} = {echo(value)} is out of range ({'>' if low == 0 else '>='} {low}, <= {high})"]
+            return value, [f"{where} = {echo(value)} is out of range ({'>' if low == 0 else '>='} {low}, <= {high})"
+                           + (_length_hint(value) if arg.unit == "m" else "")]
         return float(value), []
     if arg.kind == "fixture":
         return value, ([] if isinstance(value, str) and value else

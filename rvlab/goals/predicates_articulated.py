@@ -377,7 +377,7 @@ def _turned_by(a: dict[str, Any], pre: Obs, post: Obs) -> tuple[bool, str, dict[
 @register
 class YawIs(_Articulated):
     name, doc, moves = "yaw_is", "obj's yaw (rad) modulo its symmetry (cube: 90 deg) within tol", ("obj",)
-    args = (Arg("obj", "object"), Arg("yaw", "number", low=-2 * math.pi, high=2 * math.pi),
+    args = (Arg("obj", "object"), Arg("yaw", "number", low=-2 * math.pi, high=2 * math.pi, unit="rad"),
             Arg("tol", "number", False, YAW_TOL, 0, 0.5), Arg("symmetry", "number", False, None, 0, 360))
     phrasings = {"": ("turn {obj} to {yaw:deg}", "rotate {obj} to a yaw of {yaw:deg}")}
     measure = staticmethod(_yaw_is)
@@ -405,7 +405,7 @@ class YawIs(_Articulated):
 @register
 class TurnedBy(_Articulated):
     name, doc, moves = "turned_by", "obj turned by angle (rad, + counter-clockwise) from its start", ("obj",)
-    args = (Arg("obj", "object"), Arg("angle", "number", low=-math.pi, high=math.pi),
+    args = (Arg("obj", "object"), Arg("angle", "number", low=-math.pi, high=math.pi, unit="rad"),
             Arg("tol", "number", False, YAW_TOL, 0, 0.5))
     measure = staticmethod(_turned_by)
     phrasings = {"": ("turn {obj} by {angle:deg}", "rotate {obj} {angle:deg} from where it is")}

@@ -134,7 +134,7 @@ class Spacing(GoalPredicate):
     name, doc, moves = "spacing", "neighbours in list order d apart", ("objs",)
     naming = SkillWords("arrange", "keep objects evenly spaced", 4)
     row_example = "line"
-    args = (Arg("objs", "objects", min_items=2), Arg("d", "number", low=0, high=0.5), _tol(),
+    args = (Arg("objs", "objects", min_items=2), Arg("d", "number", low=0, high=0.5, unit="m"), _tol(),
             Arg("axis", "axis", False, None))
     measure = staticmethod(geo.spacing)
     phrasings = {"": ("space {objs} {d:cm} apart along {axis:axis}, in that order",
@@ -157,7 +157,7 @@ class Order(GoalPredicate):
     naming = SkillWords("arrange", "order objects along an axis", 5)
     row_example = "line"
     args = (Arg("objs", "objects", min_items=2), Arg("axis", "axis", axes=("x", "y", "z")),
-            Arg("min_gap", "number", False, 0.01, 0, 0.5))
+            Arg("min_gap", "number", False, 0.01, 0, 0.5, unit="m"))
     measure = staticmethod(geo.order)
     phrasings = {"": ("order {objs} by increasing {axis}", "arrange {objs} in order of increasing {axis}",
                       "order {objs} by increasing {axis}, each at least {min_gap:cm} beyond the one before",
@@ -221,7 +221,7 @@ class Lifted(GoalPredicate):
     name, doc, moves = "lifted", "centre rose by at least dz", ("obj",)
     naming = SkillWords("lift", "lift an object off the table", 9)
     example = "lift"
-    args = (Arg("obj", "object"), Arg("dz", "number", low=0, high=0.5))
+    args = (Arg("obj", "object"), Arg("dz", "number", low=0, high=0.5, unit="m"))
     measure = staticmethod(geo.lifted)
 
     def rests(self, a: Args) -> list[tuple[str, RestPlace]]:
@@ -244,7 +244,7 @@ class HeightOf(GoalPredicate):
     name, doc, moves = "height_of", "centre height within tol of z", ("obj",)
     naming = SkillWords("lift", "hold an object at a target height", 8)
     example = "stack"
-    args = (Arg("obj", "object"), Arg("z", "number", low=-0.001, high=0.6), _tol())
+    args = (Arg("obj", "object"), Arg("z", "number", low=-0.001, high=0.6, unit="m"), _tol())
     measure = staticmethod(geo.height_of)
     phrasings = {"": ("hold {obj} with its centre {z:cm} above the table",
                       "{obj} should end with its centre {z:cm} above the table")}

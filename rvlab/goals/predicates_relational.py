@@ -176,7 +176,7 @@ def _refs(a: Args) -> tuple[str, ...]:
 class OffsetFrom(_Relational):
     name, moves = "offset", ("obj",)
     doc = "centre d from ref's centre (its own start when ref is omitted) in direction, any height"
-    args = (Arg("obj", "object"), Arg("d", "number", low=0, high=0.5),
+    args = (Arg("obj", "object"), Arg("d", "number", low=0, high=0.5, unit="m"),
             Arg("direction", "axis", axes=DIRECTIONS), Arg("ref", "object", False, None), tol_arg())
     phrasings = {"": ("move {obj} {d:cm} {direction:say}", "shift {obj} {direction:say} by {d:cm}",
                       "nudge {obj} {d:cm} {direction:say}", "put {obj} {d:cm} from {ref} {direction:from}",
@@ -225,7 +225,7 @@ class Beside(_Relational):
     name, moves = "beside", ("obj",)
     doc = "next to ref on side, gap between their sides, any height"
     args = (Arg("obj", "object"), Arg("ref", "object"), Arg("side", "axis", axes=DIRECTIONS),
-            Arg("gap", "number", False, BESIDE_GAP, 0, 0.2), tol_arg())
+            Arg("gap", "number", False, BESIDE_GAP, 0, 0.2, unit="m"), tol_arg())
     phrasings = {"": ("put {obj} next to {ref} {side:side}", "place {obj} beside {ref} {side:side}",
                       "put {obj} next to {ref} {side:side}, {gap:cm} between them"),
                  "side=left": ("put {obj} to the left of {ref}",), "side=right": ("put {obj} to the right of {ref}",)}

@@ -19,7 +19,7 @@ from rvlab.agents.llm.base import LLMError
 from rvlab.agents.llm.scripted_code import Composer, skill_module
 from rvlab.agents.llm.scripted_faults import fault_lines, inject_bug, inject_miss
 from rvlab.agents.llm.scripted_plans import PLANS, plan_generic
-from rvlab.agents.proposal import proposal_data, task_from_text, user_task_name
+from rvlab.agents.proposal import task_from_text
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.phrases.requests import checks_from_request
 
@@ -51,9 +51,7 @@ def curriculum_answer(prompt: str) -> str:
     request = _section(prompt, "request", "curriculum", required=False)
     if request:
         text = request.split("\n")[0].strip()
-        checks = checks_from_request(text, obs) or []
-        name = user_task_name(text, completed)
-        return json.dumps(proposal_data(name, text, text, checks, 3))
+        return json.dumps({"checks": checks_from_request(text, obs) or []})  # the request's reply: REQUEST_SCHEMA
     proposal = next_rung(obs, completed, failed, rejected)
     if proposal is not None:
         return json.dumps(proposal)
