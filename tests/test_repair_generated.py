@@ -63,3 +63,23 @@ def test_a_guard_on_an_object_another_check_rests_elsewhere_is_dropped_by_the_re
     mended, notes = repair_checks(checks + extra)
     assert mended == checks and len(notes) == len(extra)
     assert cur._contradictions(checks) == [] and len(cur._contradictions(checks + extra)) == len(extra)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(min_value=0, max_value=2**31))
+def test_the_objects_to_keep_written_as_except_are_read_as_kept(seed):
+    """A drawn goal with "leave K alone" written as `unchanged(except=K)` (K: objects the goal does not move):
+    the repair reads it as `unchanged(objs=K)`, one note, the rest as written, and the mended goal passes on the
+    drawn witness, which leaves K where it is. `except` naming a moved object is left as written."""
+    goal = draw_goal(random.Random(seed), blind_share=0.0)
+    checks = [as_check(c).to_dict() for c in goal.checks if c["check"] != "unchanged"]
+    moved = {o for c in checks for o in as_check(c).moved_objects}
+    kept = sorted(o for o in goal.observation["objects"] if o not in moved and o not in (goal.witness or {}))
+    if not moved or not kept:
+        return
+    mended, notes = repair_checks(checks + [{"check": "unchanged", "except": kept, "tol": 0.01}])
+    assert mended == checks + [{"check": "unchanged", "objs": kept, "tol": 0.01}] and len(notes) == 1
+    final = moved_to(goal.observation, goal.witness or {})
+    assert all(evaluate(m, goal.observation, final).passed for m in mended[len(checks):])
+    usual = checks + [{"check": "unchanged", "except": sorted(moved), "tol": 0.01}]
+    assert repair_checks(usual) == (usual, [])

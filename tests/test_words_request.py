@@ -108,6 +108,12 @@ def test_no_list_in_the_request_schema_is_unbounded(scene):
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({"checks": [repeated]}, {"type": "object", "properties": {"checks": checks}})
     assert list(schema["properties"]) == ["checks"]  # no text to run on: the request is the task's words
+    bound = checks["maxItems"]  # nor a list of checks: one offset repeated to the token limit is refused
+    assert 2 * n <= bound <= 2 * n + 2
+    one = {"check": "in_box" if obs.get("box") else "on_table", "obj": sorted(obs["objects"])[0]}
+    jsonschema.validate({"checks": [one] * bound}, schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({"checks": [one] * (bound + 1)}, schema)
     proposal = proposal_schema(obs, ck.prompt_vocabulary(obs))  # the curriculum's own proposals have texts
     texts = {k: v for k, v in proposal["properties"].items() if v.get("type") == "string"}
     assert texts and all("maxLength" in v for v in texts.values())  # a text run on is closed too

@@ -30,7 +30,8 @@ from rvlab.goals import selectors
 from rvlab.goals.args import Arg, quantity_pattern
 from rvlab.goals.predicates import REGISTRY
 
-__all__ = ["COORD_LIMIT", "check_schema", "proposal_schema", "request_schema", "selector_schemas"]
+__all__ = ["COORD_LIMIT", "check_schema", "max_request_checks", "proposal_schema", "request_schema",
+           "selector_schemas"]
 
 COORD_LIMIT = 1.0
 """|x|, |y| and z of a point in a check, metres: beyond the Panda's reach (0.855 m from the shoulder) on every
@@ -128,4 +129,12 @@ def request_schema(observation: Mapping[str, Any]) -> dict[str, Any]:
     schema = copy.deepcopy(REQUEST_SCHEMA)
     schema["properties"]["checks"]["items"] = check_schema(observation, ck.request_vocabulary(observation),
                                                            with_selectors=True, with_units=True)
+    schema["properties"]["checks"]["maxItems"] = max_request_checks(observation)
     return schema
+
+
+def max_request_checks(observation: Mapping[str, Any]) -> int:
+    """The most checks a request's reply may hold: two for every object (a goal and its rest) and two guards.
+    Why a bound: unbounded, the 1.5B model repeated one offset until the reply's 800-token limit (rvlab bench
+    words --no-rules), and a cut reply is no JSON at all; no goal of the generator or the suites needs more."""
+    return 2 * len([o for o in known_objects(observation) if o != "box"]) + 2

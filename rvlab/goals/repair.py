@@ -1,15 +1,19 @@
-"""Mend the two check mistakes a small model repeats after being told, where the intent is not in doubt.
+"""Mend the check mistakes a small model repeats after being told, where the intent is not in doubt.
 
 Measured with qwen2.5-coder:1.5b turning typed requests into checks: after three asks with the problem
-named, it still wrote `on_table` for every cube of a tower next to the `stack` check, and `at` with z 0 (the
-table top) for cubes that rest on the table. Both have one reading:
+named, it still wrote `on_table` for every cube of a tower next to the `stack` check, `at` with z 0 (the
+table top) for cubes that rest on the table, and (rvlab bench words --no-rules: generated phrasings such as
+"... leave the blue cube and the white cylinder alone") `unchanged` with the objects to keep as its `except`.
+Each has one reading:
 - `on_table` for an object that another check of the same task puts on an object, into the box or up in the
   gripper is boilerplate: the other check says where it rests, so the `on_table` is dropped;
 - `at` with a centre z at the table top (|z| <= 5 mm, below any object's resting centre) means "on the table
   at x, y": it becomes `near_xy` + `on_table` with the same tolerance.
+- `unchanged(except=K)` where the task moves none of K but moves something: read literally it keeps every
+  moved object in place (no final state meets that), so it means `unchanged(objs=K)`.
 Only LLM replies are mended (`curriculum.parse_proposal`); checks a person gives are validated as written and
 refused with the problem named. Each mend is kept with the proposal (`TaskProposal.repairs`), so it is shown.
-Both read the validated, typed check (rvlab.goals.check.Check), never a raw field: the point of a check is its
+Each reads the validated, typed check (rvlab.goals.check.Check), never a raw field: the point of a check is its
 predicate's `named_point`, the guard is `Check.rests_on_table`. A check that does not validate is kept as
 written, unmended (its intent is in doubt; validation names its problem), and every check is returned as
 written, so what a model wrote reaches the prompt and the recording unchanged.
@@ -36,14 +40,30 @@ def _at_table_top(check: Check | None) -> tuple[str, tuple[float, ...]] | None:
     return moved[0], point
 
 
+def _kept_as_except(check: Check | None, moved: set[str]) -> list[str] | None:
+    """The objects of an `unchanged` that names them in `except` though the task moves none of them (and
+    moves something): read literally, every object the task moves must stay put, which no final state meets,
+    so the one reading left is "these stay"; None for any other check."""
+    if check is None or check.name != "unchanged" or check.get("objs") or not moved:
+        return None
+    kept = [str(o) for o in check.get("except") or []]
+    return kept if kept and not set(kept) & moved else None
+
+
 def repair_checks(checks: Sequence[Mapping[str, Any]]) -> tuple[list[dict[str, Any]], list[str]]:
     """The mended checks and one line per mend (empty when nothing needed mending)."""
     typed = [parse_check(c)[0] for c in checks]  # a Check as it is; None: it does not validate
     on_table = {t.rests_on_table for t in typed if t is not None} - {None}
+    moved = {o for t in typed if t is not None and t.name != "unchanged" for o in t.moved_objects}
     out: list[dict[str, Any]] = []
     notes: list[str] = []
     elsewhere = rest_places(checks)  # on an object, in the box or up
     for c, t in zip(checks, typed):
+        kept = _kept_as_except(t, moved)
+        if t is not None and kept is not None:
+            out.append({"check": "unchanged", "objs": kept, "tol": t.get("tol", DEFAULT_TOL)})
+            notes.append(f"unchanged(except={kept}) of objects the task does not move read as unchanged(objs={kept})")
+            continue
         obj = t.rests_on_table if t is not None else None
         if obj is not None and obj in elsewhere:
             notes.append(f"dropped on_table(obj={obj}): another check puts it on an object, in the box or up")
