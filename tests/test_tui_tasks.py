@@ -144,7 +144,8 @@ async def test_free_text_asks_the_model_for_checks_in_a_worker(tmp_path):
             await pilot.press("ctrl+s")
             await wait_for(pilot, lambda: app.lab.stage == "code", what="the code stage")
             d = decisions(factory)[0]
-            assert d.proposal["checks_origin"] == "llm" and d.proposal["name"] == "tower_of_both_cubes"
+            assert d.proposal["checks_origin"] == "llm"  # the reply's checks; the name is the request's own
+            assert d.proposal["name"] == "user_build_tower_red_cube_on"
             assert d.proposal["checks"][0] == {"check": "stack", "objs": ["cube_green", "cube_red"], "tol": 0.01}
 
 
