@@ -47,6 +47,11 @@ class NamingDecision:
     renamed: str = ""  # why the name was replaced ("" = the model's name was kept)
     redescribed: bool = False
 
+    @property
+    def replaced_given_name(self) -> bool:
+        """A name the model gave was replaced (not the placeholder of code that gave none): worth a notice."""
+        return bool(self.renamed) and self.renamed != NOT_GIVEN
+
 
 def task_specific(name: str, object_names: Collection[str], colours: Collection[str], task_name: str = "") -> str:
     """Why `name` names one task rather than a behaviour ("" when it is generic)."""

@@ -101,12 +101,17 @@ def _predicate_schema(pred: ck.Predicate, movable: Sequence[str], fixtures: Sequ
     return schema
 
 
+def _movable(observation: Mapping[str, Any]) -> list[str]:
+    """The objects a check may name, as validation reads names (goals.predicates): every one but the box."""
+    return [o for o in known_objects(observation) if o != "box"]
+
+
 def check_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] = ck.PROMPT_VOCABULARY,
                  with_selectors: bool = False, with_units: bool = False) -> dict[str, Any]:
     """The schema of one check in this scene: the prompt's predicates (`vocabulary`, as the prompt lists them),
     their arguments and the scene's names (or, `with_selectors`, a selector where a name goes; `with_units`, a
     length or angle with its unit where its number goes)."""
-    movable = [o for o in known_objects(observation) if o != "box"]  # as validation reads names (goals.predicates)
+    movable = _movable(observation)
     box = bool(observation.get("box"))
     preds = [p for p in ck.PREDICATES.values()
              if REGISTRY[p.name].vocabulary in vocabulary and (box or not REGISTRY[p.name].needs_box)]
@@ -137,4 +142,4 @@ def max_request_checks(observation: Mapping[str, Any]) -> int:
     """The most checks a request's reply may hold: two for every object (a goal and its rest) and two guards.
     Why a bound: unbounded, the 1.5B model repeated one offset until the reply's 800-token limit (rvlab bench
     words --no-rules), and a cut reply is no JSON at all; no goal of the generator or the suites needs more."""
-    return 2 * len([o for o in known_objects(observation) if o != "box"]) + 2
+    return 2 * len(_movable(observation)) + 2

@@ -16,8 +16,7 @@ from typing import Any, Collection
 from rvlab.textsafe import echo
 
 __all__ = ["Arg", "DEFAULT_TOL", "MAX_TOL", "UNITS", "check_arg", "is_number", "quantity", "quantity_pattern",
-           "said_quantity",
-           "resolve_name"]
+           "resolve_name", "said_quantity"]
 
 DEFAULT_TOL = 0.01
 MAX_TOL = 0.05

@@ -54,7 +54,7 @@ def repair_checks(checks: Sequence[Mapping[str, Any]]) -> tuple[list[dict[str, A
     """The mended checks and one line per mend (empty when nothing needed mending)."""
     typed = [parse_check(c)[0] for c in checks]  # a Check as it is; None: it does not validate
     on_table = {t.rests_on_table for t in typed if t is not None} - {None}
-    moved = {o for t in typed if t is not None and t.name != "unchanged" for o in t.moved_objects}
+    moved = {o for t in typed if t is not None for o in t.moved_objects}  # a guard moves nothing
     out: list[dict[str, Any]] = []
     notes: list[str] = []
     elsewhere = rest_places(checks)  # on an object, in the box or up

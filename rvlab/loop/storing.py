@@ -88,7 +88,7 @@ class Storer:
             ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "error", stats.unstored))
             return
         stats.skill = record.ref
-        if naming_decision.renamed and naming_decision.renamed != naming.NOT_GIVEN:  # a name of the model's replaced
+        if naming_decision.replaced_given_name:
             ctx.emit(ev.Notice(ctx.task_id, ctx.attempt, "info",
                                f"stored as {record.name!r}: {naming_decision.renamed} (kept in its provenance)"))
         ctx.emit(ev.SkillStored(ctx.task_id, ctx.attempt, record.name, record.version))
