@@ -8,6 +8,7 @@ import pytest
 
 from rvlab.agents import curriculum as cur
 from rvlab.agents import prompts
+from rvlab.agents import words
 from rvlab.agents.scene_schema import proposal_schema
 from test_agents_support import SEED_SKILL, FakeLLM, schema_errors, scene, scripted_settings
 
@@ -183,36 +184,38 @@ def test_structured_output_can_be_turned_off():
     ("lift cube_red by 0.1", "lifted"),
 ])
 def test_typed_tasks_become_checks(text, kind):
-    result = cur.proposal_from_user_text(text, OBS)
+    result = words.proposal_from_user_text(text, OBS)
     assert result.ok, result.problems
     p = result.proposal
     assert p.source == "user" and p.name.startswith("user_") and p.checks[0]["check"] == kind
 
 
 def test_typed_task_names_do_not_collide_and_free_text_has_no_checks():
-    first = cur.proposal_from_user_text("put cube_blue in the box", OBS).proposal
-    again = cur.proposal_from_user_text("put cube_blue in the box", OBS, [first.name]).proposal
+    first = words.proposal_from_user_text("put cube_blue in the box", OBS).proposal
+    again = words.proposal_from_user_text("put cube_blue in the box", OBS, [first.name]).proposal
     assert again.name == first.name + "_2"
-    free = cur.proposal_from_user_text("do a little dance", OBS)
+    free = words.proposal_from_user_text("do a little dance", OBS)
     assert free.ok and free.proposal.checks == []
-    assert not cur.proposal_from_user_text("   ", OBS).ok
-    bad = cur.proposal_from_user_text("move the red cube to (0.95, 0.1)", OBS)
+    assert not words.proposal_from_user_text("   ", OBS).ok
+    bad = words.proposal_from_user_text("move the red cube to (0.95, 0.1)", OBS)
     assert not bad.ok and "outside the workspace" in bad.problems[0]
 
 
 def test_typed_json_and_llm_fallback():
-    j = cur.proposal_from_user_text(json.dumps(proposal()), OBS)
+    j = words.proposal_from_user_text(json.dumps(proposal()), OBS)
     assert j.ok and j.proposal.source == "user"
     llm = FakeLLM({"words": [json.dumps({"checks": [{"check": "in_box", "obj": "cube_red"}]})]})
-    r = cur.proposal_from_user_text("tidy up: the red one goes away, boxed", OBS, llm=llm, settings=scripted_settings())
+    r = words.proposal_from_user_text("tidy up: the red one goes away, boxed", OBS, llm=llm, settings=scripted_settings())
     assert "## Request from a person\ntidy up: the red one goes away, boxed" in llm.prompts[0][1]
     # the reply holds the checks alone: the task is named and described by the request itself
     assert r.ok and r.proposal.name == "user_tidy_up_red_one_goes"
     assert r.proposal.description == "tidy up: the red one goes away, boxed" and r.proposal.source == "user"
-    assert [c["check"] for c in r.proposal.checks] == ["in_box"] and r.proposal.difficulty == 2
+    # the model wrote what the words say; the guard for the rest is rvlab's (rvlab.agents.words)
+    assert [c["check"] for c in r.proposal.checks] == ["in_box", "unchanged"] and r.proposal.difficulty == 2
+    assert r.proposal.checks[1]["except"] == ["cube_red"]
     # a reply that is some other object is refused with the shape it must have
     llm = FakeLLM({"words": [json.dumps(proposal(name="wave_around", checks=[]))] * 3})
-    r = cur.proposal_from_user_text("wave the arm around", OBS, llm=llm, settings=scripted_settings())
+    r = words.proposal_from_user_text("wave the arm around", OBS, llm=llm, settings=scripted_settings())
     assert r.ok and r.proposal.name == "user_wave_arm_around" and r.proposal.checks == []
 
 

@@ -84,7 +84,7 @@ def test_curriculum_keeps_the_names_its_callers_import():
     assert cur.BOX_WALL == layout.BOX_WALL and cur.FINGER_CLEARANCE == layout.FINGER_CLEARANCE
     assert cur.checks_from_request is requests.checks_from_request and cur.user_task_name is proposal.user_task_name
     assert cur.resolve_object is requests.resolve_object
-    for name in ("Curriculum", "ladder_done", "ladder_proposal", "proposal_from_user_text", "validate_proposal",
+    for name in ("Curriculum", "ladder_done", "ladder_proposal", "validate_proposal",
                  "parse_proposal", "geometry_problems", "novelty_problems", "build_prompt", "MAX_ASKS"):
         assert hasattr(cur, name), name
     assert all(hasattr(cur, name) for name in cur.__all__)

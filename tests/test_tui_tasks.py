@@ -139,7 +139,9 @@ async def test_free_text_asks_the_model_for_checks_in_a_worker(tmp_path):
             prompt = "\n".join(m["content"] for m in requests[0].body["messages"])
             assert "build a tower, red cube on top" in prompt and "Request from a person" in prompt
             readable = shown(modal, ".checks-readable")
-            assert "stack([cube_green, cube_red])" in readable and "unchanged(except=[cube_red])" in readable
+            # the guard is rvlab's, from what the goal moves (rvlab.agents.words), not the reply's except: the
+            # tower moves both objects of this scene, so nothing is left to keep
+            assert "stack([cube_green, cube_red])" in readable and "unchanged" not in readable
             assert "checks from the model" in shown(modal, "#task-summary")
             await pilot.press("ctrl+s")
             await wait_for(pilot, lambda: app.lab.stage == "code", what="the code stage")

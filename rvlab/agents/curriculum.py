@@ -3,8 +3,8 @@
 Why validation matters here: a small model invents object names, puts targets outside the reachable
 workspace or on top of each other, and re-proposes what it already did. Each of those is caught from the
 proposal and the current observation alone, and the model is re-asked with the problems spelled out
-(which is cheaper than a failed execution). A person can also type a task (`proposal_from_user_text`);
-common phrasings become machine-checkable checks without an LLM (`rvlab.goals.phrases.requests`).
+(which is cheaper than a failed execution). A person's typed task is read by `rvlab.agents.words`, which asks
+this agent for the pieces the phrase rules (`rvlab.goals.phrases.requests`) do not read.
 
 API: `Curriculum(llm, settings).propose(observation, library, completed, failed) -> ProposalResult`,
 `parse_proposal`, `validate_proposal`, `geometry_problems`. The proposal itself (`TaskProposal`,
@@ -46,7 +46,7 @@ __all__ = [  # defined elsewhere, kept importable from here (rvlab.loop, rvlab.t
     # defined here
     "CurriculumError", "MAX_ASKS", "Curriculum", "build_prompt", "parse_proposal", "validate_proposal",
     "geometry_problems", "novelty_problems", "NOVELTY_MAX_SIMILARITY", "Similar", "task_names", "ladder_proposal",
-    "ladder_done", "proposal_from_user_text",
+    "ladder_done",
 ]
 
 Obs = Mapping[str, Any]
@@ -264,8 +264,10 @@ def unsatisfiable(checks: Sequence[Any], observation: Obs) -> list[str]:
 
 
 def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Iterable[str] = (), *,
-                      require_checks: bool = True) -> list[str]:
-    """Everything wrong with a proposal for this scene; normalises its checks in place when they are valid."""
+                      require_checks: bool = True, part: bool = False) -> list[str]:
+    """Everything wrong with a proposal for this scene; normalises its checks in place when they are valid.
+    `part`: the checks of one piece of a request (rvlab.agents.words), which may only keep objects or already
+    hold: whether the whole moves something is judged once the pieces are joined."""
     problems: list[str] = []
     done = {str(c).lower() for c in completed}
     if proposal.name.lower() in done:
@@ -285,6 +287,8 @@ def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Itera
     if not problems:
         problems += unsatisfiable(normalised, observation)
     goals = [c for c in normalised if ck.PREDICATES[c["check"]].goal]
+    if part:
+        return problems
     if not goals:
         problems.append("the checks only guard (unchanged, on_table); add one that requires a change "
                         "(at, near_xy, on_top, in_box, stack, ...)")
@@ -295,8 +299,8 @@ def validate_proposal(proposal: TaskProposal, observation: Obs, completed: Itera
 
 
 def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *, require_checks: bool = True,
-                   source: str = "curriculum", selected: list[str] | None = None, request: str = ""
-                   ) -> tuple[TaskProposal | None, list[str]]:
+                   source: str = "curriculum", selected: list[str] | None = None, request: str = "",
+                   part: bool = False) -> tuple[TaskProposal | None, list[str]]:
     """An LLM reply -> (valid proposal, []) or (None, problems). Selectors in its checks (the request prompt
     offers them) are resolved on `observation` first; each one resolved is added to `selected`. With `request`
     (a person's words) the reply holds the checks alone (`REQUEST_SCHEMA`) and the task is the request's own
@@ -321,7 +325,7 @@ def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *
     if proposal is None:
         return None, problems
     proposal.checks, proposal.repairs = repair_checks(proposal.checks)
-    problems = validate_proposal(proposal, observation, completed, require_checks=require_checks)
+    problems = validate_proposal(proposal, observation, completed, require_checks=require_checks, part=part)
     return (None, problems) if problems else (proposal, [])
 
 
@@ -361,9 +365,10 @@ class Curriculum:
     def propose(self, observation: Obs, library: Iterable[Any] = (), completed: Sequence[str] = (),
                 failed: Sequence[Any] = (), *, request: str = "", on_token: TokenCallback | None = None,
                 similar: Similar | None = None, min_difficulty: int = 0, fallback: bool = True,
-                ) -> ProposalResult:
+                part: bool = False) -> ProposalResult:
         """`similar` and `min_difficulty` judge novelty (not for a person's request); `fallback=False` never
-        takes the ladder's next task (past the ladder there is none to take)."""
+        takes the ladder's next task (past the ladder there is none to take); `part`: `request` is one piece of
+        a person's request (rvlab.agents.words), validated as a part."""
         library = list(library)
         result = ProposalResult(None, [])
         problems: list[str] = []
@@ -382,7 +387,7 @@ class Curriculum:
             selected: list[str] = []
             proposal, problems = parse_proposal(call.response.text, observation, completed, selected=selected,
                                                 require_checks=not request, source="user" if request else "curriculum",
-                                                request=request)
+                                                request=request, part=part)
             if proposal is not None and not request:
                 problems = novelty_problems(proposal, similar, min_difficulty)
                 proposal = None if problems else proposal
@@ -398,33 +403,3 @@ class Curriculum:
             if proposal is not None:
                 result.proposal, result.fallback = proposal, True
         return result
-
-
-# ------------------------------------------------------------------------------------- typed requests
-
-def proposal_from_user_text(text: str, observation: Obs, completed: Sequence[str] = (), *,
-                            llm: LLMBackend | None = None, settings: Settings | None = None,
-                            library: Iterable[Any] = (), on_token: TokenCallback | None = None) -> ProposalResult:
-    """A task a person typed: JSON is parsed as a proposal; common phrasings ("stack the red cube on the
-    green one", "put cube_blue in the box", "move cube_red to 0.5, 0.1") get checks without an LLM;
-    anything else goes to the curriculum LLM when one is given, else becomes a task without checks
-    (judged by the LLM critic alone, which the verdict records)."""
-    stripped = text.strip()
-    if stripped.startswith("{"):
-        proposal, problems = parse_proposal(stripped, observation, completed, require_checks=False, source="user")
-        return ProposalResult(proposal, problems)
-    if not stripped:
-        return ProposalResult(None, ["the task text is empty"])
-    checks = checks_from_request(stripped, observation)
-    if checks is not None:
-        proposal = user_proposal(stripped, checks, completed)
-        problems = validate_proposal(proposal, observation, completed)
-        if not problems or llm is None or settings is None:
-            return ProposalResult(None if problems else proposal, problems)
-        # the rule's checks do not fit this scene: the LLM reads the request as a whole (as rvlab.tasks.given does)
-    if llm is not None and settings is not None:
-        return Curriculum(llm, settings).propose(observation, library, completed, (), request=stripped,
-                                                 on_token=on_token)
-    proposal = TaskProposal(name=user_task_name(stripped, completed), description=prompts.one_line(stripped, 400),
-                            success_criteria=prompts.one_line(stripped, 400), checks=[], difficulty=3, source="user")
-    return ProposalResult(proposal, [])

@@ -4,8 +4,9 @@ The checks decide a verdict, so where they come from is recorded with the task (
 - `given`: written in the task file, validated against the scene like any proposal (a bad target is refused
   before anything runs, with the problem named);
 - `phrase_rules`: the description is one of the phrasings `checks_from_request` knows (no LLM call);
-- `llm`: the curriculum LLM turned the description into checks (validated against the scene; re-asked with the
-  problems like any proposal);
+- `llm`: the words model turned the description into checks (rvlab.agents.words: piece by piece, the pieces the
+  phrase rules read taken from them, the guards built by rvlab; validated against the scene, each piece re-asked
+  with its problems like any proposal);
 - `none`: nothing produced checks, so the LLM critic alone judges the task (`critic_only`, said in every output).
 """
 
@@ -17,6 +18,7 @@ from typing import Any, Callable, Iterable, Mapping
 from rvlab.agents import curriculum as cur
 from rvlab.agents.prompts import LLMCall
 from rvlab.agents.proposal import TaskProposal
+from rvlab.agents.words import derive_words
 from rvlab.goals import agreement
 from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
@@ -95,8 +97,8 @@ def _prepare(spec: TaskSpec, observation: Obs, *, llm: Any, settings: Any, libra
             return GivenTask(spec, proposal, "phrase_rules", selected=seen)
     if llm is not None and settings is not None:
         def derive() -> Any:
-            return cur.Curriculum(llm, settings).propose(observation, library, (), (), request=spec.description,
-                                                         on_token=on_token)
+            return derive_words(spec.description, observation, llm=llm, settings=settings, library=library,
+                                on_token=on_token, rules=rules)
 
         result = derive()
         calls = list(result.calls)

@@ -1,7 +1,7 @@
 """Typed text -> a task with checks, for the lab: the phrase rules first, then the session's LLM.
 
 No textual here: the dialog runs `derive_task` in a worker thread (the LLM call takes seconds to minutes)
-and only shows what comes back. `rvlab.agents.curriculum.proposal_from_user_text` does the work; this module
+and only shows what comes back. `rvlab.agents.words.proposal_from_user_text` does the work; this module
 adds what the lab needs around it: whether the model will be asked (to say so before it is), where the
 checks came from, and a critic-only task to fall back on when no checks could be derived.
 """
@@ -65,7 +65,7 @@ def asks_model(text: str, ctx: DeriveContext) -> bool:
 
 def derive_task(text: str, ctx: DeriveContext, on_token: Callable[[str], None] | None = None) -> Derived:
     """`proposal_from_user_text` with the session's LLM and settings, labelled with where its checks came from."""
-    from rvlab.agents.curriculum import proposal_from_user_text
+    from rvlab.agents.words import proposal_from_user_text
 
     stripped = text.strip()
     model_asked = asks_model(stripped, ctx)

@@ -14,7 +14,15 @@ each piece is a whole clause some rule reads, and two cuttings that mean differe
 the model. Clauses that contradict (one object put in two places) are refused whole by the goal solver's own
 satisfiability check (rvlab.goals.solver.conflict), never by a second one written here.
 
-API: `Clause`, `request_text(text)`, `cut_points(text)`, `compose_request(text, obs, read_clause, seen)`.
+Why a request is also cut at its strong connectives alone (`strong_pieces`): a request the rules do not read
+whole is derived piece by piece (rvlab.agents.words), each piece a rule reads taken from the rules and only the
+others asked of the model, and the guards built here for all of them, so the model writes what a piece says and
+never the "everything else stays" of the whole. A sentence's end, a semicolon and "then" end a clause in every
+request; a bare "and" or comma may join a list, so they cut only where a rule reads both sides.
+
+API: `Clause`, `NEUTRAL`, `keeps_rest(checks)`, `written_clause(checks)`, `request_text(text)`, `cut_points(text)`,
+`strong_pieces(text)`, `read_request(text, obs, read_clause, seen)`, `compose_request(text, obs, read_clause, seen)`,
+`joined(clauses, obs)`.
 """
 
 from __future__ import annotations
@@ -28,10 +36,11 @@ from typing import Any, Callable, Mapping, Sequence
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import DEFAULT_TOL
 from rvlab.goals.goal import known_objects
-from rvlab.goals.predicates import moved_objects, rest_places
+from rvlab.goals.predicates import REGISTRY, moved_objects, rest_places
 from rvlab.goals.solver import conflict
 
-__all__ = ["Clause", "MAX_CUTS", "MAX_READINGS", "compose_request", "cut_points", "request_text"]
+__all__ = ["Clause", "MAX_CUTS", "MAX_READINGS", "NEUTRAL", "compose_request", "cut_points", "joined", "keeps_rest",
+           "read_request", "request_text", "strong_pieces", "written_clause"]
 
 Obs = Mapping[str, Any]
 
@@ -49,6 +58,26 @@ class Clause:
 
 
 ReadClause = Callable[[str, Obs], "Clause | None"]
+
+NEUTRAL = frozenset({"lifted", "height_of", "on_table"})
+"""The predicates whose clause does not add "everything else stays" (a lift alone leaves the scene's other
+objects free, as it always has); another clause of the request may. One table for every rule and for the
+clauses the model writes."""
+
+
+def keeps_rest(checks: Sequence[Mapping[str, Any]]) -> bool:
+    """The convention for a clause of these checks: the objects the request does not move stay, when one of its
+    checks is a goal (it moves something) not in NEUTRAL."""
+    return any(c.get("check") not in NEUTRAL and getattr(REGISTRY.get(str(c.get("check"))), "goal", False)
+               for c in checks)
+
+
+def written_clause(checks: Sequence[Mapping[str, Any]], said: Sequence[str] = ()) -> Clause:
+    """A clause whose checks were written, not read by a rule (the model's, for a piece of a request): what it
+    says, without an `unchanged` that lets objects move (`except`: the guard is `joined`'s to build, from what
+    every clause moves); an `unchanged` of named objects ("leave A alone") is kept as said."""
+    kept = tuple(dict(c) for c in checks if not (c.get("check") == "unchanged" and "except" in c))
+    return Clause(kept, (), keeps_rest(kept), said=tuple(said))
 
 MAX_READINGS = 16
 """Cuttings of one request that each read whole, past which it is left to the model (a request that reads so
@@ -90,11 +119,38 @@ def cut_points(text: str) -> list[tuple[int, int]]:
     return sorted(spans)
 
 
+_STRONG = (_CUTS[0], re.compile(r"\s*;\s*(?:and\s+)?"), _CUTS[2])
+"""The connectives that end a clause wherever they stand: "then" and its kin, a semicolon, a sentence's end."""
+
+
+def strong_pieces(text: str) -> list[str]:
+    """`text` (as `request_text` gives it) cut at its strong connectives, each piece as `request_text` gives it;
+    one piece when it has none."""
+    spans = sorted({(m.start(), m.end()) for form in _STRONG for m in form.finditer(text)
+                    if 0 < m.start() and m.end() < len(text)})
+    pieces, start = [], 0
+    for cut_start, cut_end in spans:
+        if cut_start < start:  # inside a connective already cut at ("and then" holds "then")
+            continue
+        pieces.append(text[start:cut_start])
+        start = cut_end
+    pieces.append(text[start:])
+    return [p for p in (request_text(x) for x in pieces) if p]
+
+
 def compose_request(text: str, obs: Obs, read_clause: ReadClause, seen: list[str] | None = None
                     ) -> list[dict[str, Any]] | None:
     """The checks of a whole request (`text` as `request_text` gives it): the one goal every cutting of it into
     clauses that each read gives (a single clause is one such cutting), with the guards built once; None when
     no cutting reads whole, two mean different goals, or the clauses contradict."""
+    reading = read_request(text, obs, read_clause, seen)
+    return None if reading is None else joined(reading, obs)
+
+
+def read_request(text: str, obs: Obs, read_clause: ReadClause, seen: list[str] | None = None
+                 ) -> tuple[Clause, ...] | None:
+    """The clauses of `compose_request`'s one goal (a cutting that gives it), for a caller that joins them with
+    clauses of its own; None as there. Each referring phrase read is added to `seen`."""
     spans = cut_points(text)
     if len(spans) > MAX_CUTS:
         return None
@@ -136,10 +192,10 @@ def compose_request(text: str, obs: Obs, read_clause: ReadClause, seen: list[str
         goals.setdefault(json.dumps(checks, sort_keys=True), (checks, reading))
     if len(goals) != 1:
         return None  # two cuttings, two goals: the model's
-    (checks, reading), = goals.values()
+    (_, reading), = goals.values()
     if seen is not None:
         seen += [s for c in reading for s in c.said if s not in seen]
-    return checks
+    return reading
 
 
 def joined(clauses: Sequence[Clause], obs: Obs) -> list[dict[str, Any]] | None:

@@ -7,7 +7,7 @@ object matches each part). A list of objects ("A, B and C", "the yellow and blue
 cylinders") is resolved whole or not at all, and goes only to a rule that can hold all of it (into the box, a
 tower); a rule never narrows a request to its first object. A request of several clauses ("put cube_red in the
 box, then set cube_blue down on cube_green") is read clause by clause (rvlab.goals.phrases.clauses), every
-clause by a rule or none. Any other phrasing is left to the LLM (`rvlab.agents.curriculum.proposal_from_user_text`,
+clause by a rule or none. Any other phrasing is left to the LLM (`rvlab.agents.words.proposal_from_user_text`,
 `rvlab.tasks.given`).
 
 API: `resolve_object(phrase, obs)`, `resolve_objects(phrase, obs)`, `read_clause(text, obs)`, `checks_from_request(text, obs)`.
@@ -19,10 +19,10 @@ import re
 from typing import Any, Mapping
 
 from rvlab.goals import vocabulary as ck
-from rvlab.goals.phrases.clauses import Clause, compose_request, request_text
+from rvlab.goals.phrases.clauses import NEUTRAL, Clause, compose_request, request_text
 from rvlab.goals.phrases.order import kept_clause, ordered_tower
 from rvlab.goals.phrases.relational import KIND_WORDS, UNIT_WORDS, length_m, reference, relational_check
-from rvlab.goals.phrases.templates import NEUTRAL, template_clause
+from rvlab.goals.phrases.templates import template_clause
 from rvlab.goals.selectors import KINDS
 
 Obs = Mapping[str, Any]

@@ -29,11 +29,11 @@ from typing import Any, Callable, Mapping
 
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import Arg
-from rvlab.goals.phrases.clauses import Clause
+from rvlab.goals.phrases.clauses import Clause, keeps_rest
 from rvlab.goals.phrases.relational import UNIT_WORDS, length_m
 from rvlab.goals.predicates import REGISTRY, GoalPredicate
 
-__all__ = ["NEUTRAL", "template_clause"]
+__all__ = ["template_clause"]
 
 Obs = Mapping[str, Any]
 One = Callable[[str, list], "str | None"]
@@ -42,9 +42,6 @@ cube_red')."""
 Many = Callable[[str, list], "list[str] | None"]
 """A phrase -> the objects it names, likewise."""
 
-NEUTRAL = frozenset({"lifted", "height_of", "on_table"})
-"""The predicates whose clause does not add "everything else stays" (a lift alone leaves the scene's other
-objects free, as it always has); another clause of the request may. One table for every rule."""
 SKIPPED = frozenset({"unchanged"})
 """Read by the guard rule (rvlab.goals.phrases.order.kept_clause), which builds one `unchanged` for the whole
 request: a guard is no check of its own clause."""
@@ -213,5 +210,5 @@ def template_clause(text: str, obs: Obs, one: One, many: Many) -> Clause | None:
     if len(readings) != 1:
         return None
     ((check, said),) = readings.values()
-    return Clause((check,), (), check["check"] not in NEUTRAL and REGISTRY[check["check"]].goal, said=tuple(said))
+    return Clause((check,), (), keeps_rest([check]), said=tuple(said))
 
