@@ -15,7 +15,7 @@ from inprocess import run_rvlab
 from rvlab.bench.words_judge import ORIGINS, OUTCOMES, judge, skill_part
 from rvlab.goals.observe import seeded_observation
 
-DRAWS = ["--draws", "3", "--phrasings", "2", "--seed", "5", "--scenes", "tabletop,cubes_and_cylinders"]
+DRAWS = ["--draws", "4", "--phrasings", "2", "--seed", "7", "--scenes", "tabletop,cubes_and_cylinders"]
 ENV = {"RVLAB_CONFIG": os.devnull}
 
 
@@ -32,10 +32,10 @@ def test_the_scripted_bench_reports_every_phrasing_once_and_the_same_twice(tmp_p
     code, result, err = _bench(tmp_path / "home", "--llm", "scripted")
     assert code == 0, err[-2000:]
     rows = result["results"]
-    assert result["phrasings"] == len(rows) == 6 and result["backend"] == "scripted"
-    assert sum(result["overall"][o] for o in OUTCOMES) == result["overall"]["n"] == 6
+    assert result["phrasings"] == len(rows) == 8 and result["backend"] == "scripted"
+    assert sum(result["overall"][o] for o in OUTCOMES) == result["overall"]["n"] == 8
     assert set(result["by_origin"]) <= set(ORIGINS)
-    assert sum(b["n"] for b in result["by_origin"].values()) == 6
+    assert sum(b["n"] for b in result["by_origin"].values()) == 8
     for r in rows:  # the stand-in reads requests with the phrase rules alone: nothing comes from a model
         assert r["origin"] in ("rules", "none") and r["outcome"] in OUTCOMES
         assert r["scene"] in ("tabletop", "cubes_and_cylinders") and r["intended"]
@@ -83,14 +83,18 @@ def _replies(result: dict) -> tuple[list[Reply], list[str], str]:
 
 
 def test_the_real_clients_against_the_fake_server_recorded_and_replayed(tmp_path, monkeypatch):
-    # the phrase rules read nearly every generated phrasing: every second one is left to the model here, so
+    # the phrase rules read nearly every generated phrasing: those of one piece are left to the model here, so
     # that the model's part of the bench is exercised whatever the rules read
     from rvlab.tasks import given
 
+    from rvlab.goals.phrases.clauses import request_text, strong_pieces
+
     texts = [r["text"] for r in _bench(tmp_path / "all", "--llm", "scripted")[1]["results"]]
+    # a request of one piece is one words call (rvlab.agents.words), so each reply below answers one phrasing
+    asked = [t for t in texts if len(strong_pieces(request_text(t))) == 1]
     rules = given.checks_from_request
     monkeypatch.setattr(given, "checks_from_request",
-                        lambda text, obs, seen=None: None if text in texts[1::2] else rules(text, obs, seen))
+                        lambda text, obs, seen=None: None if text in asked else rules(text, obs, seen))
     scripted = _bench(tmp_path / "s", "--llm", "scripted")[1]
     replies, expected, wrong = _replies(scripted)
     assert replies and wrong  # some phrasings go to the model, and one of them gets a wrong goal back

@@ -45,16 +45,16 @@ def _reply(*checks):
 def test_only_the_piece_the_rules_do_not_read_is_asked_and_the_guard_is_rvlabs():
     llm = FakeLLM({"words": [_reply({"check": "lifted", "obj": "cube_blue", "dz": "4 cm"},
                                     {"check": "unchanged", "except": ["cube_blue", "cube_yellow"], "tol": 0.01})]})
-    result = derive_words("Put cube_red in the box. Then give the blue one a little hop", OBS, llm=llm,
+    result = derive_words("Put cube_red in the box. Then give the blue one a 4 cm hop", OBS, llm=llm,
                           settings=scripted_settings())
     assert len(llm.prompts) == 1
-    assert "## Request from a person\ngive the blue one a little hop\n" in llm.prompts[0][1]
+    assert "## Request from a person\ngive the blue one a 4 cm hop\n" in llm.prompts[0][1]
     checks = result.proposal.checks
     assert [c["check"] for c in checks] == ["in_box", "lifted", "unchanged"]
     assert checks[1]["dz"] == 0.04
     # the model's guard (which let cube_yellow move) is dropped; rvlab's keeps all but what the pieces move
     assert checks[2]["except"] == ["cube_red", "cube_blue"]
-    assert result.proposal.description == "Put cube_red in the box. Then give the blue one a little hop"
+    assert result.proposal.description == "Put cube_red in the box. Then give the blue one a 4 cm hop"
 
 
 def test_without_the_rules_each_piece_is_one_call():

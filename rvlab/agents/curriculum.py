@@ -31,7 +31,9 @@ from rvlab.config import Settings
 from rvlab.goals import vocabulary as ck
 from rvlab.goals import selectors
 from rvlab.goals.check import parse_check
+from rvlab.goals.args import said_quantity
 from rvlab.goals.geometry import resting_z
+from rvlab.goals.grounding import CONVENTIONS, ground
 from rvlab.goals.goal import known_objects
 from rvlab.goals.phrases.requests import checks_from_request, resolve_object
 from rvlab.goals.predicates import REGISTRY, named_point, rest_places
@@ -135,7 +137,9 @@ def build_prompt(observation: Obs, library: Iterable[Any] = (), completed: Itera
             workspace=f"x in [{WORKSPACE_X[0]}, {WORKSPACE_X[1]}], y in [{WORKSPACE_Y[0]}, {WORKSPACE_Y[1]}]",
             checks=ck.vocabulary_text(ck.request_vocabulary(observation)), request=prompts.one_line(request, 500),
             problems=problem_text,
-            similar=examples_text(request, observation) if request_examples == "similar" else "")
+            similar=examples_text(request, observation) if request_examples == "similar" else "",
+            row_spacing=said_quantity(CONVENTIONS[("spacing", "d")], "m"),
+            lift_height=said_quantity(CONVENTIONS[("lifted", "dz")], "m"))
     return prompts.render(
         "curriculum",
         objects=prompts.format_observation(observation, gripper=False),
@@ -325,7 +329,12 @@ def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *
     if proposal is None:
         return None, problems
     proposal.checks, proposal.repairs = repair_checks(proposal.checks)
+    unsaid: list[str] = []
+    if request:  # a figure the words do not give is the model's own: dropped, or asked again (goals.grounding)
+        proposal.checks, dropped, unsaid = ground(proposal.checks, request, observation, free_spots(observation))
+        proposal.repairs += dropped
     problems = validate_proposal(proposal, observation, completed, require_checks=require_checks, part=part)
+    problems += unsaid
     return (None, problems) if problems else (proposal, [])
 
 

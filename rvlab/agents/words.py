@@ -74,7 +74,8 @@ def derive_words(request: str, observation: Obs, completed: Sequence[str] = (), 
         clauses.append(written_clause(asked.proposal.checks))
     checks = joined(clauses, observation)
     proposal = user_proposal(request, checks, completed) if checks is not None else None
-    problems = validate_proposal(proposal, observation, completed) if proposal is not None else ["no goal"]
+    problems = validate_proposal(proposal, observation, completed) if proposal is not None else [
+        "the pieces of the request give no goal together: nothing moves, or two pieces let different objects move"]
     if problems and whole and own is not None:  # the model's reading as it wrote it (none: critic-only)
         proposal, problems = own, []
     if problems:

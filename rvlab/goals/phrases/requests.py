@@ -19,6 +19,7 @@ import re
 from typing import Any, Mapping
 
 from rvlab.goals import vocabulary as ck
+from rvlab.goals.grounding import CONVENTIONS
 from rvlab.goals.phrases.clauses import NEUTRAL, Clause, compose_request, request_text
 from rvlab.goals.phrases.order import kept_clause, ordered_tower
 from rvlab.goals.phrases.relational import KIND_WORDS, UNIT_WORDS, length_m, reference, relational_check
@@ -180,7 +181,7 @@ def _rule_clause(kind: str, names: list[str], m: re.Match[str], obs: Obs, seen: 
         if m["z"] is not None:
             return Clause(({"check": "at", "obj": a, "xyz": [x, y, float(m["z"])], "tol": tol},), (), keeps)
         return Clause(({"check": "near_xy", "obj": a, "xy": [x, y], "tol": tol},), (a,), keeps)
-    dz = length_m(m["dz"], m["unit"] or "m") if m["dz"] else 0.05
+    dz = length_m(m["dz"], m["unit"] or "m") if m["dz"] else CONVENTIONS[("lifted", "dz")]
     if kind == "height_of":
         return Clause(({"check": "height_of", "obj": a, "z": dz, "tol": tol},), (), keeps)
     return Clause(({"check": "lifted", "obj": a, "dz": dz},), (), keeps)
