@@ -164,9 +164,9 @@ class LoopSettings:
     # calls (matched, cut to its calls where the sub-goals name every call; run() alone asked for) | matched (the
     # few-shot example closest to the task, a whole module) | fixed (stack)
     planner_example: PlannerExample = "calls"
-    # fixed | similar: the request prompt (a person's words to checks) shows, besides its two examples, the two
-    # generated examples most like the request (rvlab.agents.request_examples)
-    request_examples: RequestExamples = "fixed"
+    # similar | fixed: the request prompt (a person's words to checks) shows, besides its two examples, the two
+    # generated examples most like the request (rvlab.agents.request_examples); README: measured
+    request_examples: RequestExamples = "similar"
     # ladder (take the ladder's next task when every reply was invalid) | skip
     curriculum_fallback: CurriculumFallback = "ladder"
     # always | when_checks_fail: skip the reflection call when every check passed and only run() itself failed

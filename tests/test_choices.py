@@ -30,7 +30,7 @@ EXPECTED = {
 }
 DEFAULTS = {"llm.backend": "auto", "loop.verdict_policy": "checks_veto", "loop.scene_reset": "per_attempt",
             "loop.curriculum_example": "next_rung", "loop.curriculum_fallback": "ladder", "loop.curriculum": "llm",
-            "loop.planner_example": "calls", "loop.request_examples": "fixed", "loop.reflection": "always", "loop.critic": "when_it_decides",
+            "loop.planner_example": "calls", "loop.request_examples": "similar", "loop.reflection": "always", "loop.critic": "when_it_decides",
             "loop.reuse": "direct", "eval.engine": "local"}
 
 
