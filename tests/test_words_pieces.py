@@ -93,3 +93,18 @@ def test_a_piece_without_valid_checks_refuses_the_request_naming_the_piece():
                           settings=scripted_settings())
     assert result.proposal is None and len(llm.prompts) == 3  # the piece was re-asked as any request is
     assert all(p.startswith('in "do the purple thing": ') for p in result.problems)
+
+
+def test_a_piece_may_use_a_spot_another_piece_clears():
+    blue = OBS["objects"]["cube_blue"]["position"][:2]
+    llm = FakeLLM({"words": [_reply({"check": "near_xy", "obj": "cube_red", "xy": blue, "tol": 0.01},
+                                    {"check": "on_table", "obj": "cube_red", "tol": 0.01}),
+                             _reply({"check": "in_box", "obj": "cube_blue", "tol": 0.01})]})
+    result = derive_words("put cube_red where cube_blue is. then put cube_blue in the box", OBS, llm=llm,
+                          settings=scripted_settings(), rules=False)
+    assert len(llm.prompts) == 2, result.problems  # the first piece was not refused for cube_blue standing there
+    assert [c["check"] for c in result.proposal.checks] == ["near_xy", "on_table", "in_box", "unchanged"]
+    alone = FakeLLM({"words": [_reply({"check": "near_xy", "obj": "cube_red", "xy": blue, "tol": 0.01},
+                                      {"check": "on_table", "obj": "cube_red", "tol": 0.01})]})
+    kept = derive_words("put cube_red where cube_blue is", OBS, llm=alone, settings=scripted_settings(), rules=False)
+    assert kept.proposal is None and len(alone.prompts) == 3  # a whole request: cube_blue stays, the spot is taken

@@ -333,9 +333,32 @@ def parse_proposal(text: str, observation: Obs, completed: Iterable[str] = (), *
     if request:  # a figure the words do not give is the model's own: dropped, or asked again (goals.grounding)
         proposal.checks, dropped, unsaid = ground(proposal.checks, request, observation, free_spots(observation))
         proposal.repairs += dropped
-    problems = validate_proposal(proposal, observation, completed, require_checks=require_checks, part=part)
+    scene = _own_scene(proposal.checks, observation) if part else observation
+    problems = validate_proposal(proposal, scene, completed, require_checks=require_checks, part=part)
     problems += unsaid
     return (None, problems) if problems else (proposal, [])
+
+
+def _own_scene(checks: Sequence[Any], observation: Obs) -> dict[str, Any]:
+    """The scene a part of a request is validated in: only the objects its checks name. Another part may move
+    any other object ("put cube_a where cube_b is, then put cube_b in the box"), so none of them is an obstacle
+    or kept here; the joined goal is validated in the whole scene."""
+    named: set[str] = set()
+
+    def walk(value: Any) -> None:
+        if isinstance(value, str):
+            named.add(value)
+        elif isinstance(value, (list, tuple)):
+            for v in value:
+                walk(v)
+
+    for c in checks:
+        if isinstance(c, Mapping):
+            for k, v in c.items():
+                if k != "check":
+                    walk(v)
+    objects = observation.get("objects") or {}
+    return {**observation, "objects": {n: o for n, o in objects.items() if n in named}}
 
 
 # ---------------------------------------------------------------------------------------------- agent
