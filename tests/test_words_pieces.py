@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import random
+import re
 
 from hypothesis import given, settings, strategies as st
 
@@ -108,3 +109,17 @@ def test_a_piece_may_use_a_spot_another_piece_clears():
                                       {"check": "on_table", "obj": "cube_red", "tol": 0.01})]})
     kept = derive_words("put cube_red where cube_blue is", OBS, llm=alone, settings=scripted_settings(), rules=False)
     assert kept.proposal is None and len(alone.prompts) == 3  # a whole request: cube_blue stays, the spot is taken
+
+
+def test_no_predicate_wording_is_cut():
+    # every template a predicate says itself with stays one piece ("put {obj} next to {ref}" holds "next"), but
+    # for the two steps a template says with ", then" ("put {obj} inside {container}, then shut it")
+    for pred in REGISTRY.values():
+        for templates in pred.phrasings.values():
+            for template in templates:
+                if ", then " in template:
+                    continue
+                text = request_text(re.sub(r"\{[^}]*\}", "cube_red", template))
+                assert strong_pieces(text) == [text], template
+    assert strong_pieces("put the yellow cube right next to the red one, next put cube_blue in the box") == [
+        "put the yellow cube right next to the red one", "put cube_blue in the box"]

@@ -72,11 +72,19 @@ def said_quantity(value: float, unit: str) -> str:
     return f"{round(math.degrees(value), 2):g} deg"
 
 
+QUANTITY_DIGITS = 4
+"""Digits a quantity may have before and after its point in the request schema: "1000 mm", "0.4191 m", "10.5 cm"
+fit. Unbounded, the 1.5B model wrote "0.0100000000000000150000..." for a gap until the reply's 800-token limit,
+which left no JSON (the phrasings recording, 3 of 3 asks of one request)."""
+
+
 def quantity_pattern(unit: str) -> str:
     """The JSON-schema pattern of a quantity written with its unit ("10.5 cm", "90 deg"), for constrained
-    decoding: the short forms only, so the grammar stays small (`quantity` reads the long ones too)."""
+    decoding: the short forms only, so the grammar stays small (`quantity` reads the long ones too), and at most
+    QUANTITY_DIGITS digits each side of the point, so a number cannot run on."""
     sign = "-?" if unit == "rad" else ""
-    return f"^{sign}[0-9]+(\\.[0-9]+)? ?({'|'.join(_SHORT_UNITS[unit])})$"
+    n = QUANTITY_DIGITS
+    return f"^{sign}[0-9]{{1,{n}}}(\\.[0-9]{{1,{n}}})? ?({'|'.join(_SHORT_UNITS[unit])})$"
 
 
 def tol_arg() -> Arg:

@@ -119,8 +119,15 @@ def cut_points(text: str) -> list[tuple[int, int]]:
     return sorted(spans)
 
 
-_STRONG = (_CUTS[0], re.compile(r"\s*;\s*(?:and\s+)?"), _CUTS[2])
-"""The connectives that end a clause wherever they stand: "then" and its kin, a semicolon, a sentence's end."""
+_STRONG = (
+    re.compile(r"\s*[,;.]\s*(?:and\s+)?(?:then|after that|afterwards|next|finally)\b,?\s+"),
+    re.compile(r"\s+(?:and\s+)?(?:then|after that|afterwards)\b,?\s+"),
+    re.compile(r"\s*;\s*(?:and\s+)?"),
+    _CUTS[2],
+)
+"""The connectives that end a clause wherever they stand: "then" and its kin after a comma, semicolon or stop,
+"then", "after that" and "afterwards" alone, a semicolon, a sentence's end. "next" and "finally" end a clause
+only after a mark: alone they sit inside one ("put cube_a right next to cube_b")."""
 
 
 def strong_pieces(text: str) -> list[str]:
