@@ -71,3 +71,12 @@ def test_a_swap_spot_a_free_spot_and_a_resting_height_are_given():
     row = [{"check": "spacing", "objs": ["cube_red", "cube_blue"], "d": "8 cm", "axis": "y", "tol": 0.01},
            {"check": "lifted", "obj": "cube_red", "dz": 0.05}]
     assert ground(row, "put cube_red and cube_blue in a row, and lift cube_red", OBS)[1:] == ([], [])
+
+
+def test_an_unsaid_optional_figure_is_left_out_so_the_default_holds():
+    checks = [{"check": "beside", "obj": "cube_red", "ref": "cube_blue", "side": "left", "gap": "0.05 cm",
+               "tol": 0.01}]
+    kept, notes, problems = ground(checks, "put cube_red right next to cube_blue", OBS)
+    assert kept == [{k: v for k, v in checks[0].items() if k != "gap"}] and len(notes) == 1 and problems == []
+    said = [dict(checks[0], gap="2 cm")]
+    assert ground(said, "put cube_red next to cube_blue, 2 cm between them", OBS) == (said, [], [])

@@ -16,8 +16,11 @@ spacing, a lift's height) and an argument's own default; for a point, also a fre
 another object's start x, y (a swap, "where cube_a is"); for a height, an object's start height (resting on the
 table). Only lengths, angles and points are judged: a tolerance is nobody's words.
 
-What is done with one (`ground`): dropped when every object it moves is moved by another check of the reply the
-words do give (the rest of the reply says what was asked), else named as a problem, so the model is asked again.
+What is done with one (`ground`): an optional argument the words give no figure for is left out, so its default
+holds (the 1.5B model wrote a `beside` gap of "0.05 cm" for "right next to", the default 5 cm in the wrong unit);
+a check whose required figure is unsaid is dropped when every object it moves is moved by another check of the
+reply the words do give (the rest of the reply says what was asked), else named as a problem, so the model is
+asked again.
 
 API: `CONVENTIONS`, `Said`, `said_in(text)`, `ungrounded(check, said, obs, spots)`, `ground(checks, text, obs, spots)`.
 """
@@ -29,7 +32,7 @@ import re
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from rvlab.goals.args import UNITS, is_number, quantity, said_quantity
+from rvlab.goals.args import UNITS, Arg, is_number, quantity, said_quantity
 from rvlab.goals.predicates import REGISTRY, moved_objects
 from rvlab.textsafe import echo
 
@@ -122,10 +125,8 @@ def _point_given(point: Sequence[Any], own: str | None, said: Said, obs: Obs, sp
     return heights_ok and any(_near(xy, s) for s in shown)
 
 
-def ungrounded(check: Mapping[str, Any], said: Said, obs: Obs, spots: Sequence[Sequence[float]] = ()
-               ) -> list[str]:
-    """`arg = value` for each length, angle or point of `check` the words do not give (empty when all are
-    given, and for a check that is not one of the registry's: validation names that)."""
+def _unsaid(check: Mapping[str, Any], said: Said, obs: Obs, spots: Sequence[Sequence[float]]) -> list[tuple[Arg, str]]:
+    """(argument, `arg = value`) for each length, angle or point of `check` the words do not give."""
     pred = REGISTRY.get(str(check.get("check")))
     if pred is None:
         return []
@@ -142,33 +143,50 @@ def ungrounded(check: Mapping[str, Any], said: Said, obs: Obs, spots: Sequence[S
             conventional = CONVENTIONS.get((pred.name, arg.name), arg.default)
             if is_number(conventional) and abs(amount - conventional) <= SAID_CLOSE:
                 continue
-            out.append(f"{arg.name} = {echo(said_quantity(amount, arg.unit))}")
+            out.append((arg, f"{arg.name} = {echo(said_quantity(amount, arg.unit))}"))
         elif arg.kind in ("xy", "xyz") and isinstance(value, (list, tuple)):
             if not _point_given(value, own, said, obs, spots):
-                out.append(f"{arg.name} = {echo([round(float(v), 4) for v in value if is_number(v)])}")
+                out.append((arg, f"{arg.name} = {echo([round(float(v), 4) for v in value if is_number(v)])}"))
     return out
+
+
+def ungrounded(check: Mapping[str, Any], said: Said, obs: Obs, spots: Sequence[Sequence[float]] = ()
+               ) -> list[str]:
+    """`arg = value` for each length, angle or point of `check` the words do not give (empty when all are
+    given, and for a check that is not one of the registry's: validation names that)."""
+    return [text for _, text in _unsaid(check, said, obs, spots)]
 
 
 def ground(checks: Sequence[Mapping[str, Any]], text: str, obs: Obs, spots: Sequence[Sequence[float]] = ()
            ) -> tuple[list[dict[str, Any]], list[str], list[str]]:
-    """(checks kept, one note per check dropped, problems) for a reply derived from the words `text`: a check
-    with a figure the words do not give is dropped when every object it moves is moved by a check that has none,
-    else it stays and is named in a problem (for the model to be asked again)."""
+    """(checks kept, one note per mend, problems) for a reply derived from the words `text`. An optional
+    argument with a figure the words do not give is left out (the predicate's default holds, as when nothing is
+    said); a check whose required figure the words do not give is dropped when every object it moves is moved
+    by a check that has none, else it stays and is named in a problem (for the model to be asked again)."""
     said = said_in(text)
-    found = [ungrounded(c, said, obs, spots) for c in checks]
-    given_moves = {o for c, bad in zip(checks, found) if not bad for o in moved_objects([dict(c)])}
-    kept, notes, problems = [], [], []
-    for i, (c, bad) in enumerate(zip(checks, found)):
+    notes: list[str] = []
+    written = []
+    for c in checks:
+        unsaid = _unsaid(c, said, obs, spots)
+        optional = [(arg, t) for arg, t in unsaid if not arg.required]
+        if optional:
+            c = {k: v for k, v in c.items() if k not in {arg.name for arg, _ in optional}}
+            notes += [f"left out {c.get('check')}({t}): the request gives no such figure, so the default holds"
+                      for _, t in optional]
+        written.append((dict(c), [t for arg, t in unsaid if arg.required]))
+    given_moves = {o for c, bad in written if not bad for o in moved_objects([c])}
+    kept, problems = [], []
+    for i, (c, bad) in enumerate(written):
         if not bad:
-            kept.append(dict(c))
+            kept.append(c)
             continue
-        moves = moved_objects([dict(c)])
+        moves = moved_objects([c])
         what = f"{c.get('check')}({', '.join(bad)})"
         if moves and set(moves) <= given_moves:
             notes.append(f"dropped {what}: the request gives no such figure, and its other checks move "
                          f"{', '.join(moves)}")
             continue
-        kept.append(dict(c))
+        kept.append(c)
         problems.append(f"checks[{i}] {what}: the request gives no such figure; write only the figures the "
                         "request says, and for the rest the relation it says (offset, beside, between, in_box, "
                         "on_top, ...): rvlab works out every position")
