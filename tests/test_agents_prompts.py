@@ -11,7 +11,8 @@ from test_agents_support import scene
 TEMPLATE_PLACEHOLDERS = {
     "curriculum": {"objects", "free_spots", "workspace", "skills", "completed", "failed", "checks", "example", "example_note",
                    "problems"},
-    "request": {"objects", "free_spots", "workspace", "checks", "request", "problems", "similar"},
+    "request": {"objects", "free_spots", "workspace", "checks", "request", "problems", "similar", "row_spacing",
+                "lift_height"},
     "planner": {"skills", "observation", "task", "subgoals", "feedback", "example", "check_rule", "answer"},
     "critic": {"task", "pre", "post", "changes", "execution", "logs"},
     "reflection": {"task", "code", "outcome", "failed_checks", "changes", "logs"},

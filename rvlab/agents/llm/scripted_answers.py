@@ -48,7 +48,7 @@ def curriculum_answer(prompt: str) -> str:
     failed = _names_in(_section(prompt, "failed", "curriculum", required=False))
     problems = _section(prompt, "problems", "curriculum", required=False)
     rejected = set(re.findall(r'"name":\s*"([a-z][a-z0-9_]*)"', problems))
-    request = _section(prompt, "request", "curriculum", required=False)
+    request = _section(prompt, "request from", "curriculum", required=False)  # not "requests like this one"
     if request:
         text = request.split("\n")[0].strip()
         return json.dumps({"checks": checks_from_request(text, obs) or []})  # the request's reply: REQUEST_SCHEMA
