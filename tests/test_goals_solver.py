@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from goals_support import brute_force, passes
 from rvlab.goals.plausible import collisions, unsupported
 from rvlab.goals.constraints import Kept
+from rvlab.goals.generate_start_places import KINDS as START_PLACES
 from rvlab.goals.generate import SCENES, draw_goal
 from rvlab.goals.observe import seeded_observation
 from rvlab.goals.predicates import REGISTRY
@@ -69,9 +70,10 @@ def test_drawn_goals_are_solved_on_the_predicted_state_or_proven_impossible(rng)
 def test_the_generator_covers_every_predicate_scene_and_size_and_the_solver_solves_witness_goals():
     rng = random.Random(2026)
     draws = [draw_goal(rng) for _ in range(400)]
-    # the joint, inside and yaw predicates are no placement (left to the skill): tests/test_goals_articulated.py
+    # the joint, inside and yaw predicates are no placement (left to the skill): tests/test_goals_articulated.py;
+    # the start-place ones have a generator of their own: tests/test_goals_start_places.py
     assert {c["check"] for d in draws for c in d.checks} == {n for n, p in REGISTRY.items()
-                                                            if p.vocabulary != "articulated"}
+                                                            if p.vocabulary != "articulated"} - set(START_PLACES)
     assert {d.scene for d in draws} == set(SCENES)
     assert {len(d.movers) for d in draws} >= {1, 2, 3, 4}
     kept_relations = sum(1 for d in draws if any(

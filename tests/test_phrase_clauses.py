@@ -49,7 +49,7 @@ def test_clauses_are_cut_at_connectives_and_object_lists_are_not(text, meant):
 
 @pytest.mark.parametrize("text", [
     "put cube_red in the box and then put cube_blue where it was",  # the second clause: no rule reads it
-    "put cube_red in the box, then swap cube_blue and cube_green",
+    "put cube_red in the box, then turn cube_blue and cube_green around",
     "put cube_red in the box and cube_blue",  # 'cube_blue' is no clause; and no list a rule holds with the box
     "move cube_red 5 cm to the left and then lift it",  # a pronoun is no object
     "put cube_red in the box, carefully",

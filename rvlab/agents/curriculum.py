@@ -235,6 +235,8 @@ def geometry_problems(checks: Sequence[Mapping[str, Any]], obs: Obs) -> list[str
         pred = REGISTRY.get(str(c.get("check")))
         if pred is not None and pred.needs_box and not obs.get("box"):
             problems.append(f"{pred.name}({', '.join(pred.moved(c))}): this scene has no box")
+        if pred is not None:
+            problems.extend(pred.scene_problems(c, obs))
     problems.extend(_contradictions(checks))
     return problems
 

@@ -38,6 +38,7 @@ from rvlab.agents import prompts
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import is_number, said_quantity
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, draw_fixture_goal, draw_goal
+from rvlab.goals.generate_start_places import draw_start_place_goal
 from rvlab.goals.phrasing import phrase
 from rvlab.goals.predicates import REGISTRY
 
@@ -48,6 +49,10 @@ BANK_FILE = "requests.json"
 BANK_SEED = 90_001
 """The bank's draws; `rvlab bench words` draws with --seed (default 0), far from this."""
 BANK_DRAWS = 3000
+START_PLACE_DRAWS = 300
+"""Draws of start-place goals (a swap, a place another object leaves, a move closer to one:
+rvlab.goals.generate_start_places) added to the bank, from a generator of their own (seed BANK_SEED + 1), so
+the bank's other examples stay the ones they were."""
 MAX_CHECKS = 2
 """Goals of at most this many checks (one more on a scene with fixtures, whose drawn goals always open or close
 something besides): an example longer than an everyday request costs prompt tokens and shows no form the
@@ -120,8 +125,10 @@ def _example(checks: Sequence[Mapping[str, Any]], obs: Obs, rng: random.Random, 
     return Example(text, renamed, fixtures)
 
 
-def make_bank(draws: int = BANK_DRAWS, seed: int = BANK_SEED) -> list[Example]:
-    """Examples from `draws` generated goals of at most MAX_CHECKS checks on every scene, each text once."""
+def make_bank(draws: int = BANK_DRAWS, seed: int = BANK_SEED, start_place_draws: int = START_PLACE_DRAWS
+              ) -> list[Example]:
+    """Examples from `draws` generated goals of at most MAX_CHECKS checks on every scene and `start_place_draws`
+    start-place goals, each text once."""
     rng = random.Random(seed)
     out: dict[str, Example] = {}
     scenes = SCENES + FIXTURE_SCENES
@@ -132,6 +139,14 @@ def make_bank(draws: int = BANK_DRAWS, seed: int = BANK_SEED) -> list[Example]:
         if len(goal.checks) > MAX_CHECKS + (scene in FIXTURE_SCENES):
             continue
         example = _example(goal.checks, goal.observation, rng, scene in FIXTURE_SCENES)
+        if example is not None:
+            out.setdefault(example.text, example)
+    places = random.Random(seed + 1)
+    for _ in range(start_place_draws):
+        goal = draw_start_place_goal(places)
+        if len(goal.checks) > MAX_CHECKS:
+            continue
+        example = _example(goal.checks, goal.observation, places, False)
         if example is not None:
             out.setdefault(example.text, example)
     return list(out.values())

@@ -28,6 +28,7 @@ from rvlab.bench.words_judge import Derivation, Deriver, judge, skill_part, tall
 from rvlab.config import Settings
 from rvlab.goals.check import to_dicts
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, DrawnGoal, draw_fixture_goal, draw_goal
+from rvlab.goals.generate_start_places import draw_start_place_goal
 from rvlab.goals.phrasing import Phrasing, phrasings
 from rvlab.goals.readback import readback
 from rvlab.textsafe import terminal_text
@@ -46,6 +47,11 @@ FAILED_IN_A_ROW = 3
 """Transient LLM failures (after the backend's own retries) in a row that end the bench: one costs a phrasing
 (counted refused, with the error), a server that went away costs the rest."""
 Progress = Callable[[int, int, str, int], None]
+START_PLACE_SHARE = 0.25
+"""Of the draws on scenes without fixtures: a goal whose places are start places (a swap, a place another object
+leaves, a move closer to or further from one: rvlab.goals.generate_start_places), which `draw_goal` never draws.
+Decided per draw by a generator of its own, and drawn from one of its own, so the main generator is not spent on
+them."""
 
 
 def derive_with(llm: Any, settings: Settings, rules: bool = True) -> Deriver:
@@ -77,15 +83,17 @@ def accepted(goal: DrawnGoal) -> bool:
     return not prepare(spec, goal.observation).problems
 
 
-def draw_judged_goal(rng: random.Random, scenes: Sequence[str], max_checks: int = 0
+def draw_judged_goal(rng: random.Random, scenes: Sequence[str], max_checks: int = 0, start_places: bool = False
                      ) -> tuple[DrawnGoal, set[int], dict[str, int]]:
-    """A goal on one of `scenes` (fixture scenes draw fixture goals), of at most `max_checks` checks (0: any),
-    that rvlab accepts as given checks and whose checks the solver predicts; also the checks a skill achieves,
-    and the draws passed over, by reason."""
+    """A goal on one of `scenes` (fixture scenes draw fixture goals; with `start_places`, a start-place goal on
+    one of the others), of at most `max_checks` checks (0: any), that rvlab accepts as given checks and whose
+    checks the solver predicts; also the checks a skill achieves, and the draws passed over, by reason."""
     passed = dict.fromkeys(SKIPPED, 0)
+    plain = tuple(s for s in scenes if s in SCENES)
     for _ in range(REDRAWS):
-        scene = rng.choice(list(scenes))
-        goal = draw_fixture_goal(rng, (scene,)) if scene in FIXTURE_SCENES else \
+        scene = rng.choice(list(plain if start_places and plain else scenes))
+        goal = draw_start_place_goal(rng, (scene,)) if start_places and plain else \
+            draw_fixture_goal(rng, (scene,)) if scene in FIXTURE_SCENES else \
             draw_goal(rng, blind_share=0.0, scenes=(scene,))
         if max_checks and len(goal.checks) > max_checks:
             passed["more_checks"] += 1
@@ -110,8 +118,10 @@ def run_words_bench(draws: int, seed: int, scenes: Sequence[str], per_goal: int,
     total, errors, in_a_row = draws * per_goal, 0, 0
     for i in range(draws):
         said: list[Phrasing] = []
+        start_places = random.Random(f"{seed}:kind:{i}").random() < START_PLACE_SHARE
+        draw_rng = random.Random(f"{seed}:start:{i}") if start_places else rng
         for _ in range(REDRAWS):
-            goal, left, passed = draw_judged_goal(rng, scenes, max_checks)
+            goal, left, passed = draw_judged_goal(draw_rng, scenes, max_checks, start_places)
             skipped = {k: v + passed.get(k, 0) for k, v in skipped.items()}
             said = phrasings(goal, random.Random(f"{seed}:{i}"), per_goal)
             if len(said) == per_goal:

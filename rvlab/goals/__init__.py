@@ -4,3 +4,5 @@ it); it imports nothing above rvlab.sim."""
 
 from rvlab.goals import predicates_relational as _relational  # noqa: F401  registers the relational predicates
 from rvlab.goals import predicates_articulated as _articulated  # noqa: F401  registers joint, inside and yaw predicates
+from rvlab.goals import predicates_start_places as _start_places  # noqa: F401  registers swap, in_place_of, towards
+

@@ -9,7 +9,8 @@ impossible is a bug. A share of draws adds one check drawn blind (a spot, an ord
 may contradict the others: those test the other half, that impossibility is found and is real.
 
 API: `draw_goal(rng) -> DrawnGoal` (scene, seed, observation, checks, witness or None); `draw_fixture_goal` adds
-checks only a skill achieves; `rvlab.goals.generate_push.draw_push_goal` pushes an object too wide to grasp.
+checks only a skill achieves; `rvlab.goals.generate_push.draw_push_goal` pushes an object too wide to grasp;
+`rvlab.goals.generate_start_places.draw_start_place_goal` swaps objects or puts one where another was.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from rvlab.goals.predicates_relational import DIRECTIONS, target_xy
 from rvlab.goals.state import Placement, footprint
 from rvlab.goals.table import BOX_WALL, FINGER_CLEARANCE, WORKSPACE_X, WORKSPACE_Y, fixture_footprints
 
-__all__ = ["FIXTURE_SCENES", "SCENES", "DrawnGoal", "draw_fixture_goal", "draw_goal"]
+__all__ = ["FIXTURE_SCENES", "SCENES", "DrawnGoal", "clear_spot", "draw_fixture_goal", "draw_goal"]
 
 SCENES = ("tabletop", "six_cubes", "cubes_and_cylinders")
 MARGIN = 0.05  # kept from the workspace's edge by witness spots
@@ -67,6 +68,10 @@ def _clear(place: Placement, obj: str, x: float, y: float, tight: str = "") -> b
     rects += [((r.x, r.y), (r.hx, r.hy), False) for r in fixture_footprints(place.start)]
     return all(abs(x - p[0]) >= h[0] + hx + (TIGHT_GAP if t else cx + 0.002) or
                abs(y - p[1]) >= h[1] + hy + cy + 0.002 for p, h, t in rects)
+
+
+clear_spot = _clear
+"""Is (x, y) a spot the seed skill can set `obj` down at, given the decided objects (for the other generators)."""
 
 
 def _set(place: Placement, obj: str, centre: list[float], level: tuple[str, tuple[str, ...]]) -> None:

@@ -95,6 +95,11 @@ class GoalPredicate:
         """Problems the arguments have together (each argument alone is checked by its `Arg`)."""
         return []
 
+    def scene_problems(self, a: Mapping[str, Any], obs: Obs) -> list[str]:
+        """Problems the check has in this start scene alone (a place its start cannot define), which validation
+        without a scene cannot see; [] for most predicates (the solver judges the rest)."""
+        return []
+
     def moved(self, a: Mapping[str, Any]) -> list[str]:
         return [n for arg in self.moves for n in _names(a.get(arg))]
 

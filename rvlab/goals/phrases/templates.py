@@ -46,6 +46,9 @@ SKIPPED = frozenset({"unchanged"})
 """Read by the guard rule (rvlab.goals.phrases.order.kept_clause), which builds one `unchanged` for the whole
 request: a guard is no check of its own clause."""
 _FIELD = re.compile(r"\{(\w+)(?:\[(-?\d+)\])?(?::(\w+))?\}")
+_PAIR = re.compile(r"\{(\w+)\} and \{(\w+)\}")
+"""Two objects said one after the other ("swap {a} and {b}"), which a person also says as one plural phrase
+("swap the red and blue cubes"): such a template is also read with the pair as one list of exactly two."""
 _NUM = r"-?\d+(?:\.\d+)?"
 _NUMS = rf"{_NUM}(?:\s*,\s*{_NUM}){{1,2}}"
 _POINT_FORMS = (r"\(\s*{numbers}\s*\)", r"{numbers}", rf"x\s*{_NUM}\s*,\s*y\s*{_NUM}(?:\s*,\s*z\s*{_NUM})?")
@@ -91,6 +94,12 @@ def _compiled(pred: GoalPredicate, form: str, text: str) -> _Template | None:
     parts, fields, last = [], [], 0
     for i, m in enumerate(_FIELD.finditer(text)):
         name, index, spec = m.group(1), m.group(2), m.group(3) or ""
+        if spec == "pair":  # two object arguments as one plural phrase (`_pair_forms`)
+            parts.append(r"\s+".join(re.escape(w) for w in text[last:m.start()].split(" ")))
+            parts.append(rf"(?P<f{i}>.+?)")
+            fields.append((f"f{i}", name, None, spec))
+            last = m.end()
+            continue
         if name not in args:
             return None
         parts.append(r"\s+".join(re.escape(w) for w in text[last:m.start()].split(" ")))
@@ -109,7 +118,19 @@ def _templates() -> tuple[_Template, ...]:
         if pred.name in SKIPPED:
             continue
         for form, texts in pred.phrasings.items():
+            texts = tuple(texts) + _pair_forms(pred, texts)
             out.extend(t for t in (_compiled(pred, form, text) for text in texts) if t is not None)
+    return tuple(out)
+
+
+def _pair_forms(pred: GoalPredicate, texts: tuple[str, ...]) -> tuple[str, ...]:
+    """Each template saying two single objects as "{a} and {b}", with the two as one field (`{a__b:pair}`)."""
+    kinds = {a.name: a.kind for a in pred.args}
+    out = []
+    for text in texts:
+        m = _PAIR.search(text)
+        if m and kinds.get(m[1]) == kinds.get(m[2]) == "object":
+            out.append(text[:m.start()] + "{" + f"{m[1]}__{m[2]}:pair" + "}" + text[m.end():])
     return tuple(out)
 
 
@@ -148,6 +169,15 @@ def _read(t: _Template, m: re.Match[str], obs: Obs, one: One, many: Many, said: 
                      None)
         if words is None:
             return None
+        if spec == "pair":  # "the red and blue cubes": exactly two objects, in the order said
+            pair = many(words, said)
+            if pair is None or len(pair) != 2:
+                return None
+            for part, value in zip(name.split("__"), pair):
+                if part in check and check[part] != value:
+                    return None
+                check[part] = value
+            continue
         arg = args[name]
         if spec in ("xy", "xyz"):
             value: Any = [float(v) for v in re.findall(_NUM, words)]
