@@ -48,10 +48,10 @@ def test_clauses_are_cut_at_connectives_and_object_lists_are_not(text, meant):
 
 
 @pytest.mark.parametrize("text", [
-    "put cube_red in the box and then put cube_blue where it was",  # the second clause: no rule reads it
+    "put cube_red on cube_blue, then lift it",  # 'it' may be either object the first clause names
     "put cube_red in the box, then turn cube_blue and cube_green around",
     "put cube_red in the box and cube_blue",  # 'cube_blue' is no clause; and no list a rule holds with the box
-    "move cube_red 5 cm to the left and then lift it",  # a pronoun is no object
+    "move cube_red 5 cm to the left and lift it",  # a pronoun inside a piece is no object
     "put cube_red in the box, carefully",
     "put cube_red in the box, then put cube_red on cube_blue",  # one object in two places: refused whole
     "put cube_red in the box; move nothing except cube_blue",  # what may move is not what the request moves
@@ -59,6 +59,28 @@ def test_clauses_are_cut_at_connectives_and_object_lists_are_not(text, meant):
 ])
 def test_a_clause_no_rule_reads_or_a_contradiction_leaves_the_whole_request_to_the_model(text):
     assert checks_from_request(text, OBS) is None
+
+
+@pytest.mark.parametrize("text,meant", [
+    ("put cube_red in the box and then put cube_blue where it was",
+     [{"check": "in_box", "obj": "cube_red"}, {"check": "in_place_of", "obj": "cube_blue", "ref": "cube_red"}]),
+    ("move cube_red 5 cm to the left. then lift it by 3 cm",
+     [{"check": "offset", "obj": "cube_red", "d": 0.05, "direction": "left"}, {"check": "lifted", "obj": "cube_red", "dz": 0.03}]),
+    ("put the red cube in the box; put the green cube in its place",
+     [{"check": "in_box", "obj": "cube_red"}, {"check": "in_place_of", "obj": "cube_green", "ref": "cube_red"}]),
+])
+def test_a_later_piece_that_refers_back_is_read_with_the_object_the_piece_before_named(text, meant):
+    got = checks_from_request(text, OBS)
+    assert got is not None, text
+    said = [{k: v for k, v in c.items() if k != "tol"} for c in got if c["check"] not in ("unchanged", "on_table")]
+    assert [{k: c[k] for k in m} for c, m in zip(said, meant)] == meant and len(said) == len(meant)
+
+
+def test_a_pronoun_of_the_piece_itself_stays_its_own():
+    got = checks_from_request("put cube_red in the box. then keep cube_blue where it is", OBS)
+    assert got is not None
+    assert {"check": "in_box", "obj": "cube_red", "tol": TOL} in got
+    assert got[-1] == {"check": "unchanged", "except": ["cube_red"], "tol": TOL}
 
 
 def test_a_spot_on_the_table_yields_to_a_clause_that_rests_the_object_elsewhere():

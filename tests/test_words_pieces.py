@@ -123,3 +123,18 @@ def test_no_predicate_wording_is_cut():
                 assert strong_pieces(text) == [text], template
     assert strong_pieces("put the yellow cube right next to the red one, next put cube_blue in the box") == [
         "put the yellow cube right next to the red one", "put cube_blue in the box"]
+
+
+def test_a_piece_that_refers_back_is_asked_with_the_object_the_piece_before_named():
+    llm = FakeLLM({"words": [_reply({"check": "lifted", "obj": "cube_red", "dz": "4 cm"})]})
+    result = derive_words("Put cube_red in the box. Then give it a 4 cm hop", OBS, llm=llm,
+                          settings=scripted_settings())
+    assert "## Request from a person\ngive cube_red a 4 cm hop\n" in llm.prompts[0][1]
+    assert [c["check"] for c in result.proposal.checks] == ["in_box", "lifted", "unchanged"]
+
+
+def test_a_pronoun_after_an_object_of_its_own_piece_is_left_to_the_model_as_said():
+    llm = FakeLLM({"words": [_reply({"check": "lifted", "obj": "cube_blue", "dz": "4 cm"})]})
+    derive_words("Put cube_red in the box. Then give cube_blue a hop of 4 cm so it jumps", OBS, llm=llm,
+                 settings=scripted_settings())
+    assert "## Request from a person\ngive cube_blue a hop of 4 cm so it jumps\n" in llm.prompts[0][1]

@@ -5,7 +5,10 @@ object of one clause into the box of the other, a tower for a row) and those con
 request is refused or, worse, verified as the wrong goal (`rvlab bench words --no-rules`, issue 29). A request
 is therefore cut where a clause ends in every request (a sentence's end, a semicolon, "then": `strong_pieces`),
 each piece the phrase rules read whole is taken from them with no call, and only the other pieces are asked of
-the model, one call each (the same request prompt: a piece is a request). Why the guards are rvlab's: "everything
+the model, one call each (the same request prompt: a piece is a request). A piece that refers back ("then put
+cube_blue where it was") is read by the rules with the one object of the piece before that makes it read, or
+asked with that piece's object in place of "it" when it named one and the piece names none before the pronoun
+(`clauses.referents`), since the model sees one piece at a time. Why the guards are rvlab's: "everything
 else stays" is a convention, not something a person says, and a model that writes it lists the wrong objects; so
 the model writes what a piece says and `joined` builds the one `unchanged` for the whole request from what every
 piece moves, exactly as for a request the rules read (rvlab.goals.phrases.clauses).
@@ -24,6 +27,7 @@ API: `derive_words(request, observation, completed, llm=, settings=, library=, o
 
 from __future__ import annotations
 
+import re
 from typing import Any, Iterable, Mapping, Sequence
 
 from rvlab.agents import prompts
@@ -31,7 +35,9 @@ from rvlab.agents.curriculum import Curriculum, parse_proposal, validate_proposa
 from rvlab.agents.llm.base import LLMBackend, TokenCallback
 from rvlab.agents.proposal import ProposalResult, TaskProposal, user_proposal, user_task_name
 from rvlab.config import Settings
-from rvlab.goals.phrases.clauses import Clause, joined, read_request, request_text, strong_pieces, written_clause
+from rvlab.goals.phrases.clauses import (PRONOUN, Clause, joined, read_request, referents, request_text,
+                                         strong_pieces, with_referent, written_clause)
+from rvlab.goals.phrases.relational import KIND_WORDS
 from rvlab.goals.phrases.requests import checks_from_request, read_clause
 from rvlab.goals.solver import conflict
 
@@ -54,12 +60,22 @@ def derive_words(request: str, observation: Obs, completed: Sequence[str] = (), 
     clauses: list[Clause] = []
     own: TaskProposal | None = None  # the model's own proposal of a one-piece request, as validated when asked
     repairs: list[str] = []  # the mends made to the model's checks (rvlab.goals.repair)
+    named: list[str] = []  # what the piece before named: what a later piece's "it" may be
     for piece in [request.strip()] if whole else pieces:
         said: list[str] = []
         reading = read_request(piece, observation, read_clause, said) if rules and not whole else None
+        if reading is None and clauses and PRONOUN.search(piece):
+            if rules:  # the rules read it with the one object that makes it read
+                read = [(v, r) for v in {with_referent(piece, n) for n in named}
+                        if (r := read_request(v, observation, read_clause, said)) is not None]
+                if len(read) == 1:
+                    (piece, reading), = read
+            if reading is None and len(named) == 1 and not _named_before_pronoun(piece, observation):
+                piece = with_referent(piece, named[0])  # the model is told which object: the one named before
         if reading is not None:
             clauses += reading
             result.selected += said
+            named = referents([c for clause in reading for c in clause.checks])
             continue
         asked = Curriculum(llm, settings).propose(observation, library, completed, (), request=piece,
                                                   on_token=on_token, part=not whole)
@@ -72,6 +88,7 @@ def derive_words(request: str, observation: Obs, completed: Sequence[str] = (), 
         repairs += asked.proposal.repairs
         own = asked.proposal
         clauses.append(written_clause(asked.proposal.checks))
+        named = referents(clauses[-1].checks)
     checks = joined(clauses, observation)
     proposal = user_proposal(request, checks, completed) if checks is not None else None
     problems = validate_proposal(proposal, observation, completed) if proposal is not None else [
@@ -84,6 +101,16 @@ def derive_words(request: str, observation: Obs, completed: Sequence[str] = (), 
     proposal.repairs = repairs
     result.proposal = proposal
     return result
+
+
+def _named_before_pronoun(piece: str, observation: Obs) -> bool:
+    """Does the piece name an object before its first "it" (a name, a colour, a noun of kind)? Then that "it" may
+    be the piece's own ("put cube_blue where it was", "keep cube_blue where it is"), and only the rules, which
+    try each reading, decide it."""
+    m = PRONOUN.search(piece)
+    objects = observation.get("objects") or {}
+    words = {n.lower() for n in objects} | {str(o.get("color", "")).lower() for o in objects.values()} | set(KIND_WORDS)
+    return m is not None and bool(set(re.findall(r"[a-z0-9_]+", piece[:m.start()].lower())) & words)
 
 
 def _why_not(clauses: Sequence[Clause], observation: Obs) -> list[str]:

@@ -34,6 +34,7 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.goals.constraints import FixedPoint
 from rvlab.goals.generate import DrawnGoal
+from rvlab.goals.phrases.clauses import referents
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, moved_objects
 from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.selectors import SelectorError, resolve
@@ -294,6 +295,28 @@ def _join(parts: list[str], style: str) -> str:
     return _and(parts)
 
 
+PRONOUN_SHARE = 0.5
+"""Of the clauses that can: said with "it" for the one object the clause before named."""
+_PRONOUN = re.compile(r"\b(?:it|its)\b")
+
+
+def _referred_back(texts: list[str], checks: list[Mapping[str, Any]], refs: Mapping[str, Reference],
+                   rng: random.Random) -> list[str]:
+    """Each clause (after the first) that names the one object the clause before it named says it as "it" (or
+    "its" before "'s") for PRONOUN_SHARE of them: "put cube_red in the box, then lift it". Never in a clause
+    that holds a pronoun of its own ("keep X where it is")."""
+    out = list(texts)
+    for i in range(1, len(texts)):
+        before = referents([checks[i - 1]])  # as rvlab.agents.words reads it back: one object or fixture named
+        if len(before) != 1 or before[0] not in refs or _PRONOUN.search(texts[i]) or before[0] not in _named([checks[i]], {"objects": refs}):
+            continue
+        said = re.search(rf"(?<![\w]){re.escape(refs[before[0]].text)}(?![\w])('s)?", texts[i])
+        if said is None or rng.random() >= PRONOUN_SHARE:
+            continue
+        out[i] = texts[i][:said.start()] + ("its" if said.group(1) else "it") + texts[i][said.end():]
+    return out
+
+
 def phrase(checks: Sequence[Mapping[str, Any]], obs: Obs, rng: random.Random, prefer: str | None = None,
            scene: str = "", seed: int = 0) -> Phrasing:
     """One way to say the checks (normalised) in this start scene; `prefer` a way to refer to objects (WAYS)."""
@@ -306,22 +329,25 @@ def phrase(checks: Sequence[Mapping[str, Any]], obs: Obs, rng: random.Random, pr
     guards.sort(key=lambda c: c["check"] == "unchanged")  # what rests on the table first, what stays last
     rest_said: bool | None = None
     unsaid: list[int] = []
-    said = [clause(c, refs, rng) for c in goals]
+    said = [(*clause(c, refs, rng), c) for c in goals]
     for c in guards:
         if _is_rest(c, moved):
             rest_said = rng.random() < 0.5
             if rest_said:
-                said.append(clause(c, refs, rng, rest=True))
+                said.append((*clause(c, refs, rng, rest=True), c))
                 continue
         elif not (c["check"] == "on_table" and _placed_on_table(c["obj"], goals, obs) and rng.random() < 0.5):
-            said.append(clause(c, refs, rng))
+            said.append((*clause(c, refs, rng), c))
             continue
         unsaid.append(intended.index(c))
-    verb_led = [i for i, (_, verb) in enumerate(said) if verb]
+    verb_led = [i for i, (_, verb, _) in enumerate(said) if verb]
     if verb_led and verb_led[0]:  # a request starts with what to do ("please the cube goes ..." is no sentence)
         said.insert(0, said.pop(verb_led[0]))
     style, polite = rng.choice(CONNECTIVES), rng.choice(POLITE)
-    text = (polite if verb_led else "") + _join([t for t, _ in said], style) + rng.choice(ENDS)
+    texts = [t for t, _, _ in said]
+    if style != "and":  # a clause after a strong connective may refer back to the one object of the one before
+        texts = _referred_back(texts, [c for _, _, c in said], refs, rng)
+    text = (polite if verb_led else "") + _join(texts, style) + rng.choice(ENDS)
     return Phrasing(text, intended, scene, seed, refs, rest_said, style, sorted(unsaid))
 
 

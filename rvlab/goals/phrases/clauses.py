@@ -20,9 +20,16 @@ others asked of the model, and the guards built here for all of them, so the mod
 never the "everything else stays" of the whole. A sentence's end, a semicolon and "then" end a clause in every
 request; a bare "and" or comma may join a list, so they cut only where a rule reads both sides.
 
-API: `Clause`, `NEUTRAL`, `keeps_rest(checks)`, `written_clause(checks)`, `request_text(text)`, `cut_points(text)`,
-`strong_pieces(text)`, `read_request(text, obs, read_clause, seen)`, `compose_request(text, obs, read_clause, seen)`,
-`joined(clauses, obs)`.
+Why a pronoun is resolved across pieces and nowhere else: each piece is read on its own (by a rule or the model),
+so "then put cube_blue where it was" would lose what "it" is. A later piece that holds "it" and is not read as it
+is, is read with each object the piece before it named in the pronoun's place (`referents`, `with_referent`):
+the rules take the one that reads ("shut it" after "put cube_red in the drawer" is the drawer, "where it was"
+the cube), and the model is asked with it only where the piece before named one object. Inside one piece a
+pronoun stays ("keep cube_blue where it is" is read as it is).
+
+API: `Clause`, `NEUTRAL`, `PRONOUN`, `keeps_rest(checks)`, `written_clause(checks)`, `request_text(text)`,
+`cut_points(text)`, `strong_pieces(text)`, `referents(checks)`, `with_referent(piece, referent)`, `read_request(text, obs, read_clause,
+seen)`, `compose_request(text, obs, read_clause, seen)`, `joined(clauses, obs)`.
 """
 
 from __future__ import annotations
@@ -39,8 +46,9 @@ from rvlab.goals.goal import known_objects
 from rvlab.goals.predicates import REGISTRY, moved_objects, rest_places
 from rvlab.goals.solver import conflict
 
-__all__ = ["Clause", "MAX_CUTS", "MAX_READINGS", "NEUTRAL", "compose_request", "cut_points", "joined", "keeps_rest",
-           "read_request", "request_text", "strong_pieces", "written_clause"]
+__all__ = ["Clause", "MAX_CUTS", "MAX_READINGS", "NEUTRAL", "PRONOUN", "compose_request", "cut_points", "joined",
+           "keeps_rest", "read_request", "referents", "request_text", "strong_pieces", "with_referent",
+           "written_clause"]
 
 Obs = Mapping[str, Any]
 
@@ -143,6 +151,35 @@ def strong_pieces(text: str) -> list[str]:
         start = cut_end
     pieces.append(text[start:])
     return [p for p in (request_text(x) for x in pieces) if p]
+
+
+PRONOUN = re.compile(r"\b(it|its)\b")
+"""A word by which a later piece of a request may refer back to an object the piece before it named ("put cube_red
+in the box, then put cube_blue where it was"; "..., then lift it"; "put cube_red in the drawer, then shut it")."""
+
+
+def with_referent(piece: str, referent: str) -> str:
+    """`piece` with its first "it" / "its" said as `referent` ("it" -> "cube_red", "its" -> "cube_red's"); a
+    later one is the piece's own ("order it and cube_blue by increasing x, ... apart along it")."""
+    return PRONOUN.sub(lambda m: referent if m.group(1) == "it" else f"{referent}'s", piece, count=1)
+
+
+def referents(checks: Sequence[Mapping[str, Any]]) -> list[str]:
+    """What a later piece's "it" may stand for: every object and fixture the checks name, as a phrase names it
+    (a movable object by its name, a drawer or lidded box as "the NAME"), each once, in order; never the box,
+    which a check names without an argument."""
+    out: list[str] = []
+    for c in checks:
+        pred = REGISTRY.get(str(c.get("check")))
+        for arg in pred.args if pred is not None else ():
+            if arg.kind not in ("object", "objects", "object_or_objects", "fixture"):
+                continue
+            value = c.get(arg.name)
+            for name in value if isinstance(value, list) else [value]:
+                said = f"the {name}" if arg.kind == "fixture" else name
+                if isinstance(name, str) and name != "box" and said not in out:
+                    out.append(said)
+    return out
 
 
 def compose_request(text: str, obs: Obs, read_clause: ReadClause, seen: list[str] | None = None

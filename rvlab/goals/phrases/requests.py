@@ -20,7 +20,8 @@ from typing import Any, Mapping
 
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.grounding import CONVENTIONS
-from rvlab.goals.phrases.clauses import NEUTRAL, Clause, compose_request, request_text
+from rvlab.goals.phrases.clauses import (NEUTRAL, PRONOUN, Clause, compose_request, read_request, referents,
+                                         request_text, strong_pieces, with_referent)
 from rvlab.goals.phrases.order import kept_clause, ordered_tower
 from rvlab.goals.phrases.relational import KIND_WORDS, UNIT_WORDS, length_m, reference, relational_check
 from rvlab.goals.phrases.templates import template_clause
@@ -227,4 +228,34 @@ def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> l
     clause or nothing, every word of the request belongs to a clause read (clauses), and a referring
     phrase is read whole or not at all (relational); each one read is added to `seen` ('the cube
     nearest to cube_yellow = cube_green')."""
-    return compose_request(request_text(text), obs, read_clause, seen)
+    text = request_text(text)
+    found = compose_request(text, obs, read_clause, seen)
+    if found is None:
+        resolved = referred_back(text, obs)
+        if resolved is not None:
+            found = compose_request(resolved, obs, read_clause, seen)
+    return found
+
+
+def referred_back(text: str, obs: Obs) -> str | None:
+    """The request with each later piece's "it" said as the one object the piece before it named that makes the
+    piece read, each piece read by the rules in turn ("put cube_red in the box, then put cube_blue where it was"
+    -> "... then put cube_blue where cube_red was"); None when no later piece refers back, a piece is not the
+    rules' to read, or two objects would both make it read."""
+    pieces = strong_pieces(text)
+    if len(pieces) < 2 or not any(PRONOUN.search(p) for p in pieces[1:]):
+        return None
+    out: list[str] = []
+    named: list[str] = []
+    for i, piece in enumerate(pieces):
+        reading = read_request(piece, obs, read_clause)
+        if reading is None and i and PRONOUN.search(piece):
+            read = [(v, r) for v in {with_referent(piece, n) for n in named}
+                    if (r := read_request(v, obs, read_clause)) is not None]
+            if len(read) == 1:
+                (piece, reading), = read
+        if reading is None:
+            return None
+        named = referents([c for clause in reading for c in clause.checks])
+        out.append(piece)
+    return ". ".join(out)
