@@ -300,6 +300,24 @@ PRONOUN_SHARE = 0.5
 _PRONOUN = re.compile(r"\b(?:it|its)\b")
 
 
+TAKE_SHARE = 0.15
+"""Of the clauses that move one object: said as taking it first ("grab the red cube and put it in the box")."""
+TAKES = ("pick up", "grab", "take")
+
+
+def _taken_first(text: str, check: Mapping[str, Any], refs: Mapping[str, Reference], rng: random.Random) -> str:
+    """The clause said as taking its one moved object first, then what to do with "it", for TAKE_SHARE of the
+    clauses whose check moves exactly one object and names it once; the clause as it is otherwise."""
+    moved = moved_objects([check])
+    if len(moved) != 1 or moved[0] not in refs or _PRONOUN.search(text):
+        return text
+    ref = refs[moved[0]].text
+    found = list(re.finditer(rf"(?<![\w]){re.escape(ref)}(?![\w])('s)?", text))
+    if len(found) != 1 or found[0].group(1) or rng.random() >= TAKE_SHARE:
+        return text
+    return f"{rng.choice(TAKES)} {ref} and {text[:found[0].start()]}it{text[found[0].end():]}"
+
+
 def _referred_back(texts: list[str], checks: list[Mapping[str, Any]], refs: Mapping[str, Reference],
                    rng: random.Random) -> list[str]:
     """Each clause (after the first) that names the one object the clause before it named says it as "it" (or
@@ -344,7 +362,7 @@ def phrase(checks: Sequence[Mapping[str, Any]], obs: Obs, rng: random.Random, pr
     if verb_led and verb_led[0]:  # a request starts with what to do ("please the cube goes ..." is no sentence)
         said.insert(0, said.pop(verb_led[0]))
     style, polite = rng.choice(CONNECTIVES), rng.choice(POLITE)
-    texts = [t for t, _, _ in said]
+    texts = [_taken_first(t, c, refs, rng) if verb else t for t, verb, c in said]
     if style != "and":  # a clause after a strong connective may refer back to the one object of the one before
         texts = _referred_back(texts, [c for _, _, c in said], refs, rng)
     text = (polite if verb_led else "") + _join(texts, style) + rng.choice(ENDS)

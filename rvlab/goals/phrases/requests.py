@@ -15,6 +15,7 @@ API: `resolve_object(phrase, obs)`, `resolve_objects(phrase, obs)`, `read_clause
 
 from __future__ import annotations
 
+import itertools
 import re
 from typing import Any, Mapping
 
@@ -204,10 +205,22 @@ def _plain_clause(text: str, obs: Obs, only: str | None = None) -> Clause | None
     return None
 
 
+TAKE_FIRST = re.compile(r"^(?:pick up|pick|grab|take|get|lift up)\s+(?P<obj>.+?)\s+and\s+(?:then\s+)?"
+                        r"(?P<rest>.*\b(?:it|its)\b.*)$")
+"""A clause that first takes an object and then says what to do with "it" ("pick up the red cube and put it in
+the box", "grab cube_blue and stack it on the green one"): the taking is no goal of its own, and "it" is the
+object taken."""
+
+
 def read_clause(text: str, obs: Obs) -> Clause | None:
     """One clause (normalised by clauses.request_text) read whole by exactly one kind of rule: a relation
     (relational), a tower with its order said (order), what stays (order), the table above, or else a
-    predicate's own wording (templates); None otherwise."""
+    predicate's own wording (templates); None otherwise. A clause that takes an object first (`TAKE_FIRST`)
+    is read as what it does with the object, when the object taken is one object."""
+    taken = TAKE_FIRST.match(text)
+    if taken is not None:
+        obj = reference(taken["obj"], obs, resolve_object)
+        return None if obj is None else read_clause(with_referent(taken["rest"], obj), obs)
     said: list[str] = []
     relation = relational_check(text, obs, resolve_object, said)
     if relation is not None:
@@ -227,35 +240,42 @@ def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> l
     a clause names is in its checks: a list goes only to a rule that holds a list (_MANY). A rule reads a whole
     clause or nothing, every word of the request belongs to a clause read (clauses), and a referring
     phrase is read whole or not at all (relational); each one read is added to `seen` ('the cube
-    nearest to cube_yellow = cube_green')."""
+    nearest to cube_yellow = cube_green'). A later piece's "it" is read as the one object of the piece before
+    that makes the request read (`referred_back`)."""
     text = request_text(text)
     found = compose_request(text, obs, read_clause, seen)
     if found is None:
-        resolved = referred_back(text, obs)
-        if resolved is not None:
-            found = compose_request(resolved, obs, read_clause, seen)
+        goals = {}
+        for variant in referred_back(text, obs):
+            said: list[str] = []
+            checks = compose_request(variant, obs, read_clause, said)
+            if checks is not None:
+                goals.setdefault(repr(checks), (checks, said))
+        if len(goals) == 1:
+            (found, said), = goals.values()
+            if seen is not None:
+                seen += [s for s in said if s not in seen]
     return found
 
 
-def referred_back(text: str, obs: Obs) -> str | None:
-    """The request with each later piece's "it" said as the one object the piece before it named that makes the
-    piece read, each piece read by the rules in turn ("put cube_red in the box, then put cube_blue where it was"
-    -> "... then put cube_blue where cube_red was"); None when no later piece refers back, a piece is not the
-    rules' to read, or two objects would both make it read."""
+MAX_REFERRING = 3
+"""Pieces with a pronoun past which a request is left to the model (each multiplies the readings tried)."""
+
+
+def referred_back(text: str, obs: Obs) -> list[str]:
+    """The request said with each later piece's "it" as one object the piece before it named, every way ("put
+    cube_red in the box, then put cube_blue where it was" -> "... then put cube_blue where cube_red was"), or as
+    it is; [] when no later piece refers back, or too many do."""
     pieces = strong_pieces(text)
-    if len(pieces) < 2 or not any(PRONOUN.search(p) for p in pieces[1:]):
-        return None
-    out: list[str] = []
-    named: list[str] = []
+    referring = [i for i, p in enumerate(pieces) if i and PRONOUN.search(p)]
+    if not referring or len(referring) > MAX_REFERRING:
+        return []
+    options: list[list[str]] = []
     for i, piece in enumerate(pieces):
-        reading = read_request(piece, obs, read_clause)
-        if reading is None and i and PRONOUN.search(piece):
-            read = [(v, r) for v in {with_referent(piece, n) for n in named}
-                    if (r := read_request(v, obs, read_clause)) is not None]
-            if len(read) == 1:
-                (piece, reading), = read
-        if reading is None:
-            return None
-        named = referents([c for clause in reading for c in clause.checks])
-        out.append(piece)
-    return ". ".join(out)
+        if i not in referring:
+            options.append([piece])
+            continue
+        before = read_request(pieces[i - 1], obs, read_clause)
+        named = referents([c for clause in before or () for c in clause.checks])
+        options.append([piece] + [with_referent(piece, n) for n in named])
+    return [". ".join(choice) for choice in itertools.product(*options)][1:]  # the first is the request as it is
