@@ -10,6 +10,7 @@ from hypothesis import given, settings, strategies as st
 
 from rvlab.goals.generate import draw_fixture_goal, draw_goal
 from rvlab.goals.grounding import CONVENTIONS, ground, said_in, ungrounded
+from rvlab.goals.observe import seeded_observation
 from rvlab.goals.phrasing import phrase
 from rvlab.goals.predicates import REGISTRY
 from rvlab.goals.table import free_spots
@@ -80,3 +81,14 @@ def test_an_unsaid_optional_figure_is_left_out_so_the_default_holds():
     assert kept == [{k: v for k, v in checks[0].items() if k != "gap"}] and len(notes) == 1 and problems == []
     said = [dict(checks[0], gap="2 cm")]
     assert ground(said, "put cube_red next to cube_blue, 2 cm between them", OBS) == (said, [], [])
+
+
+def test_an_offset_in_a_direction_the_words_do_not_say_is_unasked():
+    obs = seeded_observation("tabletop", 0)
+    offset = {"check": "offset", "obj": "cube_blue", "d": "4 cm", "direction": "right"}
+    _, _, problems = ground([offset], "move the blue cube 4 cm further away from the yellow cube", obs)
+    assert problems and "direction = 'right'" in problems[0]
+    for direction, words in (("right", "move it 4 cm to the right"), ("away_from_robot", "4 cm away from me"),
+                             ("-y", "4 cm along -y"), ("+x", "4 cm in the +x direction")):
+        assert not ground([{**offset, "direction": direction}], words, obs)[2], words
+    assert ground([{**offset, "direction": "+y"}], "4 cm along -y", obs)[2]

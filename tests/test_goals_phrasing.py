@@ -10,6 +10,7 @@ import re
 from hypothesis import given, settings, strategies as st
 
 from rvlab.goals.generate import FIXTURE_SCENES, SCENES, draw_fixture_goal, draw_goal
+from rvlab.goals.generate_start_places import draw_start_place_goal
 from rvlab.goals.observe import seeded_observation
 from rvlab.goals.phrasing import MAX_CHARS, NOUNS, WAYS, phrase, phrasings, references, templates
 from rvlab.goals.predicates import REGISTRY, moved_objects
@@ -83,8 +84,8 @@ def test_every_drawn_check_has_two_templates_of_its_own_predicate(seed, fixtures
 def test_everything_else_stays_and_on_the_table_are_said_or_left_implicit():
     rng = random.Random(3)
     rest, unsaid_kinds, ways = set(), set(), set()
-    for i in range(80):
-        goal = _goal(rng, False)
+    for i in range(80):  # half of them start-place goals, half of which keep all the rest
+        goal = _goal(rng, False) if i % 2 else draw_start_place_goal(rng)
         for p in phrasings(goal, rng, 3):
             rest.add(p.rest_said)
             unsaid_kinds |= {p.intended[k]["check"] for k in p.unsaid}

@@ -123,7 +123,7 @@ def test_a_generated_relational_phrasing_derives_exactly_the_checks_meant(drawn)
 
 
 UNREAD_STEPS = (" and put {o} on top of it", " then swap them", ", and leave {o} where it was",
-                " so that it touches {o}", " before moving {o}", ", then put {o} where it was")
+                " so that it touches {o}", " before moving {o}", ", then put {o} where it was before")
 READ_STEPS = ((", then put {o} in the box", {"check": "in_box", "obj": "{o}", "tol": TOL}),
               (" and then lift {o}", {"check": "lifted", "obj": "{o}", "dz": 0.05}),
               ("; {o} goes into the box", {"check": "in_box", "obj": "{o}", "tol": TOL}))

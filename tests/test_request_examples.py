@@ -37,7 +37,7 @@ def test_examples_name_no_object_of_any_scene_and_their_checks_validate():
     for e in bank:
         said = set(re.findall(r"\b\w+_\w+\b", e.text + json.dumps(e.checks)))
         assert not said & scene, (e.text, said & scene)
-        checks, problems = ck.validate_checks([_selected_named(c) for c in e.checks])
+        checks, problems = ck.validate_checks(_selected_named(list(e.checks)))  # one name per selector
         assert not problems and len(checks) == len(e.checks), (e.text, problems)
 
 

@@ -60,7 +60,7 @@ def test_a_reply_with_a_selector_and_an_offset_is_resolved_and_validated(scene):
               {"check": "unchanged", "except": [sel], "tol": 0.01}]
     jsonschema.validate(json.loads(_reply(checks)), request_schema(obs))
     llm = FakeLLM({"words": [_reply(checks)]})
-    given = prepare(TaskSpec(name="t", description="move the thing furthest from there 4 cm closer"), obs,
+    given = prepare(TaskSpec(name="t", description="move the thing furthest from there 4 cm closer to me"), obs,
                     llm=llm, settings=scripted_settings())
     assert llm.prompts[0][0] == "words"
     assert given.checks_origin == "llm" and given.proposal is not None, given.problems

@@ -113,7 +113,9 @@ def _renamed(value: Any, names: Mapping[str, str], selectors: Mapping[str, Mappi
 
 def _example(checks: Sequence[Mapping[str, Any]], obs: Obs, rng: random.Random, fixtures: bool) -> Example | None:
     """One phrasing of the goal as an example, or None when it cannot be one (an object said by its colour, which
-    a renamed object has not; a selector by colour)."""
+    a renamed object has not; a selector by colour; a check drawn twice)."""
+    if len({json.dumps(c, sort_keys=True) for c in checks}) < len(checks):
+        return None  # a check drawn twice: an example says each once
     said = phrase(checks, obs, rng, rng.choice(("name", "selector")))
     if any(r.how == "colour" or (r.selector and "color" in r.selector) for r in said.references.values()):
         return None

@@ -48,8 +48,16 @@ def selector_schemas(observation: Mapping[str, Any], names: Sequence[str]) -> tu
         props["color"] = {"type": "string", "enum": colours}
 
     def shape(how: Sequence[str]) -> dict[str, Any]:
-        return {"type": "object", "properties": {"select": {"type": "string", "enum": list(how)}, **props},
-                "required": ["select"], "additionalProperties": False}
+        """`to` required where the selector is measured from something and absent elsewhere, so the grammar
+        cannot write an `in_box` from an object (the 1.5B model did: `rvlab bench words --no-rules`)."""
+        measured = [h for h in how if h in selectors.MEASURED]
+        plain = [h for h in how if h not in selectors.MEASURED]
+        rest = {k: v for k, v in props.items() if k != "to"}
+        return {"anyOf": [
+            {"type": "object", "properties": {"select": {"type": "string", "enum": measured}, **props},
+             "required": ["select", "to"], "additionalProperties": False},
+            {"type": "object", "properties": {"select": {"type": "string", "enum": plain}, **rest},
+             "required": ["select"], "additionalProperties": False}]}
     many = tuple(m for m in selectors.MANY if m != "in_box" or observation.get("box"))  # the ones in a box it has
     return shape(selectors.ONE), shape(selectors.ONE + many)
 
@@ -93,11 +101,12 @@ def _narrowed(arg: Arg, shape: dict[str, Any], names: Sequence[str], fixtures: S
 
 
 def _predicate_schema(pred: ck.Predicate, movable: Sequence[str], fixtures: Sequence[str] = (),
-                      select: tuple[dict[str, Any], dict[str, Any]] | None = None, units: bool = False
-                      ) -> dict[str, Any]:
+                      select: tuple[dict[str, Any], dict[str, Any]] | None = None, units: bool = False,
+                      box: bool = False) -> dict[str, Any]:
     schema = ck.predicate_schema(pred)
-    schema["properties"].update({arg.name: _narrowed(arg, schema["properties"][arg.name], movable, fixtures, select,
-                                                     units) for arg in pred.args})
+    schema["properties"].update({arg.name: _narrowed(arg, schema["properties"][arg.name],
+                                                     [*movable, "box"] if arg.box and box else movable, fixtures,
+                                                     select, units) for arg in pred.args})
     return schema
 
 
@@ -117,7 +126,7 @@ def check_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] = c
              if REGISTRY[p.name].vocabulary in vocabulary and (box or not REGISTRY[p.name].needs_box)]
     fixtures = list(observation.get("articulated") or {})
     select = selector_schemas(observation, movable) if with_selectors else None
-    return {"anyOf": [_predicate_schema(p, movable, fixtures, select, with_units) for p in preds]}
+    return {"anyOf": [_predicate_schema(p, movable, fixtures, select, with_units, box) for p in preds]}
 
 
 def proposal_schema(observation: Mapping[str, Any], vocabulary: tuple[str, ...] = ck.PROMPT_VOCABULARY,

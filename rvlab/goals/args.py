@@ -36,6 +36,7 @@ class Arg:
     axes: tuple[str, ...] = ("x", "y")
     min_items: int = 1
     unit: str = ""  # numbers: "m" (a length) or "rad" (an angle): the value may be written with a unit of that kind
+    box: bool = False  # an object that may also be the box (a place measured from, never one that moves)
 
 
 UNITS: dict[str, dict[str, float]] = {

@@ -32,6 +32,7 @@ __all__ = ["KINDS", "draw_start_place_goal"]
 KINDS = ("swap", "in_place_of", "towards")
 DISTANCES = (0.04, 0.05, 0.06, 0.08, 0.1)  # a move closer to / further from another object
 GUARD_SHARE = 0.5  # of the draws: everything else is kept
+BOX_SHARE = 0.3  # of the moves closer or further, on a scene with the box: from the box
 
 
 def _on_table(obs: dict[str, Any], name: str) -> bool:
@@ -82,9 +83,11 @@ def _witness(rng: random.Random, obs: dict[str, Any], kind: str, names: list[str
             return checks, {a: list(place_of(obs, a, b)), b: said[1]}
         spot = _free_spot(rng, place, b)
         return None if spot is None else (checks, {a: list(place_of(obs, a, b)), b: spot})
+    if obs.get("box") and rng.random() < BOX_SHARE:
+        b = "box"
     check = {"check": "towards", "obj": a, "ref": b, "d": rng.choice(DISTANCES),
              "way": rng.choice(("closer", "further"))}
-    norm, problems = normalize(check, names)
+    norm, problems = normalize(check, names + (["box"] if obs.get("box") else []))
     if problems:
         return None
     try:
@@ -114,7 +117,7 @@ def draw_start_place_goal(rng: random.Random, scenes: tuple[str, ...] = SCENES) 
             continue
         if rng.random() < GUARD_SHARE and len(names) > len(witness):
             checks.append({"check": "unchanged", "except": list(witness)})
-        valid = [normalize(c, names) for c in checks]
+        valid = [normalize(c, names + (["box"] if obs.get("box") else [])) for c in checks]
         if any(problems for _, problems in valid):
             continue
         checks = [c for c, _ in valid]

@@ -44,6 +44,19 @@ CONVENTIONS: dict[tuple[str, str], float] = {("spacing", "d"): 0.08, ("lifted", 
 """Amounts a request need not say, stated by the request prompt ("a row ... spacing d 8 cm unless the request
 says otherwise") and read so by the phrase rules (a lift said without its height)."""
 
+_ROBOT = r"\b(?:robot|robot's|base|me|you)\b"
+DIRECTION_WORDS: dict[str, tuple[str, ...]] = {
+    "left": (r"\bleft\b",), "right": (r"\bright\b",),
+    "towards_robot": (_ROBOT, r"\bin front\b", r"\bfront\b"), "away_from_robot": (_ROBOT, r"\bbehind\b", r"\bback\b"),
+    **{f"+{axis}": (rf"(?<![\w.-])\+?{axis}\b",) for axis in "xy"},
+    **{f"-{axis}": (rf"(?<![\w.])-{axis}\b",) for axis in "xy"},
+}
+"""What says a direction of the robot's frame: its side, the robot (for towards / away from it), the axis."""
+SAID_DIRECTIONS = {("offset", "direction")}
+"""The directions a check must not invent: an offset's (a distance said towards another object, "4 cm further
+from the yellow cube", is no offset to the right: measured with qwen2.5-coder:1.5b on generated phrasings).
+Beside's side is left out: "next to" says no side, and any side is what was meant."""
+
 SAID_CLOSE = 1e-6  # beyond a said figure's own precision: rvlab's conversion rounds to 9 decimals
 SHOWN_CLOSE = 6e-3  # a figure copied from the prompt, which prints spots to 2 decimals and positions to 3
 
@@ -71,10 +84,15 @@ class Said:
     with a unit."""
     numbers: tuple[Figure, ...]
     quantities: Mapping[str, tuple[Figure, ...]]
+    text: str = ""  # the words, lower case: where a direction is said
 
     def has_amount(self, value: float, unit: str) -> bool:
         """A length or an angle the words give: said with its unit, or a bare number read in `unit`."""
         return any(f.matches(value, signed=False) for f in (*self.quantities.get(unit, ()), *self.numbers))
+
+    def has_direction(self, direction: str) -> bool:
+        """A direction the words say (`DIRECTION_WORDS`: "left", "towards me", "along -y", ...)."""
+        return any(re.search(p, self.text) for p in DIRECTION_WORDS.get(direction, (r"(?!)",)))
 
     def has_coordinate(self, value: float) -> bool:
         """A coordinate the words give: a number as written, or a length said with its unit."""
@@ -95,7 +113,7 @@ def said_in(text: str) -> Said:
             if word in words:
                 quantities[unit].append(_figure(number, words[word]))
     numbers = tuple(_figure(n) for n in _NUMBER.findall(lowered))
-    return Said(numbers, {u: tuple(v) for u, v in quantities.items()})
+    return Said(numbers, {u: tuple(v) for u, v in quantities.items()}, lowered)
 
 
 def _amount(value: Any, unit: str) -> float | None:
@@ -147,6 +165,8 @@ def _unsaid(check: Mapping[str, Any], said: Said, obs: Obs, spots: Sequence[Sequ
         elif arg.kind in ("xy", "xyz") and isinstance(value, (list, tuple)):
             if not _point_given(value, own, said, obs, spots):
                 out.append((arg, f"{arg.name} = {echo([round(float(v), 4) for v in value if is_number(v)])}"))
+        elif (pred.name, arg.name) in SAID_DIRECTIONS and isinstance(value, str) and not said.has_direction(value):
+            out.append((arg, f"{arg.name} = {echo(value)}"))
     return out
 
 
@@ -183,11 +203,12 @@ def ground(checks: Sequence[Mapping[str, Any]], text: str, obs: Obs, spots: Sequ
         moves = moved_objects([c])
         what = f"{c.get('check')}({', '.join(bad)})"
         if moves and set(moves) <= given_moves:
-            notes.append(f"dropped {what}: the request gives no such figure, and its other checks move "
+            notes.append(f"dropped {what}: the request gives no such figure or direction, and its other checks move "
                          f"{', '.join(moves)}")
             continue
         kept.append(c)
-        problems.append(f"checks[{i}] {what}: the request gives no such figure; write only the figures the "
-                        "request says, and for the rest the relation it says (offset, beside, between, in_box, "
-                        "on_top, ...): rvlab works out every position")
+        problems.append(f"checks[{i}] {what}: the request gives no such figure or direction; write only the "
+                        "figures and directions the request says, and for the rest the relation it says (offset, "
+                        "beside, between, towards, swap, in_place_of, in_box, on_top, ...): rvlab works out every "
+                        "position")
     return kept, notes, problems

@@ -69,7 +69,7 @@ def normalize(check: Any, objects: Collection[str] | None = None) -> tuple[dict[
             elif arg.default is not None:
                 out[arg.name] = arg.default
             continue
-        value, arg_problems = check_arg(name, arg, data[arg.name], movable)
+        value, arg_problems = check_arg(name, arg, data[arg.name], objects if arg.box else movable)
         problems += arg_problems
         out[arg.name] = value
     if pred.always_extra_problems or not problems:

@@ -164,13 +164,16 @@ class Swap(_StartPlace):
 @_measured
 class Towards(_StartPlace):
     name, moves = "towards", ("obj",)
-    doc = "centre moved d from its start along the line to ref's start: way closer (default) or further, any height"
-    args = (Arg("obj", "object"), Arg("ref", "object"), Arg("d", "number", low=0, high=0.5, unit="m"),
+    doc = "centre moved d from its start along the line to ref's start (ref may be the box): way closer (default) or further, any height"
+    args = (Arg("obj", "object"), Arg("ref", "object", box=True), Arg("d", "number", low=0, high=0.5, unit="m"),
             Arg("way", "axis", False, "closer", axes=WAYS), tol_arg())
     phrasings = {"way=closer": ("move {obj} {d:cm} closer to {ref}", "bring {obj} {d:cm} nearer to {ref}",
                                 "move {obj} {d:cm} towards {ref}"),
                  "way=further": ("move {obj} {d:cm} further from {ref}", "move {obj} {d:cm} further away from {ref}",
                                  "pull {obj} {d:cm} farther from {ref}")}
+
+    def involved(self, a: Args, obs: Obs) -> list[str]:
+        return [a["obj"]]  # the reference's start is read, never its final place (and it may be the box)
 
     def extra_problems(self, a: Args) -> list[str]:
         if a["obj"] == a["ref"]:
@@ -192,4 +195,5 @@ class Towards(_StartPlace):
 
     def words(self, a: Args) -> str:
         way = "closer to" if a["way"] == "closer" else "further from"
-        return f"move {a['obj']} {a['d'] * 100:g} cm {way} {a['ref']}"
+        ref = "the box" if a["ref"] == "box" else a["ref"]
+        return f"move {a['obj']} {a['d'] * 100:g} cm {way} {ref}"

@@ -29,6 +29,8 @@ __all__ = ["KINDS", "ONE", "MANY", "NoMatch", "Resolved", "SelectorError", "is_s
 Obs = Mapping[str, Any]
 ONE = ("nearest", "furthest", "leftmost", "rightmost", "top")
 MANY = ("all", "in_box")
+MEASURED = ("nearest", "furthest")
+"""The selectors measured from something (`to`, required); no other takes one."""
 KINDS = {"cube": "box", "cylinder": "cylinder", "object": None}
 """A selector's kind -> the observation's shape (None: any)."""
 TIE = 0.005
@@ -128,9 +130,9 @@ def resolve(sel: Mapping[str, Any], obs: Obs) -> str | list[str]:
     how = sel.get("select")
     if how not in ONE + MANY:
         raise SelectorError(f"selector {echo(how)}; allowed: {', '.join(ONE + MANY)}")
-    if how in ("nearest", "furthest") and not isinstance(sel.get("to"), str):
+    if how in MEASURED and not isinstance(sel.get("to"), str):
         raise SelectorError(f"selector {how} needs 'to': an object, 'box' or 'robot'", "to")
-    if how not in ("nearest", "furthest") and "to" in sel:
+    if how not in MEASURED and "to" in sel:
         raise SelectorError(f"selector {how} takes no 'to'", "to")
     found = _candidates(sel, obs)
     objects = obs.get("objects") or {}

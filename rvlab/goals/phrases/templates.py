@@ -29,6 +29,7 @@ from typing import Any, Callable, Mapping
 
 from rvlab.goals import vocabulary as ck
 from rvlab.goals.args import Arg
+from rvlab.goals.goal import known_objects
 from rvlab.goals.phrases.clauses import Clause, keeps_rest
 from rvlab.goals.phrases.relational import UNIT_WORDS, length_m
 from rvlab.goals.predicates import REGISTRY, GoalPredicate
@@ -185,7 +186,7 @@ def _read(t: _Template, m: re.Match[str], obs: Obs, one: One, many: Many, said: 
                 return None
         elif arg.kind in ("object", "objects", "object_or_objects") and not spec:
             if arg.kind == "object":
-                value = one(words, said)
+                value = "box" if arg.box and re.fullmatch(r"(?:the\s+)?box", words) else one(words, said)
             else:
                 value = many(words, said)
                 value = value[0] if arg.kind == "object_or_objects" and value and len(value) == 1 else value
@@ -222,7 +223,7 @@ def _read(t: _Template, m: re.Match[str], obs: Obs, one: One, many: Many, said: 
     for a in t.pred.args:
         if a.name not in check and a.default is not None:
             check[a.name] = a.default
-    names = list(obs.get("objects") or {}) + list(obs.get("articulated") or {})
+    names = known_objects(obs) + list(obs.get("articulated") or {})
     valid, problems = ck.validate_checks([check], names)
     return dict(valid[0]) if not problems and len(valid) == 1 else None
 
