@@ -36,7 +36,7 @@ DECLARED = [
 
 def test_one_registered_class_per_predicate_and_the_agents_table_is_derived_from_it():
     relational = {"offset", "between", "beside"}  # declared in tests/test_goals_relational.py
-    relational |= {"swap", "in_place_of", "towards"}  # tests/test_goals_start_places.py
+    relational |= {"swap", "in_place_of", "closer_to", "further_from"}  # tests/test_goals_start_places.py
     relational |= {"joint_at", "is_open", "is_closed", "in_container", "yaw_is", "turned_by"}  # test_goals_articulated
     assert set(REGISTRY) == set(ck.PREDICATES) == {c["check"] for c, _, _ in DECLARED} | relational
     assert len({type(p) for p in REGISTRY.values()}) == len(REGISTRY)

@@ -47,20 +47,20 @@ def test_a_swap_holds_when_each_object_stands_where_the_other_started():
 
 def test_a_move_closer_lands_on_the_line_to_the_reference_and_further_away_on_the_other_side():
     (ox, oy), (rx, ry) = OBS["objects"]["cube_red"]["position"][:2], OBS["objects"]["cube_blue"]["position"][:2]
-    closer = _norm({"check": "towards", "obj": "cube_red", "ref": "cube_blue", "d": 0.05})
-    ((_, (x, y, z)),) = REGISTRY["towards"].targets(closer, OBS)
+    closer = _norm({"check": "closer_to", "obj": "cube_red", "ref": "cube_blue", "d": 0.05})
+    ((_, (x, y, z)),) = REGISTRY["closer_to"].targets(closer, OBS)
     assert z is None
     start_gap = ((rx - ox) ** 2 + (ry - oy) ** 2) ** 0.5
     assert ((rx - x) ** 2 + (ry - y) ** 2) ** 0.5 == pytest.approx(start_gap - 0.05, abs=1e-9)
-    further = _norm({"check": "towards", "obj": "cube_red", "ref": "cube_blue", "d": 0.05, "way": "further"})
-    ((_, (fx, fy, _)),) = REGISTRY["towards"].targets(further, OBS)
+    further = _norm({"check": "further_from", "obj": "cube_red", "ref": "cube_blue", "d": 0.05})
+    ((_, (fx, fy, _)),) = REGISTRY["further_from"].targets(further, OBS)
     assert ((rx - fx) ** 2 + (ry - fy) ** 2) ** 0.5 == pytest.approx(start_gap + 0.05, abs=1e-9)
 
 
 def test_goals_the_start_scene_cannot_hold_are_refused_with_the_reason():
     (ox, oy), (rx, ry) = OBS["objects"]["cube_red"]["position"][:2], OBS["objects"]["cube_blue"]["position"][:2]
     gap = ((rx - ox) ** 2 + (ry - oy) ** 2) ** 0.5
-    past = _norm({"check": "towards", "obj": "cube_red", "ref": "cube_blue", "d": round(gap + 0.05, 2)})
+    past = _norm({"check": "closer_to", "obj": "cube_red", "ref": "cube_blue", "d": round(gap + 0.05, 2)})
     assert any("cannot move" in p for p in geometry_problems([past], OBS))
     _, problems = normalize({"check": "swap", "a": "cube_red", "b": "cube_red"}, NAMES)
     assert problems

@@ -60,7 +60,7 @@ def test_the_recorded_free_text_phrasings_other_than_lists_still_go_to_the_llm()
     recorded = json.loads((Path(__file__).parent / "fixtures" / "replay" / "phrasings.expected.json").read_text())
     tasks = tomllib.loads(recorded["task_file"])["tasks"]
     handled = {t["name"] for t in tasks if checks_from_request(t["description"], OBS) is not None}
-    assert handled == {"p01", "p02", "p10"}  # the tower of all four cubes, two cubes into the box, a between
+    assert handled == {"p01", "p02", "p03", "p10"}  # a tower of all four cubes, two cubes into the box, a swap, a between
 
 
 @pytest.mark.parametrize("text, check", [

@@ -124,7 +124,7 @@ def test_recorded_check_derivation_replays_to_the_same_checks(tmp_path):
     tasks = tmp_path / "phrasings.toml"
     tasks.write_text(expected["task_file"])
     handled = phrase_rule_tasks(expected["task_file"])
-    assert set(handled) == {"p01", "p02"}  # a tower of all four cubes; two cubes into the box
+    assert set(handled) == {"p01", "p02", "p03"}  # a tower of all four cubes; two cubes into the box; a swap
     recording = without_exchanges_for(FIXTURES / "phrasings.jsonl", list(handled.values()), tmp_path / "asked.jsonl")
     code, out, err = run_rvlab(["--auto", "--task-file", str(tasks), "--dry-run", "--llm", "replay", "--replay",
                                 str(recording), "--model", "qwen2.5-coder:1.5b", "--json",

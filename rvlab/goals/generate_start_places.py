@@ -19,6 +19,7 @@ import random
 from typing import Any
 
 from rvlab.goals.generate import SCENES, DrawnGoal, clear_spot
+from rvlab.goals.geometry import CheckError
 from rvlab.goals.observe import moved_to, seeded_observation
 from rvlab.goals.plausible import collisions
 from rvlab.goals.predicates import REGISTRY, normalize
@@ -29,10 +30,10 @@ from rvlab.goals.table import WORKSPACE_X, WORKSPACE_Y
 
 __all__ = ["KINDS", "draw_start_place_goal"]
 
-KINDS = ("swap", "in_place_of", "towards")
+KINDS = ("swap", "in_place_of", "closer_to", "further_from")
 DISTANCES = (0.04, 0.05, 0.06, 0.08, 0.1)  # a move closer to / further from another object
 GUARD_SHARE = 0.5  # of the draws: everything else is kept
-BOX_SHARE = 0.3  # of the moves closer or further, on a scene with the box: from the box
+BOX_SHARE = 0.3  # of the moves closer to or further from, on a scene with the box: from the box
 
 
 def _on_table(obs: dict[str, Any], name: str) -> bool:
@@ -85,14 +86,13 @@ def _witness(rng: random.Random, obs: dict[str, Any], kind: str, names: list[str
         return None if spot is None else (checks, {a: list(place_of(obs, a, b)), b: spot})
     if obs.get("box") and rng.random() < BOX_SHARE:
         b = "box"
-    check = {"check": "towards", "obj": a, "ref": b, "d": rng.choice(DISTANCES),
-             "way": rng.choice(("closer", "further"))}
+    check = {"check": kind, "obj": a, "ref": b, "d": rng.choice(DISTANCES)}
     norm, problems = normalize(check, names + (["box"] if obs.get("box") else []))
     if problems:
         return None
     try:
-        ((_, (x, y, _z)),) = REGISTRY["towards"].targets(norm, obs)  # type: ignore[attr-defined]
-    except Exception:  # noqa: BLE001  a closer move that would pass its reference: drawn again
+        ((_, (x, y, _z)),) = REGISTRY[kind].targets(norm, obs)  # type: ignore[attr-defined]
+    except CheckError:  # a move closer that would pass its reference: drawn again
         return None
     rest = {n: list(obs["objects"][n]["position"]) for n in names if n != a}
     x, y = round(x, 4), round(y, 4)

@@ -209,6 +209,6 @@ def ground(checks: Sequence[Mapping[str, Any]], text: str, obs: Obs, spots: Sequ
         kept.append(c)
         problems.append(f"checks[{i}] {what}: the request gives no such figure or direction; write only the "
                         "figures and directions the request says, and for the rest the relation it says (offset, "
-                        "beside, between, towards, swap, in_place_of, in_box, on_top, ...): rvlab works out every "
-                        "position")
+                        "beside, between, closer_to, further_from, swap, in_place_of, in_box, on_top, ...): rvlab "
+                        "works out every position")
     return kept, notes, problems

@@ -1,5 +1,8 @@
 """Places named by where objects stood at the start: where another object was, two objects swapped, a move
-closer to or further from another object. One registered class each, in the request vocabulary.
+closer to or further from another object (two predicates named as a person says them: measured with
+qwen2.5-coder:1.5b on generated phrasings, one `towards` with a `way` of closer or further was written only for
+words that said "towards", and "8 cm farther from the box" became an offset). One registered class each, in
+the request vocabulary.
 
 Why: "swap the red and blue cubes", "put the cylinder where the green cube was", "move the red cube 10 cm
 closer to the box" are everyday requests whose every number is a start position. Without these classes a small
@@ -12,7 +15,8 @@ Every point here is computed from the start observation alone, so each constrain
 places like any written spot (a swap is two, which the move sequencer orders through a free spot). Evaluation
 reads the same start points (`pre`), so what is judged is what was planned.
 
-API: `InPlaceOf` ("in_place_of"), `Swap` ("swap"), `Towards` ("towards"), `start_xy(obs, name)`,
+API: `InPlaceOf` ("in_place_of"), `Swap` ("swap"), `CloserTo` ("closer_to"), `FurtherFrom` ("further_from"),
+`start_xy(obs, name)`,
 `place_of(obs, obj, ref)`.
 """
 
@@ -27,11 +31,9 @@ from rvlab.goals.constraints import Constraint, FixedPoint
 from rvlab.goals.geometry import CheckError
 from rvlab.goals.predicates_base import Args, GoalPredicate, register
 
-__all__ = ["InPlaceOf", "Swap", "Towards", "WAYS", "place_of", "start_xy"]
+__all__ = ["CloserTo", "FurtherFrom", "InPlaceOf", "Swap", "place_of", "start_xy"]
 
 Obs = Mapping[str, Any]
-WAYS = ("closer", "further")
-"""Which way `towards` moves its object along the line to its reference."""
 VOCABULARY = "relational"
 """Listed where the relational predicates are: the request prompt and its schema (goals.vocabulary)."""
 
@@ -160,40 +162,60 @@ class Swap(_StartPlace):
         return f"swap {a['a']} and {a['b']}"
 
 
-@register
-@_measured
-class Towards(_StartPlace):
-    name, moves = "towards", ("obj",)
-    doc = "centre moved d from its start along the line to ref's start (ref may be the box): way closer (default) or further, any height"
+class _AlongLine(_StartPlace):
+    """Moved d from its start along the line to ref's start; `sign` +1 closer, -1 further."""
+    moves = ("obj",)
+    sign: ClassVar[float]
+    way: ClassVar[str]
     args = (Arg("obj", "object"), Arg("ref", "object", box=True), Arg("d", "number", low=0, high=0.5, unit="m"),
-            Arg("way", "axis", False, "closer", axes=WAYS), tol_arg())
-    phrasings = {"way=closer": ("move {obj} {d:cm} closer to {ref}", "bring {obj} {d:cm} nearer to {ref}",
-                                "move {obj} {d:cm} towards {ref}"),
-                 "way=further": ("move {obj} {d:cm} further from {ref}", "move {obj} {d:cm} further away from {ref}",
-                                 "pull {obj} {d:cm} farther from {ref}")}
+            tol_arg())
 
     def involved(self, a: Args, obs: Obs) -> list[str]:
         return [a["obj"]]  # the reference's start is read, never its final place (and it may be the box)
 
     def extra_problems(self, a: Args) -> list[str]:
         if a["obj"] == a["ref"]:
-            return [f"check towards: 'ref' is obj itself ({a['obj']!r}): name the object it moves closer to or "
-                    f"further from"]
+            return [f"check {self.name}: 'ref' is obj itself ({a['obj']!r}): name the object it moves {self.way}"]
         return _movable(self.name, "obj", a)
 
-    @staticmethod
-    def targets(a: Args, pre: Obs) -> list[tuple[str, Spot]]:
+    @classmethod
+    def along(cls, a: Args, pre: Obs) -> list[tuple[str, Spot]]:
         (ox, oy), (rx, ry) = start_xy(pre, a["obj"]), start_xy(pre, a["ref"])
         dist = math.hypot(rx - ox, ry - oy)
         if dist < 1e-9:
             raise CheckError(f"{a['obj']!r} and {a['ref']!r} start at one spot: no direction between them")
-        if a["way"] == "closer" and a["d"] >= dist:
+        if cls.sign > 0 and a["d"] >= dist:
             raise CheckError(f"{a['obj']!r} is only {dist * 100:.1f} cm from {a['ref']!r}; it cannot move "
                              f"{a['d'] * 100:g} cm closer")
-        sign = 1.0 if a["way"] == "closer" else -1.0
-        return [(a["obj"], (ox + sign * a["d"] * (rx - ox) / dist, oy + sign * a["d"] * (ry - oy) / dist, None))]
+        return [(a["obj"], (ox + cls.sign * a["d"] * (rx - ox) / dist, oy + cls.sign * a["d"] * (ry - oy) / dist,
+                            None))]
 
     def words(self, a: Args) -> str:
-        way = "closer to" if a["way"] == "closer" else "further from"
         ref = "the box" if a["ref"] == "box" else a["ref"]
-        return f"move {a['obj']} {a['d'] * 100:g} cm {way} {ref}"
+        return f"move {a['obj']} {a['d'] * 100:g} cm {self.way} {ref}"
+
+
+@register
+@_measured
+class CloserTo(_AlongLine):
+    name, sign, way = "closer_to", 1.0, "closer to"
+    doc = "centre moved d from its start straight towards ref's start (ref may be the box), any height"
+    phrasings = {"": ("move {obj} {d:cm} closer to {ref}", "bring {obj} {d:cm} nearer to {ref}",
+                      "move {obj} {d:cm} towards {ref}")}
+
+    @staticmethod
+    def targets(a: Args, pre: Obs) -> list[tuple[str, Spot]]:
+        return CloserTo.along(a, pre)
+
+
+@register
+@_measured
+class FurtherFrom(_AlongLine):
+    name, sign, way = "further_from", -1.0, "further from"
+    doc = "centre moved d from its start straight away from ref's start (ref may be the box), any height"
+    phrasings = {"": ("move {obj} {d:cm} further from {ref}", "move {obj} {d:cm} further away from {ref}",
+                      "pull {obj} {d:cm} farther from {ref}")}
+
+    @staticmethod
+    def targets(a: Args, pre: Obs) -> list[tuple[str, Spot]]:
+        return FurtherFrom.along(a, pre)
