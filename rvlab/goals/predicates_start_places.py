@@ -98,7 +98,18 @@ def _measured(cls: type[_StartPlace]) -> type[_StartPlace]:
 
 
 class _StartPlace(GoalPredicate):
-    """Shared: spots read from the start scene (`targets`), fixed points, judged against the same spots."""
+    """Shared: spots read from the start scene (`targets`), fixed points, judged against the same spots; `pair`,
+    the two object arguments that must be two movable objects (`same`: what to write instead)."""
+    pair: ClassVar[tuple[str, str]] = ()  # type: ignore[assignment]
+    same: ClassVar[str] = ""
+
+    def extra_problems(self, a: Args) -> list[str]:
+        if not self.pair:
+            return []
+        x, y = self.pair
+        if a[x] == a[y]:
+            return [f"check {self.name}: {x!r} and {y!r} are the same object ({a[x]!r}): {self.same}"]
+        return _movable(self.name, x, a) + _movable(self.name, y, a)
     vocabulary = VOCABULARY
     example = "place"  # each object set down at a spot rvlab computes: the planner's placing example fits
     targets: ClassVar[Targets]
@@ -127,10 +138,7 @@ class InPlaceOf(_StartPlace):
     phrasings = {"": ("put {obj} where {ref} was", "move {obj} to where {ref} stood", "put {obj} in {ref}'s place",
                       "move {obj} to the spot {ref} started on")}
 
-    def extra_problems(self, a: Args) -> list[str]:
-        if a["obj"] == a["ref"]:
-            return [f"check in_place_of: 'ref' is obj itself ({a['obj']!r}): name the object whose start spot it takes"]
-        return _movable(self.name, "obj", a) + _movable(self.name, "ref", a)
+    pair, same = ("obj", "ref"), "name the object whose start spot it takes"
 
     @staticmethod
     def targets(a: Args, pre: Obs) -> list[tuple[str, Spot]]:
@@ -149,10 +157,7 @@ class Swap(_StartPlace):
     phrasings = {"": ("swap {a} and {b}", "swap {a} with {b}", "switch the places of {a} and {b}",
                       "exchange {a} and {b}", "let {a} and {b} trade places")}
 
-    def extra_problems(self, a: Args) -> list[str]:
-        if a["a"] == a["b"]:
-            return [f"check swap: 'a' and 'b' are the same object ({a['a']!r}): name two objects"]
-        return _movable(self.name, "a", a) + _movable(self.name, "b", a)
+    pair, same = ("a", "b"), "name two objects"
 
     @staticmethod
     def targets(a: Args, pre: Obs) -> list[tuple[str, Spot]]:
@@ -179,7 +184,7 @@ class _AlongLine(_StartPlace):
         return _movable(self.name, "obj", a)
 
     @classmethod
-    def along(cls, a: Args, pre: Obs) -> list[tuple[str, Spot]]:
+    def targets(cls, a: Args, pre: Obs) -> list[tuple[str, Spot]]:  # type: ignore[override]
         (ox, oy), (rx, ry) = start_xy(pre, a["obj"]), start_xy(pre, a["ref"])
         dist = math.hypot(rx - ox, ry - oy)
         if dist < 1e-9:
@@ -203,10 +208,6 @@ class CloserTo(_AlongLine):
     phrasings = {"": ("move {obj} {d:cm} closer to {ref}", "bring {obj} {d:cm} nearer to {ref}",
                       "move {obj} {d:cm} towards {ref}")}
 
-    @staticmethod
-    def targets(a: Args, pre: Obs) -> list[tuple[str, Spot]]:
-        return CloserTo.along(a, pre)
-
 
 @register
 @_measured
@@ -215,7 +216,3 @@ class FurtherFrom(_AlongLine):
     doc = "centre moved d from its start straight away from ref's start (ref may be the box), any height"
     phrasings = {"": ("move {obj} {d:cm} further from {ref}", "move {obj} {d:cm} further away from {ref}",
                       "pull {obj} {d:cm} farther from {ref}")}
-
-    @staticmethod
-    def targets(a: Args, pre: Obs) -> list[tuple[str, Spot]]:
-        return FurtherFrom.along(a, pre)
