@@ -8,7 +8,10 @@ goal drawn by rvlab.goals.generate (its checks true in a witness end state) is s
 by colour and kind ("the red cube") or by a selector the start scene makes unique ("the cube nearest to the
 box"), each check by one of its predicate's own wordings (`GoalPredicate.phrasings`: the words live on the
 classes, this module only fills and joins them), the clauses in a drawn order with drawn connectives, and
-"everything else stays" said or left implicit where the goal's `unchanged` check is exactly that. Seeded and
+"everything else stays" said or left implicit where the goal's `unchanged` check is exactly that, a clause
+after a strong connective naming the one object the clause before named as "it" ("..., then lift it"), and a
+clause that moves one object sometimes taking it first ("grab the red cube and put it in the box"): a person
+refers back, and each piece of a request is read on its own (rvlab.goals.phrases.clauses). Seeded and
 deterministic: the same rng gives the same phrasings.
 
 Templates (`GoalPredicate.phrasings`, a class's own data beside its `words`, which the read-back and every
