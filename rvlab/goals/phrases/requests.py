@@ -16,6 +16,7 @@ API: `resolve_object(phrase, obs)`, `resolve_objects(phrase, obs)`, `read_clause
 from __future__ import annotations
 
 import itertools
+import math
 import re
 from typing import Any, Mapping
 
@@ -260,6 +261,9 @@ def checks_from_request(text: str, obs: Obs, seen: list[str] | None = None) -> l
 
 MAX_REFERRING = 3
 """Pieces with a pronoun past which a request is left to the model (each multiplies the readings tried)."""
+MAX_VARIANTS = 12
+"""Readings of one request with its pronouns resolved, past which it is left to the model: each is a whole
+request read again."""
 
 
 def referred_back(text: str, obs: Obs) -> list[str]:
@@ -272,10 +276,12 @@ def referred_back(text: str, obs: Obs) -> list[str]:
         return []
     options: list[list[str]] = []
     for i, piece in enumerate(pieces):
-        if i not in referring:
-            options.append([piece])
+        if i not in referring or read_request(piece, obs, read_clause) is not None:
+            options.append([piece])  # a pronoun of the piece's own ("apart along it", "where it is")
             continue
         before = read_request(pieces[i - 1], obs, read_clause)
         named = referents([c for clause in before or () for c in clause.checks])
         options.append([piece] + [with_referent(piece, n) for n in named])
+    if math.prod(len(o) for o in options) > MAX_VARIANTS:
+        return []
     return [". ".join(choice) for choice in itertools.product(*options)][1:]  # the first is the request as it is
