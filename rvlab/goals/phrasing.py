@@ -37,7 +37,7 @@ from typing import Any, Mapping, Sequence
 
 from rvlab.goals.constraints import FixedPoint
 from rvlab.goals.generate import DrawnGoal
-from rvlab.goals.phrases.clauses import referents
+from rvlab.goals.phrases.clauses import PRONOUN, referents
 from rvlab.goals.predicates import REGISTRY, GoalPredicate, moved_objects
 from rvlab.goals.predicates_relational import RelativePoint
 from rvlab.goals.selectors import SelectorError, resolve
@@ -300,7 +300,6 @@ def _join(parts: list[str], style: str) -> str:
 
 PRONOUN_SHARE = 0.5
 """Of the clauses that can: said with "it" for the one object the clause before named."""
-_PRONOUN = re.compile(r"\b(?:it|its)\b")
 
 
 TAKE_SHARE = 0.15
@@ -312,7 +311,7 @@ def _taken_first(text: str, check: Mapping[str, Any], refs: Mapping[str, Referen
     """The clause said as taking its one moved object first, then what to do with "it", for TAKE_SHARE of the
     clauses whose check moves exactly one object and names it once; the clause as it is otherwise."""
     moved = moved_objects([check])
-    if len(moved) != 1 or moved[0] not in refs or _PRONOUN.search(text):
+    if len(moved) != 1 or moved[0] not in refs or PRONOUN.search(text):
         return text
     ref = refs[moved[0]].text
     found = list(re.finditer(rf"(?<![\w]){re.escape(ref)}(?![\w])('s)?", text))
@@ -329,7 +328,8 @@ def _referred_back(texts: list[str], checks: list[Mapping[str, Any]], refs: Mapp
     out = list(texts)
     for i in range(1, len(texts)):
         before = referents([checks[i - 1]])  # as rvlab.agents.words reads it back: one object or fixture named
-        if len(before) != 1 or before[0] not in refs or _PRONOUN.search(texts[i]) or before[0] not in _named([checks[i]], {"objects": refs}):
+        if len(before) != 1 or before[0] not in refs or PRONOUN.search(texts[i]) \
+                or before[0] not in _named([checks[i]], {"objects": refs}):
             continue
         said = re.search(rf"(?<![\w]){re.escape(refs[before[0]].text)}(?![\w])('s)?", texts[i])
         if said is None or rng.random() >= PRONOUN_SHARE:
